@@ -1,0 +1,1 @@
+"""contact stage of the tetcontact pipeline."""

@@ -1,0 +1,1 @@
+"""fem stage of the tetcontact pipeline."""

@@ -1,0 +1,1 @@
+"""mesh stage of the tetcontact pipeline."""

@@ -1,0 +1,1 @@
+"""stepping stage of the tetcontact pipeline."""
