@@ -1,0 +1,52 @@
+"""VTU output (binary, zlib-compressed) through meshio, written atomically."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import meshio
+import numpy as np
+
+from tetcontact.io.atomic import atomic_write
+
+__all__ = ["write_vtu", "GMSH_TO_VTK_TET10"]
+
+# Gmsh tet10 edge order (01, 12, 20, 03, 23, 13) -> VTK quadratic tetra (01, 12, 02, 03, 13, 23).
+GMSH_TO_VTK_TET10 = np.array([0, 1, 2, 3, 4, 5, 6, 7, 9, 8])
+
+
+def write_vtu(
+    path: str | Path,
+    points: np.ndarray,
+    cells: np.ndarray,
+    point_data: dict[str, np.ndarray] | None = None,
+    cell_data: dict[str, np.ndarray] | None = None,
+) -> None:
+    """Write an unstructured-grid file that ParaView opens.
+
+    Args:
+        path: Output ``.vtu`` file.
+        points: Node coordinates [m] ``shape=(n, 3)``.
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` (Gmsh order; written as VTK
+            quadratic tetra).
+        point_data: Arrays ``shape=(n,)`` or ``(n, k)``.
+        cell_data: Arrays ``shape=(m,)`` or ``(m, k)``.
+    """
+    if cells.shape[1] == 10:
+        block = [("tetra10", cells[:, GMSH_TO_VTK_TET10])]
+    else:
+        block = [("tetra", cells)]
+    mesh = meshio.Mesh(
+        np.asarray(points, dtype=np.float64),
+        block,
+        point_data={k: np.asarray(v) for k, v in (point_data or {}).items()},
+        cell_data={k: [np.asarray(v)] for k, v in (cell_data or {}).items()},
+    )
+
+    def _write(tmp: Path) -> None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            meshio.write(tmp, mesh, file_format="vtu", binary=True, compression="zlib")
+
+    atomic_write(path, _write)

@@ -1,0 +1,416 @@
+"""The TOML scenario: parse, validate, explain errors (schema in docs/scenario.md).
+
+Every problem a user can put in a scenario file is reported as one
+:class:`~tetcontact.errors.InputError` line of the form
+``<what is wrong> (<file>, <key>)``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tetcontact.errors import InputError
+
+__all__ = [
+    "BoundarySpec",
+    "MeshSpec",
+    "RunSpec",
+    "Scenario",
+    "Selection",
+    "SourceSpec",
+    "TargetSpec",
+    "load_scenario",
+    "parse_scenario",
+    "FORMULATIONS",
+    "ELEMENTS",
+    "SHAPES",
+]
+
+FORMULATIONS = ("paper", "frictionless")
+ELEMENTS = ("tet4", "tet10")
+SHAPES = ("sphere", "hemisphere", "box", "cylinder")
+SOLVERS = ("auto", "amg", "cholmod", "pardiso", "superlu")
+_COMPONENTS = {"x": 0, "y": 1, "z": 2}
+
+
+@dataclass(frozen=True)
+class Refine:
+    """Local refinement: element size ``size`` [m] within ``radius`` [m] of ``point`` [m]."""
+
+    point: tuple[float, float, float]
+    radius: float
+    size: float
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """Where a body's mesh comes from and how it is placed.
+
+    Exactly one of ``shape`` (a generated Gmsh shape with ``params``) or ``file`` is set.
+    Placement is applied in the order scale (about the origin), rotate (about the
+    origin), translate.
+    """
+
+    shape: str | None = None
+    params: dict[str, Any] = field(default_factory=dict)
+    refine: Refine | None = None
+    file: Path | None = None
+    translate: tuple[float, float, float] | None = None
+    rotate_axis: tuple[float, float, float] | None = None
+    rotate_angle: float = 0.0  # degrees
+    scale: float | None = None
+
+
+@dataclass(frozen=True)
+class Selection:
+    """A node set of the source: all given criteria must hold."""
+
+    surface: bool = False
+    group: str | None = None
+    halfspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    box: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+
+
+@dataclass(frozen=True)
+class BoundarySpec:
+    """Prescribed motion of a node set: velocity components [m/s] by index (0, 1, 2)."""
+
+    select: Selection
+    velocity: dict[int, float]
+    key: str  # e.g. "source.boundary[0]", for error messages
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    formulation: str
+    dt: float
+    steps: int
+    snapshots: tuple[float, ...] = ()
+    solver: str = "auto"
+    max_contact_iterations: int = 20
+    output_every: int = 1
+    max_active_set_iterations: int = 50
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    mesh: MeshSpec
+
+
+@dataclass(frozen=True)
+class SourceSpec:
+    mesh: MeshSpec
+    E: float
+    nu: float
+    element: str
+    boundary: tuple[BoundarySpec, ...]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. ``path`` is the file it came from (for messages and paths)."""
+
+    path: Path
+    run: RunSpec
+    target: TargetSpec
+    source: SourceSpec
+    text: str = ""  # the file's text, for the resume check
+
+    @property
+    def base_dir(self) -> Path:
+        return self.path.parent
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+class _Ctx:
+    """Carries the file name so every message ends in ``(<file>, <key>)``."""
+
+    def __init__(self, path: Path):
+        self.name = path.name
+
+    def fail(self, what: str, key: str) -> InputError:
+        return InputError(f"{what} ({self.name}, {key})")
+
+
+def _type_name(value: Any) -> str:
+    return {
+        bool: "a boolean",
+        int: "an integer",
+        float: "a number",
+        str: "a string",
+        list: "an array",
+        dict: "a table",
+    }.get(type(value), type(value).__name__)
+
+
+def _check_keys(ctx: _Ctx, table: dict, allowed: tuple[str, ...], required: tuple[str, ...],
+                prefix: str) -> None:
+    for key in table:
+        if key not in allowed:
+            close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.5)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; valid keys: {', '.join(allowed)}"
+            raise ctx.fail(f"unknown key '{key}'{hint}", f"{prefix}{key}")
+    for key in required:
+        if key not in table:
+            raise ctx.fail(f"missing required key '{key}'", f"{prefix}{key}")
+
+
+def _table(ctx: _Ctx, value: Any, key: str) -> dict:
+    if not isinstance(value, dict):
+        raise ctx.fail(f"expected a table, got {_type_name(value)}", key)
+    return value
+
+
+def _number(ctx: _Ctx, value: Any, key: str, *, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ctx.fail(f"expected a number, got {_type_name(value)}", key)
+    value = float(value)
+    if not math.isfinite(value):
+        raise ctx.fail(f"must be finite, got {value}", key)
+    if positive and value <= 0:
+        raise ctx.fail(f"must be > 0, got {value:g}", key)
+    return value
+
+
+def _integer(ctx: _Ctx, value: Any, key: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ctx.fail(f"expected an integer, got {_type_name(value)}", key)
+    if value < minimum:
+        raise ctx.fail(f"must be >= {minimum}, got {value}", key)
+    return int(value)
+
+
+def _string(ctx: _Ctx, value: Any, key: str, choices: tuple[str, ...] | None = None) -> str:
+    if not isinstance(value, str):
+        raise ctx.fail(f"expected a string, got {_type_name(value)}", key)
+    if choices is not None and value not in choices:
+        close = difflib.get_close_matches(value, choices, n=1, cutoff=0.5)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        raise ctx.fail(f"unknown value '{value}'; {hint}expected one of {', '.join(choices)}", key)
+    return value
+
+
+def _vec3(ctx: _Ctx, value: Any, key: str, *, nonzero: bool = False) -> tuple[float, float, float]:
+    if not isinstance(value, list) or len(value) != 3:
+        raise ctx.fail(f"expected an array of 3 numbers, got {value!r}", key)
+    out = tuple(_number(ctx, v, f"{key}[{i}]") for i, v in enumerate(value))
+    if nonzero and not any(out):
+        raise ctx.fail("must not be the zero vector", key)
+    return out  # type: ignore[return-value]
+
+
+def _bool(ctx: _Ctx, value: Any, key: str) -> bool:
+    if not isinstance(value, bool):
+        raise ctx.fail(f"expected true or false, got {_type_name(value)}", key)
+    return value
+
+
+# --------------------------------------------------------------------------- sections
+
+_SHAPE_KEYS = {
+    "sphere": (("center", "radius", "size"), ()),
+    "hemisphere": (("center", "radius", "size"), ("axis",)),
+    "box": (("lower", "upper", "size"), ()),
+    "cylinder": (("base", "axis", "radius", "size"), ()),
+}
+_PLACEMENT = ("translate", "rotate", "scale")
+
+
+def _parse_mesh(ctx: _Ctx, raw: Any, key: str, base: Path) -> MeshSpec:
+    m = _table(ctx, raw, key)
+    p = f"{key}."
+    placement: dict[str, Any] = {}
+    if "translate" in m:
+        placement["translate"] = _vec3(ctx, m["translate"], p + "translate")
+    if "rotate" in m:
+        rot = _table(ctx, m["rotate"], p + "rotate")
+        _check_keys(ctx, rot, ("axis", "angle"), ("axis", "angle"), p + "rotate.")
+        placement["rotate_axis"] = _vec3(ctx, rot["axis"], p + "rotate.axis", nonzero=True)
+        placement["rotate_angle"] = _number(ctx, rot["angle"], p + "rotate.angle")
+    if "scale" in m:
+        placement["scale"] = _number(ctx, m["scale"], p + "scale", positive=True)
+
+    if "file" in m:
+        _check_keys(ctx, m, ("file", *_PLACEMENT), ("file",), p)
+        path = Path(_string(ctx, m["file"], p + "file"))
+        path = path if path.is_absolute() else base / path
+        return MeshSpec(file=path, **placement)
+    if "shape" not in m:
+        raise ctx.fail("missing required key 'shape' (or 'file')", p + "shape")
+    shape = _string(ctx, m["shape"], p + "shape", SHAPES)
+    required, optional = _SHAPE_KEYS[shape]
+    _check_keys(ctx, m, ("shape", *required, *optional, "refine", *_PLACEMENT), required, p)
+    params: dict[str, Any] = {}
+    for k in required + optional:
+        if k not in m:
+            continue
+        if k in ("radius", "size"):
+            params[k] = _number(ctx, m[k], p + k, positive=True)
+        else:
+            params[k] = _vec3(ctx, m[k], p + k, nonzero=(k == "axis"))
+    if shape == "hemisphere":
+        params.setdefault("axis", (0.0, 0.0, 1.0))
+    if shape == "box":
+        lo, hi = params["lower"], params["upper"]
+        if any(h <= lo_ for lo_, h in zip(lo, hi, strict=True)):
+            raise ctx.fail(f"upper {list(hi)} must exceed lower {list(lo)} in every component",
+                           p + "upper")
+    refine = None
+    if "refine" in m:
+        r = _table(ctx, m["refine"], p + "refine")
+        _check_keys(ctx, r, ("point", "radius", "size"), ("point", "radius", "size"), p + "refine.")
+        refine = Refine(
+            point=_vec3(ctx, r["point"], p + "refine.point"),
+            radius=_number(ctx, r["radius"], p + "refine.radius", positive=True),
+            size=_number(ctx, r["size"], p + "refine.size", positive=True),
+        )
+    return MeshSpec(shape=shape, params=params, refine=refine, **placement)
+
+
+def _parse_selection(ctx: _Ctx, raw: Any, key: str) -> Selection:
+    s = _table(ctx, raw, key)
+    p = f"{key}."
+    _check_keys(ctx, s, ("surface", "group", "halfspace", "box"), (), p)
+    if not s:
+        raise ctx.fail("empty selection: give surface, group, halfspace and/or box", key)
+    surface = _bool(ctx, s["surface"], p + "surface") if "surface" in s else False
+    group = _string(ctx, s["group"], p + "group") if "group" in s else None
+    halfspace = None
+    if "halfspace" in s:
+        h = _table(ctx, s["halfspace"], p + "halfspace")
+        _check_keys(ctx, h, ("point", "normal"), ("point", "normal"), p + "halfspace.")
+        halfspace = (_vec3(ctx, h["point"], p + "halfspace.point"),
+                     _vec3(ctx, h["normal"], p + "halfspace.normal", nonzero=True))
+    box = None
+    if "box" in s:
+        b = _table(ctx, s["box"], p + "box")
+        _check_keys(ctx, b, ("lower", "upper"), ("lower", "upper"), p + "box.")
+        box = (_vec3(ctx, b["lower"], p + "box.lower"), _vec3(ctx, b["upper"], p + "box.upper"))
+    return Selection(surface=surface, group=group, halfspace=halfspace, box=box)
+
+
+def _parse_boundary(ctx: _Ctx, raw: Any, key: str) -> BoundarySpec:
+    b = _table(ctx, raw, key)
+    _check_keys(ctx, b, ("select", "velocity"), ("select", "velocity"), f"{key}.")
+    sel = _parse_selection(ctx, b["select"], f"{key}.select")
+    v = _table(ctx, b["velocity"], f"{key}.velocity")
+    _check_keys(ctx, v, ("x", "y", "z"), (), f"{key}.velocity.")
+    if not v:
+        raise ctx.fail("no velocity component given (x, y and/or z)", f"{key}.velocity")
+    vel = {_COMPONENTS[c]: _number(ctx, val, f"{key}.velocity.{c}") for c, val in v.items()}
+    return BoundarySpec(select=sel, velocity=vel, key=key)
+
+
+def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
+    r = _table(ctx, raw, "run")
+    allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
+               "output_every", "max_active_set_iterations")
+    _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
+    formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
+    dt = _number(ctx, r["dt"], "run.dt", positive=True)
+    steps = _integer(ctx, r["steps"], "run.steps", 1)
+    snapshots: list[float] = []
+    if "snapshots" in r:
+        if not isinstance(r["snapshots"], list):
+            raise ctx.fail(f"expected an array of times, got {_type_name(r['snapshots'])}",
+                           "run.snapshots")
+        t_end = dt * steps
+        for i, t in enumerate(r["snapshots"]):
+            key = f"run.snapshots[{i}]"
+            t = _number(ctx, t, key)
+            if t < 0 or t > t_end * (1 + 1e-12):
+                raise ctx.fail(f"snapshot time {t:g} s is outside the run (0 to {t_end:g} s)", key)
+            k = t / dt
+            if abs(k - round(k)) > 1e-9 * max(1.0, k):
+                raise ctx.fail(f"snapshot time {t:g} s is not a step time (dt = {dt:g} s)", key)
+            snapshots.append(t)
+    solver = _string(ctx, r.get("solver", "auto"), "run.solver", SOLVERS)
+    mci = _integer(ctx, r.get("max_contact_iterations", 20), "run.max_contact_iterations", 1)
+    every = _integer(ctx, r.get("output_every", 1), "run.output_every", 1)
+    masi = _integer(ctx, r.get("max_active_set_iterations", 50),
+                    "run.max_active_set_iterations", 1)
+    return RunSpec(formulation=formulation, dt=dt, steps=steps, snapshots=tuple(snapshots),
+                   solver=solver, max_contact_iterations=mci, output_every=every,
+                   max_active_set_iterations=masi)
+
+
+def parse_scenario(data: dict, path: Path, text: str = "") -> Scenario:
+    """Validate a decoded TOML document.
+
+    Args:
+        data: The document as returned by :func:`tomllib.loads`.
+        path: The scenario file (for messages and for resolving relative mesh paths).
+        text: The file's text (kept so a resumed run can check it is unchanged).
+
+    Raises:
+        InputError: on the first problem, naming the key.
+    """
+    ctx = _Ctx(path)
+    _check_keys(ctx, data, ("run", "target", "source"), ("run", "target", "source"), "")
+    run = _parse_run(ctx, data["run"])
+    t = _table(ctx, data["target"], "target")
+    _check_keys(ctx, t, ("mesh",), ("mesh",), "target.")
+    target = TargetSpec(mesh=_parse_mesh(ctx, t["mesh"], "target.mesh", path.parent))
+
+    s = _table(ctx, data["source"], "source")
+    _check_keys(ctx, s, ("mesh", "material", "element", "boundary"),
+                ("mesh", "material", "boundary"), "source.")
+    mesh = _parse_mesh(ctx, s["mesh"], "source.mesh", path.parent)
+    mat = _table(ctx, s["material"], "source.material")
+    _check_keys(ctx, mat, ("E", "nu"), ("E", "nu"), "source.material.")
+    E = _number(ctx, mat["E"], "source.material.E")
+    if E <= 0:
+        raise ctx.fail(f"Young's modulus must be > 0 Pa, got {E:g}", "source.material.E")
+    nu = _number(ctx, mat["nu"], "source.material.nu")
+    if not -1.0 < nu < 0.5:
+        raise ctx.fail(f"Poisson's ratio must lie in (-1, 0.5), got {nu:g}", "source.material.nu")
+    element = _string(ctx, s.get("element", "tet4"), "source.element", ELEMENTS)
+    braw = s["boundary"]
+    if isinstance(braw, dict):
+        braw = [braw]
+    if not isinstance(braw, list) or not braw:
+        raise ctx.fail("expected at least one [[source.boundary]] entry (a prescribed motion); "
+                       "without one the source can move as a rigid body", "source.boundary")
+    boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
+    source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary)
+    return Scenario(path=path, run=run, target=target, source=source, text=text)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Raises:
+        InputError: file missing or unreadable, TOML syntax error (with its line), or any
+            schema problem (naming the key).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"scenario file not found ({path})") from None
+    except IsADirectoryError:
+        raise InputError(f"scenario path is a directory, not a file ({path})") from None
+    except UnicodeDecodeError:
+        raise InputError(f"scenario file is not UTF-8 text ({path})") from None
+    except OSError as exc:
+        raise InputError(f"cannot read scenario file: {exc.strerror} ({path})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        line = getattr(exc, "lineno", None)
+        where = f"line {line}" if line else "syntax"
+        if "(at line" in msg:
+            head, _, tail = msg.partition(" (at line ")
+            msg = head
+            if line is None:
+                where = "line " + tail.split(",")[0].rstrip(")")
+        raise InputError(f"invalid TOML: {msg} ({path.name}, {where})") from None
+    return parse_scenario(data, path, text)

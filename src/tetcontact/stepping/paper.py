@@ -1,0 +1,241 @@
+"""The paper's incremental scheme (formulation ``"paper"``), §3 of the method.
+
+Each step (or sub-step) of length dt, on the current coordinates x:
+
+1. trial positions x~ = x + dt v (the whole source translated; when the boundary entries
+   prescribe different motions, x~ = x + du0 with du0 the solution of the step without
+   contact);
+2. collision nodes: source surface nodes whose trial position lies inside a target
+   tetrahedron (eq. 11);
+3. prescribed increments: driven DOFs dt v; a collision node c gets du_c = p(x~_c) - x_c,
+   p the closest point on the target surface (the move perpendicular onto the surface);
+4. solve K(x) du = B for the other DOFs (K assembled on x, eqs. 7-10);
+5. inner contact iteration (beyond the paper): surface nodes of x + du that now penetrate
+   are added with du_c = p(x_c + du_c) - x_c and the step is solved again, until none
+   penetrates (``max_contact_iterations = 1`` is the paper's single pass);
+6. x <- x + du.
+
+Forces and stresses are incremental: each step's reaction increment dR = K(x) du is
+added to a per-node accumulator r, and each element's stress increment D eps(du) to an
+accumulated stress. The contact force on the source is the sum of r over the nodes in
+contact at the end of the step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tetcontact.contact.detect import find_collision_nodes, penetration_depth
+from tetcontact.contact.project import project_to_surface
+from tetcontact.contact.target import RigidTarget
+from tetcontact.fem.assembly import StiffnessAssembler
+from tetcontact.fem.material import Material
+from tetcontact.fem.stress import element_strains, element_stresses, von_mises
+from tetcontact.solve.dirichlet import DirichletSolver
+from tetcontact.stepping.common import (
+    SourceBody,
+    StepResult,
+    Timers,
+    check_inversion,
+    contact_area,
+)
+from tetcontact.stepping.setup import Driven
+
+__all__ = ["PaperStepper"]
+
+
+class PaperStepper:
+    """Runs the paper's scheme step by step; its state can be saved and restored (resume).
+
+    Args:
+        source: The deformable body.
+        material: Its linear-elastic material.
+        target: The rigid, fixed target.
+        driven: Prescribed DOFs and velocities [m/s].
+        dt: Step [s].
+        translation: Common velocity (3,) [m/s] when the trial step is a rigid translation,
+            else None (trial predicted by a contact-free solve).
+        solver: Backend name for :class:`DirichletSolver`.
+        max_contact_iterations: Passes of detection + solve per (sub-)step.
+        timers: Phase timers to add to.
+    """
+
+    def __init__(self, source: SourceBody, material: Material, target: RigidTarget,
+                 driven: Driven, dt: float, translation: np.ndarray | None, solver: str = "auto",
+                 max_contact_iterations: int = 20, timers: Timers | None = None):
+        self.source = source
+        self.material = material
+        self.target = target
+        self.driven = driven
+        self.dt = dt
+        self.translation = translation
+        self.max_iter = max_contact_iterations
+        self.timers = timers or Timers()
+        mesh = source.mesh
+        self.n = mesh.n_points
+        self.assembler = StiffnessAssembler(mesh.cells, mesh.n_points)
+        self.solver = DirichletSolver(solver)
+        # penetration tolerance: 1e-6 of the element size (issue contract)
+        self.pen_tol = 1e-6 * min(source.h, target.h)
+        # free nodes for collisions: a fully driven node keeps its prescribed motion
+        counts = np.bincount(driven.dofs // 3, minlength=self.n)
+        self._candidates = source.surface_nodes[counts[source.surface_nodes] < 3]
+        self._driven_mask = np.zeros(3 * self.n, dtype=bool)
+        self._driven_mask[driven.dofs] = True
+        # state
+        self.x = mesh.points.copy()
+        self.r = np.zeros(3 * self.n)
+        self.stress = np.zeros((mesh.n_cells, 6))
+        self.step = 0
+        self.time = 0.0
+        self.substeps_total = 0
+        self.contact_iterations_total = 0
+        self._du_prev: np.ndarray | None = None
+        self.contact = np.zeros(self.n, dtype=bool)
+
+    # ------------------------------------------------------------------ state (resume)
+    def state(self) -> dict[str, np.ndarray]:
+        return {"x": self.x, "r": self.r, "stress": self.stress,
+                "contact": self.contact,
+                "counters": np.array([self.step, self.substeps_total,
+                                      self.contact_iterations_total]),
+                "time": np.array([self.time])}
+
+    def load_state(self, s: dict[str, np.ndarray]) -> None:
+        self.x = np.array(s["x"])
+        self.r = np.array(s["r"])
+        self.stress = np.array(s["stress"])
+        self.contact = np.array(s["contact"], dtype=bool)
+        self.step, self.substeps_total, self.contact_iterations_total = (
+            int(v) for v in s["counters"])
+        self.time = float(s["time"][0])
+
+    # ------------------------------------------------------------------ the step
+    def n_substeps(self) -> int:
+        """Sub-steps needed so that no surface node moves more than the target's layer."""
+        speed = np.abs(self.driven.velocity).max() if self.driven.velocity.size else 0.0
+        if self.translation is not None:
+            speed = float(np.linalg.norm(self.translation))
+        move = speed * self.dt
+        return max(1, math.ceil(move / self.target.layer_thickness * (1 - 1e-12)))
+
+    def advance(self) -> StepResult:
+        """Run the next step (split into sub-steps when the step-size rule asks)."""
+        nsub = self.n_substeps()
+        solve_s = 0.0
+        iters = 0
+        for _ in range(nsub):
+            s, it = self._substep(self.dt / nsub)
+            solve_s += s
+            iters += it
+        self.step += 1
+        self.time = self.step * self.dt
+        self.substeps_total += nsub
+        self.contact_iterations_total += iters
+        return self._result(solve_s, nsub, iters)
+
+    def _assemble(self):
+        with self.timers.phase("assembly"):
+            return self.assembler.assemble(self.x, self.material)
+
+    def _detect(self, y: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
+        """Candidate surface nodes whose position ``y[node]`` is inside the target."""
+        cand = self._candidates
+        if exclude is not None:
+            cand = cand[~exclude[cand]]
+        with self.timers.phase("detection"):
+            hits = find_collision_nodes(self.target, y[cand]).index
+        return cand[hits]
+
+    def _project(self, y: np.ndarray) -> np.ndarray:
+        with self.timers.phase("projection"):
+            return project_to_surface(self.target, y).points
+
+    def _solve(self, K, dofs, values, x0):
+        res = self.solver.solve(K, dofs, values, points=self.x, x0=x0)
+        return res
+
+    def _substep(self, dt: float) -> tuple[float, int]:
+        K = self._assemble()
+        d_dofs = self.driven.dofs
+        d_vals = dt * self.driven.velocity
+        solve_s = 0.0
+        x = self.x
+        # 1. trial positions
+        if self.translation is not None:
+            trial = x + dt * self.translation
+            du0 = np.tile(dt * self.translation, self.n)
+        else:
+            res = self._solve(K, d_dofs, d_vals, self._du_prev)
+            solve_s += res.seconds
+            du0 = res.u
+            trial = x + du0.reshape(-1, 3)
+        # 2. detection
+        collided = self._detect(trial)
+        in_contact = np.zeros(self.n, dtype=bool)
+        in_contact[collided] = True
+        target_pos = np.zeros((self.n, 3))
+        if collided.size:
+            target_pos[collided] = self._project(trial[collided])
+        iters = 0
+        du = du0
+        while True:
+            iters += 1
+            # 3. boundary conditions: driven DOFs, then the free DOFs of collision nodes
+            nodes = np.flatnonzero(in_contact)
+            c_dofs = (3 * nodes[:, None] + np.arange(3)).ravel()
+            c_vals = (target_pos[nodes] - x[nodes]).ravel()
+            free = ~self._driven_mask[c_dofs]
+            dofs = np.concatenate([d_dofs, c_dofs[free]])
+            vals = np.concatenate([d_vals, c_vals[free]])
+            # 4. solve
+            res = self._solve(K, dofs, vals, du)
+            solve_s += res.seconds
+            du = res.u
+            y = x + du.reshape(-1, 3)
+            if iters >= self.max_iter:
+                break
+            # 5. inner iteration: nodes that now penetrate
+            new = self._detect(y, exclude=in_contact)
+            if new.size:
+                depth = penetration_depth(self.target, y[new])
+                new = new[depth > self.pen_tol]
+            if new.size == 0:
+                break
+            in_contact[new] = True
+            target_pos[new] = self._project(y[new])
+        # reactions and stresses of this increment, on the configuration x
+        self.r += K @ du
+        strain = element_strains(x, self.source.mesh.cells, du)
+        self.stress += element_stresses(strain, self.material)
+        # 6. update
+        self.x = y
+        self.contact = in_contact
+        self._du_prev = du
+        check_inversion(self.x, self.source.mesh.cells, self.step + 1)
+        return solve_s, iters
+
+    def _result(self, solve_s: float, nsub: int, iters: int) -> StepResult:
+        c = self.contact
+        r = self.r.reshape(-1, 3)
+        cf = np.where(c[:, None], r, 0.0)
+        surf = self.source.surface_nodes
+        with self.timers.phase("detection"):
+            depth = penetration_depth(self.target, self.x[surf])
+        return StepResult(
+            step=self.step,
+            time=self.time,
+            points=self.x.copy(),
+            displacement=self.x - self.source.mesh.points,
+            contact=c.copy(),
+            contact_force=cf,
+            von_mises=von_mises(self.stress),
+            force=cf.sum(axis=0),
+            max_penetration=float(depth.max()) if depth.size else 0.0,
+            contact_area=contact_area(self.x, self.source.surface_tris, c),
+            solve_seconds=solve_s,
+            substeps=nsub,
+            iterations=iters,
+        )
