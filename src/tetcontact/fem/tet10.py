@@ -1,0 +1,110 @@
+"""Quadratic tetrahedron (tet10), isoparametric, Gmsh node order.
+
+Nodes: corners 0-3, then mid-edge nodes of edges (0,1), (1,2), (2,0), (0,3), (2,3), (1,3).
+Reference tet (0,0,0), (1,0,0), (0,1,0), (0,0,1); barycentrics L0 = 1 - xi - eta - zeta,
+L1 = xi, L2 = eta, L3 = zeta; N_k = L_k (2 L_k - 1) at corners, N_kl = 4 L_k L_l at edges.
+
+The Jacobian is evaluated at every quadrature point, so mid-edge nodes may sit off the
+edge midpoints (curved meshes). The weak form is that of ``tet4`` (paper eqs. 7-9).
+Stiffness quadrature: the 4-point degree-2 rule (Keast #1: points at barycentrics
+(a, b, b, b) permuted, a = 0.5854101966, b = 0.1381966011, weights 1/24) which integrates
+grad N . grad N exactly on straight-sided tets (a degree-2 polynomial there).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tetcontact.errors import RunFailure
+from tetcontact.fem.material import Material
+from tetcontact.fem.tet4 import stiffness_from_gradients
+
+__all__ = [
+    "TET10_EDGES",
+    "QUAD4_POINTS",
+    "QUAD4_WEIGHTS",
+    "tet10_shape",
+    "tet10_shape_gradients_ref",
+    "tet10_gradients",
+    "tet10_stiffness",
+]
+
+TET10_EDGES = np.array([[0, 1], [1, 2], [2, 0], [0, 3], [2, 3], [1, 3]])
+
+_A, _B = 0.5854101966249685, 0.1381966011250105
+QUAD4_POINTS = np.array([[_B, _B, _B], [_A, _B, _B], [_B, _A, _B], [_B, _B, _A]])
+"""Reference coordinates (xi, eta, zeta) of the 4-point degree-2 rule ``shape=(4, 3)``."""
+QUAD4_WEIGHTS = np.full(4, 1.0 / 24.0)
+"""Weights of the 4-point rule (sum = 1/6, the reference volume)."""
+
+_DL = np.array([[-1.0, -1.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _bary(xi: np.ndarray) -> np.ndarray:
+    xi = np.atleast_2d(xi)
+    return np.column_stack([1.0 - xi.sum(axis=1), xi])
+
+
+def tet10_shape(xi: np.ndarray) -> np.ndarray:
+    """Shape functions at reference points ``xi (p, 3)`` -> ``shape=(p, 10)``."""
+    L = _bary(xi)
+    N = np.empty((L.shape[0], 10))
+    N[:, :4] = L * (2.0 * L - 1.0)
+    N[:, 4:] = 4.0 * L[:, TET10_EDGES[:, 0]] * L[:, TET10_EDGES[:, 1]]
+    return N
+
+
+def tet10_shape_gradients_ref(xi: np.ndarray) -> np.ndarray:
+    """Reference gradients dN_a/dxi_r at points ``xi (p, 3)`` -> ``shape=(p, 10, 3)``."""
+    L = _bary(xi)
+    dN = np.empty((L.shape[0], 10, 3))
+    dN[:, :4] = (4.0 * L - 1.0)[:, :, None] * _DL[None]
+    k, l_ = TET10_EDGES[:, 0], TET10_EDGES[:, 1]
+    dN[:, 4:] = 4.0 * (L[:, k, None] * _DL[l_][None] + L[:, l_, None] * _DL[k][None])
+    return dN
+
+
+def tet10_gradients(
+    points: np.ndarray, cells: np.ndarray, xi: np.ndarray = QUAD4_POINTS
+) -> tuple[np.ndarray, np.ndarray]:
+    """Physical gradients and Jacobian determinants of tet10 at reference points.
+
+    Args:
+        points: Node coordinates [m] ``shape=(n, 3)``.
+        cells: Tet10 cells ``shape=(m, 10)``.
+        xi: Reference points ``shape=(p, 3)`` (default: the 4 stiffness quadrature points).
+
+    Returns:
+        ``(grads, detJ)``: ``grads[e, q, a, i] = dN_a/dx_i`` [1/m] ``shape=(m, p, 10, 3)``;
+        ``detJ`` [m^3 per reference volume] ``shape=(m, p)`` (6 x volume on straight tets).
+    """
+    dN = tet10_shape_gradients_ref(xi)  # (p, 10, 3)
+    x = points[cells]  # (m, 10, 3)
+    J = np.einsum("mai,par->mpir", x, dN)  # J[i, r] = dx_i/dxi_r
+    det = np.linalg.det(J)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Jinv = np.linalg.inv(J) if len(J) else J
+    grads = np.einsum("par,mpri->mpai", dN, Jinv)
+    return grads, det
+
+
+def tet10_stiffness(
+    points: np.ndarray, cells: np.ndarray, material: Material, check: bool = True
+) -> np.ndarray:
+    """Element stiffness of quadratic tets [N/m] ``shape=(m, 30, 30)``, DOF ``3 a + i``.
+
+    4-point degree-2 quadrature (module docstring). Raises ``RunFailure`` naming the first
+    element with a non-positive Jacobian at a quadrature point when ``check`` is set.
+    """
+    grads, det = tet10_gradients(points, cells)
+    if check:
+        bad = np.flatnonzero(~(det.min(axis=1) > 0.0)) if len(det) else np.array([], int)
+        if bad.size:
+            e = int(bad[0])
+            raise RunFailure(
+                f"element {e} has a non-positive Jacobian {det[e].min():.3e} "
+                f"({bad.size} inverted or degenerate elements)"
+            )
+    lam, mu = material.lame()
+    sg = grads * np.sqrt(np.abs(det) * QUAD4_WEIGHTS)[:, :, None, None]
+    return stiffness_from_gradients(sg, lam, mu)
