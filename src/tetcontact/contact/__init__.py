@@ -1,1 +1,25 @@
-"""contact stage of the tetcontact pipeline."""
+"""contact stage of the tetcontact pipeline: rigid target, detection (paper eq. 11),
+projection onto the target surface."""
+
+from tetcontact.contact.detect import Collisions, find_collision_nodes, penetration_depth
+from tetcontact.contact.geometry import (
+    barycentric,
+    closest_point_on_triangles,
+    tet_volume_sum_test,
+    volume_criterion_inside,
+)
+from tetcontact.contact.project import Projection, project_to_surface
+from tetcontact.contact.target import RigidTarget
+
+__all__ = [
+    "Collisions",
+    "Projection",
+    "RigidTarget",
+    "barycentric",
+    "closest_point_on_triangles",
+    "find_collision_nodes",
+    "penetration_depth",
+    "project_to_surface",
+    "tet_volume_sum_test",
+    "volume_criterion_inside",
+]

@@ -1,0 +1,131 @@
+"""Projection onto the target surface (paper section 3.2): where a collision node goes.
+
+The closest point on the target's boundary triangles is found exactly. The nearest
+triangle centroid ``c0`` at distance ``d0`` bounds the true distance: ``d <= d0``,
+because ``c0`` lies on its triangle. A triangle at distance ``<= d0`` has its centroid
+within ``d0 + R`` (``R`` the largest centroid-to-corner radius), so the triangles whose
+centroids are in that ball contain the closest one. Those candidates are tested with the
+exact point-triangle distance, all pairs at once, and reduced per point.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from tetcontact.contact.geometry import _closest_point_region
+from tetcontact.contact.search import ball_pairs
+from tetcontact.contact.target import RigidTarget
+
+__all__ = ["Projection", "project_to_surface"]
+
+
+class Projection(NamedTuple):
+    """Closest points on the target surface.
+
+    Attributes:
+        points: Closest points [m] ``shape=(k, 3)``.
+        normals: Unit outward normal of the target surface at each closest point
+            ``shape=(k, 3)``: the face normal where the point is interior to a face;
+            at an edge or vertex the direction from the closest point to the query point,
+            flipped to point out of the target for points inside; at zero distance on an
+            edge or vertex the interpolated area-weighted node normal.
+        signed_distance: Distance to the surface [m] ``shape=(k,)``, negative inside.
+        triangle: Index of the boundary triangle holding the closest point ``(k,)``.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    signed_distance: np.ndarray
+    triangle: np.ndarray
+
+
+def project_to_surface(
+    target: RigidTarget, x: np.ndarray, inside: np.ndarray | None = None
+) -> Projection:
+    """Exact closest point of each point on the target's boundary triangles.
+
+    Args:
+        target: The rigid target.
+        x: Query points [m] ``shape=(k, 3)``.
+        inside: Optional ``shape=(k,)`` bool, which points are inside the target (e.g.
+            from :func:`~tetcontact.contact.detect.find_collision_nodes`, eq. 11). When
+            omitted the sign comes from the pseudonormal test: the sign of
+            ``(x - p) . n`` with ``n`` the face normal, the edge normal (sum of the two
+            face normals) or the angle-weighted vertex normal of the closest feature,
+            which is exact for a closed, outward-oriented surface.
+
+    Returns:
+        :class:`Projection`.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    k = x.shape[0]
+    if k == 0:
+        z = np.empty((0, 3))
+        return Projection(z, z.copy(), np.empty(0), np.empty(0, np.int64))
+    tgt = target
+    d0, _ = tgt.tri_tree.query(x, k=1)
+    bound = d0 + tgt.tri_radius * (1.0 + 1e-9) + 1e-12 * tgt.tri_radius
+    qi, ti = ball_pairs(tgt.tri_tree, x, bound, k0=16)
+
+    tri = tgt.triangles[ti]
+    pts = tgt.points
+    q, d2, region = _closest_point_region(x[qi], pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]])
+    # Per point: the smallest squared distance; ties broken by the lower triangle index.
+    order = np.lexsort((ti, d2, qi))
+    starts = np.flatnonzero(np.r_[True, qi[order][1:] != qi[order][:-1]])
+    best = order[starts]
+    # qi is grouped and covers every point (the nearest centroid's triangle always is a
+    # candidate), so best[i] belongs to point i.
+    tri_id = ti[best]
+    cp = q[best]
+    reg = region[best]
+    dist = np.sqrt(d2[best])
+    diff = x - cp
+
+    # Pseudonormal of the closest feature, for the sign.
+    f = tgt.triangles[tri_id]
+    pseudo = tgt.face_normals[tri_id].copy()
+    for r, slot in ((1, 0), (2, 1), (3, 2)):
+        m = reg == r
+        pseudo[m] = tgt.vertex_pseudonormals[f[m, slot]]
+    for r, edge in ((4, 0), (5, 1), (6, 2)):
+        m = reg == r
+        pseudo[m] = tgt.edge_pseudonormals[tri_id[m], edge]
+    if inside is None:
+        is_inside = np.einsum("ij,ij->i", diff, pseudo) < 0.0
+    else:
+        is_inside = np.asarray(inside, dtype=bool)
+    signed = np.where(is_inside, -dist, dist)
+
+    normals = tgt.face_normals[tri_id].copy()
+    scale = tgt.tri_radius
+    off_face = reg != 0
+    far = off_face & (dist > 1e-12 * scale)
+    sign = np.where(is_inside, -1.0, 1.0)
+    normals[far] = diff[far] * (sign[far] / dist[far])[:, None]
+    near = off_face & ~far
+    if near.any():
+        # At the feature itself: interpolate the node normals with the triangle's
+        # barycentric weights of the closest point.
+        a, b, c = pts[f[near, 0]], pts[f[near, 1]], pts[f[near, 2]]
+        w = _triangle_weights(cp[near], a, b, c)
+        nn = tgt.node_normals
+        v = w[:, :1] * nn[f[near, 0]] + w[:, 1:2] * nn[f[near, 1]] + w[:, 2:] * nn[f[near, 2]]
+        normals[near] = v / np.linalg.norm(v, axis=1)[:, None]
+    return Projection(cp, normals, signed, tri_id.astype(np.int64))
+
+
+def _triangle_weights(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Barycentric weights ``(k, 3)`` of points lying on triangles abc."""
+    v0, v1, v2 = b - a, c - a, p - a
+    d00 = np.einsum("ij,ij->i", v0, v0)
+    d01 = np.einsum("ij,ij->i", v0, v1)
+    d11 = np.einsum("ij,ij->i", v1, v1)
+    d20 = np.einsum("ij,ij->i", v2, v0)
+    d21 = np.einsum("ij,ij->i", v2, v1)
+    den = d00 * d11 - d01 * d01
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    return np.stack([1.0 - v - w, v, w], axis=1)

@@ -1,0 +1,206 @@
+"""The rigid, fixed target body: everything the detection and projection reuse each step.
+
+The target never moves or deforms, so its geometry is precomputed once: corner tets,
+boundary triangles with outward normals, node and edge normals, the surface layer of
+elements, and KD-trees over tet and triangle centroids.
+
+A tet10 target is reduced to its corner tets (4 nodes) and corner triangles: the target
+is rigid and only its geometry matters, and straight facets through the corner nodes are
+the same piecewise-linear surface the paper's criterion (eq. 11, a corner-volume test)
+sees. The mid-edge nodes are ignored.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from tetcontact.errors import InputError
+from tetcontact.mesh.tetmesh import TetMesh
+
+__all__ = ["RigidTarget"]
+
+# Faces of a tet (corner indices), each oriented so that its right-hand normal points
+# away from the opposite corner for a positively oriented tet.
+_TET_FACES = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int64)
+
+
+def _private_boundary(corners: np.ndarray) -> np.ndarray:
+    """Boundary triangles of a tet4 cell array (faces belonging to one tet only)."""
+    faces = corners[:, _TET_FACES].reshape(-1, 3)
+    key = np.sort(faces, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    return faces[counts[inverse.ravel()] == 1]
+
+
+def _boundary_faces(corners: np.ndarray) -> np.ndarray:
+    try:
+        from tetcontact.mesh.boundary import extract_boundary
+    except ImportError:  # mesh.boundary not available: use the local extraction
+        return _private_boundary(corners)
+    return np.asarray(extract_boundary(corners), dtype=np.int64)[:, :3]
+
+
+def _face_owners(corners: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Owning tet of each boundary face and the local index (0-3) of its opposite corner."""
+    n = int(corners.max()) + 1
+    all_faces = np.sort(corners[:, _TET_FACES].reshape(-1, 3), axis=1)
+    all_key = (all_faces[:, 0] * n + all_faces[:, 1]) * n + all_faces[:, 2]
+    fs = np.sort(faces, axis=1)
+    f_key = (fs[:, 0] * n + fs[:, 1]) * n + fs[:, 2]
+    order = np.argsort(all_key, kind="stable")
+    pos = np.searchsorted(all_key[order], f_key)
+    pos = np.minimum(pos, order.size - 1)
+    hit = order[pos]
+    if not np.array_equal(all_key[hit], f_key):
+        raise InputError("target mesh: a boundary face is not a face of any tet")
+    return hit // 4, hit % 4
+
+
+class RigidTarget:
+    """Precomputed geometry of the rigid target body.
+
+    Attributes:
+        points: Node coordinates [m] ``shape=(n, 3)`` (all nodes of the mesh).
+        tets: Corner tets ``shape=(m, 4)`` int64.
+        tet_centroids: ``shape=(m, 3)`` [m]; ``tet_radius`` [m] the largest
+            centroid-to-corner distance over all tets, so that a point inside tet ``e``
+            lies within ``tet_radius`` of its centroid.
+        tet_tree: ``cKDTree`` of ``tet_centroids``.
+        triangles: Boundary corner triangles ``shape=(f, 3)`` int64, right-hand normal
+            outward.
+        face_normals: Outward unit normals ``shape=(f, 3)``; ``face_areas`` ``(f,)`` [m^2].
+        face_owner: Tet owning each boundary triangle ``shape=(f,)``.
+        boundary_nodes: Sorted corner nodes on the boundary ``shape=(b,)``.
+        node_normals: Area-weighted unit normals ``shape=(n, 3)`` (zero off the boundary);
+            used as the projection normal where the closest point is a vertex or edge
+            point at zero distance.
+        vertex_pseudonormals: Angle-weighted normals ``shape=(n, 3)`` (Baerentzen-Aanaes);
+            ``edge_pseudonormals`` ``shape=(f, 3, 3)``, the sum of the two face normals at
+            edges ab, bc, ca of each triangle. Used for the inside/outside sign of the
+            signed distance: exact for a closed, consistently oriented surface.
+        tri_centroids: ``shape=(f, 3)``; ``tri_radius`` [m] the largest
+            centroid-to-corner distance; ``tri_tree`` the ``cKDTree`` of the centroids.
+        layer_tets: Surface-layer tets, those with at least one boundary node, ``(l,)``.
+        layer_tree: ``cKDTree`` of the layer tets' centroids; ``layer_radius`` as
+            ``tet_radius`` over the layer tets.
+        layer_thickness: Thickness of the surface layer [m]: the minimum over boundary
+            triangles of the height of the owning tet over that triangle,
+            ``3 V / A``. A displacement per step smaller than this cannot carry a node
+            through the layer tet under a boundary face (paper section 3.2).
+        bbox: ``shape=(2, 3)`` [m], lower and upper corners of the target's nodes.
+    """
+
+    def __init__(self, mesh: TetMesh) -> None:
+        points = np.ascontiguousarray(mesh.points, dtype=np.float64)
+        cells = np.asarray(mesh.cells, dtype=np.int64)
+        if points.ndim != 2 or points.shape[1] != 3 or cells.ndim != 2 or cells.shape[0] == 0:
+            raise InputError(
+                f"target mesh: expected points (n, 3) and cells (m, 4|10), got "
+                f"{points.shape} and {cells.shape}"
+            )
+        if cells.shape[1] not in (4, 10):
+            raise InputError(f"target mesh: cells must have 4 or 10 nodes, got {cells.shape[1]}")
+        tets = np.ascontiguousarray(cells[:, :4])
+        self.points = points
+        self.tets = tets
+        corners = points[tets]
+        self.tet_centroids = corners.mean(axis=1)
+        self.tet_radius = float(
+            np.sqrt(((corners - self.tet_centroids[:, None]) ** 2).sum(-1).max())
+        )
+        self.tet_tree = cKDTree(self.tet_centroids)
+        # Axis-aligned boxes of the tets, for a cheap filter before eq. (11).
+        self.tet_lower = corners.min(axis=1)
+        self.tet_upper = corners.max(axis=1)
+        self.bbox = np.stack([points[np.unique(tets)].min(0), points[np.unique(tets)].max(0)])
+
+        faces = _boundary_faces(tets)
+        owner, opposite_local = _face_owners(tets, faces)
+        # Orient every face outward: away from the opposite corner of its owner.
+        a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
+        opp = points[tets[owner, opposite_local]]
+        cross = np.cross(b - a, c - a)
+        flip = np.einsum("ij,ij->i", cross, opp - a) > 0
+        faces[flip] = faces[flip][:, [0, 2, 1]]
+        cross[flip] *= -1.0
+        area2 = np.linalg.norm(cross, axis=1)
+        self.triangles = faces
+        self.face_owner = owner
+        self.face_areas = 0.5 * area2
+        self.face_normals = cross / area2[:, None]
+        self.boundary_nodes = np.unique(faces)
+
+        self._compute_node_normals()
+        self._compute_edge_pseudonormals()
+
+        tri = points[faces]
+        self.tri_centroids = tri.mean(axis=1)
+        self.tri_radius = float(
+            np.sqrt(((tri - self.tri_centroids[:, None]) ** 2).sum(-1).max())
+        )
+        self.tri_tree = cKDTree(self.tri_centroids)
+
+        on_boundary = np.zeros(points.shape[0], dtype=bool)
+        on_boundary[self.boundary_nodes] = True
+        self.layer_tets = np.flatnonzero(on_boundary[tets].any(axis=1))
+        lc = corners[self.layer_tets]
+        self.layer_tree = cKDTree(self.tet_centroids[self.layer_tets])
+        self.layer_radius = float(
+            np.sqrt(((lc - self.tet_centroids[self.layer_tets, None]) ** 2).sum(-1).max())
+        )
+
+        d = corners[owner]
+        vol6 = np.abs(np.einsum("ij,ij->i", np.cross(d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]),
+                                d[:, 3] - d[:, 0]))
+        # h = 3 V / A = (6 V) / (2 A)
+        self.layer_thickness = float((vol6 / area2).min())
+
+    @property
+    def n_tets(self) -> int:
+        return int(self.tets.shape[0])
+
+    @property
+    def n_triangles(self) -> int:
+        return int(self.triangles.shape[0])
+
+    def _compute_node_normals(self) -> None:
+        n = self.points.shape[0]
+        f = self.triangles
+        weighted = self.face_normals * self.face_areas[:, None]
+        acc = np.zeros((n, 3))
+        for j in range(3):  # three corner slots, not a loop over nodes
+            np.add.at(acc, f[:, j], weighted)
+        self.node_normals = _normalize_rows(acc)
+
+        # Angle-weighted pseudonormals: the sign of (x - p) . n at a vertex is then exact.
+        p = self.points[f]
+        acc = np.zeros((n, 3))
+        for j in range(3):
+            e1 = p[:, (j + 1) % 3] - p[:, j]
+            e2 = p[:, (j + 2) % 3] - p[:, j]
+            cosang = np.einsum("ij,ij->i", e1, e2) / (
+                np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+            )
+            ang = np.arccos(np.clip(cosang, -1.0, 1.0))
+            np.add.at(acc, f[:, j], self.face_normals * ang[:, None])
+        self.vertex_pseudonormals = _normalize_rows(acc)
+
+    def _compute_edge_pseudonormals(self) -> None:
+        f = self.triangles
+        nf = f.shape[0]
+        edges = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1).reshape(-1, 2)
+        key = np.sort(edges, axis=1)
+        _, inverse = np.unique(key, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        acc = np.zeros((int(inverse.max()) + 1, 3))
+        np.add.at(acc, inverse, np.repeat(self.face_normals, 3, axis=0))
+        self.edge_pseudonormals = _normalize_rows(acc)[inverse].reshape(nf, 3, 3)
+
+
+def _normalize_rows(v: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=1)
+    out = np.zeros_like(v)
+    ok = norm > 0
+    out[ok] = v[ok] / norm[ok, None]
+    return out
