@@ -1,0 +1,158 @@
+"""Reading Gmsh .msh files (2.2 and 4.1, ASCII and binary) into a TetMesh via meshio.
+
+Gmsh itself is never imported here, so reading works without Gmsh's system libraries.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from tetcontact.errors import InputError
+from tetcontact.mesh.boundary import orient_like_boundary
+from tetcontact.mesh.checks import orient_and_check
+from tetcontact.mesh.tetmesh import TetMesh
+
+__all__ = ["read_msh"]
+
+_TOPO_DIM = {
+    "vertex": 0,
+    "line": 1,
+    "line3": 1,
+    "triangle": 2,
+    "triangle6": 2,
+    "quad": 2,
+    "quad8": 2,
+    "quad9": 2,
+    "tetra": 3,
+    "tetra10": 3,
+    "hexahedron": 3,
+    "wedge": 3,
+    "pyramid": 3,
+}
+# meshio stores tetra10 in VTK order (mid-edge 8 = (1,3), 9 = (2,3)); Gmsh order swaps them.
+_MESHIO_TO_GMSH_TET10 = np.array([0, 1, 2, 3, 4, 5, 6, 7, 9, 8])
+
+
+def _read_raw(path: Path):
+    import meshio
+
+    sink = io.StringIO()
+    logger = logging.getLogger("meshio")
+    old_level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        with (
+            warnings.catch_warnings(),
+            contextlib.redirect_stdout(sink),
+            contextlib.redirect_stderr(sink),
+        ):
+            warnings.simplefilter("ignore")
+            return meshio.read(str(path), file_format="gmsh")
+    except Exception as exc:  # meshio raises many types (ReadError, ValueError, struct...)
+        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(
+            f"cannot read mesh file {str(path)!r}: not a valid Gmsh .msh file ({detail})"
+        ) from None
+    finally:
+        logger.setLevel(old_level)
+
+
+def _physical_names(field_data) -> dict[tuple[int, int], str]:
+    names: dict[tuple[int, int], str] = {}
+    for name, value in field_data.items():
+        value = np.asarray(value).ravel()
+        if value.size >= 2:
+            names[(int(value[1]), int(value[0]))] = str(name)
+    return names
+
+
+def read_msh(path) -> TetMesh:
+    """Read a tetrahedral mesh from a Gmsh .msh file.
+
+    Only tetra/tetra10 cells form the mesh; nodes are renumbered to those used by the
+    tets (in file order). Physical groups of every dimension become ``node_groups`` (named
+    from $PhysicalNames, unnamed ones ``"tag_N"``), triangle groups also ``face_groups``
+    (reoriented outward where they lie on the boundary). Tets are reoriented to positive
+    volume by ``orient_and_check``.
+
+    Args:
+        path: The .msh file.
+
+    Returns:
+        TetMesh with node order as in the file.
+
+    Raises:
+        InputError: missing/unreadable/corrupt file, no tetrahedra, mixed tet4/tet10,
+            non-finite coordinates or degenerate tets (one line naming the file).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"mesh file {str(path)!r} does not exist")
+    raw = _read_raw(path)
+    where = f"in {str(path)!r}"
+    points = np.asarray(raw.points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] not in (2, 3):
+        raise InputError(f"mesh file {str(path)!r} has no usable node coordinates")
+    if points.shape[1] == 2:
+        points = np.column_stack([points, np.zeros(len(points))])
+    names = _physical_names(raw.field_data)
+    physical = raw.cell_data.get("gmsh:physical")
+
+    tet_blocks = []
+    grouped: list[tuple[int, int, str, np.ndarray]] = []  # (dim, tag, type, connectivity)
+    for i, block in enumerate(raw.cells):
+        data = np.asarray(block.data, dtype=np.int64)
+        if block.type == "tetra10":
+            data = data[:, _MESHIO_TO_GMSH_TET10]
+        if block.type in ("tetra", "tetra10"):
+            tet_blocks.append((block.type, data))
+        dim = _TOPO_DIM.get(block.type)
+        if dim is None or physical is None:
+            continue
+        tags = np.asarray(physical[i], dtype=np.int64).ravel()
+        for tag in np.unique(tags):
+            if tag > 0:
+                grouped.append((dim, int(tag), block.type, data[tags == tag]))
+
+    if not tet_blocks:
+        raise InputError(f"mesh file {str(path)!r} contains no tetrahedra")
+    kinds = {kind for kind, _ in tet_blocks}
+    if len(kinds) > 1:
+        raise InputError(f"mesh file {str(path)!r} mixes tet4 and tet10 elements")
+    tets = np.concatenate([data for _, data in tet_blocks])
+    if tets.min() < 0 or tets.max() >= len(points):
+        raise InputError(f"mesh file {str(path)!r} has elements referring to missing nodes")
+    used = np.unique(tets)
+    index = np.full(len(points), -1, dtype=np.int64)
+    index[used] = np.arange(used.size)
+    points = points[used]
+    try:
+        cells = orient_and_check(points, index[tets])
+    except InputError as exc:
+        raise InputError(f"{exc} {where}") from None
+
+    node_groups: dict[str, list[np.ndarray]] = {}
+    face_groups: dict[str, list[np.ndarray]] = {}
+    face_width = 3 if cells.shape[1] == 4 else 6
+    for dim, tag, kind, data in grouped:
+        name = names.get((dim, tag), f"tag_{tag}")
+        data = data[(data >= 0).all(axis=1) & (data < len(index)).all(axis=1)]
+        mapped = index[data]
+        nodes = mapped[mapped >= 0]
+        node_groups.setdefault(name, []).append(nodes.ravel())
+        if kind in ("triangle", "triangle6") and mapped.shape[1] == face_width:
+            face_groups.setdefault(name, []).append(mapped[(mapped >= 0).all(axis=1)])
+    return TetMesh(
+        points=points,
+        cells=cells,
+        node_groups={k: np.unique(np.concatenate(v)) for k, v in node_groups.items()},
+        face_groups={
+            k: orient_like_boundary(cells, np.concatenate(v)) for k, v in face_groups.items()
+        },
+    )

@@ -1,0 +1,129 @@
+"""Element checks: signed volumes, orientation repair, degeneracy detection, shape quality."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tetcontact.errors import InputError
+
+__all__ = ["tet_volumes", "orient_and_check", "tet_quality", "REORIENT_PERMUTATION"]
+
+#: Node permutation that swaps corners 1 and 2 of a tet10 (Gmsh order) and moves the
+#: mid-edge nodes with them: new edges (0,1),(1,2),(2,0),(0,3),(2,3),(1,3) are the old
+#: edges (0,2),(2,1),(1,0),(0,3),(1,3),(2,3).  Its first four entries serve tet4.
+REORIENT_PERMUTATION = np.array([0, 2, 1, 3, 6, 5, 4, 7, 9, 8], dtype=np.int64)
+
+#: Relative tolerance below which |V| counts as zero: |V| <= ZERO_VOLUME_RTOL * mean |V|.
+ZERO_VOLUME_RTOL = 1e-12
+
+
+def tet_volumes(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Signed volumes of the corner tetrahedra.
+
+    V = det[x1 - x0, x2 - x0, x3 - x0] / 6, positive when corners 1, 2, 3 seen from
+    corner 0 follow the right-hand rule.
+
+    Args:
+        points: Node coordinates [m] ``shape=(n, 3)``.
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)``; only the corners are used.
+
+    Returns:
+        Signed volumes [m^3] ``shape=(m,)``.
+    """
+    x = np.asarray(points, dtype=np.float64)[np.asarray(cells)[:, :4]]
+    d = x[:, 1:4, :] - x[:, :1, :]
+    return np.einsum("ij,ij->i", d[:, 0], np.cross(d[:, 1], d[:, 2])) / 6.0
+
+
+def orient_and_check(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Return ``cells`` with every tet positively oriented; reject broken input.
+
+    Negatively oriented tets get corners 1 and 2 swapped (and, for tet10, the mid-edge
+    nodes permuted with them, see ``REORIENT_PERMUTATION``).
+
+    Args:
+        points: Node coordinates [m] ``shape=(n, 3)``.
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int.
+
+    Returns:
+        A new int64 array of the same shape, positively oriented.
+
+    Raises:
+        InputError: no cells, bad shape, node index out of range, a node with non-finite
+            coordinates, or an element whose |V| <= 1e-12 * mean |V|; the message names
+            the first offending element.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    cells = np.asarray(cells)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise InputError(f"points must have shape (n, 3), got {points.shape}")
+    if cells.ndim != 2 or cells.shape[1] not in (4, 10):
+        raise InputError(f"cells must have shape (m, 4) or (m, 10), got {cells.shape}")
+    if cells.shape[0] == 0:
+        raise InputError("mesh has no tetrahedra")
+    cells = cells.astype(np.int64, copy=True)
+    out_of_range = (cells < 0) | (cells >= points.shape[0])
+    if out_of_range.any():
+        e = int(np.argmax(out_of_range.any(axis=1)))
+        raise InputError(
+            f"element {e} refers to node {int(cells[e][out_of_range[e]][0])}, "
+            f"but there are only {points.shape[0]} nodes"
+        )
+    bad_point = ~np.isfinite(points).all(axis=1)
+    if bad_point.any():
+        bad_elem = bad_point[cells].any(axis=1)
+        if bad_elem.any():
+            e = int(np.argmax(bad_elem))
+            node = int(cells[e][bad_point[cells[e]]][0])
+            raise InputError(f"element {e} has non-finite coordinates (node {node})")
+    vol = tet_volumes(points, cells)
+    mean_abs = float(np.mean(np.abs(vol)))
+    zero = np.abs(vol) <= ZERO_VOLUME_RTOL * mean_abs
+    if zero.any():
+        e = int(np.argmax(zero))
+        raise InputError(
+            f"element {e} has zero volume ({vol[e]:.3e} m^3, mean |V| {mean_abs:.3e} m^3)"
+        )
+    negative = vol < 0
+    if negative.any():
+        perm = REORIENT_PERMUTATION[: cells.shape[1]]
+        cells[negative] = cells[negative][:, perm]
+    return cells
+
+
+def tet_quality(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Shape quality q = 3 r / R of each corner tetrahedron.
+
+    r is the inscribed radius (r = 3 |V| / total face area), R the circumscribed radius
+    from the edge-length formula R = sqrt((aA+bB+cC)(aA+bB-cC)(aA-bB+cC)(-aA+bB+cC)) /
+    (24 |V|), with (a, A), (b, B), (c, C) the lengths of opposite edge pairs. q = 1 for
+    the regular tetrahedron and q -> 0 for a degenerate one (q = 0 for |V| = 0).
+
+    Args:
+        points: Node coordinates [m] ``shape=(n, 3)``.
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)``.
+
+    Returns:
+        Quality in [0, 1] ``shape=(m,)``.
+    """
+    x = np.asarray(points, dtype=np.float64)[np.asarray(cells)[:, :4]]
+    d = x[:, 1:4, :] - x[:, :1, :]
+    vol = np.abs(np.einsum("ij,ij->i", d[:, 0], np.cross(d[:, 1], d[:, 2]))) / 6.0
+
+    def length(i: int, j: int) -> np.ndarray:
+        return np.linalg.norm(x[:, i] - x[:, j], axis=1)
+
+    def area(i: int, j: int, k: int) -> np.ndarray:
+        return 0.5 * np.linalg.norm(np.cross(x[:, j] - x[:, i], x[:, k] - x[:, i]), axis=1)
+
+    total_area = area(1, 2, 3) + area(0, 2, 3) + area(0, 1, 3) + area(0, 1, 2)
+    p1 = length(0, 1) * length(2, 3)
+    p2 = length(0, 2) * length(1, 3)
+    p3 = length(0, 3) * length(1, 2)
+    prod = (p1 + p2 + p3) * (p1 + p2 - p3) * (p1 - p2 + p3) * (-p1 + p2 + p3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r_in = 3.0 * vol / total_area
+        r_circ = np.sqrt(np.maximum(prod, 0.0)) / (24.0 * vol)
+        q = 3.0 * r_in / r_circ
+    q = np.where(vol > 0, q, 0.0)
+    return np.clip(np.nan_to_num(q, nan=0.0), 0.0, 1.0)

@@ -1,0 +1,515 @@
+"""Tetrahedral meshes of simple solids through the Gmsh Python API (OpenCASCADE kernel).
+
+Gmsh is imported lazily (``gmsh_api()``) so that reading meshes never needs it. Every
+generator runs Gmsh single-threaded with a fixed seed and the Delaunay 3D algorithm, so
+the same parameters and Gmsh version give the same mesh. The element size is governed by
+one background field only (the Mesh.MeshSizeFromPoints / FromCurvature /
+ExtendFromBoundary sources are switched off): ``size`` everywhere, or with a
+``Refinement`` a Distance + Threshold field that is ``refine.size`` within
+``refine.radius`` of ``refine.point`` and grows linearly to ``size`` over a further
+``2 * (size - refine.size)``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import re
+from collections.abc import Iterator
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from tetcontact.errors import InputError, MissingDependencyError
+from tetcontact.mesh.boundary import orient_like_boundary
+from tetcontact.mesh.checks import orient_and_check
+from tetcontact.mesh.tetmesh import TetMesh
+
+__all__ = [
+    "Refinement",
+    "gmsh_api",
+    "generate_sphere",
+    "generate_hemisphere",
+    "generate_box",
+    "generate_cylinder",
+    "generate_cached",
+    "write_msh",
+    "cache_dir",
+    "SHAPES",
+]
+
+# Shared libraries the gmsh wheel links against, and the Debian packages providing them.
+_DEBIAN_PACKAGES = {
+    "libGLU": "libglu1-mesa",
+    "libXcursor": "libxcursor1",
+    "libXft": "libxft2",
+    "libXinerama": "libxinerama1",
+    "libGL": "libgl1",
+    "libX11": "libx11-6",
+    "libXrender": "libxrender1",
+    "libXext": "libxext6",
+    "libXfixes": "libxfixes3",
+    "libfontconfig": "libfontconfig1",
+    "libgomp": "libgomp1",
+}
+_ALL_PACKAGES = "libglu1-mesa libxcursor1 libxft2 libxinerama1 libgl1"
+
+_TET_TYPE = {1: 4, 2: 11}  # Gmsh element type codes: tet4, tet10
+_TRI_TYPE = {1: 2, 2: 9}  # tri3, tri6
+_VERTEX_TYPE = 15
+
+
+class Refinement(NamedTuple):
+    """Local mesh refinement: element size ``size`` [m] within ``radius`` [m] of ``point``."""
+
+    point: tuple[float, float, float]
+    radius: float
+    size: float
+
+
+def _missing_library_message(exc: BaseException) -> str:
+    text = str(exc)
+    libs = sorted(set(re.findall(r"(lib[A-Za-z0-9_+\-]+)\.so[.0-9]*", text)))
+    if not libs:
+        if isinstance(exc, ModuleNotFoundError):
+            return (
+                "mesh generation needs the gmsh Python package, which is not installed "
+                "(pip install gmsh)"
+            )
+        return f"mesh generation needs gmsh, which failed to load: {text.splitlines()[0]}"
+    found = [_DEBIAN_PACKAGES[k] for k in _DEBIAN_PACKAGES if any(lib == k for lib in libs)]
+    packages = " ".join(dict.fromkeys(found)) if found else _ALL_PACKAGES
+    return (
+        f"mesh generation needs gmsh, which cannot load the shared libraries "
+        f"{', '.join(lib + '.so' for lib in libs)}; install them, e.g. on Debian/Ubuntu: "
+        f"apt-get install {packages} (full set: {_ALL_PACKAGES})"
+    )
+
+
+def gmsh_api():
+    """Import and return the ``gmsh`` module.
+
+    Raises:
+        MissingDependencyError: gmsh is not installed or its shared libraries are missing
+            (the one-line message names them and the Debian packages to install).
+    """
+    try:
+        import gmsh
+    except (OSError, ImportError) as exc:
+        raise MissingDependencyError(_missing_library_message(exc)) from None
+    return gmsh
+
+
+@contextlib.contextmanager
+def _session() -> Iterator:
+    gmsh = gmsh_api()
+    gmsh.initialize(readConfigFiles=False, interruptible=False)
+    try:
+        opt = gmsh.option.setNumber
+        opt("General.Terminal", 0)
+        opt("General.Verbosity", 1)
+        opt("General.NumThreads", 1)
+        opt("Mesh.MaxNumThreads1D", 1)
+        opt("Mesh.MaxNumThreads2D", 1)
+        opt("Mesh.MaxNumThreads3D", 1)
+        opt("Mesh.RandomSeed", 1)
+        opt("Mesh.Algorithm", 6)  # Frontal-Delaunay 2D
+        opt("Mesh.Algorithm3D", 1)  # Delaunay 3D (deterministic single-threaded)
+        opt("Mesh.MeshSizeFromPoints", 0)
+        opt("Mesh.MeshSizeFromCurvature", 0)
+        opt("Mesh.MeshSizeExtendFromBoundary", 0)
+        opt("Mesh.HighOrderOptimize", 0)
+        opt("Mesh.SecondOrderLinear", 0)  # mid-edge nodes on the true (curved) geometry
+        gmsh.model.add("tetcontact")
+        yield gmsh
+    finally:
+        gmsh.finalize()
+
+
+def _vec3(value, what: str) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be 3 numbers, got {value!r}") from None
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise InputError(f"{what} must be 3 finite numbers, got {value!r}")
+    return v
+
+
+def _positive(value, what: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be a number, got {value!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise InputError(f"{what} must be > 0, got {value!r}")
+    return v
+
+
+def _check_common(size, order, refine) -> tuple[float, int, Refinement | None]:
+    size = _positive(size, "size")
+    if order not in (1, 2):
+        raise InputError(f"order must be 1 or 2, got {order!r}")
+    if refine is not None:
+        if not isinstance(refine, Refinement):
+            refine = Refinement(*refine)
+        refine = Refinement(
+            tuple(_vec3(refine.point, "refine.point")),
+            _positive(refine.radius, "refine.radius"),
+            _positive(refine.size, "refine.size"),
+        )
+    return size, int(order), refine
+
+
+def _set_size_field(gmsh, size: float, refine: Refinement | None) -> None:
+    field = gmsh.model.mesh.field
+    const = field.add("MathEval")
+    field.setString(const, "F", repr(size))
+    fields = [const]
+    small = size
+    if refine is not None:
+        point = gmsh.model.occ.addPoint(*refine.point)
+        gmsh.model.occ.synchronize()
+        dist = field.add("Distance")
+        field.setNumbers(dist, "PointsList", [point])
+        thr = field.add("Threshold")
+        field.setNumber(thr, "InField", dist)
+        field.setNumber(thr, "SizeMin", refine.size)
+        field.setNumber(thr, "SizeMax", size)
+        field.setNumber(thr, "DistMin", refine.radius)
+        field.setNumber(thr, "DistMax", refine.radius + 2.0 * abs(size - refine.size))
+        fields.append(thr)
+        small = min(size, refine.size)
+    both = field.add("Min")
+    field.setNumbers(both, "FieldsList", fields)
+    field.setAsBackgroundMesh(both)
+    gmsh.option.setNumber("Mesh.MeshSizeMin", 0.0)
+    gmsh.option.setNumber("Mesh.MeshSizeMax", max(size, small))
+
+
+def _mesh_and_extract(gmsh, order: int, groups: dict[str, tuple[int, list[int]]]) -> TetMesh:
+    """Add physical groups, mesh in 3D at ``order`` and convert to a TetMesh."""
+    for name, (dim, tags) in groups.items():
+        gmsh.model.addPhysicalGroup(dim, tags, name=name)
+    gmsh.model.mesh.generate(3)
+    if order == 2:
+        gmsh.model.mesh.setOrder(2)
+    return _extract(gmsh, order)
+
+
+def _extract(gmsh, order: int) -> TetMesh:
+    node_tags, coords, _ = gmsh.model.mesh.getNodes()
+    node_tags = np.asarray(node_tags, dtype=np.int64)
+    by_tag = np.zeros((node_tags.max() + 1, 3))
+    by_tag[node_tags] = np.asarray(coords).reshape(-1, 3)
+    _, tet_nodes = gmsh.model.mesh.getElementsByType(_TET_TYPE[order])
+    tets = np.asarray(tet_nodes, dtype=np.int64).reshape(-1, 4 if order == 1 else 10)
+    used = np.unique(tets)
+    index = np.full(by_tag.shape[0], -1, dtype=np.int64)
+    index[used] = np.arange(used.size)
+    points = by_tag[used]
+    cells = orient_and_check(points, index[tets])
+
+    node_groups: dict[str, np.ndarray] = {}
+    face_groups: dict[str, np.ndarray] = {}
+    width = 3 if order == 1 else 6
+    for dim, ptag in gmsh.model.getPhysicalGroups():
+        name = gmsh.model.getPhysicalName(dim, ptag) or f"tag_{ptag}"
+        nodes, _ = gmsh.model.mesh.getNodesForPhysicalGroup(dim, ptag)
+        mapped = index[np.asarray(nodes, dtype=np.int64)]
+        node_groups[name] = np.unique(mapped[mapped >= 0])
+        if dim == 2:
+            tris = [
+                np.asarray(gmsh.model.mesh.getElementsByType(_TRI_TYPE[order], tag)[1])
+                for tag in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)
+            ]
+            faces = index[np.concatenate(tris).astype(np.int64).reshape(-1, width)]
+            face_groups[name] = orient_like_boundary(cells, faces[(faces >= 0).all(axis=1)])
+    return TetMesh(points, cells, node_groups, face_groups)
+
+
+def _surface_centers(gmsh, volume_tag: int) -> dict[int, np.ndarray]:
+    surfaces = gmsh.model.getBoundary([(3, volume_tag)], oriented=False)
+    return {tag: np.asarray(gmsh.model.occ.getCenterOfMass(2, tag)) for _, tag in surfaces}
+
+
+def generate_sphere(center=(0.0, 0.0, 0.0), radius=1.0, size=0.1, order=1, refine=None) -> TetMesh:
+    """Tet mesh of a ball.
+
+    Args:
+        center: Centre [m] ``shape=(3,)``.
+        radius: Radius [m].
+        size: Target element size [m].
+        order: 1 (tet4) or 2 (tet10, mid-edge nodes on the sphere).
+        refine: Optional ``Refinement``.
+
+    Returns:
+        TetMesh with groups ``"surface"`` (the sphere) and ``"volume"``.
+    """
+    c = _vec3(center, "center")
+    radius = _positive(radius, "radius")
+    size, order, refine = _check_common(size, order, refine)
+    with _session() as gmsh:
+        vol = gmsh.model.occ.addSphere(*c, radius)
+        gmsh.model.occ.synchronize()
+        surfaces = list(_surface_centers(gmsh, vol))
+        _set_size_field(gmsh, size, refine)
+        groups = {"surface": (2, surfaces), "volume": (3, [vol])}
+        return _mesh_and_extract(gmsh, order, groups)
+
+
+def _rotation_from_z(axis: np.ndarray) -> tuple[np.ndarray, float]:
+    """Axis and angle [rad] of the rotation taking +z onto the unit vector ``axis``."""
+    z = np.array([0.0, 0.0, 1.0])
+    cross = np.cross(z, axis)
+    s = np.linalg.norm(cross)
+    if s < 1e-14:
+        return np.array([1.0, 0.0, 0.0]), (0.0 if axis[2] > 0 else np.pi)
+    return cross / s, float(np.arctan2(s, axis[2]))
+
+
+def _unit_axis(axis) -> tuple[np.ndarray, float]:
+    a = _vec3(axis, "axis")
+    length = float(np.linalg.norm(a))
+    if length == 0:
+        raise InputError("axis must be a non-zero vector")
+    return a / length, length
+
+
+def generate_hemisphere(
+    center=(0.0, 0.0, 0.0), radius=1.0, axis=(0.0, 0.0, 1.0), size=0.1, order=1, refine=None
+) -> TetMesh:
+    """Tet mesh of a half ball.
+
+    Args:
+        center: Centre of the flat face [m] ``shape=(3,)``.
+        radius: Radius [m].
+        axis: Direction from the flat face to the pole ``shape=(3,)`` (normalized here).
+        size: Target element size [m].
+        order: 1 or 2.
+        refine: Optional ``Refinement``.
+
+    Returns:
+        TetMesh with groups ``"flat"`` (outward normal ``-axis``), ``"curved"``, ``"volume"``.
+    """
+    c = _vec3(center, "center")
+    radius = _positive(radius, "radius")
+    unit, _ = _unit_axis(axis)
+    size, order, refine = _check_common(size, order, refine)
+    with _session() as gmsh:
+        occ = gmsh.model.occ
+        vol = occ.addSphere(0.0, 0.0, 0.0, radius, angle1=0.0, angle2=np.pi / 2)
+        rot_axis, angle = _rotation_from_z(unit)
+        if angle != 0.0:
+            occ.rotate([(3, vol)], 0.0, 0.0, 0.0, *rot_axis, angle)
+        occ.translate([(3, vol)], *c)
+        occ.synchronize()
+        flat, curved = [], []
+        for tag, com in _surface_centers(gmsh, vol).items():
+            (flat if abs(np.dot(com - c, unit)) < 0.25 * radius else curved).append(tag)
+        _set_size_field(gmsh, size, refine)
+        groups = {"flat": (2, flat), "curved": (2, curved), "volume": (3, [vol])}
+        return _mesh_and_extract(gmsh, order, groups)
+
+
+def generate_box(
+    lower=(0.0, 0.0, 0.0), upper=(1.0, 1.0, 1.0), size=0.1, order=1, refine=None
+) -> TetMesh:
+    """Tet mesh of the axis-aligned box ``lower <= x <= upper`` [m].
+
+    Returns:
+        TetMesh with face groups ``xmin, xmax, ymin, ymax, zmin, zmax`` and ``"volume"``.
+    """
+    lo = _vec3(lower, "lower")
+    hi = _vec3(upper, "upper")
+    if not (hi > lo).all():
+        raise InputError(f"upper {hi.tolist()} must exceed lower {lo.tolist()} in x, y and z")
+    size, order, refine = _check_common(size, order, refine)
+    tol = 1e-6 * float(np.max(hi - lo))
+    with _session() as gmsh:
+        vol = gmsh.model.occ.addBox(*lo, *(hi - lo))
+        gmsh.model.occ.synchronize()
+        groups: dict[str, tuple[int, list[int]]] = {}
+        for tag, com in _surface_centers(gmsh, vol).items():
+            for k, axis_name in enumerate("xyz"):
+                if abs(com[k] - lo[k]) < tol:
+                    groups[f"{axis_name}min"] = (2, [tag])
+                elif abs(com[k] - hi[k]) < tol:
+                    groups[f"{axis_name}max"] = (2, [tag])
+        order_names = [f"{a}{e}" for a in "xyz" for e in ("min", "max")]
+        groups = {name: groups[name] for name in order_names if name in groups}
+        groups["volume"] = (3, [vol])
+        _set_size_field(gmsh, size, refine)
+        return _mesh_and_extract(gmsh, order, groups)
+
+
+def generate_cylinder(
+    base=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), radius=1.0, size=0.1, order=1, refine=None
+) -> TetMesh:
+    """Tet mesh of a circular cylinder.
+
+    Args:
+        base: Centre of the bottom face [m] ``shape=(3,)``.
+        axis: Vector from the bottom centre to the top centre [m] (its length is the height).
+        radius: Radius [m].
+
+    Returns:
+        TetMesh with groups ``bottom``, ``top``, ``side`` and ``"volume"``.
+    """
+    b = _vec3(base, "base")
+    unit, height = _unit_axis(axis)
+    radius = _positive(radius, "radius")
+    size, order, refine = _check_common(size, order, refine)
+    with _session() as gmsh:
+        vol = gmsh.model.occ.addCylinder(*b, *(unit * height), radius)
+        gmsh.model.occ.synchronize()
+        bottom, top, side = [], [], []
+        for tag, com in _surface_centers(gmsh, vol).items():
+            t = float(np.dot(com - b, unit)) / height
+            (bottom if t < 0.25 else top if t > 0.75 else side).append(tag)
+        _set_size_field(gmsh, size, refine)
+        groups = {"bottom": (2, bottom), "top": (2, top), "side": (2, side), "volume": (3, [vol])}
+        return _mesh_and_extract(gmsh, order, groups)
+
+
+SHAPES = {
+    "sphere": generate_sphere,
+    "hemisphere": generate_hemisphere,
+    "box": generate_box,
+    "cylinder": generate_cylinder,
+}
+
+
+def write_msh(mesh: TetMesh, path, version: str = "4.1", binary: bool = True) -> None:
+    """Write ``mesh`` as a Gmsh .msh file (through the Gmsh API, as a discrete model).
+
+    Face groups become 2D physical groups of triangles; a node group equal to the node
+    set of all tets (``"volume"`` preferred) becomes the 3D physical group of the tets
+    (named ``"volume"`` when there is none: msh 2.2 keeps only elements of physical
+    groups, so a mesh without groups reads back with a ``"volume"`` group); any other
+    node group that is not a face group is written as vertex elements in a 0D
+    physical group. ``read_msh`` reads all of these back.
+
+    Args:
+        mesh: The mesh.
+        path: Output file; must end in ``.msh``.
+        version: ``"4.1"`` or ``"2.2"``.
+        binary: Binary (True, coordinates bit-exact) or ASCII file (Gmsh prints 16
+            significant digits, so coordinates come back within ~1 ulp).
+    """
+    version = str(version)
+    if version not in ("4.1", "2.2"):
+        raise InputError(f"msh version must be 4.1 or 2.2, got {version!r}")
+    path = Path(path)
+    if path.suffix != ".msh":
+        raise InputError(f"mesh file name must end in .msh, got {str(path)!r}")
+    order = mesh.order
+    n = mesh.n_points
+    all_nodes = np.arange(n)
+    tet_nodes = np.unique(mesh.cells)
+    with _session() as gmsh:
+        model = gmsh.model
+        vol = model.addDiscreteEntity(3)
+        model.mesh.addNodes(3, vol, np.arange(1, n + 1), mesh.points.ravel())
+        model.mesh.addElementsByType(vol, _TET_TYPE[order], [], (mesh.cells + 1).ravel())
+        volume_names = [
+            name
+            for name, nodes in mesh.node_groups.items()
+            if name not in mesh.face_groups
+            and nodes.size == tet_nodes.size
+            and np.array_equal(nodes, tet_nodes)
+        ]
+        volume_names.sort(key=lambda name: name != "volume")
+        # Msh 2.2 stores only elements of physical groups, so the tets always get one.
+        volume_names = volume_names or ["volume"]
+        model.addPhysicalGroup(3, [vol], name=volume_names[0])
+        for name, faces in mesh.face_groups.items():
+            faces = np.asarray(faces, dtype=np.int64)
+            surface = model.addDiscreteEntity(2)
+            tri_type = _TRI_TYPE[1 if faces.shape[1] == 3 else 2]
+            model.mesh.addElementsByType(surface, tri_type, [], (faces + 1).ravel())
+            model.addPhysicalGroup(2, [surface], name=name)
+        for name, nodes in mesh.node_groups.items():
+            if name in mesh.face_groups or name == volume_names[0]:
+                continue
+            nodes = np.intersect1d(np.asarray(nodes, dtype=np.int64), all_nodes)
+            if nodes.size == 0:
+                continue
+            point = model.addDiscreteEntity(0)
+            model.mesh.addElementsByType(point, _VERTEX_TYPE, [], nodes + 1)
+            model.addPhysicalGroup(0, [point], name=name)
+        gmsh.option.setNumber("Mesh.MshFileVersion", float(version))
+        gmsh.option.setNumber("Mesh.Binary", 1 if binary else 0)
+        gmsh.option.setNumber("Mesh.SaveAll", 0)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        gmsh.write(str(path))
+
+
+def cache_dir() -> Path:
+    """Mesh cache folder: ``$TETCONTACT_CACHE`` or ``~/.cache/tetcontact/meshes``."""
+    env = os.environ.get("TETCONTACT_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "tetcontact" / "meshes"
+
+
+def _jsonable(value):
+    if isinstance(value, Refinement):
+        return {
+            "point": [float(x) for x in value.point],
+            "radius": float(value.radius),
+            "size": float(value.size),
+        }
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return float(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    return value
+
+
+def _gmsh_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("gmsh")
+    except PackageNotFoundError:
+        return str(getattr(gmsh_api(), "__version__", "unknown"))
+
+
+def generate_cached(shape: str, **params) -> TetMesh:
+    """``SHAPES[shape](**params)``, cached as .msh by the SHA-256 of the parameters.
+
+    The key covers the shape, the parameters and the Gmsh version; the file is written
+    atomically (temporary file + ``os.replace``) under ``cache_dir()``.
+    """
+    from tetcontact.io.msh import read_msh
+
+    if shape not in SHAPES:
+        raise InputError(f"unknown shape {shape!r}; choose one of {', '.join(SHAPES)}")
+    if params.get("refine") is not None and not isinstance(params["refine"], Refinement):
+        params["refine"] = Refinement(*params["refine"])
+    key = json.dumps(
+        {"shape": shape, "params": _jsonable(params), "gmsh": _gmsh_version(), "format": 1},
+        sort_keys=True,
+    )
+    digest = hashlib.sha256(key.encode()).hexdigest()
+    folder = cache_dir()
+    path = folder / f"{shape}-{digest[:32]}.msh"
+    if path.exists():
+        try:
+            return read_msh(path)
+        except InputError:
+            pass  # a damaged cache entry is regenerated below
+    mesh = SHAPES[shape](**params)
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / f".{path.stem}.{os.getpid()}.tmp.msh"
+    try:
+        write_msh(mesh, tmp, version="4.1", binary=True)
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+    return read_msh(path)
