@@ -14,7 +14,7 @@ from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.checks import tet_volumes
 from tetcontact.mesh.tetmesh import TetMesh
 
-__all__ = ["SourceBody", "StepResult", "Timers", "contact_area", "check_inversion"]
+__all__ = ["mean_edge_length", "SourceBody", "StepResult", "Timers", "contact_area", "check_inversion"]
 
 
 class Timers:
@@ -55,10 +55,14 @@ class SourceBody:
         b = compute_boundary(self.mesh)
         self.surface_nodes = b.nodes
         self.surface_tris = b.faces[:, :3]
-        c = self.mesh.cells[:, :4]
-        p = self.mesh.points
-        e = np.linalg.norm(p[c[:, [1, 2, 0, 3, 3, 3]]] - p[c[:, [0, 1, 2, 0, 1, 2]]], axis=2)
-        self.h = float(e.mean())
+        self.h = mean_edge_length(self.mesh.points, self.mesh.cells)
+
+
+def mean_edge_length(points: np.ndarray, cells: np.ndarray) -> float:
+    """Mean corner-edge length [m] of tetrahedra ``cells (m, 4|10)``: the element size."""
+    c = cells[:, :4]
+    e = np.linalg.norm(points[c[:, [1, 2, 0, 3, 3, 3]]] - points[c[:, [0, 1, 2, 0, 1, 2]]], axis=2)
+    return float(e.mean())
 
 
 @dataclass

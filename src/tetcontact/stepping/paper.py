@@ -35,6 +35,7 @@ from tetcontact.fem.material import Material
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.stepping.common import (
+    mean_edge_length,
     SourceBody,
     StepResult,
     Timers,
@@ -78,7 +79,7 @@ class PaperStepper:
         self.assembler = StiffnessAssembler(mesh.cells, mesh.n_points)
         self.solver = DirichletSolver(solver)
         # penetration tolerance: 1e-6 of the element size (issue contract)
-        self.pen_tol = 1e-6 * min(source.h, target.h)
+        self.pen_tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
         # free nodes for collisions: a fully driven node keeps its prescribed motion
         counts = np.bincount(driven.dofs // 3, minlength=self.n)
         self._candidates = source.surface_nodes[counts[source.surface_nodes] < 3]

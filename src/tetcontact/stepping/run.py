@@ -18,7 +18,7 @@ from tetcontact.errors import InputError, RunFailure, TetcontactError
 from tetcontact.fem.material import Material
 from tetcontact.io.results import ResultWriter, snapshot_label
 from tetcontact.scenario import Scenario
-from tetcontact.stepping.common import SourceBody, StepResult, Timers
+from tetcontact.stepping.common import SourceBody, StepResult, Timers, mean_edge_length
 from tetcontact.stepping.setup import (
     build_driven,
     build_mesh,
@@ -94,7 +94,7 @@ def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> No
 
     surf = source.surface_nodes
     depth = penetration_depth(target, source.mesh.points[surf])
-    tol = 1e-6 * min(source.h, target.h)
+    tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
     if depth.size and depth.max() > tol:
         i = int(np.argmax(depth))
         p = source.mesh.points[surf[i]]
@@ -204,7 +204,7 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
                    "surface_nodes": int(source.surface_nodes.size),
                    "element_size": source.h},
         "target": {"nodes": target_mesh.n_points, "elements": target_mesh.n_cells,
-                   "layer_thickness": target.layer_thickness, "element_size": target.h},
+                   "layer_thickness": target.layer_thickness, "element_size": mean_edge_length(target.points, target.tets)},
         "steps": run.steps, "dt": run.dt,
     }
 
@@ -300,7 +300,7 @@ def _figures(writer: ResultWriter, t: float, target, source: SourceBody, points:
     from tetcontact.io.figures import plot_section, plot_state
 
     label = snapshot_label(t)
-    plot_state(writer.figures / f"state_{label}.png", target.points, target.surface_tris,
+    plot_state(writer.figures / f"state_{label}.png", target.points, target.triangles,
                points, source.surface_tris, umag, title=f"t = {t:g} s")
     plot_section(writer.figures / f"section_{label}.png", points, source.mesh.cells[:, :4],
                  von_mises, target.points, target.tets, title=f"section z = 0, t = {t:g} s")
