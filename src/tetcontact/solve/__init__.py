@@ -1,1 +1,13 @@
-"""solve stage of the tetcontact pipeline."""
+"""solve stage of the tetcontact pipeline: linear solver backends, Dirichlet solves."""
+
+from tetcontact.solve.base import available_backends, choose_backend, make_solver
+from tetcontact.solve.dirichlet import DirichletSolver, SolveResult, solve_dirichlet
+
+__all__ = [
+    "available_backends",
+    "choose_backend",
+    "make_solver",
+    "DirichletSolver",
+    "SolveResult",
+    "solve_dirichlet",
+]

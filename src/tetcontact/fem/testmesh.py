@@ -1,0 +1,65 @@
+"""Small analytic meshes for tests and benchmarks (no Gmsh needed)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tetcontact.fem.tet10 import TET10_EDGES
+
+__all__ = ["box_tets", "add_midedge_nodes"]
+
+# Kuhn split of the unit cube into 6 positively oriented tets around the 0-7 diagonal.
+_CUBE_TETS = np.array(
+    [[0, 1, 3, 7], [0, 3, 2, 7], [0, 2, 6, 7], [0, 6, 4, 7], [0, 4, 5, 7], [0, 5, 1, 7]]
+)
+
+
+def box_tets(
+    n: int,
+    lower: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    upper: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    jitter: float = 0.0,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Structured box of ``n^3`` cubes, 6 tets each; interior nodes jittered.
+
+    Args:
+        n: Cubes per side. lower, upper: Box corners [m].
+        jitter: Random interior-node shift as a fraction of the cube size (< 0.25 keeps
+            all tets positive); boundary nodes stay on their faces (moved in-plane).
+        seed: Random seed.
+
+    Returns:
+        ``(points (n+1)^3 x 3 [m], cells (6 n^3, 4))``.
+    """
+    t = np.linspace(0.0, 1.0, n + 1)
+    X, Y, Z = np.meshgrid(t, t, t, indexing="ij")
+    P = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    if jitter:
+        rng = np.random.default_rng(seed)
+        d = rng.uniform(-jitter, jitter, P.shape) / n
+        on_face = (P <= 0.0) | (P >= 1.0)
+        d[on_face] = 0.0  # keep boundary nodes on their faces
+        P = P + d
+    lo, hi = np.asarray(lower, float), np.asarray(upper, float)
+    P = lo + P * (hi - lo)
+    idx = np.arange((n + 1) ** 3).reshape(n + 1, n + 1, n + 1)
+    i, j, k = np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij")
+    i, j, k = i.ravel(), j.ravel(), k.ravel()
+    corners = np.stack(
+        [idx[i + a, j + b, k + c] for c in (0, 1) for b in (0, 1) for a in (0, 1)], axis=1
+    )  # local corner number a + 2 b + 4 c
+    cells = corners[:, _CUBE_TETS].reshape(-1, 4)
+    return P, cells.astype(np.int64)
+
+
+def add_midedge_nodes(points: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tet4 -> tet10 with straight edges (Gmsh order), shared mid-edge nodes.
+
+    Returns ``(points (n + n_edges, 3), cells (m, 10))``.
+    """
+    e = np.sort(cells[:, TET10_EDGES].reshape(-1, 2), axis=1)
+    uniq, inv = np.unique(e, axis=0, return_inverse=True)
+    mid = 0.5 * (points[uniq[:, 0]] + points[uniq[:, 1]])
+    new = len(points) + inv.reshape(len(cells), 6)
+    return np.vstack([points, mid]), np.hstack([cells, new]).astype(np.int64)

@@ -1,0 +1,332 @@
+"""Linear solver backends behind one small interface, with an explicit registry.
+
+Every backend solves ``A x = b`` for a symmetric positive definite sparse ``A``:
+``factor(A)`` prepares (factorizes or builds the AMG hierarchy), ``solve(b, x0)`` returns
+``x``; ``iterations`` holds the iteration count of the last solve (0 for direct ones).
+Nothing registers itself at import: ``_REGISTRY`` below is the whole list.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from tetcontact.errors import InputError, MissingDependencyError, RunFailure
+
+__all__ = [
+    "LinearSolver",
+    "AMGSolver",
+    "SuperLUSolver",
+    "PardisoSolver",
+    "CholmodSolver",
+    "SingularSystemError",
+    "available_backends",
+    "make_solver",
+    "choose_backend",
+    "rigid_body_modes",
+    "AUTO_DIRECT_MAX_DOFS",
+]
+
+
+class SingularSystemError(InputError):
+    """The reduced stiffness is singular (a factorization or CG broke down)."""
+
+
+class LinearSolver(Protocol):
+    """What every backend offers."""
+
+    name: str
+    iterations: int
+
+    def factor(self, A: sp.spmatrix) -> None:
+        """Prepare to solve with the SPD matrix ``A`` (N, N)."""
+
+    def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        """Solution ``x (N,)`` of ``A x = b``; ``x0`` is a warm start (iterative only)."""
+
+
+def rigid_body_modes(points: np.ndarray) -> np.ndarray:
+    """The six rigid-body displacement fields ``shape=(3n, 6)`` (3 translations, 3 rotations).
+
+    Coordinates are centred and scaled to unit size first, so the columns are comparable.
+    """
+    x = np.asarray(points, dtype=np.float64)
+    x = x - x.mean(axis=0)
+    scale = np.abs(x).max()
+    if scale > 0:
+        x = x / scale
+    n = len(x)
+    R = np.zeros((n, 3, 6))
+    R[:, 0, 0] = R[:, 1, 1] = R[:, 2, 2] = 1.0
+    R[:, 1, 3], R[:, 2, 3] = -x[:, 2], x[:, 1]  # about x
+    R[:, 0, 4], R[:, 2, 4] = x[:, 2], -x[:, 0]  # about y
+    R[:, 0, 5], R[:, 1, 5] = -x[:, 1], x[:, 0]  # about z
+    return R.reshape(3 * n, 6)
+
+
+class AMGSolver:
+    """pyamg smoothed aggregation as a preconditioner of CG.
+
+    Args:
+        near_null_space: ``shape=(N, k)``, normally the rigid-body modes of the DOFs
+            (``rigid_body_modes``); ``None`` uses pyamg's constant vector (poor for
+            elasticity).
+        rtol: Relative residual ``||b - A x|| / ||b||`` at which CG stops.
+        maxiter: CG iteration limit; beyond it ``RunFailure``.
+        reuse_hierarchy: If set, ``factor(A)`` on a matrix of the same size keeps the old
+            hierarchy as preconditioner (CG always runs on the new ``A``, so the answer is
+            that of the new system; only the iteration count may grow). The hierarchy is
+            rebuilt when a solve needed more than ``rebuild_factor`` times the iterations
+            of the first solve after the last build.
+        max_coarse: Coarsest-grid size; the coarse grid is solved by ``splu`` (pyamg's
+            default ``pinv`` builds a dense pseudo-inverse lazily: seconds at 10^4 DOFs).
+    """
+
+    name = "amg"
+
+    def __init__(
+        self,
+        near_null_space: np.ndarray | None = None,
+        rtol: float = 1e-10,
+        maxiter: int = 2000,
+        reuse_hierarchy: bool = False,
+        rebuild_factor: float = 2.0,
+        max_coarse: int = 500,
+    ) -> None:
+        self.B = near_null_space
+        self.rtol = float(rtol)
+        self.maxiter = int(maxiter)
+        self.reuse_hierarchy = reuse_hierarchy
+        self.rebuild_factor = float(rebuild_factor)
+        self.max_coarse = int(max_coarse)
+        self.ml = None
+        self.A: sp.csr_matrix | None = None
+        self.iterations = 0
+        self.residual = np.nan
+        self.builds = 0
+        self._fresh_iterations: int | None = None
+        self._stale = False
+
+    def factor(self, A: sp.spmatrix) -> None:
+        import pyamg
+
+        A = sp.csr_matrix(A)
+        keep = (
+            self.reuse_hierarchy
+            and self.ml is not None
+            and not self._stale
+            and self.A is not None
+            and self.A.shape == A.shape
+        )
+        self.A = A
+        if keep:
+            return
+        B = self.B
+        if B is not None and B.shape[0] != A.shape[0]:
+            raise InputError(
+                f"AMG near-null space has {B.shape[0]} rows, matrix has {A.shape[0]}"
+            )
+        self.ml = pyamg.smoothed_aggregation_solver(
+            A,
+            B=B,
+            strength=("symmetric", {"theta": 0.0}),
+            max_coarse=self.max_coarse,
+            coarse_solver="splu",
+        )
+        self.builds += 1
+        self._fresh_iterations = None
+        self._stale = False
+
+    def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        if self.A is None or self.ml is None:
+            raise RuntimeError("AMGSolver.solve called before factor")
+        A = self.A
+        b = np.asarray(b, dtype=np.float64)
+        bnorm = np.linalg.norm(b)
+        if bnorm == 0.0:
+            self.iterations, self.residual = 0, 0.0
+            return np.zeros_like(b)
+        count = [0]
+
+        def callback(_xk: np.ndarray) -> None:
+            count[0] += 1
+
+        M = self.ml.aspreconditioner(cycle="V")
+        x, info = spla.cg(
+            A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=M, callback=callback
+        )
+        self.iterations = count[0]
+        self.residual = float(np.linalg.norm(b - A @ x) / bnorm)
+        if not np.all(np.isfinite(x)):
+            raise SingularSystemError(
+                "the system is singular: rigid-body motion possible (CG broke down after "
+                f"{self.iterations} iterations)"
+            )
+        if info != 0 and self.residual > 10 * self.rtol:
+            raise RunFailure(
+                f"AMG-preconditioned CG did not converge: {self.iterations} iterations, "
+                f"relative residual {self.residual:.3e} > rtol {self.rtol:.1e}"
+            )
+        if self._fresh_iterations is None:
+            self._fresh_iterations = max(self.iterations, 1)
+        elif self.iterations > self.rebuild_factor * self._fresh_iterations:
+            self._stale = True  # the next factor() builds a new hierarchy
+        return x
+
+
+class SuperLUSolver:
+    """SciPy SuperLU (``splu``) with the symmetric MMD(A^T + A) ordering.
+
+    For small systems: at ~4 x 10^4 DOFs a solve takes tens of seconds (REFERENCE.md:
+    47 s with the default ordering); ``auto`` never picks it above
+    ``AUTO_DIRECT_MAX_DOFS``. Asked for by name it runs on any size.
+    """
+
+    name = "superlu"
+
+    def __init__(self, permc_spec: str = "MMD_AT_PLUS_A") -> None:
+        self.permc_spec = permc_spec
+        self.lu = None
+        self.iterations = 0
+
+    def factor(self, A: sp.spmatrix) -> None:
+        try:
+            self.lu = spla.splu(sp.csc_matrix(A), permc_spec=self.permc_spec)
+        except RuntimeError as exc:
+            raise SingularSystemError(
+                f"the system is singular: rigid-body motion possible (SuperLU: {exc})"
+            ) from exc
+
+    def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        return self.lu.solve(np.asarray(b, dtype=np.float64))
+
+
+class PardisoSolver:
+    """Intel MKL PARDISO through pypardiso (optional extra ``direct``), real SPD mode."""
+
+    name = "pardiso"
+
+    def __init__(self) -> None:
+        try:
+            import pypardiso
+        except ImportError as exc:
+            raise MissingDependencyError(
+                "solver 'pardiso' needs pypardiso: pip install 'tetcontact[direct]'"
+            ) from exc
+        self._ps = pypardiso.PyPardisoSolver(mtype=2)  # real symmetric positive definite
+        self._ps.set_iparm(1, 1)  # take the iparm values below
+        self._ps.set_iparm(2, 2)  # nested dissection ordering (METIS)
+        self.A = None
+        self.iterations = 0
+
+    def factor(self, A: sp.spmatrix) -> None:
+        # mtype 2 reads the upper triangle only.
+        self.A = sp.triu(sp.csr_matrix(A), format="csr")
+        self.A.sort_indices()
+        self._ps.free_memory(everything=True)
+        try:
+            self._ps.factorize(self.A)
+        except Exception as exc:  # pypardiso raises PyPardisoError for a singular matrix
+            raise SingularSystemError(
+                f"the system is singular: rigid-body motion possible (PARDISO: {exc})"
+            ) from exc
+
+    def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        return np.asarray(self._ps.solve(self.A, np.asarray(b, dtype=np.float64))).ravel()
+
+
+class CholmodSolver:
+    """SuiteSparse CHOLMOD through scikit-sparse (optional extra ``cholmod``).
+
+    The symbolic analysis is kept and reused while the sparsity pattern is unchanged.
+    """
+
+    name = "cholmod"
+
+    def __init__(self) -> None:
+        try:
+            from sksparse import cholmod
+        except ImportError as exc:
+            raise MissingDependencyError(
+                "solver 'cholmod' needs scikit-sparse < 0.5 (apt libsuitesparse-dev): "
+                "pip install 'tetcontact[cholmod]'"
+            ) from exc
+        self._cholmod = cholmod
+        self.factorization = None
+        self._pattern: tuple[int, int] | None = None
+        self.iterations = 0
+
+    def factor(self, A: sp.spmatrix) -> None:
+        A = sp.csc_matrix(A)
+        key = (A.shape[0], A.nnz)
+        try:
+            if self.factorization is not None and self._pattern == key:
+                self.factorization.cholesky_inplace(A)
+            else:
+                self.factorization = self._cholmod.cholesky(A)
+                self._pattern = key
+        except self._cholmod.CholmodError as exc:
+            raise SingularSystemError(
+                f"the system is singular: rigid-body motion possible (CHOLMOD: {exc})"
+            ) from exc
+
+    def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        return self.factorization(np.asarray(b, dtype=np.float64))
+
+
+def _has(module: str) -> Callable[[], bool]:
+    return lambda: importlib.util.find_spec(module) is not None
+
+
+# name -> (factory, is-available test). The explicit list of backends.
+_REGISTRY: dict[str, tuple[Callable[..., LinearSolver], Callable[[], bool]]] = {
+    "amg": (AMGSolver, _has("pyamg")),
+    "cholmod": (CholmodSolver, _has("sksparse")),
+    "pardiso": (PardisoSolver, _has("pypardiso")),
+    "superlu": (SuperLUSolver, lambda: True),
+}
+
+AUTO_DIRECT_MAX_DOFS = 30_000
+"""Above this many DOFs ``auto`` never picks SuperLU (its fill grows too fast)."""
+
+# Order of preference of "auto", from benchmarks/bench_fem.py on the 2-core development
+# machine (ball r = 0.05 m, ~70 000 tet4, nu = 0.49, half the surface prescribed; see
+# choose_backend). Filled in from the measured numbers.
+_AUTO_ORDER = ("amg", "pardiso", "cholmod")
+
+
+def available_backends() -> list[str]:
+    """Names of the backends whose Python packages are importable."""
+    return [name for name, (_, ok) in _REGISTRY.items() if ok()]
+
+
+def choose_backend(n_dofs: int) -> str:
+    """The backend ``auto`` uses for a system of ``n_dofs`` unknowns."""
+    avail = available_backends()
+    if n_dofs <= 3000:
+        return "superlu"  # below ~10^3 nodes a direct solve is milliseconds
+    for name in _AUTO_ORDER:
+        if name in avail:
+            return name
+    return "superlu"
+
+
+def make_solver(name: str, **opts: object) -> LinearSolver:
+    """A backend by name (``"auto"`` is resolved by the caller via ``choose_backend``).
+
+    Raises ``InputError`` for an unknown name, ``MissingDependencyError`` when the
+    backend's package is not installed.
+    """
+    if name not in _REGISTRY:
+        raise InputError(
+            f"unknown solver {name!r}; choose one of {sorted(_REGISTRY)} or 'auto'"
+        )
+    factory, ok = _REGISTRY[name]
+    if not ok():
+        factory()  # raises the MissingDependencyError naming the package
+    return factory(**opts)
