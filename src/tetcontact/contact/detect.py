@@ -67,9 +67,11 @@ def find_collision_nodes(
         margin: Inflation of the target's bounding box in the pre-selection [m]. The
             result does not depend on it (the narrow phase is exact); a positive margin
             only keeps more candidates.
-        layer_only: Test only the surface-layer tets (tets with a boundary node). Exact
-            for nodes that moved less than the layer thickness from outside the target
-            (paper section 3.2); nodes deeper inside are not reported.
+        layer_only: Test only the surface-layer tets (tets with a boundary node): reports
+            exactly the nodes inside some layer tet. A node that entered the target by
+            less than the layer thickness normally is in one (paper section 3.2), but a
+            mesh can have non-layer tets closer to the surface than that; the default
+            tests every tet.
         rtol: Relative tolerance of eq. (11), see ``geometry.DEFAULT_RTOL``.
 
     Returns:
