@@ -40,7 +40,7 @@ _MESHIO_TO_GMSH_TET10 = np.array([0, 1, 2, 3, 4, 5, 6, 7, 9, 8])
 
 
 def _read_raw(path: Path):
-    import meshio
+    import meshio.gmsh
 
     sink = io.StringIO()
     logger = logging.getLogger("meshio")
@@ -53,9 +53,12 @@ def _read_raw(path: Path):
             contextlib.redirect_stderr(sink),
         ):
             warnings.simplefilter("ignore")
-            return meshio.read(str(path), file_format="gmsh")
-    except Exception as exc:  # meshio raises many types (ReadError, ValueError, struct...)
-        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            return meshio.gmsh.read(str(path))
+    # meshio raises many types (ReadError, ValueError, struct.error, ...) and its generic
+    # reader even calls sys.exit; all of them mean "not a readable .msh file".
+    except (Exception, SystemExit) as exc:
+        text = "" if isinstance(exc, SystemExit) else str(exc).strip()
+        detail = text.splitlines()[0] if text else type(exc).__name__
         raise InputError(
             f"cannot read mesh file {str(path)!r}: not a valid Gmsh .msh file ({detail})"
         ) from None

@@ -1,0 +1,162 @@
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tetcontact.errors import InputError, MissingDependencyError
+from tetcontact.mesh import generate as gen
+from tetcontact.mesh.boundary import compute_boundary, face_normals
+from tetcontact.mesh.checks import tet_quality, tet_volumes
+from tetcontact.mesh.generate import (
+    Refinement,
+    generate_box,
+    generate_cached,
+    generate_cylinder,
+    generate_hemisphere,
+    generate_sphere,
+)
+
+MID_EDGES = [(0, 1), (1, 2), (2, 0), (0, 3), (2, 3), (1, 3)]
+
+
+def test_sphere_volume_within_facet_error():
+    radius = 1.0
+    mesh = generate_sphere(center=(0.2, 0, 0), radius=radius, size=0.25)
+    b = compute_boundary(mesh)
+    x = mesh.points[b.faces]
+    # circumradius of each boundary triangle -> sagitta of the spherical cap over it
+    a, bb, c = (np.linalg.norm(x[:, i] - x[:, j], axis=1) for i, j in [(1, 2), (2, 0), (0, 1)])
+    r_c = a * bb * c / (4 * b.areas)
+    sagitta = radius - np.sqrt(radius**2 - r_c**2)
+    exact = 4 / 3 * np.pi * radius**3
+    volume = tet_volumes(mesh.points, mesh.cells).sum()
+    # inscribed polyhedron: smaller than the ball by at most the caps (~ A s / 2 each)
+    assert 0 < exact - volume <= (b.areas * sagitta).sum()
+    assert np.allclose(np.linalg.norm(mesh.points[b.nodes] - (0.2, 0, 0), axis=1), radius)
+
+
+def test_tet10_sphere_places_boundary_mid_edge_nodes_on_the_sphere():
+    mesh = generate_sphere(radius=0.05, size=0.02, order=2)
+    b = compute_boundary(mesh)
+    assert mesh.cells.shape[1] == 10
+    assert np.allclose(np.linalg.norm(mesh.points[b.faces[:, 3:]], axis=2), 0.05, rtol=1e-6)
+
+
+def test_hemisphere_flat_group_is_planar_with_normal_minus_axis():
+    axis = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    centre = np.array([0.0, 0.5, -0.2])
+    mesh = generate_hemisphere(center=centre, radius=1.0, axis=2 * axis, size=0.3)
+    flat = mesh.face_groups["flat"]
+    normals, areas = face_normals(mesh.points, flat)
+    assert np.allclose((mesh.points[mesh.node_groups["flat"]] - centre) @ axis, 0.0, atol=1e-9)
+    assert np.allclose(normals, -axis, atol=1e-9)
+    assert np.isclose(areas.sum(), np.pi, rtol=0.05)
+    curved = mesh.points[mesh.node_groups["curved"]] - centre
+    assert np.allclose(np.linalg.norm(curved, axis=1), 1.0)
+    assert (curved @ axis > -1e-9).all()
+    assert set(mesh.face_groups) == {"flat", "curved"} and "volume" in mesh.node_groups
+
+
+def test_box_face_groups_have_outward_normals():
+    mesh = generate_box(lower=(0, 0, 0), upper=(1, 2, 3), size=0.6)
+    expected = {
+        "xmin": (-1, 0, 0), "xmax": (1, 0, 0), "ymin": (0, -1, 0),
+        "ymax": (0, 1, 0), "zmin": (0, 0, -1), "zmax": (0, 0, 1),
+    }  # fmt: skip
+    assert list(mesh.face_groups) == list(expected)
+    for name, normal in expected.items():
+        normals, _ = face_normals(mesh.points, mesh.face_groups[name])
+        assert np.allclose(normals, normal), name
+    assert np.array_equal(mesh.node_groups["volume"], np.arange(mesh.n_points))
+
+
+def test_cylinder_groups():
+    base = np.array([0.0, 0.0, 0.1])
+    axis = np.array([0.0, 0.0, 2.0])
+    mesh = generate_cylinder(base=base, axis=axis, radius=0.5, size=0.25)
+    top_normals, _ = face_normals(mesh.points, mesh.face_groups["top"])
+    bottom_normals, _ = face_normals(mesh.points, mesh.face_groups["bottom"])
+    side = mesh.points[mesh.node_groups["side"]]
+    assert np.allclose(top_normals, (0, 0, 1)) and np.allclose(bottom_normals, (0, 0, -1))
+    assert np.allclose(np.hypot(side[:, 0], side[:, 1]), 0.5)
+    assert np.isclose(mesh.points[:, 2].max(), 2.1) and np.isclose(mesh.points[:, 2].min(), 0.1)
+
+
+def test_refinement_gives_smaller_elements_near_the_point():
+    point = (0.0, 0.0, 0.0)
+    mesh = generate_box(size=0.3, refine=Refinement(point, 0.2, 0.06))
+    x = mesh.points[mesh.cells]
+    edge = np.linalg.norm(x[:, 1] - x[:, 0], axis=1)
+    distance = np.linalg.norm(x.mean(axis=1) - point, axis=1)
+    assert edge[distance < 0.15].mean() < 0.1
+    assert edge[distance > 0.8].mean() > 0.2
+
+
+def test_tet10_box_mid_edge_nodes_at_edge_midpoints():
+    mesh = generate_box(size=0.4, order=2)
+    x = mesh.points[mesh.cells]
+    for k, (i, j) in enumerate(MID_EDGES):
+        assert np.allclose(x[:, 4 + k], 0.5 * (x[:, i] + x[:, j]))
+    assert (tet_volumes(mesh.points, mesh.cells) > 0).all()
+
+
+def test_generation_is_deterministic():
+    a = generate_sphere(radius=1.0, size=0.3, refine=Refinement((0, 0, -1), 0.3, 0.1))
+    b = generate_sphere(radius=1.0, size=0.3, refine=Refinement((0, 0, -1), 0.3, 0.1))
+    assert np.array_equal(a.points, b.points) and np.array_equal(a.cells, b.cells)
+
+
+def test_generated_quality_is_positive():
+    mesh = generate_sphere(radius=1.0, size=0.3)
+    q = tet_quality(mesh.points, mesh.cells)
+    assert (q > 0).all() and (q <= 1).all()
+
+
+def test_generate_cached_writes_once_and_reads_back(tmp_path, monkeypatch):
+    monkeypatch.setenv("TETCONTACT_CACHE", str(tmp_path))
+    first = generate_cached("box", size=0.5, upper=(1, 1, 2))
+    files = list(tmp_path.glob("*.msh"))
+    second = generate_cached("box", size=0.5, upper=(1, 1, 2))
+    direct = generate_box(size=0.5, upper=(1, 1, 2))
+    assert len(files) == 1 and list(tmp_path.glob("*.msh")) == files
+    assert np.array_equal(first.points, direct.points)
+    assert np.array_equal(second.cells, direct.cells)
+    assert sorted(second.face_groups) == sorted(direct.face_groups)
+    generate_cached("box", size=0.45, upper=(1, 1, 2))
+    assert len(list(tmp_path.glob("*.msh"))) == 2
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: generate_sphere(radius=-1.0, size=0.1),
+        lambda: generate_sphere(radius=1.0, size=0.0),
+        lambda: generate_sphere(radius=1.0, size=0.5, order=3),
+        lambda: generate_box(lower=(0, 0, 0), upper=(1, 0, 1), size=0.1),
+        lambda: generate_cylinder(axis=(0, 0, 0), radius=1.0, size=0.1),
+        lambda: generate_cached("torus", size=0.1),
+    ],
+)
+def test_bad_parameters_raise_input_error(call):
+    with pytest.raises(InputError):
+        call()
+
+
+def test_missing_shared_library_message_names_packages():
+    exc = OSError("libGLU.so.1: cannot open shared object file: No such file or directory")
+    message = gen._missing_library_message(exc)
+    assert "\n" not in message
+    assert "libGLU.so" in message and "libglu1-mesa" in message
+
+
+def test_gmsh_api_turns_import_failure_into_missing_dependency(monkeypatch):
+    monkeypatch.setitem(sys.modules, "gmsh", None)
+    with pytest.raises(MissingDependencyError, match="gmsh"):
+        gen.gmsh_api()
+
+
+def test_importing_mesh_and_reader_does_not_import_gmsh():
+    code = "import sys, tetcontact.mesh, tetcontact.io.msh; print('gmsh' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
