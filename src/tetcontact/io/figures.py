@@ -49,23 +49,18 @@ def _surface_polys(points: np.ndarray, tris: np.ndarray, basis: np.ndarray,
 
 def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
                source_points: np.ndarray, source_tris: np.ndarray,
-               source_values: np.ndarray | None = None, title: str = "",
-               elev: float = 20.0, azim: float = -70.0, value_label: str = "") -> None:
-    """Both bodies' surfaces (edges drawn), the source coloured by ``source_values``.
+               contact: np.ndarray | None = None, title: str = "",
+               elev: float = 20.0, azim: float = -70.0) -> None:
+    """Both bodies' surfaces with their mesh edges; source faces in contact in red.
 
     Args:
         target_tris, source_tris: Corner triangles ``(k, 3)``.
-        source_values: One value per source node ``(n,)`` (e.g. |u| [m]), optional.
+        contact: Source nodes in contact ``(n,)`` bool, optional.
     """
     basis = _view_basis(elev, azim)
-    cmap = plt.get_cmap("viridis")
-    if source_values is not None:
-        v = source_values[source_tris].mean(axis=1)
-        vmax = float(v.max()) if v.size and v.max() > 0 else 1.0
-        src_rgb = cmap(v / vmax)[:, :3]
-    else:
-        src_rgb = (0.85, 0.45, 0.25)
-        vmax = 1.0
+    src_rgb = np.tile([0.95, 0.62, 0.3], (len(source_tris), 1))
+    if contact is not None:
+        src_rgb[contact[source_tris].all(axis=1)] = [0.85, 0.1, 0.1]
     s1, d1, c1 = _surface_polys(target_points, target_tris, basis, (0.7, 0.72, 0.78))
     s2, d2, c2 = _surface_polys(source_points, source_tris, basis, src_rgb)
     scr = np.concatenate([s1, s2])
@@ -82,9 +77,6 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
     ax.set_aspect("equal")
     ax.axis("off")
-    if source_values is not None:
-        sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, vmax * 1e3))
-        fig.colorbar(sm, ax=ax, shrink=0.7, label=value_label or "|u| [mm]")
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path)
@@ -135,7 +127,8 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
     sp, cut = section_polygons(source_points, source_tets)
     vals = values[cut] / 1e6
     top = vmax / 1e6 if vmax else (float(np.percentile(vals, 99)) if vals.size else 1.0)
-    pc = PolyCollection(sp, array=vals, cmap="inferno", edgecolors="k", linewidths=0.2)
+    pc = PolyCollection(sp, array=vals, cmap="viridis", edgecolors=(0.1, 0.1, 0.1, 0.6),
+                        linewidths=0.25)
     pc.set_clim(0, max(top, 1e-12))
     ax.add_collection(pc)
     fig.colorbar(pc, ax=ax, shrink=0.8, label=value_label)

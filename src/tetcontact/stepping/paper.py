@@ -77,7 +77,7 @@ class PaperStepper:
         mesh = source.mesh
         self.n = mesh.n_points
         self.assembler = StiffnessAssembler(mesh.cells, mesh.n_points)
-        self.solver = DirichletSolver(solver)
+        self.solver = DirichletSolver(mesh.points, solver)
         # penetration tolerance: 1e-6 of the element size (issue contract)
         self.pen_tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
         # free nodes for collisions: a fully driven node keeps its prescribed motion
@@ -155,11 +155,12 @@ class PaperStepper:
             return project_to_surface(self.target, y).points
 
     def _solve(self, K, dofs, values, x0):
-        res = self.solver.solve(K, dofs, values, points=self.x, x0=x0)
-        return res
+        with self.timers.phase("solve"):
+            return self.solver.solve(K, dofs, values, x0=x0)
 
     def _substep(self, dt: float) -> tuple[float, int]:
         K = self._assemble()
+        self.solver.set_points(self.x)
         d_dofs = self.driven.dofs
         d_vals = dt * self.driven.velocity
         solve_s = 0.0

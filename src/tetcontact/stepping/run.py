@@ -194,7 +194,7 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
                 "contact_force": zeros}, {"von_mises": np.zeros(source_mesh.n_cells)})
             if 0 in snapshots:
                 _figures(writer, 0.0, target, source, source_mesh.points,
-                         np.zeros(source_mesh.n_cells), np.zeros(source_mesh.n_points))
+                         np.zeros(source_mesh.n_cells), np.zeros(source_mesh.n_points, bool))
 
     summary: dict[str, Any] = {
         "scenario": str(scenario.path),
@@ -250,7 +250,7 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
                     rows.append(row)
                     if k in snapshots:
                         _figures(writer, snapshots[k], target, source, res.points,
-                                 res.von_mises, np.linalg.norm(res.displacement, axis=1))
+                                 res.von_mises, res.contact)
                     writer.save_state(stepper.state(), {
                         "scenario_sha256": _scenario_hash(scenario), "step": k,
                         "series": writer.series, "rows": rows, "timings": timers.as_dict()})
@@ -296,11 +296,11 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
 
 
 def _figures(writer: ResultWriter, t: float, target, source: SourceBody, points: np.ndarray,
-             von_mises: np.ndarray, umag: np.ndarray) -> None:
+             von_mises: np.ndarray, contact: np.ndarray) -> None:
     from tetcontact.io.figures import plot_section, plot_state
 
     label = snapshot_label(t)
     plot_state(writer.figures / f"state_{label}.png", target.points, target.triangles,
-               points, source.surface_tris, umag, title=f"t = {t:g} s")
+               points, source.surface_tris, contact, title=f"t = {t:g} s")
     plot_section(writer.figures / f"section_{label}.png", points, source.mesh.cells[:, :4],
                  von_mises, target.points, target.tets, title=f"section z = 0, t = {t:g} s")
