@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from tetcontact.errors import InputError
+from tetcontact.mesh.boundary import extract_boundary
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["RigidTarget"]
@@ -23,22 +24,6 @@ __all__ = ["RigidTarget"]
 # Faces of a tet (corner indices), each oriented so that its right-hand normal points
 # away from the opposite corner for a positively oriented tet.
 _TET_FACES = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int64)
-
-
-def _private_boundary(corners: np.ndarray) -> np.ndarray:
-    """Boundary triangles of a tet4 cell array (faces belonging to one tet only)."""
-    faces = corners[:, _TET_FACES].reshape(-1, 3)
-    key = np.sort(faces, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    return faces[counts[inverse.ravel()] == 1]
-
-
-def _boundary_faces(corners: np.ndarray) -> np.ndarray:
-    try:
-        from tetcontact.mesh.boundary import extract_boundary
-    except ImportError:  # mesh.boundary not available: use the local extraction
-        return _private_boundary(corners)
-    return np.asarray(extract_boundary(corners), dtype=np.int64)[:, :3]
 
 
 def _face_owners(corners: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -115,7 +100,7 @@ class RigidTarget:
         self.tet_upper = corners.max(axis=1)
         self.bbox = np.stack([points[np.unique(tets)].min(0), points[np.unique(tets)].max(0)])
 
-        faces = _boundary_faces(tets)
+        faces = np.asarray(extract_boundary(tets), dtype=np.int64)[:, :3].copy()
         owner, opposite_local = _face_owners(tets, faces)
         # Orient every face outward: away from the opposite corner of its owner.
         a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
