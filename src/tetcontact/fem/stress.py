@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from tetcontact.fem.material import Material
-from tetcontact.fem.tet4 import tet4_b_matrices, tet4_gradients
+from tetcontact.fem.tet4 import tet4_gradients
 from tetcontact.fem.tet10 import tet10_gradients
 
 __all__ = ["element_strains", "element_stresses", "von_mises", "nodal_average"]
@@ -53,14 +53,11 @@ def von_mises(stress: np.ndarray) -> np.ndarray:
     s = np.asarray(stress)
     sx, sy, sz, tyz, txz, txy = s.T
     return np.sqrt(
-        0.5 * ((sx - sy) ** 2 + (sy - sz) ** 2 + (sz - sx) ** 2)
-        + 3.0 * (tyz**2 + txz**2 + txy**2)
+        0.5 * ((sx - sy) ** 2 + (sy - sz) ** 2 + (sz - sx) ** 2) + 3.0 * (tyz**2 + txz**2 + txy**2)
     )
 
 
-def nodal_average(
-    points: np.ndarray, cells: np.ndarray, values: np.ndarray
-) -> np.ndarray:
+def nodal_average(points: np.ndarray, cells: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Volume-weighted average of per-element values at the nodes.
 
     Args:
@@ -81,5 +78,3 @@ def nodal_average(
         out[:, k] = np.bincount(idx, weights=np.repeat(w * flat[:, k], nn), minlength=len(points))
     out /= np.where(wsum > 0, wsum, 1.0)[:, None]
     return out.reshape((len(points),) + vals.shape[1:])
-
-

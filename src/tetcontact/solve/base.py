@@ -128,9 +128,7 @@ class AMGSolver:
             return
         B = self.B
         if B is not None and B.shape[0] != A.shape[0]:
-            raise InputError(
-                f"AMG near-null space has {B.shape[0]} rows, matrix has {A.shape[0]}"
-            )
+            raise InputError(f"AMG near-null space has {B.shape[0]} rows, matrix has {A.shape[0]}")
         self.ml = pyamg.smoothed_aggregation_solver(
             A,
             B=B,
@@ -295,8 +293,12 @@ AUTO_DIRECT_MAX_DOFS = 30_000
 """Above this many DOFs ``auto`` never picks SuperLU (its fill grows too fast)."""
 
 # Order of preference of "auto", from benchmarks/bench_fem.py on the 2-core development
-# machine (ball r = 0.05 m, ~70 000 tet4, nu = 0.49, half the surface prescribed; see
-# choose_backend). Filled in from the measured numbers.
+# machine (ball r = 0.05 m, 66 517 tet4, 37 278 DOFs, 32 043 free, nu = 0.49, right half
+# of the surface prescribed): amg first solve 2.4 s (setup 0.5 s + 35 CG iterations to
+# rtol 1e-10), next step on a re-assembled K with the hierarchy kept 1.3 s; pardiso
+# 1.75 s and 1.8-3.7 s per step (refactorizes every step, ~1.2 GB of MKL). AMG is a hard
+# dependency, lighter in memory and the fastest in a step loop, so it goes first;
+# CHOLMOD was not measured here (REFERENCE.md: 1.8 s, 0.9 s refactorization).
 _AUTO_ORDER = ("amg", "pardiso", "cholmod")
 
 
@@ -323,9 +325,7 @@ def make_solver(name: str, **opts: object) -> LinearSolver:
     backend's package is not installed.
     """
     if name not in _REGISTRY:
-        raise InputError(
-            f"unknown solver {name!r}; choose one of {sorted(_REGISTRY)} or 'auto'"
-        )
+        raise InputError(f"unknown solver {name!r}; choose one of {sorted(_REGISTRY)} or 'auto'")
     factory, ok = _REGISTRY[name]
     if not ok():
         factory()  # raises the MissingDependencyError naming the package

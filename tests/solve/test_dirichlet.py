@@ -1,0 +1,77 @@
+"""Dirichlet solves: backends agree, singular systems are reported, state reuse is correct."""
+
+import numpy as np
+import pytest
+
+from tetcontact.errors import InputError, MissingDependencyError
+from tetcontact.fem import Material, StiffnessAssembler, compute_reactions
+from tetcontact.fem.testmesh import box_tets
+from tetcontact.solve import DirichletSolver, available_backends, make_solver, solve_dirichlet
+
+MAT = Material(5e7, 0.49)
+
+
+def _problem(n=6):
+    p, c = box_tets(n, jitter=0.2, seed=4)
+    K = StiffnessAssembler(c, len(p)).assemble(p, MAT)
+    left = np.flatnonzero(p[:, 0] < 1e-12)
+    right = np.flatnonzero(p[:, 0] > 1 - 1e-12)
+    fixed = np.concatenate([3 * left[:, None] + np.arange(3), 3 * right[:, None] + np.arange(3)])
+    fixed = fixed.ravel()
+    vals = np.zeros(fixed.size)
+    vals[3 * len(left) :: 3] = 1e-3  # stretch in x
+    vals[3 * len(left) + 1 :: 3] = 2e-4
+    return p, c, K, fixed, vals
+
+
+@pytest.mark.parametrize("name", available_backends())
+def test_installed_backends_agree(name):
+    p, _, K, fixed, vals = _problem()
+    ref = solve_dirichlet(K, fixed, vals, points=p, solver="superlu")
+    res = solve_dirichlet(K, fixed, vals, points=p, solver=name)
+    assert res.backend == name
+    assert np.abs(res.u - ref.u).max() <= 1e-7 * np.abs(ref.u).max()
+    np.testing.assert_allclose(res.reactions, compute_reactions(K, res.u, fixed), atol=1e-9)
+    # Free DOFs are in equilibrium: (K u)_free = 0.
+    free = np.setdiff1d(np.arange(K.shape[0]), fixed)
+    assert np.abs((K @ res.u)[free]).max() <= 1e-7 * np.abs(res.reactions).max()
+
+
+@pytest.mark.parametrize("name", ["cholmod", "pardiso"])
+def test_optional_backend_missing_is_reported(name):
+    if name in available_backends():
+        pytest.skip(f"{name} is installed; its agreement is tested above")
+    with pytest.raises(MissingDependencyError, match=name):
+        make_solver(name)
+
+
+@pytest.mark.parametrize("name", ["amg", "superlu"])
+def test_singular_system_raises_clear_error(name):
+    p, _, K, _, _ = _problem(3)
+    node = 0
+    fixed = 3 * node + np.arange(3)  # one node pinned: rotations still free
+    with pytest.raises(InputError, match="rigid-body motion possible"):
+        solve_dirichlet(K, fixed, np.zeros(3), points=p, solver=name)
+
+
+def test_unknown_backend_is_input_error():
+    with pytest.raises(InputError, match="unknown solver"):
+        make_solver("magic")
+
+
+def test_reused_hierarchy_solves_the_new_matrix():
+    p, c, K, fixed, vals = _problem()
+    asm = StiffnessAssembler(c, len(p))
+    ds = DirichletSolver(p, solver="amg", reuse_hierarchy=True)
+    r1 = ds.solve(K, fixed, vals)
+    moved = p + 0.2 * r1.u.reshape(-1, 3) * 50
+    K2 = asm.assemble(moved, MAT)
+    # The constrained set changes a little too: one more node fixed.
+    extra = np.setdiff1d(np.arange(K.shape[0]), fixed)[:3]
+    fixed2, vals2 = np.concatenate([fixed, extra]), np.concatenate([vals, np.zeros(3)])
+    ds.set_points(moved)
+    r2 = ds.solve(K2, fixed2, vals2)
+    assert ds.backend.builds == 1  # the old hierarchy was reused
+    ref = solve_dirichlet(K2, fixed2, vals2, points=moved, solver="superlu")
+    assert np.abs(r2.u - ref.u).max() <= 1e-7 * np.abs(ref.u).max()
+    assert r2.iterations > 0
