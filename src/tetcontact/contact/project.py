@@ -1,11 +1,13 @@
 """Projection onto the target surface (paper section 3.2): where a collision node goes.
 
-The closest point on the target's boundary triangles is found exactly. The nearest
-triangle centroid ``c0`` at distance ``d0`` bounds the true distance: ``d <= d0``,
-because ``c0`` lies on its triangle. A triangle at distance ``<= d0`` has its centroid
-within ``d0 + R`` (``R`` the largest centroid-to-corner radius), so the triangles whose
-centroids are in that ball contain the closest one. Those candidates are tested with the
-exact point-triangle distance, all pairs at once, and reduced per point.
+The closest point on the target's boundary triangles is found exactly. The exact
+distance ``d*`` to the triangles of the few nearest centroids bounds the true distance
+from above (``d <= d*``). A triangle at distance ``<= d*`` has its centroid within
+``d* + R`` (``R`` the largest centroid-to-corner radius), so the triangles whose
+centroids are in that ball (a KD-tree range query) contain the closest one; those whose
+own bound ``|x - c_T| - r_T`` exceeds ``d*`` are dropped. The rest are tested with the
+exact point-triangle distance, all pairs at once, and reduced per point with
+``np.minimum.reduceat``.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from tetcontact.contact.geometry import _closest_point_region
+from tetcontact.contact.geometry import _closest_point_region, closest_point_on_triangles
 from tetcontact.contact.search import ball_pairs
 from tetcontact.contact.target import RigidTarget
 
@@ -65,23 +67,38 @@ def project_to_surface(
         z = np.empty((0, 3))
         return Projection(z, z.copy(), np.empty(0), np.empty(0, np.int64))
     tgt = target
-    d0, _ = tgt.tri_tree.query(x, k=1)
-    bound = d0 + tgt.tri_radius * (1.0 + 1e-9) + 1e-12 * tgt.tri_radius
-    qi, ti = ball_pairs(tgt.tri_tree, x, bound, k0=16)
+    pts = tgt.points
+    # Upper bound d* on the distance: the exact distance to the triangles of the few
+    # nearest centroids (the nearest centroid lies on its triangle, so d* <= d0).
+    n_first = min(4, tgt.n_triangles)
+    _, near = tgt.tri_tree.query(x, k=n_first)
+    near = near.reshape(k, n_first)
+    tri = tgt.triangles[near.ravel()]
+    _, d2_first = closest_point_on_triangles(
+        np.repeat(x, n_first, axis=0), pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
+    )
+    d_upper = np.sqrt(d2_first.reshape(k, n_first).min(axis=1))
+    slack = 1e-9 * tgt.tri_radius
+    # Any triangle within d* has its centroid within d* + R_max.
+    qi, ti = ball_pairs(tgt.tri_tree, x, d_upper + tgt.tri_radius * (1.0 + 1e-9) + slack)
+    # Per-triangle lower bound |x - c| - r_T: drop pairs that cannot beat d*.
+    dc = np.sqrt(((x[qi] - tgt.tri_centroids[ti]) ** 2).sum(axis=1))
+    keep = dc - tgt.tri_radii[ti] <= d_upper[qi] * (1.0 + 1e-9) + slack
+    qi, ti = qi[keep], ti[keep]
 
     tri = tgt.triangles[ti]
-    pts = tgt.points
     q, d2, region = _closest_point_region(x[qi], pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]])
-    # Per point: the smallest squared distance; ties broken by the lower triangle index.
-    order = np.lexsort((ti, d2, qi))
-    starts = np.flatnonzero(np.r_[True, qi[order][1:] != qi[order][:-1]])
-    best = order[starts]
-    # qi is grouped and covers every point (the nearest centroid's triangle always is a
-    # candidate), so best[i] belongs to point i.
-    tri_id = ti[best]
+    # qi is grouped, ascending, and covers every point (the triangle giving d* is kept).
+    starts = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1]])
+    d2_min = np.minimum.reduceat(d2, starts)
+    # Among equally close triangles take the lowest index (deterministic).
+    tie = np.where(d2 == d2_min[qi], ti, np.iinfo(np.int64).max)
+    tri_id = np.minimum.reduceat(tie, starts)
+    best = np.flatnonzero((ti == tri_id[qi]) & (d2 == d2_min[qi]))
+    best = best[np.r_[True, qi[best][1:] != qi[best][:-1]]]
     cp = q[best]
     reg = region[best]
-    dist = np.sqrt(d2[best])
+    dist = np.sqrt(d2_min)
     diff = x - cp
 
     # Pseudonormal of the closest feature, for the sign.

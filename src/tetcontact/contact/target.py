@@ -64,8 +64,9 @@ class RigidTarget:
             ``edge_pseudonormals`` ``shape=(f, 3, 3)``, the sum of the two face normals at
             edges ab, bc, ca of each triangle. Used for the inside/outside sign of the
             signed distance: exact for a closed, consistently oriented surface.
-        tri_centroids: ``shape=(f, 3)``; ``tri_radius`` [m] the largest
-            centroid-to-corner distance; ``tri_tree`` the ``cKDTree`` of the centroids.
+        tri_centroids: ``shape=(f, 3)``; ``tri_radii`` ``(f,)`` [m] each triangle's
+            largest centroid-to-corner distance, ``tri_radius`` their maximum;
+            ``tri_tree`` the ``cKDTree`` of the centroids.
         layer_tets: Surface-layer tets, those with at least one boundary node, ``(l,)``.
         layer_tree: ``cKDTree`` of the layer tets' centroids; ``layer_radius`` as
             ``tet_radius`` over the layer tets.
@@ -121,9 +122,8 @@ class RigidTarget:
 
         tri = points[faces]
         self.tri_centroids = tri.mean(axis=1)
-        self.tri_radius = float(
-            np.sqrt(((tri - self.tri_centroids[:, None]) ** 2).sum(-1).max())
-        )
+        self.tri_radii = np.sqrt(((tri - self.tri_centroids[:, None]) ** 2).sum(-1).max(1))
+        self.tri_radius = float(self.tri_radii.max())
         self.tri_tree = cKDTree(self.tri_centroids)
 
         on_boundary = np.zeros(points.shape[0], dtype=bool)
