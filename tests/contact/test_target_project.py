@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import gmsh_ball
+from contact_meshes import gmsh_ball
 
 from tetcontact.contact.detect import find_collision_nodes
 from tetcontact.contact.geometry import closest_point_on_triangles
