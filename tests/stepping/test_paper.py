@@ -40,7 +40,7 @@ COARSE = textwrap.dedent("""
     element = "{element}"
 
     [[source.boundary]]
-    select = {{ surface = true, halfspace = {{ point = [0.101, 0.0, 0.0], normal = [1.0, 0.0, 0.0] }} }}
+    select = {{ surface = true, halfspace = {{ point = [0.101, 0.0, 0.0], normal = [1, 0, 0] }} }}
     velocity = {{ x = {vx}, y = 0.0, z = 0.0 }}
 """)
 

@@ -14,7 +14,14 @@ from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.checks import tet_volumes
 from tetcontact.mesh.tetmesh import TetMesh
 
-__all__ = ["mean_edge_length", "SourceBody", "StepResult", "Timers", "contact_area", "check_inversion"]
+__all__ = [
+    "mean_edge_length",
+    "SourceBody",
+    "StepResult",
+    "Timers",
+    "contact_area",
+    "check_inversion",
+]
 
 
 class Timers:
