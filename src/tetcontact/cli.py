@@ -1,7 +1,8 @@
 """Command line: argument parsing only; the work is done by the pipeline's modules.
 
-Exit codes: 0 done; 2 bad input (one line on stderr beginning ``tetcontact: error:``);
-3 a physical or numerical failure stopped the run (completed steps kept); 130 interrupted.
+Exit codes: 0 done; 1 internal error (a bug); 2 bad input (one line on stderr beginning
+``tetcontact: error:``); 3 a physical or numerical failure or an I/O error stopped the run
+(completed steps kept); 130 interrupted (SIGINT/SIGTERM). See docs/reliability.md.
 """
 
 from __future__ import annotations
@@ -70,27 +71,45 @@ def _build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split()) or "(no message)"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``tetcontact`` command; returns the exit code."""
+    """Entry point of the ``tetcontact`` command; returns the exit code.
+
+    Every error is one line on stderr, ``tetcontact: error: <what> (<where>)``; ``--debug``
+    (anywhere on the command line) adds the traceback.
+    """
     from tetcontact.errors import TetcontactError
 
-    argv = sys.argv[1:] if argv is None else argv
+    argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
     try:
         args = _build_parser().parse_args(argv)
         return int(args.func(args) or 0)
+    except SystemExit as exc:  # argparse: --help, --version, usage errors (already printed)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     except TetcontactError as exc:
         if debug:
             traceback.print_exc()
-        print(f"tetcontact: error: {exc}", file=sys.stderr)
+        print(f"tetcontact: error: {_one_line(exc)}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
+        if debug:
+            traceback.print_exc()
         print("tetcontact: error: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        if debug:
+            traceback.print_exc()
+        print("tetcontact: error: out of memory (try a coarser mesh)", file=sys.stderr)
+        return 3
     except Exception as exc:  # a bug: still one line unless --debug
         if debug:
             traceback.print_exc()
-        print(f"tetcontact: error: internal error: {type(exc).__name__}: {exc} "
+        print(f"tetcontact: error: internal error: {type(exc).__name__}: {_one_line(exc)} "
               "(rerun with --debug for the traceback)", file=sys.stderr)
         return 1
 

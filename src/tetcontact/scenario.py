@@ -36,6 +36,7 @@ ELEMENTS = ("tet4", "tet10")
 SHAPES = ("sphere", "hemisphere", "box", "cylinder")
 SOLVERS = ("auto", "amg", "cholmod", "pardiso", "superlu")
 _COMPONENTS = {"x": 0, "y": 1, "z": 2}
+_MAX_STEPS = 10**9
 
 
 @dataclass(frozen=True)
@@ -136,7 +137,17 @@ class _Ctx:
         self.name = path.name
 
     def fail(self, what: str, key: str) -> InputError:
-        return InputError(f"{what} ({self.name}, {key})")
+        return InputError(f"{_printable(what)} ({self.name}, {_printable(key)})")
+
+
+def _printable(text: str) -> str:
+    """One line: control characters (from quoted TOML keys or strings) escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _type_name(value: Any) -> str:
@@ -171,7 +182,10 @@ def _table(ctx: _Ctx, value: Any, key: str) -> dict:
 def _number(ctx: _Ctx, value: Any, key: str, *, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ctx.fail(f"expected a number, got {_type_name(value)}", key)
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # a TOML integer beyond the float range
+        value = math.inf
     if not math.isfinite(value):
         raise ctx.fail(f"must be finite, got {value}", key)
     if positive and value <= 0:
@@ -193,13 +207,13 @@ def _string(ctx: _Ctx, value: Any, key: str, choices: tuple[str, ...] | None = N
     if choices is not None and value not in choices:
         close = difflib.get_close_matches(value, choices, n=1, cutoff=0.5)
         hint = f"did you mean '{close[0]}'? " if close else ""
-        raise ctx.fail(f"unknown value '{value}'; {hint}expected one of {', '.join(choices)}", key)
+        raise ctx.fail(f"unknown value {_short(value)}; {hint}expected one of {', '.join(choices)}", key)
     return value
 
 
 def _vec3(ctx: _Ctx, value: Any, key: str, *, nonzero: bool = False) -> tuple[float, float, float]:
     if not isinstance(value, list) or len(value) != 3:
-        raise ctx.fail(f"expected an array of 3 numbers, got {value!r}", key)
+        raise ctx.fail(f"expected an array of 3 numbers, got {_short(value)}", key)
     out = tuple(_number(ctx, v, f"{key}[{i}]") for i, v in enumerate(value))
     if nonzero and not any(out):
         raise ctx.fail("must not be the zero vector", key)
@@ -316,18 +330,23 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
     dt = _number(ctx, r["dt"], "run.dt", positive=True)
     steps = _integer(ctx, r["steps"], "run.steps", 1)
+    if steps > _MAX_STEPS:
+        raise ctx.fail(f"must be <= {_MAX_STEPS}, got {steps}", "run.steps")
+    t_end = dt * steps
+    if not math.isfinite(t_end):
+        raise ctx.fail(f"the run's end time steps * dt = {steps} * {dt:g} s is not a finite "
+                       "number", "run.steps")
     snapshots: list[float] = []
     if "snapshots" in r:
         if not isinstance(r["snapshots"], list):
             raise ctx.fail(f"expected an array of times, got {_type_name(r['snapshots'])}",
                            "run.snapshots")
-        t_end = dt * steps
         for i, t in enumerate(r["snapshots"]):
             key = f"run.snapshots[{i}]"
             t = _number(ctx, t, key)
             if t < 0 or t > t_end * (1 + 1e-12):
                 raise ctx.fail(f"snapshot time {t:g} s is outside the run (0 to {t_end:g} s)", key)
-            k = t / dt
+            k = t / dt  # finite: 0 <= t <= t_end, so k <= steps
             if abs(k - round(k)) > 1e-9 * max(1.0, k):
                 raise ctx.fail(f"snapshot time {t:g} s is not a step time (dt = {dt:g} s)", key)
             snapshots.append(t)
@@ -392,7 +411,7 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise InputError(f"scenario file not found ({path})") from None
     except IsADirectoryError:
@@ -400,9 +419,14 @@ def load_scenario(path: str | Path) -> Scenario:
     except UnicodeDecodeError:
         raise InputError(f"scenario file is not UTF-8 text ({path})") from None
     except OSError as exc:
-        raise InputError(f"cannot read scenario file: {exc.strerror} ({path})") from None
+        raise InputError(f"cannot read scenario file: {exc.strerror or exc} ({path})") from None
+    except ValueError as exc:  # e.g. a NUL byte in the path
+        raise InputError(f"cannot read scenario file: {exc} ({path!r})") from None
     try:
         data = tomllib.loads(text)
+    except RecursionError:
+        raise InputError(f"invalid TOML: arrays or tables nested too deeply ({path.name}, "
+                         "syntax)") from None
     except tomllib.TOMLDecodeError as exc:
         msg = str(exc)
         line = getattr(exc, "lineno", None)

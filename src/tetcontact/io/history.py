@@ -22,30 +22,36 @@ def format_row(values: Sequence[float | int]) -> str:
 class HistoryWriter:
     """Append rows to ``path``; each row is on disk (fsync) before :meth:`append` returns.
 
+    The file is first written atomically with the header and ``rows`` (the rows already
+    completed, when a run is resumed), then opened for appending. A row is written with
+    one ``write`` call of a complete line, so after a hard kill the file ends with a
+    complete line.
+
     Args:
         path: The CSV file.
         header: Column names.
-        keep_rows: With an existing file (a resumed run), keep its first ``keep_rows`` data
-            rows and drop any later ones; ``None`` starts a new file.
+        rows: Rows to start with (a resumed run's completed steps); ``()`` for a new run.
     """
 
     def __init__(self, path: str | Path, header: Sequence[str] = HISTORY_HEADER,
-                 keep_rows: int | None = None):
+                 rows: Sequence[Sequence[float | int]] = ()):
         self.path = Path(path)
         self.header = tuple(header)
-        if keep_rows is None or not self.path.exists():
-            text = ",".join(self.header) + "\n"
-        else:
-            lines = self.path.read_text(encoding="utf-8").splitlines()
-            text = "\n".join(lines[: 1 + keep_rows]) + "\n"
+        for r in rows:
+            self._check(r)
+        text = "".join(line + "\n" for line in [",".join(self.header),
+                                                 *(format_row(r) for r in rows)])
         from tetcontact.io.atomic import atomic_write_text
 
         atomic_write_text(self.path, text)
         self._f = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - kept open for the run
 
-    def append(self, values: Sequence[float | int]) -> None:
+    def _check(self, values: Sequence[float | int]) -> None:
         if len(values) != len(self.header):
             raise ValueError(f"history row has {len(values)} values, header {len(self.header)}")
+
+    def append(self, values: Sequence[float | int]) -> None:
+        self._check(values)
         self._f.write(format_row(values) + "\n")
         self._f.flush()
         os.fsync(self._f.fileno())

@@ -18,7 +18,21 @@ from tetcontact.mesh.boundary import orient_like_boundary
 from tetcontact.mesh.checks import orient_and_check
 from tetcontact.mesh.tetmesh import TetMesh
 
-__all__ = ["read_msh"]
+__all__ = ["read_msh", "MeshFileError"]
+
+
+class MeshFileError(InputError):
+    """A problem with a mesh file: ``what`` is wrong, in ``file`` (at ``where``, e.g.
+    ``"element 12"``, when known). The message is ``<what> (<file>[, <where>])``."""
+
+    def __init__(self, what: str, file: Path | str, where: str = ""):
+        self.what, self.file, self.where = what, str(file), where
+        super().__init__(f"{what} ({self.file}{', ' + where if where else ''})")
+
+    def named_by(self, scenario_name: str, key: str) -> InputError:
+        """The same error, also naming the scenario key that points at the file."""
+        where = f", {self.where}" if self.where else ""
+        return InputError(f"{self.what} ({self.file}{where}; named by {scenario_name}, {key})")
 
 _TOPO_DIM = {
     "vertex": 0,
@@ -58,10 +72,9 @@ def _read_raw(path: Path):
     # reader even calls sys.exit; all of them mean "not a readable .msh file".
     except (Exception, SystemExit) as exc:
         text = "" if isinstance(exc, SystemExit) else str(exc).strip()
-        detail = text.splitlines()[0] if text else type(exc).__name__
-        raise InputError(
-            f"cannot read mesh file {str(path)!r}: not a valid Gmsh .msh file ({detail})"
-        ) from None
+        detail = text.splitlines()[0][:120] if text else type(exc).__name__
+        raise MeshFileError(f"not a valid Gmsh .msh file, or truncated/corrupt: {detail}",
+                            path) from None
     finally:
         logger.setLevel(old_level)
 
@@ -96,12 +109,22 @@ def read_msh(path) -> TetMesh:
     """
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"mesh file {str(path)!r} does not exist")
+        raise MeshFileError("mesh file does not exist", path)
     raw = _read_raw(path)
-    where = f"in {str(path)!r}"
+    try:
+        return _to_tetmesh(raw, path)
+    except InputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - meshio accepted data that make no sense
+        raise MeshFileError(f"inconsistent mesh data: {type(exc).__name__}: "
+                            f"{str(exc).splitlines()[0][:120] if str(exc) else ''}",
+                            path) from None
+
+
+def _to_tetmesh(raw, path: Path) -> TetMesh:
     points = np.asarray(raw.points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] not in (2, 3):
-        raise InputError(f"mesh file {str(path)!r} has no usable node coordinates")
+        raise MeshFileError("no usable node coordinates", path)
     if points.shape[1] == 2:
         points = np.column_stack([points, np.zeros(len(points))])
     names = _physical_names(raw.field_data)
@@ -124,13 +147,13 @@ def read_msh(path) -> TetMesh:
                 grouped.append((dim, int(tag), block.type, data[tags == tag]))
 
     if not tet_blocks:
-        raise InputError(f"mesh file {str(path)!r} contains no tetrahedra")
+        raise MeshFileError("the mesh contains no tetrahedra (tetra or tetra10 cells)", path)
     kinds = {kind for kind, _ in tet_blocks}
     if len(kinds) > 1:
-        raise InputError(f"mesh file {str(path)!r} mixes tet4 and tet10 elements")
+        raise MeshFileError("the mesh mixes tet4 and tet10 elements", path)
     tets = np.concatenate([data for _, data in tet_blocks])
     if tets.min() < 0 or tets.max() >= len(points):
-        raise InputError(f"mesh file {str(path)!r} has elements referring to missing nodes")
+        raise MeshFileError("elements refer to nodes that are not in the file", path)
     used = np.unique(tets)
     index = np.full(len(points), -1, dtype=np.int64)
     index[used] = np.arange(used.size)
@@ -138,7 +161,9 @@ def read_msh(path) -> TetMesh:
     try:
         cells = orient_and_check(points, index[tets])
     except InputError as exc:
-        raise InputError(f"{exc} {where}") from None
+        text = str(exc)
+        element = text.split(" ")[1] if text.startswith("element ") else ""
+        raise MeshFileError(text, path, f"element {element}" if element else "") from None
 
     node_groups: dict[str, list[np.ndarray]] = {}
     face_groups: dict[str, list[np.ndarray]] = {}

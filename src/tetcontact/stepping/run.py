@@ -1,13 +1,22 @@
-"""Run a scenario: build the bodies, step, write every completed step, never lose one."""
+"""Run a scenario: build the bodies, step, write every completed step, never lose one.
+
+Guarantees (docs/reliability.md): bad input is refused before the first step with one
+:class:`InputError` line; a failure during the run (:class:`RunFailure`, an I/O error, a
+signal) keeps every completed step, writes ``summary.json`` with the status and the last
+good step, and leaves OUT consistent; ``resume=True`` continues from the last completed
+step and gives the same numbers as an uninterrupted run.
+"""
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import shutil
 import signal
 import sys
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,7 +25,7 @@ import numpy as np
 
 from tetcontact.errors import InputError, RunFailure, TetcontactError
 from tetcontact.fem.material import Material
-from tetcontact.io.results import ResultWriter, snapshot_label
+from tetcontact.io.results import STATE_FILE, ResultWriter, load_state, snapshot_label
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.common import SourceBody, StepResult, Timers, mean_edge_length
 from tetcontact.stepping.setup import (
@@ -29,7 +38,9 @@ from tetcontact.stepping.setup import (
 __all__ = ["RunOutcome", "run_scenario", "prepare_output_dir", "Interrupted"]
 
 _OUTPUT_GLOBS = ("source_*.vtu", "target.vtu", "results.pvd", "history.csv", "summary.json",
-                 ".*.vtu", ".*.pvd", ".*.json", ".*.csv")
+                 ".source_*.vtu", ".target.*.vtu", ".results.*.pvd", ".summary.*.json",
+                 ".history.*.csv")
+_STATE_VERSION = 2
 
 
 class Interrupted(TetcontactError):
@@ -46,20 +57,46 @@ class RunOutcome:
     out: Path
 
 
+# --------------------------------------------------------------------------- output folder
+
+
+def _first_existing_parent(path: Path) -> Path:
+    p = path.absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
 def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
-    """Create ``out``; refuse a non-empty one unless overwriting (or resuming)."""
+    """Create ``out``; refuse a non-empty one unless overwriting (or resuming).
+
+    Raises:
+        InputError: ``out`` is a file, is not empty (without ``overwrite``/``resume``),
+            cannot be created or is not writable.
+    """
+    out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"output path exists and is not a directory ({out})")
-    if out.exists() and any(out.iterdir()) and not (overwrite or resume):
-        raise InputError(f"output directory exists and is not empty; pass --overwrite to "
-                         f"replace it or --resume to continue it ({out})")
+    if out.is_dir() and any(out.iterdir()) and not (overwrite or resume):
+        raise InputError("output directory exists and is not empty; pass --overwrite to "
+                         f"replace its results or --resume to continue the run ({out})")
+    if not out.is_dir():
+        parent = _first_existing_parent(out)
+        if not parent.is_dir():
+            raise InputError(f"output directory cannot be created: {str(parent)!r} is a file, "
+                             f"not a directory ({out})")
     try:
         out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"output directory cannot be created: "
+                         f"{exc.strerror or type(exc).__name__} ({out})") from None
+    try:
         probe = out / ".write-test"
         probe.write_text("ok")
         probe.unlink()
     except OSError as exc:
-        raise InputError(f"output directory is not writable: {exc.strerror} ({out})") from None
+        raise InputError(f"output directory is not writable: "
+                         f"{exc.strerror or type(exc).__name__} ({out})") from None
     if overwrite and not resume:
         for pattern in _OUTPUT_GLOBS:
             for f in out.glob(pattern):
@@ -69,8 +106,80 @@ def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
                 shutil.rmtree(out / d)
 
 
-def _scenario_hash(scenario: Scenario) -> str:
-    return hashlib.sha256(scenario.text.encode()).hexdigest()
+# --------------------------------------------------------------------------- resume checks
+
+
+def _fingerprint(scenario: Scenario) -> dict[str, Any]:
+    """What a resumed run must share with the original: the scenario's content (comments
+    and layout do not count) and the bytes of every mesh file it reads."""
+    try:
+        data = tomllib.loads(scenario.text) if scenario.text else {}
+    except tomllib.TOMLDecodeError:  # parse_scenario called directly with odd text
+        data = {"text": scenario.text}
+    meshes = {}
+    for key, spec in (("target.mesh.file", scenario.target.mesh),
+                      ("source.mesh.file", scenario.source.mesh)):
+        if spec.file is not None and spec.file.is_file():
+            meshes[key] = hashlib.sha256(spec.file.read_bytes()).hexdigest()
+    return json.loads(json.dumps({"scenario": data, "mesh_files": meshes}, sort_keys=True,
+                                 default=str))
+
+
+def _hash(fp: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(fp, sort_keys=True).encode()).hexdigest()
+
+
+def _first_difference(old: Any, new: Any, key: str = "") -> str:
+    """The first key at which two decoded scenarios differ, e.g. ``run.dt: 1.0 -> 0.5``."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for k in sorted(set(old) | set(new)):
+            sub = f"{key}.{k}" if key else k
+            if k not in old:
+                return f"{sub} added"
+            if k not in new:
+                return f"{sub} removed"
+            d = _first_difference(old[k], new[k], sub)
+            if d:
+                return d
+        return ""
+    if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
+        for i, (a, b) in enumerate(zip(old, new, strict=True)):
+            d = _first_difference(a, b, f"{key}[{i}]")
+            if d:
+                return d
+        return ""
+    return "" if old == new else f"{key}: {old!r} -> {new!r}"
+
+
+def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The saved state of an interrupted run in ``out``, checked against ``scenario``."""
+    name = scenario.path.name
+    if not (out / STATE_FILE).is_file():
+        raise InputError(f"nothing to resume: no saved state in {out} (run without --resume "
+                         f"first) ({name})")
+    try:
+        arrays, meta = load_state(out)
+        meta["step"], meta["fingerprint"], meta["rows"], meta["series"]  # noqa: B018
+    except Exception as exc:  # noqa: BLE001 - any damage means "cannot resume"
+        raise InputError(f"the saved state in {out / STATE_FILE} is unreadable "
+                         f"({type(exc).__name__}); start again with --overwrite "
+                         f"({name})") from None
+    if meta.get("version") != _STATE_VERSION:
+        raise InputError(f"the saved state in {out} was written by another version of "
+                         f"tetcontact; start again with --overwrite ({name})")
+    fp = _fingerprint(scenario)
+    if meta.get("scenario_sha256") != _hash(fp):
+        what = _first_difference(meta["fingerprint"], fp).replace("scenario.", "", 1)
+        raise InputError(f"the scenario changed since the run in {out} started ({what}); "
+                         f"resuming would mix two scenarios; use --overwrite to start again "
+                         f"({name})")
+    if meta["step"] >= scenario.run.steps:
+        raise InputError(f"the run in {out} is already finished ({meta['step']} of "
+                         f"{scenario.run.steps} steps); nothing to resume ({name})")
+    return arrays, meta
+
+
+# --------------------------------------------------------------------------- stepping
 
 
 def _make_stepper(scenario: Scenario, source: SourceBody, target, driven, translation, timers):
@@ -87,6 +196,50 @@ def _make_stepper(scenario: Scenario, source: SourceBody, target, driven, transl
     return FrictionlessStepper(source, material, target, driven, run.dt, solver=run.solver,
                                max_active_set_iterations=run.max_active_set_iterations,
                                timers=timers)
+
+
+def _begin_step(stepper, k: int) -> None:
+    """Make step ``k`` depend only on the saved state, so that a resumed run repeats the
+    arithmetic of an uninterrupted one bit for bit.
+
+    pyamg estimates spectral radii from ``np.random`` vectors, so the global generator is
+    seeded per step. Solver state carried over from the previous step (an AMG hierarchy
+    built on an earlier matrix, a warm start) is dropped: the stepper's own
+    ``reset_solver_state()`` when it has one, else the PaperStepper's DirichletSolver is
+    given a fresh backend.
+    """
+    np.random.seed(k)
+    reset = getattr(stepper, "reset_solver_state", None)
+    if reset is not None:
+        reset()
+        return
+    from tetcontact.stepping.paper import PaperStepper
+
+    if isinstance(stepper, PaperStepper):
+        stepper.solver.backend = None
+        if hasattr(stepper.solver, "_last_u"):
+            stepper.solver._last_u = None
+
+
+# PaperStepper.state() leaves out the previous increment used as the warm start of the
+# contact-free trial solve; saved here until the stepper saves it itself.
+_EXTRA = "__du_prev"
+
+
+def _stepper_state(stepper) -> dict[str, np.ndarray]:
+    state = dict(stepper.state())
+    du_prev = getattr(stepper, "_du_prev", None)
+    if du_prev is not None and "du_prev" not in state:
+        state[_EXTRA] = du_prev
+    return state
+
+
+def _load_stepper_state(stepper, arrays: dict[str, np.ndarray]) -> None:
+    arrays = dict(arrays)
+    extra = arrays.pop(_EXTRA, None)
+    stepper.load_state(arrays)
+    if extra is not None and hasattr(stepper, "_du_prev"):
+        stepper._du_prev = np.array(extra)
 
 
 def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> None:
@@ -106,10 +259,19 @@ def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> No
 
 
 class _SignalGuard:
-    """Turn SIGINT/SIGTERM into a flag checked between steps (a second signal aborts now)."""
+    """SIGINT/SIGTERM handling for a run.
+
+    Outside :meth:`deferring` a signal stops at once (``KeyboardInterrupt``). Inside it
+    (the step loop) the first signal only sets :attr:`hit`, checked between steps, so the
+    current step completes and is written; a second signal stops at once, except within
+    :meth:`commit` (writing a step's files), where it waits for the commit to finish.
+    """
 
     def __init__(self) -> None:
         self.hit: int | None = None
+        self._defer = False
+        self._in_commit = False
+        self._pending = False
         self._old: dict[int, Any] = {}
 
     def __enter__(self):
@@ -121,14 +283,51 @@ class _SignalGuard:
         return self
 
     def _handler(self, signum, frame):
-        if self.hit is not None:
+        first = self.hit is None
+        if first:
+            self.hit = signum
+        if self._in_commit:
+            self._pending = not first or not self._defer
+            return
+        if not self._defer or not first:
             raise KeyboardInterrupt
-        self.hit = signum
+
+    def deferring(self) -> _Phase:
+        return _Phase(self, "_defer")
+
+    def commit(self) -> _Phase:
+        return _Phase(self, "_in_commit")
+
+    def after_commit(self) -> None:
+        if self._pending:
+            self._pending = False
+            raise KeyboardInterrupt
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.hit).name if self.hit is not None else "signal"
 
     def __exit__(self, *exc):
         for s, h in self._old.items():
             signal.signal(s, h)
         return False
+
+
+class _Phase:
+    def __init__(self, guard: _SignalGuard, attr: str):
+        self.guard, self.attr = guard, attr
+
+    def __enter__(self):
+        setattr(self.guard, self.attr, True)
+
+    def __exit__(self, *exc):
+        setattr(self.guard, self.attr, False)
+        if self.attr == "_in_commit" and exc[0] is None:
+            self.guard.after_commit()
+        return False
+
+
+# --------------------------------------------------------------------------- the run
 
 
 def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quiet: bool = False,
@@ -137,26 +336,27 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
 
     Raises:
         InputError: bad input found before the first step.
-        RunFailure: a physical/numerical failure (completed steps kept, summary written).
+        RunFailure: a physical/numerical failure or an I/O error (completed steps kept,
+            summary written).
         Interrupted: SIGINT/SIGTERM (completed steps kept, summary written).
     """
+    rng_state = np.random.get_state()
+    try:
+        with _SignalGuard() as guard:
+            return _run(scenario, Path(out), overwrite, quiet, resume, guard)
+    finally:
+        np.random.set_state(rng_state)
+
+
+def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bool,
+         guard: _SignalGuard) -> RunOutcome:
     from tetcontact.contact.target import RigidTarget
 
     t_start = time.perf_counter()
-    out = Path(out)
-    meta_prev = None
-    if resume:
-        meta_path = out / ".state" / "state.json"
-        if not meta_path.exists():
-            raise InputError(f"nothing to resume: no saved state in {out} (run without "
-                             "--resume first)")
-        meta_prev = json.loads(meta_path.read_text())
-        if meta_prev["scenario_sha256"] != _scenario_hash(scenario):
-            raise InputError(f"the scenario changed since the run in {out} started; resuming "
-                             f"would mix two scenarios ({scenario.path.name})")
-        if meta_prev["step"] >= scenario.run.steps:
-            raise InputError(f"the run in {out} is already finished ({meta_prev['step']} of "
-                             f"{scenario.run.steps} steps); nothing to resume")
+    if resume and overwrite:
+        raise InputError("--resume and --overwrite contradict each other; give one "
+                         "(command line)")
+    saved = _load_resume(out, scenario) if resume else None
     prepare_output_dir(out, overwrite, resume)
     timers = Timers()
     name = scenario.path.name
@@ -174,27 +374,19 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
 
     run = scenario.run
     snapshots = {int(round(t / run.dt)): t for t in run.snapshots}
-    start = 0
-    writer = ResultWriter(out, source_mesh.cells, resume_rows=meta_prev["step"] if resume else None)
-    history: list[StepResult] = []
+    fp = _fingerprint(scenario)
+    fp_hash = _hash(fp)
     rows: list[list[float]] = []
-    if resume:
-        with np.load(out / ".state" / "state.npz") as z:
-            stepper.load_state({k: z[k] for k in z.files})
-        start = stepper.step
-        writer.series = [tuple(e) for e in meta_prev["series"]]
-        rows = meta_prev["rows"]
-        timers.seconds.update(meta_prev.get("timings", {}))
-    else:
-        with timers.phase("output"):
-            writer.write_target(target_mesh.points, target_mesh.cells)
-            zeros = np.zeros((source_mesh.n_points, 3))
-            writer.write_source(0, 0.0, source_mesh.points, {
-                "displacement": zeros, "contact": np.zeros(source_mesh.n_points, np.int8),
-                "contact_force": zeros}, {"von_mises": np.zeros(source_mesh.n_cells)})
-            if 0 in snapshots:
-                _figures(writer, 0.0, target, source, source_mesh.points,
-                         np.zeros(source_mesh.n_cells), np.zeros(source_mesh.n_points, bool))
+    if saved is not None:
+        arrays, meta = saved
+        _load_stepper_state(stepper, arrays)
+        if stepper.step != meta["step"]:
+            raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
+                             f"vs {meta['step']}); start again with --overwrite ({name})")
+        rows = [list(r) for r in meta["rows"]]
+        timers.seconds.update(meta.get("timings", {}))
+    start = stepper.step
+    committed = start
 
     summary: dict[str, Any] = {
         "scenario": str(scenario.path),
@@ -204,17 +396,21 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
                    "surface_nodes": int(source.surface_nodes.size),
                    "element_size": source.h},
         "target": {"nodes": target_mesh.n_points, "elements": target_mesh.n_cells,
-                   "layer_thickness": target.layer_thickness, "element_size": mean_edge_length(target.points, target.tets)},
+                   "layer_thickness": target.layer_thickness,
+                   "element_size": mean_edge_length(target.points, target.tets)},
         "steps": run.steps, "dt": run.dt,
+        "resumed_from_step": start if saved is not None else None,
     }
+    writer: ResultWriter | None = None
 
     def finish(status: str, message: str = "") -> dict[str, Any]:
         last = rows[-1] if rows else None
         summary.update({
             "status": status,
             "message": message,
-            "steps_completed": stepper.step,
-            "last_good_step": stepper.step,
+            "steps_completed": committed,
+            "last_good_step": committed,
+            "last_good_time": committed * run.dt,
             "substeps": stepper.substeps_total,
             "contact_iterations": getattr(stepper, "contact_iterations_total", 0),
             "final_force": list(last[3:6]) if last else [0.0, 0.0, 0.0],
@@ -222,25 +418,63 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
             "timings": timers.as_dict(),
             "wall_seconds": round(time.perf_counter() - t_start, 3),
         })
-        writer.write_summary(summary)
+        if writer is not None:
+            writer.write_summary(summary)
         return summary
 
-    bar = None
-    if not quiet:
-        from tqdm import tqdm
+    def finish_quietly(status: str, message: str) -> None:
+        try:  # the disk may be full: the summary is best effort on the failure path
+            finish(status, message)
+        except OSError:
+            pass
 
-        bar = tqdm(total=run.steps, initial=start, desc="steps", unit="step", file=sys.stderr,
-                   dynamic_ncols=True)
-    status = "running"
+    def save_state(k: int) -> None:
+        assert writer is not None
+        writer.save_state(_stepper_state(stepper), {
+            "version": _STATE_VERSION, "scenario_sha256": fp_hash, "fingerprint": fp,
+            "step": k, "series": writer.series, "rows": rows, "timings": timers.as_dict()})
+
+    def kept() -> str:
+        return (f"steps 1 to {committed} are kept in {out}" if committed else
+                f"no step completed ({out})")
+
+    bar = None
     try:
-        with _SignalGuard() as guard:
+        with guard.deferring():
+            writer = ResultWriter(out, source_mesh.cells, rows=rows,
+                                  series=saved[1]["series"] if saved is not None else ())
+            if saved is None:
+                with guard.commit(), timers.phase("output"):
+                    writer.write_target(target_mesh.points, target_mesh.cells)
+                    zeros = np.zeros((source_mesh.n_points, 3))
+                    writer.write_source(0, 0.0, source_mesh.points, {
+                        "displacement": zeros,
+                        "contact": np.zeros(source_mesh.n_points, np.int8),
+                        "contact_force": zeros}, {"von_mises": np.zeros(source_mesh.n_cells)})
+                    if 0 in snapshots:
+                        _figures(writer, 0.0, target, source, source_mesh.points,
+                                 np.zeros(source_mesh.n_cells),
+                                 np.zeros(source_mesh.n_points, bool))
+                    save_state(0)
+                    finish("running")
+            if not quiet:
+                from tqdm import tqdm
+
+                bar = tqdm(total=run.steps, initial=start, desc="steps", unit="step",
+                           file=sys.stderr, dynamic_ncols=True)
             for k in range(start + 1, run.steps + 1):
+                if guard.hit is not None:
+                    raise KeyboardInterrupt
+                _begin_step(stepper, k)
                 res = stepper.advance()
+                if res.step != k:
+                    raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
                 row = [res.step, res.time, res.contact_nodes, *map(float, res.force),
                        res.max_penetration, res.contact_area, res.solve_seconds]
-                with timers.phase("output"):
+                with guard.commit(), timers.phase("output"):
+                    vtu = None
                     if k % run.output_every == 0 or k == run.steps or k in snapshots:
-                        writer.write_source(k, res.time, res.points, {
+                        vtu = writer.write_source_vtu(k, res.points, {
                             "displacement": res.displacement,
                             "contact": res.contact.astype(np.int8),
                             "contact_force": res.contact_force,
@@ -248,14 +482,14 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
                         }, {"von_mises": res.von_mises})
                     writer.append_history(row)
                     rows.append(row)
+                    if vtu is not None:
+                        writer.list_in_pvd(res.time, vtu)
                     if k in snapshots:
                         _figures(writer, snapshots[k], target, source, res.points,
                                  res.von_mises, res.contact)
-                    writer.save_state(stepper.state(), {
-                        "scenario_sha256": _scenario_hash(scenario), "step": k,
-                        "series": writer.series, "rows": rows, "timings": timers.as_dict()})
+                    save_state(k)
+                    committed = k
                     finish("running")
-                history.append(res)
                 if bar is not None:
                     if res.substeps > 1:
                         bar.write(f"step {k}: split into {res.substeps} sub-steps (step-size "
@@ -263,36 +497,44 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
                     bar.set_postfix_str(f"t={res.time:g}s contact={res.contact_nodes} "
                                         f"|F|={np.linalg.norm(res.force):.4g}N")
                     bar.update(1)
-                if guard.hit is not None:
-                    raise KeyboardInterrupt
-        status = "done"
-        with timers.phase("output"):
-            if rows:
-                r = np.array(rows)
-                from tetcontact.io.figures import plot_force
+            with guard.commit(), timers.phase("output"):
+                if rows:
+                    r = np.array(rows, dtype=float)
+                    from tetcontact.io.figures import plot_force
 
-                plot_force(writer.figures / "force.png", np.r_[0.0, r[:, 1]],
-                           np.vstack([np.zeros(3), r[:, 3:6]]), np.r_[0, r[:, 2]])
-        finish("done")
+                    writer.write_figure("force.png", lambda p: plot_force(
+                        p, np.r_[0.0, r[:, 1]], np.vstack([np.zeros(3), r[:, 3:6]]),
+                        np.r_[0, r[:, 2]]))
+                finish("done")
     except RunFailure as exc:
-        finish("failed", str(exc))
-        raise
+        finish_quietly("failed", str(exc))
+        raise RunFailure(f"{exc} ({kept()}; summary.json has status 'failed')") from exc
     except KeyboardInterrupt:
-        finish("interrupted", f"stopped by a signal after step {stepper.step}")
-        raise Interrupted(f"interrupted after step {stepper.step}; completed steps are in "
-                          f"{out} (continue with --resume)") from None
+        finish_quietly("interrupted", f"stopped by {guard.name} after step {committed}")
+        raise Interrupted(f"interrupted by {guard.name} after step {committed}; {kept()} "
+                          "(continue with --resume)") from None
     except OSError as exc:
-        try:
-            finish("failed", f"I/O error: {exc}")
-        except OSError:
-            pass
-        raise RunFailure(f"I/O error while writing results: {exc.strerror or exc} "
-                         f"({getattr(exc, 'filename', None) or out})") from None
+        what = exc.strerror or str(exc) or type(exc).__name__
+        if exc.errno == errno.ENOSPC:
+            what = "no space left on the device"
+        finish_quietly("failed", f"I/O error: {what}")
+        raise RunFailure(f"I/O error while writing results after step {committed}: {what} "
+                         f"({getattr(exc, 'filename', None) or out}; {kept()})") from None
+    except MemoryError:
+        finish_quietly("failed", "out of memory")
+        raise RunFailure(f"out of memory during step {committed + 1} ({kept()})") from None
+    except TetcontactError as exc:
+        finish_quietly("failed", str(exc))
+        raise
+    except Exception as exc:
+        finish_quietly("failed", f"internal error: {type(exc).__name__}: {exc}")
+        raise
     finally:
         if bar is not None:
             bar.close()
-        writer.close()
-    return RunOutcome(status, stepper.step, summary, out)
+        if writer is not None:
+            writer.close()
+    return RunOutcome("done", committed, summary, out)
 
 
 def _figures(writer: ResultWriter, t: float, target, source: SourceBody, points: np.ndarray,
@@ -300,7 +542,9 @@ def _figures(writer: ResultWriter, t: float, target, source: SourceBody, points:
     from tetcontact.io.figures import plot_section, plot_state
 
     label = snapshot_label(t)
-    plot_state(writer.figures / f"state_{label}.png", target.points, target.triangles,
-               points, source.surface_tris, contact, title=f"t = {t:g} s")
-    plot_section(writer.figures / f"section_{label}.png", points, source.mesh.cells[:, :4],
-                 von_mises, target.points, target.tets, title=f"section z = 0, t = {t:g} s")
+    writer.write_figure(f"state_{label}.png", lambda p: plot_state(
+        p, target.points, target.triangles, points, source.surface_tris, contact,
+        title=f"t = {t:g} s"))
+    writer.write_figure(f"section_{label}.png", lambda p: plot_section(
+        p, points, source.mesh.cells[:, :4], von_mises, target.points, target.tets,
+        title=f"section z = 0, t = {t:g} s"))

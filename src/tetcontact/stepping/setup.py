@@ -34,11 +34,15 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
     from tetcontact.mesh.order import to_order
 
     if spec.file is not None:
-        from tetcontact.io.msh import read_msh
+        from tetcontact.io.msh import MeshFileError, read_msh
 
-        if not spec.file.exists():
-            raise InputError(f"mesh file not found: {spec.file} ({scenario_name}, {key}.file)")
-        mesh = read_msh(spec.file)
+        if not spec.file.is_file():
+            what = "is a directory" if spec.file.is_dir() else "not found"
+            raise InputError(f"mesh file {what}: {spec.file} ({scenario_name}, {key}.file)")
+        try:
+            mesh = read_msh(spec.file)
+        except MeshFileError as exc:
+            raise exc.named_by(scenario_name, f"{key}.file") from None
     else:
         from tetcontact.mesh.generate import generate_cached
 
