@@ -37,6 +37,8 @@ SHAPES = ("sphere", "hemisphere", "box", "cylinder")
 SOLVERS = ("auto", "amg", "cholmod", "pardiso", "superlu")
 _COMPONENTS = {"x": 0, "y": 1, "z": 2}
 _MAX_STEPS = 10**9
+_NO_MOTION = ("the source has no prescribed motion: add a [[source.boundary]] entry (without "
+              "one, rigid-body motion is possible and the system is singular)")
 
 
 @dataclass(frozen=True)
@@ -379,8 +381,10 @@ def parse_scenario(data: dict, path: Path, text: str = "") -> Scenario:
     target = TargetSpec(mesh=_parse_mesh(ctx, t["mesh"], "target.mesh", path.parent))
 
     s = _table(ctx, data["source"], "source")
-    _check_keys(ctx, s, ("mesh", "material", "element", "boundary"),
-                ("mesh", "material", "boundary"), "source.")
+    _check_keys(ctx, s, ("mesh", "material", "element", "boundary"), ("mesh", "material"),
+                "source.")
+    if "boundary" not in s:
+        raise ctx.fail(_NO_MOTION, "source.boundary")
     mesh = _parse_mesh(ctx, s["mesh"], "source.mesh", path.parent)
     mat = _table(ctx, s["material"], "source.material")
     _check_keys(ctx, mat, ("E", "nu"), ("E", "nu"), "source.material.")
@@ -395,8 +399,7 @@ def parse_scenario(data: dict, path: Path, text: str = "") -> Scenario:
     if isinstance(braw, dict):
         braw = [braw]
     if not isinstance(braw, list) or not braw:
-        raise ctx.fail("expected at least one [[source.boundary]] entry (a prescribed motion); "
-                       "without one the source can move as a rigid body", "source.boundary")
+        raise ctx.fail(_NO_MOTION, "source.boundary")
     boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
     source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary)
     return Scenario(path=path, run=run, target=target, source=source, text=text)

@@ -29,10 +29,12 @@ class MeshFileError(InputError):
         self.what, self.file, self.where = what, str(file), where
         super().__init__(f"{what} ({self.file}{', ' + where if where else ''})")
 
-    def named_by(self, scenario_name: str, key: str) -> InputError:
-        """The same error, also naming the scenario key that points at the file."""
+    def named_by(self, scenario_name: str, key: str, display: str | None = None) -> InputError:
+        """The same error, also naming the scenario key that points at the file (shown as
+        ``display``, e.g. the name as written in the scenario)."""
         where = f", {self.where}" if self.where else ""
-        return InputError(f"{self.what} ({self.file}{where}; named by {scenario_name}, {key})")
+        return InputError(f"{self.what} ({display or self.file}{where}; named by "
+                          f"{scenario_name}, {key})")
 
 _TOPO_DIM = {
     "vertex": 0,
@@ -72,9 +74,9 @@ def _read_raw(path: Path):
     # reader even calls sys.exit; all of them mean "not a readable .msh file".
     except (Exception, SystemExit) as exc:
         text = "" if isinstance(exc, SystemExit) else str(exc).strip()
-        detail = text.splitlines()[0][:120] if text else type(exc).__name__
-        raise MeshFileError(f"not a valid Gmsh .msh file, or truncated/corrupt: {detail}",
-                            path) from None
+        detail = text.splitlines()[0][:120] if text else ""
+        raise MeshFileError("not a valid Gmsh .msh file, or truncated/corrupt"
+                            + (f": {detail}" if detail else ""), path) from None
     finally:
         logger.setLevel(old_level)
 

@@ -95,6 +95,14 @@ class ResultWriter:
         if series:
             write_pvd(self.out / "results.pvd", self.series)
 
+    def remove_steps_after(self, step: int) -> None:
+        """Delete source VTUs of steps after ``step`` (written by a step that did not
+        complete), so that the folder holds exactly the completed steps."""
+        for f in self.out.glob("source_*.vtu"):
+            n = f.stem.removeprefix("source_")
+            if n.isdigit() and int(n) > step:
+                f.unlink(missing_ok=True)
+
     def write_target(self, points: np.ndarray, cells: np.ndarray) -> None:
         write_vtu(self.out / "target.vtu", points, cells)
 

@@ -424,6 +424,8 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
 
     def finish_quietly(status: str, message: str) -> None:
         try:  # the disk may be full: the summary is best effort on the failure path
+            if writer is not None:
+                writer.remove_steps_after(committed)
             finish(status, message)
         except OSError:
             pass
@@ -443,6 +445,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
         with guard.deferring():
             writer = ResultWriter(out, source_mesh.cells, rows=rows,
                                   series=saved[1]["series"] if saved is not None else ())
+            writer.remove_steps_after(start)
             if saved is None:
                 with guard.commit(), timers.phase("output"):
                     writer.write_target(target_mesh.points, target_mesh.cells)

@@ -42,7 +42,7 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
         try:
             mesh = read_msh(spec.file)
         except MeshFileError as exc:
-            raise exc.named_by(scenario_name, f"{key}.file") from None
+            raise exc.named_by(scenario_name, f"{key}.file", spec.file.name) from None
     else:
         from tetcontact.mesh.generate import generate_cached
 
