@@ -46,6 +46,12 @@ def source_vtu_name(step: int) -> str:
     return f"source_{step:04d}.vtu"
 
 
+def _step_of(name: str) -> int:
+    """Step number of ``source_NNNN.vtu`` (-1 for other names)."""
+    n = name.removeprefix("source_").removesuffix(".vtu")
+    return int(n) if n.isdigit() else -1
+
+
 def snapshot_label(t: float) -> str:
     """``t005`` for 5 s, ``t002.5`` for 2.5 s (three integer digits, decimals kept)."""
     if abs(t - round(t)) < 1e-9:
@@ -99,9 +105,24 @@ class ResultWriter:
         """Delete source VTUs of steps after ``step`` (written by a step that did not
         complete), so that the folder holds exactly the completed steps."""
         for f in self.out.glob("source_*.vtu"):
-            n = f.stem.removeprefix("source_")
-            if n.isdigit() and int(n) > step:
+            if _step_of(f.name) > step:
                 f.unlink(missing_ok=True)
+
+    def roll_back_to(self, step: int, rows: Sequence[Sequence[float]]) -> None:
+        """Make OUT hold exactly steps 0..``step`` after a step failed part-way through its
+        commit: its VTU removed, the PVD and history.csv rewritten without it.
+
+        Args:
+            step: The last completed step.
+            rows: History rows of steps 1..``step``.
+        """
+        self.remove_steps_after(step)
+        series = [e for e in self.series if _step_of(e[1]) <= step]
+        if series != self.series:
+            self.series = series
+            write_pvd(self.out / "results.pvd", self.series)
+        self.history.close()
+        self.history = HistoryWriter(self.out / "history.csv", HISTORY_HEADER, rows=rows)
 
     def write_target(self, points: np.ndarray, cells: np.ndarray) -> None:
         write_vtu(self.out / "target.vtu", points, cells)

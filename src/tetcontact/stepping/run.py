@@ -404,7 +404,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     writer: ResultWriter | None = None
 
     def finish(status: str, message: str = "") -> dict[str, Any]:
-        last = rows[-1] if rows else None
+        last = rows[committed - 1] if committed else None
         summary.update({
             "status": status,
             "message": message,
@@ -425,9 +425,9 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     def finish_quietly(status: str, message: str) -> None:
         try:  # the disk may be full: the summary is best effort on the failure path
             if writer is not None:
-                writer.remove_steps_after(committed)
+                writer.roll_back_to(committed, rows[:committed])
             finish(status, message)
-        except OSError:
+        except Exception:  # noqa: BLE001 - never hide the error that stopped the run
             pass
 
     def save_state(k: int) -> None:
