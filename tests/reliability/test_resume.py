@@ -1,0 +1,199 @@
+"""No data lost: after ``kill -9`` every file in OUT parses and ``--resume`` gives the
+uninterrupted run's numbers bit for bit; two runs of one scenario are identical."""
+
+from __future__ import annotations
+
+import json
+import signal
+from pathlib import Path
+
+import meshio
+import numpy as np
+import pytest
+from reliability_cases import (
+    CASE,
+    history_rows,
+    history_without_timing,
+    pvd_files,
+    run_main,
+    vtu_arrays,
+    write_case,
+)
+from test_faults import INVERTING, SLOW, start_run, wait_for_rows
+
+
+def assert_same_results(a: Path, b: Path) -> None:
+    """history.csv equal except the timing column, every VTU's arrays bitwise equal."""
+    assert history_without_timing(a) == history_without_timing(b)
+    assert pvd_files(a) == pvd_files(b)
+    for name in pvd_files(a):
+        x, y = vtu_arrays(a / name), vtu_arrays(b / name)
+        assert x.keys() == y.keys()
+        for k in x:
+            assert x[k].dtype == y[k].dtype and np.array_equal(x[k], y[k]), (name, k)
+
+
+@pytest.fixture(scope="module")
+def slow_reference(tmp_path_factory) -> tuple[Path, Path]:
+    """The SLOW scenario run once without interruption (in-process)."""
+    from tetcontact.scenario import load_scenario
+    from tetcontact.stepping.run import run_scenario
+
+    folder = tmp_path_factory.mktemp("reference")
+    case = write_case(folder, SLOW)
+    run_scenario(load_scenario(case), folder / "out", quiet=True)
+    return case, folder / "out"
+
+
+def test_kill_9_then_resume_equals_uninterrupted(tmp_path, slow_reference):
+    _, ref = slow_reference
+    case = write_case(tmp_path, SLOW)
+    out = tmp_path / "out"
+    proc = start_run(case, out)
+    wait_for_rows(proc, out, 3)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    # every file is complete and readable
+    rows = history_rows(out)
+    files = pvd_files(out)
+    assert 3 <= len(rows) < 10
+    assert files[0] == "source_0000.vtu"
+    assert len(rows) - 1 <= len(files) - 1 <= len(rows)  # PVD at most one step behind
+    for name in [*files, "target.vtu"]:
+        assert len(meshio.read(out / name).points) > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "running" and summary["last_good_step"] <= len(rows)
+    # resume completes and equals the uninterrupted run
+    p = start_run(case, out, "--resume")
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert json.loads((out / "summary.json").read_text())["status"] == "done"
+    assert_same_results(out, ref)
+
+
+def test_sigint_then_resume_equals_uninterrupted(tmp_path, slow_reference):
+    _, ref = slow_reference
+    case = write_case(tmp_path, SLOW)
+    out = tmp_path / "out"
+    proc = start_run(case, out)
+    wait_for_rows(proc, out, 2)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    p = start_run(case, out, "--resume")
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert_same_results(out, ref)
+
+
+def _interrupt_at(monkeypatch, step: int) -> None:
+    """Stop the run (as a hard kill would) when step ``step`` begins."""
+    from tetcontact.stepping.paper import PaperStepper
+
+    advance = PaperStepper.advance
+
+    def advance_or_die(self):
+        if self.step + 1 == step:
+            raise KeyboardInterrupt
+        return advance(self)
+
+    monkeypatch.setattr(PaperStepper, "advance", advance_or_die)
+
+
+@pytest.mark.parametrize("solver", ["amg", "superlu"])
+@pytest.mark.parametrize("stop", [1, 3])
+def test_resume_in_process_is_bitwise(tmp_path, capsys, monkeypatch, solver, stop):
+    text = CASE.replace('solver = "superlu"', f'solver = "{solver}"')
+    case = str(write_case(tmp_path, text))
+    ref, out = str(tmp_path / "ref"), str(tmp_path / "out")
+    assert run_main(["run", case, "-o", ref, "--quiet"], capsys)[0] == 0
+    _interrupt_at(monkeypatch, stop)
+    assert run_main(["run", case, "-o", out, "--quiet"], capsys)[0] == 130
+    monkeypatch.undo()
+    assert len(history_rows(Path(out))) == stop - 1
+    assert run_main(["run", case, "-o", out, "--quiet", "--resume"], capsys)[0] == 0
+    assert_same_results(Path(out), Path(ref))
+
+
+def test_resume_non_translation_trial_is_bitwise(tmp_path, capsys, monkeypatch):
+    # two different motions: the trial step is a contact-free solve warm-started from the
+    # previous increment, which the saved state must carry
+    text = INVERTING.replace("steps = 6", "steps = 2").replace("x = 0.008", "x = 0.002")
+    text = text.replace('solver = "superlu"', 'solver = "amg"')
+    case = str(write_case(tmp_path, text))
+    ref, out = str(tmp_path / "ref"), str(tmp_path / "out")
+    assert run_main(["run", case, "-o", ref, "--quiet"], capsys)[0] == 0
+    _interrupt_at(monkeypatch, 2)
+    assert run_main(["run", case, "-o", out, "--quiet"], capsys)[0] == 130
+    monkeypatch.undo()
+    assert run_main(["run", case, "-o", out, "--quiet", "--resume"], capsys)[0] == 0
+    assert_same_results(Path(out), Path(ref))
+
+
+def test_resume_a_finished_run_says_so(tmp_path, capsys):
+    case, out = str(write_case(tmp_path)), str(tmp_path / "out")
+    assert run_main(["run", case, "-o", out, "--quiet"], capsys)[0] == 0
+    code, err = run_main(["run", case, "-o", out, "--quiet", "--resume"], capsys)
+    assert code == 2 and "is already finished (4 of 4 steps); nothing to resume" in err
+
+
+def test_resume_with_a_changed_scenario_is_refused(tmp_path, capsys, monkeypatch):
+    case, out = write_case(tmp_path), str(tmp_path / "out")
+    _interrupt_at(monkeypatch, 3)
+    assert run_main(["run", str(case), "-o", out, "--quiet"], capsys)[0] == 130
+    monkeypatch.undo()
+    case.write_text(CASE.replace("E = 5.0e7", "E = 6.0e7"))
+    code, err = run_main(["run", str(case), "-o", out, "--quiet", "--resume"], capsys)
+    assert code == 2
+    assert ("the scenario changed since the run in" in err
+            and "(source.material.E: 50000000.0 -> 60000000.0)" in err), err
+    # a comment is not a change
+    case.write_text("# tuned\n" + CASE)
+    assert run_main(["run", str(case), "-o", out, "--quiet", "--resume"], capsys)[0] == 0
+
+
+def test_resume_without_state(tmp_path, capsys):
+    code, err = run_main(["run", str(write_case(tmp_path)), "-o", str(tmp_path / "none"),
+                          "--resume", "--quiet"], capsys)
+    assert code == 2 and "nothing to resume: no saved state" in err
+
+
+def test_resume_with_damaged_state(tmp_path, capsys, monkeypatch):
+    case, out = str(write_case(tmp_path)), tmp_path / "out"
+    _interrupt_at(monkeypatch, 2)
+    assert run_main(["run", case, "-o", str(out), "--quiet"], capsys)[0] == 130
+    monkeypatch.undo()
+    state = out / ".state" / "state.npz"
+    state.write_bytes(state.read_bytes()[:100])
+    code, err = run_main(["run", case, "-o", str(out), "--quiet", "--resume"], capsys)
+    assert code == 2 and "is unreadable" in err and "--overwrite" in err
+
+
+def test_resume_and_overwrite_together_are_refused(tmp_path, capsys):
+    code, err = run_main(["run", str(write_case(tmp_path)), "-o", str(tmp_path / "o"),
+                          "--resume", "--overwrite"], capsys)
+    assert code == 2 and "contradict" in err
+
+
+@pytest.mark.parametrize("solver", ["amg", "superlu"])
+def test_two_runs_are_identical(tmp_path, capsys, solver):
+    text = CASE.replace('solver = "superlu"', f'solver = "{solver}"')
+    case = str(write_case(tmp_path, text))
+    a, b = tmp_path / "a", tmp_path / "b"
+    np.random.seed(1)  # the global generator's state must not matter
+    assert run_main(["run", case, "-o", str(a), "--quiet"], capsys)[0] == 0
+    np.random.seed(2)
+    assert run_main(["run", case, "-o", str(b), "--quiet"], capsys)[0] == 0
+    assert_same_results(a, b)
+    assert any(float(r[2]) > 0 for r in history_rows(a))  # contact happened
+
+
+def test_two_runs_in_subprocesses_are_identical(tmp_path, slow_reference):
+    # a fresh interpreter has a differently seeded global generator (pyamg draws from it)
+    case, ref = slow_reference
+    out = tmp_path / "out"
+    p = start_run(case, out)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert_same_results(out, ref)
