@@ -1,0 +1,380 @@
+"""Frictionless Signorini contact with a primal-dual active set (formulation ``"frictionless"``).
+
+Small-strain linear elasticity in total displacements u from the initial configuration X:
+K is assembled once on X (eqs. 7-10 of the paper, never re-assembled), the driven DOFs get
+their cumulative values ``u_d = t v``. At every candidate surface node i (all boundary
+nodes, corner and mid-edge for tet10, that have no driven DOF) the Signorini conditions
+hold with p_i, n_i the closest point and outward normal of the target surface at the
+node's current position x_i = X_i + u_i:
+
+    g_i = (x_i - p_i) . n_i >= 0,    lambda_i >= 0,    lambda_i g_i = 0,
+
+lambda_i the normal nodal force the target exerts on the source (pushing = positive).
+
+Primal-dual active set (as deal.II step-41/42): for the active set A solve
+
+    K u = f    with    n_i . u_i = n_i . (p_i - X_i)  (i in A),  u_d = t v,
+
+tangential components free (frictionless sliding). Then release the active nodes whose
+reaction pulls (lambda_i < 0, adhesion), add the inactive nodes that penetrate
+(g_i < -tol), re-project the active nodes (p_i, n_i change on curved targets), and repeat
+until A is unchanged, no node penetrates (tol = 1e-6 of the element size) and the active
+nodes sit on the target surface.
+
+Normal-only constraints by nodal rotation: the three DOFs of every active node are
+expressed in the local basis (n, t1, t2), ``u = R u'`` with R block-diagonal and
+orthogonal, so ``K' = R^T K R`` stays symmetric positive definite and the n-DOF becomes
+an ordinary Dirichlet DOF for :class:`DirichletSolver` (every backend applies). Its
+reaction is lambda_i. The AMG near-null space is rotated the same way (``R^T B``), and
+the rigid-body check is done here in the rotated frame (the solver gets no points, as its
+own check and near-null space assume the global x, y, z DOFs).
+
+Resume is bitwise: the state holds u, A, p, n, and the AMG hierarchy is rebuilt at the
+start of every step (reused only within a step's active-set iterations).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from tetcontact.contact.project import project_to_surface
+from tetcontact.contact.target import RigidTarget
+from tetcontact.errors import InputError, RunFailure
+from tetcontact.fem.assembly import StiffnessAssembler
+from tetcontact.fem.material import Material
+from tetcontact.fem.stress import element_strains, element_stresses, von_mises
+from tetcontact.mesh.boundary import compute_boundary
+from tetcontact.solve.base import choose_backend, make_solver, rigid_body_modes
+from tetcontact.solve.dirichlet import DirichletSolver
+from tetcontact.stepping.common import (
+    SourceBody,
+    StepResult,
+    Timers,
+    check_inversion,
+    contact_area,
+    mean_edge_length,
+)
+from tetcontact.stepping.setup import Driven
+
+__all__ = ["FrictionlessStepper", "tributary_areas", "nodal_pressure", "tangent_basis"]
+
+# A node that changed state this many times within one step is frozen active (ping-pong).
+_MAX_FLIPS = 4
+
+
+def tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit tangents t1, t2 ``(k, 3)`` with (n, t1, t2) right-handed orthonormal."""
+    n = np.atleast_2d(n)
+    e = np.zeros_like(n)
+    e[np.arange(len(n)), np.argmin(np.abs(n), axis=1)] = 1.0
+    t1 = np.cross(n, e)
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    return t1, np.cross(n, t1)
+
+
+def _rotation(n_nodes: int, nodes: np.ndarray, normals: np.ndarray) -> sp.csr_matrix:
+    """Block-diagonal R ``(3n, 3n)``: identity, and columns (n, t1, t2) at ``nodes``."""
+    blocks = np.tile(np.eye(3), (n_nodes, 1, 1))
+    if nodes.size:
+        t1, t2 = tangent_basis(normals)
+        blocks[nodes] = np.stack([normals, t1, t2], axis=2)  # columns
+    rows = (3 * np.arange(n_nodes)[:, None, None] + np.arange(3)[None, :, None]).repeat(3, 2)
+    cols = (3 * np.arange(n_nodes)[:, None, None] + np.arange(3)[None, None, :]).repeat(3, 1)
+    return sp.csr_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())),
+                         shape=(3 * n_nodes, 3 * n_nodes))
+
+
+# Symmetric 6-point degree-4 rule on the reference triangle (weights sum to 1/2).
+_T6_A, _T6_B = 0.445948490915965, 0.091576213509771
+_T6_W = np.r_[np.full(3, 0.223381589678011), np.full(3, 0.109951743655322)] / 2.0
+_T6_P = np.array([[_T6_A, _T6_A], [1 - 2 * _T6_A, _T6_A], [_T6_A, 1 - 2 * _T6_A],
+                  [_T6_B, _T6_B], [1 - 2 * _T6_B, _T6_B], [_T6_B, 1 - 2 * _T6_B]])
+
+
+def _tri6_shape(xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tri6 shapes ``(q, 6)`` and reference gradients ``(q, 6, 2)`` (corners, then 01, 12, 20)."""
+    s, t = xi[:, 0], xi[:, 1]
+    l0, l1, l2 = 1 - s - t, s, t
+    N = np.column_stack([l0 * (2 * l0 - 1), l1 * (2 * l1 - 1), l2 * (2 * l2 - 1),
+                         4 * l0 * l1, 4 * l1 * l2, 4 * l2 * l0])
+    dl = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
+    L = np.column_stack([l0, l1, l2])
+    dN = np.zeros((len(xi), 6, 2))
+    for a in range(3):
+        dN[:, a] = (4 * L[:, a] - 1)[:, None] * dl[a]
+    for k, (a, b) in enumerate(((0, 1), (1, 2), (2, 0))):
+        dN[:, 3 + k] = 4 * (L[:, a, None] * dl[b] + L[:, b, None] * dl[a])
+    return N, dN
+
+
+def tributary_areas(points: np.ndarray, faces: np.ndarray,
+                    normals: np.ndarray | None = None) -> np.ndarray:
+    """Nodal tributary areas A_i = integral of N_i over the boundary [m^2] ``shape=(n,)``.
+
+    With ``normals`` (n, 3) (the target's outward normal at each node), each face counts
+    with the weight ``max(0, -n_face . n_i)``: the area facing the target, projected on the
+    contact plane, so that a node on an edge of the body does not collect the area of a
+    side face perpendicular to the contact.
+
+    For tri3 faces ``(k, 3)`` every corner gets a third of the triangle. For tri6 faces
+    ``(k, 6)`` the integral of the quadratic shapes (isoparametric, 6-point rule) gives
+    the corners 0 and each mid-edge node a third of a flat triangle's area: a uniform
+    pressure loads only the mid-edge nodes of a quadratic face. Corners of a curved tri6
+    get small values of either sign.
+    """
+    n = len(points)
+    A = np.zeros(n)
+    if faces.shape[1] == 3:
+        x = points[faces]
+        area = 0.5 * np.linalg.norm(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]), axis=1)
+        contrib = np.repeat(area[:, None] / 3.0, 3, axis=1)
+    else:
+        N, dN = _tri6_shape(_T6_P)
+        x = points[faces]  # (k, 6, 3)
+        J = np.einsum("kai,qad->kqid", x, dN)  # (k, q, 3, 2)
+        jac = np.linalg.norm(np.cross(J[..., 0], J[..., 1]), axis=2)  # (k, q)
+        contrib = np.einsum("kq,q,qa->ka", jac, _T6_W, N)
+    if normals is not None:
+        c = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+        nf = c / np.linalg.norm(c, axis=1)[:, None]
+        contrib = contrib * np.clip(-np.einsum("ki,kai->ka", nf, normals[faces]), 0.0, 1.0)
+    np.add.at(A, faces.ravel(), contrib.ravel())
+    return A
+
+
+def nodal_pressure(force_n: np.ndarray, areas: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Contact pressure [Pa] ``(n,)``: normal nodal force [N] over the tributary area.
+
+    Tet4 (tri3 faces): ``p_i = lambda_i / A_i`` where ``A_i > 0``. Tet10 (tri6 faces): the
+    corner shape functions of a quadratic triangle integrate to zero, and a smooth positive
+    pressure gives the corners small consistent forces of either sign, so the ratio means
+    nothing there: mid-edge nodes get ``lambda_i / A_i`` and each corner the mean pressure
+    of the mid-edge nodes (with an area facing the target) of the boundary edges meeting
+    at it.
+    """
+    p = np.zeros_like(force_n)
+    amax = float(np.abs(areas).max()) if areas.size else 0.0
+    ok = areas > 1e-3 * amax
+    if faces.shape[1] == 6:
+        ok[faces[:, :3].ravel()] = False
+    p[ok] = force_n[ok] / areas[ok]
+    if faces.shape[1] == 6:
+        corners = faces[:, [0, 1, 1, 2, 2, 0]].ravel()
+        mids = faces[:, [3, 3, 4, 4, 5, 5]].ravel()
+        use = ok[mids]  # mid-edge nodes that face the target
+        s = np.zeros_like(p)
+        c = np.zeros_like(p)
+        np.add.at(s, corners[use], p[mids[use]])
+        np.add.at(c, corners[use], 1.0)
+        fill = c > 0
+        p[fill] = s[fill] / c[fill]
+    return p
+
+
+class FrictionlessStepper:
+    """Frictionless contact step by step (same interface as ``PaperStepper``).
+
+    Args:
+        source: The deformable body.
+        material: Its linear-elastic material.
+        target: The rigid, fixed target.
+        driven: Prescribed DOFs and velocities [m/s]; ``u_d(t) = t v``.
+        dt: Step [s].
+        solver: Backend name for :class:`DirichletSolver` (``"auto"``).
+        max_active_set_iterations: Active-set iterations per step before ``RunFailure``.
+        timers: Phase timers to add to.
+    """
+
+    def __init__(self, source: SourceBody, material: Material, target: RigidTarget,
+                 driven: Driven, dt: float, solver: str = "auto",
+                 max_active_set_iterations: int = 50, timers: Timers | None = None):
+        self.source = source
+        self.material = material
+        self.target = target
+        self.driven = driven
+        self.dt = float(dt)
+        self.max_iter = int(max_active_set_iterations)
+        self.timers = timers or Timers()
+        mesh = source.mesh
+        self.X = mesh.points
+        self.n = mesh.n_points
+        self.h = min(source.h, mean_edge_length(target.points, target.tets))
+        self.pen_tol = 1e-6 * self.h
+        with self.timers.phase("assembly"):
+            self.K = StiffnessAssembler(mesh.cells, self.n).assemble(self.X, material)
+        self.requested = solver
+        self.backend_name = choose_backend(3 * self.n) if solver == "auto" else solver
+        self.solver = DirichletSolver(None, self.backend_name)
+        self._modes = rigid_body_modes(self.X)
+        counts = np.bincount(driven.dofs // 3, minlength=self.n)
+        self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
+        faces = compute_boundary(mesh).faces
+        self.faces = faces
+        # state
+        self.u = np.zeros(3 * self.n)
+        self.active = np.zeros(self.n, dtype=bool)
+        self.p = np.zeros((self.n, 3))
+        self.normal = np.zeros((self.n, 3))
+        self.lam = np.zeros(self.n)
+        self.step = 0
+        self.time = 0.0
+        self.substeps_total = 0
+        self.contact_iterations_total = 0
+        self.frozen_total = 0
+        self.last_geometric_residual = 0.0
+
+    # ------------------------------------------------------------------ state (resume)
+    def state(self) -> dict[str, np.ndarray]:
+        return {"u": self.u, "active": self.active, "p": self.p, "normal": self.normal,
+                "lam": self.lam,
+                "counters": np.array([self.step, self.substeps_total,
+                                      self.contact_iterations_total, self.frozen_total]),
+                "time": np.array([self.time])}
+
+    def load_state(self, s: dict[str, np.ndarray]) -> None:
+        self.u = np.array(s["u"], dtype=np.float64)
+        self.active = np.array(s["active"], dtype=bool)
+        self.p = np.array(s["p"], dtype=np.float64)
+        self.normal = np.array(s["normal"], dtype=np.float64)
+        self.lam = np.array(s["lam"], dtype=np.float64)
+        self.step, self.substeps_total, self.contact_iterations_total, self.frozen_total = (
+            int(v) for v in s["counters"])
+        self.time = float(s["time"][0])
+
+    # ------------------------------------------------------------------ pieces
+    def _project(self, nodes: np.ndarray, u: np.ndarray):
+        with self.timers.phase("projection"):
+            return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
+
+    def _check_rigid(self, R: sp.csr_matrix, fixed: np.ndarray) -> None:
+        B = (R.T @ self._modes)[fixed]
+        s = np.linalg.svd(B, compute_uv=False) if fixed.size else np.zeros(0)
+        rank = int(np.sum(s > 1e-9 * max(s[0] if s.size else 0.0, 1.0)))
+        if rank < 6:
+            raise InputError(
+                f"the source is not held against rigid-body motion at step {self.step + 1}: "
+                f"driven DOFs and contact constraints remove only {rank} of the 6 rigid-body "
+                "modes; prescribe more components or nodes (source.boundary)")
+
+    def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray):
+        self._check_rigid(R, fixed)
+        Kr = (R.T @ self.K @ R).tocsr()
+        if self.backend_name == "amg":
+            free = np.ones(3 * self.n, dtype=bool)
+            free[fixed] = False
+            b = self.solver.backend
+            b.B = np.asarray(R.T @ self._modes) * free[:, None]
+        with self.timers.phase("solve"):
+            return self.solver.solve(Kr, fixed, vals, x0=x0)
+
+    def _new_backend(self) -> None:
+        """A fresh backend each step, so that a resumed run repeats the same arithmetic."""
+        opts = {"reuse_hierarchy": True} if self.backend_name == "amg" else {}
+        self.solver.backend = make_solver(self.backend_name, **opts)
+
+    # ------------------------------------------------------------------ the step
+    def advance(self) -> StepResult:
+        """Solve the contact problem at t = (step + 1) dt."""
+        t = (self.step + 1) * self.dt
+        self._new_backend()
+        d_dofs = self.driven.dofs
+        d_vals = t * self.driven.velocity
+        active = self.active.copy()
+        p, normal = self.p.copy(), self.normal.copy()
+        flips = np.zeros(self.n, dtype=np.int64)
+        frozen = np.zeros(self.n, dtype=bool)
+        u = self.u
+        solve_s = 0.0
+        geo_res = 0.0
+        cand = self.candidates
+        for it in range(1, self.max_iter + 1):
+            nodes = np.flatnonzero(active)
+            R = _rotation(self.n, nodes, normal[nodes])
+            c_vals = np.einsum("ij,ij->i", normal[nodes], p[nodes] - self.X[nodes])
+            fixed = np.concatenate([d_dofs, 3 * nodes])
+            vals = np.concatenate([d_vals, c_vals])
+            res = self._solve(R, fixed, vals, R.T @ u)
+            solve_s += res.seconds
+            u = R @ res.u
+            lam = np.zeros(self.n)
+            lam[nodes] = res.reactions[d_dofs.size:]
+            # state of every candidate at the new position
+            proj = self._project(cand, u)
+            gap = proj.signed_distance
+            is_act = active[cand]
+            pres = nodal_pressure(lam, tributary_areas(self.X, self.faces, normal), self.faces)
+            ptol = 1e-10 * max(np.abs(pres).max(), 1e-300)
+            release = cand[is_act & (pres[cand] < -ptol) & ~frozen[cand]]
+            add = cand[~is_act & (gap < -self.pen_tol)]
+            # active nodes: new closest point and normal (curved targets)
+            ca = cand[is_act]
+            old_c = np.einsum("ij,ij->i", normal[ca], p[ca])
+            p[ca] = proj.points[is_act]
+            normal[ca] = proj.normals[is_act]
+            geo_res = float(np.abs(gap[is_act]).max()) if ca.size else 0.0
+            dn = float(np.abs(np.einsum("ij,ij->i", normal[ca], p[ca]) - old_c).max()) \
+                if ca.size else 0.0
+            if release.size == 0 and add.size == 0 and (geo_res <= self.pen_tol
+                                                        or dn <= self.pen_tol):
+                break
+            changed = np.concatenate([release, add])
+            flips[changed] += 1
+            active[release] = False
+            active[add] = True
+            p[add] = proj.points[np.searchsorted(cand, add)]
+            normal[add] = proj.normals[np.searchsorted(cand, add)]
+            pingpong = changed[flips[changed] >= _MAX_FLIPS]
+            if pingpong.size:
+                # ping-pong guard: keep the node active for the rest of the step
+                frozen[pingpong] = True
+                active[pingpong] = True
+                sel = np.searchsorted(cand, pingpong)
+                p[pingpong] = proj.points[sel]
+                normal[pingpong] = proj.normals[sel]
+        else:
+            pen = float(max(0.0, -gap.min())) if gap.size else 0.0
+            raise RunFailure(
+                f"frictionless active set did not converge at step {self.step + 1} "
+                f"(t = {t:g} s) after {self.max_iter} iterations: {add.size} node(s) still "
+                f"penetrating (max {pen:.3g} m), {release.size} pulling, active-node gap "
+                f"{geo_res:.3g} m; raise run.max_active_set_iterations or use smaller steps")
+        check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+        self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
+        self.step += 1
+        self.time = t
+        self.substeps_total += 1
+        self.contact_iterations_total += it
+        self.frozen_total += int(frozen.sum())
+        self.last_geometric_residual = geo_res
+        return self._result(solve_s, it)
+
+    def _result(self, solve_s: float, iters: int) -> StepResult:
+        U = self.u.reshape(-1, 3)
+        x = self.X + U
+        cf = self.lam[:, None] * self.normal
+        cf[~self.active] = 0.0
+        stress = element_stresses(element_strains(self.X, self.source.mesh.cells, self.u),
+                                  self.material)
+        surf = self.source.surface_nodes
+        proj = self._project(surf, self.u)
+        gap = np.full(self.n, np.nan)
+        gap[surf] = proj.signed_distance
+        areas = tributary_areas(self.X, self.faces, self.normal)
+        pressure = nodal_pressure(np.where(self.active, self.lam, 0.0), areas, self.faces)
+        return StepResult(
+            step=self.step,
+            time=self.time,
+            points=x,
+            displacement=U.copy(),
+            contact=self.active.copy(),
+            contact_force=cf,
+            von_mises=von_mises(stress),
+            force=cf.sum(axis=0),
+            max_penetration=float(max(0.0, -proj.signed_distance.min())) if surf.size else 0.0,
+            contact_area=contact_area(x, self.source.surface_tris, self.active),
+            solve_seconds=solve_s,
+            substeps=1,
+            iterations=iters,
+            extra_point_data={"contact_pressure": pressure, "gap": gap},
+        )
