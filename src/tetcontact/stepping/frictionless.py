@@ -172,6 +172,46 @@ def nodal_pressure(force_n: np.ndarray, areas: np.ndarray, faces: np.ndarray) ->
     return p
 
 
+class _RotatedModesAMG:
+    """The AMG backend with the rigid-body modes rotated into the nodal (n, t1, t2) frames.
+
+    The solver gets no points (its near-null space assumes global x, y, z DOFs); this
+    wrapper hands AMG ``R^T B`` restricted to whatever system it is given: the free rows
+    when the matrix is the reduced one, else the full modes with constrained rows zeroed.
+    """
+
+    name = "amg"
+
+    def __init__(self, inner) -> None:
+        self.inner = inner
+        self._modes: np.ndarray | None = None
+        self._free: np.ndarray | None = None
+
+    @property
+    def iterations(self) -> int:
+        return self.inner.iterations
+
+    def set_modes(self, modes: np.ndarray, free: np.ndarray) -> None:
+        self._modes, self._free = modes, free
+
+    def reset(self) -> None:
+        if hasattr(self.inner, "reset"):
+            self.inner.reset()
+
+    def factor(self, A) -> None:
+        if self._modes is not None:
+            m = self._modes
+            self.inner.B = m[self._free] if A.shape[0] == self._free.sum() else \
+                m * self._free[:, None]
+        self.inner.factor(A)
+
+    def solve(self, b, x0=None):
+        return self.inner.solve(b, x0)
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
 class FrictionlessStepper:
     """Frictionless contact step by step (same interface as ``PaperStepper``).
 
@@ -263,15 +303,16 @@ class FrictionlessStepper:
         if self.backend_name == "amg":
             free = np.ones(3 * self.n, dtype=bool)
             free[fixed] = False
-            b = self.solver.backend
-            b.B = np.asarray(R.T @ self._modes) * free[:, None]
+            self.solver.backend.set_modes(np.asarray(R.T @ self._modes), free)
         with self.timers.phase("solve"):
             return self.solver.solve(Kr, fixed, vals, x0=x0)
 
     def _new_backend(self) -> None:
         """A fresh backend each step, so that a resumed run repeats the same arithmetic."""
-        opts = {"reuse_hierarchy": True} if self.backend_name == "amg" else {}
-        self.solver.backend = make_solver(self.backend_name, **opts)
+        if self.backend_name == "amg":
+            self.solver.backend = _RotatedModesAMG(make_solver("amg", reuse_hierarchy=True))
+        else:
+            self.solver.backend = make_solver(self.backend_name)
 
     # ------------------------------------------------------------------ the step
     def advance(self) -> StepResult:
