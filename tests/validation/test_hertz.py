@@ -40,5 +40,5 @@ def test_coarse_hertz_tet10_plane():
 @pytest.mark.parametrize("target", ["plane", "sphere"])
 @pytest.mark.parametrize("order,nu,tol", [(2, 0.3, 0.03), (2, 0.49, 0.03), (1, 0.3, 0.05)])
 def test_hertz_acceptance(target, order, nu, tol):
-    r = run_hertz(HertzCase(target, order, nu, fine=0.0025, coarse=0.012), (1e-3,))
+    r = run_hertz(HertzCase(target, order, nu, fine=0.003, coarse=0.015), (1e-3,))
     _check(r, tol)
