@@ -66,12 +66,47 @@ def test_reused_hierarchy_solves_the_new_matrix():
     r1 = ds.solve(K, fixed, vals)
     moved = p + 0.2 * r1.u.reshape(-1, 3) * 50
     K2 = asm.assemble(moved, MAT)
-    # The constrained set changes a little too: one more node fixed.
-    extra = np.setdiff1d(np.arange(K.shape[0]), fixed)[:3]
-    fixed2, vals2 = np.concatenate([fixed, extra]), np.concatenate([vals, np.zeros(3)])
     ds.set_points(moved)
-    r2 = ds.solve(K2, fixed2, vals2)
-    assert ds.backend.builds == 1  # the old hierarchy was reused
-    ref = solve_dirichlet(K2, fixed2, vals2, points=moved, solver="superlu")
+    r2 = ds.solve(K2, fixed, vals)
+    assert ds.backend.builds == 1  # same constrained set: the old hierarchy was reused
+    ref = solve_dirichlet(K2, fixed, vals, points=moved, solver="superlu")
     assert np.abs(r2.u - ref.u).max() <= 1e-7 * np.abs(ref.u).max()
     assert r2.iterations > 0
+
+
+def test_changed_constraints_or_reset_rebuild_the_hierarchy():
+    p, _, K, fixed, vals = _problem()
+    ds = DirichletSolver(p, solver="amg", reuse_hierarchy=True)
+    ds.solve(K, fixed, vals)
+    # One more node fixed: the free block has another size, a new hierarchy is built.
+    extra = np.setdiff1d(np.arange(K.shape[0]), fixed)[:3]
+    fixed2, vals2 = np.concatenate([fixed, extra]), np.concatenate([vals, np.zeros(3)])
+    r2 = ds.solve(K, fixed2, vals2)
+    assert ds.backend.builds == 2
+    ref = solve_dirichlet(K, fixed2, vals2, points=p, solver="superlu")
+    assert np.abs(r2.u - ref.u).max() <= 1e-7 * np.abs(ref.u).max()
+    ds.reset()
+    ds.solve(K, fixed2, vals2)
+    assert ds.backend.builds == 3
+
+
+def test_step_results_do_not_depend_on_earlier_solves_after_reset():
+    # What bitwise-identical resumes rely on: after reset() a solve is a function of
+    # its own inputs only, whatever was solved before.
+    p, c, K, fixed, vals = _problem()
+    fresh = DirichletSolver(p, solver="amg").solve(K, fixed, 2 * vals)
+    ds = DirichletSolver(p, solver="amg")
+    ds.solve(K, fixed, vals)
+    ds.reset()
+    again = ds.solve(K, fixed, 2 * vals)
+    assert np.array_equal(fresh.u, again.u)
+
+
+def test_partially_constrained_nodes_use_csr_and_agree():
+    p, _, K, fixed, vals = _problem()
+    node = int(np.setdiff1d(np.arange(len(p)), fixed // 3)[0])
+    fixed2 = np.concatenate([fixed, [3 * node + 2]])  # one component of one more node
+    vals2 = np.concatenate([vals, [1e-4]])
+    ref = solve_dirichlet(K, fixed2, vals2, points=p, solver="superlu")
+    res = solve_dirichlet(K, fixed2, vals2, points=p, solver="amg")
+    assert np.abs(res.u - ref.u).max() <= 1e-7 * np.abs(ref.u).max()

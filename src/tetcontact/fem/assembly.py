@@ -46,38 +46,69 @@ class StiffnessAssembler:
                 f"outside 0..{n_points - 1}"
             )
         self.cells = cells
-        self.n_points = int(n_points)
-        self.n_dofs = 3 * self.n_points
+        self.n_points = n = int(n_points)
+        self.n_dofs = N = 3 * n
         self.order = 1 if cells.shape[1] == 4 else 2
-        dofs = element_dofs(cells)
-        nd = dofs.shape[1]
-        r, c = np.triu_indices(nd)
-        self._upper_flat = r * nd + c
-        # K is symmetric: only the upper triangle of each element matrix is summed, into
-        # the slots of the global upper triangle; the full CSR data is then one gather.
-        # tet4 entries come entry-major (78, m) from the fast kernel, tet10 element-major.
-        if self.order == 1:
-            R, C = dofs.T[r], dofs.T[c]
-        else:
-            R, C = dofs[:, r], dofs[:, c]
-        N = self.n_dofs
-        hkeys = np.minimum(R, C) * N + np.maximum(R, C)
-        del R, C
-        ukeys, inverse = np.unique(hkeys.ravel(), return_inverse=True)
-        del hkeys
-        self.scatter = inverse.ravel().astype(np.intp, copy=False)
-        self.n_upper = int(ukeys.size)
-        lo, hi = ukeys // N, ukeys % N
-        fkeys = np.union1d(ukeys, hi * N + lo)
-        frow, fcol = fkeys // N, fkeys % N
-        self.full_to_upper = np.searchsorted(
-            ukeys, np.minimum(frow, fcol) * N + np.maximum(frow, fcol)
-        ).astype(np.intp)
-        idx_dtype = np.int32 if max(fkeys.size, N) < 2**31 - 1 else np.int64
-        self.indices = fcol.astype(idx_dtype)
+        m, nn = cells.shape
+        r, c = np.triu_indices(3 * nn)
+        self._upper_flat = r * 3 * nn + c
+        # Node graph: K has a dense 3x3 block for every pair of nodes sharing an element.
+        # Building the pattern on nodes (nn^2 pairs per element) instead of DOFs (9x more)
+        # and deriving the DOF layout arithmetically is what keeps this step cheap.
+        a_loc, b_loc = np.meshgrid(np.arange(nn), np.arange(nn), indexing="ij")
+        I = cells[:, a_loc.ravel()].ravel()
+        J = cells[:, b_loc.ravel()].ravel()
+        g = sp.csr_matrix((np.ones(I.size, dtype=np.int8), (I, J)), shape=(n, n))
+        del I, J
+        g.sum_duplicates()  # canonical: sorted column indices in every row
+        gptr = g.indptr.astype(np.int64)
+        gcol = g.indices.astype(np.int64)
+        deg = np.diff(gptr)
+        grow = np.repeat(np.arange(n, dtype=np.int64), deg)
+        gkeys = grow * n + gcol  # sorted (row-major, columns sorted)
+        # DOF CSR: row 3I+i holds [3J+0, 3J+1, 3J+2 for J in nbrs(I)]; the entry
+        # (3I+i, 3J+j) of graph position q sits at 9 ptr[I] + 3 i deg[I] + 3 (q - ptr[I]) + j.
+        q = np.arange(gkeys.size, dtype=np.int64)
+        base = 9 * gptr[grow] + 3 * (q - gptr[grow])  # (nq,)
+        ii = np.arange(3)
+        slot = (base[:, None, None] + 3 * ii[:, None] * deg[grow][:, None, None]
+                + ii[None, :]).reshape(-1, 3, 3)  # slot[q, i, j]
+        self.nnz = nnz = 9 * gkeys.size
+        idx_dtype = np.int32 if max(nnz, N) < 2**31 - 1 else np.int64
+        indices = np.empty(nnz, dtype=np.int64)
+        indices[slot.ravel()] = np.broadcast_to(3 * gcol[:, None, None] + ii[None, None, :],
+                                                 slot.shape).ravel()
+        self.indices = indices.astype(idx_dtype)
         self.indptr = np.zeros(N + 1, dtype=idx_dtype)
-        np.cumsum(np.bincount(frow, minlength=N), out=self.indptr[1:])
-        self.nnz = int(fkeys.size)
+        np.cumsum(np.repeat(3 * deg, 3), out=self.indptr[1:])
+        # Lower-triangle entries are gathered from their transposed upper slot.
+        qt = np.searchsorted(gkeys, gcol * n + grow)
+        full_to_upper = np.empty(nnz, dtype=np.intp)
+        full_to_upper[slot.ravel()] = np.where(
+            (grow < gcol)[:, None, None] | ((grow == gcol)[:, None, None]
+                                          & (ii[:, None] <= ii[None, :])),
+            slot, slot[qt].transpose(0, 2, 1)).ravel()
+        self.full_to_upper = full_to_upper
+        del slot, base, indices, qt
+        # Scatter map: element upper entry (r, c) = (3a+i, 3b+j) -> its upper slot.
+        # Entry-major (n_upper_local, m) for tet4 (the kernel's layout), element-major
+        # for tet10.
+        ra, ri, cb, cj = r // 3, r % 3, c // 3, c % 3
+        Ia, Ib = cells[:, ra].T, cells[:, cb].T  # (nu, m)
+        swap = Ia > Ib
+        lo, hi = np.minimum(Ia, Ib), np.maximum(Ia, Ib)
+        qe = np.searchsorted(gkeys, lo * n + hi)
+        del lo, hi
+        i_e = np.where(swap, cj[:, None], ri[:, None])
+        j_e = np.where(swap, ri[:, None], cj[:, None])
+        del swap
+        qrow = grow[qe]
+        scatter = (9 * gptr[qrow] + 3 * i_e * deg[qrow] + 3 * (qe - gptr[qrow]) + j_e)
+        del qe, qrow, i_e, j_e
+        if self.order == 2:
+            scatter = scatter.T
+        self.scatter = np.ascontiguousarray(scatter).ravel().astype(np.intp, copy=False)
+        self.n_upper = nnz
 
     def element_matrices(self, points: np.ndarray, material: Material) -> np.ndarray:
         """Element stiffness matrices [N/m] ``shape=(m, 3 nn, 3 nn)`` on ``points``."""

@@ -72,17 +72,25 @@ def rigid_body_modes(points: np.ndarray) -> np.ndarray:
 class AMGSolver:
     """pyamg smoothed aggregation as a preconditioner of CG.
 
+    Settings (benchmarks/run.py, docs/performance.md): the matrix is passed as BSR with
+    3x3 node blocks by the caller when whole nodes are free (aggregation on nodes, not on single DOFs),
+    energy-minimizing prolongation smoothing (fewer CG iterations at nu = 0.49 than
+    Jacobi smoothing), no candidate improvement (it cost setup time and bought no
+    iterations), symmetric Gauss-Seidel smoothing, coarse grid of at most ``max_coarse``
+    unknowns solved by ``splu``.
+
     Args:
         near_null_space: ``shape=(N, k)``, normally the rigid-body modes of the DOFs
             (``rigid_body_modes``); ``None`` uses pyamg's constant vector (poor for
             elasticity).
-        rtol: Relative residual ``||b - A x|| / ||b||`` at which CG stops.
+        rtol: Relative residual ``||b - A x|| / ||b||`` at which CG stops (relative to
+            the right-hand side, not to the initial residual of a warm start).
         maxiter: CG iteration limit; beyond it ``RunFailure``.
         reuse_hierarchy: If set, ``factor(A)`` on a matrix of the same size keeps the old
             hierarchy as preconditioner (CG always runs on the new ``A``, so the answer is
             that of the new system; only the iteration count may grow). The hierarchy is
             rebuilt when a solve needed more than ``rebuild_factor`` times the iterations
-            of the first solve after the last build.
+            of the first solve after the last build, or after ``reset()``.
         max_coarse: Coarsest-grid size; the coarse grid is solved by ``splu`` (pyamg's
             default ``pinv`` builds a dense pseudo-inverse lazily: seconds at 10^4 DOFs).
     """
@@ -96,7 +104,7 @@ class AMGSolver:
         maxiter: int = 2000,
         reuse_hierarchy: bool = False,
         rebuild_factor: float = 2.0,
-        max_coarse: int = 500,
+        max_coarse: int = 300,
     ) -> None:
         self.B = near_null_space
         self.rtol = float(rtol)
@@ -112,10 +120,16 @@ class AMGSolver:
         self._fresh_iterations: int | None = None
         self._stale = False
 
+    def reset(self) -> None:
+        """Forget the hierarchy: the next ``factor`` builds a new one."""
+        self.ml = None
+        self.A = None
+
     def factor(self, A: sp.spmatrix) -> None:
         import pyamg
 
-        A = sp.csr_matrix(A)
+        if not (sp.issparse(A) and A.format in ("csr", "bsr")):
+            A = sp.csr_matrix(A)
         keep = (
             self.reuse_hierarchy
             and self.ml is not None
@@ -133,6 +147,8 @@ class AMGSolver:
             A,
             B=B,
             strength=("symmetric", {"theta": 0.0}),
+            smooth="energy",
+            improve_candidates=None,
             max_coarse=self.max_coarse,
             coarse_solver="splu",
         )
@@ -154,7 +170,7 @@ class AMGSolver:
         def callback(_xk: np.ndarray) -> None:
             count[0] += 1
 
-        M = self.ml.aspreconditioner(cycle="V")
+        M = _VCycle(self.ml)
         x, info = spla.cg(
             A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=M, callback=callback
         )
@@ -175,6 +191,35 @@ class AMGSolver:
         elif self.iterations > self.rebuild_factor * self._fresh_iterations:
             self._stale = True  # the next factor() builds a new hierarchy
         return x
+
+
+class _VCycle(spla.LinearOperator):
+    """One V-cycle of a pyamg hierarchy from a zero guess, as a CG preconditioner.
+
+    ``ml.aspreconditioner`` goes through ``MultilevelSolver.solve``, which also computes
+    residual norms before and after the cycle: two extra fine-grid matvecs per CG
+    iteration (about a third of the preconditioner's cost, docs/performance.md).
+    """
+
+    def __init__(self, ml) -> None:
+        self.levels = ml.levels
+        self.coarse = ml.coarse_solver
+        n = ml.levels[0].A.shape[0]
+        super().__init__(dtype=np.float64, shape=(n, n))
+
+    def _cycle(self, lvl: int, b: np.ndarray) -> np.ndarray:
+        L = self.levels[lvl]
+        if lvl == len(self.levels) - 1:
+            return np.asarray(self.coarse(L.A, b)).reshape(b.shape)
+        x = np.zeros_like(b)
+        L.presmoother(L.A, x, b)
+        e = self._cycle(lvl + 1, L.R @ (b - L.A @ x))
+        x += L.P @ e
+        L.postsmoother(L.A, x, b)
+        return x
+
+    def _matvec(self, b: np.ndarray) -> np.ndarray:
+        return self._cycle(0, np.asarray(b, dtype=np.float64).ravel())
 
 
 class SuperLUSolver:

@@ -1,10 +1,12 @@
 """K u = B with prescribed displacements (paper eq. 10), reusable across steps.
 
-The constrained DOFs are eliminated symmetrically: the system keeps its size 3n, rows and
-columns of constrained DOFs are replaced by their diagonal entries, and the right-hand
-side is ``-K_fc u_c`` on the free rows. The free block is exactly ``K_ff u_f = -K_fc u_c``;
-keeping the size fixed lets an AMG hierarchy be reused when the constrained set changes
-a little between contact iterations.
+The constrained DOFs are eliminated by extracting the free block: the backend solves
+``K_ff u_f = -K_fc u_c`` (the identity rows of a same-size elimination only add work
+and distort AMG aggregation; docs/performance.md). When every node is either fully free
+or fully constrained, ``K_ff`` keeps its 3x3 node blocks and AMG aggregates nodes.
+An AMG hierarchy is reused only while the constrained set is unchanged (and until
+``reset``), so a result depends only on the matrices of the current step when the
+caller resets at each step (what the steppers do, for bitwise-reproducible resumes).
 """
 
 from __future__ import annotations
@@ -90,20 +92,35 @@ class DirichletSolver:
         self.opts = opts
         self.backend: LinearSolver | None = None
         self._last_u: np.ndarray | None = None
+        self._free: np.ndarray | None = None
 
     def set_points(self, points: np.ndarray) -> None:
         """New coordinates [m] ``(n, 3)`` (after a step); the hierarchy may still be reused."""
         self.points = np.asarray(points, dtype=np.float64)
 
-    def _backend(self, n_dofs: int, free: np.ndarray) -> LinearSolver:
+    def reset(self) -> None:
+        """Drop the AMG hierarchy (and the warm start): the next solve starts afresh.
+
+        The steppers call this at the start of every step, so that what a step computes
+        depends only on the state saved at step boundaries (bitwise-identical resumes).
+        """
+        if self.backend is not None and hasattr(self.backend, "reset"):
+            self.backend.reset()
+        self._free = None
+        self._last_u = None
+
+    def _backend(self, n_dofs: int, free: np.ndarray, same_free: bool) -> LinearSolver:
         name = choose_backend(n_dofs) if self.requested == "auto" else self.requested
         if self.backend is not None and self.backend.name == name:
-            if name == "amg" and self.points is not None:
-                self.backend.B = rigid_body_modes(self.points) * free[:, None]
+            if name == "amg":
+                if not same_free:
+                    self.backend.reset()
+                if self.points is not None:
+                    self.backend.B = rigid_body_modes(self.points)[free]
             return self.backend
         opts = dict(self.opts)
         if name == "amg":
-            B = None if self.points is None else rigid_body_modes(self.points) * free[:, None]
+            B = None if self.points is None else rigid_body_modes(self.points)[free]
             opts.update(near_null_space=B, reuse_hierarchy=self.reuse_hierarchy)
         self.backend = make_solver(name, **opts)
         return self.backend
@@ -151,23 +168,23 @@ class DirichletSolver:
             )
         uc = np.zeros(N)
         uc[fixed] = vals
-        A = _eliminate(K, free, diag)
-        b = -(K @ uc)
-        b[~free] = diag[~free] * vals
+        same_free = self._free is not None and np.array_equal(self._free, free)
+        self._free = free
+        A, b = _reduce(K, free, uc)
         if x0 is None and self.warm_start and self._last_u is not None:
             x0 = self._last_u if self._last_u.shape == (N,) else None
-        if x0 is not None:
-            x0 = np.array(x0, dtype=np.float64).ravel()
-            x0[fixed] = vals
-        backend = self._backend(N, free)
-        backend.factor(A)
-        u = backend.solve(b, x0)
-        if not np.all(np.isfinite(u)):
-            raise SingularSystemError(
-                f"the system is singular: rigid-body motion possible ({backend.name} "
-                "returned non-finite values)"
-            )
-        u[fixed] = vals
+        x0f = None if x0 is None else np.asarray(x0, dtype=np.float64).ravel()[free]
+        backend = self._backend(N, free, same_free)
+        u = uc.copy()
+        if A.shape[0]:
+            backend.factor(A)
+            uf = backend.solve(b, x0f)
+            if not np.all(np.isfinite(uf)):
+                raise SingularSystemError(
+                    f"the system is singular: rigid-body motion possible ({backend.name} "
+                    "returned non-finite values)"
+                )
+            u[free] = uf
         self._last_u = u
         reactions = np.asarray(K[fixed] @ u).ravel() if fixed.size else np.zeros(0)
         return SolveResult(
@@ -179,16 +196,33 @@ class DirichletSolver:
         )
 
 
-def _eliminate(K: sp.csr_matrix, free: np.ndarray, diag: np.ndarray) -> sp.csr_matrix:
-    """K with constrained rows/columns zeroed and their diagonal kept (O(nnz))."""
-    rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
-    keep = free[rows] & free[K.indices]
-    is_diag = rows == K.indices
-    data = np.where(keep, K.data, 0.0)
-    data[is_diag & ~free[rows]] = diag[rows[is_diag & ~free[rows]]]
-    A = sp.csr_matrix((data, K.indices.copy(), K.indptr.copy()), shape=K.shape)
-    A.eliminate_zeros()
-    return A
+def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray) -> tuple[sp.spmatrix, np.ndarray]:
+    """``(K_ff, -K_fc u_c)``; ``K_ff`` as BSR with 3x3 blocks when whole nodes are free.
+
+    O(nnz): row/column selection on the CSR arrays, no general sparse indexing.
+    """
+    b = -(K @ uc)[free]
+    idx = np.flatnonzero(free)
+    node_free = free.reshape(-1, 3)
+    whole_nodes = bool(np.all(node_free.all(axis=1) | ~node_free.any(axis=1)))
+    new_index = np.full(K.shape[0], -1, dtype=np.int64)
+    new_index[idx] = np.arange(idx.size)
+    lens = np.diff(K.indptr)[idx]
+    starts = K.indptr[:-1][idx]
+    # gather the rows of the free DOFs, then keep their free columns
+    pos = np.repeat(starts - np.cumsum(np.r_[0, lens[:-1]]), lens) + np.arange(lens.sum())
+    cols = new_index[K.indices[pos]]
+    keep = cols >= 0
+    rows_new = np.repeat(np.arange(idx.size), lens)[keep]
+    indptr = np.zeros(idx.size + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows_new, minlength=idx.size), out=indptr[1:])
+    itype = K.indices.dtype
+    A = sp.csr_matrix((K.data[pos][keep], cols[keep].astype(itype), indptr.astype(itype)),
+                      shape=(idx.size, idx.size))
+    A.has_sorted_indices = True  # column order is preserved by the renumbering
+    if whole_nodes and idx.size:
+        A = A.tobsr(blocksize=(3, 3))
+    return A, b
 
 
 def solve_dirichlet(

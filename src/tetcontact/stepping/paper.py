@@ -160,6 +160,10 @@ class PaperStepper:
 
     def _substep(self, dt: float) -> tuple[float, int]:
         K = self._assemble()
+        # A fresh AMG hierarchy per (sub-)step, reused by its inner iterations only while
+        # the constrained set is unchanged: a step depends only on the state saved at
+        # step boundaries, so a resumed run is bitwise identical (docs/performance.md).
+        self.solver.reset()
         self.solver.set_points(self.x)
         d_dofs = self.driven.dofs
         d_vals = dt * self.driven.velocity
