@@ -43,14 +43,18 @@ def tet4_gradients(points: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, n
         signed volumes [m^3] ``shape=(m,)`` (positive for positively oriented tets).
     """
     x = points[cells[:, :4]]  # (m, 4, 3)
-    J = (x[:, 1:] - x[:, :1]).transpose(0, 2, 1)  # columns = edge vectors 01, 02, 03
-    det = np.linalg.det(J)
-    # The gradients of N_1..N_3 are the rows of J^-1; N_0 = 1 - N_1 - N_2 - N_3.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Jinv = np.linalg.inv(J) if len(J) else J
+    e1, e2, e3 = x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]
+    # Rows of J^-1 (J's columns are the edges 01, 02, 03) are the cross products of the
+    # other two edges over det J: no batched LU (np.linalg.inv was 3x slower).
+    c1 = np.cross(e2, e3)
+    det = np.einsum("ij,ij->i", e1, c1)
     grads = np.empty((len(cells), 4, 3))
-    grads[:, 1:] = Jinv
-    grads[:, 0] = -Jinv.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det[:, None]
+    grads[:, 1] = c1 * inv
+    grads[:, 2] = np.cross(e3, e1) * inv
+    grads[:, 3] = np.cross(e1, e2) * inv
+    grads[:, 0] = -(grads[:, 1] + grads[:, 2] + grads[:, 3])
     return grads, det / 6.0
 
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import types
 import warnings
+import zlib
 from pathlib import Path
 
 import meshio
@@ -11,6 +13,11 @@ import numpy as np
 from tetcontact.io.atomic import atomic_write
 
 __all__ = ["write_vtu", "GMSH_TO_VTK_TET10"]
+
+# zlib as meshio's VTU writer sees it, compressing at level 1: the same standard zlib
+# stream (any reader inflates it), ~3x faster to write, files ~10 % larger.
+_FAST_ZLIB = types.SimpleNamespace(compress=lambda data: zlib.compress(data, 1),
+                                   decompress=zlib.decompress)
 
 # Gmsh tet10 edge order (01, 12, 20, 03, 23, 13) -> VTK quadratic tetra (01, 12, 02, 03, 13, 23).
 GMSH_TO_VTK_TET10 = np.array([0, 1, 2, 3, 4, 5, 6, 7, 9, 8])
@@ -45,8 +52,15 @@ def write_vtu(
     )
 
     def _write(tmp: Path) -> None:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            meshio.write(tmp, mesh, file_format="vtu", binary=True, compression="zlib")
+        from meshio.vtu import _vtu
+
+        saved = _vtu.zlib
+        _vtu.zlib = _FAST_ZLIB  # meshio compresses at level 6; level 1 is ~3x faster
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                meshio.write(tmp, mesh, file_format="vtu", binary=True, compression="zlib")
+        finally:
+            _vtu.zlib = saved
 
     atomic_write(path, _write)
