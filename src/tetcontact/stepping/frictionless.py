@@ -356,8 +356,12 @@ class FrictionlessStepper:
             geo_res = float(np.abs(gap[is_act]).max()) if ca.size else 0.0
             dn = float(np.abs(np.einsum("ij,ij->i", normal[ca], p[ca]) - old_c).max()) \
                 if ca.size else 0.0
-            if release.size == 0 and add.size == 0 and (geo_res <= self.pen_tol
-                                                        or dn <= self.pen_tol):
+            # on a faceted curved target a node near a facet edge can alternate between
+            # the two facet planes; after 10 iterations a positive gap below 1e-4 h
+            # (outside the target, no penetration) is accepted and reported
+            settled = geo_res <= self.pen_tol or dn <= self.pen_tol or (
+                it >= 10 and geo_res <= 1e-4 * self.h and gap.min() >= -self.pen_tol)
+            if release.size == 0 and add.size == 0 and settled:
                 break
             changed = np.concatenate([release, add])
             flips[changed] += 1
