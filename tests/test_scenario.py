@@ -129,3 +129,29 @@ def test_file_mesh_path_is_relative_to_scenario(tmp_path):
     sc = load_scenario(_write(tmp_path, text))
     assert sc.target.mesh.file == tmp_path / "ball.msh"
     assert sc.target.mesh.translate == (0.0, 0.0, 1.0)
+
+
+@pytest.mark.parametrize(("old", "new", "key", "words"), [
+    ("dt = 1.0", "dt = 1" + "0" * 400, "run.dt", "must be finite"),
+    ("steps = 25", "steps = 10000000000", "run.steps", "<= 1000000000"),
+    ("dt = 1.0", "dt = 1e308", "run.steps", "not a finite number"),
+    ("dt = 1.0", "dt = nan", "run.dt", "must be finite"),
+    ("steps = 25", '"st\\neps" = 25', "run.st\\neps", "unknown key"),
+])
+def test_extreme_values_are_input_errors(tmp_path, old, new, key, words):
+    path = _write(tmp_path, GOOD.replace(old, new, 1))
+    with pytest.raises(InputError) as info:
+        load_scenario(path)
+    msg = str(info.value)
+    assert "\n" not in msg and msg.endswith(f"(case.toml, {key})") and words in msg, msg
+
+
+def test_deep_nesting_is_an_input_error(tmp_path):
+    with pytest.raises(InputError, match="nested too deeply"):
+        load_scenario(_write(tmp_path, "x = " + "[" * 100000))
+
+
+def test_byte_order_mark_is_accepted(tmp_path):
+    path = tmp_path / "case.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + GOOD.encode())
+    assert load_scenario(path).run.steps == 25
