@@ -30,7 +30,9 @@ def assert_same_results(a: Path, b: Path) -> None:
         x, y = vtu_arrays(a / name), vtu_arrays(b / name)
         assert x.keys() == y.keys()
         for k in x:
-            assert x[k].dtype == y[k].dtype and np.array_equal(x[k], y[k]), (name, k)
+            # bytes, so that NaN (e.g. the gap of interior nodes) compares equal to itself
+            assert x[k].dtype == y[k].dtype and x[k].shape == y[k].shape, (name, k)
+            assert x[k].tobytes() == y[k].tobytes(), (name, k)
 
 
 @pytest.fixture(scope="module")
@@ -88,23 +90,28 @@ def test_sigint_then_resume_equals_uninterrupted(tmp_path, slow_reference):
 
 
 def _interrupt_at(monkeypatch, step: int) -> None:
-    """Stop the run (as a hard kill would) when step ``step`` begins."""
-    from tetcontact.stepping.paper import PaperStepper
+    """Stop the run (as a signal would) when step ``step`` begins (any formulation)."""
+    import tetcontact.stepping.run as run
 
-    advance = PaperStepper.advance
+    begin = run._begin_step
 
-    def advance_or_die(self):
-        if self.step + 1 == step:
+    def begin_or_stop(stepper, k):
+        if k == step:
             raise KeyboardInterrupt
-        return advance(self)
+        begin(stepper, k)
 
-    monkeypatch.setattr(PaperStepper, "advance", advance_or_die)
+    monkeypatch.setattr(run, "_begin_step", begin_or_stop)
 
 
+@pytest.mark.parametrize(("formulation", "element"), [("paper", "tet4"), ("paper", "tet10"),
+                                                     ("frictionless", "tet4")])
 @pytest.mark.parametrize("solver", ["amg", "superlu"])
 @pytest.mark.parametrize("stop", [1, 3])
-def test_resume_in_process_is_bitwise(tmp_path, capsys, monkeypatch, solver, stop):
-    text = CASE.replace('solver = "superlu"', f'solver = "{solver}"')
+def test_resume_in_process_is_bitwise(tmp_path, capsys, monkeypatch, solver, stop,
+                                      formulation, element):
+    text = (CASE.replace('solver = "superlu"', f'solver = "{solver}"')
+            .replace('formulation = "paper"', f'formulation = "{formulation}"')
+            .replace('element = "tet4"', f'element = "{element}"'))
     case = str(write_case(tmp_path, text))
     ref, out = str(tmp_path / "ref"), str(tmp_path / "out")
     assert run_main(["run", case, "-o", ref, "--quiet"], capsys)[0] == 0
@@ -176,9 +183,11 @@ def test_resume_and_overwrite_together_are_refused(tmp_path, capsys):
     assert code == 2 and "contradict" in err
 
 
+@pytest.mark.parametrize("formulation", ["paper", "frictionless"])
 @pytest.mark.parametrize("solver", ["amg", "superlu"])
-def test_two_runs_are_identical(tmp_path, capsys, solver):
-    text = CASE.replace('solver = "superlu"', f'solver = "{solver}"')
+def test_two_runs_are_identical(tmp_path, capsys, solver, formulation):
+    text = (CASE.replace('solver = "superlu"', f'solver = "{solver}"')
+            .replace('formulation = "paper"', f'formulation = "{formulation}"'))
     case = str(write_case(tmp_path, text))
     a, b = tmp_path / "a", tmp_path / "b"
     np.random.seed(1)  # the global generator's state must not matter
