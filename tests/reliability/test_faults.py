@@ -59,6 +59,18 @@ def test_element_inversion(tmp_path, capsys):
     assert "inverted" in summary["message"]
 
 
+def test_active_set_does_not_converge(tmp_path, capsys):
+    # one active-set iteration is too few once contact starts (step 2)
+    text = (CASE.replace('formulation = "paper"', 'formulation = "frictionless"')
+            .replace("max_contact_iterations = 5", "max_active_set_iterations = 1"))
+    out = tmp_path / "out"
+    code, err = run_main(["run", str(write_case(tmp_path, text)), "-o", str(out), "--quiet"],
+                         capsys)
+    assert code == 3
+    assert "active set did not converge at step 2" in err and "steps 1 to 1 are kept" in err
+    check_consistent(out, 1, "failed")
+
+
 def _fail_solver_in_step(monkeypatch, failing_step: int, exc: Exception) -> None:
     """Make the linear solver raise ``exc`` during step ``failing_step``."""
     from tetcontact.solve.dirichlet import DirichletSolver

@@ -206,3 +206,22 @@ def test_two_runs_in_subprocesses_are_identical(tmp_path, slow_reference):
     _, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
     assert_same_results(out, ref)
+
+
+def test_killed_twice_then_resumed_equals_uninterrupted(tmp_path, slow_reference):
+    # a resumed run can itself be killed and resumed
+    _, ref = slow_reference
+    case = write_case(tmp_path, SLOW)
+    out = tmp_path / "out"
+    for extra, rows in (((), 2), (("--resume",), 5)):
+        proc = start_run(case, out, *extra)
+        wait_for_rows(proc, out, rows)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        for name in pvd_files(out):
+            meshio.read(out / name)
+        history_rows(out)
+    p = start_run(case, out, "--resume")
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert_same_results(out, ref)
