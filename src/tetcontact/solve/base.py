@@ -73,11 +73,14 @@ class AMGSolver:
     """pyamg smoothed aggregation as a preconditioner of CG.
 
     Settings (benchmarks/run.py, docs/performance.md): the matrix is passed as BSR with
-    3x3 node blocks by the caller when whole nodes are free (aggregation on nodes, not on single DOFs),
-    energy-minimizing prolongation smoothing (fewer CG iterations at nu = 0.49 than
-    Jacobi smoothing), no candidate improvement (it cost setup time and bought no
-    iterations), symmetric Gauss-Seidel smoothing, coarse grid of at most ``max_coarse``
-    unknowns solved by ``splu``.
+    3x3 node blocks by the caller when whole nodes are free (aggregation on nodes, not on
+    single DOFs); Jacobi prolongation smoothing by default (``smooth="energy"`` needs ~20 %
+    fewer CG iterations at nu = 0.49 but its setup costs three times as much: 1.0 s vs
+    0.35 s CPU on the two-balls source, a net loss when the hierarchy is rebuilt every
+    step); no candidate improvement (it cost setup time and bought no iterations);
+    symmetric Gauss-Seidel smoothing (``smoother="forward-backward"``: one forward sweep
+    before, one backward after; cheaper cycles, more iterations, a wash); coarse grid of
+    at most ``max_coarse`` unknowns solved by ``splu``.
 
     Args:
         near_null_space: ``shape=(N, k)``, normally the rigid-body modes of the DOFs
@@ -105,7 +108,11 @@ class AMGSolver:
         reuse_hierarchy: bool = False,
         rebuild_factor: float = 2.0,
         max_coarse: int = 300,
+        smooth: str = "jacobi",
+        smoother: str = "symmetric",
     ) -> None:
+        self.smooth = smooth
+        self.smoother = smoother
         self.B = near_null_space
         self.rtol = float(rtol)
         self.maxiter = int(maxiter)
@@ -143,14 +150,22 @@ class AMGSolver:
         B = self.B
         if B is not None and B.shape[0] != A.shape[0]:
             raise InputError(f"AMG near-null space has {B.shape[0]} rows, matrix has {A.shape[0]}")
+        kw = {}
+        if self.smoother == "forward-backward":
+            # a forward Gauss-Seidel sweep before and a backward one after: the V-cycle
+            # stays symmetric (a valid CG preconditioner) at half the cost of symmetric
+            # sweeps on both sides
+            kw = {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
+                  "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
         self.ml = pyamg.smoothed_aggregation_solver(
             A,
             B=B,
             strength=("symmetric", {"theta": 0.0}),
-            smooth="energy",
+            smooth=self.smooth,
             improve_candidates=None,
             max_coarse=self.max_coarse,
             coarse_solver="splu",
+            **kw,
         )
         self.builds += 1
         self._fresh_iterations = None
