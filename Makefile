@@ -29,7 +29,7 @@ bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/run.py
 
 bench-smoke: $(VENV)/.installed
-	$(BIN)/python benchmarks/run.py --smoke
+	$(BIN)/python benchmarks/run.py --smoke --out $${TMPDIR:-/tmp}/tetcontact-bench-smoke.json
 
 lint: $(VENV)/.installed
 	$(BIN)/python -m pip install -q ruff
