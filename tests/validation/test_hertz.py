@@ -1,8 +1,9 @@
 """Hertz contact of a hemisphere (R = 50 mm) on a rigid plane / sphere, frictionless.
 
-The reference is Hertz plus the hemisphere's global compliance measured on the same mesh
-(tetcontact.validation.hertz: the flat face, held in z at R from the contact, makes the
-body ~7 % stiffer than the half-space at d = 1 mm; that is geometry, not mesh error).
+The force reference is Hertz plus the hemisphere's body compliance (the flat face, driven
+at R from the contact, makes the body stiffer than the half-space): measured without
+contact on a fine tet10 reference mesh, independent of the contact mesh
+(tetcontact.validation.hertz, docs/validation.md).
 """
 
 from __future__ import annotations
@@ -10,15 +11,26 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tetcontact.validation.hertz import HertzCase, corrected_force, hertz_force, run_hertz
+from tetcontact.validation.hertz import (
+    HertzCase,
+    corrected_force,
+    fit_pressure,
+    hertz_force,
+    run_hertz,
+)
 
 E = 5.0e7
+
+# Contact meshes of the acceptance: tet10 3 mm near the pole; tet4 1 mm within 20 mm of
+# the pole and 5 mm in the bulk (linear tets need a fine contact zone and bulk).
+TET10 = dict(fine=0.003, coarse=0.015, zone=0.014)
+TET4 = dict(fine=0.001, coarse=0.005, zone=0.02)
 
 
 def _check(r, tol_force):
     c = r.case
     d = r.d[0]
-    F_ref = corrected_force(d, c.R, E, c.nu, r.compliance)
+    F_ref = r.f_ref(0)
     assert abs(r.force[0] / F_ref - 1) <= tol_force
     # contact radius within one element size (of the refined zone) of sqrt(R d)
     assert abs(r.radius[0] - np.sqrt(c.R * d)) <= c.fine
@@ -30,9 +42,27 @@ def _check(r, tol_force):
     assert 0.0 < F_ref / F_h - 1 < 0.12
 
 
+def test_corrected_force_inverts_the_compliance_relation():
+    d, R, nu, c = 1e-3, 0.05, 0.3, 6.5e-8
+    F = corrected_force(d, R, E, nu, c)
+    dh = (3 * F / (4 * E / (1 - nu ** 2) * np.sqrt(R))) ** (2 / 3)
+    assert dh - c * F == pytest.approx(d, rel=1e-10)
+    assert corrected_force(d, R, E, nu, 0.0) == pytest.approx(float(hertz_force(d, R, E, nu)))
+    # no root (d beyond the maximum of d_H(F) - c F) or non-physical c: nan, never inf
+    assert np.isnan(corrected_force(d, R, E, nu, 1e-3))
+    assert np.isnan(corrected_force(d, R, E, nu, -1e-8))
+
+
+def test_fit_pressure_recovers_a_hertz_profile():
+    r = np.linspace(0.0, 6.9e-3, 40)
+    p = 2.0e6 * np.sqrt(1 - r ** 2 / 7e-3 ** 2)
+    a, p0 = fit_pressure(r, p)
+    assert a == pytest.approx(7e-3, rel=1e-10) and p0 == pytest.approx(2.0e6, rel=1e-10)
+
+
 def test_coarse_hertz_tet10_plane():
-    # 3 mm near the pole: a = 7.07 mm spans ~2.5 elements; measured 0.9 % off, 3 % allowed
-    r = run_hertz(HertzCase("plane", 2, 0.3, fine=0.003, coarse=0.015), (1e-3,))
+    # 3 mm near the pole: a = 7.07 mm spans ~2.5 elements; 3 % allowed
+    r = run_hertz(HertzCase("plane", 2, 0.3, **TET10), (1e-3,))
     _check(r, 0.03)
 
 
@@ -40,5 +70,6 @@ def test_coarse_hertz_tet10_plane():
 @pytest.mark.parametrize("target", ["plane", "sphere"])
 @pytest.mark.parametrize("order,nu,tol", [(2, 0.3, 0.03), (2, 0.49, 0.03), (1, 0.3, 0.05)])
 def test_hertz_acceptance(target, order, nu, tol):
-    r = run_hertz(HertzCase(target, order, nu, fine=0.003, coarse=0.015), (1e-3,))
+    mesh = TET10 if order == 2 else TET4
+    r = run_hertz(HertzCase(target, order, nu, **mesh), (1e-3,))
     _check(r, tol)

@@ -262,6 +262,9 @@ class FrictionlessStepper:
         self.substeps_total = 0
         self.contact_iterations_total = 0
         self.frozen_total = 0
+        self.frozen = 0  # nodes frozen active by the ping-pong guard in the last step
+        self.relaxed = False  # last step accepted by the relaxed faceted-target criterion
+        self.relaxed_total = 0  # steps so accepted
         self.last_geometric_residual = 0.0
 
     # ------------------------------------------------------------------ state (resume)
@@ -359,9 +362,10 @@ class FrictionlessStepper:
             # on a faceted curved target a node near a facet edge can alternate between
             # the two facet planes; after 10 iterations a positive gap below 1e-4 h
             # (outside the target, no penetration) is accepted and reported
-            settled = geo_res <= self.pen_tol or dn <= self.pen_tol or (
+            strict = geo_res <= self.pen_tol or dn <= self.pen_tol
+            relaxed = not strict and (
                 it >= 10 and geo_res <= 1e-4 * self.h and gap.min() >= -self.pen_tol)
-            if release.size == 0 and add.size == 0 and settled:
+            if release.size == 0 and add.size == 0 and (strict or relaxed):
                 break
             changed = np.concatenate([release, add])
             flips[changed] += 1
@@ -390,7 +394,10 @@ class FrictionlessStepper:
         self.time = t
         self.substeps_total += 1
         self.contact_iterations_total += it
-        self.frozen_total += int(frozen.sum())
+        self.frozen = int(frozen.sum())
+        self.frozen_total += self.frozen
+        self.relaxed = bool(relaxed)
+        self.relaxed_total += int(self.relaxed)
         self.last_geometric_residual = geo_res
         return self._result(solve_s, it)
 

@@ -3,14 +3,16 @@
 Hertz (REFERENCE.md): 1/E* = (1 - nu^2)/E (rigid partner), 1/R = 1/R1 + 1/R2,
 a^2 = R d, F = (4/3) E* sqrt(R) d^1.5, p(r) = p0 sqrt(1 - r^2/a^2), p0 = 3F/(2 pi a^2).
 
-Hertz's d is the approach of points far from the contact. The hemisphere's flat face,
-driven by d, is only R away, and it is held in z, so the body is stiffer than the
-half-space: at d = 1 mm the measured force is ~8 % above Hertz on every mesh (the
-convergence study shows it is not discretization error). ``body_compliance`` measures
-that global compliance on the same mesh by one linear solve: the Hertz pressure of force
-F applied as a traction (no contact), pole displacement u_pole(F) against the half-space
-value d_H(F) = a^2/R; c = (d_H - u_pole)/F. The corrected reference solves
-d = d_H(F) - c F for F ("Hertz + body compliance").
+Hertz's d is the approach of points far from the contact of a half-space. The
+hemisphere's flat face, driven by d, is only R away, so the body misses the half-space
+compliance beyond that depth and is stiffer: at d = 1 mm the force is ~7 % above Hertz.
+``body_compliance`` measures that missing compliance without any contact: the Hertz
+pressure of approach d applied as a traction on a fine tet10 mesh of the hemisphere
+(independent of, and finer than, the contact meshes), pole displacement u_pole against
+the half-space value d_H = a^2/R: c = (d_H - u_pole)/F. The corrected reference solves
+d = d_H(F) - c F for F ("Hertz + body compliance"). Quantities that do not involve the
+far-field approach (F against the contact radius a, p0 against a) are compared with
+Hertz directly (``fit_pressure``).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 
 from tetcontact.contact.target import RigidTarget
 from tetcontact.fem.material import Material
-from tetcontact.mesh.generate import Refinement, generate_box, generate_hemisphere, generate_sphere
+from tetcontact.mesh.generate import Refinement, generate_box, generate_cached
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.stepping.common import SourceBody
@@ -43,15 +45,49 @@ def hertz_force(d, R, E, nu):
 
 
 def corrected_force(d: float, R: float, E: float, nu: float, c: float) -> float:
-    """F solving d = (3 F / (4 E* sqrt R))^(2/3) - c F (Hertz + body compliance c [m/N])."""
-    F = float(hertz_force(d, R, E, nu))
+    """F solving d = (3 F / (4 E* sqrt R))^(2/3) - c F (Hertz + body compliance c [m/N]).
+
+    g(F) = d_H(F) - c F rises from 0 to its maximum at F* = (2 k / (3 c))^3 (k F^(2/3) =
+    d_H) and the root below F* is found by bisection; ``nan`` if d exceeds that maximum
+    (a compliance c < 0 cannot occur physically and is rejected)."""
+    if not np.isfinite(c):
+        return float("nan")
+    Es = E / (1.0 - nu ** 2)
+    k = (3.0 / (4.0 * Es * np.sqrt(R))) ** (2.0 / 3.0)  # d_H = k F^(2/3)
+    if c <= 0.0:
+        return float(hertz_force(d, R, E, nu)) if c == 0.0 else float("nan")
+    Fs = (2.0 * k / (3.0 * c)) ** 3
+    if k * Fs ** (2.0 / 3.0) - c * Fs < d:
+        return float("nan")
+    lo, hi = 0.0, Fs
     for _ in range(200):
-        dh = d + c * F
-        F_new = float(hertz_force(dh, R, E, nu))
-        if abs(F_new - F) <= 1e-12 * F:
+        mid = 0.5 * (lo + hi)
+        if k * mid ** (2.0 / 3.0) - c * mid < d:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-13 * hi:
             break
-        F = F_new
-    return F
+    return 0.5 * (lo + hi)
+
+
+def fit_pressure(r: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """(a, p0) of the Hertz profile p = p0 sqrt(1 - r^2/a^2) fitted to nodal pressures.
+
+    p^2 = p0^2 - (p0/a)^2 r^2 is linear in r^2: least squares over the active nodes with
+    r below 0.8 of the outermost one (the edge nodes carry a partial tributary area)."""
+    r, p = np.asarray(r), np.asarray(p)
+    if r.size < 3:
+        return float("nan"), float("nan")
+    use = (r <= 0.8 * r.max()) & (p > 0)
+    if use.sum() < 3:
+        return float("nan"), float("nan")
+    A = np.column_stack([np.ones(use.sum()), r[use] ** 2])
+    (c0, c1), *_ = np.linalg.lstsq(A, p[use] ** 2, rcond=None)
+    if c0 <= 0 or c1 >= 0:
+        return float("nan"), float("nan")
+    p0 = np.sqrt(c0)
+    return float(np.sqrt(-c0 / c1)), float(p0)
 
 
 @dataclass(frozen=True)
@@ -59,8 +95,10 @@ class HertzCase:
     target: str  # "plane" or "sphere"
     order: int  # 1 tet4, 2 tet10
     nu: float
-    fine: float = 0.0015  # element size near the contact [m]
-    coarse: float = 0.01  # element size away from it [m]
+    fine: float = 0.003  # element size near the contact [m]
+    coarse: float = 0.015  # element size away from it [m]
+    zone: float = 0.014  # radius of the refined zone around the pole [m]
+    target_fine: float = 0.0006  # facet size of the rigid sphere near its contact point [m]
 
     @property
     def R(self) -> float:
@@ -79,26 +117,45 @@ class HertzResult:
     radius: np.ndarray  # contact radius: sqrt(area / pi) [m]
     rmax: np.ndarray  # largest radius of an active node [m]
     pressure_r: list = field(default_factory=list)  # per d: (r, p) of active surface nodes
-    compliance: float = 0.0
+    compliance: np.ndarray | None = None  # body compliance c per d [m/N] (reference mesh)
     penetration: float = 0.0
     max_pull: float = 0.0  # most negative active-node pressure [Pa]
     h: float = 0.0
     nodes: int = 0
     seconds: float = 0.0
     iterations: int = 0
-    frozen: int = 0
+    frozen: int = 0  # nodes frozen active by the ping-pong guard, summed over the d
+    relaxed: int = 0  # solves accepted by the relaxed faceted-target criterion
+    a_fit: np.ndarray | None = None  # contact radius of the fitted Hertz profile [m]
+    p0_fit: np.ndarray | None = None  # peak of the fitted Hertz profile [Pa]
+
+    def f_ref(self, k: int) -> float:
+        """Hertz + body compliance force at d[k] [N]."""
+        c = self.case
+        return corrected_force(float(self.d[k]), c.R, E_MOD, c.nu, float(self.compliance[k]))
+
+
+def _source(order: int, fine: float, coarse: float, zone: float):
+    return generate_cached("hemisphere", center=(0.0, 0.0, R_SRC), radius=R_SRC,
+                           axis=(0.0, 0.0, -1.0), size=coarse, order=order,
+                           refine=Refinement((0.0, 0.0, 0.0), zone, fine))
 
 
 def _hemisphere(case: HertzCase):
+    """Source hemisphere (pole at the origin, flat face at z = R) and the rigid target.
+
+    The rigid sphere is a faceted surface: a chord of length s on radius R lies
+    s^2 / (8 R) inside the sphere (22 um for 3 mm facets, 2 % of d = 1 mm), which would
+    bias the gap; it is refined to ``target_fine`` (0.9 um for 0.6 mm) within 10 mm of
+    its contact point. The plane target is exact with any facets."""
     R = R_SRC
-    ref = Refinement((0.0, 0.0, 0.0), 0.012, case.fine)
-    src = generate_hemisphere((0.0, 0.0, R), R, (0.0, 0.0, -1.0), size=case.coarse,
-                              order=case.order, refine=ref)
+    src = _source(case.order, case.fine, case.coarse, case.zone)
     if case.target == "plane":
-        tmesh = generate_box((-0.03, -0.03, -0.02), (0.03, 0.03, 0.0), size=0.01, refine=ref)
+        tmesh = generate_cached("box", lower=(-0.03, -0.03, -0.02), upper=(0.03, 0.03, 0.0),
+                                size=0.01)
     else:
-        tref = Refinement((0.0, 0.0, 0.0), 0.012, case.fine / 2.0)
-        tmesh = generate_sphere((0.0, 0.0, -R), R, size=0.01, refine=tref)
+        tmesh = generate_cached("sphere", center=(0.0, 0.0, -R), radius=R, size=0.012,
+                                refine=Refinement((0.0, 0.0, 0.0), 0.01, case.target_fine))
     return src, RigidTarget(tmesh)
 
 
@@ -114,18 +171,19 @@ def _support(src) -> tuple[np.ndarray, np.ndarray]:
     return flat, np.array([3 * a, 3 * a + 1, 3 * b + 1])
 
 
-def body_compliance(src, material: Material, d: float, R: float) -> float:
-    """c [m/N] = (d_H - u_pole) / F for the Hertz traction of approach d (see module doc)."""
-    from tetcontact.fem.assembly import assemble_stiffness
+# Reference mesh of the body-compliance solve: tet10, 1.5 mm within 14 mm of the pole,
+# finer than every contact mesh of the suite (convergence in docs/validation.md).
+COMPLIANCE_MESH = (2, 0.0015, 0.01, 0.014)  # order, fine, coarse, zone
 
-    E_s = material.E / (1 - material.nu ** 2)
+
+def _hertz_traction(src, d: float, R: float, E: float, nu: float) -> np.ndarray:
+    """Consistent nodal loads (n, 3) [N] of the Hertz pressure of approach d on the pole."""
     a = np.sqrt(R * d)
-    F = float(hertz_force(d, R, material.E, material.nu))
+    F = float(hertz_force(d, R, E, nu))
     p0 = 3 * F / (2 * np.pi * a ** 2)
     faces = compute_boundary(src).faces
     X = src.points
-    order = 1 if faces.shape[1] == 3 else 2
-    if order == 2:
+    if faces.shape[1] == 6:
         N, dN = _tri6_shape(_T6_P)
     else:
         s, t = _T6_P[:, 0], _T6_P[:, 1]
@@ -136,34 +194,72 @@ def body_compliance(src, material: Material, d: float, R: float) -> float:
     J = np.einsum("kai,qad->kqid", x, dN)
     nA = np.cross(J[..., 0], J[..., 1])  # outward normal * jacobian
     r = np.linalg.norm(xq[..., :2], axis=2)
-    pq = np.where((r < a) & (xq[..., 2] < 0.5 * R_SRC), p0 * np.sqrt(np.clip(1 - r ** 2 / a ** 2, 0, None)), 0.0)
+    pq = np.where((r < a) & (xq[..., 2] < 0.5 * R_SRC),
+                  p0 * np.sqrt(np.clip(1 - r ** 2 / a ** 2, 0, None)), 0.0)
     fq = -pq[..., None] * nA * _T6_W[None, :, None]  # traction -p n
     f = np.zeros((len(X), 3))
     np.add.at(f, faces.ravel(), np.einsum("qa,kqi->kai", N, fq).reshape(-1, 3))
+    return f
+
+
+def body_compliance(src, material: Material, ds, R: float) -> np.ndarray:
+    """c [m/N] per d = (d_H - u_pole) / F for the Hertz traction of approach d.
+
+    No contact: the Hertz pressure of approach d is applied as a traction, the flat face
+    held in z as in the contact runs; u_pole is the pole's displacement towards the
+    target and d_H = a^2 / R the half-space approach of that same force. One AMG
+    hierarchy serves all d."""
+    from tetcontact.fem.assembly import assemble_stiffness
+    from tetcontact.solve.base import make_solver, rigid_body_modes
+    import scipy.sparse.linalg as spla
+
+    X = src.points
     K = assemble_stiffness(X, src.cells, material)
     flat, pins = _support(src)
     fixed = np.unique(np.r_[3 * flat + 2, pins])
-    # K u = f with prescribed zeros: shift the load into the solve through x = K^-1 f
-    import scipy.sparse.linalg as spla
     free = np.setdiff1d(np.arange(3 * len(X)), fixed)
     Kf = K[free][:, free].tocsc()
-    u = np.zeros(3 * len(X))
-    from tetcontact.solve.base import make_solver, rigid_body_modes
-    try:
+    pole = int(np.argmin(np.linalg.norm(X, axis=1)))
+    if free.size > 3000:
         sol = make_solver("amg", near_null_space=rigid_body_modes(X)[free])
         sol.factor(Kf)
-        u[free] = sol.solve(f.ravel()[free])
-    except Exception:  # small systems: direct
-        u[free] = spla.spsolve(Kf, f.ravel()[free])
-    pole = int(np.argmin(np.linalg.norm(X, axis=1)))
-    u_pole = -u[3 * pole + 2]
-    fz = -f[:, 2].sum()
-    d_H = a ** 2 / R * fz / F  # same force as the traction actually applied (faceting)
-    return (d_H - u_pole) / fz
+        solve = sol.solve
+    else:
+        solve = spla.factorized(Kf)
+    out = []
+    for d in np.atleast_1d(ds):
+        f = _hertz_traction(src, float(d), R, material.E, material.nu)
+        u = np.zeros(3 * len(X))
+        u[free] = solve(f.ravel()[free])
+        u_pole = u[3 * pole + 2]  # the load pushes the pole up (+z), into the body
+        fz = f[:, 2].sum()  # the applied (faceted) load; d_H of that same pressure shape
+        d_H = float(d) * fz / float(hertz_force(d, R, material.E, material.nu))
+        out.append((d_H - u_pole) / fz)
+    return np.array(out)
 
 
-def run_hertz(case: HertzCase, ds=(0.25e-3, 0.5e-3, 1e-3, 2e-3), compliance: bool = True
-              ) -> HertzResult:
+_COMPLIANCE_CACHE: dict = {}
+
+
+def reference_compliance(nu: float, R: float, ds, mesh=COMPLIANCE_MESH) -> np.ndarray:
+    """``body_compliance`` on the reference tet10 mesh (cached per nu, R, d, mesh)."""
+    ds = tuple(float(d) for d in np.atleast_1d(ds))
+    key = (float(nu), float(R), ds, tuple(mesh))
+    if key not in _COMPLIANCE_CACHE:
+        src = _source(*mesh)
+        _COMPLIANCE_CACHE[key] = body_compliance(src, Material(E_MOD, nu), ds, R)
+    return _COMPLIANCE_CACHE[key]
+
+
+def boussinesq_compliance(nu: float, depth: float = R_SRC, E: float = E_MOD) -> float:
+    """Half-space compliance below depth z of a point load on the axis [m/N]:
+    u_z(z) / F = (1 + nu)(3 - 2 nu) / (2 pi E z) (Boussinesq). An order-of-magnitude
+    check on c: the hemisphere is not a half-space cut at z = R."""
+    return (1 + nu) * (3 - 2 * nu) / (2 * np.pi * E * depth)
+
+
+def run_hertz(case: HertzCase, ds=(0.25e-3, 0.5e-3, 1e-3, 2e-3), compliance: bool = True,
+              compliance_mesh=COMPLIANCE_MESH) -> HertzResult:
     """Press the hemisphere by each d (total formulation: one contact solve per d)."""
     t0 = time.perf_counter()
     src, target = _hemisphere(case)
@@ -174,7 +270,9 @@ def run_hertz(case: HertzCase, ds=(0.25e-3, 0.5e-3, 1e-3, 2e-3), compliance: boo
     vel = np.r_[np.full(flat.size, -1.0), np.zeros(3)][o]  # u = -t on the flat face
     body = SourceBody(src)
     st = FrictionlessStepper(body, mat, target, Driven(dofs[o], vel), 1.0)
-    out = HertzResult(case, np.array(ds), np.zeros(len(ds)), np.zeros(len(ds)), np.zeros(len(ds)))
+    n = len(ds)
+    out = HertzResult(case, np.array(ds), np.zeros(n), np.zeros(n), np.zeros(n),
+                      a_fit=np.zeros(n), p0_fit=np.zeros(n))
     pull = 0.0
     for k, d in enumerate(ds):
         st.dt = d  # t = (step + 1) dt: one step to u = -d from the last state
@@ -187,15 +285,17 @@ def run_hertz(case: HertzCase, ds=(0.25e-3, 0.5e-3, 1e-3, 2e-3), compliance: boo
         out.rmax[k] = rr.max() if rr.size else 0.0
         p = res.extra_point_data["contact_pressure"]
         out.pressure_r.append((rr, p[act]))
+        out.a_fit[k], out.p0_fit[k] = fit_pressure(rr, p[act])
         pull = min(pull, float(p[act].min()) if act.any() else 0.0)
         out.penetration = max(out.penetration, res.max_penetration)
         out.iterations += res.iterations
+        out.relaxed += int(st.relaxed)
     out.max_pull = pull
     out.frozen = st.frozen_total
     out.h = body.h
     out.nodes = src.n_points
-    if compliance:
-        out.compliance = body_compliance(src, mat, 1e-3, case.R)
+    out.compliance = (reference_compliance(case.nu, case.R, ds, compliance_mesh)
+                      if compliance else np.zeros(n))
     out.seconds = time.perf_counter() - t0
     return out
 

@@ -9,11 +9,14 @@ from pathlib import Path
 import numpy as np
 
 from tetcontact.validation.hertz import (
+    COMPLIANCE_MESH,
     E_MOD,
     HertzCase,
+    boussinesq_compliance,
     corrected_force,
     hertz_force,
     patch_test,
+    reference_compliance,
     run_hertz,
 )
 
@@ -54,6 +57,55 @@ sum of the nodal reactions.
 """
 
 
+HERTZ_NOTES = """Deformable hemisphere R = 50 mm (pole at the origin), flat face driven by -d in z
+only (plus three pins as in the patch test: node nearest the flat-face centre in x and y,
+node nearest (R/2, 0) in y), pressed onto a rigid plane (R_eff = 50 mm) and onto a rigid
+sphere R = 50 mm (R_eff = 25 mm). Gmsh refinement around the pole: tet10 3 mm within
+14 mm (15 mm elsewhere); tet4 1 mm within 20 mm (5 mm elsewhere: linear tets are too
+stiff with coarse bulk elements, the bulk compliance matters at the 1 % level). The
+rigid sphere is refined to 0.6 mm facets within 10 mm of its contact point: a chord s on
+radius R lies s^2/(8R) inside the sphere, 22 um for 3 mm facets (2 % of d = 1 mm, a
+biased gap), 0.9 um for 0.6 mm.
+
+**What Hertz assumes.** Two elastic half-spaces touching over a circle a << R, the
+profile near the contact a paraboloid, frictionless; d is the *approach of points far
+from the contact* (at infinite depth). Then a^2 = R d, F = (4/3) E* sqrt(R) d^1.5 and
+p = p0 sqrt(1 - r^2/a^2).
+
+**Why the hemisphere differs.** Our d is imposed on the flat face, only R = 50 mm from
+the contact. A half-space would keep deforming below that depth; the hemisphere's flat
+face is held, so that far-field compliance is missing and the body is stiffer: the raw
+force is 4-12 % above Hertz at d = 1 mm (the column *raw err*, kept in the table) on
+every mesh, and it grows with a/R. Refining the mesh does not remove it (convergence
+below): it is geometry, not discretization.
+
+**The correction.** Split the approach into the local Hertz part and the body's far
+field: d = d_H(F) - c F, d_H(F) = (3F/(4 E* sqrt R))^(2/3) the half-space approach, c
+[m/N] the compliance the half-space has and the hemisphere lacks. c is measured *without
+contact*: the Hertz pressure of approach d is applied as a traction on the hemisphere
+(flat face held in z as in the contact runs), one linear solve gives the pole
+displacement u_pole towards the target, and c = (a^2/R - u_pole)/F (a^2/R = d_H is the
+half-space pole displacement of that same load). F_ref solves d = d_H(F) - c F
+(bisection, below the maximum of the right side; nan if there is no root).
+
+**Why it is not circular.** c comes from a different problem (a prescribed traction, no
+contact, no active set) on a different and finer mesh: tet10 with 1.5 mm near the pole,
+finer than every contact mesh; the contact runs do not touch it. Its convergence over
+three tet10 meshes is tabulated below (the force change from the 2 mm to the 1.5 mm mesh
+bounds its own error), and the Boussinesq value of the half-space compliance below depth
+R is shown as an order-of-magnitude check. The correction is 3-4 % of the force at
+d = 1 mm; the test suite also asserts it stays between 0 and 12 %.
+
+**Checks that need no correction.** The relations between the contact radius and the
+force or the peak pressure, F = 4 E* a^3/(3R) and p0 = 2 E* a/(pi R) = 3F/(2 pi a^2),
+are local: the far field adds an almost uniform rigid shift over the contact circle
+(a << R), which changes d but not the pressure needed to flatten the paraboloid over a
+circle of radius a. So F against a does not depend on the truncation. a_fit and p0_fit
+come from fitting p0 sqrt(1 - r^2/a^2) to the nodal pressures; F depends on a^3, so this
+check needs several elements across the contact to be sharp.
+"""
+
+
 def _plt():
     import matplotlib
 
@@ -88,7 +140,7 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
 
     ``quick``: patch tests, one coarse Hertz case and a coarse two-ball comparison
     (< 2 min); otherwise all Hertz cases, the convergence study and the two-ball example
-    on a mesh of 10 mm (the full mode takes ~10 min on a 2-core machine).
+    on a mesh of 10 mm (the full mode takes ~15 min on a 2-core machine).
     """
     plt = _plt()
     out_dir = Path(out_dir)
@@ -118,123 +170,183 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
     w("")
 
     # ---------------------------------------------------------------- Hertz
+    tet10 = dict(fine=0.003, coarse=0.015, zone=0.014)
+    tet4 = dict(fine=0.001, coarse=0.005, zone=0.02)
     if quick:
-        cases = [HertzCase("plane", 2, 0.3, fine=0.003, coarse=0.015)]
+        cases = [HertzCase("plane", 2, 0.3, **tet10)]
         ds = (1e-3,)
     else:
-        cases = [HertzCase(t, o, nu, fine=0.003, coarse=0.015)
+        cases = [HertzCase(t, o, nu, **(tet10 if o == 2 else tet4))
                  for t in ("plane", "sphere") for o, nu in ((2, 0.3), (2, 0.49), (1, 0.3), (1, 0.49))]
         ds = DS
-    results = [run_hertz(c, ds) for c in cases]
+    # tet4 at nu = 0.49 (locking comparison only) at d = 1 mm, to keep the run short
+    results = [run_hertz(c, (1e-3,) if (c.order == 1 and c.nu > 0.45) else ds) for c in cases]
     w("## Hertz contact\n")
-    w("Deformable hemisphere R = 50 mm, flat face driven by -d in z only (plus three pins "
-      "as in the patch test: node nearest the flat-face centre in x and y, node nearest "
-      "(R/2, 0) in y), pressed onto a rigid plane (R_eff = 50 mm) and onto a rigid sphere "
-      "R = 50 mm (R_eff = 25 mm). Gmsh refinement: size h_c within 12 mm of the pole.\n")
-    w("**Reference.** Hertz's d is the approach of points far from the contact; the "
-      "hemisphere's flat face is only R away and held in z, so the body is stiffer than a "
-      "half-space and the raw force at d = 1 mm is ~7-8 % above Hertz on every mesh (the "
-      "convergence study below shows this is not discretization error; it scales as "
-      "a/R). The column *Hertz+body* corrects for it: one linear solve on the same mesh "
-      "with the Hertz pressure as a traction gives the pole displacement u_pole(F), and "
-      "c = (a^2/R - u_pole)/F is the body's global compliance; F_ref solves "
-      "d = (3F/(4E* sqrt R))^(2/3) - cF. Acceptance is judged against F_ref.\n")
-    w("Contact radius a_FE = sqrt(A/pi), A the area of source surface triangles whose "
-      "corners are all active; h = mean element size of the source mesh (its fine part "
-      "is h_c).\n")
-    w("| case | nodes | d [mm] | F_FE [N] | F_Hertz [N] | raw err | F_ref [N] | err vs Hertz+body | a_FE [mm] | sqrt(Rd) [mm] | a err / h_c | max pen. [m] | min active p [Pa] | AS iters |")
-    w("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    w(HERTZ_NOTES)
+    w("### Body compliance c on the reference mesh and its convergence\n")
+    w("c = (a^2/R - u_pole)/F at d = 1 mm from the traction solve (no contact), flat face "
+      "held in z. Last column: the Boussinesq half-space compliance below depth R, "
+      "(1+nu)(3-2nu)/(2 pi E R), an order-of-magnitude bound only (the hemisphere's free "
+      "curved side is not a half-space cut at z = R). The contact runs use the 1.5 mm "
+      "tet10 mesh (bold); the change from 2 mm to 1.5 mm shows what the reference's own "
+      "discretization error is worth in force.\n")
+    comp_meshes = [(2, 0.003, 0.015, 0.014), (2, 0.002, 0.012, 0.014), COMPLIANCE_MESH]
+    comp_rows = [(0.3, 0.05), (0.49, 0.05), (0.3, 0.025), (0.49, 0.025)]
+    if quick:
+        comp_rows = comp_rows[:1]
+        comp_meshes = comp_meshes[1:]
+    w("| nu | R_eff [mm] | " + " | ".join(f"c, tet10 h_c={m[1] * 1e3:g} mm [m/N]" for m in comp_meshes)
+      + " | force change of F_ref, 2 -> 1.5 mm | Boussinesq below R [m/N] |")
+    w("| --- | --- |" + " --- |" * len(comp_meshes) + " --- | --- |")
+    for nu, R in comp_rows:
+        cs = [float(reference_compliance(nu, R, (1e-3,), m)[0]) for m in comp_meshes]
+        F2 = corrected_force(1e-3, R, E_MOD, nu, cs[-2]) if len(cs) > 1 else float("nan")
+        F1 = corrected_force(1e-3, R, E_MOD, nu, cs[-1])
+        cells = [f"{c:.3e}" for c in cs]
+        cells[-1] = f"**{cells[-1]}**"
+        w(f"| {nu:g} | {R * 1e3:g} | " + " | ".join(cells) + f" | {F1 / F2 - 1:+.2%} | "
+          f"{boussinesq_compliance(nu):.2e} |")
+    w("")
+    w("### Results\n")
+    w("a_FE = sqrt(A/pi), A the area of source surface triangles whose corners are all "
+      "active. a_fit, p0_fit: Hertz profile p0 sqrt(1 - r^2/a^2) fitted to the active "
+      "nodal pressures (least squares of p^2 against r^2, nodes with r < 0.8 r_max). "
+      "*F vs F(a_fit)* compares F_FE with 4 E* a_fit^3/(3R) and *p0 vs a_fit* p0_fit with "
+      "2 E* a_fit/(pi R): both free of the far-field approach, so no body correction "
+      "enters, but a^3 makes the first sensitive to the radius fit (a few elements across "
+      "the contact on the 3 mm meshes). h_c: element size of the refined zone. frozen: "
+      "nodes the ping-pong guard froze; relaxed: solves accepted by the relaxed "
+      "faceted-target criterion (see below).\n")
+    w("| case | nodes | d [mm] | F_FE [N] | F_Hertz [N] | raw err | F_ref [N] | err vs Hertz+body | a_FE [mm] | sqrt(Rd) [mm] | a err / h_c | a_fit [mm] | F vs F(a_fit) | p0 vs a_fit | max pen. [m] | min active p [Pa] | AS iters | frozen | relaxed | time [s] |")
+    w("| --- " * 20 + "|")
+    Es = lambda nu: E_MOD / (1 - nu ** 2)  # noqa: E731
     for r in results:
         c = r.case
         for k, d in enumerate(r.d):
             Fh = float(hertz_force(d, c.R, E_MOD, c.nu))
-            Fr = corrected_force(d, c.R, E_MOD, c.nu, r.compliance)
+            Fr = r.f_ref(k)
             a = np.sqrt(c.R * d)
+            af = r.a_fit[k]
+            Fa = 4 * Es(c.nu) * af ** 3 / (3 * c.R)
+            p0a = 2 * Es(c.nu) * af / (np.pi * c.R)
             w(f"| {c.label} | {r.nodes} | {d * 1e3:g} | {r.force[k]:.1f} | {Fh:.1f} | "
               f"{r.force[k] / Fh - 1:+.1%} | {Fr:.1f} | {r.force[k] / Fr - 1:+.1%} | "
               f"{r.radius[k] * 1e3:.2f} | {a * 1e3:.2f} | {(r.radius[k] - a) / c.fine:+.2f} | "
-              f"{r.penetration:.1e} | {r.max_pull:.3g} | {r.iterations} |")
+              f"{af * 1e3:.2f} | {r.force[k] / Fa - 1:+.1%} | {r.p0_fit[k] / p0a - 1:+.1%} | "
+              f"{r.penetration:.1e} | {r.max_pull:.3g} | {r.iterations} | {r.frozen} | "
+              f"{r.relaxed} | {r.seconds:.0f} |" if k == 0 else
+              f"| {c.label} | {r.nodes} | {d * 1e3:g} | {r.force[k]:.1f} | {Fh:.1f} | "
+              f"{r.force[k] / Fh - 1:+.1%} | {Fr:.1f} | {r.force[k] / Fr - 1:+.1%} | "
+              f"{r.radius[k] * 1e3:.2f} | {a * 1e3:.2f} | {(r.radius[k] - a) / c.fine:+.2f} | "
+              f"{af * 1e3:.2f} | {r.force[k] / Fa - 1:+.1%} | {r.p0_fit[k] / p0a - 1:+.1%} | "
+              f"| | | | | |")
     w("")
+    w("Per case, max pen., min active p, AS iters (summed over the d), frozen, relaxed and "
+      "time are given on the first row. Acceptance (d = 1 mm): |err vs Hertz+body| <= 3 % "
+      "for tet10 at nu = 0.3 and 0.49, <= 5 % for tet4 at nu = 0.3, on both targets; "
+      "|a err| <= 1 h_c; max pen. <= 1e-6 h; min active p >= 0. tet4 at nu = 0.49 is "
+      "shown for the locking comparison only.\n")
     # figures
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    fig, ax = plt.subplots(1, 2, figsize=(12, 5))
     for r in results:
         c = r.case
-        Fh = hertz_force(r.d, c.R, E_MOD, c.nu)
-        ax[0].plot(Fh, r.force, "o-", label=c.label)
+        Fr = np.array([r.f_ref(k) for k in range(len(r.d))])
+        ax[0].plot(Fr, r.force, "o-", label=c.label)
         ax[1].plot(np.sqrt(c.R * r.d) * 1e3, r.radius * 1e3, "o-", label=c.label)
-    m = max(float(hertz_force(max(ds), 0.05, E_MOD, 0.49)) * 1.2, 1.0)
-    ax[0].plot([0, m], [0, m], "k--", label="Hertz")
-    ax[0].set_xlabel("(4/3) E* sqrt(R) d^1.5 [N]")
-    ax[0].set_ylabel("F_FE [N]")
-    ax[1].plot([0, 11], [0, 11], "k--")
-    ax[1].set_xlabel("sqrt(R d) [mm]")
-    ax[1].set_ylabel("a_FE [mm]")
-    ax[0].legend(fontsize=6)
+    m = max(float(np.nanmax([r.force.max() for r in results])) * 1.1, 1.0)
+    ax[0].plot([0, m], [0, m], "k--", label="F_FE = F_ref")
+    ax[0].set_xlabel("Hertz + body compliance F_ref [N]")
+    ax[0].set_ylabel("FE contact force F_FE [N]")
+    ax[0].set_title("force (raw Hertz comparison: table)")
+    ax[1].plot([0, 11], [0, 11], "k--", label="a = sqrt(R d)")
+    ax[1].set_xlabel("Hertz contact radius sqrt(R d) [mm]")
+    ax[1].set_ylabel("FE contact radius sqrt(A/pi) [mm]")
+    ax[1].set_title("contact radius")
+    for a_ in ax:
+        a_.grid(alpha=0.3)
+    ax[0].legend(fontsize=7)
+    ax[1].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(figs / "hertz_force_radius.png", dpi=110)
     plt.close(fig)
     w("![force and contact radius](validation/hertz_force_radius.png)\n")
 
-    fig, axs = plt.subplots(1, min(2, len(results)), figsize=(10, 4), squeeze=False)
-    for ax_, r in zip(axs[0], results[:2]):
+    show = [r for r in results if r.case.order == 2][:4] if not quick else results
+    ncol = min(2, len(show))
+    nrow = (len(show) + ncol - 1) // ncol
+    fig, axs = plt.subplots(nrow, ncol, figsize=(6 * ncol, 4 * nrow), squeeze=False)
+    for ax_, r in zip(axs.ravel(), show):
         c = r.case
         k = int(np.argmin(np.abs(r.d - 1e-3)))
         d = r.d[k]
         a = np.sqrt(c.R * d)
-        Fr = corrected_force(d, c.R, E_MOD, c.nu, r.compliance)
+        Fr = r.f_ref(k)
         rr, p = r.pressure_r[k]
-        ax_.plot(rr * 1e3, p / 1e6, ".", label="FE nodes (active)")
+        ax_.plot(rr * 1e3, p / 1e6, ".", label="FE active nodes")
         x = np.linspace(0, a, 200)
         p0 = 3 * Fr / (2 * np.pi * a ** 2)
-        ax_.plot(x * 1e3, p0 * np.sqrt(1 - x ** 2 / a ** 2) / 1e6, "k-", label="p0 sqrt(1-r^2/a^2)")
-        ax_.set_title(f"{c.label}, d = {d * 1e3:g} mm", fontsize=8)
-        ax_.set_xlabel("r [mm]")
+        ax_.plot(x * 1e3, p0 * np.sqrt(1 - x ** 2 / a ** 2) / 1e6, "k-",
+                 label="Hertz, p0 = 3 F_ref/(2 pi a^2), a = sqrt(Rd)")
+        af, pf = r.a_fit[k], r.p0_fit[k]
+        if np.isfinite(af):
+            x = np.linspace(0, af, 200)
+            ax_.plot(x * 1e3, pf * np.sqrt(1 - x ** 2 / af ** 2) / 1e6, "g:",
+                     label="fit p0_fit sqrt(1 - r^2/a_fit^2)")
+        ax_.set_title(f"{c.label}, d = {d * 1e3:g} mm", fontsize=9)
+        ax_.set_xlabel("radius r from the pole [mm]")
         ax_.set_ylabel("contact pressure [MPa]")
+        ax_.grid(alpha=0.3)
         ax_.legend(fontsize=7)
+    for ax_ in axs.ravel()[len(show):]:
+        ax_.set_visible(False)
     fig.tight_layout()
     fig.savefig(figs / "hertz_pressure.png", dpi=110)
     plt.close(fig)
-    w("Pressure profile (p0 from the Hertz+body force and a = sqrt(Rd)):\n")
+    w("Pressure profiles at d = 1 mm (tet10 cases):\n")
     w("![pressure profile](validation/hertz_pressure.png)\n")
 
     # ---------------------------------------------------------------- convergence
     if not quick:
         w("## Convergence (plane, tet10, nu = 0.3, d = 1 mm)\n")
-        sizes = (0.0045, 0.0035, 0.0025)
-        conv = [run_hertz(HertzCase("plane", 2, 0.3, fine=s, coarse=0.015), (1e-3,)) for s in sizes]
+        sizes = (0.006, 0.0042, 0.003)
+        conv = [run_hertz(HertzCase("plane", 2, 0.3, fine=s, coarse=0.015, zone=0.014), (1e-3,))
+                for s in sizes]
         F = np.array([c.force[0] for c in conv])
         A = np.array([c.radius[0] for c in conv])
+        AF = np.array([c.a_fit[0] for c in conv])
         hs = np.array(sizes)
-        w("| h_c [mm] | nodes | F [N] | a [mm] |")
-        w("| --- | --- | --- | --- |")
+        Fr = conv[-1].f_ref(0)
+        w("| h_c [mm] | nodes | F [N] | err vs Hertz+body | a_FE [mm] | a_fit [mm] |")
+        w("| --- | --- | --- | --- | --- | --- |")
         for s, c in zip(sizes, conv):
-            w(f"| {s * 1e3:g} | {c.nodes} | {c.force[0]:.2f} | {c.radius[0] * 1e3:.3f} |")
+            w(f"| {s * 1e3:g} | {c.nodes} | {c.force[0]:.2f} | {c.force[0] / Fr - 1:+.2%} | "
+              f"{c.radius[0] * 1e3:.3f} | {c.a_fit[0] * 1e3:.3f} |")
 
         def richardson(v):
-            r = hs[0] / hs[1]
             e1, e2 = v[0] - v[1], v[1] - v[2]
             if e1 * e2 <= 0 or abs(e2) < 1e-300:
-                return float("nan"), float(v[-1])
-            q = np.log(abs(e1 / e2)) / np.log(r)
+                return float("nan"), float("nan")
+            q = np.log(abs(e1 / e2)) / np.log(hs[0] / hs[1])
             return q, float(v[2] - e2 / ((hs[1] / hs[2]) ** q - 1))
 
         qF, FF = richardson(F)
-        qA, AA = richardson(A)
+        qA, AA = richardson(AF)
         Fh = float(hertz_force(1e-3, 0.05, E_MOD, 0.3))
-        Fr = corrected_force(1e-3, 0.05, E_MOD, 0.3, conv[-1].compliance)
-        w(f"\nObserved order (Richardson, sizes ratio {hs[0]/hs[1]:.3g}, {hs[1]/hs[2]:.3g}): "
-          f"force q = {qF:.2f}, extrapolated F = {FF:.2f} N (Hertz {Fh:.1f} N, "
-          f"Hertz+body {Fr:.1f} N); contact radius q = {qA:.2f}, extrapolated "
-          f"a = {AA * 1e3:.3f} mm (sqrt(Rd) = {np.sqrt(0.05e-3) * 1e3:.3f} mm). "
-          "The extrapolated force stays ~7 % above the half-space Hertz value: the "
-          "difference is the finite body, not the mesh. (nan: the sequence is not "
-          "monotone, no order can be fitted.)\n")
-        fig, ax = plt.subplots(figsize=(5, 4))
-        ax.plot(hs * 1e3, F, "o-", label="F_FE")
-        ax.axhline(Fh, color="k", ls="--", label="Hertz")
+        w(f"\nObserved order (Richardson, size ratio {hs[0] / hs[1]:.3g} per level): force "
+          f"q = {qF:.2f}, extrapolated F = {FF:.2f} N (Hertz {Fh:.1f} N, Hertz+body "
+          f"{Fr:.1f} N); fitted contact radius q = {qA:.2f}, extrapolated a = "
+          f"{AA * 1e3:.3f} mm (sqrt(Rd) = {np.sqrt(0.05e-3) * 1e3:.3f} mm). nan: the "
+          "sequence is not monotone and no order can be fitted. a_FE (area of fully "
+          "active triangles) moves by whole element rows and is not a smooth function of "
+          "h; it is within one element of sqrt(Rd) on every mesh.\n")
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        ax.plot(hs * 1e3, F, "o-", label="F_FE (tet10)")
+        ax.axhline(Fh, color="k", ls="--", label="Hertz (half-space)")
         ax.axhline(Fr, color="g", ls=":", label="Hertz + body compliance")
-        ax.set_xlabel("h_c [mm]")
-        ax.set_ylabel("F [N]")
+        ax.set_xlabel("element size near the contact h_c [mm]")
+        ax.set_ylabel("contact force at d = 1 mm [N]")
+        ax.set_title("plane, tet10, nu = 0.3")
+        ax.grid(alpha=0.3)
         ax.legend()
         fig.tight_layout()
         fig.savefig(figs / "convergence.png", dpi=110)
