@@ -168,7 +168,8 @@ def _check_keys(ctx: _Ctx, table: dict, allowed: tuple[str, ...], required: tupl
     for key in table:
         if key not in allowed:
             close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.5)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; valid keys: {', '.join(allowed)}"
+            hint = (f"; did you mean '{close[0]}'?" if close
+                    else f"; valid keys: {', '.join(allowed)}")
             raise ctx.fail(f"unknown key '{key}'{hint}", f"{prefix}{key}")
     for key in required:
         if key not in table:
@@ -209,7 +210,8 @@ def _string(ctx: _Ctx, value: Any, key: str, choices: tuple[str, ...] | None = N
     if choices is not None and value not in choices:
         close = difflib.get_close_matches(value, choices, n=1, cutoff=0.5)
         hint = f"did you mean '{close[0]}'? " if close else ""
-        raise ctx.fail(f"unknown value {_short(value)}; {hint}expected one of {', '.join(choices)}", key)
+        raise ctx.fail(f"unknown value {_short(value)}; {hint}expected one of "
+                       f"{', '.join(choices)}", key)
     return value
 
 

@@ -233,3 +233,14 @@ def test_mesh_error_through_a_subprocess(tmp_path):
     assert p.returncode == 2
     assert_one_error_line(p.stderr)
     assert "named by case.toml, target.mesh.file" in p.stderr
+
+
+def test_unwritable_mesh_cache(tmp_path, capsys, monkeypatch):
+    blocker = tmp_path / "cache-file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("TETCONTACT_CACHE", str(blocker / "meshes"))
+    code, err = run_main(["run", str(write_case(tmp_path)), "-o", str(tmp_path / "out"),
+                          "--quiet"], capsys)
+    assert code == 2
+    assert "cannot write the mesh cache" in err and "TETCONTACT_CACHE" in err
+    assert err.endswith("(case.toml, target.mesh)"), err

@@ -190,9 +190,9 @@ def test_two_runs_are_identical(tmp_path, capsys, solver, formulation):
             .replace('formulation = "paper"', f'formulation = "{formulation}"'))
     case = str(write_case(tmp_path, text))
     a, b = tmp_path / "a", tmp_path / "b"
-    np.random.seed(1)  # the global generator's state must not matter
+    np.random.seed(1)  # noqa: NPY002 - the global generator's state must not matter
     assert run_main(["run", case, "-o", str(a), "--quiet"], capsys)[0] == 0
-    np.random.seed(2)
+    np.random.seed(2)  # noqa: NPY002
     assert run_main(["run", case, "-o", str(b), "--quiet"], capsys)[0] == 0
     assert_same_results(a, b)
     assert any(float(r[2]) > 0 for r in history_rows(a))  # contact happened

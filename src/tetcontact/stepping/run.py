@@ -27,7 +27,7 @@ from tetcontact.errors import InputError, RunFailure, TetcontactError
 from tetcontact.fem.material import Material
 from tetcontact.io.results import STATE_FILE, ResultWriter, load_state, snapshot_label
 from tetcontact.scenario import Scenario
-from tetcontact.stepping.common import SourceBody, StepResult, Timers, mean_edge_length
+from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.setup import (
     build_driven,
     build_mesh,
@@ -208,7 +208,7 @@ def _begin_step(stepper, k: int) -> None:
     ``reset_solver_state()`` when it has one, else the PaperStepper's DirichletSolver is
     given a fresh backend.
     """
-    np.random.seed(k)
+    np.random.seed(k)  # noqa: NPY002 - pyamg draws from the legacy global generator
     reset = getattr(stepper, "reset_solver_state", None)
     if reset is not None:
         reset()
@@ -340,12 +340,12 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
             summary written).
         Interrupted: SIGINT/SIGTERM (completed steps kept, summary written).
     """
-    rng_state = np.random.get_state()
+    rng_state = np.random.get_state()  # noqa: NPY002 - restored: the caller's generator
     try:
         with _SignalGuard() as guard:
             return _run(scenario, Path(out), overwrite, quiet, resume, guard)
     finally:
-        np.random.set_state(rng_state)
+        np.random.set_state(rng_state)  # noqa: NPY002
 
 
 def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bool,

@@ -49,7 +49,13 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
         params = dict(spec.params)
         if spec.refine is not None:
             params["refine"] = (spec.refine.point, spec.refine.radius, spec.refine.size)
-        mesh = generate_cached(spec.shape, order=order, **params)
+        try:
+            mesh = generate_cached(spec.shape, order=order, **params)
+        except OSError as exc:
+            raise InputError(f"cannot write the mesh cache: {exc.strerror or exc} "
+                             f"({getattr(exc, 'filename', None) or 'cache folder'}); set "
+                             f"TETCONTACT_CACHE to a writable folder ({scenario_name}, {key})"
+                             ) from None
     mesh = to_order(mesh, order)
     if spec.scale is not None:
         mesh = transform.scale(mesh, spec.scale)
