@@ -225,3 +225,20 @@ def test_killed_twice_then_resumed_equals_uninterrupted(tmp_path, slow_reference
     _, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
     assert_same_results(out, ref)
+
+
+def test_resume_with_a_changed_mesh_file_is_refused(tmp_path, capsys, monkeypatch):
+    from reliability_cases import TARGET_SHAPE
+
+    from tetcontact.mesh.generate import generate_sphere, write_msh
+
+    write_msh(generate_sphere((0.0, 0.0, 0.0), 0.05, 0.02), tmp_path / "ball.msh")
+    case = write_case(tmp_path, CASE.replace(TARGET_SHAPE, 'mesh = { file = "ball.msh" }'))
+    out = str(tmp_path / "out")
+    _interrupt_at(monkeypatch, 2)
+    assert run_main(["run", str(case), "-o", out, "--quiet"], capsys)[0] == 130
+    monkeypatch.undo()
+    write_msh(generate_sphere((0.0, 0.0, 0.0), 0.05, 0.025), tmp_path / "ball.msh")
+    code, err = run_main(["run", str(case), "-o", out, "--quiet", "--resume"], capsys)
+    assert code == 2
+    assert "(the mesh file named by target.mesh.file changed)" in err, err

@@ -169,7 +169,10 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
                          f"tetcontact; start again with --overwrite ({name})")
     fp = _fingerprint(scenario)
     if meta.get("scenario_sha256") != _hash(fp):
-        what = _first_difference(meta["fingerprint"], fp).replace("scenario.", "", 1)
+        what = _first_difference(meta["fingerprint"], fp)
+        if what.startswith("mesh_files."):
+            what = f"the mesh file named by {what.split(':')[0].split(' ')[0][11:]} changed"
+        what = what.removeprefix("scenario.")
         raise InputError(f"the scenario changed since the run in {out} started ({what}); "
                          f"resuming would mix two scenarios; use --overwrite to start again "
                          f"({name})")
