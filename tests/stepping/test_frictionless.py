@@ -90,3 +90,13 @@ def test_tri6_tributary_areas_zero_at_corners():
     # uniform pressure 2 Pa: consistent loads 2 A_i -> pressure 2 everywhere after recovery
     p = nodal_pressure(2.0 * A, A, np.array([[0, 1, 2, 3, 4, 5]]))
     assert np.allclose(p, 2.0)
+
+
+def test_frozen_and_relaxed_counts_reported():
+    # a flat contact settles exactly: nothing frozen by the ping-pong guard, no relaxed
+    # acceptance; the counters exist on the stepper and the total survives a resume
+    src, tgt, driven = _block(1)
+    st = FrictionlessStepper(SourceBody(src), Material(E, NU), tgt, driven, 1.0)
+    st.advance()
+    assert (st.frozen, st.frozen_total, st.relaxed, st.relaxed_total) == (0, 0, False, 0)
+    assert int(st.state()["counters"][3]) == st.frozen_total

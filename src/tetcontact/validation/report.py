@@ -103,6 +103,15 @@ are local: the far field adds an almost uniform rigid shift over the contact cir
 circle of radius a. So F against a does not depend on the truncation. a_fit and p0_fit
 come from fitting p0 sqrt(1 - r^2/a^2) to the nodal pressures; F depends on a^3, so this
 check needs several elements across the contact to be sharp.
+
+**Active-set acceptance on a faceted target.** The stepper accepts a set when nothing
+changes, nothing penetrates (gap >= -1e-6 h) and the active nodes lie on the target
+(|gap| <= 1e-6 h, or their closest-point planes stopped moving). A relaxed criterion
+remains in the code: after 10 iterations a positive active-node gap below 1e-4 h is
+accepted (a node near a facet edge of a coarse faceted sphere can alternate between the
+two facet planes). With the target refined to 0.6 mm facets it is not used: the column
+*relaxed* counts the solves it accepted, and the ping-pong guard's frozen nodes are in
+*frozen* (the stepper's `frozen` / `frozen_total` and `relaxed` / `relaxed_total`).
 """
 
 
