@@ -208,6 +208,7 @@ def test_two_runs_in_subprocesses_are_identical(tmp_path, slow_reference):
     assert_same_results(out, ref)
 
 
+@pytest.mark.slow  # ~10 s; the single kill -9 test above covers the default run
 def test_killed_twice_then_resumed_equals_uninterrupted(tmp_path, slow_reference):
     # a resumed run can itself be killed and resumed
     _, ref = slow_reference
