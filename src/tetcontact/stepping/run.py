@@ -208,8 +208,8 @@ def _begin_step(stepper, k: int) -> None:
     pyamg estimates spectral radii from ``np.random`` vectors, so the global generator is
     seeded per step. Solver state carried over from the previous step (an AMG hierarchy
     built on an earlier matrix, a warm start) is dropped: the stepper's own
-    ``reset_solver_state()`` when it has one, else the PaperStepper's DirichletSolver is
-    given a fresh backend.
+    ``reset_solver_state()`` when it has one, else the PaperStepper's
+    ``DirichletSolver.reset()``.
     """
     np.random.seed(k)  # noqa: NPY002 - pyamg draws from the legacy global generator
     reset = getattr(stepper, "reset_solver_state", None)
@@ -219,9 +219,10 @@ def _begin_step(stepper, k: int) -> None:
     from tetcontact.stepping.paper import PaperStepper
 
     if isinstance(stepper, PaperStepper):
-        stepper.solver.backend = None
-        if hasattr(stepper.solver, "_last_u"):
-            stepper.solver._last_u = None
+        if hasattr(stepper.solver, "reset"):  # DirichletSolver.reset: hierarchy, warm start
+            stepper.solver.reset()
+        else:
+            stepper.solver.backend = None
 
 
 # PaperStepper.state() leaves out the previous increment used as the warm start of the
