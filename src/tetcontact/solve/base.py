@@ -157,16 +157,24 @@ class AMGSolver:
             # sweeps on both sides
             kw = {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
                   "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
-        self.ml = pyamg.smoothed_aggregation_solver(
-            A,
-            B=B,
-            strength=("symmetric", {"theta": 0.0}),
-            smooth=self.smooth,
-            improve_candidates=None,
-            max_coarse=self.max_coarse,
-            coarse_solver="splu",
-            **kw,
-        )
+        # pyamg estimates spectral radii from vectors of the legacy global generator:
+        # seed it for the build (and restore the caller's state) so that the same matrix
+        # always gives the same hierarchy, bit for bit
+        saved = np.random.get_state()  # noqa: NPY002
+        np.random.seed(0)  # noqa: NPY002
+        try:
+            self.ml = pyamg.smoothed_aggregation_solver(
+                A,
+                B=B,
+                strength=("symmetric", {"theta": 0.0}),
+                smooth=self.smooth,
+                improve_candidates=None,
+                max_coarse=self.max_coarse,
+                coarse_solver="splu",
+                **kw,
+            )
+        finally:
+            np.random.set_state(saved)  # noqa: NPY002
         self.builds += 1
         self._fresh_iterations = None
         self._stale = False

@@ -30,17 +30,18 @@ import numpy as np
 from tetcontact.contact.detect import find_collision_nodes, penetration_depth
 from tetcontact.contact.project import project_to_surface
 from tetcontact.contact.target import RigidTarget
+from tetcontact.errors import RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.material import Material
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.stepping.common import (
-    mean_edge_length,
     SourceBody,
     StepResult,
     Timers,
     check_inversion,
     contact_area,
+    mean_edge_length,
 )
 from tetcontact.stepping.setup import Driven
 
@@ -102,7 +103,9 @@ class PaperStepper:
                 "contact": self.contact,
                 "counters": np.array([self.step, self.substeps_total,
                                       self.contact_iterations_total]),
-                "time": np.array([self.time])}
+                "time": np.array([self.time]),
+                # warm start of the contact-free trial solve (several boundary motions)
+                "du_prev": (np.zeros(0) if self._du_prev is None else self._du_prev)}
 
     def load_state(self, s: dict[str, np.ndarray]) -> None:
         self.x = np.array(s["x"])
@@ -112,6 +115,16 @@ class PaperStepper:
         self.step, self.substeps_total, self.contact_iterations_total = (
             int(v) for v in s["counters"])
         self.time = float(s["time"][0])
+        du_prev = np.array(s["du_prev"]) if "du_prev" in s else np.zeros(0)
+        self._du_prev = du_prev if du_prev.size else None
+
+    def reset_solver_state(self) -> None:
+        """Drop solver state carried between steps (AMG hierarchy, warm start).
+
+        Called at every step start, so a step depends only on the state saved at step
+        boundaries and a resumed run is bitwise identical to an uninterrupted one.
+        """
+        self.solver.reset()
 
     # ------------------------------------------------------------------ the step
     def n_substeps(self) -> int:
@@ -201,17 +214,26 @@ class PaperStepper:
             solve_s += res.seconds
             du = res.u
             y = x + du.reshape(-1, 3)
-            if iters >= self.max_iter:
-                break
+            if iters >= self.max_iter and self.max_iter == 1:
+                break  # the paper's single pass
             # 5. inner iteration: nodes that now penetrate
             new = self._detect(y, exclude=in_contact)
+            depth = np.zeros(0)
             if new.size:
                 depth = penetration_depth(self.target, y[new])
-                new = new[depth > self.pen_tol]
+                keep = depth > self.pen_tol
+                new, depth = new[keep], depth[keep]
             if new.size == 0:
                 break
+            if iters >= self.max_iter:
+                raise RunFailure(
+                    f"contact iteration did not converge at step {self.step + 1}: "
+                    f"{new.size} node(s) still penetrating (max {depth.max():.3g} m) after "
+                    f"{iters} iterations; raise run.max_contact_iterations or use smaller "
+                    "steps")
             in_contact[new] = True
             target_pos[new] = self._project(y[new])
+        check_inversion(y, self.source.mesh.cells, self.step + 1)
         # reactions and stresses of this increment, on the configuration x
         self.r += K @ du
         strain = element_strains(x, self.source.mesh.cells, du)
@@ -220,7 +242,6 @@ class PaperStepper:
         self.x = y
         self.contact = in_contact
         self._du_prev = du
-        check_inversion(self.x, self.source.mesh.cells, self.step + 1)
         return solve_s, iters
 
     def _result(self, solve_s: float, nsub: int, iters: int) -> StepResult:

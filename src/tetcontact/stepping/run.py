@@ -208,42 +208,12 @@ def _begin_step(stepper, k: int) -> None:
     pyamg estimates spectral radii from ``np.random`` vectors, so the global generator is
     seeded per step. Solver state carried over from the previous step (an AMG hierarchy
     built on an earlier matrix, a warm start) is dropped: the stepper's own
-    ``reset_solver_state()`` when it has one, else the PaperStepper's
-    ``DirichletSolver.reset()``.
+    ``reset_solver_state()`` when it has one.
     """
     np.random.seed(k)  # noqa: NPY002 - pyamg draws from the legacy global generator
     reset = getattr(stepper, "reset_solver_state", None)
     if reset is not None:
         reset()
-        return
-    from tetcontact.stepping.paper import PaperStepper
-
-    if isinstance(stepper, PaperStepper):
-        if hasattr(stepper.solver, "reset"):  # DirichletSolver.reset: hierarchy, warm start
-            stepper.solver.reset()
-        else:
-            stepper.solver.backend = None
-
-
-# PaperStepper.state() leaves out the previous increment used as the warm start of the
-# contact-free trial solve; saved here until the stepper saves it itself.
-_EXTRA = "__du_prev"
-
-
-def _stepper_state(stepper) -> dict[str, np.ndarray]:
-    state = dict(stepper.state())
-    du_prev = getattr(stepper, "_du_prev", None)
-    if du_prev is not None and "du_prev" not in state:
-        state[_EXTRA] = du_prev
-    return state
-
-
-def _load_stepper_state(stepper, arrays: dict[str, np.ndarray]) -> None:
-    arrays = dict(arrays)
-    extra = arrays.pop(_EXTRA, None)
-    stepper.load_state(arrays)
-    if extra is not None and hasattr(stepper, "_du_prev"):
-        stepper._du_prev = np.array(extra)
 
 
 def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> None:
@@ -383,7 +353,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     rows: list[list[float]] = []
     if saved is not None:
         arrays, meta = saved
-        _load_stepper_state(stepper, arrays)
+        stepper.load_state(arrays)
         if stepper.step != meta["step"]:
             raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
                              f"vs {meta['step']}); start again with --overwrite ({name})")
@@ -436,7 +406,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
 
     def save_state(k: int) -> None:
         assert writer is not None
-        writer.save_state(_stepper_state(stepper), {
+        writer.save_state(stepper.state(), {
             "version": _STATE_VERSION, "scenario_sha256": fp_hash, "fingerprint": fp,
             "step": k, "series": writer.series, "rows": rows, "timings": timers.as_dict()})
 
