@@ -347,9 +347,12 @@ class FrictionlessStepper:
             proj = self._project(cand, u)
             gap = proj.signed_distance
             is_act = active[cand]
-            pres = nodal_pressure(lam, tributary_areas(self.X, self.faces, normal), self.faces)
-            ptol = 1e-10 * max(np.abs(pres).max(), 1e-300)
-            release = cand[is_act & (pres[cand] < -ptol) & ~frozen[cand]]
+            # release by the sign of the nodal normal reaction itself (the multiplier of
+            # the discrete Signorini problem), not of a recovered pressure: with K SPD the
+            # discrete problem has one solution, so the converged set cannot depend on the
+            # path to it
+            ltol = 1e-10 * max(np.abs(lam).max(), 1e-300)
+            release = cand[is_act & (lam[cand] < -ltol) & ~frozen[cand]]
             add = cand[~is_act & (gap < -self.pen_tol)]
             # active nodes: new closest point and normal (curved targets)
             ca = cand[is_act]
@@ -401,6 +404,23 @@ class FrictionlessStepper:
         self.last_geometric_residual = geo_res
         return self._result(solve_s, it)
 
+    def _contact_area(self, x: np.ndarray) -> float:
+        """Area [m^2] of the source surface triangles in contact.
+
+        Tet4: triangles whose three nodes are active. Tet10: triangles whose three mid-edge
+        nodes are active. A quadratic face carries a pressure through its mid-edge nodes
+        (a uniform pressure gives the corners zero consistent load, a smooth one small
+        loads of either sign), so in the discrete Signorini solution corners inside the
+        contact zone may be released at a gap of a few micrometres; counting them would
+        punch holes in the contact area that are not there.
+        """
+        if self.faces.shape[1] == 6:
+            full = self.active[self.faces[:, 3:]].all(axis=1)
+            t = self.faces[full, :3]
+            a, b, c = x[t[:, 0]], x[t[:, 1]], x[t[:, 2]]
+            return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+        return contact_area(x, self.source.surface_tris, self.active)
+
     def _result(self, solve_s: float, iters: int) -> StepResult:
         U = self.u.reshape(-1, 3)
         x = self.X + U
@@ -424,7 +444,7 @@ class FrictionlessStepper:
             von_mises=von_mises(stress),
             force=cf.sum(axis=0),
             max_penetration=float(max(0.0, -proj.signed_distance.min())) if surf.size else 0.0,
-            contact_area=contact_area(x, self.source.surface_tris, self.active),
+            contact_area=self._contact_area(x),
             solve_seconds=solve_s,
             substeps=1,
             iterations=iters,

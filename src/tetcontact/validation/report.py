@@ -32,7 +32,7 @@ Signorini conditions at every source surface node without a driven DOF (corner a
 mid-edge nodes for tet10) by a primal-dual active set (deal.II step-41/42): active nodes
 are held on the tangent plane of the target at their closest point p with normal n
 (n . u = n . (p - X)), tangential motion free; nodes that penetrate (gap < -1e-6 h) are
-added, nodes whose contact pressure is negative are released, p and n are re-projected
+added, nodes whose normal reaction pulls (negative) are released, p and n are re-projected
 each iteration; converged when the set is unchanged, nothing penetrates and the active
 nodes lie on the target. A node that changes state 4 times within a step is kept active
 for the rest of the step (ping-pong guard; counted in `frozen`); no convergence within
@@ -51,17 +51,25 @@ rebuilt at the start of each step, so a resumed run repeats the same arithmetic.
 source surface, each face weighted by max(0, -n_face . n) (area facing the target). For
 tet10 the corner shape functions of a tri6 integrate to zero (a uniform pressure loads
 only mid-edge nodes) and a smooth positive pressure gives corners small forces of either
-sign; so corners take the mean pressure of their neighbouring mid-edge nodes, and the
-release test uses this pressure, not the raw corner force. The total contact force is the
-sum of the nodal reactions.
+sign; so for the `contact_pressure` output corners take the mean pressure of their
+neighbouring mid-edge nodes. The release test uses the raw nodal reaction (the
+multiplier of the discrete Signorini problem): with K SPD the discrete problem has one
+solution, so the converged state does not depend on the path to it (pressing to 1 mm in
+one step or through 0.25 and 0.5 mm gives the same force to all digits; releasing by the
+recovered pressure instead gave 550 N vs 560 N). In that solution a few tet10 corner
+nodes inside the contact zone are released at gaps of a few micrometres (their
+consistent load would pull), so for tet10 the contact area counts the surface triangles
+whose three mid-edge nodes are active. The total contact force is the sum of the nodal
+reactions.
 """
 
 
 HERTZ_NOTES = """Deformable hemisphere R = 50 mm (pole at the origin), flat face driven by -d in z
 only (plus three pins as in the patch test: node nearest the flat-face centre in x and y,
 node nearest (R/2, 0) in y), pressed onto a rigid plane (R_eff = 50 mm) and onto a rigid
-sphere R = 50 mm (R_eff = 25 mm). Gmsh refinement around the pole: tet10 3 mm within
-14 mm (15 mm elsewhere); tet4 1 mm within 20 mm (5 mm elsewhere: linear tets are too
+sphere R = 50 mm (R_eff = 25 mm). Gmsh refinement around the pole: tet10 2 mm within
+14 mm (15 mm elsewhere; at 3 mm the tet10 force is +3.3 % off the reference, at 2 mm
++2.7 %, at 1.5 mm +2.4 %); tet4 1 mm within 20 mm (5 mm elsewhere: linear tets are too
 stiff with coarse bulk elements, the bulk compliance matters at the 1 % level). The
 rigid sphere is refined to 0.6 mm facets within 10 mm of its contact point: a chord s on
 radius R lies s^2/(8R) inside the sphere, 22 um for 3 mm facets (2 % of d = 1 mm, a
@@ -92,7 +100,7 @@ half-space pole displacement of that same load). F_ref solves d = d_H(F) - c F
 contact, no active set) on a different and finer mesh: tet10 with 1.5 mm near the pole,
 finer than every contact mesh; the contact runs do not touch it. Its convergence over
 three tet10 meshes is tabulated below (the force change from the 2 mm to the 1.5 mm mesh
-bounds its own error), and the Boussinesq value of the half-space compliance below depth
+bounds its own error; the contact runs use 2 mm too, but a different problem), and the Boussinesq value of the half-space compliance below depth
 R is shown as an order-of-magnitude check. The correction is 3-4 % of the force at
 d = 1 mm; the test suite also asserts it stays between 0 and 12 %.
 
@@ -179,7 +187,7 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
     w("")
 
     # ---------------------------------------------------------------- Hertz
-    tet10 = dict(fine=0.003, coarse=0.015, zone=0.014)
+    tet10 = dict(fine=0.002, coarse=0.015, zone=0.014)
     tet4 = dict(fine=0.001, coarse=0.005, zone=0.02)
     if quick:
         cases = [HertzCase("plane", 2, 0.3, **tet10)]
@@ -217,13 +225,13 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
           f"{boussinesq_compliance(nu):.2e} |")
     w("")
     w("### Results\n")
-    w("a_FE = sqrt(A/pi), A the area of source surface triangles whose corners are all "
-      "active. a_fit, p0_fit: Hertz profile p0 sqrt(1 - r^2/a^2) fitted to the active "
+    w("a_FE = sqrt(A/pi), A the area of source surface triangles in contact (tet4: all "
+      "three nodes active; tet10: all three mid-edge nodes active). a_fit, p0_fit: Hertz profile p0 sqrt(1 - r^2/a^2) fitted to the active "
       "nodal pressures (least squares of p^2 against r^2, nodes with r < 0.8 r_max). "
       "*F vs F(a_fit)* compares F_FE with 4 E* a_fit^3/(3R) and *p0 vs a_fit* p0_fit with "
       "2 E* a_fit/(pi R): both free of the far-field approach, so no body correction "
       "enters, but a^3 makes the first sensitive to the radius fit (a few elements across "
-      "the contact on the 3 mm meshes). h_c: element size of the refined zone. frozen: "
+      "the contact on the 2 mm tet10 meshes). h_c: element size of the refined zone. frozen: "
       "nodes the ping-pong guard froze; relaxed: solves accepted by the relaxed "
       "faceted-target criterion (see below).\n")
     w("| case | nodes | d [mm] | F_FE [N] | F_Hertz [N] | raw err | F_ref [N] | err vs Hertz+body | a_FE [mm] | sqrt(Rd) [mm] | a err / h_c | a_fit [mm] | F vs F(a_fit) | p0 vs a_fit | max pen. [m] | min active p [Pa] | AS iters | frozen | relaxed | time [s] |")
