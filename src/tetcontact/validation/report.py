@@ -69,7 +69,7 @@ only (plus three pins as in the patch test: node nearest the flat-face centre in
 node nearest (R/2, 0) in y), pressed onto a rigid plane (R_eff = 50 mm) and onto a rigid
 sphere R = 50 mm (R_eff = 25 mm). Gmsh refinement around the pole: tet10 2 mm within
 14 mm (15 mm elsewhere; at 3 mm the tet10 force is +3.3 % off the reference, at 2 mm
-+2.7 %, at 1.5 mm +2.4 %); tet4 1 mm within 20 mm (5 mm elsewhere: linear tets are too
++2.7 %, at 1.5 mm +2.4 %); tet4 0.7 mm within 20 mm (5 mm elsewhere: linear tets are too
 stiff with coarse bulk elements, the bulk compliance matters at the 1 % level). The
 rigid sphere is refined to 0.6 mm facets within 10 mm of its contact point: a chord s on
 radius R lies s^2/(8R) inside the sphere, 22 um for 3 mm facets (2 % of d = 1 mm, a
@@ -188,7 +188,7 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
 
     # ---------------------------------------------------------------- Hertz
     tet10 = dict(fine=0.002, coarse=0.015, zone=0.014)
-    tet4 = dict(fine=0.001, coarse=0.005, zone=0.02)
+    tet4 = dict(fine=0.0007, coarse=0.005, zone=0.02)
     if quick:
         cases = [HertzCase("plane", 2, 0.3, **tet10)]
         ds = (1e-3,)
