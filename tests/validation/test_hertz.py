@@ -70,14 +70,20 @@ def test_coarse_hertz_tet10_plane():
     _check(r, 0.04)
 
 
+_KNOWN_MISS = pytest.mark.xfail(
+    strict=True,
+    reason="known miss: tet10 at nu = 0.3 on the rigid sphere is +4.0 % (2 mm), +3.7 % "
+           "(1.5 mm), +3.35 % (1 mm) off the reference, converging slowly from above; the "
+           "issue asks 3 % (docs/validation.md)")
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("target", ["plane", "sphere"])
-@pytest.mark.parametrize("order,nu,tol", [(2, 0.3, 0.03), (2, 0.49, 0.03), (1, 0.3, 0.05)])
+@pytest.mark.parametrize(
+    "target,order,nu,tol",
+    [("plane", 2, 0.3, 0.03), ("plane", 2, 0.49, 0.03), ("plane", 1, 0.3, 0.05),
+     pytest.param("sphere", 2, 0.3, 0.03, marks=_KNOWN_MISS),
+     ("sphere", 2, 0.49, 0.03), ("sphere", 1, 0.3, 0.05)])
 def test_hertz_acceptance(target, order, nu, tol):
-    if (target, order, nu) == ("sphere", 2, 0.3):
-        pytest.xfail("known miss: tet10 at nu = 0.3 on the rigid sphere is +4.0 % (2 mm), "
-                     "+3.7 % (1.5 mm), +3.35 % (1 mm) off the reference, converging slowly "
-                     "from above; the issue asks 3 % (docs/validation.md)")
     mesh = TET10 if order == 2 else TET4
     r = run_hertz(HertzCase(target, order, nu, **mesh), (1e-3,))
     _check(r, tol)
