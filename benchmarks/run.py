@@ -33,7 +33,8 @@ TARGETS = {"W1": "<= 10 s, <= 1.5 GB", "W2": "<= 0.15 s", "W3": "<= 20 ms/step",
 def _scenario_text(smoke: bool, element: str = "tet4") -> str:
     text = EXAMPLE.read_text()
     if smoke:
-        text = (text.replace("size = 0.00328", "size = 0.012").replace("size = 0.0033", "size = 0.012")
+        text = (text.replace("size = 0.00328", "size = 0.012")
+                .replace("size = 0.0033", "size = 0.012")
                 .replace("steps = 25", "steps = 3").replace("snapshots = [5.0, 10.0, 15.0, 25.0]",
                                                              "snapshots = [2.0]"))
     return text.replace('element = "tet4"', f'element = "{element}"')

@@ -24,11 +24,10 @@ import numpy as np
 
 from tetcontact.contact.target import RigidTarget
 from tetcontact.fem.material import Material
-from tetcontact.mesh.generate import Refinement, generate_box, generate_cached
 from tetcontact.mesh.boundary import compute_boundary
-from tetcontact.solve.dirichlet import DirichletSolver
+from tetcontact.mesh.generate import Refinement, generate_box, generate_cached
 from tetcontact.stepping.common import SourceBody
-from tetcontact.stepping.frictionless import FrictionlessStepper, _T6_P, _T6_W, _tri6_shape
+from tetcontact.stepping.frictionless import _T6_P, _T6_W, FrictionlessStepper, _tri6_shape
 from tetcontact.stepping.setup import Driven
 
 __all__ = ["HertzCase", "HertzResult", "run_hertz", "hertz_force", "corrected_force",
@@ -106,7 +105,8 @@ class HertzCase:
 
     @property
     def label(self) -> str:
-        return f"{self.target}, tet{4 if self.order == 1 else 10}, nu={self.nu:g}, h={self.fine * 1e3:g} mm"
+        element = f"tet{4 if self.order == 1 else 10}"
+        return f"{self.target}, {element}, nu={self.nu:g}, h={self.fine * 1e3:g} mm"
 
 
 @dataclass
@@ -209,9 +209,10 @@ def body_compliance(src, material: Material, ds, R: float) -> np.ndarray:
     held in z as in the contact runs; u_pole is the pole's displacement towards the
     target and d_H = a^2 / R the half-space approach of that same force. One AMG
     hierarchy serves all d."""
+    import scipy.sparse.linalg as spla
+
     from tetcontact.fem.assembly import assemble_stiffness
     from tetcontact.solve.base import make_solver, rigid_body_modes
-    import scipy.sparse.linalg as spla
 
     X = src.points
     K = assemble_stiffness(X, src.cells, material)

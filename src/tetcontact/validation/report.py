@@ -292,7 +292,7 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
     ncol = min(2, len(show))
     nrow = (len(show) + ncol - 1) // ncol
     fig, axs = plt.subplots(nrow, ncol, figsize=(6 * ncol, 4 * nrow), squeeze=False)
-    for ax_, r in zip(axs.ravel(), show):
+    for ax_, r in zip(axs.ravel(), show, strict=False):
         c = r.case
         k = int(np.argmin(np.abs(r.d - 1e-3)))
         d = r.d[k]
@@ -329,13 +329,12 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         conv = [run_hertz(HertzCase("plane", 2, 0.3, fine=s, coarse=0.015, zone=0.014), (1e-3,))
                 for s in sizes]
         F = np.array([c.force[0] for c in conv])
-        A = np.array([c.radius[0] for c in conv])
         AF = np.array([c.a_fit[0] for c in conv])
         hs = np.array(sizes)
         Fr = conv[-1].f_ref(0)
         w("| h_c [mm] | nodes | F [N] | err vs Hertz+body | a_FE [mm] | a_fit [mm] |")
         w("| --- | --- | --- | --- | --- | --- |")
-        for s, c in zip(sizes, conv):
+        for s, c in zip(sizes, conv, strict=True):
             w(f"| {s * 1e3:g} | {c.nodes} | {c.force[0]:.2f} | {c.force[0] / Fr - 1:+.2%} | "
               f"{c.radius[0] * 1e3:.3f} | {c.a_fit[0] * 1e3:.3f} |")
 
