@@ -6,6 +6,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import meshio
 import numpy as np
 
 from tetcontact.validation.hertz import (
@@ -149,7 +150,43 @@ def _two_balls(work: Path, size: float, steps: int) -> dict[str, np.ndarray]:
         h = np.genfromtxt(work / form / "history.csv", delimiter=",", names=True)
         out[form] = h
         out[form + "_summary"] = res.summary
+        last = meshio.read(work / form / f"source_{steps:04d}.vtu")
+        out[form + "_final"] = (last.points, last.cells_dict["tetra"],
+                                last.cell_data["von_mises"][0])
+        if form == "paper":
+            tgt = meshio.read(work / form / "target.vtu")
+            out["target"] = (tgt.points, tgt.cells_dict["tetra"])
     return out
+
+
+def _plot_sections(path: Path, tb: dict, t_end: float) -> None:
+    """The two sources cut by z = 0 at the end, side by side, one colour scale."""
+    from matplotlib.collections import PolyCollection
+
+    from tetcontact.io.figures import section_polygons
+
+    plt = _plt()
+    vmax = max(np.percentile(tb[f + "_final"][2], 99) for f in ("paper", "frictionless"))
+    fig, axs = plt.subplots(1, 2, figsize=(11, 4.6))
+    tp, _ = section_polygons(*tb["target"])
+    for ax, form in zip(axs, ("paper", "frictionless"), strict=True):
+        pts, tets, vm = tb[form + "_final"]
+        ax.add_collection(PolyCollection(tp, facecolors=(0.88, 0.88, 0.9),
+                                         edgecolors=(0.6, 0.6, 0.65), linewidths=0.15))
+        sp, cut = section_polygons(pts, tets)
+        pc = PolyCollection(sp, array=vm[cut] / 1e6, cmap="viridis",
+                            edgecolors=(0.1, 0.1, 0.1, 0.6), linewidths=0.25)
+        pc.set_clim(0, vmax / 1e6)
+        ax.add_collection(pc)
+        ax.set_xlim(0.02, 0.16)
+        ax.set_ylim(-0.065, 0.065)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_title(f"{form}, section z = 0, t = {t_end:g} s")
+    fig.colorbar(pc, ax=axs, shrink=0.85, label="von Mises [MPa]")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def run_validation(out_dir: Path, quick: bool = False) -> Path:
@@ -397,9 +434,13 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
     fig.tight_layout()
     fig.savefig(figs / "two_balls.png", dpi=110)
     plt.close(fig)
+    _plot_sections(figs / "two_balls_sections.png", tb, float(hp["time"][-1]))
     w("\n![two balls](validation/two_balls.png)\n")
-    w("The paper's scheme pins every collision node to the target with all three "
-      "components (the node sticks: no tangential sliding, and it is never released), "
+    w("![two balls, sections](validation/two_balls_sections.png)\n")
+    w("Within each step the paper's scheme holds every collision node at its projection "
+      "on the target with all three components (the node sticks: no tangential sliding "
+      "in that step, and no release by the sign of its force; a node leaves the contact "
+      "only when the next trial move no longer puts it inside the target), "
       "re-assembles K on the moved coordinates and adds force and stress increments "
       "step by step (so the answer depends on the step history). The frictionless "
       "formulation solves one small-strain problem per time in total displacements, "
