@@ -94,11 +94,20 @@ class StiffnessAssembler:
         # Entry-major (n_upper_local, m) for tet4 (the kernel's layout), element-major
         # for tet10.
         ra, ri, cb, cj = r // 3, r % 3, c // 3, c % 3
-        Ia, Ib = cells[:, ra].T, cells[:, cb].T  # (nu, m)
-        swap = Ia > Ib
-        lo, hi = np.minimum(Ia, Ib), np.maximum(Ia, Ib)
-        qe = np.searchsorted(gkeys, lo * n + hi)
-        del lo, hi
+        # The graph position depends only on the element's node pair (a, b), a <= b:
+        # 10 pairs per tet4 (55 per tet10) instead of 78 (465) DOF entries, so the
+        # binary search runs on 7.8x (8.5x) fewer keys (at 10^6 tets it was 49 s).
+        pa, pb = np.triu_indices(nn)
+        pair_of = np.full((nn, nn), -1, dtype=np.int64)
+        pair_of[pa, pb] = np.arange(pa.size)
+        pid = pair_of[ra, cb]  # ra <= cb for upper-triangle entries
+        Pa, Pb = cells[:, pa].T, cells[:, pb].T  # (n_pairs, m)
+        qe_pair = np.searchsorted(gkeys, np.minimum(Pa, Pb) * n + np.maximum(Pa, Pb))
+        swap_pair = Pa > Pb
+        del Pa, Pb
+        qe = qe_pair[pid]  # (nu, m)
+        swap = swap_pair[pid]
+        del qe_pair, swap_pair
         i_e = np.where(swap, cj[:, None], ri[:, None])
         j_e = np.where(swap, ri[:, None], cj[:, None])
         del swap
