@@ -105,7 +105,7 @@ def barycentric(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
 def _closest_point_region(
     p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Ericson's region method (Real-Time Collision Detection, 5.1.5), vectorized.
+    """Closest point by Voronoi regions of the triangle, vectorized.
 
     Returns ``(closest (k, 3), squared_distance (k,), region (k,) int8)`` with region
     0 face interior, 1/2/3 vertex a/b/c, 4/5/6 edge ab/bc/ca.
@@ -132,7 +132,7 @@ def _closest_point_region(
     in_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
     in_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
     in_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
-    # Same priority as Ericson's sequence of early returns.
+    # Same priority as the classic sequence of early returns (vertex, edge, face regions).
     region = np.select([in_a, in_b, in_ab, in_c, in_ac, in_bc], [1, 2, 4, 3, 6, 5], 0)
     region = region.astype(np.int8)
 
@@ -164,7 +164,7 @@ def closest_point_on_triangles(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact closest point of each point on its (closed, solid) triangle.
 
-    Ericson's Voronoi-region method, vectorized: no iteration, exact up to round-off.
+    The Voronoi-region method, vectorized: no iteration, exact up to round-off.
 
     Args:
         p: Query points [m] ``shape=(k, 3)``.

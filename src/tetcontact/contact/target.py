@@ -60,7 +60,7 @@ class RigidTarget:
         node_normals: Area-weighted unit normals ``shape=(n, 3)`` (zero off the boundary);
             used as the projection normal where the closest point is a vertex or edge
             point at zero distance.
-        vertex_pseudonormals: Angle-weighted normals ``shape=(n, 3)`` (Baerentzen-Aanaes);
+        vertex_pseudonormals: Angle-weighted pseudonormals ``shape=(n, 3)``;
             ``edge_pseudonormals`` ``shape=(f, 3, 3)``, the sum of the two face normals at
             edges ab, bc, ca of each triangle. Used for the inside/outside sign of the
             signed distance: exact for a closed, consistently oriented surface.

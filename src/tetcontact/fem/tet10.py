@@ -6,7 +6,7 @@ L1 = xi, L2 = eta, L3 = zeta; N_k = L_k (2 L_k - 1) at corners, N_kl = 4 L_k L_l
 
 The Jacobian is evaluated at every quadrature point, so mid-edge nodes may sit off the
 edge midpoints (curved meshes). The weak form is that of ``tet4`` (paper eqs. 7-9).
-Stiffness quadrature: the 4-point degree-2 rule (Keast #1: points at barycentrics
+Stiffness quadrature: the 4-point degree-2 rule (the symmetric 4-point rule: points at barycentrics
 (a, b, b, b) permuted, a = 0.5854101966, b = 0.1381966011, weights 1/24) which integrates
 grad N . grad N exactly on straight-sided tets (a degree-2 polynomial there).
 """
