@@ -30,6 +30,16 @@ def _view_basis(elev: float, azim: float) -> np.ndarray:
     return np.vstack([right, up, toward])
 
 
+def _fit_limits(ax, polys: np.ndarray, margin: float) -> None:
+    """Equal-aspect axis limits around polygons ``(k, v, 2)``, padded by ``margin`` of the span."""
+    allp = polys.reshape(-1, 2)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    pad = margin * (hi - lo).max()
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+
+
 def _surface_polys(points: np.ndarray, tris: np.ndarray, basis: np.ndarray,
                    rgb: np.ndarray | tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Visible triangles in screen coordinates, their depth and shaded colour."""
@@ -70,12 +80,7 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
     fig, ax = plt.subplots(figsize=(8, 5.5), dpi=110)
     ax.add_collection(PolyCollection(scr[order], facecolors=col[order], edgecolors="k",
                                      linewidths=0.12))
-    allp = scr.reshape(-1, 2)
-    lo, hi = allp.min(axis=0), allp.max(axis=0)
-    pad = 0.04 * (hi - lo).max()
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal")
+    _fit_limits(ax, scr, 0.04)
     ax.axis("off")
     ax.set_title(title)
     fig.tight_layout()
@@ -133,11 +138,7 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
     ax.add_collection(pc)
     fig.colorbar(pc, ax=ax, shrink=0.8, label=value_label)
     if sp.size:
-        allp = sp.reshape(-1, 2)
-        lo, hi = allp.min(axis=0), allp.max(axis=0)
-        pad = 0.15 * (hi - lo).max()
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        _fit_limits(ax, sp, 0.15)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
