@@ -8,6 +8,8 @@ matrices and sums them into the data array with one ``np.bincount``.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -16,12 +18,91 @@ from tetcontact.fem.material import Material
 from tetcontact.fem.tet4 import tet4_stiffness, tet4_stiffness_upper
 from tetcontact.fem.tet10 import tet10_stiffness
 
-__all__ = ["StiffnessAssembler", "assemble_stiffness", "element_dofs"]
+__all__ = ["StiffnessAssembler", "assemble_stiffness", "element_dofs", "node_graph", "NodeGraph"]
 
 
 def element_dofs(cells: np.ndarray) -> np.ndarray:
     """Global DOFs of each element ``shape=(m, 3 nn)``, ``3 * node + component``."""
     return (3 * cells[:, :, None] + np.arange(3)).reshape(len(cells), -1)
+
+
+class NodeGraph(NamedTuple):
+    """CSR node graph of a connectivity: node pairs that share an element.
+
+    Attributes:
+        ptr: Row pointer ``shape=(n + 1,)`` int64.
+        col: Column (neighbour node) of every graph entry ``shape=(nq,)`` int64, sorted
+            within each row; diagonal entries included for every used node.
+        row: Row node of every entry ``shape=(nq,)`` int64.
+        transpose: Position of the entry (col, row) of every entry ``shape=(nq,)`` int64.
+        pair_position: Graph position of the pair (min, max) of the element node pairs
+            ``np.triu_indices(nn)`` ``shape=(n_pairs, m)`` int64.
+        pair_swapped: Where the pair's first local node has the larger global index
+            ``shape=(n_pairs, m)`` bool.
+    """
+
+    ptr: np.ndarray
+    col: np.ndarray
+    row: np.ndarray
+    transpose: np.ndarray
+    pair_position: np.ndarray
+    pair_swapped: np.ndarray
+
+
+def node_graph(cells: np.ndarray, n_points: int) -> NodeGraph:
+    """Node graph of ``cells`` ``shape=(m, nn)`` over ``n_points`` nodes.
+
+    One sort of the elements' upper node pairs (nn (nn + 1) / 2 per element, keyed
+    ``min * n + max``) gives the distinct pairs in row-major order and each element pair's
+    rank among them; the full (symmetric) CSR positions follow arithmetically: row a holds
+    its lower neighbours (the transposed strict pairs (b, a), b < a, sorted by b) before
+    its upper ones. No binary search is needed.
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    n = int(n_points)
+    m, nn = cells.shape
+    pa, pb = np.triu_indices(nn)
+    A = cells[:, pa].T  # (n_pairs, m)
+    B = cells[:, pb].T
+    swapped = A > B
+    keys = (np.minimum(A, B) * n + np.maximum(A, B)).ravel()
+    del A, B
+    order = np.argsort(keys)
+    sk = keys[order]
+    del keys
+    first = np.ones(sk.size, dtype=bool)
+    first[1:] = sk[1:] != sk[:-1]
+    rank = np.empty(sk.size, dtype=np.int64)
+    rank[order] = np.cumsum(first) - 1
+    del order
+    ua, ub = np.divmod(sk[first], n)  # distinct upper pairs, row-major
+    del sk, first
+    strict = ua != ub
+    udeg = np.bincount(ua, minlength=n)
+    ldeg = np.bincount(ub[strict], minlength=n)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(udeg + ldeg, out=ptr[1:])
+    uptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(udeg, out=uptr[1:])
+    lptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(ldeg, out=lptr[1:])
+    # upper pair u = (a, b), a <= b: after the ldeg[a] lower entries of row a
+    q_up = np.arange(ua.size, dtype=np.int64) + (ptr[1:] - uptr[1:])[ua]
+    # strict pair (a, b) also gives the entry (b, a) of row b; order them by (b, a)
+    s = np.flatnonzero(strict)
+    s = s[np.argsort(ub[s], kind="stable")]  # ua ascends within equal ub
+    sb = ub[s]
+    q_low = ptr[sb] + np.arange(s.size, dtype=np.int64) - lptr[sb]
+    nq = int(ptr[-1])
+    col = np.empty(nq, dtype=np.int64)
+    col[q_up] = ub
+    col[q_low] = ua[s]
+    transpose = np.empty(nq, dtype=np.int64)
+    transpose[q_up] = q_up
+    transpose[q_up[s]] = q_low
+    transpose[q_low] = q_up[s]
+    row = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr))
+    return NodeGraph(ptr, col, row, transpose, q_up[rank].reshape(pa.size, m), swapped)
 
 
 class StiffnessAssembler:
@@ -55,68 +136,66 @@ class StiffnessAssembler:
         # Node graph: K has a dense 3x3 block for every pair of nodes sharing an element.
         # Building the pattern on nodes (nn^2 pairs per element) instead of DOFs (9x more)
         # and deriving the DOF layout arithmetically is what keeps this step cheap.
-        a_loc, b_loc = np.meshgrid(np.arange(nn), np.arange(nn), indexing="ij")
-        I = cells[:, a_loc.ravel()].ravel()
-        J = cells[:, b_loc.ravel()].ravel()
-        g = sp.csr_matrix((np.ones(I.size, dtype=np.int8), (I, J)), shape=(n, n))
-        del I, J
-        g.sum_duplicates()  # canonical: sorted column indices in every row
-        gptr = g.indptr.astype(np.int64)
-        gcol = g.indices.astype(np.int64)
+        graph = node_graph(cells, n)
+        gptr, gcol, grow, qt = graph.ptr, graph.col, graph.row, graph.transpose
         deg = np.diff(gptr)
-        grow = np.repeat(np.arange(n, dtype=np.int64), deg)
-        gkeys = grow * n + gcol  # sorted (row-major, columns sorted)
         # DOF CSR: row 3I+i holds [3J+0, 3J+1, 3J+2 for J in nbrs(I)]; the entry
-        # (3I+i, 3J+j) of graph position q sits at 9 ptr[I] + 3 i deg[I] + 3 (q - ptr[I]) + j.
-        q = np.arange(gkeys.size, dtype=np.int64)
+        # (3I+i, 3J+j) of graph position q sits at base[q] + i stride[q] + j with
+        # base[q] = 9 ptr[I] + 3 (q - ptr[I]) and stride[q] = 3 deg[I].
+        q = np.arange(gcol.size, dtype=np.int64)
+        stride = 3 * deg[grow]
         base = 9 * gptr[grow] + 3 * (q - gptr[grow])  # (nq,)
+        del q
         ii = np.arange(3)
-        slot = (base[:, None, None] + 3 * ii[:, None] * deg[grow][:, None, None]
+        slot = (base[:, None, None] + ii[:, None] * stride[:, None, None]
                 + ii[None, :]).reshape(-1, 3, 3)  # slot[q, i, j]
-        self.nnz = nnz = 9 * gkeys.size
+        self.nnz = nnz = 9 * gcol.size
         idx_dtype = np.int32 if max(nnz, N) < 2**31 - 1 else np.int64
-        indices = np.empty(nnz, dtype=np.int64)
+        indices = np.empty(nnz, dtype=idx_dtype)
         indices[slot.ravel()] = np.broadcast_to(3 * gcol[:, None, None] + ii[None, None, :],
                                                  slot.shape).ravel()
-        self.indices = indices.astype(idx_dtype)
+        self.indices = indices
         self.indptr = np.zeros(N + 1, dtype=idx_dtype)
         np.cumsum(np.repeat(3 * deg, 3), out=self.indptr[1:])
         # Lower-triangle entries are gathered from their transposed upper slot.
-        qt = np.searchsorted(gkeys, gcol * n + grow)
         full_to_upper = np.empty(nnz, dtype=np.intp)
         full_to_upper[slot.ravel()] = np.where(
             (grow < gcol)[:, None, None] | ((grow == gcol)[:, None, None]
                                           & (ii[:, None] <= ii[None, :])),
             slot, slot[qt].transpose(0, 2, 1)).ravel()
         self.full_to_upper = full_to_upper
-        del slot, base, indices, qt
-        # Scatter map: element upper entry (r, c) = (3a+i, 3b+j) -> its upper slot.
-        # Entry-major (n_upper_local, m) for tet4 (the kernel's layout), element-major
-        # for tet10.
+        del slot, indices, qt, grow, gcol
+        # Scatter map: element upper entry (r, c) = (3a+i, 3b+j) -> its upper slot, i.e.
+        # base + i stride + j at the graph position of the element's node pair (a, b),
+        # with i and j exchanged where node a > node b (the slot is the transposed one).
+        # Everything per element depends only on the node pair: 10 pairs per tet4 (55 per
+        # tet10) instead of 78 (465) entries. Entry-major (n_upper_local, m) for tet4 (the
+        # kernel's layout), element-major for tet10.
         ra, ri, cb, cj = r // 3, r % 3, c // 3, c % 3
-        # The graph position depends only on the element's node pair (a, b), a <= b:
-        # 10 pairs per tet4 (55 per tet10) instead of 78 (465) DOF entries, so the
-        # binary search runs on 7.8x (8.5x) fewer keys (at 10^6 tets it was 49 s).
         pa, pb = np.triu_indices(nn)
         pair_of = np.full((nn, nn), -1, dtype=np.int64)
         pair_of[pa, pb] = np.arange(pa.size)
         pid = pair_of[ra, cb]  # ra <= cb for upper-triangle entries
-        Pa, Pb = cells[:, pa].T, cells[:, pb].T  # (n_pairs, m)
-        qe_pair = np.searchsorted(gkeys, np.minimum(Pa, Pb) * n + np.maximum(Pa, Pb))
-        swap_pair = Pa > Pb
-        del Pa, Pb
-        qe = qe_pair[pid]  # (nu, m)
-        swap = swap_pair[pid]
-        del qe_pair, swap_pair
-        i_e = np.where(swap, cj[:, None], ri[:, None])
-        j_e = np.where(swap, ri[:, None], cj[:, None])
-        del swap
-        qrow = grow[qe]
-        scatter = (9 * gptr[qrow] + 3 * i_e * deg[qrow] + 3 * (qe - gptr[qrow]) + j_e)
-        del qe, qrow, i_e, j_e
+        pos = graph.pair_position  # (n_pairs, m)
+        pbase = base[pos]
+        pstride = stride[pos]
+        # (stride - 1) where the pair is swapped: i stride + j + (j - i) pswap gives
+        # j stride + i there and i stride + j elsewhere.
+        pswap = np.where(graph.pair_swapped, pstride - 1, 0)
+        del pos, base, stride
+        scatter = np.empty((r.size, m), dtype=np.intp)
+        for e in range(r.size):  # local upper entries (78 or 465), not elements
+            p, i, j = pid[e], ri[e], cj[e]
+            row = scatter[e]
+            np.multiply(pstride[p], i, out=row)
+            row += pbase[p]
+            row += j
+            if i != j:
+                row += (j - i) * pswap[p]
+        del pbase, pstride, pswap
         if self.order == 2:
-            scatter = scatter.T
-        self.scatter = np.ascontiguousarray(scatter).ravel().astype(np.intp, copy=False)
+            scatter = np.ascontiguousarray(scatter.T)
+        self.scatter = scatter.ravel()
         self.n_upper = nnz
 
     def element_matrices(self, points: np.ndarray, material: Material) -> np.ndarray:
