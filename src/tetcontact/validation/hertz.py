@@ -10,9 +10,17 @@ compliance beyond that depth and is stiffer: at d = 1 mm the force is ~7 % above
 pressure of approach d applied as a traction on a fine tet10 mesh of the hemisphere
 (independent of, and finer than, the contact meshes), pole displacement u_pole against
 the half-space value d_H = a^2/R: c = (d_H - u_pole)/F. The corrected reference solves
-d = d_H(F) - c F for F ("Hertz + body compliance"). Quantities that do not involve the
-far-field approach (F against the contact radius a, p0 against a) are compared with
-Hertz directly (``fit_pressure``).
+d = d_H(F) - c F for F ("Hertz + body compliance"; c < 0 would be a body more
+compliant than the half-space, as the hemisphere is at nu = 0).
+
+Hertz also decouples normal and tangential surface displacements; on curved surfaces
+they couple (the radial slide of compressible material along the slopes, and the shear
+component of a contact force along the target normal): ``coupling_factor``, +2.6-3.7 %
+at nu = 0.3 and d = 1 mm, zero at nu = 0.5. The acceptance reference
+(``reference_force``, ``HertzResult.f_ref``) has both corrections; the tables keep the
+raw Hertz and the Hertz + body errors beside it.
+Quantities that do not involve the far-field approach (F against the contact radius a,
+p0 against a) are compared with Hertz directly (``fit_pressure``).
 """
 
 from __future__ import annotations
@@ -31,7 +39,7 @@ from tetcontact.stepping.frictionless import _T6_P, _T6_W, FrictionlessStepper, 
 from tetcontact.stepping.setup import Driven
 
 __all__ = ["HertzCase", "HertzResult", "run_hertz", "hertz_force", "corrected_force",
-           "patch_test"]
+           "coupling_closure", "coupling_factor", "reference_force", "patch_test"]
 
 R_SRC = 0.05
 E_MOD = 5.0e7
@@ -43,31 +51,91 @@ def hertz_force(d, R, E, nu):
     return 4.0 / 3.0 * Es * np.sqrt(R) * np.asarray(d) ** 1.5
 
 
-def corrected_force(d: float, R: float, E: float, nu: float, c: float) -> float:
-    """F solving d = (3 F / (4 E* sqrt R))^(2/3) - c F (Hertz + body compliance c [m/N]).
+def coupling_closure(d, R, nu, E=E_MOD):
+    """Uniform closure K [m] of the gap over the contact from the normal-tangential coupling
+    of curved surfaces, at first order (``coupling_factor``):
+    K = (1 - 2 nu)(1 + nu) p0 a^2 / (3 E R), with a, p0 those of Hertz at approach d."""
+    d = np.asarray(d, dtype=np.float64)
+    a = np.sqrt(R * d)
+    p0 = 2.0 * E / (1.0 - nu ** 2) * a / (np.pi * R)
+    return (1.0 - 2.0 * nu) * (1.0 + nu) * p0 * a ** 2 / (3.0 * E * R)
 
-    g(F) = d_H(F) - c F rises from 0 to its maximum at F* = (2 k / (3 c))^3 (k F^(2/3) =
-    d_H) and the root below F* is found by bisection; ``nan`` if d exceeds that maximum
-    (a compliance c < 0 cannot occur physically and is rejected)."""
-    if not np.isfinite(c):
+
+def coupling_factor(d, R, nu):
+    """F / F_Hertz from the normal-tangential coupling of curved surfaces [-].
+
+    Hertz's half-space theory decouples normal and tangential surface displacements. On
+    curved surfaces (curvature 1/R = 1/R_s + 1/R_t) they couple at first order in a/R
+    for compressible material (nu < 0.5), in two ways that the FE model contains:
+
+    1. the Hertz pressure moves surface points inwards by u_r(r) = -(1-2nu)(1+nu)/(3E)
+       (a^2/r) p0 [1 - (1 - r^2/a^2)^1.5] (Johnson, Contact Mechanics, eq. 3.41b; beyond
+       a the bracket is 1); sliding along surfaces of slope r/R_s and r/R_t closes the gap
+       by -u_r r / R = K [1 - (1 - r^2/a^2)^1.5];
+    2. the contact force acts along the target normal, tilted by r/R from the source's own
+       surface normal: on the source surface that is an outward radial shear
+       q(r) = p(r) r / R, and a radial shear moves the surface inside its outer edge
+       towards the target by (1-2nu)(1+nu)/E int_r^a q ds (Cerruti, Johnson eq. 2.19c
+       integrated over the circle) = K (1 - r^2/a^2)^1.5.
+
+    With K = (1-2nu)(1+nu) p0 a^2 / (3 E R) the two sum to a uniform closure K over
+    the whole contact: the approach grows from d to d + K with the Hertz profile
+    unchanged, so
+
+        F / F_Hertz = (1 + k)^1.5,    k = K / d = 2 (1 - 2 nu) a / (3 pi (1 - nu) R).
+
+    Zero at nu = 0.5: +2.6 % for the hemisphere on the plane at d = 1 mm and nu = 0.3,
+    +3.7 % on the rigid sphere (R = 25 mm), +0.2 % at nu = 0.49.
+    ``tests/validation/test_hertz.py`` integrates both closures numerically."""
+    d = np.asarray(d, dtype=np.float64)
+    k = 2.0 * (1.0 - 2.0 * nu) * np.sqrt(R * d) / (3.0 * np.pi * (1.0 - nu) * R)
+    return (1.0 + k) ** 1.5
+
+
+def reference_force(d: float, R: float, E: float, nu: float, c: float,
+                    coupling: bool = True) -> float:
+    """The force reference at a driven approach d [m]: F [N] solving
+
+        d = d_l - c F,    F = kappa(d_l) F_Hertz(d_l),
+
+    d_l the local (half-space) approach, c [m/N] the body compliance the half-space has
+    and the hemisphere lacks (``body_compliance``; c < 0: a body more compliant than the
+    half-space), kappa the ``coupling_factor`` (1 with ``coupling=False``: "Hertz + body
+    compliance"). Bisection on d_l; ``nan`` if there is no root (c > 0 and d beyond the
+    maximum of d_l - c F(d_l))."""
+    if not (np.isfinite(c) and np.isfinite(d)) or d < 0:
         return float("nan")
-    Es = E / (1.0 - nu ** 2)
-    k = (3.0 / (4.0 * Es * np.sqrt(R))) ** (2.0 / 3.0)  # d_H = k F^(2/3)
+
+    def force(dl: float) -> float:
+        F = float(hertz_force(dl, R, E, nu))
+        return F * float(coupling_factor(dl, R, nu)) if coupling else F
+
+    def h(dl: float) -> float:
+        return dl - c * force(dl) - d
+
     if c <= 0.0:
-        return float(hertz_force(d, R, E, nu)) if c == 0.0 else float("nan")
-    Fs = (2.0 * k / (3.0 * c)) ** 3
-    if k * Fs ** (2.0 / 3.0) - c * Fs < d:
-        return float("nan")
-    lo, hi = 0.0, Fs
+        lo, hi = 0.0, d  # h(0) = -d, h(d) = -c F(d) >= 0; h increases
+    else:
+        lo, hi = d, 2.0 * d  # h(d) = -c F(d) < 0
+        while h(hi) <= 0.0:
+            if h(hi) < h(0.5 * (lo + hi)) or hi > 1e3 * max(d, 1e-300):
+                return float("nan")  # past the maximum of h without a root
+            lo, hi = hi, 2.0 * hi
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if k * mid ** (2.0 / 3.0) - c * mid < d:
+        if h(mid) < 0.0:
             lo = mid
         else:
             hi = mid
-        if hi - lo <= 1e-13 * hi:
+        if hi - lo <= 1e-14 * hi:
             break
-    return 0.5 * (lo + hi)
+    return force(0.5 * (lo + hi))
+
+
+def corrected_force(d: float, R: float, E: float, nu: float, c: float) -> float:
+    """F solving d = (3 F / (4 E* sqrt R))^(2/3) - c F: Hertz + body compliance c [m/N]
+    (``reference_force`` without the coupling factor)."""
+    return reference_force(d, R, E, nu, c, coupling=False)
 
 
 def fit_pressure(r: np.ndarray, p: np.ndarray) -> tuple[float, float]:
@@ -130,7 +198,12 @@ class HertzResult:
     p0_fit: np.ndarray | None = None  # peak of the fitted Hertz profile [Pa]
 
     def f_ref(self, k: int) -> float:
-        """Hertz + body compliance force at d[k] [N]."""
+        """The reference force at d[k] [N]: Hertz + body compliance + coupling."""
+        c = self.case
+        return reference_force(float(self.d[k]), c.R, E_MOD, c.nu, float(self.compliance[k]))
+
+    def f_body(self, k: int) -> float:
+        """Hertz + body compliance (no coupling factor) at d[k] [N]."""
         c = self.case
         return corrected_force(float(self.d[k]), c.R, E_MOD, c.nu, float(self.compliance[k]))
 

@@ -15,6 +15,7 @@ from tetcontact.validation.hertz import (
     HertzCase,
     boussinesq_compliance,
     corrected_force,
+    coupling_factor,
     hertz_force,
     patch_test,
     reference_compliance,
@@ -69,8 +70,7 @@ HERTZ_NOTES = """Deformable hemisphere R = 50 mm (pole at the origin), flat face
 only (plus three pins as in the patch test: node nearest the flat-face centre in x and y,
 node nearest (R/2, 0) in y), pressed onto a rigid plane (R_eff = 50 mm) and onto a rigid
 sphere R = 50 mm (R_eff = 25 mm). Gmsh refinement around the pole: tet10 2 mm within
-14 mm (15 mm elsewhere; at 3 mm the tet10 force is +3.3 % off the reference, at 2 mm
-+2.7 %, at 1.5 mm +2.4 %); tet4 0.7 mm within 20 mm (5 mm elsewhere: linear tets are too
+14 mm (15 mm elsewhere); tet4 0.7 mm within 20 mm (5 mm elsewhere: linear tets are too
 stiff with coarse bulk elements, the bulk compliance matters at the 1 % level). The
 rigid sphere is refined to 0.6 mm facets within 10 mm of its contact point: a chord s on
 radius R lies s^2/(8R) inside the sphere, 22 um for 3 mm facets (2 % of d = 1 mm, a
@@ -103,13 +103,35 @@ finer than every contact mesh; the contact runs do not touch it. Its convergence
 three tet10 meshes is tabulated below (the force change from the 2 mm to the 1.5 mm mesh
 bounds its own error; the contact runs use 2 mm too, but a different problem), and the Boussinesq value of the half-space compliance below depth
 R is shown as an order-of-magnitude check. The correction is 3-4 % of the force at
-d = 1 mm; the test suite also asserts it stays between 0 and 12 %.
+d = 1 mm at nu = 0.3 and 0.49; the test suite also asserts it stays between 0 and 12 %.
+
+**Coupling of normal and tangential displacements.** With the body correction alone the
+FE force was still 3-4 % high at nu = 0.3 and within 1 % at nu = 0.49, the gap growing
+with d: Hertz's half-space theory decouples normal and tangential surface displacements,
+and on curved surfaces they couple at first order in a/R for compressible material. Two
+terms, both in the FE model (`tetcontact.validation.hertz.coupling_factor`):
+(1) the Hertz pressure moves surface points inwards by
+u_r = -(1-2nu)(1+nu)/(3E) (a^2/r) p0 [1 - (1 - r^2/a^2)^1.5] (Johnson 3.41b), and sliding
+along surface slopes r/R_s and r/R_t closes the gap by -u_r r/R = K [1 - (1 - r^2/a^2)^1.5];
+(2) the contact force acts along the target normal, tilted by r/R from the source surface
+normal, i.e. an outward radial shear p r/R on the source, which moves the surface inside
+radius r towards the target by (1-2nu)(1+nu)/E int_r^a q ds = K (1 - r^2/a^2)^1.5
+(Cerruti's point-force solution integrated over the circle). Together a *uniform* closure
+K = (1-2nu)(1+nu) p0 a^2/(3ER) over the contact: the profile is unchanged and the approach
+grows from d to d + K, F/F_Hertz = (1 + k)^1.5 with k = 2(1-2nu) a/(3 pi (1-nu) R):
++2.6 % on the plane and +3.7 % on the sphere at nu = 0.3 and d = 1 mm, +0.2 % at
+nu = 0.49, zero at nu = 0.5. The tests integrate both closures numerically (Johnson's u_r
+and Cerruti's kernel by quadrature over the contact circle) and find the sum uniform and
+equal to K to 0.5 %. The reference of the acceptance, F_ref, solves d = d_l - c F with
+F = F_Hertz(d_l) (1 + k(d_l))^1.5; the tables keep the raw Hertz and the Hertz + body
+errors beside it, and the Poisson's-ratio sweep below checks the nu dependence.
 
 **Checks that need no correction.** The relations between the contact radius and the
 force or the peak pressure, F = 4 E* a^3/(3R) and p0 = 2 E* a/(pi R) = 3F/(2 pi a^2),
 are local: the far field adds an almost uniform rigid shift over the contact circle
 (a << R), which changes d but not the pressure needed to flatten the paraboloid over a
-circle of radius a. So F against a does not depend on the truncation. a_fit and p0_fit
+circle of radius a. So F against a does not depend on the truncation (nor on the
+coupling, which is a uniform shift too). a_fit and p0_fit
 come from fitting p0 sqrt(1 - r^2/a^2) to the nodal pressures; F depends on a^3, so this
 check needs several elements across the contact to be sharp.
 
@@ -271,32 +293,35 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
       "the contact on the 2 mm tet10 meshes). h_c: element size of the refined zone. frozen: "
       "nodes the ping-pong guard froze; relaxed: solves accepted by the relaxed "
       "faceted-target criterion (see below).\n")
-    w("| case | nodes | d [mm] | F_FE [N] | F_Hertz [N] | raw err | F_ref [N] | err vs Hertz+body | a_FE [mm] | sqrt(Rd) [mm] | a err / h_c | a_fit [mm] | F vs F(a_fit) | p0 vs a_fit | max pen. [m] | min active p [Pa] | AS iters | frozen | relaxed | time [s] |")
-    w("| --- " * 20 + "|")
+    w("| case | nodes | d [mm] | F_FE [N] | F_Hertz [N] | raw err | F_H+body [N] | err vs Hertz+body | F_ref [N] | **err vs ref** | a_FE [mm] | sqrt(Rd) [mm] | a err / h_c | a_fit [mm] | F vs F(a_fit) | p0 vs a_fit | max pen. [m] | min active p [Pa] | AS iters | frozen | relaxed | time [s] |")
+    w("| --- " * 22 + "|")
     Es = lambda nu: E_MOD / (1 - nu ** 2)  # noqa: E731
     for r in results:
         c = r.case
         for k, d in enumerate(r.d):
             Fh = float(hertz_force(d, c.R, E_MOD, c.nu))
             Fr = r.f_ref(k)
+            Fb = r.f_body(k)
             a = np.sqrt(c.R * d)
             af = r.a_fit[k]
             Fa = 4 * Es(c.nu) * af ** 3 / (3 * c.R)
             p0a = 2 * Es(c.nu) * af / (np.pi * c.R)
             w(f"| {c.label} | {r.nodes} | {d * 1e3:g} | {r.force[k]:.1f} | {Fh:.1f} | "
-              f"{r.force[k] / Fh - 1:+.1%} | {Fr:.1f} | {r.force[k] / Fr - 1:+.1%} | "
+              f"{r.force[k] / Fh - 1:+.1%} | {Fb:.1f} | {r.force[k] / Fb - 1:+.1%} | "
+              f"{Fr:.1f} | **{r.force[k] / Fr - 1:+.1%}** | "
               f"{r.radius[k] * 1e3:.2f} | {a * 1e3:.2f} | {(r.radius[k] - a) / c.fine:+.2f} | "
               f"{af * 1e3:.2f} | {r.force[k] / Fa - 1:+.1%} | {r.p0_fit[k] / p0a - 1:+.1%} | "
               f"{r.penetration:.1e} | {r.max_pull:.3g} | {r.iterations} | {r.frozen} | "
               f"{r.relaxed} | {r.seconds:.0f} |" if k == 0 else
               f"| {c.label} | {r.nodes} | {d * 1e3:g} | {r.force[k]:.1f} | {Fh:.1f} | "
-              f"{r.force[k] / Fh - 1:+.1%} | {Fr:.1f} | {r.force[k] / Fr - 1:+.1%} | "
+              f"{r.force[k] / Fh - 1:+.1%} | {Fb:.1f} | {r.force[k] / Fb - 1:+.1%} | "
+              f"{Fr:.1f} | **{r.force[k] / Fr - 1:+.1%}** | "
               f"{r.radius[k] * 1e3:.2f} | {a * 1e3:.2f} | {(r.radius[k] - a) / c.fine:+.2f} | "
               f"{af * 1e3:.2f} | {r.force[k] / Fa - 1:+.1%} | {r.p0_fit[k] / p0a - 1:+.1%} | "
               f"| | | | | |")
     w("")
     w("Per case, max pen., min active p, AS iters (summed over the d), frozen, relaxed and "
-      "time are given on the first row. Acceptance (d = 1 mm): |err vs Hertz+body| <= 3 % "
+      "time are given on the first row. Acceptance (d = 1 mm): |err vs ref| <= 3 % "
       "for tet10 at nu = 0.3 and 0.49, <= 5 % for tet4 at nu = 0.3, on both targets; "
       "|a err| <= 1 h_c; max pen. <= 1e-6 h; min active p >= 0. tet4 at nu = 0.49 is "
       "shown for the locking comparison only.\n")
@@ -309,7 +334,7 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         ax[1].plot(np.sqrt(c.R * r.d) * 1e3, r.radius * 1e3, "o-", label=c.label)
     m = max(float(np.nanmax([r.force.max() for r in results])) * 1.1, 1.0)
     ax[0].plot([0, m], [0, m], "k--", label="F_FE = F_ref")
-    ax[0].set_xlabel("Hertz + body compliance F_ref [N]")
+    ax[0].set_xlabel("reference F_ref: Hertz + body compliance + coupling [N]")
     ax[0].set_ylabel("FE contact force F_FE [N]")
     ax[0].set_title("force (raw Hertz comparison: table)")
     ax[1].plot([0, 11], [0, 11], "k--", label="a = sqrt(R d)")
@@ -359,6 +384,34 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
     w("Pressure profiles at d = 1 mm (tet10 cases):\n")
     w("![pressure profile](validation/hertz_pressure.png)\n")
 
+    # ---------------------------------------------------------------- Poisson sweep
+    if not quick:
+        w("## Poisson's ratio sweep: the coupling term (tet10, h_c = 2 mm, d = 1 mm)\n")
+        w("The coupling correction is zero at nu = 0.5 and grows as (1 - 2 nu)/(1 - nu). If "
+          "it is the cause of the nu dependence seen against Hertz + body, the error against "
+          "the full reference must stay flat across nu while the error against Hertz + body "
+          "follows k. Same meshes and body-compliance reference mesh as above.\n")
+        w("| target | nu | F_FE [N] | F_Hertz [N] | F_H+body [N] | err vs Hertz+body | "
+          "coupling (1+k)^1.5 - 1 | F_ref [N] | err vs ref |")
+        w("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        done = {(r.case.target, r.case.nu): r for r in results
+                if r.case.order == 2 and 1e-3 in r.d}
+        for tgt in ("plane", "sphere"):
+            for nu in (0.0, 0.15, 0.3, 0.4, 0.49):
+                r = done.get((tgt, nu)) or run_hertz(HertzCase(tgt, 2, nu, **tet10), (1e-3,))
+                k = int(np.flatnonzero(r.d == 1e-3)[0])
+                Fh = float(hertz_force(1e-3, r.case.R, E_MOD, nu))
+                Fb, Fr, F = r.f_body(k), r.f_ref(k), r.force[k]
+                kap = float(coupling_factor(1e-3 + r.compliance[k] * Fr, r.case.R, nu)) - 1
+                w(f"| {tgt} | {nu:g} | {F:.1f} | {Fh:.1f} | {Fb:.1f} | {F / Fb - 1:+.2%} | "
+                  f"{kap:+.2%} | {Fr:.1f} | {F / Fr - 1:+.2%} |")
+        w("\nThe coupling takes the nu = 0.3 error from +3-4 % to +0.2 % and leaves nu = "
+          "0.3-0.49 within 0.6 % and nu = 0.15 within 1.1 %. At nu = 0, where the coupling is largest (k ~ 3-4 %), "
+          "about 2 % remain: the next, second-order terms of the same expansion are of "
+          "order k^2 and (a/R)^2, and the body compliance c is negative there (the "
+          "hemisphere is more compliant than the half-space), a regime the traction "
+          "reference was not built for.\n")
+
     # ---------------------------------------------------------------- convergence
     if not quick:
         w("## Convergence (plane, tet10, nu = 0.3, d = 1 mm)\n")
@@ -369,7 +422,7 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         AF = np.array([c.a_fit[0] for c in conv])
         hs = np.array(sizes)
         Fr = conv[-1].f_ref(0)
-        w("| h_c [mm] | nodes | F [N] | err vs Hertz+body | a_FE [mm] | a_fit [mm] |")
+        w("| h_c [mm] | nodes | F [N] | err vs ref | a_FE [mm] | a_fit [mm] |")
         w("| --- | --- | --- | --- | --- | --- |")
         for s, c in zip(sizes, conv, strict=True):
             w(f"| {s * 1e3:g} | {c.nodes} | {c.force[0]:.2f} | {c.force[0] / Fr - 1:+.2%} | "
@@ -387,7 +440,7 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         Fh = float(hertz_force(1e-3, 0.05, E_MOD, 0.3))
         w(f"\nObserved order (Richardson, size ratio {hs[0] / hs[1]:.3g} per level): force "
           f"q = {qF:.2f}, extrapolated F = {FF:.2f} N (Hertz {Fh:.1f} N, Hertz+body "
-          f"{Fr:.1f} N); fitted contact radius q = {qA:.2f}, extrapolated a = "
+          f"{conv[-1].f_body(0):.1f} N, reference {Fr:.1f} N); fitted contact radius q = {qA:.2f}, extrapolated a = "
           f"{AA * 1e3:.3f} mm (sqrt(Rd) = {np.sqrt(0.05e-3) * 1e3:.3f} mm). nan: the "
           "sequence is not monotone and no order can be fitted. a_FE (area of fully "
           "active triangles) moves by whole element rows and is not a smooth function of "
@@ -395,7 +448,8 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         fig, ax = plt.subplots(figsize=(6, 4.5))
         ax.plot(hs * 1e3, F, "o-", label="F_FE (tet10)")
         ax.axhline(Fh, color="k", ls="--", label="Hertz (half-space)")
-        ax.axhline(Fr, color="g", ls=":", label="Hertz + body compliance")
+        ax.axhline(conv[-1].f_body(0), color="0.5", ls=":", label="Hertz + body compliance")
+        ax.axhline(Fr, color="g", ls=":", label="reference: Hertz + body + coupling")
         ax.set_xlabel("element size near the contact h_c [mm]")
         ax.set_ylabel("contact force at d = 1 mm [N]")
         ax.set_title("plane, tet10, nu = 0.3")
