@@ -133,3 +133,14 @@ def test_reading_does_not_import_gmsh(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "2 False"
+
+
+def test_unique_nodes_equals_np_unique():
+    from tetcontact.io.msh import _unique_nodes
+
+    rng = np.random.default_rng(1)
+    nodes = rng.integers(0, 50, (30, 4))
+    got = _unique_nodes(nodes, 60)
+    np.testing.assert_array_equal(got, np.unique(nodes))
+    assert got.dtype == np.int64
+    assert _unique_nodes(np.zeros(0, dtype=np.int64), 5).size == 0

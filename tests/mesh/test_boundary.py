@@ -79,3 +79,78 @@ def test_orient_like_boundary_restores_outward_order():
     restored = orient_like_boundary(mesh.cells, flipped)
     normals, _ = face_normals(mesh.points, restored)
     assert np.allclose(normals, [1.0, 0.0, 0.0])
+
+
+def _reference_boundary(cells):
+    """The boundary by ``np.unique`` on sorted corner rows (the straightforward method)."""
+    from tetcontact.mesh.boundary import _all_faces
+
+    faces = _all_faces(cells)
+    keys = np.sort(faces[:, :3], axis=1)
+    _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
+    return faces[np.sort(first[counts == 1])]
+
+
+@pytest.mark.parametrize("packed", [True, False])
+@pytest.mark.parametrize("order", [1, 2])
+def test_extract_boundary_equals_reference(monkeypatch, packed, order):
+    from tetcontact.fem.testmesh import add_midedge_nodes, box_tets
+
+    p, c = box_tets(3, jitter=0.2, seed=3)
+    if order == 2:
+        p, c = add_midedge_nodes(p, c)
+    rng = np.random.default_rng(5)
+    c = c[rng.permutation(len(c))]
+    # a non-manifold face: a third tet on the interior face of two others
+    c = np.vstack([c, c[:1]])
+    if not packed:
+        monkeypatch.setattr("tetcontact.mesh.boundary._PACKED_KEY_MAX_NODES", 0)
+    got = extract_boundary(c)
+    np.testing.assert_array_equal(got, _reference_boundary(c))
+    assert got.dtype == np.int64
+
+
+def test_extract_boundary_of_no_cells():
+    assert extract_boundary(np.zeros((0, 4), dtype=np.int64)).shape == (0, 3)
+
+
+@pytest.mark.parametrize("packed", [True, False])
+def test_orient_like_boundary_with_given_boundary_and_fallback(monkeypatch, packed):
+    mesh = generate_box(size=0.5)
+    if not packed:
+        monkeypatch.setattr("tetcontact.mesh.boundary._PACKED_KEY_MAX_NODES", 0)
+    bnd = extract_boundary(mesh.cells)
+    rng = np.random.default_rng(0)
+    groups = np.vstack([mesh.face_groups["xmax"], mesh.face_groups["ymin"]])
+    scrambled = np.array([row[rng.permutation(3)] for row in groups])
+    interior = np.array([[0, 1, 2]])  # not a boundary face (kept as given)
+    faces = np.vstack([scrambled, interior, scrambled[:2]])
+    want = np.vstack([groups, interior, groups[:2]])
+    np.testing.assert_array_equal(orient_like_boundary(mesh.cells, faces, boundary=bnd), want)
+    np.testing.assert_array_equal(orient_like_boundary(mesh.cells, faces), want)
+
+
+def test_compute_boundary_is_cached_on_the_mesh():
+    from tetcontact.mesh.boundary import boundary_faces
+    from tetcontact.mesh.transform import translate
+
+    mesh = generate_box(size=0.5)
+    b = compute_boundary(mesh)
+    assert compute_boundary(mesh) is b
+    assert boundary_faces(mesh) is b.faces
+    np.testing.assert_array_equal(b.faces, extract_boundary(mesh.cells))
+    for a in b:
+        assert not a.flags.writeable
+    # new coordinates: same faces, new normals
+    mesh.points = mesh.points * 2.0
+    b2 = compute_boundary(mesh)
+    assert b2 is not b and b2.faces is b.faces
+    np.testing.assert_allclose(b2.areas, 4.0 * b.areas)
+    # new cells: recomputed
+    mesh.cells = mesh.cells.copy()
+    assert boundary_faces(mesh) is not b.faces
+    np.testing.assert_array_equal(boundary_faces(mesh), b.faces)
+    # a moved copy shares the faces and gets its own normals
+    moved = translate(mesh, [1.0, 0.0, 0.0])
+    assert boundary_faces(moved) is boundary_faces(mesh)
+    np.testing.assert_array_equal(compute_boundary(moved).normals, compute_boundary(mesh).normals)

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from tetcontact.errors import InputError
-from tetcontact.mesh.boundary import extract_boundary
+from tetcontact.mesh.boundary import boundary_faces
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["RigidTarget"]
@@ -101,7 +101,9 @@ class RigidTarget:
         self.tet_upper = corners.max(axis=1)
         self.bbox = np.stack([points[np.unique(tets)].min(0), points[np.unique(tets)].max(0)])
 
-        faces = np.asarray(extract_boundary(tets), dtype=np.int64)[:, :3].copy()
+        # the corner triangles of the mesh's boundary (the same for its corner tets),
+        # computed once per mesh
+        faces = np.array(boundary_faces(mesh)[:, :3], dtype=np.int64)
         owner, opposite_local = _face_owners(tets, faces)
         # Orient every face outward: away from the opposite corner of its owner.
         a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]

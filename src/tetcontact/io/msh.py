@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from tetcontact.errors import InputError
-from tetcontact.mesh.boundary import orient_like_boundary
+from tetcontact.mesh.boundary import boundary_faces, orient_like_boundary
 from tetcontact.mesh.checks import orient_and_check
 from tetcontact.mesh.tetmesh import TetMesh
 
@@ -156,7 +156,7 @@ def _to_tetmesh(raw, path: Path) -> TetMesh:
     tets = np.concatenate([data for _, data in tet_blocks])
     if tets.min() < 0 or tets.max() >= len(points):
         raise MeshFileError("elements refer to nodes that are not in the file", path)
-    used = np.unique(tets)
+    used = _unique_nodes(tets, len(points))
     index = np.full(len(points), -1, dtype=np.int64)
     index[used] = np.arange(used.size)
     points = points[used]
@@ -178,11 +178,22 @@ def _to_tetmesh(raw, path: Path) -> TetMesh:
         node_groups.setdefault(name, []).append(nodes.ravel())
         if kind in ("triangle", "triangle6") and mapped.shape[1] == face_width:
             face_groups.setdefault(name, []).append(mapped[(mapped >= 0).all(axis=1)])
-    return TetMesh(
+    mesh = TetMesh(
         points=points,
         cells=cells,
-        node_groups={k: np.unique(np.concatenate(v)) for k, v in node_groups.items()},
-        face_groups={
-            k: orient_like_boundary(cells, np.concatenate(v)) for k, v in face_groups.items()
-        },
+        node_groups={k: _unique_nodes(np.concatenate(v), used.size)
+                     for k, v in node_groups.items()},
     )
+    if face_groups:
+        # one boundary extraction for all groups, kept on the mesh for later users
+        bnd = boundary_faces(mesh)
+        mesh.face_groups = {k: orient_like_boundary(cells, np.concatenate(v), boundary=bnd)
+                            for k, v in face_groups.items()}
+    return mesh
+
+
+def _unique_nodes(nodes: np.ndarray, n: int) -> np.ndarray:
+    """``np.unique(nodes)`` for node indices in ``0..n-1``, by marking (int64, sorted)."""
+    mark = np.zeros(n, dtype=bool)
+    mark[nodes.ravel()] = True
+    return np.flatnonzero(mark)

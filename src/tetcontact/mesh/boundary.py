@@ -14,6 +14,8 @@ __all__ = [
     "face_normals",
     "boundary_nodes",
     "compute_boundary",
+    "boundary_faces",
+    "share_boundary",
     "orient_like_boundary",
 ]
 
@@ -50,23 +52,57 @@ def _all_faces(cells: np.ndarray) -> np.ndarray:
     return cells[:, local].reshape(-1, local.shape[1])
 
 
+# Corner-set keys (lo n + mid) n + hi fit in one int64 while n**3 < 2**63.
+_PACKED_KEY_MAX_NODES = 2_097_151
+
+
+def _face_keys(tris: np.ndarray, n: int) -> np.ndarray:
+    """One key per triangle that identifies its corner set.
+
+    ``(lo * n + mid) * n + hi`` (int64, ``shape=(k,)``) of the sorted corners when
+    ``n <= _PACKED_KEY_MAX_NODES``, else the sorted corner rows ``shape=(k, 3)``.
+    """
+    a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+    lo = np.minimum(np.minimum(a, b), c)
+    hi = np.maximum(np.maximum(a, b), c)
+    mid = a + b + c - lo - hi
+    if n <= _PACKED_KEY_MAX_NODES:
+        return (lo * n + mid) * n + hi
+    return np.column_stack([lo, mid, hi])
+
+
 def extract_boundary(cells: np.ndarray) -> np.ndarray:
     """Boundary triangles of a positively oriented tet mesh.
 
-    A face is on the boundary when exactly one tet has it; faces are identified by their
-    sorted corner triple (``np.unique`` on the keys, no Python loop).
+    A face is on the boundary when exactly one tet has it. Faces are identified by their
+    corner set packed into one int64 key: one sort of the keys finds those that occur
+    once, and a binary search over that (short) list marks them in element order. Meshes
+    with more than ``_PACKED_KEY_MAX_NODES`` nodes use ``np.unique`` on the sorted corner
+    rows instead (same result).
 
     Args:
         cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int, positively oriented.
 
     Returns:
         Boundary faces ``shape=(k, 3)`` or ``(k, 6)`` int64, corners ordered so that the
-        right-hand-rule normal points out of the body, in order of first appearance.
+        right-hand-rule normal points out of the body, in order of first appearance
+        (element by element, local faces in ``_TET4_FACES`` order).
     """
     faces = _all_faces(cells)
-    keys = np.sort(faces[:, :3], axis=1)
-    _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
-    return faces[np.sort(first[counts == 1])]
+    if faces.shape[0] == 0:
+        return faces
+    keys = _face_keys(faces[:, :3], int(faces.max()) + 1)
+    if keys.ndim == 2:
+        _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
+        return faces[np.sort(first[counts == 1])]
+    ks = np.sort(keys)
+    new = np.ones(ks.size + 1, dtype=bool)
+    new[1:-1] = ks[1:] != ks[:-1]
+    once = ks[new[:-1] & new[1:]]
+    if once.size == 0:
+        return faces[:0]
+    pos = np.minimum(np.searchsorted(once, keys), once.size - 1)
+    return faces[once[pos] == keys]
 
 
 def face_normals(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -94,14 +130,59 @@ def boundary_nodes(faces: np.ndarray) -> np.ndarray:
     return np.unique(np.asarray(faces, dtype=np.int64).ravel())
 
 
-def compute_boundary(mesh: TetMesh) -> Boundary:
-    """Boundary faces, outward normals, areas and nodes of ``mesh``."""
+def boundary_faces(mesh: TetMesh) -> np.ndarray:
+    """``extract_boundary(mesh.cells)``, computed once per mesh and kept on it.
+
+    The array is shared and read-only. It is recomputed when ``mesh.cells`` is replaced
+    by another array (the arrays of a TetMesh are never changed in place).
+    """
+    cache = getattr(mesh, "_derived", None)
+    hit = cache.get("boundary_faces") if cache is not None else None
+    if hit is not None and hit[0] is mesh.cells:
+        return hit[1]
     faces = extract_boundary(mesh.cells)
+    faces.setflags(write=False)
+    if cache is not None:
+        cache["boundary_faces"] = (mesh.cells, faces)
+    return faces
+
+
+def share_boundary(source: TetMesh, dest: TetMesh) -> None:
+    """Give ``dest`` the boundary faces already computed for ``source``, if any.
+
+    For a ``dest`` with the same cells as ``source`` (equal content) and the same
+    orientation, e.g. a rigid motion or positive scaling of it.
+    """
+    hit = getattr(source, "_derived", {}).get("boundary_faces")
+    cache = getattr(dest, "_derived", None)
+    if hit is not None and hit[0] is source.cells and cache is not None:
+        cache["boundary_faces"] = (dest.cells, hit[1])
+
+
+def compute_boundary(mesh: TetMesh) -> Boundary:
+    """Boundary faces, outward normals, areas and nodes of ``mesh``.
+
+    Computed once per mesh (faces through :func:`boundary_faces`) and kept on it; the
+    arrays are shared and read-only. Recomputed when ``mesh.points`` or ``mesh.cells`` is
+    replaced by another array.
+    """
+    cache = getattr(mesh, "_derived", None)
+    hit = cache.get("boundary") if cache is not None else None
+    if hit is not None and hit[0] is mesh.points and hit[1] is mesh.cells:
+        return hit[2]
+    faces = boundary_faces(mesh)
     normals, areas = face_normals(mesh.points, faces)
-    return Boundary(faces, normals, areas, boundary_nodes(faces))
+    nodes = boundary_nodes(faces)
+    for a in (normals, areas, nodes):
+        a.setflags(write=False)
+    b = Boundary(faces, normals, areas, nodes)
+    if cache is not None:
+        cache["boundary"] = (mesh.points, mesh.cells, b)
+    return b
 
 
-def orient_like_boundary(cells: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def orient_like_boundary(cells: np.ndarray, faces: np.ndarray,
+                         boundary: np.ndarray | None = None) -> np.ndarray:
     """Return ``faces`` reoriented (and renumbered to tet-face node order) to point outward.
 
     Each triangle of ``faces`` (e.g. from a Gmsh physical surface, of arbitrary
@@ -111,6 +192,8 @@ def orient_like_boundary(cells: np.ndarray, faces: np.ndarray) -> np.ndarray:
     Args:
         cells: Positively oriented tetrahedra ``shape=(m, 4|10)``.
         faces: Triangles ``shape=(k, 3|6)`` with the same order as ``cells``.
+        boundary: ``extract_boundary(cells)`` when already known (it is computed here
+            otherwise).
 
     Returns:
         ``shape=(k, 3|6)`` int64.
@@ -118,17 +201,27 @@ def orient_like_boundary(cells: np.ndarray, faces: np.ndarray) -> np.ndarray:
     faces = np.asarray(faces, dtype=np.int64)
     if faces.shape[0] == 0:
         return faces.copy()
-    bnd = extract_boundary(cells)
-    bkeys = np.sort(bnd[:, :3], axis=1)
-    fkeys = np.sort(faces[:, :3], axis=1)
-    allkeys = np.concatenate([bkeys, fkeys])
-    _, inverse = np.unique(allkeys, axis=0, return_inverse=True)
-    inverse = inverse.ravel()
-    lookup = np.full(inverse.max() + 1, -1, dtype=np.int64)
-    lookup[inverse[: len(bkeys)]] = np.arange(len(bkeys))
-    match = lookup[inverse[len(bkeys) :]]
+    bnd = extract_boundary(cells) if boundary is None else np.asarray(boundary, np.int64)
     out = faces.copy()
-    found = match >= 0
+    if bnd.shape[0] == 0:
+        return out
+    n = int(max(bnd[:, :3].max(), faces[:, :3].max())) + 1
+    bkeys = _face_keys(bnd[:, :3], n)
+    fkeys = _face_keys(faces[:, :3], n)
+    if bkeys.ndim == 1:
+        order = np.argsort(bkeys)
+        sorted_keys = bkeys[order]
+        pos = np.minimum(np.searchsorted(sorted_keys, fkeys), order.size - 1)
+        found = sorted_keys[pos] == fkeys
+        match = order[pos]
+    else:
+        allkeys = np.concatenate([bkeys, fkeys])
+        _, inverse = np.unique(allkeys, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        lookup = np.full(inverse.max() + 1, -1, dtype=np.int64)
+        lookup[inverse[: len(bkeys)]] = np.arange(len(bkeys))
+        match = lookup[inverse[len(bkeys) :]]
+        found = match >= 0
     if bnd.shape[1] == faces.shape[1]:
         out[found] = bnd[match[found]]
     return out

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from tetcontact.errors import InputError, MissingDependencyError
-from tetcontact.mesh.boundary import orient_like_boundary
+from tetcontact.mesh.boundary import extract_boundary, orient_like_boundary
 from tetcontact.mesh.checks import orient_and_check
 from tetcontact.mesh.tetmesh import TetMesh
 
@@ -216,6 +216,7 @@ def _extract(gmsh, order: int) -> TetMesh:
     node_groups: dict[str, np.ndarray] = {}
     face_groups: dict[str, np.ndarray] = {}
     width = 3 if order == 1 else 6
+    bnd = None  # boundary faces, extracted once for all face groups
     for dim, ptag in gmsh.model.getPhysicalGroups():
         name = gmsh.model.getPhysicalName(dim, ptag) or f"tag_{ptag}"
         nodes, _ = gmsh.model.mesh.getNodesForPhysicalGroup(dim, ptag)
@@ -227,7 +228,10 @@ def _extract(gmsh, order: int) -> TetMesh:
                 for tag in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)
             ]
             faces = index[np.concatenate(tris).astype(np.int64).reshape(-1, width)]
-            face_groups[name] = orient_like_boundary(cells, faces[(faces >= 0).all(axis=1)])
+            if bnd is None:
+                bnd = extract_boundary(cells)
+            face_groups[name] = orient_like_boundary(cells, faces[(faces >= 0).all(axis=1)],
+                                                     boundary=bnd)
     return TetMesh(points, cells, node_groups, face_groups)
 
 

@@ -22,12 +22,18 @@ class TetMesh:
             int64 array of node indices, sorted and unique.
         face_groups: Named boundary-face sets (Gmsh 2D physical groups), each
             ``shape=(k, 3)`` or ``(k, 6)`` int64 triangles.
+
+    Quantities derived from the arrays (the boundary, see
+    ``tetcontact.mesh.boundary.compute_boundary``) are computed once and kept in
+    ``_derived``, keyed by the identity of the arrays they come from: replace an array to
+    change the mesh, do not modify it in place.
     """
 
     points: np.ndarray
     cells: np.ndarray
     node_groups: dict[str, np.ndarray] = field(default_factory=dict)
     face_groups: dict[str, np.ndarray] = field(default_factory=dict)
+    _derived: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def n_points(self) -> int:

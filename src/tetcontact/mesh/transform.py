@@ -5,18 +5,22 @@ from __future__ import annotations
 import numpy as np
 
 from tetcontact.errors import InputError
+from tetcontact.mesh.boundary import share_boundary
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["translate", "rotate", "scale", "rotation_matrix"]
 
 
 def _with_points(mesh: TetMesh, points: np.ndarray) -> TetMesh:
-    return TetMesh(
+    moved = TetMesh(
         points=points,
         cells=mesh.cells.copy(),
         node_groups={k: v.copy() for k, v in mesh.node_groups.items()},
         face_groups={k: v.copy() for k, v in mesh.face_groups.items()},
     )
+    # rigid motions and positive scaling keep the cells and their orientation
+    share_boundary(mesh, moved)
+    return moved
 
 
 def _vector3(value, what: str) -> np.ndarray:
