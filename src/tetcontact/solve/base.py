@@ -120,6 +120,7 @@ class AMGSolver:
         self.rebuild_factor = float(rebuild_factor)
         self.max_coarse = int(max_coarse)
         self.ml = None
+        self._M: _VCycle | None = None
         self.A: sp.csr_matrix | None = None
         self.iterations = 0
         self.residual = np.nan
@@ -130,6 +131,7 @@ class AMGSolver:
     def reset(self) -> None:
         """Forget the hierarchy: the next ``factor`` builds a new one."""
         self.ml = None
+        self._M = None
         self.A = None
 
     def factor(self, A: sp.spmatrix) -> None:
@@ -175,6 +177,7 @@ class AMGSolver:
             )
         finally:
             np.random.set_state(saved)  # noqa: NPY002
+        self._M = None
         self.builds += 1
         self._fresh_iterations = None
         self._stale = False
@@ -193,7 +196,9 @@ class AMGSolver:
         def callback(_xk: np.ndarray) -> None:
             count[0] += 1
 
-        M = _VCycle(self.ml)
+        if self._M is None:
+            self._M = _VCycle(self.ml, self.smoother)
+        M = self._M
         x, info = spla.cg(
             A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=M, callback=callback
         )
@@ -222,11 +227,26 @@ class _VCycle(spla.LinearOperator):
     ``ml.aspreconditioner`` goes through ``MultilevelSolver.solve``, which also computes
     residual norms before and after the cycle: two extra fine-grid matvecs per CG
     iteration (about a third of the preconditioner's cost, docs/performance.md).
+    The block Gauss-Seidel sweeps run in the compiled kernel of
+    :mod:`tetcontact.solve.smoothers` where Numba is installed (same arithmetic as
+    pyamg's, ~3-4x faster), else through pyamg.
     """
 
-    def __init__(self, ml) -> None:
+    def __init__(self, ml, smoother: str = "symmetric") -> None:
+        from tetcontact.solve.smoothers import BlockGaussSeidel
+
         self.levels = ml.levels
         self.coarse = ml.coarse_solver
+        pre, post = (("forward", "backward") if smoother == "forward-backward"
+                     else ("symmetric", "symmetric"))
+        self.smoothers = []
+        for L in ml.levels[:-1]:
+            a, b = BlockGaussSeidel(L.A, pre), BlockGaussSeidel(L.A, post)
+            if a.usable and b.usable:
+                self.smoothers.append((lambda x, r, f=a: f(x, r), lambda x, r, f=b: f(x, r)))
+            else:
+                self.smoothers.append((lambda x, r, L=L: L.presmoother(L.A, x, r),
+                                       lambda x, r, L=L: L.postsmoother(L.A, x, r)))
         n = ml.levels[0].A.shape[0]
         super().__init__(dtype=np.float64, shape=(n, n))
 
@@ -234,11 +254,13 @@ class _VCycle(spla.LinearOperator):
         L = self.levels[lvl]
         if lvl == len(self.levels) - 1:
             return np.asarray(self.coarse(L.A, b)).reshape(b.shape)
+        pre, post = self.smoothers[lvl]
+        b = np.ascontiguousarray(b, dtype=np.float64)
         x = np.zeros_like(b)
-        L.presmoother(L.A, x, b)
+        pre(x, b)
         e = self._cycle(lvl + 1, L.R @ (b - L.A @ x))
         x += L.P @ e
-        L.postsmoother(L.A, x, b)
+        post(x, b)
         return x
 
     def _matvec(self, b: np.ndarray) -> np.ndarray:

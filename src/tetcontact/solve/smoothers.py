@@ -1,0 +1,127 @@
+"""Block Gauss-Seidel sweeps on BSR matrices, compiled with Numba.
+
+pyamg's ``block_gauss_seidel`` was half of the CG time of every AMG solve (pyinstrument,
+docs/performance.md): each call converts the matrix with ``make_system``/``tobsr`` and its
+kernel loops over generic block sizes, ~4x the cost of a BSR matrix-vector product per
+sweep on the two-balls source. The kernel below does the same arithmetic as pyamg's
+(x_i = D_i^-1 (b_i - sum_{j != i} A_ij x_j), rows in order, then in reverse for the
+backward sweep) in one compiled loop, ~3-4x faster at block sizes 3 and 6.
+
+Without Numba (``HAVE_NUMBA`` false) the AMG V-cycle keeps pyamg's smoothers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["HAVE_NUMBA", "BlockGaussSeidel", "block_diagonal_inverse"]
+
+try:  # pragma: no cover - the import itself is what is tested
+    import numba
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    numba = None
+    HAVE_NUMBA = False
+
+
+def block_diagonal_inverse(A: sp.bsr_matrix) -> np.ndarray | None:
+    """Inverses of the diagonal blocks ``(n_block_rows, bs, bs)``, None if one is missing."""
+    bs = A.blocksize[0]
+    n = A.shape[0] // bs
+    rows = np.repeat(np.arange(n), np.diff(A.indptr))
+    diag = A.indices == rows
+    if np.count_nonzero(diag) != n or np.unique(rows[diag]).size != n:
+        return None
+    D = np.empty((n, bs, bs))
+    D[rows[diag]] = A.data[diag]
+    try:
+        return np.linalg.inv(D)
+    except np.linalg.LinAlgError:
+        return None
+
+
+if HAVE_NUMBA:
+
+    @numba.njit(cache=True, nogil=True)
+    def _sweep(indptr, indices, data, dinv, x, b, reverse):  # pragma: no cover - compiled
+        n = indptr.size - 1
+        bs = data.shape[1]
+        r = np.empty(bs)
+        for k in range(n):
+            i = n - 1 - k if reverse else k
+            for a in range(bs):
+                r[a] = b[i * bs + a]
+            for jj in range(indptr[i], indptr[i + 1]):
+                j = indices[jj]
+                if j == i:
+                    continue
+                for a in range(bs):
+                    s = 0.0
+                    for c in range(bs):
+                        s += data[jj, a, c] * x[j * bs + c]
+                    r[a] -= s
+            for a in range(bs):
+                s = 0.0
+                for c in range(bs):
+                    s += dinv[i, a, c] * r[c]
+                x[i * bs + a] = s
+
+    @numba.njit(cache=True, nogil=True)
+    def _sweep3(indptr, indices, data, dinv, x, b, reverse):  # pragma: no cover - compiled
+        # the same as _sweep, unrolled for 3x3 blocks (the fine level of elasticity):
+        # ~3x faster than the generic loops
+        n = indptr.size - 1
+        for k in range(n):
+            i = n - 1 - k if reverse else k
+            r0 = b[3 * i]
+            r1 = b[3 * i + 1]
+            r2 = b[3 * i + 2]
+            for jj in range(indptr[i], indptr[i + 1]):
+                j = indices[jj]
+                if j == i:
+                    continue
+                x0 = x[3 * j]
+                x1 = x[3 * j + 1]
+                x2 = x[3 * j + 2]
+                r0 -= data[jj, 0, 0] * x0 + data[jj, 0, 1] * x1 + data[jj, 0, 2] * x2
+                r1 -= data[jj, 1, 0] * x0 + data[jj, 1, 1] * x1 + data[jj, 1, 2] * x2
+                r2 -= data[jj, 2, 0] * x0 + data[jj, 2, 1] * x1 + data[jj, 2, 2] * x2
+            x[3 * i] = dinv[i, 0, 0] * r0 + dinv[i, 0, 1] * r1 + dinv[i, 0, 2] * r2
+            x[3 * i + 1] = dinv[i, 1, 0] * r0 + dinv[i, 1, 1] * r1 + dinv[i, 1, 2] * r2
+            x[3 * i + 2] = dinv[i, 2, 0] * r0 + dinv[i, 2, 1] * r1 + dinv[i, 2, 2] * r2
+
+
+class BlockGaussSeidel:
+    """A compiled block Gauss-Seidel smoother for one BSR matrix.
+
+    Args:
+        A: Square BSR matrix with square blocks and every diagonal block present and
+            invertible (``usable`` says whether it is).
+        sweep: ``"symmetric"`` (forward then backward), ``"forward"`` or ``"backward"``.
+    """
+
+    def __init__(self, A: sp.bsr_matrix, sweep: str = "symmetric") -> None:
+        if sweep not in ("symmetric", "forward", "backward"):
+            raise ValueError(f"unknown sweep {sweep!r}")
+        self.sweep = sweep
+        self.dinv = None
+        if HAVE_NUMBA and sp.issparse(A) and A.format == "bsr" and \
+                A.blocksize[0] == A.blocksize[1]:
+            A = A if A.has_sorted_indices else A.sorted_indices()
+            self.indptr, self.indices, self.data = A.indptr, A.indices, A.data
+            self.dinv = block_diagonal_inverse(A)
+
+    @property
+    def usable(self) -> bool:
+        return self.dinv is not None
+
+    def __call__(self, x: np.ndarray, b: np.ndarray) -> None:
+        """One application in place on ``x`` (float64, C-contiguous, length N)."""
+        args = (self.indptr, self.indices, self.data, self.dinv, x, b)
+        kernel = _sweep3 if self.data.shape[1] == 3 else _sweep
+        if self.sweep in ("symmetric", "forward"):
+            kernel(*args, False)
+        if self.sweep in ("symmetric", "backward"):
+            kernel(*args, True)
