@@ -146,25 +146,28 @@ class StiffnessAssembler:
         stride = 3 * deg[grow]
         base = 9 * gptr[grow] + 3 * (q - gptr[grow])  # (nq,)
         del q
-        ii = np.arange(3)
-        slot = (base[:, None, None] + ii[:, None] * stride[:, None, None]
-                + ii[None, :]).reshape(-1, 3, 3)  # slot[q, i, j]
         self.nnz = nnz = 9 * gcol.size
         idx_dtype = np.int32 if max(nnz, N) < 2**31 - 1 else np.int64
-        indices = np.empty(nnz, dtype=idx_dtype)
-        indices[slot.ravel()] = np.broadcast_to(3 * gcol[:, None, None] + ii[None, None, :],
-                                                 slot.shape).ravel()
-        self.indices = indices
         self.indptr = np.zeros(N + 1, dtype=idx_dtype)
         np.cumsum(np.repeat(3 * deg, 3), out=self.indptr[1:])
-        # Lower-triangle entries are gathered from their transposed upper slot.
+        # Lower-triangle entries are gathered from their transposed upper slot: for the
+        # entry (i, j) of graph position q that is the entry (j, i) of position qt[q].
+        indices = np.empty(nnz, dtype=idx_dtype)
         full_to_upper = np.empty(nnz, dtype=np.intp)
-        full_to_upper[slot.ravel()] = np.where(
-            (grow < gcol)[:, None, None] | ((grow == gcol)[:, None, None]
-                                          & (ii[:, None] <= ii[None, :])),
-            slot, slot[qt].transpose(0, 2, 1)).ravel()
+        col3 = 3 * gcol
+        lower = grow > gcol
+        diag = grow == gcol
+        tbase, tstride = base[qt], stride[qt]
+        del qt, grow, gcol
+        for i in range(3):  # the 3 x 3 entries of a node block, not nodes
+            for j in range(3):
+                dest = base + i * stride + j
+                indices[dest] = col3 + j
+                from_lower = (lower | diag) if i > j else lower
+                full_to_upper[dest] = np.where(from_lower, tbase + j * tstride + i, dest)
+        self.indices = indices
         self.full_to_upper = full_to_upper
-        del slot, indices, qt, grow, gcol
+        del indices, col3, lower, diag, tbase, tstride, dest, from_lower
         # Scatter map: element upper entry (r, c) = (3a+i, 3b+j) -> its upper slot, i.e.
         # base + i stride + j at the graph position of the element's node pair (a, b),
         # with i and j exchanged where node a > node b (the slot is the transposed one).
