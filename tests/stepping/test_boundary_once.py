@@ -58,6 +58,7 @@ def test_boundary_extracted_once_per_mesh(tmp_path, monkeypatch, formulation):
     monkeypatch.setattr(boundary_module, "extract_boundary", counting)
     outcome = run_scenario(scenario, tmp_path / "out", quiet=True)
     assert outcome.status == "done"
+    assert {"mesh", "pattern", "assembly", "solve"} <= set(outcome.summary["timings"])
     # one for the target, one for the source (which has face groups "flat", "curved")
     assert len(calls) == 2
     assert {len(c) for c in calls} == {outcome.summary["source"]["elements"],

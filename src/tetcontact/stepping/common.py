@@ -25,18 +25,28 @@ __all__ = [
 
 
 class Timers:
-    """Accumulated wall time per phase [s] (assembly, detection, projection, solve, output)."""
+    """Accumulated wall time per phase [s] (mesh, pattern, assembly, detection, projection,
+    solve, output).
+
+    Phases may nest; the time of a nested phase counts for it alone and is left out of
+    the enclosing one, so every second is counted once.
+    """
 
     def __init__(self) -> None:
         self.seconds: dict[str, float] = defaultdict(float)
+        self._nested: list[float] = []  # time of the phases nested in each open phase
 
     @contextmanager
     def phase(self, name: str):
         t0 = time.perf_counter()
+        self._nested.append(0.0)
         try:
             yield
         finally:
-            self.seconds[name] += time.perf_counter() - t0
+            elapsed = time.perf_counter() - t0
+            self.seconds[name] += elapsed - self._nested.pop()
+            if self._nested:
+                self._nested[-1] += elapsed
 
     def as_dict(self) -> dict[str, float]:
         return {k: round(v, 6) for k, v in sorted(self.seconds.items())}

@@ -344,7 +344,10 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario)
     _check_initial_overlap(scenario, source, target)
     translation = rigid_translation_velocity(scenario.source.boundary)
-    stepper = _make_stepper(scenario, source, target, driven, translation, timers)
+    # the stepper builds the stiffness pattern and scatter map once (a first assembly
+    # inside it is timed as "assembly")
+    with timers.phase("pattern"):
+        stepper = _make_stepper(scenario, source, target, driven, translation, timers)
 
     run = scenario.run
     snapshots = {int(round(t / run.dt)): t for t in run.snapshots}
