@@ -159,24 +159,36 @@ class AMGSolver:
             # sweeps on both sides
             kw = {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
                   "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
-        # pyamg estimates spectral radii from vectors of the legacy global generator:
-        # seed it for the build (and restore the caller's state) so that the same matrix
-        # always gives the same hierarchy, bit for bit
-        saved = np.random.get_state()  # noqa: NPY002
-        np.random.seed(0)  # noqa: NPY002
-        try:
-            self.ml = pyamg.smoothed_aggregation_solver(
-                A,
-                B=B,
-                strength=("symmetric", {"theta": 0.0}),
-                smooth=self.smooth,
-                improve_candidates=None,
-                max_coarse=self.max_coarse,
-                coarse_solver="splu",
-                **kw,
-            )
-        finally:
-            np.random.set_state(saved)  # noqa: NPY002
+        if self.smooth == "jacobi":
+            # pyamg's components with a deterministic spectral-radius estimate
+            # (tetcontact.solve.hierarchy): the same method, a cheaper setup
+            from tetcontact.solve.hierarchy import smoothed_aggregation
+
+            if B is None:
+                bs = A.blocksize[0] if A.format == "bsr" else 1
+                B = np.kron(np.ones((A.shape[0] // bs, 1)), np.eye(bs))
+            self.ml = smoothed_aggregation(A, B, self.max_coarse,
+                                           presmoother=kw.get("presmoother"),
+                                           postsmoother=kw.get("postsmoother"))
+        else:
+            # pyamg estimates spectral radii from vectors of the legacy global generator:
+            # seed it for the build (and restore the caller's state) so that the same
+            # matrix always gives the same hierarchy, bit for bit
+            saved = np.random.get_state()  # noqa: NPY002
+            np.random.seed(0)  # noqa: NPY002
+            try:
+                self.ml = pyamg.smoothed_aggregation_solver(
+                    A,
+                    B=B,
+                    strength=("symmetric", {"theta": 0.0}),
+                    smooth=self.smooth,
+                    improve_candidates=None,
+                    max_coarse=self.max_coarse,
+                    coarse_solver="splu",
+                    **kw,
+                )
+            finally:
+                np.random.set_state(saved)  # noqa: NPY002
         self._M = None
         self.builds += 1
         self._fresh_iterations = None

@@ -1,0 +1,102 @@
+"""Smoothed-aggregation AMG hierarchy from pyamg's building blocks.
+
+The same method as ``pyamg.smoothed_aggregation_solver(A, B, strength=("symmetric",
+{"theta": 0.0}), smooth="jacobi", improve_candidates=None)``: symmetric strength of
+connection, standard aggregation, tentative prolongator fitted to the near-null space B,
+one damped-Jacobi smoothing step P = (I - omega/rho D^-1 A) T with omega = 4/3, Galerkin
+coarse operators R A P with R = P^T, levels until ``max_coarse`` block rows.
+
+One step differs: rho(D^-1 A) comes from a 15-step Lanczos iteration on the symmetric
+D^-1/2 A D^-1/2 from a fixed start vector, instead of pyamg's non-symmetric Arnoldi with
+up to five restarts from a random vector. That estimate was ~60 % of the setup on the
+two-balls source (docs/performance.md); the hierarchy is now a deterministic function of
+A (no global random state to seed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["smoothed_aggregation", "spectral_radius_dinv_a"]
+
+
+def spectral_radius_dinv_a(A: sp.spmatrix, dinv: np.ndarray, steps: int = 15) -> float:
+    """Largest eigenvalue of D^-1 A (A SPD, ``dinv`` = 1/diag(A)) by Lanczos on
+    D^-1/2 A D^-1/2: the largest Ritz value of ``steps`` steps (a lower bound, within
+    ~1 % at 15 steps on elasticity matrices), from a fixed pseudo-random start."""
+    n = A.shape[0]
+    s = np.sqrt(dinv)
+    v = np.random.default_rng(12345).random(n)
+    v /= np.linalg.norm(v)
+    v_prev = np.zeros(n)
+    alpha: list[float] = []
+    beta: list[float] = []
+    b = 0.0
+    for _ in range(min(steps, n)):
+        w = s * (A @ (s * v)) - b * v_prev
+        a = float(w @ v)
+        w -= a * v
+        alpha.append(a)
+        b = float(np.linalg.norm(w))
+        if b <= 1e-12 * abs(a):
+            break
+        beta.append(b)
+        v_prev, v = v, w / b
+    k = len(alpha)
+    T = np.diag(alpha) + np.diag(beta[: k - 1], 1) + np.diag(beta[: k - 1], -1)
+    return float(np.linalg.eigvalsh(T)[-1])
+
+
+def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
+                         max_levels: int = 10, presmoother=None, postsmoother=None):
+    """A pyamg ``MultilevelSolver`` (coarse grid solved by ``splu``) for SPD ``A``.
+
+    Args:
+        A: CSR or BSR (square blocks: aggregation on block rows, e.g. nodes).
+        B: Near-null space ``(N, k)`` (rigid-body modes for elasticity).
+        max_coarse: Stop coarsening at this many block rows.
+        presmoother, postsmoother: pyamg smoother specifications (default symmetric
+            block Gauss-Seidel, as pyamg's).
+    """
+    from pyamg.aggregation import fit_candidates, standard_aggregation
+    from pyamg.multilevel import MultilevelSolver
+    from pyamg.relaxation.smoothing import change_smoothers
+    from pyamg.strength import symmetric_strength_of_connection
+
+    def blocks(M) -> int:
+        return M.blocksize[0] if M.format == "bsr" else 1
+
+    A.symmetry = "symmetric"
+    B = np.asarray(B, dtype=np.float64).reshape(A.shape[0], -1)
+    levels = [MultilevelSolver.Level()]
+    levels[-1].A, levels[-1].B = A, B
+    while len(levels) < max_levels and A.shape[0] // blocks(A) > max_coarse:
+        C = symmetric_strength_of_connection(A, theta=0.0)
+        AggOp, _ = standard_aggregation(C)
+        if AggOp.shape[1] == 0 or AggOp.shape[1] == AggOp.shape[0]:
+            break  # nothing to coarsen
+        T, B = fit_candidates(AggOp, B)
+        d = A.diagonal()
+        dinv = np.where(d != 0, 1.0 / np.where(d != 0, d, 1.0), 0.0)
+        rho = spectral_radius_dinv_a(A, dinv)
+        DinvA = sp.diags(dinv) @ A
+        if A.format == "bsr":
+            DinvA = DinvA.tobsr(blocksize=A.blocksize)
+        P = T - (4.0 / 3.0 / rho) * (DinvA @ T)
+        if T.format == "bsr":
+            P = P.tobsr(blocksize=T.blocksize)
+        R = P.T
+        if R.format == "bsr" and P.format == "bsr":
+            R = R.tobsr(blocksize=(P.blocksize[1], P.blocksize[0]))
+        levels[-1].P, levels[-1].R = P, R
+        A = R @ A @ P
+        if A.format != "bsr" and T.format == "bsr":
+            A = A.tobsr(blocksize=(T.blocksize[1], T.blocksize[1]))
+        A.symmetry = "symmetric"
+        levels.append(MultilevelSolver.Level())
+        levels[-1].A, levels[-1].B = A, B
+    ml = MultilevelSolver(levels, coarse_solver="splu")
+    change_smoothers(ml, presmoother or ("block_gauss_seidel", {"sweep": "symmetric"}),
+                     postsmoother or ("block_gauss_seidel", {"sweep": "symmetric"}))
+    return ml

@@ -1,0 +1,84 @@
+"""The smoothed-aggregation hierarchy built from pyamg's components."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from tetcontact.fem import Material, StiffnessAssembler
+from tetcontact.fem.testmesh import box_tets
+from tetcontact.solve.base import _VCycle, rigid_body_modes
+from tetcontact.solve.dirichlet import _reduce
+from tetcontact.solve.hierarchy import smoothed_aggregation, spectral_radius_dinv_a
+
+
+def _system(n=10, nu=0.45):
+    points, cells = box_tets(n, upper=(0.1, 0.1, 0.1), jitter=0.2)
+    K = StiffnessAssembler(cells, len(points)).assemble(points, Material(5e7, nu))
+    bottom = np.flatnonzero(points[:, 2] < 1e-9)
+    top = np.flatnonzero(points[:, 2] > 0.1 - 1e-9)
+    free = np.ones(K.shape[0], dtype=bool)
+    uc = np.zeros(K.shape[0])
+    for nodes, v in ((bottom, (0.0, 0.0, 0.0)), (top, (1e-4, 0.0, -1e-3))):
+        d = (3 * nodes[:, None] + np.arange(3)).ravel()
+        free[d] = False
+        uc[d] = np.tile(v, nodes.size)
+    A, b = _reduce(K, free, uc)
+    return A, b, rigid_body_modes(points)[free]
+
+
+def test_spectral_radius_is_a_close_lower_bound():
+    A, _, _ = _system(5)
+    d = 1.0 / A.diagonal()
+    exact = float(np.max(np.linalg.eigvals(np.diag(d) @ A.toarray()).real))
+    est = spectral_radius_dinv_a(A, d)
+    assert est <= exact * (1 + 1e-12)
+    assert est >= 0.97 * exact
+
+
+def _cg_iterations(A, b, ml):
+    count = [0]
+    x, info = spla.cg(A, b, rtol=1e-10, atol=0.0, M=_VCycle(ml), maxiter=500,
+                      callback=lambda _x: count.__setitem__(0, count[0] + 1))
+    assert info == 0
+    return count[0], x
+
+
+def test_same_method_as_pyamg():
+    import pyamg
+
+    A, b, B = _system()
+    ours = smoothed_aggregation(A, B, max_coarse=30)
+    np.random.seed(0)  # noqa: NPY002 - pyamg's Arnoldi start vector
+    ref = pyamg.smoothed_aggregation_solver(A, B=B, strength=("symmetric", {"theta": 0.0}),
+                                            smooth="jacobi", improve_candidates=None,
+                                            max_coarse=30, coarse_solver="splu")
+    assert [L.A.shape for L in ours.levels] == [L.A.shape for L in ref.levels]
+    it_ours, x = _cg_iterations(A, b, ours)
+    it_ref, x_ref = _cg_iterations(A, b, ref)
+    assert abs(it_ours - it_ref) <= max(2, 0.1 * it_ref)
+    np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-8 * np.abs(x_ref).max())
+
+
+def test_deterministic():
+    A, _, B = _system(6)
+    m1, m2 = smoothed_aggregation(A, B, 30), smoothed_aggregation(A, B, 30)
+    state = np.random.get_state()  # noqa: NPY002
+    for L1, L2 in zip(m1.levels[:-1], m2.levels[:-1], strict=True):
+        assert np.array_equal(L1.P.data, L2.P.data)
+    assert np.array_equal(m1.levels[-1].A.toarray(), m2.levels[-1].A.toarray())
+    # the global random state is not touched
+    assert all(np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b
+               for a, b in zip(state, np.random.get_state(), strict=True))  # noqa: NPY002
+
+
+@pytest.mark.parametrize("smoother", ["symmetric", "forward-backward"])
+def test_amg_solver_converges_with_both_smoothers(smoother):
+    from tetcontact.solve.base import AMGSolver
+
+    A, b, B = _system(8)
+    s = AMGSolver(near_null_space=B, smoother=smoother)
+    s.factor(A)
+    x = s.solve(b)
+    assert np.linalg.norm(b - A @ x) <= 1e-10 * np.linalg.norm(b) * 1.0001
