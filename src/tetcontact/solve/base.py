@@ -8,6 +8,7 @@ Nothing registers itself at import: ``_REGISTRY`` below is the whole list.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 from collections.abc import Callable
 from typing import Protocol
@@ -19,6 +20,7 @@ import scipy.sparse.linalg as spla
 from tetcontact.errors import InputError, MissingDependencyError, RunFailure
 
 __all__ = [
+    "single_threaded_blas",
     "LinearSolver",
     "AMGSolver",
     "SuperLUSolver",
@@ -31,6 +33,21 @@ __all__ = [
     "rigid_body_modes",
     "AUTO_DIRECT_MAX_DOFS",
 ]
+
+
+def single_threaded_blas():
+    """Context manager limiting BLAS to one thread (threadpoolctl; a no-op without it).
+
+    The solvers' BLAS work is level-1 vector operations on 10^4-10^6 entries (CG's dot
+    products and updates), too small to gain from threads; OpenBLAS's worker threads
+    spin-wait between calls and take the other core from everything else. W1 with one
+    core busy elsewhere: 82 s with two BLAS threads, 48 s with one
+    (docs/performance.md)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 class SingularSystemError(InputError):
@@ -135,6 +152,10 @@ class AMGSolver:
         self.A = None
 
     def factor(self, A: sp.spmatrix) -> None:
+        with single_threaded_blas():
+            self._factor(A)
+
+    def _factor(self, A: sp.spmatrix) -> None:
         import pyamg
 
         if not (sp.issparse(A) and A.format in ("csr", "bsr")):
@@ -195,6 +216,10 @@ class AMGSolver:
         self._stale = False
 
     def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        with single_threaded_blas():
+            return self._solve(b, x0)
+
+    def _solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         if self.A is None or self.ml is None:
             raise RuntimeError("AMGSolver.solve called before factor")
         A = self.A

@@ -314,9 +314,11 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
             summary written).
         Interrupted: SIGINT/SIGTERM (completed steps kept, summary written).
     """
+    from tetcontact.solve.base import single_threaded_blas
+
     rng_state = np.random.get_state()  # noqa: NPY002 - restored: the caller's generator
     try:
-        with _SignalGuard() as guard:
+        with _SignalGuard() as guard, single_threaded_blas():
             return _run(scenario, Path(out), overwrite, quiet, resume, guard)
     finally:
         np.random.set_state(rng_state)  # noqa: NPY002
