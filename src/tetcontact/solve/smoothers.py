@@ -69,6 +69,32 @@ if HAVE_NUMBA:
                 x[i * bs + a] = s
 
     @numba.njit(cache=True, nogil=True)
+    def _sweep6(indptr, indices, data, dinv, x, b, reverse):  # pragma: no cover - compiled
+        # _sweep for 6x6 blocks (coarse levels of elasticity: 6 rigid-body modes per
+        # aggregate)
+        n = indptr.size - 1
+        bs = 6  # a constant: the compiler unrolls the block loops
+        r = np.empty(bs)
+        for k in range(n):
+            i = n - 1 - k if reverse else k
+            for a in range(bs):
+                r[a] = b[i * bs + a]
+            for jj in range(indptr[i], indptr[i + 1]):
+                j = indices[jj]
+                if j == i:
+                    continue
+                for a in range(bs):
+                    s = 0.0
+                    for c in range(bs):
+                        s += data[jj, a, c] * x[j * bs + c]
+                    r[a] -= s
+            for a in range(bs):
+                s = 0.0
+                for c in range(bs):
+                    s += dinv[i, a, c] * r[c]
+                x[i * bs + a] = s
+
+    @numba.njit(cache=True, nogil=True)
     def _sweep3(indptr, indices, data, dinv, x, b, reverse):  # pragma: no cover - compiled
         # the same as _sweep, unrolled for 3x3 blocks (the fine level of elasticity):
         # ~3x faster than the generic loops
@@ -120,7 +146,8 @@ class BlockGaussSeidel:
     def __call__(self, x: np.ndarray, b: np.ndarray) -> None:
         """One application in place on ``x`` (float64, C-contiguous, length N)."""
         args = (self.indptr, self.indices, self.data, self.dinv, x, b)
-        kernel = _sweep3 if self.data.shape[1] == 3 else _sweep
+        bs = self.data.shape[1]
+        kernel = _sweep3 if bs == 3 else _sweep6 if bs == 6 else _sweep
         if self.sweep in ("symmetric", "forward"):
             kernel(*args, False)
         if self.sweep in ("symmetric", "backward"):
