@@ -82,3 +82,42 @@ def test_amg_solver_converges_with_both_smoothers(smoother):
     s.factor(A)
     x = s.solve(b)
     assert np.linalg.norm(b - A @ x) <= 1e-10 * np.linalg.norm(b) * 1.0001
+
+
+def _tet10_box(n=6):
+    from tetcontact.fem.testmesh import add_midedge_nodes
+
+    points, cells = box_tets(n, upper=(0.1, 0.1, 0.1), jitter=0.15)
+    return add_midedge_nodes(points, cells)
+
+
+def test_p1_interpolation_reproduces_linear_fields():
+    from tetcontact.solve.hierarchy import p1_interpolation
+
+    points, cells = _tet10_box(4)
+    Pn, corners = p1_interpolation(cells, len(points))
+    assert np.array_equal(corners, np.unique(cells[:, :4]))
+    f = points @ np.array([1.0, -2.0, 0.5]) + 3.0  # linear field
+    np.testing.assert_allclose(Pn @ f[corners], f, rtol=1e-14, atol=1e-14)
+
+
+def test_tet10_p_multigrid_gives_the_same_solution_in_fewer_iterations():
+    from tetcontact.solve.dirichlet import DirichletSolver
+
+    points, cells = _tet10_box(6)
+    K = StiffnessAssembler(cells, len(points)).assemble(points, Material(5e7, 0.49))
+    bottom = np.flatnonzero(points[:, 2] < 1e-9)
+    top = np.flatnonzero(points[:, 2] > 0.1 - 1e-9)
+    dofs = np.r_[(3 * bottom[:, None] + np.arange(3)).ravel(),
+                 (3 * top[:, None] + np.arange(3)).ravel()]
+    vals = np.r_[np.zeros(3 * bottom.size), np.tile([1e-4, 0.0, -1e-3], top.size)]
+    o = np.argsort(dofs)
+    plain = DirichletSolver(points, "amg").solve(K, dofs[o], vals[o])
+    pmg_solver = DirichletSolver(points, "amg", cells=cells)
+    pmg = pmg_solver.solve(K, dofs[o], vals[o])
+    assert pmg_solver.backend.coarsening is not None
+    assert len(pmg_solver.backend.ml.levels[1].A.shape) == 2
+    assert pmg_solver.backend.ml.levels[1].A.shape[0] == 3 * np.unique(
+        cells[:, :4][~np.isin(cells[:, :4], np.r_[bottom, top])]).size
+    np.testing.assert_allclose(pmg.u, plain.u, rtol=0, atol=1e-8 * np.abs(plain.u).max())
+    assert pmg.iterations < plain.iterations

@@ -138,6 +138,9 @@ class AMGSolver:
         self.max_coarse = int(max_coarse)
         self.ml = None
         self._M: _VCycle | None = None
+        # (P, B_coarse): a fixed first coarsening (tet10 -> corner nodes), set by
+        # DirichletSolver; None for plain smoothed aggregation
+        self.coarsening: tuple[sp.spmatrix, np.ndarray] | None = None
         self.A: sp.csr_matrix | None = None
         self.iterations = 0
         self.residual = np.nan
@@ -180,7 +183,16 @@ class AMGSolver:
             # sweeps on both sides
             kw = {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
                   "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
-        if self.smooth == "jacobi":
+        if self.smooth == "jacobi" and self.coarsening is not None and \
+                A.format == "bsr" and self.coarsening[0].shape[0] == A.shape[0]:
+            # quadratic elements: p-multigrid to the corner nodes, then aggregation
+            from tetcontact.solve.hierarchy import with_p_coarsening
+
+            P, Bc = self.coarsening
+            self.ml = with_p_coarsening(A, P, Bc, self.max_coarse,
+                                        presmoother=kw.get("presmoother"),
+                                        postsmoother=kw.get("postsmoother"))
+        elif self.smooth == "jacobi":
             # pyamg's components with a deterministic spectral-radius estimate
             # (tetcontact.solve.hierarchy): the same method, a cheaper setup
             from tetcontact.solve.hierarchy import smoothed_aggregation

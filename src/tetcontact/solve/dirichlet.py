@@ -74,6 +74,9 @@ class DirichletSolver:
         reuse_hierarchy: AMG only: keep the hierarchy across ``solve`` calls (CG runs on
             each new matrix; rebuilt automatically when iterations double).
         warm_start: Use the previous solution as CG start when no ``x0`` is given.
+        cells: Element connectivity ``(m, 10)`` of a tet10 mesh (optional): AMG then
+            coarsens first to the linear field of the corner nodes (p-multigrid,
+            ``solve.hierarchy.with_p_coarsening``) when whole nodes are constrained.
         **opts: Backend options (e.g. ``rtol``, ``maxiter`` for AMG).
     """
 
@@ -83,6 +86,7 @@ class DirichletSolver:
         solver: str = "auto",
         reuse_hierarchy: bool = True,
         warm_start: bool = True,
+        cells: np.ndarray | None = None,
         **opts: object,
     ) -> None:
         self.points = None if points is None else np.asarray(points, dtype=np.float64)
@@ -93,6 +97,12 @@ class DirichletSolver:
         self.backend: LinearSolver | None = None
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
+        self._p1 = None
+        if cells is not None and np.asarray(cells).shape[1] == 10:
+            from tetcontact.solve.hierarchy import p1_interpolation
+
+            n = int(np.asarray(cells).max()) + 1 if self.points is None else len(self.points)
+            self._p1 = p1_interpolation(cells, n)
 
     def set_points(self, points: np.ndarray) -> None:
         """New coordinates [m] ``(n, 3)`` (after a step); the hierarchy may still be reused."""
@@ -117,13 +127,38 @@ class DirichletSolver:
                     self.backend.reset()
                 if self.points is not None:
                     self.backend.B = rigid_body_modes(self.points)[free]
+                if not same_free or getattr(self.backend, "coarsening", None) is None:
+                    self.backend.coarsening = self._coarsening(free)
             return self.backend
         opts = dict(self.opts)
         if name == "amg":
             B = None if self.points is None else rigid_body_modes(self.points)[free]
             opts.update(near_null_space=B, reuse_hierarchy=self.reuse_hierarchy)
         self.backend = make_solver(name, **opts)
+        if name == "amg":
+            self.backend.coarsening = self._coarsening(free)
         return self.backend
+
+    def _coarsening(self, free: np.ndarray):
+        """(P, B_coarse) of the p-multigrid first level for the free DOFs, or None.
+
+        P ``(n_free, n_free_corner_dofs)`` BSR 3x3: the corner-node interpolation
+        restricted to free nodes (whole nodes only); B_coarse the rigid-body modes of the
+        free corner nodes."""
+        if self._p1 is None or self.points is None:
+            return None
+        node_free = free.reshape(-1, 3)
+        if not np.all(node_free.all(axis=1) | ~node_free.any(axis=1)):
+            return None
+        Pn, corners = self._p1
+        nf = node_free[:, 0]
+        cf = nf[corners]
+        if not cf.any():
+            return None
+        Pff = Pn[nf][:, cf]
+        P = sp.kron(Pff, np.eye(3), format="bsr")
+        B = rigid_body_modes(self.points).reshape(-1, 3, 6)[corners[cf]].reshape(-1, 6)
+        return P, B
 
     def solve(
         self,

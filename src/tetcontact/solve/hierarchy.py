@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["smoothed_aggregation", "spectral_radius_dinv_a"]
+__all__ = ["smoothed_aggregation", "spectral_radius_dinv_a", "p1_interpolation",
+           "with_p_coarsening"]
 
 
 def spectral_radius_dinv_a(A: sp.spmatrix, dinv: np.ndarray, steps: int = 15) -> float:
@@ -97,6 +98,58 @@ def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
         levels.append(MultilevelSolver.Level())
         levels[-1].A, levels[-1].B = A, B
     ml = MultilevelSolver(levels, coarse_solver="splu")
+    change_smoothers(ml, presmoother or ("block_gauss_seidel", {"sweep": "symmetric"}),
+                     postsmoother or ("block_gauss_seidel", {"sweep": "symmetric"}))
+    return ml
+
+
+def p1_interpolation(cells: np.ndarray, n_nodes: int) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Node interpolation from the corner nodes of a tet10 mesh to all its nodes.
+
+    Returns ``(Pn, corners)``: ``corners`` the sorted corner-node indices ``(n1,)``, and
+    ``Pn`` ``(n_nodes, n1)`` with a 1 from each corner to itself and 1/2 from the two
+    end corners of each mid-edge node (Gmsh order, ``mesh.order.TET10_EDGES``): the
+    linear (tet4) field of the corners. Nodes in no element get empty rows.
+    """
+    from tetcontact.mesh.order import TET10_EDGES
+
+    cells = np.asarray(cells)
+    corners = np.unique(cells[:, :4])
+    coarse = np.full(n_nodes, -1, dtype=np.int64)
+    coarse[corners] = np.arange(corners.size)
+    mids = cells[:, 4:10].ravel()
+    ends = cells[:, TET10_EDGES].reshape(-1, 2)  # (m * 6, 2), same order as mids
+    mids, first = np.unique(mids, return_index=True)
+    ends = ends[first]
+    rows = np.r_[corners, mids, mids]
+    cols = np.r_[coarse[corners], coarse[ends[:, 0]], coarse[ends[:, 1]]]
+    vals = np.r_[np.ones(corners.size), np.full(2 * mids.size, 0.5)]
+    Pn = sp.csr_matrix((vals, (rows, cols)), shape=(n_nodes, corners.size))
+    return Pn, corners
+
+
+def with_p_coarsening(A: sp.bsr_matrix, P: sp.spmatrix, B_coarse: np.ndarray,
+                      max_coarse: int = 300, presmoother=None, postsmoother=None):
+    """A hierarchy for quadratic elements: the first coarsening is the fixed
+    interpolation ``P`` from the linear (corner-node) field, the rest is
+    ``smoothed_aggregation`` of the Galerkin operator P^T A P with the near-null space
+    ``B_coarse`` (rigid-body modes of the corner nodes). Smoothed aggregation applied to
+    tet10 directly aggregates corner and mid-edge nodes alike and needs several times the
+    CG iterations (docs/performance.md)."""
+    from pyamg.multilevel import MultilevelSolver
+    from pyamg.relaxation.smoothing import change_smoothers
+
+    P = sp.bsr_matrix(P).tobsr(blocksize=(3, 3)) if P.shape[1] % 3 == 0 else sp.csr_matrix(P)
+    R = P.T.tobsr(blocksize=(3, 3)) if P.format == "bsr" else P.T.tocsr()
+    A.symmetry = "symmetric"
+    Ac = R @ A @ P
+    if Ac.format != "bsr":
+        Ac = sp.bsr_matrix(Ac).tobsr(blocksize=(3, 3))
+    Ac.sort_indices()
+    sub = smoothed_aggregation(Ac, B_coarse, max_coarse)
+    top = MultilevelSolver.Level()
+    top.A, top.P, top.R = A, P, R
+    ml = MultilevelSolver([top] + list(sub.levels), coarse_solver="splu")
     change_smoothers(ml, presmoother or ("block_gauss_seidel", {"sweep": "symmetric"}),
                      postsmoother or ("block_gauss_seidel", {"sweep": "symmetric"}))
     return ml

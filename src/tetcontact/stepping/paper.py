@@ -78,7 +78,7 @@ class PaperStepper:
         mesh = source.mesh
         self.n = mesh.n_points
         self.assembler = StiffnessAssembler(mesh.cells, mesh.n_points)
-        self.solver = DirichletSolver(mesh.points, solver)
+        self.solver = DirichletSolver(mesh.points, solver, cells=mesh.cells)
         # penetration tolerance: 1e-6 of the element size (issue contract)
         self.pen_tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
         # free nodes for collisions: a fully driven node keeps its prescribed motion
