@@ -13,10 +13,16 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-from tetcontact.errors import InputError
+from tetcontact.errors import InputError, RunFailure
+from tetcontact.fem import kernels
 from tetcontact.fem.material import Material
 from tetcontact.fem.tet4 import tet4_stiffness, tet4_stiffness_upper
-from tetcontact.fem.tet10 import tet10_stiffness
+from tetcontact.fem.tet10 import (
+    QUAD4_POINTS,
+    QUAD4_WEIGHTS,
+    tet10_shape_gradients_ref,
+    tet10_stiffness,
+)
 
 __all__ = ["StiffnessAssembler", "assemble_stiffness", "element_dofs", "node_graph", "NodeGraph"]
 
@@ -217,18 +223,38 @@ class StiffnessAssembler:
         points = np.asarray(points, dtype=np.float64)
         if points.shape != (self.n_points, 3):
             raise InputError(f"points must have shape ({self.n_points}, 3), got {points.shape}")
-        if self.order == 1:
-            upper = tet4_stiffness_upper(points, self.cells, material)
+        if self.order == 2 and kernels.HAVE_NUMBA:
+            half = self._tet10_compiled(points, material)
         else:
-            Ke = tet10_stiffness(points, self.cells, material)
-            upper = Ke.reshape(len(Ke), -1)[:, self._upper_flat]
-        half = np.bincount(self.scatter, weights=upper.reshape(-1), minlength=self.n_upper)
+            if self.order == 1:
+                upper = tet4_stiffness_upper(points, self.cells, material)
+            else:
+                Ke = tet10_stiffness(points, self.cells, material)
+                upper = Ke.reshape(len(Ke), -1)[:, self._upper_flat]
+            half = np.bincount(self.scatter, weights=upper.reshape(-1),
+                               minlength=self.n_upper)
         data = half[self.full_to_upper]
         K = sp.csr_matrix(
             (data, self.indices.copy(), self.indptr.copy()), shape=(self.n_dofs, self.n_dofs)
         )
         K.has_canonical_format = True
         return K
+
+
+    def _tet10_compiled(self, points: np.ndarray, material: Material) -> np.ndarray:
+        """Summed upper entries of the tet10 element matrices (fem.kernels), same
+        arithmetic and the same non-positive-Jacobian error as ``tet10_stiffness``."""
+        lam, mu = material.lame()
+        nn = 10
+        r, c = np.triu_indices(3 * nn)
+        dN = tet10_shape_gradients_ref(QUAD4_POINTS)
+        half, bad, n_bad, worst = kernels.tet10_upper_sum(
+            points, self.cells, dN, QUAD4_WEIGHTS, lam, mu, r, c,
+            self.scatter.reshape(len(self.cells), -1), self.n_upper)
+        if bad >= 0:
+            raise RunFailure(f"element {bad} has a non-positive Jacobian {worst:.3e} "
+                             f"({n_bad} inverted or degenerate elements)")
+        return half
 
 
 def assemble_stiffness(points: np.ndarray, cells: np.ndarray, material: Material) -> sp.csr_matrix:
