@@ -5,8 +5,8 @@ import pytest
 
 from tetcontact.fem import Material, StiffnessAssembler
 from tetcontact.fem.loads import QUAD_POINTS, quadrature_points
-from tetcontact.fem.testmesh import add_midedge_nodes, box_tets
 from tetcontact.fem.tet10 import tet10_shape
+from tetcontact.mesh.structured import add_midedge_nodes, box_tets
 from tetcontact.solve import solve_dirichlet
 
 MAT = Material(1.0e6, 0.3)

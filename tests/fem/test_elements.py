@@ -12,9 +12,9 @@ from tetcontact.fem import (
     element_stresses,
     von_mises,
 )
-from tetcontact.fem.testmesh import add_midedge_nodes, box_tets
 from tetcontact.fem.tet4 import tet4_stiffness, tet4_volumes
 from tetcontact.fem.tet10 import tet10_stiffness
+from tetcontact.mesh.structured import add_midedge_nodes, box_tets
 from tetcontact.solve import solve_dirichlet
 
 MAT = Material(2.0e9, 0.3)

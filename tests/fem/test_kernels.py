@@ -7,7 +7,7 @@ import pytest
 
 from tetcontact.errors import RunFailure
 from tetcontact.fem import Material, StiffnessAssembler, kernels
-from tetcontact.fem.testmesh import add_midedge_nodes, box_tets
+from tetcontact.mesh.structured import add_midedge_nodes, box_tets
 
 pytestmark = pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba is not installed")
 

@@ -6,7 +6,7 @@ import scipy.sparse as sp
 
 from tetcontact.fem import Material, StiffnessAssembler
 from tetcontact.fem.assembly import node_graph
-from tetcontact.fem.testmesh import add_midedge_nodes, box_tets
+from tetcontact.mesh.structured import add_midedge_nodes, box_tets
 
 MAT = Material(2.0e9, 0.3)
 

@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from tetcontact.fem import Material, StiffnessAssembler
-from tetcontact.fem.testmesh import add_midedge_nodes, box_tets
+from tetcontact.mesh.structured import add_midedge_nodes, box_tets
 
 skfem = pytest.importorskip("skfem", reason="scikit-fem (test extra) not installed")
 from skfem.models.elasticity import lame_parameters, linear_elasticity  # noqa: E402

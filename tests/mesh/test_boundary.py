@@ -94,7 +94,7 @@ def _reference_boundary(cells):
 @pytest.mark.parametrize("packed", [True, False])
 @pytest.mark.parametrize("order", [1, 2])
 def test_extract_boundary_equals_reference(monkeypatch, packed, order):
-    from tetcontact.fem.testmesh import add_midedge_nodes, box_tets
+    from tetcontact.mesh.structured import add_midedge_nodes, box_tets
 
     p, c = box_tets(3, jitter=0.2, seed=3)
     if order == 2:

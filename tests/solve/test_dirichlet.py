@@ -5,7 +5,7 @@ import pytest
 
 from tetcontact.errors import InputError, MissingDependencyError
 from tetcontact.fem import Material, StiffnessAssembler, compute_reactions
-from tetcontact.fem.testmesh import box_tets
+from tetcontact.mesh.structured import box_tets
 from tetcontact.solve import DirichletSolver, available_backends, make_solver, solve_dirichlet
 
 MAT = Material(5e7, 0.49)

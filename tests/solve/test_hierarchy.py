@@ -7,7 +7,7 @@ import pytest
 import scipy.sparse.linalg as spla
 
 from tetcontact.fem import Material, StiffnessAssembler
-from tetcontact.fem.testmesh import box_tets
+from tetcontact.mesh.structured import box_tets
 from tetcontact.solve.base import _VCycle, rigid_body_modes
 from tetcontact.solve.dirichlet import _reduce
 from tetcontact.solve.hierarchy import smoothed_aggregation, spectral_radius_dinv_a
@@ -85,7 +85,7 @@ def test_amg_solver_converges_with_both_smoothers(smoother):
 
 
 def _tet10_box(n=6):
-    from tetcontact.fem.testmesh import add_midedge_nodes
+    from tetcontact.mesh.structured import add_midedge_nodes
 
     points, cells = box_tets(n, upper=(0.1, 0.1, 0.1), jitter=0.15)
     return add_midedge_nodes(points, cells)

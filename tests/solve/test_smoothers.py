@@ -50,7 +50,7 @@ def test_missing_diagonal_block_falls_back():
 
 def test_amg_solution_does_not_depend_on_the_smoother_kernel(monkeypatch):
     from tetcontact.fem import Material, StiffnessAssembler
-    from tetcontact.fem.testmesh import box_tets
+    from tetcontact.mesh.structured import box_tets
     from tetcontact.solve.dirichlet import DirichletSolver
 
     points, cells = box_tets(8, upper=(0.1, 0.1, 0.1), jitter=0.2)

@@ -1,10 +1,11 @@
-"""Small analytic meshes for tests and benchmarks (no Gmsh needed)."""
+"""Structured box meshes (Kuhn split into 6 tets per cube, optional jitter) for tests and
+benchmarks: no Gmsh needed."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from tetcontact.fem.tet10 import TET10_EDGES
+from tetcontact.mesh.order import TET10_EDGES
 
 __all__ = ["box_tets", "add_midedge_nodes"]
 
