@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import re
 import resource
 import subprocess
 import sys
@@ -123,7 +124,11 @@ def _w3(smoke: bool) -> dict:
 def _w4(smoke: bool) -> dict:
     text = (HERE / "w4_million.toml").read_text()
     if smoke:
-        text = text.replace("size = 0.0017", "size = 0.01")
+        # the source's element size (the only hemisphere line): 10 mm for the smoke run
+        src = re.compile(r'(shape = "hemisphere".*?size = )([0-9.eE+-]+)')
+        if not src.search(text):
+            raise SystemExit("benchmarks/w4_million.toml: no hemisphere size to shrink for --smoke")
+        text = src.sub(r"\g<1>0.01", text)
     return _run_cli(text, "w4")
 
 
