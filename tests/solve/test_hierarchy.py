@@ -121,3 +121,23 @@ def test_tet10_p_multigrid_gives_the_same_solution_in_fewer_iterations():
         cells[:, :4][~np.isin(cells[:, :4], np.r_[bottom, top])]).size
     np.testing.assert_allclose(pmg.u, plain.u, rtol=0, atol=1e-8 * np.abs(plain.u).max())
     assert pmg.iterations < plain.iterations
+
+
+def test_mixed_precision_cycle_gives_the_double_answer():
+    from tetcontact.solve import smoothers
+    from tetcontact.solve.base import AMGSolver
+
+    if not smoothers.HAVE_NUMBA:
+        pytest.skip("numba is not installed (the mixed cycle needs the compiled sweeps)")
+    A, b, B = _system(8)
+    xs = {}
+    for precision in ("mixed", "double"):
+        s = AMGSolver(near_null_space=B, precision=precision)
+        s.factor(A)
+        xs[precision] = s.solve(b)
+        assert np.linalg.norm(b - A @ xs[precision]) <= 1e-10 * np.linalg.norm(b) * 1.0001
+        assert s._M.dtype_cycle == (np.float32 if precision == "mixed" else np.float64)
+    np.testing.assert_allclose(xs["mixed"], xs["double"], rtol=0,
+                               atol=1e-8 * np.abs(xs["double"]).max())
+    with pytest.raises(Exception, match="precision"):
+        AMGSolver(precision="half")

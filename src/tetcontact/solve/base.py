@@ -113,6 +113,10 @@ class AMGSolver:
             of the first solve after the last build, or after ``reset()``.
         max_coarse: Coarsest-grid size; the coarse grid is solved by ``splu`` (pyamg's
             default ``pinv`` builds a dense pseudo-inverse lazily: seconds at 10^4 DOFs).
+        precision: ``"mixed"``: the V-cycle in single precision (CG, residuals and the
+            answer in double; with the compiled sweeps only): the same iterations and
+            ~20 % less time on systems that do not fit in cache (263 652 DOFs: 14.7 ->
+            11.6 s CPU), no change at 32 000 DOFs. ``"double"``: all in double.
     """
 
     name = "amg"
@@ -127,7 +131,11 @@ class AMGSolver:
         max_coarse: int = 300,
         smooth: str = "jacobi",
         smoother: str = "symmetric",
+        precision: str = "mixed",
     ) -> None:
+        if precision not in ("mixed", "double"):
+            raise InputError(f"AMG precision must be 'mixed' or 'double', not {precision!r}")
+        self.precision = precision
         self.smooth = smooth
         self.smoother = smoother
         self.B = near_null_space
@@ -246,7 +254,8 @@ class AMGSolver:
             count[0] += 1
 
         if self._M is None:
-            self._M = _VCycle(self.ml, self.smoother)
+            self._M = _VCycle(self.ml, self.smoother,
+                              np.float32 if self.precision == "mixed" else np.float64)
         M = self._M
         x, info = spla.cg(
             A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=M, callback=callback
@@ -278,42 +287,58 @@ class _VCycle(spla.LinearOperator):
     iteration (about a third of the preconditioner's cost, docs/performance.md).
     The block Gauss-Seidel sweeps run in the compiled kernel of
     :mod:`tetcontact.solve.smoothers` where Numba is installed (same arithmetic as
-    pyamg's, ~3-4x faster), else through pyamg.
+    pyamg's, ~3x faster), else through pyamg.
+
+    ``dtype=np.float32`` (mixed precision, only with the compiled sweeps): the cycle runs
+    on single-precision copies of the level matrices and transfers, the coarsest solve in
+    double; CG itself stays in double, so the answer is that of the double system (the
+    preconditioner only needs to be a good approximation of its inverse). Half the memory
+    traffic of the cycle.
     """
 
-    def __init__(self, ml, smoother: str = "symmetric") -> None:
+    def __init__(self, ml, smoother: str = "symmetric", dtype: type = np.float64) -> None:
         from tetcontact.solve.smoothers import BlockGaussSeidel
 
-        self.levels = ml.levels
         self.coarse = ml.coarse_solver
+        self.coarse_A = ml.levels[-1].A
         pre, post = (("forward", "backward") if smoother == "forward-backward"
                      else ("symmetric", "symmetric"))
-        self.smoothers = []
+        compiled = []
         for L in ml.levels[:-1]:
-            a, b = BlockGaussSeidel(L.A, pre), BlockGaussSeidel(L.A, post)
-            if a.usable and b.usable:
-                self.smoothers.append((lambda x, r, f=a: f(x, r), lambda x, r, f=b: f(x, r)))
+            a = BlockGaussSeidel(L.A, pre, dtype)
+            b = a if post == pre else BlockGaussSeidel(L.A, post, dtype)
+            compiled.append((a, b))
+        self.dtype_cycle = dtype if all(a.usable and b.usable for a, b in compiled) \
+            else np.float64
+        self.ops = []  # per level: (A, R, P, presmooth(x, b), postsmooth(x, b))
+        for L, (a, b) in zip(ml.levels[:-1], compiled, strict=True):
+            if self.dtype_cycle == np.float64 and not (a.usable and b.usable):
+                a, b = ((lambda x, r, L=L: L.presmoother(L.A, x, r)),
+                        (lambda x, r, L=L: L.postsmoother(L.A, x, r)))
+            if self.dtype_cycle == np.float64:
+                A, R, P = L.A, L.R, L.P
             else:
-                self.smoothers.append((lambda x, r, L=L: L.presmoother(L.A, x, r),
-                                       lambda x, r, L=L: L.postsmoother(L.A, x, r)))
+                A, R, P = (M.astype(self.dtype_cycle) for M in (L.A, L.R, L.P))
+            self.ops.append((A, R, P, a, b))
         n = ml.levels[0].A.shape[0]
         super().__init__(dtype=np.float64, shape=(n, n))
 
     def _cycle(self, lvl: int, b: np.ndarray) -> np.ndarray:
-        L = self.levels[lvl]
-        if lvl == len(self.levels) - 1:
-            return np.asarray(self.coarse(L.A, b)).reshape(b.shape)
-        pre, post = self.smoothers[lvl]
-        b = np.ascontiguousarray(b, dtype=np.float64)
+        if lvl == len(self.ops):
+            x = self.coarse(self.coarse_A, np.asarray(b, dtype=np.float64))
+            return np.asarray(x, dtype=self.dtype_cycle).reshape(b.shape)
+        A, R, P, pre, post = self.ops[lvl]
+        b = np.ascontiguousarray(b, dtype=self.dtype_cycle)
         x = np.zeros_like(b)
         pre(x, b)
-        e = self._cycle(lvl + 1, L.R @ (b - L.A @ x))
-        x += L.P @ e
+        e = self._cycle(lvl + 1, R @ (b - A @ x))
+        x += P @ e
         post(x, b)
         return x
 
     def _matvec(self, b: np.ndarray) -> np.ndarray:
-        return self._cycle(0, np.asarray(b, dtype=np.float64).ravel())
+        x = self._cycle(0, np.asarray(b).ravel())
+        return np.asarray(x, dtype=np.float64)
 
 
 class SuperLUSolver:

@@ -126,9 +126,13 @@ class BlockGaussSeidel:
         A: Square BSR matrix with square blocks and every diagonal block present and
             invertible (``usable`` says whether it is).
         sweep: ``"symmetric"`` (forward then backward), ``"forward"`` or ``"backward"``.
+        dtype: Precision of the stored blocks and of ``x``, ``b`` in ``__call__``
+            (float32 halves the memory traffic; the diagonal blocks are inverted in
+            float64 first).
     """
 
-    def __init__(self, A: sp.bsr_matrix, sweep: str = "symmetric") -> None:
+    def __init__(self, A: sp.bsr_matrix, sweep: str = "symmetric",
+                 dtype: type = np.float64) -> None:
         if sweep not in ("symmetric", "forward", "backward"):
             raise ValueError(f"unknown sweep {sweep!r}")
         self.sweep = sweep
@@ -136,15 +140,17 @@ class BlockGaussSeidel:
         if HAVE_NUMBA and sp.issparse(A) and A.format == "bsr" and \
                 A.blocksize[0] == A.blocksize[1]:
             A = A if A.has_sorted_indices else A.sorted_indices()
-            self.indptr, self.indices, self.data = A.indptr, A.indices, A.data
-            self.dinv = block_diagonal_inverse(A)
+            self.indptr, self.indices = A.indptr, A.indices
+            self.data = A.data if A.data.dtype == dtype else A.data.astype(dtype)
+            dinv = block_diagonal_inverse(A.astype(np.float64))
+            self.dinv = None if dinv is None else np.ascontiguousarray(dinv, dtype=dtype)
 
     @property
     def usable(self) -> bool:
         return self.dinv is not None
 
     def __call__(self, x: np.ndarray, b: np.ndarray) -> None:
-        """One application in place on ``x`` (float64, C-contiguous, length N)."""
+        """One application in place on ``x`` (C-contiguous, length N, of ``dtype``)."""
         args = (self.indptr, self.indices, self.data, self.dinv, x, b)
         bs = self.data.shape[1]
         kernel = _sweep3 if bs == 3 else _sweep6 if bs == 6 else _sweep
