@@ -124,7 +124,7 @@ def test_tet10_p_multigrid_gives_the_same_solution_in_fewer_iterations():
 
 
 def test_mixed_precision_cycle_gives_the_double_answer():
-    from tetcontact.solve import smoothers
+    from tetcontact.solve import base, smoothers
     from tetcontact.solve.base import AMGSolver
 
     if not smoothers.HAVE_NUMBA:
@@ -141,3 +141,8 @@ def test_mixed_precision_cycle_gives_the_double_answer():
                                atol=1e-8 * np.abs(xs["double"]).max())
     with pytest.raises(Exception, match="precision"):
         AMGSolver(precision="half")
+    # auto: double below MIXED_PRECISION_MIN_NNZ stored entries
+    s = AMGSolver(near_null_space=B)
+    s.factor(A)
+    s.solve(b)
+    assert A.nnz < base.MIXED_PRECISION_MIN_NNZ and s._M.dtype_cycle == np.float64

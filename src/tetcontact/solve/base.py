@@ -50,6 +50,11 @@ def single_threaded_blas():
     return threadpool_limits(limits=1, user_api="blas")
 
 
+# Stored entries of the fine-level matrix from which "auto" runs the V-cycle in single
+# precision (W1's 1.4 million: double is faster; W4's 21 and W5's 36 million: single).
+MIXED_PRECISION_MIN_NNZ = 5_000_000
+
+
 class SingularSystemError(InputError):
     """The reduced stiffness is singular (a factorization or CG broke down)."""
 
@@ -115,8 +120,10 @@ class AMGSolver:
             default ``pinv`` builds a dense pseudo-inverse lazily: seconds at 10^4 DOFs).
         precision: ``"mixed"``: the V-cycle in single precision (CG, residuals and the
             answer in double; with the compiled sweeps only): the same iterations and
-            ~20 % less time on systems that do not fit in cache (263 652 DOFs: 14.7 ->
-            11.6 s CPU), no change at 32 000 DOFs. ``"double"``: all in double.
+            less time on systems that do not fit in cache (263 652 DOFs: 14.7 -> 11.6 s
+            CPU; the W4 solve 31.4 -> 28.9 s) but more on small ones (W1, 32 000 DOFs:
+            23.2 -> 27.5 s of solve in 25 steps). ``"double"``: all in double.
+            ``"auto"``: mixed from ``MIXED_PRECISION_MIN_NNZ`` stored entries on.
     """
 
     name = "amg"
@@ -131,10 +138,11 @@ class AMGSolver:
         max_coarse: int = 300,
         smooth: str = "jacobi",
         smoother: str = "symmetric",
-        precision: str = "mixed",
+        precision: str = "auto",
     ) -> None:
-        if precision not in ("mixed", "double"):
-            raise InputError(f"AMG precision must be 'mixed' or 'double', not {precision!r}")
+        if precision not in ("auto", "mixed", "double"):
+            raise InputError(
+                f"AMG precision must be 'auto', 'mixed' or 'double', not {precision!r}")
         self.precision = precision
         self.smooth = smooth
         self.smoother = smoother
@@ -254,8 +262,9 @@ class AMGSolver:
             count[0] += 1
 
         if self._M is None:
-            self._M = _VCycle(self.ml, self.smoother,
-                              np.float32 if self.precision == "mixed" else np.float64)
+            mixed = self.precision == "mixed" or (
+                self.precision == "auto" and self.A.nnz >= MIXED_PRECISION_MIN_NNZ)
+            self._M = _VCycle(self.ml, self.smoother, np.float32 if mixed else np.float64)
         M = self._M
         x, info = spla.cg(
             A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=M, callback=callback
