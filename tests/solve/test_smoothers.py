@@ -21,7 +21,7 @@ def _spd_bsr(n_blocks: int, bs: int, seed: int = 0) -> sp.bsr_matrix:
     return A.tobsr(blocksize=(bs, bs))
 
 
-@pytest.mark.parametrize("bs", [2, 3, 6])
+@pytest.mark.parametrize("bs", [3, 6])
 @pytest.mark.parametrize("sweep", ["symmetric", "forward", "backward"])
 def test_sweeps_equal_pyamg(bs, sweep):
     from pyamg.relaxation.relaxation import block_gauss_seidel
@@ -46,6 +46,7 @@ def test_missing_diagonal_block_falls_back():
     assert block_diagonal_inverse(A) is None
     assert not BlockGaussSeidel(A).usable
     assert not BlockGaussSeidel(A.tocsr()).usable  # CSR: pyamg's smoother is kept
+    assert not BlockGaussSeidel(_spd_bsr(10, 2)).usable  # block size without a kernel
 
 
 def test_amg_solution_does_not_depend_on_the_smoother_kernel(monkeypatch):

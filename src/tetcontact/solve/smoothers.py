@@ -5,7 +5,9 @@ docs/performance.md): each call converts the matrix with ``make_system``/``tobsr
 kernel loops over generic block sizes, ~4x the cost of a BSR matrix-vector product per
 sweep on the two-balls source. The kernel below does the same arithmetic as pyamg's
 (x_i = D_i^-1 (b_i - sum_{j != i} A_ij x_j), rows in order, then in reverse for the
-backward sweep) in one compiled loop, ~3-4x faster at block sizes 3 and 6.
+backward sweep) in one compiled loop, ~3x faster at block sizes 3 and 6 (the block
+loops of the 6x6 kernel have a constant trip count, which the compiler unrolls; other
+block sizes keep pyamg's smoother).
 
 Without Numba (``HAVE_NUMBA`` false) the AMG V-cycle keeps pyamg's smoothers.
 """
@@ -45,33 +47,8 @@ def block_diagonal_inverse(A: sp.bsr_matrix) -> np.ndarray | None:
 if HAVE_NUMBA:
 
     @numba.njit(cache=True, nogil=True)
-    def _sweep(indptr, indices, data, dinv, x, b, reverse):  # pragma: no cover - compiled
-        n = indptr.size - 1
-        bs = data.shape[1]
-        r = np.empty(bs)
-        for k in range(n):
-            i = n - 1 - k if reverse else k
-            for a in range(bs):
-                r[a] = b[i * bs + a]
-            for jj in range(indptr[i], indptr[i + 1]):
-                j = indices[jj]
-                if j == i:
-                    continue
-                for a in range(bs):
-                    s = 0.0
-                    for c in range(bs):
-                        s += data[jj, a, c] * x[j * bs + c]
-                    r[a] -= s
-            for a in range(bs):
-                s = 0.0
-                for c in range(bs):
-                    s += dinv[i, a, c] * r[c]
-                x[i * bs + a] = s
-
-    @numba.njit(cache=True, nogil=True)
     def _sweep6(indptr, indices, data, dinv, x, b, reverse):  # pragma: no cover - compiled
-        # _sweep for 6x6 blocks (coarse levels of elasticity: 6 rigid-body modes per
-        # aggregate)
+        # 6x6 blocks (coarse levels of elasticity: 6 rigid-body modes per aggregate)
         n = indptr.size - 1
         bs = 6  # a constant: the compiler unrolls the block loops
         r = np.empty(bs)
@@ -96,8 +73,8 @@ if HAVE_NUMBA:
 
     @numba.njit(cache=True, nogil=True)
     def _sweep3(indptr, indices, data, dinv, x, b, reverse):  # pragma: no cover - compiled
-        # the same as _sweep, unrolled for 3x3 blocks (the fine level of elasticity):
-        # ~3x faster than the generic loops
+        # the same as _sweep6, unrolled by hand for 3x3 blocks (the fine level of
+        # elasticity)
         n = indptr.size - 1
         for k in range(n):
             i = n - 1 - k if reverse else k
@@ -123,8 +100,9 @@ class BlockGaussSeidel:
     """A compiled block Gauss-Seidel smoother for one BSR matrix.
 
     Args:
-        A: Square BSR matrix with square blocks and every diagonal block present and
-            invertible (``usable`` says whether it is).
+        A: Square BSR matrix with 3x3 or 6x6 blocks (the block sizes of elasticity with
+            rigid-body modes), every diagonal block present and invertible (``usable``
+            says whether it is; otherwise pyamg's smoother is used).
         sweep: ``"symmetric"`` (forward then backward), ``"forward"`` or ``"backward"``.
         dtype: Precision of the stored blocks and of ``x``, ``b`` in ``__call__``
             (float32 halves the memory traffic; the diagonal blocks are inverted in
@@ -138,7 +116,7 @@ class BlockGaussSeidel:
         self.sweep = sweep
         self.dinv = None
         if HAVE_NUMBA and sp.issparse(A) and A.format == "bsr" and \
-                A.blocksize[0] == A.blocksize[1]:
+                A.blocksize in ((3, 3), (6, 6)):
             A = A if A.has_sorted_indices else A.sorted_indices()
             self.indptr, self.indices = A.indptr, A.indices
             self.data = A.data if A.data.dtype == dtype else A.data.astype(dtype)
@@ -152,8 +130,7 @@ class BlockGaussSeidel:
     def __call__(self, x: np.ndarray, b: np.ndarray) -> None:
         """One application in place on ``x`` (C-contiguous, length N, of ``dtype``)."""
         args = (self.indptr, self.indices, self.data, self.dinv, x, b)
-        bs = self.data.shape[1]
-        kernel = _sweep3 if bs == 3 else _sweep6 if bs == 6 else _sweep
+        kernel = _sweep3 if self.data.shape[1] == 3 else _sweep6
         if self.sweep in ("symmetric", "forward"):
             kernel(*args, False)
         if self.sweep in ("symmetric", "backward"):
