@@ -26,7 +26,8 @@ from tetcontact.solve.base import (
     rigid_body_modes,
 )
 
-__all__ = ["SolveResult", "DirichletSolver", "solve_dirichlet", "check_rigid_body_constraints"]
+__all__ = ["SolveResult", "DirichletSolver", "solve_dirichlet", "check_rigid_body_constraints",
+           "padded_dofs"]
 
 
 @dataclass(frozen=True)
@@ -126,13 +127,14 @@ class DirichletSolver:
                 if not same_free:
                     self.backend.reset()
                 if self.points is not None:
-                    self.backend.B = rigid_body_modes(self.points)[free]
+                    self.backend.B = _modes_on_kept(rigid_body_modes(self.points), free)
                 if not same_free or getattr(self.backend, "coarsening", None) is None:
                     self.backend.coarsening = self._coarsening(free)
             return self.backend
         opts = dict(self.opts)
         if name == "amg":
-            B = None if self.points is None else rigid_body_modes(self.points)[free]
+            B = None if self.points is None else _modes_on_kept(rigid_body_modes(self.points),
+                                                                 free)
             opts.update(near_null_space=B, reuse_hierarchy=self.reuse_hierarchy)
         self.backend = make_solver(name, **opts)
         if name == "amg":
@@ -140,25 +142,27 @@ class DirichletSolver:
         return self.backend
 
     def _coarsening(self, free: np.ndarray):
-        """(P, B_coarse) of the p-multigrid first level for the free DOFs, or None.
+        """(P, B_coarse) of the p-multigrid first level on the kept DOFs, or None.
 
-        P ``(n_free, n_free_corner_dofs)`` BSR 3x3: the corner-node interpolation
-        restricted to free nodes (whole nodes only); B_coarse the rigid-body modes of the
-        free corner nodes."""
+        P ``(n_kept, 3 n_kept_corners)`` BSR 3x3: the corner-node interpolation between
+        the nodes of the reduced system (``padded_dofs``), rows and columns of
+        constrained DOFs zeroed; B_coarse the rigid-body modes of those corner nodes,
+        constrained rows zeroed."""
         if self._p1 is None or self.points is None:
             return None
-        node_free = free.reshape(-1, 3)
-        if not np.all(node_free.all(axis=1) | ~node_free.any(axis=1)):
-            return None
+        kept, _ = padded_dofs(free)
         Pn, corners = self._p1
-        nf = node_free[:, 0]
-        cf = nf[corners]
-        if not cf.any():
+        nk = kept[0::3]
+        ck = nk[corners]
+        if not ck.any():
             return None
-        Pff = Pn[nf][:, cf]
-        P = sp.kron(Pff, np.eye(3), format="bsr")
-        B = rigid_body_modes(self.points).reshape(-1, 3, 6)[corners[cf]].reshape(-1, 6)
-        return P, B
+        fmask = free.reshape(-1, 3)
+        P = sp.kron(Pn[nk][:, ck], np.eye(3), format="csr")
+        rf = fmask[nk].ravel().astype(np.float64)
+        cfm = fmask[corners[ck]].ravel().astype(np.float64)
+        P = (sp.diags(rf) @ P @ sp.diags(cfm)).tobsr(blocksize=(3, 3))
+        B = rigid_body_modes(self.points).reshape(-1, 3, 6)[corners[ck]].reshape(-1, 6)
+        return P, B * cfm[:, None]
 
     def solve(
         self,
@@ -206,9 +210,13 @@ class DirichletSolver:
         same_free = self._free is not None and np.array_equal(self._free, free)
         self._free = free
         A, b = _reduce(K, free, uc)
+        kept, free_k = padded_dofs(free)
         if x0 is None and self.warm_start and self._last_u is not None:
             x0 = self._last_u if self._last_u.shape == (N,) else None
-        x0f = None if x0 is None else np.asarray(x0, dtype=np.float64).ravel()[free]
+        x0f = None
+        if x0 is not None:
+            x0f = np.asarray(x0, dtype=np.float64).ravel()[kept]
+            x0f[~free_k] = 0.0
         backend = self._backend(N, free, same_free)
         u = uc.copy()
         if A.shape[0]:
@@ -219,7 +227,7 @@ class DirichletSolver:
                     f"the system is singular: rigid-body motion possible ({backend.name} "
                     "returned non-finite values)"
                 )
-            u[free] = uf
+            u[free] = uf[free_k]
         self._last_u = u
         reactions = np.asarray(K[fixed] @ u).ravel() if fixed.size else np.zeros(0)
         return SolveResult(
@@ -231,31 +239,57 @@ class DirichletSolver:
         )
 
 
+def _modes_on_kept(modes: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Near-null space rows of the reduced system: the kept DOFs, constrained ones 0."""
+    kept, free_k = padded_dofs(free)
+    return modes[kept] * free_k[:, None]
+
+
+def padded_dofs(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The DOFs of the reduced system and which of them are free.
+
+    ``kept`` ``(N,)`` bool: every DOF of a node with at least one free DOF (so the
+    reduced matrix keeps 3x3 node blocks); ``free_in_kept`` ``(kept.sum(),)`` bool: the
+    free ones among them. The constrained DOFs of a partly constrained node stay in the
+    system as decoupled identity-like rows (their diagonal only, right-hand side 0).
+    """
+    kept = np.repeat(free.reshape(-1, 3).any(axis=1), 3)
+    return kept, free[kept]
+
+
 def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray) -> tuple[sp.spmatrix, np.ndarray]:
-    """``(K_ff, -K_fc u_c)``; ``K_ff`` as BSR with 3x3 blocks when whole nodes are free.
+    """``(K_kk, b)`` on the ``padded_dofs``: the free block of K, plus, for the constrained
+    DOFs of partly constrained nodes, rows and columns holding only their diagonal
+    (decoupled: the system stays symmetric positive definite and its free part is
+    exactly ``K_ff u_f = -K_fc u_c``). BSR with 3x3 node blocks (nodes are whole by
+    construction); aggregation and the compiled smoother work on nodes.
 
     O(nnz): row/column selection on the CSR arrays, no general sparse indexing.
     """
-    b = -(K @ uc)[free]
-    idx = np.flatnonzero(free)
-    node_free = free.reshape(-1, 3)
-    whole_nodes = bool(np.all(node_free.all(axis=1) | ~node_free.any(axis=1)))
+    kept, free_k = padded_dofs(free)
+    b = -(K @ uc)[kept]
+    b[~free_k] = 0.0
+    idx = np.flatnonzero(kept)
     new_index = np.full(K.shape[0], -1, dtype=np.int64)
     new_index[idx] = np.arange(idx.size)
     lens = np.diff(K.indptr)[idx]
     starts = K.indptr[:-1][idx]
-    # gather the rows of the free DOFs, then keep their free columns
+    # gather the rows of the kept DOFs, then keep their kept columns
     pos = np.repeat(starts - np.cumsum(np.r_[0, lens[:-1]]), lens) + np.arange(lens.sum())
     cols = new_index[K.indices[pos]]
     keep = cols >= 0
     rows_new = np.repeat(np.arange(idx.size), lens)[keep]
+    cols = cols[keep]
+    data = K.data[pos][keep]
+    if not free_k.all():  # decouple the constrained DOFs of partly constrained nodes
+        data = np.where((free_k[rows_new] & free_k[cols]) | (rows_new == cols), data, 0.0)
     indptr = np.zeros(idx.size + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows_new, minlength=idx.size), out=indptr[1:])
     itype = K.indices.dtype
-    A = sp.csr_matrix((K.data[pos][keep], cols[keep].astype(itype), indptr.astype(itype)),
+    A = sp.csr_matrix((data, cols.astype(itype), indptr.astype(itype)),
                       shape=(idx.size, idx.size))
     A.has_sorted_indices = True  # column order is preserved by the renumbering
-    if whole_nodes and idx.size:
+    if idx.size:
         A = A.tobsr(blocksize=(3, 3))
     return A, b
 

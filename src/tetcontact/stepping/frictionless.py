@@ -46,7 +46,7 @@ from tetcontact.fem.material import Material
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.solve.base import choose_backend, make_solver, rigid_body_modes
-from tetcontact.solve.dirichlet import DirichletSolver
+from tetcontact.solve.dirichlet import DirichletSolver, padded_dofs
 from tetcontact.stepping.common import (
     SourceBody,
     StepResult,
@@ -176,8 +176,8 @@ class _RotatedModesAMG:
     """The AMG backend with the rigid-body modes rotated into the nodal (n, t1, t2) frames.
 
     The solver gets no points (its near-null space assumes global x, y, z DOFs); this
-    wrapper hands AMG ``R^T B`` restricted to whatever system it is given: the free rows
-    when the matrix is the reduced one, else the full modes with constrained rows zeroed.
+    wrapper hands AMG ``R^T B`` on the rows of the reduced system (``padded_dofs``: all
+    DOFs of nodes with a free DOF), the constrained ones zeroed.
     """
 
     name = "amg"
@@ -200,9 +200,8 @@ class _RotatedModesAMG:
 
     def factor(self, A) -> None:
         if self._modes is not None:
-            m = self._modes
-            self.inner.B = m[self._free] if A.shape[0] == self._free.sum() else \
-                m * self._free[:, None]
+            kept, free_k = padded_dofs(self._free)
+            self.inner.B = self._modes[kept] * free_k[:, None]
         self.inner.factor(A)
 
     def solve(self, b, x0=None):
