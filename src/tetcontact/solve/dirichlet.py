@@ -1,9 +1,10 @@
 """K u = B with prescribed displacements (paper eq. 10), reusable across steps.
 
 The constrained DOFs are eliminated by extracting the free block: the backend solves
-``K_ff u_f = -K_fc u_c`` (the identity rows of a same-size elimination only add work
-and distort AMG aggregation; docs/performance.md). When every node is either fully free
-or fully constrained, ``K_ff`` keeps its 3x3 node blocks and AMG aggregates nodes.
+``K_ff u_f = -K_fc u_c`` (fully constrained nodes leave the system: identity rows for
+them only add work and distort AMG aggregation; docs/performance.md). A partly
+constrained node keeps its constrained DOFs as decoupled diagonal rows, so the system
+keeps its 3x3 node blocks (BSR): AMG aggregates nodes and the compiled smoother applies.
 An AMG hierarchy is reused only while the constrained set is unchanged (and until
 ``reset``), so a result depends only on the matrices of the current step when the
 caller resets at each step (what the steppers do, for bitwise-reproducible resumes).
