@@ -415,7 +415,9 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
     # ---------------------------------------------------------------- convergence
     if not quick:
         w("## Convergence (plane, tet10, nu = 0.3, d = 1 mm)\n")
-        sizes = (0.006, 0.0042, 0.003)
+        # five meshes; Richardson on the three finest (size ratio 1.5; 2 mm is the
+        # acceptance mesh)
+        sizes = (0.006, 0.0042, 0.003, 0.002, 0.00133)
         conv = [run_hertz(HertzCase("plane", 2, 0.3, fine=s, coarse=0.015, zone=0.014), (1e-3,))
                 for s in sizes]
         F = np.array([c.force[0] for c in conv])
@@ -428,23 +430,31 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
             w(f"| {s * 1e3:g} | {c.nodes} | {c.force[0]:.2f} | {c.force[0] / Fr - 1:+.2%} | "
               f"{c.radius[0] * 1e3:.3f} | {c.a_fit[0] * 1e3:.3f} |")
 
-        def richardson(v):
+        def richardson(v, h):
+            """(q, extrapolated value) from three levels of constant size ratio; nan
+            when the differences change sign or do not shrink (no asymptotic order)."""
             e1, e2 = v[0] - v[1], v[1] - v[2]
-            if e1 * e2 <= 0 or abs(e2) < 1e-300:
+            if e1 * e2 <= 0 or abs(e2) >= abs(e1):
                 return float("nan"), float("nan")
-            q = np.log(abs(e1 / e2)) / np.log(hs[0] / hs[1])
-            return q, float(v[2] - e2 / ((hs[1] / hs[2]) ** q - 1))
+            q = np.log(abs(e1 / e2)) / np.log(h[0] / h[1])
+            return q, float(v[2] - e2 / ((h[1] / h[2]) ** q - 1))
 
-        qF, FF = richardson(F)
-        qA, AA = richardson(AF)
+        qF, FF = richardson(F[-3:], hs[-3:])
+        qA, AA = richardson(AF[-3:], hs[-3:])
         Fh = float(hertz_force(1e-3, 0.05, E_MOD, 0.3))
-        w(f"\nObserved order (Richardson, size ratio {hs[0] / hs[1]:.3g} per level): force "
-          f"q = {qF:.2f}, extrapolated F = {FF:.2f} N (Hertz {Fh:.1f} N, Hertz+body "
-          f"{conv[-1].f_body(0):.1f} N, reference {Fr:.1f} N); fitted contact radius q = {qA:.2f}, extrapolated a = "
-          f"{AA * 1e3:.3f} mm (sqrt(Rd) = {np.sqrt(0.05e-3) * 1e3:.3f} mm). nan: the "
-          "sequence is not monotone and no order can be fitted. a_FE (area of fully "
-          "active triangles) moves by whole element rows and is not a smooth function of "
-          "h; it is within one element of sqrt(Rd) on every mesh.\n")
+        spread = (F[-3:].max() - F[-3:].min()) / Fr
+        w(f"\nObserved order (Richardson on the three finest meshes, size ratio "
+          f"{hs[-3] / hs[-2]:.3g}): force q = {qF:.2f}, extrapolated F = {FF:.2f} N; "
+          f"fitted contact radius q = {qA:.2f}, extrapolated a = {AA * 1e3:.3f} mm "
+          f"(sqrt(Rd) = {np.sqrt(0.05e-3) * 1e3:.3f} mm). nan: the differences change sign "
+          "or do not shrink, so no order can be fitted. References: Hertz "
+          f"{Fh:.1f} N, Hertz+body {conv[-1].f_body(0):.1f} N, Hertz+body+coupling "
+          f"{Fr:.1f} N. The force on the three finest meshes lies within "
+          f"{spread:.2%} of each other and within {np.abs(F[-3:] / Fr - 1).max():.2%} of "
+          "the reference, on both sides of it: the remaining changes come from whole element "
+          "rows entering the contact (a_FE, the area of fully active triangles, moves by "
+          "element rows and is not a smooth function of h; it is within one element of "
+          "sqrt(Rd) on every mesh), not from a smooth discretization error.\n")
         fig, ax = plt.subplots(figsize=(6, 4.5))
         ax.plot(hs * 1e3, F, "o-", label="F_FE (tet10)")
         ax.axhline(Fh, color="k", ls="--", label="Hertz (half-space)")
