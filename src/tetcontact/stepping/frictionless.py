@@ -246,6 +246,15 @@ class FrictionlessStepper:
         self.backend_name = choose_backend(3 * self.n) if solver == "auto" else solver
         self.solver = DirichletSolver(None, self.backend_name)
         self._modes = rigid_body_modes(self.X)
+        # tet10: the corner-node interpolation of the AMG p-multigrid level, rotated with
+        # the DOFs at each solve (``_p_coarsening``)
+        self._p1 = None
+        if mesh.cells.shape[1] == 10 and self.backend_name == "amg":
+            from tetcontact.solve.hierarchy import p1_interpolation
+
+            Pn, corners = p1_interpolation(mesh.cells, self.n)
+            cdofs = (3 * corners[:, None] + np.arange(3)).ravel()
+            self._p1 = (sp.kron(Pn, np.eye(3), format="csr"), corners, cdofs)
         counts = np.bincount(driven.dofs // 3, minlength=self.n)
         self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
         faces = compute_boundary(mesh).faces
@@ -306,8 +315,30 @@ class FrictionlessStepper:
             free = np.ones(3 * self.n, dtype=bool)
             free[fixed] = False
             self.solver.backend.set_modes(np.asarray(R.T @ self._modes), free)
+            self.solver.backend.inner.coarsening = self._p_coarsening(R, free)
         with self.timers.phase("solve"):
             return self.solver.solve(Kr, fixed, vals, x0=x0)
+
+    def _p_coarsening(self, R: sp.csr_matrix, free: np.ndarray):
+        """(P, B_coarse) of the tet10 p-multigrid level in the rotated DOFs, or None.
+
+        With u = R u' and the corner DOFs rotated by their own blocks R_c, the
+        interpolation becomes P' = R^T P R_c (the same coarse space, expressed in the
+        nodal frames), restricted to the reduced system's DOFs (``padded_dofs``) with
+        constrained rows and columns zeroed; B_coarse = R_c^T B of the corner nodes."""
+        if self._p1 is None:
+            return None
+        Pd, corners, cdofs = self._p1
+        kept, free_k = padded_dofs(free)
+        ck = kept[cdofs]  # corner DOFs of nodes in the reduced system
+        if not ck.any():
+            return None
+        Rc = R[cdofs][:, cdofs]
+        Pr = (R.T @ Pd @ Rc).tocsr()[kept][:, ck]
+        cf = free[cdofs][ck].astype(np.float64)
+        P = (sp.diags(free_k.astype(np.float64)) @ Pr @ sp.diags(cf)).tobsr(blocksize=(3, 3))
+        B = np.asarray(Rc.T @ self._modes[cdofs])[ck] * cf[:, None]
+        return P, B
 
     def _new_backend(self) -> None:
         """A fresh backend each step, so that a resumed run repeats the same arithmetic."""
