@@ -418,6 +418,10 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         # five meshes; Richardson on the three finest (size ratio 1.5; 2 mm is the
         # acceptance mesh)
         sizes = (0.006, 0.0042, 0.003, 0.002, 0.00133)
+        main = [r for r in results if (r.case.target, r.case.order, r.case.nu) ==
+                ("plane", 2, 0.3) and r.case.fine == 0.002 and 1e-3 in r.d]
+        done_plane_2mm = (float(main[0].force[int(np.flatnonzero(main[0].d == 1e-3)[0])])
+                          if main else None)
         conv = [run_hertz(HertzCase("plane", 2, 0.3, fine=s, coarse=0.015, zone=0.014), (1e-3,))
                 for s in sizes]
         F = np.array([c.force[0] for c in conv])
@@ -444,17 +448,21 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         Fh = float(hertz_force(1e-3, 0.05, E_MOD, 0.3))
         spread = (F[-3:].max() - F[-3:].min()) / Fr
         w(f"\nObserved order (Richardson on the three finest meshes, size ratio "
-          f"{hs[-3] / hs[-2]:.3g}): force q = {qF:.2f}, extrapolated F = {FF:.2f} N; "
-          f"fitted contact radius q = {qA:.2f}, extrapolated a = {AA * 1e3:.3f} mm "
-          f"(sqrt(Rd) = {np.sqrt(0.05e-3) * 1e3:.3f} mm). nan: the differences change sign "
-          "or do not shrink, so no order can be fitted. References: Hertz "
+          f"{hs[-3] / hs[-2]:.3g}): force q = {qF:.2f}, extrapolated F = {FF:.2f} N "
+          f"({FF / Fr - 1:+.2%} from the reference); fitted contact radius q = {qA:.2f}, "
+          f"extrapolated a = {AA * 1e3:.3f} mm (sqrt(Rd) = {np.sqrt(0.05e-3) * 1e3:.3f} mm; "
+          "the coupling widens the contact by ~1 % at nu = 0.3). nan would mean that the "
+          "differences change sign or do not shrink. References: Hertz "
           f"{Fh:.1f} N, Hertz+body {conv[-1].f_body(0):.1f} N, Hertz+body+coupling "
-          f"{Fr:.1f} N. The force on the three finest meshes lies within "
-          f"{spread:.2%} of each other and within {np.abs(F[-3:] / Fr - 1).max():.2%} of "
-          "the reference, on both sides of it: the remaining changes come from whole element "
-          "rows entering the contact (a_FE, the area of fully active triangles, moves by "
-          "element rows and is not a smooth function of h; it is within one element of "
-          "sqrt(Rd) on every mesh), not from a smooth discretization error.\n")
+          f"{Fr:.1f} N. On the three finest meshes the force spans {spread:.2%} and stays "
+          f"within {np.abs(F[-3:] / Fr - 1).max():.2%} of the reference. The coarse meshes "
+          "(6, 4.2 mm) are outside the asymptotic range: a_FE, the area of fully active "
+          "triangles, moves by whole element rows there. Pressing to 1 mm in one step (this "
+          "table) or through 0.25 and 0.5 mm (the results table, 2 mm mesh) differs by "
+          f"{abs(F[-2] - done_plane_2mm) / Fr:.2%} on the 2 mm mesh: the active sets reached "
+          "differ by a few nodes at the contact edge.\n" if done_plane_2mm is not None else
+          f"\nObserved order (Richardson on the three finest meshes): force q = {qF:.2f}, "
+          f"extrapolated F = {FF:.2f} N; reference {Fr:.1f} N.\n")
         fig, ax = plt.subplots(figsize=(6, 4.5))
         ax.plot(hs * 1e3, F, "o-", label="F_FE (tet10)")
         ax.axhline(Fh, color="k", ls="--", label="Hertz (half-space)")
