@@ -459,8 +459,10 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
           "(6, 4.2 mm) are outside the asymptotic range: a_FE, the area of fully active "
           "triangles, moves by whole element rows there. Pressing to 1 mm in one step (this "
           "table) or through 0.25 and 0.5 mm (the results table, 2 mm mesh) differs by "
-          f"{abs(F[-2] - done_plane_2mm) / Fr:.2%} on the 2 mm mesh: the active sets reached "
-          "differ by a few nodes at the contact edge.\n" if done_plane_2mm is not None else
+          f"{abs(F[-2] - done_plane_2mm) / Fr:.2%} on the 2 mm mesh. That load-path "
+          "difference is not explained yet; a candidate is the ping-pong guard, which "
+          "froze nodes active on the sequential path (column frozen of the results "
+          "table).\n" if done_plane_2mm is not None else
           f"\nObserved order (Richardson on the three finest meshes): force q = {qF:.2f}, "
           f"extrapolated F = {FF:.2f} N; reference {Fr:.1f} N.\n")
         fig, ax = plt.subplots(figsize=(6, 4.5))
