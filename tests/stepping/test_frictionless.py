@@ -100,3 +100,13 @@ def test_frozen_and_relaxed_counts_reported():
     st.advance()
     assert (st.frozen, st.frozen_total, st.relaxed, st.relaxed_total) == (0, 0, False, 0)
     assert int(st.state()["counters"][3]) == st.frozen_total
+
+
+def test_ping_pong_guard_freezes_nodes_and_the_step_still_converges(monkeypatch):
+    from tetcontact.stepping import frictionless
+    from tetcontact.validation.hertz import HertzCase, run_hertz
+
+    case = HertzCase("plane", 2, 0.3, fine=0.004, coarse=0.015, zone=0.014)
+    monkeypatch.setattr(frictionless, "_MAX_FLIPS", 1)  # every change freezes the node
+    r = run_hertz(case, (1e-3,), compliance=False)
+    assert r.frozen > 0 and r.force[0] > 0 and r.penetration <= 1e-6 * r.h

@@ -60,7 +60,12 @@ from tetcontact.stepping.setup import Driven
 __all__ = ["FrictionlessStepper", "tributary_areas", "nodal_pressure", "tangent_basis"]
 
 # A node that changed state this many times within one step is frozen active (ping-pong).
-_MAX_FLIPS = 4
+# At 4 the guard fired in active-set iterations that converge on their own (the Hertz
+# cases settle in 6-9 iterations without it) and changed the answer: pressing the tet10
+# hemisphere to 1 mm in one step gave 560.8 N with 7 frozen nodes against 562.2 N
+# through 0.25 and 0.5 mm; tet4 at nu = 0.49 kept a pulling node. At 8 it does not fire
+# in the validation suite and both paths give 562.197 N.
+_MAX_FLIPS = 8
 
 
 def tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
