@@ -396,6 +396,8 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         w("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         done = {(r.case.target, r.case.nu): r for r in results
                 if r.case.order == 2 and 1e-3 in r.d}
+        err_body: dict[float, list[float]] = {}
+        err_ref: dict[float, list[float]] = {}
         for tgt in ("plane", "sphere"):
             for nu in (0.0, 0.15, 0.3, 0.4, 0.49):
                 r = done.get((tgt, nu)) or run_hertz(HertzCase(tgt, 2, nu, **tet10), (1e-3,))
@@ -405,12 +407,21 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
                 kap = float(coupling_factor(1e-3 + r.compliance[k] * Fr, r.case.R, nu)) - 1
                 w(f"| {tgt} | {nu:g} | {F:.1f} | {Fh:.1f} | {Fb:.1f} | {F / Fb - 1:+.2%} | "
                   f"{kap:+.2%} | {Fr:.1f} | {F / Fr - 1:+.2%} |")
-        w("\nThe coupling takes the nu = 0.3 error from +3-4 % to +0.2 % and leaves nu = "
-          "0.3-0.49 within 0.6 % and nu = 0.15 within 1.1 %. At nu = 0, where the coupling is largest (k ~ 3-4 %), "
-          "about 2 % remain: the next, second-order terms of the same expansion are of "
-          "order k^2 and (a/R)^2, and the body compliance c is negative there (the "
-          "hemisphere is more compliant than the half-space), a regime the traction "
-          "reference was not built for.\n")
+                err_body.setdefault(nu, []).append(F / Fb - 1)
+                err_ref.setdefault(nu, []).append(F / Fr - 1)
+
+        def worst(errs, nus):
+            return max(abs(e) for nu in nus for e in errs[nu])
+
+        w(f"\nThe coupling takes the nu = 0.3 error from {min(err_body[0.3]):+.1%} / "
+          f"{max(err_body[0.3]):+.1%} (plane / sphere, against Hertz + body) to "
+          f"{min(err_ref[0.3]):+.2%} / {max(err_ref[0.3]):+.2%}, and leaves nu = 0.3-0.49 "
+          f"within {worst(err_ref, (0.3, 0.4, 0.49)):.1%} and nu = 0.15 within "
+          f"{worst(err_ref, (0.15,)):.1%}. At nu = 0, where the coupling is largest "
+          f"(4.5-6.4 %), {min(err_ref[0.0]):+.1%} to {max(err_ref[0.0]):+.1%} remain: the "
+          "next, second-order terms of the same expansion are of order k^2 and (a/R)^2, "
+          "and the body compliance c is negative there (the hemisphere is more compliant "
+          "than the half-space), a regime the traction reference was not built for.\n")
 
     # ---------------------------------------------------------------- convergence
     if not quick:
@@ -447,12 +458,20 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         qA, AA = richardson(AF[-3:], hs[-3:])
         Fh = float(hertz_force(1e-3, 0.05, E_MOD, 0.3))
         spread = (F[-3:].max() - F[-3:].min()) / Fr
-        w(f"\nObserved order (Richardson on the three finest meshes, size ratio "
-          f"{hs[-3] / hs[-2]:.3g}): force q = {qF:.2f}, extrapolated F = {FF:.2f} N "
-          f"({FF / Fr - 1:+.2%} from the reference); fitted contact radius q = {qA:.2f}, "
-          f"extrapolated a = {AA * 1e3:.3f} mm (sqrt(Rd) = {np.sqrt(0.05e-3) * 1e3:.3f} mm; "
-          "the coupling widens the contact by ~1 % at nu = 0.3). nan would mean that the "
-          "differences change sign or do not shrink. References: Hertz "
+        if np.isfinite(qF):
+            est = (f"force q = {qF:.2f}, extrapolated F = {FF:.2f} N ({FF / Fr - 1:+.2%} "
+                   "from the reference)")
+        else:
+            est = (f"no force order (the differences {F[-3] - F[-2]:+.2f} N and "
+                   f"{F[-2] - F[-1]:+.2f} N change sign or do not shrink): the force has "
+                   f"settled at {F[-1]:.2f} N, {F[-1] / Fr - 1:+.2%} from the reference, the "
+                   f"last refinement changing it by {abs(F[-1] / F[-2] - 1):.2%}")
+        radius = (f"fitted contact radius q = {qA:.2f}, extrapolated a = {AA * 1e3:.3f} mm"
+                  if np.isfinite(qA) else
+                  f"fitted contact radius {AF[-1] * 1e3:.3f} mm on the finest mesh (no order)")
+        w(f"\nRichardson on the three finest meshes (size ratio {hs[-3] / hs[-2]:.3g}): "
+          f"{est}; {radius} (sqrt(Rd) = {np.sqrt(0.05e-3) * 1e3:.3f} mm; the coupling "
+          "widens the contact by ~1 % at nu = 0.3). References: Hertz "
           f"{Fh:.1f} N, Hertz+body {conv[-1].f_body(0):.1f} N, Hertz+body+coupling "
           f"{Fr:.1f} N. On the three finest meshes the force spans {spread:.2%} and stays "
           f"within {np.abs(F[-3:] / Fr - 1).max():.2%} of the reference. The coarse meshes "
