@@ -413,9 +413,9 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         def worst(errs, nus):
             return max(abs(e) for nu in nus for e in errs[nu])
 
-        w(f"\nThe coupling takes the nu = 0.3 error from {min(err_body[0.3]):+.1%} / "
-          f"{max(err_body[0.3]):+.1%} (plane / sphere, against Hertz + body) to "
-          f"{min(err_ref[0.3]):+.2%} / {max(err_ref[0.3]):+.2%}, and leaves nu = 0.3-0.49 "
+        w(f"\nThe coupling takes the nu = 0.3 errors (both targets) from "
+          f"{min(err_body[0.3]):+.1%} and {max(err_body[0.3]):+.1%} against Hertz + body to "
+          f"{min(err_ref[0.3]):+.2%} and {max(err_ref[0.3]):+.2%}, and leaves nu = 0.3-0.49 "
           f"within {worst(err_ref, (0.3, 0.4, 0.49)):.1%} and nu = 0.15 within "
           f"{worst(err_ref, (0.15,)):.1%}. At nu = 0, where the coupling is largest "
           f"(4.5-6.4 %), {min(err_ref[0.0]):+.1%} to {max(err_ref[0.0]):+.1%} remain: the "
