@@ -28,7 +28,7 @@ from tetcontact.solve.base import (
 )
 
 __all__ = ["SolveResult", "DirichletSolver", "solve_dirichlet", "check_rigid_body_constraints",
-           "padded_dofs"]
+           "padded_dofs", "restrict_coarsening"]
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ class DirichletSolver:
         warm_start: Use the previous solution as CG start when no ``x0`` is given.
         cells: Element connectivity ``(m, 10)`` of a tet10 mesh (optional): AMG then
             coarsens first to the linear field of the corner nodes (p-multigrid,
-            ``solve.hierarchy.with_p_coarsening``) when whole nodes are constrained.
+            ``solve.hierarchy.with_p_coarsening``).
         **opts: Backend options (e.g. ``rtol``, ``maxiter`` for AMG).
     """
 
@@ -101,10 +101,10 @@ class DirichletSolver:
         self._free: np.ndarray | None = None
         self._p1 = None
         if cells is not None and np.asarray(cells).shape[1] == 10:
-            from tetcontact.solve.hierarchy import p1_interpolation
+            from tetcontact.solve.hierarchy import p1_dof_interpolation
 
             n = int(np.asarray(cells).max()) + 1 if self.points is None else len(self.points)
-            self._p1 = p1_interpolation(cells, n)
+            self._p1 = p1_dof_interpolation(cells, n)
 
     def set_points(self, points: np.ndarray) -> None:
         """New coordinates [m] ``(n, 3)`` (after a step); the hierarchy may still be reused."""
@@ -143,27 +143,12 @@ class DirichletSolver:
         return self.backend
 
     def _coarsening(self, free: np.ndarray):
-        """(P, B_coarse) of the p-multigrid first level on the kept DOFs, or None.
-
-        P ``(n_kept, 3 n_kept_corners)`` BSR 3x3: the corner-node interpolation between
-        the nodes of the reduced system (``padded_dofs``), rows and columns of
-        constrained DOFs zeroed; B_coarse the rigid-body modes of those corner nodes,
-        constrained rows zeroed."""
+        """(P, B_coarse) of the p-multigrid first level on the kept DOFs, or None
+        (``restrict_coarsening`` of the corner-node interpolation)."""
         if self._p1 is None or self.points is None:
             return None
-        kept, _ = padded_dofs(free)
-        Pn, corners = self._p1
-        nk = kept[0::3]
-        ck = nk[corners]
-        if not ck.any():
-            return None
-        fmask = free.reshape(-1, 3)
-        P = sp.kron(Pn[nk][:, ck], np.eye(3), format="csr")
-        rf = fmask[nk].ravel().astype(np.float64)
-        cfm = fmask[corners[ck]].ravel().astype(np.float64)
-        P = (sp.diags(rf) @ P @ sp.diags(cfm)).tobsr(blocksize=(3, 3))
-        B = rigid_body_modes(self.points).reshape(-1, 3, 6)[corners[ck]].reshape(-1, 6)
-        return P, B * cfm[:, None]
+        Pd, cdofs = self._p1
+        return restrict_coarsening(Pd, cdofs, free, rigid_body_modes(self.points)[cdofs])
 
     def solve(
         self,
@@ -244,6 +229,31 @@ def _modes_on_kept(modes: np.ndarray, free: np.ndarray) -> np.ndarray:
     """Near-null space rows of the reduced system: the kept DOFs, constrained ones 0."""
     kept, free_k = padded_dofs(free)
     return modes[kept] * free_k[:, None]
+
+
+def restrict_coarsening(P: sp.spmatrix, cdofs: np.ndarray, free: np.ndarray,
+                        modes_c: np.ndarray) -> tuple[sp.bsr_matrix, np.ndarray] | None:
+    """A fixed first coarsening restricted to the reduced system, or None.
+
+    Args:
+        P: Interpolation ``(N, len(cdofs))`` from the coarse (corner) DOFs to all DOFs,
+            in the frame of the system (rotated by the caller if its DOFs are).
+        cdofs: The DOFs the coarse columns belong to ``(3 k,)``, three per node.
+        free: Free DOFs ``(N,)`` bool.
+        modes_c: Near-null space at ``cdofs`` ``(3 k, m)``, in the same frame.
+
+    Returns ``(P_kk, B_coarse)``: the rows of the kept DOFs (``padded_dofs``) and the
+    columns of kept corner nodes, rows and columns of constrained DOFs zeroed, as BSR
+    with 3x3 blocks; the modes of those columns, constrained rows zeroed.
+    """
+    kept, free_k = padded_dofs(free)
+    ck = kept[cdofs]
+    if not ck.any():
+        return None
+    cf = free[cdofs][ck].astype(np.float64)
+    Pk = sp.csr_matrix(P)[kept][:, ck]
+    Pk = (sp.diags(free_k.astype(np.float64)) @ Pk @ sp.diags(cf)).tobsr(blocksize=(3, 3))
+    return Pk, np.asarray(modes_c)[ck] * cf[:, None]
 
 
 def padded_dofs(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 __all__ = ["smoothed_aggregation", "spectral_radius_dinv_a", "p1_interpolation",
-           "with_p_coarsening"]
+           "p1_dof_interpolation", "with_p_coarsening"]
 
 
 def spectral_radius_dinv_a(A: sp.spmatrix, dinv: np.ndarray, steps: int = 15) -> float:
@@ -126,6 +126,14 @@ def p1_interpolation(cells: np.ndarray, n_nodes: int) -> tuple[sp.csr_matrix, np
     vals = np.r_[np.ones(corners.size), np.full(2 * mids.size, 0.5)]
     Pn = sp.csr_matrix((vals, (rows, cols)), shape=(n_nodes, corners.size))
     return Pn, corners
+
+
+def p1_dof_interpolation(cells: np.ndarray, n_nodes: int) -> tuple[sp.csr_matrix, np.ndarray]:
+    """``p1_interpolation`` on DOFs: ``(P (3 n_nodes, 3 n1), cdofs (3 n1,))``, the same
+    weights for each of the three components, ``cdofs`` the corner nodes' DOFs."""
+    Pn, corners = p1_interpolation(cells, n_nodes)
+    cdofs = (3 * corners[:, None] + np.arange(3)).ravel()
+    return sp.kron(Pn, np.eye(3), format="csr"), cdofs
 
 
 def with_p_coarsening(A: sp.bsr_matrix, P: sp.spmatrix, B_coarse: np.ndarray,

@@ -46,7 +46,7 @@ from tetcontact.fem.material import Material
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.solve.base import choose_backend, make_solver, rigid_body_modes
-from tetcontact.solve.dirichlet import DirichletSolver, padded_dofs
+from tetcontact.solve.dirichlet import DirichletSolver, padded_dofs, restrict_coarsening
 from tetcontact.stepping.common import (
     SourceBody,
     StepResult,
@@ -255,11 +255,9 @@ class FrictionlessStepper:
         # the DOFs at each solve (``_p_coarsening``)
         self._p1 = None
         if mesh.cells.shape[1] == 10 and self.backend_name == "amg":
-            from tetcontact.solve.hierarchy import p1_interpolation
+            from tetcontact.solve.hierarchy import p1_dof_interpolation
 
-            Pn, corners = p1_interpolation(mesh.cells, self.n)
-            cdofs = (3 * corners[:, None] + np.arange(3)).ravel()
-            self._p1 = (sp.kron(Pn, np.eye(3), format="csr"), corners, cdofs)
+            self._p1 = p1_dof_interpolation(mesh.cells, self.n)
         counts = np.bincount(driven.dofs // 3, minlength=self.n)
         self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
         faces = compute_boundary(mesh).faces
@@ -329,21 +327,14 @@ class FrictionlessStepper:
 
         With u = R u' and the corner DOFs rotated by their own blocks R_c, the
         interpolation becomes P' = R^T P R_c (the same coarse space, expressed in the
-        nodal frames), restricted to the reduced system's DOFs (``padded_dofs``) with
-        constrained rows and columns zeroed; B_coarse = R_c^T B of the corner nodes."""
+        nodal frames) and the corner modes R_c^T B; ``restrict_coarsening`` cuts both
+        to the reduced system."""
         if self._p1 is None:
             return None
-        Pd, corners, cdofs = self._p1
-        kept, free_k = padded_dofs(free)
-        ck = kept[cdofs]  # corner DOFs of nodes in the reduced system
-        if not ck.any():
-            return None
+        Pd, cdofs = self._p1
         Rc = R[cdofs][:, cdofs]
-        Pr = (R.T @ Pd @ Rc).tocsr()[kept][:, ck]
-        cf = free[cdofs][ck].astype(np.float64)
-        P = (sp.diags(free_k.astype(np.float64)) @ Pr @ sp.diags(cf)).tobsr(blocksize=(3, 3))
-        B = np.asarray(Rc.T @ self._modes[cdofs])[ck] * cf[:, None]
-        return P, B
+        return restrict_coarsening(R.T @ Pd @ Rc, cdofs, free,
+                                   np.asarray(Rc.T @ self._modes[cdofs]))
 
     def _new_backend(self) -> None:
         """A fresh backend each step, so that a resumed run repeats the same arithmetic."""
