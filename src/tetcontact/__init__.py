@@ -9,6 +9,8 @@ Array layouts, used everywhere in the package:
 """
 
 from tetcontact.errors import InputError, RunFailure, TetcontactError
+from tetcontact.io.read_results import Results, read_results
 
 __version__ = "0.1.0"
-__all__ = ["InputError", "RunFailure", "TetcontactError", "__version__"]
+__all__ = ["InputError", "Results", "RunFailure", "TetcontactError", "__version__",
+           "read_results"]

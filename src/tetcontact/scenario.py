@@ -19,6 +19,7 @@ from tetcontact.errors import InputError
 __all__ = [
     "BoundarySpec",
     "MeshSpec",
+    "OutputSpec",
     "RunSpec",
     "Scenario",
     "Selection",
@@ -101,6 +102,18 @@ class RunSpec:
 
 
 @dataclass(frozen=True)
+class OutputSpec:
+    """``[output]``: what the figures show.
+
+    Attributes:
+        section: ``(point [m], unit normal)`` of the section figures' plane, or None for
+            the automatic plane (docs/scenario.md, ``[output]``).
+    """
+
+    section: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+
+
+@dataclass(frozen=True)
 class TargetSpec:
     mesh: MeshSpec
 
@@ -123,6 +136,7 @@ class Scenario:
     target: TargetSpec
     source: SourceSpec
     text: str = ""  # the file's text, for the resume check
+    output: OutputSpec = field(default_factory=OutputSpec)
 
     @property
     def base_dir(self) -> Path:
@@ -364,6 +378,22 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
                    max_active_set_iterations=masi)
 
 
+def _parse_output(ctx: _Ctx, raw: Any) -> OutputSpec:
+    o = _table(ctx, raw, "output")
+    _check_keys(ctx, o, ("section",), (), "output.")
+    section = None
+    if "section" in o:
+        sec = _table(ctx, o["section"], "output.section")
+        _check_keys(ctx, sec, ("point", "normal"), ("point", "normal"), "output.section.")
+        point = _vec3(ctx, sec["point"], "output.section.point")
+        normal = _vec3(ctx, sec["normal"], "output.section.normal", nonzero=True)
+        length = math.sqrt(sum(c * c for c in normal))
+        if not length > 0 or not math.isfinite(length):
+            raise ctx.fail("must be a vector of finite, non-zero length", "output.section.normal")
+        section = (point, tuple(c / length for c in normal))
+    return OutputSpec(section=section)  # type: ignore[arg-type]
+
+
 def parse_scenario(data: dict, path: Path, text: str = "") -> Scenario:
     """Validate a decoded TOML document.
 
@@ -376,8 +406,10 @@ def parse_scenario(data: dict, path: Path, text: str = "") -> Scenario:
         InputError: on the first problem, naming the key.
     """
     ctx = _Ctx(path)
-    _check_keys(ctx, data, ("run", "target", "source"), ("run", "target", "source"), "")
+    _check_keys(ctx, data, ("run", "target", "source", "output"), ("run", "target", "source"),
+                "")
     run = _parse_run(ctx, data["run"])
+    output = _parse_output(ctx, data["output"]) if "output" in data else OutputSpec()
     t = _table(ctx, data["target"], "target")
     _check_keys(ctx, t, ("mesh",), ("mesh",), "target.")
     target = TargetSpec(mesh=_parse_mesh(ctx, t["mesh"], "target.mesh", path.parent))
@@ -404,7 +436,7 @@ def parse_scenario(data: dict, path: Path, text: str = "") -> Scenario:
         raise ctx.fail(_NO_MOTION, "source.boundary")
     boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
     source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary)
-    return Scenario(path=path, run=run, target=target, source=source, text=text)
+    return Scenario(path=path, run=run, target=target, source=source, text=text, output=output)
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -1,8 +1,15 @@
-"""Figures of a run (matplotlib, headless): 3D state views, z = 0 sections, force history.
+"""Figures of a run (matplotlib, headless): 3D state views, sections, force history.
 
 The 3D view is an orthographic projection drawn as a 2D polygon collection (back faces
 culled, painter's order, Lambert shading), which is much faster than mplot3d for the
-~10^4 surface triangles of a body and looks the same.
+~10^4 surface triangles of a body and looks the same. Screen units are metres, so a
+scale bar gives lengths.
+
+State figure: the scene (both bodies, source coloured by von Mises) and the source seen
+from the target's side (target left out) coloured by contact pressure, so the contact
+zone is visible. Section figure: both bodies cut by a :class:`SectionPlane`, the source's
+cells coloured by von Mises. Colour ranges are passed in (``vm_range``, ``p_range``) so
+that every snapshot of a run shares them (docs/scenario.md, "Figures").
 """
 
 from __future__ import annotations
@@ -14,30 +21,63 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.cm import ScalarMappable  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
+from matplotlib.colors import Normalize  # noqa: E402
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar  # noqa: E402
 
-__all__ = ["plot_state", "plot_section", "plot_force", "section_polygons"]
+from tetcontact.io.section import SectionPlane, cut_tets  # noqa: E402
+
+__all__ = ["plot_state", "plot_section", "plot_force", "section_polygons", "nodal_average"]
+
+_TARGET_RGB = (0.7, 0.72, 0.78)
+_FREE_RGB = (0.86, 0.86, 0.88)
 
 
-def _view_basis(elev: float, azim: float) -> np.ndarray:
-    """Rows: screen right, screen up, towards the viewer."""
-    e, a = np.radians(elev), np.radians(azim)
-    toward = np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+def nodal_average(cells: np.ndarray, values: np.ndarray, n_points: int) -> np.ndarray:
+    """Mean of the cell values ``(m,)`` over the cells ``(m, k)`` at each node ``(n,)``."""
+    c = cells[:, :4].ravel()
+    s = np.bincount(c, np.repeat(values, 4), minlength=n_points)
+    cnt = np.bincount(c, minlength=n_points)
+    return np.divide(s, cnt, out=np.zeros(n_points), where=cnt > 0)
+
+
+def _basis_towards(toward: np.ndarray) -> np.ndarray:
+    """Rows: screen right, screen up, towards the viewer (unit ``toward``)."""
+    toward = np.asarray(toward, dtype=float) / np.linalg.norm(toward)
     up0 = np.array([0.0, 0.0, 1.0]) if abs(toward[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
     right = np.cross(up0, toward)
     right /= np.linalg.norm(right)
-    up = np.cross(toward, right)
-    return np.vstack([right, up, toward])
+    return np.vstack([right, np.cross(toward, right), toward])
 
 
-def _fit_limits(ax, polys: np.ndarray, margin: float) -> None:
-    """Equal-aspect axis limits around polygons ``(k, v, 2)``, padded by ``margin`` of the span."""
+def _view_basis(elev: float, azim: float) -> np.ndarray:
+    e, a = np.radians(elev), np.radians(azim)
+    return _basis_towards(np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)]))
+
+
+def _fit_limits(ax, polys: np.ndarray, margin: float) -> float:
+    """Equal-aspect limits around polygons ``(k, v, 2)``; returns the larger span [m]."""
     allp = polys.reshape(-1, 2)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
-    pad = margin * (hi - lo).max()
+    span = float((hi - lo).max())
+    pad = margin * span
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
     ax.set_aspect("equal")
+    return span
+
+
+def _scale_bar(ax, span: float) -> None:
+    """A bar of a round length (1, 2 or 5 x 10^k m) near a fifth of ``span`` [m]."""
+    if span <= 0:
+        return
+    raw = span / 5
+    mag = 10 ** np.floor(np.log10(raw))
+    length = mag * max(m for m in (1, 2, 5) if m * mag <= raw)
+    label = f"{length * 1e3:g} mm" if length < 1 else f"{length:g} m"
+    ax.add_artist(AnchoredSizeBar(ax.transData, length, label, "lower right", frameon=False,
+                                  size_vertical=span / 200, pad=0.3))
 
 
 def _surface_polys(points: np.ndarray, tris: np.ndarray, basis: np.ndarray,
@@ -50,39 +90,90 @@ def _surface_polys(points: np.ndarray, tris: np.ndarray, basis: np.ndarray,
     vis = facing > 0
     scr = p[vis] @ basis[:2].T  # (v, 3, 2)
     depth = (p[vis] @ basis[2]).mean(axis=1)
-    light = 0.35 + 0.65 * facing[vis]
+    light = 0.45 + 0.55 * facing[vis]
     base = np.asarray(rgb, dtype=float)
     base = base[vis] if base.ndim == 2 else np.broadcast_to(base, (vis.sum(), 3))
     col = np.clip(base * light[:, None], 0, 1)
     return scr, depth, col
 
 
+def _draw_surfaces(ax, bodies: list[tuple[np.ndarray, np.ndarray, np.ndarray | tuple]],
+                   basis: np.ndarray, edge_width: float = 0.1) -> None:
+    parts = [_surface_polys(p, t, basis, c) for p, t, c in bodies]
+    scr = np.concatenate([s for s, _, _ in parts])
+    depth = np.concatenate([d for _, d, _ in parts])
+    col = np.concatenate([c for _, _, c in parts])
+    order = np.argsort(depth, kind="stable")
+    ax.add_collection(PolyCollection(scr[order], facecolors=col[order],
+                                     edgecolors=(0, 0, 0, 0.35), linewidths=edge_width))
+    _scale_bar(ax, _fit_limits(ax, scr, 0.04))
+    ax.set_xticks([])
+    ax.set_yticks([])
+    for s in ax.spines.values():
+        s.set_visible(False)
+
+
+def _range(values: np.ndarray, given: tuple[float, float] | None) -> tuple[float, float]:
+    if given is not None:
+        lo, hi = given
+    else:
+        lo, hi = 0.0, float(np.nanmax(values)) if values.size else 0.0
+    return lo, hi if hi > lo else lo + 1.0
+
+
 def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
                source_points: np.ndarray, source_tris: np.ndarray,
                contact: np.ndarray | None = None, title: str = "",
-               elev: float = 20.0, azim: float = -70.0) -> None:
-    """Both bodies' surfaces with their mesh edges; source faces in contact in red.
+               elev: float = 20.0, azim: float = -70.0, *,
+               node_von_mises: np.ndarray | None = None,
+               pressure: np.ndarray | None = None,
+               vm_range: tuple[float, float] | None = None,
+               p_range: tuple[float, float] | None = None,
+               toward_target: np.ndarray | None = None) -> None:
+    """The scene and the source's contact side.
 
     Args:
         target_tris, source_tris: Corner triangles ``(k, 3)``.
         contact: Source nodes in contact ``(n,)`` bool, optional.
+        node_von_mises: Von Mises stress at the source nodes [Pa] ``(n,)``; colours the
+            source in the scene (else a plain colour, contact faces red).
+        pressure: Contact pressure at the source nodes [Pa] ``(n,)``; with
+            ``toward_target`` adds the second view.
+        vm_range, p_range: Colour ranges [Pa] (default 0 to the maximum).
+        toward_target: Direction ``(3,)`` from the source to the target: the second view
+            looks at the source from there.
     """
-    basis = _view_basis(elev, azim)
-    src_rgb = np.tile([0.95, 0.62, 0.3], (len(source_tris), 1))
-    if contact is not None:
-        src_rgb[contact[source_tris].all(axis=1)] = [0.85, 0.1, 0.1]
-    s1, d1, c1 = _surface_polys(target_points, target_tris, basis, (0.7, 0.72, 0.78))
-    s2, d2, c2 = _surface_polys(source_points, source_tris, basis, src_rgb)
-    scr = np.concatenate([s1, s2])
-    depth = np.concatenate([d1, d2])
-    col = np.concatenate([c1, c2])
-    order = np.argsort(depth)
-    fig, ax = plt.subplots(figsize=(8, 5.5), dpi=110)
-    ax.add_collection(PolyCollection(scr[order], facecolors=col[order], edgecolors="k",
-                                     linewidths=0.12))
-    _fit_limits(ax, scr, 0.04)
-    ax.axis("off")
-    ax.set_title(title)
+    second = pressure is not None and toward_target is not None
+    fig, axes = plt.subplots(1, 2 if second else 1, figsize=(12.5 if second else 8, 5.4),
+                             dpi=110, squeeze=False)
+    ax = axes[0, 0]
+    if node_von_mises is not None:
+        lo, hi = _range(node_von_mises, vm_range)
+        sm = ScalarMappable(Normalize(lo / 1e6, hi / 1e6), "viridis")
+        src_rgb = sm.to_rgba(node_von_mises[source_tris].mean(axis=1) / 1e6)[:, :3]
+        fig.colorbar(sm, ax=ax, shrink=0.75, label="von Mises [MPa]")
+    else:
+        src_rgb = np.tile([0.95, 0.62, 0.3], (len(source_tris), 1))
+        if contact is not None:
+            src_rgb[contact[source_tris].all(axis=1)] = [0.85, 0.1, 0.1]
+    _draw_surfaces(ax, [(target_points, target_tris, _TARGET_RGB),
+                        (source_points, source_tris, src_rgb)], _view_basis(elev, azim))
+    ax.set_title("scene (target grey)")
+    if second:
+        ax = axes[0, 1]
+        lo, hi = _range(pressure, p_range)
+        sm = ScalarMappable(Normalize(lo / 1e6, hi / 1e6), "inferno_r")
+        face_p = pressure[source_tris].mean(axis=1)
+        rgb = sm.to_rgba(face_p / 1e6)[:, :3]
+        loaded = (contact[source_tris].any(axis=1) if contact is not None
+                  else np.zeros(len(source_tris), bool)) | (face_p != 0)
+        rgb[~loaded] = _FREE_RGB
+        _draw_surfaces(ax, [(source_points, source_tris, rgb)],
+                       _basis_towards(np.asarray(toward_target, dtype=float)), 0.15)
+        n_c = int(contact.sum()) if contact is not None else 0
+        ax.set_title(f"source seen from the target ({n_c} contact nodes)")
+        fig.colorbar(sm, ax=ax, shrink=0.75, label="contact pressure [MPa]")
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -96,56 +187,77 @@ def section_polygons(points: np.ndarray, tets: np.ndarray, z0: float = 0.0
         polys: ``(c, 4, 2)`` (x, y) vertices of each cut polygon (triangles repeat a vertex).
         cut: ``(c,)`` indices of the cut tetrahedra.
     """
-    z = points[tets, 2] - z0  # (m, 4)
-    cut = np.flatnonzero((z.min(axis=1) < 0) & (z.max(axis=1) > 0))
-    if cut.size == 0:
-        return np.zeros((0, 4, 2)), cut
-    edges = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
-    pa = points[tets[cut][:, edges[:, 0]]]  # (c, 6, 3)
-    pb = points[tets[cut][:, edges[:, 1]]]
-    za, zb = z[cut][:, edges[:, 0]], z[cut][:, edges[:, 1]]
-    crosses = (za * zb) < 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(crosses, za / (za - zb), 0.0)
-    q = pa[..., :2] + s[..., None] * (pb[..., :2] - pa[..., :2])  # (c, 6, 2)
-    cnt = crosses.sum(axis=1, keepdims=True)
-    centre = (q * crosses[..., None]).sum(axis=1) / cnt
-    ang = np.arctan2(q[..., 1] - centre[:, None, 1], q[..., 0] - centre[:, None, 0])
-    ang = np.where(crosses, ang, np.inf)
-    order = np.argsort(ang, axis=1)[:, :4]
-    poly = np.take_along_axis(q, order[..., None], axis=1)
-    tri = cnt[:, 0] == 3
-    poly[tri, 3] = poly[tri, 2]
-    return poly, cut
+    return cut_tets(points, tets, SectionPlane.from_point_normal((0.0, 0.0, z0), (0, 0, 1)))
+
+
+def _axis_label(axis: np.ndarray, name: str) -> str:
+    k = np.flatnonzero(np.abs(axis) > 1 - 1e-12)
+    if k.size == 1:
+        return f"{'-' if axis[k[0]] < 0 else ''}{'xyz'[k[0]]} [m]"
+    return f"{name} [m], along ({', '.join(f'{c:.3g}' for c in axis)})"
 
 
 def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
                  values: np.ndarray, target_points: np.ndarray | None = None,
                  target_tets: np.ndarray | None = None, title: str = "",
-                 vmax: float | None = None, value_label: str = "von Mises [MPa]") -> None:
-    """The source's mesh cut by z = 0, cells coloured by ``values`` ``(m,)`` [Pa]."""
-    fig, ax = plt.subplots(figsize=(7, 5.5), dpi=110)
+                 vmax: float | None = None, value_label: str = "von Mises [MPa]", *,
+                 plane: SectionPlane | None = None,
+                 vm_range: tuple[float, float] | None = None) -> bool:
+    """Both bodies cut by ``plane`` (default z = 0); source cells coloured by ``values``.
+
+    Args:
+        source_tets, target_tets: Corner tetrahedra ``(m, 4)``.
+        values: Source cell values ``(m,)`` [Pa] (drawn in MPa).
+        vmax: Upper colour limit [Pa] (older form of ``vm_range``).
+        plane: The section plane.
+        vm_range: Colour range [Pa] (default 0 to the 99th percentile of the cut cells).
+
+    Returns:
+        Whether the plane cuts the source. When it does not, the figure says so.
+    """
+    plane = plane or SectionPlane.from_point_normal((0.0, 0.0, 0.0), (0, 0, 1))
+    fig, ax = plt.subplots(figsize=(7.5, 5.5), dpi=110)
+    tp = np.zeros((0, 4, 2))
     if target_points is not None and target_tets is not None:
-        tp, _ = section_polygons(target_points, target_tets)
-        ax.add_collection(PolyCollection(tp, facecolors=(0.88, 0.88, 0.9),
-                                         edgecolors=(0.6, 0.6, 0.65), linewidths=0.15))
-    sp, cut = section_polygons(source_points, source_tets)
-    vals = values[cut] / 1e6
-    top = vmax / 1e6 if vmax else (float(np.percentile(vals, 99)) if vals.size else 1.0)
-    pc = PolyCollection(sp, array=vals, cmap="viridis", edgecolors=(0.1, 0.1, 0.1, 0.6),
-                        linewidths=0.25)
-    pc.set_clim(0, max(top, 1e-12))
-    ax.add_collection(pc)
-    fig.colorbar(pc, ax=ax, shrink=0.8, label=value_label)
+        tp, _ = cut_tets(target_points, target_tets, plane)
+        ax.add_collection(PolyCollection(tp, facecolors=(0.85, 0.85, 0.88),
+                                         edgecolors=(0.55, 0.55, 0.6), linewidths=0.15))
+    sp, cut = cut_tets(source_points, source_tets, plane)
     if sp.size:
-        _fit_limits(ax, sp, 0.15)
+        vals = values[cut] / 1e6
+        if vm_range is None:
+            top = vmax if vmax else float(np.percentile(values[cut], 99))
+            vm_range = (0.0, top)
+        lo, hi = _range(vals, (vm_range[0] / 1e6, vm_range[1] / 1e6))
+        pc = PolyCollection(sp, array=vals, cmap="viridis", edgecolors=(0.1, 0.1, 0.1, 0.5),
+                            linewidths=0.2)
+        pc.set_clim(lo, hi)
+        ax.add_collection(pc)
+        fig.colorbar(pc, ax=ax, shrink=0.8, label=value_label)
+        # frame the source and the target near it
+        lo_s, hi_s = sp.reshape(-1, 2).min(axis=0), sp.reshape(-1, 2).max(axis=0)
+        span = float((hi_s - lo_s).max())
+        if tp.size:
+            c = tp.reshape(-1, 2)
+            near = c[(np.abs(c - (lo_s + hi_s) / 2) <= 0.75 * span).all(axis=1)]
+            frame = np.concatenate([sp.reshape(-1, 2), near]) if near.size else sp
+        else:
+            frame = sp
+        _fit_limits(ax, np.asarray(frame).reshape(-1, 1, 2), 0.06)
+    else:
+        if tp.size:
+            _fit_limits(ax, tp, 0.06)
+        ax.text(0.5, 0.5, f"the section ({plane.describe()})\ndoes not cut the source",
+                transform=ax.transAxes, ha="center", va="center", color="tab:red",
+                fontsize=12)
     ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(title)
+    ax.set_xlabel(_axis_label(plane.u, "u"))
+    ax.set_ylabel(_axis_label(plane.v, "v"))
+    ax.set_title(title or f"section {plane.describe()}")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+    return bool(sp.size)
 
 
 def plot_force(path: Path, time: np.ndarray, force: np.ndarray, contact_nodes: np.ndarray,
@@ -161,9 +273,11 @@ def plot_force(path: Path, time: np.ndarray, force: np.ndarray, contact_nodes: n
     ax.set_ylabel("force [N]")
     ax.grid(alpha=0.3)
     ax2 = ax.twinx()
-    ax2.plot(time, contact_nodes, color="tab:blue", alpha=0.5, lw=1)
+    ax2.plot(time, contact_nodes, color="tab:blue", alpha=0.6, lw=1, label="contact nodes")
     ax2.set_ylabel("contact nodes", color="tab:blue")
-    ax.legend(loc="upper left")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, loc="upper left")
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path)

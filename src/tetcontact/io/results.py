@@ -5,7 +5,7 @@ Contract (later checks read these exact names)::
     OUT/history.csv        one row per completed step (HISTORY_HEADER)
     OUT/source_NNNN.vtu    step N (0000: initial state)
     OUT/target.vtu         the rigid target
-    OUT/results.pvd        the source series with times
+    OUT/results.pvd        the source series with times, and target.vtu at every time
     OUT/summary.json       counts, steps, sub-steps, timings, final force, status
     OUT/figures/           state_tTTT.png, section_tTTT.png, force.png
     OUT/.state/state.npz   last completed step's state and run metadata (resume)
@@ -99,7 +99,7 @@ class ResultWriter:
         self.history = HistoryWriter(self.out / "history.csv", HISTORY_HEADER, rows=rows)
         self.series: list[tuple[float, str]] = [(float(t), str(n)) for t, n in series]
         if series:
-            write_pvd(self.out / "results.pvd", self.series)
+            self._write_pvd()
 
     def remove_steps_after(self, step: int) -> None:
         """Delete source VTUs of steps after ``step`` (written by a step that did not
@@ -120,7 +120,7 @@ class ResultWriter:
         series = [e for e in self.series if _step_of(e[1]) <= step]
         if series != self.series:
             self.series = series
-            write_pvd(self.out / "results.pvd", self.series)
+            self._write_pvd()
         self.history.close()
         self.history = HistoryWriter(self.out / "history.csv", HISTORY_HEADER, rows=rows)
 
@@ -138,7 +138,12 @@ class ResultWriter:
     def list_in_pvd(self, time: float, name: str) -> None:
         """Add ``name`` at ``time`` [s] to results.pvd (rewritten atomically)."""
         self.series = [e for e in self.series if e[1] != name] + [(float(time), name)]
-        write_pvd(self.out / "results.pvd", self.series)
+        self._write_pvd()
+
+    def _write_pvd(self) -> None:
+        """results.pvd: the source series, and the target (when written) at every time."""
+        static = [("target", "target.vtu")] if (self.out / "target.vtu").is_file() else []
+        write_pvd(self.out / "results.pvd", self.series, static)
 
     def write_source(self, step: int, time: float, points: np.ndarray,
                      point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]

@@ -25,9 +25,12 @@ import numpy as np
 
 from tetcontact.errors import InputError, RunFailure, TetcontactError
 from tetcontact.fem.material import Material
-from tetcontact.io.results import STATE_FILE, ResultWriter, load_state, snapshot_label
+from tetcontact.io.results import STATE_FILE, ResultWriter, load_state
 from tetcontact.scenario import Scenario
+from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
+from tetcontact.stepping.output_fields import surface_fields
+from tetcontact.stepping.snapshots import SnapshotFigures, SnapshotState
 from tetcontact.stepping.setup import (
     build_driven,
     build_mesh,
@@ -346,6 +349,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario)
     _check_initial_overlap(scenario, source, target)
     translation = rigid_translation_velocity(scenario.source.boundary)
+    source_faces = compute_boundary(source_mesh).faces
     # the stepper builds the stiffness pattern and scatter map once (a first assembly
     # inside it is timed as "assembly")
     with timers.phase("pattern"):
@@ -356,6 +360,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     fp = _fingerprint(scenario)
     fp_hash = _hash(fp)
     rows: list[list[float]] = []
+    closest: list[float] = [float("inf"), 0]  # smallest source-target gap [m] and its step
     if saved is not None:
         arrays, meta = saved
         stepper.load_state(arrays)
@@ -363,6 +368,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
             raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
                              f"vs {meta['step']}); start again with --overwrite ({name})")
         rows = [list(r) for r in meta["rows"]]
+        closest = list(meta.get("closest", closest))
         timers.seconds.update(meta.get("timings", {}))
     start = stepper.step
     committed = start
@@ -394,6 +400,10 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
             "contact_iterations": getattr(stepper, "contact_iterations_total", 0),
             "final_force": list(last[3:6]) if last else [0.0, 0.0, 0.0],
             "final_contact_nodes": int(last[2]) if last else 0,
+            "contact_steps": sum(1 for r in rows[:committed] if r[2] > 0),
+            "closest_distance": closest[0] if np.isfinite(closest[0]) else None,
+            "closest_distance_step": int(closest[1]),
+            "warnings": warnings,
             "timings": timers.as_dict(),
             "wall_seconds": round(time.perf_counter() - t_start, 3),
         })
@@ -413,13 +423,31 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
         assert writer is not None
         writer.save_state(stepper.state(), {
             "version": _STATE_VERSION, "scenario_sha256": fp_hash, "fingerprint": fp,
-            "step": k, "series": writer.series, "rows": rows, "timings": timers.as_dict()})
+            "step": k, "series": writer.series, "rows": rows, "timings": timers.as_dict(),
+            "closest": closest})
 
     def kept() -> str:
         return (f"steps 1 to {committed} are kept in {out}" if committed else
                 f"no step completed ({out})")
 
     bar = None
+    warnings: list[str] = []
+
+    def warn(message: str) -> None:
+        """One line for the user: in summary.json and, unless quiet, on stderr."""
+        warnings.append(message)
+        if bar is not None:
+            bar.write(message, file=sys.stderr)
+        elif not quiet:
+            print(message, file=sys.stderr)
+
+    figures = SnapshotFigures(target, source, scenario.output.section, warn)
+
+    def fields_of(points, contact, force, extra=None):
+        with timers.phase("output"):
+            return surface_fields(target, points, source.surface_nodes, source_faces, contact,
+                                  force, extra)
+
     try:
         with guard.deferring():
             writer = ResultWriter(out, source_mesh.cells, rows=rows,
@@ -429,14 +457,19 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                 with guard.commit(), timers.phase("output"):
                     writer.write_target(target_mesh.points, target_mesh.cells)
                     zeros = np.zeros((source_mesh.n_points, 3))
+                    no_contact = np.zeros(source_mesh.n_points, bool)
+                    f0 = fields_of(source_mesh.points, no_contact, zeros)
+                    closest[:] = [f0.closest_distance, 0]
                     writer.write_source(0, 0.0, source_mesh.points, {
                         "displacement": zeros,
                         "contact": np.zeros(source_mesh.n_points, np.int8),
-                        "contact_force": zeros}, {"von_mises": np.zeros(source_mesh.n_cells)})
+                        "contact_force": zeros,
+                        "contact_pressure": f0.contact_pressure, "gap": f0.gap},
+                        {"von_mises": np.zeros(source_mesh.n_cells)})
                     if 0 in snapshots:
-                        _figures(writer, 0.0, target, source, source_mesh.points,
-                                 np.zeros(source_mesh.n_cells),
-                                 np.zeros(source_mesh.n_points, bool))
+                        figures.draw(writer, SnapshotState(
+                            0.0, source_mesh.points, np.zeros(source_mesh.n_cells), no_contact,
+                            f0.contact_pressure, f0.gap))
                     save_state(0)
                     finish("running")
             if not quiet:
@@ -453,6 +486,9 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                     raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
                 row = [res.step, res.time, res.contact_nodes, *map(float, res.force),
                        res.max_penetration, res.contact_area, res.solve_seconds]
+                fk = fields_of(res.points, res.contact, res.contact_force, res.extra_point_data)
+                if fk.closest_distance < closest[0]:
+                    closest[:] = [fk.closest_distance, k]
                 with guard.commit(), timers.phase("output"):
                     vtu = None
                     if k % run.output_every == 0 or k == run.steps or k in snapshots:
@@ -461,14 +497,16 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                             "contact": res.contact.astype(np.int8),
                             "contact_force": res.contact_force,
                             **res.extra_point_data,
+                            "contact_pressure": fk.contact_pressure, "gap": fk.gap,
                         }, {"von_mises": res.von_mises})
                     writer.append_history(row)
                     rows.append(row)
                     if vtu is not None:
                         writer.list_in_pvd(res.time, vtu)
                     if k in snapshots:
-                        _figures(writer, snapshots[k], target, source, res.points,
-                                 res.von_mises, res.contact)
+                        figures.draw(writer, SnapshotState(
+                            snapshots[k], res.points, res.von_mises, res.contact,
+                            fk.contact_pressure, fk.gap))
                     save_state(k)
                     committed = k
                     finish("running")
@@ -487,6 +525,9 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                     writer.write_figure("force.png", lambda p: plot_force(
                         p, np.r_[0.0, r[:, 1]], np.vstack([np.zeros(3), r[:, 3:6]]),
                         np.r_[0, r[:, 2]]))
+                summary["figures"] = figures.redraw_all(writer, snapshots)
+                if rows and not any(r_[2] > 0 for r_ in rows):
+                    warn(_no_contact_message(closest, run.dt))
                 finish("done")
     except RunFailure as exc:
         finish_quietly("failed", str(exc))
@@ -519,14 +560,11 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     return RunOutcome("done", committed, summary, out)
 
 
-def _figures(writer: ResultWriter, t: float, target, source: SourceBody, points: np.ndarray,
-             von_mises: np.ndarray, contact: np.ndarray) -> None:
-    from tetcontact.io.figures import plot_section, plot_state
-
-    label = snapshot_label(t)
-    writer.write_figure(f"state_{label}.png", lambda p: plot_state(
-        p, target.points, target.triangles, points, source.surface_tris, contact,
-        title=f"t = {t:g} s"))
-    writer.write_figure(f"section_{label}.png", lambda p: plot_section(
-        p, points, source.mesh.cells[:, :4], von_mises, target.points, target.tets,
-        title=f"section z = 0, t = {t:g} s"))
+def _no_contact_message(closest: list[float], dt: float) -> str:
+    """The end-of-run line when no step had contact: the closest approach reached."""
+    d, k = closest
+    where = (f"{d * 1e3:.4g} mm at t = {k * dt:g} s (step {int(k)})" if np.isfinite(d)
+             else "unknown")
+    return (f"warning: the bodies never touched: no step had contact; the closest distance "
+            f"of a source surface node to the target was {where}; check the units (metres) "
+            "and the direction of the motion")

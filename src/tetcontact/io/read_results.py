@@ -1,0 +1,147 @@
+"""Read a run's output folder back into Python: history, VTU series, target, summary.
+
+``results.pvd`` is a ParaView collection that meshio does not read; this module parses it
+(XML) and opens each listed VTU with meshio on demand.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tetcontact.errors import InputError
+from tetcontact.io.history import HISTORY_HEADER
+
+__all__ = ["Results", "read_results"]
+
+
+@dataclass(frozen=True)
+class Results:
+    """A run's results (see :func:`read_results`).
+
+    Attributes:
+        out: The output folder.
+        history: One entry per completed step: a NumPy structured array with the fields
+            of ``history.csv`` (``step``, ``contact_nodes`` int64, the others float64; ``time`` [s],
+            ``force_x`` [N], ``max_penetration`` [m], ``contact_area`` [m^2], ...).
+        times: Times [s] of the source VTUs listed in ``results.pvd`` ``shape=(t,)``.
+        files: The source VTU paths, in the order of ``times``.
+        target_file: ``target.vtu`` (the rigid target), or None when absent.
+        summary: ``summary.json`` as a dict (empty when absent).
+    """
+
+    out: Path
+    history: np.ndarray
+    times: np.ndarray
+    files: tuple[Path, ...]
+    target_file: Path | None
+    summary: dict[str, Any]
+
+    def __len__(self) -> int:
+        return len(self.files)
+
+    def mesh(self, i: int):
+        """The ``i``-th source VTU as a :class:`meshio.Mesh` (points [m], cells, point
+        data ``displacement``, ``contact``, ``contact_force``, ``contact_pressure``,
+        ``gap``; cell data ``von_mises``)."""
+        import meshio
+
+        return meshio.read(self.files[i])
+
+    def arrays(self, i: int) -> dict[str, np.ndarray]:
+        """The ``i``-th source VTU as plain arrays: ``points`` ``(n, 3)``, ``cells``
+        ``(m, 4|10)`` (VTK node order), every point-data array by name and every cell-data
+        array by name (cell data of the single tetra block)."""
+        m = self.mesh(i)
+        out = {"points": np.asarray(m.points), "cells": np.asarray(m.cells[0].data)}
+        out.update({k: np.asarray(v) for k, v in m.point_data.items()})
+        out.update({k: np.asarray(v[0]) for k, v in m.cell_data.items()})
+        return out
+
+    def target(self):
+        """The rigid target as a :class:`meshio.Mesh` (None when absent)."""
+        import meshio
+
+        return meshio.read(self.target_file) if self.target_file is not None else None
+
+
+def _read_history(path: Path) -> np.ndarray:
+    names = HISTORY_HEADER
+    ints = ("step", "contact_nodes")
+    dtype = [(n, np.int64 if n in ints else np.float64) for n in names]
+    if not path.is_file():
+        return np.zeros(0, dtype=dtype)
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows or rows[0] != list(names):
+        raise InputError(f"history.csv does not have the header {','.join(names)} ({path})")
+    data = []
+    for i, r in enumerate(rows[1:], start=2):
+        if len(r) != len(names):  # a row cut by a hard kill: not a completed step
+            continue
+        try:
+            data.append(tuple(int(float(v)) if n in ints else float(v)
+                              for n, v in zip(names, r, strict=True)))
+        except ValueError:
+            raise InputError(f"history.csv line {i} is not numbers ({path})") from None
+    return np.array(data, dtype=dtype)
+
+
+def _read_pvd(path: Path) -> list[tuple[float, str]]:
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise InputError(f"results.pvd is not valid XML: {exc} ({path})") from None
+    series = []
+    for d in root.iter("DataSet"):
+        if d.get("part", "0") != "0":  # other bodies (the target), listed at every time
+            continue
+        try:
+            series.append((float(d.get("timestep", "nan")), str(d.get("file"))))
+        except ValueError:
+            raise InputError(f"results.pvd has a non-numeric timestep {d.get('timestep')!r} "
+                             f"({path})") from None
+    return series
+
+
+def read_results(out: str | Path) -> Results:
+    """Open the output folder ``out`` of ``tetcontact run``.
+
+    Example::
+
+        res = tetcontact.read_results("results/two_balls")
+        res.history["force_x"]          # (steps,) [N]
+        last = res.arrays(-1)           # the last VTU: points, von_mises, gap, ...
+
+    Raises:
+        InputError: ``out`` is not a folder or has no ``results.pvd``, or a file is
+            damaged (naming it).
+    """
+    out = Path(out)
+    if not out.is_dir():
+        raise InputError(f"results folder not found ({out})")
+    pvd = out / "results.pvd"
+    if not pvd.is_file():
+        raise InputError(f"no results.pvd: not the output folder of a run ({out})")
+    series = _read_pvd(pvd)
+    summary: dict[str, Any] = {}
+    if (out / "summary.json").is_file():
+        try:
+            summary = json.loads((out / "summary.json").read_text())
+        except ValueError:
+            raise InputError(f"summary.json is not valid JSON ({out / 'summary.json'})") from None
+    target = out / "target.vtu"
+    return Results(
+        out=out,
+        history=_read_history(out / "history.csv"),
+        times=np.array([t for t, _ in series], dtype=float),
+        files=tuple(out / name for _, name in series),
+        target_file=target if target.is_file() else None,
+        summary=summary,
+    )

@@ -1,0 +1,166 @@
+"""Snapshot figures of a run: the section plane, shared colour ranges, the final redraw.
+
+Each snapshot's figures (``state_tTTT.png``, ``section_tTTT.png``) are drawn when its step
+completes, with the colour ranges of the snapshots drawn so far in this process and the
+section plane of that state. When the run ends (status ``done``) every snapshot figure is
+redrawn from the snapshot VTUs in OUT with one colour range per field (0 to the largest
+value over all snapshots: the 99.5th percentile of the element von Mises stress, the
+maximum contact pressure) and one section plane and view (those of the last snapshot
+with contact, else of the last snapshot). Because the redraw reads the VTUs, it covers
+snapshots written before an interruption too (resume). docs/scenario.md, "Figures".
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tetcontact.contact.project import project_to_surface
+from tetcontact.io.results import ResultWriter, snapshot_label, source_vtu_name
+from tetcontact.io.section import SectionPlane, plane_containing
+
+__all__ = ["SnapshotFigures", "choose_section", "SnapshotState"]
+
+_VM_PERCENTILE = 99.5
+
+
+@dataclass
+class SnapshotState:
+    """What a snapshot figure shows (source arrays in the mesh's node and cell order)."""
+
+    time: float  # [s]
+    points: np.ndarray  # (n, 3) [m]
+    von_mises: np.ndarray  # (m,) [Pa]
+    contact: np.ndarray  # (n,) bool
+    pressure: np.ndarray  # (n,) [Pa]
+    gap: np.ndarray  # (n,) [m], NaN off the surface
+
+
+def choose_section(target, state: SnapshotState) -> tuple[SectionPlane, np.ndarray, str]:
+    """The automatic section plane of a state, the direction towards the target, the rule.
+
+    With contact: through the centroid of the contact nodes, containing the mean outward
+    normal of the target at them. Without: through the source's centroid, containing the
+    direction to the target point closest to the source (docs/scenario.md, ``[output]``).
+
+    Returns:
+        ``(plane, toward_target (3,), rule)`` with rule ``"contact"`` or ``"approach"``.
+    """
+    c = np.flatnonzero(state.contact)
+    if c.size:
+        normal = project_to_surface(target, state.points[c]).normals.sum(axis=0)
+        if np.linalg.norm(normal) > 0:
+            normal /= np.linalg.norm(normal)
+            return plane_containing(state.points[c].mean(axis=0), normal), -normal, "contact"
+    centroid = state.points.mean(axis=0)
+    g = np.where(np.isnan(state.gap), np.inf, state.gap)
+    i = int(np.argmin(g))
+    towards = project_to_surface(target, state.points[[i]]).points[0] - centroid
+    if not np.linalg.norm(towards) > 0:
+        towards = target.points.mean(axis=0) - centroid
+    if not np.linalg.norm(towards) > 0:
+        towards = np.array([1.0, 0.0, 0.0])
+    towards = towards / np.linalg.norm(towards)
+    return plane_containing(centroid, towards), towards, "approach"
+
+
+@dataclass
+class SnapshotFigures:
+    """Draws a run's snapshot figures into ``writer`` (see the module docstring).
+
+    Args:
+        target: The rigid target.
+        source: The source body (reference mesh, surface triangles).
+        section: ``(point, normal)`` from the scenario's ``[output] section``, or None.
+        warn: Called with a one-line warning (the run's progress reporting).
+    """
+
+    target: object
+    source: object
+    section: tuple | None = None
+    warn: Callable[[str], None] = lambda msg: None
+    vm_top: float = 0.0
+    p_top: float = 0.0
+    empty_sections: set = field(default_factory=set)
+
+    def _plane(self, state: SnapshotState) -> tuple[SectionPlane, np.ndarray, str]:
+        auto, toward, rule = choose_section(self.target, state)
+        if self.section is not None:
+            return SectionPlane.from_point_normal(*self.section), toward, "scenario"
+        return auto, toward, rule
+
+    def draw(self, writer: ResultWriter, state: SnapshotState,
+             plane: tuple[SectionPlane, np.ndarray, str] | None = None,
+             vm_range: tuple[float, float] | None = None,
+             p_range: tuple[float, float] | None = None) -> dict:
+        """Draw one snapshot's state and section figures; returns what was used."""
+        from tetcontact.io.figures import nodal_average, plot_section, plot_state
+
+        self.vm_top = max(self.vm_top, _vm_top(state.von_mises))
+        self.p_top = max(self.p_top, float(np.max(state.pressure, initial=0.0)))
+        vm_range = vm_range or (0.0, self.vm_top)
+        p_range = p_range or (0.0, self.p_top)
+        plane = plane or self._plane(state)
+        sec, toward, rule = plane
+        label = snapshot_label(state.time)
+        mesh = self.source.mesh
+        vm_nodes = nodal_average(mesh.cells, state.von_mises, mesh.n_points)
+        writer.write_figure(f"state_{label}.png", lambda p: plot_state(
+            p, self.target.points, self.target.triangles, state.points,
+            self.source.surface_tris, state.contact, title=f"t = {state.time:g} s",
+            node_von_mises=vm_nodes, pressure=state.pressure, vm_range=vm_range,
+            p_range=p_range, toward_target=toward))
+        cut = []
+        writer.write_figure(f"section_{label}.png", lambda p: cut.append(plot_section(
+            p, state.points, mesh.cells[:, :4], state.von_mises, self.target.points,
+            self.target.tets, title=f"section {sec.describe()}, t = {state.time:g} s",
+            plane=sec, vm_range=vm_range)))
+        if cut and not cut[-1] and label not in self.empty_sections:
+            self.empty_sections.add(label)
+            self.warn(f"warning: the section plane ({sec.describe()}, rule '{rule}') does not "
+                      f"cut the source at t = {state.time:g} s; figures/section_{label}.png "
+                      "says so (set [output] section to choose the plane)")
+        return {"point": sec.point.tolist(), "normal": sec.normal.tolist(), "rule": rule}
+
+    def redraw_all(self, writer: ResultWriter, snapshots: dict[int, float]) -> dict:
+        """Redraw every snapshot from its VTU in OUT with one range, plane and view.
+
+        Args:
+            snapshots: ``{step: time [s]}`` of the run's snapshots (all completed).
+
+        Returns:
+            The ranges [Pa] and the section used (for summary.json).
+        """
+        states = [read_snapshot(writer.out, k, t) for k, t in sorted(snapshots.items())]
+        if not states:
+            return {}
+        vm = (0.0, max(_vm_top(s.von_mises) for s in states))
+        pr = (0.0, max(float(np.max(s.pressure, initial=0.0)) for s in states))
+        with_contact = [s for s in states if s.contact.any()]
+        plane = self._plane((with_contact or states)[-1])
+        used = {}
+        for s in states:
+            used = self.draw(writer, s, plane, vm, pr)
+        return {"section": used, "von_mises_range": list(vm), "contact_pressure_range": list(pr)}
+
+
+def _vm_top(von_mises: np.ndarray) -> float:
+    return float(np.percentile(von_mises, _VM_PERCENTILE)) if von_mises.size else 0.0
+
+
+def read_snapshot(out: Path, step: int, time: float) -> SnapshotState:
+    """A snapshot's state from ``OUT/source_NNNN.vtu``."""
+    import meshio
+
+    m = meshio.read(Path(out) / source_vtu_name(step))
+    pd = m.point_data
+    n = len(m.points)
+    return SnapshotState(
+        time=time, points=np.asarray(m.points, dtype=float),
+        von_mises=np.asarray(m.cell_data["von_mises"][0], dtype=float),
+        contact=np.asarray(pd["contact"]).astype(bool),
+        pressure=np.asarray(pd.get("contact_pressure", np.zeros(n)), dtype=float),
+        gap=np.asarray(pd.get("gap", np.full(n, np.nan)), dtype=float))
