@@ -106,8 +106,12 @@ def history_rows(out: Path) -> list[list[str]]:
 
 
 def pvd_files(out: Path) -> list[str]:
+    """The source series listed in results.pvd (part 0; the target is part 1 at every time)."""
     root = ET.parse(out / "results.pvd").getroot()
-    return [d.get("file") for d in root.iter("DataSet")]
+    sets = list(root.iter("DataSet"))
+    source = [d for d in sets if d.get("part") == "0"]
+    assert [d.get("file") for d in sets if d.get("part") != "0"] == ["target.vtu"] * len(source)
+    return [d.get("file") for d in source]
 
 
 def check_consistent(out: Path, steps_done: int, status: str) -> dict:

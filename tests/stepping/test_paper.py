@@ -101,7 +101,11 @@ def test_cli_outputs_exist_and_read_back(cli_run):
     assert header == ("step,time,contact_nodes,force_x,force_y,force_z,max_penetration,"
                       "contact_area,solve_seconds")
     pvd = ET.parse(out / "results.pvd").getroot()
-    entries = [(float(d.get("timestep")), d.get("file")) for d in pvd.iter("DataSet")]
+    entries = [(float(d.get("timestep")), d.get("file")) for d in pvd.iter("DataSet")
+               if d.get("part") == "0"]
+    targets = [(float(d.get("timestep")), d.get("file")) for d in pvd.iter("DataSet")
+               if d.get("part") == "1"]
+    assert targets == [(t, "target.vtu") for t, _ in entries]
     assert entries == [(float(k), f"source_{k:04d}.vtu") for k in range(6)]
     for _, name in entries:
         m = meshio.read(out / name)

@@ -1,0 +1,131 @@
+"""What a run writes: every VTU's arrays, the PVD's bodies, read_results, the summary."""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import meshio
+import numpy as np
+import pytest
+
+import tetcontact
+from tetcontact.errors import InputError
+from tetcontact.mesh.boundary import extract_boundary
+from tetcontact.scenario import load_scenario
+from tetcontact.stepping.run import run_scenario
+
+from output_cases import ARRAYS, run_plate, write_plate  # noqa: I001 - tests/io on sys.path
+
+@pytest.fixture(scope="module", params=["paper", "frictionless"])
+def plate_run(request, tmp_path_factory) -> tuple[str, Path]:
+    folder = tmp_path_factory.mktemp(request.param)
+    return request.param, run_plate(folder, formulation=request.param)
+
+
+def _surface_nodes(mesh: meshio.Mesh) -> np.ndarray:
+    return np.unique(extract_boundary(mesh.cells[0].data[:, :4]))
+
+
+def test_every_vtu_has_the_same_arrays_including_step_0(plate_run):
+    _, out = plate_run
+    res = tetcontact.read_results(out)
+    assert len(res) == 4  # steps 0..3
+    for i in range(len(res)):
+        m = res.mesh(i)
+        assert set(m.point_data) == ARRAYS["point"], (res.files[i], set(m.point_data))
+        assert set(m.cell_data) == ARRAYS["cell"]
+
+
+def test_gap_is_defined_on_every_surface_node_and_nan_inside(plate_run):
+    _, out = plate_run
+    res = tetcontact.read_results(out)
+    for i in (0, len(res) - 1):
+        a = res.arrays(i)
+        surf = _surface_nodes(res.mesh(i))
+        inner = np.setdiff1d(np.arange(len(a["points"])), surf)
+        assert np.isfinite(a["gap"][surf]).all()
+        assert np.isnan(a["gap"][inner]).all()
+    # step 0: the lowest node is 0.5 mm above the plate (to the mesh's faceting)
+    g0 = res.arrays(0)["gap"]
+    assert np.nanmin(g0) == pytest.approx(0.0005, abs=2e-5)
+    assert (res.arrays(0)["contact_pressure"] == 0).all()
+
+
+def test_contact_pressure_balances_the_normal_force(plate_run):
+    """Sum of pressure x tributary area ~ the normal contact force (tet4: within a few %)."""
+    from tetcontact.stepping.frictionless import tributary_areas
+
+    _, out = plate_run
+    res = tetcontact.read_results(out)
+    a = res.arrays(len(res) - 1)
+    faces = extract_boundary(res.mesh(len(res) - 1).cells[0].data[:, :4])
+    normals = np.zeros_like(a["points"])
+    normals[a["contact"] > 0] = [0.0, 0.0, 1.0]  # the plate's top face
+    areas = tributary_areas(a["points"], faces, normals)
+    fz = res.history["force_z"][-1]
+    assert fz > 1.0
+    assert (a["contact_pressure"] * areas).sum() == pytest.approx(fz, rel=0.05)
+
+
+def test_pvd_lists_every_body_at_every_time(plate_run):
+    _, out = plate_run
+    sets = list(ET.parse(out / "results.pvd").getroot().iter("DataSet"))
+    by_time: dict[float, set[str]] = {}
+    for d in sets:
+        by_time.setdefault(float(d.get("timestep")), set()).add(d.get("file"))
+        assert (out / d.get("file")).is_file()
+    assert sorted(by_time) == [0.0, 1.0, 2.0, 3.0]
+    for t, files in by_time.items():
+        assert files == {f"source_{int(t):04d}.vtu", "target.vtu"}
+
+
+def test_read_results_returns_history_and_series(plate_run):
+    _, out = plate_run
+    res = tetcontact.read_results(out)
+    csv = np.genfromtxt(out / "history.csv", delimiter=",", names=True)
+    assert res.history.dtype.names == csv.dtype.names
+    for name in csv.dtype.names:
+        np.testing.assert_array_equal(res.history[name], csv[name])
+    assert res.history["step"].dtype == np.int64
+    np.testing.assert_array_equal(res.times, [0.0, 1.0, 2.0, 3.0])
+    assert [f.name for f in res.files] == [f"source_{k:04d}.vtu" for k in range(4)]
+    assert res.target().points.shape[1] == 3
+    assert res.summary["status"] == "done"
+    m = meshio.read(res.files[-1])
+    np.testing.assert_array_equal(res.arrays(-1)["displacement"], m.point_data["displacement"])
+
+
+def test_read_results_refuses_a_folder_that_is_not_a_run(tmp_path):
+    with pytest.raises(InputError, match=r"no results.pvd: not the output folder of a run"):
+        tetcontact.read_results(tmp_path)
+    with pytest.raises(InputError, match="results folder not found"):
+        tetcontact.read_results(tmp_path / "missing")
+
+
+def test_summary_documents_contact_and_closest_distance(plate_run):
+    _, out = plate_run
+    s = json.loads((out / "summary.json").read_text())
+    assert s["contact_steps"] >= 1
+    assert s["warnings"] == []
+    assert s["closest_distance"] <= 1e-6
+    assert s["figures"]["section"]["rule"] == "contact"
+
+
+def test_no_contact_warns_with_the_closest_distance(tmp_path, capsys):
+    # 0.2 mm per step for 3 steps after a 1 mm gap: never touches, closest 0.4 mm at t = 3
+    case = write_plate(tmp_path, steps=3, vz=-0.0002, gap=0.001)
+    run_scenario(load_scenario(case), tmp_path / "out")
+    err = capsys.readouterr().err
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["contact_steps"] == 0
+    assert s["closest_distance"] == pytest.approx(0.0004, abs=2e-5)
+    assert s["closest_distance_step"] == 3
+    [line] = [w for w in s["warnings"] if "never touched" in w]
+    assert "0.4" in line and "mm at t = 3 s" in line and "units" in line
+    assert line in err
+    # quiet: still in summary.json, nothing on stderr
+    run_scenario(load_scenario(case), tmp_path / "quiet", quiet=True)
+    assert "never touched" not in capsys.readouterr().err
+    assert json.loads((tmp_path / "quiet" / "summary.json").read_text())["warnings"]
