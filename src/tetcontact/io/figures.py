@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.cm import ScalarMappable  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
-from matplotlib.colors import Normalize  # noqa: E402
+from matplotlib.colors import Normalize, TwoSlopeNorm  # noqa: E402
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar  # noqa: E402
 
 from tetcontact.io.section import SectionPlane, cut_tets  # noqa: E402
@@ -121,6 +121,22 @@ def _range(values: np.ndarray, given: tuple[float, float] | None) -> tuple[float
     return lo, hi if hi > lo else lo + 1.0
 
 
+def _extend(values: np.ndarray, lo: float, hi: float) -> str:
+    """Colour-bar arrows for values outside ``[lo, hi]``."""
+    v = values[np.isfinite(values)]
+    below, above = bool((v < lo).any()), bool((v > hi).any())
+    return {(True, True): "both", (True, False): "min", (False, True): "max"}.get(
+        (below, above), "neither")
+
+
+def _pressure_mappable(lo: float, hi: float) -> ScalarMappable:
+    """Sequential red for pressure >= 0; diverging (tension blue, 0 white) when the range
+    includes negative values (the paper scheme does not release pulling nodes)."""
+    if lo < 0 < hi:
+        return ScalarMappable(TwoSlopeNorm(0.0, lo, hi), "RdBu_r")
+    return ScalarMappable(Normalize(lo, hi), "Reds")
+
+
 def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
                source_points: np.ndarray, source_tris: np.ndarray,
                contact: np.ndarray | None = None, title: str = "",
@@ -150,19 +166,21 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
     if node_von_mises is not None:
         lo, hi = _range(node_von_mises, vm_range)
         sm = ScalarMappable(Normalize(lo / 1e6, hi / 1e6), "viridis")
-        src_rgb = sm.to_rgba(node_von_mises[source_tris].mean(axis=1) / 1e6)[:, :3]
-        fig.colorbar(sm, ax=ax, shrink=0.75, label="von Mises [MPa]")
+        face_vm = node_von_mises[source_tris].mean(axis=1)
+        src_rgb = sm.to_rgba(face_vm / 1e6)[:, :3]
+        fig.colorbar(sm, ax=ax, shrink=0.75, label="von Mises [MPa] (nodal mean)",
+                     extend=_extend(face_vm, lo, hi))
     else:
         src_rgb = np.tile([0.95, 0.62, 0.3], (len(source_tris), 1))
         if contact is not None:
             src_rgb[contact[source_tris].all(axis=1)] = [0.85, 0.1, 0.1]
     _draw_surfaces(ax, [(target_points, target_tris, _TARGET_RGB),
                         (source_points, source_tris, src_rgb)], _view_basis(elev, azim))
-    ax.set_title("scene (target grey)")
+    ax.set_title(f"{title}: scene, target grey" if title else "scene, target grey")
     if second:
         ax = axes[0, 1]
         lo, hi = _range(pressure, p_range)
-        sm = ScalarMappable(Normalize(lo / 1e6, hi / 1e6), "inferno_r")
+        sm = _pressure_mappable(lo / 1e6, hi / 1e6)
         face_p = pressure[source_tris].mean(axis=1)
         rgb = sm.to_rgba(face_p / 1e6)[:, :3]
         loaded = (contact[source_tris].any(axis=1) if contact is not None
@@ -171,9 +189,9 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
         _draw_surfaces(ax, [(source_points, source_tris, rgb)],
                        _basis_towards(np.asarray(toward_target, dtype=float)), 0.15)
         n_c = int(contact.sum()) if contact is not None else 0
-        ax.set_title(f"source seen from the target ({n_c} contact nodes)")
-        fig.colorbar(sm, ax=ax, shrink=0.75, label="contact pressure [MPa]")
-    fig.suptitle(title)
+        ax.set_title(f"source seen from the target, {n_c} contact nodes")
+        fig.colorbar(sm, ax=ax, shrink=0.75, label="contact pressure [MPa]",
+                     extend=_extend(face_p[loaded], lo, hi))
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -233,7 +251,8 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
                             linewidths=0.2)
         pc.set_clim(lo, hi)
         ax.add_collection(pc)
-        fig.colorbar(pc, ax=ax, shrink=0.8, label=value_label)
+        fig.colorbar(pc, ax=ax, shrink=0.8, label=value_label,
+                     extend=_extend(values[cut], *vm_range))
         # frame the source and the target near it
         lo_s, hi_s = sp.reshape(-1, 2).min(axis=0), sp.reshape(-1, 2).max(axis=0)
         span = float((hi_s - lo_s).max())

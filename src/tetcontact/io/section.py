@@ -7,7 +7,9 @@ through the depth of the source under it; without contact, the plane through the
 source's centroid that contains the direction from it to the closest point of the target
 (the line of approach). The plane's normal is the coordinate axis least aligned with that
 in-plane direction (ties go to the later axis: z before y before x), made orthogonal to
-it; for the paper's two balls (approach along x) this is the plane z = 0.
+it; for the paper's two balls (approach along x) this is the plane z = 0. Components of
+the in-plane direction below 0.1 are taken as zero (the plane turns by at most 6 degrees)
+and its normal is then a coordinate axis when the direction lies near one.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ["SectionPlane", "plane_containing", "cut_tets"]
+
+_SNAP = 0.1
 
 
 class SectionPlane(NamedTuple):
@@ -72,7 +76,11 @@ def plane_containing(point, direction) -> SectionPlane:
     """
     d = np.asarray(direction, dtype=float)
     d = d / np.linalg.norm(d)
-    a = np.abs(d)
+    # components below 0.1 (a mean normal of a faceted surface is a few 1e-3 off) count as
+    # zero, so that a direction near an axis gives a coordinate plane, not a tilted one
+    d = np.where(np.abs(d) < _SNAP, 0.0, d)
+    d /= np.linalg.norm(d)
+    a = np.round(np.abs(d) / _SNAP) * _SNAP
     k = 2 - int(np.argmin(a[::-1]))  # least aligned axis, ties to the later one
     e = np.eye(3)[k]
     n = e - (e @ d) * d

@@ -3,10 +3,12 @@
 Each snapshot's figures (``state_tTTT.png``, ``section_tTTT.png``) are drawn when its step
 completes, with the colour ranges of the snapshots drawn so far in this process and the
 section plane of that state. When the run ends (status ``done``) every snapshot figure is
-redrawn from the snapshot VTUs in OUT with one colour range per field (0 to the largest
-value over all snapshots: the 99.5th percentile of the element von Mises stress, the
-maximum contact pressure) and one section plane and view (those of the last snapshot
-with contact, else of the last snapshot). Because the redraw reads the VTUs, it covers
+redrawn from the snapshot VTUs in OUT with one colour range per field over all snapshots:
+von Mises from 0 to the largest 99.5th percentile of the element values; contact
+pressure from the smallest 1st percentile (or 0) to the largest 99th percentile of the
+contact nodes' values (values beyond are drawn in the end colours; the colour bar's
+arrows say so), and one section plane and view (those of the last snapshot with
+contact, else of the last snapshot). Because the redraw reads the VTUs, it covers
 snapshots written before an interruption too (resume). docs/scenario.md, "Figures".
 """
 
@@ -25,6 +27,7 @@ from tetcontact.io.section import SectionPlane, plane_containing
 __all__ = ["SnapshotFigures", "choose_section", "SnapshotState"]
 
 _VM_PERCENTILE = 99.5
+_P_PERCENTILE = 99.0
 
 
 @dataclass
@@ -83,6 +86,7 @@ class SnapshotFigures:
     section: tuple | None = None
     warn: Callable[[str], None] = lambda msg: None
     vm_top: float = 0.0
+    p_low: float = 0.0
     p_top: float = 0.0
     empty_sections: set = field(default_factory=set)
 
@@ -99,10 +103,11 @@ class SnapshotFigures:
         """Draw one snapshot's state and section figures; returns what was used."""
         from tetcontact.io.figures import nodal_average, plot_section, plot_state
 
+        lo, hi = _p_range(state)
         self.vm_top = max(self.vm_top, _vm_top(state.von_mises))
-        self.p_top = max(self.p_top, float(np.max(state.pressure, initial=0.0)))
+        self.p_low, self.p_top = min(self.p_low, lo), max(self.p_top, hi)
         vm_range = vm_range or (0.0, self.vm_top)
-        p_range = p_range or (0.0, self.p_top)
+        p_range = p_range or (self.p_low, self.p_top)
         plane = plane or self._plane(state)
         sec, toward, rule = plane
         label = snapshot_label(state.time)
@@ -116,7 +121,7 @@ class SnapshotFigures:
         cut = []
         writer.write_figure(f"section_{label}.png", lambda p: cut.append(plot_section(
             p, state.points, mesh.cells[:, :4], state.von_mises, self.target.points,
-            self.target.tets, title=f"section {sec.describe()}, t = {state.time:g} s",
+            self.target.tets, title=f"t = {state.time:g} s: section {sec.describe()}",
             plane=sec, vm_range=vm_range)))
         if cut and not cut[-1] and label not in self.empty_sections:
             self.empty_sections.add(label)
@@ -138,7 +143,7 @@ class SnapshotFigures:
         if not states:
             return {}
         vm = (0.0, max(_vm_top(s.von_mises) for s in states))
-        pr = (0.0, max(float(np.max(s.pressure, initial=0.0)) for s in states))
+        pr = (min(_p_range(s)[0] for s in states), max(_p_range(s)[1] for s in states))
         with_contact = [s for s in states if s.contact.any()]
         plane = self._plane((with_contact or states)[-1])
         used = {}
@@ -149,6 +154,15 @@ class SnapshotFigures:
 
 def _vm_top(von_mises: np.ndarray) -> float:
     return float(np.percentile(von_mises, _VM_PERCENTILE)) if von_mises.size else 0.0
+
+
+def _p_range(state: SnapshotState) -> tuple[float, float]:
+    """(min(0, 1st percentile), max(0, 99th percentile)) of the contact nodes' pressure."""
+    p = state.pressure[state.contact]
+    if not p.size:
+        return 0.0, 0.0
+    lo, hi = np.percentile(p, [100 - _P_PERCENTILE, _P_PERCENTILE])
+    return min(0.0, float(lo)), max(0.0, float(hi))
 
 
 def read_snapshot(out: Path, step: int, time: float) -> SnapshotState:
