@@ -110,11 +110,14 @@ def test_all_snapshots_share_one_colour_range(tmp_path, monkeypatch):
     final = calls[6:]
     res = tetcontact.read_results(out)
     vm_top = max(np.percentile(res.arrays(i)["von_mises"], 99.5) for i in (0, 2, 3))
-    p_top = max(res.arrays(i)["contact_pressure"].max() for i in (0, 2, 3))
+    p = [res.arrays(i)["contact_pressure"][res.arrays(i)["contact"] > 0] for i in (0, 2, 3)]
+    p_low = min([0.0] + [float(np.percentile(q, 1)) for q in p if q.size])
+    p_top = max(float(np.percentile(q, 99)) for q in p if q.size)
     [vm_range] = {c[1] for c in final}  # one range for every final figure
     [p_range] = {c[2] for c in final if c[0] == "state"}
     assert vm_range == (0.0, pytest.approx(vm_top, rel=1e-12))
-    assert p_range == (0.0, pytest.approx(p_top, rel=1e-12))
+    assert p_range == (pytest.approx(p_low, rel=1e-12), pytest.approx(p_top, rel=1e-12))
+    assert p_top > 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["figures"]["von_mises_range"][1] == pytest.approx(vm_top, rel=1e-12)
     # during the run the first snapshot (t = 0, no stress) could not know the range
