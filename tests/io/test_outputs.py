@@ -12,20 +12,31 @@ import pytest
 
 import tetcontact
 from tetcontact.errors import InputError
+from tetcontact.io.vtu import GMSH_TO_VTK_TET10
 from tetcontact.mesh.boundary import extract_boundary
 from tetcontact.scenario import load_scenario
 from tetcontact.stepping.run import run_scenario
 
 from output_cases import ARRAYS, run_plate, write_plate  # noqa: I001 - tests/io on sys.path
 
-@pytest.fixture(scope="module", params=["paper", "frictionless"])
+@pytest.fixture(scope="module", params=[("paper", "tet4"), ("frictionless", "tet4"),
+                                        ("paper", "tet10")], ids=lambda p: "-".join(p))
 def plate_run(request, tmp_path_factory) -> tuple[str, Path]:
-    folder = tmp_path_factory.mktemp(request.param)
-    return request.param, run_plate(folder, formulation=request.param)
+    formulation, element = request.param
+    folder = tmp_path_factory.mktemp(f"{formulation}-{element}")
+    return formulation, run_plate(folder, formulation=formulation, element=element)
+
+
+def _faces(mesh: meshio.Mesh) -> np.ndarray:
+    """Boundary faces in Gmsh order (the VTU holds VTK's tet10 order)."""
+    cells = mesh.cells[0].data
+    if cells.shape[1] == 10:
+        cells = cells[:, GMSH_TO_VTK_TET10]  # the permutation is its own inverse
+    return extract_boundary(cells)
 
 
 def _surface_nodes(mesh: meshio.Mesh) -> np.ndarray:
-    return np.unique(extract_boundary(mesh.cells[0].data[:, :4]))
+    return np.unique(_faces(mesh))
 
 
 def test_every_vtu_has_the_same_arrays_including_step_0(plate_run):
@@ -54,19 +65,30 @@ def test_gap_is_defined_on_every_surface_node_and_nan_inside(plate_run):
 
 
 def test_contact_pressure_balances_the_normal_force(plate_run):
-    """Sum of pressure x tributary area ~ the normal contact force (tet4: within a few %)."""
+    """Pressure x tributary area summed over the nodes that carry area equals the normal
+    force on those nodes: all contact nodes for tet4 (so it is the total force), the
+    mid-edge nodes for tet10 (the corners of a quadratic face have no tributary area; their
+    pressure is the mean of their edges' and their consistent forces are not in it)."""
     from tetcontact.stepping.frictionless import tributary_areas
 
     _, out = plate_run
     res = tetcontact.read_results(out)
     a = res.arrays(len(res) - 1)
-    faces = extract_boundary(res.mesh(len(res) - 1).cells[0].data[:, :4])
+    faces = _faces(res.mesh(len(res) - 1))
+    contact = a["contact"] > 0
     normals = np.zeros_like(a["points"])
-    normals[a["contact"] > 0] = [0.0, 0.0, 1.0]  # the plate's top face
+    normals[contact] = [0.0, 0.0, 1.0]  # the plate's top face
     areas = tributary_areas(a["points"], faces, normals)
-    fz = res.history["force_z"][-1]
+    carry = np.zeros(len(contact), bool)
+    carry[np.unique(faces[:, 3:]) if faces.shape[1] == 6 else np.unique(faces)] = True
+    carry &= contact
+    fz = a["contact_force"][carry, 2].sum()
     assert fz > 1.0
-    assert (a["contact_pressure"] * areas).sum() == pytest.approx(fz, rel=0.05)
+    if faces.shape[1] == 3:
+        assert fz == pytest.approx(res.history["force_z"][-1], rel=1e-12)
+    # 5 %: the pressure uses the target normal at each node's closest point and the
+    # current coordinates, the check the plate's normal
+    assert (a["contact_pressure"][carry] * areas[carry]).sum() == pytest.approx(fz, rel=0.05)
 
 
 def test_pvd_lists_every_body_at_every_time(plate_run):

@@ -161,3 +161,42 @@ def test_output_section_errors_name_the_key(tmp_path, body, message):
     with pytest.raises(InputError, match=message) as info:
         load_scenario(case)
     assert "\n" not in str(info.value)
+
+
+def test_figures_of_a_failed_run_are_redrawn_in_one_range_on_resume(tmp_path, monkeypatch):
+    import tetcontact.io.figures as figures
+    from tetcontact.errors import RunFailure
+    from tetcontact.stepping.paper import PaperStepper
+    from tetcontact.stepping.run import run_scenario
+
+    case = write_plate(tmp_path, steps=3)
+    out = tmp_path / "out"
+    advance = PaperStepper.advance
+
+    def fail_at_3(self):
+        if self.step + 1 == 3:
+            raise RunFailure("a failure in step 3")
+        return advance(self)
+
+    monkeypatch.setattr(PaperStepper, "advance", fail_at_3)
+    with pytest.raises(RunFailure):
+        run_scenario(load_scenario(case), out, quiet=True)
+    assert (out / "figures" / "section_t002.png").is_file()
+    assert not (out / "figures" / "section_t003.png").exists()
+    monkeypatch.setattr(PaperStepper, "advance", advance)
+    drawn: list[tuple[str, tuple]] = []
+    plot_section = figures.plot_section
+
+    def spy(path, *args, **kw):
+        drawn.append((kw["title"], kw["vm_range"]))
+        return plot_section(path, *args, **kw)
+
+    monkeypatch.setattr(figures, "plot_section", spy)
+    run_scenario(load_scenario(case), out, quiet=True, resume=True)
+    # t = 3 drawn when its step completes, then t = 0, 2 and 3 redrawn from the VTUs,
+    # the two snapshots of the failed run included, all in one range
+    titles = [t.split(":")[0] for t, _ in drawn]
+    assert titles == ["t = 3 s", "t = 0 s", "t = 2 s", "t = 3 s"]
+    assert len({r for _, r in drawn[1:]}) == 1
+    for t in ("t000", "t002", "t003"):
+        assert (out / "figures" / f"section_{t}.png").stat().st_size > 10_000

@@ -9,7 +9,10 @@ computes its own gap (``frictionless``: the same projection) keeps it.
 ``contact_pressure`` [Pa] ``(n,)``: the normal component of the contact force of each
 contact node, along the target's outward normal at its closest point, over its
 tributary area (:func:`~tetcontact.stepping.frictionless.nodal_pressure`); zero off
-contact. In formulation ``paper`` a collision node is pinned in all three components
+contact. Tet10: the corners of a quadratic face have no tributary area, so mid-edge nodes
+carry the pressure and each corner shows the mean of its edges' mid-edge nodes (the
+corners' own consistent forces are not in the pressure; the total force is in
+``history.csv``). In formulation ``paper`` a collision node is pinned in all three components
 within a step, so its force has a tangential part too (not in the pressure), and the
 accumulated reaction of a node may turn negative (the scheme does not release nodes):
 that node shows a negative pressure.
