@@ -139,7 +139,14 @@ class SnapshotFigures:
         Returns:
             The ranges [Pa] and the section used (for summary.json).
         """
-        states = [read_snapshot(writer.out, k, t) for k, t in sorted(snapshots.items())]
+        states = []
+        for k, t in sorted(snapshots.items()):
+            try:
+                states.append(read_snapshot(writer.out, k, t))
+            except Exception as exc:  # noqa: BLE001 - a damaged VTU must not fail a done run
+                self.warn(f"warning: figures of t = {t:g} s not redrawn: "
+                          f"{source_vtu_name(k)} is unreadable ({type(exc).__name__}); they "
+                          "keep the colour range of the run so far")
         if not states:
             return {}
         vm = (0.0, max(_vm_top(s.von_mises) for s in states))
