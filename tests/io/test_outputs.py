@@ -151,3 +151,19 @@ def test_no_contact_warns_with_the_closest_distance(tmp_path, capsys):
     run_scenario(load_scenario(case), tmp_path / "quiet", quiet=True)
     assert "never touched" not in capsys.readouterr().err
     assert json.loads((tmp_path / "quiet" / "summary.json").read_text())["warnings"]
+
+
+def test_read_results_names_a_damaged_vtu_in_one_line(plate_run, tmp_path):
+    import shutil
+
+    _, done = plate_run
+    out = tmp_path / "out"
+    shutil.copytree(done, out)
+    (out / "source_0001.vtu").write_bytes(b"<VTKFile")
+    res = tetcontact.read_results(out)
+    with pytest.raises(InputError, match=r"not a readable VTU file: .*source_0001.vtu\)$"):
+        res.mesh(1)
+    (out / "source_0001.vtu").unlink()
+    with pytest.raises(InputError, match=r"VTU file not found \(.*source_0001.vtu\)"):
+        res.arrays(1)
+    res.mesh(2)  # the others still read

@@ -200,3 +200,29 @@ def test_figures_of_a_failed_run_are_redrawn_in_one_range_on_resume(tmp_path, mo
     assert len({r for _, r in drawn[1:]}) == 1
     for t in ("t000", "t002", "t003"):
         assert (out / "figures" / f"section_{t}.png").stat().st_size > 10_000
+
+
+def test_an_unreadable_snapshot_vtu_is_a_warning_at_the_redraw(plate, tmp_path):
+    import shutil
+
+    from tetcontact.io.results import ResultWriter
+    from tetcontact.stepping.common import SourceBody
+    from tetcontact.stepping.snapshots import SnapshotFigures
+
+    case, done = plate
+    out = tmp_path / "out"
+    shutil.copytree(done, out)
+    (out / "source_0002.vtu").write_bytes(b"not a vtu")
+    sc = load_scenario(case)
+    target = RigidTarget(build_mesh(sc.target.mesh, 1, "target.mesh", case.name))
+    source = SourceBody(build_mesh(sc.source.mesh, 1, "source.mesh", case.name))
+    said: list[str] = []
+    writer = ResultWriter(out, source.mesh.cells)
+    try:
+        used = SnapshotFigures(target, source, warn=said.append).redraw_all(
+            writer, {0: 0.0, 2: 2.0, 3: 3.0})
+    finally:
+        writer.close()
+    assert said == ["warning: figures of t = 2 s not redrawn: source_0002.vtu is unreadable "
+                    "(ReadError); they keep the colour range of the run so far"]
+    assert used["section"]["rule"] == "contact"

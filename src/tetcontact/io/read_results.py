@@ -18,7 +18,7 @@ import numpy as np
 from tetcontact.errors import InputError
 from tetcontact.io.history import HISTORY_HEADER
 
-__all__ = ["Results", "read_results"]
+__all__ = ["Results", "read_results", "read_vtu"]
 
 
 @dataclass(frozen=True)
@@ -49,10 +49,12 @@ class Results:
     def mesh(self, i: int):
         """The ``i``-th source VTU as a :class:`meshio.Mesh` (points [m], cells, point
         data ``displacement``, ``contact``, ``contact_force``, ``contact_pressure``,
-        ``gap``; cell data ``von_mises``)."""
-        import meshio
+        ``gap``; cell data ``von_mises``).
 
-        return meshio.read(self.files[i])
+        Raises:
+            InputError: the file is missing or not a readable VTU (naming it).
+        """
+        return read_vtu(self.files[i])
 
     def arrays(self, i: int) -> dict[str, np.ndarray]:
         """The ``i``-th source VTU as plain arrays: ``points`` ``(n, 3)``, ``cells``
@@ -66,9 +68,28 @@ class Results:
 
     def target(self):
         """The rigid target as a :class:`meshio.Mesh` (None when absent)."""
-        import meshio
+        return read_vtu(self.target_file) if self.target_file is not None else None
 
-        return meshio.read(self.target_file) if self.target_file is not None else None
+
+def read_vtu(path: str | Path):
+    """One VTU as a :class:`meshio.Mesh`.
+
+    meshio's generic ``meshio.read`` prints and calls ``sys.exit`` on an unreadable file;
+    its VTU reader raises, which is turned into one line here.
+
+    Raises:
+        InputError: missing or unreadable file, naming it.
+    """
+    import meshio.vtu
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"VTU file not found ({path})")
+    try:
+        return meshio.vtu.read(str(path))
+    except Exception as exc:  # noqa: BLE001 - meshio raises many kinds on damaged files
+        what = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"not a readable VTU file: {what} ({path})") from None
 
 
 def _read_history(path: Path) -> np.ndarray:

@@ -174,9 +174,9 @@ def _p_range(state: SnapshotState) -> tuple[float, float]:
 
 def read_snapshot(out: Path, step: int, time: float) -> SnapshotState:
     """A snapshot's state from ``OUT/source_NNNN.vtu``."""
-    import meshio
+    import meshio.vtu
 
-    m = meshio.read(Path(out) / source_vtu_name(step))
+    m = meshio.vtu.read(str(Path(out) / source_vtu_name(step)))
     pd = m.point_data
     n = len(m.points)
     return SnapshotState(
