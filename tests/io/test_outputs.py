@@ -9,6 +9,7 @@ from pathlib import Path
 import meshio
 import numpy as np
 import pytest
+from output_cases import ARRAYS, run_plate, write_plate
 
 import tetcontact
 from tetcontact.errors import InputError
@@ -17,7 +18,6 @@ from tetcontact.mesh.boundary import extract_boundary
 from tetcontact.scenario import load_scenario
 from tetcontact.stepping.run import run_scenario
 
-from output_cases import ARRAYS, run_plate, write_plate  # noqa: I001 - tests/io on sys.path
 
 @pytest.fixture(scope="module", params=[("paper", "tet4"), ("frictionless", "tet4"),
                                         ("paper", "tet10")], ids=lambda p: "-".join(p))

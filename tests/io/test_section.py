@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from output_cases import run_plate, write_plate
 
 import tetcontact
 from tetcontact.contact.target import RigidTarget
@@ -17,8 +18,6 @@ from tetcontact.mesh.structured import box_tets
 from tetcontact.scenario import load_scenario
 from tetcontact.stepping.setup import build_mesh
 from tetcontact.stepping.snapshots import choose_section, read_snapshot
-
-from output_cases import run_plate, write_plate  # noqa: I001 - tests/io on sys.path
 
 
 def _polygon_area(polys: np.ndarray) -> float:

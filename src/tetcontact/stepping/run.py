@@ -26,17 +26,17 @@ import numpy as np
 from tetcontact.errors import InputError, RunFailure, TetcontactError
 from tetcontact.fem.material import Material
 from tetcontact.io.results import STATE_FILE, ResultWriter, load_state
-from tetcontact.scenario import Scenario
 from tetcontact.mesh.boundary import compute_boundary
+from tetcontact.scenario import Scenario
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.output_fields import surface_fields
-from tetcontact.stepping.snapshots import SnapshotFigures, SnapshotState
 from tetcontact.stepping.setup import (
     build_driven,
     build_mesh,
     check_restrains_rigid_motion,
     rigid_translation_velocity,
 )
+from tetcontact.stepping.snapshots import SnapshotFigures, SnapshotState
 
 __all__ = ["RunOutcome", "run_scenario", "prepare_output_dir", "Interrupted"]
 
