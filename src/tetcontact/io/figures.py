@@ -113,12 +113,20 @@ def _draw_surfaces(ax, bodies: list[tuple[np.ndarray, np.ndarray, np.ndarray | t
         s.set_visible(False)
 
 
-def _range(values: np.ndarray, given: tuple[float, float] | None) -> tuple[float, float]:
+def _range(values: np.ndarray, given: tuple[float, float] | None
+           ) -> tuple[float, float, bool]:
+    """``(lo, hi, empty)``: the colour range, and whether it is empty (all values equal,
+    e.g. zero stress at t = 0): then no colour bar is drawn, the figure says so."""
     if given is not None:
         lo, hi = given
     else:
         lo, hi = 0.0, float(np.nanmax(values)) if values.size else 0.0
-    return lo, hi if hi > lo else lo + 1.0
+    empty = not hi > lo
+    return lo, hi if not empty else lo + 1.0, empty
+
+
+def _note(ax, text: str) -> None:
+    ax.text(0.02, 0.02, text, transform=ax.transAxes, fontsize=9, color="0.25")
 
 
 def _extend(values: np.ndarray, lo: float, hi: float) -> str:
@@ -164,12 +172,13 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
                              dpi=110, squeeze=False)
     ax = axes[0, 0]
     if node_von_mises is not None:
-        lo, hi = _range(node_von_mises, vm_range)
+        lo, hi, vm_empty = _range(node_von_mises, vm_range)
         sm = ScalarMappable(Normalize(lo / 1e6, hi / 1e6), "viridis")
         face_vm = node_von_mises[source_tris].mean(axis=1)
         src_rgb = sm.to_rgba(face_vm / 1e6)[:, :3]
-        fig.colorbar(sm, ax=ax, shrink=0.75, label="von Mises [MPa] (nodal mean)",
-                     extend=_extend(face_vm, lo, hi))
+        if not vm_empty:
+            fig.colorbar(sm, ax=ax, shrink=0.75, label="von Mises [MPa] (nodal mean)",
+                         extend=_extend(face_vm / 1e6, lo / 1e6, hi / 1e6))
     else:
         src_rgb = np.tile([0.95, 0.62, 0.3], (len(source_tris), 1))
         if contact is not None:
@@ -177,9 +186,11 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
     _draw_surfaces(ax, [(target_points, target_tris, _TARGET_RGB),
                         (source_points, source_tris, src_rgb)], _view_basis(elev, azim))
     ax.set_title(f"{title}: scene, target grey" if title else "scene, target grey")
+    if node_von_mises is not None and vm_empty:
+        _note(ax, f"von Mises stress {lo / 1e6:g} MPa everywhere")
     if second:
         ax = axes[0, 1]
-        lo, hi = _range(pressure, p_range)
+        lo, hi, p_empty = _range(pressure, p_range)
         sm = _pressure_mappable(lo / 1e6, hi / 1e6)
         face_p = pressure[source_tris].mean(axis=1)
         rgb = sm.to_rgba(face_p / 1e6)[:, :3]
@@ -190,8 +201,12 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
                        _basis_towards(np.asarray(toward_target, dtype=float)), 0.15)
         n_c = int(contact.sum()) if contact is not None else 0
         ax.set_title(f"source seen from the target, {n_c} contact nodes")
-        fig.colorbar(sm, ax=ax, shrink=0.75, label="contact pressure [MPa]",
-                     extend=_extend(face_p[loaded], lo, hi))
+        if p_empty or not loaded.any():
+            _note(ax, "no contact pressure" if not loaded.any()
+                  else f"contact pressure {lo / 1e6:g} MPa everywhere")
+        else:
+            fig.colorbar(sm, ax=ax, shrink=0.75, label="contact pressure [MPa]",
+                         extend=_extend(face_p[loaded] / 1e6, lo / 1e6, hi / 1e6))
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -246,13 +261,16 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
         if vm_range is None:
             top = vmax if vmax else float(np.percentile(values[cut], 99))
             vm_range = (0.0, top)
-        lo, hi = _range(vals, (vm_range[0] / 1e6, vm_range[1] / 1e6))
+        lo, hi, empty = _range(vals, (vm_range[0] / 1e6, vm_range[1] / 1e6))
         pc = PolyCollection(sp, array=vals, cmap="viridis", edgecolors=(0.1, 0.1, 0.1, 0.5),
                             linewidths=0.2)
         pc.set_clim(lo, hi)
         ax.add_collection(pc)
-        fig.colorbar(pc, ax=ax, shrink=0.8, label=value_label,
-                     extend=_extend(values[cut], *vm_range))
+        if empty:
+            _note(ax, f"{value_label.split(' [')[0]} {lo:g} MPa everywhere")
+        else:
+            fig.colorbar(pc, ax=ax, shrink=0.8, label=value_label,
+                         extend=_extend(vals, lo, hi))
         # frame the source and the target near it
         lo_s, hi_s = sp.reshape(-1, 2).min(axis=0), sp.reshape(-1, 2).max(axis=0)
         span = float((hi_s - lo_s).max())
