@@ -15,7 +15,7 @@ import numpy as np
 
 from tetcontact.errors import InputError
 from tetcontact.mesh.boundary import boundary_faces, orient_like_boundary
-from tetcontact.mesh.checks import orient_and_check
+from tetcontact.mesh.checks import find_coincident_nodes, find_repeated_cells, orient_and_check
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["read_msh", "MeshFileError"]
@@ -107,13 +107,21 @@ def read_msh(path) -> TetMesh:
 
     Raises:
         InputError: missing/unreadable/corrupt file, no tetrahedra, mixed tet4/tet10,
-            non-finite coordinates or degenerate tets (one line naming the file).
+            3-D cells other than tetrahedra, an element naming a node tag that ``$Nodes``
+            does not define (or a node tag defined twice), repeated tets, coincident nodes,
+            non-finite coordinates or degenerate tets (one line naming the file and the
+            element or node).
     """
     path = Path(path)
     if not path.is_file():
         raise MeshFileError("mesh file does not exist", path)
-    raw = _read_raw(path)
     try:
+        raw = _read_raw(path)
+    except MeshFileError:
+        _check_node_references(path, strict=False)  # a clearer message when it applies
+        raise
+    try:
+        _check_node_references(path, strict=True)
         return _to_tetmesh(raw, path)
     except InputError:
         raise
@@ -131,6 +139,16 @@ def _to_tetmesh(raw, path: Path) -> TetMesh:
         points = np.column_stack([points, np.zeros(len(points))])
     names = _physical_names(raw.field_data)
     physical = raw.cell_data.get("gmsh:physical")
+
+    others: dict[str, int] = {}
+    for block in raw.cells:
+        if block.dim == 3 and block.type not in ("tetra", "tetra10"):
+            others[block.type] = others.get(block.type, 0) + len(block.data)
+    if others:
+        listed = ", ".join(f"{n} {kind}" for kind, n in others.items())
+        raise MeshFileError(f"the mesh has 3-D cells other than tetrahedra ({listed}); only "
+                            "tetrahedra (tetra, tetra10) are supported: convert or remove them",
+                            path)
 
     tet_blocks = []
     grouped: list[tuple[int, int, str, np.ndarray]] = []  # (dim, tag, type, connectivity)
@@ -166,6 +184,7 @@ def _to_tetmesh(raw, path: Path) -> TetMesh:
         text = str(exc)
         element = text.split(" ")[1] if text.startswith("element ") else ""
         raise MeshFileError(text, path, f"element {element}" if element else "") from None
+    _check_connectivity(points, cells, used, path)
 
     node_groups: dict[str, list[np.ndarray]] = {}
     face_groups: dict[str, list[np.ndarray]] = {}
@@ -197,3 +216,72 @@ def _unique_nodes(nodes: np.ndarray, n: int) -> np.ndarray:
     mark = np.zeros(n, dtype=bool)
     mark[nodes.ravel()] = True
     return np.flatnonzero(mark)
+
+
+def _check_node_references(path: Path, strict: bool) -> None:
+    """Refuse an element that names a node tag ``$Nodes`` does not define, or a node tag
+    defined twice (meshio would silently use another node for either).
+
+    With ``strict=False`` (the file did not read) a file whose structure cannot be walked
+    is left to the caller's message.
+    """
+    from tetcontact.io.msh_tags import TET_TYPES, read_raw_tags
+
+    try:
+        tags = read_raw_tags(path)
+    except Exception:  # noqa: BLE001 - any failure to walk the file
+        if strict:
+            raise
+        return
+    node_tags = np.sort(tags.node_tags)
+    twice = node_tags[1:][node_tags[1:] == node_tags[:-1]]
+    if twice.size:
+        raise MeshFileError(f"node tag {int(twice[0])} is defined twice in $Nodes "
+                            f"({np.unique(twice).size} tag(s) in all)", path,
+                            f"node tag {int(twice[0])}")
+    tet, first, count = 0, None, 0
+    for block in tags.blocks:
+        pos = np.searchsorted(node_tags, block.node_tags).clip(0, max(node_tags.size - 1, 0))
+        known = (node_tags[pos] == block.node_tags) if node_tags.size else \
+            np.zeros(block.node_tags.shape, dtype=bool)
+        bad = ~known.all(axis=1)
+        count += int(bad.sum())
+        if first is None and bad.any():
+            row = int(np.argmax(bad))
+            first = (block, row, tet + row, int(block.node_tags[row][~known[row]][0]))
+        if block.gmsh_type in TET_TYPES:
+            tet += block.node_tags.shape[0]
+    if first is not None:
+        block, row, tet_index, node = first
+        if block.gmsh_type in TET_TYPES:
+            what = where = f"element {tet_index}"
+        else:
+            where = f"element tag {int(block.element_tags[row])}"
+            what = f"{where} (Gmsh type {block.gmsh_type})"
+        raise MeshFileError(f"{what} refers to node tag {node}, which $Nodes does not define "
+                            f"({count} element(s) in all refer to undefined nodes)", path, where)
+
+
+def _check_connectivity(points: np.ndarray, cells: np.ndarray, used: np.ndarray,
+                        path: Path) -> None:
+    """Refuse repeated tets and coincident nodes, naming the element or node.
+
+    ``points`` and ``cells`` are renumbered to the used nodes; ``used`` maps back to the
+    file's node order (messages count the file's nodes from 0, as its elements).
+    """
+    repeated = find_repeated_cells(cells)
+    if repeated.size:
+        first, again = (int(v) for v in repeated[0])
+        raise MeshFileError(f"element {again} repeats element {first} (the same corner "
+                            f"nodes; {len(repeated)} repeated element(s) in all); a repeated "
+                            "tet hides the boundary: remove the copies", path,
+                            f"element {again}")
+    pairs = find_coincident_nodes(points, cells)
+    if pairs.size:
+        i, j = (int(v) for v in pairs[0])
+        x = ", ".join(f"{c:.6g}" for c in points[i])
+        raise MeshFileError(
+            f"nodes {int(used[i])} and {int(used[j])} (file order from 0) are at the same "
+            f"point ({x}) m but are separate nodes ({len(pairs)} such pair(s)); the "
+            "elements on either side are not connected, so the body is cracked: merge the "
+            "duplicate nodes (in Gmsh: Coherence Mesh)", path, f"node {int(used[i])}")

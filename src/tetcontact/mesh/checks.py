@@ -6,7 +6,15 @@ import numpy as np
 
 from tetcontact.errors import InputError
 
-__all__ = ["tet_volumes", "orient_and_check", "tet_quality", "REORIENT_PERMUTATION"]
+__all__ = [
+    "tet_volumes",
+    "orient_and_check",
+    "tet_quality",
+    "REORIENT_PERMUTATION",
+    "COINCIDENT_RTOL",
+    "find_repeated_cells",
+    "find_coincident_nodes",
+]
 
 #: Node permutation that swaps corners 1 and 2 of a tet10 (Gmsh order) and moves the
 #: mid-edge nodes with them: new edges (0,1),(1,2),(2,0),(0,3),(2,3),(1,3) are the old
@@ -15,6 +23,9 @@ REORIENT_PERMUTATION = np.array([0, 2, 1, 3, 6, 5, 4, 7, 9, 8], dtype=np.int64)
 
 #: Relative tolerance below which |V| counts as zero: |V| <= ZERO_VOLUME_RTOL * mean |V|.
 ZERO_VOLUME_RTOL = 1e-12
+
+#: Two nodes closer than COINCIDENT_RTOL * (median corner edge length) count as one point.
+COINCIDENT_RTOL = 1e-6
 
 
 def tet_volumes(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -127,3 +138,54 @@ def tet_quality(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
         q = 3.0 * r_in / r_circ
     q = np.where(vol > 0, q, 0.0)
     return np.clip(np.nan_to_num(q, nan=0.0), 0.0, 1.0)
+
+
+def find_repeated_cells(cells: np.ndarray) -> np.ndarray:
+    """Pairs of tets with the same four corner nodes (in any order).
+
+    Args:
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int; only the corners are compared.
+
+    Returns:
+        ``shape=(r, 2)`` int64 rows ``(first, repeat)``: element ``repeat`` has the corners
+        of the earlier element ``first``; sorted by ``repeat``. Empty when none repeats.
+    """
+    corners = np.sort(np.asarray(cells)[:, :4], axis=1)
+    # stable lexsort: equal rows stay in element order, so a run's head is its first element
+    order = np.lexsort(corners.T[::-1])
+    ranked = corners[order]
+    same = np.concatenate(([False], (ranked[1:] == ranked[:-1]).all(axis=1)))
+    head = order[np.flatnonzero(~same)][np.cumsum(~same) - 1]
+    repeat = order[same]
+    pairs = np.column_stack([head[same], repeat]).astype(np.int64)
+    return pairs[np.argsort(repeat, kind="stable")]
+
+
+def find_coincident_nodes(points: np.ndarray, cells: np.ndarray,
+                          rtol: float = COINCIDENT_RTOL) -> np.ndarray:
+    """Pairs of distinct nodes at (nearly) the same point.
+
+    Two nodes count as coincident when they are less than ``rtol`` times the median
+    corner edge length apart (``scipy.spatial.cKDTree.query_pairs``). A mesher writes
+    such duplicates where it failed to merge the nodes of two touching regions; the
+    elements on either side are then not connected and the body is cracked.
+
+    Args:
+        points: Node coordinates [m] ``shape=(n, 3)``, finite.
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int, indices into ``points``.
+        rtol: Tolerance relative to the median corner edge length.
+
+    Returns:
+        ``shape=(p, 2)`` int64 rows ``(i, j)`` with ``i < j``, sorted. Empty when none.
+    """
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, dtype=np.float64)
+    x = points[np.asarray(cells)[:, :4]]
+    edges = np.linalg.norm(x[:, [1, 2, 3, 2, 3, 3]] - x[:, [0, 0, 0, 1, 1, 2]], axis=2)
+    tol = rtol * float(np.median(edges))
+    if not tol > 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    pairs = cKDTree(points).query_pairs(tol, output_type="ndarray").astype(np.int64)
+    pairs.sort(axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]

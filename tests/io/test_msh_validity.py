@@ -1,0 +1,205 @@
+"""Mesh files that meshio reads but that do not describe one valid tet mesh: each is refused
+with one line naming the file and the element or node (never silently repaired)."""
+
+from __future__ import annotations
+
+import meshio
+import numpy as np
+import pytest
+
+from tetcontact.errors import InputError
+from tetcontact.io.msh import read_msh
+from tetcontact.io.msh_tags import read_raw_tags
+from tetcontact.mesh.structured import box_tets
+
+# meshio's writers: (file_format, binary)
+FORMATS = [("gmsh22", False), ("gmsh22", True), ("gmsh", False), ("gmsh", True)]
+FORMAT_IDS = ["2.2-ascii", "2.2-binary", "4.1-ascii", "4.1-binary"]
+
+
+def _write(path, points, blocks, file_format="gmsh22", binary=False, physical=None):
+    """``blocks``: [(meshio type, connectivity)]; every cell gets physical/geometrical tag 1
+    unless ``physical`` gives a tag per block."""
+    cells = [meshio.CellBlock(kind, np.asarray(data)) for kind, data in blocks]
+    tags = physical or [1] * len(blocks)
+    data = {"gmsh:physical": [np.full(len(c.data), t) for c, t in zip(cells, tags, strict=True)],
+            "gmsh:geometrical": [np.full(len(c.data), 1) for c in cells]}
+    # 4.1 wants each node's entity; one volume entity for all is enough here
+    point_data = {"gmsh:dim_tags": np.tile([3, 1], (len(points), 1))}
+    meshio.write_points_cells(str(path), points, cells, cell_data=data, point_data=point_data,
+                              file_format=file_format, binary=binary)
+    return path
+
+
+@pytest.fixture(scope="module")
+def box():
+    return box_tets(2)
+
+
+@pytest.mark.parametrize("version", ["2.2", "4.1"])
+@pytest.mark.parametrize("binary", [False, True])
+def test_raw_tags_agree_with_meshio_on_valid_files(tmp_path, version, binary):
+    from tetcontact.mesh.generate import generate_box, write_msh
+
+    path = tmp_path / "ok.msh"
+    write_msh(generate_box(size=0.5, order=2), path, version=version, binary=binary)
+    raw = read_raw_tags(path)
+    ref = meshio.read(path)
+    index = np.argsort(raw.node_tags)  # meshio keeps the file's node order
+    for kind, gmsh_type in (("triangle6", 9), ("tetra10", 11)):
+        mine = np.concatenate([b.node_tags for b in raw.blocks if b.gmsh_type == gmsh_type])
+        theirs = np.concatenate([c.data for c in ref.cells if c.type == kind])
+        mapped = index[np.searchsorted(raw.node_tags[index], mine)]
+        if kind == "tetra10":  # meshio stores tetra10 in VTK order
+            mapped = mapped[:, [0, 1, 2, 3, 4, 5, 6, 7, 9, 8]]
+        assert np.array_equal(mapped, theirs), kind
+
+
+@pytest.mark.parametrize(("file_format", "binary"), FORMATS, ids=FORMAT_IDS)
+@pytest.mark.parametrize("bad", ["zero", "negative", "beyond"])
+def test_element_naming_an_undefined_node_is_refused(tmp_path, box, file_format, binary, bad):
+    # meshio maps tag - 1 through a lookup array: tag 0 -> index -1 -> the last node, a
+    # negative tag -> another node from the end; both used to be read as valid tets.
+    points, cells = box
+    cells = cells.copy()
+    value = {"zero": -1, "negative": -3, "beyond": len(points) + 4}[bad]  # file tag = value+1
+    if bad == "negative" and binary:
+        pytest.skip("meshio's binary writers store unsigned tags")
+    cells[5, 2] = value
+    path = _write(tmp_path / "bad.msh", points, [("tetra", cells)], file_format, binary)
+    with pytest.raises(InputError) as err:
+        read_msh(path)
+    text = str(err.value)
+    assert f"element 5 refers to node tag {value + 1}, which $Nodes does not define" in text
+    assert text.endswith("bad.msh, element 5)")
+
+
+def test_undefined_node_in_a_triangle_names_its_element_tag(tmp_path):
+    text = TWO_TETS.replace("1 2 2 5 1 1 2 3", "7 2 2 5 1 1 2 0")
+    path = tmp_path / "tri.msh"
+    path.write_text(text)
+    with pytest.raises(InputError, match=r"element tag 7 \(Gmsh type 2\) refers to node tag 0"):
+        read_msh(path)
+
+
+def test_node_tag_defined_twice_is_refused(tmp_path):
+    # meshio keeps the last of two nodes with one tag; which one the file meant is unknown
+    path = tmp_path / "twice.msh"
+    path.write_text(TWO_TETS.replace("6 5 5 5", "5 5 5 5"))
+    with pytest.raises(InputError, match=r"node tag 5 is defined twice in \$Nodes.*node tag 5"):
+        read_msh(path)
+
+
+@pytest.mark.parametrize(("file_format", "binary"), FORMATS[::3], ids=FORMAT_IDS[::3])
+def test_repeated_tets_are_refused(tmp_path, box, file_format, binary):
+    # every tet listed twice: each face is then shared by two tets, the boundary comes out
+    # empty and contact is never detected; it used to run to `done` with zero force
+    points, cells = box
+    twice = np.concatenate([cells, cells[:, [1, 0, 3, 2]]])
+    path = _write(tmp_path / "twice.msh", points, [("tetra", twice)], file_format, binary)
+    with pytest.raises(InputError) as err:
+        read_msh(path)
+    m = len(cells)
+    assert (f"element {m} repeats element 0 (the same corner nodes; {m} repeated element(s) "
+            "in all)") in str(err.value)
+    assert str(err.value).endswith(f"element {m})")
+
+
+def test_one_repeated_tet_is_refused(tmp_path, box):
+    points, cells = box
+    path = _write(tmp_path / "one.msh", points, [("tetra", np.concatenate([cells, cells[7:8]]))])
+    with pytest.raises(InputError, match=rf"element {len(cells)} repeats element 7 "):
+        read_msh(path)
+
+
+def _cracked_box():
+    """A 2 x 2 x 2 structured box whose half x > 0.5 has its own copies of the nodes on the
+    plane x = 0.5: two halves that touch but share no node."""
+    points, cells = box_tets(2)
+    right = points[cells].mean(axis=1)[:, 0] > 0.5
+    plane = np.flatnonzero(np.isclose(points[:, 0], 0.5))
+    copy = np.arange(len(points))
+    copy[plane] = len(points) + np.arange(plane.size)
+    cracked = cells.copy()
+    cracked[right] = copy[cells[right]]
+    return np.concatenate([points, points[plane]]), cracked, plane
+
+
+@pytest.mark.parametrize("shift", [0.0, 1e-9])
+def test_coincident_nodes_that_crack_the_body_are_refused(tmp_path, shift):
+    # the force came out at less than half with such a mesh: each half deforms alone
+    points, cells, plane = _cracked_box()
+    points[len(points) - plane.size:, 1] += shift  # written with rounding, not bit-equal
+    path = _write(tmp_path / "crack.msh", points, [("tetra", cells)])
+    with pytest.raises(InputError) as err:
+        read_msh(path)
+    text = str(err.value)
+    assert f"nodes {plane[0]} and {len(points) - plane.size} (file order from 0)" in text
+    assert f"({plane.size} such pair(s))" in text and "cracked" in text
+    assert text.endswith(f"crack.msh, node {plane[0]})")
+
+
+def test_close_but_distinct_nodes_are_accepted(tmp_path):
+    # a jittered mesh: every node is far (relative to the element size) from every other
+    points, cells = box_tets(3, jitter=0.2, seed=3)
+    assert read_msh(_write(tmp_path / "fine.msh", points, [("tetra", cells)])).n_points == 64
+
+
+@pytest.mark.parametrize("kind", ["hexahedron", "wedge", "pyramid"])
+def test_other_3d_cells_are_refused(tmp_path, box, kind):
+    # a hex mixed in was silently dropped: part of the body was missing from the model
+    points, cells = box
+    extra = {"hexahedron": [[0, 1, 4, 3, 9, 10, 13, 12]], "wedge": [[0, 1, 3, 9, 10, 12]],
+             "pyramid": [[0, 1, 4, 3, 9]]}[kind]
+    path = _write(tmp_path / "mixed.msh", points, [("tetra", cells), (kind, extra)])
+    with pytest.raises(InputError, match=rf"3-D cells other than tetrahedra \(1 {kind}\).*"
+                                         r"mixed.msh\)$"):
+        read_msh(path)
+
+
+def test_only_hexahedra_say_so(tmp_path, box):
+    points, _ = box
+    path = _write(tmp_path / "hex.msh", points, [("hexahedron", [[0, 1, 4, 3, 9, 10, 13, 12]])])
+    with pytest.raises(InputError, match=r"\(1 hexahedron\)"):
+        read_msh(path)
+
+
+def test_lower_dimensional_cells_for_groups_are_accepted_silently(tmp_path, box, recwarn,
+                                                                  capsys):
+    points, cells = box
+    blocks = [("vertex", [[0]]), ("line", [[0, 1]]), ("triangle", [[0, 1, 3]]),
+              ("tetra", cells)]
+    path = _write(tmp_path / "groups.msh", points, blocks, physical=[4, 3, 2, 1])
+    mesh = read_msh(path)
+    assert mesh.n_cells == len(cells)
+    assert {"tag_2", "tag_3", "tag_4"} <= set(mesh.node_groups)
+    assert capsys.readouterr().err == "" and len(recwarn) == 0
+
+
+# Two tets sharing a face, a physical triangle and an unused node 6 (Gmsh 2.2 ASCII).
+TWO_TETS = """$MeshFormat
+2.2 0 8
+$EndMeshFormat
+$Nodes
+6
+1 0 0 0
+2 1 0 0
+3 0 1 0
+4 0 0 1
+5 1 1 1
+6 5 5 5
+$EndNodes
+$Elements
+3
+1 2 2 5 1 1 2 3
+2 4 2 7 1 1 2 3 4
+3 4 2 7 1 2 3 4 5
+$EndElements
+"""
+
+
+def test_hand_written_tag_zero(tmp_path):
+    path = tmp_path / "zero.msh"
+    path.write_text(TWO_TETS.replace("3 4 2 7 1 2 3 4 5", "3 4 2 7 1 2 3 4 0"))
+    with pytest.raises(InputError, match=r"^element 1 refers to node tag 0, .*zero.msh"):
+        read_msh(path)
