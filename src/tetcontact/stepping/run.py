@@ -343,7 +343,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
         target = RigidTarget(target_mesh)
         source = SourceBody(source_mesh)
     driven = build_driven(source_mesh, source.surface_nodes, scenario.source.boundary, name)
-    check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario)
+    check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
     _check_initial_overlap(scenario, source, target)
     translation = rigid_translation_velocity(scenario.source.boundary)
     # the stepper builds the stiffness pattern and scatter map once (a first assembly

@@ -17,6 +17,7 @@ __all__ = [
     "build_driven",
     "rigid_translation_velocity",
     "check_restrains_rigid_motion",
+    "connected_parts",
 ]
 
 
@@ -157,14 +158,9 @@ def rigid_translation_velocity(specs: tuple[BoundarySpec, ...]) -> np.ndarray | 
     return np.array(vecs.pop()) if len(vecs) == 1 else None
 
 
-def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario: Scenario
-                                 ) -> None:
-    """Refuse a source whose prescribed DOFs leave a rigid-body motion free.
-
-    The six rigid-body modes restricted to the prescribed DOFs must have rank 6; otherwise
-    K restricted to the free DOFs is singular.
-    """
-    x = points - points.mean(axis=0)
+def _lacks_rank6(x: np.ndarray, dofs: np.ndarray) -> bool:
+    """True when the six rigid-body modes of the nodes at ``x`` (centred coordinates [m]
+    ``shape=(n, 3)``) restricted to ``dofs`` have rank < 6."""
     node, comp = dofs // 3, dofs % 3
     modes = np.zeros((dofs.size, 6))
     for c in range(3):
@@ -175,8 +171,78 @@ def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario:
     modes[:, 4] = np.where(comp == 0, pz, np.where(comp == 2, -px, 0.0))
     modes[:, 5] = np.where(comp == 0, -py, np.where(comp == 1, px, 0.0))
     s = np.linalg.svd(modes, compute_uv=False) if dofs.size else np.zeros(1)
-    if s.size < 6 or s[-1] <= 1e-9 * max(s[0], 1e-300) or dofs.size < 6:
+    return bool(s.size < 6 or s[-1] <= 1e-9 * max(s[0], 1e-300) or dofs.size < 6)
+
+
+def connected_parts(n_points: int, cells: np.ndarray) -> tuple[int, np.ndarray]:
+    """Parts of a mesh that elements connect (``scipy.sparse.csgraph.connected_components``
+    on the graph joining each element's first node to its other nodes).
+
+    Args:
+        n_points: Number of nodes.
+        cells: Elements ``shape=(m, 4)`` or ``(m, 10)`` int.
+
+    Returns:
+        ``(count, label)``: the number of parts and each node's part ``shape=(n,)`` int64.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    cells = np.asarray(cells, dtype=np.int64)
+    k = cells.shape[1] - 1
+    graph = coo_matrix((np.ones(cells.shape[0] * k, dtype=np.int8),
+                        (np.repeat(cells[:, 0], k), cells[:, 1:].ravel())),
+                       shape=(n_points, n_points))
+    count, label = connected_components(graph, directed=False)
+    return int(count), label.astype(np.int64)
+
+
+def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario: Scenario,
+                                 cells: np.ndarray | None = None) -> None:
+    """Refuse a source whose prescribed DOFs leave a rigid-body motion free.
+
+    The six rigid-body modes restricted to the prescribed DOFs must have rank 6; otherwise
+    K restricted to the free DOFs is singular. With ``cells``, each part of the mesh that
+    elements connect (see ``connected_parts``) is checked on its own: a part without
+    enough prescribed DOFs floats even when the body as a whole is held.
+
+    Args:
+        points: Node coordinates [m] ``shape=(n, 3)``.
+        dofs: Prescribed DOFs ``3 * node + component`` ``shape=(d,)`` int.
+        scenario: For messages.
+        cells: The source's elements ``shape=(m, 4|10)``; None checks the whole body only.
+
+    Raises:
+        InputError: naming the part (its node count and a node near its centre) when the
+            mesh has several parts.
+    """
+    where = f"({scenario.path.name}, source.boundary)"
+    count, label = (1, None) if cells is None else connected_parts(len(points), cells)
+    if count == 1:
+        if _lacks_rank6(points - points.mean(axis=0), dofs):
+            raise InputError(
+                "the source's prescribed motion leaves a rigid-body motion free (the system "
+                f"would be singular); prescribe more components or nodes {where}")
+        return
+    assert label is not None
+    held = np.bincount(label[dofs // 3], minlength=count)
+    sizes = np.bincount(label, minlength=count)
+    # nodes and DOFs grouped by part, so each part is a slice
+    by_part = np.argsort(label, kind="stable")
+    node_start = np.concatenate(([0], np.cumsum(sizes)))
+    dofs = np.asarray(dofs)[np.argsort(label[dofs // 3], kind="stable")]
+    dof_start = np.concatenate(([0], np.cumsum(held)))
+    # parts with fewer than 6 prescribed DOFs fail without an SVD; the largest first
+    for part in np.lexsort((-sizes, held >= 6)):
+        nodes = by_part[node_start[part]:node_start[part + 1]]
+        centre = points[nodes].mean(axis=0)
+        mine = dofs[dof_start[part]:dof_start[part + 1]]
+        if held[part] >= 6 and not _lacks_rank6(points - centre, mine):
+            continue
+        near = int(nodes[np.argmin(np.linalg.norm(points[nodes] - centre, axis=1))])
+        x = ", ".join(f"{c:.6g}" for c in points[near])
         raise InputError(
-            "the source's prescribed motion leaves a rigid-body motion free (the system would "
-            f"be singular); prescribe more components or nodes ({scenario.path.name}, "
-            "source.boundary)")
+            f"the source mesh has {count} parts that no element connects, and the part of "
+            f"{nodes.size} nodes around node {near} at ({x}) m is not held: its prescribed "
+            "motion leaves a rigid-body motion free (the system would be singular); "
+            f"prescribe motion on every part or remove the loose ones {where}")
