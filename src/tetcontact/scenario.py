@@ -29,6 +29,7 @@ __all__ = [
     "FORMULATIONS",
     "ELEMENTS",
     "SHAPES",
+    "E_RANGE",
 ]
 
 FORMULATIONS = ("paper", "frictionless")
@@ -37,6 +38,9 @@ SHAPES = ("sphere", "hemisphere", "box", "cylinder")
 SOLVERS = ("auto", "amg", "cholmod", "pardiso", "superlu")
 _COMPONENTS = {"x": 0, "y": 1, "z": 2}
 _MAX_STEPS = 10**9
+#: Accepted Young's modulus [Pa]: below the softest gels (~10 Pa) to far above diamond
+#: (1.2e12 Pa), so that stiffnesses, forces and stresses stay normal float64 numbers.
+E_RANGE = (1e-3, 1e15)
 _NO_MOTION = ("the source has no prescribed motion: add a [[source.boundary]] entry (without "
               "one, rigid-body motion is possible and the system is singular)")
 
@@ -224,6 +228,17 @@ def _vec3(ctx: _Ctx, value: Any, key: str, *, nonzero: bool = False) -> tuple[fl
     return out  # type: ignore[return-value]
 
 
+def _direction(ctx: _Ctx, value: Any, key: str) -> tuple[float, float, float]:
+    """A vector used only for its direction (normalised later, scaled by its largest
+    component): any finite non-zero length, but not only subnormal components."""
+    out = _vec3(ctx, value, key, nonzero=True)
+    biggest = max(abs(c) for c in out)
+    if biggest < 2.2250738585072014e-308:  # the smallest normal float64
+        raise ctx.fail(f"too short to give a direction (largest component {biggest:g}); "
+                       "give a non-zero vector of normal size", key)
+    return out
+
+
 def _bool(ctx: _Ctx, value: Any, key: str) -> bool:
     if not isinstance(value, bool):
         raise ctx.fail(f"expected true or false, got {_type_name(value)}", key)
@@ -250,7 +265,7 @@ def _parse_mesh(ctx: _Ctx, raw: Any, key: str, base: Path) -> MeshSpec:
     if "rotate" in m:
         rot = _table(ctx, m["rotate"], p + "rotate")
         _check_keys(ctx, rot, ("axis", "angle"), ("axis", "angle"), p + "rotate.")
-        placement["rotate_axis"] = _vec3(ctx, rot["axis"], p + "rotate.axis", nonzero=True)
+        placement["rotate_axis"] = _direction(ctx, rot["axis"], p + "rotate.axis")
         placement["rotate_angle"] = _number(ctx, rot["angle"], p + "rotate.angle")
     if "scale" in m:
         placement["scale"] = _number(ctx, m["scale"], p + "scale", positive=True)
@@ -305,7 +320,7 @@ def _parse_selection(ctx: _Ctx, raw: Any, key: str) -> Selection:
         h = _table(ctx, s["halfspace"], p + "halfspace")
         _check_keys(ctx, h, ("point", "normal"), ("point", "normal"), p + "halfspace.")
         halfspace = (_vec3(ctx, h["point"], p + "halfspace.point"),
-                     _vec3(ctx, h["normal"], p + "halfspace.normal", nonzero=True))
+                     _direction(ctx, h["normal"], p + "halfspace.normal"))
     box = None
     if "box" in s:
         b = _table(ctx, s["box"], p + "box")
@@ -393,6 +408,9 @@ def parse_scenario(data: dict, path: Path, text: str = "") -> Scenario:
     E = _number(ctx, mat["E"], "source.material.E")
     if E <= 0:
         raise ctx.fail(f"Young's modulus must be > 0 Pa, got {E:g}", "source.material.E")
+    if not E_RANGE[0] <= E <= E_RANGE[1]:
+        raise ctx.fail(f"Young's modulus {E:g} Pa is outside the supported {E_RANGE[0]:g} to "
+                       f"{E_RANGE[1]:g} Pa", "source.material.E")
     nu = _number(ctx, mat["nu"], "source.material.nu")
     if not -1.0 < nu < 0.5:
         raise ctx.fail(f"Poisson's ratio must lie in (-1, 0.5), got {nu:g}", "source.material.nu")

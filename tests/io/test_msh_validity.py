@@ -134,9 +134,12 @@ def test_coincident_nodes_that_crack_the_body_are_refused(tmp_path, shift):
     with pytest.raises(InputError) as err:
         read_msh(path)
     text = str(err.value)
-    assert f"nodes {plane[0]} and {len(points) - plane.size} (file order from 0)" in text
+    # meshio writes node tags 1..n in order: the first pair is the first plane node and
+    # its first copy
+    first, copy = plane[0] + 1, len(points) - plane.size + 1
+    assert f"nodes with tags {first} and {copy} are at the same point (0.5, " in text
     assert f"({plane.size} such pair(s))" in text and "cracked" in text
-    assert text.endswith(f"crack.msh, node {plane[0]})")
+    assert text.endswith(f"crack.msh, node tag {first})")
 
 
 def test_close_but_distinct_nodes_are_accepted(tmp_path):

@@ -121,8 +121,8 @@ def read_msh(path) -> TetMesh:
         _check_node_references(path, strict=False)  # a clearer message when it applies
         raise
     try:
-        _check_node_references(path, strict=True)
-        return _to_tetmesh(raw, path)
+        node_tags = _check_node_references(path, strict=True)
+        return _to_tetmesh(raw, path, node_tags)
     except InputError:
         raise
     except Exception as exc:  # noqa: BLE001 - meshio accepted data that make no sense
@@ -131,7 +131,7 @@ def read_msh(path) -> TetMesh:
                             path) from None
 
 
-def _to_tetmesh(raw, path: Path) -> TetMesh:
+def _to_tetmesh(raw, path: Path, node_tags: np.ndarray | None = None) -> TetMesh:
     points = np.asarray(raw.points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] not in (2, 3):
         raise MeshFileError("no usable node coordinates", path)
@@ -184,7 +184,10 @@ def _to_tetmesh(raw, path: Path) -> TetMesh:
         text = str(exc)
         element = text.split(" ")[1] if text.startswith("element ") else ""
         raise MeshFileError(text, path, f"element {element}" if element else "") from None
-    _check_connectivity(points, cells, used, path)
+    if node_tags is None or len(node_tags) != len(index):
+        node_tags = None
+    _check_connectivity(points, cells, used if node_tags is None else node_tags[used], path,
+                        tagged=node_tags is not None)
 
     node_groups: dict[str, list[np.ndarray]] = {}
     face_groups: dict[str, list[np.ndarray]] = {}
@@ -218,12 +221,15 @@ def _unique_nodes(nodes: np.ndarray, n: int) -> np.ndarray:
     return np.flatnonzero(mark)
 
 
-def _check_node_references(path: Path, strict: bool) -> None:
+def _check_node_references(path: Path, strict: bool) -> np.ndarray | None:
     """Refuse an element that names a node tag ``$Nodes`` does not define, or a node tag
     defined twice (meshio would silently use another node for either).
 
     With ``strict=False`` (the file did not read) a file whose structure cannot be walked
-    is left to the caller's message.
+    is left to the caller's message (returns None).
+
+    Returns:
+        The node tags of ``$Nodes`` in file order (meshio's point order) ``shape=(n,)``.
     """
     from tetcontact.io.msh_tags import TET_TYPES, read_raw_tags
 
@@ -232,7 +238,7 @@ def _check_node_references(path: Path, strict: bool) -> None:
     except Exception:  # noqa: BLE001 - any failure to walk the file
         if strict:
             raise
-        return
+        return None
     node_tags = np.sort(tags.node_tags)
     twice = node_tags[1:][node_tags[1:] == node_tags[:-1]]
     if twice.size:
@@ -260,14 +266,15 @@ def _check_node_references(path: Path, strict: bool) -> None:
             what = f"{where} (Gmsh type {block.gmsh_type})"
         raise MeshFileError(f"{what} refers to node tag {node}, which $Nodes does not define "
                             f"({count} element(s) in all refer to undefined nodes)", path, where)
+    return tags.node_tags
 
 
-def _check_connectivity(points: np.ndarray, cells: np.ndarray, used: np.ndarray,
-                        path: Path) -> None:
+def _check_connectivity(points: np.ndarray, cells: np.ndarray, label: np.ndarray,
+                        path: Path, tagged: bool) -> None:
     """Refuse repeated tets and coincident nodes, naming the element or node.
 
-    ``points`` and ``cells`` are renumbered to the used nodes; ``used`` maps back to the
-    file's node order (messages count the file's nodes from 0, as its elements).
+    ``points`` and ``cells`` are renumbered to the used nodes; ``label`` gives each used
+    node's name in the file: its tag (``tagged``) or its index in file order from 0.
     """
     repeated = find_repeated_cells(cells)
     if repeated.size:
@@ -279,9 +286,12 @@ def _check_connectivity(points: np.ndarray, cells: np.ndarray, used: np.ndarray,
     pairs = find_coincident_nodes(points, cells)
     if pairs.size:
         i, j = (int(v) for v in pairs[0])
+        a, b = int(label[i]), int(label[j])
+        name = "node tag" if tagged else "node"
+        names = f"nodes with tags {a} and {b}" if tagged else f"nodes {a} and {b} (from 0)"
         x = ", ".join(f"{c:.6g}" for c in points[i])
         raise MeshFileError(
-            f"nodes {int(used[i])} and {int(used[j])} (file order from 0) are at the same "
-            f"point ({x}) m but are separate nodes ({len(pairs)} such pair(s)); the "
-            "elements on either side are not connected, so the body is cracked: merge the "
-            "duplicate nodes (in Gmsh: Coherence Mesh)", path, f"node {int(used[i])}")
+            f"{names} are at the same point ({x}) m but are separate nodes ({len(pairs)} "
+            "such pair(s)); the elements on either side are not connected, so the body is "
+            "cracked: merge the duplicate nodes (in Gmsh: Coherence Mesh)", path,
+            f"{name} {a}")

@@ -27,6 +27,7 @@ from tetcontact.errors import InputError, RunFailure, TetcontactError
 from tetcontact.fem.material import Material
 from tetcontact.io.results import STATE_FILE, ResultWriter, load_state, snapshot_label
 from tetcontact.scenario import Scenario
+from tetcontact.stepping.bounds import check_motion_bounds
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.setup import (
     build_driven,
@@ -344,6 +345,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
         source = SourceBody(source_mesh)
     driven = build_driven(source_mesh, source.surface_nodes, scenario.source.boundary, name)
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
+    check_motion_bounds(source_mesh.points, scenario)
     _check_initial_overlap(scenario, source, target)
     translation = rigid_translation_velocity(scenario.source.boundary)
     # the stepper builds the stiffness pattern and scatter map once (a first assembly

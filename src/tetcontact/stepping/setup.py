@@ -8,7 +8,9 @@ import numpy as np
 
 from tetcontact.errors import InputError
 from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.mesh.transform import unit_vector
 from tetcontact.scenario import BoundarySpec, MeshSpec, Scenario, Selection
+from tetcontact.stepping.bounds import check_placement
 
 __all__ = [
     "Driven",
@@ -30,6 +32,12 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
             a tet10 file is reduced to its corners for tet4).
         key: The scenario key, for messages (``"source.mesh"``).
         scenario_name: The scenario file name, for messages.
+
+    Raises:
+        InputError: the mesh cannot be read or generated, or it or a placement step
+            (scale, rotate, translate; each checked with ``bounds.check_placement``) leaves
+            coordinates that are not finite, a body size or a distance from the origin out
+            of bounds; the message names the key of that step.
     """
     from tetcontact.mesh import transform
     from tetcontact.mesh.order import to_order
@@ -58,12 +66,25 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
                              f"TETCONTACT_CACHE to a writable folder ({scenario_name}, {key})"
                              ) from None
     mesh = to_order(mesh, order)
+    check_placement(mesh, "the mesh file" if spec.file is not None else "the generated mesh",
+                    f"({scenario_name}, {key}{'.file' if spec.file is not None else ''})")
+    steps = []
     if spec.scale is not None:
-        mesh = transform.scale(mesh, spec.scale)
+        steps.append((f"scaling by {spec.scale:g}", "scale",
+                      lambda m: transform.scale(m, spec.scale)))
     if spec.rotate_axis is not None and spec.rotate_angle:
-        mesh = transform.rotate(mesh, spec.rotate_axis, spec.rotate_angle)
+        steps.append((f"the rotation by {spec.rotate_angle:g} degrees", "rotate",
+                      lambda m: transform.rotate(m, spec.rotate_axis, spec.rotate_angle)))
     if spec.translate is not None:
-        mesh = transform.translate(mesh, spec.translate)
+        steps.append((f"the translation by {list(spec.translate)} m", "translate",
+                      lambda m: transform.translate(m, spec.translate)))
+    for what, name, step in steps:
+        where = f"({scenario_name}, {key}.{name})"
+        try:
+            mesh = step(mesh)
+        except InputError as exc:
+            raise InputError(f"{exc} {where}") from None
+        check_placement(mesh, what, where)
     return mesh
 
 
@@ -89,9 +110,14 @@ def select_nodes(mesh: TetMesh, surface_nodes: np.ndarray, sel: Selection, key: 
         mask &= m
     x = mesh.points
     if sel.halfspace is not None:
-        point, normal = (np.asarray(v, dtype=float) for v in sel.halfspace)
+        point = np.asarray(sel.halfspace[0], dtype=float)
+        try:  # scaled before the norm: a normal of 1e308 or 1e-300 keeps its direction
+            normal = unit_vector(sel.halfspace[1], "the half-space normal")
+        except InputError as exc:
+            raise InputError(f"{exc} ({scenario_name}, {key}.halfspace.normal)") from None
         scale = np.ptp(x, axis=0).max()
-        mask &= (x - point) @ normal >= -1e-12 * scale * np.linalg.norm(normal)
+        with np.errstate(over="ignore"):  # a far point: the side is still well defined
+            mask &= (x - point) @ normal >= -1e-12 * scale
     if sel.box is not None:
         lo, hi = (np.asarray(v, dtype=float) for v in sel.box)
         mask &= np.all((x >= lo) & (x <= hi), axis=1)
