@@ -206,3 +206,35 @@ def test_hand_written_tag_zero(tmp_path):
     path.write_text(TWO_TETS.replace("3 4 2 7 1 2 3 4 5", "3 4 2 7 1 2 3 4 0"))
     with pytest.raises(InputError, match=r"^element 1 refers to node tag 0, .*zero.msh"):
         read_msh(path)
+
+
+def _scaled_two_tets(factor: float) -> str:
+    lines = TWO_TETS.split("\n")
+    start, end = lines.index("$Nodes") + 2, lines.index("$EndNodes")
+    for i in range(start, end):
+        tag, *x = lines[i].split()
+        lines[i] = " ".join([tag, *(repr(float(v) * factor) for v in x)])
+    return "\n".join(lines)
+
+
+@pytest.mark.parametrize(("factor", "words"), [
+    (1e120, r"element 0 has a node beyond 1e\+100 m from the origin \(node 1, largest "
+            r"coordinate 1e\+120 m\)"),
+    (1e200, r"element 0 has a node beyond 1e\+100 m"),
+    (1e-200, r"the mesh is 1e-200 m across, less than 1e-100 m"),
+])
+def test_coordinates_whose_volumes_overflow_or_underflow_are_refused(tmp_path, capfd, factor,
+                                                                    words):
+    # 1e120: the volumes overflowed ("zero volume (inf m^3 ...)" and NumPy warnings on
+    # stderr); 1e200: an internal KD-tree overflow; 1e-200: "zero volume (0 m^3 ...)"
+    path = tmp_path / "far.msh"
+    path.write_text(_scaled_two_tets(factor))
+    with pytest.raises(InputError, match=words):
+        read_msh(path)
+    assert capfd.readouterr().err == ""
+
+
+def test_large_but_bounded_coordinates_read(tmp_path):
+    path = tmp_path / "big.msh"
+    path.write_text(_scaled_two_tets(1e99))
+    assert read_msh(path).points.max() == 1e99

@@ -111,3 +111,16 @@ def test_huge_directions_and_angles_run_as_their_normalised_form(tmp_path, capsy
         results.append(history_without_timing(tmp_path / name))
     assert results[0] == results[1]
     assert float(results[0][-1][3]) != 0.0  # there is contact: the comparison means something
+
+
+def test_mesh_file_out_of_the_run_bounds_names_the_file_key(tmp_path, capsys):
+    lines = TWO_TETS.split("\n")
+    for i in range(lines.index("$Nodes") + 2, lines.index("$EndNodes")):
+        tag, *x = lines[i].split()
+        lines[i] = " ".join([tag, *(repr(float(v) * 1e99) for v in x)])
+    (tmp_path / "part.msh").write_text("\n".join(lines))
+    case = write_case(tmp_path, CASE.replace(TARGET_SHAPE, 'mesh = { file = "part.msh" }'))
+    code, err = run_main(["run", str(case), "-o", str(tmp_path / "out"), "--quiet"], capsys)
+    assert code == 2
+    assert "the mesh file makes the body 1e+99 m across, outside the supported" in err
+    assert err.endswith("(case.toml, target.mesh.file)"), err

@@ -12,6 +12,8 @@ __all__ = [
     "tet_quality",
     "REORIENT_PERMUTATION",
     "COINCIDENT_RTOL",
+    "MAX_FILE_COORDINATE",
+    "MIN_FILE_EXTENT",
     "find_repeated_cells",
     "find_coincident_nodes",
 ]
@@ -23,6 +25,13 @@ REORIENT_PERMUTATION = np.array([0, 2, 1, 3, 6, 5, 4, 7, 9, 8], dtype=np.int64)
 
 #: Relative tolerance below which |V| counts as zero: |V| <= ZERO_VOLUME_RTOL * mean |V|.
 ZERO_VOLUME_RTOL = 1e-12
+
+#: A mesh's coordinates must lie within MAX_FILE_COORDINATE [m] of the origin and the mesh
+#: must be at least MIN_FILE_EXTENT [m] across, so that volumes (products of three
+#: coordinate differences) are finite, normal float64 numbers. The run's own, tighter
+#: bounds apply after placement (``tetcontact.stepping.bounds``).
+MAX_FILE_COORDINATE = 1e100
+MIN_FILE_EXTENT = 1e-100
 
 #: Two nodes closer than COINCIDENT_RTOL * (median corner edge length) count as one point.
 COINCIDENT_RTOL = 1e-6
@@ -61,8 +70,9 @@ def orient_and_check(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
 
     Raises:
         InputError: no cells, bad shape, node index out of range, a node with non-finite
-            coordinates, or an element whose |V| <= 1e-12 * mean |V|; the message names
-            the first offending element.
+            coordinates or beyond MAX_FILE_COORDINATE, a mesh less than MIN_FILE_EXTENT
+            across, or an element whose |V| <= 1e-12 * mean |V|; the message names the
+            first offending element.
     """
     points = np.asarray(points, dtype=np.float64)
     cells = np.asarray(cells)
@@ -87,6 +97,18 @@ def orient_and_check(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
             e = int(np.argmax(bad_elem))
             node = int(cells[e][bad_point[cells[e]]][0])
             raise InputError(f"element {e} has non-finite coordinates (node {node})")
+    far = np.abs(points).max(axis=1) > MAX_FILE_COORDINATE
+    if far.any() and far[cells].any():
+        e = int(np.argmax(far[cells].any(axis=1)))
+        node = int(cells[e][far[cells[e]]][0])
+        raise InputError(f"element {e} has a node beyond {MAX_FILE_COORDINATE:g} m from the "
+                         f"origin (node {node}, largest coordinate "
+                         f"{np.abs(points[node]).max():.3g} m)")
+    corners = points[np.unique(cells[:, :4])]
+    extent = float(np.max(np.ptp(corners, axis=0)))
+    if extent < MIN_FILE_EXTENT:
+        raise InputError(f"the mesh is {extent:.3g} m across, less than {MIN_FILE_EXTENT:g} m: "
+                         "its element volumes would underflow to zero")
     vol = tet_volumes(points, cells)
     mean_abs = float(np.mean(np.abs(vol)))
     zero = np.abs(vol) <= ZERO_VOLUME_RTOL * mean_abs
