@@ -245,11 +245,20 @@ def _check_node_references(path: Path, strict: bool) -> np.ndarray | None:
         raise MeshFileError(f"node tag {int(twice[0])} is defined twice in $Nodes "
                             f"({np.unique(twice).size} tag(s) in all)", path,
                             f"node tag {int(twice[0])}")
+    top = int(node_tags[-1]) if node_tags.size else 0
+    defined = np.zeros(top + 1, dtype=bool) if 0 <= top <= 10 * node_tags.size + 1000 else None
+    if defined is not None:
+        defined[node_tags[node_tags >= 0]] = True
     tet, first, count = 0, None, 0
     for block in tags.blocks:
-        pos = np.searchsorted(node_tags, block.node_tags).clip(0, max(node_tags.size - 1, 0))
-        known = (node_tags[pos] == block.node_tags) if node_tags.size else \
-            np.zeros(block.node_tags.shape, dtype=bool)
+        if defined is not None:  # dense tags (Gmsh writes 1..n): a table look-up
+            t = block.node_tags
+            inside = (t >= 0) & (t <= top)
+            known = inside & defined[np.where(inside, t, 0)]
+        else:
+            pos = np.searchsorted(node_tags, block.node_tags).clip(0, max(node_tags.size - 1, 0))
+            known = (node_tags[pos] == block.node_tags) if node_tags.size else \
+                np.zeros(block.node_tags.shape, dtype=bool)
         bad = ~known.all(axis=1)
         count += int(bad.sum())
         if first is None and bad.any():

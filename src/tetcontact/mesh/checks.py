@@ -33,7 +33,8 @@ ZERO_VOLUME_RTOL = 1e-12
 MAX_FILE_COORDINATE = 1e100
 MIN_FILE_EXTENT = 1e-100
 
-#: Two nodes closer than COINCIDENT_RTOL * (median corner edge length) count as one point.
+#: Two nodes closer than COINCIDENT_RTOL * (median length of the tets' edge 0-1) count as
+#: one point.
 COINCIDENT_RTOL = 1e-6
 
 
@@ -172,9 +173,13 @@ def find_repeated_cells(cells: np.ndarray) -> np.ndarray:
         ``shape=(r, 2)`` int64 rows ``(first, repeat)``: element ``repeat`` has the corners
         of the earlier element ``first``; sorted by ``repeat``. Empty when none repeats.
     """
-    corners = np.sort(np.asarray(cells)[:, :4], axis=1)
-    # stable lexsort: equal rows stay in element order, so a run's head is its first element
-    order = np.lexsort(corners.T[::-1])
+    corners = np.sort(np.asarray(cells, dtype=np.int64)[:, :4], axis=1)
+    n = int(corners.max(initial=0)) + 1
+    # two keys of two nodes each (exact while n^2 fits int64); a stable lexsort keeps equal
+    # rows in element order, so a run's head is its first element
+    keys = ([corners[:, 2] * n + corners[:, 3], corners[:, 0] * n + corners[:, 1]]
+            if n < 3_000_000_000 else corners.T[::-1])
+    order = np.lexsort(keys)
     ranked = corners[order]
     same = np.concatenate(([False], (ranked[1:] == ranked[:-1]).all(axis=1)))
     head = order[np.flatnonzero(~same)][np.cumsum(~same) - 1]
@@ -188,9 +193,9 @@ def find_coincident_nodes(points: np.ndarray, cells: np.ndarray,
     """Pairs of distinct nodes at (nearly) the same point.
 
     Two nodes count as coincident when they are less than ``rtol`` times the median
-    corner edge length apart (``scipy.spatial.cKDTree.query_pairs``). A mesher writes
-    such duplicates where it failed to merge the nodes of two touching regions; the
-    elements on either side are then not connected and the body is cracked.
+    length of the tets' edge 0-1 apart (``scipy.spatial.cKDTree.query_pairs``). A mesher
+    writes such duplicates where it failed to merge the nodes of two touching regions;
+    the elements on either side are then not connected and the body is cracked.
 
     Args:
         points: Node coordinates [m] ``shape=(n, 3)``, finite.
@@ -203,8 +208,8 @@ def find_coincident_nodes(points: np.ndarray, cells: np.ndarray,
     from scipy.spatial import cKDTree
 
     points = np.asarray(points, dtype=np.float64)
-    x = points[np.asarray(cells)[:, :4]]
-    edges = np.linalg.norm(x[:, [1, 2, 3, 2, 3, 3]] - x[:, [0, 0, 0, 1, 1, 2]], axis=2)
+    cells = np.asarray(cells)
+    edges = np.linalg.norm(points[cells[:, 1]] - points[cells[:, 0]], axis=1)
     tol = rtol * float(np.median(edges))
     if not tol > 0:
         return np.zeros((0, 2), dtype=np.int64)
