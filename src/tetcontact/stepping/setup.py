@@ -19,7 +19,6 @@ __all__ = [
     "build_driven",
     "rigid_translation_velocity",
     "check_restrains_rigid_motion",
-    "connected_parts",
 ]
 
 
@@ -200,37 +199,16 @@ def _lacks_rank6(x: np.ndarray, dofs: np.ndarray) -> bool:
     return bool(s.size < 6 or s[-1] <= 1e-9 * max(s[0], 1e-300) or dofs.size < 6)
 
 
-def connected_parts(n_points: int, cells: np.ndarray) -> tuple[int, np.ndarray]:
-    """Parts of a mesh that elements connect (``scipy.sparse.csgraph.connected_components``
-    on the graph joining each element's first node to its other nodes).
-
-    Args:
-        n_points: Number of nodes.
-        cells: Elements ``shape=(m, 4)`` or ``(m, 10)`` int.
-
-    Returns:
-        ``(count, label)``: the number of parts and each node's part ``shape=(n,)`` int64.
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    cells = np.asarray(cells, dtype=np.int64)
-    k = cells.shape[1] - 1
-    graph = coo_matrix((np.ones(cells.shape[0] * k, dtype=np.int8),
-                        (np.repeat(cells[:, 0], k), cells[:, 1:].ravel())),
-                       shape=(n_points, n_points))
-    count, label = connected_components(graph, directed=False)
-    return int(count), label.astype(np.int64)
-
-
 def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario: Scenario,
                                  cells: np.ndarray | None = None) -> None:
     """Refuse a source whose prescribed DOFs leave a rigid-body motion free.
 
     The six rigid-body modes restricted to the prescribed DOFs must have rank 6; otherwise
-    K restricted to the free DOFs is singular. With ``cells``, each part of the mesh that
-    elements connect (see ``connected_parts``) is checked on its own: a part without
-    enough prescribed DOFs floats even when the body as a whole is held.
+    K restricted to the free DOFs is singular. With ``cells``, each part that shared faces
+    hold together (``mesh.parts.face_connected_parts``) is checked on its own: a part is
+    held when its prescribed DOFs, plus the nodes it shares with parts already held (a
+    held part fixes them), stop its six modes. Parts that meet only at a node or along an
+    edge (a hinge) or not at all therefore each need enough restraint.
 
     Args:
         points: Node coordinates [m] ``shape=(n, 3)``.
@@ -239,36 +217,64 @@ def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario:
         cells: The source's elements ``shape=(m, 4|10)``; None checks the whole body only.
 
     Raises:
-        InputError: naming the part (its node count and a node near its centre) when the
-            mesh has several parts.
+        InputError: naming the free part (its node count and a node near its centre) when
+            the mesh has several parts.
     """
+    from collections import deque
+
+    from tetcontact.mesh.parts import face_connected_parts
+
     where = f"({scenario.path.name}, source.boundary)"
-    count, label = (1, None) if cells is None else connected_parts(len(points), cells)
-    if count == 1:
+    dofs = np.asarray(dofs, dtype=np.int64)
+    parts = None if cells is None else face_connected_parts(len(points), cells)
+    if parts is None or parts.count == 1:
         if _lacks_rank6(points - points.mean(axis=0), dofs):
             raise InputError(
                 "the source's prescribed motion leaves a rigid-body motion free (the system "
                 f"would be singular); prescribe more components or nodes {where}")
         return
-    assert label is not None
-    held = np.bincount(label[dofs // 3], minlength=count)
-    sizes = np.bincount(label, minlength=count)
-    # nodes and DOFs grouped by part, so each part is a slice
-    by_part = np.argsort(label, kind="stable")
-    node_start = np.concatenate(([0], np.cumsum(sizes)))
-    dofs = np.asarray(dofs)[np.argsort(label[dofs // 3], kind="stable")]
-    dof_start = np.concatenate(([0], np.cumsum(held)))
-    # parts with fewer than 6 prescribed DOFs fail without an SVD; the largest first
-    for part in np.lexsort((-sizes, held >= 6)):
-        nodes = by_part[node_start[part]:node_start[part + 1]]
-        centre = points[nodes].mean(axis=0)
-        mine = dofs[dof_start[part]:dof_start[part + 1]]
-        if held[part] >= 6 and not _lacks_rank6(points - centre, mine):
+    dof_nodes = dofs // 3
+    fixed = np.zeros(len(points), dtype=bool)  # nodes of parts already held
+    held = np.zeros(parts.count, dtype=bool)
+    # (node, part) incidence, for the parts that meet a held part at its nodes
+    inc_part = np.repeat(np.arange(parts.count), np.diff(parts.start))
+
+    def constraint_dofs(nodes: np.ndarray) -> np.ndarray:
+        inside = np.zeros(len(points), dtype=bool)
+        inside[nodes] = True
+        pinned = nodes[fixed[nodes]]
+        return np.concatenate([dofs[inside[dof_nodes]],
+                               (3 * pinned[:, None] + np.arange(3)).ravel()])
+
+    queue = deque(range(parts.count))
+    while queue:
+        part = queue.popleft()
+        if held[part]:
             continue
-        near = int(nodes[np.argmin(np.linalg.norm(points[nodes] - centre, axis=1))])
-        x = ", ".join(f"{c:.6g}" for c in points[near])
-        raise InputError(
-            f"the source mesh has {count} parts that no element connects, and the part of "
-            f"{nodes.size} nodes around node {near} at ({x}) m is not held: its prescribed "
-            "motion leaves a rigid-body motion free (the system would be singular); "
-            f"prescribe motion on every part or remove the loose ones {where}")
+        nodes = parts.part_nodes(part)
+        if _lacks_rank6(points - points[nodes].mean(axis=0), constraint_dofs(nodes)):
+            continue
+        held[part] = True
+        fixed[nodes] = True
+        hinges = nodes[parts.multiplicity[nodes] > 1]
+        if hinges.size:
+            meet = np.unique(inc_part[np.isin(parts.nodes, hinges)])
+            queue.extend(meet[~held[meet]].tolist())
+    if held.all():
+        return
+    sizes = np.diff(parts.start)
+    free = np.flatnonzero(~held)
+    part = int(free[np.argmax(sizes[free])])
+    nodes = parts.part_nodes(part)
+    centre = points[nodes].mean(axis=0)
+    near = int(nodes[np.argmin(np.linalg.norm(points[nodes] - centre, axis=1))])
+    x = ", ".join(f"{c:.6g}" for c in points[near])
+    shared = int((parts.multiplicity[nodes] > 1).sum())
+    how = (f"the source mesh has {parts.count} parts that no shared element face connects, "
+           f"and the part of {nodes.size} nodes around node {near} at ({x}) m "
+           + (f"is joined to the rest only through {shared} node(s) (no shared face: a hinge)"
+              " and " if shared else ""))
+    raise InputError(
+        f"{how}is not held: its prescribed motion leaves a rigid-body motion free (the "
+        f"system would be singular; {free.size} of {parts.count} parts are free); prescribe "
+        f"motion on every part or remove the loose ones {where}")
