@@ -49,8 +49,8 @@ SCENARIO = textwrap.dedent("""
 """)
 
 
-def _scenario(tmp_path: Path, x: float) -> Path:
-    points, cells, _ = _two_boxes()
+def _scenario(tmp_path: Path, x: float, mesh=None) -> Path:
+    points, cells = mesh if mesh is not None else _two_boxes()[:2]
     tags = {"gmsh:physical": [np.ones(len(cells), int)],
             "gmsh:geometrical": [np.ones(len(cells), int)]}
     meshio.write_points_cells(str(tmp_path / "parts.msh"), points, [("tetra", cells)],
@@ -167,12 +167,23 @@ def test_every_part_held_passes(tmp_path):
     check_restrains_rigid_motion(points, dofs, scenario, cells)
 
 
-def test_run_with_a_loose_part_exits_2(tmp_path, capsys):
-    # it used to run to `done` (SuperLU factored the singular system) with zero force
-    case = _scenario(tmp_path, 0.1099)
+@pytest.mark.parametrize("kind", ["apart", "node-hinge"])
+def test_run_with_a_loose_part_exits_2(tmp_path, capsys, kind):
+    # it used to run to `done` (SuperLU factored the singular system): zero force, and for
+    # the hinge a displacement field of garbage
+    if kind == "apart":
+        case, words = _scenario(tmp_path, 0.1099), "the part of 27 nodes"
+    else:
+        pa, ca = box_tets(2, **BOX_A)
+        pb, cb = box_tets(2, **HINGES["node"])
+        text = SCENARIO.format(x=0.0601).replace("normal = [1.0, 0.0, 0.0]",
+                                                 "normal = [-1.0, 0.0, 0.0]")
+        case = _scenario(tmp_path, 0.0601, _join(pa, ca, pb, cb))
+        case.write_text(text)
+        words = "only through 1 node(s) (no shared face: a hinge)"
     code = main(["run", str(case), "-o", str(tmp_path / "out"), "--quiet"])
     err = capsys.readouterr().err.strip()
     assert code == 2, err
     assert err.startswith("tetcontact: error: the source mesh has 2 parts") and "\n" not in err
-    assert "the part of 27 nodes" in err and err.endswith("(case.toml, source.boundary)")
+    assert words in err and err.endswith("(case.toml, source.boundary)")
     assert not (tmp_path / "out" / "history.csv").exists()
