@@ -238,3 +238,17 @@ def test_large_but_bounded_coordinates_read(tmp_path):
     path = tmp_path / "big.msh"
     path.write_text(_scaled_two_tets(1e99))
     assert read_msh(path).points.max() == 1e99
+
+
+def test_tet10_naming_a_corner_as_its_mid_edge_node_is_refused(tmp_path):
+    # corners are fine, so the volume check passed; the quadratic element is singular
+    from tetcontact.mesh.structured import add_midedge_nodes
+
+    points, cells = add_midedge_nodes(*box_tets(2))
+    cells = cells.copy()
+    cells[3, 6] = cells[3, 0]
+    gmsh_to_meshio = [0, 1, 2, 3, 4, 5, 6, 7, 9, 8]
+    path = _write(tmp_path / "mid.msh", points, [("tetra10", cells[:, gmsh_to_meshio])])
+    with pytest.raises(InputError, match=rf"^element 3 names node tag {cells[3, 0] + 1} twice "
+                                         r"\(1 such element\(s\) in all\).*mid.msh, element 3\)$"):
+        read_msh(path)

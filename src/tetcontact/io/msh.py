@@ -15,7 +15,12 @@ import numpy as np
 
 from tetcontact.errors import InputError
 from tetcontact.mesh.boundary import boundary_faces, orient_like_boundary
-from tetcontact.mesh.checks import find_coincident_nodes, find_repeated_cells, orient_and_check
+from tetcontact.mesh.checks import (
+    find_coincident_nodes,
+    find_repeated_cells,
+    find_repeated_nodes,
+    orient_and_check,
+)
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["read_msh", "MeshFileError"]
@@ -285,6 +290,12 @@ def _check_connectivity(points: np.ndarray, cells: np.ndarray, label: np.ndarray
     ``points`` and ``cells`` are renumbered to the used nodes; ``label`` gives each used
     node's name in the file: its tag (``tagged``) or its index in file order from 0.
     """
+    name = "node tag" if tagged else "node"
+    twice = find_repeated_nodes(cells)
+    if twice.size:
+        e, node = (int(v) for v in twice[0])
+        raise MeshFileError(f"element {e} names {name} {int(label[node])} twice "
+                            f"({len(twice)} such element(s) in all)", path, f"element {e}")
     repeated = find_repeated_cells(cells)
     if repeated.size:
         first, again = (int(v) for v in repeated[0])
@@ -296,7 +307,6 @@ def _check_connectivity(points: np.ndarray, cells: np.ndarray, label: np.ndarray
     if pairs.size:
         i, j = (int(v) for v in pairs[0])
         a, b = int(label[i]), int(label[j])
-        name = "node tag" if tagged else "node"
         names = f"nodes with tags {a} and {b}" if tagged else f"nodes {a} and {b} (from 0)"
         x = ", ".join(f"{c:.6g}" for c in points[i])
         raise MeshFileError(

@@ -15,6 +15,7 @@ __all__ = [
     "MAX_FILE_COORDINATE",
     "MIN_FILE_EXTENT",
     "find_repeated_cells",
+    "find_repeated_nodes",
     "find_coincident_nodes",
 ]
 
@@ -161,6 +162,22 @@ def tet_quality(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
         q = 3.0 * r_in / r_circ
     q = np.where(vol > 0, q, 0.0)
     return np.clip(np.nan_to_num(q, nan=0.0), 0.0, 1.0)
+
+
+def find_repeated_nodes(cells: np.ndarray) -> np.ndarray:
+    """Elements that name one node twice (e.g. a tet10 mid-edge node that is a corner).
+
+    Args:
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int.
+
+    Returns:
+        ``shape=(r, 2)`` int64 rows ``(element, node)``, one per such element, sorted.
+    """
+    ranked = np.sort(np.asarray(cells, dtype=np.int64), axis=1)
+    twice = ranked[:, 1:] == ranked[:, :-1]
+    bad = np.flatnonzero(twice.any(axis=1))
+    node = ranked[bad, np.argmax(twice[bad], axis=1) + 1]
+    return np.column_stack([bad, node]).astype(np.int64)
 
 
 def find_repeated_cells(cells: np.ndarray) -> np.ndarray:
