@@ -252,3 +252,27 @@ def test_tet10_naming_a_corner_as_its_mid_edge_node_is_refused(tmp_path):
     with pytest.raises(InputError, match=rf"^element 3 names node tag {cells[3, 0] + 1} twice "
                                          r"\(1 such element\(s\) in all\).*mid.msh, element 3\)$"):
         read_msh(path)
+
+
+def test_tet10_neighbours_with_different_mid_edge_nodes_are_refused(tmp_path):
+    # each tet with its own mid-edge nodes (moved a little off the midpoint so that they
+    # are not coincident): the quadratic fields are not continuous across the edges
+    from tetcontact.mesh.checks import find_split_mid_edges
+    from tetcontact.mesh.structured import add_midedge_nodes
+
+    points, cells = add_midedge_nodes(*box_tets(1))
+    assert find_split_mid_edges(cells).size == 0  # a conforming tet10 mesh
+    n = len(points)
+    own = n + np.arange(cells.shape[0] * 6).reshape(-1, 6)
+    copies = points[cells[:, 4:]].reshape(-1, 3) + 1e-3 * np.arange(own.size)[:, None] / own.size
+    split = cells.copy()
+    split[:, 4:] = own
+    points = np.concatenate([points, copies])
+    rows = find_split_mid_edges(split)
+    assert rows.shape[0] > 0 and (rows[:, 0] != rows[:, 1]).all()
+    gmsh_to_meshio = [0, 1, 2, 3, 4, 5, 6, 7, 9, 8]
+    path = _write(tmp_path / "split.msh", points, [("tetra10", split[:, gmsh_to_meshio])])
+    e, f, a, b = rows[0]
+    with pytest.raises(InputError, match=rf"^elements {e} and {f} share the edge from node tag "
+                                         rf"{a + 1} to {b + 1} but give it different mid-edge"):
+        read_msh(path)

@@ -19,6 +19,7 @@ from tetcontact.mesh.checks import (
     find_coincident_nodes,
     find_repeated_cells,
     find_repeated_nodes,
+    find_split_mid_edges,
     orient_and_check,
 )
 from tetcontact.mesh.tetmesh import TetMesh
@@ -296,6 +297,13 @@ def _check_connectivity(points: np.ndarray, cells: np.ndarray, label: np.ndarray
         e, node = (int(v) for v in twice[0])
         raise MeshFileError(f"element {e} names {name} {int(label[node])} twice "
                             f"({len(twice)} such element(s) in all)", path, f"element {e}")
+    split = find_split_mid_edges(cells)
+    if split.size:
+        e, f, a, b = (int(v) for v in split[0])
+        raise MeshFileError(f"elements {e} and {f} share the edge from {name} {int(label[a])} "
+                            f"to {int(label[b])} but give it different mid-edge nodes "
+                            f"({len(split)} such edge(s)); the elements are not connected "
+                            "along it: use one mid-edge node per edge", path, f"element {e}")
     repeated = find_repeated_cells(cells)
     if repeated.size:
         first, again = (int(v) for v in repeated[0])

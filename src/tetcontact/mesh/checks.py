@@ -16,6 +16,7 @@ __all__ = [
     "MIN_FILE_EXTENT",
     "find_repeated_cells",
     "find_repeated_nodes",
+    "find_split_mid_edges",
     "find_coincident_nodes",
 ]
 
@@ -178,6 +179,43 @@ def find_repeated_nodes(cells: np.ndarray) -> np.ndarray:
     bad = np.flatnonzero(twice.any(axis=1))
     node = ranked[bad, np.argmax(twice[bad], axis=1) + 1]
     return np.column_stack([bad, node]).astype(np.int64)
+
+
+#: Corner pairs of the six edges of a tet10, in the order of its mid-edge nodes 4..9.
+_TET10_EDGES = np.array([[0, 1], [1, 2], [2, 0], [0, 3], [2, 3], [1, 3]])
+
+
+def find_split_mid_edges(cells: np.ndarray) -> np.ndarray:
+    """Tet10 elements that give one corner edge different mid-edge nodes.
+
+    Two tets that share an edge must share its mid-edge node, else the quadratic fields
+    are not continuous along it (the elements meet only at the corners there).
+
+    Args:
+        cells: Tetrahedra ``shape=(m, 10)`` int (Gmsh order); tet4 gives no rows.
+
+    Returns:
+        ``shape=(r, 4)`` int64 rows ``(element, other element, corner a, corner b)``, one
+        per edge that is split, ordered by edge.
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    if cells.shape[1] != 10:
+        return np.zeros((0, 4), dtype=np.int64)
+    a, b = cells[:, _TET10_EDGES[:, 0]].ravel(), cells[:, _TET10_EDGES[:, 1]].ravel()
+    ends = np.column_stack([np.minimum(a, b), np.maximum(a, b)])
+    mid = cells[:, 4:].reshape(-1)
+    n = int(cells.max(initial=0)) + 1
+    key = ends[:, 0] * n + ends[:, 1] if n < 3_000_000_000 else None
+    order = (np.lexsort((mid, key)) if key is not None
+             else np.lexsort((mid, ends[:, 1], ends[:, 0])))
+    e, m = ends[order], mid[order]
+    same_edge = (key[order][1:] == key[order][:-1]) if key is not None else \
+        (e[1:] == e[:-1]).all(axis=1)
+    split = np.flatnonzero(same_edge & (m[1:] != m[:-1]))
+    first, second = order[split] // 6, order[split + 1] // 6
+    rows = np.column_stack([first, second, e[split, 0], e[split, 1]])
+    _, keep = np.unique(rows[:, 2:], axis=0, return_index=True)
+    return rows[np.sort(keep)].astype(np.int64)
 
 
 def find_repeated_cells(cells: np.ndarray) -> np.ndarray:
