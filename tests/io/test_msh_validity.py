@@ -276,3 +276,61 @@ def test_tet10_neighbours_with_different_mid_edge_nodes_are_refused(tmp_path):
     with pytest.raises(InputError, match=rf"^elements {e} and {f} share the edge from node tag "
                                          rf"{a + 1} to {b + 1} but give it different mid-edge"):
         read_msh(path)
+
+
+def test_huge_node_tag_is_refused_before_meshio_allocates_for_it(tmp_path):
+    # meshio builds a look-up table as long as the largest node tag (4 bytes per entry in
+    # 2.2): a corrupted tag of 5e8 took seconds and gigabytes
+    path = tmp_path / "huge.msh"
+    path.write_text(TWO_TETS.replace("6 5 5 5", "100000000 5 5 5"))
+    with pytest.raises(InputError, match=r"^node tags go up to 100000000 for 6 nodes; .*"
+                                         r"huge.msh, node tag 100000000\)$"):
+        read_msh(path)
+
+
+def test_sparse_node_tags_are_read(tmp_path):
+    # tags need not be 1..n: multiply every tag by 1000 (nodes and elements alike)
+    lines = TWO_TETS.split("\n")
+    nodes, elems = lines.index("$Nodes"), lines.index("$Elements")
+    for i in range(nodes + 2, lines.index("$EndNodes")):
+        tag, *x = lines[i].split()
+        lines[i] = " ".join([str(int(tag) * 1000), *x])
+    for i in range(elems + 2, lines.index("$EndElements")):
+        v = lines[i].split()
+        ntags = int(v[2])
+        lines[i] = " ".join(v[: 3 + ntags] + [str(int(t) * 1000) for t in v[3 + ntags:]])
+    path = tmp_path / "sparse.msh"
+    path.write_text("\n".join(lines))
+    mesh = read_msh(path)
+    reference = read_msh(_write_text_file(tmp_path / "plain.msh", TWO_TETS))
+    assert np.array_equal(mesh.points, reference.points)
+    assert np.array_equal(mesh.cells, reference.cells)
+
+
+def _write_text_file(path, text):
+    path.write_text(text)
+    return path
+
+
+def test_node_tag_zero_in_nodes_is_refused(tmp_path):
+    path = tmp_path / "zero.msh"
+    path.write_text(TWO_TETS.replace("6 5 5 5", "0 5 5 5"))
+    with pytest.raises(InputError, match=r"^node tag 0 in \$Nodes is not a positive integer"):
+        read_msh(path)
+
+
+@pytest.mark.parametrize("section", ["$Nodes", "$Elements"])
+def test_negative_block_count_ends_with_an_error(tmp_path, section):
+    # a negative count in a 4.1 ASCII block header left the tag walk in place, for as many
+    # blocks as the (possibly corrupted) header claims
+    from tetcontact.mesh.generate import generate_box, write_msh
+
+    path = tmp_path / "neg.msh"
+    write_msh(generate_box(size=0.6), path, version="4.1", binary=False)
+    lines = path.read_text().split("\n")
+    header = lines.index(section) + 2  # the first block's header
+    fields = lines[header].split()
+    lines[header] = " ".join([*fields[:3], "-1"])
+    path.write_text("\n".join(lines))
+    with pytest.raises(InputError, match="neg.msh"):
+        read_msh(path)

@@ -42,6 +42,11 @@ class MeshFileError(InputError):
         return InputError(f"{self.what} ({display or self.file}{where}; named by "
                           f"{scenario_name}, {key})")
 
+#: Node tags may be sparse, up to MAX_TAG_RATIO * n + MAX_TAG_SLACK (meshio allocates a
+#: look-up table as long as the largest tag).
+MAX_TAG_RATIO = 100
+MAX_TAG_SLACK = 10**7
+
 _TOPO_DIM = {
     "vertex": 0,
     "line": 1,
@@ -121,13 +126,13 @@ def read_msh(path) -> TetMesh:
     path = Path(path)
     if not path.is_file():
         raise MeshFileError("mesh file does not exist", path)
+    # the tags as written, before meshio: it would map bad tags to other nodes, and a huge
+    # tag makes it allocate a look-up table of that many entries
+    node_tags = _check_node_references(path, strict=False)
+    raw = _read_raw(path)
     try:
-        raw = _read_raw(path)
-    except MeshFileError:
-        _check_node_references(path, strict=False)  # a clearer message when it applies
-        raise
-    try:
-        node_tags = _check_node_references(path, strict=True)
+        if node_tags is None:  # meshio read what the walk could not: say why
+            node_tags = _check_node_references(path, strict=True)
         return _to_tetmesh(raw, path, node_tags)
     except InputError:
         raise
@@ -246,6 +251,13 @@ def _check_node_references(path: Path, strict: bool) -> np.ndarray | None:
             raise
         return None
     node_tags = np.sort(tags.node_tags)
+    if node_tags.size and node_tags[0] < 1:
+        raise MeshFileError(f"node tag {int(node_tags[0])} in $Nodes is not a positive "
+                            "integer", path, f"node tag {int(node_tags[0])}")
+    if node_tags.size and node_tags[-1] > MAX_TAG_RATIO * node_tags.size + MAX_TAG_SLACK:
+        raise MeshFileError(f"node tags go up to {int(node_tags[-1])} for {node_tags.size} "
+                            f"nodes; reading needs a table of that many entries: renumber the "
+                            "nodes 1 to n", path, f"node tag {int(node_tags[-1])}")
     twice = node_tags[1:][node_tags[1:] == node_tags[:-1]]
     if twice.size:
         raise MeshFileError(f"node tag {int(twice[0])} is defined twice in $Nodes "

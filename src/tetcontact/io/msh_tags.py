@@ -101,7 +101,8 @@ def _nodes22_ascii(f: BinaryIO) -> np.ndarray:
 
 
 def _elements22_ascii(f: BinaryIO) -> list[RawElementBlock]:
-    """``id type ntags tag... node...`` per line; the line's token count gives the nodes."""
+    """``id type ntags tag... node...`` per line; the nodes are the line's last tokens (as
+    meshio reads them), as many as the type has."""
     lines = _ascii_lines(f, "Elements")
     m = int(lines[0])
     if m == 0:
@@ -115,16 +116,15 @@ def _elements22_ascii(f: BinaryIO) -> list[RawElementBlock]:
     per_line = per_line[per_line > 0][:m]
     tokens = np.array(body.split()[: int(per_line.sum())], dtype=np.int64)
     offset = np.concatenate(([0], np.cumsum(per_line)[:-1]))
-    kind, ntags = tokens[offset + 1], tokens[offset + 2]
-    first = offset + 3 + ntags
-    count = per_line - 3 - ntags
+    kind = tokens[offset + 1]
+    end = offset + per_line
     runs = np.flatnonzero(np.diff(kind)) + 1
     blocks = []
     for lo, hi in zip(np.r_[0, runs], np.r_[runs, kind.size], strict=True):
-        nn = int(count[lo])
-        if (count[lo:hi] != nn).any():
-            raise ValueError(f"elements of type {int(kind[lo])} with different node counts")
-        rows = first[lo:hi, None] + np.arange(nn)
+        nn = _nodes_per_element(int(kind[lo]))
+        if (per_line[lo:hi] < 3 + nn).any():
+            raise ValueError(f"an element of type {int(kind[lo])} with too few nodes")
+        rows = end[lo:hi, None] - nn + np.arange(nn)
         blocks.append(RawElementBlock(int(kind[lo]), tokens[offset[lo:hi]], tokens[rows]))
     return blocks
 
@@ -150,8 +150,8 @@ def _nodes41(f: BinaryIO, binary: bool, size_t: np.dtype) -> np.ndarray:
         n_blocks, pos, tags = int(tokens[0]), 4, []
         for _ in range(n_blocks):
             parametric, k = int(tokens[pos + 2]), int(tokens[pos + 3])
-            if parametric:
-                raise ValueError("parametric nodes")
+            if parametric or k < 0:
+                raise ValueError("parametric nodes or a negative count")
             tags.append(np.array(tokens[pos + 4: pos + 4 + k], dtype=np.int64))
             pos += 4 + 4 * k  # header, k tags, 3 k coordinates
         return np.concatenate(tags) if tags else np.zeros(0, dtype=np.int64)
@@ -177,6 +177,8 @@ def _elements41(f: BinaryIO, binary: bool, size_t: np.dtype) -> list[RawElementB
             if pos + 4 > tokens.size:
                 raise ValueError("element blocks run past $EndElements")
             kind, k = int(tokens[pos + 2]), int(tokens[pos + 3])
+            if k < 0:
+                raise ValueError("a negative element count")
             nn = _nodes_per_element(kind)
             data = tokens[pos + 4: pos + 4 + k * (1 + nn)].reshape(k, 1 + nn)
             blocks.append(RawElementBlock(kind, data[:, 0], data[:, 1:]))
