@@ -334,3 +334,28 @@ def test_negative_block_count_ends_with_an_error(tmp_path, section):
     path.write_text("\n".join(lines))
     with pytest.raises(InputError, match="neg.msh"):
         read_msh(path)
+
+
+def test_corrupt_binary_block_count_is_refused_before_meshio(tmp_path, monkeypatch):
+    # a byte flip made a 4.1 block claim 3.4e9 elements: meshio allocated 25 GiB for its
+    # cell sets and took 28 s before failing
+    import struct
+
+    import meshio.gmsh
+
+    from tetcontact.mesh.generate import generate_box, write_msh
+
+    path = tmp_path / "flip.msh"
+    write_msh(generate_box(size=0.6), path, version="4.1", binary=True)
+    data = bytearray(path.read_bytes())
+    at = data.index(b"$Elements\n") + len(b"$Elements\n") + 4 * 8 + 3 * 4
+    data[at: at + 8] = struct.pack("<Q", 3_422_552_120)
+    path.write_bytes(bytes(data))
+
+    def meshio_must_not_read(*args, **kwargs):
+        raise AssertionError("meshio was asked to read a file with a corrupt block count")
+
+    monkeypatch.setattr(meshio.gmsh, "read", meshio_must_not_read)
+    with pytest.raises(InputError, match=r"truncated/corrupt: a block of \d+ values runs past "
+                                         r"the end of the file \(.*flip.msh\)$"):
+        read_msh(path)

@@ -1,6 +1,9 @@
 """Reading Gmsh .msh files (2.2 and 4.1, ASCII and binary) into a TetMesh via meshio.
 
 Gmsh itself is never imported here, so reading works without Gmsh's system libraries.
+A file is refused, never repaired, unless it describes one valid tet mesh: node tags as
+written (``msh_tags``), no repeated tets or nodes within a tet, no coincident nodes, no
+3-D cells other than tets (docs/reliability.md, "Mesh validity").
 """
 
 from __future__ import annotations
@@ -242,10 +245,13 @@ def _check_node_references(path: Path, strict: bool) -> np.ndarray | None:
     Returns:
         The node tags of ``$Nodes`` in file order (meshio's point order) ``shape=(n,)``.
     """
-    from tetcontact.io.msh_tags import TET_TYPES, read_raw_tags
+    from tetcontact.io.msh_tags import TET_TYPES, Truncated, read_raw_tags
 
     try:
         tags = read_raw_tags(path)
+    except Truncated as exc:  # before meshio tries to allocate the declared size
+        raise MeshFileError(f"not a valid Gmsh .msh file, or truncated/corrupt: {exc}",
+                            path) from None
     except Exception:  # noqa: BLE001 - any failure to walk the file
         if strict:
             raise

@@ -19,10 +19,15 @@ from typing import BinaryIO, NamedTuple
 
 import numpy as np
 
-__all__ = ["RawElementBlock", "RawTags", "read_raw_tags", "TET_TYPES"]
+__all__ = ["RawElementBlock", "RawTags", "Truncated", "read_raw_tags", "TET_TYPES"]
 
 #: Gmsh element type numbers of the 4- and 10-node tetrahedra.
 TET_TYPES = (4, 11)
+
+
+class Truncated(ValueError):
+    """A block's declared size runs past the end of its section or of the file: the file
+    is truncated or corrupt (a valid file never does this)."""
 
 
 class RawElementBlock(NamedTuple):
@@ -60,7 +65,7 @@ def _fromfile(f: BinaryIO, dtype, count: int) -> np.ndarray:
     dtype = np.dtype(dtype)
     left = os.fstat(f.fileno()).st_size - f.tell()
     if count < 0 or count * dtype.itemsize > left:
-        raise ValueError(f"a block of {count} values runs past the end of the file")
+        raise Truncated(f"a block of {count} values runs past the end of the file")
     return np.fromfile(f, dtype, count)
 
 
@@ -152,6 +157,8 @@ def _nodes41(f: BinaryIO, binary: bool, size_t: np.dtype) -> np.ndarray:
             parametric, k = int(tokens[pos + 2]), int(tokens[pos + 3])
             if parametric or k < 0:
                 raise ValueError("parametric nodes or a negative count")
+            if pos + 4 + 4 * k > len(tokens):
+                raise Truncated(f"a block of {k} nodes runs past $EndNodes")
             tags.append(np.array(tokens[pos + 4: pos + 4 + k], dtype=np.int64))
             pos += 4 + 4 * k  # header, k tags, 3 k coordinates
         return np.concatenate(tags) if tags else np.zeros(0, dtype=np.int64)
@@ -180,6 +187,8 @@ def _elements41(f: BinaryIO, binary: bool, size_t: np.dtype) -> list[RawElementB
             if k < 0:
                 raise ValueError("a negative element count")
             nn = _nodes_per_element(kind)
+            if pos + 4 + k * (1 + nn) > tokens.size:
+                raise Truncated(f"a block of {k} elements runs past $EndElements")
             data = tokens[pos + 4: pos + 4 + k * (1 + nn)].reshape(k, 1 + nn)
             blocks.append(RawElementBlock(kind, data[:, 0], data[:, 1:]))
             pos += 4 + k * (1 + nn)
