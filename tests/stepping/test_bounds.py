@@ -130,3 +130,51 @@ def test_prescribed_travel_beyond_bounds_is_refused(tmp_path, box, kw, key, word
 
 def test_prescribed_travel_within_bounds_passes(tmp_path, box):
     check_motion_bounds(box.points, _scenario(tmp_path, steps=10**6, vx=-0.05))
+
+
+FAR_TETS = """$MeshFormat
+2.2 0 8
+$EndMeshFormat
+$Nodes
+5
+1 10000000.0 0 0
+2 10000001.0 0 0
+3 10000000.0 1 0
+4 10000000.0 0 1
+5 10000001.0 1 1
+$EndNodes
+$Elements
+2
+1 4 2 7 1 1 2 3 4
+2 4 2 7 1 2 3 4 5
+$EndElements
+"""
+
+
+def _far_file(tmp_path: Path) -> Path:
+    """Two unit tets 1e7 m out along x (ten million body sizes)."""
+    path = tmp_path / "far.msh"
+    path.write_text(FAR_TETS)
+    return path
+
+
+def test_far_mesh_file_translated_back_is_accepted(tmp_path):
+    from tetcontact.scenario import MeshSpec
+    from tetcontact.stepping.setup import build_mesh
+
+    spec = MeshSpec(file=_far_file(tmp_path), translate=(-1e7, 0.0, 0.0))
+    mesh = build_mesh(spec, 1, "target.mesh", "case.toml")
+    assert np.abs(mesh.points).max() <= 1.0 + 1e-9
+
+
+def test_far_mesh_file_left_far_names_the_file_key(tmp_path):
+    from tetcontact.scenario import MeshSpec
+    from tetcontact.stepping.setup import build_mesh
+
+    with pytest.raises(InputError, match=r"^the mesh file puts the body 1e\+07 m from the "
+                                         r"origin.*\(case.toml, target.mesh.file\)$"):
+        build_mesh(MeshSpec(file=_far_file(tmp_path)), 1, "target.mesh", "case.toml")
+    with pytest.raises(InputError, match=r"^the rotation by 90 degrees puts the body .*"
+                                         r"\(case.toml, target.mesh.rotate\)$"):
+        build_mesh(MeshSpec(file=_far_file(tmp_path), rotate_axis=(0.0, 0.0, 1.0),
+                            rotate_angle=90.0), 1, "target.mesh", "case.toml")

@@ -37,17 +37,19 @@ def body_size(points: np.ndarray) -> float:
         return float(np.max(np.ptp(points, axis=0)))
 
 
-def check_placement(mesh: TetMesh, what: str, where: str) -> None:
+def check_placement(mesh: TetMesh, what: str, where: str, reach: bool = True) -> None:
     """Refuse a placed mesh whose size or distance from the origin is out of bounds.
 
     Args:
         mesh: The mesh after the placement step ``what`` (e.g. ``"scaling by 1e+308"``).
         what: The step, for the message.
         where: ``"(<scenario file>, <key>)"`` naming the key of that step.
+        reach: Also check the distance from the origin (the final placement only: a body
+            far away in its file may be translated back).
 
     Raises:
         InputError: non-finite coordinates, a size outside [MIN_BODY_SIZE, MAX_BODY_SIZE]
-            or a coordinate beyond MAX_REACH sizes from the origin.
+            or (``reach``) a coordinate beyond MAX_REACH sizes from the origin.
     """
     x = mesh.points
     if not np.isfinite(x).all():
@@ -56,10 +58,12 @@ def check_placement(mesh: TetMesh, what: str, where: str) -> None:
     if not MIN_BODY_SIZE <= size <= MAX_BODY_SIZE:
         raise InputError(f"{what} makes the body {size:.3g} m across, outside the supported "
                          f"{MIN_BODY_SIZE:g} to {MAX_BODY_SIZE:g} m {where}")
-    reach = float(np.max(np.abs(x)))
-    if reach > MAX_REACH * size:
+    if not reach:
+        return
+    far = float(np.max(np.abs(x)))
+    if far > MAX_REACH * size:
         raise InputError(
-            f"{what} puts the body {reach:.6g} m from the origin, more than {MAX_REACH:g} "
+            f"{what} puts the body {far:.6g} m from the origin, more than {MAX_REACH:g} "
             f"times its size ({size:.6g} m): float64 coordinates would no longer resolve its "
             f"elements; place the bodies nearer the origin {where}")
 

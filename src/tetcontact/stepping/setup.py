@@ -65,9 +65,8 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
                              f"TETCONTACT_CACHE to a writable folder ({scenario_name}, {key})"
                              ) from None
     mesh = to_order(mesh, order)
-    check_placement(mesh, "the mesh file" if spec.file is not None else "the generated mesh",
-                    f"({scenario_name}, {key}{'.file' if spec.file is not None else ''})")
-    steps = []
+    steps = [("the mesh file" if spec.file is not None else "the generated mesh",
+              "file" if spec.file is not None else "", lambda m: m)]
     if spec.scale is not None:
         steps.append((f"scaling by {spec.scale:g}", "scale",
                       lambda m: transform.scale(m, spec.scale)))
@@ -77,13 +76,15 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
     if spec.translate is not None:
         steps.append((f"the translation by {list(spec.translate)} m", "translate",
                       lambda m: transform.translate(m, spec.translate)))
-    for what, name, step in steps:
-        where = f"({scenario_name}, {key}.{name})"
+    # each step's size is checked (the message names the step that broke it); the
+    # distance from the origin only once placed (a far file may be translated back)
+    for i, (what, name, step) in enumerate(steps):
+        where = f"({scenario_name}, {key}{'.' + name if name else ''})"
         try:
             mesh = step(mesh)
         except InputError as exc:
             raise InputError(f"{exc} {where}") from None
-        check_placement(mesh, what, where)
+        check_placement(mesh, what, where, reach=i == len(steps) - 1)
     return mesh
 
 
