@@ -178,3 +178,19 @@ def test_far_mesh_file_left_far_names_the_file_key(tmp_path):
                                          r"\(case.toml, target.mesh.rotate\)$"):
         build_mesh(MeshSpec(file=_far_file(tmp_path), rotate_axis=(0.0, 0.0, 1.0),
                             rotate_angle=90.0), 1, "target.mesh", "case.toml")
+
+
+@pytest.mark.parametrize(("point", "expected"), [((1.7e308, 0.0, 0.0), 0),
+                                                 ((-1.7e308, 1.7e308, 0.0), 64)])
+def test_halfspace_point_far_away_selects_a_whole_side(box, recwarn, point, expected):
+    # (x - point) . n overflows to +-inf for such points: still on one side, never NaN
+    sel = Selection(halfspace=(point, (0.6, -0.8, 0.0)))
+    if expected == 0:
+        with pytest.raises(InputError, match="the selection matches no node"):
+            select_nodes(box, np.arange(box.n_points), sel, "source.boundary[0].select",
+                         "case.toml")
+    else:
+        got = select_nodes(box, np.arange(box.n_points), sel, "source.boundary[0].select",
+                           "case.toml")
+        assert got.size == expected
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
