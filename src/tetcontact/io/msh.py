@@ -1,6 +1,9 @@
 """Reading Gmsh .msh files (2.2 and 4.1, ASCII and binary) into a TetMesh via meshio.
 
 Gmsh itself is never imported here, so reading works without Gmsh's system libraries.
+A file is refused, never repaired, unless it describes one valid tet mesh: node tags as
+written (``msh_tags``), no repeated tets or nodes within a tet, no coincident nodes, no
+3-D cells other than tets (docs/reliability.md, "Mesh validity").
 """
 
 from __future__ import annotations
@@ -15,7 +18,13 @@ import numpy as np
 
 from tetcontact.errors import InputError
 from tetcontact.mesh.boundary import boundary_faces, orient_like_boundary
-from tetcontact.mesh.checks import orient_and_check
+from tetcontact.mesh.checks import (
+    find_coincident_nodes,
+    find_repeated_cells,
+    find_repeated_nodes,
+    find_split_mid_edges,
+    orient_and_check,
+)
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["read_msh", "MeshFileError"]
@@ -35,6 +44,11 @@ class MeshFileError(InputError):
         where = f", {self.where}" if self.where else ""
         return InputError(f"{self.what} ({display or self.file}{where}; named by "
                           f"{scenario_name}, {key})")
+
+#: Node tags may be sparse, up to MAX_TAG_RATIO * n + MAX_TAG_SLACK (meshio allocates a
+#: look-up table as long as the largest tag).
+MAX_TAG_RATIO = 100
+MAX_TAG_SLACK = 10**7
 
 _TOPO_DIM = {
     "vertex": 0,
@@ -107,14 +121,22 @@ def read_msh(path) -> TetMesh:
 
     Raises:
         InputError: missing/unreadable/corrupt file, no tetrahedra, mixed tet4/tet10,
-            non-finite coordinates or degenerate tets (one line naming the file).
+            3-D cells other than tetrahedra, an element naming a node tag that ``$Nodes``
+            does not define (or a node tag defined twice), repeated tets, coincident nodes,
+            non-finite coordinates or degenerate tets (one line naming the file and the
+            element or node).
     """
     path = Path(path)
     if not path.is_file():
         raise MeshFileError("mesh file does not exist", path)
+    # the tags as written, before meshio: it would map bad tags to other nodes, and a huge
+    # tag makes it allocate a look-up table of that many entries
+    node_tags = _check_node_references(path, strict=False)
     raw = _read_raw(path)
     try:
-        return _to_tetmesh(raw, path)
+        if node_tags is None:  # meshio read what the walk could not: say why
+            node_tags = _check_node_references(path, strict=True)
+        return _to_tetmesh(raw, path, node_tags)
     except InputError:
         raise
     except Exception as exc:  # noqa: BLE001 - meshio accepted data that make no sense
@@ -123,7 +145,7 @@ def read_msh(path) -> TetMesh:
                             path) from None
 
 
-def _to_tetmesh(raw, path: Path) -> TetMesh:
+def _to_tetmesh(raw, path: Path, node_tags: np.ndarray | None = None) -> TetMesh:
     points = np.asarray(raw.points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] not in (2, 3):
         raise MeshFileError("no usable node coordinates", path)
@@ -131,6 +153,16 @@ def _to_tetmesh(raw, path: Path) -> TetMesh:
         points = np.column_stack([points, np.zeros(len(points))])
     names = _physical_names(raw.field_data)
     physical = raw.cell_data.get("gmsh:physical")
+
+    others: dict[str, int] = {}
+    for block in raw.cells:
+        if block.dim == 3 and block.type not in ("tetra", "tetra10"):
+            others[block.type] = others.get(block.type, 0) + len(block.data)
+    if others:
+        listed = ", ".join(f"{n} {kind}" for kind, n in others.items())
+        raise MeshFileError(f"the mesh has 3-D cells other than tetrahedra ({listed}); only "
+                            "tetrahedra (tetra, tetra10) are supported: convert or remove them",
+                            path)
 
     tet_blocks = []
     grouped: list[tuple[int, int, str, np.ndarray]] = []  # (dim, tag, type, connectivity)
@@ -166,6 +198,10 @@ def _to_tetmesh(raw, path: Path) -> TetMesh:
         text = str(exc)
         element = text.split(" ")[1] if text.startswith("element ") else ""
         raise MeshFileError(text, path, f"element {element}" if element else "") from None
+    if node_tags is None or len(node_tags) != len(index):
+        node_tags = None
+    _check_connectivity(points, cells, used if node_tags is None else node_tags[used], path,
+                        tagged=node_tags is not None)
 
     node_groups: dict[str, list[np.ndarray]] = {}
     face_groups: dict[str, list[np.ndarray]] = {}
@@ -197,3 +233,110 @@ def _unique_nodes(nodes: np.ndarray, n: int) -> np.ndarray:
     mark = np.zeros(n, dtype=bool)
     mark[nodes.ravel()] = True
     return np.flatnonzero(mark)
+
+
+def _check_node_references(path: Path, strict: bool) -> np.ndarray | None:
+    """Refuse an element that names a node tag ``$Nodes`` does not define, or a node tag
+    defined twice (meshio would silently use another node for either).
+
+    With ``strict=False`` (the file did not read) a file whose structure cannot be walked
+    is left to the caller's message (returns None).
+
+    Returns:
+        The node tags of ``$Nodes`` in file order (meshio's point order) ``shape=(n,)``.
+    """
+    from tetcontact.io.msh_tags import TET_TYPES, Truncated, read_raw_tags
+
+    try:
+        tags = read_raw_tags(path)
+    except Truncated as exc:  # before meshio tries to allocate the declared size
+        raise MeshFileError(f"not a valid Gmsh .msh file, or truncated/corrupt: {exc}",
+                            path) from None
+    except Exception:  # noqa: BLE001 - any failure to walk the file
+        if strict:
+            raise
+        return None
+    node_tags = np.sort(tags.node_tags)
+    if node_tags.size and node_tags[0] < 1:
+        raise MeshFileError(f"node tag {int(node_tags[0])} in $Nodes is not a positive "
+                            "integer", path, f"node tag {int(node_tags[0])}")
+    if node_tags.size and node_tags[-1] > MAX_TAG_RATIO * node_tags.size + MAX_TAG_SLACK:
+        raise MeshFileError(f"node tags go up to {int(node_tags[-1])} for {node_tags.size} "
+                            f"nodes; reading needs a table of that many entries: renumber the "
+                            "nodes 1 to n", path, f"node tag {int(node_tags[-1])}")
+    twice = node_tags[1:][node_tags[1:] == node_tags[:-1]]
+    if twice.size:
+        raise MeshFileError(f"node tag {int(twice[0])} is defined twice in $Nodes "
+                            f"({np.unique(twice).size} tag(s) in all)", path,
+                            f"node tag {int(twice[0])}")
+    top = int(node_tags[-1]) if node_tags.size else 0
+    defined = np.zeros(top + 1, dtype=bool) if 0 <= top <= 10 * node_tags.size + 1000 else None
+    if defined is not None:
+        defined[node_tags[node_tags >= 0]] = True
+    tet, first, count = 0, None, 0
+    for block in tags.blocks:
+        if defined is not None:  # dense tags (Gmsh writes 1..n): a table look-up
+            t = block.node_tags
+            inside = (t >= 0) & (t <= top)
+            known = inside & defined[np.where(inside, t, 0)]
+        else:
+            pos = np.searchsorted(node_tags, block.node_tags).clip(0, max(node_tags.size - 1, 0))
+            known = (node_tags[pos] == block.node_tags) if node_tags.size else \
+                np.zeros(block.node_tags.shape, dtype=bool)
+        bad = ~known.all(axis=1)
+        count += int(bad.sum())
+        if first is None and bad.any():
+            row = int(np.argmax(bad))
+            first = (block, row, tet + row, int(block.node_tags[row][~known[row]][0]))
+        if block.gmsh_type in TET_TYPES:
+            tet += block.node_tags.shape[0]
+    if first is not None:
+        block, row, tet_index, node = first
+        if block.gmsh_type in TET_TYPES:
+            what = where = f"element {tet_index}"
+        else:
+            where = f"element tag {int(block.element_tags[row])}"
+            what = f"{where} (Gmsh type {block.gmsh_type})"
+        raise MeshFileError(f"{what} refers to node tag {node}, which $Nodes does not define "
+                            f"({count} element(s) in all refer to undefined nodes)", path, where)
+    return tags.node_tags
+
+
+def _check_connectivity(points: np.ndarray, cells: np.ndarray, label: np.ndarray,
+                        path: Path, tagged: bool) -> None:
+    """Refuse repeated tets and coincident nodes, naming the element or node.
+
+    ``points`` and ``cells`` are renumbered to the used nodes; ``label`` gives each used
+    node's name in the file: its tag (``tagged``) or its index in file order from 0.
+    """
+    name = "node tag" if tagged else "node"
+    twice = find_repeated_nodes(cells)
+    if twice.size:
+        e, node = (int(v) for v in twice[0])
+        raise MeshFileError(f"element {e} names {name} {int(label[node])} twice "
+                            f"({len(twice)} such element(s) in all)", path, f"element {e}")
+    split = find_split_mid_edges(cells)
+    if split.size:
+        e, f, a, b = (int(v) for v in split[0])
+        raise MeshFileError(f"elements {e} and {f} share the edge from {name} {int(label[a])} "
+                            f"to {int(label[b])} but give it different mid-edge nodes "
+                            f"({len(split)} such edge(s)); the elements are not connected "
+                            "along it: use one mid-edge node per edge", path, f"element {e}")
+    repeated = find_repeated_cells(cells)
+    if repeated.size:
+        first, again = (int(v) for v in repeated[0])
+        raise MeshFileError(f"element {again} repeats element {first} (the same corner "
+                            f"nodes; {len(repeated)} repeated element(s) in all); a repeated "
+                            "tet hides the boundary: remove the copies", path,
+                            f"element {again}")
+    pairs = find_coincident_nodes(points, cells)
+    if pairs.size:
+        i, j = (int(v) for v in pairs[0])
+        a, b = int(label[i]), int(label[j])
+        names = f"nodes with tags {a} and {b}" if tagged else f"nodes {a} and {b} (from 0)"
+        x = ", ".join(f"{c:.6g}" for c in points[i])
+        raise MeshFileError(
+            f"{names} are at the same point ({x}) m but are separate nodes ({len(pairs)} "
+            "such pair(s)); the elements on either side are not connected, so the body is "
+            "cracked: merge the duplicate nodes (in Gmsh: Coherence Mesh)", path,
+            f"{name} {a}")

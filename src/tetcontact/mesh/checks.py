@@ -6,7 +6,19 @@ import numpy as np
 
 from tetcontact.errors import InputError
 
-__all__ = ["tet_volumes", "orient_and_check", "tet_quality", "REORIENT_PERMUTATION"]
+__all__ = [
+    "tet_volumes",
+    "orient_and_check",
+    "tet_quality",
+    "REORIENT_PERMUTATION",
+    "COINCIDENT_RTOL",
+    "MAX_FILE_COORDINATE",
+    "MIN_FILE_EXTENT",
+    "find_repeated_cells",
+    "find_repeated_nodes",
+    "find_split_mid_edges",
+    "find_coincident_nodes",
+]
 
 #: Node permutation that swaps corners 1 and 2 of a tet10 (Gmsh order) and moves the
 #: mid-edge nodes with them: new edges (0,1),(1,2),(2,0),(0,3),(2,3),(1,3) are the old
@@ -15,6 +27,17 @@ REORIENT_PERMUTATION = np.array([0, 2, 1, 3, 6, 5, 4, 7, 9, 8], dtype=np.int64)
 
 #: Relative tolerance below which |V| counts as zero: |V| <= ZERO_VOLUME_RTOL * mean |V|.
 ZERO_VOLUME_RTOL = 1e-12
+
+#: A mesh's coordinates must lie within MAX_FILE_COORDINATE [m] of the origin and the mesh
+#: must be at least MIN_FILE_EXTENT [m] across, so that volumes (products of three
+#: coordinate differences) are finite, normal float64 numbers. The run's own, tighter
+#: bounds apply after placement (``tetcontact.stepping.bounds``).
+MAX_FILE_COORDINATE = 1e100
+MIN_FILE_EXTENT = 1e-100
+
+#: Two nodes closer than COINCIDENT_RTOL * (median length of the tets' edge 0-1) count as
+#: one point.
+COINCIDENT_RTOL = 1e-6
 
 
 def tet_volumes(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -50,8 +73,9 @@ def orient_and_check(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
 
     Raises:
         InputError: no cells, bad shape, node index out of range, a node with non-finite
-            coordinates, or an element whose |V| <= 1e-12 * mean |V|; the message names
-            the first offending element.
+            coordinates or beyond MAX_FILE_COORDINATE, a mesh less than MIN_FILE_EXTENT
+            across, or an element whose |V| <= 1e-12 * mean |V|; the message names the
+            first offending element.
     """
     points = np.asarray(points, dtype=np.float64)
     cells = np.asarray(cells)
@@ -76,6 +100,18 @@ def orient_and_check(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
             e = int(np.argmax(bad_elem))
             node = int(cells[e][bad_point[cells[e]]][0])
             raise InputError(f"element {e} has non-finite coordinates (node {node})")
+    far = np.abs(points).max(axis=1) > MAX_FILE_COORDINATE
+    if far.any() and far[cells].any():
+        e = int(np.argmax(far[cells].any(axis=1)))
+        node = int(cells[e][far[cells[e]]][0])
+        raise InputError(f"element {e} has a node beyond {MAX_FILE_COORDINATE:g} m from the "
+                         f"origin (node {node}, largest coordinate "
+                         f"{np.abs(points[node]).max():.3g} m)")
+    corners = points[np.unique(cells[:, :4])]
+    extent = float(np.max(np.ptp(corners, axis=0)))
+    if extent < MIN_FILE_EXTENT:
+        raise InputError(f"the mesh is {extent:.3g} m across, less than {MIN_FILE_EXTENT:g} m: "
+                         "its element volumes would underflow to zero")
     vol = tet_volumes(points, cells)
     mean_abs = float(np.mean(np.abs(vol)))
     zero = np.abs(vol) <= ZERO_VOLUME_RTOL * mean_abs
@@ -127,3 +163,111 @@ def tet_quality(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
         q = 3.0 * r_in / r_circ
     q = np.where(vol > 0, q, 0.0)
     return np.clip(np.nan_to_num(q, nan=0.0), 0.0, 1.0)
+
+
+def find_repeated_nodes(cells: np.ndarray) -> np.ndarray:
+    """Elements that name one node twice (e.g. a tet10 mid-edge node that is a corner).
+
+    Args:
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int.
+
+    Returns:
+        ``shape=(r, 2)`` int64 rows ``(element, node)``, one per such element, sorted.
+    """
+    ranked = np.sort(np.asarray(cells, dtype=np.int64), axis=1)
+    twice = ranked[:, 1:] == ranked[:, :-1]
+    bad = np.flatnonzero(twice.any(axis=1))
+    node = ranked[bad, np.argmax(twice[bad], axis=1) + 1]
+    return np.column_stack([bad, node]).astype(np.int64)
+
+
+#: Corner pairs of the six edges of a tet10, in the order of its mid-edge nodes 4..9.
+_TET10_EDGES = np.array([[0, 1], [1, 2], [2, 0], [0, 3], [2, 3], [1, 3]])
+
+
+def find_split_mid_edges(cells: np.ndarray) -> np.ndarray:
+    """Tet10 elements that give one corner edge different mid-edge nodes.
+
+    Two tets that share an edge must share its mid-edge node, else the quadratic fields
+    are not continuous along it (the elements meet only at the corners there).
+
+    Args:
+        cells: Tetrahedra ``shape=(m, 10)`` int (Gmsh order); tet4 gives no rows.
+
+    Returns:
+        ``shape=(r, 4)`` int64 rows ``(element, other element, corner a, corner b)``, one
+        per edge that is split, ordered by edge.
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    if cells.shape[1] != 10:
+        return np.zeros((0, 4), dtype=np.int64)
+    a, b = cells[:, _TET10_EDGES[:, 0]].ravel(), cells[:, _TET10_EDGES[:, 1]].ravel()
+    ends = np.column_stack([np.minimum(a, b), np.maximum(a, b)])
+    mid = cells[:, 4:].reshape(-1)
+    n = int(cells.max(initial=0)) + 1
+    key = ends[:, 0] * n + ends[:, 1] if n < 3_000_000_000 else None
+    order = (np.lexsort((mid, key)) if key is not None
+             else np.lexsort((mid, ends[:, 1], ends[:, 0])))
+    e, m = ends[order], mid[order]
+    same_edge = (key[order][1:] == key[order][:-1]) if key is not None else \
+        (e[1:] == e[:-1]).all(axis=1)
+    split = np.flatnonzero(same_edge & (m[1:] != m[:-1]))
+    first, second = order[split] // 6, order[split + 1] // 6
+    rows = np.column_stack([first, second, e[split, 0], e[split, 1]])
+    _, keep = np.unique(rows[:, 2:], axis=0, return_index=True)
+    return rows[np.sort(keep)].astype(np.int64)
+
+
+def find_repeated_cells(cells: np.ndarray) -> np.ndarray:
+    """Pairs of tets with the same four corner nodes (in any order).
+
+    Args:
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int; only the corners are compared.
+
+    Returns:
+        ``shape=(r, 2)`` int64 rows ``(first, repeat)``: element ``repeat`` has the corners
+        of the earlier element ``first``; sorted by ``repeat``. Empty when none repeats.
+    """
+    corners = np.sort(np.asarray(cells, dtype=np.int64)[:, :4], axis=1)
+    n = int(corners.max(initial=0)) + 1
+    # two keys of two nodes each (exact while n^2 fits int64); a stable lexsort keeps equal
+    # rows in element order, so a run's head is its first element
+    keys = ([corners[:, 2] * n + corners[:, 3], corners[:, 0] * n + corners[:, 1]]
+            if n < 3_000_000_000 else corners.T[::-1])
+    order = np.lexsort(keys)
+    ranked = corners[order]
+    same = np.concatenate(([False], (ranked[1:] == ranked[:-1]).all(axis=1)))
+    head = order[np.flatnonzero(~same)][np.cumsum(~same) - 1]
+    repeat = order[same]
+    pairs = np.column_stack([head[same], repeat]).astype(np.int64)
+    return pairs[np.argsort(repeat, kind="stable")]
+
+
+def find_coincident_nodes(points: np.ndarray, cells: np.ndarray,
+                          rtol: float = COINCIDENT_RTOL) -> np.ndarray:
+    """Pairs of distinct nodes at (nearly) the same point.
+
+    Two nodes count as coincident when they are less than ``rtol`` times the median
+    length of the tets' edge 0-1 apart (``scipy.spatial.cKDTree.query_pairs``). A mesher
+    writes such duplicates where it failed to merge the nodes of two touching regions;
+    the elements on either side are then not connected and the body is cracked.
+
+    Args:
+        points: Node coordinates [m] ``shape=(n, 3)``, finite.
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int, indices into ``points``.
+        rtol: Tolerance relative to the median corner edge length.
+
+    Returns:
+        ``shape=(p, 2)`` int64 rows ``(i, j)`` with ``i < j``, sorted. Empty when none.
+    """
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, dtype=np.float64)
+    cells = np.asarray(cells)
+    edges = np.linalg.norm(points[cells[:, 1]] - points[cells[:, 0]], axis=1)
+    tol = rtol * float(np.median(edges))
+    if not tol > 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    pairs = cKDTree(points).query_pairs(tol, output_type="ndarray").astype(np.int64)
+    pairs.sort(axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]

@@ -28,6 +28,7 @@ from tetcontact.fem.material import Material
 from tetcontact.io.results import STATE_FILE, ResultWriter, load_state
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.scenario import Scenario
+from tetcontact.stepping.bounds import check_motion_bounds
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.output_fields import surface_fields
 from tetcontact.stepping.setup import (
@@ -346,7 +347,8 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
         target = RigidTarget(target_mesh)
         source = SourceBody(source_mesh)
     driven = build_driven(source_mesh, source.surface_nodes, scenario.source.boundary, name)
-    check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario)
+    check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
+    check_motion_bounds(source_mesh.points, scenario)
     _check_initial_overlap(scenario, source, target)
     translation = rigid_translation_velocity(scenario.source.boundary)
     source_faces = compute_boundary(source_mesh).faces

@@ -8,7 +8,9 @@ import numpy as np
 
 from tetcontact.errors import InputError
 from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.mesh.transform import unit_vector
 from tetcontact.scenario import BoundarySpec, MeshSpec, Scenario, Selection
+from tetcontact.stepping.bounds import check_placement
 
 __all__ = [
     "Driven",
@@ -29,6 +31,12 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
             a tet10 file is reduced to its corners for tet4).
         key: The scenario key, for messages (``"source.mesh"``).
         scenario_name: The scenario file name, for messages.
+
+    Raises:
+        InputError: the mesh cannot be read or generated, or it or a placement step
+            (scale, rotate, translate; each checked with ``bounds.check_placement``) leaves
+            coordinates that are not finite, a body size or a distance from the origin out
+            of bounds; the message names the key of that step.
     """
     from tetcontact.mesh import transform
     from tetcontact.mesh.order import to_order
@@ -57,12 +65,26 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
                              f"TETCONTACT_CACHE to a writable folder ({scenario_name}, {key})"
                              ) from None
     mesh = to_order(mesh, order)
+    steps = [("the mesh file" if spec.file is not None else "the generated mesh",
+              "file" if spec.file is not None else "", lambda m: m)]
     if spec.scale is not None:
-        mesh = transform.scale(mesh, spec.scale)
+        steps.append((f"scaling by {spec.scale:g}", "scale",
+                      lambda m: transform.scale(m, spec.scale)))
     if spec.rotate_axis is not None and spec.rotate_angle:
-        mesh = transform.rotate(mesh, spec.rotate_axis, spec.rotate_angle)
+        steps.append((f"the rotation by {spec.rotate_angle:g} degrees", "rotate",
+                      lambda m: transform.rotate(m, spec.rotate_axis, spec.rotate_angle)))
     if spec.translate is not None:
-        mesh = transform.translate(mesh, spec.translate)
+        steps.append((f"the translation by {list(spec.translate)} m", "translate",
+                      lambda m: transform.translate(m, spec.translate)))
+    # each step's size is checked (the message names the step that broke it); the
+    # distance from the origin only once placed (a far file may be translated back)
+    for i, (what, name, step) in enumerate(steps):
+        where = f"({scenario_name}, {key}{'.' + name if name else ''})"
+        try:
+            mesh = step(mesh)
+        except InputError as exc:
+            raise InputError(f"{exc} {where}") from None
+        check_placement(mesh, what, where, reach=i == len(steps) - 1)
     return mesh
 
 
@@ -88,9 +110,14 @@ def select_nodes(mesh: TetMesh, surface_nodes: np.ndarray, sel: Selection, key: 
         mask &= m
     x = mesh.points
     if sel.halfspace is not None:
-        point, normal = (np.asarray(v, dtype=float) for v in sel.halfspace)
+        point = np.asarray(sel.halfspace[0], dtype=float)
+        try:  # scaled before the norm: a normal of 1e308 or 1e-300 keeps its direction
+            normal = unit_vector(sel.halfspace[1], "the half-space normal")
+        except InputError as exc:
+            raise InputError(f"{exc} ({scenario_name}, {key}.halfspace.normal)") from None
         scale = np.ptp(x, axis=0).max()
-        mask &= (x - point) @ normal >= -1e-12 * scale * np.linalg.norm(normal)
+        with np.errstate(over="ignore"):  # a far point: the side is still well defined
+            mask &= (x - point) @ normal >= -1e-12 * scale
     if sel.box is not None:
         lo, hi = (np.asarray(v, dtype=float) for v in sel.box)
         mask &= np.all((x >= lo) & (x <= hi), axis=1)
@@ -157,14 +184,9 @@ def rigid_translation_velocity(specs: tuple[BoundarySpec, ...]) -> np.ndarray | 
     return np.array(vecs.pop()) if len(vecs) == 1 else None
 
 
-def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario: Scenario
-                                 ) -> None:
-    """Refuse a source whose prescribed DOFs leave a rigid-body motion free.
-
-    The six rigid-body modes restricted to the prescribed DOFs must have rank 6; otherwise
-    K restricted to the free DOFs is singular.
-    """
-    x = points - points.mean(axis=0)
+def _lacks_rank6(x: np.ndarray, dofs: np.ndarray) -> bool:
+    """True when the six rigid-body modes of the nodes at ``x`` (centred coordinates [m]
+    ``shape=(n, 3)``) restricted to ``dofs`` have rank < 6."""
     node, comp = dofs // 3, dofs % 3
     modes = np.zeros((dofs.size, 6))
     for c in range(3):
@@ -175,8 +197,85 @@ def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario:
     modes[:, 4] = np.where(comp == 0, pz, np.where(comp == 2, -px, 0.0))
     modes[:, 5] = np.where(comp == 0, -py, np.where(comp == 1, px, 0.0))
     s = np.linalg.svd(modes, compute_uv=False) if dofs.size else np.zeros(1)
-    if s.size < 6 or s[-1] <= 1e-9 * max(s[0], 1e-300) or dofs.size < 6:
-        raise InputError(
-            "the source's prescribed motion leaves a rigid-body motion free (the system would "
-            f"be singular); prescribe more components or nodes ({scenario.path.name}, "
-            "source.boundary)")
+    return bool(s.size < 6 or s[-1] <= 1e-9 * max(s[0], 1e-300) or dofs.size < 6)
+
+
+def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario: Scenario,
+                                 cells: np.ndarray | None = None) -> None:
+    """Refuse a source whose prescribed DOFs leave a rigid-body motion free.
+
+    The six rigid-body modes restricted to the prescribed DOFs must have rank 6; otherwise
+    K restricted to the free DOFs is singular. With ``cells``, each part that shared faces
+    hold together (``mesh.parts.face_connected_parts``) is checked on its own: a part is
+    held when its prescribed DOFs, plus the nodes it shares with parts already held (a
+    held part fixes them), stop its six modes. Parts that meet only at a node or along an
+    edge (a hinge) or not at all therefore each need enough restraint.
+
+    Args:
+        points: Node coordinates [m] ``shape=(n, 3)``.
+        dofs: Prescribed DOFs ``3 * node + component`` ``shape=(d,)`` int.
+        scenario: For messages.
+        cells: The source's elements ``shape=(m, 4|10)``; None checks the whole body only.
+
+    Raises:
+        InputError: naming the free part (its node count and a node near its centre) when
+            the mesh has several parts.
+    """
+    from collections import deque
+
+    from tetcontact.mesh.parts import face_connected_parts
+
+    where = f"({scenario.path.name}, source.boundary)"
+    dofs = np.asarray(dofs, dtype=np.int64)
+    parts = None if cells is None else face_connected_parts(len(points), cells)
+    if parts is None or parts.count == 1:
+        if _lacks_rank6(points - points.mean(axis=0), dofs):
+            raise InputError(
+                "the source's prescribed motion leaves a rigid-body motion free (the system "
+                f"would be singular); prescribe more components or nodes {where}")
+        return
+    dof_nodes = dofs // 3
+    fixed = np.zeros(len(points), dtype=bool)  # nodes of parts already held
+    held = np.zeros(parts.count, dtype=bool)
+    # (node, part) incidence, for the parts that meet a held part at its nodes
+    inc_part = np.repeat(np.arange(parts.count), np.diff(parts.start))
+
+    def constraint_dofs(nodes: np.ndarray) -> np.ndarray:
+        inside = np.zeros(len(points), dtype=bool)
+        inside[nodes] = True
+        pinned = nodes[fixed[nodes]]
+        return np.concatenate([dofs[inside[dof_nodes]],
+                               (3 * pinned[:, None] + np.arange(3)).ravel()])
+
+    queue = deque(range(parts.count))
+    while queue:
+        part = queue.popleft()
+        if held[part]:
+            continue
+        nodes = parts.part_nodes(part)
+        if _lacks_rank6(points - points[nodes].mean(axis=0), constraint_dofs(nodes)):
+            continue
+        held[part] = True
+        fixed[nodes] = True
+        hinges = nodes[parts.multiplicity[nodes] > 1]
+        if hinges.size:
+            meet = np.unique(inc_part[np.isin(parts.nodes, hinges)])
+            queue.extend(meet[~held[meet]].tolist())
+    if held.all():
+        return
+    sizes = np.diff(parts.start)
+    free = np.flatnonzero(~held)
+    part = int(free[np.argmax(sizes[free])])
+    nodes = parts.part_nodes(part)
+    centre = points[nodes].mean(axis=0)
+    near = int(nodes[np.argmin(np.linalg.norm(points[nodes] - centre, axis=1))])
+    x = ", ".join(f"{c:.6g}" for c in points[near])
+    shared = int((parts.multiplicity[nodes] > 1).sum())
+    how = (f"the source mesh has {parts.count} parts that no shared element face connects, "
+           f"and the part of {nodes.size} nodes around node {near} at ({x}) m "
+           + (f"is joined to the rest only through {shared} node(s) (no shared face: a hinge)"
+              " and " if shared else ""))
+    raise InputError(
+        f"{how}is not held: its prescribed motion leaves a rigid-body motion free (the "
+        f"system would be singular; {free.size} of {parts.count} parts are free); prescribe "
+        f"motion on every part or remove the loose ones {where}")
