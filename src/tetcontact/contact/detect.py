@@ -32,8 +32,11 @@ class Collisions:
     Attributes:
         index: Indices into the queried ``x`` of the nodes inside the target,
             ``shape=(c,)`` int64, ascending.
-        tet: A target tet containing each of them (eq. 11), ``shape=(c,)`` int64; where a
-            node lies on a face shared by several tets, the one with the nearest centroid.
+        tet: A target tet containing each of them (eq. 11), ``shape=(c,)`` int64. Where
+            several tets contain a node (on a shared face, edge or vertex, or within the
+            tolerance of eq. 11), the first of them in the KD-tree's order of the broad
+            phase: deterministic for given meshes, but neither the nearest centroid nor
+            the lowest index.
         n_candidates: Nodes left after the bounding-box pre-selection.
         n_tested: (node, tet) pairs evaluated with eq. (11).
 
@@ -112,7 +115,7 @@ def find_collision_nodes(
     n_tested = int(qi.size)
     inside = volume_criterion_inside(pq, target.points[target.tets[ti]], rtol)
     qi, ti = qi[inside], ti[inside]
-    # Pairs are grouped by node, nearest centroid first: keep the first hit per node.
+    # Pairs are grouped by node (in the KD-tree's order within a node): keep the first hit.
     first = np.unique(qi, return_index=True)[1]
     return Collisions(cand[qi[first]], ti[first], n_candidates, n_tested)
 

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from tetcontact.errors import InputError
-from tetcontact.mesh.boundary import boundary_faces
+from tetcontact.mesh.boundary import boundary_faces, locate_faces
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["RigidTarget"]
@@ -27,17 +27,13 @@ _TET_FACES = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int
 
 
 def _face_owners(corners: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Owning tet of each boundary face and the local index (0-3) of its opposite corner."""
-    n = int(corners.max()) + 1
-    all_faces = np.sort(corners[:, _TET_FACES].reshape(-1, 3), axis=1)
-    all_key = (all_faces[:, 0] * n + all_faces[:, 1]) * n + all_faces[:, 2]
-    fs = np.sort(faces, axis=1)
-    f_key = (fs[:, 0] * n + fs[:, 1]) * n + fs[:, 2]
-    order = np.argsort(all_key, kind="stable")
-    pos = np.searchsorted(all_key[order], f_key)
-    pos = np.minimum(pos, order.size - 1)
-    hit = order[pos]
-    if not np.array_equal(all_key[hit], f_key):
+    """Owning tet of each boundary face and the local index (0-3) of its opposite corner.
+
+    The corner sets are matched by :func:`tetcontact.mesh.boundary.locate_faces`, whose
+    keys do not overflow int64 on meshes of any size.
+    """
+    hit = locate_faces(corners[:, _TET_FACES].reshape(-1, 3), faces)
+    if (hit < 0).any():
         raise InputError("target mesh: a boundary face is not a face of any tet")
     return hit // 4, hit % 4
 

@@ -17,6 +17,7 @@ __all__ = [
     "boundary_faces",
     "share_boundary",
     "orient_like_boundary",
+    "locate_faces",
 ]
 
 # Local faces of a positively oriented tet, ordered so that the right-hand rule on the
@@ -69,6 +70,38 @@ def _face_keys(tris: np.ndarray, n: int) -> np.ndarray:
     if n <= _PACKED_KEY_MAX_NODES:
         return (lo * n + mid) * n + hi
     return np.column_stack([lo, mid, hi])
+
+
+def locate_faces(faces: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """Row of ``faces`` with the same corner set as each row of ``query``, or -1.
+
+    Corner sets are compared with the keys of :func:`_face_keys` (packed int64 below
+    ``_PACKED_KEY_MAX_NODES`` nodes, sorted corner rows above, so no key overflows).
+
+    Args:
+        faces: Triangles ``shape=(k, 3)`` int (corner order free); where a corner set
+            occurs several times, the first such row is returned.
+        query: Triangles ``shape=(q, 3)`` int.
+
+    Returns:
+        ``shape=(q,)`` int64 row indices into ``faces``, -1 where absent.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    query = np.asarray(query, dtype=np.int64)
+    if faces.shape[0] == 0 or query.shape[0] == 0:
+        return np.full(query.shape[0], -1, dtype=np.int64)
+    n = int(max(faces.max(), query.max())) + 1
+    fk, qk = _face_keys(faces, n), _face_keys(query, n)
+    if fk.ndim == 2:
+        _, inverse = np.unique(np.concatenate([fk, qk]), axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        lookup = np.full(int(inverse.max()) + 1, -1, dtype=np.int64)
+        lookup[inverse[: len(fk)][::-1]] = np.arange(len(fk))[::-1]  # first row wins
+        return lookup[inverse[len(fk):]]
+    order = np.argsort(fk, kind="stable")
+    sk = fk[order]
+    pos = np.minimum(np.searchsorted(sk, qk), sk.size - 1)
+    return np.where(sk[pos] == qk, order[pos], -1)
 
 
 def extract_boundary(cells: np.ndarray) -> np.ndarray:
