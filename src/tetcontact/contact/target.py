@@ -12,6 +12,8 @@ sees. The mid-edge nodes are ignored.
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -71,6 +73,11 @@ class RigidTarget:
             ``3 V / A``. A displacement per step smaller than this cannot carry a node
             through the layer tet under a boundary face (paper section 3.2).
         bbox: ``shape=(2, 3)`` [m], lower and upper corners of the target's nodes.
+        thickness: Thickness of the whole target [m] (computed on first use): the
+            smallest distance, over boundary triangles, from the triangle's centroid
+            along its inward normal to where that ray leaves the target. A node that
+            moves less than half of it in a step cannot cross the target, nor end up
+            nearer to its far side (see :attr:`thickness`).
     """
 
     def __init__(self, mesh: TetMesh) -> None:
@@ -137,7 +144,46 @@ class RigidTarget:
         vol6 = np.abs(np.einsum("ij,ij->i", np.cross(d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]),
                                 d[:, 3] - d[:, 0]))
         # h = 3 V / A = (6 V) / (2 A)
-        self.layer_thickness = float((vol6 / area2).min())
+        self._layer_heights = vol6 / area2
+        self.layer_thickness = float(self._layer_heights.min())
+
+    @cached_property
+    def thickness(self) -> float:
+        """Smallest thickness of the target along the inward normals of its facets [m].
+
+        For each boundary triangle the ray ``c - s n`` (centroid ``c``, outward normal
+        ``n``) is sampled with eq. (11): ``s`` doubles from the height of the layer tet
+        under the triangle until the sample is outside the target, then the first exit
+        is bracketed by five bisections (to 1/32 of the doubling interval) for the triangles that can hold the
+        minimum. The bracket's inner end is returned, so the value never exceeds the
+        sampled thickness. A gap narrower than the doubling interval (a non-convex target
+        whose ray leaves and re-enters between two samples) is not seen.
+        """
+        from tetcontact.contact.detect import find_collision_nodes
+
+        c, n = self.tri_centroids, self.face_normals
+        cap = float(np.linalg.norm(self.bbox[1] - self.bbox[0]))
+        lo = np.zeros(len(c))
+        hi = np.full(len(c), np.inf)
+        s = np.minimum(self._layer_heights, cap)
+        todo = np.arange(len(c))
+        while todo.size:
+            inside = np.zeros(todo.size, dtype=bool)
+            inside[find_collision_nodes(self, c[todo] - s[todo, None] * n[todo]).index] = True
+            lo[todo[inside]] = s[todo[inside]]
+            hi[todo[~inside]] = s[todo[~inside]]
+            s[todo] *= 2.0
+            todo = todo[inside & (s[todo] <= 2.0 * cap)]
+        hi = np.minimum(hi, 2.0 * cap)
+        cand = np.flatnonzero(lo <= hi.min())
+        for _ in range(5):
+            mid = 0.5 * (lo[cand] + hi[cand])
+            inside = np.zeros(cand.size, dtype=bool)
+            inside[find_collision_nodes(self, c[cand] - mid[:, None] * n[cand]).index] = True
+            lo[cand[inside]] = mid[inside]
+            hi[cand[~inside]] = mid[~inside]
+            cand = cand[lo[cand] <= hi.min()]
+        return float(lo[cand].min()) if cand.size else float(lo.min())
 
     @property
     def n_tets(self) -> int:

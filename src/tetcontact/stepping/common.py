@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections import defaultdict
 from contextlib import contextmanager
@@ -21,7 +22,15 @@ __all__ = [
     "Timers",
     "contact_area",
     "check_inversion",
+    "MAX_SUBSTEPS",
+    "segments_reach_box",
+    "count_substeps",
+    "check_projection_side",
 ]
+
+#: Most sub-steps one step may be split into by the step-size rule; a step that would need
+#: more is refused (``RunFailure``) with the numbers, before any of its work is done.
+MAX_SUBSTEPS = 10_000
 
 
 class Timers:
@@ -99,6 +108,10 @@ class StepResult:
     solve_seconds: float
     substeps: int = 1
     iterations: int = 1
+    # source surface nodes that are not contact candidates (their prescribed motion wins):
+    # the deepest of them inside the target [m] and how many are deeper than the tolerance
+    driven_penetration: float = 0.0
+    driven_penetrating: int = 0
     extra_point_data: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
@@ -125,3 +138,100 @@ def check_inversion(points: np.ndarray, cells: np.ndarray, step: int) -> None:
         raise RunFailure(f"source element {e} inverted at step {step} (volume {v[e]:.3g} m^3, "
                          f"{bad.size} element(s) with volume <= 0); the step size or the "
                          "imposed motion is too large for this mesh")
+
+
+def segments_reach_box(start: np.ndarray, end: np.ndarray, lower: np.ndarray,
+                       upper: np.ndarray) -> np.ndarray:
+    """Which segments ``start -> end`` meet the box ``lower <= x <= upper`` (slab test).
+
+    Args:
+        start, end: Segment ends [m] ``shape=(k, 3)``.
+        lower, upper: Box corners [m] ``shape=(3,)``.
+
+    Returns:
+        ``shape=(k,)`` bool.
+    """
+    a = np.asarray(start, dtype=np.float64)
+    d = np.asarray(end, dtype=np.float64) - a
+    moving = d != 0.0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t1 = (lower - a) / d
+        t2 = (upper - a) / d
+    # a component that does not move: inside its slab for every t, or never
+    in_slab = (a >= lower) & (a <= upper)
+    t_lo = np.where(moving, np.minimum(t1, t2), np.where(in_slab, -np.inf, np.inf))
+    t_hi = np.where(moving, np.maximum(t1, t2), np.where(in_slab, np.inf, -np.inf))
+    enter = np.maximum(t_lo.max(axis=1), 0.0)
+    leave = np.minimum(t_hi.min(axis=1), 1.0)
+    return enter <= leave
+
+
+def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: bool,
+                   step: int) -> int:
+    """Sub-steps of one step by the step-size rule (docs/method.md).
+
+    No source node that can reach the target may move, per sub-step, more than half the
+    target's thickness (``RigidTarget.thickness``: a node that moves less cannot cross the
+    target nor end nearer its far side) and, with ``use_layer`` (the paper's rule), more
+    than the target's layer thickness. Only nodes whose straight path
+    ``start -> start + motion`` meets the target's bounding box (inflated by 1e-3 of the
+    layer thickness) count: a source that moves away from the target, or stays clear of
+    it, needs no sub-steps however large the step.
+
+    Args:
+        start: Node positions at the start of the step [m] ``shape=(k, 3)``.
+        motion: Their motion in the trial step [m] ``shape=(k, 3)``.
+        target: The :class:`~tetcontact.contact.target.RigidTarget`.
+        use_layer: Also bound the motion by the layer thickness.
+        step: The step number, for the message.
+
+    Raises:
+        RunFailure: more than :data:`MAX_SUBSTEPS` sub-steps would be needed.
+    """
+    margin = 1e-3 * target.layer_thickness
+    reach = segments_reach_box(start, start + motion, target.bbox[0] - margin,
+                               target.bbox[1] + margin)
+    if not reach.any():
+        return 1
+    move = float(np.sqrt((motion[reach] ** 2).sum(axis=1)).max())
+    allowed, what = 0.5 * target.thickness, "half the target's thickness"
+    if use_layer and target.layer_thickness <= allowed:
+        allowed, what = target.layer_thickness, "the target's layer thickness"
+    ratio = move / allowed * (1 - 1e-12)
+    if not ratio <= MAX_SUBSTEPS:  # also nan
+        raise RunFailure(
+            f"step {step} would need {ratio:.4g} sub-steps (step-size rule: the largest "
+            f"nodal motion of its trial step, {move:.4g} m, against {what}, {allowed:.4g} m); "
+            f"at most {MAX_SUBSTEPS} are allowed; use a smaller run.dt or a slower motion")
+    return max(1, math.ceil(ratio))
+
+
+def check_projection_side(start: np.ndarray, trial: np.ndarray, targets: np.ndarray,
+                          thickness: float, step: int) -> None:
+    """Refuse a step that would push collision nodes out through the target's far side.
+
+    A node that entered the target is moved back against its motion; a move along its
+    motion (``(target - trial) . (trial - start) > 0``) by more than a quarter of the
+    target's thickness means the closest point lies on the far side: the node went
+    through more than half of a thin target in one (sub-)step. The step-size rule keeps
+    the motion below half the thickness, so this is a safety net.
+
+    Args:
+        start, trial, targets: Positions at the start of the step, trial positions and
+            the positions they are moved to [m] ``shape=(k, 3)``.
+        thickness: The target's thickness [m] (``RigidTarget.thickness``).
+        step: The step number, for the message.
+
+    Raises:
+        RunFailure: some node would be pushed through.
+    """
+    if len(trial) == 0:
+        return
+    push = targets - trial
+    depth = np.sqrt((push ** 2).sum(axis=1))
+    bad = (np.einsum("ij,ij->i", push, trial - start) > 0.0) & (depth > 0.25 * thickness)
+    if bad.any():
+        raise RunFailure(
+            f"step {step}: {int(bad.sum())} source node(s) would be pushed out through the "
+            f"far side of the target (up to {depth[bad].max():.3g} m): the step moves them "
+            f"too far for the target's thickness ({thickness:.3g} m); use a smaller run.dt")

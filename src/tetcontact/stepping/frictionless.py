@@ -52,7 +52,9 @@ from tetcontact.stepping.common import (
     StepResult,
     Timers,
     check_inversion,
+    check_projection_side,
     contact_area,
+    count_substeps,
     mean_edge_length,
 )
 from tetcontact.stepping.setup import Driven
@@ -260,6 +262,9 @@ class FrictionlessStepper:
             self._p1 = p1_dof_interpolation(mesh.cells, self.n)
         counts = np.bincount(driven.dofs // 3, minlength=self.n)
         self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
+        # surface nodes with a prescribed component are never contact candidates
+        self._driven_surface = counts[source.surface_nodes] > 0
+        self._w: np.ndarray | None = None  # contact-free motion per unit time (n, 3) [m/s]
         faces = compute_boundary(mesh).faces
         self.faces = faces
         # state
@@ -344,10 +349,56 @@ class FrictionlessStepper:
             self.solver.backend = make_solver(self.backend_name)
 
     # ------------------------------------------------------------------ the step
+    def _free_motion(self) -> np.ndarray:
+        """Contact-free displacement per unit time ``w (n, 3)`` [m/s]: K w = 0 on the free
+        DOFs, ``w_d = v``. K never changes, so it is solved once; the trial motion of a
+        step from ``time`` to ``t`` is ``(t - time) w`` (free nodes included)."""
+        if self._w is None:
+            self._new_backend()
+            res = self._solve(_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3))),
+                              self.driven.dofs, self.driven.velocity, np.zeros(3 * self.n))
+            self._w = res.u.reshape(-1, 3)
+        return self._w
+
+    def n_substeps(self, t: float) -> int:
+        """Sub-steps from the current state to time ``t`` [s] by the step-size rule: no
+        surface node that can reach the target moves more than half the target's
+        thickness per sub-step in the contact-free trial (docs/method.md)."""
+        surf = self.source.surface_nodes
+        x = self.X[surf] + self.u.reshape(-1, 3)[surf]
+        motion = (t - self.time) * self._free_motion()[surf]
+        return count_substeps(x, motion, self.target, False, self.step + 1)
+
     def advance(self) -> StepResult:
-        """Solve the contact problem at t = (step + 1) dt."""
+        """Solve the contact problem at t = (step + 1) dt.
+
+        When the step-size rule asks, through sub-steps at equally spaced times from the
+        current state's time; only the last is reported."""
         t = (self.step + 1) * self.dt
+        t0 = self.time
+        nsub = self.n_substeps(t)
+        solve_s, iters, frozen, relaxed = 0.0, 0, 0, False
+        for k in range(1, nsub + 1):
+            s, it = self._solve_at(t if k == nsub else t0 + (t - t0) * k / nsub)
+            solve_s += s
+            iters += it
+            frozen += self.frozen
+            relaxed = relaxed or self.relaxed
+        self.step += 1
+        self.time = t
+        self.substeps_total += nsub
+        self.contact_iterations_total += iters
+        self.frozen = frozen
+        self.frozen_total += frozen
+        self.relaxed = relaxed
+        self.relaxed_total += int(relaxed)
+        return self._result(solve_s, iters, nsub)
+
+    def _solve_at(self, t: float) -> tuple[float, int]:
+        """Active-set solve at time ``t`` [s] from the current state, which it replaces;
+        returns (solve seconds, iterations)."""
         self._new_backend()
+        x_start = self.X + self.u.reshape(-1, 3)
         d_dofs = self.driven.dofs
         d_vals = t * self.driven.velocity
         active = self.active.copy()
@@ -396,6 +447,10 @@ class FrictionlessStepper:
                 it >= 10 and geo_res <= 1e-4 * self.h and gap.min() >= -self.pen_tol)
             if release.size == 0 and add.size == 0 and (strict or relaxed):
                 break
+            if add.size:
+                sel = np.searchsorted(cand, add)
+                check_projection_side(x_start[add], self.X[add] + u.reshape(-1, 3)[add],
+                                      proj.points[sel], self.target.thickness, self.step + 1)
             changed = np.concatenate([release, add])
             flips[changed] += 1
             active[release] = False
@@ -419,16 +474,11 @@ class FrictionlessStepper:
                 f"{geo_res:.3g} m; raise run.max_active_set_iterations or use smaller steps")
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
         self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
-        self.step += 1
         self.time = t
-        self.substeps_total += 1
-        self.contact_iterations_total += it
         self.frozen = int(frozen.sum())
-        self.frozen_total += self.frozen
         self.relaxed = bool(relaxed)
-        self.relaxed_total += int(self.relaxed)
         self.last_geometric_residual = geo_res
-        return self._result(solve_s, it)
+        return solve_s, it
 
     def _contact_area(self, x: np.ndarray) -> float:
         """Area [m^2] of the source surface triangles in contact.
@@ -447,7 +497,7 @@ class FrictionlessStepper:
             return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
         return contact_area(x, self.source.surface_tris, self.active)
 
-    def _result(self, solve_s: float, iters: int) -> StepResult:
+    def _result(self, solve_s: float, iters: int, nsub: int = 1) -> StepResult:
         U = self.u.reshape(-1, 3)
         x = self.X + U
         cf = self.lam[:, None] * self.normal
@@ -458,6 +508,7 @@ class FrictionlessStepper:
         proj = self._project(surf, self.u)
         gap = np.full(self.n, np.nan)
         gap[surf] = proj.signed_distance
+        fixed = np.maximum(0.0, -proj.signed_distance[self._driven_surface])
         areas = tributary_areas(self.X, self.faces, self.normal)
         pressure = nodal_pressure(np.where(self.active, self.lam, 0.0), areas, self.faces)
         return StepResult(
@@ -472,7 +523,9 @@ class FrictionlessStepper:
             max_penetration=float(max(0.0, -proj.signed_distance.min())) if surf.size else 0.0,
             contact_area=self._contact_area(x),
             solve_seconds=solve_s,
-            substeps=1,
+            substeps=nsub,
             iterations=iters,
+            driven_penetration=float(fixed.max()) if fixed.size else 0.0,
+            driven_penetrating=int((fixed > self.pen_tol).sum()),
             extra_point_data={"contact_pressure": pressure, "gap": gap},
         )

@@ -23,8 +23,6 @@ contact at the end of the step.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from tetcontact.contact.detect import find_collision_nodes, penetration_depth
@@ -40,7 +38,9 @@ from tetcontact.stepping.common import (
     StepResult,
     Timers,
     check_inversion,
+    check_projection_side,
     contact_area,
+    count_substeps,
     mean_edge_length,
 )
 from tetcontact.stepping.setup import Driven
@@ -86,6 +86,10 @@ class PaperStepper:
         self._candidates = source.surface_nodes[counts[source.surface_nodes] < 3]
         self._driven_mask = np.zeros(3 * self.n, dtype=bool)
         self._driven_mask[driven.dofs] = True
+        # partly driven nodes: collision nodes that move only in their free components
+        self._partial = (counts > 0) & (counts < 3)
+        # surface nodes that are never collision nodes (every component prescribed)
+        self._fixed_surface = counts[source.surface_nodes] == 3
         # state
         self.x = mesh.points.copy()
         self.r = np.zeros(3 * self.n)
@@ -127,21 +131,40 @@ class PaperStepper:
         self.solver.reset()
 
     # ------------------------------------------------------------------ the step
-    def n_substeps(self) -> int:
-        """Sub-steps needed so that no surface node moves more than the target's layer."""
-        speed = np.abs(self.driven.velocity).max() if self.driven.velocity.size else 0.0
-        if self.translation is not None:
-            speed = float(np.linalg.norm(self.translation))
-        move = speed * self.dt
-        return max(1, math.ceil(move / self.target.layer_thickness * (1 - 1e-12)))
+    def n_substeps(self, motion: np.ndarray | None = None) -> int:
+        """Sub-steps of the next step by the step-size rule (docs/method.md).
+
+        Args:
+            motion: Trial motion of every node over the whole step [m] ``shape=(n, 3)``;
+                default the rigid translation ``dt v`` (the paper's trial step).
+        """
+        surf = self.source.surface_nodes
+        if motion is None:
+            motion = np.broadcast_to(self.dt * self.translation, (surf.size, 3))
+        else:
+            motion = motion[surf]
+        return count_substeps(self.x[surf], motion, self.target, True, self.step + 1)
 
     def advance(self) -> StepResult:
-        """Run the next step (split into sub-steps when the step-size rule asks)."""
-        nsub = self.n_substeps()
+        """Run the next step (split into sub-steps when the step-size rule asks).
+
+        The rule measures the trial step: the translation ``dt v``, or, with several
+        boundary motions, the contact-free solve of the whole step (every node, free ones
+        included), which is then the first trial when no split is needed.
+        """
+        pre = None
         solve_s = 0.0
+        if self.translation is not None:
+            nsub = self.n_substeps()
+        else:
+            pre = self._trial(self.dt)
+            nsub = self.n_substeps(pre[1].reshape(-1, 3))
+            if nsub > 1:
+                solve_s += pre[2]  # the measuring solve; each sub-step solves its own trial
+                pre = None
         iters = 0
         for _ in range(nsub):
-            s, it = self._substep(self.dt / nsub)
+            s, it = self._substep(self.dt / nsub, pre)
             solve_s += s
             iters += it
         self.step += 1
@@ -149,6 +172,15 @@ class PaperStepper:
         self.substeps_total += nsub
         self.contact_iterations_total += iters
         return self._result(solve_s, nsub, iters)
+
+    def _trial(self, dt: float):
+        """K on the current coordinates and the contact-free increment of a step ``dt``:
+        ``(K, du0 (3n,) [m], solve seconds)``."""
+        K = self._assemble()
+        self.solver.reset()
+        self.solver.set_points(self.x)
+        res = self._solve(K, self.driven.dofs, dt * self.driven.velocity, self._du_prev)
+        return K, res.u, res.seconds
 
     def _assemble(self):
         with self.timers.phase("assembly"):
@@ -163,21 +195,50 @@ class PaperStepper:
             hits = find_collision_nodes(self.target, y[cand]).index
         return cand[hits]
 
-    def _project(self, y: np.ndarray) -> np.ndarray:
+    def _project(self, nodes: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Where collision ``nodes`` at positions ``y (k, 3)`` go [m] ``shape=(k, 3)``.
+
+        A free node goes to the closest point on the target surface. A partly driven node
+        keeps its prescribed components and moves in its free ones F only: by the
+        smallest move within F onto the tangent plane at that closest point,
+        ``-g P_F n / |P_F n|^2`` (g the signed distance, n the normal): exact on a flat
+        facet, repeated by the inner iteration on curved ones.
+        """
         with self.timers.phase("projection"):
-            return project_to_surface(self.target, y).points
+            proj = project_to_surface(self.target, y)
+        out = proj.points
+        part = self._partial[nodes]
+        if part.any():
+            out = out.copy()
+            free = ~self._driven_mask.reshape(-1, 3)[nodes[part]]
+            n = proj.normals[part] * free
+            nn = (n * n).sum(axis=1)
+            stuck = nn < 1e-6
+            if stuck.any():
+                node = int(nodes[part][stuck][0])
+                raise RunFailure(
+                    f"source node {node} is inside the target at step {self.step + 1}, and "
+                    "its free components cannot move it out (the target's normal there lies "
+                    f"in its prescribed components); {int(stuck.sum())} node(s) in all; "
+                    "prescribe fewer components near the contact (source.boundary)")
+            out[part] = y[part] - (proj.signed_distance[part] / nn)[:, None] * n
+        return out
 
     def _solve(self, K, dofs, values, x0):
         with self.timers.phase("solve"):
             return self.solver.solve(K, dofs, values, x0=x0)
 
-    def _substep(self, dt: float) -> tuple[float, int]:
-        K = self._assemble()
+    def _substep(self, dt: float, pre=None) -> tuple[float, int]:
         # A fresh AMG hierarchy per (sub-)step, reused by its inner iterations only while
         # the constrained set is unchanged: a step depends only on the state saved at
         # step boundaries, so a resumed run is bitwise identical (docs/performance.md).
-        self.solver.reset()
-        self.solver.set_points(self.x)
+        # ``pre``: (K, du0, seconds) of ``_trial(dt)`` already done for this sub-step.
+        if pre is None:
+            K = self._assemble()
+            self.solver.reset()
+            self.solver.set_points(self.x)
+        else:
+            K = pre[0]
         d_dofs = self.driven.dofs
         d_vals = dt * self.driven.velocity
         solve_s = 0.0
@@ -186,10 +247,14 @@ class PaperStepper:
         if self.translation is not None:
             trial = x + dt * self.translation
             du0 = np.tile(dt * self.translation, self.n)
-        else:
+        elif pre is None:
             res = self._solve(K, d_dofs, d_vals, self._du_prev)
             solve_s += res.seconds
             du0 = res.u
+            trial = x + du0.reshape(-1, 3)
+        else:
+            du0 = pre[1]
+            solve_s += pre[2]
             trial = x + du0.reshape(-1, 3)
         # 2. detection
         collided = self._detect(trial)
@@ -197,7 +262,9 @@ class PaperStepper:
         in_contact[collided] = True
         target_pos = np.zeros((self.n, 3))
         if collided.size:
-            target_pos[collided] = self._project(trial[collided])
+            target_pos[collided] = self._project(collided, trial[collided])
+            check_projection_side(x[collided], trial[collided], target_pos[collided],
+                                  self.target.thickness, self.step + 1)
         iters = 0
         du = du0
         while True:
@@ -223,16 +290,27 @@ class PaperStepper:
                 depth = penetration_depth(self.target, y[new])
                 keep = depth > self.pen_tol
                 new, depth = new[keep], depth[keep]
-            if new.size == 0:
+            # partly driven collision nodes that moved only part of the way out
+            redo = np.flatnonzero(in_contact & self._partial)
+            if redo.size:
+                d_redo = penetration_depth(self.target, y[redo])
+                keep = d_redo > self.pen_tol
+                redo, depth = redo[keep], np.r_[depth, d_redo[keep]]
+            if new.size == 0 and redo.size == 0:
                 break
             if iters >= self.max_iter:
                 raise RunFailure(
                     f"contact iteration did not converge at step {self.step + 1}: "
-                    f"{new.size} node(s) still penetrating (max {depth.max():.3g} m) after "
-                    f"{iters} iterations; raise run.max_contact_iterations or use smaller "
-                    "steps")
+                    f"{new.size + redo.size} node(s) still penetrating (max "
+                    f"{depth.max():.3g} m) after {iters} iterations; raise "
+                    "run.max_contact_iterations or use smaller steps")
             in_contact[new] = True
-            target_pos[new] = self._project(y[new])
+            if new.size:
+                target_pos[new] = self._project(new, y[new])
+                check_projection_side(x[new], y[new], target_pos[new],
+                                      self.target.thickness, self.step + 1)
+            if redo.size:
+                target_pos[redo] = self._project(redo, y[redo])
         check_inversion(y, self.source.mesh.cells, self.step + 1)
         # reactions and stresses of this increment, on the configuration x
         self.r += K @ du
@@ -251,6 +329,7 @@ class PaperStepper:
         surf = self.source.surface_nodes
         with self.timers.phase("detection"):
             depth = penetration_depth(self.target, self.x[surf])
+        fixed = depth[self._fixed_surface]
         return StepResult(
             step=self.step,
             time=self.time,
@@ -265,4 +344,6 @@ class PaperStepper:
             solve_seconds=solve_s,
             substeps=nsub,
             iterations=iters,
+            driven_penetration=float(fixed.max()) if fixed.size else 0.0,
+            driven_penetrating=int((fixed > self.pen_tol).sum()),
         )

@@ -1,0 +1,81 @@
+"""A source pressed through a thin target in one large step must not pass through it.
+
+A hemisphere (R = 20 mm, pole touching a 2 mm plate) is pressed 2.5 mm in one step: more
+than the plate's thickness. Before the fix the frictionless stepper projected nodes that
+had crossed the plate's mid-plane onto its bottom face and ignored those that had crossed
+it entirely: status done, a fraction of the force, max_penetration 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tetcontact.contact.target import RigidTarget
+from tetcontact.fem.material import Material
+from tetcontact.mesh.generate import generate_cached
+from tetcontact.stepping.common import SourceBody
+from tetcontact.stepping.frictionless import FrictionlessStepper
+from tetcontact.stepping.paper import PaperStepper
+from tetcontact.stepping.setup import Driven
+
+R, PRESS = 0.02, 2.5e-3
+MAT = Material(5.0e7, 0.3)
+
+
+def _hemisphere():
+    # flat face at z = R, pole at the origin (touching the plate's top face z = 0)
+    return generate_cached("hemisphere", center=(0.0, 0.0, R), radius=R, axis=(0.0, 0.0, -1.0),
+                           size=0.005)
+
+
+def _plate(thickness: float) -> RigidTarget:
+    return RigidTarget(generate_cached("box", lower=(-0.03, -0.03, -thickness),
+                                       upper=(0.03, 0.03, 0.0), size=0.006))
+
+
+def _driven(src) -> Driven:
+    """Flat face driven down in z only; two pins remove the in-plane rigid motions."""
+    X = src.points
+    flat = src.node_groups["flat"]
+    a = flat[np.argmin(np.linalg.norm(X[flat, :2], axis=1))]
+    b = flat[np.argmin(np.linalg.norm(X[flat, :2] - [R / 2, 0.0], axis=1))]
+    dofs = np.r_[3 * flat + 2, 3 * a, 3 * a + 1, 3 * b + 1]
+    vel = np.r_[np.full(flat.size, -1.0), 0.0, 0.0, 0.0]
+    o = np.argsort(dofs)
+    return Driven(dofs=dofs[o], velocity=vel[o])
+
+
+def _press(target: RigidTarget, steps: int):
+    src = _hemisphere()
+    st = FrictionlessStepper(SourceBody(src), MAT, target, _driven(src), PRESS / steps)
+    for _ in range(steps):
+        res = st.advance()
+    return st, res
+
+
+def test_frictionless_one_large_step_does_not_pass_through_a_thin_plate():
+    st, res = _press(_plate(0.002), 1)
+    surf = st.source.surface_nodes
+    # no source surface node below the plate's top face (beyond the tolerance)
+    assert res.points[surf, 2].min() >= -st.pen_tol
+    assert res.max_penetration <= st.pen_tol
+    assert res.substeps > 1  # the step was split: 2.5 mm against a 2 mm plate
+    # the same force as on a thick plate, or in five steps (a flat target is exact with
+    # any facets, and the frictionless solution does not depend on the path)
+    _, thick = _press(_plate(0.02), 1)
+    _, five = _press(_plate(0.002), 5)
+    assert thick.substeps == 1
+    assert res.force[2] == pytest.approx(thick.force[2], rel=1e-6)
+    assert res.force[2] == pytest.approx(five.force[2], rel=1e-6)
+    assert res.force[2] > 100.0
+
+
+def test_paper_one_large_step_does_not_pass_through_a_thin_plate():
+    src = _hemisphere()
+    target = _plate(0.002)
+    st = PaperStepper(SourceBody(src), MAT, target, _driven(src), PRESS, None)
+    res = st.advance()
+    surf = st.source.surface_nodes
+    assert res.points[surf, 2].min() >= -st.pen_tol
+    assert res.max_penetration <= st.pen_tol
