@@ -193,7 +193,8 @@ def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: boo
                                target.bbox[1] + margin)
     if not reach.any():
         return 1
-    move = float(np.sqrt((motion[reach] ** 2).sum(axis=1)).max())
+    m = motion[reach]
+    move = float(np.hypot(np.hypot(m[:, 0], m[:, 1]), m[:, 2]).max())  # no overflow
     allowed, what = 0.5 * target.thickness, "half the target's thickness"
     if use_layer and target.layer_thickness <= allowed:
         allowed, what = target.layer_thickness, "the target's layer thickness"

@@ -217,19 +217,59 @@ def _begin_step(stepper, k: int) -> None:
 
 
 def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> None:
-    from tetcontact.contact.detect import penetration_depth
+    """Refuse bodies that interpenetrate at t = 0, in either direction.
 
+    Source surface nodes inside the target's tets, then target surface nodes inside the
+    source's tets (a target wholly inside the source has no source node inside it); both
+    with eq. (11) and the depth below the other body's faceted surface.
+    """
+    from tetcontact.contact.detect import penetration_depth
+    from tetcontact.contact.target import RigidTarget
+
+    tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
+    name = scenario.path.name
     surf = source.surface_nodes
     depth = penetration_depth(target, source.mesh.points[surf])
-    tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
     if depth.size and depth.max() > tol:
         i = int(np.argmax(depth))
         p = source.mesh.points[surf[i]]
         raise InputError(
             f"the bodies already interpenetrate at t = 0: source node {int(surf[i])} at "
             f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside the "
-            f"target, {int((depth > tol).sum())} node(s) in all ({scenario.path.name}, "
-            "source.mesh)")
+            f"target, {int((depth > tol).sum())} node(s) in all ({name}, source.mesh)")
+    lo, hi = source.mesh.points.min(axis=0), source.mesh.points.max(axis=0)
+    if np.any(target.bbox[0] > hi + tol) or np.any(target.bbox[1] < lo - tol):
+        return  # the bounding boxes are apart
+    tnodes = target.boundary_nodes
+    depth = penetration_depth(RigidTarget(source.mesh), target.points[tnodes])
+    if depth.size and depth.max() > tol:
+        i = int(np.argmax(depth))
+        p = target.points[tnodes[i]]
+        raise InputError(
+            f"the bodies already interpenetrate at t = 0: target node {int(tnodes[i])} at "
+            f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside the "
+            f"source, {int((depth > tol).sum())} node(s) in all ({name}, target.mesh)")
+
+
+def _note_driven_penetration(res, seen: dict[str, Any] | None, bar) -> dict[str, Any] | None:
+    """Track driven source nodes inside the target (they are never contact candidates, so
+    their prescribed motion wins): the deepest so far for summary.json, and one warning
+    line on stderr at the first step that has them."""
+    if res.driven_penetrating == 0:
+        return seen
+    if seen is None:
+        msg = (f"tetcontact: warning: step {res.step}: {res.driven_penetrating} source "
+               f"node(s) with prescribed motion are inside the target (up to "
+               f"{res.driven_penetration * 1e3:.4g} mm); driven nodes are not contact "
+               "candidates, their prescribed motion wins (summary.json: driven_penetration)")
+        if bar is not None:
+            bar.write(msg)
+        else:
+            print(msg, file=sys.stderr)
+    if seen is None or res.driven_penetration > seen["max_depth"]:
+        seen = {"max_depth": res.driven_penetration, "step": res.step,
+                "nodes": res.driven_penetrating}
+    return seen
 
 
 class _SignalGuard:
@@ -356,6 +396,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     fp = _fingerprint(scenario)
     fp_hash = _hash(fp)
     rows: list[list[float]] = []
+    driven_seen: dict[str, Any] | None = None  # deepest driven node inside the target
     if saved is not None:
         arrays, meta = saved
         stepper.load_state(arrays)
@@ -363,6 +404,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
             raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
                              f"vs {meta['step']}); start again with --overwrite ({name})")
         rows = [list(r) for r in meta["rows"]]
+        driven_seen = meta.get("driven_penetration")
         timers.seconds.update(meta.get("timings", {}))
     start = stepper.step
     committed = start
@@ -391,6 +433,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
             "last_good_step": committed,
             "last_good_time": committed * run.dt,
             "substeps": stepper.substeps_total,
+            "driven_penetration": driven_seen,
             "contact_iterations": getattr(stepper, "contact_iterations_total", 0),
             "final_force": list(last[3:6]) if last else [0.0, 0.0, 0.0],
             "final_contact_nodes": int(last[2]) if last else 0,
@@ -413,7 +456,8 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
         assert writer is not None
         writer.save_state(stepper.state(), {
             "version": _STATE_VERSION, "scenario_sha256": fp_hash, "fingerprint": fp,
-            "step": k, "series": writer.series, "rows": rows, "timings": timers.as_dict()})
+            "step": k, "series": writer.series, "rows": rows, "timings": timers.as_dict(),
+            "driven_penetration": driven_seen})
 
     def kept() -> str:
         return (f"steps 1 to {committed} are kept in {out}" if committed else
@@ -449,6 +493,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                     raise KeyboardInterrupt
                 _begin_step(stepper, k)
                 res = stepper.advance()
+                driven_seen = _note_driven_penetration(res, driven_seen, bar)
                 if res.step != k:
                     raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
                 row = [res.step, res.time, res.contact_nodes, *map(float, res.force),
