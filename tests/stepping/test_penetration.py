@@ -191,7 +191,7 @@ def test_moving_away_needs_no_substeps():
         assert res.substeps == 1 and res.contact_nodes == 0
 
 
-@pytest.mark.parametrize("dt", [1e6, 1e300])
+@pytest.mark.parametrize("dt", [1e6, 1e9])
 @pytest.mark.parametrize("formulation", ["paper", "frictionless"])
 def test_a_step_needing_too_many_substeps_is_refused(dt, formulation):
     target, src, far = _balls()
@@ -208,3 +208,24 @@ def test_a_step_needing_too_many_substeps_is_refused(dt, formulation):
     assert "step 1 would need" in msg and f"at most {MAX_SUBSTEPS}" in msg
     assert "run.dt" in msg
     assert st.step == 0  # refused before any work
+
+
+@pytest.mark.parametrize("formulation", ["paper", "frictionless"])
+def test_huge_steps_moving_away(tmp_path, formulation):
+    # dt = 1e5 s away from the target: one sub-step per step (it needed 2 x 10^4), done;
+    # dt = 1e300 s: the coordinates would overflow, refused with the numbers
+    boundary = f"""
+[[source.boundary]]
+select = {{ surface = true, {FAR_HALF} }}
+velocity = {{ x = 0.001, y = 0.0, z = 0.0 }}
+"""
+    text = _scenario(tmp_path, boundary, formulation=formulation, steps=2).read_text()
+    scen = tmp_path / "away.toml"
+    scen.write_text(text.replace("dt = 1.0", "dt = 1e5"))
+    outcome = run_scenario(load_scenario(scen), tmp_path / "a", quiet=True)
+    assert outcome.status == "done" and outcome.summary["substeps"] == 2
+    assert outcome.summary["final_force"] == [0.0, 0.0, 0.0]
+    scen.write_text(text.replace("dt = 1.0", "dt = 1e300"))
+    with pytest.raises(RunFailure) as exc:
+        run_scenario(load_scenario(scen), tmp_path / "b", quiet=True)
+    assert "step 1 moves the source by 1e+297 m" in str(exc.value)

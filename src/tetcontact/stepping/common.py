@@ -23,6 +23,7 @@ __all__ = [
     "contact_area",
     "check_inversion",
     "MAX_SUBSTEPS",
+    "MAX_MOTION_PER_SIZE",
     "segments_reach_box",
     "count_substeps",
     "check_projection_side",
@@ -31,6 +32,10 @@ __all__ = [
 #: Most sub-steps one step may be split into by the step-size rule; a step that would need
 #: more is refused (``RunFailure``) with the numbers, before any of its work is done.
 MAX_SUBSTEPS = 10_000
+#: Largest motion of one step, in sizes of the source (its bounding-box diagonal): beyond
+#: it the coordinates keep too few digits for the element geometry (and products of
+#: coordinates overflow near 1e154 m).
+MAX_MOTION_PER_SIZE = 1e8
 
 
 class Timers:
@@ -186,15 +191,23 @@ def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: boo
         step: The step number, for the message.
 
     Raises:
-        RunFailure: more than :data:`MAX_SUBSTEPS` sub-steps would be needed.
+        RunFailure: more than :data:`MAX_SUBSTEPS` sub-steps would be needed, or a node
+            would move more than :data:`MAX_MOTION_PER_SIZE` times the source's size.
     """
+    m = np.asarray(motion, dtype=np.float64)
+    move_all = np.hypot(np.hypot(m[:, 0], m[:, 1]), m[:, 2])  # no overflow
+    size = float(np.linalg.norm(np.ptp(start, axis=0))) if len(start) else 0.0
+    if move_all.size and not move_all.max() <= MAX_MOTION_PER_SIZE * size:
+        raise RunFailure(
+            f"step {step} moves the source by {move_all.max():.4g} m, more than "
+            f"{MAX_MOTION_PER_SIZE:.0e} times its size ({size:.4g} m): its coordinates would "
+            "lose their precision; use a smaller run.dt or a slower motion")
     margin = 1e-3 * target.layer_thickness
     reach = segments_reach_box(start, start + motion, target.bbox[0] - margin,
                                target.bbox[1] + margin)
     if not reach.any():
         return 1
-    m = motion[reach]
-    move = float(np.hypot(np.hypot(m[:, 0], m[:, 1]), m[:, 2]).max())  # no overflow
+    move = float(move_all[reach].max())
     allowed, what = 0.5 * target.thickness, "half the target's thickness"
     if use_layer and target.layer_thickness <= allowed:
         allowed, what = target.layer_thickness, "the target's layer thickness"
