@@ -89,14 +89,16 @@ velocity = {{ y = 0.0, z = 0.0 }}
     assert penetration_depth(target, x[src.surface_nodes]).max() <= tol
 
 
-def test_fully_driven_nodes_inside_the_target_are_warned_and_summarised(tmp_path, capsys):
+@pytest.mark.parametrize("formulation", ["paper", "frictionless"])
+def test_fully_driven_nodes_inside_the_target_are_warned_and_summarised(tmp_path, capsys,
+                                                                        formulation):
     # every surface node driven: none is a contact candidate, the source goes in
     boundary = """
 [[source.boundary]]
 select = { surface = true }
 velocity = { x = -0.002, y = 0.0, z = 0.0 }
 """
-    scen = _scenario(tmp_path, boundary, steps=3)
+    scen = _scenario(tmp_path, boundary, steps=3, formulation=formulation)
     out = tmp_path / "out"
     run_scenario(load_scenario(scen), out, quiet=True)
     err = capsys.readouterr().err
@@ -212,7 +214,7 @@ def test_a_step_needing_too_many_substeps_is_refused(dt, formulation):
 
 @pytest.mark.parametrize("formulation", ["paper", "frictionless"])
 def test_huge_steps_moving_away(tmp_path, formulation):
-    # dt = 1e5 s away from the target: one sub-step per step (it needed 2 x 10^4), done;
+    # dt = 1e5 s away from the target: one sub-step per step (5 300 before), done;
     # dt = 1e300 s: the coordinates would overflow, refused with the numbers
     boundary = f"""
 [[source.boundary]]
