@@ -12,11 +12,10 @@ sees. The mid-edge nodes are ignored.
 
 from __future__ import annotations
 
-from functools import cached_property
-
 import numpy as np
 from scipy.spatial import cKDTree
 
+from tetcontact.contact.search import ball_pairs
 from tetcontact.errors import InputError
 from tetcontact.mesh.boundary import boundary_faces, locate_faces
 from tetcontact.mesh.tetmesh import TetMesh
@@ -73,11 +72,10 @@ class RigidTarget:
             ``3 V / A``. A displacement per step smaller than this cannot carry a node
             through the layer tet under a boundary face (paper section 3.2).
         bbox: ``shape=(2, 3)`` [m], lower and upper corners of the target's nodes.
-        thickness: Thickness of the whole target [m] (computed on first use): the
-            smallest distance, over boundary triangles, from the triangle's centroid
-            along its inward normal to where that ray leaves the target. A node that
-            moves less than half of it in a step cannot cross the target, nor end up
-            nearer to its far side (see :attr:`thickness`).
+        The target's thickness (the smallest distance, over boundary triangles, from a
+        triangle's centroid along its inward normal to where that ray leaves the target)
+        is :meth:`thickness_up_to`: a node that moves less than half of it in a step
+        cannot cross the target, nor end up nearer to its far side.
     """
 
     def __init__(self, mesh: TetMesh) -> None:
@@ -144,46 +142,85 @@ class RigidTarget:
         vol6 = np.abs(np.einsum("ij,ij->i", np.cross(d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]),
                                 d[:, 3] - d[:, 0]))
         # h = 3 V / A = (6 V) / (2 A)
-        self._layer_heights = vol6 / area2
-        self.layer_thickness = float(self._layer_heights.min())
+        self.layer_thickness = float((vol6 / area2).min())
+        self._thick_cap = 0.0  # thickness_up_to: ray length followed so far [m]
+        self._thick_found = 0.0
 
-    @cached_property
-    def thickness(self) -> float:
-        """Smallest thickness of the target along the inward normals of its facets [m].
+    def thickness_up_to(self, limit: float) -> float:
+        """Smallest thickness of the target along its facets' inward normals, capped [m].
 
-        For each boundary triangle the ray ``c - s n`` (centroid ``c``, outward normal
-        ``n``) is sampled with eq. (11): ``s`` doubles from the height of the layer tet
-        under the triangle until the sample is outside the target, then the first exit
-        is bracketed by five bisections (to 1/32 of the doubling interval) for the triangles that can hold the
-        minimum. The bracket's inner end is returned, so the value never exceeds the
-        sampled thickness. A gap narrower than the doubling interval (a non-convex target
-        whose ray leaves and re-enters between two samples) is not seen.
+        For every boundary triangle the ray from its centroid along the inward normal is
+        cast against the boundary triangles (Moller-Trumbore, exact up to round-off); its
+        first hit is the target's thickness there. Only rays up to ``limit`` are
+        followed (candidates from the KD-tree of triangle centroids around the ray's
+        midpoint), so the cost grows with ``limit``; results are kept, and a larger
+        ``limit`` later at least doubles the length followed.
+
+        Args:
+            limit: Longest thickness of interest [m].
+
+        Returns:
+            ``min(thickness, limit)`` [m].
         """
-        from tetcontact.contact.detect import find_collision_nodes
+        limit = float(limit)
+        if not limit > 0.0:
+            return 0.0
+        if limit > self._thick_cap:
+            diag = float(np.linalg.norm(self.bbox[1] - self.bbox[0]))
+            cap = max(limit, 2.0 * self._thick_cap)
+            if cap >= diag:  # no ray inside the target is longer than its diagonal
+                cap = np.inf
+            self._thick_found = self._cast_inward_rays(min(cap, 1.01 * diag))
+            self._thick_cap = cap
+        return min(self._thick_found, limit)
 
-        c, n = self.tri_centroids, self.face_normals
-        cap = float(np.linalg.norm(self.bbox[1] - self.bbox[0]))
-        lo = np.zeros(len(c))
-        hi = np.full(len(c), np.inf)
-        s = np.minimum(self._layer_heights, cap)
-        todo = np.arange(len(c))
-        while todo.size:
-            inside = np.zeros(todo.size, dtype=bool)
-            inside[find_collision_nodes(self, c[todo] - s[todo, None] * n[todo]).index] = True
-            lo[todo[inside]] = s[todo[inside]]
-            hi[todo[~inside]] = s[todo[~inside]]
-            s[todo] *= 2.0
-            todo = todo[inside & (s[todo] <= 2.0 * cap)]
-        hi = np.minimum(hi, 2.0 * cap)
-        cand = np.flatnonzero(lo <= hi.min())
-        for _ in range(5):
-            mid = 0.5 * (lo[cand] + hi[cand])
-            inside = np.zeros(cand.size, dtype=bool)
-            inside[find_collision_nodes(self, c[cand] - mid[:, None] * n[cand]).index] = True
-            lo[cand[inside]] = mid[inside]
-            hi[cand[~inside]] = mid[~inside]
-            cand = cand[lo[cand] <= hi.min()]
-        return float(lo[cand].min()) if cand.size else float(lo.min())
+    def _cast_inward_rays(self, length: float) -> float:
+        """Smallest first-hit distance of the facets' inward rays, or ``length`` if none
+        hits within it [m].
+
+        The rays march in segments of twice the largest triangle radius; a ray stops at
+        its first hit. Each segment only meets the triangles near it (a KD-tree ball
+        around its midpoint), so a ray through the interior touches few triangles.
+        """
+        c, n, tri, pts = self.tri_centroids, self.face_normals, self.triangles, self.points
+        eps = 1e-9 * self.tri_radius
+        seg = 2.0 * self.tri_radius
+        first = np.full(len(c), np.inf)
+        active = np.arange(len(c))
+        t0 = 0.0
+        chunk = 512  # rays per batch: bounds the memory of the candidate pairs
+        while active.size and t0 < length:
+            t1 = min(t0 + seg, length)
+            for ids, tree, radius in self._triangle_size_classes():
+                for s0 in range(0, active.size, chunk):
+                    rays = active[s0:s0 + chunk]
+                    mid = c[rays] - 0.5 * (t0 + t1) * n[rays]
+                    # a triangle meeting the segment has its centroid within half the
+                    # segment's length + its radius of the segment's midpoint
+                    qi, ti = ball_pairs(tree, mid,
+                                        (0.5 * (t1 - t0) + radius) * (1.0 + 1e-9) + eps)
+                    qi, ti = rays[qi], ids[ti]
+                    keep = qi != ti
+                    qi, ti = qi[keep], ti[keep]
+                    t = _ray_triangle_distance(c[qi], -n[qi], pts[tri[ti, 0]],
+                                               pts[tri[ti, 1]], pts[tri[ti, 2]])
+                    ok = t > eps
+                    np.minimum.at(first, qi[ok], t[ok])
+            active = active[first[active] > t1]
+            t0 = t1
+        return float(min(first.min(), length))
+
+    def _triangle_size_classes(self) -> list[tuple[np.ndarray, cKDTree, float]]:
+        """Boundary triangles grouped by radius (factors of 2), each with a KD-tree of its
+        centroids and its largest radius: on a graded mesh a query near small facets
+        then searches with a small radius. Built on first use."""
+        if getattr(self, "_size_classes", None) is None:
+            r = self.tri_radii
+            k = np.floor(np.log2(r / r.min())).astype(np.int64)
+            self._size_classes = [
+                (ids, cKDTree(self.tri_centroids[ids]), float(r[ids].max()))
+                for ids in (np.flatnonzero(k == j) for j in np.unique(k))]
+        return self._size_classes
 
     @property
     def n_tets(self) -> int:
@@ -225,6 +262,27 @@ class RigidTarget:
         acc = np.zeros((int(inverse.max()) + 1, 3))
         np.add.at(acc, inverse, np.repeat(self.face_normals, 3, axis=0))
         self.edge_pseudonormals = _normalize_rows(acc)[inverse].reshape(nf, 3, 3)
+
+
+def _ray_triangle_distance(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray,
+                           c: np.ndarray) -> np.ndarray:
+    """Distance along unit rays ``o + t d`` to triangles abc (Moller-Trumbore), all
+    ``shape=(k, 3)`` [m]; ``inf`` where the ray's line misses the (closed) triangle or is
+    parallel to it, negative behind the origin. ``shape=(k,)`` [m]."""
+    e1, e2 = b - a, c - a
+    p = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    scale = np.einsum("ij,ij->i", e1, e1) * np.sqrt(np.einsum("ij,ij->i", e2, e2))
+    ok = np.abs(det) > 1e-12 * scale
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = o - a
+    u = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    v = np.einsum("ij,ij->i", d, q) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    tol = 1e-9
+    hit = ok & (u >= -tol) & (v >= -tol) & (u + v <= 1.0 + tol)
+    return np.where(hit, t, np.inf)
 
 
 def _normalize_rows(v: np.ndarray) -> np.ndarray:

@@ -176,8 +176,8 @@ def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: boo
     """Sub-steps of one step by the step-size rule (docs/method.md).
 
     No source node that can reach the target may move, per sub-step, more than half the
-    target's thickness (``RigidTarget.thickness``: a node that moves less cannot cross the
-    target nor end nearer its far side) and, with ``use_layer`` (the paper's rule), more
+    target's thickness (``RigidTarget.thickness_up_to``: a node that moves less cannot cross
+    the target nor end nearer its far side) and, with ``use_layer`` (the paper's rule), more
     than the target's layer thickness. Only nodes whose straight path
     ``start -> start + motion`` meets the target's bounding box (inflated by 1e-3 of the
     layer thickness) count: a source that moves away from the target, or stays clear of
@@ -208,7 +208,10 @@ def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: boo
     if not reach.any():
         return 1
     move = float(move_all[reach].max())
-    allowed, what = 0.5 * target.thickness, "half the target's thickness"
+    # half the thickness, known exactly where it can bind (below 2 move, and below twice
+    # the layer thickness under the paper's rule), else at least the bound that does
+    need = min(2.0 * move, 2.0 * target.layer_thickness) if use_layer else 2.0 * move
+    allowed, what = 0.5 * target.thickness_up_to(need), "half the target's thickness"
     if use_layer and target.layer_thickness <= allowed:
         allowed, what = target.layer_thickness, "the target's layer thickness"
     ratio = move / allowed * (1 - 1e-12)
@@ -221,7 +224,7 @@ def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: boo
 
 
 def check_projection_side(start: np.ndarray, trial: np.ndarray, targets: np.ndarray,
-                          thickness: float, step: int) -> None:
+                          target, step: int) -> None:
     """Refuse a step that would push collision nodes out through the target's far side.
 
     A node that entered the target is moved back against its motion; a move along its
@@ -233,7 +236,7 @@ def check_projection_side(start: np.ndarray, trial: np.ndarray, targets: np.ndar
     Args:
         start, trial, targets: Positions at the start of the step, trial positions and
             the positions they are moved to [m] ``shape=(k, 3)``.
-        thickness: The target's thickness [m] (``RigidTarget.thickness``).
+        target: The :class:`~tetcontact.contact.target.RigidTarget` (its thickness).
         step: The step number, for the message.
 
     Raises:
@@ -242,8 +245,12 @@ def check_projection_side(start: np.ndarray, trial: np.ndarray, targets: np.ndar
     if len(trial) == 0:
         return
     push = targets - trial
+    forward = np.einsum("ij,ij->i", push, trial - start) > 0.0
+    if not forward.any():
+        return
     depth = np.sqrt((push ** 2).sum(axis=1))
-    bad = (np.einsum("ij,ij->i", push, trial - start) > 0.0) & (depth > 0.25 * thickness)
+    thickness = target.thickness_up_to(4.0 * float(depth[forward].max()))
+    bad = forward & (depth > 0.25 * thickness)
     if bad.any():
         raise RunFailure(
             f"step {step}: {int(bad.sum())} source node(s) would be pushed out through the "

@@ -450,7 +450,7 @@ class FrictionlessStepper:
             if add.size:
                 sel = np.searchsorted(cand, add)
                 check_projection_side(x_start[add], self.X[add] + u.reshape(-1, 3)[add],
-                                      proj.points[sel], self.target.thickness, self.step + 1)
+                                      proj.points[sel], self.target, self.step + 1)
             changed = np.concatenate([release, add])
             flips[changed] += 1
             active[release] = False

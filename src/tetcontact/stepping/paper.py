@@ -264,7 +264,7 @@ class PaperStepper:
         if collided.size:
             target_pos[collided] = self._project(collided, trial[collided])
             check_projection_side(x[collided], trial[collided], target_pos[collided],
-                                  self.target.thickness, self.step + 1)
+                                  self.target, self.step + 1)
         iters = 0
         du = du0
         while True:
@@ -308,7 +308,7 @@ class PaperStepper:
             if new.size:
                 target_pos[new] = self._project(new, y[new])
                 check_projection_side(x[new], y[new], target_pos[new],
-                                      self.target.thickness, self.step + 1)
+                                      self.target, self.step + 1)
             if redo.size:
                 target_pos[redo] = self._project(redo, y[redo])
         check_inversion(y, self.source.mesh.cells, self.step + 1)
