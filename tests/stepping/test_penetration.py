@@ -231,3 +231,27 @@ velocity = {{ x = 0.001, y = 0.0, z = 0.0 }}
     with pytest.raises(RunFailure) as exc:
         run_scenario(load_scenario(scen), tmp_path / "b", quiet=True)
     assert "step 1 moves the source by 1e+297 m" in str(exc.value)
+
+
+def test_partly_driven_node_that_cannot_leave_the_target_stops_the_run(tmp_path):
+    # the half facing a box target is driven in x (towards it), y and z free: the box
+    # face's normal is x, so the free components cannot move a node out
+    boundary = f"""
+[[source.boundary]]
+select = {{ surface = true, {FAR_HALF} }}
+velocity = {{ x = -0.004, y = 0.0, z = 0.0 }}
+
+[[source.boundary]]
+select = {{ surface = true, {NEAR_HALF} }}
+velocity = {{ x = -0.004 }}
+"""
+    scen = _scenario(tmp_path, boundary)
+    text = scen.read_text().replace(
+        'shape = "sphere", center = [0.0, 0.0, 0.0], radius = 0.05, size = 0.02',
+        'shape = "box", lower = [-0.1, -0.1, -0.1], upper = [0.05, 0.1, 0.1], size = 0.03')
+    scen.write_text(text)
+    with pytest.raises(RunFailure) as exc:
+        run_scenario(load_scenario(scen), tmp_path / "out", quiet=True)
+    msg = str(exc.value)
+    assert "its free components cannot move it out" in msg and "source node" in msg
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["status"] == "failed"

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from tetcontact.contact.target import RigidTarget
+from tetcontact.errors import RunFailure
 from tetcontact.fem.material import Material
 from tetcontact.mesh.generate import generate_cached
 from tetcontact.stepping.common import SourceBody
@@ -79,3 +80,23 @@ def test_paper_one_large_step_does_not_pass_through_a_thin_plate():
     surf = st.source.surface_nodes
     assert res.points[surf, 2].min() >= -st.pen_tol
     assert res.max_penetration <= st.pen_tol
+
+
+@pytest.mark.parametrize("stepper", ["paper", "frictionless"])
+def test_pushed_through_the_far_side_stops_the_run(monkeypatch, stepper):
+    # without the step-size rule the nodes past the plate's mid-plane would be projected
+    # onto its bottom face: the safety net stops the run instead of reporting it
+    from tetcontact.stepping import frictionless, paper
+
+    monkeypatch.setattr(paper, "count_substeps", lambda *a: 1)
+    monkeypatch.setattr(frictionless, "count_substeps", lambda *a: 1)
+    src = _hemisphere()
+    target = _plate(0.002)
+    if stepper == "paper":
+        st = PaperStepper(SourceBody(src), MAT, target, _driven(src), PRESS, None)
+    else:
+        st = FrictionlessStepper(SourceBody(src), MAT, target, _driven(src), PRESS)
+    with pytest.raises(RunFailure) as exc:
+        st.advance()
+    assert "pushed out through the far side of the target" in str(exc.value)
+    assert st.step == 0

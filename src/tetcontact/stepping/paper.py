@@ -213,7 +213,7 @@ class PaperStepper:
             free = ~self._driven_mask.reshape(-1, 3)[nodes[part]]
             n = proj.normals[part] * free
             nn = (n * n).sum(axis=1)
-            stuck = nn < 1e-6
+            stuck = nn < 1e-2  # the move would exceed ten times the depth
             if stuck.any():
                 node = int(nodes[part][stuck][0])
                 raise RunFailure(

@@ -520,7 +520,8 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                 if bar is not None:
                     if res.substeps > 1:
                         bar.write(f"step {k}: split into {res.substeps} sub-steps (step-size "
-                                  "rule: motion per step above the target's layer thickness)")
+                                  "rule: motion per step above the target's layer thickness "
+                                  "or half its thickness)")
                     bar.set_postfix_str(f"t={res.time:g}s contact={res.contact_nodes} "
                                         f"|F|={np.linalg.norm(res.force):.4g}N")
                     bar.update(1)
