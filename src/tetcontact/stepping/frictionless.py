@@ -264,7 +264,7 @@ class FrictionlessStepper:
         self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
         # surface nodes with a prescribed component are never contact candidates
         self._driven_surface = counts[source.surface_nodes] > 0
-        self._w: np.ndarray | None = None  # contact-free motion per unit time (n, 3) [m/s]
+        self._w: tuple[Driven, np.ndarray] | None = None  # _free_motion, for these velocities
         faces = compute_boundary(mesh).faces
         self.faces = faces
         # state
@@ -353,12 +353,12 @@ class FrictionlessStepper:
         """Contact-free displacement per unit time ``w (n, 3)`` [m/s]: K w = 0 on the free
         DOFs, ``w_d = v``. K never changes, so it is solved once; the trial motion of a
         step from ``time`` to ``t`` is ``(t - time) w`` (free nodes included)."""
-        if self._w is None:
+        if self._w is None or self._w[0] is not self.driven:  # solved for these velocities
             self._new_backend()
             res = self._solve(_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3))),
                               self.driven.dofs, self.driven.velocity, np.zeros(3 * self.n))
-            self._w = res.u.reshape(-1, 3)
-        return self._w
+            self._w = (self.driven, res.u.reshape(-1, 3))
+        return self._w[1]
 
     def n_substeps(self, t: float) -> int:
         """Sub-steps from the current state to time ``t`` [s] by the step-size rule: no
