@@ -33,7 +33,7 @@ solver = "superlu"
 max_contact_iterations = 20
 
 [target]
-mesh = {{ shape = "sphere", center = [0.0, 0.0, 0.0], radius = {target_radius}, size = {target_size} }}
+mesh = {{ shape = "sphere", center = [0.0, 0.0, 0.0], radius = {tr}, size = {ts} }}
 
 [source]
 mesh = {{ shape = "sphere", center = [0.101, 0.0, 0.0], radius = 0.05, size = 0.02 }}
@@ -50,7 +50,7 @@ def _scenario(tmp_path: Path, boundary: str, steps: int = 3, formulation: str = 
               target_radius: float = 0.05, target_size: float = 0.02) -> Path:
     p = tmp_path / "case.toml"
     p.write_text(CASE.format(boundary=boundary, steps=steps, formulation=formulation,
-                             target_radius=target_radius, target_size=target_size))
+                             tr=target_radius, ts=target_size))
     return p
 
 
