@@ -46,3 +46,18 @@ def test_ball_thickness_equals_brute_force(ball_mesh):
 def test_convex_polytope_thickness_equals_brute_force(box_mesh):
     t = RigidTarget(box_mesh)
     assert t.thickness_up_to(10.0) == pytest.approx(_brute_thickness(t), rel=1e-12)
+
+
+def test_segments_through_a_plate_and_chords_of_a_ball(ball_mesh):
+    plate = RigidTarget(generate_cached("box", lower=(-0.03, -0.03, -0.002),
+                                        upper=(0.03, 0.03, 0.0), size=0.006))
+    start = np.array([[0, 0, 0.001], [0, 0, 0.001], [0.01, 0, 0.0005], [0, 0, 0.001]])
+    end = np.array([[0, 0, -0.003], [0, 0, -0.001], [0.02, 0, 0.0005], [0.004, 0, -0.003]])
+    # through; ends inside (a plain penetration); above it; obliquely through
+    assert plate.segments_through(start, end).tolist() == [True, False, False, True]
+    ball = RigidTarget(ball_mesh)
+    # chords between points just outside the faceted surface dip in by their sag only
+    a = np.linspace(0.0, 1.0, 20)
+    p = 1.0001 * np.c_[0.05 * np.cos(a), 0.05 * np.sin(a), 0.0 * a]
+    assert not ball.segments_through(p[:-1], p[1:]).any()
+    assert ball.segments_through(np.array([[0.06, 0.0, 0.0]]), np.array([[-0.06, 0.0, 0.0]]))[0]

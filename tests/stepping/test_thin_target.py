@@ -100,3 +100,37 @@ def test_pushed_through_the_far_side_stops_the_run(monkeypatch, stepper):
         st.advance()
     assert "pushed out through the far side of the target" in str(exc.value)
     assert st.step == 0
+
+
+@pytest.mark.parametrize("stepper", ["paper", "frictionless"])
+def test_passing_through_and_out_again_stops_the_run(monkeypatch, stepper):
+    # a 1 mm block carried 5 mm down through the 2 mm plate ends wholly below it: no node
+    # is inside the target at the end, only the path shows it (step-size rule disabled)
+    from tetcontact.mesh.structured import box_tets
+    from tetcontact.mesh.tetmesh import TetMesh
+    from tetcontact.stepping import frictionless, paper
+
+    monkeypatch.setattr(paper, "count_substeps", lambda *a: 1)
+    monkeypatch.setattr(frictionless, "count_substeps", lambda *a: 1)
+    pts, cells = box_tets(2, (-0.002, -0.002, 0.001), (0.002, 0.002, 0.002))
+    src = TetMesh(pts, cells)
+    top = np.flatnonzero(np.isclose(pts[:, 2], 0.002))
+    dofs = np.sort(np.concatenate([3 * top + c for c in range(3)]))
+    driven = Driven(dofs=dofs, velocity=np.where(dofs % 3 == 2, -0.005, 0.0))
+    target = _plate(0.002)
+    if stepper == "paper":
+        st = PaperStepper(SourceBody(src), MAT, target, driven, 1.0, None, solver="superlu")
+    else:
+        st = FrictionlessStepper(SourceBody(src), MAT, target, driven, 1.0, solver="superlu")
+    with pytest.raises(RunFailure) as exc:
+        st.advance()
+    assert "passed through the target within one step" in str(exc.value)
+    # with the step-size rule a 1.2 mm press is split and the block stops on the plate
+    monkeypatch.undo()
+    driven = Driven(dofs=dofs, velocity=np.where(dofs % 3 == 2, -0.0012, 0.0))
+    st = (PaperStepper(SourceBody(src), MAT, target, driven, 1.0, None, solver="superlu")
+          if stepper == "paper" else
+          FrictionlessStepper(SourceBody(src), MAT, target, driven, 1.0, solver="superlu"))
+    res = st.advance()
+    assert res.substeps >= 2 and res.contact_nodes > 0
+    assert res.points[st.source.surface_nodes, 2].min() >= -st.pen_tol

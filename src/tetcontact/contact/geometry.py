@@ -12,6 +12,7 @@ __all__ = [
     "tet_volume_sum_test",
     "barycentric",
     "closest_point_on_triangles",
+    "segments_reach_box",
 ]
 
 #: Relative tolerance of the volume criterion. The volume sum of eq. (11) for a point on
@@ -175,3 +176,29 @@ def closest_point_on_triangles(
     """
     q, d2, _ = _closest_point_region(p, a, b, c)
     return q, d2
+
+
+def segments_reach_box(start: np.ndarray, end: np.ndarray, lower: np.ndarray,
+                       upper: np.ndarray) -> np.ndarray:
+    """Which segments ``start -> end`` meet the box ``lower <= x <= upper`` (slab test).
+
+    Args:
+        start, end: Segment ends [m] ``shape=(k, 3)``.
+        lower, upper: Box corners [m] ``shape=(3,)``.
+
+    Returns:
+        ``shape=(k,)`` bool.
+    """
+    a = np.asarray(start, dtype=np.float64)
+    d = np.asarray(end, dtype=np.float64) - a
+    moving = d != 0.0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t1 = (lower - a) / d
+        t2 = (upper - a) / d
+    # a component that does not move: inside its slab for every t, or never
+    in_slab = (a >= lower) & (a <= upper)
+    t_lo = np.where(moving, np.minimum(t1, t2), np.where(in_slab, -np.inf, np.inf))
+    t_hi = np.where(moving, np.maximum(t1, t2), np.where(in_slab, np.inf, -np.inf))
+    enter = np.maximum(t_lo.max(axis=1), 0.0)
+    leave = np.minimum(t_hi.min(axis=1), 1.0)
+    return enter <= leave

@@ -210,6 +210,51 @@ class RigidTarget:
             t0 = t1
         return float(min(first.min(), length))
 
+    def segments_through(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """Which straight paths ``start -> end`` pass through the target.
+
+        A path passes through when it meets the boundary triangles at two points and the
+        point halfway between them is inside the target (eq. 11) deeper than a tenth of
+        their distance: a node carried across a plate (or a thin edge) in one step. A
+        chord between two points near a curved surface dips inside by only its sag,
+        ``l^2 / (8 R)``, and does not count. Both ends are meant to be outside; a path
+        that ends inside is a plain penetration.
+
+        Args:
+            start, end: Path ends [m] ``shape=(k, 3)``.
+
+        Returns:
+            ``shape=(k,)`` bool.
+        """
+        from tetcontact.contact.detect import penetration_depth
+        from tetcontact.contact.geometry import segments_reach_box
+
+        a = np.asarray(start, dtype=np.float64)
+        d = np.asarray(end, dtype=np.float64) - a
+        length = np.sqrt((d ** 2).sum(axis=1))
+        out = np.zeros(len(a), dtype=bool)
+        idx = np.flatnonzero((length > 0) & segments_reach_box(a, a + d, *self.bbox))
+        if idx.size == 0:
+            return out
+        tri, pts = self.triangles, self.points
+        lo = np.full(len(a), np.inf)
+        hi = np.full(len(a), -np.inf)
+        u = d[idx] / length[idx, None]
+        eps = 1e-9 * self.tri_radius
+        for ids, tree, radius in self._triangle_size_classes():
+            qi, ti = ball_pairs(tree, a[idx] + 0.5 * d[idx],
+                                (0.5 * length[idx] + radius) * (1.0 + 1e-9) + eps)
+            t = _ray_triangle_distance(a[idx[qi]], u[qi], pts[tri[ids[ti], 0]],
+                                       pts[tri[ids[ti], 1]], pts[tri[ids[ti], 2]])
+            ok = (t >= -eps) & (t <= length[idx[qi]] + eps)
+            np.minimum.at(lo, idx[qi[ok]], t[ok])
+            np.maximum.at(hi, idx[qi[ok]], t[ok])
+        two = np.flatnonzero(hi - lo > eps)
+        if two.size:
+            mid = a[two] + (0.5 * (lo[two] + hi[two]) / length[two])[:, None] * d[two]
+            out[two] = penetration_depth(self, mid) > 0.1 * (hi[two] - lo[two])
+        return out
+
     def _triangle_size_classes(self) -> list[tuple[np.ndarray, cKDTree, float]]:
         """Boundary triangles grouped by radius (factors of 2), each with a KD-tree of its
         centroids and its largest radius: on a graded mesh a query near small facets

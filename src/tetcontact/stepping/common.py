@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tetcontact.contact.geometry import segments_reach_box
 from tetcontact.errors import RunFailure
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.checks import tet_volumes
@@ -24,9 +25,9 @@ __all__ = [
     "check_inversion",
     "MAX_SUBSTEPS",
     "MAX_MOTION_PER_SIZE",
-    "segments_reach_box",
     "count_substeps",
     "check_projection_side",
+    "check_passed_through",
 ]
 
 #: Most sub-steps one step may be split into by the step-size rule; a step that would need
@@ -145,32 +146,6 @@ def check_inversion(points: np.ndarray, cells: np.ndarray, step: int) -> None:
                          "imposed motion is too large for this mesh")
 
 
-def segments_reach_box(start: np.ndarray, end: np.ndarray, lower: np.ndarray,
-                       upper: np.ndarray) -> np.ndarray:
-    """Which segments ``start -> end`` meet the box ``lower <= x <= upper`` (slab test).
-
-    Args:
-        start, end: Segment ends [m] ``shape=(k, 3)``.
-        lower, upper: Box corners [m] ``shape=(3,)``.
-
-    Returns:
-        ``shape=(k,)`` bool.
-    """
-    a = np.asarray(start, dtype=np.float64)
-    d = np.asarray(end, dtype=np.float64) - a
-    moving = d != 0.0
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t1 = (lower - a) / d
-        t2 = (upper - a) / d
-    # a component that does not move: inside its slab for every t, or never
-    in_slab = (a >= lower) & (a <= upper)
-    t_lo = np.where(moving, np.minimum(t1, t2), np.where(in_slab, -np.inf, np.inf))
-    t_hi = np.where(moving, np.maximum(t1, t2), np.where(in_slab, np.inf, -np.inf))
-    enter = np.maximum(t_lo.max(axis=1), 0.0)
-    leave = np.minimum(t_hi.min(axis=1), 1.0)
-    return enter <= leave
-
-
 def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: bool,
                    step: int) -> int:
     """Sub-steps of one step by the step-size rule (docs/method.md).
@@ -211,7 +186,11 @@ def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: boo
     # half the thickness, known exactly where it can bind (below 2 move, and below twice
     # the layer thickness under the paper's rule), else at least the bound that does
     need = min(2.0 * move, 2.0 * target.layer_thickness) if use_layer else 2.0 * move
-    allowed, what = 0.5 * target.thickness_up_to(need), "half the target's thickness"
+    # strictly below half (at exactly half both sides are equally close); a thickness
+    # of at least ``need`` cannot bind
+    thick = target.thickness_up_to(need)
+    allowed = 0.5 * (1.0 - 1e-6) * thick if thick < need else np.inf
+    what = "half the target's thickness"
     if use_layer and target.layer_thickness <= allowed:
         allowed, what = target.layer_thickness, "the target's layer thickness"
     ratio = move / allowed * (1 - 1e-12)
@@ -256,3 +235,29 @@ def check_projection_side(start: np.ndarray, trial: np.ndarray, targets: np.ndar
             f"step {step}: {int(bad.sum())} source node(s) would be pushed out through the "
             f"far side of the target (up to {depth[bad].max():.3g} m): the step moves them "
             f"too far for the target's thickness ({thickness:.3g} m); use a smaller run.dt")
+
+
+def check_passed_through(target, start: np.ndarray, end: np.ndarray, nodes: np.ndarray,
+                         step: int) -> None:
+    """Refuse a step in which source nodes went through the target and out again.
+
+    Such a node ends outside, so neither detection nor ``max_penetration`` sees it; the
+    step-size rule prevents it where the target's thickness is measured, this catches
+    the rest (e.g. a thin edge of the target).
+
+    Args:
+        target: The :class:`~tetcontact.contact.target.RigidTarget`.
+        start, end: Positions of ``nodes`` at the start and end of the step [m]
+            ``shape=(k, 3)``.
+        nodes: Their node numbers ``shape=(k,)``, for the message.
+        step: The step number, for the message.
+
+    Raises:
+        RunFailure: some node passed through.
+    """
+    through = target.segments_through(start, end)
+    if through.any():
+        i = int(np.flatnonzero(through)[0])
+        raise RunFailure(
+            f"step {step}: {int(through.sum())} source node(s) passed through the target "
+            f"within one step and out again (node {int(nodes[i])}); use a smaller run.dt")

@@ -52,6 +52,7 @@ from tetcontact.stepping.common import (
     StepResult,
     Timers,
     check_inversion,
+    check_passed_through,
     check_projection_side,
     contact_area,
     count_substeps,
@@ -472,6 +473,9 @@ class FrictionlessStepper:
                 f"(t = {t:g} s) after {self.max_iter} iterations: {add.size} node(s) still "
                 f"penetrating (max {pen:.3g} m), {release.size} pulling, active-node gap "
                 f"{geo_res:.3g} m; raise run.max_active_set_iterations or use smaller steps")
+        free = cand[~active[cand]]
+        check_passed_through(self.target, x_start[free], self.X[free] + u.reshape(-1, 3)[free],
+                             free, self.step + 1)
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
         self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
         self.time = t

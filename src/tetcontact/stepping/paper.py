@@ -38,6 +38,7 @@ from tetcontact.stepping.common import (
     StepResult,
     Timers,
     check_inversion,
+    check_passed_through,
     check_projection_side,
     contact_area,
     count_substeps,
@@ -311,6 +312,8 @@ class PaperStepper:
                                       self.target, self.step + 1)
             if redo.size:
                 target_pos[redo] = self._project(redo, y[redo])
+        free = self._candidates[~in_contact[self._candidates]]
+        check_passed_through(self.target, x[free], y[free], free, self.step + 1)
         check_inversion(y, self.source.mesh.cells, self.step + 1)
         # reactions and stresses of this increment, on the configuration x
         self.r += K @ du
