@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tetcontact.contact.target import RigidTarget, _ray_triangle_distance
+from tetcontact.contact.rays import ray_triangle_distance
+from tetcontact.contact.target import RigidTarget
 from tetcontact.mesh.generate import generate_cached
 
 
@@ -17,7 +18,7 @@ def _brute_thickness(t: RigidTarget) -> float:
     keep = i != j
     i, j = i[keep], j[keep]
     tri = t.points[t.triangles]
-    d = _ray_triangle_distance(t.tri_centroids[i], -t.face_normals[i], tri[j, 0], tri[j, 1],
+    d = ray_triangle_distance(t.tri_centroids[i], -t.face_normals[i], tri[j, 0], tri[j, 1],
                                tri[j, 2])
     d = np.where(d > 1e-9 * t.tri_radius, d, np.inf)
     return float(d.min())

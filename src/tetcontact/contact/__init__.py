@@ -5,10 +5,12 @@ from tetcontact.contact.detect import Collisions, find_collision_nodes, penetrat
 from tetcontact.contact.geometry import (
     barycentric,
     closest_point_on_triangles,
+    segments_reach_box,
     tet_volume_sum_test,
     volume_criterion_inside,
 )
 from tetcontact.contact.project import Projection, project_to_surface
+from tetcontact.contact.rays import inward_thickness, ray_triangle_distance, segments_through
 from tetcontact.contact.target import RigidTarget
 
 __all__ = [
@@ -18,8 +20,12 @@ __all__ = [
     "barycentric",
     "closest_point_on_triangles",
     "find_collision_nodes",
+    "inward_thickness",
     "penetration_depth",
     "project_to_surface",
+    "ray_triangle_distance",
+    "segments_through",
+    "segments_reach_box",
     "tet_volume_sum_test",
     "volume_criterion_inside",
 ]

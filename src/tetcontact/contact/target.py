@@ -15,7 +15,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from tetcontact.contact.search import ball_pairs
 from tetcontact.errors import InputError
 from tetcontact.mesh.boundary import boundary_faces, locate_faces
 from tetcontact.mesh.tetmesh import TetMesh
@@ -147,21 +146,11 @@ class RigidTarget:
         self._thick_found = 0.0
 
     def thickness_up_to(self, limit: float) -> float:
-        """Smallest thickness of the target along its facets' inward normals, capped [m].
+        """Smallest thickness of the target along its facets' inward normals, capped at
+        ``limit`` [m]: :func:`tetcontact.contact.rays.inward_thickness` (kept: a larger
+        ``limit`` later follows the rays at least twice as far)."""
+        from tetcontact.contact.rays import inward_thickness
 
-        For every boundary triangle the ray from its centroid along the inward normal is
-        cast against the boundary triangles (Moller-Trumbore, exact up to round-off); its
-        first hit is the target's thickness there. Only rays up to ``limit`` are
-        followed (candidates from the KD-tree of triangle centroids around the ray's
-        midpoint), so the cost grows with ``limit``; results are kept, and a larger
-        ``limit`` later at least doubles the length followed.
-
-        Args:
-            limit: Longest thickness of interest [m].
-
-        Returns:
-            ``min(thickness, limit)`` [m].
-        """
         limit = float(limit)
         if not limit > 0.0:
             return 0.0
@@ -170,94 +159,20 @@ class RigidTarget:
             cap = max(limit, 2.0 * self._thick_cap)
             if cap >= diag:  # no ray inside the target is longer than its diagonal
                 cap = np.inf
-            self._thick_found = self._cast_inward_rays(min(cap, 1.01 * diag))
+            self._thick_found = inward_thickness(self, min(cap, 1.01 * diag))
             self._thick_cap = cap
         return min(self._thick_found, limit)
 
-    def _cast_inward_rays(self, length: float) -> float:
-        """Smallest first-hit distance of the facets' inward rays, or ``length`` if none
-        hits within it [m].
-
-        The rays march in segments of twice the largest triangle radius; a ray stops at
-        its first hit. Each segment only meets the triangles near it (a KD-tree ball
-        around its midpoint), so a ray through the interior touches few triangles.
-        """
-        c, n, tri, pts = self.tri_centroids, self.face_normals, self.triangles, self.points
-        eps = 1e-9 * self.tri_radius
-        seg = 2.0 * self.tri_radius
-        first = np.full(len(c), np.inf)
-        active = np.arange(len(c))
-        t0 = 0.0
-        chunk = 512  # rays per batch: bounds the memory of the candidate pairs
-        while active.size and t0 < length:
-            t1 = min(t0 + seg, length)
-            for ids, tree, radius in self._triangle_size_classes():
-                for s0 in range(0, active.size, chunk):
-                    rays = active[s0:s0 + chunk]
-                    mid = c[rays] - 0.5 * (t0 + t1) * n[rays]
-                    # a triangle meeting the segment has its centroid within half the
-                    # segment's length + its radius of the segment's midpoint
-                    qi, ti = ball_pairs(tree, mid,
-                                        (0.5 * (t1 - t0) + radius) * (1.0 + 1e-9) + eps)
-                    qi, ti = rays[qi], ids[ti]
-                    keep = qi != ti
-                    qi, ti = qi[keep], ti[keep]
-                    t = _ray_triangle_distance(c[qi], -n[qi], pts[tri[ti, 0]],
-                                               pts[tri[ti, 1]], pts[tri[ti, 2]])
-                    ok = t > eps
-                    np.minimum.at(first, qi[ok], t[ok])
-            active = active[first[active] > t1]
-            t0 = t1
-        return float(min(first.min(), length))
-
     def segments_through(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-        """Which straight paths ``start -> end`` pass through the target.
+        """Which straight paths ``start -> end`` (``(k, 3)`` [m]) pass through the target,
+        ``(k,)`` bool: :func:`tetcontact.contact.rays.segments_through`."""
+        from tetcontact.contact.rays import segments_through
 
-        A path passes through when it meets the boundary triangles at two points and the
-        point halfway between them is inside the target (eq. 11) deeper than a tenth of
-        their distance: a node carried across a plate (or a thin edge) in one step. A
-        chord between two points near a curved surface dips inside by only its sag,
-        ``l^2 / (8 R)``, and does not count. Both ends are meant to be outside; a path
-        that ends inside is a plain penetration.
+        return segments_through(self, start, end)
 
-        Args:
-            start, end: Path ends [m] ``shape=(k, 3)``.
-
-        Returns:
-            ``shape=(k,)`` bool.
-        """
-        from tetcontact.contact.detect import penetration_depth
-        from tetcontact.contact.geometry import segments_reach_box
-
-        a = np.asarray(start, dtype=np.float64)
-        d = np.asarray(end, dtype=np.float64) - a
-        length = np.sqrt((d ** 2).sum(axis=1))
-        out = np.zeros(len(a), dtype=bool)
-        idx = np.flatnonzero((length > 0) & segments_reach_box(a, a + d, *self.bbox))
-        if idx.size == 0:
-            return out
-        tri, pts = self.triangles, self.points
-        lo = np.full(len(a), np.inf)
-        hi = np.full(len(a), -np.inf)
-        u = d[idx] / length[idx, None]
-        eps = 1e-9 * self.tri_radius
-        for ids, tree, radius in self._triangle_size_classes():
-            qi, ti = ball_pairs(tree, a[idx] + 0.5 * d[idx],
-                                (0.5 * length[idx] + radius) * (1.0 + 1e-9) + eps)
-            t = _ray_triangle_distance(a[idx[qi]], u[qi], pts[tri[ids[ti], 0]],
-                                       pts[tri[ids[ti], 1]], pts[tri[ids[ti], 2]])
-            ok = (t >= -eps) & (t <= length[idx[qi]] + eps)
-            np.minimum.at(lo, idx[qi[ok]], t[ok])
-            np.maximum.at(hi, idx[qi[ok]], t[ok])
-        two = np.flatnonzero(hi - lo > eps)
-        if two.size:
-            mid = a[two] + (0.5 * (lo[two] + hi[two]) / length[two])[:, None] * d[two]
-            out[two] = penetration_depth(self, mid) > 0.1 * (hi[two] - lo[two])
-        return out
-
-    def _triangle_size_classes(self) -> list[tuple[np.ndarray, cKDTree, float]]:
-        """Boundary triangles grouped by radius (factors of 2), each with a KD-tree of its
-        centroids and its largest radius: on a graded mesh a query near small facets
+    def triangle_size_classes(self) -> list[tuple[np.ndarray, cKDTree, float]]:
+        """Boundary triangles grouped by radius (factors of 2): ``(ids, KD-tree of their
+        centroids, largest radius)`` per class. On a graded mesh a query near small facets
         then searches with a small radius. Built on first use."""
         if getattr(self, "_size_classes", None) is None:
             r = self.tri_radii
@@ -307,27 +222,6 @@ class RigidTarget:
         acc = np.zeros((int(inverse.max()) + 1, 3))
         np.add.at(acc, inverse, np.repeat(self.face_normals, 3, axis=0))
         self.edge_pseudonormals = _normalize_rows(acc)[inverse].reshape(nf, 3, 3)
-
-
-def _ray_triangle_distance(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray,
-                           c: np.ndarray) -> np.ndarray:
-    """Distance along unit rays ``o + t d`` to triangles abc (Moller-Trumbore), all
-    ``shape=(k, 3)`` [m]; ``inf`` where the ray's line misses the (closed) triangle or is
-    parallel to it, negative behind the origin. ``shape=(k,)`` [m]."""
-    e1, e2 = b - a, c - a
-    p = np.cross(d, e2)
-    det = np.einsum("ij,ij->i", e1, p)
-    scale = np.einsum("ij,ij->i", e1, e1) * np.sqrt(np.einsum("ij,ij->i", e2, e2))
-    ok = np.abs(det) > 1e-12 * scale
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    s = o - a
-    u = np.einsum("ij,ij->i", s, p) * inv
-    q = np.cross(s, e1)
-    v = np.einsum("ij,ij->i", d, q) * inv
-    t = np.einsum("ij,ij->i", e2, q) * inv
-    tol = 1e-9
-    hit = ok & (u >= -tol) & (v >= -tol) & (u + v <= 1.0 + tol)
-    return np.where(hit, t, np.inf)
 
 
 def _normalize_rows(v: np.ndarray) -> np.ndarray:
