@@ -57,7 +57,7 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("-o", "--output", help="output folder (default results/<scenario stem>)")
     r.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
     r.add_argument("--resume", action="store_true", help="continue an interrupted run")
-    r.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    r.add_argument("--quiet", action="store_true", help="no progress bar or summary line (warnings are still printed)")
     r.set_defaults(func=_cmd_run)
 
     v = sub.add_parser("validate", help="run the validation suite, write docs/validation.md")

@@ -147,9 +147,9 @@ def test_no_contact_warns_with_the_closest_distance(tmp_path, capsys):
     [line] = [w for w in s["warnings"] if "never touched" in w]
     assert "0.4" in line and "mm at t = 3 s" in line and "units" in line
     assert line in err
-    # quiet: still in summary.json, nothing on stderr
+    # quiet drops the progress bar, not the warning
     run_scenario(load_scenario(case), tmp_path / "quiet", quiet=True)
-    assert "never touched" not in capsys.readouterr().err
+    assert "tetcontact: warning: the bodies never touched" in capsys.readouterr().err
     assert json.loads((tmp_path / "quiet" / "summary.json").read_text())["warnings"]
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from tetcontact.errors import InputError
-from tetcontact.mesh.boundary import boundary_faces
+from tetcontact.mesh.boundary import boundary_faces, locate_faces
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["RigidTarget"]
@@ -27,17 +27,13 @@ _TET_FACES = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int
 
 
 def _face_owners(corners: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Owning tet of each boundary face and the local index (0-3) of its opposite corner."""
-    n = int(corners.max()) + 1
-    all_faces = np.sort(corners[:, _TET_FACES].reshape(-1, 3), axis=1)
-    all_key = (all_faces[:, 0] * n + all_faces[:, 1]) * n + all_faces[:, 2]
-    fs = np.sort(faces, axis=1)
-    f_key = (fs[:, 0] * n + fs[:, 1]) * n + fs[:, 2]
-    order = np.argsort(all_key, kind="stable")
-    pos = np.searchsorted(all_key[order], f_key)
-    pos = np.minimum(pos, order.size - 1)
-    hit = order[pos]
-    if not np.array_equal(all_key[hit], f_key):
+    """Owning tet of each boundary face and the local index (0-3) of its opposite corner.
+
+    The corner sets are matched by :func:`tetcontact.mesh.boundary.locate_faces`, whose
+    keys do not overflow int64 on meshes of any size.
+    """
+    hit = locate_faces(corners[:, _TET_FACES].reshape(-1, 3), faces)
+    if (hit < 0).any():
         raise InputError("target mesh: a boundary face is not a face of any tet")
     return hit // 4, hit % 4
 
@@ -75,6 +71,10 @@ class RigidTarget:
             ``3 V / A``. A displacement per step smaller than this cannot carry a node
             through the layer tet under a boundary face (paper section 3.2).
         bbox: ``shape=(2, 3)`` [m], lower and upper corners of the target's nodes.
+        The target's thickness (the smallest distance, over boundary triangles, from a
+        triangle's centroid along its inward normal to where that ray leaves the target)
+        is :meth:`thickness_up_to`: a node that moves less than half of it in a step
+        cannot cross the target, nor end up nearer to its far side.
     """
 
     def __init__(self, mesh: TetMesh) -> None:
@@ -142,6 +142,45 @@ class RigidTarget:
                                 d[:, 3] - d[:, 0]))
         # h = 3 V / A = (6 V) / (2 A)
         self.layer_thickness = float((vol6 / area2).min())
+        self._thick_cap = 0.0  # thickness_up_to: ray length followed so far [m]
+        self._thick_found = 0.0
+
+    def thickness_up_to(self, limit: float) -> float:
+        """Smallest thickness of the target along its facets' inward normals, capped at
+        ``limit`` [m]: :func:`tetcontact.contact.rays.inward_thickness` (kept: a larger
+        ``limit`` later follows the rays at least twice as far)."""
+        from tetcontact.contact.rays import inward_thickness
+
+        limit = float(limit)
+        if not limit > 0.0:
+            return 0.0
+        if limit > self._thick_cap:
+            diag = float(np.linalg.norm(self.bbox[1] - self.bbox[0]))
+            cap = max(limit, 2.0 * self._thick_cap)
+            if cap >= diag:  # no ray inside the target is longer than its diagonal
+                cap = np.inf
+            self._thick_found = inward_thickness(self, min(cap, 1.01 * diag))
+            self._thick_cap = cap
+        return min(self._thick_found, limit)
+
+    def segments_through(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """Which straight paths ``start -> end`` (``(k, 3)`` [m]) pass through the target,
+        ``(k,)`` bool: :func:`tetcontact.contact.rays.segments_through`."""
+        from tetcontact.contact.rays import segments_through
+
+        return segments_through(self, start, end)
+
+    def triangle_size_classes(self) -> list[tuple[np.ndarray, cKDTree, float]]:
+        """Boundary triangles grouped by radius (factors of 2): ``(ids, KD-tree of their
+        centroids, largest radius)`` per class. On a graded mesh a query near small facets
+        then searches with a small radius. Built on first use."""
+        if getattr(self, "_size_classes", None) is None:
+            r = self.tri_radii
+            k = np.floor(np.log2(r / r.min())).astype(np.int64)
+            self._size_classes = [
+                (ids, cKDTree(self.tri_centroids[ids]), float(r[ids].max()))
+                for ids in (np.flatnonzero(k == j) for j in np.unique(k))]
+        return self._size_classes
 
     @property
     def n_tets(self) -> int:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections import defaultdict
 from contextlib import contextmanager
@@ -9,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tetcontact.contact.geometry import segments_reach_box
 from tetcontact.errors import RunFailure
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.checks import tet_volumes
@@ -21,7 +23,20 @@ __all__ = [
     "Timers",
     "contact_area",
     "check_inversion",
+    "MAX_SUBSTEPS",
+    "MAX_MOTION_PER_SIZE",
+    "count_substeps",
+    "check_projection_side",
+    "check_passed_through",
 ]
+
+#: Most sub-steps one step may be split into by the step-size rule; a step that would need
+#: more is refused (``RunFailure``) with the numbers, before any of its work is done.
+MAX_SUBSTEPS = 10_000
+#: Largest motion of one step, in sizes of the source (its bounding-box diagonal): beyond
+#: it the coordinates keep too few digits for the element geometry (and products of
+#: coordinates overflow near 1e154 m).
+MAX_MOTION_PER_SIZE = 1e8
 
 
 class Timers:
@@ -99,6 +114,10 @@ class StepResult:
     solve_seconds: float
     substeps: int = 1
     iterations: int = 1
+    # source surface nodes that are not contact candidates (their prescribed motion wins):
+    # the deepest of them inside the target [m] and how many are deeper than the tolerance
+    driven_penetration: float = 0.0
+    driven_penetrating: int = 0
     extra_point_data: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
@@ -125,3 +144,120 @@ def check_inversion(points: np.ndarray, cells: np.ndarray, step: int) -> None:
         raise RunFailure(f"source element {e} inverted at step {step} (volume {v[e]:.3g} m^3, "
                          f"{bad.size} element(s) with volume <= 0); the step size or the "
                          "imposed motion is too large for this mesh")
+
+
+def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: bool,
+                   step: int) -> int:
+    """Sub-steps of one step by the step-size rule (docs/method.md).
+
+    No source node that can reach the target may move, per sub-step, more than half the
+    target's thickness (``RigidTarget.thickness_up_to``: a node that moves less cannot cross
+    the target nor end nearer its far side) and, with ``use_layer`` (the paper's rule), more
+    than the target's layer thickness. Only nodes whose straight path
+    ``start -> start + motion`` meets the target's bounding box (inflated by 1e-3 of the
+    layer thickness) count: a source that moves away from the target, or stays clear of
+    it, needs no sub-steps however large the step.
+
+    Args:
+        start: Node positions at the start of the step [m] ``shape=(k, 3)``.
+        motion: Their motion in the trial step [m] ``shape=(k, 3)``.
+        target: The :class:`~tetcontact.contact.target.RigidTarget`.
+        use_layer: Also bound the motion by the layer thickness.
+        step: The step number, for the message.
+
+    Raises:
+        RunFailure: more than :data:`MAX_SUBSTEPS` sub-steps would be needed, or a node
+            would move more than :data:`MAX_MOTION_PER_SIZE` times the source's size.
+    """
+    m = np.asarray(motion, dtype=np.float64)
+    move_all = np.hypot(np.hypot(m[:, 0], m[:, 1]), m[:, 2])  # no overflow
+    size = float(np.linalg.norm(np.ptp(start, axis=0))) if len(start) else 0.0
+    if move_all.size and not move_all.max() <= MAX_MOTION_PER_SIZE * size:
+        raise RunFailure(
+            f"step {step} moves the source by {move_all.max():.4g} m, more than "
+            f"{MAX_MOTION_PER_SIZE:.0e} times its size ({size:.4g} m): its coordinates would "
+            "lose their precision; use a smaller run.dt or a slower motion")
+    margin = 1e-3 * target.layer_thickness
+    reach = segments_reach_box(start, start + motion, target.bbox[0] - margin,
+                               target.bbox[1] + margin)
+    if not reach.any():
+        return 1
+    move = float(move_all[reach].max())
+    # half the thickness, known exactly where it can bind (below 2 move, and below twice
+    # the layer thickness under the paper's rule), else at least the bound that does
+    need = min(2.0 * move, 2.0 * target.layer_thickness) if use_layer else 2.0 * move
+    # strictly below half (at exactly half both sides are equally close); a thickness
+    # of at least ``need`` cannot bind
+    thick = target.thickness_up_to(need)
+    allowed = 0.5 * (1.0 - 1e-6) * thick if thick < need else np.inf
+    what = "half the target's thickness"
+    if use_layer and target.layer_thickness <= allowed:
+        allowed, what = target.layer_thickness, "the target's layer thickness"
+    ratio = move / allowed * (1 - 1e-12)
+    if not ratio <= MAX_SUBSTEPS:  # also nan
+        raise RunFailure(
+            f"step {step} would need {ratio:.4g} sub-steps (step-size rule: the largest "
+            f"nodal motion of its trial step, {move:.4g} m, against {what}, {allowed:.4g} m); "
+            f"at most {MAX_SUBSTEPS} are allowed; use a smaller run.dt or a slower motion")
+    return max(1, math.ceil(ratio))
+
+
+def check_projection_side(start: np.ndarray, trial: np.ndarray, targets: np.ndarray,
+                          target, step: int) -> None:
+    """Refuse a step that would push collision nodes out through the target's far side.
+
+    A node that entered the target is moved back against its motion; a move along its
+    motion (``(target - trial) . (trial - start) > 0``) by more than a quarter of the
+    target's thickness means the closest point lies on the far side: the node went
+    through more than half of a thin target in one (sub-)step. The step-size rule keeps
+    the motion below half the thickness, so this is a safety net.
+
+    Args:
+        start, trial, targets: Positions at the start of the step, trial positions and
+            the positions they are moved to [m] ``shape=(k, 3)``.
+        target: The :class:`~tetcontact.contact.target.RigidTarget` (its thickness).
+        step: The step number, for the message.
+
+    Raises:
+        RunFailure: some node would be pushed through.
+    """
+    if len(trial) == 0:
+        return
+    push = targets - trial
+    forward = np.einsum("ij,ij->i", push, trial - start) > 0.0
+    if not forward.any():
+        return
+    depth = np.sqrt((push ** 2).sum(axis=1))
+    thickness = target.thickness_up_to(4.0 * float(depth[forward].max()))
+    bad = forward & (depth > 0.25 * thickness)
+    if bad.any():
+        raise RunFailure(
+            f"step {step}: {int(bad.sum())} source node(s) would be pushed out through the "
+            f"far side of the target (up to {depth[bad].max():.3g} m): the step moves them "
+            f"too far for the target's thickness ({thickness:.3g} m); use a smaller run.dt")
+
+
+def check_passed_through(target, start: np.ndarray, end: np.ndarray, nodes: np.ndarray,
+                         step: int) -> None:
+    """Refuse a step in which source nodes went through the target and out again.
+
+    Such a node ends outside, so neither detection nor ``max_penetration`` sees it; the
+    step-size rule prevents it where the target's thickness is measured, this catches
+    the rest (e.g. a thin edge of the target).
+
+    Args:
+        target: The :class:`~tetcontact.contact.target.RigidTarget`.
+        start, end: Positions of ``nodes`` at the start and end of the step [m]
+            ``shape=(k, 3)``.
+        nodes: Their node numbers ``shape=(k,)``, for the message.
+        step: The step number, for the message.
+
+    Raises:
+        RunFailure: some node passed through.
+    """
+    through = target.segments_through(start, end)
+    if through.any():
+        i = int(np.flatnonzero(through)[0])
+        raise RunFailure(
+            f"step {step}: {int(through.sum())} source node(s) passed through the target "
+            f"within one step and out again (node {int(nodes[i])}); use a smaller run.dt")

@@ -19,6 +19,7 @@ import time
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -221,19 +222,56 @@ def _begin_step(stepper, k: int) -> None:
 
 
 def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> None:
-    from tetcontact.contact.detect import penetration_depth
+    """Refuse bodies that interpenetrate at t = 0, in either direction.
 
+    Source surface nodes inside the target's tets, then target surface nodes inside the
+    source's tets (a target wholly inside the source has no source node inside it); both
+    with eq. (11) and the depth below the other body's faceted surface.
+    """
+    from tetcontact.contact.detect import penetration_depth
+    from tetcontact.contact.target import RigidTarget
+
+    tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
+    name = scenario.path.name
     surf = source.surface_nodes
     depth = penetration_depth(target, source.mesh.points[surf])
-    tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
     if depth.size and depth.max() > tol:
         i = int(np.argmax(depth))
         p = source.mesh.points[surf[i]]
         raise InputError(
             f"the bodies already interpenetrate at t = 0: source node {int(surf[i])} at "
             f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside the "
-            f"target, {int((depth > tol).sum())} node(s) in all ({scenario.path.name}, "
-            "source.mesh)")
+            f"target, {int((depth > tol).sum())} node(s) in all ({name}, source.mesh)")
+    lo, hi = source.mesh.points.min(axis=0), source.mesh.points.max(axis=0)
+    if np.any(target.bbox[0] > hi + tol) or np.any(target.bbox[1] < lo - tol):
+        return  # the bounding boxes are apart
+    tnodes = target.boundary_nodes
+    depth = penetration_depth(RigidTarget(source.mesh), target.points[tnodes])
+    if depth.size and depth.max() > tol:
+        i = int(np.argmax(depth))
+        p = target.points[tnodes[i]]
+        raise InputError(
+            f"the bodies already interpenetrate at t = 0: target node {int(tnodes[i])} at "
+            f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside the "
+            f"source, {int((depth > tol).sum())} node(s) in all ({name}, target.mesh)")
+
+
+def _note_driven_penetration(res, seen: dict[str, Any] | None,
+                             warn: Callable[[str], None]) -> dict[str, Any] | None:
+    """Track driven source nodes inside the target (they are never contact candidates, so
+    their prescribed motion wins): the deepest so far for summary.json, and one warning
+    line (``warn``: summary.json and stderr) at the first step that has them."""
+    if res.driven_penetrating == 0:
+        return seen
+    if seen is None:
+        warn(f"warning: step {res.step}: {res.driven_penetrating} source "
+             f"node(s) with prescribed motion are inside the target (up to "
+             f"{res.driven_penetration * 1e3:.4g} mm); driven nodes are not contact "
+             "candidates, their prescribed motion wins (summary.json: driven_penetration)")
+    if seen is None or res.driven_penetration > seen["max_depth"]:
+        seen = {"max_depth": res.driven_penetration, "step": res.step,
+                "nodes": res.driven_penetrating}
+    return seen
 
 
 class _SignalGuard:
@@ -363,6 +401,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     fp_hash = _hash(fp)
     rows: list[list[float]] = []
     closest: list[float] = [float("inf"), 0]  # smallest source-target gap [m] and its step
+    driven_seen: dict[str, Any] | None = None  # deepest driven node inside the target
     if saved is not None:
         arrays, meta = saved
         stepper.load_state(arrays)
@@ -371,6 +410,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                              f"vs {meta['step']}); start again with --overwrite ({name})")
         rows = [list(r) for r in meta["rows"]]
         closest = list(meta.get("closest", closest))
+        driven_seen = meta.get("driven_penetration")
         timers.seconds.update(meta.get("timings", {}))
     start = stepper.step
     committed = start
@@ -399,6 +439,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
             "last_good_step": committed,
             "last_good_time": committed * run.dt,
             "substeps": stepper.substeps_total,
+            "driven_penetration": driven_seen,
             "contact_iterations": getattr(stepper, "contact_iterations_total", 0),
             "final_force": list(last[3:6]) if last else [0.0, 0.0, 0.0],
             "final_contact_nodes": int(last[2]) if last else 0,
@@ -426,7 +467,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
         writer.save_state(stepper.state(), {
             "version": _STATE_VERSION, "scenario_sha256": fp_hash, "fingerprint": fp,
             "step": k, "series": writer.series, "rows": rows, "timings": timers.as_dict(),
-            "closest": closest})
+            "closest": closest, "driven_penetration": driven_seen})
 
     def kept() -> str:
         return (f"steps 1 to {committed} are kept in {out}" if committed else
@@ -436,12 +477,13 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     warnings: list[str] = []
 
     def warn(message: str) -> None:
-        """One line for the user: in summary.json and, unless quiet, on stderr."""
+        """One line for the user: in summary.json and on stderr (quiet too: ``quiet``
+        drops the progress bar, never a warning)."""
         warnings.append(message)
         if bar is not None:
-            bar.write(message, file=sys.stderr)
-        elif not quiet:
-            print(message, file=sys.stderr)
+            bar.write(f"tetcontact: {message}", file=sys.stderr)
+        else:
+            print(f"tetcontact: {message}", file=sys.stderr)
 
     figures = SnapshotFigures(target, source, scenario.output.section, warn)
 
@@ -484,6 +526,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                     raise KeyboardInterrupt
                 _begin_step(stepper, k)
                 res = stepper.advance()
+                driven_seen = _note_driven_penetration(res, driven_seen, warn)
                 if res.step != k:
                     raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
                 row = [res.step, res.time, res.contact_nodes, *map(float, res.force),
@@ -515,7 +558,8 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                 if bar is not None:
                     if res.substeps > 1:
                         bar.write(f"step {k}: split into {res.substeps} sub-steps (step-size "
-                                  "rule: motion per step above the target's layer thickness)")
+                                  "rule: motion per step above the target's layer thickness "
+                                  "or half its thickness)")
                     bar.set_postfix_str(f"t={res.time:g}s contact={res.contact_nodes} "
                                         f"|F|={np.linalg.norm(res.force):.4g}N")
                     bar.update(1)
@@ -528,7 +572,8 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                         p, np.r_[0.0, r[:, 1]], np.vstack([np.zeros(3), r[:, 3:6]]),
                         np.r_[0, r[:, 2]]))
                 summary["figures"] = figures.redraw_all(writer, snapshots)
-                if rows and not any(r_[2] > 0 for r_ in rows):
+                if rows and not any(r_[2] > 0 for r_ in rows) and closest[0] > 0:
+                    # (a closest distance <= 0 means driven nodes went inside: warned above)
                     warn(_no_contact_message(closest, run.dt))
                 finish("done")
     except RunFailure as exc:
