@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -25,7 +26,8 @@ class HistoryWriter:
     The file is first written atomically with the header and ``rows`` (the rows already
     completed, when a run is resumed), then opened for appending. A row is written with
     one ``write`` call of a complete line, so after a hard kill the file ends with a
-    complete line.
+    complete line. :meth:`sha256` is the digest of the file's bytes so far (kept as rows
+    are appended, so it costs nothing per step), which the saved state records.
 
     Args:
         path: The CSV file.
@@ -44,6 +46,7 @@ class HistoryWriter:
         from tetcontact.io.atomic import atomic_write_text
 
         atomic_write_text(self.path, text)
+        self._digest = hashlib.sha256(text.encode("utf-8"))
         self._f = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - kept open for the run
 
     def _check(self, values: Sequence[float | int]) -> None:
@@ -52,9 +55,15 @@ class HistoryWriter:
 
     def append(self, values: Sequence[float | int]) -> None:
         self._check(values)
-        self._f.write(format_row(values) + "\n")
+        line = format_row(values) + "\n"
+        self._f.write(line)
         self._f.flush()
         os.fsync(self._f.fileno())
+        self._digest.update(line.encode("utf-8"))
+
+    def sha256(self) -> str:
+        """SHA-256 (hex) of the file's bytes: the header and every row appended so far."""
+        return self._digest.hexdigest()
 
     def close(self) -> None:
         self._f.close()

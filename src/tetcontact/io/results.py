@@ -9,6 +9,12 @@ Contract (later checks read these exact names)::
     OUT/summary.json       counts, steps, sub-steps, timings, final force, status
     OUT/figures/           state_tTTT.png, section_tTTT.png, force.png
     OUT/.state/state.npz   last completed step's state and run metadata (resume)
+    OUT/.state/manifest.txt every file the run wrote (io/manifest.py)
+
+The state is small and of constant size: history.csv and results.pvd are the records of
+the rows and of the VTU series; the state holds their digests (SHA-256 of the bytes of
+history.csv up to the saved step, of the saved series), and :func:`load_records` reads
+them back on resume and checks them against those digests.
 
 Every file is written to a temporary name and renamed (``history.csv`` is appended one
 complete line at a time, with fsync), so whatever stops the process, each file in OUT is
@@ -20,7 +26,9 @@ the step).
 
 from __future__ import annotations
 
+import hashlib
 import json
+import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,17 +37,15 @@ import numpy as np
 
 from tetcontact.io.atomic import atomic_write, atomic_write_text
 from tetcontact.io.history import HISTORY_HEADER, HistoryWriter
+from tetcontact.io.manifest import Manifest
 from tetcontact.io.pvd import write_pvd
 from tetcontact.io.vtu import write_vtu
 
-__all__ = ["ResultWriter", "snapshot_label", "source_vtu_name", "load_state", "STATE_FILE"]
+__all__ = ["ResultWriter", "snapshot_label", "source_vtu_name", "load_state", "STATE_FILE",
+           "RecordError", "load_records", "series_sha256", "file_sha256"]
 
 STATE_FILE = Path(".state") / "state.npz"
 _META_KEY = "__meta__"
-# temporaries of atomic_write (".<stem>.<random><suffix>") that a hard kill can leave
-_TEMPORARIES = (("", ".source_*.vtu"), ("", ".target.*.vtu"), ("", ".results.*.pvd"),
-                ("", ".summary.*.json"), ("", ".history.*.csv"), (".state", ".state.*.npz"),
-                ("figures", ".*.png"))
 
 
 def source_vtu_name(step: int) -> str:
@@ -74,6 +80,91 @@ def load_state(out: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     return arrays, meta
 
 
+class RecordError(ValueError):
+    """history.csv or results.pvd does not match the saved state (the message says how)."""
+
+
+def series_sha256(series: Sequence[tuple[float, str]]) -> str:
+    """Digest of a VTU series ``[(time [s], file name), ...]`` (times exact, by repr)."""
+    return hashlib.sha256(json.dumps([[float(t), str(n)] for t, n in series]).encode()
+                          ).hexdigest()
+
+
+def file_sha256(path: Path) -> str:
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def _parse_value(token: str) -> int | float:
+    """A history value as :func:`format_row` wrote it: ``str(int)`` or ``repr(float)``."""
+    try:
+        return int(token)
+    except ValueError:
+        return float(token)
+
+
+def _read_rows(out: Path, step: int, digest: str) -> list[list[int | float]]:
+    path = out / "history.csv"
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        if step == 0:
+            return []
+        raise RecordError(f"history.csv is missing from {out}; the rows of steps 1 to {step} "
+                          "cannot be rebuilt") from None
+    lines = data.split(b"\n")[:-1]  # complete lines only
+    if len(lines) < step + 1:
+        raise RecordError(f"history.csv in {out} has {max(len(lines) - 1, 0)} complete rows, "
+                          f"the saved state {step}; it was truncated or edited")
+    kept = b"".join(line + b"\n" for line in lines[:step + 1])
+    if hashlib.sha256(kept).hexdigest() != digest:
+        raise RecordError(f"history.csv in {out} differs from what the run wrote up to step "
+                          f"{step}; it was edited or damaged")
+    return [[_parse_value(v) for v in line.decode().split(",")] for line in lines[1:step + 1]]
+
+
+def _read_pvd(path: Path) -> list[tuple[float, str]]:
+    root = ET.parse(path).getroot()
+    return [(float(d.get("timestep", "nan")), str(d.get("file"))) for d in root.iter("DataSet")]
+
+
+def load_records(out: Path, meta: dict[str, Any]) -> tuple[list[list[int | float]],
+                                                           list[tuple[float, str]]]:
+    """The history rows and the VTU series of the saved steps, read back from OUT.
+
+    ``history.csv`` may hold one row more than the saved state (a hard kill between the
+    row and the state): only the first ``meta["step"]`` rows are taken. The series is the
+    first ``meta["series_len"]`` entries of results.pvd; when results.pvd is missing or
+    does not match, it is rebuilt from the source VTUs on disk and the history's times,
+    and taken only if that matches the saved digest.
+
+    Args:
+        out: The output folder.
+        meta: The saved state's metadata (``step``, ``history_sha256``, ``series_len``,
+            ``series_sha256``).
+
+    Raises:
+        RecordError: a record is missing, truncated or differs from the saved digests.
+    """
+    out = Path(out)
+    step = int(meta["step"])
+    rows = _read_rows(out, step, meta["history_sha256"])
+    n, digest = int(meta["series_len"]), meta["series_sha256"]
+    try:
+        series = _read_pvd(out / "results.pvd")[:n]
+    except (OSError, ET.ParseError, ValueError):
+        series = []
+    if len(series) == n and series_sha256(series) == digest:
+        return rows, series
+    times = {0: 0.0, **{int(r[0]): float(r[1]) for r in rows}}
+    rebuilt = [(times[k], source_vtu_name(k)) for k in range(step + 1)
+               if (out / source_vtu_name(k)).is_file()]
+    if series_sha256(rebuilt) == digest:
+        return rows, rebuilt
+    raise RecordError(f"results.pvd in {out} is missing, damaged or edited and cannot be "
+                      "rebuilt from the VTU files on disk")
+
+
 class ResultWriter:
     """Writes a run's outputs into ``out`` as steps complete.
 
@@ -93,20 +184,31 @@ class ResultWriter:
         self.figures.mkdir(parents=True, exist_ok=True)
         self.state_dir = self.out / ".state"
         self.state_dir.mkdir(exist_ok=True)
-        for folder, pattern in _TEMPORARIES:  # left by a killed run
-            for leftover in (self.out / folder).glob(pattern):
-                leftover.unlink(missing_ok=True)
+        self.manifest = Manifest(self.out)
+        self._own("history.csv")
         self.history = HistoryWriter(self.out / "history.csv", HISTORY_HEADER, rows=rows)
         self.series: list[tuple[float, str]] = [(float(t), str(n)) for t, n in series]
         if series:
+            self._own("results.pvd")
             write_pvd(self.out / "results.pvd", self.series)
+
+    def _own(self, rel: str) -> Path:
+        """List ``rel`` in the manifest (before writing it); returns ``out / rel``."""
+        self.manifest.add(rel)
+        return self.out / rel
+
+    def digests(self) -> dict[str, Any]:
+        """What the saved state records of history.csv and results.pvd (constant size)."""
+        return {"history_sha256": self.history.sha256(), "series_len": len(self.series),
+                "series_sha256": series_sha256(self.series)}
 
     def remove_steps_after(self, step: int) -> None:
         """Delete source VTUs of steps after ``step`` (written by a step that did not
-        complete), so that the folder holds exactly the completed steps."""
-        for f in self.out.glob("source_*.vtu"):
-            if _step_of(f.name) > step:
-                f.unlink(missing_ok=True)
+        complete), so that the folder holds exactly the completed steps. Only files the
+        manifest lists are deleted."""
+        for rel in sorted(self.manifest.names):
+            if _step_of(rel) > step:
+                (self.out / rel).unlink(missing_ok=True)
 
     def roll_back_to(self, step: int, rows: Sequence[Sequence[float]]) -> None:
         """Make OUT hold exactly steps 0..``step`` after a step failed part-way through its
@@ -125,20 +227,20 @@ class ResultWriter:
         self.history = HistoryWriter(self.out / "history.csv", HISTORY_HEADER, rows=rows)
 
     def write_target(self, points: np.ndarray, cells: np.ndarray) -> None:
-        write_vtu(self.out / "target.vtu", points, cells)
+        write_vtu(self._own("target.vtu"), points, cells)
 
     def write_source_vtu(self, step: int, points: np.ndarray,
                          point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]
                          ) -> str:
         """Write step ``step``'s VTU (not yet listed in the PVD); returns its file name."""
         name = source_vtu_name(step)
-        write_vtu(self.out / name, points, self.cells, point_data, cell_data)
+        write_vtu(self._own(name), points, self.cells, point_data, cell_data)
         return name
 
     def list_in_pvd(self, time: float, name: str) -> None:
         """Add ``name`` at ``time`` [s] to results.pvd (rewritten atomically)."""
         self.series = [e for e in self.series if e[1] != name] + [(float(time), name)]
-        write_pvd(self.out / "results.pvd", self.series)
+        write_pvd(self._own("results.pvd"), self.series)
 
     def write_source(self, step: int, time: float, points: np.ndarray,
                      point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]
@@ -148,13 +250,13 @@ class ResultWriter:
 
     def write_figure(self, name: str, draw: Callable[[Path], None]) -> None:
         """``draw(tmp_path)`` saves a figure; it is renamed to ``figures/name``."""
-        atomic_write(self.figures / name, draw)
+        atomic_write(self._own(f"figures/{name}"), draw)
 
     def append_history(self, row: list[float | int]) -> None:
         self.history.append(row)
 
     def write_summary(self, summary: dict[str, Any]) -> None:
-        atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
+        atomic_write_text(self._own("summary.json"), json.dumps(summary, indent=2) + "\n")
 
     def save_state(self, state: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
         """Save the state after a completed step: arrays and metadata in one file, renamed
@@ -163,7 +265,8 @@ class ResultWriter:
             with open(tmp, "wb") as f:
                 np.savez(f, **state, **{_META_KEY: np.array(json.dumps(meta))})
 
-        atomic_write(self.out / STATE_FILE, _w)
+        atomic_write(self._own(STATE_FILE.as_posix()), _w)
 
     def close(self) -> None:
         self.history.close()
+        self.manifest.close()

@@ -12,7 +12,6 @@ from __future__ import annotations
 import errno
 import hashlib
 import json
-import shutil
 import signal
 import sys
 import time
@@ -25,7 +24,24 @@ import numpy as np
 
 from tetcontact.errors import InputError, RunFailure, TetcontactError
 from tetcontact.fem.material import Material
-from tetcontact.io.results import STATE_FILE, ResultWriter, load_state, snapshot_label
+from tetcontact.io.lock import OutputLock
+from tetcontact.io.manifest import (
+    own_files_without_manifest,
+    read_manifest,
+    remove_listed,
+    remove_temporaries,
+)
+from tetcontact.io.results import (
+    STATE_FILE,
+    RecordError,
+    ResultWriter,
+    file_sha256,
+    load_records,
+    load_state,
+    snapshot_label,
+    source_vtu_name,
+)
+from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.setup import (
@@ -37,10 +53,7 @@ from tetcontact.stepping.setup import (
 
 __all__ = ["RunOutcome", "run_scenario", "prepare_output_dir", "Interrupted"]
 
-_OUTPUT_GLOBS = ("source_*.vtu", "target.vtu", "results.pvd", "history.csv", "summary.json",
-                 ".source_*.vtu", ".target.*.vtu", ".results.*.pvd", ".summary.*.json",
-                 ".history.*.csv")
-_STATE_VERSION = 2
+_STATE_VERSION = 3
 
 
 class Interrupted(TetcontactError):
@@ -67,19 +80,29 @@ def _first_existing_parent(path: Path) -> Path:
     return p
 
 
-def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
-    """Create ``out``; refuse a non-empty one unless overwriting (or resuming).
+def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> OutputLock | None:
+    """Create ``out``, lock it for this run, and clear it when overwriting.
+
+    The lock (``OUT/.tetcontact.lock``, :class:`~tetcontact.io.lock.OutputLock`) is held
+    until the caller releases it; a second run on the same folder is refused. Leftover
+    atomic-write temporaries of a killed run are removed. ``overwrite`` deletes exactly
+    the files the manifest lists; a folder without a manifest is cleared only if it holds
+    nothing but tetcontact's own file names (never a user's file).
+
+    Returns:
+        The held lock; ``None`` when resuming into a folder that does not exist (the
+        caller then reports that there is nothing to resume).
 
     Raises:
         InputError: ``out`` is a file, is not empty (without ``overwrite``/``resume``),
-            cannot be created or is not writable.
+            cannot be created, is not writable, is locked by another run, or (with
+            ``overwrite``) holds files tetcontact did not write and has no manifest.
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"output path exists and is not a directory ({out})")
-    if out.is_dir() and any(out.iterdir()) and not (overwrite or resume):
-        raise InputError("output directory exists and is not empty; pass --overwrite to "
-                         f"replace its results or --resume to continue the run ({out})")
+    if resume and not out.is_dir():
+        return None
     if not out.is_dir():
         parent = _first_existing_parent(out)
         if not parent.is_dir():
@@ -97,13 +120,50 @@ def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
     except OSError as exc:
         raise InputError(f"output directory is not writable: "
                          f"{exc.strerror or type(exc).__name__} ({out})") from None
-    if overwrite and not resume:
-        for pattern in _OUTPUT_GLOBS:
-            for f in out.glob(pattern):
-                f.unlink()
-        for d in ("figures", ".state"):
-            if (out / d).is_dir():
-                shutil.rmtree(out / d)
+    lock = OutputLock(out)
+    try:
+        if lock.stale_pid is not None:
+            _note(f"took over the lock of {out}: process {lock.stale_pid}, which held it, "
+                  "is no longer running")
+        _clear_output_dir(out, overwrite, resume)
+    except BaseException:
+        lock.release()
+        raise
+    return lock
+
+
+def _note(text: str) -> None:
+    """One line on stderr about something the run did for the user (not an error)."""
+    print(f"tetcontact: note: {text}", file=sys.stderr, flush=True)
+
+
+def _clear_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
+    listed = read_manifest(out)
+    remove_temporaries(out, listed)  # left by a hard kill; no run holds the folder now
+    others = [p for p in out.iterdir() if p.name != ".tetcontact.lock"]
+    if not others or resume:
+        return
+    if not overwrite:
+        raise InputError("output directory exists and is not empty; pass --overwrite to "
+                         f"replace its results or --resume to continue the run ({out})")
+    if listed is None:
+        own, foreign = own_files_without_manifest(out)
+        if foreign:
+            names = ", ".join(str(p.relative_to(out)) for p in foreign[:3])
+            more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+            raise InputError(f"--overwrite refused: the output directory has no tetcontact "
+                             f"manifest and holds files tetcontact did not write ({names}"
+                             f"{more}); move them away or choose another output directory "
+                             f"({out})")
+        paths = [str(p.relative_to(out)) for p in own]
+    else:
+        paths = [*sorted(listed), ".state/manifest.txt"]
+    remove_listed(out, [p for p in paths if p != ".tetcontact.lock"])
+    for d in ("figures", ".state"):
+        try:
+            (out / d).rmdir()  # only if empty: a user's file keeps its folder
+        except OSError:
+            pass
 
 
 # --------------------------------------------------------------------------- resume checks
@@ -123,6 +183,33 @@ def _fingerprint(scenario: Scenario) -> dict[str, Any]:
             meshes[key] = hashlib.sha256(spec.file.read_bytes()).hexdigest()
     return json.loads(json.dumps({"scenario": data, "mesh_files": meshes}, sort_keys=True,
                                  default=str))
+
+
+def mesh_fingerprint(mesh: TetMesh) -> dict[str, Any]:
+    """SHA-256 of a mesh as used (points ``(n, 3)`` float64 [m], cells ``(m, 4|10)`` int64,
+    after placement), with its counts for messages: a generated mesh replaced in the cache
+    changes it as much as an edited mesh file does."""
+    h = hashlib.sha256()
+    for a in (np.ascontiguousarray(mesh.points, dtype=np.float64),
+              np.ascontiguousarray(mesh.cells, dtype=np.int64)):
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    return {"sha256": h.hexdigest(), "nodes": int(mesh.n_points),
+            "elements": int(mesh.n_cells)}
+
+
+def _check_meshes(meta: dict[str, Any], meshes: dict[str, TetMesh], out: Path,
+                  name: str) -> None:
+    """Refuse to resume when a mesh differs from the one the saved state was computed on."""
+    for body, mesh in meshes.items():
+        then, now = meta["meshes"][body], mesh_fingerprint(mesh)
+        if then["sha256"] != now["sha256"]:
+            raise InputError(
+                f"the {body} mesh differs from the one the run in {out} started with "
+                f"({now['nodes']} nodes, {now['elements']} elements now; {then['nodes']} "
+                f"nodes, {then['elements']} elements then; was the mesh cache replaced or "
+                f"the mesh regenerated?); resuming would mix two meshes; use --overwrite "
+                f"to start again ({name}, {body}.mesh)")
 
 
 def _hash(fp: dict[str, Any]) -> str:
@@ -159,7 +246,7 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
                          f"first) ({name})")
     try:
         arrays, meta = load_state(out)
-        meta["step"], meta["fingerprint"], meta["rows"], meta["series"]  # noqa: B018
+        meta["step"], meta["fingerprint"], meta["meshes"], meta["history_sha256"]  # noqa: B018
     except Exception as exc:  # noqa: BLE001 - any damage means "cannot resume"
         raise InputError(f"the saved state in {out / STATE_FILE} is unreadable "
                          f"({type(exc).__name__}); start again with --overwrite "
@@ -179,7 +266,47 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
     if meta["step"] >= scenario.run.steps:
         raise InputError(f"the run in {out} is already finished ({meta['step']} of "
                          f"{scenario.run.steps} steps); nothing to resume ({name})")
+    try:
+        meta["rows"], meta["series"] = load_records(out, meta)
+    except RecordError as exc:
+        raise InputError(f"cannot resume: {exc}; start again with --overwrite ({name})"
+                         ) from None
+    missing = [f for _, f in meta["series"] if not (out / f).is_file()]
+    lost = [f for f in missing if f not in meta.get("initial_sha256", {})]
+    if lost:
+        raise InputError(f"cannot resume: {', '.join(lost[:3])} of the completed steps "
+                         f"{'is' if len(lost) == 1 else 'are'} missing from {out} and only "
+                         f"the last step's state is saved; start again with --overwrite "
+                         f"({name})")
+    meta["rewrite"] = missing  # files the initial step wrote: rewritten from the meshes
     return arrays, meta
+
+
+def _rewrite_initial_files(writer: ResultWriter, meta: dict[str, Any], target_mesh: TetMesh,
+                           source_mesh: TetMesh, out: Path, name: str) -> None:
+    """Rewrite the deleted files of step 0 (the target, the source at rest) on resume, and
+    check that they are byte for byte the files the run wrote."""
+    for f in meta["rewrite"]:
+        _write_initial_file(writer, f, target_mesh, source_mesh)
+        if file_sha256(out / f) != meta["initial_sha256"][f]:
+            (out / f).unlink(missing_ok=True)
+            raise InputError(f"cannot resume: {f} was missing from {out} and rewriting it "
+                             f"did not give the file the run wrote; start again with "
+                             f"--overwrite ({name})")
+        _note(f"{f} was missing from {out}; rewritten")
+
+
+def _write_initial_file(writer: ResultWriter, f: str, target_mesh: TetMesh,
+                        source_mesh: TetMesh) -> None:
+    """Write ``target.vtu`` or ``source_0000.vtu`` as step 0 writes it (not listed)."""
+    if f == "target.vtu":
+        writer.write_target(target_mesh.points, target_mesh.cells)
+        return
+    zeros = np.zeros((source_mesh.n_points, 3))
+    writer.write_source_vtu(0, source_mesh.points, {
+        "displacement": zeros,
+        "contact": np.zeros(source_mesh.n_points, np.int8),
+        "contact_force": zeros}, {"von_mises": np.zeros(source_mesh.n_cells)})
 
 
 # --------------------------------------------------------------------------- stepping
@@ -326,14 +453,26 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
 
 def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bool,
          guard: _SignalGuard) -> RunOutcome:
-    from tetcontact.contact.target import RigidTarget
-
-    t_start = time.perf_counter()
+    """The run, holding the output folder's lock from before the saved state is read (or
+    OUT cleared) until the last file is written."""
     if resume and overwrite:
         raise InputError("--resume and --overwrite contradict each other; give one "
                          "(command line)")
-    saved = _load_resume(out, scenario) if resume else None
-    prepare_output_dir(out, overwrite, resume)
+    lock = prepare_output_dir(out, overwrite, resume)
+    try:
+        saved = _load_resume(out, scenario) if resume else None
+        return _run_locked(scenario, out, quiet, saved, guard)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _run_locked(scenario: Scenario, out: Path, quiet: bool,
+                saved: tuple[dict[str, np.ndarray], dict[str, Any]] | None,
+                guard: _SignalGuard) -> RunOutcome:
+    from tetcontact.contact.target import RigidTarget
+
+    t_start = time.perf_counter()
     timers = Timers()
     name = scenario.path.name
     order = 2 if scenario.source.element == "tet10" else 1
@@ -342,6 +481,9 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
         source_mesh = build_mesh(scenario.source.mesh, order, "source.mesh", name)
         target = RigidTarget(target_mesh)
         source = SourceBody(source_mesh)
+    meshes_fp = {"target": mesh_fingerprint(target_mesh), "source": mesh_fingerprint(source_mesh)}
+    if saved is not None:
+        _check_meshes(saved[1], {"target": target_mesh, "source": source_mesh}, out, name)
     driven = build_driven(source_mesh, source.surface_nodes, scenario.source.boundary, name)
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario)
     _check_initial_overlap(scenario, source, target)
@@ -356,6 +498,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     fp = _fingerprint(scenario)
     fp_hash = _hash(fp)
     rows: list[list[float]] = []
+    initial_sha256: dict[str, str] = {}
     if saved is not None:
         arrays, meta = saved
         stepper.load_state(arrays)
@@ -363,6 +506,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
             raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
                              f"vs {meta['step']}); start again with --overwrite ({name})")
         rows = [list(r) for r in meta["rows"]]
+        initial_sha256 = dict(meta["initial_sha256"])
         timers.seconds.update(meta.get("timings", {}))
     start = stepper.step
     committed = start
@@ -411,9 +555,12 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
 
     def save_state(k: int) -> None:
         assert writer is not None
+        # constant size: history.csv and results.pvd are the records, checked on resume
+        # against the digests saved here
         writer.save_state(stepper.state(), {
             "version": _STATE_VERSION, "scenario_sha256": fp_hash, "fingerprint": fp,
-            "step": k, "series": writer.series, "rows": rows, "timings": timers.as_dict()})
+            "meshes": meshes_fp, "initial_sha256": initial_sha256, "step": k,
+            **writer.digests(), "timings": timers.as_dict()})
 
     def kept() -> str:
         return (f"steps 1 to {committed} are kept in {out}" if committed else
@@ -425,14 +572,16 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
             writer = ResultWriter(out, source_mesh.cells, rows=rows,
                                   series=saved[1]["series"] if saved is not None else ())
             writer.remove_steps_after(start)
+            if saved is not None:
+                with guard.commit(), timers.phase("output"):
+                    _rewrite_initial_files(writer, saved[1], target_mesh, source_mesh, out,
+                                           name)
             if saved is None:
                 with guard.commit(), timers.phase("output"):
-                    writer.write_target(target_mesh.points, target_mesh.cells)
-                    zeros = np.zeros((source_mesh.n_points, 3))
-                    writer.write_source(0, 0.0, source_mesh.points, {
-                        "displacement": zeros,
-                        "contact": np.zeros(source_mesh.n_points, np.int8),
-                        "contact_force": zeros}, {"von_mises": np.zeros(source_mesh.n_cells)})
+                    for f in ("target.vtu", source_vtu_name(0)):
+                        _write_initial_file(writer, f, target_mesh, source_mesh)
+                        initial_sha256[f] = file_sha256(out / f)
+                    writer.list_in_pvd(0.0, source_vtu_name(0))
                     if 0 in snapshots:
                         _figures(writer, 0.0, target, source, source_mesh.points,
                                  np.zeros(source_mesh.n_cells),
