@@ -3,9 +3,11 @@ deletes exactly those and never a user's file.
 
 ``OUT/.state/manifest.txt`` holds one path per line, relative to OUT (``source_0003.vtu``,
 ``figures/force.png``, ``.state/state.npz``). A name is added *before* its file is
-created (one appended line, flushed and fsynced), so a file of a run is always listed,
-even after a hard kill in the middle of writing it. At the start of every run the file is
-rewritten atomically without duplicates or a torn last line.
+created (one appended line, flushed to the operating system), so a file of a run is
+listed even after a hard kill in the middle of writing it. The line is not fsynced: a
+power cut could lose it, which leaves a file of the run unlisted, and an unlisted file is
+only ever kept, never deleted. At the start of every run the file is rewritten
+atomically (fsynced) without duplicates or a torn last line.
 
 A folder without a manifest (written by an older version, or its ``.state/`` deleted) is
 recognised by tetcontact's own name patterns (:func:`is_own_name`) only.
@@ -13,7 +15,6 @@ recognised by tetcontact's own name patterns (:func:`is_own_name`) only.
 
 from __future__ import annotations
 
-import os
 import re
 from collections.abc import Iterable
 from pathlib import Path
@@ -151,7 +152,7 @@ class Manifest:
         self._f = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - kept open
 
     def add(self, rel: str | Path) -> None:
-        """List ``rel`` (relative to OUT) before its file is written: one line, fsynced."""
+        """List ``rel`` (relative to OUT) before its file is written: one line, flushed."""
         rel = Path(rel).as_posix()
         if rel in self.names:
             return
@@ -159,7 +160,6 @@ class Manifest:
             raise ValueError(f"not a name a run writes: {rel!r}")
         self._f.write(rel + "\n")
         self._f.flush()
-        os.fsync(self._f.fileno())
         self.names.add(rel)
 
     def close(self) -> None:
