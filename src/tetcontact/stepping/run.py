@@ -246,7 +246,8 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
                          f"first) ({name})")
     try:
         arrays, meta = load_state(out)
-        meta["step"], meta["fingerprint"], meta["meshes"], meta["history_sha256"]  # noqa: B018
+        meta["step"], meta["fingerprint"], meta["meshes"], meta["initial_sha256"]  # noqa: B018
+        meta["history_sha256"], meta["series_len"], meta["series_sha256"]  # noqa: B018
     except Exception as exc:  # noqa: BLE001 - any damage means "cannot resume"
         raise InputError(f"the saved state in {out / STATE_FILE} is unreadable "
                          f"({type(exc).__name__}); start again with --overwrite "
@@ -271,8 +272,9 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
     except RecordError as exc:
         raise InputError(f"cannot resume: {exc}; start again with --overwrite ({name})"
                          ) from None
-    missing = [f for _, f in meta["series"] if not (out / f).is_file()]
-    lost = [f for f in missing if f not in meta.get("initial_sha256", {})]
+    committed = dict.fromkeys([*meta["initial_sha256"], *(f for _, f in meta["series"])])
+    missing = [f for f in committed if not (out / f).is_file()]
+    lost = [f for f in missing if f not in meta["initial_sha256"]]
     if lost:
         raise InputError(f"cannot resume: {', '.join(lost[:3])} of the completed steps "
                          f"{'is' if len(lost) == 1 else 'are'} missing from {out} and only "
