@@ -3,7 +3,9 @@
 A 1 cm box (24 tet4) moves 1 um per step towards a coarse rigid ball without touching
 it, so each step's computing is tiny and the time per step is mostly what a step writes:
 its VTU, its history row, the PVD, the saved state and the summary. The writer's methods
-are wrapped with timers to split the output time by file.
+are wrapped with timers to split the output time by file: wall time (which includes
+waiting for fsync, so it depends on what else the machine writes), CPU time, and the
+bytes handed to ``write`` (``wchar`` of /proc/self/io; independent of the load).
 
     .venv/bin/python benchmarks/bench_output.py [--steps 3000] [--output-every 1]
 
@@ -31,7 +33,7 @@ solver = "superlu"
 mesh = {{ shape = "sphere", center = [0.0, 0.0, 0.0], radius = 0.05, size = 0.05 }}
 
 [source]
-mesh = {{ shape = "box", lower = [0.06, -0.005, -0.005], upper = [0.07, 0.005, 0.005], size = 0.01 }}
+mesh = {{ shape = "box", lower = [0.06, -5e-3, -5e-3], upper = [0.07, 5e-3, 5e-3], size = 0.01 }}
 material = {{ E = 5.0e7, nu = 0.3 }}
 
 [[source.boundary]]
@@ -50,15 +52,19 @@ def run(steps: int, every: int) -> dict:
     from tetcontact.stepping.run import run_scenario
 
     spent: dict[str, float] = defaultdict(float)
+    cpu: dict[str, float] = defaultdict(float)
+    written: dict[str, int] = defaultdict(int)
     originals = {name: getattr(ResultWriter, name) for name in _WRAPPED}
 
     def timed(name, fn):
         def wrapper(*args, **kwargs):
-            t0 = time.perf_counter()
+            t0, c0, w0 = time.perf_counter(), time.thread_time(), _wchar()
             try:
                 return fn(*args, **kwargs)
             finally:
                 spent[name] += time.perf_counter() - t0
+                cpu[name] += time.thread_time() - c0
+                written[name] += _wchar() - w0
         return wrapper
 
     for name, fn in originals.items():
@@ -71,6 +77,8 @@ def run(steps: int, every: int) -> dict:
             # mesh cache warm-up, so that the timed run does not include Gmsh
             run_scenario(load_scenario(_short(case)), Path(tmp) / "warm", quiet=True)
             spent.clear()
+            cpu.clear()
+            written.clear()
             t0 = time.perf_counter()
             outcome = run_scenario(scenario, Path(tmp) / "out", quiet=True)
             wall = time.perf_counter() - t0
@@ -85,7 +93,20 @@ def run(steps: int, every: int) -> dict:
             "output_ms_per_step": round(1e3 * output / steps, 3),
             "compute_ms_per_step": round(1e3 * (wall - output) / steps, 3),
             "ms_per_step_by_method": {k: round(1e3 * v / steps, 3) for k, v in spent.items()},
+            "cpu_ms_per_step": round(1e3 * sum(cpu.values()) / steps, 3),
+            "cpu_ms_per_step_by_method": {k: round(1e3 * v / steps, 3) for k, v in cpu.items()},
+            "bytes_per_step": round(sum(written.values()) / steps),
+            "bytes_per_step_by_method": {k: round(v / steps) for k, v in written.items()},
             "state_bytes_at_end": state_bytes, "timings": timings}
+
+
+def _wchar() -> int:
+    """Bytes this process has handed to write() so far (Linux; 0 elsewhere)."""
+    try:
+        with open("/proc/self/io") as f:
+            return next(int(ln.split()[1]) for ln in f if ln.startswith("wchar:"))
+    except (OSError, StopIteration):
+        return 0
 
 
 def _short(case: Path) -> Path:

@@ -8,7 +8,8 @@ asserts a time.
 
 ``--smoke`` runs every workload on small meshes (seconds; CI uses it so the harness
 cannot rot). Targets (2-core machine): W1 <= 10 s and <= 1.5 GB, W2 <= 0.15 s,
-W3 <= 20 ms per step, W4 <= 60 s and <= 8 GB, W5 <= 60 s.
+W3 <= 20 ms per step, W4 <= 60 s and <= 8 GB, W5 <= 60 s. W6 (output overhead per step,
+``bench_output.py``: 3000 steps on a 24-tet mesh) reports, with no target.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 EXAMPLE = ROOT / "examples" / "two_balls.toml"
 TARGETS = {"W1": "<= 10 s, <= 1.5 GB", "W2": "<= 0.15 s", "W3": "<= 20 ms/step",
-           "W4": "<= 60 s, <= 8 GB", "W5": "<= 60 s (report)", "baseline": "-"}
+           "W4": "<= 60 s, <= 8 GB", "W5": "<= 60 s (report)", "W6": "report",
+           "baseline": "-"}
 
 
 def _scenario_text(smoke: bool, element: str = "tet4") -> str:
@@ -132,6 +134,18 @@ def _w4(smoke: bool) -> dict:
     return _run_cli(text, "w4")
 
 
+def _w6(smoke: bool) -> dict:
+    """Output overhead per step: many small steps (bench_output.py)."""
+    sys.path.insert(0, str(HERE))
+    from bench_output import run
+
+    r = run(30 if smoke else 3000, 1)
+    return {"seconds": r["wall_seconds"],
+            "phases": {"output_per_step": r["output_ms_per_step"] / 1e3,
+                       "compute_per_step": r["compute_ms_per_step"] / 1e3},
+            "bytes_per_step": r["bytes_per_step"], "state_bytes": r["state_bytes_at_end"]}
+
+
 def _baseline(smoke: bool) -> dict:
     """scikit-fem assembly + SciPy spsolve of one step of the W1 source (REFERENCE.md)."""
     import numpy as np
@@ -158,7 +172,8 @@ def _baseline(smoke: bool) -> dict:
     return {"seconds": t_asm + t_solve, "phases": {"assembly": t_asm, "solve": t_solve}}
 
 
-WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "baseline": _baseline}
+WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "W6": _w6,
+             "baseline": _baseline}
 
 
 def _worker(name: str, smoke: bool) -> None:
