@@ -7,7 +7,12 @@ are wrapped with timers to split the output time by file: wall time (which inclu
 waiting for fsync, so it depends on what else the machine writes), CPU time, and the
 bytes handed to ``write`` (``wchar`` of /proc/self/io; independent of the load).
 
-    .venv/bin/python benchmarks/bench_output.py [--steps 3000] [--output-every 1]
+    .venv/bin/python benchmarks/bench_output.py [--steps 3000] [--output-every 1] [--no-fsync]
+
+``--no-fsync`` makes ``os.fsync`` a no-op for the run: what is left is the time spent
+building and writing the files, without the device's latency (which on a shared machine
+varies with what the others write). ``save_state_ms_first_tenth`` / ``..._last_tenth``
+show whether a step's state write grows as the run goes on.
 
 Prints one JSON line; a benchmark, not a test (nothing asserts a time).
 """
@@ -45,8 +50,10 @@ _WRAPPED = ("save_state", "append_history", "write_source_vtu", "list_in_pvd",
             "write_summary", "write_figure")
 
 
-def run(steps: int, every: int) -> dict:
+def run(steps: int, every: int, fsync: bool = True) -> dict:
     """Run the scenario once in-process; returns wall time and output time per step [s]."""
+    import os
+
     from tetcontact.io.results import ResultWriter
     from tetcontact.scenario import load_scenario
     from tetcontact.stepping.run import run_scenario
@@ -54,6 +61,7 @@ def run(steps: int, every: int) -> dict:
     spent: dict[str, float] = defaultdict(float)
     cpu: dict[str, float] = defaultdict(float)
     written: dict[str, int] = defaultdict(int)
+    state_times: list[float] = []
     originals = {name: getattr(ResultWriter, name) for name in _WRAPPED}
 
     def timed(name, fn):
@@ -63,12 +71,17 @@ def run(steps: int, every: int) -> dict:
                 return fn(*args, **kwargs)
             finally:
                 spent[name] += time.perf_counter() - t0
+                if name == "save_state":
+                    state_times.append(time.perf_counter() - t0)
                 cpu[name] += time.thread_time() - c0
                 written[name] += _wchar() - w0
         return wrapper
 
     for name, fn in originals.items():
         setattr(ResultWriter, name, timed(name, fn))
+    real_fsync = os.fsync
+    if not fsync:
+        os.fsync = lambda fd: None
     try:
         with tempfile.TemporaryDirectory() as tmp:
             case = Path(tmp) / "small_steps.toml"
@@ -79,16 +92,20 @@ def run(steps: int, every: int) -> dict:
             spent.clear()
             cpu.clear()
             written.clear()
+            state_times.clear()
             t0 = time.perf_counter()
             outcome = run_scenario(scenario, Path(tmp) / "out", quiet=True)
             wall = time.perf_counter() - t0
             state_bytes = (Path(tmp) / "out" / ".state" / "state.npz").stat().st_size
     finally:
+        os.fsync = real_fsync
         for name, fn in originals.items():
             setattr(ResultWriter, name, fn)
     timings = outcome.summary["timings"]
     output = sum(spent.values())
-    return {"steps": steps, "output_every": every, "wall_seconds": round(wall, 3),
+    tenth = max(len(state_times) // 10, 1)
+    return {"steps": steps, "output_every": every, "fsync": fsync,
+            "wall_seconds": round(wall, 3),
             "output_seconds": round(output, 3),
             "output_ms_per_step": round(1e3 * output / steps, 3),
             "compute_ms_per_step": round(1e3 * (wall - output) / steps, 3),
@@ -97,6 +114,8 @@ def run(steps: int, every: int) -> dict:
             "cpu_ms_per_step_by_method": {k: round(1e3 * v / steps, 3) for k, v in cpu.items()},
             "bytes_per_step": round(sum(written.values()) / steps),
             "bytes_per_step_by_method": {k: round(v / steps) for k, v in written.items()},
+            "save_state_ms_first_tenth": round(1e3 * sum(state_times[:tenth]) / tenth, 3),
+            "save_state_ms_last_tenth": round(1e3 * sum(state_times[-tenth:]) / tenth, 3),
             "state_bytes_at_end": state_bytes, "timings": timings}
 
 
@@ -121,8 +140,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--output-every", type=int, default=1)
+    ap.add_argument("--no-fsync", action="store_true", help="os.fsync as a no-op")
     args = ap.parse_args()
-    print(json.dumps(run(args.steps, args.output_every)))
+    print(json.dumps(run(args.steps, args.output_every, fsync=not args.no_fsync)))
     return 0
 
 

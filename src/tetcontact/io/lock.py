@@ -73,9 +73,9 @@ class OutputLock:
     def _open(self, out: Path) -> int:
         try:
             return os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
-        except OSError as exc:
-            raise InputError(f"cannot create the lock file of the output folder: "
-                             f"{exc.strerror or type(exc).__name__} ({self.path})") from None
+        except OSError as exc:  # the first file a run creates in OUT
+            raise InputError(f"output directory is not writable: "
+                             f"{exc.strerror or type(exc).__name__} ({out})") from None
 
     def release(self) -> None:
         """Remove the lock file and drop the lock (idempotent)."""

@@ -113,15 +113,15 @@ def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> OutputLock |
     except OSError as exc:
         raise InputError(f"output directory cannot be created: "
                          f"{exc.strerror or type(exc).__name__} ({out})") from None
+    lock = OutputLock(out)  # creating its file is the first write into OUT
     try:
-        probe = out / ".write-test"
-        probe.write_text("ok")
-        probe.unlink()
-    except OSError as exc:
-        raise InputError(f"output directory is not writable: "
-                         f"{exc.strerror or type(exc).__name__} ({out})") from None
-    lock = OutputLock(out)
-    try:
+        try:  # after the lock: two runs starting together must not share the probe
+            probe = out / ".write-test"
+            probe.write_text("ok")
+            probe.unlink()
+        except OSError as exc:
+            raise InputError(f"output directory is not writable: "
+                             f"{exc.strerror or type(exc).__name__} ({out})") from None
         if lock.stale_pid is not None:
             _note(f"took over the lock of {out}: process {lock.stale_pid}, which held it, "
                   "is no longer running")
