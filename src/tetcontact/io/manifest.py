@@ -104,7 +104,7 @@ def _untemp(name: str) -> str:
 def remove_temporaries(out: Path, listed: set[str] | None) -> list[str]:
     """Delete the atomic-write temporaries a hard kill left in OUT, ``figures/`` and
     ``.state/``: dot files ``.<stem>.<random><suffix>`` whose ``<stem><suffix>`` is a
-    listed file or (without a manifest) one of tetcontact's own names. Returns them."""
+    listed file or one of tetcontact's own names (and ``.write-test``). Returns them."""
     out = Path(out)
     removed = []
     for folder in _FOLDERS:
