@@ -122,9 +122,9 @@ def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> OutputLock |
         except OSError as exc:
             raise InputError(f"output directory is not writable: "
                              f"{exc.strerror or type(exc).__name__} ({out})") from None
-        if lock.stale_pid is not None:
+        if lock.stale_pid is not None:  # a flock no one holds: its process ended
             _note(f"took over the lock of {out}: process {lock.stale_pid}, which held it, "
-                  "is no longer running")
+                  "has ended (a run that was killed)")
         _clear_output_dir(out, overwrite, resume)
     except BaseException:
         lock.release()
