@@ -217,13 +217,18 @@ def test_temporaries_of_a_killed_run_are_removed_on_resume(tmp_path, capsys, mon
     _check_consistent_beside_user_files(out, 4, "done")
 
 
-def test_temporaries_are_removed_by_overwrite_and_by_a_refused_resume(tmp_path, capsys):
+def test_temporaries_are_removed_by_overwrite_and_by_refused_runs(tmp_path, capsys):
     case, out = str(write_case(tmp_path)), tmp_path / "out"
     assert run_main(["run", case, "-o", str(out), "--quiet"], capsys)[0] == 0
     _place_temporaries(out)
     # a finished run: resume is refused, but the leftovers of a kill are gone
     code, err = run_main(["run", case, "-o", str(out), "--quiet", "--resume"], capsys)
     assert code == 2 and "already finished" in err
+    _assert_no_temporaries(out)
+    # a plain run on the folder is refused (not empty), and also removes them
+    _place_temporaries(out)
+    code, err = run_main(["run", case, "-o", str(out), "--quiet"], capsys)
+    assert code == 2 and "not empty" in err
     _assert_no_temporaries(out)
     _place_temporaries(out)
     _place_user_files(out)
