@@ -91,6 +91,7 @@ def series_sha256(series: Sequence[tuple[float, str]]) -> str:
 
 
 def file_sha256(path: Path) -> str:
+    """SHA-256 (hex) of a file's bytes."""
     with open(path, "rb") as f:
         return hashlib.file_digest(f, "sha256").hexdigest()
 
@@ -112,6 +113,9 @@ def _read_rows(out: Path, step: int, digest: str) -> list[list[int | float]]:
             return []
         raise RecordError(f"history.csv is missing from {out}; the rows of steps 1 to {step} "
                           "cannot be rebuilt") from None
+    except OSError as exc:  # e.g. a folder of that name
+        raise RecordError(f"history.csv in {out} cannot be read: "
+                          f"{exc.strerror or type(exc).__name__}") from None
     lines = data.split(b"\n")[:-1]  # complete lines only
     if len(lines) < step + 1:
         raise RecordError(f"history.csv in {out} has {max(len(lines) - 1, 0)} complete rows, "
