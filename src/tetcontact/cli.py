@@ -8,6 +8,9 @@ Exit codes: 0 done; 1 internal error (a bug); 2 bad input (one line on stderr be
 from __future__ import annotations
 
 import argparse
+import os
+import re
+import signal
 import sys
 import traceback
 from pathlib import Path
@@ -21,11 +24,14 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from tetcontact.scenario import load_scenario
+    from tetcontact.scenario import load_scenario, with_solver
     from tetcontact.stepping.run import run_scenario
 
     scenario = load_scenario(args.scenario)
+    if args.solver is not None:
+        scenario = with_solver(scenario, args.solver)
     out = Path(args.output) if args.output else Path("results") / Path(args.scenario).stem
+    _check_out_name(out)
     outcome = run_scenario(scenario, out, overwrite=args.overwrite, quiet=args.quiet,
                            resume=args.resume)
     if not args.quiet:
@@ -36,33 +42,88 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_out_name(out: Path) -> None:
+    from tetcontact.errors import InputError
+    from tetcontact.io.paths import name_too_long_reason
+
+    reason = name_too_long_reason(out)
+    if reason:
+        raise InputError(f"output directory name is too long: {reason} ({out})")
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     from tetcontact.validation import run_validation
 
-    run_validation(Path(args.output), quick=args.quick)
+    out = Path(args.output)
+    _check_out_name(out)
+
+    def show(check) -> None:
+        print(f"{'pass' if check.passed else 'FAIL'}  {check.name}: {check.detail}", flush=True)
+
+    report = run_validation(out, quick=args.quick, overwrite=args.overwrite, on_check=show)
+    failed = [c for c in report.checks if not c.passed]
+    print(f"{len(report.checks) - len(failed)} of {len(report.checks)} checks passed; "
+          f"report: {report.path}")
+    if failed:
+        from tetcontact.errors import RunFailure
+
+        raise RunFailure(f"{len(failed)} validation check(s) failed: "
+                         f"{', '.join(c.name for c in failed)} (see {report.path})")
     return 0
+
+
+_SOLVERS = ("auto", "amg", "cholmod", "pardiso", "superlu")
 
 
 def _build_parser() -> argparse.ArgumentParser:
     from tetcontact import __version__
 
     p = _Parser(prog="tetcontact",
-                description="Contact between 3D bodies with independent tetrahedral meshes.")
+                description="Contact between 3D bodies with independent tetrahedral meshes "
+                            "(a deformable source against a rigid target). SI units "
+                            "everywhere. Exit codes: 0 done, 1 internal error, 2 bad input, "
+                            "3 the run failed, 130 interrupted.")
     p.add_argument("--version", action="version", version=f"tetcontact {__version__}")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--debug", action="store_true",
+                   help="show tracebacks (accepted anywhere on the command line)")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    r = sub.add_parser("run", help="run a scenario (TOML)")
+    r = sub.add_parser(
+        "run", help="run a scenario (TOML)",
+        description="Run a contact scenario (TOML, see docs/scenario.md) and write VTU "
+                    "results, history.csv, summary.json and figures into the output folder. "
+                    "Every completed step is kept; an interrupted run continues with "
+                    "--resume.")
     r.add_argument("scenario", help="scenario file (.toml)")
-    r.add_argument("-o", "--output", help="output folder (default results/<scenario stem>)")
-    r.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
-    r.add_argument("--resume", action="store_true", help="continue an interrupted run")
-    r.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    r.add_argument("-o", "--output", metavar="OUT",
+                   help="output folder (default results/<scenario file stem>)")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace tetcontact's results in an existing output folder "
+                        "(default: refuse a non-empty folder)")
+    r.add_argument("--resume", action="store_true",
+                   help="continue the interrupted run in the output folder (default: start "
+                        "a new run)")
+    r.add_argument("--solver", choices=_SOLVERS, metavar="NAME",
+                   help="linear solver, overriding the scenario's run.solver: "
+                        f"{', '.join(_SOLVERS)} (default: the scenario's, itself 'auto')")
+    r.add_argument("--quiet", action="store_true",
+                   help="no progress bar or summary line (default: both, on stderr/stdout)")
     r.set_defaults(func=_cmd_run)
 
-    v = sub.add_parser("validate", help="run the validation suite, write docs/validation.md")
-    v.add_argument("-o", "--output", default="docs", help="folder for validation.md and figures")
-    v.add_argument("--quick", action="store_true", help="coarse meshes only")
+    v = sub.add_parser(
+        "validate", help="run the validation suite, write a report",
+        description="Run the validation cases (contact patch test, Hertz contact on a "
+                    "plane and a sphere, convergence, the two-balls example with both "
+                    "formulations), print pass/fail per check and write validation.md "
+                    "with its figures. The full suite takes about 15 min on 2 cores, "
+                    "--quick under 2 min.")
+    v.add_argument("-o", "--output", default="validation", metavar="DIR",
+                   help="folder for validation.md and its figures (default ./validation; "
+                        "created, must not hold a report unless --overwrite)")
+    v.add_argument("--overwrite", action="store_true",
+                   help="replace an existing report in DIR (default: refuse)")
+    v.add_argument("--quick", action="store_true",
+                   help="coarse meshes and fewer cases (default: the full suite)")
     v.set_defaults(func=_cmd_validate)
 
     from tetcontact.cli_mesh import add_mesh_commands
@@ -75,26 +136,62 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split()) or "(no message)"
 
 
+# Library messages name Python keywords (``overwrite=True``); on the command line they are
+# options.
+def _cli_words(text: str) -> str:
+    """A library message in command-line terms: ``overwrite=True`` -> ``--overwrite``."""
+    return re.sub(r"\b(overwrite|resume)=True\b", r"--\1", text)
+
+
+def _sigterm_as_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _quiet_broken_pipe() -> int:
+    """stdout's reader went away (``| head``): stop without a message."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so that the exit-time flush is silent
+    except (OSError, ValueError):
+        pass
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tetcontact`` command; returns the exit code.
 
     Every error is one line on stderr, ``tetcontact: error: <what> (<where>)``; ``--debug``
     (anywhere on the command line) adds the traceback.
     """
-    from tetcontact.errors import TetcontactError
-
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
+    old_term = None
+    try:  # SIGTERM stops like Ctrl-C (exit 130), in every subcommand
+        old_term = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    except ValueError:  # not the main thread
+        pass
+    try:
+        return _main(argv, debug)
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def _main(argv: list[str], debug: bool) -> int:
+    from tetcontact.errors import TetcontactError
+
     try:
         args = _build_parser().parse_args(argv)
         return int(args.func(args) or 0)
     except SystemExit as exc:  # argparse: --help, --version, usage errors (already printed)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
     except TetcontactError as exc:
         if debug:
             traceback.print_exc()
-        print(f"tetcontact: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"tetcontact: error: {_cli_words(_one_line(exc))}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         if debug:

@@ -7,6 +7,8 @@ Every problem a user can put in a scenario file is reported as one
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import difflib
 import math
 import tomllib
@@ -26,6 +28,7 @@ __all__ = [
     "TargetSpec",
     "load_scenario",
     "parse_scenario",
+    "with_solver",
     "FORMULATIONS",
     "ELEMENTS",
     "SHAPES",
@@ -67,6 +70,7 @@ class MeshSpec:
     rotate_axis: tuple[float, float, float] | None = None
     rotate_angle: float = 0.0  # degrees
     scale: float | None = None
+    max_elements: int | None = None  # limit of a generated mesh's estimated count (run.*)
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,7 @@ class RunSpec:
     max_contact_iterations: int = 20
     output_every: int = 1
     max_active_set_iterations: int = 50
+    max_elements: int = 20_000_000  # refuse generated meshes estimated above this
 
 
 @dataclass(frozen=True)
@@ -123,6 +128,7 @@ class Scenario:
     target: TargetSpec
     source: SourceSpec
     text: str = ""  # the file's text, for the resume check
+    data: dict | None = None  # the decoded document (a copy), for the resume check
 
     @property
     def base_dir(self) -> Path:
@@ -241,7 +247,7 @@ _SHAPE_KEYS = {
 _PLACEMENT = ("translate", "rotate", "scale")
 
 
-def _parse_mesh(ctx: _Ctx, raw: Any, key: str, base: Path) -> MeshSpec:
+def _parse_mesh(ctx: _Ctx, raw: Any, key: str, base: Path, max_elements: int) -> MeshSpec:
     m = _table(ctx, raw, key)
     p = f"{key}."
     placement: dict[str, Any] = {}
@@ -289,7 +295,25 @@ def _parse_mesh(ctx: _Ctx, raw: Any, key: str, base: Path) -> MeshSpec:
             radius=_number(ctx, r["radius"], p + "refine.radius", positive=True),
             size=_number(ctx, r["size"], p + "refine.size", positive=True),
         )
-    return MeshSpec(shape=shape, params=params, refine=refine, **placement)
+    _check_generated(ctx, shape, params, refine, key, max_elements)
+    return MeshSpec(shape=shape, params=params, refine=refine, max_elements=max_elements,
+                    **placement)
+
+
+def _check_generated(ctx: _Ctx, shape: str, params: dict, refine: Refine | None, key: str,
+                     max_elements: int) -> None:
+    """What Gmsh cannot mesh, and meshes estimated above ``run.max_elements``, refused
+    before anything runs (``tetcontact.mesh.limits.check_shape``)."""
+    from tetcontact.mesh.limits import MeshParamError, check_shape
+
+    geometry = {k: v for k, v in params.items() if k != "size"}
+    ref = None if refine is None else (refine.point, refine.radius, refine.size)
+    try:
+        check_shape(shape, geometry, params["size"], ref, max_elements)
+    except MeshParamError as exc:
+        what = exc.what.replace("run.max_elements in a scenario, --force on the command line",
+                                "run.max_elements")
+        raise ctx.fail(what, f"{key}.{exc.param}" if exc.param else key) from None
 
 
 def _parse_selection(ctx: _Ctx, raw: Any, key: str) -> Selection:
@@ -329,7 +353,7 @@ def _parse_boundary(ctx: _Ctx, raw: Any, key: str) -> BoundarySpec:
 def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     r = _table(ctx, raw, "run")
     allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
-               "output_every", "max_active_set_iterations")
+               "output_every", "max_active_set_iterations", "max_elements")
     _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
     formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
     dt = _number(ctx, r["dt"], "run.dt", positive=True)
@@ -359,35 +383,44 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     every = _integer(ctx, r.get("output_every", 1), "run.output_every", 1)
     masi = _integer(ctx, r.get("max_active_set_iterations", 50),
                     "run.max_active_set_iterations", 1)
+    max_elements = _integer(ctx, r.get("max_elements", RunSpec.max_elements),
+                            "run.max_elements", 1)
     return RunSpec(formulation=formulation, dt=dt, steps=steps, snapshots=tuple(snapshots),
                    solver=solver, max_contact_iterations=mci, output_every=every,
-                   max_active_set_iterations=masi)
+                   max_active_set_iterations=masi, max_elements=max_elements)
 
 
-def parse_scenario(data: dict, path: Path, text: str = "") -> Scenario:
-    """Validate a decoded TOML document.
+def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -> Scenario:
+    """Validate a scenario given as a dict (a decoded TOML document or built in Python).
 
     Args:
-        data: The document as returned by :func:`tomllib.loads`.
-        path: The scenario file (for messages and for resolving relative mesh paths).
+        data: The document, as :func:`tomllib.loads` returns it: tables are dicts,
+            arrays lists (a parameter study can build it in a loop, see README.md).
+        path: The scenario file, for messages and for resolving relative mesh paths;
+            default ``scenario`` in the current folder.
         text: The file's text (kept so a resumed run can check it is unchanged).
 
     Raises:
         InputError: on the first problem, naming the key.
     """
+    path = Path("scenario" if path is None else path)
+    if not isinstance(data, dict):
+        raise InputError(f"a scenario must be a dict of tables, got {type(data).__name__} "
+                         f"({path.name})")
     ctx = _Ctx(path)
     _check_keys(ctx, data, ("run", "target", "source"), ("run", "target", "source"), "")
     run = _parse_run(ctx, data["run"])
     t = _table(ctx, data["target"], "target")
     _check_keys(ctx, t, ("mesh",), ("mesh",), "target.")
-    target = TargetSpec(mesh=_parse_mesh(ctx, t["mesh"], "target.mesh", path.parent))
+    target = TargetSpec(mesh=_parse_mesh(ctx, t["mesh"], "target.mesh", path.parent,
+                                         run.max_elements))
 
     s = _table(ctx, data["source"], "source")
     _check_keys(ctx, s, ("mesh", "material", "element", "boundary"), ("mesh", "material"),
                 "source.")
     if "boundary" not in s:
         raise ctx.fail(_NO_MOTION, "source.boundary")
-    mesh = _parse_mesh(ctx, s["mesh"], "source.mesh", path.parent)
+    mesh = _parse_mesh(ctx, s["mesh"], "source.mesh", path.parent, run.max_elements)
     mat = _table(ctx, s["material"], "source.material")
     _check_keys(ctx, mat, ("E", "nu"), ("E", "nu"), "source.material.")
     E = _number(ctx, mat["E"], "source.material.E")
@@ -404,7 +437,20 @@ def parse_scenario(data: dict, path: Path, text: str = "") -> Scenario:
         raise ctx.fail(_NO_MOTION, "source.boundary")
     boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
     source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary)
-    return Scenario(path=path, run=run, target=target, source=source, text=text)
+    return Scenario(path=path, run=run, target=target, source=source, text=text,
+                    data=copy.deepcopy(data))
+
+
+def with_solver(scenario: Scenario, solver: str) -> Scenario:
+    """``scenario`` with ``run.solver`` replaced (the command line's ``--solver``).
+
+    Raises:
+        InputError: an unknown solver name.
+    """
+    if solver not in SOLVERS:
+        raise InputError(f"unknown solver {solver!r}; expected one of {', '.join(SOLVERS)} "
+                         "(solver)")
+    return dataclasses.replace(scenario, run=dataclasses.replace(scenario.run, solver=solver))
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -414,7 +460,16 @@ def load_scenario(path: str | Path) -> Scenario:
         InputError: file missing or unreadable, TOML syntax error (with its line), or any
             schema problem (naming the key).
     """
+    from tetcontact.io.paths import not_regular_file_reason
+
     path = Path(path)
+    reason = not_regular_file_reason(path)
+    if reason == "does not exist":
+        raise InputError(f"scenario file not found ({path})")
+    if reason == "is a directory, not a file":
+        raise InputError(f"scenario path is a directory, not a file ({path})")
+    if reason and not reason.startswith(("cannot be read", "is not a valid path")):
+        raise InputError(f"scenario file {reason} ({path})")
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:

@@ -8,6 +8,12 @@ ExtendFromBoundary sources are switched off): ``size`` everywhere, or with a
 ``Refinement`` a Distance + Threshold field that is ``refine.size`` within
 ``refine.radius`` of ``refine.point`` and grows linearly to ``size`` over a further
 ``2 * (size - refine.size)``.
+
+Before Gmsh runs, ``tetcontact.mesh.limits.check_shape`` checks the parameters and
+estimates the element count (refused above ``max_elements``, default 2 x 10^7). The
+generators mesh in a child process (``tetcontact.mesh.isolated``), so that SIGINT and
+SIGTERM stop meshing at once; Gmsh's own failures are reported as ``MeshParamError``
+(an ``InputError``) with the likely cause.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ import numpy as np
 from tetcontact.errors import InputError, MissingDependencyError
 from tetcontact.mesh.boundary import extract_boundary, orient_like_boundary
 from tetcontact.mesh.checks import orient_and_check
+from tetcontact.mesh.isolated import keep_signal_handlers, run_isolated
+from tetcontact.mesh.limits import DEFAULT_MAX_ELEMENTS, MeshParamError, check_shape
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = [
@@ -39,6 +47,7 @@ __all__ = [
     "write_msh",
     "cache_dir",
     "SHAPES",
+    "DEFAULT_MAX_ELEMENTS",
 ]
 
 # Shared libraries the gmsh wheel links against, and the Debian packages providing them.
@@ -106,7 +115,8 @@ def gmsh_api():
 @contextlib.contextmanager
 def _session() -> Iterator:
     gmsh = gmsh_api()
-    gmsh.initialize(readConfigFiles=False, interruptible=False)
+    with keep_signal_handlers():  # gmsh.initialize resets SIGTERM at C level
+        gmsh.initialize(readConfigFiles=False, interruptible=False)
     try:
         opt = gmsh.option.setNumber
         opt("General.Terminal", 0)
@@ -126,7 +136,46 @@ def _session() -> Iterator:
         gmsh.model.add("tetcontact")
         yield gmsh
     finally:
-        gmsh.finalize()
+        with keep_signal_handlers():
+            gmsh.finalize()
+
+
+def _likely_cause(message: str) -> str:
+    text = message.lower()
+    if "opencascade" in text or "wire" in text:
+        return ("a dimension too small or too large for OpenCASCADE's absolute tolerances, "
+                "or a degenerate shape")
+    if "overlapping" in text or "boundary mesh" in text or "no tetrahedra" in text:
+        return "an element size too large for the body, or a body too thin for the size"
+    return "the element size or a dimension of the body"
+
+
+def _gmsh_failure(shape: str, exc: Exception) -> MeshParamError:
+    """Gmsh's exception (always the plain ``Exception``) as a one-line input error."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return MeshParamError(f"Gmsh could not mesh the {shape}: {text}; likely cause: "
+                          f"{_likely_cause(text)}")
+
+
+def _meshed(shape: str, build, **kwargs) -> TetMesh:
+    """``build(**kwargs)`` (a Gmsh job) in a child process, Gmsh errors as input errors."""
+    try:
+        return run_isolated(_guarded, shape, build, kwargs)
+    except RuntimeError as exc:  # an unexpected error inside the child
+        raise _gmsh_failure(shape, exc) from None
+
+
+def _guarded(shape: str, build, kwargs: dict) -> TetMesh:
+    try:
+        return build(**kwargs)
+    except MeshParamError:
+        raise
+    except InputError as exc:  # e.g. orient_and_check on a degenerate Gmsh mesh
+        raise _gmsh_failure(shape, exc) from None
+    except Exception as exc:
+        if type(exc) is Exception:  # what the gmsh module raises
+            raise _gmsh_failure(shape, exc) from None
+        raise
 
 
 def _vec3(value, what: str) -> np.ndarray:
@@ -203,6 +252,8 @@ def _mesh_and_extract(gmsh, order: int, groups: dict[str, tuple[int, list[int]]]
 def _extract(gmsh, order: int) -> TetMesh:
     node_tags, coords, _ = gmsh.model.mesh.getNodes()
     node_tags = np.asarray(node_tags, dtype=np.int64)
+    if node_tags.size == 0 or len(gmsh.model.mesh.getElementsByType(_TET_TYPE[order])[0]) == 0:
+        raise Exception("the mesh has no tetrahedra")  # as Gmsh's own errors, see _guarded
     by_tag = np.zeros((node_tags.max() + 1, 3))
     by_tag[node_tags] = np.asarray(coords).reshape(-1, 3)
     _, tet_nodes = gmsh.model.mesh.getElementsByType(_TET_TYPE[order])
@@ -240,7 +291,12 @@ def _surface_centers(gmsh, volume_tag: int) -> dict[int, np.ndarray]:
     return {tag: np.asarray(gmsh.model.occ.getCenterOfMass(2, tag)) for _, tag in surfaces}
 
 
-def generate_sphere(center=(0.0, 0.0, 0.0), radius=1.0, size=0.1, order=1, refine=None) -> TetMesh:
+def _refine_tuple(refine: Refinement | None):
+    return None if refine is None else (refine.point, refine.radius, refine.size)
+
+
+def generate_sphere(center=(0.0, 0.0, 0.0), radius=1.0, size=0.1, order=1, refine=None,
+                    max_elements=DEFAULT_MAX_ELEMENTS) -> TetMesh:
     """Tet mesh of a ball.
 
     Args:
@@ -249,13 +305,26 @@ def generate_sphere(center=(0.0, 0.0, 0.0), radius=1.0, size=0.1, order=1, refin
         size: Target element size [m].
         order: 1 (tet4) or 2 (tet10, mid-edge nodes on the sphere).
         refine: Optional ``Refinement``.
+        max_elements: Refuse when the estimated element count exceeds this (None: no
+            limit); see ``tetcontact.mesh.limits.check_shape``.
 
     Returns:
         TetMesh with groups ``"surface"`` (the sphere) and ``"volume"``.
+
+    Raises:
+        MeshParamError: parameters Gmsh cannot mesh (naming the parameter), too many
+            elements, or Gmsh's own failure with its likely cause.
     """
     c = _vec3(center, "center")
     radius = _positive(radius, "radius")
     size, order, refine = _check_common(size, order, refine)
+    check_shape("sphere", {"center": c, "radius": radius}, size, _refine_tuple(refine),
+                max_elements)
+    return _meshed("sphere", _mesh_sphere, c=c, radius=radius, size=size, order=order,
+                   refine=refine)
+
+
+def _mesh_sphere(c, radius, size, order, refine) -> TetMesh:
     with _session() as gmsh:
         vol = gmsh.model.occ.addSphere(*c, radius)
         gmsh.model.occ.synchronize()
@@ -284,7 +353,8 @@ def _unit_axis(axis) -> tuple[np.ndarray, float]:
 
 
 def generate_hemisphere(
-    center=(0.0, 0.0, 0.0), radius=1.0, axis=(0.0, 0.0, 1.0), size=0.1, order=1, refine=None
+    center=(0.0, 0.0, 0.0), radius=1.0, axis=(0.0, 0.0, 1.0), size=0.1, order=1, refine=None,
+    max_elements=DEFAULT_MAX_ELEMENTS,
 ) -> TetMesh:
     """Tet mesh of a half ball.
 
@@ -295,6 +365,7 @@ def generate_hemisphere(
         size: Target element size [m].
         order: 1 or 2.
         refine: Optional ``Refinement``.
+        max_elements: As for ``generate_sphere``.
 
     Returns:
         TetMesh with groups ``"flat"`` (outward normal ``-axis``), ``"curved"``, ``"volume"``.
@@ -303,6 +374,13 @@ def generate_hemisphere(
     radius = _positive(radius, "radius")
     unit, _ = _unit_axis(axis)
     size, order, refine = _check_common(size, order, refine)
+    check_shape("hemisphere", {"center": c, "radius": radius, "axis": unit}, size,
+                _refine_tuple(refine), max_elements)
+    return _meshed("hemisphere", _mesh_hemisphere, c=c, radius=radius, unit=unit, size=size,
+                   order=order, refine=refine)
+
+
+def _mesh_hemisphere(c, radius, unit, size, order, refine) -> TetMesh:
     with _session() as gmsh:
         occ = gmsh.model.occ
         vol = occ.addSphere(0.0, 0.0, 0.0, radius, angle1=0.0, angle2=np.pi / 2)
@@ -320,9 +398,12 @@ def generate_hemisphere(
 
 
 def generate_box(
-    lower=(0.0, 0.0, 0.0), upper=(1.0, 1.0, 1.0), size=0.1, order=1, refine=None
+    lower=(0.0, 0.0, 0.0), upper=(1.0, 1.0, 1.0), size=0.1, order=1, refine=None,
+    max_elements=DEFAULT_MAX_ELEMENTS,
 ) -> TetMesh:
     """Tet mesh of the axis-aligned box ``lower <= x <= upper`` [m].
+
+    ``size``, ``order``, ``refine`` and ``max_elements`` as for ``generate_sphere``.
 
     Returns:
         TetMesh with face groups ``xmin, xmax, ymin, ymax, zmin, zmax`` and ``"volume"``.
@@ -332,6 +413,11 @@ def generate_box(
     if not (hi > lo).all():
         raise InputError(f"upper {hi.tolist()} must exceed lower {lo.tolist()} in x, y and z")
     size, order, refine = _check_common(size, order, refine)
+    check_shape("box", {"lower": lo, "upper": hi}, size, _refine_tuple(refine), max_elements)
+    return _meshed("box", _mesh_box, lo=lo, hi=hi, size=size, order=order, refine=refine)
+
+
+def _mesh_box(lo, hi, size, order, refine) -> TetMesh:
     tol = 1e-6 * float(np.max(hi - lo))
     with _session() as gmsh:
         vol = gmsh.model.occ.addBox(*lo, *(hi - lo))
@@ -351,7 +437,8 @@ def generate_box(
 
 
 def generate_cylinder(
-    base=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), radius=1.0, size=0.1, order=1, refine=None
+    base=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), radius=1.0, size=0.1, order=1, refine=None,
+    max_elements=DEFAULT_MAX_ELEMENTS,
 ) -> TetMesh:
     """Tet mesh of a circular cylinder.
 
@@ -360,6 +447,8 @@ def generate_cylinder(
         axis: Vector from the bottom centre to the top centre [m] (its length is the height).
         radius: Radius [m].
 
+    ``size``, ``order``, ``refine`` and ``max_elements`` as for ``generate_sphere``.
+
     Returns:
         TetMesh with groups ``bottom``, ``top``, ``side`` and ``"volume"``.
     """
@@ -367,6 +456,13 @@ def generate_cylinder(
     unit, height = _unit_axis(axis)
     radius = _positive(radius, "radius")
     size, order, refine = _check_common(size, order, refine)
+    check_shape("cylinder", {"base": b, "axis": _vec3(axis, "axis"), "radius": radius}, size,
+                _refine_tuple(refine), max_elements)
+    return _meshed("cylinder", _mesh_cylinder, b=b, unit=unit, height=height, radius=radius,
+                   size=size, order=order, refine=refine)
+
+
+def _mesh_cylinder(b, unit, height, radius, size, order, refine) -> TetMesh:
     with _session() as gmsh:
         vol = gmsh.model.occ.addCylinder(*b, *(unit * height), radius)
         gmsh.model.occ.synchronize()
@@ -486,8 +582,8 @@ def _gmsh_version() -> str:
 def generate_cached(shape: str, **params) -> TetMesh:
     """``SHAPES[shape](**params)``, cached as .msh by the SHA-256 of the parameters.
 
-    The key covers the shape, the parameters and the Gmsh version; the file is written
-    atomically (temporary file + ``os.replace``) under ``cache_dir()``.
+    The key covers the shape, the parameters and the Gmsh version (not ``max_elements``,
+    which only decides whether to mesh); the file is written atomically (temporary file + ``os.replace``) under ``cache_dir()``.
     """
     from tetcontact.io.msh import read_msh
 
@@ -495,6 +591,7 @@ def generate_cached(shape: str, **params) -> TetMesh:
         raise InputError(f"unknown shape {shape!r}; choose one of {', '.join(SHAPES)}")
     if params.get("refine") is not None and not isinstance(params["refine"], Refinement):
         params["refine"] = Refinement(*params["refine"])
+    max_elements = params.pop("max_elements", DEFAULT_MAX_ELEMENTS)
     key = json.dumps(
         {"shape": shape, "params": _jsonable(params), "gmsh": _gmsh_version(), "format": 1},
         sort_keys=True,
@@ -507,7 +604,7 @@ def generate_cached(shape: str, **params) -> TetMesh:
             return read_msh(path)
         except InputError:
             pass  # a damaged cache entry is regenerated below
-    mesh = SHAPES[shape](**params)
+    mesh = SHAPES[shape](max_elements=max_elements, **params)
     folder.mkdir(parents=True, exist_ok=True)
     tmp = folder / f".{path.stem}.{os.getpid()}.tmp.msh"
     try:

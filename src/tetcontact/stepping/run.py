@@ -75,6 +75,11 @@ def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
             cannot be created or is not writable.
     """
     out = Path(out)
+    from tetcontact.io.paths import name_too_long_reason
+
+    if name_too_long_reason(out):  # else every call below fails with ENAMETOOLONG
+        raise InputError(f"output directory name is too long: {name_too_long_reason(out)} "
+                         f"({out})")
     if out.exists() and not out.is_dir():
         raise InputError(f"output path exists and is not a directory ({out})")
     if out.is_dir() and any(out.iterdir()) and not (overwrite or resume):
@@ -113,7 +118,7 @@ def _fingerprint(scenario: Scenario) -> dict[str, Any]:
     """What a resumed run must share with the original: the scenario's content (comments
     and layout do not count) and the bytes of every mesh file it reads."""
     try:
-        data = tomllib.loads(scenario.text) if scenario.text else {}
+        data = tomllib.loads(scenario.text) if scenario.text else (scenario.data or {})
     except tomllib.TOMLDecodeError:  # parse_scenario called directly with odd text
         data = {"text": scenario.text}
     meshes = {}

@@ -36,8 +36,12 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
     if spec.file is not None:
         from tetcontact.io.msh import MeshFileError, read_msh
 
-        if not spec.file.is_file():
-            what = "is a directory" if spec.file.is_dir() else "not found"
+        from tetcontact.io.paths import not_regular_file_reason
+
+        reason = not_regular_file_reason(spec.file)
+        if reason:
+            what = {"does not exist": "not found", "is a directory, not a file": "is a directory"
+                    }.get(reason, reason)
             raise InputError(f"mesh file {what}: {spec.file} ({scenario_name}, {key}.file)")
         try:
             mesh = read_msh(spec.file)
@@ -45,12 +49,17 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
             raise exc.named_by(scenario_name, f"{key}.file", spec.file.name) from None
     else:
         from tetcontact.mesh.generate import generate_cached
+        from tetcontact.mesh.limits import MeshParamError
 
         params = dict(spec.params)
         if spec.refine is not None:
             params["refine"] = (spec.refine.point, spec.refine.radius, spec.refine.size)
+        if spec.max_elements is not None:
+            params["max_elements"] = spec.max_elements
         try:
             mesh = generate_cached(spec.shape, order=order, **params)
+        except MeshParamError as exc:
+            raise exc.located(scenario_name, key) from None
         except OSError as exc:
             raise InputError(f"cannot write the mesh cache: {exc.strerror or exc} "
                              f"({getattr(exc, 'filename', None) or 'cache folder'}); set "
