@@ -23,7 +23,7 @@ test-all: $(VENV)/.installed
 	$(BIN)/python -m pytest -m ''
 
 validate: $(VENV)/.installed
-	$(BIN)/tetcontact validate
+	$(BIN)/tetcontact validate -o docs --overwrite
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/run.py

@@ -27,6 +27,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from tetcontact.scenario import load_scenario, with_solver
     from tetcontact.stepping.run import run_scenario
 
+    if args.resume and args.overwrite:
+        from tetcontact.errors import InputError
+
+        raise InputError("--resume and --overwrite contradict each other; give one "
+                         "(command line)")
     scenario = load_scenario(args.scenario)
     if args.solver is not None:
         scenario = with_solver(scenario, args.solver)
@@ -183,7 +188,9 @@ def _main(argv: list[str], debug: bool) -> int:
 
     try:
         args = _build_parser().parse_args(argv)
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return code
     except SystemExit as exc:  # argparse: --help, --version, usage errors (already printed)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     except BrokenPipeError:

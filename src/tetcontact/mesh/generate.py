@@ -583,7 +583,8 @@ def generate_cached(shape: str, **params) -> TetMesh:
     """``SHAPES[shape](**params)``, cached as .msh by the SHA-256 of the parameters.
 
     The key covers the shape, the parameters and the Gmsh version (not ``max_elements``,
-    which only decides whether to mesh); the file is written atomically (temporary file + ``os.replace``) under ``cache_dir()``.
+    which only decides whether to mesh); the file is written atomically (temporary file
+    + ``os.replace``) under ``cache_dir()``.
     """
     from tetcontact.io.msh import read_msh
 

@@ -83,8 +83,8 @@ def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
     if out.exists() and not out.is_dir():
         raise InputError(f"output path exists and is not a directory ({out})")
     if out.is_dir() and any(out.iterdir()) and not (overwrite or resume):
-        raise InputError("output directory exists and is not empty; pass --overwrite to "
-                         f"replace its results or --resume to continue the run ({out})")
+        raise InputError("output directory exists and is not empty; pass overwrite=True to "
+                         f"replace its results or resume=True to continue the run ({out})")
     if not out.is_dir():
         parent = _first_existing_parent(out)
         if not parent.is_dir():
@@ -160,18 +160,18 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
     """The saved state of an interrupted run in ``out``, checked against ``scenario``."""
     name = scenario.path.name
     if not (out / STATE_FILE).is_file():
-        raise InputError(f"nothing to resume: no saved state in {out} (run without --resume "
+        raise InputError(f"nothing to resume: no saved state in {out} (run without resume=True "
                          f"first) ({name})")
     try:
         arrays, meta = load_state(out)
         meta["step"], meta["fingerprint"], meta["rows"], meta["series"]  # noqa: B018
     except Exception as exc:  # noqa: BLE001 - any damage means "cannot resume"
         raise InputError(f"the saved state in {out / STATE_FILE} is unreadable "
-                         f"({type(exc).__name__}); start again with --overwrite "
+                         f"({type(exc).__name__}); start again with overwrite=True "
                          f"({name})") from None
     if meta.get("version") != _STATE_VERSION:
         raise InputError(f"the saved state in {out} was written by another version of "
-                         f"tetcontact; start again with --overwrite ({name})")
+                         f"tetcontact; start again with overwrite=True ({name})")
     fp = _fingerprint(scenario)
     if meta.get("scenario_sha256") != _hash(fp):
         what = _first_difference(meta["fingerprint"], fp)
@@ -179,7 +179,7 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
             what = f"the mesh file named by {what.split(':')[0].split(' ')[0][11:]} changed"
         what = what.removeprefix("scenario.")
         raise InputError(f"the scenario changed since the run in {out} started ({what}); "
-                         f"resuming would mix two scenarios; use --overwrite to start again "
+                         f"resuming would mix two scenarios; use overwrite=True to start again "
                          f"({name})")
     if meta["step"] >= scenario.run.steps:
         raise InputError(f"the run in {out} is already finished ({meta['step']} of "
@@ -335,18 +335,22 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
 
     t_start = time.perf_counter()
     if resume and overwrite:
-        raise InputError("--resume and --overwrite contradict each other; give one "
-                         "(command line)")
+        raise InputError("resume=True and overwrite=True contradict each other; give one "
+                         "(run_scenario arguments)")
     saved = _load_resume(out, scenario) if resume else None
     prepare_output_dir(out, overwrite, resume)
     timers = Timers()
     name = scenario.path.name
     order = 2 if scenario.source.element == "tet10" else 1
-    with timers.phase("mesh"):
-        target_mesh = build_mesh(scenario.target.mesh, 1, "target.mesh", name)
-        source_mesh = build_mesh(scenario.source.mesh, order, "source.mesh", name)
-        target = RigidTarget(target_mesh)
-        source = SourceBody(source_mesh)
+    try:
+        with timers.phase("mesh"):
+            target_mesh = build_mesh(scenario.target.mesh, 1, "target.mesh", name)
+            source_mesh = build_mesh(scenario.source.mesh, order, "source.mesh", name)
+            target = RigidTarget(target_mesh)
+            source = SourceBody(source_mesh)
+    except KeyboardInterrupt:  # meshing runs in a child process, stopped at once
+        raise Interrupted(f"interrupted by {guard.name} while meshing, before the first "
+                          f"step; nothing to keep ({out})") from None
     driven = build_driven(source_mesh, source.surface_nodes, scenario.source.boundary, name)
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario)
     _check_initial_overlap(scenario, source, target)
@@ -366,7 +370,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
         stepper.load_state(arrays)
         if stepper.step != meta["step"]:
             raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
-                             f"vs {meta['step']}); start again with --overwrite ({name})")
+                             f"vs {meta['step']}); start again with overwrite=True ({name})")
         rows = [list(r) for r in meta["rows"]]
         timers.seconds.update(meta.get("timings", {}))
     start = stepper.step
@@ -499,7 +503,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     except KeyboardInterrupt:
         finish_quietly("interrupted", f"stopped by {guard.name} after step {committed}")
         raise Interrupted(f"interrupted by {guard.name} after step {committed}; {kept()} "
-                          "(continue with --resume)") from None
+                          "(continue with resume=True)") from None
     except OSError as exc:
         what = exc.strerror or str(exc) or type(exc).__name__
         if exc.errno == errno.ENOSPC:

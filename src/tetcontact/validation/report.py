@@ -4,11 +4,20 @@ from __future__ import annotations
 
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import meshio
 import numpy as np
 
+from tetcontact.errors import InputError
+from tetcontact.validation.checks import (
+    Check,
+    ValidationReport,
+    hertz_check,
+    patch_check,
+    two_balls_check,
+)
 from tetcontact.validation.hertz import (
     COMPLIANCE_MESH,
     E_MOD,
@@ -160,6 +169,9 @@ def _two_balls(work: Path, size: float, steps: int) -> dict[str, np.ndarray]:
     from tetcontact.stepping.run import run_scenario
 
     src = Path(__file__).resolve().parents[3] / "examples" / "two_balls.toml"
+    if not src.is_file():  # an installed package: the examples stay in the source tree
+        raise InputError("the two-balls validation case needs examples/two_balls.toml of the "
+                         f"source tree, which is not installed with the package ({src})")
     text = src.read_text()
     text = text.replace("size = 0.00328", f"size = {size!r}").replace("size = 0.0033", f"size = {size!r}")
     text = text.replace("steps = 25", f"steps = {steps}").replace(
@@ -211,17 +223,54 @@ def _plot_sections(path: Path, tb: dict, t_end: float) -> None:
     plt.close(fig)
 
 
-def run_validation(out_dir: Path, quick: bool = False) -> Path:
-    """Run the suite; return the path of the written ``validation.md``.
+def _prepare(out_dir: Path, overwrite: bool) -> None:
+    """Create ``out_dir``; refuse to replace a report in it unless ``overwrite``."""
+    old = [p for p in (out_dir / "validation.md", out_dir / "validation") if p.exists()]
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"output path exists and is not a directory ({out_dir})")
+    if old and not overwrite:
+        raise InputError(f"{old[0]} exists; pass overwrite=True to replace the report "
+                         f"({out_dir})")
+    try:
+        (out_dir / "validation").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"output directory cannot be created: "
+                         f"{exc.strerror or type(exc).__name__} ({out_dir})") from None
+
+
+def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = False,
+                   on_check: Callable[[Check], None] | None = None) -> ValidationReport:
+    """Run the suite; write ``out_dir/validation.md`` and its figures.
 
     ``quick``: patch tests, one coarse Hertz case and a coarse two-ball comparison
     (< 2 min); otherwise all Hertz cases, the convergence study and the two-ball example
     on a mesh of 10 mm (the full mode takes ~15 min on a 2-core machine).
+
+    Args:
+        out_dir: Folder of the report (created).
+        quick: The short suite.
+        overwrite: Replace an existing ``validation.md`` / ``validation/`` in ``out_dir``.
+        on_check: Called with each ``Check`` (pass/fail of a case) as soon as it is known.
+
+    Returns:
+        ValidationReport(path of validation.md, checks).
+
+    Raises:
+        InputError: a report exists in ``out_dir`` and ``overwrite`` is false, or
+            ``out_dir`` cannot be created; nothing has run then.
     """
-    plt = _plt()
     out_dir = Path(out_dir)
+    _prepare(out_dir, overwrite)
+    plt = _plt()
     figs = out_dir / "validation"
-    figs.mkdir(parents=True, exist_ok=True)
+    checks: list[Check] = []
+
+    def check(c: Check | None) -> None:
+        if c is not None:
+            checks.append(c)
+            if on_check is not None:
+                on_check(c)
+
     t0 = time.perf_counter()
     L: list[str] = []
     w = L.append
@@ -241,6 +290,7 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
     w("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for order in (1, 2):
         r = patch_test(order)
+        check(patch_check(order, r))
         w(f"| tet{4 if order == 1 else 10} | {r['nodes']} | {r['szz']:.1e} | {r['sxx_syy']:.1e} | "
           f"{r['shear']:.1e} | {r['force']:.1e} | {r['pressure']:.1e} | {r['penetration']:.1e} |")
     w("")
@@ -257,6 +307,8 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
         ds = DS
     # tet4 at nu = 0.49 (locking comparison only) at d = 1 mm, to keep the run short
     results = [run_hertz(c, (1e-3,) if (c.order == 1 and c.nu > 0.45) else ds) for c in cases]
+    for r in results:
+        check(hertz_check(r))
     w("## Hertz contact\n")
     w(HERTZ_NOTES)
     w("### Body compliance c on the reference mesh and its convergence\n")
@@ -505,6 +557,7 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
     size, steps = (0.015, 8) if quick else (0.01, 25)
     with tempfile.TemporaryDirectory() as tmp:
         tb = _two_balls(Path(tmp), size, steps)
+    check(two_balls_check(tb, steps))
     w(f"examples/two_balls.toml with Gmsh size {size * 1e3:g} mm, {steps} steps, "
       "E = 5e7 Pa, nu = 0.49, tet4; only `run.formulation` differs.\n")
     w("| t [s] | paper F_x [N] | frictionless F_x [N] | paper contact nodes | frictionless contact nodes |")
@@ -544,4 +597,4 @@ def run_validation(out_dir: Path, quick: bool = False) -> Path:
     w(f"\nTotal validation time: {time.perf_counter() - t0:.0f} s.\n")
     path = out_dir / "validation.md"
     path.write_text("\n".join(L))
-    return path
+    return ValidationReport(path, checks)
