@@ -32,7 +32,7 @@ import numpy as np
 from tetcontact.errors import InputError, MissingDependencyError
 from tetcontact.mesh.boundary import extract_boundary, orient_like_boundary
 from tetcontact.mesh.checks import orient_and_check
-from tetcontact.mesh.isolated import keep_signal_handlers, run_isolated
+from tetcontact.mesh.isolated import ChildDied, keep_signal_handlers, run_isolated
 from tetcontact.mesh.limits import DEFAULT_MAX_ELEMENTS, MeshParamError, check_shape
 from tetcontact.mesh.tetmesh import TetMesh
 
@@ -163,6 +163,11 @@ def _meshed(shape: str, build, **kwargs) -> TetMesh:
         return run_isolated(_guarded, shape, build, kwargs)
     except RuntimeError as exc:  # an unexpected error inside the child
         raise _gmsh_failure(shape, exc) from None
+    except ChildDied as exc:
+        if exc.signal in ("SIGSEGV", "SIGBUS", "SIGFPE", "SIGABRT", "SIGILL"):
+            raise MeshParamError(f"Gmsh crashed ({exc.signal}) meshing the {shape}; likely "
+                                 "cause: the element size or a dimension of the body") from None
+        raise
 
 
 def _guarded(shape: str, build, kwargs: dict) -> TetMesh:
@@ -182,9 +187,9 @@ def _vec3(value, what: str) -> np.ndarray:
     try:
         v = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
-        raise InputError(f"{what} must be 3 numbers, got {value!r}") from None
+        raise MeshParamError(f"{what} must be 3 numbers, got {value!r}", what) from None
     if v.shape != (3,) or not np.isfinite(v).all():
-        raise InputError(f"{what} must be 3 finite numbers, got {value!r}")
+        raise MeshParamError(f"{what} must be 3 finite numbers, got {value!r}", what)
     return v
 
 
@@ -192,16 +197,16 @@ def _positive(value, what: str) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise InputError(f"{what} must be a number, got {value!r}") from None
+        raise MeshParamError(f"{what} must be a number, got {value!r}", what) from None
     if not np.isfinite(v) or v <= 0:
-        raise InputError(f"{what} must be > 0, got {value!r}")
+        raise MeshParamError(f"{what} must be > 0, got {value!r}", what)
     return v
 
 
 def _check_common(size, order, refine) -> tuple[float, int, Refinement | None]:
     size = _positive(size, "size")
     if order not in (1, 2):
-        raise InputError(f"order must be 1 or 2, got {order!r}")
+        raise MeshParamError(f"order must be 1 or 2, got {order!r}", "order")
     if refine is not None:
         if not isinstance(refine, Refinement):
             refine = Refinement(*refine)
@@ -348,7 +353,7 @@ def _unit_axis(axis) -> tuple[np.ndarray, float]:
     a = _vec3(axis, "axis")
     length = float(np.linalg.norm(a))
     if length == 0:
-        raise InputError("axis must be a non-zero vector")
+        raise MeshParamError("axis must be a non-zero vector", "axis")
     return a / length, length
 
 
@@ -411,7 +416,8 @@ def generate_box(
     lo = _vec3(lower, "lower")
     hi = _vec3(upper, "upper")
     if not (hi > lo).all():
-        raise InputError(f"upper {hi.tolist()} must exceed lower {lo.tolist()} in x, y and z")
+        raise MeshParamError(f"upper {hi.tolist()} must exceed lower {lo.tolist()} in x, y and z",
+                             "upper")
     size, order, refine = _check_common(size, order, refine)
     check_shape("box", {"lower": lo, "upper": hi}, size, _refine_tuple(refine), max_elements)
     return _meshed("box", _mesh_box, lo=lo, hi=hi, size=size, order=order, refine=refine)

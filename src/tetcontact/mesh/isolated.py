@@ -12,6 +12,7 @@ Where ``fork`` does not exist the job runs in this process.
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -22,7 +23,7 @@ from typing import Any
 
 from tetcontact.errors import RunFailure, TetcontactError
 
-__all__ = ["run_isolated", "keep_signal_handlers"]
+__all__ = ["run_isolated", "keep_signal_handlers", "ChildDied"]
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -45,6 +46,18 @@ def keep_signal_handlers() -> Iterator[None]:
                 signal.signal(s, handler)
 
 
+class ChildDied(RunFailure):
+    """The child process ended without an answer; ``signal`` names what ended it
+    (``"SIGSEGV"``, ``"SIGKILL"``, or ``"exit code N"``)."""
+
+    def __init__(self, message: str, signal_name: str):
+        super().__init__(message)
+        self.signal = signal_name
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.signal))
+
+
 def _watch_parent() -> None:
     parent = multiprocessing.parent_process()
     if parent is None:
@@ -60,6 +73,7 @@ def _watch_parent() -> None:
 def _child(conn, func: Callable[..., Any], args: tuple, kwargs: dict) -> None:
     for s in _SIGNALS:  # the parent decides; a signal just ends the child
         signal.signal(s, signal.SIG_DFL)
+    faulthandler.disable()  # a Gmsh crash is reported by the parent in one line
     _watch_parent()
     try:
         result: tuple[str, Any] = ("ok", func(*args, **kwargs))
@@ -103,7 +117,7 @@ def run_isolated(func: Callable[..., Any], /, *args, **kwargs) -> Any:
             code = proc.exitcode or 0
             name = signal.Signals(-code).name if code < 0 else f"exit code {code}"
             hint = " (out of memory?)" if code == -signal.SIGKILL else ""
-            raise RunFailure(f"the meshing process died: {name}{hint}") from None
+            raise ChildDied(f"the meshing process died: {name}{hint}", name) from None
     except BaseException:
         if proc.is_alive():
             proc.kill()

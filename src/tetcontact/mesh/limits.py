@@ -60,6 +60,9 @@ class MeshParamError(InputError):
         self.what, self.param = what, param
         super().__init__(f"{what} ({param or 'shape'})")
 
+    def __reduce__(self):  # pickled from the meshing child process
+        return (type(self), (self.what, self.param))
+
     def located(self, where: str, key: str) -> InputError:
         """The same error ending in ``(<where>, <key>.<param>)``, e.g. a scenario key."""
         full = f"{key}.{self.param}" if self.param else key
@@ -134,7 +137,7 @@ def _shape_geometry(shape: str, params: dict):
         def inside(x):
             d = x - c
             return (np.einsum("ij,ij->i", d, d) <= r * r) & (d @ a >= 0)
-        return 2 / 3 * math.pi * r**3, {"radius": ("radius (the height)", r)}, inside
+        return 2 / 3 * math.pi * r**3, {"radius": ("height (its radius)", r)}, inside
     if shape == "box":
         lo = _vec(params.get("lower", (0.0, 0.0, 0.0)), "lower")
         hi = _vec(params.get("upper", (1.0, 1.0, 1.0)), "upper")
@@ -166,7 +169,8 @@ def _shape_geometry(shape: str, params: dict):
             t = d @ u
             perp = d - np.outer(t, u)
             return (t >= 0) & (t <= h) & (np.einsum("ij,ij->i", perp, perp) <= r * r)
-        thin = {"axis": ("height", h)} if h <= 2 * r else {"radius": ("diameter", 2 * r)}
+        thin = {"axis": ("height (axis length)", h)} if h <= 2 * r else {
+            "radius": ("diameter", 2 * r)}
         return math.pi * r * r * h, thin, inside
     raise MeshParamError(f"unknown shape {shape!r}", "shape")
 
@@ -220,15 +224,18 @@ def check_shape(shape: str, params: dict, size, refine=None,
         MeshParamError: naming the parameter (a non-finite or non-positive value, a
             dimension outside ``MIN_EXTENT..MAX_EXTENT``, an element size not smaller than
             the body's thinnest dimension, an estimate above ``max_elements``).
+
+    A size equal to the thinnest dimension is accepted (Gmsh makes one layer); above it
+    Gmsh fails ("Invalid boundary mesh") or crashes (a sphere at 1.5 times its diameter).
     """
     volume, thin, inside = _shape_geometry(shape, params)
     size = _length(size, "size")
-    (thin_param, (thin_what, thin_value)), = thin.items()
-    if size >= thin_value:
+    ((thin_what, thin_value),) = thin.values()
+    if size > thin_value:  # Gmsh then fails, crashes, or makes slivers
         raise MeshParamError(
-            f"element size {size:g} m is not smaller than the {shape}'s {thin_what} "
-            f"{thin_value:g} m ({thin_param}); Gmsh cannot fit tetrahedra across it: choose "
-            f"a size of at most about {thin_value / 3:.3g} m", "size")
+            f"element size {size:g} m exceeds the {shape}'s {thin_what} {thin_value:g} m; "
+            f"Gmsh cannot fit tetrahedra across it (a size of at most {thin_value / 3:.3g} m "
+            "gives three elements across)", "size")
     with np.errstate(over="ignore", divide="ignore"):
         count = float(volume / np.float64(size) ** 3)
     if refine is not None:
