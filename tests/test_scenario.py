@@ -155,3 +155,68 @@ def test_byte_order_mark_is_accepted(tmp_path):
     path = tmp_path / "case.toml"
     path.write_bytes(b"\xef\xbb\xbf" + GOOD.encode())
     assert load_scenario(path).run.steps == 25
+
+
+# --------------------------------------------------------------------------- generated meshes
+
+_BALL = ('[run]\nformulation = "paper"\ndt = 1.0\nsteps = 1\n{run}\n'
+         '[target]\nmesh = {{ shape = "sphere", center = [0.0, 0.0, 0.0], radius = 0.05, '
+         'size = {size} }}\n'
+         '[source]\nmesh = {{ shape = "box", lower = [0.06, -0.01, -0.01], upper = [0.08, 0.01, '
+         '0.01], size = 0.005 }}\nmaterial = {{ E = 1e7, nu = 0.3 }}\n'
+         '[[source.boundary]]\nselect = {{ surface = true }}\nvelocity = {{ x = -0.001 }}\n')
+
+
+def _ball(tmp_path, size, run=""):
+    from tetcontact.scenario import load_scenario
+
+    path = tmp_path / "case.toml"
+    path.write_text(_BALL.format(size=size, run=run))
+    return load_scenario(path)
+
+
+def test_too_many_elements_refused_at_parse_time(tmp_path):
+    from tetcontact.errors import InputError
+
+    with pytest.raises(InputError) as info:  # grew to gigabytes before
+        _ball(tmp_path, "2e-4")
+    text = str(info.value)
+    assert "about 314 million tetrahedra" in text and "run.max_elements" in text
+    assert "--force" not in text and text.endswith("(case.toml, target.mesh.size)")
+
+
+def test_run_max_elements_sets_the_limit(tmp_path):
+    from tetcontact.errors import InputError
+
+    assert _ball(tmp_path, "0.01").run.max_elements == 20_000_000
+    s = _ball(tmp_path, "2e-4", "max_elements = 400_000_000")
+    assert s.run.max_elements == 400_000_000 and s.target.mesh.max_elements == 400_000_000
+    with pytest.raises(InputError, match=r"above the limit of 1e\+03; .*\(case.toml, "
+                                         r"target.mesh.size\)$"):
+        _ball(tmp_path, "0.01", "max_elements = 1000")
+    with pytest.raises(InputError, match=r"must be >= 1, got 0 \(case.toml, run.max_elements\)"):
+        _ball(tmp_path, "0.01", "max_elements = 0")
+
+
+@pytest.mark.parametrize("size, words, key", [
+    ("0.2", "exceeds the sphere's diameter 0.1 m", "target.mesh.size"),
+    ("1e-300", "more than 1e15 tetrahedra", "target.mesh.size"),
+])
+def test_shapes_gmsh_cannot_mesh_name_the_key(tmp_path, size, words, key):
+    from tetcontact.errors import InputError
+
+    with pytest.raises(InputError) as info:  # was "internal error: Exception: ..."
+        _ball(tmp_path, size)
+    assert words in str(info.value) and str(info.value).endswith(f"(case.toml, {key})")
+
+
+def test_parse_scenario_takes_a_dict_without_a_path():
+    import tomllib
+
+    from tetcontact.scenario import parse_scenario
+
+    data = tomllib.loads(_BALL.format(size="0.01", run=""))
+    s = parse_scenario(data)
+    assert s.path.name == "scenario" and s.source.E == 1e7
+    data["source"]["material"]["E"] = 2e7  # the scenario keeps its own copy
+    assert s.source.E == 1e7 and s.data["source"]["material"]["E"] == 1e7
