@@ -240,7 +240,8 @@ def test_output_folder_with_a_300_character_name_is_bad_input(tmp_path, capsys):
     out = tmp_path / ("x" * 300)
     assert main(["run", str(case), "-o", str(out), "--quiet"]) == 2  # was exit 1 OSError
     line = _error_line(capsys)
-    assert "name is too long" in line and "x" * 300 in line
+    assert "output directory has a name that is too long (a path component of 300 bytes" \
+        in line and "x" * 300 in line
 
 
 def test_run_scenario_refuses_a_long_output_name_too(tmp_path):
@@ -251,14 +252,14 @@ def test_run_scenario_refuses_a_long_output_name_too(tmp_path):
     import tomllib
 
     scenario = parse_scenario(tomllib.loads(SMALL_CASE))
-    with pytest.raises(InputError, match="output directory name is too long"):
+    with pytest.raises(InputError, match="output directory has a name that is too long"):
         run_scenario(scenario, tmp_path / ("y" * 300), quiet=True)
 
 
 def test_mesh_output_with_a_long_name_is_bad_input(tmp_path, capsys):
     out = tmp_path / ("z" * 300 + ".msh")
     assert main(["mesh", "sphere", "--radius", "1", "--size", "0.5", "-o", str(out)]) == 2
-    assert "output file name is too long" in _error_line(capsys)
+    assert "output file has a name that is too long" in _error_line(capsys)
 
 
 # --------------------------------------------------------------------------- API words
@@ -329,3 +330,8 @@ def test_validation_checks_judge_the_patch_test():
     assert patch_check(1, good).passed
     assert not patch_check(2, {**good, "szz": 1e-3}).passed
     assert not patch_check(2, {**good, "penetration": 1e-9}).passed
+
+
+def test_scenario_with_a_long_name_is_bad_input(tmp_path, capsys):
+    assert main(["run", str(tmp_path / ("s" * 300 + ".toml"))]) == 2
+    assert "scenario file has a name that is too long" in _error_line(capsys)

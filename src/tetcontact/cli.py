@@ -53,7 +53,7 @@ def _check_out_name(out: Path) -> None:
 
     reason = name_too_long_reason(out)
     if reason:
-        raise InputError(f"output directory name is too long: {reason} ({out})")
+        raise InputError(f"output directory {reason} ({out})")
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:

@@ -133,7 +133,7 @@ def _check_output_path(path: str) -> None:
         raise InputError(f"output file must end in .msh, got {path!r} (command line, -o)")
     reason = name_too_long_reason(path)
     if reason:
-        raise InputError(f"output file name is too long: {reason} ({path})")
+        raise InputError(f"output file {reason} ({path})")
     if Path(path).is_dir():
         raise InputError(f"output path is a directory ({path})")
 

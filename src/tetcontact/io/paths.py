@@ -29,9 +29,10 @@ def name_too_long_reason(path: str | os.PathLike) -> str | None:
     text = os.fsencode(os.fspath(path))
     for part in text.split(b"/"):
         if len(part) > 255:
-            return f"a path component is {len(part)} bytes long, above the limit of 255"
+            return (f"has a name that is too long (a path component of {len(part)} bytes; "
+                    "the limit is 255)")
     if len(text) >= 4096:
-        return f"the path is {len(text)} bytes long, above the limit of 4096"
+        return f"has a name that is too long ({len(text)} bytes; the limit is 4095)"
     return None
 
 
@@ -52,7 +53,7 @@ def not_regular_file_reason(path: str | os.PathLike) -> str | None:
         return "does not exist (a parent is a file)"
     except OSError as exc:
         if exc.errno == errno.ENAMETOOLONG:
-            return "the name is too long for the file system"
+            return "has a name that is too long for the file system"
         return f"cannot be read: {exc.strerror or type(exc).__name__}"
     except ValueError as exc:  # a NUL byte
         return f"is not a valid path: {exc}"

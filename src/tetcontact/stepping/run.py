@@ -78,8 +78,7 @@ def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
     from tetcontact.io.paths import name_too_long_reason
 
     if name_too_long_reason(out):  # else every call below fails with ENAMETOOLONG
-        raise InputError(f"output directory name is too long: {name_too_long_reason(out)} "
-                         f"({out})")
+        raise InputError(f"output directory {name_too_long_reason(out)} ({out})")
     if out.exists() and not out.is_dir():
         raise InputError(f"output path exists and is not a directory ({out})")
     if out.is_dir() and any(out.iterdir()) and not (overwrite or resume):
