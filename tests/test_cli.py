@@ -122,8 +122,7 @@ def test_every_subcommand_has_a_description_and_every_option_its_default():
             if not action.option_strings or action.dest == "help":
                 continue
             text = (action.help or "").lower()
-            assert "default" in text or "required" in text or action.dest in (
-                "refine_radius", "refine_size"), (name, action.dest, text)
+            assert "default" in text or "required" in text, (name, action.dest, text)
 
 
 def test_mesh_help_says_which_options_each_shape_needs(capsys):

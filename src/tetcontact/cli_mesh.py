@@ -80,10 +80,11 @@ def add_mesh_commands(subparsers) -> None:
                    help="centre of a local refinement [m] (with --refine-radius and "
                         "--refine-size; default: no refinement)")
     p.add_argument("--refine-radius", type=float,
-                   help="radius of the local refinement [m]")
+                   help="radius of the local refinement [m] (default: no refinement)")
     p.add_argument("--refine-size", type=float,
                    help="element size inside the refinement [m]; it grows linearly to "
-                        "--size over a further 2 (size - refine-size)")
+                        "--size over a further 2 (size - refine-size) (default: no "
+                        "refinement)")
     p.add_argument("-o", "--output", required=True, metavar="FILE.msh",
                    help="output .msh file (required)")
     p.add_argument("--msh-version", choices=("4.1", "2.2"), default="4.1",

@@ -112,3 +112,15 @@ def test_gmsh_crash_is_an_input_error(monkeypatch):
     monkeypatch.setattr(gen, "_mesh_sphere", crashes)
     with pytest.raises(InputError, match=r"Gmsh crashed \(SIGSEGV\) meshing the sphere"):
         gen.generate_sphere(radius=0.05, size=0.01)
+
+
+def _mesh_in_pool_worker(size):
+    return generate_sphere(radius=1.0, size=size).n_cells
+
+
+def test_generators_work_inside_a_pool_worker():
+    # Pool workers are daemonic and may not fork children: meshing runs in-process there
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        assert pool.apply(_mesh_in_pool_worker, (0.5,)) > 0

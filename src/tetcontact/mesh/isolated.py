@@ -6,7 +6,8 @@ and more), and ``gmsh.initialize()`` resets SIGTERM to the default action at C l
 (the process died with exit 143 and no message). The generators therefore mesh in a
 forked child: the parent waits on a pipe, where a signal interrupts it at once; the
 child is then killed. The child also exits when the parent dies (``kill -9``).
-Where ``fork`` does not exist the job runs in this process.
+Where ``fork`` does not exist, or in a daemonic process (a ``multiprocessing.Pool``
+worker, which may not start children), the job runs in this process.
 """
 
 from __future__ import annotations
@@ -102,8 +103,10 @@ def run_isolated(func: Callable[..., Any], /, *args, **kwargs) -> Any:
             (the child is killed first).
         RuntimeError: an unexpected exception in the child (a bug), with its text.
     """
-    if "fork" not in multiprocessing.get_all_start_methods():
-        return func(*args, **kwargs)
+    if ("fork" not in multiprocessing.get_all_start_methods()
+            or multiprocessing.current_process().daemon):  # daemons may not have children
+        with keep_signal_handlers():
+            return func(*args, **kwargs)
     ctx = multiprocessing.get_context("fork")
     receive, send = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_child, args=(send, func, args, kwargs), daemon=True)
