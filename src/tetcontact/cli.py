@@ -77,11 +77,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
-_SOLVERS = ("auto", "amg", "cholmod", "pardiso", "superlu")
-
-
 def _build_parser() -> argparse.ArgumentParser:
     from tetcontact import __version__
+    from tetcontact.scenario import SOLVERS
 
     p = _Parser(prog="tetcontact",
                 description="Contact between 3D bodies with independent tetrahedral meshes "
@@ -108,9 +106,9 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", action="store_true",
                    help="continue the interrupted run in the output folder (default: start "
                         "a new run)")
-    r.add_argument("--solver", choices=_SOLVERS, metavar="NAME",
+    r.add_argument("--solver", choices=SOLVERS, metavar="NAME",
                    help="linear solver, overriding the scenario's run.solver: "
-                        f"{', '.join(_SOLVERS)} (default: the scenario's, itself 'auto')")
+                        f"{', '.join(SOLVERS)} (default: the scenario's, itself 'auto')")
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar or summary line (default: both, on stderr/stdout)")
     r.set_defaults(func=_cmd_run)
