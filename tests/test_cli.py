@@ -78,8 +78,14 @@ solver = "superlu"
 mesh = { shape = "box", lower = [-0.03, -0.03, -0.01], upper = [0.03, 0.03, 0.0], size = 0.01 }
 
 [source]
-mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0202], radius = 0.02, axis = [0.0, 0.0, -1.0], size = 0.008 }
 material = { E = 1.0e7, nu = 0.3 }
+
+[source.mesh]
+shape = "hemisphere"
+center = [0.0, 0.0, 0.0202]
+radius = 0.02
+axis = [0.0, 0.0, -1.0]
+size = 0.008
 
 [[source.boundary]]
 select = { group = "flat" }

@@ -39,6 +39,9 @@ velocity = { x = 0.0, y = 0.0, z = -0.001 }
 """
 
 
+_HAS_PROC_CHILDREN = Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children").exists()
+
+
 def _children(pid: int) -> list[int]:
     try:
         return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
@@ -74,7 +77,7 @@ def _start(tmp_path: Path) -> tuple[subprocess.Popen, Path, int | None]:
     pytest.fail(f"the run never started meshing the ball: {proc.communicate()}")
 
 
-@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
+@pytest.mark.skipif(not _HAS_PROC_CHILDREN, reason="needs Linux /proc/PID/task/TID/children")
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_while_meshing_stops_at_once_with_exit_130(tmp_path, sig):
     proc, out, child = _start(tmp_path)
@@ -91,7 +94,7 @@ def test_signal_while_meshing_stops_at_once_with_exit_130(tmp_path, sig):
     assert child is not None and not _alive(child)  # the meshing child is gone
 
 
-@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
+@pytest.mark.skipif(not _HAS_PROC_CHILDREN, reason="needs Linux /proc/PID/task/TID/children")
 def test_meshing_child_exits_when_the_run_is_killed(tmp_path):
     proc, _, child = _start(tmp_path)
     assert child is not None
