@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from test_scenario import GOOD
 
+from test_scenario import GOOD
 from tetcontact.errors import InputError
 from tetcontact.scenario import E_RANGE, load_scenario
 

@@ -11,9 +11,9 @@ import pytest
 
 from tetcontact.cli import main
 from tetcontact.errors import InputError
+from tetcontact.mesh.parts import face_connected_parts
 from tetcontact.mesh.structured import box_tets
 from tetcontact.scenario import load_scenario
-from tetcontact.mesh.parts import face_connected_parts
 from tetcontact.stepping.setup import check_restrains_rigid_motion
 
 

@@ -103,6 +103,10 @@ def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> OutputLock |
             ``overwrite``) holds files tetcontact did not write and has no manifest.
     """
     out = Path(out)
+    from tetcontact.io.paths import name_too_long_reason
+
+    if name_too_long_reason(out):  # else every call below fails with ENAMETOOLONG
+        raise InputError(f"output directory {name_too_long_reason(out)} ({out})")
     if out.exists() and not out.is_dir():
         raise InputError(f"output path exists and is not a directory ({out})")
     if resume and not out.is_dir():
@@ -148,14 +152,14 @@ def _clear_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
     if not others or resume:
         return
     if not overwrite:
-        raise InputError("output directory exists and is not empty; pass --overwrite to "
-                         f"replace its results or --resume to continue the run ({out})")
+        raise InputError("output directory exists and is not empty; pass overwrite=True to "
+                         f"replace its results or resume=True to continue the run ({out})")
     if listed is None:
         own, foreign = own_files_without_manifest(out)
         if foreign:
             names = ", ".join(str(p.relative_to(out)) for p in foreign[:3])
             more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
-            raise InputError(f"--overwrite refused: the output directory has no tetcontact "
+            raise InputError(f"overwrite=True refused: the output directory has no tetcontact "
                              f"manifest and holds files tetcontact did not write ({names}"
                              f"{more}); move them away or choose another output directory "
                              f"({out})")
@@ -177,7 +181,7 @@ def _fingerprint(scenario: Scenario) -> dict[str, Any]:
     """What a resumed run must share with the original: the scenario's content (comments
     and layout do not count) and the bytes of every mesh file it reads."""
     try:
-        data = tomllib.loads(scenario.text) if scenario.text else {}
+        data = tomllib.loads(scenario.text) if scenario.text else (scenario.data or {})
     except tomllib.TOMLDecodeError:  # parse_scenario called directly with odd text
         data = {"text": scenario.text}
     meshes = {}
@@ -212,7 +216,7 @@ def _check_meshes(meta: dict[str, Any], meshes: dict[str, TetMesh], out: Path,
                 f"the {body} mesh differs from the one the run in {out} started with "
                 f"({now['nodes']} nodes, {now['elements']} elements now; {then['nodes']} "
                 f"nodes, {then['elements']} elements then; was the mesh cache replaced or "
-                f"the mesh regenerated?); resuming would mix two meshes; use --overwrite "
+                f"the mesh regenerated?); resuming would mix two meshes; use overwrite=True "
                 f"to start again ({name}, {body}.mesh)")
 
 
@@ -246,7 +250,7 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
     """The saved state of an interrupted run in ``out``, checked against ``scenario``."""
     name = scenario.path.name
     if not (out / STATE_FILE).is_file():
-        raise InputError(f"nothing to resume: no saved state in {out} (run without --resume "
+        raise InputError(f"nothing to resume: no saved state in {out} (run without resume=True "
                          f"first) ({name})")
     try:
         arrays, meta = load_state(out)
@@ -254,11 +258,11 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
         meta["history_sha256"], meta["series_len"], meta["series_sha256"]  # noqa: B018
     except Exception as exc:  # noqa: BLE001 - any damage means "cannot resume"
         raise InputError(f"the saved state in {out / STATE_FILE} is unreadable "
-                         f"({type(exc).__name__}); start again with --overwrite "
+                         f"({type(exc).__name__}); start again with overwrite=True "
                          f"({name})") from None
     if meta.get("version") != _STATE_VERSION:
         raise InputError(f"the saved state in {out} was written by another version of "
-                         f"tetcontact; start again with --overwrite ({name})")
+                         f"tetcontact; start again with overwrite=True ({name})")
     fp = _fingerprint(scenario)
     if meta.get("scenario_sha256") != _hash(fp):
         what = _first_difference(meta["fingerprint"], fp)
@@ -266,7 +270,7 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
             what = f"the mesh file named by {what.split(':')[0].split(' ')[0][11:]} changed"
         what = what.removeprefix("scenario.")
         raise InputError(f"the scenario changed since the run in {out} started ({what}); "
-                         f"resuming would mix two scenarios; use --overwrite to start again "
+                         f"resuming would mix two scenarios; use overwrite=True to start again "
                          f"({name})")
     if meta["step"] >= scenario.run.steps:
         raise InputError(f"the run in {out} is already finished ({meta['step']} of "
@@ -274,7 +278,7 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
     try:
         meta["rows"], meta["series"] = load_records(out, meta)
     except RecordError as exc:
-        raise InputError(f"cannot resume: {exc}; start again with --overwrite ({name})"
+        raise InputError(f"cannot resume: {exc}; start again with overwrite=True ({name})"
                          ) from None
     committed = dict.fromkeys([*meta["initial_sha256"], *(f for _, f in meta["series"])])
     missing = [f for f in committed if not (out / f).is_file()]
@@ -282,7 +286,7 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
     if lost:
         raise InputError(f"cannot resume: {', '.join(lost[:3])} of the completed steps "
                          f"{'is' if len(lost) == 1 else 'are'} missing from {out} and only "
-                         f"the last step's state is saved; start again with --overwrite "
+                         f"the last step's state is saved; start again with overwrite=True "
                          f"({name})")
     meta["rewrite"] = missing  # files the initial step wrote: rewritten from the meshes
     return arrays, meta
@@ -298,7 +302,7 @@ def _rewrite_initial_files(writer: ResultWriter, meta: dict[str, Any], target_me
             (out / f).unlink(missing_ok=True)
             raise InputError(f"cannot resume: {f} was missing from {out} and rewriting it "
                              f"did not give the file the run wrote; start again with "
-                             f"--overwrite ({name})")
+                             f"overwrite=True ({name})")
         _note(f"{f} was missing from {out}; rewritten")
 
 
@@ -502,8 +506,8 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     """The run, holding the output folder's lock from before the saved state is read (or
     OUT cleared) until the last file is written."""
     if resume and overwrite:
-        raise InputError("--resume and --overwrite contradict each other; give one "
-                         "(command line)")
+        raise InputError("resume=True and overwrite=True contradict each other; give one "
+                         "(run_scenario arguments)")
     lock = prepare_output_dir(out, overwrite, resume)
     try:
         saved = _load_resume(out, scenario) if resume else None
@@ -522,11 +526,15 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     timers = Timers()
     name = scenario.path.name
     order = 2 if scenario.source.element == "tet10" else 1
-    with timers.phase("mesh"):
-        target_mesh = build_mesh(scenario.target.mesh, 1, "target.mesh", name)
-        source_mesh = build_mesh(scenario.source.mesh, order, "source.mesh", name)
-        target = RigidTarget(target_mesh)
-        source = SourceBody(source_mesh)
+    try:
+        with timers.phase("mesh"):
+            target_mesh = build_mesh(scenario.target.mesh, 1, "target.mesh", name)
+            source_mesh = build_mesh(scenario.source.mesh, order, "source.mesh", name)
+            target = RigidTarget(target_mesh)
+            source = SourceBody(source_mesh)
+    except KeyboardInterrupt:  # meshing runs in a child process, stopped at once
+        raise Interrupted(f"interrupted by {guard.name} while meshing, before the first "
+                          f"step; nothing to keep ({out})") from None
     meshes_fp = {"target": mesh_fingerprint(target_mesh), "source": mesh_fingerprint(source_mesh)}
     if saved is not None:
         _check_meshes(saved[1], {"target": target_mesh, "source": source_mesh}, out, name)
@@ -554,7 +562,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         stepper.load_state(arrays)
         if stepper.step != meta["step"]:
             raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
-                             f"vs {meta['step']}); start again with --overwrite ({name})")
+                             f"vs {meta['step']}); start again with overwrite=True ({name})")
         rows = [list(r) for r in meta["rows"]]
         closest = list(meta.get("closest", closest))
         driven_seen = meta.get("driven_penetration")
@@ -734,7 +742,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     except KeyboardInterrupt:
         finish_quietly("interrupted", f"stopped by {guard.name} after step {committed}")
         raise Interrupted(f"interrupted by {guard.name} after step {committed}; {kept()} "
-                          "(continue with --resume)") from None
+                          "(continue with resume=True)") from None
     except OSError as exc:
         what = exc.strerror or str(exc) or type(exc).__name__
         if exc.errno == errno.ENOSPC:
