@@ -155,6 +155,18 @@ def test_run_solver_overrides_the_scenario(tmp_path, monkeypatch):
     assert seen["solver"] == "amg"
 
 
+def test_resume_with_another_solver_is_refused(tmp_path, capsys):
+    # another solver gives other round-off: the resumed run would not repeat the original
+    case = tmp_path / "case.toml"
+    case.write_text(SMALL_CASE)
+    out = str(tmp_path / "o")
+    assert main(["run", str(case), "-o", out, "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["run", str(case), "-o", out, "--quiet", "--resume", "--solver", "amg"]) == 2
+    line = _error_line(capsys)
+    assert "the scenario changed" in line and "run.solver: 'superlu' -> 'amg'" in line
+
+
 def test_run_solver_unknown_is_a_usage_error(tmp_path, capsys):
     assert main(["run", "x.toml", "--solver", "mumps"]) == 2
     assert "invalid choice: 'mumps'" in _error_line(capsys)

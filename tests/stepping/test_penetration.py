@@ -256,3 +256,33 @@ velocity = {{ x = -0.004 }}
     msg = str(exc.value)
     assert "its free components cannot move it out" in msg and "source node" in msg
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["status"] == "failed"
+
+
+
+def test_nodes_left_inside_are_told_apart_from_driven_ones():
+    from types import SimpleNamespace
+
+    from tetcontact.stepping.run import _left_inside
+
+    tol = 1e-9
+    step = SimpleNamespace  # the two StepResult fields the check reads
+    assert _left_inside(step(max_penetration=1e-5, driven_penetration=0.0), tol)
+    # the deepest node is driven: reported as driven penetration instead
+    assert not _left_inside(step(max_penetration=1e-5, driven_penetration=1e-5), tol)
+    assert not _left_inside(step(max_penetration=1e-10, driven_penetration=0.0), tol)
+
+
+def test_summary_max_penetration_is_the_deepest_step(tmp_path, capsys):
+    boundary = f"""
+[[source.boundary]]
+select = {{ surface = true, {FAR_HALF} }}
+velocity = {{ x = -0.004, y = 0.0, z = 0.0 }}
+"""
+    out = tmp_path / "out"
+    run_scenario(load_scenario(_scenario(tmp_path, boundary, steps=2)), out, quiet=True)
+    summary = json.loads((out / "summary.json").read_text())
+    rows = _history(out)
+    assert rows[-1]["contact_nodes"] > 0
+    assert summary["max_penetration"] == max(r["max_penetration"] for r in rows) < 1e-8
+    assert not [w for w in summary["warnings"] if "single pass" in w]
+    assert "warning" not in capsys.readouterr().err

@@ -179,11 +179,15 @@ def _clear_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
 
 def _fingerprint(scenario: Scenario) -> dict[str, Any]:
     """What a resumed run must share with the original: the scenario's content (comments
-    and layout do not count) and the bytes of every mesh file it reads."""
+    and layout do not count; ``run.solver`` as in effect) and the bytes of every mesh file
+    it reads."""
     try:
         data = tomllib.loads(scenario.text) if scenario.text else (scenario.data or {})
     except tomllib.TOMLDecodeError:  # parse_scenario called directly with odd text
         data = {"text": scenario.text}
+    # the solver in effect (``--solver`` overrides the file's): another solver gives other
+    # round-off, so a resume with it would not repeat the run bit for bit
+    data = {**data, "run": {**(data.get("run") or {}), "solver": scenario.run.solver}}
     meshes = {}
     for key, spec in (("target.mesh.file", scenario.target.mesh),
                       ("source.mesh.file", scenario.source.mesh)):
@@ -391,6 +395,15 @@ def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> No
             f"source, {int((depth > tol).sum())} node(s) in all ({name}, target.mesh)")
 
 
+def _left_inside(res, tol: float) -> bool:
+    """Whether a step left source surface nodes without prescribed motion deeper than
+    ``tol`` [m] inside the target: only the paper's single pass
+    (``run.max_contact_iterations = 1``) ends a step so; every other setting re-detects
+    until none is left or stops the run. Driven nodes deeper still are reported by
+    :func:`_note_driven_penetration`."""
+    return res.max_penetration > tol and res.max_penetration > res.driven_penetration
+
+
 def _note_driven_penetration(res, seen: dict[str, Any] | None,
                              warn: Callable[[str], None]) -> dict[str, Any] | None:
     """Track driven source nodes inside the target (they are never contact candidates, so
@@ -557,6 +570,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     closest: list[float] = [float("inf"), 0]  # smallest source-target gap [m] and its step
     driven_seen: dict[str, Any] | None = None  # deepest driven node inside the target
     initial_sha256: dict[str, str] = {}
+    single_pass_warned = False  # the single-pass warning is given once per run
     if saved is not None:
         arrays, meta = saved
         stepper.load_state(arrays)
@@ -599,6 +613,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
             "contact_iterations": getattr(stepper, "contact_iterations_total", 0),
             "final_force": list(last[3:6]) if last else [0.0, 0.0, 0.0],
             "final_contact_nodes": int(last[2]) if last else 0,
+            "max_penetration": max((float(r[6]) for r in rows[:committed]), default=0.0),
             "contact_steps": sum(1 for r in rows[:committed] if r[2] > 0),
             "closest_distance": closest[0] if np.isfinite(closest[0]) else None,
             "closest_distance_step": int(closest[1]),
@@ -687,6 +702,14 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
                 _begin_step(stepper, k)
                 res = stepper.advance()
                 driven_seen = _note_driven_penetration(res, driven_seen, warn)
+                if not single_pass_warned and _left_inside(res, stepper.pen_tol):
+                    single_pass_warned = True
+                    warn(f"warning: step {res.step}: source surface nodes end up to "
+                         f"{res.max_penetration * 1e3:.4g} mm inside the target: "
+                         f"run.max_contact_iterations = {run.max_contact_iterations} "
+                         "(the paper's single pass) does not detect again after the solve; "
+                         "history.csv's max_penetration has each step's depth; raise it for "
+                         "a result without penetration")
                 if res.step != k:
                     raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
                 row = [res.step, res.time, res.contact_nodes, *map(float, res.force),
