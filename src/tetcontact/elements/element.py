@@ -1,0 +1,82 @@
+"""The element type: topology, shape functions and quadrature of one reference element."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tetcontact.elements.quadrature import QuadratureRule
+
+__all__ = ["Element"]
+
+
+@dataclass(frozen=True, eq=False)
+class Element:
+    """A Lagrange element on a reference simplex (Gmsh node order).
+
+    Attributes:
+        name: Registry key (``"tet4"``, ``"tet10"``, ``"tri3"``, ``"tri6"``).
+        dim: Reference dimension (3 tetrahedra, 2 triangles).
+        order: Polynomial order (1 or 2).
+        n_nodes: Nodes per element.
+        n_corners: Corner (vertex) nodes; they come first.
+        edges: Corner pairs of the edges ``shape=(e, 2)``; for quadratic elements the
+            mid-edge node of edge ``k`` is local node ``n_corners + k``.
+        faces: Local nodes of the facets ``shape=(f, facet.n_nodes)``, corners ordered
+            so that the right-hand rule gives the outward normal of a positively
+            oriented element, then the facet's mid-edge nodes (empty for triangles).
+        facet_name: Registry key of the facet element (``""`` for triangles).
+        reflection: Node permutation that swaps corners 1 and 2 (and the mid-edge nodes
+            with them): it turns a negatively oriented element into a positive one.
+        gmsh_type: Gmsh element type code. vtk_type: VTK cell type code.
+        meshio_type: meshio cell block name.
+        gmsh_to_vtk: Node permutation from Gmsh to VTK order ``shape=(n_nodes,)``.
+        rules: Quadrature rules on the reference element, by increasing degree.
+        shape: ``shape(xi (p, dim)) -> N (p, n_nodes)`` shape functions.
+        shape_gradients: ``shape_gradients(xi (p, dim)) -> dN (p, n_nodes, dim)``
+            reference gradients dN_a/dxi_r.
+    """
+
+    name: str
+    dim: int
+    order: int
+    n_nodes: int
+    n_corners: int
+    edges: np.ndarray
+    faces: np.ndarray
+    facet_name: str
+    reflection: np.ndarray
+    gmsh_type: int
+    vtk_type: int
+    meshio_type: str
+    gmsh_to_vtk: np.ndarray
+    rules: tuple[QuadratureRule, ...]
+    shape: Callable[[np.ndarray], np.ndarray] = field(repr=False)
+    shape_gradients: Callable[[np.ndarray], np.ndarray] = field(repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("edges", "faces", "reflection", "gmsh_to_vtk"):
+            getattr(self, name).setflags(write=False)
+
+    @property
+    def edge_nodes(self) -> np.ndarray:
+        """Local mid-edge nodes, one per row of ``edges`` (empty for linear elements)."""
+        if self.order == 1:
+            return np.zeros(0, dtype=np.int64)
+        return np.arange(self.n_corners, self.n_nodes, dtype=np.int64)
+
+    @property
+    def facet(self) -> Element:
+        """The facet element (tri3 for tet4, tri6 for tet10)."""
+        from tetcontact.elements.registry import ELEMENTS
+
+        return ELEMENTS[self.facet_name]
+
+    def rule(self, degree: int) -> QuadratureRule:
+        """The first of ``rules`` that is exact to ``degree`` (a ``ValueError`` if none)."""
+        for r in self.rules:
+            if r.degree >= degree:
+                return r
+        raise ValueError(f"{self.name}: no quadrature rule of degree {degree}")
