@@ -15,16 +15,12 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from tetcontact.elements import TET4, element_for_cells
 from tetcontact.errors import InputError
 from tetcontact.mesh.boundary import boundary_faces, locate_faces
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["RigidTarget"]
-
-# Faces of a tet (corner indices), each oriented so that its right-hand normal points
-# away from the opposite corner for a positively oriented tet.
-_TET_FACES = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int64)
-
 
 def _face_owners(corners: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Owning tet of each boundary face and the local index (0-3) of its opposite corner.
@@ -32,7 +28,8 @@ def _face_owners(corners: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np
     The corner sets are matched by :func:`tetcontact.mesh.boundary.locate_faces`, whose
     keys do not overflow int64 on meshes of any size.
     """
-    hit = locate_faces(corners[:, _TET_FACES].reshape(-1, 3), faces)
+    # face j of a tet (TET4.faces, outward for a positive tet) is opposite its corner j
+    hit = locate_faces(corners[:, TET4.faces].reshape(-1, 3), faces)
     if (hit < 0).any():
         raise InputError("target mesh: a boundary face is not a face of any tet")
     return hit // 4, hit % 4
@@ -85,9 +82,8 @@ class RigidTarget:
                 f"target mesh: expected points (n, 3) and cells (m, 4|10), got "
                 f"{points.shape} and {cells.shape}"
             )
-        if cells.shape[1] not in (4, 10):
-            raise InputError(f"target mesh: cells must have 4 or 10 nodes, got {cells.shape[1]}")
-        tets = np.ascontiguousarray(cells[:, :4])
+        corner_nodes = element_for_cells(cells, "target mesh").n_corners
+        tets = np.ascontiguousarray(cells[:, :corner_nodes])
         self.points = points
         self.tets = tets
         corners = points[tets]

@@ -68,6 +68,11 @@ class Element:
         return np.arange(self.n_corners, self.n_nodes, dtype=np.int64)
 
     @property
+    def vtk_to_gmsh(self) -> np.ndarray:
+        """Node permutation from VTK (and meshio) order to Gmsh order ``(n_nodes,)``."""
+        return np.argsort(self.gmsh_to_vtk)
+
+    @property
     def facet(self) -> Element:
         """The facet element (tri3 for tet4, tri6 for tet10)."""
         from tetcontact.elements.registry import ELEMENTS

@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
+from tetcontact.elements import element_for_cells
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem import kernels
 from tetcontact.fem.material import Material
@@ -124,8 +125,7 @@ class StiffnessAssembler:
 
     def __init__(self, cells: np.ndarray, n_points: int) -> None:
         cells = np.asarray(cells)
-        if cells.ndim != 2 or cells.shape[1] not in (4, 10):
-            raise InputError(f"cells must have shape (m, 4) or (m, 10), got {cells.shape}")
+        self.element = element_for_cells(cells)
         cells = cells.astype(np.int64, copy=False)
         if cells.size and (cells.min() < 0 or cells.max() >= n_points):
             raise InputError(
@@ -135,7 +135,7 @@ class StiffnessAssembler:
         self.cells = cells
         self.n_points = n = int(n_points)
         self.n_dofs = N = 3 * n
-        self.order = 1 if cells.shape[1] == 4 else 2
+        self.order = self.element.order
         m, nn = cells.shape
         r, c = np.triu_indices(3 * nn)
         self._upper_flat = r * 3 * nn + c
@@ -245,7 +245,7 @@ class StiffnessAssembler:
         """Summed upper entries of the tet10 element matrices (fem.kernels), same
         arithmetic and the same non-positive-Jacobian error as ``tet10_stiffness``."""
         lam, mu = material.lame()
-        nn = 10
+        nn = self.element.n_nodes
         r, c = np.triu_indices(3 * nn)
         dN = tet10_shape_gradients_ref(QUAD4_POINTS)
         half, bad, n_bad, worst = kernels.tet10_upper_sum(

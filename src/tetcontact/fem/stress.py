@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from tetcontact.elements import TET_CENTROID, element_for_cells
 from tetcontact.fem.material import Material
 from tetcontact.fem.tet4 import tet4_gradients
 from tetcontact.fem.tet10 import tet10_gradients
 
 __all__ = ["element_strains", "element_stresses", "von_mises", "nodal_average"]
-
-_CENTROID = np.array([[0.25, 0.25, 0.25]])
 
 
 def element_strains(points: np.ndarray, cells: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -26,10 +25,10 @@ def element_strains(points: np.ndarray, cells: np.ndarray, u: np.ndarray) -> np.
         Strains [-] ``shape=(m, 6)``.
     """
     U = np.asarray(u, dtype=np.float64).reshape(-1, 3)[cells]  # (m, nn, 3)
-    if cells.shape[1] == 4:
+    if element_for_cells(cells).order == 1:
         grads, _ = tet4_gradients(points, cells)
     else:
-        grads = tet10_gradients(points, cells, _CENTROID)[0][:, 0]
+        grads = tet10_gradients(points, cells, TET_CENTROID.points)[0][:, 0]
     H = np.einsum("mai,maj->mij", U, grads)  # displacement gradient du_i/dx_j
     return np.column_stack(
         [
@@ -70,7 +69,7 @@ def nodal_average(points: np.ndarray, cells: np.ndarray, values: np.ndarray) -> 
     vals = np.asarray(values, dtype=np.float64)
     w = np.abs(tet4_gradients(points, cells)[1])
     flat = vals.reshape(len(cells), -1)
-    nn = cells.shape[1]
+    nn = element_for_cells(cells).n_nodes
     idx = cells.ravel()
     wsum = np.bincount(idx, weights=np.repeat(w, nn), minlength=len(points))
     out = np.empty((len(points), flat.shape[1]))

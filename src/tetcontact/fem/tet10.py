@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from tetcontact.elements import TET10, TET_DEGREE2
 from tetcontact.errors import RunFailure
 from tetcontact.fem.material import Material
 from tetcontact.fem.tet4 import stiffness_from_gradients
@@ -29,39 +30,15 @@ __all__ = [
     "tet10_stiffness",
 ]
 
-TET10_EDGES = np.array([[0, 1], [1, 2], [2, 0], [0, 3], [2, 3], [1, 3]])
-
-_A, _B = 0.5854101966249685, 0.1381966011250105
-QUAD4_POINTS = np.array([[_B, _B, _B], [_A, _B, _B], [_B, _A, _B], [_B, _B, _A]])
+TET10_EDGES = TET10.edges
+QUAD4_POINTS = TET_DEGREE2.points
 """Reference coordinates (xi, eta, zeta) of the 4-point degree-2 rule ``shape=(4, 3)``."""
-QUAD4_WEIGHTS = np.full(4, 1.0 / 24.0)
+QUAD4_WEIGHTS = TET_DEGREE2.weights
 """Weights of the 4-point rule (sum = 1/6, the reference volume)."""
-
-_DL = np.array([[-1.0, -1.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _bary(xi: np.ndarray) -> np.ndarray:
-    xi = np.atleast_2d(xi)
-    return np.column_stack([1.0 - xi.sum(axis=1), xi])
-
-
-def tet10_shape(xi: np.ndarray) -> np.ndarray:
-    """Shape functions at reference points ``xi (p, 3)`` -> ``shape=(p, 10)``."""
-    L = _bary(xi)
-    N = np.empty((L.shape[0], 10))
-    N[:, :4] = L * (2.0 * L - 1.0)
-    N[:, 4:] = 4.0 * L[:, TET10_EDGES[:, 0]] * L[:, TET10_EDGES[:, 1]]
-    return N
-
-
-def tet10_shape_gradients_ref(xi: np.ndarray) -> np.ndarray:
-    """Reference gradients dN_a/dxi_r at points ``xi (p, 3)`` -> ``shape=(p, 10, 3)``."""
-    L = _bary(xi)
-    dN = np.empty((L.shape[0], 10, 3))
-    dN[:, :4] = (4.0 * L - 1.0)[:, :, None] * _DL[None]
-    k, l_ = TET10_EDGES[:, 0], TET10_EDGES[:, 1]
-    dN[:, 4:] = 4.0 * (L[:, k, None] * _DL[l_][None] + L[:, l_, None] * _DL[k][None])
-    return dN
+tet10_shape = TET10.shape
+"""Shape functions at reference points ``xi (p, 3)`` -> ``shape=(p, 10)``."""
+tet10_shape_gradients_ref = TET10.shape_gradients
+"""Reference gradients dN_a/dxi_r at points ``xi (p, 3)`` -> ``shape=(p, 10, 3)``."""
 
 
 def tet10_gradients(

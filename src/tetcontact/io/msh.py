@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tetcontact.elements import TET10, element_for_cells
 from tetcontact.errors import InputError
 from tetcontact.mesh.boundary import boundary_faces, orient_like_boundary
 from tetcontact.mesh.checks import (
@@ -66,7 +67,7 @@ _TOPO_DIM = {
     "pyramid": 3,
 }
 # meshio stores tetra10 in VTK order (mid-edge 8 = (1,3), 9 = (2,3)); Gmsh order swaps them.
-_MESHIO_TO_GMSH_TET10 = np.array([0, 1, 2, 3, 4, 5, 6, 7, 9, 8])
+_MESHIO_TO_GMSH_TET10 = TET10.vtk_to_gmsh
 
 
 def _read_raw(path: Path):
@@ -205,14 +206,14 @@ def _to_tetmesh(raw, path: Path, node_tags: np.ndarray | None = None) -> TetMesh
 
     node_groups: dict[str, list[np.ndarray]] = {}
     face_groups: dict[str, list[np.ndarray]] = {}
-    face_width = 3 if cells.shape[1] == 4 else 6
+    facet = element_for_cells(cells).facet
     for dim, tag, kind, data in grouped:
         name = names.get((dim, tag), f"tag_{tag}")
         data = data[(data >= 0).all(axis=1) & (data < len(index)).all(axis=1)]
         mapped = index[data]
         nodes = mapped[mapped >= 0]
         node_groups.setdefault(name, []).append(nodes.ravel())
-        if kind in ("triangle", "triangle6") and mapped.shape[1] == face_width:
+        if kind == facet.meshio_type:
             face_groups.setdefault(name, []).append(mapped[(mapped >= 0).all(axis=1)])
     mesh = TetMesh(
         points=points,

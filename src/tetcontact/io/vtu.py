@@ -10,6 +10,7 @@ from pathlib import Path
 import meshio
 import numpy as np
 
+from tetcontact.elements import TET10, element_for_cells
 from tetcontact.io.atomic import atomic_write
 
 __all__ = ["write_vtu", "GMSH_TO_VTK_TET10"]
@@ -20,7 +21,7 @@ _FAST_ZLIB = types.SimpleNamespace(compress=lambda data: zlib.compress(data, 1),
                                    decompress=zlib.decompress)
 
 # Gmsh tet10 edge order (01, 12, 20, 03, 23, 13) -> VTK quadratic tetra (01, 12, 02, 03, 13, 23).
-GMSH_TO_VTK_TET10 = np.array([0, 1, 2, 3, 4, 5, 6, 7, 9, 8])
+GMSH_TO_VTK_TET10 = TET10.gmsh_to_vtk
 
 
 def write_vtu(
@@ -40,10 +41,11 @@ def write_vtu(
         point_data: Arrays ``shape=(n,)`` or ``(n, k)``.
         cell_data: Arrays ``shape=(m,)`` or ``(m, k)``.
     """
-    if cells.shape[1] == 10:
-        block = [("tetra10", cells[:, GMSH_TO_VTK_TET10])]
+    element = element_for_cells(cells)
+    if element.order == 1:
+        block = [(element.meshio_type, cells)]
     else:
-        block = [("tetra", cells)]
+        block = [(element.meshio_type, cells[:, element.gmsh_to_vtk])]
     mesh = meshio.Mesh(
         np.asarray(points, dtype=np.float64),
         block,

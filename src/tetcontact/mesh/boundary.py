@@ -6,6 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from tetcontact.elements import element_for_cells, element_for_faces
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = [
@@ -19,16 +20,6 @@ __all__ = [
     "orient_like_boundary",
     "locate_faces",
 ]
-
-# Local faces of a positively oriented tet, ordered so that the right-hand rule on the
-# corners gives the outward normal.  Tet10 faces append the mid-edge nodes of the face
-# edges (0,1), (1,2), (2,0) (local numbering of Gmsh tet10: 4=(0,1), 5=(1,2), 6=(2,0),
-# 7=(0,3), 8=(2,3), 9=(1,3)).
-_TET4_FACES = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]], dtype=np.int64)
-_TET10_FACES = np.array(
-    [[1, 2, 3, 5, 8, 9], [0, 3, 2, 7, 8, 6], [0, 1, 3, 4, 9, 7], [0, 2, 1, 6, 5, 4]],
-    dtype=np.int64,
-)
 
 
 class Boundary(NamedTuple):
@@ -49,7 +40,7 @@ class Boundary(NamedTuple):
 
 def _all_faces(cells: np.ndarray) -> np.ndarray:
     cells = np.asarray(cells, dtype=np.int64)
-    local = _TET4_FACES if cells.shape[1] == 4 else _TET10_FACES
+    local = element_for_cells(cells).faces
     return cells[:, local].reshape(-1, local.shape[1])
 
 
@@ -119,7 +110,7 @@ def extract_boundary(cells: np.ndarray) -> np.ndarray:
     Returns:
         Boundary faces ``shape=(k, 3)`` or ``(k, 6)`` int64, corners ordered so that the
         right-hand-rule normal points out of the body, in order of first appearance
-        (element by element, local faces in ``_TET4_FACES`` order).
+        (element by element, local faces in ``TET4.faces`` order).
     """
     faces = _all_faces(cells)
     if faces.shape[0] == 0:
@@ -255,6 +246,6 @@ def orient_like_boundary(cells: np.ndarray, faces: np.ndarray,
         lookup[inverse[: len(bkeys)]] = np.arange(len(bkeys))
         match = lookup[inverse[len(bkeys) :]]
         found = match >= 0
-    if bnd.shape[1] == faces.shape[1]:
+    if element_for_faces(bnd) is element_for_faces(faces):
         out[found] = bnd[match[found]]
     return out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from tetcontact.elements import TET10, element_for_cells
 from tetcontact.errors import InputError
 
 __all__ = [
@@ -22,8 +23,8 @@ __all__ = [
 
 #: Node permutation that swaps corners 1 and 2 of a tet10 (Gmsh order) and moves the
 #: mid-edge nodes with them: new edges (0,1),(1,2),(2,0),(0,3),(2,3),(1,3) are the old
-#: edges (0,2),(2,1),(1,0),(0,3),(1,3),(2,3).  Its first four entries serve tet4.
-REORIENT_PERMUTATION = np.array([0, 2, 1, 3, 6, 5, 4, 7, 9, 8], dtype=np.int64)
+#: edges (0,2),(2,1),(1,0),(0,3),(1,3),(2,3).  ``Element.reflection`` of each element.
+REORIENT_PERMUTATION = TET10.reflection
 
 #: Relative tolerance below which |V| counts as zero: |V| <= ZERO_VOLUME_RTOL * mean |V|.
 ZERO_VOLUME_RTOL = 1e-12
@@ -81,8 +82,7 @@ def orient_and_check(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
     cells = np.asarray(cells)
     if points.ndim != 2 or points.shape[1] != 3:
         raise InputError(f"points must have shape (n, 3), got {points.shape}")
-    if cells.ndim != 2 or cells.shape[1] not in (4, 10):
-        raise InputError(f"cells must have shape (m, 4) or (m, 10), got {cells.shape}")
+    element = element_for_cells(cells)
     if cells.shape[0] == 0:
         raise InputError("mesh has no tetrahedra")
     cells = cells.astype(np.int64, copy=True)
@@ -122,7 +122,7 @@ def orient_and_check(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
         )
     negative = vol < 0
     if negative.any():
-        perm = REORIENT_PERMUTATION[: cells.shape[1]]
+        perm = element.reflection
         cells[negative] = cells[negative][:, perm]
     return cells
 
@@ -181,10 +181,6 @@ def find_repeated_nodes(cells: np.ndarray) -> np.ndarray:
     return np.column_stack([bad, node]).astype(np.int64)
 
 
-#: Corner pairs of the six edges of a tet10, in the order of its mid-edge nodes 4..9.
-_TET10_EDGES = np.array([[0, 1], [1, 2], [2, 0], [0, 3], [2, 3], [1, 3]])
-
-
 def find_split_mid_edges(cells: np.ndarray) -> np.ndarray:
     """Tet10 elements that give one corner edge different mid-edge nodes.
 
@@ -199,11 +195,12 @@ def find_split_mid_edges(cells: np.ndarray) -> np.ndarray:
         per edge that is split, ordered by edge.
     """
     cells = np.asarray(cells, dtype=np.int64)
-    if cells.shape[1] != 10:
+    element = element_for_cells(cells)
+    if element.order == 1:
         return np.zeros((0, 4), dtype=np.int64)
-    a, b = cells[:, _TET10_EDGES[:, 0]].ravel(), cells[:, _TET10_EDGES[:, 1]].ravel()
+    a, b = cells[:, element.edges[:, 0]].ravel(), cells[:, element.edges[:, 1]].ravel()
     ends = np.column_stack([np.minimum(a, b), np.maximum(a, b)])
-    mid = cells[:, 4:].reshape(-1)
+    mid = cells[:, element.edge_nodes].reshape(-1)
     n = int(cells.max(initial=0)) + 1
     key = ends[:, 0] * n + ends[:, 1] if n < 3_000_000_000 else None
     order = (np.lexsort((mid, key)) if key is not None

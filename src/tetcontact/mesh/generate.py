@@ -29,6 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from tetcontact.elements import element_for_faces, element_of_order
 from tetcontact.errors import InputError, MissingDependencyError
 from tetcontact.mesh.boundary import extract_boundary, orient_like_boundary
 from tetcontact.mesh.checks import orient_and_check
@@ -66,8 +67,6 @@ _DEBIAN_PACKAGES = {
 }
 _ALL_PACKAGES = "libglu1-mesa libxcursor1 libxft2 libxinerama1 libgl1"
 
-_TET_TYPE = {1: 4, 2: 11}  # Gmsh element type codes: tet4, tet10
-_TRI_TYPE = {1: 2, 2: 9}  # tri3, tri6
 _VERTEX_TYPE = 15
 
 
@@ -257,12 +256,12 @@ def _mesh_and_extract(gmsh, order: int, groups: dict[str, tuple[int, list[int]]]
 def _extract(gmsh, order: int) -> TetMesh:
     node_tags, coords, _ = gmsh.model.mesh.getNodes()
     node_tags = np.asarray(node_tags, dtype=np.int64)
-    if node_tags.size == 0 or len(gmsh.model.mesh.getElementsByType(_TET_TYPE[order])[0]) == 0:
+    if node_tags.size == 0 or len(gmsh.model.mesh.getElementsByType(element_of_order(order).gmsh_type)[0]) == 0:
         raise Exception("the mesh has no tetrahedra")  # as Gmsh's own errors, see _guarded
     by_tag = np.zeros((node_tags.max() + 1, 3))
     by_tag[node_tags] = np.asarray(coords).reshape(-1, 3)
-    _, tet_nodes = gmsh.model.mesh.getElementsByType(_TET_TYPE[order])
-    tets = np.asarray(tet_nodes, dtype=np.int64).reshape(-1, 4 if order == 1 else 10)
+    _, tet_nodes = gmsh.model.mesh.getElementsByType(element_of_order(order).gmsh_type)
+    tets = np.asarray(tet_nodes, dtype=np.int64).reshape(-1, element_of_order(order).n_nodes)
     used = np.unique(tets)
     index = np.full(by_tag.shape[0], -1, dtype=np.int64)
     index[used] = np.arange(used.size)
@@ -271,7 +270,7 @@ def _extract(gmsh, order: int) -> TetMesh:
 
     node_groups: dict[str, np.ndarray] = {}
     face_groups: dict[str, np.ndarray] = {}
-    width = 3 if order == 1 else 6
+    width = element_of_order(order).facet.n_nodes
     bnd = None  # boundary faces, extracted once for all face groups
     for dim, ptag in gmsh.model.getPhysicalGroups():
         name = gmsh.model.getPhysicalName(dim, ptag) or f"tag_{ptag}"
@@ -280,7 +279,7 @@ def _extract(gmsh, order: int) -> TetMesh:
         node_groups[name] = np.unique(mapped[mapped >= 0])
         if dim == 2:
             tris = [
-                np.asarray(gmsh.model.mesh.getElementsByType(_TRI_TYPE[order], tag)[1])
+                np.asarray(gmsh.model.mesh.getElementsByType(element_of_order(order).facet.gmsh_type, tag)[1])
                 for tag in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)
             ]
             faces = index[np.concatenate(tris).astype(np.int64).reshape(-1, width)]
@@ -520,7 +519,7 @@ def write_msh(mesh: TetMesh, path, version: str = "4.1", binary: bool = True) ->
         model = gmsh.model
         vol = model.addDiscreteEntity(3)
         model.mesh.addNodes(3, vol, np.arange(1, n + 1), mesh.points.ravel())
-        model.mesh.addElementsByType(vol, _TET_TYPE[order], [], (mesh.cells + 1).ravel())
+        model.mesh.addElementsByType(vol, element_of_order(order).gmsh_type, [], (mesh.cells + 1).ravel())
         volume_names = [
             name
             for name, nodes in mesh.node_groups.items()
@@ -535,7 +534,7 @@ def write_msh(mesh: TetMesh, path, version: str = "4.1", binary: bool = True) ->
         for name, faces in mesh.face_groups.items():
             faces = np.asarray(faces, dtype=np.int64)
             surface = model.addDiscreteEntity(2)
-            tri_type = _TRI_TYPE[1 if faces.shape[1] == 3 else 2]
+            tri_type = element_for_faces(faces).gmsh_type
             model.mesh.addElementsByType(surface, tri_type, [], (faces + 1).ravel())
             model.addPhysicalGroup(2, [surface], name=name)
         for name, nodes in mesh.node_groups.items():

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from tetcontact.elements import TET10, TRI6
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["to_order", "TET10_EDGES", "TRI6_EDGES"]
 
-# Gmsh tet10 mid-edge nodes 4..9 sit on these corner pairs.
-TET10_EDGES = np.array([[0, 1], [1, 2], [2, 0], [0, 3], [2, 3], [1, 3]])
+# Gmsh tet10 mid-edge nodes 4..9 sit on these corner pairs (the element's table).
+TET10_EDGES = TET10.edges
 # Gmsh triangle6 mid-edge nodes 3..5.
-TRI6_EDGES = np.array([[0, 1], [1, 2], [2, 0]])
+TRI6_EDGES = TRI6.edges
 
 
 def _edge_keys(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:

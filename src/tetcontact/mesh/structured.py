@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tetcontact.mesh.order import TET10_EDGES
+from tetcontact.elements import TET10
 
 __all__ = ["box_tets", "add_midedge_nodes"]
 
@@ -59,7 +59,7 @@ def add_midedge_nodes(points: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray
 
     Returns ``(points (n + n_edges, 3), cells (m, 10))``.
     """
-    e = np.sort(cells[:, TET10_EDGES].reshape(-1, 2), axis=1)
+    e = np.sort(cells[:, TET10.edges].reshape(-1, 2), axis=1)
     uniq, inv = np.unique(e, axis=0, return_inverse=True)
     mid = 0.5 * (points[uniq[:, 0]] + points[uniq[:, 1]])
     new = len(points) + inv.reshape(len(cells), 6)

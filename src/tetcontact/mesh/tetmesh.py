@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tetcontact.elements import Element, element_for_cells
+
 __all__ = ["TetMesh"]
 
 
@@ -46,4 +48,9 @@ class TetMesh:
     @property
     def order(self) -> int:
         """Polynomial order of the elements: 1 (tet4) or 2 (tet10)."""
-        return 1 if self.cells.shape[1] == 4 else 2
+        return self.element.order
+
+    @property
+    def element(self) -> Element:
+        """The element of ``cells`` (tet4 or tet10)."""
+        return element_for_cells(self.cells)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from tetcontact.elements import element_for_cells
 from tetcontact.errors import InputError
 from tetcontact.solve.base import (
     LinearSolver,
@@ -100,7 +101,7 @@ class DirichletSolver:
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
         self._p1 = None
-        if cells is not None and np.asarray(cells).shape[1] == 10:
+        if cells is not None and element_for_cells(cells).order == 2:
             from tetcontact.solve.hierarchy import p1_dof_interpolation
 
             n = int(np.asarray(cells).max()) + 1 if self.points is None else len(self.points)

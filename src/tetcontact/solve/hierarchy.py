@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from tetcontact.elements import TET10
+
 __all__ = ["smoothed_aggregation", "spectral_radius_dinv_a", "p1_interpolation",
            "p1_dof_interpolation", "with_p_coarsening"]
 
@@ -108,17 +110,15 @@ def p1_interpolation(cells: np.ndarray, n_nodes: int) -> tuple[sp.csr_matrix, np
 
     Returns ``(Pn, corners)``: ``corners`` the sorted corner-node indices ``(n1,)``, and
     ``Pn`` ``(n_nodes, n1)`` with a 1 from each corner to itself and 1/2 from the two
-    end corners of each mid-edge node (Gmsh order, ``mesh.order.TET10_EDGES``): the
+    end corners of each mid-edge node (Gmsh order, ``TET10.edges``): the
     linear (tet4) field of the corners. Nodes in no element get empty rows.
     """
-    from tetcontact.mesh.order import TET10_EDGES
-
     cells = np.asarray(cells)
     corners = np.unique(cells[:, :4])
     coarse = np.full(n_nodes, -1, dtype=np.int64)
     coarse[corners] = np.arange(corners.size)
-    mids = cells[:, 4:10].ravel()
-    ends = cells[:, TET10_EDGES].reshape(-1, 2)  # (m * 6, 2), same order as mids
+    mids = cells[:, TET10.edge_nodes].ravel()
+    ends = cells[:, TET10.edges].reshape(-1, 2)  # (m * 6, 2), same order as mids
     mids, first = np.unique(mids, return_index=True)
     ends = ends[first]
     rows = np.r_[corners, mids, mids]

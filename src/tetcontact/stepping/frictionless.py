@@ -40,6 +40,7 @@ import scipy.sparse as sp
 
 from tetcontact.contact.project import project_to_surface
 from tetcontact.contact.target import RigidTarget
+from tetcontact.elements import element_for_faces
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.material import Material
@@ -93,29 +94,6 @@ def _rotation(n_nodes: int, nodes: np.ndarray, normals: np.ndarray) -> sp.csr_ma
                          shape=(3 * n_nodes, 3 * n_nodes))
 
 
-# Symmetric 6-point degree-4 rule on the reference triangle (weights sum to 1/2).
-_T6_A, _T6_B = 0.445948490915965, 0.091576213509771
-_T6_W = np.r_[np.full(3, 0.223381589678011), np.full(3, 0.109951743655322)] / 2.0
-_T6_P = np.array([[_T6_A, _T6_A], [1 - 2 * _T6_A, _T6_A], [_T6_A, 1 - 2 * _T6_A],
-                  [_T6_B, _T6_B], [1 - 2 * _T6_B, _T6_B], [_T6_B, 1 - 2 * _T6_B]])
-
-
-def _tri6_shape(xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tri6 shapes ``(q, 6)`` and reference gradients ``(q, 6, 2)`` (corners, then 01, 12, 20)."""
-    s, t = xi[:, 0], xi[:, 1]
-    l0, l1, l2 = 1 - s - t, s, t
-    N = np.column_stack([l0 * (2 * l0 - 1), l1 * (2 * l1 - 1), l2 * (2 * l2 - 1),
-                         4 * l0 * l1, 4 * l1 * l2, 4 * l2 * l0])
-    dl = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
-    L = np.column_stack([l0, l1, l2])
-    dN = np.zeros((len(xi), 6, 2))
-    for a in range(3):
-        dN[:, a] = (4 * L[:, a] - 1)[:, None] * dl[a]
-    for k, (a, b) in enumerate(((0, 1), (1, 2), (2, 0))):
-        dN[:, 3 + k] = 4 * (L[:, a, None] * dl[b] + L[:, b, None] * dl[a])
-    return N, dN
-
-
 def tributary_areas(points: np.ndarray, faces: np.ndarray,
                     normals: np.ndarray | None = None) -> np.ndarray:
     """Nodal tributary areas A_i = integral of N_i over the boundary [m^2] ``shape=(n,)``.
@@ -133,16 +111,18 @@ def tributary_areas(points: np.ndarray, faces: np.ndarray,
     """
     n = len(points)
     A = np.zeros(n)
-    if faces.shape[1] == 3:
+    facet = element_for_faces(faces)
+    if facet.order == 1:
         x = points[faces]
         area = 0.5 * np.linalg.norm(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]), axis=1)
         contrib = np.repeat(area[:, None] / 3.0, 3, axis=1)
     else:
-        N, dN = _tri6_shape(_T6_P)
+        rule = facet.rule(4)
+        N, dN = facet.shape(rule.points), facet.shape_gradients(rule.points)
         x = points[faces]  # (k, 6, 3)
         J = np.einsum("kai,qad->kqid", x, dN)  # (k, q, 3, 2)
         jac = np.linalg.norm(np.cross(J[..., 0], J[..., 1]), axis=2)  # (k, q)
-        contrib = np.einsum("kq,q,qa->ka", jac, _T6_W, N)
+        contrib = np.einsum("kq,q,qa->ka", jac, rule.weights, N)
     if normals is not None:
         c = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
         nf = c / np.linalg.norm(c, axis=1)[:, None]
@@ -164,12 +144,13 @@ def nodal_pressure(force_n: np.ndarray, areas: np.ndarray, faces: np.ndarray) ->
     p = np.zeros_like(force_n)
     amax = float(np.abs(areas).max()) if areas.size else 0.0
     ok = areas > 1e-3 * amax
-    if faces.shape[1] == 6:
-        ok[faces[:, :3].ravel()] = False
+    facet = element_for_faces(faces)
+    if facet.order == 2:
+        ok[faces[:, :facet.n_corners].ravel()] = False
     p[ok] = force_n[ok] / areas[ok]
-    if faces.shape[1] == 6:
-        corners = faces[:, [0, 1, 1, 2, 2, 0]].ravel()
-        mids = faces[:, [3, 3, 4, 4, 5, 5]].ravel()
+    if facet.order == 2:
+        corners = faces[:, facet.edges.ravel()].ravel()
+        mids = faces[:, np.repeat(facet.edge_nodes, 2)].ravel()
         use = ok[mids]  # mid-edge nodes that face the target
         s = np.zeros_like(p)
         c = np.zeros_like(p)
@@ -257,7 +238,7 @@ class FrictionlessStepper:
         # tet10: the corner-node interpolation of the AMG p-multigrid level, rotated with
         # the DOFs at each solve (``_p_coarsening``)
         self._p1 = None
-        if mesh.cells.shape[1] == 10 and self.backend_name == "amg":
+        if mesh.element.order == 2 and self.backend_name == "amg":
             from tetcontact.solve.hierarchy import p1_dof_interpolation
 
             self._p1 = p1_dof_interpolation(mesh.cells, self.n)
@@ -494,9 +475,10 @@ class FrictionlessStepper:
         contact zone may be released at a gap of a few micrometres; counting them would
         punch holes in the contact area that are not there.
         """
-        if self.faces.shape[1] == 6:
-            full = self.active[self.faces[:, 3:]].all(axis=1)
-            t = self.faces[full, :3]
+        facet = element_for_faces(self.faces)
+        if facet.order == 2:
+            full = self.active[self.faces[:, facet.edge_nodes]].all(axis=1)
+            t = self.faces[full, :facet.n_corners]
             a, b, c = x[t[:, 0]], x[t[:, 1]], x[t[:, 2]]
             return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
         return contact_area(x, self.source.surface_tris, self.active)

@@ -31,11 +31,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tetcontact.contact.target import RigidTarget
+from tetcontact.elements import TRI_DEGREE4, element_for_faces
 from tetcontact.fem.material import Material
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.generate import Refinement, generate_box, generate_cached
 from tetcontact.stepping.common import SourceBody
-from tetcontact.stepping.frictionless import _T6_P, _T6_W, FrictionlessStepper, _tri6_shape
+from tetcontact.stepping.frictionless import FrictionlessStepper
 from tetcontact.stepping.setup import Driven
 
 __all__ = ["HertzCase", "HertzResult", "run_hertz", "hertz_force", "corrected_force",
@@ -256,12 +257,9 @@ def _hertz_traction(src, d: float, R: float, E: float, nu: float) -> np.ndarray:
     p0 = 3 * F / (2 * np.pi * a ** 2)
     faces = compute_boundary(src).faces
     X = src.points
-    if faces.shape[1] == 6:
-        N, dN = _tri6_shape(_T6_P)
-    else:
-        s, t = _T6_P[:, 0], _T6_P[:, 1]
-        N = np.column_stack([1 - s - t, s, t])
-        dN = np.tile(np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]]), (len(s), 1, 1))
+    facet = element_for_faces(faces)
+    rule = TRI_DEGREE4  # for tri3 and tri6 faces alike
+    N, dN = facet.shape(rule.points), facet.shape_gradients(rule.points)
     x = X[faces]
     xq = np.einsum("qa,kai->kqi", N, x)
     J = np.einsum("kai,qad->kqid", x, dN)
@@ -269,7 +267,7 @@ def _hertz_traction(src, d: float, R: float, E: float, nu: float) -> np.ndarray:
     r = np.linalg.norm(xq[..., :2], axis=2)
     pq = np.where((r < a) & (xq[..., 2] < 0.5 * R_SRC),
                   p0 * np.sqrt(np.clip(1 - r ** 2 / a ** 2, 0, None)), 0.0)
-    fq = -pq[..., None] * nA * _T6_W[None, :, None]  # traction -p n
+    fq = -pq[..., None] * nA * rule.weights[None, :, None]  # traction -p n
     f = np.zeros((len(X), 3))
     np.add.at(f, faces.ravel(), np.einsum("qa,kqi->kai", N, fq).reshape(-1, 3))
     return f
