@@ -68,6 +68,15 @@ class Element:
         return np.arange(self.n_corners, self.n_nodes, dtype=np.int64)
 
     @property
+    def reference_nodes(self) -> np.ndarray:
+        """Node coordinates on the reference simplex ``shape=(n_nodes, dim)``: the origin
+        and the unit vectors, then the midpoints of ``edges`` for quadratic elements."""
+        corners = np.vstack([np.zeros(self.dim), np.eye(self.dim)])
+        if self.order == 1:
+            return corners
+        return np.vstack([corners, 0.5 * (corners[self.edges[:, 0]] + corners[self.edges[:, 1]])])
+
+    @property
     def vtk_to_gmsh(self) -> np.ndarray:
         """Node permutation from VTK (and meshio) order to Gmsh order ``(n_nodes,)``."""
         return np.argsort(self.gmsh_to_vtk)

@@ -254,14 +254,15 @@ def _mesh_and_extract(gmsh, order: int, groups: dict[str, tuple[int, list[int]]]
 
 
 def _extract(gmsh, order: int) -> TetMesh:
+    element = element_of_order(order)
     node_tags, coords, _ = gmsh.model.mesh.getNodes()
     node_tags = np.asarray(node_tags, dtype=np.int64)
-    if node_tags.size == 0 or len(gmsh.model.mesh.getElementsByType(element_of_order(order).gmsh_type)[0]) == 0:
+    if node_tags.size == 0 or len(gmsh.model.mesh.getElementsByType(element.gmsh_type)[0]) == 0:
         raise Exception("the mesh has no tetrahedra")  # as Gmsh's own errors, see _guarded
     by_tag = np.zeros((node_tags.max() + 1, 3))
     by_tag[node_tags] = np.asarray(coords).reshape(-1, 3)
-    _, tet_nodes = gmsh.model.mesh.getElementsByType(element_of_order(order).gmsh_type)
-    tets = np.asarray(tet_nodes, dtype=np.int64).reshape(-1, element_of_order(order).n_nodes)
+    _, tet_nodes = gmsh.model.mesh.getElementsByType(element.gmsh_type)
+    tets = np.asarray(tet_nodes, dtype=np.int64).reshape(-1, element.n_nodes)
     used = np.unique(tets)
     index = np.full(by_tag.shape[0], -1, dtype=np.int64)
     index[used] = np.arange(used.size)
@@ -270,7 +271,7 @@ def _extract(gmsh, order: int) -> TetMesh:
 
     node_groups: dict[str, np.ndarray] = {}
     face_groups: dict[str, np.ndarray] = {}
-    width = element_of_order(order).facet.n_nodes
+    width = element.facet.n_nodes
     bnd = None  # boundary faces, extracted once for all face groups
     for dim, ptag in gmsh.model.getPhysicalGroups():
         name = gmsh.model.getPhysicalName(dim, ptag) or f"tag_{ptag}"
@@ -279,7 +280,7 @@ def _extract(gmsh, order: int) -> TetMesh:
         node_groups[name] = np.unique(mapped[mapped >= 0])
         if dim == 2:
             tris = [
-                np.asarray(gmsh.model.mesh.getElementsByType(element_of_order(order).facet.gmsh_type, tag)[1])
+                np.asarray(gmsh.model.mesh.getElementsByType(element.facet.gmsh_type, tag)[1])
                 for tag in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)
             ]
             faces = index[np.concatenate(tris).astype(np.int64).reshape(-1, width)]
@@ -511,7 +512,6 @@ def write_msh(mesh: TetMesh, path, version: str = "4.1", binary: bool = True) ->
     path = Path(path)
     if path.suffix != ".msh":
         raise InputError(f"mesh file name must end in .msh, got {str(path)!r}")
-    order = mesh.order
     n = mesh.n_points
     all_nodes = np.arange(n)
     tet_nodes = np.unique(mesh.cells)
@@ -519,7 +519,7 @@ def write_msh(mesh: TetMesh, path, version: str = "4.1", binary: bool = True) ->
         model = gmsh.model
         vol = model.addDiscreteEntity(3)
         model.mesh.addNodes(3, vol, np.arange(1, n + 1), mesh.points.ravel())
-        model.mesh.addElementsByType(vol, element_of_order(order).gmsh_type, [], (mesh.cells + 1).ravel())
+        model.mesh.addElementsByType(vol, mesh.element.gmsh_type, [], (mesh.cells + 1).ravel())
         volume_names = [
             name
             for name, nodes in mesh.node_groups.items()
