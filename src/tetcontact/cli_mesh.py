@@ -207,7 +207,7 @@ def mesh_info(mesh: TetMesh) -> dict:
     return {
         "n_nodes": mesh.n_points,
         "n_elements": mesh.n_cells,
-        "element_type": "tet4" if mesh.order == 1 else "tet10",
+        "element_type": mesh.element.name,
         "bbox_lower": mesh.points.min(axis=0).tolist(),
         "bbox_upper": mesh.points.max(axis=0).tolist(),
         "volume": float(tet_volumes(mesh.points, mesh.cells).sum()),

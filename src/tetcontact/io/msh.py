@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tetcontact.elements import TET10, element_for_cells
+from tetcontact.elements import ELEMENTS, element_for_cells
 from tetcontact.errors import InputError
 from tetcontact.mesh.boundary import boundary_faces, orient_like_boundary
 from tetcontact.mesh.checks import (
@@ -67,7 +67,7 @@ _TOPO_DIM = {
     "pyramid": 3,
 }
 # meshio stores tetra10 in VTK order (mid-edge 8 = (1,3), 9 = (2,3)); Gmsh order swaps them.
-_MESHIO_TO_GMSH_TET10 = TET10.vtk_to_gmsh
+_TETRA = {e.meshio_type: e for e in ELEMENTS.values() if e.dim == 3}
 
 
 def _read_raw(path: Path):
@@ -157,7 +157,7 @@ def _to_tetmesh(raw, path: Path, node_tags: np.ndarray | None = None) -> TetMesh
 
     others: dict[str, int] = {}
     for block in raw.cells:
-        if block.dim == 3 and block.type not in ("tetra", "tetra10"):
+        if block.dim == 3 and block.type not in _TETRA:
             others[block.type] = others.get(block.type, 0) + len(block.data)
     if others:
         listed = ", ".join(f"{n} {kind}" for kind, n in others.items())
@@ -169,9 +169,8 @@ def _to_tetmesh(raw, path: Path, node_tags: np.ndarray | None = None) -> TetMesh
     grouped: list[tuple[int, int, str, np.ndarray]] = []  # (dim, tag, type, connectivity)
     for i, block in enumerate(raw.cells):
         data = np.asarray(block.data, dtype=np.int64)
-        if block.type == "tetra10":
-            data = data[:, _MESHIO_TO_GMSH_TET10]
-        if block.type in ("tetra", "tetra10"):
+        if block.type in _TETRA:
+            data = data[:, _TETRA[block.type].vtk_to_gmsh]
             tet_blocks.append((block.type, data))
         dim = _TOPO_DIM.get(block.type)
         if dim is None or physical is None:

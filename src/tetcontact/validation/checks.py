@@ -15,6 +15,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from tetcontact.elements import element_of_order
+
 __all__ = ["Check", "ValidationReport", "patch_check", "hertz_check", "two_balls_check"]
 
 PATCH_TOL = 1e-8
@@ -41,7 +43,7 @@ def patch_check(order: int, r: dict) -> Check:
     keys = ("szz", "sxx_syy", "shear", "force", "pressure")
     worst = max(float(r[k]) for k in keys)
     ok = worst <= PATCH_TOL and float(r["penetration"]) == 0.0
-    return Check(f"patch test tet{4 if order == 1 else 10}", ok,
+    return Check(f"patch test {element_of_order(order).name}", ok,
                  f"largest relative error {worst:.1e} (limit {PATCH_TOL:g}), penetration "
                  f"{float(r['penetration']):.1e} m")
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tetcontact.contact.target import RigidTarget
-from tetcontact.elements import TRI_DEGREE4, element_for_faces
+from tetcontact.elements import TRI_DEGREE4, element_for_faces, element_of_order
 from tetcontact.fem.material import Material
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.generate import Refinement, generate_box, generate_cached
@@ -174,7 +174,7 @@ class HertzCase:
 
     @property
     def label(self) -> str:
-        element = f"tet{4 if self.order == 1 else 10}"
+        element = element_of_order(self.order).name
         return f"{self.target}, {element}, nu={self.nu:g}, h={self.fine * 1e3:g} mm"
 
 

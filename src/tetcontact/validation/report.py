@@ -10,6 +10,7 @@ from pathlib import Path
 import meshio
 import numpy as np
 
+from tetcontact.elements import element_of_order
 from tetcontact.errors import InputError
 from tetcontact.validation.checks import (
     Check,
@@ -291,7 +292,7 @@ def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = Fals
     for order in (1, 2):
         r = patch_test(order)
         check(patch_check(order, r))
-        w(f"| tet{4 if order == 1 else 10} | {r['nodes']} | {r['szz']:.1e} | {r['sxx_syy']:.1e} | "
+        w(f"| {element_of_order(order).name} | {r['nodes']} | {r['szz']:.1e} | {r['sxx_syy']:.1e} | "
           f"{r['shear']:.1e} | {r['force']:.1e} | {r['pressure']:.1e} | {r['penetration']:.1e} |")
     w("")
 
