@@ -17,6 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from tetcontact.errors import InputError
+from tetcontact.mesh.generate import SHAPES as _GENERATORS
+from tetcontact.solve.base import registered_backends
+from tetcontact.stepping.registry import formulation_names
 
 __all__ = [
     "BoundarySpec",
@@ -36,10 +39,12 @@ __all__ = [
     "E_RANGE",
 ]
 
-FORMULATIONS = ("paper", "frictionless")
+# the choices come from the registries that define them (a new formulation, solver
+# backend or generator is a line there, not here)
+FORMULATIONS = formulation_names()
 ELEMENTS = ("tet4", "tet10")
-SHAPES = ("sphere", "hemisphere", "box", "cylinder")
-SOLVERS = ("auto", "amg", "cholmod", "pardiso", "superlu")
+SHAPES = tuple(_GENERATORS)
+SOLVERS = ("auto", *registered_backends())
 _COMPONENTS = {"x": 0, "y": 1, "z": 2}
 _MAX_STEPS = 10**9
 #: Accepted Young's modulus [Pa]: below the softest gels (~10 Pa) to far above diamond

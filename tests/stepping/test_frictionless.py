@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -9,6 +11,7 @@ from tetcontact.contact.target import RigidTarget
 from tetcontact.fem.material import Material
 from tetcontact.fem.stress import element_strains, element_stresses
 from tetcontact.mesh.generate import generate_box
+from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.frictionless import FrictionlessStepper, nodal_pressure, tributary_areas
 from tetcontact.stepping.setup import Driven
@@ -39,7 +42,7 @@ def _block(order: int, size: float = 0.007):
 @pytest.mark.parametrize("order", [1, 2])
 def test_contact_patch_test_uniform_stress(order):
     src, tgt, driven = _block(order)
-    st = FrictionlessStepper(SourceBody(src), Material(E, NU), tgt, driven, 1.0)
+    st = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt, driven, 1.0))
     res = st.advance()
     s = element_stresses(element_strains(src.points, src.cells, st.u), Material(E, NU))
     ref = E * DELTA / H
@@ -58,7 +61,7 @@ def test_contact_patch_test_uniform_stress(order):
 
 def test_release_when_motion_reverses():
     src, tgt, driven = _block(1)
-    st = FrictionlessStepper(SourceBody(src), Material(E, NU), tgt, driven, 1.0)
+    st = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt, driven, 1.0))
     assert st.advance().contact_nodes > 0
     # the top now rises: u_top(t = 2 s) = +DELTA, the block lifts off
     st.driven = Driven(dofs=driven.dofs, velocity=-0.5 * driven.velocity)
@@ -70,11 +73,11 @@ def test_release_when_motion_reverses():
 
 def test_resume_is_bitwise():
     src, tgt, driven = _block(1)
-    a = FrictionlessStepper(SourceBody(src), Material(E, NU), tgt, driven, 1.0)
+    a = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt, driven, 1.0))
     a.advance()
-    saved = {k: v.copy() for k, v in a.state().items()}
+    saved = copy.deepcopy(a.state())
     ra = a.advance()
-    b = FrictionlessStepper(SourceBody(src), Material(E, NU), tgt, driven, 1.0)
+    b = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt, driven, 1.0))
     b.load_state(saved)
     rb = b.advance()
     assert np.array_equal(ra.points, rb.points)
@@ -96,10 +99,10 @@ def test_frozen_and_relaxed_counts_reported():
     # a flat contact settles exactly: nothing frozen by the ping-pong guard, no relaxed
     # acceptance; the counters exist on the stepper and the total survives a resume
     src, tgt, driven = _block(1)
-    st = FrictionlessStepper(SourceBody(src), Material(E, NU), tgt, driven, 1.0)
+    st = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt, driven, 1.0))
     st.advance()
     assert (st.frozen, st.frozen_total, st.relaxed, st.relaxed_total) == (0, 0, False, 0)
-    assert int(st.state()["counters"][3]) == st.frozen_total
+    assert st.state().counters["frozen_total"] == st.frozen_total
 
 
 def test_ping_pong_guard_freezes_nodes_and_the_step_still_converges(monkeypatch):

@@ -15,6 +15,7 @@ from tetcontact.contact.target import RigidTarget
 from tetcontact.errors import RunFailure
 from tetcontact.fem.material import Material
 from tetcontact.mesh.generate import generate_cached
+from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.frictionless import FrictionlessStepper
 from tetcontact.stepping.paper import PaperStepper
@@ -49,7 +50,8 @@ def _driven(src) -> Driven:
 
 def _press(target: RigidTarget, steps: int):
     src = _hemisphere()
-    st = FrictionlessStepper(SourceBody(src), MAT, target, _driven(src), PRESS / steps)
+    st = FrictionlessStepper(StepperContext(SourceBody(src), MAT, target, _driven(src),
+                                            PRESS / steps))
     for _ in range(steps):
         res = st.advance()
     return st, res
@@ -75,7 +77,7 @@ def test_frictionless_one_large_step_does_not_pass_through_a_thin_plate():
 def test_paper_one_large_step_does_not_pass_through_a_thin_plate():
     src = _hemisphere()
     target = _plate(0.002)
-    st = PaperStepper(SourceBody(src), MAT, target, _driven(src), PRESS, None)
+    st = PaperStepper(StepperContext(SourceBody(src), MAT, target, _driven(src), PRESS))
     res = st.advance()
     surf = st.source.surface_nodes
     assert res.points[surf, 2].min() >= -st.pen_tol
@@ -93,9 +95,9 @@ def test_pushed_through_the_far_side_stops_the_run(monkeypatch, stepper):
     src = _hemisphere()
     target = _plate(0.002)
     if stepper == "paper":
-        st = PaperStepper(SourceBody(src), MAT, target, _driven(src), PRESS, None)
+        st = PaperStepper(StepperContext(SourceBody(src), MAT, target, _driven(src), PRESS))
     else:
-        st = FrictionlessStepper(SourceBody(src), MAT, target, _driven(src), PRESS)
+        st = FrictionlessStepper(StepperContext(SourceBody(src), MAT, target, _driven(src), PRESS))
     with pytest.raises(RunFailure) as exc:
         st.advance()
     assert "pushed out through the far side of the target" in str(exc.value)
@@ -119,18 +121,20 @@ def test_passing_through_and_out_again_stops_the_run(monkeypatch, stepper):
     driven = Driven(dofs=dofs, velocity=np.where(dofs % 3 == 2, -0.005, 0.0))
     target = _plate(0.002)
     if stepper == "paper":
-        st = PaperStepper(SourceBody(src), MAT, target, driven, 1.0, None, solver="superlu")
+        st = PaperStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0, solver="superlu"))
     else:
-        st = FrictionlessStepper(SourceBody(src), MAT, target, driven, 1.0, solver="superlu")
+        st = FrictionlessStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0,
+                                                solver="superlu"))
     with pytest.raises(RunFailure) as exc:
         st.advance()
     assert "passed through the target within one step" in str(exc.value)
     # with the step-size rule a 1.2 mm press is split and the block stops on the plate
     monkeypatch.undo()
     driven = Driven(dofs=dofs, velocity=np.where(dofs % 3 == 2, -0.0012, 0.0))
-    st = (PaperStepper(SourceBody(src), MAT, target, driven, 1.0, None, solver="superlu")
+    st = (PaperStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0, solver="superlu"))
           if stepper == "paper" else
-          FrictionlessStepper(SourceBody(src), MAT, target, driven, 1.0, solver="superlu"))
+          FrictionlessStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0,
+                                                solver="superlu")))
     res = st.advance()
     assert res.substeps >= 2 and res.contact_nodes > 0
     assert res.points[st.source.surface_nodes, 2].min() >= -st.pen_tol

@@ -28,6 +28,7 @@ __all__ = [
     "CholmodSolver",
     "SingularSystemError",
     "available_backends",
+    "registered_backends",
     "make_solver",
     "choose_backend",
     "rigid_body_modes",
@@ -473,6 +474,11 @@ AUTO_DIRECT_MAX_DOFS = 30_000
 # dependency, lighter in memory and the fastest in a step loop, so it goes first;
 # CHOLMOD was not measured here (REFERENCE.md: 1.8 s, 0.9 s refactorization).
 _AUTO_ORDER = ("amg", "pardiso", "cholmod")
+
+
+def registered_backends() -> tuple[str, ...]:
+    """Names of every registered backend, installed or not (the scenario's choices)."""
+    return tuple(_REGISTRY)
 
 
 def available_backends() -> list[str]:

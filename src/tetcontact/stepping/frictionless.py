@@ -35,20 +35,20 @@ start of every step (reused only within a step's active-set iterations).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.sparse as sp
 
 from tetcontact.contact.project import project_to_surface
-from tetcontact.contact.target import RigidTarget
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
-from tetcontact.fem.material import Material
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.solve.base import choose_backend, make_solver, rigid_body_modes
 from tetcontact.solve.dirichlet import DirichletSolver, padded_dofs, restrict_coarsening
+from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.common import (
-    SourceBody,
     StepResult,
     Timers,
     check_inversion,
@@ -60,7 +60,7 @@ from tetcontact.stepping.common import (
 )
 from tetcontact.stepping.setup import Driven
 
-__all__ = ["FrictionlessStepper", "tributary_areas", "nodal_pressure", "tangent_basis"]
+__all__ = ["FrictionlessOptions", "FrictionlessStepper", "tributary_areas", "nodal_pressure", "tangent_basis"]
 
 # A node that changed state this many times within one step is frozen active (ping-pong).
 # At 4 the guard fired in active-set iterations that converge on their own (the Hertz
@@ -219,30 +219,39 @@ class _RotatedModesAMG:
         return getattr(self.inner, name)
 
 
-class FrictionlessStepper:
-    """Frictionless contact step by step (same interface as ``PaperStepper``).
+@dataclass(frozen=True)
+class FrictionlessOptions:
+    """Options of formulation ``"frictionless"``.
 
-    Args:
-        source: The deformable body.
-        material: Its linear-elastic material.
-        target: The rigid, fixed target.
-        driven: Prescribed DOFs and velocities [m/s]; ``u_d(t) = t v``.
-        dt: Step [s].
-        solver: Backend name for :class:`DirichletSolver` (``"auto"``).
+    Attributes:
         max_active_set_iterations: Active-set iterations per step before ``RunFailure``.
-        timers: Phase timers to add to.
     """
 
-    def __init__(self, source: SourceBody, material: Material, target: RigidTarget,
-                 driven: Driven, dt: float, solver: str = "auto",
-                 max_active_set_iterations: int = 50, timers: Timers | None = None):
+    max_active_set_iterations: int = 50
+
+
+class FrictionlessStepper:
+    """Frictionless contact step by step (the :class:`~tetcontact.stepping.base.Stepper`
+    protocol, as ``PaperStepper``).
+
+    Args:
+        context: Source, material, target, driven DOFs and velocities [m/s]
+            (``u_d(t) = t v``), dt [s], solver backend name (``"auto"``), timers; its
+            ``translation`` is not used (the trial motion is the contact-free solve).
+        options: :class:`FrictionlessOptions`.
+    """
+
+    def __init__(self, context: StepperContext, options: FrictionlessOptions | None = None):
+        options = options or FrictionlessOptions()
+        source, target, driven = context.source, context.target, context.driven
+        material, solver = context.material, context.solver
         self.source = source
         self.material = material
         self.target = target
         self.driven = driven
-        self.dt = float(dt)
-        self.max_iter = int(max_active_set_iterations)
-        self.timers = timers or Timers()
+        self.dt = float(context.dt)
+        self.max_iter = int(options.max_active_set_iterations)
+        self.timers = context.timers or Timers()
         mesh = source.mesh
         self.X = mesh.points
         self.n = mesh.n_points
@@ -285,22 +294,35 @@ class FrictionlessStepper:
         self.last_geometric_residual = 0.0
 
     # ------------------------------------------------------------------ state (resume)
-    def state(self) -> dict[str, np.ndarray]:
-        return {"u": self.u, "active": self.active, "p": self.p, "normal": self.normal,
-                "lam": self.lam,
-                "counters": np.array([self.step, self.substeps_total,
-                                      self.contact_iterations_total, self.frozen_total]),
-                "time": np.array([self.time])}
+    def state(self) -> StepperState:
+        return StepperState(
+            "frictionless", self.step, self.time,
+            {"substeps_total": self.substeps_total,
+             "contact_iterations_total": self.contact_iterations_total,
+             "frozen_total": self.frozen_total},
+            {"u": self.u, "active": self.active, "p": self.p, "normal": self.normal,
+             "lam": self.lam})
 
-    def load_state(self, s: dict[str, np.ndarray]) -> None:
-        self.u = np.array(s["u"], dtype=np.float64)
-        self.active = np.array(s["active"], dtype=bool)
-        self.p = np.array(s["p"], dtype=np.float64)
-        self.normal = np.array(s["normal"], dtype=np.float64)
-        self.lam = np.array(s["lam"], dtype=np.float64)
-        self.step, self.substeps_total, self.contact_iterations_total, self.frozen_total = (
-            int(v) for v in s["counters"])
-        self.time = float(s["time"][0])
+    def load_state(self, s: StepperState) -> None:
+        s.require("frictionless",
+                  ("substeps_total", "contact_iterations_total", "frozen_total"),
+                  ("u", "active", "p", "normal", "lam"))
+        a = s.arrays
+        self.u = np.array(a["u"], dtype=np.float64)
+        self.active = np.array(a["active"], dtype=bool)
+        self.p = np.array(a["p"], dtype=np.float64)
+        self.normal = np.array(a["normal"], dtype=np.float64)
+        self.lam = np.array(a["lam"], dtype=np.float64)
+        self.step, self.time = int(s.step), float(s.time)
+        self.substeps_total = s.counters["substeps_total"]
+        self.contact_iterations_total = s.counters["contact_iterations_total"]
+        self.frozen_total = s.counters["frozen_total"]
+
+    def reset_solver_state(self) -> None:
+        """Drop the backend (its AMG hierarchy) before a step; every sub-step also starts
+        from a fresh one (``_solve_at``), and the cached contact-free motion depends only
+        on K and the driven velocities, so a step depends only on the saved state."""
+        self._new_backend()
 
     # ------------------------------------------------------------------ pieces
     def _project(self, nodes: np.ndarray, u: np.ndarray):

@@ -23,18 +23,18 @@ contact at the end of the step.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from tetcontact.contact.detect import find_collision_nodes, penetration_depth
 from tetcontact.contact.project import project_to_surface
-from tetcontact.contact.target import RigidTarget
 from tetcontact.errors import RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
-from tetcontact.fem.material import Material
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.solve.dirichlet import DirichletSolver
+from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.common import (
-    SourceBody,
     StepResult,
     Timers,
     check_inversion,
@@ -44,38 +44,45 @@ from tetcontact.stepping.common import (
     count_substeps,
     mean_edge_length,
 )
-from tetcontact.stepping.setup import Driven
 
-__all__ = ["PaperStepper"]
+__all__ = ["PaperOptions", "PaperStepper"]
+
+
+@dataclass(frozen=True)
+class PaperOptions:
+    """Options of formulation ``"paper"``.
+
+    Attributes:
+        max_contact_iterations: Passes of detection + solve per (sub-)step (1: the
+            paper's single pass).
+    """
+
+    max_contact_iterations: int = 20
 
 
 class PaperStepper:
     """Runs the paper's scheme step by step; its state can be saved and restored (resume).
 
     Args:
-        source: The deformable body.
-        material: Its linear-elastic material.
-        target: The rigid, fixed target.
-        driven: Prescribed DOFs and velocities [m/s].
-        dt: Step [s].
-        translation: Common velocity (3,) [m/s] when the trial step is a rigid translation,
-            else None (trial predicted by a contact-free solve).
-        solver: Backend name for :class:`DirichletSolver`.
-        max_contact_iterations: Passes of detection + solve per (sub-)step.
-        timers: Phase timers to add to.
+        context: Source, material, target, driven DOFs and velocities [m/s], dt [s], the
+            common translation velocity (3,) [m/s] when the trial step is a rigid
+            translation (else None: trial predicted by a contact-free solve), solver
+            backend name, timers.
+        options: :class:`PaperOptions`.
     """
 
-    def __init__(self, source: SourceBody, material: Material, target: RigidTarget,
-                 driven: Driven, dt: float, translation: np.ndarray | None, solver: str = "auto",
-                 max_contact_iterations: int = 20, timers: Timers | None = None):
+    def __init__(self, context: StepperContext, options: PaperOptions | None = None):
+        options = options or PaperOptions()
+        source, target, driven = context.source, context.target, context.driven
         self.source = source
-        self.material = material
+        self.material = context.material
         self.target = target
         self.driven = driven
-        self.dt = dt
-        self.translation = translation
-        self.max_iter = max_contact_iterations
-        self.timers = timers or Timers()
+        self.dt = context.dt
+        self.translation = context.translation
+        self.max_iter = options.max_contact_iterations
+        self.timers = context.timers or Timers()
+        solver = context.solver
         mesh = source.mesh
         self.n = mesh.n_points
         self.assembler = StiffnessAssembler(mesh.cells, mesh.n_points)
@@ -103,24 +110,27 @@ class PaperStepper:
         self.contact = np.zeros(self.n, dtype=bool)
 
     # ------------------------------------------------------------------ state (resume)
-    def state(self) -> dict[str, np.ndarray]:
-        return {"x": self.x, "r": self.r, "stress": self.stress,
-                "contact": self.contact,
-                "counters": np.array([self.step, self.substeps_total,
-                                      self.contact_iterations_total]),
-                "time": np.array([self.time]),
-                # warm start of the contact-free trial solve (several boundary motions)
-                "du_prev": (np.zeros(0) if self._du_prev is None else self._du_prev)}
+    def state(self) -> StepperState:
+        return StepperState(
+            "paper", self.step, self.time,
+            {"substeps_total": self.substeps_total,
+             "contact_iterations_total": self.contact_iterations_total},
+            {"x": self.x, "r": self.r, "stress": self.stress, "contact": self.contact,
+             # warm start of the contact-free trial solve (several boundary motions)
+             "du_prev": (np.zeros(0) if self._du_prev is None else self._du_prev)})
 
-    def load_state(self, s: dict[str, np.ndarray]) -> None:
-        self.x = np.array(s["x"])
-        self.r = np.array(s["r"])
-        self.stress = np.array(s["stress"])
-        self.contact = np.array(s["contact"], dtype=bool)
-        self.step, self.substeps_total, self.contact_iterations_total = (
-            int(v) for v in s["counters"])
-        self.time = float(s["time"][0])
-        du_prev = np.array(s["du_prev"]) if "du_prev" in s else np.zeros(0)
+    def load_state(self, s: StepperState) -> None:
+        s.require("paper", ("substeps_total", "contact_iterations_total"),
+                  ("x", "r", "stress", "contact", "du_prev"))
+        a = s.arrays
+        self.x = np.array(a["x"])
+        self.r = np.array(a["r"])
+        self.stress = np.array(a["stress"])
+        self.contact = np.array(a["contact"], dtype=bool)
+        self.step, self.time = int(s.step), float(s.time)
+        self.substeps_total = s.counters["substeps_total"]
+        self.contact_iterations_total = s.counters["contact_iterations_total"]
+        du_prev = np.array(a["du_prev"])
         self._du_prev = du_prev if du_prev.size else None
 
     def reset_solver_state(self) -> None:

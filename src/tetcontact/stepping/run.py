@@ -44,9 +44,17 @@ from tetcontact.io.results import (
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.scenario import Scenario
+from tetcontact.stepping.base import (
+    STATE_FORMAT,
+    StateFormatError,
+    Stepper,
+    StepperContext,
+    StepperState,
+)
 from tetcontact.stepping.bounds import check_motion_bounds
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.output_fields import surface_fields
+from tetcontact.stepping.registry import make_stepper
 from tetcontact.stepping.setup import (
     build_driven,
     build_mesh,
@@ -57,7 +65,7 @@ from tetcontact.stepping.snapshots import SnapshotFigures, SnapshotState
 
 __all__ = ["RunOutcome", "run_scenario", "prepare_output_dir", "Interrupted"]
 
-_STATE_VERSION = 3
+_STATE_VERSION = STATE_FORMAT  # the metadata's "version" and the stepper state's format
 
 
 class Interrupted(TetcontactError):
@@ -246,23 +254,36 @@ def _first_difference(old: Any, new: Any, key: str = "") -> str:
     return "" if old == new else f"{key}: {old!r} -> {new!r}"
 
 
-def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def _load_resume(out: Path, scenario: Scenario) -> tuple[StepperState, dict[str, Any]]:
     """The saved state of an interrupted run in ``out``, checked against ``scenario``."""
     name = scenario.path.name
+
+    def unreadable(exc: BaseException) -> InputError:
+        return InputError(f"the saved state in {out / STATE_FILE} is unreadable "
+                          f"({type(exc).__name__}); start again with overwrite=True ({name})")
+
     if not (out / STATE_FILE).is_file():
         raise InputError(f"nothing to resume: no saved state in {out} (run without resume=True "
                          f"first) ({name})")
     try:
         arrays, meta = load_state(out)
+        version = meta.get("version")
+    except Exception as exc:  # noqa: BLE001 - any damage means "cannot resume"
+        raise unreadable(exc) from None
+    try:
+        if version != _STATE_VERSION:  # before reading anything else: the format differs
+            raise StateFormatError(version if isinstance(version, int) else None)
+        state = StepperState.from_arrays(arrays)
         meta["step"], meta["fingerprint"], meta["meshes"], meta["initial_sha256"]  # noqa: B018
         meta["history_sha256"], meta["series_len"], meta["series_sha256"]  # noqa: B018
-    except Exception as exc:  # noqa: BLE001 - any damage means "cannot resume"
-        raise InputError(f"the saved state in {out / STATE_FILE} is unreadable "
-                         f"({type(exc).__name__}); start again with overwrite=True "
+    except StateFormatError as exc:
+        then = (f"state format {exc.found}" if exc.found is not None else
+                "a state format without a number")
+        raise InputError(f"the saved state in {out} was written by {then}; this tetcontact "
+                         f"reads format {STATE_FORMAT}; start again with overwrite=True "
                          f"({name})") from None
-    if meta.get("version") != _STATE_VERSION:
-        raise InputError(f"the saved state in {out} was written by another version of "
-                         f"tetcontact; start again with overwrite=True ({name})")
+    except Exception as exc:  # noqa: BLE001
+        raise unreadable(exc) from None
     fp = _fingerprint(scenario)
     if meta.get("scenario_sha256") != _hash(fp):
         what = _first_difference(meta["fingerprint"], fp)
@@ -289,7 +310,7 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
                          f"the last step's state is saved; start again with overwrite=True "
                          f"({name})")
     meta["rewrite"] = missing  # files the initial step wrote: rewritten from the meshes
-    return arrays, meta
+    return state, meta
 
 
 def _rewrite_initial_files(writer: ResultWriter, meta: dict[str, Any], target_mesh: TetMesh,
@@ -325,35 +346,27 @@ def _write_initial_file(writer: ResultWriter, f: str, target_mesh: TetMesh,
 # --------------------------------------------------------------------------- stepping
 
 
-def _make_stepper(scenario: Scenario, source: SourceBody, target, driven, translation, timers):
-    run = scenario.run
-    material = Material(scenario.source.E, scenario.source.nu)
-    if run.formulation == "paper":
-        from tetcontact.stepping.paper import PaperStepper
-
-        return PaperStepper(source, material, target, driven, run.dt, translation,
-                            solver=run.solver, max_contact_iterations=run.max_contact_iterations,
-                            timers=timers)
-    from tetcontact.stepping.frictionless import FrictionlessStepper
-
-    return FrictionlessStepper(source, material, target, driven, run.dt, solver=run.solver,
-                               max_active_set_iterations=run.max_active_set_iterations,
-                               timers=timers)
+def _make_stepper(scenario: Scenario, source: SourceBody, target, driven, translation,
+                  timers) -> Stepper:
+    """The scenario's formulation, found in the registry (``stepping/registry.py``)."""
+    context = StepperContext(source=source, material=Material(scenario.source.E,
+                                                              scenario.source.nu),
+                             target=target, driven=driven, dt=scenario.run.dt,
+                             translation=translation, solver=scenario.run.solver,
+                             timers=timers)
+    return make_stepper(scenario.run.formulation, context, scenario.run)
 
 
-def _begin_step(stepper, k: int) -> None:
+def _begin_step(stepper: Stepper, k: int) -> None:
     """Make step ``k`` depend only on the saved state, so that a resumed run repeats the
     arithmetic of an uninterrupted one bit for bit.
 
     pyamg estimates spectral radii from ``np.random`` vectors, so the global generator is
     seeded per step. Solver state carried over from the previous step (an AMG hierarchy
-    built on an earlier matrix, a warm start) is dropped: the stepper's own
-    ``reset_solver_state()`` when it has one.
+    built on an earlier matrix, a warm start) is dropped (``reset_solver_state()``).
     """
     np.random.seed(k)  # noqa: NPY002 - pyamg draws from the legacy global generator
-    reset = getattr(stepper, "reset_solver_state", None)
-    if reset is not None:
-        reset()
+    stepper.reset_solver_state()
 
 
 def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> None:
@@ -518,7 +531,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
 
 
 def _run_locked(scenario: Scenario, out: Path, quiet: bool,
-                saved: tuple[dict[str, np.ndarray], dict[str, Any]] | None,
+                saved: tuple[StepperState, dict[str, Any]] | None,
                 guard: _SignalGuard) -> RunOutcome:
     from tetcontact.contact.target import RigidTarget
 
@@ -558,8 +571,12 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     driven_seen: dict[str, Any] | None = None  # deepest driven node inside the target
     initial_sha256: dict[str, str] = {}
     if saved is not None:
-        arrays, meta = saved
-        stepper.load_state(arrays)
+        state, meta = saved
+        try:
+            stepper.load_state(state)
+        except ValueError as exc:  # another formulation's state, or a name missing
+            raise InputError(f"the saved state in {out} does not fit this run ({exc}); start "
+                             f"again with overwrite=True ({name})") from None
         if stepper.step != meta["step"]:
             raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
                              f"vs {meta['step']}); start again with overwrite=True ({name})")
@@ -596,7 +613,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
             "last_good_time": committed * run.dt,
             "substeps": stepper.substeps_total,
             "driven_penetration": driven_seen,
-            "contact_iterations": getattr(stepper, "contact_iterations_total", 0),
+            "contact_iterations": stepper.contact_iterations_total,
             "final_force": list(last[3:6]) if last else [0.0, 0.0, 0.0],
             "final_contact_nodes": int(last[2]) if last else 0,
             "contact_steps": sum(1 for r in rows[:committed] if r[2] > 0),
@@ -622,7 +639,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         assert writer is not None
         # constant size: history.csv and results.pvd are the records, checked on resume
         # against the digests saved here
-        writer.save_state(stepper.state(), {
+        writer.save_state(stepper.state().to_arrays(), {
             "version": _STATE_VERSION, "scenario_sha256": fp_hash, "fingerprint": fp,
             "meshes": meshes_fp, "initial_sha256": initial_sha256, "step": k,
             **writer.digests(), "timings": timers.as_dict(),

@@ -34,6 +34,7 @@ from tetcontact.contact.target import RigidTarget
 from tetcontact.fem.material import Material
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.generate import Refinement, generate_box, generate_cached
+from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.frictionless import _T6_P, _T6_W, FrictionlessStepper, _tri6_shape
 from tetcontact.stepping.setup import Driven
@@ -343,7 +344,7 @@ def run_hertz(case: HertzCase, ds=(0.25e-3, 0.5e-3, 1e-3, 2e-3), compliance: boo
     o = np.argsort(dofs)
     vel = np.r_[np.full(flat.size, -1.0), np.zeros(3)][o]  # u = -t on the flat face
     body = SourceBody(src)
-    st = FrictionlessStepper(body, mat, target, Driven(dofs[o], vel), 1.0)
+    st = FrictionlessStepper(StepperContext(body, mat, target, Driven(dofs[o], vel), 1.0))
     n = len(ds)
     out = HertzResult(case, np.array(ds), np.zeros(n), np.zeros(n), np.zeros(n),
                       a_fit=np.zeros(n), p0_fit=np.zeros(n))
@@ -389,7 +390,8 @@ def patch_test(order: int, size: float = 0.007) -> dict[str, float]:
     vel = np.r_[np.full(top.size, -delta), 0.0, 0.0, 0.0]
     o = np.argsort(dofs)
     mat = Material(E, nu)
-    st = FrictionlessStepper(SourceBody(src), mat, tgt, Driven(dofs[o], vel[o]), 1.0)
+    st = FrictionlessStepper(StepperContext(SourceBody(src), mat, tgt, Driven(dofs[o], vel[o]),
+                                           1.0))
     res = st.advance()
     s = element_stresses(element_strains(X, src.cells, st.u), mat)
     ref = E * delta / H

@@ -1,0 +1,177 @@
+"""What every formulation's stepper is: the :class:`Stepper` protocol, its construction
+record :class:`StepperContext` and its saved state :class:`StepperState`.
+
+A stepper advances one body set through the steps of a run; the run loop
+(``stepping/run.py``) knows it only through this protocol, and finds it by name in
+``stepping/registry.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from tetcontact.contact.target import RigidTarget
+    from tetcontact.fem.material import Material
+    from tetcontact.stepping.common import SourceBody, StepResult, Timers
+    from tetcontact.stepping.setup import Driven
+
+__all__ = ["STATE_FORMAT", "StateFormatError", "Stepper", "StepperContext", "StepperState"]
+
+#: Format of the saved state (``OUT/.state/state.npz``): the run metadata's ``version``
+#: and :class:`StepperState`'s ``format``. 4: the stepper state by field name (3 and
+#: before: counters packed into an array by position).
+STATE_FORMAT = 4
+
+_ARRAY, _COUNTER = "array.", "counter."
+
+
+class StateFormatError(ValueError):
+    """A saved state written in another format than :data:`STATE_FORMAT`.
+
+    Attributes:
+        found: The format the file says it has (``None`` when it records none).
+    """
+
+    def __init__(self, found: int | None) -> None:
+        super().__init__(f"state format {found}, expected {STATE_FORMAT}")
+        self.found = found
+
+
+@dataclass(frozen=True)
+class StepperContext:
+    """What every stepper is built from (one record, the same for every formulation).
+
+    Attributes:
+        source: The deformable body.
+        material: Its linear-elastic material.
+        target: The rigid, fixed target.
+        driven: Prescribed DOFs and their velocities [m/s].
+        dt: Step [s].
+        translation: Common velocity ``(3,)`` [m/s] when every prescribed motion is the
+            same rigid translation, else ``None`` (formulations may ignore it).
+        solver: Linear-solver backend name (``"auto"``, ``"amg"``, ...).
+        timers: Phase timers to add to (``None``: the stepper keeps its own).
+    """
+
+    source: SourceBody
+    material: Material
+    target: RigidTarget
+    driven: Driven
+    dt: float
+    translation: np.ndarray | None = None
+    solver: str = "auto"
+    timers: Timers | None = None
+
+
+@dataclass
+class StepperState:
+    """A stepper's state at a step boundary, saved by field name (resume).
+
+    Serialised as named entries of the state ``.npz`` (:meth:`to_arrays`): ``format``,
+    ``formulation``, ``step``, ``time``, ``counter.NAME`` (one int64 scalar each) and
+    ``array.NAME``. Adding a counter or an array adds an entry; no entry changes its
+    meaning, and a file of another format is refused (:class:`StateFormatError`).
+
+    Attributes:
+        formulation: Registry name of the formulation that wrote it.
+        step: Completed steps.
+        time: Time of the last completed step [s].
+        counters: Run totals by name (sub-steps, contact iterations, ...).
+        arrays: The formulation's arrays by name (coordinates, contact set, ...).
+        format: :data:`STATE_FORMAT` when written by this version.
+    """
+
+    formulation: str
+    step: int
+    time: float
+    counters: dict[str, int] = field(default_factory=dict)
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    format: int = STATE_FORMAT
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The named entries of the ``.npz`` (no pickled objects)."""
+        out = {"format": np.int64(self.format), "formulation": np.str_(self.formulation),
+               "step": np.int64(self.step), "time": np.float64(self.time)}
+        out.update({_COUNTER + k: np.int64(v) for k, v in self.counters.items()})
+        out.update({_ARRAY + k: np.asarray(v) for k, v in self.arrays.items()})
+        return out
+
+    @classmethod
+    def from_arrays(cls, entries: dict[str, np.ndarray]) -> StepperState:
+        """Read the entries :meth:`to_arrays` wrote.
+
+        Raises:
+            StateFormatError: the entries are of another format (older files have none).
+            KeyError, ValueError: an entry is missing or not a scalar.
+        """
+        fmt = int(entries["format"]) if "format" in entries else None
+        if fmt != STATE_FORMAT:
+            raise StateFormatError(fmt)
+        return cls(
+            formulation=str(entries["formulation"][()]),
+            step=int(entries["step"][()]),
+            time=float(entries["time"][()]),
+            counters={k.removeprefix(_COUNTER): int(v[()]) for k, v in entries.items()
+                      if k.startswith(_COUNTER)},
+            arrays={k.removeprefix(_ARRAY): np.asarray(v) for k, v in entries.items()
+                    if k.startswith(_ARRAY)},
+            format=fmt)
+
+    def require(self, formulation: str, counters: tuple[str, ...],
+                arrays: tuple[str, ...]) -> None:
+        """Check that this state is ``formulation``'s and holds the names it reads.
+
+        Raises:
+            ValueError: another formulation's state, or a name is missing (the message
+                says which).
+        """
+        if self.formulation != formulation:
+            raise ValueError(f"a state of formulation {self.formulation!r}, not "
+                             f"{formulation!r}")
+        missing = [f"counter {k}" for k in counters if k not in self.counters]
+        missing += [f"array {k}" for k in arrays if k not in self.arrays]
+        if missing:
+            raise ValueError(f"the state has no {', '.join(missing)}")
+
+
+@runtime_checkable
+class Stepper(Protocol):
+    """A formulation's step loop, as the run sees it.
+
+    Construction: ``Factory(context: StepperContext, options)`` with the formulation's own
+    options dataclass (``stepping/registry.py``).
+
+    Attributes:
+        step: Completed steps.
+        substeps_total: Sub-steps over the run (a step not split counts one).
+        contact_iterations_total: Contact (or active-set) iterations over the run.
+    """
+
+    step: int
+    substeps_total: int
+    contact_iterations_total: int
+
+    def advance(self) -> StepResult:
+        """Run the next step and report it."""
+        ...
+
+    def state(self) -> StepperState:
+        """The state after the last completed step (what a resume needs, nothing else)."""
+        ...
+
+    def load_state(self, state: StepperState) -> None:
+        """Continue from ``state`` (written by :meth:`state` of the same formulation).
+
+        Raises:
+            ValueError: another formulation's state, or one missing a name it reads.
+        """
+        ...
+
+    def reset_solver_state(self) -> None:
+        """Drop solver state carried between steps (AMG hierarchy, warm start), so that a
+        step depends only on the saved state (bitwise resume)."""
+        ...

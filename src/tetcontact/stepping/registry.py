@@ -1,0 +1,80 @@
+"""The formulations by name: each a stepper class and its options dataclass.
+
+Nothing registers itself at import: ``_FORMULATIONS`` below is the whole list, and a new
+formulation is one line of it (docs/architecture.md, "Adding a formulation"). Entries
+name their module, so that the scenario can list the names without importing the
+steppers (and their FEM, contact and solver imports).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from dataclasses import dataclass
+from typing import Any
+
+from tetcontact.errors import InputError
+from tetcontact.stepping.base import Stepper, StepperContext
+
+__all__ = ["Formulation", "formulation_names", "get_formulation", "make_stepper"]
+
+
+@dataclass(frozen=True)
+class Formulation:
+    """One registered formulation.
+
+    Attributes:
+        name: The ``run.formulation`` value.
+        module: Module holding the stepper and its options.
+        stepper: Name of the stepper class, called as ``Stepper(context, options)``.
+        options: Name of its options dataclass; its fields are filled from the
+            ``run`` keys of the same names (``RunSpec`` attributes).
+    """
+
+    name: str
+    module: str
+    stepper: str
+    options: str
+
+    def stepper_class(self) -> type:
+        return getattr(importlib.import_module(self.module), self.stepper)
+
+    def options_class(self) -> type:
+        return getattr(importlib.import_module(self.module), self.options)
+
+    def options_from(self, run: Any) -> Any:
+        """The options dataclass filled from ``run`` (a ``scenario.RunSpec``)."""
+        cls = self.options_class()
+        return cls(**{f.name: getattr(run, f.name) for f in dataclasses.fields(cls)})
+
+
+_FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
+    Formulation("paper", "tetcontact.stepping.paper", "PaperStepper", "PaperOptions"),
+    Formulation("frictionless", "tetcontact.stepping.frictionless", "FrictionlessStepper",
+                "FrictionlessOptions"),
+)}
+
+
+def formulation_names() -> tuple[str, ...]:
+    """Registered formulation names, in registration order."""
+    return tuple(_FORMULATIONS)
+
+
+def get_formulation(name: str) -> Formulation:
+    """The registered formulation ``name``.
+
+    Raises:
+        InputError: no formulation has that name (the message lists the registered ones).
+    """
+    try:
+        return _FORMULATIONS[name]
+    except KeyError:
+        raise InputError(f"unknown formulation {name!r}; registered formulations: "
+                         f"{', '.join(_FORMULATIONS)}") from None
+
+
+def make_stepper(name: str, context: StepperContext, run: Any) -> Stepper:
+    """Build formulation ``name``'s stepper from ``context`` and the options in ``run``
+    (a ``scenario.RunSpec``)."""
+    f = get_formulation(name)
+    return f.stepper_class()(context, f.options_from(run))
