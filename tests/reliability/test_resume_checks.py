@@ -164,3 +164,35 @@ def test_saved_state_does_not_grow_with_the_steps(tmp_path, capsys):
         size[steps] = (out / ".state" / "state.npz").stat().st_size
     # the same but for the digits of the timings (a few bytes); 57 rows would be ~10 kB
     assert abs(size[60] - size[3]) < 100, size
+
+
+# --------------------------------------------------------------------------- state format
+
+
+def _as_format_3(out: Path) -> None:
+    """Rewrite OUT's saved state as tetcontact wrote it in state format 3: the stepper's
+    counters packed into one array by position, the metadata's version 3."""
+    import json
+
+    path = out / ".state" / "state.npz"
+    with np.load(path, allow_pickle=False) as z:
+        e = {k: z[k] for k in z.files}
+    meta = json.loads(str(e["__meta__"][()]))
+    meta["version"] = 3
+    old = {k.removeprefix("array."): v for k, v in e.items() if k.startswith("array.")}
+    old["counters"] = np.array([int(e["step"]), int(e["counter.substeps_total"]),
+                                int(e["counter.contact_iterations_total"])])
+    old["time"] = np.array([float(e["time"])])
+    np.savez(path, **old, __meta__=np.array(json.dumps(meta)))
+
+
+def test_resume_refuses_a_state_of_another_format(tmp_path, capsys, monkeypatch):
+    case, _, out = _interrupted(tmp_path, capsys, monkeypatch, 3)
+    _as_format_3(out)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    code, err = _resume(case, out, capsys)
+    assert code == 2
+    assert err.endswith(f"the saved state in {out} was written by state format 3; this "
+                        "tetcontact reads format 4; start again with --overwrite (case.toml)"
+                        ), err
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before

@@ -1,0 +1,154 @@
+"""The formulation registry, the Stepper protocol and the saved StepperState."""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+
+import numpy as np
+import pytest
+
+from tetcontact.contact.target import RigidTarget
+from tetcontact.errors import InputError
+from tetcontact.fem.material import Material
+from tetcontact.mesh.generate import generate_box
+from tetcontact.scenario import FORMULATIONS, SHAPES, SOLVERS, RunSpec, parse_scenario
+from tetcontact.stepping.base import (
+    STATE_FORMAT,
+    StateFormatError,
+    Stepper,
+    StepperContext,
+    StepperState,
+)
+from tetcontact.stepping.common import SourceBody
+from tetcontact.stepping.registry import formulation_names, get_formulation, make_stepper
+from tetcontact.stepping.setup import Driven
+
+DELTA = 1.0e-4  # top face motion per step [m]
+
+
+def _context() -> StepperContext:
+    """A 3 x 3 x 2 cm block whose top face moves down by DELTA per step onto a rigid box
+    just below it (contact from step 1); every top DOF is driven (no rigid motion)."""
+    src = generate_box((0.0, 0.0, 1e-5), (0.03, 0.03, 0.02), size=0.01)
+    tgt = RigidTarget(generate_box((-0.01, -0.01, -0.01), (0.04, 0.04, 0.0), size=0.01))
+    top = src.node_groups["zmax"]
+    dofs = (3 * top[:, None] + np.arange(3)).ravel()
+    vel = np.tile([0.0, 0.0, -DELTA], top.size)
+    o = np.argsort(dofs)
+    return StepperContext(SourceBody(src), Material(5e7, 0.3), tgt,
+                          Driven(dofs=dofs[o], velocity=vel[o]), 1.0,
+                          translation=np.array([0.0, 0.0, -DELTA]), solver="superlu")
+
+
+def _run_spec(name: str) -> RunSpec:
+    return RunSpec(formulation=name, dt=1.0, steps=3)
+
+
+def _through_npz(state: StepperState) -> StepperState:
+    """``state`` written to and read back from an .npz as the run does (no pickle)."""
+    buf = io.BytesIO()
+    np.savez(buf, **state.to_arrays())
+    buf.seek(0)
+    with np.load(buf, allow_pickle=False) as z:
+        return StepperState.from_arrays({k: z[k] for k in z.files})
+
+
+def test_the_scenario_takes_its_choices_from_the_registries():
+    from tetcontact.mesh.generate import SHAPES as generators
+    from tetcontact.solve.base import registered_backends
+
+    assert FORMULATIONS == formulation_names() == ("paper", "frictionless")
+    assert SHAPES == tuple(generators)
+    assert SOLVERS == ("auto", *registered_backends())
+
+
+@pytest.mark.parametrize("name", formulation_names())
+def test_every_formulation_is_a_stepper_with_every_member(name):
+    st = make_stepper(name, _context(), _run_spec(name))
+    assert isinstance(st, Stepper)
+    for method in ("advance", "state", "load_state", "reset_solver_state"):
+        assert callable(getattr(type(st), method, None)), method
+    res = st.advance()
+    assert res.step == st.step == 1 and res.contact_nodes > 0
+    assert st.substeps_total >= 1 and st.contact_iterations_total >= 1
+    assert st.state().formulation == name
+
+
+@pytest.mark.parametrize("name", formulation_names())
+def test_options_come_from_the_run_keys_of_their_names(name):
+    f = get_formulation(name)
+    run = dataclasses.replace(_run_spec(name), max_contact_iterations=7,
+                              max_active_set_iterations=9)
+    opts = f.options_from(run)
+    fields = [x.name for x in dataclasses.fields(opts)]
+    assert fields and all(getattr(opts, k) == getattr(run, k) for k in fields)
+    assert make_stepper(name, _context(), run).max_iter == getattr(opts, fields[0])
+
+
+def test_an_unknown_formulation_lists_the_registered_ones():
+    with pytest.raises(InputError) as exc:
+        get_formulation("coulomb")
+    assert "registered formulations: paper, frictionless" in str(exc.value)
+    data = {"run": {"formulation": "coulomb", "dt": 1.0, "steps": 1},
+            "target": {"mesh": {"file": "t.msh"}}, "source": {"mesh": {"file": "s.msh"}}}
+    with pytest.raises(InputError) as exc:
+        parse_scenario(data, "case.toml")
+    msg = str(exc.value)
+    assert "'coulomb'" in msg and "paper, frictionless" in msg and "run.formulation" in msg
+
+
+@pytest.mark.parametrize("name", formulation_names())
+def test_a_state_round_trips_by_name_and_resumes_bitwise(name):
+    a = make_stepper(name, _context(), _run_spec(name))
+    a.advance()
+    saved = a.state()
+    entries = saved.to_arrays()
+    # named entries, one scalar per counter: nothing packed by position
+    assert {"format", "formulation", "step", "time"} <= set(entries)
+    assert all(np.ndim(entries[f"counter.{k}"]) == 0 for k in saved.counters)
+    assert "counters" not in entries and "array.counters" not in entries
+    back = _through_npz(saved)
+    assert (back.formulation, back.step, back.format) == (name, 1, STATE_FORMAT)
+    assert back.time.hex() == saved.time.hex() and back.counters == saved.counters
+    assert back.arrays.keys() == saved.arrays.keys()
+    for k, v in saved.arrays.items():
+        assert back.arrays[k].dtype == v.dtype and back.arrays[k].tobytes() == v.tobytes(), k
+    ra = a.advance()
+    b = make_stepper(name, _context(), _run_spec(name))
+    b.load_state(back)
+    rb = b.advance()
+    for f in ("points", "contact_force", "von_mises"):
+        assert getattr(ra, f).tobytes() == getattr(rb, f).tobytes(), f
+    assert (a.step, a.substeps_total, a.contact_iterations_total) == (
+        b.step, b.substeps_total, b.contact_iterations_total)
+
+
+def test_a_counter_added_later_keeps_the_others_meaning():
+    s = StepperState("paper", 3, 3.0, {"substeps_total": 4, "contact_iterations_total": 9},
+                     {"x": np.arange(6.0).reshape(2, 3)})
+    grown = dataclasses.replace(s, counters={"new_total": 1, **s.counters})
+    back = _through_npz(grown)
+    assert back.counters == {"new_total": 1, "substeps_total": 4, "contact_iterations_total": 9}
+
+
+@pytest.mark.parametrize("entries, found", [
+    # format 3 (tetcontact before the named state): counters packed by position
+    ({"x": np.zeros((2, 3)), "counters": np.array([3, 4, 9]), "time": np.array([3.0])}, None),
+    ({"format": np.int64(STATE_FORMAT + 1), "formulation": np.str_("paper"),
+      "step": np.int64(1), "time": np.float64(1.0)}, STATE_FORMAT + 1),
+])
+def test_a_state_of_another_format_is_refused(entries, found):
+    with pytest.raises(StateFormatError) as exc:
+        StepperState.from_arrays(entries)
+    assert exc.value.found == found
+
+
+def test_a_state_of_another_formulation_is_refused():
+    st = make_stepper("frictionless", _context(), _run_spec("frictionless"))
+    paper_state = make_stepper("paper", _context(), _run_spec("paper")).state()
+    with pytest.raises(ValueError, match="formulation 'paper', not 'frictionless'"):
+        st.load_state(paper_state)
+    incomplete = dataclasses.replace(st.state(), arrays={})
+    with pytest.raises(ValueError, match="no array u"):
+        st.load_state(incomplete)
