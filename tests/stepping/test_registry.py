@@ -72,6 +72,7 @@ def test_every_formulation_is_a_stepper_with_every_member(name):
     res = st.advance()
     assert res.step == st.step == 1 and res.contact_nodes > 0
     assert st.substeps_total >= 1 and st.contact_iterations_total >= 1
+    assert 0.0 < st.pen_tol < 1e-6 * 0.02
     assert st.state().formulation == name
 
 

@@ -149,11 +149,14 @@ class Stepper(Protocol):
         step: Completed steps.
         substeps_total: Sub-steps over the run (a step not split counts one).
         contact_iterations_total: Contact (or active-set) iterations over the run.
+        pen_tol: Penetration tolerance [m] (1e-6 of the element size): a node deeper
+            inside the target than this counts as penetrating.
     """
 
     step: int
     substeps_total: int
     contact_iterations_total: int
+    pen_tol: float
 
     def advance(self) -> StepResult:
         """Run the next step and report it."""
