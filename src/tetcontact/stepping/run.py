@@ -349,11 +349,10 @@ def _write_initial_file(writer: ResultWriter, f: str, target_mesh: TetMesh,
 def _make_stepper(scenario: Scenario, source: SourceBody, target, driven, translation,
                   timers) -> Stepper:
     """The scenario's formulation, found in the registry (``stepping/registry.py``)."""
-    context = StepperContext(source=source, material=Material(scenario.source.E,
-                                                              scenario.source.nu),
-                             target=target, driven=driven, dt=scenario.run.dt,
-                             translation=translation, solver=scenario.run.solver,
-                             timers=timers)
+    material = Material(scenario.source.E, scenario.source.nu)
+    context = StepperContext(source=source, material=material, target=target, driven=driven,
+                             dt=scenario.run.dt, translation=translation,
+                             solver=scenario.run.solver, timers=timers)
     return make_stepper(scenario.run.formulation, context, scenario.run)
 
 
