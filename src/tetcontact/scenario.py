@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tetcontact.elements import ELEMENTS as _ELEMENT_TYPES
 from tetcontact.errors import InputError
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
 from tetcontact.solve.base import registered_backends
@@ -42,7 +43,7 @@ __all__ = [
 # the choices come from the registries that define them (a new formulation, solver
 # backend or generator is a line there, not here)
 FORMULATIONS = formulation_names()
-ELEMENTS = ("tet4", "tet10")
+ELEMENTS = tuple(n for n, e in _ELEMENT_TYPES.items() if e.dim == 3)  # tet4, tet10
 SHAPES = tuple(_GENERATORS)
 SOLVERS = ("auto", *registered_backends())
 _COMPONENTS = {"x": 0, "y": 1, "z": 2}

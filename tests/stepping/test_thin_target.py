@@ -121,7 +121,8 @@ def test_passing_through_and_out_again_stops_the_run(monkeypatch, stepper):
     driven = Driven(dofs=dofs, velocity=np.where(dofs % 3 == 2, -0.005, 0.0))
     target = _plate(0.002)
     if stepper == "paper":
-        st = PaperStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0, solver="superlu"))
+        st = PaperStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0,
+                                         solver="superlu"))
     else:
         st = FrictionlessStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0,
                                                 solver="superlu"))

@@ -61,7 +61,8 @@ from tetcontact.stepping.common import (
 )
 from tetcontact.stepping.setup import Driven
 
-__all__ = ["FrictionlessOptions", "FrictionlessStepper", "tributary_areas", "nodal_pressure", "tangent_basis"]
+__all__ = ["FrictionlessOptions", "FrictionlessStepper", "tributary_areas", "nodal_pressure",
+           "tangent_basis"]
 
 # A node that changed state this many times within one step is frozen active (ping-pong).
 # At 4 the guard fired in active-set iterations that converge on their own (the Hertz

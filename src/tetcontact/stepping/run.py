@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from tetcontact.elements import ELEMENTS
 from tetcontact.errors import InputError, RunFailure, TetcontactError
 from tetcontact.fem.material import Material
 from tetcontact.io.lock import OutputLock
@@ -550,7 +551,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     t_start = time.perf_counter()
     timers = Timers()
     name = scenario.path.name
-    order = 2 if scenario.source.element == "tet10" else 1
+    order = ELEMENTS[scenario.source.element].order
     try:
         with timers.phase("mesh"):
             target_mesh = build_mesh(scenario.target.mesh, 1, "target.mesh", name)
