@@ -23,7 +23,9 @@ from tetcontact.solve.base import registered_backends
 from tetcontact.stepping.registry import formulation_names
 
 __all__ = [
+    "BodySpec",
     "BoundarySpec",
+    "ContactSpec",
     "MeshSpec",
     "OutputSpec",
     "RunSpec",
@@ -38,6 +40,7 @@ __all__ = [
     "ELEMENTS",
     "SHAPES",
     "E_RANGE",
+    "SUPPORTED_BODIES",
 ]
 
 # the choices come from the registries that define them (a new formulation, solver
@@ -143,6 +146,47 @@ class SourceSpec:
 
 
 @dataclass(frozen=True)
+class BodySpec:
+    """One body of the scenario, named (``[[bodies]]``; the old form's ``[source]`` is the
+    deformable body "source", its ``[target]`` the rigid body "target").
+
+    Attributes:
+        name: Names the body's output files (``NAME_NNNN.vtu``, ``NAME.vtu``).
+        kind: ``"deformable"`` or ``"rigid"`` (a surface with a prescribed motion).
+        key: Where the body is in the file, for messages (``"bodies[1]"``, ``"source"``).
+        mesh: Its mesh table.
+        E: Young's modulus [Pa] (deformable only, else None).
+        nu: Poisson's ratio (deformable only, else None).
+        element: ``"tet4"`` or ``"tet10"`` (a rigid body uses its corners: ``"tet4"``).
+        boundary: Prescribed motion of node sets (deformable only).
+        velocity: A rigid body's velocity ``(3,)`` [m/s]; zero: fixed.
+    """
+
+    name: str
+    kind: str
+    key: str
+    mesh: MeshSpec
+    E: float | None = None
+    nu: float | None = None
+    element: str = "tet4"
+    boundary: tuple[BoundarySpec, ...] = ()
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """A contact pair ``(deformable body name, rigid body name)`` and its formulation
+    options (``[[contact]]``; the old form has the one pair ("source", "target") with the
+    ``[run]`` options)."""
+
+    pair: tuple[str, str]
+    formulation: str
+    max_contact_iterations: int
+    max_active_set_iterations: int
+    key: str = "run"
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario. ``path`` is the file it came from (for messages and paths)."""
 
@@ -153,10 +197,18 @@ class Scenario:
     text: str = ""  # the file's text, for the resume check
     output: OutputSpec = field(default_factory=OutputSpec)
     data: dict | None = None  # the decoded document (a copy), for the resume check
+    #: every body, named (the [source]/[target] form: "target" then "source"); the
+    #: ``source`` and ``target`` fields above are the deformable and the rigid one
+    bodies: tuple[BodySpec, ...] = ()
+    contacts: tuple[ContactSpec, ...] = ()
 
     @property
     def base_dir(self) -> Path:
         return self.path.parent
+
+    def body(self, kind: str) -> BodySpec:
+        """The one body of ``kind`` ("deformable" or "rigid"; the run supports one each)."""
+        return next(b for b in self.bodies if b.kind == kind)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -168,8 +220,17 @@ class _Ctx:
     def __init__(self, path: Path):
         self.name = path.name
 
+        # the [[bodies]] form is parsed as [source]/[target] tables: their keys are
+        # reported as the body's ("source.material.E" -> "bodies[1].material.E")
+        self.alias: dict[str, str] = {}
+
+    def key(self, key: str) -> str:
+        """``key`` as the user wrote it (the body's key in the [[bodies]] form)."""
+        head, dot, rest = key.partition(".")
+        return self.alias.get(head, head) + dot + rest
+
     def fail(self, what: str, key: str) -> InputError:
-        return InputError(f"{_printable(what)} ({self.name}, {_printable(key)})")
+        return InputError(f"{_printable(what)} ({self.name}, {_printable(self.key(key))})")
 
 
 def _printable(text: str) -> str:
@@ -459,6 +520,9 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
         raise InputError(f"a scenario must be a dict of tables, got {type(data).__name__} "
                          f"({path.name})")
     ctx = _Ctx(path)
+    document = data
+    if "bodies" in data or "contact" in data:
+        data = _bodies_as_source_target(ctx, data)
     _check_keys(ctx, data, ("run", "target", "source", "output"), ("run", "target", "source"),
                 "")
     run = _parse_run(ctx, data["run"])
@@ -493,8 +557,173 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
         raise ctx.fail(_NO_MOTION, "source.boundary")
     boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
     source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary)
-    return Scenario(path=path, run=run, target=target, source=source, text=text,
-                    output=output, data=copy.deepcopy(data))
+    return _with_bodies(ctx, Scenario(path=path, run=run, target=target, source=source,
+                                      text=text, output=output,
+                                      data=copy.deepcopy(document)))
+
+
+# --------------------------------------------------------------------------- [[bodies]]
+
+_NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-")
+_KINDS = ("deformable", "rigid")
+_BODY_KEYS = {"deformable": ("name", "kind", "mesh", "material", "element", "boundary"),
+              "rigid": ("name", "kind", "mesh", "motion")}
+_CONTACT_OPTIONS = ("formulation", "max_contact_iterations", "max_active_set_iterations")
+#: what the run computes today, said in every refusal of another set of bodies
+SUPPORTED_BODIES = ("this tetcontact runs exactly one deformable body against one fixed rigid "
+                    "body, with one [[contact]] pair between them")
+
+
+def _body_name(ctx: _Ctx, value: Any, key: str) -> str:
+    """A body name: it names output files, so letters, digits, '_' and '-' only."""
+    name = _string(ctx, value, key)
+    stem, _, tail = name.rpartition("_")
+    if (not name or len(name) > 64 or not set(name) <= _NAME_CHARS or not name[0].isalpha()
+            or (stem and tail.isdigit())):
+        raise ctx.fail(f"invalid body name {_short(name)}: it names the output files, so give "
+                       "1 to 64 letters, digits, '_' or '-', starting with a letter and not "
+                       "ending in '_' and digits (the step numbers)", key)
+    return name
+
+
+def _rigid_velocity(ctx: _Ctx, raw: Any, key: str) -> tuple[float, float, float]:
+    m = _table(ctx, raw, key)
+    _check_keys(ctx, m, ("velocity",), ("velocity",), f"{key}.")
+    v = _table(ctx, m["velocity"], f"{key}.velocity")
+    _check_keys(ctx, v, ("x", "y", "z"), (), f"{key}.velocity.")
+    out = [0.0, 0.0, 0.0]
+    for c, val in v.items():
+        out[_COMPONENTS[c]] = _number(ctx, val, f"{key}.velocity.{c}")
+    return tuple(out)  # type: ignore[return-value]
+
+
+def _bodies_as_source_target(ctx: _Ctx, data: dict) -> dict:
+    """Check a ``[[bodies]]`` / ``[[contact]]`` document and translate it into the
+    ``[source]`` / ``[target]`` form that the run computes (one deformable body against one
+    fixed rigid body), so both forms are parsed and run by the same code. ``ctx.alias``
+    then maps ``source``/``target`` to the bodies' keys for every later message.
+
+    Raises:
+        InputError: a bad key or value, or a set of bodies the run does not support yet.
+    """
+    for old in ("source", "target"):
+        if old in data:
+            raise ctx.fail(f"[{old}] and [[bodies]] are two forms of the same thing; give "
+                           "the bodies either as [source]/[target] or as [[bodies]]", old)
+    _check_keys(ctx, data, ("run", "bodies", "contact", "output"), ("run", "bodies", "contact"),
+                "")
+    raw = data["bodies"]
+    if not isinstance(raw, list) or not raw or not all(isinstance(b, dict) for b in raw):
+        raise ctx.fail(f"expected an array of tables ([[bodies]]), got {_type_name(raw)}",
+                       "bodies")
+    names: dict[str, int] = {}
+    for i, b in enumerate(raw):
+        p = f"bodies[{i}]"
+        if "kind" not in b:
+            raise ctx.fail("missing required key 'kind' (\"deformable\" or \"rigid\")",
+                           f"{p}.kind")
+        kind = _string(ctx, b["kind"], f"{p}.kind", _KINDS)
+        if kind == "rigid":
+            for k in ("material", "element", "boundary"):
+                if k in b:
+                    raise ctx.fail(f"a rigid body takes no '{k}' (only a deformable body has "
+                                   "a material, an element and a boundary; a rigid body has "
+                                   "a motion)", f"{p}.{k}")
+        _check_keys(ctx, b, _BODY_KEYS[kind], ("name", "kind", "mesh"), f"{p}.")
+        name = _body_name(ctx, b["name"], f"{p}.name")
+        if name in names:
+            raise ctx.fail(f"body name '{name}' is given twice (bodies[{names[name]}] and "
+                           f"{p}); each body needs its own name", f"{p}.name")
+        names[name] = i
+        if kind == "deformable" and "boundary" not in b:
+            raise ctx.fail(f"body '{name}' has no prescribed motion: add a [[bodies.boundary]] "
+                           "entry (without one, rigid-body motion is possible and the system "
+                           "is singular)", f"{p}.boundary")
+    kinds = [b["kind"] for b in raw]
+    counts = f"{kinds.count('deformable')} deformable and {kinds.count('rigid')} rigid"
+    if sorted(kinds) != ["deformable", "rigid"]:
+        raise ctx.fail(f"{len(raw)} bodies ({counts}): {SUPPORTED_BODIES}", "bodies")
+    i_src, i_tgt = kinds.index("deformable"), kinds.index("rigid")
+    if "motion" in raw[i_tgt]:
+        v = _rigid_velocity(ctx, raw[i_tgt]["motion"], f"bodies[{i_tgt}].motion")
+        if any(v):
+            raise ctx.fail(f"a moving rigid body (velocity {list(v)} m/s): {SUPPORTED_BODIES}",
+                           f"bodies[{i_tgt}].motion.velocity")
+
+    craw = data["contact"]
+    if isinstance(craw, dict):
+        craw = [craw]
+    if not isinstance(craw, list) or not all(isinstance(c, dict) for c in craw):
+        raise ctx.fail(f"expected an array of tables ([[contact]]), got {_type_name(craw)}",
+                       "contact")
+    if len(craw) != 1:
+        raise ctx.fail(f"{len(craw)} contact pairs: {SUPPORTED_BODIES}", "contact")
+    c = craw[0]
+    _check_keys(ctx, c, ("pair", *_CONTACT_OPTIONS), ("pair",), "contact[0].")
+    pair = c["pair"]
+    if (not isinstance(pair, list) or len(pair) != 2
+            or not all(isinstance(n, str) for n in pair)):
+        raise ctx.fail(f"expected an array of two body names, got {_short(pair)}",
+                       "contact[0].pair")
+    for n in pair:
+        if n not in names:
+            raise ctx.fail(f"unknown body {_short(n)}; the bodies are {', '.join(names)}",
+                           "contact[0].pair")
+    if pair[0] == pair[1]:
+        raise ctx.fail(f"a body cannot be in contact with itself ('{pair[0]}')",
+                       "contact[0].pair")
+    run = _table(ctx, data["run"], "run")
+    run = dict(run)
+    for k in _CONTACT_OPTIONS:
+        if k not in c:
+            continue
+        if k in run:
+            raise ctx.fail(f"'{k}' is given in [run] and in [[contact]]; give it once",
+                           f"contact[0].{k}")
+        if k == "formulation":
+            run[k] = _string(ctx, c[k], f"contact[0].{k}", FORMULATIONS)
+        else:
+            run[k] = _integer(ctx, c[k], f"contact[0].{k}", 1)
+    ctx.alias = {"source": f"bodies[{i_src}]", "target": f"bodies[{i_tgt}]"}
+    src, tgt = raw[i_src], raw[i_tgt]
+    out = {"run": run,
+           "source": {k: v for k, v in src.items() if k not in ("name", "kind")},
+           "target": {k: v for k, v in tgt.items() if k not in ("name", "kind", "motion")}}
+    if "output" in data:
+        out["output"] = data["output"]
+    return out
+
+
+def _with_bodies(ctx: _Ctx, scenario: Scenario) -> Scenario:
+    """``scenario`` with its named bodies and its contact pair (both forms)."""
+    doc = scenario.data or {}
+    if "bodies" in doc:
+        raw = doc["bodies"]
+        i_src = next(i for i, b in enumerate(raw) if b["kind"] == "deformable")
+        i_tgt = 1 - i_src
+        names = {i_src: raw[i_src]["name"], i_tgt: raw[i_tgt]["name"]}
+        craw = doc["contact"]
+        c = craw if isinstance(craw, dict) else craw[0]
+        key = "contact[0]"
+    else:
+        i_src, i_tgt, names, c, key = 1, 0, {1: "source", 0: "target"}, {}, "run"
+    src = scenario.source
+    boundary = tuple(dataclasses.replace(b, key=ctx.key(b.key)) for b in src.boundary)
+    source = dataclasses.replace(src, boundary=boundary)
+    bodies = {
+        i_src: BodySpec(name=names[i_src], kind="deformable", key=ctx.key("source"),
+                        mesh=src.mesh, E=src.E, nu=src.nu, element=src.element,
+                        boundary=boundary),
+        i_tgt: BodySpec(name=names[i_tgt], kind="rigid", key=ctx.key("target"),
+                        mesh=scenario.target.mesh),
+    }
+    run = scenario.run
+    contact = ContactSpec(pair=(names[i_src], names[i_tgt]), formulation=run.formulation,
+                          max_contact_iterations=run.max_contact_iterations,
+                          max_active_set_iterations=run.max_active_set_iterations,
+                          key=key if any(k in c for k in _CONTACT_OPTIONS) else "run")
+    return dataclasses.replace(scenario, source=source, bodies=(bodies[0], bodies[1]),
+                               contacts=(contact,))
 
 
 def with_solver(scenario: Scenario, solver: str) -> Scenario:

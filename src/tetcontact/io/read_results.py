@@ -114,6 +114,14 @@ def _read_history(path: Path) -> np.ndarray:
     return np.array(data, dtype=dtype)
 
 
+def _rigid_file(path: Path) -> str:
+    """The rigid body's VTU as results.pvd lists it (part 1; ``target.vtu`` by default)."""
+    for d in ET.parse(path).getroot().iter("DataSet"):
+        if d.get("part", "0") != "0" and d.get("file"):
+            return str(d.get("file"))
+    return "target.vtu"
+
+
 def _read_pvd(path: Path) -> list[tuple[float, str]]:
     try:
         root = ET.parse(path).getroot()
@@ -157,7 +165,7 @@ def read_results(out: str | Path) -> Results:
             summary = json.loads((out / "summary.json").read_text())
         except ValueError:
             raise InputError(f"summary.json is not valid JSON ({out / 'summary.json'})") from None
-    target = out / "target.vtu"
+    target = out / _rigid_file(pvd)
     return Results(
         out=out,
         history=_read_history(out / "history.csv"),

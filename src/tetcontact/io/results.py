@@ -6,6 +6,8 @@ Contract (later checks read these exact names)::
     OUT/source_NNNN.vtu    step N (0000: initial state)
     OUT/target.vtu         the rigid target
     OUT/results.pvd        the source series with times, and target.vtu at every time
+
+(in the [[bodies]] form, NAME_NNNN.vtu and NAME.vtu by the bodies' names)
     OUT/summary.json       counts, steps, sub-steps, timings, final force, status
     OUT/figures/           state_tTTT.png, section_tTTT.png, force.png
     OUT/.state/state.npz   last completed step's state and run metadata (resume)
@@ -41,20 +43,30 @@ from tetcontact.io.manifest import Manifest
 from tetcontact.io.pvd import write_pvd
 from tetcontact.io.vtu import write_vtu
 
-__all__ = ["ResultWriter", "snapshot_label", "source_vtu_name", "load_state", "STATE_FILE",
+__all__ = ["ResultWriter", "snapshot_label", "source_vtu_name", "rigid_vtu_name", "load_state",
+           "STATE_FILE",
            "RecordError", "load_records", "series_sha256", "file_sha256"]
 
 STATE_FILE = Path(".state") / "state.npz"
 _META_KEY = "__meta__"
 
 
-def source_vtu_name(step: int) -> str:
-    return f"source_{step:04d}.vtu"
+def source_vtu_name(step: int, body: str = "source") -> str:
+    """``BODY_NNNN.vtu``: a deformable body's VTU of step ``step`` (``source_NNNN.vtu`` in
+    the [source]/[target] form)."""
+    return f"{body}_{step:04d}.vtu"
 
 
-def _step_of(name: str) -> int:
-    """Step number of ``source_NNNN.vtu`` (-1 for other names)."""
-    n = name.removeprefix("source_").removesuffix(".vtu")
+def rigid_vtu_name(body: str = "target") -> str:
+    """``BODY.vtu``: a rigid body's VTU (``target.vtu`` in the [source]/[target] form)."""
+    return f"{body}.vtu"
+
+
+def _step_of(name: str, body: str = "source") -> int:
+    """Step number of ``BODY_NNNN.vtu`` (-1 for other names)."""
+    if not name.startswith(f"{body}_"):
+        return -1
+    n = name.removeprefix(f"{body}_").removesuffix(".vtu")
     return int(n) if n.isdigit() else -1
 
 
@@ -134,8 +146,8 @@ def _read_pvd(path: Path) -> list[tuple[float, str]]:
             if d.get("part", "0") == "0"]
 
 
-def load_records(out: Path, meta: dict[str, Any]) -> tuple[list[list[int | float]],
-                                                           list[tuple[float, str]]]:
+def load_records(out: Path, meta: dict[str, Any], body: str = "source"
+                 ) -> tuple[list[list[int | float]], list[tuple[float, str]]]:
     """The history rows and the VTU series of the saved steps, read back from OUT.
 
     ``history.csv`` may hold one row more than the saved state (a hard kill between the
@@ -148,6 +160,7 @@ def load_records(out: Path, meta: dict[str, Any]) -> tuple[list[list[int | float
         out: The output folder.
         meta: The saved state's metadata (``step``, ``history_sha256``, ``series_len``,
             ``series_sha256``).
+        body: The deformable body's name (its VTUs are ``BODY_NNNN.vtu``).
 
     Raises:
         RecordError: a record is missing, truncated or differs from the saved digests.
@@ -163,8 +176,8 @@ def load_records(out: Path, meta: dict[str, Any]) -> tuple[list[list[int | float
     if len(series) == n and series_sha256(series) == digest:
         return rows, series
     times = {0: 0.0, **{int(r[0]): float(r[1]) for r in rows}}
-    rebuilt = [(times[k], source_vtu_name(k)) for k in range(step + 1)
-               if (out / source_vtu_name(k)).is_file()]
+    rebuilt = [(times[k], source_vtu_name(k, body)) for k in range(step + 1)
+               if (out / source_vtu_name(k, body)).is_file()]
     if series_sha256(rebuilt) == digest:
         return rows, rebuilt
     raise RecordError(f"results.pvd in {out} is missing, damaged or edited and cannot be "
@@ -180,12 +193,18 @@ class ResultWriter:
         rows: When resuming, the history rows of the completed steps (history.csv is
             rewritten with exactly these).
         series: When resuming, the PVD entries ``(time, file)`` of the completed steps.
+        source_name: The deformable body's name: its VTUs are ``NAME_NNNN.vtu``.
+        target_name: The rigid body's name: its VTU is ``NAME.vtu``.
     """
 
     def __init__(self, out: Path, cells: np.ndarray, rows: Sequence[Sequence[float]] = (),
-                 series: Sequence[tuple[float, str]] = ()):
+                 series: Sequence[tuple[float, str]] = (), source_name: str = "source",
+                 target_name: str = "target"):
         self.out = Path(out)
         self.cells = cells
+        self.source_name = source_name
+        self.target_name = target_name
+        self.target_file = rigid_vtu_name(target_name)
         self.figures = self.out / "figures"
         self.figures.mkdir(parents=True, exist_ok=True)
         self.state_dir = self.out / ".state"
@@ -212,7 +231,7 @@ class ResultWriter:
         complete), so that the folder holds exactly the completed steps. Only files the
         manifest lists are deleted."""
         for rel in sorted(self.manifest.names):
-            if _step_of(rel) > step:
+            if _step_of(rel, self.source_name) > step:
                 (self.out / rel).unlink(missing_ok=True)
 
     def roll_back_to(self, step: int, rows: Sequence[Sequence[float]]) -> None:
@@ -224,7 +243,7 @@ class ResultWriter:
             rows: History rows of steps 1..``step``.
         """
         self.remove_steps_after(step)
-        series = [e for e in self.series if _step_of(e[1]) <= step]
+        series = [e for e in self.series if _step_of(e[1], self.source_name) <= step]
         if series != self.series:
             self.series = series
             self._write_pvd()
@@ -232,13 +251,13 @@ class ResultWriter:
         self.history = HistoryWriter(self.out / "history.csv", HISTORY_HEADER, rows=rows)
 
     def write_target(self, points: np.ndarray, cells: np.ndarray) -> None:
-        write_vtu(self._own("target.vtu"), points, cells)
+        write_vtu(self._own(self.target_file), points, cells)
 
     def write_source_vtu(self, step: int, points: np.ndarray,
                          point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]
                          ) -> str:
         """Write step ``step``'s VTU (not yet listed in the PVD); returns its file name."""
-        name = source_vtu_name(step)
+        name = source_vtu_name(step, self.source_name)
         write_vtu(self._own(name), points, self.cells, point_data, cell_data)
         return name
 
@@ -249,8 +268,9 @@ class ResultWriter:
 
     def _write_pvd(self) -> None:
         """results.pvd: the source series, and the target (when written) at every time."""
-        static = [("target", "target.vtu")] if (self.out / "target.vtu").is_file() else []
-        write_pvd(self._own("results.pvd"), self.series, static)
+        static = ([(self.target_name, self.target_file)]
+                  if (self.out / self.target_file).is_file() else [])
+        write_pvd(self._own("results.pvd"), self.series, static, self.source_name)
 
     def write_source(self, step: int, time: float, points: np.ndarray,
                      point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]

@@ -40,10 +40,12 @@ from tetcontact.io.results import (
     file_sha256,
     load_records,
     load_state,
+    rigid_vtu_name,
     source_vtu_name,
 )
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.model import DEFORMABLE, RIGID
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.base import (
     STATE_FORMAT,
@@ -59,6 +61,7 @@ from tetcontact.stepping.registry import make_stepper
 from tetcontact.stepping.setup import (
     build_driven,
     build_mesh,
+    build_problem,
     check_restrains_rigid_motion,
     rigid_translation_velocity,
 )
@@ -220,8 +223,10 @@ def mesh_fingerprint(mesh: TetMesh) -> dict[str, Any]:
 
 
 def _check_meshes(meta: dict[str, Any], meshes: dict[str, TetMesh], out: Path,
-                  name: str) -> None:
+                  scenario: Scenario) -> None:
     """Refuse to resume when a mesh differs from the one the saved state was computed on."""
+    name = scenario.path.name
+    keys = {"source": scenario.body("deformable").key, "target": scenario.body("rigid").key}
     for body, mesh in meshes.items():
         then, now = meta["meshes"][body], mesh_fingerprint(mesh)
         if then["sha256"] != now["sha256"]:
@@ -230,7 +235,7 @@ def _check_meshes(meta: dict[str, Any], meshes: dict[str, TetMesh], out: Path,
                 f"({now['nodes']} nodes, {now['elements']} elements now; {then['nodes']} "
                 f"nodes, {then['elements']} elements then; was the mesh cache replaced or "
                 f"the mesh regenerated?); resuming would mix two meshes; use overwrite=True "
-                f"to start again ({name}, {body}.mesh)")
+                f"to start again ({name}, {keys[body]}.mesh)")
 
 
 def _hash(fp: dict[str, Any]) -> str:
@@ -302,7 +307,8 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[StepperState, dict[str,
         raise InputError(f"the run in {out} is already finished ({meta['step']} of "
                          f"{scenario.run.steps} steps); nothing to resume ({name})")
     try:
-        meta["rows"], meta["series"] = load_records(out, meta)
+        meta["rows"], meta["series"] = load_records(out, meta,
+                                                    scenario.body("deformable").name)
     except RecordError as exc:
         raise InputError(f"cannot resume: {exc}; start again with overwrite=True ({name})"
                          ) from None
@@ -334,9 +340,10 @@ def _rewrite_initial_files(writer: ResultWriter, meta: dict[str, Any], target_me
 
 def _write_initial_file(writer: ResultWriter, f: str, target_mesh: TetMesh,
                         source_mesh: TetMesh, fields0) -> None:
-    """Write ``target.vtu`` or ``source_0000.vtu`` as step 0 writes it (not listed);
-    ``fields0`` is the :class:`~tetcontact.stepping.output_fields.SurfaceFields` at rest."""
-    if f == "target.vtu":
+    """Write ``target.vtu`` or ``source_0000.vtu`` (by the bodies' names) as step 0 writes
+    it (not listed); ``fields0`` is the
+    :class:`~tetcontact.stepping.output_fields.SurfaceFields` at rest."""
+    if f == writer.target_file:
         writer.write_target(target_mesh.points, target_mesh.cells)
         return
     zeros = np.zeros((source_mesh.n_points, 3))
@@ -351,10 +358,9 @@ def _write_initial_file(writer: ResultWriter, f: str, target_mesh: TetMesh,
 # --------------------------------------------------------------------------- stepping
 
 
-def _make_stepper(scenario: Scenario, source: SourceBody, target, driven, translation,
-                  timers) -> Stepper:
+def _make_stepper(scenario: Scenario, material: Material, source: SourceBody, target, driven,
+                  translation, timers) -> Stepper:
     """The scenario's formulation, found in the registry (``stepping/registry.py``)."""
-    material = Material(scenario.source.E, scenario.source.nu)
     context = StepperContext(source=source, material=material, target=target, driven=driven,
                              dt=scenario.run.dt, translation=translation,
                              solver=scenario.run.solver, timers=timers)
@@ -385,6 +391,7 @@ def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> No
 
     tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
     name = scenario.path.name
+    keys = {"source": scenario.body("deformable").key, "target": scenario.body("rigid").key}
     surf = source.surface_nodes
     depth = penetration_depth(target, source.mesh.points[surf])
     if depth.size and depth.max() > tol:
@@ -393,7 +400,7 @@ def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> No
         raise InputError(
             f"the bodies already interpenetrate at t = 0: source node {int(surf[i])} at "
             f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside the "
-            f"target, {int((depth > tol).sum())} node(s) in all ({name}, source.mesh)")
+            f"target, {int((depth > tol).sum())} node(s) in all ({name}, {keys['source']}.mesh)")
     lo, hi = source.mesh.points.min(axis=0), source.mesh.points.max(axis=0)
     if np.any(target.bbox[0] > hi + tol) or np.any(target.bbox[1] < lo - tol):
         return  # the bounding boxes are apart
@@ -405,7 +412,7 @@ def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> No
         raise InputError(
             f"the bodies already interpenetrate at t = 0: target node {int(tnodes[i])} at "
             f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside the "
-            f"source, {int((depth > tol).sum())} node(s) in all ({name}, target.mesh)")
+            f"source, {int((depth > tol).sum())} node(s) in all ({name}, {keys['target']}.mesh)")
 
 
 def _left_inside(res, tol: float) -> bool:
@@ -552,10 +559,11 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     timers = Timers()
     name = scenario.path.name
     order = ELEMENTS[scenario.source.element].order
+    src_body, tgt_body = scenario.body("deformable"), scenario.body("rigid")
     try:
         with timers.phase("mesh"):
-            target_mesh = build_mesh(scenario.target.mesh, 1, "target.mesh", name)
-            source_mesh = build_mesh(scenario.source.mesh, order, "source.mesh", name)
+            target_mesh = build_mesh(scenario.target.mesh, 1, f"{tgt_body.key}.mesh", name)
+            source_mesh = build_mesh(scenario.source.mesh, order, f"{src_body.key}.mesh", name)
             target = RigidTarget(target_mesh)
             source = SourceBody(source_mesh)
     except KeyboardInterrupt:  # meshing runs in a child process, stopped at once
@@ -563,8 +571,11 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
                           f"step; nothing to keep ({out})") from None
     meshes_fp = {"target": mesh_fingerprint(target_mesh), "source": mesh_fingerprint(source_mesh)}
     if saved is not None:
-        _check_meshes(saved[1], {"target": target_mesh, "source": source_mesh}, out, name)
+        _check_meshes(saved[1], {"target": target_mesh, "source": source_mesh}, out, scenario)
     driven = build_driven(source_mesh, source.surface_nodes, scenario.source.boundary, name)
+    problem = build_problem(scenario, {src_body.name: source_mesh, tgt_body.name: target_mesh},
+                            driven)
+    (deformable,), (rigid,) = problem.of_kind(DEFORMABLE), problem.of_kind(RIGID)
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
     check_motion_bounds(source_mesh.points, scenario)
     _check_initial_overlap(scenario, source, target)
@@ -573,7 +584,8 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     # the stepper builds the stiffness pattern and scatter map once (a first assembly
     # inside it is timed as "assembly")
     with timers.phase("pattern"):
-        stepper = _make_stepper(scenario, source, target, driven, translation, timers)
+        stepper = _make_stepper(scenario, deformable.material, source, target, driven,
+                                translation, timers)
 
     run = scenario.run
     snapshots = {int(round(t / run.dt)): t for t in run.snapshots}
@@ -689,7 +701,8 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     try:
         with guard.deferring():
             writer = ResultWriter(out, source_mesh.cells, rows=rows,
-                                  series=saved[1]["series"] if saved is not None else ())
+                                  series=saved[1]["series"] if saved is not None else (),
+                                  source_name=deformable.name, target_name=rigid.name)
             writer.remove_steps_after(start)
             if saved is not None:
                 with guard.commit(), timers.phase("output"):
@@ -698,10 +711,10 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
             if saved is None:
                 with guard.commit(), timers.phase("output"):
                     closest[:] = [f0.closest_distance, 0]
-                    for f in ("target.vtu", source_vtu_name(0)):
+                    for f in (rigid_vtu_name(rigid.name), source_vtu_name(0, deformable.name)):
                         _write_initial_file(writer, f, target_mesh, source_mesh, f0)
                         initial_sha256[f] = file_sha256(out / f)
-                    writer.list_in_pvd(0.0, source_vtu_name(0))
+                    writer.list_in_pvd(0.0, source_vtu_name(0, deformable.name))
                     if 0 in snapshots:
                         figures.draw(writer, SnapshotState(
                             0.0, source_mesh.points, np.zeros(source_mesh.n_cells), no_contact,

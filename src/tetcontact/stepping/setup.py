@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from tetcontact.errors import InputError
+from tetcontact.fem.material import Material
+from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.mesh.transform import unit_vector
 from tetcontact.scenario import BoundarySpec, MeshSpec, Scenario, Selection
@@ -17,6 +17,7 @@ __all__ = [
     "build_mesh",
     "select_nodes",
     "build_driven",
+    "build_problem",
     "rigid_translation_velocity",
     "check_restrains_rigid_motion",
 ]
@@ -136,18 +137,6 @@ def select_nodes(mesh: TetMesh, surface_nodes: np.ndarray, sel: Selection, key: 
     return nodes
 
 
-@dataclass(frozen=True)
-class Driven:
-    """Prescribed motion: DOFs (``3 * node + component``) and their velocities [m/s]."""
-
-    dofs: np.ndarray  # (d,) int64, sorted
-    velocity: np.ndarray  # (d,) float64
-
-    @property
-    def nodes(self) -> np.ndarray:
-        return np.unique(self.dofs // 3)
-
-
 def build_driven(mesh: TetMesh, surface_nodes: np.ndarray, specs: tuple[BoundarySpec, ...],
                  scenario_name: str) -> Driven:
     """Union of all boundary entries; one DOF given two different velocities is an error."""
@@ -176,6 +165,27 @@ def build_driven(mesh: TetMesh, surface_nodes: np.ndarray, specs: tuple[Boundary
     keep = np.ones(d.size, dtype=bool)
     keep[dup + 1] = False
     return Driven(dofs=d[keep].astype(np.int64), velocity=v[keep].astype(np.float64))
+
+
+def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven) -> Problem:
+    """The scenario's bodies and contact pairs as a :class:`~tetcontact.model.Problem`.
+
+    Args:
+        scenario: The validated scenario (``scenario.bodies``, ``scenario.contacts``).
+        meshes: Each body's built mesh, by body name.
+        driven: The deformable body's prescribed motion (``build_driven``).
+    """
+    bodies = []
+    for spec in scenario.bodies:
+        mesh = meshes[spec.name]
+        if spec.kind == DEFORMABLE:
+            bodies.append(Body(spec.name, DEFORMABLE, mesh, mesh.element,
+                               material=Material(spec.E, spec.nu), driven=driven))
+        else:
+            bodies.append(Body(spec.name, RIGID, mesh, mesh.element,
+                               velocity=np.asarray(spec.velocity, dtype=float)))
+    pairs = [ContactPair(c.pair[0], c.pair[1], c.formulation) for c in scenario.contacts]
+    return Problem.from_bodies(bodies, pairs)
 
 
 def rigid_translation_velocity(specs: tuple[BoundarySpec, ...]) -> np.ndarray | None:
@@ -233,7 +243,8 @@ def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario:
 
     from tetcontact.mesh.parts import face_connected_parts
 
-    where = f"({scenario.path.name}, source.boundary)"
+    key = scenario.body("deformable").key if scenario.bodies else "source"
+    where = f"({scenario.path.name}, {key}.boundary)"
     dofs = np.asarray(dofs, dtype=np.int64)
     parts = None if cells is None else face_connected_parts(len(points), cells)
     if parts is None or parts.count == 1:

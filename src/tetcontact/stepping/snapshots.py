@@ -142,10 +142,11 @@ class SnapshotFigures:
         states = []
         for k, t in sorted(snapshots.items()):
             try:
-                states.append(read_snapshot(writer.out, k, t))
+                states.append(read_snapshot(writer.out, k, t, writer.source_name))
             except Exception as exc:  # noqa: BLE001 - a damaged VTU must not fail a done run
                 self.warn(f"warning: figures of t = {t:g} s not redrawn: "
-                          f"{source_vtu_name(k)} is unreadable ({type(exc).__name__}); they "
+                          f"{source_vtu_name(k, writer.source_name)} is unreadable "
+                          f"({type(exc).__name__}); they "
                           "keep the colour range of the run so far")
         if not states:
             return {}
@@ -172,11 +173,11 @@ def _p_range(state: SnapshotState) -> tuple[float, float]:
     return min(0.0, float(lo)), max(0.0, float(hi))
 
 
-def read_snapshot(out: Path, step: int, time: float) -> SnapshotState:
-    """A snapshot's state from ``OUT/source_NNNN.vtu``."""
+def read_snapshot(out: Path, step: int, time: float, body: str = "source") -> SnapshotState:
+    """A snapshot's state from ``OUT/BODY_NNNN.vtu`` (``source_NNNN.vtu``)."""
     import meshio.vtu
 
-    m = meshio.vtu.read(str(Path(out) / source_vtu_name(step)))
+    m = meshio.vtu.read(str(Path(out) / source_vtu_name(step, body)))
     pd = m.point_data
     n = len(m.points)
     return SnapshotState(

@@ -1,0 +1,8 @@
+"""The model layer: bodies (deformable, rigid), their boundary conditions, the contact
+pairs between them and one global DOF numbering (docs/architecture.md, "model/")."""
+
+from tetcontact.model.body import DEFORMABLE, RIGID, Body, Driven
+from tetcontact.model.dofmap import DofMap
+from tetcontact.model.problem import ContactPair, Problem
+
+__all__ = ["Body", "ContactPair", "DEFORMABLE", "DofMap", "Driven", "Problem", "RIGID"]

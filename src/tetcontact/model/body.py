@@ -1,0 +1,92 @@
+"""A body of a contact problem: its mesh, element, material, boundary conditions and loads."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tetcontact.elements import Element
+from tetcontact.fem.material import Material
+from tetcontact.mesh.tetmesh import TetMesh
+
+__all__ = ["Body", "DEFORMABLE", "Driven", "RIGID"]
+
+DEFORMABLE = "deformable"
+RIGID = "rigid"
+
+
+@dataclass(frozen=True)
+class Driven:
+    """Prescribed motion of a body's nodes: DOFs (``3 * node + component``, local to the
+    body) and their velocities [m/s].
+
+    Attributes:
+        dofs: ``shape=(d,)`` int64, sorted, unique.
+        velocity: ``shape=(d,)`` float64 [m/s].
+    """
+
+    dofs: np.ndarray
+    velocity: np.ndarray
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """The nodes with a prescribed component ``shape=(p,)`` int64, sorted."""
+        return np.unique(self.dofs // 3)
+
+
+def _no_motion() -> np.ndarray:
+    return np.zeros(3)
+
+
+@dataclass(frozen=True)
+class Body:
+    """One body: a deformable solid (unknown displacements) or a rigid surface (a
+    prescribed motion; fixed is the zero motion, and it has no unknowns).
+
+    Attributes:
+        name: Unique within a problem; names the body's output files.
+        kind: :data:`DEFORMABLE` or :data:`RIGID`.
+        mesh: Its tetrahedral mesh (a rigid body uses its boundary and its corner tets).
+        element: The element of ``mesh`` (``mesh.element``).
+        material: Linear elastic constants (deformable only; None for a rigid body).
+        driven: Prescribed motion of node sets (deformable only).
+        load: Nodal forces ``shape=(3 n,)`` [N] (deformable only; None: no load).
+        velocity: A rigid body's velocity ``shape=(3,)`` [m/s] (zero: fixed).
+        dofs: Its DOF range in the problem's global numbering (set by :class:`Problem`;
+            empty for a rigid body).
+    """
+
+    name: str
+    kind: str
+    mesh: TetMesh
+    element: Element
+    material: Material | None = None
+    driven: Driven | None = None
+    load: np.ndarray | None = None
+    velocity: np.ndarray = field(default_factory=_no_motion)
+    dofs: range = range(0)
+
+    def __post_init__(self) -> None:
+        if self.kind not in (DEFORMABLE, RIGID):
+            raise ValueError(f"body {self.name!r}: kind must be {DEFORMABLE!r} or {RIGID!r}, "
+                             f"got {self.kind!r}")
+        if self.kind == DEFORMABLE and self.material is None:
+            raise ValueError(f"deformable body {self.name!r} needs a material")
+        if self.kind == RIGID and (self.material is not None or self.driven is not None
+                                   or self.load is not None):
+            raise ValueError(f"rigid body {self.name!r} takes a velocity only (no material, "
+                             "boundary or load)")
+        if self.load is not None and np.shape(self.load) != (self.n_dofs,):
+            raise ValueError(f"body {self.name!r}: load must have shape ({self.n_dofs},), "
+                             f"got {np.shape(self.load)}")
+
+    @property
+    def n_dofs(self) -> int:
+        """Unknowns of the body: ``3 n`` for a deformable body, 0 for a rigid one."""
+        return 3 * self.mesh.n_points if self.kind == DEFORMABLE else 0
+
+    @property
+    def is_fixed(self) -> bool:
+        """A rigid body that does not move (zero velocity)."""
+        return self.kind == RIGID and not np.any(self.velocity)
