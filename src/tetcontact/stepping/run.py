@@ -9,11 +9,9 @@ step and gives the same numbers as an uninterrupted run.
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import json
 import signal
-import sys
 import time
 import tomllib
 from collections.abc import Callable
@@ -24,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from tetcontact.elements import ELEMENTS
-from tetcontact.errors import InputError, RunFailure, TetcontactError
+from tetcontact.errors import InputError
 from tetcontact.fem.material import Material
 from tetcontact.io.lock import OutputLock
 from tetcontact.io.manifest import (
@@ -36,12 +34,8 @@ from tetcontact.io.manifest import (
 from tetcontact.io.results import (
     STATE_FILE,
     RecordError,
-    ResultWriter,
-    file_sha256,
     load_records,
     load_state,
-    rigid_vtu_name,
-    source_vtu_name,
 )
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
@@ -65,17 +59,12 @@ from tetcontact.stepping.setup import (
     check_restrains_rigid_motion,
     rigid_translation_velocity,
 )
-from tetcontact.stepping.snapshots import SnapshotFigures, SnapshotState
+from tetcontact.stepping.session import Interrupted, RunSession, RunSummary, note
+from tetcontact.stepping.snapshots import SnapshotFigures
 
 __all__ = ["RunOutcome", "run_scenario", "prepare_output_dir", "Interrupted"]
 
 _STATE_VERSION = STATE_FORMAT  # the metadata's "version" and the stepper state's format
-
-
-class Interrupted(TetcontactError):
-    """SIGINT or SIGTERM arrived; the run stopped after keeping every completed step."""
-
-    exit_code = 130
 
 
 @dataclass
@@ -143,18 +132,13 @@ def prepare_output_dir(out: Path, overwrite: bool, resume: bool) -> OutputLock |
             raise InputError(f"output directory is not writable: "
                              f"{exc.strerror or type(exc).__name__} ({out})") from None
         if lock.stale_pid is not None:  # a flock no one holds: its process ended
-            _note(f"took over the lock of {out}: process {lock.stale_pid}, which held it, "
+            note(f"took over the lock of {out}: process {lock.stale_pid}, which held it, "
                   "has ended (a run that was killed)")
         _clear_output_dir(out, overwrite, resume)
     except BaseException:
         lock.release()
         raise
     return lock
-
-
-def _note(text: str) -> None:
-    """One line on stderr about something the run did for the user (not an error)."""
-    print(f"tetcontact: note: {text}", file=sys.stderr, flush=True)
 
 
 def _clear_output_dir(out: Path, overwrite: bool, resume: bool) -> None:
@@ -322,37 +306,6 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[StepperState, dict[str,
                          f"({name})")
     meta["rewrite"] = missing  # files the initial step wrote: rewritten from the meshes
     return state, meta
-
-
-def _rewrite_initial_files(writer: ResultWriter, meta: dict[str, Any], target_mesh: TetMesh,
-                           source_mesh: TetMesh, fields0, out: Path, name: str) -> None:
-    """Rewrite the deleted files of step 0 (the target, the source at rest) on resume, and
-    check that they are byte for byte the files the run wrote."""
-    for f in meta["rewrite"]:
-        _write_initial_file(writer, f, target_mesh, source_mesh, fields0)
-        if file_sha256(out / f) != meta["initial_sha256"][f]:
-            (out / f).unlink(missing_ok=True)
-            raise InputError(f"cannot resume: {f} was missing from {out} and rewriting it "
-                             f"did not give the file the run wrote; start again with "
-                             f"overwrite=True ({name})")
-        _note(f"{f} was missing from {out}; rewritten")
-
-
-def _write_initial_file(writer: ResultWriter, f: str, target_mesh: TetMesh,
-                        source_mesh: TetMesh, fields0) -> None:
-    """Write ``target.vtu`` or ``source_0000.vtu`` (by the bodies' names) as step 0 writes
-    it (not listed); ``fields0`` is the
-    :class:`~tetcontact.stepping.output_fields.SurfaceFields` at rest."""
-    if f == writer.target_file:
-        writer.write_target(target_mesh.points, target_mesh.cells)
-        return
-    zeros = np.zeros((source_mesh.n_points, 3))
-    writer.write_source_vtu(0, source_mesh.points, {
-        "displacement": zeros,
-        "contact": np.zeros(source_mesh.n_points, np.int8),
-        "contact_force": zeros,
-        "contact_pressure": fields0.contact_pressure, "gap": fields0.gap},
-        {"von_mises": np.zeros(source_mesh.n_cells)})
 
 
 # --------------------------------------------------------------------------- stepping
@@ -553,10 +506,69 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
 def _run_locked(scenario: Scenario, out: Path, quiet: bool,
                 saved: tuple[StepperState, dict[str, Any]] | None,
                 guard: _SignalGuard) -> RunOutcome:
-    from tetcontact.contact.target import RigidTarget
-
     t_start = time.perf_counter()
     timers = Timers()
+    name = scenario.path.name
+    built = _build_run(scenario, out, saved, guard, timers)
+    stepper, run = built.stepper, scenario.run
+    session = RunSession(out, stepper, _initial_summary(scenario, built), {
+        "scenario_sha256": _hash(built.fingerprint), "fingerprint": built.fingerprint,
+        "meshes": built.meshes_fp}, (built.deformable.name, built.rigid.name), guard,
+        timers, {int(round(t / run.dt)): t for t in run.snapshots}, quiet, t_start)
+    if saved is not None:
+        _load_saved_state(stepper, saved, out, name)
+        session.resume(saved[1])
+    session.summary.resumed_from_step = session.start if saved is not None else None
+    session.figures = SnapshotFigures(built.target, built.source, scenario.output.section,
+                                      session.warn)
+    fields_of = built.fields_of
+    f0 = fields_of(built.source_mesh.points, np.zeros(built.source_mesh.n_points, bool),
+                   np.zeros((built.source_mesh.n_points, 3)))
+    single_pass_warned = False  # the single-pass warning is given once per run
+    with session.recording_failures(), guard.deferring():
+        session.open(saved is not None, built.target_mesh, built.source_mesh, f0, name)
+        session.show_progress(run.steps)
+        for k in range(session.start + 1, run.steps + 1):
+            if guard.hit is not None:
+                raise KeyboardInterrupt
+            _begin_step(stepper, k)
+            res = stepper.advance()
+            session.driven_seen = _note_driven_penetration(res, session.driven_seen,
+                                                           session.warn)
+            if not single_pass_warned and _left_inside(res, stepper.pen_tol):
+                single_pass_warned = True
+                session.warn(_single_pass_message(res, run.max_contact_iterations))
+            if res.step != k:
+                raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
+            fk = fields_of(res.points, res.contact, res.contact_force, res.extra_point_data)
+            session.commit(res, fk, k % run.output_every == 0 or k == run.steps
+                           or k in session.snapshots)
+            session.progress(res)
+        session.complete(lambda closest: _no_contact_message(closest, run.dt))
+    return RunOutcome("done", session.committed, session.summary.as_dict(), out)
+
+
+@dataclass
+class _Built:
+    """The bodies, checks and stepper of a run, before anything is written."""
+
+    target_mesh: TetMesh
+    source_mesh: TetMesh
+    target: Any  # RigidTarget
+    source: SourceBody
+    deformable: Any  # model.Body
+    rigid: Any
+    stepper: Stepper
+    fingerprint: dict[str, Any]
+    meshes_fp: dict[str, Any]
+    fields_of: Callable[..., Any]
+
+
+def _build_run(scenario: Scenario, out: Path, saved, guard: _SignalGuard,
+               timers: Timers) -> _Built:
+    """Meshes, the problem, every check before the first step, and the stepper."""
+    from tetcontact.contact.target import RigidTarget
+
     name = scenario.path.name
     order = ELEMENTS[scenario.source.element].order
     src_body, tgt_body = scenario.body("deformable"), scenario.body("rigid")
@@ -587,237 +599,50 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         stepper = _make_stepper(scenario, deformable.material, source, target, driven,
                                 translation, timers)
 
-    run = scenario.run
-    snapshots = {int(round(t / run.dt)): t for t in run.snapshots}
-    fp = _fingerprint(scenario)
-    fp_hash = _hash(fp)
-    rows: list[list[float]] = []
-    closest: list[float] = [float("inf"), 0]  # smallest source-target gap [m] and its step
-    driven_seen: dict[str, Any] | None = None  # deepest driven node inside the target
-    initial_sha256: dict[str, str] = {}
-    single_pass_warned = False  # the single-pass warning is given once per run
-    if saved is not None:
-        state, meta = saved
-        try:
-            stepper.load_state(state)
-        except ValueError as exc:  # another formulation's state, or a name missing
-            raise InputError(f"the saved state in {out} does not fit this run ({exc}); start "
-                             f"again with overwrite=True ({name})") from None
-        if stepper.step != meta["step"]:
-            raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
-                             f"vs {meta['step']}); start again with overwrite=True ({name})")
-        rows = [list(r) for r in meta["rows"]]
-        closest = list(meta.get("closest", closest))
-        driven_seen = meta.get("driven_penetration")
-        initial_sha256 = dict(meta["initial_sha256"])
-        timers.seconds.update(meta.get("timings", {}))
-    start = stepper.step
-    committed = start
-
-    summary: dict[str, Any] = {
-        "scenario": str(scenario.path),
-        "formulation": run.formulation,
-        "element": scenario.source.element,
-        "source": {"nodes": source_mesh.n_points, "elements": source_mesh.n_cells,
-                   "surface_nodes": int(source.surface_nodes.size),
-                   "element_size": source.h},
-        "target": {"nodes": target_mesh.n_points, "elements": target_mesh.n_cells,
-                   "layer_thickness": target.layer_thickness,
-                   "element_size": mean_edge_length(target.points, target.tets)},
-        "steps": run.steps, "dt": run.dt,
-        "resumed_from_step": start if saved is not None else None,
-    }
-    writer: ResultWriter | None = None
-
-    def finish(status: str, message: str = "") -> dict[str, Any]:
-        last = rows[committed - 1] if committed else None
-        summary.update({
-            "status": status,
-            "message": message,
-            "steps_completed": committed,
-            "last_good_step": committed,
-            "last_good_time": committed * run.dt,
-            "substeps": stepper.substeps_total,
-            "driven_penetration": driven_seen,
-            "contact_iterations": stepper.contact_iterations_total,
-            "final_force": list(last[3:6]) if last else [0.0, 0.0, 0.0],
-            "final_contact_nodes": int(last[2]) if last else 0,
-            "max_penetration": max((float(r[6]) for r in rows[:committed]), default=0.0),
-            "contact_steps": sum(1 for r in rows[:committed] if r[2] > 0),
-            "closest_distance": closest[0] if np.isfinite(closest[0]) else None,
-            "closest_distance_step": int(closest[1]),
-            "warnings": warnings,
-            "timings": timers.as_dict(),
-            "wall_seconds": round(time.perf_counter() - t_start, 3),
-        })
-        if writer is not None:
-            writer.write_summary(summary)
-        return summary
-
-    def finish_quietly(status: str, message: str) -> None:
-        try:  # the disk may be full: the summary is best effort on the failure path
-            if writer is not None:
-                writer.roll_back_to(committed, rows[:committed])
-            finish(status, message)
-        except Exception:  # noqa: BLE001 - never hide the error that stopped the run
-            pass
-
-    def save_state(k: int) -> None:
-        assert writer is not None
-        # constant size: history.csv and results.pvd are the records, checked on resume
-        # against the digests saved here
-        writer.save_state(stepper.state().to_arrays(), {
-            "version": _STATE_VERSION, "scenario_sha256": fp_hash, "fingerprint": fp,
-            "meshes": meshes_fp, "initial_sha256": initial_sha256, "step": k,
-            **writer.digests(), "timings": timers.as_dict(),
-            "closest": closest, "driven_penetration": driven_seen})
-
-    def kept() -> str:
-        return (f"steps 1 to {committed} are kept in {out}" if committed else
-                f"no step completed ({out})")
-
-    bar = None
-    warnings: list[str] = []
-
-    def warn(message: str) -> None:
-        """One line for the user: in summary.json and on stderr (quiet too: ``quiet``
-        drops the progress bar, never a warning)."""
-        warnings.append(message)
-        if bar is not None:
-            bar.write(f"tetcontact: {message}", file=sys.stderr)
-        else:
-            print(f"tetcontact: {message}", file=sys.stderr)
-
-    figures = SnapshotFigures(target, source, scenario.output.section, warn)
-
     def fields_of(points, contact, force, extra=None):
         with timers.phase("output"):
             return surface_fields(target, points, source.surface_nodes, source_faces, contact,
                                   force, extra)
 
-    no_contact = np.zeros(source_mesh.n_points, bool)
-    f0 = fields_of(source_mesh.points, no_contact, np.zeros((source_mesh.n_points, 3)))
+    return _Built(target_mesh, source_mesh, target, source, deformable, rigid, stepper,
+                  _fingerprint(scenario), meshes_fp, fields_of)
 
+
+def _initial_summary(scenario: Scenario, built: _Built) -> RunSummary:
+    """The summary's fixed part: the scenario's choices and the meshes' counts."""
+    source, target = built.source, built.target
+    return RunSummary(
+        scenario=str(scenario.path), formulation=scenario.run.formulation,
+        element=scenario.source.element,
+        source={"nodes": built.source_mesh.n_points, "elements": built.source_mesh.n_cells,
+                "surface_nodes": int(source.surface_nodes.size), "element_size": source.h},
+        target={"nodes": built.target_mesh.n_points, "elements": built.target_mesh.n_cells,
+                "layer_thickness": target.layer_thickness,
+                "element_size": mean_edge_length(target.points, target.tets)},
+        steps=scenario.run.steps, dt=scenario.run.dt, resumed_from_step=None)
+
+
+def _load_saved_state(stepper: Stepper, saved: tuple[StepperState, dict[str, Any]], out: Path,
+                      name: str) -> None:
+    """Give the stepper the saved state; refuse one that does not fit this run."""
+    state, meta = saved
     try:
-        with guard.deferring():
-            writer = ResultWriter(out, source_mesh.cells, rows=rows,
-                                  series=saved[1]["series"] if saved is not None else (),
-                                  source_name=deformable.name, target_name=rigid.name)
-            writer.remove_steps_after(start)
-            if saved is not None:
-                with guard.commit(), timers.phase("output"):
-                    _rewrite_initial_files(writer, saved[1], target_mesh, source_mesh, f0,
-                                           out, name)
-            if saved is None:
-                with guard.commit(), timers.phase("output"):
-                    closest[:] = [f0.closest_distance, 0]
-                    for f in (rigid_vtu_name(rigid.name), source_vtu_name(0, deformable.name)):
-                        _write_initial_file(writer, f, target_mesh, source_mesh, f0)
-                        initial_sha256[f] = file_sha256(out / f)
-                    writer.list_in_pvd(0.0, source_vtu_name(0, deformable.name))
-                    if 0 in snapshots:
-                        figures.draw(writer, SnapshotState(
-                            0.0, source_mesh.points, np.zeros(source_mesh.n_cells), no_contact,
-                            f0.contact_pressure, f0.gap))
-                    save_state(0)
-                    finish("running")
-            if not quiet:
-                from tqdm import tqdm
+        stepper.load_state(state)
+    except ValueError as exc:  # another formulation's state, or a name missing
+        raise InputError(f"the saved state in {out} does not fit this run ({exc}); start "
+                         f"again with overwrite=True ({name})") from None
+    if stepper.step != meta["step"]:
+        raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
+                         f"vs {meta['step']}); start again with overwrite=True ({name})")
 
-                bar = tqdm(total=run.steps, initial=start, desc="steps", unit="step",
-                           file=sys.stderr, dynamic_ncols=True)
-            for k in range(start + 1, run.steps + 1):
-                if guard.hit is not None:
-                    raise KeyboardInterrupt
-                _begin_step(stepper, k)
-                res = stepper.advance()
-                driven_seen = _note_driven_penetration(res, driven_seen, warn)
-                if not single_pass_warned and _left_inside(res, stepper.pen_tol):
-                    single_pass_warned = True
-                    warn(f"warning: step {res.step}: source surface nodes end up to "
-                         f"{res.max_penetration * 1e3:.4g} mm inside the target: "
-                         f"run.max_contact_iterations = {run.max_contact_iterations} "
-                         "(the paper's single pass) does not detect again after the solve; "
-                         "history.csv's max_penetration has each step's depth; raise it for "
-                         "a result without penetration")
-                if res.step != k:
-                    raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
-                row = [res.step, res.time, res.contact_nodes, *map(float, res.force),
-                       res.max_penetration, res.contact_area, res.solve_seconds]
-                fk = fields_of(res.points, res.contact, res.contact_force, res.extra_point_data)
-                if fk.closest_distance < closest[0]:
-                    closest[:] = [fk.closest_distance, k]
-                with guard.commit(), timers.phase("output"):
-                    vtu = None
-                    if k % run.output_every == 0 or k == run.steps or k in snapshots:
-                        vtu = writer.write_source_vtu(k, res.points, {
-                            "displacement": res.displacement,
-                            "contact": res.contact.astype(np.int8),
-                            "contact_force": res.contact_force,
-                            **res.extra_point_data,
-                            "contact_pressure": fk.contact_pressure, "gap": fk.gap,
-                        }, {"von_mises": res.von_mises})
-                    writer.append_history(row)
-                    rows.append(row)
-                    if vtu is not None:
-                        writer.list_in_pvd(res.time, vtu)
-                    if k in snapshots:
-                        figures.draw(writer, SnapshotState(
-                            snapshots[k], res.points, res.von_mises, res.contact,
-                            fk.contact_pressure, fk.gap))
-                    save_state(k)
-                    committed = k
-                    finish("running")
-                if bar is not None:
-                    if res.substeps > 1:
-                        bar.write(f"step {k}: split into {res.substeps} sub-steps (step-size "
-                                  "rule: motion per step above the target's layer thickness "
-                                  "or half its thickness)")
-                    bar.set_postfix_str(f"t={res.time:g}s contact={res.contact_nodes} "
-                                        f"|F|={np.linalg.norm(res.force):.4g}N")
-                    bar.update(1)
-            with guard.commit(), timers.phase("output"):
-                if rows:
-                    r = np.array(rows, dtype=float)
-                    from tetcontact.io.figures import plot_force
 
-                    writer.write_figure("force.png", lambda p: plot_force(
-                        p, np.r_[0.0, r[:, 1]], np.vstack([np.zeros(3), r[:, 3:6]]),
-                        np.r_[0, r[:, 2]]))
-                summary["figures"] = figures.redraw_all(writer, snapshots)
-                if rows and not any(r_[2] > 0 for r_ in rows) and closest[0] > 0:
-                    # (a closest distance <= 0 means driven nodes went inside: warned above)
-                    warn(_no_contact_message(closest, run.dt))
-                finish("done")
-    except RunFailure as exc:
-        finish_quietly("failed", str(exc))
-        raise RunFailure(f"{exc} ({kept()}; summary.json has status 'failed')") from exc
-    except KeyboardInterrupt:
-        finish_quietly("interrupted", f"stopped by {guard.name} after step {committed}")
-        raise Interrupted(f"interrupted by {guard.name} after step {committed}; {kept()} "
-                          "(continue with resume=True)") from None
-    except OSError as exc:
-        what = exc.strerror or str(exc) or type(exc).__name__
-        if exc.errno == errno.ENOSPC:
-            what = "no space left on the device"
-        finish_quietly("failed", f"I/O error: {what}")
-        raise RunFailure(f"I/O error while writing results after step {committed}: {what} "
-                         f"({getattr(exc, 'filename', None) or out}; {kept()})") from None
-    except MemoryError:
-        finish_quietly("failed", "out of memory")
-        raise RunFailure(f"out of memory during step {committed + 1} ({kept()})") from None
-    except TetcontactError as exc:
-        finish_quietly("failed", str(exc))
-        raise
-    except Exception as exc:
-        finish_quietly("failed", f"internal error: {type(exc).__name__}: {exc}")
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
-        if writer is not None:
-            writer.close()
-    return RunOutcome("done", committed, summary, out)
+def _single_pass_message(res, max_contact_iterations: int) -> str:
+    return (f"warning: step {res.step}: source surface nodes end up to "
+            f"{res.max_penetration * 1e3:.4g} mm inside the target: "
+            f"run.max_contact_iterations = {max_contact_iterations} "
+            "(the paper's single pass) does not detect again after the solve; "
+            "history.csv's max_penetration has each step's depth; raise it for "
+            "a result without penetration")
 
 
 def _no_contact_message(closest: list[float], dt: float) -> str:

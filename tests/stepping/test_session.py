@@ -1,0 +1,74 @@
+"""The run session: history rows and the summary by field name."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tetcontact.io.history import HISTORY_HEADER, format_row
+from tetcontact.stepping.common import Timers
+from tetcontact.stepping.session import HistoryRow, RunSession, RunSummary
+
+# summary.json's keys, in the order the run has always written them (docs/scenario.md)
+SUMMARY_KEYS = [
+    "scenario", "formulation", "element", "source", "target", "steps", "dt",
+    "resumed_from_step", "status", "message", "steps_completed", "last_good_step",
+    "last_good_time", "substeps", "driven_penetration", "contact_iterations", "final_force",
+    "final_contact_nodes", "max_penetration", "contact_steps", "closest_distance",
+    "closest_distance_step", "warnings", "timings", "wall_seconds",
+]
+
+
+class _Counters:
+    step = 3
+    substeps_total = 4
+    contact_iterations_total = 9
+
+
+def _summary() -> RunSummary:
+    return RunSummary(scenario="case.toml", formulation="paper", element="tet4",
+                      source={"nodes": 10}, target={"nodes": 20}, steps=5, dt=0.5,
+                      resumed_from_step=None)
+
+
+def test_history_row_is_the_csv_header_and_round_trips():
+    assert HistoryRow._fields == HISTORY_HEADER
+    row = HistoryRow(2, 1.0, 7, 0.5, -0.25, 0.0, 1e-7, 3e-5, 0.01)
+    line = format_row(row)
+    assert line == "2,1.0,7,0.5,-0.25,0.0,1e-07,3e-05,0.01"
+    values = [int(v) if v.lstrip("-").isdigit() else float(v) for v in line.split(",")]
+    back = HistoryRow.from_record(values)
+    assert back == row and isinstance(back.step, int) and isinstance(back.contact_nodes, int)
+    with pytest.raises(ValueError):
+        HistoryRow.from_record(values[:-1])  # a row of another layout is not read
+
+
+def test_summary_is_filled_from_named_row_fields(tmp_path):
+    session = RunSession(tmp_path, _Counters(), _summary(), {}, ("source", "target"), None,
+                         Timers(), {}, True, 0.0)
+    session.rows = [HistoryRow(1, 0.5, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1),
+                    HistoryRow(2, 1.0, 5, -1.5, 0.25, 0.0, 2e-6, 1e-4, 0.1),
+                    HistoryRow(3, 1.5, 8, -3.0, 0.5, 0.125, 1e-6, 2e-4, 0.1),
+                    HistoryRow(4, 2.0, 9, -9.0, 9.0, 9.0, 9.0, 9.0, 0.1)]  # not committed
+    session.committed = 3
+    session.closest = [-1e-6, 3]
+    s = session.write_summary("running")
+    assert s.final_force == [-3.0, 0.5, 0.125] and s.final_contact_nodes == 8
+    assert s.max_penetration == 2e-6 and s.contact_steps == 2
+    assert s.steps_completed == s.last_good_step == 3 and s.last_good_time == 1.5
+    assert (s.substeps, s.contact_iterations) == (4, 9)
+    assert (s.closest_distance, s.closest_distance_step) == (-1e-6, 3)
+    assert list(s.as_dict()) == SUMMARY_KEYS  # figures only once drawn
+    s.figures = {}
+    assert list(s.as_dict()) == [*SUMMARY_KEYS, "figures"]
+    json.dumps(s.as_dict())
+
+
+def test_summary_before_any_step():
+    session = RunSession(None, _Counters(), _summary(), {}, ("source", "target"), None,
+                         Timers(), {}, True, 0.0)
+    s = session.write_summary("failed", "why")
+    assert s.final_force == [0.0, 0.0, 0.0] and s.final_contact_nodes == 0
+    assert s.max_penetration == 0.0 and s.closest_distance is None
+    assert (s.status, s.message) == ("failed", "why")
