@@ -155,10 +155,8 @@ class BodySpec:
         kind: ``"deformable"`` or ``"rigid"`` (a surface with a prescribed motion).
         key: Where the body is in the file, for messages (``"bodies[1]"``, ``"source"``).
         mesh: Its mesh table.
-        E: Young's modulus [Pa] (deformable only, else None).
-        nu: Poisson's ratio (deformable only, else None).
-        element: ``"tet4"`` or ``"tet10"`` (a rigid body uses its corners: ``"tet4"``).
-        boundary: Prescribed motion of node sets (deformable only).
+        solid: A deformable body's material, element and boundary (the
+            :class:`SourceSpec` the steppers read); None for a rigid body.
         velocity: A rigid body's velocity ``(3,)`` [m/s]; zero: fixed.
     """
 
@@ -166,10 +164,7 @@ class BodySpec:
     kind: str
     key: str
     mesh: MeshSpec
-    E: float | None = None
-    nu: float | None = None
-    element: str = "tet4"
-    boundary: tuple[BoundarySpec, ...] = ()
+    solid: SourceSpec | None = None
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
@@ -712,8 +707,7 @@ def _with_bodies(ctx: _Ctx, scenario: Scenario) -> Scenario:
     source = dataclasses.replace(src, boundary=boundary)
     bodies = {
         i_src: BodySpec(name=names[i_src], kind="deformable", key=ctx.key("source"),
-                        mesh=src.mesh, E=src.E, nu=src.nu, element=src.element,
-                        boundary=boundary),
+                        mesh=src.mesh, solid=source),
         i_tgt: BodySpec(name=names[i_tgt], kind="rigid", key=ctx.key("target"),
                         mesh=scenario.target.mesh),
     }

@@ -180,7 +180,7 @@ def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven
         mesh = meshes[spec.name]
         if spec.kind == DEFORMABLE:
             bodies.append(Body(spec.name, DEFORMABLE, mesh, mesh.element,
-                               material=Material(spec.E, spec.nu), driven=driven))
+                               material=Material(spec.solid.E, spec.solid.nu), driven=driven))
         else:
             bodies.append(Body(spec.name, RIGID, mesh, mesh.element,
                                velocity=np.asarray(spec.velocity, dtype=float)))
