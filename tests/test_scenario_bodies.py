@@ -94,9 +94,9 @@ def test_contact_takes_the_formulation_options(tmp_path):
     assert sc.contacts[0].pair == ("ball2", "ball1")  # (deformable, rigid) whatever the order
 
 
+# as a new user would write it first: the second body made deformable, nothing else
 TWO_DEFORMABLE = NEW.replace('kind = "rigid"', 'kind = "deformable"\nmaterial = { E = 1e9, '
-                             'nu = 0.3 }\nboundary = [{ select = { surface = true }, velocity '
-                             '= { x = 0.0, y = 0.0, z = 0.0 } }]')
+                             'nu = 0.3 }')
 THIRD = textwrap.dedent(f"""
     [[bodies]]
     name = "floor"

@@ -611,13 +611,18 @@ def _bodies_as_source_target(ctx: _Ctx, data: dict) -> dict:
     if not isinstance(raw, list) or not raw or not all(isinstance(b, dict) for b in raw):
         raise ctx.fail(f"expected an array of tables ([[bodies]]), got {_type_name(raw)}",
                        "bodies")
-    names: dict[str, int] = {}
     for i, b in enumerate(raw):
-        p = f"bodies[{i}]"
         if "kind" not in b:
             raise ctx.fail("missing required key 'kind' (\"deformable\" or \"rigid\")",
-                           f"{p}.kind")
-        kind = _string(ctx, b["kind"], f"{p}.kind", _KINDS)
+                           f"bodies[{i}].kind")
+        _string(ctx, b["kind"], f"bodies[{i}].kind", _KINDS)
+    kinds = [b["kind"] for b in raw]
+    counts = f"{kinds.count('deformable')} deformable and {kinds.count('rigid')} rigid"
+    if sorted(kinds) != ["deformable", "rigid"]:  # said first: what a user tries first
+        raise ctx.fail(f"{len(raw)} bodies ({counts}): {SUPPORTED_BODIES}", "bodies")
+    names: dict[str, int] = {}
+    for i, (b, kind) in enumerate(zip(raw, kinds, strict=True)):
+        p = f"bodies[{i}]"
         if kind == "rigid":
             for k in ("material", "element", "boundary"):
                 if k in b:
@@ -634,10 +639,6 @@ def _bodies_as_source_target(ctx: _Ctx, data: dict) -> dict:
             raise ctx.fail(f"body '{name}' has no prescribed motion: add a [[bodies.boundary]] "
                            "entry (without one, rigid-body motion is possible and the system "
                            "is singular)", f"{p}.boundary")
-    kinds = [b["kind"] for b in raw]
-    counts = f"{kinds.count('deformable')} deformable and {kinds.count('rigid')} rigid"
-    if sorted(kinds) != ["deformable", "rigid"]:
-        raise ctx.fail(f"{len(raw)} bodies ({counts}): {SUPPORTED_BODIES}", "bodies")
     i_src, i_tgt = kinds.index("deformable"), kinds.index("rigid")
     if "motion" in raw[i_tgt]:
         v = _rigid_velocity(ctx, raw[i_tgt]["motion"], f"bodies[{i_tgt}].motion")
