@@ -146,6 +146,42 @@ velocity = {{ x = -0.002, y = 0.0, z = 0.0 }}
     assert "\n" not in msg
 
 
+def _slab_msh(path: Path, z0: float, z1: float, half: float) -> None:
+    """A plate of six tets (nodes at its eight corners only), ``|x|, |y| <= half``."""
+    import meshio
+
+    pts = np.array([[x, y, z] for z in (z0, z1) for y in (-half, half) for x in (-half, half)])
+    kuhn = np.array([[0, 1, 3, 7], [0, 1, 5, 7], [0, 2, 3, 7], [0, 2, 6, 7], [0, 4, 5, 7],
+                     [0, 4, 6, 7]])
+    meshio.write(path, meshio.Mesh(pts, [("tetra", kuhn)]), file_format="gmsh22",
+                 binary=False)
+
+
+@pytest.mark.parametrize("formulation", ["paper", "frictionless"])
+def test_thin_target_cutting_the_source_at_t0_is_refused(tmp_path, formulation):
+    # a thin plate through the middle of the source ball, its nodes all far outside the
+    # ball and no source node inside the plate: the bodies cross between their nodes
+    _slab_msh(tmp_path / "slab.msh", -0.0011, -0.00105, 0.3)
+    text = _scenario(tmp_path, f"""
+[[source.boundary]]
+select = {{ surface = true, {FAR_HALF} }}
+velocity = {{ x = -0.002, y = 0.0, z = 0.0 }}
+""", formulation=formulation).read_text()
+    old = 'mesh = { shape = "sphere", center = [0.0, 0.0, 0.0], radius = 0.05, size = 0.02 }'
+    assert old in text
+    text = text.replace(old, 'mesh = { file = "slab.msh", translate = [0.101, 0.0, 0.0] }')
+    scen = tmp_path / "slab.toml"
+    scen.write_text(text)
+    with pytest.raises(InputError) as exc:
+        run_scenario(load_scenario(scen), tmp_path / "out", quiet=True)
+    msg = str(exc.value)
+    # an edge, not a node: no node of either body is inside the other (the node checks
+    # pass), yet the plate cuts the ball
+    assert "interpenetrate at t = 0" in msg and "surface edge" in msg, msg
+    assert "passes through" in msg and "\n" not in msg
+    assert msg.endswith("(slab.toml, source.mesh)") or msg.endswith("(slab.toml, target.mesh)")
+
+
 # ---------------------------------------------------------------- the step-size rule
 
 

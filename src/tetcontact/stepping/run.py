@@ -364,6 +364,7 @@ def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> No
     with eq. (11) and the depth below the other body's faceted surface.
     """
     from tetcontact.contact.detect import penetration_depth
+    from tetcontact.contact.rays import segments_through
     from tetcontact.contact.target import RigidTarget
 
     tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
@@ -381,7 +382,8 @@ def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> No
     if np.any(target.bbox[0] > hi + tol) or np.any(target.bbox[1] < lo - tol):
         return  # the bounding boxes are apart
     tnodes = target.boundary_nodes
-    depth = penetration_depth(RigidTarget(source.mesh), target.points[tnodes])
+    source_body = RigidTarget(source.mesh)
+    depth = penetration_depth(source_body, target.points[tnodes])
     if depth.size and depth.max() > tol:
         i = int(np.argmax(depth))
         p = target.points[tnodes[i]]
@@ -389,6 +391,28 @@ def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> No
             f"the bodies already interpenetrate at t = 0: target node {int(tnodes[i])} at "
             f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside the "
             f"source, {int((depth > tol).sum())} node(s) in all ({name}, target.mesh)")
+    # No node of either body inside the other, yet the bodies may cross: a thin target
+    # (or thin part of the source) whose faces cut the other body between its nodes.
+    # A boundary edge of one body that passes through the other shows it.
+    for body, other, what, key in ((source_body, target, "source", "source.mesh"),
+                                   (target, source_body, "target", "target.mesh")):
+        edges = _boundary_edges(body.triangles)
+        through = segments_through(other, body.points[edges[:, 0]], body.points[edges[:, 1]])
+        if through.any():
+            i = int(np.flatnonzero(through)[0])
+            a, b = body.points[edges[i, 0]], body.points[edges[i, 1]]
+            inside = "target" if what == "source" else "source"
+            raise InputError(
+                f"the bodies already interpenetrate at t = 0: the {what} surface edge from "
+                f"node {int(edges[i, 0])} ({a[0]:.4g}, {a[1]:.4g}, {a[2]:.4g}) to node "
+                f"{int(edges[i, 1])} ({b[0]:.4g}, {b[1]:.4g}, {b[2]:.4g}) m passes through "
+                f"the {inside}, {int(through.sum())} edge(s) in all ({name}, {key})")
+
+
+def _boundary_edges(triangles: np.ndarray) -> np.ndarray:
+    """The distinct edges ``shape=(e, 2)`` of boundary triangles."""
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    return np.unique(np.sort(e, axis=1), axis=0)
 
 
 def _note_driven_penetration(res, seen: dict[str, Any] | None,
