@@ -220,3 +220,38 @@ def test_parse_scenario_takes_a_dict_without_a_path():
     assert s.path.name == "scenario" and s.source.E == 1e7
     data["source"]["material"]["E"] = 2e7  # the scenario keeps its own copy
     assert s.source.E == 1e7 and s.data["source"]["material"]["E"] == 1e7
+
+
+def test_parse_scenario_takes_numpy_values_and_tuples():
+    # a parameter study from Python passes numpy scalars, arrays and tuples: they are
+    # numbers and vectors, not "expected an integer, got int64"
+    import tomllib
+
+    import numpy as np
+
+    from tetcontact.scenario import parse_scenario
+
+    data = tomllib.loads(_BALL.format(size="0.01", run=""))
+    data["run"]["steps"] = np.int64(2)
+    data["source"]["material"]["E"] = np.float32(2e7)
+    data["source"]["mesh"]["lower"] = np.array(data["source"]["mesh"]["lower"])
+    data["target"]["mesh"]["center"] = tuple(data["target"]["mesh"]["center"])
+    s = parse_scenario(data)
+    assert s.run.steps == 2 and type(s.run.steps) is int
+    assert s.source.E == 2e7 and type(s.source.E) is float
+    data["run"]["steps"] = np.bool_(True)
+    with pytest.raises(InputError, match="expected an integer, got"):
+        parse_scenario(data)
+
+
+def test_parse_scenario_non_string_key_is_an_input_error():
+    import tomllib
+
+    from tetcontact.scenario import parse_scenario
+
+    data = tomllib.loads(_BALL.format(size="0.01", run=""))
+    data["run"][5] = 1  # was TypeError: 'int' object is not iterable
+    with pytest.raises(InputError) as info:
+        parse_scenario(data)
+    assert "keys must be strings" in str(info.value)
+    assert str(info.value).endswith("(scenario, run.5)")

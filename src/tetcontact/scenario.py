@@ -11,6 +11,7 @@ import copy
 import dataclasses
 import difflib
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -190,6 +191,9 @@ def _type_name(value: Any) -> str:
 def _check_keys(ctx: _Ctx, table: dict, allowed: tuple[str, ...], required: tuple[str, ...],
                 prefix: str) -> None:
     for key in table:
+        if not isinstance(key, str):
+            raise ctx.fail(f"keys must be strings, got {_short(key)} ({type(key).__name__})",
+                           f"{prefix}{key}")
         if key not in allowed:
             close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.5)
             hint = (f"; did you mean '{close[0]}'?" if close
@@ -207,7 +211,8 @@ def _table(ctx: _Ctx, value: Any, key: str) -> dict:
 
 
 def _number(ctx: _Ctx, value: Any, key: str, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    # Python callers (parse_scenario) may pass numpy scalars: any real number but a bool
+    if _is_bool(value) or not isinstance(value, numbers.Real):
         raise ctx.fail(f"expected a number, got {_type_name(value)}", key)
     try:
         value = float(value)
@@ -221,8 +226,9 @@ def _number(ctx: _Ctx, value: Any, key: str, *, positive: bool = False) -> float
 
 
 def _integer(ctx: _Ctx, value: Any, key: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
+    if _is_bool(value) or not isinstance(value, numbers.Integral):
         raise ctx.fail(f"expected an integer, got {_type_name(value)}", key)
+    value = int(value)
     if value < minimum:
         raise ctx.fail(f"must be >= {minimum}, got {value}", key)
     return int(value)
@@ -239,8 +245,14 @@ def _string(ctx: _Ctx, value: Any, key: str, choices: tuple[str, ...] | None = N
     return value
 
 
+def _is_bool(value: Any) -> bool:
+    return isinstance(value, bool) or type(value).__name__ == "bool_"  # numpy.bool_
+
+
 def _vec3(ctx: _Ctx, value: Any, key: str, *, nonzero: bool = False) -> tuple[float, float, float]:
-    if not isinstance(value, list) or len(value) != 3:
+    if type(value).__name__ == "ndarray" and value.ndim == 1:  # from Python callers
+        value = value.tolist()
+    if not isinstance(value, list | tuple) or len(value) != 3:
         raise ctx.fail(f"expected an array of 3 numbers, got {_short(value)}", key)
     out = tuple(_number(ctx, v, f"{key}[{i}]") for i, v in enumerate(value))
     if nonzero and not any(out):
