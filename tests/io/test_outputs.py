@@ -124,6 +124,9 @@ def test_read_results_refuses_a_folder_that_is_not_a_run(tmp_path):
         tetcontact.read_results(tmp_path)
     with pytest.raises(InputError, match="results folder not found"):
         tetcontact.read_results(tmp_path / "missing")
+    (tmp_path / "results.pvd").write_text("<VTKFile/>")  # a file, not the folder
+    with pytest.raises(InputError, match="not a folder: give the output folder of a run"):
+        tetcontact.read_results(tmp_path / "results.pvd")
 
 
 def test_summary_documents_contact_and_closest_distance(plate_run):

@@ -145,6 +145,9 @@ def read_results(out: str | Path) -> Results:
             damaged (naming it).
     """
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"not a folder: give the output folder of a run, not one of its "
+                         f"files ({out})")
     if not out.is_dir():
         raise InputError(f"results folder not found ({out})")
     pvd = out / "results.pvd"
