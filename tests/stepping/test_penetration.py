@@ -89,6 +89,28 @@ velocity = {{ y = 0.0, z = 0.0 }}
     assert penetration_depth(target, x[src.surface_nodes]).max() <= tol
 
 
+def test_frictionless_partly_driven_nodes_inside_the_target_stop_the_run(tmp_path):
+    # the near half has u_y = u_z = 0 (x free): frictionless cannot constrain their normal
+    # (they are not candidates), so they went inside with 0 N and status done
+    boundary = f"""
+[[source.boundary]]
+select = {{ surface = true, {FAR_HALF} }}
+velocity = {{ x = -0.004, y = 0.0, z = 0.0 }}
+
+[[source.boundary]]
+select = {{ surface = true, {NEAR_HALF} }}
+velocity = {{ y = 0.0, z = 0.0 }}
+"""
+    scen = _scenario(tmp_path, boundary, formulation="frictionless")
+    out = tmp_path / "out"
+    with pytest.raises(RunFailure) as exc:
+        run_scenario(load_scenario(scen), out, quiet=True)
+    msg = str(exc.value)
+    assert "prescribed and free velocity components" in msg and "inside the target" in msg
+    assert "formulation 'paper'" in msg and "\n" not in msg
+    assert json.loads((out / "summary.json").read_text())["status"] == "failed"
+
+
 @pytest.mark.parametrize("formulation", ["paper", "frictionless"])
 def test_fully_driven_nodes_inside_the_target_are_warned_and_summarised(tmp_path, capsys,
                                                                         formulation):

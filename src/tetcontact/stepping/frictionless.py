@@ -265,6 +265,10 @@ class FrictionlessStepper:
         self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
         # surface nodes with a prescribed component are never contact candidates
         self._driven_surface = counts[source.surface_nodes] > 0
+        # ... including those with a free component, which this formulation cannot move
+        # onto the target (its constraint is on the normal, not on x, y, z)
+        self._partly_driven_surface = (counts[source.surface_nodes] > 0) & (
+            counts[source.surface_nodes] < 3)
         self._w: tuple[Driven, np.ndarray] | None = None  # _free_motion, for these velocities
         faces = compute_boundary(mesh).faces
         self.faces = faces
@@ -513,6 +517,17 @@ class FrictionlessStepper:
         gap = np.full(self.n, np.nan)
         gap[surf] = proj.signed_distance
         fixed = np.maximum(0.0, -proj.signed_distance[self._driven_surface])
+        partly = np.maximum(0.0, -proj.signed_distance[self._partly_driven_surface])
+        if partly.size and partly.max() > self.pen_tol:
+            i = int(np.argmax(partly))
+            node = int(surf[self._partly_driven_surface][i])
+            raise RunFailure(
+                f"source node {node}, which has prescribed and free velocity components, is "
+                f"{partly[i] * 1e3:.4g} mm inside the target at step {self.step}; formulation "
+                "'frictionless' takes contact only at nodes with no prescribed component, so "
+                f"the result would be wrong; {int((partly > self.pen_tol).sum())} node(s) in "
+                "all; prescribe no component on the nodes that touch the target, or use "
+                "formulation 'paper' (source.boundary)")
         areas = tributary_areas(self.X, self.faces, self.normal)
         pressure = nodal_pressure(np.where(self.active, self.lam, 0.0), areas, self.faces)
         return StepResult(
