@@ -255,3 +255,25 @@ def test_parse_scenario_non_string_key_is_an_input_error():
         parse_scenario(data)
     assert "keys must be strings" in str(info.value)
     assert str(info.value).endswith("(scenario, run.5)")
+
+
+@pytest.mark.parametrize("nu", [0.499, 0.4999999999])
+def test_tet4_near_incompressible_is_refused(tmp_path, nu):
+    # tet4 locks: a ball on a plate gave 34 times tet10's force at nu = 0.4999, status done
+    text = GOOD.replace("nu = 0.49 }", f"nu = {nu!r} }}")
+    assert text != GOOD
+    path = tmp_path / "case.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        load_scenario(path)
+    msg = str(info.value)
+    assert f"Poisson's ratio {nu!r} is too close to 0.5 for tet4" in msg
+    assert 'element = "tet10"' in msg and msg.endswith("(case.toml, source.material.nu)")
+    path.write_text(text.replace('element = "tet4"', 'element = "tet10"'))
+    assert load_scenario(path).source.nu == nu  # tet10 does not lock
+
+
+def test_tet4_at_the_largest_accepted_nu_loads(tmp_path):
+    path = tmp_path / "case.toml"
+    path.write_text(GOOD.replace("nu = 0.49 }", "nu = 0.495 }"))
+    assert load_scenario(path).source.nu == 0.495

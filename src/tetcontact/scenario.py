@@ -45,6 +45,8 @@ _COMPONENTS = {"x": 0, "y": 1, "z": 2}
 _MAX_STEPS = 10**9
 #: Accepted Young's modulus [Pa]: below the softest gels (~10 Pa) to far above diamond
 #: (1.2e12 Pa), so that stiffnesses, forces and stresses stay normal float64 numbers.
+# largest Poisson's ratio accepted with tet4 elements (volumetric locking above it)
+TET4_MAX_NU = 0.495
 E_RANGE = (1e-3, 1e15)
 _NO_MOTION = ("the source has no prescribed motion: add a [[source.boundary]] entry (without "
               "one, rigid-body motion is possible and the system is singular)")
@@ -492,6 +494,14 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     if not -1.0 < nu < 0.5:
         raise ctx.fail(f"Poisson's ratio must lie in (-1, 0.5), got {nu:g}", "source.material.nu")
     element = _string(ctx, s.get("element", "tet4"), "source.element", ELEMENTS)
+    if element == "tet4" and nu > TET4_MAX_NU:
+        # linear tets lock in volume: the stiffness, hence the contact force, grows as
+        # 1 / (1 - 2 nu) (ball on a plate: 2.1 times tet10's force at 0.495, 34 times at
+        # 0.4999), a wrong result with no sign of it
+        raise ctx.fail(f"Poisson's ratio {nu!r} is too close to 0.5 for tet4 elements, "
+                       "which lock in volume (the contact force would come out several "
+                       f"times too large); use element = \"tet10\", or nu <= {TET4_MAX_NU:g}",
+                       "source.material.nu")
     braw = s["boundary"]
     if isinstance(braw, dict):
         braw = [braw]
