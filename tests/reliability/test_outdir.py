@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from reliability_cases import (
     CASE,
     assert_one_error_line,
@@ -22,6 +23,7 @@ from reliability_cases import (
 from test_faults import SLOW, start_run, wait_for_rows
 from test_resume import _interrupt_at
 
+from tetcontact.errors import InputError
 from tetcontact.io.lock import LOCK_NAME, OutputLock
 from tetcontact.io.manifest import MANIFEST_FILE, read_manifest
 
@@ -113,6 +115,29 @@ def test_a_stale_lock_is_taken_over_with_a_note(tmp_path, capsys):
     assert f"tetcontact: note: took over the lock of {out}: process {pid}" in err
     check_consistent(out, 4, "done")
     assert not (out / LOCK_NAME).exists()
+
+
+@pytest.mark.parametrize("kind", ["symlink", "fifo", "directory"])
+def test_a_lock_file_that_is_not_a_regular_file_is_refused(tmp_path, kind):
+    # a symlink had the run's process id written into its target (a user's file); a
+    # FIFO gave "internal error: OSError: [Errno 22] Invalid argument"
+    out = tmp_path / "out"
+    out.mkdir()
+    precious = tmp_path / "precious.txt"
+    precious.write_text("keep me\n")
+    lock = out / LOCK_NAME
+    if kind == "symlink":
+        lock.symlink_to(precious)
+    elif kind == "fifo":
+        os.mkfifo(lock)
+    else:
+        lock.mkdir()
+    with pytest.raises(InputError) as exc:
+        OutputLock(out)
+    msg = str(exc.value)
+    assert f"the lock file {LOCK_NAME} in the output folder is" in msg
+    assert msg.endswith(f"({lock})")
+    assert precious.read_text() == "keep me\n"
 
 
 def test_the_lock_is_released_after_an_input_error(tmp_path, capsys):

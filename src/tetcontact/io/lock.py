@@ -71,11 +71,27 @@ class OutputLock:
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
 
     def _open(self, out: Path) -> int:
+        # never through a symbolic link (the process id would overwrite its target) nor
+        # into a FIFO, device or folder put where the lock file goes
+        if self.path.is_symlink() or (self.path.exists() and not self.path.is_file()):
+            kind = ("a symbolic link" if self.path.is_symlink() else
+                    "a directory" if self.path.is_dir() else "not a regular file")
+            raise InputError(f"the lock file {LOCK_NAME} in the output folder is {kind}; "
+                             f"remove it or choose another output folder ({self.path})")
         try:
-            return os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW
+                         | os.O_NONBLOCK, 0o644)
         except OSError as exc:  # the first file a run creates in OUT
             raise InputError(f"output directory is not writable: "
                              f"{exc.strerror or type(exc).__name__} ({out})") from None
+        import stat
+
+        if not stat.S_ISREG(os.fstat(fd).st_mode):  # replaced between the check and open
+            os.close(fd)
+            raise InputError(f"the lock file {LOCK_NAME} in the output folder is not a "
+                             f"regular file; remove it or choose another output folder "
+                             f"({self.path})")
+        return fd
 
     def release(self) -> None:
         """Remove the lock file and drop the lock (idempotent)."""
