@@ -243,3 +243,21 @@ def test_resume_with_a_changed_mesh_file_is_refused(tmp_path, capsys, monkeypatc
     code, err = run_main(["run", str(case), "-o", out, "--quiet", "--resume"], capsys)
     assert code == 2
     assert "(the mesh file named by target.mesh.file changed)" in err, err
+
+
+def test_resume_with_a_deleted_mesh_file_says_it_is_missing(tmp_path, capsys, monkeypatch):
+    # was "(the mesh file named by target.mesh.file changed)" for a file that is gone
+    from reliability_cases import TARGET_SHAPE
+
+    from tetcontact.mesh.generate import generate_sphere, write_msh
+
+    write_msh(generate_sphere((0.0, 0.0, 0.0), 0.05, 0.02), tmp_path / "ball.msh")
+    case = write_case(tmp_path, CASE.replace(TARGET_SHAPE, 'mesh = { file = "ball.msh" }'))
+    out = str(tmp_path / "out")
+    _interrupt_at(monkeypatch, 2)
+    assert run_main(["run", str(case), "-o", out, "--quiet"], capsys)[0] == 130
+    monkeypatch.undo()
+    (tmp_path / "ball.msh").unlink()
+    code, err = run_main(["run", str(case), "-o", out, "--quiet", "--resume"], capsys)
+    assert code == 2
+    assert "(the mesh file named by target.mesh.file is missing)" in err, err

@@ -267,7 +267,8 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[dict[str, np.ndarray], 
     if meta.get("scenario_sha256") != _hash(fp):
         what = _first_difference(meta["fingerprint"], fp)
         if what.startswith("mesh_files."):
-            what = f"the mesh file named by {what.split(':')[0].split(' ')[0][11:]} changed"
+            state = "is missing" if what.endswith(" removed") else "changed"
+            what = f"the mesh file named by {what.split(':')[0].split(' ')[0][11:]} {state}"
         what = what.removeprefix("scenario.")
         raise InputError(f"the scenario changed since the run in {out} started ({what}); "
                          f"resuming would mix two scenarios; use overwrite=True to start again "
