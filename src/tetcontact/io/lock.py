@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import stat
 from pathlib import Path
 
 from tetcontact.errors import InputError
@@ -84,8 +85,6 @@ class OutputLock:
         except OSError as exc:  # the first file a run creates in OUT
             raise InputError(f"output directory is not writable: "
                              f"{exc.strerror or type(exc).__name__} ({out})") from None
-        import stat
-
         if not stat.S_ISREG(os.fstat(fd).st_mode):  # replaced between the check and open
             os.close(fd)
             raise InputError(f"the lock file {LOCK_NAME} in the output folder is not a "
