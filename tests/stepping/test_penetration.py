@@ -314,3 +314,34 @@ velocity = {{ x = -0.004 }}
     msg = str(exc.value)
     assert "its free components cannot move it out" in msg and "source node" in msg
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["status"] == "failed"
+
+
+@pytest.mark.parametrize("formulation", ["paper", "frictionless"])
+def test_coincident_bodies_at_t0_are_refused(tmp_path, formulation):
+    # the source is the target's box again: every node and edge of each lies on the
+    # other's surface, so neither the node nor the edge check saw it (done, -228 N)
+    box = 'mesh = { shape = "box", lower = [0.0, 0.0, 0.0], upper = [0.04, 0.04, 0.01], '
+    scen = tmp_path / "same.toml"
+    scen.write_text(f"""
+[run]
+formulation = "{formulation}"
+dt = 1.0
+steps = 2
+solver = "superlu"
+
+[target]
+{box}size = 0.005 }}
+
+[source]
+{box}size = 0.004 }}
+material = {{ E = 1.0e6, nu = 0.3 }}
+
+[[source.boundary]]
+select = {{ surface = true, halfspace = {{ point = [0.0, 0.0, 0.008], normal = [0, 0, 1] }} }}
+velocity = {{ x = 0.0, y = 0.0, z = 0.0005 }}
+""")
+    with pytest.raises(InputError) as exc:
+        run_scenario(load_scenario(scen), tmp_path / "out", quiet=True)
+    msg = str(exc.value)
+    assert "interpenetrate at t = 0" in msg and "the centroid of" in msg, msg
+    assert "\n" not in msg and msg.endswith("(same.toml, source.mesh)")

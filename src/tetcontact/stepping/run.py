@@ -408,6 +408,21 @@ def _check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> No
                 f"node {int(edges[i, 0])} ({a[0]:.4g}, {a[1]:.4g}, {a[2]:.4g}) to node "
                 f"{int(edges[i, 1])} ({b[0]:.4g}, {b[1]:.4g}, {b[2]:.4g}) m passes through "
                 f"the {inside}, {int(through.sum())} edge(s) in all ({name}, {key})")
+    # Bodies that coincide (the same box twice) have every node and edge on the other's
+    # surface: the centroid of a tet of one inside the other shows it.
+    for body, other, what, key in ((source_body, target, "source", "source.mesh"),
+                                   (target, source_body, "target", "target.mesh")):
+        centroids = body.points[body.tets[:, :4]].mean(axis=1)
+        depth = penetration_depth(other, centroids)
+        if depth.size and depth.max() > tol:
+            i = int(np.argmax(depth))
+            c = centroids[i]
+            inside = "target" if what == "source" else "source"
+            raise InputError(
+                f"the bodies already interpenetrate at t = 0: the centroid of {what} element "
+                f"{i} at ({c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g}) m is {depth[i] * 1e3:.4g} mm "
+                f"inside the {inside}, {int((depth > tol).sum())} element(s) in all "
+                f"({name}, {key})")
 
 
 def _boundary_edges(triangles: np.ndarray) -> np.ndarray:
