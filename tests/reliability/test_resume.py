@@ -261,3 +261,19 @@ def test_resume_with_a_deleted_mesh_file_says_it_is_missing(tmp_path, capsys, mo
     code, err = run_main(["run", str(case), "-o", out, "--quiet", "--resume"], capsys)
     assert code == 2
     assert "(the mesh file named by target.mesh.file is missing)" in err, err
+
+
+def test_resume_with_another_solver_is_refused(tmp_path, capsys, monkeypatch):
+    # --solver overrides run.solver; resumed with another one, the run went on silently
+    # with other arithmetic (no longer the uninterrupted run bit for bit)
+    case = write_case(tmp_path)  # run.solver = "superlu"
+    out = str(tmp_path / "out")
+    _interrupt_at(monkeypatch, 2)
+    assert run_main(["run", str(case), "-o", out, "--quiet"], capsys)[0] == 130
+    monkeypatch.undo()
+    code, err = run_main(["run", str(case), "-o", out, "--quiet", "--resume", "--solver",
+                          "amg"], capsys)
+    assert code == 2
+    assert "'superlu' -> 'amg'" in err and "resuming would mix two scenarios" in err, err
+    assert run_main(["run", str(case), "-o", out, "--quiet", "--resume", "--solver",
+                     "superlu"], capsys)[0] == 0

@@ -189,8 +189,11 @@ def _fingerprint(scenario: Scenario) -> dict[str, Any]:
                       ("source.mesh.file", scenario.source.mesh)):
         if spec.file is not None and spec.file.is_file():
             meshes[key] = hashlib.sha256(spec.file.read_bytes()).hexdigest()
-    return json.loads(json.dumps({"scenario": data, "mesh_files": meshes}, sort_keys=True,
-                                 default=str))
+    # the solver as run (``--solver`` overrides the file): another one changes the
+    # arithmetic, and a resumed run would no longer repeat the uninterrupted one
+    return json.loads(json.dumps({"scenario": data, "mesh_files": meshes,
+                                  "solver (--solver or run.solver)": scenario.run.solver},
+                                 sort_keys=True, default=str))
 
 
 def mesh_fingerprint(mesh: TetMesh) -> dict[str, Any]:
