@@ -90,6 +90,28 @@ velocity = {{ y = 0.0, z = 0.0 }}
     assert penetration_depth(target, x[src.surface_nodes]).max() <= tol
 
 
+def test_frictionless_partly_driven_nodes_inside_the_target_stop_the_run(tmp_path):
+    # the near half has u_y = u_z = 0 (x free): frictionless cannot constrain their normal
+    # (they are not candidates), so they went inside with 0 N and status done
+    boundary = f"""
+[[source.boundary]]
+select = {{ surface = true, {FAR_HALF} }}
+velocity = {{ x = -0.004, y = 0.0, z = 0.0 }}
+
+[[source.boundary]]
+select = {{ surface = true, {NEAR_HALF} }}
+velocity = {{ y = 0.0, z = 0.0 }}
+"""
+    scen = _scenario(tmp_path, boundary, formulation="frictionless")
+    out = tmp_path / "out"
+    with pytest.raises(RunFailure) as exc:
+        run_scenario(load_scenario(scen), out, quiet=True)
+    msg = str(exc.value)
+    assert "prescribed and free velocity components" in msg and "inside the target" in msg
+    assert "formulation 'paper'" in msg and "\n" not in msg
+    assert json.loads((out / "summary.json").read_text())["status"] == "failed"
+
+
 @pytest.mark.parametrize("formulation", ["paper", "frictionless"])
 def test_fully_driven_nodes_inside_the_target_are_warned_and_summarised(tmp_path, capsys,
                                                                         formulation):
@@ -145,6 +167,42 @@ velocity = {{ x = -0.002, y = 0.0, z = 0.0 }}
     assert "interpenetrate at t = 0" in msg and "target node" in msg
     assert "inside the source" in msg and msg.endswith("(inside.toml, target.mesh)")
     assert "\n" not in msg
+
+
+def _slab_msh(path: Path, z0: float, z1: float, half: float) -> None:
+    """A plate of six tets (nodes at its eight corners only), ``|x|, |y| <= half``."""
+    import meshio
+
+    pts = np.array([[x, y, z] for z in (z0, z1) for y in (-half, half) for x in (-half, half)])
+    kuhn = np.array([[0, 1, 3, 7], [0, 1, 5, 7], [0, 2, 3, 7], [0, 2, 6, 7], [0, 4, 5, 7],
+                     [0, 4, 6, 7]])
+    meshio.write(path, meshio.Mesh(pts, [("tetra", kuhn)]), file_format="gmsh22",
+                 binary=False)
+
+
+@pytest.mark.parametrize("formulation", ["paper", "frictionless"])
+def test_thin_target_cutting_the_source_at_t0_is_refused(tmp_path, formulation):
+    # a thin plate through the middle of the source ball, its nodes all far outside the
+    # ball and no source node inside the plate: the bodies cross between their nodes
+    _slab_msh(tmp_path / "slab.msh", -0.0011, -0.00105, 0.3)
+    text = _scenario(tmp_path, f"""
+[[source.boundary]]
+select = {{ surface = true, {FAR_HALF} }}
+velocity = {{ x = -0.002, y = 0.0, z = 0.0 }}
+""", formulation=formulation).read_text()
+    old = 'mesh = { shape = "sphere", center = [0.0, 0.0, 0.0], radius = 0.05, size = 0.02 }'
+    assert old in text
+    text = text.replace(old, 'mesh = { file = "slab.msh", translate = [0.101, 0.0, 0.0] }')
+    scen = tmp_path / "slab.toml"
+    scen.write_text(text)
+    with pytest.raises(InputError) as exc:
+        run_scenario(load_scenario(scen), tmp_path / "out", quiet=True)
+    msg = str(exc.value)
+    # an edge, not a node: no node of either body is inside the other (the node checks
+    # pass), yet the plate cuts the ball
+    assert "interpenetrate at t = 0" in msg and "surface edge" in msg, msg
+    assert "passes through" in msg and "\n" not in msg
+    assert msg.endswith("(slab.toml, source.mesh)") or msg.endswith("(slab.toml, target.mesh)")
 
 
 # ---------------------------------------------------------------- the step-size rule
@@ -288,3 +346,34 @@ velocity = {{ x = -0.004, y = 0.0, z = 0.0 }}
     assert summary["max_penetration"] == max(r["max_penetration"] for r in rows) < 1e-8
     assert not [w for w in summary["warnings"] if "single pass" in w]
     assert "warning" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("formulation", ["paper", "frictionless"])
+def test_coincident_bodies_at_t0_are_refused(tmp_path, formulation):
+    # the source is the target's box again: every node and edge of each lies on the
+    # other's surface, so neither the node nor the edge check saw it (done, -228 N)
+    box = 'mesh = { shape = "box", lower = [0.0, 0.0, 0.0], upper = [0.04, 0.04, 0.01], '
+    scen = tmp_path / "same.toml"
+    scen.write_text(f"""
+[run]
+formulation = "{formulation}"
+dt = 1.0
+steps = 2
+solver = "superlu"
+
+[target]
+{box}size = 0.005 }}
+
+[source]
+{box}size = 0.004 }}
+material = {{ E = 1.0e6, nu = 0.3 }}
+
+[[source.boundary]]
+select = {{ surface = true, halfspace = {{ point = [0.0, 0.0, 0.008], normal = [0, 0, 1] }} }}
+velocity = {{ x = 0.0, y = 0.0, z = 0.0005 }}
+""")
+    with pytest.raises(InputError) as exc:
+        run_scenario(load_scenario(scen), tmp_path / "out", quiet=True)
+    msg = str(exc.value)
+    assert "interpenetrate at t = 0" in msg and "the centroid of" in msg, msg
+    assert "\n" not in msg and msg.endswith("(same.toml, source.mesh)")
