@@ -8,7 +8,7 @@ asserts a time.
 
 ``--smoke`` runs every workload on small meshes (seconds; CI uses it so the harness
 cannot rot). Targets (2-core machine): W1 <= 10 s and <= 1.5 GB, W2 <= 0.15 s,
-W3 <= 20 ms per step, W4 <= 60 s and <= 8 GB, W5 <= 60 s. W6 (output overhead per step,
+W3 <= 20 ms per step, W4 <= 60 s and <= 8 GB, W5 <= 60 s. O1 (output overhead per step,
 ``bench_output.py``: 3000 steps on a 24-tet mesh) reports, with no target.
 """
 
@@ -29,7 +29,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 EXAMPLE = ROOT / "examples" / "two_balls.toml"
 TARGETS = {"W1": "<= 10 s, <= 1.5 GB", "W2": "<= 0.15 s", "W3": "<= 20 ms/step",
-           "W4": "<= 60 s, <= 8 GB", "W5": "<= 60 s (report)", "W6": "report",
+           "W4": "<= 60 s, <= 8 GB", "W5": "<= 60 s (report)", "O1": "report",
            "baseline": "-"}
 
 
@@ -134,7 +134,7 @@ def _w4(smoke: bool) -> dict:
     return _run_cli(text, "w4")
 
 
-def _w6(smoke: bool) -> dict:
+def _o1(smoke: bool) -> dict:
     """Output overhead per step: many small steps (bench_output.py)."""
     sys.path.insert(0, str(HERE))
     from bench_output import run
@@ -172,7 +172,7 @@ def _baseline(smoke: bool) -> dict:
     return {"seconds": t_asm + t_solve, "phases": {"assembly": t_asm, "solve": t_solve}}
 
 
-WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "W6": _w6,
+WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "O1": _o1,
              "baseline": _baseline}
 
 
