@@ -32,7 +32,7 @@ class Check(NamedTuple):
 
 
 class ValidationReport(NamedTuple):
-    """What ``run_validation`` returns: the report file and every check in order."""
+    """What ``report.run_validation`` returns: the report file and every check in order."""
 
     path: object  # pathlib.Path of validation.md
     checks: list[Check]
@@ -67,13 +67,14 @@ def hertz_check(r) -> Check | None:
                  f"min active pressure {r.max_pull:.3g} Pa")
 
 
-def two_balls_check(tb: dict, steps: int) -> Check:
-    """The two-balls comparison of ``report._two_balls``: both runs ``done`` with contact
-    at the end, and |F_x(paper)| >= |F_x(frictionless)| at the last step."""
-    hp, hf = tb["paper"], tb["frictionless"]
-    sp, sf = tb["paper_summary"], tb["frictionless_summary"]
+def two_balls_check(tb) -> Check:
+    """A ``cases.TwoBallsComparison``: both runs ``done`` with contact at the end, and
+    |F_x(paper)| >= |F_x(frictionless)| at the last step."""
+    hp, hf = tb.paper.history, tb.frictionless.history
+    sp, sf = tb.paper.summary, tb.frictionless.summary
     fp, ff = abs(float(hp["force_x"][-1])), abs(float(hf["force_x"][-1]))
-    done = sp["status"] == "done" and sf["status"] == "done" and len(hp) == len(hf) == steps
+    done = (sp["status"] == "done" and sf["status"] == "done"
+            and len(hp) == len(hf) == tb.steps)
     contact = hp["contact_nodes"][-1] > 0 and hf["contact_nodes"][-1] > 0
     ok = bool(done and contact and fp >= ff > 0)
     return Check("two balls, paper vs frictionless", ok,
