@@ -225,6 +225,12 @@ def test_an_edit_of_a_missing_key_is_refused():
         edit_document(doc, {"run.nothing.here": 1}, "x.toml")
 
 
+def test_a_missing_packaged_example_is_one_line():
+    with pytest.raises(InputError, match=r"packaged example nothing\.toml is missing .*"
+                                         r"\(tetcontact/examples/nothing\.toml\)"):
+        example_document("nothing.toml")
+
+
 def test_example_read_from_an_installed_copy(tmp_path):
     """The package copied alone (as a wheel installs it, without the source tree's
     examples/ beside it) still finds its example; the old lookup by parents[3] refused."""
