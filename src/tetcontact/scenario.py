@@ -18,6 +18,7 @@ from typing import Any
 
 from tetcontact.elements import ELEMENTS as _ELEMENT_TYPES
 from tetcontact.errors import InputError
+from tetcontact.materials.registry import DEFAULT_MATERIAL, get_material, material_names
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
 from tetcontact.solve.base import registered_backends
 from tetcontact.stepping.registry import formulation_names
@@ -35,6 +36,7 @@ __all__ = [
     "parse_scenario",
     "with_solver",
     "FORMULATIONS",
+    "MATERIALS",
     "ELEMENTS",
     "SHAPES",
     "E_RANGE",
@@ -43,6 +45,7 @@ __all__ = [
 # the choices come from the registries that define them (a new formulation, solver
 # backend or generator is a line there, not here)
 FORMULATIONS = formulation_names()
+MATERIALS = material_names()
 ELEMENTS = tuple(n for n, e in _ELEMENT_TYPES.items() if e.dim == 3)  # tet4, tet10
 SHAPES = tuple(_GENERATORS)
 SOLVERS = ("auto", *registered_backends())
@@ -140,6 +143,7 @@ class SourceSpec:
     nu: float
     element: str
     boundary: tuple[BoundarySpec, ...]
+    material_model: str = DEFAULT_MATERIAL  # source.material.model (materials registry)
 
 
 @dataclass(frozen=True)
@@ -475,7 +479,10 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
         raise ctx.fail(_NO_MOTION, "source.boundary")
     mesh = _parse_mesh(ctx, s["mesh"], "source.mesh", path.parent, run.max_elements)
     mat = _table(ctx, s["material"], "source.material")
-    _check_keys(ctx, mat, ("E", "nu"), ("E", "nu"), "source.material.")
+    model = _string(ctx, mat.get("model", DEFAULT_MATERIAL), "source.material.model",
+                    MATERIALS)
+    params = get_material(model).parameter_names
+    _check_keys(ctx, mat, ("model", *params), params, "source.material.")
     E = _number(ctx, mat["E"], "source.material.E")
     if E <= 0:
         raise ctx.fail(f"Young's modulus must be > 0 Pa, got {E:g}", "source.material.E")
@@ -492,7 +499,8 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     if not isinstance(braw, list) or not braw:
         raise ctx.fail(_NO_MOTION, "source.boundary")
     boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
-    source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary)
+    source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary,
+                        material_model=model)
     return Scenario(path=path, run=run, target=target, source=source, text=text,
                     output=output, data=copy.deepcopy(data))
 

@@ -16,6 +16,8 @@ import scipy.sparse as sp
 from tetcontact.elements import element_for_cells
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem import kernels
+from tetcontact.fem.internal import element_tangents
+from tetcontact.fem.kinematics import element_dofs
 from tetcontact.fem.material import Material
 from tetcontact.fem.tet4 import tet4_stiffness, tet4_stiffness_upper
 from tetcontact.fem.tet10 import (
@@ -24,13 +26,9 @@ from tetcontact.fem.tet10 import (
     tet10_shape_gradients_ref,
     tet10_stiffness,
 )
+from tetcontact.materials.base import MaterialModel
 
 __all__ = ["StiffnessAssembler", "assemble_stiffness", "element_dofs", "node_graph", "NodeGraph"]
-
-
-def element_dofs(cells: np.ndarray) -> np.ndarray:
-    """Global DOFs of each element ``shape=(m, 3 nn)``, ``3 * node + component``."""
-    return (3 * cells[:, :, None] + np.arange(3)).reshape(len(cells), -1)
 
 
 class NodeGraph(NamedTuple):
@@ -233,6 +231,10 @@ class StiffnessAssembler:
                 upper = Ke.reshape(len(Ke), -1)[:, self._upper_flat]
             half = np.bincount(self.scatter, weights=upper.reshape(-1),
                                minlength=self.n_upper)
+        return self._symmetric_csr(half)
+
+    def _symmetric_csr(self, half: np.ndarray) -> sp.csr_matrix:
+        """The full symmetric CSR matrix of the summed upper entries ``half``."""
         data = half[self.full_to_upper]
         K = sp.csr_matrix(
             (data, self.indices.copy(), self.indptr.copy()), shape=(self.n_dofs, self.n_dofs)
@@ -240,6 +242,47 @@ class StiffnessAssembler:
         K.has_canonical_format = True
         return K
 
+    def assemble_elements(self, Ke: np.ndarray) -> sp.csr_matrix:
+        """Sum symmetric element matrices ``Ke (m, 3 nn, 3 nn)`` [N/m] (DOF ``3 a + i``)
+        into the pattern: the same canonical ``csr_matrix (3n, 3n)`` as ``assemble``.
+
+        Only the upper triangles are read (the scatter map holds one slot per upper
+        entry), so ``Ke`` must be symmetric, as every hyperelastic tangent is.
+        """
+        m, nn = self.cells.shape
+        if Ke.shape != (m, 3 * nn, 3 * nn):
+            raise ValueError(f"element matrices must have shape {(m, 3 * nn, 3 * nn)}, "
+                             f"got {Ke.shape}")
+        upper = Ke.reshape(m, -1)[:, self._upper_flat]
+        if self.order == 1:  # the tet4 scatter map is entry-major
+            upper = upper.T
+        half = np.bincount(self.scatter, weights=upper.reshape(-1), minlength=self.n_upper)
+        return self._symmetric_csr(half)
+
+    def assemble_tangent(self, points_ref: np.ndarray, u: np.ndarray,
+                         material: MaterialModel) -> sp.csr_matrix:
+        """Tangent stiffness K_T(u) = d f_int / du [N/m] ``(3n, 3n)`` (``fem/internal.py``).
+
+        For a linear isotropic material (``material.isotropic_lame()`` given) this is
+        ``assemble(points_ref, material)``, the very path the steppers use, whatever u
+        (K is assembled once where the law is linear); otherwise the element tangents of
+        ``internal.element_tangents`` summed by ``assemble_elements``.
+
+        Args:
+            points_ref: Reference coordinates X [m] ``shape=(n, 3)``.
+            u: Displacements from X [m] ``shape=(3n,)`` or ``(n, 3)``.
+            material: Any ``MaterialModel``.
+
+        Raises:
+            RunFailure: an element of X with a non-positive Jacobian.
+        """
+        if material.is_linear and material.isotropic_lame() is not None:
+            return self.assemble(points_ref, material)  # type: ignore[arg-type]
+        points_ref = np.asarray(points_ref, dtype=np.float64)
+        if points_ref.shape != (self.n_points, 3):
+            raise InputError(f"points must have shape ({self.n_points}, 3), "
+                             f"got {points_ref.shape}")
+        return self.assemble_elements(element_tangents(points_ref, self.cells, u, material))
 
     def _tet10_compiled(self, points: np.ndarray, material: Material) -> np.ndarray:
         """Summed upper entries of the tet10 element matrices (fem.kernels), same

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from tetcontact.elements import TET10, TET_DEGREE2
-from tetcontact.errors import RunFailure
+from tetcontact.fem.kinematics import check_jacobians, shape_gradients_at
 from tetcontact.fem.material import Material
 from tetcontact.fem.tet4 import stiffness_from_gradients
 
@@ -55,14 +55,7 @@ def tet10_gradients(
         ``(grads, detJ)``: ``grads[e, q, a, i] = dN_a/dx_i`` [1/m] ``shape=(m, p, 10, 3)``;
         ``detJ`` [m^3 per reference volume] ``shape=(m, p)`` (6 x volume on straight tets).
     """
-    dN = tet10_shape_gradients_ref(xi)  # (p, 10, 3)
-    x = points[cells]  # (m, 10, 3)
-    J = np.einsum("mai,par->mpir", x, dN)  # J[i, r] = dx_i/dxi_r
-    det = np.linalg.det(J)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Jinv = np.linalg.inv(J) if len(J) else J
-    grads = np.einsum("par,mpri->mpai", dN, Jinv)
-    return grads, det
+    return shape_gradients_at(points, cells, TET10, xi)
 
 
 def tet10_stiffness(
@@ -75,13 +68,7 @@ def tet10_stiffness(
     """
     grads, det = tet10_gradients(points, cells)
     if check:
-        bad = np.flatnonzero(~(det.min(axis=1) > 0.0)) if len(det) else np.array([], int)
-        if bad.size:
-            e = int(bad[0])
-            raise RunFailure(
-                f"element {e} has a non-positive Jacobian {det[e].min():.3e} "
-                f"({bad.size} inverted or degenerate elements)"
-            )
+        check_jacobians(det)
     lam, mu = material.lame()
     sg = grads * np.sqrt(np.abs(det) * QUAD4_WEIGHTS)[:, :, None, None]
     return stiffness_from_gradients(sg, lam, mu)

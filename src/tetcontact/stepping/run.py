@@ -25,7 +25,6 @@ import numpy as np
 
 from tetcontact.elements import ELEMENTS
 from tetcontact.errors import InputError, RunFailure, TetcontactError
-from tetcontact.fem.material import Material
 from tetcontact.io.lock import OutputLock
 from tetcontact.io.manifest import (
     own_files_without_manifest,
@@ -42,6 +41,7 @@ from tetcontact.io.results import (
     load_state,
     source_vtu_name,
 )
+from tetcontact.materials.registry import get_material
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.scenario import Scenario
@@ -354,7 +354,7 @@ def _write_initial_file(writer: ResultWriter, f: str, target_mesh: TetMesh,
 def _make_stepper(scenario: Scenario, source: SourceBody, target, driven, translation,
                   timers) -> Stepper:
     """The scenario's formulation, found in the registry (``stepping/registry.py``)."""
-    material = Material(scenario.source.E, scenario.source.nu)
+    material = get_material(scenario.source.material_model)(scenario.source.E, scenario.source.nu)
     context = StepperContext(source=source, material=material, target=target, driven=driven,
                              dt=scenario.run.dt, translation=translation,
                              solver=scenario.run.solver, timers=timers)
