@@ -196,6 +196,12 @@ def test_patch_test_through_the_internal_force(order, material):
     assert np.abs(f.sum(axis=0)).max() <= 1e-12 * scale
 
 
+def test_linear_stiffness_refuses_a_nonlinear_material():
+    p, c = _mesh(1)
+    with pytest.raises(InputError, match="material model 'test-svk' has no constant"):
+        StiffnessAssembler(c, len(p)).assemble(p, SaintVenantKirchhoff(2.0e7, 1.0e7))
+
+
 def test_internal_force_names_the_inverted_element():
     from tetcontact.errors import RunFailure
 

@@ -216,8 +216,13 @@ class StiffnessAssembler:
         """Stiffness K [N/m] on the coordinates ``points`` [m] ``shape=(n, 3)``.
 
         Returns a canonical (sorted, duplicate-free) ``csr_matrix (3n, 3n)`` holding the
-        full symmetric matrix. Raises ``RunFailure`` for an inverted element.
+        full symmetric matrix. Raises ``RunFailure`` for an inverted element and
+        ``InputError`` for a material without a constant isotropic tangent (its tangent
+        is ``assemble_tangent``'s).
         """
+        if material.isotropic_lame() is None:
+            raise InputError(f"material model {material.name!r} has no constant isotropic "
+                             "stiffness; this needs a formulation for nonlinear materials")
         points = np.asarray(points, dtype=np.float64)
         if points.shape != (self.n_points, 3):
             raise InputError(f"points must have shape ({self.n_points}, 3), got {points.shape}")
