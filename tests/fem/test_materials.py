@@ -10,12 +10,11 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from tetcontact.errors import InputError
+from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem import (
     Material,
     StiffnessAssembler,
     assemble_internal_force,
-    element_strains,
     element_stresses,
     element_tangents,
 )
@@ -203,8 +202,6 @@ def test_linear_stiffness_refuses_a_nonlinear_material():
 
 
 def test_internal_force_names_the_inverted_element():
-    from tetcontact.errors import RunFailure
-
     p, c = _mesh(1)
     bad = p.copy()
     e = 5
