@@ -1,5 +1,5 @@
-"""contact stage of the tetcontact pipeline: rigid target, detection (paper eq. 11),
-projection onto the target surface."""
+"""contact stage of the tetcontact pipeline: contact surfaces (moving or frozen: the rigid
+target), detection (paper eq. 11), projection onto the surface."""
 
 from tetcontact.contact.detect import Collisions, find_collision_nodes, penetration_depth
 from tetcontact.contact.geometry import (
@@ -11,10 +11,13 @@ from tetcontact.contact.geometry import (
 )
 from tetcontact.contact.project import Projection, project_to_surface
 from tetcontact.contact.rays import inward_thickness, ray_triangle_distance, segments_through
+from tetcontact.contact.surface import ContactSurface, FrozenSurfaceError
 from tetcontact.contact.target import RigidTarget
 
 __all__ = [
     "Collisions",
+    "ContactSurface",
+    "FrozenSurfaceError",
     "Projection",
     "RigidTarget",
     "barycentric",

@@ -20,7 +20,7 @@ import numpy as np
 from tetcontact.contact.geometry import DEFAULT_RTOL, volume_criterion_inside
 from tetcontact.contact.project import project_to_surface
 from tetcontact.contact.search import ball_pairs
-from tetcontact.contact.target import RigidTarget
+from tetcontact.contact.surface import ContactSurface
 
 __all__ = ["Collisions", "find_collision_nodes", "penetration_depth"]
 
@@ -53,7 +53,7 @@ class Collisions:
 
 
 def find_collision_nodes(
-    target: RigidTarget,
+    target: ContactSurface,
     x: np.ndarray,
     candidates: np.ndarray | None = None,
     margin: float = 0.0,
@@ -63,7 +63,7 @@ def find_collision_nodes(
     """Source nodes inside the target, by eq. (11), exactly as a brute-force test would.
 
     Args:
-        target: The rigid target.
+        target: The surface (the rigid target, or a body's current surface).
         x: Trial positions of source (surface) nodes [m] ``shape=(k, 3)``.
         candidates: Optional indices into ``x`` restricting the test (e.g. the nodes of
             the potential-contact surface); default all of ``x``.
@@ -121,7 +121,7 @@ def find_collision_nodes(
 
 
 def penetration_depth(
-    target: RigidTarget, x: np.ndarray, rtol: float = DEFAULT_RTOL
+    target: ContactSurface, x: np.ndarray, rtol: float = DEFAULT_RTOL
 ) -> np.ndarray:
     """Depth of each point below the target surface [m] ``shape=(k,)``, ``>= 0``.
 

@@ -111,6 +111,19 @@ def _closest_point_region(
     Returns ``(closest (k, 3), squared_distance (k,), region (k,) int8)`` with region
     0 face interior, 1/2/3 vertex a/b/c, 4/5/6 edge ab/bc/ca.
     """
+    return _closest_point_parts(p, a, b, c)[:3]
+
+
+def _closest_point_parts(
+    p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_closest_point_region` and the closest point's coordinates on its triangle.
+
+    Returns ``(closest, squared_distance, region, ub, uc)``, ``ub, uc`` ``shape=(k,)``
+    with ``closest = a + ub (b - a) + uc (c - a)``: the barycentric weights of the
+    closest point are ``(1 - ub - uc, ub, uc)`` (exact 0 and 1 at vertices, the weight
+    of ``a`` exact 0 only up to round-off on edge bc, region 5).
+    """
     p = np.asarray(p, dtype=np.float64)
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
@@ -157,7 +170,7 @@ def _closest_point_region(
     )
     q = a + ub[:, None] * ab + uc[:, None] * ac
     diff = p - q
-    return q, np.einsum("ij,ij->i", diff, diff), region
+    return q, np.einsum("ij,ij->i", diff, diff), region, ub, uc
 
 
 def closest_point_on_triangles(

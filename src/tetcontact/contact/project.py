@@ -16,15 +16,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from tetcontact.contact.geometry import _closest_point_region, closest_point_on_triangles
+from tetcontact.contact.geometry import _closest_point_parts, closest_point_on_triangles
 from tetcontact.contact.search import ball_pairs
-from tetcontact.contact.target import RigidTarget
+from tetcontact.contact.surface import ContactSurface
 
 __all__ = ["Projection", "project_to_surface"]
 
 
 class Projection(NamedTuple):
-    """Closest points on the target surface.
+    """Closest points on a contact surface.
 
     Attributes:
         points: Closest points [m] ``shape=(k, 3)``.
@@ -34,22 +34,31 @@ class Projection(NamedTuple):
             flipped to point out of the target for points inside; at zero distance on an
             edge or vertex the interpolated area-weighted node normal.
         signed_distance: Distance to the surface [m] ``shape=(k,)``, negative inside.
-        triangle: Index of the boundary triangle holding the closest point ``(k,)``.
+        triangle: Index of the boundary triangle holding the closest point ``(k,)``
+            (into ``surface.triangles``).
+        weights: Barycentric weights of the closest point on that triangle's corners
+            ``surface.triangles[triangle]`` ``shape=(k, 3)``: in [0, 1] and summing to 1
+            up to round-off, ``points = sum_i weights[:, i] x_i`` to round-off (exact 0 and 1 at a vertex,
+            exact 0 off an edge's two corners). They distribute a force at the closest
+            point onto the facet's nodes.
     """
 
     points: np.ndarray
     normals: np.ndarray
     signed_distance: np.ndarray
     triangle: np.ndarray
+    weights: np.ndarray
 
 
 def project_to_surface(
-    target: RigidTarget, x: np.ndarray, inside: np.ndarray | None = None
+    target: ContactSurface, x: np.ndarray, inside: np.ndarray | None = None
 ) -> Projection:
-    """Exact closest point of each point on the target's boundary triangles.
+    """Exact closest point of each point on a surface's boundary triangles.
 
     Args:
-        target: The rigid target.
+        target: The surface (a :class:`~tetcontact.contact.target.RigidTarget` or a
+            moving :class:`~tetcontact.contact.surface.ContactSurface`, in its current
+            coordinates).
         x: Query points [m] ``shape=(k, 3)``.
         inside: Optional ``shape=(k,)`` bool, which points are inside the target (e.g.
             from :func:`~tetcontact.contact.detect.find_collision_nodes`, eq. 11). When
@@ -65,7 +74,7 @@ def project_to_surface(
     k = x.shape[0]
     if k == 0:
         z = np.empty((0, 3))
-        return Projection(z, z.copy(), np.empty(0), np.empty(0, np.int64))
+        return Projection(z, z.copy(), np.empty(0), np.empty(0, np.int64), z.copy())
     tgt = target
     pts = tgt.points
     # Upper bound d* on the distance: the exact distance to the triangles of the few
@@ -87,7 +96,8 @@ def project_to_surface(
     qi, ti = qi[keep], ti[keep]
 
     tri = tgt.triangles[ti]
-    q, d2, region = _closest_point_region(x[qi], pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]])
+    q, d2, region, ub, uc = _closest_point_parts(x[qi], pts[tri[:, 0]], pts[tri[:, 1]],
+                                                 pts[tri[:, 2]])
     # qi is grouped, ascending, and covers every point (the triangle giving d* is kept).
     starts = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1]])
     d2_min = np.minimum.reduceat(d2, starts)
@@ -98,6 +108,8 @@ def project_to_surface(
     best = best[np.r_[True, qi[best][1:] != qi[best][:-1]]]
     cp = q[best]
     reg = region[best]
+    weights = np.stack([1.0 - ub[best] - uc[best], ub[best], uc[best]], axis=1)
+    weights[reg == 5, 0] = 0.0  # on edge bc: 1 - (1 - t) - t is not always exactly 0
     dist = np.sqrt(d2_min)
     diff = x - cp
 
@@ -131,7 +143,7 @@ def project_to_surface(
         nn = tgt.node_normals
         v = w[:, :1] * nn[f[near, 0]] + w[:, 1:2] * nn[f[near, 1]] + w[:, 2:] * nn[f[near, 2]]
         normals[near] = v / np.linalg.norm(v, axis=1)[:, None]
-    return Projection(cp, normals, signed, tri_id.astype(np.int64))
+    return Projection(cp, normals, signed, tri_id.astype(np.int64), weights)
 
 
 def _triangle_weights(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

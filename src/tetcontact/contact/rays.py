@@ -9,7 +9,7 @@ import numpy as np
 from tetcontact.contact.detect import penetration_depth
 from tetcontact.contact.geometry import segments_reach_box
 from tetcontact.contact.search import ball_pairs
-from tetcontact.contact.target import RigidTarget
+from tetcontact.contact.surface import ContactSurface
 
 __all__ = ["ray_triangle_distance", "inward_thickness", "segments_through"]
 
@@ -35,7 +35,7 @@ def ray_triangle_distance(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.nda
     return np.where(hit, t, np.inf)
 
 
-def inward_thickness(target: RigidTarget, length: float) -> float:
+def inward_thickness(target: ContactSurface, length: float) -> float:
     """Smallest thickness of ``target`` along its facets' inward normals, or ``length``
     if no ray meets the boundary within it [m].
 
@@ -47,7 +47,7 @@ def inward_thickness(target: RigidTarget, length: float) -> float:
     around its midpoint), so a ray through the interior touches few triangles.
 
     Args:
-        target: The rigid target.
+        target: The surface (the rigid target, or a body's current surface).
         length: Longest ray followed [m].
     """
     c, n, tri, pts = target.tri_centroids, target.face_normals, target.triangles, target.points
@@ -79,7 +79,8 @@ def inward_thickness(target: RigidTarget, length: float) -> float:
     return float(min(first.min(), length))
 
 
-def segments_through(target: RigidTarget, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+def segments_through(target: ContactSurface, start: np.ndarray,
+                     end: np.ndarray) -> np.ndarray:
     """Which straight paths ``start -> end`` pass through the target.
 
     A path passes through when it meets the boundary triangles at two points and the
@@ -90,7 +91,7 @@ def segments_through(target: RigidTarget, start: np.ndarray, end: np.ndarray) ->
     that ends inside is a plain penetration.
 
     Args:
-        target: The rigid target.
+        target: The surface (the rigid target, or a body's current surface).
         start, end: Path ends [m] ``shape=(k, 3)``.
 
     Returns:
