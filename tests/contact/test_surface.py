@@ -173,3 +173,32 @@ def test_projection_weights_against_brute_force(ball):
 def test_empty_projection_has_weights(ball):
     p = project_to_surface(ContactSurface(ball), np.empty((0, 3)))
     assert p.weights.shape == (0, 3) and p.triangle.shape == (0,)
+
+
+def test_projection_is_bitwise_the_brute_force_minimum(ball):
+    """The pruned search returns exactly what testing every triangle returns: the same
+    closest point, facet (lowest index among equal distances), weights and distance."""
+    from tetcontact.contact.geometry import _closest_point_parts
+
+    s = ContactSurface(ball)
+    rng = np.random.default_rng(6)
+    x = np.concatenate([_queries(s, rng, 600),
+                        rng.normal(size=(300, 3)) * 10 * R])  # far from the surface
+    proj = project_to_surface(s, x)
+    pts, tri = s.points, s.triangles
+    f = s.n_triangles
+    for lo in range(0, len(x), 100):
+        xs = x[lo:lo + 100]
+        k = len(xs)
+        q, d2, region, ub, uc = _closest_point_parts(
+            np.repeat(xs, f, axis=0), *(np.tile(pts[tri[:, i]], (k, 1)) for i in range(3)))
+        d2 = d2.reshape(k, f)
+        j = d2.argmin(axis=1)  # the first (lowest index) of equal minima
+        rows = np.arange(k) * f + j
+        w = np.stack([1.0 - ub[rows] - uc[rows], ub[rows], uc[rows]], axis=1)
+        w[region[rows] == 5, 0] = 0.0
+        sl = slice(lo, lo + k)
+        assert np.array_equal(proj.triangle[sl], j)
+        assert proj.points[sl].tobytes() == q[rows].tobytes()
+        assert proj.weights[sl].tobytes() == w.tobytes()
+        assert np.abs(proj.signed_distance[sl]).tobytes() == np.sqrt(d2[np.arange(k), j]).tobytes()

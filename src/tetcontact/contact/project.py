@@ -5,7 +5,8 @@ distance ``d*`` to the triangles of the few nearest centroids bounds the true di
 from above (``d <= d*``). A triangle at distance ``<= d*`` has its centroid within
 ``d* + R`` (``R`` the largest centroid-to-corner radius), so the triangles whose
 centroids are in that ball (a KD-tree range query) contain the closest one; those whose
-own bound ``|x - c_T| - r_T`` exceeds ``d*`` are dropped. The rest are tested with the
+own lower bound (the distance to the disc of radius ``r_T`` about ``c_T`` in the
+triangle's plane) exceeds ``d*`` are dropped. The rest are tested with the
 exact point-triangle distance, all pairs at once, and reduced per point with
 ``np.minimum.reduceat``.
 """
@@ -90,9 +91,18 @@ def project_to_surface(
     slack = 1e-9 * tgt.tri_radius
     # Any triangle within d* has its centroid within d* + R_max.
     qi, ti = ball_pairs(tgt.tri_tree, x, d_upper + tgt.tri_radius * (1.0 + 1e-9) + slack)
-    # Per-triangle lower bound |x - c| - r_T: drop pairs that cannot beat d*.
-    dc = np.sqrt(((x[qi] - tgt.tri_centroids[ti]) ** 2).sum(axis=1))
-    keep = dc - tgt.tri_radii[ti] <= d_upper[qi] * (1.0 + 1e-9) + slack
+    # Per-triangle lower bound: drop pairs that cannot beat d*. The triangle lies in its
+    # plane within r_T of its centroid c, so with h and rho the normal and in-plane parts
+    # of x - c, d_T^2 >= h^2 + max(0, rho - r_T)^2 (never below |x - c| - r_T, and much
+    # above it for the triangles beside the closest one of a point far from a curved
+    # surface: a tenth of the exact tests there).
+    xc = x[qi] - tgt.tri_centroids[ti]
+    nt = tgt.face_normals[ti]
+    h = np.einsum("ij,ij->i", xc, nt)
+    rho = np.sqrt(((xc - h[:, None] * nt) ** 2).sum(axis=1))
+    lateral = np.maximum(rho - tgt.tri_radii[ti], 0.0)
+    lower = np.sqrt(h * h + lateral * lateral)
+    keep = ~(lower > d_upper[qi] * (1.0 + 1e-9) + slack)  # NaN (a flat facet): kept
     qi, ti = qi[keep], ti[keep]
 
     tri = tgt.triangles[ti]
