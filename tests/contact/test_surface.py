@@ -202,3 +202,16 @@ def test_projection_is_bitwise_the_brute_force_minimum(ball):
         assert proj.points[sl].tobytes() == q[rows].tobytes()
         assert proj.weights[sl].tobytes() == w.tobytes()
         assert np.abs(proj.signed_distance[sl]).tobytes() == np.sqrt(d2[np.arange(k), j]).tobytes()
+
+
+def test_compiled_pair_filter_gives_the_numpy_result(ball, monkeypatch):
+    from tetcontact.contact import kernels
+
+    s = ContactSurface(ball)
+    rng = np.random.default_rng(8)
+    x = np.concatenate([_queries(s, rng, 1000), rng.normal(size=(300, 3)) * 10 * R])
+    compiled = project_to_surface(s, x)
+    monkeypatch.setattr(kernels, "HAVE_NUMBA", False)
+    plain = project_to_surface(s, x)
+    for field in compiled._fields:
+        assert getattr(compiled, field).tobytes() == getattr(plain, field).tobytes(), field

@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from tetcontact.contact.geometry import _closest_point_parts, closest_point_on_triangles
+from tetcontact.contact.kernels import facet_lower_bound_keep
 from tetcontact.contact.search import ball_pairs
 from tetcontact.contact.surface import ContactSurface
 
@@ -91,18 +92,11 @@ def project_to_surface(
     slack = 1e-9 * tgt.tri_radius
     # Any triangle within d* has its centroid within d* + R_max.
     qi, ti = ball_pairs(tgt.tri_tree, x, d_upper + tgt.tri_radius * (1.0 + 1e-9) + slack)
-    # Per-triangle lower bound: drop pairs that cannot beat d*. The triangle lies in its
-    # plane within r_T of its centroid c, so with h and rho the normal and in-plane parts
-    # of x - c, d_T^2 >= h^2 + max(0, rho - r_T)^2 (never below |x - c| - r_T, and much
-    # above it for the triangles beside the closest one of a point far from a curved
-    # surface: a tenth of the exact tests there).
-    xc = x[qi] - tgt.tri_centroids[ti]
-    nt = tgt.face_normals[ti]
-    h = np.einsum("ij,ij->i", xc, nt)
-    rho = np.sqrt(((xc - h[:, None] * nt) ** 2).sum(axis=1))
-    lateral = np.maximum(rho - tgt.tri_radii[ti], 0.0)
-    lower = np.sqrt(h * h + lateral * lateral)
-    keep = ~(lower > d_upper[qi] * (1.0 + 1e-9) + slack)  # NaN (a flat facet): kept
+    # Per-triangle lower bound (the distance to the triangle's disc in its plane): drop
+    # the pairs that cannot beat d*. For a point far from a curved surface it keeps a
+    # tenth of the pairs that |x - c| - r_T keeps.
+    keep = facet_lower_bound_keep(x, qi, ti, tgt.tri_centroids, tgt.face_normals,
+                                  tgt.tri_radii, d_upper * (1.0 + 1e-9) + slack)
     qi, ti = qi[keep], ti[keep]
 
     tri = tgt.triangles[ti]
