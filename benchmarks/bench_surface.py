@@ -22,13 +22,14 @@ from tetcontact.mesh.boundary import extract_boundary
 from tetcontact.mesh.generate import generate_sphere
 
 
+def _cpu_seconds(fn) -> float:
+    t0 = time.thread_time()
+    fn()
+    return time.thread_time() - t0
+
+
 def _best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.thread_time()
-        fn()
-        times.append(time.thread_time() - t0)
-    return min(times)
+    return min(_cpu_seconds(fn) for _ in range(repeat))
 
 
 def main(argv=None) -> int:

@@ -12,16 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from tetcontact.fem.kernels import HAVE_NUMBA
+
 __all__ = ["HAVE_NUMBA", "facet_lower_bound_keep"]
 
-try:  # pragma: no cover - the import itself is what is tested
-    import numba
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    HAVE_NUMBA = False
-
 if HAVE_NUMBA:
+    import numba
 
     @numba.njit(cache=True, nogil=True)
     def _keep_kernel(x, qi, ti, centroids, normals, radii, bound):  # pragma: no cover

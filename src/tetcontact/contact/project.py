@@ -40,9 +40,9 @@ class Projection(NamedTuple):
             (into ``surface.triangles``).
         weights: Barycentric weights of the closest point on that triangle's corners
             ``surface.triangles[triangle]`` ``shape=(k, 3)``: in [0, 1] and summing to 1
-            up to round-off, ``points = sum_i weights[:, i] x_i`` to round-off (exact 0 and 1 at a vertex,
-            exact 0 off an edge's two corners). They distribute a force at the closest
-            point onto the facet's nodes.
+            up to round-off, ``points = sum_i weights[:, i] x_i`` to round-off (exact 0
+            and 1 at a vertex, exact 0 off an edge's two corners). They distribute a
+            force at the closest point onto the facet's nodes.
     """
 
     points: np.ndarray

@@ -285,13 +285,8 @@ class ContactSurface:
                 for ids in (np.flatnonzero(k == j) for j in np.unique(k))]
         return self._size_classes
 
-    @property
-    def n_tets(self) -> int:
-        return int(self.tets.shape[0])
-
-    @property
-    def n_triangles(self) -> int:
-        return int(self.triangles.shape[0])
+    n_tets = property(lambda self: len(self.tets), doc="Number of (corner) tets.")
+    n_triangles = property(lambda self: len(self.triangles), doc="Number of boundary triangles.")
 
     def _compute_node_normals(self) -> None:
         n = self.points.shape[0]
