@@ -148,7 +148,7 @@ class ContactSurface:
         self.layer_tets = np.flatnonzero(on_boundary[tets].any(axis=1))
         self._set_geometry(points)
         # sign of each tet's volume as meshed: update() refuses a tet that inverts
-        self._orientation = np.sign(_signed_volume6(points[tets]))
+        self._orientation = None if frozen else np.sign(_signed_volume6(points[tets]))
 
     @property
     def frozen(self) -> bool:
