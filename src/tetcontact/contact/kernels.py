@@ -12,12 +12,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from tetcontact.fem.kernels import HAVE_NUMBA
-
 __all__ = ["HAVE_NUMBA", "facet_lower_bound_keep"]
 
-if HAVE_NUMBA:
+try:  # contact/ sits beside fem/, not above it: its own check (docs/architecture.md)
     import numba
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    HAVE_NUMBA = False
+
+if HAVE_NUMBA:
 
     @numba.njit(cache=True, nogil=True)
     def _keep_kernel(x, qi, ti, centroids, normals, radii, bound):  # pragma: no cover
