@@ -11,6 +11,7 @@ import copy
 import dataclasses
 import difflib
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +19,7 @@ from typing import Any
 
 from tetcontact.elements import ELEMENTS as _ELEMENT_TYPES
 from tetcontact.errors import InputError
+from tetcontact.materials.registry import DEFAULT_MATERIAL, get_material, material_names
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
 from tetcontact.solve.base import registered_backends
 from tetcontact.stepping.registry import formulation_names
@@ -37,6 +39,7 @@ __all__ = [
     "parse_scenario",
     "with_solver",
     "FORMULATIONS",
+    "MATERIALS",
     "ELEMENTS",
     "SHAPES",
     "E_RANGE",
@@ -46,6 +49,7 @@ __all__ = [
 # the choices come from the registries that define them (a new formulation, solver
 # backend or generator is a line there, not here)
 FORMULATIONS = formulation_names()
+MATERIALS = material_names()
 ELEMENTS = tuple(n for n, e in _ELEMENT_TYPES.items() if e.dim == 3)  # tet4, tet10
 SHAPES = tuple(_GENERATORS)
 SOLVERS = ("auto", *registered_backends())
@@ -53,6 +57,8 @@ _COMPONENTS = {"x": 0, "y": 1, "z": 2}
 _MAX_STEPS = 10**9
 #: Accepted Young's modulus [Pa]: below the softest gels (~10 Pa) to far above diamond
 #: (1.2e12 Pa), so that stiffnesses, forces and stresses stay normal float64 numbers.
+# largest Poisson's ratio accepted with tet4 elements (volumetric locking above it)
+TET4_MAX_NU = 0.495
 E_RANGE = (1e-3, 1e15)
 _NO_MOTION = ("the source has no prescribed motion: add a [[source.boundary]] entry (without "
               "one, rigid-body motion is possible and the system is singular)")
@@ -143,6 +149,7 @@ class SourceSpec:
     nu: float
     element: str
     boundary: tuple[BoundarySpec, ...]
+    material_model: str = DEFAULT_MATERIAL  # source.material.model (materials registry)
 
 
 @dataclass(frozen=True)
@@ -252,6 +259,9 @@ def _type_name(value: Any) -> str:
 def _check_keys(ctx: _Ctx, table: dict, allowed: tuple[str, ...], required: tuple[str, ...],
                 prefix: str) -> None:
     for key in table:
+        if not isinstance(key, str):
+            raise ctx.fail(f"keys must be strings, got {_short(key)} ({type(key).__name__})",
+                           f"{prefix}{key}")
         if key not in allowed:
             close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.5)
             hint = (f"; did you mean '{close[0]}'?" if close
@@ -269,7 +279,8 @@ def _table(ctx: _Ctx, value: Any, key: str) -> dict:
 
 
 def _number(ctx: _Ctx, value: Any, key: str, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    # Python callers (parse_scenario) may pass numpy scalars: any real number but a bool
+    if _is_bool(value) or not isinstance(value, numbers.Real):
         raise ctx.fail(f"expected a number, got {_type_name(value)}", key)
     try:
         value = float(value)
@@ -283,8 +294,9 @@ def _number(ctx: _Ctx, value: Any, key: str, *, positive: bool = False) -> float
 
 
 def _integer(ctx: _Ctx, value: Any, key: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
+    if _is_bool(value) or not isinstance(value, numbers.Integral):
         raise ctx.fail(f"expected an integer, got {_type_name(value)}", key)
+    value = int(value)
     if value < minimum:
         raise ctx.fail(f"must be >= {minimum}, got {value}", key)
     return int(value)
@@ -301,8 +313,14 @@ def _string(ctx: _Ctx, value: Any, key: str, choices: tuple[str, ...] | None = N
     return value
 
 
+def _is_bool(value: Any) -> bool:
+    return isinstance(value, bool) or type(value).__name__ == "bool_"  # numpy.bool_
+
+
 def _vec3(ctx: _Ctx, value: Any, key: str, *, nonzero: bool = False) -> tuple[float, float, float]:
-    if not isinstance(value, list) or len(value) != 3:
+    if type(value).__name__ == "ndarray" and value.ndim == 1:  # from Python callers
+        value = value.tolist()
+    if not isinstance(value, list | tuple) or len(value) != 3:
         raise ctx.fail(f"expected an array of 3 numbers, got {_short(value)}", key)
     out = tuple(_number(ctx, v, f"{key}[{i}]") for i, v in enumerate(value))
     if nonzero and not any(out):
@@ -534,7 +552,10 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
         raise ctx.fail(_NO_MOTION, "source.boundary")
     mesh = _parse_mesh(ctx, s["mesh"], "source.mesh", path.parent, run.max_elements)
     mat = _table(ctx, s["material"], "source.material")
-    _check_keys(ctx, mat, ("E", "nu"), ("E", "nu"), "source.material.")
+    model = _string(ctx, mat.get("model", DEFAULT_MATERIAL), "source.material.model",
+                    MATERIALS)
+    params = get_material(model).parameter_names
+    _check_keys(ctx, mat, ("model", *params), params, "source.material.")
     E = _number(ctx, mat["E"], "source.material.E")
     if E <= 0:
         raise ctx.fail(f"Young's modulus must be > 0 Pa, got {E:g}", "source.material.E")
@@ -545,13 +566,22 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     if not -1.0 < nu < 0.5:
         raise ctx.fail(f"Poisson's ratio must lie in (-1, 0.5), got {nu:g}", "source.material.nu")
     element = _string(ctx, s.get("element", "tet4"), "source.element", ELEMENTS)
+    if element == "tet4" and nu > TET4_MAX_NU:
+        # linear tets lock in volume: the stiffness, hence the contact force, grows as
+        # 1 / (1 - 2 nu) (ball on a plate: 2.1 times tet10's force at 0.495, 34 times at
+        # 0.4999), a wrong result with no sign of it
+        raise ctx.fail(f"Poisson's ratio {nu!r} is too close to 0.5 for tet4 elements, "
+                       "which lock in volume (the contact force would come out several "
+                       f"times too large); use element = \"tet10\", or nu <= {TET4_MAX_NU:g}",
+                       "source.material.nu")
     braw = s["boundary"]
     if isinstance(braw, dict):
         braw = [braw]
     if not isinstance(braw, list) or not braw:
         raise ctx.fail(_NO_MOTION, "source.boundary")
     boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
-    source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary)
+    source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary,
+                        material_model=model)
     return _with_bodies(ctx, Scenario(path=path, run=run, target=target, source=source,
                                       text=text, output=output,
                                       data=copy.deepcopy(document)))

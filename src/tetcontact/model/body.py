@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tetcontact.elements import Element
-from tetcontact.fem.material import Material
+from tetcontact.materials.base import MaterialModel
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["Body", "DEFORMABLE", "Driven", "RIGID"]
@@ -49,7 +49,8 @@ class Body:
         kind: :data:`DEFORMABLE` or :data:`RIGID`.
         mesh: Its tetrahedral mesh (a rigid body uses its boundary and its corner tets).
         element: The element of ``mesh`` (``mesh.element``).
-        material: Linear elastic constants (deformable only; None for a rigid body).
+        material: Its material model, e.g. ``LinearElastic(E, nu)`` (deformable only; None
+            for a rigid body).
         driven: Prescribed motion of node sets (deformable only).
         load: Nodal forces ``shape=(3 n,)`` [N] (deformable only; None: no load).
         velocity: A rigid body's velocity ``shape=(3,)`` [m/s] (zero: fixed).
@@ -61,7 +62,7 @@ class Body:
     kind: str
     mesh: TetMesh
     element: Element
-    material: Material | None = None
+    material: MaterialModel | None = None
     driven: Driven | None = None
     load: np.ndarray | None = None
     velocity: np.ndarray = field(default_factory=_no_motion)

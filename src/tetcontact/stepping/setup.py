@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from tetcontact.errors import InputError
-from tetcontact.fem.material import Material
+from tetcontact.materials.registry import get_material
 from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.mesh.transform import unit_vector
@@ -180,12 +180,17 @@ def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven
         mesh = meshes[spec.name]
         if spec.kind == DEFORMABLE:
             bodies.append(Body(spec.name, DEFORMABLE, mesh, mesh.element,
-                               material=Material(spec.solid.E, spec.solid.nu), driven=driven))
+                               material=_material(spec.solid), driven=driven))
         else:
             bodies.append(Body(spec.name, RIGID, mesh, mesh.element,
                                velocity=np.asarray(spec.velocity, dtype=float)))
     pairs = [ContactPair(c.pair[0], c.pair[1], c.formulation) for c in scenario.contacts]
     return Problem.from_bodies(bodies, pairs)
+
+
+def _material(solid):
+    """The deformable body's material model (``source.material.model``, E [Pa], nu)."""
+    return get_material(solid.material_model)(solid.E, solid.nu)
 
 
 def rigid_translation_velocity(specs: tuple[BoundarySpec, ...]) -> np.ndarray | None:
