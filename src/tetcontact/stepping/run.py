@@ -52,6 +52,7 @@ from tetcontact.stepping.bounds import check_motion_bounds
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.output_fields import surface_fields
 from tetcontact.stepping.registry import make_stepper
+from tetcontact.stepping.session import Interrupted, RunSession, RunSummary, note
 from tetcontact.stepping.setup import (
     build_driven,
     build_mesh,
@@ -59,7 +60,6 @@ from tetcontact.stepping.setup import (
     check_restrains_rigid_motion,
     rigid_translation_velocity,
 )
-from tetcontact.stepping.session import Interrupted, RunSession, RunSummary, note
 from tetcontact.stepping.snapshots import SnapshotFigures
 
 __all__ = ["RunOutcome", "run_scenario", "prepare_output_dir", "Interrupted"]

@@ -6,9 +6,9 @@ import numpy as np
 
 from tetcontact.errors import InputError
 from tetcontact.materials.registry import get_material
-from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.mesh.transform import unit_vector
+from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem
 from tetcontact.scenario import BoundarySpec, MeshSpec, Scenario, Selection
 from tetcontact.stepping.bounds import check_placement
 
