@@ -34,7 +34,13 @@ from tetcontact.errors import InputError, MissingDependencyError
 from tetcontact.mesh.boundary import extract_boundary, orient_like_boundary
 from tetcontact.mesh.checks import orient_and_check
 from tetcontact.mesh.isolated import ChildDied, keep_signal_handlers, run_isolated
-from tetcontact.mesh.limits import DEFAULT_MAX_ELEMENTS, MeshParamError, check_shape
+from tetcontact.mesh.limits import (
+    DEFAULT_MAX_ELEMENTS,
+    MeshParamError,
+    as_length,
+    as_vector3,
+    check_shape,
+)
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = [
@@ -182,37 +188,17 @@ def _guarded(shape: str, build, kwargs: dict) -> TetMesh:
         raise
 
 
-def _vec3(value, what: str) -> np.ndarray:
-    try:
-        v = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise MeshParamError(f"{what} must be 3 numbers, got {value!r}", what) from None
-    if v.shape != (3,) or not np.isfinite(v).all():
-        raise MeshParamError(f"{what} must be 3 finite numbers, got {value!r}", what)
-    return v
-
-
-def _positive(value, what: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise MeshParamError(f"{what} must be a number, got {value!r}", what) from None
-    if not np.isfinite(v) or v <= 0:
-        raise MeshParamError(f"{what} must be > 0, got {value!r}", what)
-    return v
-
-
 def _check_common(size, order, refine) -> tuple[float, int, Refinement | None]:
-    size = _positive(size, "size")
+    size = as_length(size, "size")
     if order not in (1, 2):
         raise MeshParamError(f"order must be 1 or 2, got {order!r}", "order")
     if refine is not None:
         if not isinstance(refine, Refinement):
             refine = Refinement(*refine)
         refine = Refinement(
-            tuple(_vec3(refine.point, "refine.point")),
-            _positive(refine.radius, "refine.radius"),
-            _positive(refine.size, "refine.size"),
+            tuple(as_vector3(refine.point, "refine.point")),
+            as_length(refine.radius, "refine.radius"),
+            as_length(refine.size, "refine.size"),
         )
     return size, int(order), refine
 
@@ -320,8 +306,8 @@ def generate_sphere(center=(0.0, 0.0, 0.0), radius=1.0, size=0.1, order=1, refin
         MeshParamError: parameters Gmsh cannot mesh (naming the parameter), too many
             elements, or Gmsh's own failure with its likely cause.
     """
-    c = _vec3(center, "center")
-    radius = _positive(radius, "radius")
+    c = as_vector3(center, "center")
+    radius = as_length(radius, "radius")
     size, order, refine = _check_common(size, order, refine)
     check_shape("sphere", {"center": c, "radius": radius}, size, _refine_tuple(refine),
                 max_elements)
@@ -350,7 +336,7 @@ def _rotation_from_z(axis: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def _unit_axis(axis) -> tuple[np.ndarray, float]:
-    a = _vec3(axis, "axis")
+    a = as_vector3(axis, "axis")
     length = float(np.linalg.norm(a))
     if length == 0:
         raise MeshParamError("axis must be a non-zero vector", "axis")
@@ -375,8 +361,8 @@ def generate_hemisphere(
     Returns:
         TetMesh with groups ``"flat"`` (outward normal ``-axis``), ``"curved"``, ``"volume"``.
     """
-    c = _vec3(center, "center")
-    radius = _positive(radius, "radius")
+    c = as_vector3(center, "center")
+    radius = as_length(radius, "radius")
     unit, _ = _unit_axis(axis)
     size, order, refine = _check_common(size, order, refine)
     check_shape("hemisphere", {"center": c, "radius": radius, "axis": unit}, size,
@@ -413,8 +399,8 @@ def generate_box(
     Returns:
         TetMesh with face groups ``xmin, xmax, ymin, ymax, zmin, zmax`` and ``"volume"``.
     """
-    lo = _vec3(lower, "lower")
-    hi = _vec3(upper, "upper")
+    lo = as_vector3(lower, "lower")
+    hi = as_vector3(upper, "upper")
     if not (hi > lo).all():
         raise MeshParamError(f"upper {hi.tolist()} must exceed lower {lo.tolist()} in x, y and z",
                              "upper")
@@ -458,11 +444,11 @@ def generate_cylinder(
     Returns:
         TetMesh with groups ``bottom``, ``top``, ``side`` and ``"volume"``.
     """
-    b = _vec3(base, "base")
+    b = as_vector3(base, "base")
     unit, height = _unit_axis(axis)
-    radius = _positive(radius, "radius")
+    radius = as_length(radius, "radius")
     size, order, refine = _check_common(size, order, refine)
-    check_shape("cylinder", {"base": b, "axis": _vec3(axis, "axis"), "radius": radius}, size,
+    check_shape("cylinder", {"base": b, "axis": as_vector3(axis, "axis"), "radius": radius}, size,
                 _refine_tuple(refine), max_elements)
     return _meshed("cylinder", _mesh_cylinder, b=b, unit=unit, height=height, radius=radius,
                    size=size, order=order, refine=refine)

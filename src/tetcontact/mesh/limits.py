@@ -30,6 +30,8 @@ __all__ = [
     "MeshParamError",
     "ShapeEstimate",
     "check_shape",
+    "as_length",
+    "as_vector3",
     "format_count",
 ]
 
@@ -87,20 +89,28 @@ def format_count(n: float) -> str:
     return f"{n:.3g}"
 
 
-def _vec(value, param: str) -> np.ndarray:
+def as_vector3(value, param: str) -> np.ndarray:
+    """``value`` as 3 finite float64 numbers ``shape=(3,)``, else :class:`MeshParamError`
+    naming ``param``."""
     try:
         v = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
         raise MeshParamError(f"must be 3 numbers, got {value!r}", param) from None
     if v.shape != (3,) or not np.isfinite(v).all():
         raise MeshParamError(f"must be 3 finite numbers, got {value!r}", param)
+    return v
+
+
+def _vec(value, param: str) -> np.ndarray:
+    v = as_vector3(value, param)
     if np.abs(v).max() > MAX_EXTENT:
         raise MeshParamError(f"coordinates beyond {MAX_EXTENT:g} m are outside what Gmsh "
                              f"meshes reliably, got {v.tolist()}", param)
     return v
 
 
-def _length(value, param: str) -> float:
+def as_length(value, param: str) -> float:
+    """``value`` as a finite length > 0 [m], else :class:`MeshParamError` naming ``param``."""
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -122,7 +132,7 @@ def _shape_geometry(shape: str, params: dict):
     """(volume, area, extents {param: (what, value)}, inside(points) -> bool)."""
     if shape in ("sphere", "hemisphere"):
         c = _vec(params.get("center", (0.0, 0.0, 0.0)), "center")
-        r = _length(params.get("radius", 1.0), "radius")
+        r = as_length(params.get("radius", 1.0), "radius")
         _in_range(r, "radius", "radius")
         if shape == "sphere":
             def inside(x):
@@ -155,7 +165,7 @@ def _shape_geometry(shape: str, params: dict):
     if shape == "cylinder":
         b = _vec(params.get("base", (0.0, 0.0, 0.0)), "base")
         a = _vec(params.get("axis", (0.0, 0.0, 1.0)), "axis")
-        r = _length(params.get("radius", 1.0), "radius")
+        r = as_length(params.get("radius", 1.0), "radius")
         h = float(np.linalg.norm(a))
         if not h > 0:
             raise MeshParamError("must be a non-zero vector (its length is the height)", "axis")
@@ -229,7 +239,7 @@ def check_shape(shape: str, params: dict, size, refine=None,
     Gmsh fails ("Invalid boundary mesh") or crashes (a sphere at 1.5 times its diameter).
     """
     volume, thin, inside = _shape_geometry(shape, params)
-    size = _length(size, "size")
+    size = as_length(size, "size")
     ((thin_what, thin_value),) = thin.values()
     if size > thin_value:  # Gmsh then fails, crashes, or makes slivers
         raise MeshParamError(
@@ -241,8 +251,8 @@ def check_shape(shape: str, params: dict, size, refine=None,
     if refine is not None:
         point, radius, fine = refine
         point = _vec(point, "refine.point")
-        radius = _length(radius, "refine.radius")
-        fine = _length(fine, "refine.size")
+        radius = as_length(radius, "refine.radius")
+        fine = as_length(fine, "refine.size")
         if radius > MAX_EXTENT:
             _in_range(radius, "refine.radius", "refine.radius")
         if fine < size:
