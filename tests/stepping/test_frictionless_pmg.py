@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tetcontact.solve import smoothers
-from tetcontact.stepping import frictionless
+from tetcontact.solve import base, smoothers
+from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.validation.hertz import HertzCase, run_hertz
 
 CASE = HertzCase("plane", 2, 0.3, fine=0.003, coarse=0.015, zone=0.014)
@@ -16,21 +16,23 @@ def test_rotated_p_coarsening_changes_the_solver_not_the_answer(monkeypatch):
     if not smoothers.HAVE_NUMBA:
         pytest.skip("numba is not installed")
     used = []
-    orig = frictionless.FrictionlessStepper._p_coarsening
+    orig = base.AMGSolver.factor
 
-    def spy(self, R, free):
-        out = orig(self, R, free)
-        used.append(out is not None)
-        if out is not None:  # the rigid-body modes are reproduced in the rotated frames
-            P, B = out
-            assert P.shape[1] == B.shape[0]
-        return out
+    def spy(self, A, hints=None):
+        builds = self.builds
+        orig(self, A, hints)
+        if self.builds > builds:  # a hierarchy was built: with the rotated coarsening?
+            c = self.coarsening
+            used.append(c is not None)
+            if c is not None:  # the rigid-body modes are reproduced in the rotated frames
+                assert c.interpolation.shape == (A.shape[0], c.near_null_space.shape[0])
 
-    monkeypatch.setattr(frictionless.FrictionlessStepper, "_p_coarsening", spy)
+    monkeypatch.setattr(base.AMGSolver, "factor", spy)
     with_pmg = run_hertz(CASE, (1e-3,), compliance=False)
     assert used and all(used)
-    monkeypatch.setattr(frictionless.FrictionlessStepper, "_p_coarsening",
-                        lambda self, R, free: None)
+    monkeypatch.setattr(DirichletSolver, "_p1_coarsening", lambda self: None)
+    used.clear()
     plain = run_hertz(CASE, (1e-3,), compliance=False)
+    assert used and not any(used)
     np.testing.assert_allclose(with_pmg.force, plain.force, rtol=1e-7)
     assert with_pmg.iterations == plain.iterations  # the same active-set path

@@ -1,8 +1,11 @@
 """Linear solver backends behind one small interface, with an explicit registry.
 
 Every backend solves ``A x = b`` for a symmetric positive definite sparse ``A``:
-``factor(A)`` prepares (factorizes or builds the AMG hierarchy), ``solve(b, x0)`` returns
-``x``; ``iterations`` holds the iteration count of the last solve (0 for direct ones).
+``factor(A, hints=None)`` prepares (factorizes or builds the AMG hierarchy), ``solve(b,
+x0)`` returns ``x``; ``iterations`` holds the iteration count of the last solve (0 for
+direct ones). ``hints`` (``solve.hints.SolverHints`` about the rows of ``A``) is what a
+backend may use beyond the matrix: AMG takes the near-null space, the coarsening and
+rtol; the direct backends ignore it.
 Nothing registers itself at import: ``_REGISTRY`` below is the whole list.
 """
 
@@ -18,6 +21,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from tetcontact.errors import InputError, MissingDependencyError, RunFailure
+from tetcontact.solve.hints import Coarsening, SolverHints, resolve
 
 __all__ = [
     "single_threaded_blas",
@@ -66,8 +70,9 @@ class LinearSolver(Protocol):
     name: str
     iterations: int
 
-    def factor(self, A: sp.spmatrix) -> None:
-        """Prepare to solve with the SPD matrix ``A`` (N, N)."""
+    def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
+        """Prepare to solve with the SPD matrix ``A`` (N, N); ``hints`` about its rows
+        (near-null space ``(N, k)``, coarsening ``(N, Nc)``, rtol), used or ignored."""
 
     def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         """Solution ``x (N,)`` of ``A x = b``; ``x0`` is a warm start (iterative only)."""
@@ -105,10 +110,17 @@ class AMGSolver:
     before, one backward after; cheaper cycles, more iterations, a wash); coarse grid of
     at most ``max_coarse`` unknowns solved by ``splu``.
 
+    ``factor(A, hints)``: the hierarchy is built with ``hints.near_null_space`` (an array
+    or a callable, evaluated only when a hierarchy is built) and, for a BSR ``A`` and a
+    ``hints.coarsening`` of as many rows, that fixed first coarsening then aggregation
+    (``solve.hierarchy.with_p_coarsening``); ``hints.rtol`` replaces ``rtol`` for the
+    solves until the next ``factor``. ``coarsening`` and ``built_near_null_space`` record
+    what the last hierarchy was built with (read only).
+
     Args:
         near_null_space: ``shape=(N, k)``, normally the rigid-body modes of the DOFs
             (``rigid_body_modes``); ``None`` uses pyamg's constant vector (poor for
-            elasticity).
+            elasticity). The default of ``factor(A, hints)`` when ``hints`` has none.
         rtol: Relative residual ``||b - A x|| / ||b||`` at which CG stops (relative to
             the right-hand side, not to the initial residual of a warm start).
         maxiter: CG iteration limit; beyond it ``RunFailure``.
@@ -155,9 +167,11 @@ class AMGSolver:
         self.max_coarse = int(max_coarse)
         self.ml = None
         self._M: _VCycle | None = None
-        # (P, B_coarse): a fixed first coarsening (tet10 -> corner nodes), set by
-        # DirichletSolver; None for plain smoothed aggregation
-        self.coarsening: tuple[sp.spmatrix, np.ndarray] | None = None
+        # what the last hierarchy was built with: the fixed first coarsening (tet10 ->
+        # corner nodes; None for plain smoothed aggregation) and the near-null space
+        self.coarsening: Coarsening | None = None
+        self.built_near_null_space: np.ndarray | None = None
+        self._rtol = self.rtol  # of the solves since the last factor (hints.rtol)
         self.A: sp.csr_matrix | None = None
         self.iterations = 0
         self.residual = np.nan
@@ -171,13 +185,14 @@ class AMGSolver:
         self._M = None
         self.A = None
 
-    def factor(self, A: sp.spmatrix) -> None:
+    def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
         with single_threaded_blas():
-            self._factor(A)
+            self._factor(A, hints or SolverHints())
 
-    def _factor(self, A: sp.spmatrix) -> None:
+    def _factor(self, A: sp.spmatrix, hints: SolverHints) -> None:
         import pyamg
 
+        self._rtol = self.rtol if hints.rtol is None else float(hints.rtol)
         if not (sp.issparse(A) and A.format in ("csr", "bsr")):
             A = sp.csr_matrix(A)
         keep = (
@@ -190,7 +205,10 @@ class AMGSolver:
         self.A = A
         if keep:
             return
-        B = self.B
+        B = resolve(hints.near_null_space)
+        if B is None:
+            B = self.B
+        coarsening = resolve(hints.coarsening)
         if B is not None and B.shape[0] != A.shape[0]:
             raise InputError(f"AMG near-null space has {B.shape[0]} rows, matrix has {A.shape[0]}")
         kw = {}
@@ -200,12 +218,14 @@ class AMGSolver:
             # sweeps on both sides
             kw = {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
                   "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
-        if self.smooth == "jacobi" and self.coarsening is not None and \
-                A.format == "bsr" and self.coarsening[0].shape[0] == A.shape[0]:
+        used = None  # the fixed first coarsening of this hierarchy
+        if self.smooth == "jacobi" and coarsening is not None and \
+                A.format == "bsr" and coarsening.interpolation.shape[0] == A.shape[0]:
             # quadratic elements: p-multigrid to the corner nodes, then aggregation
             from tetcontact.solve.hierarchy import with_p_coarsening
 
-            P, Bc = self.coarsening
+            P, Bc = coarsening.interpolation, coarsening.near_null_space
+            used = coarsening
             self.ml = with_p_coarsening(A, P, Bc, self.max_coarse,
                                         presmoother=kw.get("presmoother"),
                                         postsmoother=kw.get("postsmoother"))
@@ -240,6 +260,8 @@ class AMGSolver:
             finally:
                 np.random.set_state(saved)  # noqa: NPY002
         self._M = None
+        self.coarsening = used
+        self.built_near_null_space = B
         self.builds += 1
         self._fresh_iterations = None
         self._stale = False
@@ -268,7 +290,7 @@ class AMGSolver:
             self._M = _VCycle(self.ml, self.smoother, np.float32 if mixed else np.float64)
         M = self._M
         x, info = spla.cg(
-            A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=M, callback=callback
+            A, b, x0=x0, rtol=self._rtol, atol=0.0, maxiter=self.maxiter, M=M, callback=callback
         )
         self.iterations = count[0]
         self.residual = float(np.linalg.norm(b - A @ x) / bnorm)
@@ -277,10 +299,10 @@ class AMGSolver:
                 "the system is singular: rigid-body motion possible (CG broke down after "
                 f"{self.iterations} iterations)"
             )
-        if info != 0 and self.residual > 10 * self.rtol:
+        if info != 0 and self.residual > 10 * self._rtol:
             raise RunFailure(
                 f"AMG-preconditioned CG did not converge: {self.iterations} iterations, "
-                f"relative residual {self.residual:.3e} > rtol {self.rtol:.1e}"
+                f"relative residual {self.residual:.3e} > rtol {self._rtol:.1e}"
             )
         if self._fresh_iterations is None:
             self._fresh_iterations = max(self.iterations, 1)
@@ -366,7 +388,7 @@ class SuperLUSolver:
         self.lu = None
         self.iterations = 0
 
-    def factor(self, A: sp.spmatrix) -> None:
+    def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
         try:
             self.lu = spla.splu(sp.csc_matrix(A), permc_spec=self.permc_spec)
         except RuntimeError as exc:
@@ -396,7 +418,7 @@ class PardisoSolver:
         self.A = None
         self.iterations = 0
 
-    def factor(self, A: sp.spmatrix) -> None:
+    def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
         # mtype 2 reads the upper triangle only.
         self.A = sp.triu(sp.csr_matrix(A), format="csr")
         self.A.sort_indices()
@@ -433,7 +455,7 @@ class CholmodSolver:
         self._pattern: tuple[int, int] | None = None
         self.iterations = 0
 
-    def factor(self, A: sp.spmatrix) -> None:
+    def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
         A = sp.csc_matrix(A)
         key = (A.shape[0], A.nnz)
         try:

@@ -8,6 +8,11 @@ keeps its 3x3 node blocks (BSR): AMG aggregates nodes and the compiled smoother 
 An AMG hierarchy is reused only while the constrained set is unchanged (and until
 ``reset``), so a result depends only on the matrices of the current step when the
 caller resets at each step (what the steppers do, for bitwise-reproducible resumes).
+
+What the backend needs beyond the matrix comes from ``solve.hints.SolverHints``: by
+default the rigid-body modes of ``points`` and, with tet10 ``cells``, the corner-node
+coarsening; a caller whose DOFs are in nodal frames passes ``nodal_frames`` and the
+solver rotates both (and its rigid-body check) with the system.
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ from tetcontact.solve.base import (
     make_solver,
     rigid_body_modes,
 )
+from tetcontact.solve.hints import Coarsening, SolverHints, frames_matrix, resolve
+from tetcontact.solve.rigid import RIGID_MODES, RigidMotionFree, rigid_mode_rank
 
 __all__ = ["SolveResult", "DirichletSolver", "solve_dirichlet", "check_rigid_body_constraints",
            "padded_dofs", "restrict_coarsening"]
@@ -51,20 +58,15 @@ class SolveResult:
     backend: str
 
 
-def check_rigid_body_constraints(points: np.ndarray, fixed_dofs: np.ndarray) -> None:
-    """Raise ``InputError`` unless the constrained DOFs remove all six rigid-body modes.
-
-    The rigid-body modes restricted to the constrained DOFs must have rank 6 (relative
-    singular-value tolerance 1e-9 on centred, unit-scaled coordinates).
-    """
-    R = rigid_body_modes(points)[np.asarray(fixed_dofs, dtype=np.int64)]
-    s = np.linalg.svd(R, compute_uv=False) if len(R) else np.zeros(0)
-    rank = int(np.sum(s > 1e-9 * max(s[0] if s.size else 0.0, 1.0)))
-    if rank < 6:
-        raise InputError(
-            f"the system is singular: rigid-body motion possible ({len(fixed_dofs)} "
-            f"constrained DOFs remove only {rank} of the 6 rigid-body modes)"
-        )
+def check_rigid_body_constraints(points: np.ndarray, fixed_dofs: np.ndarray,
+                                 frames=None) -> None:
+    """Raise ``RigidMotionFree`` (an ``InputError``) unless the constrained DOFs remove
+    all six rigid-body modes (``solve.rigid.rigid_mode_rank``; ``frames``: the DOFs are
+    in nodal frames, as ``SolverHints.nodal_frames``)."""
+    fixed = np.asarray(fixed_dofs, dtype=np.int64).ravel()
+    rank = rigid_mode_rank(points, fixed, frames)
+    if rank < RIGID_MODES:
+        raise RigidMotionFree(rank, fixed.size)
 
 
 class DirichletSolver:
@@ -80,6 +82,7 @@ class DirichletSolver:
         cells: Element connectivity ``(m, 10)`` of a tet10 mesh (optional): AMG then
             coarsens first to the linear field of the corner nodes (p-multigrid,
             ``solve.hierarchy.with_p_coarsening``).
+        hints: ``SolverHints`` for every solve that is given none.
         **opts: Backend options (e.g. ``rtol``, ``maxiter`` for AMG).
     """
 
@@ -90,6 +93,7 @@ class DirichletSolver:
         reuse_hierarchy: bool = True,
         warm_start: bool = True,
         cells: np.ndarray | None = None,
+        hints: SolverHints | None = None,
         **opts: object,
     ) -> None:
         self.points = None if points is None else np.asarray(points, dtype=np.float64)
@@ -97,6 +101,7 @@ class DirichletSolver:
         self.reuse_hierarchy = reuse_hierarchy
         self.warm_start = warm_start
         self.opts = opts
+        self.hints = hints
         self.backend: LinearSolver | None = None
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
@@ -111,45 +116,73 @@ class DirichletSolver:
         """New coordinates [m] ``(n, 3)`` (after a step); the hierarchy may still be reused."""
         self.points = np.asarray(points, dtype=np.float64)
 
-    def reset(self) -> None:
+    def reset(self, backend: bool = False) -> None:
         """Drop the AMG hierarchy (and the warm start): the next solve starts afresh.
 
         The steppers call this at the start of every step, so that what a step computes
         depends only on the state saved at step boundaries (bitwise-identical resumes).
+        ``backend=True`` drops the backend itself: the next solve makes a new one (direct
+        backends forget their symbolic analysis too).
         """
         if self.backend is not None and hasattr(self.backend, "reset"):
             self.backend.reset()
+        if backend:
+            self.backend = None
         self._free = None
         self._last_u = None
 
-    def _backend(self, n_dofs: int, free: np.ndarray, same_free: bool) -> LinearSolver:
+    def _backend(self, n_dofs: int, same_free: bool) -> LinearSolver:
         name = choose_backend(n_dofs) if self.requested == "auto" else self.requested
         if self.backend is not None and self.backend.name == name:
-            if name == "amg":
-                if not same_free:
-                    self.backend.reset()
-                if self.points is not None:
-                    self.backend.B = _modes_on_kept(rigid_body_modes(self.points), free)
-                if not same_free or getattr(self.backend, "coarsening", None) is None:
-                    self.backend.coarsening = self._coarsening(free)
+            if not same_free and hasattr(self.backend, "reset"):
+                self.backend.reset()  # an AMG hierarchy only serves one constrained set
             return self.backend
         opts = dict(self.opts)
         if name == "amg":
-            B = None if self.points is None else _modes_on_kept(rigid_body_modes(self.points),
-                                                                 free)
-            opts.update(near_null_space=B, reuse_hierarchy=self.reuse_hierarchy)
+            opts.update(reuse_hierarchy=self.reuse_hierarchy)
         self.backend = make_solver(name, **opts)
-        if name == "amg":
-            self.backend.coarsening = self._coarsening(free)
         return self.backend
 
-    def _coarsening(self, free: np.ndarray):
-        """(P, B_coarse) of the p-multigrid first level on the kept DOFs, or None
-        (``restrict_coarsening`` of the corner-node interpolation)."""
+    def _backend_hints(self, free: np.ndarray, hints: SolverHints | None,
+                       frames: sp.csr_matrix | None) -> SolverHints:
+        """The hints on the reduced system (``padded_dofs`` rows), computed only when a
+        backend asks (an AMG build): the near-null space and the coarsening, each the
+        caller's or the default of ``points`` / ``cells``, rotated by ``frames``."""
+        hints = hints or SolverHints()
+
+        def near_null_space() -> np.ndarray | None:
+            B = resolve(hints.near_null_space)
+            if B is None and self.points is not None:
+                B = rigid_body_modes(self.points)
+            if B is None:
+                return None
+            if frames is not None:
+                B = np.asarray(frames.T @ B)
+            return _modes_on_kept(B, free)
+
+        def coarsening() -> Coarsening | None:
+            c = resolve(hints.coarsening)
+            if c is None:
+                c = self._p1_coarsening()
+            if c is None:
+                return None
+            P, cdofs, Bc = c.interpolation, c.coarse_dofs, c.near_null_space
+            if frames is not None:  # P' = R^T P R_c, B_c' = R_c^T B_c
+                Rc = frames[cdofs][:, cdofs]
+                P, Bc = frames.T @ P @ Rc, np.asarray(Rc.T @ Bc)
+            cut = restrict_coarsening(P, cdofs, free, Bc)
+            return None if cut is None else Coarsening(*cut)
+
+        return SolverHints(near_null_space=near_null_space, coarsening=coarsening,
+                           rtol=hints.rtol)
+
+    def _p1_coarsening(self) -> Coarsening | None:
+        """The corner-node interpolation of tet10 ``cells`` with the corner nodes' modes,
+        or None."""
         if self._p1 is None or self.points is None:
             return None
         Pd, cdofs = self._p1
-        return restrict_coarsening(Pd, cdofs, free, rigid_body_modes(self.points)[cdofs])
+        return Coarsening(Pd, rigid_body_modes(self.points)[cdofs], cdofs)
 
     def solve(
         self,
@@ -157,6 +190,7 @@ class DirichletSolver:
         fixed_dofs: np.ndarray,
         fixed_values: np.ndarray,
         x0: np.ndarray | None = None,
+        hints: SolverHints | None = None,
     ) -> SolveResult:
         """Solve K u = B with ``u[fixed_dofs] = fixed_values``.
 
@@ -165,9 +199,14 @@ class DirichletSolver:
             fixed_dofs: Constrained DOFs ``3 * node + component`` ``shape=(k,)``, unique.
             fixed_values: Prescribed displacements [m] ``shape=(k,)``.
             x0: Warm start [m] ``shape=(3n,)`` (iterative backends).
+            hints: ``SolverHints`` of this solve (default: the constructor's). With
+                ``nodal_frames`` R, K, the DOFs, values, x0 and the result are in the
+                rotated DOFs ``u = R u'`` (K is ``R^T K_xyz R``).
 
         Raises:
-            InputError: singular system ("rigid-body motion possible ..."), bad shapes.
+            InputError: singular system ("rigid-body motion possible ...": a
+                ``RigidMotionFree`` when the constraints leave a rigid-body mode), bad
+                shapes.
             RunFailure: the iterative solver did not converge.
         """
         t0 = time.perf_counter()
@@ -179,10 +218,13 @@ class DirichletSolver:
             raise InputError(f"fixed DOF index outside 0..{N - 1}")
         if np.unique(fixed).size != fixed.size:
             raise InputError("fixed_dofs contains repeated DOFs")
+        hints = self.hints if hints is None else hints
+        frames = None if hints is None or hints.nodal_frames is None \
+            else frames_matrix(hints.nodal_frames)
         if self.points is not None:
             if self.points.shape != (N // 3, 3):
                 raise InputError(f"points shape {self.points.shape} does not match K {K.shape}")
-            check_rigid_body_constraints(self.points, fixed)
+            check_rigid_body_constraints(self.points, fixed, frames)
         free = np.ones(N, dtype=bool)
         free[fixed] = False
         diag = K.diagonal()
@@ -204,10 +246,10 @@ class DirichletSolver:
         if x0 is not None:
             x0f = np.asarray(x0, dtype=np.float64).ravel()[kept]
             x0f[~free_k] = 0.0
-        backend = self._backend(N, free, same_free)
+        backend = self._backend(N, same_free)
         u = uc.copy()
         if A.shape[0]:
-            backend.factor(A)
+            backend.factor(A, self._backend_hints(free, hints, frames))
             uf = backend.solve(b, x0f)
             if not np.all(np.isfinite(uf)):
                 raise SingularSystemError(

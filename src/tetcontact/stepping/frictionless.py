@@ -25,9 +25,9 @@ Normal-only constraints by nodal rotation: the three DOFs of every active node a
 expressed in the local basis (n, t1, t2), ``u = R u'`` with R block-diagonal and
 orthogonal, so ``K' = R^T K R`` stays symmetric positive definite and the n-DOF becomes
 an ordinary Dirichlet DOF for :class:`DirichletSolver` (every backend applies). Its
-reaction is lambda_i. The AMG near-null space is rotated the same way (``R^T B``), and
-the rigid-body check is done here in the rotated frame (the solver gets no points, as its
-own check and near-null space assume the global x, y, z DOFs).
+reaction is lambda_i. The solver is told the frames (``SolverHints(nodal_frames=R)``):
+it rotates the AMG near-null space (``R^T B``), the tet10 p-multigrid interpolation
+(``R^T P R_c``) and its rigid-body check with the DOFs.
 
 Resume is bitwise: the state holds u, A, p, n, and the AMG hierarchy is rebuilt at the
 start of every step (reused only within a step's active-set iterations).
@@ -46,8 +46,10 @@ from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.mesh.boundary import compute_boundary
-from tetcontact.solve.base import choose_backend, make_solver, rigid_body_modes
-from tetcontact.solve.dirichlet import DirichletSolver, padded_dofs, restrict_coarsening
+from tetcontact.solve.base import choose_backend
+from tetcontact.solve.dirichlet import DirichletSolver
+from tetcontact.solve.hints import SolverHints, frames_matrix
+from tetcontact.solve.rigid import RigidMotionFree
 from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.common import (
     StepResult,
@@ -89,10 +91,7 @@ def _rotation(n_nodes: int, nodes: np.ndarray, normals: np.ndarray) -> sp.csr_ma
     if nodes.size:
         t1, t2 = tangent_basis(normals)
         blocks[nodes] = np.stack([normals, t1, t2], axis=2)  # columns
-    rows = (3 * np.arange(n_nodes)[:, None, None] + np.arange(3)[None, :, None]).repeat(3, 2)
-    cols = (3 * np.arange(n_nodes)[:, None, None] + np.arange(3)[None, None, :]).repeat(3, 1)
-    return sp.csr_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())),
-                         shape=(3 * n_nodes, 3 * n_nodes))
+    return frames_matrix(blocks)
 
 
 def tributary_areas(points: np.ndarray, faces: np.ndarray,
@@ -162,45 +161,6 @@ def nodal_pressure(force_n: np.ndarray, areas: np.ndarray, faces: np.ndarray) ->
     return p
 
 
-class _RotatedModesAMG:
-    """The AMG backend with the rigid-body modes rotated into the nodal (n, t1, t2) frames.
-
-    The solver gets no points (its near-null space assumes global x, y, z DOFs); this
-    wrapper hands AMG ``R^T B`` on the rows of the reduced system (``padded_dofs``: all
-    DOFs of nodes with a free DOF), the constrained ones zeroed.
-    """
-
-    name = "amg"
-
-    def __init__(self, inner) -> None:
-        self.inner = inner
-        self._modes: np.ndarray | None = None
-        self._free: np.ndarray | None = None
-
-    @property
-    def iterations(self) -> int:
-        return self.inner.iterations
-
-    def set_modes(self, modes: np.ndarray, free: np.ndarray) -> None:
-        self._modes, self._free = modes, free
-
-    def reset(self) -> None:
-        if hasattr(self.inner, "reset"):
-            self.inner.reset()
-
-    def factor(self, A) -> None:
-        if self._modes is not None:
-            kept, free_k = padded_dofs(self._free)
-            self.inner.B = self._modes[kept] * free_k[:, None]
-        self.inner.factor(A)
-
-    def solve(self, b, x0=None):
-        return self.inner.solve(b, x0)
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
-
 @dataclass(frozen=True)
 class FrictionlessOptions:
     """Options of formulation ``"frictionless"``.
@@ -243,15 +203,9 @@ class FrictionlessStepper:
             self.K = StiffnessAssembler(mesh.cells, self.n).assemble(self.X, material)
         self.requested = solver
         self.backend_name = choose_backend(3 * self.n) if solver == "auto" else solver
-        self.solver = DirichletSolver(None, self.backend_name)
-        self._modes = rigid_body_modes(self.X)
-        # tet10: the corner-node interpolation of the AMG p-multigrid level, rotated with
-        # the DOFs at each solve (``_p_coarsening``)
-        self._p1 = None
-        if mesh.element.order == 2 and self.backend_name == "amg":
-            from tetcontact.solve.hierarchy import p1_dof_interpolation
-
-            self._p1 = p1_dof_interpolation(mesh.cells, self.n)
+        # the rigid-body modes of X and (tet10) the corner-node interpolation of the AMG
+        # p-multigrid level, which the solver rotates into the nodal frames of each solve
+        self.solver = DirichletSolver(self.X, self.backend_name, cells=mesh.cells)
         counts = np.bincount(driven.dofs // 3, minlength=self.n)
         self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
         # surface nodes with a prescribed component are never contact candidates
@@ -311,47 +265,24 @@ class FrictionlessStepper:
         with self.timers.phase("projection"):
             return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
 
-    def _check_rigid(self, R: sp.csr_matrix, fixed: np.ndarray) -> None:
-        B = (R.T @ self._modes)[fixed]
-        s = np.linalg.svd(B, compute_uv=False) if fixed.size else np.zeros(0)
-        rank = int(np.sum(s > 1e-9 * max(s[0] if s.size else 0.0, 1.0)))
-        if rank < 6:
+    def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray):
+        """Solve in the nodal frames R (``u = R u'``); ``fixed``, ``vals``, ``x0`` and the
+        result are in the rotated DOFs."""
+        Kr = (R.T @ self.K @ R).tocsr()
+        try:
+            with self.timers.phase("solve"):
+                return self.solver.solve(Kr, fixed, vals, x0=x0,
+                                         hints=SolverHints(nodal_frames=R))
+        except RigidMotionFree as exc:
             raise InputError(
                 f"the source is not held against rigid-body motion at step {self.step + 1}: "
-                f"driven DOFs and contact constraints remove only {rank} of the 6 rigid-body "
-                "modes; prescribe more components or nodes (source.boundary)")
-
-    def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray):
-        self._check_rigid(R, fixed)
-        Kr = (R.T @ self.K @ R).tocsr()
-        if self.backend_name == "amg":
-            free = np.ones(3 * self.n, dtype=bool)
-            free[fixed] = False
-            self.solver.backend.set_modes(np.asarray(R.T @ self._modes), free)
-            self.solver.backend.inner.coarsening = self._p_coarsening(R, free)
-        with self.timers.phase("solve"):
-            return self.solver.solve(Kr, fixed, vals, x0=x0)
-
-    def _p_coarsening(self, R: sp.csr_matrix, free: np.ndarray):
-        """(P, B_coarse) of the tet10 p-multigrid level in the rotated DOFs, or None.
-
-        With u = R u' and the corner DOFs rotated by their own blocks R_c, the
-        interpolation becomes P' = R^T P R_c (the same coarse space, expressed in the
-        nodal frames) and the corner modes R_c^T B; ``restrict_coarsening`` cuts both
-        to the reduced system."""
-        if self._p1 is None:
-            return None
-        Pd, cdofs = self._p1
-        Rc = R[cdofs][:, cdofs]
-        return restrict_coarsening(R.T @ Pd @ Rc, cdofs, free,
-                                   np.asarray(Rc.T @ self._modes[cdofs]))
+                f"driven DOFs and contact constraints remove only {exc.rank} of the 6 "
+                "rigid-body modes; prescribe more components or nodes (source.boundary)"
+            ) from None
 
     def _new_backend(self) -> None:
         """A fresh backend each step, so that a resumed run repeats the same arithmetic."""
-        if self.backend_name == "amg":
-            self.solver.backend = _RotatedModesAMG(make_solver("amg", reuse_hierarchy=True))
-        else:
-            self.solver.backend = make_solver(self.backend_name)
+        self.solver.reset(backend=True)
 
     # ------------------------------------------------------------------ the step
     def _free_motion(self) -> np.ndarray:

@@ -10,6 +10,7 @@ from tetcontact.errors import InputError
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.mesh.transform import unit_vector
 from tetcontact.scenario import BoundarySpec, MeshSpec, Scenario, Selection
+from tetcontact.solve.rigid import RIGID_MODES, rigid_mode_rank
 from tetcontact.stepping.bounds import check_placement
 
 __all__ = [
@@ -192,20 +193,10 @@ def rigid_translation_velocity(specs: tuple[BoundarySpec, ...]) -> np.ndarray | 
     return np.array(vecs.pop()) if len(vecs) == 1 else None
 
 
-def _lacks_rank6(x: np.ndarray, dofs: np.ndarray) -> bool:
-    """True when the six rigid-body modes of the nodes at ``x`` (centred coordinates [m]
-    ``shape=(n, 3)``) restricted to ``dofs`` have rank < 6."""
-    node, comp = dofs // 3, dofs % 3
-    modes = np.zeros((dofs.size, 6))
-    for c in range(3):
-        modes[comp == c, c] = 1.0
-    # rotations: e_a x r
-    px, py, pz = x[node, 0], x[node, 1], x[node, 2]
-    modes[:, 3] = np.where(comp == 1, -pz, np.where(comp == 2, py, 0.0))
-    modes[:, 4] = np.where(comp == 0, pz, np.where(comp == 2, -px, 0.0))
-    modes[:, 5] = np.where(comp == 0, -py, np.where(comp == 1, px, 0.0))
-    s = np.linalg.svd(modes, compute_uv=False) if dofs.size else np.zeros(1)
-    return bool(s.size < 6 or s[-1] <= 1e-9 * max(s[0], 1e-300) or dofs.size < 6)
+def _lacks_rank6(points: np.ndarray, dofs: np.ndarray) -> bool:
+    """True when the prescribed ``dofs`` leave one of the six rigid-body modes of the
+    nodes at ``points`` [m] ``shape=(n, 3)`` free (``solve.rigid.rigid_mode_rank``)."""
+    return rigid_mode_rank(points, dofs) < RIGID_MODES
 
 
 def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario: Scenario,
@@ -237,7 +228,7 @@ def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario:
     dofs = np.asarray(dofs, dtype=np.int64)
     parts = None if cells is None else face_connected_parts(len(points), cells)
     if parts is None or parts.count == 1:
-        if _lacks_rank6(points - points.mean(axis=0), dofs):
+        if _lacks_rank6(points, dofs):
             raise InputError(
                 "the source's prescribed motion leaves a rigid-body motion free (the system "
                 f"would be singular); prescribe more components or nodes {where}")
@@ -261,7 +252,7 @@ def check_restrains_rigid_motion(points: np.ndarray, dofs: np.ndarray, scenario:
         if held[part]:
             continue
         nodes = parts.part_nodes(part)
-        if _lacks_rank6(points - points[nodes].mean(axis=0), constraint_dofs(nodes)):
+        if _lacks_rank6(points, constraint_dofs(nodes)):
             continue
         held[part] = True
         fixed[nodes] = True
