@@ -102,6 +102,7 @@ class DirichletSolver:
         self.warm_start = warm_start
         self.opts = opts
         self.hints = hints
+        self._modes: tuple[np.ndarray, np.ndarray] | None = None  # (points, their modes)
         self.backend: LinearSolver | None = None
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
@@ -115,6 +116,7 @@ class DirichletSolver:
     def set_points(self, points: np.ndarray) -> None:
         """New coordinates [m] ``(n, 3)`` (after a step); the hierarchy may still be reused."""
         self.points = np.asarray(points, dtype=np.float64)
+        self._modes = None  # the same array may hold new coordinates
 
     def reset(self, backend: bool = False) -> None:
         """Drop the AMG hierarchy (and the warm start): the next solve starts afresh.
@@ -153,7 +155,7 @@ class DirichletSolver:
         def near_null_space() -> np.ndarray | None:
             B = resolve(hints.near_null_space)
             if B is None and self.points is not None:
-                B = rigid_body_modes(self.points)
+                B = self._rigid_modes()
             if B is None:
                 return None
             if frames is not None:
@@ -182,7 +184,13 @@ class DirichletSolver:
         if self._p1 is None or self.points is None:
             return None
         Pd, cdofs = self._p1
-        return Coarsening(Pd, rigid_body_modes(self.points)[cdofs], cdofs)
+        return Coarsening(Pd, self._rigid_modes()[cdofs], cdofs)
+
+    def _rigid_modes(self) -> np.ndarray:
+        """``rigid_body_modes(self.points)`` ``(3n, 6)``, kept while the points are."""
+        if self._modes is None or self._modes[0] is not self.points:
+            self._modes = (self.points, rigid_body_modes(self.points))
+        return self._modes[1]
 
     def solve(
         self,

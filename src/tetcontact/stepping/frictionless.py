@@ -205,7 +205,9 @@ class FrictionlessStepper:
         self.backend_name = choose_backend(3 * self.n) if solver == "auto" else solver
         # the rigid-body modes of X and (tet10) the corner-node interpolation of the AMG
         # p-multigrid level, which the solver rotates into the nodal frames of each solve
-        self.solver = DirichletSolver(self.X, self.backend_name, cells=mesh.cells)
+        self.solver = DirichletSolver(
+            self.X, self.backend_name,
+            cells=mesh.cells if self.backend_name == "amg" else None)
         counts = np.bincount(driven.dofs // 3, minlength=self.n)
         self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
         # surface nodes with a prescribed component are never contact candidates
