@@ -59,7 +59,7 @@ class SolveResult:
 
 
 def check_rigid_body_constraints(points: np.ndarray, fixed_dofs: np.ndarray,
-                                 frames=None) -> None:
+                                 frames: sp.spmatrix | np.ndarray | None = None) -> None:
     """Raise ``RigidMotionFree`` (an ``InputError``) unless the constrained DOFs remove
     all six rigid-body modes (``solve.rigid.rigid_mode_rank``; ``frames``: the DOFs are
     in nodal frames, as ``SolverHints.nodal_frames``)."""
