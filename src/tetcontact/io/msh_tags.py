@@ -78,17 +78,12 @@ def _skip_to_end(f: BinaryIO, name: str) -> None:
 
 def _ascii_ints(f: BinaryIO, name: str) -> np.ndarray:
     """Every whitespace-separated token up to ``$End<name>`` as int64 (floats -> error)."""
-    end = f"$End{name}".encode()
-    chunks = []
-    for line in f:
-        if line.strip() == end:
-            break
-        chunks.append(line)
-    tokens = b"".join(chunks).split()
+    tokens = b"".join(_ascii_lines(f, name)).split()
     return np.array(tokens, dtype=np.int64) if tokens else np.zeros(0, dtype=np.int64)
 
 
 def _ascii_lines(f: BinaryIO, name: str) -> list[bytes]:
+    """The lines up to ``$End<name>`` (which is read and dropped)."""
     end = f"$End{name}".encode()
     lines = []
     for line in f:
