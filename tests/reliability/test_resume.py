@@ -228,7 +228,8 @@ def test_killed_twice_then_resumed_equals_uninterrupted(tmp_path, slow_reference
     assert_same_results(out, ref)
 
 
-def test_resume_with_a_changed_mesh_file_is_refused(tmp_path, capsys, monkeypatch):
+def _interrupted_run_on_a_mesh_file(tmp_path, capsys, monkeypatch):
+    """A run whose target is read from ``ball.msh``, interrupted after step 2."""
     from reliability_cases import TARGET_SHAPE
 
     from tetcontact.mesh.generate import generate_sphere, write_msh
@@ -239,6 +240,13 @@ def test_resume_with_a_changed_mesh_file_is_refused(tmp_path, capsys, monkeypatc
     _interrupt_at(monkeypatch, 2)
     assert run_main(["run", str(case), "-o", out, "--quiet"], capsys)[0] == 130
     monkeypatch.undo()
+    return case, out
+
+
+def test_resume_with_a_changed_mesh_file_is_refused(tmp_path, capsys, monkeypatch):
+    from tetcontact.mesh.generate import generate_sphere, write_msh
+
+    case, out = _interrupted_run_on_a_mesh_file(tmp_path, capsys, monkeypatch)
     write_msh(generate_sphere((0.0, 0.0, 0.0), 0.05, 0.025), tmp_path / "ball.msh")
     code, err = run_main(["run", str(case), "-o", out, "--quiet", "--resume"], capsys)
     assert code == 2
@@ -247,16 +255,7 @@ def test_resume_with_a_changed_mesh_file_is_refused(tmp_path, capsys, monkeypatc
 
 def test_resume_with_a_deleted_mesh_file_says_it_is_missing(tmp_path, capsys, monkeypatch):
     # was "(the mesh file named by target.mesh.file changed)" for a file that is gone
-    from reliability_cases import TARGET_SHAPE
-
-    from tetcontact.mesh.generate import generate_sphere, write_msh
-
-    write_msh(generate_sphere((0.0, 0.0, 0.0), 0.05, 0.02), tmp_path / "ball.msh")
-    case = write_case(tmp_path, CASE.replace(TARGET_SHAPE, 'mesh = { file = "ball.msh" }'))
-    out = str(tmp_path / "out")
-    _interrupt_at(monkeypatch, 2)
-    assert run_main(["run", str(case), "-o", out, "--quiet"], capsys)[0] == 130
-    monkeypatch.undo()
+    case, out = _interrupted_run_on_a_mesh_file(tmp_path, capsys, monkeypatch)
     (tmp_path / "ball.msh").unlink()
     code, err = run_main(["run", str(case), "-o", out, "--quiet", "--resume"], capsys)
     assert code == 2
