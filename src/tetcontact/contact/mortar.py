@@ -163,6 +163,8 @@ def _inverse(t, inv):  # pragma: no cover - compiled
     c = t[1, 1] - t[0, 1]
     d = t[2, 1] - t[0, 1]
     det = a * d - b * c
+    if det == 0.0:
+        return 0.0
     inv[0, 0] = d / det
     inv[0, 1] = -b / det
     inv[1, 0] = -c / det
@@ -205,7 +207,7 @@ def _segment_kernel(ps, pm, xs, sc, xm, mc, nrm, e1, e2, qL, qw, squad, mquad,
         dets = _inverse(ts, invs)
         detm = _inverse(tm, invm)
         # a master facet seen edge-on from the slave plane covers nothing
-        if abs(detm) <= _AREA_EPS * abs(dets):
+        if dets == 0.0 or abs(detm) <= _AREA_EPS * abs(dets):
             area[p] = 0.0
             continue
         # Sutherland-Hodgman: the projected master triangle clipped by the slave triangle

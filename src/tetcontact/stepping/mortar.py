@@ -1,0 +1,564 @@
+"""Frictionless dual mortar contact between two bodies (small strain), step by step.
+
+The bodies of a :class:`~tetcontact.model.Problem` (two deformable bodies, or one
+deformable and one rigid) are one system: the block-diagonal stiffness of the deformable
+bodies (``DofMap.assemble_block_diagonal``, each K assembled once on its initial
+coordinates X), the driven DOFs with their cumulative values ``u_d = t v``. One pair is
+in contact: a *slave* surface carrying the multipliers and a *master* surface (a rigid
+master is a master without DOFs whose nodes move with its velocity).
+
+At every active-set iteration the mortar integrals are computed on the current
+positions x = X + u (``contact.mortar.mortar_coupling``: d_j, D_jk, M_jk, the slave
+nodal normals n_j) and the weighted gap of multiplier node j (a slave corner),
+
+    g_j(u) = n_j . (sum_k M_jk x_k^master - sum_k D_jk x_k^slave)   [m^3],
+
+is linear in u for fixed integrals: ``g = c - C u`` with ``C_j = n_j^T (D_j. on the slave
+DOFs, -M_j. on the master DOFs)`` and ``c_j = n_j . (M X^m - D X^s)`` (the rigid master's
+positions in c). The Signorini conditions are ``g_j >= 0``, ``lambda_j >= 0``,
+``lambda_j g_j = 0`` with lambda_j the contact pressure [Pa]; the equilibrium is
+``K u + C^T lambda = 0`` on the free DOFs: the master pushes slave node k with
+``-sum_j lambda_j D_jk n_j`` and the slave pushes master node k with
+``+sum_j lambda_j M_jk n_j``; as ``sum_k M_jk = d_j = sum_k D_jk`` the two sum to zero.
+
+Primal-dual active set (as the frictionless formulation): solve with ``C_A u = c_A`` on
+the active set A, recompute the integrals at the new positions, release active nodes
+whose pressure pulls (``lambda_j < -1e-10 max |lambda|``), add inactive nodes whose gap
+``g_j / d_j`` is below ``-pen_tol`` (1e-6 of the smaller mean edge length), until A is
+unchanged and every active node's gap is within ``pen_tol``. Multiplier nodes whose
+overlap weight d_j is not positive enough (``d_j <= 1e-3`` of the mean, a sliver of the
+overlap at the edge of the master) and slave nodes with a driven DOF are never active.
+
+Two ways to impose ``C_A u = c_A`` (:data:`METHODS`):
+
+- ``"eliminate"`` (tri3 slave facets, tet4 slaves: D diagonal): every active slave node's
+  DOFs are expressed in its frame (n_j, t1, t2), ``u = R u'``; its normal DOF
+  ``u'_jn = (c_j - C'_j,rest u'_rest) / d_j`` depends on master DOFs only (no other
+  active node's normal DOF is in row j, D being diagonal), so ``u' = T w + c0`` with T
+  sparse (identity on the kept DOFs, row ``-C'_j,rest / d_j`` for the eliminated DOF) and
+  the reduced stiffness ``T^T R^T K R T`` stays symmetric positive definite: any backend
+  solves it (``superlu`` for small systems, AMG-CG otherwise). The AMG near-null space is
+  the rigid-body modes of each deformable body (6 per body, zero on the other bodies),
+  rotated into the frames and restricted to the kept DOFs (``S R^T B``, S the injection of
+  the kept DOFs, for which ``S T = I``). The pressure is the reaction of the eliminated
+  DOF over d_j: ``lambda_j = -n_j . (K u)_j / d_j``.
+- ``"saddle"`` (tri6 slave facets, tet10 slaves: D couples each corner with the other
+  nodes of its facets, so the normal DOFs are not independent): the saddle-point system
+  ``[[K_ff, C_f^T], [C_f, 0]] [u_f, lambda] = [-K_fd u_d, c - C_d u_d]`` by a sparse LU
+  (SuperLU, symmetric indefinite: no AMG). ``"auto"`` picks ``eliminate`` for tri3 slave
+  facets, ``saddle`` otherwise.
+
+Resume is bitwise: the state holds u, the active set and the pressures; the backend is
+new at every step.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from tetcontact.contact.mortar import MortarCoupling, mortar_coupling
+from tetcontact.elements import element_for_faces
+from tetcontact.errors import InputError, RunFailure
+from tetcontact.fem.assembly import StiffnessAssembler
+from tetcontact.fem.stress import element_strains, element_stresses, von_mises
+from tetcontact.mesh.boundary import boundary_faces
+from tetcontact.model import DEFORMABLE, Problem
+from tetcontact.solve.base import SingularSystemError, choose_backend, make_solver, \
+    rigid_body_modes
+from tetcontact.solve.hints import SolverHints, frames_matrix
+from tetcontact.stepping.base import StepperState
+from tetcontact.stepping.common import Timers, check_inversion, mean_edge_length
+
+__all__ = ["METHODS", "MortarOptions", "MortarStepper", "BodyResult", "MortarStepResult"]
+
+METHODS = ("auto", "eliminate", "saddle")
+
+# multiplier nodes with d_j below this fraction of the mean d are never active
+_D_MIN = 1e-3
+
+
+@dataclass(frozen=True)
+class MortarOptions:
+    """Options of the mortar stepper.
+
+    Attributes:
+        max_active_set_iterations: Active-set iterations per step before ``RunFailure``.
+        method: How the constraints are imposed (:data:`METHODS`, module text).
+    """
+
+    max_active_set_iterations: int = 50
+    method: str = "auto"
+
+
+@dataclass(frozen=True)
+class BodyResult:
+    """One body after a step (deformable: its nodes; rigid: moved nodes only).
+
+    Attributes:
+        points: Current coordinates ``(n, 3)`` [m].
+        displacement: ``(n, 3)`` [m] from the initial configuration.
+        von_mises: ``(m,)`` [Pa] (zeros for a rigid body).
+        stress: Voigt stresses ``(m, 6)`` [Pa] (xx, yy, zz, yz, xz, xy).
+        contact_force: Contact force on each node ``(n, 3)`` [N] (the slave: from the
+            multipliers; the master: from the multipliers through M).
+        contact_pressure: ``(n,)`` [Pa]: the multiplier at the slave's active nodes, zero
+            elsewhere (master: zero).
+        gap: ``(n,)`` [m]: ``g_j / d_j`` at the slave's multiplier nodes, NaN elsewhere.
+        reaction_force: Sum over the body's non-driven nodes of its own internal force
+            ``K u`` ``(3,)`` [N] (the contact force it receives, from its own stiffness).
+    """
+
+    points: np.ndarray
+    displacement: np.ndarray
+    von_mises: np.ndarray
+    stress: np.ndarray
+    contact_force: np.ndarray
+    contact_pressure: np.ndarray
+    gap: np.ndarray
+    reaction_force: np.ndarray
+
+
+@dataclass(frozen=True)
+class MortarStepResult:
+    """One completed step.
+
+    Attributes:
+        step, time: Completed steps and time [s].
+        bodies: :class:`BodyResult` by body name.
+        force: Contact force on the slave ``(3,)`` [N] (the master gets ``-force``).
+        contact_nodes: Active slave multiplier nodes.
+        max_penetration: Largest ``-g_j / d_j`` over the multiplier nodes, 0 if none [m].
+        contact_area: Area [m^2] of the slave facets whose corners are all active.
+        solve_seconds: Linear solves [s]. iterations: active-set iterations.
+    """
+
+    step: int
+    time: float
+    bodies: dict[str, BodyResult]
+    force: np.ndarray
+    contact_nodes: int
+    max_penetration: float
+    contact_area: float
+    solve_seconds: float
+    iterations: int
+
+
+class MortarStepper:
+    """Two bodies in frictionless dual mortar contact (module text).
+
+    Args:
+        problem: The bodies (``Problem.from_bodies``): the two of the pair, at least one
+            deformable; driven DOFs per body (``Body.driven``, ``u_d(t) = t v``).
+        slave: Name of the slave body (deformable). master: Name of the master body.
+        dt: Step [s].
+        solver: Backend for the ``eliminate`` method (``"auto"``: by system size).
+        options: :class:`MortarOptions`.
+        timers: Phase timers to add to (None: its own).
+    """
+
+    formulation = "mortar"
+
+    def __init__(self, problem: Problem, slave: str, master: str, dt: float,
+                 solver: str = "auto", options: MortarOptions | None = None,
+                 timers: Timers | None = None):
+        options = options or MortarOptions()
+        if options.method not in METHODS:
+            raise InputError(f"mortar method must be one of {', '.join(METHODS)}, not "
+                             f"{options.method!r}")
+        self.problem = problem
+        self.sb, self.mb = problem.body(slave), problem.body(master)
+        if self.sb.kind != DEFORMABLE:
+            raise InputError(f"mortar slave body {slave!r} must be deformable")
+        for b in problem.bodies:
+            if b.load is not None and np.any(b.load):
+                raise InputError(f"body {b.name!r}: nodal loads are not supported by the "
+                                 "mortar formulation; prescribe a motion")
+        self.dt = float(dt)
+        self.max_iter = int(options.max_active_set_iterations)
+        self.timers = timers or Timers()
+        dm = problem.dofmap
+        self.N = dm.n_dofs
+        # faces: the whole boundary of each body (the search keeps the near ones)
+        self.fs = np.asarray(boundary_faces(self.sb.mesh), dtype=np.int64)
+        self.fm = np.asarray(boundary_faces(self.mb.mesh), dtype=np.int64)
+        slave_quadratic = element_for_faces(self.fs).order == 2
+        method = options.method
+        if method == "auto":
+            method = "saddle" if slave_quadratic else "eliminate"
+        if method == "eliminate" and slave_quadratic:
+            raise InputError("mortar method 'eliminate' needs tri3 slave facets (tet4 "
+                             "slave); a tet10 slave uses 'saddle'")
+        self.method = method
+        with self.timers.phase("assembly"):
+            blocks = []
+            for b in problem.bodies:
+                blocks.append(StiffnessAssembler(b.mesh.cells, b.mesh.n_points).assemble(
+                    b.mesh.points, b.material) if b.kind == DEFORMABLE else None)
+            self.K = dm.assemble_block_diagonal(blocks)
+        # driven DOFs (global) and velocities
+        dofs, vel = [], []
+        for b in problem.bodies:
+            if b.kind == DEFORMABLE and b.driven is not None and b.driven.dofs.size:
+                dofs.append(dm.to_global(b.name, b.driven.dofs))
+                vel.append(np.asarray(b.driven.velocity, dtype=np.float64))
+        self.d_dofs = np.concatenate(dofs) if dofs else np.zeros(0, np.int64)
+        self.d_vel = np.concatenate(vel) if vel else np.zeros(0)
+        order = np.argsort(self.d_dofs)
+        self.d_dofs, self.d_vel = self.d_dofs[order], self.d_vel[order]
+        ns = self.sb.mesh.n_points
+        counts = np.zeros(ns, np.int64)
+        if self.sb.driven is not None:
+            np.add.at(counts, self.sb.driven.dofs // 3, 1)
+        self.eligible = counts == 0  # slave nodes that may carry a multiplier
+        self.h = min(mean_edge_length(self.sb.mesh.points, self.sb.mesh.cells[:, :4]),
+                     mean_edge_length(self.mb.mesh.points, self.mb.mesh.cells[:, :4]))
+        self.pen_tol = 1e-6 * self.h
+        vmax = max([float(np.abs(self.d_vel).max()) if self.d_vel.size else 0.0,
+                    float(np.linalg.norm(self.mb.velocity)),
+                    float(np.linalg.norm(self.sb.velocity))])
+        self.search = 2.0 * self.h + 2.0 * vmax * self.dt
+        self.requested = solver
+        self.backend_name = choose_backend(self.N) if solver == "auto" else solver
+        # rigid-body modes of each deformable body, zero elsewhere (AMG near-null space)
+        self._modes: np.ndarray | None = None
+        # state
+        self.u = np.zeros(self.N)
+        self.active = np.zeros(ns, dtype=bool)
+        self.lam = np.zeros(ns)
+        self.step = 0
+        self.time = 0.0
+        self.substeps_total = 0
+        self.contact_iterations_total = 0
+        self.last_coupling: MortarCoupling | None = None  # of the last solve
+        self.final_coupling: MortarCoupling | None = None  # at the final positions
+
+    # ------------------------------------------------------------------ state (resume)
+    def state(self) -> StepperState:
+        return StepperState(
+            "mortar", self.step, self.time,
+            {"substeps_total": self.substeps_total,
+             "contact_iterations_total": self.contact_iterations_total},
+            {"u": self.u, "active": self.active, "lam": self.lam})
+
+    def load_state(self, s: StepperState) -> None:
+        s.require("mortar", ("substeps_total", "contact_iterations_total"),
+                  ("u", "active", "lam"))
+        a = s.arrays
+        if a["u"].shape != self.u.shape or a["active"].shape != self.active.shape:
+            raise ValueError("the saved mortar state is of other meshes")
+        self.u = np.array(a["u"], dtype=np.float64)
+        self.active = np.array(a["active"], dtype=bool)
+        self.lam = np.array(a["lam"], dtype=np.float64)
+        self.step, self.time = int(s.step), float(s.time)
+        self.substeps_total = s.counters["substeps_total"]
+        self.contact_iterations_total = s.counters["contact_iterations_total"]
+
+    def reset_solver_state(self) -> None:
+        """Nothing is carried between steps (a backend is made for every solve)."""
+
+    # ------------------------------------------------------------------ geometry
+    def _positions(self, u: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        parts = self.problem.dofmap.split(u)
+        out = []
+        for b in (self.sb, self.mb):
+            if b.kind == DEFORMABLE:
+                out.append(b.mesh.points + parts[b.name].reshape(-1, 3))
+            else:
+                out.append(b.mesh.points + t * np.asarray(b.velocity, dtype=np.float64))
+        return out[0], out[1]
+
+    def coupling(self, u: np.ndarray, t: float) -> MortarCoupling:
+        """The mortar integrals at the positions of ``u`` ``(N,)`` [m] at time ``t``."""
+        xs, xm = self._positions(u, t)
+        with self.timers.phase("mortar"):
+            return mortar_coupling(xs, self.fs, xm, self.fm, self.search)
+
+    def _usable(self, c: MortarCoupling) -> np.ndarray:
+        """Mask over ``c.nodes``: eligible nodes with a sufficient overlap weight."""
+        if not c.nodes.size:
+            return np.zeros(0, dtype=bool)
+        dmean = float(np.abs(c.d).mean())
+        return self.eligible[c.nodes] & (c.d > _D_MIN * dmean)
+
+    def _constraints(self, c: MortarCoupling, rows: np.ndarray, t: float
+                     ) -> tuple[sp.csr_matrix, np.ndarray]:
+        """``C (a, N)`` and ``c (a,)`` [m^3] of the multiplier rows ``rows`` of ``c``."""
+        dm = self.problem.dofmap
+        n = c.normals[rows]
+        Ds = c.D_full[rows].tocoo()
+        Mm = c.M[rows].tocoo()
+        X_s, X_m = self.sb.mesh.points, self.mb.mesh.points
+        xm_rigid = X_m + t * np.asarray(self.mb.velocity, dtype=np.float64)
+        ri, ci, vi = [], [], []
+        for comp in range(3):
+            ri.append(Ds.row)
+            ci.append(dm.to_global(self.sb.name, 3 * Ds.col + comp))
+            vi.append(Ds.data * n[Ds.row, comp])
+            if self.mb.kind == DEFORMABLE:
+                ri.append(Mm.row)
+                ci.append(dm.to_global(self.mb.name, 3 * Mm.col + comp))
+                vi.append(-Mm.data * n[Mm.row, comp])
+        C = sp.csr_matrix((np.concatenate(vi), (np.concatenate(ri), np.concatenate(ci))),
+                          shape=(rows.size, self.N))
+        Xm = X_m if self.mb.kind == DEFORMABLE else xm_rigid
+        cv = np.einsum("ij,ij->i", n, c.M[rows] @ Xm - c.D_full[rows] @ X_s)
+        return C, cv
+
+    # ------------------------------------------------------------------ solves
+    def _rigid_modes(self) -> np.ndarray:
+        if self._modes is None:
+            B = np.zeros((self.N, 6 * len(self.problem.bodies)))
+            for i, b in enumerate(self.problem.bodies):
+                if b.kind == DEFORMABLE:
+                    B[b.dofs.start:b.dofs.stop, 6 * i:6 * i + 6] = rigid_body_modes(
+                        b.mesh.points)
+            self._modes = B[:, np.abs(B).sum(axis=0) > 0]
+        return self._modes
+
+    def _solve_reduced(self, A: sp.csr_matrix, b: np.ndarray, fixed: np.ndarray,
+                       vals: np.ndarray, modes) -> np.ndarray:
+        """``A x = b`` with ``x[fixed] = vals`` (A SPD on the free DOFs)."""
+        n = A.shape[0]
+        free = np.ones(n, dtype=bool)
+        free[fixed] = False
+        x = np.zeros(n)
+        x[fixed] = vals
+        rhs = b - A @ x
+        Aff = A[free][:, free].tocsr()
+        backend = make_solver(self.backend_name)
+        try:
+            backend.factor(Aff, SolverHints(near_null_space=lambda: modes()[free]))
+            x[free] = backend.solve(rhs[free])
+        except SingularSystemError:
+            raise InputError(
+                f"the mortar system is singular at step {self.step + 1}: a body is not held "
+                "against rigid-body motion by its driven DOFs and the active contact; "
+                "prescribe more components or nodes") from None
+        return x
+
+    def _solve_eliminate(self, C: sp.csr_matrix, cv: np.ndarray, nodes: np.ndarray,
+                         normals: np.ndarray, d: np.ndarray, ud: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """Solve by eliminating the active slave normal DOFs (module text); returns
+        ``(u (N,), lambda (a,))``."""
+        dm = self.problem.dofmap
+        blocks = np.tile(np.eye(3), (self.N // 3, 1, 1))
+        gnodes = (dm.to_global(self.sb.name, 3 * nodes)) // 3
+        if nodes.size:
+            from tetcontact.stepping.frictionless import tangent_basis
+
+            t1, t2 = tangent_basis(normals)
+            blocks[gnodes] = np.stack([normals, t1, t2], axis=2)
+        R = frames_matrix(blocks)
+        Cr = (C @ R).tocsr()
+        e = 3 * gnodes  # eliminated (rotated normal) DOFs
+        keep = np.ones(self.N, dtype=bool)
+        keep[e] = False
+        kept = np.flatnonzero(keep)
+        col = np.full(self.N, -1, np.int64)
+        col[kept] = np.arange(kept.size)
+        Cc = Cr.tocoo()
+        diag = np.zeros(nodes.size)
+        on_e = Cc.col == e[Cc.row]
+        np.add.at(diag, Cc.row[on_e], Cc.data[on_e])
+        if nodes.size and not np.allclose(diag, d, rtol=1e-12, atol=0.0):
+            raise RunFailure("mortar elimination: an active slave normal DOF has a "
+                             "coupling to another active node (D not diagonal)")
+        rest = ~on_e
+        if np.any(~keep[Cc.col[rest]]):
+            raise RunFailure("mortar elimination: a constraint row holds another "
+                             "eliminated DOF (a master node is an active slave node)")
+        # T: (N, K) identity on the kept DOFs; row e_j = -C'_j,rest / d_j
+        Ti = np.concatenate([kept, e[Cc.row[rest]]])
+        Tj = np.concatenate([np.arange(kept.size), col[Cc.col[rest]]])
+        Tv = np.concatenate([np.ones(kept.size), -Cc.data[rest] / d[Cc.row[rest]]])
+        T = sp.csr_matrix((Tv, (Ti, Tj)), shape=(self.N, kept.size))
+        c0 = np.zeros(self.N)
+        c0[e] = cv / d
+        Kr = (R.T @ self.K @ R).tocsr()
+        A = (T.T @ Kr @ T).tocsr()
+        b = -(T.T @ (Kr @ c0))
+        # driven DOFs: never at an active slave node, so not rotated, and kept
+        fixed = col[self.d_dofs]
+        RB = None
+
+        def modes() -> np.ndarray:
+            nonlocal RB
+            if RB is None:
+                RB = (R.T @ self._rigid_modes())[kept]
+            return RB
+
+        w = self._solve_reduced(A, b, fixed, ud, modes)
+        u = R @ (T @ w + c0)
+        r = self.K @ u
+        lam = -np.einsum("ij,ij->i", normals, r[3 * gnodes[:, None] + np.arange(3)]) / d
+        return u, lam
+
+    def _solve_saddle(self, C: sp.csr_matrix, cv: np.ndarray, ud: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The saddle-point system by SuperLU; returns ``(u (N,), lambda (a,))``."""
+        free = np.ones(self.N, dtype=bool)
+        free[self.d_dofs] = False
+        u = np.zeros(self.N)
+        u[self.d_dofs] = ud
+        Kf = self.K[free][:, free]
+        Cf = C[:, free]
+        a = C.shape[0]
+        A = sp.bmat([[Kf, Cf.T], [Cf, None]], format="csc")
+        rhs = np.concatenate([-(self.K @ u)[free], cv - C @ u])
+        try:
+            x = spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve(rhs)
+        except RuntimeError:
+            raise InputError(
+                f"the mortar system is singular at step {self.step + 1}: a body is not held "
+                "against rigid-body motion by its driven DOFs and the active contact, or "
+                "two constraints coincide; prescribe more components or nodes") from None
+        if not np.all(np.isfinite(x)):
+            raise InputError(f"the mortar system is singular at step {self.step + 1}")
+        u[free] = x[:free.sum()]
+        return u, x[free.sum():free.sum() + a]
+
+    def _solve(self, c: MortarCoupling, rows: np.ndarray, t: float
+               ) -> tuple[np.ndarray, np.ndarray, float]:
+        C, cv = self._constraints(c, rows, t)
+        ud = t * self.d_vel
+        t0 = time.perf_counter()
+        with self.timers.phase("solve"):
+            if self.method == "eliminate":
+                u, lam = self._solve_eliminate(C, cv, c.nodes[rows], c.normals[rows],
+                                               c.d[rows], ud)
+            else:
+                u, lam = self._solve_saddle(C, cv, ud)
+        return u, lam, time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ the step
+    def advance(self) -> MortarStepResult:
+        """Solve the contact problem at t = (step + 1) dt."""
+        t = (self.step + 1) * self.dt
+        solve_s, it = self._solve_at(t)
+        self.step += 1
+        self.time = t
+        self.substeps_total += 1
+        self.contact_iterations_total += it
+        return self._result(solve_s, it)
+
+    def _solve_at(self, t: float) -> tuple[float, int]:
+        active = self.active.copy()
+        u = self.u
+        c = self.coupling(u, t)
+        solve_s = 0.0
+        flips = np.zeros_like(active, dtype=np.int64)
+        for it in range(1, self.max_iter + 1):
+            usable = self._usable(c)
+            rows = np.flatnonzero(usable & active[c.nodes])
+            # active nodes that lost their overlap are released
+            keep = np.zeros_like(active)
+            keep[c.nodes[rows]] = True
+            active &= keep
+            u, lam_rows, s = self._solve(c, rows, t)
+            c_solved = c
+            solve_s += s
+            lam = np.zeros_like(self.lam)
+            lam[c.nodes[rows]] = lam_rows
+            # the new configuration: integrals, gaps, the set's changes
+            c = self.coupling(u, t)
+            xs, xm = self._positions(u, t)
+            usable = self._usable(c)
+            g = np.full(active.size, np.inf)
+            if c.nodes.size:
+                gap = np.einsum("ij,ij->i", c.normals, c.M @ xm - c.D_full @ xs) / c.d
+                g[c.nodes[usable]] = gap[usable]
+            ltol = 1e-10 * max(float(np.abs(lam).max()), 1e-300)
+            release = np.flatnonzero(active & (lam < -ltol))
+            add = np.flatnonzero(~active & (g < -self.pen_tol))
+            on = active & np.isfinite(g)
+            geo = float(np.abs(g[on]).max()) if on.any() else 0.0
+            if release.size == 0 and add.size == 0 and geo <= self.pen_tol:
+                break
+            changed = np.concatenate([release, add])
+            flips[changed] += 1
+            active[release] = False
+            active[add] = True
+        else:
+            pen = float(max(0.0, -g[np.isfinite(g)].min())) if np.isfinite(g).any() else 0.0
+            raise RunFailure(
+                f"mortar active set did not converge at step {self.step + 1} (t = {t:g} s) "
+                f"after {self.max_iter} iterations: {add.size} node(s) penetrating (max "
+                f"{pen:.3g} m), {release.size} pulling, active-node gap {geo:.3g} m; raise "
+                "run.max_active_set_iterations or use smaller steps")
+        for b, x in zip((self.sb, self.mb), self._positions(u, t), strict=True):
+            if b.kind == DEFORMABLE:
+                check_inversion(x, b.mesh.cells, self.step + 1)
+        self.u, self.active, self.lam = u, active, lam
+        # forces and pressures from the integrals of the solve (its equilibrium), gaps
+        # from those at the final positions
+        self.last_coupling = c_solved
+        self.final_coupling = c
+        self.time = t
+        return solve_s, it
+
+    # ------------------------------------------------------------------ results
+    def _result(self, solve_s: float, iters: int) -> MortarStepResult:
+        t = self.time
+        c = self.last_coupling
+        cf = self.final_coupling
+        xs, xm = self._positions(self.u, t)
+        parts = self.problem.dofmap.split(self.u)
+        r = self.K @ self.u
+        rparts = self.problem.dofmap.split(r)
+        ns, nm = len(xs), len(xm)
+        pos = np.searchsorted(c.nodes, np.flatnonzero(self.active))
+        lam_c = np.zeros(c.nodes.size)
+        lam_c[pos] = self.lam[self.active]
+        # contact forces from the multipliers: slave -D^T (lam n), master +M^T (lam n)
+        ln = lam_c[:, None] * c.normals
+        f_s = -(c.D_full.T @ ln)
+        f_m = c.M.T @ ln
+        gap = np.full(ns, np.nan)
+        if cf.nodes.size:
+            g = np.einsum("ij,ij->i", cf.normals, cf.M @ xm - cf.D_full @ xs)
+            ok = cf.d > 0
+            gap[cf.nodes[ok]] = g[ok] / cf.d[ok]
+        usable = np.zeros(ns, dtype=bool)
+        usable[cf.nodes[self._usable(cf)]] = True
+        pen = np.where(usable, -np.nan_to_num(gap, nan=np.inf), -np.inf)
+        max_pen = float(max(0.0, pen.max())) if ns else 0.0
+        pressure = np.where(self.active, self.lam, 0.0)
+        bodies = {}
+        driven_nodes = np.zeros(0, np.int64)
+        for b, x, fc, pr, gp in ((self.sb, xs, f_s, pressure, gap),
+                                 (self.mb, xm, f_m, np.zeros(nm), np.full(nm, np.nan))):
+            if b.kind == DEFORMABLE:
+                ub = parts[b.name]
+                stress = element_stresses(element_strains(b.mesh.points, b.mesh.cells, ub),
+                                          b.material)
+                rb = rparts[b.name].reshape(-1, 3).copy()
+                if b.driven is not None:
+                    driven_nodes = b.driven.nodes
+                    rb[driven_nodes] = 0.0
+                reaction = rb.sum(axis=0)
+            else:
+                stress = np.zeros((len(b.mesh.cells), 6))
+                reaction = np.full(3, np.nan)
+            bodies[b.name] = BodyResult(
+                points=x, displacement=x - b.mesh.points, von_mises=von_mises(stress),
+                stress=stress, contact_force=fc, contact_pressure=pr, gap=gp,
+                reaction_force=reaction)
+        return MortarStepResult(
+            step=self.step, time=t, bodies=bodies, force=f_s.sum(axis=0),
+            contact_nodes=int(self.active.sum()), max_penetration=max_pen,
+            contact_area=self._contact_area(xs), solve_seconds=solve_s, iterations=iters)
+
+    def _contact_area(self, xs: np.ndarray) -> float:
+        tri = self.fs[:, :3]
+        full = self.active[tri].all(axis=1)
+        if not full.any():
+            return 0.0
+        p = xs[tri[full]]
+        return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]),
+                                          axis=1).sum())
