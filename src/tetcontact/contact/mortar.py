@@ -39,8 +39,9 @@ overlap the master):
 
 Candidate pairs: a KD-tree over the facet centroids of each side
 (``cKDTree.sparse_distance_matrix``: centroid distance below the sum of the two facet
-radii plus ``search_distance``), then facing normals (``n_s . n_m < 0``) and master
-corners whose signed distances from the slave facet's plane span a range that meets
+radii plus ``search_distance``), then facing normals (``n_s . n_m < -0.5``,
+:data:`FACING_COS`: within 60 degrees of anti-parallel) and master corners whose signed
+distances from the slave facet's plane span a range that meets
 ``[-search_distance, search_distance]``. The clipping and the integration run in one
 Numba kernel over the candidate pairs.
 """
@@ -56,8 +57,13 @@ from scipy.spatial import cKDTree
 
 from tetcontact.elements import TRI_DEGREE4, element_for_faces
 
-__all__ = ["MortarCoupling", "mortar_coupling", "candidate_pairs", "weighted_gap",
+__all__ = ["FACING_COS", "MortarCoupling", "mortar_coupling", "candidate_pairs", "weighted_gap",
            "facet_frames"]
+
+# a master facet is integrated with a slave facet only if their normals make an angle
+# above 120 degrees (facing within 60 degrees): a facet seen nearly edge-on (a side face
+# of a block beside the contact face) projects to a sliver whose shapes are ill-posed
+FACING_COS = 0.5
 
 # a clipped polygon below this fraction of its slave facet's area is dropped
 _AREA_EPS = 1e-12
@@ -121,7 +127,7 @@ def candidate_pairs(xs: np.ndarray, slave_corners: np.ndarray, xm: np.ndarray,
     j = dm["j"].astype(np.int64)
     keep = dm["v"] <= rs[i] + rm[j] + search_distance
     i, j = i[keep], j[keep]
-    facing = np.einsum("ij,ij->i", ns[i], nm[j]) < 0.0
+    facing = np.einsum("ij,ij->i", ns[i], nm[j]) < -FACING_COS
     i, j = i[facing], j[facing]
     # signed distances of the master corners from the slave plane: their range must
     # meet [-search_distance, search_distance]

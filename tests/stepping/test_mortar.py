@@ -1,0 +1,113 @@
+"""The two-body dual mortar stepper (stepping/mortar.py): the contact patch test between
+non-matching meshes, equal and opposite forces, the rigid master, the state round trip."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from mortar_cases import stacked_blocks
+
+from tetcontact.errors import InputError
+from tetcontact.stepping.base import StepperState
+from tetcontact.stepping.mortar import MortarOptions, MortarStepper
+
+# (lower cubes per side, upper cubes per side, lower order, upper order, slave, method)
+PATCH = [
+    (4, 3, 1, 1, "low", "eliminate"),  # fine slave under a coarse master
+    (3, 4, 1, 1, "low", "eliminate"),  # coarse slave under a fine master
+    (4, 3, 1, 1, "up", "eliminate"),  # coarse slave over a fine master
+    (3, 4, 1, 1, "up", "saddle"),  # fine slave over a coarse master, saddle point
+    (3, 2, 2, 2, "low", "saddle"),  # tet10 both, fine slave
+    (2, 3, 2, 2, "low", "saddle"),  # tet10 both, coarse slave
+    (2, 3, 2, 1, "up", "saddle"),  # tet10 under a tet4 slave... tet4 master
+]
+
+
+def _run(prob, slave, method, steps=1):
+    master = "up" if slave == "low" else "low"
+    st = MortarStepper(prob, slave, master, 1.0, "superlu", MortarOptions(method=method))
+    for _ in range(steps):
+        res = st.advance()
+    return st, res, master
+
+
+@pytest.mark.parametrize("n_low,n_up,o_low,o_up,slave,method", PATCH)
+def test_patch_test_non_matching(n_low, n_up, o_low, o_up, slave, method):
+    """Uniform sigma_zz = -v / (H0/E0 + H1/E1) in both blocks to 1e-8, the other stresses
+    zero, the contact pressure uniform and equal to -sigma_zz, the force on the slave
+    equal and opposite to the master's own nodal reactions (1e-8 relative)."""
+    prob, sig = stacked_blocks(n_low, n_up, o_low, o_up)
+    st, res, master = _run(prob, slave, method)
+    s = np.vstack([b.stress for b in res.bodies.values()])
+    assert np.abs(s[:, 2] / sig - 1.0).max() < 1e-8
+    assert np.abs(s[:, [0, 1, 3, 4, 5]]).max() < 1e-8 * abs(sig)
+    p = res.bodies[slave].contact_pressure[st.active]
+    assert st.active.sum() == st.last_coupling.nodes.size  # every interface corner
+    assert np.abs(p / -sig - 1.0).max() < 1e-8
+    fs, fm = res.force, res.bodies[master].reaction_force
+    assert np.abs(fs + fm).max() < 1e-8 * np.abs(fs).max()
+    # the force on the slave: the uniform pressure over the interface (area 1 m^2)
+    sign = 1.0 if slave == "up" else -1.0
+    assert abs(fs[2] - sign * abs(sig)) < 1e-8 * abs(sig)
+    assert res.max_penetration < st.pen_tol
+
+
+def test_both_methods_agree_tet4():
+    prob, _ = stacked_blocks(4, 3)
+    _, a, _ = _run(prob, "low", "eliminate")
+    _, b, _ = _run(prob, "low", "saddle")
+    for name in ("low", "up"):
+        assert np.allclose(a.bodies[name].displacement, b.bodies[name].displacement,
+                           rtol=0, atol=1e-12 * np.abs(a.bodies[name].displacement).max())
+
+
+def test_rigid_master_patch():
+    """A rigid master (no DOFs): the upper block on a rigid, fixed lower block,
+    sigma_zz = -v E1 / H1."""
+    prob, sig = stacked_blocks(3, 4, rigid_low=True)
+    st = MortarStepper(prob, "up", "low", 1.0, "superlu")
+    res = st.advance()
+    s = res.bodies["up"].stress
+    assert np.abs(s[:, 2] / sig - 1.0).max() < 1e-8
+    assert abs(res.force[2] - abs(sig)) < 1e-8 * abs(sig)
+
+
+def test_separation_releases_contact():
+    """Driving the upper block up after pressing: no contact, zero stress, zero force."""
+    prob, _ = stacked_blocks(3, 2, v=-1e-3)  # the top moves up: the blocks separate
+    st, res, _ = _run(prob, "low", "eliminate")
+    assert res.contact_nodes == 0 and np.all(res.force == 0.0)
+    assert np.abs(res.bodies["low"].stress).max() < 1e-6
+
+
+def test_state_round_trip_is_bitwise():
+    prob, _ = stacked_blocks(3, 2)
+    a, _, _ = _run(prob, "low", "eliminate", steps=2)
+    b, _, _ = _run(prob, "low", "eliminate", steps=1)
+    buf = io.BytesIO()
+    np.savez(buf, **b.state().to_arrays())
+    buf.seek(0)
+    with np.load(buf) as z:
+        saved = StepperState.from_arrays(dict(z))
+    c = MortarStepper(prob, "low", "up", 1.0, "superlu")
+    c.load_state(saved)
+    c.reset_solver_state()
+    c.advance()
+    assert c.step == a.step == 2
+    assert np.array_equal(c.u, a.u) and np.array_equal(c.lam, a.lam)
+    assert np.array_equal(c.active, a.active)
+    with pytest.raises(ValueError, match="formulation"):
+        c.load_state(StepperState("frictionless", 1, 1.0, {}, {}))
+
+
+def test_refusals():
+    prob, _ = stacked_blocks(2, 2, 2, 2)
+    with pytest.raises(InputError, match="tri3 slave"):
+        MortarStepper(prob, "low", "up", 1.0, options=MortarOptions(method="eliminate"))
+    with pytest.raises(InputError, match="method"):
+        MortarStepper(prob, "low", "up", 1.0, options=MortarOptions(method="nodal"))
+    prob, _ = stacked_blocks(2, 2, rigid_low=True)
+    with pytest.raises(InputError, match="deformable"):
+        MortarStepper(prob, "low", "up", 1.0)
