@@ -19,9 +19,11 @@ PATCH = [
     (3, 4, 1, 1, "low", "eliminate"),  # coarse slave under a fine master
     (4, 3, 1, 1, "up", "eliminate"),  # coarse slave over a fine master
     (3, 4, 1, 1, "up", "saddle"),  # fine slave over a coarse master, saddle point
-    (3, 2, 2, 2, "low", "saddle"),  # tet10 both, fine slave
-    (2, 3, 2, 2, "low", "saddle"),  # tet10 both, coarse slave
-    (2, 3, 2, 1, "up", "saddle"),  # tet10 under a tet4 slave... tet4 master
+    (3, 2, 2, 2, "low", "eliminate"),  # tet10 both, fine slave
+    (2, 3, 2, 2, "low", "eliminate"),  # tet10 both, coarse slave
+    (3, 2, 2, 2, "up", "saddle"),  # tet10 both, coarse slave, saddle point
+    (2, 3, 2, 1, "up", "eliminate"),  # tet4 slave on a tet10 master
+    (2, 3, 1, 2, "up", "eliminate"),  # tet10 slave on a tet4 master
 ]
 
 
@@ -54,8 +56,9 @@ def test_patch_test_non_matching(n_low, n_up, o_low, o_up, slave, method):
     assert res.max_penetration < st.pen_tol
 
 
-def test_both_methods_agree_tet4():
-    prob, _ = stacked_blocks(4, 3)
+@pytest.mark.parametrize("order", [1, 2])
+def test_both_methods_agree(order):
+    prob, _ = stacked_blocks(3, 2, order, order)
     _, a, _ = _run(prob, "low", "eliminate")
     _, b, _ = _run(prob, "low", "saddle")
     for name in ("low", "up"):
@@ -104,8 +107,6 @@ def test_state_round_trip_is_bitwise():
 
 def test_refusals():
     prob, _ = stacked_blocks(2, 2, 2, 2)
-    with pytest.raises(InputError, match="tri3 slave"):
-        MortarStepper(prob, "low", "up", 1.0, options=MortarOptions(method="eliminate"))
     with pytest.raises(InputError, match="method"):
         MortarStepper(prob, "low", "up", 1.0, options=MortarOptions(method="nodal"))
     prob, _ = stacked_blocks(2, 2, rigid_low=True)

@@ -28,8 +28,17 @@ facet that the master covers entirely (biorthogonality), and its row sums are ke
 exactly on partly covered facets too, so ``sum_k M_jk = d_j`` holds on any overlap (the
 master's shapes are a partition of unity): a common translation of both bodies does not
 change a weighted gap, and the contact forces on slave and master sum to zero.
-For tri6 slave facets the full ``D (s, n_slave)`` against the quadratic shapes is given
-(``D_full``; ``d`` its row sums).
+For tri6 slave facets D is taken against the quadratic shapes in the hierarchical
+basis of the facet (corner functions L_j, the linear hats, and the mid-edge bubbles
+``4 L_a L_b``; a displacement ``u`` has corner values ``u_j`` and bubble values
+``u_m - (u_a + u_b) / 2``): ``int psi_j L_l = delta_jl int L_l`` on a fully covered facet
+(biorthogonality), so the corner block is lumped as for tri3 (``d_j = int_seg psi_j``)
+and the bubble columns ``B_jm = int_seg psi_j 4 L_a L_b`` are kept. ``D_full`` is that
+matrix in the nodal basis (corner l: ``d_j delta_jl - sum_{m at l} B_jm / 2``; mid-edge m:
+``B_jm``): on a fully covered facet it equals ``int psi_j N_k`` of the tri6 shapes
+(corner 2A/15, other corners -A/15, mid-edge nodes A/5 and -A/15 opposite); its row
+sums are d_j. In the hierarchical basis no row holds another multiplier node's corner,
+which is what lets the stepper eliminate the constraints.
 
 The weighted gap of multiplier node j (positive open, ``n_j`` the slave's outward nodal
 normal, the normalised area-weighted mean of the normals of its slave facets that
@@ -77,8 +86,11 @@ class MortarCoupling:
         nodes: Slave multiplier nodes (corners of slave facets with a positive overlap)
             ``shape=(s,)`` int64, sorted, slave-body numbering.
         d: ``d_j = sum_k D_jk`` ``shape=(s,)`` [m^2] (the lumped, diagonal D).
-        D_full: ``shape=(s, n_slave)`` CSR [m^2]: ``int psi_j N_k`` against the slave
-            facet's own shapes (tri3: ``diag(d)`` at ``nodes``; tri6: the quadratic shapes).
+        D_full: ``shape=(s, n_slave)`` CSR [m^2]: D against the slave facet's own shapes
+            (tri3: ``diag(d)`` at ``nodes``; tri6: the lumped hierarchical D in the nodal
+            basis, module text).
+        D_hier: ``shape=(s, n_slave)`` CSR [m^2]: the same in the hierarchical basis
+            (tri6: ``d_j`` at corner j, ``B_jm`` at the mid-edge nodes; tri3: ``D_full``).
         M: ``shape=(s, n_master)`` CSR [m^2]: ``int psi_j N_k^master``.
         normals: Slave outward unit nodal normals at ``nodes`` ``shape=(s, 3)``.
         area: Overlap area [m^2] (sum of the clipped polygons, on the slave planes).
@@ -89,6 +101,7 @@ class MortarCoupling:
     nodes: np.ndarray
     d: np.ndarray
     D_full: sp.csr_matrix
+    D_hier: sp.csr_matrix
     M: sp.csr_matrix
     normals: np.ndarray
     area: float
@@ -299,6 +312,22 @@ def _rule() -> tuple[np.ndarray, np.ndarray]:
 _QL, _QW = _rule()
 
 
+def _lumped_tri6(Dloc: np.ndarray) -> np.ndarray:
+    """``int psi_a N_k`` per segment ``(S, 3, 6)`` -> the same with the corner block
+    lumped in the hierarchical basis (module text): ``e_a = sum_k Dloc[a, k]`` on the
+    diagonal, mid-edge columns unchanged, corner column l less half the mid-edge columns
+    of the two edges at l. Equal to the input on a fully covered facet."""
+    e = Dloc.sum(axis=2)  # (S, 3): int_seg psi_a
+    out = Dloc.copy()
+    out[:, :, :3] = 0.0
+    out[:, [0, 1, 2], [0, 1, 2]] = e
+    mids = Dloc[:, :, 3:]  # edges (0,1), (1,2), (2,0)
+    out[:, :, 0] -= 0.5 * (mids[:, :, 0] + mids[:, :, 2])
+    out[:, :, 1] -= 0.5 * (mids[:, :, 0] + mids[:, :, 1])
+    out[:, :, 2] -= 0.5 * (mids[:, :, 1] + mids[:, :, 2])
+    return out
+
+
 def mortar_coupling(xs: np.ndarray, slave_faces: np.ndarray, xm: np.ndarray,
                     master_faces: np.ndarray, search_distance: float) -> MortarCoupling:
     """The mortar integrals of slave facets ``slave_faces`` against master facets.
@@ -352,15 +381,23 @@ def mortar_coupling(xs: np.ndarray, slave_faces: np.ndarray, xm: np.ndarray,
     normals = nsum / np.linalg.norm(nsum, axis=1)[:, None] if s else nsum
     n_s, n_m = len(xs), len(xm)
     r = np.repeat(rows, ns_loc, axis=1).ravel()
-    D_full = sp.csr_matrix((Dloc.ravel(), (r, np.tile(slave_faces[ps], (1, 3)).ravel())),
-                           shape=(s, n_s))
-    d = np.asarray(D_full.sum(axis=1)).ravel()
-    if sfac.order == 1:
-        D_full = sp.csr_matrix((d, (np.arange(s), nodes)), shape=(s, n_s))
+    cols = np.tile(slave_faces[ps], (1, 3)).ravel()
+    d = np.zeros(s)
+    np.add.at(d, rows.ravel(), Dloc.sum(axis=2).ravel())
+    lumped = sp.csr_matrix((d, (np.arange(s), nodes)), shape=(s, n_s))
+    if sfac.order == 2:
+        D_full = sp.csr_matrix((_lumped_tri6(Dloc).ravel(), (r, cols)), shape=(s, n_s))
+        bub = Dloc.copy()
+        bub[:, :, :3] = 0.0
+        D_hier = (lumped + sp.csr_matrix((bub.ravel(), (r, cols)), shape=(s, n_s))).tocsr()
+        D_hier.eliminate_zeros()
+    else:
+        D_full = D_hier = lumped
     r = np.repeat(rows, nm_loc, axis=1).ravel()
     M = sp.csr_matrix((Mloc.ravel(), (r, np.tile(master_faces[pm], (1, 3)).ravel())),
                       shape=(s, n_m))
-    return MortarCoupling(nodes=nodes, d=d, D_full=D_full, M=M, normals=normals,
+    return MortarCoupling(nodes=nodes, d=d, D_full=D_full, D_hier=D_hier, M=M,
+                          normals=normals,
                           area=float(seg_area.sum()), pairs=int(P), segments=int(hit.sum()))
 
 

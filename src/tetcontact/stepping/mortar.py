@@ -186,14 +186,9 @@ class MortarStepper:
         # faces: the whole boundary of each body (the search keeps the near ones)
         self.fs = np.asarray(boundary_faces(self.sb.mesh), dtype=np.int64)
         self.fm = np.asarray(boundary_faces(self.mb.mesh), dtype=np.int64)
-        slave_quadratic = element_for_faces(self.fs).order == 2
+        self.slave_quadratic = element_for_faces(self.fs).order == 2
         method = options.method
-        if method == "auto":
-            method = "saddle" if slave_quadratic else "eliminate"
-        if method == "eliminate" and slave_quadratic:
-            raise InputError("mortar method 'eliminate' needs tri3 slave facets (tet4 "
-                             "slave); a tet10 slave uses 'saddle'")
-        self.method = method
+        self.method = "eliminate" if method == "auto" else method
         with self.timers.phase("assembly"):
             blocks = []
             for b in problem.bodies:
@@ -215,6 +210,9 @@ class MortarStepper:
         if self.sb.driven is not None:
             np.add.at(counts, self.sb.driven.dofs // 3, 1)
         self.eligible = counts == 0  # slave nodes that may carry a multiplier
+        # slave facets that may touch: none of their nodes has a driven DOF
+        self.fs = self.fs[self.eligible[self.fs].all(axis=1)]
+        self.H = self._hierarchical()
         self.h = min(mean_edge_length(self.sb.mesh.points, self.sb.mesh.cells[:, :4]),
                      mean_edge_length(self.mb.mesh.points, self.mb.mesh.cells[:, :4]))
         self.pen_tol = 1e-6 * self.h
@@ -261,6 +259,28 @@ class MortarStepper:
     def reset_solver_state(self) -> None:
         """Nothing is carried between steps (a backend is made for every solve)."""
 
+    def _hierarchical(self) -> sp.csr_matrix:
+        """``u = H u_hat`` ``(N, N)``: identity, except that each mid-edge node m of a
+        tri6 slave facet has ``u_m = u_hat_m + (u_hat_a + u_hat_b) / 2`` (a, b the corners of
+        its edge): the bubble value. Identity for tri3 slaves."""
+        H = sp.identity(self.N, format="csr")
+        if not self.slave_quadratic or not self.fs.size:
+            return H
+        dm = self.problem.dofmap
+        e = np.array([[0, 1], [1, 2], [2, 0]])
+        mid = self.fs[:, 3:].ravel()
+        ends = self.fs[:, e.ravel()].reshape(-1, 2)
+        mid, first = np.unique(mid, return_index=True)
+        ends = ends[first]
+        rows, cols = [], []
+        for comp in range(3):
+            gm = dm.to_global(self.sb.name, 3 * mid + comp)
+            for k in range(2):
+                rows.append(gm)
+                cols.append(dm.to_global(self.sb.name, 3 * ends[:, k] + comp))
+        r, c = np.concatenate(rows), np.concatenate(cols)
+        return (H + sp.csr_matrix((np.full(r.size, 0.5), (r, c)), shape=H.shape)).tocsr()
+
     # ------------------------------------------------------------------ geometry
     def _positions(self, u: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         parts = self.problem.dofmap.split(u)
@@ -285,12 +305,13 @@ class MortarStepper:
         dmean = float(np.abs(c.d).mean())
         return self.eligible[c.nodes] & (c.d > _D_MIN * dmean)
 
-    def _constraints(self, c: MortarCoupling, rows: np.ndarray, t: float
-                     ) -> tuple[sp.csr_matrix, np.ndarray]:
-        """``C (a, N)`` and ``c (a,)`` [m^3] of the multiplier rows ``rows`` of ``c``."""
+    def _constraints(self, c: MortarCoupling, rows: np.ndarray, t: float,
+                     hierarchical: bool = False) -> tuple[sp.csr_matrix, np.ndarray]:
+        """``C (a, N)`` and ``c (a,)`` [m^3] of the multiplier rows ``rows`` of ``c``;
+        ``hierarchical``: C in the slave's hierarchical DOFs (``C H``, :meth:`_hierarchical`)."""
         dm = self.problem.dofmap
         n = c.normals[rows]
-        Ds = c.D_full[rows].tocoo()
+        Ds = (c.D_hier if hierarchical else c.D_full)[rows].tocoo()
         Mm = c.M[rows].tocoo()
         X_s, X_m = self.sb.mesh.points, self.mb.mesh.points
         xm_rigid = X_m + t * np.asarray(self.mb.velocity, dtype=np.float64)
@@ -355,7 +376,8 @@ class MortarStepper:
             t1, t2 = tangent_basis(normals)
             blocks[gnodes] = np.stack([normals, t1, t2], axis=2)
         R = frames_matrix(blocks)
-        Cr = (C @ R).tocsr()
+        H = self.H
+        Cr = (C @ R).tocsr()  # C is in the hierarchical DOFs already
         e = 3 * gnodes  # eliminated (rotated normal) DOFs
         keep = np.ones(self.N, dtype=bool)
         keep[e] = False
@@ -380,23 +402,28 @@ class MortarStepper:
         T = sp.csr_matrix((Tv, (Ti, Tj)), shape=(self.N, kept.size))
         c0 = np.zeros(self.N)
         c0[e] = cv / d
-        Kr = (R.T @ self.K @ R).tocsr()
+        HR = (H @ R).tocsr()
+        Kr = (HR.T @ self.K @ HR).tocsr()
         A = (T.T @ Kr @ T).tocsr()
         b = -(T.T @ (Kr @ c0))
-        # driven DOFs: never at an active slave node, so not rotated, and kept
+        # driven DOFs: never at an active slave node or a mid-edge node of a slave
+        # facet, so neither rotated nor transformed, and kept
         fixed = col[self.d_dofs]
         RB = None
 
         def modes() -> np.ndarray:
             nonlocal RB
             if RB is None:
-                RB = (R.T @ self._rigid_modes())[kept]
+                # u_hat = H^-1 u: H^-1 = 2 I - H (H - I only maps corners to mid-edge
+                # nodes, so (H - I)^2 = 0)
+                B = self._rigid_modes()
+                RB = (R.T @ (2.0 * B - H @ B))[kept]
             return RB
 
         w = self._solve_reduced(A, b, fixed, ud, modes)
-        u = R @ (T @ w + c0)
-        r = self.K @ u
-        lam = -np.einsum("ij,ij->i", normals, r[3 * gnodes[:, None] + np.arange(3)]) / d
+        u = HR @ (T @ w + c0)
+        r = HR.T @ (self.K @ u)
+        lam = -r[e] / d  # the reaction of the eliminated DOF
         return u, lam
 
     def _solve_saddle(self, C: sp.csr_matrix, cv: np.ndarray, ud: np.ndarray
@@ -425,7 +452,7 @@ class MortarStepper:
 
     def _solve(self, c: MortarCoupling, rows: np.ndarray, t: float
                ) -> tuple[np.ndarray, np.ndarray, float]:
-        C, cv = self._constraints(c, rows, t)
+        C, cv = self._constraints(c, rows, t, hierarchical=self.method == "eliminate")
         ud = t * self.d_vel
         t0 = time.perf_counter()
         with self.timers.phase("solve"):
