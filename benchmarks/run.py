@@ -1,4 +1,5 @@
-"""Performance workloads W1-W5 of issue 6 and the scikit-fem + SciPy baseline.
+"""Performance workloads W1-W5 of issue 6, W6 of issue 12 (two deformable balls, dual
+mortar) and the scikit-fem + SciPy baseline.
 
 Each workload runs in its own subprocess (so its peak RSS is its own); the table is
 printed and written to ``benchmarks/results.json``. Benchmarks, not tests: nothing here
@@ -30,7 +31,7 @@ ROOT = HERE.parent
 EXAMPLE = ROOT / "examples" / "two_balls.toml"
 TARGETS = {"W1": "<= 10 s, <= 1.5 GB", "W2": "<= 0.15 s", "W3": "<= 20 ms/step",
            "W4": "<= 60 s, <= 8 GB", "W5": "<= 60 s (report)", "O1": "report",
-           "baseline": "-"}
+           "W6": "<= 2.5 x W1", "baseline": "-"}
 
 
 def _scenario_text(smoke: bool, element: str = "tet4") -> str:
@@ -172,8 +173,56 @@ def _baseline(smoke: bool) -> dict:
     return {"seconds": t_asm + t_solve, "phases": {"assembly": t_asm, "solve": t_solve}}
 
 
+def _w6(smoke: bool) -> dict:
+    """Two deformable balls (the two-balls example with both balls rubber, tet4), dual
+    mortar through ``stepping.mortar.MortarStepper`` (the scenario run path for two
+    deformable bodies is not wired yet): ball 1's left half held, ball 2's right half
+    driven -1 mm per step in x. Time per phase; no output files (W1 includes its own)."""
+    import numpy as np
+
+    from tetcontact.materials.linear import LinearElastic
+    from tetcontact.mesh.boundary import boundary_faces
+    from tetcontact.mesh.generate import generate_cached
+    from tetcontact.model import DEFORMABLE, Body, ContactPair, Driven, Problem
+    from tetcontact.stepping.common import Timers
+    from tetcontact.stepping.mortar import MortarStepper
+
+    steps = 3 if smoke else 25
+    t0 = time.perf_counter()
+    timers = Timers()
+    with timers.phase("mesh"):
+        b1 = generate_cached("sphere", center=[0.0, 0.0, 0.0], radius=0.05,
+                             size=0.012 if smoke else 0.00328)
+        b2 = generate_cached("sphere", center=[0.101, 0.0, 0.0], radius=0.05,
+                             size=0.012 if smoke else 0.0033)
+
+    def half(mesh, keep):
+        nodes = np.unique(boundary_faces(mesh))
+        nodes = nodes[keep(mesh.points[nodes, 0])]
+        return np.sort(np.r_[3 * nodes, 3 * nodes + 1, 3 * nodes + 2])
+
+    d1 = half(b1, lambda x: x <= 0.0)
+    d2 = half(b2, lambda x: x >= 0.101)
+    v2 = np.where(d2 % 3 == 0, -1e-3, 0.0)
+    mat = LinearElastic(5.0e7, 0.49)
+    bodies = [Body("ball1", DEFORMABLE, b1, b1.element, mat, Driven(d1, np.zeros(d1.size))),
+              Body("ball2", DEFORMABLE, b2, b2.element, mat, Driven(d2, v2))]
+    slave, master = ("ball1", "ball2") if b1.n_points >= b2.n_points else ("ball2", "ball1")
+    prob = Problem.from_bodies(bodies, [ContactPair(slave, master, "mortar")])
+    st = MortarStepper(prob, slave, master, 1.0, "auto", timers=timers)
+    forces, iters = [], 0
+    for _ in range(steps):
+        res = st.advance()
+        forces.append(float(res.force[0]))
+        iters += res.iterations
+    wall = time.perf_counter() - t0
+    return {"seconds": wall, "phases": timers.as_dict(), "steps": steps,
+            "per_step": wall / steps, "active_set_iterations": iters,
+            "final_force_x": forces[-1], "nodes": [b1.n_points, b2.n_points]}
+
+
 WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "O1": _o1,
-             "baseline": _baseline}
+             "W6": _w6, "baseline": _baseline}
 
 
 def _worker(name: str, smoke: bool) -> None:
@@ -213,6 +262,12 @@ def main() -> int:
         ratio = results["W1"]["per_step"] / results["baseline"]["seconds"]
         results["ratio_w1_step_over_baseline"] = ratio
         print(f"tetcontact W1 time per step / baseline one step (scikit-fem + SciPy): {ratio:.3f}")
+    if "W1" in results and "W6" in results and "seconds" in results["W6"] \
+            and "seconds" in results["W1"]:
+        ratio = results["W6"]["seconds"] / results["W1"]["seconds"]
+        results["ratio_w6_over_w1"] = ratio
+        print(f"W6 (two deformable balls, mortar) / W1 (one deformable ball), same run: "
+              f"{ratio:.2f}")
     results["machine"] = {"python": platform.python_version(), "cpu": platform.processor(),
                           "nproc": __import__("os").cpu_count(), "smoke": args.smoke}
     Path(args.out).write_text(json.dumps(results, indent=2))
