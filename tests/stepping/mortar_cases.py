@@ -35,7 +35,7 @@ def holding(mesh, z_face, vz, corner_z):
 
 
 def stacked_blocks(n_low, n_up, order_low=1, order_up=1, E=(1e7, 2e7), nu=(0.3, 0.45),
-                   H=(0.5, 0.5), v=1e-3, rigid_low=False):
+                   H=(0.5, 0.5), v=1e-3, rigid_low=False, overlap=0.0):
     """Lower block [0,1]^2 x [0, H0] (bottom: u_z = 0), upper block on it, [0,1]^2 x
     [H0, H0 + H1] (top: u_z = -v t). Both have in-plane rigid motion stopped at two
     corners of their outer faces; the interface z = H0 is free to slide.
@@ -45,7 +45,7 @@ def stacked_blocks(n_low, n_up, order_low=1, order_up=1, E=(1e7, 2e7), nu=(0.3, 
     """
     H0, H1 = H
     low = block_mesh(n_low, (0, 0, 0), (1, 1, H0), order_low, 1)
-    up = block_mesh(n_up, (0, 0, H0), (1, 1, H0 + H1), order_up, 2)
+    up = block_mesh(n_up, (0, 0, H0 - overlap), (1, 1, H0 + H1), order_up, 2)
     if rigid_low:
         bl = Body("low", RIGID, low, low.element)
     else:
@@ -53,6 +53,7 @@ def stacked_blocks(n_low, n_up, order_low=1, order_up=1, E=(1e7, 2e7), nu=(0.3, 
                   holding(low, 0.0, 0.0, 0.0))
     bu = Body("up", DEFORMABLE, up, up.element, LinearElastic(E[1], nu[1]),
               holding(up, H0 + H1, -v, H0 + H1))
+    # the upper block starts ``overlap`` [m] inside the lower one (a bad input)
     prob = Problem.from_bodies([bl, bu], [ContactPair("up", "low", "mortar")])
     if rigid_low:
         sigma = -v * E[1] / H1

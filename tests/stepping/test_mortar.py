@@ -112,3 +112,6 @@ def test_refusals():
     prob, _ = stacked_blocks(2, 2, rigid_low=True)
     with pytest.raises(InputError, match="deformable"):
         MortarStepper(prob, "low", "up", 1.0)
+    prob, _ = stacked_blocks(3, 2, overlap=1e-3)
+    with pytest.raises(InputError, match=r"interpenetrate at t = 0: .* by 1 mm"):
+        MortarStepper(prob, "low", "up", 1.0)

@@ -234,6 +234,23 @@ class MortarStepper:
         self.contact_iterations_total = 0
         self.last_coupling: MortarCoupling | None = None  # of the last solve
         self.final_coupling: MortarCoupling | None = None  # at the final positions
+        self._check_initial_gap()
+
+    def _check_initial_gap(self) -> None:
+        """Refuse bodies that interpenetrate at t = 0 (a weighted gap below -pen_tol)."""
+        c = self.coupling(self.u, 0.0)
+        use = self._usable(c)
+        if not use.any():
+            return
+        xs, xm = self._positions(self.u, 0.0)
+        g = np.einsum("ij,ij->i", c.normals, c.M @ xm - c.D_full @ xs)[use] / c.d[use]
+        if g.min() < -self.pen_tol:
+            k = int(np.argmin(g))
+            raise InputError(
+                f"bodies {self.sb.name!r} and {self.mb.name!r} interpenetrate at t = 0: "
+                f"{int((g < -self.pen_tol).sum())} surface node(s) of {self.sb.name!r} are "
+                f"inside {self.mb.name!r}, the deepest (node {int(c.nodes[use][k])}) by "
+                f"{-g[k] * 1e3:.4g} mm; move the bodies apart")
 
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
