@@ -49,7 +49,8 @@ Two ways to impose ``C_A u = c_A`` (:data:`METHODS`):
   facets, ``saddle`` otherwise.
 
 Resume is bitwise: the state holds u, the active set and the pressures; the backend is
-new at every step.
+new at every step (AMG reuses its hierarchy only within a step, for solves of the same
+reduced size).
 """
 
 from __future__ import annotations
@@ -224,6 +225,7 @@ class MortarStepper:
         self.backend_name = choose_backend(self.N) if solver == "auto" else solver
         # rigid-body modes of each deformable body, zero elsewhere (AMG near-null space)
         self._modes: np.ndarray | None = None
+        self._backend = None  # the step's linear solver (_solve_reduced)
         # state
         self.u = np.zeros(self.N)
         self.active = np.zeros(ns, dtype=bool)
@@ -237,19 +239,33 @@ class MortarStepper:
         self._check_initial_gap()
 
     def _check_initial_gap(self) -> None:
-        """Refuse bodies that interpenetrate at t = 0 (a weighted gap below -pen_tol)."""
-        c = self.coupling(self.u, 0.0)
-        use = self._usable(c)
-        if not use.any():
+        """Refuse bodies that interpenetrate at t = 0: a slave surface node inside the
+        master by more than pen_tol (exact closest point on the master's corner
+        triangles). The weighted gaps are not used here: on curved surfaces that touch
+        they are negative without any penetration (psi_j is negative near the far edges
+        of j's facets, where a convex gap is largest)."""
+        from tetcontact.contact.project import project_to_surface
+        from tetcontact.contact.surface import ContactSurface
+        from tetcontact.mesh.tetmesh import TetMesh
+
+        nodes = np.unique(self.fs[:, :3])
+        if not nodes.size:
             return
         xs, xm = self._positions(self.u, 0.0)
-        g = np.einsum("ij,ij->i", c.normals, c.M @ xm - c.D_full @ xs)[use] / c.d[use]
+        mesh = self.mb.mesh if not np.any(xm - self.mb.mesh.points) else \
+            TetMesh(xm, self.mb.mesh.cells)
+        lo, hi = xm.min(axis=0) - self.pen_tol, xm.max(axis=0) + self.pen_tol
+        near = nodes[np.all((xs[nodes] >= lo) & (xs[nodes] <= hi), axis=1)]
+        if not near.size:
+            return
+        proj = project_to_surface(ContactSurface(mesh, name=self.mb.name), xs[near])
+        g = proj.signed_distance
         if g.min() < -self.pen_tol:
             k = int(np.argmin(g))
             raise InputError(
                 f"bodies {self.sb.name!r} and {self.mb.name!r} interpenetrate at t = 0: "
                 f"{int((g < -self.pen_tol).sum())} surface node(s) of {self.sb.name!r} are "
-                f"inside {self.mb.name!r}, the deepest (node {int(c.nodes[use][k])}) by "
+                f"inside {self.mb.name!r}, the deepest (node {int(near[k])}) by "
                 f"{-g[k] * 1e3:.4g} mm; move the bodies apart")
 
     # ------------------------------------------------------------------ state (resume)
@@ -274,7 +290,9 @@ class MortarStepper:
         self.contact_iterations_total = s.counters["contact_iterations_total"]
 
     def reset_solver_state(self) -> None:
-        """Nothing is carried between steps (a backend is made for every solve)."""
+        """Drop the backend (its AMG hierarchy); every step also starts with a new one, so
+        a step depends only on the saved state."""
+        self._backend = None
 
     def _hierarchical(self) -> sp.csr_matrix:
         """``u = H u_hat`` ``(N, N)``: identity, except that each mid-edge node m of a
@@ -368,7 +386,12 @@ class MortarStepper:
         x[fixed] = vals
         rhs = b - A @ x
         Aff = A[free][:, free].tocsr()
-        backend = make_solver(self.backend_name)
+        if self._backend is None:
+            # one backend per step: AMG keeps its hierarchy for the step's later solves of
+            # the same size (CG runs on each new matrix; only the iterations may grow)
+            opts = {"reuse_hierarchy": True} if self.backend_name == "amg" else {}
+            self._backend = make_solver(self.backend_name, **opts)
+        backend = self._backend
         try:
             backend.factor(Aff, SolverHints(near_null_space=lambda: modes()[free]))
             x[free] = backend.solve(rhs[free])
@@ -492,6 +515,7 @@ class MortarStepper:
         return self._result(solve_s, it)
 
     def _solve_at(self, t: float) -> tuple[float, int]:
+        self._backend = None
         active = self.active.copy()
         u = self.u
         c = self.coupling(u, t)
