@@ -31,3 +31,16 @@ def test_parameter_study_example_runs(tmp_path):
         float(f"{f:.4g}") for f in forces]
     for E in ("1e+06", "1e+07", "1e+08"):
         assert (tmp_path / "results" / f"study_E{E}" / "summary.json").is_file()
+
+
+def test_mortar_example_runs(tmp_path):
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"<!-- mortar-example -->\n```python\n(.*?)```", text, re.S)
+    assert block, "the README lost its mortar example"
+    (tmp_path / "mortar.py").write_text(block.group(1))
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    r = subprocess.run([sys.executable, "mortar.py"], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    claimed = re.search(r"It prints (F_z on the slave = \S+ N, on the master = \S+ N)", text)
+    assert claimed and claimed.group(1) in r.stdout
