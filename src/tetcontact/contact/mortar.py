@@ -126,18 +126,28 @@ def facet_frames(x: np.ndarray, corners: np.ndarray
 
 
 def candidate_pairs(xs: np.ndarray, slave_corners: np.ndarray, xm: np.ndarray,
-                    master_corners: np.ndarray, search_distance: float
-                    ) -> tuple[np.ndarray, np.ndarray]:
+                    master_corners: np.ndarray, search_distance: float,
+                    frames=None) -> tuple[np.ndarray, np.ndarray]:
     """Candidate (slave facet, master facet) pairs ``(P,)`` int64 each (see the module
-    text). ``search_distance`` [m]: the largest normal distance of a pair."""
-    ns, _, _, cs, rs = facet_frames(xs, slave_corners)
+    text). ``search_distance`` [m]: the largest normal distance of a pair; ``frames``:
+    the slave facets' :func:`facet_frames`, if already computed.
+
+    Each side is first cut to the facets whose nearest facet centroid of the other side
+    (one KD-tree query, k = 1) is within reach; the pairs are then drawn among those."""
+    ns, _, _, cs, rs = frames if frames is not None else facet_frames(xs, slave_corners)
     nm, _, _, cm, rm = facet_frames(xm, master_corners)
     if not len(cs) or not len(cm):
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     r = float(rs.max() + rm.max() + search_distance)
-    dm = cKDTree(cs).sparse_distance_matrix(cKDTree(cm), r, output_type="ndarray")
-    i = dm["i"].astype(np.int64)
-    j = dm["j"].astype(np.int64)
+    ds, _ = cKDTree(cm).query(cs, k=1, distance_upper_bound=r)
+    si = np.flatnonzero(np.isfinite(ds))
+    dmn, _ = cKDTree(cs[si] if si.size else cs[:1]).query(cm, k=1, distance_upper_bound=r)
+    mi = np.flatnonzero(np.isfinite(dmn)) if si.size else np.zeros(0, np.int64)
+    if not si.size or not mi.size:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    dm = cKDTree(cs[si]).sparse_distance_matrix(cKDTree(cm[mi]), r, output_type="ndarray")
+    i = si[dm["i"].astype(np.int64)]
+    j = mi[dm["j"].astype(np.int64)]
     keep = dm["v"] <= rs[i] + rm[j] + search_distance
     i, j = i[keep], j[keep]
     facing = np.einsum("ij,ij->i", ns[i], nm[j]) < -FACING_COS
@@ -353,8 +363,9 @@ def mortar_coupling(xs: np.ndarray, slave_faces: np.ndarray, xm: np.ndarray,
     mc = np.ascontiguousarray(master_faces[:, :3])
     xs = np.ascontiguousarray(xs, dtype=np.float64)
     xm = np.ascontiguousarray(xm, dtype=np.float64)
-    ps, pm = candidate_pairs(xs, sc, xm, mc, float(search_distance))
-    nrm, e1, e2, _, _ = facet_frames(xs, sc)
+    frames = facet_frames(xs, sc)
+    nrm, e1, e2, _, _ = frames
+    ps, pm = candidate_pairs(xs, sc, xm, mc, float(search_distance), frames)
     P = ps.size
     ns_loc, nm_loc = sfac.n_nodes, mfac.n_nodes
     Dloc = np.zeros((P, 3, 6))
