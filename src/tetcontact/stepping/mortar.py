@@ -520,7 +520,6 @@ class MortarStepper:
         u = self.u
         c = self.coupling(u, t)
         solve_s = 0.0
-        flips = np.zeros_like(active, dtype=np.int64)
         for it in range(1, self.max_iter + 1):
             usable = self._usable(c)
             rows = np.flatnonzero(usable & active[c.nodes])
@@ -548,8 +547,6 @@ class MortarStepper:
             geo = float(np.abs(g[on]).max()) if on.any() else 0.0
             if release.size == 0 and add.size == 0 and geo <= self.pen_tol:
                 break
-            changed = np.concatenate([release, add])
-            flips[changed] += 1
             active[release] = False
             active[add] = True
         else:
@@ -598,7 +595,6 @@ class MortarStepper:
         max_pen = float(max(0.0, pen.max())) if ns else 0.0
         pressure = np.where(self.active, self.lam, 0.0)
         bodies = {}
-        driven_nodes = np.zeros(0, np.int64)
         for b, x, fc, pr, gp in ((self.sb, xs, f_s, pressure, gap),
                                  (self.mb, xm, f_m, np.zeros(nm), np.full(nm, np.nan))):
             if b.kind == DEFORMABLE:
@@ -607,8 +603,7 @@ class MortarStepper:
                                           b.material)
                 rb = rparts[b.name].reshape(-1, 3).copy()
                 if b.driven is not None:
-                    driven_nodes = b.driven.nodes
-                    rb[driven_nodes] = 0.0
+                    rb[b.driven.nodes] = 0.0
                 reaction = rb.sum(axis=0)
             else:
                 stress = np.zeros((len(b.mesh.cells), 6))
