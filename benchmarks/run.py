@@ -173,6 +173,9 @@ def _baseline(smoke: bool) -> dict:
     return {"seconds": t_asm + t_solve, "phases": {"assembly": t_asm, "solve": t_solve}}
 
 
+W6_STEPS = 25  # the example's steps (a measurement of the first steps may lower it)
+
+
 def _w6(smoke: bool) -> dict:
     """Two deformable balls (the two-balls example with both balls rubber, tet4), dual
     mortar through ``stepping.mortar.MortarStepper`` (the scenario run path for two
@@ -187,7 +190,7 @@ def _w6(smoke: bool) -> dict:
     from tetcontact.stepping.common import Timers
     from tetcontact.stepping.mortar import MortarStepper
 
-    steps = 3 if smoke else 25
+    steps = 3 if smoke else W6_STEPS
     t0 = time.perf_counter()
     timers = Timers()
     with timers.phase("mesh"):
