@@ -69,9 +69,10 @@ from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.mesh.boundary import boundary_faces
 from tetcontact.model import DEFORMABLE, Problem
-from tetcontact.solve.base import SingularSystemError, choose_backend, make_solver, \
-    rigid_body_modes
+from tetcontact.solve.base import SingularSystemError, choose_backend, rigid_body_modes
+from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints, frames_matrix
+from tetcontact.solve.rigid import RigidMotionFree
 from tetcontact.stepping.base import StepperState
 from tetcontact.stepping.common import Timers, check_inversion, mean_edge_length
 
@@ -225,7 +226,9 @@ class MortarStepper:
         self.backend_name = choose_backend(self.N) if solver == "auto" else solver
         # rigid-body modes of each deformable body, zero elsewhere (AMG near-null space)
         self._modes: np.ndarray | None = None
-        self._backend = None  # the step's linear solver (_solve_reduced)
+        # one DirichletSolver over all nodes of the deformable bodies (global numbering)
+        pts = [b.mesh.points for b in problem.bodies if b.kind == DEFORMABLE]
+        self.solver = DirichletSolver(np.vstack(pts), self.backend_name)
         # state
         self.u = np.zeros(self.N)
         self.active = np.zeros(ns, dtype=bool)
@@ -290,9 +293,9 @@ class MortarStepper:
         self.contact_iterations_total = s.counters["contact_iterations_total"]
 
     def reset_solver_state(self) -> None:
-        """Drop the backend (its AMG hierarchy); every step also starts with a new one, so
-        a step depends only on the saved state."""
-        self._backend = None
+        """Drop the backend (its AMG hierarchy, warm start); every step also starts with
+        a new one, so a step depends only on the saved state."""
+        self.solver.reset(backend=True)
 
     def _hierarchical(self) -> sp.csr_matrix:
         """``u = H u_hat`` ``(N, N)``: identity, except that each mid-edge node m of a
@@ -376,32 +379,6 @@ class MortarStepper:
             self._modes = B[:, np.abs(B).sum(axis=0) > 0]
         return self._modes
 
-    def _solve_reduced(self, A: sp.csr_matrix, b: np.ndarray, fixed: np.ndarray,
-                       vals: np.ndarray, modes) -> np.ndarray:
-        """``A x = b`` with ``x[fixed] = vals`` (A SPD on the free DOFs)."""
-        n = A.shape[0]
-        free = np.ones(n, dtype=bool)
-        free[fixed] = False
-        x = np.zeros(n)
-        x[fixed] = vals
-        rhs = b - A @ x
-        Aff = A[free][:, free].tocsr()
-        if self._backend is None:
-            # one backend per step: AMG keeps its hierarchy for the step's later solves of
-            # the same size (CG runs on each new matrix; only the iterations may grow)
-            opts = {"reuse_hierarchy": True} if self.backend_name == "amg" else {}
-            self._backend = make_solver(self.backend_name, **opts)
-        backend = self._backend
-        try:
-            backend.factor(Aff, SolverHints(near_null_space=lambda: modes()[free]))
-            x[free] = backend.solve(rhs[free])
-        except SingularSystemError:
-            raise InputError(
-                f"the mortar system is singular at step {self.step + 1}: a body is not held "
-                "against rigid-body motion by its driven DOFs and the active contact; "
-                "prescribe more components or nodes") from None
-        return x
-
     def _solve_eliminate(self, C: sp.csr_matrix, cv: np.ndarray, nodes: np.ndarray,
                          normals: np.ndarray, d: np.ndarray, ud: np.ndarray
                          ) -> tuple[np.ndarray, np.ndarray]:
@@ -421,9 +398,6 @@ class MortarStepper:
         e = 3 * gnodes  # eliminated (rotated normal) DOFs
         keep = np.ones(self.N, dtype=bool)
         keep[e] = False
-        kept = np.flatnonzero(keep)
-        col = np.full(self.N, -1, np.int64)
-        col[kept] = np.arange(kept.size)
         Cc = Cr.tocoo()
         diag = np.zeros(nodes.size)
         on_e = Cc.col == e[Cc.row]
@@ -435,35 +409,31 @@ class MortarStepper:
         if np.any(~keep[Cc.col[rest]]):
             raise RunFailure("mortar elimination: a constraint row holds another "
                              "eliminated DOF (a master node is an active slave node)")
-        # T: (N, K) identity on the kept DOFs; row e_j = -C'_j,rest / d_j
-        Ti = np.concatenate([kept, e[Cc.row[rest]]])
-        Tj = np.concatenate([np.arange(kept.size), col[Cc.col[rest]]])
-        Tv = np.concatenate([np.ones(kept.size), -Cc.data[rest] / d[Cc.row[rest]]])
-        T = sp.csr_matrix((Tv, (Ti, Tj)), shape=(self.N, kept.size))
-        c0 = np.zeros(self.N)
-        c0[e] = cv / d
+        # T (N, N): identity, and row e_j = -C'_j,rest / d_j besides its 1; u' = T w with
+        # w_e = c_j / d_j prescribed: u'_e = (c_j - C'_j,rest w_rest) / d_j
+        Ti = np.concatenate([np.arange(self.N), e[Cc.row[rest]]])
+        Tj = np.concatenate([np.arange(self.N), Cc.col[rest]])
+        Tv = np.concatenate([np.ones(self.N), -Cc.data[rest] / d[Cc.row[rest]]])
+        T = sp.csr_matrix((Tv, (Ti, Tj)), shape=(self.N, self.N))
         HR = (H @ R).tocsr()
-        Kr = (HR.T @ self.K @ HR).tocsr()
-        A = (T.T @ Kr @ T).tocsr()
-        b = -(T.T @ (Kr @ c0))
+        A = (T.T @ (HR.T @ self.K @ HR) @ T).tocsr()
         # driven DOFs: never at an active slave node or a mid-edge node of a slave
-        # facet, so neither rotated nor transformed, and kept
-        fixed = col[self.d_dofs]
-        RB = None
-
-        def modes() -> np.ndarray:
-            nonlocal RB
-            if RB is None:
-                # u_hat = H^-1 u: H^-1 = 2 I - H (H - I only maps corners to mid-edge
-                # nodes, so (H - I)^2 = 0)
-                B = self._rigid_modes()
-                RB = (R.T @ (2.0 * B - H @ B))[kept]
-            return RB
-
-        w = self._solve_reduced(A, b, fixed, ud, modes)
-        u = HR @ (T @ w + c0)
-        r = HR.T @ (self.K @ u)
-        lam = -r[e] / d  # the reaction of the eliminated DOF
+        # facet, so neither rotated nor transformed
+        fixed = np.concatenate([self.d_dofs, e])
+        vals = np.concatenate([ud, cv / d])
+        B = self._rigid_modes()
+        # near-null space in the H-transformed DOFs (the solver rotates it by R and cuts
+        # it to its rows): H^-1 = 2 I - H ((H - I) maps corners to mid-edge nodes only)
+        hints = SolverHints(near_null_space=lambda: 2.0 * B - H @ B, nodal_frames=R)
+        try:
+            res = self.solver.solve(A, fixed, vals, hints=hints)
+        except (RigidMotionFree, SingularSystemError):
+            raise InputError(
+                f"the mortar system is singular at step {self.step + 1}: a body is not held "
+                "against rigid-body motion by its driven DOFs and the active contact; "
+                "prescribe more components or nodes") from None
+        u = HR @ (T @ res.u)
+        lam = -res.reactions[self.d_dofs.size:] / d  # the eliminated DOFs' reactions
         return u, lam
 
     def _solve_saddle(self, C: sp.csr_matrix, cv: np.ndarray, ud: np.ndarray
@@ -515,7 +485,7 @@ class MortarStepper:
         return self._result(solve_s, it)
 
     def _solve_at(self, t: float) -> tuple[float, int]:
-        self._backend = None
+        self.solver.reset(backend=True)
         active = self.active.copy()
         u = self.u
         c = self.coupling(u, t)
