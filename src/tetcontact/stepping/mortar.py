@@ -31,26 +31,25 @@ overlap at the edge of the master) and slave nodes with a driven DOF are never a
 
 Two ways to impose ``C_A u = c_A`` (:data:`METHODS`):
 
-- ``"eliminate"`` (tri3 slave facets, tet4 slaves: D diagonal): every active slave node's
-  DOFs are expressed in its frame (n_j, t1, t2), ``u = R u'``; its normal DOF
-  ``u'_jn = (c_j - C'_j,rest u'_rest) / d_j`` depends on master DOFs only (no other
-  active node's normal DOF is in row j, D being diagonal), so ``u' = T w + c0`` with T
-  sparse (identity on the kept DOFs, row ``-C'_j,rest / d_j`` for the eliminated DOF) and
-  the reduced stiffness ``T^T R^T K R T`` stays symmetric positive definite: any backend
-  solves it (``superlu`` for small systems, AMG-CG otherwise). The AMG near-null space is
-  the rigid-body modes of each deformable body (6 per body, zero on the other bodies),
-  rotated into the frames and restricted to the kept DOFs (``S R^T B``, S the injection of
-  the kept DOFs, for which ``S T = I``). The pressure is the reaction of the eliminated
-  DOF over d_j: ``lambda_j = -n_j . (K u)_j / d_j``.
-- ``"saddle"`` (tri6 slave facets, tet10 slaves: D couples each corner with the other
-  nodes of its facets, so the normal DOFs are not independent): the saddle-point system
-  ``[[K_ff, C_f^T], [C_f, 0]] [u_f, lambda] = [-K_fd u_d, c - C_d u_d]`` by a sparse LU
-  (SuperLU, symmetric indefinite: no AMG). ``"auto"`` picks ``eliminate`` for tri3 slave
-  facets, ``saddle`` otherwise.
+- ``"eliminate"`` (the default; tet4 slaves: D diagonal; tet10 slaves: diagonal in the
+  hierarchical basis ``u = H u_hat``, ``_hierarchical``): every active slave node's DOFs
+  are expressed in its frame (n_j, t1, t2), ``u = H R u'``; its normal DOF
+  ``u'_jn = (c_j - C'_j,rest u'_rest) / d_j`` depends on master DOFs (and its facets'
+  bubbles) only, no other active node's normal DOF, so ``u' = T w`` with T the identity
+  plus the row ``-C'_j,rest / d_j`` at the eliminated DOF and ``w_e = c_j / d_j``
+  prescribed. ``T^T R^T H^T K H R T`` is solved by ``DirichletSolver`` (prescribed: the
+  driven DOFs and the w_e; nodal frames R), whose free block is symmetric positive
+  definite: every backend applies. The AMG near-null space is the rigid-body modes of
+  each deformable body (6 per body, zero on the other bodies) in the H-transformed DOFs,
+  which the solver rotates by R and cuts to its free rows. The pressure is the reaction
+  of the prescribed w_e over d_j.
+- ``"saddle"`` (a cross-check): the saddle-point system
+  ``[[K_ff, C_f^T], [C_f, 0]] [u_f, lambda] = [-K_fd u_d, c - C_d u_d]`` with the nodal
+  D by a sparse LU (SuperLU, symmetric indefinite: no AMG); the same answers to
+  round-off (tested). ``"auto"`` is ``eliminate``.
 
-Resume is bitwise: the state holds u, the active set and the pressures; the backend is
-new at every step (AMG reuses its hierarchy only within a step, for solves of the same
-reduced size).
+Resume is bitwise: the state holds u, the active set and the pressures; the solver is
+reset at every step (AMG reuses its hierarchy and warm start only within a step).
 """
 
 from __future__ import annotations
