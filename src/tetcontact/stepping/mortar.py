@@ -82,6 +82,10 @@ METHODS = ("auto", "eliminate", "saddle")
 # multiplier nodes with d_j below this fraction of the mean d are never active
 _D_MIN = 1e-3
 
+# CG tolerance of the active-set iterations before the set settles (AMG backend); the
+# accepted solution is always one at the backend's own tolerance
+_LOOSE_RTOL = 1e-6
+
 
 @dataclass(frozen=True)
 class MortarOptions:
@@ -379,8 +383,8 @@ class MortarStepper:
         return self._modes
 
     def _solve_eliminate(self, C: sp.csr_matrix, cv: np.ndarray, nodes: np.ndarray,
-                         normals: np.ndarray, d: np.ndarray, ud: np.ndarray
-                         ) -> tuple[np.ndarray, np.ndarray]:
+                         normals: np.ndarray, d: np.ndarray, ud: np.ndarray,
+                         rtol: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Solve by eliminating the active slave normal DOFs (module text); returns
         ``(u (N,), lambda (a,))``."""
         dm = self.problem.dofmap
@@ -423,7 +427,8 @@ class MortarStepper:
         B = self._rigid_modes()
         # near-null space in the H-transformed DOFs (the solver rotates it by R and cuts
         # it to its rows): H^-1 = 2 I - H ((H - I) maps corners to mid-edge nodes only)
-        hints = SolverHints(near_null_space=lambda: 2.0 * B - H @ B, nodal_frames=R)
+        hints = SolverHints(near_null_space=lambda: 2.0 * B - H @ B, nodal_frames=R,
+                            rtol=rtol)
         try:
             res = self.solver.solve(A, fixed, vals, hints=hints)
         except (RigidMotionFree, SingularSystemError):
@@ -459,15 +464,15 @@ class MortarStepper:
         u[free] = x[:free.sum()]
         return u, x[free.sum():free.sum() + a]
 
-    def _solve(self, c: MortarCoupling, rows: np.ndarray, t: float
-               ) -> tuple[np.ndarray, np.ndarray, float]:
+    def _solve(self, c: MortarCoupling, rows: np.ndarray, t: float,
+               rtol: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
         C, cv = self._constraints(c, rows, t, hierarchical=self.method == "eliminate")
         ud = t * self.d_vel
         t0 = time.perf_counter()
         with self.timers.phase("solve"):
             if self.method == "eliminate":
                 u, lam = self._solve_eliminate(C, cv, c.nodes[rows], c.normals[rows],
-                                               c.d[rows], ud)
+                                               c.d[rows], ud, rtol)
             else:
                 u, lam = self._solve_saddle(C, cv, ud)
         return u, lam, time.perf_counter() - t0
@@ -489,6 +494,9 @@ class MortarStepper:
         u = self.u
         c = self.coupling(u, t)
         solve_s = 0.0
+        # iterative backends: the active-set search at a loose tolerance, then at least
+        # one solve at the backend's own (1e-10) that confirms the set; once tight, tight
+        tight = self.backend_name != "amg"
         for it in range(1, self.max_iter + 1):
             usable = self._usable(c)
             rows = np.flatnonzero(usable & active[c.nodes])
@@ -496,7 +504,7 @@ class MortarStepper:
             keep = np.zeros_like(active)
             keep[c.nodes[rows]] = True
             active &= keep
-            u, lam_rows, s = self._solve(c, rows, t)
+            u, lam_rows, s = self._solve(c, rows, t, None if tight else _LOOSE_RTOL)
             c_solved = c
             solve_s += s
             lam = np.zeros_like(self.lam)
@@ -515,7 +523,10 @@ class MortarStepper:
             on = active & np.isfinite(g)
             geo = float(np.abs(g[on]).max()) if on.any() else 0.0
             if release.size == 0 and add.size == 0 and geo <= self.pen_tol:
-                break
+                if tight:
+                    break
+                tight = True  # confirm with a solve at the full tolerance
+                continue
             active[release] = False
             active[add] = True
         else:
