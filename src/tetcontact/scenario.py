@@ -22,7 +22,7 @@ from tetcontact.errors import InputError
 from tetcontact.materials.registry import DEFAULT_MATERIAL, get_material, material_names
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
 from tetcontact.solve.base import registered_backends
-from tetcontact.stepping.registry import formulation_names
+from tetcontact.stepping.registry import formulation_names, friction_formulation_names
 
 __all__ = [
     "BodySpec",
@@ -49,6 +49,7 @@ __all__ = [
 # the choices come from the registries that define them (a new formulation, solver
 # backend or generator is a line there, not here)
 FORMULATIONS = formulation_names()
+FRICTION_FORMULATIONS = friction_formulation_names()
 MATERIALS = material_names()
 ELEMENTS = tuple(n for n, e in _ELEMENT_TYPES.items() if e.dim == 3)  # tet4, tet10
 SHAPES = tuple(_GENERATORS)
@@ -123,6 +124,7 @@ class RunSpec:
     output_every: int = 1
     max_active_set_iterations: int = 50
     max_elements: int = 20_000_000  # refuse generated meshes estimated above this
+    friction: float = 0.0  # Coulomb coefficient mu (run.friction / [[contact]] friction)
 
 
 @dataclass(frozen=True)
@@ -186,6 +188,7 @@ class ContactSpec:
     max_contact_iterations: int
     max_active_set_iterations: int
     key: str = "run"
+    friction: float = 0.0  # Coulomb coefficient mu >= 0
 
 
 @dataclass(frozen=True)
@@ -462,9 +465,10 @@ def _parse_boundary(ctx: _Ctx, raw: Any, key: str) -> BoundarySpec:
 def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     r = _table(ctx, raw, "run")
     allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
-               "output_every", "max_active_set_iterations", "max_elements")
+               "output_every", "max_active_set_iterations", "max_elements", "friction")
     _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
     formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
+    friction = _friction(ctx, r, formulation)
     dt = _number(ctx, r["dt"], "run.dt", positive=True)
     steps = _integer(ctx, r["steps"], "run.steps", 1)
     if steps > _MAX_STEPS:
@@ -496,7 +500,27 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
                             "run.max_elements", 1)
     return RunSpec(formulation=formulation, dt=dt, steps=steps, snapshots=tuple(snapshots),
                    solver=solver, max_contact_iterations=mci, output_every=every,
-                   max_active_set_iterations=masi, max_elements=max_elements)
+                   max_active_set_iterations=masi, max_elements=max_elements,
+                   friction=friction)
+
+
+#: Largest friction coefficient accepted (mu above 10 is no Coulomb contact anyone meant).
+MAX_FRICTION = 10.0
+
+
+def _friction(ctx: _Ctx, r: dict, formulation: str, key: str = "run.friction") -> float:
+    """``run.friction`` (or ``key``): the Coulomb coefficient mu (0 <= mu <= MAX_FRICTION;
+    0 when absent), refused for a formulation that takes none."""
+    if "friction" not in r:
+        return 0.0
+    mu = _number(ctx, r["friction"], key)
+    if not 0.0 <= mu <= MAX_FRICTION:
+        raise ctx.fail(f"the friction coefficient must be between 0 and {MAX_FRICTION:g}, "
+                       f"got {mu:g}", key)
+    if formulation not in FRICTION_FORMULATIONS:
+        raise ctx.fail(f"formulation '{formulation}' takes no friction coefficient; use "
+                       f"{' or '.join(repr(f) for f in FRICTION_FORMULATIONS)}", key)
+    return mu
 
 
 def _parse_output(ctx: _Ctx, raw: Any) -> OutputSpec:
@@ -593,7 +617,8 @@ _NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ012
 _KINDS = ("deformable", "rigid")
 _BODY_KEYS = {"deformable": ("name", "kind", "mesh", "material", "element", "boundary"),
               "rigid": ("name", "kind", "mesh", "motion")}
-_CONTACT_OPTIONS = ("formulation", "max_contact_iterations", "max_active_set_iterations")
+_CONTACT_OPTIONS = ("formulation", "max_contact_iterations", "max_active_set_iterations",
+                    "friction")
 #: what the run computes today, said in every refusal of another set of bodies
 SUPPORTED_BODIES = ("this tetcontact runs exactly one deformable body against one fixed rigid "
                     "body, with one [[contact]] pair between them")
@@ -708,8 +733,13 @@ def _bodies_as_source_target(ctx: _Ctx, data: dict) -> dict:
                            f"contact[0].{k}")
         if k == "formulation":
             run[k] = _string(ctx, c[k], f"contact[0].{k}", FORMULATIONS)
+        elif k == "friction":
+            run[k] = c[k]
         else:
             run[k] = _integer(ctx, c[k], f"contact[0].{k}", 1)
+    if "friction" in c:  # checked here, so that the message names [[contact]]
+        _friction(ctx, {"friction": c["friction"]}, str(run.get("formulation", "")),
+                  "contact[0].friction")
     ctx.alias = {"source": f"bodies[{i_src}]", "target": f"bodies[{i_tgt}]"}
     src, tgt = raw[i_src], raw[i_tgt]
     out = {"run": run,
@@ -746,7 +776,8 @@ def _with_bodies(ctx: _Ctx, scenario: Scenario) -> Scenario:
     contact = ContactSpec(pair=(names[i_src], names[i_tgt]), formulation=run.formulation,
                           max_contact_iterations=run.max_contact_iterations,
                           max_active_set_iterations=run.max_active_set_iterations,
-                          key=key if any(k in c for k in _CONTACT_OPTIONS) else "run")
+                          key=key if any(k in c for k in _CONTACT_OPTIONS) else "run",
+                          friction=run.friction)
     return dataclasses.replace(scenario, source=source, bodies=(bodies[0], bodies[1]),
                                contacts=(contact,))
 

@@ -58,7 +58,7 @@ def test_the_scenario_takes_its_choices_from_the_registries():
     from tetcontact.mesh.generate import SHAPES as generators
     from tetcontact.solve.base import registered_backends
 
-    assert FORMULATIONS == formulation_names() == ("paper", "frictionless")
+    assert FORMULATIONS == formulation_names() == ("paper", "frictionless", "coulomb")
     assert SHAPES == tuple(generators)
     assert SOLVERS == ("auto", *registered_backends())
 
@@ -89,14 +89,15 @@ def test_options_come_from_the_run_keys_of_their_names(name):
 
 def test_an_unknown_formulation_lists_the_registered_ones():
     with pytest.raises(InputError) as exc:
-        get_formulation("coulomb")
-    assert "registered formulations: paper, frictionless" in str(exc.value)
-    data = {"run": {"formulation": "coulomb", "dt": 1.0, "steps": 1},
+        get_formulation("penalty")
+    assert "registered formulations: paper, frictionless, coulomb" in str(exc.value)
+    data = {"run": {"formulation": "penalty", "dt": 1.0, "steps": 1},
             "target": {"mesh": {"file": "t.msh"}}, "source": {"mesh": {"file": "s.msh"}}}
     with pytest.raises(InputError) as exc:
         parse_scenario(data, "case.toml")
     msg = str(exc.value)
-    assert "'coulomb'" in msg and "paper, frictionless" in msg and "run.formulation" in msg
+    assert "'penalty'" in msg and "paper, frictionless, coulomb" in msg \
+        and "run.formulation" in msg
 
 
 @pytest.mark.parametrize("name", formulation_names())

@@ -199,6 +199,7 @@ class DirichletSolver:
         fixed_values: np.ndarray,
         x0: np.ndarray | None = None,
         hints: SolverHints | None = None,
+        forces: np.ndarray | None = None,
     ) -> SolveResult:
         """Solve K u = B with ``u[fixed_dofs] = fixed_values``.
 
@@ -210,6 +211,9 @@ class DirichletSolver:
             hints: ``SolverHints`` of this solve (default: the constructor's). With
                 ``nodal_frames`` R, K, the DOFs, values, x0 and the result are in the
                 rotated DOFs ``u = R u'`` (K is ``R^T K_xyz R``).
+            forces: Nodal forces f [N] ``shape=(3n,)`` (in the rotated DOFs with
+                ``nodal_frames``): solves K u = f on the free DOFs; the reactions are
+                ``(K u - f)[fixed_dofs]``. None: f = 0 (the same arithmetic as before).
 
         Raises:
             InputError: singular system ("rigid-body motion possible ...": a
@@ -248,6 +252,9 @@ class DirichletSolver:
         self._free = free
         A, b = _reduce(K, free, uc)
         kept, free_k = padded_dofs(free)
+        if forces is not None:
+            f = np.asarray(forces, dtype=np.float64).ravel()
+            b = b + np.where(free_k, f[kept], 0.0)
         if x0 is None and self.warm_start and self._last_u is not None:
             x0 = self._last_u if self._last_u.shape == (N,) else None
         x0f = None
@@ -267,6 +274,8 @@ class DirichletSolver:
             u[free] = uf[free_k]
         self._last_u = u
         reactions = np.asarray(K[fixed] @ u).ravel() if fixed.size else np.zeros(0)
+        if forces is not None and fixed.size:
+            reactions = reactions - f[fixed]
         return SolveResult(
             u=u,
             reactions=reactions,

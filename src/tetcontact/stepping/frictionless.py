@@ -63,8 +63,8 @@ from tetcontact.stepping.common import (
 )
 from tetcontact.stepping.setup import Driven
 
-__all__ = ["FrictionlessOptions", "FrictionlessStepper", "tributary_areas", "nodal_pressure",
-           "tangent_basis"]
+__all__ = ["CoulombStepper", "FrictionlessOptions", "FrictionlessStepper", "tributary_areas",
+           "nodal_pressure", "tangent_basis", "nodal_traction"]
 
 # A node that changed state this many times within one step is frozen active (ping-pong).
 # At 4 the guard fired in active-set iterations that converge on their own (the Hertz
@@ -166,10 +166,14 @@ class FrictionlessOptions:
     """Options of formulation ``"frictionless"``.
 
     Attributes:
-        max_active_set_iterations: Active-set iterations per step before ``RunFailure``.
+        max_active_set_iterations: Active-set iterations per step before ``RunFailure``
+            (with friction: per outer iteration of the Tresca fixed point).
+        friction: Coulomb coefficient mu >= 0 (``run.friction``); 0 is the frictionless
+            path exactly (the module ``stepping/coulomb.py`` is not used).
     """
 
     max_active_set_iterations: int = 50
+    friction: float = 0.0
 
 
 class FrictionlessStepper:
@@ -193,6 +197,7 @@ class FrictionlessStepper:
         self.driven = driven
         self.dt = float(context.dt)
         self.max_iter = int(options.max_active_set_iterations)
+        self.mu = float(options.friction)
         self.timers = context.timers or Timers()
         mesh = source.mesh
         self.X = mesh.points
@@ -234,22 +239,38 @@ class FrictionlessStepper:
         self.relaxed = False  # last step accepted by the relaxed faceted-target criterion
         self.relaxed_total = 0  # steps so accepted
         self.last_geometric_residual = 0.0
+        self.fric = None  # the tangential history (stepping/coulomb.py) when mu > 0
+        self.outer = 0  # outer (Tresca) iterations of the last step
+        if self.mu > 0.0:
+            from tetcontact.stepping.coulomb import FrictionState
+
+            self.fric = FrictionState(self.n)
+
+    #: The registry name written into the saved state.
+    name = "frictionless"
 
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
+        arrays = {"u": self.u, "active": self.active, "p": self.p, "normal": self.normal,
+                  "lam": self.lam}
+        if self.fric is not None:
+            arrays |= self.fric.arrays()
         return StepperState(
-            "frictionless", self.step, self.time,
+            self.name, self.step, self.time,
             {"substeps_total": self.substeps_total,
              "contact_iterations_total": self.contact_iterations_total,
              "frozen_total": self.frozen_total},
-            {"u": self.u, "active": self.active, "p": self.p, "normal": self.normal,
-             "lam": self.lam})
+            arrays)
 
     def load_state(self, s: StepperState) -> None:
-        s.require("frictionless",
-                  ("substeps_total", "contact_iterations_total", "frozen_total"),
-                  ("u", "active", "p", "normal", "lam"))
+        names = ("u", "active", "p", "normal", "lam")
+        if self.fric is not None:
+            names += self.fric.array_names()
+        s.require(self.name,
+                  ("substeps_total", "contact_iterations_total", "frozen_total"), names)
         a = s.arrays
+        if self.fric is not None:
+            self.fric.load(a)
         self.u = np.array(a["u"], dtype=np.float64)
         self.active = np.array(a["active"], dtype=bool)
         self.p = np.array(a["p"], dtype=np.float64)
@@ -271,14 +292,18 @@ class FrictionlessStepper:
         with self.timers.phase("projection"):
             return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
 
-    def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray):
-        """Solve in the nodal frames R (``u = R u'``); ``fixed``, ``vals``, ``x0`` and the
-        result are in the rotated DOFs."""
+    def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray,
+               forces: np.ndarray | None = None, extra: sp.spmatrix | None = None):
+        """Solve in the nodal frames R (``u = R u'``); ``fixed``, ``vals``, ``x0``, the
+        nodal ``forces`` [N] and the stiffness ``extra`` [N/m] added to R^T K R (friction's
+        slip nodes; None: none) and the result are in the rotated DOFs."""
         Kr = (R.T @ self.K @ R).tocsr()
+        if extra is not None:
+            Kr = (Kr + extra).tocsr()
         try:
             with self.timers.phase("solve"):
                 return self.solver.solve(Kr, fixed, vals, x0=x0,
-                                         hints=SolverHints(nodal_frames=R))
+                                         hints=SolverHints(nodal_frames=R), forces=forces)
         except RigidMotionFree as exc:
             raise InputError(
                 f"the source is not held against rigid-body motion at step {self.step + 1}: "
@@ -319,13 +344,23 @@ class FrictionlessStepper:
         t = (self.step + 1) * self.dt
         t0 = self.time
         nsub = self.n_substeps(t)
-        solve_s, iters, frozen, relaxed = 0.0, 0, 0, False
+        solve_s, iters, frozen, relaxed, outer = 0.0, 0, 0, False, 0
         for k in range(1, nsub + 1):
-            s, it = self._solve_at(t if k == nsub else t0 + (t - t0) * k / nsub)
+            tk = t if k == nsub else t0 + (t - t0) * k / nsub
+            if self.fric is None:
+                s, it = self._solve_at(tk)
+            else:
+                from tetcontact.stepping.coulomb import solve_coulomb_at
+
+                s, it, o = solve_coulomb_at(self, tk)
+                outer += o
             solve_s += s
             iters += it
             frozen += self.frozen
             relaxed = relaxed or self.relaxed
+        if self.fric is not None:
+            self.outer = outer
+            self.fric.outer = np.append(self.fric.outer, outer)
         self.step += 1
         self.time = t
         self.substeps_total += nsub
@@ -447,6 +482,8 @@ class FrictionlessStepper:
         U = self.u.reshape(-1, 3)
         x = self.X + U
         cf = self.lam[:, None] * self.normal
+        if self.fric is not None:
+            cf = cf + self.fric.tangential
         cf[~self.active] = 0.0
         stress = element_stresses(element_strains(self.X, self.source.mesh.cells, self.u),
                                   self.material)
@@ -468,6 +505,11 @@ class FrictionlessStepper:
                 "formulation 'paper' (source.boundary)")
         areas = tributary_areas(self.X, self.faces, self.normal)
         pressure = nodal_pressure(np.where(self.active, self.lam, 0.0), areas, self.faces)
+        extra = {"contact_pressure": pressure, "gap": gap}
+        if self.fric is not None:
+            extra |= {"contact_traction": nodal_traction(cf, areas, self.faces),
+                      "stick": (self.fric.stick & self.active).astype(np.int8),
+                      "slip": self.fric.slip.copy()}
         return StepResult(
             step=self.step,
             time=self.time,
@@ -484,5 +526,40 @@ class FrictionlessStepper:
             iterations=iters,
             driven_penetration=float(fixed.max()) if fixed.size else 0.0,
             driven_penetrating=int((fixed > self.pen_tol).sum()),
-            extra_point_data={"contact_pressure": pressure, "gap": gap},
+            extra_point_data=extra,
         )
+
+    def friction_summary(self) -> dict | None:
+        """summary.json's ``friction`` entry (None without friction): mu, the stick and
+        slip nodes of the last step, the outer iterations of every step, the accumulated
+        dissipation [J] and the largest accumulated slip [m]."""
+        if self.fric is None:
+            return None
+        fr = self.fric
+        return {"mu": self.mu,
+                "stick_nodes": int((fr.stick & self.active).sum()),
+                "slip_nodes": int((~fr.stick & self.active).sum()),
+                "outer_iterations": [int(k) for k in fr.outer],
+                "dissipation": float(fr.dissipation),
+                "max_slip": float(fr.slip.max()) if fr.slip.size else 0.0,
+                "bound_tol": _bound_tol()}
+
+
+def _bound_tol() -> float:
+    from tetcontact.stepping.coulomb import BOUND_TOL
+
+    return BOUND_TOL
+
+
+class CoulombStepper(FrictionlessStepper):
+    """Formulation ``"coulomb"``: the frictionless stepper under the name that says it takes
+    ``run.friction`` (the same arithmetic; its state says ``"coulomb"``)."""
+
+    name = "coulomb"
+
+
+def nodal_traction(force: np.ndarray, areas: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Contact traction [Pa] ``(n, 3)``: each component of the nodal contact force [N]
+    ``(n, 3)`` over the tributary area, as :func:`nodal_pressure` (tet10 corners: the mean
+    of the mid-edge nodes around them)."""
+    return np.stack([nodal_pressure(force[:, k], areas, faces) for k in range(3)], axis=1)

@@ -16,7 +16,8 @@ from typing import Any
 from tetcontact.errors import InputError
 from tetcontact.stepping.base import Stepper, StepperContext
 
-__all__ = ["Formulation", "formulation_names", "get_formulation", "make_stepper"]
+__all__ = ["Formulation", "formulation_names", "friction_formulation_names",
+           "get_formulation", "make_stepper"]
 
 
 @dataclass(frozen=True)
@@ -29,12 +30,15 @@ class Formulation:
         stepper: Name of the stepper class, called as ``Stepper(context, options)``.
         options: Name of its options dataclass; its fields are filled from the
             ``run`` keys of the same names (``RunSpec`` attributes).
+        friction: Whether it takes a Coulomb friction coefficient (``run.friction``,
+            ``[[contact]] friction``); the scenario refuses the key for the others.
     """
 
     name: str
     module: str
     stepper: str
     options: str
+    friction: bool = False
 
     def stepper_class(self) -> type:
         return getattr(importlib.import_module(self.module), self.stepper)
@@ -51,13 +55,21 @@ class Formulation:
 _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
     Formulation("paper", "tetcontact.stepping.paper", "PaperStepper", "PaperOptions"),
     Formulation("frictionless", "tetcontact.stepping.frictionless", "FrictionlessStepper",
-                "FrictionlessOptions"),
+                "FrictionlessOptions", friction=True),
+    # the same active set, under the name that says it takes run.friction (Coulomb)
+    Formulation("coulomb", "tetcontact.stepping.frictionless", "CoulombStepper",
+                "FrictionlessOptions", friction=True),
 )}
 
 
 def formulation_names() -> tuple[str, ...]:
     """Registered formulation names, in registration order."""
     return tuple(_FORMULATIONS)
+
+
+def friction_formulation_names() -> tuple[str, ...]:
+    """The formulations that take a friction coefficient, in registration order."""
+    return tuple(f.name for f in _FORMULATIONS.values() if f.friction)
 
 
 def get_formulation(name: str) -> Formulation:

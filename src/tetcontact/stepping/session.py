@@ -107,11 +107,13 @@ class RunSummary:
     timings: dict[str, float] = field(default_factory=dict)
     wall_seconds: float = 0.0
     figures: dict[str, Any] | None = None
+    friction: dict[str, Any] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         out = {f.name: getattr(self, f.name) for f in fields(self)}
-        if self.figures is None:
-            del out["figures"]
+        for optional in ("figures", "friction"):  # only when drawn / with friction
+            if out[optional] is None:
+                del out[optional]
         return out
 
 
@@ -347,6 +349,8 @@ class RunSession:
         s.closest_distance = self.closest[0] if np.isfinite(self.closest[0]) else None
         s.closest_distance_step = int(self.closest[1])
         s.timings = self.timers.as_dict()
+        friction = getattr(stepper, "friction_summary", None)
+        s.friction = friction() if friction is not None else None
         s.wall_seconds = round(time.perf_counter() - self.t_start, 3)
         if self.writer is not None:
             self.writer.write_summary(s.as_dict())

@@ -1,0 +1,317 @@
+"""Coulomb friction on the frictionless active set: stick and slip by a Tresca fixed point.
+
+Used by :class:`~tetcontact.stepping.frictionless.FrictionlessStepper` when its friction
+coefficient mu is positive (mu = 0 never enters this module: the frictionless path is
+unchanged). Rigid, fixed targets; small strain; total displacement u from X.
+
+Incremental (path-dependent) Coulomb law at every active node i, with n_i the target's
+outward normal, P_i = I - n_i n_i^T, lambda_i >= 0 the normal nodal force, f_i the
+tangential nodal force of the target on the source and
+
+    s_i = P_i (u_i - a_i)        the slip increment since the last converged (sub-)step
+
+(a_i: the displacement at the last converged (sub-)step, or, for a node that comes into
+contact within the step, the displacement of its closest point on the target):
+
+    |f_i| <= mu lambda_i;   stick: s_i = 0;   slip: f_i = -mu lambda_i s_i / |s_i|.
+
+Tresca fixed point (outer loop k): the slip bound g_i = mu lambda_i is taken from the
+previous outer iterate (from the last converged step in the first one) and held fixed in
+the inner problem, the frictionless active set extended to the tangential DOFs (the node's
+DOFs rotated to (n, t1, t2) as for the normal constraint):
+
+- stick nodes: all three rotated DOFs are Dirichlet DOFs, the tangential ones holding
+  a_i (no slip increment); their tangential reactions are f_i;
+- slip nodes: the normal DOF is a Dirichlet DOF, the tangential ones carry the nodal
+  force -g_i d_i (d_i the slip direction of the previous inner iterate) plus its
+  linearization in the slip, -k_i (I - d_i d_i^T)(s_i - s_i^0), k_i = g_i / |s_i^0|
+  (the Hessian of the convex dissipation g_i |s_i|: a symmetric, positive semi-definite
+  2x2 block in the node's (t1, t2) DOFs, capped at ``SPRING_CAP`` times the node's own
+  stiffness); it vanishes at the fixed point (s_i parallel to d_i). Without it the
+  direction fixed point diverged or crawled (factor 0.9 per iteration) near the stick
+  zone of a pressed block;
+
+so every inner solve is one symmetric positive definite system for ``DirichletSolver``
+(AMG-CG with the nodal frames). After each inner solve the sets are updated: a stick node
+whose tangential reaction exceeds its bound (|f_i| > g_i (1 + 1e-10)) slips along -f_i; a
+slip node whose slip increment turned against its direction (s_i . d_i <= 0) sticks; the
+other slip nodes take d_i = s_i / |s_i|; the normal set is updated as without friction. The inner
+loop ends when no set changes and the directions change by at most ``DIRECTION_TOL``; the
+outer loop ends when, after such an inner solve, the bound changes by at most
+``BOUND_TOL`` of its largest value (max_i |mu lambda_i - g_i| <= BOUND_TOL max_i mu
+lambda_i): then the stick/slip set is unchanged and |f_i| = mu lambda_i on slip nodes to
+that tolerance. Outer iterations are counted per step (summary.json ``friction``).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.sparse as sp
+
+from tetcontact.contact.project import project_to_surface
+from tetcontact.errors import RunFailure
+from tetcontact.stepping.common import check_inversion, check_passed_through, \
+    check_projection_side
+from tetcontact.stepping.frictionless import _MAX_FLIPS, _rotation, tangent_basis
+
+if TYPE_CHECKING:
+    from tetcontact.stepping.frictionless import FrictionlessStepper
+
+__all__ = ["BOUND_TOL", "DIRECTION_TOL", "MAX_OUTER_ITERATIONS", "FrictionState",
+           "solve_coulomb_at"]
+
+#: Outer (Tresca) convergence: the largest change of the slip bound mu lambda_i between two
+#: outer iterates, relative to the largest bound.
+BOUND_TOL = 1e-8
+#: Inner convergence of the slip directions: largest change of a unit direction.
+DIRECTION_TOL = 1e-8
+#: Outer iterations per (sub-)step before ``RunFailure``.
+MAX_OUTER_ITERATIONS = 200
+#: Cap of the slip nodes' perpendicular stiffness g/|s|, in units of the node's own
+#: stiffness (the mean diagonal of K at its DOFs): bounds the conditioning where the slip
+#: is tiny (only the rate of the inner loop depends on it, not its fixed point). At 1 the
+#: slip directions of a block pressed with nu = 0.3 diverged (the capped tangent is too
+#: soft); at 1e3 they converge in 2 inner solves per outer iteration.
+SPRING_CAP = 1e3
+
+
+class FrictionState:
+    """Tangential history of every source node (saved with the stepper's state).
+
+    Attributes:
+        anchor: Displacement at the last converged (sub-)step of each active node, the
+            origin of its slip increment [m] ``shape=(n, 3)``.
+        stick: Active nodes that stick ``shape=(n,)`` bool (False off contact).
+        direction: Unit slip direction of slipping nodes ``shape=(n, 3)`` (zero elsewhere).
+        tangential: Tangential nodal force of the target on the source [N] ``shape=(n, 3)``.
+        slip: Accumulated tangential slip [m] ``shape=(n,)`` (sum of |s_i| over the steps).
+        dissipation: Accumulated frictional dissipation sum mu lambda_i |s_i| [J].
+        outer: Outer iterations of each completed step ``shape=(steps,)`` int64.
+    """
+
+    ARRAYS = ("anchor", "stick", "direction", "tangential", "slip", "outer")
+
+    def __init__(self, n: int) -> None:
+        self.anchor = np.zeros((n, 3))
+        self.stick = np.zeros(n, dtype=bool)
+        self.direction = np.zeros((n, 3))
+        self.tangential = np.zeros((n, 3))
+        self.slip = np.zeros(n)
+        self.dissipation = 0.0
+        self.outer = np.zeros(0, dtype=np.int64)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"friction_" + k: getattr(self, k) for k in self.ARRAYS} | {
+            "friction_dissipation": np.array([self.dissipation])}
+
+    def load(self, arrays: dict[str, np.ndarray]) -> None:
+        self.anchor = np.array(arrays["friction_anchor"], dtype=np.float64)
+        self.stick = np.array(arrays["friction_stick"], dtype=bool)
+        self.direction = np.array(arrays["friction_direction"], dtype=np.float64)
+        self.tangential = np.array(arrays["friction_tangential"], dtype=np.float64)
+        self.slip = np.array(arrays["friction_slip"], dtype=np.float64)
+        self.outer = np.array(arrays["friction_outer"], dtype=np.int64)
+        self.dissipation = float(np.asarray(arrays["friction_dissipation"])[0])
+
+    @classmethod
+    def array_names(cls) -> tuple[str, ...]:
+        return tuple("friction_" + k for k in cls.ARRAYS) + ("friction_dissipation",)
+
+
+def _tangential_part(v: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """P v = v - (n . v) n, row by row ``(k, 3)``."""
+    return v - np.einsum("ij,ij->i", v, normal)[:, None] * normal
+
+
+def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int]:
+    """The contact problem with Coulomb friction at time ``t`` [s] from the stepper's
+    current state, which it replaces (``st.u``, ``st.active``, ... and ``st.fric``).
+
+    Returns:
+        (solve seconds, inner solves, outer iterations).
+
+    Raises:
+        RunFailure: the inner or the outer loop did not converge (the message gives the
+            counts and the last residuals), or the checks of the frictionless step fail.
+    """
+    fr: FrictionState = st.fric
+    mu = st.mu
+    st._new_backend()
+    X, n = st.X, st.n
+    x_start = X + st.u.reshape(-1, 3)
+    d_dofs = st.driven.dofs
+    d_vals = t * st.driven.velocity
+    active = st.active.copy()
+    p, normal = st.p.copy(), st.normal.copy()
+    anchor = fr.anchor.copy()
+    stick = fr.stick & active
+    direction = fr.direction.copy()
+    bound = np.where(active, mu * np.maximum(st.lam, 0.0), 0.0)
+    # previously active nodes without a state (none: the arrays start at zero) stick
+    flips = np.zeros(n, dtype=np.int64)
+    frozen = np.zeros(n, dtype=bool)
+    u = st.u
+    cand = st.candidates
+    k_cap = SPRING_CAP * st.K.diagonal().reshape(-1, 3).mean(axis=1)  # [N/m]
+    spring = k_cap.copy()  # perpendicular stiffness g/|s| of each slip node [N/m]
+    solve_s = 0.0
+    solves = 0
+    geo_res = 0.0
+    relaxed = False
+    outer = 0
+    for outer in range(1, MAX_OUTER_ITERATIONS + 1):
+        for _inner in range(1, st.max_iter + 1):
+            solves += 1
+            nodes = np.flatnonzero(active)
+            R = _rotation(n, nodes, normal[nodes])
+            t1 = np.zeros((n, 3))
+            t2 = np.zeros((n, 3))
+            if nodes.size:
+                t1[nodes], t2[nodes] = tangent_basis(normal[nodes])
+            sn = nodes[stick[nodes]]
+            sl = nodes[~stick[nodes]]
+            c_vals = np.einsum("ij,ij->i", normal[nodes], p[nodes] - X[nodes])
+            fixed = np.concatenate([d_dofs, 3 * nodes, 3 * sn + 1, 3 * sn + 2])
+            vals = np.concatenate([
+                d_vals, c_vals, np.einsum("ij,ij->i", t1[sn], anchor[sn]),
+                np.einsum("ij,ij->i", t2[sn], anchor[sn])])
+            # slip nodes: the friction force -g s/|s| linearized at the last slip s0 along
+            # d = s0/|s0|: -g d - k (I - d d^T)(s - s0), k = g/|s0| (capped), s = P(u - a);
+            # k (I - d d^T) in the (t1, t2) DOFs keeps the system symmetric positive
+            # definite, and at the fixed point (s parallel to d) it carries no force
+            d1 = np.einsum("ij,ij->i", t1[sl], direction[sl])
+            d2 = np.einsum("ij,ij->i", t2[sl], direction[sl])
+            a1 = np.einsum("ij,ij->i", t1[sl], anchor[sl])
+            a2 = np.einsum("ij,ij->i", t2[sl], anchor[sl])
+            k = spring[sl]
+            m11, m12, m22 = k * (1.0 - d1 * d1), -k * d1 * d2, k * (1.0 - d2 * d2)
+            i1, i2 = 3 * sl + 1, 3 * sl + 2
+            Ks = sp.coo_matrix((np.concatenate([m11, m12, m12, m22]),
+                                (np.concatenate([i1, i1, i2, i2]),
+                                 np.concatenate([i1, i2, i1, i2]))), shape=(3 * n, 3 * n))
+            f = np.zeros(3 * n)
+            f[i1] = -bound[sl] * d1 + m11 * a1 + m12 * a2
+            f[i2] = -bound[sl] * d2 + m12 * a1 + m22 * a2
+            res = st._solve(R, fixed, vals, R.T @ u, forces=f, extra=Ks.tocsr())
+            solve_s += res.seconds
+            u = R @ res.u
+            nd, na, ns = d_dofs.size, nodes.size, sn.size
+            lam = np.zeros(n)
+            lam[nodes] = res.reactions[nd:nd + na]
+            ft = np.zeros((n, 3))
+            r1 = res.reactions[nd + na:nd + na + ns]
+            r2 = res.reactions[nd + na + ns:]
+            ft[sn] = r1[:, None] * t1[sn] + r2[:, None] * t2[sn]
+            ft[sl] = -bound[sl, None] * direction[sl]
+            slip_inc = np.zeros((n, 3))
+            slip_inc[nodes] = _tangential_part(u.reshape(-1, 3)[nodes] - anchor[nodes],
+                                               normal[nodes])
+            # ---- normal set (as without friction)
+            proj = st._project(cand, u)
+            gap = proj.signed_distance
+            is_act = active[cand]
+            ltol = 1e-10 * max(np.abs(lam).max(), 1e-300)
+            release = cand[is_act & (lam[cand] < -ltol) & ~frozen[cand]]
+            add = cand[~is_act & (gap < -st.pen_tol)]
+            ca = cand[is_act]
+            old_c = np.einsum("ij,ij->i", normal[ca], p[ca])
+            p[ca] = proj.points[is_act]
+            normal[ca] = proj.normals[is_act]
+            geo_res = float(np.abs(gap[is_act]).max()) if ca.size else 0.0
+            dn = float(np.abs(np.einsum("ij,ij->i", normal[ca], p[ca]) - old_c).max()) \
+                if ca.size else 0.0
+            strict = geo_res <= st.pen_tol or dn <= st.pen_tol
+            relaxed = not strict and (
+                geo_res <= 1e-4 * st.h and gap.min() >= -st.pen_tol and solves >= 10)
+            # ---- stick / slip at the fixed bound
+            fmag = np.linalg.norm(ft[sn], axis=1)
+            ftol = 1e-10 * max(float(bound.max()), float(np.abs(lam).max()), 1e-300)
+            to_slip = sn[fmag > bound[sn] + ftol]
+            smag = np.linalg.norm(slip_inc[sl], axis=1)
+            back = np.einsum("ij,ij->i", slip_inc[sl], direction[sl]) <= 0.0
+            to_stick = sl[back]
+            keep = sl[~back]
+            new_dir = slip_inc[keep] / smag[~back, None]
+            d_change = float(np.abs(new_dir - direction[keep]).max()) if keep.size else 0.0
+            direction[keep] = new_dir
+            spring[keep] = np.minimum(bound[keep] / smag[~back], k_cap[keep])
+            direction[to_slip] = -ft[to_slip] / fmag[fmag > bound[sn] + ftol, None]
+            spring[to_slip] = k_cap[to_slip]
+            stick[to_slip] = False
+            direction[to_stick] = 0.0
+            stick[to_stick] = True
+            same = (release.size == 0 and add.size == 0 and to_slip.size == 0
+                    and to_stick.size == 0)
+            if same and d_change <= DIRECTION_TOL and (strict or relaxed):
+                break
+            if add.size:
+                sel = np.searchsorted(cand, add)
+                check_projection_side(x_start[add], X[add] + u.reshape(-1, 3)[add],
+                                      proj.points[sel], st.target, st.step + 1)
+            changed = np.concatenate([release, add])
+            flips[changed] += 1
+            active[release] = False
+            stick[release] = False
+            direction[release] = 0.0
+            sel = np.searchsorted(cand, add)
+            active[add] = True
+            p[add] = proj.points[sel]
+            normal[add] = proj.normals[sel]
+            # a node that touches within the step sticks where its straight path from the
+            # start of the step crossed the target surface (gap interpolated linearly)
+            stick[add] = True
+            direction[add] = 0.0
+            x_now = X[add] + u.reshape(-1, 3)[add]
+            g0 = project_to_surface(st.target, x_start[add]).signed_distance
+            g1 = gap[sel]
+            phi = np.clip(np.maximum(g0, 0.0) / np.maximum(np.maximum(g0, 0.0) - g1, 1e-300),
+                          0.0, 1.0)
+            anchor[add] = x_start[add] + phi[:, None] * (x_now - x_start[add]) - X[add]
+            bound[add] = 0.0
+            pingpong = changed[flips[changed] >= _MAX_FLIPS]
+            if pingpong.size:
+                frozen[pingpong] = True
+                active[pingpong] = True
+                sp_ = np.searchsorted(cand, pingpong)
+                p[pingpong] = proj.points[sp_]
+                normal[pingpong] = proj.normals[sp_]
+        else:
+            raise RunFailure(
+                f"Coulomb friction: the inner active set did not converge at step "
+                f"{st.step + 1} (t = {t:g} s, outer iteration {outer}) after {st.max_iter} "
+                f"iterations: {add.size} node(s) penetrating, {release.size} pulling, "
+                f"{to_slip.size + to_stick.size} changing between stick and slip; raise "
+                "run.max_active_set_iterations or use smaller steps")
+        new_bound = np.where(active, mu * np.maximum(lam, 0.0), 0.0)
+        scale = float(new_bound.max())
+        change = float(np.abs(new_bound - bound).max())
+        if change <= BOUND_TOL * scale:
+            break
+        bound = new_bound
+    else:
+        raise RunFailure(
+            f"Coulomb friction: the Tresca fixed point did not converge at step {st.step + 1} "
+            f"(t = {t:g} s) in {MAX_OUTER_ITERATIONS} outer iterations: the slip bound still "
+            f"changes by {change:.3g} N ({change / max(scale, 1e-300):.3g} of its largest "
+            "value); use smaller steps")
+    free = cand[~active[cand]]
+    check_passed_through(st.target, x_start[free], X[free] + u.reshape(-1, 3)[free],
+                         free, st.step + 1)
+    check_inversion(X + u.reshape(-1, 3), st.source.mesh.cells, st.step + 1)
+    U = u.reshape(-1, 3)
+    slipping = active & ~stick
+    mag = np.linalg.norm(slip_inc, axis=1)
+    fr.slip = fr.slip + np.where(slipping, mag, 0.0)
+    fr.dissipation += float((bound * mag)[slipping].sum())
+    fr.anchor = np.where(active[:, None], U, 0.0)
+    fr.stick = stick & active
+    fr.direction = np.where(slipping[:, None], direction, 0.0)
+    fr.tangential = np.where(active[:, None], ft, 0.0)
+    st.u, st.active, st.p, st.normal, st.lam = u, active, p, normal, lam
+    st.time = t
+    st.frozen = int(frozen.sum())
+    st.relaxed = bool(relaxed)
+    st.last_geometric_residual = geo_res
+    return solve_s, solves, outer
