@@ -21,8 +21,13 @@ from tetcontact.elements import ELEMENTS as _ELEMENT_TYPES
 from tetcontact.errors import InputError
 from tetcontact.materials.registry import DEFAULT_MATERIAL, get_material, material_names
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
+from tetcontact.model.motion import VelocityProfile
 from tetcontact.solve.base import registered_backends
-from tetcontact.stepping.registry import formulation_names, friction_formulation_names
+from tetcontact.stepping.registry import (
+    formulation_names,
+    friction_formulation_names,
+    table_formulation_names,
+)
 
 __all__ = [
     "BodySpec",
@@ -50,6 +55,7 @@ __all__ = [
 # backend or generator is a line there, not here)
 FORMULATIONS = formulation_names()
 FRICTION_FORMULATIONS = friction_formulation_names()
+TABLE_FORMULATIONS = table_formulation_names()
 MATERIALS = material_names()
 ELEMENTS = tuple(n for n, e in _ELEMENT_TYPES.items() if e.dim == 3)  # tet4, tet10
 SHAPES = tuple(_GENERATORS)
@@ -106,11 +112,14 @@ class Selection:
 
 @dataclass(frozen=True)
 class BoundarySpec:
-    """Prescribed motion of a node set: velocity components [m/s] by index (0, 1, 2)."""
+    """Prescribed motion of a node set: velocity components [m/s] by index (0, 1, 2),
+    constant (``velocity``) or piecewise linear in time (``tables``: a
+    ``model.motion.VelocityProfile`` per component; docs/scenario.md)."""
 
     select: Selection
     velocity: dict[int, float]
     key: str  # e.g. "source.boundary[0]", for error messages
+    tables: dict[int, VelocityProfile] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -458,8 +467,36 @@ def _parse_boundary(ctx: _Ctx, raw: Any, key: str) -> BoundarySpec:
     _check_keys(ctx, v, ("x", "y", "z"), (), f"{key}.velocity.")
     if not v:
         raise ctx.fail("no velocity component given (x, y and/or z)", f"{key}.velocity")
-    vel = {_COMPONENTS[c]: _number(ctx, val, f"{key}.velocity.{c}") for c, val in v.items()}
-    return BoundarySpec(select=sel, velocity=vel, key=key)
+    vel = {_COMPONENTS[c]: _number(ctx, val, f"{key}.velocity.{c}") for c, val in v.items()
+           if not isinstance(val, list)}
+    tables = {_COMPONENTS[c]: _velocity_table(ctx, val, f"{key}.velocity.{c}")
+              for c, val in v.items() if isinstance(val, list)}
+    return BoundarySpec(select=sel, velocity=vel, key=key, tables=tables)
+
+
+def _velocity_table(ctx: _Ctx, raw: list, key: str) -> VelocityProfile:
+    """``[[t0, v0], [t1, v1], ...]``: times [s] from 0, non-decreasing (a time given twice
+    is a jump of the velocity), velocities [m/s]; linear in between, the last velocity
+    held after the last time."""
+    if not raw:
+        raise ctx.fail("expected a velocity table [[t0, v0], [t1, v1], ...] (time [s], "
+                       "velocity [m/s]), got an empty array", key)
+    times, values = [], []
+    for i, point in enumerate(raw):
+        k = f"{key}[{i}]"
+        if not isinstance(point, list) or len(point) != 2:
+            raise ctx.fail(f"expected a pair [time, velocity], got {_short(point)}", k)
+        times.append(_number(ctx, point[0], k))
+        values.append(_number(ctx, point[1], k))
+        if i == 0 and times[0] != 0.0:
+            raise ctx.fail(f"the table must start at time 0, got {times[0]:g} s", k)
+        if i and times[i] < times[i - 1]:
+            raise ctx.fail(f"times must not decrease: {times[i]:g} s after "
+                           f"{times[i - 1]:g} s", k)
+        if i > 1 and times[i] == times[i - 2]:
+            raise ctx.fail(f"time {times[i]:g} s is given three times (twice makes a jump of "
+                           "the velocity; a third has no meaning)", k)
+    return VelocityProfile(tuple(times), tuple(values))
 
 
 def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
@@ -604,6 +641,13 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     if not isinstance(braw, list) or not braw:
         raise ctx.fail(_NO_MOTION, "source.boundary")
     boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
+    for b in boundary:
+        if b.tables and run.formulation not in TABLE_FORMULATIONS:
+            c = "xyz"[min(b.tables)]
+            raise ctx.fail(f"a velocity table needs formulation "
+                           f"{' or '.join(repr(f) for f in TABLE_FORMULATIONS)} (the "
+                           f"formulation is '{run.formulation}'); give a constant velocity",
+                           f"{b.key}.velocity.{c}")
     source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary,
                         material_model=model)
     return _with_bodies(ctx, Scenario(path=path, run=run, target=target, source=source,

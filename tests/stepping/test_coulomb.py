@@ -129,3 +129,47 @@ def test_friction_resume_is_bitwise():
         b2, _ = _block(2e-5, 0.3, nu=0.3)  # ... but a frictional one refuses a state without
         s = copy.deepcopy(c.state())
         b2.load_state(s)
+
+
+def _cycle_stepper(nu: float = 0.3):
+    """The block of ``_block``, pressed by DELTA in 5 s, then its top moved along +x by
+    3e-5 m and back (s 5-8 and 8-11), the press held: velocity tables."""
+    from tetcontact.model.motion import VelocityProfile
+
+    st, _ = _block(0.0, 0.3, nu=nu)
+    d = st.driven
+    press = VelocityProfile((0.0, 5.0, 5.0), (-DELTA / 5, -DELTA / 5, 0.0))
+    push = VelocityProfile((0.0, 5.0, 5.0, 8.0, 8.0, 11.0, 11.0),
+                           (0.0, 0.0, 1e-5, 1e-5, -1e-5, -1e-5, 0.0))
+    comp = d.dofs % 3
+    profile = np.where(comp == 2, 0, np.where(comp == 0, 1, -1))
+    st.driven = Driven(dofs=d.dofs, velocity=np.zeros(d.dofs.size), profiles=(press, push),
+                       profile=profile)
+    return st
+
+
+def test_closed_load_cycle_dissipates_what_the_slip_does():
+    """Backward-Euler energy balance of each step, from the driven reactions only:
+    r_d . du_d = dE + du K du / 2 + W_normal + D, with D the frictional dissipation;
+    over the cycle D >= 0 and D = sum mu lambda_i |s_i| (what the stepper sums)."""
+    st = _cycle_stepper()
+    d = st.driven.dofs
+    for _ in range(5):
+        st.advance()
+    assert np.allclose(st.u[d[d % 3 == 2]], -DELTA, rtol=1e-12)  # pressed
+    d0 = st.fric.dissipation
+    balance = 0.0
+    for k in range(6):
+        u0 = st.u.copy()
+        st.advance()
+        du = st.u - u0
+        r = st.K @ st.u
+        e_bw = du @ (st.K @ (0.5 * (st.u + u0))) + 0.5 * du @ (st.K @ du)  # = r . du
+        w_n = float((st.lam[st.active] * np.einsum(
+            "ij,ij->i", st.normal[st.active], du.reshape(-1, 3)[st.active])).sum())
+        balance += r[d] @ du[d] - e_bw + w_n  # minus the contact forces' work: D
+    assert np.allclose(st.u[d[d % 3 == 0]], 0.0, atol=1e-15)  # back where it was pushed from
+    dissipated = st.fric.dissipation - d0
+    assert dissipated > 0.0 and st.fric.slip.max() > 0.0
+    assert balance == pytest.approx(dissipated, rel=1e-6)
+    assert st.friction_summary()["outer_iterations"].__len__() == 11

@@ -23,11 +23,27 @@ class Driven:
 
     Attributes:
         dofs: ``shape=(d,)`` int64, sorted, unique.
-        velocity: ``shape=(d,)`` float64 [m/s].
+        velocity: ``shape=(d,)`` float64 [m/s] (constant in time; 0 on a DOF that follows
+            a profile).
+        profiles: Piecewise-linear velocity tables (``model.motion.VelocityProfile``);
+            empty when every velocity is constant.
+        profile: Which profile each DOF follows ``shape=(d,)`` int64, -1: its constant
+            velocity (None: all constant).
     """
 
     dofs: np.ndarray
     velocity: np.ndarray
+    profiles: tuple = ()
+    profile: np.ndarray | None = None
+
+    def displacement(self, t: float) -> np.ndarray:
+        """The prescribed displacements at time ``t`` [s] ``shape=(d,)`` [m]: ``t *
+        velocity`` (the same arithmetic as before profiles existed), and each profile's
+        integral on its DOFs."""
+        u = t * self.velocity
+        for k, prof in enumerate(self.profiles):
+            u[self.profile == k] = prof.displacement(t)
+        return u
 
     @property
     def nodes(self) -> np.ndarray:

@@ -82,7 +82,9 @@ def check_motion_bounds(points: np.ndarray, scenario: Scenario) -> None:
     size = body_size(points)
     run = scenario.run
     for spec in scenario.source.boundary:
-        for comp, v in spec.velocity.items():
+        # a table: its largest speed bounds the distance travelled
+        speeds = {**spec.velocity, **{c: t.max_speed() for c, t in spec.tables.items()}}
+        for comp, v in speeds.items():
             travel = abs(v) * run.dt * run.steps  # a Python float: inf, never an exception
             if travel > MAX_REACH * size:
                 far = f"{travel:.6g} m" if np.isfinite(travel) else "beyond 1.8e308 m"

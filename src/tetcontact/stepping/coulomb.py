@@ -24,23 +24,31 @@ DOFs rotated to (n, t1, t2) as for the normal constraint):
   a_i (no slip increment); their tangential reactions are f_i;
 - slip nodes: the normal DOF is a Dirichlet DOF, the tangential ones carry the nodal
   force -g_i d_i (d_i the slip direction of the previous inner iterate) plus its
-  linearization in the slip, -k_i (I - d_i d_i^T)(s_i - s_i^0), k_i = g_i / |s_i^0|
-  (the Hessian of the convex dissipation g_i |s_i|: a symmetric, positive semi-definite
-  2x2 block in the node's (t1, t2) DOFs, capped at ``SPRING_CAP`` times the node's own
-  stiffness); it vanishes at the fixed point (s_i parallel to d_i). Without it the
-  direction fixed point diverged or crawled (factor 0.9 per iteration) near the stick
-  zone of a pressed block;
+  linearization in the slip, -k_i (I - d_i d_i^T)(s_i - s_i^0), k_i = c_i g_i / |s_i^0|
+  (g_i / |s_i^0| is the Hessian of the convex dissipation g_i |s_i|: a symmetric,
+  positive semi-definite 2x2 block in the node's (t1, t2) DOFs); it vanishes at the fixed
+  point (s_i parallel to d_i). c_i >= 1 damps that Newton step: doubled at a node whose
+  direction changed more than in the previous iteration, halved (down to 1) otherwise;
+  k_i is capped at ``SPRING_CAP`` times the node's own stiffness (the mean diagonal of K
+  at its DOFs) unless g_i / |s_i^0| is larger. Without the block the direction fixed
+  point diverged or crawled (factor 0.9 per iteration) near the stick zone of a pressed
+  block; undamped, it diverged at a reversal of the tangential load;
 
 so every inner solve is one symmetric positive definite system for ``DirichletSolver``
 (AMG-CG with the nodal frames). After each inner solve the sets are updated: a stick node
 whose tangential reaction exceeds its bound (|f_i| > g_i (1 + 1e-10)) slips along -f_i; a
 slip node whose slip increment turned against its direction (s_i . d_i <= 0) sticks; the
-other slip nodes take d_i = s_i / |s_i|; the normal set is updated as without friction. The inner
-loop ends when no set changes and the directions change by at most ``DIRECTION_TOL``; the
-outer loop ends when, after such an inner solve, the bound changes by at most
-``BOUND_TOL`` of its largest value (max_i |mu lambda_i - g_i| <= BOUND_TOL max_i mu
-lambda_i): then the stick/slip set is unchanged and |f_i| = mu lambda_i on slip nodes to
-that tolerance. Outer iterations are counted per step (summary.json ``friction``).
+other slip nodes take d_i = s_i / |s_i|; the normal set is updated as without friction.
+The inner loop ends as soon as no set changed (normal, stick, slip); the bound is then
+updated, g_i = mu lambda_i (one outer iteration). Converged, when after an inner loop
+
+    max_i |mu lambda_i - g_i| <= BOUND_TOL max_i mu lambda_i    and
+    max_i |d_i^new - d_i| <= DIRECTION_TOL    (slip nodes with g_i > 0):
+
+the stick/slip set is unchanged, |f_i| = mu lambda_i on slip nodes and f_i opposes s_i to
+those tolerances. (Iterating the directions to convergence at every bound first took 2-4
+times as many solves: the directions and the bound converge together.) Outer iterations
+are counted per step (summary.json ``friction.outer_iterations``).
 """
 
 from __future__ import annotations
@@ -69,11 +77,10 @@ BOUND_TOL = 1e-8
 DIRECTION_TOL = 1e-8
 #: Outer iterations per (sub-)step before ``RunFailure``.
 MAX_OUTER_ITERATIONS = 200
-#: Cap of the slip nodes' perpendicular stiffness g/|s|, in units of the node's own
-#: stiffness (the mean diagonal of K at its DOFs): bounds the conditioning where the slip
-#: is tiny (only the rate of the inner loop depends on it, not its fixed point). At 1 the
-#: slip directions of a block pressed with nu = 0.3 diverged (the capped tangent is too
-#: soft); at 1e3 they converge in 2 inner solves per outer iteration.
+#: Cap of the damped perpendicular stiffness c g/|s| of slip nodes, in units of the node's
+#: own stiffness (the mean diagonal of K at its DOFs); never below the undamped g/|s|
+#: (a softer tangent than Newton's made the directions diverge). Only the rate of the
+#: iteration depends on it, not its fixed point.
 SPRING_CAP = 1e3
 
 
@@ -142,7 +149,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     X, n = st.X, st.n
     x_start = X + st.u.reshape(-1, 3)
     d_dofs = st.driven.dofs
-    d_vals = t * st.driven.velocity
+    d_vals = st.driven.displacement(t)
     active = st.active.copy()
     p, normal = st.p.copy(), st.normal.copy()
     anchor = fr.anchor.copy()
@@ -156,12 +163,16 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     cand = st.candidates
     k_cap = SPRING_CAP * st.K.diagonal().reshape(-1, 3).mean(axis=1)  # [N/m]
     spring = k_cap.copy()  # perpendicular stiffness g/|s| of each slip node [N/m]
+    # damping of that Newton step per node: doubled where the direction's change grew
+    damp = np.ones(n)
+    last_dd = np.full(n, np.inf)
     solve_s = 0.0
     solves = 0
     geo_res = 0.0
     relaxed = False
     outer = 0
     for outer in range(1, MAX_OUTER_ITERATIONS + 1):
+        last_dd[:] = np.inf  # a new bound: the directions' changes start afresh
         for _inner in range(1, st.max_iter + 1):
             solves += 1
             nodes = np.flatnonzero(active)
@@ -234,17 +245,25 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             to_stick = sl[back]
             keep = sl[~back]
             new_dir = slip_inc[keep] / smag[~back, None]
-            d_change = float(np.abs(new_dir - direction[keep]).max()) if keep.size else 0.0
+            # (a node with a zero bound carries no force: its direction does not matter)
+            dd = np.where(bound[keep] > 0.0, np.abs(new_dir - direction[keep]).max(axis=1), 0.0)
+            d_change = float(dd.max()) if keep.size else 0.0
             direction[keep] = new_dir
-            spring[keep] = np.minimum(bound[keep] / smag[~back], k_cap[keep])
+            grew = dd > last_dd[keep]
+            damp[keep] = np.where(grew, np.minimum(2.0 * damp[keep], 1e6),
+                                  np.maximum(0.5 * damp[keep], 1.0))
+            last_dd[keep] = dd
+            spring[keep] = np.minimum(damp[keep] * bound[keep] / smag[~back],
+                                      np.maximum(k_cap[keep], bound[keep] / smag[~back]))
             direction[to_slip] = -ft[to_slip] / fmag[fmag > bound[sn] + ftol, None]
             spring[to_slip] = k_cap[to_slip]
+            last_dd[to_slip] = np.inf
             stick[to_slip] = False
             direction[to_stick] = 0.0
             stick[to_stick] = True
             same = (release.size == 0 and add.size == 0 and to_slip.size == 0
                     and to_stick.size == 0)
-            if same and d_change <= DIRECTION_TOL and (strict or relaxed):
+            if same and (strict or relaxed):  # the directions: checked with the bound
                 break
             if add.size:
                 sel = np.searchsorted(cand, add)
@@ -287,7 +306,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
         new_bound = np.where(active, mu * np.maximum(lam, 0.0), 0.0)
         scale = float(new_bound.max())
         change = float(np.abs(new_bound - bound).max())
-        if change <= BOUND_TOL * scale:
+        if change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL:
             break
         bound = new_bound
     else:

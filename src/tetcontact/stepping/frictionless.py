@@ -333,7 +333,16 @@ class FrictionlessStepper:
         thickness per sub-step in the contact-free trial (docs/method.md)."""
         surf = self.source.surface_nodes
         x = self.X[surf] + self.u.reshape(-1, 3)[surf]
-        motion = (t - self.time) * self._free_motion()[surf]
+        if self.driven.profiles:
+            # velocity tables: the contact-free solve of this step's prescribed increment
+            self._new_backend()
+            d = self.driven
+            res = self._solve(_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3))),
+                              d.dofs, d.displacement(t) - d.displacement(self.time),
+                              np.zeros(3 * self.n))
+            motion = res.u.reshape(-1, 3)[surf]
+        else:
+            motion = (t - self.time) * self._free_motion()[surf]
         return count_substeps(x, motion, self.target, False, self.step + 1)
 
     def advance(self) -> StepResult:
@@ -377,7 +386,7 @@ class FrictionlessStepper:
         self._new_backend()
         x_start = self.X + self.u.reshape(-1, 3)
         d_dofs = self.driven.dofs
-        d_vals = t * self.driven.velocity
+        d_vals = self.driven.displacement(t)
         active = self.active.copy()
         p, normal = self.p.copy(), self.normal.copy()
         flips = np.zeros(self.n, dtype=np.int64)

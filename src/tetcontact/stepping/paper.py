@@ -29,7 +29,7 @@ import numpy as np
 
 from tetcontact.contact.detect import find_collision_nodes, penetration_depth
 from tetcontact.contact.project import project_to_surface
-from tetcontact.errors import RunFailure
+from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.solve.dirichlet import DirichletSolver
@@ -74,6 +74,9 @@ class PaperStepper:
     def __init__(self, context: StepperContext, options: PaperOptions | None = None):
         options = options or PaperOptions()
         source, target, driven = context.source, context.target, context.driven
+        if driven.profiles:  # the scenario refuses them first, naming the key
+            raise InputError("formulation 'paper' takes constant velocities only, not "
+                             "velocity tables; use formulation 'frictionless'")
         self.source = source
         self.material = context.material
         self.target = target

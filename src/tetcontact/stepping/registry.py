@@ -17,7 +17,7 @@ from tetcontact.errors import InputError
 from tetcontact.stepping.base import Stepper, StepperContext
 
 __all__ = ["Formulation", "formulation_names", "friction_formulation_names",
-           "get_formulation", "make_stepper"]
+           "get_formulation", "make_stepper", "table_formulation_names"]
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,8 @@ class Formulation:
             ``run`` keys of the same names (``RunSpec`` attributes).
         friction: Whether it takes a Coulomb friction coefficient (``run.friction``,
             ``[[contact]] friction``); the scenario refuses the key for the others.
+        tables: Whether it follows piecewise-linear velocity tables
+            (``model.motion.VelocityProfile``); the scenario refuses them for the others.
     """
 
     name: str
@@ -39,6 +41,7 @@ class Formulation:
     stepper: str
     options: str
     friction: bool = False
+    tables: bool = False
 
     def stepper_class(self) -> type:
         return getattr(importlib.import_module(self.module), self.stepper)
@@ -55,10 +58,10 @@ class Formulation:
 _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
     Formulation("paper", "tetcontact.stepping.paper", "PaperStepper", "PaperOptions"),
     Formulation("frictionless", "tetcontact.stepping.frictionless", "FrictionlessStepper",
-                "FrictionlessOptions", friction=True),
+                "FrictionlessOptions", friction=True, tables=True),
     # the same active set, under the name that says it takes run.friction (Coulomb)
     Formulation("coulomb", "tetcontact.stepping.frictionless", "CoulombStepper",
-                "FrictionlessOptions", friction=True),
+                "FrictionlessOptions", friction=True, tables=True),
 )}
 
 
@@ -70,6 +73,11 @@ def formulation_names() -> tuple[str, ...]:
 def friction_formulation_names() -> tuple[str, ...]:
     """The formulations that take a friction coefficient, in registration order."""
     return tuple(f.name for f in _FORMULATIONS.values() if f.friction)
+
+
+def table_formulation_names() -> tuple[str, ...]:
+    """The formulations that follow velocity tables, in registration order."""
+    return tuple(f.name for f in _FORMULATIONS.values() if f.tables)
 
 
 def get_formulation(name: str) -> Formulation:

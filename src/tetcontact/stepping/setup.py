@@ -140,8 +140,10 @@ def select_nodes(mesh: TetMesh, surface_nodes: np.ndarray, sel: Selection, key: 
 
 def build_driven(mesh: TetMesh, surface_nodes: np.ndarray, specs: tuple[BoundarySpec, ...],
                  scenario_name: str) -> Driven:
-    """Union of all boundary entries; one DOF given two different velocities is an error."""
-    dofs, vals, owner = [], [], []
+    """Union of all boundary entries; one DOF given two different velocities (or a velocity
+    and a table, or two tables) is an error."""
+    dofs, vals, owner, prof = [], [], [], []
+    profiles: list = []
     for i, spec in enumerate(specs):
         nodes = select_nodes(mesh, surface_nodes, spec.select, f"{spec.key}.select",
                              scenario_name)
@@ -149,23 +151,39 @@ def build_driven(mesh: TetMesh, surface_nodes: np.ndarray, specs: tuple[Boundary
             dofs.append(3 * nodes + comp)
             vals.append(np.full(nodes.size, v))
             owner.append(np.full(nodes.size, i))
+            prof.append(np.full(nodes.size, -1))
+        for comp, table in spec.tables.items():
+            if table not in profiles:
+                profiles.append(table)
+            dofs.append(3 * nodes + comp)
+            vals.append(np.zeros(nodes.size))
+            owner.append(np.full(nodes.size, i))
+            prof.append(np.full(nodes.size, profiles.index(table)))
     d = np.concatenate(dofs)
     v = np.concatenate(vals)
     o = np.concatenate(owner)
-    order = np.lexsort((v, d))
-    d, v, o = d[order], v[order], o[order]
+    q = np.concatenate(prof)
+    order = np.lexsort((q, v, d))
+    d, v, o, q = d[order], v[order], o[order], q[order]
     dup = np.flatnonzero(d[1:] == d[:-1])
-    clash = dup[v[dup + 1] != v[dup]]
+    clash = dup[(v[dup + 1] != v[dup]) | (q[dup + 1] != q[dup])]
     if clash.size:
         j = clash[0]
         node, comp = divmod(int(d[j]), 3)
+
+        def what(k: int) -> str:
+            return "a velocity table" if q[k] >= 0 else f"{v[k]:g} m/s"
+
         raise InputError(
             f"node {node} gets two different velocities in component {'xyz'[comp]} "
-            f"({v[j]:g} and {v[j + 1]:g} m/s) ({scenario_name}, {specs[o[j]].key} and "
+            f"({what(j)} and {what(j + 1)}) ({scenario_name}, {specs[o[j]].key} and "
             f"{specs[o[j + 1]].key})")
     keep = np.ones(d.size, dtype=bool)
     keep[dup + 1] = False
-    return Driven(dofs=d[keep].astype(np.int64), velocity=v[keep].astype(np.float64))
+    if not profiles:
+        return Driven(dofs=d[keep].astype(np.int64), velocity=v[keep].astype(np.float64))
+    return Driven(dofs=d[keep].astype(np.int64), velocity=v[keep].astype(np.float64),
+                  profiles=tuple(profiles), profile=q[keep].astype(np.int64))
 
 
 def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven) -> Problem:
