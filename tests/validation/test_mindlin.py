@@ -1,0 +1,64 @@
+"""Cattaneo-Mindlin: the Hertz hemisphere (tet10, nu = 0.49) pressed by d = 1 mm onto a
+rigid plane, then loaded tangentially to Q / (mu P) = 0.25, 0.5, 0.75 with mu = 0.3
+(tetcontact.validation.mindlin; closed forms and their assumptions in its docstring)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tetcontact.validation.mindlin import (
+    hertz_radius,
+    mindlin_compliance,
+    mindlin_traction,
+    run_cattaneo_mindlin,
+)
+
+RATIOS = (0.25, 0.5, 0.75)
+
+
+@pytest.mark.parametrize("ratio", RATIOS)
+def test_mindlin_traction_integrates_to_the_tangential_load(ratio):
+    P, mu, a = 700.0, 0.3, 7e-3
+    p0 = 3 * P / (2 * np.pi * a * a)
+    c = a * (1 - ratio) ** (1 / 3)
+    r = np.linspace(0.0, a, 200_001)
+    q = mindlin_traction(r, a, c, mu, p0)
+    Q = np.trapezoid(q * 2 * np.pi * r, r)
+    assert Q == pytest.approx(ratio * mu * P, rel=1e-6)
+    assert mindlin_traction(np.array([a * 1.01]), a, c, mu, p0)[0] == 0.0
+
+
+def test_mindlin_compliance_and_hertz_radius():
+    E, nu, R, P, mu = 5e7, 0.49, 0.05, 700.0, 0.3
+    a = hertz_radius(P, R, E, nu)
+    assert 4 * E / (1 - nu ** 2) * a ** 3 / (3 * R) == pytest.approx(P, rel=1e-12)
+    G = E / (2 * (1 + nu))
+    full = 3 * mu * P / (16 * a) * (2 - nu) / G
+    assert mindlin_compliance(1.0, P, a, mu, nu, E) == pytest.approx(full, rel=1e-12)
+    assert mindlin_compliance(0.0, P, a, mu, nu, E) == 0.0
+
+
+def _check(r, q_tol):
+    assert len(r.rows) == len(RATIOS)
+    for target, row in zip(RATIOS, r.rows, strict=True):
+        # the push was chosen by the reference compliance: the FE lands near the target
+        assert abs(row.ratio - target) < 0.05
+        assert abs(row.c_fe - row.c_ref) <= r.fine  # stick radius within one element
+        assert row.q_error <= q_tol  # tangential traction, L2 over the contact disk / p0
+        assert abs(row.delta_fe / row.delta_ref - 1) <= 0.05  # tangential compliance
+        # the body's own shear compliance is most of the difference to the half-space
+        assert row.delta_ref > row.delta_mindlin
+
+
+def test_coarse_cattaneo_mindlin():
+    """5 mm tet10 (the contact radius a = 7.4 mm spans 1.5 elements): the stick radius and
+    the compliance as in the acceptance; the traction only to 20 % of p0 (measured: 4, 8
+    and 16 %: the stick edge is one element wide)."""
+    _check(run_cattaneo_mindlin(fine=0.005, ratios=RATIOS), q_tol=0.20)
+
+
+@pytest.mark.slow
+def test_cattaneo_mindlin_acceptance():
+    """2 mm tet10 (the Hertz suite's mesh): traction within 5 % of p0 in L2."""
+    _check(run_cattaneo_mindlin(fine=0.002, ratios=RATIOS), q_tol=0.05)
