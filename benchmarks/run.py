@@ -9,7 +9,10 @@ asserts a time.
 ``--smoke`` runs every workload on small meshes (seconds; CI uses it so the harness
 cannot rot). Targets (2-core machine): W1 <= 10 s and <= 1.5 GB, W2 <= 0.15 s,
 W3 <= 20 ms per step, W4 <= 60 s and <= 8 GB, W5 <= 60 s. O1 (output overhead per step,
-``bench_output.py``: 3000 steps on a 24-tet mesh) reports, with no target.
+``bench_output.py``: 3000 steps on a 24-tet mesh) reports, with no target. W8 (Coulomb
+friction, issue 14): the Hertz hemisphere (tet10, 2 mm at the pole) pressed by 1 mm, then
+slid 2 mm along x in 20 steps with mu = 0.3, against the same run with mu = 0 in the same
+worker (target: at most 3x); ``--smoke``: 6 mm, 4 sliding steps.
 """
 
 from __future__ import annotations
@@ -30,7 +33,29 @@ ROOT = HERE.parent
 EXAMPLE = ROOT / "examples" / "two_balls.toml"
 TARGETS = {"W1": "<= 10 s, <= 1.5 GB", "W2": "<= 0.15 s", "W3": "<= 20 ms/step",
            "W4": "<= 60 s, <= 8 GB", "W5": "<= 60 s (report)", "O1": "report",
-           "baseline": "-"}
+           "W8": "mu=0.3 <= 3x mu=0", "baseline": "-"}
+
+# W8: the Hertz hemisphere pressed by D8 in step 1 (velocity tables), then slid along x
+W8 = """\
+[run]
+formulation = "coulomb"
+friction = {mu}
+dt = 1.0
+steps = {steps}
+solver = "auto"
+
+[target]
+mesh = {{ shape = "box", lower = [-0.03, -0.03, -0.02], upper = [0.03, 0.03, 0.0], size = 0.01 }}
+
+[source]
+mesh = {{ shape = "hemisphere", center = [0.0, 0.0, 0.05], radius = 0.05, axis = [0.0, 0.0, -1.0], size = 0.015, refine = {{ point = [0.0, 0.0, 0.0], radius = 0.014, size = {fine} }} }}
+material = {{ E = 5.0e7, nu = 0.3 }}
+element = "tet10"
+
+[[source.boundary]]
+select = {{ group = "flat" }}
+velocity = {{ x = [[0.0, 0.0], [1.0, 0.0], [1.0, {vx}]], y = 0.0, z = [[0.0, -1e-3], [1.0, -1e-3], [1.0, 0.0]] }}
+"""
 
 
 def _scenario_text(smoke: bool, element: str = "tet4") -> str:
@@ -56,7 +81,9 @@ def _run_cli(text: str, name: str) -> dict:
         summary = json.loads((out / "summary.json").read_text())
     return {"seconds": wall, "exit": code, "phases": summary.get("timings", {}),
             "steps": summary.get("steps_completed"), "status": summary.get("status"),
-            "per_step": wall / max(summary.get("steps_completed") or 1, 1)}
+            "per_step": wall / max(summary.get("steps_completed") or 1, 1),
+            "contact_iterations": summary.get("contact_iterations"),
+            "outer_iterations": (summary.get("friction") or {}).get("outer_iterations")}
 
 
 def _w1(smoke: bool) -> dict:
@@ -172,7 +199,27 @@ def _baseline(smoke: bool) -> dict:
     return {"seconds": t_asm + t_solve, "phases": {"assembly": t_asm, "solve": t_solve}}
 
 
-WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "O1": _o1,
+def _w8(smoke: bool) -> dict:
+    """W8: mu = 0.3 and mu = 0 in the same worker (the ratio is what counts on a shared
+    machine); the mesh is generated (cached) before either is timed."""
+    slide, fine = (4, 0.006) if smoke else (20, 0.002)
+    out = {}
+    for mu in (0.0, 0.3):
+        text = W8.format(mu=mu, steps=slide + 1, fine=fine, vx=2e-3 / slide)
+        if mu == 0.0:  # warm the mesh cache and the compiled kernels
+            _run_cli(re.sub(r"steps = \d+", "steps = 1", text), "w8warm")
+        r = _run_cli(text, f"w8_{mu}")
+        out[f"mu{mu:g}"] = r
+    fr, f0 = out["mu0.3"], out["mu0"]
+    return {"seconds": fr["seconds"], "phases": fr["phases"], "mu0_seconds": f0["seconds"],
+            "mu0_phases": f0["phases"], "ratio": fr["seconds"] / f0["seconds"],
+            "outer_iterations": fr.get("outer_iterations"),
+            "contact_iterations": fr.get("contact_iterations"),
+            "mu0_contact_iterations": f0.get("contact_iterations"),
+            "exit": [fr["exit"], f0["exit"]], "status": [fr["status"], f0["status"]]}
+
+
+WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "O1": _o1, "W8": _w8,
              "baseline": _baseline}
 
 
@@ -209,6 +256,12 @@ def main() -> int:
         print(f"{name:9s} {r.get('seconds', float('nan')):8.3f} s  "
               f"RSS {r.get('peak_rss_mb', float('nan')):7.0f} MB  target {TARGETS[name]:20s} "
               f"{phases} {r.get('error', '')}", flush=True)
+    if "ratio" in results.get("W8", {}):
+        w8 = results["W8"]
+        print(f"W8 mu = 0.3 / mu = 0 (same worker): {w8['ratio']:.2f} "
+              f"({w8['seconds']:.1f} s / {w8['mu0_seconds']:.1f} s); outer iterations per "
+              f"step {w8['outer_iterations']}; solves {w8['contact_iterations']} / "
+              f"{w8['mu0_contact_iterations']}")
     if "W1" in results and "baseline" in results and "per_step" in results["W1"]:
         ratio = results["W1"]["per_step"] / results["baseline"]["seconds"]
         results["ratio_w1_step_over_baseline"] = ratio
