@@ -278,16 +278,13 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             active[add] = True
             p[add] = proj.points[sel]
             normal[add] = proj.normals[sel]
-            # a node that touches within the step sticks where its straight path from the
-            # start of the step crossed the target surface (gap interpolated linearly)
+            # a node that touches within the step sticks at the closest point of the target
+            # to where it was at the start of the step (not of this iterate: iterates with
+            # few active nodes bulge the surface sideways, and a touch point taken on that
+            # path counted micrometres of slip in the stick zone of a pressed hemisphere)
             stick[add] = True
             direction[add] = 0.0
-            x_now = X[add] + u.reshape(-1, 3)[add]
-            g0 = project_to_surface(st.target, x_start[add]).signed_distance
-            g1 = gap[sel]
-            phi = np.clip(np.maximum(g0, 0.0) / np.maximum(np.maximum(g0, 0.0) - g1, 1e-300),
-                          0.0, 1.0)
-            anchor[add] = x_start[add] + phi[:, None] * (x_now - x_start[add]) - X[add]
+            anchor[add] = project_to_surface(st.target, x_start[add]).points - X[add]
             bound[add] = 0.0
             pingpong = changed[flips[changed] >= _MAX_FLIPS]
             if pingpong.size:

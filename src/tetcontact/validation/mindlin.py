@@ -163,20 +163,29 @@ class MindlinResult:
 
 
 def run_cattaneo_mindlin(fine: float = 0.002, ratios=(0.25, 0.5, 0.75), mu: float = 0.3,
-                         nu: float = 0.49, d: float = 1e-3) -> MindlinResult:
-    """Press the tet10 hemisphere of the Hertz suite by d (step 1), then move its flat face
+                         nu: float = 0.49, d: float = 1e-3, order: int = 2,
+                         coarse: float = 0.015) -> MindlinResult:
+    """Press the tet10 hemisphere of the Hertz suite by d (step 1, frictionless: Mindlin's
+    assumption), then move its flat face
     along +x (the normal approach held) to the displacements that give Q / (mu P) =
     ``ratios`` by the reference compliance, one step each (monotonic loading: the slip
     increments all point along +x). Each row compares at the FE's own Q / (mu P)."""
     t0 = time.perf_counter()
-    src, target = _hemisphere(HertzCase("plane", 2, nu, fine=fine, coarse=0.015, zone=0.014))
+    src, target = _hemisphere(HertzCase("plane", order, nu, fine=fine, coarse=coarse,
+                                        zone=0.014))
     mat = Material(E_MOD, nu)
     flat = src.node_groups["flat"]
     dofs = np.sort((3 * flat[:, None] + np.arange(3)).ravel())
     comp = dofs % 3
     press = VelocityProfile((0.0, 1.0, 1.0), (-d, -d, 0.0))
     st = _stepper(src, target, mat, dofs, comp, press, VelocityProfile((0.0,), (0.0,)), mu)
+    # Mindlin's normal load is frictionless (it causes no tangential traction); pressed with
+    # friction, the finite hemisphere's bulk Poisson expansion (17 um outward within 4 mm
+    # of the pole at nu = 0.49, tet10 3 mm) slides the contact radially and locks radial
+    # tractions in: the press runs with a zero slip bound, friction starts with the push
+    st.mu = 0.0
     st.advance()
+    st.mu = mu
     P = float(st.lam[st.active] @ st.normal[st.active][:, 2])
     a = hertz_radius(P, R_SRC, E_MOD, nu)
     p0 = 3.0 * P / (2.0 * np.pi * a * a)
@@ -192,7 +201,6 @@ def run_cattaneo_mindlin(fine: float = 0.002, ratios=(0.25, 0.5, 0.75), mu: floa
     push = VelocityProfile(tuple(times), tuple(vals))
     st.driven = _driven(dofs, comp, press, push)
     out = MindlinResult(fine, mu, nu, d, a, p0, nodes=src.n_points)
-    areas = tributary_areas(src.points, st.faces, np.tile([0.0, 0.0, -1.0], (st.n, 1)))
     pole = int(np.argmin(np.linalg.norm(src.points, axis=1)))
     for _ in ratios:
         res = st.advance()
@@ -205,27 +213,66 @@ def run_cattaneo_mindlin(fine: float = 0.002, ratios=(0.25, 0.5, 0.75), mu: floa
         r = np.linalg.norm(x[:, :2], axis=1)
         stick = st.fric.stick & st.active
         c_fe = float(r[stick].max()) if stick.any() else 0.0
-        # tangential traction against q(r), at the nodes that carry area (tet10: mid-edge
-        # nodes; corners hold averages), weighted by their tributary areas, over r < a
-        q_fe = -res.extra_point_data["contact_traction"][:, 0]
-        use = np.zeros(st.n, dtype=bool)
-        use[st.source.surface_nodes] = True
-        use &= (r < a_k) & (areas > 1e-3 * areas.max())
-        if element_for_faces(st.faces).order == 2:
-            use[st.faces[:, :3].ravel()] = False
-        w = areas[use]
-        err = np.sqrt(np.sum(w * (q_fe[use] - mindlin_traction(r[use], a_k, c_ref, mu,
-                                                                 p0_k)) ** 2) / w.sum())
+        err = traction_error(src.points, st.faces, res.contact_force[:, 0], a_k, c_ref,
+                             mu, p0_k)
         U = res.displacement
         delta_fe = float(U[flat, 0].mean() - U[pole, 0])
         out.rows.append(MindlinRow(
-            ratio=ratio, P=P, Q=Q, c_fe=c_fe, c_ref=c_ref, q_error=float(err / p0_k),
+            ratio=ratio, P=P, Q=Q, c_fe=c_fe, c_ref=c_ref, q_error=err,
             delta_fe=delta_fe,
             delta_ref=float(reference((ratio,), P)[0]),
             delta_mindlin=mindlin_compliance(ratio, P, a_k, mu, nu, E_MOD),
             outer=st.outer))
     out.seconds = time.perf_counter() - t0
     return out
+
+
+def traction_error(points: np.ndarray, faces: np.ndarray, force_x: np.ndarray, a: float,
+                   c: float, mu: float, p0: float) -> float:
+    """L2 error of the FE tangential traction against Mindlin's over the disk r < a, over
+    p0 (dimensionless).
+
+    The traction field t (in the span of the face shape functions) is the one whose
+    consistent nodal loads are the nodal contact forces: M t = f with M the surface mass
+    matrix of the faces near the pole (r < 1.5 a, the contact side). Nodal forces over
+    tributary areas would not do at stick nodes of tet10: their reactions alternate between
+    corners and mid-edge nodes (up to +-0.3 p0 at 5 mm) while the field they are the loads
+    of is smooth. The error is integrated with the faces' 6-point rule.
+
+    Args:
+        points: Reference coordinates [m] ``(n, 3)`` (small strain: the contact is there).
+        faces: Boundary faces ``(k, 3|6)``.
+        force_x: x component of the nodal contact force [N] ``(n,)``.
+        a, c: Contact and stick radius [m]; mu; p0 [Pa].
+    """
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    facet = element_for_faces(faces)
+    rule = TRI_DEGREE4
+    N, dN = facet.shape(rule.points), facet.shape_gradients(rule.points)
+    x = points[faces]
+    cen = x[:, :facet.n_corners].mean(axis=1)
+    near = (np.linalg.norm(cen[:, :2], axis=1) < 1.5 * a) & (cen[:, 2] < 0.5 * R_SRC)
+    f_near = faces[near]
+    x = x[near]
+    J = np.einsum("kai,qad->kqid", x, dN)
+    jw = np.linalg.norm(np.cross(J[..., 0], J[..., 1]), axis=2) * rule.weights[None, :]
+    nodes, local = np.unique(f_near, return_inverse=True)
+    local = local.reshape(f_near.shape)
+    m = np.einsum("kq,qa,qb->kab", jw, N, N)
+    rows = np.repeat(local, local.shape[1], axis=1).ravel()
+    cols = np.tile(local, (1, local.shape[1])).ravel()
+    M = sp.csc_matrix((m.ravel(), (rows, cols)), shape=(nodes.size, nodes.size))
+    t = spla.spsolve(M, force_x[nodes])  # [Pa]
+    tq = np.einsum("qa,ka->kq", N, t[local])
+    xq = np.einsum("qa,kai->kqi", N, x)
+    r = np.linalg.norm(xq[..., :2], axis=2)
+    inside = r < a
+    ref = -mindlin_traction(r, a, c, mu, p0)  # the plate holds the source back (-x)
+    err2 = float((jw * (tq - ref) ** 2 * inside).sum())
+    area = float((jw * inside).sum())
+    return float(np.sqrt(err2 / area) / p0)
 
 
 def _driven(dofs, comp, press: VelocityProfile, push: VelocityProfile) -> Driven:
