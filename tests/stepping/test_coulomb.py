@@ -124,11 +124,11 @@ def test_friction_resume_is_bitwise():
     assert np.array_equal(a.u, b.u) and np.array_equal(ra.force, rb.force)
     assert np.array_equal(a.fric.slip, b.fric.slip)
     assert a.friction_summary() == b.friction_summary()
-    c, _ = _block(2e-5, 0.0, nu=0.3)  # a frictionless stepper needs no friction arrays ...
+    # a frictional stepper refuses a frictionless state (it has no tangential history)
+    c, _ = _block(2e-5, 0.0, nu=0.3)
+    b2, _ = _block(2e-5, 0.3, nu=0.3)
     with pytest.raises(ValueError, match="friction_anchor"):
-        b2, _ = _block(2e-5, 0.3, nu=0.3)  # ... but a frictional one refuses a state without
-        s = copy.deepcopy(c.state())
-        b2.load_state(s)
+        b2.load_state(copy.deepcopy(c.state()))
 
 
 def _cycle_stepper(nu: float = 0.3):

@@ -35,11 +35,7 @@ from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.model.motion import VelocityProfile
 from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.common import SourceBody
-from tetcontact.stepping.frictionless import (
-    FrictionlessOptions,
-    FrictionlessStepper,
-    tributary_areas,
-)
+from tetcontact.stepping.frictionless import FrictionlessOptions, FrictionlessStepper
 from tetcontact.stepping.setup import Driven
 from tetcontact.validation.hertz import E_MOD, R_SRC, HertzCase, _hemisphere
 
