@@ -279,9 +279,8 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             p[add] = proj.points[sel]
             normal[add] = proj.normals[sel]
             # a node that touches within the step sticks at the closest point of the target
-            # to where it was at the start of the step (not of this iterate: iterates with
-            # few active nodes bulge the surface sideways, and a touch point taken on that
-            # path counted micrometres of slip in the stick zone of a pressed hemisphere)
+            # to where it was at the start of the step: independent of the iterate in which
+            # it was added (exact for a node approaching along the normal)
             stick[add] = True
             direction[add] = 0.0
             anchor[add] = project_to_surface(st.target, x_start[add]).points - X[add]
