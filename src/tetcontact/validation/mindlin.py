@@ -176,9 +176,10 @@ def run_cattaneo_mindlin(fine: float = 0.002, ratios=(0.25, 0.5, 0.75), mu: floa
     press = VelocityProfile((0.0, 1.0, 1.0), (-d, -d, 0.0))
     st = _stepper(src, target, mat, dofs, comp, press, VelocityProfile((0.0,), (0.0,)), mu)
     # Mindlin's normal load is frictionless (it causes no tangential traction); pressed with
-    # friction, the finite hemisphere's bulk Poisson expansion (17 um outward within 4 mm
-    # of the pole at nu = 0.49, tet10 3 mm) slides the contact radially and locks radial
-    # tractions in: the press runs with a zero slip bound, friction starts with the push
+    # friction, the finite hemisphere's bulk Poisson expansion (18 um outward on average
+    # within 4 mm of the pole when frictionless, nu = 0.49, tet10 3 mm) slides part of the
+    # contact and locks radial tractions in: the press runs with a zero slip bound,
+    # friction starts with the push
     st.mu = 0.0
     st.advance()
     st.mu = mu
