@@ -21,8 +21,13 @@ from tetcontact.elements import ELEMENTS as _ELEMENT_TYPES
 from tetcontact.errors import InputError
 from tetcontact.materials.registry import DEFAULT_MATERIAL, get_material, material_names
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
+from tetcontact.model.motion import VelocityProfile
 from tetcontact.solve.base import registered_backends
-from tetcontact.stepping.registry import formulation_names
+from tetcontact.stepping.registry import (
+    formulation_names,
+    friction_formulation_names,
+    table_formulation_names,
+)
 
 __all__ = [
     "BodySpec",
@@ -49,6 +54,8 @@ __all__ = [
 # the choices come from the registries that define them (a new formulation, solver
 # backend or generator is a line there, not here)
 FORMULATIONS = formulation_names()
+FRICTION_FORMULATIONS = friction_formulation_names()
+TABLE_FORMULATIONS = table_formulation_names()
 MATERIALS = material_names()
 ELEMENTS = tuple(n for n, e in _ELEMENT_TYPES.items() if e.dim == 3)  # tet4, tet10
 SHAPES = tuple(_GENERATORS)
@@ -105,11 +112,14 @@ class Selection:
 
 @dataclass(frozen=True)
 class BoundarySpec:
-    """Prescribed motion of a node set: velocity components [m/s] by index (0, 1, 2)."""
+    """Prescribed motion of a node set: velocity components [m/s] by index (0, 1, 2),
+    constant (``velocity``) or piecewise linear in time (``tables``: a
+    ``model.motion.VelocityProfile`` per component; docs/scenario.md)."""
 
     select: Selection
     velocity: dict[int, float]
     key: str  # e.g. "source.boundary[0]", for error messages
+    tables: dict[int, VelocityProfile] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -123,6 +133,7 @@ class RunSpec:
     output_every: int = 1
     max_active_set_iterations: int = 50
     max_elements: int = 20_000_000  # refuse generated meshes estimated above this
+    friction: float = 0.0  # Coulomb coefficient mu (run.friction / [[contact]] friction)
 
 
 @dataclass(frozen=True)
@@ -186,6 +197,7 @@ class ContactSpec:
     max_contact_iterations: int
     max_active_set_iterations: int
     key: str = "run"
+    friction: float = 0.0  # Coulomb coefficient mu >= 0
 
 
 @dataclass(frozen=True)
@@ -455,16 +467,45 @@ def _parse_boundary(ctx: _Ctx, raw: Any, key: str) -> BoundarySpec:
     _check_keys(ctx, v, ("x", "y", "z"), (), f"{key}.velocity.")
     if not v:
         raise ctx.fail("no velocity component given (x, y and/or z)", f"{key}.velocity")
-    vel = {_COMPONENTS[c]: _number(ctx, val, f"{key}.velocity.{c}") for c, val in v.items()}
-    return BoundarySpec(select=sel, velocity=vel, key=key)
+    vel = {_COMPONENTS[c]: _number(ctx, val, f"{key}.velocity.{c}") for c, val in v.items()
+           if not isinstance(val, list)}
+    tables = {_COMPONENTS[c]: _velocity_table(ctx, val, f"{key}.velocity.{c}")
+              for c, val in v.items() if isinstance(val, list)}
+    return BoundarySpec(select=sel, velocity=vel, key=key, tables=tables)
+
+
+def _velocity_table(ctx: _Ctx, raw: list, key: str) -> VelocityProfile:
+    """``[[t0, v0], [t1, v1], ...]``: times [s] from 0, non-decreasing (a time given twice
+    is a jump of the velocity), velocities [m/s]; linear in between, the last velocity
+    held after the last time."""
+    if not raw:
+        raise ctx.fail("expected a velocity table [[t0, v0], [t1, v1], ...] (time [s], "
+                       "velocity [m/s]), got an empty array", key)
+    times, values = [], []
+    for i, point in enumerate(raw):
+        k = f"{key}[{i}]"
+        if not isinstance(point, list) or len(point) != 2:
+            raise ctx.fail(f"expected a pair [time, velocity], got {_short(point)}", k)
+        times.append(_number(ctx, point[0], k))
+        values.append(_number(ctx, point[1], k))
+        if i == 0 and times[0] != 0.0:
+            raise ctx.fail(f"the table must start at time 0, got {times[0]:g} s", k)
+        if i and times[i] < times[i - 1]:
+            raise ctx.fail(f"times must not decrease: {times[i]:g} s after "
+                           f"{times[i - 1]:g} s", k)
+        if i > 1 and times[i] == times[i - 2]:
+            raise ctx.fail(f"time {times[i]:g} s is given three times (twice makes a jump of "
+                           "the velocity; a third has no meaning)", k)
+    return VelocityProfile(tuple(times), tuple(values))
 
 
 def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     r = _table(ctx, raw, "run")
     allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
-               "output_every", "max_active_set_iterations", "max_elements")
+               "output_every", "max_active_set_iterations", "max_elements", "friction")
     _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
     formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
+    friction = _friction(ctx, r, formulation)
     dt = _number(ctx, r["dt"], "run.dt", positive=True)
     steps = _integer(ctx, r["steps"], "run.steps", 1)
     if steps > _MAX_STEPS:
@@ -496,7 +537,27 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
                             "run.max_elements", 1)
     return RunSpec(formulation=formulation, dt=dt, steps=steps, snapshots=tuple(snapshots),
                    solver=solver, max_contact_iterations=mci, output_every=every,
-                   max_active_set_iterations=masi, max_elements=max_elements)
+                   max_active_set_iterations=masi, max_elements=max_elements,
+                   friction=friction)
+
+
+#: Largest friction coefficient accepted (mu above 10 is no Coulomb contact anyone meant).
+MAX_FRICTION = 10.0
+
+
+def _friction(ctx: _Ctx, r: dict, formulation: str, key: str = "run.friction") -> float:
+    """``run.friction`` (or ``key``): the Coulomb coefficient mu (0 <= mu <= MAX_FRICTION;
+    0 when absent), refused for a formulation that takes none."""
+    if "friction" not in r:
+        return 0.0
+    mu = _number(ctx, r["friction"], key)
+    if not 0.0 <= mu <= MAX_FRICTION:
+        raise ctx.fail(f"the friction coefficient must be between 0 and {MAX_FRICTION:g}, "
+                       f"got {mu:g}", key)
+    if formulation not in FRICTION_FORMULATIONS:
+        raise ctx.fail(f"formulation '{formulation}' takes no friction coefficient; use "
+                       f"{' or '.join(repr(f) for f in FRICTION_FORMULATIONS)}", key)
+    return mu
 
 
 def _parse_output(ctx: _Ctx, raw: Any) -> OutputSpec:
@@ -580,6 +641,13 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     if not isinstance(braw, list) or not braw:
         raise ctx.fail(_NO_MOTION, "source.boundary")
     boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
+    for b in boundary:
+        if b.tables and run.formulation not in TABLE_FORMULATIONS:
+            c = "xyz"[min(b.tables)]
+            raise ctx.fail(f"a velocity table needs formulation "
+                           f"{' or '.join(repr(f) for f in TABLE_FORMULATIONS)} (the "
+                           f"formulation is '{run.formulation}'); give a constant velocity",
+                           f"{b.key}.velocity.{c}")
     source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary,
                         material_model=model)
     return _with_bodies(ctx, Scenario(path=path, run=run, target=target, source=source,
@@ -593,7 +661,8 @@ _NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ012
 _KINDS = ("deformable", "rigid")
 _BODY_KEYS = {"deformable": ("name", "kind", "mesh", "material", "element", "boundary"),
               "rigid": ("name", "kind", "mesh", "motion")}
-_CONTACT_OPTIONS = ("formulation", "max_contact_iterations", "max_active_set_iterations")
+_CONTACT_OPTIONS = ("formulation", "max_contact_iterations", "max_active_set_iterations",
+                    "friction")
 #: what the run computes today, said in every refusal of another set of bodies
 SUPPORTED_BODIES = ("this tetcontact runs exactly one deformable body against one fixed rigid "
                     "body, with one [[contact]] pair between them")
@@ -708,8 +777,13 @@ def _bodies_as_source_target(ctx: _Ctx, data: dict) -> dict:
                            f"contact[0].{k}")
         if k == "formulation":
             run[k] = _string(ctx, c[k], f"contact[0].{k}", FORMULATIONS)
+        elif k == "friction":
+            run[k] = c[k]
         else:
             run[k] = _integer(ctx, c[k], f"contact[0].{k}", 1)
+    if "friction" in c:  # checked here, so that the message names [[contact]]
+        _friction(ctx, {"friction": c["friction"]}, str(run.get("formulation", "")),
+                  "contact[0].friction")
     ctx.alias = {"source": f"bodies[{i_src}]", "target": f"bodies[{i_tgt}]"}
     src, tgt = raw[i_src], raw[i_tgt]
     out = {"run": run,
@@ -746,7 +820,8 @@ def _with_bodies(ctx: _Ctx, scenario: Scenario) -> Scenario:
     contact = ContactSpec(pair=(names[i_src], names[i_tgt]), formulation=run.formulation,
                           max_contact_iterations=run.max_contact_iterations,
                           max_active_set_iterations=run.max_active_set_iterations,
-                          key=key if any(k in c for k in _CONTACT_OPTIONS) else "run")
+                          key=key if any(k in c for k in _CONTACT_OPTIONS) else "run",
+                          friction=run.friction)
     return dataclasses.replace(scenario, source=source, bodies=(bodies[0], bodies[1]),
                                contacts=(contact,))
 
