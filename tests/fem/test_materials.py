@@ -30,7 +30,7 @@ from tetcontact.mesh.structured import add_midedge_nodes, box_tets
 from tetcontact.scenario import parse_scenario
 
 #: Parameters of every registered model for these tests (a new model adds its line).
-EXAMPLES = {"linear-elastic": {"E": 5.0e7, "nu": 0.3}}
+EXAMPLES = {"linear-elastic": {"E": 5.0e7, "nu": 0.3}, "neo-hookean": {"E": 5.0e7, "nu": 0.3}}
 
 
 @dataclass(frozen=True)
@@ -269,8 +269,8 @@ def test_scenario_material_model_is_optional_and_defaults_to_linear():
 @pytest.mark.parametrize(
     ("material", "key", "words"),
     [
-        ('{ model = "neo-hookean", E = 5.0e7, nu = 0.49 }', "source.material.model",
-         "expected one of linear-elastic"),
+        ('{ model = "mooney-rivlin", E = 5.0e7, nu = 0.49 }', "source.material.model",
+         "expected one of linear-elastic, neo-hookean"),
         ('{ model = "linear", E = 5.0e7, nu = 0.49 }', "source.material.model",
          "did you mean 'linear-elastic'"),
         ('{ model = 1, E = 5.0e7, nu = 0.49 }', "source.material.model", "expected a string"),

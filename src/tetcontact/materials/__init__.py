@@ -4,6 +4,7 @@ name in the registry."""
 
 from tetcontact.materials.base import MaterialModel, check_deformation_gradient
 from tetcontact.materials.linear import LinearElastic
+from tetcontact.materials.neo_hookean import InvertedDeformation, NeoHookean
 from tetcontact.materials.registry import (
     DEFAULT_MATERIAL,
     MaterialEntry,
@@ -15,6 +16,8 @@ from tetcontact.materials.registry import (
 __all__ = [
     "MaterialModel",
     "LinearElastic",
+    "NeoHookean",
+    "InvertedDeformation",
     "MaterialEntry",
     "DEFAULT_MATERIAL",
     "check_deformation_gradient",

@@ -47,6 +47,7 @@ class MaterialEntry:
 
 _MATERIALS: dict[str, MaterialEntry] = {e.name: e for e in (
     MaterialEntry("linear-elastic", "tetcontact.materials.linear", "LinearElastic"),
+    MaterialEntry("neo-hookean", "tetcontact.materials.neo_hookean", "NeoHookean"),
 )}
 
 
