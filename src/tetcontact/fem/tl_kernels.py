@@ -1,0 +1,83 @@
+"""Compiled total-Lagrangian tangent assembly (Numba, deterministic, no fastmath).
+
+For every element, in element order, and every quadrature point q the kernel forms
+
+    K_e[a i, b k] += w_q det J_q sum_{J, L} dN_a/dX_J A_iJkL(F_q) dN_b/dX_L
+
+for the element's upper-triangle entries only (``rows``, ``cols``: 78 for tet4, 465 for
+tet10) and adds them to their slots of the CSR pattern's upper half (the
+``StiffnessAssembler`` scatter map). A is the material's tangent at the quadrature points,
+so any ``MaterialModel`` goes through the same kernel. The sums run in one fixed order:
+the result is the same bits on every call with the same input.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tetcontact.fem.kernels import HAVE_NUMBA
+
+__all__ = ["HAVE_NUMBA", "tangent_upper_sum"]
+
+if HAVE_NUMBA:
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def _tangent_kernel(grads, w, A, rows, cols, scatter, entry_major,
+                        n_upper):  # pragma: no cover - compiled
+        m, nq, nn, _ = grads.shape
+        ne = rows.shape[0]
+        half = np.zeros(n_upper)
+        loc = np.empty(ne)
+        T = np.empty((nn, 3, 3, 3))  # T[a, i, k, L] = w sum_J g[a, J] A[i, J, k, L]
+        for e in range(m):
+            loc[:] = 0.0
+            for q in range(nq):
+                wq = w[e, q]
+                for a in range(nn):
+                    for i in range(3):
+                        for k in range(3):
+                            for L in range(3):
+                                s = 0.0
+                                for J in range(3):
+                                    s += grads[e, q, a, J] * A[e, q, i, J, k, L]
+                                T[a, i, k, L] = wq * s
+                for t in range(ne):
+                    r = rows[t]
+                    c = cols[t]
+                    a = r // 3
+                    i = r - 3 * a
+                    b = c // 3
+                    k = c - 3 * b
+                    loc[t] += (T[a, i, k, 0] * grads[e, q, b, 0]
+                               + T[a, i, k, 1] * grads[e, q, b, 1]
+                               + T[a, i, k, 2] * grads[e, q, b, 2])
+            if entry_major:
+                for t in range(ne):
+                    half[scatter[t, e]] += loc[t]
+            else:
+                for t in range(ne):
+                    half[scatter[e, t]] += loc[t]
+        return half
+
+
+def tangent_upper_sum(grads: np.ndarray, w: np.ndarray, A: np.ndarray, rows: np.ndarray,
+                      cols: np.ndarray, scatter: np.ndarray, entry_major: bool,
+                      n_upper: int) -> np.ndarray:
+    """Summed upper-triangle tangent entries ``(n_upper,)`` [N/m].
+
+    Args:
+        grads: dN_a/dX_J on the reference configuration [1/m] ``shape=(m, q, nn, 3)``.
+        w: Quadrature weights times det J [m^3] ``shape=(m, q)``.
+        A: Material tangent dP/dF [Pa] ``shape=(m, q, 3, 3, 3, 3)``.
+        rows, cols: The element's upper entries (DOF ``3 a + i``) ``shape=(ne,)``.
+        scatter: Their slots, ``(ne, m)`` when ``entry_major`` else ``(m, ne)``.
+        entry_major: Layout of ``scatter`` (the tet4 map is entry-major).
+        n_upper: Number of upper slots of the pattern.
+    """
+    return _tangent_kernel(np.ascontiguousarray(grads, dtype=np.float64),
+                           np.ascontiguousarray(w, dtype=np.float64),
+                           np.ascontiguousarray(A, dtype=np.float64),
+                           np.ascontiguousarray(rows, dtype=np.int64),
+                           np.ascontiguousarray(cols, dtype=np.int64), scatter,
+                           bool(entry_major), int(n_upper))
