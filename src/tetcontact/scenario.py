@@ -22,7 +22,7 @@ from tetcontact.errors import InputError
 from tetcontact.materials.registry import DEFAULT_MATERIAL, get_material, material_names
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
 from tetcontact.solve.base import registered_backends
-from tetcontact.stepping.registry import formulation_names
+from tetcontact.stepping.registry import formulation_names, get_formulation
 
 __all__ = [
     "BodySpec",
@@ -123,6 +123,8 @@ class RunSpec:
     output_every: int = 1
     max_active_set_iterations: int = 50
     max_elements: int = 20_000_000  # refuse generated meshes estimated above this
+    max_newton_iterations: int = 30  # finite strain: Newton iterations per sub-step
+    max_cutbacks: int = 6  # finite strain: halvings of dt per step before exit 3
 
 
 @dataclass(frozen=True)
@@ -462,7 +464,8 @@ def _parse_boundary(ctx: _Ctx, raw: Any, key: str) -> BoundarySpec:
 def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     r = _table(ctx, raw, "run")
     allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
-               "output_every", "max_active_set_iterations", "max_elements")
+               "output_every", "max_active_set_iterations", "max_elements",
+               "max_newton_iterations", "max_cutbacks")
     _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
     formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
     dt = _number(ctx, r["dt"], "run.dt", positive=True)
@@ -494,9 +497,15 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
                     "run.max_active_set_iterations", 1)
     max_elements = _integer(ctx, r.get("max_elements", RunSpec.max_elements),
                             "run.max_elements", 1)
+    newton = _integer(ctx, r.get("max_newton_iterations", RunSpec.max_newton_iterations),
+                      "run.max_newton_iterations", 1)
+    cutbacks = _integer(ctx, r.get("max_cutbacks", RunSpec.max_cutbacks), "run.max_cutbacks", 0)
+    if cutbacks > 30:
+        raise ctx.fail(f"must be <= 30, got {cutbacks}", "run.max_cutbacks")
     return RunSpec(formulation=formulation, dt=dt, steps=steps, snapshots=tuple(snapshots),
                    solver=solver, max_contact_iterations=mci, output_every=every,
-                   max_active_set_iterations=masi, max_elements=max_elements)
+                   max_active_set_iterations=masi, max_elements=max_elements,
+                   max_newton_iterations=newton, max_cutbacks=cutbacks)
 
 
 def _parse_output(ctx: _Ctx, raw: Any) -> OutputSpec:
@@ -556,6 +565,9 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
                     MATERIALS)
     params = get_material(model).parameter_names
     _check_keys(ctx, mat, ("model", *params), params, "source.material.")
+    formulation = get_formulation(run.formulation)
+    if not formulation.accepts(get_material(model).is_linear):
+        raise ctx.fail(formulation.refusal(model), "source.material.model")
     E = _number(ctx, mat["E"], "source.material.E")
     if E <= 0:
         raise ctx.fail(f"Young's modulus must be > 0 Pa, got {E:g}", "source.material.E")

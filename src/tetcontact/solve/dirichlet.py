@@ -199,14 +199,20 @@ class DirichletSolver:
         fixed_values: np.ndarray,
         x0: np.ndarray | None = None,
         hints: SolverHints | None = None,
+        rhs: np.ndarray | None = None,
     ) -> SolveResult:
         """Solve K u = B with ``u[fixed_dofs] = fixed_values``.
+
+        B is zero on the free DOFs, or ``rhs`` there when given (a Newton step
+        K_T du = -R); the reactions are then ``(K u - rhs)[fixed_dofs]``.
 
         Args:
             K: Stiffness [N/m] ``(3n, 3n)`` CSR, symmetric.
             fixed_dofs: Constrained DOFs ``3 * node + component`` ``shape=(k,)``, unique.
             fixed_values: Prescribed displacements [m] ``shape=(k,)``.
             x0: Warm start [m] ``shape=(3n,)`` (iterative backends).
+            rhs: Right-hand side [N] ``shape=(3n,)`` (default zero; its constrained
+                entries are not used for the free DOFs).
             hints: ``SolverHints`` of this solve (default: the constructor's). With
                 ``nodal_frames`` R, K, the DOFs, values, x0 and the result are in the
                 rotated DOFs ``u = R u'`` (K is ``R^T K_xyz R``).
@@ -248,6 +254,9 @@ class DirichletSolver:
         self._free = free
         A, b = _reduce(K, free, uc)
         kept, free_k = padded_dofs(free)
+        if rhs is not None:
+            rhs = np.asarray(rhs, dtype=np.float64).ravel()
+            b[free_k] += rhs[kept][free_k]
         if x0 is None and self.warm_start and self._last_u is not None:
             x0 = self._last_u if self._last_u.shape == (N,) else None
         x0f = None
@@ -267,6 +276,8 @@ class DirichletSolver:
             u[free] = uf[free_k]
         self._last_u = u
         reactions = np.asarray(K[fixed] @ u).ravel() if fixed.size else np.zeros(0)
+        if rhs is not None and fixed.size:
+            reactions = reactions - rhs[fixed]
         return SolveResult(
             u=u,
             reactions=reactions,

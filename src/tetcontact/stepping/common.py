@@ -119,6 +119,14 @@ class StepResult:
     driven_penetration: float = 0.0
     driven_penetrating: int = 0
     extra_point_data: dict[str, np.ndarray] = field(default_factory=dict)
+    # cell fields beyond von_mises (finite strain: J, log_strain), written to the VTU
+    extra_cell_data: dict[str, np.ndarray] = field(default_factory=dict)
+    # largest strain of the step [-] (finite strain: |ln| of the principal stretches;
+    # None: the run computes the small-strain principal strain, stepping/strain.py)
+    max_strain: float | None = None
+    # load-step control of the step (finite strain: Newton iterations per sub-step,
+    # cut-backs), kept in summary.json's step_control; None for the other steppers
+    step_control: dict | None = None
 
     @property
     def contact_nodes(self) -> int:

@@ -29,12 +29,40 @@ class Formulation:
         stepper: Name of the stepper class, called as ``Stepper(context, options)``.
         options: Name of its options dataclass; its fields are filled from the
             ``run`` keys of the same names (``RunSpec`` attributes).
+        finite_strain: ``(module, stepper, options)`` of the formulation's stepper for
+            a material that is not linear (``MaterialModel.is_linear`` false: finite
+            strain, Newton), or None when the formulation takes linear materials only.
+            The material decides the kinematics: ``for_material`` picks the entry.
     """
 
     name: str
     module: str
     stepper: str
     options: str
+    finite_strain: tuple[str, str, str] | None = None
+
+    def accepts(self, is_linear: bool) -> bool:
+        """Whether a material with this ``is_linear`` can run under this formulation."""
+        return is_linear or self.finite_strain is not None
+
+    def refusal(self, model: str) -> str:
+        """The one-line reason a nonlinear material ``model`` is refused."""
+        takers = [f.name for f in _FORMULATIONS.values() if f.finite_strain is not None]
+        return (f"formulation {self.name!r} takes linear-elastic materials only (small "
+                f"strain), not material model {model!r}; finite-strain materials run with "
+                f"formulation {' or '.join(repr(t) for t in takers)}")
+
+    def for_material(self, is_linear: bool, model: str = "") -> Formulation:
+        """This entry for a linear material, its finite-strain stepper otherwise.
+
+        Raises:
+            InputError: a nonlinear material and no finite-strain stepper.
+        """
+        if is_linear:
+            return self
+        if self.finite_strain is None:
+            raise InputError(self.refusal(model) + " (source.material.model)")
+        return Formulation(self.name, *self.finite_strain)
 
     def stepper_class(self) -> type:
         return getattr(importlib.import_module(self.module), self.stepper)
@@ -51,7 +79,9 @@ class Formulation:
 _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
     Formulation("paper", "tetcontact.stepping.paper", "PaperStepper", "PaperOptions"),
     Formulation("frictionless", "tetcontact.stepping.frictionless", "FrictionlessStepper",
-                "FrictionlessOptions"),
+                "FrictionlessOptions", finite_strain=(
+                    "tetcontact.stepping.finite_strain", "FiniteStrainStepper",
+                    "FiniteStrainOptions")),
 )}
 
 
@@ -75,6 +105,8 @@ def get_formulation(name: str) -> Formulation:
 
 def make_stepper(name: str, context: StepperContext, run: Any) -> Stepper:
     """Build formulation ``name``'s stepper from ``context`` and the options in ``run``
-    (a ``scenario.RunSpec``)."""
-    f = get_formulation(name)
+    (a ``scenario.RunSpec``); the material's ``is_linear`` picks the finite-strain
+    stepper of the formulation (``Formulation.for_material``)."""
+    m = context.material
+    f = get_formulation(name).for_material(m.is_linear, m.name)
     return f.stepper_class()(context, f.options_from(run))

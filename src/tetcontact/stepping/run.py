@@ -52,6 +52,11 @@ from tetcontact.stepping.bounds import check_motion_bounds
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.output_fields import surface_fields
 from tetcontact.stepping.registry import make_stepper
+from tetcontact.stepping.strain import (
+    SMALL_STRAIN_LIMIT,
+    max_principal_strain,
+    small_strain_warning,
+)
 from tetcontact.stepping.session import Interrupted, RunSession, RunSummary, note
 from tetcontact.stepping.setup import (
     build_driven,
@@ -565,6 +570,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     f0 = fields_of(built.source_mesh.points, np.zeros(built.source_mesh.n_points, bool),
                    np.zeros((built.source_mesh.n_points, 3)))
     single_pass_warned = False  # the single-pass warning is given once per run
+    strain_warned = any("small-strain linear" in w for w in session.summary.warnings)
     with session.recording_failures(), guard.deferring():
         session.open(saved is not None, built.target_mesh, built.source_mesh, f0, name)
         session.show_progress(run.steps)
@@ -578,6 +584,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
             if not single_pass_warned and _left_inside(res, stepper.pen_tol):
                 single_pass_warned = True
                 session.warn(_single_pass_message(res, run.max_contact_iterations))
+            strain_warned = _note_strain(res, built, strain_warned, session.warn, timers)
             if res.step != k:
                 raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
             fk = fields_of(res.points, res.contact, res.contact_force, res.extra_point_data)
@@ -674,6 +681,21 @@ def _load_saved_state(stepper: Stepper, saved: tuple[StepperState, dict[str, Any
     if stepper.step != meta["step"]:
         raise InputError(f"the saved state in {out} is inconsistent (step {stepper.step} "
                          f"vs {meta['step']}); start again with overwrite=True ({name})")
+
+
+def _note_strain(res, built: _Built, warned: bool, warn: Callable[[str], None],
+                 timers: Timers) -> bool:
+    """The step's largest strain (small strain: computed here) and, once per run, the
+    warning of a linear-elastic run beyond ``SMALL_STRAIN_LIMIT`` (stepping/strain.py)."""
+    if res.max_strain is None:
+        with timers.phase("output"):
+            res.max_strain = max_principal_strain(built.source_mesh.points,
+                                                  built.source_mesh.cells, res.displacement)
+    if not warned and built.deformable.material.is_linear \
+            and res.max_strain > SMALL_STRAIN_LIMIT:
+        warn(small_strain_warning(res.step, res.max_strain))
+        return True
+    return warned
 
 
 def _single_pass_message(res, max_contact_iterations: int) -> str:

@@ -103,6 +103,8 @@ class RunSummary:
     contact_steps: int = 0
     closest_distance: float | None = None
     closest_distance_step: int = 0
+    max_strain: dict[str, Any] | None = None
+    step_control: dict[str, Any] | None = None
     warnings: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     wall_seconds: float = 0.0
@@ -112,6 +114,8 @@ class RunSummary:
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         if self.figures is None:
             del out["figures"]
+        if self.step_control is None:
+            del out["step_control"]
         return out
 
 
@@ -148,6 +152,8 @@ class RunSession:
         self.t_start = t_start
         self.rows: list[HistoryRow] = []
         self.closest: list[float] = [float("inf"), 0]  # smallest gap [m] and its step
+        self.max_strain: list[float] | None = None  # largest strain [-] and its step
+        self.step_control: dict[str, Any] | None = None  # finite strain: per step
         self.driven_seen: dict[str, Any] | None = None  # deepest driven node inside
         self.initial_sha256: dict[str, str] = {}
         self.series: list[tuple[float, str]] = []
@@ -164,6 +170,8 @@ class RunSession:
         """Continue from a saved state's records (the stepper has loaded its state)."""
         self.rows = [HistoryRow.from_record(list(r)) for r in saved_meta["rows"]]
         self.closest = list(saved_meta.get("closest", self.closest))
+        self.max_strain = saved_meta.get("max_strain")
+        self.step_control = saved_meta.get("step_control")
         self.driven_seen = saved_meta.get("driven_penetration")
         self.initial_sha256 = dict(saved_meta["initial_sha256"])
         self.series = list(saved_meta["series"])
@@ -267,6 +275,14 @@ class RunSession:
         if fk.closest_distance < self.closest[0]:
             self.closest[:] = [fk.closest_distance, k]
         row = HistoryRow.of_step(res)
+        if res.max_strain is not None and (self.max_strain is None
+                                           or res.max_strain > self.max_strain[0]):
+            self.max_strain = [float(res.max_strain), k]
+        if res.step_control is not None:
+            sc = self.step_control or {"newton_iterations": [], "cutbacks": []}
+            sc["newton_iterations"].append(list(res.step_control["newton_iterations"]))
+            sc["cutbacks"].append(int(res.step_control["cutbacks"]))
+            self.step_control = sc
         with self.guard.commit(), self.timers.phase("output"):
             vtu = None
             if write_vtu:
@@ -276,7 +292,7 @@ class RunSession:
                     "contact_force": res.contact_force,
                     **res.extra_point_data,
                     "contact_pressure": fk.contact_pressure, "gap": fk.gap,
-                }, {"von_mises": res.von_mises})
+                }, {"von_mises": res.von_mises, **res.extra_cell_data})
             writer.append_history(row)
             self.rows.append(row)
             if vtu is not None:
@@ -328,7 +344,8 @@ class RunSession:
         self.writer.save_state(self.stepper.state().to_arrays(), {
             "version": STATE_FORMAT, **self.meta, "initial_sha256": self.initial_sha256,
             "step": k, **self.writer.digests(), "timings": self.timers.as_dict(),
-            "closest": self.closest, "driven_penetration": self.driven_seen})
+            "closest": self.closest, "driven_penetration": self.driven_seen,
+            "max_strain": self.max_strain, "step_control": self.step_control})
 
     def write_summary(self, status: str, message: str = "") -> RunSummary:
         """Fill the summary from the records of steps 1..committed and write it."""
@@ -346,6 +363,9 @@ class RunSession:
         s.contact_steps = sum(1 for r in done if r.contact_nodes > 0)
         s.closest_distance = self.closest[0] if np.isfinite(self.closest[0]) else None
         s.closest_distance_step = int(self.closest[1])
+        s.max_strain = (None if self.max_strain is None else
+                        {"value": self.max_strain[0], "step": int(self.max_strain[1])})
+        s.step_control = self.step_control
         s.timings = self.timers.as_dict()
         s.wall_seconds = round(time.perf_counter() - self.t_start, 3)
         if self.writer is not None:

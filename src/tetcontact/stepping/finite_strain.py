@@ -1,0 +1,401 @@
+"""Finite-strain frictionless contact against a rigid target: Newton's method with a
+semi-smooth active set, a backtracking line search and load-step control.
+
+Formulation ``"frictionless"`` with a material that is not linear (``MaterialModel.
+is_linear`` false, e.g. ``"neo-hookean"``; ``stepping/registry.py`` picks this stepper).
+Total Lagrangian: unknowns are the displacements u [m] ``(3n,)`` from the reference
+configuration X; the residual and its Jacobian are (``fem/total_lagrangian.py``)
+
+    R(u) = f_int(u) - f_ext,    K_T(u) = d f_int / du,     f_ext = 0 (no nodal loads).
+
+Constraints at every Newton iterate u^k, on the increment du (``u^{k+1} = u^k + a du``):
+
+- driven DOFs: du_d = t v_d - u^k_d (the step's prescribed values, reached at the first
+  full iterate);
+- active contact nodes i (candidates: boundary nodes without a driven DOF): in the nodal
+  frame (n_i, t1, t2) of the target's outward normal n_i at the closest point p_i of the
+  iterate's position x_i = X_i + u^k_i, du_n = -g_i with g_i = (x_i - p_i) . n_i, the
+  tangential components free (frictionless). The normal DOF is an ordinary Dirichlet DOF
+  of ``DirichletSolver`` (as in ``stepping/frictionless.py``), solved with
+  ``K_T' du' = -R'`` (``rhs``); its reaction is the node's contact force lambda_i
+  (pushing = positive).
+
+One semi-smooth loop: at every iterate the closest points and normals are recomputed, the
+active set loses the nodes whose lambda_i < 0 and gains the inactive nodes deeper than
+the tolerance (1e-6 h), and the Newton step is taken. A step is converged when, at the
+same iterate, the active set did not change, no node penetrates, the constraints hold
+(|g_i| and the driven mismatch <= 1e-6 h) and
+
+    ||R_free||_2 <= RESIDUAL_RTOL * max(||f_int||_2, mu h^2)      (RESIDUAL_RTOL = 1e-10)
+    ||a du||_inf <= INCREMENT_RTOL * h                              (INCREMENT_RTOL = 1e-10)
+
+(R_free: the residual in the nodal frames at the DOFs that are not constrained; mu h^2 a
+force scale for a body without load; h the mean edge length).
+
+Line search: the full step a = 1 first; an iterate with det F <= 0 at any quadrature
+point is rejected and a halved; once the constraints are met (zero prescribed increments,
+active set unchanged) a is also halved until ||R_free|| decreases (Armijo, 1e-4). At most
+``LINE_SEARCH_HALVINGS`` halvings, else the Newton solve fails.
+
+Load-step control: a step from t_k to t_{k+1} = (k + 1) dt is done in sub-steps of
+length h_s <= dt (also bounded by the contact step-size rule of the frictionless
+formulation on the contact-free motion); a failed sub-step (no convergence in
+``max_newton_iterations``, a line search that found no acceptable iterate, det F <= 0,
+an inverted element) is undone and retried with h_s / 2, at most ``max_cutbacks``
+halvings below dt (then ``RunFailure``: exit 3, the completed steps kept); after a
+sub-step that converged in at most ``FAST_ITERATIONS`` iterations h_s doubles (at most
+dt). Output times are the scenario's. h_s is part of the saved state (bitwise resume).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tetcontact.contact.project import project_to_surface
+from tetcontact.elements import element_for_faces
+from tetcontact.errors import InputError, RunFailure
+from tetcontact.fem.assembly import StiffnessAssembler
+from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
+from tetcontact.mesh.boundary import compute_boundary
+from tetcontact.solve.base import choose_backend
+from tetcontact.solve.dirichlet import DirichletSolver
+from tetcontact.solve.hints import SolverHints
+from tetcontact.solve.rigid import RigidMotionFree
+from tetcontact.stepping.base import StepperContext, StepperState
+from tetcontact.stepping.common import (
+    StepResult,
+    Timers,
+    check_inversion,
+    check_passed_through,
+    count_substeps,
+    mean_edge_length,
+)
+from tetcontact.stepping.frictionless import _rotation, nodal_pressure, tributary_areas
+
+__all__ = ["FiniteStrainOptions", "FiniteStrainStepper", "NewtonFailure", "RESIDUAL_RTOL",
+           "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS"]
+
+RESIDUAL_RTOL = 1e-10
+INCREMENT_RTOL = 1e-10
+#: A sub-step converged in at most this many Newton iterations lets h_s double.
+FAST_ITERATIONS = 5
+LINE_SEARCH_HALVINGS = 12
+
+
+class NewtonFailure(ArithmeticError):
+    """A sub-step's Newton solve failed (the sub-step is cut back)."""
+
+
+@dataclass(frozen=True)
+class FiniteStrainOptions:
+    """Options of the finite-strain stepper (``run`` keys of the same names).
+
+    Attributes:
+        max_newton_iterations: Newton iterations per sub-step before it is cut back.
+        max_cutbacks: Halvings of dt allowed within one step (h_s >= dt / 2^N).
+    """
+
+    max_newton_iterations: int = 30
+    max_cutbacks: int = 6
+
+
+@dataclass
+class _Iterate:
+    u: np.ndarray
+    active: np.ndarray
+    p: np.ndarray
+    normal: np.ndarray
+    lam: np.ndarray
+
+
+class FiniteStrainStepper:
+    """Finite-strain frictionless contact step by step (the ``Stepper`` protocol).
+
+    Args:
+        context: Source, material (not linear), target, driven DOFs and velocities
+            [m/s] (``u_d(t) = t v``), dt [s], solver backend, timers.
+        options: :class:`FiniteStrainOptions`.
+    """
+
+    formulation = "frictionless"
+
+    def __init__(self, context: StepperContext, options: FiniteStrainOptions | None = None):
+        options = options or FiniteStrainOptions()
+        source, target, driven = context.source, context.target, context.driven
+        self.source, self.material, self.target, self.driven = (source, context.material,
+                                                                target, driven)
+        self.dt = float(context.dt)
+        self.max_newton = int(options.max_newton_iterations)
+        self.max_cutbacks = int(options.max_cutbacks)
+        self.timers = context.timers or Timers()
+        mesh = source.mesh
+        self.X = mesh.points
+        self.n = mesh.n_points
+        self.h = min(source.h, mean_edge_length(target.points, target.tets))
+        self.pen_tol = 1e-6 * self.h
+        lame = getattr(self.material, "lame", None)
+        self.mu = float(lame()[1]) if lame is not None else float(
+            self.material.tangent(np.eye(3))[0, 1, 0, 1])
+        with self.timers.phase("assembly"):
+            self.tl = TotalLagrangian(self.X, mesh.cells, self.material,
+                                      StiffnessAssembler(mesh.cells, self.n))
+        self.backend_name = (choose_backend(3 * self.n) if context.solver == "auto"
+                             else context.solver)
+        self.solver = DirichletSolver(
+            self.X, self.backend_name,
+            cells=mesh.cells if self.backend_name == "amg" else None)
+        counts = np.bincount(driven.dofs // 3, minlength=self.n)
+        self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
+        self._driven_surface = counts[source.surface_nodes] > 0
+        self.faces = compute_boundary(mesh).faces
+        self._w: np.ndarray | None = None
+        # state
+        self.state_ = _Iterate(np.zeros(3 * self.n), np.zeros(self.n, bool),
+                               np.zeros((self.n, 3)), np.zeros((self.n, 3)), np.zeros(self.n))
+        self.h_sub = self.dt
+        self.step = 0
+        self.time = 0.0
+        self.substeps_total = 0
+        self.contact_iterations_total = 0  # Newton iterations
+        self.cutbacks_total = 0
+        self.last_residuals: list[float] = []  # ||R_free|| of the last sub-step's iterates
+        self.last_newton: list[int] = []  # Newton iterations of each sub-step of the step
+        self.last_cutbacks = 0
+
+    # ------------------------------------------------------------------ state (resume)
+    def state(self) -> StepperState:
+        s = self.state_
+        return StepperState(
+            self.formulation, self.step, self.time,
+            {"substeps_total": self.substeps_total,
+             "contact_iterations_total": self.contact_iterations_total,
+             "cutbacks_total": self.cutbacks_total},
+            {"u": s.u, "active": s.active, "p": s.p, "normal": s.normal, "lam": s.lam,
+             "h_sub": np.array([self.h_sub]), "finite_strain": np.array([1])})
+
+    def load_state(self, st: StepperState) -> None:
+        st.require(self.formulation,
+                   ("substeps_total", "contact_iterations_total", "cutbacks_total"),
+                   ("u", "active", "p", "normal", "lam", "h_sub", "finite_strain"))
+        a = st.arrays
+        self.state_ = _Iterate(np.array(a["u"], np.float64), np.array(a["active"], bool),
+                               np.array(a["p"], np.float64), np.array(a["normal"], np.float64),
+                               np.array(a["lam"], np.float64))
+        self.h_sub = float(a["h_sub"][0])
+        self.step, self.time = int(st.step), float(st.time)
+        self.substeps_total = st.counters["substeps_total"]
+        self.contact_iterations_total = st.counters["contact_iterations_total"]
+        self.cutbacks_total = st.counters["cutbacks_total"]
+
+    def reset_solver_state(self) -> None:
+        """A fresh backend before every step: a step depends only on the saved state."""
+        self.solver.reset(backend=True)
+
+    # ------------------------------------------------------------------ pieces
+    def _project(self, nodes: np.ndarray, u: np.ndarray):
+        with self.timers.phase("projection"):
+            return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
+
+    def _solve(self, K, R, fixed, vals, rhs):
+        """K_T' du' = rhs' with du'[fixed] = vals in the nodal frames R (u = R u')."""
+        Kr = (R.T @ K @ R).tocsr()
+        try:
+            with self.timers.phase("solve"):
+                return self.solver.solve(Kr, fixed, vals, rhs=R.T @ rhs,
+                                         hints=SolverHints(nodal_frames=R))
+        except RigidMotionFree as exc:
+            raise InputError(
+                f"the source is not held against rigid-body motion at step {self.step + 1}: "
+                f"driven DOFs and contact constraints remove only {exc.rank} of the 6 "
+                "rigid-body modes; prescribe more components or nodes (source.boundary)"
+            ) from None
+
+    def _free_motion(self) -> np.ndarray:
+        """Contact-free motion per unit time ``(n, 3)`` [m/s] of the linearized body at X
+        (for the contact step-size rule only)."""
+        if self._w is None:
+            with self.timers.phase("assembly"):
+                K0 = self.tl.tangent(np.zeros(3 * self.n))
+            R = _rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3)))
+            self.solver.reset(backend=True)
+            res = self._solve(K0, R, self.driven.dofs, self.driven.velocity,
+                              np.zeros(3 * self.n))
+            self.solver.reset(backend=True)
+            self._w = res.u.reshape(-1, 3)
+        return self._w
+
+    def _geometric_substeps(self, t: float) -> int:
+        surf = self.source.surface_nodes
+        x = self.X[surf] + self.state_.u.reshape(-1, 3)[surf]
+        motion = (t - self.time) * self._free_motion()[surf]
+        return count_substeps(x, motion, self.target, False, self.step + 1)
+
+    # ------------------------------------------------------------------ the step
+    def advance(self) -> StepResult:
+        """Reach t = (step + 1) dt through sub-steps with cut-backs (module docstring)."""
+        t_end = (self.step + 1) * self.dt
+        h_geo = (t_end - self.time) / self._geometric_substeps(t_end)
+        h_min = self.dt / 2.0 ** self.max_cutbacks
+        newton: list[int] = []
+        cutbacks, solve_s = 0, 0.0
+        t = self.time
+        while t < t_end:
+            h = min(self.h_sub, h_geo, t_end - t)
+            t_try = t_end if t_end - (t + h) <= 1e-9 * self.dt else t + h
+            try:
+                new, its, secs = self._newton(t_try)
+            except (NewtonFailure, InvertedIterate, RunFailure) as exc:
+                if isinstance(exc, RunFailure) and "inverted" not in str(exc):
+                    raise
+                cutbacks += 1
+                self.h_sub = 0.5 * h
+                if self.h_sub < h_min * (1.0 - 1e-12):
+                    raise RunFailure(
+                        f"finite-strain step {self.step + 1} (t = {t_end:g} s) could not be "
+                        f"completed: at t = {t_try:g} s with a sub-step of {h:.4g} s "
+                        f"({self.max_cutbacks} halvings of dt = {self.dt:g} s) {exc}; "
+                        "raise run.max_cutbacks or run.max_newton_iterations, or use a "
+                        "smaller run.dt") from None
+                continue
+            solve_s += secs
+            self.state_ = new
+            t = t_try
+            newton.append(its)
+            if its <= FAST_ITERATIONS:
+                self.h_sub = min(2.0 * self.h_sub, self.dt)
+        self.step += 1
+        self.time = t_end
+        self.substeps_total += len(newton)
+        self.contact_iterations_total += sum(newton)
+        self.cutbacks_total += cutbacks
+        self.last_newton, self.last_cutbacks = newton, cutbacks
+        return self._result(solve_s, sum(newton), len(newton))
+
+    def _newton(self, t: float) -> tuple[_Iterate, int, float]:
+        """One sub-step to time ``t`` [s] from the current state: the new state, the
+        Newton iterations and the solve seconds.
+
+        Raises:
+            NewtonFailure, InvertedIterate: the sub-step failed (to be cut back).
+        """
+        s0 = self.state_
+        u, active = s0.u.copy(), s0.active.copy()
+        p, normal, lam = s0.p.copy(), s0.normal.copy(), s0.lam.copy()
+        x_start = self.X + s0.u.reshape(-1, 3)
+        d_dofs, d_target = self.driven.dofs, t * self.driven.velocity
+        cand = self.candidates
+        self.solver.reset(backend=True)
+        step_norm = np.inf
+        solve_s = 0.0
+        residuals: list[float] = []
+        with self.timers.phase("assembly"):
+            f = self.tl.internal_force(u)
+        for it in range(1, self.max_newton + 2):
+            proj = self._project(cand, u)
+            gap = proj.signed_distance
+            is_act = active[cand]
+            ltol = 1e-10 * max(float(np.abs(lam).max()), 1e-300)
+            release = cand[is_act & (lam[cand] < -ltol)]
+            add = cand[~is_act & (gap < -self.pen_tol)]
+            active[release] = False
+            active[add] = True
+            sel = active[cand]
+            p[cand[sel]] = proj.points[sel]
+            normal[cand[sel]] = proj.normals[sel]
+            nodes = np.flatnonzero(active)
+            g = np.einsum("ij,ij->i", normal[nodes],
+                          self.X[nodes] + u.reshape(-1, 3)[nodes] - p[nodes])
+            R = _rotation(self.n, nodes, normal[nodes])
+            fixed = np.concatenate([d_dofs, 3 * nodes])
+            vals = np.concatenate([d_target - u[d_dofs], -g])
+            free = np.ones(3 * self.n, bool)
+            free[fixed] = False
+            r_free = (R.T @ f)[free]
+            res_norm = float(np.linalg.norm(r_free))
+            residuals.append(res_norm)
+            scale = max(float(np.linalg.norm(f)), self.mu * self.h ** 2)
+            violation = float(np.abs(vals).max()) if vals.size else 0.0
+            settled = release.size == 0 and add.size == 0 and violation <= self.pen_tol
+            if (it > 1 and settled and res_norm <= RESIDUAL_RTOL * scale
+                    and step_norm <= INCREMENT_RTOL * self.h):
+                break
+            if it > self.max_newton:
+                raise NewtonFailure(
+                    f"Newton did not converge in {self.max_newton} iterations (residual "
+                    f"{res_norm:.3g} N against {RESIDUAL_RTOL * scale:.3g} N, increment "
+                    f"{step_norm:.3g} m, {release.size + add.size} contact change(s))")
+            with self.timers.phase("assembly"):
+                K = self.tl.tangent(u)
+            sol = self._solve(K, R, fixed, vals, -f)
+            solve_s += sol.seconds
+            du = R @ sol.u
+            lam = np.zeros(self.n)
+            lam[nodes] = sol.reactions[d_dofs.size:]
+            # backtracking: reject det F <= 0; once the constraints hold, ask for descent
+            alpha = 1.0
+            descent = settled
+            for _ in range(LINE_SEARCH_HALVINGS + 1):
+                u_try = u + alpha * du
+                try:
+                    with self.timers.phase("assembly"):
+                        f_try = self.tl.internal_force(u_try)
+                except InvertedIterate:
+                    alpha *= 0.5
+                    continue
+                if not descent or res_norm == 0.0 or float(np.linalg.norm(
+                        (R.T @ f_try)[free])) <= (1.0 - 1e-4 * alpha) * res_norm \
+                        or res_norm <= RESIDUAL_RTOL * scale:
+                    break
+                alpha *= 0.5
+            else:
+                raise NewtonFailure(f"the line search found no acceptable iterate in "
+                                    f"{LINE_SEARCH_HALVINGS} halvings (det F <= 0 or no "
+                                    "descent)")
+            u, f = u_try, f_try
+            step_norm = alpha * float(np.abs(du).max())
+        free_nodes = cand[~active[cand]]
+        check_passed_through(self.target, x_start[free_nodes],
+                             self.X[free_nodes] + u.reshape(-1, 3)[free_nodes], free_nodes,
+                             self.step + 1)
+        check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+        self.last_residuals = residuals
+        return _Iterate(u, active, p, normal, lam), it - 1, solve_s
+
+    def _result(self, solve_s: float, iters: int, nsub: int) -> StepResult:
+        s = self.state_
+        U = s.u.reshape(-1, 3)
+        x = self.X + U
+        cf = s.lam[:, None] * s.normal
+        cf[~s.active] = 0.0
+        m = self.tl.measures(s.u, self.material.cauchy_stress)
+        surf = self.source.surface_nodes
+        proj = self._project(surf, s.u)
+        gap = np.full(self.n, np.nan)
+        gap[surf] = proj.signed_distance
+        fixed = np.maximum(0.0, -proj.signed_distance[self._driven_surface])
+        # tributary areas on the deformed surface (finite strain)
+        areas = tributary_areas(x, self.faces, s.normal)
+        pressure = nodal_pressure(np.where(s.active, s.lam, 0.0), areas, self.faces)
+        facet = element_for_faces(self.faces)
+        if facet.order == 2:  # a quadratic face is in contact by its mid-edge nodes
+            t3 = self.faces[s.active[self.faces[:, facet.edge_nodes]].all(axis=1),
+                            :facet.n_corners]
+        else:
+            t3 = self.faces[s.active[self.faces].all(axis=1)]
+        area = float(0.5 * np.linalg.norm(np.cross(x[t3[:, 1]] - x[t3[:, 0]],
+                                                   x[t3[:, 2]] - x[t3[:, 0]]), axis=1).sum())
+        return StepResult(
+            step=self.step, time=self.time, points=x, displacement=U.copy(),
+            contact=s.active.copy(), contact_force=cf, von_mises=m.von_mises,
+            force=cf.sum(axis=0),
+            max_penetration=float(max(0.0, -proj.signed_distance.min())) if surf.size else 0.0,
+            contact_area=area, solve_seconds=solve_s, substeps=nsub, iterations=iters,
+            driven_penetration=float(fixed.max()) if fixed.size else 0.0,
+            driven_penetrating=int((fixed > self.pen_tol).sum()),
+            extra_point_data={"contact_pressure": pressure, "gap": gap},
+            extra_cell_data={"J": m.J, "log_strain": m.log_strain},
+            max_strain=float(m.log_strain.max()) if m.log_strain.size else 0.0,
+            step_control={"newton_iterations": list(self.last_newton),
+                          "cutbacks": self.last_cutbacks})
