@@ -27,7 +27,7 @@ same iterate, the active set did not change, no node penetrates, the constraints
 (|g_i| and the driven mismatch <= 1e-6 h) and
 
     ||R_free||_2 <= RESIDUAL_RTOL * max(||f_int||_2, mu h^2)      (RESIDUAL_RTOL = 1e-10)
-    ||a du||_inf <= INCREMENT_RTOL * h                              (INCREMENT_RTOL = 1e-10)
+    ||a du||_inf <= INCREMENT_RTOL * h                              (INCREMENT_RTOL = 1e-8)
 
 (R_free: the residual in the nodal frames at the DOFs that are not constrained; mu h^2 a
 force scale for a body without load; h the mean edge length).
@@ -78,7 +78,7 @@ __all__ = ["FiniteStrainOptions", "FiniteStrainStepper", "NewtonFailure", "RESID
            "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS"]
 
 RESIDUAL_RTOL = 1e-10
-INCREMENT_RTOL = 1e-10
+INCREMENT_RTOL = 1e-8
 #: A sub-step converged in at most this many Newton iterations lets h_s double.
 FAST_ITERATIONS = 5
 LINE_SEARCH_HALVINGS = 12
