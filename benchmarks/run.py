@@ -1,4 +1,5 @@
-"""Performance workloads W1-W5 of issue 6 and the scikit-fem + SciPy baseline.
+"""Performance workloads W1-W5 of issue 6, W7 of issue 13 (the Neo-Hookean two-balls
+example, Newton) and the scikit-fem + SciPy baseline.
 
 Each workload runs in its own subprocess (so its peak RSS is its own); the table is
 printed and written to ``benchmarks/results.json``. Benchmarks, not tests: nothing here
@@ -8,7 +9,8 @@ asserts a time.
 
 ``--smoke`` runs every workload on small meshes (seconds; CI uses it so the harness
 cannot rot). Targets (2-core machine): W1 <= 10 s and <= 1.5 GB, W2 <= 0.15 s,
-W3 <= 20 ms per step, W4 <= 60 s and <= 8 GB, W5 <= 60 s. O1 (output overhead per step,
+W3 <= 20 ms per step, W4 <= 60 s and <= 8 GB, W5 <= 60 s, W7 <= 4 x W1 (the ratio is
+printed, both measured in the same invocation). O1 (output overhead per step,
 ``bench_output.py``: 3000 steps on a 24-tet mesh) reports, with no target.
 """
 
@@ -28,13 +30,14 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 EXAMPLE = ROOT / "examples" / "two_balls.toml"
+EXAMPLE_NH = ROOT / "examples" / "two_balls_neo_hookean.toml"
 TARGETS = {"W1": "<= 10 s, <= 1.5 GB", "W2": "<= 0.15 s", "W3": "<= 20 ms/step",
            "W4": "<= 60 s, <= 8 GB", "W5": "<= 60 s (report)", "O1": "report",
-           "baseline": "-"}
+           "W7": "<= 4x W1 (same run)", "baseline": "-"}
 
 
-def _scenario_text(smoke: bool, element: str = "tet4") -> str:
-    text = EXAMPLE.read_text()
+def _scenario_text(smoke: bool, element: str = "tet4", example: Path = EXAMPLE) -> str:
+    text = example.read_text()
     if smoke:
         text = (text.replace("size = 0.00328", "size = 0.012")
                 .replace("size = 0.0033", "size = 0.012")
@@ -54,9 +57,17 @@ def _run_cli(text: str, name: str) -> dict:
         code = main(["run", str(case), "-o", str(out), "--overwrite", "--quiet"])
         wall = time.perf_counter() - t0
         summary = json.loads((out / "summary.json").read_text())
-    return {"seconds": wall, "exit": code, "phases": summary.get("timings", {}),
-            "steps": summary.get("steps_completed"), "status": summary.get("status"),
-            "per_step": wall / max(summary.get("steps_completed") or 1, 1)}
+    out = {"seconds": wall, "exit": code, "phases": summary.get("timings", {}),
+           "steps": summary.get("steps_completed"), "status": summary.get("status"),
+           "per_step": wall / max(summary.get("steps_completed") or 1, 1)}
+    control = summary.get("step_control")
+    if control:  # finite strain: Newton iterations per step, sub-steps, cut-backs
+        its = [sum(s) for s in control["newton_iterations"]]
+        out.update(newton_per_step=sum(its) / max(len(its), 1), newton_max=max(its),
+                   substeps=sum(len(s) for s in control["newton_iterations"]),
+                   cutbacks=sum(control["cutbacks"]),
+                   max_strain=(summary.get("max_strain") or {}).get("value"))
+    return out
 
 
 def _w1(smoke: bool) -> dict:
@@ -66,6 +77,11 @@ def _w1(smoke: bool) -> dict:
     warm = re.sub(r"steps = \d+", "steps = 1", _scenario_text(smoke))
     _run_cli(re.sub(r"snapshots = \[.*\]", "snapshots = []", warm), "warm")
     return _run_cli(_scenario_text(smoke), "w1")
+
+
+def _w7(smoke: bool) -> dict:
+    """The Neo-Hookean two-balls example (finite strain, Newton), meshes cached as W1's."""
+    return _run_cli(_scenario_text(smoke, example=EXAMPLE_NH), "w7")
 
 
 def _w5(smoke: bool) -> dict:
@@ -172,7 +188,7 @@ def _baseline(smoke: bool) -> dict:
     return {"seconds": t_asm + t_solve, "phases": {"assembly": t_asm, "solve": t_solve}}
 
 
-WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "O1": _o1,
+WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "W7": _w7, "O1": _o1,
              "baseline": _baseline}
 
 
@@ -213,6 +229,15 @@ def main() -> int:
         ratio = results["W1"]["per_step"] / results["baseline"]["seconds"]
         results["ratio_w1_step_over_baseline"] = ratio
         print(f"tetcontact W1 time per step / baseline one step (scikit-fem + SciPy): {ratio:.3f}")
+    if "W7" in results and "W1" in results and "seconds" in results["W1"] \
+            and "seconds" in results["W7"]:
+        w7 = results["W7"]
+        ratio = w7["seconds"] / results["W1"]["seconds"]
+        results["ratio_w7_over_w1"] = ratio
+        print(f"W7 (Neo-Hookean, Newton) / W1 wall time, same run: {ratio:.2f}; Newton "
+              f"iterations per step {w7.get('newton_per_step', float('nan')):.2f} (max "
+              f"{w7.get('newton_max')}), sub-steps {w7.get('substeps')}, cut-backs "
+              f"{w7.get('cutbacks')}")
     results["machine"] = {"python": platform.python_version(), "cpu": platform.processor(),
                           "nproc": __import__("os").cpu_count(), "smoke": args.smoke}
     Path(args.out).write_text(json.dumps(results, indent=2))
