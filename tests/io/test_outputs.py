@@ -133,7 +133,9 @@ def test_summary_documents_contact_and_closest_distance(plate_run):
     _, out = plate_run
     s = json.loads((out / "summary.json").read_text())
     assert s["contact_steps"] >= 1
-    assert s["warnings"] == []
+    # the ball reaches ~7 % strain at step 2: the one small-strain warning (issue 13)
+    assert [w for w in s["warnings"] if "small-strain linear elasticity" not in w] == []
+    assert s["max_strain"]["value"] > 0.05
     assert s["closest_distance"] <= 1e-6
     assert s["figures"]["section"]["rule"] == "contact"
 

@@ -204,3 +204,27 @@ def test_the_material_picks_the_stepper_and_paper_refuses_neo_hookean():
     with pytest.raises(InputError, match="formulation 'paper' takes linear-elastic materials "
                                          "only.*'frictionless'"):
         get_formulation("paper").for_material(False, "neo-hookean")
+
+
+def test_small_load_hertz_force_equals_the_small_strain_one():
+    """A hemisphere (R = 20 mm, refined to 0.4 mm at the pole) pressed 0.04 mm onto a
+    rigid plane: the Neo-Hookean force within 0.5 % of the small-strain frictionless force
+    on the same mesh (the one validated against Hertz, docs/validation.md); the largest
+    strain there is ~2.5 % (at the elements under the first contact nodes)."""
+    from tetcontact.mesh.generate import Refinement, generate_hemisphere
+
+    R, d = 0.02, 4e-5
+    src = generate_hemisphere((0.0, 0.0, R), R, (0.0, 0.0, -1.0), size=0.004,
+                              refine=Refinement((0.0, 0.0, 0.0), 0.003, 0.0004))
+    tgt = RigidTarget(generate_box((-0.03, -0.03, -0.01), (0.03, 0.03, 0.0), size=0.01))
+    flat = src.node_groups["flat"]
+    driven = _driven((3 * flat[:, None] + np.arange(3)).ravel(),
+                     np.tile([0.0, 0.0, -d], flat.size))
+    body = SourceBody(src)
+    lin = FrictionlessStepper(StepperContext(body, LinearElastic(1e7, NU), tgt, driven, 1.0,
+                                             solver="amg")).advance()
+    nh = FiniteStrainStepper(StepperContext(body, NeoHookean(1e7, NU), tgt, driven, 1.0,
+                                            solver="amg")).advance()
+    assert lin.contact.sum() >= 15 and np.array_equal(lin.contact, nh.contact)
+    assert nh.force[2] == pytest.approx(lin.force[2], rel=5e-3)
+    assert nh.max_strain < 0.05

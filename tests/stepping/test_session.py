@@ -16,7 +16,7 @@ SUMMARY_KEYS = [
     "resumed_from_step", "status", "message", "steps_completed", "last_good_step",
     "last_good_time", "substeps", "driven_penetration", "contact_iterations", "final_force",
     "final_contact_nodes", "max_penetration", "contact_steps", "closest_distance",
-    "closest_distance_step", "warnings", "timings", "wall_seconds",
+    "closest_distance_step", "max_strain", "warnings", "timings", "wall_seconds",
 ]
 
 
