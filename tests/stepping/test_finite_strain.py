@@ -104,15 +104,16 @@ def test_free_compression_to_half_height_matches_the_closed_form(order, steps):
     assert np.allclose(res.von_mises, abs(P) / lt ** 2, rtol=1e-7)
 
 
-def test_confined_compression_matches_the_closed_form():
+@pytest.mark.parametrize(("order", "steps"), [(1, 4), (2, 2)])
+def test_confined_compression_matches_the_closed_form(order, steps):
     """The plate force on the top face (the driven DOFs' reactions f_int); the contact
     force misses the bottom rim, whose nodes are held by the side conditions."""
-    src, tgt, driven = _compression(1, True, 4)
+    src, tgt, driven = _compression(order, True, steps)
     st = _stepper(src, tgt, driven)
     top = src.node_groups["zmax"]
-    for k in range(1, 5):
+    for k in range(1, steps + 1):
         res = st.advance()
-        la = 1.0 - 0.5 * k / 4
+        la = 1.0 - 0.5 * k / steps
         P = (MU * (la ** 2 - 1.0) + LAM * np.log(la)) / la
         f = st.tl.internal_force(res.displacement.ravel())
         assert f[3 * top + 2].sum() / L ** 2 == pytest.approx(P, rel=1e-8)

@@ -52,11 +52,6 @@ from tetcontact.stepping.bounds import check_motion_bounds
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.output_fields import surface_fields
 from tetcontact.stepping.registry import make_stepper
-from tetcontact.stepping.strain import (
-    SMALL_STRAIN_LIMIT,
-    max_principal_strain,
-    small_strain_warning,
-)
 from tetcontact.stepping.session import Interrupted, RunSession, RunSummary, note
 from tetcontact.stepping.setup import (
     build_driven,
@@ -66,6 +61,11 @@ from tetcontact.stepping.setup import (
     rigid_translation_velocity,
 )
 from tetcontact.stepping.snapshots import SnapshotFigures
+from tetcontact.stepping.strain import (
+    SMALL_STRAIN_LIMIT,
+    max_principal_strain,
+    small_strain_warning,
+)
 
 __all__ = ["RunOutcome", "run_scenario", "prepare_output_dir", "Interrupted"]
 
