@@ -21,6 +21,7 @@ from tetcontact.stepping.finite_strain import FiniteStrainOptions, FiniteStrainS
 from tetcontact.stepping.frictionless import FrictionlessStepper
 from tetcontact.stepping.registry import get_formulation
 from tetcontact.stepping.setup import Driven
+from tetcontact.validation.finite_strain import compression_case as _compression
 
 E, NU = 5.0e7, 0.3
 MAT = NeoHookean(E, NU)
@@ -32,41 +33,6 @@ def _driven(dofs, vel):
     dofs, vel = np.asarray(dofs, np.int64), np.asarray(vel, float)
     o = np.argsort(dofs)
     return Driven(dofs=dofs[o], velocity=vel[o])
-
-
-def _compression(order: int, confined: bool, steps: int, la_end: float = 0.5):
-    """A block (irregular Gmsh mesh) on a rigid plate, its top face driven down (normal
-    only, a frictionless top plate) to the stretch ``la_end``.
-
-    Free lateral faces: pins at (0, 0, H) in x, y and (L, 0, H) in y remove the three
-    rigid motions the frictionless plates leave; they carry no force under the
-    homogeneous solution. Confined: the side faces' normal components are held, and the
-    bottom nodes on them (not contact candidates) in z as well.
-    """
-    src = generate_box((0.0, 0.0, 0.0), (L, L, H), size=0.007, order=order)
-    tgt = RigidTarget(generate_box((-0.02, -0.02, -0.01), (L + 0.02, L + 0.02, 0.0),
-                                   size=0.01))
-    X, g = src.points, src.node_groups
-    top = g["zmax"]
-    v = -(1.0 - la_end) * H / steps
-    dofs, vel = [3 * top + 2], [np.full(top.size, v)]
-    if confined:
-        side = {0: np.r_[g["xmin"], g["xmax"]], 1: np.r_[g["ymin"], g["ymax"]]}
-        for c, nodes in side.items():
-            nodes = np.unique(nodes)
-            dofs.append(3 * nodes + c)
-            vel.append(np.zeros(nodes.size))
-        rim = np.setdiff1d(np.intersect1d(np.unique(np.r_[side[0], side[1]]), g["zmin"]), top)
-        dofs.append(3 * rim + 2)
-        vel.append(np.zeros(rim.size))
-        d = np.concatenate(dofs)
-        keep = np.unique(d, return_index=True)[1]
-        return src, tgt, _driven(d[keep], np.concatenate(vel)[keep])
-    a = int(np.flatnonzero(np.linalg.norm(X - [0.0, 0.0, H], axis=1) < 1e-12)[0])
-    b = int(np.flatnonzero(np.linalg.norm(X - [L, 0.0, H], axis=1) < 1e-12)[0])
-    dofs.append(np.r_[3 * a, 3 * a + 1, 3 * b + 1])
-    vel.append(np.zeros(3))
-    return src, tgt, _driven(np.concatenate(dofs), np.concatenate(vel))
 
 
 def _stepper(src, tgt, driven, material=MAT, **opts):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import meshio
 import numpy as np
@@ -345,3 +346,4 @@ class ValidationData:
     poisson: tuple[PoissonRow, ...] | None = None
     convergence: ConvergenceStudy | None = None
     seconds: float = 0.0  # wall time of the whole suite [s]
+    finite_strain: Any = None  # validation.finite_strain.FiniteStrainStudy

@@ -22,6 +22,7 @@ from tetcontact.validation.cases import (
     TwoBallsComparison,
     ValidationData,
 )
+from tetcontact.validation.finite_strain import finite_strain_lines
 from tetcontact.validation.hertz import E_MOD
 from tetcontact.validation.notes import FORMULATION_NOTES, HERTZ_NOTES
 
@@ -271,6 +272,9 @@ def render_report(data: ValidationData, out_dir: Path) -> Path:
                       for f, name in zip(("paper", "frictionless"), sections, strict=True))
              + "\n")
     L.append(_TWO_BALLS_NOTE)
+    if data.finite_strain is not None:
+        L.append("")
+        L += finite_strain_lines(data.finite_strain)
     L.append(f"\nTotal validation time: {data.seconds:.0f} s.\n")
     path = out_dir / "validation.md"
     path.write_text("\n".join(L))

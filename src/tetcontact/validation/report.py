@@ -21,6 +21,7 @@ from tetcontact.validation.checks import (
     patch_check,
     two_balls_check,
 )
+from tetcontact.validation.finite_strain import finite_strain_check, finite_strain_study
 from tetcontact.validation.render import render_report
 
 __all__ = ["run_validation", "run_cases"]
@@ -60,8 +61,10 @@ def run_cases(quick: bool, check: Callable[[Check | None], None]) -> cases.Valid
     size, steps = cases.TWO_BALLS_QUICK if quick else cases.TWO_BALLS_FULL
     tb = cases.two_balls_comparison(size, steps)
     check(two_balls_check(tb))
+    fs = finite_strain_study()
+    check(finite_strain_check(fs))
     return cases.ValidationData(quick, tuple(patch), tuple(hertz), compliance, tb, poisson,
-                                convergence, time.perf_counter() - t0)
+                                convergence, time.perf_counter() - t0, fs)
 
 
 def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = False,

@@ -1,0 +1,254 @@
+"""Finite-strain validation cases (Neo-Hookean, Newton): homogeneous compression between
+frictionless rigid plates against the closed forms, a rigid rotation, the small-load
+limit against the small-strain formulation. Each case returns a record; the table is
+``finite_strain_lines`` and the acceptance ``finite_strain_check``.
+
+Closed forms (compressible Neo-Hookean, W = mu/2 (I1 - 3) - mu ln J + lambda/2 (ln J)^2,
+uniaxial stretch la between frictionless plates):
+
+- free lateral faces: the lateral stretch lt solves mu (lt^2 - 1) + lambda ln(la lt^2) = 0
+  (zero lateral stress) and the nominal stress is P = mu (la^2 - lt^2) / la;
+- laterally confined: P = [mu (la^2 - 1) + lambda ln la] / la.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from tetcontact.contact.target import RigidTarget
+from tetcontact.materials import LinearElastic, NeoHookean
+from tetcontact.mesh.generate import Refinement, generate_box, generate_hemisphere
+from tetcontact.stepping.base import StepperContext
+from tetcontact.stepping.common import SourceBody
+from tetcontact.stepping.finite_strain import FiniteStrainOptions, FiniteStrainStepper
+from tetcontact.stepping.frictionless import FrictionlessStepper
+from tetcontact.stepping.setup import Driven
+
+__all__ = ["CompressionRow", "FiniteStrainStudy", "compression_case", "finite_strain_check",
+           "finite_strain_lines", "finite_strain_study", "lateral_stretch"]
+
+E, NU = 5.0e7, 0.3
+L_BOX, H_BOX = 0.03, 0.02  # block [m]
+TOL = 1e-8  # acceptance of the closed-form cases (relative)
+
+
+def _driven(dofs, vel) -> Driven:
+    dofs, vel = np.asarray(dofs, np.int64), np.asarray(vel, float)
+    o = np.argsort(dofs)
+    return Driven(dofs=dofs[o], velocity=vel[o])
+
+
+def lateral_stretch(material: NeoHookean, la: float) -> float:
+    """lt of free uniaxial compression: mu (lt^2 - 1) + lambda ln(la lt^2) = 0."""
+    lam, mu = material.lame()
+    return brentq(lambda lt: mu * (lt * lt - 1.0) + lam * np.log(la * lt * lt), 0.5, 3.0)
+
+
+def compression_case(order: int, confined: bool, steps: int, la_end: float = 0.5,
+                     size: float = 0.007):
+    """``(source mesh, target, driven)``: a 30 x 30 x 20 mm block (irregular Gmsh mesh) on
+    a rigid plate, its top face driven down (normal only: a frictionless top plate) to the
+    stretch ``la_end`` in ``steps`` steps of 1 s.
+
+    Free lateral faces: pins at (0, 0, H) in x, y and (L, 0, H) in y remove the three
+    rigid motions the frictionless plates leave; they carry no force under the
+    homogeneous solution. Confined: the side faces' normal components are held, and the
+    bottom nodes on them (not contact candidates) in z too.
+    """
+    L, H = L_BOX, H_BOX
+    src = generate_box((0.0, 0.0, 0.0), (L, L, H), size=size, order=order)
+    tgt = RigidTarget(generate_box((-0.02, -0.02, -0.01), (L + 0.02, L + 0.02, 0.0),
+                                   size=0.01))
+    X, g = src.points, src.node_groups
+    top = g["zmax"]
+    v = -(1.0 - la_end) * H / steps
+    dofs, vel = [3 * top + 2], [np.full(top.size, v)]
+    if confined:
+        side = {0: np.unique(np.r_[g["xmin"], g["xmax"]]),
+                1: np.unique(np.r_[g["ymin"], g["ymax"]])}
+        for c, nodes in side.items():
+            dofs.append(3 * nodes + c)
+            vel.append(np.zeros(nodes.size))
+        rim = np.setdiff1d(np.intersect1d(np.r_[side[0], side[1]], g["zmin"]), top)
+        dofs.append(3 * rim + 2)
+        vel.append(np.zeros(rim.size))
+    else:
+        a = int(np.flatnonzero(np.linalg.norm(X - [0.0, 0.0, H], axis=1) < 1e-12)[0])
+        b = int(np.flatnonzero(np.linalg.norm(X - [L, 0.0, H], axis=1) < 1e-12)[0])
+        dofs.append(np.r_[3 * a, 3 * a + 1, 3 * b + 1])
+        vel.append(np.zeros(3))
+    d, v = np.concatenate(dofs), np.concatenate(vel)
+    keep = np.unique(d, return_index=True)[1]
+    return src, tgt, _driven(d[keep], v[keep])
+
+
+@dataclass(frozen=True)
+class CompressionRow:
+    """One compression run at its last stretch.
+
+    Attributes:
+        element: ``tet4`` or ``tet10``.
+        confined: Lateral faces held (else free).
+        la: Final stretch [-].
+        nodes, steps, newton: Mesh nodes, steps, Newton iterations in all.
+        P_fe, P_ref: Nominal stress from the top-plate force and the closed form [Pa].
+        disp_err: Largest nodal position error against the homogeneous field, relative to
+            the block size [-].
+    """
+
+    element: str
+    confined: bool
+    la: float
+    nodes: int
+    steps: int
+    newton: int
+    P_fe: float
+    P_ref: float
+    disp_err: float
+
+    @property
+    def rel_err(self) -> float:
+        return abs(self.P_fe / self.P_ref - 1.0)
+
+
+def run_compression(order: int, confined: bool, steps: int) -> CompressionRow:
+    """Compress to la = 0.5 and compare with the closed form (module docstring)."""
+    src, tgt, driven = compression_case(order, confined, steps)
+    mat = NeoHookean(E, NU)
+    lam, mu = mat.lame()
+    st = FiniteStrainStepper(StepperContext(SourceBody(src), mat, tgt, driven, 1.0,
+                                            solver="superlu"), FiniteStrainOptions())
+    for _ in range(steps):
+        res = st.advance()
+    la = 0.5
+    top = src.node_groups["zmax"]
+    force = st.tl.internal_force(res.displacement.ravel())[3 * top + 2].sum()  # [N]
+    X, x = src.points, src.points + res.displacement
+    if confined:
+        P = (mu * (la ** 2 - 1.0) + lam * np.log(la)) / la
+        lt = 1.0
+    else:
+        lt = lateral_stretch(mat, la)
+        P = mu * (la ** 2 - lt ** 2) / la
+    exact = X * np.array([lt, lt, la])
+    return CompressionRow("tet4" if order == 1 else "tet10", confined, la, src.n_points,
+                          steps, st.contact_iterations_total, float(force / L_BOX ** 2),
+                          float(P), float(np.abs(x - exact).max() / H_BOX))
+
+
+@dataclass(frozen=True)
+class FiniteStrainStudy:
+    """The finite-strain cases of the suite.
+
+    Attributes:
+        compression: The four compression rows (tet4/tet10, free/confined).
+        rotation_nh, rotation_linear: Largest von Mises [Pa] after a 90-degree rigid
+            rotation in 10 steps, Neo-Hookean and small strain.
+        small_load: ``(d [m], F_neo_hookean [N], F_small_strain [N], max strain [-])`` of
+            a hemisphere pressed onto a rigid plane.
+    """
+
+    compression: tuple[CompressionRow, ...]
+    rotation_nh: float
+    rotation_linear: float
+    small_load: tuple[float, float, float, float]
+
+
+def _rotation() -> tuple[float, float]:
+    src = generate_box((0.0, 0.0, 0.0), (L_BOX, L_BOX, H_BOX), size=0.01, order=1)
+    tgt = RigidTarget(generate_box((1.0, 1.0, 1.0), (1.1, 1.1, 1.1), size=0.05))
+    body = SourceBody(src)
+    X = src.points
+    c = np.array([L_BOX / 2, L_BOX / 2, 0.0])
+    Q = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    u_end = (X - c) @ Q.T + c - X
+    s = body.surface_nodes
+    driven = _driven((3 * s[:, None] + np.arange(3)).ravel(), (u_end[s] / 10.0).ravel())
+    out = []
+    for mat, cls in ((NeoHookean(E, NU), FiniteStrainStepper),
+                     (LinearElastic(E, NU), FrictionlessStepper)):
+        st = cls(StepperContext(body, mat, tgt, driven, 1.0, solver="superlu"))
+        for _ in range(10):
+            res = st.advance()
+        out.append(float(res.von_mises.max()))
+    return out[0], out[1]
+
+
+def _small_load() -> tuple[float, float, float, float]:
+    R, d = 0.02, 4e-5
+    src = generate_hemisphere((0.0, 0.0, R), R, (0.0, 0.0, -1.0), size=0.004,
+                              refine=Refinement((0.0, 0.0, 0.0), 0.003, 0.0004))
+    tgt = RigidTarget(generate_box((-0.03, -0.03, -0.01), (0.03, 0.03, 0.0), size=0.01))
+    flat = src.node_groups["flat"]
+    driven = _driven((3 * flat[:, None] + np.arange(3)).ravel(),
+                     np.tile([0.0, 0.0, -d], flat.size))
+    body = SourceBody(src)
+    lin = FrictionlessStepper(StepperContext(body, LinearElastic(1e7, NU), tgt, driven, 1.0,
+                                             solver="amg")).advance()
+    nh = FiniteStrainStepper(StepperContext(body, NeoHookean(1e7, NU), tgt, driven, 1.0,
+                                            solver="amg")).advance()
+    return d, float(nh.force[2]), float(lin.force[2]), float(nh.max_strain or 0.0)
+
+
+def finite_strain_study() -> FiniteStrainStudy:
+    """Run every finite-strain case (about 20 s)."""
+    rows = tuple(run_compression(order, confined, steps)
+                 for order, confined, steps in ((1, False, 5), (2, False, 2), (1, True, 4),
+                                                (2, True, 2)))
+    rot_nh, rot_lin = _rotation()
+    return FiniteStrainStudy(rows, rot_nh, rot_lin, _small_load())
+
+
+def finite_strain_check(study: FiniteStrainStudy):
+    """Pass when every compression is within 1e-8 of its closed form (stress and
+    positions), the rotated body is free of stress to 1e-10 E, and the small-load force
+    is within 0.5 % of the small-strain one."""
+    from tetcontact.validation.checks import Check
+
+    worst = max(max(r.rel_err, r.disp_err) for r in study.compression)
+    _, f_nh, f_lin, _ = study.small_load
+    small = abs(f_nh / f_lin - 1.0)
+    ok = worst <= TOL and study.rotation_nh <= 1e-10 * E and small <= 5e-3
+    return Check("finite strain (Neo-Hookean)", ok,
+                 f"compression worst {worst:.1e} (<= {TOL:g}); rotation von Mises "
+                 f"{study.rotation_nh:.1e} Pa (small strain {study.rotation_linear:.3g} Pa); "
+                 f"small load {100 * (f_nh / f_lin - 1.0):+.3f} % vs small strain")
+
+
+def finite_strain_lines(study: FiniteStrainStudy) -> list[str]:
+    """The report's section of the finite-strain cases."""
+    L = ["## Finite strain: Neo-Hookean, Newton (`stepping/finite_strain.py`)\n",
+         f"Compressible Neo-Hookean, E = {E:g} Pa, nu = {NU:g} (small-strain limit); "
+         "formulation `frictionless` with `material.model = \"neo-hookean\"` "
+         "(docs/method.md, \"Finite strain\").\n",
+         "**Homogeneous compression between frictionless rigid plates** to la = 0.5 "
+         "(50 %): a 30 x 30 x 20 mm block, irregular Gmsh mesh (size 7 mm), bottom on a "
+         "rigid plate (contact), top face driven in z only. Free: lateral stretch from "
+         "mu (lt^2 - 1) + lambda ln(la lt^2) = 0, P = mu (la^2 - lt^2) / la. Confined "
+         "(side normals held): P = [mu (la^2 - 1) + lambda ln la] / la. P_FE is the "
+         "top-plate force over the reference area; position error: the largest nodal "
+         "distance to the homogeneous field over H.\n",
+         "| element | lateral | nodes | steps | Newton its | P_FE [Pa] | P_ref [Pa] | "
+         "rel. error | position error |",
+         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in study.compression:
+        L.append(f"| {r.element} | {'confined' if r.confined else 'free'} | {r.nodes} | "
+                 f"{r.steps} | {r.newton} | {r.P_fe:.10g} | {r.P_ref:.10g} | "
+                 f"{r.rel_err:.1e} | {r.disp_err:.1e} |")
+    d, f_nh, f_lin, strain = study.small_load
+    L += ["",
+          f"**Rigid rotation** by 90 degrees about z in 10 steps (every surface node "
+          f"driven, no contact, tet4): largest von Mises {study.rotation_nh:.2e} Pa "
+          f"Neo-Hookean ({study.rotation_nh / E:.1e} E), {study.rotation_linear:.4g} Pa "
+          "small strain (eps = sym(Q - I) is not zero for a rotation Q).\n",
+          f"**Small-load limit**: hemisphere R = 20 mm (refined to 0.4 mm at the pole) "
+          f"pressed d = {d * 1e3:g} mm onto a rigid plane, E = 1e7 Pa: F = {f_nh:.6g} N "
+          f"Neo-Hookean, {f_lin:.6g} N small strain on the same mesh "
+          f"({100 * (f_nh / f_lin - 1.0):+.3f} %; largest strain {100 * strain:.2g} %, "
+          "under the first contact nodes). The small-strain formulation is the one "
+          "validated against Hertz above.\n",
+          "The same cases run in `tests/stepping/test_finite_strain.py` (make test)."]
+    return L

@@ -1,0 +1,27 @@
+"""The finite-strain section of validation.md and its check, on hand-made records."""
+
+from __future__ import annotations
+
+from tetcontact.validation.finite_strain import (
+    CompressionRow,
+    FiniteStrainStudy,
+    finite_strain_check,
+    finite_strain_lines,
+)
+
+
+def _study(p_fe: float = -46767602.84440987) -> FiniteStrainStudy:
+    rows = (CompressionRow("tet4", False, 0.5, 160, 5, 21, p_fe, -46767602.84440982, 1e-15),
+            CompressionRow("tet10", True, 0.5, 907, 2, 8, -68835414.26, -68835414.26, 4e-16))
+    return FiniteStrainStudy(rows, 5.8e-8, 3.85e7, (4e-5, 0.588077, 0.588672, 0.025))
+
+
+def test_rows_and_check():
+    lines = finite_strain_lines(_study())
+    table = [x for x in lines if x.startswith("| tet")]
+    assert table[0].startswith("| tet4 | free | 160 | 5 | 21 | -46767602.84 |")
+    assert table[1].startswith("| tet10 | confined | 907 | 2 | 8 |")
+    assert any("-0.101 %" in x for x in lines)
+    assert finite_strain_check(_study()).passed
+    bad = finite_strain_check(_study(p_fe=-46767602.84440987 * (1 + 1e-7)))
+    assert not bad.passed and "compression worst 1.0e-07" in bad.detail
