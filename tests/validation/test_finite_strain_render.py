@@ -25,3 +25,18 @@ def test_rows_and_check():
     assert finite_strain_check(_study()).passed
     bad = finite_strain_check(_study(p_fe=-46767602.84440987 * (1 + 1e-7)))
     assert not bad.passed and "compression worst 1.0e-07" in bad.detail
+
+
+def test_two_balls_rows_without_the_small_strain_runs():
+    from dataclasses import replace
+
+    from tetcontact.validation.finite_strain import TwoBallsNeoHookean
+
+    tb = TwoBallsNeoHookean(0.01, 10, tuple(float(k) for k in range(1, 11)), (2,) * 10, 0,
+                            0.4, 5.0)
+    lines = finite_strain_lines(replace(_study(), two_balls=tb))
+    rows = [x for x in lines if x.startswith("| ") and x[2].isdigit()]
+    assert rows == ["| 2 | - | - | 2.0 | 2 |", "| 4 | - | - | 4.0 | 2 |",
+                    "| 6 | - | - | 6.0 | 2 |", "| 8 | - | - | 8.0 | 2 |",
+                    "| 10 | - | - | 10.0 | 2 |"]
+    assert any("Newton iterations per step 2.00 (max 2)" in x for x in lines)

@@ -155,6 +155,53 @@ class FiniteStrainStudy:
     rotation_nh: float
     rotation_linear: float
     small_load: tuple[float, float, float, float]
+    two_balls: TwoBallsNeoHookean | None = None
+
+
+@dataclass(frozen=True)
+class TwoBallsNeoHookean:
+    """The two-balls example (Gmsh ``size`` [m], ``steps`` steps) with the ball
+    Neo-Hookean: F_x per step [N], Newton iterations per step, the largest log strain
+    [-] and the run's wall time [s]."""
+
+    size: float
+    steps: int
+    force_x: tuple[float, ...]
+    newton: tuple[int, ...]
+    cutbacks: int
+    max_strain: float
+    seconds: float
+
+
+def two_balls_neo_hookean(size: float, steps: int) -> TwoBallsNeoHookean:
+    """Run ``examples/two_balls.toml`` (packaged) with ``material.model = "neo-hookean"``
+    and formulation "frictionless", as the small-strain comparison runs it."""
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from tetcontact.stepping.run import run_scenario
+    from tetcontact.validation.example import (
+        EXAMPLE_NAME,
+        edit_document,
+        example_document,
+        two_balls_scenario,
+    )
+
+    doc = example_document()
+    mat = dict(doc["source"]["material"], model="neo-hookean")
+    doc = edit_document(doc, {"source.material": mat}, EXAMPLE_NAME)
+    scenario = two_balls_scenario(size, steps, "frictionless", doc)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        res = run_scenario(scenario, Path(tmp) / "nh", overwrite=True, quiet=True)
+        wall = time.perf_counter() - t0
+        h = np.genfromtxt(Path(tmp) / "nh" / "history.csv", delimiter=",", names=True)
+    s = res.summary
+    ctrl = s["step_control"]
+    return TwoBallsNeoHookean(size, steps, tuple(float(f) for f in np.atleast_1d(h["force_x"])),
+                              tuple(sum(n) for n in ctrl["newton_iterations"]),
+                              sum(ctrl["cutbacks"]), float(s["max_strain"]["value"]), wall)
 
 
 def _rotation() -> tuple[float, float]:
@@ -193,13 +240,15 @@ def _small_load() -> tuple[float, float, float, float]:
     return d, float(nh.force[2]), float(lin.force[2]), float(nh.max_strain or 0.0)
 
 
-def finite_strain_study() -> FiniteStrainStudy:
-    """Run every finite-strain case (about 20 s)."""
+def finite_strain_study(two_balls: tuple[float, int] | None = None) -> FiniteStrainStudy:
+    """Run every finite-strain case (about 20 s), and the Neo-Hookean two balls with
+    ``two_balls = (size [m], steps)`` when given."""
     rows = tuple(run_compression(order, confined, steps)
                  for order, confined, steps in ((1, False, 5), (2, False, 2), (1, True, 4),
                                                 (2, True, 2)))
     rot_nh, rot_lin = _rotation()
-    return FiniteStrainStudy(rows, rot_nh, rot_lin, _small_load())
+    tb = None if two_balls is None else two_balls_neo_hookean(*two_balls)
+    return FiniteStrainStudy(rows, rot_nh, rot_lin, _small_load(), tb)
 
 
 def finite_strain_check(study: FiniteStrainStudy):
@@ -218,8 +267,10 @@ def finite_strain_check(study: FiniteStrainStudy):
                  f"small load {100 * (f_nh / f_lin - 1.0):+.3f} % vs small strain")
 
 
-def finite_strain_lines(study: FiniteStrainStudy) -> list[str]:
-    """The report's section of the finite-strain cases."""
+def finite_strain_lines(study: FiniteStrainStudy, small_strain=None) -> list[str]:
+    """The report's section of the finite-strain cases; ``small_strain`` the
+    ``cases.TwoBallsComparison`` of the same size to put the Neo-Hookean two balls
+    beside."""
     L = ["## Finite strain: Neo-Hookean, Newton (`stepping/finite_strain.py`)\n",
          f"Compressible Neo-Hookean, E = {E:g} Pa, nu = {NU:g} (small-strain limit); "
          "formulation `frictionless` with `material.model = \"neo-hookean\"` "
@@ -251,4 +302,30 @@ def finite_strain_lines(study: FiniteStrainStudy) -> list[str]:
           "under the first contact nodes). The small-strain formulation is the one "
           "validated against Hertz above.\n",
           "The same cases run in `tests/stepping/test_finite_strain.py` (make test)."]
+    tb = study.two_balls
+    if tb is not None:
+        L += ["", f"**The two balls, Neo-Hookean** (examples/two_balls.toml with Gmsh size "
+              f"{tb.size * 1e3:g} mm, {tb.steps} steps, tet4, E = 5e7 Pa, nu = 0.49, "
+              "`material.model = \"neo-hookean\"`, formulation `frictionless`): Newton "
+              f"iterations per step {np.mean(tb.newton):.2f} (max {max(tb.newton)}), "
+              f"{tb.cutbacks} cut-backs, largest log strain {tb.max_strain:.3f}, "
+              f"{tb.seconds:.0f} s.\n",
+              "| t [s] | paper F_x [N] | frictionless, small strain F_x [N] | "
+              "frictionless, Neo-Hookean F_x [N] | Newton its |",
+              "| --- | --- | --- | --- | --- |"]
+        every = max(1, tb.steps // 5)
+        for k in range(every, tb.steps + 1, every):
+            p = f = "-"
+            if small_strain is not None and small_strain.steps == tb.steps:
+                p = f"{np.atleast_1d(small_strain.paper.history['force_x'])[k - 1]:.1f}"
+                f = f"{np.atleast_1d(small_strain.frictionless.history['force_x'])[k - 1]:.1f}"
+            L.append(f"| {k:g} | {p} | {f} | {tb.force_x[k - 1]:.1f} | {tb.newton[k - 1]} |")
+        L += ["", "Both frictionless runs solve the same contact problem; they differ in the "
+              "material law. Small strain measures strain by sym(grad u) and stress on the "
+              "reference configuration, so at the strains reached here it is neither "
+              "objective (the ball's rotation about the contact would stress it) nor "
+              "stiffening as the Neo-Hookean law does under large compression (the "
+              "nominal stress of confined compression grows as lambda ln(la) / la, "
+              "without bound as la -> 0); the paper's scheme adds sticking and its "
+              "incremental stresses (above)."]
     return L

@@ -274,7 +274,7 @@ def render_report(data: ValidationData, out_dir: Path) -> Path:
     L.append(_TWO_BALLS_NOTE)
     if data.finite_strain is not None:
         L.append("")
-        L += finite_strain_lines(data.finite_strain)
+        L += finite_strain_lines(data.finite_strain, data.two_balls)
     L.append(f"\nTotal validation time: {data.seconds:.0f} s.\n")
     path = out_dir / "validation.md"
     path.write_text("\n".join(L))

@@ -61,7 +61,7 @@ def run_cases(quick: bool, check: Callable[[Check | None], None]) -> cases.Valid
     size, steps = cases.TWO_BALLS_QUICK if quick else cases.TWO_BALLS_FULL
     tb = cases.two_balls_comparison(size, steps)
     check(two_balls_check(tb))
-    fs = finite_strain_study()
+    fs = finite_strain_study((size, steps))
     check(finite_strain_check(fs))
     return cases.ValidationData(quick, tuple(patch), tuple(hertz), compliance, tb, poisson,
                                 convergence, time.perf_counter() - t0, fs)
