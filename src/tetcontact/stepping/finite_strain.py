@@ -149,6 +149,9 @@ class FiniteStrainStepper:
         counts = np.bincount(driven.dofs // 3, minlength=self.n)
         self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
         self._driven_surface = counts[source.surface_nodes] > 0
+        # surface nodes with prescribed and free components: never contact candidates,
+        # so one inside the target would be a wrong result (as in stepping/frictionless.py)
+        self._partly_driven_surface = self._driven_surface & (counts[source.surface_nodes] < 3)
         self.faces = compute_boundary(mesh).faces
         self._w: np.ndarray | None = None
         # state
@@ -216,13 +219,21 @@ class FiniteStrainStepper:
         """Contact-free motion per unit time ``(n, 3)`` [m/s] of the linearized body at X
         (for the contact step-size rule only)."""
         if self._w is None:
-            with self.timers.phase("assembly"):
-                K0 = self.tl.tangent(np.zeros(3 * self.n))
-            R = _rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3)))
-            self.solver.reset(backend=True)
-            res = self._solve(K0, R, self.driven.dofs, self.driven.velocity,
-                              np.zeros(3 * self.n))
-            self.solver.reset(backend=True)
+            # computed at the first step of a run or of a resume: with its own seed and the
+            # global generator restored after, so that the steps' solves see the same
+            # random stream either way (pyamg draws from it; bitwise resume)
+            rng = np.random.get_state()  # noqa: NPY002
+            np.random.seed(0)  # noqa: NPY002
+            try:
+                with self.timers.phase("assembly"):
+                    K0 = self.tl.tangent(np.zeros(3 * self.n))
+                R = _rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3)))
+                self.solver.reset(backend=True)
+                res = self._solve(K0, R, self.driven.dofs, self.driven.velocity,
+                                  np.zeros(3 * self.n))
+                self.solver.reset(backend=True)
+            finally:
+                np.random.set_state(rng)  # noqa: NPY002
             self._w = res.u.reshape(-1, 3)
         return self._w
 
@@ -375,6 +386,17 @@ class FiniteStrainStepper:
         gap = np.full(self.n, np.nan)
         gap[surf] = proj.signed_distance
         fixed = np.maximum(0.0, -proj.signed_distance[self._driven_surface])
+        partly = np.maximum(0.0, -proj.signed_distance[self._partly_driven_surface])
+        if partly.size and partly.max() > self.pen_tol:
+            i = int(np.argmax(partly))
+            node = int(surf[self._partly_driven_surface][i])
+            raise RunFailure(
+                f"source node {node}, which has prescribed and free velocity components, is "
+                f"{partly[i] * 1e3:.4g} mm inside the target at step {self.step}; formulation "
+                "'frictionless' takes contact only at nodes with no prescribed component, so "
+                f"the result would be wrong; {int((partly > self.pen_tol).sum())} node(s) in "
+                "all; prescribe no component on the nodes that touch the target "
+                "(source.boundary)")
         # tributary areas on the deformed surface (finite strain)
         areas = tributary_areas(x, self.faces, s.normal)
         pressure = nodal_pressure(np.where(s.active, s.lam, 0.0), areas, self.faces)
