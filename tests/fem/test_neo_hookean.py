@@ -96,3 +96,13 @@ def test_parameters_from_mu_kappa_and_from_the_scenario_table():
         NeoHookean.from_mu_kappa(-1.0, 1.0)
     with pytest.raises(InputError, match="nu must satisfy"):
         NeoHookean(1e7, 0.5)
+
+
+def test_default_cauchy_stress_of_the_interface_is_p_ft_over_j():
+    from tetcontact.materials import MaterialModel
+
+    F = _F(0.2, seed=11)
+    assert np.allclose(MaterialModel.cauchy_stress(MAT, F), MAT.cauchy_stress(F), rtol=1e-10,
+                       atol=1e-6)
+    lin = LinearElastic(MAT.E, MAT.nu)
+    assert np.array_equal(lin.cauchy_stress(F), lin.stress(F))

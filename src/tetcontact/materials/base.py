@@ -69,6 +69,13 @@ class MaterialModel(ABC):
         The result may be a read-only broadcast view (a constant tangent).
         """
 
+    def cauchy_stress(self, F: np.ndarray) -> np.ndarray:
+        """Cauchy stress sigma = P F^T / det F [Pa] ``shape=F.shape`` (a small-strain law
+        returns its sigma, which is P)."""
+        F = check_deformation_gradient(F)
+        P = self.stress(F)
+        return P @ np.swapaxes(F, -1, -2) / np.linalg.det(F)[..., None, None]
+
     def isotropic_lame(self) -> tuple[float, float] | None:
         """Lamé parameters ``(lambda, mu)`` [Pa] when the tangent is the constant isotropic
         small-strain C (the compiled stiffness kernels' path), else ``None``."""

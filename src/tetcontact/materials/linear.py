@@ -97,6 +97,10 @@ class LinearElastic(MaterialModel):
         tr = np.trace(eps, axis1=-2, axis2=-1)
         return 2.0 * mu * eps + lam * tr[..., None, None] * _I
 
+    def cauchy_stress(self, F: np.ndarray) -> np.ndarray:
+        """sigma(eps) [Pa]: small strain makes no difference between the stress measures."""
+        return self.stress(F)
+
     def tangent(self, F: np.ndarray) -> np.ndarray:
         """The constant C [Pa] as a read-only view ``shape=F.shape + (3, 3)``
         (dsigma_ij/dF_kl = C_ijkl by the minor symmetry of C)."""
