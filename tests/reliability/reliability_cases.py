@@ -83,7 +83,9 @@ def run_main(argv: list[str], capsys) -> tuple[int, str]:
 
 
 def assert_one_error_line(err: str) -> None:
-    lines = [ln for ln in err.splitlines() if ln.strip()]
+    # warnings of the run (e.g. the small-strain one) may precede the one error line
+    lines = [ln for ln in err.splitlines()
+             if ln.strip() and not ln.startswith("tetcontact: warning: ")]
     assert len(lines) == 1, err
     assert lines[0].startswith("tetcontact: error: "), err
     assert "Traceback" not in err, err
