@@ -82,6 +82,8 @@ INCREMENT_RTOL = 1e-8
 #: A sub-step converged in at most this many Newton iterations lets h_s double.
 FAST_ITERATIONS = 5
 LINE_SEARCH_HALVINGS = 12
+#: The loosest relative CG tolerance of a settled Newton correction (inexact Newton).
+LINEAR_RTOL_MAX = 1e-3
 
 
 class NewtonFailure(ArithmeticError):
@@ -201,13 +203,14 @@ class FiniteStrainStepper:
         with self.timers.phase("projection"):
             return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
 
-    def _solve(self, K, R, fixed, vals, rhs):
-        """K_T' du' = rhs' with du'[fixed] = vals in the nodal frames R (u = R u')."""
+    def _solve(self, K, R, fixed, vals, rhs, rtol=None):
+        """K_T' du' = rhs' with du'[fixed] = vals in the nodal frames R (u = R u');
+        ``rtol`` the iterative backend's relative tolerance (None: its own, 1e-10)."""
         Kr = (R.T @ K @ R).tocsr()
         try:
             with self.timers.phase("solve"):
                 return self.solver.solve(Kr, fixed, vals, rhs=R.T @ rhs,
-                                         hints=SolverHints(nodal_frames=R))
+                                         hints=SolverHints(nodal_frames=R, rtol=rtol))
         except RigidMotionFree as exc:
             raise InputError(
                 f"the source is not held against rigid-body motion at step {self.step + 1}: "
@@ -339,7 +342,12 @@ class FiniteStrainStepper:
                     f"{step_norm:.3g} m, {release.size + add.size} contact change(s))")
             with self.timers.phase("assembly"):
                 K = self.tl.tangent(u)
-            sol = self._solve(K, R, fixed, vals, -f)
+            # once settled, a correction need only bring the residual below a tenth of
+            # the tolerance: a looser CG tolerance than 1e-10 when the residual is small
+            # (the convergence test is always on the true residual)
+            rtol = (min(LINEAR_RTOL_MAX, max(1e-10, 0.1 * RESIDUAL_RTOL * scale / res_norm))
+                    if settled and res_norm > 0.0 else None)
+            sol = self._solve(K, R, fixed, vals, -f, rtol)
             solve_s += sol.seconds
             du = R @ sol.u
             lam = np.zeros(self.n)
