@@ -345,7 +345,9 @@ velocity = {{ x = -0.004, y = 0.0, z = 0.0 }}
     assert rows[-1]["contact_nodes"] > 0
     assert summary["max_penetration"] == max(r["max_penetration"] for r in rows) < 1e-8
     assert not [w for w in summary["warnings"] if "single pass" in w]
-    assert "warning" not in capsys.readouterr().err
+    # the one warning is the small-strain one (5 % reached at step 1, issue 13)
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "warning" in ln]
+    assert all("small-strain linear elasticity" in ln for ln in err), err
 
 
 @pytest.mark.parametrize("formulation", ["paper", "frictionless"])
