@@ -19,7 +19,12 @@ from typing import Any
 
 from tetcontact.elements import ELEMENTS as _ELEMENT_TYPES
 from tetcontact.errors import InputError
-from tetcontact.materials.registry import DEFAULT_MATERIAL, get_material, material_names
+from tetcontact.materials.registry import (
+    DEFAULT_MATERIAL,
+    get_material,
+    material_names,
+    parameter_set,
+)
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
 from tetcontact.solve.base import registered_backends
 from tetcontact.stepping.registry import formulation_names, get_formulation
@@ -563,8 +568,17 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     mat = _table(ctx, s["material"], "source.material")
     model = _string(ctx, mat.get("model", DEFAULT_MATERIAL), "source.material.model",
                     MATERIALS)
-    params = get_material(model).parameter_names
+    mcls = get_material(model)
+    params, builder = parameter_set(mcls, [k for k in mat if k != "model"])
     _check_keys(ctx, mat, ("model", *params), params, "source.material.")
+    if builder is not None:  # e.g. neo-hookean from (mu, kappa): to its (E, nu)
+        vals = {k: _number(ctx, mat[k], f"source.material.{k}", positive=True)
+                for k in params}
+        try:
+            built = getattr(mcls, builder)(**vals)
+        except InputError as exc:
+            raise ctx.fail(str(exc), f"source.material.{params[0]}") from None
+        mat = {"model": model, "E": built.E, "nu": built.nu}
     formulation = get_formulation(run.formulation)
     if not formulation.accepts(get_material(model).is_linear):
         raise ctx.fail(formulation.refusal(model), "source.material.model")

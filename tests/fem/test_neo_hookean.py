@@ -106,3 +106,29 @@ def test_default_cauchy_stress_of_the_interface_is_p_ft_over_j():
                        atol=1e-6)
     lin = LinearElastic(MAT.E, MAT.nu)
     assert np.array_equal(lin.cauchy_stress(F), lin.stress(F))
+
+
+def test_mu_kappa_in_a_material_table_and_in_the_scenario():
+    import copy
+
+    from tetcontact.scenario import parse_scenario
+
+    ref = NeoHookean.from_mu_kappa(3.0e6, 4.0e7)
+    m = make_material({"model": "neo-hookean", "mu": 3.0e6, "kappa": 4.0e7})
+    assert m == ref
+    with pytest.raises(InputError, match=r"unknown parameter 'kappa'.*\(material\.kappa\)"):
+        make_material({"model": "neo-hookean", "E": 5e7, "kappa": 4.0e7})
+    with pytest.raises(InputError, match=r"missing parameter 'kappa'"):
+        make_material({"model": "neo-hookean", "mu": 3.0e6})
+    doc = {"run": {"formulation": "frictionless", "dt": 1.0, "steps": 1},
+           "target": {"mesh": {"shape": "box", "lower": [-0.03, -0.03, -0.01],
+                               "upper": [0.03, 0.03, 0.0], "size": 0.01}},
+           "source": {"mesh": {"shape": "hemisphere", "center": [0.0, 0.0, 0.0202],
+                               "radius": 0.02, "axis": [0.0, 0.0, -1.0], "size": 0.006},
+                      "material": {"model": "neo-hookean", "mu": 3.0e6, "kappa": 4.0e7},
+                      "boundary": [{"select": {"group": "flat"}, "velocity": {"z": -1e-4}}]}}
+    src = parse_scenario(copy.deepcopy(doc)).source
+    assert (src.E, src.nu, src.material_model) == (ref.E, ref.nu, "neo-hookean")
+    doc["source"]["material"] = {"model": "linear-elastic", "mu": 3.0e6, "kappa": 4.0e7}
+    with pytest.raises(InputError, match="unknown key 'mu'"):
+        parse_scenario(doc)

@@ -37,6 +37,7 @@ class MaterialModel(ABC):
     Class attributes:
         name: The registry key and the scenario's ``material.model`` value.
         parameter_names: The scenario keys of the parameters, in order (e.g. ``E``, ``nu``).
+        alternative_parameters: Other parameter sets (names -> builder classmethod).
         is_linear: True when P is linear in F, so that the tangent is constant and the
             stiffness K assembled once on a configuration gives f_int = K u there
             (the steppers' "assemble K once" path).
@@ -45,6 +46,9 @@ class MaterialModel(ABC):
     name: ClassVar[str]
     parameter_names: ClassVar[tuple[str, ...]]
     is_linear: ClassVar[bool]
+    #: Other parameter sets the model accepts, each mapped to the name of the classmethod
+    #: that builds the model from them (e.g. ``{("mu", "kappa"): "from_mu_kappa"}``).
+    alternative_parameters: ClassVar[dict[tuple[str, ...], str]] = {}
 
     @property
     def parameters(self) -> dict[str, float]:

@@ -90,6 +90,8 @@ class NeoHookean(MaterialModel):
     name: ClassVar[str] = "neo-hookean"
     parameter_names: ClassVar[tuple[str, ...]] = ("E", "nu")
     is_linear: ClassVar[bool] = False
+    alternative_parameters: ClassVar[dict[tuple[str, ...], str]] = {
+        ("mu", "kappa"): "from_mu_kappa"}
 
     E: float
     nu: float

@@ -21,6 +21,7 @@ __all__ = [
     "get_material",
     "make_material",
     "material_names",
+    "parameter_set",
 ]
 
 #: The model of a ``material`` table without a ``model`` key.
@@ -49,6 +50,19 @@ _MATERIALS: dict[str, MaterialEntry] = {e.name: e for e in (
     MaterialEntry("linear-elastic", "tetcontact.materials.linear", "LinearElastic"),
     MaterialEntry("neo-hookean", "tetcontact.materials.neo_hookean", "NeoHookean"),
 )}
+
+
+def parameter_set(cls: type[MaterialModel], keys) -> tuple[tuple[str, ...], str | None]:
+    """The parameter set of ``cls`` that the given ``keys`` name: ``(names, None)`` for
+    its ``parameter_names``, ``(names, builder)`` for one of its
+    ``alternative_parameters`` when the keys hold one of those names and none of the
+    main set; the main set otherwise (whose checks then name what is missing)."""
+    keys = set(keys)
+    if not keys & set(cls.parameter_names):
+        for names, builder in cls.alternative_parameters.items():
+            if keys & set(names):
+                return names, builder
+    return cls.parameter_names, None
 
 
 def material_names() -> tuple[str, ...]:
@@ -87,12 +101,13 @@ def make_material(spec: Mapping[str, object], where: str = "material") -> Materi
     if not isinstance(spec, Mapping):
         raise InputError(f"a material must be a table, got {type(spec).__name__} ({where})")
     cls = get_material(spec.get("model", DEFAULT_MATERIAL), f"{where}.model")
+    names, builder = parameter_set(cls, [k for k in spec if k != "model"])
     for key in spec:
-        if key != "model" and key not in cls.parameter_names:
+        if key != "model" and key not in names:
             raise InputError(f"unknown parameter {key!r} of material model {cls.name!r}; "
-                             f"its parameters: {', '.join(cls.parameter_names)} ({where}.{key})")
+                             f"its parameters: {', '.join(names)} ({where}.{key})")
     values = {}
-    for key in cls.parameter_names:
+    for key in names:
         if key not in spec:
             raise InputError(f"missing parameter {key!r} of material model {cls.name!r} "
                              f"({where}.{key})")
@@ -100,6 +115,11 @@ def make_material(spec: Mapping[str, object], where: str = "material") -> Materi
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise InputError(f"expected a finite number, got {v!r} ({where}.{key})")
         values[key] = float(v)
+    if builder is not None:
+        try:
+            return getattr(cls, builder)(**values)
+        except InputError as exc:
+            raise InputError(f"{exc} ({where})") from None
     try:
         return cls(**values)
     except InputError as exc:
