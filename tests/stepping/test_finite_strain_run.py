@@ -96,3 +96,29 @@ def test_a_linear_run_beyond_five_percent_strain_warns_once(tmp_path, capsys):
     assert out.summary["max_strain"]["value"] > 0.05
     assert "step_control" not in out.summary
     assert capsys.readouterr().err.count("small-strain linear elasticity") == 1
+
+
+def test_a_step_that_cannot_be_completed_stops_with_exit_3_keeping_the_steps(tmp_path, capsys):
+    """Two Newton iterations are too few for 1 mm steps, one halving of dt too few."""
+    case = tmp_path / "case.toml"
+    lines = ["[run]", 'formulation = "frictionless"', "dt = 1.0", "steps = 3",
+             'solver = "superlu"', "max_newton_iterations = 2", "max_cutbacks = 1",
+             "[target]",
+             'mesh = { shape = "box", lower = [-0.03, -0.03, -0.01], upper = [0.03, 0.03, 0.0],'
+             " size = 0.006 }",
+             "[source]",
+             'mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0202], radius = 0.02, '
+             "axis = [0.0, 0.0, -1.0], size = 0.004 }",
+             'material = { model = "neo-hookean", E = 1e7, nu = 0.3 }',
+             "[[source.boundary]]", 'select = { group = "flat" }',
+             "velocity = { x = 0.0, y = 0.0, z = -1.0e-3 }"]
+    case.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "o"
+    assert main(["run", str(case), "-o", str(out), "--quiet"]) == 3
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("tetcontact: error: finite-strain step "), err
+    assert "could not be completed" in err[0] and "run.max_cutbacks" in err[0]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed" and s["last_good_step"] == s["steps_completed"] < 3
+    assert len(s.get("step_control", {}).get("cutbacks", [])) == s["last_good_step"]
+    print(err[0])
