@@ -1,5 +1,6 @@
 """Performance workloads W1-W5 of issue 6, W6 of issue 12 (two deformable balls, dual
-mortar) and the scikit-fem + SciPy baseline.
+mortar), W7 of issue 13 (the Neo-Hookean two-balls example, Newton), W8 of issue 14
+(Coulomb friction) and the scikit-fem + SciPy baseline.
 
 Each workload runs in its own subprocess (so its peak RSS is its own); the table is
 printed and written to ``benchmarks/results.json``. Benchmarks, not tests: nothing here
@@ -10,7 +11,8 @@ asserts a time.
 ``--smoke`` runs every workload on small meshes (seconds; CI uses it so the harness
 cannot rot). Targets (2-core machine): W1 <= 10 s and <= 1.5 GB, W2 <= 0.15 s,
 W3 <= 20 ms per step, W4 <= 60 s and <= 8 GB, W5 <= 60 s. O1 (output overhead per step,
-``bench_output.py``: 3000 steps on a 24-tet mesh) reports, with no target. W8 (Coulomb
+``bench_output.py``: 3000 steps on a 24-tet mesh) reports, with no target. W7 <= 4 x W1
+(the ratio is printed, both measured in the same invocation). W8 (Coulomb
 friction, issue 14): the Hertz hemisphere (tet10, 2 mm at the pole) pressed by 1 mm, then
 slid 2 mm along x in 20 steps with mu = 0.3, against the same run with mu = 0 in the same
 worker (target: at most 3x); ``--smoke``: 6 mm, 4 sliding steps.
@@ -32,9 +34,11 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 EXAMPLE = ROOT / "examples" / "two_balls.toml"
+EXAMPLE_NH = ROOT / "examples" / "two_balls_neo_hookean.toml"
 TARGETS = {"W1": "<= 10 s, <= 1.5 GB", "W2": "<= 0.15 s", "W3": "<= 20 ms/step",
            "W4": "<= 60 s, <= 8 GB", "W5": "<= 60 s (report)", "O1": "report",
-           "W6": "<= 2.5 x W1", "W8": "mu=0.3 <= 3x mu=0", "baseline": "-"}
+           "W6": "<= 2.5 x W1", "W7": "<= 4x W1 (same run)",
+           "W8": "mu=0.3 <= 3x mu=0", "baseline": "-"}
 
 # W8: the Hertz hemisphere pressed by D8 in step 1 (velocity tables), then slid along x
 W8 = """\
@@ -59,8 +63,8 @@ velocity = {{ x = [[0.0, 0.0], [1.0, 0.0], [1.0, {vx}]], y = 0.0, z = [[0.0, -1e
 """
 
 
-def _scenario_text(smoke: bool, element: str = "tet4") -> str:
-    text = EXAMPLE.read_text()
+def _scenario_text(smoke: bool, element: str = "tet4", example: Path = EXAMPLE) -> str:
+    text = example.read_text()
     if smoke:
         text = (text.replace("size = 0.00328", "size = 0.012")
                 .replace("size = 0.0033", "size = 0.012")
@@ -80,11 +84,19 @@ def _run_cli(text: str, name: str) -> dict:
         code = main(["run", str(case), "-o", str(out), "--overwrite", "--quiet"])
         wall = time.perf_counter() - t0
         summary = json.loads((out / "summary.json").read_text())
-    return {"seconds": wall, "exit": code, "phases": summary.get("timings", {}),
-            "steps": summary.get("steps_completed"), "status": summary.get("status"),
-            "per_step": wall / max(summary.get("steps_completed") or 1, 1),
-            "contact_iterations": summary.get("contact_iterations"),
-            "outer_iterations": (summary.get("friction") or {}).get("outer_iterations")}
+    out = {"seconds": wall, "exit": code, "phases": summary.get("timings", {}),
+           "steps": summary.get("steps_completed"), "status": summary.get("status"),
+           "per_step": wall / max(summary.get("steps_completed") or 1, 1),
+           "contact_iterations": summary.get("contact_iterations"),
+           "outer_iterations": (summary.get("friction") or {}).get("outer_iterations")}
+    control = summary.get("step_control")
+    if control:  # finite strain: Newton iterations per step, sub-steps, cut-backs
+        its = [sum(s) for s in control["newton_iterations"]]
+        out.update(newton_per_step=sum(its) / max(len(its), 1), newton_max=max(its),
+                   substeps=sum(len(s) for s in control["newton_iterations"]),
+                   cutbacks=sum(control["cutbacks"]),
+                   max_strain=(summary.get("max_strain") or {}).get("value"))
+    return out
 
 
 def _w1(smoke: bool) -> dict:
@@ -94,6 +106,11 @@ def _w1(smoke: bool) -> dict:
     warm = re.sub(r"steps = \d+", "steps = 1", _scenario_text(smoke))
     _run_cli(re.sub(r"snapshots = \[.*\]", "snapshots = []", warm), "warm")
     return _run_cli(_scenario_text(smoke), "w1")
+
+
+def _w7(smoke: bool) -> dict:
+    """The Neo-Hookean two-balls example (finite strain, Newton), meshes cached as W1's."""
+    return _run_cli(_scenario_text(smoke, example=EXAMPLE_NH), "w7")
 
 
 def _w5(smoke: bool) -> dict:
@@ -272,7 +289,7 @@ def _w8(smoke: bool) -> dict:
 
 
 WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "O1": _o1,
-             "W6": _w6, "W8": _w8, "baseline": _baseline}
+             "W6": _w6, "W7": _w7, "W8": _w8, "baseline": _baseline}
 
 
 def _worker(name: str, smoke: bool) -> None:
@@ -324,6 +341,15 @@ def main() -> int:
         results["ratio_w6_over_w1"] = ratio
         print(f"W6 (two deformable balls, mortar) / W1 (one deformable ball), same run: "
               f"{ratio:.2f}")
+    if "W7" in results and "W1" in results and "seconds" in results["W1"] \
+            and "seconds" in results["W7"]:
+        w7 = results["W7"]
+        ratio = w7["seconds"] / results["W1"]["seconds"]
+        results["ratio_w7_over_w1"] = ratio
+        print(f"W7 (Neo-Hookean, Newton) / W1 wall time, same run: {ratio:.2f}; Newton "
+              f"iterations per step {w7.get('newton_per_step', float('nan')):.2f} (max "
+              f"{w7.get('newton_max')}), sub-steps {w7.get('substeps')}, cut-backs "
+              f"{w7.get('cutbacks')}")
     results["machine"] = {"python": platform.python_version(), "cpu": platform.processor(),
                           "nproc": __import__("os").cpu_count(), "smoke": args.smoke}
     Path(args.out).write_text(json.dumps(results, indent=2))

@@ -19,13 +19,19 @@ from typing import Any
 
 from tetcontact.elements import ELEMENTS as _ELEMENT_TYPES
 from tetcontact.errors import InputError
-from tetcontact.materials.registry import DEFAULT_MATERIAL, get_material, material_names
+from tetcontact.materials.registry import (
+    DEFAULT_MATERIAL,
+    get_material,
+    material_names,
+    parameter_set,
+)
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
 from tetcontact.model.motion import VelocityProfile
 from tetcontact.solve.base import registered_backends
 from tetcontact.stepping.registry import (
     formulation_names,
     friction_formulation_names,
+    get_formulation,
     table_formulation_names,
 )
 
@@ -134,6 +140,8 @@ class RunSpec:
     max_active_set_iterations: int = 50
     max_elements: int = 20_000_000  # refuse generated meshes estimated above this
     friction: float = 0.0  # Coulomb coefficient mu (run.friction / [[contact]] friction)
+    max_newton_iterations: int = 30  # finite strain: Newton iterations per sub-step
+    max_cutbacks: int = 6  # finite strain: halvings of dt per step before exit 3
 
 
 @dataclass(frozen=True)
@@ -502,7 +510,8 @@ def _velocity_table(ctx: _Ctx, raw: list, key: str) -> VelocityProfile:
 def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     r = _table(ctx, raw, "run")
     allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
-               "output_every", "max_active_set_iterations", "max_elements", "friction")
+               "output_every", "max_active_set_iterations", "max_elements", "friction",
+               "max_newton_iterations", "max_cutbacks")
     _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
     formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
     friction = _friction(ctx, r, formulation)
@@ -535,10 +544,16 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
                     "run.max_active_set_iterations", 1)
     max_elements = _integer(ctx, r.get("max_elements", RunSpec.max_elements),
                             "run.max_elements", 1)
+    newton = _integer(ctx, r.get("max_newton_iterations", RunSpec.max_newton_iterations),
+                      "run.max_newton_iterations", 1)
+    cutbacks = _integer(ctx, r.get("max_cutbacks", RunSpec.max_cutbacks), "run.max_cutbacks", 0)
+    if cutbacks > 30:
+        raise ctx.fail(f"must be <= 30, got {cutbacks}", "run.max_cutbacks")
     return RunSpec(formulation=formulation, dt=dt, steps=steps, snapshots=tuple(snapshots),
                    solver=solver, max_contact_iterations=mci, output_every=every,
                    max_active_set_iterations=masi, max_elements=max_elements,
-                   friction=friction)
+                   friction=friction, max_newton_iterations=newton,
+                   max_cutbacks=cutbacks)
 
 
 #: Largest friction coefficient accepted (mu above 10 is no Coulomb contact anyone meant).
@@ -615,8 +630,26 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     mat = _table(ctx, s["material"], "source.material")
     model = _string(ctx, mat.get("model", DEFAULT_MATERIAL), "source.material.model",
                     MATERIALS)
-    params = get_material(model).parameter_names
+    mcls = get_material(model)
+    params, builder = parameter_set(mcls, [k for k in mat if k != "model"])
     _check_keys(ctx, mat, ("model", *params), params, "source.material.")
+    if builder is not None:  # e.g. neo-hookean from (mu, kappa): to its (E, nu)
+        vals = {k: _number(ctx, mat[k], f"source.material.{k}", positive=True)
+                for k in params}
+        try:
+            built = getattr(mcls, builder)(**vals)
+        except InputError as exc:
+            raise ctx.fail(str(exc), f"source.material.{params[0]}") from None
+        mat = {"model": model, "E": built.E, "nu": built.nu}
+    formulation = get_formulation(run.formulation)
+    linear = get_material(model).is_linear
+    if not formulation.accepts(linear):
+        raise ctx.fail(formulation.refusal(model), "source.material.model")
+    if not linear and run.friction > 0.0:
+        # the finite-strain stepper has no friction: refused rather than run frictionless
+        raise ctx.fail(f"Coulomb friction is not available at finite strain yet (material "
+                       f"model '{model}'); use a linear-elastic material or run.friction = 0",
+                       "run.friction")
     E = _number(ctx, mat["E"], "source.material.E")
     if E <= 0:
         raise ctx.fail(f"Young's modulus must be > 0 Pa, got {E:g}", "source.material.E")
@@ -642,6 +675,11 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
         raise ctx.fail(_NO_MOTION, "source.boundary")
     boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
     for b in boundary:
+        if b.tables and not linear:
+            c = "xyz"[min(b.tables)]
+            raise ctx.fail(f"velocity tables are not available at finite strain yet "
+                           f"(material model '{model}'); give a constant velocity",
+                           f"{b.key}.velocity.{c}")
         if b.tables and run.formulation not in TABLE_FORMULATIONS:
             c = "xyz"[min(b.tables)]
             raise ctx.fail(f"a velocity table needs formulation "

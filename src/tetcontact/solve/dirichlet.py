@@ -203,6 +203,10 @@ class DirichletSolver:
     ) -> SolveResult:
         """Solve K u = B with ``u[fixed_dofs] = fixed_values``.
 
+        B is zero on the free DOFs, or ``forces`` there when given (nodal loads, the
+        friction forces of slip nodes, or -R of a Newton step K_T du = -R); the
+        reactions are then ``(K u - forces)[fixed_dofs]``.
+
         Args:
             K: Stiffness [N/m] ``(3n, 3n)`` CSR, symmetric.
             fixed_dofs: Constrained DOFs ``3 * node + component`` ``shape=(k,)``, unique.
