@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test test-all validate bench bench-smoke lint clean
+.PHONY: demo test test-all test-mpi mpi validate bench bench-smoke lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,28 @@ test: $(VENV)/.installed
 
 test-all: $(VENV)/.installed
 	$(BIN)/python -m pytest -m ''
+
+# distributed runs (docs/scaling.md): Debian's PETSc 3.18 (with Open MPI), then mpi4py and
+# petsc4py built against it in the venv (PyPI has no petsc4py wheel for CPython 3.11);
+# each part is skipped when already there
+PETSC_DIR ?= /usr/lib/petscdir/petsc3.18/x86_64-linux-gnu-real
+SUDO      ?= $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+MPIRUN_ENV := OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
+
+mpi: $(VENV)/.installed
+	@if [ ! -f $(PETSC_DIR)/include/petsc.h ] || ! command -v mpirun >/dev/null; then \
+	  $(SUDO) apt-get update -q && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y \
+	    -q --no-install-recommends libpetsc-real3.18-dev libopenblas0-pthread; fi
+	@if ! $(BIN)/python -c 'import mpi4py, petsc4py' 2>/dev/null; then \
+	  $(BIN)/python -m pip install -q setuptools wheel 'mpi4py>=3.1' && \
+	  PETSC_DIR=$(PETSC_DIR) $(BIN)/python -m pip install -q --no-build-isolation \
+	    petsc4py==3.18.5; fi
+	@$(BIN)/python -c 'from petsc4py import PETSc; from mpi4py import MPI; \
+	  print("petsc4py", PETSc.Sys.getVersion(), "mpi4py", MPI.Get_library_version().split(",")[0])'
+
+# the MPI tests: pytest on one process; each test launches `mpirun -n 2` (tests/mpi)
+test-mpi: $(VENV)/.installed
+	$(MPIRUN_ENV) $(BIN)/python -m pytest -m '' tests/mpi tests/solve/test_petsc.py
 
 validate: $(VENV)/.installed
 	$(BIN)/tetcontact validate -o docs --overwrite

@@ -477,11 +477,19 @@ def _has(module: str) -> Callable[[], bool]:
     return lambda: importlib.util.find_spec(module) is not None
 
 
+def _petsc_solver(**opts: object) -> LinearSolver:
+    """``solve.petsc.PetscSolver`` (imported on use: petsc4py is an optional extra)."""
+    from tetcontact.solve.petsc import PetscSolver
+
+    return PetscSolver(**opts)
+
+
 # name -> (factory, is-available test). The explicit list of backends.
 _REGISTRY: dict[str, tuple[Callable[..., LinearSolver], Callable[[], bool]]] = {
     "amg": (AMGSolver, _has("pyamg")),
     "cholmod": (CholmodSolver, _has("sksparse")),
     "pardiso": (PardisoSolver, _has("pypardiso")),
+    "petsc": (_petsc_solver, _has("petsc4py")),  # CG + GAMG over MPI, never "auto"
     "superlu": (SuperLUSolver, lambda: True),
 }
 

@@ -1,0 +1,322 @@
+"""PETSc backend (``solver = "petsc"``): CG + GAMG over MPI, through petsc4py.
+
+For runs that outgrow one machine (docs/scaling.md). Serially tetcontact's own AMG stays
+the default: on the W1 system PETSc's GAMG needs 58 CG iterations against 48 and about
+twice the time (REFERENCE.md, "Distributed runs"). The backend follows the
+``LinearSolver`` protocol of :mod:`tetcontact.solve.base`:
+
+- ``factor(A, hints)``: ``A`` (N, N) is the reduced system the ``DirichletSolver`` built,
+  the same on every rank (the stepping logic is replicated, docs/scaling.md). Under
+  ``mpirun -n P`` (P > 1) its node graph is partitioned into P parts by PETSc's
+  ``MatPartitioning`` (PT-Scotch, Debian's PETSc has it; ``"current"`` when it is
+  missing, i.e. contiguous node ranges), the nodes renumbered part by part, and each rank
+  gives PETSc the rows of its own nodes: a ``MATMPIAIJ`` of block size 3 preallocated
+  and filled from their exact pattern (``MatMPIAIJSetPreallocationCSR``; petsc4py 3.18
+  does not wrap the COO interface). The near-null space is
+  ``hints.near_null_space`` (the rigid-body modes, already rotated by the nodal frames
+  and cut to the reduced rows by the ``DirichletSolver``, as the AMG path does),
+  orthonormalized across ranks and set with ``MatSetNearNullSpace``. KSP is CG with the
+  unpreconditioned residual norm (``rtol`` relative to ``||b||``, as the AMG backend),
+  PC GAMG; both can be changed through the options database (``[run.petsc]``,
+  ``set_petsc_options``).
+- ``solve(b, x0)``: every rank gets the whole solution (an ``Allgatherv``), in the
+  reduced system's order.
+
+``last_partition`` records the last partition (parts, node-graph edges, edge cut,
+partitioner) and ``last_timing`` the setup and solve seconds, for the benchmarks.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from tetcontact.errors import InputError, MissingDependencyError, RunFailure
+from tetcontact.solve.base import SingularSystemError
+from tetcontact.solve.hints import SolverHints, resolve
+
+__all__ = ["PetscSolver", "petsc_available", "petsc_comm_size", "set_petsc_options",
+           "OPTIONS_PREFIX", "partition_nodes"]
+
+OPTIONS_PREFIX = "tetcontact_"
+"""Prefix of the options ``[run.petsc]`` puts into PETSc's options database."""
+
+_INSTALL = ("solver 'petsc' needs petsc4py and mpi4py: run 'make mpi' (Debian's "
+            "libpetsc-real3.18-dev, then pip install 'tetcontact[mpi]' with "
+            "PETSC_DIR=/usr/lib/petscdir/petsc3.18/x86_64-linux-gnu-real, docs/scaling.md)")
+
+_set_options: list[str] = []  # the option names set_petsc_options put in the database
+
+
+def petsc_available() -> bool:
+    """True when petsc4py and mpi4py are importable (without importing them)."""
+    return all(importlib.util.find_spec(m) is not None for m in ("petsc4py", "mpi4py"))
+
+
+def _petsc():
+    """The ``petsc4py.PETSc`` module, or ``MissingDependencyError`` (one line)."""
+    try:
+        from petsc4py import PETSc
+    except ImportError as exc:
+        raise MissingDependencyError(_INSTALL) from exc
+    return PETSc
+
+
+def petsc_comm_size() -> int:
+    """Ranks of PETSc's world communicator (1 outside ``mpirun``)."""
+    return int(_petsc().COMM_WORLD.getSize())
+
+
+def set_petsc_options(options: dict[str, Any] | tuple[tuple[str, Any], ...]) -> None:
+    """Put ``[run.petsc]`` into PETSc's options database, prefixed ``OPTIONS_PREFIX``.
+
+    ``{"ksp_type": "cg", "pc_type": "gamg"}`` is ``-ksp_type cg -pc_type gamg`` for the
+    backend's KSP; booleans become ``true``/``false``. The options of an earlier call are
+    removed first (one run's choice does not leak into the next in the same process).
+
+    Raises:
+        MissingDependencyError: petsc4py is not installed.
+        InputError: a name that is not a PETSc option name (letters, digits, ``_``).
+    """
+    PETSc = _petsc()
+    opts = PETSc.Options()
+    for name in _set_options:
+        opts.delValue(name)
+    _set_options.clear()
+    for name, value in dict(options).items():
+        if not name.replace("_", "").isalnum() or name.startswith("_"):
+            raise InputError(f"run.petsc.{name}: not a PETSc option name (write e.g. "
+                             "ksp_type = \"cg\", without the leading '-')")
+        if isinstance(value, bool):
+            value = "true" if value else "false"
+        full = OPTIONS_PREFIX + name
+        opts.setValue(full, str(value))
+        _set_options.append(full)
+
+
+def _node_graph(A: sp.csr_matrix) -> sp.csr_matrix:
+    """The node adjacency ``(n, n)`` (no diagonal) of a system with 3 DOFs per node."""
+    n = A.shape[0] // 3
+    C = sp.csr_matrix(A, copy=False).tocoo()
+    G = sp.csr_matrix((np.ones(C.nnz, dtype=np.int8), (C.row // 3, C.col // 3)),
+                      shape=(n, n))
+    G.setdiag(0)
+    G.eliminate_zeros()
+    G.sort_indices()
+    return G
+
+
+def partition_nodes(G: sp.csr_matrix, comm) -> tuple[np.ndarray, str]:
+    """Part of every node ``(n,)`` int (0..P-1) of the node graph ``G``, the same on every
+    rank, and the partitioner's name.
+
+    Each rank hands PETSc's ``MatPartitioning`` a contiguous range of the rows; PT-Scotch splits the graph into ``P`` parts of nearly equal node
+    counts with few cut edges; the parts are gathered on every rank.
+    """
+    PETSc = _petsc()
+    size, rank = comm.getSize(), comm.getRank()
+    n = G.shape[0]
+    bounds = np.linspace(0, n, size + 1).astype(np.int64)
+    lo, hi = bounds[rank], bounds[rank + 1]
+    indptr = (G.indptr[lo:hi + 1] - G.indptr[lo]).astype(PETSc.IntType)
+    indices = G.indices[G.indptr[lo]:G.indptr[hi]].astype(PETSc.IntType)
+    # an AIJ graph (petsc4py 3.18 does not wrap MatCreateMPIAdj): the partitioner
+    # converts it to MATMPIADJ itself
+    adj = PETSc.Mat().createAIJ(((hi - lo, n), (hi - lo, n)), comm=comm)
+    adj.setPreallocationCSR((indptr, indices, np.ones(indices.size, PETSc.ScalarType)))
+    adj.assemble()
+    part = PETSc.MatPartitioning().create(comm=comm)
+    try:
+        part.setAdjacency(adj)
+        kind = "ptscotch" if "ptscotch" in _partitioners() else "current"
+        part.setType(kind)
+        isp = PETSc.IS()
+        part.apply(isp)
+        mine = np.asarray(isp.getIndices(), dtype=np.int64)
+        isp.destroy()
+    finally:
+        part.destroy()
+        adj.destroy()
+    parts = np.concatenate(comm.tompi4py().allgather(mine))
+    return parts, kind
+
+
+def _partitioners() -> set[str]:
+    from petsc4py import PETSc
+
+    return {"ptscotch"} if PETSc.Sys.hasExternalPackage("ptscotch") else set()
+
+
+class PetscSolver:
+    """CG + GAMG from PETSc with the rigid-body near-null space, over ``COMM_WORLD``.
+
+    Args:
+        rtol: Relative residual ``||b - A x|| / ||b||`` at which CG stops (``hints.rtol``
+            replaces it for the solves after a ``factor``).
+        maxiter: Iteration limit; beyond it ``RunFailure``.
+    """
+
+    name = "petsc"
+
+    def __init__(self, rtol: float = 1e-10, maxiter: int = 2000) -> None:
+        PETSc = _petsc()
+        self.comm = PETSc.COMM_WORLD
+        self.rtol = float(rtol)
+        self._rtol = self.rtol
+        self.maxiter = int(maxiter)
+        self.iterations = 0
+        self.residual = np.nan
+        self.A: sp.csr_matrix | None = None
+        self.last_partition: dict[str, Any] | None = None
+        self.last_timing: dict[str, float] = {}
+        self._ksp = None
+        self._mat = None
+        self._rows: np.ndarray | None = None  # reduced DOFs of this rank, in PETSc's order
+        self._perm: np.ndarray | None = None  # PETSc index of every reduced DOF
+        self._counts: np.ndarray | None = None  # rows per rank
+
+    def reset(self) -> None:
+        """Forget the matrix and the GAMG hierarchy."""
+        for obj in (self._ksp, self._mat):
+            if obj is not None:
+                obj.destroy()
+        self._ksp = self._mat = None
+        self.A = None
+
+    def _layout(self, A: sp.csr_matrix) -> None:
+        """Which rows each rank owns: all of them on one rank, else the nodes of its part
+        of the node graph (renumbered part by part)."""
+        size, rank = self.comm.getSize(), self.comm.getRank()
+        N = A.shape[0]
+        if size == 1:
+            self._rows = np.arange(N)
+            self._perm = np.arange(N)
+            self._counts = np.array([N])
+            return
+        G = _node_graph(A)
+        parts, kind = partition_nodes(G, self.comm)
+        order = np.argsort(parts, kind="stable")  # nodes of part 0, then part 1, ...
+        new_node = np.empty_like(order)
+        new_node[order] = np.arange(order.size)
+        self._perm = (3 * new_node[:, None] + np.arange(3)).ravel()
+        counts = 3 * np.bincount(parts, minlength=size)
+        start = int(counts[:rank].sum())
+        inv = np.empty(N, dtype=np.int64)
+        inv[self._perm] = np.arange(N)
+        self._rows = inv[start:start + counts[rank]]
+        self._counts = counts
+        Gc = G.tocoo()
+        cut = int(np.count_nonzero(parts[Gc.row] != parts[Gc.col]) // 2)
+        self.last_partition = {"parts": size, "nodes": int(G.shape[0]),
+                               "edges": int(Gc.nnz // 2), "edge_cut": cut,
+                               "partitioner": kind,
+                               "nodes_per_part": (counts // 3).tolist()}
+
+    def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
+        PETSc = _petsc()
+        t0 = time.perf_counter()
+        hints = hints or SolverHints()
+        self._rtol = self.rtol if hints.rtol is None else float(hints.rtol)
+        self.reset()
+        A = sp.csr_matrix(A)
+        A.sort_indices()
+        N = A.shape[0]
+        if N % 3:
+            raise InputError(f"the petsc backend needs 3 DOFs per node; the system has {N} rows")
+        self.A = A
+        self._layout(A)
+        rows = self._rows
+        nloc = rows.size
+        start = int(self._counts[:self.comm.getRank()].sum())
+        # this rank's rows in PETSc's numbering: the exact pattern (CSR) preallocates
+        Al = A[rows]
+        Al = sp.csr_matrix((Al.data, self._perm[Al.indices], Al.indptr), shape=(nloc, N))
+        Al.sort_indices()
+        M = PETSc.Mat().create(comm=self.comm)
+        M.setSizes(((nloc, N), (nloc, N)), bsize=3)
+        M.setType(PETSc.Mat.Type.AIJ)
+        M.setPreallocationCSR((Al.indptr.astype(PETSc.IntType),
+                               Al.indices.astype(PETSc.IntType),
+                               Al.data.astype(PETSc.ScalarType)))
+        M.assemble()
+        B = resolve(hints.near_null_space)
+        if B is not None:
+            if B.shape[0] != N:
+                raise InputError(f"near-null space has {B.shape[0]} rows, matrix has {N}")
+            Q = self._orthonormal(np.asarray(B, dtype=np.float64)[rows])
+            vecs = []
+            for col in Q.T:
+                v = M.createVecRight()
+                v.setArray(col)
+                vecs.append(v)
+            M.setNearNullSpace(PETSc.NullSpace().create(vectors=vecs, comm=self.comm))
+        ksp = PETSc.KSP().create(comm=self.comm)
+        ksp.setOperators(M)
+        ksp.setType(PETSc.KSP.Type.CG)
+        ksp.getPC().setType(PETSc.PC.Type.GAMG)
+        ksp.setTolerances(rtol=self._rtol, atol=0.0, max_it=self.maxiter)
+        ksp.setOptionsPrefix(OPTIONS_PREFIX)
+        ksp.setFromOptions()
+        if ksp.getType() == PETSc.KSP.Type.CG:  # rtol relative to ||b||, as AMGSolver
+            ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
+        ksp.setUp()
+        self._ksp, self._mat = ksp, M
+        self.last_timing = {"setup": time.perf_counter() - t0}
+
+    def _orthonormal(self, Bl: np.ndarray) -> np.ndarray:
+        """Columns spanning the rows ``Bl`` of this rank, orthonormal over all ranks
+        (PETSc's MatNullSpace wants orthonormal vectors)."""
+        G = self.comm.tompi4py().allreduce(Bl.T @ Bl)
+        w, V = np.linalg.eigh(G)
+        keep = w > 1e-12 * max(w.max(), 0.0)
+        return Bl @ (V[:, keep] / np.sqrt(w[keep]))
+
+    def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        PETSc = _petsc()
+        if self._ksp is None or self.A is None:
+            raise RuntimeError("PetscSolver.solve called before factor")
+        t0 = time.perf_counter()
+        b = np.asarray(b, dtype=np.float64)
+        bnorm = np.linalg.norm(b)
+        if bnorm == 0.0:
+            self.iterations, self.residual = 0, 0.0
+            return np.zeros_like(b)
+        rows = self._rows
+        bv = self._mat.createVecLeft()
+        bv.setArray(b[rows])
+        xv = self._mat.createVecRight()
+        if x0 is not None:
+            xv.setArray(np.asarray(x0, dtype=np.float64)[rows])
+            self._ksp.setInitialGuessNonzero(True)
+        else:
+            xv.set(0.0)
+            self._ksp.setInitialGuessNonzero(False)
+        self._ksp.solve(bv, xv)
+        reason = self._ksp.getConvergedReason()
+        self.iterations = int(self._ksp.getIterationNumber())
+        mine = np.array(xv.getArray(), dtype=np.float64)
+        bv.destroy()
+        xv.destroy()
+        full = np.empty(b.size)
+        self.comm.tompi4py().Allgatherv(mine, [full, self._counts])
+        x = full[self._perm]
+        self.last_timing["solve"] = time.perf_counter() - t0
+        if not np.all(np.isfinite(x)) or reason in (-5, -8, -11):  # breakdown, indefinite
+            raise _singular(self.iterations, reason)
+        self.residual = float(np.linalg.norm(b - self.A @ x) / bnorm)
+        if reason < 0 and self.residual > 10 * self._rtol:
+            raise RunFailure(
+                f"PETSc {self._ksp.getType()}/{self._ksp.getPC().getType()} did not converge: "
+                f"{self.iterations} iterations, relative residual {self.residual:.3e} > rtol "
+                f"{self._rtol:.1e} (KSP reason {reason})")
+        return x
+
+
+def _singular(iterations: int, reason: int) -> SingularSystemError:
+    return SingularSystemError(
+        "the system is singular: rigid-body motion possible (PETSc CG broke down after "
+        f"{iterations} iterations, KSP reason {reason})")

@@ -1,0 +1,107 @@
+"""The PETSc backend on one process: the same answers as the direct solver, GAMG with the
+rigid-body modes (rotated by nodal frames), the options database, and the one-line refusal
+when petsc4py is missing. The multi-rank checks are in tests/mpi (``make test-mpi``)."""
+
+import sys
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from tetcontact.errors import InputError, MissingDependencyError
+from tetcontact.fem import Material, StiffnessAssembler
+from tetcontact.mesh.structured import box_tets
+from tetcontact.solve import DirichletSolver, solve_dirichlet
+from tetcontact.solve.hints import SolverHints, frames_matrix
+
+petsc = pytest.importorskip("tetcontact.solve.petsc")
+if not petsc.petsc_available():
+    pytest.skip("petsc4py/mpi4py not installed (make mpi)", allow_module_level=True)
+
+MAT = Material(5e7, 0.49)
+
+
+def _problem(n=6):
+    p, c = box_tets(n, jitter=0.2, seed=4)
+    K = StiffnessAssembler(c, len(p)).assemble(p, MAT)
+    left = np.flatnonzero(p[:, 0] < 1e-12)
+    right = np.flatnonzero(p[:, 0] > 1 - 1e-12)
+    fixed = np.concatenate([3 * left[:, None] + np.arange(3),
+                            3 * right[:, None] + np.arange(3)]).ravel()
+    vals = np.zeros(fixed.size)
+    vals[3 * len(left)::3] = 1e-3
+    vals[3 * len(left) + 1::3] = 2e-4
+    # a partly constrained node: z of one free node prescribed
+    inner = np.setdiff1d(np.arange(len(p)), np.r_[left, right])[0]
+    fixed = np.r_[fixed, 3 * inner + 2]
+    vals = np.r_[vals, -1e-4]
+    return p, c, K, fixed, vals
+
+
+def test_petsc_matches_direct_solve():
+    p, _, K, fixed, vals = _problem()
+    ref = solve_dirichlet(K, fixed, vals, points=p, solver="superlu")
+    res = solve_dirichlet(K, fixed, vals, points=p, solver="petsc")
+    assert res.backend == "petsc"
+    assert 0 < res.iterations < 200
+    assert np.abs(res.u - ref.u).max() <= 1e-8 * np.abs(ref.u).max()
+    np.testing.assert_allclose(res.reactions, ref.reactions, rtol=1e-6,
+                               atol=1e-8 * np.abs(ref.reactions).max())
+
+
+def test_rigid_body_modes_cut_iterations():
+    """GAMG with the near-null space needs fewer iterations than with none (the modes
+    are used, not ignored)."""
+    p, _, K, fixed, vals = _problem(8)
+    with_modes = DirichletSolver(p, "petsc", reuse_hierarchy=False)
+    with_modes.solve(K, fixed, vals)
+    without = DirichletSolver(None, "petsc", reuse_hierarchy=False)
+    without.solve(K, fixed, vals)
+    assert with_modes.backend.iterations < without.backend.iterations
+
+
+def test_nodal_frames_give_the_same_displacements():
+    """DOFs in rotated nodal frames (as the frictionless stepper passes them): the solver
+    rotates the modes; the answer, rotated back, is the unrotated one."""
+    p, _, K, fixed, vals = _problem()
+    ref = solve_dirichlet(K, fixed, vals, points=p, solver="superlu")
+    blocks = Rotation.random(len(p), random_state=3).as_matrix()
+    R = frames_matrix(blocks)
+    Kr = (R.T @ K @ R).tocsr()
+    # constrain whole nodes only (rotated values of fully prescribed nodes)
+    nodes = np.unique(fixed[:-1] // 3)
+    dofs = (3 * nodes[:, None] + np.arange(3)).ravel()
+    u_c = np.zeros(K.shape[0])
+    u_c[fixed[:-1]] = vals[:-1]
+    vr = (R.T @ u_c)[dofs]
+    ref = solve_dirichlet(K, dofs, u_c[dofs], points=p, solver="superlu")
+    s = DirichletSolver(p, "petsc", reuse_hierarchy=False)
+    res = s.solve(Kr, dofs, vr, hints=SolverHints(nodal_frames=blocks))
+    assert np.abs(R @ res.u - ref.u).max() <= 1e-8 * np.abs(ref.u).max()
+
+
+def test_options_database_reaches_the_ksp():
+    p, _, K, fixed, vals = _problem(4)
+    try:
+        petsc.set_petsc_options({"ksp_type": "minres", "pc_type": "jacobi"})
+        s = DirichletSolver(p, "petsc", reuse_hierarchy=False)
+        s.solve(K, fixed, vals)
+        assert s.backend._ksp.getType() == "minres"
+        assert s.backend._ksp.getPC().getType() == "jacobi"
+    finally:
+        petsc.set_petsc_options({})
+    s = DirichletSolver(p, "petsc", reuse_hierarchy=False)
+    s.solve(K, fixed, vals)
+    assert (s.backend._ksp.getType(), s.backend._ksp.getPC().getType()) == ("cg", "gamg")
+
+
+def test_bad_option_name_is_one_line():
+    with pytest.raises(InputError, match=r"run.petsc.-ksp_type: not a PETSc option name"):
+        petsc.set_petsc_options({"-ksp_type": "cg"})
+
+
+def test_missing_petsc4py_is_one_line(monkeypatch):
+    monkeypatch.setitem(sys.modules, "petsc4py", None)
+    with pytest.raises(MissingDependencyError, match="make mpi") as e:
+        petsc._petsc()
+    assert "\n" not in str(e.value)
