@@ -26,6 +26,9 @@ ALLOWED: dict[str, set[str]] = {
                         "model", "scenario"},
     "validation": BASE | {"elements", "materials", "mesh", "io", "fem", "contact", "solve",
                           "model", "scenario", "stepping"},
+    # distributed runs: the rank protocol around stepping.run (docs/scaling.md)
+    "parallel": BASE | {"elements", "materials", "mesh", "io", "fem", "contact", "solve",
+                        "model", "scenario", "stepping"},
 }
 # (importing module, imported module): each stated in docs/architecture.md
 EXCEPTIONS = {

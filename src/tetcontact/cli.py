@@ -24,6 +24,19 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from tetcontact.parallel.run import mpi_world_rank, mpi_world_size
+
+    if mpi_world_size() > 1 and mpi_world_rank() > 0:  # rank 0 prints, the others are quiet
+        from tetcontact.parallel.ranks import exit_code_of
+
+        try:
+            return _run_command(args)
+        except BaseException as exc:  # noqa: BLE001 - the same failure rank 0 reports
+            return exit_code_of(exc)
+    return _run_command(args)
+
+
+def _run_command(args: argparse.Namespace) -> int:
     from tetcontact.scenario import load_scenario, with_solver
     from tetcontact.stepping.run import run_scenario
 
@@ -37,8 +50,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         scenario = with_solver(scenario, args.solver)
     out = Path(args.output) if args.output else Path("results") / Path(args.scenario).stem
     _check_out_name(out)
-    outcome = run_scenario(scenario, out, overwrite=args.overwrite, quiet=args.quiet,
-                           resume=args.resume)
+    from tetcontact.parallel.run import mpi_world_size
+
+    if mpi_world_size() > 1:  # under mpirun -n P (docs/scaling.md)
+        from tetcontact.parallel.run import run_distributed
+
+        outcome = run_distributed(scenario, out, overwrite=args.overwrite, quiet=args.quiet,
+                                  resume=args.resume)
+        if isinstance(outcome, int):  # ranks other than 0: rank 0 prints
+            return outcome
+    else:
+        outcome = run_scenario(scenario, out, overwrite=args.overwrite, quiet=args.quiet,
+                               resume=args.resume)
     if not args.quiet:
         s = outcome.summary
         f = s["final_force"]

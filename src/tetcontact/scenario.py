@@ -123,6 +123,8 @@ class RunSpec:
     output_every: int = 1
     max_active_set_iterations: int = 50
     max_elements: int = 20_000_000  # refuse generated meshes estimated above this
+    # [run.petsc]: (name, value) pairs for PETSc's options database (solver "petsc")
+    petsc: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -462,7 +464,7 @@ def _parse_boundary(ctx: _Ctx, raw: Any, key: str) -> BoundarySpec:
 def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     r = _table(ctx, raw, "run")
     allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
-               "output_every", "max_active_set_iterations", "max_elements")
+               "output_every", "max_active_set_iterations", "max_elements", "petsc")
     _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
     formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
     dt = _number(ctx, r["dt"], "run.dt", positive=True)
@@ -494,9 +496,31 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
                     "run.max_active_set_iterations", 1)
     max_elements = _integer(ctx, r.get("max_elements", RunSpec.max_elements),
                             "run.max_elements", 1)
+    petsc = _petsc_options(ctx, r.get("petsc", {}))
     return RunSpec(formulation=formulation, dt=dt, steps=steps, snapshots=tuple(snapshots),
                    solver=solver, max_contact_iterations=mci, output_every=every,
-                   max_active_set_iterations=masi, max_elements=max_elements)
+                   max_active_set_iterations=masi, max_elements=max_elements, petsc=petsc)
+
+
+def _petsc_options(ctx: _Ctx, raw: Any) -> tuple[tuple[str, str], ...]:
+    """``[run.petsc]``: PETSc option names (without the leading ``-``) and their values
+    (strings, numbers, booleans), passed to PETSc's options database (docs/scenario.md)."""
+    t = _table(ctx, raw, "run.petsc")
+    out = []
+    for name, value in t.items():
+        key = f"run.petsc.{name}"
+        if not isinstance(name, str) or not name or name.startswith(("-", "_")) \
+                or not name.replace("_", "").isalnum():
+            raise ctx.fail("not a PETSc option name (write e.g. ksp_type = \"cg\", without "
+                           "the leading '-')", key)
+        if _is_bool(value):
+            value = "true" if value else "false"
+        elif isinstance(value, numbers.Real) or isinstance(value, str):
+            value = str(value)
+        else:
+            raise ctx.fail(f"expected a string, number or boolean, got {_type_name(value)}", key)
+        out.append((name, value))
+    return tuple(out)
 
 
 def _parse_output(ctx: _Ctx, raw: Any) -> OutputSpec:

@@ -184,6 +184,10 @@ def _fingerprint(scenario: Scenario) -> dict[str, Any]:
     # the solver in effect (``--solver`` overrides the file's): another solver gives other
     # round-off, so a resume with it would not repeat the run bit for bit
     data = {**data, "run": {**(data.get("run") or {}), "solver": scenario.run.solver}}
+    if scenario.run.solver == "petsc":  # the rows' partition depends on the rank count
+        from tetcontact.solve.petsc import petsc_comm_size
+
+        data["run"]["mpi_ranks"] = petsc_comm_size()
     meshes = {}
     for key, spec in (("target.mesh.file", scenario.target.mesh),
                       ("source.mesh.file", scenario.source.mesh)):
@@ -285,6 +289,11 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[StepperState, dict[str,
             state = "is missing" if what.endswith(" removed") else "changed"
             what = f"the mesh file named by {what.split(':')[0].split(' ')[0][11:]} {state}"
         what = what.removeprefix("scenario.")
+        if what.startswith("run.mpi_ranks"):
+            then = meta["fingerprint"]["scenario"]["run"].get("mpi_ranks")
+            raise InputError(f"the run in {out} was started on {then} MPI ranks; resume it "
+                             f"on {then} (mpirun -n {then}), not {fp['scenario']['run']['mpi_ranks']}"
+                             f" ({name})")
         raise InputError(f"the scenario changed since the run in {out} started ({what}); "
                          f"resuming would mix two scenarios; use overwrite=True to start again "
                          f"({name})")
@@ -508,8 +517,11 @@ class _Phase:
 
 
 def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quiet: bool = False,
-                 resume: bool = False) -> RunOutcome:
+                 resume: bool = False, coordinator: Any = None) -> RunOutcome:
     """Run ``scenario`` writing into ``out``.
+
+    ``coordinator`` (``parallel.run``, rank 0 of an MPI run): ``ready(saved)`` once the
+    run is built (before the first step), ``agree(res)`` after every step.
 
     Raises:
         InputError: bad input found before the first step.
@@ -522,13 +534,13 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
     rng_state = np.random.get_state()  # noqa: NPY002 - restored: the caller's generator
     try:
         with _SignalGuard() as guard, single_threaded_blas():
-            return _run(scenario, Path(out), overwrite, quiet, resume, guard)
+            return _run(scenario, Path(out), overwrite, quiet, resume, guard, coordinator)
     finally:
         np.random.set_state(rng_state)  # noqa: NPY002
 
 
 def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bool,
-         guard: _SignalGuard) -> RunOutcome:
+         guard: _SignalGuard, coordinator: Any = None) -> RunOutcome:
     """The run, holding the output folder's lock from before the saved state is read (or
     OUT cleared) until the last file is written."""
     if resume and overwrite:
@@ -537,7 +549,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     lock = prepare_output_dir(out, overwrite, resume)
     try:
         saved = _load_resume(out, scenario) if resume else None
-        return _run_locked(scenario, out, quiet, saved, guard)
+        return _run_locked(scenario, out, quiet, saved, guard, coordinator)
     finally:
         if lock is not None:
             lock.release()
@@ -545,7 +557,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
 
 def _run_locked(scenario: Scenario, out: Path, quiet: bool,
                 saved: tuple[StepperState, dict[str, Any]] | None,
-                guard: _SignalGuard) -> RunOutcome:
+                guard: _SignalGuard, coordinator: Any = None) -> RunOutcome:
     t_start = time.perf_counter()
     timers = Timers()
     name = scenario.path.name
@@ -559,6 +571,8 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         _load_saved_state(stepper, saved, out, name)
         session.resume(saved[1])
     session.summary.resumed_from_step = session.start if saved is not None else None
+    if coordinator is not None:
+        coordinator.ready(saved)
     session.figures = SnapshotFigures(built.target, built.source, scenario.output.section,
                                       session.warn)
     fields_of = built.fields_of
@@ -573,6 +587,8 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
                 raise KeyboardInterrupt
             _begin_step(stepper, k)
             res = stepper.advance()
+            if coordinator is not None:
+                coordinator.agree(res)
             session.driven_seen = _note_driven_penetration(res, session.driven_seen,
                                                            session.warn)
             if not single_pass_warned and _left_inside(res, stepper.pen_tol):
@@ -632,6 +648,7 @@ def _build_run(scenario: Scenario, out: Path, saved, guard: _SignalGuard,
     check_motion_bounds(source_mesh.points, scenario)
     _check_initial_overlap(scenario, source, target)
     translation = rigid_translation_velocity(scenario.source.boundary)
+    _apply_petsc_options(scenario)
     source_faces = compute_boundary(source_mesh).faces
     # the stepper builds the stiffness pattern and scatter map once (a first assembly
     # inside it is timed as "assembly")
@@ -646,6 +663,18 @@ def _build_run(scenario: Scenario, out: Path, saved, guard: _SignalGuard,
 
     return _Built(target_mesh, source_mesh, target, source, deformable, rigid, stepper,
                   _fingerprint(scenario), meshes_fp, fields_of)
+
+
+def _apply_petsc_options(scenario: Scenario) -> None:
+    """``[run.petsc]`` into PETSc's options database (solver "petsc" only)."""
+    if scenario.run.solver == "petsc":
+        from tetcontact.solve.petsc import set_petsc_options
+
+        set_petsc_options(scenario.run.petsc)
+    elif scenario.run.petsc:
+        raise InputError(f"run.petsc is given but the solver is {scenario.run.solver!r}; "
+                         "[run.petsc] applies to run.solver = \"petsc\" "
+                         f"({scenario.path.name})")
 
 
 def _initial_summary(scenario: Scenario, built: _Built) -> RunSummary:

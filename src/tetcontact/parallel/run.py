@@ -1,0 +1,131 @@
+"""``mpirun -n P tetcontact run SCENARIO.toml -o OUT``: one run over P ranks.
+
+The staged design of docs/scaling.md: every rank holds the whole source mesh, the
+(replicated) rigid target and the stepping logic, and assembles the whole stiffness; the
+linear systems are distributed (each rank owns the rows of its PT-Scotch part,
+``solve/petsc.py``) and solved by PETSc's CG + GAMG, and every rank receives the whole
+solution, so every rank takes the same contact decisions; after each step the ranks
+check that they agree (``Coordinator.agree``). Rank 0 writes every output file (the VTU
+series from its copy of the state: the same as the serial files), the others write
+nothing. ``--resume`` needs the same rank count (the partition, hence the round-off,
+depends on it); another count is refused with one line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from tetcontact.errors import InputError
+from tetcontact.parallel.ranks import Channel, Coordinator, RankFailure, exit_code_of, one_line
+from tetcontact.scenario import Scenario
+
+__all__ = ["run_distributed", "mpi_world_size", "mpi_world_rank"]
+
+
+def _launcher_value(names: tuple[str, ...], default: int) -> int:
+    import os
+
+    for var in names:
+        if os.environ.get(var, "").isdigit():
+            return int(os.environ[var])
+    return default
+
+
+def mpi_world_size() -> int:
+    """Ranks this process was started among by ``mpirun`` (1 without it), read from the
+    launcher's environment (Open MPI, MPICH/Hydra) so that a serial run never imports
+    MPI."""
+    return _launcher_value(("OMPI_COMM_WORLD_SIZE", "PMI_SIZE"), 1)
+
+
+def mpi_world_rank() -> int:
+    """This process's rank (0 without ``mpirun``), from the launcher's environment."""
+    return _launcher_value(("OMPI_COMM_WORLD_RANK", "PMI_RANK"), 0)
+
+
+def _distributed_scenario(scenario: Scenario) -> Scenario:
+    """``run.solver`` of a run on several ranks: "auto" means "petsc"; another backend
+    would solve the whole system on every rank (refused)."""
+    solver = scenario.run.solver
+    if solver == "auto":
+        return dataclasses.replace(scenario, run=dataclasses.replace(scenario.run,
+                                                                     solver="petsc"))
+    if solver != "petsc":
+        raise InputError(f"run.solver = {solver!r} cannot run on several MPI ranks; use "
+                         f"\"petsc\" or \"auto\" ({scenario.path.name})")
+    return scenario
+
+
+def run_distributed(scenario: Scenario, out: Path, *, overwrite: bool = False,
+                    quiet: bool = False, resume: bool = False):
+    """Run ``scenario`` on every rank of ``COMM_WORLD``; every rank calls this.
+
+    Returns rank 0's ``RunOutcome``, or on the other ranks the run's exit code (int).
+
+    Raises (rank 0 only; the other ranks return the code and print nothing):
+        InputError, RunFailure, Interrupted: as ``run_scenario``, or ``RankFailure`` with
+        another rank's message and exit code.
+    """
+    from tetcontact.solve.petsc import petsc_available
+
+    if not petsc_available():
+        from tetcontact.solve.petsc import _INSTALL
+
+        raise InputError(f"an MPI run needs the petsc backend; {_INSTALL}")
+    import mpi4py.MPI  # noqa: F401 - before petsc4py: MPI initialized with threads
+    import petsc4py.PETSc  # noqa: F401 - PetscInitialize is collective: every rank, now
+
+    channel = Channel()
+    scenario = _distributed_scenario(scenario)
+    coord = Coordinator(channel)
+    if channel.rank == 0:
+        return _rank0(scenario, Path(out), overwrite, quiet, resume, channel, coord)
+    return _worker(scenario, Path(out), channel, coord)
+
+
+def _rank0(scenario, out, overwrite, quiet, resume, channel, coord):
+    from tetcontact.stepping.run import run_scenario
+
+    channel.watch()
+    try:
+        outcome = run_scenario(scenario, out, overwrite=overwrite, quiet=quiet, resume=resume,
+                               coordinator=coord)
+    except BaseException as exc:
+        channel.finish(exit_code_of(exc), one_line(exc))
+        raise
+    code, message = channel.finish(0, None)
+    if code:
+        raise RankFailure(message, code)
+    return outcome
+
+
+def _worker(scenario, out, channel, coord) -> int:
+    kind, payload = channel.wait_ready()
+    if kind == "verdict":
+        return int(payload)
+    try:
+        _step_without_output(scenario, out, payload, coord)
+    except BaseException as exc:  # noqa: BLE001 - every failure goes to rank 0
+        return channel.done(exit_code_of(exc), one_line(exc))
+    return channel.done(0, "")
+
+
+def _step_without_output(scenario, out, saved, coord) -> None:
+    """The steps of ``run_scenario`` without a session: the same stepper, built from the
+    same meshes and the saved state rank 0 read (no file is read or written here but
+    the meshes)."""
+    from tetcontact.solve.base import single_threaded_blas
+    from tetcontact.stepping import run as srun
+    from tetcontact.stepping.common import Timers
+
+    with srun._SignalGuard() as guard, single_threaded_blas():
+        built = srun._build_run(scenario, out, saved, guard, Timers())
+        stepper = built.stepper
+        if saved is not None:
+            srun._load_saved_state(stepper, saved, out, scenario.path.name)
+        for k in range(stepper.step + 1, scenario.run.steps + 1):
+            srun._begin_step(stepper, k)
+            res = stepper.advance()
+            coord.agree(res)
+
