@@ -289,8 +289,8 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[StepperState, dict[str,
             state = "is missing" if what.endswith(" removed") else "changed"
             what = f"the mesh file named by {what.split(':')[0].split(' ')[0][11:]} {state}"
         what = what.removeprefix("scenario.")
-        if what.startswith("run.mpi_ranks"):
-            then = meta["fingerprint"]["scenario"]["run"].get("mpi_ranks")
+        then = meta["fingerprint"].get("scenario", {}).get("run", {}).get("mpi_ranks")
+        if what.startswith("run.mpi_ranks:") and then is not None:
             raise InputError(f"the run in {out} was started on {then} MPI ranks; resume it "
                              f"on {then} (mpirun -n {then}), not {fp['scenario']['run']['mpi_ranks']}"
                              f" ({name})")
