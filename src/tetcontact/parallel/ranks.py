@@ -1,32 +1,35 @@
-"""The control channel of a distributed run: start, agreement, and the end of every rank.
+"""The control channel of a distributed run: start, checkpoints, and the end of every rank.
 
 Rank 0 runs the scenario with its output (``stepping.run.run_scenario``); the other ranks
 ("workers") run the same steps without output. The channel is a duplicate of
-``COMM_WORLD`` used only here, with point-to-point messages that are polled, never waited
-on without a deadline:
+``COMM_WORLD`` used only here, with point-to-point messages that are polled (a rank
+waiting on it stays in Python and keeps watching for failures):
 
-- ``READY`` (0 -> each worker): rank 0 has prepared OUT, read a saved state (sent along)
-  and built the run; the workers build theirs and step. Rank 0 sends ``VERDICT`` instead
-  when it stopped before that (bad input: nothing was started).
-- ``DONE`` (worker -> 0): ``(exit code, one-line message)`` when the worker's run ended,
-  sent at once on a failure.
-- ``VERDICT`` (0 -> each worker): the exit code of the run; the worker then exits with it,
+- ``CTRL`` (0 -> each worker): ``("ready", saved)`` once rank 0 has prepared OUT, read a
+  saved state (sent along) and built the run: the workers build theirs and step;
+  ``("go", seq)`` at a checkpoint; ``("verdict", code)``: stop and exit with ``code``,
   silently (rank 0 prints the one line).
+- ``ARRIVE`` (worker -> 0): ``(seq, payload)`` at checkpoint ``seq``.
+- ``DONE`` (worker -> 0): ``(exit code, one-line message)`` when the worker's run ended,
+  at once on a failure.
 
-A failure on one rank alone leaves the others in a PETSc collective that will never
-complete. Rank 0 watches for ``DONE`` messages in a thread (MPI_THREAD_MULTIPLE); when a
-worker failed and rank 0 has not finished ``GRACE_SECONDS`` later, rank 0 prints the
-worker's line and calls ``MPI_Abort`` with its exit code (mpirun ends every rank). When
-rank 0 fails alone, it waits ``END_SECONDS`` for the workers' ``DONE`` and aborts the same
-way. A run in which every rank fails alike (the steps are the same computation on every
-rank: a ``RunFailure`` of the physics) ends without abort: every rank reaches the end.
+Checkpoints (``Channel.checkpoint``) come before every PETSc factorization and solve
+(``solve.petsc.set_checkpoint``) and after every step (``Coordinator.agree``, with a
+digest of the contact set and the positions as payload, compared by rank 0). A rank that
+fails never reaches the next checkpoint but sends ``DONE``; rank 0, waiting at that
+checkpoint, raises ``RankFailure`` (its session records the failure as in serial), and
+its verdict reaches every worker waiting at the checkpoint: no rank is left in a PETSc
+collective, every rank exits with the code, one line from rank 0. If a rank fails inside
+PETSc, or between a checkpoint and the collective that follows, the others cannot be
+reached: after ``END_SECONDS`` without a verdict the failed rank prints its line (naming
+its rank) and calls ``MPI_Abort`` (mpirun ends every rank); rank 0 does the same when a
+worker does not end within ``END_SECONDS`` of rank 0's end.
 """
 
 from __future__ import annotations
 
 import hashlib
 import sys
-import threading
 import time
 from typing import Any
 
@@ -34,15 +37,21 @@ import numpy as np
 
 from tetcontact.errors import RunFailure, TetcontactError
 
-__all__ = ["Channel", "Coordinator", "RankFailure", "GRACE_SECONDS", "END_SECONDS",
-           "one_line", "exit_code_of"]
+__all__ = ["Channel", "Coordinator", "RankFailure", "Stopped", "END_SECONDS", "one_line",
+           "exit_code_of"]
 
-READY, DONE, VERDICT = 21, 22, 23
-GRACE_SECONDS = 5.0
-"""After a worker's failure: how long rank 0's run may still take to reach its end."""
+CTRL, ARRIVE, DONE = 21, 22, 23
 END_SECONDS = 20.0
-"""After rank 0's end: how long it waits for every worker's ``DONE``."""
-_POLL = 0.02  # seconds between polls
+"""How long a rank waits for the others at the end before it aborts them all."""
+_POLL = 0.0005  # seconds between polls
+
+
+class Stopped(BaseException):
+    """A worker told by rank 0 to stop (another rank failed); carries the exit code."""
+
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = int(code)
 
 
 class RankFailure(TetcontactError):
@@ -76,17 +85,6 @@ def exit_code_of(exc: BaseException) -> int:
     return 1
 
 
-def _wait(req, deadline: float | None):
-    """Poll a request until it completes (its message) or the deadline passes (None)."""
-    while True:
-        done, msg = req.test()
-        if done:
-            return True, msg
-        if deadline is not None and time.monotonic() > deadline:
-            return False, None
-        time.sleep(_POLL)
-
-
 class Channel:
     """The control communicator of one run (collective to create: every rank)."""
 
@@ -97,97 +95,132 @@ class Channel:
         self.world = MPI.COMM_WORLD
         self.comm = self.world.Dup()
         self.rank, self.size = self.comm.Get_rank(), self.comm.Get_size()
-        self.threads = MPI.Query_thread() == MPI.THREAD_MULTIPLE
+        self.seq = 0
         self._ready_sent = False
+        self._verdict_sent = False
+        self._verdict: int | None = None  # a worker: the code rank 0 sent
         self._done: dict[int, tuple[int, str]] = {}
-        self._lock = threading.Lock()
-        self._main_done = threading.Event()
-        self._watch: threading.Thread | None = None
-        self._pending = None  # the watcher's posted receive
+
+    def _probe(self, source: int, tag: int) -> int | None:
+        """The source of a waiting message (``source`` may be ANY_SOURCE), or None."""
+        status = self.MPI.Status()
+        if self.comm.Iprobe(source=source, tag=tag, status=status):
+            return status.Get_source()
+        return None
 
     # ----------------------------------------------------------------- rank 0
-    def watch(self) -> None:
-        """Rank 0: watch for workers' ``DONE`` while the run goes on (a thread)."""
-        if self.threads and self.size > 1:
-            self._watch = threading.Thread(target=self._watcher, daemon=True)
-            self._watch.start()
-
-    def _watcher(self) -> None:
-        MPI = self.MPI
-        while not self._main_done.is_set():
-            status = MPI.Status()
-            if not self.comm.Iprobe(source=MPI.ANY_SOURCE, tag=DONE, status=status):
-                time.sleep(_POLL)
-                continue
-            src = status.Get_source()
-            code, msg = self.comm.recv(source=src, tag=DONE)
-            with self._lock:
-                self._done[src] = (code, msg)
-            if code == 0:
-                continue
-            deadline = time.monotonic() + GRACE_SECONDS
-            while time.monotonic() < deadline:
-                if self._main_done.wait(_POLL):
-                    return
-            # rank 0 is held in a collective the failed rank will never join
-            self.abort(code, f"rank {src}: {msg}")
-
     def ready(self, saved: Any) -> None:
         """Rank 0: the run is built; the workers may start (with the saved state)."""
         for r in range(1, self.size):
-            self.comm.send(("ready", saved), dest=r, tag=READY)
+            self.comm.send(("ready", saved), dest=r, tag=CTRL)
         self._ready_sent = True
 
+    def _take_done(self) -> None:
+        """Rank 0: read every waiting ``DONE``; a failure raises ``RankFailure``."""
+        while (src := self._probe(self.MPI.ANY_SOURCE, DONE)) is not None:
+            code, msg = self.comm.recv(source=src, tag=DONE)
+            self._done[src] = (code, msg)
+            if code == 0:
+                msg, code = "ended before the others (the ranks' steps differ)", 3
+            raise RankFailure(f"rank {src}: {msg}", code)
+
+    def checkpoint(self, payload: Any = None) -> None:
+        """Every rank, at the same points of the run: rank 0 waits for every worker
+        (watching for their failures), compares the payloads, and lets them go on."""
+        if self.size == 1:
+            return
+        self.seq += 1
+        if self.rank == 0:
+            got: dict[int, Any] = {}
+            while len(got) < self.size - 1:
+                self._take_done()
+                for r in range(1, self.size):
+                    if r not in got and self._probe(r, ARRIVE) is not None:
+                        seq, value = self.comm.recv(source=r, tag=ARRIVE)
+                        if seq != self.seq:
+                            raise RunFailure(f"rank {r} is at checkpoint {seq}, rank 0 at "
+                                             f"{self.seq}: the ranks' steps differ")
+                        got[r] = value
+                if len(got) < self.size - 1:
+                    time.sleep(_POLL)
+            if payload is not None and any(v != payload for v in got.values()):
+                bad = sorted(r for r, v in got.items() if v != payload)
+                raise RunFailure(f"rank(s) {', '.join(map(str, bad))} disagree with rank 0 "
+                                 f"on {payload[0]}; the distributed run cannot continue")
+            for r in range(1, self.size):
+                self.comm.send(("go", self.seq), dest=r, tag=CTRL)
+            return
+        self.comm.send((self.seq, payload), dest=0, tag=ARRIVE)
+        kind, value = self._wait_ctrl()
+        if kind == "verdict":
+            self._verdict = int(value)
+            raise Stopped(value)
+        if kind != "go" or value != self.seq:
+            raise RunFailure(f"rank {self.rank} expected checkpoint {self.seq}, got "
+                             f"{kind} {value}")
+
     def finish(self, code: int, message: str | None) -> tuple[int, str | None]:
-        """Rank 0, at the end of its run: gather every worker's end, decide the run's
-        exit code and message (rank 0's own failure first, else the lowest failed
-        rank's), send it to the workers. Aborts when a worker does not end in time."""
-        self._main_done.set()
-        if self._watch is not None:
-            self._watch.join()
-        if not self._ready_sent:  # nothing was started: the workers only wait for this
-            self._send_verdict(code)
+        """Rank 0, at the end of its run: the run's exit code and message (rank 0's own
+        failure first, else the lowest failed rank's), sent to every worker; aborts when
+        a worker does not end in time."""
+        if self.size == 1:
             return code, message
+        if not self._ready_sent or code != 0:  # stop the workers where they are
+            self._send_verdict(code)
         deadline = time.monotonic() + END_SECONDS
-        for r in range(1, self.size):
-            with self._lock:
-                have = r in self._done
-            if have:
-                continue
-            ok, msg = _wait(self.comm.irecv(source=r, tag=DONE), deadline)
-            if not ok:  # held in a collective: rank 0 left it
-                self.abort(code or 3, message or f"rank {r} did not finish")
-            self._done[r] = msg
+        if self._ready_sent:
+            while len(self._done) < self.size - 1:
+                src = self._probe(self.MPI.ANY_SOURCE, DONE)
+                if src is not None:
+                    self._done[src] = self.comm.recv(source=src, tag=DONE)
+                    continue
+                if time.monotonic() > deadline:
+                    missing = sorted(set(range(1, self.size)) - set(self._done))
+                    self.abort(code or 3, message or f"rank(s) {missing} did not finish")
+                time.sleep(_POLL)
         if code == 0:
             failed = sorted(r for r, (c, _) in self._done.items() if c != 0)
             if failed:
                 code, msg = self._done[failed[0]]
                 message = f"rank {failed[0]}: {msg}"
-        self._send_verdict(code)
+        if not self._verdict_sent:
+            self._send_verdict(code)
         return code, message
 
     def _send_verdict(self, code: int) -> None:
         for r in range(1, self.size):
-            self.comm.send(("verdict", code), dest=r, tag=READY if not self._ready_sent
-                           else VERDICT)
+            self.comm.send(("verdict", int(code)), dest=r, tag=CTRL)
+        self._verdict_sent = True
 
     def abort(self, code: int, message: str) -> None:
-        """Print the run's one line (rank 0) and end every rank (``MPI_Abort``)."""
-        if self.rank == 0:
-            print(f"tetcontact: error: {message}", file=sys.stderr, flush=True)
+        """Print the run's one line and end every rank (``MPI_Abort``)."""
+        print(f"tetcontact: error: {message}", file=sys.stderr, flush=True)
         sys.stdout.flush()
         self.world.Abort(int(code) or 1)
 
     # ----------------------------------------------------------------- workers
+    def _wait_ctrl(self, deadline: float | None = None) -> tuple[str, Any] | None:
+        while self._probe(0, CTRL) is None:
+            if deadline is not None and time.monotonic() > deadline:
+                return None
+            time.sleep(_POLL)
+        return self.comm.recv(source=0, tag=CTRL)
+
     def wait_ready(self) -> tuple[str, Any]:
         """Worker: ``("ready", saved)`` or ``("verdict", code)`` from rank 0."""
-        return _wait(self.comm.irecv(source=0, tag=READY), None)[1]
+        return self._wait_ctrl()
 
     def done(self, code: int, message: str) -> int:
         """Worker: report the end of its run; the run's exit code from rank 0."""
         self.comm.send((int(code), message), dest=0, tag=DONE)
-        ok, msg = _wait(self.comm.irecv(source=0, tag=VERDICT), None)
-        return int(msg[1])
+        if self._verdict is not None:
+            return self._verdict
+        while True:
+            got = self._wait_ctrl(time.monotonic() + END_SECONDS if code else None)
+            if got is None:  # rank 0 is held where this rank cannot reach it
+                self.abort(code, f"rank {self.rank}: {message}")
+            if got[0] == "verdict":
+                return int(got[1])
 
 
 class Coordinator:
@@ -202,11 +235,8 @@ class Coordinator:
 
     def agree(self, res) -> None:
         """Every rank, after every step: the same contact set and positions everywhere
-        (an ``allgather`` of their digests), else ``RunFailure`` on every rank."""
+        (their digests compared at a checkpoint), else ``RunFailure``."""
         h = hashlib.sha256(np.ascontiguousarray(res.contact, dtype=bool).tobytes())
         h.update(np.ascontiguousarray(res.points, dtype=np.float64).tobytes())
-        digests = self.channel.world.allgather(h.hexdigest())
-        if len(set(digests)) > 1:
-            raise RunFailure(f"step {res.step}: the MPI ranks disagree on the contact set "
-                             f"or the positions ({len(set(digests))} different states); the "
-                             "distributed run cannot continue")
+        self.channel.checkpoint((f"the contact set or the positions after step {res.step}",
+                                 h.hexdigest()))

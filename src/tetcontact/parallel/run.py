@@ -17,7 +17,14 @@ import dataclasses
 from pathlib import Path
 
 from tetcontact.errors import InputError
-from tetcontact.parallel.ranks import Channel, Coordinator, RankFailure, exit_code_of, one_line
+from tetcontact.parallel.ranks import (
+    Channel,
+    Coordinator,
+    RankFailure,
+    Stopped,
+    exit_code_of,
+    one_line,
+)
 from tetcontact.scenario import Scenario
 
 __all__ = ["run_distributed", "mpi_world_size", "mpi_world_rank"]
@@ -76,18 +83,23 @@ def run_distributed(scenario: Scenario, out: Path, *, overwrite: bool = False,
     import mpi4py.MPI  # noqa: F401 - before petsc4py: MPI initialized with threads
     import petsc4py.PETSc  # noqa: F401 - PetscInitialize is collective: every rank, now
 
+    from tetcontact.solve.petsc import set_checkpoint
+
     channel = Channel()
     scenario = _distributed_scenario(scenario)
     coord = Coordinator(channel)
-    if channel.rank == 0:
-        return _rank0(scenario, Path(out), overwrite, quiet, resume, channel, coord)
-    return _worker(scenario, Path(out), channel, coord)
+    set_checkpoint(channel.checkpoint)  # before every PETSc collective
+    try:
+        if channel.rank == 0:
+            return _rank0(scenario, Path(out), overwrite, quiet, resume, channel, coord)
+        return _worker(scenario, Path(out), channel, coord)
+    finally:
+        set_checkpoint(None)
 
 
 def _rank0(scenario, out, overwrite, quiet, resume, channel, coord):
     from tetcontact.stepping.run import run_scenario
 
-    channel.watch()
     try:
         outcome = run_scenario(scenario, out, overwrite=overwrite, quiet=quiet, resume=resume,
                                coordinator=coord)
@@ -106,6 +118,8 @@ def _worker(scenario, out, channel, coord) -> int:
         return int(payload)
     try:
         _step_without_output(scenario, out, payload, coord)
+    except Stopped as stop:  # another rank failed: rank 0 reports it
+        return channel.done(stop.code, "stopped")
     except BaseException as exc:  # noqa: BLE001 - every failure goes to rank 0
         return channel.done(exit_code_of(exc), one_line(exc))
     return channel.done(0, "")

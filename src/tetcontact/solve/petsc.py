@@ -40,7 +40,7 @@ from tetcontact.solve.base import SingularSystemError
 from tetcontact.solve.hints import SolverHints, resolve
 
 __all__ = ["PetscSolver", "petsc_available", "petsc_comm_size", "set_petsc_options",
-           "OPTIONS_PREFIX", "partition_nodes"]
+           "OPTIONS_PREFIX", "partition_nodes", "set_checkpoint"]
 
 OPTIONS_PREFIX = "tetcontact_"
 """Prefix of the options ``[run.petsc]`` puts into PETSc's options database."""
@@ -50,6 +50,20 @@ _INSTALL = ("solver 'petsc' needs petsc4py and mpi4py: run 'make mpi' (Debian's 
             "PETSC_DIR=/usr/lib/petscdir/petsc3.18/x86_64-linux-gnu-real, docs/scaling.md)")
 
 _set_options: list[str] = []  # the option names set_petsc_options put in the database
+_checkpoint: list = [None]  # called before every collective sequence (parallel.ranks)
+
+
+def set_checkpoint(fn) -> None:
+    """``fn()`` is called by every rank before each ``factor`` and ``solve`` (their PETSc
+    calls are collective): the distributed run's rank protocol (``parallel.ranks``), so
+    that a rank that failed before is noticed there instead of leaving the others in a
+    collective. None: no checkpoint (serial)."""
+    _checkpoint[0] = fn
+
+
+def _at_checkpoint() -> None:
+    if _checkpoint[0] is not None:
+        _checkpoint[0]()
 
 
 def petsc_available() -> bool:
@@ -218,6 +232,7 @@ class PetscSolver:
 
     def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
         PETSc = _petsc()
+        _at_checkpoint()
         t0 = time.perf_counter()
         hints = hints or SolverHints()
         self._rtol = self.rtol if hints.rtol is None else float(hints.rtol)
@@ -279,6 +294,7 @@ class PetscSolver:
         PETSc = _petsc()
         if self._ksp is None or self.A is None:
             raise RuntimeError("PetscSolver.solve called before factor")
+        _at_checkpoint()
         t0 = time.perf_counter()
         b = np.asarray(b, dtype=np.float64)
         bnorm = np.linalg.norm(b)
