@@ -84,7 +84,7 @@ def wrapper(tmp: Path, rank: int | None, patch: str) -> Path:
     path.write_text(f"""
 import os, sys
 RANK = int(os.environ.get("OMPI_COMM_WORLD_RANK", "0"))
-if {rank!r} is None or RANK == {rank!r}:
+if {"True" if rank is None else f"RANK == {rank}"}:
 {_indent(patch)}
 from tetcontact.cli import main
 sys.exit(main())

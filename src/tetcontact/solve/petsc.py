@@ -194,7 +194,9 @@ class PetscSolver:
         self._counts: np.ndarray | None = None  # rows per rank
 
     def reset(self) -> None:
-        """Forget the matrix and the GAMG hierarchy."""
+        """Forget the matrix and the GAMG hierarchy (destroying them is collective)."""
+        if self._ksp is not None or self._mat is not None:
+            _at_checkpoint()
         for obj in (self._ksp, self._mat):
             if obj is not None:
                 obj.destroy()
@@ -236,7 +238,10 @@ class PetscSolver:
         t0 = time.perf_counter()
         hints = hints or SolverHints()
         self._rtol = self.rtol if hints.rtol is None else float(hints.rtol)
-        self.reset()
+        for obj in (self._ksp, self._mat):  # after the checkpoint above
+            if obj is not None:
+                obj.destroy()
+        self._ksp = self._mat = None
         A = sp.csr_matrix(A)
         A.sort_indices()
         N = A.shape[0]
