@@ -30,6 +30,7 @@ ROOT = HERE.parent
 EXAMPLE = ROOT / "examples" / "two_balls.toml"
 TARGETS = {"W1": "<= 10 s, <= 1.5 GB", "W2": "<= 0.15 s", "W3": "<= 20 ms/step",
            "W4": "<= 60 s, <= 8 GB", "W5": "<= 60 s (report)", "O1": "report",
+           "W9": "report (efficiency)",
            "baseline": "-"}
 
 
@@ -172,8 +173,57 @@ def _baseline(smoke: bool) -> dict:
     return {"seconds": t_asm + t_solve, "phases": {"assembly": t_asm, "solve": t_solve}}
 
 
+def _w9(smoke: bool) -> dict:
+    """W4 with the PETSc backend on 1 and 2 MPI ranks (docs/scaling.md): wall time, rank
+    0's time per phase, the peak RSS of every rank, parallel efficiency T1 / (2 T2).
+    ``W9_SOURCE_SIZE`` (m) replaces W4's source element size (a smaller W4 on a busy
+    machine); --smoke: 10 mm."""
+    import os
+    import shutil
+
+    if shutil.which("mpirun") is None:
+        raise SystemExit("W9 needs mpirun and petsc4py (make mpi)")
+    text = (HERE / "w4_million.toml").read_text()
+    size = "0.01" if smoke else os.environ.get("W9_SOURCE_SIZE")
+    if size:
+        text = re.sub(r'(shape = "hemisphere".*?size = )([0-9.eE+-]+)', rf"\g<1>{size}", text)
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    rank_script = (
+        "import json, resource, sys, time\n"
+        "from tetcontact.cli import main\n"
+        "t0 = time.perf_counter(); code = main(sys.argv[1:])\n"
+        "print('RANK ' + json.dumps({'code': code, 'seconds': time.perf_counter() - t0,\n"
+        "      'rss_mb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))\n")
+    runs = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        case = Path(tmp) / "w9.toml"
+        case.write_text(text)
+        script = Path(tmp) / "rank.py"
+        script.write_text(rank_script)
+        for ranks in (1, 2):
+            out = Path(tmp) / f"out{ranks}"
+            cmd = ["mpirun", "-q", "-n", str(ranks), "--oversubscribe", sys.executable,
+                   str(script), "run", str(case), "-o", str(out), "--quiet", "--solver",
+                   "petsc"]
+            t0 = time.perf_counter()
+            p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+            wall = time.perf_counter() - t0
+            per_rank = [json.loads(x[5:]) for x in p.stdout.splitlines()
+                        if x.startswith("RANK ")]
+            summary = json.loads((out / "summary.json").read_text())
+            runs[ranks] = {"wall": wall, "exit": p.returncode,
+                           "phases": summary.get("timings", {}),
+                           "rss_mb_per_rank": [r["rss_mb"] for r in per_rank],
+                           "tets": summary["source"]["elements"],
+                           "force_z": summary["final_force"][2]}
+    t1, t2 = runs[1]["wall"], runs[2]["wall"]
+    return {"seconds": t2, "phases": {f"{k}_2ranks": v for k, v in runs[2]["phases"].items()},
+            "runs": runs, "efficiency": t1 / (2 * t2), "speedup": t1 / t2}
+
+
 WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "O1": _o1,
-             "baseline": _baseline}
+             "W9": _w9, "baseline": _baseline}
 
 
 def _worker(name: str, smoke: bool) -> None:
@@ -193,6 +243,8 @@ def main() -> int:
         _worker(args.worker, args.smoke)
         return 0
     names = [n.strip() for n in args.only.split(",") if n.strip()] or list(WORKLOADS)
+    if not args.only and (args.smoke or __import__("shutil").which("mpirun") is None):
+        names.remove("W9")  # W9 on request (--only W9): it needs make mpi
     if "W1" in names and "baseline" not in names and not args.only:
         names.append("baseline")
     results = {}
