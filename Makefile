@@ -33,8 +33,8 @@ mpi: $(VENV)/.installed
 	@if [ ! -f $(PETSC_DIR)/include/petsc.h ] || ! command -v mpirun >/dev/null; then \
 	  $(SUDO) apt-get update -q && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y \
 	    -q --no-install-recommends libpetsc-real3.18-dev libopenblas0-pthread; fi
-	@if ! $(BIN)/python -c 'import mpi4py, petsc4py' 2>/dev/null; then \
-	  $(BIN)/python -m pip install -q setuptools wheel 'mpi4py>=3.1' && \
+	@if ! $(BIN)/python -c 'import mpi4py, petsc4py, pymetis' 2>/dev/null; then \
+	  $(BIN)/python -m pip install -q setuptools wheel 'mpi4py>=3.1' 'pymetis>=2023.1' && \
 	  PETSC_DIR=$(PETSC_DIR) $(BIN)/python -m pip install -q --no-build-isolation \
 	    petsc4py==3.18.5; fi
 	@$(BIN)/python -c 'from petsc4py import PETSc; from mpi4py import MPI; \

@@ -7,9 +7,9 @@ twice the time (REFERENCE.md, "Distributed runs"). The backend follows the
 
 - ``factor(A, hints)``: ``A`` (N, N) is the reduced system the ``DirichletSolver`` built,
   the same on every rank (the stepping logic is replicated, docs/scaling.md). Under
-  ``mpirun -n P`` (P > 1) its node graph is partitioned into P parts by PETSc's
-  ``MatPartitioning`` (PT-Scotch, Debian's PETSc has it; ``"current"`` when it is
-  missing, i.e. contiguous node ranges), the nodes renumbered part by part, and each rank
+  ``mpirun -n P`` (P > 1) its node graph is partitioned into P parts by METIS (pymetis;
+  reproducible) or else PT-Scotch through PETSc's ``MatPartitioning``
+  (``partition_nodes``), the nodes renumbered part by part, and each rank
   gives PETSc the rows of its own nodes: a ``MATMPIAIJ`` of block size 3 preallocated
   and filled from their exact pattern (``MatMPIAIJSetPreallocationCSR``; petsc4py 3.18
   does not wrap the COO interface). The near-null space is
@@ -127,6 +127,25 @@ def _node_graph(A: sp.csr_matrix) -> sp.csr_matrix:
 def partition_nodes(G: sp.csr_matrix, comm) -> tuple[np.ndarray, str]:
     """Part of every node ``(n,)`` int (0..P-1) of the node graph ``G``, the same on every
     rank, and the partitioner's name.
+
+    METIS (pymetis, part of the ``mpi`` extra) on rank 0, sent to the others: the same
+    graph always gives the same parts, so a run and its resume are the same computation
+    bit for bit. Without pymetis: PT-Scotch through PETSc (below), whose parts vary from
+    run to run (round-off differences of ~1e-8 between two runs).
+    """
+    if importlib.util.find_spec("pymetis") is not None:
+        import pymetis
+
+        parts = None
+        if comm.getRank() == 0:
+            _, parts = pymetis.part_graph(comm.getSize(), xadj=G.indptr, adjncy=G.indices)
+            parts = np.asarray(parts, dtype=np.int64)
+        return comm.tompi4py().bcast(parts, root=0), "metis"
+    return _partition_ptscotch(G, comm)
+
+
+def _partition_ptscotch(G: sp.csr_matrix, comm) -> tuple[np.ndarray, str]:
+    """PT-Scotch through PETSc's ``MatPartitioning``.
 
     Each rank hands PETSc's ``MatPartitioning`` a contiguous range of the rows; PT-Scotch splits the graph into ``P`` parts of nearly equal node
     counts with few cut edges; the parts are gathered on every rank.
