@@ -2,7 +2,7 @@
 
 The staged design of docs/scaling.md: every rank holds the whole source mesh, the
 (replicated) rigid target and the stepping logic, and assembles the whole stiffness; the
-linear systems are distributed (each rank owns the rows of its PT-Scotch part,
+linear systems are distributed (each rank owns the rows of its METIS part,
 ``solve/petsc.py``) and solved by PETSc's CG + GAMG, and every rank receives the whole
 solution, so every rank takes the same contact decisions; after each step the ranks
 check that they agree (``Coordinator.agree``). Rank 0 writes every output file (the VTU
