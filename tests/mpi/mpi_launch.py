@@ -47,9 +47,15 @@ solver = "{solver}"
 mesh = {{ shape = "box", lower = [-0.03, -0.03, -0.01], upper = [0.03, 0.03, 0.0], size = 0.006 }}
 
 [source]
-mesh = {{ shape = "hemisphere", center = [0.0, 0.0, 0.0202], radius = 0.02, axis = [0.0, 0.0, -1.0], size = {size} }}
 material = {{ E = 1e7, nu = 0.3 }}
 element = "{element}"
+
+[source.mesh]
+shape = "hemisphere"
+center = [0.0, 0.0, 0.0202]
+radius = 0.02
+axis = [0.0, 0.0, -1.0]
+size = {size}
 
 [[source.boundary]]
 select = {{ group = "flat" }}

@@ -147,7 +147,8 @@ def partition_nodes(G: sp.csr_matrix, comm) -> tuple[np.ndarray, str]:
 def _partition_ptscotch(G: sp.csr_matrix, comm) -> tuple[np.ndarray, str]:
     """PT-Scotch through PETSc's ``MatPartitioning``.
 
-    Each rank hands PETSc's ``MatPartitioning`` a contiguous range of the rows; PT-Scotch splits the graph into ``P`` parts of nearly equal node
+    Each rank hands PETSc's ``MatPartitioning`` a contiguous range of the rows; PT-Scotch
+    splits the graph into ``P`` parts of nearly equal node
     counts with few cut edges; the parts are gathered on every rank.
     """
     PETSc = _petsc()

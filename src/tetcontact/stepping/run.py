@@ -291,9 +291,9 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[StepperState, dict[str,
         what = what.removeprefix("scenario.")
         then = meta["fingerprint"].get("scenario", {}).get("run", {}).get("mpi_ranks")
         if what.startswith("run.mpi_ranks:") and then is not None:
+            now = fp["scenario"]["run"]["mpi_ranks"]
             raise InputError(f"the run in {out} was started on {then} MPI ranks; resume it "
-                             f"on {then} (mpirun -n {then}), not {fp['scenario']['run']['mpi_ranks']}"
-                             f" ({name})")
+                             f"on {then} (mpirun -n {then}), not {now} ({name})")
         raise InputError(f"the scenario changed since the run in {out} started ({what}); "
                          f"resuming would mix two scenarios; use overwrite=True to start again "
                          f"({name})")
