@@ -346,7 +346,8 @@ class PetscSolver:
         self.comm.tompi4py().Allgatherv(mine, [full, self._counts])
         x = full[self._perm]
         self.last_timing["solve"] = time.perf_counter() - t0
-        if not np.all(np.isfinite(x)) or reason in (-5, -8, -11):  # breakdown, indefinite
+        if not np.all(np.isfinite(x)) or reason in (-5, -8, -9, -10, -11):  # breakdown, NaN,
+            # indefinite PC or matrix, PC failure
             raise _singular(self.iterations, reason)
         self.residual = float(np.linalg.norm(b - self.A @ x) / bnorm)
         if reason < 0 and self.residual > 10 * self._rtol:
