@@ -142,6 +142,8 @@ class RunSpec:
     friction: float = 0.0  # Coulomb coefficient mu (run.friction / [[contact]] friction)
     max_newton_iterations: int = 30  # finite strain: Newton iterations per sub-step
     max_cutbacks: int = 6  # finite strain: halvings of dt per step before exit 3
+    # [run.petsc]: (name, value) pairs for PETSc's options database (solver "petsc")
+    petsc: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -511,7 +513,7 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     r = _table(ctx, raw, "run")
     allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
                "output_every", "max_active_set_iterations", "max_elements", "friction",
-               "max_newton_iterations", "max_cutbacks")
+               "max_newton_iterations", "max_cutbacks", "petsc")
     _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
     formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
     friction = _friction(ctx, r, formulation)
@@ -549,11 +551,12 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     cutbacks = _integer(ctx, r.get("max_cutbacks", RunSpec.max_cutbacks), "run.max_cutbacks", 0)
     if cutbacks > 30:
         raise ctx.fail(f"must be <= 30, got {cutbacks}", "run.max_cutbacks")
+    petsc = _petsc_options(ctx, r.get("petsc", {}))
     return RunSpec(formulation=formulation, dt=dt, steps=steps, snapshots=tuple(snapshots),
                    solver=solver, max_contact_iterations=mci, output_every=every,
                    max_active_set_iterations=masi, max_elements=max_elements,
                    friction=friction, max_newton_iterations=newton,
-                   max_cutbacks=cutbacks)
+                   max_cutbacks=cutbacks, petsc=petsc)
 
 
 #: Largest friction coefficient accepted (mu above 10 is no Coulomb contact anyone meant).
@@ -573,6 +576,27 @@ def _friction(ctx: _Ctx, r: dict, formulation: str, key: str = "run.friction") -
         raise ctx.fail(f"formulation '{formulation}' takes no friction coefficient; use "
                        f"{' or '.join(repr(f) for f in FRICTION_FORMULATIONS)}", key)
     return mu
+
+
+def _petsc_options(ctx: _Ctx, raw: Any) -> tuple[tuple[str, str], ...]:
+    """``[run.petsc]``: PETSc option names (without the leading ``-``) and their values
+    (strings, numbers, booleans), passed to PETSc's options database (docs/scenario.md)."""
+    t = _table(ctx, raw, "run.petsc")
+    out = []
+    for name, value in t.items():
+        key = f"run.petsc.{name}"
+        if not isinstance(name, str) or not name or name.startswith(("-", "_")) \
+                or not name.replace("_", "").isalnum():
+            raise ctx.fail("not a PETSc option name (write e.g. ksp_type = \"cg\", without "
+                           "the leading '-')", key)
+        if _is_bool(value):
+            value = "true" if value else "false"
+        elif isinstance(value, numbers.Real) or isinstance(value, str):
+            value = str(value)
+        else:
+            raise ctx.fail(f"expected a string, number or boolean, got {_type_name(value)}", key)
+        out.append((name, value))
+    return tuple(out)
 
 
 def _parse_output(ctx: _Ctx, raw: Any) -> OutputSpec:
