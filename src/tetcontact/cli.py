@@ -38,13 +38,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.output) if args.output else Path("results") / Path(args.scenario).stem
     _check_out_name(out)
     outcome = run_scenario(scenario, out, overwrite=args.overwrite, quiet=args.quiet,
-                           resume=args.resume)
+                           resume=args.resume, threads=args.threads)
     if not args.quiet:
         s = outcome.summary
         f = s["final_force"]
         print(f"done: {outcome.steps_completed} steps, final contact force "
               f"({f[0]:.4g}, {f[1]:.4g}, {f[2]:.4g}) N, results in {out}")
     return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return n
 
 
 def _check_out_name(out: Path) -> None:
@@ -109,6 +119,10 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--solver", choices=SOLVERS, metavar="NAME",
                    help="linear solver, overriding the scenario's run.solver: "
                         f"{', '.join(SOLVERS)} (default: the scenario's, itself 'auto')")
+    r.add_argument("--threads", type=_positive_int, metavar="N",
+                   help="threads of the compiled kernels, overriding the scenario's "
+                        "run.threads (default: TETCONTACT_THREADS, NUMBA_NUM_THREADS, else "
+                        "the cores available; the results are the same for any count)")
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar or summary line; warnings are still printed "
                         "(default: both, on stderr/stdout)")

@@ -123,6 +123,7 @@ class RunSpec:
     output_every: int = 1
     max_active_set_iterations: int = 50
     max_elements: int = 20_000_000  # refuse generated meshes estimated above this
+    threads: int | None = None  # kernels' threads (None: environment, else the cores)
 
 
 @dataclass(frozen=True)
@@ -462,7 +463,7 @@ def _parse_boundary(ctx: _Ctx, raw: Any, key: str) -> BoundarySpec:
 def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     r = _table(ctx, raw, "run")
     allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
-               "output_every", "max_active_set_iterations", "max_elements")
+               "output_every", "max_active_set_iterations", "max_elements", "threads")
     _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
     formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
     dt = _number(ctx, r["dt"], "run.dt", positive=True)
@@ -494,9 +495,11 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
                     "run.max_active_set_iterations", 1)
     max_elements = _integer(ctx, r.get("max_elements", RunSpec.max_elements),
                             "run.max_elements", 1)
+    threads = (_integer(ctx, r["threads"], "run.threads", 1) if "threads" in r else None)
     return RunSpec(formulation=formulation, dt=dt, steps=steps, snapshots=tuple(snapshots),
                    solver=solver, max_contact_iterations=mci, output_every=every,
-                   max_active_set_iterations=masi, max_elements=max_elements)
+                   max_active_set_iterations=masi, max_elements=max_elements,
+                   threads=threads)
 
 
 def _parse_output(ctx: _Ctx, raw: Any) -> OutputSpec:

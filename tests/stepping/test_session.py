@@ -13,7 +13,7 @@ from tetcontact.stepping.session import HistoryRow, RunSession, RunSummary
 # summary.json's keys, in the order the run has always written them (docs/scenario.md)
 SUMMARY_KEYS = [
     "scenario", "formulation", "element", "source", "target", "steps", "dt",
-    "resumed_from_step", "status", "message", "steps_completed", "last_good_step",
+    "resumed_from_step", "threads", "status", "message", "steps_completed", "last_good_step",
     "last_good_time", "substeps", "driven_penetration", "contact_iterations", "final_force",
     "final_contact_nodes", "max_penetration", "contact_steps", "closest_distance",
     "closest_distance_step", "warnings", "timings", "wall_seconds",

@@ -184,6 +184,9 @@ def _fingerprint(scenario: Scenario) -> dict[str, Any]:
     # the solver in effect (``--solver`` overrides the file's): another solver gives other
     # round-off, so a resume with it would not repeat the run bit for bit
     data = {**data, "run": {**(data.get("run") or {}), "solver": scenario.run.solver}}
+    # the thread count changes no bit of the results (solve/threads.py): a resume may use
+    # another one
+    data["run"].pop("threads", None)
     meshes = {}
     for key, spec in (("target.mesh.file", scenario.target.mesh),
                       ("source.mesh.file", scenario.source.mesh)):
@@ -508,8 +511,12 @@ class _Phase:
 
 
 def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quiet: bool = False,
-                 resume: bool = False) -> RunOutcome:
+                 resume: bool = False, threads: int | None = None) -> RunOutcome:
     """Run ``scenario`` writing into ``out``.
+
+    ``threads`` (the command line's ``--threads``) overrides ``run.threads``; without
+    either, ``TETCONTACT_THREADS`` / ``NUMBA_NUM_THREADS`` or the available cores
+    (``solve.threads.choose_threads``). The results are the same bits for any count.
 
     Raises:
         InputError: bad input found before the first step.
@@ -518,17 +525,20 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
         Interrupted: SIGINT/SIGTERM (completed steps kept, summary written).
     """
     from tetcontact.solve.base import single_threaded_blas
+    from tetcontact.solve.threads import choose_threads, using_threads
 
+    choice = (choose_threads(threads, "--threads") if threads is not None
+              else choose_threads(scenario.run.threads, "run.threads"))
     rng_state = np.random.get_state()  # noqa: NPY002 - restored: the caller's generator
     try:
-        with _SignalGuard() as guard, single_threaded_blas():
-            return _run(scenario, Path(out), overwrite, quiet, resume, guard)
+        with _SignalGuard() as guard, single_threaded_blas(), using_threads(choice.threads):
+            return _run(scenario, Path(out), overwrite, quiet, resume, guard, choice)
     finally:
         np.random.set_state(rng_state)  # noqa: NPY002
 
 
 def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bool,
-         guard: _SignalGuard) -> RunOutcome:
+         guard: _SignalGuard, threads: Any = None) -> RunOutcome:
     """The run, holding the output folder's lock from before the saved state is read (or
     OUT cleared) until the last file is written."""
     if resume and overwrite:
@@ -537,7 +547,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
     lock = prepare_output_dir(out, overwrite, resume)
     try:
         saved = _load_resume(out, scenario) if resume else None
-        return _run_locked(scenario, out, quiet, saved, guard)
+        return _run_locked(scenario, out, quiet, saved, guard, threads)
     finally:
         if lock is not None:
             lock.release()
@@ -545,7 +555,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
 
 def _run_locked(scenario: Scenario, out: Path, quiet: bool,
                 saved: tuple[StepperState, dict[str, Any]] | None,
-                guard: _SignalGuard) -> RunOutcome:
+                guard: _SignalGuard, threads: Any = None) -> RunOutcome:
     t_start = time.perf_counter()
     timers = Timers()
     name = scenario.path.name
@@ -559,6 +569,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         _load_saved_state(stepper, saved, out, name)
         session.resume(saved[1])
     session.summary.resumed_from_step = session.start if saved is not None else None
+    session.summary.threads = None if threads is None else threads.as_dict()
     session.figures = SnapshotFigures(built.target, built.source, scenario.output.section,
                                       session.warn)
     fields_of = built.fields_of

@@ -89,6 +89,7 @@ class RunSummary:
     steps: int
     dt: float
     resumed_from_step: int | None
+    threads: dict[str, Any] | None = None  # solve.threads.ThreadChoice.as_dict()
     status: str = "running"
     message: str = ""
     steps_completed: int = 0
