@@ -204,6 +204,18 @@ class StiffnessAssembler:
             scatter = np.ascontiguousarray(scatter.T)
         self.scatter = scatter.ravel()
         self.n_upper = nnz
+        self._gather: kernels.SlotGather | None = None  # made at the first assembly
+
+    def _sum_slots(self, weights: np.ndarray) -> np.ndarray:
+        """``np.bincount(self.scatter, weights, minlength=n_upper)``: the summed upper
+        entries, slot-parallel with Numba (the same bits for any thread count,
+        ``fem/kernels.py``)."""
+        if not kernels.HAVE_NUMBA:  # pragma: no cover
+            return np.bincount(self.scatter, weights=weights.reshape(-1),
+                               minlength=self.n_upper)
+        if self._gather is None:
+            self._gather = kernels.SlotGather(self.scatter, self.n_upper)
+        return self._gather(weights)
 
     def element_matrices(self, points: np.ndarray, material: Material) -> np.ndarray:
         """Element stiffness matrices [N/m] ``shape=(m, 3 nn, 3 nn)`` on ``points``."""
@@ -234,8 +246,7 @@ class StiffnessAssembler:
             else:
                 Ke = tet10_stiffness(points, self.cells, material)
                 upper = Ke.reshape(len(Ke), -1)[:, self._upper_flat]
-            half = np.bincount(self.scatter, weights=upper.reshape(-1),
-                               minlength=self.n_upper)
+            half = self._sum_slots(upper)
         return self._symmetric_csr(half)
 
     def _symmetric_csr(self, half: np.ndarray) -> sp.csr_matrix:
@@ -261,7 +272,7 @@ class StiffnessAssembler:
         upper = Ke.reshape(m, -1)[:, self._upper_flat]
         if self.order == 1:  # the tet4 scatter map is entry-major
             upper = upper.T
-        half = np.bincount(self.scatter, weights=upper.reshape(-1), minlength=self.n_upper)
+        half = self._sum_slots(upper)
         return self._symmetric_csr(half)
 
     def assemble_tangent(self, points_ref: np.ndarray, u: np.ndarray,
@@ -296,13 +307,14 @@ class StiffnessAssembler:
         nn = self.element.n_nodes
         r, c = np.triu_indices(3 * nn)
         dN = tet10_shape_gradients_ref(QUAD4_POINTS)
-        half, bad, n_bad, worst = kernels.tet10_upper_sum(
-            points, self.cells, dN, QUAD4_WEIGHTS, lam, mu, r, c,
-            self.scatter.reshape(len(self.cells), -1), self.n_upper)
+        # element-parallel entries, then the slot-parallel sums (the bits of the
+        # sequential kernels.tet10_upper_sum, for any thread count)
+        loc, bad, n_bad, worst = kernels.tet10_element_upper(
+            points, self.cells, dN, QUAD4_WEIGHTS, lam, mu, r, c)
         if bad >= 0:
             raise RunFailure(f"element {bad} has a non-positive Jacobian {worst:.3e} "
                              f"({n_bad} inverted or degenerate elements)")
-        return half
+        return self._sum_slots(loc)
 
 
 def assemble_stiffness(points: np.ndarray, cells: np.ndarray, material: Material) -> sp.csr_matrix:

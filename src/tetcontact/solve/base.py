@@ -137,6 +137,14 @@ class AMGSolver:
             CPU; the W4 solve 31.4 -> 28.9 s) but more on small ones (W1, 32 000 DOFs:
             23.2 -> 27.5 s of solve in 25 steps). ``"double"``: all in double.
             ``"auto"``: mixed from ``MIXED_PRECISION_MIN_NNZ`` stored entries on.
+        ordering: Order of the block Gauss-Seidel sweeps (``solve/smoothers.py``):
+            ``"natural"`` (rows in order, sequential), ``"multicolour"`` (greedy colouring
+            of the block rows, the rows of one colour in parallel), ``"auto"``
+            (multicolour on levels of at least ``MULTICOLOUR_MIN_ROWS`` block rows).
+            Neither depends on the thread count. Measured on the W1 system
+            (docs/performance.md, "Threads"): the same 46 CG iterations; multicolour
+            ~13 % slower at 1 thread (the rows of a colour are scattered in memory), as
+            fast or faster at 2, and the only part of the cycle that scales beyond.
     """
 
     name = "amg"
@@ -152,10 +160,15 @@ class AMGSolver:
         smooth: str = "jacobi",
         smoother: str = "symmetric",
         precision: str = "auto",
+        ordering: str = "auto",
     ) -> None:
         if precision not in ("auto", "mixed", "double"):
             raise InputError(
                 f"AMG precision must be 'auto', 'mixed' or 'double', not {precision!r}")
+        if ordering not in ("natural", "multicolour", "auto"):
+            raise InputError(f"AMG smoother ordering must be 'natural', 'multicolour' or "
+                             f"'auto', not {ordering!r}")
+        self.ordering = ordering
         self.precision = precision
         self.smooth = smooth
         self.smoother = smoother
@@ -173,6 +186,7 @@ class AMGSolver:
         self.built_near_null_space: np.ndarray | None = None
         self._rtol = self.rtol  # of the solves since the last factor (hints.rtol)
         self.A: sp.csr_matrix | None = None
+        self._A_par = None
         self.iterations = 0
         self.residual = np.nan
         self.builds = 0
@@ -184,6 +198,7 @@ class AMGSolver:
         self.ml = None
         self._M = None
         self.A = None
+        self._A_par = None
 
     def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
         with single_threaded_blas():
@@ -203,6 +218,7 @@ class AMGSolver:
             and self.A.shape == A.shape
         )
         self.A = A
+        self._A_par = None  # its multithreaded products, made at the first solve
         if keep:
             return
         B = resolve(hints.near_null_space)
@@ -287,14 +303,25 @@ class AMGSolver:
         if self._M is None:
             mixed = self.precision == "mixed" or (
                 self.precision == "auto" and self.A.nnz >= MIXED_PRECISION_MIN_NNZ)
-            self._M = _VCycle(self.ml, self.smoother, np.float32 if mixed else np.float64)
+            self._M = _VCycle(self.ml, self.smoother, np.float32 if mixed else np.float64,
+                              self.ordering)
         M = self._M
-        x, info = spla.cg(
-            A, b, x0=x0, rtol=self._rtol, atol=0.0, maxiter=self.maxiter, M=M, callback=callback
-        )
+        from tetcontact.solve.parallel import HAVE_NUMBA, ParallelMatrix, dot, pcg
+
+        if HAVE_NUMBA:
+            # multithreaded CG (solve/parallel.py): the same bits for any thread count
+            if self._A_par is None:
+                self._A_par = ParallelMatrix(A)
+            x, info, count[0] = pcg(self._A_par, b, x0, M.apply, self._rtol, self.maxiter)
+            r = self._A_par.residual(b, x)
+            res = np.sqrt(dot(r, r)) / bnorm
+        else:
+            x, info = spla.cg(A, b, x0=x0, rtol=self._rtol, atol=0.0, maxiter=self.maxiter,
+                              M=M, callback=callback)
+            res = np.linalg.norm(b - A @ x) / bnorm
         self.iterations = count[0]
-        self.residual = float(np.linalg.norm(b - A @ x) / bnorm)
-        if not np.all(np.isfinite(x)):
+        self.residual = float(res)
+        if info < 0 or not np.all(np.isfinite(x)):
             raise SingularSystemError(
                 "the system is singular: rigid-body motion possible (CG broke down after "
                 f"{self.iterations} iterations)"
@@ -328,7 +355,9 @@ class _VCycle(spla.LinearOperator):
     traffic of the cycle.
     """
 
-    def __init__(self, ml, smoother: str = "symmetric", dtype: type = np.float64) -> None:
+    def __init__(self, ml, smoother: str = "symmetric", dtype: type = np.float64,
+                 ordering: str = "natural") -> None:
+        from tetcontact.solve.parallel import ParallelMatrix
         from tetcontact.solve.smoothers import BlockGaussSeidel
 
         self.coarse = ml.coarse_solver
@@ -337,8 +366,8 @@ class _VCycle(spla.LinearOperator):
                      else ("symmetric", "symmetric"))
         compiled = []
         for L in ml.levels[:-1]:
-            a = BlockGaussSeidel(L.A, pre, dtype)
-            b = a if post == pre else BlockGaussSeidel(L.A, post, dtype)
+            a = BlockGaussSeidel(L.A, pre, dtype, ordering)
+            b = a if post == pre else BlockGaussSeidel(L.A, post, dtype, ordering)
             compiled.append((a, b))
         self.dtype_cycle = dtype if all(a.usable and b.usable for a, b in compiled) \
             else np.float64
@@ -347,10 +376,8 @@ class _VCycle(spla.LinearOperator):
             if self.dtype_cycle == np.float64 and not (a.usable and b.usable):
                 a, b = ((lambda x, r, L=L: L.presmoother(L.A, x, r)),
                         (lambda x, r, L=L: L.postsmoother(L.A, x, r)))
-            if self.dtype_cycle == np.float64:
-                A, R, P = L.A, L.R, L.P
-            else:
-                A, R, P = (M.astype(self.dtype_cycle) for M in (L.A, L.R, L.P))
+            # row-parallel products (solve/parallel.py), in the cycle's precision
+            A, R, P = (ParallelMatrix(M, self.dtype_cycle) for M in (L.A, L.R, L.P))
             self.ops.append((A, R, P, a, b))
         n = ml.levels[0].A.shape[0]
         super().__init__(dtype=np.float64, shape=(n, n))
@@ -363,14 +390,18 @@ class _VCycle(spla.LinearOperator):
         b = np.ascontiguousarray(b, dtype=self.dtype_cycle)
         x = np.zeros_like(b)
         pre(x, b)
-        e = self._cycle(lvl + 1, R @ (b - A @ x))
-        x += P @ e
+        e = self._cycle(lvl + 1, R.matvec(A.residual(b, x)))
+        P.add_matvec(x, np.ascontiguousarray(e, dtype=self.dtype_cycle))
         post(x, b)
         return x
 
-    def _matvec(self, b: np.ndarray) -> np.ndarray:
+    def apply(self, b: np.ndarray) -> np.ndarray:
+        """One V-cycle on ``b (n,)`` float64 from a zero guess: a new float64 array."""
         x = self._cycle(0, np.asarray(b).ravel())
         return np.asarray(x, dtype=np.float64)
+
+    def _matvec(self, b: np.ndarray) -> np.ndarray:
+        return self.apply(b)
 
 
 class SuperLUSolver:
