@@ -6,13 +6,15 @@ from a KD-tree ball and keeps those whose lower bound can beat the point's upper
 the bound keeps ~7 of them: the filter itself is then the cost. The kernel evaluates the
 bound pair by pair, without the eight (pairs, 3) temporaries of the NumPy formula
 (381 000 pairs of the two-balls output step: 41 ms with NumPy, 2.2 ms compiled).
+The kernel is pair-parallel (``prange``; no reduction, so the same bits for any thread
+count); ``workers()`` gives the KD-tree queries the same thread count.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["HAVE_NUMBA", "facet_lower_bound_keep"]
+__all__ = ["HAVE_NUMBA", "facet_lower_bound_keep", "workers"]
 
 try:  # contact/ sits beside fem/, not above it: its own check (docs/architecture.md)
     import numba
@@ -23,10 +25,10 @@ except ImportError:  # pragma: no cover
 
 if HAVE_NUMBA:
 
-    @numba.njit(cache=True, nogil=True)
+    @numba.njit(parallel=True, cache=True, nogil=True)
     def _keep_kernel(x, qi, ti, centroids, normals, radii, bound):  # pragma: no cover
         keep = np.empty(qi.size, np.bool_)
-        for p in range(qi.size):
+        for p in numba.prange(qi.size):
             i = qi[p]
             j = ti[p]
             a0 = x[i, 0] - centroids[j, 0]
@@ -39,6 +41,13 @@ if HAVE_NUMBA:
             lateral = max(np.sqrt(b0 * b0 + b1 * b1 + b2 * b2) - radii[j], 0.0)
             keep[p] = not (np.sqrt(h * h + lateral * lateral) > bound[i])
         return keep
+
+
+def workers() -> int:
+    """Threads for SciPy's KD-tree queries (``workers=``): Numba's current count (set by
+    the run, ``solve/threads.py``), 1 without Numba. Each query's result is computed by
+    one thread, so the answers do not depend on it."""
+    return numba.get_num_threads() if HAVE_NUMBA else 1
 
 
 def _keep_numpy(x, qi, ti, centroids, normals, radii, bound) -> np.ndarray:

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from tetcontact.contact.geometry import _closest_point_parts, closest_point_on_triangles
-from tetcontact.contact.kernels import facet_lower_bound_keep
+from tetcontact.contact.kernels import facet_lower_bound_keep, workers
 from tetcontact.contact.search import ball_pairs
 from tetcontact.contact.surface import ContactSurface
 
@@ -82,7 +82,7 @@ def project_to_surface(
     # Upper bound d* on the distance: the exact distance to the triangles of the few
     # nearest centroids (the nearest centroid lies on its triangle, so d* <= d0).
     n_first = min(4, tgt.n_triangles)
-    _, near = tgt.tri_tree.query(x, k=n_first)
+    _, near = tgt.tri_tree.query(x, k=n_first, workers=workers())
     near = near.reshape(k, n_first)
     tri = tgt.triangles[near.ravel()]
     _, d2_first = closest_point_on_triangles(

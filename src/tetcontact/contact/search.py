@@ -7,6 +7,8 @@ import itertools
 import numpy as np
 from scipy.spatial import cKDTree
 
+from tetcontact.contact.kernels import workers
+
 __all__ = ["ball_pairs"]
 
 
@@ -33,7 +35,7 @@ def ball_pairs(
     if k == 0 or tree.n == 0:
         return np.empty(0, np.int64), np.empty(0, np.int64)
     rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (k,))
-    lists = tree.query_ball_point(q, rad, return_sorted=False)
+    lists = tree.query_ball_point(q, rad, return_sorted=False, workers=workers())
     lens = np.fromiter(map(len, lists), dtype=np.int64, count=k)
     total = int(lens.sum())
     ti = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=total)

@@ -1,0 +1,56 @@
+"""The thread count changes no bit of a run: 1 and 2 threads give the same files, and a
+run interrupted at one count and resumed at another equals the uninterrupted one."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from reliability_cases import CASE, history_rows, run_main, write_case
+from test_resume import _interrupt_at, assert_same_results
+
+from tetcontact.solve import smoothers
+
+# 2000 block rows (MULTICOLOUR_MIN_ROWS) are more than these coarse meshes have: every
+# level sweeps colour by colour here, so the parallel sweeps are what is compared
+FINE = CASE.replace("size = 0.02 }", "size = 0.012 }")
+
+
+def _case(formulation: str, element: str) -> str:
+    text = FINE if element == "tet4" else CASE
+    return (text.replace('solver = "superlu"', 'solver = "amg"')
+            .replace('formulation = "paper"', f'formulation = "{formulation}"')
+            .replace('element = "tet4"', f'element = "{element}"')
+            .replace("steps = 4", "steps = 3"))
+
+
+@pytest.fixture(autouse=True)
+def _multicolour_everywhere(monkeypatch):
+    monkeypatch.setattr(smoothers, "MULTICOLOUR_MIN_ROWS", 1)
+
+
+@pytest.mark.parametrize(("formulation", "element"), [
+    ("paper", "tet4"), ("paper", "tet10"), ("frictionless", "tet4"), ("frictionless", "tet10")])
+def test_one_and_two_threads_give_the_same_bits(tmp_path, capsys, formulation, element):
+    case = str(write_case(tmp_path, _case(formulation, element)))
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert run_main(["run", case, "-o", str(one), "--quiet", "--threads", "1"], capsys)[0] == 0
+    assert run_main(["run", case, "-o", str(two), "--quiet", "--threads", "2"], capsys)[0] == 0
+    assert_same_results(one, two)
+    assert any(float(r[2]) > 0 for r in history_rows(one))  # contact happened
+    threads = json.loads((two / "summary.json").read_text())["threads"]
+    assert threads["source"] == "--threads" and threads["requested"] == 2
+
+
+def test_resume_with_another_thread_count_is_bitwise(tmp_path, capsys, monkeypatch):
+    case = str(write_case(tmp_path, _case("paper", "tet4")))
+    ref, out = str(tmp_path / "ref"), str(tmp_path / "out")
+    assert run_main(["run", case, "-o", ref, "--quiet", "--threads", "2"], capsys)[0] == 0
+    _interrupt_at(monkeypatch, 2)
+    assert run_main(["run", case, "-o", out, "--quiet", "--threads", "2"], capsys)[0] == 130
+    monkeypatch.undo()
+    monkeypatch.setattr(smoothers, "MULTICOLOUR_MIN_ROWS", 1)
+    assert run_main(["run", case, "-o", out, "--quiet", "--resume", "--threads", "1"],
+                    capsys)[0] == 0
+    assert_same_results(Path(out), Path(ref))
