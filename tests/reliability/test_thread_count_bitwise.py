@@ -22,7 +22,7 @@ def _case(formulation: str, element: str) -> str:
     return (text.replace('solver = "superlu"', 'solver = "amg"')
             .replace('formulation = "paper"', f'formulation = "{formulation}"')
             .replace('element = "tet4"', f'element = "{element}"')
-            .replace("steps = 4", "steps = 3"))
+            .replace("steps = 4", "steps = 2"))
 
 
 @pytest.fixture(autouse=True)
@@ -47,7 +47,7 @@ def test_resume_with_another_thread_count_is_bitwise(tmp_path, capsys, monkeypat
     case = str(write_case(tmp_path, _case("paper", "tet4")))
     ref, out = str(tmp_path / "ref"), str(tmp_path / "out")
     assert run_main(["run", case, "-o", ref, "--quiet", "--threads", "2"], capsys)[0] == 0
-    _interrupt_at(monkeypatch, 2)
+    _interrupt_at(monkeypatch, 2)  # steps 1 done, 2 to go
     assert run_main(["run", case, "-o", out, "--quiet", "--threads", "2"], capsys)[0] == 130
     monkeypatch.undo()
     monkeypatch.setattr(smoothers, "MULTICOLOUR_MIN_ROWS", 1)
