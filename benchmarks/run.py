@@ -4,7 +4,12 @@ Each workload runs in its own subprocess (so its peak RSS is its own); the table
 printed and written to ``benchmarks/results.json``. Benchmarks, not tests: nothing here
 asserts a time.
 
-    .venv/bin/python benchmarks/run.py [--smoke] [--only W1,W2,...]
+    .venv/bin/python benchmarks/run.py [--smoke] [--only W1,W2,...] [--threads 1,2]
+
+``--threads 1,2`` runs every workload once per thread count (``TETCONTACT_THREADS`` in its
+subprocess, one after the other in one session) and prints the speed-up of each phase,
+the parallel fraction p it implies (Amdahl, from the 1- and the largest-count time:
+T_n / T_1 = 1 - p + p / n) and the time that fraction projects for 8 and 32 cores.
 
 ``--smoke`` runs every workload on small meshes (seconds; CI uses it so the harness
 cannot rot). Targets (2-core machine): W1 <= 10 s and <= 1.5 GB, W2 <= 0.15 s,
@@ -172,12 +177,70 @@ def _baseline(smoke: bool) -> dict:
     return {"seconds": t_asm + t_solve, "phases": {"assembly": t_asm, "solve": t_solve}}
 
 
+def _run_worker(name: str, smoke: bool, threads: int | None) -> dict:
+    """One workload in its own subprocess (``TETCONTACT_THREADS=threads`` if given)."""
+    import os
+
+    env = dict(os.environ)
+    if threads is not None:
+        env["TETCONTACT_THREADS"] = str(threads)
+    cmd = [sys.executable, __file__, "--worker", name] + (["--smoke"] if smoke else [])
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    line = [x for x in p.stdout.splitlines() if x.startswith("RESULT ")]
+    if p.returncode or not line:
+        return {"error": (p.stderr or p.stdout).strip().splitlines()[-1:]}
+    return json.loads(line[-1][7:])
+
+
+def amdahl(t1: float, tn: float, n: int) -> float:
+    """Parallel fraction p of a time measured ``t1`` at 1 and ``tn`` at n threads
+    (T_n = T_1 (1 - p + p / n)), clipped to [0, 1]."""
+    if not (t1 > 0 and n > 1):
+        return 0.0
+    return min(1.0, max(0.0, (1.0 - tn / t1) / (1.0 - 1.0 / n)))
+
+
+def _scaling(name: str, results: dict, counts: list[int]) -> dict:
+    """Speed-up per phase from the 1-thread and the largest-count runs, the parallel
+    fraction and the projected time at 8 and 32 cores; printed and returned."""
+    lo, hi = min(counts), max(counts)
+    a, b = results.get(f"{name}@{lo}", {}), results.get(f"{name}@{hi}", {})
+    if "seconds" not in a or "seconds" not in b or lo != 1:
+        return {}
+    rows = {"total": (a["seconds"], b["seconds"])}
+    for k, v in a.get("phases", {}).items():
+        if k in b.get("phases", {}):
+            rows[k] = (v, b["phases"][k])
+    out = {}
+    for k, (t1, tn) in rows.items():
+        p = amdahl(t1, tn, hi)
+        out[k] = {"t1": t1, f"t{hi}": tn, "speedup": t1 / tn if tn > 0 else float("nan"),
+                  "parallel_fraction": p,
+                  "projected_8": t1 * (1 - p + p / 8), "projected_32": t1 * (1 - p + p / 32)}
+    print(f"  {name} scaling (1 -> {hi} threads; Amdahl projection from the measured p):")
+    for k, r in out.items():
+        print(f"    {k:12s} {r['t1']:8.3f} -> {r[f't{hi}']:8.3f} s  x{r['speedup']:.2f}  "
+              f"p = {r['parallel_fraction']:.2f}  8 cores {r['projected_8']:.3f} s  "
+              f"32 cores {r['projected_32']:.3f} s")
+    return out
+
+
 WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "O1": _o1,
              "baseline": _baseline}
 
 
 def _worker(name: str, smoke: bool) -> None:
+    import os
+
+    from tetcontact.solve.threads import choose_threads
+
+    choice = choose_threads(None)  # TETCONTACT_THREADS from main(), else the cores
+    import numba
+
+    numba.set_num_threads(choice.threads)  # W2, W3 call the kernels directly
     res = WORKLOADS[name](smoke)
+    res["threads"] = choice.threads
+    res["env_threads"] = os.environ.get("TETCONTACT_THREADS")
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print("RESULT " + json.dumps(res))
 
@@ -188,6 +251,9 @@ def main() -> int:
     ap.add_argument("--only", default="", help="comma-separated subset, e.g. W1,W3")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(HERE / "results.json"))
+    ap.add_argument("--threads", default="",
+                    help="comma-separated thread counts, e.g. 1,2: each workload at each "
+                         "(default: one run at TETCONTACT_THREADS or the cores available)")
     args = ap.parse_args()
     if args.worker:
         _worker(args.worker, args.smoke)
@@ -195,22 +261,23 @@ def main() -> int:
     names = [n.strip() for n in args.only.split(",") if n.strip()] or list(WORKLOADS)
     if "W1" in names and "baseline" not in names and not args.only:
         names.append("baseline")
+    counts = [int(t) for t in args.threads.split(",") if t.strip()]
     results = {}
     for name in names:
-        cmd = [sys.executable, __file__, "--worker", name] + (["--smoke"] if args.smoke else [])
-        p = subprocess.run(cmd, capture_output=True, text=True)
-        line = [x for x in p.stdout.splitlines() if x.startswith("RESULT ")]
-        if p.returncode or not line:
-            results[name] = {"error": (p.stderr or p.stdout).strip().splitlines()[-1:]}
-        else:
-            results[name] = json.loads(line[-1][7:])
-        r = results[name]
-        phases = ", ".join(f"{k} {v:.3f}" for k, v in r.get("phases", {}).items())
-        print(f"{name:9s} {r.get('seconds', float('nan')):8.3f} s  "
-              f"RSS {r.get('peak_rss_mb', float('nan')):7.0f} MB  target {TARGETS[name]:20s} "
-              f"{phases} {r.get('error', '')}", flush=True)
-    if "W1" in results and "baseline" in results and "per_step" in results["W1"]:
-        ratio = results["W1"]["per_step"] / results["baseline"]["seconds"]
+        for nt in counts or [None]:
+            key = name if nt is None else f"{name}@{nt}"
+            results[key] = _run_worker(name, args.smoke, nt)
+            r = results[key]
+            phases = ", ".join(f"{k} {v:.3f}" for k, v in r.get("phases", {}).items())
+            print(f"{key:11s} {r.get('seconds', float('nan')):8.3f} s  "
+                  f"RSS {r.get('peak_rss_mb', float('nan')):7.0f} MB  "
+                  f"target {TARGETS[name]:20s} {phases} {r.get('error', '')}", flush=True)
+        if len(counts) > 1:
+            results[f"{name} scaling"] = _scaling(name, results, counts)
+    last = "" if not counts else f"@{max(counts)}"  # with --threads: the largest count
+    w1, base = results.get("W1" + last, {}), results.get("baseline" + last, {})
+    if "per_step" in w1 and "seconds" in base:
+        ratio = w1["per_step"] / base["seconds"]
         results["ratio_w1_step_over_baseline"] = ratio
         print(f"tetcontact W1 time per step / baseline one step (scikit-fem + SciPy): {ratio:.3f}")
     results["machine"] = {"python": platform.python_version(), "cpu": platform.processor(),
