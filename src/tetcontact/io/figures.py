@@ -16,19 +16,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+# matplotlib.figure.Figure without pyplot: no global figure state (and no backend
+# choice: Figure.savefig renders with Agg), so figures may be drawn in a background
+# thread (stepping/snapshots.py)
+import numpy as np
+from matplotlib.cm import ScalarMappable
+from matplotlib.collections import PolyCollection
+from matplotlib.colors import Normalize, TwoSlopeNorm
+from matplotlib.figure import Figure
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.cm import ScalarMappable  # noqa: E402
-from matplotlib.collections import PolyCollection  # noqa: E402
-from matplotlib.colors import Normalize, TwoSlopeNorm  # noqa: E402
-from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar  # noqa: E402
+from tetcontact.io.section import SectionPlane, cut_tets
 
-from tetcontact.io.section import SectionPlane, cut_tets  # noqa: E402
-
-__all__ = ["plot_state", "plot_section", "plot_force", "section_polygons", "nodal_average"]
+__all__ = ["plot_state", "plot_section", "plot_force", "section_polygons", "nodal_average",
+           "draw_snapshot_files"]
 
 _TARGET_RGB = (0.7, 0.72, 0.78)
 _FREE_RGB = (0.86, 0.86, 0.88)
@@ -168,8 +169,8 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
             looks at the source from there.
     """
     second = pressure is not None and toward_target is not None
-    fig, axes = plt.subplots(1, 2 if second else 1, figsize=(12.5 if second else 8, 5.4),
-                             dpi=110, squeeze=False)
+    fig = Figure(figsize=(12.5 if second else 8, 5.4), dpi=110)
+    axes = fig.subplots(1, 2 if second else 1, squeeze=False)
     ax = axes[0, 0]
     if node_von_mises is not None:
         lo, hi, vm_empty = _range(node_von_mises, vm_range)
@@ -209,7 +210,6 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
                          extend=_extend(face_p[loaded] / 1e6, lo / 1e6, hi / 1e6))
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def section_polygons(points: np.ndarray, tets: np.ndarray, z0: float = 0.0
@@ -249,7 +249,8 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
         Whether the plane cuts the source. When it does not, the figure says so.
     """
     plane = plane or SectionPlane.from_point_normal((0.0, 0.0, 0.0), (0, 0, 1))
-    fig, ax = plt.subplots(figsize=(7.5, 5.5), dpi=110)
+    fig = Figure(figsize=(7.5, 5.5), dpi=110)
+    ax = fig.subplots()
     tp = np.zeros((0, 4, 2))
     if target_points is not None and target_tets is not None:
         tp, _ = cut_tets(target_points, target_tets, plane)
@@ -293,14 +294,14 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
     ax.set_title(title or f"section {plane.describe()}")
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
     return bool(sp.size)
 
 
 def plot_force(path: Path, time: np.ndarray, force: np.ndarray, contact_nodes: np.ndarray,
                title: str = "Contact force on the source") -> None:
     """Contact force magnitude and components [N] and contact-node count vs time [s]."""
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    fig = Figure(figsize=(7, 4.2), dpi=110)
+    ax = fig.subplots()
     mag = np.linalg.norm(force, axis=1) if len(force) else np.zeros(0)
     ax.plot(time, mag, "k-o", ms=3, label="|F|")
     for i, c in enumerate("xyz"):
@@ -318,4 +319,19 @@ def plot_force(path: Path, time: np.ndarray, force: np.ndarray, contact_nodes: n
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
+
+
+def draw_snapshot_files(state_path: Path, section_path: Path, state_args: tuple,
+                        state_kw: dict, section_args: tuple, section_kw: dict) -> bool:
+    """Draw one snapshot's two figures, each written atomically onto its path:
+    ``plot_state(tmp, *state_args, **state_kw)`` and ``plot_section(tmp, *section_args,
+    **section_kw)``. Module-level and of picklable arguments, so that a background
+    process can run it (stepping/snapshots.py). Returns whether the section cut the
+    source."""
+    from tetcontact.io.atomic import atomic_write
+
+    atomic_write(state_path, lambda p: plot_state(p, *state_args, **state_kw))
+    cut: list[bool] = []
+    atomic_write(section_path,
+                 lambda p: cut.append(plot_section(p, *section_args, **section_kw)))
+    return bool(cut and cut[-1])

@@ -278,6 +278,11 @@ class ResultWriter:
         """Write step ``step``'s VTU and list it in results.pvd."""
         self.list_in_pvd(time, self.write_source_vtu(step, points, point_data, cell_data))
 
+    def figure_path(self, name: str) -> Path:
+        """``OUT/figures/name``, listed in the manifest now (for a figure another process
+        writes, atomically)."""
+        return self._own(f"figures/{name}")
+
     def write_figure(self, name: str, draw: Callable[[Path], None]) -> None:
         """``draw(tmp_path)`` saves a figure; it is renamed to ``figures/name``."""
         atomic_write(self._own(f"figures/{name}"), draw)

@@ -282,10 +282,10 @@ class RunSession:
             self.rows.append(row)
             if vtu is not None:
                 writer.list_in_pvd(res.time, vtu)
-            if k in self.snapshots:
+            if k in self.snapshots:  # drawn in the background (stepping/snapshots.py)
                 self.figures.draw(writer, SnapshotState(
                     self.snapshots[k], res.points, res.von_mises, res.contact,
-                    fk.contact_pressure, fk.gap))
+                    fk.contact_pressure, fk.gap), background=True)
             self._save_state(k)
             self.committed = k
             self.write_summary("running")
@@ -357,6 +357,8 @@ class RunSession:
         """After a failure: OUT back to exactly the committed steps, the summary with
         ``status``; best effort (the disk may be full), never hiding the error."""
         try:
+            if self.figures is not None:
+                self.figures.close()  # the committed snapshots' figures, before the roll-back
             if self.writer is not None:
                 self.writer.roll_back_to(self.committed, self.rows[:self.committed])
             self.write_summary(status, message)
@@ -401,6 +403,8 @@ class RunSession:
             self.fail("failed", f"internal error: {type(exc).__name__}: {exc}")
             raise
         finally:
+            if self.figures is not None:
+                self.figures.close()
             if self.bar is not None:
                 self.bar.close()
             if self.writer is not None:

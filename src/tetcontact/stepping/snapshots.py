@@ -10,11 +10,21 @@ contact nodes' values (values beyond are drawn in the end colours; the colour ba
 arrows say so), and one section plane and view (those of the last snapshot with
 contact, else of the last snapshot). Because the redraw reads the VTUs, it covers
 snapshots written before an interruption too (resume). docs/scenario.md, "Figures".
+
+Off the critical path: the figures of a snapshot reached during the run are drawn by one
+background process (``draw(..., background=True)``: a spawned worker running
+``io.figures.draw_snapshot_files``; the ranges, the plane and the file names in the
+manifest are decided in the run's process first) while the next steps compute. ``wait()``
+collects them (and their warnings); the end-of-run redraw, a failure and an
+interruption wait for them first, so the figures of every committed snapshot are on disk
+when the run ends, and a killed run's are redrawn on resume as before. The redraw itself
+runs in the run's process (it is the end of the run).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -89,6 +99,8 @@ class SnapshotFigures:
     p_low: float = 0.0
     p_top: float = 0.0
     empty_sections: set = field(default_factory=set)
+    _pool: ProcessPoolExecutor | None = field(default=None, repr=False)
+    _pending: list = field(default_factory=list, repr=False)  # (Future, label, message)
 
     def _plane(self, state: SnapshotState) -> tuple[SectionPlane, np.ndarray, str]:
         auto, toward, rule = choose_section(self.target, state)
@@ -99,9 +111,12 @@ class SnapshotFigures:
     def draw(self, writer: ResultWriter, state: SnapshotState,
              plane: tuple[SectionPlane, np.ndarray, str] | None = None,
              vm_range: tuple[float, float] | None = None,
-             p_range: tuple[float, float] | None = None) -> dict:
-        """Draw one snapshot's state and section figures; returns what was used."""
-        from tetcontact.io.figures import nodal_average, plot_section, plot_state
+             p_range: tuple[float, float] | None = None, background: bool = False) -> dict:
+        """Draw one snapshot's state and section figures; returns what was used.
+
+        ``background``: hand the drawing to the background process and return at once
+        (``wait()`` collects it); otherwise draw here."""
+        from tetcontact.io.figures import draw_snapshot_files, nodal_average
 
         lo, hi = _p_range(state)
         self.vm_top = max(self.vm_top, _vm_top(state.von_mises))
@@ -113,22 +128,62 @@ class SnapshotFigures:
         label = snapshot_label(state.time)
         mesh = self.source.mesh
         vm_nodes = nodal_average(mesh.cells, state.von_mises, mesh.n_points)
-        writer.write_figure(f"state_{label}.png", lambda p: plot_state(
-            p, self.target.points, self.target.triangles, state.points,
-            self.source.surface_tris, state.contact, title=f"t = {state.time:g} s",
-            node_von_mises=vm_nodes, pressure=state.pressure, vm_range=vm_range,
-            p_range=p_range, toward_target=toward))
-        cut = []
-        writer.write_figure(f"section_{label}.png", lambda p: cut.append(plot_section(
-            p, state.points, mesh.cells[:, :4], state.von_mises, self.target.points,
-            self.target.tets, title=f"t = {state.time:g} s: section {sec.describe()}",
-            plane=sec, vm_range=vm_range)))
-        if cut and not cut[-1] and label not in self.empty_sections:
-            self.empty_sections.add(label)
-            self.warn(f"warning: the section plane ({sec.describe()}, rule '{rule}') does not "
-                      f"cut the source at t = {state.time:g} s; figures/section_{label}.png "
-                      "says so (set [output] section to choose the plane)")
+        job = (writer.figure_path(f"state_{label}.png"),
+               writer.figure_path(f"section_{label}.png"),
+               (self.target.points, self.target.triangles, np.array(state.points),
+                self.source.surface_tris, np.array(state.contact)),
+               {"title": f"t = {state.time:g} s", "node_von_mises": vm_nodes,
+                "pressure": np.array(state.pressure), "vm_range": vm_range,
+                "p_range": p_range, "toward_target": toward},
+               (np.array(state.points), mesh.cells[:, :4], np.array(state.von_mises),
+                self.target.points, self.target.tets),
+               {"title": f"t = {state.time:g} s: section {sec.describe()}", "plane": sec,
+                "vm_range": vm_range})
+        message = (f"warning: the section plane ({sec.describe()}, rule '{rule}') does not "
+                   f"cut the source at t = {state.time:g} s; figures/section_{label}.png "
+                   "says so (set [output] section to choose the plane)")
+        if background:
+            if self._pool is None:
+                import multiprocessing
+
+                # spawned, not forked: the run's process holds OpenMP and BLAS threads
+                self._pool = ProcessPoolExecutor(
+                    1, mp_context=multiprocessing.get_context("spawn"))
+            self._pending.append((self._pool.submit(draw_snapshot_files, *job), label,
+                                  message))
+        else:
+            self._after(draw_snapshot_files(*job), label, message)
         return {"point": sec.point.tolist(), "normal": sec.normal.tolist(), "rule": rule}
+
+    def _after(self, cut: bool, label: str, message: str) -> None:
+        if not cut and label not in self.empty_sections:
+            self.empty_sections.add(label)
+            self.warn(message)
+
+    def wait(self) -> None:
+        """Wait for the figures handed to the background process; raise the first error
+        of their drawing (after waiting for all)."""
+        pending, self._pending = self._pending, []
+        error = None
+        for fut, label, message in pending:
+            try:
+                self._after(fut.result(), label, message)
+            except BaseException as exc:  # noqa: BLE001 - re-raised below
+                error = error or exc
+        if error is not None:
+            raise error
+
+    def close(self) -> None:
+        """Wait for the background figures (errors ignored: called while a run stops
+        for another reason) and stop the background process."""
+        try:
+            self.wait()
+        except BaseException:  # noqa: BLE001
+            pass
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
+                self._pool = None
 
     def redraw_all(self, writer: ResultWriter, snapshots: dict[int, float]) -> dict:
         """Redraw every snapshot from its VTU in OUT with one range, plane and view.
@@ -139,6 +194,7 @@ class SnapshotFigures:
         Returns:
             The ranges [Pa] and the section used (for summary.json).
         """
+        self.wait()  # the figures drawn in the background during the run, first
         states = []
         for k, t in sorted(snapshots.items()):
             try:
