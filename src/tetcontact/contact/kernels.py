@@ -43,11 +43,19 @@ if HAVE_NUMBA:
         return keep
 
 
-def workers() -> int:
-    """Threads for SciPy's KD-tree queries (``workers=``): Numba's current count (set by
-    the run, ``solve/threads.py``), 1 without Numba. Each query's result is computed by
-    one thread, so the answers do not depend on it."""
-    return numba.get_num_threads() if HAVE_NUMBA else 1
+# below this many queries a KD-tree call stays on one thread (SciPy starts its threads
+# per call)
+_MIN_QUERIES_PER_THREAD = 1024
+
+
+def workers(n_queries: int) -> int:
+    """Threads for a SciPy KD-tree query of ``n_queries`` points (``workers=``): Numba's
+    current count (set by the run, ``solve/threads.py``), at most one per
+    ``_MIN_QUERIES_PER_THREAD`` queries; 1 without Numba. Each query's result is computed
+    by one thread, so the answers do not depend on it."""
+    if not HAVE_NUMBA:  # pragma: no cover
+        return 1
+    return max(1, min(numba.get_num_threads(), n_queries // _MIN_QUERIES_PER_THREAD))
 
 
 def _keep_numpy(x, qi, ti, centroids, normals, radii, bound) -> np.ndarray:

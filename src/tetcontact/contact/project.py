@@ -82,7 +82,7 @@ def project_to_surface(
     # Upper bound d* on the distance: the exact distance to the triangles of the few
     # nearest centroids (the nearest centroid lies on its triangle, so d* <= d0).
     n_first = min(4, tgt.n_triangles)
-    _, near = tgt.tri_tree.query(x, k=n_first, workers=workers())
+    _, near = tgt.tri_tree.query(x, k=n_first, workers=workers(k))
     near = near.reshape(k, n_first)
     tri = tgt.triangles[near.ravel()]
     _, d2_first = closest_point_on_triangles(

@@ -35,7 +35,7 @@ def ball_pairs(
     if k == 0 or tree.n == 0:
         return np.empty(0, np.int64), np.empty(0, np.int64)
     rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (k,))
-    lists = tree.query_ball_point(q, rad, return_sorted=False, workers=workers())
+    lists = tree.query_ball_point(q, rad, return_sorted=False, workers=workers(k))
     lens = np.fromiter(map(len, lists), dtype=np.int64, count=k)
     total = int(lens.sum())
     ti = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=total)
