@@ -87,6 +87,17 @@ def test_the_section_contains_the_contact_zone(plate):
         assert (out / "figures" / f"state_{t}.png").stat().st_size > 10_000
 
 
+def _figures_in_this_process(monkeypatch) -> None:
+    """The run's background figures drawn by a thread of this process (not a spawned
+    one), so that spies on io.figures see them."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import tetcontact.stepping.snapshots as snapshots
+
+    monkeypatch.setattr(snapshots, "ProcessPoolExecutor",
+                        lambda n, mp_context=None: ThreadPoolExecutor(n))
+
+
 def test_all_snapshots_share_one_colour_range(tmp_path, monkeypatch):
     import tetcontact.io.figures as figures
 
@@ -103,6 +114,7 @@ def test_all_snapshots_share_one_colour_range(tmp_path, monkeypatch):
 
     monkeypatch.setattr(figures, "plot_state", state_spy)
     monkeypatch.setattr(figures, "plot_section", section_spy)
+    _figures_in_this_process(monkeypatch)
     out = run_plate(tmp_path)
     # three snapshots drawn during the run, then all three redrawn at the end
     assert len(calls) == 12
@@ -191,6 +203,7 @@ def test_figures_of_a_failed_run_are_redrawn_in_one_range_on_resume(tmp_path, mo
         return plot_section(path, *args, **kw)
 
     monkeypatch.setattr(figures, "plot_section", spy)
+    _figures_in_this_process(monkeypatch)
     run_scenario(load_scenario(case), out, quiet=True, resume=True)
     # t = 3 drawn when its step completes, then t = 0, 2 and 3 redrawn from the VTUs,
     # the two snapshots of the failed run included, all in one range
