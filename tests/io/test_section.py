@@ -87,15 +87,30 @@ def test_the_section_contains_the_contact_zone(plate):
         assert (out / "figures" / f"state_{t}.png").stat().st_size > 10_000
 
 
-def _figures_in_this_process(monkeypatch) -> None:
-    """The run's background figures drawn by a thread of this process (not a spawned
-    one), so that spies on io.figures see them."""
-    from concurrent.futures import ThreadPoolExecutor
+class _InProcess:
+    """BackgroundFigures' interface, drawing in this process when the results are
+    asked for (after the next steps, as the worker would), so that spies see it."""
 
+    def __init__(self):
+        self.jobs = []
+
+    def submit(self, name, *args):
+        self.jobs.append((name, args))
+
+    def results(self):
+        import tetcontact.io.figures as figures
+
+        jobs, self.jobs = self.jobs, []
+        return [getattr(figures, name)(*args) for name, args in jobs]
+
+    def close(self):
+        self.jobs = []
+
+
+def _figures_in_this_process(monkeypatch) -> None:
     import tetcontact.stepping.snapshots as snapshots
 
-    monkeypatch.setattr(snapshots, "ProcessPoolExecutor",
-                        lambda n, mp_context=None: ThreadPoolExecutor(n))
+    monkeypatch.setattr(snapshots, "BackgroundFigures", _InProcess)
 
 
 def test_all_snapshots_share_one_colour_range(tmp_path, monkeypatch):

@@ -12,9 +12,9 @@ contact, else of the last snapshot). Because the redraw reads the VTUs, it cover
 snapshots written before an interruption too (resume). docs/scenario.md, "Figures".
 
 Off the critical path: the figures of a snapshot reached during the run are drawn by one
-background process (``draw(..., background=True)``: a spawned worker running
-``io.figures.draw_snapshot_files``; the ranges, the plane and the file names in the
-manifest are decided in the run's process first) while the next steps compute. ``wait()``
+background process (``draw(..., background=True)``: ``io.figure_worker``'s worker
+running ``io.figures.draw_snapshot_files``; the ranges, the plane and the file names in
+the manifest are decided in the run's process first) while the next steps compute. ``wait()``
 collects them (and their warnings); the end-of-run redraw, a failure and an
 interruption wait for them first, so the figures of every committed snapshot are on disk
 when the run ends, and a killed run's are redrawn on resume as before. The redraw itself
@@ -24,13 +24,13 @@ runs in the run's process (it is the end of the run).
 from __future__ import annotations
 
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from tetcontact.contact.project import project_to_surface
+from tetcontact.io.figure_worker import BackgroundFigures
 from tetcontact.io.results import ResultWriter, snapshot_label, source_vtu_name
 from tetcontact.io.section import SectionPlane, plane_containing
 
@@ -99,8 +99,8 @@ class SnapshotFigures:
     p_low: float = 0.0
     p_top: float = 0.0
     empty_sections: set = field(default_factory=set)
-    _pool: ProcessPoolExecutor | None = field(default=None, repr=False)
-    _pending: list = field(default_factory=list, repr=False)  # (Future, label, message)
+    _pool: BackgroundFigures | None = field(default=None, repr=False)
+    _pending: list = field(default_factory=list, repr=False)  # (label, message) per job
 
     def _plane(self, state: SnapshotState) -> tuple[SectionPlane, np.ndarray, str]:
         auto, toward, rule = choose_section(self.target, state)
@@ -144,13 +144,9 @@ class SnapshotFigures:
                    "says so (set [output] section to choose the plane)")
         if background:
             if self._pool is None:
-                import multiprocessing
-
-                # spawned, not forked: the run's process holds OpenMP and BLAS threads
-                self._pool = ProcessPoolExecutor(
-                    1, mp_context=multiprocessing.get_context("spawn"))
-            self._pending.append((self._pool.submit(draw_snapshot_files, *job), label,
-                                  message))
+                self._pool = BackgroundFigures()
+            self._pool.submit("draw_snapshot_files", *job)
+            self._pending.append((label, message))
         else:
             self._after(draw_snapshot_files(*job), label, message)
         return {"point": sec.point.tolist(), "normal": sec.normal.tolist(), "rule": rule}
@@ -164,12 +160,14 @@ class SnapshotFigures:
         """Wait for the figures handed to the background process; raise the first error
         of their drawing (after waiting for all)."""
         pending, self._pending = self._pending, []
+        if not pending:
+            return
         error = None
-        for fut, label, message in pending:
-            try:
-                self._after(fut.result(), label, message)
-            except BaseException as exc:  # noqa: BLE001 - re-raised below
-                error = error or exc
+        for value, (label, message) in zip(self._pool.results(), pending, strict=True):
+            if isinstance(value, Exception):
+                error = error or value
+            else:
+                self._after(value, label, message)
         if error is not None:
             raise error
 
@@ -182,7 +180,7 @@ class SnapshotFigures:
             pass
         finally:
             if self._pool is not None:
-                self._pool.shutdown(wait=True)
+                self._pool.close()
                 self._pool = None
 
     def redraw_all(self, writer: ResultWriter, snapshots: dict[int, float]) -> dict:
