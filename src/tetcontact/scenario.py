@@ -144,6 +144,7 @@ class RunSpec:
     max_cutbacks: int = 6  # finite strain: halvings of dt per step before exit 3
     # [run.petsc]: (name, value) pairs for PETSc's options database (solver "petsc")
     petsc: tuple[tuple[str, str], ...] = ()
+    threads: int | None = None  # kernels' threads (None: environment, else the cores)
 
 
 @dataclass(frozen=True)
@@ -513,7 +514,7 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     r = _table(ctx, raw, "run")
     allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
                "output_every", "max_active_set_iterations", "max_elements", "friction",
-               "max_newton_iterations", "max_cutbacks", "petsc")
+               "max_newton_iterations", "max_cutbacks", "petsc", "threads")
     _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
     formulation = _string(ctx, r["formulation"], "run.formulation", FORMULATIONS)
     friction = _friction(ctx, r, formulation)
@@ -552,11 +553,12 @@ def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
     if cutbacks > 30:
         raise ctx.fail(f"must be <= 30, got {cutbacks}", "run.max_cutbacks")
     petsc = _petsc_options(ctx, r.get("petsc", {}))
+    threads = (_integer(ctx, r["threads"], "run.threads", 1) if "threads" in r else None)
     return RunSpec(formulation=formulation, dt=dt, steps=steps, snapshots=tuple(snapshots),
                    solver=solver, max_contact_iterations=mci, output_every=every,
                    max_active_set_iterations=masi, max_elements=max_elements,
                    friction=friction, max_newton_iterations=newton,
-                   max_cutbacks=cutbacks, petsc=petsc)
+                   max_cutbacks=cutbacks, petsc=petsc, threads=threads)
 
 
 #: Largest friction coefficient accepted (mu above 10 is no Coulomb contact anyone meant).

@@ -87,6 +87,32 @@ def test_the_section_contains_the_contact_zone(plate):
         assert (out / "figures" / f"state_{t}.png").stat().st_size > 10_000
 
 
+class _InProcess:
+    """BackgroundFigures' interface, drawing in this process when the results are
+    asked for (after the next steps, as the worker would), so that spies see it."""
+
+    def __init__(self):
+        self.jobs = []
+
+    def submit(self, name, *args):
+        self.jobs.append((name, args))
+
+    def results(self):
+        import tetcontact.io.figures as figures
+
+        jobs, self.jobs = self.jobs, []
+        return [getattr(figures, name)(*args) for name, args in jobs]
+
+    def close(self):
+        self.jobs = []
+
+
+def _figures_in_this_process(monkeypatch) -> None:
+    import tetcontact.stepping.snapshots as snapshots
+
+    monkeypatch.setattr(snapshots, "BackgroundFigures", _InProcess)
+
+
 def test_all_snapshots_share_one_colour_range(tmp_path, monkeypatch):
     import tetcontact.io.figures as figures
 
@@ -103,6 +129,7 @@ def test_all_snapshots_share_one_colour_range(tmp_path, monkeypatch):
 
     monkeypatch.setattr(figures, "plot_state", state_spy)
     monkeypatch.setattr(figures, "plot_section", section_spy)
+    _figures_in_this_process(monkeypatch)
     out = run_plate(tmp_path)
     # three snapshots drawn during the run, then all three redrawn at the end
     assert len(calls) == 12
@@ -191,6 +218,7 @@ def test_figures_of_a_failed_run_are_redrawn_in_one_range_on_resume(tmp_path, mo
         return plot_section(path, *args, **kw)
 
     monkeypatch.setattr(figures, "plot_section", spy)
+    _figures_in_this_process(monkeypatch)
     run_scenario(load_scenario(case), out, quiet=True, resume=True)
     # t = 3 drawn when its step completes, then t = 0, 2 and 3 redrawn from the VTUs,
     # the two snapshots of the failed run included, all in one range

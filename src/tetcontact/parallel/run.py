@@ -65,8 +65,11 @@ def _distributed_scenario(scenario: Scenario) -> Scenario:
 
 
 def run_distributed(scenario: Scenario, out: Path, *, overwrite: bool = False,
-                    quiet: bool = False, resume: bool = False):
+                    quiet: bool = False, resume: bool = False, threads: int | None = None):
     """Run ``scenario`` on every rank of ``COMM_WORLD``; every rank calls this.
+
+    ``threads`` as ``run_scenario``'s; when neither it, ``run.threads`` nor the environment
+    sets a count, every rank runs one thread (the ranks share the cores).
 
     Returns rank 0's ``RunOutcome``, or on the other ranks the run's exit code (int).
 
@@ -85,24 +88,32 @@ def run_distributed(scenario: Scenario, out: Path, *, overwrite: bool = False,
 
     from tetcontact.solve.petsc import set_checkpoint
 
+    import os
+
+    from tetcontact.solve.threads import ENV_VARIABLES
+
+    if threads is None and scenario.run.threads is None and \
+            not any(os.environ.get(n, "").strip() for n in ENV_VARIABLES):
+        threads = 1
     channel = Channel()
     scenario = _distributed_scenario(scenario)
     coord = Coordinator(channel)
     set_checkpoint(channel.checkpoint)  # before every PETSc collective
     try:
         if channel.rank == 0:
-            return _rank0(scenario, Path(out), overwrite, quiet, resume, channel, coord)
-        return _worker(scenario, Path(out), channel, coord)
+            return _rank0(scenario, Path(out), overwrite, quiet, resume, channel, coord,
+                          threads)
+        return _worker(scenario, Path(out), channel, coord, threads)
     finally:
         set_checkpoint(None)
 
 
-def _rank0(scenario, out, overwrite, quiet, resume, channel, coord):
+def _rank0(scenario, out, overwrite, quiet, resume, channel, coord, threads):
     from tetcontact.stepping.run import run_scenario
 
     try:
         outcome = run_scenario(scenario, out, overwrite=overwrite, quiet=quiet, resume=resume,
-                               coordinator=coord)
+                               coordinator=coord, threads=threads)
     except BaseException as exc:
         channel.finish(exit_code_of(exc), one_line(exc))
         raise
@@ -112,12 +123,12 @@ def _rank0(scenario, out, overwrite, quiet, resume, channel, coord):
     return outcome
 
 
-def _worker(scenario, out, channel, coord) -> int:
+def _worker(scenario, out, channel, coord, threads) -> int:
     kind, payload = channel.wait_ready()
     if kind == "verdict":
         return int(payload)
     try:
-        _step_without_output(scenario, out, payload, coord)
+        _step_without_output(scenario, out, payload, coord, threads)
     except Stopped as stop:  # another rank failed: rank 0 reports it
         return channel.done(stop.code, "stopped")
     except BaseException as exc:  # noqa: BLE001 - every failure goes to rank 0
@@ -125,15 +136,18 @@ def _worker(scenario, out, channel, coord) -> int:
     return channel.done(0, "")
 
 
-def _step_without_output(scenario, out, saved, coord) -> None:
+def _step_without_output(scenario, out, saved, coord, threads) -> None:
     """The steps of ``run_scenario`` without a session: the same stepper, built from the
     same meshes and the saved state rank 0 read (no file is read or written here but
     the meshes)."""
     from tetcontact.solve.base import single_threaded_blas
+    from tetcontact.solve.threads import choose_threads, using_threads
     from tetcontact.stepping import run as srun
     from tetcontact.stepping.common import Timers
 
-    with srun._SignalGuard() as guard, single_threaded_blas():
+    choice = (choose_threads(threads, "--threads") if threads is not None
+              else choose_threads(scenario.run.threads, "run.threads"))
+    with srun._SignalGuard() as guard, single_threaded_blas(), using_threads(choice.threads):
         built = srun._build_run(scenario, out, saved, guard, Timers())
         stepper = built.stepper
         if saved is not None:
