@@ -9,6 +9,13 @@ uniaxial stretch la between frictionless plates):
 - free lateral faces: the lateral stretch lt solves mu (lt^2 - 1) + lambda ln(la lt^2) = 0
   (zero lateral stress) and the nominal stress is P = mu (la^2 - lt^2) / la;
 - laterally confined: P = [mu (la^2 - 1) + lambda ln la] / la.
+
+Mesh convergence of the Neo-Hookean two balls (full mode, ``mesh_convergence``): the
+final force F_x(t = 25 s) on three meshes of sizes h, h / r, h / r^2 (both balls); the
+successive differences d1 = F2 - F1, d2 = F3 - F2 and, when they shrink, the observed
+order p = ln(|d1| / |d2|) / ln(r) (Roache 1994). It assumes the three meshes are in the
+asymptotic range (one error term C h^p dominating); the differences are reported as
+measured, and "not in the asymptotic range" when they do not shrink.
 """
 
 from __future__ import annotations
@@ -27,12 +34,14 @@ from tetcontact.stepping.finite_strain import FiniteStrainOptions, FiniteStrainS
 from tetcontact.stepping.frictionless import FrictionlessStepper
 from tetcontact.stepping.setup import Driven
 
-__all__ = ["CompressionRow", "FiniteStrainStudy", "compression_case", "finite_strain_check",
-           "finite_strain_lines", "finite_strain_study", "lateral_stretch"]
+__all__ = ["CompressionRow", "FiniteStrainStudy", "MeshConvergence", "compression_case",
+           "finite_strain_check", "finite_strain_lines", "finite_strain_study",
+           "lateral_stretch", "mesh_convergence", "mesh_convergence_lines", "CONVERGENCE_MESH"]
 
 E, NU = 5.0e7, 0.3
 L_BOX, H_BOX = 0.03, 0.02  # block [m]
 TOL = 1e-8  # acceptance of the closed-form cases (relative)
+CONVERGENCE_MESH = (0.012, 2.0 ** 0.5, 25)  # (coarsest Gmsh size [m], ratio r, steps)
 
 
 def _driven(dofs, vel) -> Driven:
@@ -156,13 +165,14 @@ class FiniteStrainStudy:
     rotation_linear: float
     small_load: tuple[float, float, float, float]
     two_balls: TwoBallsNeoHookean | None = None
+    convergence: MeshConvergence | None = None
 
 
 @dataclass(frozen=True)
 class TwoBallsNeoHookean:
     """The two-balls example (Gmsh ``size`` [m], ``steps`` steps) with the ball
     Neo-Hookean: F_x per step [N], Newton iterations per step, the largest log strain
-    [-] and the run's wall time [s]."""
+    [-], the run's wall time [s] and the element counts ``(ball 2, ball 1)``."""
 
     size: float
     steps: int
@@ -171,6 +181,61 @@ class TwoBallsNeoHookean:
     cutbacks: int
     max_strain: float
     seconds: float
+    elements: tuple[int, int]
+
+
+@dataclass(frozen=True)
+class MeshConvergence:
+    """The Neo-Hookean two balls on three meshes, coarsest first (module docstring).
+
+    Attributes:
+        ratio: Size ratio r of successive meshes [-] (h_k = h_1 / r^(k-1)).
+        runs: One record per mesh, sizes decreasing.
+    """
+
+    ratio: float
+    runs: tuple[TwoBallsNeoHookean, ...]
+
+    @property
+    def forces(self) -> np.ndarray:
+        """F_x at the last step per mesh [N], shape (3,)."""
+        return np.array([r.force_x[-1] for r in self.runs])
+
+    @property
+    def differences(self) -> np.ndarray:
+        """F_{k+1} - F_k [N], shape (2,)."""
+        return np.diff(self.forces)
+
+    @property
+    def shrinking(self) -> bool:
+        """The second difference is smaller than the first in magnitude."""
+        d = np.abs(self.differences)
+        return bool(d[1] < d[0])
+
+    @property
+    def monotone(self) -> bool:
+        """Both differences have the same sign (the force converges from one side)."""
+        d = self.differences
+        return bool(d[0] * d[1] > 0.0)
+
+    @property
+    def order(self) -> float | None:
+        """Observed order p = ln(|d1| / |d2|) / ln(r); None unless the differences
+        shrink and are both non-zero."""
+        d = np.abs(self.differences)
+        if not self.shrinking or d[1] == 0.0:
+            return None
+        return float(np.log(d[0] / d[1]) / np.log(self.ratio))
+
+    @property
+    def verdict(self) -> str:
+        """One phrase: where the three meshes stand."""
+        if not self.shrinking:
+            return "not in the asymptotic range (the differences do not shrink)"
+        if not self.monotone:
+            return ("the differences shrink but change sign (not monotone): the order is "
+                    "indicative only")
+        return "the differences shrink monotonically"
 
 
 def two_balls_neo_hookean(size: float, steps: int) -> TwoBallsNeoHookean:
@@ -201,7 +266,57 @@ def two_balls_neo_hookean(size: float, steps: int) -> TwoBallsNeoHookean:
     ctrl = s["step_control"]
     return TwoBallsNeoHookean(size, steps, tuple(float(f) for f in np.atleast_1d(h["force_x"])),
                               tuple(sum(n) for n in ctrl["newton_iterations"]),
-                              sum(ctrl["cutbacks"]), float(s["max_strain"]["value"]), wall)
+                              sum(ctrl["cutbacks"]), float(s["max_strain"]["value"]), wall,
+                              (int(s["source"]["elements"]), int(s["target"]["elements"])))
+
+
+def mesh_convergence(coarsest: float = CONVERGENCE_MESH[0], ratio: float = CONVERGENCE_MESH[1],
+                     steps: int = CONVERGENCE_MESH[2]) -> MeshConvergence:
+    """The Neo-Hookean two balls (``two_balls_neo_hookean``: the scenario of
+    examples/two_balls_neo_hookean.toml, both mesh sizes replaced) on the sizes
+    ``coarsest``, ``coarsest / ratio``, ``coarsest / ratio^2`` [m], ``steps`` steps of
+    1 s (25: t = 25 s), each size rounded to 1 um. About 3 min on a shared 2-core machine
+    for the defaults (12, 8.485, 6 mm)."""
+    sizes = np.round(coarsest / ratio ** np.arange(3), 6)  # 0.006, not 0.005999999999999998:
+    # the Gmsh mesh (and the mesh cache's key) follows the size's bits
+    return MeshConvergence(float(ratio), tuple(two_balls_neo_hookean(float(h), steps)
+                                               for h in sizes))
+
+
+def mesh_convergence_lines(mc: MeshConvergence) -> list[str]:
+    """The report's paragraph and table of ``mc``."""
+    t_end = mc.runs[0].steps  # dt = 1 s
+    d, p = mc.differences, mc.order
+    L = ["", f"**Mesh convergence of the Neo-Hookean two balls** (the scenario of "
+         "examples/two_balls_neo_hookean.toml: tet4, E = 5e7 Pa, nu = 0.49, frictionless, "
+         f"Newton; both balls on each Gmsh size, size ratio r = {mc.ratio:.4g}): F_x at "
+         f"t = {t_end:g} s.\n",
+         "| Gmsh size [mm] | elements ball 2 / ball 1 | F_x [N] | difference to the "
+         "previous mesh [N] | Newton its per step, mean (max) | cut-backs | time [s] |",
+         "| --- | --- | --- | --- | --- | --- | --- |"]
+    prev = None
+    for r in mc.runs:
+        f = r.force_x[-1]
+        diff = "-" if prev is None else f"{f - prev:+.1f}"
+        L.append(f"| {r.size * 1e3:.4g} | {r.elements[0]} / {r.elements[1]} | {f:.1f} | "
+                 f"{diff} | {np.mean(r.newton):.2f} ({max(r.newton)}) | {r.cutbacks} | "
+                 f"{r.seconds:.0f} |")
+        prev = f
+    ratio = abs(d[1] / d[0]) if d[0] != 0.0 else float("inf")
+    order = ("no observed order" if p is None
+             else f"observed order p = ln(|d1| / |d2|) / ln(r) = {p:.2f}")
+    L += ["", f"d1 = {d[0]:+.1f} N, d2 = {d[1]:+.1f} N, |d2 / d1| = {ratio:.3f}: "
+          f"{mc.verdict}; {order}. The order assumes one error term C h^p dominates on "
+          "all three meshes; contact (the active set changes node by node) and the curved "
+          "faceted surfaces make the error less regular than that, so p is an "
+          "observation, not a rate the method guarantees."]
+    if not mc.shrinking:
+        L[-1] += (" tet4 at nu = 0.49 locks (lambda / mu = 50; the tet4 nu = 0.49 Hertz rows "
+                  "above): coarse meshes are too stiff, and the asymptotic range needs finer "
+                  "meshes (or tet10) than the suite's time allows.")
+    L[-1] += (" Reported, not judged (no pass/fail). The times are wall times on a shared "
+              "machine.")
+    return L
 
 
 def _rotation() -> tuple[float, float]:
@@ -240,15 +355,18 @@ def _small_load() -> tuple[float, float, float, float]:
     return d, float(nh.force[2]), float(lin.force[2]), float(nh.max_strain or 0.0)
 
 
-def finite_strain_study(two_balls: tuple[float, int] | None = None) -> FiniteStrainStudy:
-    """Run every finite-strain case (about 20 s), and the Neo-Hookean two balls with
-    ``two_balls = (size [m], steps)`` when given."""
+def finite_strain_study(two_balls: tuple[float, int] | None = None,
+                        convergence: bool = False) -> FiniteStrainStudy:
+    """Run every finite-strain case (about 20 s), the Neo-Hookean two balls with
+    ``two_balls = (size [m], steps)`` when given, and ``mesh_convergence()`` when
+    ``convergence`` (a few minutes)."""
     rows = tuple(run_compression(order, confined, steps)
                  for order, confined, steps in ((1, False, 5), (2, False, 2), (1, True, 4),
                                                 (2, True, 2)))
     rot_nh, rot_lin = _rotation()
     tb = None if two_balls is None else two_balls_neo_hookean(*two_balls)
-    return FiniteStrainStudy(rows, rot_nh, rot_lin, _small_load(), tb)
+    mc = mesh_convergence() if convergence else None
+    return FiniteStrainStudy(rows, rot_nh, rot_lin, _small_load(), tb, mc)
 
 
 def finite_strain_check(study: FiniteStrainStudy):
@@ -328,4 +446,6 @@ def finite_strain_lines(study: FiniteStrainStudy, small_strain=None) -> list[str
               "nominal stress of confined compression grows as lambda ln(la) / la, "
               "without bound as la -> 0); the paper's scheme adds sticking and its "
               "incremental stresses (above)."]
+    if study.convergence is not None:
+        L += mesh_convergence_lines(study.convergence)
     return L

@@ -61,7 +61,7 @@ def run_cases(quick: bool, check: Callable[[Check | None], None]) -> cases.Valid
     size, steps = cases.TWO_BALLS_QUICK if quick else cases.TWO_BALLS_FULL
     tb = cases.two_balls_comparison(size, steps)
     check(two_balls_check(tb))
-    fs = finite_strain_study((size, steps))
+    fs = finite_strain_study((size, steps), convergence=not quick)
     check(finite_strain_check(fs))
     return cases.ValidationData(quick, tuple(patch), tuple(hertz), compliance, tb, poisson,
                                 convergence, time.perf_counter() - t0, fs)
@@ -73,7 +73,8 @@ def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = Fals
 
     ``quick``: patch tests, one coarse Hertz case and a coarse two-ball comparison
     (< 2 min); otherwise all Hertz cases, the convergence study and the two-ball example
-    on a mesh of 10 mm (the full mode takes ~15 min on a 2-core machine). Nothing
+    on a mesh of 10 mm and the Neo-Hookean two balls' mesh convergence (the full mode
+    takes ~20 min on a 2-core machine). Nothing
     depends on the current folder or on the source tree: the two-balls example is read
     from the package.
 
