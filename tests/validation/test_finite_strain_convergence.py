@@ -25,7 +25,7 @@ def test_three_meshes_complete_and_refine(study):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="measured: F_x = 121452, "
-                   "MID, 102039 N, the differences grow (|d2 / d1| = RATIO): tet4 at "
+                   "113297, 102039 N, the differences grow (|d2 / d1| = 1.38): tet4 at "
                    "nu = 0.49 locks and these meshes are not in the asymptotic range "
                    "(docs/validation.md)")
 def test_force_differences_shrink(study):

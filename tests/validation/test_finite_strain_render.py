@@ -65,7 +65,7 @@ def test_mesh_convergence_order_and_rows():
                     "| 6 | 40 / 41 | 85.0 | -5.0 | 4.00 (5) | 0 | 1 |"]
     assert any("observed order p = ln(|d1| / |d2|) / ln(r) = 2.00" in x for x in lines)
     assert any("F_x at t = 2 s" in x for x in lines)
-    assert not any("locks" in x for x in lines)
+    assert not any("locking" in x for x in lines)
 
 
 def test_mesh_convergence_gives_no_order_when_the_differences_grow():
@@ -77,6 +77,6 @@ def test_mesh_convergence_gives_no_order_when_the_differences_grow():
     assert not mc.shrinking and mc.order is None
     assert "not in the asymptotic range" in mc.verdict
     lines = finite_strain_lines(replace(_study(), convergence=mc))
-    assert any("no observed order" in x and "locks" in x for x in lines)
+    assert any("no observed order" in x and "locking" in x for x in lines)
     osc = _convergence((100.0, 90.0, 95.0))  # shrinks, changes sign
     assert osc.shrinking and not osc.monotone and "indicative only" in osc.verdict

@@ -311,9 +311,10 @@ def mesh_convergence_lines(mc: MeshConvergence) -> list[str]:
           "faceted surfaces make the error less regular than that, so p is an "
           "observation, not a rate the method guarantees."]
     if not mc.shrinking:
-        L[-1] += (" tet4 at nu = 0.49 locks (lambda / mu = 50; the tet4 nu = 0.49 Hertz rows "
-                  "above): coarse meshes are too stiff, and the asymptotic range needs finer "
-                  "meshes (or tet10) than the suite's time allows.")
+        L[-1] += (" The force falling ever faster as the mesh is refined is consistent with "
+                  "the locking of tet4 at nu = 0.49 (lambda / mu = 49; the tet4 nu = 0.49 "
+                  "Hertz rows above): coarse meshes too stiff, the asymptotic range only on "
+                  "finer meshes (or with tet10) than the suite's time allows.")
     L[-1] += (" Reported, not judged (no pass/fail). The times are wall times on a shared "
               "machine.")
     return L
