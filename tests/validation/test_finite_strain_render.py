@@ -73,10 +73,18 @@ def test_mesh_convergence_gives_no_order_when_the_differences_grow():
 
     from tetcontact.validation.finite_strain import finite_strain_lines
 
-    mc = _convergence((100.0, 95.0, 85.0))  # |d2| = 10 > |d1| = 5
+    mc = _convergence((100.0, 95.0, 85.0))  # |d2| = 10 > |d1| = 5, both falling
     assert not mc.shrinking and mc.order is None
     assert "not in the asymptotic range" in mc.verdict
     lines = finite_strain_lines(replace(_study(), convergence=mc))
     assert any("no observed order" in x and "locking" in x for x in lines)
     osc = _convergence((100.0, 90.0, 95.0))  # shrinks, changes sign
     assert osc.shrinking and not osc.monotone and "indicative only" in osc.verdict
+
+
+def test_mesh_convergence_names_locking_only_for_a_force_falling_ever_faster():
+    from tetcontact.validation.finite_strain import mesh_convergence_lines
+
+    rising = mesh_convergence_lines(_convergence((85.0, 90.0, 100.0)))
+    assert any("no observed order" in x for x in rising)
+    assert not any("locking" in x for x in rising)

@@ -310,7 +310,7 @@ def mesh_convergence_lines(mc: MeshConvergence) -> list[str]:
           "all three meshes; contact (the active set changes node by node) and the curved "
           "faceted surfaces make the error less regular than that, so p is an "
           "observation, not a rate the method guarantees."]
-    if not mc.shrinking:
+    if not mc.shrinking and mc.monotone and d[0] < 0.0:
         L[-1] += (" The force falling ever faster as the mesh is refined is consistent with "
                   "the locking of tet4 at nu = 0.49 (lambda / mu = 49; the tet4 nu = 0.49 "
                   "Hertz rows above): coarse meshes too stiff, the asymptotic range only on "
