@@ -26,6 +26,8 @@ from tetcontact.stepping.registry import formulation_names
 
 __all__ = [
     "BodySpec",
+    "MORTAR",
+    "is_mortar",
     "BoundarySpec",
     "ContactSpec",
     "MeshSpec",
@@ -49,6 +51,8 @@ __all__ = [
 # the choices come from the registries that define them (a new formulation, solver
 # backend or generator is a line there, not here)
 FORMULATIONS = formulation_names()
+#: the two-body formulation of a [[contact]] pair (run by ``stepping.run_mortar``)
+MORTAR = "mortar"
 MATERIALS = material_names()
 ELEMENTS = tuple(n for n, e in _ELEMENT_TYPES.items() if e.dim == 3)  # tet4, tet10
 SHAPES = tuple(_GENERATORS)
@@ -186,6 +190,9 @@ class ContactSpec:
     max_contact_iterations: int
     max_active_set_iterations: int
     key: str = "run"
+    #: the mortar formulation's slave body as given (``slave = "NAME"``); None: the run
+    #: takes the finer mesh (summary.json says which)
+    slave: str | None = None
 
 
 @dataclass(frozen=True)
@@ -459,8 +466,15 @@ def _parse_boundary(ctx: _Ctx, raw: Any, key: str) -> BoundarySpec:
     return BoundarySpec(select=sel, velocity=vel, key=key)
 
 
-def _parse_run(ctx: _Ctx, raw: Any) -> RunSpec:
+def _parse_run(ctx: _Ctx, raw: Any, mortar: bool = False) -> RunSpec:
     r = _table(ctx, raw, "run")
+    if not mortar and r.get("formulation") == MORTAR:
+        raise ctx.fail(f"formulation \"{MORTAR}\" couples two bodies: name them in "
+                       "[[bodies]] and give formulation = \"mortar\" in their [[contact]] "
+                       "pair (the [source]/[target] form runs "
+                       f"{', '.join(FORMULATIONS)})", "run.formulation")
+    if mortar:
+        r = {**r, "formulation": FORMULATIONS[0]}  # checked below, replaced by the caller
     allowed = ("formulation", "dt", "steps", "snapshots", "solver", "max_contact_iterations",
                "output_every", "max_active_set_iterations", "max_elements")
     _check_keys(ctx, r, allowed, ("formulation", "dt", "steps"), "run.")
@@ -535,6 +549,8 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     ctx = _Ctx(path)
     document = data
     if "bodies" in data or "contact" in data:
+        if _wants_mortar(data):
+            return _parse_mortar(ctx, data, path, text)
         data = _bodies_as_source_target(ctx, data)
     _check_keys(ctx, data, ("run", "target", "source", "output"), ("run", "target", "source"),
                 "")
@@ -545,7 +561,16 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     target = TargetSpec(mesh=_parse_mesh(ctx, t["mesh"], "target.mesh", path.parent,
                                          run.max_elements))
 
-    s = _table(ctx, data["source"], "source")
+    source = _parse_solid(ctx, data["source"], path, run)
+    return _with_bodies(ctx, Scenario(path=path, run=run, target=target, source=source,
+                                      text=text, output=output,
+                                      data=copy.deepcopy(document)))
+
+
+def _parse_solid(ctx: _Ctx, raw: Any, path: Path, run: RunSpec) -> SourceSpec:
+    """A deformable body's table (``[source]``; a ``[[bodies]]`` entry through
+    ``ctx.alias``): mesh, material, element, boundary."""
+    s = _table(ctx, raw, "source")
     _check_keys(ctx, s, ("mesh", "material", "element", "boundary"), ("mesh", "material"),
                 "source.")
     if "boundary" not in s:
@@ -582,9 +607,7 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     boundary = tuple(_parse_boundary(ctx, b, f"source.boundary[{i}]") for i, b in enumerate(braw))
     source = SourceSpec(mesh=mesh, E=E, nu=nu, element=element, boundary=boundary,
                         material_model=model)
-    return _with_bodies(ctx, Scenario(path=path, run=run, target=target, source=source,
-                                      text=text, output=output,
-                                      data=copy.deepcopy(document)))
+    return source
 
 
 # --------------------------------------------------------------------------- [[bodies]]
@@ -596,7 +619,8 @@ _BODY_KEYS = {"deformable": ("name", "kind", "mesh", "material", "element", "bou
 _CONTACT_OPTIONS = ("formulation", "max_contact_iterations", "max_active_set_iterations")
 #: what the run computes today, said in every refusal of another set of bodies
 SUPPORTED_BODIES = ("this tetcontact runs exactly one deformable body against one fixed rigid "
-                    "body, with one [[contact]] pair between them")
+                    "body, with one [[contact]] pair between them, or two bodies (at least "
+                    "one deformable) in one [[contact]] pair with formulation = \"mortar\"")
 
 
 def _body_name(ctx: _Ctx, value: Any, key: str) -> str:
@@ -808,3 +832,175 @@ def load_scenario(path: str | Path) -> Scenario:
                 where = "line " + tail.split(",")[0].rstrip(")")
         raise InputError(f"invalid TOML: {msg} ({path.name}, {where})") from None
     return parse_scenario(data, path, text)
+
+
+# --------------------------------------------------------------------------- mortar pairs
+
+_MORTAR_CONTACT_KEYS = ("pair", "formulation", "slave", "max_active_set_iterations")
+_MORTAR_ONLY = ("the mortar run takes exactly two bodies and one [[contact]] pair between "
+                "them")
+
+
+def _wants_mortar(data: dict) -> bool:
+    """Whether a [[bodies]] document asks for the mortar formulation (in a [[contact]]
+    pair or in [run])."""
+    craw = data.get("contact")
+    entries = [craw] if isinstance(craw, dict) else craw if isinstance(craw, list) else []
+    run = data.get("run")
+    return (any(isinstance(c, dict) and c.get("formulation") == MORTAR for c in entries)
+            or (isinstance(run, dict) and run.get("formulation") == MORTAR))
+
+
+def _parse_mortar(ctx: _Ctx, data: dict, path: Path, text: str) -> Scenario:
+    """A [[bodies]] / [[contact]] document with formulation = "mortar": two bodies, at
+    least one deformable (each deformable body parsed as a [source] table is, its keys
+    reported as ``bodies[i]...``), one pair; the second body may be rigid and fixed.
+
+    ``Scenario.source`` is the first deformable body's table and ``Scenario.target`` the
+    other body's mesh (the fingerprint of a resumed run reads both mesh files); the run
+    reads ``Scenario.bodies`` and ``Scenario.contacts``.
+    """
+    for old in ("source", "target"):
+        if old in data:
+            raise ctx.fail(f"[{old}] and [[bodies]] are two forms of the same thing; give "
+                           "the bodies either as [source]/[target] or as [[bodies]]", old)
+    _check_keys(ctx, data, ("run", "bodies", "contact", "output"), ("run", "bodies", "contact"),
+                "")
+    if "output" in data:
+        raise ctx.fail("the mortar run draws no section figures; remove [output]", "output")
+    raw = data["bodies"]
+    if not isinstance(raw, list) or not raw or not all(isinstance(b, dict) for b in raw):
+        raise ctx.fail(f"expected an array of tables ([[bodies]]), got {_type_name(raw)}",
+                       "bodies")
+    craw = data["contact"]
+    if isinstance(craw, dict):
+        craw = [craw]
+    if not isinstance(craw, list) or not craw or not all(isinstance(c, dict) for c in craw):
+        raise ctx.fail(f"expected an array of tables ([[contact]]), got {_type_name(craw)}",
+                       "contact")
+    names: dict[str, int] = {}
+    kinds: list[str] = []
+    for i, b in enumerate(raw):
+        p = f"bodies[{i}]"
+        if "kind" not in b:
+            raise ctx.fail("missing required key 'kind' (\"deformable\" or \"rigid\")",
+                           f"{p}.kind")
+        kind = _string(ctx, b["kind"], f"{p}.kind", _KINDS)
+        kinds.append(kind)
+        if kind == "rigid":
+            for k in ("material", "element", "boundary"):
+                if k in b:
+                    raise ctx.fail(f"a rigid body takes no '{k}' (only a deformable body has "
+                                   "a material, an element and a boundary; a rigid body has "
+                                   "a motion)", f"{p}.{k}")
+        _check_keys(ctx, b, _BODY_KEYS[kind], ("name", "kind", "mesh"), f"{p}.")
+        name = _body_name(ctx, b["name"], f"{p}.name")
+        if name in names:
+            raise ctx.fail(f"body name '{name}' is given twice (bodies[{names[name]}] and "
+                           f"{p}); each body needs its own name", f"{p}.name")
+        names[name] = i
+        if kind == "deformable" and "boundary" not in b:
+            raise ctx.fail(f"body '{name}' has no prescribed motion: add a [[bodies.boundary]] "
+                           "entry (without one, rigid-body motion is possible and the system "
+                           "is singular)", f"{p}.boundary")
+    pairs = []
+    for j, c in enumerate(craw):
+        key = f"contact[{j}]"
+        pair = c.get("pair")
+        if pair is None:
+            raise ctx.fail("missing required key 'pair'", f"{key}.pair")
+        if (not isinstance(pair, list) or len(pair) != 2
+                or not all(isinstance(n, str) for n in pair)):
+            raise ctx.fail(f"expected an array of two body names, got {_short(pair)}",
+                           f"{key}.pair")
+        for n in pair:
+            if n not in names:
+                raise ctx.fail(f"unknown body {_short(n)}; the bodies are {', '.join(names)}",
+                               f"{key}.pair")
+        if pair[0] == pair[1]:
+            raise ctx.fail(f"a body cannot be in contact with itself ('{pair[0]}')",
+                           f"{key}.pair")
+        if all(kinds[names[n]] == "rigid" for n in pair):
+            raise ctx.fail(f"'{pair[0]}' and '{pair[1]}' are both rigid: a contact pair needs "
+                           "at least one deformable body", f"{key}.pair")
+        pairs.append(pair)
+    seen: dict[str, int] = {}
+    for j, pair in enumerate(pairs):
+        for n in pair:
+            if n in seen:
+                raise ctx.fail(f"body '{n}' is in two contact pairs (contact[{seen[n]}] and "
+                               f"contact[{j}]): {_MORTAR_ONLY}", f"contact[{j}].pair")
+            seen[n] = j
+    if len(craw) != 1:
+        raise ctx.fail(f"{len(craw)} contact pairs: {_MORTAR_ONLY}", "contact")
+    if len(raw) != 2:
+        extra = next(n for n in names if n not in pairs[0])
+        raise ctx.fail(f"{len(raw)} bodies, '{extra}' in no contact pair: {_MORTAR_ONLY}",
+                       "bodies")
+    c = craw[0]
+    _check_keys(ctx, c, _MORTAR_CONTACT_KEYS, ("pair",), "contact[0].")
+    run_raw = dict(_table(ctx, data["run"], "run"))
+    for k in ("formulation", "max_active_set_iterations"):
+        if k in c and k in run_raw:
+            raise ctx.fail(f"'{k}' is given in [run] and in [[contact]]; give it once",
+                           f"contact[0].{k}")
+    form = c.get("formulation", run_raw.get("formulation"))
+    key = "contact[0].formulation" if "formulation" in c else "run.formulation"
+    if form != MORTAR:
+        raise ctx.fail(f"formulation {_short(form)} with formulation = \"mortar\" elsewhere; "
+                       "give \"mortar\" once, in [[contact]]", key)
+    run_raw["formulation"] = MORTAR
+    if "max_active_set_iterations" in c:
+        run_raw["max_active_set_iterations"] = _integer(
+            ctx, c["max_active_set_iterations"], "contact[0].max_active_set_iterations", 1)
+    if "max_contact_iterations" in run_raw:
+        raise ctx.fail("not used by the mortar formulation (its active set is bounded by "
+                       "max_active_set_iterations)", "run.max_contact_iterations")
+    if run_raw.get("snapshots"):
+        raise ctx.fail("the mortar run draws no snapshot figures (figures/force.png only); "
+                       "remove run.snapshots", "run.snapshots")
+    run = dataclasses.replace(_parse_run(ctx, run_raw, mortar=True), formulation=MORTAR)
+    slave = None
+    if "slave" in c:
+        slave = _string(ctx, c["slave"], "contact[0].slave")
+        if slave not in pairs[0]:
+            raise ctx.fail(f"slave {_short(slave)} is not a body of the pair "
+                           f"({', '.join(pairs[0])})", "contact[0].slave")
+        if kinds[names[slave]] != "deformable":
+            raise ctx.fail(f"slave '{slave}' is rigid; the slave carries the contact "
+                           "pressure and must be deformable", "contact[0].slave")
+    bodies = []
+    for i, b in enumerate(raw):
+        ctx.alias = {"source": f"bodies[{i}]", "target": f"bodies[{i}]"}
+        if kinds[i] == "deformable":
+            solid = _parse_solid(ctx, {k: v for k, v in b.items() if k not in ("name", "kind")},
+                                 path, run)
+            solid = dataclasses.replace(solid, boundary=tuple(
+                dataclasses.replace(x, key=ctx.key(x.key)) for x in solid.boundary))
+            bodies.append(BodySpec(name=b["name"], kind="deformable", key=f"bodies[{i}]",
+                                   mesh=solid.mesh, solid=solid))
+        else:
+            mesh = _parse_mesh(ctx, b["mesh"], "target.mesh", path.parent, run.max_elements)
+            v = (_rigid_velocity(ctx, b["motion"], "target.motion") if "motion" in b
+                 else (0.0, 0.0, 0.0))
+            if any(v):
+                raise ctx.fail(f"a moving rigid body (velocity {list(v)} m/s): the mortar "
+                               "run keeps a rigid body fixed; drive the deformable body",
+                               "target.motion.velocity")
+            bodies.append(BodySpec(name=b["name"], kind="rigid", key=f"bodies[{i}]",
+                                   mesh=mesh))
+    ctx.alias = {}
+    first = next(b for b in bodies if b.kind == "deformable")
+    other = next(b for b in bodies if b is not first)
+    contact = ContactSpec(pair=(pairs[0][0], pairs[0][1]), formulation=MORTAR,
+                          max_contact_iterations=run.max_contact_iterations,
+                          max_active_set_iterations=run.max_active_set_iterations,
+                          key="contact[0]", slave=slave)
+    return Scenario(path=path, run=run, target=TargetSpec(mesh=other.mesh),
+                    source=first.solid, text=text, data=copy.deepcopy(data),
+                    bodies=tuple(bodies), contacts=(contact,))
+
+
+def is_mortar(scenario: Scenario) -> bool:
+    """Whether ``scenario`` is run by the mortar formulation (two bodies, one pair)."""
+    return any(c.formulation == MORTAR for c in scenario.contacts)
