@@ -40,7 +40,7 @@ from tetcontact.materials.base import MaterialModel
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model import DEFORMABLE, RIGID
-from tetcontact.scenario import Scenario
+from tetcontact.scenario import Scenario, is_mortar
 from tetcontact.stepping.base import (
     STATE_FORMAT,
     StateFormatError,
@@ -536,6 +536,10 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
                          "(run_scenario arguments)")
     lock = prepare_output_dir(out, overwrite, resume)
     try:
+        if is_mortar(scenario):  # two bodies, one mortar pair (stepping/run_mortar.py)
+            from tetcontact.stepping.run_mortar import run_mortar
+
+            return run_mortar(scenario, out, quiet, resume, guard)
         saved = _load_resume(out, scenario) if resume else None
         return _run_locked(scenario, out, quiet, saved, guard)
     finally:
