@@ -1,0 +1,230 @@
+"""Two deformable bodies through ``tetcontact run`` (``[[contact]]`` formulation "mortar"):
+the outputs, equal and opposite forces from each body's own stiffness, resume bit for bit,
+and the refusals of bad pairs (exit 2, one line)."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import meshio
+import numpy as np
+import pytest
+
+from tetcontact.cli import main
+from tetcontact.errors import InputError
+from tetcontact.fem.assembly import StiffnessAssembler
+from tetcontact.materials.linear import LinearElastic
+from tetcontact.scenario import load_scenario
+from tetcontact.stepping.run import Interrupted, run_scenario
+
+# two hemispheres, flat faces away from each other, 0.2 mm apart; "up" pressed down
+# 0.5 mm per step
+CASE = textwrap.dedent("""
+    [run]
+    dt = 1.0
+    steps = 3
+
+    [[bodies]]
+    name = "low"
+    kind = "deformable"
+    mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0], radius = 0.02, axis = [0.0, 0.0, 1.0], size = 0.006 }
+    material = { E = 1.0e7, nu = 0.3 }
+
+    [[bodies.boundary]]
+    select = { group = "flat" }
+    velocity = { x = 0.0, y = 0.0, z = 0.0 }
+
+    [[bodies]]
+    name = "up"
+    kind = "deformable"
+    mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0402], radius = 0.02, axis = [0.0, 0.0, -1.0], size = 0.005 }
+    material = { E = 2.0e7, nu = 0.45 }
+
+    [[bodies.boundary]]
+    select = { group = "flat" }
+    velocity = { x = 0.0, y = 0.0, z = -5e-4 }
+
+    [[contact]]
+    pair = ["low", "up"]
+    formulation = "mortar"
+""")
+MATERIALS = {"low": LinearElastic(1.0e7, 0.3), "up": LinearElastic(2.0e7, 0.45)}
+FLAT_Z = {"low": 0.0, "up": 0.0402}  # [m] the held / driven flat faces
+
+
+def _write(tmp_path: Path, text: str, name: str = "case.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def _arrays(path: Path) -> dict[str, bytes]:
+    m = meshio.read(path)
+    out = {"points": m.points.tobytes(), "cells": m.cells[0].data.tobytes()}
+    out.update({f"p.{k}": v.tobytes() for k, v in m.point_data.items()})
+    out.update({f"c.{k}": v[0].tobytes() for k, v in m.cell_data.items()})
+    return out
+
+
+def _reaction(path: Path, body: str) -> np.ndarray:
+    """The body's contact force from its own stiffness: sum over its non-driven nodes of
+    K u, from the VTU's displacement (recomputed here, not the run's)."""
+    m = meshio.read(path)
+    u = np.asarray(m.point_data["displacement"], dtype=np.float64)
+    x0 = m.points - u
+    cells = m.cells[0].data
+    K = StiffnessAssembler(cells, len(x0)).assemble(x0, MATERIALS[body])
+    r = (K @ u.ravel()).reshape(-1, 3)
+    r[np.abs(x0[:, 2] - FLAT_Z[body]) < 1e-9] = 0.0
+    return r.sum(axis=0)
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("mortar_run")
+    out = tmp / "full"
+    assert main(["run", str(_write(tmp, CASE)), "-o", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_two_body_run_outputs(full):
+    summary = json.loads((full / "summary.json").read_text())
+    c = summary["contact"]
+    assert summary["status"] == "done" and summary["formulation"] == "mortar"
+    assert c["slave_choice"].startswith("the finer mesh") and c["slave"] == "up"
+    pair = c["pair"]
+    assert pair == "up-low"
+    lines = (full / "history.csv").read_text().splitlines()
+    assert lines[0] == (f"step,time,{pair}_contact_nodes,{pair}_force_x,{pair}_force_y,"
+                        f"{pair}_force_z,{pair}_max_penetration,{pair}_contact_area,"
+                        "solve_seconds")
+    rows = [[float(v) for v in line.split(",")] for line in lines[1:]]
+    assert [r[0] for r in rows] == [1, 2, 3]
+    assert rows[-1][2] > 0 and rows[-1][5] > 0  # contact; the slave (up) pushed up
+    f_slave = np.array(rows[-1][3:6])
+    assert np.array_equal(f_slave, summary["final_force"])
+    # equal and opposite: the master's force from its own reactions
+    for f_master in (np.array(summary["final_force_master"]),
+                     _reaction(full / "low_0003.vtu", "low")):
+        assert np.linalg.norm(f_slave + f_master) <= 1e-8 * np.linalg.norm(f_slave)
+    # ... and the slave's own reactions give its contact force
+    f_own = _reaction(full / "up_0003.vtu", "up")
+    assert np.linalg.norm(f_own - f_slave) <= 1e-8 * np.linalg.norm(f_slave)
+    sets = list(ET.parse(full / "results.pvd").getroot().iter("DataSet"))
+    assert {(d.get("timestep"), d.get("name"), d.get("file")) for d in sets} == {
+        (repr(float(k)), b, f"{b}_{k:04d}.vtu") for k in range(4) for b in ("low", "up")}
+    m = meshio.read(full / "up_0003.vtu")
+    p = m.point_data["contact_pressure"]
+    assert set(m.point_data) >= {"displacement", "contact_force", "contact_pressure", "gap"}
+    assert "von_mises" in m.cell_data and p.max() > 0 and np.all(p >= 0)
+    assert np.isfinite(m.point_data["gap"]).sum() > 0
+    assert (full / "figures" / "force.png").is_file()
+
+
+def test_two_body_run_interrupted_then_resumed_bitwise(full, tmp_path, monkeypatch):
+    import tetcontact.stepping.run as run_module
+
+    case = _write(tmp_path, CASE)
+    cut = tmp_path / "cut"
+    begin = run_module._begin_step
+
+    def stop_at_3(stepper, k):
+        if k == 3:
+            raise KeyboardInterrupt
+        begin(stepper, k)
+
+    monkeypatch.setattr(run_module, "_begin_step", stop_at_3)
+    with pytest.raises(Interrupted, match="after step 2"):
+        run_scenario(load_scenario(case), cut, quiet=True)
+    assert not (cut / "up_0003.vtu").exists()
+    assert json.loads((cut / "summary.json").read_text())["status"] == "interrupted"
+    monkeypatch.setattr(run_module, "_begin_step", begin)
+    with pytest.raises(InputError, match="changed since the run"):
+        run_scenario(load_scenario(_write(tmp_path, CASE.replace("steps = 3", "steps = 4"),
+                                                 "more.toml")),
+                     cut, quiet=True, resume=True)
+    run_scenario(load_scenario(case), cut, quiet=True, resume=True)
+
+    def history(out):
+        return [line.split(",")[:-1] for line in (out / "history.csv").read_text().splitlines()]
+
+    assert history(cut) == history(full)
+    for k in range(4):
+        for b in ("low", "up"):
+            assert _arrays(cut / f"{b}_{k:04d}.vtu") == _arrays(full / f"{b}_{k:04d}.vtu")
+    assert (cut / "results.pvd").read_bytes() == (full / "results.pvd").read_bytes()
+    assert json.loads((cut / "summary.json").read_text())["resumed_from_step"] == 2
+
+
+RIGID = CASE.replace('kind = "deformable"\nmesh = { shape = "hemisphere", center = [0.0, 0.0, '
+                     '0.0]', 'kind = "rigid"\nmesh = { shape = "hemisphere", center = [0.0, '
+                     '0.0, 0.0]').replace(
+    'material = { E = 1.0e7, nu = 0.3 }\n\n[[bodies.boundary]]\nselect = { group = "flat" }\n'
+    'velocity = { x = 0.0, y = 0.0, z = 0.0 }\n', "")
+
+
+@pytest.mark.parametrize(("text", "key", "words"), [
+    (CASE.replace('pair = ["low", "up"]', 'pair = ["low", "top"]'), "contact[0].pair",
+     "unknown body 'top'; the bodies are low, up"),
+    (RIGID.replace('kind = "deformable"', 'kind = "rigid"').replace(
+        'material = { E = 2.0e7, nu = 0.45 }\n\n[[bodies.boundary]]\nselect = { group = '
+        '"flat" }\nvelocity = { x = 0.0, y = 0.0, z = -5e-4 }\n', ""), "contact[0].pair",
+     "'low' and 'up' are both rigid"),
+    (CASE + '\n[[contact]]\npair = ["up", "low"]\nformulation = "mortar"\n', "contact[1].pair",
+     "body 'up' is in two contact pairs (contact[0] and contact[1])"),
+    (CASE.replace('formulation = "mortar"', 'formulation = "mortar"\nslave = "side"'),
+     "contact[0].slave", "slave 'side' is not a body of the pair"),
+    (RIGID.replace('formulation = "mortar"', 'formulation = "mortar"\nslave = "low"'),
+     "contact[0].slave", "slave 'low' is rigid"),
+    (CASE.replace('[run]\n', '[run]\nformulation = "mortar"\n'), "contact[0].formulation",
+     "'formulation' is given in [run] and in [[contact]]"),
+    (CASE.replace('[run]\n', '[run]\nsnapshots = [1.0]\n'), "run.snapshots",
+     "draws no snapshot figures"),
+    (CASE.replace("center = [0.0, 0.0, 0.0402]", "center = [0.0, 0.0, 0.035]"), "",
+     "interpenetrate at t = 0"),
+])
+def test_bad_pairs_are_refused_in_one_line_exit_2(tmp_path, capsys, text, key, words):
+    out = tmp_path / "out"
+    assert main(["run", str(_write(tmp_path, text)), "-o", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith("tetcontact: error: ") and words in err, err
+    if key:
+        assert err.endswith(f"(case.toml, {key})"), err
+
+
+def test_mortar_in_the_source_target_form_is_refused(tmp_path):
+    text = textwrap.dedent("""
+        [run]
+        formulation = "mortar"
+        dt = 1.0
+        steps = 1
+
+        [target]
+        mesh = { shape = "box", lower = [-0.03, -0.03, -0.01], upper = [0.03, 0.03, 0.0], size = 0.01 }
+
+        [source]
+        mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0202], radius = 0.02, axis = [0.0, 0.0, -1.0], size = 0.01 }
+        material = { E = 1e7, nu = 0.3 }
+        boundary = [{ select = { group = "flat" }, velocity = { z = -2e-4 } }]
+    """)
+    with pytest.raises(InputError, match=r"couples two bodies.*\(case.toml, run.formulation\)"):
+        load_scenario(_write(tmp_path, text))
+
+
+def test_rigid_master_runs(tmp_path):
+    """A deformable body against a fixed rigid one by mortar: the rigid body is NAME.vtu,
+    the slave is the deformable body."""
+    out = tmp_path / "out"
+    run_scenario(load_scenario(_write(tmp_path, RIGID.replace("steps = 3", "steps = 2"))),
+                 out, quiet=True)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["contact"]["slave"] == "up" and summary["contact"]["master"] == "low"
+    assert summary["contact"]["slave_choice"].startswith("the deformable body")
+    assert sorted(p.name for p in out.glob("*.vtu")) == [
+        "low.vtu", "up_0000.vtu", "up_0001.vtu", "up_0002.vtu"]
+    sets = list(ET.parse(out / "results.pvd").getroot().iter("DataSet"))
+    assert {d.get("file") for d in sets if d.get("name") == "low"} == {"low.vtu"}
+    assert summary["final_force"][2] > 0
