@@ -228,3 +228,33 @@ def test_rigid_master_runs(tmp_path):
     sets = list(ET.parse(out / "results.pvd").getroot().iter("DataSet"))
     assert {d.get("file") for d in sets if d.get("name") == "low"} == {"low.vtu"}
     assert summary["final_force"][2] > 0
+
+
+def test_failure_keeps_the_completed_steps_and_resumes(full, tmp_path, monkeypatch, capsys):
+    """A RunFailure in step 3 (exit 3) keeps steps 1-2 as written; resume finishes the run
+    as an uninterrupted one."""
+    from tetcontact.errors import RunFailure
+    from tetcontact.stepping.mortar import MortarStepper
+
+    case = _write(tmp_path, CASE)
+    out = tmp_path / "out"
+    advance = MortarStepper.advance
+
+    def fail_at_3(self):
+        if self.step == 2:
+            raise RunFailure("mortar active set did not converge at step 3 (a test)")
+        return advance(self)
+
+    monkeypatch.setattr(MortarStepper, "advance", fail_at_3)
+    assert main(["run", str(case), "-o", str(out), "--quiet"]) == 3
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "steps 1 to 2 are kept" in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["steps_completed"] == 2
+    assert len((out / "history.csv").read_text().splitlines()) == 3
+    assert not (out / "up_0003.vtu").exists()
+    monkeypatch.setattr(MortarStepper, "advance", advance)
+    assert main(["run", str(case), "-o", str(out), "--quiet", "--resume"]) == 0
+    assert [line.split(",")[:-1] for line in (out / "history.csv").read_text().splitlines()] \
+        == [line.split(",")[:-1] for line in (full / "history.csv").read_text().splitlines()]
+    assert _arrays(out / "low_0003.vtu") == _arrays(full / "low_0003.vtu")
