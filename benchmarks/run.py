@@ -57,7 +57,8 @@ def _run_cli(text: str, name: str) -> dict:
         summary = json.loads((out / "summary.json").read_text())
     return {"seconds": wall, "exit": code, "phases": summary.get("timings", {}),
             "steps": summary.get("steps_completed"), "status": summary.get("status"),
-            "per_step": wall / max(summary.get("steps_completed") or 1, 1)}
+            "per_step": wall / max(summary.get("steps_completed") or 1, 1),
+            "final_force": summary.get("final_force")}
 
 
 def _w1(smoke: bool) -> dict:
@@ -177,51 +178,18 @@ W6_STEPS = 25  # the example's steps (a measurement of the first steps may lower
 
 
 def _w6(smoke: bool) -> dict:
-    """Two deformable balls (the two-balls example with both balls rubber, tet4), dual
-    mortar through ``stepping.mortar.MortarStepper`` (the scenario run path for two
-    deformable bodies is not wired yet): ball 1's left half held, ball 2's right half
-    driven -1 mm per step in x. Time per phase; no output files (W1 includes its own)."""
-    import numpy as np
-
-    from tetcontact.materials.linear import LinearElastic
-    from tetcontact.mesh.boundary import boundary_faces
-    from tetcontact.mesh.generate import generate_cached
-    from tetcontact.model import DEFORMABLE, Body, ContactPair, Driven, Problem
-    from tetcontact.stepping.common import Timers
-    from tetcontact.stepping.mortar import MortarStepper
-
+    """Two deformable balls by dual mortar through the real run path
+    (``tetcontact run examples/two_deformable_balls.toml``: meshes, stepper, every output
+    file, as W1): ball 1's left half held, ball 2's right half driven -1 mm per step in
+    x. Time per phase from summary.json; the mesh cache is warmed first, as for W1."""
+    text = (ROOT / "examples" / "two_deformable_balls.toml").read_text()
     steps = 3 if smoke else W6_STEPS
-    t0 = time.perf_counter()
-    timers = Timers()
-    with timers.phase("mesh"):
-        b1 = generate_cached("sphere", center=[0.0, 0.0, 0.0], radius=0.05,
-                             size=0.012 if smoke else 0.00328)
-        b2 = generate_cached("sphere", center=[0.101, 0.0, 0.0], radius=0.05,
-                             size=0.012 if smoke else 0.0033)
-
-    def half(mesh, keep):
-        nodes = np.unique(boundary_faces(mesh))
-        nodes = nodes[keep(mesh.points[nodes, 0])]
-        return np.sort(np.r_[3 * nodes, 3 * nodes + 1, 3 * nodes + 2])
-
-    d1 = half(b1, lambda x: x <= 0.0)
-    d2 = half(b2, lambda x: x >= 0.101)
-    v2 = np.where(d2 % 3 == 0, -1e-3, 0.0)
-    mat = LinearElastic(5.0e7, 0.49)
-    bodies = [Body("ball1", DEFORMABLE, b1, b1.element, mat, Driven(d1, np.zeros(d1.size))),
-              Body("ball2", DEFORMABLE, b2, b2.element, mat, Driven(d2, v2))]
-    slave, master = ("ball1", "ball2") if b1.n_points >= b2.n_points else ("ball2", "ball1")
-    prob = Problem.from_bodies(bodies, [ContactPair(slave, master, "mortar")])
-    st = MortarStepper(prob, slave, master, 1.0, "auto", timers=timers)
-    forces, iters = [], 0
-    for _ in range(steps):
-        res = st.advance()
-        forces.append(float(res.force[0]))
-        iters += res.iterations
-    wall = time.perf_counter() - t0
-    return {"seconds": wall, "phases": timers.as_dict(), "steps": steps,
-            "per_step": wall / steps, "active_set_iterations": iters,
-            "final_force_x": forces[-1], "nodes": [b1.n_points, b2.n_points]}
+    if smoke:
+        text = text.replace("size = 0.00328", "size = 0.012").replace("size = 0.0033",
+                                                                      "size = 0.012")
+    text = re.sub(r"steps = \d+", f"steps = {steps}", text)
+    _run_cli(re.sub(r"steps = \d+", "steps = 1", text), "w6warm")
+    return _run_cli(text, "w6")
 
 
 WORKLOADS = {"W1": _w1, "W2": _w2, "W3": _w3, "W4": _w4, "W5": _w5, "O1": _o1,
