@@ -15,6 +15,7 @@ import pytest
 
 from tetcontact.cli import main
 from tetcontact.errors import InputError
+from tetcontact.io.read_results import read_results
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.materials.linear import LinearElastic
 from tetcontact.scenario import load_scenario
@@ -122,6 +123,12 @@ def test_two_body_run_outputs(full):
     assert "von_mises" in m.cell_data and p.max() > 0 and np.all(p >= 0)
     assert np.isfinite(m.point_data["gap"]).sum() > 0
     assert (full / "figures" / "force.png").is_file()
+    res = read_results(full)
+    assert np.array_equal(res.history[f"{pair}_force_z"], [r[5] for r in rows])
+    assert res.history[f"{pair}_contact_nodes"].dtype == np.int64
+    assert {k: [f.name for f in v] for k, v in res.bodies.items()} == {
+        b: [f"{b}_{k:04d}.vtu" for k in range(4)] for b in ("low", "up")}
+    assert res.target_file is None
 
 
 def test_two_body_run_interrupted_then_resumed_bitwise(full, tmp_path, monkeypatch):

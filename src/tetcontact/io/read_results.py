@@ -9,7 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,8 @@ class Results:
         files: The source VTU paths, in the order of ``times``.
         target_file: ``target.vtu`` (the rigid target), or None when absent.
         summary: ``summary.json`` as a dict (empty when absent).
+        bodies: Every body's VTU files by body name, in time order (a two-body mortar
+            run: both deformable bodies' series; a rigid body: its one file).
     """
 
     out: Path
@@ -42,6 +44,7 @@ class Results:
     files: tuple[Path, ...]
     target_file: Path | None
     summary: dict[str, Any]
+    bodies: dict[str, tuple[Path, ...]] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.files)
@@ -92,14 +95,33 @@ def read_vtu(path: str | Path):
         raise InputError(f"not a readable VTU file: {what} ({path})") from None
 
 
+_PAIR_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
+                 "contact_area")
+
+
+def _pair_header(header: list[str]) -> tuple[str, ...] | None:
+    """A two-body run's header (``step,time,PAIR_contact_nodes,...,solve_seconds``, the
+    pair's columns as ``stepping.run_mortar.history_header``), else None."""
+    n = len(_PAIR_COLUMNS)
+    if len(header) != n + 3 or header[:2] != ["step", "time"] or header[-1] != "solve_seconds":
+        return None
+    pair = header[2].removesuffix("_" + _PAIR_COLUMNS[0])
+    if not pair or header[2:2 + n] != [f"{pair}_{c}" for c in _PAIR_COLUMNS]:
+        return None
+    return tuple(header)
+
+
 def _read_history(path: Path) -> np.ndarray:
     names = HISTORY_HEADER
-    ints = ("step", "contact_nodes")
-    dtype = [(n, np.int64 if n in ints else np.float64) for n in names]
     if not path.is_file():
-        return np.zeros(0, dtype=dtype)
+        return np.zeros(0, dtype=[(n, np.int64 if n in ("step", "contact_nodes")
+                                   else np.float64) for n in names])
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
+    if rows and rows[0] != list(names) and _pair_header(rows[0]):
+        names = _pair_header(rows[0])
+    ints = tuple(n for n in names if n == "step" or n.endswith("contact_nodes"))
+    dtype = [(n, np.int64 if n in ints else np.float64) for n in names]
     if not rows or rows[0] != list(names):
         raise InputError(f"history.csv does not have the header {','.join(names)} ({path})")
     data = []
@@ -115,11 +137,23 @@ def _read_history(path: Path) -> np.ndarray:
 
 
 def _rigid_file(path: Path) -> str:
-    """The rigid body's VTU as results.pvd lists it (part 1; ``target.vtu`` by default)."""
+    """The rigid body's VTU as results.pvd lists it (a part other than 0 whose file is
+    the same at every time; ``target.vtu`` by default)."""
+    files: dict[str, set[str]] = {}
     for d in ET.parse(path).getroot().iter("DataSet"):
         if d.get("part", "0") != "0" and d.get("file"):
-            return str(d.get("file"))
-    return "target.vtu"
+            files.setdefault(str(d.get("part")), set()).add(str(d.get("file")))
+    return next((f.pop() for f in files.values() if len(f) == 1), "target.vtu")
+
+
+def _body_files(path: Path, out: Path) -> dict[str, tuple[Path, ...]]:
+    """Every body's files by the names results.pvd gives them, in time order."""
+    by: dict[str, list[Path]] = {}
+    for d in ET.parse(path).getroot().iter("DataSet"):
+        name, f = d.get("name"), d.get("file")
+        if name and f and (out / f) not in by.setdefault(name, []):
+            by[name].append(out / f)
+    return {k: tuple(v) for k, v in by.items()}
 
 
 def _read_pvd(path: Path) -> list[tuple[float, str]]:
@@ -176,4 +210,5 @@ def read_results(out: str | Path) -> Results:
         files=tuple(out / name for _, name in series),
         target_file=target if target.is_file() else None,
         summary=summary,
+        bodies=_body_files(pvd, out),
     )
