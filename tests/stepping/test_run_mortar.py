@@ -265,3 +265,40 @@ def test_failure_keeps_the_completed_steps_and_resumes(full, tmp_path, monkeypat
     assert [line.split(",")[:-1] for line in (out / "history.csv").read_text().splitlines()] \
         == [line.split(",")[:-1] for line in (full / "history.csv").read_text().splitlines()]
     assert _arrays(out / "low_0003.vtu") == _arrays(full / "low_0003.vtu")
+
+
+def test_kill_9_keeps_the_completed_steps_and_resumes_bitwise(full, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    case = _write(tmp_path, CASE)
+    out = tmp_path / "out"
+
+    def start(*extra):
+        return subprocess.Popen([sys.executable, "-m", "tetcontact.cli", "run", str(case),
+                                 "-o", str(out), "--quiet", *extra], stderr=subprocess.PIPE,
+                                text=True)
+
+    proc = start()
+    t0 = time.monotonic()
+    while not (out / "history.csv").is_file() or \
+            len((out / "history.csv").read_text().splitlines()) < 2:
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() - t0 < 120, "run too slow"
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "running" and summary["last_good_step"] < 3
+    p = start("--resume")
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    assert [line.split(",")[:-1] for line in (out / "history.csv").read_text().splitlines()] \
+        == [line.split(",")[:-1] for line in (full / "history.csv").read_text().splitlines()]
+    for k in range(4):
+        for b in ("low", "up"):
+            assert _arrays(out / f"{b}_{k:04d}.vtu") == _arrays(full / f"{b}_{k:04d}.vtu")
+    assert (out / "results.pvd").read_bytes() == (full / "results.pvd").read_bytes()
