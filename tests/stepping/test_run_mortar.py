@@ -182,6 +182,10 @@ RIGID = CASE.replace('kind = "deformable"\nmesh = { shape = "hemisphere", center
      "'low' and 'up' are both rigid"),
     (CASE + '\n[[contact]]\npair = ["up", "low"]\nformulation = "mortar"\n', "contact[1].pair",
      "body 'up' is in two contact pairs (contact[0] and contact[1])"),
+    (CASE.replace("[[contact]]", '[[bodies]]\nname = "floor"\nkind = "rigid"\nmesh = { '
+                  'shape = "box", lower = [-0.1, -0.1, -0.2], upper = [0.1, 0.1, -0.1], '
+                  'size = 0.05 }\n\n[[contact]]'), "bodies",
+     "3 bodies, 'floor' in no contact pair: the mortar run takes exactly two bodies"),
     (CASE.replace('formulation = "mortar"', 'formulation = "mortar"\nslave = "side"'),
      "contact[0].slave", "slave 'side' is not a body of the pair"),
     (RIGID.replace('formulation = "mortar"', 'formulation = "mortar"\nslave = "low"'),
