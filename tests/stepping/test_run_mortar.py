@@ -23,7 +23,11 @@ from tetcontact.stepping.run import Interrupted, run_scenario
 
 # two hemispheres, flat faces away from each other, 0.2 mm apart; "up" pressed down
 # 0.5 mm per step
-CASE = textwrap.dedent("""
+LOW = ('{ shape = "hemisphere", center = [0.0, 0.0, 0.0], radius = 0.02, '
+       'axis = [0.0, 0.0, 1.0], size = 0.006 }')
+UP = ('{ shape = "hemisphere", center = [0.0, 0.0, 0.0402], radius = 0.02, '
+      'axis = [0.0, 0.0, -1.0], size = 0.005 }')
+CASE = textwrap.dedent(f"""
     [run]
     dt = 1.0
     steps = 3
@@ -31,22 +35,22 @@ CASE = textwrap.dedent("""
     [[bodies]]
     name = "low"
     kind = "deformable"
-    mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0], radius = 0.02, axis = [0.0, 0.0, 1.0], size = 0.006 }
-    material = { E = 1.0e7, nu = 0.3 }
+    mesh = {LOW}
+    material = {{ E = 1.0e7, nu = 0.3 }}
 
     [[bodies.boundary]]
-    select = { group = "flat" }
-    velocity = { x = 0.0, y = 0.0, z = 0.0 }
+    select = {{ group = "flat" }}
+    velocity = {{ x = 0.0, y = 0.0, z = 0.0 }}
 
     [[bodies]]
     name = "up"
     kind = "deformable"
-    mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0402], radius = 0.02, axis = [0.0, 0.0, -1.0], size = 0.005 }
-    material = { E = 2.0e7, nu = 0.45 }
+    mesh = {UP}
+    material = {{ E = 2.0e7, nu = 0.45 }}
 
     [[bodies.boundary]]
-    select = { group = "flat" }
-    velocity = { x = 0.0, y = 0.0, z = -5e-4 }
+    select = {{ group = "flat" }}
+    velocity = {{ x = 0.0, y = 0.0, z = -5e-4 }}
 
     [[contact]]
     pair = ["low", "up"]
@@ -214,10 +218,12 @@ def test_mortar_in_the_source_target_form_is_refused(tmp_path):
         steps = 1
 
         [target]
-        mesh = { shape = "box", lower = [-0.03, -0.03, -0.01], upper = [0.03, 0.03, 0.0], size = 0.01 }
+        mesh = { shape = "box", lower = [-0.03, -0.03, -0.01], upper = [0.03, 0.03, 0.0],
+                 size = 0.01 }
 
         [source]
-        mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0202], radius = 0.02, axis = [0.0, 0.0, -1.0], size = 0.01 }
+        mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0202], radius = 0.02,
+                 axis = [0.0, 0.0, -1.0], size = 0.01 }
         material = { E = 1e7, nu = 0.3 }
         boundary = [{ select = { group = "flat" }, velocity = { z = -2e-4 } }]
     """)
