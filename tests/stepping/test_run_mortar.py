@@ -218,14 +218,18 @@ def test_mortar_in_the_source_target_form_is_refused(tmp_path):
         steps = 1
 
         [target]
-        mesh = { shape = "box", lower = [-0.03, -0.03, -0.01], upper = [0.03, 0.03, 0.0],
-                 size = 0.01 }
+        mesh = { shape = "box", lower = [-0.03, -0.03, -0.01], upper = [0.03, 0.03, 0], size = 1 }
 
         [source]
-        mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0202], radius = 0.02,
-                 axis = [0.0, 0.0, -1.0], size = 0.01 }
         material = { E = 1e7, nu = 0.3 }
         boundary = [{ select = { group = "flat" }, velocity = { z = -2e-4 } }]
+
+        [source.mesh]
+        shape = "hemisphere"
+        center = [0.0, 0.0, 0.0202]
+        radius = 0.02
+        axis = [0.0, 0.0, -1.0]
+        size = 0.01
     """)
     with pytest.raises(InputError, match=r"couples two bodies.*\(case.toml, run.formulation\)"):
         load_scenario(_write(tmp_path, text))
