@@ -1081,8 +1081,13 @@ def _parse_mortar(ctx: _Ctx, data: dict, path: Path, text: str) -> Scenario:
         raise ctx.fail(f"{len(raw)} bodies, '{extra}' in no contact pair: {_MORTAR_ONLY}",
                        "bodies")
     c = craw[0]
-    _check_keys(ctx, c, _MORTAR_CONTACT_KEYS, ("pair",), "contact[0].")
     run_raw = dict(_table(ctx, data["run"], "run"))
+    for k, where in (("contact[0].friction", c), ("run.friction", run_raw)):
+        if "friction" in where:
+            raise ctx.fail(f"formulation \"{MORTAR}\" is frictionless: Coulomb friction "
+                           "between two bodies is not available yet (it is for a deformable "
+                           "body against a fixed rigid one, formulation \"coulomb\")", k)
+    _check_keys(ctx, c, _MORTAR_CONTACT_KEYS, ("pair",), "contact[0].")
     for k in ("formulation", "max_active_set_iterations"):
         if k in c and k in run_raw:
             raise ctx.fail(f"'{k}' is given in [run] and in [[contact]]; give it once",

@@ -261,6 +261,7 @@ class _MortarSession(RunSession):
         self.start = self.committed = 0
         self.writer: _Writer | None = None
         self.bar = None
+        self.figures = None  # no snapshot figures (figures/force.png only)
         self.master_force: list[list[float]] = []  # per committed step (summary)
 
     def resume(self, meta: dict[str, Any], rows) -> None:
