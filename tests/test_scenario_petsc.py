@@ -4,8 +4,8 @@ without petsc4py, refused in one line when wrong or when the solver is another."
 from __future__ import annotations
 
 import pytest
-from test_scenario import GOOD, _write
 
+from test_scenario import GOOD, _write
 from tetcontact.errors import InputError
 from tetcontact.scenario import load_scenario
 

@@ -4,8 +4,7 @@ import numba
 import pytest
 
 from tetcontact.errors import InputError
-from tetcontact.solve.threads import (available_cores, choose_threads, max_threads,
-                                      using_threads)
+from tetcontact.solve.threads import available_cores, choose_threads, max_threads, using_threads
 
 
 def test_requested_count_wins_over_the_environment():

@@ -15,8 +15,8 @@ import pytest
 
 from tetcontact.cli import main
 from tetcontact.errors import InputError
-from tetcontact.io.read_results import read_results
 from tetcontact.fem.assembly import StiffnessAssembler
+from tetcontact.io.read_results import read_results
 from tetcontact.materials.linear import LinearElastic
 from tetcontact.scenario import load_scenario
 from tetcontact.stepping.run import Interrupted, run_scenario

@@ -83,13 +83,12 @@ def run_distributed(scenario: Scenario, out: Path, *, overwrite: bool = False,
         from tetcontact.solve.petsc import _INSTALL
 
         raise InputError(f"an MPI run needs the petsc backend; {_INSTALL}")
+    import os
+
     import mpi4py.MPI  # noqa: F401 - before petsc4py: MPI initialized with threads
     import petsc4py.PETSc  # noqa: F401 - PetscInitialize is collective: every rank, now
 
     from tetcontact.solve.petsc import set_checkpoint
-
-    import os
-
     from tetcontact.solve.threads import ENV_VARIABLES
 
     if threads is None and scenario.run.threads is None and \

@@ -60,8 +60,7 @@ import scipy.sparse as sp
 
 from tetcontact.contact.project import project_to_surface
 from tetcontact.errors import RunFailure
-from tetcontact.stepping.common import check_inversion, check_passed_through, \
-    check_projection_side
+from tetcontact.stepping.common import check_inversion, check_passed_through, check_projection_side
 from tetcontact.stepping.frictionless import _MAX_FLIPS, _rotation, tangent_basis
 
 if TYPE_CHECKING:

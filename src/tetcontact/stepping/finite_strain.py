@@ -54,7 +54,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from tetcontact.contact.project import project_to_surface
-from tetcontact.elements import element_for_faces
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
@@ -72,7 +71,13 @@ from tetcontact.stepping.common import (
     count_substeps,
     mean_edge_length,
 )
-from tetcontact.stepping.frictionless import _rotation, nodal_pressure, tributary_areas
+from tetcontact.stepping.frictionless import (
+    _rotation,
+    active_facet_area,
+    nodal_pressure,
+    surface_gaps,
+    tributary_areas,
+)
 
 __all__ = ["FiniteStrainOptions", "FiniteStrainStepper", "NewtonFailure", "RESIDUAL_RTOL",
            "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS"]
@@ -389,39 +394,17 @@ class FiniteStrainStepper:
         cf = s.lam[:, None] * s.normal
         cf[~s.active] = 0.0
         m = self.tl.measures(s.u, self.material.cauchy_stress)
-        surf = self.source.surface_nodes
-        proj = self._project(surf, s.u)
-        gap = np.full(self.n, np.nan)
-        gap[surf] = proj.signed_distance
-        fixed = np.maximum(0.0, -proj.signed_distance[self._driven_surface])
-        partly = np.maximum(0.0, -proj.signed_distance[self._partly_driven_surface])
-        if partly.size and partly.max() > self.pen_tol:
-            i = int(np.argmax(partly))
-            node = int(surf[self._partly_driven_surface][i])
-            raise RunFailure(
-                f"source node {node}, which has prescribed and free velocity components, is "
-                f"{partly[i] * 1e3:.4g} mm inside the target at step {self.step}; formulation "
-                "'frictionless' takes contact only at nodes with no prescribed component, so "
-                f"the result would be wrong; {int((partly > self.pen_tol).sum())} node(s) in "
-                "all; prescribe no component on the nodes that touch the target "
-                "(source.boundary)")
+        gap, fixed, depth = surface_gaps(self, s.u)
         # tributary areas on the deformed surface (finite strain)
         areas = tributary_areas(x, self.faces, s.normal)
         pressure = nodal_pressure(np.where(s.active, s.lam, 0.0), areas, self.faces)
-        facet = element_for_faces(self.faces)
-        if facet.order == 2:  # a quadratic face is in contact by its mid-edge nodes
-            t3 = self.faces[s.active[self.faces[:, facet.edge_nodes]].all(axis=1),
-                            :facet.n_corners]
-        else:
-            t3 = self.faces[s.active[self.faces].all(axis=1)]
-        area = float(0.5 * np.linalg.norm(np.cross(x[t3[:, 1]] - x[t3[:, 0]],
-                                                   x[t3[:, 2]] - x[t3[:, 0]]), axis=1).sum())
+        area = active_facet_area(x, self.faces, self.source.surface_tris, s.active)
         return StepResult(
             step=self.step, time=self.time, points=x, displacement=U.copy(),
             contact=s.active.copy(), contact_force=cf, von_mises=m.von_mises,
             force=cf.sum(axis=0),
-            max_penetration=float(max(0.0, -proj.signed_distance.min())) if surf.size else 0.0,
-            contact_area=area, solve_seconds=solve_s, substeps=nsub, iterations=iters,
+            max_penetration=depth, contact_area=area, solve_seconds=solve_s, substeps=nsub,
+            iterations=iters,
             driven_penetration=float(fixed.max()) if fixed.size else 0.0,
             driven_penetrating=int((fixed > self.pen_tol).sum()),
             extra_point_data={"contact_pressure": pressure, "gap": gap},

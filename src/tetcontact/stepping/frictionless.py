@@ -64,7 +64,8 @@ from tetcontact.stepping.common import (
 from tetcontact.stepping.setup import Driven
 
 __all__ = ["CoulombStepper", "FrictionlessOptions", "FrictionlessStepper", "tributary_areas",
-           "nodal_pressure", "tangent_basis", "nodal_traction"]
+           "nodal_pressure", "tangent_basis", "nodal_traction", "active_facet_area",
+           "surface_gaps"]
 
 # A node that changed state this many times within one step is frozen active (ping-pong).
 # At 4 the guard fired in active-set iterations that converge on their own (the Hertz
@@ -470,22 +471,8 @@ class FrictionlessStepper:
         return solve_s, it
 
     def _contact_area(self, x: np.ndarray) -> float:
-        """Area [m^2] of the source surface triangles in contact.
-
-        Tet4: triangles whose three nodes are active. Tet10: triangles whose three mid-edge
-        nodes are active. A quadratic face carries a pressure through its mid-edge nodes
-        (a uniform pressure gives the corners zero consistent load, a smooth one small
-        loads of either sign), so in the discrete Signorini solution corners inside the
-        contact zone may be released at a gap of a few micrometres; counting them would
-        punch holes in the contact area that are not there.
-        """
-        facet = element_for_faces(self.faces)
-        if facet.order == 2:
-            full = self.active[self.faces[:, facet.edge_nodes]].all(axis=1)
-            t = self.faces[full, :facet.n_corners]
-            a, b, c = x[t[:, 0]], x[t[:, 1]], x[t[:, 2]]
-            return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
-        return contact_area(x, self.source.surface_tris, self.active)
+        """Area [m^2] of the source surface triangles in contact (:func:`active_facet_area`)."""
+        return active_facet_area(x, self.faces, self.source.surface_tris, self.active)
 
     def _result(self, solve_s: float, iters: int, nsub: int = 1) -> StepResult:
         U = self.u.reshape(-1, 3)
@@ -496,22 +483,7 @@ class FrictionlessStepper:
         cf[~self.active] = 0.0
         stress = element_stresses(element_strains(self.X, self.source.mesh.cells, self.u),
                                   self.material)
-        surf = self.source.surface_nodes
-        proj = self._project(surf, self.u)
-        gap = np.full(self.n, np.nan)
-        gap[surf] = proj.signed_distance
-        fixed = np.maximum(0.0, -proj.signed_distance[self._driven_surface])
-        partly = np.maximum(0.0, -proj.signed_distance[self._partly_driven_surface])
-        if partly.size and partly.max() > self.pen_tol:
-            i = int(np.argmax(partly))
-            node = int(surf[self._partly_driven_surface][i])
-            raise RunFailure(
-                f"source node {node}, which has prescribed and free velocity components, is "
-                f"{partly[i] * 1e3:.4g} mm inside the target at step {self.step}; formulation "
-                "'frictionless' takes contact only at nodes with no prescribed component, so "
-                f"the result would be wrong; {int((partly > self.pen_tol).sum())} node(s) in "
-                "all; prescribe no component on the nodes that touch the target, or use "
-                "formulation 'paper' (source.boundary)")
+        gap, fixed, depth = surface_gaps(self, self.u, ", or use formulation 'paper'")
         areas = tributary_areas(self.X, self.faces, self.normal)
         pressure = nodal_pressure(np.where(self.active, self.lam, 0.0), areas, self.faces)
         extra = {"contact_pressure": pressure, "gap": gap}
@@ -528,7 +500,7 @@ class FrictionlessStepper:
             contact_force=cf,
             von_mises=von_mises(stress),
             force=cf.sum(axis=0),
-            max_penetration=float(max(0.0, -proj.signed_distance.min())) if surf.size else 0.0,
+            max_penetration=depth,
             contact_area=self._contact_area(x),
             solve_seconds=solve_s,
             substeps=nsub,
@@ -572,3 +544,57 @@ def nodal_traction(force: np.ndarray, areas: np.ndarray, faces: np.ndarray) -> n
     ``(n, 3)`` over the tributary area, as :func:`nodal_pressure` (tet10 corners: the mean
     of the mid-edge nodes around them)."""
     return np.stack([nodal_pressure(force[:, k], areas, faces) for k in range(3)], axis=1)
+
+
+def active_facet_area(x: np.ndarray, faces: np.ndarray, surface_tris: np.ndarray,
+                      active: np.ndarray) -> float:
+    """Area [m^2] of the surface triangles in contact, on the positions ``x`` ``(n, 3)``.
+
+    Tet4: triangles whose three nodes are ``active`` ``(n,)``. Tet10 (``faces`` tri6):
+    triangles whose three mid-edge nodes are active. A quadratic face carries a pressure
+    through its mid-edge nodes (a uniform pressure gives the corners zero consistent load,
+    a smooth one small loads of either sign), so in the discrete Signorini solution
+    corners inside the contact zone may be released at a gap of a few micrometres;
+    counting them would punch holes in the contact area that are not there.
+    """
+    facet = element_for_faces(faces)
+    if facet.order == 2:
+        full = active[faces[:, facet.edge_nodes]].all(axis=1)
+        t = faces[full, :facet.n_corners]
+        a, b, c = x[t[:, 0]], x[t[:, 1]], x[t[:, 2]]
+        return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+    return contact_area(x, surface_tris, active)
+
+
+def surface_gaps(stepper, u: np.ndarray,
+                 advice: str = "") -> tuple[np.ndarray, np.ndarray, float]:
+    """The signed gap [m] ``(n,)`` of every source surface node to the target (NaN
+    elsewhere), the depths [m] of the fully driven surface nodes inside it and the
+    largest depth [m] of any surface node inside it (0 when none is), for the
+    displacement ``u`` ``(3n,)`` of a frictionless-family ``stepper`` (its
+    ``source.surface_nodes``, ``_project``, ``_driven_surface``,
+    ``_partly_driven_surface``, ``pen_tol``, ``step``, ``n``).
+
+    Raises:
+        RunFailure: a node with prescribed and free components is inside the target by
+            more than ``pen_tol`` (the formulation takes contact only at nodes with no
+            prescribed component); ``advice`` is appended to the remedy.
+    """
+    surf = stepper.source.surface_nodes
+    proj = stepper._project(surf, u)
+    gap = np.full(stepper.n, np.nan)
+    gap[surf] = proj.signed_distance
+    fixed = np.maximum(0.0, -proj.signed_distance[stepper._driven_surface])
+    partly = np.maximum(0.0, -proj.signed_distance[stepper._partly_driven_surface])
+    if partly.size and partly.max() > stepper.pen_tol:
+        i = int(np.argmax(partly))
+        node = int(surf[stepper._partly_driven_surface][i])
+        raise RunFailure(
+            f"source node {node}, which has prescribed and free velocity components, is "
+            f"{partly[i] * 1e3:.4g} mm inside the target at step {stepper.step}; formulation "
+            "'frictionless' takes contact only at nodes with no prescribed component, so "
+            f"the result would be wrong; {int((partly > stepper.pen_tol).sum())} node(s) in "
+            f"all; prescribe no component on the nodes that touch the target{advice} "
+            "(source.boundary)")
+    depth = float(max(0.0, -proj.signed_distance.min())) if surf.size else 0.0
+    return gap, fixed, depth

@@ -114,7 +114,8 @@ class RunSummary:
 
     def as_dict(self) -> dict[str, Any]:
         out = {f.name: getattr(self, f.name) for f in fields(self)}
-        for optional in ("figures", "friction", "step_control"):  # only when drawn / with friction / finite strain
+        # only when drawn / with friction / at finite strain
+        for optional in ("figures", "friction", "step_control"):
             if out[optional] is None:
                 del out[optional]
         return out

@@ -34,8 +34,7 @@ from tetcontact.materials.linear import LinearElastic
 from tetcontact.mesh.generate import Refinement, generate_cached
 from tetcontact.model import DEFORMABLE, Body, ContactPair, Driven, Problem
 from tetcontact.stepping.mortar import MortarStepper
-from tetcontact.validation.hertz import R_SRC, HertzCase, _source, _support, fit_pressure, \
-    run_hertz
+from tetcontact.validation.hertz import R_SRC, HertzCase, _source, _support, fit_pressure, run_hertz
 
 __all__ = ["RigidLimit", "TwoSpheres", "rigid_limit", "two_spheres"]
 
