@@ -760,6 +760,28 @@ SUPPORTED_BODIES = ("this tetcontact runs exactly one deformable body against on
                     "one deformable) in one [[contact]] pair with formulation = \"mortar\"")
 
 
+def _check_body(ctx: _Ctx, b: dict, kind: str, i: int, names: dict[str, int]) -> None:
+    """The keys of ``bodies[i]`` of ``kind``, its name (unique: recorded in ``names``) and,
+    for a deformable body, that it has a prescribed motion."""
+    p = f"bodies[{i}]"
+    if kind == "rigid":
+        for k in ("material", "element", "boundary"):
+            if k in b:
+                raise ctx.fail(f"a rigid body takes no '{k}' (only a deformable body has "
+                               "a material, an element and a boundary; a rigid body has "
+                               "a motion)", f"{p}.{k}")
+    _check_keys(ctx, b, _BODY_KEYS[kind], ("name", "kind", "mesh"), f"{p}.")
+    name = _body_name(ctx, b["name"], f"{p}.name")
+    if name in names:
+        raise ctx.fail(f"body name '{name}' is given twice (bodies[{names[name]}] and "
+                       f"{p}); each body needs its own name", f"{p}.name")
+    names[name] = i
+    if kind == "deformable" and "boundary" not in b:
+        raise ctx.fail(f"body '{name}' has no prescribed motion: add a [[bodies.boundary]] "
+                       "entry (without one, rigid-body motion is possible and the system "
+                       "is singular)", f"{p}.boundary")
+
+
 def _body_name(ctx: _Ctx, value: Any, key: str) -> str:
     """A body name: it names output files, so letters, digits, '_' and '-' only."""
     name = _string(ctx, value, key)
@@ -813,23 +835,7 @@ def _bodies_as_source_target(ctx: _Ctx, data: dict) -> dict:
         raise ctx.fail(f"{len(raw)} bodies ({counts}): {SUPPORTED_BODIES}", "bodies")
     names: dict[str, int] = {}
     for i, (b, kind) in enumerate(zip(raw, kinds, strict=True)):
-        p = f"bodies[{i}]"
-        if kind == "rigid":
-            for k in ("material", "element", "boundary"):
-                if k in b:
-                    raise ctx.fail(f"a rigid body takes no '{k}' (only a deformable body has "
-                                   "a material, an element and a boundary; a rigid body has "
-                                   "a motion)", f"{p}.{k}")
-        _check_keys(ctx, b, _BODY_KEYS[kind], ("name", "kind", "mesh"), f"{p}.")
-        name = _body_name(ctx, b["name"], f"{p}.name")
-        if name in names:
-            raise ctx.fail(f"body name '{name}' is given twice (bodies[{names[name]}] and "
-                           f"{p}); each body needs its own name", f"{p}.name")
-        names[name] = i
-        if kind == "deformable" and "boundary" not in b:
-            raise ctx.fail(f"body '{name}' has no prescribed motion: add a [[bodies.boundary]] "
-                           "entry (without one, rigid-body motion is possible and the system "
-                           "is singular)", f"{p}.boundary")
+        _check_body(ctx, b, kind, i, names)
     i_src, i_tgt = kinds.index("deformable"), kinds.index("rigid")
     if "motion" in raw[i_tgt]:
         v = _rigid_velocity(ctx, raw[i_tgt]["motion"], f"bodies[{i_tgt}].motion")
@@ -1030,22 +1036,7 @@ def _parse_mortar(ctx: _Ctx, data: dict, path: Path, text: str) -> Scenario:
                            f"{p}.kind")
         kind = _string(ctx, b["kind"], f"{p}.kind", _KINDS)
         kinds.append(kind)
-        if kind == "rigid":
-            for k in ("material", "element", "boundary"):
-                if k in b:
-                    raise ctx.fail(f"a rigid body takes no '{k}' (only a deformable body has "
-                                   "a material, an element and a boundary; a rigid body has "
-                                   "a motion)", f"{p}.{k}")
-        _check_keys(ctx, b, _BODY_KEYS[kind], ("name", "kind", "mesh"), f"{p}.")
-        name = _body_name(ctx, b["name"], f"{p}.name")
-        if name in names:
-            raise ctx.fail(f"body name '{name}' is given twice (bodies[{names[name]}] and "
-                           f"{p}); each body needs its own name", f"{p}.name")
-        names[name] = i
-        if kind == "deformable" and "boundary" not in b:
-            raise ctx.fail(f"body '{name}' has no prescribed motion: add a [[bodies.boundary]] "
-                           "entry (without one, rigid-body motion is possible and the system "
-                           "is singular)", f"{p}.boundary")
+        _check_body(ctx, b, kind, i, names)
     pairs = []
     for j, c in enumerate(craw):
         key = f"contact[{j}]"
