@@ -359,3 +359,24 @@ def test_corrupt_binary_block_count_is_refused_before_meshio(tmp_path, monkeypat
     with pytest.raises(InputError, match=r"truncated/corrupt: a block of \d+ values runs past "
                                          r"the end of the file \(.*flip.msh\)$"):
         read_msh(path)
+
+
+def test_overlapping_tet_across_a_boundary_face_is_refused(tmp_path, box):
+    # an extra tet on a boundary face of the box with its apex inside the box: it overlaps
+    # the tets under that face, the stiffness there counts twice and the face is no longer
+    # on the boundary; each tet alone is valid and positive
+    from tetcontact.mesh.boundary import extract_boundary
+
+    points, cells = box
+    inside = np.flatnonzero(np.all(np.abs(points - points.mean(axis=0)) < 1e-9, axis=1))
+    assert inside.size == 1
+    faces = extract_boundary(cells)
+    # a face whose own tet does not already have the centre node as its apex
+    own = {frozenset(c) for c in cells[:, :4].tolist()}
+    face = next(f for f in faces if frozenset([*f, inside[0]]) not in own)
+    extra = np.array([[face[0], face[2], face[1], inside[0]]])
+    path = _write(tmp_path / "fold.msh", points, [("tetra", np.concatenate([cells, extra]))])
+    with pytest.raises(InputError) as err:
+        read_msh(path)
+    assert f"and {len(cells)} share a face and lie on the same side of it" in str(err.value)
+    assert "\n" not in str(err.value)

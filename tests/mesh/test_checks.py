@@ -87,3 +87,28 @@ def test_generated_mesh_quality_in_unit_interval():
     q = tet_quality(mesh.points, mesh.cells)
     assert (q > 0).all() and (q <= 1).all()
     assert q.mean() > 0.5
+
+
+def test_overlapping_cells_found_by_face_orientation():
+    from tetcontact.mesh.checks import find_overlapping_cells, orient_and_check
+
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, 1], [0.3, 0.1, 0.5],
+                    [0.2, 0.2, -1]], dtype=float)
+    # apexes 3 and 5 on opposite sides of the face (0, 1, 2): a valid pair
+    good = orient_and_check(pts, np.array([[0, 1, 2, 3], [0, 1, 2, 5]]))
+    assert find_overlapping_cells(good).shape == (0, 2)
+    # apexes 3 and 4 on the same side: folded
+    folded = orient_and_check(pts, np.array([[0, 1, 2, 3], [0, 1, 2, 4]]))
+    assert find_overlapping_cells(folded).tolist() == [[0, 1]]
+    # three tets on one face: flagged although two of them are a valid pair
+    three = orient_and_check(pts, np.array([[0, 1, 2, 3], [0, 1, 2, 5], [0, 2, 1, 4]]))
+    assert len(find_overlapping_cells(three)) >= 1
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_structured_meshes_do_not_overlap(n):
+    from tetcontact.mesh.checks import find_overlapping_cells
+    from tetcontact.mesh.structured import box_tets
+
+    points, cells = box_tets(n)
+    assert find_overlapping_cells(cells).shape == (0, 2)

@@ -21,6 +21,7 @@ from tetcontact.errors import InputError
 from tetcontact.mesh.boundary import boundary_faces, orient_like_boundary
 from tetcontact.mesh.checks import (
     find_coincident_nodes,
+    find_overlapping_cells,
     find_repeated_cells,
     find_repeated_nodes,
     find_split_mid_edges,
@@ -329,6 +330,13 @@ def _check_connectivity(points: np.ndarray, cells: np.ndarray, label: np.ndarray
                             f"nodes; {len(repeated)} repeated element(s) in all); a repeated "
                             "tet hides the boundary: remove the copies", path,
                             f"element {again}")
+    folded = find_overlapping_cells(cells)
+    if folded.size:
+        first, other = (int(v) for v in folded[0])
+        raise MeshFileError(f"elements {first} and {other} share a face and lie on the same "
+                            f"side of it, so they overlap ({len(folded)} such pair(s)); the "
+                            "mesh is folded or has a second layer of elements: remesh the "
+                            "region", path, f"element {other}")
     pairs = find_coincident_nodes(points, cells)
     if pairs.size:
         i, j = (int(v) for v in pairs[0])

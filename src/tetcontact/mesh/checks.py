@@ -19,6 +19,7 @@ __all__ = [
     "find_repeated_nodes",
     "find_split_mid_edges",
     "find_coincident_nodes",
+    "find_overlapping_cells",
 ]
 
 #: Node permutation that swaps corners 1 and 2 of a tet10 (Gmsh order) and moves the
@@ -268,3 +269,55 @@ def find_coincident_nodes(points: np.ndarray, cells: np.ndarray,
     pairs = cKDTree(points).query_pairs(tol, output_type="ndarray").astype(np.int64)
     pairs.sort(axis=1)
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def find_overlapping_cells(cells: np.ndarray) -> np.ndarray:
+    """Pairs of positively oriented tets that overlap across a shared face.
+
+    Two tets that share a face in a valid mesh lie on opposite sides of it, so the face
+    appears in them with opposite orientations (each element's face is numbered with
+    its normal pointing out of that element, ``Element.faces``). The same orientation
+    in both means both lie on the same side: the elements overlap (a folded mesh, or a
+    second layer of elements meshed over the first). A face of three or more tets is
+    flagged too (its third tet overlaps one of the first two). Purely topological
+    (integer keys and permutation parities), so exact; overlaps between elements that
+    share no face (two separately meshed parts laid over each other) are not found.
+
+    Args:
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int, positively oriented
+            (``orient_and_check``); only the corners are used.
+
+    Returns:
+        ``shape=(r, 2)`` int64 rows ``(first, other)``, the elements of each offending
+        face in element order, sorted by ``other``. Empty when none overlap.
+    """
+    corners = np.asarray(cells, dtype=np.int64)[:, :4]
+    m = corners.shape[0]
+    # the tet4 faces of Element.faces, each numbered outward
+    local = element_for_cells(corners).faces
+    tri = corners[:, local].reshape(-1, 3)
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    even = ((a < b) & (b < c)) | ((b < c) & (c < a)) | ((c < a) & (a < b))
+    lo = np.minimum(np.minimum(a, b), c)
+    hi = np.maximum(np.maximum(a, b), c)
+    mid = a + b + c - lo - hi
+    n = int(corners.max(initial=0)) + 1
+    if n <= 2_097_151:  # one packed int64 key per face while n**3 < 2**63
+        key = (lo * n + mid) * n + hi
+        order = np.argsort(key, kind="stable")
+        key = key[order]
+        same = key[1:] == key[:-1]
+    else:
+        order = np.lexsort((hi, mid, lo))
+        lo, mid, hi = lo[order], mid[order], hi[order]
+        same = (lo[1:] == lo[:-1]) & (mid[1:] == mid[:-1]) & (hi[1:] == hi[:-1])
+    even = even[order]
+    # a face run of two with equal parity, or any face beyond the second of its run
+    third = np.concatenate(([False], same[:-1] & same[1:])) if m else same
+    bad = np.flatnonzero(same & ((even[1:] == even[:-1]) | third))
+    if bad.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    first, other = order[bad] // 4, order[bad + 1] // 4
+    pairs = np.column_stack([np.minimum(first, other), np.maximum(first, other)])
+    pairs = np.unique(pairs, axis=0)
+    return pairs[np.argsort(pairs[:, 1], kind="stable")].astype(np.int64)
