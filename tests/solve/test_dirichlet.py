@@ -110,3 +110,37 @@ def test_partially_constrained_nodes_use_csr_and_agree():
     ref = solve_dirichlet(K, fixed2, vals2, points=p, solver="superlu")
     res = solve_dirichlet(K, fixed2, vals2, points=p, solver="amg")
     assert np.abs(res.u - ref.u).max() <= 1e-7 * np.abs(ref.u).max()
+
+
+def test_cholmod_reanalyses_a_new_pattern_of_the_same_size():
+    # the symbolic analysis was reused whenever (n, nnz) matched: a different pattern with
+    # the same size and entry count then refactorized on the old fill
+    import scipy.sparse as sp
+
+    from tetcontact.solve.base import CholmodSolver
+
+    calls = []
+
+    class _Factor:
+        def __init__(self, A):
+            calls.append("analyse")
+
+        def cholesky_inplace(self, A):
+            calls.append("refactor")
+
+    class _Cholmod:
+        CholmodError = RuntimeError
+
+        @staticmethod
+        def cholesky(A):
+            return _Factor(A)
+
+    solver = CholmodSolver.__new__(CholmodSolver)
+    solver._cholmod, solver.factorization, solver._pattern = _Cholmod, None, None
+    a = sp.csc_matrix(np.array([[4.0, 1, 0], [1, 4, 0], [0, 0, 4]]))
+    b = sp.csc_matrix(np.array([[4.0, 0, 1], [0, 4, 0], [1, 0, 4]]))  # same n and nnz
+    assert a.nnz == b.nnz
+    solver.factor(a)
+    solver.factor(2.0 * a)
+    solver.factor(b)
+    assert calls == ["analyse", "refactor", "analyse"]

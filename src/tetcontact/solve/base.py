@@ -483,18 +483,27 @@ class CholmodSolver:
             ) from exc
         self._cholmod = cholmod
         self.factorization = None
-        self._pattern: tuple[int, int] | None = None
+        self._pattern: tuple[np.ndarray, np.ndarray] | None = None  # (indptr, indices)
         self.iterations = 0
+
+    def _same_pattern(self, A: sp.csc_matrix) -> bool:
+        """The analysed pattern is exactly ``A``'s: CHOLMOD's numeric refactorization
+        keeps the fill of the analysed matrix, so a different pattern of the same size
+        and entry count must not reuse it."""
+        if self.factorization is None or self._pattern is None:
+            return False
+        indptr, indices = self._pattern
+        return (np.array_equal(indptr, A.indptr) and np.array_equal(indices, A.indices))
 
     def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
         A = sp.csc_matrix(A)
-        key = (A.shape[0], A.nnz)
+        A.sort_indices()
         try:
-            if self.factorization is not None and self._pattern == key:
+            if self._same_pattern(A):
                 self.factorization.cholesky_inplace(A)
             else:
                 self.factorization = self._cholmod.cholesky(A)
-                self._pattern = key
+                self._pattern = (A.indptr.copy(), A.indices.copy())
         except self._cholmod.CholmodError as exc:
             raise SingularSystemError(
                 f"the system is singular: rigid-body motion possible (CHOLMOD: {exc})"
