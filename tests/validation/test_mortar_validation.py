@@ -32,7 +32,7 @@ def test_two_spheres_coarse_tet4():
     less than 30 %: two hemispheres are stiffer than two half-spaces (+5.2 % measured on
     the tet10 1.5 mm mesh, docs/validation.md) and a coarse tet4 mesh is stiffer still
     (+21 % measured here, +13 % at 1.5 mm: converging from above)."""
-    r = two_spheres(1, 0.003, solver="superlu")
+    r = two_spheres(1, 0.003, solver="superlu", compliance=False)
     assert abs(r.master_reaction - r.force) < 1e-8 * r.force
     assert r.max_penetration < 1e-6 * 0.003
     assert r.min_pressure > 0.0

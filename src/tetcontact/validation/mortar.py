@@ -26,7 +26,7 @@ fitted a (and with it F(a)) is biased upward on coarse meshes (a/h small).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,9 +34,19 @@ from tetcontact.materials.linear import LinearElastic
 from tetcontact.mesh.generate import Refinement, generate_cached
 from tetcontact.model import DEFORMABLE, Body, ContactPair, Driven, Problem
 from tetcontact.stepping.mortar import MortarStepper
-from tetcontact.validation.hertz import R_SRC, HertzCase, _source, _support, fit_pressure, run_hertz
+from tetcontact.validation.hertz import (
+    E_MOD,
+    R_SRC,
+    HertzCase,
+    _source,
+    _support,
+    fit_pressure,
+    reference_compliance,
+    run_hertz,
+)
 
-__all__ = ["RigidLimit", "TwoSpheres", "rigid_limit", "two_spheres"]
+__all__ = ["RigidLimit", "TwoSpheres", "rigid_limit", "two_spheres", "sphere_record",
+           "weak_hertz_fit", "pair_compliance", "pair_coupling_factor", "pair_reference_force"]
 
 E_LOW = 5.0e7  # [Pa]
 
@@ -93,21 +103,40 @@ def rigid_limit(order: int, d: float = 0.5e-3, ratio: float = 1e6, nu: float = 0
 
 @dataclass(frozen=True)
 class TwoSpheres:
+    """One two-spheres run: the FE numbers and the references they are compared with."""
+
     order: int
     fine: float  # element size near the contact of the upper body [m]
-    d: float  # approach [m]
-    nodes: tuple[int, int]
+    d: float  # approach: the upper flat face's displacement, the lower held [m]
+    nodes: tuple[int, int]  # (upper, lower)
     slave: str
     force: float  # on the slave, |F_z| [N]
     master_reaction: float  # |F_z| from the master's own nodal reactions [N]
-    a_fit: float  # [m]
-    p0_fit: float  # [Pa]
-    E_star: float  # [Pa]
-    R: float  # effective radius [m]
+    a_fit: float  # contact radius of the weak Hertz fit (weak_hertz_fit) [m]
+    p0_fit: float  # peak pressure of the weak Hertz fit [Pa]
+    a_nodal: float  # the Hertz profile fitted to the nodal multipliers (fit_pressure) [m]
+    p0_nodal: float  # [Pa]
+    materials: tuple[tuple[float, float], tuple[float, float]]  # (E [Pa], nu) upper, lower
+    compliance: tuple[float, float]  # body compliance c of (upper, lower) [m/N]; nan: none
     max_penetration: float  # [m]
     min_pressure: float  # of the active nodes [Pa]
     iterations: int
     seconds: float
+    # the slave's surface at the solution: points (n, 3) [m], corner triangles (k, 3) of
+    # its candidate facets, the multiplier lambda (n,) [Pa] (zero off the active set)
+    surface_points: np.ndarray = field(default=None, repr=False)
+    surface_facets: np.ndarray = field(default=None, repr=False)
+    multiplier: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def E_star(self) -> float:
+        """1/E* = sum (1 - nu^2)/E [Pa]."""
+        return 1.0 / sum((1 - nu ** 2) / E for E, nu in self.materials)
+
+    @property
+    def R(self) -> float:
+        """Effective radius 1/R = 1/R1 + 1/R2 [m]."""
+        return R_SRC / 2.0
 
     @property
     def force_hertz_a(self) -> float:
@@ -124,11 +153,82 @@ class TwoSpheres:
         """Hertz's half-space force at approach d [N] (no finite-body correction)."""
         return 4.0 / 3.0 * self.E_star * np.sqrt(self.R) * self.d ** 1.5
 
+    @property
+    def f_body(self) -> float:
+        """Hertz + both bodies' compliances at approach d [N] (``pair_reference_force``)."""
+        return pair_reference_force(self.d, self.R, self.materials, sum(self.compliance),
+                                    coupling=False)
+
+    @property
+    def f_ref(self) -> float:
+        """Hertz + both compliances + the first-order coupling of both bodies [N]."""
+        return pair_reference_force(self.d, self.R, self.materials, sum(self.compliance))
+
+
+def pair_coupling_factor(dl: float, R: float, materials) -> float:
+    """F / F_Hertz from the normal-tangential coupling of both curved bodies [-].
+
+    ``validation.hertz.coupling_factor`` per body against a flat interface: body i of
+    radius R_i = 50 mm closes the gap by K_i = (1 - 2 nu_i)(1 + nu_i) p0 a^2 / (3 E_i R_i),
+    and with p0 = 2 E* a / (pi R), d_l = a^2 / R: k = sum K_i / d_l =
+    sum 2 (1 - 2 nu_i)(1 + nu_i) E* a / (3 pi E_i R_i), F / F_Hertz = (1 + k)^1.5. Exact at
+    first order for two equal bodies (the symmetry plane is a frictionless rigid plane
+    for each); for dissimilar ones the interface is curved, 1/R_int = ((k2 - k1)/(k1 + k2))
+    / R_1 with k_i = (1 - nu_i^2)/E_i (0.27 / R_1 here), which this estimate leaves out.
+    ``dl`` the local approach [m], ``R`` the effective radius [m], ``materials`` ((E, nu),
+    (E, nu))."""
+    E_star = 1.0 / sum((1 - nu ** 2) / E for E, nu in materials)
+    a = np.sqrt(R * dl)
+    k = sum(2 * (1 - 2 * nu) * (1 + nu) * E_star * a / (3 * np.pi * E * R_SRC)
+            for E, nu in materials)
+    return float((1.0 + k) ** 1.5)
+
+
+def pair_reference_force(d: float, R: float, materials, c: float, coupling: bool = True
+                         ) -> float:
+    """F [N] solving d = d_l - c F, F = kappa(d_l) 4/3 E* sqrt(R) d_l^1.5: Hertz for the
+    local approach d_l, the compliance c = c_1 + c_2 [m/N] both finite bodies lack against
+    half-spaces (each measured without contact, ``pair_compliance``), kappa the
+    ``pair_coupling_factor`` (1 with ``coupling=False``). nan if c is not finite or there
+    is no root."""
+    from scipy.optimize import brentq
+
+    if not np.isfinite(c) or d <= 0:
+        return float("nan")
+    E_star = 1.0 / sum((1 - nu ** 2) / E for E, nu in materials)
+
+    def force(dl: float) -> float:
+        F = 4.0 / 3.0 * E_star * np.sqrt(R) * dl ** 1.5
+        return F * pair_coupling_factor(dl, R, materials) if coupling else F
+
+    def h(dl: float) -> float:
+        return dl - c * force(dl) - d
+
+    lo, hi = (0.0, d) if c <= 0 else (d, 2.0 * d)
+    while h(hi) < 0:
+        hi *= 2.0
+        if hi > 1e3 * d:
+            return float("nan")
+    return force(brentq(h, lo, hi, xtol=1e-16, rtol=1e-14))
+
+
+def pair_compliance(materials, R: float, d: float) -> tuple[float, float]:
+    """(c_upper, c_lower) [m/N]: each hemisphere's compliance missing against a half-space
+    under the Hertz pressure of the pair at approach d (radius a = sqrt(R d)),
+    ``validation.hertz.body_compliance`` on the suite's reference tet10 mesh (1.5 mm near
+    the pole) with the flat face held in z as in the contact run. c depends on the
+    pressure's shape, not its amplitude, and scales as 1/E: c_i = c(nu_i; E_MOD) E_MOD / E_i.
+    The lower hemisphere is the mirror image of the upper one (same c)."""
+    return tuple(float(reference_compliance(nu, R, (d,))[0]) * E_MOD / E
+                 for E, nu in materials)
+
 
 def two_spheres(order: int, fine: float, d: float = 1e-3, coarse: float = 0.015,
-                materials=((2 * E_LOW, 0.3), (E_LOW, 0.45)), solver: str = "auto"
-                ) -> TwoSpheres:
-    """Two deformable hemispheres pressed by ``d`` [m] in one step (module text)."""
+                materials=((2 * E_LOW, 0.3), (E_LOW, 0.45)), solver: str = "auto",
+                compliance: bool = True) -> TwoSpheres:
+    """Two deformable hemispheres pressed by ``d`` [m] in one step (module text);
+    ``compliance``: measure both bodies' compliances for the force reference (two tet10
+    traction solves, cached per process), else nan."""
     t0 = time.perf_counter()
     R = R_SRC
     up = generate_cached("hemisphere", center=(0.0, 0.0, R), radius=R, axis=(0.0, 0.0, -1.0),
@@ -143,12 +243,115 @@ def two_spheres(order: int, fine: float, d: float = 1e-3, coarse: float = 0.015,
     prob = Problem.from_bodies([bu, bl], [ContactPair(slave, master, "mortar")])
     st = MortarStepper(prob, slave, master, d, solver)
     res = st.advance()
-    x = res.bodies[slave].points[st.active]
-    p = st.lam[st.active]
-    a, p0 = fit_pressure(np.linalg.norm(x[:, :2], axis=1), p)
-    E_star = 1.0 / ((1 - n1 ** 2) / E1 + (1 - n2 ** 2) / E2)
-    return TwoSpheres(order, fine, d, (up.n_points, lo.n_points), slave,
-                      abs(float(res.force[2])), abs(float(res.bodies[master].reaction_force[2])),
-                      a, p0, E_star, R / 2.0, res.max_penetration,
-                      float(p.min()) if p.size else 0.0, res.iterations,
-                      time.perf_counter() - t0)
+    seconds = time.perf_counter() - t0
+    return sphere_record(order, fine, d, (up.n_points, lo.n_points), slave,
+                         abs(float(res.force[2])),
+                         abs(float(res.bodies[master].reaction_force[2])),
+                         res.bodies[slave].points, st.fs[:, :3].copy(),
+                         np.where(st.active, st.lam, 0.0), tuple(materials),
+                         res.max_penetration, res.iterations, seconds, compliance)
+
+
+def sphere_record(order, fine, d, nodes, slave, force, reaction, points, facets, lam,
+                  materials, max_penetration, iterations, seconds, compliance=True
+                  ) -> TwoSpheres:
+    """The ``TwoSpheres`` record of a solved pair: both Hertz fits of the slave's
+    multipliers ``lam (n,)`` [Pa] on ``points (n, 3)`` [m], ``facets (k, 3)``, and the
+    compliances (nan unless ``compliance``)."""
+    act = lam > 0
+    r = np.linalg.norm(points[:, :2], axis=1)
+    an, pn = fit_pressure(r[act], lam[act])
+    aw, pw = weak_hertz_fit(points, facets, lam)
+    c = (pair_compliance(materials, R_SRC / 2.0, d) if compliance
+         else (float("nan"), float("nan")))
+    on = np.zeros(len(points), dtype=bool)
+    on[np.unique(facets)] = True
+    pa = lam[on & (lam != 0)]
+    return TwoSpheres(order, fine, d, tuple(nodes), slave, force, reaction, aw, pw, an, pn,
+                      tuple(tuple(m) for m in materials), c, max_penetration,
+                      float(pa.min()) if pa.size else 0.0, iterations, seconds, points,
+                      facets, lam)
+
+
+# --------------------------------------------------------------------------- pressure
+
+
+def _subdivided_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The degree-4 triangle rule on each of the n^2 congruent sub-triangles of the
+    reference triangle: points ``(q, 2)``, weights ``(q,)`` (sum 1/2). For integrands
+    with a kink inside the facet (the Hertz profile at r = a), where one rule on the
+    whole facet would be inaccurate."""
+    from tetcontact.elements import TRI_DEGREE4
+
+    P, W = TRI_DEGREE4.points, TRI_DEGREE4.weights
+    pts, wts = [], []
+    for i in range(n):
+        for j in range(n - i):
+            o = np.array([i, j], dtype=np.float64) / n
+            pts.append(o + P / n)  # upward sub-triangle
+            wts.append(W / n ** 2)
+            if i + j < n - 1:  # downward: vertices (i+1, j), (i, j+1), (i+1, j+1)
+                q = np.array([i + 1, j + 1], dtype=np.float64) / n - P / n
+                pts.append(q)
+                wts.append(W / n ** 2)
+    return np.vstack(pts), np.concatenate(wts)
+
+
+def _hertz_moments(x: np.ndarray, tri: np.ndarray, a: float, n_sub: int = 8
+                   ) -> np.ndarray:
+    """``int sqrt(1 - r^2/a^2)_+ L_k dA`` per node ``(n,)`` [m^2] over the triangles
+    ``tri (k, 3)`` of points ``x (n, 3)`` [m] (L_k the linear hat of node k, r the distance
+    from the z axis): the moments of the unit Hertz profile of radius a [m]."""
+    P, W = _subdivided_rule(n_sub)
+    L = np.column_stack([1.0 - P[:, 0] - P[:, 1], P[:, 0], P[:, 1]])  # (q, 3)
+    p = x[tri]  # (k, 3, 3)
+    area2 = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)  # 2 A
+    xq = np.einsum("qa,kai->kqi", L, p)
+    r2 = xq[..., 0] ** 2 + xq[..., 1] ** 2
+    prof = np.sqrt(np.clip(1.0 - r2 / a ** 2, 0.0, None))  # (k, q)
+    mk = np.einsum("kq,q,qa,k->ka", prof, W, L, area2)  # (k, 3)
+    out = np.zeros(len(x))
+    np.add.at(out, tri.ravel(), mk.ravel())
+    return out
+
+
+def weak_hertz_fit(x: np.ndarray, tri: np.ndarray, lam: np.ndarray
+                   ) -> tuple[float, float]:
+    """(a [m], p0 [Pa]) of the Hertz profile fitted to the dual multipliers in their own,
+    weak sense.
+
+    The multiplier field is ``lambda_h = sum_j lambda_j psi_j`` on the slave's corner
+    triangles, and by biorthogonality its moment against the linear hat of node k is
+    ``m_k = int lambda_h L_k = lambda_k A_k`` (A_k = a third of the area of k's triangles):
+    a nodal multiplier is a weighted mean of the pressure over k's triangles, not a
+    point value. The fit compares like with like: the same moments of the Hertz profile,
+    ``p0 int sqrt(1 - r^2/a^2)_+ L_k`` (each triangle integrated with the degree-4 rule on
+    64 sub-triangles, for the kink at r = a), least squares over every node of the
+    triangles within 1.5 times the outermost active node's radius (active or not: the
+    nodes just outside the zone, m_k = 0, bound a from above). p0 is linear (closed form
+    at each a); a minimises the residual on [0.5, 1.5] times the outermost active radius.
+    Returns ``(nan, nan)`` with fewer than 3 active nodes."""
+    from scipy.optimize import minimize_scalar
+
+    x, tri, lam = np.asarray(x), np.asarray(tri), np.asarray(lam)
+    act = lam > 0
+    if act.sum() < 3:
+        return float("nan"), float("nan")
+    r = np.linalg.norm(x[:, :2], axis=1)
+    rmax = float(r[act].max())
+    tri = tri[(r[tri] <= 1.5 * rmax).all(axis=1)]
+    nodes = np.unique(tri)
+    p = x[tri]
+    A3 = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1) / 6.0
+    Ak = np.zeros(len(x))
+    np.add.at(Ak, tri.ravel(), np.repeat(A3, 3))
+    m = (lam * Ak)[nodes]
+
+    def best(a: float) -> tuple[float, float]:
+        phi = _hertz_moments(x, tri, a)[nodes]
+        p0 = float(phi @ m / (phi @ phi))
+        return float(np.sum((m - p0 * phi) ** 2)), p0
+
+    res = minimize_scalar(lambda a: best(a)[0], bounds=(0.5 * rmax, 1.5 * rmax),
+                          method="bounded", options={"xatol": 1e-6 * rmax})
+    return float(res.x), best(float(res.x))[1]
