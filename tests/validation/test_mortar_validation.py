@@ -3,9 +3,26 @@ limit against the frictionless formulation, Hertz between two deformable spheres
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from tetcontact.validation.mortar import rigid_limit, two_spheres
+from tetcontact.validation.hertz import (
+    R_SRC,
+    coupling_factor,
+    fit_pressure,
+    hertz_force,
+    reference_force,
+)
+from tetcontact.validation.mortar import (
+    PATCH_CASES,
+    _hertz_moments,
+    mortar_patch,
+    pair_coupling_factor,
+    pair_reference_force,
+    rigid_limit,
+    two_spheres,
+    weak_hertz_fit,
+)
 
 
 def test_rigid_limit_tet4():
@@ -48,3 +65,56 @@ def test_two_spheres_hertz_tet10():
     assert abs(r.p0_fit / r.p0_hertz_force - 1.0) < 0.03, r
     assert abs(r.force / r.force_hertz_a - 1.0) < 0.04, r
     assert abs(r.master_reaction - r.force) < 1e-8 * r.force
+
+
+def _grid(n=33, half=0.008, seed=3):
+    """Flat triangulation of [-half, half]^2 at z = 0, interior nodes jittered."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(-half, half, n)
+    X, Y = np.meshgrid(t, t, indexing="ij")
+    x = np.column_stack([X.ravel(), Y.ravel(), np.zeros(n * n)])
+    inner = (np.abs(x[:, 0]) < half) & (np.abs(x[:, 1]) < half)
+    x[inner, :2] += 0.2 * (t[1] - t[0]) * rng.uniform(-1, 1, (inner.sum(), 2))
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    a = (i * n + j).ravel()
+    tri = np.vstack([np.column_stack([a, a + n, a + n + 1]), np.column_stack([a, a + n + 1, a + 1])])
+    return x, tri
+
+
+def test_weak_hertz_fit_recovers_the_profile():
+    """Multipliers whose moments are those of a Hertz profile (a = 5 mm on 0.5 mm
+    triangles, a between nodes): the weak fit returns a and p0 to 1e-5, where the nodal
+    fit of the same multipliers (weighted means, not point values) is off by more."""
+    x, tri = _grid()
+    a, p0 = 0.00497, 4.0e6
+    m = p0 * _hertz_moments(x, tri, a, n_sub=16)
+    A = np.zeros(len(x))
+    p = x[tri]
+    np.add.at(A, tri.ravel(), np.repeat(np.linalg.norm(np.cross(p[:, 1] - p[:, 0],
+                                                                p[:, 2] - p[:, 0]), axis=1) / 6, 3))
+    lam = m / A
+    aw, pw = weak_hertz_fit(x, tri, lam)
+    assert abs(aw / a - 1) < 1e-5 and abs(pw / p0 - 1) < 1e-5, (aw, pw)
+    r = np.linalg.norm(x[:, :2], axis=1)
+    an, _ = fit_pressure(r[lam > 0], lam[lam > 0])
+    assert abs(an / a - 1) > 1e-3
+
+
+def test_pair_reference_reduces_to_the_rigid_partner():
+    """With a rigid partner (E2 -> inf) on the plane (R = R1), the pair's coupling factor
+    and reference force are those of the one-body suite (validation/hertz.py)."""
+    d, E, nu, c = 1e-3, 5e7, 0.3, 3e-8
+    mats = ((E, nu), (1e30, 0.3))
+    assert abs(pair_coupling_factor(d, R_SRC, mats) / coupling_factor(d, R_SRC, nu) - 1) < 1e-12
+    assert abs(pair_reference_force(d, R_SRC, mats, c)
+               / reference_force(d, R_SRC, E, nu, c) - 1) < 1e-9
+    assert abs(pair_reference_force(d, R_SRC, mats, 0.0, coupling=False)
+               / hertz_force(d, R_SRC, E, nu) - 1) < 1e-12
+
+
+@pytest.mark.parametrize("case", [PATCH_CASES[0], PATCH_CASES[6]])
+def test_mortar_patch_record(case):
+    """The patch-test record ``tetcontact validate`` shows (tet4 eliminate, tet10 saddle):
+    every deviation below 1e-8, every interface corner active."""
+    r = mortar_patch(*case)
+    assert r.worst < 1e-8 and r.all_active, r

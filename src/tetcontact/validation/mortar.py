@@ -32,7 +32,9 @@ import numpy as np
 
 from tetcontact.materials.linear import LinearElastic
 from tetcontact.mesh.generate import Refinement, generate_cached
-from tetcontact.model import DEFORMABLE, Body, ContactPair, Driven, Problem
+from tetcontact.mesh.structured import add_midedge_nodes, box_tets
+from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem
 from tetcontact.stepping.mortar import MortarStepper
 from tetcontact.validation.hertz import (
     E_MOD,
@@ -46,7 +48,8 @@ from tetcontact.validation.hertz import (
 )
 
 __all__ = ["RigidLimit", "TwoSpheres", "rigid_limit", "two_spheres", "sphere_record",
-           "weak_hertz_fit", "pair_compliance", "pair_coupling_factor", "pair_reference_force"]
+           "weak_hertz_fit", "PATCH_CASES", "MortarPatch",
+           "mortar_patch", "stacked_blocks", "block_mesh", "holding", "pair_compliance", "pair_coupling_factor", "pair_reference_force"]
 
 E_LOW = 5.0e7  # [Pa]
 
@@ -271,6 +274,115 @@ def sphere_record(order, fine, d, nodes, slave, force, reaction, points, facets,
                       tuple(tuple(m) for m in materials), c, max_penetration,
                       float(pa.min()) if pa.size else 0.0, iterations, seconds, points,
                       facets, lam)
+
+
+# --------------------------------------------------------------------------- patch test
+
+# (lower cubes per side, upper cubes per side, lower order, upper order, slave, method):
+# coarse over fine and fine over coarse, either body slave, tet4, tet10 and mixed
+PATCH_CASES = (
+    (4, 3, 1, 1, "low", "eliminate"),
+    (3, 4, 1, 1, "low", "eliminate"),
+    (4, 3, 1, 1, "up", "eliminate"),
+    (3, 4, 1, 1, "up", "saddle"),
+    (3, 2, 2, 2, "low", "eliminate"),
+    (2, 3, 2, 2, "low", "eliminate"),
+    (3, 2, 2, 2, "up", "saddle"),
+    (2, 3, 2, 1, "up", "eliminate"),
+    (2, 3, 1, 2, "up", "eliminate"),
+)
+
+
+def block_mesh(n: int, lower, upper, order: int, seed: int) -> TetMesh:
+    """Structured Kuhn tets of n^3 cubes on the box ``lower``-``upper`` [m], interior
+    nodes jittered by 20 % (``seed``); tet10 with ``order = 2``."""
+    x, c = box_tets(n, lower, upper, jitter=0.2, seed=seed)
+    if order == 2:
+        x, c = add_midedge_nodes(x, c)
+    return TetMesh(x, c)
+
+
+def holding(mesh: TetMesh, z_face: float, vz: float, corner_z: float) -> Driven:
+    """u_z = vz t on the face z = z_face; in-plane rigid motion stopped at two corners
+    of that face ((0,0): u_x = u_y = 0; (1,0): u_y = 0), statically determinate."""
+    x = mesh.points
+    on = np.flatnonzero(np.abs(x[:, 2] - z_face) < 1e-12)
+    a = int(np.argmin(np.linalg.norm(x - (0.0, 0.0, corner_z), axis=1)))
+    b = int(np.argmin(np.linalg.norm(x - (1.0, 0.0, corner_z), axis=1)))
+    dofs = np.concatenate([3 * on + 2, [3 * a, 3 * a + 1, 3 * b + 1]])
+    vel = np.concatenate([np.full(on.size, vz), [0.0, 0.0, 0.0]])
+    order = np.argsort(dofs)
+    return Driven(dofs[order].astype(np.int64), vel[order])
+
+
+def stacked_blocks(n_low, n_up, order_low=1, order_up=1, E=(1e7, 2e7), nu=(0.3, 0.45),
+                   H=(0.5, 0.5), v=1e-3, rigid_low=False, overlap=0.0):
+    """Lower block [0,1]^2 x [0, H0] (bottom: u_z = 0), upper block on it, [0,1]^2 x
+    [H0, H0 + H1] (top: u_z = -v t), meshed independently (``block_mesh``, seeds 1, 2).
+    Both have in-plane rigid motion stopped at two corners of their outer faces; the
+    interface z = H0 is free to slide. ``overlap`` [m]: the upper block starts that far
+    inside the lower one (a bad input).
+
+    Returns the Problem (bodies "low", "up") and the closed-form sigma_zz per unit time
+    [Pa/s]: -v / (H0/E0 + H1/E1) (uniaxial stress in both, laterally free; -v E1/H1
+    on a rigid lower block).
+    """
+    H0, H1 = H
+    low = block_mesh(n_low, (0, 0, 0), (1, 1, H0), order_low, 1)
+    up = block_mesh(n_up, (0, 0, H0 - overlap), (1, 1, H0 + H1), order_up, 2)
+    if rigid_low:
+        bl = Body("low", RIGID, low, low.element)
+    else:
+        bl = Body("low", DEFORMABLE, low, low.element, LinearElastic(E[0], nu[0]),
+                  holding(low, 0.0, 0.0, 0.0))
+    bu = Body("up", DEFORMABLE, up, up.element, LinearElastic(E[1], nu[1]),
+              holding(up, H0 + H1, -v, H0 + H1))
+    prob = Problem.from_bodies([bl, bu], [ContactPair("up", "low", "mortar")])
+    sigma = -v * E[1] / H1 if rigid_low else -v / (H0 / E[0] + H1 / E[1])
+    return prob, sigma
+
+
+@dataclass(frozen=True)
+class MortarPatch:
+    """The contact patch test between non-matching meshes (``stacked_blocks``, one step):
+    largest relative deviations from the closed form [-]."""
+
+    n_low: int
+    n_up: int
+    order_low: int
+    order_up: int
+    slave: str
+    method: str
+    szz: float  # max |sigma_zz / sigma - 1| over both blocks' elements
+    others: float  # max |other stress| / |sigma|
+    pressure: float  # max |lambda / -sigma - 1| over the active nodes
+    balance: float  # |F_slave + F_master| / |F_slave| (master's own nodal reactions)
+    all_active: bool  # every interface corner of the slave is active
+
+    @property
+    def worst(self) -> float:
+        return max(self.szz, self.others, self.pressure, self.balance)
+
+
+def mortar_patch(n_low: int, n_up: int, order_low: int, order_up: int, slave: str,
+                 method: str) -> MortarPatch:
+    """One row of ``PATCH_CASES`` (SuperLU: round-off only)."""
+    from tetcontact.stepping.mortar import MortarOptions
+
+    prob, sig = stacked_blocks(n_low, n_up, order_low, order_up)
+    master = "up" if slave == "low" else "low"
+    st = MortarStepper(prob, slave, master, 1.0, "superlu", MortarOptions(method=method))
+    res = st.advance()
+    s = np.vstack([b.stress for b in res.bodies.values()])
+    p = res.bodies[slave].contact_pressure[st.active]
+    fs, fm = res.force, res.bodies[master].reaction_force
+    return MortarPatch(
+        n_low, n_up, order_low, order_up, slave, method,
+        szz=float(np.abs(s[:, 2] / sig - 1.0).max()),
+        others=float(np.abs(s[:, [0, 1, 3, 4, 5]]).max() / abs(sig)),
+        pressure=float(np.abs(p / -sig - 1.0).max()) if p.size else float("inf"),
+        balance=float(np.abs(fs + fm).max() / np.abs(fs).max()),
+        all_active=bool(st.active.sum() == st.last_coupling.nodes.size))
 
 
 # --------------------------------------------------------------------------- pressure
