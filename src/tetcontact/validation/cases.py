@@ -347,3 +347,4 @@ class ValidationData:
     convergence: ConvergenceStudy | None = None
     seconds: float = 0.0  # wall time of the whole suite [s]
     finite_strain: Any = None  # validation.finite_strain.FiniteStrainStudy
+    mortar: Any = None  # validation.mortar_study.MortarStudy

@@ -22,6 +22,7 @@ from tetcontact.validation.checks import (
     two_balls_check,
 )
 from tetcontact.validation.finite_strain import finite_strain_check, finite_strain_study
+from tetcontact.validation.mortar_study import mortar_checks, mortar_study
 from tetcontact.validation.render import render_report
 
 __all__ = ["run_validation", "run_cases"]
@@ -63,18 +64,23 @@ def run_cases(quick: bool, check: Callable[[Check | None], None]) -> cases.Valid
     check(two_balls_check(tb))
     fs = finite_strain_study((size, steps), convergence=not quick)
     check(finite_strain_check(fs))
+    mortar = mortar_study(quick)
+    for c in mortar_checks(mortar):
+        check(c)
     return cases.ValidationData(quick, tuple(patch), tuple(hertz), compliance, tb, poisson,
-                                convergence, time.perf_counter() - t0, fs)
+                                convergence, time.perf_counter() - t0, fs, mortar)
 
 
 def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = False,
                    on_check: Callable[[Check], None] | None = None) -> ValidationReport:
     """Run the suite; write ``out_dir/validation.md`` and its figures.
 
-    ``quick``: patch tests, one coarse Hertz case and a coarse two-ball comparison
-    (< 2 min); otherwise all Hertz cases, the convergence study and the two-ball example
-    on a mesh of 10 mm and the Neo-Hookean two balls' mesh convergence (the full mode
-    takes ~20 min on a 2-core machine). Nothing
+    ``quick``: patch tests, one coarse Hertz case, a coarse two-ball comparison and the
+    quick mortar cases (the mortar patch tests, the tet4 rigid limit, the tet10 two
+    spheres on 3 mm; ~3 min); otherwise all Hertz cases, the convergence study and the
+    two-ball example on a mesh of 10 mm, the Neo-Hookean two balls' mesh convergence
+    and the mortar sweep (``validation.mortar_study``; the full mode takes ~30 min on a
+    2-core machine). Nothing
     depends on the current folder or on the source tree: the two-balls example is read
     from the package.
 
