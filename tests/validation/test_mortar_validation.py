@@ -58,12 +58,13 @@ def test_two_spheres_coarse_tet4():
 
 @pytest.mark.slow
 def test_two_spheres_hertz_tet10():
-    """tet10, 1.5 mm near the contact (a / h ~ 3.3): p0 against F within 3 % (measured
-    -0.5 %), F against the fitted a within 4 % (measured +3.4 %: the dual multiplier
-    smooths the edge of the zone over one element, which biases the fitted a up)."""
+    """tet10, 1.5 mm near the contact (a / h ~ 3.4), the weak Hertz fit: F against
+    4 E* a^3 / (3R) and p0 against F within 3 % (measured +0.1 %, +1.4 %), the force
+    within 3 % of Hertz + both bodies' compliances + coupling (measured +0.5 %)."""
     r = two_spheres(2, 0.0015)
+    assert abs(r.force / r.force_hertz_a - 1.0) < 0.03, r
     assert abs(r.p0_fit / r.p0_hertz_force - 1.0) < 0.03, r
-    assert abs(r.force / r.force_hertz_a - 1.0) < 0.04, r
+    assert abs(r.force / r.f_ref - 1.0) < 0.03, r
     assert abs(r.master_reaction - r.force) < 1e-8 * r.force
 
 
