@@ -155,9 +155,10 @@ def _build_parser() -> argparse.ArgumentParser:
         "validate", help="run the validation suite, write a report",
         description="Run the validation cases (contact patch test, Hertz contact on a "
                     "plane and a sphere, convergence, the two-balls example with both "
-                    "formulations), print pass/fail per check and write validation.md "
-                    "with its figures. The full suite takes about 15 min on 2 cores, "
-                    "--quick under 2 min.")
+                    "formulations, finite strain, two deformable bodies by mortar), "
+                    "print pass/fail per check and write validation.md with its "
+                    "figures. The full suite takes about 30 min on 2 cores, --quick "
+                    "about 3 min.")
     v.add_argument("-o", "--output", default="validation", metavar="DIR",
                    help="folder for validation.md and its figures (default ./validation; "
                         "created, must not hold a report unless --overwrite)")
