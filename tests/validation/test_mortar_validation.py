@@ -119,3 +119,17 @@ def test_mortar_patch_record(case):
     every deviation below 1e-8, every interface corner active."""
     r = mortar_patch(*case)
     assert r.worst < 1e-8 and r.all_active, r
+
+
+@pytest.mark.slow
+def test_mortar_sweep_of_validate():
+    """The full mortar study of ``tetcontact validate`` (~10 min on a quiet 2-core
+    machine): every check passes, and the tet4 force converges with an observed order
+    (measured q = 2.26 on 2.12, 1.5, 1.06 mm)."""
+    from tetcontact.validation.mortar_study import mortar_checks, mortar_study, sweep_order
+
+    study = mortar_study(quick=False)
+    failed = [c for c in mortar_checks(study) if not c.passed]
+    assert not failed, failed
+    q, F = sweep_order(tuple(r for r in study.spheres if r.order == 1))
+    assert 1.0 < q < 4.0 and F < min(r.force for r in study.spheres if r.order == 1)
