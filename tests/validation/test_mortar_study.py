@@ -18,10 +18,10 @@ MATS = ((1e8, 0.3), (5e7, 0.45))
 C = (2.86e-8, 5.78e-8)
 
 
-def _sphere(order, fine, force, a, p0, reaction=None, pmin=1e3):
+def _sphere(order, fine, force, a, p0, reaction=None, pmin=1e3, pen=0.0):
     return TwoSpheres(order, fine, 1e-3, (100, 90), "upper", force,
-                      force if reaction is None else reaction, a, p0, a, p0, MATS, C, 0.0,
-                      pmin, 5, 1.0)
+                      force if reaction is None else reaction, a, p0, a, p0, MATS, C, pen,
+                      1e-9, pmin, 5, 1.0)
 
 
 def _study(spheres, quick=False, worst=1e-13):
@@ -47,11 +47,13 @@ def test_checks_pass_and_fail():
     assert res["mortar two spheres tet10, h = 3 mm"]
     assert not res["mortar two spheres tet10, h = 1.5 mm"]
     assert res["mortar two spheres tet4, h = 1.5 mm"]
-    # unbalanced forces, a pulling multiplier, a patch deviation: each fails
+    # unbalanced forces, a pulling multiplier, a penetration beyond the stepper's
+    # tolerance, a patch deviation: each fails
     s = _exact(2, 0.003)
     off = _sphere(2, 0.003, s.force, s.a_fit, s.p0_fit, reaction=s.force * (1 + 1e-6))
     pull = _sphere(2, 0.003, s.force, s.a_fit, s.p0_fit, pmin=-1.0)
-    for study in (_study([off]), _study([pull]), _study([s], worst=1e-6)):
+    pen = _sphere(2, 0.003, s.force, s.a_fit, s.p0_fit, pen=2e-9)
+    for study in (_study([off]), _study([pull]), _study([pen]), _study([s], worst=1e-6)):
         assert not all(c.passed for c in mortar_checks(study))
 
 

@@ -51,7 +51,7 @@ def test_two_spheres_coarse_tet4():
     (+21 % measured here, +13 % at 1.5 mm: converging from above)."""
     r = two_spheres(1, 0.003, solver="superlu", compliance=False)
     assert abs(r.master_reaction - r.force) < 1e-8 * r.force
-    assert r.max_penetration < 1e-6 * 0.003
+    assert r.max_penetration <= r.penetration_tol < 1e-5 * r.d
     assert r.min_pressure > 0.0
     assert 1.0 < r.force / r.force_hertz_d < 1.3, r
 

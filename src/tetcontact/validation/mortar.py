@@ -121,7 +121,8 @@ class TwoSpheres:
     p0_nodal: float  # [Pa]
     materials: tuple[tuple[float, float], tuple[float, float]]  # (E [Pa], nu) upper, lower
     compliance: tuple[float, float]  # body compliance c of (upper, lower) [m/N]; nan: none
-    max_penetration: float  # [m]
+    max_penetration: float  # largest -g_j/d_j at the multiplier nodes [m]
+    penetration_tol: float  # the stepper's geometric tolerance 1e-6 h (h: mean edge) [m]
     min_pressure: float  # of the active nodes [Pa]
     iterations: int
     seconds: float
@@ -252,12 +253,13 @@ def two_spheres(order: int, fine: float, d: float = 1e-3, coarse: float = 0.015,
                          abs(float(res.bodies[master].reaction_force[2])),
                          res.bodies[slave].points, st.fs[:, :3].copy(),
                          np.where(st.active, st.lam, 0.0), tuple(materials),
-                         res.max_penetration, res.iterations, seconds, compliance)
+                         res.max_penetration, st.pen_tol, res.iterations, seconds,
+                         compliance)
 
 
 def sphere_record(order, fine, d, nodes, slave, force, reaction, points, facets, lam,
-                  materials, max_penetration, iterations, seconds, compliance=True
-                  ) -> TwoSpheres:
+                  materials, max_penetration, penetration_tol, iterations, seconds,
+                  compliance=True) -> TwoSpheres:
     """The ``TwoSpheres`` record of a solved pair: both Hertz fits of the slave's
     multipliers ``lam (n,)`` [Pa] on ``points (n, 3)`` [m], ``facets (k, 3)``, and the
     compliances (nan unless ``compliance``)."""
@@ -271,7 +273,7 @@ def sphere_record(order, fine, d, nodes, slave, force, reaction, points, facets,
     on[np.unique(facets)] = True
     pa = lam[on & (lam != 0)]
     return TwoSpheres(order, fine, d, tuple(nodes), slave, force, reaction, aw, pw, an, pn,
-                      tuple(tuple(m) for m in materials), c, max_penetration,
+                      tuple(tuple(m) for m in materials), c, max_penetration, penetration_tol,
                       float(pa.min()) if pa.size else 0.0, iterations, seconds, points,
                       facets, lam)
 

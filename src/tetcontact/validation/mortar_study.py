@@ -13,7 +13,7 @@ Acceptance (``mortar_checks``):
 - rigid limit: |F_mortar / F_frictionless - 1| <= 0.5 %, the box's own reactions
   balancing the slave's force to 1e-8;
 - two spheres (every run): forces equal and opposite to 1e-8, no penetration beyond
-  1e-6 h, no pulling multiplier; tet10 also F within 3 % of the finite-body reference
+  the stepper's tolerance (1e-6 of the mean edge length), no pulling multiplier; tet10 also F within 3 % of the finite-body reference
   (Hertz + both bodies' compliances + coupling); on the finest tet10 mesh of the run
   also F against 4 E* a^3 / (3R) and p0 against F within 3 % (the weak fit; a / h >= 3
   there; on coarser meshes they are shown, not judged).
@@ -82,8 +82,10 @@ def sweep_order(runs: tuple[TwoSpheres, ...]) -> tuple[float, float]:
 
 def _sphere_ok(r: TwoSpheres, finest: bool) -> tuple[bool, str]:
     bal = abs(r.master_reaction - r.force) / r.force
-    ok = bal <= PATCH_TOL and r.max_penetration <= 1e-6 * r.fine and r.min_pressure > 0
-    detail = f"balance {bal:.1e}, min active multiplier {r.min_pressure:.3g} Pa"
+    ok = (bal <= PATCH_TOL and r.max_penetration <= r.penetration_tol
+          and r.min_pressure > 0)
+    detail = (f"balance {bal:.1e}, penetration {r.max_penetration:.1e} m (tolerance "
+              f"{r.penetration_tol:.1e}), min active multiplier {r.min_pressure:.3g} Pa")
     if r.order == 2:
         e = r.force / r.f_ref - 1
         ok &= bool(abs(e) <= HERTZ_TOL)
