@@ -67,6 +67,7 @@ def test_sweep_order_and_lines():
     text = "\n".join(mortar_lines(_study(runs)))
     assert "observed order q = 2.01, extrapolated F = 280.0" in text
     assert "| tet10 | 1.5 | 100 + 90 | 280.23 |" in text
-    nonmono = [_sphere(2, h, f, 5e-3, 4e6) for h, f in zip(hs, (281.3, 281.9, 280.0))]
+    nonmono = [_sphere(2, h, f, 5e-3, 4e6) for h, f in
+               zip(hs, (281.3, 281.9, 280.0), strict=True)]
     assert np.isnan(sweep_order(tuple(nonmono))[0])
     assert "no observed order" in "\n".join(mortar_lines(_study(nonmono)))

@@ -78,7 +78,8 @@ def _grid(n=33, half=0.008, seed=3):
     x[inner, :2] += 0.2 * (t[1] - t[0]) * rng.uniform(-1, 1, (inner.sum(), 2))
     i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
     a = (i * n + j).ravel()
-    tri = np.vstack([np.column_stack([a, a + n, a + n + 1]), np.column_stack([a, a + n + 1, a + 1])])
+    tri = np.vstack([np.column_stack([a, a + n, a + n + 1]),
+                     np.column_stack([a, a + n + 1, a + 1])])
     return x, tri
 
 

@@ -48,8 +48,9 @@ from tetcontact.validation.hertz import (
 )
 
 __all__ = ["RigidLimit", "TwoSpheres", "rigid_limit", "two_spheres", "sphere_record",
-           "weak_hertz_fit", "PATCH_CASES", "MortarPatch",
-           "mortar_patch", "stacked_blocks", "block_mesh", "holding", "pair_compliance", "pair_coupling_factor", "pair_reference_force"]
+           "weak_hertz_fit", "PATCH_CASES", "MortarPatch", "mortar_patch", "stacked_blocks",
+           "block_mesh", "holding", "pair_compliance", "pair_coupling_factor",
+           "pair_reference_force"]
 
 E_LOW = 5.0e7  # [Pa]
 

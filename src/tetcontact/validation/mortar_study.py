@@ -13,10 +13,11 @@ Acceptance (``mortar_checks``):
 - rigid limit: |F_mortar / F_frictionless - 1| <= 0.5 %, the box's own reactions
   balancing the slave's force to 1e-8;
 - two spheres (every run): forces equal and opposite to 1e-8, no penetration beyond
-  the stepper's tolerance (1e-6 of the mean edge length), no pulling multiplier; tet10 also F within 3 % of the finite-body reference
-  (Hertz + both bodies' compliances + coupling); on the finest tet10 mesh of the run
-  also F against 4 E* a^3 / (3R) and p0 against F within 3 % (the weak fit; a / h >= 3
-  there; on coarser meshes they are shown, not judged).
+  the stepper's tolerance (1e-6 of the mean edge length), no pulling multiplier; tet10
+  also F within 3 % of the finite-body reference (Hertz + both bodies' compliances +
+  coupling); on the finest tet10 mesh of the full mode also F against 4 E* a^3 / (3R)
+  and p0 against F within 3 % (the weak fit; a / h >= 3 there; on coarser meshes they
+  are shown, not judged).
 """
 
 from __future__ import annotations
