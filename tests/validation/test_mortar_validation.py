@@ -45,10 +45,12 @@ def test_rigid_limit_tet10():
 
 def test_two_spheres_coarse_tet4():
     """A coarse case (tet4, 3 mm near the contact, a / h ~ 1.7): forces equal and opposite,
-    no penetration, no pulling multiplier, and the force above Hertz's half-space value by
-    less than 30 %: two hemispheres are stiffer than two half-spaces (+5.2 % measured on
-    the tet10 1.5 mm mesh, docs/validation.md) and a coarse tet4 mesh is stiffer still
-    (+21 % measured here, +13 % at 1.5 mm: converging from above)."""
+    no penetration beyond the stepper's tolerance, no pulling multiplier, and the force
+    above Hertz's half-space value by less than 30 %: two hemispheres are stiffer than two
+    half-spaces (+5.2 % on the tet10 1.5 mm mesh, +0.5 % against the finite-body
+    reference, docs/validation_mortar.md) and a coarse tet4 mesh is stiffer still (+21 %
+    measured here, +13 % at 1.5 mm: converging from above). The compliance solves of the
+    reference are left out here (slow)."""
     r = two_spheres(1, 0.003, solver="superlu", compliance=False)
     assert abs(r.master_reaction - r.force) < 1e-8 * r.force
     assert r.max_penetration <= r.penetration_tol < 1e-5 * r.d
