@@ -157,7 +157,7 @@ def _build_parser() -> argparse.ArgumentParser:
                     "plane and a sphere, convergence, the two-balls example with both "
                     "formulations, finite strain, two deformable bodies by mortar), "
                     "print pass/fail per check and write validation.md with its "
-                    "figures. The full suite takes about 30 min on 2 cores, --quick "
+                    "figures. The full suite takes about 35 min on 2 cores, --quick "
                     "about 3 min.")
     v.add_argument("-o", "--output", default="validation", metavar="DIR",
                    help="folder for validation.md and its figures (default ./validation; "

@@ -126,13 +126,18 @@ def test_mortar_patch_record(case):
 
 @pytest.mark.slow
 def test_mortar_sweep_of_validate():
-    """The full mortar study of ``tetcontact validate`` (~10 min on a quiet 2-core
-    machine): every check passes, and the tet4 force converges with an observed order
-    (measured q = 2.26 on 2.12, 1.5, 1.06 mm)."""
+    """The full mortar study of ``tetcontact validate`` (~15 min on a quiet 2-core
+    machine, 35 min loaded): every check passes, and the force converges with an observed
+    order on the three finest meshes of each element (measured on 2.12, 1.5, 1.06 mm:
+    tet10 q = 3.63, extrapolated 279.23 N; tet4 q = 2.26)."""
     from tetcontact.validation.mortar_study import mortar_checks, mortar_study, sweep_order
 
     study = mortar_study(quick=False)
     failed = [c for c in mortar_checks(study) if not c.passed]
     assert not failed, failed
-    q, F = sweep_order(tuple(r for r in study.spheres if r.order == 1))
-    assert 1.0 < q < 4.0 and F < min(r.force for r in study.spheres if r.order == 1)
+    for order in (2, 1):
+        runs = tuple(r for r in study.spheres if r.order == order)
+        q, F = sweep_order(runs)
+        assert 1.0 < q < 6.0 and F < min(r.force for r in runs), (order, q, F)
+    q, F = sweep_order(tuple(r for r in study.spheres if r.order == 2))
+    assert abs(F / study.spheres[0].f_ref - 1.0) < 0.01, F

@@ -41,7 +41,7 @@ __all__ = ["MortarStudy", "SWEEP_SIZES", "mortar_study", "mortar_checks", "morta
 
 # element sizes near the contact of the upper body [m] (the lower body 1.17 times
 # coarser): ratio ~sqrt(2); the quick mode runs the first tet10 one only
-SWEEP_SIZES = {2: (0.003, 0.00212, 0.0015), 1: (0.003, 0.00212, 0.0015, 0.00106)}
+SWEEP_SIZES = {2: (0.003, 0.00212, 0.0015, 0.00106), 1: (0.003, 0.00212, 0.0015, 0.00106)}
 PATCH_TOL = 1e-8
 RIGID_TOL = 0.005
 HERTZ_TOL = 0.03

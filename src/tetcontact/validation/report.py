@@ -79,8 +79,8 @@ def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = Fals
     quick mortar cases (the mortar patch tests, the tet4 rigid limit, the tet10 two
     spheres on 3 mm; ~3 min); otherwise all Hertz cases, the convergence study and the
     two-ball example on a mesh of 10 mm, the Neo-Hookean two balls' mesh convergence
-    and the mortar sweep (``validation.mortar_study``; the full mode takes ~30 min on a
-    2-core machine). Nothing
+    and the mortar sweep (``validation.mortar_study``, ~15 min of it; the full mode
+    takes ~35 min on a 2-core machine). Nothing
     depends on the current folder or on the source tree: the two-balls example is read
     from the package.
 
