@@ -1,5 +1,7 @@
 """Validation cases of the two-body dual mortar formulation (stepping/mortar.py).
 
+- :func:`mortar_patch`: the contact patch test between non-matching meshes (two stacked
+  blocks, ``stacked_blocks``) against the closed-form uniaxial stress.
 - :func:`rigid_limit`: the Hertz hemisphere of the existing suite (R = 50 mm, pole at the
   origin, flat face driven down by d) pressed on a box that is deformable but 10^6 times
   stiffer (bottom face fixed), against the frictionless formulation's result on the same
@@ -10,17 +12,19 @@
   flat face is driven down by d, the lower is held. Hertz (REFERENCE.md): 1/E* =
   (1 - nu1^2)/E1 + (1 - nu2^2)/E2, 1/R = 1/R1 + 1/R2, F = 4 E* a^3 / (3 R),
   p0 = 3 F / (2 pi a^2) = (6 F E*^2 / (pi^3 R^2))^(1/3). The relations F(a) and p0(F) do
-  not involve the far-field approach, so the finite bodies (hemispheres, not
-  half-spaces) do not enter; a and p0 come from the Hertz profile fitted to the slave's
-  multipliers (``validation.hertz.fit_pressure``). The approach d is compared with Hertz
-  alone (the hemispheres are stiffer than half-spaces: ~7 % at d = 1 mm for one
-  hemisphere on a rigid plane in the existing suite; not corrected here).
+  not involve the far-field approach, so the finite bodies do not enter them; a and p0
+  come from the Hertz profile fitted to the multipliers in their own weak sense
+  (:func:`weak_hertz_fit`: a dual multiplier is the weighted mean
+  ``int lambda_h L_k / int L_k`` of the discrete traction over node k's triangles, not a
+  point value, so the Hertz profile is compared through the same moments). The force at
+  the approach d is compared with the finite-body reference
+  (:func:`pair_reference_force`: Hertz for the local approach, both hemispheres'
+  compliances measured without contact, ``pair_compliance``, and both bodies' coupling
+  factor, ``pair_coupling_factor``).
 
 Assumptions of Hertz: small strain, frictionless, contact radius small against R (a/R
-= 0.1 at d = 1 mm), half-spaces. The dual multiplier lambda_j is the pressure in the dual
-basis, a weighted mean of the pressure over node j's facets (``int p N_j / int N_j`` by
-biorthogonality): it smooths the edge of the contact zone over one element, so the
-fitted a (and with it F(a)) is biased upward on coarse meshes (a/h small).
+= 0.1 at d = 1 mm), half-spaces; those of the finite-body reference in
+:func:`pair_reference_force` and docs/validation_mortar.md.
 """
 
 from __future__ import annotations
