@@ -105,3 +105,34 @@ def test_missing_petsc4py_is_one_line(monkeypatch):
     with pytest.raises(MissingDependencyError, match="make mpi") as e:
         petsc._petsc()
     assert "\n" not in str(e.value)
+
+
+def test_factor_sum_adds_the_parts_by_coo():
+    """``factor_sum`` (the distributed path: COO through ctypes, duplicates summed) on
+    one rank: the system given as the entries of two element halves, duplicates and
+    all, solves to the direct solution."""
+    import scipy.sparse as sp
+
+    from tetcontact.solve.dirichlet import _reduce, padded_dofs
+
+    p, c, K, fixed, vals = _problem()
+    K1 = StiffnessAssembler(c[::2], len(p)).assemble(p, MAT).tocoo()
+    K2 = StiffnessAssembler(c[1::2], len(p)).assemble(p, MAT).tocoo()
+    free = np.ones(K.shape[0], bool)
+    free[fixed] = False
+    uc = np.zeros(K.shape[0])
+    uc[fixed] = vals
+    A, b = _reduce(K, free, uc)
+    parts = [_reduce(Ki.tocsr(), free, uc)[0].tocoo() for Ki in (K1, K2)]
+    both = sp.coo_matrix((np.r_[parts[0].data, parts[1].data],
+                          (np.r_[parts[0].row, parts[1].row],
+                           np.r_[parts[0].col, parts[1].col])), shape=A.shape)
+    assert both.nnz > sp.csr_matrix(A).nnz  # duplicates left for PETSc to sum
+    kept, _ = padded_dofs(free)
+    s = petsc.PetscSolver(rtol=1e-12)
+    s.factor_sum(both, None, np.zeros(kept.sum() // 3, dtype=np.int64))
+    assert s.A is None  # no whole matrix kept
+    x = s.solve(b)
+    ref = sp.linalg.spsolve(sp.csc_matrix(A), b)
+    assert np.abs(x - ref).max() <= 1e-8 * np.abs(ref).max()
+    assert s.residual <= 1e-11

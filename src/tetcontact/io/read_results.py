@@ -18,7 +18,7 @@ import numpy as np
 from tetcontact.errors import InputError
 from tetcontact.io.history import HISTORY_HEADER
 
-__all__ = ["Results", "read_results", "read_vtu"]
+__all__ = ["Results", "read_results", "read_vtu", "read_pvtu"]
 
 
 @dataclass(frozen=True)
@@ -88,11 +88,61 @@ def read_vtu(path: str | Path):
     path = Path(path)
     if not path.is_file():
         raise InputError(f"VTU file not found ({path})")
+    if path.suffix == ".pvtu":
+        return read_pvtu(path)
     try:
         return meshio.vtu.read(str(path))
     except Exception as exc:  # noqa: BLE001 - meshio raises many kinds on damaged files
         what = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputError(f"not a readable VTU file: {what} ({path})") from None
+
+
+def read_pvtu(path: str | Path):
+    """A distributed run's ``.pvtu`` (per-rank VTU pieces) as one :class:`meshio.Mesh`
+    in the whole mesh's numbering: each piece carries ``node_id`` and ``cell_id`` (its
+    nodes' and cells' indices in the whole mesh), by which the pieces are put back
+    together; those two arrays are not in the result. The pieces' shared nodes hold the
+    same values (every rank writes the same state).
+
+    Raises:
+        InputError: the file or a piece is missing or unreadable, or a piece lacks the ids.
+    """
+    import xml.etree.ElementTree as ET
+
+    import meshio
+
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise InputError(f"not a readable PVTU file: {exc} ({path})") from None
+    sources = [p.get("Source") for p in root.iter("Piece")]
+    if not sources or any(s is None for s in sources):
+        raise InputError(f"a PVTU file without pieces ({path})")
+    pieces = [read_vtu(path.parent / s) for s in sources]
+    for s, m in zip(sources, pieces, strict=True):
+        if "node_id" not in m.point_data or "cell_id" not in m.cell_data:
+            raise InputError(f"the VTU piece {s} has no node_id / cell_id ({path})")
+    n = 1 + max(int(m.point_data["node_id"].max()) for m in pieces)
+    mc = 1 + max(int(m.cell_data["cell_id"][0].max()) for m in pieces)
+    first = pieces[0]
+    points = np.zeros((n, 3))
+    cells = np.zeros((mc, first.cells[0].data.shape[1]), dtype=np.int64)
+    pdata = {k: np.zeros((n, *np.asarray(v).shape[1:]), dtype=np.asarray(v).dtype)
+             for k, v in first.point_data.items() if k != "node_id"}
+    cdata = {k: np.zeros((mc, *np.asarray(v[0]).shape[1:]), dtype=np.asarray(v[0]).dtype)
+             for k, v in first.cell_data.items() if k != "cell_id"}
+    for m in pieces:
+        nid = np.asarray(m.point_data["node_id"], dtype=np.int64)
+        cid = np.asarray(m.cell_data["cell_id"][0], dtype=np.int64)
+        points[nid] = m.points
+        cells[cid] = nid[m.cells[0].data]
+        for k in pdata:
+            pdata[k][nid] = m.point_data[k]
+        for k in cdata:
+            cdata[k][cid] = m.cell_data[k][0]
+    return meshio.Mesh(points, [(first.cells[0].type, cells)], point_data=pdata,
+                       cell_data={k: [v] for k, v in cdata.items()})
 
 
 _PAIR_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",

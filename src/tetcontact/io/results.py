@@ -4,6 +4,8 @@ Contract (later checks read these exact names)::
 
     OUT/history.csv        one row per completed step (HISTORY_HEADER)
     OUT/source_NNNN.vtu    step N (0000: initial state)
+    OUT/source_NNNN.pvtu   step N >= 1 of a distributed run: ties the pieces together
+    OUT/source_NNNN_pR.vtu rank R's piece of step N (its own elements, node_id, cell_id)
     OUT/target.vtu         the rigid target
     OUT/results.pvd        the source series with times, and target.vtu at every time
 
@@ -37,13 +39,15 @@ from typing import Any
 
 import numpy as np
 
+from tetcontact.errors import RunFailure
 from tetcontact.io.atomic import atomic_write, atomic_write_text
 from tetcontact.io.history import HISTORY_HEADER, HistoryWriter
 from tetcontact.io.manifest import Manifest
 from tetcontact.io.pvd import write_pvd
-from tetcontact.io.vtu import write_vtu
+from tetcontact.io.vtu import array_layout, piece_vtu_name, write_pvtu, write_vtu
 
-__all__ = ["ResultWriter", "snapshot_label", "source_vtu_name", "rigid_vtu_name", "load_state",
+__all__ = ["ResultWriter", "PieceWriter", "snapshot_label", "source_vtu_name",
+           "source_pvtu_name", "pvtu_pieces", "rigid_vtu_name", "load_state",
            "STATE_FILE",
            "RecordError", "load_records", "series_sha256", "file_sha256"]
 
@@ -57,16 +61,35 @@ def source_vtu_name(step: int, body: str = "source") -> str:
     return f"{body}_{step:04d}.vtu"
 
 
+def source_pvtu_name(step: int, body: str = "source") -> str:
+    """``BODY_NNNN.pvtu``: a distributed run's step ``step`` (its pieces
+    ``BODY_NNNN_pR.vtu``, ``io.vtu.piece_vtu_name``)."""
+    return f"{body}_{step:04d}.pvtu"
+
+
+def pvtu_pieces(path: Path) -> list[str]:
+    """The piece files a ``.pvtu`` lists (relative to its folder); [] when unreadable."""
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError):
+        return []
+    return [str(p.get("Source")) for p in root.iter("Piece")]
+
+
 def rigid_vtu_name(body: str = "target") -> str:
     """``BODY.vtu``: a rigid body's VTU (``target.vtu`` in the [source]/[target] form)."""
     return f"{body}.vtu"
 
 
 def _step_of(name: str, body: str = "source") -> int:
-    """Step number of ``BODY_NNNN.vtu`` (-1 for other names)."""
+    """Step number of ``BODY_NNNN.vtu``, ``BODY_NNNN.pvtu`` or a piece ``BODY_NNNN_pR.vtu``
+    (-1 for other names)."""
     if not name.startswith(f"{body}_"):
         return -1
-    n = name.removeprefix(f"{body}_").removesuffix(".vtu")
+    n = name.removeprefix(f"{body}_").removesuffix(".vtu").removesuffix(".pvtu")
+    head, _, rank = n.partition("_p")
+    if rank:
+        n = head if rank.isdigit() else ""
     return int(n) if n.isdigit() else -1
 
 
@@ -176,12 +199,52 @@ def load_records(out: Path, meta: dict[str, Any], body: str = "source"
     if len(series) == n and series_sha256(series) == digest:
         return rows, series
     times = {0: 0.0, **{int(r[0]): float(r[1]) for r in rows}}
-    rebuilt = [(times[k], source_vtu_name(k, body)) for k in range(step + 1)
-               if (out / source_vtu_name(k, body)).is_file()]
+    rebuilt = [(times[k], f) for k in range(step + 1)
+               for f in (source_vtu_name(k, body), source_pvtu_name(k, body))
+               if (out / f).is_file()]
     if series_sha256(rebuilt) == digest:
         return rows, rebuilt
     raise RecordError(f"results.pvd in {out} is missing, damaged or edited and cannot be "
                       "rebuilt from the VTU files on disk")
+
+
+class PieceWriter:
+    """One rank's piece of a distributed run's source VTUs (``BODY_NNNN_pR.vtu``).
+
+    Args:
+        rank, size: This rank and the rank count.
+        cells: The whole mesh's cells ``(m, 4|10)``.
+        own: This rank's cells ``(m_r,)`` (``solve.distributed.ElementShare.elements``).
+        confirm: ``confirm(step, report)``, every rank after writing its piece: rank 0
+            gets every rank's ``report`` back (a list by rank) once all are on disk
+            (the rank protocol's checkpoint); the others get None.
+    """
+
+    def __init__(self, rank: int, size: int, cells: np.ndarray, own: np.ndarray,
+                 confirm: Callable[[int, Any], list | None]) -> None:
+        self.rank, self.size = int(rank), int(size)
+        self.own = np.asarray(own, dtype=np.int64)
+        self.nodes = np.unique(np.asarray(cells)[self.own])  # (k,) whole-mesh node ids
+        self.local_cells = np.searchsorted(self.nodes, np.asarray(cells)[self.own])
+        self.confirm = confirm
+
+    def names(self, name: str) -> list[str]:
+        """Every rank's piece of the ``.pvtu`` ``name``."""
+        return [piece_vtu_name(name, r) for r in range(self.size)]
+
+    def write(self, out: Path, step: int, name: str, points: np.ndarray,
+              point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]
+              ) -> list | None:
+        """Write this rank's piece of step ``step``'s ``.pvtu`` ``name`` (atomically),
+        then meet the other ranks (``confirm``); rank 0 gets every rank's
+        ``(piece, bytes)``, the others None."""
+        nodes, own = self.nodes, self.own
+        piece = piece_vtu_name(name, self.rank)
+        write_vtu(Path(out) / piece, np.asarray(points)[nodes], self.local_cells,
+                  {**{k: np.asarray(v)[nodes] for k, v in point_data.items()},
+                   "node_id": nodes},
+                  {**{k: np.asarray(v)[own] for k, v in cell_data.items()}, "cell_id": own})
+        return self.confirm(step, (piece, (Path(out) / piece).stat().st_size))
 
 
 class ResultWriter:
@@ -195,12 +258,15 @@ class ResultWriter:
         series: When resuming, the PVD entries ``(time, file)`` of the completed steps.
         source_name: The deformable body's name: its VTUs are ``NAME_NNNN.vtu``.
         target_name: The rigid body's name: its VTU is ``NAME.vtu``.
+        pieces: A distributed run's ``PieceWriter``: the source VTUs of steps >= 1 are
+            then every rank's piece and a ``.pvtu`` (None: one VTU per step).
     """
 
     def __init__(self, out: Path, cells: np.ndarray, rows: Sequence[Sequence[float]] = (),
                  series: Sequence[tuple[float, str]] = (), source_name: str = "source",
-                 target_name: str = "target"):
+                 target_name: str = "target", pieces: PieceWriter | None = None):
         self.out = Path(out)
+        self.pieces = pieces
         self.cells = cells
         self.source_name = source_name
         self.target_name = target_name
@@ -256,9 +322,27 @@ class ResultWriter:
     def write_source_vtu(self, step: int, points: np.ndarray,
                          point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]
                          ) -> str:
-        """Write step ``step``'s VTU (not yet listed in the PVD); returns its file name."""
-        name = source_vtu_name(step, self.source_name)
-        write_vtu(self._own(name), points, self.cells, point_data, cell_data)
+        """Write step ``step``'s VTU (not yet listed in the PVD); returns its file name.
+
+        With ``pieces`` (steps >= 1): this rank's piece, then, once every rank's piece is
+        on disk (``PieceWriter.write`` meets them), the ``.pvtu`` listing them; a piece
+        that is not there raises ``RunFailure``."""
+        if self.pieces is None or step == 0:
+            name = source_vtu_name(step, self.source_name)
+            write_vtu(self._own(name), points, self.cells, point_data, cell_data)
+            return name
+        name = source_pvtu_name(step, self.source_name)
+        for piece in self.pieces.names(name):  # listed before any rank writes them
+            self._own(piece)
+        reports = self.pieces.write(self.out, step, name, points, point_data, cell_data)
+        missing = [p for p, size in reports if not (self.out / p).is_file()
+                   or (self.out / p).stat().st_size != size]
+        if missing:
+            raise RunFailure(f"the VTU piece(s) {', '.join(missing)} of step {step} are not "
+                             f"on disk in {self.out} (a rank wrote them elsewhere?)")
+        layout = array_layout(point_data) + [("node_id", "Int64", 1)]
+        cells_layout = array_layout(cell_data) + [("cell_id", "Int64", 1)]
+        write_pvtu(self._own(name), [p for p, _ in reports], layout, cells_layout)
         return name
 
     def list_in_pvd(self, time: float, name: str) -> None:

@@ -13,7 +13,7 @@ import numpy as np
 from tetcontact.elements import TET10, element_for_cells
 from tetcontact.io.atomic import atomic_write
 
-__all__ = ["write_vtu", "GMSH_TO_VTK_TET10"]
+__all__ = ["write_vtu", "write_pvtu", "piece_vtu_name", "array_layout", "GMSH_TO_VTK_TET10"]
 
 # zlib as meshio's VTU writer sees it, compressing at level 1: the same standard zlib
 # stream (any reader inflates it), ~3x faster to write, files ~10 % larger.
@@ -66,3 +66,54 @@ def write_vtu(
             _vtu.zlib = saved
 
     atomic_write(path, _write)
+
+
+def piece_vtu_name(name: str, rank: int) -> str:
+    """``source_0003_p1.vtu``: rank ``rank``'s piece of the VTU ``source_0003.pvtu``."""
+    return f"{name.removesuffix('.pvtu')}_p{rank}.vtu"
+
+
+_VTK_TYPES = {np.dtype(np.float64): "Float64", np.dtype(np.float32): "Float32",
+              np.dtype(np.int64): "Int64", np.dtype(np.int32): "Int32",
+              np.dtype(np.int8): "Int8", np.dtype(np.uint8): "UInt8"}
+
+
+def array_layout(arrays: dict[str, np.ndarray]) -> list[tuple[str, str, int]]:
+    """``(name, VTK type, components)`` of each array, as a ``.pvtu`` lists them."""
+    out = []
+    for k, v in arrays.items():
+        v = np.asarray(v)
+        out.append((k, _VTK_TYPES[v.dtype], 1 if v.ndim == 1 else int(v.shape[1])))
+    return out
+
+
+def write_pvtu(path: str | Path, pieces: list[str],
+               point_arrays: list[tuple[str, str, int]],
+               cell_arrays: list[tuple[str, str, int]]) -> None:
+    """The ``.pvtu`` that ties VTU pieces into one dataset (ParaView opens it whole).
+
+    Args:
+        path: Output ``.pvtu`` file.
+        pieces: The piece files, relative to ``path``'s folder.
+        point_arrays, cell_arrays: ``array_layout`` of the pieces' point and cell data
+            (every piece holds the same arrays).
+    """
+    from xml.sax.saxutils import quoteattr
+
+    from tetcontact.io.atomic import atomic_write_text
+
+    def decl(tag: str, arrays) -> list[str]:
+        rows = [f"    <{tag}>"]
+        rows += [f'      <PDataArray type="{t}" Name={quoteattr(n)} '
+                 f'NumberOfComponents="{c}"/>' for n, t, c in arrays]
+        return rows + [f"    </{tag}>"]
+
+    lines = ['<?xml version="1.0"?>',
+             '<VTKFile type="PUnstructuredGrid" version="0.1" byte_order="LittleEndian">',
+             '  <PUnstructuredGrid GhostLevel="0">',
+             *decl("PPointData", point_arrays), *decl("PCellData", cell_arrays),
+             "    <PPoints>", '      <PDataArray type="Float64" NumberOfComponents="3"/>',
+             "    </PPoints>",
+             *[f"    <Piece Source={quoteattr(p)}/>" for p in pieces],
+             "  </PUnstructuredGrid>", "</VTKFile>", ""]
+    atomic_write_text(path, "\n".join(lines))

@@ -124,11 +124,12 @@ class Channel:
                 msg, code = "ended before the others (the ranks' steps differ)", 3
             raise RankFailure(f"rank {src}: {msg}", code)
 
-    def checkpoint(self, payload: Any = None) -> None:
+    def checkpoint(self, payload: Any = None, compare: bool = True) -> list | None:
         """Every rank, at the same points of the run: rank 0 waits for every worker
-        (watching for their failures), compares the payloads, and lets them go on."""
+        (watching for their failures), compares the payloads (``compare``), and lets
+        them go on. Returns on rank 0 every rank's payload (by rank), else None."""
         if self.size == 1:
-            return
+            return [payload]
         self.seq += 1
         if self.rank == 0:
             got: dict[int, Any] = {}
@@ -143,13 +144,13 @@ class Channel:
                         got[r] = value
                 if len(got) < self.size - 1:
                     time.sleep(_POLL)
-            if payload is not None and any(v != payload for v in got.values()):
+            if compare and payload is not None and any(v != payload for v in got.values()):
                 bad = sorted(r for r, v in got.items() if v != payload)
                 raise RunFailure(f"rank(s) {', '.join(map(str, bad))} disagree with rank 0 "
                                  f"on {payload[0]}; the distributed run cannot continue")
             for r in range(1, self.size):
                 self.comm.send(("go", self.seq), dest=r, tag=CTRL)
-            return
+            return [payload, *(got[r] for r in range(1, self.size))]
         self.comm.send((self.seq, payload), dest=0, tag=ARRIVE)
         kind, value = self._wait_ctrl()
         if kind == "verdict":
@@ -158,6 +159,7 @@ class Channel:
         if kind != "go" or value != self.seq:
             raise RunFailure(f"rank {self.rank} expected checkpoint {self.seq}, got "
                              f"{kind} {value}")
+        return None
 
     def finish(self, code: int, message: str | None) -> tuple[int, str | None]:
         """Rank 0, at the end of its run: the run's exit code and message (rank 0's own
@@ -228,10 +230,55 @@ class Coordinator:
 
     def __init__(self, channel: Channel) -> None:
         self.channel = channel
+        self._parts: tuple[np.ndarray, dict] | None = None  # node parts, their cut
+        self.last_share = None
 
     def ready(self, saved: Any) -> None:
+        """Rank 0: start the workers with the saved state and the node partition."""
         if self.channel.rank == 0:
-            self.channel.ready(saved)
+            self.channel.ready((saved, self._parts))
+
+    def received(self, payload: Any) -> Any:
+        """A worker: the saved state of the start message (the partition is kept)."""
+        saved, self._parts = payload
+        return saved
+
+    def share(self, mesh):
+        """This rank's elements of ``mesh`` (``solve.distributed``), with the channel's
+        checkpoint before every sum. Rank 0 partitions the nodes here (before the
+        workers start: no communication) and ``ready`` sends the parts; a worker uses
+        the parts it received."""
+        from tetcontact.solve.distributed import partition_nodes_of_cells, share_elements
+
+        if self.channel.rank == 0:
+            self._parts = partition_nodes_of_cells(mesh.cells, mesh.n_points,
+                                                   self.channel.size)
+        parts, stats = self._parts
+        if parts.shape != (mesh.n_points,):
+            raise RunFailure(f"rank {self.channel.rank}: the partition has {parts.size} "
+                             f"nodes, the mesh {mesh.n_points}")
+        self.last_share = share_elements(mesh.cells, parts, self.channel.world,
+                                         self.channel.checkpoint, stats)
+        return self.last_share
+
+    def pieces(self, cells):
+        """This rank's ``io.results.PieceWriter`` of the source VTUs (after ``share``):
+        its piece of a step is confirmed at a checkpoint, where rank 0 gets every
+        rank's report once all are written."""
+        from tetcontact.io.results import PieceWriter
+
+        share = self.last_share
+        return PieceWriter(share.rank, share.size, cells, share.elements, self._confirm)
+
+    def _confirm(self, step: int, report) -> list | None:
+        got = self.channel.checkpoint((step, report), compare=False)
+        if got is None:
+            return None
+        bad = [r for r, (s, _) in enumerate(got) if s != step]
+        if bad:
+            raise RunFailure(f"rank(s) {', '.join(map(str, bad))} wrote the piece of "
+                             f"another step than rank 0's {step}")
+        return [rep for _, rep in got]
 
     def agree(self, res) -> None:
         """Every rank, after every step: the same contact set and positions everywhere

@@ -127,7 +127,7 @@ def _worker(scenario, out, channel, coord, threads) -> int:
     if kind == "verdict":
         return int(payload)
     try:
-        _step_without_output(scenario, out, payload, coord, threads)
+        _step_without_output(scenario, out, coord.received(payload), coord, threads)
     except Stopped as stop:  # another rank failed: rank 0 reports it
         return channel.done(stop.code, "stopped")
     except BaseException as exc:  # noqa: BLE001 - every failure goes to rank 0
@@ -137,9 +137,12 @@ def _worker(scenario, out, channel, coord, threads) -> int:
 
 def _step_without_output(scenario, out, saved, coord, threads) -> None:
     """The steps of ``run_scenario`` without a session: the same stepper, built from the
-    same meshes and the saved state rank 0 read (no file is read or written here but
-    the meshes)."""
+    same meshes and the saved state rank 0 read; the only files written here are this
+    rank's VTU pieces (``io.results.PieceWriter``), each confirmed to rank 0, which
+    lists the step's ``.pvtu`` only when every piece is on disk."""
+    from tetcontact.io.results import source_pvtu_name
     from tetcontact.solve.base import single_threaded_blas
+    from tetcontact.stepping.session import step_vtu_arrays
     from tetcontact.solve.threads import choose_threads, using_threads
     from tetcontact.stepping import run as srun
     from tetcontact.stepping.common import Timers
@@ -147,12 +150,18 @@ def _step_without_output(scenario, out, saved, coord, threads) -> None:
     choice = (choose_threads(threads, "--threads") if threads is not None
               else choose_threads(scenario.run.threads, "run.threads"))
     with srun._SignalGuard() as guard, single_threaded_blas(), using_threads(choice.threads):
-        built = srun._build_run(scenario, out, saved, guard, Timers())
+        built = srun._build_run(scenario, out, saved, guard, Timers(), coord)
         stepper = built.stepper
         if saved is not None:
             srun._load_saved_state(stepper, saved, out, scenario.path.name)
+        pieces = None if coord.last_share is None else coord.pieces(built.source_mesh.cells)
         for k in range(stepper.step + 1, scenario.run.steps + 1):
             srun._begin_step(stepper, k)
             res = stepper.advance()
             coord.agree(res)
+            if pieces is not None and srun.writes_vtu(scenario.run, k):
+                fk = built.fields_of(res.points, res.contact, res.contact_force,
+                                     res.extra_point_data)
+                pieces.write(out, k, source_pvtu_name(k, built.deformable.name), res.points,
+                             *step_vtu_arrays(res, fk))
 

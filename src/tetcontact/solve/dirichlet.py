@@ -83,6 +83,12 @@ class DirichletSolver:
             coarsens first to the linear field of the corner nodes (p-multigrid,
             ``solve.hierarchy.with_p_coarsening``).
         hints: ``SolverHints`` for every solve that is given none.
+        share: A distributed run's element share (``solve.distributed.ElementShare``):
+            the K given to ``solve`` is then this rank's part (the sum over its own
+            elements); the diagonal, the right-hand side and the reactions are summed
+            over the ranks and the reduced system goes to the backend's ``factor_sum``
+            (the petsc backend) in parts: no rank forms the whole system. None: K is
+            the whole stiffness.
         **opts: Backend options (e.g. ``rtol``, ``maxiter`` for AMG).
     """
 
@@ -94,8 +100,10 @@ class DirichletSolver:
         warm_start: bool = True,
         cells: np.ndarray | None = None,
         hints: SolverHints | None = None,
+        share=None,
         **opts: object,
     ) -> None:
+        self.share = share
         self.points = None if points is None else np.asarray(points, dtype=np.float64)
         self.requested = solver
         self.reuse_hierarchy = reuse_hierarchy
@@ -243,7 +251,8 @@ class DirichletSolver:
             check_rigid_body_constraints(self.points, fixed, frames)
         free = np.ones(N, dtype=bool)
         free[fixed] = False
-        diag = K.diagonal()
+        share = self.share
+        diag = K.diagonal() if share is None else share.sum(K.diagonal())
         if np.any(diag[free] <= 0.0):
             d = int(np.flatnonzero(free & (diag <= 0.0))[0])
             raise InputError(
@@ -255,6 +264,8 @@ class DirichletSolver:
         same_free = self._free is not None and np.array_equal(self._free, free)
         self._free = free
         A, b = _reduce(K, free, uc)
+        if share is not None:
+            b = share.sum(b)
         kept, free_k = padded_dofs(free)
         if forces is not None:
             f = np.asarray(forces, dtype=np.float64).ravel()
@@ -268,7 +279,15 @@ class DirichletSolver:
         backend = self._backend(N, same_free)
         u = uc.copy()
         if A.shape[0]:
-            backend.factor(A, self._backend_hints(free, hints, frames))
+            if share is None:
+                backend.factor(A, self._backend_hints(free, hints, frames))
+            elif hasattr(backend, "factor_sum"):  # A is this rank's part
+                backend.factor_sum(A, self._backend_hints(free, hints, frames),
+                                   share.node_part[kept[::3]])
+            else:
+                raise InputError(f"a distributed run needs the petsc backend, not "
+                                 f"{backend.name!r}")
+            del A
             uf = backend.solve(b, x0f)
             if not np.all(np.isfinite(uf)):
                 raise SingularSystemError(
@@ -278,6 +297,8 @@ class DirichletSolver:
             u[free] = uf[free_k]
         self._last_u = u
         reactions = np.asarray(K[fixed] @ u).ravel() if fixed.size else np.zeros(0)
+        if share is not None and fixed.size:
+            reactions = share.sum(reactions)
         if forces is not None and fixed.size:
             reactions = reactions - f[fixed]
         return SolveResult(

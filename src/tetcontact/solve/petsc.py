@@ -226,16 +226,27 @@ class PetscSolver:
     def _layout(self, A: sp.csr_matrix) -> None:
         """Which rows each rank owns: all of them on one rank, else the nodes of its part
         of the node graph (renumbered part by part)."""
-        size, rank = self.comm.getSize(), self.comm.getRank()
+        size = self.comm.getSize()
         N = A.shape[0]
         if size == 1:
-            self._rows = np.arange(N)
-            self._perm = np.arange(N)
-            self._counts = np.array([N])
+            self._layout_of_parts(np.zeros(N // 3, dtype=np.int64))
             return
         G = _node_graph(A)
         parts, kind = partition_nodes(G, self.comm)
-        order = np.argsort(parts, kind="stable")  # nodes of part 0, then part 1, ...
+        self._layout_of_parts(parts)
+        Gc = G.tocoo()
+        cut = int(np.count_nonzero(parts[Gc.row] != parts[Gc.col]) // 2)
+        self.last_partition = {"parts": size, "nodes": int(G.shape[0]),
+                               "edges": int(Gc.nnz // 2), "edge_cut": cut,
+                               "partitioner": kind,
+                               "nodes_per_part": (self._counts // 3).tolist()}
+
+    def _layout_of_parts(self, parts: np.ndarray) -> None:
+        """Rows of every rank from the part of every node ``(N/3,)``: the nodes of part
+        0 first, then part 1, ... (each in its order); rank r owns part r's rows."""
+        size, rank = self.comm.getSize(), self.comm.getRank()
+        N = 3 * parts.size
+        order = np.argsort(parts, kind="stable")
         new_node = np.empty_like(order)
         new_node[order] = np.arange(order.size)
         self._perm = (3 * new_node[:, None] + np.arange(3)).ravel()
@@ -245,23 +256,12 @@ class PetscSolver:
         inv[self._perm] = np.arange(N)
         self._rows = inv[start:start + counts[rank]]
         self._counts = counts
-        Gc = G.tocoo()
-        cut = int(np.count_nonzero(parts[Gc.row] != parts[Gc.col]) // 2)
-        self.last_partition = {"parts": size, "nodes": int(G.shape[0]),
-                               "edges": int(Gc.nnz // 2), "edge_cut": cut,
-                               "partitioner": kind,
-                               "nodes_per_part": (counts // 3).tolist()}
 
     def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
         PETSc = _petsc()
         _at_checkpoint()
         t0 = time.perf_counter()
-        hints = hints or SolverHints()
-        self._rtol = self.rtol if hints.rtol is None else float(hints.rtol)
-        for obj in (self._ksp, self._mat):  # after the checkpoint above
-            if obj is not None:
-                obj.destroy()
-        self._ksp = self._mat = None
+        self._begin(hints)
         A = sp.csr_matrix(A)
         A.sort_indices()
         N = A.shape[0]
@@ -271,18 +271,72 @@ class PetscSolver:
         self._layout(A)
         rows = self._rows
         nloc = rows.size
-        start = int(self._counts[:self.comm.getRank()].sum())
         # this rank's rows in PETSc's numbering: the exact pattern (CSR) preallocates
         Al = A[rows]
         Al = sp.csr_matrix((Al.data, self._perm[Al.indices], Al.indptr), shape=(nloc, N))
         Al.sort_indices()
-        M = PETSc.Mat().create(comm=self.comm)
-        M.setSizes(((nloc, N), (nloc, N)), bsize=3)
-        M.setType(PETSc.Mat.Type.AIJ)
+        M = self._new_matrix(N)
         M.setPreallocationCSR((Al.indptr.astype(PETSc.IntType),
                                Al.indices.astype(PETSc.IntType),
                                Al.data.astype(PETSc.ScalarType)))
         M.assemble()
+        self._setup(M, N, hints, t0)
+
+    def factor_sum(self, A_part: sp.spmatrix, hints: SolverHints | None,
+                   node_part: np.ndarray) -> None:
+        """Factor ``A = sum over ranks of A_part`` without forming A on any rank.
+
+        Args:
+            A_part: This rank's part of the reduced system ``(N, N)`` (the sum over its
+                own elements; rows of other ranks' nodes allowed): its entries go to
+                PETSc by COO (``MatSetPreallocationCOO`` / ``MatSetValuesCOO``, through
+                ctypes: petsc4py 3.18 does not wrap them), which sends the off-rank ones
+                to their owners and sums duplicates.
+            hints: As ``factor``'s (the near-null space, the tolerance).
+            node_part: Part (rank) of every node of the reduced system ``(N/3,)``: rank
+                r owns the rows of part r's nodes (``solve.distributed``).
+        """
+        _at_checkpoint()
+        t0 = time.perf_counter()
+        self._begin(hints)
+        N = A_part.shape[0]
+        if N % 3 or np.asarray(node_part).size != N // 3:
+            raise InputError(f"the petsc backend needs 3 DOFs per node and a part per node; "
+                             f"the system has {N} rows, {np.asarray(node_part).size} parts")
+        self.A = None
+        self._layout_of_parts(np.asarray(node_part, dtype=np.int64))
+        C = sp.coo_matrix(A_part)
+        perm = self._perm
+        i = perm[C.row].astype(np.int32)
+        j = perm[C.col].astype(np.int32)
+        v = np.ascontiguousarray(C.data, dtype=np.float64)
+        del C
+        M = self._new_matrix(N)
+        _coo(M, i, j, v)
+        del i, j, v
+        M.assemble()
+        self._setup(M, N, hints, t0)
+
+    def _begin(self, hints: SolverHints | None) -> None:
+        hints = hints or SolverHints()
+        self._rtol = self.rtol if hints.rtol is None else float(hints.rtol)
+        for obj in (self._ksp, self._mat):  # after the caller's checkpoint
+            if obj is not None:
+                obj.destroy()
+        self._ksp = self._mat = None
+
+    def _new_matrix(self, N: int):
+        PETSc = _petsc()
+        M = PETSc.Mat().create(comm=self.comm)
+        M.setSizes(((self._rows.size, N), (self._rows.size, N)), bsize=3)
+        M.setType(PETSc.Mat.Type.AIJ)
+        return M
+
+    def _setup(self, M, N: int, hints: SolverHints | None, t0: float) -> None:
+        """The near-null space, CG + GAMG on ``M``; every rank."""
+        PETSc = _petsc()
+        hints = hints or SolverHints()
+        rows = self._rows
         B = resolve(hints.near_null_space)
         if B is not None:
             if B.shape[0] != N:
@@ -317,7 +371,7 @@ class PetscSolver:
 
     def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         PETSc = _petsc()
-        if self._ksp is None or self.A is None:
+        if self._ksp is None:
             raise RuntimeError("PetscSolver.solve called before factor")
         _at_checkpoint()
         t0 = time.perf_counter()
@@ -340,6 +394,12 @@ class PetscSolver:
         reason = self._ksp.getConvergedReason()
         self.iterations = int(self._ksp.getIterationNumber())
         mine = np.array(xv.getArray(), dtype=np.float64)
+        if self.A is None:  # factor_sum: ||b - A x|| by PETSc (no rank holds A)
+            rv = bv.duplicate()
+            self._mat.mult(xv, rv)
+            rv.aypx(-1.0, bv)
+            resid = rv.norm()
+            rv.destroy()
         bv.destroy()
         xv.destroy()
         full = np.empty(b.size)
@@ -349,13 +409,73 @@ class PetscSolver:
         if not np.all(np.isfinite(x)) or reason in (-5, -8, -9, -10, -11):  # breakdown, NaN,
             # indefinite PC or matrix, PC failure
             raise _singular(self.iterations, reason)
-        self.residual = float(np.linalg.norm(b - self.A @ x) / bnorm)
+        if self.A is not None:
+            resid = np.linalg.norm(b - self.A @ x)
+        self.residual = float(resid / bnorm)
         if reason < 0 and self.residual > 10 * self._rtol:
             raise RunFailure(
                 f"PETSc {self._ksp.getType()}/{self._ksp.getPC().getType()} did not converge: "
                 f"{self.iterations} iterations, relative residual {self.residual:.3e} > rtol "
                 f"{self._rtol:.1e} (KSP reason {reason})")
         return x
+
+
+_COO: list = []  # the ctypes functions, once found
+
+
+def _coo(M, i: np.ndarray, j: np.ndarray, v: np.ndarray) -> None:
+    """``MatSetPreallocationCOO(M, n, i, j)`` then ``MatSetValuesCOO(M, v, INSERT)``:
+    entries ``(i, j, v)`` in global indices, duplicates summed, off-rank ones sent to
+    their owner (collective). ``i``, ``j`` int32 (PETSc's ``PetscInt`` here), may be
+    reordered by PETSc."""
+    import ctypes
+
+    PETSc = _petsc()
+    if np.dtype(PETSc.IntType) != np.int32:  # pragma: no cover - Debian's is 32-bit
+        i, j = i.astype(PETSc.IntType), j.astype(PETSc.IntType)
+    if not _COO:
+        _COO.append(_petsc_library(ctypes))
+    lib = _COO[0]
+    i = np.ascontiguousarray(i)
+    j = np.ascontiguousarray(j)
+    v = np.ascontiguousarray(v, dtype=PETSc.ScalarType)
+    err = lib.MatSetPreallocationCOO(M.handle, i.size, i.ctypes.data, j.ctypes.data)
+    if err == 0:
+        err = lib.MatSetValuesCOO(M.handle, v.ctypes.data, 1)  # INSERT_VALUES
+    if err:
+        raise RunFailure(f"PETSc COO assembly failed (error {err})")
+
+
+def _petsc_library(ctypes):
+    """The PETSc shared library petsc4py loaded (from /proc/self/maps), with the
+    signatures of the two COO functions (PETSc 3.18: PetscCount is ptrdiff_t)."""
+    path = None
+    try:
+        with open("/proc/self/maps") as fh:
+            for line in fh:
+                name = line.split()[-1] if line.split() else ""
+                if "libpetsc" in name and ".so" in name:
+                    path = name
+                    break
+    except OSError:
+        pass
+    if path is None:
+        import glob
+
+        import petsc4py
+
+        found = sorted(glob.glob(f"{petsc4py.get_config()['PETSC_DIR']}/lib/libpetsc*.so*"))
+        if not found:
+            raise MissingDependencyError("cannot find the PETSc library petsc4py uses "
+                                         "(for MatSetPreallocationCOO)")
+        path = found[0]
+    lib = ctypes.CDLL(path)
+    lib.MatSetPreallocationCOO.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p,
+                                           ctypes.c_void_p]
+    lib.MatSetPreallocationCOO.restype = ctypes.c_int
+    lib.MatSetValuesCOO.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+    lib.MatSetValuesCOO.restype = ctypes.c_int
+    return lib
 
 
 def _singular(iterations: int, reason: int) -> SingularSystemError:

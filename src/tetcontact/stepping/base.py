@@ -9,7 +9,7 @@ A stepper advances one body set through the steps of a run; the run loop
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -55,6 +55,9 @@ class StepperContext:
             same rigid translation, else ``None`` (formulations may ignore it).
         solver: Linear-solver backend name (``"auto"``, ``"amg"``, ...).
         timers: Phase timers to add to (``None``: the stepper keeps its own).
+        share: A distributed run's element share (``solve.distributed.ElementShare``):
+            a stepper that supports it assembles only this rank's elements and gives
+            the share to its ``DirichletSolver``; ``None``: every element (serial).
     """
 
     source: SourceBody
@@ -65,6 +68,7 @@ class StepperContext:
     translation: np.ndarray | None = None
     solver: str = "auto"
     timers: Timers | None = None
+    share: Any = None
 
 
 @dataclass

@@ -160,7 +160,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     frozen = np.zeros(n, dtype=bool)
     u = st.u
     cand = st.candidates
-    k_cap = SPRING_CAP * st.K.diagonal().reshape(-1, 3).mean(axis=1)  # [N/m]
+    k_cap = SPRING_CAP * st.stiffness_diagonal().reshape(-1, 3).mean(axis=1)  # [N/m]
     spring = k_cap.copy()  # perpendicular stiffness g/|s| of each slip node [N/m]
     # damping of that Newton step per node: doubled where the direction's change grew
     damp = np.ones(n)

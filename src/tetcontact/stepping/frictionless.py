@@ -205,15 +205,20 @@ class FrictionlessStepper:
         self.n = mesh.n_points
         self.h = min(source.h, mean_edge_length(target.points, target.tets))
         self.pen_tol = 1e-6 * self.h
+        # a distributed run: K of this rank's elements only (its part of the sum)
+        self.share = context.share
+        cells = mesh.cells if self.share is None else mesh.cells[self.share.elements]
         with self.timers.phase("assembly"):
-            self.K = StiffnessAssembler(mesh.cells, self.n).assemble(self.X, material)
+            self.K = StiffnessAssembler(cells, self.n).assemble(self.X, material)
+        del cells
+        self._diag: np.ndarray | None = None
         self.requested = solver
         self.backend_name = choose_backend(3 * self.n) if solver == "auto" else solver
         # the rigid-body modes of X and (tet10) the corner-node interpolation of the AMG
         # p-multigrid level, which the solver rotates into the nodal frames of each solve
         self.solver = DirichletSolver(
             self.X, self.backend_name,
-            cells=mesh.cells if self.backend_name == "amg" else None)
+            cells=mesh.cells if self.backend_name == "amg" else None, share=self.share)
         counts = np.bincount(driven.dofs // 3, minlength=self.n)
         self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
         # surface nodes with a prescribed component are never contact candidates
@@ -289,6 +294,14 @@ class FrictionlessStepper:
         self._new_backend()
 
     # ------------------------------------------------------------------ pieces
+    def stiffness_diagonal(self) -> np.ndarray:
+        """The diagonal of the whole K [N/m] ``(3n,)`` (summed over the ranks of a
+        distributed run, whose K is this rank's part)."""
+        if self._diag is None:
+            d = self.K.diagonal()
+            self._diag = d if self.share is None else self.share.sum(d)
+        return self._diag
+
     def _project(self, nodes: np.ndarray, u: np.ndarray):
         with self.timers.phase("projection"):
             return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
@@ -299,8 +312,8 @@ class FrictionlessStepper:
         nodal ``forces`` [N] and the stiffness ``extra`` [N/m] added to R^T K R (friction's
         slip nodes; None: none) and the result are in the rotated DOFs."""
         Kr = (R.T @ self.K @ R).tocsr()
-        if extra is not None:
-            Kr = (Kr + extra).tocsr()
+        if extra is not None and (self.share is None or self.share.rank == 0):
+            Kr = (Kr + extra).tocsr()  # a distributed run: counted once in the sum
         try:
             with self.timers.phase("solve"):
                 return self.solver.solve(Kr, fixed, vals, x0=x0,

@@ -88,8 +88,11 @@ class PaperStepper:
         solver = context.solver
         mesh = source.mesh
         self.n = mesh.n_points
-        self.assembler = StiffnessAssembler(mesh.cells, mesh.n_points)
-        self.solver = DirichletSolver(mesh.points, solver, cells=mesh.cells)
+        # a distributed run: K of this rank's elements only (its part of the sum)
+        self.share = context.share
+        own = mesh.cells if self.share is None else mesh.cells[self.share.elements]
+        self.assembler = StiffnessAssembler(own, mesh.n_points)
+        self.solver = DirichletSolver(mesh.points, solver, cells=mesh.cells, share=self.share)
         # penetration tolerance: 1e-6 of the element size (issue contract)
         self.pen_tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
         # free nodes for collisions: a fully driven node keeps its prescribed motion
@@ -329,7 +332,7 @@ class PaperStepper:
         check_passed_through(self.target, x[free], y[free], free, self.step + 1)
         check_inversion(y, self.source.mesh.cells, self.step + 1)
         # reactions and stresses of this increment, on the configuration x
-        self.r += K @ du
+        self.r += K @ du if self.share is None else self.share.sum(K @ du)
         strain = element_strains(x, self.source.mesh.cells, du)
         self.stress += element_stresses(strain, self.material)
         # 6. update

@@ -35,6 +35,7 @@ from tetcontact.io.results import (
     RecordError,
     load_records,
     load_state,
+    pvtu_pieces,
 )
 from tetcontact.materials.base import MaterialModel
 from tetcontact.mesh.boundary import compute_boundary
@@ -67,7 +68,7 @@ from tetcontact.stepping.strain import (
     small_strain_warning,
 )
 
-__all__ = ["RunOutcome", "run_scenario", "prepare_output_dir", "Interrupted"]
+__all__ = ["RunOutcome", "run_scenario", "prepare_output_dir", "Interrupted", "writes_vtu"]
 
 _STATE_VERSION = STATE_FORMAT  # the metadata's "version" and the stepper state's format
 
@@ -315,6 +316,8 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[StepperState, dict[str,
         raise InputError(f"cannot resume: {exc}; start again with overwrite=True ({name})"
                          ) from None
     committed = dict.fromkeys([*meta["initial_sha256"], *(f for _, f in meta["series"])])
+    for f in [f for _, f in meta["series"] if f.endswith(".pvtu")]:  # and their pieces
+        committed.update(dict.fromkeys(pvtu_pieces(out / f)))
     missing = [f for f in committed if not (out / f).is_file()]
     lost = [f for f in missing if f not in meta["initial_sha256"]]
     if lost:
@@ -330,12 +333,19 @@ def _load_resume(out: Path, scenario: Scenario) -> tuple[StepperState, dict[str,
 
 
 def _make_stepper(scenario: Scenario, material: MaterialModel, source: SourceBody, target,
-                  driven, translation, timers) -> Stepper:
+                  driven, translation, timers, share=None) -> Stepper:
     """The scenario's formulation, found in the registry (``stepping/registry.py``)."""
     context = StepperContext(source=source, material=material, target=target, driven=driven,
                              dt=scenario.run.dt, translation=translation,
-                             solver=scenario.run.solver, timers=timers)
+                             solver=scenario.run.solver, timers=timers, share=share)
     return make_stepper(scenario.run.formulation, context, scenario.run)
+
+
+def writes_vtu(run, k: int) -> bool:
+    """Whether step ``k`` writes its source VTU (``run.output_every``, the last step, the
+    snapshot steps)."""
+    return (k % run.output_every == 0 or k == run.steps
+            or k in {int(round(t / run.dt)) for t in run.snapshots})
 
 
 def _begin_step(stepper: Stepper, k: int) -> None:
@@ -583,7 +593,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     t_start = time.perf_counter()
     timers = Timers()
     name = scenario.path.name
-    built = _build_run(scenario, out, saved, guard, timers)
+    built = _build_run(scenario, out, saved, guard, timers, coordinator)
     stepper, run = built.stepper, scenario.run
     session = RunSession(out, stepper, _initial_summary(scenario, built), {
         "scenario_sha256": _hash(built.fingerprint), "fingerprint": built.fingerprint,
@@ -594,6 +604,10 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         session.resume(saved[1])
     session.summary.resumed_from_step = session.start if saved is not None else None
     session.summary.threads = None if threads is None else threads.as_dict()
+    share = getattr(coordinator, "last_share", None)
+    if share is not None:
+        session.summary.distribution = dict(share.stats)
+        session.pieces = coordinator.pieces(built.source_mesh.cells)
     if coordinator is not None:
         coordinator.ready(saved)
     session.figures = SnapshotFigures(built.target, built.source, scenario.output.section,
@@ -622,8 +636,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
             if res.step != k:
                 raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
             fk = fields_of(res.points, res.contact, res.contact_force, res.extra_point_data)
-            session.commit(res, fk, k % run.output_every == 0 or k == run.steps
-                           or k in session.snapshots)
+            session.commit(res, fk, writes_vtu(run, k))
             session.progress(res)
         session.complete(lambda closest: _no_contact_message(closest, run.dt))
     return RunOutcome("done", session.committed, session.summary.as_dict(), out)
@@ -646,8 +659,9 @@ class _Built:
 
 
 def _build_run(scenario: Scenario, out: Path, saved, guard: _SignalGuard,
-               timers: Timers) -> _Built:
-    """Meshes, the problem, every check before the first step, and the stepper."""
+               timers: Timers, coordinator: Any = None) -> _Built:
+    """Meshes, the problem, every check before the first step, and the stepper
+    (``coordinator.share(mesh)`` of a distributed run: this rank's elements)."""
     from tetcontact.contact.target import RigidTarget
 
     name = scenario.path.name
@@ -678,8 +692,9 @@ def _build_run(scenario: Scenario, out: Path, saved, guard: _SignalGuard,
     # the stepper builds the stiffness pattern and scatter map once (a first assembly
     # inside it is timed as "assembly")
     with timers.phase("pattern"):
+        share = None if coordinator is None else coordinator.share(source_mesh)
         stepper = _make_stepper(scenario, deformable.material, source, target, driven,
-                                translation, timers)
+                                translation, timers, share)
 
     def fields_of(points, contact, force, extra=None):
         with timers.phase("output"):

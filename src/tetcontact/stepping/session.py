@@ -27,7 +27,7 @@ from tetcontact.stepping.base import STATE_FORMAT, Stepper
 from tetcontact.stepping.common import StepResult, Timers
 from tetcontact.stepping.snapshots import SnapshotFigures, SnapshotState
 
-__all__ = ["HistoryRow", "Interrupted", "RunSession", "RunSummary", "note"]
+__all__ = ["HistoryRow", "Interrupted", "RunSession", "RunSummary", "note", "step_vtu_arrays"]
 
 
 class Interrupted(TetcontactError):
@@ -111,14 +111,28 @@ class RunSummary:
     wall_seconds: float = 0.0
     figures: dict[str, Any] | None = None
     friction: dict[str, Any] | None = None
+    # a distributed run: ranks, nodes and elements per rank, the partition's edge cut
+    distribution: dict[str, Any] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         # only when drawn / with friction / at finite strain
-        for optional in ("figures", "friction", "step_control"):
+        for optional in ("figures", "friction", "step_control", "distribution"):
             if out[optional] is None:
                 del out[optional]
         return out
+
+
+def step_vtu_arrays(res: StepResult, fk) -> tuple[dict[str, np.ndarray],
+                                                  dict[str, np.ndarray]]:
+    """The point data and the cell data of a step's source VTU (``res`` the step,
+    ``fk`` its ``SurfaceFields``)."""
+    return ({"displacement": res.displacement,
+             "contact": res.contact.astype(np.int8),
+             "contact_force": res.contact_force,
+             **res.extra_point_data,
+             "contact_pressure": fk.contact_pressure, "gap": fk.gap},
+            {"von_mises": res.von_mises, **res.extra_cell_data})
 
 
 class RunSession:
@@ -165,6 +179,7 @@ class RunSession:
         self.writer: ResultWriter | None = None
         self.figures: SnapshotFigures | None = None
         self.bar = None
+        self.pieces = None  # a distributed run's io.results.PieceWriter (before open)
 
     # ----------------------------------------------------------------- resume, open
 
@@ -203,7 +218,7 @@ class RunSession:
         """
         self.writer = ResultWriter(self.out, source_mesh.cells, rows=self.rows,
                                    series=self.series, source_name=self.source_name,
-                                   target_name=self.target_name)
+                                   target_name=self.target_name, pieces=self.pieces)
         writer = self.writer
         writer.remove_steps_after(self.start)
         if resumed:
@@ -288,13 +303,7 @@ class RunSession:
         with self.guard.commit(), self.timers.phase("output"):
             vtu = None
             if write_vtu:
-                vtu = writer.write_source_vtu(k, res.points, {
-                    "displacement": res.displacement,
-                    "contact": res.contact.astype(np.int8),
-                    "contact_force": res.contact_force,
-                    **res.extra_point_data,
-                    "contact_pressure": fk.contact_pressure, "gap": fk.gap,
-                }, {"von_mises": res.von_mises, **res.extra_cell_data})
+                vtu = writer.write_source_vtu(k, res.points, *step_vtu_arrays(res, fk))
             writer.append_history(row)
             self.rows.append(row)
             if vtu is not None:

@@ -1,0 +1,147 @@
+"""The element partition of a distributed run: which elements each rank assembles.
+
+Under ``mpirun -n P`` the source mesh's nodes are split into P parts once, at the start
+(``partition_nodes_of_cells``): METIS (pymetis) on the node graph of the cells, on rank
+0, the parts sent to every rank with the start message (``share_elements``) (the same graph gives the same parts every time: a run and its
+resume are the same computation). Every element goes to the part that holds most of its
+corner nodes (the lowest such part on a tie), so an element's rows are mostly its own
+rank's rows. The same node parts give the rows each rank owns in the PETSc matrix
+(``solve.petsc.PetscSolver.factor_sum``): rank r owns the unknowns of the nodes of part r.
+
+Each rank then assembles K only over its own elements (``ElementShare.elements``): its
+K is a part of the whole, ``K = sum_r K_r``, with rows on its own nodes and the halo
+nodes its elements touch. Sums over the ranks (``ElementShare.sum``: the diagonal, the
+right-hand side of the Dirichlet reduction, reactions ``K u``) are an ``MPI_Allreduce``:
+for a fixed rank count and vector length Open MPI applies the same reduction order every
+time (the MPI standard's advice to implementors; with two ranks a + b = b + a exactly),
+so the result does not depend on timing. No rank holds the whole K.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from tetcontact.elements import element_for_cells
+
+__all__ = ["ElementShare", "share_elements", "partition_nodes_of_cells", "node_graph_of_cells",
+           "element_owners"]
+
+
+@dataclass
+class ElementShare:
+    """This rank's share of a distributed run's elements.
+
+    Attributes:
+        elements: Indices of the cells this rank assembles ``(m_r,)`` int64.
+        node_part: Part (rank) of every node ``(n,)`` int64.
+        rank: This rank.
+        size: Ranks in all.
+        comm: The mpi4py communicator of the sums.
+        checkpoint: Called before every collective (``parallel.ranks``; None: none).
+        stats: The partition's figures (nodes and elements per part, edge cut, edges).
+    """
+
+    elements: np.ndarray
+    node_part: np.ndarray
+    rank: int
+    size: int
+    comm: Any
+    checkpoint: Callable[[], None] | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    def sum(self, a: np.ndarray) -> np.ndarray:
+        """``a`` (any shape, float64) summed over the ranks, on every rank."""
+        if self.checkpoint is not None:
+            self.checkpoint()
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        out = np.empty_like(a)
+        from mpi4py import MPI
+
+        self.comm.Allreduce(a, out, op=MPI.SUM)
+        return out
+
+
+def node_graph_of_cells(cells: np.ndarray, n_points: int) -> sp.csr_matrix:
+    """Node adjacency ``(n, n)`` (no diagonal, sorted): nodes that share an element."""
+    cells = np.asarray(cells, dtype=np.int64)
+    nn = cells.shape[1]
+    a, b = np.nonzero(~np.eye(nn, dtype=bool))
+    rows = cells[:, a].ravel()
+    cols = cells[:, b].ravel()
+    G = sp.csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)),
+                      shape=(n_points, n_points))
+    G.sort_indices()
+    G.data[:] = 1
+    return G
+
+
+def element_owners(cells: np.ndarray, node_part: np.ndarray) -> np.ndarray:
+    """Part of every element ``(m,)``: the part holding most of its corner nodes, the
+    lowest on a tie (vectorized over elements)."""
+    corners = element_for_cells(cells).n_corners
+    p = np.sort(node_part[np.asarray(cells)[:, :corners]], axis=1)  # (m, c)
+    counts = (p[:, :, None] == p[:, None, :]).sum(axis=2)  # (m, c): count of each entry
+    best = counts.max(axis=1, keepdims=True)
+    # the lowest part among those with the largest count: rows are sorted, first hit
+    first = np.argmax(counts == best, axis=1)
+    return p[np.arange(p.shape[0]), first]
+
+
+def partition_nodes_of_cells(cells: np.ndarray, n_points: int, parts: int
+                             ) -> tuple[np.ndarray, dict[str, Any]]:
+    """Part of every node ``(n,)`` int32 in ``0..parts-1`` (METIS on the node graph of
+    the cells; no communication: rank 0 calls this and sends the parts) and the cut
+    ``{"edges", "edge_cut", "partitioner"}``.
+
+    Raises:
+        MissingDependencyError: pymetis is not installed (``make mpi`` installs it).
+    """
+    if parts == 1:
+        return np.zeros(n_points, dtype=np.int32), {"edges": 0, "edge_cut": 0,
+                                                   "partitioner": "none"}
+    try:
+        import pymetis
+    except ImportError:
+        from tetcontact.errors import MissingDependencyError
+
+        raise MissingDependencyError(
+            "a distributed run needs pymetis to partition the mesh (make mpi, or "
+            "pip install 'tetcontact[mpi]')") from None
+    G = node_graph_of_cells(cells, n_points)
+    if hasattr(pymetis, "CSRAdjacency"):
+        _, p = pymetis.part_graph(parts, pymetis.CSRAdjacency(G.indptr, G.indices))
+    else:  # pymetis before 2025
+        _, p = pymetis.part_graph(parts, xadj=G.indptr, adjncy=G.indices)
+    p = np.asarray(p, dtype=np.int32)
+    Gc = G.tocoo()
+    stats = {"edges": int(Gc.nnz // 2),
+             "edge_cut": int(np.count_nonzero(p[Gc.row] != p[Gc.col]) // 2),
+             "partitioner": "metis"}
+    return p, stats
+
+
+def share_elements(cells: np.ndarray, node_part: np.ndarray, comm, checkpoint=None,
+                   stats: dict[str, Any] | None = None) -> ElementShare:
+    """This rank's ``ElementShare`` from the part of every node (the same on every
+    rank; ``partition_nodes_of_cells``): no communication.
+
+    Args:
+        cells: Connectivity ``(m, 4)`` or ``(m, 10)``.
+        node_part: Part of every node ``(n,)``.
+        comm: mpi4py communicator of the sums.
+        checkpoint: Called before the collectives of ``ElementShare.sum``.
+        stats: The partition's cut (``partition_nodes_of_cells``), recorded.
+    """
+    size, rank = comm.Get_size(), comm.Get_rank()
+    parts = np.asarray(node_part, dtype=np.int64)
+    owners = element_owners(cells, parts)
+    stats = dict(stats or {})
+    stats.update(parts=size,
+                 nodes_per_part=np.bincount(parts, minlength=size).tolist(),
+                 elements_per_part=np.bincount(owners, minlength=size).tolist())
+    return ElementShare(elements=np.flatnonzero(owners == rank), node_part=parts, rank=rank,
+                        size=size, comm=comm, checkpoint=checkpoint, stats=stats)
