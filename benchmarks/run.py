@@ -264,9 +264,12 @@ def _w8(smoke: bool) -> dict:
 
 def _w9(smoke: bool) -> dict:
     """W4 with the PETSc backend on 1 and 2 MPI ranks (docs/scaling.md): wall time, rank
-    0's time per phase, the peak RSS of every rank, parallel efficiency T1 / (2 T2).
+    0's time per phase, the peak RSS of every rank (in all and per phase,
+    ``benchmarks/w9_rank.py``), the partition, parallel efficiency T1 / (2 T2).
     ``W9_SOURCE_SIZE`` (m) replaces W4's source element size (a smaller W4 on a busy
-    machine); --smoke: 10 mm."""
+    machine); --smoke: 10 mm. ``W9_LARGE_SIZE`` (m): also the large case, the same
+    scenario at that element size on 2 ranks only (one step; 0.00066 m is about
+    4 x 10^6 tets), reported under ``large``."""
     import os
     import shutil
 
@@ -275,40 +278,51 @@ def _w9(smoke: bool) -> dict:
     text = (HERE / "w4_million.toml").read_text()
     size = "0.01" if smoke else os.environ.get("W9_SOURCE_SIZE")
     if size:
-        text = re.sub(r'(shape = "hemisphere".*?size = )([0-9.eE+-]+)', rf"\g<1>{size}", text)
+        text = _w9_size(text, size)
+    runs = {ranks: _w9_run(text, ranks) for ranks in (1, 2)}
+    t1, t2 = runs[1]["wall"], runs[2]["wall"]
+    result = {"seconds": t2,
+              "phases": {f"{k}_2ranks": v for k, v in runs[2]["phases"].items()},
+              "runs": runs, "efficiency": t1 / (2 * t2), "speedup": t1 / t2}
+    large = os.environ.get("W9_LARGE_SIZE")
+    if large and not smoke:
+        result["large"] = _w9_run(_w9_size((HERE / "w4_million.toml").read_text(), large), 2)
+    return result
+
+
+def _w9_size(text: str, size: str) -> str:
+    return re.sub(r'(shape = "hemisphere".*?size = )([0-9.eE+-]+)', rf"\g<1>{size}", text)
+
+
+def _w9_run(text: str, ranks: int) -> dict:
+    """One W9 run on ``ranks`` ranks: wall, rank 0's phases, every rank's memory."""
+    import os
+
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
                PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    rank_script = (
-        "import json, resource, sys, time\n"
-        "from tetcontact.cli import main\n"
-        "t0 = time.perf_counter(); code = main(sys.argv[1:])\n"
-        "print('RANK ' + json.dumps({'code': code, 'seconds': time.perf_counter() - t0,\n"
-        "      'rss_mb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))\n")
-    runs = {}
     with tempfile.TemporaryDirectory() as tmp:
         case = Path(tmp) / "w9.toml"
         case.write_text(text)
-        script = Path(tmp) / "rank.py"
-        script.write_text(rank_script)
-        for ranks in (1, 2):
-            out = Path(tmp) / f"out{ranks}"
-            cmd = ["mpirun", "-q", "-n", str(ranks), "--oversubscribe", sys.executable,
-                   str(script), "run", str(case), "-o", str(out), "--quiet", "--solver",
-                   "petsc"]
-            t0 = time.perf_counter()
-            p = subprocess.run(cmd, capture_output=True, text=True, env=env)
-            wall = time.perf_counter() - t0
-            per_rank = [json.loads(x[5:]) for x in p.stdout.splitlines()
-                        if x.startswith("RANK ")]
+        out = Path(tmp) / f"out{ranks}"
+        cmd = ["mpirun", "-q", "-n", str(ranks), "--oversubscribe", sys.executable,
+               str(HERE / "w9_rank.py"), "run", str(case), "-o", str(out), "--quiet",
+               "--solver", "petsc"]
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        wall = time.perf_counter() - t0
+        per_rank = [json.loads(x[5:]) for x in p.stdout.splitlines() if x.startswith("RANK ")]
+        try:
             summary = json.loads((out / "summary.json").read_text())
-            runs[ranks] = {"wall": wall, "exit": p.returncode,
-                           "phases": summary.get("timings", {}),
-                           "rss_mb_per_rank": [r["rss_mb"] for r in per_rank],
-                           "tets": summary["source"]["elements"],
-                           "force_z": summary["final_force"][2]}
-    t1, t2 = runs[1]["wall"], runs[2]["wall"]
-    return {"seconds": t2, "phases": {f"{k}_2ranks": v for k, v in runs[2]["phases"].items()},
-            "runs": runs, "efficiency": t1 / (2 * t2), "speedup": t1 / t2}
+        except (OSError, ValueError):
+            summary = {}
+        return {"wall": wall, "exit": p.returncode, "stderr": p.stderr.strip()[-400:],
+                "phases": summary.get("timings", {}),
+                "rss_mb_per_rank": [r["rss_mb"] for r in per_rank],
+                "rss_mb_by_phase_per_rank": [r.get("rss_mb_by_phase") for r in per_rank],
+                "tets": summary.get("source", {}).get("elements"),
+                "nodes": summary.get("source", {}).get("nodes"),
+                "distribution": summary.get("distribution"),
+                "force_z": summary.get("final_force", [None] * 3)[2]}
 
 
 def _run_worker(name: str, smoke: bool, threads: int | None) -> dict:

@@ -32,6 +32,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         try:
             return _run_command(args)
         except BaseException as exc:  # noqa: BLE001 - the same failure rank 0 reports
+            # a failure before the ranks' channel exists (e.g. the scenario, the same on
+            # every rank) is rank 0's to print: a worker that exited first would have
+            # mpirun stop rank 0 before it printed its line
+            import time
+
+            time.sleep(1.0)
             return exit_code_of(exc)
     return _run_command(args)
 

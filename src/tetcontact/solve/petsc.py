@@ -306,9 +306,9 @@ class PetscSolver:
         self.A = None
         self._layout_of_parts(np.asarray(node_part, dtype=np.int64))
         C = sp.coo_matrix(A_part)
-        perm = self._perm
-        i = perm[C.row].astype(np.int32)
-        j = perm[C.col].astype(np.int32)
+        perm = self._perm.astype(np.int32)
+        i = perm[C.row]  # int32 at once: no int64 copies of this rank's largest arrays
+        j = perm[C.col]
         v = np.ascontiguousarray(C.data, dtype=np.float64)
         del C
         M = self._new_matrix(N)

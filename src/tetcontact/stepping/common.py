@@ -28,6 +28,8 @@ __all__ = [
     "count_substeps",
     "check_projection_side",
     "check_passed_through",
+    "project_nodes",
+    "collided_nodes",
 ]
 
 #: Most sub-steps one step may be split into by the step-size rule; a step that would need
@@ -269,3 +271,47 @@ def check_passed_through(target, start: np.ndarray, end: np.ndarray, nodes: np.n
         raise RunFailure(
             f"step {step}: {int(through.sum())} source node(s) passed through the target "
             f"within one step and out again (node {int(nodes[i])}); use a smaller run.dt")
+
+
+def project_nodes(share, target, nodes: np.ndarray, x: np.ndarray):
+    """Closest points of the source ``nodes`` at positions ``x (k, 3)`` [m] on the rigid
+    ``target`` (``contact.project.project_to_surface``'s ``Projection``).
+
+    ``share`` (a distributed run's ``solve.distributed.ElementShare``; None: serial):
+    each rank projects only the nodes it owns (``share.node_part``) against its copy
+    of the target's search structures, and the results are summed across the ranks
+    (every node has exactly one owner, so the sum adds zeros to one rank's values: the
+    same numbers as a serial projection). Every rank gets every node's projection, so
+    the active-set decisions taken from it are the same on every rank.
+    """
+    from tetcontact.contact.project import Projection, project_to_surface
+
+    if share is None:
+        return project_to_surface(target, x)
+    x = np.asarray(x, dtype=np.float64)
+    mine = share.node_part[nodes] == share.rank
+    pr = project_to_surface(target, x[mine])
+    packed = np.zeros((len(nodes), 11))
+    packed[mine] = np.column_stack([pr.points, pr.normals, pr.signed_distance,
+                                    pr.triangle.astype(np.float64), pr.weights])
+    packed = share.sum(packed)
+    return Projection(packed[:, 0:3], packed[:, 3:6], packed[:, 6],
+                      packed[:, 7].astype(np.int64), packed[:, 8:11])
+
+
+def collided_nodes(share, target, nodes: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Which of ``nodes`` at positions ``x (k, 3)`` [m] are inside the target (eq. 11,
+    ``contact.detect.find_collision_nodes``): indices into ``nodes`` (as that function
+    orders them; sorted in a distributed run).
+
+    ``share`` (distributed run): each rank tests its own nodes; the hits are summed
+    across the ranks, so every rank has the same set. None: serial.
+    """
+    from tetcontact.contact.detect import find_collision_nodes
+
+    if share is None:
+        return find_collision_nodes(target, x).index
+    mine = np.flatnonzero(share.node_part[nodes] == share.rank)
+    hit = np.zeros(len(nodes))
+    hit[mine[find_collision_nodes(target, np.asarray(x)[mine]).index]] = 1.0
+    return np.flatnonzero(share.sum(hit) > 0.5)

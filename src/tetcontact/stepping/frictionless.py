@@ -40,7 +40,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from tetcontact.contact.project import project_to_surface
 from tetcontact.elements import element_for_faces
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
@@ -60,6 +59,7 @@ from tetcontact.stepping.common import (
     contact_area,
     count_substeps,
     mean_edge_length,
+    project_nodes,
 )
 from tetcontact.stepping.setup import Driven
 
@@ -304,7 +304,8 @@ class FrictionlessStepper:
 
     def _project(self, nodes: np.ndarray, u: np.ndarray):
         with self.timers.phase("projection"):
-            return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
+            return project_nodes(self.share, self.target, nodes,
+                                 self.X[nodes] + u.reshape(-1, 3)[nodes])
 
     def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray,
                forces: np.ndarray | None = None, extra: sp.spmatrix | None = None):
@@ -472,6 +473,8 @@ class FrictionlessStepper:
                 f"(t = {t:g} s) after {self.max_iter} iterations: {add.size} node(s) still "
                 f"penetrating (max {pen:.3g} m), {release.size} pulling, active-node gap "
                 f"{geo_res:.3g} m; raise run.max_active_set_iterations or use smaller steps")
+        if self.share is not None:  # PETSc's matrix and hierarchy freed before the checks
+            self.solver.reset()
         free = cand[~active[cand]]
         check_passed_through(self.target, x_start[free], self.X[free] + u.reshape(-1, 3)[free],
                              free, self.step + 1)

@@ -27,8 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tetcontact.contact.detect import find_collision_nodes, penetration_depth
-from tetcontact.contact.project import project_to_surface
+from tetcontact.contact.detect import penetration_depth
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
@@ -40,9 +39,11 @@ from tetcontact.stepping.common import (
     check_inversion,
     check_passed_through,
     check_projection_side,
+    collided_nodes,
     contact_area,
     count_substeps,
     mean_edge_length,
+    project_nodes,
 )
 
 __all__ = ["PaperOptions", "PaperStepper"]
@@ -209,7 +210,7 @@ class PaperStepper:
         if exclude is not None:
             cand = cand[~exclude[cand]]
         with self.timers.phase("detection"):
-            hits = find_collision_nodes(self.target, y[cand]).index
+            hits = collided_nodes(self.share, self.target, cand, y[cand])
         return cand[hits]
 
     def _project(self, nodes: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -222,7 +223,7 @@ class PaperStepper:
         facet, repeated by the inner iteration on curved ones.
         """
         with self.timers.phase("projection"):
-            proj = project_to_surface(self.target, y)
+            proj = project_nodes(self.share, self.target, nodes, y)
         out = proj.points
         part = self._partial[nodes]
         if part.any():
@@ -328,6 +329,8 @@ class PaperStepper:
                                       self.target, self.step + 1)
             if redo.size:
                 target_pos[redo] = self._project(redo, y[redo])
+        if self.share is not None:  # PETSc's matrix and hierarchy freed before the stresses
+            self.solver.reset()
         free = self._candidates[~in_contact[self._candidates]]
         check_passed_through(self.target, x[free], y[free], free, self.step + 1)
         check_inversion(y, self.source.mesh.cells, self.step + 1)
