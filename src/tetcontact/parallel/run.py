@@ -1,13 +1,14 @@
 """``mpirun -n P tetcontact run SCENARIO.toml -o OUT``: one run over P ranks.
 
-The staged design of docs/scaling.md: every rank holds the whole source mesh, the
-(replicated) rigid target and the stepping logic, and assembles the whole stiffness; the
-linear systems are distributed (each rank owns the rows of its METIS part,
-``solve/petsc.py``) and solved by PETSc's CG + GAMG, and every rank receives the whole
-solution, so every rank takes the same contact decisions; after each step the ranks
-check that they agree (``Coordinator.agree``). Rank 0 writes every output file (the VTU
-series from its copy of the state: the same as the serial files), the others write
-nothing. ``--resume`` needs the same rank count (the partition, hence the round-off,
+The design of docs/scaling.md: every rank holds the whole source mesh, the (replicated)
+rigid target and the stepping logic; rank 0 partitions the mesh's nodes (METIS) and every
+rank assembles only its own elements (``solve/distributed.py``), which go to PETSc's
+matrix by COO (``solve/petsc.py``: ``PetscSolver.factor_sum``); CG + GAMG solve, every
+rank receives the whole solution; contact detection and projection run per rank on its
+own surface nodes, summed, so every rank takes the same contact decisions; after each
+step the ranks check that they agree (``Coordinator.agree``). Every rank writes its VTU
+piece of each step; rank 0 writes every other file (the ``.pvtu`` once every piece is on
+disk). ``--resume`` needs the same rank count (the partition, hence the round-off,
 depends on it); another count is refused with one line.
 """
 

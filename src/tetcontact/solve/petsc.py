@@ -11,14 +11,20 @@ twice the time (REFERENCE.md, "Distributed runs"). The backend follows the
   reproducible) or else PT-Scotch through PETSc's ``MatPartitioning``
   (``partition_nodes``), the nodes renumbered part by part, and each rank
   gives PETSc the rows of its own nodes: a ``MATMPIAIJ`` of block size 3 preallocated
-  and filled from their exact pattern (``MatMPIAIJSetPreallocationCSR``; petsc4py 3.18
-  does not wrap the COO interface). The near-null space is
+  and filled from their exact pattern (``MatMPIAIJSetPreallocationCSR``). The near-null
+  space is
   ``hints.near_null_space`` (the rigid-body modes, already rotated by the nodal frames
   and cut to the reduced rows by the ``DirichletSolver``, as the AMG path does),
   orthonormalized across ranks and set with ``MatSetNearNullSpace``. KSP is CG with the
   unpreconditioned residual norm (``rtol`` relative to ``||b||``, as the AMG backend),
   PC GAMG; both can be changed through the options database (``[run.petsc]``,
   ``set_petsc_options``).
+- ``factor_sum(A_part, hints, node_part)``: the distributed run's path
+  (``solve/distributed.py``): ``A`` is the sum over the ranks of their ``A_part`` (each
+  rank's own elements), never formed on one rank; rank r owns the rows of the nodes of
+  part r; the entries go to PETSc by COO (``MatSetPreallocationCOO`` /
+  ``MatSetValuesCOO``, through ctypes: petsc4py 3.18 does not wrap them), which sends
+  off-rank entries to their owners and sums duplicates.
 - ``solve(b, x0)``: every rank gets the whole solution (an ``Allgatherv``), in the
   reduced system's order.
 
