@@ -6,6 +6,10 @@ frictionless, tet4 and tet10 (``make test-mpi``).
 Independent references: the serial run solves with tetcontact's own AMG (or SuperLU on
 the smallest systems), a different solver from PETSc's GAMG; all three solve to a
 relative residual of 1e-10, so the results may differ only by that tolerance.
+
+The 2-rank run is the distributed path throughout: each rank assembles its own elements
+(COO into PETSc), detects and projects its own surface nodes, and writes its VTU pieces;
+the final positions and contact sets are read back through the ``.pvtu`` files.
 """
 
 from __future__ import annotations
