@@ -1,13 +1,14 @@
 """``mpirun -n P tetcontact run SCENARIO.toml -o OUT``: one run over P ranks.
 
-The staged design of docs/scaling.md: every rank holds the whole source mesh, the
-(replicated) rigid target and the stepping logic, and assembles the whole stiffness; the
-linear systems are distributed (each rank owns the rows of its METIS part,
-``solve/petsc.py``) and solved by PETSc's CG + GAMG, and every rank receives the whole
-solution, so every rank takes the same contact decisions; after each step the ranks
-check that they agree (``Coordinator.agree``). Rank 0 writes every output file (the VTU
-series from its copy of the state: the same as the serial files), the others write
-nothing. ``--resume`` needs the same rank count (the partition, hence the round-off,
+The design of docs/scaling.md: every rank holds the whole source mesh, the (replicated)
+rigid target and the stepping logic; rank 0 partitions the mesh's nodes (METIS) and every
+rank assembles only its own elements (``solve/distributed.py``), which go to PETSc's
+matrix by COO (``solve/petsc.py``: ``PetscSolver.factor_sum``); CG + GAMG solve, every
+rank receives the whole solution; contact detection and projection run per rank on its
+own surface nodes, summed, so every rank takes the same contact decisions; after each
+step the ranks check that they agree (``Coordinator.agree``). Every rank writes its VTU
+piece of each step; rank 0 writes every other file (the ``.pvtu`` once every piece is on
+disk). ``--resume`` needs the same rank count (the partition, hence the round-off,
 depends on it); another count is refused with one line.
 """
 
@@ -127,7 +128,7 @@ def _worker(scenario, out, channel, coord, threads) -> int:
     if kind == "verdict":
         return int(payload)
     try:
-        _step_without_output(scenario, out, payload, coord, threads)
+        _step_without_output(scenario, out, coord.received(payload), coord, threads)
     except Stopped as stop:  # another rank failed: rank 0 reports it
         return channel.done(stop.code, "stopped")
     except BaseException as exc:  # noqa: BLE001 - every failure goes to rank 0
@@ -137,9 +138,12 @@ def _worker(scenario, out, channel, coord, threads) -> int:
 
 def _step_without_output(scenario, out, saved, coord, threads) -> None:
     """The steps of ``run_scenario`` without a session: the same stepper, built from the
-    same meshes and the saved state rank 0 read (no file is read or written here but
-    the meshes)."""
+    same meshes and the saved state rank 0 read; the only files written here are this
+    rank's VTU pieces (``io.results.PieceWriter``), each confirmed to rank 0, which
+    lists the step's ``.pvtu`` only when every piece is on disk."""
+    from tetcontact.io.results import source_pvtu_name
     from tetcontact.solve.base import single_threaded_blas
+    from tetcontact.stepping.session import step_vtu_arrays
     from tetcontact.solve.threads import choose_threads, using_threads
     from tetcontact.stepping import run as srun
     from tetcontact.stepping.common import Timers
@@ -147,12 +151,18 @@ def _step_without_output(scenario, out, saved, coord, threads) -> None:
     choice = (choose_threads(threads, "--threads") if threads is not None
               else choose_threads(scenario.run.threads, "run.threads"))
     with srun._SignalGuard() as guard, single_threaded_blas(), using_threads(choice.threads):
-        built = srun._build_run(scenario, out, saved, guard, Timers())
+        built = srun._build_run(scenario, out, saved, guard, Timers(), coord)
         stepper = built.stepper
         if saved is not None:
             srun._load_saved_state(stepper, saved, out, scenario.path.name)
+        pieces = None if coord.last_share is None else coord.pieces(built.source_mesh.cells)
         for k in range(stepper.step + 1, scenario.run.steps + 1):
             srun._begin_step(stepper, k)
             res = stepper.advance()
             coord.agree(res)
+            if pieces is not None and srun.writes_vtu(scenario.run, k):
+                fk = built.fields_of(res.points, res.contact, res.contact_force,
+                                     res.extra_point_data)
+                pieces.write(out, k, source_pvtu_name(k, built.deformable.name), res.points,
+                             *step_vtu_arrays(res, fk))
 

@@ -27,8 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tetcontact.contact.detect import find_collision_nodes, penetration_depth
-from tetcontact.contact.project import project_to_surface
+from tetcontact.contact.detect import penetration_depth
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
@@ -40,9 +39,11 @@ from tetcontact.stepping.common import (
     check_inversion,
     check_passed_through,
     check_projection_side,
+    collided_nodes,
     contact_area,
     count_substeps,
     mean_edge_length,
+    project_nodes,
 )
 
 __all__ = ["PaperOptions", "PaperStepper"]
@@ -88,8 +89,11 @@ class PaperStepper:
         solver = context.solver
         mesh = source.mesh
         self.n = mesh.n_points
-        self.assembler = StiffnessAssembler(mesh.cells, mesh.n_points)
-        self.solver = DirichletSolver(mesh.points, solver, cells=mesh.cells)
+        # a distributed run: K of this rank's elements only (its part of the sum)
+        self.share = context.share
+        own = mesh.cells if self.share is None else mesh.cells[self.share.elements]
+        self.assembler = StiffnessAssembler(own, mesh.n_points)
+        self.solver = DirichletSolver(mesh.points, solver, cells=mesh.cells, share=self.share)
         # penetration tolerance: 1e-6 of the element size (issue contract)
         self.pen_tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
         # free nodes for collisions: a fully driven node keeps its prescribed motion
@@ -206,7 +210,7 @@ class PaperStepper:
         if exclude is not None:
             cand = cand[~exclude[cand]]
         with self.timers.phase("detection"):
-            hits = find_collision_nodes(self.target, y[cand]).index
+            hits = collided_nodes(self.share, self.target, cand, y[cand])
         return cand[hits]
 
     def _project(self, nodes: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -219,7 +223,7 @@ class PaperStepper:
         facet, repeated by the inner iteration on curved ones.
         """
         with self.timers.phase("projection"):
-            proj = project_to_surface(self.target, y)
+            proj = project_nodes(self.share, self.target, nodes, y)
         out = proj.points
         part = self._partial[nodes]
         if part.any():
@@ -325,11 +329,13 @@ class PaperStepper:
                                       self.target, self.step + 1)
             if redo.size:
                 target_pos[redo] = self._project(redo, y[redo])
+        if self.share is not None:  # PETSc's matrix and hierarchy freed before the stresses
+            self.solver.reset()
         free = self._candidates[~in_contact[self._candidates]]
         check_passed_through(self.target, x[free], y[free], free, self.step + 1)
         check_inversion(y, self.source.mesh.cells, self.step + 1)
         # reactions and stresses of this increment, on the configuration x
-        self.r += K @ du
+        self.r += K @ du if self.share is None else self.share.sum(K @ du)
         strain = element_strains(x, self.source.mesh.cells, du)
         self.stress += element_stresses(strain, self.material)
         # 6. update
