@@ -54,7 +54,13 @@ def mpi_world_rank() -> int:
 
 def _distributed_scenario(scenario: Scenario) -> Scenario:
     """``run.solver`` of a run on several ranks: "auto" means "petsc"; another backend
-    would solve the whole system on every rank (refused)."""
+    would solve the whole system on every rank (refused). Two-body mortar runs are
+    refused (serial only)."""
+    from tetcontact.scenario import is_mortar
+
+    if is_mortar(scenario):  # run_mortar has no coordinator: the other ranks would wait
+        raise InputError("two-body mortar contact runs on one process only; run it without "
+                         f"mpirun ({scenario.path.name})")
     solver = scenario.run.solver
     if solver == "auto":
         return dataclasses.replace(scenario, run=dataclasses.replace(scenario.run,
