@@ -112,6 +112,14 @@ THIRD = textwrap.dedent(f"""
      "3 bodies (1 deformable and 2 rigid): this tetcontact runs exactly one"),
     (NEW.replace('kind = "rigid"', 'kind = "rigid"\nmotion = { velocity = { y = 0.001 } }'),
      "bodies[0].motion.velocity", "a moving rigid body (velocity [0.0, 0.001, 0.0] m/s)"),
+    # a velocity table, as a deformable body's boundary takes: read as such, then refused
+    # as any moving rigid body
+    (NEW.replace('kind = "rigid"', 'kind = "rigid"\nmotion = { velocity = { y = [[0.0, 0.0], '
+                 '[1.0, 0.001]] } }'),
+     "bodies[0].motion.velocity", "a moving rigid body (velocity table y = [[0.0, 0.0], "
+     "[1.0, 0.001]] [s, m/s])"),
+    (NEW.replace('kind = "rigid"', 'kind = "rigid"\nmotion = { velocity = { y = [[1.0, 0.0]] '
+                 '} }'), "bodies[0].motion.velocity.y[0]", "the table must start at time 0"),
     (NEW + '\n[[contact]]\npair = ["ball2", "ball1"]\n', "contact", "2 contact pairs"),
     (NEW.replace('pair = ["ball2", "ball1"]', 'pair = ["ball2", "ball3"]'), "contact[0].pair",
      "unknown body 'ball3'; the bodies are ball1, ball2"),
@@ -149,6 +157,16 @@ def test_bad_bodies_are_one_line_naming_the_key(tmp_path, text, key, words):
     msg = str(e.value)
     assert "\n" not in msg and words in msg, msg
     assert msg.endswith(f"(case.toml, {key})"), msg
+
+
+def test_a_rigid_body_with_a_zero_velocity_table_is_fixed(tmp_path):
+    """A rigid body's velocity table that is zero at all times is read as no motion (as
+    ``velocity = { y = 0.0 }``): the same scenario as without ``motion``."""
+    plain = _load(tmp_path, NEW)
+    zero = _load(tmp_path, NEW.replace(
+        'kind = "rigid"', 'kind = "rigid"\nmotion = { velocity = { x = [[0.0, 0.0], [2.0, 0.0]],'
+        ' z = 0.0 } }'))
+    assert zero.target == plain.target and zero.source == plain.source
 
 
 def _arrays(path: Path) -> dict[str, bytes]:

@@ -794,15 +794,28 @@ def _body_name(ctx: _Ctx, value: Any, key: str) -> str:
     return name
 
 
-def _rigid_velocity(ctx: _Ctx, raw: Any, key: str) -> tuple[float, float, float]:
+def _rigid_velocity(ctx: _Ctx, raw: Any, key: str) -> str | None:
+    """A rigid body's ``motion = { velocity = { x, y, z } }``: each component a number
+    [m/s] or a velocity table ``[[t, v], ...]`` (``_velocity_table``, as for a deformable
+    body's boundary). Returns None when the body stays fixed (every component zero at all
+    times), else the motion in words for the refusal (a moving rigid body is not run)."""
     m = _table(ctx, raw, key)
     _check_keys(ctx, m, ("velocity",), ("velocity",), f"{key}.")
     v = _table(ctx, m["velocity"], f"{key}.velocity")
     _check_keys(ctx, v, ("x", "y", "z"), (), f"{key}.velocity.")
-    out = [0.0, 0.0, 0.0]
+    out: list[float] = [0.0, 0.0, 0.0]
+    tables = []
     for c, val in v.items():
-        out[_COMPONENTS[c]] = _number(ctx, val, f"{key}.velocity.{c}")
-    return tuple(out)  # type: ignore[return-value]
+        k = f"{key}.velocity.{c}"
+        if isinstance(val, list):
+            prof = _velocity_table(ctx, val, k)
+            if any(prof.values):
+                tables.append(f"{c} = {[list(p) for p in zip(prof.times, prof.values)]}")
+        else:
+            out[_COMPONENTS[c]] = _number(ctx, val, k)
+    if tables:
+        return "velocity table " + ", ".join(tables) + " [s, m/s]"
+    return f"velocity {out} m/s" if any(out) else None
 
 
 def _bodies_as_source_target(ctx: _Ctx, data: dict) -> dict:
@@ -839,8 +852,9 @@ def _bodies_as_source_target(ctx: _Ctx, data: dict) -> dict:
     i_src, i_tgt = kinds.index("deformable"), kinds.index("rigid")
     if "motion" in raw[i_tgt]:
         v = _rigid_velocity(ctx, raw[i_tgt]["motion"], f"bodies[{i_tgt}].motion")
-        if any(v):
-            raise ctx.fail(f"a moving rigid body (velocity {list(v)} m/s): {SUPPORTED_BODIES}",
+        if v is not None:
+            raise ctx.fail(f"a moving rigid body ({v}): {SUPPORTED_BODIES}; drive the "
+                           "deformable body by the opposite motion instead",
                            f"bodies[{i_tgt}].motion.velocity")
 
     craw = data["contact"]
@@ -1120,10 +1134,9 @@ def _parse_mortar(ctx: _Ctx, data: dict, path: Path, text: str) -> Scenario:
                                    mesh=solid.mesh, solid=solid))
         else:
             mesh = _parse_mesh(ctx, b["mesh"], "target.mesh", path.parent, run.max_elements)
-            v = (_rigid_velocity(ctx, b["motion"], "target.motion") if "motion" in b
-                 else (0.0, 0.0, 0.0))
-            if any(v):
-                raise ctx.fail(f"a moving rigid body (velocity {list(v)} m/s): the mortar "
+            v = _rigid_velocity(ctx, b["motion"], "target.motion") if "motion" in b else None
+            if v is not None:
+                raise ctx.fail(f"a moving rigid body ({v}): the mortar "
                                "run keeps a rigid body fixed; drive the deformable body",
                                "target.motion.velocity")
             bodies.append(BodySpec(name=b["name"], kind="rigid", key=f"bodies[{i}]",

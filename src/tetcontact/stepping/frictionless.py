@@ -223,6 +223,7 @@ class FrictionlessStepper:
         self._partly_driven_surface = (counts[source.surface_nodes] > 0) & (
             counts[source.surface_nodes] < 3)
         self._w: tuple[Driven, np.ndarray] | None = None  # _free_motion, for these velocities
+        self._kr: tuple[np.ndarray, sp.csr_matrix] | None = None  # (R.data, R^T K R), _solve
         faces = compute_boundary(mesh).faces
         self.faces = faces
         # state
@@ -294,17 +295,25 @@ class FrictionlessStepper:
             return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
 
     def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray,
-               forces: np.ndarray | None = None, extra: sp.spmatrix | None = None):
+               forces: np.ndarray | None = None, extra: sp.spmatrix | None = None,
+               keep_nodes: np.ndarray | None = None, rtol: float | None = None):
         """Solve in the nodal frames R (``u = R u'``); ``fixed``, ``vals``, ``x0``, the
         nodal ``forces`` [N] and the stiffness ``extra`` [N/m] added to R^T K R (friction's
-        slip nodes; None: none) and the result are in the rotated DOFs."""
-        Kr = (R.T @ self.K @ R).tocsr()
+        slip nodes; None: none) and the result are in the rotated DOFs. ``keep_nodes`` and
+        ``rtol``: ``DirichletSolver.solve``'s and the CG tolerance (None: the backend's)."""
+        cached = self._kr
+        if cached is not None and np.array_equal(cached[0], R.data):
+            Kr = cached[1]  # the same frames as the last solve: the same R^T K R
+        else:
+            Kr = (R.T @ self.K @ R).tocsr()
+            self._kr = (R.data.copy(), Kr)
         if extra is not None:
             Kr = (Kr + extra).tocsr()
         try:
             with self.timers.phase("solve"):
                 return self.solver.solve(Kr, fixed, vals, x0=x0,
-                                         hints=SolverHints(nodal_frames=R), forces=forces)
+                                         hints=SolverHints(nodal_frames=R, rtol=rtol),
+                                         forces=forces, keep_nodes=keep_nodes)
         except RigidMotionFree as exc:
             raise InputError(
                 f"the source is not held against rigid-body motion at step {self.step + 1}: "
