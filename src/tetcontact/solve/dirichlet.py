@@ -148,8 +148,7 @@ class DirichletSolver:
         return self.backend
 
     def _backend_hints(self, free: np.ndarray, hints: SolverHints | None,
-                       frames: sp.csr_matrix | None,
-                       keep: np.ndarray | None = None) -> SolverHints:
+                       frames: sp.csr_matrix | None) -> SolverHints:
         """The hints on the reduced system (``padded_dofs`` rows), computed only when a
         backend asks (an AMG build): the near-null space and the coarsening, each the
         caller's or the default of ``points`` / ``cells``, rotated by ``frames``."""
@@ -163,7 +162,7 @@ class DirichletSolver:
                 return None
             if frames is not None:
                 B = np.asarray(frames.T @ B)
-            return _modes_on_kept(B, free, keep)
+            return _modes_on_kept(B, free)
 
         def coarsening() -> Coarsening | None:
             c = resolve(hints.coarsening)
@@ -175,7 +174,7 @@ class DirichletSolver:
             if frames is not None:  # P' = R^T P R_c, B_c' = R_c^T B_c
                 Rc = frames[cdofs][:, cdofs]
                 P, Bc = frames.T @ P @ Rc, np.asarray(Rc.T @ Bc)
-            cut = restrict_coarsening(P, cdofs, free, Bc, keep)
+            cut = restrict_coarsening(P, cdofs, free, Bc)
             return None if cut is None else Coarsening(*cut)
 
         return SolverHints(near_null_space=near_null_space, coarsening=coarsening,
@@ -203,7 +202,6 @@ class DirichletSolver:
         x0: np.ndarray | None = None,
         hints: SolverHints | None = None,
         forces: np.ndarray | None = None,
-        keep_nodes: np.ndarray | None = None,
     ) -> SolveResult:
         """Solve K u = B with ``u[fixed_dofs] = fixed_values``.
 
@@ -222,14 +220,6 @@ class DirichletSolver:
             forces: Nodal forces f [N] ``shape=(3n,)`` (in the rotated DOFs with
                 ``nodal_frames``): solves K u = f on the free DOFs; the reactions are
                 ``(K u - f)[fixed_dofs]``. None: f = 0 (the same arithmetic as before).
-            keep_nodes: Nodes kept in the reduced system even when all their DOFs are
-                constrained (decoupled diagonal rows, ``padded_dofs``) ``shape=(n,)``
-                bool. With it, an AMG hierarchy is kept while the set of kept DOFs is
-                unchanged, whatever the constrained set (a series of solves whose
-                constraints change on those nodes only, e.g. friction's stick and slip
-                nodes: CG runs on each new system with the older hierarchy as an SPD
-                preconditioner, so only the iteration count depends on its age). None:
-                kept only while the constrained set is unchanged (as before).
 
         Raises:
             InputError: singular system ("rigid-body motion possible ...": a
@@ -264,21 +254,18 @@ class DirichletSolver:
             )
         uc = np.zeros(N)
         uc[fixed] = vals
-        kept, free_k = padded_dofs(free, keep_nodes)
-        key = np.concatenate([[keep_nodes is None], free if keep_nodes is None else kept])
-        same_free = self._free is not None and np.array_equal(self._free, key)
-        self._free = key
+        same_free = self._free is not None and np.array_equal(self._free, free)
+        self._free = free
+        kept, free_k = padded_dofs(free)
         pattern = self._pattern
-        pkey = np.concatenate([free, kept])
-        if pattern is None or not (np.array_equal(pattern[0], pkey)
+        if pattern is None or not (np.array_equal(pattern[0], free)
                                    and np.array_equal(pattern[1], K.indptr)
                                    and np.array_equal(pattern[2], K.indices)):
             # the index work of the reduction, kept while K's pattern and the constrained
             # set are (a series of solves in one contact iteration)
-            pattern = (pkey, K.indptr.copy(), K.indices.copy(),
-                       _reduced_pattern(K, free, keep_nodes))
+            pattern = (free, K.indptr.copy(), K.indices.copy(), _reduced_pattern(K, free))
             self._pattern = pattern
-        A, b = _reduce(K, free, uc, keep_nodes, pattern[3])
+        A, b = _reduce(K, free, uc, pattern[3])
         if forces is not None:
             f = np.asarray(forces, dtype=np.float64).ravel()
             b = b + np.where(free_k, f[kept], 0.0)
@@ -291,7 +278,7 @@ class DirichletSolver:
         backend = self._backend(N, same_free)
         u = uc.copy()
         if A.shape[0]:
-            backend.factor(A, self._backend_hints(free, hints, frames, keep_nodes))
+            backend.factor(A, self._backend_hints(free, hints, frames))
             uf = backend.solve(b, x0f)
             if not np.all(np.isfinite(uf)):
                 raise SingularSystemError(
@@ -312,16 +299,14 @@ class DirichletSolver:
         )
 
 
-def _modes_on_kept(modes: np.ndarray, free: np.ndarray,
-                   keep: np.ndarray | None = None) -> np.ndarray:
+def _modes_on_kept(modes: np.ndarray, free: np.ndarray) -> np.ndarray:
     """Near-null space rows of the reduced system: the kept DOFs, constrained ones 0."""
-    kept, free_k = padded_dofs(free, keep)
+    kept, free_k = padded_dofs(free)
     return modes[kept] * free_k[:, None]
 
 
 def restrict_coarsening(P: sp.spmatrix, cdofs: np.ndarray, free: np.ndarray,
-                        modes_c: np.ndarray, keep: np.ndarray | None = None,
-                        ) -> tuple[sp.bsr_matrix, np.ndarray] | None:
+                        modes_c: np.ndarray) -> tuple[sp.bsr_matrix, np.ndarray] | None:
     """A fixed first coarsening restricted to the reduced system, or None.
 
     Args:
@@ -330,13 +315,12 @@ def restrict_coarsening(P: sp.spmatrix, cdofs: np.ndarray, free: np.ndarray,
         cdofs: The DOFs the coarse columns belong to ``(3 k,)``, three per node.
         free: Free DOFs ``(N,)`` bool.
         modes_c: Near-null space at ``cdofs`` ``(3 k, m)``, in the same frame.
-        keep: Nodes kept whatever their constraints (``padded_dofs``), or None.
 
     Returns ``(P_kk, B_coarse)``: the rows of the kept DOFs (``padded_dofs``) and the
     columns of kept corner nodes, rows and columns of constrained DOFs zeroed, as BSR
     with 3x3 blocks; the modes of those columns, constrained rows zeroed.
     """
-    kept, free_k = padded_dofs(free, keep)
+    kept, free_k = padded_dofs(free)
     ck = kept[cdofs]
     if not ck.any():
         return None
@@ -346,25 +330,19 @@ def restrict_coarsening(P: sp.spmatrix, cdofs: np.ndarray, free: np.ndarray,
     return Pk, np.asarray(modes_c)[ck] * cf[:, None]
 
 
-def padded_dofs(free: np.ndarray,
-                keep: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def padded_dofs(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The DOFs of the reduced system and which of them are free.
 
     ``kept`` ``(N,)`` bool: every DOF of a node with at least one free DOF (so the
     reduced matrix keeps 3x3 node blocks); ``free_in_kept`` ``(kept.sum(),)`` bool: the
     free ones among them. The constrained DOFs of a partly constrained node stay in the
-    system as decoupled identity-like rows (their diagonal only, right-hand side 0), and
-    so do all DOFs of the nodes ``keep`` ``(n,)`` bool (None: none).
+    system as decoupled identity-like rows (their diagonal only, right-hand side 0).
     """
-    node_kept = free.reshape(-1, 3).any(axis=1)
-    if keep is not None:
-        node_kept = node_kept | keep
-    kept = np.repeat(node_kept, 3)
+    kept = np.repeat(free.reshape(-1, 3).any(axis=1), 3)
     return kept, free[kept]
 
 
 def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray,
-            keep: np.ndarray | None = None,
             pattern: _ReducedPattern | None = None) -> tuple[sp.spmatrix, np.ndarray]:
     """``(K_kk, b)`` on the ``padded_dofs``: the free block of K, plus, for the constrained
     DOFs of partly constrained nodes, rows and columns holding only their diagonal
@@ -373,14 +351,14 @@ def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray,
     construction); aggregation and the compiled smoother work on nodes.
 
     O(nnz): row/column selection on the CSR arrays, no general sparse indexing;
-    ``pattern`` (``_reduced_pattern`` of the same K pattern, ``free`` and ``keep``) skips
-    the index work (the same matrix, bit for bit).
+    ``pattern`` (``_reduced_pattern`` of the same K pattern and ``free``) skips the index
+    work (the same matrix, bit for bit).
     """
-    kept, free_k = padded_dofs(free, keep)
+    kept, free_k = padded_dofs(free)
     b = -(K @ uc)[kept]
     b[~free_k] = 0.0
     if pattern is None:
-        pattern = _reduced_pattern(K, free, keep)
+        pattern = _reduced_pattern(K, free)
     data = K.data[pattern.gather]
     if pattern.coupled is not None:  # decouple the constrained DOFs of partly constrained nodes
         data = np.where(pattern.coupled, data, 0.0)
@@ -405,9 +383,8 @@ class _ReducedPattern:
     size: int
 
 
-def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
-                     keep: np.ndarray | None = None) -> _ReducedPattern:
-    kept, free_k = padded_dofs(free, keep)
+def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray) -> _ReducedPattern:
+    kept, free_k = padded_dofs(free)
     idx = np.flatnonzero(kept)
     new_index = np.full(K.shape[0], -1, dtype=np.int64)
     new_index[idx] = np.arange(idx.size)

@@ -53,7 +53,6 @@ are counted per step (summary.json ``friction.outer_iterations``).
 
 from __future__ import annotations
 
-import os
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -85,11 +84,10 @@ SPRING_CAP = 1e3
 #: CG tolerance of the solves of an outer iteration while the slip bound still changes by
 #: more than ``LOOSE_UNTIL`` of its largest value (None: every solve at the backend's
 #: tolerance). Convergence is only declared after solves at the backend's tolerance.
-LOOSE_RTOL: float | None = float(os.environ.get("TC_LOOSE", "1e-6")) or None
+LOOSE_RTOL: float | None = 1e-6
 LOOSE_UNTIL = 1e-4
-KEEP = not os.environ.get("TC_NOKEEP")
-AITKEN = bool(os.environ.get("TC_AITKEN"))
-_DEBUG = bool(os.environ.get("TC_DEBUG"))
+#: Loose solves per outer iteration at most (then the backend's tolerance for the step).
+LOOSE_INNER = 5
 
 
 class FrictionState:
@@ -179,12 +177,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     geo_res = 0.0
     relaxed = False
     outer = 0
-    # every candidate stays in the reduced system (stick nodes as decoupled rows), so that
-    # the AMG hierarchy is kept through the changes of the stick / slip and normal sets
-    in_system = np.zeros(n, dtype=bool)
-    in_system[cand] = True
     tight = LOOSE_RTOL is None  # the solves of this outer iteration at the backend's rtol
-    omega, last_r = 1.0, None  # Aitken's factor and the last bound residual
     for outer in range(1, MAX_OUTER_ITERATIONS + 1):
         last_dd[:] = np.inf  # a new bound: the directions' changes start afresh
         for _inner in range(1, st.max_iter + 1):
@@ -219,8 +212,10 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             f = np.zeros(3 * n)
             f[i1] = -bound[sl] * d1 + m11 * a1 + m12 * a2
             f[i2] = -bound[sl] * d2 + m12 * a1 + m22 * a2
+            # a loose solve's round-off may flip a node at the edge of the cone back and
+            # forth: after LOOSE_INNER loose solves in one outer iteration, tight ones
+            tight = tight or _inner > LOOSE_INNER
             res = st._solve(R, fixed, vals, R.T @ u, forces=f, extra=Ks.tocsr(),
-                            keep_nodes=in_system if KEEP else None,
                             rtol=None if tight else LOOSE_RTOL)
             solve_s += res.seconds
             u = R @ res.u
@@ -318,23 +313,11 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
         new_bound = np.where(active, mu * np.maximum(lam, 0.0), 0.0)
         scale = float(new_bound.max())
         change = float(np.abs(new_bound - bound).max())
-        if _DEBUG:
-            print(f"outer {outer} solves {solves} ch {change / max(scale, 1e-300):.2e} "
-                  f"dd {d_change:.2e} tight {tight} om {omega:.2f}")
         if change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and tight:
             break
+        # once the bound has nearly settled, every solve at the backend's tolerance
         tight = tight or change <= LOOSE_UNTIL * scale
-        r_b = new_bound - bound
-        if AITKEN and _inner == 1 and last_r is not None:
-            # Aitken's delta-squared (Irons-Tuck) on the bound while the sets hold
-            dr = r_b - last_r
-            den = float(dr @ dr)
-            if den > 0.0:
-                omega = float(np.clip(-omega * float(last_r @ dr) / den, 0.5, 2.0))
-        else:
-            omega = 1.0
-        last_r = r_b if _inner == 1 else None
-        bound = np.maximum(bound + omega * r_b, 0.0)
+        bound = new_bound
     else:
         raise RunFailure(
             f"Coulomb friction: the Tresca fixed point did not converge at step {st.step + 1} "

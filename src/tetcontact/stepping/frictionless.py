@@ -63,7 +63,8 @@ from tetcontact.stepping.common import (
 )
 from tetcontact.stepping.setup import Driven
 
-__all__ = ["CoulombStepper", "FrictionlessOptions", "FrictionlessStepper", "tributary_areas",
+__all__ = ["CoulombStepper", "FrictionlessOptions", "FrictionlessStepper", "contact_traction",
+           "tributary_areas",
            "nodal_pressure", "tangent_basis", "nodal_traction", "active_facet_area",
            "surface_gaps"]
 
@@ -296,11 +297,11 @@ class FrictionlessStepper:
 
     def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray,
                forces: np.ndarray | None = None, extra: sp.spmatrix | None = None,
-               keep_nodes: np.ndarray | None = None, rtol: float | None = None):
+               rtol: float | None = None):
         """Solve in the nodal frames R (``u = R u'``); ``fixed``, ``vals``, ``x0``, the
         nodal ``forces`` [N] and the stiffness ``extra`` [N/m] added to R^T K R (friction's
-        slip nodes; None: none) and the result are in the rotated DOFs. ``keep_nodes`` and
-        ``rtol``: ``DirichletSolver.solve``'s and the CG tolerance (None: the backend's)."""
+        slip nodes; None: none) and the result are in the rotated DOFs; ``rtol``: the CG
+        tolerance of this solve (None: the backend's)."""
         cached = self._kr
         if cached is not None and np.array_equal(cached[0], R.data):
             Kr = cached[1]  # the same frames as the last solve: the same R^T K R
@@ -313,7 +314,7 @@ class FrictionlessStepper:
             with self.timers.phase("solve"):
                 return self.solver.solve(Kr, fixed, vals, x0=x0,
                                          hints=SolverHints(nodal_frames=R, rtol=rtol),
-                                         forces=forces, keep_nodes=keep_nodes)
+                                         forces=forces)
         except RigidMotionFree as exc:
             raise InputError(
                 f"the source is not held against rigid-body motion at step {self.step + 1}: "
@@ -497,7 +498,8 @@ class FrictionlessStepper:
         pressure = nodal_pressure(np.where(self.active, self.lam, 0.0), areas, self.faces)
         extra = {"contact_pressure": pressure, "gap": gap}
         if self.fric is not None:
-            extra |= {"contact_traction": nodal_traction(cf, areas, self.faces),
+            extra |= {"contact_traction": contact_traction(self.X, self.faces, cf, areas,
+                                                           self.active),
                       "stick": (self.fric.stick & self.active).astype(np.int8),
                       "slip": self.fric.slip.copy()}
         return StepResult(
@@ -553,6 +555,23 @@ def nodal_traction(force: np.ndarray, areas: np.ndarray, faces: np.ndarray) -> n
     ``(n, 3)`` over the tributary area, as :func:`nodal_pressure` (tet10 corners: the mean
     of the mid-edge nodes around them)."""
     return np.stack([nodal_pressure(force[:, k], areas, faces) for k in range(3)], axis=1)
+
+
+def contact_traction(points: np.ndarray, faces: np.ndarray, force: np.ndarray,
+                     areas: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """The ``contact_traction`` output [Pa] ``(n, 3)`` of the contact forces [N] ``(n, 3)``.
+
+    Tet10 (tri6 facets): the traction whose consistent nodal loads are the contact forces,
+    M_s t = f on the facets that touch a contact node (``fem.surface.consistent_traction``):
+    a quadratic facet's corners have no tributary area and carry loads of either sign, so
+    force over area is no pointwise traction there. Tet4 (tri3): force over tributary area
+    (``nodal_traction``), which is M_s t = f with M_s lumped by row sums (positive for tri3).
+    """
+    if element_for_faces(faces).order == 2:
+        from tetcontact.fem.surface import consistent_traction
+
+        return consistent_traction(points, faces, force, active)
+    return nodal_traction(force, areas, faces)
 
 
 def active_facet_area(x: np.ndarray, faces: np.ndarray, surface_tris: np.ndarray,
