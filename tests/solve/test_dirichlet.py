@@ -110,3 +110,31 @@ def test_partially_constrained_nodes_use_csr_and_agree():
     ref = solve_dirichlet(K, fixed2, vals2, points=p, solver="superlu")
     res = solve_dirichlet(K, fixed2, vals2, points=p, solver="amg")
     assert np.abs(res.u - ref.u).max() <= 1e-7 * np.abs(ref.u).max()
+
+
+def test_solves_that_reuse_the_reduction_pattern_give_the_bits_of_fresh_solves():
+    """DirichletSolver keeps the reduction's index work while K's pattern and the free set
+    hold (friction's outer iterations): a second solve with new values in the same
+    pattern, and a partly constrained node, equals a fresh solver's bit for bit; a
+    changed free set makes a new pattern."""
+    from tetcontact.fem import Material, StiffnessAssembler
+    from tetcontact.mesh.structured import box_tets
+    from tetcontact.solve.dirichlet import DirichletSolver
+
+    points, cells = box_tets(4, upper=(0.1, 0.1, 0.1), jitter=0.2)
+    K = StiffnessAssembler(cells, len(points)).assemble(points, Material(5e7, 0.3)).tocsr()
+    bottom = np.flatnonzero(points[:, 2] < 1e-9)
+    top = np.flatnonzero(points[:, 2] > 0.1 - 1e-9)
+    fixed = np.concatenate([(3 * bottom[:, None] + np.arange(3)).ravel(), 3 * top + 2])
+    vals = np.concatenate([np.zeros(3 * bottom.size), np.full(top.size, -1e-4)])
+    K2 = K.copy()
+    K2.data = K2.data * 1.5  # the same pattern, other values
+    reused = DirichletSolver(points, solver="superlu")
+    reused.solve(K, fixed, vals)
+    first_pattern = reused._pattern[3]
+    a = reused.solve(K2, fixed, 2 * vals)
+    assert reused._pattern[3] is first_pattern
+    b = DirichletSolver(points, solver="superlu").solve(K2, fixed, 2 * vals)
+    assert a.u.tobytes() == b.u.tobytes() and a.reactions.tobytes() == b.reactions.tobytes()
+    reused.solve(K2, fixed[:-1], 2 * vals[:-1])
+    assert reused._pattern[3] is not first_pattern
