@@ -63,8 +63,7 @@ from tetcontact.stepping.common import (
 )
 from tetcontact.stepping.setup import Driven
 
-__all__ = ["CoulombStepper", "FrictionlessOptions", "FrictionlessStepper", "contact_traction",
-           "tributary_areas",
+__all__ = ["CoulombStepper", "FrictionlessOptions", "FrictionlessStepper", "tributary_areas",
            "nodal_pressure", "tangent_basis", "nodal_traction", "active_facet_area",
            "surface_gaps"]
 
@@ -498,8 +497,7 @@ class FrictionlessStepper:
         pressure = nodal_pressure(np.where(self.active, self.lam, 0.0), areas, self.faces)
         extra = {"contact_pressure": pressure, "gap": gap}
         if self.fric is not None:
-            extra |= {"contact_traction": contact_traction(self.X, self.faces, cf, areas,
-                                                           self.active),
+            extra |= {"contact_traction": nodal_traction(cf, areas, self.faces),
                       "stick": (self.fric.stick & self.active).astype(np.int8),
                       "slip": self.fric.slip.copy()}
         return StepResult(
@@ -553,25 +551,15 @@ class CoulombStepper(FrictionlessStepper):
 def nodal_traction(force: np.ndarray, areas: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Contact traction [Pa] ``(n, 3)``: each component of the nodal contact force [N]
     ``(n, 3)`` over the tributary area, as :func:`nodal_pressure` (tet10 corners: the mean
-    of the mid-edge nodes around them)."""
+    of the mid-edge nodes around them).
+
+    This is M_s t = f with the surface mass matrix lumped by row sums (tri6: the mid-edge
+    nodes carry the whole area, the corners none, so their values are interpolated). Against
+    the consistent M_s (``fem.surface.consistent_traction``), measured on the
+    Cattaneo-Mindlin traction (docs/validation_friction.md): L2 error 3.6-4.5 % of p0
+    against 8.7-9.3 % at 5 mm; the consistent projection picks up the corner reactions,
+    which alternate in sign from node to node in the stick zone."""
     return np.stack([nodal_pressure(force[:, k], areas, faces) for k in range(3)], axis=1)
-
-
-def contact_traction(points: np.ndarray, faces: np.ndarray, force: np.ndarray,
-                     areas: np.ndarray, active: np.ndarray) -> np.ndarray:
-    """The ``contact_traction`` output [Pa] ``(n, 3)`` of the contact forces [N] ``(n, 3)``.
-
-    Tet10 (tri6 facets): the traction whose consistent nodal loads are the contact forces,
-    M_s t = f on the facets that touch a contact node (``fem.surface.consistent_traction``):
-    a quadratic facet's corners have no tributary area and carry loads of either sign, so
-    force over area is no pointwise traction there. Tet4 (tri3): force over tributary area
-    (``nodal_traction``), which is M_s t = f with M_s lumped by row sums (positive for tri3).
-    """
-    if element_for_faces(faces).order == 2:
-        from tetcontact.fem.surface import consistent_traction
-
-        return consistent_traction(points, faces, force, active)
-    return nodal_traction(force, areas, faces)
 
 
 def active_facet_area(x: np.ndarray, faces: np.ndarray, surface_tris: np.ndarray,

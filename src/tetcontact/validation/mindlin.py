@@ -31,6 +31,7 @@ import numpy as np
 
 from tetcontact.elements import TRI_DEGREE4, element_for_faces
 from tetcontact.fem.material import Material
+from tetcontact.fem.surface import consistent_traction
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.model.motion import VelocityProfile
 from tetcontact.stepping.base import StepperContext
@@ -40,6 +41,7 @@ from tetcontact.stepping.setup import Driven
 from tetcontact.validation.hertz import E_MOD, R_SRC, HertzCase, _hemisphere
 
 __all__ = ["MindlinRow", "MindlinResult", "hertz_radius", "mindlin_traction",
+           "nodal_field_error", "traction_error",
            "mindlin_compliance", "body_tangential_compliance", "run_cattaneo_mindlin"]
 
 
@@ -126,7 +128,12 @@ class MindlinRow:
         ratio: Q / (mu P) of the FE solution.
         P, Q: Normal and tangential contact force [N].
         c_fe, c_ref: Stick radius [m]: the largest radius of a stick node; a (1 - ratio)^(1/3).
-        q_error: L2 error of the tangential traction over the contact disk, over p0.
+        q_error: L2 error of the tangential traction over the contact disk, over p0: the
+            output's ``contact_traction`` (nodal force over tributary area; tet10 corners
+            the mean of their mid-edge nodes: M_s lumped by row sums), interpolated on the
+            facets.
+        q_error_consistent: The same for the traction whose consistent nodal loads are
+            the contact forces (``traction_error``: M_s t = f, M_s consistent).
         delta_fe: Flat-face displacement relative to the pole [m] (tangential compliance).
         delta_ref: Mindlin + body (``body_tangential_compliance``) [m].
         delta_mindlin: Half-space Mindlin delta_t [m].
@@ -139,6 +146,7 @@ class MindlinRow:
     c_fe: float
     c_ref: float
     q_error: float
+    q_error_consistent: float
     delta_fe: float
     delta_ref: float
     delta_mindlin: float
@@ -210,12 +218,16 @@ def run_cattaneo_mindlin(fine: float = 0.002, ratios=(0.25, 0.5, 0.75), mu: floa
         r = np.linalg.norm(x[:, :2], axis=1)
         stick = st.fric.stick & st.active
         c_fe = float(r[stick].max()) if stick.any() else 0.0
-        err = traction_error(src.points, st.faces, res.contact_force[:, 0], a_k, c_ref,
-                             mu, p0_k)
+        err_c = traction_error(src.points, st.faces, res.contact_force[:, 0], a_k, c_ref,
+                               mu, p0_k)
+        err = nodal_field_error(src.points, st.faces,
+                                res.extra_point_data["contact_traction"][:, 0], a_k, c_ref,
+                                mu, p0_k)
         U = res.displacement
         delta_fe = float(U[flat, 0].mean() - U[pole, 0])
         out.rows.append(MindlinRow(
             ratio=ratio, P=P, Q=Q, c_fe=c_fe, c_ref=c_ref, q_error=err,
+            q_error_consistent=err_c,
             delta_fe=delta_fe,
             delta_ref=float(reference((ratio,), P)[0]),
             delta_mindlin=mindlin_compliance(ratio, P, a_k, mu, nu, E_MOD),
@@ -224,17 +236,39 @@ def run_cattaneo_mindlin(fine: float = 0.002, ratios=(0.25, 0.5, 0.75), mu: floa
     return out
 
 
+def nodal_field_error(points: np.ndarray, faces: np.ndarray, t_x: np.ndarray, a: float,
+                      c: float, mu: float, p0: float) -> float:
+    """L2 error over the disk r < a (the contact side, z < R/2) of the traction field
+    interpolated from nodal values ``t_x`` [Pa] ``(n,)`` by the facets' shape functions,
+    against Mindlin's (the plate holds the source back: -q e_x), over p0; integrated with
+    the facets' 6-point rule."""
+    facet = element_for_faces(faces)
+    rule = TRI_DEGREE4
+    N, dN = facet.shape(rule.points), facet.shape_gradients(rule.points)
+    x = points[faces]
+    J = np.einsum("kai,qad->kqid", x, dN)
+    jw = np.linalg.norm(np.cross(J[..., 0], J[..., 1]), axis=2) * rule.weights[None, :]
+    tq = np.einsum("qa,ka->kq", N, np.asarray(t_x)[faces])
+    xq = np.einsum("qa,kai->kqi", N, x)
+    r = np.linalg.norm(xq[..., :2], axis=2)
+    inside = (r < a) & (xq[..., 2] < 0.5 * R_SRC)
+    ref = -mindlin_traction(r, a, c, mu, p0)
+    err2 = float((jw * (tq - ref) ** 2 * inside).sum())
+    return float(np.sqrt(err2 / float((jw * inside).sum())) / p0)
+
+
 def traction_error(points: np.ndarray, faces: np.ndarray, force_x: np.ndarray, a: float,
                    c: float, mu: float, p0: float) -> float:
     """L2 error of the FE tangential traction against Mindlin's over the disk r < a, over
-    p0 (dimensionless).
+    p0 (dimensionless), for the traction recovered with the consistent surface mass matrix.
 
     The traction field t (in the span of the face shape functions) is the one whose
     consistent nodal loads are the nodal contact forces: M t = f with M the surface mass
-    matrix of the faces near the pole (r < 1.5 a, the contact side). Nodal forces over
-    tributary areas would not do at stick nodes of tet10: their reactions alternate between
-    corners and mid-edge nodes (up to +-0.3 p0 at 5 mm) while the field they are the loads
-    of is smooth. The error is integrated with the faces' 6-point rule.
+    matrix of the faces near the pole (r < 1.5 a, the contact side). It takes the corner
+    reactions of tet10 at face value, and in the stick zone those alternate in sign from
+    node to node: at 5 mm this gives 8.7-12.6 % of p0 where the output's lumped recovery
+    (``nodal_field_error`` of ``contact_traction``) gives 3.6-4.5 % (docs/validation_friction.md).
+    The error is integrated with the faces' 6-point rule.
 
     Args:
         points: Reference coordinates [m] ``(n, 3)`` (small strain: the contact is there).
@@ -242,34 +276,16 @@ def traction_error(points: np.ndarray, faces: np.ndarray, force_x: np.ndarray, a
         force_x: x component of the nodal contact force [N] ``(n,)``.
         a, c: Contact and stick radius [m]; mu; p0 [Pa].
     """
-    import scipy.sparse as sp
-    import scipy.sparse.linalg as spla
-
     facet = element_for_faces(faces)
-    rule = TRI_DEGREE4
-    N, dN = facet.shape(rule.points), facet.shape_gradients(rule.points)
     x = points[faces]
     cen = x[:, :facet.n_corners].mean(axis=1)
     near = (np.linalg.norm(cen[:, :2], axis=1) < 1.5 * a) & (cen[:, 2] < 0.5 * R_SRC)
     f_near = faces[near]
-    x = x[near]
-    J = np.einsum("kai,qad->kqid", x, dN)
-    jw = np.linalg.norm(np.cross(J[..., 0], J[..., 1]), axis=2) * rule.weights[None, :]
-    nodes, local = np.unique(f_near, return_inverse=True)
-    local = local.reshape(f_near.shape)
-    m = np.einsum("kq,qa,qb->kab", jw, N, N)
-    rows = np.repeat(local, local.shape[1], axis=1).ravel()
-    cols = np.tile(local, (1, local.shape[1])).ravel()
-    M = sp.csc_matrix((m.ravel(), (rows, cols)), shape=(nodes.size, nodes.size))
-    t = spla.spsolve(M, force_x[nodes])  # [Pa]
-    tq = np.einsum("qa,ka->kq", N, t[local])
-    xq = np.einsum("qa,kai->kqi", N, x)
-    r = np.linalg.norm(xq[..., :2], axis=2)
-    inside = r < a
-    ref = -mindlin_traction(r, a, c, mu, p0)  # the plate holds the source back (-x)
-    err2 = float((jw * (tq - ref) ** 2 * inside).sum())
-    area = float((jw * inside).sum())
-    return float(np.sqrt(err2 / area) / p0)
+    on = np.zeros(len(points), dtype=bool)
+    on[f_near.ravel()] = True  # M_s of exactly the faces f_near
+    t = consistent_traction(points, f_near, np.asarray(force_x, dtype=float)[:, None],
+                            on)[:, 0]  # [Pa]
+    return nodal_field_error(points, f_near, t, a, c, mu, p0)
 
 
 def _driven(dofs, comp, press: VelocityProfile, push: VelocityProfile) -> Driven:
