@@ -556,8 +556,8 @@ def nodal_traction(force: np.ndarray, areas: np.ndarray, faces: np.ndarray) -> n
     This is M_s t = f with the surface mass matrix lumped by row sums (tri6: the mid-edge
     nodes carry the whole area, the corners none, so their values are interpolated). Against
     the consistent M_s (``fem.surface.consistent_traction``), measured on the
-    Cattaneo-Mindlin traction (docs/validation_friction.md): L2 error 3.6-4.5 % of p0
-    against 8.7-9.3 % at 5 mm; the consistent projection picks up the corner reactions,
+    Cattaneo-Mindlin traction (docs/validation_friction.md): L2 error 3.6-4.9 % of p0
+    against 8.7-12.6 % at 5 mm; the consistent projection picks up the corner reactions,
     which alternate in sign from node to node in the stick zone."""
     return np.stack([nodal_pressure(force[:, k], areas, faces) for k in range(3)], axis=1)
 

@@ -267,7 +267,7 @@ def traction_error(points: np.ndarray, faces: np.ndarray, force_x: np.ndarray, a
     matrix of the faces near the pole (r < 1.5 a, the contact side). It takes the corner
     reactions of tet10 at face value, and in the stick zone those alternate in sign from
     node to node: at 5 mm this gives 8.7-12.6 % of p0 where the output's lumped recovery
-    (``nodal_field_error`` of ``contact_traction``) gives 3.6-4.5 % (docs/validation_friction.md).
+    (``nodal_field_error`` of ``contact_traction``) gives 3.6-4.9 % (docs/validation_friction.md).
     The error is integrated with the faces' 6-point rule.
 
     Args:

@@ -19,7 +19,8 @@ def _patch(order: int, k: int = 4) -> tuple[np.ndarray, np.ndarray]:
     inner = (pts[:, 0] > 0) & (pts[:, 0] < 2) & (pts[:, 1] > 0) & (pts[:, 1] < 1)
     pts[inner, :2] += 0.05 * np.sin(7.0 * pts[inner, :2])
     idx = np.arange(X.size).reshape(k + 1, k + 1)
-    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    a, b = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel()
+    c, d = idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
     tri = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
     if order == 1:
         return pts, tri
