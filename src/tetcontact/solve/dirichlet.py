@@ -114,6 +114,7 @@ class DirichletSolver:
         self.backend: LinearSolver | None = None
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
+        self._pattern = None  # (key, K.indptr, K.indices, _ReducedPattern) of the last solve
         self._p1 = None
         if cells is not None and element_for_cells(cells).order == 2:
             from tetcontact.solve.hierarchy import p1_dof_interpolation
@@ -139,6 +140,7 @@ class DirichletSolver:
         if backend:
             self.backend = None
         self._free = None
+        self._pattern = None
         self._last_u = None
 
     def _backend(self, n_dofs: int, same_free: bool) -> LinearSolver:
@@ -263,10 +265,18 @@ class DirichletSolver:
         uc[fixed] = vals
         same_free = self._free is not None and np.array_equal(self._free, free)
         self._free = free
-        A, b = _reduce(K, free, uc)
+        kept, free_k = padded_dofs(free)
+        pattern = self._pattern
+        if pattern is None or not (np.array_equal(pattern[0], free)
+                                   and np.array_equal(pattern[1], K.indptr)
+                                   and np.array_equal(pattern[2], K.indices)):
+            # the index work of the reduction, kept while K's pattern and the constrained
+            # set are (a series of solves in one contact iteration)
+            pattern = (free, K.indptr.copy(), K.indices.copy(), _reduced_pattern(K, free))
+            self._pattern = pattern
+        A, b = _reduce(K, free, uc, pattern[3])
         if share is not None:
             b = share.sum(b)
-        kept, free_k = padded_dofs(free)
         if forces is not None:
             f = np.asarray(forces, dtype=np.float64).ravel()
             b = b + np.where(free_k, f[kept], 0.0)
@@ -353,18 +363,49 @@ def padded_dofs(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return kept, free[kept]
 
 
-def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray) -> tuple[sp.spmatrix, np.ndarray]:
+def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray,
+            pattern: _ReducedPattern | None = None) -> tuple[sp.spmatrix, np.ndarray]:
     """``(K_kk, b)`` on the ``padded_dofs``: the free block of K, plus, for the constrained
     DOFs of partly constrained nodes, rows and columns holding only their diagonal
     (decoupled: the system stays symmetric positive definite and its free part is
     exactly ``K_ff u_f = -K_fc u_c``). BSR with 3x3 node blocks (nodes are whole by
     construction); aggregation and the compiled smoother work on nodes.
 
-    O(nnz): row/column selection on the CSR arrays, no general sparse indexing.
+    O(nnz): row/column selection on the CSR arrays, no general sparse indexing;
+    ``pattern`` (``_reduced_pattern`` of the same K pattern and ``free``) skips the index
+    work (the same matrix, bit for bit).
     """
     kept, free_k = padded_dofs(free)
     b = -(K @ uc)[kept]
     b[~free_k] = 0.0
+    if pattern is None:
+        pattern = _reduced_pattern(K, free)
+    data = K.data[pattern.gather]
+    if pattern.coupled is not None:  # decouple the constrained DOFs of partly constrained nodes
+        data = np.where(pattern.coupled, data, 0.0)
+    m = pattern.size
+    A = sp.csr_matrix((data, pattern.cols, pattern.indptr), shape=(m, m))
+    A.has_sorted_indices = True  # column order is preserved by the renumbering
+    if m:
+        A = A.tobsr(blocksize=(3, 3))
+    return A, b
+
+
+@dataclass(frozen=True)
+class _ReducedPattern:
+    """Where ``_reduce`` takes the entries of K from: ``K.data[gather]`` (masked by
+    ``coupled``, None when every kept DOF is free) in CSR ``(cols, indptr)`` of ``size``
+    rows."""
+
+    gather: np.ndarray
+    coupled: np.ndarray | None
+    cols: np.ndarray
+    indptr: np.ndarray
+    size: int
+
+
+def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray) -> _ReducedPattern:
+    kept, free_k = padded_dofs(free)
     idx = np.flatnonzero(kept)
     new_index = np.full(K.shape[0], -1, dtype=np.int64)
     new_index[idx] = np.arange(idx.size)
@@ -373,21 +414,17 @@ def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray) -> tuple[sp.spma
     # gather the rows of the kept DOFs, then keep their kept columns
     pos = np.repeat(starts - np.cumsum(np.r_[0, lens[:-1]]), lens) + np.arange(lens.sum())
     cols = new_index[K.indices[pos]]
-    keep = cols >= 0
-    rows_new = np.repeat(np.arange(idx.size), lens)[keep]
-    cols = cols[keep]
-    data = K.data[pos][keep]
-    if not free_k.all():  # decouple the constrained DOFs of partly constrained nodes
-        data = np.where((free_k[rows_new] & free_k[cols]) | (rows_new == cols), data, 0.0)
+    keep_e = cols >= 0
+    rows_new = np.repeat(np.arange(idx.size), lens)[keep_e]
+    cols = cols[keep_e]
+    coupled = None
+    if not free_k.all():
+        coupled = (free_k[rows_new] & free_k[cols]) | (rows_new == cols)
     indptr = np.zeros(idx.size + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows_new, minlength=idx.size), out=indptr[1:])
     itype = K.indices.dtype
-    A = sp.csr_matrix((data, cols.astype(itype), indptr.astype(itype)),
-                      shape=(idx.size, idx.size))
-    A.has_sorted_indices = True  # column order is preserved by the renumbering
-    if idx.size:
-        A = A.tobsr(blocksize=(3, 3))
-    return A, b
+    return _ReducedPattern(pos[keep_e], coupled, cols.astype(itype), indptr.astype(itype),
+                           int(idx.size))
 
 
 def solve_dirichlet(

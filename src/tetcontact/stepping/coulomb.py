@@ -81,6 +81,13 @@ MAX_OUTER_ITERATIONS = 200
 #: (a softer tangent than Newton's made the directions diverge). Only the rate of the
 #: iteration depends on it, not its fixed point.
 SPRING_CAP = 1e3
+#: CG tolerance of the solves of an outer iteration while the slip bound still changes by
+#: more than ``LOOSE_UNTIL`` of its largest value (None: every solve at the backend's
+#: tolerance). Convergence is only declared after solves at the backend's tolerance.
+LOOSE_RTOL: float | None = 1e-6
+LOOSE_UNTIL = 1e-4
+#: Loose solves per outer iteration at most (then the backend's tolerance for the step).
+LOOSE_INNER = 5
 
 
 class FrictionState:
@@ -170,6 +177,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     geo_res = 0.0
     relaxed = False
     outer = 0
+    tight = LOOSE_RTOL is None  # the solves of this outer iteration at the backend's rtol
     for outer in range(1, MAX_OUTER_ITERATIONS + 1):
         last_dd[:] = np.inf  # a new bound: the directions' changes start afresh
         for _inner in range(1, st.max_iter + 1):
@@ -204,7 +212,11 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             f = np.zeros(3 * n)
             f[i1] = -bound[sl] * d1 + m11 * a1 + m12 * a2
             f[i2] = -bound[sl] * d2 + m12 * a1 + m22 * a2
-            res = st._solve(R, fixed, vals, R.T @ u, forces=f, extra=Ks.tocsr())
+            # a loose solve's round-off may flip a node at the edge of the cone back and
+            # forth: after LOOSE_INNER loose solves in one outer iteration, tight ones
+            tight = tight or _inner > LOOSE_INNER
+            res = st._solve(R, fixed, vals, R.T @ u, forces=f, extra=Ks.tocsr(),
+                            rtol=None if tight else LOOSE_RTOL)
             solve_s += res.seconds
             u = R @ res.u
             nd, na, ns = d_dofs.size, nodes.size, sn.size
@@ -301,8 +313,10 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
         new_bound = np.where(active, mu * np.maximum(lam, 0.0), 0.0)
         scale = float(new_bound.max())
         change = float(np.abs(new_bound - bound).max())
-        if change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL:
+        if change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and tight:
             break
+        # once the bound has nearly settled, every solve at the backend's tolerance
+        tight = tight or change <= LOOSE_UNTIL * scale
         bound = new_bound
     else:
         raise RunFailure(

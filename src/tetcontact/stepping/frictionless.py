@@ -228,6 +228,7 @@ class FrictionlessStepper:
         self._partly_driven_surface = (counts[source.surface_nodes] > 0) & (
             counts[source.surface_nodes] < 3)
         self._w: tuple[Driven, np.ndarray] | None = None  # _free_motion, for these velocities
+        self._kr: tuple[np.ndarray, sp.csr_matrix] | None = None  # (R.data, R^T K R), _solve
         faces = compute_boundary(mesh).faces
         self.faces = faces
         # state
@@ -308,17 +309,25 @@ class FrictionlessStepper:
                                  self.X[nodes] + u.reshape(-1, 3)[nodes])
 
     def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray,
-               forces: np.ndarray | None = None, extra: sp.spmatrix | None = None):
+               forces: np.ndarray | None = None, extra: sp.spmatrix | None = None,
+               rtol: float | None = None):
         """Solve in the nodal frames R (``u = R u'``); ``fixed``, ``vals``, ``x0``, the
         nodal ``forces`` [N] and the stiffness ``extra`` [N/m] added to R^T K R (friction's
-        slip nodes; None: none) and the result are in the rotated DOFs."""
-        Kr = (R.T @ self.K @ R).tocsr()
+        slip nodes; None: none) and the result are in the rotated DOFs; ``rtol``: the CG
+        tolerance of this solve (None: the backend's)."""
+        cached = self._kr
+        if cached is not None and np.array_equal(cached[0], R.data):
+            Kr = cached[1]  # the same frames as the last solve: the same R^T K R
+        else:
+            Kr = (R.T @ self.K @ R).tocsr()
+            self._kr = (R.data.copy(), Kr)
         if extra is not None and (self.share is None or self.share.rank == 0):
             Kr = (Kr + extra).tocsr()  # a distributed run: counted once in the sum
         try:
             with self.timers.phase("solve"):
                 return self.solver.solve(Kr, fixed, vals, x0=x0,
-                                         hints=SolverHints(nodal_frames=R), forces=forces)
+                                         hints=SolverHints(nodal_frames=R, rtol=rtol),
+                                         forces=forces)
         except RigidMotionFree as exc:
             raise InputError(
                 f"the source is not held against rigid-body motion at step {self.step + 1}: "
@@ -558,7 +567,14 @@ class CoulombStepper(FrictionlessStepper):
 def nodal_traction(force: np.ndarray, areas: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Contact traction [Pa] ``(n, 3)``: each component of the nodal contact force [N]
     ``(n, 3)`` over the tributary area, as :func:`nodal_pressure` (tet10 corners: the mean
-    of the mid-edge nodes around them)."""
+    of the mid-edge nodes around them).
+
+    This is M_s t = f with the surface mass matrix lumped by row sums (tri6: the mid-edge
+    nodes carry the whole area, the corners none, so their values are interpolated). Against
+    the consistent M_s (``fem.surface.consistent_traction``), measured on the
+    Cattaneo-Mindlin traction (docs/validation_friction.md): L2 error 3.6-4.9 % of p0
+    against 8.7-12.6 % at 5 mm; the consistent projection picks up the corner reactions,
+    which alternate in sign from node to node in the stick zone."""
     return np.stack([nodal_pressure(force[:, k], areas, faces) for k in range(3)], axis=1)
 
 
