@@ -115,3 +115,18 @@ def test_refusals():
     prob, _ = stacked_blocks(3, 2, overlap=1e-3)
     with pytest.raises(InputError, match=r"interpenetrate at t = 0: .* by 1 mm"):
         MortarStepper(prob, "low", "up", 1.0)
+
+
+def test_master_node_inside_slave_refused():
+    """The t = 0 check in the other direction: one node of the fine master's top face
+    raised 1 mm into the coarse slave, whose own nodes all lie on the master's surface
+    (none inside the master): refused, naming the master's node."""
+    prob, _ = stacked_blocks(4, 2)
+    x = prob.body("low").mesh.points
+    k = int(np.argmin(np.linalg.norm(x - [0.25, 0.25, 0.5], axis=1)))
+    x[k, 2] += 1e-3
+    with pytest.raises(InputError, match=r"node\(s\) of 'low' are inside 'up', the deepest "
+                                         rf"\(node {k}\) by 1 mm"):
+        MortarStepper(prob, "up", "low", 1.0, "superlu")
+    x[k, 2] -= 1e-3  # back on the surface: accepted
+    MortarStepper(prob, "up", "low", 1.0, "superlu")

@@ -100,6 +100,9 @@ def test_two_body_run_outputs(full):
     c = summary["contact"]
     assert summary["status"] == "done" and summary["formulation"] == "mortar"
     assert c["slave_choice"].startswith("the finer mesh") and c["slave"] == "up"
+    # the threads the kernels ran with, as in a one-body run's summary
+    assert set(summary["threads"]) == {"threads", "requested", "source"}
+    assert summary["threads"]["threads"] >= 1
     pair = c["pair"]
     assert pair == "up-low"
     lines = (full / "history.csv").read_text().splitlines()

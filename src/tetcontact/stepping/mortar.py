@@ -86,6 +86,10 @@ _D_MIN = 1e-3
 # accepted solution is always one at the backend's own tolerance
 _LOOSE_RTOL = 1e-6
 
+# a settled set whose largest active-node gap falls by less than this factor from one
+# tight solve to the next is taken as an alternating re-projection (relaxed, module text)
+_CYCLE_RATIO = 0.9
+
 
 @dataclass(frozen=True)
 class MortarOptions:
@@ -231,7 +235,8 @@ class MortarStepper:
         self._modes: np.ndarray | None = None
         # one DirichletSolver over all nodes of the deformable bodies (global numbering)
         pts = [b.mesh.points for b in problem.bodies if b.kind == DEFORMABLE]
-        self.solver = DirichletSolver(np.vstack(pts), self.backend_name)
+        self.solver = DirichletSolver(np.vstack(pts), self.backend_name,
+                                      keep_across_constraints=True)
         # state
         self.u = np.zeros(self.N)
         self.active = np.zeros(ns, dtype=bool)
@@ -240,38 +245,47 @@ class MortarStepper:
         self.time = 0.0
         self.substeps_total = 0
         self.contact_iterations_total = 0
+        self.last_relaxations = 0  # relaxed re-projections in the last step
         self.last_coupling: MortarCoupling | None = None  # of the last solve
         self.final_coupling: MortarCoupling | None = None  # at the final positions
         self._check_initial_gap()
 
     def _check_initial_gap(self) -> None:
-        """Refuse bodies that interpenetrate at t = 0: a slave surface node inside the
-        master by more than pen_tol (exact closest point on the master's corner
-        triangles). The weighted gaps are not used here: on curved surfaces that touch
-        they are negative without any penetration (psi_j is negative near the far edges
-        of j's facets, where a convex gap is largest)."""
+        """Refuse bodies that interpenetrate at t = 0, in both directions: a slave surface
+        node inside the master, or a master surface node inside the slave, by more than
+        pen_tol (exact closest point on the other body's corner triangles). The weighted
+        gaps are not used here: on curved surfaces that touch they are negative without
+        any penetration (psi_j is negative near the far edges of j's facets, where a
+        convex gap is largest)."""
+        xs, xm = self._positions(self.u, 0.0)
+        self._check_inside(np.unique(self.fs[:, :3]), xs, self.sb.name, self.mb, xm)
+        # and the master nodes in the slave (a coarse slave facet can lie over a master
+        # node that pokes into it while no slave node is inside the master)
+        self._check_inside(np.unique(self.fm[:, :3]), xm, self.mb.name, self.sb, xs)
+
+    def _check_inside(self, nodes: np.ndarray, x: np.ndarray, name: str, other,
+                      x_other: np.ndarray) -> None:
+        """InputError if a node ``nodes`` of body ``name`` (positions ``x`` ``(n, 3)`` [m])
+        lies inside body ``other`` (positions ``x_other``) by more than pen_tol."""
         from tetcontact.contact.project import project_to_surface
         from tetcontact.contact.surface import ContactSurface
         from tetcontact.mesh.tetmesh import TetMesh
 
-        nodes = np.unique(self.fs[:, :3])
         if not nodes.size:
             return
-        xs, xm = self._positions(self.u, 0.0)
-        mesh = self.mb.mesh if not np.any(xm - self.mb.mesh.points) else \
-            TetMesh(xm, self.mb.mesh.cells)
-        lo, hi = xm.min(axis=0) - self.pen_tol, xm.max(axis=0) + self.pen_tol
-        near = nodes[np.all((xs[nodes] >= lo) & (xs[nodes] <= hi), axis=1)]
+        mesh = other.mesh if not np.any(x_other - other.mesh.points) else \
+            TetMesh(x_other, other.mesh.cells)
+        lo, hi = x_other.min(axis=0) - self.pen_tol, x_other.max(axis=0) + self.pen_tol
+        near = nodes[np.all((x[nodes] >= lo) & (x[nodes] <= hi), axis=1)]
         if not near.size:
             return
-        proj = project_to_surface(ContactSurface(mesh, name=self.mb.name), xs[near])
-        g = proj.signed_distance
+        g = project_to_surface(ContactSurface(mesh, name=other.name), x[near]).signed_distance
         if g.min() < -self.pen_tol:
             k = int(np.argmin(g))
             raise InputError(
                 f"bodies {self.sb.name!r} and {self.mb.name!r} interpenetrate at t = 0: "
-                f"{int((g < -self.pen_tol).sum())} surface node(s) of {self.sb.name!r} are "
-                f"inside {self.mb.name!r}, the deepest (node {int(near[k])}) by "
+                f"{int((g < -self.pen_tol).sum())} surface node(s) of {name!r} are "
+                f"inside {other.name!r}, the deepest (node {int(near[k])}) by "
                 f"{-g[k] * 1e3:.4g} mm; move the bodies apart")
 
     # ------------------------------------------------------------------ state (resume)
@@ -494,9 +508,12 @@ class MortarStepper:
         u = self.u
         c = self.coupling(u, t)
         solve_s = 0.0
-        # iterative backends: the active-set search at a loose tolerance, then at least
-        # one solve at the backend's own (1e-10) that confirms the set; once tight, tight
+        # iterative backends: the active-set search at a loose tolerance; once the set is
+        # unchanged, solves at the backend's own tolerance (1e-10) until the gaps at the
+        # solution's own integrals are within pen_tol; once tight, tight
         tight = self.backend_name != "amg"
+        geo_prev, u_prev = np.inf, None
+        self.last_relaxations = 0
         for it in range(1, self.max_iter + 1):
             usable = self._usable(c)
             rows = np.flatnonzero(usable & active[c.nodes])
@@ -522,11 +539,22 @@ class MortarStepper:
             add = np.flatnonzero(~active & (g < -self.pen_tol))
             on = active & np.isfinite(g)
             geo = float(np.abs(g[on]).max()) if on.any() else 0.0
-            if release.size == 0 and add.size == 0 and geo <= self.pen_tol:
-                if tight:
-                    break
-                tight = True  # confirm with a solve at the full tolerance
-                continue
+            settled = release.size == 0 and add.size == 0
+            if settled and tight and geo <= self.pen_tol:
+                break
+            if settled and not tight:
+                # the loose solves cannot bring the gaps below pen_tol (their error is
+                # above it): from here on every solve is at the full tolerance
+                tight = True
+            elif settled and geo > _CYCLE_RATIO * geo_prev:
+                # the re-projection does not contract (it alternates between two
+                # configurations): the next integrals at the midpoint of the last two
+                # solutions (a fixed-point iteration relaxed by 1/2); the accepted
+                # solution is still one whose own integrals give gaps within pen_tol
+                c = self.coupling(0.5 * (u + u_prev), t)
+                self.last_relaxations += 1
+            geo_prev = geo if settled and tight else np.inf
+            u_prev = u
             active[release] = False
             active[add] = True
         else:

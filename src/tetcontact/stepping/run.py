@@ -568,7 +568,7 @@ def _run(scenario: Scenario, out: Path, overwrite: bool, quiet: bool, resume: bo
         if is_mortar(scenario):  # two bodies, one mortar pair (stepping/run_mortar.py)
             from tetcontact.stepping.run_mortar import run_mortar
 
-            return run_mortar(scenario, out, quiet, resume, guard)
+            return run_mortar(scenario, out, quiet, resume, guard, threads)
         saved = _load_resume(out, scenario) if resume else None
         return _run_locked(scenario, out, quiet, saved, guard, coordinator, threads)
     finally:

@@ -438,8 +438,10 @@ def _load_resume(out: Path, scenario: Scenario, fp: dict[str, Any]
 # --------------------------------------------------------------------------- the run
 
 
-def run_mortar(scenario: Scenario, out: Path, quiet: bool, resume: bool, guard):
+def run_mortar(scenario: Scenario, out: Path, quiet: bool, resume: bool, guard,
+               threads: Any = None):
     """The mortar run in the locked folder ``out`` (``stepping.run._run`` holds the lock);
+    ``threads``: the run's ``solve.threads.ThreadChoice`` (summary.json ``threads``);
     returns a ``stepping.run.RunOutcome``."""
     from tetcontact.stepping.run import (
         RunOutcome,
@@ -479,6 +481,7 @@ def run_mortar(scenario: Scenario, out: Path, quiet: bool, resume: bool, guard):
                     "master": built.master, "slave_choice": built.slave_choice,
                     "method": st.method, "solver": st.backend_name},
         "steps": scenario.run.steps, "dt": scenario.run.dt,
+        "threads": None if threads is None else threads.as_dict(),
         "resumed_from_step": saved[1]["step"] if saved is not None else None}
     session = _MortarSession(out, built, _Summary(fixed),
                              {"scenario_sha256": _hash(fp), "fingerprint": fp,
