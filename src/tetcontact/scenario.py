@@ -1015,8 +1015,7 @@ def _parse_mortar(ctx: _Ctx, data: dict, path: Path, text: str) -> Scenario:
                            "the bodies either as [source]/[target] or as [[bodies]]", old)
     _check_keys(ctx, data, ("run", "bodies", "contact", "output"), ("run", "bodies", "contact"),
                 "")
-    if "output" in data:
-        raise ctx.fail("the mortar run draws no section figures; remove [output]", "output")
+    output = _parse_output(ctx, data["output"]) if "output" in data else OutputSpec()
     raw = data["bodies"]
     if not isinstance(raw, list) or not raw or not all(isinstance(b, dict) for b in raw):
         raise ctx.fail(f"expected an array of tables ([[bodies]]), got {_type_name(raw)}",
@@ -1095,9 +1094,6 @@ def _parse_mortar(ctx: _Ctx, data: dict, path: Path, text: str) -> Scenario:
     if "max_contact_iterations" in run_raw:
         raise ctx.fail("not used by the mortar formulation (its active set is bounded by "
                        "max_active_set_iterations)", "run.max_contact_iterations")
-    if run_raw.get("snapshots"):
-        raise ctx.fail("the mortar run draws no snapshot figures (figures/force.png only); "
-                       "remove run.snapshots", "run.snapshots")
     run = dataclasses.replace(_parse_run(ctx, run_raw, mortar=True), formulation=MORTAR)
     slave = None
     if "slave" in c:
@@ -1137,7 +1133,7 @@ def _parse_mortar(ctx: _Ctx, data: dict, path: Path, text: str) -> Scenario:
                           key="contact[0]", slave=slave)
     return Scenario(path=path, run=run, target=TargetSpec(mesh=other.mesh),
                     source=first.solid, text=text, data=copy.deepcopy(data),
-                    bodies=tuple(bodies), contacts=(contact,))
+                    bodies=tuple(bodies), contacts=(contact,), output=output)
 
 
 def is_mortar(scenario: Scenario) -> bool:

@@ -31,6 +31,7 @@ CASE = textwrap.dedent(f"""
     [run]
     dt = 1.0
     steps = 3
+    snapshots = [2.0, 3.0]
 
     [[bodies]]
     name = "low"
@@ -130,6 +131,20 @@ def test_two_body_run_outputs(full):
     assert "von_mises" in m.cell_data and p.max() > 0 and np.all(p >= 0)
     assert np.isfinite(m.point_data["gap"]).sum() > 0
     assert (full / "figures" / "force.png").is_file()
+    # the snapshot figures of both bodies, one colour range over the snapshots
+    figs = summary["figures"]
+    assert figs["force"] == "figures/force.png"
+    assert figs["snapshots"] == {f"t00{k}": [f"figures/state_t00{k}.png",
+                                             f"figures/section_t00{k}.png"] for k in (2, 3)}
+    for files in figs["snapshots"].values():
+        assert all((full / f).stat().st_size > 10_000 for f in files)
+    assert figs["section"]["rule"] == "contact"
+    # the plane contains the line of centres (z here): its normal is orthogonal to it
+    assert abs(figs["section"]["normal"][2]) < 1e-12
+    vm_top = max(np.percentile(meshio.read(full / f"{b}_{k:04d}.vtu").cell_data["von_mises"][0],
+                               99.5) for b in ("low", "up") for k in (2, 3))
+    assert figs["von_mises_range"] == [0.0, vm_top]
+    assert figs["contact_pressure_range"][1] > 0
     res = read_results(full)
     assert np.array_equal(res.history[f"{pair}_force_z"], [r[5] for r in rows])
     assert res.history[f"{pair}_contact_nodes"].dtype == np.int64
@@ -199,8 +214,8 @@ RIGID = CASE.replace('kind = "deformable"\nmesh = { shape = "hemisphere", center
      "contact[0].slave", "slave 'low' is rigid"),
     (CASE.replace('[run]\n', '[run]\nformulation = "mortar"\n'), "contact[0].formulation",
      "'formulation' is given in [run] and in [[contact]]"),
-    (CASE.replace('[run]\n', '[run]\nsnapshots = [1.0]\n'), "run.snapshots",
-     "draws no snapshot figures"),
+    (CASE.replace('snapshots = [2.0, 3.0]', 'snapshots = [1.5]'), "run.snapshots[0]",
+     "not a step time"),
     (CASE.replace("center = [0.0, 0.0, 0.0402]", "center = [0.0, 0.0, 0.035]"), "",
      "interpenetrate at t = 0"),
 ])
@@ -242,8 +257,8 @@ def test_rigid_master_runs(tmp_path):
     """A deformable body against a fixed rigid one by mortar: the rigid body is NAME.vtu,
     the slave is the deformable body."""
     out = tmp_path / "out"
-    run_scenario(load_scenario(_write(tmp_path, RIGID.replace("steps = 3", "steps = 2"))),
-                 out, quiet=True)
+    text = RIGID.replace("steps = 3", "steps = 2").replace("[2.0, 3.0]", "[2.0]")
+    run_scenario(load_scenario(_write(tmp_path, text)), out, quiet=True)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["contact"]["slave"] == "up" and summary["contact"]["master"] == "low"
     assert summary["contact"]["slave_choice"].startswith("the deformable body")
@@ -252,6 +267,8 @@ def test_rigid_master_runs(tmp_path):
     sets = list(ET.parse(out / "results.pvd").getroot().iter("DataSet"))
     assert {d.get("file") for d in sets if d.get("name") == "low"} == {"low.vtu"}
     assert summary["final_force"][2] > 0
+    assert list(summary["figures"]["snapshots"]) == ["t002"]  # the rigid master drawn at rest
+    assert (out / "figures" / "section_t002.png").is_file()
 
 
 def test_failure_keeps_the_completed_steps_and_resumes(full, tmp_path, monkeypatch, capsys):

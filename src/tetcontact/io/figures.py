@@ -154,7 +154,9 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
                pressure: np.ndarray | None = None,
                vm_range: tuple[float, float] | None = None,
                p_range: tuple[float, float] | None = None,
-               toward_target: np.ndarray | None = None) -> None:
+               toward_target: np.ndarray | None = None,
+               target_node_von_mises: np.ndarray | None = None,
+               names: tuple[str, str] = ("target", "source")) -> None:
     """The scene and the source's contact side.
 
     Args:
@@ -167,6 +169,10 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
         vm_range, p_range: Colour ranges [Pa] (default 0 to the maximum).
         toward_target: Direction ``(3,)`` from the source to the target: the second view
             looks at the source from there.
+        target_node_von_mises: Von Mises stress at the target's nodes [Pa] (a deformable
+            "target", the master of a mortar pair): colours the target with the source's
+            range (needs ``node_von_mises``); None: the target in grey.
+        names: What the titles call the target and the source.
     """
     second = pressure is not None and toward_target is not None
     fig = Figure(figsize=(12.5 if second else 8, 5.4), dpi=110)
@@ -184,9 +190,13 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
         src_rgb = np.tile([0.95, 0.62, 0.3], (len(source_tris), 1))
         if contact is not None:
             src_rgb[contact[source_tris].all(axis=1)] = [0.85, 0.1, 0.1]
-    _draw_surfaces(ax, [(target_points, target_tris, _TARGET_RGB),
+    tgt_rgb, scene = _TARGET_RGB, f"scene, {names[0]} grey"
+    if target_node_von_mises is not None and node_von_mises is not None:
+        tgt_rgb = sm.to_rgba(target_node_von_mises[target_tris].mean(axis=1) / 1e6)[:, :3]
+        scene = f"{names[1]} and {names[0]} by von Mises"
+    _draw_surfaces(ax, [(target_points, target_tris, tgt_rgb),
                         (source_points, source_tris, src_rgb)], _view_basis(elev, azim))
-    ax.set_title(f"{title}: scene, target grey" if title else "scene, target grey")
+    ax.set_title(f"{title}: {scene}" if title else scene)
     if node_von_mises is not None and vm_empty:
         _note(ax, f"von Mises stress {lo / 1e6:g} MPa everywhere")
     if second:
@@ -201,7 +211,7 @@ def plot_state(path: Path, target_points: np.ndarray, target_tris: np.ndarray,
         _draw_surfaces(ax, [(source_points, source_tris, rgb)],
                        _basis_towards(np.asarray(toward_target, dtype=float)), 0.15)
         n_c = int(contact.sum()) if contact is not None else 0
-        ax.set_title(f"source seen from the target, {n_c} contact nodes")
+        ax.set_title(f"{names[1]} seen from {names[0]}, {n_c} contact nodes")
         if p_empty or not loaded.any():
             _note(ax, "no contact pressure" if not loaded.any()
                   else f"contact pressure {lo / 1e6:g} MPa everywhere")
@@ -235,7 +245,8 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
                  target_tets: np.ndarray | None = None, title: str = "",
                  vmax: float | None = None, value_label: str = "von Mises [MPa]", *,
                  plane: SectionPlane | None = None,
-                 vm_range: tuple[float, float] | None = None) -> bool:
+                 vm_range: tuple[float, float] | None = None,
+                 target_values: np.ndarray | None = None) -> bool:
     """Both bodies cut by ``plane`` (default z = 0); source cells coloured by ``values``.
 
     Args:
@@ -244,6 +255,9 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
         vmax: Upper colour limit [Pa] (older form of ``vm_range``).
         plane: The section plane.
         vm_range: Colour range [Pa] (default 0 to the 99th percentile of the cut cells).
+        target_values: Target cell values ``(m_t,)`` [Pa] (a deformable target, the
+            master of a mortar pair): its cut cells coloured with the source's range;
+            None: grey.
 
     Returns:
         Whether the plane cuts the source. When it does not, the figure says so.
@@ -252,10 +266,12 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
     fig = Figure(figsize=(7.5, 5.5), dpi=110)
     ax = fig.subplots()
     tp = np.zeros((0, 4, 2))
+    t_cut = np.zeros(0, np.int64)
     if target_points is not None and target_tets is not None:
-        tp, _ = cut_tets(target_points, target_tets, plane)
-        ax.add_collection(PolyCollection(tp, facecolors=(0.85, 0.85, 0.88),
-                                         edgecolors=(0.55, 0.55, 0.6), linewidths=0.15))
+        tp, t_cut = cut_tets(target_points, target_tets, plane)
+        if target_values is None:
+            ax.add_collection(PolyCollection(tp, facecolors=(0.85, 0.85, 0.88),
+                                             edgecolors=(0.55, 0.55, 0.6), linewidths=0.15))
     sp, cut = cut_tets(source_points, source_tets, plane)
     if sp.size:
         vals = values[cut] / 1e6
@@ -263,6 +279,12 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
             top = vmax if vmax else float(np.percentile(values[cut], 99))
             vm_range = (0.0, top)
         lo, hi, empty = _range(vals, (vm_range[0] / 1e6, vm_range[1] / 1e6))
+        if target_values is not None and tp.size:
+            tc = PolyCollection(tp, array=np.asarray(target_values)[t_cut] / 1e6,
+                                cmap="viridis", edgecolors=(0.1, 0.1, 0.1, 0.5),
+                                linewidths=0.2)
+            tc.set_clim(lo, hi)
+            ax.add_collection(tc)
         pc = PolyCollection(sp, array=vals, cmap="viridis", edgecolors=(0.1, 0.1, 0.1, 0.5),
                             linewidths=0.2)
         pc.set_clim(lo, hi)

@@ -83,13 +83,6 @@ class DirichletSolver:
             coarsens first to the linear field of the corner nodes (p-multigrid,
             ``solve.hierarchy.with_p_coarsening``).
         hints: ``SolverHints`` for every solve that is given none.
-        keep_across_constraints: AMG only: also keep the hierarchy when the constrained
-            set changes but the reduced system keeps its size (``padded_dofs``: every
-            node still has a free DOF, as the eliminated normal DOFs of the mortar
-            stepper's active nodes). The stale hierarchy is an SPD preconditioner of the
-            new matrix, so CG still converges to the new system's tolerance; the AMG
-            backend rebuilds it when the iterations double. Default off: a new
-            constrained set gets a new hierarchy.
         **opts: Backend options (e.g. ``rtol``, ``maxiter`` for AMG).
     """
 
@@ -101,10 +94,8 @@ class DirichletSolver:
         warm_start: bool = True,
         cells: np.ndarray | None = None,
         hints: SolverHints | None = None,
-        keep_across_constraints: bool = False,
         **opts: object,
     ) -> None:
-        self.keep_across_constraints = bool(keep_across_constraints)
         self.points = None if points is None else np.asarray(points, dtype=np.float64)
         self.requested = solver
         self.reuse_hierarchy = reuse_hierarchy
@@ -262,8 +253,6 @@ class DirichletSolver:
         uc = np.zeros(N)
         uc[fixed] = vals
         same_free = self._free is not None and np.array_equal(self._free, free)
-        if not same_free and self.keep_across_constraints and self._free is not None:
-            same_free = np.array_equal(padded_dofs(self._free)[0], padded_dofs(free)[0])
         self._free = free
         A, b = _reduce(K, free, uc)
         kept, free_k = padded_dofs(free)

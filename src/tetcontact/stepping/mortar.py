@@ -25,7 +25,19 @@ Primal-dual active set (as the frictionless formulation): solve with ``C_A u = c
 the active set A, recompute the integrals at the new positions, release active nodes
 whose pressure pulls (``lambda_j < -1e-10 max |lambda|``), add inactive nodes whose gap
 ``g_j / d_j`` is below ``-pen_tol`` (1e-6 of the smaller mean edge length), until A is
-unchanged and every active node's gap is within ``pen_tol``. Multiplier nodes whose
+unchanged and every active node's gap, re-evaluated with the integrals at the solution
+itself, is within ``pen_tol``. With the AMG backend the solves of the search run at
+``rtol = 1e-6`` (``_LOOSE_RTOL``) and, from the first iteration whose set is unchanged
+on, at the backend's own 1e-10: the error of a loose solve (measured at step 21 of the
+two-balls example: successive solutions 1.7e-6 m apart with the set unchanged, the gaps
+stuck at 3.7-4.4e-7 m) is far above ``pen_tol``, so a search that waited for the gaps at
+the loose tolerance never ended. Large sliding is a fixed point in the positions (solve
+with the integrals of the last solution, recompute them); when, with the set unchanged,
+the largest active-node gap falls by less than ``_CYCLE_RATIO`` from one solve to the
+next (the iteration alternates between two configurations), the next integrals are
+taken at the midpoint of the last two solutions (the fixed point relaxed by 1/2), which
+changes the path only: the accepted solution still meets ``pen_tol`` with its own
+integrals. Otherwise ``RunFailure`` after ``max_active_set_iterations``. Multiplier nodes whose
 overlap weight d_j is not positive enough (``d_j <= 1e-3`` of the mean, a sliver of the
 overlap at the edge of the master) and slave nodes with a driven DOF are never active.
 
@@ -235,8 +247,7 @@ class MortarStepper:
         self._modes: np.ndarray | None = None
         # one DirichletSolver over all nodes of the deformable bodies (global numbering)
         pts = [b.mesh.points for b in problem.bodies if b.kind == DEFORMABLE]
-        self.solver = DirichletSolver(np.vstack(pts), self.backend_name,
-                                      keep_across_constraints=True)
+        self.solver = DirichletSolver(np.vstack(pts), self.backend_name)
         # state
         self.u = np.zeros(self.N)
         self.active = np.zeros(ns, dtype=bool)

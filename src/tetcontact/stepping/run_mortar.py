@@ -19,7 +19,11 @@ Outputs (docs/scenario.md, "Two bodies by dual mortar"):
 - ``history.csv``: ``step,time,PAIR_contact_nodes,PAIR_force_x,PAIR_force_y,PAIR_force_z,
   PAIR_max_penetration,PAIR_contact_area,solve_seconds`` with ``PAIR = "SLAVE-MASTER"``;
   the force is the one on the slave.
-- ``summary.json``, ``figures/force.png``.
+- ``summary.json``, ``figures/force.png``; at the ``run.snapshots`` times
+  ``figures/state_tTTT.png`` (both bodies coloured by von Mises, and the slave seen from
+  the master coloured by the contact pressure) and ``figures/section_tTTT.png`` (both
+  bodies cut by one plane, coloured by von Mises), drawn when the run completes from the
+  snapshot VTUs with one colour range per field over all snapshots (``_MortarFigures``).
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from tetcontact.io.history import HistoryWriter
 from tetcontact.io.manifest import Manifest
 from tetcontact.io.results import _META_KEY, STATE_FILE, load_state
 from tetcontact.io.vtu import write_vtu
+from tetcontact.mesh.boundary import boundary_faces
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem
 from tetcontact.scenario import Scenario
@@ -235,6 +240,93 @@ class _Writer:
         self.manifest.close()
 
 
+class _MortarFigures:
+    """The snapshot figures of a mortar run, drawn from the snapshot VTUs in OUT when the
+    run completes (so a resumed run's earlier snapshots are drawn too), each through
+    ``io.figures.draw_snapshot_files``: the slave in the role of the one-body run's
+    source, the master in that of its target, both coloured by von Mises with one range
+    (0 to the largest 99.5th percentile over the snapshots and bodies), the slave's
+    contact pressure from 0 to the largest 99th percentile of its active nodes.
+
+    The section plane (unless ``[output] section`` gives one): through the centroid of the
+    slave's active nodes (else of the slave) of the last snapshot with contact (else the
+    last), containing the direction from the slave's centroid to the master's
+    (``io.section.plane_containing``); the second view of the state figure looks at the
+    slave along that direction."""
+
+    def __init__(self, built: _Built, section: tuple | None):
+        self.built, self.section = built, section
+        self.surface = {n: boundary_faces(m)[:, :3] for n, m in built.meshes.items()}
+
+    def _read(self, out: Path, step: int) -> dict[str, dict[str, np.ndarray]]:
+        import meshio.vtu
+
+        states = {}
+        for n in (self.built.slave, self.built.master):
+            if n not in self.built.deformable:  # a rigid master: its mesh, at rest
+                m = self.built.meshes[n]
+                states[n] = {"points": m.points, "von_mises": np.zeros(m.n_cells),
+                             "pressure": np.zeros(m.n_points)}
+                continue
+            m = meshio.vtu.read(str(out / _vtu_name(n, step)))
+            states[n] = {"points": np.asarray(m.points, dtype=float),
+                         "von_mises": np.asarray(m.cell_data["von_mises"][0], dtype=float),
+                         "pressure": np.asarray(m.point_data["contact_pressure"], float)}
+        return states
+
+    def draw(self, writer: _Writer, snapshots: dict[int, float]) -> dict[str, Any]:
+        """Draw every snapshot's two figures; returns what summary.json records."""
+        from tetcontact.io.figures import draw_snapshot_files, nodal_average
+        from tetcontact.io.results import snapshot_label
+        from tetcontact.io.section import SectionPlane, plane_containing
+
+        sl, ma = self.built.slave, self.built.master
+        states = [(k, t, self._read(writer.out, k)) for k, t in sorted(snapshots.items())]
+        if not states:
+            return {}
+        vm_top = max(float(np.percentile(s[n]["von_mises"], 99.5))
+                     for _, _, s in states for n in (sl, ma))
+        p_top = max([float(np.percentile(p[p > 0], 99.0)) for _, _, s in states
+                     for p in [s[sl]["pressure"]] if (p > 0).any()] or [0.0])
+        contact = [s for s in states if (s[2][sl]["pressure"] > 0).any()]
+        _, _, last = (contact or states)[-1]
+        xs, xm = last[sl]["points"], last[ma]["points"]
+        toward = xm.mean(axis=0) - xs.mean(axis=0)
+        toward = toward / np.linalg.norm(toward) if np.linalg.norm(toward) > 0 else \
+            np.array([1.0, 0.0, 0.0])
+        on = last[sl]["pressure"] > 0
+        if self.section is not None:
+            plane, rule = SectionPlane.from_point_normal(*self.section), "scenario"
+        else:
+            plane = plane_containing((xs[on] if on.any() else xs).mean(axis=0), toward)
+            rule = "contact" if on.any() else "approach"
+        cells = {n: m.cells for n, m in self.built.meshes.items()}
+        files = {}
+        for k, t, s in states:
+            label = snapshot_label(t)
+            vm_nodes = {n: nodal_average(cells[n], s[n]["von_mises"], len(s[n]["points"]))
+                        for n in (sl, ma)}
+            state_png = writer.own(f"figures/state_{label}.png")
+            section_png = writer.own(f"figures/section_{label}.png")
+            draw_snapshot_files(
+                state_png, section_png,
+                (s[ma]["points"], self.surface[ma], s[sl]["points"], self.surface[sl],
+                 s[sl]["pressure"] > 0),
+                {"title": f"t = {t:g} s", "node_von_mises": vm_nodes[sl],
+                 "pressure": s[sl]["pressure"], "vm_range": (0.0, vm_top),
+                 "p_range": (0.0, p_top), "toward_target": toward,
+                 "target_node_von_mises": vm_nodes[ma], "names": (ma, sl)},
+                (s[sl]["points"], cells[sl][:, :4], s[sl]["von_mises"], s[ma]["points"],
+                 cells[ma][:, :4]),
+                {"title": f"t = {t:g} s: section {plane.describe()}", "plane": plane,
+                 "vm_range": (0.0, vm_top), "target_values": s[ma]["von_mises"]})
+            files[label] = [f"figures/state_{label}.png", f"figures/section_{label}.png"]
+        return {"snapshots": files,
+                "section": {"point": plane.point.tolist(), "normal": plane.normal.tolist(),
+                            "rule": rule},
+                "von_mises_range": [0.0, vm_top], "contact_pressure_range": [0.0, p_top]}
+
+
 class _Summary:
     """summary.json of a mortar run, as a dict (``warnings`` for ``RunSession.warn``)."""
 
@@ -261,7 +353,10 @@ class _MortarSession(RunSession):
         self.start = self.committed = 0
         self.writer: _Writer | None = None
         self.bar = None
-        self.figures = None  # no snapshot figures (figures/force.png only)
+        self.figures = None  # RunSession's in-run figures: none (_MortarFigures)
+        self.snapshots = {int(round(t / scenario.run.dt)): float(t)
+                          for t in scenario.run.snapshots}
+        self.snapshot_figures = _MortarFigures(built, scenario.output.section)
         self.master_force: list[list[float]] = []  # per committed step (summary)
 
     def resume(self, meta: dict[str, Any], rows) -> None:
@@ -350,6 +445,10 @@ class _MortarSession(RunSession):
                 atomic_write(self.writer.own("figures/force.png"), lambda p: plot_force(
                     p, np.r_[0.0, t], np.vstack([np.zeros(3), f]), np.r_[0, nodes], title))
                 self.summary.figures = {"force": "figures/force.png"}
+            if self.snapshots:
+                self.summary.figures = {**(self.summary.figures or {}),
+                                        **self.snapshot_figures.draw(self.writer,
+                                                                     self.snapshots)}
             if self.rows and not any(r[2] > 0 for r in self.rows):
                 self.warn("warning: the bodies never touched: no step had contact; check "
                           "the units (metres) and the direction of the motion")
@@ -505,7 +604,8 @@ def run_mortar(scenario: Scenario, out: Path, quiet: bool, resume: bool, guard,
             res = st.advance()
             if res.step != k:
                 raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
-            session.commit(res, k % run.output_every == 0 or k == run.steps)
+            session.commit(res, k % run.output_every == 0 or k == run.steps
+                           or k in session.snapshots)
             session.progress(res)
         session.complete()
     return RunOutcome("done", session.committed, session.summary.last, out)
