@@ -224,7 +224,7 @@ def _baseline(smoke: bool) -> dict:
     return {"seconds": t_asm + t_solve, "phases": {"assembly": t_asm, "solve": t_solve}}
 
 
-W6_STEPS = 20  # the example's steps (step 21 stops with exit 3: README)
+W6_STEPS = 25  # the example's steps
 
 
 def _w6(smoke: bool) -> dict:

@@ -130,3 +130,33 @@ def test_master_node_inside_slave_refused():
         MortarStepper(prob, "up", "low", 1.0, "superlu")
     x[k, 2] -= 1e-3  # back on the surface: accepted
     MortarStepper(prob, "up", "low", 1.0, "superlu")
+
+
+def test_accepted_sets_meet_the_gap_tolerance_with_their_own_integrals(tmp_path):
+    """AMG (loose search solves, then tight ones once the set settles; relaxed
+    re-projection when the gaps stop contracting): every accepted step's active nodes
+    have |g_j / d_j| <= pen_tol with the integrals recomputed at the accepted positions,
+    no usable inactive node penetrates by more than pen_tol, and no pressure pulls."""
+    from pathlib import Path
+
+    from test_run_mortar import CASE
+
+    from tetcontact.scenario import load_scenario
+    from tetcontact.stepping.common import Timers
+    from tetcontact.stepping.run_mortar import _build
+
+    p = tmp_path / "case.toml"
+    p.write_text(CASE.replace("steps = 3", 'steps = 3\nsolver = "amg"'))
+    st = _build(load_scenario(p), Path(tmp_path), None, Timers()).stepper
+    assert st.backend_name == "amg"
+    for _ in range(3):
+        st.advance()
+        c = st.coupling(st.u, st.time)
+        xs, xm = st._positions(st.u, st.time)
+        g = np.einsum("ij,ij->i", c.normals, c.M @ xm - c.D_full @ xs) / c.d
+        usable = st._usable(c)
+        act = st.active[c.nodes]
+        assert act.any()
+        assert np.abs(g[usable & act]).max() <= st.pen_tol
+        assert g[usable & ~act].min(initial=np.inf) >= -st.pen_tol
+        assert st.lam[st.active].min() >= -1e-10 * np.abs(st.lam).max()
