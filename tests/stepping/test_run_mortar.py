@@ -104,6 +104,7 @@ def test_two_body_run_outputs(full):
     # the threads the kernels ran with, as in a one-body run's summary
     assert set(summary["threads"]) == {"threads", "requested", "source"}
     assert summary["threads"]["threads"] >= 1
+    assert summary["relaxed_reprojections"] >= 0
     pair = c["pair"]
     assert pair == "up-low"
     lines = (full / "history.csv").read_text().splitlines()

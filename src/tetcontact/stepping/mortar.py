@@ -256,6 +256,7 @@ class MortarStepper:
         self.time = 0.0
         self.substeps_total = 0
         self.contact_iterations_total = 0
+        self.relaxations_total = 0  # relaxed re-projections (module text), all steps
         self.last_relaxations = 0  # relaxed re-projections in the last step
         self.last_coupling: MortarCoupling | None = None  # of the last solve
         self.final_coupling: MortarCoupling | None = None  # at the final positions
@@ -304,7 +305,8 @@ class MortarStepper:
         return StepperState(
             "mortar", self.step, self.time,
             {"substeps_total": self.substeps_total,
-             "contact_iterations_total": self.contact_iterations_total},
+             "contact_iterations_total": self.contact_iterations_total,
+             "relaxations_total": self.relaxations_total},
             {"u": self.u, "active": self.active, "lam": self.lam})
 
     def load_state(self, s: StepperState) -> None:
@@ -319,6 +321,8 @@ class MortarStepper:
         self.step, self.time = int(s.step), float(s.time)
         self.substeps_total = s.counters["substeps_total"]
         self.contact_iterations_total = s.counters["contact_iterations_total"]
+        # states saved before the relaxed re-projection existed have none
+        self.relaxations_total = s.counters.get("relaxations_total", 0)
 
     def reset_solver_state(self) -> None:
         """Drop the backend (its AMG hierarchy, warm start); every step also starts with
@@ -511,6 +515,7 @@ class MortarStepper:
         self.time = t
         self.substeps_total += 1
         self.contact_iterations_total += it
+        self.relaxations_total += self.last_relaxations
         return self._result(solve_s, it)
 
     def _solve_at(self, t: float) -> tuple[float, int]:

@@ -461,6 +461,7 @@ class _MortarSession(RunSession):
              "steps_completed": self.committed, "last_good_step": self.committed,
              "last_good_time": self.committed * self.scenario.run.dt,
              "active_set_iterations": self.stepper.contact_iterations_total,
+             "relaxed_reprojections": self.stepper.relaxations_total,
              "final_force": [float(x) for x in last[3:6]] if last else [0.0, 0.0, 0.0],
              "final_force_master": (self.master_force[self.committed - 1] if self.committed
                                     else [0.0, 0.0, 0.0]),
