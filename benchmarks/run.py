@@ -238,7 +238,10 @@ def _w6(smoke: bool) -> dict:
         text = text.replace("size = 0.00328", "size = 0.012").replace("size = 0.0033",
                                                                       "size = 0.012")
     text = re.sub(r"steps = \d+", f"steps = {steps}", text)
-    _run_cli(re.sub(r"steps = \d+", "steps = 1", text), "w6warm")
+    if smoke:  # the example's snapshots (10 s, 25 s) are beyond the smoke run: its last
+        text = re.sub(r"snapshots = \[[^\]]*\]", f"snapshots = [{float(steps)}]", text)
+    warm = re.sub(r"snapshots = \[[^\]]*\]\n", "", re.sub(r"steps = \d+", "steps = 1", text))
+    _run_cli(warm, "w6warm")
     return _run_cli(text, "w6")
 
 
