@@ -297,7 +297,9 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
         # frame the source and the target near it
         lo_s, hi_s = sp.reshape(-1, 2).min(axis=0), sp.reshape(-1, 2).max(axis=0)
         span = float((hi_s - lo_s).max())
-        if tp.size:
+        if tp.size and target_values is not None:  # two deformable bodies: both whole
+            frame = np.concatenate([sp.reshape(-1, 2), tp.reshape(-1, 2)])
+        elif tp.size:
             c = tp.reshape(-1, 2)
             near = c[(np.abs(c - (lo_s + hi_s) / 2) <= 0.75 * span).all(axis=1)]
             frame = np.concatenate([sp.reshape(-1, 2), near]) if near.size else sp
