@@ -67,8 +67,6 @@ def test_cattaneo_mindlin_acceptance():
     """2 mm tet10 (the Hertz suite's mesh; 8 390 nodes, 13 min on a loaded 2-core
     machine): the issue's acceptance, the stick radius within one element, the output's
     tangential traction within 5 % of p0 in the L2 sense and the compliance within 5 %
-    (measured -4.0, -2.7, -1.9 %). The traction with the consistent recovery: 6.3, 6.3,
-    5.9 %; with the output's lumped one 3.6-4.9 % at 5 mm and 3.0-4.1 % at 3 mm, falling
-    with the mesh; its 2 mm figure was not measured (the machine was too loaded to finish
-    the run), so this test's pass at 5 % is expected, not yet seen."""
+    (measured -3.5, -2.5, -1.8 %). The output's traction: 2.6, 3.1, 3.1 % (3.6-4.9 % at
+    5 mm, 3.0-4.1 % at 3 mm); with the consistent recovery 6.4, 6.3, 5.9 %."""
     _check(run_cattaneo_mindlin(fine=0.002, ratios=RATIOS), q_tol=0.05, delta_tol=0.05)
