@@ -9,7 +9,8 @@ from tetcontact.fem.material import Material
 from tetcontact.fem.tet4 import tet4_gradients
 from tetcontact.fem.tet10 import tet10_gradients
 
-__all__ = ["element_strains", "element_stresses", "von_mises", "nodal_average"]
+__all__ = ["element_strains", "strain_gradients", "strains_from_gradients", "element_stresses",
+           "von_mises", "nodal_average"]
 
 
 def element_strains(points: np.ndarray, cells: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -24,11 +25,24 @@ def element_strains(points: np.ndarray, cells: np.ndarray, u: np.ndarray) -> np.
     Returns:
         Strains [-] ``shape=(m, 6)``.
     """
-    U = np.asarray(u, dtype=np.float64).reshape(-1, 3)[cells]  # (m, nn, 3)
+    return strains_from_gradients(strain_gradients(points, cells), cells, u)
+
+
+def strain_gradients(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """The shape-function gradients ``element_strains`` evaluates the strains with
+    [1/m] ``shape=(m, nn, 3)``: constant per tet4, at the reference centroid per tet10.
+    A function of ``points`` and ``cells`` only (callers on a fixed configuration keep
+    it: ``strains_from_gradients``)."""
     if element_for_cells(cells).order == 1:
         grads, _ = tet4_gradients(points, cells)
-    else:
-        grads = tet10_gradients(points, cells, TET_CENTROID.points)[0][:, 0]
+        return grads
+    return tet10_gradients(points, cells, TET_CENTROID.points)[0][:, 0]
+
+
+def strains_from_gradients(grads: np.ndarray, cells: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``element_strains`` from ``strain_gradients(points, cells)`` [-] ``shape=(m, 6)``:
+    the same arithmetic, so the same bits."""
+    U = np.asarray(u, dtype=np.float64).reshape(-1, 3)[cells]  # (m, nn, 3)
     H = np.einsum("mai,maj->mij", U, grads)  # displacement gradient du_i/dx_j
     return np.column_stack(
         [
