@@ -221,10 +221,13 @@ def test_figures_of_a_failed_run_are_redrawn_in_one_range_on_resume(tmp_path, mo
     _figures_in_this_process(monkeypatch)
     run_scenario(load_scenario(case), out, quiet=True, resume=True)
     # t = 3 drawn when its step completes, then t = 0, 2 and 3 redrawn from the VTUs,
-    # the two snapshots of the failed run included, all in one range
+    # the two snapshots of the failed run included, all in one range (the redraw is
+    # shared with the background process, which draws t = 3 again after its run figure:
+    # the last drawing of each snapshot is its redraw)
     titles = [t.split(":")[0] for t, _ in drawn]
-    assert titles == ["t = 3 s", "t = 0 s", "t = 2 s", "t = 3 s"]
-    assert len({r for _, r in drawn[1:]}) == 1
+    assert sorted(titles) == ["t = 0 s", "t = 2 s", "t = 3 s", "t = 3 s"]
+    last = {t: r for t, r in drawn}
+    assert len(set(last.values())) == 1
     for t in ("t000", "t002", "t003"):
         assert (out / "figures" / f"section_{t}.png").stat().st_size > 10_000
 
@@ -253,3 +256,43 @@ def test_an_unreadable_snapshot_vtu_is_a_warning_at_the_redraw(plate, tmp_path):
     assert said == ["warning: figures of t = 2 s not redrawn: source_0002.vtu is unreadable "
                     "(ReadError); they keep the colour range of the run so far"]
     assert used["section"]["rule"] == "contact"
+
+
+def test_the_redraw_shared_with_the_background_process_gives_the_same_files(plate, tmp_path):
+    """The end-of-run redraw split between the worker process and this one (as at the end
+    of a run, one snapshot's run figures still queued) writes the bytes of a redraw in
+    this process alone, and gives the same summary."""
+    import hashlib
+    import shutil
+
+    from tetcontact.io.figure_worker import BackgroundFigures
+    from tetcontact.io.results import ResultWriter
+    from tetcontact.stepping.common import SourceBody
+    from tetcontact.stepping.snapshots import SnapshotFigures
+
+    case, done = plate
+    sc = load_scenario(case)
+    target = RigidTarget(build_mesh(sc.target.mesh, 1, "target.mesh", case.name))
+    source = SourceBody(build_mesh(sc.source.mesh, 1, "source.mesh", case.name))
+    snaps = {0: 0.0, 2: 2.0, 3: 3.0}
+    digests, used = [], []
+    for shared in (False, True):
+        out = tmp_path / f"out{int(shared)}"
+        shutil.copytree(done, out)
+        for png in (out / "figures").glob("state_*.png"):
+            png.unlink()
+        writer = ResultWriter(out, source.mesh.cells)
+        figs = SnapshotFigures(target, source)
+        try:
+            if shared:
+                figs._pool = BackgroundFigures()
+                figs.draw(writer, read_snapshot(out, 3, 3.0), background=True)
+            used.append(figs.redraw_all(writer, snaps))
+        finally:
+            figs.close()
+            writer.close()
+        digests.append({p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+                        for p in sorted((out / "figures").glob("s*_t*.png"))})
+    assert len(digests[0]) == 6
+    assert digests[0] == digests[1]
+    assert used[0] == used[1]

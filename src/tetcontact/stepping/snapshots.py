@@ -17,8 +17,13 @@ running ``io.figures.draw_snapshot_files``; the ranges, the plane and the file n
 the manifest are decided in the run's process first) while the next steps compute. ``wait()``
 collects them (and their warnings); the end-of-run redraw, a failure and an
 interruption wait for them first, so the figures of every committed snapshot are on disk
-when the run ends, and a killed run's are redrawn on resume as before. The redraw itself
-runs in the run's process (it is the end of the run).
+when the run ends, and a killed run's are redrawn on resume as before. The redraw is
+shared between the background process and the run's process (two cores draw at once:
+the W1 redraw of 4 snapshots, 3.0 s CPU in one process, docs/performance.md); a snapshot
+whose in-run figures are still queued in the background is redrawn there, after them, so
+the redraw is always the file left on disk. Each figure is drawn by the same function
+from the same arrays wherever it is drawn (the same bytes), and the warnings come in the
+order of a redraw in one process.
 """
 
 from __future__ import annotations
@@ -111,11 +116,13 @@ class SnapshotFigures:
     def draw(self, writer: ResultWriter, state: SnapshotState,
              plane: tuple[SectionPlane, np.ndarray, str] | None = None,
              vm_range: tuple[float, float] | None = None,
-             p_range: tuple[float, float] | None = None, background: bool = False) -> dict:
+             p_range: tuple[float, float] | None = None, background: bool = False,
+             deferred: list | None = None) -> dict:
         """Draw one snapshot's state and section figures; returns what was used.
 
         ``background``: hand the drawing to the background process and return at once
-        (``wait()`` collects it); otherwise draw here."""
+        (``wait()`` collects it); otherwise draw here. ``deferred``: drawn here, its
+        warning not given but appended as ``(cut, label, message)`` (for ``_after``)."""
         from tetcontact.io.figures import draw_snapshot_files, nodal_average
 
         lo, hi = _p_range(state)
@@ -147,6 +154,8 @@ class SnapshotFigures:
                 self._pool = BackgroundFigures()
             self._pool.submit("draw_snapshot_files", *job)
             self._pending.append((label, message))
+        elif deferred is not None:
+            deferred.append((draw_snapshot_files(*job), label, message))
         else:
             self._after(draw_snapshot_files(*job), label, message)
         return {"point": sec.point.tolist(), "normal": sec.normal.tolist(), "rule": rule}
@@ -159,17 +168,25 @@ class SnapshotFigures:
     def wait(self) -> None:
         """Wait for the figures handed to the background process; raise the first error
         of their drawing (after waiting for all)."""
+        done, error = self._collect()
+        for cut, label, message in done:
+            self._after(cut, label, message)
+        if error is not None:
+            raise error
+
+    def _collect(self) -> tuple[list, Exception | None]:
+        """Wait for the background figures: ``([(cut, label, message)] in submission
+        order, the first error or None)``; no warning given."""
         pending, self._pending = self._pending, []
         if not pending:
-            return
-        error = None
+            return [], None
+        done, error = [], None
         for value, (label, message) in zip(self._pool.results(), pending, strict=True):
             if isinstance(value, Exception):
                 error = error or value
             else:
-                self._after(value, label, message)
-        if error is not None:
-            raise error
+                done.append((value, label, message))
+        return done, error
 
     def close(self) -> None:
         """Wait for the background figures (errors ignored: called while a run stops
@@ -192,7 +209,6 @@ class SnapshotFigures:
         Returns:
             The ranges [Pa] and the section used (for summary.json).
         """
-        self.wait()  # the figures drawn in the background during the run, first
         states = []
         for k, t in sorted(snapshots.items()):
             try:
@@ -208,10 +224,36 @@ class SnapshotFigures:
         pr = (min(_p_range(s)[0] for s in states), max(_p_range(s)[1] for s in states))
         with_contact = [s for s in states if s.contact.any()]
         plane = self._plane((with_contact or states)[-1])
-        used = {}
-        for s in states:
-            used = self.draw(writer, s, plane, vm, pr)
-        return {"section": used, "von_mises_range": list(vm), "contact_pressure_range": list(pr)}
+        # the background process (when one runs) still has the run's queued figures
+        # (``queued``; their snapshots are redrawn there, after them), then takes about
+        # half of the redraw; this process draws the rest meanwhile
+        queued = len(self._pending)
+        labels = [snapshot_label(s.time) for s in states]
+        waiting = {q for q, _ in self._pending}
+        must = [i for i, lab in enumerate(labels) if lab in waiting]
+        others = [i for i in range(len(states)) if i not in must]
+        share = max(len(must), -(-(len(states) - queued) // 2)) if self._pool else 0
+        there = set(must + others[:max(0, share - len(must))])
+        used: list = [None] * len(states)
+        for i, s in enumerate(states):
+            if i in there:
+                used[i] = self.draw(writer, s, plane, vm, pr, background=True)
+        here: list = []
+        for i, s in enumerate(states):
+            if i not in there:
+                used[i] = self.draw(writer, s, plane, vm, pr, deferred=here)
+        done, error = self._collect()
+        run_figures, redrawn = done[:queued], done[queued:]
+        for cut, label, message in run_figures:
+            self._after(cut, label, message)
+        if error is not None:
+            raise error
+        drawn = iter(redrawn)
+        mine = iter(here)
+        for i in range(len(states)):  # the warnings in snapshot order, as one process
+            self._after(*(next(drawn) if i in there else next(mine)))
+        return {"section": used[-1], "von_mises_range": list(vm),
+                "contact_pressure_range": list(pr)}
 
 
 def _vm_top(von_mises: np.ndarray) -> float:
