@@ -15,10 +15,46 @@ from tetcontact.io.atomic import atomic_write
 
 __all__ = ["write_vtu", "GMSH_TO_VTK_TET10"]
 
-# zlib as meshio's VTU writer sees it, compressing at level 1: the same standard zlib
+# meshio's VTU writer compresses at zlib level 6; here at level 1: the same standard zlib
 # stream (any reader inflates it), ~3x faster to write, files ~10 % larger.
-_FAST_ZLIB = types.SimpleNamespace(compress=lambda data: zlib.compress(data, 1),
-                                   decompress=zlib.decompress)
+
+
+class _Compressed(bytes):
+    """A block of a data array already compressed (the compressed bytes)."""
+
+
+def _compress(data: bytes) -> bytes:
+    """meshio's ``zlib.compress`` of one block: at level 1, or the block compressed
+    ahead by ``_blocks_compressed``."""
+    return bytes(data) if isinstance(data, _Compressed) else zlib.compress(data, 1)
+
+
+def compression_threads() -> int:
+    """Threads compressing a VTU's blocks: the run's Numba thread count (the run sets
+    it from ``run.threads``; 1 when Numba is not loaded)."""
+    import sys
+
+    numba = sys.modules.get("numba")
+    return max(1, int(numba.get_num_threads())) if numba is not None else 1
+
+
+def _blocks_compressed(threads: int):
+    """meshio's ``_chunk_it`` for its compressed writer: the 32 kB blocks of an array,
+    compressed by ``threads`` threads (zlib releases the GIL) in block order before
+    meshio asks for them. Each block is ``zlib.compress(block, 1)`` as before, so the
+    file is the same bytes for any thread count."""
+    def chunks(array, n):
+        blocks = [array[k:k + n] for k in range(0, len(array), n)]
+        if threads < 2 or len(blocks) < 2:
+            yield from blocks
+            return
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(min(threads, len(blocks))) as pool:
+            done = list(pool.map(lambda b: zlib.compress(b, 1), blocks))
+        yield from (_Compressed(c) for c in done)
+
+    return chunks
 
 # Gmsh tet10 edge order (01, 12, 20, 03, 23, 13) -> VTK quadratic tetra (01, 12, 02, 03, 13, 23).
 GMSH_TO_VTK_TET10 = TET10.gmsh_to_vtk
@@ -56,13 +92,16 @@ def write_vtu(
     def _write(tmp: Path) -> None:
         from meshio.vtu import _vtu
 
-        saved = _vtu.zlib
-        _vtu.zlib = _FAST_ZLIB  # meshio compresses at level 6; level 1 is ~3x faster
+        saved = _vtu.zlib, _vtu._chunk_it
+        # meshio compresses at level 6 (level 1 is ~3x faster), one block after the other
+        # (the blocks are compressed ahead here, in parallel: docs/performance.md)
+        _vtu.zlib = types.SimpleNamespace(compress=_compress, decompress=zlib.decompress)
+        _vtu._chunk_it = _blocks_compressed(compression_threads())
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 meshio.write(tmp, mesh, file_format="vtu", binary=True, compression="zlib")
         finally:
-            _vtu.zlib = saved
+            _vtu.zlib, _vtu._chunk_it = saved
 
     atomic_write(path, _write)
