@@ -15,9 +15,10 @@ Off the critical path: the figures of a snapshot reached during the run are draw
 background process (``draw(..., background=True)``: ``io.figure_worker``'s worker
 running ``io.figures.draw_snapshot_files``; the ranges, the plane and the file names in
 the manifest are decided in the run's process first) while the next steps compute. ``wait()``
-collects them (and their warnings); the end-of-run redraw, a failure and an
-interruption wait for them first, so the figures of every committed snapshot are on disk
-when the run ends, and a killed run's are redrawn on resume as before. The redraw is
+collects them (and their warnings); a failure and an interruption wait for them first
+and the end-of-run redraw is queued after them, so the figures of every committed snapshot
+are on disk when the run ends, and a killed run's are redrawn on resume as before. The
+redraw is
 shared between the background process and the run's process (two cores draw at once:
 the W1 redraw of 4 snapshots, 3.0 s CPU in one process, docs/performance.md); a snapshot
 whose in-run figures are still queued in the background is redrawn there, after them, so
