@@ -43,9 +43,10 @@ def main() -> None:
         asm = StiffnessAssembler(cells, len(X))
         tl = TotalLagrangian(X, cells, mat, asm)
         tl.tangent(u)  # compile / load the cached kernel
-        t_np, K_np = _best(lambda: asm.assemble_tangent(X, u, mat), args.repeat)
-        t_c, K_c = _best(lambda: tl.tangent(u), args.repeat)
-        t_f, _ = _best(lambda: tl.internal_force(u), args.repeat)
+        t_np, K_np = _best(lambda asm=asm, X=X, u=u: asm.assemble_tangent(X, u, mat),
+                           args.repeat)
+        t_c, K_c = _best(lambda tl=tl, u=u: tl.tangent(u), args.repeat)
+        t_f, _ = _best(lambda tl=tl, u=u: tl.internal_force(u), args.repeat)
         diff = abs(K_np - K_c).max() / abs(K_np).max()
         print(f"tet{4 if order == 1 else 10}: {len(cells)} cells, tangent NumPy {t_np:.3f} s, "
               f"compiled {t_c:.3f} s ({t_np / t_c:.1f}x), internal force {t_f:.3f} s, "

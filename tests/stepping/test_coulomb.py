@@ -159,7 +159,7 @@ def test_closed_load_cycle_dissipates_what_the_slip_does():
     assert np.allclose(st.u[d[d % 3 == 2]], -DELTA, rtol=1e-12)  # pressed
     d0 = st.fric.dissipation
     balance = 0.0
-    for k in range(6):
+    for _k in range(6):
         u0 = st.u.copy()
         st.advance()
         du = st.u - u0

@@ -149,10 +149,10 @@ def _step_without_output(scenario, out, saved, coord, threads) -> None:
     lists the step's ``.pvtu`` only when every piece is on disk."""
     from tetcontact.io.results import source_pvtu_name
     from tetcontact.solve.base import single_threaded_blas
-    from tetcontact.stepping.session import step_vtu_arrays
     from tetcontact.solve.threads import choose_threads, using_threads
     from tetcontact.stepping import run as srun
     from tetcontact.stepping.common import Timers
+    from tetcontact.stepping.session import step_vtu_arrays
 
     choice = (choose_threads(threads, "--threads") if threads is not None
               else choose_threads(scenario.run.threads, "run.threads"))

@@ -376,7 +376,7 @@ class PetscSolver:
         return Bl @ (V[:, keep] / np.sqrt(w[keep]))
 
     def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
-        PETSc = _petsc()
+        _petsc()  # the import error, if any, before the state check
         if self._ksp is None:
             raise RuntimeError("PetscSolver.solve called before factor")
         _at_checkpoint()

@@ -530,7 +530,7 @@ class MortarStepper:
         tight = self.backend_name != "amg"
         geo_prev, u_prev = np.inf, None
         self.last_relaxations = 0
-        for it in range(1, self.max_iter + 1):
+        for it in range(1, self.max_iter + 1):  # noqa: B007 - returned after the loop
             usable = self._usable(c)
             rows = np.flatnonzero(usable & active[c.nodes])
             # active nodes that lost their overlap are released

@@ -302,7 +302,7 @@ class _MortarFigures:
             rule = "contact" if on.any() else "approach"
         cells = {n: m.cells for n, m in self.built.meshes.items()}
         files = {}
-        for k, t, s in states:
+        for _k, t, s in states:
             label = snapshot_label(t)
             vm_nodes = {n: nodal_average(cells[n], s[n]["von_mises"], len(s[n]["points"]))
                         for n in (sl, ma)}
