@@ -810,7 +810,8 @@ def _rigid_velocity(ctx: _Ctx, raw: Any, key: str) -> str | None:
         if isinstance(val, list):
             prof = _velocity_table(ctx, val, k)
             if any(prof.values):
-                tables.append(f"{c} = {[list(p) for p in zip(prof.times, prof.values, strict=True)]}")
+                points = [list(p) for p in zip(prof.times, prof.values, strict=True)]
+                tables.append(f"{c} = {points}")
         else:
             out[_COMPONENTS[c]] = _number(ctx, val, k)
     if tables:
