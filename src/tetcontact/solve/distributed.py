@@ -4,8 +4,8 @@ Under ``mpirun -n P`` the source mesh's nodes are split into P parts once, at th
 (``partition_nodes_of_cells``): METIS (pymetis) on the node graph of the cells, on rank
 0, the parts sent to every rank with the start message (``share_elements``) (the same
 graph gives the same parts every time: a run and its resume are the same computation).
-Every element goes to the part that holds most of its corner nodes (the lowest such part on a tie), so an element's rows are mostly its own
-rank's rows. The same node parts give the rows each rank owns in the PETSc matrix
+Every element goes to the part that holds most of its corner nodes (the lowest such
+part on a tie), so an element's rows are mostly its own rank's rows. The same node parts give the rows each rank owns in the PETSc matrix
 (``solve.petsc.PetscSolver.factor_sum``): rank r owns the unknowns of the nodes of part r.
 
 Each rank then assembles K only over its own elements (``ElementShare.elements``): its
