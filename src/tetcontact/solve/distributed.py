@@ -5,8 +5,9 @@ Under ``mpirun -n P`` the source mesh's nodes are split into P parts once, at th
 0, the parts sent to every rank with the start message (``share_elements``) (the same
 graph gives the same parts every time: a run and its resume are the same computation).
 Every element goes to the part that holds most of its corner nodes (the lowest such
-part on a tie), so an element's rows are mostly its own rank's rows. The same node parts give the rows each rank owns in the PETSc matrix
-(``solve.petsc.PetscSolver.factor_sum``): rank r owns the unknowns of the nodes of part r.
+part on a tie), so an element's rows are mostly its own rank's rows. The same node parts
+give the rows each rank owns in the PETSc matrix (``solve.petsc.PetscSolver.factor_sum``):
+rank r owns the unknowns of the nodes of part r.
 
 Each rank then assembles K only over its own elements (``ElementShare.elements``): its
 K is a part of the whole, ``K = sum_r K_r``, with rows on its own nodes and the halo
