@@ -8,6 +8,7 @@ Exit codes: 0 done; 1 internal error (a bug); 2 bad input (one line on stderr be
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
 import signal
@@ -34,11 +35,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
         except BaseException as exc:  # noqa: BLE001 - the same failure rank 0 reports
             # a failure before the ranks' channel exists (e.g. the scenario, the same on
             # every rank) is rank 0's to print: a worker that exited first would have
-            # mpirun stop rank 0 before it printed its line
+            # mpirun stop rank 0 before it printed its line. mpirun stops this rank
+            # (SIGTERM) once rank 0 has exited: ignored here, or this quiet rank would
+            # print "interrupted" after rank 0's line
             import time
 
+            code = exit_code_of(exc)
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                with contextlib.suppress(ValueError):  # not the main thread
+                    signal.signal(sig, signal.SIG_IGN)
             time.sleep(1.0)
-            return exit_code_of(exc)
+            return code
     return _run_command(args)
 
 
