@@ -11,12 +11,15 @@ Array layouts, used everywhere in the package:
 import os
 
 # Waiting threads of the compiled kernels' OpenMP pool (Numba's "omp" threading layer)
-# sleep instead of spinning, unless the user chose otherwise: with the cores shared by
-# other jobs a spinning thread takes the time slice its partner needs to reach the
-# barrier (the W1 CG solve at 2 threads, load 19 on 2 cores: 67-72 s spinning, 1.1 s
-# passive, 5.9-7.0 s at 1 thread; docs/performance.md, "Threads, second round"). Set
-# before any kernel runs: libgomp reads it when it is loaded.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# spin for 10 000 iterations before they sleep (libgomp's default: 300 000), unless the
+# user chose a wait policy or a spin count: with the cores shared by other jobs a long
+# spin takes the time slice its partner needs to reach the barrier (the W1 CG solve at
+# 2 threads, load 19: 67-72 s with the default spin, 4.9 s with 10 000, 1.1 s passive,
+# 5.9-7.0 s at 1 thread), while on a quiet machine passive waiting cost W1 25 % and the
+# short spin nothing (docs/performance.md, "Waiting threads"). Set before any kernel
+# runs: libgomp reads it when it is loaded.
+if "OMP_WAIT_POLICY" not in os.environ:
+    os.environ.setdefault("GOMP_SPINCOUNT", "10000")
 
 from tetcontact.errors import InputError, RunFailure, TetcontactError  # noqa: E402
 from tetcontact.io.read_results import Results, read_results  # noqa: E402
