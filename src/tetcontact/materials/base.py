@@ -19,7 +19,7 @@ from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["MaterialModel", "check_deformation_gradient"]
+__all__ = ["MaterialModel", "check_deformation_gradient", "elastic_constants"]
 
 
 def check_deformation_gradient(F: np.ndarray) -> np.ndarray:
@@ -84,3 +84,22 @@ class MaterialModel(ABC):
         """Lamé parameters ``(lambda, mu)`` [Pa] when the tangent is the constant isotropic
         small-strain C (the compiled stiffness kernels' path), else ``None``."""
         return None
+
+
+def elastic_constants(E: object, nu: object) -> tuple[float, float]:
+    """Young's modulus E [Pa] and Poisson's ratio nu as floats, checked: E finite and
+    > 0, -1 < nu < 0.5 (the bounds of a positive definite isotropic elasticity).
+
+    Raises:
+        InputError: one line naming the bad value.
+    """
+    import math
+
+    from tetcontact.errors import InputError
+
+    e, n = float(E), float(nu)
+    if not math.isfinite(e) or e <= 0.0:
+        raise InputError(f"material E must be a finite number > 0 [Pa], got {E!r}")
+    if not math.isfinite(n) or not -1.0 < n < 0.5:
+        raise InputError(f"material nu must satisfy -1 < nu < 0.5, got {nu!r}")
+    return e, n

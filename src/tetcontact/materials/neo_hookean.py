@@ -24,7 +24,11 @@ from typing import ClassVar
 import numpy as np
 
 from tetcontact.errors import InputError
-from tetcontact.materials.base import MaterialModel, check_deformation_gradient
+from tetcontact.materials.base import (
+    MaterialModel,
+    check_deformation_gradient,
+    elastic_constants,
+)
 
 __all__ = ["InvertedDeformation", "NeoHookean"]
 
@@ -97,11 +101,7 @@ class NeoHookean(MaterialModel):
     nu: float
 
     def __post_init__(self) -> None:
-        E, nu = float(self.E), float(self.nu)
-        if not math.isfinite(E) or E <= 0.0:
-            raise InputError(f"material E must be a finite number > 0 [Pa], got {self.E!r}")
-        if not math.isfinite(nu) or not -1.0 < nu < 0.5:
-            raise InputError(f"material nu must satisfy -1 < nu < 0.5, got {self.nu!r}")
+        E, nu = elastic_constants(self.E, self.nu)
         object.__setattr__(self, "E", E)
         object.__setattr__(self, "nu", nu)
 
