@@ -16,11 +16,16 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 demo: $(VENV)/.installed
 	$(BIN)/tetcontact run examples/two_balls.toml -o results/two_balls --overwrite
 
+# The tests run hermetic: a new, empty mesh cache, Numba kernel cache and Matplotlib cache
+# of their own (removed afterwards), so that no result depends on what a cache holds.
+HERMETIC = tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
+  export TETCONTACT_CACHE=$$tmp/meshes NUMBA_CACHE_DIR=$$tmp/numba MPLCONFIGDIR=$$tmp/mpl &&
+
 test: $(VENV)/.installed
-	$(BIN)/python -m pytest
+	@$(HERMETIC) $(BIN)/python -m pytest
 
 test-all: $(VENV)/.installed
-	$(BIN)/python -m pytest -m ''
+	@$(HERMETIC) $(BIN)/python -m pytest -m ''
 
 # distributed runs (docs/scaling.md): Debian's PETSc 3.18 (with Open MPI), then mpi4py and
 # petsc4py built against it in the venv (PyPI has no petsc4py wheel for CPython 3.11);
@@ -42,7 +47,7 @@ mpi: $(VENV)/.installed
 
 # the MPI tests: pytest on one process; each test launches `mpirun -n 2` (tests/mpi)
 test-mpi: $(VENV)/.installed
-	$(MPIRUN_ENV) $(BIN)/python -m pytest -m '' tests/mpi tests/solve/test_petsc.py
+	@$(HERMETIC) $(MPIRUN_ENV) $(BIN)/python -m pytest -m '' tests/mpi tests/solve/test_petsc.py
 
 validate: $(VENV)/.installed
 	$(BIN)/tetcontact validate -o docs --overwrite

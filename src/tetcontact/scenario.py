@@ -386,7 +386,8 @@ _SHAPE_KEYS = {
 _PLACEMENT = ("translate", "rotate", "scale")
 
 
-def _parse_mesh(ctx: _Ctx, raw: Any, key: str, base: Path, max_elements: int) -> MeshSpec:
+def _parse_mesh(ctx: _Ctx, raw: Any, key: str, base: Path, max_elements: int,
+                rigid: bool = False) -> MeshSpec:
     m = _table(ctx, raw, key)
     p = f"{key}."
     placement: dict[str, Any] = {}
@@ -421,6 +422,8 @@ def _parse_mesh(ctx: _Ctx, raw: Any, key: str, base: Path, max_elements: int) ->
     if shape == "hemisphere":
         params.setdefault("axis", (0.0, 0.0, 1.0))
     if shape == "box":
+        if rigid:  # only a rigid body's surface is used: one element across is enough
+            params["surface_only"] = True
         lo, hi = params["lower"], params["upper"]
         if any(h <= lo_ for lo_, h in zip(lo, hi, strict=True)):
             raise ctx.fail(f"upper {list(hi)} must exceed lower {list(lo)} in every component",
@@ -445,10 +448,11 @@ def _check_generated(ctx: _Ctx, shape: str, params: dict, refine: Refine | None,
     before anything runs (``tetcontact.mesh.limits.check_shape``)."""
     from tetcontact.mesh.limits import MeshParamError, check_shape
 
-    geometry = {k: v for k, v in params.items() if k != "size"}
+    geometry = {k: v for k, v in params.items() if k not in ("size", "surface_only")}
     ref = None if refine is None else (refine.point, refine.radius, refine.size)
     try:
-        check_shape(shape, geometry, params["size"], ref, max_elements)
+        check_shape(shape, geometry, params["size"], ref, max_elements,
+                    surface_only=params.get("surface_only", False))
     except MeshParamError as exc:
         what = exc.what.replace("run.max_elements in a scenario, --force on the command line",
                                 "run.max_elements")
@@ -661,7 +665,7 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     t = _table(ctx, data["target"], "target")
     _check_keys(ctx, t, ("mesh",), ("mesh",), "target.")
     target = TargetSpec(mesh=_parse_mesh(ctx, t["mesh"], "target.mesh", path.parent,
-                                         run.max_elements))
+                                         run.max_elements, rigid=True))
 
     source = _parse_solid(ctx, data["source"], path, run)
     return _with_bodies(ctx, Scenario(path=path, run=run, target=target, source=source,
@@ -1130,7 +1134,8 @@ def _parse_mortar(ctx: _Ctx, data: dict, path: Path, text: str) -> Scenario:
             bodies.append(BodySpec(name=b["name"], kind="deformable", key=f"bodies[{i}]",
                                    mesh=solid.mesh, solid=solid))
         else:
-            mesh = _parse_mesh(ctx, b["mesh"], "target.mesh", path.parent, run.max_elements)
+            mesh = _parse_mesh(ctx, b["mesh"], "target.mesh", path.parent, run.max_elements,
+                               rigid=True)
             v = _rigid_velocity(ctx, b["motion"], "target.motion") if "motion" in b else None
             if v is not None:
                 raise ctx.fail(f"a moving rigid body ({v}): the mortar "

@@ -27,7 +27,8 @@ def _brute_thickness(t: RigidTarget) -> float:
 @pytest.mark.parametrize("thickness", [0.002, 0.02])
 def test_plate_thickness(thickness):
     t = RigidTarget(generate_cached("box", lower=(-0.03, -0.03, -thickness),
-                                    upper=(0.03, 0.03, 0.0), size=0.006))
+                                    upper=(0.03, 0.03, 0.0), size=0.006,
+                                    surface_only=True))
     assert t.thickness_up_to(1.0) == pytest.approx(thickness, rel=1e-12)
     assert t.thickness_up_to(0.5 * thickness) == 0.5 * thickness  # capped
     assert t.thickness_up_to(1.0) == pytest.approx(_brute_thickness(t), rel=1e-12)
@@ -51,7 +52,8 @@ def test_convex_polytope_thickness_equals_brute_force(box_mesh):
 
 def test_segments_through_a_plate_and_chords_of_a_ball(ball_mesh):
     plate = RigidTarget(generate_cached("box", lower=(-0.03, -0.03, -0.002),
-                                        upper=(0.03, 0.03, 0.0), size=0.006))
+                                        upper=(0.03, 0.03, 0.0), size=0.006,
+                                        surface_only=True))
     start = np.array([[0, 0, 0.001], [0, 0, 0.001], [0.01, 0, 0.0005], [0, 0, 0.001]])
     end = np.array([[0, 0, -0.003], [0, 0, -0.001], [0.02, 0, 0.0005], [0.004, 0, -0.003]])
     # through; ends inside (a plain penetration); above it; obliquely through

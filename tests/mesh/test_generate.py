@@ -127,6 +127,77 @@ def test_generate_cached_writes_once_and_reads_back(tmp_path, monkeypatch):
     assert len(list(tmp_path.glob("*.msh"))) == 2
 
 
+def test_a_cached_mesh_is_refused_exactly_when_a_new_one_would_be(tmp_path, monkeypatch):
+    # a cache entry written before a parameter check existed must not bypass that check
+    import hashlib
+    import json
+
+    from tetcontact.mesh.limits import MeshParamError
+
+    monkeypatch.setenv("TETCONTACT_CACHE", str(tmp_path))
+    thin = dict(lower=(-0.03, -0.03, -0.002), upper=(0.03, 0.03, 0.0), size=0.006)
+    rigid = generate_cached("box", surface_only=True, **thin)
+    (entry,) = tmp_path.glob("*.msh")
+    with pytest.raises(MeshParamError, match="exceeds the box's z extent"):
+        generate_box(**thin)
+    # the same file under the plain box's key, as a cache from before the check holds it
+    key = json.dumps({"shape": "box", "params": gen._jsonable(dict(thin)),
+                      "gmsh": gen._gmsh_version(), "format": 1}, sort_keys=True)
+    stale = tmp_path / f"box-{hashlib.sha256(key.encode()).hexdigest()[:32]}.msh"
+    stale.write_bytes(entry.read_bytes())
+    with pytest.raises(MeshParamError, match="exceeds the box's z extent"):
+        generate_cached("box", **thin)
+    assert rigid.n_cells > 0
+
+
+def test_rigid_thin_box_is_one_structured_layer_with_the_box_groups():
+    mesh = generate_box(lower=(-0.03, -0.03, -0.002), upper=(0.03, 0.03, 0.0), size=0.006,
+                        surface_only=True)
+    z = np.unique(mesh.points[:, 2])
+    assert z.tolist() == [-0.002, 0.0]  # one layer across the thickness
+    assert np.unique(mesh.points[:, 0]).size == 11  # 0.06 m / 0.006 m cubes along x
+    assert sorted(mesh.face_groups) == ["xmax", "xmin", "ymax", "ymin", "zmax", "zmin"]
+    b = compute_boundary(mesh)
+    assert b.faces.shape[0] == sum(f.shape[0] for f in mesh.face_groups.values())
+    top = mesh.face_groups["zmax"]
+    normals, areas = face_normals(mesh.points, top)
+    assert np.allclose(normals, [0.0, 0.0, 1.0]) and areas.sum() == pytest.approx(0.06**2)
+    assert tet_volumes(mesh.points, mesh.cells).sum() == pytest.approx(0.06 * 0.06 * 0.002)
+    tet10 = generate_box(lower=(0, 0, 0), upper=(0.01, 0.01, 0.001), size=0.004, order=2,
+                         surface_only=True)
+    assert tet10.cells.shape[1] == 10 and tet_volumes(tet10.points, tet10.cells).min() > 0
+    # a box at least as thick as the size is meshed by Gmsh as before
+    assert np.unique(generate_box(upper=(1, 1, 1), size=0.5, surface_only=True)
+                     .points[:, 2]).size > 2
+
+
+def test_scenario_allows_a_thin_box_for_a_rigid_body_only(tmp_path):
+    from tetcontact.scenario import load_scenario
+
+    body = ('mesh = {{ shape = "box", lower = [-0.03, -0.03, {lo}], upper = [0.03, 0.03, {hi}], '
+            'size = 0.006 }}')
+    text = f"""
+[run]
+formulation = "frictionless"
+dt = 1.0
+steps = 1
+[target]
+{body.format(lo=-0.002, hi=0.0)}
+[source]
+{body.format(lo=0.001, hi=0.011)}
+material = {{ E = 1e6, nu = 0.3 }}
+[[source.boundary]]
+select = {{ group = "zmax" }}
+velocity = {{ x = 0.0, y = 0.0, z = -0.0005 }}
+"""
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    load_scenario(path)  # the rigid plate 2 mm thick at size 6 mm is accepted
+    path.write_text(text.replace("upper = [0.03, 0.03, 0.011]", "upper = [0.03, 0.03, 0.003]"))
+    with pytest.raises(InputError, match=r"exceeds the box's z extent.*source\.mesh\.size"):
+        load_scenario(path)
+
+
 @pytest.mark.parametrize(
     "call",
     [

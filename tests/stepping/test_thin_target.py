@@ -33,7 +33,8 @@ def _hemisphere():
 
 def _plate(thickness: float) -> RigidTarget:
     return RigidTarget(generate_cached("box", lower=(-0.03, -0.03, -thickness),
-                                       upper=(0.03, 0.03, 0.0), size=0.006))
+                                       upper=(0.03, 0.03, 0.0), size=0.006,
+                                       surface_only=True))
 
 
 def _driven(src) -> Driven:

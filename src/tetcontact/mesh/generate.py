@@ -19,6 +19,7 @@ SIGTERM stop meshing at once; Gmsh's own failures are reported as ``MeshParamErr
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import hashlib
 import json
 import os
@@ -74,6 +75,11 @@ _DEBIAN_PACKAGES = {
 _ALL_PACKAGES = "libglu1-mesa libxcursor1 libxft2 libxinerama1 libgl1"
 
 _VERTEX_TYPE = 15
+
+# The cache file ``generate_cached`` asks ``_meshed`` to read or write: set around a
+# generator call, so that a cached mesh passes the very checks a new one does.
+_CACHE_FILE: contextvars.ContextVar[Path | None] = contextvars.ContextVar(
+    "tetcontact_mesh_cache_file", default=None)
 
 
 class Refinement(NamedTuple):
@@ -163,7 +169,34 @@ def _gmsh_failure(shape: str, exc: Exception) -> MeshParamError:
 
 
 def _meshed(shape: str, build, **kwargs) -> TetMesh:
-    """``build(**kwargs)`` (a Gmsh job) in a child process, Gmsh errors as input errors."""
+    """``build(**kwargs)`` (a Gmsh job) in a child process, Gmsh errors as input errors.
+
+    Called by every generator after its parameter checks; inside ``generate_cached`` the
+    mesh comes from (or goes to) the cache file there.
+    """
+    path = _CACHE_FILE.get()
+    if path is None:
+        return _built(shape, build, kwargs)
+    from tetcontact.io.msh import read_msh
+
+    if path.exists():
+        try:
+            return read_msh(path)
+        except InputError:
+            pass  # a damaged cache entry is regenerated below
+    mesh = _built(shape, build, kwargs)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.stem}.{os.getpid()}.tmp.msh"
+    try:
+        write_msh(mesh, tmp, version="4.1", binary=True)
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+    return read_msh(path)
+
+
+def _built(shape: str, build, kwargs: dict) -> TetMesh:
     try:
         return run_isolated(_guarded, shape, build, kwargs)
     except RuntimeError as exc:  # an unexpected error inside the child
@@ -390,11 +423,15 @@ def _mesh_hemisphere(c, radius, unit, size, order, refine) -> TetMesh:
 
 def generate_box(
     lower=(0.0, 0.0, 0.0), upper=(1.0, 1.0, 1.0), size=0.1, order=1, refine=None,
-    max_elements=DEFAULT_MAX_ELEMENTS,
+    max_elements=DEFAULT_MAX_ELEMENTS, surface_only=False,
 ) -> TetMesh:
     """Tet mesh of the axis-aligned box ``lower <= x <= upper`` [m].
 
     ``size``, ``order``, ``refine`` and ``max_elements`` as for ``generate_sphere``.
+    ``surface_only``: the mesh of a rigid body (only its surface is used). A box thinner
+    than ``size`` is then meshed as a structured grid (``mesh.structured.box_grid_tets``)
+    with one element layer across its thin dimensions and about ``size`` along the others
+    (``refine`` is not applied to it); otherwise Gmsh meshes it as usual.
 
     Returns:
         TetMesh with face groups ``xmin, xmax, ymin, ymax, zmin, zmax`` and ``"volume"``.
@@ -405,8 +442,36 @@ def generate_box(
         raise MeshParamError(f"upper {hi.tolist()} must exceed lower {lo.tolist()} in x, y and z",
                              "upper")
     size, order, refine = _check_common(size, order, refine)
-    check_shape("box", {"lower": lo, "upper": hi}, size, _refine_tuple(refine), max_elements)
+    check_shape("box", {"lower": lo, "upper": hi}, size, _refine_tuple(refine), max_elements,
+                surface_only=bool(surface_only))
+    if surface_only and size > float(np.min(hi - lo)):
+        return _meshed("box", _grid_box, lo=lo, hi=hi, size=size, order=order)
     return _meshed("box", _mesh_box, lo=lo, hi=hi, size=size, order=order, refine=refine)
+
+
+def _grid_box(lo, hi, size, order) -> TetMesh:
+    """A structured box (no Gmsh): ``ceil(extent / size)`` cubes along each axis, 6 tets
+    each, with the face groups of ``_mesh_box``."""
+    from tetcontact.mesh.structured import add_midedge_nodes, box_grid_tets
+
+    divisions = np.maximum(1, np.ceil((hi - lo) / size - 1e-9)).astype(np.int64)
+    points, cells = box_grid_tets(divisions, lo, hi)
+    if order == 2:
+        points, cells = add_midedge_nodes(points, cells)
+    cells = orient_and_check(points, cells)
+    faces = extract_boundary(cells)
+    tol = 1e-9 * float(np.max(hi - lo))
+    corner = points[faces[:, :3]]  # (k, 3 corners, 3)
+    face_groups: dict[str, np.ndarray] = {}
+    node_groups: dict[str, np.ndarray] = {}
+    for k, axis_name in enumerate("xyz"):
+        for end, value in (("min", lo[k]), ("max", hi[k])):
+            on = np.all(np.abs(corner[:, :, k] - value) < tol, axis=1)
+            face_groups[f"{axis_name}{end}"] = faces[on]
+            node_groups[f"{axis_name}{end}"] = np.unique(faces[on])
+    node_groups["volume"] = np.arange(points.shape[0], dtype=np.int64)
+    return TetMesh(points=points, cells=cells, node_groups=node_groups,
+                   face_groups=face_groups)
 
 
 def _mesh_box(lo, hi, size, order, refine) -> TetMesh:
@@ -573,36 +638,24 @@ def _gmsh_version() -> str:
 def generate_cached(shape: str, **params) -> TetMesh:
     """``SHAPES[shape](**params)``, cached as .msh by the SHA-256 of the parameters.
 
-    The key covers the shape, the parameters and the Gmsh version (not ``max_elements``,
-    which only decides whether to mesh); the file is written atomically (temporary file
-    + ``os.replace``) under ``cache_dir()``.
+    The generator runs its parameter checks (``limits.check_shape``) before the cache is
+    read, so a cached mesh is refused exactly when a new one would be: the result never
+    depends on the state of the cache. The key covers the shape, the parameters and the
+    Gmsh version (not ``max_elements``, which only decides whether to mesh); the file is
+    written atomically (temporary file + ``os.replace``) under ``cache_dir()``.
     """
-    from tetcontact.io.msh import read_msh
-
     if shape not in SHAPES:
         raise InputError(f"unknown shape {shape!r}; choose one of {', '.join(SHAPES)}")
     if params.get("refine") is not None and not isinstance(params["refine"], Refinement):
         params["refine"] = Refinement(*params["refine"])
-    max_elements = params.pop("max_elements", DEFAULT_MAX_ELEMENTS)
+    keyed = {k: v for k, v in params.items() if k != "max_elements"}
     key = json.dumps(
-        {"shape": shape, "params": _jsonable(params), "gmsh": _gmsh_version(), "format": 1},
+        {"shape": shape, "params": _jsonable(keyed), "gmsh": _gmsh_version(), "format": 1},
         sort_keys=True,
     )
     digest = hashlib.sha256(key.encode()).hexdigest()
-    folder = cache_dir()
-    path = folder / f"{shape}-{digest[:32]}.msh"
-    if path.exists():
-        try:
-            return read_msh(path)
-        except InputError:
-            pass  # a damaged cache entry is regenerated below
-    mesh = SHAPES[shape](max_elements=max_elements, **params)
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / f".{path.stem}.{os.getpid()}.tmp.msh"
+    token = _CACHE_FILE.set(cache_dir() / f"{shape}-{digest[:32]}.msh")
     try:
-        write_msh(mesh, tmp, version="4.1", binary=True)
-        os.replace(tmp, path)
+        return SHAPES[shape](**params)
     finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-    return read_msh(path)
+        _CACHE_FILE.reset(token)

@@ -217,7 +217,8 @@ def _refined_integral(inside, point, radius: float, fine: float, size: float) ->
 
 
 def check_shape(shape: str, params: dict, size, refine=None,
-                max_elements: float | None = DEFAULT_MAX_ELEMENTS) -> ShapeEstimate:
+                max_elements: float | None = DEFAULT_MAX_ELEMENTS,
+                surface_only: bool = False) -> ShapeEstimate:
     """Check a shape's parameters and estimate its element count before meshing.
 
     Args:
@@ -226,6 +227,9 @@ def check_shape(shape: str, params: dict, size, refine=None,
         size: Global element size [m].
         refine: ``None`` or ``(point (3,) [m], radius [m], size [m])``.
         max_elements: Refuse above this estimated count (``None``: no limit).
+        surface_only: The mesh of a rigid body, of which only the surface is used: a box
+            may then be thinner than the element size (``generate_box`` gives it one
+            structured element layer across).
 
     Returns:
         ShapeEstimate.
@@ -241,11 +245,12 @@ def check_shape(shape: str, params: dict, size, refine=None,
     volume, thin, inside = _shape_geometry(shape, params)
     size = as_length(size, "size")
     ((thin_what, thin_value),) = thin.values()
-    if size > thin_value:  # Gmsh then fails, crashes, or makes slivers
+    one_layer = surface_only and shape == "box"
+    if size > thin_value and not one_layer:  # Gmsh then fails, crashes, or makes slivers
         raise MeshParamError(
             f"element size {size:g} m exceeds the {shape}'s {thin_what} {thin_value:g} m; "
             f"Gmsh cannot fit tetrahedra across it (a size of at most {thin_value / 3:.3g} m "
-            "gives three elements across)", "size")
+            "gives three elements across; a rigid box may be thinner than its size)", "size")
     with np.errstate(over="ignore", divide="ignore"):
         count = float(volume / np.float64(size) ** 3)
     if refine is not None:

@@ -7,7 +7,7 @@ import numpy as np
 
 from tetcontact.elements import TET10
 
-__all__ = ["box_tets", "add_midedge_nodes"]
+__all__ = ["box_tets", "box_grid_tets", "add_midedge_nodes"]
 
 # Kuhn split of the unit cube into 6 positively oriented tets around the 0-7 diagonal.
 _CUBE_TETS = np.array(
@@ -33,9 +33,7 @@ def box_tets(
     Returns:
         ``(points (n+1)^3 x 3 [m], cells (6 n^3, 4))``.
     """
-    t = np.linspace(0.0, 1.0, n + 1)
-    X, Y, Z = np.meshgrid(t, t, t, indexing="ij")
-    P = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    P, cells = box_grid_tets((n, n, n), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
     if jitter:
         rng = np.random.default_rng(seed)
         d = rng.uniform(-jitter, jitter, P.shape) / n
@@ -43,15 +41,30 @@ def box_tets(
         d[on_face] = 0.0  # keep boundary nodes on their faces
         P = P + d
     lo, hi = np.asarray(lower, float), np.asarray(upper, float)
-    P = lo + P * (hi - lo)
-    idx = np.arange((n + 1) ** 3).reshape(n + 1, n + 1, n + 1)
-    i, j, k = np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij")
-    i, j, k = i.ravel(), j.ravel(), k.ravel()
+    return lo + P * (hi - lo), cells
+
+
+def box_grid_tets(divisions, lower, upper) -> tuple[np.ndarray, np.ndarray]:
+    """Structured box of ``nx * ny * nz`` cuboids, 6 tets each (the Kuhn split above).
+
+    Args:
+        divisions: Cuboids along x, y and z ``shape=(3,)`` int, each >= 1.
+        lower, upper: Box corners [m] ``shape=(3,)``.
+
+    Returns:
+        ``(points ((nx+1)(ny+1)(nz+1), 3) [m], cells (6 nx ny nz, 4))``.
+    """
+    n = [int(d) for d in divisions]
+    lo, hi = np.asarray(lower, float), np.asarray(upper, float)
+    axes = [np.linspace(lo[k], hi[k], n[k] + 1) for k in range(3)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    P = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    idx = np.arange(P.shape[0]).reshape(n[0] + 1, n[1] + 1, n[2] + 1)
+    i, j, k = (a.ravel() for a in np.meshgrid(*(np.arange(m) for m in n), indexing="ij"))
     corners = np.stack(
         [idx[i + a, j + b, k + c] for c in (0, 1) for b in (0, 1) for a in (0, 1)], axis=1
-    )  # local corner number a + 2 b + 4 c
-    cells = corners[:, _CUBE_TETS].reshape(-1, 4)
-    return P, cells.astype(np.int64)
+    )
+    return P, corners[:, _CUBE_TETS].reshape(-1, 4).astype(np.int64)
 
 
 def add_midedge_nodes(points: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
