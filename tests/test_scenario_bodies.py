@@ -187,6 +187,7 @@ def test_bodies_run_equals_source_target_run_bitwise_named_by_body(tmp_path):
     run_scenario(load_scenario(_write(tmp_path, OLD, "old.toml")), old_out, quiet=True)
     run_scenario(load_scenario(_write(tmp_path, NEW, "new.toml")), new_out, quiet=True)
     header = ("step,time,contact_nodes,force_x,force_y,force_z,max_penetration,contact_area,"
+              "contact_penetration,tensile_ratio,cone_violation,stick_slip,residual_ratio,"
               "solve_seconds")
     assert (old_out / "history.csv").read_text().splitlines()[0] == header
     assert (new_out / "history.csv").read_text().splitlines()[0] == header

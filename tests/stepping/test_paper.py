@@ -99,7 +99,8 @@ def test_cli_outputs_exist_and_read_back(cli_run):
     assert [int(r["step"]) for r in rows] == [1, 2, 3, 4, 5]
     header = (out / "history.csv").read_text().splitlines()[0]
     assert header == ("step,time,contact_nodes,force_x,force_y,force_z,max_penetration,"
-                      "contact_area,solve_seconds")
+                      "contact_area,contact_penetration,tensile_ratio,cone_violation,"
+                      "stick_slip,residual_ratio,solve_seconds")
     pvd = ET.parse(out / "results.pvd").getroot()
     entries = [(float(d.get("timestep")), d.get("file")) for d in pvd.iter("DataSet")
                if d.get("part") == "0"]

@@ -110,7 +110,7 @@ def test_two_body_run_outputs(full):
     lines = (full / "history.csv").read_text().splitlines()
     assert lines[0] == (f"step,time,{pair}_contact_nodes,{pair}_force_x,{pair}_force_y,"
                         f"{pair}_force_z,{pair}_max_penetration,{pair}_contact_area,"
-                        "solve_seconds")
+                        f"{pair}_tensile_ratio,residual_ratio,solve_seconds")
     rows = [[float(v) for v in line.split(",")] for line in lines[1:]]
     assert [r[0] for r in rows] == [1, 2, 3]
     assert rows[-1][2] > 0 and rows[-1][5] > 0  # contact; the slave (up) pushed up

@@ -7,6 +7,7 @@ import json
 import pytest
 
 from tetcontact.io.history import HISTORY_HEADER, format_row
+from tetcontact.stepping.certificate import TENSILE_TOL, CertificateTolerances
 from tetcontact.stepping.common import Timers
 from tetcontact.stepping.session import HistoryRow, RunSession, RunSummary
 
@@ -16,7 +17,7 @@ SUMMARY_KEYS = [
     "resumed_from_step", "threads", "status", "message", "steps_completed", "last_good_step",
     "last_good_time", "substeps", "driven_penetration", "contact_iterations", "final_force",
     "final_contact_nodes", "max_penetration", "contact_steps", "closest_distance",
-    "closest_distance_step", "max_strain", "warnings", "timings", "wall_seconds",
+    "closest_distance_step", "max_strain", "certificate", "warnings", "timings", "wall_seconds",
 ]
 
 
@@ -24,6 +25,7 @@ class _Counters:
     step = 3
     substeps_total = 4
     contact_iterations_total = 9
+    certificate_tolerances = CertificateTolerances(1e-6, 1e-6, unchecked=("tensile",))
 
 
 def _summary() -> RunSummary:
@@ -34,9 +36,11 @@ def _summary() -> RunSummary:
 
 def test_history_row_is_the_csv_header_and_round_trips():
     assert HistoryRow._fields == HISTORY_HEADER
-    row = HistoryRow(2, 1.0, 7, 0.5, -0.25, 0.0, 1e-7, 3e-5, 0.01)
+    row = HistoryRow(2, 1.0, 7, 0.5, -0.25, 0.0, 1e-7, 3e-5, 1e-8, 0.0, 2e-9, 0.0, 3e-12,
+                     0.01)
     line = format_row(row)
-    assert line == "2,1.0,7,0.5,-0.25,0.0,1e-07,3e-05,0.01"
+    assert line == "2,1.0,7,0.5,-0.25,0.0,1e-07,3e-05,1e-08,0.0,2e-09,0.0,3e-12,0.01"
+    assert row.certificate() == (1e-8, 0.0, 2e-9, 0.0, 3e-12)
     values = [int(v) if v.lstrip("-").isdigit() else float(v) for v in line.split(",")]
     back = HistoryRow.from_record(values)
     assert back == row and isinstance(back.step, int) and isinstance(back.contact_nodes, int)
@@ -47,10 +51,13 @@ def test_history_row_is_the_csv_header_and_round_trips():
 def test_summary_is_filled_from_named_row_fields(tmp_path):
     session = RunSession(tmp_path, _Counters(), _summary(), {}, ("source", "target"), None,
                          Timers(), {}, True, 0.0)
-    session.rows = [HistoryRow(1, 0.5, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1),
-                    HistoryRow(2, 1.0, 5, -1.5, 0.25, 0.0, 2e-6, 1e-4, 0.1),
-                    HistoryRow(3, 1.5, 8, -3.0, 0.5, 0.125, 1e-6, 2e-4, 0.1),
-                    HistoryRow(4, 2.0, 9, -9.0, 9.0, 9.0, 9.0, 9.0, 0.1)]  # not committed
+    cert = (0.0, 0.0, 0.0, 0.0, 1e-12)
+    session.rows = [HistoryRow(1, 0.5, 0, 0.0, 0.0, 0.0, 0.0, 0.0, *cert, 0.1),
+                    HistoryRow(2, 1.0, 5, -1.5, 0.25, 0.0, 2e-6, 1e-4, 1e-7, 0.2, 0.0, 0.0,
+                               3e-12, 0.1),
+                    HistoryRow(3, 1.5, 8, -3.0, 0.5, 0.125, 1e-6, 2e-4, *cert, 0.1),
+                    HistoryRow(4, 2.0, 9, -9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0,
+                               0.1)]  # not committed
     session.committed = 3
     session.closest = [-1e-6, 3]
     s = session.write_summary("running")
@@ -59,6 +66,13 @@ def test_summary_is_filled_from_named_row_fields(tmp_path):
     assert s.steps_completed == s.last_good_step == 3 and s.last_good_time == 1.5
     assert (s.substeps, s.contact_iterations) == (4, 9)
     assert (s.closest_distance, s.closest_distance_step) == (-1e-6, 3)
+    # the certificate's worst values of the committed steps, with the tolerances
+    c = s.certificate
+    assert c["penetration"] == {"worst": 1e-7, "step": 2, "tolerance": 1e-6, "checked": True}
+    assert c["tensile"] == {"worst": 0.2, "step": 2, "tolerance": TENSILE_TOL,
+                            "checked": False}
+    assert c["residual"]["worst"] == 3e-12 and c["residual"]["step"] == 2
+    assert c["cone"]["worst"] == 0.0 and c["stick_slip"]["worst"] == 0.0
     assert list(s.as_dict()) == SUMMARY_KEYS  # figures only once drawn
     s.figures = {}
     assert list(s.as_dict()) == [*SUMMARY_KEYS, "figures"]

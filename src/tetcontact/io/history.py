@@ -7,11 +7,17 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["HISTORY_HEADER", "HistoryWriter", "format_row"]
+__all__ = ["CERTIFICATE_COLUMNS", "HISTORY_HEADER", "HistoryWriter", "format_row"]
+
+#: The step certificate's columns (``stepping/certificate.py``; docs/scenario.md):
+#: contact_penetration [m], tensile_ratio [-], cone_violation [-], stick_slip [m],
+#: residual_ratio [-].
+CERTIFICATE_COLUMNS = ("contact_penetration", "tensile_ratio", "cone_violation",
+                       "stick_slip", "residual_ratio")
 
 HISTORY_HEADER = (
     "step", "time", "contact_nodes", "force_x", "force_y", "force_z",
-    "max_penetration", "contact_area", "solve_seconds",
+    "max_penetration", "contact_area", *CERTIFICATE_COLUMNS, "solve_seconds",
 )
 
 

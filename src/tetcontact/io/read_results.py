@@ -150,13 +150,15 @@ _PAIR_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetrat
 
 
 def _pair_header(header: list[str]) -> tuple[str, ...] | None:
-    """A two-body run's header (``step,time,PAIR_contact_nodes,...,solve_seconds``, the
-    pair's columns as ``stepping.run_mortar.history_header``), else None."""
+    """A two-body run's header (``step,time,PAIR_contact_nodes,...,PAIR_tensile_ratio,
+    residual_ratio,solve_seconds``, the pair's columns as
+    ``stepping.run_mortar.history_header``), else None."""
     n = len(_PAIR_COLUMNS)
-    if len(header) != n + 3 or header[:2] != ["step", "time"] or header[-1] != "solve_seconds":
+    if len(header) != n + 5 or header[:2] != ["step", "time"]:
         return None
     pair = header[2].removesuffix("_" + _PAIR_COLUMNS[0])
-    if not pair or header[2:2 + n] != [f"{pair}_{c}" for c in _PAIR_COLUMNS]:
+    if not pair or header[2:] != [*(f"{pair}_{c}" for c in _PAIR_COLUMNS),
+                                  f"{pair}_tensile_ratio", "residual_ratio", "solve_seconds"]:
         return None
     return tuple(header)
 

@@ -16,15 +16,17 @@ import numpy as np
 if TYPE_CHECKING:
     from tetcontact.contact.target import RigidTarget
     from tetcontact.fem.material import Material
+    from tetcontact.stepping.certificate import CertificateTolerances
     from tetcontact.stepping.common import SourceBody, StepResult, Timers
     from tetcontact.stepping.setup import Driven
 
 __all__ = ["STATE_FORMAT", "StateFormatError", "Stepper", "StepperContext", "StepperState"]
 
 #: Format of the saved state (``OUT/.state/state.npz``): the run metadata's ``version``
-#: and :class:`StepperState`'s ``format``. 4: the stepper state by field name (3 and
-#: before: counters packed into an array by position).
-STATE_FORMAT = 4
+#: and :class:`StepperState`'s ``format``. 5: the run's history rows carry the step
+#: certificate (``io.history.CERTIFICATE_COLUMNS``); 4: the stepper state by field name
+#: (3 and before: counters packed into an array by position).
+STATE_FORMAT = 5
 
 _ARRAY, _COUNTER = "array.", "counter."
 
@@ -155,12 +157,15 @@ class Stepper(Protocol):
         contact_iterations_total: Contact (or active-set) iterations over the run.
         pen_tol: Penetration tolerance [m] (1e-6 of the element size): a node deeper
             inside the target than this counts as penetrating.
+        certificate_tolerances: What each step's certificate
+            (``StepResult.certificate``, ``stepping/certificate.py``) is checked against.
     """
 
     step: int
     substeps_total: int
     contact_iterations_total: int
     pen_tol: float
+    certificate_tolerances: CertificateTolerances
 
     def advance(self) -> StepResult:
         """Run the next step and report it."""

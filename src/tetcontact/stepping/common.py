@@ -15,6 +15,7 @@ from tetcontact.errors import RunFailure
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.checks import tet_volumes
 from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.stepping.certificate import StepCertificate
 
 __all__ = [
     "mean_edge_length",
@@ -129,6 +130,8 @@ class StepResult:
     # load-step control of the step (finite strain: Newton iterations per sub-step,
     # cut-backs), kept in summary.json's step_control; None for the other steppers
     step_control: dict | None = None
+    # the step's certificate (stepping/certificate.py): the worst over its sub-steps
+    certificate: StepCertificate | None = None
 
     @property
     def contact_nodes(self) -> int:

@@ -328,6 +328,8 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     check_passed_through(st.target, x_start[free], X[free] + u.reshape(-1, 3)[free],
                          free, st.step + 1)
     check_inversion(X + u.reshape(-1, 3), st.source.mesh.cells, st.step + 1)
+    st.certify(u, active, lam, normal, gap, tangential=ft, mu=mu, slip_increment=slip_inc,
+               stick=stick)
     U = u.reshape(-1, 3)
     slipping = active & ~stick
     mag = np.linalg.norm(slip_inc, axis=1)

@@ -63,6 +63,7 @@ from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints
 from tetcontact.solve.rigid import RigidMotionFree
 from tetcontact.stepping.base import StepperContext, StepperState
+from tetcontact.stepping.certificate import CertificateTolerances, certify_nodal, force_floor
 from tetcontact.stepping.common import (
     StepResult,
     Timers,
@@ -142,6 +143,8 @@ class FiniteStrainStepper:
         self.n = mesh.n_points
         self.h = min(source.h, mean_edge_length(target.points, target.tets))
         self.pen_tol = 1e-6 * self.h
+        self.certificate_tolerances = CertificateTolerances(self.pen_tol, self.pen_tol)
+        self.certificate = None  # of the step being solved (the worst of its sub-steps)
         lame = getattr(self.material, "lame", None)
         self.mu = float(lame()[1]) if lame is not None else float(
             self.material.tangent(np.eye(3))[0, 1, 0, 1])
@@ -260,6 +263,7 @@ class FiniteStrainStepper:
         newton: list[int] = []
         cutbacks, solve_s = 0, 0.0
         t = self.time
+        self.certificate = None
         while t < t_end:
             h = min(self.h_sub, h_geo, t_end - t)
             t_try = t_end if t_end - (t + h) <= 1e-9 * self.dt else t + h
@@ -384,6 +388,15 @@ class FiniteStrainStepper:
                              self.X[free_nodes] + u.reshape(-1, 3)[free_nodes], free_nodes,
                              self.step + 1)
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+        # the certificate at the converged iterate (the shear modulus times h stands for
+        # the stiffness in the force floor); a failed one cuts the sub-step back
+        cert = certify_nodal(f, d_dofs, lam, normal, active, gap,
+                             force_floor(np.array([self.mu * self.h]), u))
+        failed = cert.check(self.certificate_tolerances)
+        if failed:
+            raise NewtonFailure("its step certificate failed: "
+                                + cert.describe(failed, self.certificate_tolerances))
+        self.certificate = cert.worst(self.certificate)
         self.last_residuals = residuals
         return _Iterate(u, active, p, normal, lam), it - 1, solve_s
 
@@ -411,4 +424,5 @@ class FiniteStrainStepper:
             extra_cell_data={"J": m.J, "log_strain": m.log_strain},
             max_strain=float(m.log_strain.max()) if m.log_strain.size else 0.0,
             step_control={"newton_iterations": list(self.last_newton),
-                          "cutbacks": self.last_cutbacks})
+                          "cutbacks": self.last_cutbacks},
+            certificate=self.certificate)

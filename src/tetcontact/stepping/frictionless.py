@@ -50,6 +50,7 @@ from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints, frames_matrix
 from tetcontact.solve.rigid import RigidMotionFree
 from tetcontact.stepping.base import StepperContext, StepperState
+from tetcontact.stepping.certificate import CertificateTolerances, certify_nodal, force_floor
 from tetcontact.stepping.common import (
     StepResult,
     Timers,
@@ -205,6 +206,8 @@ class FrictionlessStepper:
         self.n = mesh.n_points
         self.h = min(source.h, mean_edge_length(target.points, target.tets))
         self.pen_tol = 1e-6 * self.h
+        self.certificate_tolerances = CertificateTolerances(self.pen_tol, self.pen_tol)
+        self.certificate = None  # of the step being solved (the worst of its sub-steps)
         # a distributed run: K of this rank's elements only (its part of the sum)
         self.share = context.share
         cells = mesh.cells if self.share is None else mesh.cells[self.share.elements]
@@ -378,6 +381,7 @@ class FrictionlessStepper:
         t0 = self.time
         nsub = self.n_substeps(t)
         solve_s, iters, frozen, relaxed, outer = 0.0, 0, 0, False, 0
+        self.certificate = None
         for k in range(1, nsub + 1):
             tk = t if k == nsub else t0 + (t - t0) * k / nsub
             if self.fric is None:
@@ -488,12 +492,23 @@ class FrictionlessStepper:
         check_passed_through(self.target, x_start[free], self.X[free] + u.reshape(-1, 3)[free],
                              free, self.step + 1)
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+        self.certify(u, active, lam, normal, gap)
         self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
         self.time = t
         self.frozen = int(frozen.sum())
         self.relaxed = bool(relaxed)
         self.last_geometric_residual = geo_res
         return solve_s, it
+
+    def certify(self, u: np.ndarray, active: np.ndarray, lam: np.ndarray,
+                normal: np.ndarray, gap: np.ndarray, **friction) -> None:
+        """The accepted sub-step's certificate (``stepping/certificate.py``) into
+        ``self.certificate`` (the worst of the step); ``gap`` ``(c,)`` [m] of the
+        candidates at ``u``; ``friction``: ``certify_nodal``'s friction arguments."""
+        f_int = self.K @ u if self.share is None else self.share.sum(self.K @ u)
+        cert = certify_nodal(f_int, self.driven.dofs, lam, normal, active, gap,
+                             force_floor(self.stiffness_diagonal(), u), **friction)
+        self.certificate = cert.worst(self.certificate)
 
     def _contact_area(self, x: np.ndarray) -> float:
         """Area [m^2] of the source surface triangles in contact (:func:`active_facet_area`)."""
@@ -533,6 +548,7 @@ class FrictionlessStepper:
             driven_penetration=float(fixed.max()) if fixed.size else 0.0,
             driven_penetrating=int((fixed > self.pen_tol).sum()),
             extra_point_data=extra,
+            certificate=self.certificate,
         )
 
     def friction_summary(self) -> dict | None:

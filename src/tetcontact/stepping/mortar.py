@@ -85,6 +85,13 @@ from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints, frames_matrix
 from tetcontact.solve.rigid import RigidMotionFree
 from tetcontact.stepping.base import StepperState
+from tetcontact.stepping.certificate import (
+    CertificateTolerances,
+    StepCertificate,
+    equilibrium_residual,
+    force_floor,
+    tensile_ratio,
+)
 from tetcontact.stepping.common import Timers, check_inversion, mean_edge_length
 
 __all__ = ["METHODS", "MortarOptions", "MortarStepper", "BodyResult", "MortarStepResult"]
@@ -156,6 +163,8 @@ class MortarStepResult:
         max_penetration: Largest ``-g_j / d_j`` over the multiplier nodes, 0 if none [m].
         contact_area: Area [m^2] of the slave facets whose corners are all active.
         solve_seconds: Linear solves [s]. iterations: active-set iterations.
+        certificate: The step certificate (``stepping/certificate.py``; its penetration
+            is ``max_penetration``; frictionless: no cone, no stick slip).
     """
 
     step: int
@@ -167,6 +176,7 @@ class MortarStepResult:
     contact_area: float
     solve_seconds: float
     iterations: int
+    certificate: StepCertificate | None = None
 
 
 class MortarStepper:
@@ -237,6 +247,7 @@ class MortarStepper:
         self.h = min(mean_edge_length(self.sb.mesh.points, self.sb.mesh.cells[:, :4]),
                      mean_edge_length(self.mb.mesh.points, self.mb.mesh.cells[:, :4]))
         self.pen_tol = 1e-6 * self.h
+        self.certificate_tolerances = CertificateTolerances(self.pen_tol, self.pen_tol)
         vmax = max([float(np.abs(self.d_vel).max()) if self.d_vel.size else 0.0,
                     float(np.linalg.norm(self.mb.velocity)),
                     float(np.linalg.norm(self.sb.velocity))])
@@ -636,10 +647,21 @@ class MortarStepper:
                 points=x, displacement=x - b.mesh.points, von_mises=von_mises(stress),
                 stress=stress, contact_force=fc, contact_pressure=pr, gap=gp,
                 reaction_force=reaction)
+        # the certificate: normal forces lambda_j d_j; equilibrium K u = contact forces
+        dm = self.problem.dofmap
+        f_c = np.zeros(self.N)
+        f_c[dm.to_global(self.sb.name, np.arange(3 * ns))] = f_s.ravel()
+        if self.mb.kind == DEFORMABLE:
+            f_c[dm.to_global(self.mb.name, np.arange(3 * nm))] = f_m.ravel()
+        cert = StepCertificate(
+            penetration=max_pen, tensile=tensile_ratio(lam_c * c.d, self.active[c.nodes]),
+            residual=equilibrium_residual(r, f_c, self.d_dofs,
+                                          force_floor(self.K.diagonal(), self.u)))
         return MortarStepResult(
             step=self.step, time=t, bodies=bodies, force=f_s.sum(axis=0),
             contact_nodes=int(self.active.sum()), max_penetration=max_pen,
-            contact_area=self._contact_area(xs), solve_seconds=solve_s, iterations=iters)
+            contact_area=self._contact_area(xs), solve_seconds=solve_s, iterations=iters,
+            certificate=cert)
 
     def _contact_area(self, xs: np.ndarray) -> float:
         tri = self.fs[:, :3]

@@ -33,6 +33,14 @@ from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.stepping.base import StepperContext, StepperState
+from tetcontact.stepping.certificate import (
+    CertificateTolerances,
+    StepCertificate,
+    equilibrium_residual,
+    force_floor,
+    penetration,
+    tensile_ratio,
+)
 from tetcontact.stepping.common import (
     StepResult,
     Timers,
@@ -96,6 +104,12 @@ class PaperStepper:
         self.solver = DirichletSolver(mesh.points, solver, cells=mesh.cells, share=self.share)
         # penetration tolerance: 1e-6 of the element size (issue contract)
         self.pen_tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
+        # the scheme keeps pulling nodes (its reactions are accumulated, never released by
+        # sign), and its single pass does not detect again: recorded, not checked
+        self.certificate_tolerances = CertificateTolerances(
+            self.pen_tol, self.pen_tol,
+            unchecked=("tensile",) + (("penetration",) if self.max_iter == 1 else ()))
+        self._residual = 0.0  # the worst increment residual of the step's sub-steps
         # free nodes for collisions: a fully driven node keeps its prescribed motion
         counts = np.bincount(driven.dofs // 3, minlength=self.n)
         self._candidates = source.surface_nodes[counts[source.surface_nodes] < 3]
@@ -181,6 +195,7 @@ class PaperStepper:
                 solve_s += pre[2]  # the measuring solve; each sub-step solves its own trial
                 pre = None
         iters = 0
+        self._residual = 0.0
         for _ in range(nsub):
             s, it = self._substep(self.dt / nsub, pre)
             solve_s += s
@@ -335,7 +350,12 @@ class PaperStepper:
         check_passed_through(self.target, x[free], y[free], free, self.step + 1)
         check_inversion(y, self.source.mesh.cells, self.step + 1)
         # reactions and stresses of this increment, on the configuration x
-        self.r += K @ du if self.share is None else self.share.sum(K @ du)
+        dR = K @ du if self.share is None else self.share.sum(K @ du)
+        self.r += dR
+        # the certificate's residual: the increment's equilibrium K(x) du = dR (free DOFs)
+        diag = K.diagonal() if self.share is None else self.share.sum(K.diagonal())
+        self._residual = max(self._residual, equilibrium_residual(
+            dR, np.zeros_like(dR), dofs, force_floor(diag, du)))
         strain = element_strains(x, self.source.mesh.cells, du)
         self.stress += element_stresses(strain, self.material)
         # 6. update
@@ -352,6 +372,13 @@ class PaperStepper:
         with self.timers.phase("detection"):
             depth = penetration_depth(self.target, self.x[surf])
         fixed = depth[self._fixed_surface]
+        nodes = np.flatnonzero(c)
+        with self.timers.phase("projection"):
+            normals = project_nodes(self.share, self.target, nodes, self.x[nodes]).normals
+        force_n = np.zeros(self.n)
+        force_n[nodes] = np.einsum("ij,ij->i", r[nodes], normals)
+        cert = StepCertificate(penetration=penetration(-depth[~self._fixed_surface]),
+                               tensile=tensile_ratio(force_n, c), residual=self._residual)
         return StepResult(
             step=self.step,
             time=self.time,
@@ -368,4 +395,5 @@ class PaperStepper:
             iterations=iters,
             driven_penetration=float(fixed.max()) if fixed.size else 0.0,
             driven_penetrating=int((fixed > self.pen_tol).sum()),
+            certificate=cert,
         )

@@ -50,6 +50,7 @@ from tetcontact.stepping.base import (
     StepperState,
 )
 from tetcontact.stepping.bounds import check_motion_bounds
+from tetcontact.stepping.certificate import enforce
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.output_fields import surface_fields
 from tetcontact.stepping.registry import make_stepper
@@ -627,6 +628,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
             res = stepper.advance()
             if coordinator is not None:
                 coordinator.agree(res)
+            enforce(res.certificate, stepper.certificate_tolerances, res.step)
             session.driven_seen = _note_driven_penetration(res, session.driven_seen,
                                                            session.warn)
             if not single_pass_warned and _left_inside(res, stepper.pen_tol):

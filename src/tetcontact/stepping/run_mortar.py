@@ -17,8 +17,9 @@ Outputs (docs/scenario.md, "Two bodies by dual mortar"):
   ``contact_force`` [N], ``contact_pressure`` [Pa], ``gap`` [m], ``von_mises`` [Pa];
   ``NAME.vtu`` for a rigid body; ``results.pvd`` lists every body at every time.
 - ``history.csv``: ``step,time,PAIR_contact_nodes,PAIR_force_x,PAIR_force_y,PAIR_force_z,
-  PAIR_max_penetration,PAIR_contact_area,solve_seconds`` with ``PAIR = "SLAVE-MASTER"``;
-  the force is the one on the slave.
+  PAIR_max_penetration,PAIR_contact_area,PAIR_tensile_ratio,residual_ratio,solve_seconds``
+  with ``PAIR = "SLAVE-MASTER"``; the force is the one on the slave; the last two and
+  ``PAIR_max_penetration`` are the step certificate (``stepping/certificate.py``).
 - ``summary.json``, ``figures/force.png``; at the ``run.snapshots`` times
   ``figures/state_tTTT.png`` (both bodies coloured by von Mises, and the slave seen from
   the master coloured by the contact pressure) and ``figures/section_tTTT.png`` (both
@@ -49,6 +50,7 @@ from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.base import STATE_FORMAT, StateFormatError, StepperState
 from tetcontact.stepping.bounds import check_motion_bounds
+from tetcontact.stepping.certificate import StepCertificate, enforce, summary_entry
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.mortar import MortarOptions, MortarStepper, MortarStepResult
 from tetcontact.stepping.session import Interrupted, RunSession
@@ -67,7 +69,8 @@ _COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
 
 def history_header(pair: str) -> tuple[str, ...]:
     """history.csv's columns for the pair named ``pair`` (``"SLAVE-MASTER"``)."""
-    return ("step", "time", *(f"{pair}_{c}" for c in _COLUMNS), "solve_seconds")
+    return ("step", "time", *(f"{pair}_{c}" for c in _COLUMNS), f"{pair}_tensile_ratio",
+            "residual_ratio", "solve_seconds")
 
 
 def _vtu_name(body: str, step: int) -> str:
@@ -396,8 +399,10 @@ class _MortarSession(RunSession):
 
     def commit(self, res: MortarStepResult, write_vtu: bool) -> None:
         k, w = res.step, self.writer
+        cert = res.certificate
         row = [k, float(res.time), int(res.contact_nodes), *map(float, res.force),
-               float(res.max_penetration), float(res.contact_area), float(res.solve_seconds)]
+               float(res.max_penetration), float(res.contact_area), float(cert.tensile),
+               float(cert.residual), float(res.solve_seconds)]
         master = self.built.master
         mf = res.bodies[master].reaction_force
         with self.guard.commit(), self.timers.phase("output"):
@@ -468,6 +473,10 @@ class _MortarSession(RunSession):
              "final_contact_nodes": int(last[2]) if last else 0,
              "max_penetration": max((float(r[6]) for r in done), default=0.0),
              "contact_steps": sum(1 for r in done if r[2] > 0),
+             "certificate": summary_entry(
+                 [(r[0], StepCertificate(penetration=r[6], tensile=r[8],
+                                         residual=r[9]).values()) for r in done],
+                 self.stepper.certificate_tolerances),
              "warnings": self.summary.warnings, "timings": self.timers.as_dict(),
              "wall_seconds": round(time.perf_counter() - self.t_start, 3)}
         if self.summary.figures is not None:
@@ -603,6 +612,7 @@ def run_mortar(scenario: Scenario, out: Path, quiet: bool, resume: bool, guard,
                 raise KeyboardInterrupt
             _begin_step(st, k)
             res = st.advance()
+            enforce(res.certificate, st.certificate_tolerances, res.step)
             if res.step != k:
                 raise RuntimeError(f"stepper reported step {res.step}, expected {k}")
             session.commit(res, k % run.output_every == 0 or k == run.steps

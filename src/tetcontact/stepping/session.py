@@ -9,6 +9,7 @@ a :class:`RunSession`.
 from __future__ import annotations
 
 import errno
+import math
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -20,10 +21,11 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from tetcontact.errors import InputError, RunFailure, TetcontactError
-from tetcontact.io.history import HISTORY_HEADER
+from tetcontact.io.history import CERTIFICATE_COLUMNS, HISTORY_HEADER
 from tetcontact.io.results import ResultWriter, file_sha256, rigid_vtu_name, source_vtu_name
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.stepping.base import STATE_FORMAT, Stepper
+from tetcontact.stepping.certificate import summary_entry
 from tetcontact.stepping.common import StepResult, Timers
 from tetcontact.stepping.snapshots import SnapshotFigures, SnapshotState
 
@@ -56,13 +58,25 @@ class HistoryRow(NamedTuple):
     force_z: float
     max_penetration: float  # [m]
     contact_area: float  # [m^2]
+    # the step certificate (stepping/certificate.py)
+    contact_penetration: float  # [m]
+    tensile_ratio: float
+    cone_violation: float
+    stick_slip: float  # [m]
+    residual_ratio: float
     solve_seconds: float
 
     @classmethod
     def of_step(cls, res: StepResult) -> HistoryRow:
         fx, fy, fz = map(float, res.force)
+        cert = (res.certificate.values() if res.certificate is not None
+                else (math.nan,) * len(CERTIFICATE_COLUMNS))
         return cls(res.step, res.time, res.contact_nodes, fx, fy, fz, res.max_penetration,
-                   res.contact_area, res.solve_seconds)
+                   res.contact_area, *cert, res.solve_seconds)
+
+    def certificate(self) -> tuple[float, ...]:
+        """The certificate's values (``CERTIFICATE_COLUMNS`` order)."""
+        return tuple(getattr(self, c) for c in CERTIFICATE_COLUMNS)
 
     @classmethod
     def from_record(cls, values: list[int | float]) -> HistoryRow:
@@ -105,6 +119,9 @@ class RunSummary:
     closest_distance: float | None = None
     closest_distance_step: int = 0
     max_strain: dict[str, Any] | None = None
+    # the step certificate: per condition the worst value, its step, the tolerance and
+    # whether it is checked (stepping/certificate.py: summary_entry)
+    certificate: dict[str, Any] | None = None
     step_control: dict[str, Any] | None = None
     warnings: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
@@ -380,6 +397,8 @@ class RunSession:
         s.timings = self.timers.as_dict()
         friction = getattr(stepper, "friction_summary", None)
         s.friction = friction() if friction is not None else None
+        s.certificate = summary_entry([(r.step, r.certificate()) for r in done],
+                                      stepper.certificate_tolerances)
         s.wall_seconds = round(time.perf_counter() - self.t_start, 3)
         if self.writer is not None:
             self.writer.write_summary(s.as_dict())
