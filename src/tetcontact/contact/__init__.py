@@ -10,7 +10,12 @@ from tetcontact.contact.geometry import (
     volume_criterion_inside,
 )
 from tetcontact.contact.project import Projection, project_to_surface
-from tetcontact.contact.rays import inward_thickness, ray_triangle_distance, segments_through
+from tetcontact.contact.rays import (
+    inward_thickness,
+    ray_triangle_distance,
+    segments_across,
+    segments_through,
+)
 from tetcontact.contact.surface import ContactSurface, FrozenSurfaceError
 from tetcontact.contact.target import RigidTarget
 
@@ -27,6 +32,7 @@ __all__ = [
     "penetration_depth",
     "project_to_surface",
     "ray_triangle_distance",
+    "segments_across",
     "segments_through",
     "segments_reach_box",
     "tet_volume_sum_test",

@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from tetcontact.contact.detect import penetration_depth
+from tetcontact.contact.detect import find_collision_nodes, penetration_depth
 from tetcontact.contact.geometry import segments_reach_box
+from tetcontact.contact.project import project_to_surface
 from tetcontact.contact.search import ball_pairs
 from tetcontact.contact.surface import ContactSurface
 
-__all__ = ["ray_triangle_distance", "inward_thickness", "segments_through"]
+__all__ = ["ACROSS_FRACTION", "ray_triangle_distance", "inward_thickness", "segments_across",
+           "segments_through"]
 
 
 def ray_triangle_distance(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray,
@@ -79,20 +81,53 @@ def inward_thickness(target: ContactSurface, length: float) -> float:
     return float(min(first.min(), length))
 
 
+def _segment_hits(target: ContactSurface, a: np.ndarray, u: np.ndarray,
+                  length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every crossing of the segments ``a + s u``, ``0 <= s <= length``, with the
+    boundary triangles (ends included within ``1e-9`` of the largest triangle radius).
+
+    Args:
+        target: The surface.
+        a: Segment starts [m] ``shape=(k, 3)``. u: Unit directions ``shape=(k, 3)``.
+        length: Segment lengths [m] ``shape=(k,)``.
+
+    Returns:
+        ``(seg, s)``: the segment of each crossing (index into ``a``) and its distance
+        along it [m], both ``shape=(m,)``, unordered; a crossing at a facet edge or
+        vertex may be listed once per facet.
+    """
+    tri, pts = target.triangles, target.points
+    eps = 1e-9 * target.tri_radius
+    segs, dists = [], []
+    for ids, tree, radius in target.triangle_size_classes():
+        # a triangle meeting a segment has its centroid within half the segment's
+        # length + its radius of the segment's midpoint
+        qi, ti = ball_pairs(tree, a + 0.5 * length[:, None] * u,
+                            (0.5 * length + radius) * (1.0 + 1e-9) + eps)
+        t = ray_triangle_distance(a[qi], u[qi], pts[tri[ids[ti], 0]],
+                                   pts[tri[ids[ti], 1]], pts[tri[ids[ti], 2]])
+        ok = (t >= -eps) & (t <= length[qi] + eps)
+        segs.append(qi[ok])
+        dists.append(t[ok])
+    return np.concatenate(segs), np.concatenate(dists)
+
+
 def segments_through(target: ContactSurface, start: np.ndarray,
                      end: np.ndarray) -> np.ndarray:
-    """Which straight paths ``start -> end`` pass through the target.
+    """Which straight segments ``start -> end`` cut into the target and out again.
 
-    A path passes through when it meets the boundary triangles at two points and the
-    point halfway between them is inside the target (eq. 11) deeper than a tenth of
-    their distance: a node carried across a plate (or a thin edge) in one step. A
-    chord between two points near a curved surface dips inside by only its sag,
-    ``l^2 / (8 R)``, and does not count. Both ends are meant to be outside; a path
-    that ends inside is a plain penetration.
+    A segment cuts in when it meets the boundary triangles at two points and the point
+    halfway between the first and the last is inside the target (eq. 11) deeper than a
+    tenth of their distance. A chord between two points near a curved surface dips
+    inside by only its sag, ``l^2 / (8 R)``, and does not count; a segment that cuts a
+    corner off the target does. This is the test of bodies that must not overlap at
+    all (the check at t = 0); whether a node's path over a step went through the
+    target, as opposed to grazing it, is :func:`segments_across`. Both ends are meant
+    to be outside; a segment that ends inside is a plain penetration.
 
     Args:
         target: The surface (the rigid target, or a body's current surface).
-        start, end: Path ends [m] ``shape=(k, 3)``.
+        start, end: Segment ends [m] ``shape=(k, 3)``.
 
     Returns:
         ``shape=(k,)`` bool.
@@ -104,21 +139,102 @@ def segments_through(target: ContactSurface, start: np.ndarray,
     idx = np.flatnonzero((length > 0) & segments_reach_box(a, a + d, *target.bbox))
     if idx.size == 0:
         return out
-    tri, pts = target.triangles, target.points
+    seg, t = _segment_hits(target, a[idx], d[idx] / length[idx, None], length[idx])
     lo = np.full(len(a), np.inf)
     hi = np.full(len(a), -np.inf)
-    u = d[idx] / length[idx, None]
+    np.minimum.at(lo, idx[seg], t)
+    np.maximum.at(hi, idx[seg], t)
     eps = 1e-9 * target.tri_radius
-    for ids, tree, radius in target.triangle_size_classes():
-        qi, ti = ball_pairs(tree, a[idx] + 0.5 * d[idx],
-                            (0.5 * length[idx] + radius) * (1.0 + 1e-9) + eps)
-        t = ray_triangle_distance(a[idx[qi]], u[qi], pts[tri[ids[ti], 0]],
-                                   pts[tri[ids[ti], 1]], pts[tri[ids[ti], 2]])
-        ok = (t >= -eps) & (t <= length[idx[qi]] + eps)
-        np.minimum.at(lo, idx[qi[ok]], t[ok])
-        np.maximum.at(hi, idx[qi[ok]], t[ok])
     two = np.flatnonzero(hi - lo > eps)
     if two.size:
         mid = a[two] + (0.5 * (lo[two] + hi[two]) / length[two])[:, None] * d[two]
         out[two] = penetration_depth(target, mid) > 0.1 * (hi[two] - lo[two])
+    return out
+
+
+#: A point of a path inside the target counts as through it when it is at least this
+#: fraction of the way across the body (its depth against the depth plus the distance
+#: to the far side, both along the line from its closest surface point).
+ACROSS_FRACTION = 0.25
+
+# points sampled on each inside part of a path, as fractions of its length
+_SAMPLES = np.arange(1, 8) / 8.0
+
+
+def segments_across(target: ContactSurface, start: np.ndarray, end: np.ndarray,
+                    tol: float | None = None) -> np.ndarray:
+    """Which straight paths ``start -> end`` went through the target, not just along it.
+
+    The path's crossings of the boundary triangles (and an end inside by at most
+    ``tol``: a node in contact) cut it into parts; a part whose midpoint is inside
+    (eq. 11) is sampled at 7 points. A sample ``p`` at depth ``delta > tol`` (distance
+    to its closest surface point ``q``) is through when the boundary lies within
+    ``(1 / ACROSS_FRACTION - 1) delta`` of ``p`` on the far side, along ``p - q``:
+    ``p`` is at least a quarter of the way across the body there. A path across a plate
+    reaches its mid-plane (half-way); a path that cuts a rim or an edge off a thick body
+    (a node sliding off a flat punch's face past its rim) stays near the boundary
+    compared with the body behind it, as does a chord near a curved surface; a path
+    that runs along the surface or stays within ``tol`` of it is not through. At an
+    edge whose faces meet at an angle ``beta`` the far face is ``delta / cos(beta)``
+    away from a point on the bisector: a wedge with ``cos(beta) >= 1/3`` (``beta``
+    below about 70 degrees) is crossed like a plate, a right-angled edge only where
+    the path gets a quarter of the way across the body. A path that ends deeper inside
+    is a plain penetration; its inside end part does not count.
+
+    Args:
+        target: The surface (the rigid target, or a body's current surface).
+        start, end: Path ends [m] ``shape=(k, 3)``.
+        tol: Depth [m] within which a point is on the surface; default ``1e-6`` of the
+            largest triangle radius (the steppers pass their penetration tolerance).
+
+    Returns:
+        ``shape=(k,)`` bool.
+    """
+    a = np.asarray(start, dtype=np.float64)
+    b = np.asarray(end, dtype=np.float64)
+    d = b - a
+    length = np.sqrt((d ** 2).sum(axis=1))
+    out = np.zeros(len(a), dtype=bool)
+    tol = 1e-6 * target.tri_radius if tol is None else float(tol)
+    eps = 1e-9 * target.tri_radius
+    idx = np.flatnonzero((length > 0) & segments_reach_box(a, b, *target.bbox))
+    if idx.size == 0:
+        return out
+    u = d[idx] / length[idx, None]
+    seg, s = _segment_hits(target, a[idx], u, length[idx])
+    hit = np.unique(seg)
+    if hit.size == 0:
+        return out
+    # an end on the surface within tol (a node in contact) bounds a part like a crossing
+    depth = penetration_depth(target, np.concatenate([a[idx[hit]], b[idx[hit]]]))
+    ds, de = depth[:hit.size], depth[hit.size:]
+    on_s, on_e = (ds > 0) & (ds <= tol), (de > 0) & (de <= tol)
+    seg = np.concatenate([seg, hit[on_s], hit[on_e]])
+    s = np.concatenate([s, np.zeros(int(on_s.sum())), length[idx[hit[on_e]]]])
+    # sort along each path; a crossing at a facet edge is met once per facet
+    o = np.lexsort((s, seg))
+    seg, s = seg[o], s[o]
+    keep = np.r_[True, (seg[1:] != seg[:-1]) | (s[1:] - s[:-1] > eps)]
+    seg, s = seg[keep], s[keep]
+    pair = np.flatnonzero((seg[1:] == seg[:-1]) & (s[1:] - s[:-1] > eps))
+    if pair.size == 0:
+        return out
+    ps, s0, s1 = seg[pair], s[pair], s[pair + 1]
+    mid = a[idx[ps]] + (0.5 * (s0 + s1))[:, None] * u[ps]
+    inside = find_collision_nodes(target, mid).index
+    if inside.size == 0:
+        return out
+    ps, s0, s1 = ps[inside], s0[inside], s1[inside]
+    # samples of the inside parts, part-major: (parts * 7, 3)
+    at = (s0[:, None] + _SAMPLES[None, :] * (s1 - s0)[:, None]).ravel()
+    owner = np.repeat(ps, _SAMPLES.size)
+    p = a[idx[owner]] + at[:, None] * u[owner]
+    away = p - project_to_surface(target, p).points
+    delta = np.sqrt((away ** 2).sum(axis=1))
+    deep = np.flatnonzero(delta > tol)
+    if deep.size == 0:
+        return out
+    reach = (1.0 / ACROSS_FRACTION - 1.0) * delta[deep]
+    far, _ = _segment_hits(target, p[deep], away[deep] / delta[deep, None], reach)
+    out[idx[owner[deep[far]]]] = True
     return out

@@ -267,11 +267,21 @@ class ContactSurface:
         return min(self._thick_found, limit)
 
     def segments_through(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-        """Which straight paths ``start -> end`` (``(k, 3)`` [m]) pass through the body,
-        ``(k,)`` bool: :func:`tetcontact.contact.rays.segments_through`."""
+        """Which straight segments ``start -> end`` (``(k, 3)`` [m]) cut into the body and
+        out again, ``(k,)`` bool: :func:`tetcontact.contact.rays.segments_through`."""
         from tetcontact.contact.rays import segments_through
 
         return segments_through(self, start, end)
+
+    def segments_across(self, start: np.ndarray, end: np.ndarray,
+                        tol: float | None = None) -> np.ndarray:
+        """Which straight paths ``start -> end`` (``(k, 3)`` [m]) went through the body,
+        not just along its surface or past an edge, ``(k,)`` bool (``tol`` [m]: depth
+        within which a point is on the surface):
+        :func:`tetcontact.contact.rays.segments_across`."""
+        from tetcontact.contact.rays import segments_across
+
+        return segments_across(self, start, end, tol)
 
     def triangle_size_classes(self) -> list[tuple[np.ndarray, cKDTree, float]]:
         """Boundary triangles grouped by radius (factors of 2): ``(ids, KD-tree of their

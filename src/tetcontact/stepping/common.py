@@ -248,12 +248,14 @@ def check_projection_side(start: np.ndarray, trial: np.ndarray, targets: np.ndar
 
 
 def check_passed_through(target, start: np.ndarray, end: np.ndarray, nodes: np.ndarray,
-                         step: int) -> None:
+                         step: int, tol: float | None = None) -> None:
     """Refuse a step in which source nodes went through the target and out again.
 
     Such a node ends outside, so neither detection nor ``max_penetration`` sees it; the
     step-size rule prevents it where the target's thickness is measured, this catches
-    the rest (e.g. a thin edge of the target).
+    the rest (e.g. a thin edge of the target). A path that only grazes the target (a
+    node sliding off a flat punch past its rim cuts the rim's corner) is not through:
+    :func:`tetcontact.contact.rays.segments_across`.
 
     Args:
         target: The :class:`~tetcontact.contact.target.RigidTarget`.
@@ -261,11 +263,13 @@ def check_passed_through(target, start: np.ndarray, end: np.ndarray, nodes: np.n
             ``shape=(k, 3)``.
         nodes: Their node numbers ``shape=(k,)``, for the message.
         step: The step number, for the message.
+        tol: The stepper's penetration tolerance [m]: a path within it of the surface
+            is on the surface (None: ``segments_across``'s default).
 
     Raises:
         RunFailure: some node passed through.
     """
-    through = target.segments_through(start, end)
+    through = target.segments_across(start, end, tol)
     if through.any():
         i = int(np.flatnonzero(through)[0])
         raise RunFailure(

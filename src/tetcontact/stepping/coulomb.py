@@ -326,7 +326,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             "value); use smaller steps")
     free = cand[~active[cand]]
     check_passed_through(st.target, x_start[free], X[free] + u.reshape(-1, 3)[free],
-                         free, st.step + 1)
+                         free, st.step + 1, st.pen_tol)
     check_inversion(X + u.reshape(-1, 3), st.source.mesh.cells, st.step + 1)
     U = u.reshape(-1, 3)
     slipping = active & ~stick

@@ -382,7 +382,7 @@ class FiniteStrainStepper:
         free_nodes = cand[~active[cand]]
         check_passed_through(self.target, x_start[free_nodes],
                              self.X[free_nodes] + u.reshape(-1, 3)[free_nodes], free_nodes,
-                             self.step + 1)
+                             self.step + 1, self.pen_tol)
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
         self.last_residuals = residuals
         return _Iterate(u, active, p, normal, lam), it - 1, solve_s

@@ -486,7 +486,7 @@ class FrictionlessStepper:
             self.solver.reset()
         free = cand[~active[cand]]
         check_passed_through(self.target, x_start[free], self.X[free] + u.reshape(-1, 3)[free],
-                             free, self.step + 1)
+                             free, self.step + 1, self.pen_tol)
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
         self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
         self.time = t

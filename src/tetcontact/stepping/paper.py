@@ -332,7 +332,7 @@ class PaperStepper:
         if self.share is not None:  # PETSc's matrix and hierarchy freed before the stresses
             self.solver.reset()
         free = self._candidates[~in_contact[self._candidates]]
-        check_passed_through(self.target, x[free], y[free], free, self.step + 1)
+        check_passed_through(self.target, x[free], y[free], free, self.step + 1, self.pen_tol)
         check_inversion(y, self.source.mesh.cells, self.step + 1)
         # reactions and stresses of this increment, on the configuration x
         self.r += K @ du if self.share is None else self.share.sum(K @ du)
