@@ -386,7 +386,7 @@ class FiniteStrainStepper:
         free_nodes = cand[~active[cand]]
         check_passed_through(self.target, x_start[free_nodes],
                              self.X[free_nodes] + u.reshape(-1, 3)[free_nodes], free_nodes,
-                             self.step + 1)
+                             self.step + 1, self.pen_tol)
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
         # the certificate at the converged iterate (the shear modulus times h stands for
         # the stiffness in the force floor); a failed one cuts the sub-step back
