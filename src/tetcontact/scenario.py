@@ -651,6 +651,7 @@ def parse_scenario(data: dict, path: str | Path | None = None, text: str = "") -
     ctx = _Ctx(path)
     document = data
     if "bodies" in data or "contact" in data:
+        _check_formulation_given(ctx, data)
         if _wants_mortar(data):
             return _parse_mortar(ctx, data, path, text)
         data = _bodies_as_source_target(ctx, data)
@@ -690,7 +691,9 @@ def _parse_solid(ctx: _Ctx, raw: Any, path: Path, run: RunSpec) -> SourceSpec:
         try:
             built = getattr(mcls, builder)(**vals)
         except InputError as exc:
-            raise ctx.fail(str(exc), f"source.material.{params[0]}") from None
+            # each value is positive (checked above): what is left is how they compare,
+            # said at the set's last key (neo-hookean: kappa against mu)
+            raise ctx.fail(str(exc), f"source.material.{params[-1]}") from None
         mat = {"model": model, "E": built.E, "nu": built.nu}
     linear = get_material(model).is_linear
     if run.formulation == MORTAR:
@@ -714,6 +717,10 @@ def _parse_solid(ctx: _Ctx, raw: Any, path: Path, run: RunSpec) -> SourceSpec:
     nu = _number(ctx, mat["nu"], "source.material.nu")
     if not -1.0 < nu < 0.5:
         raise ctx.fail(f"Poisson's ratio must lie in (-1, 0.5), got {nu:g}", "source.material.nu")
+    try:  # the law's own range (neo-hookean: nu >= 0)
+        mcls.check_constants(E, nu)
+    except InputError as exc:
+        raise ctx.fail(str(exc), "source.material.nu") from None
     element = _string(ctx, s.get("element", "tet4"), "source.element", ELEMENTS)
     if element == "tet4" and nu > TET4_MAX_NU:
         # linear tets lock in volume: the stiffness, hence the contact force, grows as
@@ -817,6 +824,31 @@ def _rigid_velocity(ctx: _Ctx, raw: Any, key: str) -> str | None:
     if tables:
         return "velocity table " + ", ".join(tables) + " [s, m/s]"
     return f"velocity {out} m/s" if any(out) else None
+
+
+def _check_formulation_given(ctx: _Ctx, data: dict) -> None:
+    """A [[bodies]] document's formulation, checked before the set of bodies (which
+    depends on it: two deformable bodies need "mortar"): each one given, in a [[contact]]
+    entry or in [run], is a known name (did-you-mean at its key), and one is given.
+
+    Raises:
+        InputError: an unknown formulation, or none given (at ``contact[0].formulation``).
+    """
+    choices = (*FORMULATIONS, MORTAR)
+    craw = data.get("contact")
+    entries = [craw] if isinstance(craw, dict) else craw if isinstance(craw, list) else []
+    run = data.get("run")
+    given = False
+    for j, c in enumerate(entries):
+        if isinstance(c, dict) and "formulation" in c:
+            _string(ctx, c["formulation"], f"contact[{j}].formulation", choices)
+            given = True
+    if isinstance(run, dict) and "formulation" in run:
+        _string(ctx, run["formulation"], "run.formulation", choices)
+        given = True
+    if not given and entries and isinstance(run, dict):
+        raise ctx.fail(f"missing required key 'formulation' (one of {', '.join(choices)}; "
+                       "in the [[contact]] pair or in [run])", "contact[0].formulation")
 
 
 def _bodies_as_source_target(ctx: _Ctx, data: dict) -> dict:
@@ -994,8 +1026,41 @@ def load_scenario(path: str | Path) -> Scenario:
             msg = head
             if line is None:
                 where = "line " + tail.split(",")[0].rstrip(")")
-        raise InputError(f"invalid TOML: {msg} ({path.name}, {where})") from None
+                line = int(where[5:]) if where[5:].isdigit() else None
+        hint = ""
+        if line and _opens_inline_table(text, line):
+            hint = ("; an inline table { ... } must be on one line in TOML 1.0 "
+                    "(docs/scenario.md, \"Inline tables are one line\")")
+        raise InputError(f"invalid TOML: {msg}{hint} ({path.name}, {where})") from None
     return parse_scenario(data, path, text)
+
+
+def _opens_inline_table(text: str, line: int) -> bool:
+    """Whether line ``line`` (1-based) of ``text`` leaves an inline table ``{`` open at
+    its end (outside strings and comments): a table continued on the next line, which
+    TOML 1.0 does not allow (tomllib then says "Invalid initial character for a key
+    part")."""
+    lines = text.splitlines()
+    if not 1 <= line <= len(lines):
+        return False
+    depth, quote, i, row = 0, "", 0, lines[line - 1]
+    while i < len(row):
+        c = row[i]
+        if quote:
+            if c == "\\" and quote == '"':
+                i += 1
+            elif c == quote:
+                quote = ""
+        elif c in "\"'":
+            quote = c
+        elif c == "#":
+            break
+        elif c == "{":
+            depth += 1
+        elif c == "}":
+            depth -= 1
+        i += 1
+    return depth > 0
 
 
 # --------------------------------------------------------------------------- mortar pairs

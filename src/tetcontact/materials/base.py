@@ -50,6 +50,17 @@ class MaterialModel(ABC):
     #: that builds the model from them (e.g. ``{("mu", "kappa"): "from_mu_kappa"}``).
     alternative_parameters: ClassVar[dict[tuple[str, ...], str]] = {}
 
+    @classmethod
+    def check_constants(cls, E: object, nu: object) -> tuple[float, float]:
+        """The small-strain constants ``(E [Pa], nu [-])`` of this law, checked: those of
+        :func:`elastic_constants`, and whatever narrower range the law admits (a law
+        whose energy is unbounded below for some (E, nu) overrides this).
+
+        Raises:
+            InputError: one line naming the bad value.
+        """
+        return elastic_constants(E, nu)
+
     @property
     def parameters(self) -> dict[str, float]:
         """The parameters by their scenario key, in SI units (e.g. ``{"E": Pa, "nu": -}``)."""

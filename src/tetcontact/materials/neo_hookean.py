@@ -101,9 +101,30 @@ class NeoHookean(MaterialModel):
     nu: float
 
     def __post_init__(self) -> None:
-        E, nu = elastic_constants(self.E, self.nu)
+        E, nu = self.check_constants(self.E, self.nu)
         object.__setattr__(self, "E", E)
         object.__setattr__(self, "nu", nu)
+
+    @classmethod
+    def check_constants(cls, E: object, nu: object) -> tuple[float, float]:
+        """``(E, nu)`` checked as elasticity's, and nu >= 0 (lambda >= 0): along a
+        uniform compression F = J^(1/3) I, W = 3 mu/2 (J^(2/3) - 1) - mu ln J + lambda/2
+        (ln J)^2, which for lambda < 0 falls without bound as J -> 0+ (and is not convex
+        in ln J below J = (-3 lambda / (2 mu))^(3/2)): such a material has no stable
+        compressed state, and the run would end in a singular or indefinite tangent.
+
+        Raises:
+            InputError: one line naming the bad value.
+        """
+        e, n = elastic_constants(E, nu)
+        if n < 0.0:
+            lam, mu = e * n / ((1.0 + n) * (1.0 - 2.0 * n)), e / (2.0 * (1.0 + n))
+            raise InputError(
+                f"the Neo-Hookean law needs lambda >= 0, i.e. nu >= 0 or kappa >= 2 mu / 3 "
+                f"(with lambda < 0 its energy falls without bound under compression: no "
+                f"stable state); got nu = {n:.6g} (mu = {mu:.6g} Pa, kappa = "
+                f"{lam + 2.0 * mu / 3.0:.6g} Pa)")
+        return e, n
 
     @classmethod
     def from_mu_kappa(cls, mu: float, kappa: float) -> NeoHookean:
