@@ -253,19 +253,19 @@ def vtu_info(path: str) -> dict:
 
     Returns:
         dict with ``n_points``, ``cells`` {meshio cell type: count}, ``bbox_lower`` /
-        ``bbox_upper`` [m], ``volume`` [m^3] (corner tetrahedra; 0 without tets),
-        ``point_data`` and ``cell_data`` (field name -> components).
+        ``bbox_upper`` [m] (of the points: a result's reference coordinates),
+        ``deformed_bbox`` (``[lower, upper]`` [m] of points + displacement; None without
+        a ``displacement`` field), ``volume`` [m^3] (corner tetrahedra of the points; 0
+        without tets), ``point_data`` and ``cell_data`` (field name -> components).
 
     Raises:
-        InputError: the file is not a readable VTU file.
+        InputError: the file is not a readable VTU file (empty, truncated, not VTU).
     """
-    import meshio
+    from tetcontact.io.read_results import read_vtu
 
-    try:
-        m = meshio.read(path, file_format="vtu")
-    except Exception as exc:  # noqa: BLE001 - meshio raises many types for bad files
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:120]
-        raise InputError(f"not a readable VTU file: {first} ({path})") from None
+    # meshio.read prints "Error: Couldn't read file" and exits 1 on a damaged file;
+    # read_vtu turns its reader's exception into one line naming the file
+    m = read_vtu(path)
     volume = 0.0
     for block in m.cells:
         if block.type in ("tetra", "tetra10"):
@@ -275,11 +275,17 @@ def vtu_info(path: str) -> dict:
         a = np.asarray(a)
         return 1 if a.ndim == 1 else int(np.prod(a.shape[1:]))
 
+    u = m.point_data.get("displacement")
+    deformed = None
+    if u is not None and len(m.points) and np.shape(u) == np.shape(m.points):
+        x = np.asarray(m.points) + np.asarray(u)
+        deformed = [x.min(axis=0).tolist(), x.max(axis=0).tolist()]
     return {
         "n_points": int(len(m.points)),
         "cells": {b.type: int(len(b.data)) for b in m.cells},
         "bbox_lower": m.points.min(axis=0).tolist() if len(m.points) else [0.0] * 3,
         "bbox_upper": m.points.max(axis=0).tolist() if len(m.points) else [0.0] * 3,
+        "deformed_bbox": deformed,
         "volume": volume,
         "point_data": {k: comps(v) for k, v in m.point_data.items()},
         "cell_data": {k: comps(v[0]) for k, v in m.cell_data.items()},
@@ -296,15 +302,20 @@ def format_vtu_info(info: dict) -> str:
         return ", ".join(f"{k} ({n})" for k, n in d.items()) or "none"
 
     cells = ", ".join(f"{n} {t}" for t, n in info["cells"].items()) or "none"
-    return "\n".join([
-        "VTU result file (tetcontact run output; open results.pvd in ParaView)",
-        f"points:        {info['n_points']}",
-        f"cells:         {cells}",
-        f"bounding box:  {vec(info['bbox_lower'])} .. {vec(info['bbox_upper'])} m",
-        f"volume:        {info['volume']:.6g} m^3",
-        f"point fields:  {fields(info['point_data'])}",
-        f"cell fields:   {fields(info['cell_data'])}",
-    ])
+    box = f"{vec(info['bbox_lower'])} .. {vec(info['bbox_upper'])} m"
+    lines = ["VTU result file (tetcontact run output; open results.pvd in ParaView)",
+             f"points:        {info['n_points']}",
+             f"cells:         {cells}"]
+    if info.get("deformed_bbox") is not None:
+        lo, hi = info["deformed_bbox"]
+        lines += [f"bounding box:  {box} (reference: the points)",
+                  f"deformed box:  {vec(lo)} .. {vec(hi)} m (points + displacement)",
+                  f"volume:        {info['volume']:.6g} m^3 (reference)"]
+    else:
+        lines += [f"bounding box:  {box}", f"volume:        {info['volume']:.6g} m^3"]
+    lines += [f"point fields:  {fields(info['point_data'])}",
+              f"cell fields:   {fields(info['cell_data'])}"]
+    return "\n".join(lines)
 
 
 def cmd_info(args: argparse.Namespace) -> int:

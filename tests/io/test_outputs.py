@@ -78,7 +78,7 @@ def test_contact_pressure_balances_the_normal_force(plate_run):
     contact = a["contact"] > 0
     normals = np.zeros_like(a["points"])
     normals[contact] = [0.0, 0.0, 1.0]  # the plate's top face
-    areas = tributary_areas(a["points"], faces, normals)
+    areas = tributary_areas(a["deformed"], faces, normals)
     carry = np.zeros(len(contact), bool)
     carry[np.unique(faces[:, 3:]) if faces.shape[1] == 6 else np.unique(faces)] = True
     carry &= contact

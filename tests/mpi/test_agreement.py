@@ -48,8 +48,7 @@ def _contact_sets(res) -> list[np.ndarray]:
 
 
 def _final_positions(res) -> np.ndarray:
-    a = res.arrays(-1)
-    return a["points"] + a["displacement"]
+    return res.arrays(-1)["deformed"]
 
 
 @pytest.mark.parametrize(("formulation", "element"), CASES)

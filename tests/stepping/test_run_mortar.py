@@ -80,7 +80,7 @@ def _reaction(path: Path, body: str) -> np.ndarray:
     K u, from the VTU's displacement (recomputed here, not the run's)."""
     m = meshio.read(path)
     u = np.asarray(m.point_data["displacement"], dtype=np.float64)
-    x0 = m.points - u
+    x0 = np.asarray(m.points, dtype=np.float64)  # the VTU's points: reference
     cells = m.cells[0].data
     K = StiffnessAssembler(cells, len(x0)).assemble(x0, MATERIALS[body])
     r = (K @ u.ravel()).reshape(-1, 3)
@@ -149,7 +149,7 @@ def test_two_body_run_outputs(full):
     res = read_results(full)
     assert np.array_equal(res.history[f"{pair}_force_z"], [r[5] for r in rows])
     assert res.history[f"{pair}_contact_nodes"].dtype == np.int64
-    assert {k: [f.name for f in v] for k, v in res.bodies.items()} == {
+    assert {k: [f.name for f in v.files] for k, v in res.bodies.items()} == {
         b: [f"{b}_{k:04d}.vtu" for k in range(4)] for b in ("low", "up")}
     assert res.target_file is None
 

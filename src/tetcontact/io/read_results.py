@@ -18,41 +18,38 @@ import numpy as np
 from tetcontact.errors import InputError
 from tetcontact.io.history import HISTORY_HEADER
 
-__all__ = ["Results", "read_results", "read_vtu", "read_pvtu"]
+__all__ = ["Results", "BodyResults", "read_results", "read_vtu", "read_pvtu"]
 
 
 @dataclass(frozen=True)
-class Results:
-    """A run's results (see :func:`read_results`).
+class BodyResults:
+    """One body's VTU series (see :func:`read_results`).
+
+    The VTU points are the body's reference (initial) coordinates; a deformable body's
+    ``displacement`` field moves them to the deformed positions (ParaView: Warp By Vector
+    on ``displacement``).
 
     Attributes:
-        out: The output folder.
-        history: One entry per completed step: a NumPy structured array with the fields
-            of ``history.csv`` (``step``, ``contact_nodes`` int64, the others float64; ``time`` [s],
-            ``force_x`` [N], ``max_penetration`` [m], ``contact_area`` [m^2], ...).
-        times: Times [s] of the source VTUs listed in ``results.pvd`` ``shape=(t,)``.
-        files: The source VTU paths, in the order of ``times``.
-        target_file: ``target.vtu`` (the rigid target), or None when absent.
-        summary: ``summary.json`` as a dict (empty when absent).
-        bodies: Every body's VTU files by body name, in time order (a two-body mortar
-            run: both deformable bodies' series; a rigid body: its one file).
+        name: The body's name (``source``, ``target`` in the [source]/[target] form).
+        kind: ``"deformable"`` (a series ``NAME_NNNN.vtu``) or ``"rigid"`` (one file,
+            ``NAME.vtu``, listed at every time).
+        times: Times [s] of its VTUs ``shape=(t,)``.
+        files: Its VTU paths (``.vtu`` or a distributed run's ``.pvtu``), in the order of
+            ``times``.
     """
 
-    out: Path
-    history: np.ndarray
+    name: str
+    kind: str
     times: np.ndarray
     files: tuple[Path, ...]
-    target_file: Path | None
-    summary: dict[str, Any]
-    bodies: dict[str, tuple[Path, ...]] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.files)
 
     def mesh(self, i: int):
-        """The ``i``-th source VTU as a :class:`meshio.Mesh` (points [m], cells, point
-        data ``displacement``, ``contact``, ``contact_force``, ``contact_pressure``,
-        ``gap``; cell data ``von_mises``).
+        """The ``i``-th VTU as a :class:`meshio.Mesh` (points: the reference coordinates
+        [m]; cells; point data ``displacement`` [m], ``contact``, ``contact_force``,
+        ``contact_pressure``, ``gap``; cell data ``von_mises``).
 
         Raises:
             InputError: the file is missing or not a readable VTU (naming it).
@@ -60,17 +57,103 @@ class Results:
         return read_vtu(self.files[i])
 
     def arrays(self, i: int) -> dict[str, np.ndarray]:
-        """The ``i``-th source VTU as plain arrays: ``points`` ``(n, 3)``, ``cells``
-        ``(m, 4|10)`` (VTK node order), every point-data array by name and every cell-data
-        array by name (cell data of the single tetra block)."""
+        """The ``i``-th VTU as plain arrays: ``points`` ``(n, 3)`` (reference coordinates
+        [m]), ``deformed`` ``(n, 3)`` (``points + displacement`` [m]; ``points`` for a
+        body without a displacement field, a rigid one), ``cells`` ``(m, 4|10)`` (VTK
+        node order), every point-data array by name and every cell-data array by name
+        (cell data of the single tetra block)."""
         m = self.mesh(i)
-        out = {"points": np.asarray(m.points), "cells": np.asarray(m.cells[0].data)}
+        points = np.asarray(m.points, dtype=np.float64)
+        out = {"points": points, "cells": np.asarray(m.cells[0].data)}
         out.update({k: np.asarray(v) for k, v in m.point_data.items()})
         out.update({k: np.asarray(v[0]) for k, v in m.cell_data.items()})
+        u = out.get("displacement")
+        out["deformed"] = points + u if u is not None else points.copy()
         return out
 
+
+@dataclass(frozen=True)
+class Results:
+    """A run's results (see :func:`read_results`).
+
+    A run with one deformable body (the [source]/[target] form, or [[bodies]] with a rigid
+    one) answers ``times``, ``files``, ``len``, ``mesh(i)`` and ``arrays(i)`` for that body
+    and ``target()`` for the rigid one. A run of two deformable bodies (mortar) has no
+    such one body: those raise ``InputError`` naming the bodies, and ``body(name)``
+    chooses one.
+
+    Attributes:
+        out: The output folder.
+        history: One entry per completed step: a NumPy structured array with the fields
+            of ``history.csv`` (``step``, ``contact_nodes`` int64, the others float64; ``time`` [s],
+            ``force_x`` [N], ``max_penetration`` [m], ``contact_area`` [m^2], ...).
+        target_file: The rigid body's VTU (``target.vtu``), or None when the run has no
+            rigid body or its file is absent.
+        summary: ``summary.json`` as a dict (empty when absent).
+        bodies: Every body's :class:`BodyResults` by name, in the order of results.pvd.
+    """
+
+    out: Path
+    history: np.ndarray
+    target_file: Path | None
+    summary: dict[str, Any]
+    bodies: dict[str, BodyResults] = field(default_factory=dict)
+
+    def body(self, name: str) -> BodyResults:
+        """The body ``name``'s series.
+
+        Raises:
+            InputError: no body of that name (the message lists the bodies).
+        """
+        if name not in self.bodies:
+            raise InputError(f"no body {name!r} in this run; its bodies are "
+                             f"{', '.join(self.bodies) or 'none'} ({self.out})")
+        return self.bodies[name]
+
+    def _deformable(self) -> BodyResults:
+        """The run's one deformable body (InputError when it has two)."""
+        found = [b for b in self.bodies.values() if b.kind == "deformable"]
+        if len(found) != 1:
+            names = " and ".join(b.name for b in found) or "none"
+            first = found[0].name if found else "NAME"
+            raise InputError(f"this run has {len(found)} deformable bodies ({names}): choose "
+                             f"one, e.g. res.body({first!r}).arrays(-1) ({self.out})")
+        return found[0]
+
+    @property
+    def times(self) -> np.ndarray:
+        """Times [s] of the deformable body's VTUs ``shape=(t,)``."""
+        return self._deformable().times
+
+    @property
+    def files(self) -> tuple[Path, ...]:
+        """The deformable body's VTU paths, in the order of ``times``."""
+        return self._deformable().files
+
+    def __len__(self) -> int:
+        return len(self._deformable())
+
+    def mesh(self, i: int):
+        """The deformable body's ``i``-th VTU as a :class:`meshio.Mesh`
+        (:meth:`BodyResults.mesh`: points are the reference coordinates)."""
+        return self._deformable().mesh(i)
+
+    def arrays(self, i: int) -> dict[str, np.ndarray]:
+        """The deformable body's ``i``-th VTU as plain arrays (:meth:`BodyResults.arrays`:
+        ``points`` reference, ``deformed`` = ``points + displacement``)."""
+        return self._deformable().arrays(i)
+
     def target(self):
-        """The rigid target as a :class:`meshio.Mesh` (None when absent)."""
+        """The rigid body as a :class:`meshio.Mesh` (None when its file is absent).
+
+        Raises:
+            InputError: the run has no rigid body (two deformable bodies: ``body(name)``).
+        """
+        rigid = [b for b in self.bodies.values() if b.kind == "rigid"]
+        if not rigid:
+            raise InputError(f"this run has no rigid body; its bodies are "
+                             f"{', '.join(self.bodies)}: choose one with res.body(name) "
+                             f"({self.out})")
         return read_vtu(self.target_file) if self.target_file is not None else None
 
 
@@ -93,8 +176,22 @@ def read_vtu(path: str | Path):
     try:
         return meshio.vtu.read(str(path))
     except Exception as exc:  # noqa: BLE001 - meshio raises many kinds on damaged files
-        what = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        what = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else _why(path)
         raise InputError(f"not a readable VTU file: {what} ({path})") from None
+
+
+def _why(path: Path) -> str:
+    """What is wrong with a file meshio's VTU reader refused without a message (its bare
+    ``ReadError``): empty, not XML (random bytes, cut short), or not a VTU's XML."""
+    try:
+        if path.stat().st_size == 0:
+            return "the file is empty"
+        ET.parse(path)
+    except ET.ParseError as exc:
+        return f"not complete XML (truncated or not a VTU file?): {exc}"
+    except OSError as exc:
+        return exc.strerror or type(exc).__name__
+    return "XML, but not a VTK UnstructuredGrid"
 
 
 def read_pvtu(path: str | Path):
@@ -161,13 +258,31 @@ def _pair_header(header: list[str]) -> tuple[str, ...] | None:
     return tuple(header)
 
 
-def _read_history(path: Path) -> np.ndarray:
+def _read_history(path: Path, summary: dict[str, Any]) -> np.ndarray:
+    """history.csv as a structured array (rows cut by a hard kill left out).
+
+    Raises:
+        InputError: the file is missing (every run writes it, its header first), is not
+            UTF-8 text, or its header or a row is not what a run writes.
+    """
     names = HISTORY_HEADER
-    if not path.is_file():
-        return np.zeros(0, dtype=[(n, np.int64 if n in ("step", "contact_nodes")
-                                   else np.float64) for n in names])
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except FileNotFoundError:
+        done = summary.get("steps_completed")
+        said = (f"; summary.json says {done} steps completed" if isinstance(done, int)
+                else "")
+        raise InputError(f"history.csv is missing: every run writes it{said} "
+                         f"({path})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"history.csv is not UTF-8 text (byte {exc.start}): not the file "
+                         f"a run writes ({path})") from None
+    except OSError as exc:  # e.g. a folder of that name
+        raise InputError(f"history.csv cannot be read: {exc.strerror or type(exc).__name__} "
+                         f"({path})") from None
+    except csv.Error as exc:
+        raise InputError(f"history.csv is not CSV: {exc} ({path})") from None
     if rows and rows[0] != list(names) and _pair_header(rows[0]):
         names = _pair_header(rows[0])
     ints = tuple(n for n in names if n == "step" or n.endswith("contact_nodes"))
@@ -186,41 +301,49 @@ def _read_history(path: Path) -> np.ndarray:
     return np.array(data, dtype=dtype)
 
 
-def _rigid_file(path: Path) -> str:
-    """The rigid body's VTU as results.pvd lists it (a part other than 0 whose file is
-    the same at every time; ``target.vtu`` by default)."""
-    files: dict[str, set[str]] = {}
-    for d in ET.parse(path).getroot().iter("DataSet"):
-        if d.get("part", "0") != "0" and d.get("file"):
-            files.setdefault(str(d.get("part")), set()).add(str(d.get("file")))
-    return next((f.pop() for f in files.values() if len(f) == 1), "target.vtu")
+def _is_step_file(name: str, body: str) -> bool:
+    """Whether ``name`` is a step of ``body``'s series: ``BODY_NNNN.vtu`` or
+    ``BODY_NNNN.pvtu`` (a rigid body's one file is ``BODY.vtu``; a body name never ends
+    in ``_`` and digits, scenario.py)."""
+    stem = name.removesuffix(".vtu").removesuffix(".pvtu")
+    head, _, step = stem.rpartition("_")
+    return head == body and step.isdigit()
 
 
-def _body_files(path: Path, out: Path) -> dict[str, tuple[Path, ...]]:
-    """Every body's files by the names results.pvd gives them, in time order."""
-    by: dict[str, list[Path]] = {}
-    for d in ET.parse(path).getroot().iter("DataSet"):
-        name, f = d.get("name"), d.get("file")
-        if name and f and (out / f) not in by.setdefault(name, []):
-            by[name].append(out / f)
-    return {k: tuple(v) for k, v in by.items()}
+def _read_bodies(path: Path, out: Path) -> dict[str, BodyResults]:
+    """Every body of results.pvd, by the name its DataSets give (older files without
+    names: part 0 "source", the others "target"), with its times and files in time order.
 
-
-def _read_pvd(path: Path) -> list[tuple[float, str]]:
+    Raises:
+        InputError: the file is not valid XML or has a non-numeric timestep.
+    """
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
         raise InputError(f"results.pvd is not valid XML: {exc} ({path})") from None
-    series = []
+    by: dict[str, list[tuple[float, str]]] = {}
     for d in root.iter("DataSet"):
-        if d.get("part", "0") != "0":  # other bodies (the target), listed at every time
+        part, f = d.get("part", "0"), d.get("file")
+        if not f:
             continue
+        name = d.get("name") or ("source" if part == "0" else "target")
         try:
-            series.append((float(d.get("timestep", "nan")), str(d.get("file"))))
+            t = float(d.get("timestep", "nan"))
         except ValueError:
             raise InputError(f"results.pvd has a non-numeric timestep {d.get('timestep')!r} "
                              f"({path})") from None
-    return series
+        by.setdefault(name, []).append((t, str(f)))
+    bodies = {}
+    for name, entries in by.items():
+        if any(_is_step_file(f, name) for _, f in entries):
+            kind = "deformable"
+        else:  # one file at every time (the rigid body, or an unnamed part of an old file)
+            kind = "rigid" if len({f for _, f in entries}) == 1 else "deformable"
+        if kind == "rigid":
+            entries = entries[:1]
+        bodies[name] = BodyResults(name, kind, np.array([t for t, _ in entries], dtype=float),
+                                   tuple(out / f for _, f in entries))
+    return bodies
 
 
 def read_results(out: str | Path) -> Results:
@@ -230,11 +353,12 @@ def read_results(out: str | Path) -> Results:
 
         res = tetcontact.read_results("results/two_balls")
         res.history["force_x"]          # (steps,) [N]
-        last = res.arrays(-1)           # the last VTU: points, von_mises, gap, ...
+        last = res.arrays(-1)           # the last VTU: points (reference), deformed, gap, ...
+        res.body("ball2").arrays(-1)    # a two-body run: the body chosen by name
 
     Raises:
         InputError: ``out`` is not a folder or has no ``results.pvd``, or a file is
-            damaged (naming it).
+            missing or damaged (naming it).
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -245,20 +369,19 @@ def read_results(out: str | Path) -> Results:
     pvd = out / "results.pvd"
     if not pvd.is_file():
         raise InputError(f"no results.pvd: not the output folder of a run ({out})")
-    series = _read_pvd(pvd)
+    bodies = _read_bodies(pvd, out)
     summary: dict[str, Any] = {}
     if (out / "summary.json").is_file():
         try:
-            summary = json.loads((out / "summary.json").read_text())
-        except ValueError:
+            summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError):
             raise InputError(f"summary.json is not valid JSON ({out / 'summary.json'})") from None
-    target = out / _rigid_file(pvd)
+    rigid = [b.files[0] for b in bodies.values() if b.kind == "rigid" and b.files]
     return Results(
         out=out,
-        history=_read_history(out / "history.csv"),
-        times=np.array([t for t, _ in series], dtype=float),
-        files=tuple(out / name for _, name in series),
-        target_file=target if target.is_file() else None,
+        history=_read_history(out / "history.csv", summary if isinstance(summary, dict)
+                              else {}),
+        target_file=rigid[0] if rigid and rigid[0].is_file() else None,
         summary=summary,
-        bodies=_body_files(pvd, out),
+        bodies=bodies,
     )

@@ -169,6 +169,7 @@ def _step_without_output(scenario, out, saved, coord, threads) -> None:
             if pieces is not None and srun.writes_vtu(scenario.run, k):
                 fk = built.fields_of(res.points, res.contact, res.contact_force,
                                      res.extra_point_data)
-                pieces.write(out, k, source_pvtu_name(k, built.deformable.name), res.points,
-                             *step_vtu_arrays(res, fk))
+                # the reference coordinates, as the serial writer (stepping/session.py)
+                pieces.write(out, k, source_pvtu_name(k, built.deformable.name),
+                             built.source_mesh.points, *step_vtu_arrays(res, fk))
 

@@ -269,7 +269,10 @@ class _MortarFigures:
                              "pressure": np.zeros(m.n_points)}
                 continue
             m = meshio.vtu.read(str(out / _vtu_name(n, step)))
-            states[n] = {"points": np.asarray(m.points, dtype=float),
+            # the VTU's points are the reference coordinates: the figures show the
+            # deformed bodies
+            states[n] = {"points": np.asarray(m.points, dtype=float)
+                         + np.asarray(m.point_data["displacement"], dtype=float),
                          "von_mises": np.asarray(m.cell_data["von_mises"][0], dtype=float),
                          "pressure": np.asarray(m.point_data["contact_pressure"], float)}
         return states
@@ -405,7 +408,8 @@ class _MortarSession(RunSession):
             if write_vtu:
                 for n in self.built.deformable:
                     br = res.bodies[n]
-                    w.vtu(_vtu_name(n, k), br.points, self.built.meshes[n].cells, {
+                    mesh = self.built.meshes[n]  # reference points + displacement
+                    w.vtu(_vtu_name(n, k), mesh.points, mesh.cells, {
                         "displacement": br.displacement, "contact_force": br.contact_force,
                         "contact_pressure": br.contact_pressure, "gap": br.gap},
                         {"von_mises": br.von_mises})

@@ -180,6 +180,7 @@ class RunSession:
         self.figures: SnapshotFigures | None = None
         self.bar = None
         self.pieces = None  # a distributed run's io.results.PieceWriter (before open)
+        self.reference_points: np.ndarray | None = None  # (n, 3) [m]: the VTUs' points
 
     # ----------------------------------------------------------------- resume, open
 
@@ -216,6 +217,7 @@ class RunSession:
             fields0: :class:`~tetcontact.stepping.output_fields.SurfaceFields` at rest.
             name: The scenario file name, for messages.
         """
+        self.reference_points = source_mesh.points
         self.writer = ResultWriter(self.out, source_mesh.cells, rows=self.rows,
                                    series=self.series, source_name=self.source_name,
                                    target_name=self.target_name, pieces=self.pieces)
@@ -303,7 +305,10 @@ class RunSession:
         with self.guard.commit(), self.timers.phase("output"):
             vtu = None
             if write_vtu:
-                vtu = writer.write_source_vtu(k, res.points, *step_vtu_arrays(res, fk))
+                # the reference coordinates: displacement moves them (ParaView's Warp By
+                # Vector shows the deformed shape; docs/scenario.md, "Output files")
+                vtu = writer.write_source_vtu(k, self.reference_points,
+                                              *step_vtu_arrays(res, fk))
             writer.append_history(row)
             self.rows.append(row)
             if vtu is not None:

@@ -271,14 +271,17 @@ def _p_range(state: SnapshotState) -> tuple[float, float]:
 
 
 def read_snapshot(out: Path, step: int, time: float, body: str = "source") -> SnapshotState:
-    """A snapshot's state from ``OUT/BODY_NNNN.vtu`` (``source_NNNN.vtu``)."""
+    """A snapshot's state from ``OUT/BODY_NNNN.vtu`` (``source_NNNN.vtu``): its points
+    are the reference coordinates, the state's the deformed ones (points +
+    displacement)."""
     import meshio.vtu
 
     m = meshio.vtu.read(str(Path(out) / source_vtu_name(step, body)))
     pd = m.point_data
     n = len(m.points)
     return SnapshotState(
-        time=time, points=np.asarray(m.points, dtype=float),
+        time=time, points=np.asarray(m.points, dtype=float)
+        + np.asarray(pd["displacement"], dtype=float),
         von_mises=np.asarray(m.cell_data["von_mises"][0], dtype=float),
         contact=np.asarray(pd["contact"]).astype(bool),
         pressure=np.asarray(pd.get("contact_pressure", np.zeros(n)), dtype=float),

@@ -324,7 +324,8 @@ def two_balls_comparison(size: float, steps: int, data: dict | None = None
             res = run_scenario(scenario, work / form, overwrite=True, quiet=True)
             h = np.genfromtxt(work / form / "history.csv", delimiter=",", names=True)
             last = meshio.read(work / form / f"source_{steps:04d}.vtu")
-            runs[form] = TwoBallsRun(form, h, res.summary, last.points,
+            deformed = last.points + last.point_data["displacement"]  # VTU: reference
+            runs[form] = TwoBallsRun(form, h, res.summary, deformed,
                                      last.cells_dict["tetra"], last.cell_data["von_mises"][0])
         tgt = meshio.read(work / "paper" / "target.vtu")
     return TwoBallsComparison(size, steps, runs["paper"], runs["frictionless"], tgt.points,
