@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tetcontact.contact.target import _face_owners
+from tetcontact.contact.surface import face_owners
 
 
 def test_face_owners_beyond_the_packed_key_range():
@@ -15,6 +15,6 @@ def test_face_owners_beyond_the_packed_key_range():
     a, m, h = 5, 2**21, n - 1
     tets = np.array([[a, m, h, 7], [a + 2**20, m, h, 9]], dtype=np.int64)
     faces = np.array([[m, a + 2**20, h], [h, m, a], [7, a, m]], dtype=np.int64)
-    owner, opposite = _face_owners(tets, faces)
+    owner, opposite = face_owners(tets, faces)
     assert owner.tolist() == [1, 0, 0]
     assert [int(tets[o, k]) for o, k in zip(owner, opposite, strict=True)] == [9, 7, h]

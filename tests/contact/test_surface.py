@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 from tetcontact.contact.detect import find_collision_nodes
 from tetcontact.contact.geometry import closest_point_on_triangles
 from tetcontact.contact.project import project_to_surface
+from tetcontact.contact.rays import thickness_up_to
 from tetcontact.contact.surface import ContactSurface, FrozenSurfaceError
 from tetcontact.contact.target import RigidTarget
 from tetcontact.errors import RunFailure
@@ -46,7 +47,7 @@ def _assert_same_surface(a: ContactSurface, b: ContactSurface, x: np.ndarray) ->
         assert getattr(pa, field).tobytes() == getattr(pb, field).tobytes(), field
     ca, cb = find_collision_nodes(a, x), find_collision_nodes(b, x)
     assert np.array_equal(ca.index, cb.index) and np.array_equal(ca.tet, cb.tet)
-    assert a.thickness_up_to(1.0) == b.thickness_up_to(1.0)
+    assert thickness_up_to(a, 1.0) == thickness_up_to(b, 1.0)
     assert [ids.tolist() for ids, _, _ in a.triangle_size_classes()] == [
         ids.tolist() for ids, _, _ in b.triangle_size_classes()]
 
@@ -74,7 +75,7 @@ def test_update_after_a_rigid_motion_equals_a_fresh_surface(ball):
     x0 = _queries(s, rng)
     before = project_to_surface(s, x0)
     assert s.tri_tree.n and s.tet_tree.n  # built on the old coordinates: not kept
-    s.thickness_up_to(0.01)
+    thickness_up_to(s, 0.01)
     s.update(moved)
     assert not s.frozen
     fresh = ContactSurface(TetMesh(moved, ball.cells))
@@ -178,7 +179,7 @@ def test_empty_projection_has_weights(ball):
 def test_projection_is_bitwise_the_brute_force_minimum(ball):
     """The pruned search returns exactly what testing every triangle returns: the same
     closest point, facet (lowest index among equal distances), weights and distance."""
-    from tetcontact.contact.geometry import _closest_point_parts
+    from tetcontact.contact.geometry import closest_point_parts
 
     s = ContactSurface(ball)
     rng = np.random.default_rng(6)
@@ -190,7 +191,7 @@ def test_projection_is_bitwise_the_brute_force_minimum(ball):
     for lo in range(0, len(x), 100):
         xs = x[lo:lo + 100]
         k = len(xs)
-        q, d2, region, ub, uc = _closest_point_parts(
+        q, d2, region, ub, uc = closest_point_parts(
             np.repeat(xs, f, axis=0), *(np.tile(pts[tri[:, i]], (k, 1)) for i in range(3)))
         d2 = d2.reshape(k, f)
         j = d2.argmin(axis=1)  # the first (lowest index) of equal minima

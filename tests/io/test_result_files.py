@@ -163,7 +163,7 @@ def test_info_on_a_result_says_reference_and_deformed_boxes(one_body, capsys):
     out, mesh, deformed = one_body
     assert main(["info", str(out / "source_0002.vtu")]) == 0
     text = capsys.readouterr().out
-    lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
+    lo = mesh.points.min(axis=0)
     assert f"bounding box:  ({lo[0]:.6g}, {lo[1]:.6g}, {lo[2]:.6g})" in text
     assert "(reference: the points)" in text
     d_lo = deformed[2].min(axis=0)

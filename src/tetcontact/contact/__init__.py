@@ -15,6 +15,7 @@ from tetcontact.contact.rays import (
     ray_triangle_distance,
     segments_across,
     segments_through,
+    thickness_up_to,
 )
 from tetcontact.contact.surface import ContactSurface, FrozenSurfaceError
 from tetcontact.contact.target import RigidTarget
@@ -36,5 +37,6 @@ __all__ = [
     "segments_through",
     "segments_reach_box",
     "tet_volume_sum_test",
+    "thickness_up_to",
     "volume_criterion_inside",
 ]

@@ -8,6 +8,7 @@ import numpy as np
 
 __all__ = [
     "DEFAULT_RTOL",
+    "closest_point_parts",
     "volume_criterion_inside",
     "tet_volume_sum_test",
     "barycentric",
@@ -111,10 +112,10 @@ def _closest_point_region(
     Returns ``(closest (k, 3), squared_distance (k,), region (k,) int8)`` with region
     0 face interior, 1/2/3 vertex a/b/c, 4/5/6 edge ab/bc/ca.
     """
-    return _closest_point_parts(p, a, b, c)[:3]
+    return closest_point_parts(p, a, b, c)[:3]
 
 
-def _closest_point_parts(
+def closest_point_parts(
     p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`_closest_point_region` and the closest point's coordinates on its triangle.

@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from tetcontact.contact.geometry import _closest_point_parts, closest_point_on_triangles
+from tetcontact.contact.geometry import closest_point_on_triangles, closest_point_parts
 from tetcontact.contact.kernels import facet_lower_bound_keep, workers
 from tetcontact.contact.search import ball_pairs
 from tetcontact.contact.surface import ContactSurface
@@ -100,7 +100,7 @@ def project_to_surface(
     qi, ti = qi[keep], ti[keep]
 
     tri = tgt.triangles[ti]
-    q, d2, region, ub, uc = _closest_point_parts(x[qi], pts[tri[:, 0]], pts[tri[:, 1]],
+    q, d2, region, ub, uc = closest_point_parts(x[qi], pts[tri[:, 0]], pts[tri[:, 1]],
                                                  pts[tri[:, 2]])
     # qi is grouped, ascending, and covers every point (the triangle giving d* is kept).
     starts = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1]])

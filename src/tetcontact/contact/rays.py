@@ -4,6 +4,8 @@ and its safety net, docs/method.md)."""
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from tetcontact.contact.detect import find_collision_nodes, penetration_depth
@@ -13,7 +15,10 @@ from tetcontact.contact.search import ball_pairs
 from tetcontact.contact.surface import ContactSurface
 
 __all__ = ["ACROSS_FRACTION", "ray_triangle_distance", "inward_thickness", "segments_across",
-           "segments_through"]
+           "segments_through", "thickness_up_to"]
+
+# per surface: (its revision, ray length followed so far [m], thickness found within it [m])
+_THICKNESS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def ray_triangle_distance(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray,
@@ -35,6 +40,27 @@ def ray_triangle_distance(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.nda
     tol = 1e-9
     hit = ok & (u >= -tol) & (v >= -tol) & (u + v <= 1.0 + tol)
     return np.where(hit, t, np.inf)
+
+
+def thickness_up_to(target: ContactSurface, limit: float) -> float:
+    """Smallest thickness of ``target`` along its facets' inward normals, capped at
+    ``limit`` [m] (:func:`inward_thickness`). Kept per surface geometry: a larger
+    ``limit`` later follows the rays at least twice as far, so a run that asks for
+    slowly growing limits marches the rays a few times, not once per step."""
+    limit = float(limit)
+    if not limit > 0.0:
+        return 0.0
+    revision, cap, found = _THICKNESS.get(target, (target.revision, 0.0, 0.0))
+    if revision != target.revision:
+        cap, found = 0.0, 0.0
+    if limit > cap:
+        diag = float(np.linalg.norm(target.bbox[1] - target.bbox[0]))
+        cap = max(limit, 2.0 * cap)
+        if cap >= diag:  # no ray inside the body is longer than its diagonal
+            cap = np.inf
+        found = inward_thickness(target, min(cap, 1.01 * diag))
+    _THICKNESS[target] = (target.revision, cap, found)
+    return min(found, limit)
 
 
 def inward_thickness(target: ContactSurface, length: float) -> float:

@@ -30,15 +30,15 @@ from tetcontact.errors import InputError, RunFailure
 from tetcontact.mesh.boundary import boundary_faces, locate_faces
 from tetcontact.mesh.tetmesh import TetMesh
 
-__all__ = ["ContactSurface", "FrozenSurfaceError"]
+__all__ = ["ContactSurface", "FrozenSurfaceError", "face_owners"]
 
 
 class FrozenSurfaceError(RuntimeError):
     """:meth:`ContactSurface.update` called on a frozen surface (a programming error)."""
 
 
-def _face_owners(corners: np.ndarray, faces: np.ndarray, name: str = "target"
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def face_owners(corners: np.ndarray, faces: np.ndarray, name: str = "target"
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Owning tet of each boundary face and the local index (0-3) of its opposite corner.
 
     The corner sets are matched by :func:`tetcontact.mesh.boundary.locate_faces`, whose
@@ -97,8 +97,8 @@ class ContactSurface:
 
     The thickness (the smallest distance, over boundary triangles, from a triangle's
     centroid along its inward normal to where that ray leaves the body) is
-    :meth:`thickness_up_to`: a node that moves less than half of it in a step cannot
-    cross the body, nor end up nearer to its far side.
+    :func:`tetcontact.contact.rays.thickness_up_to`: a node that moves less than half of
+    it in a step cannot cross the body, nor end up nearer to its far side.
 
     Args:
         mesh: The volume mesh (tet4 or tet10), either orientation.
@@ -128,7 +128,7 @@ class ContactSurface:
         # the corner triangles of the mesh's boundary (the same for its corner tets),
         # computed once per mesh
         faces = np.array(boundary_faces(mesh)[:, :3], dtype=np.int64)
-        owner, opposite_local = _face_owners(tets, faces, name)
+        owner, opposite_local = face_owners(tets, faces, name)
         # Orient every face outward: away from the opposite corner of its owner. Row 0
         # stays first, so the normal of a flipped face is the exact negative.
         a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
@@ -160,8 +160,8 @@ class ContactSurface:
 
         The result equals a surface built afresh on the moved mesh, attribute by
         attribute and query by query (``tests/contact/test_surface.py``). The KD-trees
-        are rebuilt on their first use; the thickness of :meth:`thickness_up_to` is
-        searched again.
+        are rebuilt on their first use; ``revision`` counts up, so the
+        thickness (:func:`tetcontact.contact.rays.thickness_up_to`) is searched again.
 
         Args:
             points: Node coordinates [m] ``shape=(n, 3)``, all nodes of the mesh in its
@@ -226,9 +226,10 @@ class ContactSurface:
         # h = 3 V / A = (6 V) / (2 A)
         self.layer_thickness = float((vol6 / area2).min())
         self._trees: dict[str, cKDTree] = {}
+        # counts the geometries set: what is cached elsewhere for one geometry (the
+        # thickness of contact.rays.thickness_up_to) is keyed by it
+        self.revision = getattr(self, "revision", -1) + 1
         self._size_classes: list[tuple[np.ndarray, cKDTree, float]] | None = None
-        self._thick_cap = 0.0  # thickness_up_to: ray length followed so far [m]
-        self._thick_found = 0.0
 
     def _tree(self, key: str, data) -> cKDTree:
         tree = self._trees.get(key)
@@ -247,41 +248,6 @@ class ContactSurface:
     @property
     def layer_tree(self) -> cKDTree:
         return self._tree("layer", lambda: self.tet_centroids[self.layer_tets])
-
-    def thickness_up_to(self, limit: float) -> float:
-        """Smallest thickness along the facets' inward normals, capped at ``limit`` [m]:
-        :func:`tetcontact.contact.rays.inward_thickness` (kept: a larger ``limit`` later
-        follows the rays at least twice as far)."""
-        from tetcontact.contact.rays import inward_thickness
-
-        limit = float(limit)
-        if not limit > 0.0:
-            return 0.0
-        if limit > self._thick_cap:
-            diag = float(np.linalg.norm(self.bbox[1] - self.bbox[0]))
-            cap = max(limit, 2.0 * self._thick_cap)
-            if cap >= diag:  # no ray inside the body is longer than its diagonal
-                cap = np.inf
-            self._thick_found = inward_thickness(self, min(cap, 1.01 * diag))
-            self._thick_cap = cap
-        return min(self._thick_found, limit)
-
-    def segments_through(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-        """Which straight segments ``start -> end`` (``(k, 3)`` [m]) cut into the body and
-        out again, ``(k,)`` bool: :func:`tetcontact.contact.rays.segments_through`."""
-        from tetcontact.contact.rays import segments_through
-
-        return segments_through(self, start, end)
-
-    def segments_across(self, start: np.ndarray, end: np.ndarray,
-                        tol: float | None = None) -> np.ndarray:
-        """Which straight paths ``start -> end`` (``(k, 3)`` [m]) went through the body,
-        not just along its surface or past an edge, ``(k,)`` bool (``tol`` [m]: depth
-        within which a point is on the surface):
-        :func:`tetcontact.contact.rays.segments_across`."""
-        from tetcontact.contact.rays import segments_across
-
-        return segments_across(self, start, end, tol)
 
     def triangle_size_classes(self) -> list[tuple[np.ndarray, cKDTree, float]]:
         """Boundary triangles grouped by radius (factors of 2): ``(ids, KD-tree of their

@@ -8,7 +8,6 @@ elements, and KD-trees over tet and triangle centroids (built on first use).
 from __future__ import annotations
 
 from tetcontact.contact.surface import ContactSurface
-from tetcontact.contact.surface import _face_owners as _face_owners  # for its test
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = ["RigidTarget"]

@@ -11,6 +11,7 @@ from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = [
     "Boundary",
+    "face_keys",
     "extract_boundary",
     "face_normals",
     "boundary_nodes",
@@ -48,7 +49,7 @@ def _all_faces(cells: np.ndarray) -> np.ndarray:
 _PACKED_KEY_MAX_NODES = 2_097_151
 
 
-def _face_keys(tris: np.ndarray, n: int) -> np.ndarray:
+def face_keys(tris: np.ndarray, n: int) -> np.ndarray:
     """One key per triangle that identifies its corner set.
 
     ``(lo * n + mid) * n + hi`` (int64, ``shape=(k,)``) of the sorted corners when
@@ -66,7 +67,7 @@ def _face_keys(tris: np.ndarray, n: int) -> np.ndarray:
 def locate_faces(faces: np.ndarray, query: np.ndarray) -> np.ndarray:
     """Row of ``faces`` with the same corner set as each row of ``query``, or -1.
 
-    Corner sets are compared with the keys of :func:`_face_keys` (packed int64 below
+    Corner sets are compared with the keys of :func:`face_keys` (packed int64 below
     ``_PACKED_KEY_MAX_NODES`` nodes, sorted corner rows above, so no key overflows).
 
     Args:
@@ -82,7 +83,7 @@ def locate_faces(faces: np.ndarray, query: np.ndarray) -> np.ndarray:
     if faces.shape[0] == 0 or query.shape[0] == 0:
         return np.full(query.shape[0], -1, dtype=np.int64)
     n = int(max(faces.max(), query.max())) + 1
-    fk, qk = _face_keys(faces, n), _face_keys(query, n)
+    fk, qk = face_keys(faces, n), face_keys(query, n)
     if fk.ndim == 2:
         _, inverse = np.unique(np.concatenate([fk, qk]), axis=0, return_inverse=True)
         inverse = inverse.ravel()
@@ -115,7 +116,7 @@ def extract_boundary(cells: np.ndarray) -> np.ndarray:
     faces = _all_faces(cells)
     if faces.shape[0] == 0:
         return faces
-    keys = _face_keys(faces[:, :3], int(faces.max()) + 1)
+    keys = face_keys(faces[:, :3], int(faces.max()) + 1)
     if keys.ndim == 2:
         _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
         return faces[np.sort(first[counts == 1])]
@@ -230,8 +231,8 @@ def orient_like_boundary(cells: np.ndarray, faces: np.ndarray,
     if bnd.shape[0] == 0:
         return out
     n = int(max(bnd[:, :3].max(), faces[:, :3].max())) + 1
-    bkeys = _face_keys(bnd[:, :3], n)
-    fkeys = _face_keys(faces[:, :3], n)
+    bkeys = face_keys(bnd[:, :3], n)
+    fkeys = face_keys(faces[:, :3], n)
     if bkeys.ndim == 1:
         order = np.argsort(bkeys)
         sorted_keys = bkeys[order]

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from tetcontact.mesh.boundary import _face_keys
+from tetcontact.mesh.boundary import face_keys
 
 __all__ = ["Parts", "face_connected_parts"]
 
@@ -60,7 +60,7 @@ def face_connected_parts(n_points: int, cells: np.ndarray) -> Parts:
 
     cells = np.asarray(cells, dtype=np.int64)
     m = cells.shape[0]
-    keys = _face_keys(cells[:, _CORNER_FACES].reshape(-1, 3), n_points)
+    keys = face_keys(cells[:, _CORNER_FACES].reshape(-1, 3), n_points)
     order = np.lexsort(keys.T[::-1]) if keys.ndim == 2 else np.argsort(keys, kind="stable")
     ranked = keys[order]
     same = (ranked[1:] == ranked[:-1]) if keys.ndim == 1 else (ranked[1:] == ranked[:-1]).all(1)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 from collections.abc import Callable
-from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -22,6 +21,7 @@ import scipy.sparse.linalg as spla
 
 from tetcontact.errors import InputError, MissingDependencyError, RunFailure
 from tetcontact.solve.hints import Coarsening, SolverHints, resolve
+from tetcontact.solve.interface import LinearSolver, SingularSystemError
 
 __all__ = [
     "single_threaded_blas",
@@ -58,24 +58,6 @@ def single_threaded_blas():
 # Stored entries of the fine-level matrix from which "auto" runs the V-cycle in single
 # precision (W1's 1.4 million: double is faster; W4's 21 and W5's 36 million: single).
 MIXED_PRECISION_MIN_NNZ = 5_000_000
-
-
-class SingularSystemError(InputError):
-    """The reduced stiffness is singular (a factorization or CG broke down)."""
-
-
-class LinearSolver(Protocol):
-    """What every backend offers."""
-
-    name: str
-    iterations: int
-
-    def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
-        """Prepare to solve with the SPD matrix ``A`` (N, N); ``hints`` about its rows
-        (near-null space ``(N, k)``, coarsening ``(N, Nc)``, rtol), used or ignored."""
-
-    def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
-        """Solution ``x (N,)`` of ``A x = b``; ``x0`` is a warm start (iterative only)."""
 
 
 def rigid_body_modes(points: np.ndarray) -> np.ndarray:

@@ -42,8 +42,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from tetcontact.errors import InputError, MissingDependencyError, RunFailure
-from tetcontact.solve.base import SingularSystemError
 from tetcontact.solve.hints import SolverHints, resolve
+from tetcontact.solve.interface import SingularSystemError
 
 __all__ = ["PetscSolver", "petsc_available", "petsc_comm_size", "set_petsc_options",
            "OPTIONS_PREFIX", "partition_nodes", "set_checkpoint"]

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tetcontact.contact.geometry import segments_reach_box
+from tetcontact.contact.rays import segments_across, thickness_up_to
 from tetcontact.errors import RunFailure
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.checks import tet_volumes
@@ -201,7 +202,7 @@ def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: boo
     need = min(2.0 * move, 2.0 * target.layer_thickness) if use_layer else 2.0 * move
     # strictly below half (at exactly half both sides are equally close); a thickness
     # of at least ``need`` cannot bind
-    thick = target.thickness_up_to(need)
+    thick = thickness_up_to(target, need)
     allowed = 0.5 * (1.0 - 1e-6) * thick if thick < need else np.inf
     what = "half the target's thickness"
     if use_layer and target.layer_thickness <= allowed:
@@ -241,7 +242,7 @@ def check_projection_side(start: np.ndarray, trial: np.ndarray, targets: np.ndar
     if not forward.any():
         return
     depth = np.sqrt((push ** 2).sum(axis=1))
-    thickness = target.thickness_up_to(4.0 * float(depth[forward].max()))
+    thickness = thickness_up_to(target, 4.0 * float(depth[forward].max()))
     bad = forward & (depth > 0.25 * thickness)
     if bad.any():
         raise RunFailure(
@@ -272,7 +273,7 @@ def check_passed_through(target, start: np.ndarray, end: np.ndarray, nodes: np.n
     Raises:
         RunFailure: some node passed through.
     """
-    through = target.segments_across(start, end, tol)
+    through = segments_across(target, start, end, tol)
     if through.any():
         i = int(np.flatnonzero(through)[0])
         raise RunFailure(

@@ -41,7 +41,8 @@ from tetcontact.stepping.frictionless import FrictionlessStepper
 from tetcontact.stepping.setup import Driven
 
 __all__ = ["HertzCase", "HertzResult", "run_hertz", "hertz_force", "corrected_force",
-           "coupling_closure", "coupling_factor", "reference_force", "patch_test"]
+           "coupling_closure", "coupling_factor", "reference_force", "patch_test",
+           "hertz_hemisphere", "hertz_source", "hertz_support"]
 
 R_SRC = 0.05
 E_MOD = 5.0e7
@@ -210,13 +211,13 @@ class HertzResult:
         return corrected_force(float(self.d[k]), c.R, E_MOD, c.nu, float(self.compliance[k]))
 
 
-def _source(order: int, fine: float, coarse: float, zone: float):
+def hertz_source(order: int, fine: float, coarse: float, zone: float):
     return generate_cached("hemisphere", center=(0.0, 0.0, R_SRC), radius=R_SRC,
                            axis=(0.0, 0.0, -1.0), size=coarse, order=order,
                            refine=Refinement((0.0, 0.0, 0.0), zone, fine))
 
 
-def _hemisphere(case: HertzCase):
+def hertz_hemisphere(case: HertzCase):
     """Source hemisphere (pole at the origin, flat face at z = R) and the rigid target.
 
     The rigid sphere is a faceted surface: a chord of length s on radius R lies
@@ -224,7 +225,7 @@ def _hemisphere(case: HertzCase):
     bias the gap; it is refined to ``target_fine`` (0.9 um for 0.6 mm) within 10 mm of
     its contact point. The plane target is exact with any facets."""
     R = R_SRC
-    src = _source(case.order, case.fine, case.coarse, case.zone)
+    src = hertz_source(case.order, case.fine, case.coarse, case.zone)
     if case.target == "plane":
         tmesh = generate_cached("box", lower=(-0.03, -0.03, -0.02), upper=(0.03, 0.03, 0.0),
                                 size=0.01)
@@ -234,7 +235,7 @@ def _hemisphere(case: HertzCase):
     return src, RigidTarget(tmesh)
 
 
-def _support(src) -> tuple[np.ndarray, np.ndarray]:
+def hertz_support(src) -> tuple[np.ndarray, np.ndarray]:
     """Flat face driven in z only, plus 3 pins (node A near the centre in x, y; node B at
     r ~ R/2 on the x axis in y) that remove exactly the x, y translations and the
     rotation about z left free by the frictionless contact: statically determinate, so
@@ -288,7 +289,7 @@ def body_compliance(src, material: Material, ds, R: float) -> np.ndarray:
 
     X = src.points
     K = assemble_stiffness(X, src.cells, material)
-    flat, pins = _support(src)
+    flat, pins = hertz_support(src)
     fixed = np.unique(np.r_[3 * flat + 2, pins])
     free = np.setdiff1d(np.arange(3 * len(X)), fixed)
     Kf = K[free][:, free].tocsc()
@@ -319,7 +320,7 @@ def reference_compliance(nu: float, R: float, ds, mesh=COMPLIANCE_MESH) -> np.nd
     ds = tuple(float(d) for d in np.atleast_1d(ds))
     key = (float(nu), float(R), ds, tuple(mesh))
     if key not in _COMPLIANCE_CACHE:
-        src = _source(*mesh)
+        src = hertz_source(*mesh)
         _COMPLIANCE_CACHE[key] = body_compliance(src, Material(E_MOD, nu), ds, R)
     return _COMPLIANCE_CACHE[key]
 
@@ -335,9 +336,9 @@ def run_hertz(case: HertzCase, ds=(0.25e-3, 0.5e-3, 1e-3, 2e-3), compliance: boo
               compliance_mesh=COMPLIANCE_MESH) -> HertzResult:
     """Press the hemisphere by each d (total formulation: one contact solve per d)."""
     t0 = time.perf_counter()
-    src, target = _hemisphere(case)
+    src, target = hertz_hemisphere(case)
     mat = Material(E_MOD, case.nu)
-    flat, pins = _support(src)
+    flat, pins = hertz_support(src)
     dofs = np.r_[3 * flat + 2, pins]
     o = np.argsort(dofs)
     vel = np.r_[np.full(flat.size, -1.0), np.zeros(3)][o]  # u = -t on the flat face

@@ -38,7 +38,7 @@ from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.frictionless import FrictionlessOptions, FrictionlessStepper
 from tetcontact.stepping.setup import Driven
-from tetcontact.validation.hertz import E_MOD, R_SRC, HertzCase, _hemisphere
+from tetcontact.validation.hertz import E_MOD, R_SRC, HertzCase, hertz_hemisphere
 
 __all__ = ["MindlinRow", "MindlinResult", "hertz_radius", "mindlin_traction",
            "nodal_field_error", "traction_error",
@@ -175,7 +175,7 @@ def run_cattaneo_mindlin(fine: float = 0.002, ratios=(0.25, 0.5, 0.75), mu: floa
     ``ratios`` by the reference compliance, one step each (monotonic loading: the slip
     increments all point along +x). Each row compares at the FE's own Q / (mu P)."""
     t0 = time.perf_counter()
-    src, target = _hemisphere(HertzCase("plane", order, nu, fine=fine, coarse=coarse,
+    src, target = hertz_hemisphere(HertzCase("plane", order, nu, fine=fine, coarse=coarse,
                                         zone=0.014))
     mat = Material(E_MOD, nu)
     flat = src.node_groups["flat"]

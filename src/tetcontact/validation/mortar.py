@@ -44,9 +44,9 @@ from tetcontact.validation.hertz import (
     E_MOD,
     R_SRC,
     HertzCase,
-    _source,
-    _support,
     fit_pressure,
+    hertz_source,
+    hertz_support,
     reference_compliance,
     run_hertz,
 )
@@ -63,7 +63,7 @@ def _flat_support(mesh, v: float) -> Driven:
     """Flat face driven in z at ``v`` [m/s] plus the 3 pins of the existing suite
     (statically determinate: they remove the rigid motions left by the frictionless
     contact)."""
-    flat, pins = _support(mesh)
+    flat, pins = hertz_support(mesh)
     dofs = np.r_[3 * flat + 2, pins]
     vel = np.r_[np.full(flat.size, v), np.zeros(3)]
     o = np.argsort(dofs)
@@ -92,7 +92,7 @@ def rigid_limit(order: int, d: float = 0.5e-3, ratio: float = 1e6, nu: float = 0
     case = HertzCase("plane", order, nu)
     ref = run_hertz(case, ds=(d,), compliance=False)
     t0 = time.perf_counter()
-    src = _source(order, case.fine, case.coarse, case.zone)
+    src = hertz_source(order, case.fine, case.coarse, case.zone)
     box = generate_cached("box", lower=(-0.03, -0.03, -0.02), upper=(0.03, 0.03, 0.0),
                           size=0.01, order=order)
     bot = np.flatnonzero(np.abs(box.points[:, 2] + 0.02) < 1e-9)
