@@ -58,7 +58,7 @@ from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
 from tetcontact.mesh.boundary import compute_boundary
-from tetcontact.solve.base import choose_backend
+from tetcontact.solve.base import SingularSystemError, choose_backend
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints
 from tetcontact.solve.rigid import RigidMotionFree
@@ -88,6 +88,8 @@ INCREMENT_RTOL = 1e-8
 #: A sub-step converged in at most this many Newton iterations lets h_s double.
 FAST_ITERATIONS = 5
 LINE_SEARCH_HALVINGS = 12
+#: Backends that solve by CG (they need a positive definite tangent).
+ITERATIVE_BACKENDS = frozenset({"amg", "petsc"})
 #: The loosest relative CG tolerance of a settled Newton correction (inexact Newton).
 LINEAR_RTOL_MAX = 1e-3
 
@@ -163,6 +165,8 @@ class FiniteStrainStepper:
         # so one inside the target would be a wrong result (as in stepping/frictionless.py)
         self._partly_driven_surface = self._driven_surface & (counts[source.surface_nodes] < 3)
         self.faces = compute_boundary(mesh).faces
+        self._lu: DirichletSolver | None = None  # direct fallback (_solve_indefinite)
+        self.indefinite_solves = 0  # Newton corrections solved by it (not saved state)
         self._w: np.ndarray | None = None
         # state
         self.state_ = _Iterate(np.zeros(3 * self.n), np.zeros(self.n, bool),
@@ -225,6 +229,32 @@ class FiniteStrainStepper:
                 f"driven DOFs and contact constraints remove only {exc.rank} of the 6 "
                 "rigid-body modes; prescribe more components or nodes (source.boundary)"
             ) from None
+
+    def _solve_indefinite(self, K, R, fixed, vals, rhs, it: int, exc: Exception):
+        """The Newton correction by a direct LU solve after the iterative backend broke
+        down (``_solve``'s arguments; ``it`` the Newton iteration, ``exc`` the breakdown).
+
+        The rigid-body check has passed, so CG met a tangent that is not positive
+        definite: compressive stress (near la = 0.5 a homogeneously compressed tet10
+        block is a saddle point) or out-of-balance forces far from equilibrium soften the
+        near-rigid modes that a few pinned DOFs hold. Newton needs only a non-singular
+        K_T, which LU (SuperLU, pivoting) solves; a direct backend that fails as well
+        cuts the sub-step back (NewtonFailure).
+        """
+        if self.backend_name not in ITERATIVE_BACKENDS:
+            raise NewtonFailure(f"the tangent is singular at Newton iteration {it} ({exc})")
+        if self._lu is None:
+            self._lu = DirichletSolver(self.X, "superlu")
+        solver, self.solver = self.solver, self._lu
+        try:
+            self._lu.reset(backend=True)
+            return self._solve(K, R, fixed, vals, rhs)
+        except SingularSystemError as exc2:
+            raise NewtonFailure(f"the tangent is singular at Newton iteration {it} "
+                                f"({exc2})") from None
+        finally:
+            self.solver = solver
+            self.indefinite_solves += 1
 
     def _free_motion(self) -> np.ndarray:
         """Contact-free motion per unit time ``(n, 3)`` [m/s] of the linearized body at X
@@ -356,7 +386,10 @@ class FiniteStrainStepper:
             # (the convergence test is always on the true residual)
             rtol = (min(LINEAR_RTOL_MAX, max(1e-10, 0.1 * RESIDUAL_RTOL * scale / res_norm))
                     if settled and res_norm > 0.0 else None)
-            sol = self._solve(K, R, fixed, vals, -f, rtol)
+            try:
+                sol = self._solve(K, R, fixed, vals, -f, rtol)
+            except SingularSystemError as exc:
+                sol = self._solve_indefinite(K, R, fixed, vals, -f, it, exc)
             solve_s += sol.seconds
             du = R @ sol.u
             lam = np.zeros(self.n)
