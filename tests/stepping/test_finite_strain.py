@@ -195,3 +195,38 @@ def test_small_load_hertz_force_equals_the_small_strain_one():
     assert lin.contact.sum() >= 15 and np.array_equal(lin.contact, nh.contact)
     assert nh.force[2] == pytest.approx(lin.force[2], rel=5e-3)
     assert nh.max_strain < 0.05
+
+
+def _lateral_stretch_of(material: NeoHookean, la: float) -> float:
+    """Zero lateral stress of W = mu/2 (I1 - 3) - mu ln J + lambda/2 (ln J)^2 at
+    F = diag(lt, lt, la): P_xx = mu (lt - 1/lt) + lambda ln(la lt^2) / lt = 0."""
+    lam, mu = material.lame()
+    return brentq(lambda lt: mu * (lt * lt - 1.0) + lam * np.log(la * lt * lt), 0.5, 3.0)
+
+
+@pytest.mark.parametrize(("order", "steps"), [(1, 6), (1, 12), (2, 3),
+                                             pytest.param(2, 6, marks=pytest.mark.slow)])
+def test_compression_to_half_height_with_cg_at_nu_045_matches_the_closed_form(order, steps):
+    """nu = 0.45 with the AMG-preconditioned CG backend (``auto`` above 1000 nodes): the
+    tangent loses definiteness on the way (tet4 at a predictor near 25 % strain, tet10
+    at la = 0.5, where the homogeneous state is a saddle of the discrete energy), CG
+    breaks down and the correction is solved by LU; the contact force and the lateral
+    stretch follow the closed form at every step."""
+    mat = NeoHookean(E, 0.45)
+    lam, mu = mat.lame()
+    src, tgt, driven = _compression(order, False, steps)
+    st = FiniteStrainStepper(StepperContext(SourceBody(src), mat, tgt, driven, 1.0,
+                                            solver="amg"), FiniteStrainOptions())
+    X = src.points
+    for k in range(1, steps + 1):
+        res = st.advance()
+        la = 1.0 - 0.5 * k / steps
+        lt = _lateral_stretch_of(mat, la)
+        P = mu * (la ** 2 - lt ** 2) / la  # nominal stress [Pa], compressive < 0
+        assert res.force[2] / L ** 2 == pytest.approx(-P, rel=1e-6)
+        x = X + res.displacement
+        # the lateral stretch of every node, measured from the pinned corner (0, 0)
+        assert np.abs(x[:, :2] - lt * X[:, :2]).max() <= 1e-6 * lt * L
+        assert np.abs(x[:, 2] - la * X[:, 2]).max() <= 1e-6 * H
+    if order == 2:  # la = 0.5 is a saddle of the tet10 block: CG cannot solve there
+        assert st.indefinite_solves > 0

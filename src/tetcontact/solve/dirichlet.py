@@ -257,7 +257,9 @@ class DirichletSolver:
         diag = K.diagonal() if share is None else share.sum(K.diagonal())
         if np.any(diag[free] <= 0.0):
             d = int(np.flatnonzero(free & (diag <= 0.0))[0])
-            raise InputError(
+            # (a SingularSystemError, as a breakdown: a Newton caller may have a tangent
+            # that is not positive definite, and cuts its step back)
+            raise SingularSystemError(
                 f"the system is singular: rigid-body motion possible (DOF {d}, node {d // 3}, "
                 "has no stiffness: a node outside every element?)"
             )
