@@ -20,6 +20,9 @@ Constraints at every Newton iterate u^k, on the increment du (``u^{k+1} = u^k + 
   ``K_T' du' = -R'`` (``rhs``); its reaction is the node's contact force lambda_i
   (pushing = positive).
 
+A correction on which CG breaks down (K_T not positive definite: compressive stress, or
+an iterate far from equilibrium) is solved by SuperLU instead (``_solve_indefinite``).
+
 One semi-smooth loop: at every iterate the closest points and normals are recomputed, the
 active set loses the nodes whose lambda_i < 0 and gains the inactive nodes deeper than
 the tolerance (1e-6 h), and the Newton step is taken. A step is converged when, at the

@@ -420,6 +420,21 @@ def finite_strain_lines(study: FiniteStrainStudy, small_strain=None) -> list[str
           f"({100 * (f_nh / f_lin - 1.0):+.3f} %; largest strain {100 * strain:.2g} %, "
           "under the first contact nodes). The small-strain formulation is the one "
           "validated against Hertz above.\n",
+          "**With CG at nu = 0.45** (`tests/stepping/test_finite_strain.py`, "
+          "`test_compression_to_half_height_with_cg_at_nu_045_matches_the_closed_form`): the "
+          "free compression above with nu = 0.45 and `solver = \"amg\"` (what `auto` picks "
+          "above 1000 nodes), tet4 in 6 and 12 steps, tet10 in 3 and 6, to la = 0.5. The "
+          "tangent loses definiteness on the way: tet4 at a predictor iterate near 25 % strain "
+          "(out-of-balance forces soften the near-rigid modes that the two corner pins hold), "
+          "tet10 at la = 0.5 itself (the homogeneous state of that mesh has three negative "
+          "eigenvalues of the reduced K_T: a saddle of the discrete energy). CG broke down "
+          "there and the run stopped at 25 % strain (tet4, exit 2 \"singular: rigid-body "
+          "motion possible\") or in the first step (tet10); the Newton correction is now "
+          "solved by SuperLU (LU with pivoting) when CG breaks down, and a tangent no backend "
+          "can solve cuts the sub-step back. Every step matches the closed form (contact "
+          "force over the reference area against P = mu (la^2 - lt^2) / la, lateral stretch "
+          "lt of every node, with lambda / mu = 9) to 1e-6 (measured: the force to all "
+          "printed digits, 48874.626 N at la = 0.5).\n",
           "The same cases run in `tests/stepping/test_finite_strain.py` (make test)."]
     tb = study.two_balls
     if tb is not None:
