@@ -1,6 +1,9 @@
 """The package's layers import only downwards (docs/architecture.md, "Who may import
 whom"): each top-level package or module of ``tetcontact`` may import the ones listed for
-it, and the two named exceptions, nothing else. Read from the source with ``ast``."""
+it, and the two named exceptions, nothing else; inside the package no import is relative,
+none reaches the top-level package (``from tetcontact import x``) except the command
+line's, no module imports another's private (underscore) names, and no package's modules
+import each other in a cycle. Read from the source with ``ast``."""
 
 from __future__ import annotations
 
@@ -37,6 +40,75 @@ EXCEPTIONS = {
     # the scenario lists the registered formulations (the registry imports no stepper)
     ("scenario", "stepping.registry"),
 }
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {_module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+# the command line sits above every layer: it may read the package's version
+TOP = {"cli", "cli_mesh"}
+
+
+def _edges(path: Path) -> list[tuple[str, str]]:
+    """``(imported module, imported name or "")`` of every import in ``path`` (at module
+    level and inside functions); ``from tetcontact.a import b`` of a submodule ``b`` is
+    an import of ``a.b`` only, as Python resolves it."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out += [(a.name, "") for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = "." * node.level + (node.module or "")
+            for a in node.names:
+                sub = f"{base}.{a.name}"
+                out.append((sub, "") if sub.removeprefix("tetcontact.") in MODULES
+                           else (base, a.name))
+    return out
+
+
+def test_no_relative_import_and_no_import_of_the_top_package():
+    wrong = []
+    for module, path in MODULES.items():
+        for imported, name in _edges(path):
+            if imported.startswith("."):
+                wrong.append(f"{module}: relative import {imported}")
+            elif imported == "tetcontact" and module not in TOP:
+                wrong.append(f"{module}: from tetcontact import {name}")
+    assert wrong == []
+
+
+def test_no_module_imports_another_modules_private_names():
+    wrong = [f"{module} imports {imported}.{name}"
+             for module, path in MODULES.items() for imported, name in _edges(path)
+             if name.startswith("_") and not name.startswith("__")
+             and imported.startswith("tetcontact.")
+             and imported.removeprefix("tetcontact.") != module]
+    assert wrong == []
+
+
+def test_no_import_cycle_inside_a_package():
+    graph = {m: set() for m in MODULES}
+    for module, path in MODULES.items():
+        for imported, _ in _edges(path):
+            target = imported.removeprefix("tetcontact.")
+            if target in MODULES and target != module \
+                    and target.split(".")[0] == module.split(".")[0]:
+                graph[module].add(target)
+    cycles = []
+    for start in sorted(graph):  # depth-first search for a path back to start
+        stack, seen = [(start, (start,))], set()
+        while stack:
+            node, path = stack.pop()
+            for nxt in sorted(graph[node]):
+                if nxt == start:
+                    cycles.append(" -> ".join(path + (start,)))
+                elif nxt not in seen and nxt > start:  # each cycle once, from its least
+                    seen.add(nxt)
+                    stack.append((nxt, path + (nxt,)))
+    assert cycles == []
 
 
 def _imports(path: Path) -> set[str]:

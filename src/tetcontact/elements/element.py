@@ -27,7 +27,7 @@ class Element:
         faces: Local nodes of the facets ``shape=(f, facet.n_nodes)``, corners ordered
             so that the right-hand rule gives the outward normal of a positively
             oriented element, then the facet's mid-edge nodes (empty for triangles).
-        facet_name: Registry key of the facet element (``""`` for triangles).
+        facet: The facet element (tri3 for tet4, tri6 for tet10; None for triangles).
         reflection: Node permutation that swaps corners 1 and 2 (and the mid-edge nodes
             with them): it turns a negatively oriented element into a positive one.
         gmsh_type: Gmsh element type code. vtk_type: VTK cell type code.
@@ -46,7 +46,6 @@ class Element:
     n_corners: int
     edges: np.ndarray
     faces: np.ndarray
-    facet_name: str
     reflection: np.ndarray
     gmsh_type: int
     vtk_type: int
@@ -55,6 +54,7 @@ class Element:
     rules: tuple[QuadratureRule, ...]
     shape: Callable[[np.ndarray], np.ndarray] = field(repr=False)
     shape_gradients: Callable[[np.ndarray], np.ndarray] = field(repr=False)
+    facet: Element | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("edges", "faces", "reflection", "gmsh_to_vtk"):
@@ -80,13 +80,6 @@ class Element:
     def vtk_to_gmsh(self) -> np.ndarray:
         """Node permutation from VTK (and meshio) order to Gmsh order ``(n_nodes,)``."""
         return np.argsort(self.gmsh_to_vtk)
-
-    @property
-    def facet(self) -> Element:
-        """The facet element (tri3 for tet4, tri6 for tet10)."""
-        from tetcontact.elements.registry import ELEMENTS
-
-        return ELEMENTS[self.facet_name]
 
     def rule(self, degree: int) -> QuadratureRule:
         """The first of ``rules`` that is exact to ``degree`` (a ``ValueError`` if none)."""

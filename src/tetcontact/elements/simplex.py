@@ -102,9 +102,25 @@ _TET_RULES = (TET_CENTROID, TET_DEGREE2, TET_DEGREE5)
 _TRI_RULES = (TRI_CENTROID, TRI_DEGREE4)
 _NO_FACES = np.zeros((0, 0), dtype=np.int64)
 
+TRI3 = Element(
+    name="tri3", dim=2, order=1, n_nodes=3, n_corners=3, edges=_TRI_EDGES.copy(),
+    faces=_NO_FACES.copy(), reflection=np.array([0, 2, 1], dtype=np.int64),
+    gmsh_type=2, vtk_type=5, meshio_type="triangle", gmsh_to_vtk=np.arange(3),
+    rules=_TRI_RULES, shape=_tri3_shape, shape_gradients=_tri3_gradients,
+)
+"""Linear triangle (facet of tet4)."""
+
+TRI6 = Element(
+    name="tri6", dim=2, order=2, n_nodes=6, n_corners=3, edges=_TRI_EDGES.copy(),
+    faces=_NO_FACES.copy(), reflection=np.array([0, 2, 1, 5, 4, 3], dtype=np.int64),
+    gmsh_type=9, vtk_type=22, meshio_type="triangle6", gmsh_to_vtk=np.arange(6),
+    rules=_TRI_RULES, shape=_tri6_shape, shape_gradients=_tri6_gradients,
+)
+"""Quadratic triangle (facet of tet10)."""
+
 TET4 = Element(
     name="tet4", dim=3, order=1, n_nodes=4, n_corners=4, edges=_TET_EDGES.copy(),
-    faces=_TET_FACES.copy(), facet_name="tri3",
+    faces=_TET_FACES.copy(), facet=TRI3,
     reflection=np.array([0, 2, 1, 3], dtype=np.int64),
     gmsh_type=4, vtk_type=10, meshio_type="tetra", gmsh_to_vtk=np.arange(4),
     rules=_TET_RULES, shape=_tet4_shape, shape_gradients=_tet4_gradients,
@@ -113,7 +129,7 @@ TET4 = Element(
 
 TET10 = Element(
     name="tet10", dim=3, order=2, n_nodes=10, n_corners=4, edges=_TET_EDGES.copy(),
-    faces=_TET10_FACES.copy(), facet_name="tri6",
+    faces=_TET10_FACES.copy(), facet=TRI6,
     reflection=np.array([0, 2, 1, 3, 6, 5, 4, 7, 9, 8], dtype=np.int64),
     # VTK quadratic tetra orders the edges 01, 12, 02, 03, 13, 23.
     gmsh_type=11, vtk_type=24, meshio_type="tetra10",
@@ -121,20 +137,3 @@ TET10 = Element(
     rules=_TET_RULES, shape=_tet10_shape, shape_gradients=_tet10_gradients,
 )
 """Quadratic tetrahedron (isoparametric)."""
-
-TRI3 = Element(
-    name="tri3", dim=2, order=1, n_nodes=3, n_corners=3, edges=_TRI_EDGES.copy(),
-    faces=_NO_FACES.copy(), facet_name="", reflection=np.array([0, 2, 1], dtype=np.int64),
-    gmsh_type=2, vtk_type=5, meshio_type="triangle", gmsh_to_vtk=np.arange(3),
-    rules=_TRI_RULES, shape=_tri3_shape, shape_gradients=_tri3_gradients,
-)
-"""Linear triangle (facet of tet4)."""
-
-TRI6 = Element(
-    name="tri6", dim=2, order=2, n_nodes=6, n_corners=3, edges=_TRI_EDGES.copy(),
-    faces=_NO_FACES.copy(), facet_name="",
-    reflection=np.array([0, 2, 1, 5, 4, 3], dtype=np.int64),
-    gmsh_type=9, vtk_type=22, meshio_type="triangle6", gmsh_to_vtk=np.arange(6),
-    rules=_TRI_RULES, shape=_tri6_shape, shape_gradients=_tri6_gradients,
-)
-"""Quadratic triangle (facet of tet10)."""
