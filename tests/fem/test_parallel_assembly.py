@@ -24,12 +24,10 @@ def test_assembly_equals_the_sequential_sums_at_1_and_2_threads(order):
         ref = np.bincount(asm.scatter, weights=tet4_stiffness_upper(p, asm.cells, mat).ravel(),
                           minlength=asm.n_upper)
     else:
-        from tetcontact.fem.assembly import tet10_shape_gradients_ref
-        from tetcontact.fem.tet10 import QUAD4_POINTS, QUAD4_WEIGHTS
-
+        rule = asm.element.stiffness_rule
         r, c = np.triu_indices(30)
-        ref, bad, _, _ = kernels.tet10_upper_sum(
-            p, asm.cells, tet10_shape_gradients_ref(QUAD4_POINTS), QUAD4_WEIGHTS,
+        ref, bad, _, _ = kernels.upper_sum(
+            p, asm.cells, asm.element.shape_gradients(rule.points), rule.weights,
             *mat.lame(), r, c, asm.scatter.reshape(mesh.n_cells, -1), asm.n_upper)
         assert bad == -1
     before = numba.get_num_threads()

@@ -37,6 +37,18 @@ class Element:
         shape: ``shape(xi (p, dim)) -> N (p, n_nodes)`` shape functions.
         shape_gradients: ``shape_gradients(xi (p, dim)) -> dN (p, n_nodes, dim)``
             reference gradients dN_a/dxi_r.
+        affine: The map from the reference element is affine (its Jacobian is the same
+            at every point: the linear simplex), so kinematics evaluates it once.
+        stiffness_degree: Degree the stiffness rule must be exact to: that of
+            grad N . grad N on a straight-sided element, 2 (order - 1).
+        strain_point: Reference point ``shape=(1, dim)`` where element strains and
+            stresses are reported (the centroid).
+        scatter_layout: Layout of the element stiffness entries the assembly sums,
+            ``"entry_major"`` ``(n_upper_local, m)`` or ``"element_major"``
+            ``(m, n_upper_local)``: the layout the element's stiffness kernel writes.
+        stiffness_kernel: Name of the kernel in ``fem.stiffness.STIFFNESS_KERNELS`` that
+            evaluates the element's stiffness entries (``"quadrature"``: the generic
+            compiled kernel; ``"linear_tet"``: the measured tet4 fast path).
     """
 
     name: str
@@ -55,9 +67,16 @@ class Element:
     rules: tuple[QuadratureRule, ...]
     shape: Callable[[np.ndarray], np.ndarray] = field(repr=False)
     shape_gradients: Callable[[np.ndarray], np.ndarray] = field(repr=False)
+    affine: bool = False
+    stiffness_degree: int = 0
+    strain_point: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)), repr=False)
+    scatter_layout: str = "element_major"
+    stiffness_kernel: str = "quadrature"
 
     def __post_init__(self) -> None:
-        for name in ("edges", "faces", "reflection", "gmsh_to_vtk"):
+        if self.scatter_layout not in ("entry_major", "element_major"):
+            raise ValueError(f"{self.name}: unknown scatter_layout {self.scatter_layout!r}")
+        for name in ("edges", "faces", "reflection", "gmsh_to_vtk", "strain_point"):
             getattr(self, name).setflags(write=False)
 
     @property
@@ -87,6 +106,12 @@ class Element:
         from tetcontact.elements.registry import ELEMENTS
 
         return ELEMENTS[self.facet_name]
+
+    @property
+    def stiffness_rule(self) -> QuadratureRule:
+        """The quadrature rule of the stiffness (and of the internal forces and
+        tangents): the first rule exact to ``stiffness_degree``."""
+        return self.rule(self.stiffness_degree)
 
     def rule(self, degree: int) -> QuadratureRule:
         """The first of ``rules`` that is exact to ``degree`` (a ``ValueError`` if none)."""

@@ -108,6 +108,10 @@ TET4 = Element(
     reflection=np.array([0, 2, 1, 3], dtype=np.int64),
     gmsh_type=4, vtk_type=10, meshio_type="tetra", gmsh_to_vtk=np.arange(4),
     rules=_TET_RULES, shape=_tet4_shape, shape_gradients=_tet4_gradients,
+    affine=True, stiffness_degree=0, strain_point=TET_CENTROID.points.copy(),
+    # the NumPy kernel on contiguous length-m rows (fem/tet4.py) is the measured fast
+    # path for tet4; it writes the entries entry-major
+    scatter_layout="entry_major", stiffness_kernel="linear_tet",
 )
 """Linear tetrahedron."""
 
@@ -119,6 +123,8 @@ TET10 = Element(
     gmsh_type=11, vtk_type=24, meshio_type="tetra10",
     gmsh_to_vtk=np.array([0, 1, 2, 3, 4, 5, 6, 7, 9, 8]),
     rules=_TET_RULES, shape=_tet10_shape, shape_gradients=_tet10_gradients,
+    affine=False, stiffness_degree=2, strain_point=TET_CENTROID.points.copy(),
+    scatter_layout="element_major", stiffness_kernel="quadrature",
 )
 """Quadratic tetrahedron (isoparametric)."""
 
@@ -127,6 +133,7 @@ TRI3 = Element(
     faces=_NO_FACES.copy(), facet_name="", reflection=np.array([0, 2, 1], dtype=np.int64),
     gmsh_type=2, vtk_type=5, meshio_type="triangle", gmsh_to_vtk=np.arange(3),
     rules=_TRI_RULES, shape=_tri3_shape, shape_gradients=_tri3_gradients,
+    affine=True, stiffness_degree=0, strain_point=TRI_CENTROID.points.copy(),
 )
 """Linear triangle (facet of tet4)."""
 
@@ -136,5 +143,6 @@ TRI6 = Element(
     reflection=np.array([0, 2, 1, 5, 4, 3], dtype=np.int64),
     gmsh_type=9, vtk_type=22, meshio_type="triangle6", gmsh_to_vtk=np.arange(6),
     rules=_TRI_RULES, shape=_tri6_shape, shape_gradients=_tri6_gradients,
+    affine=False, stiffness_degree=2, strain_point=TRI_CENTROID.points.copy(),
 )
 """Quadratic triangle (facet of tet10)."""

@@ -4,6 +4,10 @@ K u = B (paper eq. 10) is re-assembled on moved coordinates at every step; the
 connectivity does not change, so the CSR pattern and the map from each element-matrix
 entry to its CSR data slot are computed once, and ``assemble`` only evaluates the element
 matrices and sums them into the data array with one ``np.bincount``.
+
+Generic over the element (``tetcontact.elements``): the element's stiffness kernel
+(``fem/stiffness.py``) gives the entries, in the layout the element declares
+(``Element.scatter_layout``), which is the layout of the scatter map built here.
 """
 
 from __future__ import annotations
@@ -13,19 +17,13 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-from tetcontact.elements import element_for_cells
-from tetcontact.errors import InputError, RunFailure
+from tetcontact.elements import Element, element_for_cells
+from tetcontact.errors import InputError
 from tetcontact.fem import kernels
 from tetcontact.fem.internal import element_tangents
 from tetcontact.fem.kinematics import element_dofs
 from tetcontact.fem.material import Material
-from tetcontact.fem.tet4 import tet4_stiffness, tet4_stiffness_upper
-from tetcontact.fem.tet10 import (
-    QUAD4_POINTS,
-    QUAD4_WEIGHTS,
-    tet10_shape_gradients_ref,
-    tet10_stiffness,
-)
+from tetcontact.fem.stiffness import element_stiffness, stiffness_upper, upper_entries
 from tetcontact.materials.base import MaterialModel
 
 __all__ = ["StiffnessAssembler", "assemble_stiffness", "element_dofs", "node_graph", "NodeGraph"]
@@ -116,14 +114,26 @@ class StiffnessAssembler:
     Args:
         cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int (Gmsh tet10 order).
         n_points: Number of mesh nodes n (nodes unused by cells get empty rows).
+        element: The element of ``cells`` (default ``element_for_cells(cells)``); another
+            element of the same node count chooses another kernel or layout (a test runs
+            tet4 through the generic kernel this way).
+
+    Attributes:
+        element: The element; its ``stiffness_kernel`` and ``scatter_layout`` are used.
+        entry_major: Whether ``scatter`` is entry-major ``(ne, m)`` (else ``(m, ne)``).
+        scatter: Upper slot of every element upper entry, flattened in that layout.
 
     Memory: the scatter map holds one intp per upper-triangle element entry (78 per tet4,
     465 per tet10), e.g. 44 MB for 70 000 tet4.
     """
 
-    def __init__(self, cells: np.ndarray, n_points: int) -> None:
+    def __init__(self, cells: np.ndarray, n_points: int, element: Element | None = None) -> None:
         cells = np.asarray(cells)
-        self.element = element_for_cells(cells)
+        self.element = element_for_cells(cells) if element is None else element
+        if cells.ndim != 2 or cells.shape[1] != self.element.n_nodes:
+            raise InputError(f"cells of shape {cells.shape} are no {self.element.name} cells "
+                             f"({self.element.n_nodes} nodes each)")
+        self.entry_major = self.element.scatter_layout == "entry_major"
         cells = cells.astype(np.int64, copy=False)
         if cells.size and (cells.min() < 0 or cells.max() >= n_points):
             raise InputError(
@@ -133,9 +143,8 @@ class StiffnessAssembler:
         self.cells = cells
         self.n_points = n = int(n_points)
         self.n_dofs = N = 3 * n
-        self.order = self.element.order
         m, nn = cells.shape
-        r, c = np.triu_indices(3 * nn)
+        r, c = upper_entries(self.element)
         self._upper_flat = r * 3 * nn + c
         # Node graph: K has a dense 3x3 block for every pair of nodes sharing an element.
         # Building the pattern on nodes (nn^2 pairs per element) instead of DOFs (9x more)
@@ -176,8 +185,8 @@ class StiffnessAssembler:
         # base + i stride + j at the graph position of the element's node pair (a, b),
         # with i and j exchanged where node a > node b (the slot is the transposed one).
         # Everything per element depends only on the node pair: 10 pairs per tet4 (55 per
-        # tet10) instead of 78 (465) entries. Entry-major (n_upper_local, m) for tet4 (the
-        # kernel's layout), element-major for tet10.
+        # tet10) instead of 78 (465) entries. Built entry-major (n_upper_local, m), then in
+        # the layout the element's kernel writes (Element.scatter_layout).
         ra, ri, cb, cj = r // 3, r % 3, c // 3, c % 3
         pa, pb = np.triu_indices(nn)
         pair_of = np.full((nn, nn), -1, dtype=np.int64)
@@ -200,7 +209,7 @@ class StiffnessAssembler:
             if i != j:
                 row += (j - i) * pswap[p]
         del pbase, pstride, pswap
-        if self.order == 2:
+        if not self.entry_major:
             scatter = np.ascontiguousarray(scatter.T)
         self.scatter = scatter.ravel()
         self.n_upper = nnz
@@ -218,11 +227,9 @@ class StiffnessAssembler:
         return self._gather(weights)
 
     def element_matrices(self, points: np.ndarray, material: Material) -> np.ndarray:
-        """Element stiffness matrices [N/m] ``shape=(m, 3 nn, 3 nn)`` on ``points``."""
-        points = np.asarray(points, dtype=np.float64)
-        if self.order == 1:
-            return tet4_stiffness(points, self.cells, material)
-        return tet10_stiffness(points, self.cells, material)
+        """Element stiffness matrices [N/m] ``shape=(m, 3 nn, 3 nn)`` on ``points``
+        (``stiffness.element_stiffness``: batched NumPy, any element)."""
+        return element_stiffness(points, self.cells, self.element, material)
 
     def assemble(self, points: np.ndarray, material: Material) -> sp.csr_matrix:
         """Stiffness K [N/m] on the coordinates ``points`` [m] ``shape=(n, 3)``.
@@ -238,19 +245,12 @@ class StiffnessAssembler:
         points = np.asarray(points, dtype=np.float64)
         if points.shape != (self.n_points, 3):
             raise InputError(f"points must have shape ({self.n_points}, 3), got {points.shape}")
-        if self.order == 2 and kernels.HAVE_NUMBA:
-            half = self._tet10_compiled(points, material)
-        else:
-            if self.order == 1:
-                upper = tet4_stiffness_upper(points, self.cells, material)
-            else:
-                Ke = tet10_stiffness(points, self.cells, material)
-                upper = Ke.reshape(len(Ke), -1)[:, self._upper_flat]
-            half = self._sum_slots(upper)
-        return self._symmetric_csr(half)
+        upper = stiffness_upper(points, self.cells, self.element, material)
+        return self.symmetric_csr(self._sum_slots(upper))
 
-    def _symmetric_csr(self, half: np.ndarray) -> sp.csr_matrix:
-        """The full symmetric CSR matrix of the summed upper entries ``half``."""
+    def symmetric_csr(self, half: np.ndarray) -> sp.csr_matrix:
+        """The full symmetric CSR matrix ``(3n, 3n)`` of the summed upper entries
+        ``half (n_upper,)`` (one value per upper slot of the pattern)."""
         data = half[self.full_to_upper]
         K = sp.csr_matrix(
             (data, self.indices.copy(), self.indptr.copy()), shape=(self.n_dofs, self.n_dofs)
@@ -270,10 +270,9 @@ class StiffnessAssembler:
             raise ValueError(f"element matrices must have shape {(m, 3 * nn, 3 * nn)}, "
                              f"got {Ke.shape}")
         upper = Ke.reshape(m, -1)[:, self._upper_flat]
-        if self.order == 1:  # the tet4 scatter map is entry-major
+        if self.entry_major:
             upper = upper.T
-        half = self._sum_slots(upper)
-        return self._symmetric_csr(half)
+        return self.symmetric_csr(self._sum_slots(upper))
 
     def assemble_tangent(self, points_ref: np.ndarray, u: np.ndarray,
                          material: MaterialModel) -> sp.csr_matrix:
@@ -299,22 +298,6 @@ class StiffnessAssembler:
             raise InputError(f"points must have shape ({self.n_points}, 3), "
                              f"got {points_ref.shape}")
         return self.assemble_elements(element_tangents(points_ref, self.cells, u, material))
-
-    def _tet10_compiled(self, points: np.ndarray, material: Material) -> np.ndarray:
-        """Summed upper entries of the tet10 element matrices (fem.kernels), same
-        arithmetic and the same non-positive-Jacobian error as ``tet10_stiffness``."""
-        lam, mu = material.lame()
-        nn = self.element.n_nodes
-        r, c = np.triu_indices(3 * nn)
-        dN = tet10_shape_gradients_ref(QUAD4_POINTS)
-        # element-parallel entries, then the slot-parallel sums (the bits of the
-        # sequential kernels.tet10_upper_sum, for any thread count)
-        loc, bad, n_bad, worst = kernels.tet10_element_upper(
-            points, self.cells, dN, QUAD4_WEIGHTS, lam, mu, r, c)
-        if bad >= 0:
-            raise RunFailure(f"element {bad} has a non-positive Jacobian {worst:.3e} "
-                             f"({n_bad} inverted or degenerate elements)")
-        return self._sum_slots(loc)
 
 
 def assemble_stiffness(points: np.ndarray, cells: np.ndarray, material: Material) -> sp.csr_matrix:

@@ -1,28 +1,28 @@
-"""Compiled tet10 re-assembly (Numba): element matrices computed and scattered in one pass.
+"""Compiled element kernels (Numba): the Jacobian inverse, the element stiffness entries
+of any isoparametric element, and the slot sums of the re-assembly.
 
-For tet10, ``StiffnessAssembler.assemble`` otherwise builds all (m, 30, 30) element
-matrices with batched NumPy products (1.9 s at 66 500 tets), gathers their 465 upper
-entries and sums them with ``np.bincount`` over 31 million weights (3 s). The kernel does
-the same arithmetic per element and quadrature point (Jacobian, its inverse, physical
-gradients scaled by sqrt(w det J), K_ai,bj += lam g_ai g_bj + mu (g_aj g_bi +
-delta_ij g_a . g_b)) and adds the element's entries straight into their slots, element by
-element (deterministic). Tet4 keeps the NumPy path: measured, a compiled version was no
-faster (its cost is the scatter itself).
+The stiffness kernel evaluates, per element and quadrature point of the element's
+stiffness rule, the Jacobian J = sum_a x_a (x) dN_a/dxi, its inverse (``_inverse3``: the
+adjugate over the determinant), the physical gradients scaled by sqrt(w det J) and the
+upper entries K_ai,bj += lam g_ai g_bj + mu (g_aj g_bi + delta_ij g_a . g_b) (the weak form
+of ``fem/tet4.py``). It is generic over the element: the node count comes from the
+reference gradients ``dN (q, nn, 3)``; nothing here knows tet4 from tet10. For tet10 it is
+2.9x the batched NumPy path (``fem/stiffness.py``'s fallback); tet4 uses its own NumPy
+kernel, measured faster (its cost is the scatter itself: docs/performance.md).
 
 Multithreaded (``prange``) with results independent of the thread count: the element
-entries are computed element-parallel into an ``(m, 465)`` array (each element's
-arithmetic as in the sequential kernel), then summed per slot by ``SlotGather``: every
-slot of the pattern sums its contributions in increasing order of their position in the
-scatter map (a stable sort of the map, once per mesh), which is the order of
-``np.bincount`` and of the sequential kernel, so the sums are those bits, for any
-thread count. No atomics, no per-thread partial arrays.
+entries are computed element-parallel into an ``(m, ne)`` array, then summed per slot by
+``SlotGather``: every slot of the pattern sums its contributions in increasing order of
+their position in the scatter map (a stable sort of the map, once per mesh), which is the
+order of ``np.bincount`` and of the sequential ``upper_sum``, so the sums are those bits,
+for any thread count. No atomics, no per-thread partial arrays.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["HAVE_NUMBA", "tet10_upper_sum", "tet10_element_upper", "SlotGather"]
+__all__ = ["HAVE_NUMBA", "upper_sum", "element_upper", "jacobian_inverses", "SlotGather"]
 
 try:  # pragma: no cover - the import itself is what is tested
     import numba
@@ -31,7 +31,144 @@ try:  # pragma: no cover - the import itself is what is tested
 except ImportError:  # pragma: no cover
     HAVE_NUMBA = False
 
+
+def _inverse3_numpy(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``_inverse3`` vectorized over ``J (k, 3, 3)``: the same operations, the same bits."""
+    a00 = J[:, 1, 1] * J[:, 2, 2] - J[:, 1, 2] * J[:, 2, 1]
+    a01 = J[:, 0, 2] * J[:, 2, 1] - J[:, 0, 1] * J[:, 2, 2]
+    a02 = J[:, 0, 1] * J[:, 1, 2] - J[:, 0, 2] * J[:, 1, 1]
+    det = J[:, 0, 0] * a00 + J[:, 1, 0] * a01 + J[:, 2, 0] * a02
+    Ji = np.empty_like(J)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        Ji[:, 0, 0] = a00 * inv
+        Ji[:, 0, 1] = a01 * inv
+        Ji[:, 0, 2] = a02 * inv
+        Ji[:, 1, 0] = (J[:, 1, 2] * J[:, 2, 0] - J[:, 1, 0] * J[:, 2, 2]) * inv
+        Ji[:, 1, 1] = (J[:, 0, 0] * J[:, 2, 2] - J[:, 0, 2] * J[:, 2, 0]) * inv
+        Ji[:, 1, 2] = (J[:, 0, 2] * J[:, 1, 0] - J[:, 0, 0] * J[:, 1, 2]) * inv
+        Ji[:, 2, 0] = (J[:, 1, 0] * J[:, 2, 1] - J[:, 1, 1] * J[:, 2, 0]) * inv
+        Ji[:, 2, 1] = (J[:, 0, 1] * J[:, 2, 0] - J[:, 0, 0] * J[:, 2, 1]) * inv
+        Ji[:, 2, 2] = (J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]) * inv
+    return Ji, det
+
+
 if HAVE_NUMBA:
+
+    @numba.njit(cache=True, nogil=True, error_model="numpy")
+    def _inverse3(J, Ji):  # pragma: no cover - compiled
+        # J^-1 = adj(J) / det J; det expanded along J's first column, which for a tet4
+        # (J's columns the edges 01, 02, 03) is e1 . (e2 x e3), the cross-product formula
+        a00 = J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]
+        a01 = J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2]
+        a02 = J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1]
+        det = J[0, 0] * a00 + J[1, 0] * a01 + J[2, 0] * a02
+        inv = 1.0 / det
+        Ji[0, 0] = a00 * inv
+        Ji[0, 1] = a01 * inv
+        Ji[0, 2] = a02 * inv
+        Ji[1, 0] = (J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2]) * inv
+        Ji[1, 1] = (J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0]) * inv
+        Ji[1, 2] = (J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2]) * inv
+        Ji[2, 0] = (J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]) * inv
+        Ji[2, 1] = (J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1]) * inv
+        Ji[2, 2] = (J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]) * inv
+        return det
+
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def _inverses_kernel(J, Ji, det):  # pragma: no cover - compiled
+        for k in numba.prange(J.shape[0]):
+            det[k] = _inverse3(J[k], Ji[k])
+
+    @numba.njit(cache=True, nogil=True, error_model="numpy")
+    def _jacobian(points, cell, dNq, J):  # pragma: no cover - compiled
+        # J[i, r] = sum_a x_a,i dN_a/dxi_r at one quadrature point
+        for i in range(3):
+            for r in range(3):
+                s = 0.0
+                for a in range(dNq.shape[0]):
+                    s += points[cell[a], i] * dNq[a, r]
+                J[i, r] = s
+
+    @numba.njit(cache=True, nogil=True, error_model="numpy")
+    def _add_entries(g, lam, mu, rows, cols, loc):  # pragma: no cover - compiled
+        # loc[k] += the weak form's entry (rows[k], cols[k]) of one quadrature point
+        for k in range(rows.shape[0]):
+            r = rows[k]
+            c = cols[k]
+            a, i = r // 3, r % 3
+            b, j = c // 3, c % 3
+            v = lam * g[r] * g[c] + mu * g[3 * a + j] * g[3 * b + i]
+            if i == j:
+                v += mu * (g[3 * a] * g[3 * b] + g[3 * a + 1] * g[3 * b + 1]
+                           + g[3 * a + 2] * g[3 * b + 2])
+            loc[k] += v
+
+    @numba.njit(cache=True, nogil=True, error_model="numpy")
+    def _element_entries(points, cell, dN, w, lam, mu, rows, cols, J, Ji, g,
+                         loc):  # pragma: no cover - compiled
+        # one element's upper entries into loc (ne,); returns 1.0, or the first
+        # non-positive (or NaN) Jacobian determinant, the element's entries then zero
+        nq, nn = dN.shape[0], dN.shape[1]
+        loc[:] = 0.0
+        bad = 1.0
+        for q in range(nq):
+            _jacobian(points, cell, dN[q], J)
+            det = _inverse3(J, Ji)
+            if not det > 0.0:
+                if bad == 1.0:
+                    bad = det  # <= 0 or NaN: never 1.0
+                continue
+            sc = np.sqrt(w[q] * det)
+            for a in range(nn):
+                for i in range(3):
+                    g[3 * a + i] = sc * (dN[q, a, 0] * Ji[0, i] + dN[q, a, 1] * Ji[1, i]
+                                         + dN[q, a, 2] * Ji[2, i])
+            _add_entries(g, lam, mu, rows, cols, loc)
+        if bad != 1.0:
+            loc[:] = 0.0
+        return bad
+
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def _elements_kernel(points, cells, dN, w, lam, mu, rows, cols,
+                         loc):  # pragma: no cover - compiled
+        m = cells.shape[0]
+        nn = dN.shape[1]
+        bad_det = np.ones(m)
+        for e in numba.prange(m):
+            J = np.empty((3, 3))
+            Ji = np.empty((3, 3))
+            g = np.empty(3 * nn)
+            bad_det[e] = _element_entries(points, cells[e], dN, w, lam, mu, rows, cols,
+                                          J, Ji, g, loc[e])
+        return bad_det
+
+    @numba.njit(cache=True, nogil=True)
+    def _sum_kernel(points, cells, dN, w, lam, mu, rows, cols, scatter,
+                    n_upper):  # pragma: no cover - compiled
+        m = cells.shape[0]
+        nn = dN.shape[1]
+        ne = rows.shape[0]
+        half = np.zeros(n_upper)
+        loc = np.empty(ne)
+        J = np.empty((3, 3))
+        Ji = np.empty((3, 3))
+        g = np.empty(3 * nn)
+        bad = -1
+        n_bad = 0
+        worst = 0.0
+        for e in range(m):
+            det = _element_entries(points, cells[e], dN, w, lam, mu, rows, cols, J, Ji, g,
+                                   loc)
+            if det != 1.0:
+                if bad < 0:
+                    bad = e
+                    worst = det
+                n_bad += 1
+                continue
+            for k in range(ne):
+                half[scatter[e, k]] += loc[k]
+        return half, bad, n_bad, worst
 
     @numba.njit(parallel=True, cache=True, nogil=True)
     def _gather_kernel(order, starts, weights, out):  # pragma: no cover - compiled
@@ -41,142 +178,53 @@ if HAVE_NUMBA:
                 acc += weights[order[k]]
             out[s] = acc
 
-    @numba.njit(parallel=True, cache=True, nogil=True)
-    def _tet10_elements(points, cells, dN, w, lam, mu, rows, cols,
-                        loc):  # pragma: no cover - compiled
-        # the arithmetic of _tet10_kernel, element-parallel, into loc (m, ne); an
-        # element with a non-positive Jacobian gets det in bad_det (else 1.0)
-        m = cells.shape[0]
-        nq = dN.shape[0]
-        ne = rows.shape[0]
-        bad_det = np.ones(m)
-        for e in numba.prange(m):
-            g = np.empty(30)
-            J = np.empty((3, 3))
-            Ji = np.empty((3, 3))
-            for k in range(ne):
-                loc[e, k] = 0.0
-            for q in range(nq):
-                for i in range(3):
-                    for r in range(3):
-                        s = 0.0
-                        for a in range(10):
-                            s += points[cells[e, a], i] * dN[q, a, r]
-                        J[i, r] = s
-                det = (J[0, 0] * (J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1])
-                       - J[0, 1] * (J[1, 0] * J[2, 2] - J[1, 2] * J[2, 0])
-                       + J[0, 2] * (J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]))
-                if not det > 0.0:
-                    if bad_det[e] == 1.0:
-                        bad_det[e] = det  # <= 0 or NaN: never 1.0
-                    continue
-                inv = 1.0 / det
-                Ji[0, 0] = (J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]) * inv
-                Ji[0, 1] = (J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2]) * inv
-                Ji[0, 2] = (J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1]) * inv
-                Ji[1, 0] = (J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2]) * inv
-                Ji[1, 1] = (J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0]) * inv
-                Ji[1, 2] = (J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2]) * inv
-                Ji[2, 0] = (J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]) * inv
-                Ji[2, 1] = (J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1]) * inv
-                Ji[2, 2] = (J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]) * inv
-                sc = np.sqrt(w[q] * det)
-                for a in range(10):
-                    for i in range(3):
-                        g[3 * a + i] = sc * (dN[q, a, 0] * Ji[0, i] + dN[q, a, 1] * Ji[1, i]
-                                             + dN[q, a, 2] * Ji[2, i])
-                for k in range(ne):
-                    r = rows[k]
-                    c = cols[k]
-                    a, i = r // 3, r % 3
-                    b, j = c // 3, c % 3
-                    v = lam * g[r] * g[c] + mu * g[3 * a + j] * g[3 * b + i]
-                    if i == j:
-                        v += mu * (g[3 * a] * g[3 * b] + g[3 * a + 1] * g[3 * b + 1]
-                                   + g[3 * a + 2] * g[3 * b + 2])
-                    loc[e, k] += v
-            if bad_det[e] != 1.0:
-                for k in range(ne):
-                    loc[e, k] = 0.0
-        return bad_det
 
-    @numba.njit(cache=True, nogil=True)
-    def _tet10_kernel(points, cells, dN, w, lam, mu, rows, cols, scatter,
-                      n_upper):  # pragma: no cover - compiled
-        m = cells.shape[0]
-        nq = dN.shape[0]
-        ne = rows.shape[0]
-        half = np.zeros(n_upper)
-        loc = np.empty(ne)
-        g = np.empty(30)
-        J = np.empty((3, 3))
-        Ji = np.empty((3, 3))
-        bad = -1
-        n_bad = 0
-        worst = 0.0
-        for e in range(m):
-            loc[:] = 0.0
-            ok = True
-            for q in range(nq):
-                for i in range(3):
-                    for r in range(3):
-                        s = 0.0
-                        for a in range(10):
-                            s += points[cells[e, a], i] * dN[q, a, r]
-                        J[i, r] = s
-                det = (J[0, 0] * (J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1])
-                       - J[0, 1] * (J[1, 0] * J[2, 2] - J[1, 2] * J[2, 0])
-                       + J[0, 2] * (J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]))
-                if not det > 0.0:
-                    if ok:
-                        if bad < 0:
-                            bad = e
-                            worst = det
-                        n_bad += 1
-                    ok = False
-                    continue
-                inv = 1.0 / det
-                Ji[0, 0] = (J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]) * inv
-                Ji[0, 1] = (J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2]) * inv
-                Ji[0, 2] = (J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1]) * inv
-                Ji[1, 0] = (J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2]) * inv
-                Ji[1, 1] = (J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0]) * inv
-                Ji[1, 2] = (J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2]) * inv
-                Ji[2, 0] = (J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]) * inv
-                Ji[2, 1] = (J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1]) * inv
-                Ji[2, 2] = (J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]) * inv
-                sc = np.sqrt(w[q] * det)
-                for a in range(10):
-                    for i in range(3):
-                        g[3 * a + i] = sc * (dN[q, a, 0] * Ji[0, i] + dN[q, a, 1] * Ji[1, i]
-                                             + dN[q, a, 2] * Ji[2, i])
-                for k in range(ne):
-                    r = rows[k]
-                    c = cols[k]
-                    a, i = r // 3, r % 3
-                    b, j = c // 3, c % 3
-                    v = lam * g[r] * g[c] + mu * g[3 * a + j] * g[3 * b + i]
-                    if i == j:
-                        v += mu * (g[3 * a] * g[3 * b] + g[3 * a + 1] * g[3 * b + 1]
-                                   + g[3 * a + 2] * g[3 * b + 2])
-                    loc[k] += v
-            if ok:
-                for k in range(ne):
-                    half[scatter[e, k]] += loc[k]
-        return half, bad, n_bad, worst
+def jacobian_inverses(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses and determinants of 3 x 3 Jacobians ``J (..., 3, 3)`` [m per reference
+    length]: ``(Jinv (..., 3, 3), det (...,))``, adjugate over determinant (compiled when
+    Numba is there, the same operations in NumPy otherwise). A singular J gives inf/NaN
+    entries and det 0 (the callers check det), never an exception."""
+    shape = J.shape[:-2]
+    Jf = np.ascontiguousarray(J, dtype=np.float64).reshape(-1, 3, 3)
+    if not HAVE_NUMBA:  # pragma: no cover
+        Ji, det = _inverse3_numpy(Jf)
+    else:
+        Ji = np.empty_like(Jf)
+        det = np.empty(len(Jf))
+        _inverses_kernel(Jf, Ji, det)
+    return Ji.reshape(J.shape), det.reshape(shape)
 
 
-def tet10_upper_sum(points, cells, dN, w, lam, mu, rows, cols, scatter, n_upper):
-    """Summed upper-triangle stiffness entries ``(n_upper,)`` [N/m] of tet10 elements,
-    the first element with a non-positive Jacobian (-1 if none), their count and that
-    Jacobian. ``dN (q, 10, 3)``, ``w (q,)``: reference gradients and weights of the
-    quadrature; ``rows, cols (465,)`` the element's upper entries; ``scatter (m, 465)``
-    their slots."""
-    return _tet10_kernel(np.ascontiguousarray(points, dtype=np.float64),
-                         np.ascontiguousarray(cells), np.ascontiguousarray(dN),
-                         np.ascontiguousarray(w, dtype=np.float64), float(lam), float(mu),
-                         np.ascontiguousarray(rows), np.ascontiguousarray(cols),
-                         scatter, int(n_upper))
+def _args(points, cells, dN, w, lam, mu, rows, cols):
+    return (np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(cells),
+            np.ascontiguousarray(dN, dtype=np.float64),
+            np.ascontiguousarray(w, dtype=np.float64), float(lam), float(mu),
+            np.ascontiguousarray(rows), np.ascontiguousarray(cols))
+
+
+def upper_sum(points, cells, dN, w, lam, mu, rows, cols, scatter, n_upper):
+    """Summed upper-triangle stiffness entries ``(n_upper,)`` [N/m] of any isoparametric
+    element, sequentially in element order (the reference of the parallel path), the
+    first element with a non-positive Jacobian (-1 if none), their count and that
+    Jacobian. ``points (n, 3)`` [m], ``cells (m, nn)``; ``dN (q, nn, 3)``, ``w (q,)``:
+    reference gradients and weights of the quadrature; ``lam, mu`` [Pa]; ``rows, cols
+    (ne,)`` the element's upper entries; ``scatter (m, ne)`` their slots."""
+    return _sum_kernel(*_args(points, cells, dN, w, lam, mu, rows, cols), scatter,
+                       int(n_upper))
+
+
+def element_upper(points, cells, dN, w, lam, mu, rows, cols):
+    """Upper-triangle entries of every element matrix ``(m, ne)`` [N/m] (zero rows for
+    elements with a non-positive Jacobian) and the first such element (-1 if none),
+    their count and its Jacobian determinant; the arithmetic of ``upper_sum``,
+    element-parallel. Arguments as ``upper_sum``'s."""
+    args = _args(points, cells, dN, w, lam, mu, rows, cols)
+    loc = np.empty((args[1].shape[0], len(rows)))
+    bad_det = _elements_kernel(*args, loc)
+    bad = np.flatnonzero(bad_det != 1.0)
+    if bad.size:
+        return loc, int(bad[0]), int(bad.size), float(bad_det[bad[0]])
+    return loc, -1, 0, 0.0
 
 
 class SlotGather:
@@ -206,21 +254,3 @@ class SlotGather:
         out = np.empty(self.n_slots)
         _gather_kernel(self.order, self.starts, w, out)
         return out
-
-
-def tet10_element_upper(points, cells, dN, w, lam, mu, rows, cols):
-    """Upper-triangle entries of every tet10 element matrix ``(m, 465)`` [N/m] (zero rows
-    for elements with a non-positive Jacobian) and the first such element (-1 if none),
-    their count and its Jacobian determinant; the arithmetic of ``tet10_upper_sum``,
-    element-parallel."""
-    cells = np.ascontiguousarray(cells)
-    loc = np.empty((cells.shape[0], len(rows)))
-    bad_det = _tet10_elements(np.ascontiguousarray(points, dtype=np.float64), cells,
-                              np.ascontiguousarray(dN),
-                              np.ascontiguousarray(w, dtype=np.float64), float(lam),
-                              float(mu), np.ascontiguousarray(rows),
-                              np.ascontiguousarray(cols), loc)
-    bad = np.flatnonzero(bad_det != 1.0)
-    if bad.size:
-        return loc, int(bad[0]), int(bad.size), float(bad_det[bad[0]])
-    return loc, -1, 0, 0.0

@@ -13,6 +13,7 @@ import numpy as np
 
 from tetcontact.elements import Element, QuadratureRule, element_for_cells
 from tetcontact.errors import RunFailure
+from tetcontact.fem.kernels import jacobian_inverses
 
 __all__ = [
     "QuadraturePoints",
@@ -43,9 +44,9 @@ def element_dofs(cells: np.ndarray) -> np.ndarray:
 
 
 def stiffness_rule(element: Element) -> QuadratureRule:
-    """The rule the stiffness uses: exact for grad N . grad N on straight-sided elements
-    (degree 2 (order - 1): the centroid for tet4, the 4-point rule for tet10)."""
-    return element.rule(2 * (element.order - 1))
+    """The rule the stiffness uses, ``element.stiffness_rule``: exact for grad N . grad N
+    on straight-sided elements (the centroid for tet4, the 4-point rule for tet10)."""
+    return element.stiffness_rule
 
 
 def shape_gradients_at(
@@ -62,13 +63,17 @@ def shape_gradients_at(
     Returns:
         ``(grads, detJ)``: ``grads[e, q, a, i] = dN_a/dx_i`` [1/m] ``shape=(m, p, nn, 3)``;
         ``detJ`` [m^3 per reference volume] ``shape=(m, p)`` (6 x volume on straight tets).
+        A degenerate element gives det 0 and non-finite gradients (``check_jacobians``).
     """
     dN = element.shape_gradients(xi)  # (p, nn, 3)
     x = points[cells]  # (m, nn, 3)
-    J = np.einsum("mai,par->mpir", x, dN)  # J[i, r] = dx_i/dxi_r
-    det = np.linalg.det(J)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Jinv = np.linalg.inv(J) if len(J) else J
+    if element.affine:  # one Jacobian per element, whatever the point
+        J = np.einsum("mai,ar->mir", x, dN[0])  # J[i, r] = dx_i/dxi_r
+        Jinv, det = jacobian_inverses(J)
+        grads = np.einsum("par,mri->mpai", dN, Jinv)
+        return grads, np.repeat(det[:, None], len(dN), axis=1)
+    J = np.einsum("mai,par->mpir", x, dN)
+    Jinv, det = jacobian_inverses(J)
     grads = np.einsum("par,mpri->mpai", dN, Jinv)
     return grads, det
 

@@ -7,7 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from tetcontact.elements import TET_DEGREE5, element_for_cells
-from tetcontact.fem.tet10 import tet10_gradients
+from tetcontact.fem.kinematics import shape_gradients_at
 
 __all__ = ["assemble_body_force", "quadrature_points", "QUAD_POINTS", "QUAD_WEIGHTS"]
 
@@ -21,13 +21,7 @@ def quadrature_points(points: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray
     element = element_for_cells(cells)
     N = element.shape(QUAD_POINTS)  # (q, nn)
     x = np.einsum("qa,mai->mqi", N, points[cells])
-    if element.order == 2:
-        det = tet10_gradients(points, cells, QUAD_POINTS)[1]
-    else:
-        p = points[cells]
-        det = np.repeat(
-            np.linalg.det((p[:, 1:] - p[:, :1]).transpose(0, 2, 1))[:, None], len(N), axis=1
-        )
+    det = shape_gradients_at(points, cells, element, QUAD_POINTS)[1]
     return x, np.abs(det) * QUAD_WEIGHTS
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from tetcontact.elements import TET_CENTROID, element_for_cells
+from tetcontact.elements import element_for_cells
+from tetcontact.fem.kinematics import shape_gradients_at
 from tetcontact.fem.material import Material
-from tetcontact.fem.tet4 import tet4_gradients
-from tetcontact.fem.tet10 import tet10_gradients
+from tetcontact.fem.tet4 import tet4_volumes
 
 __all__ = ["element_strains", "strain_gradients", "strains_from_gradients", "element_stresses",
            "von_mises", "nodal_average"]
@@ -19,7 +19,7 @@ def element_strains(points: np.ndarray, cells: np.ndarray, u: np.ndarray) -> np.
     Args:
         points: Node coordinates [m] ``shape=(n, 3)`` (the configuration K was built on).
         cells: ``shape=(m, 4)`` (constant strain) or ``(m, 10)`` (evaluated at the
-            reference centroid).
+            element's ``strain_point``, the reference centroid).
         u: Displacements [m] ``shape=(3n,)`` or ``(n, 3)``.
 
     Returns:
@@ -30,13 +30,12 @@ def element_strains(points: np.ndarray, cells: np.ndarray, u: np.ndarray) -> np.
 
 def strain_gradients(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
     """The shape-function gradients ``element_strains`` evaluates the strains with
-    [1/m] ``shape=(m, nn, 3)``: constant per tet4, at the reference centroid per tet10.
-    A function of ``points`` and ``cells`` only (callers on a fixed configuration keep
-    it: ``strains_from_gradients``)."""
-    if element_for_cells(cells).order == 1:
-        grads, _ = tet4_gradients(points, cells)
-        return grads
-    return tet10_gradients(points, cells, TET_CENTROID.points)[0][:, 0]
+    [1/m] ``shape=(m, nn, 3)``: at the element's ``strain_point`` (the reference centroid;
+    constant per tet4). A function of ``points`` and ``cells`` only (callers on a fixed
+    configuration keep it: ``strains_from_gradients``)."""
+    element = element_for_cells(cells)
+    points = np.asarray(points, dtype=np.float64)
+    return shape_gradients_at(points, cells, element, element.strain_point)[0][:, 0]
 
 
 def strains_from_gradients(grads: np.ndarray, cells: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -81,7 +80,7 @@ def nodal_average(points: np.ndarray, cells: np.ndarray, values: np.ndarray) -> 
         ``shape=(n,)`` or ``(n, k)``; nodes without elements get 0.
     """
     vals = np.asarray(values, dtype=np.float64)
-    w = np.abs(tet4_gradients(points, cells)[1])
+    w = np.abs(tet4_volumes(points, cells))  # corner volumes
     flat = vals.reshape(len(cells), -1)
     nn = element_for_cells(cells).n_nodes
     idx = cells.ravel()

@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 from tetcontact.elements import TET10, TET_DEGREE2
-from tetcontact.fem.kinematics import check_jacobians, shape_gradients_at
+from tetcontact.fem.kinematics import shape_gradients_at
 from tetcontact.fem.material import Material
-from tetcontact.fem.tet4 import stiffness_from_gradients
+from tetcontact.fem.stiffness import element_stiffness
 
 __all__ = [
     "TET10_EDGES",
@@ -63,12 +63,8 @@ def tet10_stiffness(
 ) -> np.ndarray:
     """Element stiffness of quadratic tets [N/m] ``shape=(m, 30, 30)``, DOF ``3 a + i``.
 
-    4-point degree-2 quadrature (module docstring). Raises ``RunFailure`` naming the first
+    4-point degree-2 quadrature (module docstring; ``stiffness.element_stiffness`` of
+    ``TET10``). Raises ``RunFailure`` naming the first
     element with a non-positive Jacobian at a quadrature point when ``check`` is set.
     """
-    grads, det = tet10_gradients(points, cells)
-    if check:
-        check_jacobians(det)
-    lam, mu = material.lame()
-    sg = grads * np.sqrt(np.abs(det) * QUAD4_WEIGHTS)[:, :, None, None]
-    return stiffness_from_gradients(sg, lam, mu)
+    return element_stiffness(points, cells, TET10, material, check)

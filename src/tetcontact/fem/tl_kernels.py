@@ -72,7 +72,7 @@ def tangent_upper_sum(grads: np.ndarray, w: np.ndarray, A: np.ndarray, rows: np.
         A: Material tangent dP/dF [Pa] ``shape=(m, q, 3, 3, 3, 3)``.
         rows, cols: The element's upper entries (DOF ``3 a + i``) ``shape=(ne,)``.
         scatter: Their slots, ``(ne, m)`` when ``entry_major`` else ``(m, ne)``.
-        entry_major: Layout of ``scatter`` (the tet4 map is entry-major).
+        entry_major: Layout of ``scatter`` (``Element.scatter_layout``).
         n_upper: Number of upper slots of the pattern.
     """
     return _tangent_kernel(np.ascontiguousarray(grads, dtype=np.float64),

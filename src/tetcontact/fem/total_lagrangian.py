@@ -87,8 +87,7 @@ class TotalLagrangian:
         self._rows, self._cols = np.triu_indices(3 * nn)
         a = self.assembler
         m = len(self.cells)
-        self._entry_major = a.order == 1  # the tet4 scatter map is entry-major
-        self._scatter = a.scatter.reshape((self._rows.size, m) if self._entry_major
+        self._scatter = a.scatter.reshape((self._rows.size, m) if a.entry_major
                                           else (m, self._rows.size))
 
     def deformation_gradients(self, u: np.ndarray) -> np.ndarray:
@@ -130,9 +129,9 @@ class TotalLagrangian:
             m, nn = self.cells.shape
             return a.assemble_elements(Ke.reshape(m, 3 * nn, 3 * nn))
         half = tl_kernels.tangent_upper_sum(self.grads, self.weights, A, self._rows,
-                                            self._cols, self._scatter, self._entry_major,
+                                            self._cols, self._scatter, a.entry_major,
                                             a.n_upper)
-        return a._symmetric_csr(half)
+        return a.symmetric_csr(half)
 
     def measures(self, u: np.ndarray, cauchy) -> CellMeasures:
         """Cauchy von Mises, J and the largest logarithmic principal strain per cell.
