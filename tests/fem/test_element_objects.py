@@ -147,3 +147,16 @@ def test_registry_refuses_an_unknown_node_count_in_one_line(shape):
     assert "tet4 (4 nodes)" in text and "tet10 (10 nodes)" in text
     if len(shape) == 2:
         assert f"{shape[1]} nodes per element" in text
+
+
+@pytest.mark.parametrize("element, nodes", [(TRI3, [0, 1, 2]), (TRI6, [3, 4, 5]),
+                                            (TET4, [0, 1, 2, 3]), (TET10, list(range(4, 10)))],
+                         ids=lambda x: getattr(x, "name", ""))
+def test_pressure_nodes_are_those_with_a_positive_shape_integral(element, nodes):
+    assert element.pressure_nodes.tolist() == nodes
+    if element.order == 1:  # the corners of a linear element share the measure equally
+        return
+    r = element.rules[-1]
+    integrals = element.shape(r.points).T @ r.weights
+    assert np.all(integrals[element.n_corners:] > 0)
+    assert np.all(integrals[:element.n_corners] < 1e-15)

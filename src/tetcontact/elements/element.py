@@ -108,6 +108,17 @@ class Element:
         return ELEMENTS[self.facet_name]
 
     @property
+    def pressure_nodes(self) -> np.ndarray:
+        """Local nodes whose shape functions integrate to a positive value over the
+        reference element ``(p,) int64``: where a uniform pressure puts its consistent load
+        (every node of a linear element; the mid-edge nodes of tri6, whose corners
+        integrate to zero, and of tet10, whose corners integrate below zero). The other
+        nodes carry no meaningful force-over-area ratio."""
+        r = self.rules[-1]
+        integrals = self.shape(r.points).T @ r.weights
+        return np.flatnonzero(integrals > 1e-12 * r.weights.sum()).astype(np.int64)
+
+    @property
     def stiffness_rule(self) -> QuadratureRule:
         """The quadrature rule of the stiffness (and of the internal forces and
         tangents): the first rule exact to ``stiffness_degree``."""
