@@ -108,3 +108,15 @@ def test_no_order_branch(package):
     found = {str(f.relative_to(root.parent)): lines for f in sorted(root.glob("*.py"))
              if (lines := _order_branches(f))}
     assert found == {}
+
+
+@pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba is not installed")
+@pytest.mark.parametrize("element", VOLUME, ids=lambda e: e.name)
+def test_compiled_gradients_equal_the_numpy_path(element, monkeypatch):
+    p, c = _mesh(element)
+    xi = element.rule(5).points
+    g, det = shape_gradients_at(p, c, element, xi)
+    monkeypatch.setattr(kernels, "HAVE_NUMBA", False)
+    g2, det2 = shape_gradients_at(p, c, element, xi)
+    np.testing.assert_allclose(g, g2, rtol=0, atol=1e-14 * np.abs(g).max())
+    np.testing.assert_allclose(det, det2, rtol=1e-14)

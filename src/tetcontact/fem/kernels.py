@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["HAVE_NUMBA", "upper_sum", "element_upper", "jacobian_inverses", "SlotGather"]
+__all__ = ["HAVE_NUMBA", "upper_sum", "element_upper", "jacobian_inverses",
+           "physical_gradients", "SlotGather"]
 
 try:  # pragma: no cover - the import itself is what is tested
     import numba
@@ -89,6 +90,25 @@ if HAVE_NUMBA:
                 for a in range(dNq.shape[0]):
                     s += points[cell[a], i] * dNq[a, r]
                 J[i, r] = s
+
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def _gradients_kernel(points, cells, dN, affine, grads, det):  # pragma: no cover
+        # grads[e, q, a, i] = dN_a/dxi_r (J^-1)_ri; one Jacobian per element if affine
+        m = cells.shape[0]
+        p, nn = dN.shape[0], dN.shape[1]
+        for e in numba.prange(m):
+            J = np.empty((3, 3))
+            Ji = np.empty((3, 3))
+            d = 0.0
+            for q in range(p):
+                if q == 0 or not affine:
+                    _jacobian(points, cells[e], dN[q], J)
+                    d = _inverse3(J, Ji)
+                det[e, q] = d
+                for a in range(nn):
+                    for i in range(3):
+                        grads[e, q, a, i] = (dN[q, a, 0] * Ji[0, i] + dN[q, a, 1] * Ji[1, i]
+                                             + dN[q, a, 2] * Ji[2, i])
 
     @numba.njit(cache=True, nogil=True, error_model="numpy")
     def _add_entries(g, lam, mu, rows, cols, loc):  # pragma: no cover - compiled
@@ -193,6 +213,23 @@ def jacobian_inverses(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         det = np.empty(len(Jf))
         _inverses_kernel(Jf, Ji, det)
     return Ji.reshape(J.shape), det.reshape(shape)
+
+
+def physical_gradients(points: np.ndarray, cells: np.ndarray, dN: np.ndarray,
+                       affine: bool) -> tuple[np.ndarray, np.ndarray] | None:
+    """Physical gradients ``(m, p, nn, 3)`` [1/m] and Jacobian determinants ``(m, p)``
+    of cells ``(m, nn)`` on ``points (n, 3)`` [m] from the reference gradients ``dN (p,
+    nn, 3)``, compiled (one Jacobian per element when ``affine``); None without Numba
+    (the caller's NumPy path). A singular Jacobian gives det 0 and non-finite gradients."""
+    if not HAVE_NUMBA:  # pragma: no cover
+        return None
+    cells = np.ascontiguousarray(cells)
+    dN = np.ascontiguousarray(dN, dtype=np.float64)
+    grads = np.empty((len(cells), dN.shape[0], dN.shape[1], 3))
+    det = np.empty((len(cells), dN.shape[0]))
+    _gradients_kernel(np.ascontiguousarray(points, dtype=np.float64), cells, dN,
+                      bool(affine), grads, det)
+    return grads, det
 
 
 def _args(points, cells, dN, w, lam, mu, rows, cols):

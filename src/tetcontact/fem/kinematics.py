@@ -13,6 +13,7 @@ import numpy as np
 
 from tetcontact.elements import Element, QuadratureRule, element_for_cells
 from tetcontact.errors import RunFailure
+from tetcontact.fem import kernels
 from tetcontact.fem.kernels import jacobian_inverses
 
 __all__ = [
@@ -66,6 +67,9 @@ def shape_gradients_at(
         A degenerate element gives det 0 and non-finite gradients (``check_jacobians``).
     """
     dN = element.shape_gradients(xi)  # (p, nn, 3)
+    compiled = kernels.physical_gradients(points, cells, dN, element.affine)
+    if compiled is not None:
+        return compiled
     x = points[cells]  # (m, nn, 3)
     if element.affine:  # one Jacobian per element, whatever the point
         J = np.einsum("mai,ar->mir", x, dN[0])  # J[i, r] = dx_i/dxi_r
