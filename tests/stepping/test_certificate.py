@@ -394,4 +394,5 @@ def test_docs_state_the_certificate_columns_and_tolerances():
         assert f"`{name.replace(PAIR, 'PAIR')}`" in section, name
     for const, value in (("TENSILE_TOL", TENSILE_TOL), ("CONE_TOL", CONE_TOL),
                          ("RESIDUAL_TOL", RESIDUAL_TOL), ("FORCE_FLOOR", FORCE_FLOOR)):
-        assert re.search(rf"`{const}`[^|\n]*\b{value:g}\b", section), const
+        stated = re.findall(rf"`{const}` \(?=? ?([0-9.e+-]+)", section)
+        assert stated and all(float(v) == value for v in stated), (const, stated)
