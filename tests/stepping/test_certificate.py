@@ -171,11 +171,13 @@ def test_enforce_raises_one_line_naming_each_failed_condition():
 def test_summary_entry_has_the_worst_value_its_step_the_tolerance_and_whether_checked():
     tol = CertificateTolerances(1e-8, 2e-8, unchecked=("tensile",))
     values = [(1, (0.0, 0.1, 0.0, 0.0, 1e-9)), (2, (3e-9, 0.2, 0.0, 0.0, 1e-10)),
-              (3, (1e-9, NAN, 0.0, 0.0, 2e-9)), (4, (0.0, 0.9, 0.0, 0.0, 0.0))]
+              (3, (1e-9, NAN, 0.0, 0.0, 2e-9)), (4, (0.0, 0.9, 0.0, 0.0, 0.0)),
+              (5, (0.0, NAN, 0.0, 0.0, 0.0))]
     s = summary_entry(values, tol)
     assert list(s) == list(CONDITIONS)
     assert s["penetration"] == {"worst": 3e-9, "step": 2, "tolerance": 1e-8, "checked": True}
-    # NaN is the worst value (null in JSON) and a later larger one does not hide it
+    # NaN is the worst value (null in JSON), from its first step: a later larger value
+    # or a later NaN does not move it
     assert s["tensile"] == {"worst": None, "step": 3, "tolerance": TENSILE_TOL,
                             "checked": False}
     assert s["cone"] == {"worst": 0.0, "step": 0, "tolerance": CONE_TOL, "checked": True}
@@ -308,18 +310,18 @@ def test_every_formulation_records_its_certificate_within_the_tolerances(tmp_pat
 
 
 # (formulation, condition, tolerance): the tolerance is below the run's value at step 1
-# (where that value is exactly zero by construction, e.g. no pulling node, a stick node
-# held exactly, a tolerance below zero)
+# (where that value is exactly zero, a penetration or a stick node's slip that the active
+# set removes exactly, a tolerance below zero; tensile: the next test)
 FORCED = [
     ("paper", "penetration", -1.0), ("paper", "residual", 1e-20),
-    ("frictionless", "penetration", -1.0), ("frictionless", "tensile", -1.0),
+    ("frictionless", "penetration", -1.0),
     ("frictionless", "residual", 1e-20),
-    ("coulomb", "penetration", -1.0), ("coulomb", "tensile", -1.0),
+    ("coulomb", "penetration", -1.0),
     ("coulomb", "cone", 1e-14), ("coulomb", "stick_slip", -1.0),
     ("coulomb", "residual", 1e-20),
-    ("finite_strain", "penetration", -1.0), ("finite_strain", "tensile", -1.0),
+    ("finite_strain", "penetration", -1.0),
     ("finite_strain", "residual", 1e-20),
-    ("mortar", "penetration", 1e-12), ("mortar", "tensile", -1.0),
+    ("mortar", "penetration", 1e-12),
     ("mortar", "residual", 1e-20),
 ]
 LABEL = {"penetration": "penetration", "tensile": "tensile normal force ratio",
@@ -348,6 +350,38 @@ def test_a_step_beyond_a_tolerance_stops_the_run_with_exit_3_naming_it(
     assert s["steps_completed"] == 0 and rows == []  # the failed step is not recorded
 
 
+def _one_node_pulls(real):
+    """``tensile_ratio`` with the weakest pushing active node's force reversed."""
+    def measure(force_n, active):
+        f, a = np.array(force_n, dtype=np.float64), np.asarray(active, dtype=bool)
+        pushing = np.flatnonzero(a & (f > 0.0))
+        if pushing.size:
+            f[pushing[np.argmin(f[pushing])]] *= -1.0
+        return real(f, active)
+    return measure
+
+
+# where each formulation measures its normal forces (certify_nodal: the module's own)
+TENSILE_AT = {"paper": "paper", "frictionless": "certificate", "coulomb": "certificate",
+              "finite_strain": "certificate", "mortar": "mortar"}
+
+
+@pytest.mark.parametrize("formulation", [f for f in CASES if f != "paper"])
+def test_a_pulling_active_node_stops_the_run_with_exit_3(tmp_path, monkeypatch, capsys,
+                                                         formulation):
+    """One active node of the formulation's own normal forces made to pull, at the
+    default tolerance: the measure sees the real forces (a zero array would pass)."""
+    where = f"tetcontact.stepping.{TENSILE_AT[formulation]}.tensile_ratio"
+    monkeypatch.setattr(where, _one_node_pulls(tensile_ratio))
+    extra = "max_cutbacks = 1\n" if formulation == "finite_strain" else ""
+    rc, s, rows = _run(tmp_path, CASES[formulation][1](2, extra))
+    err = capsys.readouterr().err
+    m = re.search(r"tensile normal force ratio ([^\s;,]+) > tolerance 1e-08", err)
+    assert rc == 3 and m and float(m.group(1)) > TENSILE_TOL, err
+    assert s["status"] == "failed" and "tensile normal force ratio" in s["message"]
+    assert s["steps_completed"] == 0 and rows == []
+
+
 def test_a_finite_strain_sub_step_whose_certificate_fails_is_cut_back_and_retried(
         tmp_path, monkeypatch):
     import tetcontact.stepping.finite_strain as fs
@@ -367,10 +401,14 @@ def test_a_finite_strain_sub_step_whose_certificate_fails_is_cut_back_and_retrie
 
 
 def test_paper_records_tensile_forces_without_stopping(tmp_path, monkeypatch):
-    _tighten(monkeypatch, "paper", tensile=-1.0)
+    monkeypatch.setattr("tetcontact.stepping.paper.tensile_ratio",
+                        _one_node_pulls(tensile_ratio))
     rc, s, rows = _run(tmp_path, CASES["paper"][1](1))
     assert rc == 0 and s["status"] == "done" and len(rows) == 1
-    assert s["certificate"]["tensile"]["checked"] is False
+    assert float(rows[0]["tensile_ratio"]) > TENSILE_TOL  # recorded
+    assert s["certificate"]["tensile"] == {"worst": float(rows[0]["tensile_ratio"]),
+                                           "step": 1, "tolerance": TENSILE_TOL,
+                                           "checked": False}
 
 
 def test_paper_single_pass_does_not_check_penetration(tmp_path, monkeypatch):
