@@ -350,6 +350,36 @@ def test_a_step_beyond_a_tolerance_stops_the_run_with_exit_3_naming_it(
     assert s["steps_completed"] == 0 and rows == []  # the failed step is not recorded
 
 
+# a hemisphere pressed 0.3 mm per step onto a coarse faceted sphere: at step 3 an active
+# node's closest point moves onto the next facet after the last solve
+BALL_ON_BALL = """\
+[run]
+formulation = "frictionless"
+dt = 1.0
+steps = 3
+solver = "superlu"
+
+[target]
+mesh = { shape = "sphere", center = [0.0, 0.0, -0.02], radius = 0.02, size = 0.004 }
+
+[source]
+mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0202], radius = 0.02, axis = [0.0, 0.0, -1.0], size = 0.004 }
+material = { E = 1.0e7, nu = 0.3 }
+
+[[source.boundary]]
+select = { group = "flat" }
+velocity = { x = 0.0, y = 0.0, z = -3e-4 }
+"""
+
+
+def test_frictionless_equilibrium_is_measured_with_the_normals_its_solve_enforced(tmp_path):
+    """The certificate of a curved faceted target: with the normals of the re-projection
+    after the last solve the residual ratio was 0.098 at step 3 (exit 3)."""
+    rc, s, rows = _run(tmp_path, BALL_ON_BALL)
+    assert rc == 0 and s["status"] == "done" and int(rows[-1]["contact_nodes"]) >= 2
+    assert max(float(r["residual_ratio"]) for r in rows) <= RESIDUAL_TOL
+
+
 def _one_node_pulls(real):
     """``tensile_ratio`` with the weakest pushing active node's force reversed."""
     def measure(force_n, active):

@@ -447,6 +447,9 @@ class FrictionlessStepper:
             add = cand[~is_act & (gap < -self.pen_tol)]
             # active nodes: new closest point and normal (curved targets)
             ca = cand[is_act]
+            # the normals this solve enforced: its equilibrium, which the certificate
+            # checks, is theirs (a node re-projected onto the next facet gets another)
+            solved = normal.copy()
             old_c = np.einsum("ij,ij->i", normal[ca], p[ca])
             p[ca] = proj.points[is_act]
             normal[ca] = proj.normals[is_act]
@@ -492,7 +495,7 @@ class FrictionlessStepper:
         check_passed_through(self.target, x_start[free], self.X[free] + u.reshape(-1, 3)[free],
                              free, self.step + 1, self.pen_tol)
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
-        self.certify(u, active, lam, normal, gap)
+        self.certify(u, active, lam, solved, gap)
         self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
         self.time = t
         self.frozen = int(frozen.sum())
