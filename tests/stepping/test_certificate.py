@@ -189,6 +189,12 @@ def test_summary_entry_has_the_worst_value_its_step_the_tolerance_and_whether_ch
 
 # --------------------------------------------------------------------------- the runs
 
+def _hemisphere(center: str, axis: str, size: float) -> str:
+    """A TOML inline table (one line) for a hemisphere of radius 20 mm."""
+    return (f'{{ shape = "hemisphere", center = {center}, radius = 0.02, axis = {axis}, '
+            f'size = {size} }}')
+
+
 # a block 30 x 30 x 20 mm on a rigid plate, its top pressed 0.1 mm per step (and pushed
 # 0.02 mm along x): contact at every node of its bottom from step 1
 BLOCK = """\
@@ -219,7 +225,7 @@ MORTAR = textwrap.dedent("""\
     [[bodies]]
     name = "low"
     kind = "deformable"
-    mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0], radius = 0.02, axis = [0.0, 0.0, 1.0], size = 0.008 }
+    mesh = LOW_MESH
     material = { E = 1.0e7, nu = 0.3 }
 
     [[bodies.boundary]]
@@ -229,7 +235,7 @@ MORTAR = textwrap.dedent("""\
     [[bodies]]
     name = "up"
     kind = "deformable"
-    mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0402], radius = 0.02, axis = [0.0, 0.0, -1.0], size = 0.007 }
+    mesh = UP_MESH
     material = { E = 2.0e7, nu = 0.45 }
 
     [[bodies.boundary]]
@@ -239,7 +245,8 @@ MORTAR = textwrap.dedent("""\
     [[contact]]
     pair = ["low", "up"]
     formulation = "mortar"
-    """)
+    """).replace("LOW_MESH", _hemisphere("[0.0, 0.0, 0.0]", "[0.0, 0.0, 1.0]", 0.008)).replace(
+    "UP_MESH", _hemisphere("[0.0, 0.0, 0.0402]", "[0.0, 0.0, -1.0]", 0.007))
 PAIR = "up-low"  # the finer mesh is the slave
 
 # formulation -> (the stepper's module, scenario text for `steps` steps and `extra` [run] lines)
@@ -363,13 +370,13 @@ solver = "superlu"
 mesh = { shape = "sphere", center = [0.0, 0.0, -0.02], radius = 0.02, size = 0.004 }
 
 [source]
-mesh = { shape = "hemisphere", center = [0.0, 0.0, 0.0202], radius = 0.02, axis = [0.0, 0.0, -1.0], size = 0.004 }
+mesh = SOURCE_MESH
 material = { E = 1.0e7, nu = 0.3 }
 
 [[source.boundary]]
 select = { group = "flat" }
 velocity = { x = 0.0, y = 0.0, z = -3e-4 }
-"""
+""".replace("SOURCE_MESH", _hemisphere("[0.0, 0.0, 0.0202]", "[0.0, 0.0, -1.0]", 0.004))
 
 
 def test_frictionless_equilibrium_is_measured_with_the_normals_its_solve_enforced(tmp_path):
