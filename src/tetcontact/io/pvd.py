@@ -11,24 +11,24 @@ from tetcontact.io.atomic import atomic_write_text
 __all__ = ["write_pvd"]
 
 
-def write_pvd(path: str | Path, entries: Iterable[tuple[float, str]],
-              static: Sequence[tuple[str, str]] = (), series_name: str = "source") -> None:
-    """Write ``path`` listing ``(time [s], file name relative to the .pvd)`` entries.
+def write_pvd(path: str | Path, entries: Iterable[tuple[float, Sequence[str]]],
+              series_names: Sequence[str] = ("source",),
+              static: Sequence[tuple[str, str]] = ()) -> None:
+    """Write ``path`` listing ``(time [s], files)`` entries, ``files`` relative to the .pvd.
 
-    The series is part 0 (named ``series_name``, the deformable body's name). Each
-    ``(name, file)`` of ``static`` (a body that does not change, e.g. ``("target",
-    "target.vtu")``) is listed again at every time as part 1, 2, ..., so that ParaView
-    shows every body at every time.
+    At every time, ``files[i]`` is part ``i``, named ``series_names[i]`` (the deformable
+    bodies, one VTU each per listed time); then each ``(name, file)`` of ``static`` (a body
+    that does not change, e.g. ``("target", "target.vtu")``) is listed again as the next
+    part, so that ParaView shows every body at every time.
     """
     lines = [
         '<?xml version="1.0"?>',
         '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
         "  <Collection>",
     ]
-    for time, name in entries:
-        lines.append(f'    <DataSet timestep="{time!r}" group="" part="0" '
-                     f'name={quoteattr(series_name)} file={quoteattr(name)}/>')
-        for part, (body, file) in enumerate(static, start=1):
+    for time, files in entries:
+        parts = [*zip(series_names, files, strict=True), *static]
+        for part, (body, file) in enumerate(parts):
             lines.append(f'    <DataSet timestep="{time!r}" group="" part="{part}" '
                          f'name={quoteattr(body)} file={quoteattr(file)}/>')
     lines += ["  </Collection>", "</VTKFile>", ""]

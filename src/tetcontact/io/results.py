@@ -33,7 +33,7 @@ from __future__ import annotations
 import hashlib
 import json
 import xml.etree.ElementTree as ET
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +49,7 @@ from tetcontact.io.vtu import array_layout, piece_vtu_name, write_pvtu, write_vt
 __all__ = ["ResultWriter", "PieceWriter", "snapshot_label", "source_vtu_name",
            "source_pvtu_name", "pvtu_pieces", "rigid_vtu_name", "load_state",
            "STATE_FILE",
-           "RecordError", "load_records", "series_sha256", "file_sha256"]
+           "RecordError", "load_records", "same_step_files", "series_sha256", "file_sha256"]
 
 STATE_FILE = Path(".state") / "state.npz"
 _META_KEY = "__meta__"
@@ -91,6 +91,13 @@ def _step_of(name: str, body: str = "source") -> int:
     if rank:
         n = head if rank.isdigit() else ""
     return int(n) if n.isdigit() else -1
+
+
+def same_step_files(name: str, first: str, others: Sequence[str]) -> list[str]:
+    """The VTUs of the bodies ``others`` of the step whose VTU of body ``first`` is
+    ``name`` (the deformable bodies of a run write their VTUs at the same steps)."""
+    k = _step_of(name, first)
+    return [source_vtu_name(k, b) for b in others]
 
 
 def snapshot_label(t: float) -> str:
@@ -252,32 +259,39 @@ class ResultWriter:
 
     Args:
         out: Output folder (created by the caller).
-        cells: Source cells (m, 4|10).
+        bodies: The deformable bodies' cells ``(m, 4|10)`` by name, in the order of
+            results.pvd's parts: each body's VTUs are ``NAME_NNNN.vtu``, written at the
+            same steps (the first body's file names the step in ``series``).
         rows: When resuming, the history rows of the completed steps (history.csv is
             rewritten with exactly these).
-        series: When resuming, the PVD entries ``(time, file)`` of the completed steps.
-        source_name: The deformable body's name: its VTUs are ``NAME_NNNN.vtu``.
-        target_name: The rigid body's name: its VTU is ``NAME.vtu``.
-        pieces: A distributed run's ``PieceWriter``: the source VTUs of steps >= 1 are
-            then every rank's piece and a ``.pvtu`` (None: one VTU per step).
+        series: When resuming, the PVD entries ``(time, file of the first body)`` of the
+            completed steps.
+        rigid: The rigid bodies' names: each one's VTU is ``NAME.vtu``, listed at every
+            time once written.
+        header: history.csv's columns.
+        pieces: A distributed run's ``PieceWriter`` (one deformable body): its VTUs of
+            steps >= 1 are then every rank's piece and a ``.pvtu`` (None: one VTU per step).
     """
 
-    def __init__(self, out: Path, cells: np.ndarray, rows: Sequence[Sequence[float]] = (),
-                 series: Sequence[tuple[float, str]] = (), source_name: str = "source",
-                 target_name: str = "target", pieces: PieceWriter | None = None):
+    def __init__(self, out: Path, bodies: Mapping[str, np.ndarray],
+                 rows: Sequence[Sequence[float]] = (), series: Sequence[tuple[float, str]] = (),
+                 rigid: Sequence[str] = ("target",), header: Sequence[str] = HISTORY_HEADER,
+                 pieces: PieceWriter | None = None):
         self.out = Path(out)
+        self.cells = dict(bodies)
+        self.source_name, *self.others = self.cells
+        if pieces is not None and self.others:
+            raise ValueError("a distributed run writes the pieces of one deformable body")
         self.pieces = pieces
-        self.cells = cells
-        self.source_name = source_name
-        self.target_name = target_name
-        self.target_file = rigid_vtu_name(target_name)
+        self.rigid = tuple(rigid)
+        self.header = tuple(header)
         self.figures = self.out / "figures"
         self.figures.mkdir(parents=True, exist_ok=True)
         self.state_dir = self.out / ".state"
         self.state_dir.mkdir(exist_ok=True)
         self.manifest = Manifest(self.out)
         self._own("history.csv")
-        self.history = HistoryWriter(self.out / "history.csv", HISTORY_HEADER, rows=rows)
+        self.history = HistoryWriter(self.out / "history.csv", self.header, rows=rows)
         self.series: list[tuple[float, str]] = [(float(t), str(n)) for t, n in series]
         if series:
             self._write_pvd()
@@ -292,17 +306,20 @@ class ResultWriter:
         return {"history_sha256": self.history.sha256(), "series_len": len(self.series),
                 "series_sha256": series_sha256(self.series)}
 
+    def _step_of_any(self, rel: str) -> int:
+        return max(_step_of(rel, b) for b in self.cells)
+
     def remove_steps_after(self, step: int) -> None:
-        """Delete source VTUs of steps after ``step`` (written by a step that did not
+        """Delete the bodies' VTUs of steps after ``step`` (written by a step that did not
         complete), so that the folder holds exactly the completed steps. Only files the
         manifest lists are deleted."""
         for rel in sorted(self.manifest.names):
-            if _step_of(rel, self.source_name) > step:
+            if self._step_of_any(rel) > step:
                 (self.out / rel).unlink(missing_ok=True)
 
     def roll_back_to(self, step: int, rows: Sequence[Sequence[float]]) -> None:
         """Make OUT hold exactly steps 0..``step`` after a step failed part-way through its
-        commit: its VTU removed, the PVD and history.csv rewritten without it.
+        commit: its VTUs removed, the PVD and history.csv rewritten without it.
 
         Args:
             step: The last completed step.
@@ -314,24 +331,28 @@ class ResultWriter:
             self.series = series
             self._write_pvd()
         self.history.close()
-        self.history = HistoryWriter(self.out / "history.csv", HISTORY_HEADER, rows=rows)
+        self.history = HistoryWriter(self.out / "history.csv", self.header, rows=rows)
 
-    def write_target(self, points: np.ndarray, cells: np.ndarray) -> None:
-        write_vtu(self._own(self.target_file), points, cells)
+    def write_rigid(self, body: str, points: np.ndarray, cells: np.ndarray) -> str:
+        """Write the rigid body ``body``'s VTU (its mesh, no data); returns its name."""
+        name = rigid_vtu_name(body)
+        write_vtu(self._own(name), points, cells)
+        return name
 
-    def write_source_vtu(self, step: int, points: np.ndarray,
-                         point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]
-                         ) -> str:
-        """Write step ``step``'s VTU (not yet listed in the PVD); returns its file name.
+    def write_body_vtu(self, body: str, step: int, points: np.ndarray,
+                       point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]
+                       ) -> str:
+        """Write deformable body ``body``'s VTU of step ``step`` (not yet listed in the
+        PVD); returns its file name.
 
         With ``pieces`` (steps >= 1): this rank's piece, then, once every rank's piece is
         on disk (``PieceWriter.write`` meets them), the ``.pvtu`` listing them; a piece
         that is not there raises ``RunFailure``."""
         if self.pieces is None or step == 0:
-            name = source_vtu_name(step, self.source_name)
-            write_vtu(self._own(name), points, self.cells, point_data, cell_data)
+            name = source_vtu_name(step, body)
+            write_vtu(self._own(name), points, self.cells[body], point_data, cell_data)
             return name
-        name = source_pvtu_name(step, self.source_name)
+        name = source_pvtu_name(step, body)
         for piece in self.pieces.names(name):  # listed before any rank writes them
             self._own(piece)
         reports = self.pieces.write(self.out, step, name, points, point_data, cell_data)
@@ -346,21 +367,19 @@ class ResultWriter:
         return name
 
     def list_in_pvd(self, time: float, name: str) -> None:
-        """Add ``name`` at ``time`` [s] to results.pvd (rewritten atomically)."""
+        """Add the step of the first body's file ``name`` (and the other bodies' files of
+        that step) at ``time`` [s] to results.pvd (rewritten atomically)."""
         self.series = [e for e in self.series if e[1] != name] + [(float(time), name)]
         self._write_pvd()
 
     def _write_pvd(self) -> None:
-        """results.pvd: the source series, and the target (when written) at every time."""
-        static = ([(self.target_name, self.target_file)]
-                  if (self.out / self.target_file).is_file() else [])
-        write_pvd(self._own("results.pvd"), self.series, static, self.source_name)
-
-    def write_source(self, step: int, time: float, points: np.ndarray,
-                     point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]
-                     ) -> None:
-        """Write step ``step``'s VTU and list it in results.pvd."""
-        self.list_in_pvd(time, self.write_source_vtu(step, points, point_data, cell_data))
+        """results.pvd: every deformable body's series, and each rigid body (when
+        written) at every time."""
+        static = [(r, rigid_vtu_name(r)) for r in self.rigid
+                  if (self.out / rigid_vtu_name(r)).is_file()]
+        entries = [(t, [n, *same_step_files(n, self.source_name, self.others)])
+                   for t, n in self.series]
+        write_pvd(self._own("results.pvd"), entries, list(self.cells), static)
 
     def figure_path(self, name: str) -> Path:
         """``OUT/figures/name``, listed in the manifest now (for a figure another process
@@ -371,7 +390,7 @@ class ResultWriter:
         """``draw(tmp_path)`` saves a figure; it is renamed to ``figures/name``."""
         atomic_write(self._own(f"figures/{name}"), draw)
 
-    def append_history(self, row: list[float | int]) -> None:
+    def append_history(self, row: Sequence[float | int]) -> None:
         self.history.append(row)
 
     def write_summary(self, summary: dict[str, Any]) -> None:

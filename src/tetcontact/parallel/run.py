@@ -58,7 +58,7 @@ def _distributed_scenario(scenario: Scenario) -> Scenario:
     refused (serial only)."""
     from tetcontact.scenario import is_mortar
 
-    if is_mortar(scenario):  # run_mortar has no coordinator: the other ranks would wait
+    if is_mortar(scenario):  # the mortar run has no coordinator: the other ranks would wait
         raise InputError("two-body mortar contact runs on one process only; run it without "
                          f"mpirun ({scenario.path.name})")
     solver = scenario.run.solver
@@ -87,9 +87,9 @@ def run_distributed(scenario: Scenario, out: Path, *, overwrite: bool = False,
     from tetcontact.solve.petsc import petsc_available
 
     if not petsc_available():
-        from tetcontact.solve.petsc import _INSTALL
+        from tetcontact.solve.petsc import INSTALL_HINT
 
-        raise InputError(f"an MPI run needs the petsc backend; {_INSTALL}")
+        raise InputError(f"an MPI run needs the petsc backend; {INSTALL_HINT}")
     import os
 
     import mpi4py.MPI  # noqa: F401 - before petsc4py: MPI initialized with threads
@@ -150,26 +150,24 @@ def _step_without_output(scenario, out, saved, coord, threads) -> None:
     from tetcontact.io.results import source_pvtu_name
     from tetcontact.solve.base import single_threaded_blas
     from tetcontact.solve.threads import choose_threads, using_threads
-    from tetcontact.stepping import run as srun
+    from tetcontact.stepping import run as driver
     from tetcontact.stepping.common import Timers
-    from tetcontact.stepping.session import step_vtu_arrays
 
     choice = (choose_threads(threads, "--threads") if threads is not None
               else choose_threads(scenario.run.threads, "run.threads"))
-    with srun._SignalGuard() as guard, single_threaded_blas(), using_threads(choice.threads):
-        built = srun._build_run(scenario, out, saved, guard, Timers(), coord)
-        stepper = built.stepper
+    with driver.SignalGuard() as guard, single_threaded_blas(), \
+            using_threads(choice.threads):
+        problem = driver.build_run(scenario, out, saved, guard, Timers(), coord)
+        stepper = problem.stepper
         if saved is not None:
-            srun._load_saved_state(stepper, saved, out, scenario.path.name)
-        pieces = None if coord.last_share is None else coord.pieces(built.source_mesh.cells)
+            driver.load_saved_state(stepper, saved, out, scenario.path.name)
+        pieces = (None if coord.last_share is None
+                  else coord.pieces(problem.source_mesh.cells))
         for k in range(stepper.step + 1, scenario.run.steps + 1):
-            srun._begin_step(stepper, k)
+            driver.begin_step(stepper, k)
             res = stepper.advance()
             coord.agree(res)
-            if pieces is not None and srun.writes_vtu(scenario.run, k):
-                fk = built.fields_of(res.points, res.contact, res.contact_force,
-                                     res.extra_point_data)
+            if pieces is not None and driver.writes_vtu(scenario.run, k):
                 # the reference coordinates, as the serial writer (stepping/session.py)
-                pieces.write(out, k, source_pvtu_name(k, built.deformable.name),
-                             built.source_mesh.points, *step_vtu_arrays(res, fk))
-
+                pieces.write(out, k, source_pvtu_name(k, problem.source_name),
+                             problem.source_mesh.points, *problem.step_fields(res))

@@ -45,13 +45,13 @@ from tetcontact.errors import InputError, MissingDependencyError, RunFailure
 from tetcontact.solve.base import SingularSystemError
 from tetcontact.solve.hints import SolverHints, resolve
 
-__all__ = ["PetscSolver", "petsc_available", "petsc_comm_size", "set_petsc_options",
+__all__ = ["INSTALL_HINT", "PetscSolver", "petsc_available", "petsc_comm_size", "set_petsc_options",
            "OPTIONS_PREFIX", "partition_nodes", "set_checkpoint"]
 
 OPTIONS_PREFIX = "tetcontact_"
 """Prefix of the options ``[run.petsc]`` puts into PETSc's options database."""
 
-_INSTALL = ("solver 'petsc' needs petsc4py and mpi4py: run 'make mpi' (Debian's "
+INSTALL_HINT = ("solver 'petsc' needs petsc4py and mpi4py: run 'make mpi' (Debian's "
             "libpetsc-real3.18-dev, then pip install 'tetcontact[mpi]' with "
             "PETSC_DIR=/usr/lib/petscdir/petsc3.18/x86_64-linux-gnu-real, docs/scaling.md)")
 
@@ -82,7 +82,7 @@ def _petsc():
     try:
         from petsc4py import PETSc
     except ImportError as exc:
-        raise MissingDependencyError(_INSTALL) from exc
+        raise MissingDependencyError(INSTALL_HINT) from exc
     return PETSc
 
 

@@ -16,6 +16,7 @@ from tetcontact.stepping.bounds import check_placement
 __all__ = [
     "Driven",
     "build_mesh",
+    "material_of",
     "select_nodes",
     "build_driven",
     "build_problem",
@@ -199,7 +200,7 @@ def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven
         mesh = meshes[spec.name]
         if spec.kind == DEFORMABLE:
             bodies.append(Body(spec.name, DEFORMABLE, mesh, mesh.element,
-                               material=_material(spec.solid), driven=driven))
+                               material=material_of(spec.solid), driven=driven))
         else:
             bodies.append(Body(spec.name, RIGID, mesh, mesh.element,
                                velocity=np.asarray(spec.velocity, dtype=float)))
@@ -207,7 +208,7 @@ def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven
     return Problem.from_bodies(bodies, pairs)
 
 
-def _material(solid):
+def material_of(solid):
     """The deformable body's material model (``source.material.model``, E [Pa], nu)."""
     return get_material(solid.material_model)(solid.E, solid.nu)
 

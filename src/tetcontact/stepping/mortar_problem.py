@@ -1,0 +1,262 @@
+"""Two bodies in dual mortar contact (``[[contact]]`` with ``formulation = "mortar"``):
+what the run driver writes of them (:class:`~tetcontact.stepping.session.RunProblem`).
+
+The bodies of the scenario (two deformable bodies, or one deformable body and a fixed
+rigid one) become a :class:`~tetcontact.model.Problem` and a
+:class:`~tetcontact.stepping.mortar.MortarStepper`. Outputs (docs/scenario.md, "Two bodies
+by dual mortar"):
+
+- ``NAME_NNNN.vtu`` per deformable body and written step (0000: at rest):
+  ``displacement`` [m], ``contact_force`` [N], ``contact_pressure`` [Pa], ``gap`` [m],
+  ``von_mises`` [Pa]; ``NAME.vtu`` for a rigid body; ``results.pvd`` lists every body at
+  every time.
+- ``history.csv``: :func:`history_header` with ``PAIR = "SLAVE-MASTER"``; the force is the
+  one on the slave; the last two and ``PAIR_max_penetration`` are the step certificate
+  (``stepping/certificate.py``).
+- ``summary.json``, ``figures/force.png``; the snapshot figures
+  (``stepping/mortar_figures.py``) drawn when the run completes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tetcontact.elements import ELEMENTS
+from tetcontact.errors import InputError
+from tetcontact.io.atomic import atomic_write
+from tetcontact.io.results import ResultWriter
+from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem
+from tetcontact.scenario import Scenario
+from tetcontact.stepping.bounds import check_motion_bounds
+from tetcontact.stepping.certificate import StepCertificate, summary_entry
+from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
+from tetcontact.stepping.mortar import MortarOptions, MortarStepper, MortarStepResult
+from tetcontact.stepping.mortar_figures import MortarFigures
+from tetcontact.stepping.resume import check_meshes, mesh_fingerprint
+from tetcontact.stepping.session import Fields, Interrupted, StepOutput
+from tetcontact.stepping.setup import (
+    build_driven,
+    build_mesh,
+    check_restrains_rigid_motion,
+    material_of,
+)
+
+__all__ = ["MortarRun", "build_mortar_run", "choose_slave", "history_header"]
+
+_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
+            "contact_area")
+
+
+def history_header(pair: str) -> tuple[str, ...]:
+    """history.csv's columns for the pair named ``pair`` (``"SLAVE-MASTER"``)."""
+    return ("step", "time", *(f"{pair}_{c}" for c in _COLUMNS), f"{pair}_tensile_ratio",
+            "residual_ratio", "solve_seconds")
+
+
+class MortarRun:
+    """The bodies, stepper and records of a mortar run.
+
+    Args:
+        scenario: The validated scenario.
+        meshes: Every body's mesh by name.
+        stepper: The mortar stepper (its slave and master).
+        slave_choice: Why the slave is the slave (summary.json).
+    """
+
+    def __init__(self, scenario: Scenario, meshes: dict[str, TetMesh], stepper: MortarStepper,
+                 slave: str, master: str, slave_choice: str):
+        self.scenario, self.stepper, self.meshes = scenario, stepper, meshes
+        self.slave, self.master = slave, master
+        kinds = {b.name: b.kind for b in scenario.bodies}
+        self.deformable = {n: meshes[n] for n in kinds if kinds[n] == DEFORMABLE}
+        self.rigid = {n: meshes[n] for n in kinds if kinds[n] == RIGID}
+        self.pair = f"{slave}-{master}"
+        self.header = history_header(self.pair)
+        self.master_force: list[list[float]] = []  # per committed step [N]
+        self.figures = MortarFigures(meshes, slave, master, tuple(self.deformable),
+                                     scenario.output.section)
+        self.warn = print
+        self.fixed = {
+            "scenario": str(scenario.path), "formulation": "mortar",
+            "bodies": {b.name: {"kind": b.kind,
+                                "element": (b.solid.element if b.solid else "tet4"),
+                                "nodes": meshes[b.name].n_points,
+                                "elements": meshes[b.name].n_cells,
+                                "element_size": mean_edge_length(meshes[b.name].points,
+                                                                 meshes[b.name].cells[:, :4])}
+                       for b in scenario.bodies},
+            "contact": {"pair": self.pair, "slave": slave, "master": master,
+                        "slave_choice": slave_choice, "method": stepper.method,
+                        "solver": stepper.backend_name},
+            "steps": scenario.run.steps, "dt": scenario.run.dt,
+            "threads": None, "resumed_from_step": None}
+
+    def bind(self, warn) -> None:
+        self.warn = warn
+
+    def set_run_info(self, resumed_from_step, threads, distribution) -> None:
+        self.fixed["threads"], self.fixed["resumed_from_step"] = threads, resumed_from_step
+
+    def mesh_fingerprints(self) -> dict[str, Any]:
+        return {n: mesh_fingerprint(m) for n, m in self.meshes.items()}
+
+    def rest_fields(self, body: str) -> Fields:
+        m = self.meshes[body]
+        z = np.zeros((m.n_points, 3))
+        return ({"displacement": z, "contact_force": z,
+                 "contact_pressure": np.zeros(m.n_points),
+                 "gap": np.full(m.n_points, np.nan)}, {"von_mises": np.zeros(m.n_cells)})
+
+    def row_of_record(self, values: list[int | float]) -> list[int | float]:
+        return values
+
+    def observe(self, res: MortarStepResult) -> StepOutput:
+        cert = res.certificate
+        row = [res.step, float(res.time), int(res.contact_nodes), *map(float, res.force),
+               float(res.max_penetration), float(res.contact_area), float(cert.tensile),
+               float(cert.residual), float(res.solve_seconds)]
+        self.master_force.append([float(x) for x in res.bodies[self.master].reaction_force])
+
+        def fields() -> dict[str, Fields]:
+            return {n: ({"displacement": b.displacement, "contact_force": b.contact_force,
+                         "contact_pressure": b.contact_pressure, "gap": b.gap},
+                        {"von_mises": b.von_mises})
+                    for n in self.deformable for b in [res.bodies[n]]}
+
+        return StepOutput(row, fields)
+
+    def on_open(self, writer: ResultWriter, snapshots: dict[int, float]) -> None:
+        """Nothing: the snapshot figures are drawn from the VTUs at the end."""
+
+    def on_commit(self, writer: ResultWriter, res, snapshots: dict[int, float]) -> None:
+        """Nothing: the snapshot figures are drawn from the VTUs at the end."""
+
+    def complete(self, writer: ResultWriter, rows: list, snapshots: dict[int, float]
+                 ) -> dict[str, Any] | None:
+        """The force on the slave, the snapshot figures, the 'never touched' warning."""
+        figures = None
+        if rows:
+            from tetcontact.io.figures import plot_force
+
+            t = np.array([r[1] for r in rows], dtype=float)
+            f = np.array([r[3:6] for r in rows], dtype=float)
+            nodes = np.array([r[2] for r in rows], dtype=float)
+            title = f"Contact force on the slave ({self.slave})"
+            atomic_write(writer.figure_path("force.png"), lambda p: plot_force(
+                p, np.r_[0.0, t], np.vstack([np.zeros(3), f]), np.r_[0, nodes], title))
+            figures = {"force": "figures/force.png"}
+        if snapshots:
+            figures = {**(figures or {}), **self.figures.draw(writer, snapshots)}
+        if rows and not any(r[2] > 0 for r in rows):
+            self.warn("warning: the bodies never touched: no step had contact; check "
+                      "the units (metres) and the direction of the motion")
+        return figures
+
+    def close(self) -> None:
+        """Nothing runs in the background."""
+
+    def records(self) -> dict[str, Any]:
+        return {"master_force": self.master_force[:self.stepper.step]}
+
+    def load_records(self, meta: dict[str, Any]) -> None:
+        self.master_force = [list(f) for f in meta["master_force"]]
+
+    def summary(self, status: str, message: str, committed: int, rows: list,
+                warnings: list[str], timers: Timers, wall_seconds: float,
+                figures: dict[str, Any] | None) -> dict[str, Any]:
+        last = rows[-1] if rows else None
+        st = self.stepper
+        s = {**self.fixed, "status": status, "message": message,
+             "steps_completed": committed, "last_good_step": committed,
+             "last_good_time": committed * self.scenario.run.dt,
+             "active_set_iterations": st.contact_iterations_total,
+             "relaxed_reprojections": st.relaxations_total,
+             "final_force": [float(x) for x in last[3:6]] if last else [0.0, 0.0, 0.0],
+             "final_force_master": (self.master_force[committed - 1] if committed
+                                    else [0.0, 0.0, 0.0]),
+             "final_contact_nodes": int(last[2]) if last else 0,
+             "max_penetration": max((float(r[6]) for r in rows), default=0.0),
+             "contact_steps": sum(1 for r in rows if r[2] > 0),
+             "certificate": summary_entry(
+                 [(r[0], StepCertificate(penetration=r[6], tensile=r[8],
+                                         residual=r[9]).values()) for r in rows],
+                 st.certificate_tolerances),
+             "warnings": warnings, "timings": timers.as_dict(),
+             "wall_seconds": wall_seconds}
+        if figures is not None:
+            s["figures"] = figures
+        return s
+
+
+def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers,
+                     coordinator: Any = None) -> MortarRun:
+    """Meshes, each deformable body's driven DOFs and checks, the slave choice, the
+    ``Problem`` and the ``MortarStepper`` (one process: ``coordinator`` must be None)."""
+    if coordinator is not None:  # parallel/run.py refuses it first
+        raise InputError("two-body mortar contact runs on one process only; run it without "
+                         f"mpirun ({scenario.path.name})")
+    name = scenario.path.name
+    meshes: dict[str, TetMesh] = {}
+    try:
+        with timers.phase("mesh"):
+            for b in scenario.bodies:
+                order = ELEMENTS[b.solid.element].order if b.kind == DEFORMABLE else 1
+                meshes[b.name] = build_mesh(b.mesh, order, f"{b.key}.mesh", name)
+    except KeyboardInterrupt:  # meshing runs in a child process, stopped at once
+        raise Interrupted(f"interrupted by {guard.name} while meshing, before the first "
+                          f"step; nothing to keep ({out})") from None
+    if saved is not None:
+        check_meshes(saved[1], {b.name: (meshes[b.name], f"the mesh of body '{b.name}'",
+                                         b.key) for b in scenario.bodies}, out, name)
+    bodies = []
+    for b in scenario.bodies:
+        mesh = meshes[b.name]
+        if b.kind == DEFORMABLE:
+            surface = SourceBody(mesh).surface_nodes
+            driven = build_driven(mesh, surface, b.solid.boundary, name)
+            one = dataclasses.replace(scenario, bodies=(b,), source=b.solid)
+            try:
+                check_restrains_rigid_motion(mesh.points, driven.dofs, one, mesh.cells)
+            except InputError as exc:
+                raise InputError(str(exc).replace("the source's", f"body '{b.name}''s")
+                                 .replace("the source mesh", f"the mesh of '{b.name}'")
+                                 ) from None
+            check_motion_bounds(mesh.points, one)
+            bodies.append(Body(b.name, DEFORMABLE, mesh, mesh.element,
+                               material=material_of(b.solid), driven=driven))
+        else:
+            bodies.append(Body(b.name, RIGID, mesh, mesh.element,
+                               velocity=np.asarray(b.velocity, dtype=float)))
+    contact = scenario.contacts[0]
+    slave, choice = choose_slave(scenario, meshes, contact.slave)
+    master = next(n for n in contact.pair if n != slave)
+    problem = Problem.from_bodies(bodies, [ContactPair(slave, master, "mortar")])
+    with timers.phase("pattern"):
+        stepper = MortarStepper(problem, slave, master, scenario.run.dt, scenario.run.solver,
+                                MortarOptions(scenario.run.max_active_set_iterations),
+                                timers=timers)
+    return MortarRun(scenario, meshes, stepper, slave, master, choice)
+
+
+def choose_slave(scenario: Scenario, meshes: dict[str, TetMesh], given: str | None
+                 ) -> tuple[str, str]:
+    """The slave body and why: as given, the only deformable body, or the finer mesh
+    (smaller mean edge length; equal: more nodes; equal: the pair's first)."""
+    if given is not None:
+        return given, "given (contact.slave)"
+    kinds = {b.name: b.kind for b in scenario.bodies}
+    pair = scenario.contacts[0].pair
+    soft = [n for n in pair if kinds[n] == DEFORMABLE]
+    if len(soft) == 1:
+        return soft[0], "the deformable body (the other is rigid)"
+
+    def key(n: str) -> tuple[float, int, int]:
+        m = meshes[n]
+        return (mean_edge_length(m.points, m.cells[:, :4]), -m.n_points, pair.index(n))
+
+    return min(pair, key=key), "the finer mesh (smaller mean edge length)"

@@ -1,0 +1,319 @@
+"""One deformable body against a rigid target (the [source]/[target] form, or two
+``[[bodies]]`` with a formulation of ``stepping/registry.py``): what the run driver
+writes of it (:class:`~tetcontact.stepping.session.RunProblem`).
+
+Outputs (docs/scenario.md): ``SOURCE_NNNN.vtu`` per written step (``displacement``,
+``contact``, ``contact_force``, the stepper's extra point data, ``contact_pressure``,
+``gap``; ``von_mises`` and extra cell data), ``TARGET.vtu``, history.csv with
+``io.history.HISTORY_HEADER``, summary.json (:class:`RunSummary`), the snapshot figures
+drawn as the run goes (``stepping/snapshots.py``) and ``figures/force.png``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tetcontact.elements import ELEMENTS
+from tetcontact.io.history import HISTORY_HEADER
+from tetcontact.io.results import ResultWriter
+from tetcontact.mesh.boundary import compute_boundary
+from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.model import DEFORMABLE, RIGID
+from tetcontact.scenario import Scenario
+from tetcontact.stepping.base import Stepper, StepperContext
+from tetcontact.stepping.bounds import check_motion_bounds
+from tetcontact.stepping.certificate import summary_entry
+from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
+from tetcontact.stepping.output_fields import SurfaceFields, surface_fields
+from tetcontact.stepping.overlap import check_initial_overlap
+from tetcontact.stepping.registry import make_stepper
+from tetcontact.stepping.resume import check_meshes, mesh_fingerprint
+from tetcontact.stepping.session import Fields, Interrupted, StepOutput
+from tetcontact.stepping.setup import (
+    build_driven,
+    build_mesh,
+    build_problem,
+    check_restrains_rigid_motion,
+    rigid_translation_velocity,
+)
+from tetcontact.stepping.snapshots import SnapshotFigures, SnapshotState
+from tetcontact.stepping.strain import (
+    SMALL_STRAIN_LIMIT,
+    max_principal_strain,
+    small_strain_warning,
+)
+from tetcontact.stepping.target_notes import (
+    apply_petsc_options,
+    left_inside,
+    no_contact_message,
+    note_driven_penetration,
+    single_pass_message,
+)
+from tetcontact.stepping.target_records import HistoryRow, RunSummary, step_vtu_arrays
+
+__all__ = ["TargetRun", "build_target_run"]
+
+
+class TargetRun:
+    """The bodies, stepper and records of a run against a rigid target.
+
+    Args:
+        scenario: The validated scenario.
+        source_mesh, target_mesh: The deformable body's and the rigid body's meshes.
+        source: The deformable body's surface (``common.SourceBody``).
+        target: The rigid target (``contact.target.RigidTarget``).
+        deformable: The deformable ``model.Body`` (its material).
+        stepper: The formulation's stepper.
+        timers: The run's timers (``output`` holds the surface fields).
+    """
+
+    header = HISTORY_HEADER
+
+    def __init__(self, scenario: Scenario, source_mesh: TetMesh, target_mesh: TetMesh,
+                 source: SourceBody, target: Any, deformable: Any, stepper: Stepper,
+                 timers: Timers):
+        self.scenario, self.run = scenario, scenario.run
+        self.source_mesh, self.target_mesh = source_mesh, target_mesh
+        self.source, self.target, self.body = source, target, deformable
+        self.stepper, self.timers = stepper, timers
+        self.source_name = scenario.body("deformable").name
+        self.deformable = {self.source_name: source_mesh}
+        self.rigid = {scenario.body("rigid").name: target_mesh}
+        self.source_faces = compute_boundary(source_mesh).faces
+        n = source_mesh.n_points
+        self.rest = self.surface_fields(source_mesh.points, np.zeros(n, bool),
+                                        np.zeros((n, 3)))
+        self.summary_fixed = _initial_summary(scenario, self)
+        self.closest: list[float] = [float("inf"), 0]  # smallest gap [m] and its step
+        self.max_strain: list[float] | None = None  # largest strain [-] and its step
+        self.step_control: dict[str, Any] | None = None  # finite strain: per step
+        self.driven_seen: dict[str, Any] | None = None  # deepest driven node inside
+        self.single_pass_warned = self.strain_warned = False  # each once per run
+        self.warn: Callable[[str], None] = print
+        self.figures: SnapshotFigures | None = None
+        self._fields: SurfaceFields | None = None  # of the step being committed
+
+    def bind(self, warn: Callable[[str], None]) -> None:
+        self.warn = warn
+        self.figures = SnapshotFigures(self.target, self.source, self.scenario.output.section,
+                                       warn)
+
+    def set_run_info(self, resumed_from_step, threads, distribution) -> None:
+        s = self.summary_fixed
+        s.resumed_from_step, s.threads, s.distribution = resumed_from_step, threads, distribution
+
+    def surface_fields(self, points: np.ndarray, contact: np.ndarray, force: np.ndarray,
+                       extra: dict[str, np.ndarray] | None = None) -> SurfaceFields:
+        """Gap and contact pressure of a source state (``output_fields.surface_fields``):
+        points ``(n, 3)`` [m], contact ``(n,)`` bool, force ``(n, 3)`` [N]."""
+        with self.timers.phase("output"):
+            return surface_fields(self.target, points, self.source.surface_nodes,
+                                  self.source_faces, contact, force, extra)
+
+    def step_fields(self, res) -> Fields:
+        """The source VTU's point and cell data of step ``res``."""
+        fk = self.surface_fields(res.points, res.contact, res.contact_force,
+                                 res.extra_point_data)
+        return step_vtu_arrays(res, fk)
+
+    def rest_fields(self, body: str) -> Fields:
+        n, m = self.source_mesh.n_points, self.source_mesh.n_cells
+        zeros = np.zeros((n, 3))
+        return ({"displacement": zeros, "contact": np.zeros(n, np.int8),
+                 "contact_force": zeros, "contact_pressure": self.rest.contact_pressure,
+                 "gap": self.rest.gap}, {"von_mises": np.zeros(m)})
+
+    def mesh_fingerprints(self) -> dict[str, Any]:
+        """The saved ``meshes`` (keys "target", "source", as the state has always had)."""
+        return {"target": mesh_fingerprint(self.target_mesh),
+                "source": mesh_fingerprint(self.source_mesh)}
+
+    def row_of_record(self, values: list[int | float]) -> HistoryRow:
+        return HistoryRow.from_record(values)
+
+    # ----------------------------------------------------------------- steps
+
+    def observe(self, res) -> StepOutput:
+        k = res.step
+        self.driven_seen = note_driven_penetration(res, self.driven_seen, self.warn)
+        if not self.single_pass_warned and left_inside(res, self.stepper.pen_tol):
+            self.single_pass_warned = True
+            self.warn(single_pass_message(res, self.run.max_contact_iterations))
+        self._note_strain(res)
+        fk = self._fields = self.surface_fields(res.points, res.contact, res.contact_force,
+                                                res.extra_point_data)
+        if fk.closest_distance < self.closest[0]:
+            self.closest[:] = [fk.closest_distance, k]
+        if res.max_strain is not None and (self.max_strain is None
+                                           or res.max_strain > self.max_strain[0]):
+            self.max_strain = [float(res.max_strain), k]
+        if res.step_control is not None:
+            sc = self.step_control or {"newton_iterations": [], "cutbacks": []}
+            sc["newton_iterations"].append(list(res.step_control["newton_iterations"]))
+            sc["cutbacks"].append(int(res.step_control["cutbacks"]))
+            self.step_control = sc
+        return StepOutput(HistoryRow.of_step(res),
+                          lambda: {self.source_name: step_vtu_arrays(res, fk)})
+
+    def _note_strain(self, res) -> None:
+        """The step's largest strain (small strain: computed here) and, once per run, the
+        warning of a linear-elastic run beyond ``SMALL_STRAIN_LIMIT`` (stepping/strain.py)."""
+        if res.max_strain is None:
+            with self.timers.phase("output"):
+                res.max_strain = max_principal_strain(self.source_mesh.points,
+                                                      self.source_mesh.cells, res.displacement)
+        if not self.strain_warned and self.body.material.is_linear \
+                and res.max_strain > SMALL_STRAIN_LIMIT:
+            self.warn(small_strain_warning(res.step, res.max_strain))
+            self.strain_warned = True
+
+    def on_open(self, writer: ResultWriter, snapshots: dict[int, float]) -> None:
+        self.closest[:] = [self.rest.closest_distance, 0]
+        if 0 in snapshots:
+            m = self.source_mesh
+            self.figures.draw(writer, SnapshotState(
+                0.0, m.points, np.zeros(m.n_cells), np.zeros(m.n_points, bool),
+                self.rest.contact_pressure, self.rest.gap))
+
+    def on_commit(self, writer: ResultWriter, res, snapshots: dict[int, float]) -> None:
+        if res.step in snapshots:  # drawn in the background (stepping/snapshots.py)
+            fk = self._fields
+            self.figures.draw(writer, SnapshotState(
+                snapshots[res.step], res.points, res.von_mises, res.contact,
+                fk.contact_pressure, fk.gap), background=True)
+
+    def complete(self, writer: ResultWriter, rows: list[HistoryRow],
+                 snapshots: dict[int, float]) -> dict[str, Any]:
+        """The force figure, every snapshot redrawn in one range, the 'never touched'
+        warning when no step had contact."""
+        if rows:
+            from tetcontact.io.figures import plot_force
+
+            t = np.array([r.time for r in rows], dtype=float)
+            force = np.array([(r.force_x, r.force_y, r.force_z) for r in rows], dtype=float)
+            nodes = np.array([r.contact_nodes for r in rows], dtype=float)
+            writer.write_figure("force.png", lambda p: plot_force(
+                p, np.r_[0.0, t], np.vstack([np.zeros(3), force]), np.r_[0, nodes]))
+        figures = self.figures.redraw_all(writer, snapshots)
+        if rows and not any(r.contact_nodes > 0 for r in rows) and self.closest[0] > 0:
+            # (a closest distance <= 0 means driven nodes went inside: warned already)
+            self.warn(no_contact_message(self.closest, self.run.dt))
+        return figures
+
+    def close(self) -> None:
+        if self.figures is not None:
+            self.figures.close()
+
+    # ----------------------------------------------------------------- records, summary
+
+    def records(self) -> dict[str, Any]:
+        return {"closest": self.closest, "driven_penetration": self.driven_seen,
+                "max_strain": self.max_strain, "step_control": self.step_control}
+
+    def load_records(self, meta: dict[str, Any]) -> None:
+        self.closest = list(meta.get("closest", self.closest))
+        self.max_strain = meta.get("max_strain")
+        self.step_control = meta.get("step_control")
+        self.driven_seen = meta.get("driven_penetration")
+
+    def summary(self, status: str, message: str, committed: int, rows: list[HistoryRow],
+                warnings: list[str], timers: Timers, wall_seconds: float,
+                figures: dict[str, Any] | None) -> dict[str, Any]:
+        return fill_summary(self.summary_fixed, self.stepper, status, message, committed,
+                            rows, self.closest, self.max_strain, self.step_control,
+                            self.driven_seen, warnings, timers, wall_seconds, figures
+                            ).as_dict()
+
+
+def fill_summary(s: RunSummary, stepper, status: str, message: str, committed: int,
+                 done: list[HistoryRow], closest: list[float],
+                 max_strain: list[float] | None, step_control: dict[str, Any] | None,
+                 driven_seen: dict[str, Any] | None, warnings: list[str], timers: Timers,
+                 wall_seconds: float, figures: dict[str, Any] | None = None) -> RunSummary:
+    """``s`` filled from the records of steps 1..``committed`` (``done``: their rows)."""
+    last = done[-1] if done else None
+    s.status, s.message = status, message
+    s.steps_completed = s.last_good_step = committed
+    s.last_good_time = committed * s.dt
+    s.substeps = stepper.substeps_total
+    s.driven_penetration = driven_seen
+    s.contact_iterations = stepper.contact_iterations_total
+    s.final_force = [last.force_x, last.force_y, last.force_z] if last else [0.0, 0.0, 0.0]
+    s.final_contact_nodes = int(last.contact_nodes) if last else 0
+    s.max_penetration = max((float(r.max_penetration) for r in done), default=0.0)
+    s.contact_steps = sum(1 for r in done if r.contact_nodes > 0)
+    s.closest_distance = closest[0] if np.isfinite(closest[0]) else None
+    s.closest_distance_step = int(closest[1])
+    s.max_strain = (None if max_strain is None else
+                    {"value": max_strain[0], "step": int(max_strain[1])})
+    s.step_control = step_control
+    s.timings = timers.as_dict()
+    friction = getattr(stepper, "friction_summary", None)
+    s.friction = friction() if friction is not None else None
+    s.certificate = summary_entry([(r.step, r.certificate()) for r in done],
+                                  stepper.certificate_tolerances)
+    s.warnings = warnings
+    s.wall_seconds = wall_seconds
+    s.figures = figures
+    return s
+
+
+def _initial_summary(scenario: Scenario, built: TargetRun) -> RunSummary:
+    """The summary's fixed part: the scenario's choices and the meshes' counts."""
+    source, target = built.source, built.target
+    return RunSummary(
+        scenario=str(scenario.path), formulation=scenario.run.formulation,
+        element=scenario.source.element,
+        source={"nodes": built.source_mesh.n_points, "elements": built.source_mesh.n_cells,
+                "surface_nodes": int(source.surface_nodes.size), "element_size": source.h},
+        target={"nodes": built.target_mesh.n_points, "elements": built.target_mesh.n_cells,
+                "layer_thickness": target.layer_thickness,
+                "element_size": mean_edge_length(target.points, target.tets)},
+        steps=scenario.run.steps, dt=scenario.run.dt, resumed_from_step=None)
+
+
+def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers,
+                     coordinator: Any = None) -> TargetRun:
+    """Meshes, the problem, every check before the first step, and the stepper
+    (``coordinator.share(mesh)`` of a distributed run: this rank's elements)."""
+    from tetcontact.contact.target import RigidTarget
+
+    name = scenario.path.name
+    order = ELEMENTS[scenario.source.element].order
+    src_body, tgt_body = scenario.body("deformable"), scenario.body("rigid")
+    try:
+        with timers.phase("mesh"):
+            target_mesh = build_mesh(scenario.target.mesh, 1, f"{tgt_body.key}.mesh", name)
+            source_mesh = build_mesh(scenario.source.mesh, order, f"{src_body.key}.mesh", name)
+            target = RigidTarget(target_mesh)
+            source = SourceBody(source_mesh)
+    except KeyboardInterrupt:  # meshing runs in a child process, stopped at once
+        raise Interrupted(f"interrupted by {guard.name} while meshing, before the first "
+                          f"step; nothing to keep ({out})") from None
+    if saved is not None:
+        check_meshes(saved[1], {"target": (target_mesh, "the target mesh", tgt_body.key),
+                                "source": (source_mesh, "the source mesh", src_body.key)},
+                     out, name)
+    driven = build_driven(source_mesh, source.surface_nodes, scenario.source.boundary, name)
+    problem = build_problem(scenario, {src_body.name: source_mesh, tgt_body.name: target_mesh},
+                            driven)
+    (deformable,), (_rigid,) = problem.of_kind(DEFORMABLE), problem.of_kind(RIGID)
+    check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
+    check_motion_bounds(source_mesh.points, scenario)
+    check_initial_overlap(scenario, source, target)
+    translation = rigid_translation_velocity(scenario.source.boundary)
+    apply_petsc_options(scenario)
+    # the stepper builds the stiffness pattern and scatter map once (a first assembly
+    # inside it is timed as "assembly")
+    with timers.phase("pattern"):
+        share = None if coordinator is None else coordinator.share(source_mesh)
+        context = StepperContext(source=source, material=deformable.material, target=target,
+                                 driven=driven, dt=scenario.run.dt, translation=translation,
+                                 solver=scenario.run.solver, timers=timers, share=share)
+        stepper = make_stepper(scenario.run.formulation, context, scenario.run)
+    return TargetRun(scenario, source_mesh, target_mesh, source, target, deformable, stepper,
+                     timers)
