@@ -220,18 +220,18 @@ def test_bodies_run_interrupted_then_resumed_equals_uninterrupted(tmp_path, monk
     case = _write(tmp_path, NEW.replace("steps = 2", "steps = 3"), "new.toml")
     full, cut = tmp_path / "full", tmp_path / "cut"
     run_scenario(load_scenario(case), full, quiet=True)
-    begin = run_module._begin_step
+    begin = run_module.begin_step
 
     def stop_at_3(stepper, k):
         if k == 3:
             raise KeyboardInterrupt
         begin(stepper, k)
 
-    monkeypatch.setattr(run_module, "_begin_step", stop_at_3)
+    monkeypatch.setattr(run_module, "begin_step", stop_at_3)
     with pytest.raises(Interrupted, match="after step 2"):
         run_scenario(load_scenario(case), cut, quiet=True)
     assert not (cut / "ball2_0003.vtu").exists()
-    monkeypatch.setattr(run_module, "_begin_step", begin)
+    monkeypatch.setattr(run_module, "begin_step", begin)
     (cut / "results.pvd").unlink()  # rebuilt from the ball2_NNNN.vtu files on disk
     run_scenario(load_scenario(case), cut, quiet=True, resume=True)
     assert _history_without_time(cut) == _history_without_time(full)

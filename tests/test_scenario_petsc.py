@@ -32,8 +32,8 @@ def test_bad_petsc_option_is_one_line(tmp_path, line, message):
 
 
 def test_petsc_options_with_another_solver_are_refused(tmp_path):
-    from tetcontact.stepping.run import _apply_petsc_options
+    from tetcontact.stepping.target_notes import apply_petsc_options
 
     s = load_scenario(_write(tmp_path, GOOD + '\n[run.petsc]\nksp_type = "cg"\n'))
     with pytest.raises(InputError, match='run.petsc is given but the solver is \'auto\''):
-        _apply_petsc_options(s)
+        apply_petsc_options(s)

@@ -19,7 +19,6 @@ from tetcontact.errors import InputError
 from tetcontact.scenario import load_scenario
 from tetcontact.stepping import session as session_module
 from tetcontact.stepping.run import run_scenario
-from tetcontact.stepping.run_mortar import _MortarSession
 from tetcontact.stepping.setup import build_mesh
 
 # a ball (R = 20 mm) 0.5 mm above a plate, pressed 0.5 mm per step
@@ -94,9 +93,9 @@ def one_body(request, tmp_path_factory):
     deformed: dict[int, np.ndarray] = {}
     commit = session_module.RunSession.commit
 
-    def keep(self, res, fk, write_vtu):
+    def keep(self, res, write_vtu):
         deformed[res.step] = res.points.copy()
-        commit(self, res, fk, write_vtu)
+        commit(self, res, write_vtu)
 
     mp = pytest.MonkeyPatch()
     mp.setattr(session_module.RunSession, "commit", keep)
@@ -115,14 +114,14 @@ def two_bodies(tmp_path_factory):
     case.write_text(TWO_BODIES)
     scenario = load_scenario(case)
     deformed: dict[str, np.ndarray] = {}
-    commit = _MortarSession.commit
+    commit = session_module.RunSession.commit
 
     def keep(self, res, write_vtu):
         deformed.update({n: b.points.copy() for n, b in res.bodies.items()})
         commit(self, res, write_vtu)
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(_MortarSession, "commit", keep)
+    mp.setattr(session_module.RunSession, "commit", keep)
     try:
         run_scenario(scenario, tmp / "out", quiet=True)
     finally:
@@ -205,16 +204,11 @@ def test_two_body_results_make_the_caller_choose_the_body(two_bodies):
 
 def test_mortar_snapshot_figures_are_drawn_deformed(two_bodies):
     """The figures are drawn from the VTUs: their points plus the displacement."""
-    from tetcontact.stepping.run_mortar import _MortarFigures
+    from tetcontact.stepping.mortar_figures import MortarFigures
 
     out, meshes, deformed = two_bodies
-
-    class Built:
-        slave, master, deformable = "up", "low", ("low", "up")
-
-    figs = _MortarFigures.__new__(_MortarFigures)
-    figs.built = Built()
-    seen = figs._read(out, 1)
+    figs = MortarFigures(meshes, "up", "low", ("low", "up"), None)
+    seen = figs.read(out, 1)
     for name in ("low", "up"):
         _close(seen[name]["points"], deformed[name])
 

@@ -247,7 +247,7 @@ def test_an_unreadable_snapshot_vtu_is_a_warning_at_the_redraw(plate, tmp_path):
     target = RigidTarget(build_mesh(sc.target.mesh, 1, "target.mesh", case.name))
     source = SourceBody(build_mesh(sc.source.mesh, 1, "source.mesh", case.name))
     said: list[str] = []
-    writer = ResultWriter(out, source.mesh.cells)
+    writer = ResultWriter(out, {"source": source.mesh.cells})
     try:
         used = SnapshotFigures(target, source, warn=said.append).redraw_all(
             writer, {0: 0.0, 2: 2.0, 3: 3.0})
@@ -281,7 +281,7 @@ def test_the_redraw_shared_with_the_background_process_gives_the_same_files(plat
         shutil.copytree(done, out)
         for png in (out / "figures").glob("state_*.png"):
             png.unlink()
-        writer = ResultWriter(out, source.mesh.cells)
+        writer = ResultWriter(out, {"source": source.mesh.cells})
         figs = SnapshotFigures(target, source)
         try:
             if shared:

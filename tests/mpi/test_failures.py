@@ -31,9 +31,9 @@ paper.PaperStepper.advance = advance
 BAD_INPUT = """
 from tetcontact.errors import InputError
 from tetcontact.stepping import run as _run
-def _build_run(*a, **k):
+def build_run(*a, **k):
     raise InputError("source mesh unreadable on this rank (injected)")
-_run._build_run = _build_run
+_run.build_run = build_run
 """
 
 WRITE_FAILS_AT_STEP_2 = """
@@ -100,7 +100,7 @@ def test_mortar_pair_refused_on_two_ranks(tmp_path):
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "stepping"))
-    from test_run_mortar import CASE
+    from test_run_two_bodies import CASE
 
     case = tmp_path / "mortar.toml"
     case.write_text(CASE)

@@ -93,14 +93,14 @@ def _interrupt_at(monkeypatch, step: int) -> None:
     """Stop the run (as a signal would) when step ``step`` begins (any formulation)."""
     import tetcontact.stepping.run as run
 
-    begin = run._begin_step
+    begin = run.begin_step
 
     def begin_or_stop(stepper, k):
         if k == step:
             raise KeyboardInterrupt
         begin(stepper, k)
 
-    monkeypatch.setattr(run, "_begin_step", begin_or_stop)
+    monkeypatch.setattr(run, "begin_step", begin_or_stop)
 
 
 @pytest.mark.parametrize(("formulation", "element"), [("paper", "tet4"), ("paper", "tet10"),

@@ -10,6 +10,7 @@ import pytest
 from reliability_cases import CASE, check_consistent, history_rows, run_main, write_case
 from test_resume import _interrupt_at, assert_same_results
 
+from tetcontact.stepping.base import STATE_FORMAT
 from tetcontact.io.msh import read_msh
 
 
@@ -193,6 +194,6 @@ def test_resume_refuses_a_state_of_another_format(tmp_path, capsys, monkeypatch)
     code, err = _resume(case, out, capsys)
     assert code == 2
     assert err.endswith(f"the saved state in {out} was written by state format 3; this "
-                        "tetcontact reads format 4; start again with --overwrite (case.toml)"
-                        ), err
+                        f"tetcontact reads format {STATE_FORMAT}; start again with --overwrite "
+                        "(case.toml)"), err
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before

@@ -139,15 +139,15 @@ def test_accepted_sets_meet_the_gap_tolerance_with_their_own_integrals(tmp_path)
     no usable inactive node penetrates by more than pen_tol, and no pressure pulls."""
     from pathlib import Path
 
-    from test_run_mortar import CASE
+    from test_run_two_bodies import CASE
 
     from tetcontact.scenario import load_scenario
     from tetcontact.stepping.common import Timers
-    from tetcontact.stepping.run_mortar import _build
+    from tetcontact.stepping.mortar_problem import build_mortar_run
 
     p = tmp_path / "case.toml"
     p.write_text(CASE.replace("steps = 3", 'steps = 3\nsolver = "amg"'))
-    st = _build(load_scenario(p), Path(tmp_path), None, Timers()).stepper
+    st = build_mortar_run(load_scenario(p), Path(tmp_path), None, None, Timers()).stepper
     assert st.backend_name == "amg"
     for _ in range(3):
         st.advance()

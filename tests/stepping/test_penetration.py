@@ -322,14 +322,14 @@ velocity = {{ x = -0.004 }}
 def test_nodes_left_inside_are_told_apart_from_driven_ones():
     from types import SimpleNamespace
 
-    from tetcontact.stepping.run import _left_inside
+    from tetcontact.stepping.target_notes import left_inside
 
     tol = 1e-9
     step = SimpleNamespace  # the two StepResult fields the check reads
-    assert _left_inside(step(max_penetration=1e-5, driven_penetration=0.0), tol)
+    assert left_inside(step(max_penetration=1e-5, driven_penetration=0.0), tol)
     # the deepest node is driven: reported as driven penetration instead
-    assert not _left_inside(step(max_penetration=1e-5, driven_penetration=1e-5), tol)
-    assert not _left_inside(step(max_penetration=1e-10, driven_penetration=0.0), tol)
+    assert not left_inside(step(max_penetration=1e-5, driven_penetration=1e-5), tol)
+    assert not left_inside(step(max_penetration=1e-10, driven_penetration=0.0), tol)
 
 
 def test_summary_max_penetration_is_the_deepest_step(tmp_path, capsys):

@@ -23,10 +23,12 @@ if TYPE_CHECKING:
 __all__ = ["STATE_FORMAT", "StateFormatError", "Stepper", "StepperContext", "StepperState"]
 
 #: Format of the saved state (``OUT/.state/state.npz``): the run metadata's ``version``
-#: and :class:`StepperState`'s ``format``. 5: the run's history rows carry the step
-#: certificate (``io.history.CERTIFICATE_COLUMNS``); 4: the stepper state by field name
-#: (3 and before: counters packed into an array by position).
-STATE_FORMAT = 5
+#: and :class:`StepperState`'s ``format``. 6: one run driver for every problem: a
+#: two-body (mortar) run's metadata has the one-body run's records (``initial_sha256``,
+#: ``series_len``, ``series_sha256``) instead of its whole series; 5: the run's history
+#: rows carry the step certificate (``io.history.CERTIFICATE_COLUMNS``); 4: the stepper
+#: state by field name (3 and before: counters packed into an array by position).
+STATE_FORMAT = 6
 
 _ARRAY, _COUNTER = "array.", "counter."
 

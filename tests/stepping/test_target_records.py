@@ -1,4 +1,5 @@
-"""The run session: history rows and the summary by field name."""
+"""The records of a run against a rigid target: history rows and the summary by field
+name (stepping/target_records.py, target_problem.fill_summary)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ import pytest
 from tetcontact.io.history import HISTORY_HEADER, format_row
 from tetcontact.stepping.certificate import TENSILE_TOL, CertificateTolerances
 from tetcontact.stepping.common import Timers
-from tetcontact.stepping.session import HistoryRow, RunSession, RunSummary
+from tetcontact.stepping.target_problem import fill_summary
+from tetcontact.stepping.target_records import HistoryRow, RunSummary
 
 # summary.json's keys, in the order the run has always written them (docs/scenario.md)
 SUMMARY_KEYS = [
@@ -48,19 +50,16 @@ def test_history_row_is_the_csv_header_and_round_trips():
         HistoryRow.from_record(values[:-1])  # a row of another layout is not read
 
 
-def test_summary_is_filled_from_named_row_fields(tmp_path):
-    session = RunSession(tmp_path, _Counters(), _summary(), {}, ("source", "target"), None,
-                         Timers(), {}, True, 0.0)
+def test_summary_is_filled_from_named_row_fields():
     cert = (0.0, 0.0, 0.0, 0.0, 1e-12)
-    session.rows = [HistoryRow(1, 0.5, 0, 0.0, 0.0, 0.0, 0.0, 0.0, *cert, 0.1),
+    rows = [HistoryRow(1, 0.5, 0, 0.0, 0.0, 0.0, 0.0, 0.0, *cert, 0.1),
                     HistoryRow(2, 1.0, 5, -1.5, 0.25, 0.0, 2e-6, 1e-4, 1e-7, 0.2, 0.0, 0.0,
                                3e-12, 0.1),
                     HistoryRow(3, 1.5, 8, -3.0, 0.5, 0.125, 1e-6, 2e-4, *cert, 0.1),
                     HistoryRow(4, 2.0, 9, -9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0,
                                0.1)]  # not committed
-    session.committed = 3
-    session.closest = [-1e-6, 3]
-    s = session.write_summary("running")
+    s = fill_summary(_summary(), _Counters(), "running", "", 3, rows[:3], [-1e-6, 3], None,
+                     None, None, [], Timers(), 0.0)
     assert s.final_force == [-3.0, 0.5, 0.125] and s.final_contact_nodes == 8
     assert s.max_penetration == 2e-6 and s.contact_steps == 2
     assert s.steps_completed == s.last_good_step == 3 and s.last_good_time == 1.5
@@ -74,15 +73,15 @@ def test_summary_is_filled_from_named_row_fields(tmp_path):
     assert c["residual"]["worst"] == 3e-12 and c["residual"]["step"] == 2
     assert c["cone"]["worst"] == 0.0 and c["stick_slip"]["worst"] == 0.0
     assert list(s.as_dict()) == SUMMARY_KEYS  # figures only once drawn
-    s.figures = {}
+    s = fill_summary(_summary(), _Counters(), "done", "", 3, rows[:3], [-1e-6, 3], None,
+                     None, None, [], Timers(), 0.0, {})
     assert list(s.as_dict()) == [*SUMMARY_KEYS, "figures"]
     json.dumps(s.as_dict())
 
 
 def test_summary_before_any_step():
-    session = RunSession(None, _Counters(), _summary(), {}, ("source", "target"), None,
-                         Timers(), {}, True, 0.0)
-    s = session.write_summary("failed", "why")
+    s = fill_summary(_summary(), _Counters(), "failed", "why", 0, [], [float("inf"), 0],
+                     None, None, None, [], Timers(), 0.0)
     assert s.final_force == [0.0, 0.0, 0.0] and s.final_contact_nodes == 0
     assert s.max_penetration == 0.0 and s.closest_distance is None
     assert (s.status, s.message) == ("failed", "why")
