@@ -249,7 +249,7 @@ _PAIR_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetrat
 def _pair_header(header: list[str]) -> tuple[str, ...] | None:
     """A two-body run's header (``step,time,PAIR_contact_nodes,...,PAIR_tensile_ratio,
     residual_ratio,solve_seconds``, the pair's columns as
-    ``stepping.run_mortar.history_header``), else None."""
+    ``stepping.mortar_problem.history_header``), else None."""
     n = len(_PAIR_COLUMNS)
     if len(header) != n + 5 or header[:2] != ["step", "time"]:
         return None
