@@ -120,6 +120,13 @@ def test_cli_outputs_exist_and_read_back(cli_run):
         assert (out / "figures" / name).stat().st_size > 10_000
 
 
+def _deformed(path) -> np.ndarray:
+    """The deformed node positions of a result VTU [m] ``(n, 3)``: its points are the
+    reference coordinates, its ``displacement`` moves them."""
+    m = meshio.read(path)
+    return m.points + m.point_data["displacement"]
+
+
 def test_cli_run_no_penetration_and_contact_on_surface(cli_run):
     scen, out = cli_run
     sc = load_scenario(scen)
@@ -132,7 +139,7 @@ def test_cli_run_no_penetration_and_contact_on_surface(cli_run):
     for k in range(1, 6):
         assert rows[k - 1]["max_penetration"] <= 1e-6 * h
         m = meshio.read(out / f"source_{k:04d}.vtu")
-        x = m.points
+        x = m.points + m.point_data["displacement"]  # the points are the reference
         # brute force: no surface node is inside the target (beyond round-off)
         depth = _brute_inside_distance(target, x[surf])
         assert depth.max() <= 1e-6 * h
@@ -217,7 +224,7 @@ def test_single_pass_reproduces_the_paper_scheme(tmp_path):
     rows = _history(out)
     assert [int(r["contact_nodes"]) for r in rows] == counts
     assert counts[-1] > 0
-    x = meshio.read(out / "source_0003.vtu").points
+    x = _deformed(out / "source_0003.vtu")
     scale = np.abs(x_ref).max()
     assert np.abs(x - x_ref).max() <= 1e-8 * scale
 
@@ -235,8 +242,8 @@ def test_step_size_rule_splits_a_large_step(tmp_path):
     rows = _history(out_big)
     assert rows[-1]["contact_nodes"] > 0
     # two sub-steps of 0.5 s are the same computation as two steps of 0.5 s
-    xb = meshio.read(out_big / "source_0002.vtu").points
-    xs = meshio.read(out_small / "source_0004.vtu").points
+    xb = _deformed(out_big / "source_0002.vtu")
+    xs = _deformed(out_small / "source_0004.vtu")
     np.testing.assert_allclose(xb, xs, rtol=0, atol=1e-9 * np.abs(xs).max())
 
 

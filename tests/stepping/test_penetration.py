@@ -86,7 +86,8 @@ velocity = {{ y = 0.0, z = 0.0 }}
 
     target = RigidTarget(build_mesh(sc.target.mesh, 1, "target.mesh", "case.toml"))
     src = SourceBody(build_mesh(sc.source.mesh, 1, "source.mesh", "case.toml"))
-    x = meshio.read(out / "source_0003.vtu").points
+    m = meshio.read(out / "source_0003.vtu")
+    x = m.points + m.point_data["displacement"]  # the points are the reference
     assert penetration_depth(target, x[src.surface_nodes]).max() <= tol
 
 
