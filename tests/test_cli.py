@@ -178,6 +178,29 @@ def test_info_on_a_vtu_result_reads_it(tmp_path, capsys):
     assert "volume:        0.166667 m^3" in out
 
 
+@pytest.mark.parametrize(("content", "words"), [
+    (b"", "the file is empty"),
+    (None, "not complete XML (truncated or not a VTU file?): no element found"),
+    (bytes(range(256)) * 8, "not complete XML (truncated or not a VTU file?)"),
+    (b'<?xml version="1.0"?>\n<a/>\n', "Expected tag 'VTKFile'"),
+], ids=["empty", "truncated", "random-bytes", "other-xml"])
+def test_info_on_a_damaged_vtu_is_one_line_exit_2(tmp_path, capsys, content, words):
+    import numpy as np
+
+    from tetcontact.io.vtu import write_vtu
+
+    path = tmp_path / "source_0001.vtu"
+    if content is None:  # a result cut short (a copy interrupted)
+        write_vtu(path, np.eye(4, 3), np.array([[0, 1, 2, 3]]),
+                  {"displacement": np.zeros((4, 3))})
+        content = path.read_bytes()[: path.stat().st_size // 2]
+    path.write_bytes(content)
+    # was: exit 1 and meshio's "Error: Couldn't read file ... as vtu"
+    assert main(["info", str(path)]) == 2
+    line = _error_line(capsys)
+    assert f"not a readable VTU file: {words}" in line and line.endswith(f"({path})")
+
+
 def test_info_on_a_directory_says_so(tmp_path, capsys):
     assert main(["info", str(tmp_path)]) == 2
     assert "is a directory" in _error_line(capsys)
