@@ -57,6 +57,10 @@ __all__ = [
     "SHAPES",
     "E_RANGE",
     "SUPPORTED_BODIES",
+    "TET4_WARN_NU",
+    "TET4_LOCKING",
+    "TET4_LOCKING_SIZES",
+    "locking_warnings",
 ]
 
 # the choices come from the registries that define them (a new formulation, solver
@@ -76,6 +80,16 @@ _MAX_STEPS = 10**9
 #: (1.2e12 Pa), so that stiffnesses, forces and stresses stay normal float64 numbers.
 # largest Poisson's ratio accepted with tet4 elements (volumetric locking above it)
 TET4_MAX_NU = 0.495
+#: Poisson's ratio above which a tet4 body's run warns of volumetric locking
+TET4_WARN_NU = 0.45
+#: Measured tet4 force / tet10 force, ``(nu, on the finer mesh, on the coarser)``: a
+#: hemisphere R = 20 mm pressed 0.5 mm on a rigid flat (benchmarks/tet4_locking.py,
+#: docs/scenario.md "Volumetric locking of tet4"); the warning interpolates linearly
+#: between the rows.
+TET4_LOCKING = ((0.3, 1.044, 1.002), (0.45, 1.085, 1.040), (0.47, 1.119, 1.082),
+                (0.49, 1.259, 1.244), (0.495, 1.428, 1.447))
+#: element size at the contact of the finer and of the coarser mesh of ``TET4_LOCKING`` [m]
+TET4_LOCKING_SIZES = (0.0008, 0.0026)
 E_RANGE = (1e-3, 1e15)
 _NO_MOTION = ("the source has no prescribed motion: add a [[source.boundary]] entry (without "
               "one, rigid-body motion is possible and the system is singular)")
@@ -1218,6 +1232,30 @@ def _parse_mortar(ctx: _Ctx, data: dict, path: Path, text: str) -> Scenario:
     return Scenario(path=path, run=run, target=TargetSpec(mesh=other.mesh),
                     source=first.solid, text=text, data=copy.deepcopy(data),
                     bodies=tuple(bodies), contacts=(contact,), output=output)
+
+
+def locking_warnings(scenario: Scenario) -> list[str]:
+    """One warning per deformable tet4 body whose Poisson's ratio is above
+    ``TET4_WARN_NU``: linear tetrahedra lock in volume as nu nears 0.5, so the contact
+    force comes out too large, by the factor measured in ``TET4_LOCKING`` (the run goes
+    on: the result is usable with that error in mind; tet10 does not lock)."""
+    out = []
+    for b in scenario.bodies:
+        s = b.solid
+        if s is None or s.element != "tet4" or not s.nu > TET4_WARN_NU:
+            continue
+        pts = TET4_LOCKING
+        i = next((k for k in range(1, len(pts)) if s.nu <= pts[k][0]), len(pts) - 1)
+        w = (s.nu - pts[i - 1][0]) / (pts[i][0] - pts[i - 1][0])
+        fine, coarse = ((1 - w) * pts[i - 1][j] + w * pts[i][j] for j in (1, 2))
+        fine_mm, coarse_mm = (f"{h * 1e3:g}" for h in TET4_LOCKING_SIZES)
+        out.append(f"warning: tet4 elements lock in volume at nu = {s.nu:g} "
+                   f"({b.key}.material.nu): the contact force comes out too large, "
+                   f"{fine:.2f} to {coarse:.2f} times tet10's (measured on a hemisphere "
+                   f"pressed on a rigid flat, {fine_mm} and {coarse_mm} mm elements at the "
+                   "contact: docs/scenario.md, \"Volumetric locking of tet4\"); set "
+                   f"element = \"tet10\" ({b.key}.element)")
+    return out
 
 
 def is_mortar(scenario: Scenario) -> bool:

@@ -41,7 +41,7 @@ from tetcontact.materials.base import MaterialModel
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model import DEFORMABLE, RIGID
-from tetcontact.scenario import Scenario, is_mortar
+from tetcontact.scenario import Scenario, is_mortar, locking_warnings
 from tetcontact.stepping.base import (
     STATE_FORMAT,
     StateFormatError,
@@ -611,6 +611,8 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         session.pieces = coordinator.pieces(built.source_mesh.cells)
     if coordinator is not None:
         coordinator.ready(saved)
+    for w in locking_warnings(scenario):  # once per run, in summary.json too
+        session.warn(w)
     session.figures = SnapshotFigures(built.target, built.source, scenario.output.section,
                                       session.warn)
     fields_of = built.fields_of

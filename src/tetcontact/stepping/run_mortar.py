@@ -47,7 +47,7 @@ from tetcontact.io.vtu import write_vtu
 from tetcontact.mesh.boundary import boundary_faces
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem
-from tetcontact.scenario import Scenario
+from tetcontact.scenario import Scenario, locking_warnings
 from tetcontact.stepping.base import STATE_FORMAT, StateFormatError, StepperState
 from tetcontact.stepping.bounds import check_motion_bounds
 from tetcontact.stepping.certificate import StepCertificate, enforce, summary_entry
@@ -607,6 +607,8 @@ def run_mortar(scenario: Scenario, out: Path, quiet: bool, resume: bool, guard,
             raise InputError(f"the saved state in {out} does not fit this run ({exc}); start "
                              f"again with overwrite=True ({name})") from None
         session.resume(meta, rows)
+    for w in locking_warnings(scenario):  # once per run, in summary.json too
+        session.warn(w)
     run = scenario.run
     with session.recording_failures(), guard.deferring():
         session.open(saved is not None)
