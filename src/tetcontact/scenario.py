@@ -1238,7 +1238,13 @@ def locking_warnings(scenario: Scenario) -> list[str]:
     """One warning per deformable tet4 body whose Poisson's ratio is above
     ``TET4_WARN_NU``: linear tetrahedra lock in volume as nu nears 0.5, so the contact
     force comes out too large, by the factor measured in ``TET4_LOCKING`` (the run goes
-    on: the result is usable with that error in mind; tet10 does not lock)."""
+    on: the result is usable with that error in mind; tet10 does not lock).
+
+    Returns:
+        One line per such body, naming its keys (``source.material.nu``,
+        ``bodies[i].element``); empty for a run without one. The run prints each once
+        and keeps it in summary.json ``warnings``.
+    """
     out = []
     for b in scenario.bodies:
         s = b.solid
