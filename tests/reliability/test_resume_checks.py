@@ -10,8 +10,8 @@ import pytest
 from reliability_cases import CASE, check_consistent, history_rows, run_main, write_case
 from test_resume import _interrupt_at, assert_same_results
 
-from tetcontact.stepping.base import STATE_FORMAT
 from tetcontact.io.msh import read_msh
+from tetcontact.stepping.base import STATE_FORMAT
 
 
 def _interrupted(tmp_path: Path, capsys, monkeypatch, stop: int, text: str = CASE

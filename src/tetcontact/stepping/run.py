@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from tetcontact.errors import InputError
-from tetcontact.scenario import Scenario, is_mortar
+from tetcontact.scenario import Scenario, is_mortar, locking_warnings
 from tetcontact.stepping.base import Stepper, StepperState
 from tetcontact.stepping.certificate import enforce
 from tetcontact.stepping.common import Timers
@@ -163,6 +163,9 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
                          None if share is None else dict(share.stats))
     if coordinator is not None:
         coordinator.ready(saved)
+    for w in locking_warnings(scenario):  # once per run (a resumed run has it already)
+        if w not in session.warnings:
+            session.warn(w)
     with session.recording_failures(), guard.deferring():
         session.open(saved is not None, name)
         session.show_progress(run.steps)
