@@ -66,8 +66,8 @@ from tetcontact.stepping.frictionless import _MAX_FLIPS, _rotation, tangent_basi
 if TYPE_CHECKING:
     from tetcontact.stepping.frictionless import FrictionlessStepper
 
-__all__ = ["BOUND_TOL", "DIRECTION_TOL", "MAX_OUTER_ITERATIONS", "FrictionState",
-           "solve_coulomb_at"]
+__all__ = ["BOUND_TOL", "DIRECTION_TOL", "MAX_OUTER_ITERATIONS", "STICK_BAND",
+           "FrictionState", "solve_coulomb_at"]
 
 #: Outer (Tresca) convergence: the largest change of the slip bound mu lambda_i between two
 #: outer iterates, relative to the largest bound.
@@ -88,6 +88,12 @@ LOOSE_RTOL: float | None = 1e-6
 LOOSE_UNTIL = 1e-4
 #: Loose solves per outer iteration at most (then the backend's tolerance for the step).
 LOOSE_INNER = 5
+#: Hysteresis of stick -> slip: a stick node slips when its tangential force exceeds its
+#: bound by more than this fraction of the largest bound (certificate.CONE_TOL is 1e-6 of
+#: the largest normal force: this leaves it 1e-6 / (STICK_BAND mu) >= 2 for mu <= 10).
+#: With the band at round-off (1e-10) a held slide never settled: its nodes sit on the
+#: cone, and round-off flipped them between stick and slip (26-56 nodes cycling).
+STICK_BAND = 5e-8
 
 
 class FrictionState:
@@ -178,8 +184,14 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     relaxed = False
     outer = 0
     tight = LOOSE_RTOL is None  # the solves of this outer iteration at the backend's rtol
+    pulling = 0
     for outer in range(1, MAX_OUTER_ITERATIONS + 1):
         last_dd[:] = np.inf  # a new bound: the directions' changes start afresh
+        # the ping-pong guard counts within one bound: a node that pulls under one bound
+        # may press under the next; counted over the whole step, it froze pulling nodes
+        # active (23 of 114 on a sliding tet10 hemisphere) and the step was accepted
+        flips[:] = 0
+        frozen[:] = False
         for _inner in range(1, st.max_iter + 1):
             solves += 1
             nodes = np.flatnonzero(active)
@@ -248,14 +260,22 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             relaxed = not strict and (
                 geo_res <= 1e-4 * st.h and gap.min() >= -st.pen_tol and solves >= 10)
             # ---- stick / slip at the fixed bound
+            # hysteresis (STICK_BAND): a stick node slips only beyond the band above its
+            # bound; a slip node whose increment is below pen_tol (the certificate's
+            # resolution of a stick node's slip) is at rest on the cone: it keeps its
+            # direction, which round-off would otherwise set
             fmag = np.linalg.norm(ft[sn], axis=1)
-            ftol = 1e-10 * max(float(bound.max()), float(np.abs(lam).max()), 1e-300)
-            to_slip = sn[fmag > bound[sn] + ftol]
+            ftol = max(STICK_BAND * float(bound.max()),
+                       1e-10 * max(float(np.abs(lam).max()), 1e-300))
+            over = fmag > bound[sn] + ftol
+            to_slip = sn[over]
             smag = np.linalg.norm(slip_inc[sl], axis=1)
-            back = np.einsum("ij,ij->i", slip_inc[sl], direction[sl]) <= 0.0
+            still = smag <= st.pen_tol
+            back = ~still & (np.einsum("ij,ij->i", slip_inc[sl], direction[sl]) <= 0.0)
+            move = ~still & ~back
             to_stick = sl[back]
-            keep = sl[~back]
-            new_dir = slip_inc[keep] / smag[~back, None]
+            keep = sl[move]
+            new_dir = slip_inc[keep] / smag[move, None]
             # (a node with a zero bound carries no force: its direction does not matter)
             dd = np.where(bound[keep] > 0.0, np.abs(new_dir - direction[keep]).max(axis=1), 0.0)
             d_change = float(dd.max()) if keep.size else 0.0
@@ -264,9 +284,9 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             damp[keep] = np.where(grew, np.minimum(2.0 * damp[keep], 1e6),
                                   np.maximum(0.5 * damp[keep], 1.0))
             last_dd[keep] = dd
-            spring[keep] = np.minimum(damp[keep] * bound[keep] / smag[~back],
-                                      np.maximum(k_cap[keep], bound[keep] / smag[~back]))
-            direction[to_slip] = -ft[to_slip] / fmag[fmag > bound[sn] + ftol, None]
+            spring[keep] = np.minimum(damp[keep] * bound[keep] / smag[move],
+                                      np.maximum(k_cap[keep], bound[keep] / smag[move]))
+            direction[to_slip] = -ft[to_slip] / fmag[over, None]
             spring[to_slip] = k_cap[to_slip]
             last_dd[to_slip] = np.inf
             stick[to_slip] = False
@@ -313,7 +333,11 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
         new_bound = np.where(active, mu * np.maximum(lam, 0.0), 0.0)
         scale = float(new_bound.max())
         change = float(np.abs(new_bound - bound).max())
-        if change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and tight:
+        # nodes the guard froze active may pull: the next bound's inner loop (guard
+        # reset) releases them; the step is not converged while one pulls
+        pulling = int((frozen & active & (lam < -ltol)).sum())
+        if (change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and tight
+                and pulling == 0):
             break
         # once the bound has nearly settled, every solve at the backend's tolerance
         tight = tight or change <= LOOSE_UNTIL * scale
@@ -323,16 +347,18 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             f"Coulomb friction: the Tresca fixed point did not converge at step {st.step + 1} "
             f"(t = {t:g} s) in {MAX_OUTER_ITERATIONS} outer iterations: the slip bound still "
             f"changes by {change:.3g} N ({change / max(scale, 1e-300):.3g} of its largest "
-            "value); use smaller steps")
+            f"value), {pulling} node(s) pulling; use smaller steps")
     free = cand[~active[cand]]
     check_passed_through(st.target, x_start[free], X[free] + u.reshape(-1, 3)[free],
                          free, st.step + 1, st.pen_tol)
     check_inversion(X + u.reshape(-1, 3), st.source.mesh.cells, st.step + 1)
+    mag = np.linalg.norm(slip_inc, axis=1)
+    # slip nodes at rest on the cone (increment <= pen_tol) stuck in this step
+    stick = stick | (active & (mag <= st.pen_tol))
     st.certify(u, active, lam, normal, gap, tangential=ft, mu=mu, slip_increment=slip_inc,
                stick=stick)
     U = u.reshape(-1, 3)
     slipping = active & ~stick
-    mag = np.linalg.norm(slip_inc, axis=1)
     fr.slip = fr.slip + np.where(slipping, mag, 0.0)
     fr.dissipation += float((bound * mag)[slipping].sum())
     fr.anchor = np.where(active[:, None], U, 0.0)
