@@ -36,11 +36,16 @@ DOFs rotated to (n, t1, t2) as for the normal constraint):
 
 so every inner solve is one symmetric positive definite system for ``DirichletSolver``
 (AMG-CG with the nodal frames). After each inner solve the sets are updated: a stick node
-whose tangential reaction exceeds its bound (|f_i| > g_i (1 + 1e-10)) slips along -f_i; a
-slip node whose slip increment turned against its direction (s_i . d_i <= 0) sticks; the
-other slip nodes take d_i = s_i / |s_i|; the normal set is updated as without friction.
+whose tangential reaction exceeds its bound by a hysteresis band (|f_i| > g_i + eta,
+eta = ``STICK_BAND`` max_j g_j, at least 1e-10 max_j |lambda_j|) slips along -f_i; a slip
+node whose slip increment changes its force by at most eta at the node's own stiffness
+(|s_i| k_i <= eta, k_i the mean diagonal of K at its DOFs) rests on the cone (keeps d_i
+and its force; recorded as sticking when the step is accepted); a slip node whose slip increment turned
+against its direction (s_i . d_i <= 0) sticks; the other slip nodes take d_i = s_i / |s_i|; the normal set is
+updated as without friction (its ping-pong guard counted within one outer iteration).
 The inner loop ends as soon as no set changed (normal, stick, slip); the bound is then
-updated, g_i = mu lambda_i (one outer iteration). Converged, when after an inner loop
+updated, g_i = mu lambda_i (one outer iteration). Converged, when after an inner loop no
+node frozen active by the guard pulls and
 
     max_i |mu lambda_i - g_i| <= BOUND_TOL max_i mu lambda_i    and
     max_i |d_i^new - d_i| <= DIRECTION_TOL    (slip nodes with g_i > 0):
@@ -173,7 +178,8 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     frozen = np.zeros(n, dtype=bool)
     u = st.u
     cand = st.candidates
-    k_cap = SPRING_CAP * st.stiffness_diagonal().reshape(-1, 3).mean(axis=1)  # [N/m]
+    k_node = st.stiffness_diagonal().reshape(-1, 3).mean(axis=1)  # [N/m]
+    k_cap = SPRING_CAP * k_node
     spring = k_cap.copy()  # perpendicular stiffness g/|s| of each slip node [N/m]
     # damping of that Newton step per node: doubled where the direction's change grew
     damp = np.ones(n)
@@ -261,16 +267,16 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
                 geo_res <= 1e-4 * st.h and gap.min() >= -st.pen_tol and solves >= 10)
             # ---- stick / slip at the fixed bound
             # hysteresis (STICK_BAND): a stick node slips only beyond the band above its
-            # bound; a slip node whose increment is below pen_tol (the certificate's
-            # resolution of a stick node's slip) is at rest on the cone: it keeps its
-            # direction, which round-off would otherwise set
+            # bound; a slip node whose increment would change its force by less than the
+            # band at its own stiffness is at rest on the cone: it keeps its direction,
+            # which round-off would otherwise set
             fmag = np.linalg.norm(ft[sn], axis=1)
             ftol = max(STICK_BAND * float(bound.max()),
                        1e-10 * max(float(np.abs(lam).max()), 1e-300))
             over = fmag > bound[sn] + ftol
             to_slip = sn[over]
             smag = np.linalg.norm(slip_inc[sl], axis=1)
-            still = smag <= st.pen_tol
+            still = smag * k_node[sl] <= ftol
             back = ~still & (np.einsum("ij,ij->i", slip_inc[sl], direction[sl]) <= 0.0)
             move = ~still & ~back
             to_stick = sl[back]
@@ -353,8 +359,8 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
                          free, st.step + 1, st.pen_tol)
     check_inversion(X + u.reshape(-1, 3), st.source.mesh.cells, st.step + 1)
     mag = np.linalg.norm(slip_inc, axis=1)
-    # slip nodes at rest on the cone (increment <= pen_tol) stuck in this step
-    stick = stick | (active & (mag <= st.pen_tol))
+    # slip nodes at rest on the cone (the band above) stuck in this step
+    stick = stick | (active & (mag * k_node <= ftol))
     st.certify(u, active, lam, normal, gap, tangential=ft, mu=mu, slip_increment=slip_inc,
                stick=stick)
     U = u.reshape(-1, 3)
