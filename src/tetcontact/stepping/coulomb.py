@@ -42,7 +42,8 @@ node whose slip increment changes its force by at most eta at the node's own sti
 (|s_i| k_i <= eta, k_i the mean diagonal of K at its DOFs) rests on the cone (keeps d_i
 and its force; recorded as sticking when the step is accepted); a slip node whose slip increment turned
 against its direction (s_i . d_i <= 0) sticks; the other slip nodes take d_i = s_i / |s_i|; the normal set is
-updated as without friction (its ping-pong guard counted within one outer iteration).
+updated as without friction (a node its ping-pong guard froze active and that pulls after
+the inner loop is unfrozen, and the step is not converged).
 The inner loop ends as soon as no set changed (normal, stick, slip); the bound is then
 updated, g_i = mu lambda_i (one outer iteration). Converged, when after an inner loop no
 node frozen active by the guard pulls and
@@ -193,11 +194,6 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     pulling = 0
     for outer in range(1, MAX_OUTER_ITERATIONS + 1):
         last_dd[:] = np.inf  # a new bound: the directions' changes start afresh
-        # the ping-pong guard counts within one bound: a node that pulls under one bound
-        # may press under the next; counted over the whole step, it froze pulling nodes
-        # active (23 of 114 on a sliding tet10 hemisphere) and the step was accepted
-        flips[:] = 0
-        frozen[:] = False
         for _inner in range(1, st.max_iter + 1):
             solves += 1
             nodes = np.flatnonzero(active)
@@ -339,14 +335,21 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
         new_bound = np.where(active, mu * np.maximum(lam, 0.0), 0.0)
         scale = float(new_bound.max())
         change = float(np.abs(new_bound - bound).max())
-        # nodes the guard froze active may pull: the next bound's inner loop (guard
-        # reset) releases them; the step is not converged while one pulls
-        pulling = int((frozen & active & (lam < -ltol)).sum())
+        # the ping-pong guard counts over the step, so it may freeze a node active that
+        # pulls under a later bound (23 of 114 on a sliding tet10 hemisphere, and the step
+        # was accepted): such nodes are unfrozen, and the step is not converged
+        pull = frozen & active & (lam < -ltol)
+        pulling = int(pull.sum())
         if (change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and tight
                 and pulling == 0):
             break
+        frozen[pull] = False
+        flips[pull] = 0
         # once the bound has nearly settled, every solve at the backend's tolerance
         tight = tight or change <= LOOSE_UNTIL * scale
+        # a bound that stopped converging (no gain over two outer iterations: the sets
+        # alternate between two states, a node joining and leaving the contact in every
+        # other one) is relaxed for the rest of the step; converging ones are untouched
         bound = new_bound
     else:
         raise RunFailure(
