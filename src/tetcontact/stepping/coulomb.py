@@ -40,10 +40,11 @@ whose tangential reaction exceeds its bound by a hysteresis band (|f_i| > g_i + 
 eta = ``STICK_BAND`` max_j g_j, at least 1e-10 max_j |lambda_j|) slips along -f_i; a slip
 node whose slip increment changes its force by at most eta at the node's own stiffness
 (|s_i| k_i <= eta, k_i the mean diagonal of K at its DOFs) rests on the cone (keeps d_i
-and its force; recorded as sticking when the step is accepted); a slip node whose slip increment turned
-against its direction (s_i . d_i <= 0) sticks; the other slip nodes take d_i = s_i / |s_i|; the normal set is
-updated as without friction (a node its ping-pong guard froze active and that pulls after
-the inner loop is unfrozen, and the step is not converged).
+and its force; recorded as sticking when the step is accepted); a slip node whose slip
+increment turned against its direction (s_i . d_i <= 0) sticks; the other slip nodes take
+d_i = s_i / |s_i|; the normal set is updated as without friction (a node its ping-pong
+guard froze active and that pulls after the inner loop is unfrozen, and the step is not
+converged).
 The inner loop ends as soon as no set changed (normal, stick, slip); the bound is then
 updated, g_i = mu lambda_i (one outer iteration). Converged, when after an inner loop no
 node frozen active by the guard pulls and
