@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tetcontact.fem.surface import consistent_traction, surface_mass_matrix
-from tetcontact.stepping.frictionless import tributary_areas
+from tetcontact.fem.surface import consistent_traction, surface_mass_matrix, tributary_areas
 
 
 def _patch(order: int, k: int = 4) -> tuple[np.ndarray, np.ndarray]:

@@ -69,7 +69,7 @@ def test_contact_pressure_balances_the_normal_force(plate_run):
     force on those nodes: all contact nodes for tet4 (so it is the total force), the
     mid-edge nodes for tet10 (the corners of a quadratic face have no tributary area; their
     pressure is the mean of their edges' and their consistent forces are not in it)."""
-    from tetcontact.stepping.frictionless import tributary_areas
+    from tetcontact.fem.surface import tributary_areas
 
     _, out = plate_run
     res = tetcontact.read_results(out)

@@ -16,6 +16,7 @@ from tetcontact.mesh.generate import generate_box
 from tetcontact.mesh.transform import rotate, rotation_matrix
 from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.common import SourceBody
+from tetcontact.stepping.coulomb import FrictionalStepper
 from tetcontact.stepping.frictionless import FrictionlessOptions, FrictionlessStepper
 from tetcontact.stepping.setup import Driven
 
@@ -38,7 +39,7 @@ def _block(push: float, mu: float, nu: float = 0.0, angle: float = 0.0, size: fl
     vel = np.tile(motion, top.size)
     ctx = StepperContext(SourceBody(src), Material(E, nu), RigidTarget(tgt),
                          Driven(dofs=dofs, velocity=vel), 1.0)
-    return FrictionlessStepper(ctx, FrictionlessOptions(friction=mu)), rot
+    return FrictionalStepper(ctx, FrictionlessOptions(friction=mu)), rot
 
 
 def _coulomb_residual(st: FrictionlessStepper) -> tuple[float, float]:

@@ -10,10 +10,11 @@ import pytest
 from tetcontact.contact.target import RigidTarget
 from tetcontact.fem.material import Material
 from tetcontact.fem.stress import element_strains, element_stresses
+from tetcontact.fem.surface import nodal_pressure, tributary_areas
 from tetcontact.mesh.generate import generate_box
 from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.common import SourceBody
-from tetcontact.stepping.frictionless import FrictionlessStepper, nodal_pressure, tributary_areas
+from tetcontact.stepping.frictionless import FrictionlessStepper
 from tetcontact.stepping.setup import Driven
 
 E, NU = 5.0e7, 0.3
@@ -106,10 +107,10 @@ def test_frozen_and_relaxed_counts_reported():
 
 
 def test_ping_pong_guard_freezes_nodes_and_the_step_still_converges(monkeypatch):
-    from tetcontact.stepping import frictionless
+    from tetcontact.stepping import active_set
     from tetcontact.validation.hertz import HertzCase, run_hertz
 
     case = HertzCase("plane", 2, 0.3, fine=0.004, coarse=0.015, zone=0.014)
-    monkeypatch.setattr(frictionless, "_MAX_FLIPS", 1)  # every change freezes the node
+    monkeypatch.setattr(active_set, "MAX_FLIPS", 1)  # every change freezes the node
     r = run_hertz(case, (1e-3,), compliance=False)
     assert r.frozen > 0 and r.force[0] > 0 and r.penetration <= 1e-6 * r.h

@@ -1,8 +1,8 @@
 """Coulomb friction on the frictionless active set: stick and slip by a Tresca fixed point.
 
-Used by :class:`~tetcontact.stepping.frictionless.FrictionlessStepper` when its friction
-coefficient mu is positive (mu = 0 never enters this module: the frictionless path is
-unchanged). Rigid, fixed targets; small strain; total displacement u from X.
+:class:`FrictionalStepper` extends :class:`~tetcontact.stepping.frictionless.FrictionlessStepper`
+with it when the friction coefficient mu is positive (mu = 0 is the frictionless path
+exactly). Rigid, fixed targets; small strain; total displacement u from X.
 
 Incremental (path-dependent) Coulomb law at every active node i, with n_i the target's
 outward normal, P_i = I - n_i n_i^T, lambda_i >= 0 the normal nodal force, f_i the
@@ -60,21 +60,20 @@ are counted per step (summary.json ``friction.outer_iterations``).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 import scipy.sparse as sp
 
+from tetcontact.contact.frames import tangent_basis
 from tetcontact.contact.project import project_to_surface
 from tetcontact.errors import RunFailure
+from tetcontact.stepping import active_set
+from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.common import check_inversion, check_passed_through, check_projection_side
-from tetcontact.stepping.frictionless import _MAX_FLIPS, _rotation, tangent_basis
-
-if TYPE_CHECKING:
-    from tetcontact.stepping.frictionless import FrictionlessStepper
+from tetcontact.stepping.frictionless import FrictionlessOptions, FrictionlessStepper
 
 __all__ = ["BOUND_TOL", "DIRECTION_TOL", "MAX_OUTER_ITERATIONS", "STICK_BAND",
-           "FrictionState", "solve_coulomb_at"]
+           "CoulombStepper", "FrictionState", "FrictionalStepper", "FrictionlessOptions",
+           "solve_coulomb_at"]
 
 #: Outer (Tresca) convergence: the largest change of the slip bound mu lambda_i between two
 #: outer iterates, relative to the largest bound.
@@ -198,7 +197,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
         for _inner in range(1, st.max_iter + 1):
             solves += 1
             nodes = np.flatnonzero(active)
-            R = _rotation(n, nodes, normal[nodes])
+            R = normal_rotation(n, nodes, normal[nodes])
             t1 = np.zeros((n, 3))
             t2 = np.zeros((n, 3))
             if nodes.size:
@@ -319,7 +318,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             direction[add] = 0.0
             anchor[add] = project_to_surface(st.target, x_start[add]).points - X[add]
             bound[add] = 0.0
-            pingpong = changed[flips[changed] >= _MAX_FLIPS]
+            pingpong = changed[flips[changed] >= active_set.MAX_FLIPS]
             if pingpong.size:
                 frozen[pingpong] = True
                 active[pingpong] = True
@@ -381,3 +380,45 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     st.relaxed = bool(relaxed)
     st.last_geometric_residual = geo_res
     return solve_s, solves, outer
+
+
+class FrictionalStepper(FrictionlessStepper):
+    """The frictionless active set extended by Coulomb's tangential law: the registry's
+    stepper of formulation ``"frictionless"`` with a friction coefficient above 0 (its
+    state says ``"frictionless"``). Each (sub-)step iterates the slip bound around the
+    normal active set (:func:`solve_coulomb_at`); with mu = 0 it is the frictionless
+    stepper exactly."""
+
+    takes_friction = True
+
+    def __init__(self, context, options=None):
+        super().__init__(context, options)
+        if self.mu > 0.0:
+            self.fric = FrictionState(self.n)
+
+    def _solve_substep(self, t: float) -> tuple[float, int, int]:
+        if self.fric is None:
+            return super()._solve_substep(t)
+        return solve_coulomb_at(self, t)
+
+    def friction_summary(self) -> dict | None:
+        """summary.json's ``friction`` entry (None without friction): mu, the stick and
+        slip nodes of the last step, the outer iterations of every step, the accumulated
+        dissipation [J], the largest accumulated slip [m] and the bound tolerance."""
+        fr = self.fric
+        if fr is None:
+            return None
+        return {"mu": self.mu,
+                "stick_nodes": int((fr.stick & self.active).sum()),
+                "slip_nodes": int((~fr.stick & self.active).sum()),
+                "outer_iterations": [int(k) for k in fr.outer],
+                "dissipation": float(fr.dissipation),
+                "max_slip": float(fr.slip.max()) if fr.slip.size else 0.0,
+                "bound_tol": BOUND_TOL}
+
+
+class CoulombStepper(FrictionalStepper):
+    """Formulation ``"coulomb"``: the same arithmetic under the name that says it takes
+    ``run.friction`` (its state says ``"coulomb"``)."""
+
+    name = "coulomb"

@@ -59,12 +59,14 @@ import numpy as np
 from tetcontact.contact.project import project_to_surface
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
+from tetcontact.fem.surface import active_facet_area, nodal_pressure, tributary_areas
 from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.solve.base import SingularSystemError, choose_backend
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints
 from tetcontact.solve.rigid import RigidMotionFree
+from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.certificate import CertificateTolerances, certify_nodal, force_floor
 from tetcontact.stepping.common import (
@@ -75,13 +77,7 @@ from tetcontact.stepping.common import (
     count_substeps,
     mean_edge_length,
 )
-from tetcontact.stepping.frictionless import (
-    _rotation,
-    active_facet_area,
-    nodal_pressure,
-    surface_gaps,
-    tributary_areas,
-)
+from tetcontact.stepping.frictionless import surface_gaps
 
 __all__ = ["FiniteStrainOptions", "FiniteStrainStepper", "NewtonFailure", "RESIDUAL_RTOL",
            "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS"]
@@ -271,7 +267,7 @@ class FiniteStrainStepper:
             try:
                 with self.timers.phase("assembly"):
                     K0 = self.tl.tangent(np.zeros(3 * self.n))
-                R = _rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3)))
+                R = normal_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3)))
                 self.solver.reset(backend=True)
                 res = self._solve(K0, R, self.driven.dofs, self.driven.velocity,
                                   np.zeros(3 * self.n))
@@ -363,7 +359,7 @@ class FiniteStrainStepper:
             nodes = np.flatnonzero(active)
             g = np.einsum("ij,ij->i", normal[nodes],
                           self.X[nodes] + u.reshape(-1, 3)[nodes] - p[nodes])
-            R = _rotation(self.n, nodes, normal[nodes])
+            R = normal_rotation(self.n, nodes, normal[nodes])
             fixed = np.concatenate([d_dofs, 3 * nodes])
             vals = np.concatenate([d_target - u[d_dofs], -g])
             free = np.ones(3 * self.n, bool)
@@ -447,7 +443,7 @@ class FiniteStrainStepper:
         # tributary areas on the deformed surface (finite strain)
         areas = tributary_areas(x, self.faces, s.normal)
         pressure = nodal_pressure(np.where(s.active, s.lam, 0.0), areas, self.faces)
-        area = active_facet_area(x, self.faces, self.source.surface_tris, s.active)
+        area = active_facet_area(x, self.faces, s.active)
         return StepResult(
             step=self.step, time=self.time, points=x, displacement=U.copy(),
             contact=s.active.copy(), contact_force=cf, von_mises=m.von_mises,

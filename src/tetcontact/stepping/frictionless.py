@@ -40,15 +40,22 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from tetcontact.elements import element_for_faces
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
+from tetcontact.fem.surface import (
+    active_facet_area,
+    nodal_pressure,
+    nodal_traction,
+    tributary_areas,
+)
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.solve.base import choose_backend
 from tetcontact.solve.dirichlet import DirichletSolver
-from tetcontact.solve.hints import SolverHints, frames_matrix
+from tetcontact.solve.hints import SolverHints
 from tetcontact.solve.rigid import RigidMotionFree
+from tetcontact.stepping import active_set
+from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.certificate import CertificateTolerances, certify_nodal, force_floor
 from tetcontact.stepping.common import (
@@ -57,110 +64,13 @@ from tetcontact.stepping.common import (
     check_inversion,
     check_passed_through,
     check_projection_side,
-    contact_area,
     count_substeps,
     mean_edge_length,
     project_nodes,
 )
 from tetcontact.stepping.setup import Driven
 
-__all__ = ["CoulombStepper", "FrictionlessOptions", "FrictionlessStepper", "tributary_areas",
-           "nodal_pressure", "tangent_basis", "nodal_traction", "active_facet_area",
-           "surface_gaps"]
-
-# A node that changed state this many times within one step is frozen active (ping-pong).
-# At 4 the guard fired in active-set iterations that converge on their own (the Hertz
-# cases settle in 6-9 iterations without it) and changed the answer: pressing the tet10
-# hemisphere to 1 mm in one step gave 560.8 N with 7 frozen nodes against 562.2 N
-# through 0.25 and 0.5 mm; tet4 at nu = 0.49 kept a pulling node. At 8 it does not fire
-# in the validation suite and both paths give 562.197 N.
-_MAX_FLIPS = 8
-
-
-def tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit tangents t1, t2 ``(k, 3)`` with (n, t1, t2) right-handed orthonormal."""
-    n = np.atleast_2d(n)
-    e = np.zeros_like(n)
-    e[np.arange(len(n)), np.argmin(np.abs(n), axis=1)] = 1.0
-    t1 = np.cross(n, e)
-    t1 /= np.linalg.norm(t1, axis=1)[:, None]
-    return t1, np.cross(n, t1)
-
-
-def _rotation(n_nodes: int, nodes: np.ndarray, normals: np.ndarray) -> sp.csr_matrix:
-    """Block-diagonal R ``(3n, 3n)``: identity, and columns (n, t1, t2) at ``nodes``."""
-    blocks = np.tile(np.eye(3), (n_nodes, 1, 1))
-    if nodes.size:
-        t1, t2 = tangent_basis(normals)
-        blocks[nodes] = np.stack([normals, t1, t2], axis=2)  # columns
-    return frames_matrix(blocks)
-
-
-def tributary_areas(points: np.ndarray, faces: np.ndarray,
-                    normals: np.ndarray | None = None) -> np.ndarray:
-    """Nodal tributary areas A_i = integral of N_i over the boundary [m^2] ``shape=(n,)``.
-
-    With ``normals`` (n, 3) (the target's outward normal at each node), each face counts
-    with the weight ``max(0, -n_face . n_i)``: the area facing the target, projected on the
-    contact plane, so that a node on an edge of the body does not collect the area of a
-    side face perpendicular to the contact.
-
-    For tri3 faces ``(k, 3)`` every corner gets a third of the triangle. For tri6 faces
-    ``(k, 6)`` the integral of the quadratic shapes (isoparametric, 6-point rule) gives
-    the corners 0 and each mid-edge node a third of a flat triangle's area: a uniform
-    pressure loads only the mid-edge nodes of a quadratic face. Corners of a curved tri6
-    get small values of either sign.
-    """
-    n = len(points)
-    A = np.zeros(n)
-    facet = element_for_faces(faces)
-    if facet.order == 1:
-        x = points[faces]
-        area = 0.5 * np.linalg.norm(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]), axis=1)
-        contrib = np.repeat(area[:, None] / 3.0, 3, axis=1)
-    else:
-        rule = facet.rule(4)
-        N, dN = facet.shape(rule.points), facet.shape_gradients(rule.points)
-        x = points[faces]  # (k, 6, 3)
-        J = np.einsum("kai,qad->kqid", x, dN)  # (k, q, 3, 2)
-        jac = np.linalg.norm(np.cross(J[..., 0], J[..., 1]), axis=2)  # (k, q)
-        contrib = np.einsum("kq,q,qa->ka", jac, rule.weights, N)
-    if normals is not None:
-        c = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
-        nf = c / np.linalg.norm(c, axis=1)[:, None]
-        contrib = contrib * np.clip(-np.einsum("ki,kai->ka", nf, normals[faces]), 0.0, 1.0)
-    np.add.at(A, faces.ravel(), contrib.ravel())
-    return A
-
-
-def nodal_pressure(force_n: np.ndarray, areas: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Contact pressure [Pa] ``(n,)``: normal nodal force [N] over the tributary area.
-
-    Tet4 (tri3 faces): ``p_i = lambda_i / A_i`` where ``A_i > 0``. Tet10 (tri6 faces): the
-    corner shape functions of a quadratic triangle integrate to zero, and a smooth positive
-    pressure gives the corners small consistent forces of either sign, so the ratio means
-    nothing there: mid-edge nodes get ``lambda_i / A_i`` and each corner the mean pressure
-    of the mid-edge nodes (with an area facing the target) of the boundary edges meeting
-    at it.
-    """
-    p = np.zeros_like(force_n)
-    amax = float(np.abs(areas).max()) if areas.size else 0.0
-    ok = areas > 1e-3 * amax
-    facet = element_for_faces(faces)
-    if facet.order == 2:
-        ok[faces[:, :facet.n_corners].ravel()] = False
-    p[ok] = force_n[ok] / areas[ok]
-    if facet.order == 2:
-        corners = faces[:, facet.edges.ravel()].ravel()
-        mids = faces[:, np.repeat(facet.edge_nodes, 2)].ravel()
-        use = ok[mids]  # mid-edge nodes that face the target
-        s = np.zeros_like(p)
-        c = np.zeros_like(p)
-        np.add.at(s, corners[use], p[mids[use]])
-        np.add.at(c, corners[use], 1.0)
-        fill = c > 0
-        p[fill] = s[fill] / c[fill]
-    return p
+__all__ = ["FrictionlessOptions", "FrictionlessStepper", "surface_gaps"]
 
 
 @dataclass(frozen=True)
@@ -171,7 +81,9 @@ class FrictionlessOptions:
         max_active_set_iterations: Active-set iterations per step before ``RunFailure``
             (with friction: per outer iteration of the Tresca fixed point).
         friction: Coulomb coefficient mu >= 0 (``run.friction``); 0 is the frictionless
-            path exactly (the module ``stepping/coulomb.py`` is not used).
+            path exactly (the registry runs a friction coefficient above 0 with
+            :class:`~tetcontact.stepping.coulomb.FrictionalStepper`, which extends
+            this one).
     """
 
     max_active_set_iterations: int = 50
@@ -200,6 +112,10 @@ class FrictionlessStepper:
         self.dt = float(context.dt)
         self.max_iter = int(options.max_active_set_iterations)
         self.mu = float(options.friction)
+        if self.mu > 0.0 and not self.takes_friction:
+            raise ValueError("FrictionlessStepper has no tangential law: a friction "
+                             "coefficient runs with stepping.coulomb.FrictionalStepper "
+                             "(the registry picks it)")
         self.timers = context.timers or Timers()
         mesh = source.mesh
         self.X = mesh.points
@@ -249,15 +165,14 @@ class FrictionlessStepper:
         self.relaxed = False  # last step accepted by the relaxed faceted-target criterion
         self.relaxed_total = 0  # steps so accepted
         self.last_geometric_residual = 0.0
-        self.fric = None  # the tangential history (stepping/coulomb.py) when mu > 0
+        # the tangential history, set by the Coulomb extension (stepping/coulomb.py)
+        self.fric = None
         self.outer = 0  # outer (Tresca) iterations of the last step
-        if self.mu > 0.0:
-            from tetcontact.stepping.coulomb import FrictionState
-
-            self.fric = FrictionState(self.n)
 
     #: The registry name written into the saved state.
     name = "frictionless"
+    #: Whether the class has a tangential law (the Coulomb extension).
+    takes_friction = False
 
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
@@ -349,7 +264,7 @@ class FrictionlessStepper:
         step from ``time`` to ``t`` is ``(t - time) w`` (free nodes included)."""
         if self._w is None or self._w[0] is not self.driven:  # solved for these velocities
             self._new_backend()
-            res = self._solve(_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3))),
+            res = self._solve(normal_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3))),
                               self.driven.dofs, self.driven.velocity, np.zeros(3 * self.n))
             self._w = (self.driven, res.u.reshape(-1, 3))
         return self._w[1]
@@ -364,13 +279,20 @@ class FrictionlessStepper:
             # velocity tables: the contact-free solve of this step's prescribed increment
             self._new_backend()
             d = self.driven
-            res = self._solve(_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3))),
+            res = self._solve(normal_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3))),
                               d.dofs, d.displacement(t) - d.displacement(self.time),
                               np.zeros(3 * self.n))
             motion = res.u.reshape(-1, 3)[surf]
         else:
             motion = (t - self.time) * self._free_motion()[surf]
         return count_substeps(x, motion, self.target, False, self.step + 1)
+
+    def _solve_substep(self, t: float) -> tuple[float, int, int]:
+        """Solve the (sub-)step ending at time ``t`` [s]: (solve seconds, active-set
+        iterations, outer iterations: 0 here; the Coulomb extension iterates its slip
+        bound around this active set)."""
+        s, it = self._solve_at(t)
+        return s, it, 0
 
     def advance(self) -> StepResult:
         """Solve the contact problem at t = (step + 1) dt.
@@ -384,13 +306,8 @@ class FrictionlessStepper:
         self.certificate = None
         for k in range(1, nsub + 1):
             tk = t if k == nsub else t0 + (t - t0) * k / nsub
-            if self.fric is None:
-                s, it = self._solve_at(tk)
-            else:
-                from tetcontact.stepping.coulomb import solve_coulomb_at
-
-                s, it, o = solve_coulomb_at(self, tk)
-                outer += o
+            s, it, o = self._solve_substep(tk)
+            outer += o
             solve_s += s
             iters += it
             frozen += self.frozen
@@ -425,7 +342,7 @@ class FrictionlessStepper:
         cand = self.candidates
         for it in range(1, self.max_iter + 1):
             nodes = np.flatnonzero(active)
-            R = _rotation(self.n, nodes, normal[nodes])
+            R = normal_rotation(self.n, nodes, normal[nodes])
             c_vals = np.einsum("ij,ij->i", normal[nodes], p[nodes] - self.X[nodes])
             fixed = np.concatenate([d_dofs, 3 * nodes])
             vals = np.concatenate([d_vals, c_vals])
@@ -474,7 +391,7 @@ class FrictionlessStepper:
             active[add] = True
             p[add] = proj.points[np.searchsorted(cand, add)]
             normal[add] = proj.normals[np.searchsorted(cand, add)]
-            pingpong = changed[flips[changed] >= _MAX_FLIPS]
+            pingpong = changed[flips[changed] >= active_set.MAX_FLIPS]
             if pingpong.size:
                 # ping-pong guard: keep the node active for the rest of the step
                 frozen[pingpong] = True
@@ -515,7 +432,7 @@ class FrictionlessStepper:
 
     def _contact_area(self, x: np.ndarray) -> float:
         """Area [m^2] of the source surface triangles in contact (:func:`active_facet_area`)."""
-        return active_facet_area(x, self.faces, self.source.surface_tris, self.active)
+        return active_facet_area(x, self.faces, self.active)
 
     def _result(self, solve_s: float, iters: int, nsub: int = 1) -> StepResult:
         U = self.u.reshape(-1, 3)
@@ -555,66 +472,9 @@ class FrictionlessStepper:
         )
 
     def friction_summary(self) -> dict | None:
-        """summary.json's ``friction`` entry (None without friction): mu, the stick and
-        slip nodes of the last step, the outer iterations of every step, the accumulated
-        dissipation [J] and the largest accumulated slip [m]."""
-        if self.fric is None:
-            return None
-        fr = self.fric
-        return {"mu": self.mu,
-                "stick_nodes": int((fr.stick & self.active).sum()),
-                "slip_nodes": int((~fr.stick & self.active).sum()),
-                "outer_iterations": [int(k) for k in fr.outer],
-                "dissipation": float(fr.dissipation),
-                "max_slip": float(fr.slip.max()) if fr.slip.size else 0.0,
-                "bound_tol": _bound_tol()}
-
-
-def _bound_tol() -> float:
-    from tetcontact.stepping.coulomb import BOUND_TOL
-
-    return BOUND_TOL
-
-
-class CoulombStepper(FrictionlessStepper):
-    """Formulation ``"coulomb"``: the frictionless stepper under the name that says it takes
-    ``run.friction`` (the same arithmetic; its state says ``"coulomb"``)."""
-
-    name = "coulomb"
-
-
-def nodal_traction(force: np.ndarray, areas: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Contact traction [Pa] ``(n, 3)``: each component of the nodal contact force [N]
-    ``(n, 3)`` over the tributary area, as :func:`nodal_pressure` (tet10 corners: the mean
-    of the mid-edge nodes around them).
-
-    This is M_s t = f with the surface mass matrix lumped by row sums (tri6: the mid-edge
-    nodes carry the whole area, the corners none, so their values are interpolated). Against
-    the consistent M_s (``fem.surface.consistent_traction``), measured on the
-    Cattaneo-Mindlin traction (docs/validation_friction.md): L2 error 3.6-4.9 % of p0
-    against 8.7-12.6 % at 5 mm; the consistent projection picks up the corner reactions,
-    which alternate in sign from node to node in the stick zone."""
-    return np.stack([nodal_pressure(force[:, k], areas, faces) for k in range(3)], axis=1)
-
-
-def active_facet_area(x: np.ndarray, faces: np.ndarray, surface_tris: np.ndarray,
-                      active: np.ndarray) -> float:
-    """Area [m^2] of the surface triangles in contact, on the positions ``x`` ``(n, 3)``.
-
-    Tet4: triangles whose three nodes are ``active`` ``(n,)``. Tet10 (``faces`` tri6):
-    triangles whose three mid-edge nodes are active. A quadratic face carries a pressure
-    through its mid-edge nodes (a uniform pressure gives the corners zero consistent load,
-    a smooth one small loads of either sign), so in the discrete Signorini solution
-    corners inside the contact zone may be released at a gap of a few micrometres;
-    counting them would punch holes in the contact area that are not there.
-    """
-    facet = element_for_faces(faces)
-    if facet.order == 2:
-        full = active[faces[:, facet.edge_nodes]].all(axis=1)
-        t = faces[full, :facet.n_corners]
-        a, b, c = x[t[:, 0]], x[t[:, 1]], x[t[:, 2]]
-        return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
-    return contact_area(x, surface_tris, active)
+        """summary.json's ``friction`` entry: None (no friction here; the Coulomb
+        extension gives its own)."""
+        return None
 
 
 def surface_gaps(stepper, u: np.ndarray,

@@ -431,7 +431,7 @@ class MortarStepper:
         blocks = np.tile(np.eye(3), (self.N // 3, 1, 1))
         gnodes = (dm.to_global(self.sb.name, 3 * nodes)) // 3
         if nodes.size:
-            from tetcontact.stepping.frictionless import tangent_basis
+            from tetcontact.contact.frames import tangent_basis
 
             t1, t2 = tangent_basis(normals)
             blocks[gnodes] = np.stack([normals, t1, t2], axis=2)

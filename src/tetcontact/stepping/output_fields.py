@@ -8,7 +8,7 @@ computes its own gap (``frictionless``: the same projection) keeps it.
 
 ``contact_pressure`` [Pa] ``(n,)``: the normal component of the contact force of each
 contact node, along the target's outward normal at its closest point, over its
-tributary area (:func:`~tetcontact.stepping.frictionless.nodal_pressure`); zero off
+tributary area (:func:`~tetcontact.fem.surface.nodal_pressure`); zero off
 contact. Tet10: the corners of a quadratic face have no tributary area, so mid-edge nodes
 carry the pressure and each corner shows the mean of its edges' mid-edge nodes (the
 corners' own consistent forces are not in the pressure; the total force is in
@@ -68,7 +68,7 @@ def surface_fields(target: RigidTarget, points: np.ndarray, surface_nodes: np.nd
         extra: The stepper's own point data; its ``gap`` and ``contact_pressure`` are
             kept when present.
     """
-    from tetcontact.stepping.frictionless import nodal_pressure, tributary_areas
+    from tetcontact.fem.surface import nodal_pressure, tributary_areas
 
     extra = extra or {}
     n = len(points)

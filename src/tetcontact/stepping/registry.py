@@ -34,6 +34,9 @@ class Formulation:
             ``[[contact]] friction``); the scenario refuses the key for the others.
         tables: Whether it follows piecewise-linear velocity tables
             (``model.motion.VelocityProfile``); the scenario refuses them for the others.
+        frictional: ``(module, stepper)`` of the stepper that extends this one with
+            Coulomb friction, used when ``run.friction`` is above 0 (None: this stepper
+            takes the coefficient itself, or none).
         finite_strain: ``(module, stepper, options)`` of the formulation's stepper for
             a material that is not linear (``MaterialModel.is_linear`` false: finite
             strain, Newton), or None when the formulation takes linear materials only.
@@ -46,6 +49,7 @@ class Formulation:
     options: str
     friction: bool = False
     tables: bool = False
+    frictional: tuple[str, str] | None = None
     finite_strain: tuple[str, str, str] | None = None
 
     def accepts(self, is_linear: bool) -> bool:
@@ -86,11 +90,12 @@ class Formulation:
 _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
     Formulation("paper", "tetcontact.stepping.paper", "PaperStepper", "PaperOptions"),
     Formulation("frictionless", "tetcontact.stepping.frictionless", "FrictionlessStepper",
-                "FrictionlessOptions", friction=True, tables=True, finite_strain=(
+                "FrictionlessOptions", friction=True, tables=True,
+                frictional=("tetcontact.stepping.coulomb", "FrictionalStepper"), finite_strain=(
                     "tetcontact.stepping.finite_strain", "FiniteStrainStepper",
                     "FiniteStrainOptions")),
     # the same active set, under the name that says it takes run.friction (Coulomb)
-    Formulation("coulomb", "tetcontact.stepping.frictionless", "CoulombStepper",
+    Formulation("coulomb", "tetcontact.stepping.coulomb", "CoulombStepper",
                 "FrictionlessOptions", friction=True, tables=True),
 )}
 
@@ -129,4 +134,7 @@ def make_stepper(name: str, context: StepperContext, run: Any) -> Stepper:
     stepper of the formulation (``Formulation.for_material``)."""
     m = context.material
     f = get_formulation(name).for_material(m.is_linear, m.name)
-    return f.stepper_class()(context, f.options_from(run))
+    options = f.options_from(run)
+    if f.frictional is not None and getattr(options, "friction", 0.0) > 0.0:
+        f = dataclasses.replace(f, module=f.frictional[0], stepper=f.frictional[1])
+    return f.stepper_class()(context, options)

@@ -36,6 +36,7 @@ from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.model.motion import VelocityProfile
 from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.common import SourceBody
+from tetcontact.stepping.coulomb import FrictionalStepper
 from tetcontact.stepping.frictionless import FrictionlessOptions, FrictionlessStepper
 from tetcontact.stepping.setup import Driven
 from tetcontact.validation.hertz import E_MOD, R_SRC, HertzCase, hertz_hemisphere
@@ -295,6 +296,6 @@ def _driven(dofs, comp, press: VelocityProfile, push: VelocityProfile) -> Driven
 
 
 def _stepper(src, target, mat, dofs, comp, press, push, mu) -> FrictionlessStepper:
-    return FrictionlessStepper(
+    return FrictionalStepper(
         StepperContext(SourceBody(src), mat, target, _driven(dofs, comp, press, push), 1.0),
         FrictionlessOptions(friction=mu))
