@@ -253,11 +253,12 @@ PAIR = "up-low"  # the finer mesh is the slave
 CASES = {
     "paper": ("paper", lambda steps, extra="": BLOCK.format(
         formulation="paper", steps=steps, extra=extra, material="")),
-    "frictionless": ("frictionless", lambda steps, extra="": BLOCK.format(
+    # the node-to-surface formulations build their tolerances in stepping/active_set.py
+    "frictionless": ("active_set", lambda steps, extra="": BLOCK.format(
         formulation="frictionless", steps=steps, extra=extra, material="")),
-    "coulomb": ("frictionless", lambda steps, extra="": BLOCK.format(
+    "coulomb": ("active_set", lambda steps, extra="": BLOCK.format(
         formulation="coulomb", steps=steps, extra="friction = 0.3\n" + extra, material="")),
-    "finite_strain": ("finite_strain", lambda steps, extra="": BLOCK.format(
+    "finite_strain": ("active_set", lambda steps, extra="": BLOCK.format(
         formulation="frictionless", steps=steps, extra=extra,
         material='model = "neo-hookean", ')),
     "mortar": ("mortar", lambda steps, extra="": MORTAR.replace("STEPS", str(steps))),

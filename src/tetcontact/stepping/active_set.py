@@ -1,19 +1,44 @@
-"""What every node-to-surface active set shares: the ping-pong guard's threshold and the
-nodal rotation that turns an active node's normal DOF into a Dirichlet DOF.
+"""The node-to-surface active set, written once: the contact body (a deformable body
+against a rigid target: its scales, candidates and gaps), the release/add rule with the
+re-projection of the active nodes and its acceptance test, the application of a change
+with the ping-pong guard, and the nodal rotation that turns an active node's normal DOF
+into a Dirichlet DOF.
 
-Used by the frictionless and Coulomb active sets (stepping/frictionless.py,
-stepping/coulomb.py) and the finite-strain Newton (stepping/finite_strain.py).
+Used by the frictionless active set (stepping/frictionless.py), its Coulomb extension
+(stepping/coulomb.py, which calls the same rule inside its slip-bound iteration) and the
+finite-strain Newton (stepping/finite_strain.py).
+
+The rule at the contact candidates C (nodes without a prescribed component), lambda the
+normal nodal reaction (pushing positive), g the signed gap at the current positions:
+
+    release = {i in A : lambda_i < -1e-10 max |lambda|, i not frozen}
+    add     = {i in C, not in A : g_i < -pen_tol}
+
+An active node gets its new closest point p_i and normal n_i (curved targets). The set is
+accepted when release and add are empty and the active nodes sit on the surface: strictly
+(largest |g| over A, or the largest change of n_i . p_i, at most pen_tol) or, on a faceted
+curved target where a node near a facet edge alternates between two facet planes, after
+:data:`RELAXED_AFTER` solves of the (sub-)step when the largest |g| over A is below 1e-4 h
+and no candidate penetrates (accepted and reported).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
 from tetcontact.contact.frames import tangent_basis
+from tetcontact.errors import InputError, RunFailure
+from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.solve.hints import frames_matrix
+from tetcontact.stepping.certificate import CertificateTolerances
+from tetcontact.stepping.common import Timers, check_projection_side, mean_edge_length
 
-__all__ = ["MAX_FLIPS", "normal_rotation"]
+__all__ = ["MAX_FLIPS", "RELAXED_AFTER", "ContactBody", "NodeToSurface", "SetChange",
+           "apply_set_change", "rigid_motion_error",
+           "contact_body", "normal_rotation", "surface_gaps", "update_normal_set"]
 
 # A node that changed state this many times within one step is frozen active (ping-pong).
 # At 4 the guard fired in active-set iterations that converge on their own (the Hertz
@@ -22,6 +47,218 @@ __all__ = ["MAX_FLIPS", "normal_rotation"]
 # through 0.25 and 0.5 mm; tet4 at nu = 0.49 kept a pulling node. At 8 it does not fire
 # in the validation suite and both paths give 562.197 N.
 MAX_FLIPS = 8
+#: Solves of a (sub-)step after which the relaxed acceptance applies.
+RELAXED_AFTER = 10
+
+
+@dataclass(frozen=True)
+class ContactBody:
+    """A deformable body against a rigid target, as every node-to-surface formulation
+    sees it: built once (:func:`contact_body`).
+
+    Attributes:
+        X: Reference node coordinates [m] ``(n, 3)``; n: their number.
+        h: The smaller of the body's element size and the target's mean edge [m].
+        pen_tol: Penetration tolerance, 1e-6 h [m].
+        tolerances: The step certificate's tolerances (penetration and stick slip:
+            ``pen_tol``).
+        surface_nodes: The body's boundary nodes ``(s,)`` int.
+        candidates: Contact candidates: boundary nodes without a prescribed component
+            ``(c,)`` int, sorted.
+        driven_surface: Which boundary nodes have a prescribed component ``(s,)`` bool.
+        partly_driven_surface: ... and a free one too ``(s,)`` bool: a formulation whose
+            constraint is on the normal cannot move such a node onto the target.
+        faces: Boundary facets ``(k, 3)`` or ``(k, 6)``.
+    """
+
+    X: np.ndarray
+    n: int
+    h: float
+    pen_tol: float
+    tolerances: CertificateTolerances
+    surface_nodes: np.ndarray
+    candidates: np.ndarray
+    driven_surface: np.ndarray
+    partly_driven_surface: np.ndarray
+    faces: np.ndarray
+
+
+def contact_body(source, target, driven) -> ContactBody:
+    """The :class:`ContactBody` of ``source`` (a ``SourceBody``) against ``target`` (its
+    ``points``, ``tets``) with the prescribed DOFs ``driven.dofs``."""
+    mesh = source.mesh
+    h = min(source.h, mean_edge_length(target.points, target.tets))
+    pen_tol = 1e-6 * h
+    surf = source.surface_nodes
+    counts = np.bincount(driven.dofs // 3, minlength=mesh.n_points)[surf]
+    return ContactBody(mesh.points, mesh.n_points, h, pen_tol,
+                       CertificateTolerances(pen_tol, pen_tol), surf, surf[counts == 0],
+                       counts > 0, (counts > 0) & (counts < 3), compute_boundary(mesh).faces)
+
+
+def rigid_motion_error(step: int, rank: int) -> InputError:
+    """The one line of a step whose driven DOFs and contact constraints leave rigid-body
+    motion free (``rank`` of the 6 modes removed)."""
+    return InputError(
+        f"the source is not held against rigid-body motion at step {step}: driven DOFs "
+        f"and contact constraints remove only {rank} of the 6 rigid-body modes; prescribe "
+        "more components or nodes (source.boundary)")
+
+
+class NodeToSurface:
+    """Base of the steppers of one deformable body against a rigid target: what they set
+    up alike from their :class:`~tetcontact.stepping.base.StepperContext`."""
+
+    def _set_up_contact(self, context) -> None:
+        """``source``, ``target``, ``driven``, ``dt`` [s], ``timers``, the
+        :class:`ContactBody` ``body`` and its ``X``, ``n``, ``h``, ``pen_tol``,
+        ``certificate_tolerances``, ``candidates`` and ``faces``; no certificate yet."""
+        self.source, self.target, self.driven = context.source, context.target, context.driven
+        self.dt = float(context.dt)
+        self.timers = context.timers or Timers()
+        self.body = body = contact_body(self.source, self.target, self.driven)
+        self.X, self.n, self.h, self.pen_tol = body.X, body.n, body.h, body.pen_tol
+        self.certificate_tolerances = body.tolerances
+        self.candidates, self.faces = body.candidates, body.faces
+        self.certificate = None  # of the step being solved (the worst of its sub-steps)
+
+
+def surface_gaps(body: ContactBody, project, u: np.ndarray, step: int,
+                 advice: str = "") -> tuple[np.ndarray, np.ndarray, float]:
+    """The signed gap [m] ``(n,)`` of every surface node of ``body`` to the target (NaN
+    elsewhere), the depths [m] of the fully driven surface nodes inside it and the
+    largest depth [m] of any surface node inside it (0 when none is).
+
+    Args:
+        body: The :class:`ContactBody`.
+        project: ``project(nodes, u)``: the stepper's projection of ``nodes`` displaced
+            by ``u`` onto the target.
+        u: Displacement [m] ``(3n,)``.
+        step: The step number, for the message.
+        advice: Appended to the remedy.
+
+    Raises:
+        RunFailure: a node with prescribed and free components is inside the target by
+            more than ``pen_tol`` (the formulations take contact only at nodes with no
+            prescribed component).
+    """
+    surf = body.surface_nodes
+    proj = project(surf, u)
+    gap = np.full(body.n, np.nan)
+    gap[surf] = proj.signed_distance
+    fixed = np.maximum(0.0, -proj.signed_distance[body.driven_surface])
+    partly = np.maximum(0.0, -proj.signed_distance[body.partly_driven_surface])
+    if partly.size and partly.max() > body.pen_tol:
+        i = int(np.argmax(partly))
+        node = int(surf[body.partly_driven_surface][i])
+        raise RunFailure(
+            f"source node {node}, which has prescribed and free velocity components, is "
+            f"{partly[i] * 1e3:.4g} mm inside the target at step {step}; formulation "
+            "'frictionless' takes contact only at nodes with no prescribed component, so "
+            f"the result would be wrong; {int((partly > body.pen_tol).sum())} node(s) in "
+            f"all; prescribe no component on the nodes that touch the target{advice} "
+            "(source.boundary)")
+    depth = float(max(0.0, -proj.signed_distance.min())) if surf.size else 0.0
+    return gap, fixed, depth
+
+
+@dataclass(frozen=True)
+class SetChange:
+    """What one active-set update found (module text).
+
+    Attributes:
+        release: Active candidates that pull ``(r,)`` int.
+        add: Inactive candidates that penetrate ``(a,)`` int.
+        geo_res: Largest |gap| of the active candidates [m].
+        release_tol: The reaction [N] below which an active node pulls (-this).
+        strict, relaxed: Whether the active nodes sit on the surface, strictly or by the
+            relaxed test.
+    """
+
+    release: np.ndarray
+    add: np.ndarray
+    geo_res: float
+    release_tol: float
+    strict: bool
+    relaxed: bool
+
+    @property
+    def settled(self) -> bool:
+        """No release, no add, and the active nodes on the surface."""
+        return (self.release.size == 0 and self.add.size == 0
+                and (self.strict or self.relaxed))
+
+
+def update_normal_set(cand: np.ndarray, active: np.ndarray, lam: np.ndarray,
+                      frozen: np.ndarray, proj, p: np.ndarray, normal: np.ndarray,
+                      pen_tol: float, h: float, solves: int) -> SetChange:
+    """The release/add rule at the candidates and the re-projection of the active ones.
+
+    Args:
+        cand: Candidate nodes ``(c,)`` int, sorted.
+        active: Active set ``(n,)`` bool (read).
+        lam: Normal nodal reactions [N] ``(n,)``.
+        frozen: Nodes the ping-pong guard keeps active ``(n,)`` bool (never released).
+        proj: The candidates' :class:`~tetcontact.contact.project.Projection` at the
+            current positions.
+        p, normal: Closest points [m] and normals ``(n, 3)``: the active candidates'
+            rows are replaced by the new projection (in place).
+        pen_tol: Penetration tolerance [m]; h: the contact length [m].
+        solves: Solves of this (sub-)step so far (for the relaxed acceptance).
+    """
+    gap = proj.signed_distance
+    is_act = active[cand]
+    # release by the sign of the nodal normal reaction itself (the multiplier of the
+    # discrete Signorini problem), not of a recovered pressure: with K SPD the discrete
+    # problem has one solution, so the converged set cannot depend on the path to it
+    ltol = 1e-10 * max(np.abs(lam).max(), 1e-300)
+    release = cand[is_act & (lam[cand] < -ltol) & ~frozen[cand]]
+    add = cand[~is_act & (gap < -pen_tol)]
+    ca = cand[is_act]
+    old_c = np.einsum("ij,ij->i", normal[ca], p[ca])
+    p[ca] = proj.points[is_act]
+    normal[ca] = proj.normals[is_act]
+    geo_res = float(np.abs(gap[is_act]).max()) if ca.size else 0.0
+    dn = float(np.abs(np.einsum("ij,ij->i", normal[ca], p[ca]) - old_c).max()) \
+        if ca.size else 0.0
+    strict = geo_res <= pen_tol or dn <= pen_tol
+    relaxed = not strict and (
+        solves >= RELAXED_AFTER and geo_res <= 1e-4 * h and gap.min() >= -pen_tol)
+    return SetChange(release, add, geo_res, ltol, strict, relaxed)
+
+
+def apply_set_change(change: SetChange, cand: np.ndarray, proj, active: np.ndarray,
+                     p: np.ndarray, normal: np.ndarray, flips: np.ndarray,
+                     frozen: np.ndarray, x_start: np.ndarray, x_now: np.ndarray, target,
+                     step: int) -> None:
+    """Apply ``change`` (in place on ``active``, ``p``, ``normal``, ``flips``, ``frozen``):
+    release and add, the added nodes at their closest point, and the ping-pong guard (a
+    node that changed :data:`MAX_FLIPS` times in the step stays active, frozen, for the
+    rest of it).
+
+    Args:
+        x_start, x_now: Node positions [m] ``(n, 3)`` at the start of the step and now:
+            an added node must have entered the target from its outer side
+            (:func:`~tetcontact.stepping.common.check_projection_side`).
+        target: The rigid target; step: the step number, for the messages.
+    """
+    release, add = change.release, change.add
+    sel = np.searchsorted(cand, add)
+    if add.size:
+        check_projection_side(x_start[add], x_now[add], proj.points[sel], target, step)
+    changed = np.concatenate([release, add])
+    flips[changed] += 1
+    active[release] = False
+    active[add] = True
+    p[add] = proj.points[sel]
+    normal[add] = proj.normals[sel]
+    pingpong = changed[flips[changed] >= MAX_FLIPS]
+    if pingpong.size:
+        frozen[pingpong] = True
+        active[pingpong] = True
+        sp_ = np.searchsorted(cand, pingpong)
+        p[pingpong] = proj.points[sp_]
+        normal[pingpong] = proj.normals[sp_]
 
 
 def normal_rotation(n_nodes: int, nodes: np.ndarray, normals: np.ndarray) -> sp.csr_matrix:

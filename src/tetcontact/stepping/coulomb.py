@@ -68,7 +68,7 @@ from tetcontact.contact.project import project_to_surface
 from tetcontact.errors import RunFailure
 from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
-from tetcontact.stepping.common import check_inversion, check_passed_through, check_projection_side
+from tetcontact.stepping.common import check_inversion, check_passed_through
 from tetcontact.stepping.frictionless import FrictionlessOptions, FrictionlessStepper
 
 __all__ = ["BOUND_TOL", "DIRECTION_TOL", "MAX_OUTER_ITERATIONS", "STICK_BAND",
@@ -247,20 +247,10 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             # ---- normal set (as without friction)
             proj = st._project(cand, u)
             gap = proj.signed_distance
-            is_act = active[cand]
-            ltol = 1e-10 * max(np.abs(lam).max(), 1e-300)
-            release = cand[is_act & (lam[cand] < -ltol) & ~frozen[cand]]
-            add = cand[~is_act & (gap < -st.pen_tol)]
-            ca = cand[is_act]
-            old_c = np.einsum("ij,ij->i", normal[ca], p[ca])
-            p[ca] = proj.points[is_act]
-            normal[ca] = proj.normals[is_act]
-            geo_res = float(np.abs(gap[is_act]).max()) if ca.size else 0.0
-            dn = float(np.abs(np.einsum("ij,ij->i", normal[ca], p[ca]) - old_c).max()) \
-                if ca.size else 0.0
-            strict = geo_res <= st.pen_tol or dn <= st.pen_tol
-            relaxed = not strict and (
-                geo_res <= 1e-4 * st.h and gap.min() >= -st.pen_tol and solves >= 10)
+            set_change = active_set.update_normal_set(cand, active, lam, frozen, proj, p, normal,
+                                                  st.pen_tol, st.h, solves)
+            release, add, geo_res = set_change.release, set_change.add, set_change.geo_res
+            strict, relaxed = set_change.strict, set_change.relaxed
             # ---- stick / slip at the fixed bound
             # hysteresis (STICK_BAND): a stick node slips only beyond the band above its
             # bound; a slip node whose increment would change its force by less than the
@@ -298,19 +288,10 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
                     and to_stick.size == 0)
             if same and (strict or relaxed):  # the directions: checked with the bound
                 break
-            if add.size:
-                sel = np.searchsorted(cand, add)
-                check_projection_side(x_start[add], X[add] + u.reshape(-1, 3)[add],
-                                      proj.points[sel], st.target, st.step + 1)
-            changed = np.concatenate([release, add])
-            flips[changed] += 1
-            active[release] = False
+            active_set.apply_set_change(set_change, cand, proj, active, p, normal, flips, frozen,
+                                        x_start, X + u.reshape(-1, 3), st.target, st.step + 1)
             stick[release] = False
             direction[release] = 0.0
-            sel = np.searchsorted(cand, add)
-            active[add] = True
-            p[add] = proj.points[sel]
-            normal[add] = proj.normals[sel]
             # a node that touches within the step sticks at the closest point of the target
             # to where it was at the start of the step: independent of the iterate in which
             # it was added (exact for a node approaching along the normal)
@@ -318,13 +299,6 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             direction[add] = 0.0
             anchor[add] = project_to_surface(st.target, x_start[add]).points - X[add]
             bound[add] = 0.0
-            pingpong = changed[flips[changed] >= active_set.MAX_FLIPS]
-            if pingpong.size:
-                frozen[pingpong] = True
-                active[pingpong] = True
-                sp_ = np.searchsorted(cand, pingpong)
-                p[pingpong] = proj.points[sp_]
-                normal[pingpong] = proj.normals[sp_]
         else:
             raise RunFailure(
                 f"Coulomb friction: the inner active set did not converge at step "
@@ -338,7 +312,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
         # the ping-pong guard counts over the step, so it may freeze a node active that
         # pulls under a later bound (23 of 114 on a sliding tet10 hemisphere, and the step
         # was accepted): such nodes are unfrozen, and the step is not converged
-        pull = frozen & active & (lam < -ltol)
+        pull = frozen & active & (lam < -set_change.release_tol)
         pulling = int(pull.sum())
         if (change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and tight
                 and pulling == 0):

@@ -57,27 +57,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from tetcontact.contact.project import project_to_surface
-from tetcontact.errors import InputError, RunFailure
+from tetcontact.errors import RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.surface import active_facet_area, nodal_pressure, tributary_areas
 from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
-from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.solve.base import SingularSystemError, choose_backend
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints
 from tetcontact.solve.rigid import RigidMotionFree
+from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.base import StepperContext, StepperState
-from tetcontact.stepping.certificate import CertificateTolerances, certify_nodal, force_floor
+from tetcontact.stepping.certificate import certify_nodal, force_floor
 from tetcontact.stepping.common import (
     StepResult,
-    Timers,
     check_inversion,
     check_passed_through,
     count_substeps,
-    mean_edge_length,
 )
-from tetcontact.stepping.frictionless import surface_gaps
 
 __all__ = ["FiniteStrainOptions", "FiniteStrainStepper", "NewtonFailure", "RESIDUAL_RTOL",
            "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS"]
@@ -119,7 +116,7 @@ class _Iterate:
     lam: np.ndarray
 
 
-class FiniteStrainStepper:
+class FiniteStrainStepper(active_set.NodeToSurface):
     """Finite-strain frictionless contact step by step (the ``Stepper`` protocol).
 
     Args:
@@ -132,22 +129,13 @@ class FiniteStrainStepper:
 
     def __init__(self, context: StepperContext, options: FiniteStrainOptions | None = None):
         options = options or FiniteStrainOptions()
-        source, target, driven = context.source, context.target, context.driven
-        self.source, self.material, self.target, self.driven = (source, context.material,
-                                                                target, driven)
-        self.dt = float(context.dt)
+        self._set_up_contact(context)
+        self.material = context.material
         self.max_newton = int(options.max_newton_iterations)
         self.max_cutbacks = int(options.max_cutbacks)
-        self.timers = context.timers or Timers()
-        mesh = source.mesh
-        self.X = mesh.points
-        self.n = mesh.n_points
-        self.h = min(source.h, mean_edge_length(target.points, target.tets))
-        self.pen_tol = 1e-6 * self.h
-        self.certificate_tolerances = CertificateTolerances(self.pen_tol, self.pen_tol)
-        self.certificate = None  # of the step being solved (the worst of its sub-steps)
+        mesh = self.source.mesh
         lame = getattr(self.material, "lame", None)
-        self.mu = float(lame()[1]) if lame is not None else float(
+        self.shear_modulus = float(lame()[1]) if lame is not None else float(
             self.material.tangent(np.eye(3))[0, 1, 0, 1])
         with self.timers.phase("assembly"):
             self.tl = TotalLagrangian(self.X, mesh.cells, self.material,
@@ -157,13 +145,6 @@ class FiniteStrainStepper:
         self.solver = DirichletSolver(
             self.X, self.backend_name,
             cells=mesh.cells if self.backend_name == "amg" else None)
-        counts = np.bincount(driven.dofs // 3, minlength=self.n)
-        self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
-        self._driven_surface = counts[source.surface_nodes] > 0
-        # surface nodes with prescribed and free components: never contact candidates,
-        # so one inside the target would be a wrong result (as in stepping/frictionless.py)
-        self._partly_driven_surface = self._driven_surface & (counts[source.surface_nodes] < 3)
-        self.faces = compute_boundary(mesh).faces
         self._lu: DirichletSolver | None = None  # direct fallback (_solve_indefinite)
         self.indefinite_solves = 0  # Newton corrections solved by it (not saved state)
         self._w: np.ndarray | None = None
@@ -223,11 +204,7 @@ class FiniteStrainStepper:
                 return self.solver.solve(Kr, fixed, vals, forces=R.T @ rhs,
                                          hints=SolverHints(nodal_frames=R, rtol=rtol))
         except RigidMotionFree as exc:
-            raise InputError(
-                f"the source is not held against rigid-body motion at step {self.step + 1}: "
-                f"driven DOFs and contact constraints remove only {exc.rank} of the 6 "
-                "rigid-body modes; prescribe more components or nodes (source.boundary)"
-            ) from None
+            raise active_set.rigid_motion_error(self.step + 1, exc.rank) from None
 
     def _solve_indefinite(self, K, R, fixed, vals, rhs, it: int, exc: Exception):
         """The Newton correction by a direct LU solve after the iterative backend broke
@@ -367,7 +344,7 @@ class FiniteStrainStepper:
             r_free = (R.T @ f)[free]
             res_norm = float(np.linalg.norm(r_free))
             residuals.append(res_norm)
-            scale = max(float(np.linalg.norm(f)), self.mu * self.h ** 2)
+            scale = max(float(np.linalg.norm(f)), self.shear_modulus * self.h ** 2)
             violation = float(np.abs(vals).max()) if vals.size else 0.0
             settled = release.size == 0 and add.size == 0 and violation <= self.pen_tol
             if (it > 1 and settled and res_norm <= RESIDUAL_RTOL * scale
@@ -423,7 +400,7 @@ class FiniteStrainStepper:
         # the certificate at the converged iterate (the shear modulus times h stands for
         # the stiffness in the force floor); a failed one cuts the sub-step back
         cert = certify_nodal(f, d_dofs, lam, normal, active, gap,
-                             force_floor(np.array([self.mu * self.h]), u))
+                             force_floor(np.array([self.shear_modulus * self.h]), u))
         failed = cert.check(self.certificate_tolerances)
         if failed:
             raise NewtonFailure("its step certificate failed: "
@@ -439,7 +416,7 @@ class FiniteStrainStepper:
         cf = s.lam[:, None] * s.normal
         cf[~s.active] = 0.0
         m = self.tl.measures(s.u, self.material.cauchy_stress)
-        gap, fixed, depth = surface_gaps(self, s.u)
+        gap, fixed, depth = active_set.surface_gaps(self.body, self._project, s.u, self.step)
         # tributary areas on the deformed surface (finite strain)
         areas = tributary_areas(x, self.faces, s.normal)
         pressure = nodal_pressure(np.where(s.active, s.lam, 0.0), areas, self.faces)

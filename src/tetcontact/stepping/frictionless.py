@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from tetcontact.errors import InputError, RunFailure
+from tetcontact.errors import RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.fem.surface import (
@@ -49,7 +49,6 @@ from tetcontact.fem.surface import (
     nodal_traction,
     tributary_areas,
 )
-from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.solve.base import choose_backend
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints
@@ -57,20 +56,17 @@ from tetcontact.solve.rigid import RigidMotionFree
 from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.base import StepperContext, StepperState
-from tetcontact.stepping.certificate import CertificateTolerances, certify_nodal, force_floor
+from tetcontact.stepping.certificate import certify_nodal, force_floor
 from tetcontact.stepping.common import (
     StepResult,
-    Timers,
     check_inversion,
     check_passed_through,
-    check_projection_side,
     count_substeps,
-    mean_edge_length,
     project_nodes,
 )
 from tetcontact.stepping.setup import Driven
 
-__all__ = ["FrictionlessOptions", "FrictionlessStepper", "surface_gaps"]
+__all__ = ["FrictionlessOptions", "FrictionlessStepper"]
 
 
 @dataclass(frozen=True)
@@ -90,7 +86,7 @@ class FrictionlessOptions:
     friction: float = 0.0
 
 
-class FrictionlessStepper:
+class FrictionlessStepper(active_set.NodeToSurface):
     """Frictionless contact step by step (the :class:`~tetcontact.stepping.base.Stepper`
     protocol, as ``PaperStepper``).
 
@@ -103,27 +99,16 @@ class FrictionlessStepper:
 
     def __init__(self, context: StepperContext, options: FrictionlessOptions | None = None):
         options = options or FrictionlessOptions()
-        source, target, driven = context.source, context.target, context.driven
         material, solver = context.material, context.solver
-        self.source = source
+        self._set_up_contact(context)
         self.material = material
-        self.target = target
-        self.driven = driven
-        self.dt = float(context.dt)
         self.max_iter = int(options.max_active_set_iterations)
         self.mu = float(options.friction)
         if self.mu > 0.0 and not self.takes_friction:
             raise ValueError("FrictionlessStepper has no tangential law: a friction "
                              "coefficient runs with stepping.coulomb.FrictionalStepper "
                              "(the registry picks it)")
-        self.timers = context.timers or Timers()
-        mesh = source.mesh
-        self.X = mesh.points
-        self.n = mesh.n_points
-        self.h = min(source.h, mean_edge_length(target.points, target.tets))
-        self.pen_tol = 1e-6 * self.h
-        self.certificate_tolerances = CertificateTolerances(self.pen_tol, self.pen_tol)
-        self.certificate = None  # of the step being solved (the worst of its sub-steps)
+        mesh = self.source.mesh
         # a distributed run: K of this rank's elements only (its part of the sum)
         self.share = context.share
         cells = mesh.cells if self.share is None else mesh.cells[self.share.elements]
@@ -138,18 +123,8 @@ class FrictionlessStepper:
         self.solver = DirichletSolver(
             self.X, self.backend_name,
             cells=mesh.cells if self.backend_name == "amg" else None, share=self.share)
-        counts = np.bincount(driven.dofs // 3, minlength=self.n)
-        self.candidates = source.surface_nodes[counts[source.surface_nodes] == 0]
-        # surface nodes with a prescribed component are never contact candidates
-        self._driven_surface = counts[source.surface_nodes] > 0
-        # ... including those with a free component, which this formulation cannot move
-        # onto the target (its constraint is on the normal, not on x, y, z)
-        self._partly_driven_surface = (counts[source.surface_nodes] > 0) & (
-            counts[source.surface_nodes] < 3)
         self._w: tuple[Driven, np.ndarray] | None = None  # _free_motion, for these velocities
         self._kr: tuple[np.ndarray, sp.csr_matrix] | None = None  # (R.data, R^T K R), _solve
-        faces = compute_boundary(mesh).faces
-        self.faces = faces
         # state
         self.u = np.zeros(3 * self.n)
         self.active = np.zeros(self.n, dtype=bool)
@@ -247,11 +222,7 @@ class FrictionlessStepper:
                                          hints=SolverHints(nodal_frames=R, rtol=rtol),
                                          forces=forces)
         except RigidMotionFree as exc:
-            raise InputError(
-                f"the source is not held against rigid-body motion at step {self.step + 1}: "
-                f"driven DOFs and contact constraints remove only {exc.rank} of the 6 "
-                "rigid-body modes; prescribe more components or nodes (source.boundary)"
-            ) from None
+            raise active_set.rigid_motion_error(self.step + 1, exc.rank) from None
 
     def _new_backend(self) -> None:
         """A fresh backend each step, so that a resumed run repeats the same arithmetic."""
@@ -354,51 +325,17 @@ class FrictionlessStepper:
             # state of every candidate at the new position
             proj = self._project(cand, u)
             gap = proj.signed_distance
-            is_act = active[cand]
-            # release by the sign of the nodal normal reaction itself (the multiplier of
-            # the discrete Signorini problem), not of a recovered pressure: with K SPD the
-            # discrete problem has one solution, so the converged set cannot depend on the
-            # path to it
-            ltol = 1e-10 * max(np.abs(lam).max(), 1e-300)
-            release = cand[is_act & (lam[cand] < -ltol) & ~frozen[cand]]
-            add = cand[~is_act & (gap < -self.pen_tol)]
-            # active nodes: new closest point and normal (curved targets)
-            ca = cand[is_act]
             # the normals this solve enforced: its equilibrium, which the certificate
             # checks, is theirs (a node re-projected onto the next facet gets another)
             solved = normal.copy()
-            old_c = np.einsum("ij,ij->i", normal[ca], p[ca])
-            p[ca] = proj.points[is_act]
-            normal[ca] = proj.normals[is_act]
-            geo_res = float(np.abs(gap[is_act]).max()) if ca.size else 0.0
-            dn = float(np.abs(np.einsum("ij,ij->i", normal[ca], p[ca]) - old_c).max()) \
-                if ca.size else 0.0
-            # on a faceted curved target a node near a facet edge can alternate between
-            # the two facet planes; after 10 iterations a positive gap below 1e-4 h
-            # (outside the target, no penetration) is accepted and reported
-            strict = geo_res <= self.pen_tol or dn <= self.pen_tol
-            relaxed = not strict and (
-                it >= 10 and geo_res <= 1e-4 * self.h and gap.min() >= -self.pen_tol)
-            if release.size == 0 and add.size == 0 and (strict or relaxed):
+            change = active_set.update_normal_set(cand, active, lam, frozen, proj, p, normal,
+                                                  self.pen_tol, self.h, it)
+            release, add, geo_res = change.release, change.add, change.geo_res
+            if change.settled:
                 break
-            if add.size:
-                sel = np.searchsorted(cand, add)
-                check_projection_side(x_start[add], self.X[add] + u.reshape(-1, 3)[add],
-                                      proj.points[sel], self.target, self.step + 1)
-            changed = np.concatenate([release, add])
-            flips[changed] += 1
-            active[release] = False
-            active[add] = True
-            p[add] = proj.points[np.searchsorted(cand, add)]
-            normal[add] = proj.normals[np.searchsorted(cand, add)]
-            pingpong = changed[flips[changed] >= active_set.MAX_FLIPS]
-            if pingpong.size:
-                # ping-pong guard: keep the node active for the rest of the step
-                frozen[pingpong] = True
-                active[pingpong] = True
-                sel = np.searchsorted(cand, pingpong)
-                p[pingpong] = proj.points[sel]
-                normal[pingpong] = proj.normals[sel]
+            active_set.apply_set_change(change, cand, proj, active, p, normal, flips, frozen,
+                                        x_start, self.X + u.reshape(-1, 3), self.target,
+                                        self.step + 1)
         else:
             pen = float(max(0.0, -gap.min())) if gap.size else 0.0
             raise RunFailure(
@@ -416,7 +353,7 @@ class FrictionlessStepper:
         self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
         self.time = t
         self.frozen = int(frozen.sum())
-        self.relaxed = bool(relaxed)
+        self.relaxed = bool(change.relaxed)
         self.last_geometric_residual = geo_res
         return solve_s, it
 
@@ -443,7 +380,8 @@ class FrictionlessStepper:
         cf[~self.active] = 0.0
         stress = element_stresses(element_strains(self.X, self.source.mesh.cells, self.u),
                                   self.material)
-        gap, fixed, depth = surface_gaps(self, self.u, ", or use formulation 'paper'")
+        gap, fixed, depth = active_set.surface_gaps(self.body, self._project, self.u, self.step,
+                                                     ", or use formulation 'paper'")
         areas = tributary_areas(self.X, self.faces, self.normal)
         pressure = nodal_pressure(np.where(self.active, self.lam, 0.0), areas, self.faces)
         extra = {"contact_pressure": pressure, "gap": gap}
@@ -475,37 +413,3 @@ class FrictionlessStepper:
         """summary.json's ``friction`` entry: None (no friction here; the Coulomb
         extension gives its own)."""
         return None
-
-
-def surface_gaps(stepper, u: np.ndarray,
-                 advice: str = "") -> tuple[np.ndarray, np.ndarray, float]:
-    """The signed gap [m] ``(n,)`` of every source surface node to the target (NaN
-    elsewhere), the depths [m] of the fully driven surface nodes inside it and the
-    largest depth [m] of any surface node inside it (0 when none is), for the
-    displacement ``u`` ``(3n,)`` of a frictionless-family ``stepper`` (its
-    ``source.surface_nodes``, ``_project``, ``_driven_surface``,
-    ``_partly_driven_surface``, ``pen_tol``, ``step``, ``n``).
-
-    Raises:
-        RunFailure: a node with prescribed and free components is inside the target by
-            more than ``pen_tol`` (the formulation takes contact only at nodes with no
-            prescribed component); ``advice`` is appended to the remedy.
-    """
-    surf = stepper.source.surface_nodes
-    proj = stepper._project(surf, u)
-    gap = np.full(stepper.n, np.nan)
-    gap[surf] = proj.signed_distance
-    fixed = np.maximum(0.0, -proj.signed_distance[stepper._driven_surface])
-    partly = np.maximum(0.0, -proj.signed_distance[stepper._partly_driven_surface])
-    if partly.size and partly.max() > stepper.pen_tol:
-        i = int(np.argmax(partly))
-        node = int(surf[stepper._partly_driven_surface][i])
-        raise RunFailure(
-            f"source node {node}, which has prescribed and free velocity components, is "
-            f"{partly[i] * 1e3:.4g} mm inside the target at step {stepper.step}; formulation "
-            "'frictionless' takes contact only at nodes with no prescribed component, so "
-            f"the result would be wrong; {int((partly > stepper.pen_tol).sum())} node(s) in "
-            f"all; prescribe no component on the nodes that touch the target{advice} "
-            "(source.boundary)")
-    depth = float(max(0.0, -proj.signed_distance.min())) if surf.size else 0.0
-    return gap, fixed, depth
