@@ -108,7 +108,7 @@ solver = "superlu"
 mesh = {{ shape = "box", lower = [-0.03, -0.03, -0.002], upper = [0.03, 0.03, 0.0], size = 0.006 }}
 
 [source]
-mesh = {{ shape = "box", lower = [-0.002, -0.002, 0.001], upper = [0.002, 0.002, 0.005], size = 0.002 }}
+mesh = {block}
 material = {{ E = 5.0e7, nu = 0.3 }}
 element = "tet4"
 
@@ -116,15 +116,17 @@ element = "tet4"
 select = {{ group = "zmax" }}
 velocity = {{ x = 0.0, y = 0.0, z = {vz} }}
 """
+    block = ('{ shape = "box", lower = [-0.002, -0.002, 0.001], '
+             'upper = [0.002, 0.002, 0.005], size = 0.002 }')
     from tetcontact.stepping import frictionless
 
     # 1.1 mm in one step, more than half the plate: split, the block stops on the plate
-    code, s = _run(tmp_path, "split", plate.format(vz=-0.0011))
+    code, s = _run(tmp_path, "split", plate.format(block=block, vz=-0.0011))
     assert code == 0, capsys.readouterr().err
     assert s["status"] == "done" and s["final_contact_nodes"] > 0
     monkeypatch.setattr(frictionless, "count_substeps", lambda *a: 1)
     capsys.readouterr()
-    code, s = _run(tmp_path, "tunnelled", plate.format(vz=-0.008))
+    code, s = _run(tmp_path, "tunnelled", plate.format(block=block, vz=-0.008))
     err = capsys.readouterr().err
     assert code == 3, err
     assert "passed through the target within one step and out again" in err
