@@ -29,6 +29,9 @@ class _Counters:
     contact_iterations_total = 9
     certificate_tolerances = CertificateTolerances(1e-6, 1e-6, unchecked=("tensile",))
 
+    def friction_summary(self) -> None:
+        return None
+
 
 def _summary() -> RunSummary:
     return RunSummary(scenario="case.toml", formulation="paper", element="tet4",

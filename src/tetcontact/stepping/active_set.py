@@ -122,6 +122,10 @@ class NodeToSurface:
         self.candidates, self.faces = body.candidates, body.faces
         self.certificate = None  # of the step being solved (the worst of its sub-steps)
 
+    def friction_summary(self) -> dict | None:
+        """summary.json's ``friction`` entry: None (the Coulomb extension gives one)."""
+        return None
+
 
 def surface_gaps(body: ContactBody, project, u: np.ndarray, step: int,
                  advice: str = "") -> tuple[np.ndarray, np.ndarray, float]:

@@ -189,3 +189,7 @@ class Stepper(Protocol):
         """Drop solver state carried between steps (AMG hierarchy, warm start), so that a
         step depends only on the saved state (bitwise resume)."""
         ...
+
+    def friction_summary(self) -> dict | None:
+        """summary.json's ``friction`` entry, None for a step loop without friction."""
+        ...

@@ -408,8 +408,3 @@ class FrictionlessStepper(active_set.NodeToSurface):
             extra_point_data=extra,
             certificate=self.certificate,
         )
-
-    def friction_summary(self) -> dict | None:
-        """summary.json's ``friction`` entry: None (no friction here; the Coulomb
-        extension gives its own)."""
-        return None

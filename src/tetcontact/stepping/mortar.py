@@ -335,6 +335,10 @@ class MortarStepper:
         # states saved before the relaxed re-projection existed have none
         self.relaxations_total = s.counters.get("relaxations_total", 0)
 
+    def friction_summary(self) -> dict | None:
+        """summary.json's ``friction`` entry: None (frictionless)."""
+        return None
+
     def reset_solver_state(self) -> None:
         """Drop the backend (its AMG hierarchy, warm start); every step also starts with
         a new one, so a step depends only on the saved state."""

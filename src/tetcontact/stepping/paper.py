@@ -154,6 +154,10 @@ class PaperStepper:
         du_prev = np.array(a["du_prev"])
         self._du_prev = du_prev if du_prev.size else None
 
+    def friction_summary(self) -> dict | None:
+        """summary.json's ``friction`` entry: None (frictionless)."""
+        return None
+
     def reset_solver_state(self) -> None:
         """Drop solver state carried between steps (AMG hierarchy, warm start).
 

@@ -155,7 +155,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     if saved is not None:
         load_saved_state(stepper, saved, out, name)
         session.resume(saved[1])
-    share = getattr(coordinator, "last_share", None)
+    share = None if coordinator is None else coordinator.last_share
     if share is not None:
         session.pieces = coordinator.pieces(problem.source_mesh.cells)
     problem.set_run_info(session.start if saved is not None else None,

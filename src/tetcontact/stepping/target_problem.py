@@ -252,8 +252,7 @@ def fill_summary(s: RunSummary, stepper, status: str, message: str, committed: i
                     {"value": max_strain[0], "step": int(max_strain[1])})
     s.step_control = step_control
     s.timings = timers.as_dict()
-    friction = getattr(stepper, "friction_summary", None)
-    s.friction = friction() if friction is not None else None
+    s.friction = stepper.friction_summary()
     s.certificate = summary_entry([(r.step, r.certificate()) for r in done],
                                   stepper.certificate_tolerances)
     s.warnings = warnings
