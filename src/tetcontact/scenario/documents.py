@@ -1,0 +1,322 @@
+"""The two forms of a scenario document, and what needs more than one table to check.
+
+The [source]/[target] form (:class:`LegacyDocument`) and the [[bodies]] / [[contact]]
+form (:class:`BodiesDocument`) are both read as :class:`Parts`: a ``[run]``, bodies and
+contact pairs, each with its key in the file. :func:`check_document` then checks the set
+of bodies, the pairs, the materials against the formulation and the generated meshes
+against ``run.max_elements``, for both forms alike; every refusal is a
+``messages.KeyedError`` at its key.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Annotated, Any
+
+from pydantic import BaseModel, BeforeValidator, Field, ValidationInfo, model_validator
+
+from tetcontact.scenario.messages import KeyedError, Loc, short
+from tetcontact.scenario.schema import (
+    CONTACT_MODELS,
+    FORMULATION_OPTIONS,
+    FORMULATIONS,
+    MORTAR,
+    RUN_OPTION_KEYS,
+    TABLE_FORMULATIONS,
+    Body,
+    Contact,
+    DeformableBody,
+    LegacyRun,
+    Output,
+    RigidBody,
+    RunTable,
+    Shaped,
+    Solid,
+    Table,
+    Target,
+    Velocity,
+    as_list,
+    material_refusal,
+)
+from tetcontact.materials.registry import get_material
+
+__all__ = ["BodiesDocument", "LegacyDocument", "Parts", "SUPPORTED_BODIES", "check_document"]
+
+#: what the run computes today, said in every refusal of another set of bodies
+SUPPORTED_BODIES = ("this tetcontact runs exactly one deformable body against one fixed rigid "
+                    "body, with one [[contact]] pair between them, or two bodies (at least "
+                    "one deformable) in one [[contact]] pair with formulation = \"mortar\"")
+_MORTAR_ONLY = ("the mortar run takes exactly two bodies and one [[contact]] pair between "
+                "them")
+
+
+@dataclass(frozen=True)
+class Parts:
+    """A validated document as the run reads it, whichever form it came in.
+
+    Attributes:
+        run: The ``[run]`` table (its formulation options are the pairs').
+        bodies: ``(key, body)`` in file order; the key is where the body is written
+            (``("bodies", 1)``; ``("source",)`` and ``("target",)`` in the old form).
+        contacts: ``(key, pair)``: a ``schema.Contact`` variant with its formulation's
+            options (the old form: one pair source-target, key ``("run",)``).
+        output: The ``[output]`` table.
+        legacy: Whether the document is the [source]/[target] form.
+    """
+
+    run: RunTable
+    bodies: list[tuple[Loc, BaseModel]]
+    contacts: list[tuple[Loc, BaseModel]]
+    output: Output
+    legacy: bool
+
+    @property
+    def mortar(self) -> bool:
+        return any(c.formulation == MORTAR for _, c in self.contacts)
+
+
+def rigid_motion(velocity: Velocity | None) -> str | None:
+    """A rigid body's velocity in words for the refusal (a moving rigid body is not run),
+    or None when it stays fixed (every component zero at all times)."""
+    if velocity is None:
+        return None
+    out, tables = [0.0, 0.0, 0.0], []
+    for i, v in velocity.components().items():
+        if isinstance(v, float):
+            out[i] = v
+        elif any(v.values):
+            points = [list(p) for p in zip(v.times, v.values, strict=True)]
+            tables.append(f"{'xyz'[i]} = {points}")
+    if tables:
+        return "velocity table " + ", ".join(tables) + " [s, m/s]"
+    return f"velocity {out} m/s" if any(out) else None
+
+
+def _check_bodies(p: Parts) -> None:
+    """The set of bodies and pairs of a [[bodies]] document: what the run computes."""
+    bodies = [b for _, b in p.bodies]
+    kinds = [b.kind for b in bodies]
+    if not p.mortar and sorted(kinds) != ["deformable", "rigid"]:  # what a user tries first
+        counts = f"{kinds.count('deformable')} deformable and {kinds.count('rigid')} rigid"
+        raise KeyedError(f"{len(bodies)} bodies ({counts}): {SUPPORTED_BODIES}", ("bodies",))
+    names: dict[str, int] = {}
+    for (key, b) in p.bodies:
+        if b.name in names:
+            raise KeyedError(f"body name '{b.name}' is given twice (bodies[{names[b.name]}] "
+                             f"and bodies[{key[1]}]); each body needs its own name",
+                             (*key, "name"))
+        names[b.name] = key[1]
+        if b.kind == "deformable" and not b.boundary:
+            raise KeyedError(f"body '{b.name}' has no prescribed motion: add a "
+                             "[[bodies.boundary]] entry (without one, rigid-body motion is "
+                             "possible and the system is singular)", (*key, "boundary"))
+    if not p.mortar:
+        _fixed_rigid(p, f"{SUPPORTED_BODIES}; drive the deformable body by the opposite "
+                        "motion instead")
+        if len(p.contacts) != 1:
+            raise KeyedError(f"{len(p.contacts)} contact pairs: {SUPPORTED_BODIES}",
+                             ("contact",))
+    seen: dict[str, int] = {}
+    for key, c in p.contacts:
+        for n in c.pair:
+            if n not in names:
+                raise KeyedError(f"unknown body {short(n)}; the bodies are "
+                                 f"{', '.join(names)}", (*key, "pair"))
+        if c.pair[0] == c.pair[1]:
+            raise KeyedError(f"a body cannot be in contact with itself ('{c.pair[0]}')",
+                             (*key, "pair"))
+        if p.mortar:
+            if all(kinds[names[n]] == "rigid" for n in c.pair):
+                raise KeyedError(f"'{c.pair[0]}' and '{c.pair[1]}' are both rigid: a contact "
+                                 "pair needs at least one deformable body", (*key, "pair"))
+            for n in c.pair:
+                if n in seen:
+                    raise KeyedError(f"body '{n}' is in two contact pairs (contact[{seen[n]}] "
+                                     f"and contact[{key[1]}]): {_MORTAR_ONLY}", (*key, "pair"))
+                seen[n] = key[1]
+    if p.mortar:
+        if len(p.contacts) != 1:
+            raise KeyedError(f"{len(p.contacts)} contact pairs: {_MORTAR_ONLY}", ("contact",))
+        key, c = p.contacts[0]
+        if len(bodies) != 2:
+            extra = next(n for n in names if n not in c.pair)
+            raise KeyedError(f"{len(bodies)} bodies, '{extra}' in no contact pair: "
+                             f"{_MORTAR_ONLY}", ("bodies",))
+        if c.slave is not None:
+            if c.slave not in c.pair:
+                raise KeyedError(f"slave {short(c.slave)} is not a body of the pair "
+                                 f"({', '.join(c.pair)})", (*key, "slave"))
+            if kinds[names[c.slave]] != "deformable":
+                raise KeyedError(f"slave '{c.slave}' is rigid; the slave carries the contact "
+                                 "pressure and must be deformable", (*key, "slave"))
+        _fixed_rigid(p, "the mortar run keeps a rigid body fixed; drive the deformable body")
+
+
+def _fixed_rigid(p: Parts, why: str) -> None:
+    for key, b in p.bodies:
+        if b.kind == "rigid":
+            v = rigid_motion(b.motion.velocity if b.motion else None)
+            if v is not None:
+                raise KeyedError(f"a moving rigid body ({v}): {why}",
+                                 (*key, "motion", "velocity"))
+
+
+def _check_mesh(mesh: BaseModel, key: Loc, max_elements: int, rigid: bool) -> None:
+    """What Gmsh cannot mesh, and meshes estimated above ``run.max_elements``, refused
+    before anything runs (``tetcontact.mesh.limits.check_shape``)."""
+    from tetcontact.mesh.limits import MeshParamError, check_shape
+
+    if not isinstance(mesh, Shaped):
+        return
+    geometry = {k: getattr(mesh, k) for k in mesh.params if k != "size"}
+    surface = rigid and mesh.shape == "box"
+    r = mesh.refine
+    ref = None if r is None else (r.point, r.radius, r.size)
+    try:
+        check_shape(mesh.shape, geometry, mesh.size, ref, max_elements, surface_only=surface)
+    except MeshParamError as exc:
+        what = exc.what.replace("run.max_elements in a scenario, --force on the command line",
+                                "run.max_elements")
+        raise KeyedError(what, (*key, "mesh", *((exc.param,) if exc.param else ()))) from None
+
+
+def _check_solid(key: Loc, b: Solid, formulation: str, friction: tuple[float, Loc]) -> None:
+    """A deformable body against its pair's formulation."""
+    if not b.boundary:
+        raise KeyedError("the source has no prescribed motion: add a [[source.boundary]] "
+                         "entry (without one, rigid-body motion is possible and the system "
+                         "is singular)", (*key, "boundary"))
+    model = b.material.model
+    why = material_refusal(formulation, model)
+    if why is not None:
+        raise KeyedError(why, (*key, "material", "model"))
+    linear = get_material(model).is_linear
+    if not linear and friction[0] > 0.0:
+        # the finite-strain stepper has no friction: refused rather than run frictionless
+        raise KeyedError(f"Coulomb friction is not available at finite strain yet (material "
+                         f"model '{model}'); use a linear-elastic material or run.friction = 0",
+                         friction[1])
+    for i, boundary in enumerate(b.boundary):
+        tables = [c for c, v in boundary.velocity.components().items()
+                  if not isinstance(v, float)]
+        if not tables:
+            continue
+        where = (*key, "boundary", i, "velocity", "xyz"[min(tables)])
+        if not linear:
+            raise KeyedError(f"velocity tables are not available at finite strain yet "
+                             f"(material model '{model}'); give a constant velocity", where)
+        if formulation not in TABLE_FORMULATIONS:
+            raise KeyedError(f"a velocity table needs formulation "
+                             f"{' or '.join(repr(f) for f in TABLE_FORMULATIONS)} (the "
+                             f"formulation is '{formulation}'); give a constant velocity",
+                             where)
+
+
+def check_document(p: Parts) -> None:
+    """Everything that needs more than one table (both forms alike).
+
+    Raises:
+        KeyedError: at the key of the first problem.
+    """
+    if not p.legacy:
+        _check_bodies(p)
+    _, contact = p.contacts[0]
+    friction = (getattr(contact, "friction", 0.0), (*p.contacts[0][0], "friction"))
+    for key, b in p.bodies:
+        _check_mesh(b.mesh, key, p.run.max_elements, rigid=b.kind == "rigid")
+        if b.kind == "deformable":
+            _check_solid(key, b, contact.formulation, friction)
+
+
+class LegacyDocument(Table):
+    """The [source]/[target] form: one deformable body against one fixed rigid body."""
+
+    run: LegacyRun
+    target: Target
+    source: Solid
+    output: Output = Output()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_mortar(cls, data: Any) -> Any:
+        run = data.get("run") if isinstance(data, Mapping) else None
+        if isinstance(run, Mapping) and run.get("formulation") == MORTAR:
+            raise KeyedError(f"formulation \"{MORTAR}\" couples two bodies: name them in "
+                             "[[bodies]] and give formulation = \"mortar\" in their "
+                             "[[contact]] pair (the [source]/[target] form runs "
+                             f"{', '.join(FORMULATIONS)})", ("run", "formulation"))
+        return data
+
+    @model_validator(mode="after")
+    def _checked(self) -> LegacyDocument:
+        check_document(self.parts())
+        return self
+
+    def parts(self) -> Parts:
+        """The document as bodies and pairs, as the other form is read."""
+        run = self.run
+        options = {k: getattr(run, k) for k in FORMULATION_OPTIONS[run.formulation].model_fields}
+        contact = CONTACT_MODELS[run.formulation].model_construct(
+            pair=("source", "target"), formulation=run.formulation, **options)
+        target = RigidBody.model_construct(name="target", kind="rigid", mesh=self.target.mesh,
+                                           motion=None)
+        source = DeformableBody.model_construct(
+            name="source", kind="deformable",
+            **{k: getattr(self.source, k) for k in Solid.model_fields})
+        return Parts(run=run, bodies=[(("target",), target), (("source",), source)],
+                     contacts=[(("run",), contact)], output=self.output, legacy=True)
+
+
+class BodiesDocument(Table):
+    """The [[bodies]] / [[contact]] form."""
+
+    run: RunTable
+    bodies: Annotated[list[Body], Field(min_length=1)]
+    contact: Annotated[list[Contact], BeforeValidator(as_list), Field(min_length=1)]
+    output: Output = Output()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _pairs_take_the_run_options(cls, data: Any, info: ValidationInfo) -> Any:
+        """[run]'s formulation and options go to each [[contact]] pair; where the user
+        wrote them is kept in ``info.context["alias"]`` for messages."""
+        if not isinstance(data, Mapping):
+            return data
+        for old in ("source", "target"):
+            if old in data:
+                raise KeyedError(f"[{old}] and [[bodies]] are two forms of the same thing; "
+                                 "give the bodies either as [source]/[target] or as "
+                                 "[[bodies]]", (old,))
+        run = data.get("run")
+        if not isinstance(run, Mapping):
+            return data
+        moved = {k: run[k] for k in RUN_OPTION_KEYS if k in run}
+        data = {**data, "run": {k: v for k, v in run.items() if k not in moved}}
+        contacts = data.get("contact")
+        entries = [contacts] if isinstance(contacts, Mapping) else contacts
+        if not moved or not isinstance(entries, list):
+            return data
+        alias = (info.context if info.context is not None else {}).setdefault("alias", {})
+        out = []
+        for j, c in enumerate(entries):
+            if isinstance(c, Mapping):
+                for k in moved:
+                    if k in c:
+                        raise KeyedError(f"'{k}' is given in [run] and in [[contact]]; give "
+                                         "it once", ("contact", j, k))
+                    alias[("contact", j, k)] = ("run", k)
+                c = {**c, **moved}
+            out.append(c)
+        data["contact"] = out
+        return data
+
+    @model_validator(mode="after")
+    def _checked(self) -> BodiesDocument:
+        check_document(self.parts())
+        return self
+
+    def parts(self) -> Parts:
+        return Parts(run=self.run, bodies=[(("bodies", i), b) for i, b in enumerate(self.bodies)],
+                     contacts=[(("contact", j), c) for j, c in enumerate(self.contact)],
+                     output=self.output, legacy=False)

@@ -1,0 +1,176 @@
+"""The validated scenario: small frozen records that the run reads (built by
+``scenario.build`` from the schema's models; docs/scenario.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tetcontact.materials.registry import DEFAULT_MATERIAL
+from tetcontact.model.motion import VelocityProfile
+
+__all__ = ["BodySpec", "BoundarySpec", "ContactSpec", "MeshSpec", "OutputSpec", "Refine",
+           "RunSpec", "Scenario", "Selection", "SourceSpec", "TargetSpec"]
+
+
+@dataclass(frozen=True)
+class Refine:
+    """Local refinement: element size ``size`` [m] within ``radius`` [m] of ``point`` [m]."""
+
+    point: tuple[float, float, float]
+    radius: float
+    size: float
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """Where a body's mesh comes from and how it is placed.
+
+    Exactly one of ``shape`` (a generated Gmsh shape with ``params``) or ``file`` is set.
+    Placement is applied in the order scale (about the origin), rotate (about the
+    origin), translate.
+    """
+
+    shape: str | None = None
+    params: dict[str, Any] = field(default_factory=dict)
+    refine: Refine | None = None
+    file: Path | None = None
+    translate: tuple[float, float, float] | None = None
+    rotate_axis: tuple[float, float, float] | None = None
+    rotate_angle: float = 0.0  # degrees
+    scale: float | None = None
+    max_elements: int | None = None  # limit of a generated mesh's estimated count (run.*)
+
+
+@dataclass(frozen=True)
+class Selection:
+    """A node set of the source: all given criteria must hold."""
+
+    surface: bool = False
+    group: str | None = None
+    halfspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    box: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+
+
+@dataclass(frozen=True)
+class BoundarySpec:
+    """Prescribed motion of a node set: velocity components [m/s] by index (0, 1, 2),
+    constant (``velocity``) or piecewise linear in time (``tables``: a
+    ``model.motion.VelocityProfile`` per component; docs/scenario.md)."""
+
+    select: Selection
+    velocity: dict[int, float]
+    key: str  # e.g. "source.boundary[0]", for error messages
+    tables: dict[int, VelocityProfile] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    formulation: str
+    dt: float
+    steps: int
+    snapshots: tuple[float, ...] = ()
+    solver: str = "auto"
+    max_contact_iterations: int = 20
+    output_every: int = 1
+    max_active_set_iterations: int = 50
+    max_elements: int = 20_000_000  # refuse generated meshes estimated above this
+    friction: float = 0.0  # Coulomb coefficient mu (run.friction / [[contact]] friction)
+    max_newton_iterations: int = 30  # finite strain: Newton iterations per sub-step
+    max_cutbacks: int = 6  # finite strain: halvings of dt per step before exit 3
+    # [run.petsc]: (name, value) pairs for PETSc's options database (solver "petsc")
+    petsc: tuple[tuple[str, str], ...] = ()
+    threads: int | None = None  # kernels' threads (None: environment, else the cores)
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """``[output]``: what the figures show.
+
+    Attributes:
+        section: ``(point [m], unit normal)`` of the section figures' plane, or None for
+            the automatic plane (docs/scenario.md, ``[output]``).
+    """
+
+    section: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    mesh: MeshSpec
+
+
+@dataclass(frozen=True)
+class SourceSpec:
+    mesh: MeshSpec
+    E: float
+    nu: float
+    element: str
+    boundary: tuple[BoundarySpec, ...]
+    material_model: str = DEFAULT_MATERIAL  # source.material.model (materials registry)
+
+
+@dataclass(frozen=True)
+class BodySpec:
+    """One body of the scenario, named (``[[bodies]]``; the old form's ``[source]`` is the
+    deformable body "source", its ``[target]`` the rigid body "target").
+
+    Attributes:
+        name: Names the body's output files (``NAME_NNNN.vtu``, ``NAME.vtu``).
+        kind: ``"deformable"`` or ``"rigid"`` (a surface with a prescribed motion).
+        key: Where the body is in the file, for messages (``"bodies[1]"``, ``"source"``).
+        mesh: Its mesh table.
+        solid: A deformable body's material, element and boundary (the
+            :class:`SourceSpec` the steppers read); None for a rigid body.
+        velocity: A rigid body's velocity ``(3,)`` [m/s]; zero: fixed.
+    """
+
+    name: str
+    kind: str
+    key: str
+    mesh: MeshSpec
+    solid: SourceSpec | None = None
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """A contact pair ``(deformable body name, rigid body name)`` and its formulation
+    options (``[[contact]]``; the old form has the one pair ("source", "target") with the
+    ``[run]`` options)."""
+
+    pair: tuple[str, str]
+    formulation: str
+    max_contact_iterations: int
+    max_active_set_iterations: int
+    key: str = "run"
+    friction: float = 0.0  # Coulomb coefficient mu >= 0
+    #: the mortar formulation's slave body as given (``slave = "NAME"``); None: the run
+    #: takes the finer mesh (summary.json says which)
+    slave: str | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. ``path`` is the file it came from (for messages and paths)."""
+
+    path: Path
+    run: RunSpec
+    target: TargetSpec
+    source: SourceSpec
+    text: str = ""  # the file's text, for the resume check
+    output: OutputSpec = field(default_factory=OutputSpec)
+    data: dict | None = None  # the decoded document (a copy), for the resume check
+    #: every body, named (the [source]/[target] form: "target" then "source"); the
+    #: ``source`` and ``target`` fields above are the deformable and the rigid one
+    bodies: tuple[BodySpec, ...] = ()
+    contacts: tuple[ContactSpec, ...] = ()
+
+    @property
+    def base_dir(self) -> Path:
+        return self.path.parent
+
+    def body(self, kind: str) -> BodySpec:
+        """The one body of ``kind`` ("deformable" or "rigid"; the run supports one each)."""
+        return next(b for b in self.bodies if b.kind == kind)
