@@ -12,10 +12,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Annotated, Any
+from typing import Annotated, Any, ClassVar
 
 from pydantic import BaseModel, BeforeValidator, Field, ValidationInfo, model_validator
 
+from tetcontact.materials.registry import get_material
 from tetcontact.scenario.messages import KeyedError, Loc, short
 from tetcontact.scenario.schema import (
     CONTACT_MODELS,
@@ -39,7 +40,6 @@ from tetcontact.scenario.schema import (
     as_list,
     material_refusal,
 )
-from tetcontact.materials.registry import get_material
 
 __all__ = ["BodiesDocument", "LegacyDocument", "Parts", "SUPPORTED_BODIES", "check_document"]
 
@@ -268,10 +268,16 @@ class LegacyDocument(Table):
                      contacts=[(("run",), contact)], output=self.output, legacy=True)
 
 
+class PairsRunTable(RunTable):
+    """[run] of a [[bodies]] document: it may give the pairs' formulation and options."""
+
+    moved_keys: ClassVar[tuple[str, ...]] = RUN_OPTION_KEYS
+
+
 class BodiesDocument(Table):
     """The [[bodies]] / [[contact]] form."""
 
-    run: RunTable
+    run: PairsRunTable
     bodies: Annotated[list[Body], Field(min_length=1)]
     contact: Annotated[list[Contact], BeforeValidator(as_list), Field(min_length=1)]
     output: Output = Output()

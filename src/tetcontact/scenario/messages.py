@@ -165,8 +165,8 @@ def _message(e: dict, root: Any, loc: Loc) -> tuple[str, Loc]:
             if (part, key) in _REFUSED:
                 return _REFUSED[(part, key)], loc
         model = _model_at(root, loc[:-1])
-        fields = model.model_fields if model else {}
-        allowed = tuple(sorted(fields, key=lambda k: not fields[k].is_required()))  # required first
+        # and the keys a translation moved out of this table before validation
+        allowed = (*model.model_fields, *getattr(model, "moved_keys", ())) if model else ()
         close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.5)
         hint = (f"; did you mean '{close[0]}'?" if close
                 else f"; valid keys: {', '.join(allowed)}" if allowed else "")

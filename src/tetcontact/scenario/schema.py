@@ -283,68 +283,52 @@ class Rotate(Table):
     angle: Number  # degrees
 
 
-class Placement(Table):
-    """Applied in the order scale (about the origin), rotate (about the origin), translate."""
-
-    translate: Vec3 | None = None
-    rotate: Rotate | None = None
-    scale: Positive | None = None
-
-
-class FileMesh(Placement):
-    file: Str
-
-
 class Refinement(Table):
     point: Vec3
     radius: Positive
     size: Positive
 
 
-class Shaped(Placement):
-    """A generated Gmsh shape; ``params`` are its generator's keywords, in order."""
+#: Applied in the order scale (about the origin), rotate (about the origin), translate.
+_PLACEMENT: dict[str, Any] = {"translate": (Vec3 | None, None), "rotate": (Rotate | None, None),
+                              "scale": (Positive | None, None)}
+FileMesh = create_model("FileMesh", __base__=Table, __doc__="A mesh file (.msh), placed.",
+                        file=(Str, ...), **_PLACEMENT)
+
+
+class Shaped(Table):
+    """A generated Gmsh shape: ``shape``, its generator's keywords ``params`` (in order),
+    ``refine``, then the placement (the models are made by ``_shape_model``)."""
 
     params: ClassVar[tuple[str, ...]] = ()
-    shape: Str
-    size: Positive
-    refine: Refinement | None = None
-
-
-class Sphere(Shaped):
-    params: ClassVar[tuple[str, ...]] = ("center", "radius", "size")
-    center: Vec3
-    radius: Positive
-
-
-class Hemisphere(Shaped):
-    params: ClassVar[tuple[str, ...]] = ("center", "radius", "size", "axis")
-    center: Vec3
-    radius: Positive
-    axis: NonZero = (0.0, 0.0, 1.0)
-
-
-class Box(Shaped):
-    params: ClassVar[tuple[str, ...]] = ("lower", "upper", "size")
-    lower: Vec3
-    upper: Vec3
 
     @model_validator(mode="after")
-    def _ordered(self) -> Box:
-        if any(h <= lo for lo, h in zip(self.lower, self.upper, strict=True)):
-            raise KeyedError(f"upper {list(self.upper)} must exceed lower {list(self.lower)} "
-                             "in every component", ("upper",))
+    def _ordered_corners(self) -> Shaped:
+        lower, upper = getattr(self, "lower", None), getattr(self, "upper", None)
+        if lower is not None and any(h <= lo for lo, h in zip(lower, upper, strict=True)):
+            raise KeyedError(f"upper {list(upper)} must exceed lower {list(lower)} in every "
+                             "component", ("upper",))
         return self
 
 
-class Cylinder(Shaped):
-    params: ClassVar[tuple[str, ...]] = ("base", "axis", "radius", "size")
-    base: Vec3
-    axis: NonZero
-    radius: Positive
+def _shape_model(name: str, keys: dict[str, Any]) -> type[Shaped]:
+    model = create_model(f"{name.capitalize()}Mesh", __base__=Shaped, shape=(Str, ...), **keys,
+                         refine=(Refinement | None, None), **_PLACEMENT)
+    model.params = tuple(keys)
+    return model
 
 
-SHAPE_MODELS: dict[str, type[Shaped]] = {"sphere": Sphere, "hemisphere": Hemisphere,
-                                         "box": Box, "cylinder": Cylinder}
+_SIZE = {"size": (Positive, ...)}  # the element size [m] given to Gmsh
+#: Each generator's keys (``mesh.generate.SHAPES``), in its keywords' order.
+SHAPE_MODELS: dict[str, type[Shaped]] = {
+    "sphere": _shape_model("sphere", {"center": (Vec3, ...), "radius": (Positive, ...),
+                                      **_SIZE}),
+    "hemisphere": _shape_model("hemisphere", {"center": (Vec3, ...), "radius": (Positive, ...),
+                                              **_SIZE, "axis": (NonZero, (0.0, 0.0, 1.0))}),
+    "box": _shape_model("box", {"lower": (Vec3, ...), "upper": (Vec3, ...), **_SIZE}),
+    "cylinder": _shape_model("cylinder", {"base": (Vec3, ...), "axis": (NonZero, ...),
+                                          "radius": (Positive, ...), **_SIZE}),
+}
 assert set(SHAPE_MODELS) == set(SHAPES), "a generator without its scenario keys"
 
 
