@@ -89,8 +89,8 @@ def _key(loc: Loc) -> str:
     return out
 
 
-def _model_at(root: Any, loc: Loc) -> type[BaseModel] | None:
-    """The model whose table is at ``loc`` (a location with its tags), or None."""
+def _type_at(root: Any, loc: Loc) -> Any:
+    """The declared type of the value at ``loc`` (a location with its tags), or None."""
     t: Any = root
     for part in loc:
         if isinstance(part, str) and part in _TAGS:
@@ -99,7 +99,20 @@ def _model_at(root: Any, loc: Loc) -> type[BaseModel] | None:
         t = _step(t, part)
         if t is None:
             return None
-    return _only_model(t)
+    return t
+
+
+def _model_at(root: Any, loc: Loc) -> type[BaseModel] | None:
+    """The model whose table is at ``loc``, or None."""
+    return _only_model(_type_at(root, loc))
+
+
+def _is_table(t: Any) -> bool:
+    """Whether ``t`` is a model, or a union of models."""
+    t = _strip(t)
+    if typing.get_origin(t) in (typing.Union, types.UnionType):
+        return any(_is_table(a) for a in _args(t))
+    return isinstance(t, type) and issubclass(t, BaseModel)
 
 
 def _args(t: Any) -> tuple:
@@ -182,6 +195,14 @@ def _message(e: dict, root: Any, loc: Loc) -> tuple[str, Loc]:
         return choice_message(value[key], choices), loc + (key,)
     if kind == "literal_error":
         return choice_message(value, re.findall(r"'([^']*)'", ctx.get("expected", ""))), loc
+    if kind in ("list_type", "too_short") and _is_table(_step(_type_at(root, loc), 0)):
+        header = ".".join(p for p in loc if isinstance(p, str) and p not in _TAGS)
+        return f"expected an array of tables ([[{header}]]), got {type_name(value)}", loc
+    if kind == "list_type":  # an array of what the field's description says
+        parent = _model_at(root, loc[:-1])
+        field = parent.model_fields.get(str(loc[-1])) if parent else None
+        if field is not None and field.description:
+            return f"expected an array of {field.description}, got {type_name(value)}", loc
     words = {"model_type": "a table", "model_attributes_type": "a table", "dict_type": "a table",
              "list_type": "an array", "tuple_type": "an array", "string_type": "a string",
              "bool_type": "true or false", "int_type": "an integer", "float_type": "a number"}

@@ -599,7 +599,7 @@ class RunTable(Table):
 
     dt: Positive
     steps: Int(1, MAX_STEPS)
-    snapshots: list[Number] = []
+    snapshots: Annotated[list[Number], Field(description="times")] = []  # [s], for figures
     solver: Literal[SOLVERS] = "auto"  # type: ignore[valid-type]
     output_every: Int(1) = 1
     max_elements: Int(1) = 20_000_000  # refuse generated meshes estimated above this
