@@ -148,8 +148,7 @@ THIRD = textwrap.dedent(f"""
                  '"paper"'), "contact[0].formulation", "given in [run] and in [[contact]]"),
     (NEW.replace('pair = ["ball2", "ball1"]', 'pair = ["ball2", "ball1"]\nfriction = 0.3'),
      "contact[0].friction", "formulation 'paper' takes no friction coefficient"),
-    (NEW.replace('formulation = "paper"', 'formulation = "coulomb"').replace(
-        'pair = ["ball2", "ball1"]', 'pair = ["ball2", "ball1"]\nfriction = -0.3'),
+    (NEW.replace('pair = ["ball2", "ball1"]', 'pair = ["ball2", "ball1"]\nfriction = -0.3'),
      "contact[0].friction", "must be between 0 and 10"),
 ])
 def test_bad_bodies_are_one_line_naming_the_key(tmp_path, text, key, words):

@@ -1,6 +1,7 @@
-"""The declared schema: each formulation takes its own options only, a mortar pair's
-``slave`` is refused elsewhere, and the one error formatter writes a pydantic location as
-the key the user wrote (indices, no union tags, [run] options given to a pair)."""
+"""The declared schema: a formulation refuses the options it cannot use wherever they are
+given (a mortar pair's ``slave`` elsewhere too), another's are checked and kept, and the
+one error formatter writes a pydantic location as the key the user wrote (indices, no
+union tags, [run] options given to a pair)."""
 
 from __future__ import annotations
 
@@ -41,30 +42,35 @@ def test_every_registered_formulation_declares_its_options():
     assert set(FORMULATION_OPTIONS) == {*formulation_names(), MORTAR}
 
 
-@pytest.mark.parametrize(("formulation", "key", "value", "takers"), [
-    ("frictionless", "max_contact_iterations", 5, "'paper'"),
-    ("coulomb", "max_cutbacks", 2, "'frictionless'"),
-    ("paper", "max_active_set_iterations", 5, "'frictionless' or 'coulomb' or 'mortar'"),
-])
-def test_a_formulation_refuses_another_formulations_option(formulation, key, value, takers):
-    # was: accepted, and not used by the run
+@pytest.mark.parametrize(("formulation", "key", "value"), [
+    ("frictionless", "max_contact_iterations", 5), ("coulomb", "max_cutbacks", 2),
+    ("paper", "max_active_set_iterations", 5)])
+def test_another_formulations_option_is_checked_and_kept(formulation, key, value):
+    # a file switched to another formulation keeps its options: read, checked, not used
     doc = copy.deepcopy(LEGACY)
     doc["run"].update(formulation=formulation, **{key: value})
+    assert getattr(parse_scenario(doc, "case.toml").run, key) == value
+    doc["run"][key] = -1
+    assert _message(doc).endswith(f"(case.toml, run.{key})")
+
+
+@pytest.mark.parametrize(("formulation", "key", "words"), [
+    ("paper", "friction", "formulation 'paper' takes no friction coefficient; use "
+     "'frictionless' or 'coulomb'"),
+    ("mortar", "friction", 'formulation "mortar" is frictionless'),
+    ("mortar", "max_contact_iterations", "not used by the mortar formulation")])
+def test_a_formulation_refuses_what_it_cannot_use_wherever_it_is_given(formulation, key,
+                                                                         words):
+    value = 0.3 if key == "friction" else 5
+    doc = _bodies({"formulation": formulation, key: value})
+    if formulation == MORTAR:
+        doc["bodies"][0].update(kind="deformable", material={"E": 5e7, "nu": 0.3},
+                                boundary=LEGACY["source"]["boundary"])
     msg = _message(doc)
-    assert msg == (f"formulation '{formulation}' takes no '{key}'; use {takers} "
-                   f"(case.toml, run.{key})")
-    # the same option in a [[bodies]] document's pair, and in its [run]
-    msg = _message(_bodies({"formulation": formulation, key: value}))
-    assert msg.endswith(f"(case.toml, contact[0].{key})") and takers in msg
-    msg = _message(_bodies({"formulation": formulation}, {key: value}))
-    assert msg.endswith(f"(case.toml, run.{key})") and takers in msg
-
-
-def test_a_formulation_keeps_its_own_options():
-    doc = copy.deepcopy(LEGACY)
-    doc["run"].update(formulation="frictionless", max_cutbacks=2, max_active_set_iterations=7)
-    run = parse_scenario(doc, "case.toml").run
-    assert (run.max_cutbacks, run.max_active_set_iterations) == (2, 7)
+    assert words in msg and msg.endswith(f"(case.toml, contact[0].{key})"), msg
+    doc["run"][key] = doc["contact"][0].pop(key)  # given in [run]: said at run.KEY
+    msg = _message(doc)
+    assert words in msg and msg.endswith(f"(case.toml, run.{key})"), msg
 
 
 def test_slave_is_a_mortar_option():

@@ -66,14 +66,6 @@ $EndElements
 """
 
 
-def with_formulation(text: str, formulation: str) -> str:
-    """``text`` run by ``formulation``: each formulation takes only its own options, so
-    the paper's ``max_contact_iterations`` goes when another one replaces it."""
-    if formulation != "paper":
-        text = text.replace("max_contact_iterations = 5\n", "")
-    return text.replace('formulation = "paper"', f'formulation = "{formulation}"')
-
-
 def write_case(folder: Path, text: str = CASE, name: str = "case.toml") -> Path:
     path = Path(folder) / name
     path.write_text(text)

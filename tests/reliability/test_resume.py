@@ -17,7 +17,6 @@ from reliability_cases import (
     pvd_files,
     run_main,
     vtu_arrays,
-    with_formulation,
     write_case,
 )
 from test_faults import INVERTING, SLOW, start_run, wait_for_rows
@@ -110,8 +109,8 @@ def _interrupt_at(monkeypatch, step: int) -> None:
 @pytest.mark.parametrize("stop", [1, 3])
 def test_resume_in_process_is_bitwise(tmp_path, capsys, monkeypatch, solver, stop,
                                       formulation, element):
-    text = (with_formulation(CASE, formulation)
-            .replace('solver = "superlu"', f'solver = "{solver}"')
+    text = (CASE.replace('solver = "superlu"', f'solver = "{solver}"')
+            .replace('formulation = "paper"', f'formulation = "{formulation}"')
             .replace('element = "tet4"', f'element = "{element}"'))
     case = str(write_case(tmp_path, text))
     ref, out = str(tmp_path / "ref"), str(tmp_path / "out")
@@ -187,8 +186,8 @@ def test_resume_and_overwrite_together_are_refused(tmp_path, capsys):
 @pytest.mark.parametrize("formulation", ["paper", "frictionless"])
 @pytest.mark.parametrize("solver", ["amg", "superlu"])
 def test_two_runs_are_identical(tmp_path, capsys, solver, formulation):
-    text = with_formulation(CASE, formulation).replace('solver = "superlu"',
-                                                       f'solver = "{solver}"')
+    text = (CASE.replace('solver = "superlu"', f'solver = "{solver}"')
+            .replace('formulation = "paper"', f'formulation = "{formulation}"'))
     case = str(write_case(tmp_path, text))
     a, b = tmp_path / "a", tmp_path / "b"
     np.random.seed(1)  # noqa: NPY002 - the global generator's state must not matter

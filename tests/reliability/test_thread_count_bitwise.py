@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-from reliability_cases import CASE, history_rows, run_main, with_formulation, write_case
+from reliability_cases import CASE, history_rows, run_main, write_case
 from test_resume import _interrupt_at, assert_same_results
 
 from tetcontact.solve import smoothers
@@ -19,7 +19,8 @@ FINE = CASE.replace("size = 0.02 }", "size = 0.012 }")
 
 def _case(formulation: str, element: str) -> str:
     text = FINE if element == "tet4" else CASE
-    return (with_formulation(text, formulation).replace('solver = "superlu"', 'solver = "amg"')
+    return (text.replace('solver = "superlu"', 'solver = "amg"')
+            .replace('formulation = "paper"', f'formulation = "{formulation}"')
             .replace('element = "tet4"', f'element = "{element}"')
             .replace("steps = 4", "steps = 2"))
 

@@ -31,7 +31,7 @@ formulation = "{formulation}"
 dt = 1.0
 steps = {steps}
 solver = "superlu"
-{options}
+max_contact_iterations = 20
 
 [target]
 mesh = {{ shape = "sphere", center = [0.0, 0.0, 0.0], radius = {tr}, size = {ts} }}
@@ -50,10 +50,7 @@ NEAR_HALF = 'halfspace = { point = [0.101, 0.0, 0.0], normal = [-1.0, 0.0, 0.0] 
 def _scenario(tmp_path: Path, boundary: str, steps: int = 3, formulation: str = "paper",
               target_radius: float = 0.05, target_size: float = 0.02) -> Path:
     p = tmp_path / "case.toml"
-    # each formulation takes its own options (the paper's: passes of detection + solve)
-    options = "max_contact_iterations = 20" if formulation == "paper" else ""
     p.write_text(CASE.format(boundary=boundary, steps=steps, formulation=formulation,
-                             options=options,
                              tr=target_radius, ts=target_size))
     return p
 

@@ -20,7 +20,6 @@ from tetcontact.materials.registry import get_material
 from tetcontact.scenario.messages import KeyedError, Loc, short
 from tetcontact.scenario.schema import (
     CONTACT_MODELS,
-    FORMULATION_OPTIONS,
     FORMULATIONS,
     MORTAR,
     RUN_OPTION_KEYS,
@@ -256,7 +255,7 @@ class LegacyDocument(Table):
     def parts(self) -> Parts:
         """The document as bodies and pairs, as the other form is read."""
         run = self.run
-        options = {k: getattr(run, k) for k in FORMULATION_OPTIONS[run.formulation].model_fields}
+        options = {k: getattr(run, k) for k in RUN_OPTION_KEYS[1:]}  # every formulation's
         contact = CONTACT_MODELS[run.formulation].model_construct(
             pair=("source", "target"), formulation=run.formulation, **options)
         target = RigidBody.model_construct(name="target", kind="rigid", mesh=self.target.mesh,

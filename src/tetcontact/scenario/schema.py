@@ -13,6 +13,7 @@ error becomes one line in ``scenario.messages``.
 
 from __future__ import annotations
 
+import copy
 import math
 import numbers
 from collections.abc import Mapping
@@ -539,23 +540,41 @@ Body = _union({"kind:deformable": DeformableBody, "kind:rigid": RigidBody}, "kin
 # --------------------------------------------------------------------------- formulations
 
 
-class PaperOptions(Table):
+class FormulationOptions(Table):
+    """A formulation's options (the fields of its subclass) and the keys it refuses
+    (``refused``: key -> why, said after the value is checked). The other formulations'
+    options are accepted beside its own and checked the same way (a ``[run]`` switched
+    from one formulation to another keeps them); the run reads the ones it uses."""
+
+    refused: ClassVar[dict[str, str]] = {}
+    #: keys of a [[contact]] pair only (not of [run])
+    contact_only: ClassVar[tuple[str, ...]] = ()
+
+    @model_validator(mode="after")
+    def _refuse(self) -> FormulationOptions:
+        for key, why in self.refused.items():
+            if key in self.model_fields_set:
+                raise KeyedError(why, (key,))
+        return self
+
+
+class PaperOptions(FormulationOptions):
     max_contact_iterations: Int(1) = 20  # passes of detection + solve per step
 
 
-class FrictionlessOptions(Table):
+class FrictionlessOptions(FormulationOptions):
     max_active_set_iterations: Int(1) = 50
     friction: Friction = 0.0  # Coulomb coefficient mu
     max_newton_iterations: Int(1) = 30  # finite strain: Newton iterations per sub-step
     max_cutbacks: Int(0, 30) = 6  # finite strain: halvings of dt per step before exit 3
 
 
-class CoulombOptions(Table):
+class CoulombOptions(FormulationOptions):
     max_active_set_iterations: Int(1) = 50
     friction: Friction = 0.0
 
 
-class MortarOptions(Table):
+class MortarOptions(FormulationOptions):
     contact_only: ClassVar[tuple[str, ...]] = ("slave",)
     refused: ClassVar[dict[str, str]] = {
         "friction": f"formulation \"{MORTAR}\" is frictionless: Coulomb friction between two "
@@ -569,28 +588,19 @@ class MortarOptions(Table):
 
 
 #: Each formulation's options (the keys of its ``[[contact]]`` pair, or of ``[run]``)
-FORMULATION_OPTIONS: dict[str, type[Table]] = {
+FORMULATION_OPTIONS: dict[str, type[FormulationOptions]] = {
     "paper": PaperOptions, "frictionless": FrictionlessOptions, "coulomb": CoulombOptions,
     MORTAR: MortarOptions}
 assert set(FORMULATION_OPTIONS) == {*FORMULATIONS, MORTAR}, "a formulation without options"
+_CONTACT_ONLY = tuple(k for m in FORMULATION_OPTIONS.values() for k in m.contact_only)
+#: every formulation's option fields but the pair-only ones (first declaration of each)
+_OPTION_FIELDS: dict[str, Any] = {}
+for _m in FORMULATION_OPTIONS.values():
+    for _k, _f in _m.model_fields.items():
+        if _k not in _CONTACT_ONLY:
+            _OPTION_FIELDS.setdefault(_k, _f)
 #: the keys a [[bodies]] document may give in [run] for its pairs
-RUN_OPTION_KEYS = ("formulation", *dict.fromkeys(
-    k for m in FORMULATION_OPTIONS.values() for k in m.model_fields
-    if k not in getattr(m, "contact_only", ())))
-
-
-def _refusals(tag: str, name: str, keys: tuple[str, ...]) -> None:
-    """Why ``keys`` of other formulations are refused by formulation ``name``."""
-    options = FORMULATION_OPTIONS[name]
-    for key, why in getattr(options, "refused", {}).items():
-        refuse_key(tag, key, why)
-    for key in keys:
-        if key in options.model_fields or key in getattr(options, "refused", {}):
-            continue
-        takers = [f for f, m in FORMULATION_OPTIONS.items() if key in m.model_fields]
-        what = "friction coefficient" if key == "friction" else f"'{key}'"
-        refuse_key(tag, key, f"formulation '{name}' takes no {what}; use "
-                   f"{' or '.join(repr(f) for f in takers)}")
+RUN_OPTION_KEYS = ("formulation", *_OPTION_FIELDS)
 
 
 class RunTable(Table):
@@ -632,18 +642,29 @@ class ContactTable(Table):
 
 
 def _variants(base: type[Table], prefix: str) -> dict[str, type[BaseModel]]:
-    """``base`` with each formulation's options and ``formulation = NAME`` (tag -> model)."""
+    """``base`` with each formulation's options, the other formulations' options and
+    ``formulation = NAME`` (tag -> model)."""
     out: dict[str, type[BaseModel]] = {}
-    keys = RUN_OPTION_KEYS[1:]
-    if base is ContactTable:  # and the keys only a pair takes (mortar's slave)
-        keys += tuple(k for m in FORMULATION_OPTIONS.values()
-                      for k in getattr(m, "contact_only", ()))
     for name, options in FORMULATION_OPTIONS.items():
         tag = f"{prefix}:{name}"
-        out[tag] = create_model(f"{options.__name__[:-7]}{base.__name__}",
-                                __base__=(base, options),
-                                formulation=(Literal[name], ...))  # type: ignore[valid-type]
-        _refusals(tag, name, keys)
+        others = {k: (f.annotation, copy.copy(f)) for k, f in _OPTION_FIELDS.items()
+                  if k not in options.model_fields}
+        model = create_model(f"{options.__name__[:-7]}{base.__name__}",
+                             __base__=(base, options),
+                             formulation=(Literal[name], ...),  # type: ignore[valid-type]
+                             **others)
+        refused = dict(options.refused)
+        if name not in FRICTION_FORMULATIONS:
+            refused.setdefault("friction", f"formulation '{name}' takes no friction "
+                               "coefficient; use "
+                               f"{' or '.join(repr(f) for f in FRICTION_FORMULATIONS)}")
+        model.refused = refused
+        for key in _CONTACT_ONLY:  # e.g. a slave for a pair that is not mortar
+            if key not in options.model_fields:
+                takers = [f for f, m in FORMULATION_OPTIONS.items() if key in m.model_fields]
+                refuse_key(tag, key, f"formulation '{name}' takes no '{key}'; use "
+                           f"{' or '.join(repr(f) for f in takers)}")
+        out[tag] = model
     return out
 
 
