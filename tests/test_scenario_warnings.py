@@ -87,7 +87,7 @@ def test_tet4_above_0_45_warns_with_the_measured_factor(nu, fine, coarse):
     (w,) = locking_warnings(parse_scenario(_doc(nu), "case.toml"))
     assert w.startswith(f"warning: tet4 elements lock in volume at nu = {nu:g} "
                         "(source.material.nu)")
-    assert _factors(w) == (round(fine, 2), round(coarse, 2))
+    assert _factors(w) == tuple(sorted((round(fine, 2), round(coarse, 2))))
     assert 'set element = "tet10" (source.element)' in w
 
 

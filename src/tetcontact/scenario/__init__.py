@@ -232,10 +232,11 @@ def locking_warnings(scenario: Scenario) -> list[str]:
         i = next((k for k in range(1, len(pts)) if s.nu <= pts[k][0]), len(pts) - 1)
         w = (s.nu - pts[i - 1][0]) / (pts[i][0] - pts[i - 1][0])
         fine, coarse = ((1 - w) * pts[i - 1][j] + w * pts[i][j] for j in (1, 2))
+        lo, hi = sorted((fine, coarse))
         fine_mm, coarse_mm = (f"{h * 1e3:g}" for h in TET4_LOCKING_SIZES)
         out.append(f"warning: tet4 elements lock in volume at nu = {s.nu:g} "
                    f"({b.key}.material.nu): the contact force comes out too large, "
-                   f"{fine:.2f} to {coarse:.2f} times tet10's (measured on a hemisphere "
+                   f"{lo:.2f} to {hi:.2f} times tet10's (measured on a hemisphere "
                    f"pressed on a rigid flat, {fine_mm} and {coarse_mm} mm elements at the "
                    "contact: docs/scenario.md, \"Volumetric locking of tet4\"); set "
                    f"element = \"tet10\" ({b.key}.element)")
