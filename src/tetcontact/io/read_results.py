@@ -306,7 +306,7 @@ def _read_history(path: Path, summary: dict[str, Any]) -> np.ndarray:
 def _is_step_file(name: str, body: str) -> bool:
     """Whether ``name`` is a step of ``body``'s series: ``BODY_NNNN.vtu`` or
     ``BODY_NNNN.pvtu`` (a rigid body's one file is ``BODY.vtu``; a body name never ends
-    in ``_`` and digits, scenario.py)."""
+    in ``_`` and digits, the scenario schema)."""
     stem = name.removesuffix(".vtu").removesuffix(".pvtu")
     head, _, step = stem.rpartition("_")
     return head == body and step.isdigit()

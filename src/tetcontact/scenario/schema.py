@@ -62,7 +62,7 @@ __all__ = ["E_RANGE", "ELEMENTS", "FORMULATIONS", "FORMULATION_OPTIONS",
 FORMULATIONS = formulation_names()
 FRICTION_FORMULATIONS = friction_formulation_names()
 TABLE_FORMULATIONS = table_formulation_names()
-#: the two-body formulation of a [[contact]] pair (run by ``stepping.run_mortar``)
+#: the two-body formulation of a [[contact]] pair (``stepping.mortar_problem``)
 MORTAR = "mortar"
 MATERIALS = material_names()
 ELEMENTS = tuple(n for n, e in _ELEMENT_TYPES.items() if e.dim == 3)  # tet4, tet10

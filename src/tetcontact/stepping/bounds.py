@@ -10,7 +10,7 @@ overflows").
 - The source's prescribed motion in the whole run, |v| dt steps per component, is at
   most ``MAX_REACH`` source sizes, for the same reason.
 
-Young's modulus is bounded in ``scenario.py`` (``E_RANGE``).
+Young's modulus is bounded in ``scenario.schema`` (``E_RANGE``).
 """
 
 from __future__ import annotations
