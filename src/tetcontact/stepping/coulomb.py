@@ -61,7 +61,6 @@ are counted per step (summary.json ``friction.outer_iterations``).
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from tetcontact.contact.frames import tangent_basis
 from tetcontact.contact.project import project_to_surface
@@ -70,23 +69,27 @@ from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.common import check_inversion, check_passed_through
 from tetcontact.stepping.frictionless import FrictionlessOptions, FrictionlessStepper
+from tetcontact.stepping.tangential import (
+    BOUND_TOL,
+    DIRECTION_TOL,
+    MAX_OUTER_ITERATIONS,
+    SPRING_CAP,
+    STICK_BAND,
+    FrictionState,
+    friction_summary,
+    settled_stick,
+    slip_block,
+    slip_bound,
+    tangential_part,
+    update_stick_slip,
+)
 
 __all__ = ["BOUND_TOL", "DIRECTION_TOL", "MAX_OUTER_ITERATIONS", "STICK_BAND",
            "CoulombStepper", "FrictionState", "FrictionalStepper", "FrictionlessOptions",
            "solve_coulomb_at"]
 
-#: Outer (Tresca) convergence: the largest change of the slip bound mu lambda_i between two
-#: outer iterates, relative to the largest bound.
-BOUND_TOL = 1e-8
-#: Inner convergence of the slip directions: largest change of a unit direction.
-DIRECTION_TOL = 1e-8
-#: Outer iterations per (sub-)step before ``RunFailure``.
-MAX_OUTER_ITERATIONS = 200
-#: Cap of the damped perpendicular stiffness c g/|s| of slip nodes, in units of the node's
-#: own stiffness (the mean diagonal of K at its DOFs); never below the undamped g/|s|
-#: (a softer tangent than Newton's made the directions diverge). Only the rate of the
-#: iteration depends on it, not its fixed point.
-SPRING_CAP = 1e3
+# BOUND_TOL, DIRECTION_TOL, MAX_OUTER_ITERATIONS, SPRING_CAP, STICK_BAND and the
+# tangential law itself: stepping/tangential.py (shared with the finite-strain extension)
 #: CG tolerance of the solves of an outer iteration while the slip bound still changes by
 #: more than ``LOOSE_UNTIL`` of its largest value (None: every solve at the backend's
 #: tolerance). Convergence is only declared after solves at the backend's tolerance.
@@ -94,60 +97,6 @@ LOOSE_RTOL: float | None = 1e-6
 LOOSE_UNTIL = 1e-4
 #: Loose solves per outer iteration at most (then the backend's tolerance for the step).
 LOOSE_INNER = 5
-#: Hysteresis of stick -> slip: a stick node slips when its tangential force exceeds its
-#: bound by more than this fraction of the largest bound (certificate.CONE_TOL is 1e-6 of
-#: the largest normal force: this leaves it 1e-6 / (STICK_BAND mu) >= 2 for mu <= 10).
-#: With the band at round-off (1e-10) a held slide never settled: its nodes sit on the
-#: cone, and round-off flipped them between stick and slip (26-56 nodes cycling).
-STICK_BAND = 5e-8
-
-
-class FrictionState:
-    """Tangential history of every source node (saved with the stepper's state).
-
-    Attributes:
-        anchor: Displacement at the last converged (sub-)step of each active node, the
-            origin of its slip increment [m] ``shape=(n, 3)``.
-        stick: Active nodes that stick ``shape=(n,)`` bool (False off contact).
-        direction: Unit slip direction of slipping nodes ``shape=(n, 3)`` (zero elsewhere).
-        tangential: Tangential nodal force of the target on the source [N] ``shape=(n, 3)``.
-        slip: Accumulated tangential slip [m] ``shape=(n,)`` (sum of |s_i| over the steps).
-        dissipation: Accumulated frictional dissipation sum mu lambda_i |s_i| [J].
-        outer: Outer iterations of each completed step ``shape=(steps,)`` int64.
-    """
-
-    ARRAYS = ("anchor", "stick", "direction", "tangential", "slip", "outer")
-
-    def __init__(self, n: int) -> None:
-        self.anchor = np.zeros((n, 3))
-        self.stick = np.zeros(n, dtype=bool)
-        self.direction = np.zeros((n, 3))
-        self.tangential = np.zeros((n, 3))
-        self.slip = np.zeros(n)
-        self.dissipation = 0.0
-        self.outer = np.zeros(0, dtype=np.int64)
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        return {"friction_" + k: getattr(self, k) for k in self.ARRAYS} | {
-            "friction_dissipation": np.array([self.dissipation])}
-
-    def load(self, arrays: dict[str, np.ndarray]) -> None:
-        self.anchor = np.array(arrays["friction_anchor"], dtype=np.float64)
-        self.stick = np.array(arrays["friction_stick"], dtype=bool)
-        self.direction = np.array(arrays["friction_direction"], dtype=np.float64)
-        self.tangential = np.array(arrays["friction_tangential"], dtype=np.float64)
-        self.slip = np.array(arrays["friction_slip"], dtype=np.float64)
-        self.outer = np.array(arrays["friction_outer"], dtype=np.int64)
-        self.dissipation = float(np.asarray(arrays["friction_dissipation"])[0])
-
-    @classmethod
-    def array_names(cls) -> tuple[str, ...]:
-        return tuple("friction_" + k for k in cls.ARRAYS) + ("friction_dissipation",)
-
-
-def _tangential_part(v: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """P v = v - (n . v) n, row by row ``(k, 3)``."""
-    return v - np.einsum("ij,ij->i", v, normal)[:, None] * normal
 
 
 def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int]:
@@ -173,7 +122,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     anchor = fr.anchor.copy()
     stick = fr.stick & active
     direction = fr.direction.copy()
-    bound = np.where(active, mu * np.maximum(st.lam, 0.0), 0.0)
+    bound = slip_bound(active, st.lam, mu)
     # previously active nodes without a state (none: the arrays start at zero) stick
     flips = np.zeros(n, dtype=np.int64)
     frozen = np.zeros(n, dtype=bool)
@@ -213,23 +162,17 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             # d = s0/|s0|: -g d - k (I - d d^T)(s - s0), k = g/|s0| (capped), s = P(u - a);
             # k (I - d d^T) in the (t1, t2) DOFs keeps the system symmetric positive
             # definite, and at the fixed point (s parallel to d) it carries no force
-            d1 = np.einsum("ij,ij->i", t1[sl], direction[sl])
-            d2 = np.einsum("ij,ij->i", t2[sl], direction[sl])
+            blk = slip_block(sl, t1, t2, direction, spring, n)
             a1 = np.einsum("ij,ij->i", t1[sl], anchor[sl])
             a2 = np.einsum("ij,ij->i", t2[sl], anchor[sl])
-            k = spring[sl]
-            m11, m12, m22 = k * (1.0 - d1 * d1), -k * d1 * d2, k * (1.0 - d2 * d2)
-            i1, i2 = 3 * sl + 1, 3 * sl + 2
-            Ks = sp.coo_matrix((np.concatenate([m11, m12, m12, m22]),
-                                (np.concatenate([i1, i1, i2, i2]),
-                                 np.concatenate([i1, i2, i1, i2]))), shape=(3 * n, 3 * n))
+            i1, i2, m11, m12, m22 = blk.i1, blk.i2, blk.m11, blk.m12, blk.m22
             f = np.zeros(3 * n)
-            f[i1] = -bound[sl] * d1 + m11 * a1 + m12 * a2
-            f[i2] = -bound[sl] * d2 + m12 * a1 + m22 * a2
+            f[i1] = -bound[sl] * blk.d1 + m11 * a1 + m12 * a2
+            f[i2] = -bound[sl] * blk.d2 + m12 * a1 + m22 * a2
             # a loose solve's round-off may flip a node at the edge of the cone back and
             # forth: after LOOSE_INNER loose solves in one outer iteration, tight ones
             tight = tight or _inner > LOOSE_INNER
-            res = st._solve(R, fixed, vals, R.T @ u, forces=f, extra=Ks.tocsr(),
+            res = st._solve(R, fixed, vals, R.T @ u, forces=f, extra=blk.K.tocsr(),
                             rtol=None if tight else LOOSE_RTOL)
             solve_s += res.seconds
             u = R @ res.u
@@ -242,7 +185,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             ft[sn] = r1[:, None] * t1[sn] + r2[:, None] * t2[sn]
             ft[sl] = -bound[sl, None] * direction[sl]
             slip_inc = np.zeros((n, 3))
-            slip_inc[nodes] = _tangential_part(u.reshape(-1, 3)[nodes] - anchor[nodes],
+            slip_inc[nodes] = tangential_part(u.reshape(-1, 3)[nodes] - anchor[nodes],
                                                normal[nodes])
             # ---- normal set (as without friction)
             proj = st._project(cand, u)
@@ -251,39 +194,10 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
                                                   st.pen_tol, st.h, solves)
             release, add, geo_res = set_change.release, set_change.add, set_change.geo_res
             strict, relaxed = set_change.strict, set_change.relaxed
-            # ---- stick / slip at the fixed bound
-            # hysteresis (STICK_BAND): a stick node slips only beyond the band above its
-            # bound; a slip node whose increment would change its force by less than the
-            # band at its own stiffness is at rest on the cone: it keeps its direction,
-            # which round-off would otherwise set
-            fmag = np.linalg.norm(ft[sn], axis=1)
-            ftol = max(STICK_BAND * float(bound.max()),
-                       1e-10 * max(float(np.abs(lam).max()), 1e-300))
-            over = fmag > bound[sn] + ftol
-            to_slip = sn[over]
-            smag = np.linalg.norm(slip_inc[sl], axis=1)
-            still = smag * k_node[sl] <= ftol
-            back = ~still & (np.einsum("ij,ij->i", slip_inc[sl], direction[sl]) <= 0.0)
-            move = ~still & ~back
-            to_stick = sl[back]
-            keep = sl[move]
-            new_dir = slip_inc[keep] / smag[move, None]
-            # (a node with a zero bound carries no force: its direction does not matter)
-            dd = np.where(bound[keep] > 0.0, np.abs(new_dir - direction[keep]).max(axis=1), 0.0)
-            d_change = float(dd.max()) if keep.size else 0.0
-            direction[keep] = new_dir
-            grew = dd > last_dd[keep]
-            damp[keep] = np.where(grew, np.minimum(2.0 * damp[keep], 1e6),
-                                  np.maximum(0.5 * damp[keep], 1.0))
-            last_dd[keep] = dd
-            spring[keep] = np.minimum(damp[keep] * bound[keep] / smag[move],
-                                      np.maximum(k_cap[keep], bound[keep] / smag[move]))
-            direction[to_slip] = -ft[to_slip] / fmag[over, None]
-            spring[to_slip] = k_cap[to_slip]
-            last_dd[to_slip] = np.inf
-            stick[to_slip] = False
-            direction[to_stick] = 0.0
-            stick[to_stick] = True
+            # ---- stick / slip at the fixed bound (the hysteresis band: tangential.py)
+            ss = update_stick_slip(sn, sl, ft, bound, lam, slip_inc, k_node, k_cap, stick,
+                                   direction, spring, damp, last_dd)
+            to_slip, to_stick, d_change, ftol = ss.to_slip, ss.to_stick, ss.d_change, ss.ftol
             same = (release.size == 0 and add.size == 0 and to_slip.size == 0
                     and to_stick.size == 0)
             if same and (strict or relaxed):  # the directions: checked with the bound
@@ -306,7 +220,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
                 f"iterations: {add.size} node(s) penetrating, {release.size} pulling, "
                 f"{to_slip.size + to_stick.size} changing between stick and slip; raise "
                 "run.max_active_set_iterations or use smaller steps")
-        new_bound = np.where(active, mu * np.maximum(lam, 0.0), 0.0)
+        new_bound = slip_bound(active, lam, mu)
         scale = float(new_bound.max())
         change = float(np.abs(new_bound - bound).max())
         # the ping-pong guard counts over the step, so it may freeze a node active that
@@ -335,19 +249,11 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     check_passed_through(st.target, x_start[free], X[free] + u.reshape(-1, 3)[free],
                          free, st.step + 1, st.pen_tol)
     check_inversion(X + u.reshape(-1, 3), st.source.mesh.cells, st.step + 1)
-    mag = np.linalg.norm(slip_inc, axis=1)
     # slip nodes at rest on the cone (the band above) stuck in this step
-    stick = stick | (active & (mag * k_node <= ftol))
+    stick = settled_stick(stick, active, slip_inc, k_node, ftol)
     st.certify(u, active, lam, normal, gap, tangential=ft, mu=mu, slip_increment=slip_inc,
                stick=stick)
-    U = u.reshape(-1, 3)
-    slipping = active & ~stick
-    fr.slip = fr.slip + np.where(slipping, mag, 0.0)
-    fr.dissipation += float((bound * mag)[slipping].sum())
-    fr.anchor = np.where(active[:, None], U, 0.0)
-    fr.stick = stick & active
-    fr.direction = np.where(slipping[:, None], direction, 0.0)
-    fr.tangential = np.where(active[:, None], ft, 0.0)
+    fr.commit(active, stick, slip_inc, bound, direction, ft, u.reshape(-1, 3))
     st.u, st.active, st.p, st.normal, st.lam = u, active, p, normal, lam
     st.time = t
     st.frozen = int(frozen.sum())
@@ -376,19 +282,8 @@ class FrictionalStepper(FrictionlessStepper):
         return solve_coulomb_at(self, t)
 
     def friction_summary(self) -> dict | None:
-        """summary.json's ``friction`` entry (None without friction): mu, the stick and
-        slip nodes of the last step, the outer iterations of every step, the accumulated
-        dissipation [J], the largest accumulated slip [m] and the bound tolerance."""
-        fr = self.fric
-        if fr is None:
-            return None
-        return {"mu": self.mu,
-                "stick_nodes": int((fr.stick & self.active).sum()),
-                "slip_nodes": int((~fr.stick & self.active).sum()),
-                "outer_iterations": [int(k) for k in fr.outer],
-                "dissipation": float(fr.dissipation),
-                "max_slip": float(fr.slip.max()) if fr.slip.size else 0.0,
-                "bound_tol": BOUND_TOL}
+        """summary.json's ``friction`` entry (``tangential.friction_summary``)."""
+        return friction_summary(self.fric, self.mu, self.active)
 
 
 class CoulombStepper(FrictionalStepper):
