@@ -16,7 +16,6 @@ from typing import Annotated, Any, ClassVar
 
 from pydantic import BaseModel, BeforeValidator, Field, ValidationInfo, model_validator
 
-from tetcontact.materials.registry import get_material
 from tetcontact.scenario.messages import KeyedError, Loc, short
 from tetcontact.scenario.schema import (
     CONTACT_MODELS,
@@ -180,7 +179,7 @@ def _check_mesh(mesh: BaseModel, key: Loc, max_elements: int, rigid: bool) -> No
         raise KeyedError(what, (*key, "mesh", *((exc.param,) if exc.param else ()))) from None
 
 
-def _check_solid(key: Loc, b: Solid, formulation: str, friction: tuple[float, Loc]) -> None:
+def _check_solid(key: Loc, b: Solid, formulation: str) -> None:
     """A deformable body against its pair's formulation."""
     if not b.boundary:
         raise KeyedError("the source has no prescribed motion: add a [[source.boundary]] "
@@ -190,21 +189,12 @@ def _check_solid(key: Loc, b: Solid, formulation: str, friction: tuple[float, Lo
     why = material_refusal(formulation, model)
     if why is not None:
         raise KeyedError(why, (*key, "material", "model"))
-    linear = get_material(model).is_linear
-    if not linear and friction[0] > 0.0:
-        # the finite-strain stepper has no friction: refused rather than run frictionless
-        raise KeyedError(f"Coulomb friction is not available at finite strain yet (material "
-                         f"model '{model}'); use a linear-elastic material or run.friction = 0",
-                         friction[1])
     for i, boundary in enumerate(b.boundary):
         tables = [c for c, v in boundary.velocity.components().items()
                   if not isinstance(v, float)]
         if not tables:
             continue
         where = (*key, "boundary", i, "velocity", "xyz"[min(tables)])
-        if not linear:
-            raise KeyedError(f"velocity tables are not available at finite strain yet "
-                             f"(material model '{model}'); give a constant velocity", where)
         if formulation not in TABLE_FORMULATIONS:
             raise KeyedError(f"a velocity table needs formulation "
                              f"{' or '.join(repr(f) for f in TABLE_FORMULATIONS)} (the "
@@ -221,11 +211,10 @@ def check_document(p: Parts) -> None:
     if not p.legacy:
         _check_bodies(p)
     _, contact = p.contacts[0]
-    friction = (getattr(contact, "friction", 0.0), (*p.contacts[0][0], "friction"))
     for key, b in p.bodies:
         _check_mesh(b.mesh, key, p.run.max_elements, rigid=b.kind == "rigid")
         if b.kind == "deformable":
-            _check_solid(key, b, contact.formulation, friction)
+            _check_solid(key, b, contact.formulation)
 
 
 class LegacyDocument(Table):

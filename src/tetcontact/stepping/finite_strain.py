@@ -59,7 +59,12 @@ import numpy as np
 from tetcontact.contact.project import project_to_surface
 from tetcontact.errors import RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
-from tetcontact.fem.surface import active_facet_area, nodal_pressure, tributary_areas
+from tetcontact.fem.surface import (
+    active_facet_area,
+    nodal_pressure,
+    nodal_traction,
+    tributary_areas,
+)
 from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
 from tetcontact.solve.base import SingularSystemError, choose_backend
 from tetcontact.solve.dirichlet import DirichletSolver
@@ -101,10 +106,14 @@ class FiniteStrainOptions:
     Attributes:
         max_newton_iterations: Newton iterations per sub-step before it is cut back.
         max_cutbacks: Halvings of dt allowed within one step (h_s >= dt / 2^N).
+        friction: Coulomb coefficient mu >= 0 (``run.friction``); the registry runs a
+            coefficient above 0 with :class:`~tetcontact.stepping.finite_friction.
+            FiniteStrainFrictionalStepper`, which extends this one (this one refuses it).
     """
 
     max_newton_iterations: int = 30
     max_cutbacks: int = 6
+    friction: float = 0.0
 
 
 @dataclass
@@ -126,6 +135,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
     """
 
     formulation = "frictionless"
+    #: Whether the class has a tangential law (the Coulomb extension).
+    takes_friction = False
 
     def __init__(self, context: StepperContext, options: FiniteStrainOptions | None = None):
         options = options or FiniteStrainOptions()
@@ -133,6 +144,11 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         self.material = context.material
         self.max_newton = int(options.max_newton_iterations)
         self.max_cutbacks = int(options.max_cutbacks)
+        self.mu = float(options.friction)
+        if self.mu > 0.0 and not self.takes_friction:
+            raise ValueError("FiniteStrainStepper has no tangential law: a friction "
+                             "coefficient runs with stepping.finite_friction."
+                             "FiniteStrainFrictionalStepper (the registry picks it)")
         mesh = self.source.mesh
         lame = getattr(self.material, "lame", None)
         self.shear_modulus = float(lame()[1]) if lame is not None else float(
@@ -148,6 +164,9 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         self._lu: DirichletSolver | None = None  # direct fallback (_solve_indefinite)
         self.indefinite_solves = 0  # Newton corrections solved by it (not saved state)
         self._w: np.ndarray | None = None
+        self._K0 = None  # the tangent at u = 0 (contact-free motions, friction's k_node)
+        # the tangential history, set by the Coulomb extension (stepping/finite_friction.py)
+        self.fric = None
         # state
         self.state_ = _Iterate(np.zeros(3 * self.n), np.zeros(self.n, bool),
                                np.zeros((self.n, 3)), np.zeros((self.n, 3)), np.zeros(self.n))
@@ -164,19 +183,26 @@ class FiniteStrainStepper(active_set.NodeToSurface):
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
         s = self.state_
+        arrays = {"u": s.u, "active": s.active, "p": s.p, "normal": s.normal, "lam": s.lam,
+                  "h_sub": np.array([self.h_sub]), "finite_strain": np.array([1])}
+        if self.fric is not None:
+            arrays |= self.fric.arrays()
         return StepperState(
             self.formulation, self.step, self.time,
             {"substeps_total": self.substeps_total,
              "contact_iterations_total": self.contact_iterations_total,
              "cutbacks_total": self.cutbacks_total},
-            {"u": s.u, "active": s.active, "p": s.p, "normal": s.normal, "lam": s.lam,
-             "h_sub": np.array([self.h_sub]), "finite_strain": np.array([1])})
+            arrays)
 
     def load_state(self, st: StepperState) -> None:
+        names = ("u", "active", "p", "normal", "lam", "h_sub", "finite_strain")
+        if self.fric is not None:
+            names += self.fric.array_names()
         st.require(self.formulation,
-                   ("substeps_total", "contact_iterations_total", "cutbacks_total"),
-                   ("u", "active", "p", "normal", "lam", "h_sub", "finite_strain"))
+                   ("substeps_total", "contact_iterations_total", "cutbacks_total"), names)
         a = st.arrays
+        if self.fric is not None:
+            self.fric.load(a)
         self.state_ = _Iterate(np.array(a["u"], np.float64), np.array(a["active"], bool),
                                np.array(a["p"], np.float64), np.array(a["normal"], np.float64),
                                np.array(a["lam"], np.float64))
@@ -195,18 +221,24 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         with self.timers.phase("projection"):
             return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
 
-    def _solve(self, K, R, fixed, vals, rhs, rtol=None):
+    def _solve(self, K, R, fixed, vals, rhs, rtol=None, extra=None, forces=None):
         """K_T' du' = rhs' with du'[fixed] = vals in the nodal frames R (u = R u');
-        ``rtol`` the iterative backend's relative tolerance (None: its own, 1e-10)."""
+        ``rtol`` the iterative backend's relative tolerance (None: its own, 1e-10);
+        ``extra`` a stiffness [N/m] and ``forces`` nodal forces [N], both in the rotated
+        DOFs, added to K_T' and rhs' (friction's slip nodes; None: none)."""
         Kr = (R.T @ K @ R).tocsr()
+        if extra is not None:
+            Kr = (Kr + extra).tocsr()
+        rhs_r = R.T @ rhs if forces is None else R.T @ rhs + forces
         try:
             with self.timers.phase("solve"):
-                return self.solver.solve(Kr, fixed, vals, forces=R.T @ rhs,
+                return self.solver.solve(Kr, fixed, vals, forces=rhs_r,
                                          hints=SolverHints(nodal_frames=R, rtol=rtol))
         except RigidMotionFree as exc:
             raise active_set.rigid_motion_error(self.step + 1, exc.rank) from None
 
-    def _solve_indefinite(self, K, R, fixed, vals, rhs, it: int, exc: Exception):
+    def _solve_indefinite(self, K, R, fixed, vals, rhs, it: int, exc: Exception,
+                          extra=None, forces=None):
         """The Newton correction by a direct LU solve after the iterative backend broke
         down (``_solve``'s arguments; ``it`` the Newton iteration, ``exc`` the breakdown).
 
@@ -224,7 +256,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         solver, self.solver = self.solver, self._lu
         try:
             self._lu.reset(backend=True)
-            return self._solve(K, R, fixed, vals, rhs)
+            return self._solve(K, R, fixed, vals, rhs, extra=extra, forces=forces)
         except SingularSystemError as exc2:
             raise NewtonFailure(f"the tangent is singular at Newton iteration {it} "
                                 f"({exc2})") from None
@@ -232,32 +264,48 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             self.solver = solver
             self.indefinite_solves += 1
 
+    def tangent_at_rest(self):
+        """K_T at u = 0 [N/m] ``(3n, 3n)`` (the small-strain stiffness; computed once)."""
+        if self._K0 is None:
+            with self.timers.phase("assembly"):
+                self._K0 = self.tl.tangent(np.zeros(3 * self.n))
+        return self._K0
+
+    def _contact_free(self, vals: np.ndarray) -> np.ndarray:
+        """Displacement ``(n, 3)`` [m] of the linearized body at X without contact, with
+        the driven DOFs at ``vals`` [m] (for the contact step-size rule only)."""
+        # solved with its own seed and the global generator restored after, so that the
+        # steps' solves see the same random stream either way (pyamg draws from it;
+        # bitwise resume)
+        rng = np.random.get_state()  # noqa: NPY002
+        np.random.seed(0)  # noqa: NPY002
+        try:
+            K0 = self.tangent_at_rest()
+            R = normal_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3)))
+            self.solver.reset(backend=True)
+            res = self._solve(K0, R, self.driven.dofs, vals, np.zeros(3 * self.n))
+            self.solver.reset(backend=True)
+        finally:
+            np.random.set_state(rng)  # noqa: NPY002
+        return res.u.reshape(-1, 3)
+
     def _free_motion(self) -> np.ndarray:
         """Contact-free motion per unit time ``(n, 3)`` [m/s] of the linearized body at X
-        (for the contact step-size rule only)."""
+        (for the contact step-size rule only; computed at the first step of a run or of a
+        resume)."""
         if self._w is None:
-            # computed at the first step of a run or of a resume: with its own seed and the
-            # global generator restored after, so that the steps' solves see the same
-            # random stream either way (pyamg draws from it; bitwise resume)
-            rng = np.random.get_state()  # noqa: NPY002
-            np.random.seed(0)  # noqa: NPY002
-            try:
-                with self.timers.phase("assembly"):
-                    K0 = self.tl.tangent(np.zeros(3 * self.n))
-                R = normal_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3)))
-                self.solver.reset(backend=True)
-                res = self._solve(K0, R, self.driven.dofs, self.driven.velocity,
-                                  np.zeros(3 * self.n))
-                self.solver.reset(backend=True)
-            finally:
-                np.random.set_state(rng)  # noqa: NPY002
-            self._w = res.u.reshape(-1, 3)
+            self._w = self._contact_free(self.driven.velocity)
         return self._w
 
     def _geometric_substeps(self, t: float) -> int:
         surf = self.source.surface_nodes
         x = self.X[surf] + self.state_.u.reshape(-1, 3)[surf]
-        motion = (t - self.time) * self._free_motion()[surf]
+        d = self.driven
+        if d.profiles:
+            # velocity tables: the contact-free motion of this step's prescribed increment
+            motion = self._contact_free(d.displacement(t) - d.displacement(self.time))[surf]
+        else:
+            motion = (t - self.time) * self._free_motion()[surf]
         return count_substeps(x, motion, self.target, False, self.step + 1)
 
     # ------------------------------------------------------------------ the step
@@ -309,11 +357,28 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         Raises:
             NewtonFailure, InvertedIterate: the sub-step failed (to be cut back).
         """
-        s0 = self.state_
-        u, active = s0.u.copy(), s0.active.copy()
-        p, normal, lam = s0.p.copy(), s0.normal.copy(), s0.lam.copy()
-        x_start = self.X + s0.u.reshape(-1, 3)
-        d_dofs, d_target = self.driven.dofs, t * self.driven.velocity
+        new, its, solve_s, f, gap = self._newton_loop(t, self.state_)
+        self._accept(new, f, gap)
+        return new, its, solve_s
+
+    def _newton_loop(self, t: float, start: _Iterate, law=None):
+        """Newton's iterates from ``start`` to the converged iterate at time ``t`` [s].
+
+        Args:
+            law: A tangential law at a fixed slip bound (``stepping/finite_friction.py``:
+                its stick nodes' tangential DOFs join the constrained ones, its slip
+                nodes' forces and stiffness the system) or None (frictionless).
+
+        Returns:
+            (the converged iterate, Newton iterations, solve seconds, f_int there [N]
+            ``(3n,)``, the candidates' gaps there [m]).
+
+        Raises:
+            NewtonFailure, InvertedIterate: no convergence (to be cut back).
+        """
+        u, active = start.u.copy(), start.active.copy()
+        p, normal, lam = start.p.copy(), start.normal.copy(), start.lam.copy()
+        d_dofs, d_target = self.driven.dofs, self.driven.displacement(t)
         cand = self.candidates
         self.solver.reset(backend=True)
         step_norm = np.inf
@@ -339,14 +404,23 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             R = normal_rotation(self.n, nodes, normal[nodes])
             fixed = np.concatenate([d_dofs, 3 * nodes])
             vals = np.concatenate([d_target - u[d_dofs], -g])
+            extra = fr_now = None
+            if law is not None:
+                # the stick/slip sets after the last solve, then this iterate's system
+                law.update(release, add, nodes, p, normal, u, lam)
+                t_fixed, t_vals, extra, fr_now = law.system(nodes, normal, u)
+                fixed = np.concatenate([fixed, t_fixed])
+                vals = np.concatenate([vals, t_vals])
             free = np.ones(3 * self.n, bool)
             free[fixed] = False
-            r_free = (R.T @ f)[free]
+            r_free = (R.T @ f)[free] if fr_now is None else (R.T @ f - fr_now)[free]
             res_norm = float(np.linalg.norm(r_free))
             residuals.append(res_norm)
             scale = max(float(np.linalg.norm(f)), self.shear_modulus * self.h ** 2)
             violation = float(np.abs(vals).max()) if vals.size else 0.0
             settled = release.size == 0 and add.size == 0 and violation <= self.pen_tol
+            if law is not None:
+                settled = settled and not law.changed
             if (it > 1 and settled and res_norm <= RESIDUAL_RTOL * scale
                     and step_norm <= INCREMENT_RTOL * self.h):
                 break
@@ -363,13 +437,17 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             rtol = (min(LINEAR_RTOL_MAX, max(1e-10, 0.1 * RESIDUAL_RTOL * scale / res_norm))
                     if settled and res_norm > 0.0 else None)
             try:
-                sol = self._solve(K, R, fixed, vals, -f, rtol)
+                sol = self._solve(K, R, fixed, vals, -f, rtol, extra=extra, forces=fr_now)
             except SingularSystemError as exc:
-                sol = self._solve_indefinite(K, R, fixed, vals, -f, it, exc)
+                sol = self._solve_indefinite(K, R, fixed, vals, -f, it, exc, extra=extra,
+                                             forces=fr_now)
             solve_s += sol.seconds
             du = R @ sol.u
             lam = np.zeros(self.n)
-            lam[nodes] = sol.reactions[d_dofs.size:]
+            na = d_dofs.size + nodes.size
+            lam[nodes] = sol.reactions[d_dofs.size:na]
+            if law is not None:
+                law.solved(sol.reactions[na:])
             # backtracking: reject det F <= 0; once the constraints hold, ask for descent
             alpha = 1.0
             descent = settled
@@ -381,8 +459,11 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                 except InvertedIterate:
                     alpha *= 0.5
                     continue
+                # (friction: its slip nodes' linearized force at the trial iterate)
+                r_try = (R.T @ f_try if fr_now is None
+                         else R.T @ f_try - (fr_now - extra @ (alpha * sol.u)))
                 if not descent or res_norm == 0.0 or float(np.linalg.norm(
-                        (R.T @ f_try)[free])) <= (1.0 - 1e-4 * alpha) * res_norm \
+                        r_try[free])) <= (1.0 - 1e-4 * alpha) * res_norm \
                         or res_norm <= RESIDUAL_RTOL * scale:
                     break
                 alpha *= 0.5
@@ -392,6 +473,21 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                                     "descent)")
             u, f = u_try, f_try
             step_norm = alpha * float(np.abs(du).max())
+        self.last_residuals = residuals
+        return _Iterate(u, active, p, normal, lam), it - 1, solve_s, f, gap
+
+    def _accept(self, new: _Iterate, f: np.ndarray, gap: np.ndarray, **friction) -> None:
+        """The checks of a converged sub-step from the current state to ``new`` (f_int
+        [N] and the candidates' gaps [m] at it): no free node passed through the target,
+        no element inverted, and its certificate (``friction``: ``certify_nodal``'s
+        friction arguments) into ``self.certificate``.
+
+        Raises:
+            NewtonFailure: the certificate failed (to be cut back).
+        """
+        u, active, normal, lam = new.u, new.active, new.normal, new.lam
+        x_start = self.X + self.state_.u.reshape(-1, 3)
+        cand = self.candidates
         free_nodes = cand[~active[cand]]
         check_passed_through(self.target, x_start[free_nodes],
                              self.X[free_nodes] + u.reshape(-1, 3)[free_nodes], free_nodes,
@@ -399,21 +495,22 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
         # the certificate at the converged iterate (the shear modulus times h stands for
         # the stiffness in the force floor); a failed one cuts the sub-step back
-        cert = certify_nodal(f, d_dofs, lam, normal, active, gap,
-                             force_floor(np.array([self.shear_modulus * self.h]), u))
+        cert = certify_nodal(f, self.driven.dofs, lam, normal, active, gap,
+                             force_floor(np.array([self.shear_modulus * self.h]), u),
+                             **friction)
         failed = cert.check(self.certificate_tolerances)
         if failed:
             raise NewtonFailure("its step certificate failed: "
                                 + cert.describe(failed, self.certificate_tolerances))
         self.certificate = cert.worst(self.certificate)
-        self.last_residuals = residuals
-        return _Iterate(u, active, p, normal, lam), it - 1, solve_s
 
     def _result(self, solve_s: float, iters: int, nsub: int) -> StepResult:
         s = self.state_
         U = s.u.reshape(-1, 3)
         x = self.X + U
         cf = s.lam[:, None] * s.normal
+        if self.fric is not None:
+            cf = cf + self.fric.tangential
         cf[~s.active] = 0.0
         m = self.tl.measures(s.u, self.material.cauchy_stress)
         gap, fixed, depth = active_set.surface_gaps(self.body, self._project, s.u, self.step)
@@ -421,6 +518,11 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         areas = tributary_areas(x, self.faces, s.normal)
         pressure = nodal_pressure(np.where(s.active, s.lam, 0.0), areas, self.faces)
         area = active_facet_area(x, self.faces, s.active)
+        extra = {"contact_pressure": pressure, "gap": gap}
+        if self.fric is not None:
+            extra |= {"contact_traction": nodal_traction(cf, areas, self.faces),
+                      "stick": (self.fric.stick & s.active).astype(np.int8),
+                      "slip": self.fric.slip.copy()}
         return StepResult(
             step=self.step, time=self.time, points=x, displacement=U.copy(),
             contact=s.active.copy(), contact_force=cf, von_mises=m.von_mises,
@@ -429,7 +531,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             iterations=iters,
             driven_penetration=float(fixed.max()) if fixed.size else 0.0,
             driven_penetrating=int((fixed > self.pen_tol).sum()),
-            extra_point_data={"contact_pressure": pressure, "gap": gap},
+            extra_point_data=extra,
             extra_cell_data={"J": m.J, "log_strain": m.log_strain},
             max_strain=float(m.log_strain.max()) if m.log_strain.size else 0.0,
             step_control={"newton_iterations": list(self.last_newton),

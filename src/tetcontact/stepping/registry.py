@@ -41,6 +41,9 @@ class Formulation:
             a material that is not linear (``MaterialModel.is_linear`` false: finite
             strain, Newton), or None when the formulation takes linear materials only.
             The material decides the kinematics: ``for_material`` picks the entry.
+        finite_strain_frictional: ``(module, stepper)`` of the stepper that extends the
+            finite-strain one with Coulomb friction (the ``frictional`` of the entry
+            ``for_material`` gives), or None.
     """
 
     name: str
@@ -51,6 +54,7 @@ class Formulation:
     tables: bool = False
     frictional: tuple[str, str] | None = None
     finite_strain: tuple[str, str, str] | None = None
+    finite_strain_frictional: tuple[str, str] | None = None
 
     def accepts(self, is_linear: bool) -> bool:
         """Whether a material with this ``is_linear`` can run under this formulation."""
@@ -73,7 +77,8 @@ class Formulation:
             return self
         if self.finite_strain is None:
             raise InputError(self.refusal(model) + " (source.material.model)")
-        return Formulation(self.name, *self.finite_strain)
+        return Formulation(self.name, *self.finite_strain, friction=self.friction,
+                           tables=self.tables, frictional=self.finite_strain_frictional)
 
     def stepper_class(self) -> type:
         return getattr(importlib.import_module(self.module), self.stepper)
@@ -93,7 +98,9 @@ _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
                 "FrictionlessOptions", friction=True, tables=True,
                 frictional=("tetcontact.stepping.coulomb", "FrictionalStepper"), finite_strain=(
                     "tetcontact.stepping.finite_strain", "FiniteStrainStepper",
-                    "FiniteStrainOptions")),
+                    "FiniteStrainOptions"),
+                finite_strain_frictional=("tetcontact.stepping.finite_friction",
+                                          "FiniteStrainFrictionalStepper")),
     # the same active set, under the name that says it takes run.friction (Coulomb)
     Formulation("coulomb", "tetcontact.stepping.coulomb", "CoulombStepper",
                 "FrictionlessOptions", friction=True, tables=True),
