@@ -9,7 +9,17 @@ import scipy.sparse as sp
 from tetcontact.fem.assembly import assemble_stiffness
 from tetcontact.fem.material import Material
 from tetcontact.mesh.tetmesh import TetMesh
-from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, DofMap, Driven, Problem
+from tetcontact.model import (
+    DEFORMABLE,
+    RIGID,
+    Body,
+    BodyLoad,
+    ContactPair,
+    DofMap,
+    Driven,
+    Problem,
+    SurfaceLoad,
+)
 
 
 def _cube(offset: float, n: int = 2) -> TetMesh:
@@ -107,8 +117,10 @@ def test_bodies_and_pairs_are_checked():
         Body("w", RIGID, a, a.element, material=Material(1e7, 0.3))
     with pytest.raises(ValueError, match="kind must be"):
         Body("w", "elastic", a, a.element)
-    with pytest.raises(ValueError, match="load must have shape"):
-        Body("a", DEFORMABLE, a, a.element, material=Material(1e7, 0.3), load=np.zeros(2))
+    short = BodyLoad((SurfaceLoad("load[0]", "pressure", np.zeros((0, 3), np.int64), (1.0,),
+                                  np.zeros((1, 2))),))
+    with pytest.raises(ValueError, match="its load is for 2 DOFs"):
+        Body("a", DEFORMABLE, a, a.element, material=Material(1e7, 0.3), load=short)
     body = Body("a", DEFORMABLE, a, a.element, material=Material(1e7, 0.3))
     with pytest.raises(ValueError, match="names no body 'x'"):
         Problem.from_bodies([body], [ContactPair("a", "x", "paper")])

@@ -3,8 +3,9 @@ pairs between them and one global DOF numbering (docs/architecture.md, "model/")
 
 from tetcontact.model.body import DEFORMABLE, RIGID, Body, Driven
 from tetcontact.model.dofmap import DofMap
+from tetcontact.model.load import BodyLoad, LoadTable, SurfaceLoad
 from tetcontact.model.motion import VelocityProfile
 from tetcontact.model.problem import ContactPair, Problem
 
-__all__ = ["Body", "ContactPair", "DEFORMABLE", "DofMap", "Driven", "Problem", "RIGID",
-           "VelocityProfile"]
+__all__ = ["Body", "BodyLoad", "ContactPair", "DEFORMABLE", "DofMap", "Driven", "Problem", "RIGID",
+           "LoadTable", "SurfaceLoad", "VelocityProfile"]

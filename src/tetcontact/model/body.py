@@ -9,6 +9,7 @@ import numpy as np
 from tetcontact.elements import Element
 from tetcontact.materials.base import MaterialModel
 from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.model.load import BodyLoad
 
 __all__ = ["Body", "DEFORMABLE", "Driven", "RIGID"]
 
@@ -68,7 +69,9 @@ class Body:
         material: Its material model, e.g. ``LinearElastic(E, nu)`` (deformable only; None
             for a rigid body).
         driven: Prescribed motion of node sets (deformable only).
-        load: Nodal forces ``shape=(3 n,)`` [N] (deformable only; None: no load).
+        load: Its surface loads in time (:class:`~tetcontact.model.load.BodyLoad`:
+            ``load.forces(t)`` the nodal forces ``(3 n,)`` [N] at time t; deformable only;
+            None: no load).
         velocity: A rigid body's velocity ``shape=(3,)`` [m/s] (zero: fixed).
         dofs: Its DOF range in the problem's global numbering (set by :class:`Problem`;
             empty for a rigid body).
@@ -80,7 +83,7 @@ class Body:
     element: Element
     material: MaterialModel | None = None
     driven: Driven | None = None
-    load: np.ndarray | None = None
+    load: BodyLoad | None = None
     velocity: np.ndarray = field(default_factory=_no_motion)
     dofs: range = range(0)
 
@@ -94,9 +97,9 @@ class Body:
                                    or self.load is not None):
             raise ValueError(f"rigid body {self.name!r} takes a velocity only (no material, "
                              "boundary or load)")
-        if self.load is not None and np.shape(self.load) != (self.n_dofs,):
-            raise ValueError(f"body {self.name!r}: load must have shape ({self.n_dofs},), "
-                             f"got {np.shape(self.load)}")
+        if self.load is not None and self.load.n_dofs != self.n_dofs:
+            raise ValueError(f"body {self.name!r}: its load is for {self.load.n_dofs} DOFs, "
+                             f"the body has {self.n_dofs}")
 
     @property
     def n_dofs(self) -> int:

@@ -6,7 +6,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["VelocityProfile"]
+__all__ = ["VelocityProfile", "piecewise_linear"]
+
+
+def piecewise_linear(times: tuple[float, ...], values: tuple[float, ...], t: float) -> float:
+    """The value at ``t`` of the table ``(times[k], values[k])``: linear in between, held at
+    the last value after the last time, right-continuous where a time is given twice."""
+    ts, vs = np.asarray(times), np.asarray(values)
+    k = int(np.searchsorted(ts, t, side="right")) - 1
+    if k >= len(ts) - 1:
+        return float(vs[-1])
+    t0, t1 = ts[k], ts[k + 1]
+    return float(vs[k] + (vs[k + 1] - vs[k]) * (t - t0) / (t1 - t0))
 
 
 @dataclass(frozen=True)
@@ -28,12 +39,7 @@ class VelocityProfile:
 
     def velocity(self, t: float) -> float:
         """v(t) [m/s] (right-continuous at a jump)."""
-        ts, vs = np.asarray(self.times), np.asarray(self.values)
-        k = int(np.searchsorted(ts, t, side="right")) - 1
-        if k >= len(ts) - 1:
-            return float(vs[-1])
-        t0, t1 = ts[k], ts[k + 1]
-        return float(vs[k] + (vs[k + 1] - vs[k]) * (t - t0) / (t1 - t0))
+        return piecewise_linear(self.times, self.values, t)
 
     def displacement(self, t: float) -> float:
         """The integral of v from 0 to ``t`` [m] (``t >= 0`` [s]), exact for the
