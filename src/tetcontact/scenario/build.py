@@ -16,6 +16,7 @@ from tetcontact.scenario.spec import (
     BodySpec,
     BoundarySpec,
     ContactSpec,
+    LoadSpec,
     MeshSpec,
     OutputSpec,
     Refine,
@@ -51,11 +52,21 @@ def _mesh(m: BaseModel, base: Path, max_elements: int, rigid: bool) -> MeshSpec:
                     **placement)
 
 
+def _selection(s: BaseModel) -> Selection:
+    return Selection(surface=s.surface, group=s.group,
+                     halfspace=(s.halfspace.point, s.halfspace.normal) if s.halfspace else None,
+                     box=(s.box.lower, s.box.upper) if s.box else None)
+
+
+def _load(x: BaseModel, key: str) -> LoadSpec:
+    t = x.traction
+    return LoadSpec(select=_selection(x.select), key=key,
+                    pressure=x.pressure if "pressure" in x.model_fields_set else None,
+                    traction=None if t is None else (t.x, t.y, t.z))
+
+
 def _boundary(b: BaseModel, key: str) -> BoundarySpec:
-    s = b.select
-    select = Selection(surface=s.surface, group=s.group,
-                       halfspace=(s.halfspace.point, s.halfspace.normal) if s.halfspace else None,
-                       box=(s.box.lower, s.box.upper) if s.box else None)
+    select = _selection(b.select)
     comps = b.velocity.components()
     return BoundarySpec(select=select, key=key,
                         velocity={i: v for i, v in comps.items() if isinstance(v, float)},
@@ -97,7 +108,9 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
             solid = SourceSpec(mesh=mesh, E=E, nu=nu, element=b.element,
                                material_model=b.material.model,
                                boundary=tuple(_boundary(x, f"{key}.boundary[{i}]")
-                                              for i, x in enumerate(b.boundary)))
+                                              for i, x in enumerate(b.boundary)),
+                               loads=tuple(_load(x, f"{key}.load[{i}]")
+                                           for i, x in enumerate(b.load or ())))
         bodies.append(BodySpec(name=b.name, kind=b.kind, key=key, mesh=mesh, solid=solid))
     loc, c = p.contacts[0]
     first = next(b for b in bodies if b.kind == "deformable")

@@ -42,6 +42,7 @@ from tetcontact.materials.registry import (
     parameter_set,
 )
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
+from tetcontact.model.load import LoadTable
 from tetcontact.model.motion import VelocityProfile
 from tetcontact.scenario.messages import KeyedError, refuse_key, short, tagged, type_name
 from tetcontact.solve.base import registered_backends
@@ -182,18 +183,18 @@ def _friction(mu: float) -> float:
 Friction = Annotated[Number, AfterValidator(_friction)]
 
 
-def _velocity_table(raw: list) -> VelocityProfile:
+def _time_table(raw: list, what: str, unit: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """``[[t0, v0], [t1, v1], ...]``: times [s] from 0, non-decreasing (a time given twice
-    is a jump of the velocity), velocities [m/s]; linear in between, the last velocity
-    held after the last time."""
+    is a jump of the value), values of ``what`` [``unit``]; linear in between, the last
+    value held after the last time."""
     if not raw:
-        raise _fail("table", "expected a velocity table [[t0, v0], [t1, v1], ...] (time [s], "
-                    "velocity [m/s]), got an empty array")
+        raise _fail("table", f"expected a {what} table [[t0, v0], [t1, v1], ...] (time [s], "
+                    f"{what} [{unit}]), got an empty array")
     times: list[float] = []
     values: list[float] = []
     for i, point in enumerate(raw):
         if not isinstance(point, list | tuple) or len(point) != 2:
-            raise KeyedError(f"expected a pair [time, velocity], got {short(point)}", (i,))
+            raise KeyedError(f"expected a pair [time, {what}], got {short(point)}", (i,))
         try:
             times.append(_number(point[0]))
             values.append(_number(point[1]))
@@ -206,8 +207,13 @@ def _velocity_table(raw: list) -> VelocityProfile:
                              f"{times[i - 1]:g} s", (i,))
         if i > 1 and times[i] == times[i - 2]:
             raise KeyedError(f"time {times[i]:g} s is given three times (twice makes a jump "
-                             "of the velocity; a third has no meaning)", (i,))
-    return VelocityProfile(tuple(times), tuple(values))
+                             f"of the {what}; a third has no meaning)", (i,))
+    return tuple(times), tuple(values)
+
+
+def _velocity_table(raw: list) -> VelocityProfile:
+    """A velocity table (:func:`_time_table`, [m/s])."""
+    return VelocityProfile(*_time_table(raw, "velocity", "m/s"))
 
 
 def _component(value: Any) -> float | VelocityProfile:
@@ -216,6 +222,16 @@ def _component(value: Any) -> float | VelocityProfile:
 
 
 Component = Annotated[Any, PlainValidator(_component)]
+
+
+def _load_value(value: Any) -> float | LoadTable:
+    """A load value [Pa]: a number, or a table ``[[t, value], ...]`` (linear in t, not
+    integrated)."""
+    return LoadTable(*_time_table(value, "load", "Pa")) if isinstance(value, list) \
+        else _number(value)
+
+
+LoadValue = Annotated[Any, PlainValidator(_load_value)]
 
 
 def _body_name(value: Any) -> str:
@@ -397,6 +413,39 @@ class Boundary(Table):
     velocity: Velocity
 
 
+class Traction(Table):
+    """Traction components [Pa] per area of reference face: numbers or tables."""
+
+    x: LoadValue = 0.0
+    y: LoadValue = 0.0
+    z: LoadValue = 0.0
+
+    @model_validator(mode="after")
+    def _some(self) -> Traction:
+        if not self.model_fields_set:
+            raise KeyedError("no traction component given (x, y and/or z)")
+        return self
+
+
+class Load(Table):
+    """A surface load (``[[bodies.load]]``): on the boundary faces whose nodes are all
+    selected, a pressure [Pa] along the face's inward normal or a traction [Pa]."""
+
+    select: Selection
+    pressure: LoadValue = None
+    traction: Traction | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> Load:
+        given = [k for k in ("pressure", "traction") if k in self.model_fields_set]
+        if len(given) == 2:
+            raise KeyedError("pressure and traction on the same faces: give one of them "
+                             "(two entries may load different faces)", ("traction",))
+        if not given:
+            raise KeyedError("a load needs a pressure or a traction")
+        return self
+
+
 class Motion(Table):
     velocity: Velocity
 
@@ -491,6 +540,7 @@ class Solid(Table):
     material: Material
     element: Literal[ELEMENTS] = "tet4"  # type: ignore[valid-type]
     boundary: Annotated[list[Boundary] | None, BeforeValidator(as_list)] = None
+    load: Annotated[list[Load] | None, BeforeValidator(as_list)] = None
 
     @model_validator(mode="after")
     def _no_locking(self) -> Solid:
@@ -526,6 +576,8 @@ class RigidBody(Target):
 for _k in ("material", "element", "boundary"):
     refuse_key("kind:rigid", _k, f"a rigid body takes no '{_k}' (only a deformable body has a "
                "material, an element and a boundary; a rigid body has a motion)")
+refuse_key("kind:rigid", "load", "a surface load ([[bodies.load]]: pressure, traction) is "
+           "for a deformable body; a rigid body has no surface stress to load")
 
 
 def _kind_tag(table: Any) -> str | None:

@@ -8,9 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from tetcontact.materials.registry import DEFAULT_MATERIAL
+from tetcontact.model.load import LoadTable
 from tetcontact.model.motion import VelocityProfile
 
-__all__ = ["BodySpec", "BoundarySpec", "ContactSpec", "MeshSpec", "OutputSpec", "Refine",
+__all__ = ["BodySpec", "BoundarySpec", "ContactSpec", "LoadSpec", "MeshSpec", "OutputSpec", "Refine",
            "RunSpec", "Scenario", "Selection", "SourceSpec", "TargetSpec"]
 
 
@@ -66,6 +67,19 @@ class BoundarySpec:
 
 
 @dataclass(frozen=True)
+class LoadSpec:
+    """A surface load on the boundary faces whose nodes are all in ``select``: a pressure
+    [Pa] along each face's inward normal, or a traction [Pa] (per area of reference
+    face) by component index; each value a number or a ``model.load.LoadTable``
+    (docs/scenario.md, ``[[bodies.load]]``)."""
+
+    select: Selection
+    key: str  # e.g. "bodies[1].load[0]", for error messages
+    pressure: float | LoadTable | None = None
+    traction: tuple[float | LoadTable, float | LoadTable, float | LoadTable] | None = None
+
+
+@dataclass(frozen=True)
 class RunSpec:
     formulation: str
     dt: float
@@ -109,6 +123,7 @@ class SourceSpec:
     element: str
     boundary: tuple[BoundarySpec, ...]
     material_model: str = DEFAULT_MATERIAL  # source.material.model (materials registry)
+    loads: tuple[LoadSpec, ...] = ()  # [[source.load]] / [[bodies.load]], in file order
 
 
 @dataclass(frozen=True)
