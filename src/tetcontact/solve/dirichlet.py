@@ -36,7 +36,8 @@ from tetcontact.solve.hints import Coarsening, SolverHints, frames_matrix, resol
 from tetcontact.solve.rigid import RIGID_MODES, RigidMotionFree, rigid_mode_rank
 
 __all__ = ["SolveResult", "DirichletSolver", "solve_dirichlet", "check_rigid_body_constraints",
-           "padded_dofs", "restrict_coarsening"]
+           "padded_dofs", "restrict_coarsening", "gmres_on", "GMRES_RESTART",
+           "GMRES_MAX_RESTARTS"]
 
 
 @dataclass(frozen=True)
@@ -210,6 +211,7 @@ class DirichletSolver:
         x0: np.ndarray | None = None,
         hints: SolverHints | None = None,
         forces: np.ndarray | None = None,
+        unsymmetric: sp.spmatrix | None = None,
     ) -> SolveResult:
         """Solve K u = B with ``u[fixed_dofs] = fixed_values``.
 
@@ -228,6 +230,11 @@ class DirichletSolver:
             forces: Nodal forces f [N] ``shape=(3n,)`` (in the rotated DOFs with
                 ``nodal_frames``): solves K u = f on the free DOFs; the reactions are
                 ``(K u - f)[fixed_dofs]``. None: f = 0 (the same arithmetic as before).
+            unsymmetric: A part W [N/m] ``(3n, 3n)`` (same DOFs as K) that makes the
+                system (K + W) u = f unsymmetric (a follower load's stiffness): the
+                backend factors the symmetric K, which preconditions GMRES on K + W
+                (:func:`gmres_on`; to ``hints.rtol``, else 1e-10); the reactions are
+                ``((K + W) u - f)[fixed_dofs]``. Serial runs only. None: K u = f.
 
         Raises:
             InputError: singular system ("rigid-body motion possible ...": a
@@ -282,6 +289,14 @@ class DirichletSolver:
         if forces is not None:
             f = np.asarray(forces, dtype=np.float64).ravel()
             b = b + np.where(free_k, f[kept], 0.0)
+        W = None
+        if unsymmetric is not None:
+            if share is not None:
+                raise ValueError("an unsymmetric system is solved in serial runs only")
+            W = sp.csr_matrix(unsymmetric)
+            b = b - np.where(free_k, (W @ uc)[kept], 0.0)
+            mask = sp.diags(free_k.astype(np.float64))
+            Wk = (mask @ W[kept][:, kept] @ mask).tocsr()  # the free block, as A's
         if x0 is None and self.warm_start and self._last_u is not None:
             x0 = self._last_u if self._last_u.shape == (N,) else None
         x0f = None
@@ -299,8 +314,12 @@ class DirichletSolver:
             else:
                 raise InputError(f"a distributed run needs the petsc backend, not "
                                  f"{backend.name!r}")
-            del A
-            uf = backend.solve(b, x0f)
+            if W is None:
+                del A
+                uf = backend.solve(b, x0f)
+            else:
+                uf = gmres_on(A, Wk, b, backend, x0f,
+                              1e-10 if hints is None or hints.rtol is None else hints.rtol)
             if not np.all(np.isfinite(uf)):
                 raise SingularSystemError(
                     f"the system is singular: rigid-body motion possible ({backend.name} "
@@ -309,6 +328,8 @@ class DirichletSolver:
             u[free] = uf[free_k]
         self._last_u = u
         reactions = np.asarray(K[fixed] @ u).ravel() if fixed.size else np.zeros(0)
+        if W is not None and fixed.size:
+            reactions = reactions + np.asarray(W[fixed] @ u).ravel()
         if share is not None and fixed.size:
             reactions = share.sum(reactions)
         if forces is not None and fixed.size:
@@ -320,6 +341,39 @@ class DirichletSolver:
             seconds=time.perf_counter() - t0,
             backend=backend.name,
         )
+
+
+def gmres_on(A: sp.spmatrix, W: sp.spmatrix, b: np.ndarray, backend, x0: np.ndarray | None,
+             rtol: float) -> np.ndarray:
+    """Solve (A + W) x = b by restarted GMRES preconditioned by ``backend`` (which has
+    factored the symmetric A: a direct solve, or AMG-preconditioned CG).
+
+    With W small against A (a load stiffness against the material's) the preconditioned
+    operator I + A^-1 W has its eigenvalues near 1 and GMRES converges in a few
+    iterations.
+
+    Raises:
+        SingularSystemError: GMRES did not reach ``rtol`` (a Newton caller cuts back).
+    """
+    import scipy.sparse.linalg as spla
+
+    op = spla.LinearOperator(A.shape, matvec=lambda x: A @ x + W @ x, dtype=np.float64)
+    M = spla.LinearOperator(A.shape, matvec=lambda r: backend.solve(r, None),
+                            dtype=np.float64)
+    x, info = spla.gmres(op, b, x0=x0, rtol=rtol, atol=0.0, restart=GMRES_RESTART,
+                         maxiter=GMRES_MAX_RESTARTS, M=M)
+    bn = float(np.linalg.norm(b))
+    rel = float(np.linalg.norm(b - op @ x)) / max(bn, 1e-300)
+    # (the true residual, with a factor 10 for the round-off of the products)
+    if info != 0 or not rel <= 10.0 * max(rtol, 1e-15):
+        raise SingularSystemError(f"GMRES on the unsymmetric system did not converge "
+                                  f"(relative residual {rel:.3g}, tolerance {rtol:.3g})")
+    return x
+
+
+#: GMRES's Krylov space per restart, and restarts (``gmres_on``).
+GMRES_RESTART = 60
+GMRES_MAX_RESTARTS = 20
 
 
 def _modes_on_kept(modes: np.ndarray, free: np.ndarray) -> np.ndarray:

@@ -121,6 +121,30 @@ class NodeToSurface:
         self.certificate_tolerances = body.tolerances
         self.candidates, self.faces = body.candidates, body.faces
         self.certificate = None  # of the step being solved (the worst of its sub-steps)
+        self.load = context.load
+
+    def external_force(self, t: float) -> np.ndarray | None:
+        """The surface loads' nodal forces on the reference faces at ``t`` [s] ``(3n,)``
+        [N] (dead loads; None without a load: the solves keep their arithmetic)."""
+        return None if self.load is None else self.load.forces(t)
+
+    def seed_touching(self, active: np.ndarray, p: np.ndarray, normal: np.ndarray,
+                      u: np.ndarray) -> np.ndarray:
+        """Begin an empty active set with the candidates touching the target (signed gap
+        at ``u`` at most ``pen_tol``) when the body carries a load, setting their closest
+        points ``p`` and normals ``normal`` ``(n, 3)`` in place; returns those nodes.
+
+        A body under load may be held by the contact alone in some direction (a block
+        pressed onto a floor): its solve with an empty set would be singular, and the
+        release/add rule adds only penetrating nodes. Without a load nothing changes."""
+        if self.load is None or active.any():
+            return np.zeros(0, np.int64)
+        proj = self._project(self.candidates, u)
+        on = proj.signed_distance <= self.pen_tol
+        nodes = self.candidates[on]
+        active[nodes] = True
+        p[nodes], normal[nodes] = proj.points[on], proj.normals[on]
+        return nodes
 
     def friction_summary(self) -> dict | None:
         """summary.json's ``friction`` entry: None (the Coulomb extension gives one)."""

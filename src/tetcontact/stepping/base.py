@@ -16,6 +16,7 @@ import numpy as np
 if TYPE_CHECKING:
     from tetcontact.contact.target import RigidTarget
     from tetcontact.fem.material import Material
+    from tetcontact.model import BodyLoad
     from tetcontact.stepping.certificate import CertificateTolerances
     from tetcontact.stepping.common import SourceBody, StepResult, Timers
     from tetcontact.stepping.setup import Driven
@@ -62,6 +63,8 @@ class StepperContext:
         share: A distributed run's element share (``solve.distributed.ElementShare``):
             a stepper that supports it assembles only this rank's elements and gives
             the share to its ``DirichletSolver``; ``None``: every element (serial).
+        load: The deformable body's surface loads (``model.BodyLoad``: nodal forces at a
+            time; pressures for a follower load); ``None``: no load.
     """
 
     source: SourceBody
@@ -73,6 +76,7 @@ class StepperContext:
     solver: str = "auto"
     timers: Timers | None = None
     share: Any = None
+    load: BodyLoad | None = None
 
 
 @dataclass

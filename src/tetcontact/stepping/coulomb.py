@@ -179,6 +179,11 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     frozen = np.zeros(n, dtype=bool)
     u = st.u
     cand = st.candidates
+    f_ext = st.external_force(t)
+    seeded = st.seed_touching(active, p, normal, u)
+    if seeded.size:  # they stick where they touch (as the nodes the set adds below)
+        anchor[seeded] = p[seeded] - X[seeded]
+        stick[seeded] = True
     k_node = st.stiffness_diagonal().reshape(-1, 3).mean(axis=1)  # [N/m]
     k_cap = SPRING_CAP * k_node
     spring = k_cap.copy()  # perpendicular stiffness g/|s| of each slip node [N/m]
@@ -229,6 +234,8 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             # a loose solve's round-off may flip a node at the edge of the cone back and
             # forth: after LOOSE_INNER loose solves in one outer iteration, tight ones
             tight = tight or _inner > LOOSE_INNER
+            if f_ext is not None:
+                f = f + R.T @ f_ext
             res = st._solve(R, fixed, vals, R.T @ u, forces=f, extra=Ks.tocsr(),
                             rtol=None if tight else LOOSE_RTOL)
             solve_s += res.seconds
@@ -338,8 +345,8 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     mag = np.linalg.norm(slip_inc, axis=1)
     # slip nodes at rest on the cone (the band above) stuck in this step
     stick = stick | (active & (mag * k_node <= ftol))
-    st.certify(u, active, lam, normal, gap, tangential=ft, mu=mu, slip_increment=slip_inc,
-               stick=stick)
+    st.certify(u, active, lam, normal, gap, external=f_ext, tangential=ft, mu=mu,
+               slip_increment=slip_inc, stick=stick)
     U = u.reshape(-1, 3)
     slipping = active & ~stick
     fr.slip = fr.slip + np.where(slipping, mag, 0.0)

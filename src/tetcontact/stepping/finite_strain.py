@@ -6,7 +6,14 @@ is_linear`` false, e.g. ``"neo-hookean"``; ``stepping/registry.py`` picks this s
 Total Lagrangian: unknowns are the displacements u [m] ``(3n,)`` from the reference
 configuration X; the residual and its Jacobian are (``fem/total_lagrangian.py``)
 
-    R(u) = f_int(u) - f_ext,    K_T(u) = d f_int / du,     f_ext = 0 (no nodal loads).
+    R(u) = f_int(u) - f_ext(u, t),    K_T(u) = d f_int / du - d f_ext / du,
+
+f_ext the surface loads (``model.BodyLoad``, ``fem/loads.py``): a traction is a dead load
+(its nodal forces on the reference faces, at time t); a pressure follows the deformed
+face, f_a = -p integral N_a n da on the current facets, with the load stiffness
+K_p = d f_ext / du (``pressure_load_stiffness``), which is not symmetric. The tangent
+K_T = K_mat - K_p is then solved as the symmetric part K_mat - sym(K_p), factored by the
+backend, preconditioning GMRES on the whole (``DirichletSolver.solve(unsymmetric=...)``).
 
 Constraints at every Newton iterate u^k, on the increment du (``u^{k+1} = u^k + a du``):
 
@@ -59,8 +66,10 @@ import numpy as np
 from tetcontact.contact.project import project_to_surface
 from tetcontact.errors import RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
+from tetcontact.fem.loads import pressure_load_stiffness, surface_pressure_forces
 from tetcontact.fem.surface import active_facet_area, nodal_pressure, tributary_areas
 from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
+from tetcontact.model.load import TRACTION
 from tetcontact.solve.base import SingularSystemError, choose_backend
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints
@@ -195,18 +204,21 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         with self.timers.phase("projection"):
             return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
 
-    def _solve(self, K, R, fixed, vals, rhs, rtol=None):
+    def _solve(self, K, R, fixed, vals, rhs, rtol=None, skew=None):
         """K_T' du' = rhs' with du'[fixed] = vals in the nodal frames R (u = R u');
-        ``rtol`` the iterative backend's relative tolerance (None: its own, 1e-10)."""
+        ``rtol`` the iterative backend's relative tolerance (None: its own, 1e-10);
+        ``skew``: the tangent's unsymmetric part (K_T = K + skew; None: K_T = K)."""
         Kr = (R.T @ K @ R).tocsr()
+        Wr = None if skew is None else (R.T @ skew @ R).tocsr()
         try:
             with self.timers.phase("solve"):
                 return self.solver.solve(Kr, fixed, vals, forces=R.T @ rhs,
-                                         hints=SolverHints(nodal_frames=R, rtol=rtol))
+                                         hints=SolverHints(nodal_frames=R, rtol=rtol),
+                                         unsymmetric=Wr)
         except RigidMotionFree as exc:
             raise active_set.rigid_motion_error(self.step + 1, exc.rank) from None
 
-    def _solve_indefinite(self, K, R, fixed, vals, rhs, it: int, exc: Exception):
+    def _solve_indefinite(self, K, R, fixed, vals, rhs, it: int, exc: Exception, skew=None):
         """The Newton correction by a direct LU solve after the iterative backend broke
         down (``_solve``'s arguments; ``it`` the Newton iteration, ``exc`` the breakdown).
 
@@ -224,13 +236,41 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         solver, self.solver = self.solver, self._lu
         try:
             self._lu.reset(backend=True)
-            return self._solve(K, R, fixed, vals, rhs)
+            return self._solve(K, R, fixed, vals, rhs, skew=skew)
         except SingularSystemError as exc2:
             raise NewtonFailure(f"the tangent is singular at Newton iteration {it} "
                                 f"({exc2})") from None
         finally:
             self.solver = solver
             self.indefinite_solves += 1
+
+    def _residual(self, u: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(R, f_int)`` [N] ``(3n,)`` at ``u`` [m] and time ``t`` [s]: R = f_int - f_ext
+        with the traction's dead forces and the pressures on the current facets (R is
+        f_int itself without a load, the same arithmetic as before loads existed).
+
+        Raises:
+            InvertedIterate: det F <= 0 at a quadrature point."""
+        with self.timers.phase("assembly"):
+            f_int = self.tl.internal_force(u)
+        if self.load is None:
+            return f_int, f_int
+        r = f_int - self.load.forces(t, (TRACTION,))
+        x = self.X + u.reshape(-1, 3)
+        for faces, p in self.load.pressures(t):
+            r = r - surface_pressure_forces(x, faces, p)
+        return r, f_int
+
+    def _load_tangent(self, u: np.ndarray, t: float):
+        """The follower pressures' part of K_T, -d f_ext / du [N/m], split into its
+        symmetric and skew parts ``(S, W)`` (csr ``(3n, 3n)``); None without pressures."""
+        pressures = [] if self.load is None else self.load.pressures(t)
+        if not pressures:
+            return None
+        x = self.X + u.reshape(-1, 3)
+        Kp = sum(pressure_load_stiffness(x, faces, p) for faces, p in pressures)
+        Kt = (-Kp).tocsr()
+        return ((Kt + Kt.T) * 0.5).tocsr(), ((Kt - Kt.T) * 0.5).tocsr()
 
     def _free_motion(self) -> np.ndarray:
         """Contact-free motion per unit time ``(n, 3)`` [m/s] of the linearized body at X
@@ -319,8 +359,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         step_norm = np.inf
         solve_s = 0.0
         residuals: list[float] = []
-        with self.timers.phase("assembly"):
-            f = self.tl.internal_force(u)
+        f, f_int = self._residual(u, t)  # f: the residual f_int - f_ext
+        self.seed_touching(active, p, normal, u)
         for it in range(1, self.max_newton + 2):
             proj = self._project(cand, u)
             gap = proj.signed_distance
@@ -344,7 +384,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             r_free = (R.T @ f)[free]
             res_norm = float(np.linalg.norm(r_free))
             residuals.append(res_norm)
-            scale = max(float(np.linalg.norm(f)), self.shear_modulus * self.h ** 2)
+            scale = max(float(np.linalg.norm(f_int)), self.shear_modulus * self.h ** 2)
             violation = float(np.abs(vals).max()) if vals.size else 0.0
             settled = release.size == 0 and add.size == 0 and violation <= self.pen_tol
             if (it > 1 and settled and res_norm <= RESIDUAL_RTOL * scale
@@ -357,15 +397,19 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                     f"{step_norm:.3g} m, {release.size + add.size} contact change(s))")
             with self.timers.phase("assembly"):
                 K = self.tl.tangent(u)
+                split = self._load_tangent(u, t)
+            skew = None
+            if split is not None:
+                K, skew = (K + split[0]).tocsr(), split[1]
             # once settled, a correction need only bring the residual below a tenth of
             # the tolerance: a looser CG tolerance than 1e-10 when the residual is small
             # (the convergence test is always on the true residual)
             rtol = (min(LINEAR_RTOL_MAX, max(1e-10, 0.1 * RESIDUAL_RTOL * scale / res_norm))
                     if settled and res_norm > 0.0 else None)
             try:
-                sol = self._solve(K, R, fixed, vals, -f, rtol)
+                sol = self._solve(K, R, fixed, vals, -f, rtol, skew)
             except SingularSystemError as exc:
-                sol = self._solve_indefinite(K, R, fixed, vals, -f, it, exc)
+                sol = self._solve_indefinite(K, R, fixed, vals, -f, it, exc, skew)
             solve_s += sol.seconds
             du = R @ sol.u
             lam = np.zeros(self.n)
@@ -376,8 +420,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             for _ in range(LINE_SEARCH_HALVINGS + 1):
                 u_try = u + alpha * du
                 try:
-                    with self.timers.phase("assembly"):
-                        f_try = self.tl.internal_force(u_try)
+                    f_try, fi_try = self._residual(u_try, t)
                 except InvertedIterate:
                     alpha *= 0.5
                     continue
@@ -390,7 +433,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                 raise NewtonFailure(f"the line search found no acceptable iterate in "
                                     f"{LINE_SEARCH_HALVINGS} halvings (det F <= 0 or no "
                                     "descent)")
-            u, f = u_try, f_try
+            u, f, f_int = u_try, f_try, fi_try
             step_norm = alpha * float(np.abs(du).max())
         free_nodes = cand[~active[cand]]
         check_passed_through(self.target, x_start[free_nodes],

@@ -311,13 +311,16 @@ class FrictionlessStepper(active_set.NodeToSurface):
         solve_s = 0.0
         geo_res = 0.0
         cand = self.candidates
+        f_ext = self.external_force(t)
+        self.seed_touching(active, p, normal, u)
         for it in range(1, self.max_iter + 1):
             nodes = np.flatnonzero(active)
             R = normal_rotation(self.n, nodes, normal[nodes])
             c_vals = np.einsum("ij,ij->i", normal[nodes], p[nodes] - self.X[nodes])
             fixed = np.concatenate([d_dofs, 3 * nodes])
             vals = np.concatenate([d_vals, c_vals])
-            res = self._solve(R, fixed, vals, R.T @ u)
+            res = self._solve(R, fixed, vals, R.T @ u,
+                              forces=None if f_ext is None else R.T @ f_ext)
             solve_s += res.seconds
             u = R @ res.u
             lam = np.zeros(self.n)
@@ -349,7 +352,7 @@ class FrictionlessStepper(active_set.NodeToSurface):
         check_passed_through(self.target, x_start[free], self.X[free] + u.reshape(-1, 3)[free],
                              free, self.step + 1, self.pen_tol)
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
-        self.certify(u, active, lam, solved, gap)
+        self.certify(u, active, lam, solved, gap, external=f_ext)
         self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
         self.time = t
         self.frozen = int(frozen.sum())
@@ -358,11 +361,15 @@ class FrictionlessStepper(active_set.NodeToSurface):
         return solve_s, it
 
     def certify(self, u: np.ndarray, active: np.ndarray, lam: np.ndarray,
-                normal: np.ndarray, gap: np.ndarray, **friction) -> None:
+                normal: np.ndarray, gap: np.ndarray, external: np.ndarray | None = None,
+                **friction) -> None:
         """The accepted sub-step's certificate (``stepping/certificate.py``) into
         ``self.certificate`` (the worst of the step); ``gap`` ``(c,)`` [m] of the
-        candidates at ``u``; ``friction``: ``certify_nodal``'s friction arguments."""
+        candidates at ``u``; ``external``: the surface loads' nodal forces [N] ``(3n,)``
+        (None: none); ``friction``: ``certify_nodal``'s friction arguments."""
         f_int = self.K @ u if self.share is None else self.share.sum(self.K @ u)
+        if external is not None:
+            f_int = f_int - external
         cert = certify_nodal(f_int, self.driven.dofs, lam, normal, active, gap,
                              force_floor(self.stiffness_diagonal(), u), **friction)
         self.certificate = cert.worst(self.certificate)

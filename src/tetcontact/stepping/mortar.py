@@ -205,10 +205,6 @@ class MortarStepper:
         self.sb, self.mb = problem.body(slave), problem.body(master)
         if self.sb.kind != DEFORMABLE:
             raise InputError(f"mortar slave body {slave!r} must be deformable")
-        for b in problem.bodies:
-            if b.load is not None and np.any(b.load):
-                raise InputError(f"body {b.name!r}: nodal loads are not supported by the "
-                                 "mortar formulation; prescribe a motion")
         self.dt = float(dt)
         self.max_iter = int(options.max_active_set_iterations)
         self.timers = timers or Timers()
@@ -428,9 +424,10 @@ class MortarStepper:
 
     def _solve_eliminate(self, C: sp.csr_matrix, cv: np.ndarray, nodes: np.ndarray,
                          normals: np.ndarray, d: np.ndarray, ud: np.ndarray,
-                         rtol: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Solve by eliminating the active slave normal DOFs (module text); returns
-        ``(u (N,), lambda (a,))``."""
+                         rtol: float | None = None, f_ext: np.ndarray | None = None
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """Solve by eliminating the active slave normal DOFs (module text), with the
+        nodal loads ``f_ext`` [N] ``(N,)`` (None: none); returns ``(u (N,), lambda (a,))``."""
         dm = self.problem.dofmap
         blocks = np.tile(np.eye(3), (self.N // 3, 1, 1))
         gnodes = (dm.to_global(self.sb.name, 3 * nodes)) // 3
@@ -474,7 +471,9 @@ class MortarStepper:
         hints = SolverHints(near_null_space=lambda: 2.0 * B - H @ B, nodal_frames=R,
                             rtol=rtol)
         try:
-            res = self.solver.solve(A, fixed, vals, hints=hints)
+            # the loads in the solved DOFs w (u = H R T w): T^T (H R)^T f
+            forces = None if f_ext is None else T.T @ (HR.T @ f_ext)
+            res = self.solver.solve(A, fixed, vals, hints=hints, forces=forces)
         except (RigidMotionFree, SingularSystemError):
             raise InputError(
                 f"the mortar system is singular at step {self.step + 1}: a body is not held "
@@ -484,8 +483,19 @@ class MortarStepper:
         lam = -res.reactions[self.d_dofs.size:] / d  # the eliminated DOFs' reactions
         return u, lam
 
-    def _solve_saddle(self, C: sp.csr_matrix, cv: np.ndarray, ud: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
+    def external_force(self, t: float) -> np.ndarray | None:
+        """The bodies' surface loads at ``t`` [s] as nodal forces [N] ``(N,)`` in the
+        global DOFs (reference faces, small strain); None when no body has a load."""
+        loaded = [b for b in self.problem.bodies if b.load is not None]
+        if not loaded:
+            return None
+        f = np.zeros(self.N)
+        for b in loaded:
+            f[self.problem.dofmap.to_global(b.name, np.arange(b.n_dofs))] = b.load.forces(t)
+        return f
+
+    def _solve_saddle(self, C: sp.csr_matrix, cv: np.ndarray, ud: np.ndarray,
+                      f_ext: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The saddle-point system by SuperLU; returns ``(u (N,), lambda (a,))``."""
         free = np.ones(self.N, dtype=bool)
         free[self.d_dofs] = False
@@ -496,6 +506,8 @@ class MortarStepper:
         a = C.shape[0]
         A = sp.bmat([[Kf, Cf.T], [Cf, None]], format="csc")
         rhs = np.concatenate([-(self.K @ u)[free], cv - C @ u])
+        if f_ext is not None:
+            rhs[:Kf.shape[0]] += f_ext[free]
         try:
             x = spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve(rhs)
         except RuntimeError:
@@ -512,13 +524,14 @@ class MortarStepper:
                rtol: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
         C, cv = self._constraints(c, rows, t, hierarchical=self.method == "eliminate")
         ud = t * self.d_vel
+        f_ext = self.external_force(t)
         t0 = time.perf_counter()
         with self.timers.phase("solve"):
             if self.method == "eliminate":
                 u, lam = self._solve_eliminate(C, cv, c.nodes[rows], c.normals[rows],
-                                               c.d[rows], ud, rtol)
+                                               c.d[rows], ud, rtol, f_ext)
             else:
-                u, lam = self._solve_saddle(C, cv, ud)
+                u, lam = self._solve_saddle(C, cv, ud, f_ext)
         return u, lam, time.perf_counter() - t0
 
     # ------------------------------------------------------------------ the step
@@ -614,6 +627,9 @@ class MortarStepper:
         xs, xm = self._positions(self.u, t)
         parts = self.problem.dofmap.split(self.u)
         r = self.K @ self.u
+        f_ext = self.external_force(t)
+        if f_ext is not None:  # the driven DOFs' reactions: what the load does not carry
+            r = r - f_ext
         rparts = self.problem.dofmap.split(r)
         ns, nm = len(xs), len(xm)
         pos = np.searchsorted(c.nodes, np.flatnonzero(self.active))

@@ -41,6 +41,7 @@ from tetcontact.stepping.resume import check_meshes, mesh_fingerprint
 from tetcontact.stepping.session import Fields, Interrupted, StepOutput
 from tetcontact.stepping.setup import (
     build_driven,
+    build_loads,
     build_mesh,
     check_restrains_rigid_motion,
     material_of,
@@ -227,8 +228,9 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
                                  .replace("the source mesh", f"the mesh of '{b.name}'")
                                  ) from None
             check_motion_bounds(mesh.points, one)
+            load = build_loads(mesh, surface, b.solid.loads, name)
             bodies.append(Body(b.name, DEFORMABLE, mesh, mesh.element,
-                               material=material_of(b.solid), driven=driven))
+                               material=material_of(b.solid), driven=driven, load=load))
         else:
             bodies.append(Body(b.name, RIGID, mesh, mesh.element,
                                velocity=np.asarray(b.velocity, dtype=float)))

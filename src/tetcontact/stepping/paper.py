@@ -94,6 +94,7 @@ class PaperStepper:
         self.translation = context.translation
         self.max_iter = options.max_contact_iterations
         self.timers = context.timers or Timers()
+        self.load = context.load
         solver = context.solver
         mesh = source.mesh
         self.n = mesh.n_points
@@ -200,8 +201,8 @@ class PaperStepper:
                 pre = None
         iters = 0
         self._residual = 0.0
-        for _ in range(nsub):
-            s, it = self._substep(self.dt / nsub, pre)
+        for k in range(nsub):
+            s, it = self._substep(self.dt / nsub, pre, self.time + k * self.dt / nsub)
             solve_s += s
             iters += it
         self.step += 1
@@ -216,8 +217,16 @@ class PaperStepper:
         K = self._assemble()
         self.solver.reset()
         self.solver.set_points(self.x)
-        res = self._solve(K, self.driven.dofs, dt * self.driven.velocity, self._du_prev)
+        res = self._solve(K, self.driven.dofs, dt * self.driven.velocity, self._du_prev,
+                          self._load_increment(self.time, self.time + dt))
         return K, res.u, res.seconds
+
+    def _load_increment(self, t0: float, t1: float) -> np.ndarray | None:
+        """The surface loads' nodal force increment from ``t0`` to ``t1`` [s] [N]
+        ``(3n,)`` on the reference faces (the scheme is incremental); None: no load."""
+        if self.load is None:
+            return None
+        return self.load.forces(t1) - self.load.forces(t0)
 
     def _assemble(self):
         with self.timers.phase("assembly"):
@@ -261,11 +270,11 @@ class PaperStepper:
             out[part] = y[part] - (proj.signed_distance[part] / nn)[:, None] * n
         return out
 
-    def _solve(self, K, dofs, values, x0):
+    def _solve(self, K, dofs, values, x0, forces=None):
         with self.timers.phase("solve"):
-            return self.solver.solve(K, dofs, values, x0=x0)
+            return self.solver.solve(K, dofs, values, x0=x0, forces=forces)
 
-    def _substep(self, dt: float, pre=None) -> tuple[float, int]:
+    def _substep(self, dt: float, pre=None, t0: float = 0.0) -> tuple[float, int]:
         # A fresh AMG hierarchy per (sub-)step, reused by its inner iterations only while
         # the constrained set is unchanged: a step depends only on the state saved at
         # step boundaries, so a resumed run is bitwise identical (docs/performance.md).
@@ -278,6 +287,7 @@ class PaperStepper:
             K = pre[0]
         d_dofs = self.driven.dofs
         d_vals = dt * self.driven.velocity
+        df = self._load_increment(t0, t0 + dt)  # ``t0``: the sub-step's start [s]
         solve_s = 0.0
         x = self.x
         # 1. trial positions
@@ -285,7 +295,7 @@ class PaperStepper:
             trial = x + dt * self.translation
             du0 = np.tile(dt * self.translation, self.n)
         elif pre is None:
-            res = self._solve(K, d_dofs, d_vals, self._du_prev)
+            res = self._solve(K, d_dofs, d_vals, self._du_prev, df)
             solve_s += res.seconds
             du0 = res.u
             trial = x + du0.reshape(-1, 3)
@@ -314,7 +324,7 @@ class PaperStepper:
             dofs = np.concatenate([d_dofs, c_dofs[free]])
             vals = np.concatenate([d_vals, c_vals[free]])
             # 4. solve
-            res = self._solve(K, dofs, vals, du)
+            res = self._solve(K, dofs, vals, du, df)
             solve_s += res.seconds
             du = res.u
             y = x + du.reshape(-1, 3)
@@ -355,6 +365,8 @@ class PaperStepper:
         check_inversion(y, self.source.mesh.cells, self.step + 1)
         # reactions and stresses of this increment, on the configuration x
         dR = K @ du if self.share is None else self.share.sum(K @ du)
+        if df is not None:  # the reactions carry what the load does not
+            dR = dR - df
         self.r += dR
         # the certificate's residual: the increment's equilibrium K(x) du = dR (free DOFs)
         diag = K.diagonal() if self.share is None else self.share.sum(K.diagonal())

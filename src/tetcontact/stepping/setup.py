@@ -8,8 +8,18 @@ from tetcontact.errors import InputError
 from tetcontact.materials.registry import get_material
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.mesh.transform import unit_vector
-from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem
-from tetcontact.scenario import BoundarySpec, MeshSpec, Scenario, Selection
+from tetcontact.model import (
+    DEFORMABLE,
+    RIGID,
+    Body,
+    BodyLoad,
+    ContactPair,
+    Driven,
+    Problem,
+    SurfaceLoad,
+)
+from tetcontact.model.load import PRESSURE, TRACTION
+from tetcontact.scenario import BoundarySpec, LoadSpec, MeshSpec, Scenario, Selection
 from tetcontact.solve.rigid import RIGID_MODES, rigid_mode_rank
 from tetcontact.stepping.bounds import check_placement
 
@@ -19,6 +29,7 @@ __all__ = [
     "material_of",
     "select_nodes",
     "build_driven",
+    "build_loads",
     "build_problem",
     "rigid_translation_velocity",
     "check_restrains_rigid_motion",
@@ -187,20 +198,73 @@ def build_driven(mesh: TetMesh, surface_nodes: np.ndarray, specs: tuple[Boundary
                   profiles=tuple(profiles), profile=q[keep].astype(np.int64))
 
 
-def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven) -> Problem:
+def build_loads(mesh: TetMesh, surface_nodes: np.ndarray, specs: tuple[LoadSpec, ...],
+                scenario_name: str) -> BodyLoad | None:
+    """A body's surface loads: each entry on the boundary faces whose nodes are all
+    selected (as ``build_driven`` selects nodes), with the consistent nodal forces of a
+    unit value on the reference faces (``fem.loads``). None without entries.
+
+    Raises:
+        InputError: a selection that picks no boundary face, or a pressure and a traction
+            on a common face (naming both entries).
+    """
+    from tetcontact.fem.loads import surface_pressure_forces, surface_traction_forces
+    from tetcontact.mesh.boundary import compute_boundary
+
+    if not specs:
+        return None
+    faces = compute_boundary(mesh).faces
+    X = mesh.points
+    entries = []
+    loaded = np.full(len(faces), -1)  # the entry that loads each face, by kind
+    kinds = {}
+    for i, spec in enumerate(specs):
+        picked = np.zeros(mesh.n_points, dtype=bool)
+        picked[select_nodes(mesh, surface_nodes, spec.select, f"{spec.key}.select",
+                            scenario_name)] = True
+        on = picked[faces].all(axis=1)
+        if not on.any():
+            raise InputError(f"the selection picks no boundary face (a face is loaded when "
+                             f"all its nodes are selected) ({scenario_name}, "
+                             f"{spec.key}.select)")
+        kind = PRESSURE if spec.pressure is not None else TRACTION
+        other = loaded[on]
+        clash = other[(other >= 0) & (np.array([kinds.get(j) for j in other]) != kind)] \
+            if other.size else other
+        if clash.size:
+            j = int(clash[0])
+            raise InputError(f"pressure and traction on the same faces ({specs[j].key} and "
+                             f"{spec.key}); load each face by one kind ({scenario_name}, "
+                             f"{spec.key})")
+        loaded[on] = i
+        kinds[i] = kind
+        f = faces[on]
+        if kind == PRESSURE:
+            values = (spec.pressure,)
+            unit = surface_pressure_forces(X, f, 1.0)[None, :]
+        else:
+            values = tuple(spec.traction)
+            unit = np.stack([surface_traction_forces(X, f, e) for e in np.eye(3)])
+        entries.append(SurfaceLoad(spec.key, kind, f, values, unit))
+    return BodyLoad(tuple(entries))
+
+
+def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven,
+                  load: BodyLoad | None = None) -> Problem:
     """The scenario's bodies and contact pairs as a :class:`~tetcontact.model.Problem`.
 
     Args:
         scenario: The validated scenario (``scenario.bodies``, ``scenario.contacts``).
         meshes: Each body's built mesh, by body name.
         driven: The deformable body's prescribed motion (``build_driven``).
+        load: The deformable body's surface loads (``build_loads``; None: none).
     """
     bodies = []
     for spec in scenario.bodies:
         mesh = meshes[spec.name]
         if spec.kind == DEFORMABLE:
             bodies.append(Body(spec.name, DEFORMABLE, mesh, mesh.element,
-                               material=material_of(spec.solid), driven=driven))
+                               material=material_of(spec.solid), driven=driven, load=load))
         else:
             bodies.append(Body(spec.name, RIGID, mesh, mesh.element,
                                velocity=np.asarray(spec.velocity, dtype=float)))

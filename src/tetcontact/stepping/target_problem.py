@@ -35,6 +35,7 @@ from tetcontact.stepping.resume import check_meshes, mesh_fingerprint
 from tetcontact.stepping.session import Fields, Interrupted, StepOutput
 from tetcontact.stepping.setup import (
     build_driven,
+    build_loads,
     build_mesh,
     build_problem,
     check_restrains_rigid_motion,
@@ -298,8 +299,9 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
                                 "source": (source_mesh, "the source mesh", src_body.key)},
                      out, name)
     driven = build_driven(source_mesh, source.surface_nodes, scenario.source.boundary, name)
+    load = build_loads(source_mesh, source.surface_nodes, scenario.source.loads, name)
     problem = build_problem(scenario, {src_body.name: source_mesh, tgt_body.name: target_mesh},
-                            driven)
+                            driven, load)
     (deformable,), (_rigid,) = problem.of_kind(DEFORMABLE), problem.of_kind(RIGID)
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
     check_motion_bounds(source_mesh.points, scenario)
@@ -312,7 +314,8 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
         share = None if coordinator is None else coordinator.share(source_mesh)
         context = StepperContext(source=source, material=deformable.material, target=target,
                                  driven=driven, dt=scenario.run.dt, translation=translation,
-                                 solver=scenario.run.solver, timers=timers, share=share)
+                                 solver=scenario.run.solver, timers=timers, share=share,
+                                 load=deformable.load)
         stepper = make_stepper(scenario.run.formulation, context, scenario.run)
     return TargetRun(scenario, source_mesh, target_mesh, source, target, deformable, stepper,
                      timers)
