@@ -33,6 +33,7 @@ from tetcontact.contact.frames import tangent_basis
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.solve.hints import frames_matrix
+from tetcontact.solve.rigid import RIGID_MODES, rigid_mode_rank
 from tetcontact.stepping.certificate import CertificateTolerances
 from tetcontact.stepping.common import Timers, check_projection_side, mean_edge_length
 
@@ -122,6 +123,10 @@ class NodeToSurface:
         self.candidates, self.faces = body.candidates, body.faces
         self.certificate = None  # of the step being solved (the worst of its sub-steps)
         self.load = context.load
+        # a loaded body may be held by the contact alone: then it has no contact-free
+        # motion, and the step-size rule cannot measure one (the step is not split)
+        self.has_free_motion = self.load is None or rigid_mode_rank(
+            self.X, self.driven.dofs) == RIGID_MODES
 
     def external_force(self, t: float) -> np.ndarray | None:
         """The surface loads' nodal forces on the reference faces at ``t`` [s] ``(3n,)``

@@ -295,6 +295,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         return self._w
 
     def _geometric_substeps(self, t: float) -> int:
+        if not self.has_free_motion:  # held by the contact alone: no contact-free trial
+            return 1
         surf = self.source.surface_nodes
         x = self.X[surf] + self.state_.u.reshape(-1, 3)[surf]
         motion = (t - self.time) * self._free_motion()[surf]

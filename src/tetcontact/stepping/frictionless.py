@@ -243,7 +243,10 @@ class FrictionlessStepper(active_set.NodeToSurface):
     def n_substeps(self, t: float) -> int:
         """Sub-steps from the current state to time ``t`` [s] by the step-size rule: no
         surface node that can reach the target moves more than half the target's
-        thickness per sub-step in the contact-free trial (docs/method.md)."""
+        thickness per sub-step in the contact-free trial (docs/method.md); one
+        sub-step for a loaded body that only the contact holds (no such trial)."""
+        if not self.has_free_motion:
+            return 1
         surf = self.source.surface_nodes
         x = self.X[surf] + self.u.reshape(-1, 3)[surf]
         if self.driven.profiles:
