@@ -160,3 +160,47 @@ def test_accepted_sets_meet_the_gap_tolerance_with_their_own_integrals(tmp_path)
         assert np.abs(g[usable & act]).max() <= st.pen_tol
         assert g[usable & ~act].min(initial=np.inf) >= -st.pen_tol
         assert st.lam[st.active].min() >= -1e-10 * np.abs(st.lam).max()
+
+
+def _side_pressure(mesh, q):
+    """A pressure ``q`` [Pa] on the four side faces x, y in {0, 1} of a unit block."""
+    from tetcontact.fem.loads import surface_pressure_forces
+    from tetcontact.mesh.boundary import compute_boundary
+    from tetcontact.model import BodyLoad, SurfaceLoad
+
+    faces = compute_boundary(mesh).faces
+    xy = mesh.points[faces][:, :, :2]
+    side = np.any(np.all(np.abs(xy) < 1e-12, axis=1) | np.all(np.abs(xy - 1.0) < 1e-12, axis=1),
+                  axis=1)
+    f = faces[side]
+    return BodyLoad((SurfaceLoad("load[0]", "pressure", f, (q,),
+                                 surface_pressure_forces(mesh.points, f, 1.0)[None, :]),))
+
+
+@pytest.mark.parametrize("method", ["eliminate", "saddle"])
+def test_surface_loads_enter_the_mortar_solve(method):
+    """Stacked blocks of one material pressed by the top's motion and squeezed by a
+    lateral pressure q on their sides: sigma_xx = sigma_yy = -q in both, and sigma_zz from
+    the shortening v t = -sum_i H_i (sigma_zz + 2 nu q) / E, to 1e-8. (With two
+    materials the blocks' lateral strains differ and one overhangs the other by about
+    1e-4 m: the interface pressure then leaves the overhang unloaded, the stress is not
+    homogeneous, and the closed form holds to about 1e-4 only.)"""
+    import dataclasses
+
+    from tetcontact.model import Problem
+
+    q = 5.0e3
+    E, nu, H, v = (1e7, 1e7), (0.3, 0.3), (0.5, 0.5), 1e-3
+    prob, _ = stacked_blocks(3, 2, 1, 1, E=E, nu=nu, H=H, v=v)
+    bodies = [dataclasses.replace(b, load=_side_pressure(b.mesh, q), dofs=range(0))
+              for b in prob.bodies]
+    prob = Problem.from_bodies(bodies, prob.pairs)
+    st, res, _ = _run(prob, "up", method)
+    szz = -(v + 2 * q * sum(n * h / e for n, h, e in zip(nu, H, E))) / sum(
+        h / e for h, e in zip(H, E))
+    s = np.vstack([b.stress for b in res.bodies.values()])
+    assert np.abs(s[:, 2] / szz - 1.0).max() < 1e-8
+    assert np.abs(s[:, :2] / -q - 1.0).max() < 1e-8
+    assert np.abs(s[:, 3:]).max() < 1e-8 * abs(szz)
+    assert abs(res.force[2] - abs(szz)) < 1e-8 * abs(szz)  # on the slave (upper), upwards
+    assert res.certificate.residual < 1e-8
