@@ -196,8 +196,8 @@ def test_surface_loads_enter_the_mortar_solve(method):
               for b in prob.bodies]
     prob = Problem.from_bodies(bodies, prob.pairs)
     st, res, _ = _run(prob, "up", method)
-    szz = -(v + 2 * q * sum(n * h / e for n, h, e in zip(nu, H, E))) / sum(
-        h / e for h, e in zip(H, E))
+    szz = -(v + 2 * q * sum(n * h / e for n, h, e in zip(nu, H, E, strict=True))) / sum(
+        h / e for h, e in zip(H, E, strict=True))
     s = np.vstack([b.stress for b in res.bodies.values()])
     assert np.abs(s[:, 2] / szz - 1.0).max() < 1e-8
     assert np.abs(s[:, :2] / -q - 1.0).max() < 1e-8

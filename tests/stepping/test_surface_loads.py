@@ -9,6 +9,7 @@ import pytest
 from scipy.optimize import brentq
 
 from tetcontact.contact.target import RigidTarget
+from tetcontact.fem.loads import surface_pressure_forces, surface_traction_forces
 from tetcontact.fem.material import Material
 from tetcontact.fem.stress import element_strains, element_stresses
 from tetcontact.materials.neo_hookean import NeoHookean
@@ -16,7 +17,6 @@ from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.generate import generate_box
 from tetcontact.model import BodyLoad, LoadTable, SurfaceLoad
 from tetcontact.model.load import PRESSURE, TRACTION
-from tetcontact.fem.loads import surface_pressure_forces, surface_traction_forces
 from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.coulomb import FrictionalStepper

@@ -11,8 +11,8 @@ from tetcontact.materials.registry import DEFAULT_MATERIAL
 from tetcontact.model.load import LoadTable
 from tetcontact.model.motion import VelocityProfile
 
-__all__ = ["BodySpec", "BoundarySpec", "ContactSpec", "LoadSpec", "MeshSpec", "OutputSpec", "Refine",
-           "RunSpec", "Scenario", "Selection", "SourceSpec", "TargetSpec"]
+__all__ = ["BodySpec", "BoundarySpec", "ContactSpec", "LoadSpec", "MeshSpec", "OutputSpec",
+           "Refine", "RunSpec", "Scenario", "Selection", "SourceSpec", "TargetSpec"]
 
 
 @dataclass(frozen=True)
