@@ -155,3 +155,21 @@ def test_bad_load_faces_are_refused_before_the_run(tmp_path, load, key, words):
     msg = str(exc.value)
     assert f"(s.toml, {key}" in msg and words in msg, msg
     assert "\n" not in msg
+
+
+def test_a_load_below_a_deformable_body_of_a_bodies_document():
+    text = BODIES.replace("""[[bodies.load]]
+select = { group = "zmax" }
+pressure = 1.0e5
+
+""", "") + """
+[[bodies.load]]
+select = { group = "zmax" }
+traction = { y = [[0.0, 0.0], [1.0, 3.0e3]] }
+"""
+    doc = tomllib.loads(text.replace("[[contact]]", "[[bodies.load]]\nselect = { group = "
+                                     "\"xmax\" }\npressure = 1.0\n\n[[contact]]"))
+    (load, traction) = parse_scenario(doc).source.loads
+    assert load.key == "bodies[1].load[0]" and load.pressure == 1.0
+    assert traction.key == "bodies[1].load[1]" and traction.traction[0] == 0.0
+    assert traction.traction[1].at(0.5) == pytest.approx(1.5e3)
