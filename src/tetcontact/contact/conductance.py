@@ -1,0 +1,65 @@
+"""Heat transfer across a contact pair through the mortar integrals of the pressure.
+
+A gap conductance h [W/(m^2 K)] makes the heat flux from the master into the slave
+``q = h (T_master - T_slave)`` [W/m^2] where the pair is in contact. With the dual
+multiplier space of the pressure (``contact/mortar.py``: psi_j on the slave corners), the
+flux is ``theta = sum_j theta_j psi_j`` and its weak definition, tested with psi_j,
+
+    d_j theta_j = h_j (sum_k M_jk T_k^master - sum_k D_jk T_k^slave),
+
+gives ``theta_j = h_j (G T)_j / d_j`` with ``G = [-D, M]`` ``(s, n_s + n_m)``, the same
+operator whose product with the positions is the weighted gap. Its virtual work puts
+``D^T theta`` into the slave's nodes and takes ``M^T theta`` out of the master's, so the
+pair adds the symmetric positive semi-definite
+
+    K_c = G^T diag(h_j / d_j) G   [W/K]
+
+to the two bodies' conduction matrix. For a uniform jump on a flat interface
+``(G T)_j = d_j (T_m - T_s)`` (the master's shapes are a partition of unity and the dual
+basis is biorthogonal), so each node gets the consistent share ``int N_j q dA`` of a
+uniform flux on matching or non-matching meshes alike. ``h_j = 0`` at a node not in
+contact (no heat crosses an open gap); a pressure-dependent ``h = h0 + h1 p`` takes the
+node's multiplier as p.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from tetcontact.contact.mortar import MortarCoupling
+
+__all__ = ["jump_operator", "mortar_conductance", "mortar_heat_flow"]
+
+
+def jump_operator(c: MortarCoupling) -> sp.csr_matrix:
+    """``G = [-D_full, M]`` ``(s, n_s + n_m)`` [m^2]: the weighted temperature jump
+    ``(G T)_j`` [K m^2] of the stacked slave and master temperatures."""
+    return sp.hstack([-c.D_full, c.M], format="csr")
+
+
+def mortar_conductance(c: MortarCoupling, h: np.ndarray) -> sp.csr_matrix:
+    """``K_c = G^T diag(h / d) G`` [W/K] ``(n_s + n_m, n_s + n_m)`` (module text).
+
+    Args:
+        c: The pair's mortar integrals.
+        h: Conductance at each multiplier node ``c.nodes`` [W/(m^2 K)] ``(s,)``; 0 where
+            the node is not in contact.
+    """
+    G = jump_operator(c)
+    w = np.asarray(h, dtype=np.float64) / c.d
+    return (G.T @ sp.diags(w) @ G).tocsr()
+
+
+def mortar_heat_flow(c: MortarCoupling, h: np.ndarray, t_slave: np.ndarray,
+                     t_master: np.ndarray) -> np.ndarray:
+    """Heat flow from the master into the slave at each multiplier node [W] ``(s,)``:
+    ``h_j (G T)_j`` (its sum is the pair's heat flow).
+
+    Args:
+        c: The pair's mortar integrals.
+        h: Conductance at ``c.nodes`` [W/(m^2 K)] ``(s,)``.
+        t_slave: Slave nodal temperatures [K] ``(n_s,)``.
+        t_master: Master nodal temperatures [K] ``(n_m,)``.
+    """
+    return np.asarray(h, dtype=np.float64) * (c.M @ t_master - c.D_full @ t_slave)
