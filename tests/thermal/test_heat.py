@@ -92,3 +92,44 @@ def test_heat_follows_the_pressure_dependent_conductance_and_not_an_open_gap():
     assert r.pressure[0] == 0.0 and r.heat_flow[0] == 0.0  # open: no heat crosses
     assert (np.diff(r.pressure[1:]) > 0).all()
     assert r.max_error < 1e-8
+
+
+def test_a_steady_body_whose_temperature_nothing_fixes_is_refused():
+    from tetcontact.errors import RunFailure
+    from tetcontact.model.thermal import ThermalBoundary, ThermalProperties
+    from tetcontact.stepping.thermal import ThermalBody, ThermalField
+
+    a = generate_cached("box", lower=(0, 0, 0), upper=(0.01, 0.01, 0.01), size=0.005)
+    b = generate_cached("box", lower=(0, 0, 0.011), upper=(0.01, 0.01, 0.02), size=0.005)
+    field = ThermalField([
+        ThermalBody("a", a, ThermalProperties(10.0),
+                    (ThermalBoundary(a.face_groups["zmin"], "temperature", 350.0),)),
+        ThermalBody("b", b, ThermalProperties(10.0),
+                    (ThermalBoundary(b.face_groups["zmax"], "flux", 1e3),))], "steady", 1.0)
+    with pytest.raises(RunFailure, match="'b': nothing fixes its temperature"):
+        field.solve(1.0, [])
+
+
+def test_a_block_on_an_isothermal_rigid_mould_by_node_to_surface():
+    """Q = A (T_r - T_top) / (1/h + H/k) through the node-to-surface conductance; tet4
+    and tet10 faces."""
+    from tetcontact.model.thermal import Conductance, ThermalBoundary, ThermalProperties
+    from tetcontact.stepping.thermal import SurfaceContact, ThermalBody, ThermalField
+
+    for order in (1, 2):
+        m = generate_cached("box", lower=(0, 0, 0), upper=(0.01, 0.01, 0.02), size=0.005,
+                            order=order)
+        field = ThermalField([ThermalBody("part", m, ThermalProperties(15.0), (
+            ThermalBoundary(m.face_groups["zmax"], "temperature", 300.0),))], "steady", 1.0)
+        faces = m.face_groups["zmin"]
+        active = np.zeros(m.n_points, dtype=bool)
+        active[np.unique(faces)] = True
+        res = field.solve(1.0, [SurfaceContact("part-mould", "part", faces, active,
+                                               np.zeros(m.n_points), 450.0,
+                                               Conductance(5e3), body_first=False)])
+        q = 1e-4 * (450.0 - 300.0) / (1 / 5e3 + 0.02 / 15.0)
+        assert res.heat_flow["part-mould"] == pytest.approx(q, rel=1e-10)
+        bottom = res.temperature["part"][np.unique(faces)]
+        assert np.ptp(bottom) < 1e-9 and bottom[0] == pytest.approx(450.0 - q / 1e-4 / 5e3)
+        flux = res.heat_flux["part"]
+        assert np.abs(flux[:, 2] - q / 1e-4).max() < 1e-8 * q / 1e-4  # upward, uniform

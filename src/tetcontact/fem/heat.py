@@ -72,15 +72,19 @@ def capacity_matrix(points: np.ndarray, cells: np.ndarray,
     return _scatter(np.asarray(cells), ce, len(points))
 
 
-def face_mass(points: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
-    """int N_a N_b dA [m^2] ``(n, n)`` over ``faces (k, 3|6)`` (the facets' own shapes,
-    degree-4 rule: exact on flat tri6)."""
+def face_mass(points: np.ndarray, faces: np.ndarray,
+              weight: np.ndarray | None = None) -> sp.csr_matrix:
+    """``sum_f w_f int_f N_a N_b dA`` ``(n, n)`` over ``faces (k, 3|6)`` (the facets' own
+    shapes, degree-4 rule: exact on flat tri6); ``weight (k,)`` per facet (None: 1, the
+    matrix in [m^2]; a conductance [W/(m^2 K)] gives [W/K])."""
     facet = element_for_faces(faces)
     rule = facet.rule(4)
     N, dN = facet.shape(rule.points), facet.shape_gradients(rule.points)
     x = points[faces]
     J = np.einsum("kai,qad->kqid", x, dN)
     jw = np.linalg.norm(np.cross(J[..., 0], J[..., 1]), axis=2) * rule.weights[None, :]
+    if weight is not None:
+        jw = jw * np.asarray(weight, dtype=np.float64)[:, None]
     me = np.einsum("kq,qa,qb->kab", jw, N, N)
     return _scatter(np.asarray(faces), me, len(points))
 

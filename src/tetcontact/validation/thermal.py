@@ -14,18 +14,27 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from tetcontact.contact.conductance import mortar_conductance, mortar_heat_flow
-from tetcontact.contact.mortar import mortar_coupling
-from tetcontact.fem.heat import capacity_matrix, conduction_matrix
+from tetcontact.contact.mortar import MortarCoupling, mortar_coupling
+from tetcontact.fem.heat import conduction_matrix
 from tetcontact.mesh.generate import generate_cached
 from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.model.thermal import Conductance, ThermalBoundary, ThermalProperties
+from tetcontact.stepping.thermal import MortarContact, ThermalBody, ThermalField
 
 __all__ = ["SeriesResult", "BarsResult", "PressureConductanceResult", "pressure_dependent_conductance",
            "interface_temperature", "series_heat_flow",
            "two_blocks_in_series", "two_bars_in_contact"]
+
+
+def _faces_on(mesh: TetMesh, nodes: np.ndarray) -> np.ndarray:
+    """The boundary facets of ``mesh`` whose nodes are all in ``nodes``."""
+    from tetcontact.mesh.boundary import boundary_faces
+
+    faces = np.asarray(boundary_faces(mesh))
+    sel = np.zeros(mesh.n_points, dtype=bool)
+    sel[nodes] = True
+    return faces[sel[faces].all(axis=1)]
 
 
 def series_heat_flow(area: float, t1: float, t2: float, h1: float, k1: float, h: float,
@@ -46,27 +55,12 @@ def _face_nodes(mesh: TetMesh, group: str) -> np.ndarray:
     return np.unique(mesh.face_groups[group])
 
 
-def _coupled(bottom: TetMesh, top: TetMesh, h: float):
-    """The mortar coupling of ``bottom``'s top face (slave) against ``top``'s bottom face
-    (master) and its conductance matrix on the stacked nodes."""
-    fs = bottom.face_groups["zmax"]
-    fm = top.face_groups["zmin"]
+def _closed(bottom: TetMesh, top: TetMesh) -> MortarCoupling:
+    """The mortar integrals of ``bottom``'s top face (slave) against ``top``'s bottom face
+    (master): two flat faces in contact over their whole common area."""
     size = float(np.ptp(bottom.points[:, 0]))
-    c = mortar_coupling(bottom.points, fs, top.points, fm, 1e-6 * size)
-    hn = np.full(c.nodes.size, float(h))
-    return c, hn, mortar_conductance(c, hn)
-
-
-def _solve_dirichlet(A: sp.csr_matrix, b: np.ndarray, fixed: np.ndarray,
-                     values: np.ndarray) -> np.ndarray:
-    n = A.shape[0]
-    x = np.zeros(n)
-    x[fixed] = values
-    free = np.ones(n, dtype=bool)
-    free[fixed] = False
-    Af = A[free][:, free].tocsc()
-    x[free] = spla.spsolve(Af, b[free] - A[free][:, fixed] @ values)
-    return x
+    return mortar_coupling(bottom.points, bottom.face_groups["zmax"], top.points,
+                           top.face_groups["zmin"], 1e-6 * size)
 
 
 @dataclass(frozen=True)
@@ -107,26 +101,28 @@ def two_blocks_in_series(order: int = 1, sizes: tuple[float, float] = (0.004, 0.
                              size=sizes[0], order=order)
     top = generate_cached("box", lower=(0.0, 0.0, h1), upper=(width, width, h1 + h2),
                           size=sizes[1], order=order)
-    nb = bottom.n_points
-    c, hn, Kc = _coupled(bottom, top, h)
-    K = sp.block_diag([conduction_matrix(bottom.points, bottom.cells, k[0]),
-                       conduction_matrix(top.points, top.cells, k[1])], format="csr") + Kc
+    field = ThermalField([
+        ThermalBody("bottom", bottom, ThermalProperties(k[0]),
+                    (ThermalBoundary(bottom.face_groups["zmin"], "temperature", t_hot),)),
+        ThermalBody("top", top, ThermalProperties(k[1]),
+                    (ThermalBoundary(top.face_groups["zmax"], "temperature", t_cold),))],
+        "steady", 1.0)
+    c = _closed(bottom, top)
+    res = field.solve(1.0, [MortarContact("bottom-top", "bottom", "top", c,
+                                          np.ones(c.nodes.size, dtype=bool),
+                                          np.zeros(c.nodes.size), Conductance(h))])
+    Tb, Tt = res.temperature["bottom"], res.temperature["top"]
     hot = _face_nodes(bottom, "zmin")
-    cold = nb + _face_nodes(top, "zmax")
-    fixed = np.concatenate([hot, cold])
-    vals = np.concatenate([np.full(hot.size, t_hot), np.full(cold.size, t_cold)])
-    T = _solve_dirichlet(K, np.zeros(K.shape[0]), fixed, vals)
-    q_nodes = mortar_heat_flow(c, hn, T[:nb], T[nb:])
-    reaction = float((K @ T)[hot].sum())
+    K = conduction_matrix(bottom.points, bottom.cells, k[0])
+    reaction = float((K @ Tb)[hot].sum())  # the heat entering at the hot face
     area = width * width
     ref = series_heat_flow(area, t_hot, t_cold, h1, k[0], h, h2, k[1])
     # the jump at the slave's interface nodes against the master's field there: the
     # master temperature is linear in z only, so it is its value at z = H1
-    slave_nodes = c.nodes
-    t_master_plane = float(T[nb + _face_nodes(top, "zmin")].mean())
-    jumps = T[slave_nodes] - t_master_plane
-    return SeriesResult(order, (nb, top.n_points), float(-q_nodes.sum()), reaction, ref,
-                        float(jumps.mean()), ref / area / h, float(np.ptp(jumps)))
+    jumps = Tb[c.nodes] - float(Tt[_face_nodes(top, "zmin")].mean())
+    return SeriesResult(order, (bottom.n_points, top.n_points), res.heat_flow["bottom-top"],
+                        reaction, ref, float(jumps.mean()), ref / area / h,
+                        float(np.ptp(jumps)))
 
 
 @dataclass(frozen=True)
@@ -167,21 +163,21 @@ def two_bars_in_contact(size: float = 0.002, dt: float = 0.05, steps: int = 40,
                             size=size, order=order)
     upper = generate_cached("box", lower=(0.0, 0.0, 0.0), upper=(width, width, length),
                             size=size * 1.13, order=order)
-    nb = lower.n_points
-    c, hn, Kc = _coupled(lower, upper, h)
-    K = sp.block_diag([conduction_matrix(lower.points, lower.cells, k1),
-                       conduction_matrix(upper.points, upper.cells, k2)], format="csr") + Kc
-    C = sp.block_diag([capacity_matrix(lower.points, lower.cells, r1 * c1),
-                       capacity_matrix(upper.points, upper.cells, r2 * c2)], format="csr")
-    T = np.concatenate([np.full(nb, t1), np.full(upper.n_points, t2)])
-    lu = spla.splu((C / dt + K).tocsc())
-    Cdt = C / dt
+    field = ThermalField([
+        ThermalBody("lower", lower, ThermalProperties(k1, r1, c1, temperature0=t1)),
+        ThermalBody("upper", upper, ThermalProperties(k2, r2, c2, temperature0=t2))],
+        "transient", dt)
+    c = _closed(lower, upper)
+    contact = [MortarContact("lower-upper", "lower", "upper", c,
+                             np.ones(c.nodes.size, dtype=bool), np.zeros(c.nodes.size),
+                             Conductance(h))]
     times, inter = [], []
     for s in range(1, steps + 1):
-        T = lu.solve(Cdt @ T)
+        res = field.solve(s * dt, contact)
+        field.accept(res)
         if s >= compare_from:
             times.append(s * dt)
-            inter.append(float(T[c.nodes].mean()))
+            inter.append(float(res.temperature["lower"][c.nodes].mean()))
     ref = interface_temperature(t1, t2, math.sqrt(k1 * r1 * c1), math.sqrt(k2 * r2 * c2))
     inter_a = np.array(inter)
     err = float(np.abs(inter_a - ref).max() / abs(t1 - t2))
@@ -225,35 +221,31 @@ def pressure_dependent_conductance(h0: float = 1.0e3, h1: float = 2.0e-2,
     prob, _ = stacked_blocks(3, 4, E=(1e7, 1e7), nu=(0.3, 0.3), overlap=-gap)
     st = MortarStepper(prob, "up", "low", 1.0, "superlu")
     up, low = prob.body("up"), prob.body("low")
-    ns = up.mesh.n_points
-    Kb = sp.block_diag([conduction_matrix(up.mesh.points, up.mesh.cells, k[1]),
-                        conduction_matrix(low.mesh.points, low.mesh.cells, k[0])],
-                       format="csr")
-    hot = ns + np.flatnonzero(np.abs(low.mesh.points[:, 2]) < 1e-12)
+    hot = np.flatnonzero(np.abs(low.mesh.points[:, 2]) < 1e-12)
     cold = np.flatnonzero(np.abs(up.mesh.points[:, 2] - 1.0) < 1e-12)
-    fixed = np.concatenate([hot, cold])
-    vals = np.concatenate([np.full(hot.size, t_hot), np.full(cold.size, t_cold)])
-    H0 = 0.5  # the lower block's height (stacked_blocks' default); the upper one's
-    # shrinks with the gap it starts from and the approach
+    field = ThermalField([
+        ThermalBody("up", up.mesh, ThermalProperties(k[1]),
+                    (ThermalBoundary(_faces_on(up.mesh, cold), "temperature", t_cold),)),
+        ThermalBody("low", low.mesh, ThermalProperties(k[0]),
+                    (ThermalBoundary(_faces_on(low.mesh, hot), "temperature", t_hot),))],
+        "steady", 1.0)
+    law = Conductance(h0, h1)
+    H0 = 0.5  # the lower block's height (stacked_blocks' default)
     p_out, q_out, ref_out = [], [], []
     for _ in range(steps):
         st.advance()
         c = st.last_coupling
         on = st.active[c.nodes]
-        lam = st.lam[c.nodes]
-        hn = np.where(on, h0 + h1 * lam, 0.0)
-        K = Kb + mortar_conductance(c, hn) if c.nodes.size else Kb
-        T = _solve_dirichlet(K, np.zeros(K.shape[0]), fixed, vals)
-        q = float(mortar_heat_flow(c, hn, T[:ns], T[ns:]).sum()) if c.nodes.size else 0.0
-        p = float(lam[on].mean()) if on.any() else 0.0
+        p = float(st.lam[c.nodes][on].mean()) if on.any() else 0.0
+        res = field.solve(st.time, [MortarContact("low-up", "up", "low", c, on,
+                                                  st.lam[c.nodes], law, slave_first=False)])
         # conduction on the reference blocks (small strain: unit area, the upper block's
         # height 1 - H0 - gap), the conductance on the contact's current area c.area
         # (the integrals of the pressure, on the deformed faces)
         H1 = 1.0 - (H0 + gap)
         ref = (t_hot - t_cold) / (H0 / k[0] + 1.0 / ((h0 + h1 * p) * c.area) + H1 / k[1]) \
             if on.any() else 0.0
-        # Q runs from the master (the hot lower block) into the slave
-        p_out.append(p), q_out.append(q), ref_out.append(ref)
+        p_out.append(p), q_out.append(res.heat_flow["low-up"]), ref_out.append(ref)
     ref_a = np.array(ref_out)
     err = float(np.abs(np.array(q_out) - ref_a).max() / np.abs(ref_a).max())
     return PressureConductanceResult(np.array(p_out), np.array(q_out), ref_a, err)

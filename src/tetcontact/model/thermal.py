@@ -1,0 +1,98 @@
+"""The thermal description of a problem: each body's thermal properties, its thermal
+boundary conditions, the temperature a rigid body holds and each pair's conductance."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Conductance", "ThermalBoundary", "ThermalProperties", "ValueTable",
+           "BOUNDARY_KINDS", "value_at"]
+
+BOUNDARY_KINDS = ("temperature", "flux", "convection")
+
+
+@dataclass(frozen=True)
+class ValueTable:
+    """A value linear between the points ``(times[k], values[k])`` and held at the end
+    values outside them (a table of values in time, not integrated).
+
+    Attributes:
+        times: ``(k,)`` [s], non-decreasing. values: ``(k,)`` in the unit of its use.
+    """
+
+    times: tuple[float, ...]
+    values: tuple[float, ...]
+
+    def at(self, t: float) -> float:
+        """The value at ``t`` [s]."""
+        return float(np.interp(t, self.times, self.values))
+
+
+def value_at(v: float | ValueTable, t: float) -> float:
+    """A number, or a :class:`ValueTable` evaluated at ``t`` [s]."""
+    return v.at(t) if isinstance(v, ValueTable) else float(v)
+
+
+@dataclass(frozen=True)
+class ThermalProperties:
+    """A deformable body's thermal material and initial temperature.
+
+    Attributes:
+        conductivity: k [W/(m K)]. density: rho [kg/m^3] (transient only).
+        heat_capacity: c [J/(kg K)] (transient only). expansion: alpha [1/K].
+        temperature0: Initial (and stress-free) temperature T0 [K].
+    """
+
+    conductivity: float
+    density: float = 0.0
+    heat_capacity: float = 0.0
+    expansion: float = 0.0
+    temperature0: float = 293.15
+
+
+@dataclass(frozen=True)
+class ThermalBoundary:
+    """A thermal condition on boundary faces of one deformable body.
+
+    Attributes:
+        faces: Boundary facets ``(k, 3|6)`` int64 (body numbering).
+        kind: ``"temperature"`` [K], ``"flux"`` [W/m^2] into the body, or
+            ``"convection"`` (``value`` the film coefficient h [W/(m^2 K)], ``t_inf`` the
+            fluid's temperature [K]).
+        value: A number or a :class:`ValueTable`.
+        t_inf: The fluid temperature of a convection condition.
+        key: Where it was given (messages).
+    """
+
+    faces: np.ndarray
+    kind: str
+    value: float | ValueTable
+    t_inf: float | ValueTable | None = None
+    key: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in BOUNDARY_KINDS:
+            raise ValueError(f"thermal boundary kind must be one of {BOUNDARY_KINDS}")
+        if (self.kind == "convection") != (self.t_inf is not None):
+            raise ValueError("a convection condition (and only it) has a t_inf")
+
+
+@dataclass(frozen=True)
+class Conductance:
+    """A pair's gap conductance h = h0 + h1 p [W/(m^2 K)] where it is in contact (p the
+    contact pressure [Pa]); ``frictional_share``: the part of the frictional heat that
+    goes to the pair's first body (the rest to the second).
+
+    Attributes:
+        h0: [W/(m^2 K)]. h1: [W/(m^2 K Pa)]. frictional_share: [-] in [0, 1].
+    """
+
+    h0: float
+    h1: float = 0.0
+    frictional_share: float = 0.5
+
+    def at(self, pressure: np.ndarray) -> np.ndarray:
+        """h at contact pressures ``(s,)`` [Pa] (a pulling node counts as p = 0)."""
+        return self.h0 + self.h1 * np.maximum(np.asarray(pressure, dtype=np.float64), 0.0)

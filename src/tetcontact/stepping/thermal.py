@@ -1,0 +1,325 @@
+"""The temperature of every deformable body, step by step, coupled across the contact
+pairs (docs/method.md, "Thermomechanical contact").
+
+Each body carries one temperature per node (the displacement's nodes and shapes). The
+heat equation (``fem/heat.py``) of all bodies is one system, numbered body after body:
+
+    steady:     (K + K_c + H) T = f
+    transient:  (C / dt + K + K_c + H) T^{n+1} = C / dt T^n + f     (backward Euler)
+
+with K, C each body's conduction and capacity on its reference shape (small strain),
+H and f the convection and flux conditions, and K_c the contact: a mortar pair's
+``contact.conductance.mortar_conductance`` on the multipliers of the pressure, a
+deformable body against a rigid body at a fixed temperature T_r by the node-to-surface
+operator ``h int_A N_a N_b dA`` on the facets in contact (and ``h T_r int_A N_a dA`` in
+f). Heat crosses only where the mechanics found contact: the conductance of a node that
+is not active is zero. Prescribed temperatures are removed from the unknowns; a steady
+body whose temperature nothing fixes (no prescribed temperature, convection or contact
+with a body that has one) is refused. The system is solved by a sparse LU (SuperLU):
+the temperature has a third of the displacement's unknowns and one factorisation per
+step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from tetcontact.contact.conductance import mortar_conductance, mortar_heat_flow
+from tetcontact.contact.mortar import MortarCoupling
+from tetcontact.elements import element_for_faces
+from tetcontact.errors import InputError, RunFailure
+from tetcontact.fem.heat import (boundary_flux, capacity_matrix, conduction_matrix,
+                                 convection, face_mass)
+from tetcontact.fem.kinematics import shape_gradients_at
+from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.model.thermal import (Conductance, ThermalBoundary, ThermalProperties,
+                                      value_at)
+
+__all__ = ["MODES", "MortarContact", "SurfaceContact", "ThermalBody", "ThermalField",
+           "ThermalResult"]
+
+MODES = ("steady", "transient")
+
+
+@dataclass(frozen=True)
+class ThermalBody:
+    """A deformable body as the heat equation sees it.
+
+    Attributes:
+        name: The body's name. mesh: Its mesh (reference shape).
+        properties: :class:`~tetcontact.model.thermal.ThermalProperties`.
+        boundaries: Its thermal conditions.
+    """
+
+    name: str
+    mesh: TetMesh
+    properties: ThermalProperties
+    boundaries: tuple[ThermalBoundary, ...] = ()
+
+
+@dataclass(frozen=True)
+class MortarContact:
+    """A mortar pair's contact state after the mechanics of a step.
+
+    Attributes:
+        name: The pair's name (``first-second``). slave, master: Body names.
+        coupling: The mortar integrals of the step's solution.
+        active: Which multiplier nodes (``coupling.nodes``) are in contact ``(s,)``.
+        pressure: Their multipliers [Pa] ``(s,)``.
+        conductance: The pair's :class:`~tetcontact.model.thermal.Conductance`.
+        slave_first: The slave is the pair's first body (the heat flow is reported from
+            the first body to the second).
+    """
+
+    name: str
+    slave: str
+    master: str
+    coupling: MortarCoupling
+    active: np.ndarray
+    pressure: np.ndarray
+    conductance: Conductance
+    slave_first: bool = True
+
+
+@dataclass(frozen=True)
+class SurfaceContact:
+    """A deformable body against a rigid body at a fixed temperature (node to surface).
+
+    Attributes:
+        name: The pair's name. body: The deformable body.
+        faces: Its boundary facets that may touch ``(k, 3|6)``.
+        active: Its nodes in contact ``(n,)`` bool. pressure: Nodal pressure [Pa] ``(n,)``.
+        temperature: The rigid body's temperature T_r [K].
+        conductance: The pair's conductance.
+        body_first: The deformable body is the pair's first body.
+    """
+
+    name: str
+    body: str
+    faces: np.ndarray
+    active: np.ndarray
+    pressure: np.ndarray
+    temperature: float
+    conductance: Conductance
+    body_first: bool = True
+
+
+@dataclass(frozen=True)
+class ThermalResult:
+    """The temperatures of one step.
+
+    Attributes:
+        temperature: By body name, nodal [K] ``(n,)``.
+        heat_flux: By body name, per cell at its strain point, ``-k grad T`` [W/m^2]
+            ``(m, 3)``.
+        heat_flow: By pair name, the heat [W] flowing from the pair's first body into
+            its second.
+    """
+
+    temperature: dict[str, np.ndarray]
+    heat_flux: dict[str, np.ndarray]
+    heat_flow: dict[str, float]
+
+
+class ThermalField:
+    """The heat equation of every deformable body (module text).
+
+    Args:
+        bodies: The deformable bodies, in the order of their unknowns.
+        mode: ``"steady"`` or ``"transient"``.
+        dt: The run's step [s] (transient).
+    """
+
+    def __init__(self, bodies: Sequence[ThermalBody], mode: str, dt: float):
+        if mode not in MODES:
+            raise InputError(f"run.thermal must be one of {', '.join(MODES)}, not {mode!r}")
+        self.bodies = tuple(bodies)
+        self.mode = mode
+        self.dt = float(dt)
+        sizes = [b.mesh.n_points for b in self.bodies]
+        self.offsets = dict(zip([b.name for b in self.bodies],
+                                np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int),
+                                strict=True))
+        self.n = int(sum(sizes))
+        self.K = sp.block_diag([conduction_matrix(b.mesh.points, b.mesh.cells,
+                                                  b.properties.conductivity)
+                                for b in self.bodies], format="csr")
+        self.C = None
+        if mode == "transient":
+            for b in self.bodies:
+                if not (b.properties.density > 0 and b.properties.heat_capacity > 0):
+                    raise InputError(f"body {b.name!r}: a transient thermal run needs the "
+                                     "material's density and heat_capacity (> 0)")
+            self.C = sp.block_diag([capacity_matrix(
+                b.mesh.points, b.mesh.cells, b.properties.density * b.properties.heat_capacity)
+                for b in self.bodies], format="csr")
+        self.T = np.concatenate([np.full(b.mesh.n_points, b.properties.temperature0)
+                                 for b in self.bodies])
+        # gradients at each cell's strain point (the centroid): the heat flux output
+        self._grads = {b.name: shape_gradients_at(b.mesh.points, b.mesh.cells,
+                                                  b.mesh.element,
+                                                  b.mesh.element.strain_point)[0][:, 0]
+                       for b in self.bodies}
+
+    def temperatures(self) -> dict[str, np.ndarray]:
+        """The current nodal temperatures [K] by body name (views)."""
+        return {b.name: self.T[o:o + b.mesh.n_points]
+                for b, o in zip(self.bodies, self.offsets.values(), strict=True)}
+
+    def _global(self, name: str, nodes: np.ndarray) -> np.ndarray:
+        return self.offsets[name] + np.asarray(nodes, dtype=np.int64)
+
+    def solve(self, t: float, contacts: Sequence[MortarContact | SurfaceContact],
+              previous: np.ndarray | None = None) -> ThermalResult:
+        """The temperatures at time ``t`` [s] on the contact state ``contacts``, from the
+        temperatures ``previous`` ``(n,)`` of the last step (transient; default: the
+        current ones). Does not change the field: :meth:`accept` does."""
+        T_prev = self.T if previous is None else previous
+        A = self.K.copy()
+        f = np.zeros(self.n)
+        fixed, values = [], []
+        held = np.zeros(len(self.bodies), dtype=bool)  # something fixes its temperature
+        index = {b.name: i for i, b in enumerate(self.bodies)}
+        for b in self.bodies:
+            for bc in b.boundaries:
+                nodes = np.unique(bc.faces)
+                v = value_at(bc.value, t)
+                if bc.kind == "temperature":
+                    fixed.append(self._global(b.name, nodes))
+                    values.append(np.full(nodes.size, v))
+                    held[index[b.name]] = True
+                elif bc.kind == "flux":
+                    fb = boundary_flux(b.mesh.points, bc.faces, v)
+                    f[self._global(b.name, np.arange(b.mesh.n_points))] += fb
+                else:
+                    H, fc = convection(b.mesh.points, bc.faces, v, value_at(bc.t_inf, t))
+                    A = A + _embed(H, self.offsets[b.name], self.n)
+                    f[self._global(b.name, np.arange(b.mesh.n_points))] += fc
+                    held[index[b.name]] |= v > 0
+        flows: dict[str, tuple] = {}
+        links = []
+        for c in contacts:
+            if isinstance(c, MortarContact):
+                cp = c.coupling
+                if not cp.nodes.size:
+                    flows[c.name] = ("mortar", c, None)
+                    continue
+                h = np.where(c.active, c.conductance.at(c.pressure), 0.0)
+                Kc = mortar_conductance(cp, h)  # on [slave; master] nodes
+                ns = cp.D_full.shape[1]
+                idx = np.concatenate([self._global(c.slave, np.arange(ns)),
+                                      self._global(c.master, np.arange(cp.M.shape[1]))])
+                A = A + _embed_indexed(Kc, idx, self.n)
+                flows[c.name] = ("mortar", c, h)
+                if (h > 0).any():
+                    links.append((index[c.slave], index[c.master]))
+            else:
+                Hs, fs = self._surface_terms(c)
+                A = A + _embed(Hs, self.offsets[c.body], self.n)
+                f[self._global(c.body, np.arange(len(fs)))] += fs
+                flows[c.name] = ("surface", c, Hs)
+                held[index[c.body]] |= bool(fs.any())
+        if self.mode == "steady":
+            self._check_held(held, links)
+            b = f
+        else:
+            A = A + self.C / self.dt
+            b = f + self.C @ T_prev / self.dt
+        fixed_a = np.concatenate(fixed) if fixed else np.zeros(0, np.int64)
+        vals_a = np.concatenate(values) if values else np.zeros(0)
+        fixed_a, first = np.unique(fixed_a, return_index=True)
+        vals_a = vals_a[first]
+        T = np.zeros(self.n)
+        T[fixed_a] = vals_a
+        free = np.ones(self.n, dtype=bool)
+        free[fixed_a] = False
+        A = A.tocsr()
+        Af = A[free][:, free].tocsc()
+        rhs = b[free] - A[free][:, fixed_a] @ vals_a
+        try:
+            T[free] = spla.splu(Af).solve(rhs)
+        except RuntimeError:
+            raise RunFailure(f"the heat equation is singular at t = {t:g} s: a body's "
+                             "temperature is fixed by nothing") from None
+        if not np.all(np.isfinite(T)):
+            raise RunFailure(f"the heat equation gave non-finite temperatures at t = {t:g} s")
+        temps = {bd.name: T[self.offsets[bd.name]:self.offsets[bd.name] + bd.mesh.n_points]
+                 for bd in self.bodies}
+        return ThermalResult(temps, self._fluxes(temps), self._flows(flows, temps))
+
+    def accept(self, result: ThermalResult) -> None:
+        """Make ``result`` the current temperatures (the end of a step)."""
+        self.T = np.concatenate([result.temperature[b.name] for b in self.bodies])
+
+    def _surface_terms(self, c: SurfaceContact) -> tuple[sp.csr_matrix, np.ndarray]:
+        """``h int_A N_a N_b dA`` and ``h T_r int_A N_a dA`` on the facets in contact (all
+        their pressure nodes active), h per facet the mean of its pressure nodes' h."""
+        body = next(b for b in self.bodies if b.name == c.body)
+        n = body.mesh.n_points
+        facet = element_for_faces(c.faces)
+        pn = c.faces[:, facet.pressure_nodes]
+        on = c.active[pn].all(axis=1)
+        if not on.any():
+            return sp.csr_matrix((n, n)), np.zeros(n)
+        faces = c.faces[on]
+        h = c.conductance.at(c.pressure[pn[on]]).mean(axis=1)
+        hf = face_mass(body.mesh.points, faces, h)
+        return hf, c.temperature * np.asarray(hf.sum(axis=1)).ravel()
+
+    def _check_held(self, held: np.ndarray, links: list[tuple[int, int]]) -> None:
+        """Steady: every body's temperature fixed by its own conditions or through
+        contact with one whose temperature is."""
+        changed = True
+        while changed:
+            changed = False
+            for a, b in links:
+                if held[a] != held[b]:
+                    held[a] = held[b] = True
+                    changed = True
+        if not held.all():
+            name = self.bodies[int(np.flatnonzero(~held)[0])].name
+            raise RunFailure(f"body {name!r}: nothing fixes its temperature in a steady "
+                             "thermal run (no temperature, convection or contact with a "
+                             "body that has one); give it a [[bodies.thermal]] condition")
+
+    def _fluxes(self, temps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        out = {}
+        for b in self.bodies:
+            g = self._grads[b.name]  # (m, nn, 3)
+            out[b.name] = -b.properties.conductivity * np.einsum(
+                "mai,ma->mi", g, temps[b.name][b.mesh.cells])
+        return out
+
+    def _flows(self, flows: dict[str, tuple], temps: dict[str, np.ndarray]
+               ) -> dict[str, float]:
+        out = {}
+        for name, (kind, c, h) in flows.items():
+            if kind == "mortar":
+                if h is None:
+                    out[name] = 0.0
+                    continue
+                q = float(mortar_heat_flow(c.coupling, h, temps[c.slave],
+                                           temps[c.master]).sum())  # master -> slave
+                out[name] = -q if c.slave_first else q
+            else:
+                Tb = temps[c.body]
+                q = float(c.temperature * h.sum() - (h @ Tb).sum())  # rigid -> body
+                out[name] = -q if c.body_first else q
+        return out
+
+
+def _embed(M: sp.spmatrix, offset: int, n: int) -> sp.csr_matrix:
+    """``M (k, k)`` placed at rows and columns ``offset ...`` of an ``(n, n)`` matrix."""
+    M = M.tocoo()
+    return sp.csr_matrix((M.data, (M.row + offset, M.col + offset)), shape=(n, n))
+
+
+def _embed_indexed(M: sp.spmatrix, idx: np.ndarray, n: int) -> sp.csr_matrix:
+    """``M (k, k)`` on the global indices ``idx (k,)`` of an ``(n, n)`` matrix."""
+    M = M.tocoo()
+    return sp.csr_matrix((M.data, (idx[M.row], idx[M.col])), shape=(n, n))
