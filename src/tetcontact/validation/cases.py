@@ -349,3 +349,4 @@ class ValidationData:
     seconds: float = 0.0  # wall time of the whole suite [s]
     finite_strain: Any = None  # validation.finite_strain.FiniteStrainStudy
     mortar: Any = None  # validation.mortar_study.MortarStudy
+    thermal: Any = None  # validation.thermal_study.ThermalStudy

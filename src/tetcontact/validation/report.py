@@ -23,6 +23,7 @@ from tetcontact.validation.checks import (
 )
 from tetcontact.validation.finite_strain import finite_strain_check, finite_strain_study
 from tetcontact.validation.mortar_study import mortar_checks, mortar_study
+from tetcontact.validation.thermal_study import thermal_checks, thermal_study
 from tetcontact.validation.render import render_report
 
 __all__ = ["run_validation", "run_cases"]
@@ -67,8 +68,11 @@ def run_cases(quick: bool, check: Callable[[Check | None], None]) -> cases.Valid
     mortar = mortar_study(quick)
     for c in mortar_checks(mortar):
         check(c)
+    thermal = thermal_study(quick)
+    for c in thermal_checks(thermal):
+        check(c)
     return cases.ValidationData(quick, tuple(patch), tuple(hertz), compliance, tb, poisson,
-                                convergence, time.perf_counter() - t0, fs, mortar)
+                                convergence, time.perf_counter() - t0, fs, mortar, thermal)
 
 
 def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = False,
