@@ -33,9 +33,11 @@ requires_mpi = [pytest.mark.mpi,
 
 
 def scenario_text(formulation: str = "paper", element: str = "tet4", steps: int = 3,
-                  solver: str = "auto", size: float = 0.004) -> str:
+                  solver: str = "auto", size: float = 0.004,
+                  material: str = "E = 1e7, nu = 0.3") -> str:
     """A hemisphere (R = 20 mm, 0.2 mm above a rigid box) pressed 0.6 mm a step onto
-    it: contact from step 1, a contact zone of several elements by step 3."""
+    it: contact from step 1, a contact zone of several elements by step 3. ``material``
+    the source's material table's fields."""
     return f"""
 [run]
 formulation = "{formulation}"
@@ -47,7 +49,7 @@ solver = "{solver}"
 mesh = {{ shape = "box", lower = [-0.03, -0.03, -0.01], upper = [0.03, 0.03, 0.0], size = 0.006 }}
 
 [source]
-material = {{ E = 1e7, nu = 0.3 }}
+material = {{ {material} }}
 element = "{element}"
 
 [source.mesh]

@@ -136,3 +136,20 @@ def test_factor_sum_adds_the_parts_by_coo():
     ref = sp.linalg.spsolve(sp.csc_matrix(A), b)
     assert np.abs(x - ref).max() <= 1e-8 * np.abs(ref).max()
     assert s.residual <= 1e-11
+
+
+def test_a_warm_start_worse_than_zero_is_dropped():
+    """A start whose residual is far above ||b|| (the previous Newton correction offered
+    for the next, much smaller one) solves from zero instead of stopping at iteration 0
+    with KSP_DIVERGED_DTOL; a good start is kept (fewer iterations)."""
+    p, _, K, fixed, vals = _problem()
+    s = DirichletSolver(p, "petsc", reuse_hierarchy=False)
+    ref = s.solve(K, fixed, vals)
+    b_small = 1e-9 * np.random.default_rng(0).standard_normal(K.shape[0])
+    res = s.solve(K, fixed, np.zeros(fixed.size), x0=ref.u, forces=b_small)
+    exact = DirichletSolver(p, "superlu").solve(K, fixed, np.zeros(fixed.size),
+                                                forces=b_small)
+    assert np.abs(res.u - exact.u).max() <= 1e-8 * np.abs(exact.u).max()
+    cold = s.backend.iterations
+    s.solve(K, fixed, vals, x0=ref.u)  # the answer itself: kept, no iteration needed
+    assert s.backend.iterations < cold

@@ -392,6 +392,7 @@ class PetscSolver:
         xv = self._mat.createVecRight()
         if x0 is not None:
             xv.setArray(np.asarray(x0, dtype=np.float64)[rows])
+        if x0 is not None and self._warm_start_helps(bv, xv):
             self._ksp.setInitialGuessNonzero(True)
         else:
             xv.set(0.0)
@@ -424,6 +425,27 @@ class PetscSolver:
                 f"{self.iterations} iterations, relative residual {self.residual:.3e} > rtol "
                 f"{self._rtol:.1e} (KSP reason {reason})")
         return x
+
+
+    def _warm_start_helps(self, bv, xv) -> bool:
+        """Whether the start ``xv`` has a smaller residual than the zero start
+        (``||b - A x0|| < ||b||``; collective).
+
+        A caller's warm start may be unrelated to the new system: the finite-strain
+        stepper's ``DirichletSolver`` offers the previous Newton correction for the next
+        one, whose right-hand side (the out-of-balance force) is orders of magnitude
+        smaller. From such a start PETSc's KSP stops at iteration 0 with
+        ``KSP_DIVERGED_DTOL`` (its residual above 1e5 ||b||, the default ``divtol``
+        relative to ||b|| for a nonzero guess); tetcontact's AMG, which has no such test,
+        iterates from it. Starting from zero instead gives the same solution to the same
+        tolerance, in fewer iterations.
+        """
+        rv = bv.duplicate()
+        self._mat.mult(xv, rv)
+        rv.aypx(-1.0, bv)
+        helps = rv.norm() < bv.norm()
+        rv.destroy()
+        return bool(helps)
 
 
 _COO: list = []  # the ctypes functions, once found
