@@ -94,23 +94,6 @@ def test_serial_backend_refused_on_two_ranks(tmp_path):
     assert "cannot run on several MPI ranks" in r.stderr
 
 
-def test_mortar_pair_refused_on_two_ranks(tmp_path):
-    # the two-body run has no rank coordination: refused in one line, never a hang
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "stepping"))
-    from test_run_two_bodies import CASE
-
-    case = tmp_path / "mortar.toml"
-    case.write_text(CASE)
-    r, seconds = _mpirun_quiet(tmp_path, case, tmp_path / "out")
-    assert r.returncode == 2, r.stderr
-    assert error_lines(r.stderr) == [r.stderr.strip()]
-    assert "mortar contact runs on one process only" in r.stderr
-    assert seconds < 120
-
-
 def test_bad_input_on_one_rank(tmp_path):
     """Rank 1 cannot build the run; rank 0 has started stepping: it stops at the first
     solve's checkpoint and reports rank 1's line."""

@@ -232,6 +232,7 @@ class Coordinator:
         self.channel = channel
         self._parts: tuple[np.ndarray, dict] | None = None  # node parts, their cut
         self.last_share = None
+        self._piece_cells: np.ndarray | None = None  # the cells of the VTU pieces
 
     def ready(self, saved: Any) -> None:
         """Rank 0: start the workers with the saved state and the node partition."""
@@ -259,16 +260,42 @@ class Coordinator:
                              f"nodes, the mesh {mesh.n_points}")
         self.last_share = share_elements(mesh.cells, parts, self.channel.world,
                                          self.channel.checkpoint, stats)
+        self._piece_cells = mesh.cells
         return self.last_share
 
-    def pieces(self, cells):
-        """This rank's ``io.results.PieceWriter`` of the source VTUs (after ``share``):
-        its piece of a step is confirmed at a checkpoint, where rank 0 gets every
-        rank's report once all are written."""
+    def share_bodies(self, meshes):
+        """This rank's elements of several deformable bodies, numbered in turn (the
+        ``model.DofMap``'s order; ``solve.distributed.share_bodies``): each body's nodes
+        partitioned by themselves on rank 0, the parts sent by ``ready`` as ``share``'s.
+        Every body's VTU is written whole by rank 0 (no pieces: the bodies' geometry is
+        on every rank, docs/scaling.md)."""
+        from tetcontact.solve.distributed import partition_nodes_of_bodies, share_bodies
+
+        cells = [m.cells for m in meshes]
+        counts = [m.n_points for m in meshes]
+        if self.channel.rank == 0:
+            self._parts = partition_nodes_of_bodies(cells, counts, self.channel.size)
+        parts, stats = self._parts
+        if parts.shape != (sum(counts),):
+            raise RunFailure(f"rank {self.channel.rank}: the partition has {parts.size} "
+                             f"nodes, the bodies {sum(counts)}")
+        self.last_share = share_bodies(cells, counts, parts, self.channel.world,
+                                       self.channel.checkpoint, stats)
+        self._piece_cells = None
+        return self.last_share
+
+    def pieces(self):
+        """This rank's ``io.results.PieceWriter`` of the source VTUs (after ``share``;
+        None after ``share_bodies`` or without a share): its piece of a step is
+        confirmed at a checkpoint, where rank 0 gets every rank's report once all are
+        written."""
         from tetcontact.io.results import PieceWriter
 
         share = self.last_share
-        return PieceWriter(share.rank, share.size, cells, share.elements, self._confirm)
+        if share is None or self._piece_cells is None:
+            return None
+        return PieceWriter(share.rank, share.size, self._piece_cells, share.elements,
+                           self._confirm)
 
     def _confirm(self, step: int, report) -> list | None:
         got = self.channel.checkpoint((step, report), compare=False)

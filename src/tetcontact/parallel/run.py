@@ -54,13 +54,7 @@ def mpi_world_rank() -> int:
 
 def _distributed_scenario(scenario: Scenario) -> Scenario:
     """``run.solver`` of a run on several ranks: "auto" means "petsc"; another backend
-    would solve the whole system on every rank (refused). Two-body mortar runs are
-    refused (serial only)."""
-    from tetcontact.scenario import is_mortar
-
-    if is_mortar(scenario):  # the mortar run has no coordinator: the other ranks would wait
-        raise InputError("two-body mortar contact runs on one process only; run it without "
-                         f"mpirun ({scenario.path.name})")
+    would solve the whole system on every rank (refused)."""
     solver = scenario.run.solver
     if solver == "auto":
         return dataclasses.replace(scenario, run=dataclasses.replace(scenario.run,
@@ -161,8 +155,7 @@ def _step_without_output(scenario, out, saved, coord, threads) -> None:
         stepper = problem.stepper
         if saved is not None:
             driver.load_saved_state(stepper, saved, out, scenario.path.name)
-        pieces = (None if coord.last_share is None
-                  else coord.pieces(problem.source_mesh.cells))
+        pieces = coord.pieces()
         for k in range(stepper.step + 1, scenario.run.steps + 1):
             driver.begin_step(stepper, k)
             res = stepper.advance()

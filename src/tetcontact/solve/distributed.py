@@ -29,8 +29,8 @@ import scipy.sparse as sp
 
 from tetcontact.elements import element_for_cells
 
-__all__ = ["ElementShare", "share_elements", "partition_nodes_of_cells", "node_graph_of_cells",
-           "element_owners"]
+__all__ = ["ElementShare", "share_elements", "share_bodies", "partition_nodes_of_bodies",
+           "partition_nodes_of_cells", "node_graph_of_cells", "element_owners"]
 
 
 @dataclass
@@ -54,6 +54,12 @@ class ElementShare:
     comm: Any
     checkpoint: Callable[[], None] | None = None
     stats: dict[str, Any] = field(default_factory=dict)
+
+    def elements_between(self, lo: int, hi: int) -> np.ndarray:
+        """This rank's elements among ``lo..hi-1``, from ``lo`` (one body's own cells
+        when the elements number several bodies' cells in turn, ``share_bodies``)."""
+        e = self.elements
+        return e[(e >= lo) & (e < hi)] - lo
 
     def sum(self, a: np.ndarray) -> np.ndarray:
         """``a`` (any shape, float64) summed over the ranks, on every rank."""
@@ -141,6 +147,47 @@ def share_elements(cells: np.ndarray, node_part: np.ndarray, comm, checkpoint=No
     size, rank = comm.Get_size(), comm.Get_rank()
     parts = np.asarray(node_part, dtype=np.int64)
     owners = element_owners(cells, parts)
+    stats = dict(stats or {})
+    stats.update(parts=size,
+                 nodes_per_part=np.bincount(parts, minlength=size).tolist(),
+                 elements_per_part=np.bincount(owners, minlength=size).tolist())
+    return ElementShare(elements=np.flatnonzero(owners == rank), node_part=parts, rank=rank,
+                        size=size, comm=comm, checkpoint=checkpoint, stats=stats)
+
+
+def partition_nodes_of_bodies(cells: list[np.ndarray], n_points: list[int], parts: int
+                              ) -> tuple[np.ndarray, dict[str, Any]]:
+    """Part of every node of several bodies numbered in turn ``(sum n_points,)`` int32:
+    each body's node graph split into ``parts`` parts by itself
+    (``partition_nodes_of_cells``), so every rank holds a share of every body (the bodies
+    may differ in element order); the cut summed over the bodies."""
+    got = [partition_nodes_of_cells(c, n, parts) for c, n in zip(cells, n_points, strict=True)]
+    stats = {"edges": sum(s["edges"] for _, s in got),
+             "edge_cut": sum(s["edge_cut"] for _, s in got),
+             "partitioner": got[0][1]["partitioner"] if got else "none",
+             "bodies": len(got)}
+    parts_all = (np.concatenate([p for p, _ in got]) if got
+                 else np.zeros(0, dtype=np.int32))
+    return parts_all, stats
+
+
+def share_bodies(cells: list[np.ndarray], n_points: list[int], node_part: np.ndarray, comm,
+                 checkpoint=None, stats: dict[str, Any] | None = None) -> ElementShare:
+    """This rank's ``ElementShare`` of several bodies whose nodes (and cells) are
+    numbered in turn, body after body (a ``model.DofMap``'s order): ``node_part`` over
+    all their nodes (``partition_nodes_of_bodies``; ``n_points`` each body's node
+    count); ``elements`` index the bodies' cells in turn (``ElementShare.elements_between`` gives one body's). Each element
+    goes to the part holding most of its corners, as ``share_elements``. No
+    communication.
+    """
+    size, rank = comm.Get_size(), comm.Get_rank()
+    parts = np.asarray(node_part, dtype=np.int64)
+    starts = np.r_[0, np.cumsum(np.asarray(n_points, dtype=np.int64))]
+    if starts[-1] != parts.size:
+        raise ValueError(f"node_part has {parts.size} nodes, the bodies {starts[-1]}")
+    owners = np.concatenate([np.zeros(0, np.int64)] + [
+        element_owners(c, parts[lo:hi]) for c, lo, hi in
+        zip(cells, starts[:-1], starts[1:], strict=True) if len(c)])
     stats = dict(stats or {})
     stats.update(parts=size,
                  nodes_per_part=np.bincount(parts, minlength=size).tolist(),

@@ -165,6 +165,7 @@ class MortarStepResult:
         solve_seconds: Linear solves [s]. iterations: active-set iterations.
         certificate: The step certificate (``stepping/certificate.py``; its penetration
             is ``max_penetration``; frictionless: no cone, no stick slip).
+        contact: The slave's active multiplier nodes ``(n_slave,)`` bool.
     """
 
     step: int
@@ -177,6 +178,13 @@ class MortarStepResult:
     solve_seconds: float
     iterations: int
     certificate: StepCertificate | None = None
+    contact: np.ndarray | None = None
+
+    @property
+    def points(self) -> np.ndarray:
+        """Every body's current coordinates, body after body ``(sum n, 3)`` [m] (what a
+        distributed run's ranks compare after the step, with ``contact``)."""
+        return np.vstack([b.points for b in self.bodies.values()])
 
 
 class MortarStepper:
@@ -196,11 +204,18 @@ class MortarStepper:
 
     def __init__(self, problem: Problem, slave: str, master: str, dt: float,
                  solver: str = "auto", options: MortarOptions | None = None,
-                 timers: Timers | None = None):
+                 timers: Timers | None = None, share=None):
         options = options or MortarOptions()
         if options.method not in METHODS:
             raise InputError(f"mortar method must be one of {', '.join(METHODS)}, not "
                              f"{options.method!r}")
+        if share is not None and options.method == "saddle":
+            raise InputError("mortar method 'saddle' runs on one process only (SuperLU on "
+                             "the whole system); use 'eliminate' under mpirun")
+        # a distributed run (solve.distributed.share_bodies): K is this rank's part (its
+        # own elements of every deformable body); what needs all of K is summed
+        self.share = share
+        self._sum = (lambda a: a) if share is None else share.sum
         self.problem = problem
         self.sb, self.mb = problem.body(slave), problem.body(master)
         if self.sb.kind != DEFORMABLE:
@@ -221,9 +236,13 @@ class MortarStepper:
         method = options.method
         self.method = "eliminate" if method == "auto" else method
         with self.timers.phase("assembly"):
-            blocks = []
+            blocks, first = [], 0
             for b in problem.bodies:
-                blocks.append(StiffnessAssembler(b.mesh.cells, b.mesh.n_points).assemble(
+                cells = b.mesh.cells
+                if b.kind == DEFORMABLE and share is not None:
+                    cells = cells[share.elements_between(first, first + len(cells))]
+                    first += len(b.mesh.cells)
+                blocks.append(StiffnessAssembler(cells, b.mesh.n_points).assemble(
                     b.mesh.points, b.material) if b.kind == DEFORMABLE else None)
             self.K = dm.assemble_block_diagonal(blocks)
         # driven DOFs (global) and velocities
@@ -258,7 +277,7 @@ class MortarStepper:
         self._modes: np.ndarray | None = None
         # one DirichletSolver over all nodes of the deformable bodies (global numbering)
         pts = [b.mesh.points for b in problem.bodies if b.kind == DEFORMABLE]
-        self.solver = DirichletSolver(np.vstack(pts), self.backend_name)
+        self.solver = DirichletSolver(np.vstack(pts), self.backend_name, share=share)
         # state
         self.u = np.zeros(self.N)
         self.active = np.zeros(ns, dtype=bool)
@@ -613,7 +632,7 @@ class MortarStepper:
         cf = self.final_coupling
         xs, xm = self._positions(self.u, t)
         parts = self.problem.dofmap.split(self.u)
-        r = self.K @ self.u
+        r = self._sum(self.K @ self.u)
         rparts = self.problem.dofmap.split(r)
         ns, nm = len(xs), len(xm)
         pos = np.searchsorted(c.nodes, np.flatnonzero(self.active))
@@ -660,12 +679,12 @@ class MortarStepper:
         cert = StepCertificate(
             penetration=max_pen, tensile=tensile_ratio(lam_c * c.d, self.active[c.nodes]),
             residual=equilibrium_residual(r, f_c, self.d_dofs,
-                                          force_floor(self.K.diagonal(), self.u)))
+                                          force_floor(self._sum(self.K.diagonal()), self.u)))
         return MortarStepResult(
             step=self.step, time=t, bodies=bodies, force=f_s.sum(axis=0),
             contact_nodes=int(self.active.sum()), max_penetration=max_pen,
             contact_area=self._contact_area(xs), solve_seconds=solve_s, iterations=iters,
-            certificate=cert)
+            certificate=cert, contact=self.active.copy())
 
     def _contact_area(self, xs: np.ndarray) -> float:
         tri = self.fs[:, :3]

@@ -101,6 +101,8 @@ class MortarRun:
 
     def set_run_info(self, resumed_from_step, threads, distribution) -> None:
         self.fixed["threads"], self.fixed["resumed_from_step"] = threads, resumed_from_step
+        if distribution is not None:
+            self.fixed["distribution"] = distribution
 
     def mesh_fingerprints(self) -> dict[str, Any]:
         return {n: mesh_fingerprint(m) for n, m in self.meshes.items()}
@@ -196,10 +198,8 @@ class MortarRun:
 def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers,
                      coordinator: Any = None) -> MortarRun:
     """Meshes, each deformable body's driven DOFs and checks, the slave choice, the
-    ``Problem`` and the ``MortarStepper`` (one process: ``coordinator`` must be None)."""
-    if coordinator is not None:  # parallel/run.py refuses it first
-        raise InputError("two-body mortar contact runs on one process only; run it without "
-                         f"mpirun ({scenario.path.name})")
+    ``Problem`` and the ``MortarStepper`` (``coordinator.share_bodies`` of a distributed
+    run: this rank's elements of every deformable body, docs/scaling.md)."""
     name = scenario.path.name
     meshes: dict[str, TetMesh] = {}
     try:
@@ -237,9 +237,11 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
     master = next(n for n in contact.pair if n != slave)
     problem = Problem.from_bodies(bodies, [ContactPair(slave, master, "mortar")])
     with timers.phase("pattern"):
+        share = None if coordinator is None else coordinator.share_bodies(
+            [b.mesh for b in problem.bodies if b.kind == DEFORMABLE])
         stepper = MortarStepper(problem, slave, master, scenario.run.dt, scenario.run.solver,
                                 MortarOptions(scenario.run.max_active_set_iterations),
-                                timers=timers)
+                                timers=timers, share=share)
     return MortarRun(scenario, meshes, stepper, slave, master, choice)
 
 

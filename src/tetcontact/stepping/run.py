@@ -157,7 +157,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         session.resume(saved[1])
     share = None if coordinator is None else coordinator.last_share
     if share is not None:
-        session.pieces = coordinator.pieces(problem.source_mesh.cells)
+        session.pieces = coordinator.pieces()
     problem.set_run_info(session.start if saved is not None else None,
                          None if threads is None else threads.as_dict(),
                          None if share is None else dict(share.stats))

@@ -1,0 +1,102 @@
+"""Two bodies in dual mortar contact on 2 ranks against the serial run: the same
+history.csv forces (1e-6 relative to the run's largest force), the same contact node
+sets (the slave's nodes with a pressure) at every step, the same final positions of
+every deformable body (1e-9 m).
+
+The serial reference solves with SuperLU; the 2-rank run assembles each rank's own
+elements of both bodies and solves the eliminated system with PETSc's CG + GAMG
+(``factor_sum``); the geometry (the mortar integrals, the active set) is computed on
+every rank and compared after every step.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mpi_launch import error_lines, requires_mpi, run
+
+import tetcontact
+
+pytestmark = requires_mpi
+
+
+def _case(low_kind: str, element: str) -> str:
+    low_solid = ("" if low_kind == "rigid" else f"""
+material = {{ E = 1.0e7, nu = 0.3 }}
+element = "{element}"
+
+[[bodies.boundary]]
+select = {{ group = "flat" }}
+velocity = {{ x = 0.0, y = 0.0, z = 0.0 }}
+""")
+    size_up = 0.0035 if element == "tet4" else 0.005
+    return f"""
+[run]
+dt = 1.0
+steps = 3
+
+[[bodies]]
+name = "low"
+kind = "{low_kind}"
+mesh = {{ shape = "hemisphere", center = [0.0, 0.0, 0.0], radius = 0.02, axis = [0.0, 0.0, 1.0], size = 0.004 }}
+{low_solid}
+[[bodies]]
+name = "up"
+kind = "deformable"
+mesh = {{ shape = "hemisphere", center = [0.0, 0.0, 0.0402], radius = 0.02, axis = [0.0, 0.0, -1.0], size = {size_up} }}
+material = {{ E = 2.0e7, nu = 0.45 }}
+element = "{element}"
+
+[[bodies.boundary]]
+select = {{ group = "flat" }}
+velocity = {{ x = 0.0, y = 0.0, z = -8e-4 }}
+
+[[contact]]
+pair = ["low", "up"]
+formulation = "mortar"
+slave = "up"
+"""
+
+
+CASES = [pytest.param("deformable", "tet4", id="two-deformable-tet4"),
+         pytest.param("rigid", "tet4", id="rigid-master-tet4"),
+         pytest.param("deformable", "tet10", id="two-deformable-tet10",
+                      marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize(("low_kind", "element"), CASES)
+def test_mortar_two_ranks_agree_with_serial(tmp_path: Path, low_kind: str, element: str):
+    scenario = tmp_path / "case.toml"
+    scenario.write_text(_case(low_kind, element))
+    res = {}
+    for label, ranks in (("serial", None), ("petsc2", 2)):
+        out = tmp_path / label
+        r = run(["run", str(scenario), "-o", str(out), "--quiet"], ranks=ranks)
+        assert r.returncode == 0, (label, r.stdout, r.stderr)
+        assert error_lines(r.stderr) == []
+        res[label] = tetcontact.read_results(out)
+    ref, par = res["serial"], res["petsc2"]
+    assert ref.summary["status"] == par.summary["status"] == "done"
+    assert par.summary["contact"]["solver"] == "petsc"
+    assert par.summary["distribution"]["parts"] == 2
+    pair = ref.summary["contact"]["pair"]
+    cols = [f"{pair}_force_{c}" for c in "xyz"]
+    F_ref = np.column_stack([ref.history[c] for c in cols])
+    F = np.column_stack([par.history[c] for c in cols])
+    scale = np.abs(F_ref).max()
+    assert scale > 1.0, "the case must make contact (newtons)"
+    assert np.abs(F - F_ref).max() <= 1e-6 * scale
+    nodes = f"{pair}_contact_nodes"
+    assert list(par.history[nodes]) == list(ref.history[nodes])
+    assert ref.history[nodes][0] < ref.history[nodes][-1]  # the zone grows
+    slave = ref.summary["contact"]["slave"]
+    for i in range(len(ref.body(slave).files)):
+        a = ref.body(slave).arrays(i)["contact_pressure"]
+        b = par.body(slave).arrays(i)["contact_pressure"]
+        np.testing.assert_array_equal(np.flatnonzero(a), np.flatnonzero(b))
+    for name, body in ref.bodies.items():
+        if body.kind == "deformable":
+            d = np.abs(par.body(name).arrays(-1)["deformed"] - body.arrays(-1)["deformed"])
+            assert d.max() <= 1e-9, name
