@@ -31,7 +31,7 @@ element = "{element}"
 select = {{ group = "flat" }}
 velocity = {{ x = 0.0, y = 0.0, z = 0.0 }}
 """)
-    size_up = 0.0035 if element == "tet4" else 0.005
+    size_low, size_up = (0.004, 0.0035) if element == "tet4" else (0.006, 0.006)
     return f"""
 [run]
 dt = 1.0
@@ -40,7 +40,7 @@ steps = 3
 [[bodies]]
 name = "low"
 kind = "{low_kind}"
-mesh = {{ shape = "hemisphere", center = [0.0, 0.0, 0.0], radius = 0.02, axis = [0.0, 0.0, 1.0], size = 0.004 }}
+mesh = {{ shape = "hemisphere", center = [0.0, 0.0, 0.0], radius = 0.02, axis = [0.0, 0.0, 1.0], size = {size_low} }}
 {low_solid}
 [[bodies]]
 name = "up"
