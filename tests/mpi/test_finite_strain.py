@@ -35,7 +35,12 @@ mesh = { shape = "box", lower = [-0.02, -0.02, -0.005], upper = [0.02, 0.02, 0.0
 [source]
 material = { model = "neo-hookean", E = 1e6, nu = 0.3 }
 element = "tet4"
-mesh = { shape = "box", lower = [-0.005, -0.005, 0.0001], upper = [0.005, 0.005, 0.0101], size = 0.0025 }
+
+[source.mesh]
+shape = "box"
+lower = [-0.005, -0.005, 0.0001]
+upper = [0.005, 0.005, 0.0101]
+size = 0.0025
 
 [[source.boundary]]
 select = { group = "zmax" }

@@ -22,6 +22,9 @@ import tetcontact
 pytestmark = requires_mpi
 
 
+HEMI = 'shape = "hemisphere", radius = 0.02'
+
+
 def _case(low_kind: str, element: str) -> str:
     low_solid = ("" if low_kind == "rigid" else f"""
 material = {{ E = 1.0e7, nu = 0.3 }}
@@ -40,12 +43,12 @@ steps = 3
 [[bodies]]
 name = "low"
 kind = "{low_kind}"
-mesh = {{ shape = "hemisphere", center = [0.0, 0.0, 0.0], radius = 0.02, axis = [0.0, 0.0, 1.0], size = {size_low} }}
+mesh = {{ {HEMI}, center = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 1.0], size = {size_low} }}
 {low_solid}
 [[bodies]]
 name = "up"
 kind = "deformable"
-mesh = {{ shape = "hemisphere", center = [0.0, 0.0, 0.0402], radius = 0.02, axis = [0.0, 0.0, -1.0], size = {size_up} }}
+mesh = {{ {HEMI}, center = [0.0, 0.0, 0.0402], axis = [0.0, 0.0, -1.0], size = {size_up} }}
 material = {{ E = 2.0e7, nu = 0.45 }}
 element = "{element}"
 

@@ -176,9 +176,9 @@ def share_bodies(cells: list[np.ndarray], n_points: list[int], node_part: np.nda
     """This rank's ``ElementShare`` of several bodies whose nodes (and cells) are
     numbered in turn, body after body (a ``model.DofMap``'s order): ``node_part`` over
     all their nodes (``partition_nodes_of_bodies``; ``n_points`` each body's node
-    count); ``elements`` index the bodies' cells in turn (``ElementShare.elements_between`` gives one body's). Each element
-    goes to the part holding most of its corners, as ``share_elements``. No
-    communication.
+    count); ``elements`` index the bodies' cells in turn
+    (``ElementShare.elements_between`` gives one body's). Each element goes to the part
+    holding most of its corners, as ``share_elements``. No communication.
     """
     size, rank = comm.Get_size(), comm.Get_rank()
     parts = np.asarray(node_part, dtype=np.int64)
