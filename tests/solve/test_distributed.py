@@ -58,3 +58,42 @@ def test_metis_parts_are_balanced_reproducible_and_their_cut_is_counted():
     assert 0 < stats["edge_cut"] < 0.1 * stats["edges"]
     owners = element_owners(c, parts)
     assert set(np.unique(owners)) == {0, 1}
+
+
+class _Comm:
+    """The two calls ``share_bodies`` makes of a communicator, as rank ``rank`` of
+    ``size``."""
+
+    def __init__(self, rank: int, size: int) -> None:
+        self.rank, self.size = rank, size
+
+    def Get_rank(self) -> int:  # noqa: N802 - mpi4py's name
+        return self.rank
+
+    def Get_size(self) -> int:  # noqa: N802 - mpi4py's name
+        return self.size
+
+
+@pytest.mark.skipif(importlib.util.find_spec("pymetis") is None,
+                    reason="pymetis not installed (make mpi)")
+def test_two_bodies_each_split_and_their_elements_numbered_in_turn():
+    """Every rank gets a share of each body (each split by itself), the element
+    shares of the ranks cover each body's cells once, and an element is owned as in a
+    body of its own (``element_owners`` on the body's slice of the parts)."""
+    from tetcontact.solve.distributed import partition_nodes_of_bodies, share_bodies
+
+    pa, ca = box_tets(5, jitter=0.2, seed=1)
+    pb, cb = box_tets(4, jitter=0.2, seed=2)
+    parts, stats = partition_nodes_of_bodies([ca, cb], [len(pa), len(pb)], 2)
+    assert parts.shape == (len(pa) + len(pb),) and stats["bodies"] == 2
+    for lo, hi in ((0, len(pa)), (len(pa), len(pa) + len(pb))):
+        assert set(np.unique(parts[lo:hi])) == {0, 1}
+    shares = [share_bodies([ca, cb], [len(pa), len(pb)], parts, _Comm(r, 2)) for r in (0, 1)]
+    for lo, hi, cells, body_parts in ((0, len(ca), ca, parts[:len(pa)]),
+                                      (len(ca), len(ca) + len(cb), cb, parts[len(pa):])):
+        mine = [s.elements_between(lo, hi) for s in shares]
+        np.testing.assert_array_equal(np.sort(np.concatenate(mine)), np.arange(len(cells)))
+        owners = element_owners(cells, body_parts)
+        for r in (0, 1):
+            np.testing.assert_array_equal(mine[r], np.flatnonzero(owners == r))
+    assert sum(shares[0].stats["elements_per_part"]) == len(ca) + len(cb)
