@@ -54,7 +54,9 @@ from __future__ import annotations
 import numpy as np
 
 from tetcontact.contact.frames import tangent_basis
+from tetcontact.stepping.active_set import MAX_FLIPS
 from tetcontact.stepping.finite_strain import (
+    RESIDUAL_RTOL,
     FiniteStrainOptions,
     FiniteStrainStepper,
     NewtonFailure,
@@ -116,12 +118,39 @@ class SubstepFriction:
         self.changed = False
         self.d_change = 0.0
         self.ftol = 0.0
+        # the ping-pong guard over the sub-step (stepping/active_set.py's MAX_FLIPS)
+        self.flips = np.zeros(n, dtype=np.int64)
+        self.frozen = np.zeros(n, dtype=bool)
         self._fresh = False  # a solve since the last update
         self._sets = (np.zeros(0, np.int64), np.zeros(0, np.int64))  # (sn, sl) solved
 
     def begin_outer(self) -> None:
         """A new bound: the directions' changes start afresh."""
         self.last_dd[:] = np.inf
+
+    def guard(self, release: np.ndarray, add: np.ndarray) -> np.ndarray:
+        """The ping-pong guard of the normal set: ``release`` ``(r,)`` int without the
+        frozen nodes. Every release and add counts a flip of its node; a node at
+        MAX_FLIPS flips in the sub-step is frozen active for the rest of it (unless
+        :meth:`unfreeze_pulling` lets it go). At a fixed slip bound a node near lift-off
+        may have no consistent state: active, its start bound's friction force pulls it
+        off; released, that force is gone and it penetrates. Frozen active, the next
+        bound mu max(lambda, 0) takes its friction away."""
+        release = release[~self.frozen[release]]
+        changed = np.concatenate([release, add])
+        self.flips[changed] += 1
+        self.frozen[changed[self.flips[changed] >= MAX_FLIPS]] = True
+        return release[~self.frozen[release]]
+
+    def unfreeze_pulling(self, active: np.ndarray, lam: np.ndarray) -> int:
+        """Frozen active nodes whose normal force ``lam`` [N] ``(n,)`` pulls (below -1e-10
+        of the largest |lambda|, the release rule) after a Newton loop are let go, their
+        flips reset; returns how many (the sub-step is not converged while any do)."""
+        ltol = 1e-10 * max(float(np.abs(lam).max()), 1e-300)
+        pull = self.frozen & active & (lam < -ltol)
+        self.frozen[pull] = False
+        self.flips[pull] = 0
+        return int(pull.sum())
 
     def update(self, release: np.ndarray, add: np.ndarray, nodes: np.ndarray,
                p: np.ndarray, normal: np.ndarray, u: np.ndarray, lam: np.ndarray) -> None:
@@ -141,6 +170,11 @@ class SubstepFriction:
                                    self.spring, self.damp, self.last_dd)
             self.changed, self.d_change, self.ftol = ss.changed, ss.d_change, ss.ftol
             self._fresh = False
+            # a node at rest on the cone keeps its direction: its force -g d is constant,
+            # so its tangent is zero (the capped spring k_cap (I - d d^T) of a tangent
+            # that the residual does not have made Newton converge at 1 - k/k_cap per
+            # iteration: a held pad stalled above the residual tolerance)
+            self.spring[ss.resting] = 0.0
             # Newton: the undamped tangent g/|s| of -g s/|s| (the line search globalizes)
             self.damp[:] = 1.0
         self.stick[release] = False
@@ -244,6 +278,7 @@ class FiniteStrainFrictionalStepper(FiniteStrainStepper):
         law = SubstepFriction(self, self.k_node())
         cur, its, solve_s = self.state_, 0, 0.0
         change = scale = 0.0
+        pulling = 0
         for outer in range(1, MAX_OUTER_ITERATIONS + 1):
             law.begin_outer()
             cur, k, s, f, gap = self._newton_loop(t, cur, law)
@@ -252,14 +287,21 @@ class FiniteStrainFrictionalStepper(FiniteStrainStepper):
             new_bound = slip_bound(cur.active, cur.lam, self.mu)
             scale = float(new_bound.max())
             change = float(np.abs(new_bound - law.bound).max())
-            if change <= BOUND_TOL * scale and law.d_change <= DIRECTION_TOL:
+            pulling = law.unfreeze_pulling(cur.active, cur.lam)
+            # the normal forces are resolved to Newton's residual tolerance, no finer: a
+            # bound change below mu times it is settled (at lift-off the bounds fall to
+            # round-off, and BOUND_TOL of them is below what Newton can reach)
+            floor = self.mu * RESIDUAL_RTOL * self.force_scale(f)
+            if (change <= max(BOUND_TOL * scale, floor) and law.d_change <= DIRECTION_TOL
+                    and pulling == 0):
                 break
             law.bound = new_bound
         else:
             raise NewtonFailure(
                 f"the Coulomb slip bound did not converge in {MAX_OUTER_ITERATIONS} outer "
                 f"iterations (it still changes by {change:.3g} N, "
-                f"{change / max(scale, 1e-300):.3g} of its largest value)")
+                f"{change / max(scale, 1e-300):.3g} of its largest value, {pulling} "
+                "node(s) frozen by the ping-pong guard pulling)")
         # slip nodes at rest on the cone (the band) stuck in this sub-step
         stick = settled_stick(law.stick, cur.active, law.slip_inc, law.k_node, law.ftol)
         self._accept(cur, f, gap, tangential=law.ft, mu=self.mu,

@@ -264,6 +264,12 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             self.solver = solver
             self.indefinite_solves += 1
 
+    def force_scale(self, f: np.ndarray) -> float:
+        """The force scale [N] of the residual test at an iterate with internal forces
+        ``f`` [N] ``(3n,)``: max(||f||_2, mu h^2) (the shear modulus times h^2 for a body
+        without load)."""
+        return max(float(np.linalg.norm(f)), self.shear_modulus * self.h ** 2)
+
     def tangent_at_rest(self):
         """K_T at u = 0 [N/m] ``(3n, 3n)`` (the small-strain stiffness; computed once)."""
         if self._K0 is None:
@@ -367,7 +373,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         Args:
             law: A tangential law at a fixed slip bound (``stepping/finite_friction.py``:
                 its stick nodes' tangential DOFs join the constrained ones, its slip
-                nodes' forces and stiffness the system) or None (frictionless).
+                nodes' forces and stiffness the system, its ping-pong guard filters the
+                releases) or None (frictionless).
 
         Returns:
             (the converged iterate, Newton iterations, solve seconds, f_int there [N]
@@ -393,6 +400,9 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             ltol = 1e-10 * max(float(np.abs(lam).max()), 1e-300)
             release = cand[is_act & (lam[cand] < -ltol)]
             add = cand[~is_act & (gap < -self.pen_tol)]
+            if law is not None:
+                # friction's ping-pong guard keeps a node that flipped too often active
+                release = law.guard(release, add)
             active[release] = False
             active[add] = True
             sel = active[cand]
@@ -416,7 +426,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             r_free = (R.T @ f)[free] if fr_now is None else (R.T @ f - fr_now)[free]
             res_norm = float(np.linalg.norm(r_free))
             residuals.append(res_norm)
-            scale = max(float(np.linalg.norm(f)), self.shear_modulus * self.h ** 2)
+            scale = self.force_scale(f)
             violation = float(np.abs(vals).max()) if vals.size else 0.0
             settled = release.size == 0 and add.size == 0 and violation <= self.pen_tol
             if law is not None:

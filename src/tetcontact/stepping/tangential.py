@@ -165,6 +165,9 @@ class StickSlipChange:
     Attributes:
         to_slip: Stick nodes beyond the band that slip now ``(a,)`` int.
         to_stick: Slip nodes whose increment turned back ``(b,)`` int.
+        resting: Slip nodes at rest on the cone (|s_i| k_node_i <= eta): they keep their
+            direction, so their force -g_i d_i does not depend on the iterate ``(c,)``
+            int.
         d_change: Largest change of a unit slip direction (nodes with a bound > 0).
         ftol: The band eta [N] (:data:`STICK_BAND` of the largest bound, at least 1e-10
             of the largest |lambda|).
@@ -172,6 +175,7 @@ class StickSlipChange:
 
     to_slip: np.ndarray
     to_stick: np.ndarray
+    resting: np.ndarray
     d_change: float
     ftol: float
 
@@ -232,7 +236,7 @@ def update_stick_slip(sn: np.ndarray, sl: np.ndarray, ft: np.ndarray, bound: np.
     stick[to_slip] = False
     direction[to_stick] = 0.0
     stick[to_stick] = True
-    return StickSlipChange(to_slip, to_stick, d_change, ftol)
+    return StickSlipChange(to_slip, to_stick, sl[still], d_change, ftol)
 
 
 def settled_stick(stick: np.ndarray, active: np.ndarray, slip_inc: np.ndarray,
