@@ -173,8 +173,10 @@ class SubstepFriction:
             # a node at rest on the cone keeps its direction: its force -g d is constant,
             # so its tangent is zero (the capped spring k_cap (I - d d^T) of a tangent
             # that the residual does not have made Newton converge at 1 - k/k_cap per
-            # iteration: a held pad stalled above the residual tolerance)
-            self.spring[ss.resting] = 0.0
+            # iteration: a held pad stalled above the residual tolerance); a node this
+            # iterate released has no slip measured (zero) and is not at rest
+            rest = ss.resting
+            self.spring[rest[np.isin(rest, nodes)]] = 0.0
             # Newton: the undamped tangent g/|s| of -g s/|s| (the line search globalizes)
             self.damp[:] = 1.0
         self.stick[release] = False
