@@ -56,7 +56,6 @@ import numpy as np
 from tetcontact.contact.frames import tangent_basis
 from tetcontact.stepping.active_set import MAX_FLIPS
 from tetcontact.stepping.finite_strain import (
-    RESIDUAL_RTOL,
     FiniteStrainOptions,
     FiniteStrainStepper,
     NewtonFailure,
@@ -290,11 +289,7 @@ class FiniteStrainFrictionalStepper(FiniteStrainStepper):
             scale = float(new_bound.max())
             change = float(np.abs(new_bound - law.bound).max())
             pulling = law.unfreeze_pulling(cur.active, cur.lam)
-            # the normal forces are resolved to Newton's residual tolerance, no finer: a
-            # bound change below mu times it is settled (at lift-off the bounds fall to
-            # round-off, and BOUND_TOL of them is below what Newton can reach)
-            floor = self.mu * RESIDUAL_RTOL * self.force_scale(f)
-            if (change <= max(BOUND_TOL * scale, floor) and law.d_change <= DIRECTION_TOL
+            if (change <= BOUND_TOL * scale and law.d_change <= DIRECTION_TOL
                     and pulling == 0):
                 break
             law.bound = new_bound

@@ -264,12 +264,6 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             self.solver = solver
             self.indefinite_solves += 1
 
-    def force_scale(self, f: np.ndarray) -> float:
-        """The force scale [N] of the residual test at an iterate with internal forces
-        ``f`` [N] ``(3n,)``: max(||f||_2, mu h^2) (the shear modulus times h^2 for a body
-        without load)."""
-        return max(float(np.linalg.norm(f)), self.shear_modulus * self.h ** 2)
-
     def tangent_at_rest(self):
         """K_T at u = 0 [N/m] ``(3n, 3n)`` (the small-strain stiffness; computed once)."""
         if self._K0 is None:
@@ -426,7 +420,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             r_free = (R.T @ f)[free] if fr_now is None else (R.T @ f - fr_now)[free]
             res_norm = float(np.linalg.norm(r_free))
             residuals.append(res_norm)
-            scale = self.force_scale(f)
+            scale = max(float(np.linalg.norm(f)), self.shear_modulus * self.h ** 2)
             violation = float(np.abs(vals).max()) if vals.size else 0.0
             settled = release.size == 0 and add.size == 0 and violation <= self.pen_tol
             if law is not None:
