@@ -116,7 +116,7 @@ def _internal_work(st, u0: np.ndarray, du: np.ndarray) -> float:
     Gauss-Legendre)."""
     s, w = np.polynomial.legendre.leggauss(8)
     return float(sum(0.5 * wk * (st.tl.internal_force(u0 + 0.5 * (1 + sk) * du) @ du)
-                     for sk, wk in zip(s, w)))
+                     for sk, wk in zip(s, w, strict=True)))
 
 
 def test_neo_hookean_pad_pressed_slid_held_and_lifted_off_balances_its_energy():

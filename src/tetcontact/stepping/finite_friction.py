@@ -34,15 +34,20 @@ bound (inner loop, :meth:`FiniteStrainStepper._newton_loop`): at each iterate u^
 - slip nodes: their tangential DOFs carry the force -g_i d_i and the stiffness
   k_i (I - d_i d_i^T) of :func:`~tetcontact.stepping.tangential.slip_block` (the Newton
   linearization of -g_i s_i / |s_i| in the slip, damped and capped), in the residual
-  R = f_int - f_fric and in the tangent K_T + K_s;
+  R = f_int - f_fric and in the tangent K_T + K_s; a slip node at rest on the cone (the
+  band: it keeps its direction, so its force is constant) has none (K_s = 0 there);
+- the normal set has the ping-pong guard of the small-strain loop (MAX_FLIPS flips in a
+  sub-step freeze a node active; a frozen node that pulls after a Newton loop is let go
+  and the sub-step is not converged);
 - Newton at this bound has converged when the normal and the stick/slip sets did not
   change at the iterate, the constraints hold to 1e-6 h and the residual and increment
   tests of the frictionless Newton hold.
 
 Then g_i <- mu lambda_i; the sub-step is converged when the bound changed by at most
-BOUND_TOL of its largest value and the directions by at most DIRECTION_TOL (the
-criterion of the small-strain extension). No convergence in MAX_OUTER_ITERATIONS outer
-iterations, or a Newton loop that fails, cuts the sub-step back (load-step control).
+BOUND_TOL of its largest value, the directions by at most DIRECTION_TOL and no frozen
+node pulls (the criterion of the small-strain extension). No convergence in
+MAX_OUTER_ITERATIONS outer iterations, or a Newton loop that fails, cuts the sub-step
+back (load-step control).
 The accepted sub-step's certificate includes the cone and the stick nodes' slip; its
 slip and dissipation sum_i g_i |s_i| (slip nodes) are added to the tangential history
 (``FrictionState``, saved with the state: resume stays bitwise), whose anchors become
