@@ -409,7 +409,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         Args:
             law: A tangential law at a fixed slip bound (``stepping/finite_friction.py``:
                 its stick nodes' tangential DOFs join the constrained ones, its slip
-                nodes' forces and stiffness the system) or None (frictionless).
+                nodes' forces and stiffness the system, its ping-pong guard filters the
+                releases) or None (frictionless).
 
         Returns:
             (the converged iterate, Newton iterations, solve seconds, f_int there [N]
@@ -435,6 +436,9 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             ltol = 1e-10 * max(float(np.abs(lam).max()), 1e-300)
             release = cand[is_act & (lam[cand] < -ltol)]
             add = cand[~is_act & (gap < -self.pen_tol)]
+            if law is not None:
+                # friction's ping-pong guard keeps a node that flipped too often active
+                release = law.guard(release, add)
             active[release] = False
             active[add] = True
             sel = active[cand]
