@@ -54,3 +54,26 @@ def test_resume_with_another_thread_count_is_bitwise(tmp_path, capsys, monkeypat
     assert run_main(["run", case, "-o", out, "--quiet", "--resume", "--threads", "1"],
                     capsys)[0] == 0
     assert_same_results(Path(out), Path(ref))
+
+
+def test_a_count_that_follows_the_load_changes_no_bit(tmp_path, capsys, monkeypatch):
+    """The default count (the free cores) is re-checked between steps: a run whose count
+    goes 2, 1, 2 with the load gives the files of a run at one fixed count."""
+    from tetcontact.solve import threads
+
+    if threads.max_threads() < 2:
+        pytest.skip("Numba started with one thread")
+    case = str(write_case(tmp_path, _case("paper", "tet4")))
+    ref, out = tmp_path / "ref", tmp_path / "out"
+    assert run_main(["run", case, "-o", str(ref), "--quiet", "--threads", "1"], capsys)[0] == 0
+    taken = iter([0, 1, 0, 1, 0, 1, 0])
+    monkeypatch.delenv("TETCONTACT_THREADS", raising=False)
+    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
+    monkeypatch.setattr(threads, "available_cores", lambda: 2)
+    monkeypatch.setattr(threads, "busy_cores", lambda: next(taken))
+    monkeypatch.setattr(threads, "ADAPT_INTERVAL", 0.0)
+    assert run_main(["run", case, "-o", str(out), "--quiet"], capsys)[0] == 0
+    assert_same_results(out, ref)
+    info = json.loads((out / "summary.json").read_text())["threads"]
+    assert info["source"] == "cores" and info["busy_cores"] == 0
+    assert info["counts"] == [2, 1]

@@ -1,10 +1,17 @@
 """The thread count of the compiled kernels: where it comes from, its checks."""
 
+import os
+import subprocess
+import sys
+import time
+
 import numba
 import pytest
 
 from tetcontact.errors import InputError
-from tetcontact.solve.threads import available_cores, choose_threads, max_threads, using_threads
+from tetcontact.solve import threads as threads_module
+from tetcontact.solve.threads import (LoadFollower, available_cores, busy_cores,
+                                      choose_threads, max_threads, using_threads)
 
 
 def test_requested_count_wins_over_the_environment():
@@ -19,10 +26,56 @@ def test_environment_order_then_cores():
         == "TETCONTACT_THREADS"
     c = choose_threads(None, "run.threads", {"NUMBA_NUM_THREADS": "1"})
     assert (c.threads, c.source) == (1, "NUMBA_NUM_THREADS")
-    c = choose_threads(None, "run.threads", {})
+    c = choose_threads(None, "run.threads", {}, busy=0)
     assert c.source == "cores"
     assert c.requested == available_cores()
     assert c.threads == min(available_cores(), max_threads())
+
+
+def test_the_default_leaves_the_cores_other_jobs_keep_busy():
+    cores = available_cores()
+    for taken in range(cores + 3):
+        c = choose_threads(None, "run.threads", {}, busy=taken)
+        assert c.threads == max(1, min(cores - taken, max_threads()))
+        assert c.as_dict()["busy_cores"] == taken and c.adaptive
+    # an explicit count is kept whatever the load
+    c = choose_threads(2, "--threads", {}, busy=cores)
+    assert c.threads == min(2, max_threads()) and not c.adaptive
+    assert c.adapt(busy=cores) == c.threads and "busy_cores" not in c.as_dict()
+    c = choose_threads(None, "run.threads", {"TETCONTACT_THREADS": "2"}, busy=cores)
+    assert c.threads == min(2, max_threads()) and not c.adaptive
+
+
+def test_busy_cores_counts_a_busy_loop_and_not_this_process():
+    loop = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.3)
+        assert busy_cores() >= (1 if available_cores() == os.cpu_count() else 0)
+    finally:
+        loop.kill()
+        loop.wait()
+
+
+def test_the_follower_rechecks_between_steps(monkeypatch):
+    if max_threads() < 2:
+        pytest.skip("Numba started with one thread")
+    taken = iter([0, 1, 0])
+    monkeypatch.setattr(threads_module, "busy_cores", lambda: next(taken))
+    monkeypatch.setattr(threads_module, "available_cores", lambda: 2)
+    choice = choose_threads(None, "run.threads", {})
+    assert choice.threads == 2
+    follower = LoadFollower(choice, interval=0.0)
+    seen = []
+    with using_threads(choice.threads):
+        for _ in range(2):
+            follower.before_step()
+            seen.append(numba.get_num_threads())
+    assert seen == [1, 2] and follower.counts == [2, 1]
+    # an explicit choice is never changed
+    fixed = LoadFollower(choose_threads(2, "--threads", {}), interval=0.0)
+    with using_threads(2):
+        fixed.before_step()
+        assert numba.get_num_threads() == 2
 
 
 def test_a_request_beyond_numba_is_clamped_and_recorded():

@@ -102,7 +102,7 @@ def test_two_body_run_outputs(full):
     assert summary["status"] == "done" and summary["formulation"] == "mortar"
     assert c["slave_choice"].startswith("the finer mesh") and c["slave"] == "up"
     # the threads the kernels ran with, as in a one-body run's summary
-    assert set(summary["threads"]) == {"threads", "requested", "source"}
+    assert {"threads", "requested", "source", "counts"} <= set(summary["threads"])
     assert summary["threads"]["threads"] >= 1
     assert summary["relaxed_reprojections"] >= 0
     pair = c["pair"]

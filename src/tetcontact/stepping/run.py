@@ -24,6 +24,7 @@ import numpy as np
 
 from tetcontact.errors import InputError
 from tetcontact.scenario import Scenario, is_mortar, locking_warnings
+from tetcontact.solve.threads import LoadFollower
 from tetcontact.stepping.base import Stepper, StepperState
 from tetcontact.stepping.certificate import enforce
 from tetcontact.stepping.common import Timers
@@ -158,8 +159,11 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     share = None if coordinator is None else coordinator.last_share
     if share is not None:
         session.pieces = coordinator.pieces(problem.source_mesh.cells)
+    follower = None if threads is None else LoadFollower(threads)
+    # "counts": the follower's list itself, so each summary written shows the counts so far
     problem.set_run_info(session.start if saved is not None else None,
-                         None if threads is None else threads.as_dict(),
+                         None if threads is None else
+                         dict(threads.as_dict(), counts=follower.counts),
                          None if share is None else dict(share.stats))
     if coordinator is not None:
         coordinator.ready(saved)
@@ -172,6 +176,8 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         for k in range(session.start + 1, run.steps + 1):
             if guard.hit is not None:
                 raise KeyboardInterrupt
+            if follower is not None:  # the free cores again (same bits for any count)
+                follower.before_step()
             begin_step(stepper, k)
             res = stepper.advance()
             if coordinator is not None:
