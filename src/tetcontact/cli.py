@@ -158,7 +158,9 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--threads", type=_positive_int, metavar="N",
                    help="threads of the compiled kernels, overriding the scenario's "
                         "run.threads (default: TETCONTACT_THREADS, NUMBA_NUM_THREADS, else "
-                        "the cores available; the results are the same for any count)")
+                        "the free cores: those available less the ones other jobs keep "
+                        "busy, re-checked between steps; the results are the same for "
+                        "any count)")
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar or summary line; warnings are still printed "
                         "(default: both, on stderr/stdout)")

@@ -22,7 +22,7 @@ from tetcontact.contact.kernels import facet_lower_bound_keep, workers
 from tetcontact.contact.search import ball_pairs
 from tetcontact.contact.surface import ContactSurface
 
-__all__ = ["Projection", "project_to_surface"]
+__all__ = ["min_signed_distance", "Projection", "project_to_surface"]
 
 
 class Projection(NamedTuple):
@@ -148,6 +148,43 @@ def project_to_surface(
         v = w[:, :1] * nn[f[near, 0]] + w[:, 1:2] * nn[f[near, 1]] + w[:, 2:] * nn[f[near, 2]]
         normals[near] = v / np.linalg.norm(v, axis=1)[:, None]
     return Projection(cp, normals, signed, tri_id.astype(np.int64), weights)
+
+
+def min_signed_distance(target: ContactSurface, x: np.ndarray) -> float:
+    """``project_to_surface(target, x).signed_distance.min()`` [m] (inf for no points),
+    projecting only the points that can hold the minimum: the same value, bit for bit
+    (each point's projection does not depend on the others in the call).
+
+    A point is left out when it is certainly outside the closed surface (outside the
+    points' bounding box or bounding sphere, by a margin) *and* its distance is certainly
+    above an upper bound of the minimum: the distance to its nearest triangle centroid
+    less the largest centroid-to-corner distance ``tri_radius`` bounds its distance from
+    below, and the distance of any point to its nearest centroid's triangle bounds the
+    minimum from above. For the output of a step that writes no VTU (its smallest gap for
+    the summary) this projects the few points near the target instead of every surface
+    node ``x`` ``shape=(k, 3)`` [m].
+    """
+    x = np.asarray(x, dtype=np.float64)
+    k = x.shape[0]
+    if k == 0:
+        return float("inf")
+    tgt = target
+    pts = tgt.points
+    d_c, near = tgt.tri_tree.query(x, k=1, workers=workers(k))
+    tri = tgt.triangles[near]
+    _, d2 = closest_point_on_triangles(x, pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]])
+    scale = tgt.tri_radius
+    slack = 1e-9 * scale
+    upper = float(np.sqrt(d2.min())) * (1.0 + 1e-9) + slack  # >= min |d| >= min signed
+    lower = d_c - tgt.tri_radius * (1.0 + 1e-9) - slack  # <= each point's distance
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    margin = 1e-6 * float(np.linalg.norm(hi - lo)) + slack
+    centre = 0.5 * (lo + hi)
+    radius = float(np.sqrt(((pts - centre) ** 2).sum(axis=1).max()))
+    outside = (((x < lo - margin) | (x > hi + margin)).any(axis=1)
+               | (((x - centre) ** 2).sum(axis=1) > (radius + margin) ** 2))
+    keep = ~outside | (lower <= upper)
+    return float(project_to_surface(tgt, x[keep]).signed_distance.min())
 
 
 def _triangle_weights(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -100,8 +100,9 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
     run is built (before the first step), ``agree(res)`` after every step.
 
     ``threads`` (the command line's ``--threads``) overrides ``run.threads``; without
-    either, ``TETCONTACT_THREADS`` / ``NUMBA_NUM_THREADS`` or the available cores
-    (``solve.threads.choose_threads``). The results are the same bits for any count.
+    either, ``TETCONTACT_THREADS`` / ``NUMBA_NUM_THREADS`` or the free cores
+    (``solve.threads.choose_threads``), re-checked between steps (``LoadFollower``). The
+    results are the same bits for any count.
 
     Raises:
         InputError: bad input found before the first step.

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from tetcontact.contact.project import min_signed_distance
 from tetcontact.elements import ELEMENTS
 from tetcontact.io.history import HISTORY_HEADER
 from tetcontact.io.results import ResultWriter
@@ -28,7 +29,7 @@ from tetcontact.stepping.base import Stepper, StepperContext
 from tetcontact.stepping.bounds import check_motion_bounds
 from tetcontact.stepping.certificate import summary_entry
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
-from tetcontact.stepping.output_fields import SurfaceFields, surface_fields
+from tetcontact.stepping.output_fields import SurfaceFields, closest_distance, surface_fields
 from tetcontact.stepping.overlap import check_initial_overlap
 from tetcontact.stepping.registry import make_stepper
 from tetcontact.stepping.resume import check_meshes, mesh_fingerprint
@@ -114,6 +115,18 @@ class TargetRun:
             return surface_fields(self.target, points, self.source.surface_nodes,
                                   self.source_faces, contact, force, extra)
 
+    def closest_distance(self, points: np.ndarray,
+                         extra: dict[str, np.ndarray] | None = None) -> float:
+        """The smallest gap [m] over the source surface nodes of a state (points ``(n, 3)``
+        [m]): ``surface_fields(...).closest_distance`` without the fields, projecting
+        only the nodes that can hold it (``contact.project.min_signed_distance``, the same
+        value); from the stepper's own ``gap`` when ``extra`` has one."""
+        with self.timers.phase("output"):
+            if extra and "gap" in extra:
+                return closest_distance(np.asarray(extra["gap"], dtype=float),
+                                        self.source.surface_nodes)
+            return min_signed_distance(self.target, points[self.source.surface_nodes])
+
     def step_fields(self, res) -> Fields:
         """The source VTU's point and cell data of step ``res``."""
         fk = self.surface_fields(res.points, res.contact, res.contact_force,
@@ -144,10 +157,10 @@ class TargetRun:
             self.single_pass_warned = True
             self.warn(single_pass_message(res, self.run.max_contact_iterations))
         self._note_strain(res)
-        fk = self._fields = self.surface_fields(res.points, res.contact, res.contact_force,
-                                                res.extra_point_data)
-        if fk.closest_distance < self.closest[0]:
-            self.closest[:] = [fk.closest_distance, k]
+        self._fields = None  # computed only if the step writes its VTU (or a snapshot)
+        closest = self.closest_distance(res.points, res.extra_point_data)
+        if closest < self.closest[0]:
+            self.closest[:] = [closest, k]
         if res.max_strain is not None and (self.max_strain is None
                                            or res.max_strain > self.max_strain[0]):
             self.max_strain = [float(res.max_strain), k]
@@ -157,7 +170,14 @@ class TargetRun:
             sc["cutbacks"].append(int(res.step_control["cutbacks"]))
             self.step_control = sc
         return StepOutput(HistoryRow.of_step(res),
-                          lambda: {self.source_name: step_vtu_arrays(res, fk)})
+                          lambda: {self.source_name: step_vtu_arrays(res, self._step_fields(res))})
+
+    def _step_fields(self, res) -> SurfaceFields:
+        """Step ``res``'s gap and pressure, computed once (for its VTU and its snapshot)."""
+        if self._fields is None:
+            self._fields = self.surface_fields(res.points, res.contact, res.contact_force,
+                                               res.extra_point_data)
+        return self._fields
 
     def _note_strain(self, res) -> None:
         """The step's largest strain (small strain: computed here) and, once per run, the
@@ -181,7 +201,7 @@ class TargetRun:
 
     def on_commit(self, writer: ResultWriter, res, snapshots: dict[int, float]) -> None:
         if res.step in snapshots:  # drawn in the background (stepping/snapshots.py)
-            fk = self._fields
+            fk = self._step_fields(res)
             self.figures.draw(writer, SnapshotState(
                 snapshots[res.step], res.points, res.von_mises, res.contact,
                 fk.contact_pressure, fk.gap), background=True)
