@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["HAVE_NUMBA", "upper_sum", "element_upper", "jacobian_inverses",
-           "physical_gradients", "SlotGather"]
+           "linear_tet_upper", "physical_gradients", "SlotGather"]
 
 try:  # pragma: no cover - the import itself is what is tested
     import numba
@@ -190,6 +190,49 @@ if HAVE_NUMBA:
                 half[scatter[e, k]] += loc[k]
         return half, bad, n_bad, worst
 
+    @numba.njit(parallel=True, cache=True, nogil=True, error_model="numpy")
+    def _linear_tet_kernel(points, cells, lam, mu, rows, cols, swap, dots, K,
+                           det):  # pragma: no cover - compiled
+        # fem/tet4.tet4_stiffness_upper per element, operation for operation (the same
+        # bits): edges, cross products (np.cross's order), det = e1 . (e2 x e3) in the
+        # order of tet4_stiffness_upper, gradients scaled by 1/sqrt(6 |det|), P = g_r g_c, then
+        # K = lam P + mu P[swap] (+ mu ((P[d0] + P[d1]) + P[d2]) on the diagonal blocks)
+        m = cells.shape[0]
+        for e in numba.prange(m):
+            c0 = cells[e, 0]
+            e1 = np.empty(3)
+            e2 = np.empty(3)
+            e3 = np.empty(3)
+            for i in range(3):
+                x0 = points[c0, i]
+                e1[i] = points[cells[e, 1], i] - x0
+                e2[i] = points[cells[e, 2], i] - x0
+                e3[i] = points[cells[e, 3], i] - x0
+            G = np.empty(12)
+            G[3] = e2[1] * e3[2] - e2[2] * e3[1]
+            G[4] = e2[2] * e3[0] - e2[0] * e3[2]
+            G[5] = e2[0] * e3[1] - e2[1] * e3[0]
+            d = (e1[0] * G[3] + e1[2] * G[5]) + e1[1] * G[4]  # the NumPy path's order
+            det[e] = d
+            s = 1.0 / np.sqrt(6.0 * abs(d))
+            G[6] = (e3[1] * e1[2] - e3[2] * e1[1]) * s
+            G[7] = (e3[2] * e1[0] - e3[0] * e1[2]) * s
+            G[8] = (e3[0] * e1[1] - e3[1] * e1[0]) * s
+            G[9] = (e1[1] * e2[2] - e1[2] * e2[1]) * s
+            G[10] = (e1[2] * e2[0] - e1[0] * e2[2]) * s
+            G[11] = (e1[0] * e2[1] - e1[1] * e2[0]) * s
+            for i in range(3):
+                G[3 + i] = G[3 + i] * s
+                G[i] = -((G[3 + i] + G[6 + i]) + G[9 + i])
+            P = np.empty(rows.size)
+            for k in range(rows.size):
+                P[k] = G[rows[k]] * G[cols[k]]
+            for k in range(rows.size):
+                v = P[k] * lam + P[swap[k]] * mu
+                if dots[k, 0] >= 0:
+                    v += ((P[dots[k, 0]] + P[dots[k, 1]]) + P[dots[k, 2]]) * mu
+                K[k, e] = v
+
     @numba.njit(parallel=True, cache=True, nogil=True)
     def _gather_kernel(order, starts, weights, out):  # pragma: no cover - compiled
         for s in numba.prange(out.size):
@@ -248,6 +291,26 @@ def upper_sum(points, cells, dN, w, lam, mu, rows, cols, scatter, n_upper):
     (ne,)`` the element's upper entries; ``scatter (m, ne)`` their slots."""
     return _sum_kernel(*_args(points, cells, dN, w, lam, mu, rows, cols), scatter,
                        int(n_upper))
+
+
+def linear_tet_upper(points, cells, lam, mu, rows, cols, swap, dots):
+    """Upper entries of linear-tet element matrices, entry-major ``(ne, m)`` [N/m], and
+    the determinants ``e1 . (e2 x e3)`` ``(m,)`` [m^3] (6 x the signed volume), compiled
+    and element-parallel; None without Numba. ``points (n, 3)`` [m], ``cells (m, >= 4)``,
+    ``lam, mu`` [Pa]; ``rows, cols (ne,)`` the local upper entries, ``swap (ne,)`` the
+    entry of ``g_aj g_bi`` for each, ``dots (ne, 3)`` the three entries of ``g_a . g_b``
+    on the diagonal blocks (-1 elsewhere): ``fem/tet4.py``'s tables."""
+    if not HAVE_NUMBA:  # pragma: no cover
+        return None
+    cells = np.ascontiguousarray(cells)
+    K = np.empty((len(rows), len(cells)))
+    det = np.empty(len(cells))
+    _linear_tet_kernel(np.ascontiguousarray(points, dtype=np.float64), cells, float(lam),
+                       float(mu), np.ascontiguousarray(rows, dtype=np.int64),
+                       np.ascontiguousarray(cols, dtype=np.int64),
+                       np.ascontiguousarray(swap, dtype=np.int64),
+                       np.ascontiguousarray(dots, dtype=np.int64), K, det)
+    return K, det
 
 
 def element_upper(points, cells, dN, w, lam, mu, rows, cols):

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from tetcontact.errors import RunFailure
+from tetcontact.fem import kernels
 from tetcontact.fem.material import Material
 
 __all__ = [
@@ -23,6 +24,7 @@ __all__ = [
     "tet4_stiffness",
     "stiffness_from_gradients",
     "tet4_stiffness_upper",
+    "tet4_stiffness_upper_compiled",
     "TET4_UPPER_ROWS",
     "TET4_UPPER_COLS",
 ]
@@ -139,7 +141,9 @@ def tet4_stiffness_upper(
     e2 = pt[:, cells[:, 2]] - x0
     e3 = pt[:, cells[:, 3]] - x0
     c1 = np.cross(e2, e3, axis=0)
-    det = np.einsum("im,im->m", e1, c1)
+    # e1 . c1 in the order einsum("im,im->m") takes here (x + z, then + y), written out
+    # so that the compiled kernel can repeat it bit for bit
+    det = (e1[0] * c1[0] + e1[2] * c1[2]) + e1[1] * c1[1]
     if check:
         _check_volumes(det / 6.0)
     # sqrt(V) * grad N_a, V = det / 6, grad N_1 = (e2 x e3) / det, ...
@@ -171,6 +175,24 @@ def tet4_stiffness_upper(
     return K
 
 
+def tet4_stiffness_upper_compiled(
+    points: np.ndarray, cells: np.ndarray, material: Material, check: bool = True
+) -> np.ndarray:
+    """``tet4_stiffness_upper`` by one compiled element-parallel pass (``fem.kernels.
+    linear_tet_upper``: the same operations, the same bits, for any thread count), the
+    NumPy function without Numba. The NumPy path makes ~8 passes over (78, m) arrays;
+    this one writes the entries once."""
+    lam, mu = material.lame()
+    out = kernels.linear_tet_upper(points, cells, lam, mu, TET4_UPPER_ROWS,
+                                   TET4_UPPER_COLS, _SWAP, _DOTS)
+    if out is None:  # pragma: no cover - without Numba
+        return tet4_stiffness_upper(points, cells, material, check)
+    K, det = out
+    if check:
+        _check_volumes(det / 6.0)
+    return K
+
+
 def _upper_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r, c = TET4_UPPER_ROWS, TET4_UPPER_COLS
     slot = {(int(x), int(y)): k for k, (x, y) in enumerate(zip(r, c, strict=True))}
@@ -186,6 +208,8 @@ def _upper_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 _SWAP, _DIAG, _DOT = _upper_tables()
+_DOTS = np.full((78, 3), -1, dtype=np.int64)  # the compiled kernel's form of _DIAG, _DOT
+_DOTS[_DIAG] = _DOT
 
 
 def _check_volumes(vol: np.ndarray) -> None:
