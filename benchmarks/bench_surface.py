@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from tetcontact.contact.project import project_to_surface
+from tetcontact.contact.project import min_signed_distance, project_to_surface
 from tetcontact.contact.surface import ContactSurface
 from tetcontact.contact.target import RigidTarget
 from tetcontact.mesh.boundary import extract_boundary
@@ -47,6 +47,13 @@ def main(argv=None) -> int:
     target = RigidTarget(tmesh)
     project_to_surface(target, q[:10])  # compile / load the kernel
     t_proj = _best(lambda: project_to_surface(target, q), repeat)
+    # the smallest gap alone (a step without a VTU), at rest and 20 mm further in
+    t_min = _best(lambda: min_signed_distance(target, q), repeat)
+    q_in = q - np.array([0.02, 0.0, 0.0])
+    t_proj_in = _best(lambda: project_to_surface(target, q_in), repeat)
+    t_min_in = _best(lambda: min_signed_distance(target, q_in), repeat)
+    same = all(min_signed_distance(target, x) == project_to_surface(target, x)
+               .signed_distance.min() for x in (q, q_in))
     surface = ContactSurface(tmesh)
     moved = tmesh.points + np.array([1e-4, 0.0, 0.0])
     t_update = _best(lambda: surface.update(moved), repeat)
@@ -66,6 +73,9 @@ def main(argv=None) -> int:
     print(f"RigidTarget build {t_build * 1e3:.1f} ms; update {t_update * 1e3:.1f} ms, "
           f"+ triangle tree {t_tri * 1e3:.1f} ms, + all trees {t_all * 1e3:.1f} ms")
     print(f"project every source surface node {t_proj * 1e3:.1f} ms")
+    print(f"smallest gap only (min_signed_distance) {t_min * 1e3:.1f} ms; 20 mm further "
+          f"in: every node {t_proj_in * 1e3:.1f} ms, smallest gap {t_min_in * 1e3:.1f} ms; "
+          f"the same value: {same}")
     return 0
 
 

@@ -54,6 +54,9 @@ def _inverse3_numpy(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return Ji, det
 
 
+# elements per block of the compiled tet4 kernel (its scratch arrays are per block)
+LINEAR_TET_BLOCK = 128
+
 if HAVE_NUMBA:
 
     @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -195,43 +198,58 @@ if HAVE_NUMBA:
                            det):  # pragma: no cover - compiled
         # fem/tet4.tet4_stiffness_upper per element, operation for operation (the same
         # bits): edges, cross products (np.cross's order), det = e1 . (e2 x e3) in the
-        # order of tet4_stiffness_upper, gradients scaled by 1/sqrt(6 |det|), P = g_r g_c, then
-        # K = lam P + mu P[swap] (+ mu ((P[d0] + P[d1]) + P[d2]) on the diagonal blocks)
+        # order of tet4_stiffness_upper, gradients scaled by 1/sqrt(6 |det|), P = g_r g_c,
+        # then K = lam P + mu P[swap] (+ mu ((P[d0] + P[d1]) + P[d2]) on the diagonal
+        # blocks). Blocks of LINEAR_TET_BLOCK elements: the scratch arrays are allocated
+        # once per block, and a block's entries are copied into K row by row (78
+        # contiguous runs instead of 78 strided writes per element, which cost 30 % more
+        # than NumPy at 384 000 tets).
         m = cells.shape[0]
-        for e in numba.prange(m):
-            c0 = cells[e, 0]
-            e1 = np.empty(3)
-            e2 = np.empty(3)
-            e3 = np.empty(3)
-            for i in range(3):
-                x0 = points[c0, i]
-                e1[i] = points[cells[e, 1], i] - x0
-                e2[i] = points[cells[e, 2], i] - x0
-                e3[i] = points[cells[e, 3], i] - x0
+        ne = rows.size
+        nb = (m + LINEAR_TET_BLOCK - 1) // LINEAR_TET_BLOCK
+        for blk in numba.prange(nb):
             G = np.empty(12)
-            G[3] = e2[1] * e3[2] - e2[2] * e3[1]
-            G[4] = e2[2] * e3[0] - e2[0] * e3[2]
-            G[5] = e2[0] * e3[1] - e2[1] * e3[0]
-            d = (e1[0] * G[3] + e1[2] * G[5]) + e1[1] * G[4]  # the NumPy path's order
-            det[e] = d
-            s = 1.0 / np.sqrt(6.0 * abs(d))
-            G[6] = (e3[1] * e1[2] - e3[2] * e1[1]) * s
-            G[7] = (e3[2] * e1[0] - e3[0] * e1[2]) * s
-            G[8] = (e3[0] * e1[1] - e3[1] * e1[0]) * s
-            G[9] = (e1[1] * e2[2] - e1[2] * e2[1]) * s
-            G[10] = (e1[2] * e2[0] - e1[0] * e2[2]) * s
-            G[11] = (e1[0] * e2[1] - e1[1] * e2[0]) * s
-            for i in range(3):
-                G[3 + i] = G[3 + i] * s
-                G[i] = -((G[3 + i] + G[6 + i]) + G[9 + i])
-            P = np.empty(rows.size)
-            for k in range(rows.size):
-                P[k] = G[rows[k]] * G[cols[k]]
-            for k in range(rows.size):
-                v = P[k] * lam + P[swap[k]] * mu
-                if dots[k, 0] >= 0:
-                    v += ((P[dots[k, 0]] + P[dots[k, 1]]) + P[dots[k, 2]]) * mu
-                K[k, e] = v
+            P = np.empty(ne)
+            lo = blk * LINEAR_TET_BLOCK
+            hi = min(m, lo + LINEAR_TET_BLOCK)
+            Kb = np.empty((ne, hi - lo))
+            for e in range(lo, hi):
+                c0, c1, c2, c3 = cells[e, 0], cells[e, 1], cells[e, 2], cells[e, 3]
+                a0 = points[c1, 0] - points[c0, 0]
+                a1 = points[c1, 1] - points[c0, 1]
+                a2 = points[c1, 2] - points[c0, 2]
+                b0 = points[c2, 0] - points[c0, 0]
+                b1 = points[c2, 1] - points[c0, 1]
+                b2 = points[c2, 2] - points[c0, 2]
+                d0 = points[c3, 0] - points[c0, 0]
+                d1 = points[c3, 1] - points[c0, 1]
+                d2 = points[c3, 2] - points[c0, 2]
+                x0 = b1 * d2 - b2 * d1  # e2 x e3
+                x1 = b2 * d0 - b0 * d2
+                x2 = b0 * d1 - b1 * d0
+                dt = (a0 * x0 + a2 * x2) + a1 * x1
+                det[e] = dt
+                s = 1.0 / np.sqrt(6.0 * abs(dt))
+                G[3] = x0 * s
+                G[4] = x1 * s
+                G[5] = x2 * s
+                G[6] = (d1 * a2 - d2 * a1) * s  # e3 x e1
+                G[7] = (d2 * a0 - d0 * a2) * s
+                G[8] = (d0 * a1 - d1 * a0) * s
+                G[9] = (a1 * b2 - a2 * b1) * s  # e1 x e2
+                G[10] = (a2 * b0 - a0 * b2) * s
+                G[11] = (a0 * b1 - a1 * b0) * s
+                for i in range(3):
+                    G[i] = -((G[3 + i] + G[6 + i]) + G[9 + i])
+                for k in range(ne):
+                    P[k] = G[rows[k]] * G[cols[k]]
+                for k in range(ne):
+                    v = P[k] * lam + P[swap[k]] * mu
+                    if dots[k, 0] >= 0:
+                        v += ((P[dots[k, 0]] + P[dots[k, 1]]) + P[dots[k, 2]]) * mu
+                    Kb[k, e - lo] = v
+            for k in range(ne):
+                K[k, lo:hi] = Kb[k]
 
     @numba.njit(parallel=True, cache=True, nogil=True)
     def _gather_kernel(order, starts, weights, out):  # pragma: no cover - compiled
