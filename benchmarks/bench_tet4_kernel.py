@@ -17,7 +17,6 @@ import os
 import time
 
 import numba
-import numpy as np
 
 from tetcontact.fem import Material
 from tetcontact.fem.tet4 import tet4_stiffness_upper, tet4_stiffness_upper_compiled

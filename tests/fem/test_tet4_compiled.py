@@ -9,8 +9,13 @@ import pytest
 
 from tetcontact.errors import RunFailure
 from tetcontact.fem import Material, kernels
-from tetcontact.fem.tet4 import tet4_stiffness, tet4_stiffness_upper, \
-    tet4_stiffness_upper_compiled, TET4_UPPER_COLS, TET4_UPPER_ROWS
+from tetcontact.fem.tet4 import (
+    TET4_UPPER_COLS,
+    TET4_UPPER_ROWS,
+    tet4_stiffness,
+    tet4_stiffness_upper,
+    tet4_stiffness_upper_compiled,
+)
 from tetcontact.mesh.structured import box_tets
 
 pytestmark = pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba is not installed")

@@ -10,8 +10,14 @@ import pytest
 
 from tetcontact.errors import InputError
 from tetcontact.solve import threads as threads_module
-from tetcontact.solve.threads import (LoadFollower, available_cores, busy_cores,
-                                      choose_threads, max_threads, using_threads)
+from tetcontact.solve.threads import (
+    LoadFollower,
+    available_cores,
+    busy_cores,
+    choose_threads,
+    max_threads,
+    using_threads,
+)
 
 
 def test_requested_count_wins_over_the_environment():

@@ -26,8 +26,11 @@ from tetcontact.errors import RunFailure
 from tetcontact.fem import kernels
 from tetcontact.fem.kinematics import check_jacobians, shape_gradients_at
 from tetcontact.fem.material import Material
-from tetcontact.fem.tet4 import (stiffness_from_gradients, tet4_stiffness_upper,
-                                 tet4_stiffness_upper_compiled)
+from tetcontact.fem.tet4 import (
+    stiffness_from_gradients,
+    tet4_stiffness_upper,
+    tet4_stiffness_upper_compiled,
+)
 
 __all__ = ["StiffnessKernel", "STIFFNESS_KERNELS", "element_stiffness", "stiffness_upper",
            "upper_entries"]

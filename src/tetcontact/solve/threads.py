@@ -176,8 +176,8 @@ def choose_threads(requested: int | None = None, source: str = "run.threads",
 
 class LoadFollower:
     """Re-checks a run's thread count between steps (``ThreadChoice.adapt``), at most once
-    per ``interval`` seconds (default ``ADAPT_INTERVAL``); a no-op for an explicit choice. Call inside
-    ``using_threads`` (which restores the caller's count at the end).
+    per ``interval`` seconds (default ``ADAPT_INTERVAL``); a no-op for an explicit choice.
+    Call inside ``using_threads`` (which restores the caller's count at the end).
 
     Attributes:
         counts: The distinct counts the run has used, in the order first used.
