@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["HAVE_NUMBA", "upper_sum", "element_upper", "jacobian_inverses",
-           "physical_gradients", "SlotGather"]
+           "linear_tet_upper", "physical_gradients", "SlotGather"]
 
 try:  # pragma: no cover - the import itself is what is tested
     import numba
@@ -53,6 +53,9 @@ def _inverse3_numpy(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         Ji[:, 2, 2] = (J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]) * inv
     return Ji, det
 
+
+# elements per block of the compiled tet4 kernel (its scratch arrays are per block)
+LINEAR_TET_BLOCK = 128
 
 if HAVE_NUMBA:
 
@@ -190,6 +193,64 @@ if HAVE_NUMBA:
                 half[scatter[e, k]] += loc[k]
         return half, bad, n_bad, worst
 
+    @numba.njit(parallel=True, cache=True, nogil=True, error_model="numpy")
+    def _linear_tet_kernel(points, cells, lam, mu, rows, cols, swap, dots, K,
+                           det):  # pragma: no cover - compiled
+        # fem/tet4.tet4_stiffness_upper per element, operation for operation (the same
+        # bits): edges, cross products (np.cross's order), det = e1 . (e2 x e3) in the
+        # order of tet4_stiffness_upper, gradients scaled by 1/sqrt(6 |det|), P = g_r g_c,
+        # then K = lam P + mu P[swap] (+ mu ((P[d0] + P[d1]) + P[d2]) on the diagonal
+        # blocks). Blocks of LINEAR_TET_BLOCK elements: the scratch arrays are allocated
+        # once per block, and a block's entries are copied into K row by row (78
+        # contiguous runs instead of 78 strided writes per element, which cost 30 % more
+        # than NumPy at 384 000 tets).
+        m = cells.shape[0]
+        ne = rows.size
+        nb = (m + LINEAR_TET_BLOCK - 1) // LINEAR_TET_BLOCK
+        for blk in numba.prange(nb):
+            G = np.empty(12)
+            P = np.empty(ne)
+            lo = blk * LINEAR_TET_BLOCK
+            hi = min(m, lo + LINEAR_TET_BLOCK)
+            Kb = np.empty((ne, hi - lo))
+            for e in range(lo, hi):
+                c0, c1, c2, c3 = cells[e, 0], cells[e, 1], cells[e, 2], cells[e, 3]
+                a0 = points[c1, 0] - points[c0, 0]
+                a1 = points[c1, 1] - points[c0, 1]
+                a2 = points[c1, 2] - points[c0, 2]
+                b0 = points[c2, 0] - points[c0, 0]
+                b1 = points[c2, 1] - points[c0, 1]
+                b2 = points[c2, 2] - points[c0, 2]
+                d0 = points[c3, 0] - points[c0, 0]
+                d1 = points[c3, 1] - points[c0, 1]
+                d2 = points[c3, 2] - points[c0, 2]
+                x0 = b1 * d2 - b2 * d1  # e2 x e3
+                x1 = b2 * d0 - b0 * d2
+                x2 = b0 * d1 - b1 * d0
+                dt = (a0 * x0 + a2 * x2) + a1 * x1
+                det[e] = dt
+                s = 1.0 / np.sqrt(6.0 * abs(dt))
+                G[3] = x0 * s
+                G[4] = x1 * s
+                G[5] = x2 * s
+                G[6] = (d1 * a2 - d2 * a1) * s  # e3 x e1
+                G[7] = (d2 * a0 - d0 * a2) * s
+                G[8] = (d0 * a1 - d1 * a0) * s
+                G[9] = (a1 * b2 - a2 * b1) * s  # e1 x e2
+                G[10] = (a2 * b0 - a0 * b2) * s
+                G[11] = (a0 * b1 - a1 * b0) * s
+                for i in range(3):
+                    G[i] = -((G[3 + i] + G[6 + i]) + G[9 + i])
+                for k in range(ne):
+                    P[k] = G[rows[k]] * G[cols[k]]
+                for k in range(ne):
+                    v = P[k] * lam + P[swap[k]] * mu
+                    if dots[k, 0] >= 0:
+                        v += ((P[dots[k, 0]] + P[dots[k, 1]]) + P[dots[k, 2]]) * mu
+                    Kb[k, e - lo] = v
+            for k in range(ne):
+                K[k, lo:hi] = Kb[k]
+
     @numba.njit(parallel=True, cache=True, nogil=True)
     def _gather_kernel(order, starts, weights, out):  # pragma: no cover - compiled
         for s in numba.prange(out.size):
@@ -248,6 +309,26 @@ def upper_sum(points, cells, dN, w, lam, mu, rows, cols, scatter, n_upper):
     (ne,)`` the element's upper entries; ``scatter (m, ne)`` their slots."""
     return _sum_kernel(*_args(points, cells, dN, w, lam, mu, rows, cols), scatter,
                        int(n_upper))
+
+
+def linear_tet_upper(points, cells, lam, mu, rows, cols, swap, dots):
+    """Upper entries of linear-tet element matrices, entry-major ``(ne, m)`` [N/m], and
+    the determinants ``e1 . (e2 x e3)`` ``(m,)`` [m^3] (6 x the signed volume), compiled
+    and element-parallel; None without Numba. ``points (n, 3)`` [m], ``cells (m, >= 4)``,
+    ``lam, mu`` [Pa]; ``rows, cols (ne,)`` the local upper entries, ``swap (ne,)`` the
+    entry of ``g_aj g_bi`` for each, ``dots (ne, 3)`` the three entries of ``g_a . g_b``
+    on the diagonal blocks (-1 elsewhere): ``fem/tet4.py``'s tables."""
+    if not HAVE_NUMBA:  # pragma: no cover
+        return None
+    cells = np.ascontiguousarray(cells)
+    K = np.empty((len(rows), len(cells)))
+    det = np.empty(len(cells))
+    _linear_tet_kernel(np.ascontiguousarray(points, dtype=np.float64), cells, float(lam),
+                       float(mu), np.ascontiguousarray(rows, dtype=np.int64),
+                       np.ascontiguousarray(cols, dtype=np.int64),
+                       np.ascontiguousarray(swap, dtype=np.int64),
+                       np.ascontiguousarray(dots, dtype=np.int64), K, det)
+    return K, det
 
 
 def element_upper(points, cells, dN, w, lam, mu, rows, cols):

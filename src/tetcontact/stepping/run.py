@@ -24,6 +24,7 @@ import numpy as np
 
 from tetcontact.errors import InputError
 from tetcontact.scenario import Scenario, is_mortar, locking_warnings
+from tetcontact.solve.threads import LoadFollower
 from tetcontact.stepping.base import Stepper, StepperState
 from tetcontact.stepping.certificate import enforce
 from tetcontact.stepping.common import Timers
@@ -99,8 +100,9 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
     run is built (before the first step), ``agree(res)`` after every step.
 
     ``threads`` (the command line's ``--threads``) overrides ``run.threads``; without
-    either, ``TETCONTACT_THREADS`` / ``NUMBA_NUM_THREADS`` or the available cores
-    (``solve.threads.choose_threads``). The results are the same bits for any count.
+    either, ``TETCONTACT_THREADS`` / ``NUMBA_NUM_THREADS`` or the free cores
+    (``solve.threads.choose_threads``), re-checked between steps (``LoadFollower``). The
+    results are the same bits for any count.
 
     Raises:
         InputError: bad input found before the first step.
@@ -158,8 +160,11 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
     share = None if coordinator is None else coordinator.last_share
     if share is not None:
         session.pieces = coordinator.pieces()
+    follower = None if threads is None else LoadFollower(threads)
+    # "counts": the follower's list itself, so each summary written shows the counts so far
     problem.set_run_info(session.start if saved is not None else None,
-                         None if threads is None else threads.as_dict(),
+                         None if threads is None else
+                         dict(threads.as_dict(), counts=follower.counts),
                          None if share is None else dict(share.stats))
     if coordinator is not None:
         coordinator.ready(saved)
@@ -172,6 +177,8 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         for k in range(session.start + 1, run.steps + 1):
             if guard.hit is not None:
                 raise KeyboardInterrupt
+            if follower is not None:  # the free cores again (same bits for any count)
+                follower.before_step()
             begin_step(stepper, k)
             res = stepper.advance()
             if coordinator is not None:
