@@ -1,5 +1,6 @@
 """The thermal description of a problem: each body's thermal properties, its thermal
-boundary conditions, the temperature a rigid body holds and each pair's conductance."""
+boundary conditions, the temperature a rigid body holds and each pair's conductance.
+Values in time are ``model.load.LoadTable`` (evaluated by ``model.load.value_at``)."""
 
 from __future__ import annotations
 
@@ -7,32 +8,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Conductance", "ThermalBoundary", "ThermalProperties", "ValueTable",
-           "BOUNDARY_KINDS", "value_at"]
+from tetcontact.model.load import LoadTable
+
+__all__ = ["Conductance", "ThermalBoundary", "ThermalProperties", "BOUNDARY_KINDS"]
 
 BOUNDARY_KINDS = ("temperature", "flux", "convection")
-
-
-@dataclass(frozen=True)
-class ValueTable:
-    """A value linear between the points ``(times[k], values[k])`` and held at the end
-    values outside them (a table of values in time, not integrated).
-
-    Attributes:
-        times: ``(k,)`` [s], non-decreasing. values: ``(k,)`` in the unit of its use.
-    """
-
-    times: tuple[float, ...]
-    values: tuple[float, ...]
-
-    def at(self, t: float) -> float:
-        """The value at ``t`` [s]."""
-        return float(np.interp(t, self.times, self.values))
-
-
-def value_at(v: float | ValueTable, t: float) -> float:
-    """A number, or a :class:`ValueTable` evaluated at ``t`` [s]."""
-    return v.at(t) if isinstance(v, ValueTable) else float(v)
 
 
 @dataclass(frozen=True)
@@ -61,15 +41,15 @@ class ThermalBoundary:
         kind: ``"temperature"`` [K], ``"flux"`` [W/m^2] into the body, or
             ``"convection"`` (``value`` the film coefficient h [W/(m^2 K)], ``t_inf`` the
             fluid's temperature [K]).
-        value: A number or a :class:`ValueTable`.
+        value: A number or a :class:`~tetcontact.model.load.LoadTable`.
         t_inf: The fluid temperature of a convection condition.
         key: Where it was given (messages).
     """
 
     faces: np.ndarray
     kind: str
-    value: float | ValueTable
-    t_inf: float | ValueTable | None = None
+    value: float | LoadTable
+    t_inf: float | LoadTable | None = None
     key: str = ""
 
     def __post_init__(self) -> None:

@@ -25,6 +25,8 @@ from tetcontact.scenario.spec import (
     Selection,
     SourceSpec,
     TargetSpec,
+    ThermalConditionSpec,
+    ThermalSpec,
 )
 
 __all__ = ["build_scenario"]
@@ -65,6 +67,24 @@ def _load(x: BaseModel, key: str) -> LoadSpec:
                     traction=None if t is None else (t.x, t.y, t.z))
 
 
+def _thermal(b: BaseModel, key: str) -> ThermalSpec:
+    """A deformable body's thermal keys (run.thermal is set; the document checked them)."""
+    m = b.material
+    conditions = []
+    for i, x in enumerate(b.thermal or ()):
+        k = f"{key}.thermal[{i}]"
+        if "convection" in x.model_fields_set:
+            c = ThermalConditionSpec(_selection(x.select), k, "convection", x.convection.h,
+                                     x.convection.T_inf)
+        else:
+            kind = "temperature" if "temperature" in x.model_fields_set else "flux"
+            c = ThermalConditionSpec(_selection(x.select), k, kind, getattr(x, kind))
+        conditions.append(c)
+    return ThermalSpec(conductivity=m.conductivity, density=m.density or 0.0,
+                       heat_capacity=m.heat_capacity or 0.0, expansion=m.expansion or 0.0,
+                       temperature0=b.temperature0, conditions=tuple(conditions))
+
+
 def _boundary(b: BaseModel, key: str) -> BoundarySpec:
     select = _selection(b.select)
     comps = b.velocity.components()
@@ -82,7 +102,7 @@ def _run(p: Parts) -> RunSpec:
     return RunSpec(formulation=c.formulation, dt=r.dt, steps=r.steps,
                    snapshots=tuple(r.snapshots), solver=r.solver, output_every=r.output_every,
                    max_elements=r.max_elements, petsc=tuple(r.petsc), threads=r.threads,
-                   **options)
+                   thermal=r.thermal, **options)
 
 
 def build_scenario(p: Parts, path: Path, text: str, document: dict,
@@ -110,8 +130,10 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
                                boundary=tuple(_boundary(x, f"{key}.boundary[{i}]")
                                               for i, x in enumerate(b.boundary)),
                                loads=tuple(_load(x, f"{key}.load[{i}]")
-                                           for i, x in enumerate(b.load or ())))
-        bodies.append(BodySpec(name=b.name, kind=b.kind, key=key, mesh=mesh, solid=solid))
+                                           for i, x in enumerate(b.load or ())),
+                               thermal=_thermal(b, key) if run.thermal else None)
+        bodies.append(BodySpec(name=b.name, kind=b.kind, key=key, mesh=mesh, solid=solid,
+                               temperature=b.temperature if rigid else None))
     loc, c = p.contacts[0]
     first = next(b for b in bodies if b.kind == "deformable")
     if c.formulation == MORTAR:
@@ -119,14 +141,14 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
         contact = ContactSpec(pair=c.pair, formulation=MORTAR,
                               max_contact_iterations=run.max_contact_iterations,
                               max_active_set_iterations=run.max_active_set_iterations,
-                              key=_key(loc), slave=c.slave)
+                              key=_key(loc), slave=c.slave, conductance=c.conductance)
     else:
         other = next(b for b in bodies if b.kind == "rigid")
         contact = ContactSpec(pair=(first.name, other.name), formulation=run.formulation,
                               max_contact_iterations=run.max_contact_iterations,
                               max_active_set_iterations=run.max_active_set_iterations,
                               key=_key(loc) if given_in_contact else "run",
-                              friction=run.friction)
+                              friction=run.friction, conductance=c.conductance)
     section = None
     if p.output.section is not None:
         s = p.output.section

@@ -17,6 +17,7 @@ from typing import Annotated, Any, ClassVar
 from pydantic import BaseModel, BeforeValidator, Field, ValidationInfo, model_validator
 
 from tetcontact.scenario.messages import KeyedError, Loc, short
+from tetcontact.scenario.thermal_checks import check_thermal
 from tetcontact.scenario.schema import (
     CONTACT_MODELS,
     FORMULATIONS,
@@ -215,6 +216,7 @@ def check_document(p: Parts) -> None:
         _check_mesh(b.mesh, key, p.run.max_elements, rigid=b.kind == "rigid")
         if b.kind == "deformable":
             _check_solid(key, b, contact.formulation)
+    check_thermal(p)
 
 
 class LegacyDocument(Table):
@@ -248,9 +250,9 @@ class LegacyDocument(Table):
         contact = CONTACT_MODELS[run.formulation].model_construct(
             pair=("source", "target"), formulation=run.formulation, **options)
         target = RigidBody.model_construct(name="target", kind="rigid", mesh=self.target.mesh,
-                                           motion=None)
+                                           motion=None, temperature=self.target.temperature)
         source = DeformableBody.model_construct(
-            name="source", kind="deformable",
+            {"name", "kind", *self.source.model_fields_set}, name="source", kind="deformable",
             **{k: getattr(self.source, k) for k in Solid.model_fields})
         return Parts(run=run, bodies=[(("target",), target), (("source",), source)],
                      contacts=[(("run",), contact)], output=self.output, legacy=True)

@@ -56,7 +56,8 @@ from tetcontact.stepping.registry import (
 __all__ = ["E_RANGE", "ELEMENTS", "FORMULATIONS", "FORMULATION_OPTIONS",
            "FRICTION_FORMULATIONS", "MATERIALS", "MAX_FRICTION", "MORTAR",
            "SHAPES", "SHAPE_MODELS", "SOLVERS", "TABLE_FORMULATIONS", "TET4_MAX_NU",
-           "CONTACT_MODELS", "RUN_OPTION_KEYS", "as_list", "material_refusal"]
+           "CONTACT_MODELS", "RUN_OPTION_KEYS", "THERMAL_KINDS", "THERMAL_MATERIAL_KEYS",
+           "THERMAL_MODES", "as_list", "material_refusal"]
 
 # the choices come from the registries that define them (a new formulation, solver
 # backend or generator is a line there, not here)
@@ -77,6 +78,8 @@ TET4_MAX_NU = 0.495
 #: Largest friction coefficient accepted (mu above 10 is no Coulomb contact anyone meant).
 MAX_FRICTION = 10.0
 MAX_STEPS = 10**9
+#: ``run.thermal``: the heat equation steady or transient (absent: no thermal field)
+THERMAL_MODES = ("steady", "transient")
 _NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-")
 
 
@@ -232,6 +235,25 @@ def _load_value(value: Any) -> float | LoadTable:
 
 
 LoadValue = Annotated[Any, PlainValidator(_load_value)]
+
+
+def _thermal_value(value: Any) -> float | LoadTable:
+    """A thermal value (temperature [K], flux [W/m^2], film coefficient [W/(m^2 K)]): a
+    number, or a table ``[[t, value], ...]`` (linear in t, not integrated)."""
+    return LoadTable(*_time_table(value, "value", "SI")) if isinstance(value, list) \
+        else _number(value)
+
+
+ThermalValue = Annotated[Any, PlainValidator(_thermal_value)]
+
+
+def _non_negative(value: float) -> float:
+    if value < 0:
+        raise _fail("non_negative", f"must be >= 0, got {value:g}")
+    return value
+
+
+NonNegative = Annotated[Number, AfterValidator(_non_negative)]
 
 
 def _body_name(value: Any) -> str:
@@ -450,7 +472,62 @@ class Motion(Table):
     velocity: Velocity
 
 
+class Convection(Table):
+    """Convection to a fluid: film coefficient h [W/(m^2 K)] and fluid temperature
+    T_inf [K], each a number or a table."""
+
+    h: ThermalValue
+    T_inf: ThermalValue
+
+
+#: the kinds of a ``[[bodies.thermal]]`` entry (exactly one is given)
+THERMAL_KINDS = ("temperature", "flux", "convection")
+
+
+class ThermalCondition(Table):
+    """A thermal condition (``[[bodies.thermal]]``) on the boundary faces whose nodes are
+    all selected: a temperature [K], a flux into the body [W/m^2] or a convection."""
+
+    select: Selection
+    temperature: ThermalValue = None
+    flux: ThermalValue = None
+    convection: Convection | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> ThermalCondition:
+        given = [k for k in THERMAL_KINDS if k in self.model_fields_set]
+        if len(given) > 1:
+            raise KeyedError(f"{' and '.join(given)} on the same faces: give one of "
+                             f"{', '.join(THERMAL_KINDS)} (two entries may hold different "
+                             "faces)", (given[1],))
+        if not given:
+            raise KeyedError(f"a thermal condition needs one of {', '.join(THERMAL_KINDS)}")
+        return self
+
+
+class ContactConductance(Table):
+    """A pressure-dependent gap conductance h = h0 + h1 p."""
+
+    h0: NonNegative  # [W/(m^2 K)]
+    h1: NonNegative = 0.0  # [W/(m^2 K Pa)]
+
+
+def _conductance(value: Any) -> tuple[float, float]:
+    """``conductance = h`` or ``{ h0, h1 }``: ``(h0, h1)``."""
+    if isinstance(value, Mapping):
+        c = ContactConductance.model_validate(value)
+        return (c.h0, c.h1)
+    return (_non_negative(_number(value)), 0.0)
+
+
+Conductance = Annotated[Any, PlainValidator(_conductance)]
+
+
 # --------------------------------------------------------------------------- materials
+
+
+#: a material's thermal keys (any model; docs/scenario.md)
+THERMAL_MATERIAL_KEYS = ("conductivity", "density", "heat_capacity", "expansion")
 
 
 class MaterialTable(Table):
@@ -460,6 +537,11 @@ class MaterialTable(Table):
     law: ClassVar[type]
     builder: ClassVar[str | None] = None
     model: Str = DEFAULT_MATERIAL
+    # thermal properties, on any material model (run.thermal)
+    conductivity: Positive | None = None  # k [W/(m K)]
+    density: Positive | None = None  # rho [kg/m^3]
+    heat_capacity: Positive | None = None  # c [J/(kg K)]
+    expansion: NonNegative | None = None  # alpha [1/K]
     _constants: tuple[float, float] = PrivateAttr()
 
     @property
@@ -468,7 +550,8 @@ class MaterialTable(Table):
 
     @model_validator(mode="after")
     def _checked(self) -> MaterialTable:
-        names = [k for k in type(self).model_fields if k != "model"]
+        names = [k for k in type(self).model_fields
+                 if k != "model" and k not in THERMAL_MATERIAL_KEYS]
         if self.builder is not None:  # e.g. neo-hookean from (mu, kappa): to its (E, nu)
             try:
                 built = getattr(self.law, self.builder)(**{k: getattr(self, k) for k in names})
@@ -522,7 +605,8 @@ def _material_tag(table: Any) -> str | None:
     name = table.get("model", DEFAULT_MATERIAL)
     if not (isinstance(name, str) and name in MATERIALS):
         return None
-    _, builder = parameter_set(get_material(name), [k for k in table if k != "model"])
+    _, builder = parameter_set(get_material(name), [k for k in table if k != "model"
+                                                    and k not in THERMAL_MATERIAL_KEYS])
     return f"model:{name}" + (f":{builder}" if builder else "")
 
 
@@ -541,6 +625,8 @@ class Solid(Table):
     element: Literal[ELEMENTS] = "tet4"  # type: ignore[valid-type]
     boundary: Annotated[list[Boundary] | None, BeforeValidator(as_list)] = None
     load: Annotated[list[Load] | None, BeforeValidator(as_list)] = None
+    temperature0: Positive = 293.15  # initial and stress-free temperature [K]
+    thermal: Annotated[list[ThermalCondition] | None, BeforeValidator(as_list)] = None
 
     @model_validator(mode="after")
     def _no_locking(self) -> Solid:
@@ -560,6 +646,7 @@ class Target(Table):
     """The rigid body's table (``[target]``): a fixed surface."""
 
     mesh: Mesh
+    temperature: Positive | None = None  # an isothermal body [K] (run.thermal)
 
 
 class DeformableBody(Solid):
@@ -576,6 +663,10 @@ class RigidBody(Target):
 for _k in ("material", "element", "boundary"):
     refuse_key("kind:rigid", _k, f"a rigid body takes no '{_k}' (only a deformable body has a "
                "material, an element and a boundary; a rigid body has a motion)")
+refuse_key("kind:rigid", "thermal", "a thermal condition ([[bodies.thermal]]) is for a "
+           "deformable body; a rigid body holds one temperature (temperature = T)")
+refuse_key("kind:rigid", "temperature0", "a rigid body has no temperature field: give "
+           "temperature = T (an isothermal body)")
 refuse_key("kind:rigid", "load", "a surface load ([[bodies.load]]: pressure, traction) is "
            "for a deformable body; a rigid body has no surface stress to load")
 
@@ -601,6 +692,8 @@ class FormulationOptions(Table):
     refused: ClassVar[dict[str, str]] = {}
     #: keys of a [[contact]] pair only (not of [run])
     contact_only: ClassVar[tuple[str, ...]] = ()
+    #: the pair's gap conductance (h0, h1) [W/(m^2 K)], [W/(m^2 K Pa)] (run.thermal)
+    conductance: Conductance = None
 
     @model_validator(mode="after")
     def _refuse(self) -> FormulationOptions:
@@ -669,6 +762,7 @@ class RunTable(Table):
     petsc: Annotated[dict[str, Annotated[str, PlainValidator(_petsc_value)]],
                      AfterValidator(_petsc_names)] = ()
     threads: Int(1) | None = None  # kernels' threads (None: environment, else the cores)
+    thermal: Literal[THERMAL_MODES] | None = None  # type: ignore[valid-type]
 
     @model_validator(mode="after")
     def _times(self) -> RunTable:

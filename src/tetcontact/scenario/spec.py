@@ -12,7 +12,8 @@ from tetcontact.model.load import LoadTable
 from tetcontact.model.motion import VelocityProfile
 
 __all__ = ["BodySpec", "BoundarySpec", "ContactSpec", "LoadSpec", "MeshSpec", "OutputSpec",
-           "Refine", "RunSpec", "Scenario", "Selection", "SourceSpec", "TargetSpec"]
+           "Refine", "RunSpec", "Scenario", "Selection", "SourceSpec", "TargetSpec",
+           "ThermalConditionSpec", "ThermalSpec"]
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,40 @@ class LoadSpec:
 
 
 @dataclass(frozen=True)
+class ThermalConditionSpec:
+    """A thermal condition on the boundary faces whose nodes are all in ``select``
+    (``[[bodies.thermal]]``): ``kind`` ``"temperature"`` [K], ``"flux"`` [W/m^2] into the
+    body or ``"convection"`` (``value`` the film coefficient h [W/(m^2 K)], ``t_inf`` the
+    fluid temperature [K]); each value a number or a ``model.load.LoadTable``."""
+
+    select: Selection
+    key: str  # e.g. "bodies[1].thermal[0]", for error messages
+    kind: str
+    value: float | LoadTable
+    t_inf: float | LoadTable | None = None
+
+
+@dataclass(frozen=True)
+class ThermalSpec:
+    """A deformable body's thermal material, initial temperature and conditions (only
+    when ``run.thermal`` is set).
+
+    Attributes:
+        conductivity: k [W/(m K)]. density: rho [kg/m^3] (0: not given).
+        heat_capacity: c [J/(kg K)] (0: not given). expansion: alpha [1/K].
+        temperature0: T0 [K], the initial and stress-free temperature.
+        conditions: Its ``[[bodies.thermal]]`` entries in file order.
+    """
+
+    conductivity: float
+    density: float = 0.0
+    heat_capacity: float = 0.0
+    expansion: float = 0.0
+    temperature0: float = 293.15
+    conditions: tuple[ThermalConditionSpec, ...] = ()
+
+
+@dataclass(frozen=True)
 class RunSpec:
     formulation: str
     dt: float
@@ -96,6 +131,7 @@ class RunSpec:
     # [run.petsc]: (name, value) pairs for PETSc's options database (solver "petsc")
     petsc: tuple[tuple[str, str], ...] = ()
     threads: int | None = None  # kernels' threads (None: environment, else the cores)
+    thermal: str | None = None  # "steady" | "transient"; None: no thermal field
 
 
 @dataclass(frozen=True)
@@ -124,6 +160,7 @@ class SourceSpec:
     boundary: tuple[BoundarySpec, ...]
     material_model: str = DEFAULT_MATERIAL  # source.material.model (materials registry)
     loads: tuple[LoadSpec, ...] = ()  # [[source.load]] / [[bodies.load]], in file order
+    thermal: ThermalSpec | None = None  # with run.thermal only
 
 
 @dataclass(frozen=True)
@@ -139,6 +176,7 @@ class BodySpec:
         solid: A deformable body's material, element and boundary (the
             :class:`SourceSpec` the steppers read); None for a rigid body.
         velocity: A rigid body's velocity ``(3,)`` [m/s]; zero: fixed.
+        temperature: A rigid body's temperature [K] (run.thermal; None: not given).
     """
 
     name: str
@@ -147,6 +185,7 @@ class BodySpec:
     mesh: MeshSpec
     solid: SourceSpec | None = None
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    temperature: float | None = None
 
 
 @dataclass(frozen=True)
@@ -164,6 +203,8 @@ class ContactSpec:
     #: the mortar formulation's slave body as given (``slave = "NAME"``); None: the run
     #: takes the finer mesh (summary.json says which)
     slave: str | None = None
+    #: the gap conductance ``(h0, h1)``: h = h0 + h1 p [W/(m^2 K)] (run.thermal only)
+    conductance: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)

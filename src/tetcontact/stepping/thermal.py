@@ -37,8 +37,8 @@ from tetcontact.fem.heat import (boundary_flux, capacity_matrix, conduction_matr
                                  convection, face_mass)
 from tetcontact.fem.kinematics import shape_gradients_at
 from tetcontact.mesh.tetmesh import TetMesh
-from tetcontact.model.thermal import (Conductance, ThermalBoundary, ThermalProperties,
-                                      value_at)
+from tetcontact.model.load import value_at
+from tetcontact.model.thermal import Conductance, ThermalBoundary, ThermalProperties
 
 __all__ = ["MODES", "MortarContact", "SurfaceContact", "ThermalBody", "ThermalField",
            "ThermalResult"]

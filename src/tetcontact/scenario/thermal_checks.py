@@ -1,0 +1,105 @@
+"""The checks of a scenario's thermal keys that need more than one table
+(``run.thermal`` against the bodies' and the pairs' keys; docs/scenario.md,
+"Thermomechanical contact"). Each refusal is a ``messages.KeyedError`` at its key."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from tetcontact.materials.registry import get_material
+from tetcontact.scenario.messages import KeyedError
+from tetcontact.scenario.schema import MORTAR, THERMAL_MATERIAL_KEYS
+
+if TYPE_CHECKING:
+    from tetcontact.scenario.documents import Parts
+
+__all__ = ["THERMAL_FORMULATIONS", "check_thermal"]
+
+#: the formulations a thermal run couples to (the steppers with the thermal-force hook)
+THERMAL_FORMULATIONS = ("frictionless", MORTAR)
+
+
+def _given(model, key: str) -> bool:
+    return key in model.model_fields_set
+
+
+def check_thermal(p: Parts) -> None:
+    """``run.thermal`` and the thermal keys agree.
+
+    Without ``run.thermal`` no thermal key may be given (the run would ignore it). With
+    it: every deformable body's material has a conductivity (a transient run: a density
+    and a heat capacity too); the pair has a conductance; a deformable body against a
+    rigid one needs the rigid body's temperature, a mortar pair two deformable bodies; no
+    friction; an expansion only with a linear material.
+
+    Raises:
+        KeyedError: at the key of the first problem.
+    """
+    mode = p.run.thermal
+    if mode is None:
+        _no_thermal_keys(p)
+        return
+    kinds = {b.name: b.kind for _, b in p.bodies}
+    for key, b in p.bodies:
+        if b.kind != "deformable":
+            continue
+        m = b.material
+        if m.conductivity is None:
+            raise KeyedError(f"run.thermal = \"{mode}\" needs the heat conduction of body "
+                             f"'{b.name}': give its material's conductivity [W/(m K)]",
+                             (*key, "material", "conductivity"))
+        if mode == "transient":
+            for k in ("density", "heat_capacity"):
+                if getattr(m, k) is None:
+                    unit = "kg/m^3" if k == "density" else "J/(kg K)"
+                    raise KeyedError(f"a transient thermal run needs the material's {k} "
+                                     f"[{unit}] of body '{b.name}'", (*key, "material", k))
+        if (m.expansion or 0.0) > 0.0 and not get_material(m.model).is_linear:
+            raise KeyedError(f"thermal expansion of material model '{m.model}' (finite "
+                             "strain, F = F_e F_th) is not available yet: give expansion = 0 "
+                             "or a linear-elastic material", (*key, "material", "expansion"))
+    for key, c in p.contacts:
+        if c.formulation not in THERMAL_FORMULATIONS:
+            raise KeyedError(f"run.thermal couples to formulation "
+                             f"{' or '.join(repr(f) for f in THERMAL_FORMULATIONS)}, not "
+                             f"'{c.formulation}'", (*key, "formulation"))
+        if getattr(c, "friction", 0.0) > 0.0:
+            raise KeyedError("friction with run.thermal (the frictional heat) is not "
+                             "available yet: give friction = 0 or no run.thermal",
+                             (*key, "friction"))
+        if c.conductance is None:
+            raise KeyedError(f"run.thermal = \"{mode}\" needs the pair's gap conductance: "
+                             "give conductance = h [W/(m^2 K)] or { h0, h1 }",
+                             (*key, "conductance"))
+        rigid = [n for n in c.pair if kinds[n] == "rigid"]
+        if c.formulation == MORTAR and rigid:
+            raise KeyedError(f"a thermal mortar pair needs two deformable bodies ('{rigid[0]}' "
+                             "is rigid); a deformable body against a rigid mould runs with "
+                             "formulation \"frictionless\"", (*key, "pair"))
+        for n in rigid:
+            key_b, b = next((k, b) for k, b in p.bodies if b.name == n)
+            if b.temperature is None:
+                raise KeyedError(f"run.thermal with a rigid body needs its temperature: give "
+                                 f"rigid body '{n}' temperature = T [K] (an isothermal "
+                                 "body)", (*key_b, "temperature"))
+
+
+def _no_thermal_keys(p: Parts) -> None:
+    why = "is a thermal key: give run.thermal = \"steady\" or \"transient\" (without it the " \
+          "run has no temperature field)"
+    for key, b in p.bodies:
+        if b.kind == "rigid":
+            if b.temperature is not None:
+                raise KeyedError(f"'temperature' {why}", (*key, "temperature"))
+            continue
+        for k in THERMAL_MATERIAL_KEYS:
+            if getattr(b.material, k) is not None:
+                raise KeyedError(f"'{k}' {why}", (*key, "material", k))
+        if _given(b, "temperature0"):
+            raise KeyedError(f"'temperature0' {why}", (*key, "temperature0"))
+        if b.thermal:
+            raise KeyedError(f"[[{'.'.join(map(str, key[:1]))}.thermal]] {why}",
+                             (*key, "thermal"))
+    for key, c in p.contacts:
+        if c.conductance is not None:
+            raise KeyedError(f"'conductance' {why}", (*key, "conductance"))
