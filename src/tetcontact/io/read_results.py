@@ -260,6 +260,17 @@ def _pair_header(header: list[str]) -> tuple[str, ...] | None:
     return tuple(header)
 
 
+def _known_header(header: list[str]) -> tuple[str, ...] | None:
+    """A header a run writes: ``HISTORY_HEADER`` or a two-body run's
+    (:func:`_pair_header`), each optionally followed by a thermal run's heat flow column
+    (``heat_flow`` or ``PAIR_heat_flow`` [W]); else None."""
+    base = header[:-1] if header and (header[-1] == "heat_flow"
+                                      or header[-1].endswith("_heat_flow")) else header
+    if base == list(HISTORY_HEADER) or _pair_header(base):
+        return tuple(header)
+    return None
+
+
 def _read_history(path: Path, summary: dict[str, Any]) -> np.ndarray:
     """history.csv as a structured array (rows cut by a hard kill left out).
 
@@ -285,8 +296,8 @@ def _read_history(path: Path, summary: dict[str, Any]) -> np.ndarray:
                          f"({path})") from None
     except csv.Error as exc:
         raise InputError(f"history.csv is not CSV: {exc} ({path})") from None
-    if rows and rows[0] != list(names) and _pair_header(rows[0]):
-        names = _pair_header(rows[0])
+    if rows and rows[0] != list(names):
+        names = _known_header(rows[0]) or names
     ints = tuple(n for n in names if n == "step" or n.endswith("contact_nodes"))
     dtype = [(n, np.int64 if n in ints else np.float64) for n in names]
     if not rows or rows[0] != list(names):

@@ -148,7 +148,8 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
                               max_contact_iterations=run.max_contact_iterations,
                               max_active_set_iterations=run.max_active_set_iterations,
                               key=_key(loc) if given_in_contact else "run",
-                              friction=run.friction, conductance=c.conductance)
+                              friction=run.friction, conductance=c.conductance,
+                              written=None if p.legacy else tuple(c.pair))
     section = None
     if p.output.section is not None:
         s = p.output.section

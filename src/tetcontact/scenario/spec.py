@@ -205,6 +205,10 @@ class ContactSpec:
     slave: str | None = None
     #: the gap conductance ``(h0, h1)``: h = h0 + h1 p [W/(m^2 K)] (run.thermal only)
     conductance: tuple[float, float] | None = None
+    #: the pair's two names in the order written in ``[[contact]].pair`` (``pair`` of a
+    #: node-to-surface pair is (deformable, rigid)); the heat flow is from its first to its
+    #: second; None: as ``pair``
+    written: tuple[str, str] | None = None
 
 
 @dataclass(frozen=True)

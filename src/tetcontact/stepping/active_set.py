@@ -128,10 +128,18 @@ class NodeToSurface:
         self.has_free_motion = self.load is None or rigid_mode_rank(
             self.X, self.driven.dofs) == RIGID_MODES
 
+    #: Nodal forces ``(3n,)`` [N] added to the external force (a thermal strain's, set by
+    #: ``stepping/thermomechanics.py`` before each step); None: nothing added.
+    thermal_force: np.ndarray | None = None
+
     def external_force(self, t: float) -> np.ndarray | None:
         """The surface loads' nodal forces on the reference faces at ``t`` [s] ``(3n,)``
-        [N] (dead loads; None without a load: the solves keep their arithmetic)."""
-        return None if self.load is None else self.load.forces(t)
+        [N] (dead loads) plus :attr:`thermal_force`; None without either: the solves keep
+        their arithmetic."""
+        f = None if self.load is None else self.load.forces(t)
+        if self.thermal_force is not None:
+            f = self.thermal_force if f is None else f + self.thermal_force
+        return f
 
     def seed_touching(self, active: np.ndarray, p: np.ndarray, normal: np.ndarray,
                       u: np.ndarray) -> np.ndarray:

@@ -483,16 +483,22 @@ class MortarStepper:
         lam = -res.reactions[self.d_dofs.size:] / d  # the eliminated DOFs' reactions
         return u, lam
 
+    #: Nodal forces ``(N,)`` [N] in the global DOFs added to the external force (the
+    #: bodies' thermal strains, set by ``stepping/thermomechanics.py`` before each step);
+    #: None: nothing added.
+    thermal_force: np.ndarray | None = None
+
     def external_force(self, t: float) -> np.ndarray | None:
         """The bodies' surface loads at ``t`` [s] as nodal forces [N] ``(N,)`` in the
-        global DOFs (reference faces, small strain); None when no body has a load."""
+        global DOFs (reference faces, small strain) plus :attr:`thermal_force`; None when
+        no body has a load and there is no thermal force."""
         loaded = [b for b in self.problem.bodies if b.load is not None]
         if not loaded:
-            return None
+            return self.thermal_force
         f = np.zeros(self.N)
         for b in loaded:
             f[self.problem.dofmap.to_global(b.name, np.arange(b.n_dofs))] = b.load.forces(t)
-        return f
+        return f if self.thermal_force is None else f + self.thermal_force
 
     def _solve_saddle(self, C: sp.csr_matrix, cv: np.ndarray, ud: np.ndarray,
                       f_ext: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

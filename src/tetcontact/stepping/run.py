@@ -65,10 +65,16 @@ def build_run(scenario: Scenario, out: Path, saved: tuple[StepperState, dict] | 
     if is_mortar(scenario):
         from tetcontact.stepping.mortar_problem import build_mortar_run
 
-        return build_mortar_run(scenario, out, saved, guard, timers, coordinator)
-    from tetcontact.stepping.target_problem import build_target_run
+        problem = build_mortar_run(scenario, out, saved, guard, timers, coordinator)
+    else:
+        from tetcontact.stepping.target_problem import build_target_run
 
-    return build_target_run(scenario, out, saved, guard, timers, coordinator)
+        problem = build_target_run(scenario, out, saved, guard, timers, coordinator)
+    if scenario.run.thermal is not None:  # the temperature field (stepping/thermomechanics.py)
+        from tetcontact.stepping.thermomechanics import wrap_thermal
+
+        problem = wrap_thermal(problem, scenario, coordinator)
+    return problem
 
 
 def writes_vtu(run, k: int) -> bool:

@@ -198,6 +198,24 @@ def build_driven(mesh: TetMesh, surface_nodes: np.ndarray, specs: tuple[Boundary
                   profiles=tuple(profiles), profile=q[keep].astype(np.int64))
 
 
+def selected_faces(mesh: TetMesh, surface_nodes: np.ndarray, faces: np.ndarray, select,
+                   key: str, scenario_name: str, what: str) -> np.ndarray:
+    """Which boundary ``faces`` ``(k, 3|6)`` have all their nodes in the selection
+    ``select`` of the entry ``key`` (``(k,)`` bool); ``what`` says what a picked face is
+    in the message ("loaded", "held").
+
+    Raises:
+        InputError: the selection picks no face.
+    """
+    picked = np.zeros(mesh.n_points, dtype=bool)
+    picked[select_nodes(mesh, surface_nodes, select, f"{key}.select", scenario_name)] = True
+    on = picked[faces].all(axis=1)
+    if not on.any():
+        raise InputError(f"the selection picks no boundary face (a face is {what} when all "
+                         f"its nodes are selected) ({scenario_name}, {key}.select)")
+    return on
+
+
 def build_loads(mesh: TetMesh, surface_nodes: np.ndarray, specs: tuple[LoadSpec, ...],
                 scenario_name: str) -> BodyLoad | None:
     """A body's surface loads: each entry on the boundary faces whose nodes are all
@@ -219,14 +237,8 @@ def build_loads(mesh: TetMesh, surface_nodes: np.ndarray, specs: tuple[LoadSpec,
     loaded = np.full(len(faces), -1)  # the entry that loads each face, by kind
     kinds = {}
     for i, spec in enumerate(specs):
-        picked = np.zeros(mesh.n_points, dtype=bool)
-        picked[select_nodes(mesh, surface_nodes, spec.select, f"{spec.key}.select",
-                            scenario_name)] = True
-        on = picked[faces].all(axis=1)
-        if not on.any():
-            raise InputError(f"the selection picks no boundary face (a face is loaded when "
-                             f"all its nodes are selected) ({scenario_name}, "
-                             f"{spec.key}.select)")
+        on = selected_faces(mesh, surface_nodes, faces, spec.select, spec.key, scenario_name,
+                            "loaded")
         kind = PRESSURE if spec.pressure is not None else TRACTION
         other = loaded[on]
         clash = other[(other >= 0) & (np.array([kinds.get(j) for j in other]) != kind)] \

@@ -1,0 +1,368 @@
+"""Thermomechanical contact: a mechanics stepper and the heat of every deformable body,
+coupled step by step (docs/method.md, "Thermomechanical contact").
+
+:class:`ThermoStepper` implements the :class:`~tetcontact.stepping.base.Stepper` protocol
+by delegation to the mechanics stepper of the run (``MortarStepper`` for two deformable
+bodies, a node-to-surface stepper for a body against a rigid body at a fixed
+temperature). Each step is staggered (isothermal split):
+
+1. the mechanics at the temperature T_guess (first T^n, the last step's), the thermal
+   strain's nodal forces ``fem.heat.thermal_strain_forces`` entering the stepper's
+   external force through its ``thermal_force`` hook;
+2. the heat (``stepping.thermal.ThermalField``) on the new contact state: the active
+   nodes and their pressures (a pressure-dependent conductance);
+3. with a thermal expansion, repeated from the mechanics state of the start of the step
+   (``state()`` / ``load_state()``) at T_guess = the new temperature until the largest
+   nodal change ``max |T - T_guess|`` is at most :data:`TOLERANCE` times the temperature
+   range (``max(ptp(T), max |T - T0|)``), or ``RunFailure`` after :data:`MAX_PASSES`.
+
+Without expansion the mechanics does not depend on the temperature: one pass is the
+coupled solution, and the mechanics is the isothermal run's, bit for bit.
+
+:class:`ThermalRun` wraps the run's :class:`~tetcontact.stepping.session.RunProblem`:
+history.csv gets the column ``PAIR_heat_flow`` [W] (``heat_flow`` in the
+[source]/[target] form), each deformable body's VTU the point data ``temperature`` [K]
+and the cell data ``heat_flux`` [W/m^2], summary.json a ``thermal`` entry; the saved
+state carries the temperature (``array.thermal_temperature``), so that a resume is
+bitwise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from tetcontact.errors import InputError, RunFailure
+from tetcontact.fem.heat import thermal_strain_forces
+from tetcontact.mesh.boundary import compute_boundary
+from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.model.thermal import Conductance, ThermalBoundary, ThermalProperties
+from tetcontact.scenario import Scenario
+from tetcontact.stepping.base import StepperState
+from tetcontact.stepping.common import SourceBody
+from tetcontact.stepping.setup import selected_faces
+from tetcontact.stepping.thermal import (MortarContact, SurfaceContact, ThermalBody,
+                                         ThermalField, ThermalResult)
+
+__all__ = ["MAX_PASSES", "TOLERANCE", "ThermalRow", "ThermalRun", "ThermoStepper",
+           "thermal_body", "wrap_thermal"]
+
+#: the staggered iteration stops when the temperature changes by at most this fraction of
+#: the temperature range in a pass
+TOLERANCE = 1e-8
+#: passes of mechanics + heat per step before RunFailure
+MAX_PASSES = 30
+
+_T_ARRAY = "thermal_temperature"
+_PASSES = "thermal_passes_total"
+
+
+class ThermoStepper:
+    """A mechanics stepper and a thermal field, staggered per step (module text).
+
+    Args:
+        inner: The mechanics stepper (with a ``thermal_force`` attribute its
+            ``external_force`` adds).
+        field: The heat equation of every deformable body.
+        contacts: The contact states of the mechanics step just taken (the stepper's
+            result) for the heat equation.
+        force: The thermal strain's nodal forces in the stepper's DOFs of a temperature
+            ``(n,)`` [K] in the field's numbering; None: no body expands (one pass).
+    """
+
+    def __init__(self, inner: Any, field: ThermalField,
+                 contacts: Callable[[Any], Sequence[MortarContact | SurfaceContact]],
+                 force: Callable[[np.ndarray], np.ndarray] | None):
+        self.inner, self.field, self.contacts, self.force = inner, field, contacts, force
+        self.passes_total = 0
+        self.last: ThermalResult | None = None
+        # the stress-free temperature of each node (the range's reference)
+        self.T0 = np.concatenate([np.full(b.mesh.n_points, b.properties.temperature0)
+                                  for b in field.bodies])
+
+    # the protocol's attributes are the mechanics stepper's
+    @property
+    def step(self) -> int:
+        return self.inner.step
+
+    @property
+    def substeps_total(self) -> int:
+        return self.inner.substeps_total
+
+    @property
+    def contact_iterations_total(self) -> int:
+        return self.inner.contact_iterations_total
+
+    @property
+    def pen_tol(self) -> float:
+        return self.inner.pen_tol
+
+    @property
+    def certificate_tolerances(self):
+        return self.inner.certificate_tolerances
+
+    def advance(self):
+        """The next step: mechanics and heat, staggered to :data:`TOLERANCE`."""
+        from tetcontact.stepping.run import begin_step
+
+        k = self.inner.step + 1
+        T_prev = self.field.T
+        start = _copied(self.inner.state()) if self.force is not None else None
+        guess = T_prev
+        for n in range(1, MAX_PASSES + 1):
+            if n > 1:  # the step again from its start, at the new temperature
+                self.inner.load_state(start)
+                begin_step(self.inner, k)
+            if self.force is not None:
+                self.inner.thermal_force = self.force(guess)
+            res = self.inner.advance()
+            thermal = self.field.solve(res.time, self.contacts(res), previous=T_prev)
+            if self.force is None:
+                break
+            T = np.concatenate([thermal.temperature[b.name] for b in self.field.bodies])
+            change = float(np.abs(T - guess).max()) if T.size else 0.0
+            scale = max(float(np.ptp(T)), float(np.abs(T - self.T0).max()))
+            if change <= TOLERANCE * scale:
+                break
+            guess = T
+        else:
+            raise RunFailure(f"the thermomechanical coupling did not converge at step {k} "
+                             f"(t = {res.time:g} s) in {MAX_PASSES} passes: the temperature "
+                             f"still changed by {change:.3g} K (tolerance {TOLERANCE:g} of "
+                             f"{scale:.3g} K); use smaller steps")
+        self.field.accept(thermal)
+        self.last = thermal
+        self.passes_total += n
+        return res
+
+    def state(self) -> StepperState:
+        s = self.inner.state()
+        s.arrays[_T_ARRAY] = self.field.T.copy()
+        s.counters[_PASSES] = self.passes_total
+        return s
+
+    def load_state(self, state: StepperState) -> None:
+        if _T_ARRAY not in state.arrays or _PASSES not in state.counters:
+            raise ValueError("the state has no temperature (a run without run.thermal)")
+        arrays = dict(state.arrays)
+        T = np.array(arrays.pop(_T_ARRAY), dtype=np.float64)
+        counters = dict(state.counters)
+        passes = counters.pop(_PASSES)
+        if T.shape != self.field.T.shape:
+            raise ValueError("the saved temperature is of other meshes")
+        self.inner.load_state(StepperState(state.formulation, state.step, state.time,
+                                           counters, arrays, state.format))
+        self.field.T = T
+        self.passes_total = int(passes)
+        if self.force is not None:
+            self.inner.thermal_force = self.force(T)
+
+    def reset_solver_state(self) -> None:
+        self.inner.reset_solver_state()
+
+    def friction_summary(self) -> dict | None:
+        return self.inner.friction_summary()
+
+    def __getattr__(self, name: str) -> Any:
+        # what a problem reads of its own stepper (relaxations_total, method, ...)
+        return getattr(self.inner, name)
+
+
+def _copied(s: StepperState) -> StepperState:
+    """``s`` with its arrays copied (a stepper may hand out its own)."""
+    return StepperState(s.formulation, s.step, s.time, dict(s.counters),
+                        {k: np.array(v, copy=True) for k, v in s.arrays.items()}, s.format)
+
+
+class ThermalRow(tuple):
+    """A history row of a thermal run: the mechanics row (``inner``, what the wrapped
+    problem reads) and the heat flow [W] last."""
+
+    inner: Any
+
+    def __new__(cls, inner: Sequence[int | float], heat_flow: float) -> ThermalRow:
+        row = super().__new__(cls, (*inner, float(heat_flow)))
+        row.inner = inner
+        return row
+
+
+class ThermalRun:
+    """A run problem with a temperature field (module text): delegates to ``inner``.
+
+    Args:
+        inner: The mechanics run problem (``MortarRun``, ``TargetRun``).
+        stepper: Its stepper wrapped (:class:`ThermoStepper`).
+        column: The heat flow's column name. pair: The flow's pair in ``ThermalResult``.
+    """
+
+    def __init__(self, inner: Any, stepper: ThermoStepper, column: str, pair: str):
+        self.inner, self.stepper, self.pair = inner, stepper, pair
+        self.deformable, self.rigid = inner.deformable, inner.rigid
+        self.header = (*inner.header, column)
+        self.column = column
+        inner.stepper = stepper  # its summary reads the run totals through it
+        self.t0 = {b.name: b.properties.temperature0 for b in stepper.field.bodies}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def mesh_fingerprints(self) -> dict[str, Any]:
+        return self.inner.mesh_fingerprints()
+
+    def rest_fields(self, body: str):
+        point, cell = self.inner.rest_fields(body)
+        m = self.deformable[body]
+        return ({**point, "temperature": np.full(m.n_points, self.t0[body])},
+                {**cell, "heat_flux": np.zeros((m.n_cells, 3))})
+
+    def row_of_record(self, values: list[int | float]) -> ThermalRow:
+        return ThermalRow(self.inner.row_of_record(values[:-1]), values[-1])
+
+    def bind(self, warn) -> None:
+        self.inner.bind(warn)
+
+    def set_run_info(self, *args) -> None:
+        self.inner.set_run_info(*args)
+
+    def observe(self, res):
+        from tetcontact.stepping.session import StepOutput
+
+        out = self.inner.observe(res)
+        th = self.stepper.last
+
+        def fields():
+            return {n: ({**p, "temperature": th.temperature[n]},
+                        {**c, "heat_flux": th.heat_flux[n]})
+                    for n, (p, c) in out.fields().items()}
+
+        return StepOutput(ThermalRow(out.row, th.heat_flow[self.pair]), fields)
+
+    def on_open(self, writer, snapshots) -> None:
+        self.inner.on_open(writer, snapshots)
+
+    def on_commit(self, writer, res, snapshots) -> None:
+        self.inner.on_commit(writer, res, snapshots)
+
+    def complete(self, writer, rows, snapshots):
+        return self.inner.complete(writer, [r.inner for r in rows], snapshots)
+
+    def close(self) -> None:
+        self.inner.close()
+
+    def records(self) -> dict[str, Any]:
+        return self.inner.records()
+
+    def load_records(self, meta: dict[str, Any]) -> None:
+        self.inner.load_records(meta)
+
+    def summary(self, status, message, committed, rows, warnings, timers, wall_seconds,
+                figures) -> dict[str, Any]:
+        s = self.inner.summary(status, message, committed, [r.inner for r in rows],
+                               warnings, timers, wall_seconds, figures)
+        st = self.stepper
+        s["thermal"] = {
+            "mode": st.field.mode, "coupling": ("staggered" if st.force is not None
+                                                else "one pass (no thermal expansion)"),
+            "tolerance": TOLERANCE, "passes": st.passes_total,
+            "heat_flow_column": self.column,
+            "final_heat_flow": float(rows[-1][-1]) if rows else 0.0}
+        return s
+
+
+# --------------------------------------------------------------------------- building
+
+
+def thermal_body(name: str, mesh: TetMesh, solid: Any, scenario_name: str) -> ThermalBody:
+    """A deformable body's heat equation from its scenario spec (``SourceSpec`` with its
+    ``thermal``): properties and conditions on the faces their selections pick."""
+    th = solid.thermal
+    faces = compute_boundary(mesh).faces
+    surface = SourceBody(mesh).surface_nodes
+    conditions = []
+    for c in th.conditions:
+        on = selected_faces(mesh, surface, faces, c.select, c.key, scenario_name, "held")
+        conditions.append(ThermalBoundary(faces[on], c.kind, c.value, c.t_inf, c.key))
+    props = ThermalProperties(th.conductivity, th.density, th.heat_capacity, th.expansion,
+                              th.temperature0)
+    return ThermalBody(name, mesh, props, tuple(conditions))
+
+
+def _expansion_forces(bodies: Sequence[ThermalBody], materials: dict[str, Any],
+                      offsets: dict[str, int], place: Callable[[str, np.ndarray], Any],
+                      n_dofs: int) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The thermal strain's nodal forces ``(n_dofs,)`` of a field temperature, ``place``
+    putting a body's ``(3n,)`` into them; None when no body expands."""
+    expanding = [b for b in bodies if b.properties.expansion > 0.0]
+    if not expanding:
+        return None
+
+    def force(T: np.ndarray) -> np.ndarray:
+        f = np.zeros(n_dofs)
+        for b in expanding:
+            o = offsets[b.name]
+            dT = T[o:o + b.mesh.n_points] - b.properties.temperature0
+            place(b.name, f, thermal_strain_forces(
+                b.mesh.points, b.mesh.cells, materials[b.name].lame(),
+                b.properties.expansion, dT))
+        return f
+
+    return force
+
+
+def wrap_thermal(problem: Any, scenario: Scenario, coordinator: Any = None) -> ThermalRun:
+    """The run ``problem`` (``MortarRun`` or ``TargetRun``) with its thermal field."""
+    name = scenario.path.name
+    if coordinator is not None:
+        raise InputError(f"run.thermal runs on one process only; run it without mpirun "
+                         f"({name}, run.thermal)")
+    contact = scenario.contacts[0]
+    h0, h1 = contact.conductance
+    conductance = Conductance(h0, h1)
+    legacy = scenario.body("deformable").key == "source"
+    written = contact.written or contact.pair
+    pair = "-".join(written)
+    column = "heat_flow" if legacy else f"{pair}_heat_flow"
+    specs = {b.name: b for b in scenario.bodies}
+    st = problem.stepper
+    if hasattr(st, "sb"):  # two deformable bodies by mortar
+        names = [st.sb.name, st.mb.name]
+        bodies = [thermal_body(n, problem.meshes[n], specs[n].solid, name) for n in names]
+        field = ThermalField(bodies, scenario.run.thermal, scenario.run.dt)
+        slave_first = written[0] == st.sb.name
+
+        def contacts(res):
+            c = st.last_coupling
+            return [MortarContact(pair, st.sb.name, st.mb.name, c, st.active[c.nodes],
+                                  st.lam[c.nodes], conductance, slave_first)]
+
+        dm = st.problem.dofmap
+
+        def place(body, f, fb):
+            f[dm.to_global(body, np.arange(fb.size))] = fb
+
+        materials = {n: st.problem.body(n).material for n in names}
+        force = _expansion_forces(bodies, materials, field.offsets, place, st.N)
+    else:  # one deformable body against a rigid body at a fixed temperature
+        body = problem.source_name
+        rigid = next(iter(problem.rigid))
+        body_tm = thermal_body(body, problem.source_mesh, specs[body].solid, name)
+        field = ThermalField([body_tm], scenario.run.thermal, scenario.run.dt)
+        faces = problem.source_faces
+        t_rigid = float(specs[rigid].temperature)
+        body_first = written[0] == body
+
+        def contacts(res):
+            fk = problem.surface_fields(res.points, res.contact, res.contact_force,
+                                        res.extra_point_data)
+            return [SurfaceContact(pair, body, faces, res.contact, fk.contact_pressure,
+                                   t_rigid, conductance, body_first)]
+
+        def place(_body, f, fb):
+            f[:] = fb
+
+        force = _expansion_forces([body_tm], {body: problem.body.material}, field.offsets,
+                                  place, 3 * problem.source_mesh.n_points)
+    stepper = ThermoStepper(st, field, contacts, force)
+    return ThermalRun(problem, stepper, column, pair)
