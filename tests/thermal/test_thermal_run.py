@@ -222,7 +222,6 @@ def test_example_thermal_blocks_runs(tmp_path):
     assert s["status"] == "done" and s["thermal"]["passes"] >= 4  # staggered: >1 per step
 
 
-@pytest.mark.slow
 def test_thermal_run_interrupted_then_resumed_bitwise(tmp_path, monkeypatch):
     import tetcontact.stepping.run as run_module
 
