@@ -4,14 +4,11 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 from tetcontact.materials.registry import get_material
 from tetcontact.scenario.messages import KeyedError
 from tetcontact.scenario.schema import MORTAR, THERMAL_MATERIAL_KEYS
-
-if TYPE_CHECKING:
-    from tetcontact.scenario.documents import Parts
 
 __all__ = ["THERMAL_FORMULATIONS", "check_thermal"]
 
@@ -23,8 +20,9 @@ def _given(model, key: str) -> bool:
     return key in model.model_fields_set
 
 
-def check_thermal(p: Parts) -> None:
-    """``run.thermal`` and the thermal keys agree.
+def check_thermal(p: Any) -> None:
+    """``run.thermal`` and the thermal keys of the document ``p``
+    (``scenario.documents.Parts``) agree.
 
     Without ``run.thermal`` no thermal key may be given (the run would ignore it). With
     it: every deformable body's material has a conductivity (a transient run: a density
@@ -84,7 +82,7 @@ def check_thermal(p: Parts) -> None:
                                  "body)", (*key_b, "temperature"))
 
 
-def _no_thermal_keys(p: Parts) -> None:
+def _no_thermal_keys(p: Any) -> None:
     why = "is a thermal key: give run.thermal = \"steady\" or \"transient\" (without it the " \
           "run has no temperature field)"
     for key, b in p.bodies:

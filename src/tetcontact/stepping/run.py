@@ -73,7 +73,7 @@ def build_run(scenario: Scenario, out: Path, saved: tuple[StepperState, dict] | 
     if scenario.run.thermal is not None:  # the temperature field (stepping/thermomechanics.py)
         from tetcontact.stepping.thermomechanics import wrap_thermal
 
-        problem = wrap_thermal(problem, scenario, coordinator)
+        problem = wrap_thermal(problem, scenario, begin_step, coordinator)
     return problem
 
 

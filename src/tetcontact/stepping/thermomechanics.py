@@ -70,12 +70,16 @@ class ThermoStepper:
             result) for the heat equation.
         force: The thermal strain's nodal forces in the stepper's DOFs of a temperature
             ``(n,)`` [K] in the field's numbering; None: no body expands (one pass).
+        begin: ``begin(stepper, k)`` before the step ``k`` is taken again (the run's
+            ``stepping.run.begin_step``: a pass depends on the saved state only).
     """
 
     def __init__(self, inner: Any, field: ThermalField,
                  contacts: Callable[[Any], Sequence[MortarContact | SurfaceContact]],
-                 force: Callable[[np.ndarray], np.ndarray] | None):
+                 force: Callable[[np.ndarray], np.ndarray] | None,
+                 begin: Callable[[Any, int], None]):
         self.inner, self.field, self.contacts, self.force = inner, field, contacts, force
+        self.begin = begin
         self.passes_total = 0
         self.last: ThermalResult | None = None
         # the stress-free temperature of each node (the range's reference)
@@ -105,8 +109,6 @@ class ThermoStepper:
 
     def advance(self):
         """The next step: mechanics and heat, staggered to :data:`TOLERANCE`."""
-        from tetcontact.stepping.run import begin_step
-
         k = self.inner.step + 1
         T_prev = self.field.T
         start = _copied(self.inner.state()) if self.force is not None else None
@@ -114,7 +116,7 @@ class ThermoStepper:
         for n in range(1, MAX_PASSES + 1):
             if n > 1:  # the step again from its start, at the new temperature
                 self.inner.load_state(start)
-                begin_step(self.inner, k)
+                self.begin(self.inner, k)
             if self.force is not None:
                 self.inner.thermal_force = self.force(guess)
             res = self.inner.advance()
@@ -311,8 +313,10 @@ def _expansion_forces(bodies: Sequence[ThermalBody], materials: dict[str, Any],
     return force
 
 
-def wrap_thermal(problem: Any, scenario: Scenario, coordinator: Any = None) -> ThermalRun:
-    """The run ``problem`` (``MortarRun`` or ``TargetRun``) with its thermal field."""
+def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], None],
+                 coordinator: Any = None) -> ThermalRun:
+    """The run ``problem`` (``MortarRun`` or ``TargetRun``) with its thermal field
+    (``begin``: the run's ``begin_step``, before a step is taken again)."""
     name = scenario.path.name
     if coordinator is not None:
         raise InputError(f"run.thermal runs on one process only; run it without mpirun "
@@ -364,5 +368,5 @@ def wrap_thermal(problem: Any, scenario: Scenario, coordinator: Any = None) -> T
 
         force = _expansion_forces([body_tm], {body: problem.body.material}, field.offsets,
                                   place, 3 * problem.source_mesh.n_points)
-    stepper = ThermoStepper(st, field, contacts, force)
+    stepper = ThermoStepper(st, field, contacts, force, begin)
     return ThermalRun(problem, stepper, column, pair)
