@@ -43,8 +43,13 @@ from tetcontact.scenario import Scenario
 from tetcontact.stepping.base import StepperState
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.setup import selected_faces
-from tetcontact.stepping.thermal import (MortarContact, SurfaceContact, ThermalBody,
-                                         ThermalField, ThermalResult)
+from tetcontact.stepping.thermal import (
+    MortarContact,
+    SurfaceContact,
+    ThermalBody,
+    ThermalField,
+    ThermalResult,
+)
 
 __all__ = ["MAX_PASSES", "TOLERANCE", "ThermalRow", "ThermalRun", "ThermoStepper",
            "thermal_body", "wrap_thermal"]
