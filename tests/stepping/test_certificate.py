@@ -69,6 +69,18 @@ def test_cone_violation_is_the_largest_excess_over_mu_lambda_per_largest_normal_
                           np.ones(1, bool)) == 1.0
 
 
+def test_cone_violation_of_round_off_forces_is_measured_against_the_force_floor():
+    """A contact unloaded to round-off (forces of 1e-15 N) is not outside the cone: the
+    excess is measured against the force floor of the step (here 1e-6 N)."""
+    t = np.array([[2e-15, 0.0, 0.0]])
+    lam = np.array([1e-15])
+    a = np.ones(1, bool)
+    assert cone_violation(t, lam, 0.3, a) == pytest.approx(1.7, rel=1e-12)  # no floor
+    assert cone_violation(t, lam, 0.3, a, floor=1e-6) == pytest.approx(1.7e-9, rel=1e-12)
+    # a floor below the forces changes nothing
+    assert cone_violation(t * 1e15, lam * 1e15, 0.3, a, floor=1e-6) == pytest.approx(1.7)
+
+
 def test_stick_slip_is_the_longest_slip_increment_of_a_stick_node():
     s = np.array([[3e-9, 4e-9, 0.0], [1e-6, 0.0, 0.0], [0.0, 0.0, 1e-9]])
     assert stick_slip(s, np.array([True, False, True])) == pytest.approx(5e-9, rel=1e-15)

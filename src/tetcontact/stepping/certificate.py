@@ -178,17 +178,21 @@ def tensile_ratio(force_n: np.ndarray, active: np.ndarray) -> float:
 
 
 def cone_violation(tangential: np.ndarray, force_n: np.ndarray, mu: float,
-                   active: np.ndarray) -> float:
-    """Largest Coulomb cone violation relative to the largest |normal force| [-].
+                   active: np.ndarray, floor: float = 0.0) -> float:
+    """Largest Coulomb cone violation relative to the largest |normal force| [-], or to
+    ``floor`` [N] when that is larger (a contact unloaded to round-off: forces of 1e-15 N
+    whose cone "violation" means nothing).
 
     Args:
         tangential: Tangential nodal force of the target on each node [N] ``shape=(n, 3)``.
         force_n: Normal nodal force [N] ``shape=(n,)`` (pushing positive).
         mu: Friction coefficient [-].
         active: Active set ``shape=(n,)`` bool.
+        floor: Force [N] below which forces are round-off (:func:`force_floor`).
 
     Returns:
-        ``max(0, max_A (|t_i| - mu lambda_i)) / max_A |lambda_i|`` (0 for an empty set;
+        ``max(0, max_A (|t_i| - mu lambda_i)) / max(max_A |lambda_i|, floor)`` (0 for an
+        empty set;
         a tangential force without a normal one divides by the largest |t_i|).
     """
     a = np.asarray(active, dtype=bool)
@@ -199,7 +203,7 @@ def cone_violation(tangential: np.ndarray, force_n: np.ndarray, mu: float,
     excess = float((t - mu * lam).max())
     if excess <= 0.0:
         return 0.0
-    ref = float(np.abs(lam).max()) or float(t.max())
+    ref = max(float(np.abs(lam).max()), float(floor)) or float(t.max())
     return excess / ref
 
 
@@ -282,7 +286,7 @@ def certify_nodal(internal: np.ndarray, fixed: np.ndarray, force_n: np.ndarray,
     if tangential is not None:
         t = np.where(a[:, None], np.asarray(tangential, dtype=np.float64), 0.0)
         f = f + t
-        cone = cone_violation(t, lam, mu, a)
+        cone = cone_violation(t, lam, mu, a, floor)
         slip = stick_slip(slip_increment, np.asarray(stick, dtype=bool) & a)
     return StepCertificate(
         penetration=penetration(gap), tensile=tensile_ratio(lam, a), cone=cone,
