@@ -107,7 +107,7 @@ THIRD = textwrap.dedent(f"""
 
 @pytest.mark.parametrize(("text", "key", "words"), [
     (TWO_DEFORMABLE, "bodies", "2 bodies (2 deformable and 0 rigid): this tetcontact runs "
-     "exactly one deformable body against one fixed rigid body"),
+     "exactly one deformable body against one rigid body"),
     (NEW.replace("[[contact]]", THIRD + "\n[[contact]]"), "bodies",
      "3 bodies (1 deformable and 2 rigid): this tetcontact runs exactly one"),
     (NEW.replace('kind = "rigid"', 'kind = "rigid"\nmotion = { velocity = { y = 0.001 } }'),

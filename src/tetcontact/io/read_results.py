@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -32,7 +33,8 @@ class BodyResults:
     Attributes:
         name: The body's name (``source``, ``target`` in the [source]/[target] form).
         kind: ``"deformable"`` (a series ``NAME_NNNN.vtu``) or ``"rigid"`` (one file,
-            ``NAME.vtu``, listed at every time).
+            ``NAME.vtu``, listed at every time; a moving rigid body: its series, which
+            its history columns ``NAME_ux ...`` mark rigid).
         times: Times [s] of its VTUs ``shape=(t,)``.
         files: Its VTU paths (``.vtu`` or a distributed run's ``.pvtu``), in the order of
             ``times``.
@@ -260,6 +262,27 @@ def _pair_header(header: list[str]) -> tuple[str, ...] | None:
     return tuple(header)
 
 
+#: a rigid body's columns after HISTORY_HEADER in a [[bodies]] run (NAME_ux ... NAME_mz;
+#: ``stepping.rigid_body.RigidPart.column_names``)
+_RIGID_COLUMNS = ("ux", "uy", "uz", "rx", "ry", "rz", "fx", "fy", "fz", "mx", "my", "mz")
+
+
+def _rigid_header(header: list[str]) -> list[str] | None:
+    """The rigid bodies named by the columns after ``HISTORY_HEADER`` (twelve each), or
+    None when ``header`` is not such a header."""
+    n, k = len(HISTORY_HEADER), len(_RIGID_COLUMNS)
+    rest = header[n:]
+    if header[:n] != list(HISTORY_HEADER) or not rest or len(rest) % k:
+        return None
+    names = []
+    for i in range(0, len(rest), k):
+        name = rest[i].removesuffix("_" + _RIGID_COLUMNS[0])
+        if not name or rest[i:i + k] != [f"{name}_{c}" for c in _RIGID_COLUMNS]:
+            return None
+        names.append(name)
+    return names
+
+
 def _read_history(path: Path, summary: dict[str, Any]) -> np.ndarray:
     """history.csv as a structured array (rows cut by a hard kill left out).
 
@@ -287,6 +310,8 @@ def _read_history(path: Path, summary: dict[str, Any]) -> np.ndarray:
         raise InputError(f"history.csv is not CSV: {exc} ({path})") from None
     if rows and rows[0] != list(names) and _pair_header(rows[0]):
         names = _pair_header(rows[0])
+    elif rows and rows[0] != list(names) and _rigid_header(rows[0]):
+        names = tuple(rows[0])
     ints = tuple(n for n in names if n == "step" or n.endswith("contact_nodes"))
     dtype = [(n, np.int64 if n in ints else np.float64) for n in names]
     if not rows or rows[0] != list(names):
@@ -378,11 +403,16 @@ def read_results(out: str | Path) -> Results:
             summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
         except (ValueError, UnicodeDecodeError):
             raise InputError(f"summary.json is not valid JSON ({out / 'summary.json'})") from None
+    history = _read_history(out / "history.csv", summary if isinstance(summary, dict) else {})
+    # a rigid body that moves is a series NAME_NNNN.vtu; its history columns say it is rigid
+    moving = _rigid_header(list(history.dtype.names)) or []
+    for name in moving:
+        if name in bodies:
+            bodies[name] = dataclasses.replace(bodies[name], kind="rigid")
     rigid = [b.files[0] for b in bodies.values() if b.kind == "rigid" and b.files]
     return Results(
         out=out,
-        history=_read_history(out / "history.csv", summary if isinstance(summary, dict)
-                              else {}),
+        history=history,
         target_file=rigid[0] if rigid and rigid[0].is_file() else None,
         summary=summary,
         bodies=bodies,

@@ -5,6 +5,7 @@ from tetcontact.model.body import DEFORMABLE, RIGID, Body, Driven
 from tetcontact.model.dofmap import DofMap
 from tetcontact.model.motion import VelocityProfile
 from tetcontact.model.problem import ContactPair, Problem
+from tetcontact.model.rigid import LoadTable, Placement, RigidMotion
 
-__all__ = ["Body", "ContactPair", "DEFORMABLE", "DofMap", "Driven", "Problem", "RIGID",
-           "VelocityProfile"]
+__all__ = ["Body", "ContactPair", "DEFORMABLE", "DofMap", "Driven", "LoadTable", "Placement",
+           "Problem", "RIGID", "RigidMotion", "VelocityProfile"]

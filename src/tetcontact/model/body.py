@@ -9,6 +9,7 @@ import numpy as np
 from tetcontact.elements import Element
 from tetcontact.materials.base import MaterialModel
 from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.model.rigid import RigidMotion
 
 __all__ = ["Body", "DEFORMABLE", "Driven", "RIGID"]
 
@@ -69,7 +70,11 @@ class Body:
             for a rigid body).
         driven: Prescribed motion of node sets (deformable only).
         load: Nodal forces ``shape=(3 n,)`` [N] (deformable only; None: no load).
-        velocity: A rigid body's velocity ``shape=(3,)`` [m/s] (zero: fixed).
+        velocity: A rigid body's velocity ``shape=(3,)`` [m/s] (zero: fixed; the mortar
+            pair's rigid body).
+        motion: A rigid body's six components, prescribed, carried or fixed
+            (:class:`~tetcontact.model.rigid.RigidMotion`; None: fixed, the
+            [source]/[target] form).
         dofs: Its DOF range in the problem's global numbering (set by :class:`Problem`;
             empty for a rigid body).
     """
@@ -82,6 +87,7 @@ class Body:
     driven: Driven | None = None
     load: np.ndarray | None = None
     velocity: np.ndarray = field(default_factory=_no_motion)
+    motion: RigidMotion | None = None
     dofs: range = range(0)
 
     def __post_init__(self) -> None:
@@ -105,5 +111,7 @@ class Body:
 
     @property
     def is_fixed(self) -> bool:
-        """A rigid body that does not move (zero velocity)."""
-        return self.kind == RIGID and not np.any(self.velocity)
+        """A rigid body that does not move (zero velocity, no moving or carried
+        component)."""
+        return (self.kind == RIGID and not np.any(self.velocity)
+                and (self.motion is None or self.motion.is_fixed))

@@ -62,6 +62,18 @@ def _boundary(b: BaseModel, key: str) -> BoundarySpec:
                         tables={i: v for i, v in comps.items() if not isinstance(v, float)})
 
 
+def _six(table: BaseModel | None, names: tuple[str, str]) -> tuple:
+    """A rigid body's motion or load as six entries (translation x, y, z, then rotation
+    x, y, z; None where not given)."""
+    out: list = [None] * 6
+    for j, name in enumerate(names):
+        vec = getattr(table, name, None) if table is not None else None
+        if vec is not None:
+            for i, v in vec.components().items():
+                out[3 * j + i] = v
+    return tuple(out)
+
+
 def _run(p: Parts) -> RunSpec:
     c = p.contacts[0][1]
     r = p.run
@@ -98,7 +110,12 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
                                material_model=b.material.model,
                                boundary=tuple(_boundary(x, f"{key}.boundary[{i}]")
                                               for i, x in enumerate(b.boundary)))
-        bodies.append(BodySpec(name=b.name, kind=b.kind, key=key, mesh=mesh, solid=solid))
+        six = {}
+        if rigid:
+            six = {"motion": _six(b.motion, ("velocity", "angular_velocity")),
+                   "load": _six(b.load, ("force", "moment")), "center": b.center}
+        bodies.append(BodySpec(name=b.name, kind=b.kind, key=key, mesh=mesh, solid=solid,
+                               **six))
     loc, c = p.contacts[0]
     first = next(b for b in bodies if b.kind == "deformable")
     if c.formulation == MORTAR:

@@ -43,7 +43,7 @@ from tetcontact.scenario.schema import (
 __all__ = ["BodiesDocument", "LegacyDocument", "Parts", "SUPPORTED_BODIES", "check_document"]
 
 #: what the run computes today, said in every refusal of another set of bodies
-SUPPORTED_BODIES = ("this tetcontact runs exactly one deformable body against one fixed rigid "
+SUPPORTED_BODIES = ("this tetcontact runs exactly one deformable body against one rigid "
                     "body, with one [[contact]] pair between them, or two bodies (at least "
                     "one deformable) in one [[contact]] pair with formulation = \"mortar\"")
 _MORTAR_ONLY = ("the mortar run takes exactly two bodies and one [[contact]] pair between "
@@ -75,21 +75,43 @@ class Parts:
         return any(c.formulation == MORTAR for _, c in self.contacts)
 
 
-def rigid_motion(velocity: Velocity | None) -> str | None:
-    """A rigid body's velocity in words for the refusal (a moving rigid body is not run),
-    or None when it stays fixed (every component zero at all times)."""
-    if velocity is None:
-        return None
+def _velocity_words(velocity: Velocity | None, unit: str) -> tuple[list[float], list[str]]:
     out, tables = [0.0, 0.0, 0.0], []
+    if velocity is None:
+        return out, tables
     for i, v in velocity.components().items():
         if isinstance(v, float):
             out[i] = v
         elif any(v.values):
             points = [list(p) for p in zip(v.times, v.values, strict=True)]
             tables.append(f"{'xyz'[i]} = {points}")
-    if tables:
-        return "velocity table " + ", ".join(tables) + " [s, m/s]"
-    return f"velocity {out} m/s" if any(out) else None
+    return out, tables
+
+
+def rigid_motion(motion: Any, load: Any = None) -> str | None:
+    """A rigid body's motion and load in words for a refusal (where a moving rigid body
+    is not run), or None when it stays fixed (every component zero at all times, no
+    load)."""
+    words = []
+    for name, unit in (("velocity", "m/s"), ("angular_velocity", "rad/s")):
+        out, tables = _velocity_words(getattr(motion, name, None) if motion else None, unit)
+        if tables:
+            words.append(f"{name} table " + ", ".join(tables) + f" [s, {unit}]")
+        elif any(out):
+            words.append(f"{name} {out} {unit}")
+    if load is not None:
+        given = [f"{k}.{'xyz'[i]}" for k in ("force", "moment")
+                 if getattr(load, k, None) is not None
+                 for i in getattr(load, k).components()]
+        words.append("load " + ", ".join(given))
+    return "; ".join(words) or None
+
+
+def _moving_key(b: Any) -> Loc:
+    """The key of what makes rigid body ``b`` move: its load, else its motion."""
+    if b.load is not None:
+        return ("load", "force" if b.load.force is not None else "moment")
+    return ("motion", "velocity" if b.motion.velocity is not None else "angular_velocity")
 
 
 def _check_bodies(p: Parts) -> None:
@@ -111,8 +133,6 @@ def _check_bodies(p: Parts) -> None:
                              "[[bodies.boundary]] entry (without one, rigid-body motion is "
                              "possible and the system is singular)", (*key, "boundary"))
     if not p.mortar:
-        _fixed_rigid(p, f"{SUPPORTED_BODIES}; drive the deformable body by the opposite "
-                        "motion instead")
         if len(p.contacts) != 1:
             raise KeyedError(f"{len(p.contacts)} contact pairs: {SUPPORTED_BODIES}",
                              ("contact",))
@@ -155,10 +175,35 @@ def _check_bodies(p: Parts) -> None:
 def _fixed_rigid(p: Parts, why: str) -> None:
     for key, b in p.bodies:
         if b.kind == "rigid":
-            v = rigid_motion(b.motion.velocity if b.motion else None)
+            v = rigid_motion(b.motion, b.load)
             if v is not None:
-                raise KeyedError(f"a moving rigid body ({v}): {why}",
-                                 (*key, "motion", "velocity"))
+                raise KeyedError(f"a moving rigid body ({v}): {why}", (*key, *_moving_key(b)))
+
+
+def _check_moving_rigid(p: Parts, formulation: str, model: str, friction: float) -> None:
+    """A moving or load-controlled rigid body against what the pair's stepper runs: the
+    node-to-surface active set at small strain (formulations with velocity tables)."""
+    for key, b in p.bodies:
+        if b.kind != "rigid":
+            continue
+        v = rigid_motion(b.motion, b.load)
+        if v is None:
+            continue
+        where = (*key, *_moving_key(b))
+        if formulation not in TABLE_FORMULATIONS:
+            raise KeyedError(f"a moving rigid body ({v}): formulation '{formulation}' holds "
+                             "its rigid target fixed (the paper's scheme); a moving or "
+                             "load-controlled rigid body runs with formulation "
+                             f"{' or '.join(repr(f) for f in TABLE_FORMULATIONS)}", where)
+        if not get_material(model).is_linear:
+            raise KeyedError(f"a moving rigid body ({v}) against a finite-strain body "
+                             f"(material model '{model}') is not available yet; use a "
+                             "linear-elastic material, or hold the rigid body and drive the "
+                             "deformable one", where)
+        if b.load is not None and friction > 0.0:
+            raise KeyedError(f"a load-controlled rigid body with Coulomb friction (friction "
+                             f"= {friction:g}) is not available yet; prescribe its motion, "
+                             "or run without friction", (*key, "load"))
 
 
 def _check_mesh(mesh: BaseModel, key: Loc, max_elements: int, rigid: bool) -> None:
@@ -226,6 +271,9 @@ def check_document(p: Parts) -> None:
         _check_mesh(b.mesh, key, p.run.max_elements, rigid=b.kind == "rigid")
         if b.kind == "deformable":
             _check_solid(key, b, contact.formulation, friction)
+    if not p.legacy and not p.mortar:
+        model = next(b for _, b in p.bodies if b.kind == "deformable").material.model
+        _check_moving_rigid(p, contact.formulation, model, friction[0])
 
 
 class LegacyDocument(Table):
@@ -259,7 +307,7 @@ class LegacyDocument(Table):
         contact = CONTACT_MODELS[run.formulation].model_construct(
             pair=("source", "target"), formulation=run.formulation, **options)
         target = RigidBody.model_construct(name="target", kind="rigid", mesh=self.target.mesh,
-                                           motion=None)
+                                           motion=None, load=None, center=None)
         source = DeformableBody.model_construct(
             name="source", kind="deformable",
             **{k: getattr(self.source, k) for k in Solid.model_fields})

@@ -43,6 +43,7 @@ from tetcontact.materials.registry import (
 )
 from tetcontact.mesh.generate import SHAPES as _GENERATORS
 from tetcontact.model.motion import VelocityProfile
+from tetcontact.model.rigid import LoadTable
 from tetcontact.scenario.messages import KeyedError, refuse_key, short, tagged, type_name
 from tetcontact.solve.base import registered_backends
 from tetcontact.stepping.registry import (
@@ -182,18 +183,19 @@ def _friction(mu: float) -> float:
 Friction = Annotated[Number, AfterValidator(_friction)]
 
 
-def _velocity_table(raw: list) -> VelocityProfile:
+def _velocity_table(raw: list, what: str = "velocity", unit: str = "m/s") -> VelocityProfile:
     """``[[t0, v0], [t1, v1], ...]``: times [s] from 0, non-decreasing (a time given twice
     is a jump of the velocity), velocities [m/s]; linear in between, the last velocity
-    held after the last time."""
+    held after the last time. ``what`` and ``unit`` name the value in messages (a load
+    table is read the same way)."""
     if not raw:
-        raise _fail("table", "expected a velocity table [[t0, v0], [t1, v1], ...] (time [s], "
-                    "velocity [m/s]), got an empty array")
+        raise _fail("table", f"expected a {what} table [[t0, v0], [t1, v1], ...] (time [s], "
+                    f"{what} [{unit}]), got an empty array")
     times: list[float] = []
     values: list[float] = []
     for i, point in enumerate(raw):
         if not isinstance(point, list | tuple) or len(point) != 2:
-            raise KeyedError(f"expected a pair [time, velocity], got {short(point)}", (i,))
+            raise KeyedError(f"expected a pair [time, {what}], got {short(point)}", (i,))
         try:
             times.append(_number(point[0]))
             values.append(_number(point[1]))
@@ -206,7 +208,7 @@ def _velocity_table(raw: list) -> VelocityProfile:
                              f"{times[i - 1]:g} s", (i,))
         if i > 1 and times[i] == times[i - 2]:
             raise KeyedError(f"time {times[i]:g} s is given three times (twice makes a jump "
-                             "of the velocity; a third has no meaning)", (i,))
+                             f"of the {what}; a third has no meaning)", (i,))
     return VelocityProfile(tuple(times), tuple(values))
 
 
@@ -216,6 +218,18 @@ def _component(value: Any) -> float | VelocityProfile:
 
 
 Component = Annotated[Any, PlainValidator(_component)]
+
+
+def _load_component(value: Any) -> float | LoadTable:
+    """A load component [N or N m]: a number, or a table ``[[t, value], ...]`` (values
+    linear in time, not integrated)."""
+    if isinstance(value, list):
+        table = _velocity_table(value, "load", "N or N m")
+        return LoadTable(table.times, table.values)
+    return _number(value)
+
+
+LoadComponent = Annotated[Any, PlainValidator(_load_component)]
 
 
 def _body_name(value: Any) -> str:
@@ -398,7 +412,49 @@ class Boundary(Table):
 
 
 class Motion(Table):
-    velocity: Velocity
+    """A rigid body's prescribed motion: ``velocity`` [m/s] of its reference point and
+    ``angular_velocity`` [rad/s] about it (components: numbers or velocity tables)."""
+
+    velocity: Velocity | None = None
+    angular_velocity: Velocity | None = None
+
+    @model_validator(mode="after")
+    def _some(self) -> Motion:
+        if not self.model_fields_set:
+            raise KeyedError("no motion given (velocity and/or angular_velocity)")
+        return self
+
+
+class LoadVector(Table):
+    """Load components (numbers or tables ``[[t, value], ...]``, linear in time)."""
+
+    x: LoadComponent = None
+    y: LoadComponent = None
+    z: LoadComponent = None
+
+    @model_validator(mode="after")
+    def _some(self) -> LoadVector:
+        if not self.model_fields_set:
+            raise KeyedError("no load component given (x, y and/or z)")
+        return self
+
+    def components(self) -> dict[int, float | LoadTable]:
+        """The given components by index (0, 1, 2)."""
+        return {i: getattr(self, c) for i, c in enumerate("xyz") if c in self.model_fields_set}
+
+
+class RigidLoad(Table):
+    """A rigid body's load: ``force`` [N] at its reference point and ``moment`` [N m]
+    about it."""
+
+    force: LoadVector | None = None
+    moment: LoadVector | None = None
+
+    @model_validator(mode="after")
+    def _some(self) -> RigidLoad:
+        if not self.model_fields_set:
+            raise KeyedError("no load given (force and/or moment)")
+        return self
 
 
 # --------------------------------------------------------------------------- materials
@@ -521,6 +577,26 @@ class RigidBody(Target):
     name: Annotated[str, PlainValidator(_body_name)]
     kind: Literal["rigid"]
     motion: Motion | None = None
+    load: RigidLoad | None = None
+    center: Vec3 | None = None
+
+    @model_validator(mode="after")
+    def _each_component_once(self) -> RigidBody:
+        """A component is prescribed by motion or carried by load, not both."""
+        pairs = (("velocity", "force"), ("angular_velocity", "moment"))
+        for m, f in pairs:
+            mv = getattr(self.motion, m, None) if self.motion else None
+            fv = getattr(self.load, f, None) if self.load else None
+            if mv is None or fv is None:
+                continue
+            both = sorted(set(mv.components()) & set(fv.components()))
+            if both:
+                c = "xyz"[both[0]]
+                raise KeyedError(f"component {c} is given in motion.{m} and in load.{f}: "
+                                 "each component is prescribed by motion or carried by load, "
+                                 "not both (a component given by neither is fixed)",
+                                 ("load", f, c))
+        return self
 
 
 for _k in ("material", "element", "boundary"):

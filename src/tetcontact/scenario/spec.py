@@ -124,6 +124,12 @@ class BodySpec:
         solid: A deformable body's material, element and boundary (the
             :class:`SourceSpec` the steppers read); None for a rigid body.
         velocity: A rigid body's velocity ``(3,)`` [m/s]; zero: fixed.
+        motion: A rigid body's six prescribed components (``model.rigid.RigidMotion``'s
+            ``motion``: velocity [m/s], angular velocity [rad/s]; float, velocity table or
+            None each).
+        load: Its six carried components (force [N], moment [N m]; float,
+            ``model.rigid.LoadTable`` or None each).
+        center: Its reference point [m] (None: the mesh's volume centroid).
     """
 
     name: str
@@ -132,6 +138,9 @@ class BodySpec:
     mesh: MeshSpec
     solid: SourceSpec | None = None
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    motion: tuple = (None,) * 6
+    load: tuple = (None,) * 6
+    center: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)

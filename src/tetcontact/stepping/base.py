@@ -62,6 +62,9 @@ class StepperContext:
         share: A distributed run's element share (``solve.distributed.ElementShare``):
             a stepper that supports it assembles only this rank's elements and gives
             the share to its ``DirichletSolver``; ``None``: every element (serial).
+        rigid: The target's six components when it moves or carries a load
+            (``model.rigid.RigidMotion``); None: held fixed (every formulation).
+        rigid_name: The rigid body's name (messages, history columns).
     """
 
     source: SourceBody
@@ -73,6 +76,8 @@ class StepperContext:
     solver: str = "auto"
     timers: Timers | None = None
     share: Any = None
+    rigid: Any = None
+    rigid_name: str = "target"
 
 
 @dataclass

@@ -7,6 +7,7 @@ import time
 from collections import defaultdict
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -133,6 +134,9 @@ class StepResult:
     step_control: dict | None = None
     # the step's certificate (stepping/certificate.py): the worst over its sub-steps
     certificate: StepCertificate | None = None
+    # a moving or load-controlled rigid body after the step
+    # (stepping/rigid_body.RigidBodyStep; None: the target is held fixed)
+    rigid: Any = None
 
     @property
     def contact_nodes(self) -> int:

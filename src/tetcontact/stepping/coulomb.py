@@ -65,7 +65,7 @@ import scipy.sparse as sp
 
 from tetcontact.contact.frames import tangent_basis
 from tetcontact.contact.project import project_to_surface
-from tetcontact.errors import RunFailure
+from tetcontact.errors import InputError, RunFailure
 from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.common import check_inversion, check_passed_through
@@ -171,6 +171,15 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     active = st.active.copy()
     p, normal = st.p.copy(), st.normal.copy()
     anchor = fr.anchor.copy()
+    rb = st.rigid
+    if rb is not None:
+        # the anchors move with the target: a node that sticks follows its surface
+        pl_start = rb.placement(st.q)
+        q = rb.q_at(t, st.q)
+        st._pl = rb.placement(q)
+        x_start_b = pl_start.to_body(x_start)
+        held = np.flatnonzero(active)
+        anchor[held] = st._pl.to_world(pl_start.to_body(X[held] + anchor[held])) - X[held]
     stick = fr.stick & active
     direction = fr.direction.copy()
     bound = np.where(active, mu * np.maximum(st.lam, 0.0), 0.0)
@@ -197,14 +206,15 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
         for _inner in range(1, st.max_iter + 1):
             solves += 1
             nodes = np.flatnonzero(active)
-            R = normal_rotation(n, nodes, normal[nodes])
+            pw, nw = st._world(p[nodes], normal[nodes])
+            R = normal_rotation(n, nodes, nw)
             t1 = np.zeros((n, 3))
             t2 = np.zeros((n, 3))
             if nodes.size:
-                t1[nodes], t2[nodes] = tangent_basis(normal[nodes])
+                t1[nodes], t2[nodes] = tangent_basis(nw)
             sn = nodes[stick[nodes]]
             sl = nodes[~stick[nodes]]
-            c_vals = np.einsum("ij,ij->i", normal[nodes], p[nodes] - X[nodes])
+            c_vals = np.einsum("ij,ij->i", nw, pw - X[nodes])
             fixed = np.concatenate([d_dofs, 3 * nodes, 3 * sn + 1, 3 * sn + 2])
             vals = np.concatenate([
                 d_vals, c_vals, np.einsum("ij,ij->i", t1[sn], anchor[sn]),
@@ -242,8 +252,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             ft[sn] = r1[:, None] * t1[sn] + r2[:, None] * t2[sn]
             ft[sl] = -bound[sl, None] * direction[sl]
             slip_inc = np.zeros((n, 3))
-            slip_inc[nodes] = _tangential_part(u.reshape(-1, 3)[nodes] - anchor[nodes],
-                                               normal[nodes])
+            slip_inc[nodes] = _tangential_part(u.reshape(-1, 3)[nodes] - anchor[nodes], nw)
             # ---- normal set (as without friction)
             proj = st._project(cand, u)
             gap = proj.signed_distance
@@ -289,7 +298,8 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             if same and (strict or relaxed):  # the directions: checked with the bound
                 break
             active_set.apply_set_change(set_change, cand, proj, active, p, normal, flips, frozen,
-                                        x_start, X + u.reshape(-1, 3), st.target, st.step + 1)
+                                        x_start if rb is None else x_start_b,
+                                        st._body(X + u.reshape(-1, 3)), st.target, st.step + 1)
             stick[release] = False
             direction[release] = 0.0
             # a node that touches within the step sticks at the closest point of the target
@@ -297,7 +307,11 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             # it was added (exact for a node approaching along the normal)
             stick[add] = True
             direction[add] = 0.0
-            anchor[add] = project_to_surface(st.target, x_start[add]).points - X[add]
+            if rb is None:
+                anchor[add] = project_to_surface(st.target, x_start[add]).points - X[add]
+            else:
+                anchor[add] = st._pl.to_world(
+                    project_to_surface(st.target, x_start_b[add]).points) - X[add]
             bound[add] = 0.0
         else:
             raise RunFailure(
@@ -332,14 +346,23 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
             f"changes by {change:.3g} N ({change / max(scale, 1e-300):.3g} of its largest "
             f"value), {pulling} node(s) pulling; use smaller steps")
     free = cand[~active[cand]]
-    check_passed_through(st.target, x_start[free], X[free] + u.reshape(-1, 3)[free],
-                         free, st.step + 1, st.pen_tol)
+    x_end = X[free] + u.reshape(-1, 3)[free]
+    if rb is None:
+        check_passed_through(st.target, x_start[free], x_end, free, st.step + 1, st.pen_tol)
+    else:
+        check_passed_through(st.target, x_start_b[free], st._body(x_end), free, st.step + 1,
+                             st.pen_tol)
     check_inversion(X + u.reshape(-1, 3), st.source.mesh.cells, st.step + 1)
     mag = np.linalg.norm(slip_inc, axis=1)
     # slip nodes at rest on the cone (the band above) stuck in this step
     stick = stick | (active & (mag * k_node <= ftol))
-    st.certify(u, active, lam, normal, gap, tangential=ft, mu=mu, slip_increment=slip_inc,
+    # the normals the last solve enforced (in the current frame)
+    solved = normal if rb is None else st._pl.rotate(normal)
+    st.certify(u, active, lam, solved, gap, tangential=ft, mu=mu, slip_increment=slip_inc,
                stick=stick)
+    if rb is not None:
+        st._certify_body(q, lam[:, None] * solved + ft, active, st._pl.to_world(p), st._pl,
+                         rb.motion.loads(t), u)
     U = u.reshape(-1, 3)
     slipping = active & ~stick
     fr.slip = fr.slip + np.where(slipping, mag, 0.0)
@@ -368,6 +391,10 @@ class FrictionalStepper(FrictionlessStepper):
     def __init__(self, context, options=None):
         super().__init__(context, options)
         if self.mu > 0.0:
+            if self.rigid is not None and self.rigid.loaded.size:
+                # the scenario refuses it first, naming the key
+                raise InputError(f"a load-controlled rigid body ('{self.rigid.name}') with "
+                                 "Coulomb friction is not available yet; prescribe its motion")
             self.fric = FrictionState(self.n)
 
     def _solve_substep(self, t: float) -> tuple[float, int, int]:

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tetcontact.contact.project import project_to_surface
-from tetcontact.errors import RunFailure
+from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.surface import active_facet_area, nodal_pressure, tributary_areas
 from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
@@ -129,6 +129,10 @@ class FiniteStrainStepper(active_set.NodeToSurface):
 
     def __init__(self, context: StepperContext, options: FiniteStrainOptions | None = None):
         options = options or FiniteStrainOptions()
+        if context.rigid is not None:  # the scenario refuses it first, naming the key
+            raise InputError(f"a moving or load-controlled rigid body "
+                             f"('{context.rigid_name}') against a finite-strain body is not "
+                             "available yet; hold the rigid body and drive the deformable one")
         self._set_up_contact(context)
         self.material = context.material
         self.max_newton = int(options.max_newton_iterations)

@@ -35,6 +35,7 @@ start of every step (reused only within a step's active-set iterations).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,6 +65,7 @@ from tetcontact.stepping.common import (
     count_substeps,
     project_nodes,
 )
+from tetcontact.stepping.rigid_body import RigidPart
 from tetcontact.stepping.setup import Driven
 
 __all__ = ["FrictionlessOptions", "FrictionlessStepper"]
@@ -143,6 +145,13 @@ class FrictionlessStepper(active_set.NodeToSurface):
         # the tangential history, set by the Coulomb extension (stepping/coulomb.py)
         self.fric = None
         self.outer = 0  # outer (Tresca) iterations of the last step
+        # a moving or load-controlled target (stepping/rigid_body.py): its coordinates q
+        # and placement; p and normal are then in its body frame. None: held fixed
+        self.rigid = None if context.rigid is None else RigidPart(context.rigid,
+                                                                  context.rigid_name)
+        self.q = np.zeros(6)
+        self.resultant = np.zeros(6)  # contact force and moment on the rigid body
+        self._pl = None  # the placement the projections are made at (None: fixed)
 
     #: The registry name written into the saved state.
     name = "frictionless"
@@ -153,6 +162,8 @@ class FrictionlessStepper(active_set.NodeToSurface):
     def state(self) -> StepperState:
         arrays = {"u": self.u, "active": self.active, "p": self.p, "normal": self.normal,
                   "lam": self.lam}
+        if self.rigid is not None:
+            arrays |= {"rigid_q": self.q, "rigid_resultant": self.resultant}
         if self.fric is not None:
             arrays |= self.fric.arrays()
         return StepperState(
@@ -164,6 +175,8 @@ class FrictionlessStepper(active_set.NodeToSurface):
 
     def load_state(self, s: StepperState) -> None:
         names = ("u", "active", "p", "normal", "lam")
+        if self.rigid is not None:
+            names += ("rigid_q", "rigid_resultant")
         if self.fric is not None:
             names += self.fric.array_names()
         s.require(self.name,
@@ -176,6 +189,9 @@ class FrictionlessStepper(active_set.NodeToSurface):
         self.p = np.array(a["p"], dtype=np.float64)
         self.normal = np.array(a["normal"], dtype=np.float64)
         self.lam = np.array(a["lam"], dtype=np.float64)
+        if self.rigid is not None:
+            self.q = np.array(a["rigid_q"], dtype=np.float64)
+            self.resultant = np.array(a["rigid_resultant"], dtype=np.float64)
         self.step, self.time = int(s.step), float(s.time)
         self.substeps_total = s.counters["substeps_total"]
         self.contact_iterations_total = s.counters["contact_iterations_total"]
@@ -197,9 +213,28 @@ class FrictionlessStepper(active_set.NodeToSurface):
         return self._diag
 
     def _project(self, nodes: np.ndarray, u: np.ndarray):
+        """The closest points of ``nodes`` displaced by ``u`` on the target (a moving
+        target: in its body frame, at the placement ``_pl``; the gaps are the same)."""
         with self.timers.phase("projection"):
-            return project_nodes(self.share, self.target, nodes,
-                                 self.X[nodes] + u.reshape(-1, 3)[nodes])
+            x = self.X[nodes] + u.reshape(-1, 3)[nodes]
+            if self._pl is not None:
+                x = self._pl.to_body(x)
+            return project_nodes(self.share, self.target, nodes, x)
+
+    def _body(self, x: np.ndarray, pl=None) -> np.ndarray:
+        """Positions ``(k, 3)`` [m] in the target's frame at placement ``pl`` (default
+        ``_pl``; a fixed target: ``x`` itself)."""
+        pl = self._pl if pl is None else pl
+        return x if pl is None else pl.to_body(x)
+
+    def _world(self, p: np.ndarray, normal: np.ndarray, pl=None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Closest points [m] and normals ``(k, 3)`` kept in the target's frame, at their
+        current place (a fixed target: the arrays themselves)."""
+        pl = self._pl if pl is None else pl
+        if pl is None:
+            return p, normal
+        return pl.to_world(p), pl.rotate(normal)
 
     def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray,
                forces: np.ndarray | None = None, extra: sp.spmatrix | None = None,
@@ -256,6 +291,12 @@ class FrictionlessStepper(active_set.NodeToSurface):
             motion = res.u.reshape(-1, 3)[surf]
         else:
             motion = (t - self.time) * self._free_motion()[surf]
+        if self.rigid is not None:
+            # the motion relative to the target, in its frame: the start at the current
+            # placement, the end at the placement of t (load-controlled components as now)
+            start = self.rigid.placement(self.q).to_body(x)
+            end = self.rigid.placement(self.rigid.q_at(t, self.q)).to_body(x + motion)
+            x, motion = start, end - start
         return count_substeps(x, motion, self.target, False, self.step + 1)
 
     def _solve_substep(self, t: float) -> tuple[float, int, int]:
@@ -311,10 +352,23 @@ class FrictionlessStepper(active_set.NodeToSurface):
         solve_s = 0.0
         geo_res = 0.0
         cand = self.candidates
+        rb = self.rigid
+        if rb is not None:
+            pl_start = rb.placement(self.q)
+            q = rb.q_at(t, self.q)
+            loads = rb.motion.loads(t)
+            self._pl = rb.placement(q)
+            x_start_b = pl_start.to_body(x_start)  # where the step starts, relative to it
         for it in range(1, self.max_iter + 1):
             nodes = np.flatnonzero(active)
-            R = normal_rotation(self.n, nodes, normal[nodes])
-            c_vals = np.einsum("ij,ij->i", normal[nodes], p[nodes] - self.X[nodes])
+            if rb is not None and rb.loaded.size and not nodes.size:
+                # no contact: nothing holds the body; its force moves it to the first one
+                q = rb.move_to_contact(self.target, q, loads, (self.X + u.reshape(-1, 3))[cand],
+                                       self.pen_tol, self.step + 1, t)
+                self._pl = rb.placement(q)
+            pw, nw = self._world(p[nodes], normal[nodes])
+            R = normal_rotation(self.n, nodes, nw)
+            c_vals = np.einsum("ij,ij->i", nw, pw - self.X[nodes])
             fixed = np.concatenate([d_dofs, 3 * nodes])
             vals = np.concatenate([d_vals, c_vals])
             res = self._solve(R, fixed, vals, R.T @ u)
@@ -322,19 +376,25 @@ class FrictionlessStepper(active_set.NodeToSurface):
             u = R @ res.u
             lam = np.zeros(self.n)
             lam[nodes] = res.reactions[d_dofs.size:]
+            if rb is not None and rb.loaded.size and nodes.size:
+                s_, u, lam, q = self._balance(R, fixed, d_vals, nodes, nw, pw, u, lam, q, loads,
+                                              t)
+                solve_s += s_
             # state of every candidate at the new position
             proj = self._project(cand, u)
             gap = proj.signed_distance
             # the normals this solve enforced: its equilibrium, which the certificate
             # checks, is theirs (a node re-projected onto the next facet gets another)
             solved = normal.copy()
+            solved_pl = self._pl
             change = active_set.update_normal_set(cand, active, lam, frozen, proj, p, normal,
                                                   self.pen_tol, self.h, it)
             release, add, geo_res = change.release, change.add, change.geo_res
             if change.settled:
                 break
             active_set.apply_set_change(change, cand, proj, active, p, normal, flips, frozen,
-                                        x_start, self.X + u.reshape(-1, 3), self.target,
+                                        x_start if rb is None else x_start_b,
+                                        self._body(self.X + u.reshape(-1, 3)), self.target,
                                         self.step + 1)
         else:
             pen = float(max(0.0, -gap.min())) if gap.size else 0.0
@@ -346,16 +406,71 @@ class FrictionlessStepper(active_set.NodeToSurface):
         if self.share is not None:  # PETSc's matrix and hierarchy freed before the checks
             self.solver.reset()
         free = cand[~active[cand]]
-        check_passed_through(self.target, x_start[free], self.X[free] + u.reshape(-1, 3)[free],
-                             free, self.step + 1, self.pen_tol)
+        x_end = self.X[free] + u.reshape(-1, 3)[free]
+        if rb is None:
+            check_passed_through(self.target, x_start[free], x_end, free, self.step + 1,
+                                 self.pen_tol)
+        else:
+            check_passed_through(self.target, x_start_b[free], self._body(x_end), free,
+                                 self.step + 1, self.pen_tol)
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
-        self.certify(u, active, lam, solved, gap)
+        if rb is None:
+            self.certify(u, active, lam, solved, gap)
+        else:
+            pw, nw = self._world(p, solved, solved_pl)
+            self.certify(u, active, lam, nw, gap)
+            self._certify_body(q, lam[:, None] * nw, active, pw, solved_pl, loads, u)
         self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
         self.time = t
         self.frozen = int(frozen.sum())
         self.relaxed = bool(change.relaxed)
         self.last_geometric_residual = geo_res
         return solve_s, it
+
+    def _balance(self, R: sp.csr_matrix, fixed: np.ndarray, d_vals: np.ndarray,
+                 nodes: np.ndarray, nw: np.ndarray, pw: np.ndarray, u: np.ndarray,
+                 lam: np.ndarray, q: np.ndarray, loads: np.ndarray, t: float):
+        """The load-controlled components by condensation (stepping/rigid_body.py): one
+        solve per component with a unit increment, dq from the body's balance, and the
+        solve's u and lambda moved by it; the placement ``_pl`` follows. Returns (solve
+        seconds, u, lambda, q)."""
+        rb = self.rigid
+        pl = self._pl
+        seconds = 0.0
+        f0 = lam[nodes, None] * nw
+        R0 = rb.resultant(f0, pw, pl)[rb.loaded]
+        S = np.zeros((rb.loaded.size, rb.loaded.size))
+        du = []
+        dlam = []
+        for j, k in enumerate(rb.loaded):
+            vals = np.concatenate([np.zeros_like(d_vals), rb.unit_values(k, nw, pw, pl)])
+            res = self._solve(R, fixed, vals, np.zeros(3 * self.n))
+            seconds += res.seconds
+            lk = res.reactions[d_vals.size:]
+            S[:, j] = rb.resultant(lk[:, None] * nw, pw, pl)[rb.loaded]
+            du.append(R @ res.u)
+            dlam.append(lk)
+        dq = rb.increment(S, -(loads + R0), self.step + 1, t)
+        u = u + np.column_stack(du) @ dq
+        lam = lam.copy()
+        lam[nodes] += np.column_stack(dlam) @ dq
+        q = q.copy()
+        q[rb.loaded] += dq
+        self._pl = rb.placement(q)
+        return seconds, u, lam, q
+
+    def _certify_body(self, q: np.ndarray, f: np.ndarray, active: np.ndarray,
+                      pw: np.ndarray, pl, loads: np.ndarray, u: np.ndarray) -> None:
+        """The rigid body's coordinates and contact resultant (on the body) after the
+        sub-step; its balance residual joins the certificate's equilibrium residual."""
+        rb = self.rigid
+        a = np.flatnonzero(active)
+        self.q = q
+        self.resultant = rb.resultant(f[a], pw[a], pl)
+        floor = force_floor(self.stiffness_diagonal(), u)
+        res = rb.balance_residual(self.resultant, loads, floor)
+        if res > self.certificate.residual:
+            self.certificate = dataclasses.replace(self.certificate, residual=res)
 
     def certify(self, u: np.ndarray, active: np.ndarray, lam: np.ndarray,
                 normal: np.ndarray, gap: np.ndarray, **friction) -> None:
@@ -374,7 +489,13 @@ class FrictionlessStepper(active_set.NodeToSurface):
     def _result(self, solve_s: float, iters: int, nsub: int = 1) -> StepResult:
         U = self.u.reshape(-1, 3)
         x = self.X + U
-        cf = self.lam[:, None] * self.normal
+        normal = self.normal
+        rigid = None
+        if self.rigid is not None:
+            self._pl = self.rigid.placement(self.q)
+            normal = self._pl.rotate(self.normal)
+            rigid = self.rigid.step_record(self.q, self.resultant)
+        cf = self.lam[:, None] * normal
         if self.fric is not None:
             cf = cf + self.fric.tangential
         cf[~self.active] = 0.0
@@ -382,7 +503,7 @@ class FrictionlessStepper(active_set.NodeToSurface):
                                   self.material)
         gap, fixed, depth = active_set.surface_gaps(self.body, self._project, self.u, self.step,
                                                      ", or use formulation 'paper'")
-        areas = tributary_areas(self.X, self.faces, self.normal)
+        areas = tributary_areas(self.X, self.faces, normal)
         pressure = nodal_pressure(np.where(self.active, self.lam, 0.0), areas, self.faces)
         extra = {"contact_pressure": pressure, "gap": gap}
         if self.fric is not None:
@@ -407,4 +528,5 @@ class FrictionlessStepper(active_set.NodeToSurface):
             driven_penetrating=int((fixed > self.pen_tol).sum()),
             extra_point_data=extra,
             certificate=self.certificate,
+            rigid=rigid,
         )

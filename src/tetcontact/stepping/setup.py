@@ -8,7 +8,7 @@ from tetcontact.errors import InputError
 from tetcontact.materials.registry import get_material
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.mesh.transform import unit_vector
-from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem
+from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem, RigidMotion
 from tetcontact.scenario import BoundarySpec, MeshSpec, Scenario, Selection
 from tetcontact.solve.rigid import RIGID_MODES, rigid_mode_rank
 from tetcontact.stepping.bounds import check_placement
@@ -20,6 +20,8 @@ __all__ = [
     "select_nodes",
     "build_driven",
     "build_problem",
+    "rigid_center",
+    "rigid_motion_of",
     "rigid_translation_velocity",
     "check_restrains_rigid_motion",
 ]
@@ -203,9 +205,31 @@ def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven
                                material=material_of(spec.solid), driven=driven))
         else:
             bodies.append(Body(spec.name, RIGID, mesh, mesh.element,
-                               velocity=np.asarray(spec.velocity, dtype=float)))
+                               velocity=np.asarray(spec.velocity, dtype=float),
+                               motion=rigid_motion_of(spec, mesh)))
     pairs = [ContactPair(c.pair[0], c.pair[1], c.formulation) for c in scenario.contacts]
     return Problem.from_bodies(bodies, pairs)
+
+
+def rigid_center(built: tuple) -> tuple[float, float, float]:
+    """A rigid body's reference point [m]: ``center`` of its ``BodySpec``, or the volume
+    centroid of its mesh's corner tets (``built``: ``(BodySpec, TetMesh)``)."""
+    spec, mesh = built
+    if spec.center is not None:
+        return tuple(float(c) for c in spec.center)
+    from tetcontact.mesh.checks import tet_volumes
+
+    corners = mesh.points[mesh.cells[:, :4]]
+    v = np.abs(tet_volumes(mesh.points, mesh.cells[:, :4]))
+    return tuple(float(c) for c in (v @ corners.mean(axis=1)) / v.sum())
+
+
+def rigid_motion_of(spec, mesh: TetMesh) -> RigidMotion | None:
+    """A rigid body's :class:`~tetcontact.model.rigid.RigidMotion` (its reference point:
+    :func:`rigid_center`), None when it is fixed."""
+    if RigidMotion((0.0, 0.0, 0.0), spec.motion, spec.load).is_fixed:
+        return None
+    return RigidMotion(rigid_center((spec, mesh)), spec.motion, spec.load)
 
 
 def material_of(solid):

@@ -23,6 +23,7 @@ from tetcontact.io.results import ResultWriter
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model import DEFORMABLE, RIGID
+from tetcontact.errors import InputError
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.base import Stepper, StepperContext
 from tetcontact.stepping.bounds import check_motion_bounds
@@ -38,6 +39,7 @@ from tetcontact.stepping.setup import (
     build_mesh,
     build_problem,
     check_restrains_rigid_motion,
+    rigid_center,
     rigid_translation_velocity,
 )
 from tetcontact.stepping.snapshots import SnapshotFigures, SnapshotState
@@ -53,9 +55,20 @@ from tetcontact.stepping.target_notes import (
     note_driven_penetration,
     single_pass_message,
 )
-from tetcontact.stepping.target_records import HistoryRow, RunSummary, step_vtu_arrays
+from tetcontact.stepping.rigid_body import RigidPart
+from tetcontact.stepping.target_records import (
+    BodiesRow,
+    HistoryRow,
+    RunSummary,
+    step_vtu_arrays,
+)
 
-__all__ = ["TargetRun", "build_target_run"]
+__all__ = ["TargetRun", "build_target_run", "scenario_is_legacy"]
+
+
+def scenario_is_legacy(scenario: Scenario) -> bool:
+    """Whether the scenario is the [source]/[target] form (its bodies' keys say so)."""
+    return scenario.body("rigid").key == "target"
 
 
 class TargetRun:
@@ -71,18 +84,29 @@ class TargetRun:
         timers: The run's timers (``output`` holds the surface fields).
     """
 
-    header = HISTORY_HEADER
-
     def __init__(self, scenario: Scenario, source_mesh: TetMesh, target_mesh: TetMesh,
                  source: SourceBody, target: Any, deformable: Any, stepper: Stepper,
-                 timers: Timers):
+                 timers: Timers, rigid_body: Any = None):
         self.scenario, self.run = scenario, scenario.run
         self.source_mesh, self.target_mesh = source_mesh, target_mesh
         self.source, self.target, self.body = source, target, deformable
         self.stepper, self.timers = stepper, timers
         self.source_name = scenario.body("deformable").name
+        self.rigid_name = scenario.body("rigid").name
+        # the moving rigid body's part (stepping/rigid_body.py), None when it is held
+        self.moving = getattr(stepper, "rigid", None)
+        # the [[bodies]] form: the rigid body's columns (its placement, force and moment)
+        self.rigid_columns = not scenario_is_legacy(scenario)
+        self.header = HISTORY_HEADER + (RigidPart.column_names(self.rigid_name)
+                                        if self.rigid_columns else ())
+        # a held rigid body's reference point (its resultant's moment)
+        self.rigid_center = (None if rigid_body is None else
+                             np.asarray(rigid_center(rigid_body), dtype=float))
+        # the VTUs written per step: a moving rigid body moves with its series
         self.deformable = {self.source_name: source_mesh}
-        self.rigid = {scenario.body("rigid").name: target_mesh}
+        self.rigid = {self.rigid_name: target_mesh}
+        if self.moving is not None:
+            self.deformable[self.rigid_name] = self.rigid.pop(self.rigid_name)
         self.source_faces = compute_boundary(source_mesh).faces
         n = source_mesh.n_points
         self.rest = self.surface_fields(source_mesh.points, np.zeros(n, bool),
@@ -107,20 +131,34 @@ class TargetRun:
         s.resumed_from_step, s.threads, s.distribution = resumed_from_step, threads, distribution
 
     def surface_fields(self, points: np.ndarray, contact: np.ndarray, force: np.ndarray,
-                       extra: dict[str, np.ndarray] | None = None) -> SurfaceFields:
+                       extra: dict[str, np.ndarray] | None = None,
+                       rigid: Any = None) -> SurfaceFields:
         """Gap and contact pressure of a source state (``output_fields.surface_fields``):
-        points ``(n, 3)`` [m], contact ``(n,)`` bool, force ``(n, 3)`` [N]."""
+        points ``(n, 3)`` [m], contact ``(n,)`` bool, force ``(n, 3)`` [N]; ``rigid``:
+        the moving target's ``RigidBodyStep`` (the points are taken into its frame)."""
+        pl = None
+        if rigid is not None:
+            pl = self.moving.placement(rigid.q)
+            points, force = pl.to_body(points), pl.unrotate(force)
         with self.timers.phase("output"):
-            return surface_fields(self.target, points, self.source.surface_nodes,
-                                  self.source_faces, contact, force, extra)
+            fk = surface_fields(self.target, points, self.source.surface_nodes,
+                                self.source_faces, contact, force, extra)
+        if pl is not None:
+            fk = fk._replace(contact_normal=pl.rotate(fk.contact_normal[None])[0])
+        return fk
 
-    def step_fields(self, res) -> Fields:
-        """The source VTU's point and cell data of step ``res``."""
-        fk = self.surface_fields(res.points, res.contact, res.contact_force,
-                                 res.extra_point_data)
-        return step_vtu_arrays(res, fk)
+    def _fields_of(self, res, fk) -> dict[str, Fields]:
+        """The VTUs' data of step ``res`` by body (``fk``: its ``SurfaceFields``)."""
+        out = {self.source_name: step_vtu_arrays(res, fk)}
+        if self.moving is not None:
+            P = self.target_mesh.points
+            out[self.rigid_name] = ({"displacement": self.moving.placement(
+                res.rigid.q).to_world(P) - P}, {})
+        return out
 
     def rest_fields(self, body: str) -> Fields:
+        if body != self.source_name:  # the moving rigid body at rest
+            return {"displacement": np.zeros((self.target_mesh.n_points, 3))}, {}
         n, m = self.source_mesh.n_points, self.source_mesh.n_cells
         zeros = np.zeros((n, 3))
         return ({"displacement": zeros, "contact": np.zeros(n, np.int8),
@@ -133,6 +171,8 @@ class TargetRun:
                 "source": mesh_fingerprint(self.source_mesh)}
 
     def row_of_record(self, values: list[int | float]) -> HistoryRow:
+        if self.rigid_columns:
+            return BodiesRow.from_record(values)
         return HistoryRow.from_record(values)
 
     # ----------------------------------------------------------------- steps
@@ -145,7 +185,7 @@ class TargetRun:
             self.warn(single_pass_message(res, self.run.max_contact_iterations))
         self._note_strain(res)
         fk = self._fields = self.surface_fields(res.points, res.contact, res.contact_force,
-                                                res.extra_point_data)
+                                                res.extra_point_data, res.rigid)
         if fk.closest_distance < self.closest[0]:
             self.closest[:] = [fk.closest_distance, k]
         if res.max_strain is not None and (self.max_strain is None
@@ -156,8 +196,21 @@ class TargetRun:
             sc["newton_iterations"].append(list(res.step_control["newton_iterations"]))
             sc["cutbacks"].append(int(res.step_control["cutbacks"]))
             self.step_control = sc
-        return StepOutput(HistoryRow.of_step(res),
-                          lambda: {self.source_name: step_vtu_arrays(res, fk)})
+        return StepOutput(self._row(res), lambda: self._fields_of(res, fk))
+
+    def _row(self, res):
+        """The step's history row (with the rigid body's columns in the [[bodies]]
+        form: from the stepper when the body moves, else the resultant of the nodal
+        contact forces at the nodes' positions about its reference point)."""
+        row = HistoryRow.of_step(res)
+        if not self.rigid_columns:
+            return row
+        if res.rigid is not None:
+            return BodiesRow(row, res.rigid.values())
+        a = np.flatnonzero(res.contact)
+        f, r = res.contact_force[a], res.points[a] - self.rigid_center
+        resultant = -np.concatenate([f.sum(axis=0), np.cross(r, f).sum(axis=0)])
+        return BodiesRow(row, (0.0,) * 6 + tuple(float(v) for v in resultant))
 
     def _note_strain(self, res) -> None:
         """The step's largest strain (small strain: computed here) and, once per run, the
@@ -300,7 +353,11 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
     driven = build_driven(source_mesh, source.surface_nodes, scenario.source.boundary, name)
     problem = build_problem(scenario, {src_body.name: source_mesh, tgt_body.name: target_mesh},
                             driven)
-    (deformable,), (_rigid,) = problem.of_kind(DEFORMABLE), problem.of_kind(RIGID)
+    (deformable,), (rigid,) = problem.of_kind(DEFORMABLE), problem.of_kind(RIGID)
+    if rigid.motion is not None and coordinator is not None:
+        raise InputError(f"a moving or load-controlled rigid body ('{rigid.name}') is not "
+                         f"available in a distributed run yet; run it on one process "
+                         f"({name}, {tgt_body.key})")
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
     check_motion_bounds(source_mesh.points, scenario)
     check_initial_overlap(scenario, source, target)
@@ -312,7 +369,9 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
         share = None if coordinator is None else coordinator.share(source_mesh)
         context = StepperContext(source=source, material=deformable.material, target=target,
                                  driven=driven, dt=scenario.run.dt, translation=translation,
-                                 solver=scenario.run.solver, timers=timers, share=share)
+                                 solver=scenario.run.solver, timers=timers, share=share,
+                                 rigid=rigid.motion, rigid_name=rigid.name)
         stepper = make_stepper(scenario.run.formulation, context, scenario.run)
     return TargetRun(scenario, source_mesh, target_mesh, source, target, deformable, stepper,
-                     timers)
+                     timers, rigid_body=None if scenario_is_legacy(scenario) else (
+                         tgt_body, target_mesh))

@@ -12,7 +12,7 @@ import numpy as np
 from tetcontact.io.history import CERTIFICATE_COLUMNS, HISTORY_HEADER
 from tetcontact.stepping.common import StepResult
 
-__all__ = ["HistoryRow", "RunSummary", "step_vtu_arrays"]
+__all__ = ["BodiesRow", "HistoryRow", "RunSummary", "step_vtu_arrays"]
 
 
 class HistoryRow(NamedTuple):
@@ -57,6 +57,30 @@ class HistoryRow(NamedTuple):
 
 
 assert HistoryRow._fields == HISTORY_HEADER  # noqa: S101 - the CSV header is the row
+
+
+class BodiesRow(tuple):
+    """A row of a [[bodies]] run: the :class:`HistoryRow` columns, then each rigid body's
+    twelve (``NAME_ux`` ... ``NAME_mz``, ``stepping.rigid_body.RigidPart.column_names``);
+    the :class:`HistoryRow` fields are its attributes."""
+
+    base: HistoryRow
+
+    def __new__(cls, base: HistoryRow, rigid: tuple[float, ...]) -> BodiesRow:
+        row = super().__new__(cls, (*base, *rigid))
+        row.base = base
+        return row
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "base":  # not set yet (copy, pickle)
+            raise AttributeError(name)
+        return getattr(self.base, name)
+
+    @classmethod
+    def from_record(cls, values: list[int | float]) -> BodiesRow:
+        """A row read back from history.csv."""
+        n = len(HISTORY_HEADER)
+        return cls(HistoryRow.from_record(values[:n]), tuple(values[n:]))
 
 
 @dataclass
