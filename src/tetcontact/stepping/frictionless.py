@@ -376,9 +376,10 @@ class FrictionlessStepper(active_set.NodeToSurface):
             u = R @ res.u
             lam = np.zeros(self.n)
             lam[nodes] = res.reactions[d_dofs.size:]
+            moved = False
             if rb is not None and rb.loaded.size and nodes.size:
-                s_, u, lam, q = self._balance(R, fixed, d_vals, nodes, nw, pw, u, lam, q, loads,
-                                              t)
+                s_, u, lam, q, moved = self._balance(R, fixed, d_vals, nodes, nw, pw, u, lam, q,
+                                                     loads, t)
                 solve_s += s_
             # state of every candidate at the new position
             proj = self._project(cand, u)
@@ -390,7 +391,9 @@ class FrictionlessStepper(active_set.NodeToSurface):
             change = active_set.update_normal_set(cand, active, lam, frozen, proj, p, normal,
                                                   self.pen_tol, self.h, it)
             release, add, geo_res = change.release, change.add, change.geo_res
-            if change.settled:
+            # a load-controlled body that moved in this solve is placed again: its active
+            # nodes' closest points and normals are those of the new placement
+            if change.settled and not moved:
                 break
             active_set.apply_set_change(change, cand, proj, active, p, normal, flips, frozen,
                                         x_start if rb is None else x_start_b,
@@ -433,7 +436,8 @@ class FrictionlessStepper(active_set.NodeToSurface):
         """The load-controlled components by condensation (stepping/rigid_body.py): one
         solve per component with a unit increment, dq from the body's balance, and the
         solve's u and lambda moved by it; the placement ``_pl`` follows. Returns (solve
-        seconds, u, lambda, q)."""
+        seconds, u, lambda, q, whether the body moved by more than ``pen_tol``; a rotation
+        at the distance of the farthest active node)."""
         rb = self.rigid
         pl = self._pl
         seconds = 0.0
@@ -457,7 +461,9 @@ class FrictionlessStepper(active_set.NodeToSurface):
         q = q.copy()
         q[rb.loaded] += dq
         self._pl = rb.placement(q)
-        return seconds, u, lam, q
+        arm = float(np.linalg.norm(pw - pl.point, axis=1).max())
+        lengths = np.where(rb.loaded < 3, 1.0, arm)
+        return seconds, u, lam, q, bool(np.abs(dq * lengths).max() > self.pen_tol)
 
     def _certify_body(self, q: np.ndarray, f: np.ndarray, active: np.ndarray,
                       pw: np.ndarray, pl, loads: np.ndarray, u: np.ndarray) -> None:

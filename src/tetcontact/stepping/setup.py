@@ -8,7 +8,16 @@ from tetcontact.errors import InputError
 from tetcontact.materials.registry import get_material
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.mesh.transform import unit_vector
-from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem, RigidMotion
+from tetcontact.model import (
+    DEFORMABLE,
+    RIGID,
+    Body,
+    ContactPair,
+    Driven,
+    LoadTable,
+    Problem,
+    RigidMotion,
+)
 from tetcontact.scenario import BoundarySpec, MeshSpec, Scenario, Selection
 from tetcontact.solve.rigid import RIGID_MODES, rigid_mode_rank
 from tetcontact.stepping.bounds import check_placement
@@ -20,6 +29,7 @@ __all__ = [
     "select_nodes",
     "build_driven",
     "build_problem",
+    "check_load_reach",
     "rigid_center",
     "rigid_motion_of",
     "rigid_translation_velocity",
@@ -230,6 +240,37 @@ def rigid_motion_of(spec, mesh: TetMesh) -> RigidMotion | None:
     if RigidMotion((0.0, 0.0, 0.0), spec.motion, spec.load).is_fixed:
         return None
     return RigidMotion(rigid_center((spec, mesh)), spec.motion, spec.load)
+
+
+def check_load_reach(motion: RigidMotion | None, rigid_points: np.ndarray,
+                     source_points: np.ndarray, key: str, scenario_name: str) -> None:
+    """Refuse a force on a rigid body along which it can meet nothing.
+
+    A body whose prescribed components are all zero moves only along its load-controlled
+    ones; a force along axis k moves it along k, and it can touch the deformable body
+    only if their bounding boxes overlap across k (in the two other axes). The check
+    is skipped when some prescribed component moves (the motion may bring them into
+    line).
+
+    Raises:
+        InputError: naming ``KEY.load.force.x|y|z``.
+    """
+    if motion is None or not motion.loaded.size or any(motion.max_speed()):
+        return
+    lo_r, hi_r = rigid_points.min(axis=0), rigid_points.max(axis=0)
+    lo_s, hi_s = source_points.min(axis=0), source_points.max(axis=0)
+    for k in motion.loaded[motion.loaded < 3]:
+        load = motion.load[k]
+        if not (any(load.values) if isinstance(load, LoadTable) else load):
+            continue  # a zero force moves nothing
+        across = [j for j in range(3) if j != k]
+        if all(lo_r[j] <= hi_s[j] and lo_s[j] <= hi_r[j] for j in across):
+            continue
+        raise InputError(
+            f"rigid body carries a force along {'xyz'[k]}, but moving along {'xyz'[k]} it "
+            "meets nothing (the bodies do not overlap across that axis): it would move "
+            f"without limit; prescribe that component by motion instead ({scenario_name}, "
+            f"{key}.load.force.{'xyz'[k]})")
 
 
 def material_of(solid):

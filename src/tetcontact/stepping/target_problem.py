@@ -38,6 +38,7 @@ from tetcontact.stepping.setup import (
     build_driven,
     build_mesh,
     build_problem,
+    check_load_reach,
     check_restrains_rigid_motion,
     rigid_center,
     rigid_translation_velocity,
@@ -359,6 +360,7 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
                          f"available in a distributed run yet; run it on one process "
                          f"({name}, {tgt_body.key})")
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
+    check_load_reach(rigid.motion, target_mesh.points, source_mesh.points, tgt_body.key, name)
     check_motion_bounds(source_mesh.points, scenario)
     check_initial_overlap(scenario, source, target)
     translation = rigid_translation_velocity(scenario.source.boundary)

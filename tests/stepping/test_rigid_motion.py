@@ -1,0 +1,152 @@
+"""A rigid body that moves (prescribed 6-DOF motion) or carries a load, against one
+elastic block (formulations "frictionless" and "coulomb"): motion equivalence, force
+control, the history columns and VTU series, and the refusals (exit 2 / exit 3, one
+line)."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tetcontact.cli import main
+from tetcontact.io.read_results import read_results
+from tetcontact.scenario import load_scenario
+from tetcontact.stepping.run import run_scenario
+
+SPHERE = ('{ shape = "sphere", center = [0.0, 0.0, 0.0205], radius = 0.02, '
+          'size = 0.004 }')
+BLOCK = ('{ shape = "box", lower = [-0.02, -0.02, -0.02], upper = [0.02, 0.02, 0.0], '
+         'size = 0.004 }')
+
+
+def case(rigid: str = "", bottom: str = "z = 0.0", steps: int = 3, extra: str = "",
+         formulation: str = "frictionless", mesh: str = SPHERE, model: str = "") -> str:
+    """A rigid sphere 0.5 mm above an elastic block held (or driven) at its bottom."""
+    return textwrap.dedent(f"""
+        [run]
+        dt = 1.0
+        steps = {steps}
+        solver = "superlu"
+
+        [[bodies]]
+        name = "punch"
+        kind = "rigid"
+        mesh = {mesh}
+        {rigid}
+
+        [[bodies]]
+        name = "block"
+        kind = "deformable"
+        mesh = {BLOCK}
+        material = {{ E = 1.0e7, nu = 0.3{model} }}
+        element = "tet4"
+
+        [[bodies.boundary]]
+        select = {{ surface = true, halfspace = {{ point = [0.0, 0.0, -0.02], normal = [0.0, 0.0, -1.0] }} }}
+        velocity = {{ x = 0.0, y = 0.0, {bottom} }}
+
+        [[contact]]
+        pair = ["block", "punch"]
+        formulation = "{formulation}"
+        {extra}
+    """)
+
+
+def run(tmp_path: Path, text: str, name: str):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    out = tmp_path / name
+    run_scenario(load_scenario(path), out, quiet=True)
+    return read_results(out)
+
+
+def test_a_moving_rigid_body_gives_the_forces_of_the_deformable_body_driven_back(tmp_path):
+    """Motion equivalence: the sphere moving down 0.5 mm per step into the held block,
+    and the block driven up against the held sphere: the same forces to 1e-6."""
+    moving = run(tmp_path, case("motion = { velocity = { z = -5e-4 } }"), "moving")
+    driven = run(tmp_path, case(bottom="z = 5e-4"), "driven")
+    hm, hd = moving.history, driven.history
+    assert hm["contact_nodes"][-1] >= 3
+    f_m = np.column_stack([hm["force_x"], hm["force_y"], hm["force_z"]])
+    f_d = np.column_stack([hd["force_x"], hd["force_y"], hd["force_z"]])
+    assert np.abs(f_m - f_d).max() <= 1e-6 * np.abs(f_d).max()
+    # the body's columns: its placement, and the contact force on it (the pair's, opposed)
+    np.testing.assert_allclose(hm["punch_uz"], -5e-4 * hm["time"], rtol=1e-14)
+    for c in ("ux", "uy", "rx", "ry", "rz"):
+        assert not np.any(hm[f"punch_{c}"])
+    for c in "xyz":
+        np.testing.assert_allclose(hm[f"punch_f{c}"], -hm[f"force_{c}"], rtol=0, atol=1e-12)
+    # the held sphere's columns: at rest, the same force
+    np.testing.assert_allclose(hd["punch_fz"], -hd["force_z"], rtol=0, atol=1e-12)
+    assert not np.any(hd["punch_uz"])
+    # its VTU series moves with it
+    punch = moving.body("punch")
+    assert punch.kind == "rigid" and len(punch) == 4
+    a = punch.arrays(-1)
+    np.testing.assert_allclose(a["displacement"][:, 2], -1.5e-3, rtol=1e-12)
+    assert driven.body("punch").kind == "rigid" and len(driven.body("punch")) == 1
+
+
+def test_a_force_controlled_sphere_reaches_the_approach_of_the_displacement_run(tmp_path):
+    """Force control: the load table through the forces of the displacement-controlled
+    run gives its approach to 1e-5 at every step; NAME_fz is the pair's force (opposed)
+    and balances the load to 1e-8; no contact and no load: the body stays put."""
+    disp = run(tmp_path, case("motion = { velocity = { z = -2.5e-4 } }", steps=6), "disp")
+    h = disp.history
+    table = [[0.0, 0.0]] + [[float(t), float(-f)] for t, f in zip(h["time"], h["punch_fz"],
+                                                                 strict=True)]
+    force = run(tmp_path, case("motion = { velocity = { x = 0.0, y = 0.0 } }\n"
+                               f"load = {{ force = {{ z = {table} }} }}", steps=6), "force")
+    g = force.history
+    touch = h["contact_nodes"] > 0
+    assert touch.sum() >= 3 and np.array_equal(g["contact_nodes"] > 0, touch)
+    np.testing.assert_allclose(g["punch_uz"][touch], h["punch_uz"][touch], rtol=1e-5)
+    assert not np.any(g["punch_uz"][~touch])  # zero load, no contact: kept in place
+    np.testing.assert_allclose(g["punch_fz"], -g["force_z"], rtol=0,
+                               atol=1e-8 * np.abs(g["force_z"]).max())
+    np.testing.assert_allclose(g["punch_fz"], h["punch_fz"], rtol=0,
+                               atol=1e-8 * np.abs(h["punch_fz"]).max())
+    assert g["residual_ratio"].max() < 1e-9  # the body's balance is in the certificate
+
+
+def _exit_code(tmp_path: Path, text: str, capsys) -> tuple[int, str]:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    code = main(["run", str(path), "-o", str(tmp_path / "bad"), "--overwrite", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    return code, err[-1] if err else ""
+
+
+@pytest.mark.parametrize(("rigid", "kw", "key", "words"), [
+    ("motion = { velocity = { z = -1e-4 } }\nload = { force = { z = -10.0 } }", {},
+     "bodies[0].load.force.z", "component z is given in motion.velocity and in load.force"),
+    ("motion = { velocity = { z = -1e-4 } }", {"formulation": "paper"},
+     "bodies[0].motion.velocity", "formulation 'paper' holds its rigid target fixed"),
+    ("motion = { angular_velocity = { z = 0.1 } }", {"model": ', model = "neo-hookean"'},
+     "bodies[0].motion.angular_velocity", "against a finite-strain body"),
+    ("load = { force = { z = -10.0 } }",
+     {"formulation": "coulomb", "extra": "friction = 0.3"},
+     "bodies[0].load", "load-controlled rigid body with Coulomb friction"),
+    ("load = { force = { x = 10.0 } }", {}, "bodies[0].load.force.x",
+     "moving along x it meets nothing"),
+])
+def test_bad_rigid_input_is_one_line(tmp_path, capsys, rigid, kw, key, words):
+    code, line = _exit_code(tmp_path, case(rigid, **kw), capsys)
+    assert code == 2
+    assert key in line and words in line
+
+
+@pytest.mark.parametrize(("rigid", "words"), [
+    # a moment and no contact: nothing resists it
+    ("load = { moment = { z = 1.0 } }", "carries a moment (load.moment.z) but touches nothing"),
+    # a force pulling it away from the block before any contact
+    ("load = { force = { z = 10.0 } }", "moves it away from the deformable body"),
+])
+def test_a_load_controlled_body_touching_nothing_stops_the_run(tmp_path, capsys, rigid,
+                                                                words):
+    code, line = _exit_code(tmp_path, case(rigid, steps=1), capsys)
+    assert code == 3
+    assert words in line and "rigid body 'punch'" in line
