@@ -178,8 +178,9 @@ def _arrays(path: Path) -> dict[str, bytes]:
 
 
 def _history_without_time(out: Path) -> list[list[str]]:
-    lines = (out / "history.csv").read_text().splitlines()
-    return [line.split(",")[:-1] for line in lines]  # solve_seconds is last
+    rows = [line.split(",") for line in (out / "history.csv").read_text().splitlines()]
+    keep = [i for i, c in enumerate(rows[0]) if c != "solve_seconds"]
+    return [[r[i] for i in keep] for r in rows]
 
 
 def test_bodies_run_equals_source_target_run_bitwise_named_by_body(tmp_path):
@@ -190,8 +191,11 @@ def test_bodies_run_equals_source_target_run_bitwise_named_by_body(tmp_path):
               "contact_penetration,tensile_ratio,cone_violation,stick_slip,residual_ratio,"
               "solve_seconds")
     assert (old_out / "history.csv").read_text().splitlines()[0] == header
-    assert (new_out / "history.csv").read_text().splitlines()[0] == header
-    assert _history_without_time(old_out) == _history_without_time(new_out)
+    # the [[bodies]] form adds the rigid body's columns (its placement, force and moment)
+    rigid = ",".join(f"ball1_{c}" for c in ("ux", "uy", "uz", "rx", "ry", "rz", "fx", "fy",
+                                            "fz", "mx", "my", "mz"))
+    assert (new_out / "history.csv").read_text().splitlines()[0] == header + "," + rigid
+    assert _history_without_time(old_out) == [r[:13] for r in _history_without_time(new_out)]
     old_files = sorted(p.name for p in old_out.glob("*.vtu"))
     assert old_files == ["source_0000.vtu", "source_0001.vtu", "source_0002.vtu", "target.vtu"]
     assert sorted(p.name for p in new_out.glob("*.vtu")) == [
@@ -209,6 +213,8 @@ def test_bodies_run_equals_source_target_run_bitwise_named_by_body(tmp_path):
     assert [f.name for f in res.files] == [f"ball2_{k:04d}.vtu" for k in range(3)]
     assert res.summary["status"] == "done"
     assert np.array_equal(res.history["force_x"], read_results(old_out).history["force_x"])
+    assert np.array_equal(res.history["ball1_fx"], -res.history["force_x"])
+    assert not np.any(res.history["ball1_uz"])
     assert (new_out / "figures" / "state_t002.png").is_file()
 
 
