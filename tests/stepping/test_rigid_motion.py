@@ -198,3 +198,42 @@ def test_a_turned_roller_sliding_on_a_block_carries_the_friction_moment(tmp_path
     # the history's moment is that of all the contact forces on the body
     np.testing.assert_allclose(h["roller_my"][-1], -np.cross(r, f).sum(axis=0)[1], rtol=1e-9)
     assert abs(h["roller_my"][-1] / (-mu * lam.sum() * R) - 1.0) < 0.05
+
+
+def test_a_force_controlled_run_resumed_equals_the_uninterrupted_one(tmp_path, monkeypatch):
+    """The body's coordinates are in the saved state: interrupted after step 2 and
+    resumed, the history (its columns too) and both bodies' VTUs are the same bits."""
+    import tetcontact.stepping.run as run_module
+    from tetcontact.stepping.run import Interrupted
+
+    path = tmp_path / "case.toml"
+    path.write_text(case("load = { force = { z = [[0.0, 0.0], [3.0, -60.0]] } }"))
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    run_scenario(load_scenario(path), full, quiet=True)
+    begin = run_module.begin_step
+
+    def stop_at_3(stepper, k):
+        if k == 3:
+            raise KeyboardInterrupt
+        begin(stepper, k)
+
+    monkeypatch.setattr(run_module, "begin_step", stop_at_3)
+    with pytest.raises(Interrupted, match="after step 2"):
+        run_scenario(load_scenario(path), cut, quiet=True)
+    monkeypatch.setattr(run_module, "begin_step", begin)
+    (cut / "results.pvd").unlink()  # rebuilt from the VTUs on disk
+    run_scenario(load_scenario(path), cut, quiet=True, resume=True)
+
+    def rows(out):
+        lines = [r.split(",") for r in (out / "history.csv").read_text().splitlines()]
+        keep = [i for i, c in enumerate(lines[0]) if c != "solve_seconds"]
+        return [[r[i] for i in keep] for r in lines]
+
+    assert rows(cut) == rows(full)
+    for body in ("block", "punch"):
+        for k in range(4):
+            a, b = (read_results(o).body(body).arrays(k) for o in (cut, full))
+            assert a.keys() == b.keys()
+            for key in a:  # (NaN gaps off the surface compare equal)
+                np.testing.assert_array_equal(a[key], b[key])
+    assert read_results(full).history["punch_uz"][-1] < 0.0
