@@ -3,7 +3,12 @@
 ``tetcontact.validation.render`` writes these paragraphs between the measured tables.
 """
 
-__all__ = ["FORMULATION_NOTES", "HERTZ_NOTES"]
+__all__ = ["FORMULATION_NOTES", "HERTZ_NOTES", "RIGID_NOTE"]
+
+#: where the rigid bodies that move or carry a load are validated (by the tests)
+RIGID_NOTE = ("A rigid body that moves or carries a load (motion equivalence, force control, "
+              "a turned roller with friction): [validation_rigid.md](validation_rigid.md), "
+              "measured by tests/stepping/test_rigid_motion.py.\n")
 
 FORMULATION_NOTES = """## The frictionless formulation in brief
 
