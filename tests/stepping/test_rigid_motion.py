@@ -22,6 +22,9 @@ BLOCK = ('{ shape = "box", lower = [-0.02, -0.02, -0.02], upper = [0.02, 0.02, 0
          'size = 0.004 }')
 
 
+HALF = "{ point = [0.0, 0.0, -0.02], normal = [0.0, 0.0, -1.0] }"
+
+
 def case(rigid: str = "", bottom: str = "z = 0.0", steps: int = 3, extra: str = "",
          formulation: str = "frictionless", mesh: str = SPHERE, model: str = "") -> str:
     """A rigid sphere 0.5 mm above an elastic block held (or driven) at its bottom."""
@@ -45,7 +48,7 @@ def case(rigid: str = "", bottom: str = "z = 0.0", steps: int = 3, extra: str = 
         element = "tet4"
 
         [[bodies.boundary]]
-        select = {{ surface = true, halfspace = {{ point = [0.0, 0.0, -0.02], normal = [0.0, 0.0, -1.0] }} }}
+        select = {{ surface = true, halfspace = {HALF} }}
         velocity = {{ x = 0.0, y = 0.0, {bottom} }}
 
         [[contact]]

@@ -363,8 +363,9 @@ class FrictionlessStepper(active_set.NodeToSurface):
             nodes = np.flatnonzero(active)
             if rb is not None and rb.loaded.size and not nodes.size:
                 # no contact: nothing holds the body; its force moves it to the first one
-                q = rb.move_to_contact(self.target, q, loads, (self.X + u.reshape(-1, 3))[cand],
-                                       self.pen_tol, self.step + 1, t)
+                q = rb.move_to_contact(self.target, q, loads,
+                                       self.X[cand] + u.reshape(-1, 3)[cand], self.pen_tol,
+                                       self.step + 1, t)
                 self._pl = rb.placement(q)
             pw, nw = self._world(p[nodes], normal[nodes])
             R = normal_rotation(self.n, nodes, nw)
@@ -377,6 +378,7 @@ class FrictionlessStepper(active_set.NodeToSurface):
             lam = np.zeros(self.n)
             lam[nodes] = res.reactions[d_dofs.size:]
             moved = False
+            solved_pl = self._pl  # the placement whose normals this solve enforced
             if rb is not None and rb.loaded.size and nodes.size:
                 s_, u, lam, q, moved = self._balance(R, fixed, d_vals, nodes, nw, pw, u, lam, q,
                                                      loads, t)
@@ -387,7 +389,6 @@ class FrictionlessStepper(active_set.NodeToSurface):
             # the normals this solve enforced: its equilibrium, which the certificate
             # checks, is theirs (a node re-projected onto the next facet gets another)
             solved = normal.copy()
-            solved_pl = self._pl
             change = active_set.update_normal_set(cand, active, lam, frozen, proj, p, normal,
                                                   self.pen_tol, self.h, it)
             release, add, geo_res = change.release, change.add, change.geo_res
@@ -420,9 +421,11 @@ class FrictionlessStepper(active_set.NodeToSurface):
         if rb is None:
             self.certify(u, active, lam, solved, gap)
         else:
-            pw, nw = self._world(p, solved, solved_pl)
+            nw = solved_pl.rotate(solved)
             self.certify(u, active, lam, nw, gap)
-            self._certify_body(q, lam[:, None] * nw, active, pw, solved_pl, loads, u)
+            # the resultant on the body where it ends, about its reference point there
+            self._certify_body(q, lam[:, None] * nw, active, self._pl.to_world(p), self._pl,
+                               loads, u)
         self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
         self.time = t
         self.frozen = int(frozen.sum())

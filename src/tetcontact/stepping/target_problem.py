@@ -18,12 +18,12 @@ from typing import Any
 import numpy as np
 
 from tetcontact.elements import ELEMENTS
+from tetcontact.errors import InputError
 from tetcontact.io.history import HISTORY_HEADER
 from tetcontact.io.results import ResultWriter
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model import DEFORMABLE, RIGID
-from tetcontact.errors import InputError
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.base import Stepper, StepperContext
 from tetcontact.stepping.bounds import check_motion_bounds
@@ -33,6 +33,7 @@ from tetcontact.stepping.output_fields import SurfaceFields, surface_fields
 from tetcontact.stepping.overlap import check_initial_overlap
 from tetcontact.stepping.registry import make_stepper
 from tetcontact.stepping.resume import check_meshes, mesh_fingerprint
+from tetcontact.stepping.rigid_body import RigidPart
 from tetcontact.stepping.session import Fields, Interrupted, StepOutput
 from tetcontact.stepping.setup import (
     build_driven,
@@ -56,7 +57,6 @@ from tetcontact.stepping.target_notes import (
     note_driven_penetration,
     single_pass_message,
 )
-from tetcontact.stepping.rigid_body import RigidPart
 from tetcontact.stepping.target_records import (
     BodiesRow,
     HistoryRow,
