@@ -240,3 +240,27 @@ def test_a_force_controlled_run_resumed_equals_the_uninterrupted_one(tmp_path, m
             for key in a:  # (NaN gaps off the surface compare equal)
                 np.testing.assert_array_equal(a[key], b[key])
     assert read_results(full).history["punch_uz"][-1] < 0.0
+
+
+PAD = ('{ shape = "box", lower = [-0.01, -0.01, 0.0001], upper = [0.01, 0.01, 0.005], '
+       'size = 0.004 }')
+
+
+def test_a_flat_punch_under_a_force_and_a_moment_tilts_as_its_prescribed_motion(tmp_path):
+    """Load control of a rotation: a flat punch under -25 N and 0.0125 N m about x finds
+    its approach and tilt; prescribing that motion (velocity and angular velocity over one
+    step) gives back the force and moment (1e-6), and both balance the load (1e-9)."""
+    center = "center = [0.0, 0.0, 0.0001]\n"
+    loaded = run(tmp_path, case(center + "motion = { velocity = { x = 0.0, y = 0.0 } }\n"
+                                "load = { force = { z = -25.0 }, moment = { x = 0.0125 } }",
+                                steps=1, mesh=PAD), "loaded").history
+    assert loaded["contact_nodes"][0] > 10 and loaded["punch_rx"][0] > 0.0
+    np.testing.assert_allclose([loaded["punch_fz"][0], loaded["punch_mx"][0]],
+                               [25.0, -0.0125], rtol=1e-9)
+    uz, rx = float(loaded["punch_uz"][0]), float(loaded["punch_rx"][0])
+    moved = run(tmp_path, case(center + f"motion = {{ velocity = {{ z = {uz!r} }}, "
+                               f"angular_velocity = {{ x = {rx!r} }} }}", steps=1, mesh=PAD),
+                "moved").history
+    for c in ("fx", "fy", "fz", "mx", "my", "mz"):
+        scale = 25.0 if c[0] == "f" else 0.0125
+        assert abs(moved[f"punch_{c}"][0] - loaded[f"punch_{c}"][0]) <= 1e-6 * scale

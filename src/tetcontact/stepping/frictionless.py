@@ -68,7 +68,12 @@ from tetcontact.stepping.common import (
 from tetcontact.stepping.rigid_body import RigidPart
 from tetcontact.stepping.setup import Driven
 
-__all__ = ["FrictionlessOptions", "FrictionlessStepper"]
+__all__ = ["BALANCE_ACCEPT", "FrictionlessOptions", "FrictionlessStepper"]
+
+#: A load-controlled rigid body's balance residual (``RigidPart.balance_residual``, at the
+#: accepted closest points) above which its active set iterates on: 1e-9, well inside
+#: the certificate's RESIDUAL_TOL = 1e-6 (a step that iterates to the limit stops).
+BALANCE_ACCEPT = 1e-9
 
 
 @dataclass(frozen=True)
@@ -393,7 +398,12 @@ class FrictionlessStepper(active_set.NodeToSurface):
                                                   self.pen_tol, self.h, it)
             release, add, geo_res = change.release, change.add, change.geo_res
             # a load-controlled body that moved in this solve is placed again: its active
-            # nodes' closest points and normals are those of the new placement
+            # nodes' closest points and normals are those of the new placement; and its
+            # balance is checked with the moment arms of the new closest points (the
+            # solve took those of the last projection, and the nodes slid since)
+            if rb is not None and rb.loaded.size and change.settled and not moved:
+                moved = not self._balanced(q, lam[:, None] * solved_pl.rotate(solved), active,
+                                           p, loads, u)
             if change.settled and not moved:
                 break
             active_set.apply_set_change(change, cand, proj, active, p, normal, flips, frozen,
@@ -467,6 +477,18 @@ class FrictionlessStepper(active_set.NodeToSurface):
         arm = float(np.linalg.norm(pw - pl.point, axis=1).max())
         lengths = np.where(rb.loaded < 3, 1.0, arm)
         return seconds, u, lam, q, bool(np.abs(dq * lengths).max() > self.pen_tol)
+
+    def _balanced(self, q: np.ndarray, f: np.ndarray, active: np.ndarray, p: np.ndarray,
+                  loads: np.ndarray, u: np.ndarray) -> bool:
+        """Whether the nodal forces ``f`` ``(n, 3)`` [N] at the active nodes' closest
+        points ``p`` (body frame) balance the load at the placement of ``q`` to
+        :data:`BALANCE_ACCEPT` (``RigidPart.balance_residual``)."""
+        rb = self.rigid
+        pl = rb.placement(q)
+        a = np.flatnonzero(active)
+        resultant = rb.resultant(f[a], pl.to_world(p[a]), pl)
+        floor = force_floor(self.stiffness_diagonal(), u)
+        return rb.balance_residual(resultant, loads, floor) <= BALANCE_ACCEPT
 
     def _certify_body(self, q: np.ndarray, f: np.ndarray, active: np.ndarray,
                       pw: np.ndarray, pl, loads: np.ndarray, u: np.ndarray) -> None:
