@@ -6,6 +6,7 @@ from tetcontact.model.dofmap import DofMap
 from tetcontact.model.load import BodyLoad, LoadTable, SurfaceLoad
 from tetcontact.model.motion import VelocityProfile
 from tetcontact.model.problem import ContactPair, Problem
+from tetcontact.model.rigid import Placement, RigidMotion
 
-__all__ = ["Body", "BodyLoad", "ContactPair", "DEFORMABLE", "DofMap", "Driven", "Problem", "RIGID",
-           "LoadTable", "SurfaceLoad", "VelocityProfile"]
+__all__ = ["Body", "BodyLoad", "ContactPair", "DEFORMABLE", "DofMap", "Driven", "LoadTable",
+           "Placement", "Problem", "RIGID", "RigidMotion", "SurfaceLoad", "VelocityProfile"]

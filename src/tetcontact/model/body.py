@@ -10,6 +10,7 @@ from tetcontact.elements import Element
 from tetcontact.materials.base import MaterialModel
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model.load import BodyLoad
+from tetcontact.model.rigid import RigidMotion
 
 __all__ = ["Body", "DEFORMABLE", "Driven", "RIGID"]
 
@@ -72,7 +73,11 @@ class Body:
         load: Its surface loads in time (:class:`~tetcontact.model.load.BodyLoad`:
             ``load.forces(t)`` the nodal forces ``(3 n,)`` [N] at time t; deformable only;
             None: no load).
-        velocity: A rigid body's velocity ``shape=(3,)`` [m/s] (zero: fixed).
+        velocity: A rigid body's velocity ``shape=(3,)`` [m/s] (zero: fixed; the mortar
+            pair's rigid body).
+        motion: A rigid body's six components, prescribed, carried or fixed
+            (:class:`~tetcontact.model.rigid.RigidMotion`; None: fixed, the
+            [source]/[target] form).
         dofs: Its DOF range in the problem's global numbering (set by :class:`Problem`;
             empty for a rigid body).
     """
@@ -85,6 +90,7 @@ class Body:
     driven: Driven | None = None
     load: BodyLoad | None = None
     velocity: np.ndarray = field(default_factory=_no_motion)
+    motion: RigidMotion | None = None
     dofs: range = range(0)
 
     def __post_init__(self) -> None:
@@ -108,5 +114,7 @@ class Body:
 
     @property
     def is_fixed(self) -> bool:
-        """A rigid body that does not move (zero velocity)."""
-        return self.kind == RIGID and not np.any(self.velocity)
+        """A rigid body that does not move (zero velocity, no moving or carried
+        component)."""
+        return (self.kind == RIGID and not np.any(self.velocity)
+                and (self.motion is None or self.motion.is_fixed))

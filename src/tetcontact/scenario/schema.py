@@ -29,6 +29,7 @@ from pydantic import (
     PlainValidator,
     PrivateAttr,
     create_model,
+    field_validator,
     model_validator,
 )
 from pydantic_core import PydanticCustomError
@@ -256,6 +257,17 @@ def _non_negative(value: float) -> float:
 NonNegative = Annotated[Number, AfterValidator(_non_negative)]
 
 
+def _load_component(value: Any) -> float | LoadTable:
+    """A rigid body's load component [N or N m]: a number, or a table ``[[t, value], ...]``
+    (values linear in time, not integrated)."""
+    if isinstance(value, list):
+        return LoadTable(*_time_table(value, "load", "N or N m"))
+    return _number(value)
+
+
+LoadComponent = Annotated[Any, PlainValidator(_load_component)]
+
+
 def _body_name(value: Any) -> str:
     """A body name: it names output files, so letters, digits, '_' and '-' only."""
     name = _string(value)
@@ -469,7 +481,49 @@ class Load(Table):
 
 
 class Motion(Table):
-    velocity: Velocity
+    """A rigid body's prescribed motion: ``velocity`` [m/s] of its reference point and
+    ``angular_velocity`` [rad/s] about it (components: numbers or velocity tables)."""
+
+    velocity: Velocity | None = None
+    angular_velocity: Velocity | None = None
+
+    @model_validator(mode="after")
+    def _some(self) -> Motion:
+        if not self.model_fields_set:
+            raise KeyedError("no motion given (velocity and/or angular_velocity)")
+        return self
+
+
+class LoadVector(Table):
+    """Load components (numbers or tables ``[[t, value], ...]``, linear in time)."""
+
+    x: LoadComponent = None
+    y: LoadComponent = None
+    z: LoadComponent = None
+
+    @model_validator(mode="after")
+    def _some(self) -> LoadVector:
+        if not self.model_fields_set:
+            raise KeyedError("no load component given (x, y and/or z)")
+        return self
+
+    def components(self) -> dict[int, float | LoadTable]:
+        """The given components by index (0, 1, 2)."""
+        return {i: getattr(self, c) for i, c in enumerate("xyz") if c in self.model_fields_set}
+
+
+class RigidLoad(Table):
+    """A rigid body's load: ``force`` [N] at its reference point and ``moment`` [N m]
+    about it."""
+
+    force: LoadVector | None = None
+    moment: LoadVector | None = None
+
+    @model_validator(mode="after")
+    def _some(self) -> RigidLoad:
+        if not self.model_fields_set:
+            raise KeyedError("no load given (force and/or moment)")
+        return self
 
 
 class Convection(Table):
@@ -658,6 +712,36 @@ class RigidBody(Target):
     name: Annotated[str, PlainValidator(_body_name)]
     kind: Literal["rigid"]
     motion: Motion | None = None
+    load: RigidLoad | None = None
+    center: Vec3 | None = None
+
+    @field_validator("load", mode="before")
+    @classmethod
+    def _not_a_surface_load(cls, value: Any) -> Any:
+        """``[[bodies.load]]`` (an array of tables) is a deformable body's surface load."""
+        if isinstance(value, list):
+            raise KeyedError("a surface load ([[bodies.load]]: pressure, traction) is for a "
+                             "deformable body; a rigid body carries load = { force = {...}, "
+                             "moment = {...} } at its center")
+        return value
+
+    @model_validator(mode="after")
+    def _each_component_once(self) -> RigidBody:
+        """A component is prescribed by motion or carried by load, not both."""
+        pairs = (("velocity", "force"), ("angular_velocity", "moment"))
+        for m, f in pairs:
+            mv = getattr(self.motion, m, None) if self.motion else None
+            fv = getattr(self.load, f, None) if self.load else None
+            if mv is None or fv is None:
+                continue
+            both = sorted(set(mv.components()) & set(fv.components()))
+            if both:
+                c = "xyz"[both[0]]
+                raise KeyedError(f"component {c} is given in motion.{m} and in load.{f}: "
+                                 "each component is prescribed by motion or carried by load, "
+                                 "not both (a component given by neither is fixed)",
+                                 ("load", f, c))
+        return self
 
 
 for _k in ("material", "element", "boundary"):
@@ -667,8 +751,6 @@ refuse_key("kind:rigid", "thermal", "a thermal condition ([[bodies.thermal]]) is
            "deformable body; a rigid body holds one temperature (temperature = T)")
 refuse_key("kind:rigid", "temperature0", "a rigid body has no temperature field: give "
            "temperature = T (an isothermal body)")
-refuse_key("kind:rigid", "load", "a surface load ([[bodies.load]]: pressure, traction) is "
-           "for a deformable body; a rigid body has no surface stress to load")
 
 
 def _kind_tag(table: Any) -> str | None:

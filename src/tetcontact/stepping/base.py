@@ -65,6 +65,9 @@ class StepperContext:
             the share to its ``DirichletSolver``; ``None``: every element (serial).
         load: The deformable body's surface loads (``model.BodyLoad``: nodal forces at a
             time; pressures for a follower load); ``None``: no load.
+        rigid: The target's six components when it moves or carries a load
+            (``model.rigid.RigidMotion``); None: held fixed (every formulation).
+        rigid_name: The rigid body's name (messages, history columns).
     """
 
     source: SourceBody
@@ -77,6 +80,8 @@ class StepperContext:
     timers: Timers | None = None
     share: Any = None
     load: BodyLoad | None = None
+    rigid: Any = None
+    rigid_name: str = "target"
 
 
 @dataclass

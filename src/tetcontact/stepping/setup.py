@@ -15,7 +15,9 @@ from tetcontact.model import (
     BodyLoad,
     ContactPair,
     Driven,
+    LoadTable,
     Problem,
+    RigidMotion,
     SurfaceLoad,
 )
 from tetcontact.model.load import PRESSURE, TRACTION
@@ -31,6 +33,9 @@ __all__ = [
     "build_driven",
     "build_loads",
     "build_problem",
+    "check_load_reach",
+    "rigid_center",
+    "rigid_motion_of",
     "rigid_translation_velocity",
     "check_restrains_rigid_motion",
 ]
@@ -279,9 +284,62 @@ def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven
                                material=material_of(spec.solid), driven=driven, load=load))
         else:
             bodies.append(Body(spec.name, RIGID, mesh, mesh.element,
-                               velocity=np.asarray(spec.velocity, dtype=float)))
+                               velocity=np.asarray(spec.velocity, dtype=float),
+                               motion=rigid_motion_of(spec, mesh)))
     pairs = [ContactPair(c.pair[0], c.pair[1], c.formulation) for c in scenario.contacts]
     return Problem.from_bodies(bodies, pairs)
+
+
+def rigid_center(built: tuple) -> tuple[float, float, float]:
+    """A rigid body's reference point [m]: ``center`` of its ``BodySpec``, or the volume
+    centroid of its mesh's corner tets (``built``: ``(BodySpec, TetMesh)``)."""
+    spec, mesh = built
+    if spec.center is not None:
+        return tuple(float(c) for c in spec.center)
+    from tetcontact.mesh.checks import tet_volumes
+
+    corners = mesh.points[mesh.cells[:, :4]]
+    v = np.abs(tet_volumes(mesh.points, mesh.cells[:, :4]))
+    return tuple(float(c) for c in (v @ corners.mean(axis=1)) / v.sum())
+
+
+def rigid_motion_of(spec, mesh: TetMesh) -> RigidMotion | None:
+    """A rigid body's :class:`~tetcontact.model.rigid.RigidMotion` (its reference point:
+    :func:`rigid_center`), None when it is fixed."""
+    if RigidMotion((0.0, 0.0, 0.0), spec.motion, spec.load).is_fixed:
+        return None
+    return RigidMotion(rigid_center((spec, mesh)), spec.motion, spec.load)
+
+
+def check_load_reach(motion: RigidMotion | None, rigid_points: np.ndarray,
+                     source_points: np.ndarray, key: str, scenario_name: str) -> None:
+    """Refuse a force on a rigid body along which it can meet nothing.
+
+    A body whose prescribed components are all zero moves only along its load-controlled
+    ones; a force along axis k moves it along k, and it can touch the deformable body
+    only if their bounding boxes overlap across k (in the two other axes). The check
+    is skipped when some prescribed component moves (the motion may bring them into
+    line).
+
+    Raises:
+        InputError: naming ``KEY.load.force.x|y|z``.
+    """
+    if motion is None or not motion.loaded.size or any(motion.max_speed()):
+        return
+    lo_r, hi_r = rigid_points.min(axis=0), rigid_points.max(axis=0)
+    lo_s, hi_s = source_points.min(axis=0), source_points.max(axis=0)
+    for k in motion.loaded[motion.loaded < 3]:
+        load = motion.load[k]
+        if not (any(load.values) if isinstance(load, LoadTable) else load):
+            continue  # a zero force moves nothing
+        across = [j for j in range(3) if j != k]
+        if all(lo_r[j] <= hi_s[j] and lo_s[j] <= hi_r[j] for j in across):
+            continue
+        raise InputError(
+            f"rigid body carries a force along {'xyz'[k]}, but moving along {'xyz'[k]} it "
+            "meets nothing (the bodies do not overlap across that axis): it would move "
+            f"without limit; prescribe that component by motion instead ({scenario_name}, "
+            f"{key}.load.force.{'xyz'[k]})")
 
 
 def material_of(solid):
