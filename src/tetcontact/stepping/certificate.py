@@ -40,7 +40,7 @@ from tetcontact.errors import RunFailure
 from tetcontact.io.history import CERTIFICATE_COLUMNS
 
 __all__ = ["CERTIFICATE_COLUMNS", "CONE_TOL", "CONDITIONS", "FORCE_FLOOR", "RESIDUAL_TOL",
-           "TENSILE_TOL", "CertificateTolerances", "StepCertificate", "certify_nodal",
+           "TENSILE_TOL", "CertificateTolerances", "StepCertificate", "certify_mortar", "certify_nodal",
            "cone_violation", "enforce", "equilibrium_residual", "force_floor", "penetration",
            "stick_slip", "summary_entry", "tensile_ratio"]
 
@@ -287,6 +287,31 @@ def certify_nodal(internal: np.ndarray, fixed: np.ndarray, force_n: np.ndarray,
     return StepCertificate(
         penetration=penetration(gap), tensile=tensile_ratio(lam, a), cone=cone,
         stick_slip=slip, residual=equilibrium_residual(internal, f.ravel(), fixed, floor))
+
+
+def certify_mortar(penetrations: list[float], force_n: list[np.ndarray],
+                   active: list[np.ndarray], internal: np.ndarray, contact: np.ndarray,
+                   fixed: np.ndarray, floor: float) -> StepCertificate:
+    """The certificate of a step of one or more dual mortar pairs, solved as one system.
+
+    Args:
+        penetrations: Each pair's deepest weighted gap ``max(0, -g_j / d_j)`` [m].
+        force_n: Each pair's normal forces ``lambda_j d_j`` [N] over its multiplier nodes.
+        active: Each pair's active set over the same nodes (bool).
+        internal: ``K u`` at every DOF of the system [N] ``shape=(N,)``.
+        contact: Every pair's contact forces summed at every DOF [N] ``shape=(N,)``.
+        fixed: Prescribed DOFs ``shape=(k,)``.
+        floor: :func:`force_floor` [N].
+
+    Returns:
+        The deepest penetration of all pairs, the tensile ratio of all pairs' active
+        multipliers together (the worst pull over the largest push of any pair), the
+        residual of the whole system.
+    """
+    return StepCertificate(
+        penetration=max(penetrations, default=0.0),
+        tensile=tensile_ratio(np.concatenate(force_n), np.concatenate(active)),
+        residual=equilibrium_residual(internal, contact, fixed, floor))
 
 
 # --------------------------------------------------------------------------- the run

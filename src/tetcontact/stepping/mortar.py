@@ -67,6 +67,7 @@ reset at every step (AMG reuses its hierarchy and warm start only within a step)
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,18 +84,19 @@ from tetcontact.model import DEFORMABLE, Problem
 from tetcontact.solve.base import SingularSystemError, choose_backend, rigid_body_modes
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints, frames_matrix
-from tetcontact.solve.rigid import RigidMotionFree
+from tetcontact.solve.rigid import RIGID_MODES, RigidMotionFree, rigid_mode_rank
 from tetcontact.stepping.base import StepperState
 from tetcontact.stepping.certificate import (
     CertificateTolerances,
     StepCertificate,
-    equilibrium_residual,
+    certify_mortar,
     force_floor,
     tensile_ratio,
 )
 from tetcontact.stepping.common import Timers, check_inversion, mean_edge_length
 
-__all__ = ["METHODS", "MortarOptions", "MortarStepper", "BodyResult", "MortarStepResult"]
+__all__ = ["METHODS", "MortarOptions", "MortarStepper", "BodyResult", "MortarStepResult",
+           "PairResult"]
 
 METHODS = ("auto", "eliminate", "saddle")
 
@@ -152,19 +154,42 @@ class BodyResult:
 
 
 @dataclass(frozen=True)
+class PairResult:
+    """One contact pair after a step.
+
+    Attributes:
+        slave, master: The pair's body names.
+        force: Contact force on the slave ``(3,)`` [N] (the master gets ``-force``).
+        contact_nodes: Active slave multiplier nodes.
+        max_penetration: Largest ``-g_j / d_j`` over the multiplier nodes, 0 if none [m].
+        contact_area: Area [m^2] of the slave facets whose corners are all active.
+        tensile: The pair's tensile ratio (``certificate.tensile_ratio`` of its
+            ``lambda_j d_j`` on its active set) [-].
+    """
+
+    slave: str
+    master: str
+    force: np.ndarray
+    contact_nodes: int
+    max_penetration: float
+    contact_area: float
+    tensile: float
+
+
+@dataclass(frozen=True)
 class MortarStepResult:
     """One completed step.
 
     Attributes:
         step, time: Completed steps and time [s].
-        bodies: :class:`BodyResult` by body name.
-        force: Contact force on the slave ``(3,)`` [N] (the master gets ``-force``).
-        contact_nodes: Active slave multiplier nodes.
-        max_penetration: Largest ``-g_j / d_j`` over the multiplier nodes, 0 if none [m].
-        contact_area: Area [m^2] of the slave facets whose corners are all active.
+        bodies: :class:`BodyResult` by body name (every body of the problem; a body in
+            several pairs: the sum of its pairs' contact forces).
+        force, contact_nodes, max_penetration, contact_area: The first pair's
+            (:class:`PairResult`; the only pair of a one-pair problem).
         solve_seconds: Linear solves [s]. iterations: active-set iterations.
-        certificate: The step certificate (``stepping/certificate.py``; its penetration
-            is ``max_penetration``; frictionless: no cone, no stick slip).
+        certificate: The step certificate of all pairs together
+            (``certificate.certify_mortar``; frictionless: no cone, no stick slip).
+        pairs: Every pair's :class:`PairResult`, in the stepper's order.
     """
 
     step: int
@@ -177,34 +202,92 @@ class MortarStepResult:
     solve_seconds: float
     iterations: int
     certificate: StepCertificate | None = None
+    pairs: tuple[PairResult, ...] = ()
+
+
+class _Pair:
+    """One contact pair inside the stepper: its surfaces, tolerances and state.
+
+    Args:
+        problem: The stepper's problem.
+        slave, master: Body names (the slave deformable).
+        d_vel: Every driven DOF's velocity [m/s] (the search distance's motion bound).
+        dt: Step [s].
+        held: Names of the deformable bodies whose driven DOFs leave a rigid-body motion
+            free (held by contact only, module text).
+    """
+
+    def __init__(self, problem: Problem, slave: str, master: str, d_vel: np.ndarray,
+                 dt: float, held: set[str]):
+        self.sb, self.mb = problem.body(slave), problem.body(master)
+        if self.sb.kind != DEFORMABLE:
+            raise InputError(f"mortar slave body {slave!r} must be deformable")
+        if slave == master:
+            raise InputError(f"mortar pair of body {slave!r} with itself")
+        self.label = f"{slave}-{master}"
+        # faces: the whole boundary of each body (the search keeps the near ones)
+        self.fs = np.asarray(boundary_faces(self.sb.mesh), dtype=np.int64)
+        self.fm = np.asarray(boundary_faces(self.mb.mesh), dtype=np.int64)
+        self.slave_quadratic = element_for_faces(self.fs).order == 2
+        ns = self.sb.mesh.n_points
+        counts = np.zeros(ns, np.int64)
+        if self.sb.driven is not None:
+            np.add.at(counts, self.sb.driven.dofs // 3, 1)
+        self.eligible = counts == 0  # slave nodes that may carry a multiplier
+        # slave facets that may touch: none of their nodes has a driven DOF
+        self.fs = self.fs[self.eligible[self.fs].all(axis=1)]
+        self.h = min(mean_edge_length(self.sb.mesh.points, self.sb.mesh.cells[:, :4]),
+                     mean_edge_length(self.mb.mesh.points, self.mb.mesh.cells[:, :4]))
+        self.pen_tol = 1e-6 * self.h
+        vmax = max([float(np.abs(d_vel).max()) if d_vel.size else 0.0,
+                    float(np.linalg.norm(self.mb.velocity)),
+                    float(np.linalg.norm(self.sb.velocity))])
+        self.search = 2.0 * self.h + 2.0 * vmax * dt
+        # a body held by contact only starts each step with the pair's touching nodes
+        # active (else the first solve of a step is singular)
+        self.held = slave in held or master in held
+        self.active = np.zeros(ns, dtype=bool)
+        self.lam = np.zeros(ns)
+        self.last_coupling: MortarCoupling | None = None  # of the last solve
+        self.final_coupling: MortarCoupling | None = None  # at the final positions
+
+    @property
+    def n(self) -> int:
+        """Slave nodes (the length of the pair's active set and multipliers)."""
+        return self.sb.mesh.n_points
 
 
 class MortarStepper:
-    """Two bodies in frictionless dual mortar contact (module text).
+    """Bodies in frictionless dual mortar contact, one or more pairs (module text).
 
     Args:
-        problem: The bodies (``Problem.from_bodies``): the two of the pair, at least one
-            deformable; driven DOFs per body (``Body.driven``, ``u_d(t) = t v``).
+        problem: The bodies (``Problem.from_bodies``): at least one deformable; driven
+            DOFs per body (``Body.driven``, ``u_d(t) = t v``), a rigid body's constant
+            velocity (``Body.velocity``).
         slave: Name of the slave body (deformable). master: Name of the master body.
+            Both ignored when ``pairs`` is given.
         dt: Step [s].
         solver: Backend for the ``eliminate`` method (``"auto"``: by system size).
         options: :class:`MortarOptions`.
         timers: Phase timers to add to (None: its own).
+        pairs: ``(slave, master)`` of every pair, in the order of the results (None: the
+            one pair ``(slave, master)``).
     """
 
     formulation = "mortar"
 
-    def __init__(self, problem: Problem, slave: str, master: str, dt: float,
+    def __init__(self, problem: Problem, slave: str | None, master: str | None, dt: float,
                  solver: str = "auto", options: MortarOptions | None = None,
-                 timers: Timers | None = None):
+                 timers: Timers | None = None,
+                 pairs: Sequence[tuple[str, str]] | None = None):
         options = options or MortarOptions()
         if options.method not in METHODS:
             raise InputError(f"mortar method must be one of {', '.join(METHODS)}, not "
                              f"{options.method!r}")
         self.problem = problem
-        self.sb, self.mb = problem.body(slave), problem.body(master)
-        if self.sb.kind != DEFORMABLE:
-            raise InputError(f"mortar slave body {slave!r} must be deformable")
+        pairs = [(slave, master)] if pairs is None else [tuple(p) for p in pairs]
+        if not pairs:
+            raise InputError("the mortar stepper needs at least one contact pair")
         for b in problem.bodies:
             if b.load is not None and np.any(b.load):
                 raise InputError(f"body {b.name!r}: nodal loads are not supported by the "
@@ -214,10 +297,6 @@ class MortarStepper:
         self.timers = timers or Timers()
         dm = problem.dofmap
         self.N = dm.n_dofs
-        # faces: the whole boundary of each body (the search keeps the near ones)
-        self.fs = np.asarray(boundary_faces(self.sb.mesh), dtype=np.int64)
-        self.fm = np.asarray(boundary_faces(self.mb.mesh), dtype=np.int64)
-        self.slave_quadratic = element_for_faces(self.fs).order == 2
         method = options.method
         self.method = "eliminate" if method == "auto" else method
         with self.timers.phase("assembly"):
@@ -236,22 +315,13 @@ class MortarStepper:
         self.d_vel = np.concatenate(vel) if vel else np.zeros(0)
         order = np.argsort(self.d_dofs)
         self.d_dofs, self.d_vel = self.d_dofs[order], self.d_vel[order]
-        ns = self.sb.mesh.n_points
-        counts = np.zeros(ns, np.int64)
-        if self.sb.driven is not None:
-            np.add.at(counts, self.sb.driven.dofs // 3, 1)
-        self.eligible = counts == 0  # slave nodes that may carry a multiplier
-        # slave facets that may touch: none of their nodes has a driven DOF
-        self.fs = self.fs[self.eligible[self.fs].all(axis=1)]
-        self.H = self._hierarchical()
-        self.h = min(mean_edge_length(self.sb.mesh.points, self.sb.mesh.cells[:, :4]),
-                     mean_edge_length(self.mb.mesh.points, self.mb.mesh.cells[:, :4]))
-        self.pen_tol = 1e-6 * self.h
+        held = {b.name for b in problem.of_kind(DEFORMABLE)
+                if rigid_mode_rank(b.mesh.points, b.driven.dofs if b.driven is not None
+                                   else np.zeros(0, np.int64)) < RIGID_MODES}
+        self.pairs = [_Pair(problem, s, m, self.d_vel, self.dt, held) for s, m in pairs]
+        self.H, self._h_bodies = self._hierarchical()
+        self.pen_tol = min(p.pen_tol for p in self.pairs)
         self.certificate_tolerances = CertificateTolerances(self.pen_tol, self.pen_tol)
-        vmax = max([float(np.abs(self.d_vel).max()) if self.d_vel.size else 0.0,
-                    float(np.linalg.norm(self.mb.velocity)),
-                    float(np.linalg.norm(self.sb.velocity))])
-        self.search = 2.0 * self.h + 2.0 * vmax * self.dt
         self.requested = solver
         self.backend_name = choose_backend(self.N) if solver == "auto" else solver
         # rigid-body modes of each deformable body, zero elsewhere (AMG near-null space)
@@ -261,35 +331,66 @@ class MortarStepper:
         self.solver = DirichletSolver(np.vstack(pts), self.backend_name)
         # state
         self.u = np.zeros(self.N)
-        self.active = np.zeros(ns, dtype=bool)
-        self.lam = np.zeros(ns)
         self.step = 0
         self.time = 0.0
         self.substeps_total = 0
         self.contact_iterations_total = 0
         self.relaxations_total = 0  # relaxed re-projections (module text), all steps
         self.last_relaxations = 0  # relaxed re-projections in the last step
-        self.last_coupling: MortarCoupling | None = None  # of the last solve
-        self.final_coupling: MortarCoupling | None = None  # at the final positions
-        self._check_initial_gap()
+        for p in self.pairs:
+            self._check_initial_gap(p)
 
-    def _check_initial_gap(self) -> None:
+    # the first pair's set-up and state (the only pair of a one-pair problem)
+    @property
+    def sb(self):
+        return self.pairs[0].sb
+
+    @property
+    def mb(self):
+        return self.pairs[0].mb
+
+    @property
+    def fs(self) -> np.ndarray:
+        return self.pairs[0].fs
+
+    @property
+    def h(self) -> float:
+        return self.pairs[0].h
+
+    @property
+    def active(self) -> np.ndarray:
+        """The first pair's active set over its slave nodes ``(n_slave,)``."""
+        return self.pairs[0].active
+
+    @property
+    def lam(self) -> np.ndarray:
+        """The first pair's multipliers over its slave nodes ``(n_slave,)`` [Pa]."""
+        return self.pairs[0].lam
+
+    @property
+    def last_coupling(self) -> MortarCoupling | None:
+        return self.pairs[0].last_coupling
+
+    @property
+    def final_coupling(self) -> MortarCoupling | None:
+        return self.pairs[0].final_coupling
+
+    def _check_initial_gap(self, p: _Pair) -> None:
         """Refuse bodies that interpenetrate at t = 0, in both directions: a slave surface
         node inside the master, or a master surface node inside the slave, by more than
         pen_tol (exact closest point on the other body's corner triangles). The weighted
         gaps are not used here: on curved surfaces that touch they are negative without
         any penetration (psi_j is negative near the far edges of j's facets, where a
         convex gap is largest)."""
-        xs, xm = self._positions(self.u, 0.0)
-        self._check_inside(np.unique(self.fs[:, :3]), xs, self.sb.name, self.mb, xm)
+        X = self._body_positions(self.u, 0.0)
+        xs, xm = X[p.sb.name], X[p.mb.name]
+        self._check_inside(p, np.unique(p.fs[:, :3]), xs, p.sb.name, p.mb, xm)
         # and the master nodes in the slave (a coarse slave facet can lie over a master
         # node that pokes into it while no slave node is inside the master)
-        self._check_inside(np.unique(self.fm[:, :3]), xm, self.mb.name, self.sb, xs)
+        self._check_inside(p, np.unique(p.fm[:, :3]), xm, p.mb.name, p.sb, xs)
 
-    def _check_inside(self, nodes: np.ndarray, x: np.ndarray, name: str, other,
+    def _check_inside(self, p: _Pair, nodes: np.ndarray, x: np.ndarray, name: str, other,
                       x_other: np.ndarray) -> None:
-        """InputError if a node ``nodes`` of body ``name`` (positions ``x`` ``(n, 3)`` [m])
-        lies inside body ``other`` (positions ``x_other``) by more than pen_tol."""
         from tetcontact.contact.project import project_to_surface
         from tetcontact.contact.surface import ContactSurface
         from tetcontact.mesh.tetmesh import TetMesh
@@ -298,37 +399,44 @@ class MortarStepper:
             return
         mesh = other.mesh if not np.any(x_other - other.mesh.points) else \
             TetMesh(x_other, other.mesh.cells)
-        lo, hi = x_other.min(axis=0) - self.pen_tol, x_other.max(axis=0) + self.pen_tol
+        lo, hi = x_other.min(axis=0) - p.pen_tol, x_other.max(axis=0) + p.pen_tol
         near = nodes[np.all((x[nodes] >= lo) & (x[nodes] <= hi), axis=1)]
         if not near.size:
             return
         g = project_to_surface(ContactSurface(mesh, name=other.name), x[near]).signed_distance
-        if g.min() < -self.pen_tol:
+        if g.min() < -p.pen_tol:
             k = int(np.argmin(g))
             raise InputError(
-                f"bodies {self.sb.name!r} and {self.mb.name!r} interpenetrate at t = 0: "
-                f"{int((g < -self.pen_tol).sum())} surface node(s) of {name!r} are "
+                f"bodies {p.sb.name!r} and {p.mb.name!r} interpenetrate at t = 0: "
+                f"{int((g < -p.pen_tol).sum())} surface node(s) of {name!r} are "
                 f"inside {other.name!r}, the deepest (node {int(near[k])}) by "
                 f"{-g[k] * 1e3:.4g} mm; move the bodies apart")
 
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
+        """u, and every pair's active set and multipliers one after the other."""
         return StepperState(
             "mortar", self.step, self.time,
             {"substeps_total": self.substeps_total,
              "contact_iterations_total": self.contact_iterations_total,
              "relaxations_total": self.relaxations_total},
-            {"u": self.u, "active": self.active, "lam": self.lam})
+            {"u": self.u, "active": np.concatenate([p.active for p in self.pairs]),
+             "lam": np.concatenate([p.lam for p in self.pairs])})
 
     def load_state(self, s: StepperState) -> None:
         s.require("mortar", ("substeps_total", "contact_iterations_total"),
                   ("u", "active", "lam"))
         a = s.arrays
-        if a["u"].shape != self.u.shape or a["active"].shape != self.active.shape:
+        n = sum(p.n for p in self.pairs)
+        if a["u"].shape != self.u.shape or a["active"].shape != (n,):
             raise ValueError("the saved mortar state is of other meshes")
         self.u = np.array(a["u"], dtype=np.float64)
-        self.active = np.array(a["active"], dtype=bool)
-        self.lam = np.array(a["lam"], dtype=np.float64)
+        active = np.array(a["active"], dtype=bool)
+        lam = np.array(a["lam"], dtype=np.float64)
+        start = 0
+        for p in self.pairs:
+            p.active, p.lam = active[start:start + p.n].copy(), lam[start:start + p.n].copy()
+            start += p.n
         self.step, self.time = int(s.step), float(s.time)
         self.substeps_total = s.counters["substeps_total"]
         self.contact_iterations_total = s.counters["contact_iterations_total"]
@@ -344,76 +452,121 @@ class MortarStepper:
         a new one, so a step depends only on the saved state."""
         self.solver.reset(backend=True)
 
-    def _hierarchical(self) -> sp.csr_matrix:
+    def _hierarchical(self) -> tuple[sp.csr_matrix, set[str]]:
         """``u = H u_hat`` ``(N, N)``: identity, except that each mid-edge node m of a
-        tri6 slave facet has ``u_m = u_hat_m + (u_hat_a + u_hat_b) / 2`` (a, b the corners of
-        its edge): the bubble value. Identity for tri3 slaves."""
+        tri6 slave facet (of any pair) has ``u_m = u_hat_m + (u_hat_a + u_hat_b) / 2``
+        (a, b the corners of its edge): the bubble value. Identity for tri3 slaves. Also
+        the names of the bodies with such nodes."""
         H = sp.identity(self.N, format="csr")
-        if not self.slave_quadratic or not self.fs.size:
-            return H
         dm = self.problem.dofmap
         e = np.array([[0, 1], [1, 2], [2, 0]])
-        mid = self.fs[:, 3:].ravel()
-        ends = self.fs[:, e.ravel()].reshape(-1, 2)
-        mid, first = np.unique(mid, return_index=True)
-        ends = ends[first]
-        rows, cols = [], []
-        for comp in range(3):
-            gm = dm.to_global(self.sb.name, 3 * mid + comp)
-            for k in range(2):
-                rows.append(gm)
-                cols.append(dm.to_global(self.sb.name, 3 * ends[:, k] + comp))
+        rows, cols, seen, bodies = [], [], set(), set()
+        for p in self.pairs:
+            if not p.slave_quadratic or not p.fs.size or p.sb.name in seen:
+                continue  # a body's slave facets are the same in each of its pairs
+            seen.add(p.sb.name)
+            bodies.add(p.sb.name)
+            mid = p.fs[:, 3:].ravel()
+            ends = p.fs[:, e.ravel()].reshape(-1, 2)
+            mid, first = np.unique(mid, return_index=True)
+            ends = ends[first]
+            for comp in range(3):
+                gm = dm.to_global(p.sb.name, 3 * mid + comp)
+                for k in range(2):
+                    rows.append(gm)
+                    cols.append(dm.to_global(p.sb.name, 3 * ends[:, k] + comp))
+        if not rows:
+            return H, bodies
         r, c = np.concatenate(rows), np.concatenate(cols)
-        return (H + sp.csr_matrix((np.full(r.size, 0.5), (r, c)), shape=H.shape)).tocsr()
+        return (H + sp.csr_matrix((np.full(r.size, 0.5), (r, c)), shape=H.shape)).tocsr(), \
+            bodies
 
     # ------------------------------------------------------------------ geometry
-    def _positions(self, u: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    def _body_positions(self, u: np.ndarray, t: float) -> dict[str, np.ndarray]:
+        """Every body's current coordinates ``(n, 3)`` [m] by name at ``u``, time ``t``."""
         parts = self.problem.dofmap.split(u)
-        out = []
-        for b in (self.sb, self.mb):
+        out = {}
+        for b in self.problem.bodies:
             if b.kind == DEFORMABLE:
-                out.append(b.mesh.points + parts[b.name].reshape(-1, 3))
+                out[b.name] = b.mesh.points + parts[b.name].reshape(-1, 3)
             else:
-                out.append(b.mesh.points + t * np.asarray(b.velocity, dtype=np.float64))
-        return out[0], out[1]
+                out[b.name] = b.mesh.points + t * np.asarray(b.velocity, dtype=np.float64)
+        return out
 
-    def coupling(self, u: np.ndarray, t: float) -> MortarCoupling:
-        """The mortar integrals at the positions of ``u`` ``(N,)`` [m] at time ``t``."""
-        xs, xm = self._positions(u, t)
+    def _positions(self, u: np.ndarray, t: float, k: int = 0
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Pair ``k``'s slave and master coordinates at ``u``, time ``t``."""
+        X = self._body_positions(u, t)
+        return X[self.pairs[k].sb.name], X[self.pairs[k].mb.name]
+
+    def couplings(self, u: np.ndarray, t: float) -> list[MortarCoupling]:
+        """Every pair's mortar integrals at the positions of ``u`` ``(N,)`` [m], time ``t``."""
+        X = self._body_positions(u, t)
         with self.timers.phase("mortar"):
-            return mortar_coupling(xs, self.fs, xm, self.fm, self.search)
+            return [mortar_coupling(X[p.sb.name], p.fs, X[p.mb.name], p.fm, p.search)
+                    for p in self.pairs]
 
-    def _usable(self, c: MortarCoupling) -> np.ndarray:
-        """Mask over ``c.nodes``: eligible nodes with a sufficient overlap weight."""
+    def coupling(self, u: np.ndarray, t: float, k: int = 0) -> MortarCoupling:
+        """Pair ``k``'s mortar integrals at the positions of ``u`` ``(N,)`` [m], time ``t``."""
+        p = self.pairs[k]
+        xs, xm = self._positions(u, t, k)
+        with self.timers.phase("mortar"):
+            return mortar_coupling(xs, p.fs, xm, p.fm, p.search)
+
+    def _usable(self, c: MortarCoupling, k: int = 0) -> np.ndarray:
+        """Mask over ``c.nodes`` (pair ``k``'s): eligible nodes with a sufficient overlap
+        weight."""
         if not c.nodes.size:
             return np.zeros(0, dtype=bool)
         dmean = float(np.abs(c.d).mean())
-        return self.eligible[c.nodes] & (c.d > _D_MIN * dmean)
+        return self.pairs[k].eligible[c.nodes] & (c.d > _D_MIN * dmean)
 
-    def _constraints(self, c: MortarCoupling, rows: np.ndarray, t: float,
+    def _gaps(self, k: int, c: MortarCoupling, X: dict[str, np.ndarray]) -> np.ndarray:
+        """Pair ``k``'s gaps ``g_j / d_j`` [m] over its slave nodes (inf where unusable)."""
+        p = self.pairs[k]
+        g = np.full(p.n, np.inf)
+        if c.nodes.size:
+            usable = self._usable(c, k)
+            gap = np.einsum("ij,ij->i", c.normals,
+                            c.M @ X[p.mb.name] - c.D_full @ X[p.sb.name]) / c.d
+            g[c.nodes[usable]] = gap[usable]
+        return g
+
+    def _constraints(self, cs: list[MortarCoupling], rows: list[np.ndarray], t: float,
                      hierarchical: bool = False) -> tuple[sp.csr_matrix, np.ndarray]:
-        """``C (a, N)`` and ``c (a,)`` [m^3] of the multiplier rows ``rows`` of ``c``;
-        ``hierarchical``: C in the slave's hierarchical DOFs (``C H``, :meth:`_hierarchical`)."""
+        """``C (a, N)`` and ``c (a,)`` [m^3] of the multiplier rows ``rows[k]`` of each
+        pair's ``cs[k]``, pair after pair; ``hierarchical``: C in the hierarchical DOFs
+        (``C H``, :meth:`_hierarchical`)."""
         dm = self.problem.dofmap
-        n = c.normals[rows]
-        Ds = (c.D_hier if hierarchical else c.D_full)[rows].tocoo()
-        Mm = c.M[rows].tocoo()
-        X_s, X_m = self.sb.mesh.points, self.mb.mesh.points
-        xm_rigid = X_m + t * np.asarray(self.mb.velocity, dtype=np.float64)
-        ri, ci, vi = [], [], []
-        for comp in range(3):
-            ri.append(Ds.row)
-            ci.append(dm.to_global(self.sb.name, 3 * Ds.col + comp))
-            vi.append(Ds.data * n[Ds.row, comp])
-            if self.mb.kind == DEFORMABLE:
-                ri.append(Mm.row)
-                ci.append(dm.to_global(self.mb.name, 3 * Mm.col + comp))
-                vi.append(-Mm.data * n[Mm.row, comp])
+        ri, ci, vi = [], [], []  # the entries in C's own DOFs
+        mi, mj, mv = [], [], []  # master entries on hierarchical DOFs (times H below)
+        cvs = []
+        start = 0
+        for p, c, r in zip(self.pairs, cs, rows, strict=True):
+            n = c.normals[r]
+            Ds = (c.D_hier if hierarchical else c.D_full)[r].tocoo()
+            Mm = c.M[r].tocoo()
+            X_s, X_m = p.sb.mesh.points, p.mb.mesh.points
+            xm_rigid = X_m + t * np.asarray(p.mb.velocity, dtype=np.float64)
+            on_h = hierarchical and p.mb.name in self._h_bodies
+            for comp in range(3):
+                ri.append(start + Ds.row)
+                ci.append(dm.to_global(p.sb.name, 3 * Ds.col + comp))
+                vi.append(Ds.data * n[Ds.row, comp])
+                if p.mb.kind == DEFORMABLE:
+                    (mi if on_h else ri).append(start + Mm.row)
+                    (mj if on_h else ci).append(dm.to_global(p.mb.name, 3 * Mm.col + comp))
+                    (mv if on_h else vi).append(-Mm.data * n[Mm.row, comp])
+            Xm = X_m if p.mb.kind == DEFORMABLE else xm_rigid
+            cvs.append(np.einsum("ij,ij->i", n, c.M[r] @ Xm - c.D_full[r] @ X_s))
+            start += r.size
         C = sp.csr_matrix((np.concatenate(vi), (np.concatenate(ri), np.concatenate(ci))),
-                          shape=(rows.size, self.N))
-        Xm = X_m if self.mb.kind == DEFORMABLE else xm_rigid
-        cv = np.einsum("ij,ij->i", n, c.M[rows] @ Xm - c.D_full[rows] @ X_s)
-        return C, cv
+                          shape=(start, self.N))
+        if mi:  # a master that is a tri6 slave of another pair: its DOFs are hierarchical
+            Cm = sp.csr_matrix((np.concatenate(mv), (np.concatenate(mi), np.concatenate(mj))),
+                               shape=(start, self.N))
+            C = (C + Cm @ self.H).tocsr()
+        return C, np.concatenate(cvs)
 
     # ------------------------------------------------------------------ solves
     def _rigid_modes(self) -> np.ndarray:
@@ -426,15 +579,18 @@ class MortarStepper:
             self._modes = B[:, np.abs(B).sum(axis=0) > 0]
         return self._modes
 
-    def _solve_eliminate(self, C: sp.csr_matrix, cv: np.ndarray, nodes: np.ndarray,
+    def _solve_eliminate(self, C: sp.csr_matrix, cv: np.ndarray, gnodes: np.ndarray,
                          normals: np.ndarray, d: np.ndarray, ud: np.ndarray,
                          rtol: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Solve by eliminating the active slave normal DOFs (module text); returns
-        ``(u (N,), lambda (a,))``."""
-        dm = self.problem.dofmap
+        """Solve by eliminating the active slave normal DOFs (module text) at the global
+        nodes ``gnodes (a,)``; returns ``(u (N,), lambda (a,))``."""
         blocks = np.tile(np.eye(3), (self.N // 3, 1, 1))
-        gnodes = (dm.to_global(self.sb.name, 3 * nodes)) // 3
-        if nodes.size:
+        if np.unique(gnodes).size != gnodes.size:
+            raise RunFailure(f"mortar elimination at step {self.step + 1}: "
+                             f"{self._collision(gnodes)} is active as a slave node in two "
+                             "contact pairs; its normal DOF cannot be eliminated twice (give "
+                             "one of the pairs the other body as slave, or use smaller steps)")
+        if gnodes.size:
             from tetcontact.contact.frames import tangent_basis
 
             t1, t2 = tangent_basis(normals)
@@ -446,16 +602,20 @@ class MortarStepper:
         keep = np.ones(self.N, dtype=bool)
         keep[e] = False
         Cc = Cr.tocoo()
-        diag = np.zeros(nodes.size)
+        diag = np.zeros(gnodes.size)
         on_e = Cc.col == e[Cc.row]
         np.add.at(diag, Cc.row[on_e], Cc.data[on_e])
-        if nodes.size and not np.allclose(diag, d, rtol=1e-12, atol=0.0):
+        if gnodes.size and not np.allclose(diag, d, rtol=1e-12, atol=0.0):
             raise RunFailure("mortar elimination: an active slave normal DOF has a "
                              "coupling to another active node (D not diagonal)")
         rest = ~on_e
         if np.any(~keep[Cc.col[rest]]):
-            raise RunFailure("mortar elimination: a constraint row holds another "
-                             "eliminated DOF (a master node is an active slave node)")
+            clash = np.unique(Cc.col[rest][~keep[Cc.col[rest]]] // 3)
+            raise RunFailure(
+                f"mortar elimination at step {self.step + 1}: a constraint row holds "
+                f"another eliminated DOF ({self._collision(clash)} is a master node of one "
+                "pair and an active slave node of another); give one of the pairs the other "
+                "body as slave")
         # T (N, N): identity, and row e_j = -C'_j,rest / d_j besides its 1; u' = T w with
         # w_e = c_j / d_j prescribed: u'_e = (c_j - C'_j,rest w_rest) / d_j
         Ti = np.concatenate([np.arange(self.N), e[Cc.row[rest]]])
@@ -484,6 +644,12 @@ class MortarStepper:
         lam = -res.reactions[self.d_dofs.size:] / d  # the eliminated DOFs' reactions
         return u, lam
 
+    def _collision(self, gnodes: np.ndarray) -> str:
+        """'node K of body NAME' of the first of the global nodes ``gnodes``."""
+        body, local = self.problem.dofmap.to_local(3 * np.asarray(gnodes[:1]))
+        return (f"node {int(local[0]) // 3} of body "
+                f"{self.problem.bodies[int(body[0])].name!r}")
+
     def _solve_saddle(self, C: sp.csr_matrix, cv: np.ndarray, ud: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
         """The saddle-point system by SuperLU; returns ``(u (N,), lambda (a,))``."""
@@ -508,18 +674,26 @@ class MortarStepper:
         u[free] = x[:free.sum()]
         return u, x[free.sum():free.sum() + a]
 
-    def _solve(self, c: MortarCoupling, rows: np.ndarray, t: float,
-               rtol: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
-        C, cv = self._constraints(c, rows, t, hierarchical=self.method == "eliminate")
+    def _solve(self, cs: list[MortarCoupling], rows: list[np.ndarray], t: float,
+               rtol: float | None = None) -> tuple[np.ndarray, list[np.ndarray], float]:
+        """One solve with the rows ``rows[k]`` of each pair active; returns u ``(N,)``,
+        each pair's multipliers of its rows and the seconds."""
+        C, cv = self._constraints(cs, rows, t, hierarchical=self.method == "eliminate")
         ud = t * self.d_vel
         t0 = time.perf_counter()
         with self.timers.phase("solve"):
             if self.method == "eliminate":
-                u, lam = self._solve_eliminate(C, cv, c.nodes[rows], c.normals[rows],
-                                               c.d[rows], ud, rtol)
+                dm = self.problem.dofmap
+                gnodes = np.concatenate([dm.to_global(p.sb.name, 3 * c.nodes[r]) // 3
+                                         for p, c, r in zip(self.pairs, cs, rows,
+                                                            strict=True)])
+                u, lam = self._solve_eliminate(
+                    C, cv, gnodes, np.concatenate([c.normals[r] for c, r in zip(cs, rows)]),
+                    np.concatenate([c.d[r] for c, r in zip(cs, rows)]), ud, rtol)
             else:
                 u, lam = self._solve_saddle(C, cv, ud)
-        return u, lam, time.perf_counter() - t0
+        split = np.cumsum([r.size for r in rows])[:-1]
+        return u, np.split(lam, split), time.perf_counter() - t0
 
     # ------------------------------------------------------------------ the step
     def advance(self) -> MortarStepResult:
@@ -535,9 +709,17 @@ class MortarStepper:
 
     def _solve_at(self, t: float) -> tuple[float, int]:
         self.solver.reset(backend=True)
-        active = self.active.copy()
+        P = self.pairs
+        active = [p.active.copy() for p in P]
         u = self.u
-        c = self.coupling(u, t)
+        cs = self.couplings(u, t)
+        if any(p.held for p in P):
+            # a body held by contact only: its pairs' touching nodes (gap <= pen_tol at
+            # the step's start) begin active; the search releases the pulling ones
+            X = self._body_positions(u, t)
+            for k, p in enumerate(P):
+                if p.held:
+                    active[k] |= self._gaps(k, cs[k], X) <= p.pen_tol
         solve_s = 0.0
         # iterative backends: the active-set search at a loose tolerance; once the set is
         # unchanged, solves at the backend's own tolerance (1e-10) until the gaps at the
@@ -545,33 +727,38 @@ class MortarStepper:
         tight = self.backend_name != "amg"
         geo_prev, u_prev = np.inf, None
         self.last_relaxations = 0
+        # the active-node gaps are compared on the first pair's scale
+        scale = [P[0].pen_tol / p.pen_tol for p in P]
         for it in range(1, self.max_iter + 1):  # noqa: B007 - returned after the loop
-            usable = self._usable(c)
-            rows = np.flatnonzero(usable & active[c.nodes])
-            # active nodes that lost their overlap are released
-            keep = np.zeros_like(active)
-            keep[c.nodes[rows]] = True
-            active &= keep
-            u, lam_rows, s = self._solve(c, rows, t, None if tight else _LOOSE_RTOL)
-            c_solved = c
+            rows = []
+            for k, c in enumerate(cs):
+                r = np.flatnonzero(self._usable(c, k) & active[k][c.nodes])
+                # active nodes that lost their overlap are released
+                keep = np.zeros_like(active[k])
+                keep[c.nodes[r]] = True
+                active[k] &= keep
+                rows.append(r)
+            u, lam_rows, s = self._solve(cs, rows, t, None if tight else _LOOSE_RTOL)
+            c_solved = cs
             solve_s += s
-            lam = np.zeros_like(self.lam)
-            lam[c.nodes[rows]] = lam_rows
+            lam = []
+            for k, p in enumerate(P):
+                lk = np.zeros(p.n)
+                lk[cs[k].nodes[rows[k]]] = lam_rows[k]
+                lam.append(lk)
             # the new configuration: integrals, gaps, the set's changes
-            c = self.coupling(u, t)
-            xs, xm = self._positions(u, t)
-            usable = self._usable(c)
-            g = np.full(active.size, np.inf)
-            if c.nodes.size:
-                gap = np.einsum("ij,ij->i", c.normals, c.M @ xm - c.D_full @ xs) / c.d
-                g[c.nodes[usable]] = gap[usable]
-            ltol = 1e-10 * max(float(np.abs(lam).max()), 1e-300)
-            release = np.flatnonzero(active & (lam < -ltol))
-            add = np.flatnonzero(~active & (g < -self.pen_tol))
-            on = active & np.isfinite(g)
-            geo = float(np.abs(g[on]).max()) if on.any() else 0.0
-            settled = release.size == 0 and add.size == 0
-            if settled and tight and geo <= self.pen_tol:
+            cs = self.couplings(u, t)
+            X = self._body_positions(u, t)
+            release, add, geo = [], [], 0.0
+            for k, p in enumerate(P):
+                g = self._gaps(k, cs[k], X)
+                ltol = 1e-10 * max(float(np.abs(lam[k]).max()), 1e-300)
+                release.append(np.flatnonzero(active[k] & (lam[k] < -ltol)))
+                add.append(np.flatnonzero(~active[k] & (g < -p.pen_tol)))
+                on = active[k] & np.isfinite(g)
+                geo = max(geo, (float(np.abs(g[on]).max()) if on.any() else 0.0) * scale[k])
+            settled = not any(r.size for r in release) and not any(a.size for a in add)
+            if settled and tight and geo <= P[0].pen_tol:
                 break
             if settled and not tight:
                 # the loose solves cannot bring the gaps below pen_tol (their error is
@@ -582,60 +769,99 @@ class MortarStepper:
                 # configurations): the next integrals at the midpoint of the last two
                 # solutions (a fixed-point iteration relaxed by 1/2); the accepted
                 # solution is still one whose own integrals give gaps within pen_tol
-                c = self.coupling(0.5 * (u + u_prev), t)
+                cs = self.couplings(0.5 * (u + u_prev), t)
                 self.last_relaxations += 1
             geo_prev = geo if settled and tight else np.inf
             u_prev = u
-            active[release] = False
-            active[add] = True
+            for k in range(len(P)):
+                active[k][release[k]] = False
+                active[k][add[k]] = True
         else:
-            pen = float(max(0.0, -g[np.isfinite(g)].min())) if np.isfinite(g).any() else 0.0
+            gaps = [self._gaps(k, c, X) for k, c in enumerate(cs)]
+            gaps = np.concatenate([g[np.isfinite(g)] for g in gaps])
+            pen = float(max(0.0, -gaps.min())) if gaps.size else 0.0
             raise RunFailure(
                 f"mortar active set did not converge at step {self.step + 1} (t = {t:g} s) "
-                f"after {self.max_iter} iterations: {add.size} node(s) penetrating (max "
-                f"{pen:.3g} m), {release.size} pulling, active-node gap {geo:.3g} m; raise "
-                "run.max_active_set_iterations or use smaller steps")
-        for b, x in zip((self.sb, self.mb), self._positions(u, t), strict=True):
+                f"after {self.max_iter} iterations: {sum(a.size for a in add)} node(s) "
+                f"penetrating (max {pen:.3g} m), {sum(r.size for r in release)} pulling, "
+                f"active-node gap {geo:.3g} m; raise run.max_active_set_iterations or use "
+                "smaller steps")
+        X = self._body_positions(u, t)
+        for b in self._bodies_in_pairs():
             if b.kind == DEFORMABLE:
-                check_inversion(x, b.mesh.cells, self.step + 1)
-        self.u, self.active, self.lam = u, active, lam
+                check_inversion(X[b.name], b.mesh.cells, self.step + 1)
+        self.u = u
         # forces and pressures from the integrals of the solve (its equilibrium), gaps
         # from those at the final positions
-        self.last_coupling = c_solved
-        self.final_coupling = c
+        for k, p in enumerate(P):
+            p.active, p.lam = active[k], lam[k]
+            p.last_coupling, p.final_coupling = c_solved[k], cs[k]
         self.time = t
         return solve_s, it
+
+    def _bodies_in_pairs(self) -> list:
+        """The bodies of the pairs (slave, master, pair after pair), then the others."""
+        names = list(dict.fromkeys(n for p in self.pairs for n in (p.sb.name, p.mb.name)))
+        names += [b.name for b in self.problem.bodies if b.name not in names]
+        return [self.problem.body(n) for n in names]
 
     # ------------------------------------------------------------------ results
     def _result(self, solve_s: float, iters: int) -> MortarStepResult:
         t = self.time
-        c = self.last_coupling
-        cf = self.final_coupling
-        xs, xm = self._positions(self.u, t)
-        parts = self.problem.dofmap.split(self.u)
+        X = self._body_positions(self.u, t)
+        dm = self.problem.dofmap
+        parts = dm.split(self.u)
         r = self.K @ self.u
-        rparts = self.problem.dofmap.split(r)
-        ns, nm = len(xs), len(xm)
-        pos = np.searchsorted(c.nodes, np.flatnonzero(self.active))
-        lam_c = np.zeros(c.nodes.size)
-        lam_c[pos] = self.lam[self.active]
-        # contact forces from the multipliers: slave -D^T (lam n), master +M^T (lam n)
-        ln = lam_c[:, None] * c.normals
-        f_s = -(c.D_full.T @ ln)
-        f_m = c.M.T @ ln
-        gap = np.full(ns, np.nan)
-        if cf.nodes.size:
-            g = np.einsum("ij,ij->i", cf.normals, cf.M @ xm - cf.D_full @ xs)
-            ok = cf.d > 0
-            gap[cf.nodes[ok]] = g[ok] / cf.d[ok]
-        usable = np.zeros(ns, dtype=bool)
-        usable[cf.nodes[self._usable(cf)]] = True
-        pen = np.where(usable, -np.nan_to_num(gap, nan=np.inf), -np.inf)
-        max_pen = float(max(0.0, pen.max())) if ns else 0.0
-        pressure = np.where(self.active, self.lam, 0.0)
+        rparts = dm.split(r)
+        force: dict[str, np.ndarray] = {}
+        pressure: dict[str, np.ndarray] = {}
+        gap: dict[str, np.ndarray] = {}
+
+        def add(d: dict, name: str, v: np.ndarray) -> None:
+            d[name] = v if name not in d else d[name] + v
+
+        f_c = np.zeros(self.N)
+        results, normal_forces, actives = [], [], []
+        for k, p in enumerate(self.pairs):
+            c, cf = p.last_coupling, p.final_coupling
+            xs, xm = X[p.sb.name], X[p.mb.name]
+            ns, nm = len(xs), len(xm)
+            pos = np.searchsorted(c.nodes, np.flatnonzero(p.active))
+            lam_c = np.zeros(c.nodes.size)
+            lam_c[pos] = p.lam[p.active]
+            # contact forces from the multipliers: slave -D^T (lam n), master +M^T (lam n)
+            ln = lam_c[:, None] * c.normals
+            f_s = -(c.D_full.T @ ln)
+            f_m = c.M.T @ ln
+            g = np.full(ns, np.nan)
+            if cf.nodes.size:
+                gj = np.einsum("ij,ij->i", cf.normals, cf.M @ xm - cf.D_full @ xs)
+                ok = cf.d > 0
+                g[cf.nodes[ok]] = gj[ok] / cf.d[ok]
+            usable = np.zeros(ns, dtype=bool)
+            usable[cf.nodes[self._usable(cf, k)]] = True
+            pen = np.where(usable, -np.nan_to_num(g, nan=np.inf), -np.inf)
+            max_pen = float(max(0.0, pen.max())) if ns else 0.0
+            add(force, p.sb.name, f_s)
+            add(force, p.mb.name, f_m)
+            add(pressure, p.sb.name, np.where(p.active, p.lam, 0.0))
+            if p.sb.name in gap:  # a body slave in two pairs: each pair's nodes
+                gap[p.sb.name] = np.where(np.isnan(g), gap[p.sb.name], g)
+            else:
+                gap[p.sb.name] = g
+            f_c[dm.to_global(p.sb.name, np.arange(3 * ns))] += f_s.ravel()
+            if p.mb.kind == DEFORMABLE:
+                f_c[dm.to_global(p.mb.name, np.arange(3 * nm))] += f_m.ravel()
+            normal_forces.append(lam_c * c.d)
+            actives.append(p.active[c.nodes])
+            results.append(PairResult(
+                slave=p.sb.name, master=p.mb.name, force=f_s.sum(axis=0),
+                contact_nodes=int(p.active.sum()), max_penetration=max_pen,
+                contact_area=self._contact_area(p, xs),
+                tensile=tensile_ratio(normal_forces[-1], actives[-1])))
         bodies = {}
-        for b, x, fc, pr, gp in ((self.sb, xs, f_s, pressure, gap),
-                                 (self.mb, xm, f_m, np.zeros(nm), np.full(nm, np.nan))):
+        for b in self._bodies_in_pairs():
+            x, n = X[b.name], b.mesh.n_points
             if b.kind == DEFORMABLE:
                 ub = parts[b.name]
                 stress = element_stresses(element_strains(b.mesh.points, b.mesh.cells, ub),
@@ -649,29 +875,25 @@ class MortarStepper:
                 reaction = np.full(3, np.nan)
             bodies[b.name] = BodyResult(
                 points=x, displacement=x - b.mesh.points, von_mises=von_mises(stress),
-                stress=stress, contact_force=fc, contact_pressure=pr, gap=gp,
-                reaction_force=reaction)
-        # the certificate: normal forces lambda_j d_j; equilibrium K u = contact forces
-        dm = self.problem.dofmap
-        f_c = np.zeros(self.N)
-        f_c[dm.to_global(self.sb.name, np.arange(3 * ns))] = f_s.ravel()
-        if self.mb.kind == DEFORMABLE:
-            f_c[dm.to_global(self.mb.name, np.arange(3 * nm))] = f_m.ravel()
-        cert = StepCertificate(
-            penetration=max_pen, tensile=tensile_ratio(lam_c * c.d, self.active[c.nodes]),
-            residual=equilibrium_residual(r, f_c, self.d_dofs,
-                                          force_floor(self.K.diagonal(), self.u)))
+                stress=stress, contact_force=force.get(b.name, np.zeros((n, 3))),
+                contact_pressure=pressure.get(b.name, np.zeros(n)),
+                gap=gap.get(b.name, np.full(n, np.nan)), reaction_force=reaction)
+        # the certificate: every pair's normal forces lambda_j d_j; equilibrium K u =
+        # contact forces of all pairs
+        cert = certify_mortar([q.max_penetration for q in results], normal_forces, actives,
+                              r, f_c, self.d_dofs, force_floor(self.K.diagonal(), self.u))
+        first = results[0]
         return MortarStepResult(
-            step=self.step, time=t, bodies=bodies, force=f_s.sum(axis=0),
-            contact_nodes=int(self.active.sum()), max_penetration=max_pen,
-            contact_area=self._contact_area(xs), solve_seconds=solve_s, iterations=iters,
-            certificate=cert)
+            step=self.step, time=t, bodies=bodies, force=first.force,
+            contact_nodes=first.contact_nodes, max_penetration=first.max_penetration,
+            contact_area=first.contact_area, solve_seconds=solve_s, iterations=iters,
+            certificate=cert, pairs=tuple(results))
 
-    def _contact_area(self, xs: np.ndarray) -> float:
-        tri = self.fs[:, :3]
-        full = self.active[tri].all(axis=1)
+    def _contact_area(self, p: _Pair, xs: np.ndarray) -> float:
+        tri = p.fs[:, :3]
+        full = p.active[tri].all(axis=1)
         if not full.any():
             return 0.0
-        p = xs[tri[full]]
-        return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]),
+        q = xs[tri[full]]
+        return float(0.5 * np.linalg.norm(np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]),
                                           axis=1).sum())

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -49,38 +50,47 @@ from tetcontact.stepping.setup import (
 __all__ = ["MortarRun", "build_mortar_run", "choose_slave", "history_header"]
 
 _COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
-            "contact_area")
+            "contact_area", "tensile_ratio")
 
 
-def history_header(pair: str) -> tuple[str, ...]:
-    """history.csv's columns for the pair named ``pair`` (``"SLAVE-MASTER"``)."""
-    return ("step", "time", *(f"{pair}_{c}" for c in _COLUMNS), f"{pair}_tensile_ratio",
+def history_header(pairs: str | Sequence[str]) -> tuple[str, ...]:
+    """history.csv's columns for the pairs named ``pairs`` (each ``"A-B"``, the bodies in
+    the order of ``[[contact]].pair``): ``step, time``, each pair's :data:`_COLUMNS`
+    prefixed by its name, ``residual_ratio, solve_seconds``."""
+    pairs = (pairs,) if isinstance(pairs, str) else tuple(pairs)
+    return ("step", "time", *(f"{p}_{c}" for p in pairs for c in _COLUMNS),
             "residual_ratio", "solve_seconds")
 
 
 class MortarRun:
-    """The bodies, stepper and records of a mortar run.
+    """The bodies, stepper and records of a mortar run (one or more pairs).
 
     Args:
         scenario: The validated scenario.
         meshes: Every body's mesh by name.
-        stepper: The mortar stepper (its slave and master).
-        slave_choice: Why the slave is the slave (summary.json).
+        stepper: The mortar stepper (its pairs in the order of ``scenario.contacts``).
+        slaves, masters: Each pair's slave and master body.
+        slave_choices: Why each slave is the slave (summary.json).
     """
 
     def __init__(self, scenario: Scenario, meshes: dict[str, TetMesh], stepper: MortarStepper,
-                 slave: str, master: str, slave_choice: str):
+                 slaves: Sequence[str], masters: Sequence[str], slave_choices: Sequence[str]):
         self.scenario, self.stepper, self.meshes = scenario, stepper, meshes
-        self.slave, self.master = slave, master
+        self.slave, self.master = slaves[0], masters[0]
         kinds = {b.name: b.kind for b in scenario.bodies}
         self.deformable = {n: meshes[n] for n in kinds if kinds[n] == DEFORMABLE}
         self.rigid = {n: meshes[n] for n in kinds if kinds[n] == RIGID}
-        self.pair = f"{slave}-{master}"
-        self.header = history_header(self.pair)
+        self.pairs = tuple("-".join(c.pair) for c in scenario.contacts)
+        self.pair = self.pairs[0]
+        self.header = history_header(self.pairs)
         self.master_force: list[list[float]] = []  # per committed step [N]
-        self.figures = MortarFigures(meshes, slave, master, tuple(self.deformable),
+        self.figures = MortarFigures(meshes, self.slave, self.master, tuple(self.deformable),
                                      scenario.output.section)
         self.warn = print
+        entries = [{"pair": label, "slave": s, "master": m, "slave_choice": why,
+                    "method": stepper.method, "solver": stepper.backend_name}
+                   for label, s, m, why in zip(self.pairs, slaves, masters, slave_choices,
+                                               strict=True)]
         self.fixed = {
             "scenario": str(scenario.path), "formulation": "mortar",
             "bodies": {b.name: {"kind": b.kind,
@@ -90,11 +100,16 @@ class MortarRun:
                                 "element_size": mean_edge_length(meshes[b.name].points,
                                                                  meshes[b.name].cells[:, :4])}
                        for b in scenario.bodies},
-            "contact": {"pair": self.pair, "slave": slave, "master": master,
-                        "slave_choice": slave_choice, "method": stepper.method,
-                        "solver": stepper.backend_name},
+            "contact": entries[0],
             "steps": scenario.run.steps, "dt": scenario.run.dt,
             "threads": None, "resumed_from_step": None}
+        if len(entries) > 1:
+            self.fixed["pairs"] = entries
+
+    def _columns(self, k: int) -> slice:
+        """Pair ``k``'s columns in a history row."""
+        n = len(_COLUMNS)
+        return slice(2 + n * k, 2 + n * (k + 1))
 
     def bind(self, warn) -> None:
         self.warn = warn
@@ -117,9 +132,12 @@ class MortarRun:
 
     def observe(self, res: MortarStepResult) -> StepOutput:
         cert = res.certificate
-        row = [res.step, float(res.time), int(res.contact_nodes), *map(float, res.force),
-               float(res.max_penetration), float(res.contact_area), float(cert.tensile),
-               float(cert.residual), float(res.solve_seconds)]
+        row: list[int | float] = [res.step, float(res.time)]
+        for p in res.pairs:
+            # one pair: its tensile ratio is the certificate's (the same function)
+            row += [int(p.contact_nodes), *map(float, p.force), float(p.max_penetration),
+                    float(p.contact_area), float(p.tensile)]
+        row += [float(cert.residual), float(res.solve_seconds)]
         self.master_force.append([float(x) for x in res.bodies[self.master].reaction_force])
 
         def fields() -> dict[str, Fields]:
@@ -152,7 +170,8 @@ class MortarRun:
             figures = {"force": "figures/force.png"}
         if snapshots:
             figures = {**(figures or {}), **self.figures.draw(writer, snapshots)}
-        if rows and not any(r[2] > 0 for r in rows):
+        if rows and not any(r[self._columns(k)][0] > 0 for r in rows
+                            for k in range(len(self.pairs))):
             self.warn("warning: the bodies never touched: no step had contact; check "
                       "the units (metres) and the direction of the motion")
         return figures
@@ -171,23 +190,42 @@ class MortarRun:
                 figures: dict[str, Any] | None) -> dict[str, Any]:
         last = rows[-1] if rows else None
         st = self.stepper
+        cols = [self._columns(k) for k in range(len(self.pairs))]
+        n = len(_COLUMNS)
+        first = cols[0]
+
+        def worst(r: list, i: int) -> float:  # column i of every pair: the largest
+            return max(float(r[c][i]) for c in cols)
+
         s = {**self.fixed, "status": status, "message": message,
              "steps_completed": committed, "last_good_step": committed,
              "last_good_time": committed * self.scenario.run.dt,
              "active_set_iterations": st.contact_iterations_total,
              "relaxed_reprojections": st.relaxations_total,
-             "final_force": [float(x) for x in last[3:6]] if last else [0.0, 0.0, 0.0],
+             "final_force": ([float(x) for x in last[first][1:4]] if last
+                             else [0.0, 0.0, 0.0]),
              "final_force_master": (self.master_force[committed - 1] if committed
                                     else [0.0, 0.0, 0.0]),
-             "final_contact_nodes": int(last[2]) if last else 0,
-             "max_penetration": max((float(r[6]) for r in rows), default=0.0),
-             "contact_steps": sum(1 for r in rows if r[2] > 0),
+             "final_contact_nodes": int(last[first][0]) if last else 0,
+             "max_penetration": max((float(r[first][4]) for r in rows), default=0.0),
+             "contact_steps": sum(1 for r in rows if r[first][0] > 0),
+             # the worst pair's penetration and tensile ratio of each step
              "certificate": summary_entry(
-                 [(r[0], StepCertificate(penetration=r[6], tensile=r[8],
-                                         residual=r[9]).values()) for r in rows],
+                 [(r[0], StepCertificate(penetration=worst(r, 4), tensile=worst(r, 6),
+                                         residual=r[2 + n * len(cols)]).values())
+                  for r in rows],
                  st.certificate_tolerances),
              "warnings": warnings, "timings": timers.as_dict(),
              "wall_seconds": wall_seconds}
+        if len(cols) > 1:
+            s["pairs"] = [dict(e) for e in s["pairs"]]
+            for entry, c in zip(s["pairs"], cols, strict=True):
+                entry.update({
+                    "final_force": ([float(x) for x in last[c][1:4]] if last
+                                    else [0.0, 0.0, 0.0]),
+                    "final_contact_nodes": int(last[c][0]) if last else 0,
+                    "max_penetration": max((float(r[c][4]) for r in rows), default=0.0),
+                    "contact_steps": sum(1 for r in rows if r[c][0] > 0)})
         if figures is not None:
             s["figures"] = figures
         return s
@@ -213,6 +251,7 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
     if saved is not None:
         check_meshes(saved[1], {b.name: (meshes[b.name], f"the mesh of body '{b.name}'",
                                          b.key) for b in scenario.bodies}, out, name)
+    in_pairs = {n for c in scenario.contacts for n in c.pair}
     bodies = []
     for b in scenario.bodies:
         mesh = meshes[b.name]
@@ -220,37 +259,48 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
             surface = SourceBody(mesh).surface_nodes
             driven = build_driven(mesh, surface, b.solid.boundary, name)
             one = dataclasses.replace(scenario, bodies=(b,), source=b.solid)
-            try:
-                check_restrains_rigid_motion(mesh.points, driven.dofs, one, mesh.cells)
-            except InputError as exc:
-                raise InputError(str(exc).replace("the source's", f"body '{b.name}''s")
-                                 .replace("the source mesh", f"the mesh of '{b.name}'")
-                                 ) from None
+            if b.name not in in_pairs:
+                # a body in a pair may be held by its contact (the stepper starts its
+                # touching nodes active); one in no pair only by its driven DOFs
+                try:
+                    check_restrains_rigid_motion(mesh.points, driven.dofs, one, mesh.cells)
+                except InputError as exc:
+                    raise InputError(
+                        str(exc).replace("the source's", f"body '{b.name}' (in no contact "
+                                         "pair)'s").replace("the source mesh",
+                                                            f"the mesh of '{b.name}'")
+                    ) from None
             check_motion_bounds(mesh.points, one)
             bodies.append(Body(b.name, DEFORMABLE, mesh, mesh.element,
                                material=material_of(b.solid), driven=driven))
         else:
             bodies.append(Body(b.name, RIGID, mesh, mesh.element,
                                velocity=np.asarray(b.velocity, dtype=float)))
-    contact = scenario.contacts[0]
-    slave, choice = choose_slave(scenario, meshes, contact.slave)
-    master = next(n for n in contact.pair if n != slave)
-    problem = Problem.from_bodies(bodies, [ContactPair(slave, master, "mortar")])
+    slaves, masters, choices = [], [], []
+    for contact in scenario.contacts:
+        slave, choice = choose_slave(scenario, meshes, contact.slave, contact.pair)
+        slaves.append(slave)
+        masters.append(next(n for n in contact.pair if n != slave))
+        choices.append(choice)
+    pairs = list(zip(slaves, masters, strict=True))
+    problem = Problem.from_bodies(bodies, [ContactPair(s, m, "mortar") for s, m in pairs])
     with timers.phase("pattern"):
-        stepper = MortarStepper(problem, slave, master, scenario.run.dt, scenario.run.solver,
+        stepper = MortarStepper(problem, slaves[0], masters[0], scenario.run.dt,
+                                scenario.run.solver,
                                 MortarOptions(scenario.run.max_active_set_iterations),
-                                timers=timers)
-    return MortarRun(scenario, meshes, stepper, slave, master, choice)
+                                timers=timers, pairs=pairs)
+    return MortarRun(scenario, meshes, stepper, slaves, masters, choices)
 
 
-def choose_slave(scenario: Scenario, meshes: dict[str, TetMesh], given: str | None
-                 ) -> tuple[str, str]:
-    """The slave body and why: as given, the only deformable body, or the finer mesh
-    (smaller mean edge length; equal: more nodes; equal: the pair's first)."""
+def choose_slave(scenario: Scenario, meshes: dict[str, TetMesh], given: str | None,
+                 pair: tuple[str, str] | None = None) -> tuple[str, str]:
+    """The slave body of ``pair`` (default: the first pair's) and why: as given, the only
+    deformable body, or the finer mesh (smaller mean edge length; equal: more nodes;
+    equal: the pair's first)."""
     if given is not None:
         return given, "given (contact.slave)"
     kinds = {b.name: b.kind for b in scenario.bodies}
-    pair = scenario.contacts[0].pair
+    pair = scenario.contacts[0].pair if pair is None else pair
     soft = [n for n in pair if kinds[n] == DEFORMABLE]
     if len(soft) == 1:
         return soft[0], "the deformable body (the other is rigid)"
