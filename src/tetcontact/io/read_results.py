@@ -18,7 +18,7 @@ import numpy as np
 from tetcontact.errors import InputError
 from tetcontact.io.history import HISTORY_HEADER
 
-__all__ = ["Results", "BodyResults", "read_results", "read_vtu", "read_pvtu"]
+__all__ = ["Results", "BodyResults", "pairs_of", "read_results", "read_vtu", "read_pvtu"]
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,9 @@ class Results:
         out: The output folder.
         history: One entry per completed step: a NumPy structured array with the fields
             of ``history.csv`` (``step``, ``contact_nodes`` int64, the others float64; ``time`` [s],
-            ``force_x`` [N], ``max_penetration`` [m], ``contact_area`` [m^2], ...).
+            ``force_x`` [N], ``max_penetration`` [m], ``contact_area`` [m^2], ...; a
+            mortar run: each pair's ``PAIR_contact_nodes`` int64, ``PAIR_force_x`` ...,
+            :attr:`pairs`).
         target_file: The rigid body's VTU (``target.vtu``), or None when the run has no
             rigid body or its file is absent.
         summary: ``summary.json`` as a dict (empty when absent).
@@ -98,6 +100,12 @@ class Results:
     target_file: Path | None
     summary: dict[str, Any]
     bodies: dict[str, BodyResults] = field(default_factory=dict)
+
+    @property
+    def pairs(self) -> tuple[str, ...]:
+        """The contact pairs of a mortar run, as named in its history columns
+        (``PAIR_force_z`` ...), in ``[[contact]]`` order; empty for a one-body run."""
+        return pairs_of(self.history)
 
     def body(self, name: str) -> BodyResults:
         """The body ``name``'s series.
@@ -243,21 +251,33 @@ def read_pvtu(path: str | Path):
 
 
 _PAIR_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
-                 "contact_area")
+                 "contact_area", "tensile_ratio")
 
 
 def _pair_header(header: list[str]) -> tuple[str, ...] | None:
-    """A two-body run's header (``step,time,PAIR_contact_nodes,...,PAIR_tensile_ratio,
-    residual_ratio,solve_seconds``, the pair's columns as
-    ``stepping.mortar_problem.history_header``), else None."""
+    """A mortar run's header (``step,time``, then per pair ``PAIR_contact_nodes, ...,
+    PAIR_tensile_ratio``, then ``residual_ratio,solve_seconds``, as
+    ``stepping.mortar_problem.history_header``; PAIR the pair's two body names joined by
+    ``-``), else None."""
     n = len(_PAIR_COLUMNS)
-    if len(header) != n + 5 or header[:2] != ["step", "time"]:
+    body = header[2:-2]
+    if (len(header) < n + 4 or header[:2] != ["step", "time"] or len(body) % n
+            or header[-2:] != ["residual_ratio", "solve_seconds"]):
         return None
-    pair = header[2].removesuffix("_" + _PAIR_COLUMNS[0])
-    if not pair or header[2:] != [*(f"{pair}_{c}" for c in _PAIR_COLUMNS),
-                                  f"{pair}_tensile_ratio", "residual_ratio", "solve_seconds"]:
-        return None
+    for k in range(0, len(body), n):
+        pair = body[k].removesuffix("_" + _PAIR_COLUMNS[0])
+        if not pair or pair == body[k] or body[k:k + n] != [f"{pair}_{c}"
+                                                            for c in _PAIR_COLUMNS]:
+            return None
     return tuple(header)
+
+
+def pairs_of(history: np.ndarray) -> tuple[str, ...]:
+    """The contact pairs of a mortar run's history (``Results.history``), in column
+    order, e.g. ``("plate-low", "low-up")``; empty for a one-body history."""
+    suffix = "_" + _PAIR_COLUMNS[0]
+    return tuple(n.removesuffix(suffix) for n in history.dtype.names
+                 if n.endswith(suffix) and n != _PAIR_COLUMNS[0])
 
 
 def _read_history(path: Path, summary: dict[str, Any]) -> np.ndarray:

@@ -244,5 +244,5 @@ def locking_warnings(scenario: Scenario) -> list[str]:
 
 
 def is_mortar(scenario: Scenario) -> bool:
-    """Whether ``scenario`` is run by the mortar formulation (two bodies, one pair)."""
+    """Whether ``scenario`` is run by the mortar formulation (all its pairs, one system)."""
     return any(c.formulation == MORTAR for c in scenario.contacts)

@@ -98,22 +98,31 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
                                material_model=b.material.model,
                                boundary=tuple(_boundary(x, f"{key}.boundary[{i}]")
                                               for i, x in enumerate(b.boundary)))
-        bodies.append(BodySpec(name=b.name, kind=b.kind, key=key, mesh=mesh, solid=solid))
-    loc, c = p.contacts[0]
+        velocity = (0.0, 0.0, 0.0)
+        if rigid and b.motion is not None:
+            # constant in a mortar problem; a table here is zero at all times (fixed)
+            comps = b.motion.velocity.components()
+            velocity = tuple(v if isinstance(v, float) else 0.0
+                             for v in (comps.get(i, 0.0) for i in range(3)))
+        bodies.append(BodySpec(name=b.name, kind=b.kind, key=key, mesh=mesh, solid=solid,
+                               velocity=velocity))
     first = next(b for b in bodies if b.kind == "deformable")
-    if c.formulation == MORTAR:
+    if p.mortar:
+        # every pair by mortar (documents.check_document): the pairs as written
+        contacts = tuple(ContactSpec(pair=c.pair, formulation=MORTAR,
+                                     max_contact_iterations=run.max_contact_iterations,
+                                     max_active_set_iterations=run.max_active_set_iterations,
+                                     key=_key(loc), slave=c.slave)
+                         for loc, c in p.contacts)
         other = next(b for b in bodies if b is not first)
-        contact = ContactSpec(pair=c.pair, formulation=MORTAR,
-                              max_contact_iterations=run.max_contact_iterations,
-                              max_active_set_iterations=run.max_active_set_iterations,
-                              key=_key(loc), slave=c.slave)
     else:
+        loc, c = p.contacts[0]
         other = next(b for b in bodies if b.kind == "rigid")
-        contact = ContactSpec(pair=(first.name, other.name), formulation=run.formulation,
-                              max_contact_iterations=run.max_contact_iterations,
-                              max_active_set_iterations=run.max_active_set_iterations,
-                              key=_key(loc) if given_in_contact else "run",
-                              friction=run.friction)
+        contacts = (ContactSpec(pair=(first.name, other.name), formulation=run.formulation,
+                                max_contact_iterations=run.max_contact_iterations,
+                                max_active_set_iterations=run.max_active_set_iterations,
+                                key=_key(loc) if given_in_contact else "run",
+                                friction=run.friction),)
     section = None
     if p.output.section is not None:
         s = p.output.section
@@ -121,4 +130,4 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
         section = (s.point, tuple(x / length for x in s.normal))
     return Scenario(path=path, run=run, target=TargetSpec(mesh=other.mesh), source=first.solid,
                     text=text, output=OutputSpec(section=section),
-                    data=copy.deepcopy(document), bodies=tuple(bodies), contacts=(contact,))
+                    data=copy.deepcopy(document), bodies=tuple(bodies), contacts=contacts)

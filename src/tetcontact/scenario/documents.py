@@ -42,12 +42,24 @@ from tetcontact.scenario.schema import (
 
 __all__ = ["BodiesDocument", "LegacyDocument", "Parts", "SUPPORTED_BODIES", "check_document"]
 
-#: what the run computes today, said in every refusal of another set of bodies
-SUPPORTED_BODIES = ("this tetcontact runs exactly one deformable body against one fixed rigid "
-                    "body, with one [[contact]] pair between them, or two bodies (at least "
-                    "one deformable) in one [[contact]] pair with formulation = \"mortar\"")
-_MORTAR_ONLY = ("the mortar run takes exactly two bodies and one [[contact]] pair between "
-                "them")
+#: what the node-to-surface formulations compute, said in every refusal of another set of
+#: bodies for them
+SUPPORTED_BODIES = ("the node-to-surface formulations (paper, frictionless, coulomb) run "
+                    "exactly one deformable body against one fixed rigid body, with one "
+                    "[[contact]] pair between them; any other set of bodies and pairs runs "
+                    "every pair by formulation = \"mortar\" (the default when the bodies are "
+                    "not one deformable and one rigid)")
+
+
+def default_formulation(bodies: Any) -> str | None:
+    """The formulation of a pair that names none (docs/scenario.md, "Many bodies and
+    pairs"): None (it must be given: "paper", "frictionless" or "coulomb") for one
+    deformable body and one rigid body, else "mortar". ``bodies``: the document's
+    ``[[bodies]]`` as written (None when they are not a list of tables)."""
+    if not isinstance(bodies, list) or not all(isinstance(b, Mapping) for b in bodies):
+        return None
+    kinds = sorted(str(b.get("kind")) for b in bodies)
+    return None if kinds == ["deformable", "rigid"] else MORTAR
 
 
 @dataclass(frozen=True)
@@ -93,12 +105,14 @@ def rigid_motion(velocity: Velocity | None) -> str | None:
 
 
 def _check_bodies(p: Parts) -> None:
-    """The set of bodies and pairs of a [[bodies]] document: what the run computes."""
+    """The set of bodies and pairs of a [[bodies]] document: what the run computes.
+
+    Node-to-surface pairs: exactly one deformable body and one fixed rigid body, one
+    pair. Mortar pairs: any number of bodies and pairs, every pair by mortar (one system),
+    at least one deformable body in each pair, a rigid body moving at a constant velocity.
+    """
     bodies = [b for _, b in p.bodies]
     kinds = [b.kind for b in bodies]
-    if not p.mortar and sorted(kinds) != ["deformable", "rigid"]:  # what a user tries first
-        counts = f"{kinds.count('deformable')} deformable and {kinds.count('rigid')} rigid"
-        raise KeyedError(f"{len(bodies)} bodies ({counts}): {SUPPORTED_BODIES}", ("bodies",))
     names: dict[str, int] = {}
     for (key, b) in p.bodies:
         if b.name in names:
@@ -110,13 +124,6 @@ def _check_bodies(p: Parts) -> None:
             raise KeyedError(f"body '{b.name}' has no prescribed motion: add a "
                              "[[bodies.boundary]] entry (without one, rigid-body motion is "
                              "possible and the system is singular)", (*key, "boundary"))
-    if not p.mortar:
-        _fixed_rigid(p, f"{SUPPORTED_BODIES}; drive the deformable body by the opposite "
-                        "motion instead")
-        if len(p.contacts) != 1:
-            raise KeyedError(f"{len(p.contacts)} contact pairs: {SUPPORTED_BODIES}",
-                             ("contact",))
-    seen: dict[str, int] = {}
     for key, c in p.contacts:
         for n in c.pair:
             if n not in names:
@@ -125,23 +132,35 @@ def _check_bodies(p: Parts) -> None:
         if c.pair[0] == c.pair[1]:
             raise KeyedError(f"a body cannot be in contact with itself ('{c.pair[0]}')",
                              (*key, "pair"))
-        if p.mortar:
-            if all(kinds[names[n]] == "rigid" for n in c.pair):
-                raise KeyedError(f"'{c.pair[0]}' and '{c.pair[1]}' are both rigid: a contact "
-                                 "pair needs at least one deformable body", (*key, "pair"))
-            for n in c.pair:
-                if n in seen:
-                    raise KeyedError(f"body '{n}' is in two contact pairs (contact[{seen[n]}] "
-                                     f"and contact[{key[1]}]): {_MORTAR_ONLY}", (*key, "pair"))
-                seen[n] = key[1]
-    if p.mortar:
+        if all(kinds[names[n]] == "rigid" for n in c.pair):
+            raise KeyedError(f"'{c.pair[0]}' and '{c.pair[1]}' are both rigid: a contact "
+                             "pair needs at least one deformable body", (*key, "pair"))
+    seen: dict[frozenset, int] = {}
+    for key, c in p.contacts:
+        both = frozenset(c.pair)
+        if both in seen:
+            raise KeyedError(f"the pair of '{c.pair[0]}' and '{c.pair[1]}' is given twice "
+                             f"(contact[{seen[both]}] and contact[{key[1]}])", (*key, "pair"))
+        seen[both] = key[1]
+    if not p.mortar:
+        if sorted(kinds) != ["deformable", "rigid"]:
+            counts = (f"{kinds.count('deformable')} deformable and {kinds.count('rigid')} "
+                      "rigid")
+            raise KeyedError(f"{len(bodies)} bodies ({counts}): {SUPPORTED_BODIES}",
+                             ("bodies",))
+        _fixed_rigid(p, f"{SUPPORTED_BODIES}; drive the deformable body by the opposite "
+                        "motion instead")
         if len(p.contacts) != 1:
-            raise KeyedError(f"{len(p.contacts)} contact pairs: {_MORTAR_ONLY}", ("contact",))
-        key, c = p.contacts[0]
-        if len(bodies) != 2:
-            extra = next(n for n in names if n not in c.pair)
-            raise KeyedError(f"{len(bodies)} bodies, '{extra}' in no contact pair: "
-                             f"{_MORTAR_ONLY}", ("bodies",))
+            raise KeyedError(f"{len(p.contacts)} contact pairs: {SUPPORTED_BODIES}",
+                             ("contact",))
+        return
+    for key, c in p.contacts:
+        if c.formulation != MORTAR:  # one system: every pair by mortar
+            raise KeyedError(f"formulation '{c.formulation}' is node-to-surface and another "
+                             "pair is \"mortar\": the pairs of one problem are solved as one "
+                             "system, all by \"mortar\" (a problem of one deformable body "
+                             "and one rigid body may run \"" + c.formulation + "\" alone)",
+                             (*key, "formulation"))
         if c.slave is not None:
             if c.slave not in c.pair:
                 raise KeyedError(f"slave {short(c.slave)} is not a body of the pair "
@@ -149,7 +168,14 @@ def _check_bodies(p: Parts) -> None:
             if kinds[names[c.slave]] != "deformable":
                 raise KeyedError(f"slave '{c.slave}' is rigid; the slave carries the contact "
                                  "pressure and must be deformable", (*key, "slave"))
-        _fixed_rigid(p, "the mortar run keeps a rigid body fixed; drive the deformable body")
+    for key, b in p.bodies:
+        if b.kind == "rigid" and b.motion is not None:
+            tables = [i for i, v in b.motion.velocity.components().items()
+                      if not isinstance(v, float)]
+            if tables:
+                raise KeyedError("a rigid body of a mortar problem moves at a constant "
+                                 "velocity: give numbers, not a velocity table",
+                                 (*key, "motion", "velocity", "xyz"[min(tables)]))
 
 
 def _fixed_rigid(p: Parts, why: str) -> None:
@@ -267,6 +293,19 @@ class LegacyDocument(Table):
                      contacts=[(("run",), contact)], output=self.output, legacy=True)
 
 
+def _with_default_formulation(data: dict) -> dict:
+    """``data`` with :func:`default_formulation` in each [[contact]] pair that names none
+    (neither there nor in [run])."""
+    name = default_formulation(data.get("bodies"))
+    contacts = data.get("contact")
+    entries = [contacts] if isinstance(contacts, Mapping) else contacts
+    if name is None or not isinstance(entries, list):
+        return data
+    return {**data, "contact": [{"formulation": name, **c}
+                                if isinstance(c, Mapping) and "formulation" not in c else c
+                                for c in entries]}
+
+
 class PairsRunTable(RunTable):
     """[run] of a [[bodies]] document: it may give the pairs' formulation and options."""
 
@@ -301,7 +340,7 @@ class BodiesDocument(Table):
         contacts = data.get("contact")
         entries = [contacts] if isinstance(contacts, Mapping) else contacts
         if not moved or not isinstance(entries, list):
-            return data
+            return _with_default_formulation(data)
         alias = (info.context if info.context is not None else {}).setdefault("alias", {})
         out = []
         for j, c in enumerate(entries):
@@ -314,7 +353,7 @@ class BodiesDocument(Table):
                 c = {**c, **moved}
             out.append(c)
         data["contact"] = out
-        return data
+        return _with_default_formulation(data)
 
     @model_validator(mode="after")
     def _checked(self) -> BodiesDocument:
