@@ -106,10 +106,11 @@ THIRD = textwrap.dedent(f"""
 
 
 @pytest.mark.parametrize(("text", "key", "words"), [
-    (TWO_DEFORMABLE, "bodies", "2 bodies (2 deformable and 0 rigid): this tetcontact runs "
-     "exactly one deformable body against one fixed rigid body"),
+    (TWO_DEFORMABLE, "bodies", "2 bodies (2 deformable and 0 rigid): the node-to-surface "
+     "formulations (paper, frictionless, coulomb) run exactly one deformable body against "
+     "one fixed rigid body"),
     (NEW.replace("[[contact]]", THIRD + "\n[[contact]]"), "bodies",
-     "3 bodies (1 deformable and 2 rigid): this tetcontact runs exactly one"),
+     "3 bodies (1 deformable and 2 rigid): the node-to-surface formulations"),
     (NEW.replace('kind = "rigid"', 'kind = "rigid"\nmotion = { velocity = { y = 0.001 } }'),
      "bodies[0].motion.velocity", "a moving rigid body (velocity [0.0, 0.001, 0.0] m/s)"),
     # a velocity table, as a deformable body's boundary takes: read as such, then refused
@@ -120,7 +121,8 @@ THIRD = textwrap.dedent(f"""
      "[1.0, 0.001]] [s, m/s])"),
     (NEW.replace('kind = "rigid"', 'kind = "rigid"\nmotion = { velocity = { y = [[1.0, 0.0]] '
                  '} }'), "bodies[0].motion.velocity.y[0]", "the table must start at time 0"),
-    (NEW + '\n[[contact]]\npair = ["ball2", "ball1"]\n', "contact", "2 contact pairs"),
+    (NEW + '\n[[contact]]\npair = ["ball2", "ball1"]\n', "contact[1].pair",
+     "the pair of 'ball2' and 'ball1' is given twice"),
     (NEW.replace('pair = ["ball2", "ball1"]', 'pair = ["ball2", "ball3"]'), "contact[0].pair",
      "unknown body 'ball3'; the bodies are ball1, ball2"),
     (NEW.replace('pair = ["ball2", "ball1"]', 'pair = ["ball2", "ball2"]'), "contact[0].pair",

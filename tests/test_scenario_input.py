@@ -50,7 +50,6 @@ ONE = ("deformable", "rigid")
     # was: "2 bodies (2 deformable and 0 rigid): this tetcontact runs ..." at bodies
     (TWO, {"formulation": "morter"}, None, "contact[0].formulation",
      "unknown value 'morter'; did you mean 'mortar'?"),
-    (TWO, None, None, "contact[0].formulation", "missing required key 'formulation'"),
     # was: "missing required key 'formulation' (case.toml, run.formulation)"
     (ONE, None, None, "contact[0].formulation", "missing required key 'formulation'"),
     (ONE, {"formulation": "frictonless"}, None, "contact[0].formulation",
@@ -60,15 +59,25 @@ ONE = ("deformable", "rigid")
     # was: "formulation '' takes no friction coefficient" at contact[0].friction
     (ONE, {"friction": 0.3}, None, "contact[0].formulation",
      "missing required key 'formulation'"),
-    (TWO, {"friction": 0.3}, None, "contact[0].formulation",
-     "missing required key 'formulation'"),
-], ids=["morter-two", "none-two", "none-one", "frictonless", "run-morter",
-        "friction-one", "friction-two"])
+    # two deformable bodies run by mortar unless told otherwise, which is frictionless
+    (TWO, {"friction": 0.3}, None, "contact[0].friction",
+     "formulation \"mortar\" is frictionless"),
+], ids=["morter-two", "none-one", "frictonless", "run-morter", "friction-one",
+        "friction-two"])
 def test_formulation_of_a_bodies_document_is_checked_at_its_key(kinds, contact, run, key,
                                                                  words):
     msg = _message(_doc(kinds, contact, run))
     assert words in msg and msg.endswith(f"(case.toml, {key})"), msg
     assert "this tetcontact runs" not in msg and "formulation ''" not in msg
+
+
+def test_a_pair_of_two_deformable_bodies_runs_by_mortar_unless_told_otherwise():
+    """The discretisation follows from the bodies: two deformable bodies, mortar; one
+    deformable and one rigid body: no default (node-to-surface, named)."""
+    sc = parse_scenario(_doc(TWO), "case.toml")
+    assert [c.formulation for c in sc.contacts] == ["mortar"]
+    doc = _doc(TWO, {"formulation": "frictionless"})
+    assert "the node-to-surface formulations" in _message(doc)
 
 
 def test_a_bodies_document_with_a_formulation_still_parses():

@@ -247,7 +247,7 @@ MORTAR = textwrap.dedent("""\
     formulation = "mortar"
     """).replace("LOW_MESH", _hemisphere("[0.0, 0.0, 0.0]", "[0.0, 0.0, 1.0]", 0.008)).replace(
     "UP_MESH", _hemisphere("[0.0, 0.0, 0.0402]", "[0.0, 0.0, -1.0]", 0.007))
-PAIR = "up-low"  # the finer mesh is the slave
+PAIR = "low-up"  # as written in [[contact]].pair (the slave is the finer mesh, up)
 
 # formulation -> (the stepper's module, scenario text for `steps` steps and `extra` [run] lines)
 CASES = {
@@ -401,7 +401,7 @@ def _one_node_pulls(real):
 
 # where each formulation measures its normal forces (certify_nodal: the module's own)
 TENSILE_AT = {"paper": "paper", "frictionless": "certificate", "coulomb": "certificate",
-              "finite_strain": "certificate", "mortar": "mortar"}
+              "finite_strain": "certificate", "mortar": "certificate"}
 
 
 @pytest.mark.parametrize("formulation", [f for f in CASES if f != "paper"])

@@ -106,7 +106,7 @@ def test_two_body_run_outputs(full):
     assert summary["threads"]["threads"] >= 1
     assert summary["relaxed_reprojections"] >= 0
     pair = c["pair"]
-    assert pair == "up-low"
+    assert pair == "low-up"  # as written in [[contact]].pair, whichever is the slave
     lines = (full / "history.csv").read_text().splitlines()
     assert lines[0] == (f"step,time,{pair}_contact_nodes,{pair}_force_x,{pair}_force_y,"
                         f"{pair}_force_z,{pair}_max_penetration,{pair}_contact_area,"
@@ -204,11 +204,16 @@ RIGID = CASE.replace('kind = "deformable"\nmesh = { shape = "hemisphere", center
         '"flat" }\nvelocity = { x = 0.0, y = 0.0, z = -5e-4 }\n', ""), "contact[0].pair",
      "'low' and 'up' are both rigid"),
     (CASE + '\n[[contact]]\npair = ["up", "low"]\nformulation = "mortar"\n', "contact[1].pair",
-     "body 'up' is in two contact pairs (contact[0] and contact[1])"),
-    (CASE.replace("[[contact]]", '[[bodies]]\nname = "floor"\nkind = "rigid"\nmesh = { '
-                  'shape = "box", lower = [-0.1, -0.1, -0.2], upper = [0.1, 0.1, -0.1], '
-                  'size = 0.05 }\n\n[[contact]]'), "bodies",
-     "3 bodies, 'floor' in no contact pair: the mortar run takes exactly two bodies"),
+     "the pair of 'up' and 'low' is given twice (contact[0] and contact[1])"),
+    # a body in no contact pair is held by its boundary alone
+    (CASE.replace("[[contact]]", '[[bodies]]\nname = "side"\nkind = "deformable"\nmesh = { '
+                  'shape = "box", lower = [0.1, 0.1, 0.0], upper = [0.12, 0.12, 0.02], '
+                  'size = 0.01 }\nmaterial = { E = 1.0e7, nu = 0.3 }\n\n[[bodies.boundary]]'
+                  '\nselect = { group = "zmin" }\nvelocity = { z = 0.0 }\n\n[[contact]]'),
+     "bodies[2].boundary", "body 'side' (in no contact pair)'s prescribed motion leaves a "
+     "rigid-body motion free"),
+    (CASE.replace('formulation = "mortar"', 'formulation = "frictionless"'), "bodies",
+     "2 bodies (2 deformable and 0 rigid): the node-to-surface formulations"),
     (CASE.replace('formulation = "mortar"', 'formulation = "mortar"\nslave = "side"'),
      "contact[0].slave", "slave 'side' is not a body of the pair"),
     (RIGID.replace('formulation = "mortar"', 'formulation = "mortar"\nslave = "low"'),

@@ -113,6 +113,9 @@ def _check_bodies(p: Parts) -> None:
     """
     bodies = [b for _, b in p.bodies]
     kinds = [b.kind for b in bodies]
+    if not p.mortar and sorted(kinds) != ["deformable", "rigid"]:  # what a user tries first
+        counts = f"{kinds.count('deformable')} deformable and {kinds.count('rigid')} rigid"
+        raise KeyedError(f"{len(bodies)} bodies ({counts}): {SUPPORTED_BODIES}", ("bodies",))
     names: dict[str, int] = {}
     for (key, b) in p.bodies:
         if b.name in names:
@@ -143,11 +146,6 @@ def _check_bodies(p: Parts) -> None:
                              f"(contact[{seen[both]}] and contact[{key[1]}])", (*key, "pair"))
         seen[both] = key[1]
     if not p.mortar:
-        if sorted(kinds) != ["deformable", "rigid"]:
-            counts = (f"{kinds.count('deformable')} deformable and {kinds.count('rigid')} "
-                      "rigid")
-            raise KeyedError(f"{len(bodies)} bodies ({counts}): {SUPPORTED_BODIES}",
-                             ("bodies",))
         _fixed_rigid(p, f"{SUPPORTED_BODIES}; drive the deformable body by the opposite "
                         "motion instead")
         if len(p.contacts) != 1:
