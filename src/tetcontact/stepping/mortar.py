@@ -585,11 +585,14 @@ class MortarStepper:
         """Solve by eliminating the active slave normal DOFs (module text) at the global
         nodes ``gnodes (a,)``; returns ``(u (N,), lambda (a,))``."""
         blocks = np.tile(np.eye(3), (self.N // 3, 1, 1))
-        if np.unique(gnodes).size != gnodes.size:
+        uniq, counts = np.unique(gnodes, return_counts=True)
+        if uniq.size != gnodes.size:
             raise RunFailure(f"mortar elimination at step {self.step + 1}: "
-                             f"{self._collision(gnodes)} is active as a slave node in two "
-                             "contact pairs; its normal DOF cannot be eliminated twice (give "
-                             "one of the pairs the other body as slave, or use smaller steps)")
+                             f"{self._collision(uniq[counts > 1])} is active as a slave node in two "
+                             "contact pairs; its normal DOF cannot be eliminated twice (a body "
+                             "pressed from two sides at one node, or thinner than the contact "
+                             "search, two element sizes plus the step's travel, which pairs a "
+                             "face with the far side of the other body: refine its mesh)")
         if gnodes.size:
             from tetcontact.contact.frames import tangent_basis
 

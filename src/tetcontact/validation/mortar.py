@@ -2,6 +2,9 @@
 
 - :func:`mortar_patch`: the contact patch test between non-matching meshes (two stacked
   blocks, ``stacked_blocks``) against the closed-form uniaxial stress.
+- :func:`mortar_stack`: three pairs in one system: a held rigid plate, two blocks of
+  different E and nu on non-matching meshes, a rigid punch moving down; the three pair
+  forces against each other and the springs in series ``d / (H1/(E1 A) + H2/(E2 A))``.
 - :func:`rigid_limit`: the Hertz hemisphere of the existing suite (R = 50 mm, pole at the
   origin, flat face driven down by d) pressed on a box that is deformable but 10^6 times
   stiffer (bottom face fixed), against the frictionless formulation's result on the same
@@ -53,7 +56,7 @@ from tetcontact.validation.hertz import (
 
 __all__ = ["RigidLimit", "TwoSpheres", "rigid_limit", "two_spheres", "sphere_record",
            "weak_hertz_fit", "PATCH_CASES", "MortarPatch", "mortar_patch", "stacked_blocks",
-           "block_mesh", "holding", "pair_compliance", "pair_coupling_factor",
+           "block_mesh", "holding", "rollers", "MortarStack", "mortar_stack", "pair_compliance", "pair_coupling_factor",
            "pair_reference_force"]
 
 E_LOW = 5.0e7  # [Pa]
@@ -390,6 +393,94 @@ def mortar_patch(n_low: int, n_up: int, order_low: int, order_up: int, slave: st
         pressure=float(np.abs(p / -sig - 1.0).max()) if p.size else float("inf"),
         balance=float(np.abs(fs + fm).max() / np.abs(fs).max()),
         all_active=bool(st.active.sum() == st.last_coupling.nodes.size))
+
+
+# --------------------------------------------------------------------------- a stack
+
+
+def rollers(mesh: TetMesh, z0: float, z1: float) -> Driven:
+    """Symmetry rollers on the side faces x = 0 (u_x = 0) and y = 0 (u_y = 0) of a block
+    between z0 and z1 [m], the nodes of its top and bottom faces left out (those carry the
+    contact; a node with a driven DOF carries no multiplier). They stop the in-plane rigid
+    motion and the rotations but leave u_z free, and are consistent with uniaxial stress
+    in z (u_x = -nu eps x vanishes at x = 0, u_y at y = 0): the contact holds the block."""
+    x = mesh.points
+    inside = (x[:, 2] > z0 + 1e-12) & (x[:, 2] < z1 - 1e-12)
+    dofs = np.concatenate([3 * np.flatnonzero(inside & (np.abs(x[:, 0]) < 1e-12)),
+                           3 * np.flatnonzero(inside & (np.abs(x[:, 1]) < 1e-12)) + 1])
+    dofs = np.sort(dofs).astype(np.int64)
+    return Driven(dofs, np.zeros(dofs.size))
+
+
+@dataclass(frozen=True)
+class MortarStack:
+    """The stack (:func:`mortar_stack`) after each step.
+
+    Attributes:
+        d: The punch's travel [m] per step ``(k,)``.
+        forces: ``(k, 3)`` [N]: the compressive force of each pair (plate-low, low-up,
+            up-punch), the z force on its slave signed so that compression is positive.
+        closed_form: ``d / (H1/(E1 A) + H2/(E2 A))`` [N] per step ``(k,)``.
+        spread: Largest ``|F_i - F_j| / F`` over the pairs and steps [-].
+        error: Largest ``|F / closed_form - 1|`` over the pairs and steps [-].
+        contact_nodes: Active slave nodes per pair at the last step.
+    """
+
+    d: np.ndarray
+    forces: np.ndarray
+    closed_form: np.ndarray
+    spread: float
+    error: float
+    contact_nodes: tuple[int, ...]
+
+
+def mortar_stack(n_low: int = 4, n_up: int = 3, E=(1e7, 3e7), nu=(0.3, 0.4),
+                 H=(0.8, 0.6), v=1e-3, steps: int = 2, solver: str = "superlu"
+                 ) -> MortarStack:
+    """A held rigid plate (z <= 0), the block "low" [0,1]^2 x [0, H0] (E0, nu0; n_low
+    cubes a side), the block "up" [0,1]^2 x [H0, H0 + H1] (E1, nu1; n_up cubes, an
+    independent jittered mesh) and a rigid punch above, moving down at ``v`` [m/s] (dt =
+    1 s), every surface touching at t = 0. Each block is held by :func:`rollers` and the
+    contact; three mortar pairs in one system: (low, plate), (up, low) and (up, punch)
+    as (slave, master).
+
+    Closed form (springs in series): uniaxial stress sigma = -F / A in both blocks, A =
+    1 m^2, so F = d / (H0/(E0 A) + H1/(E1 A)). Assumptions: small strain (the mortar
+    integrals are taken at the current positions; the blocks' different lateral
+    expansion, nu eps, shrinks the loaded footprint by O(nu eps) at the rims, which is not
+    in the closed form), frictionless contact, sides free but for the rollers (which carry
+    no force in the uniaxial state), tet4 (exact for a homogeneous strain).
+    """
+    from tetcontact.stepping.mortar import MortarOptions
+
+    H0, H1 = H
+    low = block_mesh(n_low, (0, 0, 0), (1, 1, H0), 1, 1)
+    up = block_mesh(n_up, (0, 0, H0), (1, 1, H0 + H1), 1, 2)
+    # each body thicker than the contact search (2 element sizes and the step's travel)
+    plate = TetMesh(*box_tets(2, (-0.25, -0.25, -0.5), (1.25, 1.25, 0.0)))
+    punch = TetMesh(*box_tets(2, (-0.25, -0.25, H0 + H1), (1.25, 1.25, H0 + H1 + 0.5)))
+    bodies = [Body("plate", RIGID, plate, plate.element),
+              Body("low", DEFORMABLE, low, low.element, LinearElastic(E[0], nu[0]),
+                   rollers(low, 0.0, H0)),
+              Body("up", DEFORMABLE, up, up.element, LinearElastic(E[1], nu[1]),
+                   rollers(up, H0, H0 + H1)),
+              Body("punch", RIGID, punch, punch.element, velocity=np.array([0.0, 0.0, -v]))]
+    pairs = [("low", "plate"), ("up", "low"), ("up", "punch")]
+    prob = Problem.from_bodies(bodies, [ContactPair(s, m, "mortar") for s, m in pairs])
+    st = MortarStepper(prob, None, None, 1.0, solver, MortarOptions(), pairs=pairs)
+    sign = np.array([1.0, 1.0, -1.0])  # the punch pushes its slave (up) down
+    d, forces = [], []
+    for _ in range(steps):
+        res = st.advance()
+        d.append(v * res.time)
+        forces.append(sign * np.array([p.force[2] for p in res.pairs]))
+    d, forces = np.array(d), np.array(forces)
+    closed = d / (H0 / E[0] + H1 / E[1])
+    spread = float(((forces.max(axis=1) - forces.min(axis=1)) / np.abs(forces).max(axis=1)
+                    ).max())
+    error = float(np.abs(forces / closed[:, None] - 1.0).max())
+    return MortarStack(d, forces, closed, spread, error,
+                       tuple(int(p.contact_nodes) for p in res.pairs))
 
 
 # --------------------------------------------------------------------------- pressure
