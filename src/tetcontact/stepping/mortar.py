@@ -1,11 +1,25 @@
-"""Frictionless dual mortar contact between two bodies (small strain), step by step.
+"""Frictionless dual mortar contact between bodies (small strain), step by step: one or
+more contact pairs solved as one system.
 
-The bodies of a :class:`~tetcontact.model.Problem` (two deformable bodies, or one
-deformable and one rigid) are one system: the block-diagonal stiffness of the deformable
-bodies (``DofMap.assemble_block_diagonal``, each K assembled once on its initial
-coordinates X), the driven DOFs with their cumulative values ``u_d = t v``. One pair is
-in contact: a *slave* surface carrying the multipliers and a *master* surface (a rigid
-master is a master without DOFs whose nodes move with its velocity).
+The bodies of a :class:`~tetcontact.model.Problem` (any number, at least one deformable)
+are one system: the block-diagonal stiffness of the deformable bodies
+(``DofMap.assemble_block_diagonal``, each K assembled once on its initial coordinates X),
+the driven DOFs with their cumulative values ``u_d = t v``. Each pair is a *slave*
+surface carrying the multipliers (a deformable body's) and a *master* surface (a rigid
+master is a master without DOFs whose nodes move with its constant velocity); a body may
+be in several pairs, as slave or master. Every pair has its own integrals, active set,
+multipliers, gaps and tolerance ``pen_tol`` (below); its constraint rows are stacked
+pair after pair into one ``C`` and eliminated together. A node active as slave in two
+pairs (its normal DOF would be eliminated twice), or a master node of one pair that is
+an eliminated slave node of another (a constraint row would hold another eliminated
+DOF), stops the run with ``RunFailure``. With one pair every array is the one-pair
+stepper's, in the same order (its results are bitwise those of before).
+
+A deformable body whose driven DOFs leave a rigid-body motion free (a block held by
+symmetry rollers and its contacts) is held by contact only: at the start of every step
+the nodes of its pairs whose gap is within ``pen_tol`` (touching) begin active, as the
+first solve of a step would otherwise be singular; the search then releases those that
+pull. A body in no pair must be held by its driven DOFs (the run's set-up checks it).
 
 At every active-set iteration the mortar integrals are computed on the current
 positions x = X + u (``contact.mortar.mortar_coupling``: d_j, D_jk, M_jk, the slave
@@ -60,8 +74,14 @@ Two ways to impose ``C_A u = c_A`` (:data:`METHODS`):
   D by a sparse LU (SuperLU, symmetric indefinite: no AMG); the same answers to
   round-off (tested). ``"auto"`` is ``eliminate``.
 
-Resume is bitwise: the state holds u, the active set and the pressures; the solver is
-reset at every step (AMG reuses its hierarchy and warm start only within a step).
+With several pairs the active-node gaps of the search are compared on the first pair's
+``pen_tol`` scale (each pair's scaled by its ratio), and the certificate takes the
+deepest penetration of all pairs, the tensile ratio of all their multipliers together
+and the equilibrium of the whole system (``certificate.certify_mortar``), against the
+smallest ``pen_tol``.
+
+Resume is bitwise: the state holds u, every pair's active set and pressures one after the
+other; the solver is reset at every step (AMG reuses its hierarchy and warm start only within a step).
 """
 
 from __future__ import annotations

@@ -1,20 +1,25 @@
-"""Two bodies in dual mortar contact (``[[contact]]`` with ``formulation = "mortar"``):
+"""Bodies in dual mortar contact (every ``[[contact]]`` pair of a problem that is not one
+deformable body against one rigid body, or any pair with ``formulation = "mortar"``):
 what the run driver writes of them (:class:`~tetcontact.stepping.session.RunProblem`).
 
-The bodies of the scenario (two deformable bodies, or one deformable body and a fixed
-rigid one) become a :class:`~tetcontact.model.Problem` and a
-:class:`~tetcontact.stepping.mortar.MortarStepper`. Outputs (docs/scenario.md, "Two bodies
-by dual mortar"):
+The bodies of the scenario (any number, at least one deformable in each pair; a rigid
+body fixed or at a constant velocity) become a :class:`~tetcontact.model.Problem` and one
+:class:`~tetcontact.stepping.mortar.MortarStepper` of all the pairs. Outputs
+(docs/scenario.md, "Bodies by dual mortar" and "Many bodies and pairs"):
 
 - ``NAME_NNNN.vtu`` per deformable body and written step (0000: at rest):
-  ``displacement`` [m], ``contact_force`` [N], ``contact_pressure`` [Pa], ``gap`` [m],
-  ``von_mises`` [Pa]; ``NAME.vtu`` for a rigid body; ``results.pvd`` lists every body at
-  every time.
-- ``history.csv``: :func:`history_header` with ``PAIR = "SLAVE-MASTER"``; the force is the
-  one on the slave; the last two and ``PAIR_max_penetration`` are the step certificate
-  (``stepping/certificate.py``).
-- ``summary.json``, ``figures/force.png``; the snapshot figures
-  (``stepping/mortar_figures.py``) drawn when the run completes.
+  ``displacement`` [m], ``contact_force`` [N] (the sum over the body's pairs),
+  ``contact_pressure`` [Pa], ``gap`` [m], ``von_mises`` [Pa]; ``NAME.vtu`` for a rigid
+  body (at rest); ``results.pvd`` lists every body at every time.
+- ``history.csv``: :func:`history_header` with each pair's columns, ``PAIR`` its two
+  names joined by ``-`` as written in ``[[contact]].pair``; the force is the one on the
+  pair's slave; ``PAIR_max_penetration``, ``PAIR_tensile_ratio`` and ``residual_ratio``
+  are the step certificate's (``stepping/certificate.py``; its penetration and tensile
+  ratio the worst pair's).
+- ``summary.json`` (the first pair's ``contact`` entry and final values; with several
+  pairs also ``pairs``, one entry each), ``figures/force.png`` (the first pair); the
+  snapshot figures (``stepping/mortar_figures.py``, the first pair's bodies) drawn when
+  the run completes.
 """
 
 from __future__ import annotations
