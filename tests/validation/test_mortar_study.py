@@ -4,9 +4,11 @@ is run)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from tetcontact.validation.mortar import MortarPatch, RigidLimit, TwoSpheres
+from tetcontact.validation.mortar import MortarPatch, MortarStack, RigidLimit, TwoSpheres
 from tetcontact.validation.mortar_study import (
     MortarStudy,
     mortar_checks,
@@ -71,3 +73,22 @@ def test_sweep_order_and_lines():
                zip(hs, (281.3, 281.9, 280.0), strict=True)]
     assert np.isnan(sweep_order(tuple(nonmono))[0])
     assert "no observed order" in "\n".join(mortar_lines(_study(nonmono)))
+
+
+def _stack(spread=1e-14, error=2e-7):
+    d = np.array([1e-3, 2e-3])
+    closed = d / (0.8 / 1e7 + 0.6 / 3e7)
+    F = np.outer(closed * (1 - error), [1.0, 1.0 + spread, 1.0])
+    return MortarStack(d, F, closed, spread, error, (25, 16, 16))
+
+
+def test_stack_check_judges_spread_and_the_springs_in_series():
+    base = _study([_exact(2, 0.003)], quick=True)
+    res = {c.name: c.passed for c in mortar_checks(dataclasses.replace(base, stack=_stack()))}
+    assert res["mortar stack (three pairs in one system)"]
+    for bad in (_stack(spread=1e-7), _stack(error=2e-6)):
+        res = {c.name: c.passed
+               for c in mortar_checks(dataclasses.replace(base, stack=bad))}
+        assert not res["mortar stack (three pairs in one system)"]
+    text = "\n".join(mortar_lines(dataclasses.replace(base, stack=_stack())))
+    assert "**A stack, three pairs in one system**" in text and "| 2 | " in text

@@ -1,8 +1,8 @@
 """The two-body dual mortar cases of ``tetcontact validate``: records, checks, report lines.
 
 The cases themselves are ``validation.mortar`` (``mortar_patch``, ``rigid_limit``,
-``two_spheres``). Quick mode: the nine patch tests, the tet4 rigid limit and the tet10
-two spheres on the 3 mm mesh. Full mode adds the tet10 rigid limit and the two-spheres
+``two_spheres``, ``mortar_stack``). Quick mode: the nine patch tests, the stack of three
+pairs, the tet4 rigid limit and the tet10 two spheres on the 3 mm mesh. Full mode adds the tet10 rigid limit and the two-spheres
 mesh sweep (tet10 and tet4 on ``SWEEP_SIZES``, size ratio ~sqrt(2)) with the observed
 order of the force (Richardson on the three finest meshes, ``cases.richardson``:
 q = ln(|F1 - F2| / |F2 - F3|) / ln(r), which assumes one error term C h^q dominates).
@@ -10,6 +10,8 @@ q = ln(|F1 - F2| / |F2 - F3|) / ln(r), which assumes one error term C h^q domina
 Acceptance (``mortar_checks``):
 
 - patch test: every deviation <= 1e-8 and every interface corner active;
+- the stack (three pairs in one system, three steps): the pair forces equal to 1e-8 and
+  the springs in series d / (H1/(E1 A) + H2/(E2 A)) to 1e-6;
 - rigid limit: |F_mortar / F_frictionless - 1| <= 0.5 %, the box's own reactions
   balancing the slave's force to 1e-8;
 - two spheres (every run): forces equal and opposite to 1e-8, no penetration beyond
@@ -29,9 +31,11 @@ import numpy as np
 from tetcontact.validation.mortar import (
     PATCH_CASES,
     MortarPatch,
+    MortarStack,
     RigidLimit,
     TwoSpheres,
     mortar_patch,
+    mortar_stack,
     rigid_limit,
     two_spheres,
 )
@@ -45,6 +49,7 @@ SWEEP_SIZES = {2: (0.003, 0.00212, 0.0015, 0.00106), 1: (0.003, 0.00212, 0.0015,
 PATCH_TOL = 1e-8
 RIGID_TOL = 0.005
 HERTZ_TOL = 0.03
+STACK_TOL = 1e-6  # the stack's force against the springs in series
 
 
 @dataclass(frozen=True)
@@ -54,6 +59,7 @@ class MortarStudy:
     rigid: tuple[RigidLimit, ...]
     spheres: tuple[TwoSpheres, ...]  # tet10 sizes decreasing, then tet4
     seconds: float = 0.0
+    stack: MortarStack | None = None  # three pairs in one system
 
 
 def mortar_study(quick: bool) -> MortarStudy:
@@ -66,7 +72,8 @@ def mortar_study(quick: bool) -> MortarStudy:
     runs = [(2, SWEEP_SIZES[2][0])] if quick else \
         [(o, h) for o in (2, 1) for h in SWEEP_SIZES[o]]
     spheres = tuple(two_spheres(o, h) for o, h in runs)
-    return MortarStudy(quick, patch, rigid, spheres, time.perf_counter() - t0)
+    stack = mortar_stack(steps=3)
+    return MortarStudy(quick, patch, rigid, spheres, time.perf_counter() - t0, stack)
 
 
 def sweep_order(runs: tuple[TwoSpheres, ...]) -> tuple[float, float]:
@@ -107,6 +114,13 @@ def mortar_checks(study: MortarStudy):
     out.append(Check("mortar patch test (9 pairs of non-matching meshes)",
                      bool(worst <= PATCH_TOL and all(p.all_active for p in study.patch)),
                      f"largest relative deviation {worst:.1e} (limit {PATCH_TOL:g})"))
+    st = study.stack
+    if st is not None:
+        out.append(Check("mortar stack (three pairs in one system)",
+                         bool(st.spread <= PATCH_TOL and st.error <= STACK_TOL),
+                         f"pair forces within {st.spread:.1e} of each other (limit "
+                         f"{PATCH_TOL:g}), {st.error:.1e} from the springs in series (limit "
+                         f"{STACK_TOL:g})"))
     for r in study.rigid:
         bal = abs(r.master_reaction + r.force_mortar) / abs(r.force_mortar)
         out.append(Check(f"mortar rigid limit {'tet4' if r.order == 1 else 'tet10'}",
@@ -146,6 +160,20 @@ def mortar_lines(study: MortarStudy) -> list[str]:
         L.append(f"| {p.n_low}^3 / {p.n_up}^3 | {name[p.order_low]} / {name[p.order_up]} | "
                  f"{'lower' if p.slave == 'low' else 'upper'} | {p.method} | {p.szz:.1e} | "
                  f"{p.others:.1e} | {p.pressure:.1e} | {p.balance:.1e} |")
+    st = study.stack
+    if st is not None:
+        L += ["", "**A stack, three pairs in one system**: a held rigid plate, the blocks "
+              "[0,1]^2 x [0, 0.8] m (E = 10 MPa, nu = 0.3) and [0,1]^2 x [0.8, 1.4] m "
+              "(E = 30 MPa, nu = 0.4) on independent jittered meshes, each held by symmetry "
+              "rollers on two side faces and its contacts, and a rigid punch moving 1 mm per "
+              "step; pairs (low, plate), (up, low), (up, punch). Closed form: the springs "
+              "in series F = d / (H1/(E1 A) + H2/(E2 A)) (docs/validation_mortar.md, \"A "
+              "stack\").\n",
+              "| d [mm] | F closed form [N] | F plate-low | F low-up | F up-punch | "
+              "F / closed form - 1 |", "| --- | --- | --- | --- | --- | --- |"]
+        for d, F, c in zip(st.d, st.forces, st.closed_form, strict=True):
+            L.append(f"| {d * 1e3:g} | {c:.6f} | {F[0]:.6f} | {F[1]:.6f} | {F[2]:.6f} | "
+                     f"{np.abs(F / c - 1.0).max():.1e} |")
     L += ["", "**Rigid limit**: the Hertz hemisphere of the suite (R = 50 mm, E = 50 MPa, "
           "nu = 0.3, 3 mm near the pole) pressed 0.5 mm on a box 10^6 times stiffer "
           "(mortar, the box the master) and on the same box as a rigid target "
