@@ -40,7 +40,8 @@ from tetcontact.errors import RunFailure
 from tetcontact.io.history import CERTIFICATE_COLUMNS
 
 __all__ = ["CERTIFICATE_COLUMNS", "CONE_TOL", "CONDITIONS", "FORCE_FLOOR", "RESIDUAL_TOL",
-           "TENSILE_TOL", "CertificateTolerances", "StepCertificate", "certify_mortar", "certify_nodal",
+           "TENSILE_TOL", "CertificateTolerances", "StepCertificate", "certify_mortar",
+           "certify_nodal",
            "cone_violation", "enforce", "equilibrium_residual", "force_floor", "penetration",
            "stick_slip", "summary_entry", "tensile_ratio"]
 

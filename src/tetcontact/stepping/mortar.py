@@ -81,7 +81,8 @@ and the equilibrium of the whole system (``certificate.certify_mortar``), agains
 smallest ``pen_tol``.
 
 Resume is bitwise: the state holds u, every pair's active set and pressures one after the
-other; the solver is reset at every step (AMG reuses its hierarchy and warm start only within a step).
+other; the solver is reset at every step (AMG reuses its hierarchy and warm start only
+within a step).
 """
 
 from __future__ import annotations
@@ -608,11 +609,12 @@ class MortarStepper:
         uniq, counts = np.unique(gnodes, return_counts=True)
         if uniq.size != gnodes.size:
             raise RunFailure(f"mortar elimination at step {self.step + 1}: "
-                             f"{self._collision(uniq[counts > 1])} is active as a slave node in two "
-                             "contact pairs; its normal DOF cannot be eliminated twice (a body "
-                             "pressed from two sides at one node, or thinner than the contact "
-                             "search, two element sizes plus the step's travel, which pairs a "
-                             "face with the far side of the other body: refine its mesh)")
+                             f"{self._collision(uniq[counts > 1])} is active as a slave node "
+                             "in two contact pairs; its normal DOF cannot be eliminated twice "
+                             "(a body pressed from two sides at one node, or thinner than the "
+                             "contact search, two element sizes plus the step's travel, which "
+                             "pairs a face with the far side of the other body: refine its "
+                             "mesh)")
         if gnodes.size:
             from tetcontact.contact.frames import tangent_basis
 
@@ -710,9 +712,9 @@ class MortarStepper:
                 gnodes = np.concatenate([dm.to_global(p.sb.name, 3 * c.nodes[r]) // 3
                                          for p, c, r in zip(self.pairs, cs, rows,
                                                             strict=True)])
-                u, lam = self._solve_eliminate(
-                    C, cv, gnodes, np.concatenate([c.normals[r] for c, r in zip(cs, rows)]),
-                    np.concatenate([c.d[r] for c, r in zip(cs, rows)]), ud, rtol)
+                normals = np.concatenate([c.normals[r] for c, r in zip(cs, rows, strict=True)])
+                d = np.concatenate([c.d[r] for c, r in zip(cs, rows, strict=True)])
+                u, lam = self._solve_eliminate(C, cv, gnodes, normals, d, ud, rtol)
             else:
                 u, lam = self._solve_saddle(C, cv, ud)
         split = np.cumsum([r.size for r in rows])[:-1]

@@ -25,8 +25,8 @@ body fixed or at a constant velocity) become a :class:`~tetcontact.model.Problem
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np

@@ -56,7 +56,8 @@ from tetcontact.validation.hertz import (
 
 __all__ = ["RigidLimit", "TwoSpheres", "rigid_limit", "two_spheres", "sphere_record",
            "weak_hertz_fit", "PATCH_CASES", "MortarPatch", "mortar_patch", "stacked_blocks",
-           "block_mesh", "holding", "rollers", "MortarStack", "mortar_stack", "pair_compliance", "pair_coupling_factor",
+           "block_mesh", "holding", "rollers", "MortarStack", "mortar_stack", "pair_compliance",
+           "pair_coupling_factor",
            "pair_reference_force"]
 
 E_LOW = 5.0e7  # [Pa]

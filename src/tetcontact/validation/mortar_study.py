@@ -2,10 +2,11 @@
 
 The cases themselves are ``validation.mortar`` (``mortar_patch``, ``rigid_limit``,
 ``two_spheres``, ``mortar_stack``). Quick mode: the nine patch tests, the stack of three
-pairs, the tet4 rigid limit and the tet10 two spheres on the 3 mm mesh. Full mode adds the tet10 rigid limit and the two-spheres
-mesh sweep (tet10 and tet4 on ``SWEEP_SIZES``, size ratio ~sqrt(2)) with the observed
-order of the force (Richardson on the three finest meshes, ``cases.richardson``:
-q = ln(|F1 - F2| / |F2 - F3|) / ln(r), which assumes one error term C h^q dominates).
+pairs, the tet4 rigid limit and the tet10 two spheres on the 3 mm mesh. Full mode adds the
+tet10 rigid limit and the two-spheres mesh sweep (tet10 and tet4 on ``SWEEP_SIZES``, size
+ratio ~sqrt(2)) with the observed order of the force (Richardson on the three finest
+meshes, ``cases.richardson``: q = ln(|F1 - F2| / |F2 - F3|) / ln(r), which assumes one
+error term C h^q dominates).
 
 Acceptance (``mortar_checks``):
 
