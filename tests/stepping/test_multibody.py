@@ -172,3 +172,21 @@ def test_bad_pairs_of_a_stack_are_one_line_exit_2(tmp_path, capsys, edit, key, w
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and words in err and err.endswith(f"(case.toml, {key})"), err
     assert re.match(r"tetcontact: error: ", err)
+
+
+def test_a_body_in_no_pair_runs_when_its_boundary_holds_it(tmp_path):
+    """A fourth block beside the stack, held at its bottom, in no contact pair: accepted
+    (the per-body rigid-motion check passes), written, and it does not move."""
+    p = _coarse_example(tmp_path, steps=1)
+    extra = ('\n[[bodies]]\nname = "aside"\nkind = "deformable"\nmesh = { shape = "box", '
+             'lower = [0.03, 0.0, 0.0], upper = [0.035, 0.005, 0.005], size = 0.005 }\n'
+             'material = { E = 1.0e7, nu = 0.3 }\n\n[[bodies.boundary]]\n'
+             'select = { group = "zmin" }\nvelocity = { x = 0.0, y = 0.0, z = 0.0 }\n')
+    text = p.read_text()
+    p.write_text(text.replace("\n[[contact]]", extra + "\n[[contact]]", 1))
+    out = tmp_path / "out"
+    run_scenario(load_scenario(p), out, quiet=True)
+    res = read_results(out)
+    assert res.pairs == ("plate-low", "low-mid", "mid-top", "top-punch")
+    assert np.abs(res.body("aside").arrays(-1)["displacement"]).max() == 0.0
+    assert res.history["plate-low_contact_nodes"][-1] > 0
