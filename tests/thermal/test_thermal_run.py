@@ -121,7 +121,7 @@ def test_two_blocks_in_series_heat_flow_closed_form(tmp_path):
     assert main(["run", str(_write(tmp_path, SERIES)), "-o", str(out), "--quiet"]) == 0
     header, rows = _history(out)
     assert header[-1] == "lower-upper_heat_flow"  # the pair as written, first to second
-    assert header[:-1] == list(history_header("upper-lower"))  # the mechanics' unchanged
+    assert header[:-1] == list(history_header("lower-upper"))  # the mechanics' unchanged
     q = rows[0][header.index("lower-upper_heat_flow")]
     exact = 1.0 * (T1 - T2) / (1.0 / K1 + 1.0 / H_C + 1.0 / K2)
     assert abs(q - exact) <= 1e-8 * exact
@@ -340,3 +340,23 @@ def test_a_run_without_run_thermal_has_no_thermal_column(tmp_path):
     assert "heat_flow" not in header[-1]
     assert "temperature" not in meshio.read(out / "source_0001.vtu").point_data
     assert "thermal" not in json.loads((out / "summary.json").read_text())
+
+
+def test_a_thermal_run_of_two_pairs_is_refused_at_the_second_pair(tmp_path):
+    """The heat crosses one pair this round: a second [[contact]] is refused by key."""
+    import tomllib
+
+    from tetcontact.errors import InputError
+    from tetcontact.scenario import parse_scenario
+
+    doc = tomllib.loads(SERIES)
+    third = dict(doc["bodies"][1], name="third")
+    third["mesh"] = dict(third["mesh"])
+    lo, hi = third["mesh"]["lower"], third["mesh"]["upper"]
+    dz = hi[2] - lo[2]
+    third["mesh"]["lower"] = [lo[0], lo[1], hi[2] + 0.001]
+    third["mesh"]["upper"] = [hi[0], hi[1], hi[2] + 0.001 + dz]
+    doc["bodies"].append(third)
+    doc["contact"].append(dict(doc["contact"][0], pair=["upper", "third"]))
+    with pytest.raises(InputError, match=r"2 contact pairs.*contact\[1\]\.pair"):
+        parse_scenario(doc, tmp_path / "s.toml")

@@ -145,27 +145,36 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
                                            for i, x in enumerate(b.load or ())),
                                thermal=_thermal(b, key) if run.thermal else None)
         six = {}
+        velocity = (0.0, 0.0, 0.0)
         if rigid:
             six = {"motion": _six(b.motion, ("velocity", "angular_velocity")),
                    "load": _six(b.load, ("force", "moment")), "center": b.center}
+            if b.motion is not None and b.motion.velocity is not None:
+                # a mortar pair's rigid body: constant (a table here is zero at all times)
+                comps = b.motion.velocity.components()
+                velocity = tuple(v if isinstance(v, float) else 0.0
+                                 for v in (comps.get(i, 0.0) for i in range(3)))
         bodies.append(BodySpec(name=b.name, kind=b.kind, key=key, mesh=mesh, solid=solid,
+                               velocity=velocity,
                                temperature=b.temperature if rigid else None, **six))
-    loc, c = p.contacts[0]
     first = next(b for b in bodies if b.kind == "deformable")
-    if c.formulation == MORTAR:
+    if p.mortar:
+        # every pair by mortar (documents.check_document): the pairs as written
+        contacts = tuple(ContactSpec(pair=c.pair, formulation=MORTAR,
+                                     max_contact_iterations=run.max_contact_iterations,
+                                     max_active_set_iterations=run.max_active_set_iterations,
+                                     key=_key(loc), slave=c.slave, conductance=c.conductance)
+                         for loc, c in p.contacts)
         other = next(b for b in bodies if b is not first)
-        contact = ContactSpec(pair=c.pair, formulation=MORTAR,
-                              max_contact_iterations=run.max_contact_iterations,
-                              max_active_set_iterations=run.max_active_set_iterations,
-                              key=_key(loc), slave=c.slave, conductance=c.conductance)
     else:
+        loc, c = p.contacts[0]
         other = next(b for b in bodies if b.kind == "rigid")
-        contact = ContactSpec(pair=(first.name, other.name), formulation=run.formulation,
-                              max_contact_iterations=run.max_contact_iterations,
-                              max_active_set_iterations=run.max_active_set_iterations,
-                              key=_key(loc) if given_in_contact else "run",
-                              friction=run.friction, conductance=c.conductance,
-                              written=None if p.legacy else tuple(c.pair))
+        contacts = (ContactSpec(pair=(first.name, other.name), formulation=run.formulation,
+                                max_contact_iterations=run.max_contact_iterations,
+                                max_active_set_iterations=run.max_active_set_iterations,
+                                key=_key(loc) if given_in_contact else "run",
+                                friction=run.friction, conductance=c.conductance,
+                                written=None if p.legacy else tuple(c.pair)),)
     section = None
     if p.output.section is not None:
         s = p.output.section
@@ -173,4 +182,4 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
         section = (s.point, tuple(x / length for x in s.normal))
     return Scenario(path=path, run=run, target=TargetSpec(mesh=other.mesh), source=first.solid,
                     text=text, output=OutputSpec(section=section),
-                    data=copy.deepcopy(document), bodies=tuple(bodies), contacts=(contact,))
+                    data=copy.deepcopy(document), bodies=tuple(bodies), contacts=contacts)

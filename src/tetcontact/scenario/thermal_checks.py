@@ -38,6 +38,11 @@ def check_thermal(p: Any) -> None:
         _no_thermal_keys(p)
         return
     kinds = {b.name: b.kind for _, b in p.bodies}
+    if len(p.contacts) > 1:
+        key = p.contacts[1][0]
+        raise KeyedError(f"run.thermal = \"{mode}\" with {len(p.contacts)} contact pairs: the "
+                         "heat crosses one pair in this tetcontact (two bodies); run the "
+                         "thermal problem on one pair", (*key, "pair"))
     for key, b in p.bodies:
         if b.kind != "deformable":
             continue
