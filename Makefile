@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test test-all test-mpi mpi validate bench bench-smoke lint clean
+.PHONY: demo test test-all test-mpi mpi peers validate bench bench-smoke bench-peers lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -49,6 +49,28 @@ mpi: $(VENV)/.installed
 test-mpi: $(VENV)/.installed
 	@$(HERMETIC) $(MPIRUN_ENV) $(BIN)/python -m pytest -m '' tests/mpi tests/solve/test_petsc.py
 
+# peer codes for `benchmarks/run.py --peers` (docs/performance.md, "Peers"): Debian's
+# CalculiX (ccx) and the Kratos wheels in a venv of their own (KRATOS_PYTHON: CPython 3.11,
+# the wheels' ABI), kept apart from .venv so that neither's pins touch the other;
+# each part is skipped when already there
+PEERS_VENV    := .venv-peers
+KRATOS_PYTHON ?= python3.11
+KRATOS_PKGS   := KratosMultiphysics==10.4.* KratosStructuralMechanicsApplication==10.4.* \
+                 KratosContactStructuralMechanicsApplication==10.4.*
+
+peers:
+	@if ! command -v ccx >/dev/null; then \
+	  $(SUDO) apt-get update -q && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y \
+	    -q --no-install-recommends calculix-ccx; fi
+	@if ! $(PEERS_VENV)/bin/python -c 'import KratosMultiphysics.ContactStructuralMechanicsApplication' \
+	    >/dev/null 2>&1; then \
+	  [ -x $(PEERS_VENV)/bin/python ] || $(KRATOS_PYTHON) -m venv $(PEERS_VENV); \
+	  $(PEERS_VENV)/bin/python -m pip install -q --upgrade pip && \
+	  $(PEERS_VENV)/bin/python -m pip install -q $(KRATOS_PKGS); fi
+	@printf 'ccx %s\n' "$$(command -v ccx)"
+	@$(PEERS_VENV)/bin/python -c 'import importlib.metadata as m; \
+	  print("Kratos", m.version("KratosMultiphysics"), "python", __import__("sys").version.split()[0])'
+
 validate: $(VENV)/.installed
 	$(BIN)/tetcontact validate -o docs --overwrite
 
@@ -58,9 +80,13 @@ bench: $(VENV)/.installed
 bench-smoke: $(VENV)/.installed
 	$(BIN)/python benchmarks/run.py --smoke --out $${TMPDIR:-/tmp}/tetcontact-bench-smoke.json
 
+# tetcontact and its peers on the same meshes (make peers first; a missing peer is skipped)
+bench-peers: $(VENV)/.installed
+	$(BIN)/python benchmarks/run.py --peers
+
 lint: $(VENV)/.installed
 	$(BIN)/python -m pip install -q ruff
 	$(BIN)/ruff check src tests benchmarks
 
 clean:
-	rm -rf $(VENV) results build src/*.egg-info
+	rm -rf $(VENV) $(PEERS_VENV) results build src/*.egg-info
