@@ -1,0 +1,147 @@
+"""CalculiX (``ccx``) deck of the Neo-Hookean two balls (peer problem ``neo``) and its run.
+
+The deck, generated from the exported :class:`~peers.problems.Case` (same nodes, tets and
+driven nodes as tetcontact):
+
+- ball 2: C3D4, ``*HYPERELASTIC, NEO HOOKE`` with C10 = mu / 2, D1 = 2 / K (mu, K of
+  tetcontact's E, nu at small strain), so that both laws have the same small-strain
+  tangent. CalculiX's form is Abaqus's decoupled one, W = C10 (Ibar1 - 3) + (J - 1)^2 / D1
+  with Ibar1 = J^(-2/3) I1; tetcontact's is W = mu/2 (I1 - 3) - mu ln J + lambda/2 (ln J)^2.
+  They agree to second order in the strain and differ at finite strain in how volume
+  change enters (J^(-2/3) in the deviatoric part, (J - 1)^2 against (ln J)^2 in the
+  volumetric one); at nu = 0.49 (J within a few per cent of 1) the difference is far
+  below the discretisation's.
+- ball 1 (rigid, fixed): its boundary triangles, each closed into a tet with the ball's
+  centre (``TARGET`` elements, every node held), so that CalculiX's master surface is the
+  same triangulated sphere as tetcontact's rigid target, at the cost of one tet per
+  surface triangle rather than the whole ball's mesh.
+- contact: ``NODE TO SURFACE`` (the slave is a node surface of all of ball 2's boundary
+  nodes, as tetcontact's node-to-surface), frictionless, penalty
+  ``PRESSURE-OVERCLOSURE=LINEAR`` with slope K = PENALTY_FACTOR E / h (h: ball 2's mean
+  surface edge; ten times the top of the CalculiX manual's 5-50 E / h: at 50 E / h the
+  smoke run's force came out 3-4 % below tetcontact's, at 500 E / h 0.3-0.4 %) and a tension
+  of SIGMA_INF Pa at large clearance (node-to-face needs one; its force is negligible).
+- one ``*STEP, NLGEOM`` per tetcontact step: the driven nodes' total displacement at
+  the step's end, ramped over the step, ``*STATIC`` with the whole step as the first
+  increment and CalculiX's automatic cut-back (``INC`` = 1000), its default convergence
+  controls (``*CONTROLS`` not set: residual tolerance 0.5 % of the mean force), SPOOLES
+  (Debian's build), ``OMP_NUM_THREADS`` threads.
+- numbers: 13 significant digits (CalculiX reads fields of at most 20 characters).
+- output: ``*NODE PRINT, TOTALS=ONLY`` of RF on the driven nodes each step: the reaction
+  balances the contact force (no other load acts).
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from peers.problems import Case, lame, mean_edge
+
+PENALTY_FACTOR = 500.0  # K = PENALTY_FACTOR * E / h [Pa/m]
+SIGMA_INF = 1.0  # [Pa] node-to-face tension at large clearance
+TARGET_E = 2.0e11  # [Pa] the held target tets' (irrelevant: every node is held)
+MIN_INC = 1e-6  # smallest increment, as a fraction of the step (CalculiX's floor)
+
+
+def available() -> str | None:
+    """The ``ccx`` executable, or None."""
+    return shutil.which("ccx")
+
+
+def settings(case: Case) -> dict:
+    """Every setting of the deck (for the report)."""
+    src = next(b for b in case.bodies if not b.rigid)
+    mu, lam = lame(src.E, src.nu)
+    K = lam + 2.0 * mu / 3.0
+    h = mean_edge(src)
+    return {"element": "C3D4", "nlgeom": True, "material": "*HYPERELASTIC, NEO HOOKE",
+            "C10": mu / 2.0, "D1": 2.0 / K, "contact": "NODE TO SURFACE, frictionless",
+            "penalty": f"PRESSURE-OVERCLOSURE=LINEAR, K = {PENALTY_FACTOR:g} E/h",
+            "K_Pa_per_m": PENALTY_FACTOR * src.E / h, "h_m": h, "sigma_inf_Pa": SIGMA_INF,
+            "steps": case.steps, "increments": "first = whole step, automatic cut-back",
+            "convergence": "CalculiX defaults (no *CONTROLS)", "solver": "SPOOLES",
+            "rigid_target": "boundary triangles closed to the centre, all nodes held"}
+
+
+def _lines(ids, rows, fmt) -> list[str]:
+    return [", ".join([str(i)] + [fmt % v for v in r]) for i, r in zip(ids, rows)]
+
+
+def _set(name: str, ids: np.ndarray) -> list[str]:
+    out = [f"*NSET, NSET={name}"]
+    out += [", ".join(str(int(i)) for i in ids[k:k + 16]) for k in range(0, ids.size, 16)]
+    return out
+
+
+def write_deck(case: Case, path: Path) -> None:
+    """The ``ccx`` input of ``case`` (problem ``neo``) at ``path`` (``NAME.inp``)."""
+    tgt = next(b for b in case.bodies if b.rigid)
+    src = next(b for b in case.bodies if not b.rigid)
+    s = settings(case)
+    n_src = len(src.points)
+    # nodes: ball 2's 1..n, the target's surface nodes after them, then its centre
+    t_nodes = np.unique(tgt.faces)
+    t_id = np.zeros(len(tgt.points), dtype=np.int64)
+    t_id[t_nodes] = n_src + 1 + np.arange(t_nodes.size)
+    centre_id = n_src + t_nodes.size + 1
+    centre = tgt.points.mean(axis=0)  # the sphere's centre (its mesh is symmetric)
+    L = ["*HEADING", f"tetcontact peers: {case.name}, {case.steps} steps of {case.dt} s"]
+    L += ["*NODE, NSET=NALL"]
+    L += _lines(np.arange(1, n_src + 1), src.points, "%.13g")
+    L += _lines(t_id[t_nodes], tgt.points[t_nodes], "%.13g")
+    L += [f"{centre_id}, %.13g, %.13g, %.13g" % tuple(centre)]
+    L += ["*ELEMENT, TYPE=C3D4, ELSET=BALL"]
+    L += _lines(np.arange(1, len(src.cells) + 1), src.cells + 1, "%d")
+    # (a, c, b, centre): positive volume for an outward (a, b, c); face S1 is (a, c, b)
+    f = t_id[tgt.faces]
+    cone = np.c_[f[:, 0], f[:, 2], f[:, 1], np.full(len(f), centre_id)]
+    e0 = len(src.cells) + 1
+    L += ["*ELEMENT, TYPE=C3D4, ELSET=TARGET"]
+    L += _lines(np.arange(e0, e0 + len(cone)), cone, "%d")
+    L += _set("DRIVEN", src.driven_nodes + 1)
+    L += _set("SLAVEN", src.surface + 1)
+    L += _set("TFIX", np.r_[t_id[t_nodes], centre_id])
+    L += ["*SURFACE, NAME=SLAVE, TYPE=NODE", "SLAVEN",
+          "*SURFACE, NAME=MASTER, TYPE=ELEMENT", "TARGET, S1",
+          "*MATERIAL, NAME=RUBBER", "*HYPERELASTIC, NEO HOOKE",
+          f"{s['C10']:.13g}, {s['D1']:.13g}",
+          "*SOLID SECTION, ELSET=BALL, MATERIAL=RUBBER",
+          "*MATERIAL, NAME=HELD", "*ELASTIC", f"{TARGET_E:.6g}, 0.3",
+          "*SOLID SECTION, ELSET=TARGET, MATERIAL=HELD",
+          "*SURFACE INTERACTION, NAME=SI",
+          "*SURFACE BEHAVIOR, PRESSURE-OVERCLOSURE=LINEAR",
+          f"{s['K_Pa_per_m']:.13g}, {SIGMA_INF:.13g}",
+          "*CONTACT PAIR, INTERACTION=SI, TYPE=NODE TO SURFACE", "SLAVE, MASTER",
+          "*BOUNDARY", "TFIX, 1, 3, 0."]
+    ids = src.driven_nodes + 1
+    for k in range(1, case.steps + 1):
+        u = src.driven_velocity * (k * case.dt)
+        L += ["*STEP, NLGEOM, INC=1000", "*STATIC, SOLVER=SPOOLES", f"1., 1., {MIN_INC:g}, 1.", "*BOUNDARY"]
+        L += [f"{i}, {c + 1}, {c + 1}, {u[j, c]:.13g}" for j, i in enumerate(ids)
+              for c in range(3)]
+        L += ["*NODE PRINT, NSET=DRIVEN, TOTALS=ONLY", "RF", "*END STEP"]
+    path.write_text("\n".join(L) + "\n")
+
+
+_TOTAL = re.compile(r"total force \(fx,fy,fz\) for set DRIVEN and time\s+(\S+)")
+
+
+def read_forces(dat: Path) -> list[list[float]]:
+    """The driven nodes' total reaction (fx, fy, fz) [N] at the end of each step, from
+    ``NAME.dat`` (one block per step, in order)."""
+    lines = dat.read_text().splitlines()
+    out = []
+    for i, line in enumerate(lines):
+        if _TOTAL.search(line):
+            vals = next(x for x in lines[i + 1:] if x.strip()).split()
+            out.append([float(v) for v in vals[-3:]])
+    return out
+
+
+def command(inp: Path) -> list[str]:
+    """``ccx`` on ``inp`` (without its ``.inp``), run in its directory."""
+    return [available() or "ccx", "-i", inp.stem]

@@ -1,0 +1,220 @@
+"""The two peer problems, built from the examples' geometry, and their meshes exported.
+
+- ``neo``: ``examples/two_balls_neo_hookean.toml`` as it is (rigid ball 1, Neo-Hookean
+  ball 2 of tet4, the right half of its surface driven -1 mm per step in x), figures off.
+- ``mortar``: two deformable hemispheres cut from the balls of
+  ``examples/two_deformable_balls.toml`` (same centres, radius, element sizes, materials,
+  tet4, steps): each ball's half that faces the other, its flat face (``"flat"``) at the
+  ball's centre; ball 1's flat face held, ball 2's driven by the example's velocity of
+  ball 2 (-1 mm per step in x, y = z = 0); frictionless dual mortar, linear elasticity.
+
+:func:`export` writes the tetcontact scenario with every body's mesh in a ``.msh`` file
+and reads it back through tetcontact's own scenario and set-up path
+(``load_scenario``, ``build_mesh``, ``build_driven``), so that tetcontact and every peer
+see the same points, tets and driven DOFs. ``smoke``: element size 12 mm, 2 steps of
+twice the example's dt (the first touches, the second presses by about 3 mm).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLES = {"neo": ROOT / "examples" / "two_balls_neo_hookean.toml",
+            "mortar": ROOT / "examples" / "two_deformable_balls.toml"}
+SMOKE_SIZE = 0.012  # [m]
+SMOKE_STEPS = 2
+
+
+@dataclass
+class Body:
+    """One body as every code sees it.
+
+    Attributes:
+        name: The scenario's body name.
+        points: ``(n, 3)`` [m] reference coordinates.
+        cells: ``(m, 4)`` tet4 corners (positive volume).
+        faces: ``(k, 3)`` boundary triangles, normals out of the body.
+        surface: ``(p,)`` boundary nodes.
+        groups: node groups of the mesh (e.g. ``"flat"``).
+        rigid: True for the rigid, fixed target.
+        E, nu: [Pa], [-] (None for the rigid body).
+        model: tetcontact's material model name (``"linear"``, ``"neo-hookean"``).
+        driven_nodes: ``(d,)`` nodes with a prescribed motion (all three components).
+        driven_velocity: ``(d, 3)`` [m/s] their velocity (0: held).
+    """
+
+    name: str
+    points: np.ndarray
+    cells: np.ndarray
+    faces: np.ndarray
+    surface: np.ndarray
+    groups: dict
+    rigid: bool = False
+    E: float | None = None
+    nu: float | None = None
+    model: str = "linear"
+    driven_nodes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    driven_velocity: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+@dataclass
+class Case:
+    """A problem ready for every code: ``scenario`` is tetcontact's TOML (its meshes
+    beside it), ``bodies`` in the scenario's order, ``dt`` [s], ``steps``, ``driven``
+    the name of the body whose driven nodes' reaction is the contact force."""
+
+    name: str
+    scenario: Path
+    bodies: list[Body]
+    dt: float
+    steps: int
+    driven: str
+    smoke: bool
+
+    def body(self, name: str) -> Body:
+        return next(b for b in self.bodies if b.name == name)
+
+
+def _fmt(v) -> str:
+    return "[" + ", ".join(repr(float(x)) for x in v) + "]"
+
+
+def _neo_text(doc: dict, smoke: bool, steps: int | None) -> tuple[str, list[tuple]]:
+    run, tgt, src = doc["run"], doc["target"], doc["source"]
+    h = lambda m: SMOKE_SIZE if smoke else m["size"]  # noqa: E731
+    meshes = [("target", "sphere", dict(center=tgt["mesh"]["center"],
+                                        radius=tgt["mesh"]["radius"], size=h(tgt["mesh"]))),
+              ("source", "sphere", dict(center=src["mesh"]["center"],
+                                        radius=src["mesh"]["radius"], size=h(src["mesh"])))]
+    b = src["boundary"][0]
+    hs = b["select"]["halfspace"]
+    dt, n = _steps(run, smoke, steps)
+    text = f"""[run]
+formulation = "{run['formulation']}"
+dt = {dt!r}
+steps = {n}
+snapshots = []
+max_newton_iterations = {run['max_newton_iterations']}
+max_cutbacks = {run['max_cutbacks']}
+
+[target]
+mesh = {{ file = "target.msh" }}
+
+[source]
+mesh = {{ file = "source.msh" }}
+material = {{ model = "{src['material']['model']}", E = {src['material']['E']!r}, nu = {src['material']['nu']!r} }}
+element = "tet4"
+
+[[source.boundary]]
+select = {{ surface = true, halfspace = {{ point = {_fmt(hs['point'])}, normal = {_fmt(hs['normal'])} }} }}
+velocity = {{ x = {b['velocity']['x']!r}, y = {b['velocity']['y']!r}, z = {b['velocity']['z']!r} }}
+"""
+    return text, meshes
+
+
+def _steps(run: dict, smoke: bool, steps: int | None) -> tuple[float, int]:
+    dt, n = float(run["dt"]), int(run["steps"])
+    if smoke:
+        dt, n = 2.0 * dt, SMOKE_STEPS
+    return dt, min(n, steps) if steps else n
+
+
+def _mortar_text(doc: dict, smoke: bool, steps: int | None) -> tuple[str, list[tuple]]:
+    b1, b2 = doc["bodies"]
+    c1, c2 = np.array(b1["mesh"]["center"]), np.array(b2["mesh"]["center"])
+    ax = (c2 - c1) / np.linalg.norm(c2 - c1)  # ball 1 -> ball 2
+    h = lambda b: SMOKE_SIZE if smoke else b["mesh"]["size"]  # noqa: E731
+    meshes = [(b1["name"], "hemisphere", dict(center=list(c1), radius=b1["mesh"]["radius"],
+                                              axis=list(ax), size=h(b1))),
+              (b2["name"], "hemisphere", dict(center=list(c2), radius=b2["mesh"]["radius"],
+                                              axis=list(-ax), size=h(b2)))]
+    dt, n = _steps(doc["run"], smoke, steps)
+    parts = [f"[run]\ndt = {dt!r}\nsteps = {n}\nsnapshots = []\n"]
+    for b in (b1, b2):
+        v = b["boundary"][0]["velocity"]
+        m = b["material"]
+        parts.append(f"""
+[[bodies]]
+name = "{b['name']}"
+kind = "deformable"
+mesh = {{ file = "{b['name']}.msh" }}
+material = {{ E = {m['E']!r}, nu = {m['nu']!r} }}
+element = "tet4"
+
+[[bodies.boundary]]
+select = {{ group = "flat" }}
+velocity = {{ x = {v['x']!r}, y = {v['y']!r}, z = {v['z']!r} }}
+""")
+    c = doc["contact"][0]
+    parts.append(f'\n[[contact]]\npair = ["{c["pair"][0]}", "{c["pair"][1]}"]\n'
+                 f'formulation = "{c["formulation"]}"\n')
+    return "".join(parts), meshes
+
+
+def export(name: str, out: Path, smoke: bool = False, steps: int | None = None) -> Case:
+    """Write problem ``name``'s scenario and meshes under ``out`` and read them back.
+
+    Args:
+        name: ``"neo"`` or ``"mortar"``.
+        out: An existing directory.
+        smoke: Coarse meshes and 2 steps (module text).
+        steps: At most this many steps (the same for every code); None: the example's.
+    """
+    from tetcontact.mesh.boundary import compute_boundary
+    from tetcontact.mesh.generate import generate_cached, write_msh
+    from tetcontact.scenario import load_scenario
+    from tetcontact.stepping.setup import build_driven, build_mesh
+
+    doc = tomllib.loads(EXAMPLES[name].read_text())
+    text, meshes = (_neo_text if name == "neo" else _mortar_text)(doc, smoke, steps)
+    for body, shape, params in meshes:
+        write_msh(generate_cached(shape, order=1, **params), out / f"{body}.msh")
+    path = out / f"{name}.toml"
+    path.write_text(text)
+    sc = load_scenario(path)
+    bodies = []
+    for spec in sc.bodies:
+        mesh = build_mesh(spec.mesh, 1, f"{spec.key}.mesh", path.name)
+        bd = compute_boundary(mesh)
+        b = Body(spec.name, mesh.points, mesh.cells[:, :4], bd.faces[:, :3], bd.nodes,
+                 dict(mesh.node_groups), rigid=spec.solid is None)
+        if spec.solid is not None:
+            s = spec.solid
+            b.E, b.nu, b.model = s.E, s.nu, s.material_model
+            drv = build_driven(mesh, bd.nodes, s.boundary, path.name)
+            nodes = np.unique(drv.dofs // 3)
+            vel = np.zeros((nodes.size, 3))
+            full = np.zeros((mesh.n_points, 3), dtype=bool)
+            full.flat[drv.dofs] = True
+            if not full[nodes].all():
+                raise SystemExit(f"peers: {spec.name}: every driven node must be driven in "
+                                 "x, y and z (the decks prescribe all three)")
+            vel.flat[np.searchsorted(nodes, drv.dofs // 3) * 3 + drv.dofs % 3] = drv.velocity
+            b.driven_nodes, b.driven_velocity = nodes, vel
+        bodies.append(b)
+    moving = [b for b in bodies if not b.rigid and np.any(b.driven_velocity)]
+    return Case(name, path, bodies, sc.run.dt, sc.run.steps, moving[0].name, smoke)
+
+
+def displacement(body: Body, t: float) -> np.ndarray:
+    """The driven nodes' prescribed displacement ``(d, 3)`` [m] at time ``t`` [s]."""
+    return body.driven_velocity * t
+
+
+def lame(E: float, nu: float) -> tuple[float, float]:
+    """(mu, lambda) [Pa] of (E [Pa], nu)."""
+    return E / (2.0 * (1.0 + nu)), E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
+
+
+def mean_edge(body: Body) -> float:
+    """Mean surface edge length [m] (the penalty scale of the decks)."""
+    f = body.faces
+    e = np.r_[f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]
+    return float(np.linalg.norm(body.points[e[:, 0]] - body.points[e[:, 1]], axis=1).mean())
+
+
