@@ -83,7 +83,9 @@ def _sub(name: str, nodes, elements=(), conditions=()) -> list[str]:
 def write_input(case: Case, out: Path, slave: str) -> Path:
     """``mortar.mdpa``, ``materials.json``, ``parameters.json`` under ``out``; returns
     the parameters' path."""
-    L = ["Begin ModelPartData", "End ModelPartData", "Begin Properties 0", "End Properties"]
+    L = ["Begin ModelPartData", "End ModelPartData"]
+    for k in range(len(case.bodies) + 1):  # 0: the contact conditions', k: body k's
+        L += [f"Begin Properties {k}", "End Properties"]
     nodes, elems, conds, subs, mats = [], [], [], [], []
     n0 = e0 = c0 = 0
     constraints = []
@@ -117,7 +119,7 @@ def write_input(case: Case, out: Path, slave: str) -> Path:
     L += _block("Nodes", nodes) + _block("Elements SmallDisplacementElement3D4N", elems)
     L += _block("Conditions SurfaceCondition3D3N", conds)
     for name, ids, eids, cids in subs:
-        L += _sub(name, ids, eids)
+        L += _sub(name, ids, eids, cids)  # the slave flag goes on its conditions too
     all_nodes = np.concatenate([s[1] for s in subs if not s[0].endswith("_driven")])
     all_conds = np.concatenate([s[3] for s in subs if not s[0].endswith("_driven")])
     L += _sub("Contact_Part", all_nodes, (), all_conds)

@@ -12,7 +12,8 @@
 and reads it back through tetcontact's own scenario and set-up path
 (``load_scenario``, ``build_mesh``, ``build_driven``), so that tetcontact and every peer
 see the same points, tets and driven DOFs. ``smoke``: element size 12 mm, 2 steps of
-twice the example's dt (the first touches, the second presses by about 3 mm).
+twice the example's dt (the first presses by about 1 mm, the second by 3 mm); the
+hemispheres refined to 4 mm near their poles.
 """
 
 from __future__ import annotations
@@ -22,12 +23,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tetcontact.mesh.generate import Refinement
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = {"neo": ROOT / "examples" / "two_balls_neo_hookean.toml",
             "mortar": ROOT / "examples" / "two_deformable_balls.toml"}
 SMOKE_SIZE = 0.012  # [m]
 SMOKE_STEPS = 2
+# smoke, mortar: element size [m] within a radius [m] of each pole (the coarse 12 mm alone
+# gives a one-node contact patch, on which Kratos's ALM active-set check never settles)
+SMOKE_REFINE = (0.015, 0.004)
 
 
 @dataclass
@@ -129,10 +134,13 @@ def _mortar_text(doc: dict, smoke: bool, steps: int | None) -> tuple[str, list[t
     c1, c2 = np.array(b1["mesh"]["center"]), np.array(b2["mesh"]["center"])
     ax = (c2 - c1) / np.linalg.norm(c2 - c1)  # ball 1 -> ball 2
     h = lambda b: SMOKE_SIZE if smoke else b["mesh"]["size"]  # noqa: E731
-    meshes = [(b1["name"], "hemisphere", dict(center=list(c1), radius=b1["mesh"]["radius"],
-                                              axis=list(ax), size=h(b1))),
-              (b2["name"], "hemisphere", dict(center=list(c2), radius=b2["mesh"]["radius"],
-                                              axis=list(-ax), size=h(b2)))]
+    meshes = []
+    for b, c, a in ((b1, c1, ax), (b2, c2, -ax)):
+        r = b["mesh"]["radius"]
+        p = dict(center=list(c), radius=r, axis=list(a), size=h(b))
+        if smoke:  # a few nodes across the first steps' contact patch
+            p["refine"] = Refinement(tuple(c + r * a), SMOKE_REFINE[0], SMOKE_REFINE[1])
+        meshes.append((b["name"], "hemisphere", p))
     dt, n = _steps(doc["run"], smoke, steps)
     parts = [f"[run]\ndt = {dt!r}\nsteps = {n}\nsnapshots = []\n"]
     for b in (b1, b2):

@@ -1,0 +1,186 @@
+"""tetcontact against CalculiX and Kratos on the same meshes (``benchmarks/run.py --peers``).
+
+Two problems (``problems.py``): ``neo``, the Neo-Hookean two balls of tet4 against CalculiX
+(``calculix.py``), and ``mortar``, two deformable hemispheres by dual mortar against
+Kratos's ALM mortar (``kratos.py``). Each problem is exported once (scenario and meshes);
+tetcontact and each peer then run on it in child processes, one after the other, each at
+``threads`` threads. For each code: wall time, CPU time (the child's user + system time,
+``RUSAGE_CHILDREN``), the contact force per step (tetcontact: history.csv's force; a peer:
+minus the driven nodes' total reaction, which balances it), the load average before and
+after; and for each peer the ratios to tetcontact (time, CPU, force per step) and whether
+the forces agree within AGREE (the relative difference the two discretisations of the
+same mesh leave: contact enforcement, material form; measured in docs/performance.md,
+"Peers"). A peer that is not installed is skipped with one line.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from peers import calculix, kratos
+from peers.problems import Case, export
+
+ROOT = Path(__file__).resolve().parents[2]
+AGREE = 0.05  # relative force difference [-] above which a peer's deck is suspect
+MIN_FORCE = 1.0  # [N] steps with a smaller tetcontact force are not compared
+
+
+def _cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def timed(cmd: list[str], cwd: Path, env: dict) -> dict:
+    """Run ``cmd``; wall [s], CPU [s] (children's user + system), exit code, output."""
+    load0 = os.getloadavg()[0]
+    c0, t0 = _cpu(), time.perf_counter()
+    p = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
+    wall, cpu = time.perf_counter() - t0, _cpu() - c0
+    return {"wall": wall, "cpu": cpu, "exit": p.returncode, "stdout": p.stdout,
+            "stderr": p.stderr, "load": [load0, os.getloadavg()[0]]}
+
+
+def _env(threads: int) -> dict:
+    n = str(threads)
+    return dict(os.environ, TETCONTACT_THREADS=n, OMP_NUM_THREADS=n, OPENBLAS_NUM_THREADS=n,
+                CCX_NPROC_STIFFNESS=n, CCX_NPROC_EQUATION_SOLVER=n, CCX_NPROC_RESULTS=n,
+                PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
+def _tail(text: str) -> str:
+    return " | ".join(text.strip().splitlines()[-3:])[-400:]
+
+
+def run_tetcontact(case: Case, work: Path, threads: int) -> dict:
+    """``tetcontact run`` on the case's scenario; forces per step from history.csv."""
+    out = work / "tetcontact"
+    cmd = [sys.executable, "-c", "import sys; from tetcontact.cli import main; "
+           "sys.exit(main(sys.argv[1:]))", "run", str(case.scenario), "-o", str(out),
+           "--overwrite", "--quiet"]
+    r = timed(cmd, work, _env(threads))
+    res = {"wall": r["wall"], "cpu": r["cpu"], "exit": r["exit"], "load": r["load"]}
+    if r["exit"]:
+        res["error"] = _tail(r["stderr"])
+        return res
+    with open(out / "history.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    key = next(k for k in rows[0] if k.endswith("force_x"))
+    res["forces"] = [[float(row[key[:-1] + c]) for c in "xyz"] for row in rows]
+    summary = json.loads((out / "summary.json").read_text())
+    res["slave"] = summary.get("slave")
+    control = summary.get("step_control")
+    if control:
+        res["newton_per_step"] = [sum(s) for s in control["newton_iterations"]]
+    if summary.get("contact_iterations") is not None:
+        res["contact_iterations"] = summary["contact_iterations"]
+    return res
+
+
+def run_calculix(case: Case, work: Path, threads: int) -> dict:
+    inp = work / "neo_ccx.inp"
+    calculix.write_deck(case, inp)
+    r = timed(calculix.command(inp), work, _env(threads))
+    res = {"wall": r["wall"], "cpu": r["cpu"], "exit": r["exit"], "load": r["load"],
+           "settings": calculix.settings(case)}
+    dat = work / "neo_ccx.dat"
+    forces = calculix.read_forces(dat) if dat.exists() else []
+    if r["exit"] or len(forces) != case.steps or "*ERROR" in r["stdout"]:
+        res["error"] = _tail(r["stdout"] + r["stderr"])
+    res["forces"] = [[-f for f in row] for row in forces]
+    return res
+
+
+def run_kratos(case: Case, work: Path, threads: int, slave: str) -> dict:
+    params = kratos.write_input(case, work, slave)
+    r = timed(kratos.command(params, case.driven), work, _env(threads))
+    res = {"wall": r["wall"], "cpu": r["cpu"], "exit": r["exit"], "load": r["load"],
+           "settings": kratos.settings(case, slave)}
+    line = [x for x in r["stdout"].splitlines() if x.startswith("RESULT ")]
+    if r["exit"] or not line:
+        res["error"] = _tail(r["stderr"] or r["stdout"])
+        return res
+    out = json.loads(line[-1][7:])
+    res["forces"] = [[-f for f in row] for row in out["forces"]]
+    res["newton_per_step"] = out["iterations"]
+    res["unconverged_steps"] = [k + 1 for k, n in enumerate(out["iterations"])
+                                if n >= kratos.MAX_ITERATIONS]
+    if res["unconverged_steps"]:
+        res["error"] = f"Newton not converged in steps {res['unconverged_steps']}"
+    return res
+
+
+def compare(tc: dict, peer: dict) -> dict:
+    """Ratios peer / tetcontact: wall, CPU and the x force per step; the largest
+    relative force difference over the steps with a force above MIN_FORCE."""
+    out = {"wall_ratio": peer["wall"] / tc["wall"], "cpu_ratio": peer["cpu"] / tc["cpu"]}
+    a, b = tc.get("forces", []), peer.get("forces", [])
+    out["force_ratio"] = [q[0] / p[0] if abs(p[0]) >= MIN_FORCE else None
+                          for p, q in zip(a, b)]
+    diffs = [abs(r - 1.0) for r in out["force_ratio"] if r is not None]
+    out["max_force_difference"] = max(diffs) if diffs else None
+    out["agree"] = bool(diffs) and len(a) == len(b) and max(diffs) <= AGREE
+    return out
+
+
+PEERS = {"neo": ("CalculiX", calculix.available, "ccx not on PATH"),
+         "mortar": ("Kratos", kratos.available, f"no Kratos venv at {kratos.PYTHON}")}
+
+
+def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
+              problems=("neo", "mortar"), keep: Path | None = None) -> dict:
+    """Both problems, tetcontact then its peer; prints one line per code and returns the
+    records (``{problem: {"case", "tetcontact", PEER, PEER + "_vs_tetcontact"}}``).
+    ``keep``: the directory for the decks and outputs (default: a temporary one)."""
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(keep) if keep else Path(tmp)
+        for name in problems:
+            work = base / name
+            work.mkdir(parents=True, exist_ok=True)
+            case = export(name, work, smoke=smoke, steps=steps)
+            rec = {"case": {"steps": case.steps, "dt": case.dt, "smoke": smoke,
+                            "threads": threads,
+                            "bodies": {b.name: {"nodes": len(b.points), "tets": len(b.cells),
+                                                "rigid": b.rigid} for b in case.bodies}}}
+            tc = rec["tetcontact"] = run_tetcontact(case, work, threads)
+            _print(name, "tetcontact", tc)
+            peer, found, why = PEERS[name]
+            if not found():
+                print(f"  {name:7s} {peer}: not installed ({why}; make peers): skipped")
+                rec[peer] = {"skipped": why}
+                results[name] = rec
+                continue
+            if "forces" not in tc:
+                print(f"  {name:7s} {peer}: not run (tetcontact failed)")
+                results[name] = rec
+                continue
+            pr = (run_calculix(case, work, threads) if name == "neo"
+                  else run_kratos(case, work, threads, tc.get("slave") or case.driven))
+            rec[peer] = pr
+            _print(name, peer, pr)
+            if "forces" in pr:
+                cmp = rec[f"{peer}_vs_tetcontact"] = compare(tc, pr)
+                ratios = ", ".join("-" if r is None else f"{r:.4f}"
+                                   for r in cmp["force_ratio"])
+                print(f"  {name:7s} {peer} / tetcontact: wall {cmp['wall_ratio']:.2f}, CPU "
+                      f"{cmp['cpu_ratio']:.2f}; force per step {ratios}; "
+                      f"{'agree' if cmp['agree'] else 'DISAGREE'} (max difference "
+                      f"{(cmp['max_force_difference'] or float('nan')) * 100:.2f} %, "
+                      f"limit {AGREE * 100:g} %)", flush=True)
+            results[name] = rec
+    return results
+
+
+def _print(name: str, code: str, r: dict) -> None:
+    f = r.get("forces") or [[float("nan")] * 3]
+    print(f"  {name:7s} {code:10s} wall {r['wall']:8.2f} s  CPU {r['cpu']:8.2f} s  "
+          f"load {r['load'][0]:.2f}-{r['load'][1]:.2f}  last force_x {f[-1][0]:12.5g} N"
+          f"  {r.get('error', '')}", flush=True)
