@@ -13,6 +13,15 @@ subprocess, one after the other in one session) and prints the speed-up of each 
 the parallel fraction p it implies (Amdahl, from the 1- and the largest-count time:
 T_n / T_1 = 1 - p + p / n) and the time that fraction projects for 8 and 32 cores.
 
+``--peers`` (docs/performance.md, "Peers"; ``make peers`` installs the peers) runs, in
+this invocation, tetcontact and its peers on the same meshes: the Neo-Hookean two balls
+(tet4) against CalculiX and two deformable hemispheres by mortar against Kratos
+(``benchmarks/peers/``), each code's wall and CPU time, force per step and the ratios;
+written to ``benchmarks/peers_results.json`` unless ``--out`` is given. Without ``--only``
+it runs the peer comparison alone. ``--peers-steps N``: the first N steps only (every
+code); ``--peers-threads``: threads of every code (default 1); ``--peers --smoke``:
+coarse meshes, 2 steps (under a minute). A peer that is not installed is skipped.
+
 ``--smoke`` runs every workload on small meshes (seconds; CI uses it so the harness
 cannot rot). Targets (2-core machine): W1 <= 10 s and <= 1.5 GB, W2 <= 0.15 s,
 W3 <= 20 ms per step, W4 <= 60 s and <= 8 GB, W5 <= 60 s. O1 (output overhead per step,
@@ -401,14 +410,26 @@ def main() -> int:
     ap.add_argument("--smoke", action="store_true", help="small meshes (CI)")
     ap.add_argument("--only", default="", help="comma-separated subset, e.g. W1,W3")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
-    ap.add_argument("--out", default=str(HERE / "results.json"))
+    ap.add_argument("--out", default=None)
     ap.add_argument("--threads", default="",
                     help="comma-separated thread counts, e.g. 1,2: each workload at each "
                          "(default: one run at TETCONTACT_THREADS or the cores available)")
+    ap.add_argument("--peers", action="store_true",
+                    help="tetcontact against CalculiX and Kratos on the same meshes")
+    ap.add_argument("--peers-steps", type=int, default=None,
+                    help="--peers: the first N steps of each problem")
+    ap.add_argument("--peers-threads", type=int, default=1,
+                    help="--peers: threads of every code (default 1)")
+    ap.add_argument("--peers-keep", default=None,
+                    help="--peers: keep the decks and outputs in this directory")
     args = ap.parse_args()
+    args.out_given = args.out is not None
+    args.out = args.out or str(HERE / "results.json")
     if args.worker:
         _worker(args.worker, args.smoke)
         return 0
+    if args.peers and not args.only:
+        return _peers(args)
     names = [n.strip() for n in args.only.split(",") if n.strip()] or list(WORKLOADS)
     if not args.only and (args.smoke or __import__("shutil").which("mpirun") is None):
         names.remove("W9")  # W9 on request (--only W9): it needs make mpi
@@ -454,9 +475,36 @@ def main() -> int:
               f"iterations per step {w7.get('newton_per_step', float('nan')):.2f} (max "
               f"{w7.get('newton_max')}), sub-steps {w7.get('substeps')}, cut-backs "
               f"{w7.get('cutbacks')}")
-    results["machine"] = {"python": platform.python_version(), "cpu": platform.processor(),
-                          "nproc": __import__("os").cpu_count(), "smoke": args.smoke}
+    results["machine"] = _machine(args)
+    if args.peers:
+        results["peers"] = _peers(args, write=False)
     Path(args.out).write_text(json.dumps(results, indent=2))
+    return 0
+
+
+def _machine(args) -> dict:
+    import os
+
+    return {"python": platform.python_version(), "cpu": platform.processor(),
+            "nproc": os.cpu_count(), "smoke": args.smoke, "loadavg": list(os.getloadavg())}
+
+
+def _peers(args, write: bool = True):
+    """``--peers``: benchmarks/peers/ in this process (each code in a child process)."""
+    sys.path.insert(0, str(HERE))
+    from peers import run_peers
+
+    if args.peers_steps is not None and args.peers_steps < 1:
+        raise SystemExit("--peers-steps must be at least 1")
+    print(f"peers ({'smoke' if args.smoke else 'full'}, {args.peers_threads} thread(s) each):",
+          flush=True)
+    res = run_peers(args.smoke, args.peers_steps, args.peers_threads, keep=args.peers_keep)
+    res["machine"] = _machine(args)
+    if not write:
+        return res
+    out = Path(args.out) if args.out_given else HERE / "peers_results.json"
+    out.write_text(json.dumps(res, indent=2))
+    print(f"written {out}")
     return 0
 
 

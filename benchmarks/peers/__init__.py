@@ -75,7 +75,7 @@ def run_tetcontact(case: Case, work: Path, threads: int) -> dict:
     key = next(k for k in rows[0] if k.endswith("force_x"))
     res["forces"] = [[float(row[key[:-1] + c]) for c in "xyz"] for row in rows]
     summary = json.loads((out / "summary.json").read_text())
-    res["slave"] = summary.get("slave")
+    res["slave"] = (summary.get("contact") or {}).get("slave")  # mortar: the chosen slave
     control = summary.get("step_control")
     if control:
         res["newton_per_step"] = [sum(s) for s in control["newton_iterations"]]
@@ -123,7 +123,7 @@ def compare(tc: dict, peer: dict) -> dict:
     out = {"wall_ratio": peer["wall"] / tc["wall"], "cpu_ratio": peer["cpu"] / tc["cpu"]}
     a, b = tc.get("forces", []), peer.get("forces", [])
     out["force_ratio"] = [q[0] / p[0] if abs(p[0]) >= MIN_FORCE else None
-                          for p, q in zip(a, b)]
+                          for p, q in zip(a, b, strict=False)]  # a failed peer: fewer
     diffs = [abs(r - 1.0) for r in out["force_ratio"] if r is not None]
     out["max_force_difference"] = max(diffs) if diffs else None
     out["agree"] = bool(diffs) and len(a) == len(b) and max(diffs) <= AGREE

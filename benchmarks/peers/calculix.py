@@ -68,7 +68,7 @@ def settings(case: Case) -> dict:
 
 
 def _lines(ids, rows, fmt) -> list[str]:
-    return [", ".join([str(i)] + [fmt % v for v in r]) for i, r in zip(ids, rows)]
+    return [", ".join([str(i)] + [fmt % v for v in r]) for i, r in zip(ids, rows, strict=True)]
 
 
 def _set(name: str, ids: np.ndarray) -> list[str]:
@@ -120,9 +120,10 @@ def write_deck(case: Case, path: Path) -> None:
     ids = src.driven_nodes + 1
     for k in range(1, case.steps + 1):
         u = src.driven_velocity * (k * case.dt)
-        L += ["*STEP, NLGEOM, INC=1000", "*STATIC, SOLVER=SPOOLES", f"1., 1., {MIN_INC:g}, 1.", "*BOUNDARY"]
-        L += [f"{i}, {c + 1}, {c + 1}, {u[j, c]:.13g}" for j, i in enumerate(ids)
-              for c in range(3)]
+        L += ["*STEP, NLGEOM, INC=1000", "*STATIC, SOLVER=SPOOLES",
+              f"1., 1., {MIN_INC:g}, 1.", "*BOUNDARY"]
+        L += [f"{i}, {c + 1}, {c + 1}, {u[j, c]:.13g}"
+              for j, i in enumerate(ids) for c in range(3)]
         L += ["*NODE PRINT, NSET=DRIVEN, TOTALS=ONLY", "RF", "*END STEP"]
     path.write_text("\n".join(L) + "\n")
 

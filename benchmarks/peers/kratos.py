@@ -91,13 +91,14 @@ def write_input(case: Case, out: Path, slave: str) -> Path:
     constraints = []
     for k, b in enumerate(case.bodies, start=1):
         ids = n0 + 1 + np.arange(len(b.points))
-        nodes += [f"{i} {x:.17g} {y:.17g} {z:.17g}" for i, (x, y, z) in zip(ids, b.points)]
+        nodes += [f"{i} {x:.17g} {y:.17g} {z:.17g}"
+                  for i, (x, y, z) in zip(ids, b.points, strict=True)]
         eids = e0 + 1 + np.arange(len(b.cells))
         elems += [f"{e} {k} " + " ".join(str(int(v)) for v in c)
-                  for e, c in zip(eids, b.cells + n0 + 1)]
+                  for e, c in zip(eids, b.cells + n0 + 1, strict=True)]
         cids = c0 + 1 + np.arange(len(b.faces))
         conds += [f"{c} 0 " + " ".join(str(int(v)) for v in f)
-                  for c, f in zip(cids, b.faces + n0 + 1)]
+                  for c, f in zip(cids, b.faces + n0 + 1, strict=True)]
         subs.append((b.name, ids, eids, cids))
         drv = b.driven_nodes + n0 + 1
         subs.append((f"{b.name}_driven", drv, (), ()))
@@ -105,7 +106,8 @@ def write_input(case: Case, out: Path, slave: str) -> Path:
         if not np.allclose(v, v[0]):
             raise SystemExit(f"peers (Kratos): {b.name}: one velocity for all driven nodes")
         constraints.append({
-            "python_module": "assign_vector_variable_process", "kratos_module": "KratosMultiphysics",
+            "python_module": "assign_vector_variable_process",
+            "kratos_module": "KratosMultiphysics",
             "process_name": "AssignVectorVariableProcess",
             "Parameters": {"model_part_name": f"Structure.{b.name}_driven",
                            "variable_name": "DISPLACEMENT", "constrained": [True] * 3,

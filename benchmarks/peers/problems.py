@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
 from tetcontact.mesh.generate import Refinement
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -99,6 +100,7 @@ def _neo_text(doc: dict, smoke: bool, steps: int | None) -> tuple[str, list[tupl
     b = src["boundary"][0]
     hs = b["select"]["halfspace"]
     dt, n = _steps(run, smoke, steps)
+    m, nrm = src["material"], _fmt(hs["normal"])
     text = f"""[run]
 formulation = "{run['formulation']}"
 dt = {dt!r}
@@ -112,11 +114,11 @@ mesh = {{ file = "target.msh" }}
 
 [source]
 mesh = {{ file = "source.msh" }}
-material = {{ model = "{src['material']['model']}", E = {src['material']['E']!r}, nu = {src['material']['nu']!r} }}
+material = {{ model = "{m['model']}", E = {m['E']!r}, nu = {m['nu']!r} }}
 element = "tet4"
 
 [[source.boundary]]
-select = {{ surface = true, halfspace = {{ point = {_fmt(hs['point'])}, normal = {_fmt(hs['normal'])} }} }}
+select = {{ surface = true, halfspace = {{ point = {_fmt(hs['point'])}, normal = {nrm} }} }}
 velocity = {{ x = {b['velocity']['x']!r}, y = {b['velocity']['y']!r}, z = {b['velocity']['z']!r} }}
 """
     return text, meshes

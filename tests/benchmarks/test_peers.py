@@ -1,0 +1,71 @@
+"""``benchmarks/run.py --peers --smoke``: tetcontact, CalculiX and Kratos on the same coarse
+meshes (docs/performance.md, "Peers"). Slow: three codes, two problems (about 30 s)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from peers import calculix, kratos  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory) -> dict:
+    if not (calculix.available() or kratos.available()):
+        pytest.skip("neither ccx nor the Kratos venv (.venv-peers) is installed: make peers")
+    out = tmp_path_factory.mktemp("peers") / "peers.json"
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--peers",
+                        "--smoke", "--out", str(out)], capture_output=True, text=True, env=env,
+                       cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return {"json": json.loads(out.read_text()), "stdout": p.stdout}
+
+
+def _check(rec: dict, peer: str) -> None:
+    tc, pr, cmp = rec["tetcontact"], rec[peer], rec[f"{peer}_vs_tetcontact"]
+    assert "error" not in tc and "error" not in pr, (tc.get("error"), pr.get("error"))
+    steps = rec["case"]["steps"]
+    assert len(tc["forces"]) == len(pr["forces"]) == steps == 2
+    # both steps press (1 and 3 mm): a force of the same sign, growing, in both codes
+    assert 0 < tc["forces"][0][0] < tc["forces"][1][0]
+    assert cmp["agree"] and cmp["max_force_difference"] < 0.02, cmp
+    assert all(r is not None for r in cmp["force_ratio"])
+    for code in (tc, pr):
+        assert code["wall"] > 0 and code["cpu"] > 0
+
+
+def test_neo_hookean_against_calculix(smoke):
+    if not calculix.available():
+        pytest.skip("ccx is not installed (make peers)")
+    _check(smoke["json"]["neo"], "CalculiX")
+
+
+def test_mortar_against_kratos(smoke):
+    if not kratos.available():
+        pytest.skip(f"no Kratos venv at {kratos.PYTHON} (make peers)")
+    rec = smoke["json"]["mortar"]
+    _check(rec, "Kratos")
+    assert rec["Kratos"]["unconverged_steps"] == []
+    assert rec["Kratos"]["settings"]["slave"] == rec["tetcontact"]["slave"]
+
+
+def test_missing_peer_is_skipped_with_one_line(monkeypatch, capsys, tmp_path):
+    import peers
+
+    monkeypatch.setitem(peers.PEERS, "neo", ("CalculiX", lambda: None, "ccx not on PATH"))
+    res = peers.run_peers(True, steps=1, problems=("neo",), keep=tmp_path)
+    lines = [x for x in capsys.readouterr().out.splitlines() if "CalculiX" in x]
+    assert lines == ["  neo     CalculiX: not installed (ccx not on PATH; make peers): skipped"]
+    assert res["neo"]["CalculiX"] == {"skipped": "ccx not on PATH"}
+    assert "forces" in res["neo"]["tetcontact"]
