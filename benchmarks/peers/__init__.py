@@ -2,7 +2,8 @@
 
 Two problems (``problems.py``): ``neo``, the Neo-Hookean two balls of tet4 against CalculiX
 (``calculix.py``), and ``mortar``, two deformable hemispheres by dual mortar against
-Kratos's ALM mortar (``kratos.py``). Each problem is exported once (scenario and meshes);
+Kratos's ALM mortar (``kratos.py``) and CalculiX's surface-to-surface penalty contact.
+Each problem is exported once (scenario and meshes);
 tetcontact and each peer then run on it in child processes, one after the other, each at
 ``threads`` threads. For each code: wall time, CPU time (the child's user + system time,
 ``RUSAGE_CHILDREN``), the contact force per step (tetcontact: history.csv's force; a peer:
@@ -84,13 +85,19 @@ def run_tetcontact(case: Case, work: Path, threads: int) -> dict:
     return res
 
 
-def run_calculix(case: Case, work: Path, threads: int) -> dict:
-    inp = work / "neo_ccx.inp"
-    calculix.write_deck(case, inp)
+def run_calculix(case: Case, work: Path, threads: int, slave: str) -> dict:
+    """CalculiX on ``case`` (``neo``: the rigid target deck; ``mortar``: two bodies)."""
+    inp = work / f"{case.name}_ccx.inp"
+    if case.name == "neo":
+        calculix.write_deck(case, inp)
+        settings = calculix.settings(case)
+    else:
+        calculix.write_mortar_deck(case, inp, slave)
+        settings = calculix.mortar_settings(case, slave)
     r = timed(calculix.command(inp), work, _env(threads))
     res = {"wall": r["wall"], "cpu": r["cpu"], "exit": r["exit"], "load": r["load"],
-           "settings": calculix.settings(case)}
-    dat = work / "neo_ccx.dat"
+           "settings": settings}
+    dat = inp.with_suffix(".dat")
     forces = calculix.read_forces(dat) if dat.exists() else []
     if r["exit"] or len(forces) != case.steps or "*ERROR" in r["stdout"]:
         res["error"] = _tail(r["stdout"] + r["stderr"])
@@ -130,8 +137,9 @@ def compare(tc: dict, peer: dict) -> dict:
     return out
 
 
-PEERS = {"neo": ("CalculiX", calculix.available, "ccx not on PATH"),
-         "mortar": ("Kratos", kratos.available, f"no Kratos venv at {kratos.PYTHON}")}
+CCX = ("CalculiX", calculix.available, "ccx not on PATH")
+KRATOS = ("Kratos", kratos.available, f"no Kratos venv at {kratos.PYTHON}")
+PEERS = {"neo": [CCX], "mortar": [KRATOS, CCX]}  # the first: the issue's peer of each
 
 
 def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
@@ -152,31 +160,33 @@ def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
                                                 "rigid": b.rigid} for b in case.bodies}}}
             tc = rec["tetcontact"] = run_tetcontact(case, work, threads)
             _print(name, "tetcontact", tc)
-            peer, found, why = PEERS[name]
-            if not found():
-                print(f"  {name:7s} {peer}: not installed ({why}; make peers): skipped")
-                rec[peer] = {"skipped": why}
-                results[name] = rec
-                continue
-            if "forces" not in tc:
-                print(f"  {name:7s} {peer}: not run (tetcontact failed)")
-                results[name] = rec
-                continue
-            pr = (run_calculix(case, work, threads) if name == "neo"
-                  else run_kratos(case, work, threads, tc.get("slave") or case.driven))
-            rec[peer] = pr
-            _print(name, peer, pr)
-            if "forces" in pr:
-                cmp = rec[f"{peer}_vs_tetcontact"] = compare(tc, pr)
-                ratios = ", ".join("-" if r is None else f"{r:.4f}"
-                                   for r in cmp["force_ratio"])
-                print(f"  {name:7s} {peer} / tetcontact: wall {cmp['wall_ratio']:.2f}, CPU "
-                      f"{cmp['cpu_ratio']:.2f}; force per step {ratios}; "
-                      f"{'agree' if cmp['agree'] else 'DISAGREE'} (max difference "
-                      f"{(cmp['max_force_difference'] or float('nan')) * 100:.2f} %, "
-                      f"limit {AGREE * 100:g} %)", flush=True)
+            slave = tc.get("slave") or case.driven
+            for peer, found, why in PEERS[name]:
+                if not found():
+                    print(f"  {name:7s} {peer}: not installed ({why}; make peers): skipped")
+                    rec[peer] = {"skipped": why}
+                    continue
+                if "forces" not in tc:
+                    print(f"  {name:7s} {peer}: not run (tetcontact failed)")
+                    continue
+                pr = (run_kratos(case, work, threads, slave) if peer == "Kratos"
+                      else run_calculix(case, work, threads, slave))
+                rec[peer] = pr
+                _print(name, peer, pr)
+                if "forces" in pr:
+                    _report(name, peer, rec.setdefault(f"{peer}_vs_tetcontact",
+                                                       compare(tc, pr)))
             results[name] = rec
     return results
+
+
+def _report(name: str, peer: str, cmp: dict) -> None:
+    ratios = ", ".join("-" if r is None else f"{r:.4f}" for r in cmp["force_ratio"])
+    print(f"  {name:7s} {peer} / tetcontact: wall {cmp['wall_ratio']:.2f}, CPU "
+          f"{cmp['cpu_ratio']:.2f}; force per step {ratios}; "
+          f"{'agree' if cmp['agree'] else 'DISAGREE'} (max difference "
+          f"{(cmp['max_force_difference'] or float('nan')) * 100:.2f} %, "
+          f"limit {AGREE * 100:g} %)", flush=True)
 
 
 def _print(name: str, code: str, r: dict) -> None:

@@ -26,6 +26,14 @@ driven nodes as tetcontact):
   increment and CalculiX's automatic cut-back (``INC`` = 1000), its default convergence
   controls (``*CONTROLS`` not set: residual tolerance 0.5 % of the mean force), SPOOLES
   (Debian's build), ``OMP_NUM_THREADS`` threads.
+- the two hemispheres (peer problem ``mortar``, :func:`write_mortar_deck`): both bodies
+  C3D4, ``*ELASTIC`` (E, nu), no NLGEOM (linear elasticity; CalculiX's contact still
+  works on the current positions, as tetcontact's mortar integrals); ``SURFACE TO
+  SURFACE`` penalty contact (CalculiX's mortar-like integration over the slave faces),
+  slave = tetcontact's slave's boundary faces, master = the other's, frictionless,
+  ``PRESSURE-OVERCLOSURE=LINEAR`` with K = PENALTY_FACTOR E / h (h: the slave's mean
+  surface edge); every flat-face DOF prescribed; steps, increments, controls and solver
+  as above.
 - numbers: 13 significant digits (CalculiX reads fields of at most 20 characters).
 - output: ``*NODE PRINT, TOTALS=ONLY`` of RF on the driven nodes each step: the reaction
   balances the contact force (no other load acts).
@@ -65,6 +73,75 @@ def settings(case: Case) -> dict:
             "steps": case.steps, "increments": "first = whole step, automatic cut-back",
             "convergence": "CalculiX defaults (no *CONTROLS)", "solver": "SPOOLES",
             "rigid_target": "boundary triangles closed to the centre, all nodes held"}
+
+
+def mortar_settings(case: Case, slave: str) -> dict:
+    """Every setting of the mortar deck (for the report)."""
+    b = case.body(slave)
+    h = mean_edge(b)
+    return {"element": "C3D4", "nlgeom": False, "material": "*ELASTIC",
+            "contact": "SURFACE TO SURFACE, frictionless", "slave": slave,
+            "penalty": f"PRESSURE-OVERCLOSURE=LINEAR, K = {PENALTY_FACTOR:g} E/h",
+            "K_Pa_per_m": PENALTY_FACTOR * b.E / h, "h_m": h, "steps": case.steps,
+            "increments": "first = whole step, automatic cut-back",
+            "convergence": "CalculiX defaults (no *CONTROLS)", "solver": "SPOOLES"}
+
+
+_C3D4_FACES = ((0, 1, 2), (0, 3, 1), (1, 3, 2), (2, 3, 0))  # S1..S4
+
+
+def face_labels(cells: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each boundary triangle ``faces (k, 3)`` its tet (0-based, of ``cells (m, 4)``)
+    and CalculiX face number 1..4 (C3D4: S1 = 1-2-3, S2 = 1-4-2, S3 = 2-4-3, S4 = 3-4-1)."""
+    m = len(cells)
+    allf = np.sort(np.concatenate([cells[:, f] for f in _C3D4_FACES]), axis=1)
+    n = int(cells.max()) + 1
+    k_all = (allf[:, 0] * n + allf[:, 1]) * n + allf[:, 2]
+    bf = np.sort(faces, axis=1)
+    k_bnd = (bf[:, 0] * n + bf[:, 1]) * n + bf[:, 2]
+    order = np.argsort(k_all, kind="stable")
+    pos = order[np.searchsorted(k_all[order], k_bnd)]
+    if not np.array_equal(k_all[pos], k_bnd):
+        raise SystemExit("peers (CalculiX): a boundary face belongs to no tet")
+    return pos % m, pos // m + 1
+
+
+def write_mortar_deck(case: Case, path: Path, slave: str) -> None:
+    """The ``ccx`` input of the two hemispheres (problem ``mortar``) at ``path``."""
+    s = mortar_settings(case, slave)
+    L = ["*HEADING", f"tetcontact peers: {case.name}, {case.steps} steps of {case.dt} s"]
+    n0 = e0 = 0
+    body_lines, driven = [], []
+    for k, b in enumerate(case.bodies, start=1):
+        ids = n0 + 1 + np.arange(len(b.points))
+        L += ["*NODE, NSET=NALL"]
+        L += _lines(ids, b.points, "%.13g")
+        body_lines += [f"*ELEMENT, TYPE=C3D4, ELSET=E{k}"]
+        body_lines += _lines(e0 + 1 + np.arange(len(b.cells)), b.cells + n0 + 1, "%d")
+        el, fn = face_labels(b.cells, b.faces)
+        body_lines += [f"*SURFACE, NAME=S{k}, TYPE=ELEMENT"]
+        body_lines += [f"{e0 + 1 + e}, S{f}" for e, f in zip(el, fn, strict=True)]
+        body_lines += [f"*MATERIAL, NAME=M{k}", "*ELASTIC", f"{b.E:.13g}, {b.nu:.13g}",
+                       f"*SOLID SECTION, ELSET=E{k}, MATERIAL=M{k}"]
+        body_lines += _set(f"D{k}", b.driven_nodes + n0 + 1)
+        driven.append((f"D{k}", b.driven_nodes + n0 + 1, b.driven_velocity))
+        n0, e0 = n0 + len(b.points), e0 + len(b.cells)
+    ks = 1 + [b.name for b in case.bodies].index(slave)
+    km = 3 - ks
+    L += body_lines
+    L += ["*SURFACE INTERACTION, NAME=SI", "*SURFACE BEHAVIOR, PRESSURE-OVERCLOSURE=LINEAR",
+          f"{s['K_Pa_per_m']:.13g}",
+          "*CONTACT PAIR, INTERACTION=SI, TYPE=SURFACE TO SURFACE", f"S{ks}, S{km}"]
+    drv = next(k for k, b in enumerate(case.bodies, start=1) if b.name == case.driven)
+    for k in range(1, case.steps + 1):
+        L += ["*STEP, INC=1000", "*STATIC, SOLVER=SPOOLES", f"1., 1., {MIN_INC:g}, 1.",
+              "*BOUNDARY"]
+        for _, ids, vel in driven:
+            u = vel * (k * case.dt)
+            L += [f"{i}, {c + 1}, {c + 1}, {u[j, c]:.13g}"
+                  for j, i in enumerate(ids) for c in range(3)]
+        L += [f"*NODE PRINT, NSET=D{drv}, TOTALS=ONLY", "RF", "*END STEP"]
+    path.write_text("\n".join(L) + "\n")
 
 
 def _lines(ids, rows, fmt) -> list[str]:
@@ -128,7 +205,7 @@ def write_deck(case: Case, path: Path) -> None:
     path.write_text("\n".join(L) + "\n")
 
 
-_TOTAL = re.compile(r"total force \(fx,fy,fz\) for set DRIVEN and time\s+(\S+)")
+_TOTAL = re.compile(r"total force \(fx,fy,fz\) for set (DRIVEN|D\d) and time\s+(\S+)")
 
 
 def read_forces(dat: Path) -> list[list[float]]:

@@ -32,14 +32,14 @@ def smoke(tmp_path_factory) -> dict:
     return {"json": json.loads(out.read_text()), "stdout": p.stdout}
 
 
-def _check(rec: dict, peer: str) -> None:
+def _check(rec: dict, peer: str, tol: float = 0.02) -> None:
     tc, pr, cmp = rec["tetcontact"], rec[peer], rec[f"{peer}_vs_tetcontact"]
     assert "error" not in tc and "error" not in pr, (tc.get("error"), pr.get("error"))
     steps = rec["case"]["steps"]
     assert len(tc["forces"]) == len(pr["forces"]) == steps == 2
     # both steps press (1 and 3 mm): a force of the same sign, growing, in both codes
     assert 0 < tc["forces"][0][0] < tc["forces"][1][0]
-    assert cmp["agree"] and cmp["max_force_difference"] < 0.02, cmp
+    assert cmp["agree"] and cmp["max_force_difference"] < tol, cmp
     assert all(r is not None for r in cmp["force_ratio"])
     for code in (tc, pr):
         assert code["wall"] > 0 and code["cpu"] > 0
@@ -60,10 +60,17 @@ def test_mortar_against_kratos(smoke):
     assert rec["Kratos"]["settings"]["slave"] == rec["tetcontact"]["slave"]
 
 
+def test_mortar_against_calculix(smoke):
+    if not calculix.available():
+        pytest.skip("ccx is not installed (make peers)")
+    rec = smoke["json"]["mortar"]
+    _check(rec, "CalculiX", tol=0.03)  # penalty surface-to-surface: 1.7 % at step 1
+
+
 def test_missing_peer_is_skipped_with_one_line(monkeypatch, capsys, tmp_path):
     import peers
 
-    monkeypatch.setitem(peers.PEERS, "neo", ("CalculiX", lambda: None, "ccx not on PATH"))
+    monkeypatch.setitem(peers.PEERS, "neo", [("CalculiX", lambda: None, "ccx not on PATH")])
     res = peers.run_peers(True, steps=1, problems=("neo",), keep=tmp_path)
     lines = [x for x in capsys.readouterr().out.splitlines() if "CalculiX" in x]
     assert lines == ["  neo     CalculiX: not installed (ccx not on PATH; make peers): skipped"]
