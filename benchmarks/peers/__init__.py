@@ -61,7 +61,8 @@ def _tail(text: str) -> str:
 
 
 def run_tetcontact(case: Case, work: Path, threads: int) -> dict:
-    """``tetcontact run`` on the case's scenario; forces per step from history.csv."""
+    """``tetcontact run`` on the case's scenario; forces per step from history.csv, as
+    the force on the driven body (the peers' minus reaction of its driven nodes)."""
     out = work / "tetcontact"
     cmd = [sys.executable, "-c", "import sys; from tetcontact.cli import main; "
            "sys.exit(main(sys.argv[1:]))", "run", str(case.scenario), "-o", str(out),
@@ -77,6 +78,9 @@ def run_tetcontact(case: Case, work: Path, threads: int) -> dict:
     res["forces"] = [[float(row[key[:-1] + c]) for c in "xyz"] for row in rows]
     summary = json.loads((out / "summary.json").read_text())
     res["slave"] = (summary.get("contact") or {}).get("slave")  # mortar: the chosen slave
+    if res["slave"] not in (None, case.driven):  # history.csv: the force on the slave
+        res["forces"] = [[-f for f in row] for row in res["forces"]]
+    res["force_on"] = case.driven
     control = summary.get("step_control")
     if control:
         res["newton_per_step"] = [sum(s) for s in control["newton_iterations"]]
