@@ -14,9 +14,11 @@ nodes as tetcontact) and run by ``kratos_driver.py`` in the Kratos venv
 - the flat faces: every DOF prescribed (``AssignVectorVariableProcess``), ball 2's
   ``velocity * t``;
 - solver: ``Static``, ``non_linear``, one load step per tetcontact step (``time_step``
-  = dt), ``contact_mixed_criterion`` with relative and absolute tolerances TOL_REL and
-  TOL_ABS (displacement, residual and the contact's), at most MAX_ITERATIONS Newton
-  iterations, no line search; linear solver ``LinearSolversApplication.sparse_lu``
+  = dt), ``contact_residual_criterion`` with relative and absolute tolerances TOL_REL
+  and TOL_ABS (the residual's and the contact's; ``contact_mixed_criterion``, whose
+  multiplier-increment check stalled at a ratio of 7.5e2 with the displacement converged
+  to 1e-21, ran to MAX_ITERATIONS on the 12 mm smoke meshes and at full size), at most
+  MAX_ITERATIONS Newton iterations, no line search; linear solver ``LinearSolversApplication.sparse_lu``
   (Eigen SparseLU) on the whole system (``use_mixed_ulm_solver`` false, so the direct
   solver is the one that solves); ``OMP_NUM_THREADS`` threads;
 - output: the driven flat face's total REACTION after each step (balances the contact
@@ -59,7 +61,7 @@ def settings(case: Case, slave: str) -> dict:
     return {"element": "SmallDisplacementElement3D4N", "law": "LinearElastic3DLaw",
             "contact": "ALMContactFrictionless (dual mortar, augmented Lagrangian)",
             "alm": "automatic penalty and scale factor (manual_ALM false)", "slave": slave,
-            "convergence": f"contact_mixed_criterion, rel {TOL_REL:g}, abs {TOL_ABS:g}",
+            "convergence": f"contact_residual_criterion, rel {TOL_REL:g}, abs {TOL_ABS:g}",
             "max_iterations": MAX_ITERATIONS, "line_search": False,
             "linear_solver": "LinearSolversApplication.sparse_lu (Eigen SparseLU)",
             "use_mixed_ulm_solver": False, "steps": case.steps, "time_step": case.dt}
@@ -140,7 +142,7 @@ def write_input(case: Case, out: Path, slave: str) -> Path:
             "material_import_settings": {"materials_filename": str(out / "materials.json")},
             "contact_settings": {"mortar_type": "ALMContactFrictionless",
                                  "use_mixed_ulm_solver": False},
-            "line_search": False, "convergence_criterion": "contact_mixed_criterion",
+            "line_search": False, "convergence_criterion": "contact_residual_criterion",
             "displacement_relative_tolerance": TOL_REL, "displacement_absolute_tolerance": TOL_ABS,
             "residual_relative_tolerance": TOL_REL, "residual_absolute_tolerance": TOL_ABS,
             "max_iteration": MAX_ITERATIONS,

@@ -31,8 +31,8 @@ EXAMPLES = {"neo": ROOT / "examples" / "two_balls_neo_hookean.toml",
             "mortar": ROOT / "examples" / "two_deformable_balls.toml"}
 SMOKE_SIZE = 0.012  # [m]
 SMOKE_STEPS = 2
-# smoke, mortar: element size [m] within a radius [m] of each pole (the coarse 12 mm alone
-# gives a one-node contact patch, on which Kratos's ALM active-set check never settles)
+# smoke, mortar: element size [m] within a radius [m] of each pole (a few nodes across the
+# patch rather than the one node of the coarse 12 mm alone)
 SMOKE_REFINE = (0.015, 0.004)
 
 
