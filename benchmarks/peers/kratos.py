@@ -18,7 +18,8 @@ nodes as tetcontact) and run by ``kratos_driver.py`` in the Kratos venv
   and TOL_ABS (the residual's and the contact's; ``contact_mixed_criterion``, whose
   multiplier-increment check stalled at a ratio of 7.5e2 with the displacement converged
   to 1e-21, ran to MAX_ITERATIONS on the 12 mm smoke meshes and at full size), at most
-  MAX_ITERATIONS Newton iterations, no line search; linear solver ``LinearSolversApplication.sparse_lu``
+  MAX_ITERATIONS Newton iterations, no line search; linear solver
+  ``LinearSolversApplication.sparse_lu``
   (Eigen SparseLU) on the whole system (``use_mixed_ulm_solver`` false, so the direct
   solver is the one that solves); ``OMP_NUM_THREADS`` threads;
 - output: the driven flat face's total REACTION after each step (balances the contact
