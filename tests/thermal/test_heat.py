@@ -5,12 +5,20 @@ import pytest
 import scipy.sparse.linalg as spla
 
 from tetcontact.fem.assembly import StiffnessAssembler
-from tetcontact.fem.heat import (boundary_flux, capacity_matrix, conduction_matrix,
-                                 convection, thermal_strain_forces)
+from tetcontact.fem.heat import (
+    boundary_flux,
+    capacity_matrix,
+    conduction_matrix,
+    convection,
+    thermal_strain_forces,
+)
 from tetcontact.materials import LinearElastic
 from tetcontact.mesh.generate import generate_cached
-from tetcontact.validation.thermal import (pressure_dependent_conductance,
-                                           two_bars_in_contact, two_blocks_in_series)
+from tetcontact.validation.thermal import (
+    pressure_dependent_conductance,
+    two_bars_in_contact,
+    two_blocks_in_series,
+)
 
 
 @pytest.fixture(scope="module", params=[1, 2], ids=["tet4", "tet10"])

@@ -2,8 +2,7 @@
 
 import numpy as np
 
-from tetcontact.validation.thermal import (BarsResult, PressureConductanceResult,
-                                           SeriesResult)
+from tetcontact.validation.thermal import BarsResult, PressureConductanceResult, SeriesResult
 from tetcontact.validation.thermal_study import ThermalStudy, thermal_checks, thermal_lines
 
 

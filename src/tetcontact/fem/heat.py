@@ -25,8 +25,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from tetcontact.elements import element_for_cells, element_for_faces
+from tetcontact.elements import element_for_cells
 from tetcontact.fem.kinematics import quadrature_points
+from tetcontact.fem.surface import surface_mass_matrix
 
 __all__ = ["boundary_flux", "capacity_matrix", "conduction_matrix", "convection",
            "face_mass", "thermal_strain_forces"]
@@ -74,19 +75,10 @@ def capacity_matrix(points: np.ndarray, cells: np.ndarray,
 
 def face_mass(points: np.ndarray, faces: np.ndarray,
               weight: np.ndarray | None = None) -> sp.csr_matrix:
-    """``sum_f w_f int_f N_a N_b dA`` ``(n, n)`` over ``faces (k, 3|6)`` (the facets' own
-    shapes, degree-4 rule: exact on flat tri6); ``weight (k,)`` per facet (None: 1, the
-    matrix in [m^2]; a conductance [W/(m^2 K)] gives [W/K])."""
-    facet = element_for_faces(faces)
-    rule = facet.rule(4)
-    N, dN = facet.shape(rule.points), facet.shape_gradients(rule.points)
-    x = points[faces]
-    J = np.einsum("kai,qad->kqid", x, dN)
-    jw = np.linalg.norm(np.cross(J[..., 0], J[..., 1]), axis=2) * rule.weights[None, :]
-    if weight is not None:
-        jw = jw * np.asarray(weight, dtype=np.float64)[:, None]
-    me = np.einsum("kq,qa,qb->kab", jw, N, N)
-    return _scatter(np.asarray(faces), me, len(points))
+    """``sum_f w_f int_f N_a N_b dA`` ``(n, n)`` over ``faces (k, 3|6)``
+    (``fem.surface.surface_mass_matrix``; ``weight (k,)`` per facet, None: 1, the matrix
+    in [m^2]; a conductance [W/(m^2 K)] gives [W/K])."""
+    return surface_mass_matrix(points, np.asarray(faces), weight).tocsr()
 
 
 def boundary_flux(points: np.ndarray, faces: np.ndarray, flux: float) -> np.ndarray:

@@ -27,13 +27,16 @@ __all__ = ["surface_mass_matrix", "consistent_traction", "tributary_areas", "nod
            "nodal_traction", "active_facet_area"]
 
 
-def surface_mass_matrix(points: np.ndarray, faces: np.ndarray) -> sp.csc_matrix:
+def surface_mass_matrix(points: np.ndarray, faces: np.ndarray,
+                        weight: np.ndarray | None = None) -> sp.csc_matrix:
     """M_ij = integral over the facets of N_i N_j dA [m^2] ``(n, n)`` (n = len(points)),
     isoparametric, the facets' degree-4 rule (exact for tri6 x tri6 on flat facets).
 
     Args:
         points: Node coordinates [m] ``(n, 3)``.
         faces: Facets ``(k, 3)`` (tri3) or ``(k, 6)`` (tri6).
+        weight: A factor per facet ``(k,)`` (e.g. a conductance [W/(m^2 K)]: the matrix in
+            [W/K]); None: 1.
     """
     facet = element_for_faces(faces)
     rule = facet.rule(4)
@@ -41,6 +44,8 @@ def surface_mass_matrix(points: np.ndarray, faces: np.ndarray) -> sp.csc_matrix:
     x = points[faces]
     J = np.einsum("kai,qad->kqid", x, dN)
     jw = np.linalg.norm(np.cross(J[..., 0], J[..., 1]), axis=2) * rule.weights[None, :]
+    if weight is not None:
+        jw = jw * np.asarray(weight, dtype=np.float64)[:, None]
     m = np.einsum("kq,qa,qb->kab", jw, N, N)
     nf = faces.shape[1]
     rows = np.repeat(faces, nf, axis=1).ravel()

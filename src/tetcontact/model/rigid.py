@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tetcontact.model.load import LoadTable, value_at
+from tetcontact.model.load import value_at
 from tetcontact.model.motion import VelocityProfile
 
 __all__ = ["COMPONENT_NAMES", "Placement", "RigidMotion", "rotation_matrix",

@@ -18,7 +18,6 @@ from pydantic import BaseModel, BeforeValidator, Field, ValidationInfo, model_va
 
 from tetcontact.materials.registry import get_material
 from tetcontact.scenario.messages import KeyedError, Loc, short
-from tetcontact.scenario.thermal_checks import check_thermal
 from tetcontact.scenario.schema import (
     CONTACT_MODELS,
     FORMULATIONS,
@@ -40,6 +39,7 @@ from tetcontact.scenario.schema import (
     as_list,
     material_refusal,
 )
+from tetcontact.scenario.thermal_checks import check_thermal
 
 __all__ = ["BodiesDocument", "LegacyDocument", "Parts", "SUPPORTED_BODIES", "check_document"]
 

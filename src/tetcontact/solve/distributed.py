@@ -144,9 +144,16 @@ def share_elements(cells: np.ndarray, node_part: np.ndarray, comm, checkpoint=No
         checkpoint: Called before the collectives of ``ElementShare.sum``.
         stats: The partition's cut (``partition_nodes_of_cells``), recorded.
     """
-    size, rank = comm.Get_size(), comm.Get_rank()
     parts = np.asarray(node_part, dtype=np.int64)
     owners = element_owners(cells, parts)
+    return _share(owners, parts, comm, checkpoint, stats)
+
+
+def _share(owners: np.ndarray, parts: np.ndarray, comm, checkpoint,
+           stats: dict[str, Any] | None) -> ElementShare:
+    """This rank's ``ElementShare`` of the elements ``owners`` assigns to it, with the
+    partition's counts added to ``stats``."""
+    size, rank = comm.Get_size(), comm.Get_rank()
     stats = dict(stats or {})
     stats.update(parts=size,
                  nodes_per_part=np.bincount(parts, minlength=size).tolist(),
@@ -180,7 +187,6 @@ def share_bodies(cells: list[np.ndarray], n_points: list[int], node_part: np.nda
     (``ElementShare.elements_between`` gives one body's). Each element goes to the part
     holding most of its corners, as ``share_elements``. No communication.
     """
-    size, rank = comm.Get_size(), comm.Get_rank()
     parts = np.asarray(node_part, dtype=np.int64)
     starts = np.r_[0, np.cumsum(np.asarray(n_points, dtype=np.int64))]
     if starts[-1] != parts.size:
@@ -188,9 +194,4 @@ def share_bodies(cells: list[np.ndarray], n_points: list[int], node_part: np.nda
     owners = np.concatenate([np.zeros(0, np.int64)] + [
         element_owners(c, parts[lo:hi]) for c, lo, hi in
         zip(cells, starts[:-1], starts[1:], strict=True) if len(c)])
-    stats = dict(stats or {})
-    stats.update(parts=size,
-                 nodes_per_part=np.bincount(parts, minlength=size).tolist(),
-                 elements_per_part=np.bincount(owners, minlength=size).tolist())
-    return ElementShare(elements=np.flatnonzero(owners == rank), node_part=parts, rank=rank,
-                        size=size, comm=comm, checkpoint=checkpoint, stats=stats)
+    return _share(owners, parts, comm, checkpoint, stats)

@@ -285,7 +285,7 @@ class FiniteStrainFrictionalStepper(FiniteStrainStepper):
         cur, its, solve_s = self.state_, 0, 0.0
         change = scale = 0.0
         pulling = 0
-        for outer in range(1, MAX_OUTER_ITERATIONS + 1):
+        for outer in range(1, MAX_OUTER_ITERATIONS + 1):  # noqa: B007 - counted after the loop
             law.begin_outer()
             cur, k, s, f, gap = self._newton_loop(t, cur, law)
             its += k

@@ -949,7 +949,8 @@ class MortarStepper:
         # the certificate: every pair's normal forces lambda_j d_j; equilibrium K u =
         # contact forces of all pairs
         cert = certify_mortar([q.max_penetration for q in results], normal_forces, actives,
-                              r, f_c, self.d_dofs, force_floor(self._sum(self.K.diagonal()), self.u))
+                              r, f_c, self.d_dofs,
+                              force_floor(self._sum(self.K.diagonal()), self.u))
         first = results[0]
         return MortarStepResult(
             step=self.step, time=t, bodies=bodies, force=first.force,

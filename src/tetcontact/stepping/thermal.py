@@ -33,8 +33,13 @@ from tetcontact.contact.conductance import mortar_conductance, mortar_heat_flow
 from tetcontact.contact.mortar import MortarCoupling
 from tetcontact.elements import element_for_faces
 from tetcontact.errors import InputError, RunFailure
-from tetcontact.fem.heat import (boundary_flux, capacity_matrix, conduction_matrix,
-                                 convection, face_mass)
+from tetcontact.fem.heat import (
+    boundary_flux,
+    capacity_matrix,
+    conduction_matrix,
+    convection,
+    face_mass,
+)
 from tetcontact.fem.kinematics import shape_gradients_at
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model.load import value_at

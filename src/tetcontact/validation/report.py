@@ -23,8 +23,8 @@ from tetcontact.validation.checks import (
 )
 from tetcontact.validation.finite_strain import finite_strain_check, finite_strain_study
 from tetcontact.validation.mortar_study import mortar_checks, mortar_study
-from tetcontact.validation.thermal_study import thermal_checks, thermal_study
 from tetcontact.validation.render import render_report
+from tetcontact.validation.thermal_study import thermal_checks, thermal_study
 
 __all__ = ["run_validation", "run_cases"]
 

@@ -22,7 +22,8 @@ from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model.thermal import Conductance, ThermalBoundary, ThermalProperties
 from tetcontact.stepping.thermal import MortarContact, ThermalBody, ThermalField
 
-__all__ = ["SeriesResult", "BarsResult", "PressureConductanceResult", "pressure_dependent_conductance",
+__all__ = ["SeriesResult", "BarsResult", "PressureConductanceResult",
+           "pressure_dependent_conductance",
            "interface_temperature", "series_heat_flow",
            "two_blocks_in_series", "two_bars_in_contact"]
 

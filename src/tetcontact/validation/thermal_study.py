@@ -5,9 +5,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tetcontact.validation.thermal import (BarsResult, PressureConductanceResult,
-                                           SeriesResult, pressure_dependent_conductance,
-                                           two_bars_in_contact, two_blocks_in_series)
+from tetcontact.validation.thermal import (
+    BarsResult,
+    PressureConductanceResult,
+    SeriesResult,
+    pressure_dependent_conductance,
+    two_bars_in_contact,
+    two_blocks_in_series,
+)
 
 __all__ = ["BARS_STUDY", "ThermalStudy", "thermal_checks", "thermal_lines", "thermal_study"]
 
@@ -88,7 +93,8 @@ def thermal_lines(study: ThermalStudy) -> list[str]:
           "heat has not reached the far ends the interface stays at "
           f"T_i = (e1 T1 + e2 T2)/(e1 + e2) = {b0.reference:.4f} K, e = sqrt(k rho c). "
           "The first steps (the implicit start-up) are not compared.\n",
-          "| size [mm] | dt [s] | compared [s] | max error / (T1 - T2) |", "| --- | --- | --- | --- |"]
+          "| size [mm] | dt [s] | compared [s] | max error / (T1 - T2) |",
+          "| --- | --- | --- | --- |"]
     for b in study.bars:
         L.append(f"| {b.size * 1e3:g} | {b.dt:g} | {b.times[0]:g} to {b.times[-1]:g} | "
                  f"{b.max_error:.2e} |")
