@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from tetcontact.model.motion import VelocityProfile
-from tetcontact.model.rigid import LoadTable, RigidMotion, rotation_matrix, rotation_vector
+from tetcontact.model.load import LoadTable
+from tetcontact.model.rigid import RigidMotion, rotation_matrix, rotation_vector
 
 
 @pytest.mark.parametrize("theta", [[0.0, 0.0, 0.3], [0.2, -0.5, 0.1], [0.0, 3.0, 0.0],
