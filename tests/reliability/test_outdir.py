@@ -73,7 +73,11 @@ def test_a_second_run_on_a_busy_folder_is_refused(tmp_path):
     # two processes on one OUT: the second one (whatever its flags) is refused with the
     # first one's process id, and the first goes on undisturbed (stopped here by SIGINT,
     # its steps all kept)
-    case = write_case(tmp_path, SLOW.replace("steps = 10", "steps = 500"))
+    # 500 steps of 1/50 of the motion: the run stays busy (and valid: the full motion of
+    # 500 steps would invert elements by step 20) until it is stopped
+    long = SLOW.replace("steps = 10", "steps = 500").replace("dt = 1.0", "dt = 0.02")
+    assert long.count("dt = 0.02") == 1
+    case = write_case(tmp_path, long)
     out = tmp_path / "out"
     first = start_run(case, out)
     wait_for_rows(first, out, 1)
