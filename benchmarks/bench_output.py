@@ -46,7 +46,7 @@ select = {{ group = "xmax" }}
 velocity = {{ x = -1.0e-6, y = 0.0, z = 0.0 }}
 """
 
-_WRAPPED = ("save_state", "append_history", "write_source_vtu", "list_in_pvd",
+_WRAPPED = ("save_state", "append_history", "write_body_vtu", "list_in_pvd",
             "write_summary", "write_figure")
 
 
