@@ -81,17 +81,20 @@ def face_mass(points: np.ndarray, faces: np.ndarray,
     return surface_mass_matrix(points, np.asarray(faces), weight).tocsr()
 
 
-def boundary_flux(points: np.ndarray, faces: np.ndarray, flux: float) -> np.ndarray:
+def boundary_flux(points: np.ndarray, faces: np.ndarray, flux: float,
+                  mass: sp.csr_matrix | None = None) -> np.ndarray:
     """Nodal heat ``int N_a q dA`` [W] ``(n,)`` of a uniform flux ``q`` [W/m^2] into the
-    body through ``faces``."""
-    return float(flux) * np.asarray(face_mass(points, faces).sum(axis=1)).ravel()
+    body through ``faces`` (``mass``: their :func:`face_mass`, if already computed)."""
+    M = face_mass(points, faces) if mass is None else mass
+    return float(flux) * np.asarray(M.sum(axis=1)).ravel()
 
 
-def convection(points: np.ndarray, faces: np.ndarray, h: float,
-               t_inf: float) -> tuple[sp.csr_matrix, np.ndarray]:
+def convection(points: np.ndarray, faces: np.ndarray, h: float, t_inf: float,
+               mass: sp.csr_matrix | None = None) -> tuple[sp.csr_matrix, np.ndarray]:
     """Convection ``q = h (T_inf - T)`` through ``faces``: ``(H (n, n) [W/K], f (n,) [W])``
-    with ``H = h int N_a N_b dA`` added to K and ``f = h T_inf int N_a dA``."""
-    M = face_mass(points, faces)
+    with ``H = h int N_a N_b dA`` added to K and ``f = h T_inf int N_a dA`` (``mass``:
+    the faces' :func:`face_mass`, if already computed)."""
+    M = face_mass(points, faces) if mass is None else mass
     return float(h) * M, float(h) * float(t_inf) * np.asarray(M.sum(axis=1)).ravel()
 
 

@@ -165,6 +165,10 @@ class ThermalField:
                 for b in self.bodies], format="csr")
         self.T = np.concatenate([np.full(b.mesh.n_points, b.properties.temperature0)
                                  for b in self.bodies])
+        # the face mass of each flux and convection condition, on the reference shape: the
+        # same at every step and every staggered pass
+        self._mass = {id(bc): face_mass(b.mesh.points, bc.faces)
+                      for b in self.bodies for bc in b.boundaries if bc.kind != "temperature"}
         # gradients at each cell's strain point (the centroid): the heat flux output
         self._grads = {b.name: shape_gradients_at(b.mesh.points, b.mesh.cells,
                                                   b.mesh.element,
@@ -199,10 +203,11 @@ class ThermalField:
                     values.append(np.full(nodes.size, v))
                     held[index[b.name]] = True
                 elif bc.kind == "flux":
-                    fb = boundary_flux(b.mesh.points, bc.faces, v)
+                    fb = boundary_flux(b.mesh.points, bc.faces, v, self._mass[id(bc)])
                     f[self._global(b.name, np.arange(b.mesh.n_points))] += fb
                 else:
-                    H, fc = convection(b.mesh.points, bc.faces, v, value_at(bc.t_inf, t))
+                    H, fc = convection(b.mesh.points, bc.faces, v, value_at(bc.t_inf, t),
+                                       self._mass[id(bc)])
                     A = A + _embed(H, self.offsets[b.name], self.n)
                     f[self._global(b.name, np.arange(b.mesh.n_points))] += fc
                     held[index[b.name]] |= v > 0
