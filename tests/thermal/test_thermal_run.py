@@ -320,9 +320,6 @@ def test_bad_thermal_input_is_one_line_naming_the_key(edit, key, words):
     (lambda t: t.replace('"frictionless"', '"frictionless"\nfriction = 0.3'), "run.friction",
      "not available"),
     (lambda t: t.replace('"frictionless"', '"paper"'), "run.formulation", "couples to"),
-    (lambda t: t.replace(f"conductivity = {K} }}", f"conductivity = {K}, expansion = 1e-5, "
-                         'model = "neo-hookean" }'), "source.material.expansion",
-     "F = F_e F_th"),
 ])
 def test_bad_thermal_input_against_a_rigid_body(edit, key, words):
     msg = _refusal(tomllib.loads(edit(MOULD)))
@@ -360,3 +357,28 @@ def test_a_thermal_run_of_two_pairs_is_refused_at_the_second_pair(tmp_path):
     doc["contact"].append(dict(doc["contact"][0], pair=["upper", "third"]))
     with pytest.raises(InputError, match=r"2 contact pairs.*contact\[1\]\.pair"):
         parse_scenario(doc, tmp_path / "s.toml")
+
+
+def test_neo_hookean_expansion_in_a_mortar_pair_is_refused_at_the_expansion():
+    """Against a rigid body a Neo-Hookean body expands (F = F_e F_th); in a mortar pair it
+    is refused in one line (the scenario checks before it: mortar's own material check
+    refuses a finite-strain material first, so the thermal check is called directly)."""
+    from types import SimpleNamespace as NS
+
+    from tetcontact.scenario.messages import KeyedError
+    from tetcontact.scenario.thermal_checks import check_thermal
+
+    # the node-to-surface form parses with the expansion
+    parse_scenario(tomllib.loads(MOULD.replace(
+        f"conductivity = {K} }}", f"conductivity = {K}, expansion = 1e-5, "
+        'model = "neo-hookean" }')), "/tmp/s.toml")
+    mat = NS(model="neo-hookean", conductivity=1.0, expansion=1e-5, density=None,
+             heat_capacity=None)
+    bodies = [(("bodies", i), NS(kind="deformable", name=n, material=mat))
+              for i, n in enumerate(("a", "b"))]
+    pair = NS(formulation="mortar", friction=0.0, conductance=(1.0, 0.0), pair=("a", "b"))
+    p = NS(run=NS(thermal="steady"), bodies=bodies, contacts=[(("contact", 0), pair)])
+    with pytest.raises(KeyedError) as exc:
+        check_thermal(p)
+    assert exc.value.key == ("bodies", 0, "material", "expansion")
+    assert "mortar pair" in str(exc.value) and "\n" not in str(exc.value)

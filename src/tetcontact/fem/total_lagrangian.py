@@ -8,7 +8,18 @@ pattern and its scatter map); each Newton iterate evaluates, for displacements u
     f_int[a i]   = sum_q w_q det J_q P_iJ(F_q) dN_a/dX_J                       [N]
     K_T[a i, b k] = sum_q w_q det J_q dN_a/dX_J A_iJkL(F_q) dN_b/dX_L          [N/m]
 
-(``fem/internal.py`` states the same weak form; this class is its fast path). The tangent
+(``fem/internal.py`` states the same weak form; this class is its fast path).
+
+A thermal expansion (``thermal_stretch``: theta = 1 + alpha (T - T0) at each quadrature
+point, the nodal temperature interpolated by the element's shapes) splits F = F_e F_th
+with F_th = theta I (isotropic); the stored energy is W(F_e) per unit intermediate
+volume, i.e. J_th W(F_e) = theta^3 W(F / theta) per reference volume, so
+
+    P = J_th P_e(F_e) F_th^-T = theta^2 P_e(F / theta),
+    A = dP/dF = theta A_e(F / theta)                                    (chain rule),
+
+with P_e, A_e the material's stress and tangent; the same sums then give f_int and K_T.
+theta = None (no expansion) is the isothermal arithmetic, untouched. The tangent
 is summed by the compiled kernel of ``fem/tl_kernels.py`` (Numba) into the pattern of
 ``StiffnessAssembler``; without Numba the NumPy element tangents of ``fem/internal.py``
 are summed by ``StiffnessAssembler.assemble_elements`` (same matrix to round-off).
@@ -22,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from tetcontact.fem import tl_kernels
+from tetcontact.elements import element_for_cells
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.kinematics import element_dofs, quadrature_points
 from tetcontact.materials.base import MaterialModel
@@ -89,6 +101,49 @@ class TotalLagrangian:
         m = len(self.cells)
         self._scatter = a.scatter.reshape((self._rows.size, m) if a.entry_major
                                           else (m, self._rows.size))
+        element = element_for_cells(self.cells)
+        #: shape values at the quadrature points ``(q, nn)`` (nodal fields to the points)
+        self.shape_values = element.shape(element.stiffness_rule.points)
+        #: theta = 1 + alpha (T - T0) [-] ``(m, q)`` of a thermal expansion, or None
+        self.thermal_stretch: np.ndarray | None = None
+
+    def set_thermal_stretch(self, nodal: np.ndarray | None) -> None:
+        """The thermal stretch theta [-] from nodal values ``(n,)`` (``1 + alpha (T -
+        T0)`` at the nodes; interpolated to the quadrature points, where F_th = theta I),
+        or None: no thermal expansion (the isothermal arithmetic)."""
+        if nodal is None:
+            self.thermal_stretch = None
+            return
+        # theta - 1 interpolated (= alpha (T - T0)): theta = 1 exactly where T = T0, so
+        # that a body at its reference temperature has the isothermal bits
+        growth = np.asarray(nodal, dtype=np.float64) - 1.0
+        theta = 1.0 + growth[self.cells] @ self.shape_values.T
+        if not (theta > 0.0).all():
+            raise ValueError("the thermal stretch 1 + alpha (T - T0) must be > 0")
+        self.thermal_stretch = theta
+
+    def _stress(self, F: np.ndarray) -> np.ndarray:
+        """P(F) [Pa] ``(m, q, 3, 3)`` with the thermal stretch (module text)."""
+        th = self.thermal_stretch
+        if th is None:
+            return self._checked(self.material.stress, F)
+        t = th[..., None, None]
+        return (t * t) * self._checked(self.material.stress, F / t)
+
+    def _tangent(self, F: np.ndarray, isothermal: bool = False) -> np.ndarray:
+        """A(F) = dP/dF [Pa] ``(m, q, 3, 3, 3, 3)`` with the thermal stretch."""
+        th = None if isothermal else self.thermal_stretch
+        if th is None:
+            return self._checked(self.material.tangent, F)
+        return th[..., None, None, None, None] * self._checked(
+            self.material.tangent, F / th[..., None, None])
+
+    def elastic_part(self, F: np.ndarray) -> np.ndarray:
+        """F_e = F / theta [-] of deformation gradients ``(m, q, 3, 3)`` (F itself
+        without a thermal stretch)."""
+        if self.thermal_stretch is None:
+            return F
+        return F / self.thermal_stretch[..., None, None]
 
     def deformation_gradients(self, u: np.ndarray) -> np.ndarray:
         """F = I + grad_X u [-] ``shape=(m, q, 3, 3)``."""
@@ -103,25 +158,25 @@ class TotalLagrangian:
             raise InvertedIterate(exc.index // q, exc.count, exc.min_J) from None
 
     def internal_force(self, u: np.ndarray) -> np.ndarray:
-        """f_int(u) [N] ``shape=(3n,)``.
+        """f_int(u) [N] ``shape=(3n,)`` (with the thermal stretch, if set).
 
         Raises:
             InvertedIterate: det F <= 0 at some quadrature point.
         """
         F = self.deformation_gradients(u)
-        P = self._checked(self.material.stress, F)
+        P = self._stress(F)
         fe = np.einsum("mqij,mqaj->mai", P * self.weights[:, :, None, None], self.grads)
         return np.bincount(self.dofs.ravel(), weights=fe.reshape(-1), minlength=self.n_dofs)
 
-    def tangent(self, u: np.ndarray) -> sp.csr_matrix:
+    def tangent(self, u: np.ndarray, isothermal: bool = False) -> sp.csr_matrix:
         """K_T(u) = d f_int / du [N/m], canonical symmetric ``csr_matrix (3n, 3n)`` in the
-        pattern of the assembler.
+        pattern of the assembler (``isothermal``: without the thermal stretch).
 
         Raises:
             InvertedIterate: det F <= 0 at some quadrature point.
         """
         F = self.deformation_gradients(u)
-        A = self._checked(self.material.tangent, F)
+        A = self._tangent(F, isothermal)
         a = self.assembler
         if not tl_kernels.HAVE_NUMBA:  # pragma: no cover - Numba is a dependency
             T = np.einsum("mqaJ,mqiJkL->mqaikL", self.grads * self.weights[..., None, None], A)
@@ -134,7 +189,8 @@ class TotalLagrangian:
         return a.symmetric_csr(half)
 
     def measures(self, u: np.ndarray, cauchy) -> CellMeasures:
-        """Cauchy von Mises, J and the largest logarithmic principal strain per cell.
+        """Cauchy von Mises, J and the largest logarithmic principal strain per cell (the
+        stress of F_e, sigma = P F^T / J = sigma_e(F_e); J and the strain of the whole F).
 
         Args:
             u: Displacements [m] ``(3n,)``.
@@ -145,7 +201,7 @@ class TotalLagrangian:
             InvertedIterate: det F <= 0 at some quadrature point.
         """
         F = self.deformation_gradients(u)
-        sig = self._checked(cauchy, F)
+        sig = self._checked(cauchy, self.elastic_part(F))
         J = np.linalg.det(F)
         s = sig - np.trace(sig, axis1=-2, axis2=-1)[..., None, None] * np.eye(3) / 3.0
         vm = np.sqrt(1.5 * np.einsum("...ij,...ij->...", s, s)).max(axis=1)

@@ -28,7 +28,7 @@ def check_thermal(p: Any) -> None:
     it: every deformable body's material has a conductivity (a transient run: a density
     and a heat capacity too); the pair has a conductance; a deformable body against a
     rigid one needs the rigid body's temperature, a mortar pair two deformable bodies; no
-    friction; an expansion only with a linear material.
+    friction; a finite-strain material's expansion only against a rigid body.
 
     Raises:
         KeyedError: at the key of the first problem.
@@ -57,10 +57,12 @@ def check_thermal(p: Any) -> None:
                     unit = "kg/m^3" if k == "density" else "J/(kg K)"
                     raise KeyedError(f"a transient thermal run needs the material's {k} "
                                      f"[{unit}] of body '{b.name}'", (*key, "material", k))
-        if (m.expansion or 0.0) > 0.0 and not get_material(m.model).is_linear:
+        if ((m.expansion or 0.0) > 0.0 and not get_material(m.model).is_linear
+                and p.contacts[0][1].formulation == MORTAR):
             raise KeyedError(f"thermal expansion of material model '{m.model}' (finite "
-                             "strain, F = F_e F_th) is not available yet: give expansion = 0 "
-                             "or a linear-elastic material", (*key, "material", "expansion"))
+                             "strain, F = F_e F_th) runs against a rigid body only (node to "
+                             "surface), not in a mortar pair: give expansion = 0 or a "
+                             "linear-elastic material", (*key, "material", "expansion"))
     for key, c in p.contacts:
         if c.formulation not in THERMAL_FORMULATIONS:
             raise KeyedError(f"run.thermal couples to formulation "

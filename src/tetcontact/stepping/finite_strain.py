@@ -280,11 +280,20 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             self.solver = solver
             self.indefinite_solves += 1
 
+    def set_thermal_stretch(self, nodal: np.ndarray | None) -> None:
+        """The thermal expansion of the next solves: theta = 1 + alpha (T - T0) [-] at the
+        nodes ``(n,)``, F = F_e theta I (``fem.total_lagrangian``; set by
+        ``stepping/thermomechanics.py`` before each pass), or None: none. (This stepper's
+        residual does not read ``thermal_force``: a linear body's thermal load.)"""
+        self.tl.set_thermal_stretch(nodal)
+
     def tangent_at_rest(self):
-        """K_T at u = 0 [N/m] ``(3n, 3n)`` (the small-strain stiffness; computed once)."""
+        """K_T at u = 0 [N/m] ``(3n, 3n)`` (the small-strain stiffness without thermal
+        expansion; computed once)."""
         if self._K0 is None:
             with self.timers.phase("assembly"):
-                self._K0 = self.tl.tangent(np.zeros(3 * self.n))
+                # isothermal: the same matrix whenever it is first needed (a resume)
+                self._K0 = self.tl.tangent(np.zeros(3 * self.n), isothermal=True)
         return self._K0
 
     def _contact_free(self, vals: np.ndarray) -> np.ndarray:

@@ -6,9 +6,11 @@ by delegation to the mechanics stepper of the run (``MortarStepper`` for two def
 bodies, a node-to-surface stepper for a body against a rigid body at a fixed
 temperature). Each step is staggered (isothermal split):
 
-1. the mechanics at the temperature T_guess (first T^n, the last step's), the thermal
-   strain's nodal forces ``fem.heat.thermal_strain_forces`` entering the stepper's
-   external force through its ``thermal_force`` hook;
+1. the mechanics at the temperature T_guess (first T^n, the last step's): a linear body's
+   thermal strain as nodal forces ``fem.heat.thermal_strain_forces`` entering the
+   stepper's external force through its ``thermal_force`` hook; a finite-strain body's
+   (Neo-Hookean) as F = F_e F_th, F_th = (1 + alpha (T - T0)) I, in its internal force
+   and tangent (the stepper's ``set_thermal_stretch``, ``fem.total_lagrangian``);
 2. the heat (``stepping.thermal.ThermalField``) on the new contact state: the active
    nodes and their pressures (a pressure-dependent conductance);
 3. with a thermal expansion, repeated from the mechanics state of the start of the step
@@ -73,17 +75,18 @@ class ThermoStepper:
         field: The heat equation of every deformable body.
         contacts: The contact states of the mechanics step just taken (the stepper's
             result) for the heat equation.
-        force: The thermal strain's nodal forces in the stepper's DOFs of a temperature
-            ``(n,)`` [K] in the field's numbering; None: no body expands (one pass).
+        expand: ``expand(T)`` puts the thermal expansion of the temperature ``(n,)`` [K]
+            (the field's numbering) into the mechanics stepper (``thermal_force`` or
+            ``set_thermal_stretch``); None: no body expands (one pass).
         begin: ``begin(stepper, k)`` before the step ``k`` is taken again (the run's
             ``stepping.run.begin_step``: a pass depends on the saved state only).
     """
 
     def __init__(self, inner: Any, field: ThermalField,
                  contacts: Callable[[Any], Sequence[MortarContact | SurfaceContact]],
-                 force: Callable[[np.ndarray], np.ndarray] | None,
+                 expand: Callable[[np.ndarray], None] | None,
                  begin: Callable[[Any, int], None]):
-        self.inner, self.field, self.contacts, self.force = inner, field, contacts, force
+        self.inner, self.field, self.contacts, self.expand = inner, field, contacts, expand
         self.begin = begin
         self.passes_total = 0
         self.last: ThermalResult | None = None
@@ -116,17 +119,17 @@ class ThermoStepper:
         """The next step: mechanics and heat, staggered to :data:`TOLERANCE`."""
         k = self.inner.step + 1
         T_prev = self.field.T
-        start = _copied(self.inner.state()) if self.force is not None else None
+        start = _copied(self.inner.state()) if self.expand is not None else None
         guess = T_prev
         for n in range(1, MAX_PASSES + 1):
             if n > 1:  # the step again from its start, at the new temperature
                 self.inner.load_state(start)
                 self.begin(self.inner, k)
-            if self.force is not None:
-                self.inner.thermal_force = self.force(guess)
+            if self.expand is not None:
+                self.expand(guess)
             res = self.inner.advance()
             thermal = self.field.solve(res.time, self.contacts(res), previous=T_prev)
-            if self.force is None:
+            if self.expand is None:
                 break
             T = np.concatenate([thermal.temperature[b.name] for b in self.field.bodies])
             change = float(np.abs(T - guess).max()) if T.size else 0.0
@@ -163,8 +166,8 @@ class ThermoStepper:
                                            counters, arrays, state.format))
         self.field.T = T
         self.passes_total = int(passes)
-        if self.force is not None:
-            self.inner.thermal_force = self.force(T)
+        if self.expand is not None:
+            self.expand(T)
 
     def reset_solver_state(self) -> None:
         self.inner.reset_solver_state()
@@ -270,7 +273,7 @@ class ThermalRun:
                                warnings, timers, wall_seconds, figures)
         st = self.stepper
         s["thermal"] = {
-            "mode": st.field.mode, "coupling": ("staggered" if st.force is not None
+            "mode": st.field.mode, "coupling": ("staggered" if st.expand is not None
                                                 else "one pass (no thermal expansion)"),
             "tolerance": TOLERANCE, "passes": st.passes_total,
             "heat_flow_column": self.column,
@@ -296,16 +299,29 @@ def thermal_body(name: str, mesh: TetMesh, solid: Any, scenario_name: str) -> Th
     return ThermalBody(name, mesh, props, tuple(conditions))
 
 
-def _expansion_forces(bodies: Sequence[ThermalBody], materials: dict[str, Any],
-                      offsets: dict[str, int], place: Callable[[str, np.ndarray], Any],
-                      n_dofs: int) -> Callable[[np.ndarray], np.ndarray] | None:
-    """The thermal strain's nodal forces ``(n_dofs,)`` of a field temperature, ``place``
-    putting a body's ``(3n,)`` into them; None when no body expands."""
+def _expansion(stepper: Any, bodies: Sequence[ThermalBody], materials: dict[str, Any],
+               offsets: dict[str, int], place: Callable[[str, np.ndarray, np.ndarray], None],
+               n_dofs: int) -> Callable[[np.ndarray], None] | None:
+    """``expand(T)``: the thermal expansion of a field temperature ``(n,)`` [K] put into
+    ``stepper``; None when no body expands. A linear body's thermal strain is a load (its
+    nodal forces ``(n_dofs,)`` in ``thermal_force``, ``place`` putting a body's ``(3n,)``
+    into them); a finite-strain body's (one body against a rigid one) the stretch theta =
+    1 + alpha (T - T0) of F = F_e theta I (``set_thermal_stretch``)."""
     expanding = [b for b in bodies if b.properties.expansion > 0.0]
     if not expanding:
         return None
+    if not all(materials[b.name].is_linear for b in expanding):
+        # the scenario allows it for one body against a rigid body only (thermal_checks)
+        (b,) = expanding
 
-    def force(T: np.ndarray) -> np.ndarray:
+        def stretch(T: np.ndarray) -> None:
+            o = offsets[b.name]
+            dT = T[o:o + b.mesh.n_points] - b.properties.temperature0
+            stepper.set_thermal_stretch(1.0 + b.properties.expansion * dT)
+
+        return stretch
+
+    def force(T: np.ndarray) -> None:
         f = np.zeros(n_dofs)
         for b in expanding:
             o = offsets[b.name]
@@ -313,7 +329,7 @@ def _expansion_forces(bodies: Sequence[ThermalBody], materials: dict[str, Any],
             place(b.name, f, thermal_strain_forces(
                 b.mesh.points, b.mesh.cells, materials[b.name].lame(),
                 b.properties.expansion, dT))
-        return f
+        stepper.thermal_force = f
 
     return force
 
@@ -352,7 +368,7 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
             f[dm.to_global(body, np.arange(fb.size))] = fb
 
         materials = {n: st.problem.body(n).material for n in names}
-        force = _expansion_forces(bodies, materials, field.offsets, place, st.N)
+        expand = _expansion(st, bodies, materials, field.offsets, place, st.N)
     else:  # one deformable body against a rigid body at a fixed temperature
         body = problem.source_name
         rigid = next(iter(problem.rigid))
@@ -371,7 +387,7 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         def place(_body, f, fb):
             f[:] = fb
 
-        force = _expansion_forces([body_tm], {body: problem.body.material}, field.offsets,
-                                  place, 3 * problem.source_mesh.n_points)
-    stepper = ThermoStepper(st, field, contacts, force, begin)
+        expand = _expansion(st, [body_tm], {body: problem.body.material}, field.offsets,
+                            place, 3 * problem.source_mesh.n_points)
+    stepper = ThermoStepper(st, field, contacts, expand, begin)
     return ThermalRun(problem, stepper, column, pair)
