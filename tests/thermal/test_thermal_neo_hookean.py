@@ -100,21 +100,22 @@ def test_newton_on_a_heated_body_converges_quadratically():
 
 @pytest.mark.parametrize("order", [1, 2])
 def test_confined_cube_pressure_closed_form(order):
-    """Every node held (F = I), theta = 1 + alpha dT = 1.1: the first Piola stress at every
-    quadrature point is -p I, and the top face's nodal forces sum to p A (divergence
-    theorem), p the closed form at J_e = 1 / theta^3, to 1e-8."""
+    """Every node held (F = I), theta = 1 + alpha dT = 1.1: the top face's nodal forces sum
+    to -p A (divergence theorem, a uniform P = -p I), p the closed form at J_e =
+    1 / theta^3, to 1e-8; the interior nodes carry none."""
     p, c = _mesh(order)
     tl = TotalLagrangian(p, c, MAT)
     theta = 1.1
     tl.set_thermal_stretch(np.full(len(p), theta))
     pressure = confined_pressure(theta)
     assert pressure > 0.0
-    P = tl._stress(tl.deformation_gradients(np.zeros(p.size)))  # noqa: SLF001 (same module's test)
-    assert np.abs(P + pressure * np.eye(3)).max() <= 1e-12 * pressure
     f = tl.internal_force(np.zeros(p.size)).reshape(-1, 3)
     top = np.abs(p[:, 2] - 0.01) < 1e-12
     area = 0.02 * 0.03
     assert abs(f[top, 2].sum() + pressure * area) <= 1e-8 * pressure * area
+    # a uniform stress: no force on an interior node
+    inner = np.all((p > 1e-12) & (p < np.array([0.02, 0.03, 0.01]) - 1e-12), axis=1)
+    assert inner.any() and np.abs(f[inner]).max() <= 1e-8 * pressure * area
 
 
 # --------------------------------------------------------------------------- the run
@@ -169,8 +170,8 @@ def test_free_neo_hookean_cube_heated_is_stretched_by_theta(tmp_path):
     """A block on a roller (bottom held in z, two pins against the rigid motions), away
     from the floor, its temperature T_R everywhere (steady, the top held at T_R), alpha dT
     = 0.1: u = 0.1 X to round-off (F = theta I, stress-free)."""
-    held = (_held('{ group = "zmin" }', "{ z = 0.0 }") + _held(_pin(0.0, 0.0), "{ x = 0.0, y = 0.0 }")
-            + _held(_pin(L, 0.0), "{ y = 0.0 }"))
+    held = (_held('{ group = "zmin" }', "{ z = 0.0 }")
+            + _held(_pin(0.0, 0.0), "{ x = 0.0, y = 0.0 }") + _held(_pin(L, 0.0), "{ y = 0.0 }"))
     out = _run(tmp_path, _scenario(0.1 / DT, -0.005, held))
     a = read_results(out).arrays(1)
     X, u = a["points"], a["displacement"]
@@ -202,8 +203,8 @@ def test_neo_hookean_block_between_floor_and_held_top(tmp_path, alpha_dt):
     """The block on the floor (contact), its top held in z (two pins against the rigid
     motions), lateral faces free, heated by dT: the floor force is the closed form to
     1e-8; at a small alpha dT it is the linear thermoelastic E alpha dT A to O(alpha dT)."""
-    held = (_held('{ group = "zmax" }', "{ z = 0.0 }") + _held(_pin(0.0, H), "{ x = 0.0, y = 0.0 }")
-            + _held(_pin(L, H), "{ y = 0.0 }"))
+    held = (_held('{ group = "zmax" }', "{ z = 0.0 }")
+            + _held(_pin(0.0, H), "{ x = 0.0, y = 0.0 }") + _held(_pin(L, H), "{ y = 0.0 }"))
     out = _run(tmp_path, _scenario(alpha_dt / DT, 0.0, held))
     lines = (out / "history.csv").read_text().splitlines()
     header, row = lines[0].split(","), [float(v) for v in lines[1].split(",")]

@@ -32,8 +32,8 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-from tetcontact.fem import tl_kernels
 from tetcontact.elements import element_for_cells
+from tetcontact.fem import tl_kernels
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.kinematics import element_dofs, quadrature_points
 from tetcontact.materials.base import MaterialModel
