@@ -134,6 +134,8 @@ def _held(select: str, velocity: str) -> str:
 
 
 def _scenario(alpha: float, floor_top: float, held: str) -> str:
+    floor = (f'{{ shape = "box", lower = [-0.01, -0.01, -0.02], upper = [0.04, 0.04, '
+             f'{floor_top}], size = 0.01 }}')
     return f"""
 [run]
 formulation = "frictionless"
@@ -144,7 +146,7 @@ conductance = 2000.0
 solver = "superlu"
 
 [target]
-mesh = {{ shape = "box", lower = [-0.01, -0.01, -0.02], upper = [0.04, 0.04, {floor_top}], size = 0.01 }}
+mesh = {floor}
 temperature = {T_R}
 
 [source]
