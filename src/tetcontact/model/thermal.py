@@ -62,16 +62,14 @@ class ThermalBoundary:
 @dataclass(frozen=True)
 class Conductance:
     """A pair's gap conductance h = h0 + h1 p [W/(m^2 K)] where it is in contact (p the
-    contact pressure [Pa]); ``frictional_share``: the part of the frictional heat that
-    goes to the pair's first body (the rest to the second).
+    contact pressure [Pa]).
 
     Attributes:
-        h0: [W/(m^2 K)]. h1: [W/(m^2 K Pa)]. frictional_share: [-] in [0, 1].
+        h0: [W/(m^2 K)]. h1: [W/(m^2 K Pa)].
     """
 
     h0: float
     h1: float = 0.0
-    frictional_share: float = 0.5
 
     def at(self, pressure: np.ndarray) -> np.ndarray:
         """h at contact pressures ``(s,)`` [Pa] (a pulling node counts as p = 0)."""

@@ -174,6 +174,8 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
                                 max_active_set_iterations=run.max_active_set_iterations,
                                 key=_key(loc) if given_in_contact else "run",
                                 friction=run.friction, conductance=c.conductance,
+                                heat_partition=(0.5 if c.heat_partition is None
+                                                else c.heat_partition),
                                 written=None if p.legacy else tuple(c.pair)),)
     section = None
     if p.output.section is not None:

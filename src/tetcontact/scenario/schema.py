@@ -187,6 +187,15 @@ def _friction(mu: float) -> float:
 Friction = Annotated[Number, AfterValidator(_friction)]
 
 
+def _fraction(x: float) -> float:
+    if not 0.0 <= x <= 1.0:
+        raise _fail("fraction", f"a fraction must be between 0 and 1, got {x:g}")
+    return x
+
+
+Fraction = Annotated[Number, AfterValidator(_fraction)]
+
+
 def _time_table(raw: list, what: str, unit: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """``[[t0, v0], [t1, v1], ...]``: times [s] from 0, non-decreasing (a time given twice
     is a jump of the value), values of ``what`` [``unit``]; linear in between, the last
@@ -776,6 +785,9 @@ class FormulationOptions(Table):
     contact_only: ClassVar[tuple[str, ...]] = ()
     #: the pair's gap conductance (h0, h1) [W/(m^2 K)], [W/(m^2 K Pa)] (run.thermal)
     conductance: Conductance = None
+    #: the part of the frictional heat that enters the deformable body [-] (run.thermal
+    #: with friction; None: 0.5)
+    heat_partition: Fraction | None = None
 
     @model_validator(mode="after")
     def _refuse(self) -> FormulationOptions:

@@ -214,6 +214,9 @@ class ContactSpec:
     slave: str | None = None
     #: the gap conductance ``(h0, h1)``: h = h0 + h1 p [W/(m^2 K)] (run.thermal only)
     conductance: tuple[float, float] | None = None
+    #: the part of the frictional heat [-] that enters the deformable body (run.thermal,
+    #: a node-to-surface pair with friction; the rest goes to the isothermal rigid body)
+    heat_partition: float = 0.5
     #: the pair's two names in the order written in ``[[contact]].pair`` (``pair`` of a
     #: node-to-surface pair is (deformable, rigid)); the heat flow is from its first to its
     #: second; None: as ``pair``

@@ -12,8 +12,9 @@ from tetcontact.scenario.schema import MORTAR, THERMAL_MATERIAL_KEYS
 
 __all__ = ["THERMAL_FORMULATIONS", "check_thermal"]
 
-#: the formulations a thermal run couples to (the steppers with the thermal-force hook)
-THERMAL_FORMULATIONS = ("frictionless", MORTAR)
+#: the formulations a thermal run couples to (the steppers with the thermal-force hook;
+#: "coulomb" and a friction coefficient: the frictional heat, node to surface)
+THERMAL_FORMULATIONS = ("frictionless", "coulomb", MORTAR)
 
 
 def _given(model, key: str) -> bool:
@@ -27,8 +28,9 @@ def check_thermal(p: Any) -> None:
     Without ``run.thermal`` no thermal key may be given (the run would ignore it). With
     it: every deformable body's material has a conductivity (a transient run: a density
     and a heat capacity too); the pair has a conductance; a deformable body against a
-    rigid one needs the rigid body's temperature, a mortar pair two deformable bodies; no
-    friction; a finite-strain material's expansion only against a rigid body.
+    rigid one needs the rigid body's temperature, a mortar pair two deformable bodies and
+    no frictional heat (``heat_partition``); a finite-strain material's expansion only
+    against a rigid body.
 
     Raises:
         KeyedError: at the key of the first problem.
@@ -68,10 +70,10 @@ def check_thermal(p: Any) -> None:
             raise KeyedError(f"run.thermal couples to formulation "
                              f"{' or '.join(repr(f) for f in THERMAL_FORMULATIONS)}, not "
                              f"'{c.formulation}'", (*key, "formulation"))
-        if getattr(c, "friction", 0.0) > 0.0:
-            raise KeyedError("friction with run.thermal (the frictional heat) is not "
-                             "available yet: give friction = 0 or no run.thermal",
-                             (*key, "friction"))
+        if c.formulation == MORTAR and c.heat_partition is not None:
+            raise KeyedError("the frictional heat of a mortar pair is not available (mortar "
+                             "is frictionless; frictional heating runs node to surface, a "
+                             "deformable body against a rigid one)", (*key, "heat_partition"))
         if c.conductance is None:
             raise KeyedError(f"run.thermal = \"{mode}\" needs the pair's gap conductance: "
                              "give conductance = h [W/(m^2 K)] or { h0, h1 }",
@@ -80,7 +82,7 @@ def check_thermal(p: Any) -> None:
         if c.formulation == MORTAR and rigid:
             raise KeyedError(f"a thermal mortar pair needs two deformable bodies ('{rigid[0]}' "
                              "is rigid); a deformable body against a rigid mould runs with "
-                             "formulation \"frictionless\"", (*key, "pair"))
+                             "formulation \"frictionless\" or \"coulomb\"", (*key, "pair"))
         for n in rigid:
             key_b, b = next((k, b) for k, b in p.bodies if b.name == n)
             if b.temperature is None:
@@ -106,5 +108,6 @@ def _no_thermal_keys(p: Any) -> None:
             raise KeyedError(f"[[{'.'.join(map(str, key[:1]))}.thermal]] {why}",
                              (*key, "thermal"))
     for key, c in p.contacts:
-        if c.conductance is not None:
-            raise KeyedError(f"'conductance' {why}", (*key, "conductance"))
+        for k in ("conductance", "heat_partition"):
+            if getattr(c, k) is not None:
+                raise KeyedError(f"'{k}' {why}", (*key, k))

@@ -13,7 +13,10 @@ H and f the convection and flux conditions, and K_c the contact: a mortar pair's
 deformable body against a rigid body at a fixed temperature T_r by the node-to-surface
 operator ``h int_A N_a N_b dA`` on the facets in contact (and ``h T_r int_A N_a dA`` in
 f). Heat crosses only where the mechanics found contact: the conductance of a node that
-is not active is zero. Prescribed temperatures are removed from the unknowns; a steady
+is not active is zero. Friction against a rigid body is a heat source: the nodal power
+q_j [W] of :class:`SurfaceContact` (``frictional_power``), of which the part
+``heat_partition`` enters the body's f (the rest goes to the isothermal rigid body,
+which absorbs it). Prescribed temperatures are removed from the unknowns; a steady
 body whose temperature nothing fixes (no prescribed temperature, convection or contact
 with a body that has one) is refused. The system is solved by a sparse LU (SuperLU):
 the temperature has a third of the displacement's unknowns and one factorisation per
@@ -23,7 +26,7 @@ step.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -102,6 +105,10 @@ class SurfaceContact:
         temperature: The rigid body's temperature T_r [K].
         conductance: The pair's conductance.
         body_first: The deformable body is the pair's first body.
+        frictional_power: The frictional power generated at each node over the step,
+            |f_t| times the slip increment over dt [W] ``(n,)`` (``frictional_power``);
+            None: no friction.
+        heat_partition: The part of it that enters the body [-] in [0, 1].
     """
 
     name: str
@@ -112,6 +119,8 @@ class SurfaceContact:
     temperature: float
     conductance: Conductance
     body_first: bool = True
+    frictional_power: np.ndarray | None = None
+    heat_partition: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -124,11 +133,14 @@ class ThermalResult:
             ``(m, 3)``.
         heat_flow: By pair name, the heat [W] flowing from the pair's first body into
             its second.
+        frictional_heat: By pair name, the frictional power generated in the pair [W]
+            (0 without friction).
     """
 
     temperature: dict[str, np.ndarray]
     heat_flux: dict[str, np.ndarray]
     heat_flow: dict[str, float]
+    frictional_heat: dict[str, float] = field(default_factory=dict)
 
 
 class ThermalField:
@@ -212,6 +224,7 @@ class ThermalField:
                     f[self._global(b.name, np.arange(b.mesh.n_points))] += fc
                     held[index[b.name]] |= v > 0
         flows: dict[str, tuple] = {}
+        heat = {c.name: 0.0 for c in contacts}  # frictional power [W] by pair
         links = []
         for c in contacts:
             if isinstance(c, MortarContact):
@@ -234,6 +247,10 @@ class ThermalField:
                 f[self._global(c.body, np.arange(len(fs)))] += fs
                 flows[c.name] = ("surface", c, Hs)
                 held[index[c.body]] |= bool(fs.any())
+                if c.frictional_power is not None:
+                    f[self._global(c.body, np.arange(len(fs)))] += (
+                        c.heat_partition * c.frictional_power)
+                    heat[c.name] = float(c.frictional_power.sum())
         if self.mode == "steady":
             self._check_held(held, links)
             b = f
@@ -260,7 +277,7 @@ class ThermalField:
             raise RunFailure(f"the heat equation gave non-finite temperatures at t = {t:g} s")
         temps = {bd.name: T[self.offsets[bd.name]:self.offsets[bd.name] + bd.mesh.n_points]
                  for bd in self.bodies}
-        return ThermalResult(temps, self._fluxes(temps), self._flows(flows, temps))
+        return ThermalResult(temps, self._fluxes(temps), self._flows(flows, temps), heat)
 
     def accept(self, result: ThermalResult) -> None:
         """Make ``result`` the current temperatures (the end of a step)."""

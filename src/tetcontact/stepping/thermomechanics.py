@@ -23,10 +23,11 @@ coupled solution, and the mechanics is the isothermal run's, bit for bit.
 
 :class:`ThermalRun` wraps the run's :class:`~tetcontact.stepping.session.RunProblem`:
 history.csv gets the column ``PAIR_heat_flow`` [W] (``heat_flow`` in the
-[source]/[target] form), each deformable body's VTU the point data ``temperature`` [K]
-and the cell data ``heat_flux`` [W/m^2], summary.json a ``thermal`` entry; the saved
-state carries the temperature (``array.thermal_temperature``), so that a resume is
-bitwise.
+[source]/[target] form) and, with friction, ``PAIR_frictional_heat`` [W] (the power
+generated in the pair: :func:`frictional_power` summed), each deformable body's VTU the
+point data ``temperature`` [K] and the cell data ``heat_flux`` [W/m^2], summary.json a
+``thermal`` entry; the saved state carries the temperature (``array.thermal_temperature``),
+so that a resume is bitwise.
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ from tetcontact.stepping.thermal import (
 )
 
 __all__ = ["MAX_PASSES", "TOLERANCE", "ThermalRow", "ThermalRun", "ThermoStepper",
-           "thermal_body", "wrap_thermal"]
+           "frictional_power", "thermal_body", "wrap_thermal"]
 
 #: the staggered iteration stops when the temperature changes by at most this fraction of
 #: the temperature range in a pass
@@ -73,21 +74,24 @@ class ThermoStepper:
         inner: The mechanics stepper (with a ``thermal_force`` attribute its
             ``external_force`` adds).
         field: The heat equation of every deformable body.
-        contacts: The contact states of the mechanics step just taken (the stepper's
-            result) for the heat equation.
+        contacts: ``contacts(res, mark)``: the contact states of the mechanics step just
+            taken (the stepper's result; ``mark`` what ``mark()`` gave at the step's
+            start) for the heat equation.
         expand: ``expand(T)`` puts the thermal expansion of the temperature ``(n,)`` [K]
             (the field's numbering) into the mechanics stepper (``thermal_force`` or
             ``set_thermal_stretch``); None: no body expands (one pass).
         begin: ``begin(stepper, k)`` before the step ``k`` is taken again (the run's
             ``stepping.run.begin_step``: a pass depends on the saved state only).
+        mark: ``mark()`` at the start of a step, before its first pass (the friction's
+            accumulated slip); None: nothing.
     """
 
     def __init__(self, inner: Any, field: ThermalField,
-                 contacts: Callable[[Any], Sequence[MortarContact | SurfaceContact]],
+                 contacts: Callable[[Any, Any], Sequence[MortarContact | SurfaceContact]],
                  expand: Callable[[np.ndarray], None] | None,
-                 begin: Callable[[Any, int], None]):
+                 begin: Callable[[Any, int], None], mark: Callable[[], Any] | None = None):
         self.inner, self.field, self.contacts, self.expand = inner, field, contacts, expand
-        self.begin = begin
+        self.begin, self.mark = begin, mark
         self.passes_total = 0
         self.last: ThermalResult | None = None
         # the stress-free temperature of each node (the range's reference)
@@ -120,6 +124,7 @@ class ThermoStepper:
         k = self.inner.step + 1
         T_prev = self.field.T
         start = _copied(self.inner.state()) if self.expand is not None else None
+        mark = self.mark() if self.mark is not None else None
         guess = T_prev
         for n in range(1, MAX_PASSES + 1):
             if n > 1:  # the step again from its start, at the new temperature
@@ -128,7 +133,7 @@ class ThermoStepper:
             if self.expand is not None:
                 self.expand(guess)
             res = self.inner.advance()
-            thermal = self.field.solve(res.time, self.contacts(res), previous=T_prev)
+            thermal = self.field.solve(res.time, self.contacts(res, mark), previous=T_prev)
             if self.expand is None:
                 break
             T = np.concatenate([thermal.temperature[b.name] for b in self.field.bodies])
@@ -188,12 +193,12 @@ def _copied(s: StepperState) -> StepperState:
 
 class ThermalRow(tuple):
     """A history row of a thermal run: the mechanics row (``inner``, what the wrapped
-    problem reads) and the heat flow [W] last."""
+    problem reads), then the heat flow [W] (and, with friction, the frictional heat [W])."""
 
     inner: Any
 
-    def __new__(cls, inner: Sequence[int | float], heat_flow: float) -> ThermalRow:
-        row = super().__new__(cls, (*inner, float(heat_flow)))
+    def __new__(cls, inner: Sequence[int | float], values: Sequence[float]) -> ThermalRow:
+        row = super().__new__(cls, (*inner, *(float(v) for v in values)))
         row.inner = inner
         return row
 
@@ -205,13 +210,18 @@ class ThermalRun:
         inner: The mechanics run problem (``MortarRun``, ``TargetRun``).
         stepper: Its stepper wrapped (:class:`ThermoStepper`).
         column: The heat flow's column name. pair: The flow's pair in ``ThermalResult``.
+        heat_column: The frictional heat's column name (after it), or None (no friction).
+        heat_partition: The part of the frictional heat that enters the deformable body.
     """
 
-    def __init__(self, inner: Any, stepper: ThermoStepper, column: str, pair: str):
+    def __init__(self, inner: Any, stepper: ThermoStepper, column: str, pair: str,
+                 heat_column: str | None = None, heat_partition: float = 0.5):
         self.inner, self.stepper, self.pair = inner, stepper, pair
         self.deformable, self.rigid = inner.deformable, inner.rigid
-        self.header = (*inner.header, column)
-        self.column = column
+        self.columns = (column,) if heat_column is None else (column, heat_column)
+        self.header = (*inner.header, *self.columns)
+        self.column, self.heat_column = column, heat_column
+        self.heat_partition = heat_partition
         inner.stepper = stepper  # its summary reads the run totals through it
         self.t0 = {b.name: b.properties.temperature0 for b in stepper.field.bodies}
 
@@ -228,7 +238,8 @@ class ThermalRun:
                 {**cell, "heat_flux": np.zeros((m.n_cells, 3))})
 
     def row_of_record(self, values: list[int | float]) -> ThermalRow:
-        return ThermalRow(self.inner.row_of_record(values[:-1]), values[-1])
+        k = len(self.columns)
+        return ThermalRow(self.inner.row_of_record(values[:-k]), values[-k:])
 
     def bind(self, warn) -> None:
         self.inner.bind(warn)
@@ -247,7 +258,10 @@ class ThermalRun:
                         {**c, "heat_flux": th.heat_flux[n]})
                     for n, (p, c) in out.fields().items()}
 
-        return StepOutput(ThermalRow(out.row, th.heat_flow[self.pair]), fields)
+        values = [th.heat_flow[self.pair]]
+        if self.heat_column is not None:
+            values.append(th.frictional_heat[self.pair])
+        return StepOutput(ThermalRow(out.row, values), fields)
 
     def on_open(self, writer, snapshots) -> None:
         self.inner.on_open(writer, snapshots)
@@ -277,7 +291,12 @@ class ThermalRun:
                                                 else "one pass (no thermal expansion)"),
             "tolerance": TOLERANCE, "passes": st.passes_total,
             "heat_flow_column": self.column,
-            "final_heat_flow": float(rows[-1][-1]) if rows else 0.0}
+            "final_heat_flow": float(rows[-1][-len(self.columns)]) if rows else 0.0}
+        if self.heat_column is not None:
+            s["thermal"] |= {
+                "frictional_heat_column": self.heat_column,
+                "heat_partition": self.heat_partition,
+                "final_frictional_heat": float(rows[-1][-1]) if rows else 0.0}
         return s
 
 
@@ -334,11 +353,20 @@ def _expansion(stepper: Any, bodies: Sequence[ThermalBody], materials: dict[str,
     return force
 
 
+def frictional_power(tangential: np.ndarray, slip: np.ndarray, dt: float) -> np.ndarray:
+    """The frictional power of each node over a step [W] ``(n,)``: q_j = |f_t,j| s_j / dt,
+    the tangential contact force [N] ``(n, 3)`` at the step's end times the slip
+    distance of the step [m] ``(n,)`` (its sub-steps' slip increments summed; exact when
+    the force is the same over them), over the step ``dt`` [s]."""
+    return np.linalg.norm(tangential, axis=1) * slip / float(dt)
+
+
 def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], None],
                  coordinator: Any = None) -> ThermalRun:
     """The run ``problem`` (``MortarRun`` or ``TargetRun``) with its thermal field
     (``begin``: the run's ``begin_step``, before a step is taken again)."""
     name = scenario.path.name
+    heat_column, mark = None, None  # the frictional heat (node to surface, friction)
     if coordinator is not None:
         raise InputError(f"run.thermal runs on one process only; run it without mpirun "
                          f"({name}, run.thermal)")
@@ -357,7 +385,7 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         field = ThermalField(bodies, scenario.run.thermal, scenario.run.dt)
         slave_first = written[0] == st.sb.name
 
-        def contacts(res):
+        def contacts(res, _mark):
             c = st.last_coupling
             return [MortarContact(pair, st.sb.name, st.mb.name, c, st.active[c.nodes],
                                   st.lam[c.nodes], conductance, slave_first)]
@@ -377,17 +405,25 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         faces = problem.source_faces
         t_rigid = float(specs[rigid].temperature)
         body_first = written[0] == body
+        if contact.friction > 0.0:
+            heat_column = "frictional_heat" if legacy else f"{pair}_frictional_heat"
 
-        def contacts(res):
+            def mark():  # the accumulated slip at the step's start [m] (n,)
+                return st.fric.slip.copy()
+
+        def contacts(res, slip_start):
             fk = problem.surface_fields(res.points, res.contact, res.contact_force,
                                         res.extra_point_data)
+            power = None if slip_start is None else frictional_power(
+                st.fric.tangential, st.fric.slip - slip_start, scenario.run.dt)
             return [SurfaceContact(pair, body, faces, res.contact, fk.contact_pressure,
-                                   t_rigid, conductance, body_first)]
+                                   t_rigid, conductance, body_first, power,
+                                   contact.heat_partition)]
 
         def place(_body, f, fb):
             f[:] = fb
 
         expand = _expansion(st, [body_tm], {body: problem.body.material}, field.offsets,
                             place, 3 * problem.source_mesh.n_points)
-    stepper = ThermoStepper(st, field, contacts, expand, begin)
-    return ThermalRun(problem, stepper, column, pair)
+    stepper = ThermoStepper(st, field, contacts, expand, begin, mark)
+    return ThermalRun(problem, stepper, column, pair, heat_column, contact.heat_partition)
