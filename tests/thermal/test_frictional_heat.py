@@ -23,6 +23,8 @@ STEPS = 7
 
 
 def _scenario(partition: str = "", formulation: str = "coulomb") -> str:
+    drag = f"[[0.0, 0.0], [1.0, 0.0], [1.0, {V}]]"  # from t = 1 s on
+    press = f"[[0.0, {-DZ}], [1.0, {-DZ}], [1.0, 0.0]]"  # in the first second
     return f"""
 [run]
 formulation = "{formulation}"
@@ -45,7 +47,7 @@ element = "tet4"
 
 [[source.boundary]]
 select = {{ group = "zmax" }}
-velocity = {{ x = [[0.0, 0.0], [1.0, 0.0], [1.0, {V}]], y = 0.0, z = [[0.0, {-DZ}], [1.0, {-DZ}], [1.0, 0.0]] }}
+velocity = {{ x = {drag}, y = 0.0, z = {press} }}
 """
 
 

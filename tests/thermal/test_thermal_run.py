@@ -308,6 +308,10 @@ def _drop_thermal(d: dict) -> None:
      "bodies[0].thermal[0].temperature[0]", "start at time 0"),
     (lambda d: d["bodies"][0]["material"].update(expansion=-1.0),
      "bodies[0].material.expansion", ">= 0"),
+    (lambda d: (_drop_thermal(d), d["contact"][0].update(heat_partition=0.5)),
+     "contact[0].heat_partition", "thermal key"),
+    (lambda d: d["contact"][0].update(heat_partition=0.5), "contact[0].heat_partition",
+     "frictional heat of a mortar pair is not available"),
 ])
 def test_bad_thermal_input_is_one_line_naming_the_key(edit, key, words):
     msg = _refusal(_series(edit))
@@ -317,8 +321,8 @@ def test_bad_thermal_input_is_one_line_naming_the_key(edit, key, words):
 @pytest.mark.parametrize(("edit", "key", "words"), [
     (lambda t: t.replace(f"temperature = {T_R}\n", ""), "target.temperature",
      "needs its temperature"),
-    (lambda t: t.replace('"frictionless"', '"frictionless"\nfriction = 0.3'), "run.friction",
-     "not available"),
+    (lambda t: t.replace('"frictionless"', '"coulomb"\nfriction = 0.3\nheat_partition = 1.5'),
+     "run.heat_partition", "between 0 and 1"),
     (lambda t: t.replace('"frictionless"', '"paper"'), "run.formulation", "couples to"),
 ])
 def test_bad_thermal_input_against_a_rigid_body(edit, key, words):
