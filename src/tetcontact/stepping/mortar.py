@@ -98,8 +98,7 @@ import scipy.sparse.linalg as spla
 from tetcontact.contact.mortar import MortarCoupling, mortar_coupling
 from tetcontact.elements import element_for_faces
 from tetcontact.errors import InputError, RunFailure
-from tetcontact.fem.assembly import StiffnessAssembler
-from tetcontact.fem.stress import element_strains, element_stresses, von_mises
+from tetcontact.fem.stress import von_mises
 from tetcontact.mesh.boundary import boundary_faces
 from tetcontact.model import DEFORMABLE, Problem
 from tetcontact.solve.base import SingularSystemError, choose_backend, rigid_body_modes
@@ -115,6 +114,7 @@ from tetcontact.stepping.certificate import (
     tensile_ratio,
 )
 from tetcontact.stepping.common import Timers, check_inversion, mean_edge_length
+from tetcontact.stepping.mortar_bodies import MortarBodies
 
 __all__ = ["METHODS", "MortarOptions", "MortarStepper", "BodyResult", "MortarStepResult",
            "PairResult"]
@@ -140,10 +140,14 @@ class MortarOptions:
     Attributes:
         max_active_set_iterations: Active-set iterations per step before ``RunFailure``.
         method: How the constraints are imposed (:data:`METHODS`, module text).
+        max_newton_iterations, max_cutbacks: A finite-strain body's Newton iterations
+            per solve and halvings of dt per step (``stepping/mortar_bodies.py``).
     """
 
     max_active_set_iterations: int = 50
     method: str = "auto"
+    max_newton_iterations: int = 30
+    max_cutbacks: int = 6
 
 
 @dataclass(frozen=True)
@@ -332,16 +336,10 @@ class MortarStepper:
         self.N = dm.n_dofs
         method = options.method
         self.method = "eliminate" if method == "auto" else method
-        with self.timers.phase("assembly"):
-            blocks, first = [], 0
-            for b in problem.bodies:
-                cells = b.mesh.cells
-                if b.kind == DEFORMABLE and share is not None:
-                    cells = cells[share.elements_between(first, first + len(cells))]
-                    first += len(b.mesh.cells)
-                blocks.append(StiffnessAssembler(cells, b.mesh.n_points).assemble(
-                    b.mesh.points, b.material) if b.kind == DEFORMABLE else None)
-            self.K = dm.assemble_block_diagonal(blocks)
+        # the bodies' response: linear K, finite-strain Newton (stepping/mortar_bodies.py)
+        self.bodies = MortarBodies(problem, share, self.timers,
+                                   options.max_newton_iterations, options.max_cutbacks)
+        self.K = self.bodies.K
         # driven DOFs (global) and velocities
         dofs, vel = [], []
         for b in problem.bodies:
@@ -456,9 +454,12 @@ class MortarStepper:
             "mortar", self.step, self.time,
             {"substeps_total": self.substeps_total,
              "contact_iterations_total": self.contact_iterations_total,
-             "relaxations_total": self.relaxations_total},
+             "relaxations_total": self.relaxations_total,
+             **({"cutbacks_total": self.bodies.cutbacks_total} if not self.bodies.linear
+                else {})},
             {"u": self.u, "active": np.concatenate([p.active for p in self.pairs]),
-             "lam": np.concatenate([p.lam for p in self.pairs])})
+             "lam": np.concatenate([p.lam for p in self.pairs]),
+             **self.bodies.state_arrays()})
 
     def load_state(self, s: StepperState) -> None:
         s.require("mortar", ("substeps_total", "contact_iterations_total"),
@@ -479,6 +480,7 @@ class MortarStepper:
         self.contact_iterations_total = s.counters["contact_iterations_total"]
         # states saved before the relaxed re-projection existed have none
         self.relaxations_total = s.counters.get("relaxations_total", 0)
+        self.bodies.load_state_arrays(a, s.counters)
 
     def friction_summary(self) -> dict | None:
         """summary.json's ``friction`` entry: None (frictionless)."""
@@ -618,11 +620,12 @@ class MortarStepper:
 
     def _solve_eliminate(self, C: sp.csr_matrix, cv: np.ndarray, gnodes: np.ndarray,
                          normals: np.ndarray, d: np.ndarray, ud: np.ndarray,
-                         rtol: float | None = None, f_ext: np.ndarray | None = None
-                         ) -> tuple[np.ndarray, np.ndarray]:
+                         rtol: float | None = None, f_ext: np.ndarray | None = None,
+                         K: sp.csr_matrix | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Solve by eliminating the active slave normal DOFs (module text) at the global
-        nodes ``gnodes (a,)``, with the nodal loads ``f_ext`` [N] ``(N,)`` (None: none);
-        returns ``(u (N,), lambda (a,))``."""
+        nodes ``gnodes (a,)``, with the nodal loads ``f_ext`` [N] ``(N,)`` (None: none)
+        and the stiffness ``K`` (None: :attr:`K`); returns ``(u (N,), lambda (a,))``."""
+        K = self.K if K is None else K
         blocks = np.tile(np.eye(3), (self.N // 3, 1, 1))
         uniq, counts = np.unique(gnodes, return_counts=True)
         if uniq.size != gnodes.size:
@@ -666,7 +669,7 @@ class MortarStepper:
         Tv = np.concatenate([np.ones(self.N), -Cc.data[rest] / d[Cc.row[rest]]])
         T = sp.csr_matrix((Tv, (Ti, Tj)), shape=(self.N, self.N))
         HR = (H @ R).tocsr()
-        A = (T.T @ (HR.T @ self.K @ HR) @ T).tocsr()
+        A = (T.T @ (HR.T @ K @ HR) @ T).tocsr()
         # driven DOFs: never at an active slave node or a mid-edge node of a slave
         # facet, so neither rotated nor transformed
         fixed = np.concatenate([self.d_dofs, e])
@@ -713,17 +716,20 @@ class MortarStepper:
         return f if self.thermal_force is None else f + self.thermal_force
 
     def _solve_saddle(self, C: sp.csr_matrix, cv: np.ndarray, ud: np.ndarray,
-                      f_ext: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """The saddle-point system by SuperLU; returns ``(u (N,), lambda (a,))``."""
+                      f_ext: np.ndarray | None = None, K: sp.csr_matrix | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The saddle-point system by SuperLU (``K`` None: :attr:`K`); returns
+        ``(u (N,), lambda (a,))``."""
+        K = self.K if K is None else K
         free = np.ones(self.N, dtype=bool)
         free[self.d_dofs] = False
         u = np.zeros(self.N)
         u[self.d_dofs] = ud
-        Kf = self.K[free][:, free]
+        Kf = K[free][:, free]
         Cf = C[:, free]
         a = C.shape[0]
         A = sp.bmat([[Kf, Cf.T], [Cf, None]], format="csc")
-        rhs = np.concatenate([-(self.K @ u)[free], cv - C @ u])
+        rhs = np.concatenate([-(K @ u)[free], cv - C @ u])
         if f_ext is not None:
             rhs[:Kf.shape[0]] += f_ext[free]
         try:
@@ -739,24 +745,39 @@ class MortarStepper:
         return u, x[free.sum():free.sum() + a]
 
     def _solve(self, cs: list[MortarCoupling], rows: list[np.ndarray], t: float,
-               rtol: float | None = None) -> tuple[np.ndarray, list[np.ndarray], float]:
+               rtol: float | None = None, start: np.ndarray | None = None
+               ) -> tuple[np.ndarray, list[np.ndarray], float]:
         """One solve with the rows ``rows[k]`` of each pair active; returns u ``(N,)``,
-        each pair's multipliers of its rows and the seconds."""
+        each pair's multipliers of its rows and the seconds. A finite-strain body: Newton
+        from ``start`` (``stepping/mortar_bodies.py``), every correction by this solve."""
         C, cv = self._constraints(cs, rows, t, hierarchical=self.method == "eliminate")
         ud = t * self.d_vel
         f_ext = self.external_force(t)
         t0 = time.perf_counter()
-        with self.timers.phase("solve"):
-            if self.method == "eliminate":
-                dm = self.problem.dofmap
-                gnodes = np.concatenate([dm.to_global(p.sb.name, 3 * c.nodes[r]) // 3
-                                         for p, c, r in zip(self.pairs, cs, rows,
-                                                            strict=True)])
-                normals = np.concatenate([c.normals[r] for c, r in zip(cs, rows, strict=True)])
-                d = np.concatenate([c.d[r] for c, r in zip(cs, rows, strict=True)])
-                u, lam = self._solve_eliminate(C, cv, gnodes, normals, d, ud, rtol, f_ext)
-            else:
-                u, lam = self._solve_saddle(C, cv, ud, f_ext)
+        if self.method == "eliminate":
+            dm = self.problem.dofmap
+            gnodes = np.concatenate([dm.to_global(p.sb.name, 3 * c.nodes[r]) // 3
+                                     for p, c, r in zip(self.pairs, cs, rows, strict=True)])
+            normals = np.concatenate([c.normals[r] for c, r in zip(cs, rows, strict=True)])
+            d = np.concatenate([c.d[r] for c, r in zip(cs, rows, strict=True)])
+
+        def solve(cv, ud, f, K=None, rtol=rtol):
+            with self.timers.phase("solve"):
+                if self.method == "eliminate":
+                    return self._solve_eliminate(C, cv, gnodes, normals, d, ud, rtol, f, K)
+                return self._solve_saddle(C, cv, ud, f, K)
+
+        if self.bodies.linear:
+            u, lam = solve(cv, ud, f_ext)
+        else:
+            # Newton: each correction du at u solves K_T du = f with C (u + du) = c and
+            # the driven DOFs at ud; C in the physical DOFs (C H^-1 u = C_phys u)
+            Cp = C if not self._h_bodies or self.method != "eliminate" else \
+                self._constraints(cs, rows, t)[0]
+            u, lam = self.bodies.newton(
+                lambda K, u, f: solve(cv - Cp @ u, ud - u[self.d_dofs], f, K, None),
+                self.u if start is None else start, f_ext, Cp, self.d_dofs,
+                min(p.h for p in self.pairs))
         split = np.cumsum([r.size for r in rows])[:-1]
         return u, np.split(lam, split), time.perf_counter() - t0
 
@@ -764,10 +785,12 @@ class MortarStepper:
     def advance(self) -> MortarStepResult:
         """Solve the contact problem at t = (step + 1) dt."""
         t = (self.step + 1) * self.dt
-        solve_s, it = self._solve_at(t)
+        # one search at t; sub-steps with cut-backs for a finite-strain body
+        solve_s, it, subs = self.bodies.advance(self._solve_at, self.time, t, self.dt,
+                                                self.step + 1)
         self.step += 1
         self.time = t
-        self.substeps_total += 1
+        self.substeps_total += subs
         self.contact_iterations_total += it
         self.relaxations_total += self.last_relaxations
         return self._result(solve_s, it)
@@ -803,7 +826,7 @@ class MortarStepper:
                 keep[c.nodes[r]] = True
                 active[k] &= keep
                 rows.append(r)
-            u, lam_rows, s = self._solve(cs, rows, t, None if tight else _LOOSE_RTOL)
+            u, lam_rows, s = self._solve(cs, rows, t, None if tight else _LOOSE_RTOL, u)
             c_solved = cs
             solve_s += s
             lam = []
@@ -876,7 +899,7 @@ class MortarStepper:
         X = self._body_positions(self.u, t)
         dm = self.problem.dofmap
         parts = dm.split(self.u)
-        r = self._sum(self.K @ self.u)  # every rank's elements
+        r = self._sum(self.bodies.internal_force(self.u))  # every rank's elements
         f_ext = self.external_force(t)
         if f_ext is not None:  # the driven DOFs' reactions: what the load does not carry
             r = r - f_ext
@@ -931,18 +954,17 @@ class MortarStepper:
         for b in self._bodies_in_pairs():
             x, n = X[b.name], b.mesh.n_points
             if b.kind == DEFORMABLE:
-                ub = parts[b.name]
-                stress = element_stresses(element_strains(b.mesh.points, b.mesh.cells, ub),
-                                          b.material)
+                stress, vm = self.bodies.stresses(b, parts[b.name])
                 rb = rparts[b.name].reshape(-1, 3).copy()
                 if b.driven is not None:
                     rb[b.driven.nodes] = 0.0
                 reaction = rb.sum(axis=0)
             else:
                 stress = np.zeros((len(b.mesh.cells), 6))
+                vm = von_mises(stress)
                 reaction = np.full(3, np.nan)
             bodies[b.name] = BodyResult(
-                points=x, displacement=x - b.mesh.points, von_mises=von_mises(stress),
+                points=x, displacement=x - b.mesh.points, von_mises=vm,
                 stress=stress, contact_force=force.get(b.name, np.zeros((n, 3))),
                 contact_pressure=pressure.get(b.name, np.zeros(n)),
                 gap=gap.get(b.name, np.full(n, np.nan)), reaction_force=reaction)
