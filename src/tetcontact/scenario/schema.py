@@ -812,6 +812,8 @@ class MortarOptions(FormulationOptions):
     max_active_set_iterations: Int(1) = 50
     #: the slave body as given; None: the run takes the finer mesh
     slave: Str | None = None
+    max_newton_iterations: Int(1) = 30  # a Neo-Hookean body: Newton iterations per solve
+    max_cutbacks: Int(0, 30) = 6  # a Neo-Hookean body: halvings of dt per step before exit 3
 
 
 #: Each formulation's options (the keys of its ``[[contact]]`` pair, or of ``[run]``)
@@ -941,9 +943,8 @@ def material_refusal(formulation: str, model: str) -> str | None:
     """Why ``formulation`` cannot run material ``model``, or None when it can."""
     linear = get_material(model).is_linear
     if formulation == MORTAR:
-        # the mortar stepper is small strain
-        return None if linear else (f"formulation \"{MORTAR}\" is small strain: "
-                                    f"linear-elastic materials only, not material model "
-                                    f"'{model}'")
+        # linear bodies with their constant K, finite-strain ones by Newton
+        # (stepping/mortar_bodies.py)
+        return None
     f = get_formulation(formulation)
     return None if f.accepts(linear) else f.refusal(model)

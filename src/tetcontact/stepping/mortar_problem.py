@@ -296,7 +296,10 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
             [b.mesh for b in problem.bodies if b.kind == DEFORMABLE])
         stepper = MortarStepper(problem, slaves[0], masters[0], scenario.run.dt,
                                 scenario.run.solver,
-                                MortarOptions(scenario.run.max_active_set_iterations),
+                                MortarOptions(scenario.run.max_active_set_iterations,
+                                              max_newton_iterations=scenario.run
+                                              .max_newton_iterations,
+                                              max_cutbacks=scenario.run.max_cutbacks),
                                 timers=timers, pairs=pairs, share=share)
     return MortarRun(scenario, meshes, stepper, slaves, masters, choices)
 
