@@ -14,6 +14,7 @@ import meshio
 import numpy as np
 import pytest
 from mortar_cases import stacked_blocks
+from scipy.optimize import brentq
 
 from tetcontact.errors import RunFailure
 from tetcontact.io.read_results import read_results
@@ -64,19 +65,29 @@ def test_small_load_limit_agrees_with_linear_bodies_to_the_strain():
     (2, "eliminate", ("low", "up"))])
 def test_finite_strain_patch_test_and_equilibrium(order, method, names):
     """10 % compression of two non-matching blocks of one material (laterally free), in
-    two steps: the deformation is homogeneous, so each block's Cauchy stress is uniaxial
-    and uniform (1e-8); the slave's contact force is equal and opposite to the master's
-    own internal forces (round-off) and the step is certified. A linear lower block under
-    a Neo-Hookean upper one (their lateral expansions differ): equilibrium and
-    certificate."""
+    two steps: the deformation is homogeneous, the closed form is uniaxial stress at the
+    stretch a = 0.9 with the lateral stretch b where P_xx(diag(b, b, a)) = 0 (the
+    material's own P): the force on the slave is P_zz (unit reference area), each
+    block's Cauchy stress P_zz / b^2, to 1e-8 (measured 2e-14); the slave's contact force
+    is equal and opposite to the master's own internal forces (measured 6e-16) and the
+    step is certified. A linear lower block under a Neo-Hookean upper one (their lateral
+    expansions differ): equilibrium and certificate."""
     prob, _ = stacked_blocks(3, 2, order, order, v=0.05, **SAME)
     st = _stepper(_neo(prob, names), method)
     st.advance()
     res = st.advance()
     F = res.force[2]
+    mat = NeoHookean(*SAME["E"][:1], *SAME["nu"][:1])
+
+    def P(b):
+        return mat.stress(np.diag([b, b, 0.9])[None])[0]
+
+    b_lat = brentq(lambda b: P(b)[0, 0], 0.9, 1.2, xtol=1e-15)
+    if len(names) == 2:
+        assert abs(F / P(b_lat)[2, 2] - 1.0) < 1e-8
     for b in ("low", "up") if len(names) == 2 else ():
         s = res.bodies[b].stress
-        assert np.abs(s[:, 2] / s[0, 2] - 1.0).max() < 1e-8
+        assert np.abs(s[:, 2] / (P(b_lat)[2, 2] / b_lat ** 2) - 1.0).max() < 1e-8
         assert np.abs(s[:, [0, 1, 3, 4, 5]]).max() < 1e-8 * abs(s[0, 2])
         vm = res.bodies[b].von_mises
         assert np.abs(vm / abs(s[0, 2]) - 1.0).max() < 1e-8
