@@ -16,7 +16,7 @@ import pytest
 from mortar_cases import stacked_blocks
 from scipy.optimize import brentq
 
-from tetcontact.errors import RunFailure
+from tetcontact.errors import InputError, RunFailure
 from tetcontact.io.read_results import read_results
 from tetcontact.materials.neo_hookean import NeoHookean
 from tetcontact.model import Problem
@@ -281,3 +281,19 @@ def test_example_rubber_on_block_runs(tmp_path):
     assert s["certificate"]["residual"]["worst"] <= 1e-10
     vm = meshio.read(out / "rubber_0002.vtu").cell_data["von_mises"][0]
     assert vm.max() > 0.0
+
+
+def test_scenario_accepts_neo_hookean_mortar_and_refuses_a_pressure_on_it(tmp_path):
+    """The Neo-Hookean body in a mortar pair is accepted (it was refused), with its
+    Newton keys in the pair; a pressure on it is refused at its key (one line, exit 2)."""
+    text = MORTAR.replace('formulation = "mortar"\n', 'formulation = "mortar"\n'
+                          "max_newton_iterations = 12\nmax_cutbacks = 3\n")
+    sc = load_scenario(_write(tmp_path, text, "ok.toml"))
+    assert sc.run.max_newton_iterations == 12 and sc.run.max_cutbacks == 3
+    loaded = MORTAR.replace('velocity = { x = 0.0, y = 0.0, z = -1.5e-4 }\n',
+                            'velocity = { x = 0.0, y = 0.0, z = -1.5e-4 }\n\n'
+                            '[[bodies.load]]\nselect = { group = "xmin" }\npressure = 1e3\n')
+    with pytest.raises(InputError, match=r"^a pressure on a body of material model "
+                                         r"'neo-hookean' in a mortar pair .*"
+                                         r"\(bad.toml, bodies\[0\]\.load\[0\]\.pressure\)$"):
+        load_scenario(_write(tmp_path, loaded, "bad.toml"))

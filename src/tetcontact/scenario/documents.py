@@ -261,6 +261,15 @@ def _check_solid(key: Loc, b: Solid, formulation: str) -> None:
     why = material_refusal(formulation, model)
     if why is not None:
         raise KeyedError(why, (*key, "material", "model"))
+    if formulation == MORTAR and not get_material(model).is_linear:
+        # the mortar system's loads are nodal forces on the reference faces (dead loads);
+        # a pressure on a finite-strain body follows the deformed faces
+        for i, load in enumerate(b.load or ()):
+            if "pressure" in load.model_fields_set:
+                raise KeyedError(f"a pressure on a body of material model '{model}' in a "
+                                 f"mortar pair is not available yet (it follows the deformed "
+                                 "faces); give a traction, or a linear-elastic material",
+                                 (*key, "load", i, "pressure"))
     for i, boundary in enumerate(b.boundary):
         tables = [c for c, v in boundary.velocity.components().items()
                   if not isinstance(v, float)]

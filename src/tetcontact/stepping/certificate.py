@@ -303,7 +303,8 @@ def certify_mortar(penetrations: list[float], force_n: list[np.ndarray],
         penetrations: Each pair's deepest weighted gap ``max(0, -g_j / d_j)`` [m].
         force_n: Each pair's normal forces ``lambda_j d_j`` [N] over its multiplier nodes.
         active: Each pair's active set over the same nodes (bool).
-        internal: ``K u`` at every DOF of the system [N] ``shape=(N,)``.
+        internal: The internal force at every DOF of the system [N] ``shape=(N,)``
+            (``K u``; a finite-strain body's ``f_int(u)``), less the external loads.
         contact: Every pair's contact forces summed at every DOF [N] ``shape=(N,)``.
         fixed: Prescribed DOFs ``shape=(k,)``.
         floor: :func:`force_floor` [N].

@@ -1,5 +1,7 @@
-"""Frictionless dual mortar contact between bodies (small strain), step by step: one or
-more contact pairs solved as one system.
+"""Frictionless dual mortar contact between bodies, step by step: one or more contact
+pairs solved as one system. Linear-elastic bodies are small strain (below); Neo-Hookean
+bodies are finite strain, each solve of the search a Newton solve
+(``stepping/mortar_bodies.py``, last paragraph).
 
 The bodies of a :class:`~tetcontact.model.Problem` (any number, at least one deformable)
 are one system: the block-diagonal stiffness of the deformable bodies
@@ -83,6 +85,14 @@ smallest ``pen_tol``.
 Resume is bitwise: the state holds u, every pair's active set and pressures one after the
 other; the solver is reset at every step (AMG reuses its hierarchy and warm start only
 within a step).
+
+The bodies' response is ``MortarBodies`` (``stepping/mortar_bodies.py``): ``K`` above is
+its stiffness; the results' internal forces, reactions and certificate use its
+``internal_force(u)``, the stresses its ``stresses``. With a finite-strain body, every
+solve of the search (``_solve``) is its Newton's method, each correction this module's
+constrained solve with the tangent and the residual (the constraints on u + du), and a
+step is its sub-steps with cut-backs around ``_solve_at``. A system of linear bodies runs
+exactly the arithmetic described above.
 """
 
 from __future__ import annotations
@@ -157,15 +167,17 @@ class BodyResult:
     Attributes:
         points: Current coordinates ``(n, 3)`` [m].
         displacement: ``(n, 3)`` [m] from the initial configuration.
-        von_mises: ``(m,)`` [Pa] (zeros for a rigid body).
-        stress: Voigt stresses ``(m, 6)`` [Pa] (xx, yy, zz, yz, xz, xy).
+        von_mises: ``(m,)`` [Pa] (zeros for a rigid body; finite strain: Cauchy's).
+        stress: Voigt stresses ``(m, 6)`` [Pa] (xx, yy, zz, yz, xz, xy; finite strain:
+            Cauchy, the volume mean over the element's quadrature points).
         contact_force: Contact force on each node ``(n, 3)`` [N] (the slave: from the
             multipliers; the master: from the multipliers through M).
         contact_pressure: ``(n,)`` [Pa]: the multiplier at the slave's active nodes, zero
             elsewhere (master: zero).
         gap: ``(n,)`` [m]: ``g_j / d_j`` at the slave's multiplier nodes, NaN elsewhere.
         reaction_force: Sum over the body's non-driven nodes of its own internal force
-            ``K u`` ``(3,)`` [N] (the contact force it receives, from its own stiffness).
+            ``K u`` (finite strain: ``f_int(u)``) ``(3,)`` [N] (the contact force it
+            receives, from its own stiffness).
     """
 
     points: np.ndarray
