@@ -180,8 +180,8 @@ velocity = { x = 0.0, y = 0.0, z = -1.5e-4 }
 [[bodies]]
 name = "base"
 """
-_BASE = """mesh = { shape = "box", lower = [-0.005, -0.005, -0.004], upper = [0.015, 0.015, 0.0], size = 0.0025 }
-"""
+_BASE = ('mesh = { shape = "box", lower = [-0.005, -0.005, -0.004], '
+         'upper = [0.015, 0.015, 0.0], size = 0.0025 }\n')
 MORTAR = _RUBBER + 'kind = "deformable"\n' + _BASE + """material = { E = 1.0e10, nu = 0.3 }
 
 [[bodies.boundary]]
