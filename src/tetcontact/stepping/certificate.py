@@ -296,7 +296,8 @@ def certify_nodal(internal: np.ndarray, fixed: np.ndarray, force_n: np.ndarray,
 
 def certify_mortar(penetrations: list[float], force_n: list[np.ndarray],
                    active: list[np.ndarray], internal: np.ndarray, contact: np.ndarray,
-                   fixed: np.ndarray, floor: float) -> StepCertificate:
+                   fixed: np.ndarray, floor: float,
+                   friction: list[dict] | None = None) -> StepCertificate:
     """The certificate of a step of one or more dual mortar pairs, solved as one system.
 
     Args:
@@ -307,15 +308,24 @@ def certify_mortar(penetrations: list[float], force_n: list[np.ndarray],
         contact: Every pair's contact forces summed at every DOF [N] ``shape=(N,)``.
         fixed: Prescribed DOFs ``shape=(k,)``.
         floor: :func:`force_floor` [N].
+        friction: Each frictional pair's arrays over its multiplier nodes (None or
+            empty: frictionless): ``tangential`` nodal forces ``d_j lambda_t,j`` [N]
+            ``(s, 3)``, ``force_n`` ``lambda_j d_j`` [N], ``mu``, ``active``, nodal
+            ``slip`` increments ``s_j / d_j`` [m] ``(s, 3)`` and ``stick`` (bool).
 
     Returns:
         The deepest penetration of all pairs, the tensile ratio of all pairs' active
         multipliers together (the worst pull over the largest push of any pair), the
-        residual of the whole system.
+        worst frictional pair's cone violation and stick-node slip, the residual of the
+        whole system.
     """
+    cone = max((cone_violation(f["tangential"], f["force_n"], f["mu"], f["active"], floor)
+                for f in friction or ()), default=0.0)
+    slip = max((stick_slip(f["slip"], f["stick"]) for f in friction or ()), default=0.0)
     return StepCertificate(
         penetration=max(penetrations, default=0.0),
         tensile=tensile_ratio(np.concatenate(force_n), np.concatenate(active)),
+        cone=cone, stick_slip=slip,
         residual=equilibrium_residual(internal, contact, fixed, floor))
 
 

@@ -115,6 +115,7 @@ from tetcontact.stepping.certificate import (
     tensile_ratio,
 )
 from tetcontact.stepping.common import Timers, check_inversion, mean_edge_length
+from tetcontact.stepping.mortar_friction import MortarFriction, PairFriction
 
 __all__ = ["METHODS", "MortarOptions", "MortarStepper", "BodyResult", "MortarStepResult",
            "PairResult"]
@@ -144,6 +145,9 @@ class MortarOptions:
 
     max_active_set_iterations: int = 50
     method: str = "auto"
+    #: Coulomb coefficient of each pair, in the pairs' order (empty or all 0:
+    #: frictionless; stepping/mortar_friction.py)
+    friction: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -186,6 +190,8 @@ class PairResult:
         contact_area: Area [m^2] of the slave facets whose corners are all active.
         tensile: The pair's tensile ratio (``certificate.tensile_ratio`` of its
             ``lambda_j d_j`` on its active set) [-].
+        friction: A frictional pair's stick/slip record (``mortar_friction.PairFriction``),
+            None for a frictionless one.
     """
 
     slave: str
@@ -195,6 +201,7 @@ class PairResult:
     max_penetration: float
     contact_area: float
     tensile: float
+    friction: PairFriction | None = None
 
 
 @dataclass(frozen=True)
@@ -376,6 +383,9 @@ class MortarStepper:
         self.last_relaxations = 0  # relaxed re-projections in the last step
         for p in self.pairs:
             self._check_initial_gap(p)
+        # Coulomb friction (stepping/mortar_friction.py); None: every pair frictionless
+        self.friction = (MortarFriction(self, options.friction)
+                         if any(m > 0.0 for m in options.friction) else None)
 
     # the first pair's set-up and state (the only pair of a one-pair problem)
     @property
@@ -458,11 +468,13 @@ class MortarStepper:
              "contact_iterations_total": self.contact_iterations_total,
              "relaxations_total": self.relaxations_total},
             {"u": self.u, "active": np.concatenate([p.active for p in self.pairs]),
-             "lam": np.concatenate([p.lam for p in self.pairs])})
+             "lam": np.concatenate([p.lam for p in self.pairs])}
+            | ({} if self.friction is None else self.friction.arrays()))
 
     def load_state(self, s: StepperState) -> None:
         s.require("mortar", ("substeps_total", "contact_iterations_total"),
-                  ("u", "active", "lam"))
+                  ("u", "active", "lam") + (() if self.friction is None
+                                            else self.friction.array_names()))
         a = s.arrays
         n = sum(p.n for p in self.pairs)
         if a["u"].shape != self.u.shape or a["active"].shape != (n,):
@@ -474,6 +486,8 @@ class MortarStepper:
         for p in self.pairs:
             p.active, p.lam = active[start:start + p.n].copy(), lam[start:start + p.n].copy()
             start += p.n
+        if self.friction is not None:
+            self.friction.load(a, active)
         self.step, self.time = int(s.step), float(s.time)
         self.substeps_total = s.counters["substeps_total"]
         self.contact_iterations_total = s.counters["contact_iterations_total"]
@@ -481,8 +495,11 @@ class MortarStepper:
         self.relaxations_total = s.counters.get("relaxations_total", 0)
 
     def friction_summary(self) -> dict | None:
-        """summary.json's ``friction`` entry: None (frictionless)."""
-        return None
+        """summary.json's ``friction`` entry: None (frictionless), else
+        ``MortarFriction.summary``."""
+        if self.friction is None:
+            return None
+        return self.friction.summary([p.label for p in self.pairs])
 
     def reset_solver_state(self) -> None:
         """Drop the backend (its AMG hierarchy, warm start); every step also starts with
@@ -618,11 +635,14 @@ class MortarStepper:
 
     def _solve_eliminate(self, C: sp.csr_matrix, cv: np.ndarray, gnodes: np.ndarray,
                          normals: np.ndarray, d: np.ndarray, ud: np.ndarray,
-                         rtol: float | None = None, f_ext: np.ndarray | None = None
+                         rtol: float | None = None, f_ext: np.ndarray | None = None,
+                         tangential: tuple[np.ndarray, np.ndarray] | None = None
                          ) -> tuple[np.ndarray, np.ndarray]:
         """Solve by eliminating the active slave normal DOFs (module text) at the global
         nodes ``gnodes (a,)``, with the nodal loads ``f_ext`` [N] ``(N,)`` (None: none);
-        returns ``(u (N,), lambda (a,))``."""
+        ``tangential``: the rows of C after the a normal ones eliminate these rotated
+        DOFs, with these weights d (friction's stick rows, stepping/mortar_friction.py);
+        returns ``(u (N,), lambda (a + rows,))``."""
         blocks = np.tile(np.eye(3), (self.N // 3, 1, 1))
         uniq, counts = np.unique(gnodes, return_counts=True)
         if uniq.size != gnodes.size:
@@ -642,16 +662,21 @@ class MortarStepper:
         H = self.H
         Cr = (C @ R).tocsr()  # C is in the hierarchical DOFs already
         e = 3 * gnodes  # eliminated (rotated normal) DOFs
+        if tangential is not None:
+            e, d = np.concatenate([e, tangential[0]]), np.concatenate([d, tangential[1]])
         keep = np.ones(self.N, dtype=bool)
         keep[e] = False
         Cc = Cr.tocoo()
-        diag = np.zeros(gnodes.size)
+        diag = np.zeros(e.size)
         on_e = Cc.col == e[Cc.row]
         np.add.at(diag, Cc.row[on_e], Cc.data[on_e])
         if gnodes.size and not np.allclose(diag, d, rtol=1e-12, atol=0.0):
             raise RunFailure("mortar elimination: an active slave normal DOF has a "
                              "coupling to another active node (D not diagonal)")
         rest = ~on_e
+        if tangential is not None:
+            # n . t_a round-off between the rows and DOFs of one node
+            rest &= ~((Cc.col // 3 == e[Cc.row] // 3) & ~keep[Cc.col])
         if np.any(~keep[Cc.col[rest]]):
             clash = np.unique(Cc.col[rest][~keep[Cc.col[rest]]] // 3)
             raise RunFailure(
@@ -745,6 +770,12 @@ class MortarStepper:
         C, cv = self._constraints(cs, rows, t, hierarchical=self.method == "eliminate")
         ud = t * self.d_vel
         f_ext = self.external_force(t)
+        tangential = None
+        if self.friction is not None:  # the stick rows after the normal ones, slip forces
+            Ct, ct, te, td, f_slip = self.friction.terms(self, cs, rows, t)
+            C, cv = sp.vstack([C, Ct], format="csr"), np.concatenate([cv, ct])
+            f_ext = f_slip if f_ext is None else f_ext + f_slip
+            tangential = (te, td)
         t0 = time.perf_counter()
         with self.timers.phase("solve"):
             if self.method == "eliminate":
@@ -754,11 +785,14 @@ class MortarStepper:
                                                             strict=True)])
                 normals = np.concatenate([c.normals[r] for c, r in zip(cs, rows, strict=True)])
                 d = np.concatenate([c.d[r] for c, r in zip(cs, rows, strict=True)])
-                u, lam = self._solve_eliminate(C, cv, gnodes, normals, d, ud, rtol, f_ext)
+                u, lam = self._solve_eliminate(C, cv, gnodes, normals, d, ud, rtol, f_ext,
+                                               tangential)
             else:
                 u, lam = self._solve_saddle(C, cv, ud, f_ext)
-        split = np.cumsum([r.size for r in rows])[:-1]
-        return u, np.split(lam, split), time.perf_counter() - t0
+        split = np.cumsum([r.size for r in rows])
+        if tangential is not None:  # the stick multipliers [Pa]
+            self.lam_t = lam[split[-1]:]
+        return u, np.split(lam[:split[-1]], split[:-1]), time.perf_counter() - t0
 
     # ------------------------------------------------------------------ the step
     def advance(self) -> MortarStepResult:
@@ -785,6 +819,11 @@ class MortarStepper:
             for k, p in enumerate(P):
                 if p.held:
                     active[k] |= self._gaps(k, cs[k], X) <= p.pen_tol
+        fr = self.friction
+        limit = self.max_iter
+        if fr is not None:
+            fr.begin(self, t, active)
+            limit = fr.limit(self.max_iter)
         solve_s = 0.0
         # iterative backends: the active-set search at a loose tolerance; once the set is
         # unchanged, solves at the backend's own tolerance (1e-10) until the gaps at the
@@ -794,7 +833,7 @@ class MortarStepper:
         self.last_relaxations = 0
         # the active-node gaps are compared on the first pair's scale
         scale = [P[0].pen_tol / p.pen_tol for p in P]
-        for it in range(1, self.max_iter + 1):  # noqa: B007 - returned after the loop
+        for it in range(1, limit + 1):  # noqa: B007 - returned after the loop
             rows = []
             for k, c in enumerate(cs):
                 r = np.flatnonzero(self._usable(c, k) & active[k][c.nodes])
@@ -823,13 +862,19 @@ class MortarStepper:
                 on = active[k] & np.isfinite(g)
                 geo = max(geo, (float(np.abs(g[on]).max()) if on.any() else 0.0) * scale[k])
             settled = not any(r.size for r in release) and not any(a.size for a in add)
-            if settled and tight and geo <= P[0].pen_tol:
+            if fr is not None:
+                # stick/slip after the solve; with every set and gap settled, the bound
+                if (not fr.after_solve(self, c_solved, rows, u, lam, self.lam_t)
+                        and settled and tight and geo <= P[0].pen_tol
+                        and fr.bound_settled(self, active, lam)):
+                    break
+            elif settled and tight and geo <= P[0].pen_tol:
                 break
             if settled and not tight:
                 # the loose solves cannot bring the gaps below pen_tol (their error is
                 # above it): from here on every solve is at the full tolerance
                 tight = True
-            elif settled and geo > _CYCLE_RATIO * geo_prev:
+            elif settled and geo > P[0].pen_tol and geo > _CYCLE_RATIO * geo_prev:
                 # the re-projection does not contract (it alternates between two
                 # configurations): the next integrals at the midpoint of the last two
                 # solutions (a fixed-point iteration relaxed by 1/2); the accepted
@@ -839,9 +884,13 @@ class MortarStepper:
             geo_prev = geo if settled and tight else np.inf
             u_prev = u
             for k in range(len(P)):
+                if fr is not None:
+                    fr.set_change(k, release[k], add[k])
                 active[k][release[k]] = False
                 active[k][add[k]] = True
         else:
+            if fr is not None and settled:
+                raise fr.failure(self.step + 1, t)
             gaps = [self._gaps(k, c, X) for k, c in enumerate(cs)]
             gaps = np.concatenate([g[np.isfinite(g)] for g in gaps])
             pen = float(max(0.0, -gaps.min())) if gaps.size else 0.0
@@ -861,6 +910,8 @@ class MortarStepper:
         for k, p in enumerate(P):
             p.active, p.lam = active[k], lam[k]
             p.last_coupling, p.final_coupling = c_solved[k], cs[k]
+        if fr is not None:
+            fr.commit(self, active)
         self.time = t
         return solve_s, it
 
@@ -890,6 +941,9 @@ class MortarStepper:
 
         f_c = np.zeros(self.N)
         results, normal_forces, actives = [], [], []
+        fr = self.friction
+        floor = force_floor(self._sum(self.K.diagonal()), self.u)
+        cone = []  # the frictional pairs' certificate arrays
         for k, p in enumerate(self.pairs):
             c, cf = p.last_coupling, p.final_coupling
             xs, xm = X[p.sb.name], X[p.mb.name]
@@ -899,6 +953,11 @@ class MortarStepper:
             lam_c[pos] = p.lam[p.active]
             # contact forces from the multipliers: slave -D^T (lam n), master +M^T (lam n)
             ln = lam_c[:, None] * c.normals
+            rec = None
+            if fr is not None and fr.multipliers(k, c) is not None:
+                ln = ln + fr.multipliers(k, c)  # the tangential multipliers
+                rec, arrays = fr.record(k, c, lam_c, p.active, floor)
+                cone.append(arrays)
             f_s = -(c.D_full.T @ ln)
             f_m = c.M.T @ ln
             g = np.full(ns, np.nan)
@@ -926,7 +985,7 @@ class MortarStepper:
                 slave=p.sb.name, master=p.mb.name, force=f_s.sum(axis=0),
                 contact_nodes=int(p.active.sum()), max_penetration=max_pen,
                 contact_area=self._contact_area(p, xs),
-                tensile=tensile_ratio(normal_forces[-1], actives[-1])))
+                tensile=tensile_ratio(normal_forces[-1], actives[-1]), friction=rec))
         bodies = {}
         for b in self._bodies_in_pairs():
             x, n = X[b.name], b.mesh.n_points
@@ -949,8 +1008,7 @@ class MortarStepper:
         # the certificate: every pair's normal forces lambda_j d_j; equilibrium K u =
         # contact forces of all pairs
         cert = certify_mortar([q.max_penetration for q in results], normal_forces, actives,
-                              r, f_c, self.d_dofs,
-                              force_floor(self._sum(self.K.diagonal()), self.u))
+                              r, f_c, self.d_dofs, floor, friction=cone)
         first = results[0]
         return MortarStepResult(
             step=self.step, time=t, bodies=bodies, force=first.force,

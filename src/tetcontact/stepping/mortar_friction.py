@@ -1,0 +1,382 @@
+"""Coulomb friction in dual mortar pairs (small strain): the tangential law of the
+:class:`~tetcontact.stepping.mortar.MortarStepper`, called at four points of its step
+(the stick rows and slip forces of a solve, the update after it, the set changes, the
+commit) and by its results.
+
+Per pair a friction coefficient mu (``[[contact]] friction``; 0: the pair is
+frictionless and none of this runs for it; every pair 0: the stepper has no
+:class:`MortarFriction` at all, its path is the frictionless one bit for bit). tet4
+slaves only (the lumped D is diagonal in the nodal basis; a tet10 slave's is diagonal in
+the hierarchical one, which the tangential rows do not follow: refused).
+
+Weighted relative slip increment of multiplier node j over the step, with the integrals
+of the solve (the same D, M as the normal gap), u0 / w0 the displacements at the start of
+the step (a rigid master's: its constant velocity times the time):
+
+    s_j = P_j (sum_k D_jk (u_k - u0_k)^slave - sum_k M_jk (w_k - w0_k)^master)  [m^3],
+
+and the nodal slip ``s_j / d_j`` [m]. The contact multiplier of node j is
+``Lambda_j = lambda_j n_j + lambda_t,j`` [Pa]: the slave receives ``-D^T Lambda``, the
+master ``+M^T Lambda`` (so a pair's forces sum to zero). Coulomb's law at an active node:
+``|lambda_t,j| <= mu lambda_j``; stick: ``s_j = 0``; slip: ``lambda_t,j = mu lambda_j
+s_j / |s_j|`` (the slave's force opposes its slip).
+
+- Stick nodes: the two rows ``t_a . (D u^s - M w^m) = t_a . (D u0^s - M w0^m)`` (a = 1,
+  2; t1, t2 the tangents of the node's frame, ``contact.frames.tangent_basis`` of the
+  normal the elimination uses) join the normal rows: with D diagonal their eliminated
+  DOFs are the node's two rotated tangential DOFs, expressed in the master DOFs as the
+  normal one is (``MortarStepper._solve_eliminate``); the saddle method takes them as
+  further multiplier rows. Their multipliers are ``lambda_t``.
+- Slip nodes: ``lambda_t,j = g_j d_j`` with the slip bound g_j = mu lambda_j [Pa] of the
+  previous iterate and d_j the slip direction of the previous iterate, applied as nodal
+  forces (slave ``-D^T``, master ``+M^T``) beside the loads.
+
+The iteration is the node-to-surface Coulomb one (stepping/coulomb.py) flattened into the
+mortar active-set loop: after every solve the stick/slip sets are updated by the shared
+rules (``tangential.update_stick_slip``, in nodal forces ``d_j lambda`` [N] and nodal
+slips [m]: the hysteresis band ``STICK_BAND``, slip nodes at rest on the cone, slip
+reversing -> stick, stick beyond the band -> slip); a node added to the normal set
+sticks, a released one is neither. When the normal set, the gaps (within ``pen_tol``) and
+the stick/slip sets are unchanged, the bound is updated (one outer iteration); the step
+is accepted when it changed by at most ``BOUND_TOL`` of its largest value and no slip
+direction by more than ``DIRECTION_TOL``. The slip direction is a plain fixed point (no
+linearized slip block as node-to-surface: the mortar stepper's system is K alone); the
+loop runs at most ``max_active_set_iterations + MAX_OUTER_ITERATIONS`` solves, then one
+``RunFailure``. The certificate adds the cone and stick-slip conditions of every
+frictional pair (``certificate.certify_mortar``).
+
+State (resume): one :class:`~tetcontact.stepping.tangential.FrictionState` over every
+pair's slave nodes, pair after pair (anchors: the slave displacement of the last step;
+frictionless pairs: empty rows); the step's start u0 is the stepper's u.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+
+from tetcontact.contact.frames import tangent_basis
+from tetcontact.errors import InputError, RunFailure
+from tetcontact.model import DEFORMABLE
+from tetcontact.stepping.tangential import (
+    BOUND_TOL,
+    DIRECTION_TOL,
+    MAX_OUTER_ITERATIONS,
+    SPRING_CAP,
+    FrictionState,
+    friction_summary,
+    settled_stick,
+    tangential_part,
+    update_stick_slip,
+)
+
+__all__ = ["FRICTION_COLUMNS", "MortarFriction", "PairFriction"]
+
+#: A frictional pair's history columns (after every pair's own, ``PAIR_`` prefixed).
+FRICTION_COLUMNS = ("stick_nodes", "slip_nodes", "normal_force", "tangential_force",
+                    "cone_violation", "stick_slip")
+
+
+class PairFriction(NamedTuple):
+    """One frictional pair after a step (:data:`FRICTION_COLUMNS`).
+
+    Attributes:
+        stick_nodes, slip_nodes: Active slave nodes that stick / slip.
+        normal_force: ``|sum_j lambda_j d_j n_j|`` on the slave [N].
+        tangential_force: ``|sum_j d_j lambda_t,j|`` on the slave [N].
+        cone_violation: The pair's cone condition (``certificate.cone_violation``) [-].
+        stick_slip: Largest nodal slip ``|s_j| / d_j`` of a stick node [m].
+    """
+
+    stick_nodes: int
+    slip_nodes: int
+    normal_force: float
+    tangential_force: float
+    cone_violation: float
+    stick_slip: float
+
+
+class MortarFriction:
+    """Coulomb friction of the frictional pairs of a mortar stepper (module text).
+
+    Args:
+        st: The stepper (its pairs, DOF map and stiffness set up).
+        mu: Friction coefficient of every pair, in the stepper's order.
+    """
+
+    def __init__(self, st, mu: Sequence[float]):
+        self.mu = [float(m) for m in mu]
+        if len(self.mu) != len(st.pairs):
+            raise InputError(f"{len(self.mu)} friction coefficients for {len(st.pairs)} "
+                             "mortar pairs")
+        if st._h_bodies:
+            raise InputError("Coulomb friction in a mortar pair needs tet4 slave bodies (a "
+                             "tet10 slave's lumped D is diagonal only in the hierarchical "
+                             "basis); use element = \"tet4\" or friction = 0")
+        self.frictional = [k for k, m in enumerate(self.mu) if m > 0.0]
+        sizes = [p.n for p in st.pairs]
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self.state = FrictionState(int(self.offsets[-1]))
+        dm = st.problem.dofmap
+        diag = st._sum(st.K.diagonal())
+        self.k_node = [diag[dm.to_global(p.sb.name, np.arange(3 * p.n))].reshape(-1, 3)
+                       .mean(axis=1) for p in st.pairs]  # [N/m]
+        self.last: list[dict | None] = [None] * len(st.pairs)
+
+    # ------------------------------------------------------------------ per step
+    def begin(self, st, t: float, active: list[np.ndarray]) -> None:
+        """The step's start: u0, the lagged bound g = mu lambda [Pa], the sets."""
+        self.u0, self.t0, self.t = st.u.copy(), float(st.time), float(t)
+        self.k = {}
+        for k in self.frictional:
+            p, sl = st.pairs[k], self._slice(k)
+            n = p.n
+            self.k[k] = {
+                "stick": self.state.stick[sl] & active[k],
+                "direction": self.state.direction[sl].copy(),
+                "g": np.where(p.active, self.mu[k] * np.maximum(p.lam, 0.0), 0.0),
+                "spring": SPRING_CAP * self.k_node[k], "damp": np.ones(n),
+                "last_dd": np.full(n, np.inf), "lam_t": np.zeros((n, 3)),
+                "slip": np.zeros((n, 3)), "ft": np.zeros((n, 3)), "ftol": 0.0}
+            # touching nodes the stepper starts active stick where they touch
+            self.k[k]["stick"] |= active[k] & ~p.active
+        self.outer, self.d_change = 0, 0.0
+
+    def limit(self, max_iter: int) -> int:
+        """Solves per step before ``RunFailure`` (module text)."""
+        return max_iter + MAX_OUTER_ITERATIONS
+
+    def _slice(self, k: int) -> slice:
+        return slice(int(self.offsets[k]), int(self.offsets[k + 1]))
+
+    def _master_motion(self, st, k: int, u: np.ndarray) -> np.ndarray:
+        """Pair k's master displacement over the step ``(n_master, 3)`` [m] at ``u``."""
+        p = st.pairs[k]
+        if p.mb.kind != DEFORMABLE:
+            return np.broadcast_to((self.t - self.t0) * np.asarray(p.mb.velocity, float),
+                                   p.mb.mesh.points.shape)
+        dm = st.problem.dofmap
+        return dm.split(u - self.u0)[p.mb.name].reshape(-1, 3)
+
+    def terms(self, st, cs, rows: list[np.ndarray], t: float
+              ) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The stick rows and slip forces of a solve with the integrals ``cs`` and the
+        normal rows ``rows``: ``C_t (2 s, N)``, ``c_t (2 s,)`` [m^3], their eliminated
+        (rotated) global DOFs ``(2 s,)`` and weights d ``(2 s,)`` [m^2], and the slip
+        nodes' nodal forces ``(N,)`` [N]."""
+        dm = st.problem.dofmap
+        ri, ci, vi, cvs, es, ds = [], [], [], [], [], []
+        f = np.zeros(st.N)
+        start = 0
+        parts0 = dm.split(self.u0)
+        for k in self.frictional:
+            c, r, a, p = cs[k], rows[k], self.k[k], st.pairs[k]
+            nodes = c.nodes[r]
+            stick = a["stick"][nodes]
+            t1, t2 = tangent_basis(c.normals[r]) if r.size else (np.zeros((0, 3)),) * 2
+            # the applied tangential multipliers: stick from the solve, slip g d
+            a["lam_t"][:] = 0.0
+            sl = r[~stick]
+            lt = a["g"][c.nodes[sl], None] * a["direction"][c.nodes[sl]]
+            a["lam_t"][c.nodes[sl]] = lt
+            Dsl, Msl = c.D_full[sl], c.M[sl]
+            fs = -(Dsl.T @ lt)
+            f[dm.to_global(p.sb.name, np.arange(3 * p.n))] += fs.ravel()
+            if p.mb.kind == DEFORMABLE:
+                f[dm.to_global(p.mb.name, np.arange(3 * p.mb.mesh.n_points))] += \
+                    (Msl.T @ lt).ravel()
+            st_rows = r[stick]
+            if not st_rows.size:
+                continue
+            Ds, Mm = c.D_full[st_rows].tocoo(), c.M[st_rows].tocoo()
+            u0s = parts0[p.sb.name].reshape(-1, 3)
+            wm = self._master_motion(st, k, np.zeros(st.N) if p.mb.kind == DEFORMABLE
+                                     else None)
+            for tv, off in ((t1[stick], 1), (t2[stick], 2)):
+                for comp in range(3):
+                    ri.append(start + Ds.row)
+                    ci.append(dm.to_global(p.sb.name, 3 * Ds.col + comp))
+                    vi.append(Ds.data * tv[Ds.row, comp])
+                    if p.mb.kind == DEFORMABLE:
+                        ri.append(start + Mm.row)
+                        ci.append(dm.to_global(p.mb.name, 3 * Mm.col + comp))
+                        vi.append(-Mm.data * tv[Mm.row, comp])
+                # deformable master: t.(D u0 - M u0m) (wm = -u0m); rigid: t.(D u0 + M dx)
+                cvs.append(np.einsum("ij,ij->i", tv, c.D_full[st_rows] @ u0s
+                                     + c.M[st_rows] @ wm))
+                gn = dm.to_global(p.sb.name, 3 * nodes[stick])
+                es.append(gn + off)
+                ds.append(c.d[st_rows])
+                start += st_rows.size
+        if not ri:
+            z = np.zeros(0)
+            return sp.csr_matrix((0, st.N)), z, z.astype(np.int64), z, f
+        C = sp.csr_matrix((np.concatenate(vi), (np.concatenate(ri), np.concatenate(ci))),
+                          shape=(start, st.N))
+        return (C, np.concatenate(cvs), np.concatenate(es).astype(np.int64),
+                np.concatenate(ds), f)
+
+    def after_solve(self, st, cs, rows: list[np.ndarray], u: np.ndarray,
+                    lam: list[np.ndarray], lam_t: np.ndarray) -> bool:
+        """The stick/slip update after a solve with the integrals ``cs`` (its stick
+        multipliers ``lam_t``, t1 rows then t2 rows per pair, [Pa]); whether a set
+        changed."""
+        dm = st.problem.dofmap
+        parts = dm.split(u - self.u0)
+        changed = False
+        start = 0
+        self.d_change = 0.0
+        for k in self.frictional:
+            c, r, a, p = cs[k], rows[k], self.k[k], st.pairs[k]
+            n = p.n
+            nodes = c.nodes[r]
+            stick = a["stick"][nodes]
+            m = int(stick.sum())
+            if m:
+                t1, t2 = tangent_basis(c.normals[r[stick]])
+                l1, l2 = lam_t[start:start + m], lam_t[start + m:start + 2 * m]
+                a["lam_t"][nodes[stick]] = l1[:, None] * t1 + l2[:, None] * t2
+                start += 2 * m
+            d = np.zeros(n)
+            d[c.nodes] = c.d
+            # the nodal slip over the step [m] at the integrals of the solve
+            ws = c.D_full @ parts[p.sb.name].reshape(-1, 3) - c.M @ self._master_motion(
+                st, k, u)
+            s = np.zeros((n, 3))
+            ok = c.d > 0
+            s[c.nodes[ok]] = tangential_part(ws[ok], c.normals[ok]) / c.d[ok, None]
+            ft = -d[:, None] * a["lam_t"]  # the tangential nodal force on the slave [N]
+            sn, sl = nodes[stick], nodes[~stick]
+            ss = update_stick_slip(sn, sl, ft, a["g"] * d, lam[k] * d, s, self.k_node[k],
+                                   SPRING_CAP * self.k_node[k], a["stick"], a["direction"],
+                                   a["spring"], a["damp"], a["last_dd"])
+            a["slip"], a["ft"], a["ftol"] = s, ft, ss.ftol
+            self.d_change = max(self.d_change, ss.d_change)
+            changed = changed or ss.changed
+        return changed
+
+    def set_change(self, k: int, release: np.ndarray, add: np.ndarray) -> None:
+        """Pair k's normal set changes: a released node is neither stick nor slip; an
+        added one has no bound yet: it slips along its slip of the last solve (frictionless
+        until the next bound; held at its start it pulled the edge of a sliding block off
+        and back in every other solve), or sticks when it has not moved."""
+        a = self.k.get(k)
+        if a is None:
+            return
+        a["stick"][release] = False
+        a["direction"][release] = 0.0
+        s = a["slip"][add]
+        mag = np.linalg.norm(s, axis=1)
+        moved = mag > 0.0
+        a["stick"][add] = ~moved
+        a["direction"][add] = np.where(moved[:, None], s / np.where(moved, mag, 1.0)[:, None],
+                                       0.0)
+        a["g"][add] = 0.0
+
+    def bound_settled(self, st, active: list[np.ndarray], lam: list[np.ndarray]) -> bool:
+        """One outer iteration (the sets and gaps settled): the bound g = mu lambda
+        updated; whether it and the directions meet ``BOUND_TOL``, ``DIRECTION_TOL``."""
+        self.outer += 1
+        change = scale = 0.0
+        for k in self.frictional:
+            a = self.k[k]
+            g = np.where(active[k], self.mu[k] * np.maximum(lam[k], 0.0), 0.0)
+            change = max(change, float(np.abs(g - a["g"]).max()))
+            scale = max(scale, float(g.max()))
+            a["g"] = g
+            a["last_dd"][:] = np.inf
+        self.change, self.scale = change, scale
+        return change <= BOUND_TOL * scale and self.d_change <= DIRECTION_TOL
+
+    def failure(self, step: int, t: float) -> RunFailure:
+        return RunFailure(
+            f"mortar Coulomb friction did not settle at step {step} (t = {t:g} s) in "
+            f"{self.outer} outer iterations: the slip bound still changes by "
+            f"{getattr(self, 'change', np.inf):.3g} Pa ("
+            f"{getattr(self, 'change', np.inf) / max(getattr(self, 'scale', 0.0), 1e-300):.3g}"
+            f" of its largest value), slip directions by {self.d_change:.3g}; use smaller "
+            "steps")
+
+    def commit(self, st, active: list[np.ndarray]) -> None:
+        """The accepted step into the state (stick: ``tangential.settled_stick``)."""
+        n = int(self.offsets[-1])
+        on = np.zeros(n, dtype=bool)
+        stick = np.zeros(n, dtype=bool)
+        slip = np.zeros((n, 3))
+        bound = np.zeros(n)
+        direction = np.zeros((n, 3))
+        ft = np.zeros((n, 3))
+        anchor = np.zeros((n, 3))
+        parts = st.problem.dofmap.split(st.u)
+        for k in self.frictional:
+            a, sl, p = self.k[k], self._slice(k), st.pairs[k]
+            c = p.last_coupling
+            d = np.zeros(p.n)
+            d[c.nodes] = c.d
+            a["stick"] = settled_stick(a["stick"], active[k], a["slip"], self.k_node[k],
+                                       a["ftol"])
+            on[sl], stick[sl], slip[sl] = active[k], a["stick"], a["slip"]
+            bound[sl], direction[sl], ft[sl] = a["g"] * d, a["direction"], a["ft"]
+            anchor[sl] = parts[p.sb.name].reshape(-1, 3)
+        self.state.commit(on, stick, slip, bound, direction, ft, anchor)
+        self.state.outer = np.append(self.state.outer, self.outer)
+        self.active = on
+
+    # ------------------------------------------------------------------ results
+    def multipliers(self, k: int, c) -> np.ndarray | None:
+        """Pair k's tangential multipliers at ``c.nodes`` ``(s, 3)`` [Pa] (None:
+        frictionless pair)."""
+        if k not in self.frictional:
+            return None
+        return self.k[k]["lam_t"][c.nodes]
+
+    def record(self, k: int, c, lam_c: np.ndarray, active: np.ndarray, floor: float
+               ) -> tuple[PairFriction | None, dict | None]:
+        """Pair k's :class:`PairFriction` and its certificate arrays (None: frictionless)."""
+        if k not in self.frictional:
+            return None, None
+        from tetcontact.stepping.certificate import cone_violation, stick_slip
+
+        a = self.k[k]
+        fn = lam_c * c.d  # [N]
+        ft = a["ft"][c.nodes]
+        on = active[c.nodes]
+        stick = a["stick"][c.nodes] & on
+        cert = {"tangential": ft, "force_n": fn, "mu": self.mu[k], "active": on,
+                "slip": a["slip"][c.nodes], "stick": stick}
+        rec = PairFriction(
+            int(stick.sum()), int((on & ~stick).sum()),
+            float(np.linalg.norm((fn[:, None] * c.normals)[on].sum(axis=0))),
+            float(np.linalg.norm(ft[on].sum(axis=0))),
+            cone_violation(ft, fn, self.mu[k], on, floor),
+            stick_slip(a["slip"][c.nodes], stick))
+        return rec, cert
+
+    def summary(self, labels: Sequence[str]) -> dict:
+        """summary.json's ``friction`` (``tangential.friction_summary`` over every
+        frictional pair, mu the first's; ``pairs``: each frictional pair's mu, stick and
+        slip nodes)."""
+        on = getattr(self, "active", np.zeros(int(self.offsets[-1]), dtype=bool))
+        out = friction_summary(self.state, self.mu[self.frictional[0]], on)
+        fr = self.state
+        out["pairs"] = [{"pair": labels[k], "mu": self.mu[k],
+                         "stick_nodes": int((fr.stick & on)[self._slice(k)].sum()),
+                         "slip_nodes": int((~fr.stick & on)[self._slice(k)].sum())}
+                        for k in self.frictional]
+        return out
+
+    # ------------------------------------------------------------------ state
+    def arrays(self) -> dict[str, np.ndarray]:
+        return self.state.arrays()
+
+    def load(self, arrays: dict[str, np.ndarray], active: np.ndarray) -> None:
+        self.state.load(arrays)
+        self.active = active & np.isin(np.arange(active.size), np.concatenate(
+            [np.arange(self.offsets[k], self.offsets[k + 1]) for k in self.frictional]))
+
+    @staticmethod
+    def array_names() -> tuple[str, ...]:
+        return FrictionState.array_names()
