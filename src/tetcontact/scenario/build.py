@@ -163,7 +163,8 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
         contacts = tuple(ContactSpec(pair=c.pair, formulation=MORTAR,
                                      max_contact_iterations=run.max_contact_iterations,
                                      max_active_set_iterations=run.max_active_set_iterations,
-                                     key=_key(loc), slave=c.slave, conductance=c.conductance)
+                                     key=_key(loc), slave=c.slave, conductance=c.conductance,
+                                     friction=c.friction)
                          for loc, c in p.contacts)
         other = next(b for b in bodies if b is not first)
     else:

@@ -804,12 +804,10 @@ class CoulombOptions(FormulationOptions):
 class MortarOptions(FormulationOptions):
     contact_only: ClassVar[tuple[str, ...]] = ("slave",)
     refused: ClassVar[dict[str, str]] = {
-        "friction": f"formulation \"{MORTAR}\" is frictionless: Coulomb friction between two "
-                    "bodies is not available yet (it is for a deformable body against a fixed "
-                    "rigid one, formulation \"coulomb\")",
         "max_contact_iterations": "not used by the mortar formulation (its active set is "
                                   "bounded by max_active_set_iterations)"}
     max_active_set_iterations: Int(1) = 50
+    friction: Friction = 0.0  # Coulomb coefficient mu of the pair (stepping/mortar_friction.py)
     #: the slave body as given; None: the run takes the finer mesh
     slave: Str | None = None
 
@@ -882,7 +880,7 @@ def _variants(base: type[Table], prefix: str) -> dict[str, type[BaseModel]]:
                              formulation=(Literal[name], ...),  # type: ignore[valid-type]
                              **others)
         refused = dict(options.refused)
-        if name not in FRICTION_FORMULATIONS:
+        if name not in (*FRICTION_FORMULATIONS, MORTAR):
             refused.setdefault("friction", f"formulation '{name}' takes no friction "
                                "coefficient; use "
                                f"{' or '.join(repr(f) for f in FRICTION_FORMULATIONS)}")

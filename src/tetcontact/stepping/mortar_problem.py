@@ -43,6 +43,7 @@ from tetcontact.stepping.certificate import StepCertificate, summary_entry
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.mortar import MortarOptions, MortarStepper, MortarStepResult
 from tetcontact.stepping.mortar_figures import MortarFigures
+from tetcontact.stepping.mortar_friction import FRICTION_COLUMNS
 from tetcontact.stepping.resume import check_meshes, mesh_fingerprint
 from tetcontact.stepping.session import Fields, Interrupted, StepOutput
 from tetcontact.stepping.setup import (
@@ -59,12 +60,15 @@ _COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
             "contact_area", "tensile_ratio")
 
 
-def history_header(pairs: str | Sequence[str]) -> tuple[str, ...]:
+def history_header(pairs: str | Sequence[str], frictional: Sequence[str] = ()
+                   ) -> tuple[str, ...]:
     """history.csv's columns for the pairs named ``pairs`` (each ``"A-B"``, the bodies in
     the order of ``[[contact]].pair``): ``step, time``, each pair's :data:`_COLUMNS`
-    prefixed by its name, ``residual_ratio, solve_seconds``."""
+    prefixed by its name, each pair of ``frictional``'s ``FRICTION_COLUMNS`` (same
+    prefix), ``residual_ratio, solve_seconds``."""
     pairs = (pairs,) if isinstance(pairs, str) else tuple(pairs)
     return ("step", "time", *(f"{p}_{c}" for p in pairs for c in _COLUMNS),
+            *(f"{p}_{c}" for p in frictional for c in FRICTION_COLUMNS),
             "residual_ratio", "solve_seconds")
 
 
@@ -88,7 +92,9 @@ class MortarRun:
         self.rigid = {n: meshes[n] for n in kinds if kinds[n] == RIGID}
         self.pairs = tuple("-".join(c.pair) for c in scenario.contacts)
         self.pair = self.pairs[0]
-        self.header = history_header(self.pairs)
+        self.frictional = tuple(label for label, c in zip(self.pairs, scenario.contacts,
+                                                          strict=True) if c.friction > 0.0)
+        self.header = history_header(self.pairs, self.frictional)
         self.master_force: list[list[float]] = []  # per committed step [N]
         self.figures = MortarFigures(meshes, self.slave, self.master, tuple(self.deformable),
                                      scenario.output.section)
@@ -145,6 +151,9 @@ class MortarRun:
             # one pair: its tensile ratio is the certificate's (the same function)
             row += [int(p.contact_nodes), *map(float, p.force), float(p.max_penetration),
                     float(p.contact_area), float(p.tensile)]
+        for p in res.pairs:
+            if p.friction is not None:
+                row += [int(p.friction[0]), int(p.friction[1]), *map(float, p.friction[2:])]
         row += [float(cert.residual), float(res.solve_seconds)]
         self.master_force.append([float(x) for x in res.bodies[self.master].reaction_force])
 
@@ -205,6 +214,13 @@ class MortarRun:
         def worst(r: list, i: int) -> float:  # column i of every pair: the largest
             return max(float(r[c][i]) for c in cols)
 
+        nf = len(FRICTION_COLUMNS)
+        fcols = [slice(2 + n * len(cols) + nf * j, 2 + n * len(cols) + nf * (j + 1))
+                 for j in range(len(self.frictional))]
+
+        def worst_f(r: list, i: int) -> float:  # friction column i of every frictional pair
+            return max((float(r[c][i]) for c in fcols), default=0.0)
+
         s = {**self.fixed, "status": status, "message": message,
              "steps_completed": committed, "last_good_step": committed,
              "last_good_time": committed * self.scenario.run.dt,
@@ -220,7 +236,9 @@ class MortarRun:
              # the worst pair's penetration and tensile ratio of each step
              "certificate": summary_entry(
                  [(r[0], StepCertificate(penetration=worst(r, 4), tensile=worst(r, 6),
-                                         residual=r[2 + n * len(cols)]).values())
+                                         cone=worst_f(r, 4), stick_slip=worst_f(r, 5),
+                                         residual=r[2 + n * len(cols) + nf * len(fcols)]
+                                         ).values())
                   for r in rows],
                  st.certificate_tolerances),
              "warnings": warnings, "timings": timers.as_dict(),
@@ -234,6 +252,8 @@ class MortarRun:
                     "final_contact_nodes": int(last[c][0]) if last else 0,
                     "max_penetration": max((float(r[c][4]) for r in rows), default=0.0),
                     "contact_steps": sum(1 for r in rows if r[c][0] > 0)})
+        if st.friction is not None:
+            s["friction"] = st.friction_summary()
         if figures is not None:
             s["figures"] = figures
         return s
@@ -284,8 +304,14 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
             bodies.append(Body(b.name, RIGID, mesh, mesh.element,
                                velocity=np.asarray(b.velocity, dtype=float)))
     slaves, masters, choices = [], [], []
+    elements = {b.name: b.solid.element for b in scenario.bodies if b.kind == DEFORMABLE}
     for contact in scenario.contacts:
         slave, choice = choose_slave(scenario, meshes, contact.slave, contact.pair)
+        if contact.friction > 0.0 and ELEMENTS[elements[slave]].order != 1:
+            raise InputError(f"{contact.key}.friction: Coulomb friction in a mortar pair needs "
+                             f"a tet4 slave, and its slave '{slave}' is "
+                             f"{elements[slave]}; use element = \"tet4\" for it or "
+                             "friction = 0")
         slaves.append(slave)
         masters.append(next(n for n in contact.pair if n != slave))
         choices.append(choice)
@@ -296,7 +322,9 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
             [b.mesh for b in problem.bodies if b.kind == DEFORMABLE])
         stepper = MortarStepper(problem, slaves[0], masters[0], scenario.run.dt,
                                 scenario.run.solver,
-                                MortarOptions(scenario.run.max_active_set_iterations),
+                                MortarOptions(scenario.run.max_active_set_iterations,
+                                              friction=tuple(c.friction
+                                                             for c in scenario.contacts)),
                                 timers=timers, pairs=pairs, share=share)
     return MortarRun(scenario, meshes, stepper, slaves, masters, choices)
 
