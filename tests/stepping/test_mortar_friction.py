@@ -1,0 +1,123 @@
+"""Coulomb friction in dual mortar pairs (stepping/mortar_friction.py): a block sliding on
+a deformable block and on a rigid one (|F_t| = mu F_n, the pair's forces summing to
+zero), a block that sticks, mu = 0 bitwise the frictionless stepper, the state round
+trip, the refusals."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from mortar_cases import block_mesh
+
+from tetcontact.errors import InputError
+from tetcontact.materials.linear import LinearElastic
+from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem
+from tetcontact.stepping.base import StepperState
+from tetcontact.stepping.mortar import MortarOptions, MortarStepper
+
+MU = 0.3
+
+
+def _face(mesh, z, vel):
+    """Every DOF of the face z = ``z`` driven at ``vel`` [m/s]."""
+    on = np.flatnonzero(np.abs(mesh.points[:, 2] - z) < 1e-12)
+    return Driven((3 * on[:, None] + np.arange(3)).ravel().astype(np.int64),
+                  np.tile(np.asarray(vel, float), on.size))
+
+
+def _blocks(vx, vz=1e-3, rigid=False, nu=0.0, order=1):
+    """A 1 m block (3^3 cubes, slave "up", top driven at (vx, 0, -vz)) on a 2 m x 2 m x
+    0.5 m block (5 cubes a side, bottom held; or rigid), meshed independently."""
+    low = block_mesh(5, (-0.5, -0.5, 0.0), (1.5, 1.5, 0.5), 1, 1)
+    up = block_mesh(3, (0.0, 0.0, 0.5), (1.0, 1.0, 1.0), order, 2)
+    bl = (Body("low", RIGID, low, low.element) if rigid else
+          Body("low", DEFORMABLE, low, low.element, LinearElastic(1e7, nu),
+               _face(low, 0.0, (0.0, 0.0, 0.0))))
+    bu = Body("up", DEFORMABLE, up, up.element, LinearElastic(1e7, nu),
+              _face(up, 1.0, (vx, 0.0, -vz)))
+    return Problem.from_bodies([bl, bu], [ContactPair("up", "low", "mortar")])
+
+
+def _stepper(prob, mu=MU, method="eliminate"):
+    return MortarStepper(prob, "up", "low", 1.0, "superlu",
+                         MortarOptions(method=method, friction=(mu,)))
+
+
+@pytest.mark.parametrize("rigid,method", [(False, "eliminate"), (False, "saddle"),
+                                          (True, "eliminate")])
+def test_sliding_block_carries_mu_times_the_normal_force(rigid, method):
+    """Pressed by 1 mm and moved 100 mm per step: every active node slips, |F_t| / F_n =
+    mu to 1e-6, the cone holds at every node, the forces on the two bodies sum to zero."""
+    st = _stepper(_blocks(0.1, rigid=rigid), method=method)
+    for _ in range(2):
+        res = st.advance()
+        f = res.pairs[0].friction
+        assert f.stick_nodes == 0 and f.slip_nodes == res.contact_nodes == 16
+        assert abs(f.tangential_force / f.normal_force / MU - 1.0) < 1e-6
+        assert res.certificate.cone < 1e-8 and res.certificate.residual < 1e-10
+        total = res.bodies["up"].contact_force.sum(axis=0)
+        # against the slide (x, z components: the deformed normals tilt by ~1e-4)
+        assert abs(total[0] + MU * total[2]) < 1e-3 * MU * total[2]
+        if not rigid:
+            both = total + res.bodies["low"].contact_force.sum(axis=0)
+            assert np.abs(both).max() < 1e-12 * np.abs(total).max()
+    summary = st.friction_summary()
+    assert summary["slip_nodes"] == 16 and summary["dissipation"] > 0.0
+
+
+def test_small_shift_sticks():
+    """A tangential motion below the slip limit: every active node sticks, the relative
+    slip is zero to round-off, |F_t| < mu F_n."""
+    st = _stepper(_blocks(1e-4))
+    res = st.advance()
+    f = res.pairs[0].friction
+    assert f.slip_nodes == 0 and f.stick_nodes == res.contact_nodes == 16
+    assert f.stick_slip < 1e-12 and res.certificate.stick_slip < st.pen_tol
+    assert 0.0 < f.tangential_force < MU * f.normal_force
+    # the slave's motion at the interface is the master's there (nodal slip ~ 0)
+    assert res.certificate.cone == 0.0
+
+
+def test_zero_friction_is_the_frictionless_stepper_bitwise():
+    prob = _blocks(0.01)
+    a = MortarStepper(prob, "up", "low", 1.0, "superlu")
+    b = _stepper(prob, mu=0.0)
+    assert b.friction is None
+    for _ in range(2):
+        ra, rb = a.advance(), b.advance()
+    assert np.array_equal(a.u, b.u) and np.array_equal(a.lam, b.lam)
+    assert np.array_equal(ra.force, rb.force)
+
+
+def test_state_round_trip_is_bitwise():
+    prob = _blocks(0.1)
+    a = _stepper(prob)
+    for _ in range(2):
+        ra = a.advance()
+    b = _stepper(prob)
+    b.advance()
+    buf = io.BytesIO()
+    np.savez(buf, **b.state().to_arrays())
+    buf.seek(0)
+    with np.load(buf) as z:
+        saved = StepperState.from_arrays(dict(z))
+    c = _stepper(prob)
+    c.load_state(saved)
+    c.reset_solver_state()
+    rc = c.advance()
+    assert np.array_equal(c.u, a.u) and np.array_equal(c.lam, a.lam)
+    assert np.array_equal(rc.force, ra.force)
+    for name in ("stick", "direction", "tangential", "slip", "outer"):
+        assert np.array_equal(getattr(c.friction.state, name),
+                              getattr(a.friction.state, name))
+    assert c.friction.state.dissipation == a.friction.state.dissipation
+
+
+def test_refusals():
+    with pytest.raises(InputError, match="tet4 slave"):
+        _stepper(_blocks(0.1, order=2))
+    with pytest.raises(InputError, match="friction coefficients"):
+        MortarStepper(_blocks(0.1), "up", "low", 1.0, "superlu",
+                      MortarOptions(friction=(0.3, 0.3)))
