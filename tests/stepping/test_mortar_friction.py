@@ -121,3 +121,43 @@ def test_refusals():
     with pytest.raises(InputError, match="friction coefficients"):
         MortarStepper(_blocks(0.1), "up", "low", 1.0, "superlu",
                       MortarOptions(friction=(0.3, 0.3)))
+
+
+def _scenario(tmp_path, text):
+    from tetcontact.scenario import load_scenario
+
+    path = tmp_path / "case.toml"
+    path.write_text(text)
+    return load_scenario(path)
+
+
+def test_example_writes_the_friction_columns(tmp_path, monkeypatch):
+    """examples/two_blocks_friction.toml: the pair's friction columns, |F_t| = mu F_n."""
+    from pathlib import Path
+
+    from tetcontact.stepping.run import run_scenario
+
+    monkeypatch.setenv("TETCONTACT_CACHE", str(tmp_path / "cache"))
+    src = Path(__file__).parents[2] / "examples" / "two_blocks_friction.toml"
+    scenario = _scenario(tmp_path, src.read_text().replace("steps = 4", "steps = 1"))
+    run_scenario(scenario, tmp_path / "out", quiet=True)
+    lines = (tmp_path / "out" / "history.csv").read_text().splitlines()
+    header, row = lines[0].split(","), dict(zip(lines[0].split(","), lines[1].split(",")))
+    assert header.index("low-up_stick_nodes") < header.index("residual_ratio")
+    assert int(row["low-up_stick_nodes"]) == 0 and int(row["low-up_slip_nodes"]) > 0
+    ratio = float(row["low-up_tangential_force"]) / float(row["low-up_normal_force"])
+    assert abs(ratio / 0.3 - 1.0) < 1e-3
+
+
+def test_tet10_slave_with_friction_is_refused_in_one_line(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    from tetcontact.stepping.run import run_scenario
+
+    monkeypatch.setenv("TETCONTACT_CACHE", str(tmp_path / "cache"))
+    src = Path(__file__).parents[2] / "examples" / "two_blocks_friction.toml"
+    text = src.read_text().replace('material = { E = 5.0e7, nu = 0.3 }',
+                                   'material = { E = 5.0e7, nu = 0.3 }\nelement = "tet10"')
+    with pytest.raises(InputError, match=r"^contact\[0\]\.friction: .*tet4 slave") as e:
+        run_scenario(_scenario(tmp_path, text), tmp_path / "out", quiet=True)
+    assert "\n" not in str(e.value)
