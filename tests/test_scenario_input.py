@@ -59,9 +59,9 @@ ONE = ("deformable", "rigid")
     # was: "formulation '' takes no friction coefficient" at contact[0].friction
     (ONE, {"friction": 0.3}, None, "contact[0].formulation",
      "missing required key 'formulation'"),
-    # two deformable bodies run by mortar unless told otherwise, which is frictionless
-    (TWO, {"friction": 0.3}, None, "contact[0].friction",
-     "formulation \"mortar\" is frictionless"),
+    # two deformable bodies run by mortar unless told otherwise, which takes friction
+    (TWO, {"friction": -0.3}, None, "contact[0].friction",
+     "the friction coefficient must be between 0 and"),
 ], ids=["morter-two", "none-one", "frictonless", "run-morter", "friction-one",
         "friction-two"])
 def test_formulation_of_a_bodies_document_is_checked_at_its_key(kinds, contact, run, key,

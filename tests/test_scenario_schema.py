@@ -57,11 +57,12 @@ def test_another_formulations_option_is_checked_and_kept(formulation, key, value
 @pytest.mark.parametrize(("formulation", "key", "words"), [
     ("paper", "friction", "formulation 'paper' takes no friction coefficient; use "
      "'frictionless' or 'coulomb'"),
-    ("mortar", "friction", 'formulation "mortar" is frictionless'),
+    ("mortar", "friction", "the friction coefficient must be between 0 and"),
     ("mortar", "max_contact_iterations", "not used by the mortar formulation")])
 def test_a_formulation_refuses_what_it_cannot_use_wherever_it_is_given(formulation, key,
                                                                          words):
-    value = 0.3 if key == "friction" else 5
+    # mortar takes friction (stepping/mortar_friction.py): its range is checked
+    value = (-0.3 if formulation == MORTAR else 0.3) if key == "friction" else 5
     doc = _bodies({"formulation": formulation, key: value})
     if formulation == MORTAR:
         doc["bodies"][0].update(kind="deformable", material={"E": 5e7, "nu": 0.3},
