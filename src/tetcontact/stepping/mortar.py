@@ -80,8 +80,14 @@ deepest penetration of all pairs, the tensile ratio of all their multipliers tog
 and the equilibrium of the whole system (``certificate.certify_mortar``), against the
 smallest ``pen_tol``.
 
+Coulomb friction (pairs with ``MortarOptions.friction`` > 0, tet4 slaves):
+``stepping/mortar_friction.py``, called at the solve (stick rows after the normal ones,
+eliminated at the rotated tangential DOFs; slip forces with the loads), after each solve
+(stick/slip), at the set changes and at the commit; the loop then also waits for the
+slip bound to settle. With every mu = 0 none of it runs.
+
 Resume is bitwise: the state holds u, every pair's active set and pressures one after the
-other; the solver is reset at every step (AMG reuses its hierarchy and warm start only
+other (and the friction state); the solver is reset at every step (AMG reuses its hierarchy and warm start only
 within a step).
 """
 
