@@ -161,3 +161,19 @@ def test_tet10_slave_with_friction_is_refused_in_one_line(tmp_path, monkeypatch)
     with pytest.raises(InputError, match=r"^contact\[0\]\.friction: .*tet4 slave") as e:
         run_scenario(_scenario(tmp_path, text), tmp_path / "out", quiet=True)
     assert "\n" not in str(e.value)
+
+
+def test_friction_with_a_neo_hookean_body_is_refused_in_one_line(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    from tetcontact.stepping.run import run_scenario
+
+    monkeypatch.setenv("TETCONTACT_CACHE", str(tmp_path / "cache"))
+    src = Path(__file__).parents[2] / "examples" / "two_blocks_friction.toml"
+    text = src.read_text().replace('material = { E = 5.0e7, nu = 0.3 }',
+                                   'material = { model = "neo-hookean", E = 5.0e7, nu = 0.3 }',
+                                   1)
+    assert "neo-hookean" in text
+    with pytest.raises(InputError, match=r"^contact\[0\]\.friction: .*Neo-Hookean") as e:
+        run_scenario(_scenario(tmp_path, text), tmp_path / "out", quiet=True)
+    assert "\n" not in str(e.value)
