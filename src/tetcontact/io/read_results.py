@@ -298,16 +298,16 @@ def _rigid_header(header: list[str]) -> list[str] | None:
 def _known_header(header: list[str]) -> tuple[str, ...] | None:
     """A header a run writes: ``HISTORY_HEADER`` (optionally followed by the rigid bodies'
     columns, :func:`_rigid_header`) or a two-body run's (:func:`_pair_header`), each
-    optionally followed by a thermal run's heat flow column (``heat_flow`` or
-    ``PAIR_heat_flow`` [W]) and, with friction, its frictional heat column
+    optionally followed by a thermal run's heat flow columns (``heat_flow``, or
+    ``PAIR_heat_flow`` [W] of every pair) and, with friction, its frictional heat column
     (``frictional_heat`` or ``PAIR_frictional_heat`` [W]); else None."""
     base = header
     if base and (base[-1] == "frictional_heat" or base[-1].endswith("_frictional_heat")):
         base = base[:-1]
         if not base or not (base[-1] == "heat_flow" or base[-1].endswith("_heat_flow")):
             return None
-    if base and (base[-1] == "heat_flow" or base[-1].endswith("_heat_flow")):
-        base = base[:-1]
+    while base and (base[-1] == "heat_flow" or base[-1].endswith("_heat_flow")):
+        base = base[:-1]  # one per pair
     if base == list(HISTORY_HEADER) or _pair_header(base) or _rigid_header(base):
         return tuple(header)
     return None

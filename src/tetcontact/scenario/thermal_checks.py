@@ -27,10 +27,10 @@ def check_thermal(p: Any) -> None:
 
     Without ``run.thermal`` no thermal key may be given (the run would ignore it). With
     it: every deformable body's material has a conductivity (a transient run: a density
-    and a heat capacity too); the pair has a conductance; a deformable body against a
-    rigid one needs the rigid body's temperature, a mortar pair two deformable bodies and
-    no frictional heat (``heat_partition``); a finite-strain material's expansion only
-    against a rigid body.
+    and a heat capacity too); every pair has a conductance; a rigid body of a pair (node
+    to surface or mortar) needs its temperature; a mortar pair no frictional heat
+    (``heat_partition``); a finite-strain material's expansion only against a rigid body
+    (node to surface).
 
     Raises:
         KeyedError: at the key of the first problem.
@@ -40,11 +40,7 @@ def check_thermal(p: Any) -> None:
         _no_thermal_keys(p)
         return
     kinds = {b.name: b.kind for _, b in p.bodies}
-    if len(p.contacts) > 1:
-        key = p.contacts[1][0]
-        raise KeyedError(f"run.thermal = \"{mode}\" with {len(p.contacts)} contact pairs: the "
-                         "heat crosses one pair in this tetcontact (two bodies); run the "
-                         "thermal problem on one pair", (*key, "pair"))
+    mortar = any(c.formulation == MORTAR for _, c in p.contacts)
     for key, b in p.bodies:
         if b.kind != "deformable":
             continue
@@ -60,7 +56,7 @@ def check_thermal(p: Any) -> None:
                     raise KeyedError(f"a transient thermal run needs the material's {k} "
                                      f"[{unit}] of body '{b.name}'", (*key, "material", k))
         if ((m.expansion or 0.0) > 0.0 and not get_material(m.model).is_linear
-                and p.contacts[0][1].formulation == MORTAR):
+                and mortar):
             raise KeyedError(f"thermal expansion of material model '{m.model}' (finite "
                              "strain, F = F_e F_th) runs against a rigid body only (node to "
                              "surface), not in a mortar pair: give expansion = 0 or a "
@@ -79,10 +75,6 @@ def check_thermal(p: Any) -> None:
                              "give conductance = h [W/(m^2 K)] or { h0, h1 }",
                              (*key, "conductance"))
         rigid = [n for n in c.pair if kinds[n] == "rigid"]
-        if c.formulation == MORTAR and rigid:
-            raise KeyedError(f"a thermal mortar pair needs two deformable bodies ('{rigid[0]}' "
-                             "is rigid); a deformable body against a rigid mould runs with "
-                             "formulation \"frictionless\" or \"coulomb\"", (*key, "pair"))
         for n in rigid:
             key_b, b = next((k, b) for k, b in p.bodies if b.name == n)
             if b.temperature is None:

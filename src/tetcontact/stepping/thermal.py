@@ -8,8 +8,10 @@ heat equation (``fem/heat.py``) of all bodies is one system, numbered body after
     transient:  (C / dt + K + K_c + H) T^{n+1} = C / dt T^n + f     (backward Euler)
 
 with K, C each body's conduction and capacity on its reference shape (small strain),
-H and f the convection and flux conditions, and K_c the contact: a mortar pair's
-``contact.conductance.mortar_conductance`` on the multipliers of the pressure, a
+H and f the convection and flux conditions, and K_c the contact, every pair's own: a
+mortar pair's ``contact.conductance.mortar_conductance`` on the multipliers of the
+pressure (a rigid master at a fixed temperature T_r: its nodes are no unknowns, the
+slave's block of K_c in A and minus the slave-master block times T_r in f), a
 deformable body against a rigid body at a fixed temperature T_r by the node-to-surface
 operator ``h int_A N_a N_b dA`` on the facets in contact (and ``h T_r int_A N_a dA`` in
 f). Heat crosses only where the mechanics found contact: the conductance of a node that
@@ -82,6 +84,8 @@ class MortarContact:
         conductance: The pair's :class:`~tetcontact.model.thermal.Conductance`.
         slave_first: The slave is the pair's first body (the heat flow is reported from
             the first body to the second).
+        master_temperature: A rigid master's fixed temperature T_r [K] (an isothermal
+            body: its nodes are no unknowns); None: the master is deformable.
     """
 
     name: str
@@ -92,6 +96,7 @@ class MortarContact:
     pressure: np.ndarray
     conductance: Conductance
     slave_first: bool = True
+    master_temperature: float | None = None
 
 
 @dataclass(frozen=True)
@@ -235,10 +240,19 @@ class ThermalField:
                 h = np.where(c.active, c.conductance.at(c.pressure), 0.0)
                 Kc = mortar_conductance(cp, h)  # on [slave; master] nodes
                 ns = cp.D_full.shape[1]
+                flows[c.name] = ("mortar", c, h)
+                if c.master_temperature is not None:
+                    # an isothermal rigid master: its block of K_c times T_r into f
+                    Kc = Kc.tocsr()
+                    Kss, Ksm = Kc[:ns, :ns], Kc[:ns, ns:]
+                    A = A + _embed(Kss, self.offsets[c.slave], self.n)
+                    f[self._global(c.slave, np.arange(ns))] -= c.master_temperature * \
+                        np.asarray(Ksm.sum(axis=1)).ravel()
+                    held[index[c.slave]] |= bool((h > 0).any())
+                    continue
                 idx = np.concatenate([self._global(c.slave, np.arange(ns)),
                                       self._global(c.master, np.arange(cp.M.shape[1]))])
                 A = A + _embed_indexed(Kc, idx, self.n)
-                flows[c.name] = ("mortar", c, h)
                 if (h > 0).any():
                     links.append((index[c.slave], index[c.master]))
             else:
@@ -330,9 +344,11 @@ class ThermalField:
                 if h is None:
                     out[name] = 0.0
                     continue
-                q = float(mortar_heat_flow(c.coupling, h, temps[c.slave],
-                                           temps[c.master]).sum())  # master -> slave
-                out[name] = -q if c.slave_first else q
+                t_m = (temps[c.master] if c.master_temperature is None
+                       else np.full(c.coupling.M.shape[1], c.master_temperature))
+                # from the master into the slave
+                q = float(mortar_heat_flow(c.coupling, h, temps[c.slave], t_m).sum())
+                out[name] = (-q if c.slave_first else q) + 0.0  # no -0.0
             else:
                 Tb = temps[c.body]
                 q = float(c.temperature * h.sum() - (h @ Tb).sum())  # rigid -> body

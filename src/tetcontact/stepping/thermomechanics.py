@@ -209,18 +209,23 @@ class ThermalRun:
     Args:
         inner: The mechanics run problem (``MortarRun``, ``TargetRun``).
         stepper: Its stepper wrapped (:class:`ThermoStepper`).
-        column: The heat flow's column name. pair: The flow's pair in ``ThermalResult``.
-        heat_column: The frictional heat's column name (after it), or None (no friction).
+        flows: ``(column, pair)`` of every pair's heat flow column, in the order of the
+            pairs (``pair`` its name in ``ThermalResult.heat_flow``).
+        heat_column: The frictional heat's column name (after them) of the first pair,
+            or None (no friction).
         heat_partition: The part of the frictional heat that enters the deformable body.
     """
 
-    def __init__(self, inner: Any, stepper: ThermoStepper, column: str, pair: str,
+    def __init__(self, inner: Any, stepper: ThermoStepper, flows: Sequence[tuple[str, str]],
                  heat_column: str | None = None, heat_partition: float = 0.5):
-        self.inner, self.stepper, self.pair = inner, stepper, pair
+        self.inner, self.stepper = inner, stepper
+        self.flows = tuple(flows)
+        self.pair = self.flows[0][1]
         self.deformable, self.rigid = inner.deformable, inner.rigid
-        self.columns = (column,) if heat_column is None else (column, heat_column)
+        self.columns = tuple(c for c, _ in self.flows) + (
+            () if heat_column is None else (heat_column,))
         self.header = (*inner.header, *self.columns)
-        self.column, self.heat_column = column, heat_column
+        self.column, self.heat_column = self.flows[0][0], heat_column
         self.heat_partition = heat_partition
         inner.stepper = stepper  # its summary reads the run totals through it
         self.t0 = {b.name: b.properties.temperature0 for b in stepper.field.bodies}
@@ -258,7 +263,7 @@ class ThermalRun:
                         {**c, "heat_flux": th.heat_flux[n]})
                     for n, (p, c) in out.fields().items()}
 
-        values = [th.heat_flow[self.pair]]
+        values = [th.heat_flow[pair] for _, pair in self.flows]
         if self.heat_column is not None:
             values.append(th.frictional_heat[self.pair])
         return StepOutput(ThermalRow(out.row, values), fields)
@@ -292,6 +297,11 @@ class ThermalRun:
             "tolerance": TOLERANCE, "passes": st.passes_total,
             "heat_flow_column": self.column,
             "final_heat_flow": float(rows[-1][-len(self.columns)]) if rows else 0.0}
+        if len(self.flows) > 1:  # every pair's, by column
+            first = len(rows[-1]) - len(self.columns) if rows else 0
+            s["thermal"]["final_heat_flows"] = {
+                c: float(rows[-1][first + i]) if rows else 0.0
+                for i, (c, _) in enumerate(self.flows)}
         if self.heat_column is not None:
             s["thermal"] |= {
                 "frictional_heat_column": self.heat_column,
@@ -364,31 +374,47 @@ def frictional_power(tangential: np.ndarray, slip: np.ndarray, dt: float) -> np.
 def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], None],
                  coordinator: Any = None) -> ThermalRun:
     """The run ``problem`` (``MortarRun`` or ``TargetRun``) with its thermal field
-    (``begin``: the run's ``begin_step``, before a step is taken again)."""
+    (``begin``: the run's ``begin_step``, before a step is taken again). A mortar run: the
+    heat of every deformable body, every pair with its own conductance (a rigid body of a
+    pair at its ``temperature``); a node-to-surface run: the one body against the rigid
+    body."""
     name = scenario.path.name
     heat_column, mark = None, None  # the frictional heat (node to surface, friction)
     if coordinator is not None:
         raise InputError(f"run.thermal runs on one process only; run it without mpirun "
                          f"({name}, run.thermal)")
-    contact = scenario.contacts[0]
-    h0, h1 = contact.conductance
-    conductance = Conductance(h0, h1)
     legacy = scenario.body("deformable").key == "source"
-    written = contact.written or contact.pair
-    pair = "-".join(written)
-    column = "heat_flow" if legacy else f"{pair}_heat_flow"
     specs = {b.name: b for b in scenario.bodies}
+    labels = ["-".join(c.written or c.pair) for c in scenario.contacts]
+    flows = [("heat_flow" if legacy else f"{label}_heat_flow", label) for label in labels]
     st = problem.stepper
-    if hasattr(st, "sb"):  # two deformable bodies by mortar
-        names = [st.sb.name, st.mb.name]
+    contact = scenario.contacts[0]
+    if hasattr(st, "pairs"):  # dual mortar: every pair of the problem
+        # the unknowns body after body: slave, master, pair after pair, then the others
+        # (one pair: the slave's, then the master's, as before)
+        names = [n for n in dict.fromkeys([*(m for p in st.pairs
+                                             for m in (p.sb.name, p.mb.name)),
+                                           *problem.deformable])
+                 if n in problem.deformable]
         bodies = [thermal_body(n, problem.meshes[n], specs[n].solid, name) for n in names]
         field = ThermalField(bodies, scenario.run.thermal, scenario.run.dt)
-        slave_first = written[0] == st.sb.name
+        # each stepper pair (in the order of scenario.contacts) with its conductance,
+        # its first body as written and a rigid master's temperature
+        pairs = []
+        for label, c, p in zip(labels, scenario.contacts, st.pairs, strict=True):
+            rigid = specs[p.mb.name].temperature if p.mb.name not in problem.deformable \
+                else None
+            pairs.append((label, p, Conductance(*c.conductance),
+                          (c.written or c.pair)[0] == p.sb.name, rigid))
 
         def contacts(res, _mark):
-            c = st.last_coupling
-            return [MortarContact(pair, st.sb.name, st.mb.name, c, st.active[c.nodes],
-                                  st.lam[c.nodes], conductance, slave_first)]
+            out = []
+            for label, p, h, slave_first, t_rigid in pairs:
+                c = p.last_coupling
+                out.append(MortarContact(label, p.sb.name, p.mb.name, c, p.active[c.nodes],
+                                         p.lam[c.nodes], h, slave_first,
+                                         None if t_rigid is None else float(t_rigid)))
+            return out
 
         dm = st.problem.dofmap
 
@@ -398,6 +424,9 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         materials = {n: st.problem.body(n).material for n in names}
         expand = _expansion(st, bodies, materials, field.offsets, place, st.N)
     else:  # one deformable body against a rigid body at a fixed temperature
+        conductance = Conductance(*contact.conductance)
+        pair = labels[0]
+        written = contact.written or contact.pair
         body = problem.source_name
         rigid = next(iter(problem.rigid))
         body_tm = thermal_body(body, problem.source_mesh, specs[body].solid, name)
@@ -426,4 +455,4 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         expand = _expansion(st, [body_tm], {body: problem.body.material}, field.offsets,
                             place, 3 * problem.source_mesh.n_points)
     stepper = ThermoStepper(st, field, contacts, expand, begin, mark)
-    return ThermalRun(problem, stepper, column, pair, heat_column, contact.heat_partition)
+    return ThermalRun(problem, stepper, flows, heat_column, contact.heat_partition)
