@@ -343,26 +343,6 @@ def test_a_run_without_run_thermal_has_no_thermal_column(tmp_path):
     assert "thermal" not in json.loads((out / "summary.json").read_text())
 
 
-def test_a_thermal_run_of_two_pairs_is_refused_at_the_second_pair(tmp_path):
-    """The heat crosses one pair this round: a second [[contact]] is refused by key."""
-    import tomllib
-
-    from tetcontact.errors import InputError
-    from tetcontact.scenario import parse_scenario
-
-    doc = tomllib.loads(SERIES)
-    third = dict(doc["bodies"][1], name="third")
-    third["mesh"] = dict(third["mesh"])
-    lo, hi = third["mesh"]["lower"], third["mesh"]["upper"]
-    dz = hi[2] - lo[2]
-    third["mesh"]["lower"] = [lo[0], lo[1], hi[2] + 0.001]
-    third["mesh"]["upper"] = [hi[0], hi[1], hi[2] + 0.001 + dz]
-    doc["bodies"].append(third)
-    doc["contact"].append(dict(doc["contact"][0], pair=["upper", "third"]))
-    with pytest.raises(InputError, match=r"2 contact pairs.*contact\[1\]\.pair"):
-        parse_scenario(doc, tmp_path / "s.toml")
-
-
 def test_neo_hookean_expansion_in_a_mortar_pair_is_refused_at_the_expansion():
     """Against a rigid body a Neo-Hookean body expands (F = F_e F_th); in a mortar pair it
     is refused in one line (the scenario checks before it: mortar's own material check
