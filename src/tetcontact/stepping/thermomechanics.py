@@ -238,6 +238,8 @@ class ThermalRun:
 
     def rest_fields(self, body: str):
         point, cell = self.inner.rest_fields(body)
+        if body not in self.t0:  # a moving rigid body's series: no temperature field
+            return point, cell
         m = self.deformable[body]
         return ({**point, "temperature": np.full(m.n_points, self.t0[body])},
                 {**cell, "heat_flux": np.zeros((m.n_cells, 3))})
@@ -259,9 +261,10 @@ class ThermalRun:
         th = self.stepper.last
 
         def fields():
+            # (a moving rigid body's series, isothermal, has no temperature field)
             return {n: ({**p, "temperature": th.temperature[n]},
-                        {**c, "heat_flux": th.heat_flux[n]})
-                    for n, (p, c) in out.fields().items()}
+                        {**c, "heat_flux": th.heat_flux[n]}) if n in th.temperature
+                    else (p, c) for n, (p, c) in out.fields().items()}
 
         values = [th.heat_flow[pair] for _, pair in self.flows]
         if self.heat_column is not None:
@@ -428,7 +431,7 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         pair = labels[0]
         written = contact.written or contact.pair
         body = problem.source_name
-        rigid = next(iter(problem.rigid))
+        rigid = problem.rigid_name  # (a moving one is written as a series)
         body_tm = thermal_body(body, problem.source_mesh, specs[body].solid, name)
         field = ThermalField([body_tm], scenario.run.thermal, scenario.run.dt)
         faces = problem.source_faces
