@@ -29,7 +29,8 @@ from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 from tetcontact.io.section import SectionPlane, cut_tets
 
 __all__ = ["plot_state", "plot_section", "plot_force", "section_polygons", "nodal_average",
-           "draw_snapshot_files"]
+           "draw_snapshot_files", "temperature_figure", "plot_temperature",
+           "heat_flow_figure", "plot_heat_flow"]
 
 _TARGET_RGB = (0.7, 0.72, 0.78)
 _FREE_RGB = (0.86, 0.86, 0.88)
@@ -359,3 +360,105 @@ def draw_snapshot_files(state_path: Path, section_path: Path, state_args: tuple,
     atomic_write(section_path,
                  lambda p: cut.append(plot_section(p, *section_args, **section_kw)))
     return bool(cut and cut[-1])
+
+
+# --------------------------------------------------------------------------- thermal runs
+
+_T_CMAP = "inferno"
+
+
+def temperature_figure(bodies: list[tuple], plane: SectionPlane, title: str = "",
+                       t_range: tuple[float, float] | None = None, elev: float = 20.0,
+                       azim: float = -70.0) -> tuple[Figure, dict[str, dict[str, np.ndarray]]]:
+    """The temperature of a thermal run's snapshot: the scene (every body's surface by its
+    facets' mean nodal temperature) and the section by ``plane`` (each cut cell by the
+    mean of its corners' temperatures), one colour bar [K].
+
+    Args:
+        bodies: ``(name, points (n, 3) [m] deformed, tris (k, 3), tets (m, 4),
+            temperature)`` per body: ``temperature`` nodal ``(n,)`` [K], or a number (an
+            isothermal rigid body, drawn in the colour of its temperature).
+        plane: The section plane (that of the run's section figures).
+        t_range: Colour range [K] (default the range of the values drawn).
+
+    Returns:
+        The figure and what it draws [K]: ``{"scene": {name: (k,) per facet}, "section":
+        {name: (c,) per cut cell, in the order of io.section.cut_tets}}``.
+    """
+    def mean(T, entities: np.ndarray) -> np.ndarray:  # an isothermal body: its T exactly
+        return (np.asarray(T, dtype=float)[entities].mean(axis=1) if np.ndim(T)
+                else np.full(len(entities), float(T)))
+
+    cuts = {n: cut_tets(p, tets, plane) for n, p, _, tets, _ in bodies}
+    scene = {n: mean(T, tris) for n, _, tris, _, T in bodies}
+    section = {n: mean(T, tets[cuts[n][1]]) for n, _, _, tets, T in bodies}
+    if t_range is None:
+        vals = np.concatenate([*scene.values(), *section.values()])
+        t_range = (float(vals.min()), float(vals.max())) if vals.size else (0.0, 0.0)
+    lo, hi = t_range
+    empty = not hi > lo
+    hi = hi if not empty else lo + 1.0
+    sm = ScalarMappable(Normalize(lo, hi), _T_CMAP)
+    fig = Figure(figsize=(12.5, 5.4), dpi=110)
+    ax, ax2 = fig.subplots(1, 2)
+    _draw_surfaces(ax, [(p, tris, sm.to_rgba(scene[n])[:, :3]) for n, p, tris, _, _ in bodies],
+                   _view_basis(elev, azim))
+    ax.set_title(f"{title}: temperature" if title else "temperature")
+    drawn = False
+    for n, _, _, _, _ in bodies:
+        polys, _ = cuts[n]
+        if not len(polys):
+            continue
+        pc = PolyCollection(polys, array=section[n], cmap=_T_CMAP,
+                            edgecolors=(0.1, 0.1, 0.1, 0.4), linewidths=0.2)
+        pc.set_clim(lo, hi)
+        pc.set_gid(f"temperature:{n}")
+        ax2.add_collection(pc)
+        drawn = True
+    if drawn:
+        _fit_limits(ax2, np.concatenate([cuts[n][0] for n in cuts if len(cuts[n][0])])
+                    .reshape(-1, 1, 2), 0.06)
+    else:
+        ax2.text(0.5, 0.5, f"the section ({plane.describe()})\ncuts no body",
+                 transform=ax2.transAxes, ha="center", va="center", color="tab:red")
+    ax2.set_aspect("equal")
+    ax2.set_xlabel(_axis_label(plane.u, "u"))
+    ax2.set_ylabel(_axis_label(plane.v, "v"))
+    ax2.set_title(f"section {plane.describe()}")
+    if empty:
+        _note(ax, f"temperature {lo:g} K everywhere")
+    else:
+        values = np.concatenate([*scene.values(), *section.values()])
+        fig.colorbar(sm, ax=[ax, ax2], shrink=0.8, label="temperature [K]",
+                     extend=_extend(values, lo, hi))
+    return fig, {"scene": scene, "section": section}
+
+
+def plot_temperature(path: Path, bodies: list[tuple], plane: SectionPlane, **kw) -> None:
+    """:func:`temperature_figure` saved to ``path``."""
+    fig, _ = temperature_figure(bodies, plane, **kw)
+    fig.savefig(path)
+
+
+def heat_flow_figure(time: np.ndarray, columns: dict[str, np.ndarray],
+                     title: str = "Heat across the contact pairs") -> Figure:
+    """History of a thermal run's heat columns (``PAIR_heat_flow``, ``PAIR_frictional_heat``)
+    [W] against time [s], one line each (step 0: no flow)."""
+    fig = Figure(figsize=(7, 4.2), dpi=110)
+    ax = fig.subplots()
+    for name, v in columns.items():
+        ax.plot(time, v, "-o", ms=3, label=name)
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("heat flow [W]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_heat_flow(path: Path, time: np.ndarray, columns: dict[str, np.ndarray],
+                   **kw) -> None:
+    """:func:`heat_flow_figure` saved to ``path``."""
+    heat_flow_figure(time, columns, **kw).savefig(path)

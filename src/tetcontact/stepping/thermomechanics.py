@@ -214,10 +214,12 @@ class ThermalRun:
         heat_column: The frictional heat's column name (after them) of the first pair,
             or None (no friction).
         heat_partition: The part of the frictional heat that enters the deformable body.
+        rigid_temperatures: Each rigid body's fixed temperature [K] (the figures).
     """
 
     def __init__(self, inner: Any, stepper: ThermoStepper, flows: Sequence[tuple[str, str]],
-                 heat_column: str | None = None, heat_partition: float = 0.5):
+                 heat_column: str | None = None, heat_partition: float = 0.5,
+                 rigid_temperatures: dict[str, float] | None = None):
         self.inner, self.stepper = inner, stepper
         self.flows = tuple(flows)
         self.pair = self.flows[0][1]
@@ -229,6 +231,7 @@ class ThermalRun:
         self.heat_partition = heat_partition
         inner.stepper = stepper  # its summary reads the run totals through it
         self.t0 = {b.name: b.properties.temperature0 for b in stepper.field.bodies}
+        self.rigid_temperatures = dict(rigid_temperatures or {})
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)
@@ -278,7 +281,20 @@ class ThermalRun:
         self.inner.on_commit(writer, res, snapshots)
 
     def complete(self, writer, rows, snapshots):
-        return self.inner.complete(writer, [r.inner for r in rows], snapshots)
+        """The mechanics' figures, then the thermal ones (``stepping/thermal_figures.py``:
+        the heat columns' history, each snapshot's temperature)."""
+        from tetcontact.stepping.thermal_figures import draw_thermal_figures
+
+        figures = self.inner.complete(writer, [r.inner for r in rows], snapshots)
+        thermal = {b.name: b.mesh for b in self.stepper.field.bodies}
+        temps = self.rigid_temperatures
+        series = {n: (m, temps[n]) for n, m in self.deformable.items()
+                  if n not in thermal and n in temps}  # a moving rigid body's series
+        static = {n: (m, temps[n]) for n, m in self.rigid.items() if n in temps}
+        section = (figures or {}).get("section") or self.inner.scenario.output.section
+        more = draw_thermal_figures(writer, thermal, series, static, self.columns, rows,
+                                    snapshots, section)
+        return {**(figures or {}), **more} if (figures or more) else figures
 
     def close(self) -> None:
         self.inner.close()
@@ -458,4 +474,6 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         expand = _expansion(st, [body_tm], {body: problem.body.material}, field.offsets,
                             place, 3 * problem.source_mesh.n_points)
     stepper = ThermoStepper(st, field, contacts, expand, begin, mark)
-    return ThermalRun(problem, stepper, flows, heat_column, contact.heat_partition)
+    rigid_t = {b.name: float(b.temperature) for b in scenario.bodies
+               if b.kind != "deformable" and b.temperature is not None}
+    return ThermalRun(problem, stepper, flows, heat_column, contact.heat_partition, rigid_t)
