@@ -4,8 +4,8 @@ and the six components (prescribed integrals, loads as values)."""
 import numpy as np
 import pytest
 
-from tetcontact.model.motion import VelocityProfile
 from tetcontact.model.load import LoadTable
+from tetcontact.model.motion import VelocityProfile
 from tetcontact.model.rigid import RigidMotion, rotation_matrix, rotation_vector
 
 

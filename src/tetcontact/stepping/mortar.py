@@ -89,8 +89,8 @@ eliminated at the rotated tangential DOFs; slip forces with the loads), after ea
 slip bound to settle. With every mu = 0 none of it runs.
 
 Resume is bitwise: the state holds u, every pair's active set and pressures one after the
-other (and the friction state); the solver is reset at every step (AMG reuses its hierarchy and warm start only
-within a step).
+other (and the friction state); the solver is reset at every step (AMG reuses its
+hierarchy and warm start only within a step).
 
 The bodies' response is ``MortarBodies`` (``stepping/mortar_bodies.py``): ``K`` above is
 its stiffness; the results' internal forces, reactions and certificate use its
