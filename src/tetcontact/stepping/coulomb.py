@@ -85,8 +85,7 @@ from tetcontact.stepping.tangential import (
 )
 
 __all__ = ["BOUND_TOL", "DIRECTION_TOL", "MAX_OUTER_ITERATIONS", "STICK_BAND",
-           "CoulombStepper", "FrictionState", "FrictionalStepper", "FrictionlessOptions",
-           "solve_coulomb_at"]
+           "CoulombStepper", "FrictionState", "FrictionalStepper", "FrictionlessOptions"]
 
 # BOUND_TOL, DIRECTION_TOL, MAX_OUTER_ITERATIONS, SPRING_CAP, STICK_BAND and the
 # tangential law itself: stepping/tangential.py (shared with the finite-strain extension)
@@ -99,204 +98,11 @@ LOOSE_UNTIL = 1e-4
 LOOSE_INNER = 5
 
 
-def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int]:
-    """The contact problem with Coulomb friction at time ``t`` [s] from the stepper's
-    current state, which it replaces (``st.u``, ``st.active``, ... and ``st.fric``).
-
-    Returns:
-        (solve seconds, inner solves, outer iterations).
-
-    Raises:
-        RunFailure: the inner or the outer loop did not converge (the message gives the
-            counts and the last residuals), or the checks of the frictionless step fail.
-    """
-    fr: FrictionState = st.fric
-    mu = st.mu
-    st._new_backend()
-    X, n = st.X, st.n
-    x_start = X + st.u.reshape(-1, 3)
-    d_dofs = st.driven.dofs
-    d_vals = st.driven.displacement(t)
-    active = st.active.copy()
-    p, normal = st.p.copy(), st.normal.copy()
-    anchor = fr.anchor.copy()
-    rb = st.rigid
-    if rb is not None:
-        # the anchors move with the target: a node that sticks follows its surface
-        pl_start = rb.placement(st.q)
-        q = rb.q_at(t, st.q)
-        st._pl = rb.placement(q)
-        x_start_b = pl_start.to_body(x_start)
-        held = np.flatnonzero(active)
-        anchor[held] = st._pl.to_world(pl_start.to_body(X[held] + anchor[held])) - X[held]
-    stick = fr.stick & active
-    direction = fr.direction.copy()
-    bound = slip_bound(active, st.lam, mu)
-    # previously active nodes without a state (none: the arrays start at zero) stick
-    flips = np.zeros(n, dtype=np.int64)
-    frozen = np.zeros(n, dtype=bool)
-    u = st.u
-    cand = st.candidates
-    f_ext = st.external_force(t)
-    seeded = st.seed_touching(active, p, normal, u)
-    if seeded.size:  # they stick where they touch (as the nodes the set adds below)
-        anchor[seeded] = p[seeded] - X[seeded]
-        stick[seeded] = True
-    k_node = st.stiffness_diagonal().reshape(-1, 3).mean(axis=1)  # [N/m]
-    k_cap = SPRING_CAP * k_node
-    spring = k_cap.copy()  # perpendicular stiffness g/|s| of each slip node [N/m]
-    # damping of that Newton step per node: doubled where the direction's change grew
-    damp = np.ones(n)
-    last_dd = np.full(n, np.inf)
-    solve_s = 0.0
-    solves = 0
-    geo_res = 0.0
-    relaxed = False
-    outer = 0
-    tight = LOOSE_RTOL is None  # the solves of this outer iteration at the backend's rtol
-    pulling = 0
-    for outer in range(1, MAX_OUTER_ITERATIONS + 1):
-        last_dd[:] = np.inf  # a new bound: the directions' changes start afresh
-        for _inner in range(1, st.max_iter + 1):
-            solves += 1
-            nodes = np.flatnonzero(active)
-            pw, nw = st._world(p[nodes], normal[nodes])
-            R = normal_rotation(n, nodes, nw)
-            t1 = np.zeros((n, 3))
-            t2 = np.zeros((n, 3))
-            if nodes.size:
-                t1[nodes], t2[nodes] = tangent_basis(nw)
-            sn = nodes[stick[nodes]]
-            sl = nodes[~stick[nodes]]
-            c_vals = np.einsum("ij,ij->i", nw, pw - X[nodes])
-            fixed = np.concatenate([d_dofs, 3 * nodes, 3 * sn + 1, 3 * sn + 2])
-            vals = np.concatenate([
-                d_vals, c_vals, np.einsum("ij,ij->i", t1[sn], anchor[sn]),
-                np.einsum("ij,ij->i", t2[sn], anchor[sn])])
-            # slip nodes: the friction force -g s/|s| linearized at the last slip s0 along
-            # d = s0/|s0|: -g d - k (I - d d^T)(s - s0), k = g/|s0| (capped), s = P(u - a);
-            # k (I - d d^T) in the (t1, t2) DOFs keeps the system symmetric positive
-            # definite, and at the fixed point (s parallel to d) it carries no force
-            blk = slip_block(sl, t1, t2, direction, spring, n)
-            a1 = np.einsum("ij,ij->i", t1[sl], anchor[sl])
-            a2 = np.einsum("ij,ij->i", t2[sl], anchor[sl])
-            i1, i2, m11, m12, m22 = blk.i1, blk.i2, blk.m11, blk.m12, blk.m22
-            f = np.zeros(3 * n)
-            f[i1] = -bound[sl] * blk.d1 + m11 * a1 + m12 * a2
-            f[i2] = -bound[sl] * blk.d2 + m12 * a1 + m22 * a2
-            # a loose solve's round-off may flip a node at the edge of the cone back and
-            # forth: after LOOSE_INNER loose solves in one outer iteration, tight ones
-            tight = tight or _inner > LOOSE_INNER
-            if f_ext is not None:
-                f = f + R.T @ f_ext
-            res = st._solve(R, fixed, vals, R.T @ u, forces=f, extra=blk.K.tocsr(),
-                            rtol=None if tight else LOOSE_RTOL)
-            solve_s += res.seconds
-            u = R @ res.u
-            nd, na, ns = d_dofs.size, nodes.size, sn.size
-            lam = np.zeros(n)
-            lam[nodes] = res.reactions[nd:nd + na]
-            ft = np.zeros((n, 3))
-            r1 = res.reactions[nd + na:nd + na + ns]
-            r2 = res.reactions[nd + na + ns:]
-            ft[sn] = r1[:, None] * t1[sn] + r2[:, None] * t2[sn]
-            ft[sl] = -bound[sl, None] * direction[sl]
-            slip_inc = np.zeros((n, 3))
-            slip_inc[nodes] = tangential_part(u.reshape(-1, 3)[nodes] - anchor[nodes], nw)
-            # ---- normal set (as without friction)
-            proj = st._project(cand, u)
-            gap = proj.signed_distance
-            set_change = active_set.update_normal_set(cand, active, lam, frozen, proj, p, normal,
-                                                  st.pen_tol, st.h, solves)
-            release, add, geo_res = set_change.release, set_change.add, set_change.geo_res
-            strict, relaxed = set_change.strict, set_change.relaxed
-            # ---- stick / slip at the fixed bound (the hysteresis band: tangential.py)
-            ss = update_stick_slip(sn, sl, ft, bound, lam, slip_inc, k_node, k_cap, stick,
-                                   direction, spring, damp, last_dd)
-            to_slip, to_stick, d_change, ftol = ss.to_slip, ss.to_stick, ss.d_change, ss.ftol
-            same = (release.size == 0 and add.size == 0 and to_slip.size == 0
-                    and to_stick.size == 0)
-            if same and (strict or relaxed):  # the directions: checked with the bound
-                break
-            active_set.apply_set_change(set_change, cand, proj, active, p, normal, flips, frozen,
-                                        x_start if rb is None else x_start_b,
-                                        st._body(X + u.reshape(-1, 3)), st.target, st.step + 1)
-            stick[release] = False
-            direction[release] = 0.0
-            # a node that touches within the step sticks at the closest point of the target
-            # to where it was at the start of the step: independent of the iterate in which
-            # it was added (exact for a node approaching along the normal)
-            stick[add] = True
-            direction[add] = 0.0
-            if rb is None:
-                anchor[add] = project_to_surface(st.target, x_start[add]).points - X[add]
-            else:
-                anchor[add] = st._pl.to_world(
-                    project_to_surface(st.target, x_start_b[add]).points) - X[add]
-            bound[add] = 0.0
-        else:
-            raise RunFailure(
-                f"Coulomb friction: the inner active set did not converge at step "
-                f"{st.step + 1} (t = {t:g} s, outer iteration {outer}) after {st.max_iter} "
-                f"iterations: {add.size} node(s) penetrating, {release.size} pulling, "
-                f"{to_slip.size + to_stick.size} changing between stick and slip; raise "
-                "run.max_active_set_iterations or use smaller steps")
-        new_bound = slip_bound(active, lam, mu)
-        scale = float(new_bound.max())
-        change = float(np.abs(new_bound - bound).max())
-        # the ping-pong guard counts over the step, so it may freeze a node active that
-        # pulls under a later bound (23 of 114 on a sliding tet10 hemisphere, and the step
-        # was accepted): such nodes are unfrozen, and the step is not converged
-        pull = frozen & active & (lam < -set_change.release_tol)
-        pulling = int(pull.sum())
-        if (change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and tight
-                and pulling == 0):
-            break
-        frozen[pull] = False
-        flips[pull] = 0
-        # once the bound has nearly settled, every solve at the backend's tolerance
-        tight = tight or change <= LOOSE_UNTIL * scale
-        # a bound that stopped converging (no gain over two outer iterations: the sets
-        # alternate between two states, a node joining and leaving the contact in every
-        # other one) is relaxed for the rest of the step; converging ones are untouched
-        bound = new_bound
-    else:
-        raise RunFailure(
-            f"Coulomb friction: the Tresca fixed point did not converge at step {st.step + 1} "
-            f"(t = {t:g} s) in {MAX_OUTER_ITERATIONS} outer iterations: the slip bound still "
-            f"changes by {change:.3g} N ({change / max(scale, 1e-300):.3g} of its largest "
-            f"value), {pulling} node(s) pulling; use smaller steps")
-    free = cand[~active[cand]]
-    x_end = X[free] + u.reshape(-1, 3)[free]
-    if rb is None:
-        check_passed_through(st.target, x_start[free], x_end, free, st.step + 1, st.pen_tol)
-    else:
-        check_passed_through(st.target, x_start_b[free], st._body(x_end), free, st.step + 1,
-                             st.pen_tol)
-    check_inversion(X + u.reshape(-1, 3), st.source.mesh.cells, st.step + 1)
-    # slip nodes at rest on the cone (the band above) stuck in this step
-    stick = settled_stick(stick, active, slip_inc, k_node, ftol)
-    # the normals the last solve enforced (in the current frame)
-    solved = normal if rb is None else st._pl.rotate(normal)
-    st.certify(u, active, lam, solved, gap, external=f_ext, tangential=ft, mu=mu,
-               slip_increment=slip_inc, stick=stick)
-    if rb is not None:
-        st._certify_body(q, lam[:, None] * solved + ft, active, st._pl.to_world(p), st._pl,
-                         rb.motion.loads(t), u)
-    fr.commit(active, stick, slip_inc, bound, direction, ft, u.reshape(-1, 3))
-    st.u, st.active, st.p, st.normal, st.lam = u, active, p, normal, lam
-    st.time = t
-    st.frozen = int(frozen.sum())
-    st.relaxed = bool(relaxed)
-    st.last_geometric_residual = geo_res
-    return solve_s, solves, outer
-
-
 class FrictionalStepper(FrictionlessStepper):
     """The frictionless active set extended by Coulomb's tangential law: the registry's
     stepper of formulation ``"frictionless"`` with a friction coefficient above 0 (its
     state says ``"frictionless"``). Each (sub-)step iterates the slip bound around the
-    normal active set (:func:`solve_coulomb_at`); with mu = 0 it is the frictionless
+    normal active set (:meth:`_solve_coulomb_at`); with mu = 0 it is the frictionless
     stepper exactly."""
 
     takes_friction = True
@@ -313,7 +119,202 @@ class FrictionalStepper(FrictionlessStepper):
     def _solve_substep(self, t: float) -> tuple[float, int, int]:
         if self.fric is None:
             return super()._solve_substep(t)
-        return solve_coulomb_at(self, t)
+        return self._solve_coulomb_at(t)
+
+    def _solve_coulomb_at(self, t: float) -> tuple[float, int, int]:
+        """The contact problem with Coulomb friction at time ``t`` [s] from the stepper's
+        current state, which it replaces (``self.u``, ``self.active``, ... and ``self.fric``).
+
+        Returns:
+            (solve seconds, inner solves, outer iterations).
+
+        Raises:
+            RunFailure: the inner or the outer loop did not converge (the message gives the
+                counts and the last residuals), or the checks of the frictionless step fail.
+        """
+        fr: FrictionState = self.fric
+        mu = self.mu
+        self._new_backend()
+        X, n = self.X, self.n
+        x_start = X + self.u.reshape(-1, 3)
+        d_dofs = self.driven.dofs
+        d_vals = self.driven.displacement(t)
+        active = self.active.copy()
+        p, normal = self.p.copy(), self.normal.copy()
+        anchor = fr.anchor.copy()
+        rb = self.rigid
+        if rb is not None:
+            # the anchors move with the target: a node that sticks follows its surface
+            pl_start = rb.placement(self.q)
+            q = rb.q_at(t, self.q)
+            self._pl = rb.placement(q)
+            x_start_b = pl_start.to_body(x_start)
+            held = np.flatnonzero(active)
+            anchor[held] = self._pl.to_world(pl_start.to_body(X[held] + anchor[held])) - X[held]
+        stick = fr.stick & active
+        direction = fr.direction.copy()
+        bound = slip_bound(active, self.lam, mu)
+        # previously active nodes without a state (none: the arrays start at zero) stick
+        flips = np.zeros(n, dtype=np.int64)
+        frozen = np.zeros(n, dtype=bool)
+        u = self.u
+        cand = self.candidates
+        f_ext = self.external_force(t)
+        seeded = self.seed_touching(active, p, normal, u)
+        if seeded.size:  # they stick where they touch (as the nodes the set adds below)
+            anchor[seeded] = p[seeded] - X[seeded]
+            stick[seeded] = True
+        k_node = self.stiffness_diagonal().reshape(-1, 3).mean(axis=1)  # [N/m]
+        k_cap = SPRING_CAP * k_node
+        spring = k_cap.copy()  # perpendicular stiffness g/|s| of each slip node [N/m]
+        # damping of that Newton step per node: doubled where the direction's change grew
+        damp = np.ones(n)
+        last_dd = np.full(n, np.inf)
+        solve_s = 0.0
+        solves = 0
+        geo_res = 0.0
+        relaxed = False
+        outer = 0
+        tight = LOOSE_RTOL is None  # the solves of this outer iteration at the backend's rtol
+        pulling = 0
+        for outer in range(1, MAX_OUTER_ITERATIONS + 1):
+            last_dd[:] = np.inf  # a new bound: the directions' changes start afresh
+            for _inner in range(1, self.max_iter + 1):
+                solves += 1
+                nodes = np.flatnonzero(active)
+                pw, nw = self._world(p[nodes], normal[nodes])
+                R = normal_rotation(n, nodes, nw)
+                t1 = np.zeros((n, 3))
+                t2 = np.zeros((n, 3))
+                if nodes.size:
+                    t1[nodes], t2[nodes] = tangent_basis(nw)
+                sn = nodes[stick[nodes]]
+                sl = nodes[~stick[nodes]]
+                c_vals = np.einsum("ij,ij->i", nw, pw - X[nodes])
+                fixed = np.concatenate([d_dofs, 3 * nodes, 3 * sn + 1, 3 * sn + 2])
+                vals = np.concatenate([
+                    d_vals, c_vals, np.einsum("ij,ij->i", t1[sn], anchor[sn]),
+                    np.einsum("ij,ij->i", t2[sn], anchor[sn])])
+                # slip nodes: the friction force -g s/|s| linearized at the last slip s0 along
+                # d = s0/|s0|: -g d - k (I - d d^T)(s - s0), k = g/|s0| (capped), s = P(u - a);
+                # k (I - d d^T) in the (t1, t2) DOFs keeps the system symmetric positive
+                # definite, and at the fixed point (s parallel to d) it carries no force
+                blk = slip_block(sl, t1, t2, direction, spring, n)
+                a1 = np.einsum("ij,ij->i", t1[sl], anchor[sl])
+                a2 = np.einsum("ij,ij->i", t2[sl], anchor[sl])
+                i1, i2, m11, m12, m22 = blk.i1, blk.i2, blk.m11, blk.m12, blk.m22
+                f = np.zeros(3 * n)
+                f[i1] = -bound[sl] * blk.d1 + m11 * a1 + m12 * a2
+                f[i2] = -bound[sl] * blk.d2 + m12 * a1 + m22 * a2
+                # a loose solve's round-off may flip a node at the edge of the cone back and
+                # forth: after LOOSE_INNER loose solves in one outer iteration, tight ones
+                tight = tight or _inner > LOOSE_INNER
+                if f_ext is not None:
+                    f = f + R.T @ f_ext
+                res = self._solve(R, fixed, vals, R.T @ u, forces=f, extra=blk.K.tocsr(),
+                                rtol=None if tight else LOOSE_RTOL)
+                solve_s += res.seconds
+                u = R @ res.u
+                nd, na, ns = d_dofs.size, nodes.size, sn.size
+                lam = np.zeros(n)
+                lam[nodes] = res.reactions[nd:nd + na]
+                ft = np.zeros((n, 3))
+                r1 = res.reactions[nd + na:nd + na + ns]
+                r2 = res.reactions[nd + na + ns:]
+                ft[sn] = r1[:, None] * t1[sn] + r2[:, None] * t2[sn]
+                ft[sl] = -bound[sl, None] * direction[sl]
+                slip_inc = np.zeros((n, 3))
+                slip_inc[nodes] = tangential_part(u.reshape(-1, 3)[nodes] - anchor[nodes], nw)
+                # ---- normal set (as without friction)
+                proj = self._project(cand, u)
+                gap = proj.signed_distance
+                set_change = active_set.update_normal_set(cand, active, lam, frozen, proj, p,
+                                                          normal, self.pen_tol, self.h, solves)
+                release, add, geo_res = set_change.release, set_change.add, set_change.geo_res
+                strict, relaxed = set_change.strict, set_change.relaxed
+                # ---- stick / slip at the fixed bound (the hysteresis band: tangential.py)
+                ss = update_stick_slip(sn, sl, ft, bound, lam, slip_inc, k_node, k_cap, stick,
+                                       direction, spring, damp, last_dd)
+                to_slip, to_stick, d_change, ftol = ss.to_slip, ss.to_stick, ss.d_change, ss.ftol
+                same = (release.size == 0 and add.size == 0 and to_slip.size == 0
+                        and to_stick.size == 0)
+                if same and (strict or relaxed):  # the directions: checked with the bound
+                    break
+                active_set.apply_set_change(set_change, cand, proj, active, p, normal, flips,
+                                            frozen, x_start if rb is None else x_start_b,
+                                            self._body(X + u.reshape(-1, 3)), self.target,
+                                            self.step + 1)
+                stick[release] = False
+                direction[release] = 0.0
+                # a node that touches within the step sticks at the closest point of the target
+                # to where it was at the start of the step: independent of the iterate in which
+                # it was added (exact for a node approaching along the normal)
+                stick[add] = True
+                direction[add] = 0.0
+                if rb is None:
+                    anchor[add] = project_to_surface(self.target, x_start[add]).points - X[add]
+                else:
+                    anchor[add] = self._pl.to_world(
+                        project_to_surface(self.target, x_start_b[add]).points) - X[add]
+                bound[add] = 0.0
+            else:
+                raise RunFailure(
+                    f"Coulomb friction: the inner active set did not converge at step "
+                    f"{self.step + 1} (t = {t:g} s, outer iteration {outer}) after {self.max_iter} "
+                    f"iterations: {add.size} node(s) penetrating, {release.size} pulling, "
+                    f"{to_slip.size + to_stick.size} changing between stick and slip; raise "
+                    "run.max_active_set_iterations or use smaller steps")
+            new_bound = slip_bound(active, lam, mu)
+            scale = float(new_bound.max())
+            change = float(np.abs(new_bound - bound).max())
+            # the ping-pong guard counts over the step, so it may freeze a node active that
+            # pulls under a later bound (23 of 114 on a sliding tet10 hemisphere, and the step
+            # was accepted): such nodes are unfrozen, and the step is not converged
+            pull = frozen & active & (lam < -set_change.release_tol)
+            pulling = int(pull.sum())
+            if (change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and tight
+                    and pulling == 0):
+                break
+            frozen[pull] = False
+            flips[pull] = 0
+            # once the bound has nearly settled, every solve at the backend's tolerance
+            tight = tight or change <= LOOSE_UNTIL * scale
+            # a bound that stopped converging (no gain over two outer iterations: the sets
+            # alternate between two states, a node joining and leaving the contact in every
+            # other one) is relaxed for the rest of the step; converging ones are untouched
+            bound = new_bound
+        else:
+            raise RunFailure(
+                f"Coulomb friction: the Tresca fixed point did not converge at step "
+                f"{self.step + 1} (t = {t:g} s) in {MAX_OUTER_ITERATIONS} outer iterations: "
+                f"the slip bound still changes by {change:.3g} N "
+                f"({change / max(scale, 1e-300):.3g} of its largest value), {pulling} node(s) "
+                "pulling; use smaller steps")
+        free = cand[~active[cand]]
+        x_end = X[free] + u.reshape(-1, 3)[free]
+        if rb is None:
+            check_passed_through(self.target, x_start[free], x_end, free, self.step + 1,
+                                 self.pen_tol)
+        else:
+            check_passed_through(self.target, x_start_b[free], self._body(x_end), free,
+                                 self.step + 1, self.pen_tol)
+        check_inversion(X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+        # slip nodes at rest on the cone (the band above) stuck in this step
+        stick = settled_stick(stick, active, slip_inc, k_node, ftol)
+        # the normals the last solve enforced (in the current frame)
+        solved = normal if rb is None else self._pl.rotate(normal)
+        self.certify(u, active, lam, solved, gap, external=f_ext, tangential=ft, mu=mu,
+                   slip_increment=slip_inc, stick=stick)
+        if rb is not None:
+            self._certify_body(q, lam[:, None] * solved + ft, active, self._pl.to_world(p),
+                               self._pl, rb.motion.loads(t), u)
+        fr.commit(active, stick, slip_inc, bound, direction, ft, u.reshape(-1, 3))
+        self.u, self.active, self.p, self.normal, self.lam = u, active, p, normal, lam
+        self.time = t
+        self.frozen = int(frozen.sum())
+        self.relaxed = bool(relaxed)
+        self.last_geometric_residual = geo_res
+        return solve_s, solves, outer
 
     def friction_summary(self) -> dict | None:
         """summary.json's ``friction`` entry (``tangential.friction_summary``)."""
