@@ -37,8 +37,8 @@ def _block(push: float, mu: float, nu: float = 0.0, angle: float = 0.0, size: fl
     motion = rot @ np.array([push, 0.0, -DELTA])
     dofs = (3 * top[:, None] + np.arange(3)).ravel()
     vel = np.tile(motion, top.size)
-    ctx = StepperContext(SourceBody(src), Material(E, nu), RigidTarget(tgt),
-                         Driven(dofs=dofs, velocity=vel), 1.0)
+    ctx = StepperContext.rigid_pair(SourceBody(src), Material(E, nu), RigidTarget(tgt),
+                                    Driven(dofs=dofs, velocity=vel), 1.0)
     return FrictionalStepper(ctx, FrictionlessOptions(friction=mu)), rot
 
 
@@ -102,7 +102,7 @@ def test_incline_force_ratio():
 
 def test_mu_zero_is_the_frictionless_path_bit_for_bit():
     a, _ = _block(1e-5, 0.0, nu=0.3)
-    ctx = StepperContext(a.source, a.material, a.target, a.driven, 1.0)
+    ctx = StepperContext.rigid_pair(a.source, a.material, a.target, a.driven, 1.0)
     b = FrictionlessStepper(ctx)  # default options: no friction key at all
     for _ in range(2):
         ra, rb = a.advance(), b.advance()

@@ -39,8 +39,9 @@ def _pad(mu: float = MU, cls=FiniteStrainFrictionalStepper):
     slide = VelocityProfile((0.0, 2.0, 2.0), (0.0, 0.0, 1e-3))
     drv = Driven(dofs=dofs, velocity=np.zeros(dofs.size), profiles=(press, slide),
                  profile=np.where(comp == 2, 0, np.where(comp == 0, 1, -1)))
-    ctx = StepperContext(SourceBody(src), NeoHookean(5e7, 0.3), RigidTarget(tgt), drv, 0.5,
-                         solver="superlu")
+    ctx = StepperContext.rigid_pair(SourceBody(src), NeoHookean(5e7, 0.3), RigidTarget(tgt), drv,
+                                    0.5,
+                                    solver="superlu")
     return cls(ctx, FiniteStrainOptions(friction=mu))
 
 
@@ -74,7 +75,8 @@ def test_the_registry_runs_friction_at_finite_strain_with_the_extension():
     class Run:  # the RunSpec attributes the options read
         friction, max_newton_iterations, max_cutbacks = MU, 30, 6
 
-    ctx = StepperContext(st.source, st.material, st.target, st.driven, 0.5, solver="superlu")
+    ctx = StepperContext.rigid_pair(st.source, st.material, st.target, st.driven, 0.5,
+                                    solver="superlu")
     assert type(make_stepper("frictionless", ctx, Run())) is FiniteStrainFrictionalStepper
     Run.friction = 0.0
     assert type(make_stepper("frictionless", ctx, Run())) is FiniteStrainStepper
@@ -97,11 +99,12 @@ def _cycle_pad(scale: float = 1.0, finite: bool = True):
     drv = Driven(dofs=dofs, velocity=np.zeros(dofs.size), profiles=(press, slide),
                  profile=np.where(comp == 2, 0, np.where(comp == 0, 1, -1)))
     if finite:
-        ctx = StepperContext(SourceBody(src), NeoHookean(5e7, 0.3), RigidTarget(tgt), drv,
-                             0.5, solver="superlu")
+        ctx = StepperContext.rigid_pair(SourceBody(src), NeoHookean(5e7, 0.3), RigidTarget(tgt),
+                                        drv,
+                                        0.5, solver="superlu")
         return FiniteStrainFrictionalStepper(ctx, FiniteStrainOptions(friction=MU))
-    ctx = StepperContext(SourceBody(src), Material(5e7, 0.3), RigidTarget(tgt), drv, 0.5,
-                         solver="superlu")
+    ctx = StepperContext.rigid_pair(SourceBody(src), Material(5e7, 0.3), RigidTarget(tgt), drv, 0.5,
+                                    solver="superlu")
     return FrictionalStepper(ctx, FrictionlessOptions(friction=MU))
 
 

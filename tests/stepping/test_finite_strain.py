@@ -36,8 +36,10 @@ def _driven(dofs, vel):
 
 
 def _stepper(src, tgt, driven, material=MAT, **opts):
-    return FiniteStrainStepper(StepperContext(SourceBody(src), material, tgt, driven, 1.0,
-                                              solver="superlu"), FiniteStrainOptions(**opts))
+    return FiniteStrainStepper(StepperContext.rigid_pair(SourceBody(src), material, tgt, driven,
+                                                         1.0,
+                                                         solver="superlu"),
+                                                         FiniteStrainOptions(**opts))
 
 
 def _lateral_stretch(la: float) -> float:
@@ -124,8 +126,9 @@ def test_rigid_rotation_has_no_stress_unlike_small_strain():
     assert np.abs(res.displacement - u_end).max() <= 1e-12 * L
     assert res.von_mises.max() <= 1e-10 * E
     assert np.abs(res.extra_cell_data["J"] - 1.0).max() <= 1e-12
-    lin = FrictionlessStepper(StepperContext(body, LinearElastic(E, NU), tgt, driven, 1.0,
-                                             solver="superlu"))
+    lin = FrictionlessStepper(StepperContext.rigid_pair(body, LinearElastic(E, NU), tgt, driven,
+                                                        1.0,
+                                                        solver="superlu"))
     for _ in range(10):
         lres = lin.advance()
     sig = element_stresses(element_strains(X, src.cells, lres.displacement.ravel()),
@@ -188,10 +191,11 @@ def test_small_load_hertz_force_equals_the_small_strain_one():
     driven = _driven((3 * flat[:, None] + np.arange(3)).ravel(),
                      np.tile([0.0, 0.0, -d], flat.size))
     body = SourceBody(src)
-    lin = FrictionlessStepper(StepperContext(body, LinearElastic(1e7, NU), tgt, driven, 1.0,
-                                             solver="amg")).advance()
-    nh = FiniteStrainStepper(StepperContext(body, NeoHookean(1e7, NU), tgt, driven, 1.0,
-                                            solver="amg")).advance()
+    lin = FrictionlessStepper(StepperContext.rigid_pair(body, LinearElastic(1e7, NU), tgt, driven,
+                                                        1.0,
+                                                        solver="amg")).advance()
+    nh = FiniteStrainStepper(StepperContext.rigid_pair(body, NeoHookean(1e7, NU), tgt, driven, 1.0,
+                                                       solver="amg")).advance()
     assert lin.contact.sum() >= 15 and np.array_equal(lin.contact, nh.contact)
     assert nh.force[2] == pytest.approx(lin.force[2], rel=5e-3)
     assert nh.max_strain < 0.05
@@ -215,8 +219,8 @@ def test_compression_to_half_height_with_cg_at_nu_045_matches_the_closed_form(or
     mat = NeoHookean(E, 0.45)
     lam, mu = mat.lame()
     src, tgt, driven = _compression(order, False, steps)
-    st = FiniteStrainStepper(StepperContext(SourceBody(src), mat, tgt, driven, 1.0,
-                                            solver="amg"), FiniteStrainOptions())
+    st = FiniteStrainStepper(StepperContext.rigid_pair(SourceBody(src), mat, tgt, driven, 1.0,
+                                                       solver="amg"), FiniteStrainOptions())
     X = src.points
     for k in range(1, steps + 1):
         res = st.advance()

@@ -43,7 +43,8 @@ def _block(order: int, size: float = 0.007):
 @pytest.mark.parametrize("order", [1, 2])
 def test_contact_patch_test_uniform_stress(order):
     src, tgt, driven = _block(order)
-    st = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt, driven, 1.0))
+    st = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), Material(E, NU), tgt,
+                                                       driven, 1.0))
     res = st.advance()
     s = element_stresses(element_strains(src.points, src.cells, st.u), Material(E, NU))
     ref = E * DELTA / H
@@ -62,7 +63,8 @@ def test_contact_patch_test_uniform_stress(order):
 
 def test_release_when_motion_reverses():
     src, tgt, driven = _block(1)
-    st = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt, driven, 1.0))
+    st = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), Material(E, NU), tgt,
+                                                       driven, 1.0))
     assert st.advance().contact_nodes > 0
     # the top now rises: u_top(t = 2 s) = +DELTA, the block lifts off
     st.driven = Driven(dofs=driven.dofs, velocity=-0.5 * driven.velocity)
@@ -74,11 +76,13 @@ def test_release_when_motion_reverses():
 
 def test_resume_is_bitwise():
     src, tgt, driven = _block(1)
-    a = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt, driven, 1.0))
+    a = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), Material(E, NU), tgt,
+                                                      driven, 1.0))
     a.advance()
     saved = copy.deepcopy(a.state())
     ra = a.advance()
-    b = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt, driven, 1.0))
+    b = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), Material(E, NU), tgt,
+                                                      driven, 1.0))
     b.load_state(saved)
     rb = b.advance()
     assert np.array_equal(ra.points, rb.points)
@@ -100,7 +104,8 @@ def test_frozen_and_relaxed_counts_reported():
     # a flat contact settles exactly: nothing frozen by the ping-pong guard, no relaxed
     # acceptance; the counters exist on the stepper and the total survives a resume
     src, tgt, driven = _block(1)
-    st = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt, driven, 1.0))
+    st = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), Material(E, NU), tgt,
+                                                       driven, 1.0))
     st.advance()
     assert (st.frozen, st.frozen_total, st.relaxed, st.relaxed_total) == (0, 0, False, 0)
     assert st.state().counters["frozen_total"] == st.frozen_total

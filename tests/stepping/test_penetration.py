@@ -231,8 +231,9 @@ def test_step_size_rule_counts_the_length_of_diagonal_motion():
     target, src, far = _balls()
     layer = target.layer_thickness
     s = 0.8 * layer
-    st = PaperStepper(StepperContext(src, Material(5e7, 0.3), target,
-                                     _driven(far, {0: -s, 1: -s, 2: 0.0}), 1.0, solver="superlu"))
+    st = PaperStepper(StepperContext.rigid_pair(src, Material(5e7, 0.3), target,
+                                                _driven(far, {0: -s, 1: -s, 2: 0.0}), 1.0,
+                                                solver="superlu"))
     res = st.advance()
     assert res.substeps == 2
     assert res.max_penetration <= st.pen_tol
@@ -243,12 +244,12 @@ def test_moving_away_needs_no_substeps():
     target, src, far = _balls()
     v = 50.0 * target.layer_thickness
     for stepper in (
-        PaperStepper(StepperContext(src, Material(5e7, 0.3), target,
-                                    _driven(far, {0: v, 1: 0.0, 2: 0.0}), 1.0,
-                                    np.array([v, 0.0, 0.0]), solver="superlu")),
-        FrictionlessStepper(StepperContext(src, Material(5e7, 0.3), target,
-                                           _driven(src.surface_nodes, {0: v, 1: 0.0, 2: 0.0}),
-                                           1.0, solver="superlu")),
+        PaperStepper(StepperContext.rigid_pair(src, Material(5e7, 0.3), target,
+                                               _driven(far, {0: v, 1: 0.0, 2: 0.0}), 1.0,
+                                               np.array([v, 0.0, 0.0]), solver="superlu")),
+        FrictionlessStepper(StepperContext.rigid_pair(
+            src, Material(5e7, 0.3), target, _driven(src.surface_nodes, {0: v, 1: 0.0, 2: 0.0}),
+            1.0, solver="superlu")),
     ):
         res = stepper.advance()
         assert res.substeps == 1 and res.contact_nodes == 0
@@ -260,11 +261,13 @@ def test_a_step_needing_too_many_substeps_is_refused(dt, formulation):
     target, src, far = _balls()
     v = {0: -1e-3, 1: 0.0, 2: 0.0}
     if formulation == "paper":
-        st = PaperStepper(StepperContext(src, Material(5e7, 0.3), target, _driven(far, v), dt,
-                                         np.array([-1e-3, 0.0, 0.0]), solver="superlu"))
+        st = PaperStepper(StepperContext.rigid_pair(src, Material(5e7, 0.3), target,
+                                                    _driven(far, v), dt,
+                                                    np.array([-1e-3, 0.0, 0.0]), solver="superlu"))
     else:
-        st = FrictionlessStepper(StepperContext(src, Material(5e7, 0.3), target, _driven(far, v),
-                                                dt, solver="superlu"))
+        st = FrictionlessStepper(StepperContext.rigid_pair(src, Material(5e7, 0.3), target,
+                                                           _driven(far, v),
+                                                           dt, solver="superlu"))
     with pytest.raises(RunFailure) as exc:
         st.advance()
     msg = str(exc.value)

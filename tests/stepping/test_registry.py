@@ -36,9 +36,9 @@ def _context() -> StepperContext:
     dofs = (3 * top[:, None] + np.arange(3)).ravel()
     vel = np.tile([0.0, 0.0, -DELTA], top.size)
     o = np.argsort(dofs)
-    return StepperContext(SourceBody(src), Material(5e7, 0.3), tgt,
-                          Driven(dofs=dofs[o], velocity=vel[o]), 1.0,
-                          translation=np.array([0.0, 0.0, -DELTA]), solver="superlu")
+    return StepperContext.rigid_pair(SourceBody(src), Material(5e7, 0.3), tgt,
+                                     Driven(dofs=dofs[o], velocity=vel[o]), 1.0,
+                                     translation=np.array([0.0, 0.0, -DELTA]), solver="superlu")
 
 
 def _run_spec(name: str) -> RunSpec:

@@ -77,9 +77,9 @@ def _check_uniaxial(src, u, p, rel=1e-8):
 @pytest.mark.parametrize("order", [1, 2])
 def test_pressure_on_a_block_on_a_frictionless_floor(order):
     src, tgt = _block(order)
-    st = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt,
-                                            _pins(src.points), 1.0,
-                                            load=_load(src, PRESSURE, (P,))))
+    st = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), Material(E, NU), tgt,
+                                                       _pins(src.points), 1.0,
+                                                       load=_load(src, PRESSURE, (P,))))
     res = st.advance()
     _check_uniaxial(src, st.u, P)
     # the floor carries the whole load: p A
@@ -89,9 +89,9 @@ def test_pressure_on_a_block_on_a_frictionless_floor(order):
 
 def test_pressure_with_coulomb_friction_on_the_floor():
     src, tgt = _block(1)
-    st = FrictionalStepper(StepperContext(SourceBody(src), Material(E, NU), tgt,
-                                          _pins(src.points), 1.0,
-                                          load=_load(src, PRESSURE, (P,))),
+    st = FrictionalStepper(StepperContext.rigid_pair(SourceBody(src), Material(E, NU), tgt,
+                                                     _pins(src.points), 1.0,
+                                                     load=_load(src, PRESSURE, (P,))),
                            FrictionlessOptions(friction=0.3))
     res = st.advance()
     assert res.force[2] == pytest.approx(P * L * L, rel=1e-8)
@@ -99,11 +99,12 @@ def test_pressure_with_coulomb_friction_on_the_floor():
 
 def test_pressure_in_the_paper_scheme_with_a_bottom_roller():
     src, tgt = _block(1, floor=-0.005)  # the floor out of reach: the roller holds it
-    st = PaperStepper(StepperContext(SourceBody(src), Material(E, NU), tgt,
-                                     _pins(src.points, bottom_roller=True), 1.0,
-                                     translation=None,
-                                     load=_load(src, PRESSURE, ((LoadTable((0.0, 2.0),
-                                                                           (0.0, 2 * P))),))))
+    st = PaperStepper(StepperContext.rigid_pair(SourceBody(src), Material(E, NU), tgt,
+                                                _pins(src.points, bottom_roller=True), 1.0,
+                                                translation=None,
+                                                load=_load(src, PRESSURE, ((LoadTable((0.0, 2.0),
+                                                                                      (0.0,
+                                                2 * P))),))))
     st.advance()  # t = 1 s: p = P
     _check_uniaxial(src, (st.x - src.points).ravel(), P)
 
@@ -111,9 +112,10 @@ def test_pressure_in_the_paper_scheme_with_a_bottom_roller():
 def test_traction_table_in_time():
     src, tgt = _block(1)
     table = LoadTable((0.0, 2.0, 3.0), (0.0, -2 * P, -P))  # t_z [Pa]: linear, not integrated
-    st = FrictionlessStepper(StepperContext(SourceBody(src), Material(E, NU), tgt,
-                                            _pins(src.points), 1.0,
-                                            load=_load(src, TRACTION, (0.0, 0.0, table))))
+    st = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), Material(E, NU), tgt,
+                                                       _pins(src.points), 1.0,
+                                                       load=_load(src, TRACTION, (0.0, 0.0,
+                                                       table))))
     for t, p in ((1.0, P), (2.0, 2 * P), (3.0, P), (4.0, P)):
         res = st.advance()
         assert st.time == t
@@ -143,7 +145,7 @@ def test_neo_hookean_block_under_a_follower_pressure(order):
     lam_, mu = mat.lame()
     p = 0.3 * E_r  # a large compression (about 25 %)
     src, tgt = _block(order)
-    st = FiniteStrainStepper(StepperContext(
+    st = FiniteStrainStepper(StepperContext.rigid_pair(
         SourceBody(src), mat, tgt, _pins(src.points), 1.0, solver="superlu",
         load=_load(src, PRESSURE, (LoadTable((0.0, 1.0), (0.0, p)),))))
     res = st.advance()
@@ -165,7 +167,7 @@ def test_neo_hookean_block_under_a_follower_pressure(order):
 def test_neo_hookean_follower_tangent_against_finite_differences():
     mat = NeoHookean(1.0e6, 0.3)
     src, tgt = _block(2)
-    st = FiniteStrainStepper(StepperContext(
+    st = FiniteStrainStepper(StepperContext.rigid_pair(
         SourceBody(src), mat, tgt, _pins(src.points), 1.0, solver="superlu",
         load=BodyLoad(_load(src, PRESSURE, (3.0e5,)).entries
                       + _load(src, TRACTION, (1.0e4, 0.0, -2.0e4)).entries)))

@@ -51,8 +51,8 @@ def _driven(src) -> Driven:
 
 def _press(target: RigidTarget, steps: int):
     src = _hemisphere()
-    st = FrictionlessStepper(StepperContext(SourceBody(src), MAT, target, _driven(src),
-                                            PRESS / steps))
+    st = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), MAT, target, _driven(src),
+                                                       PRESS / steps))
     for _ in range(steps):
         res = st.advance()
     return st, res
@@ -78,7 +78,7 @@ def test_frictionless_one_large_step_does_not_pass_through_a_thin_plate():
 def test_paper_one_large_step_does_not_pass_through_a_thin_plate():
     src = _hemisphere()
     target = _plate(0.002)
-    st = PaperStepper(StepperContext(SourceBody(src), MAT, target, _driven(src), PRESS))
+    st = PaperStepper(StepperContext.rigid_pair(SourceBody(src), MAT, target, _driven(src), PRESS))
     res = st.advance()
     surf = st.source.surface_nodes
     assert res.points[surf, 2].min() >= -st.pen_tol
@@ -96,9 +96,11 @@ def test_pushed_through_the_far_side_stops_the_run(monkeypatch, stepper):
     src = _hemisphere()
     target = _plate(0.002)
     if stepper == "paper":
-        st = PaperStepper(StepperContext(SourceBody(src), MAT, target, _driven(src), PRESS))
+        st = PaperStepper(StepperContext.rigid_pair(SourceBody(src), MAT, target, _driven(src),
+                                                    PRESS))
     else:
-        st = FrictionlessStepper(StepperContext(SourceBody(src), MAT, target, _driven(src), PRESS))
+        st = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), MAT, target,
+                                                           _driven(src), PRESS))
     with pytest.raises(RunFailure) as exc:
         st.advance()
     assert "pushed out through the far side of the target" in str(exc.value)
@@ -122,21 +124,23 @@ def test_passing_through_and_out_again_stops_the_run(monkeypatch, stepper):
     driven = Driven(dofs=dofs, velocity=np.where(dofs % 3 == 2, -0.005, 0.0))
     target = _plate(0.002)
     if stepper == "paper":
-        st = PaperStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0,
-                                         solver="superlu"))
+        st = PaperStepper(StepperContext.rigid_pair(SourceBody(src), MAT, target, driven, 1.0,
+                                                    solver="superlu"))
     else:
-        st = FrictionlessStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0,
-                                                solver="superlu"))
+        st = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), MAT, target, driven,
+                                                           1.0,
+                                                           solver="superlu"))
     with pytest.raises(RunFailure) as exc:
         st.advance()
     assert "passed through the target within one step" in str(exc.value)
     # with the step-size rule a 1.2 mm press is split and the block stops on the plate
     monkeypatch.undo()
     driven = Driven(dofs=dofs, velocity=np.where(dofs % 3 == 2, -0.0012, 0.0))
-    st = (PaperStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0, solver="superlu"))
+    st = (PaperStepper(StepperContext.rigid_pair(SourceBody(src), MAT, target, driven, 1.0,
+                                                 solver="superlu"))
           if stepper == "paper" else
-          FrictionlessStepper(StepperContext(SourceBody(src), MAT, target, driven, 1.0,
-                                                solver="superlu")))
+          FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), MAT, target, driven, 1.0,
+                                                           solver="superlu")))
     res = st.advance()
     assert res.substeps >= 2 and res.contact_nodes > 0
     assert res.points[st.source.surface_nodes, 2].min() >= -st.pen_tol

@@ -19,7 +19,11 @@ class RigidTarget(ContactSurface):
     Every attribute of :class:`ContactSurface` is available and computed once;
     :meth:`~ContactSurface.update` raises
     :class:`~tetcontact.contact.surface.FrozenSurfaceError`.
+
+    Attributes:
+        mesh: The mesh it was built from (the rigid body's ``model.Body.mesh``).
     """
 
     def __init__(self, mesh: TetMesh) -> None:
         super().__init__(mesh, frozen=True, name="target")
+        self.mesh = mesh

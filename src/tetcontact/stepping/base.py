@@ -8,18 +8,21 @@ A stepper advances one body set through the steps of a run; the run loop
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem
+
 if TYPE_CHECKING:
     from tetcontact.contact.target import RigidTarget
-    from tetcontact.fem.material import Material
-    from tetcontact.model import BodyLoad
+    from tetcontact.materials.base import MaterialModel
+    from tetcontact.model import BodyLoad, Driven, RigidMotion
     from tetcontact.stepping.certificate import CertificateTolerances
     from tetcontact.stepping.common import SourceBody, StepResult, Timers
-    from tetcontact.stepping.setup import Driven
 
 __all__ = ["STATE_FORMAT", "StateFormatError", "Stepper", "StepperContext", "StepperState"]
 
@@ -48,40 +51,141 @@ class StateFormatError(ValueError):
 
 @dataclass(frozen=True)
 class StepperContext:
-    """What every stepper is built from (one record, the same for every formulation).
+    """What every stepper is built from: the problem and the pair(s) it takes (one record,
+    the same for every formulation).
+
+    The registry checks the selected pairs against what the formulation declares
+    (``registry.Formulation.refusal_of``) before it builds the stepper. A node-to-surface
+    stepper takes one pair, a deformable body (``ContactPair.source``) against a rigid one
+    (``ContactPair.target``), and reads it through the properties below (``source``,
+    ``material``, ``target``, ``driven``, ``load``, ``rigid``, ``rigid_name``); a mortar
+    stepper reads :attr:`pairs` and :attr:`problem`.
 
     Attributes:
-        source: The deformable body.
-        material: Its linear-elastic material.
-        target: The rigid, fixed target.
-        driven: Prescribed DOFs and their velocities [m/s].
+        problem: The bodies and contact pairs (``model.Problem``).
+        pair: Index of the pair in ``problem.pairs`` the stepper takes, or the indices
+            of several (:attr:`pair_indices`).
         dt: Step [s].
         translation: Common velocity ``(3,)`` [m/s] when every prescribed motion is the
             same rigid translation, else ``None`` (formulations may ignore it).
         solver: Linear-solver backend name (``"auto"``, ``"amg"``, ...).
         timers: Phase timers to add to (``None``: the stepper keeps its own).
-        share: A distributed run's element share (``solve.distributed.ElementShare``):
-            a stepper that supports it assembles only this rank's elements and gives
-            the share to its ``DirichletSolver``; ``None``: every element (serial).
-        load: The deformable body's surface loads (``model.BodyLoad``: nodal forces at a
-            time; pressures for a follower load); ``None``: no load.
-        rigid: The target's six components when it moves or carries a load
-            (``model.rigid.RigidMotion``); None: held fixed (every formulation).
-        rigid_name: The rigid body's name (messages, history columns).
+        share: A distributed run's element share (``solve.distributed.ElementShare``, or
+            of several bodies): a stepper that supports it assembles only this rank's
+            elements and gives the share to its solver; ``None``: every element (serial).
+        geometry: Contact geometry already built, by body name (the ``SourceBody`` of a
+            deformable body, the ``RigidTarget`` of a rigid one), so that the run's checks
+            and the stepper share one; what is missing is built on first use.
     """
 
-    source: SourceBody
-    material: Material
-    target: RigidTarget
-    driven: Driven
+    problem: Problem
+    pair: int | tuple[int, ...]
     dt: float
     translation: np.ndarray | None = None
     solver: str = "auto"
     timers: Timers | None = None
     share: Any = None
-    load: BodyLoad | None = None
-    rigid: Any = None
-    rigid_name: str = "target"
+    geometry: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @classmethod
+    def rigid_pair(cls, source: SourceBody, material: MaterialModel, target: RigidTarget,
+                   driven: Driven, dt: float, translation: np.ndarray | None = None, *,
+                   solver: str = "auto", timers: Timers | None = None, share: Any = None,
+                   load: BodyLoad | None = None, rigid: Any = None,
+                   rigid_name: str = "target", source_name: str = "source",
+                   formulation: str = "") -> StepperContext:
+        """The context of one deformable body against one rigid body, from their built
+        geometry (a problem of two bodies and one pair; tests, validation cases).
+
+        Args:
+            source: The deformable body's geometry; ``material`` its material model,
+                ``driven`` its prescribed DOFs, ``load`` its surface loads (None: none).
+            target: The rigid body's geometry; ``rigid`` its motion
+                (``model.RigidMotion``; None: held fixed), ``rigid_name`` its name.
+            formulation: The pair's ``ContactPair.formulation`` (records only).
+        """
+        bodies = [Body(source_name, DEFORMABLE, source.mesh, source.mesh.element,
+                       material=material, driven=driven, load=load),
+                  Body(rigid_name, RIGID, target.mesh, target.mesh.element, motion=rigid)]
+        problem = Problem.from_bodies(bodies, [ContactPair(source_name, rigid_name,
+                                                           formulation)])
+        return cls(problem, 0, dt, translation=translation, solver=solver, timers=timers,
+                   share=share, geometry={source_name: source, rigid_name: target})
+
+    @property
+    def pair_indices(self) -> tuple[int, ...]:
+        """The selected pairs' indices in ``problem.pairs``."""
+        return (self.pair,) if isinstance(self.pair, int) else tuple(self.pair)
+
+    @property
+    def pairs(self) -> tuple[ContactPair, ...]:
+        """The selected contact pairs, in order."""
+        return tuple(self.problem.pairs[i] for i in self.pair_indices)
+
+    @property
+    def contact(self) -> ContactPair:
+        """The (first) selected pair: a node-to-surface stepper's only one."""
+        return self.problem.pairs[self.pair_indices[0]]
+
+    @property
+    def deformable(self) -> Body:
+        """The body of :attr:`contact` whose nodes are tested (``ContactPair.source``)."""
+        return self.problem.body(self.contact.source)
+
+    @property
+    def rigid_body(self) -> Body:
+        """The body of :attr:`contact` they stay out of (``ContactPair.target``)."""
+        return self.problem.body(self.contact.target)
+
+    @cached_property
+    def source(self) -> SourceBody:
+        """The deformable body's geometry (``stepping.common.SourceBody``)."""
+        from tetcontact.stepping.common import SourceBody
+
+        name = self.contact.source
+        built = self.geometry.get(name)
+        return SourceBody(self.problem.body(name).mesh) if built is None else built
+
+    @cached_property
+    def target(self) -> RigidTarget:
+        """The rigid body's geometry (``contact.target.RigidTarget``)."""
+        from tetcontact.contact.target import RigidTarget
+
+        name = self.contact.target
+        built = self.geometry.get(name)
+        return RigidTarget(self.problem.body(name).mesh) if built is None else built
+
+    @property
+    def material(self) -> MaterialModel:
+        """The deformable body's material model."""
+        return self.deformable.material
+
+    @property
+    def driven(self) -> Driven:
+        """The deformable body's prescribed DOFs and their velocities [m/s]."""
+        return self.deformable.driven
+
+    @property
+    def load(self) -> BodyLoad | None:
+        """The deformable body's surface loads (``model.BodyLoad``); None: no load."""
+        return self.deformable.load
+
+    @property
+    def rigid(self) -> RigidMotion | None:
+        """The rigid body's six components when it moves or carries a load
+        (``model.RigidMotion``); None: held fixed."""
+        return self.rigid_body.motion
+
+    @property
+    def rigid_name(self) -> str:
+        """The rigid body's name (messages, history columns)."""
+        return self.contact.target
+
+    def materials(self) -> tuple[MaterialModel, ...]:
+        """The material of every deformable body of the selected pairs, in body order."""
+        names = {n for c in self.pairs for n in (c.source, c.target)}
+        return tuple(b.material for b in self.problem.bodies
+                     if b.name in names and b.material is not None)
 
 
 @dataclass

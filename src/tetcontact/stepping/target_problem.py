@@ -398,11 +398,10 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
     # inside it is timed as "assembly")
     with timers.phase("pattern"):
         share = None if coordinator is None else coordinator.share(source_mesh)
-        context = StepperContext(source=source, material=deformable.material, target=target,
-                                 driven=driven, dt=scenario.run.dt, translation=translation,
+        # the one pair; its geometry as the checks above built it
+        context = StepperContext(problem, 0, scenario.run.dt, translation=translation,
                                  solver=scenario.run.solver, timers=timers, share=share,
-                                 load=deformable.load, rigid=rigid.motion,
-                                 rigid_name=rigid.name)
+                                 geometry={deformable.name: source, rigid.name: target})
         stepper = make_stepper(scenario.run.formulation, context, scenario.run)
     return TargetRun(scenario, source_mesh, target_mesh, source, target, deformable, stepper,
                      timers, rigid_body=None if scenario_is_legacy(scenario) else (

@@ -128,8 +128,8 @@ def run_compression(order: int, confined: bool, steps: int) -> CompressionRow:
     src, tgt, driven = compression_case(order, confined, steps)
     mat = NeoHookean(E, NU)
     lam, mu = mat.lame()
-    st = FiniteStrainStepper(StepperContext(SourceBody(src), mat, tgt, driven, 1.0,
-                                            solver="superlu"), FiniteStrainOptions())
+    st = FiniteStrainStepper(StepperContext.rigid_pair(SourceBody(src), mat, tgt, driven, 1.0,
+                                                       solver="superlu"), FiniteStrainOptions())
     for _ in range(steps):
         res = st.advance()
     la = 0.5
@@ -333,7 +333,7 @@ def _rotation() -> tuple[float, float]:
     out = []
     for mat, cls in ((NeoHookean(E, NU), FiniteStrainStepper),
                      (LinearElastic(E, NU), FrictionlessStepper)):
-        st = cls(StepperContext(body, mat, tgt, driven, 1.0, solver="superlu"))
+        st = cls(StepperContext.rigid_pair(body, mat, tgt, driven, 1.0, solver="superlu"))
         for _ in range(10):
             res = st.advance()
         out.append(float(res.von_mises.max()))
@@ -349,10 +349,11 @@ def _small_load() -> tuple[float, float, float, float]:
     driven = _driven((3 * flat[:, None] + np.arange(3)).ravel(),
                      np.tile([0.0, 0.0, -d], flat.size))
     body = SourceBody(src)
-    lin = FrictionlessStepper(StepperContext(body, LinearElastic(1e7, NU), tgt, driven, 1.0,
-                                             solver="amg")).advance()
-    nh = FiniteStrainStepper(StepperContext(body, NeoHookean(1e7, NU), tgt, driven, 1.0,
-                                            solver="amg")).advance()
+    lin = FrictionlessStepper(StepperContext.rigid_pair(body, LinearElastic(1e7, NU), tgt, driven,
+                                                        1.0,
+                                                        solver="amg")).advance()
+    nh = FiniteStrainStepper(StepperContext.rigid_pair(body, NeoHookean(1e7, NU), tgt, driven, 1.0,
+                                                       solver="amg")).advance()
     return d, float(nh.force[2]), float(lin.force[2]), float(nh.max_strain or 0.0)
 
 

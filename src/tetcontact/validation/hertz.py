@@ -343,7 +343,8 @@ def run_hertz(case: HertzCase, ds=(0.25e-3, 0.5e-3, 1e-3, 2e-3), compliance: boo
     o = np.argsort(dofs)
     vel = np.r_[np.full(flat.size, -1.0), np.zeros(3)][o]  # u = -t on the flat face
     body = SourceBody(src)
-    st = FrictionlessStepper(StepperContext(body, mat, target, Driven(dofs[o], vel), 1.0))
+    st = FrictionlessStepper(StepperContext.rigid_pair(body, mat, target, Driven(dofs[o], vel),
+                                                       1.0))
     n = len(ds)
     out = HertzResult(case, np.array(ds), np.zeros(n), np.zeros(n), np.zeros(n),
                       a_fit=np.zeros(n), p0_fit=np.zeros(n))
@@ -389,8 +390,8 @@ def patch_test(order: int, size: float = 0.007) -> dict[str, float]:
     vel = np.r_[np.full(top.size, -delta), 0.0, 0.0, 0.0]
     o = np.argsort(dofs)
     mat = Material(E, nu)
-    st = FrictionlessStepper(StepperContext(SourceBody(src), mat, tgt, Driven(dofs[o], vel[o]),
-                                           1.0))
+    st = FrictionlessStepper(StepperContext.rigid_pair(SourceBody(src), mat, tgt,
+                                                       Driven(dofs[o], vel[o]), 1.0))
     res = st.advance()
     s = element_stresses(element_strains(X, src.cells, st.u), mat)
     ref = E * delta / H

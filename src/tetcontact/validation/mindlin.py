@@ -297,5 +297,6 @@ def _driven(dofs, comp, press: VelocityProfile, push: VelocityProfile) -> Driven
 
 def _stepper(src, target, mat, dofs, comp, press, push, mu) -> FrictionlessStepper:
     return FrictionalStepper(
-        StepperContext(SourceBody(src), mat, target, _driven(dofs, comp, press, push), 1.0),
+        StepperContext.rigid_pair(SourceBody(src), mat, target, _driven(dofs, comp, press, push),
+                                  1.0),
         FrictionlessOptions(friction=mu))
