@@ -39,7 +39,7 @@ def _message(doc: dict) -> str:
 
 
 def test_every_registered_formulation_declares_its_options():
-    assert set(FORMULATION_OPTIONS) == {*formulation_names(), MORTAR}
+    assert set(FORMULATION_OPTIONS) == set(formulation_names()) and MORTAR in FORMULATION_OPTIONS
 
 
 @pytest.mark.parametrize(("formulation", "key", "value"), [

@@ -21,7 +21,12 @@ from tetcontact.stepping.base import (
     StepperState,
 )
 from tetcontact.stepping.common import SourceBody
-from tetcontact.stepping.registry import formulation_names, get_formulation, make_stepper
+from tetcontact.stepping.registry import (
+    formulation_names,
+    get_formulation,
+    make_stepper,
+    rigid_pair_formulation_names,
+)
 from tetcontact.stepping.setup import Driven
 
 DELTA = 1.0e-4  # top face motion per step [m]
@@ -45,6 +50,14 @@ def _run_spec(name: str) -> RunSpec:
     return RunSpec(formulation=name, dt=1.0, steps=3)
 
 
+def _field(res, name: str) -> np.ndarray:
+    """A step result's field: of the one body (``StepResult``), or of every body one after
+    the other (a mortar step's ``bodies``)."""
+    if hasattr(res, "bodies"):
+        return np.concatenate([np.ravel(getattr(b, name)) for b in res.bodies.values()])
+    return getattr(res, name)
+
+
 def _through_npz(state: StepperState) -> StepperState:
     """``state`` written to and read back from an .npz as the run does (no pickle)."""
     buf = io.BytesIO()
@@ -58,7 +71,10 @@ def test_the_scenario_takes_its_choices_from_the_registries():
     from tetcontact.mesh.generate import SHAPES as generators
     from tetcontact.solve.base import registered_backends
 
-    assert FORMULATIONS == formulation_names() == ("paper", "frictionless", "coulomb")
+    assert formulation_names() == ("paper", "frictionless", "coulomb", "mortar")
+    # the [source]/[target] form's: one deformable body against one rigid body
+    assert FORMULATIONS == rigid_pair_formulation_names() == ("paper", "frictionless",
+                                                              "coulomb")
     assert SHAPES == tuple(generators)
     assert SOLVERS == ("auto", *registered_backends())
 
@@ -83,7 +99,9 @@ def test_options_come_from_the_run_keys_of_their_names(name):
                               max_active_set_iterations=9)
     opts = f.options_from(run)
     fields = [x.name for x in dataclasses.fields(opts)]
-    assert fields and all(getattr(opts, k) == getattr(run, k) for k in fields)
+    # a field without a run key (mortar's method) keeps its default
+    assert fields and all(getattr(opts, k) == getattr(run, k, x.default)
+                          for x in dataclasses.fields(opts) for k in [x.name])
     assert make_stepper(name, _context(), run).max_iter == getattr(opts, fields[0])
 
 
@@ -121,7 +139,7 @@ def test_a_state_round_trips_by_name_and_resumes_bitwise(name):
     b.load_state(back)
     rb = b.advance()
     for f in ("points", "contact_force", "von_mises"):
-        assert getattr(ra, f).tobytes() == getattr(rb, f).tobytes(), f
+        assert _field(ra, f).tobytes() == _field(rb, f).tobytes(), f
     assert (a.step, a.substeps_total, a.contact_iterations_total) == (
         b.step, b.substeps_total, b.contact_iterations_total)
 
@@ -154,3 +172,46 @@ def test_a_state_of_another_formulation_is_refused():
     incomplete = dataclasses.replace(st.state(), arrays={})
     with pytest.raises(ValueError, match="no array u"):
         st.load_state(incomplete)
+
+
+def _two_deformable(ctx: StepperContext) -> StepperContext:
+    """``ctx``'s problem with its rigid body made a deformable block (held at its base)."""
+    from tetcontact.model import DEFORMABLE, Body, ContactPair, Problem
+
+    src = ctx.deformable
+    low = generate_box((0.0, 0.0, -0.02), (0.03, 0.03, 0.0), size=0.01)
+    base = low.node_groups["zmin"]
+    dofs = np.sort((3 * base[:, None] + np.arange(3)).ravel())
+    other = Body("low", DEFORMABLE, low, low.element, material=src.material,
+                 driven=Driven(dofs=dofs, velocity=np.zeros(dofs.size)))
+    problem = Problem.from_bodies([ctx.problem.bodies[0], other],
+                                  [ContactPair(src.name, "low", "")])
+    return StepperContext(problem, 0, 1.0, solver="superlu")
+
+
+@pytest.mark.parametrize("name", rigid_pair_formulation_names())
+def test_a_formulation_refuses_bodies_it_does_not_take_in_one_line(name):
+    ctx = _two_deformable(_context())
+    with pytest.raises(InputError) as exc:
+        make_stepper(name, ctx, _run_spec(name), key="contact[0].formulation")
+    msg = str(exc.value)
+    assert "\n" not in msg and msg.endswith("(contact[0].formulation)")
+    assert (f"formulation '{name}' takes one contact pair of a deformable body against a "
+            "rigid one, not 2 bodies (2 deformable and 0 rigid)") in msg
+    # mortar takes the same problem
+    st = make_stepper("mortar", ctx, _run_spec("mortar"))
+    assert st.state().formulation == "mortar"
+
+
+def test_the_declarations_decide_what_each_formulation_takes():
+    d, r = "deformable", "rigid"
+    paper, mortar = get_formulation("paper"), get_formulation("mortar")
+    assert paper.refusal_of([d, r], [(d, r)]) is None
+    what, why = paper.refusal_of([d, r], [(d, r), (r, d)])
+    assert what == "pairs" and why.endswith("not 2 contact pairs")
+    assert paper.refusal_of([d, r, r], [(d, r)])[0] == "bodies"
+    assert mortar.refusal_of([d, d, r], [(d, d), (d, r)]) is None
+    assert mortar.refusal_of([d, r, r], [(r, r)]) == (
+        "bodies", "a contact pair needs at least one deformable body")
+    assert mortar.takes() == ("any number of contact pairs of a deformable body against a "
+                              "rigid one or two deformable bodies")

@@ -37,6 +37,7 @@ from tetcontact.scenario.schema import (
     Target,
     Velocity,
     as_list,
+    bodies_refusal,
     material_refusal,
 )
 from tetcontact.scenario.thermal_checks import check_thermal
@@ -44,13 +45,13 @@ from tetcontact.scenario.thermal_checks import check_thermal
 __all__ = ["BodiesDocument", "LegacyDocument", "Parts", "SUPPORTED_BODIES", "check_document"]
 
 #: what the node-to-surface formulations compute, said in every refusal of another set of
-#: bodies for them
-SUPPORTED_BODIES = ("the node-to-surface formulations (paper, frictionless, coulomb) run "
+#: bodies for them (which sets they take: ``stepping.registry``, ``Formulation.refusal_of``)
+SUPPORTED_BODIES = (f"the node-to-surface formulations ({', '.join(FORMULATIONS)}) run "
                     "exactly one deformable body against one rigid body (held, moving or "
                     "load-controlled), with one "
                     "[[contact]] pair between them; any other set of bodies and pairs runs "
-                    "every pair by formulation = \"mortar\" (the default when the bodies are "
-                    "not one deformable and one rigid)")
+                    f"every pair by formulation = \"{MORTAR}\" (the default when the bodies "
+                    "are not one deformable and one rigid)")
 
 
 def default_formulation(bodies: Any) -> str | None:
@@ -137,7 +138,14 @@ def _check_bodies(p: Parts) -> None:
     """
     bodies = [b for _, b in p.bodies]
     kinds = [b.kind for b in bodies]
-    if not p.mortar and sorted(kinds) != ["deformable", "rigid"]:  # what a user tries first
+    # what the pair's formulation takes (the registry's declaration); a mortar document's
+    # pairs are all mortar (below), which takes any set
+    kind_of = {b.name: b.kind for b in reversed(bodies)}  # names checked below
+    pair_kinds = [tuple(kind_of[n] for n in c.pair) for _, c in p.contacts
+                  if all(n in kind_of for n in c.pair)]
+    refused = None if p.mortar else bodies_refusal(p.contacts[0][1].formulation, kinds,
+                                                   pair_kinds)
+    if refused is not None and refused[0] == "bodies":  # what a user tries first
         counts = f"{kinds.count('deformable')} deformable and {kinds.count('rigid')} rigid"
         raise KeyedError(f"{len(bodies)} bodies ({counts}): {SUPPORTED_BODIES}", ("bodies",))
     names: dict[str, int] = {}
@@ -171,7 +179,7 @@ def _check_bodies(p: Parts) -> None:
         seen[both] = key[1]
     if not p.mortar:
         # a moving or load-controlled rigid body: _check_moving_rigid (by formulation)
-        if len(p.contacts) != 1:
+        if refused is not None:  # more pairs than the formulation takes
             raise KeyedError(f"{len(p.contacts)} contact pairs: {SUPPORTED_BODIES}",
                              ("contact",))
         return

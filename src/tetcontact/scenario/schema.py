@@ -51,6 +51,7 @@ from tetcontact.stepping.registry import (
     formulation_names,
     friction_formulation_names,
     get_formulation,
+    rigid_pair_formulation_names,
     table_formulation_names,
 )
 
@@ -58,15 +59,18 @@ __all__ = ["E_RANGE", "ELEMENTS", "FORMULATIONS", "FORMULATION_OPTIONS",
            "FRICTION_FORMULATIONS", "MATERIALS", "MAX_FRICTION", "MORTAR",
            "SHAPES", "SHAPE_MODELS", "SOLVERS", "TABLE_FORMULATIONS", "TET4_MAX_NU",
            "CONTACT_MODELS", "RUN_OPTION_KEYS", "THERMAL_KINDS", "THERMAL_MATERIAL_KEYS",
-           "THERMAL_MODES", "as_list", "material_refusal"]
+           "THERMAL_MODES", "as_list", "bodies_refusal", "material_refusal"]
 
 # the choices come from the registries that define them (a new formulation, solver
 # backend or generator is a line there, not here)
-FORMULATIONS = formulation_names()
+#: the formulations of one deformable body against one rigid body ([source]/[target])
+FORMULATIONS = rigid_pair_formulation_names()
 FRICTION_FORMULATIONS = friction_formulation_names()
 TABLE_FORMULATIONS = table_formulation_names()
-#: the two-body formulation of a [[contact]] pair (``stepping.mortar_problem``)
+#: the formulation of every pair of a problem that is not one deformable body against
+#: one rigid body (``stepping.mortar_problem``; registered in ``stepping.registry``)
 MORTAR = "mortar"
+assert MORTAR in formulation_names(), "the mortar formulation is not registered"
 MATERIALS = material_names()
 ELEMENTS = tuple(n for n, e in _ELEMENT_TYPES.items() if e.dim == 3)  # tet4, tet10
 SHAPES = tuple(_GENERATORS)
@@ -818,7 +822,7 @@ class MortarOptions(FormulationOptions):
 FORMULATION_OPTIONS: dict[str, type[FormulationOptions]] = {
     "paper": PaperOptions, "frictionless": FrictionlessOptions, "coulomb": CoulombOptions,
     MORTAR: MortarOptions}
-assert set(FORMULATION_OPTIONS) == {*FORMULATIONS, MORTAR}, "a formulation without options"
+assert set(FORMULATION_OPTIONS) == set(formulation_names()), "a formulation without options"
 _CONTACT_ONLY = tuple(k for m in FORMULATION_OPTIONS.values() for k in m.contact_only)
 #: every formulation's option fields but the pair-only ones (first declaration of each)
 _OPTION_FIELDS: dict[str, Any] = {}
@@ -906,7 +910,7 @@ def _formulation_tag(prefix: str, choices: tuple[str, ...]):
 _RUNS = {t: m for t, m in _variants(RunTable, "run").items() if not t.endswith(MORTAR)}
 #: [run] of the [source]/[target] form: the formulation and its options
 LegacyRun = _union(_RUNS, "formulation", FORMULATIONS, _formulation_tag("run", FORMULATIONS))
-_PAIR_FORMULATIONS = (*FORMULATIONS, MORTAR)
+_PAIR_FORMULATIONS = formulation_names()
 _CONTACTS = _variants(ContactTable, "contact")
 #: the contact pair's model of each formulation
 CONTACT_MODELS = {t.split(":", 1)[1]: m for t, m in _CONTACTS.items()}
@@ -938,12 +942,15 @@ class Output(Table):
 
 
 def material_refusal(formulation: str, model: str) -> str | None:
-    """Why ``formulation`` cannot run material ``model``, or None when it can."""
-    linear = get_material(model).is_linear
-    if formulation == MORTAR:
-        # the mortar stepper is small strain
-        return None if linear else (f"formulation \"{MORTAR}\" is small strain: "
-                                    f"linear-elastic materials only, not material model "
-                                    f"'{model}'")
+    """Why ``formulation`` cannot run material ``model``, or None when it can (the
+    registry's rule, ``Formulation.accepts``)."""
     f = get_formulation(formulation)
-    return None if f.accepts(linear) else f.refusal(model)
+    return None if f.accepts(get_material(model).is_linear) else f.refusal(model)
+
+
+def bodies_refusal(formulation: str, bodies: list[str], pairs: list[tuple[str, ...]]
+                   ) -> tuple[str, str] | None:
+    """Why ``formulation`` cannot take bodies of kinds ``bodies`` joined by pairs of kinds
+    ``pairs``: ``(what, reason)``, ``what`` ``"bodies"`` or ``"pairs"`` (the registry's
+    rule, ``Formulation.refusal_of``), or None when it can."""
+    return get_formulation(formulation).refusal_of(bodies, pairs)

@@ -106,7 +106,7 @@ from tetcontact.solve.base import SingularSystemError, choose_backend, rigid_bod
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints, frames_matrix
 from tetcontact.solve.rigid import RIGID_MODES, RigidMotionFree, rigid_mode_rank
-from tetcontact.stepping.base import StepperState
+from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.certificate import (
     CertificateTolerances,
     StepCertificate,
@@ -305,6 +305,15 @@ class MortarStepper:
     """
 
     formulation = "mortar"
+
+    @classmethod
+    def from_context(cls, context: StepperContext, options: MortarOptions | None = None
+                     ) -> MortarStepper:
+        """The stepper of the context's pairs (the registry's constructor): each
+        ``ContactPair``'s ``source`` is its slave, its ``target`` its master."""
+        pairs = [(c.source, c.target) for c in context.pairs]
+        return cls(context.problem, *pairs[0], context.dt, context.solver, options,
+                   timers=context.timers, pairs=pairs, share=context.share)
 
     def __init__(self, problem: Problem, slave: str | None, master: str | None, dt: float,
                  solver: str = "auto", options: MortarOptions | None = None,

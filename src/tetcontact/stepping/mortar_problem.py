@@ -37,12 +37,14 @@ from tetcontact.io.atomic import atomic_write
 from tetcontact.io.results import ResultWriter
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem
-from tetcontact.scenario import Scenario
+from tetcontact.scenario import MORTAR, Scenario
+from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.bounds import check_motion_bounds
 from tetcontact.stepping.certificate import StepCertificate, summary_entry
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
-from tetcontact.stepping.mortar import MortarOptions, MortarStepper, MortarStepResult
+from tetcontact.stepping.mortar import MortarStepper, MortarStepResult
 from tetcontact.stepping.mortar_figures import MortarFigures
+from tetcontact.stepping.registry import make_stepper
 from tetcontact.stepping.resume import check_meshes, mesh_fingerprint
 from tetcontact.stepping.session import Fields, Interrupted, StepOutput
 from tetcontact.stepping.setup import (
@@ -290,14 +292,15 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
         masters.append(next(n for n in contact.pair if n != slave))
         choices.append(choice)
     pairs = list(zip(slaves, masters, strict=True))
-    problem = Problem.from_bodies(bodies, [ContactPair(s, m, "mortar") for s, m in pairs])
+    problem = Problem.from_bodies(bodies, [ContactPair(s, m, MORTAR) for s, m in pairs])
     with timers.phase("pattern"):
         share = None if coordinator is None else coordinator.share_bodies(
             [b.mesh for b in problem.bodies if b.kind == DEFORMABLE])
-        stepper = MortarStepper(problem, slaves[0], masters[0], scenario.run.dt,
-                                scenario.run.solver,
-                                MortarOptions(scenario.run.max_active_set_iterations),
-                                timers=timers, pairs=pairs, share=share)
+        # every pair in one stepper (each pair's source is its slave)
+        context = StepperContext(problem, tuple(range(len(pairs))), scenario.run.dt,
+                                 solver=scenario.run.solver, timers=timers, share=share)
+        stepper = make_stepper(MORTAR, context, scenario.run,
+                               key=f"{scenario.contacts[0].key}.formulation")
     return MortarRun(scenario, meshes, stepper, slaves, masters, choices)
 
 

@@ -10,24 +10,32 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from tetcontact.errors import InputError
+from tetcontact.model import DEFORMABLE, RIGID
 from tetcontact.stepping.base import Stepper, StepperContext
 
 __all__ = ["Formulation", "formulation_names", "friction_formulation_names",
-           "get_formulation", "make_stepper", "table_formulation_names"]
+           "get_formulation", "make_stepper", "rigid_pair_formulation_names",
+           "table_formulation_names"]
 
 
 @dataclass(frozen=True)
 class Formulation:
     """One registered formulation.
 
+    What it takes (the registry refuses the rest, :meth:`refusal_of`): ``takes_rigid_pair``,
+    ``takes_two_deformable``, ``max_pairs``, ``max_bodies``, and its materials (linear
+    ones, and the nonlinear ones when it names a ``finite_strain`` stepper).
+
     Attributes:
         name: The ``run.formulation`` value.
         module: Module holding the stepper and its options.
-        stepper: Name of the stepper class, called as ``Stepper(context, options)``.
+        stepper: Name of the stepper class, called as ``Stepper(context, options)``, or of
+            its constructor from a context (``"Class.method"``).
         options: Name of its options dataclass; its fields are filled from the
             ``run`` keys of the same names (``RunSpec`` attributes).
         friction: Whether it takes a Coulomb friction coefficient (``run.friction``,
@@ -44,6 +52,12 @@ class Formulation:
         finite_strain_frictional: ``(module, stepper)`` of the stepper that extends the
             finite-strain one with Coulomb friction (the ``frictional`` of the entry
             ``for_material`` gives), or None.
+        takes_rigid_pair: Whether it takes a pair of a deformable body (the pair's
+            ``source``) and a rigid one (its ``target``).
+        takes_two_deformable: Whether it takes a pair of two deformable bodies.
+        max_pairs: The most contact pairs one stepper takes (None: any number).
+        max_bodies: The most bodies of the problem it takes (None: any number; a body in
+            no pair is then allowed).
     """
 
     name: str
@@ -55,6 +69,50 @@ class Formulation:
     frictional: tuple[str, str] | None = None
     finite_strain: tuple[str, str, str] | None = None
     finite_strain_frictional: tuple[str, str] | None = None
+    takes_rigid_pair: bool = True
+    takes_two_deformable: bool = False
+    max_pairs: int | None = 1
+    max_bodies: int | None = 2
+
+    def refusal_of(self, bodies: Sequence[str], pairs: Sequence[tuple[str, str]]
+                   ) -> tuple[str, str] | None:
+        """Why this formulation cannot take a problem whose bodies are of kinds ``bodies``
+        (:data:`~tetcontact.model.DEFORMABLE`, :data:`~tetcontact.model.RIGID`) and whose
+        pairs join bodies of kinds ``pairs``, or None when it can.
+
+        Returns:
+            ``(what, reason)``: ``what`` is ``"bodies"`` (the set of bodies, or the kinds
+            a pair joins) or ``"pairs"`` (their number); ``reason`` one line.
+        """
+        n_d, n_r = bodies.count(DEFORMABLE), bodies.count(RIGID)
+        counts = f"{len(bodies)} bodies ({n_d} deformable and {n_r} rigid)"
+        if n_d == 0:
+            return "bodies", "a contact problem needs at least one deformable body"
+        if ((self.max_bodies is not None and len(bodies) > self.max_bodies)
+                or (n_r == 0 and not self.takes_two_deformable)):
+            return "bodies", f"formulation {self.name!r} takes {self.takes()}, not {counts}"
+        for kinds in pairs:
+            rigid = list(kinds).count(RIGID)
+            if rigid == 2:
+                return "bodies", "a contact pair needs at least one deformable body"
+            if (rigid == 1 and not self.takes_rigid_pair) or (
+                    rigid == 0 and not self.takes_two_deformable):
+                return "bodies", (f"formulation {self.name!r} takes {self.takes()}, not "
+                                  f"{counts}")
+        if self.max_pairs is not None and len(pairs) > self.max_pairs:
+            return "pairs", (f"formulation {self.name!r} takes {self.takes()}, not "
+                             f"{len(pairs)} contact pairs")
+        return None
+
+    def takes(self) -> str:
+        """What it takes, in words (its refusals say it)."""
+        kinds = [w for w, on in (("a deformable body against a rigid one",
+                                  self.takes_rigid_pair),
+                                 ("two deformable bodies", self.takes_two_deformable)) if on]
+        pairs = ("one contact pair" if self.max_pairs == 1 else
+                 "any number of contact pairs" if self.max_pairs is None else
+                 f"at most {self.max_pairs} contact pairs")
+        return f"{pairs} of {' or '.join(kinds)}"
 
     def accepts(self, is_linear: bool) -> bool:
         """Whether a material with this ``is_linear`` can run under this formulation."""
@@ -77,19 +135,28 @@ class Formulation:
             return self
         if self.finite_strain is None:
             raise InputError(self.refusal(model) + " (source.material.model)")
-        return Formulation(self.name, *self.finite_strain, friction=self.friction,
-                           tables=self.tables, frictional=self.finite_strain_frictional)
+        return dataclasses.replace(self, module=self.finite_strain[0],
+                                   stepper=self.finite_strain[1],
+                                   options=self.finite_strain[2], finite_strain=None,
+                                   frictional=self.finite_strain_frictional,
+                                   finite_strain_frictional=None)
 
-    def stepper_class(self) -> type:
-        return getattr(importlib.import_module(self.module), self.stepper)
+    def stepper_class(self) -> Any:
+        """The stepper's constructor (its class, or ``Class.method``)."""
+        out: Any = importlib.import_module(self.module)
+        for part in self.stepper.split("."):
+            out = getattr(out, part)
+        return out
 
     def options_class(self) -> type:
         return getattr(importlib.import_module(self.module), self.options)
 
     def options_from(self, run: Any) -> Any:
-        """The options dataclass filled from ``run`` (a ``scenario.RunSpec``)."""
+        """The options dataclass filled from ``run`` (a ``scenario.RunSpec``); a field the
+        run has no key for keeps its default."""
         cls = self.options_class()
-        return cls(**{f.name: getattr(run, f.name) for f in dataclasses.fields(cls)})
+        return cls(**{f.name: getattr(run, f.name) for f in dataclasses.fields(cls)
+                      if hasattr(run, f.name)})
 
 
 _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
@@ -104,6 +171,9 @@ _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
     # the same active set, under the name that says it takes run.friction (Coulomb)
     Formulation("coulomb", "tetcontact.stepping.coulomb", "CoulombStepper",
                 "FrictionlessOptions", friction=True, tables=True),
+    # every pair of the problem in one system; each pair's source is its slave
+    Formulation("mortar", "tetcontact.stepping.mortar", "MortarStepper.from_context",
+                "MortarOptions", takes_two_deformable=True, max_pairs=None, max_bodies=None),
 )}
 
 
@@ -115,6 +185,14 @@ def formulation_names() -> tuple[str, ...]:
 def friction_formulation_names() -> tuple[str, ...]:
     """The formulations that take a friction coefficient, in registration order."""
     return tuple(f.name for f in _FORMULATIONS.values() if f.friction)
+
+
+def rigid_pair_formulation_names() -> tuple[str, ...]:
+    """The formulations of exactly one deformable body against one rigid body (one pair,
+    two bodies: the [source]/[target] form's), in registration order."""
+    return tuple(f.name for f in _FORMULATIONS.values()
+                 if f.max_pairs == 1 and f.max_bodies == 2 and f.takes_rigid_pair
+                 and not f.takes_two_deformable)
 
 
 def table_formulation_names() -> tuple[str, ...]:
@@ -135,12 +213,27 @@ def get_formulation(name: str) -> Formulation:
                          f"{', '.join(_FORMULATIONS)}") from None
 
 
-def make_stepper(name: str, context: StepperContext, run: Any) -> Stepper:
+def make_stepper(name: str, context: StepperContext, run: Any,
+                 key: str = "run.formulation") -> Stepper:
     """Build formulation ``name``'s stepper from ``context`` and the options in ``run``
-    (a ``scenario.RunSpec``); the material's ``is_linear`` picks the finite-strain
-    stepper of the formulation (``Formulation.for_material``)."""
-    m = context.material
-    f = get_formulation(name).for_material(m.is_linear, m.name)
+    (a ``scenario.RunSpec``); the materials' ``is_linear`` picks the finite-strain
+    stepper of the formulation (``Formulation.for_material``).
+
+    Raises:
+        InputError: the formulation does not take the context's pairs (one line, ending
+            with ``key``), or a nonlinear material and no finite-strain stepper.
+    """
+    f = get_formulation(name)
+    pairs = context.pairs
+    names = {n for c in pairs for n in (c.source, c.target)}
+    # the bodies of the selected pairs, in body order
+    bodies = [b.kind for b in context.problem.bodies if b.name in names]
+    refused = f.refusal_of(bodies, [tuple(context.problem.body(n).kind
+                                          for n in (c.source, c.target)) for c in pairs])
+    if refused is not None:
+        raise InputError(f"{refused[1]} ({key})")
+    nonlinear = [m for m in context.materials() if not m.is_linear]
+    f = f.for_material(not nonlinear, nonlinear[0].name if nonlinear else "")
     options = f.options_from(run)
     if f.frictional is not None and getattr(options, "friction", 0.0) > 0.0:
         f = dataclasses.replace(f, module=f.frictional[0], stepper=f.frictional[1])

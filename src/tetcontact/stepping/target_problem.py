@@ -402,7 +402,8 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
         context = StepperContext(problem, 0, scenario.run.dt, translation=translation,
                                  solver=scenario.run.solver, timers=timers, share=share,
                                  geometry={deformable.name: source, rigid.name: target})
-        stepper = make_stepper(scenario.run.formulation, context, scenario.run)
+        stepper = make_stepper(scenario.run.formulation, context, scenario.run,
+                               key=f"{scenario.contacts[0].key}.formulation")
     return TargetRun(scenario, source_mesh, target_mesh, source, target, deformable, stepper,
                      timers, rigid_body=None if scenario_is_legacy(scenario) else (
                          tgt_body, target_mesh))
