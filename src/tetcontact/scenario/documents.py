@@ -140,9 +140,10 @@ def _check_bodies(p: Parts) -> None:
     kinds = [b.kind for b in bodies]
     # what the pair's formulation takes (the registry's declaration); a mortar document's
     # pairs are all mortar (below), which takes any set
-    kind_of = {b.name: b.kind for b in reversed(bodies)}  # names checked below
+    kind_of = {b.name: b.kind for b in reversed(bodies)}
+    # pairs naming an unknown body, or one body twice, are refused below at their key
     pair_kinds = [tuple(kind_of[n] for n in c.pair) for _, c in p.contacts
-                  if all(n in kind_of for n in c.pair)]
+                  if all(n in kind_of for n in c.pair) and c.pair[0] != c.pair[1]]
     refused = None if p.mortar else bodies_refusal(p.contacts[0][1].formulation, kinds,
                                                    pair_kinds)
     if refused is not None and refused[0] == "bodies":  # what a user tries first
