@@ -120,10 +120,12 @@ class Formulation:
 
     def refusal(self, model: str) -> str:
         """The one-line reason a nonlinear material ``model`` is refused."""
-        takers = [f.name for f in _FORMULATIONS.values() if f.finite_strain is not None]
+        # each taker with what it takes when that differs (mortar's bodies, e.g.)
+        takers = [repr(f.name) + ("" if f.takes() == self.takes() else f" ({f.takes()})")
+                  for f in _FORMULATIONS.values() if f.finite_strain is not None]
         return (f"formulation {self.name!r} takes linear-elastic materials only (small "
                 f"strain), not material model {model!r}; finite-strain materials run with "
-                f"formulation {' or '.join(repr(t) for t in takers)}")
+                f"formulation {' or '.join(takers)}")
 
     def for_material(self, is_linear: bool, model: str = "") -> Formulation:
         """This entry for a linear material, its finite-strain stepper otherwise.
