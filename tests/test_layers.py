@@ -38,7 +38,7 @@ EXCEPTIONS = {
     # the mesh cache is a .msh file: generated meshes are read back with the reader
     ("mesh.generate", "io.msh"),
     # the scenario lists the registered formulations (the registry imports no stepper)
-    ("scenario.schema", "stepping.registry"),
+    ("scenario.formulations", "stepping.registry"),
 }
 
 
