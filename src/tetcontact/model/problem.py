@@ -20,11 +20,13 @@ class ContactPair:
         source: The body whose nodes are tested (deformable).
         target: The body they must stay out of.
         formulation: The registered formulation (``stepping/registry.py``).
+        friction: The pair's Coulomb coefficient mu [-] (0: frictionless).
     """
 
     source: str
     target: str
     formulation: str
+    friction: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -105,6 +105,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,7 +122,7 @@ from tetcontact.solve.base import SingularSystemError, choose_backend, rigid_bod
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints, frames_matrix
 from tetcontact.solve.rigid import RIGID_MODES, RigidMotionFree, rigid_mode_rank
-from tetcontact.stepping.base import StepperState
+from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.certificate import (
     CertificateTolerances,
     StepCertificate,
@@ -334,6 +335,18 @@ class MortarStepper:
     """
 
     formulation = "mortar"
+
+    @classmethod
+    def from_context(cls, context: StepperContext, options: MortarOptions | None = None
+                     ) -> MortarStepper:
+        """The stepper of the context's pairs (the registry's constructor): each
+        ``ContactPair``'s ``source`` is its slave, its ``target`` its master, its
+        ``friction`` the pair's Coulomb coefficient."""
+        pairs = [(c.source, c.target) for c in context.pairs]
+        options = dataclasses.replace(options or MortarOptions(),
+                                      friction=tuple(float(c.friction) for c in context.pairs))
+        return cls(context.problem, *pairs[0], context.dt, context.solver, options,
+                   timers=context.timers, pairs=pairs, share=context.share)
 
     def __init__(self, problem: Problem, slave: str | None, master: str | None, dt: float,
                  solver: str = "auto", options: MortarOptions | None = None,
