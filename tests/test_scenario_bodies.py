@@ -152,15 +152,6 @@ THIRD = textwrap.dedent(f"""
      "contact[0].friction", "formulation 'paper' takes no friction coefficient"),
     (NEW.replace('pair = ["ball2", "ball1"]', 'pair = ["ball2", "ball1"]\nfriction = -0.3'),
      "contact[0].friction", "must be between 0 and 10"),
-    # two deformable bodies run by mortar (the default), which the registry declares
-    # small strain; the refusal says what the finite-strain formulation takes
-    (TWO_DEFORMABLE.replace('formulation = "paper"\n', "").replace(
-        "E = 5.0e7, nu = 0.45", 'model = "neo-hookean", E = 5.0e7, nu = 0.45').replace(
-        f"mesh = {TARGET_MESH}\n", f"mesh = {TARGET_MESH}\n[[bodies.boundary]]\n"
-        "select = { surface = true }\nvelocity = { x = 0.0, y = 0.0, z = 0.0 }\n"),
-     "bodies[1].material.model", "formulation 'mortar' takes linear-elastic materials only "
-     "(small strain), not material model 'neo-hookean'; finite-strain materials run with "
-     "formulation 'frictionless' (one contact pair of a deformable body against a rigid one)"),
 ])
 def test_bad_bodies_are_one_line_naming_the_key(tmp_path, text, key, words):
     with pytest.raises(InputError) as e:

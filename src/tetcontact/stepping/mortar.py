@@ -103,9 +103,9 @@ exactly the arithmetic described above.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
