@@ -16,7 +16,6 @@ from typing import Annotated, Any, ClassVar
 
 from pydantic import BaseModel, BeforeValidator, Field, ValidationInfo, model_validator
 
-from tetcontact.materials.registry import get_material
 from tetcontact.scenario.messages import KeyedError, Loc, short
 from tetcontact.scenario.schema import (
     CONTACT_MODELS,
@@ -206,9 +205,10 @@ def _check_bodies(p: Parts) -> None:
                                  (*key, "motion", "velocity", "xyz"[min(tables)]))
 
 
-def _check_moving_rigid(p: Parts, formulation: str, model: str, friction: float) -> None:
+def _check_moving_rigid(p: Parts, formulation: str, friction: float) -> None:
     """A moving or load-controlled rigid body against what the pair's stepper runs: the
-    node-to-surface active set at small strain (formulations with velocity tables)."""
+    node-to-surface formulations with velocity tables (small strain, or the finite-strain
+    Newton of a material that is not linear), without friction under load control."""
     for key, b in p.bodies:
         if b.kind != "rigid":
             continue
@@ -221,11 +221,6 @@ def _check_moving_rigid(p: Parts, formulation: str, model: str, friction: float)
                              "its rigid target fixed (the paper's scheme); a moving or "
                              "load-controlled rigid body runs with formulation "
                              f"{' or '.join(repr(f) for f in TABLE_FORMULATIONS)}", where)
-        if not get_material(model).is_linear:
-            raise KeyedError(f"a moving rigid body ({v}) against a finite-strain body "
-                             f"(material model '{model}') is not available yet; use a "
-                             "linear-elastic material, or hold the rigid body and drive the "
-                             "deformable one", where)
         if b.load is not None and friction > 0.0:
             raise KeyedError(f"a load-controlled rigid body with Coulomb friction (friction "
                              f"= {friction:g}) is not available yet; prescribe its motion, "
@@ -288,8 +283,7 @@ def check_document(p: Parts) -> None:
         if b.kind == "deformable":
             _check_solid(key, b, contact.formulation)
     if not p.legacy and not p.mortar:
-        model = next(b for _, b in p.bodies if b.kind == "deformable").material.model
-        _check_moving_rigid(p, contact.formulation, model, getattr(contact, "friction", 0.0))
+        _check_moving_rigid(p, contact.formulation, getattr(contact, "friction", 0.0))
     check_thermal(p)
 
 

@@ -3,7 +3,7 @@ law of stepping/tangential.py, as stepping/coulomb.py extends the small-strain a
 
 :class:`FiniteStrainFrictionalStepper` is the registry's stepper of formulation
 ``"frictionless"`` for a material that is not linear when ``run.friction`` is above 0;
-rigid, fixed targets; total Lagrangian (stepping/finite_strain.py).
+rigid targets, fixed or in prescribed motion; total Lagrangian (stepping/finite_strain.py).
 
 **Slip measure (frame-indifferent).** The slip increment of an active node i is the
 motion of its material point against the target's surface since the start of the
@@ -16,8 +16,9 @@ closest point p_i there; for a node that touches within the sub-step, the closes
 of the target to where the node was at its start). a_i is a point of the target, not a
 displacement from X: s_i is the relative tangential displacement of the two surfaces, so
 it does not depend on the body's total (rigid) motion in the global frame, and for a
-target that moves it is the point carried by the target (here the targets are fixed:
-its position). (The small-strain extension's s_i = P_i (u_i - a_i) with a_i the node's
+target that moves it is the point carried by the target (a fixed target: its position;
+a moving rigid body's anchors are kept in its body frame and placed with it at each
+sub-step, ``SubstepFriction.place_anchors``). (The small-strain extension's s_i = P_i (u_i - a_i) with a_i the node's
 displacement is the same quantity to first order.)
 
 **The sub-step.** A Tresca fixed point on the slip bound g_i = mu lambda_i (outer loop;
@@ -127,6 +128,13 @@ class SubstepFriction:
         self.frozen = np.zeros(n, dtype=bool)
         self._fresh = False  # a solve since the last update
         self._sets = (np.zeros(0, np.int64), np.zeros(0, np.int64))  # (sn, sl) solved
+
+    def place_anchors(self, pl) -> None:
+        """The anchors of a moving target, kept in its body frame, at their place at the
+        sub-step's placement ``pl`` (``model.rigid.Placement``): a point carried by the
+        target, so that the slip is measured against its surface as it moves."""
+        self.start_anchor = pl.to_world(self.start_anchor)
+        self.anchor = self.start_anchor.copy()
 
     def begin_outer(self) -> None:
         """A new bound: the directions' changes start afresh."""
@@ -282,6 +290,8 @@ class FiniteStrainFrictionalStepper(FiniteStrainStepper):
         if self.fric is None:
             return super()._newton(t)
         law = SubstepFriction(self, self.k_node())
+        if self.rigid is not None:  # anchors in its frame (committed as the frame's p)
+            law.place_anchors(self.rigid.placement(self.rigid.q_at(t, self.state_.q)))
         cur, its, solve_s = self.state_, 0, 0.0
         change = scale = 0.0
         pulling = 0
@@ -306,7 +316,7 @@ class FiniteStrainFrictionalStepper(FiniteStrainStepper):
                 "node(s) frozen by the ping-pong guard pulling)")
         # slip nodes at rest on the cone (the band) stuck in this sub-step
         stick = settled_stick(law.stick, cur.active, law.slip_inc, law.k_node, law.ftol)
-        self._accept(cur, f, gap, tangential=law.ft, mu=self.mu,
+        self._accept(cur, f, gap, t, tangential=law.ft, mu=self.mu,
                      slip_increment=law.slip_inc, stick=stick)
         self.fric.commit(cur.active, stick, law.slip_inc, law.bound, law.direction, law.ft,
                          cur.p)

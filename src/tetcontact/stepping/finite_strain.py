@@ -59,6 +59,7 @@ dt). Output times are the scenario's. h_s is part of the saved state (bitwise re
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,6 +90,7 @@ from tetcontact.stepping.common import (
     check_passed_through,
     count_substeps,
 )
+from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
 
 __all__ = ["FiniteStrainOptions", "FiniteStrainStepper", "NewtonFailure", "RESIDUAL_RTOL",
            "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS"]
@@ -129,9 +131,10 @@ class FiniteStrainOptions:
 class _Iterate:
     u: np.ndarray
     active: np.ndarray
-    p: np.ndarray
+    p: np.ndarray  # closest points and normals: a moving target's in its body frame
     normal: np.ndarray
     lam: np.ndarray
+    q: np.ndarray | None = None  # the rigid body's coordinates (None: held fixed)
 
 
 class FiniteStrainStepper(active_set.NodeToSurface):
@@ -149,10 +152,6 @@ class FiniteStrainStepper(active_set.NodeToSurface):
 
     def __init__(self, context: StepperContext, options: FiniteStrainOptions | None = None):
         options = options or FiniteStrainOptions()
-        if context.rigid is not None:  # the scenario refuses it first, naming the key
-            raise InputError(f"a moving or load-controlled rigid body "
-                             f"('{context.rigid_name}') against a finite-strain body is not "
-                             "available yet; hold the rigid body and drive the deformable one")
         self._set_up_contact(context)
         self.material = context.material
         self.max_newton = int(options.max_newton_iterations)
@@ -180,9 +179,21 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         self._K0 = None  # the tangent at u = 0 (contact-free motions, friction's k_node)
         # the tangential history, set by the Coulomb extension (stepping/finite_friction.py)
         self.fric = None
+        # a moving or load-controlled target (stepping/rigid_body.py): the iterates' closest
+        # points and normals are then in its body frame, placed at ``_pl``. None: fixed
+        self.rigid = None if context.rigid is None else RigidPart(context.rigid,
+                                                                  context.rigid_name)
+        if self.rigid is not None and self.rigid.loaded.size and self.mu > 0.0:
+            # the scenario refuses it first, naming the key
+            raise InputError(f"a load-controlled rigid body ('{context.rigid_name}') with "
+                             "Coulomb friction is not available yet; prescribe its motion, "
+                             "or run without friction")
+        self._pl = None
+        self.resultant = np.zeros(6)  # contact force and moment on the rigid body
         # state
         self.state_ = _Iterate(np.zeros(3 * self.n), np.zeros(self.n, bool),
-                               np.zeros((self.n, 3)), np.zeros((self.n, 3)), np.zeros(self.n))
+                               np.zeros((self.n, 3)), np.zeros((self.n, 3)), np.zeros(self.n),
+                               None if self.rigid is None else np.zeros(6))
         self.h_sub = self.dt
         self.step = 0
         self.time = 0.0
@@ -198,6 +209,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         s = self.state_
         arrays = {"u": s.u, "active": s.active, "p": s.p, "normal": s.normal, "lam": s.lam,
                   "h_sub": np.array([self.h_sub]), "finite_strain": np.array([1])}
+        if self.rigid is not None:
+            arrays |= {"rigid_q": s.q, "rigid_resultant": self.resultant}
         if self.fric is not None:
             arrays |= self.fric.arrays()
         return StepperState(
@@ -209,6 +222,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
 
     def load_state(self, st: StepperState) -> None:
         names = ("u", "active", "p", "normal", "lam", "h_sub", "finite_strain")
+        if self.rigid is not None:
+            names += ("rigid_q", "rigid_resultant")
         if self.fric is not None:
             names += self.fric.array_names()
         st.require(self.formulation,
@@ -218,7 +233,11 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             self.fric.load(a)
         self.state_ = _Iterate(np.array(a["u"], np.float64), np.array(a["active"], bool),
                                np.array(a["p"], np.float64), np.array(a["normal"], np.float64),
-                               np.array(a["lam"], np.float64))
+                               np.array(a["lam"], np.float64),
+                               None if self.rigid is None else np.array(a["rigid_q"],
+                                                                        np.float64))
+        if self.rigid is not None:
+            self.resultant = np.array(a["rigid_resultant"], np.float64)
         self.h_sub = float(a["h_sub"][0])
         self.step, self.time = int(st.step), float(st.time)
         self.substeps_total = st.counters["substeps_total"]
@@ -231,8 +250,20 @@ class FiniteStrainStepper(active_set.NodeToSurface):
 
     # ------------------------------------------------------------------ pieces
     def _project(self, nodes: np.ndarray, u: np.ndarray):
+        """The closest points of ``nodes`` displaced by ``u`` on the target (a moving
+        target: in its body frame, at the placement ``_pl``; the gaps are the same)."""
         with self.timers.phase("projection"):
-            return project_to_surface(self.target, self.X[nodes] + u.reshape(-1, 3)[nodes])
+            x = self.X[nodes] + u.reshape(-1, 3)[nodes]
+            if self._pl is not None:
+                x = self._pl.to_body(x)
+            return project_to_surface(self.target, x)
+
+    def _world(self, p: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Closest points [m] and normals ``(k, 3)`` kept in the target's frame at their
+        place ``_pl`` (a fixed target: the arrays themselves)."""
+        if self._pl is None:
+            return p, normal
+        return self._pl.to_world(p), self._pl.rotate(normal)
 
     def _solve(self, K, R, fixed, vals, rhs, rtol=None, extra=None, forces=None, skew=None):
         """K_T' du' = rhs' with du'[fixed] = vals in the nodal frames R (u = R u');
@@ -361,6 +392,13 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             motion = self._contact_free(d.displacement(t) - d.displacement(self.time))[surf]
         else:
             motion = (t - self.time) * self._free_motion()[surf]
+        rb = self.rigid
+        if rb is not None:
+            # the motion relative to the target, in its frame: the start at the current
+            # placement, the end at the placement of t (load-controlled components as now)
+            q = self.state_.q
+            start = rb.placement(q).to_body(x)
+            x, motion = start, rb.placement(rb.q_at(t, q)).to_body(x + motion) - start
         return count_substeps(x, motion, self.target, False, self.step + 1)
 
     # ------------------------------------------------------------------ the step
@@ -413,7 +451,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             NewtonFailure, InvertedIterate: the sub-step failed (to be cut back).
         """
         new, its, solve_s, f, gap = self._newton_loop(t, self.state_)
-        self._accept(new, f, gap)
+        self._accept(new, f, gap, t)
         return new, its, solve_s
 
     def _newton_loop(self, t: float, start: _Iterate, law=None):
@@ -436,6 +474,15 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         p, normal, lam = start.p.copy(), start.normal.copy(), start.lam.copy()
         d_dofs, d_target = self.driven.dofs, self.driven.displacement(t)
         cand = self.candidates
+        rb = self.rigid
+        q = loads = None
+        if rb is not None:
+            # the body at the sub-step's time (load-controlled components from the start)
+            q = rb.q_at(t, start.q)
+            loads = rb.motion.loads(t)
+            self._pl = rb.placement(q)
+        controlled = rb is not None and rb.loaded.size > 0
+        balance = 0.0
         self.solver.reset(backend=True)
         step_norm = np.inf
         solve_s = 0.0
@@ -443,6 +490,12 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         f, f_int = self._residual(u, t)  # f: the residual f_int - f_ext
         self.seed_touching(active, p, normal, u)
         for it in range(1, self.max_newton + 2):
+            if controlled and not active.any():
+                # no contact: nothing holds the body; its force moves it to the first one
+                q = rb.move_to_contact(self.target, q, loads,
+                                       self.X[cand] + u.reshape(-1, 3)[cand], self.pen_tol,
+                                       self.step + 1, t)
+                self._pl = rb.placement(q)
             proj = self._project(cand, u)
             gap = proj.signed_distance
             is_act = active[cand]
@@ -458,16 +511,17 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             p[cand[sel]] = proj.points[sel]
             normal[cand[sel]] = proj.normals[sel]
             nodes = np.flatnonzero(active)
-            g = np.einsum("ij,ij->i", normal[nodes],
-                          self.X[nodes] + u.reshape(-1, 3)[nodes] - p[nodes])
-            R = normal_rotation(self.n, nodes, normal[nodes])
+            pw, nw = self._world(p, normal)  # at their place (a fixed target: p, normal)
+            g = np.einsum("ij,ij->i", nw[nodes],
+                          self.X[nodes] + u.reshape(-1, 3)[nodes] - pw[nodes])
+            R = normal_rotation(self.n, nodes, nw[nodes])
             fixed = np.concatenate([d_dofs, 3 * nodes])
             vals = np.concatenate([d_target - u[d_dofs], -g])
             extra = fr_now = None
             if law is not None:
                 # the stick/slip sets after the last solve, then this iterate's system
-                law.update(release, add, nodes, p, normal, u, lam)
-                t_fixed, t_vals, extra, fr_now = law.system(nodes, normal, u)
+                law.update(release, add, nodes, pw, nw, u, lam)
+                t_fixed, t_vals, extra, fr_now = law.system(nodes, nw, u)
                 fixed = np.concatenate([fixed, t_fixed])
                 vals = np.concatenate([vals, t_vals])
             free = np.ones(3 * self.n, bool)
@@ -480,6 +534,11 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             settled = release.size == 0 and add.size == 0 and violation <= self.pen_tol
             if law is not None:
                 settled = settled and not law.changed
+            if controlled and it > 1:
+                # the body's balance with the last solve's forces at this iterate's
+                # closest points (the solve's moment arms were those of the last ones)
+                balance = self._balance_residual(lam, nodes, nw, pw, loads, u)
+                settled = settled and balance <= BALANCE_ACCEPT
             if (it > 1 and settled and res_norm <= RESIDUAL_RTOL * scale
                     and step_norm <= INCREMENT_RTOL * self.h):
                 break
@@ -512,6 +571,11 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             lam[nodes] = sol.reactions[d_dofs.size:na]
             if law is not None:
                 law.solved(sol.reactions[na:])
+            dq = None
+            if controlled and nodes.size:
+                s_, du, dq = self._condense(K, R, fixed, d_dofs.size, nodes, nw[nodes],
+                                            pw[nodes], du, lam, loads, t, skew)
+                solve_s += s_
             # backtracking: reject det F <= 0; once the constraints hold, ask for descent
             alpha = 1.0
             descent = settled
@@ -536,14 +600,78 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                                     "descent)")
             u, f, f_int = u_try, f_try, fi_try
             step_norm = alpha * float(np.abs(du).max())
+            if dq is not None:
+                # the body moves with the iterate (its active nodes' closest points and
+                # normals with it, being in its frame); a rotation at the farthest node
+                q = q.copy()
+                q[rb.loaded] += alpha * dq
+                arm = float(np.linalg.norm(pw[nodes] - self._pl.point, axis=1).max())
+                lengths = np.where(rb.loaded < 3, 1.0, arm)
+                step_norm = max(step_norm, alpha * float(np.abs(dq * lengths).max()))
+                self._pl = rb.placement(q)
         self.last_residuals = residuals
-        return _Iterate(u, active, p, normal, lam), it - 1, solve_s, f, gap
+        return _Iterate(u, active, p, normal, lam, q), it - 1, solve_s, f, gap
 
-    def _accept(self, new: _Iterate, f: np.ndarray, gap: np.ndarray, **friction) -> None:
-        """The checks of a converged sub-step from the current state to ``new`` (f_int
-        [N] and the candidates' gaps [m] at it): no free node passed through the target,
-        no element inverted, and its certificate (``friction``: ``certify_nodal``'s
-        friction arguments) into ``self.certificate``.
+    def _condense(self, K, R, fixed: np.ndarray, nd: int, nodes: np.ndarray,
+                  nw: np.ndarray, pw: np.ndarray, du: np.ndarray, lam: np.ndarray,
+                  loads: np.ndarray, t: float, skew):
+        """The load-controlled components of a Newton correction by condensation
+        (stepping/rigid_body.py): the correction is affine in dq (the active nodes'
+        prescribed normal increments move by ``RigidPart.unit_values``), one solve per
+        component with a unit increment and no force, and dq from the body's balance
+        with the linearized contact forces.
+
+        Args:
+            K, R, fixed, skew: This iterate's tangent, frames, constrained DOFs and skew
+                part (``_solve``); nd: the number of driven DOFs (first in ``fixed``).
+            nodes: Active nodes ``(a,)``; nw, pw: their normals and closest points [m]
+                ``(a, 3)`` at the placement ``_pl``.
+            du: The correction at dq = 0 [m] ``(3n,)``; lam: its normal forces [N]
+                ``(n,)``, updated in place; loads: the applied loads ``(m,)``.
+
+        Returns:
+            (solve seconds, the correction [m] ``(3n,)``, dq ``(m,)`` [m, rad]).
+        """
+        rb, pl = self.rigid, self._pl
+        seconds = 0.0
+        R0 = rb.resultant(lam[nodes, None] * nw, pw, pl)[rb.loaded]
+        S = np.zeros((rb.loaded.size, rb.loaded.size))
+        dus, dlams = [], []
+        for j, k in enumerate(rb.loaded):
+            vals = np.zeros(fixed.size)
+            vals[nd:nd + nodes.size] = rb.unit_values(k, nw, pw, pl)
+            try:
+                res = self._solve(K, R, fixed, vals, np.zeros(3 * self.n), skew=skew)
+            except SingularSystemError as exc:
+                res = self._solve_indefinite(K, R, fixed, vals, np.zeros(3 * self.n), 0, exc,
+                                             skew=skew)
+            seconds += res.seconds
+            lk = res.reactions[nd:nd + nodes.size]
+            S[:, j] = rb.resultant(lk[:, None] * nw, pw, pl)[rb.loaded]
+            dus.append(R @ res.u)
+            dlams.append(lk)
+        dq = rb.increment(S, -(loads + R0), self.step + 1, t)
+        lam[nodes] += np.column_stack(dlams) @ dq
+        return seconds, du + np.column_stack(dus) @ dq, dq
+
+    def _balance_residual(self, lam: np.ndarray, nodes: np.ndarray, nw: np.ndarray,
+                          pw: np.ndarray, loads: np.ndarray, u: np.ndarray) -> float:
+        """The load-controlled body's balance residual (``RigidPart.balance_residual``) of
+        the normal forces ``lam`` [N] ``(n,)`` at the active ``nodes``, normals ``nw`` and
+        closest points ``pw`` ``(n, 3)`` at the placement ``_pl``."""
+        rb = self.rigid
+        res = rb.resultant(lam[nodes, None] * nw[nodes], pw[nodes], self._pl)
+        floor = force_floor(np.array([self.shear_modulus * self.h]), u)
+        return rb.balance_residual(res, loads, floor)
+
+    def _accept(self, new: _Iterate, f: np.ndarray, gap: np.ndarray, t: float,
+                **friction) -> None:
+        """The checks of a converged sub-step from the current state to ``new`` at time
+        ``t`` [s] (f_int [N] and the candidates' gaps [m] at it): no free node passed
+        through the target, no element inverted, and its certificate (``friction``:
+        ``certify_nodal``'s friction arguments; a rigid body's balance in its residual)
+        into ``self.certificate``, the rigid body's contact resultant into
+        ``resultant``.
 
         Raises:
             NewtonFailure: the certificate failed (to be cut back).
@@ -552,33 +680,59 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         x_start = self.X + self.state_.u.reshape(-1, 3)
         cand = self.candidates
         free_nodes = cand[~active[cand]]
-        check_passed_through(self.target, x_start[free_nodes],
-                             self.X[free_nodes] + u.reshape(-1, 3)[free_nodes], free_nodes,
-                             self.step + 1, self.pen_tol)
+        x_end = self.X[free_nodes] + u.reshape(-1, 3)[free_nodes]
+        x_from = x_start[free_nodes]
+        rb = self.rigid
+        if rb is not None:
+            # relative to the target: where the sub-step starts and ends, in its frame
+            pl = rb.placement(new.q)
+            x_from = rb.placement(self.state_.q).to_body(x_from)
+            x_end = pl.to_body(x_end)
+            normal = pl.rotate(normal)
+        check_passed_through(self.target, x_from, x_end, free_nodes, self.step + 1,
+                             self.pen_tol)
         check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
         # the certificate at the converged iterate (the shear modulus times h stands for
         # the stiffness in the force floor); a failed one cuts the sub-step back
-        cert = certify_nodal(f, self.driven.dofs, lam, normal, active, gap,
-                             force_floor(np.array([self.shear_modulus * self.h]), u),
-                             **friction)
+        floor = force_floor(np.array([self.shear_modulus * self.h]), u)
+        cert = certify_nodal(f, self.driven.dofs, lam, normal, active, gap, floor, **friction)
+        resultant = None
+        if rb is not None:
+            # the contact resultant on the body where it ends, about its reference point
+            # there; its balance joins the certificate's equilibrium residual
+            a = np.flatnonzero(active)
+            fa = lam[a, None] * normal[a]
+            if self.fric is not None and "tangential" in friction:
+                fa = fa + friction["tangential"][a]
+            resultant = rb.resultant(fa, pl.to_world(new.p[a]), pl)
+            res = rb.balance_residual(resultant, rb.motion.loads(t), floor)
+            if res > cert.residual:
+                cert = dataclasses.replace(cert, residual=res)
         failed = cert.check(self.certificate_tolerances)
         if failed:
             raise NewtonFailure("its step certificate failed: "
                                 + cert.describe(failed, self.certificate_tolerances))
         self.certificate = cert.worst(self.certificate)
+        if resultant is not None:
+            self.resultant = resultant
 
     def _result(self, solve_s: float, iters: int, nsub: int) -> StepResult:
         s = self.state_
         U = s.u.reshape(-1, 3)
         x = self.X + U
-        cf = s.lam[:, None] * s.normal
+        normal, rigid = s.normal, None
+        if self.rigid is not None:
+            self._pl = self.rigid.placement(s.q)
+            normal = self._pl.rotate(s.normal)
+            rigid = self.rigid.step_record(s.q, self.resultant)
+        cf = s.lam[:, None] * normal
         if self.fric is not None:
             cf = cf + self.fric.tangential
         cf[~s.active] = 0.0
         m = self.tl.measures(s.u, self.material.cauchy_stress)
         gap, fixed, depth = active_set.surface_gaps(self.body, self._project, s.u, self.step)
         # tributary areas on the deformed surface (finite strain)
-        areas = tributary_areas(x, self.faces, s.normal)
+        areas = tributary_areas(x, self.faces, normal)
         pressure = nodal_pressure(np.where(s.active, s.lam, 0.0), areas, self.faces)
         area = active_facet_area(x, self.faces, s.active)
         extra = {"contact_pressure": pressure, "gap": gap}
@@ -599,4 +753,4 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             max_strain=float(m.log_strain.max()) if m.log_strain.size else 0.0,
             step_control={"newton_iterations": list(self.last_newton),
                           "cutbacks": self.last_cutbacks},
-            certificate=self.certificate)
+            certificate=self.certificate, rigid=rigid)

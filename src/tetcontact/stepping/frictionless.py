@@ -65,16 +65,10 @@ from tetcontact.stepping.common import (
     count_substeps,
     project_nodes,
 )
-from tetcontact.stepping.rigid_body import RigidPart
+from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
 from tetcontact.stepping.setup import Driven
 
 __all__ = ["BALANCE_ACCEPT", "FrictionlessOptions", "FrictionlessStepper"]
-
-#: A load-controlled rigid body's balance residual (``RigidPart.balance_residual``, at the
-#: accepted closest points) above which its active set iterates on: 1e-9, well inside
-#: the certificate's RESIDUAL_TOL = 1e-6 (a step that iterates to the limit stops).
-BALANCE_ACCEPT = 1e-9
-
 
 @dataclass(frozen=True)
 class FrictionlessOptions:

@@ -36,7 +36,13 @@ from tetcontact.contact.rays import ray_triangle_distance
 from tetcontact.errors import RunFailure
 from tetcontact.model.rigid import COMPONENT_NAMES, Placement, RigidMotion, rotation_vector
 
-__all__ = ["RigidBodyStep", "RigidPart", "first_contact_distance"]
+__all__ = ["BALANCE_ACCEPT", "RigidBodyStep", "RigidPart", "first_contact_distance"]
+
+#: A load-controlled rigid body's balance residual (``RigidPart.balance_residual``, at the
+#: accepted closest points) above which its active set (small strain) or Newton (finite
+#: strain) iterates on: 1e-9, well inside the certificate's RESIDUAL_TOL = 1e-6 (a step
+#: that iterates to the limit stops).
+BALANCE_ACCEPT = 1e-9
 
 # relative size of a singular value of S_ll below which its direction has no stiffness
 _RANK_TOL = 1e-10
