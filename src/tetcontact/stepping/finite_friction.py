@@ -18,8 +18,9 @@ displacement from X: s_i is the relative tangential displacement of the two surf
 it does not depend on the body's total (rigid) motion in the global frame, and for a
 target that moves it is the point carried by the target (a fixed target: its position;
 a moving rigid body's anchors are kept in its body frame and placed with it at each
-sub-step, ``SubstepFriction.place_anchors``). (The small-strain extension's s_i = P_i (u_i - a_i) with a_i the node's
-displacement is the same quantity to first order.)
+sub-step, ``SubstepFriction.place_anchors``). (The small-strain extension's
+s_i = P_i (u_i - a_i) with a_i the node's displacement is the same quantity to first
+order.)
 
 **The sub-step.** A Tresca fixed point on the slip bound g_i = mu lambda_i (outer loop;
 the bound of the last converged (sub-)step first) around Newton's method at a fixed
