@@ -321,28 +321,49 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
     return bool(sp.size)
 
 
-def plot_force(path: Path, time: np.ndarray, force: np.ndarray, contact_nodes: np.ndarray,
-               title: str = "Contact force on the source") -> None:
-    """Contact force magnitude and components [N] and contact-node count vs time [s]."""
+def plot_force(path: Path, time: np.ndarray, force: np.ndarray | dict[str, np.ndarray],
+               contact_nodes: np.ndarray | dict[str, np.ndarray],
+               title: str = "Contact force on the source") -> list[str]:
+    """Contact force magnitude and components [N] and contact-node count vs time [s].
+
+    Args:
+        time: ``(k,)`` [s].
+        force: ``(k, 3)`` [N], or one such array per contact pair ``{label: (k, 3)}``
+            (every pair drawn, one colour each, its label in the legend).
+        contact_nodes: ``(k,)``, or ``{label: (k,)}`` with the labels of ``force``.
+
+    Returns:
+        The legend's labels, in order.
+    """
+    pairs = force if isinstance(force, dict) else {"": force}
+    nodes = contact_nodes if isinstance(contact_nodes, dict) else {"": contact_nodes}
     fig = Figure(figsize=(7, 4.2), dpi=110)
     ax = fig.subplots()
-    mag = np.linalg.norm(force, axis=1) if len(force) else np.zeros(0)
-    ax.plot(time, mag, "k-o", ms=3, label="|F|")
-    for i, c in enumerate("xyz"):
-        if len(force) and np.abs(force[:, i]).max() > 1e-3 * max(mag.max(), 1e-300):
-            ax.plot(time, force[:, i], "--", label=f"F{c}")
+    ax2 = ax.twinx()
+    for j, (label, f) in enumerate(pairs.items()):
+        f = np.asarray(f, dtype=float)
+        tag = f" {label}" if label else ""
+        colour = "k" if len(pairs) == 1 else f"C{j}"
+        mag = np.linalg.norm(f, axis=1) if len(f) else np.zeros(0)
+        ax.plot(time, mag, "-o", color=colour, ms=3, label=f"|F|{tag}")
+        for i, c in enumerate("xyz"):
+            if len(f) and np.abs(f[:, i]).max() > 1e-3 * max(mag.max(), 1e-300):
+                ax.plot(time, f[:, i], "--", color=None if len(pairs) == 1 else colour,
+                        alpha=1.0 if len(pairs) == 1 else 0.6, label=f"F{c}{tag}")
+        ax2.plot(time, nodes[label], ":" if len(pairs) > 1 else "-",
+                 color="tab:blue" if len(pairs) == 1 else colour, alpha=0.6, lw=1,
+                 label=f"contact nodes{tag}")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("force [N]")
     ax.grid(alpha=0.3)
-    ax2 = ax.twinx()
-    ax2.plot(time, contact_nodes, color="tab:blue", alpha=0.6, lw=1, label="contact nodes")
     ax2.set_ylabel("contact nodes", color="tab:blue")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="upper left")
+    ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8 if len(pairs) > 1 else None)
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path)
+    return l1 + l2
 
 
 def draw_snapshot_files(state_path: Path, section_path: Path, state_args: tuple,

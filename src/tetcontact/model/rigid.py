@@ -27,8 +27,8 @@ import numpy as np
 from tetcontact.model.load import value_at
 from tetcontact.model.motion import VelocityProfile
 
-__all__ = ["COMPONENT_NAMES", "Placement", "RigidMotion", "rotation_matrix",
-           "rotation_vector"]
+__all__ = ["COMPONENT_NAMES", "Placement", "RigidMotion", "fit_placement",
+           "rotation_matrix", "rotation_vector"]
 
 #: The six components in the order of q (history columns NAME_ux ... NAME_rz).
 COMPONENT_NAMES = ("ux", "uy", "uz", "rx", "ry", "rz")
@@ -96,6 +96,18 @@ class Placement:
     def unrotate(self, v: np.ndarray) -> np.ndarray:
         """Current-frame vectors ``(k, 3)`` in the body frame."""
         return v @ self.Q
+
+
+def fit_placement(X: np.ndarray, x: np.ndarray) -> Placement:
+    """The placement that carries the points ``X`` ``(k, 3)`` [m] to ``x`` ``(k, 3)``:
+    exact when x is a rigid motion of X (least squares otherwise; Kabsch, a proper
+    rotation), about the centroid of X. For what has only a body's placed points (its
+    VTU), e.g. the snapshot figures redrawn from the files."""
+    X, x = np.asarray(X, dtype=float), np.asarray(x, dtype=float)
+    c, cx = X.mean(axis=0), x.mean(axis=0)
+    U, _, Vt = np.linalg.svd((x - cx).T @ (X - c))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    return Placement(U @ D @ Vt, c, cx - c)
 
 
 @dataclass(frozen=True)

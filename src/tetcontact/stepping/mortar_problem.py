@@ -170,11 +170,19 @@ class MortarRun:
             from tetcontact.io.figures import plot_force
 
             t = np.array([r[1] for r in rows], dtype=float)
-            f = np.array([r[3:6] for r in rows], dtype=float)
-            nodes = np.array([r[2] for r in rows], dtype=float)
-            title = f"Contact force on the slave ({self.slave})"
+            # every pair: its force on its slave and its contact nodes (PAIR_* columns)
+            cols = [np.array([r[self._columns(k)] for r in rows], dtype=float)
+                    for k in range(len(self.pairs))]
+            f = {p: np.vstack([np.zeros(3), c[:, 1:4]]) for p, c in zip(self.pairs, cols,
+                                                                       strict=True)}
+            nodes = {p: np.r_[0, c[:, 0]] for p, c in zip(self.pairs, cols, strict=True)}
+            if len(self.pairs) == 1:
+                f, nodes = f[self.pair], nodes[self.pair]
+                title = f"Contact force on the slave ({self.slave})"
+            else:
+                title = "Contact force on each pair's slave"
             atomic_write(writer.figure_path("force.png"), lambda p: plot_force(
-                p, np.r_[0.0, t], np.vstack([np.zeros(3), f]), np.r_[0, nodes], title))
+                p, np.r_[0.0, t], f, nodes, title))
             figures = {"force": "figures/force.png"}
         if snapshots:
             figures = {**(figures or {}), **self.figures.draw(writer, snapshots)}

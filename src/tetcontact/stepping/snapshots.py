@@ -25,6 +25,11 @@ whose in-run figures are still queued in the background is redrawn there, after 
 the redraw is always the file left on disk. Each figure is drawn by the same function
 from the same arrays wherever it is drawn (the same bytes), and the warnings come in the
 order of a redraw in one process.
+
+A moving rigid body is drawn at its placement at the snapshot (``SnapshotState.
+target_points``: in the run from its coordinates, in the redraw from its VTU of that
+step), and the section plane is chosen against it there (``model.rigid.fit_placement``
+takes the points into its frame for the projection).
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from tetcontact.contact.project import project_to_surface
 from tetcontact.io.figure_worker import BackgroundFigures
 from tetcontact.io.results import ResultWriter, snapshot_label, source_vtu_name
 from tetcontact.io.section import SectionPlane, plane_containing
+from tetcontact.model.rigid import fit_placement
 
 __all__ = ["SnapshotFigures", "choose_section", "SnapshotState"]
 
@@ -56,6 +62,7 @@ class SnapshotState:
     contact: np.ndarray  # (n,) bool
     pressure: np.ndarray  # (n,) [Pa]
     gap: np.ndarray  # (n,) [m], NaN off the surface
+    target_points: np.ndarray | None = None  # (n_t, 3) [m] a moving target's; None: at rest
 
 
 def choose_section(target, state: SnapshotState) -> tuple[SectionPlane, np.ndarray, str]:
@@ -65,21 +72,33 @@ def choose_section(target, state: SnapshotState) -> tuple[SectionPlane, np.ndarr
     normal of the target at them. Without: through the source's centroid, containing the
     direction to the target point closest to the source (docs/scenario.md, ``[output]``).
 
+    A moving target (``state.target_points``) is taken where it is at the snapshot.
+
     Returns:
         ``(plane, toward_target (3,), rule)`` with rule ``"contact"`` or ``"approach"``.
     """
+    placed = state.target_points
+    pl = None if placed is None else fit_placement(target.points, placed)
+
+    def project(x: np.ndarray):  # (closest points, normals) on the target where it is
+        if pl is None:
+            proj = project_to_surface(target, x)
+            return proj.points, proj.normals
+        proj = project_to_surface(target, pl.to_body(x))
+        return pl.to_world(proj.points), pl.rotate(proj.normals)
+
     c = np.flatnonzero(state.contact)
     if c.size:
-        normal = project_to_surface(target, state.points[c]).normals.sum(axis=0)
+        normal = project(state.points[c])[1].sum(axis=0)
         if np.linalg.norm(normal) > 0:
             normal /= np.linalg.norm(normal)
             return plane_containing(state.points[c].mean(axis=0), normal), -normal, "contact"
     centroid = state.points.mean(axis=0)
     g = np.where(np.isnan(state.gap), np.inf, state.gap)
     i = int(np.argmin(g))
-    towards = project_to_surface(target, state.points[[i]]).points[0] - centroid
+    towards = project(state.points[[i]])[0][0] - centroid
     if not np.linalg.norm(towards) > 0:
-        towards = target.points.mean(axis=0) - centroid
+        towards = (target.points if placed is None else placed).mean(axis=0) - centroid
     if not np.linalg.norm(towards) > 0:
         towards = np.array([1.0, 0.0, 0.0])
     towards = towards / np.linalg.norm(towards)
@@ -95,12 +114,15 @@ class SnapshotFigures:
         source: The source body (reference mesh, surface triangles).
         section: ``(point, normal)`` from the scenario's ``[output] section``, or None.
         warn: Called with a one-line warning (the run's progress reporting).
+        moving: The name of the target's VTU series when it moves (its placement at each
+            snapshot is read from it in the redraw), or None: held at rest.
     """
 
     target: object
     source: object
     section: tuple | None = None
     warn: Callable[[str], None] = lambda msg: None
+    moving: str | None = None
     vm_top: float = 0.0
     p_low: float = 0.0
     p_top: float = 0.0
@@ -135,16 +157,18 @@ class SnapshotFigures:
         sec, toward, rule = plane
         label = snapshot_label(state.time)
         mesh = self.source.mesh
+        target_points = (self.target.points if state.target_points is None
+                         else np.array(state.target_points))
         vm_nodes = nodal_average(mesh.cells, state.von_mises, mesh.n_points)
         job = (writer.figure_path(f"state_{label}.png"),
                writer.figure_path(f"section_{label}.png"),
-               (self.target.points, self.target.triangles, np.array(state.points),
+               (target_points, self.target.triangles, np.array(state.points),
                 self.source.surface_tris, np.array(state.contact)),
                {"title": f"t = {state.time:g} s", "node_von_mises": vm_nodes,
                 "pressure": np.array(state.pressure), "vm_range": vm_range,
                 "p_range": p_range, "toward_target": toward},
                (np.array(state.points), mesh.cells[:, :4], np.array(state.von_mises),
-                self.target.points, self.target.tets),
+                target_points, self.target.tets),
                {"title": f"t = {state.time:g} s: section {sec.describe()}", "plane": sec,
                 "vm_range": vm_range})
         message = (f"warning: the section plane ({sec.describe()}, rule '{rule}') does not "
@@ -213,7 +237,8 @@ class SnapshotFigures:
         states = []
         for k, t in sorted(snapshots.items()):
             try:
-                states.append(read_snapshot(writer.out, k, t, writer.source_name))
+                states.append(read_snapshot(writer.out, k, t, writer.source_name,
+                                            self.moving))
             except Exception as exc:  # noqa: BLE001 - a damaged VTU must not fail a done run
                 self.warn(f"warning: figures of t = {t:g} s not redrawn: "
                           f"{source_vtu_name(k, writer.source_name)} is unreadable "
@@ -270,12 +295,19 @@ def _p_range(state: SnapshotState) -> tuple[float, float]:
     return min(0.0, float(lo)), max(0.0, float(hi))
 
 
-def read_snapshot(out: Path, step: int, time: float, body: str = "source") -> SnapshotState:
+def read_snapshot(out: Path, step: int, time: float, body: str = "source",
+                  moving: str | None = None) -> SnapshotState:
     """A snapshot's state from ``OUT/BODY_NNNN.vtu`` (``source_NNNN.vtu``): its points
     are the reference coordinates, the state's the deformed ones (points +
-    displacement)."""
+    displacement); ``moving``: the moving target's series, its placed points from
+    ``OUT/MOVING_NNNN.vtu`` the same way (None: the target at rest)."""
     import meshio.vtu
 
+    target_points = None
+    if moving is not None:
+        t = meshio.vtu.read(str(Path(out) / source_vtu_name(step, moving)))
+        target_points = (np.asarray(t.points, dtype=float)
+                         + np.asarray(t.point_data["displacement"], dtype=float))
     m = meshio.vtu.read(str(Path(out) / source_vtu_name(step, body)))
     pd = m.point_data
     n = len(m.points)
@@ -285,4 +317,5 @@ def read_snapshot(out: Path, step: int, time: float, body: str = "source") -> Sn
         von_mises=np.asarray(m.cell_data["von_mises"][0], dtype=float),
         contact=np.asarray(pd["contact"]).astype(bool),
         pressure=np.asarray(pd.get("contact_pressure", np.zeros(n)), dtype=float),
-        gap=np.asarray(pd.get("gap", np.full(n, np.nan)), dtype=float))
+        gap=np.asarray(pd.get("gap", np.full(n, np.nan)), dtype=float),
+        target_points=target_points)

@@ -127,7 +127,7 @@ class TargetRun:
     def bind(self, warn: Callable[[str], None]) -> None:
         self.warn = warn
         self.figures = SnapshotFigures(self.target, self.source, self.scenario.output.section,
-                                       warn)
+                                       warn, self.rigid_name if self.moving else None)
 
     def set_run_info(self, resumed_from_step, threads, distribution) -> None:
         s = self.summary_fixed
@@ -264,9 +264,13 @@ class TargetRun:
     def on_commit(self, writer: ResultWriter, res, snapshots: dict[int, float]) -> None:
         if res.step in snapshots:  # drawn in the background (stepping/snapshots.py)
             fk = self._step_fields(res)
+            placed = None
+            if self.moving is not None:  # as its VTU has it (points + displacement)
+                P = self.target_mesh.points
+                placed = P + (self.moving.placement(res.rigid.q).to_world(P) - P)
             self.figures.draw(writer, SnapshotState(
                 snapshots[res.step], res.points, res.von_mises, res.contact,
-                fk.contact_pressure, fk.gap), background=True)
+                fk.contact_pressure, fk.gap, placed), background=True)
 
     def complete(self, writer: ResultWriter, rows: list[HistoryRow],
                  snapshots: dict[int, float]) -> dict[str, Any]:
