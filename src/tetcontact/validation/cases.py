@@ -350,3 +350,4 @@ class ValidationData:
     finite_strain: Any = None  # validation.finite_strain.FiniteStrainStudy
     mortar: Any = None  # validation.mortar_study.MortarStudy
     thermal: Any = None  # validation.thermal_study.ThermalStudy
+    rigid: Any = None  # validation.rigid_study.RigidStudy

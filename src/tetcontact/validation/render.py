@@ -26,6 +26,7 @@ from tetcontact.validation.finite_strain import finite_strain_lines
 from tetcontact.validation.hertz import E_MOD
 from tetcontact.validation.mortar_study import mortar_lines
 from tetcontact.validation.notes import FORMULATION_NOTES, HERTZ_NOTES, RIGID_NOTE
+from tetcontact.validation.rigid_study import rigid_lines
 from tetcontact.validation.thermal_study import thermal_lines
 
 __all__ = ["render_report", "patch_lines", "compliance_lines", "hertz_table_lines",
@@ -283,6 +284,9 @@ def render_report(data: ValidationData, out_dir: Path) -> Path:
     if data.thermal is not None:
         L.append("")
         L += thermal_lines(data.thermal)
+    if data.rigid is not None:
+        L.append("")
+        L += rigid_lines(data.rigid)
     L.append(f"\nTotal validation time: {data.seconds:.0f} s.\n")
     path = out_dir / "validation.md"
     path.write_text("\n".join(L))

@@ -24,6 +24,7 @@ from tetcontact.validation.checks import (
 from tetcontact.validation.finite_strain import finite_strain_check, finite_strain_study
 from tetcontact.validation.mortar_study import mortar_checks, mortar_study
 from tetcontact.validation.render import render_report
+from tetcontact.validation.rigid_study import rigid_checks, rigid_study
 from tetcontact.validation.thermal_study import thermal_checks, thermal_study
 
 __all__ = ["run_validation", "run_cases"]
@@ -71,8 +72,12 @@ def run_cases(quick: bool, check: Callable[[Check | None], None]) -> cases.Valid
     thermal = thermal_study(quick)
     for c in thermal_checks(thermal):
         check(c)
+    rigid = rigid_study(quick)
+    for c in rigid_checks(rigid):
+        check(c)
     return cases.ValidationData(quick, tuple(patch), tuple(hertz), compliance, tb, poisson,
-                                convergence, time.perf_counter() - t0, fs, mortar, thermal)
+                                convergence, time.perf_counter() - t0, fs, mortar, thermal,
+                                rigid)
 
 
 def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = False,
