@@ -15,10 +15,15 @@ import scipy.sparse as sp
 from tetcontact.solve.base import SingularSystemError, rigid_body_modes
 from tetcontact.solve.hints import frames_matrix
 
-__all__ = ["RIGID_MODES", "RigidMotionFree", "rigid_mode_rank"]
+__all__ = ["MODE_NAMES", "RIGID_MODES", "RigidMotionFree", "free_rigid_motion",
+           "rigid_mode_rank"]
 
 RIGID_MODES = 6
 """Rigid-body modes of a 3-D body."""
+
+#: the modes of ``solve.base.rigid_body_modes``, in its column order
+MODE_NAMES = ("translation along x", "translation along y", "translation along z",
+              "rotation about x", "rotation about y", "rotation about z")
 
 
 class RigidMotionFree(SingularSystemError):
@@ -64,3 +69,31 @@ def rigid_mode_rank(points: np.ndarray, dofs: np.ndarray,
         modes = np.asarray(R.T @ modes)
     s = np.linalg.svd(modes[3 * local.ravel() + dofs % 3], compute_uv=False)
     return int(np.sum(s > rtol * s[0])) if s[0] > 0 else 0
+
+
+def free_rigid_motion(modes: np.ndarray, rows: sp.spmatrix | np.ndarray,
+                      rtol: float = 1e-8) -> np.ndarray | None:
+    """A combination of rigid-body modes that the constraint rows leave free, or None.
+
+    The constraints ``rows @ u = 0`` hold the motions ``u = modes @ c`` when ``rows @ modes``
+    has full column rank. Rows and columns are scaled to unit length first (neither changes
+    the null space), so a constraint weighted by an area [m^2] counts as one by a DOF.
+
+    Args:
+        modes: Rigid-body modes ``(N, k)`` (e.g. 6 per body, zero off the body).
+        rows: Constraint rows ``(r, N)`` (driven DOFs as unit rows, contact rows).
+        rtol: Singular values below ``rtol`` times the largest (or 1) count as zero.
+
+    Returns:
+        The coefficients ``(k,)`` of a free motion (unit norm), or None when all are held.
+    """
+    A = np.asarray(rows @ modes)
+    if A.shape[0] == 0:
+        return np.eye(modes.shape[1])[0]
+    A = A / np.maximum(np.linalg.norm(modes, axis=0), 1e-300)
+    norms = np.linalg.norm(A, axis=1)
+    A = A[norms > 0] / norms[norms > 0, None]
+    if A.shape[0] < A.shape[1]:
+        return np.linalg.svd(np.vstack([A, np.zeros((A.shape[1] - A.shape[0], A.shape[1]))]))[2][-1]
+    _, s, vt = np.linalg.svd(A, full_matrices=False)
+    return vt[-1] if s[-1] <= rtol * max(s[0], 1.0) else None

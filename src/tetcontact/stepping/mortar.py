@@ -121,7 +121,13 @@ from tetcontact.model import DEFORMABLE, Problem
 from tetcontact.solve.base import SingularSystemError, choose_backend, rigid_body_modes
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints, frames_matrix
-from tetcontact.solve.rigid import RIGID_MODES, RigidMotionFree, rigid_mode_rank
+from tetcontact.solve.rigid import (
+    MODE_NAMES,
+    RIGID_MODES,
+    RigidMotionFree,
+    free_rigid_motion,
+    rigid_mode_rank,
+)
 from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.certificate import (
     CertificateTolerances,
@@ -392,6 +398,10 @@ class MortarStepper:
                 if rigid_mode_rank(b.mesh.points, b.driven.dofs if b.driven is not None
                                    else np.zeros(0, np.int64)) < RIGID_MODES}
         self.pairs = [_Pair(problem, s, m, self.d_vel, self.dt, held) for s, m in pairs]
+        # the rigid-body modes of the bodies held by contact only (checked at every solve:
+        # _check_held), with the bodies' names; None: every body held by its driven DOFs
+        self._held_modes = self._modes_of([b.name for b in problem.bodies if b.name in held]) \
+            if held else None
         self.H, self._h_bodies = self._hierarchical()
         self.pen_tol = min(p.pen_tol for p in self.pairs)
         self.certificate_tolerances = CertificateTolerances(self.pen_tol, self.pen_tol)
@@ -659,6 +669,43 @@ class MortarStepper:
         return C, np.concatenate(cvs)
 
     # ------------------------------------------------------------------ solves
+    def _modes_of(self, names: list[str]) -> tuple[np.ndarray, list[str]]:
+        """The six rigid-body modes of each body in ``names`` ``(N, 6 k)`` (zero off the
+        body) and the names."""
+        B = np.zeros((self.N, 6 * len(names)))
+        for i, name in enumerate(names):
+            b = self.problem.body(name)
+            B[b.dofs.start:b.dofs.stop, 6 * i:6 * i + 6] = rigid_body_modes(b.mesh.points)
+        return B, list(names)
+
+    def _check_held(self, C: sp.csr_matrix) -> None:
+        """Refuse a system that leaves a body held by contact only free to move as a rigid
+        body: its driven DOFs and the constraint rows ``C`` (the active normal rows, and
+        friction's stick rows) must hold all six of its modes. A frictionless or slipping
+        contact holds the normal direction only; without this check the iterative solve
+        of the singular system returns one of its solutions, a drift from step to step.
+
+        Raises:
+            InputError: a free rigid-body motion (one line naming the body and the motion).
+        """
+        B, names = self._held_modes
+        # the rows of C are in the hierarchical DOFs: u = H u_hat, H^-1 = 2 I - H
+        Bh = 2.0 * B - self.H @ B if (self._h_bodies and self.method == "eliminate") else B
+        n_d = self.d_dofs.size
+        S = sp.csr_matrix((np.ones(n_d), (np.arange(n_d), self.d_dofs)), shape=(n_d, self.N))
+        v = free_rigid_motion(Bh, sp.vstack([S, C], format="csr"))
+        if v is None:
+            return
+        k = int(np.argmax([np.linalg.norm(v[6 * i:6 * i + 6]) for i in range(len(names))]))
+        mode = MODE_NAMES[int(np.argmax(np.abs(v[6 * k:6 * k + 6])))]
+        raise InputError(
+            f"the mortar system is singular at step {self.step + 1}: body '{names[k]}' is "
+            f"free to move as a rigid body ({mode}): neither its driven DOFs nor the active "
+            "contact hold it (a frictionless or slipping contact holds the normal direction "
+            f"only); prescribe that motion in a [[bodies.boundary]] entry of '{names[k]}'"
+            + ("" if self.friction is None else " (a body held sideways by friction alone is "
+               "not available yet: nodes that come into contact start slipping)"))
+
     def _rigid_modes(self) -> np.ndarray:
         if self._modes is None:
             B = np.zeros((self.N, 6 * len(self.problem.bodies)))
@@ -819,6 +866,8 @@ class MortarStepper:
             C, cv = sp.vstack([C, Ct], format="csr"), np.concatenate([cv, ct])
             f_ext = f_slip if f_ext is None else f_ext + f_slip
             tangential = (te, td)
+        if self._held_modes is not None:
+            self._check_held(C)
         t0 = time.perf_counter()
         if self.method == "eliminate":
             dm = self.problem.dofmap
