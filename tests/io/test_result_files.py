@@ -246,3 +246,36 @@ def test_missing_history_is_an_error_saying_what_the_summary_says(one_body, tmp_
     with pytest.raises(InputError, match=r"history.csv is missing: every run writes it; "
                                          r"summary.json says 2 steps completed \("):
         tetcontact.read_results(out)
+
+
+@pytest.mark.parametrize("pairs, frictional", [
+    (("low-up",), ("low-up",)),
+    (("plate-low", "low-up", "up-punch"), ("low-up",)),
+    (("plate-low", "low-up"), ("plate-low", "low-up")),
+])
+def test_read_results_reads_the_frictional_pairs_columns(two_bodies, tmp_path, pairs,
+                                                          frictional):
+    """A mortar run with friction writes each frictional pair's stick/slip and force
+    columns after every pair's own (stepping.mortar_problem.history_header): the reader
+    takes the header the writer writes."""
+    from tetcontact.stepping.mortar_problem import history_header
+
+    out = _copy(two_bodies[0], tmp_path)
+    header = history_header(pairs, frictional)
+    row = ["1", "1.0", *(["0.5"] * (len(header) - 2))]
+    (out / "history.csv").write_text(",".join(header) + "\n" + ",".join(row) + "\n")
+    res = tetcontact.read_results(out)
+    assert res.history.dtype.names == header
+    assert tetcontact.io.read_results.pairs_of(res.history) == pairs
+    assert res.history[f"{frictional[-1]}_tangential_force"][0] == 0.5
+
+
+def test_read_results_refuses_friction_columns_of_no_pair(two_bodies, tmp_path):
+    from tetcontact.stepping.mortar_problem import history_header
+
+    out = _copy(two_bodies[0], tmp_path)
+    header = list(history_header(("low-up",), ("low-up",)))
+    header[10] = "other_slip_nodes"
+    (out / "history.csv").write_text(",".join(header) + "\n")
+    with pytest.raises(InputError, match="history.csv does not have the header"):
+        tetcontact.read_results(out)

@@ -7,7 +7,8 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["CERTIFICATE_COLUMNS", "HISTORY_HEADER", "HistoryWriter", "format_row"]
+__all__ = ["CERTIFICATE_COLUMNS", "HISTORY_HEADER", "PAIR_COLUMNS", "PAIR_FRICTION_COLUMNS",
+           "HistoryWriter", "format_row"]
 
 #: The step certificate's columns (``stepping/certificate.py``; docs/scenario.md):
 #: contact_penetration [m], tensile_ratio [-], cone_violation [-], stick_slip [m],
@@ -19,6 +20,16 @@ HISTORY_HEADER = (
     "step", "time", "contact_nodes", "force_x", "force_y", "force_z",
     "max_penetration", "contact_area", *CERTIFICATE_COLUMNS, "solve_seconds",
 )
+
+#: A mortar run's columns of each pair, ``PAIR_`` prefixed (``stepping/mortar_problem.py``
+#: writes them, ``io/read_results.py`` reads them; docs/scenario.md).
+PAIR_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
+                "contact_area", "tensile_ratio")
+
+#: A frictional mortar pair's further columns, after every pair's own, ``PAIR_`` prefixed
+#: (``stepping/mortar_friction.py``).
+PAIR_FRICTION_COLUMNS = ("stick_nodes", "slip_nodes", "normal_force", "tangential_force",
+                         "cone_violation", "stick_slip")
 
 
 def format_row(values: Sequence[float | int]) -> str:

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from tetcontact.errors import InputError
-from tetcontact.io.history import HISTORY_HEADER
+from tetcontact.io.history import HISTORY_HEADER, PAIR_COLUMNS, PAIR_FRICTION_COLUMNS
 
 __all__ = ["Results", "BodyResults", "pairs_of", "read_results", "read_vtu", "read_pvtu"]
 
@@ -252,26 +252,28 @@ def read_pvtu(path: str | Path):
                        cell_data={k: [v] for k, v in cdata.items()})
 
 
-_PAIR_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
-                 "contact_area", "tensile_ratio")
-
-
 def _pair_header(header: list[str]) -> tuple[str, ...] | None:
     """A mortar run's header (``step,time``, then per pair ``PAIR_contact_nodes, ...,
-    PAIR_tensile_ratio``, then ``residual_ratio,solve_seconds``, as
-    ``stepping.mortar_problem.history_header``; PAIR the pair's two body names joined by
-    ``-``), else None."""
-    n = len(_PAIR_COLUMNS)
-    body = header[2:-2]
-    if (len(header) < n + 4 or header[:2] != ["step", "time"] or len(body) % n
+    PAIR_tensile_ratio`` (``PAIR_COLUMNS``), then per frictional pair, in the same order,
+    ``PAIR_stick_nodes, ..., PAIR_stick_slip`` (``PAIR_FRICTION_COLUMNS``), then
+    ``residual_ratio,solve_seconds``, as ``stepping.mortar_problem.history_header``; PAIR
+    the pair's two body names joined by ``-``), else None."""
+    if (len(header) < len(PAIR_COLUMNS) + 4 or header[:2] != ["step", "time"]
             or header[-2:] != ["residual_ratio", "solve_seconds"]):
         return None
-    for k in range(0, len(body), n):
-        pair = body[k].removesuffix("_" + _PAIR_COLUMNS[0])
-        if not pair or pair == body[k] or body[k:k + n] != [f"{pair}_{c}"
-                                                            for c in _PAIR_COLUMNS]:
+    body, pairs = header[2:-2], []
+    while body and body[0].endswith("_" + PAIR_COLUMNS[0]):
+        pair = body[0].removesuffix("_" + PAIR_COLUMNS[0])
+        n = len(PAIR_COLUMNS)
+        if not pair or body[:n] != [f"{pair}_{c}" for c in PAIR_COLUMNS]:
             return None
-    return tuple(header)
+        pairs.append(pair)
+        body = body[n:]
+    for pair in pairs:  # the frictional pairs: a subsequence of the pairs
+        n = len(PAIR_FRICTION_COLUMNS)
+        if body[:n] == [f"{pair}_{c}" for c in PAIR_FRICTION_COLUMNS]:
+            body = body[n:]
+    return tuple(header) if pairs and not body else None
 
 
 #: a rigid body's columns after HISTORY_HEADER in a [[bodies]] run (NAME_ux ... NAME_mz;
@@ -316,9 +318,9 @@ def _known_header(header: list[str]) -> tuple[str, ...] | None:
 def pairs_of(history: np.ndarray) -> tuple[str, ...]:
     """The contact pairs of a mortar run's history (``Results.history``), in column
     order, e.g. ``("plate-low", "low-up")``; empty for a one-body history."""
-    suffix = "_" + _PAIR_COLUMNS[0]
+    suffix = "_" + PAIR_COLUMNS[0]
     return tuple(n.removesuffix(suffix) for n in history.dtype.names
-                 if n.endswith(suffix) and n != _PAIR_COLUMNS[0])
+                 if n.endswith(suffix) and n != PAIR_COLUMNS[0])
 
 
 def _read_history(path: Path, summary: dict[str, Any]) -> np.ndarray:

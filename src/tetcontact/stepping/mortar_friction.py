@@ -60,6 +60,7 @@ import scipy.sparse as sp
 
 from tetcontact.contact.frames import tangent_basis
 from tetcontact.errors import InputError, RunFailure
+from tetcontact.io.history import PAIR_FRICTION_COLUMNS
 from tetcontact.model import DEFORMABLE
 from tetcontact.stepping.tangential import (
     BOUND_TOL,
@@ -75,9 +76,9 @@ from tetcontact.stepping.tangential import (
 
 __all__ = ["FRICTION_COLUMNS", "MortarFriction", "PairFriction"]
 
-#: A frictional pair's history columns (after every pair's own, ``PAIR_`` prefixed).
-FRICTION_COLUMNS = ("stick_nodes", "slip_nodes", "normal_force", "tangential_force",
-                    "cone_violation", "stick_slip")
+#: A frictional pair's history columns (after every pair's own, ``PAIR_`` prefixed;
+#: defined beside the reader's, io/history.py).
+FRICTION_COLUMNS = PAIR_FRICTION_COLUMNS
 
 
 class PairFriction(NamedTuple):

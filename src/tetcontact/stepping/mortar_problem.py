@@ -34,6 +34,7 @@ import numpy as np
 from tetcontact.elements import ELEMENTS
 from tetcontact.errors import InputError
 from tetcontact.io.atomic import atomic_write
+from tetcontact.io.history import PAIR_COLUMNS
 from tetcontact.io.results import ResultWriter
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem
@@ -56,8 +57,7 @@ from tetcontact.stepping.setup import (
 
 __all__ = ["MortarRun", "build_mortar_run", "choose_slave", "history_header"]
 
-_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
-            "contact_area", "tensile_ratio")
+_COLUMNS = PAIR_COLUMNS  # io/history.py, where the reader finds them too
 
 
 def history_header(pairs: str | Sequence[str], frictional: Sequence[str] = ()
