@@ -296,3 +296,29 @@ def test_the_redraw_shared_with_the_background_process_gives_the_same_files(plat
     assert len(digests[0]) == 6
     assert digests[0] == digests[1]
     assert used[0] == used[1]
+
+
+@pytest.mark.parametrize(("size", "unit", "tick"), [(0.02, "mm", 10.0), (4.0, "m", 2.0)])
+def test_section_axes_of_a_small_body_read_in_millimetres(monkeypatch, tmp_path, size, unit,
+                                                           tick):
+    """A body 20 mm across is labelled x [mm] with ticks 0, 5, 10 ... (in metres its ticks
+    0.0000, 0.0025, ... overlap); one of 4 m stays in metres."""
+    from matplotlib.figure import Figure
+
+    from tetcontact.io import figures
+
+    drawn = []
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: drawn.append(self))
+    points, tets = box_tets(2)
+    points = points * size
+    plane = SectionPlane.from_point_normal((0.0, 0.4 * size, 0.0), (0, 1, 0))
+    assert figures.plot_section(tmp_path / "s.png", points, tets, np.full(len(tets), 1e6),
+                                plane=plane)
+    ax = drawn[0].axes[0]
+    assert ax.get_xlabel() == f"x [{unit}]"
+    assert ax.get_ylabel() == f"z [{unit}]"
+    if unit == "mm":  # the axes hold metres, the ticks say millimetres
+        assert ax.xaxis.get_major_formatter()(tick / 1e3, 0) == f"{tick:g}"
+        assert ax.yaxis.get_major_formatter()(tick / 1e3, 0) == f"{tick:g}"
+    else:
+        assert ax.get_xlim()[1] > tick

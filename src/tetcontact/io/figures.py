@@ -24,6 +24,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.collections import PolyCollection
 from matplotlib.colors import Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
 from tetcontact.io.section import SectionPlane, cut_tets
@@ -234,11 +235,25 @@ def section_polygons(points: np.ndarray, tets: np.ndarray, z0: float = 0.0
     return cut_tets(points, tets, SectionPlane.from_point_normal((0.0, 0.0, z0), (0, 0, 1)))
 
 
-def _axis_label(axis: np.ndarray, name: str) -> str:
+def _axis_label(axis: np.ndarray, name: str, unit: str = "m") -> str:
     k = np.flatnonzero(np.abs(axis) > 1 - 1e-12)
     if k.size == 1:
-        return f"{'-' if axis[k[0]] < 0 else ''}{'xyz'[k[0]]} [m]"
-    return f"{name} [m], along ({', '.join(f'{c:.3g}' for c in axis)})"
+        return f"{'-' if axis[k[0]] < 0 else ''}{'xyz'[k[0]]} [{unit}]"
+    return f"{name} [{unit}], along ({', '.join(f'{c:.3g}' for c in axis)})"
+
+
+def _label_section_axes(ax, plane: SectionPlane) -> None:
+    """Label a section's in-plane axes (drawn in metres) by ``plane.u`` and ``plane.v``;
+    in millimetres when the frame is under 1 m across, the scale bars' rule, so that the
+    ticks of a small body read 5, 10, 15 rather than overlapping 0.0050, 0.0075, ..."""
+    span = max(np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim()))
+    unit = "mm" if span < 1.0 else "m"
+    if unit == "mm":
+        mm = FuncFormatter(lambda v, _pos: f"{v * 1e3:.6g}")
+        ax.xaxis.set_major_formatter(mm)
+        ax.yaxis.set_major_formatter(mm)
+    ax.set_xlabel(_axis_label(plane.u, "u", unit))
+    ax.set_ylabel(_axis_label(plane.v, "v", unit))
 
 
 def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
@@ -314,8 +329,7 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
                 transform=ax.transAxes, ha="center", va="center", color="tab:red",
                 fontsize=12)
     ax.set_aspect("equal")
-    ax.set_xlabel(_axis_label(plane.u, "u"))
-    ax.set_ylabel(_axis_label(plane.v, "v"))
+    _label_section_axes(ax, plane)
     ax.set_title(title or f"section {plane.describe()}")
     fig.tight_layout()
     fig.savefig(path)
@@ -422,8 +436,7 @@ def temperature_figure(bodies: list[tuple], plane: SectionPlane, title: str = ""
         ax2.text(0.5, 0.5, f"the section ({plane.describe()})\ncuts no body",
                  transform=ax2.transAxes, ha="center", va="center", color="tab:red")
     ax2.set_aspect("equal")
-    ax2.set_xlabel(_axis_label(plane.u, "u"))
-    ax2.set_ylabel(_axis_label(plane.v, "v"))
+    _label_section_axes(ax2, plane)
     ax2.set_title(f"section {plane.describe()}")
     if empty:
         _note(ax, f"temperature {lo:g} K everywhere")
