@@ -318,7 +318,7 @@ def test_section_axes_of_a_small_body_read_in_millimetres(monkeypatch, tmp_path,
     assert ax.get_xlabel() == f"x [{unit}]"
     assert ax.get_ylabel() == f"z [{unit}]"
     if unit == "mm":  # the axes hold metres, the ticks say millimetres
-        assert ax.xaxis.get_major_formatter()(tick / 1e3, 0) == f"{tick:g}"
+        assert ax.xaxis.get_major_formatter()(-tick / 1e3, 0) == f"\N{MINUS SIGN}{tick:g}"
         assert ax.yaxis.get_major_formatter()(tick / 1e3, 0) == f"{tick:g}"
     else:
         assert ax.get_xlim()[1] > tick

@@ -249,7 +249,7 @@ def _label_section_axes(ax, plane: SectionPlane) -> None:
     span = max(np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim()))
     unit = "mm" if span < 1.0 else "m"
     if unit == "mm":
-        mm = FuncFormatter(lambda v, _pos: f"{v * 1e3:.6g}")
+        mm = FuncFormatter(lambda v, _pos: f"{v * 1e3:.6g}".replace("-", "\N{MINUS SIGN}"))
         ax.xaxis.set_major_formatter(mm)
         ax.yaxis.set_major_formatter(mm)
     ax.set_xlabel(_axis_label(plane.u, "u", unit))
