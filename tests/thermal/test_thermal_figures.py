@@ -35,6 +35,9 @@ def _run(tmp_path: Path) -> Path:
 def test_temperature_and_heat_flow_figures_draw_the_run_fields(tmp_path):
     out = _run(tmp_path)
     res = read_results(out)
+    # the moving mould's series is a rigid body's though heat columns follow its NAME_ux..
+    assert res.body("mould").kind == "rigid"
+    assert res.times.tolist() == [0.0, 1.0, 2.0]  # the one deformable body's series
     s = json.loads((out / "summary.json").read_text())
     figs = s["figures"]
     assert figs["heat_flow"] == "figures/heat_flow.png"

@@ -297,12 +297,11 @@ def _rigid_header(header: list[str]) -> list[str] | None:
     return names
 
 
-def _known_header(header: list[str]) -> tuple[str, ...] | None:
-    """A header a run writes: ``HISTORY_HEADER`` (optionally followed by the rigid bodies'
-    columns, :func:`_rigid_header`) or a two-body run's (:func:`_pair_header`), each
-    optionally followed by a thermal run's heat flow columns (``heat_flow``, or
-    ``PAIR_heat_flow`` [W] of every pair) and, with friction, its frictional heat column
-    (``frictional_heat`` or ``PAIR_frictional_heat`` [W]); else None."""
+def _mechanics_header(header: list[str]) -> list[str] | None:
+    """``header`` without a thermal run's trailing heat columns (``heat_flow``, or
+    ``PAIR_heat_flow`` [W] of every pair, then, with friction, ``frictional_heat`` or
+    ``PAIR_frictional_heat`` [W]); None when a frictional heat column follows no heat
+    flow column."""
     base = header
     if base and (base[-1] == "frictional_heat" or base[-1].endswith("_frictional_heat")):
         base = base[:-1]
@@ -310,7 +309,17 @@ def _known_header(header: list[str]) -> tuple[str, ...] | None:
             return None
     while base and (base[-1] == "heat_flow" or base[-1].endswith("_heat_flow")):
         base = base[:-1]  # one per pair
-    if base == list(HISTORY_HEADER) or _pair_header(base) or _rigid_header(base):
+    return base
+
+
+def _known_header(header: list[str]) -> tuple[str, ...] | None:
+    """A header a run writes: ``HISTORY_HEADER`` (optionally followed by the rigid bodies'
+    columns, :func:`_rigid_header`) or a two-body run's (:func:`_pair_header`), each
+    optionally followed by a thermal run's heat columns (:func:`_mechanics_header`); else
+    None."""
+    base = _mechanics_header(header)
+    if base is not None and (base == list(HISTORY_HEADER) or _pair_header(base)
+                             or _rigid_header(base)):
         return tuple(header)
     return None
 
@@ -443,7 +452,7 @@ def read_results(out: str | Path) -> Results:
             raise InputError(f"summary.json is not valid JSON ({out / 'summary.json'})") from None
     history = _read_history(out / "history.csv", summary if isinstance(summary, dict) else {})
     # a rigid body that moves is a series NAME_NNNN.vtu; its history columns say it is rigid
-    moving = _rigid_header(list(history.dtype.names)) or []
+    moving = _rigid_header(_mechanics_header(list(history.dtype.names)) or []) or []
     for name in moving:
         if name in bodies:
             bodies[name] = dataclasses.replace(bodies[name], kind="rigid")
