@@ -259,12 +259,23 @@ def test_mortar_in_the_source_target_form_is_refused(tmp_path):
         load_scenario(_write(tmp_path, text))
 
 
-def test_rigid_master_runs(tmp_path):
+def test_rigid_master_runs(tmp_path, monkeypatch):
     """A deformable body against a fixed rigid one by mortar: the rigid body is NAME.vtu,
-    the slave is the deformable body."""
+    the slave is the deformable body; the figures draw the rigid body grey (it has no
+    stress), not at 0 MPa on the von Mises scale."""
+    from matplotlib.figure import Figure
+
+    drawn, savefig = [], Figure.savefig
+    monkeypatch.setattr(Figure, "savefig",
+                        lambda self, *a, **k: (drawn.append(self), savefig(self, *a, **k)))
     out = tmp_path / "out"
     text = RIGID.replace("steps = 3", "steps = 2").replace("[2.0, 3.0]", "[2.0]")
     run_scenario(load_scenario(_write(tmp_path, text)), out, quiet=True)
+    titles = [ax.get_title() for f in drawn for ax in f.axes]
+    assert "t = 2 s: scene, low grey" in titles
+    (section,) = [f for f in drawn if any("section" in ax.get_title() for ax in f.axes)]
+    cut = [c for c in section.axes[0].collections if c.get_array() is None]
+    assert len(cut) == 1 and len(cut[0].get_paths()) > 0  # the rigid body's cut, grey
     summary = json.loads((out / "summary.json").read_text())
     assert summary["contact"]["slave"] == "up" and summary["contact"]["master"] == "low"
     assert summary["contact"]["slave_choice"].startswith("the deformable body")

@@ -21,7 +21,8 @@ class MortarFigures:
     ``io.figures.draw_snapshot_files``: the slave in the role of the one-body run's
     source, the master in that of its target, both coloured by von Mises with one range
     (0 to the largest 99.5th percentile over the snapshots and bodies), the slave's
-    contact pressure from 0 to the largest 99th percentile of its active nodes.
+    contact pressure from 0 to the largest 99th percentile of its active nodes. A rigid
+    master carries no stress: it is drawn grey, as the one-body run's target.
 
     The section plane (unless ``[output] section`` gives one): through the centroid of the
     slave's active nodes (else of the slave) of the last snapshot with contact (else the
@@ -72,8 +73,9 @@ class MortarFigures:
         states = [(k, t, self.read(writer.out, k)) for k, t in sorted(snapshots.items())]
         if not states:
             return {}
+        stressed = [n for n in (sl, ma) if n in self.deformable]
         vm_top = max(float(np.percentile(s[n]["von_mises"], 99.5))
-                     for _, _, s in states for n in (sl, ma))
+                     for _, _, s in states for n in stressed)
         p_top = max([float(np.percentile(p[p > 0], 99.0)) for _, _, s in states
                      for p in [s[sl]["pressure"]] if (p > 0).any()] or [0.0])
         contact = [s for s in states if (s[2][sl]["pressure"] > 0).any()]
@@ -93,7 +95,7 @@ class MortarFigures:
         for _k, t, s in states:
             label = snapshot_label(t)
             vm_nodes = {n: nodal_average(cells[n], s[n]["von_mises"], len(s[n]["points"]))
-                        for n in (sl, ma)}
+                        for n in stressed}
             state_png = writer.figure_path(f"state_{label}.png")
             section_png = writer.figure_path(f"section_{label}.png")
             draw_snapshot_files(
@@ -103,11 +105,12 @@ class MortarFigures:
                 {"title": f"t = {t:g} s", "node_von_mises": vm_nodes[sl],
                  "pressure": s[sl]["pressure"], "vm_range": (0.0, vm_top),
                  "p_range": (0.0, p_top), "toward_target": toward,
-                 "target_node_von_mises": vm_nodes[ma], "names": (ma, sl)},
+                 "target_node_von_mises": vm_nodes.get(ma), "names": (ma, sl)},
                 (s[sl]["points"], cells[sl][:, :4], s[sl]["von_mises"], s[ma]["points"],
                  cells[ma][:, :4]),
                 {"title": f"t = {t:g} s: section {plane.describe()}", "plane": plane,
-                 "vm_range": (0.0, vm_top), "target_values": s[ma]["von_mises"]})
+                 "vm_range": (0.0, vm_top),
+                 "target_values": s[ma]["von_mises"] if ma in stressed else None})
             files[label] = [f"figures/state_{label}.png", f"figures/section_{label}.png"]
         return {"snapshots": files,
                 "section": {"point": plane.point.tolist(), "normal": plane.normal.tolist(),
