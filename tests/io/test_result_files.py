@@ -279,3 +279,23 @@ def test_read_results_refuses_friction_columns_of_no_pair(two_bodies, tmp_path):
     (out / "history.csv").write_text(",".join(header) + "\n")
     with pytest.raises(InputError, match="history.csv does not have the header"):
         tetcontact.read_results(out)
+
+
+def test_results_of_several_bodies_name_them_in_one_list(tmp_path):
+    """A stack: three deformable bodies and two rigid ones; the calls that need one body
+    name the candidates as a list ("a, b and c") and say how to choose."""
+    def body(name, kind):
+        return tetcontact.io.read_results.BodyResults(
+            name, kind, np.zeros(1), (tmp_path / f"{name}.vtu",))
+
+    bodies = {n: body(n, k) for n, k in [("low", "deformable"), ("mid", "deformable"),
+                                         ("top", "deformable"), ("plate", "rigid"),
+                                         ("punch", "rigid")]}
+    res = tetcontact.Results(out=tmp_path, history=np.zeros(0), target_file=None,
+                             summary={}, bodies=bodies)
+    with pytest.raises(InputError, match=r"3 deformable bodies \(low, mid and top\): "
+                                         r"choose one, e.g. res.body\('low'\)"):
+        res.arrays(-1)
+    with pytest.raises(InputError, match=r"2 rigid bodies \(plate and punch\): choose one, "
+                                         r"e.g. res.body\('plate'\).mesh\(0\)"):
+        res.target()

@@ -124,7 +124,7 @@ class Results:
         """The run's one deformable body (InputError when it has two)."""
         found = [b for b in self.bodies.values() if b.kind == "deformable"]
         if len(found) != 1:
-            names = " and ".join(b.name for b in found) or "none"
+            names = _listed([b.name for b in found])
             first = found[0].name if found else "NAME"
             raise InputError(f"this run has {len(found)} deformable bodies ({names}): choose "
                              f"one, e.g. res.body({first!r}).arrays(-1) ({self.out})")
@@ -157,14 +157,26 @@ class Results:
         """The rigid body as a :class:`meshio.Mesh` (None when its file is absent).
 
         Raises:
-            InputError: the run has no rigid body (two deformable bodies: ``body(name)``).
+            InputError: the run has no rigid body (two deformable bodies: ``body(name)``),
+                or several (``body(name).mesh(0)`` chooses one).
         """
         rigid = [b for b in self.bodies.values() if b.kind == "rigid"]
         if not rigid:
             raise InputError(f"this run has no rigid body; its bodies are "
                              f"{', '.join(self.bodies)}: choose one with res.body(name) "
                              f"({self.out})")
+        if len(rigid) > 1:
+            raise InputError(f"this run has {len(rigid)} rigid bodies "
+                             f"({_listed([b.name for b in rigid])}): choose one, e.g. "
+                             f"res.body({rigid[0].name!r}).mesh(0) ({self.out})")
         return read_vtu(self.target_file) if self.target_file is not None else None
+
+
+def _listed(names: list[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c`` (``none`` for no name)."""
+    if len(names) < 2:
+        return names[0] if names else "none"
+    return f"{', '.join(names[:-1])} and {names[-1]}"
 
 
 def read_vtu(path: str | Path):
