@@ -194,3 +194,15 @@ def test_other_toml_errors_get_no_inline_table_hint(tmp_path, text):
     hinted = "must be on one line" in str(e.value)
     assert hinted == text.startswith("v = {"), str(e.value)
 
+
+
+def test_a_mesh_given_as_a_file_name_says_how_to_write_it():
+    """``mesh = "part.msh"`` (a string where the mesh table goes) is one line saying the
+    table to write; a string for another table keeps the plain message."""
+    doc = _doc()
+    doc["bodies"][0]["mesh"] = "part.msh"
+    assert _message(doc) == ('expected a table, got a string; a mesh file is written '
+                             '{ file = "part.msh" } (case.toml, bodies[0].mesh)')
+    doc = _doc()
+    doc["bodies"][0]["material"] = "steel"
+    assert _message(doc) == "expected a table, got a string (case.toml, bodies[0].material)"

@@ -151,6 +151,14 @@ def _only_model(t: Any) -> type[BaseModel] | None:
     return None
 
 
+def _file_hint(value: Any, ctx: dict) -> str:
+    """For a string where a table that may name a file is expected (``mesh = "a.msh"``):
+    the table to write instead."""
+    if isinstance(value, str) and "'file'" in str(ctx.get("missing", "")):
+        return f"; a mesh file is written {{ file = \"{value}\" }}"
+    return ""
+
+
 def _first(errors: list[dict]) -> dict:
     """The error to report: the outermost table's first, and in a table an unknown key
     before the rest (a misspelt key is why a required one is missing)."""
@@ -188,8 +196,8 @@ def _message(e: dict, root: Any, loc: Loc) -> tuple[str, Loc]:
         return f"missing required key '{loc[-1]}'", loc
     if kind == "tag":  # a discriminated union whose tag key is missing or unknown
         key, choices = ctx["key"], ctx["choices"].split(",")
-        if not isinstance(value, Mapping):
-            return f"expected a table, got {type_name(value)}", loc
+        if not isinstance(value, Mapping):  # e.g. mesh = "part.msh": say what the table holds
+            return f"expected a table, got {type_name(value)}{_file_hint(value, ctx)}", loc
         if key not in value:
             return f"missing required key '{key}'{ctx.get('missing', '')}", loc + (key,)
         return choice_message(value[key], choices), loc + (key,)
