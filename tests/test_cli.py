@@ -206,6 +206,26 @@ def test_info_on_a_directory_says_so(tmp_path, capsys):
     assert "is a directory" in _error_line(capsys)
 
 
+def test_info_on_a_run_folder_or_its_pvd_names_a_vtu_it_lists(tmp_path, capsys):
+    """A [[bodies]] run has no source_0000.vtu: the hint names the first body's last VTU
+    that results.pvd lists."""
+    (tmp_path / "results.pvd").write_text(
+        '<?xml version="1.0"?>\n<VTKFile type="Collection"><Collection>\n'
+        '<DataSet timestep="0.0" part="0" name="part" file="part_0000.vtu"/>\n'
+        '<DataSet timestep="0.0" part="1" name="mould" file="mould_0000.vtu"/>\n'
+        '<DataSet timestep="1.0" part="0" name="part" file="part_0001.vtu"/>\n'
+        '<DataSet timestep="1.0" part="1" name="mould" file="mould_0001.vtu"/>\n'
+        '</Collection></VTKFile>\n')
+    assert main(["info", str(tmp_path)]) == 2
+    assert _error_line(capsys) == (
+        f"tetcontact: error: this is a run's output folder; give one of its VTU files, e.g. "
+        f"{tmp_path / 'part_0001.vtu'} ({tmp_path})")
+    assert main(["info", str(tmp_path / "results.pvd")]) == 2
+    assert _error_line(capsys).startswith(
+        f"tetcontact: error: a .pvd file only lists a run's VTU files; give one, e.g. "
+        f"{tmp_path / 'part_0001.vtu'} (")
+
+
 def test_info_on_dev_zero_is_refused_without_reading(capsys):
     assert main(["info", "/dev/zero"]) == 2
     assert "is a character device, not a regular file (/dev/zero)" in _error_line(capsys)

@@ -318,11 +318,29 @@ def format_vtu_info(info: dict) -> str:
     return "\n".join(lines)
 
 
+def _listed_vtu(pvd: Path) -> str:
+    """The path of the first body's last file that ``pvd`` lists (its last step), else
+    ``source_0000.vtu`` (a file that is not XML, or lists nothing)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        sets = [d for d in ET.parse(pvd).getroot().iter("DataSet") if d.get("file")]
+    except (ET.ParseError, OSError):
+        sets = []
+    first = [d.get("file") for d in sets if d.get("part") == sets[0].get("part")] if sets else []
+    return str(pvd.parent / first[-1]) if first else "source_0000.vtu"
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     """Read ``args.file`` (.msh, or a .vtu result) and print its summary."""
     from tetcontact.io.msh import read_msh
     from tetcontact.io.paths import not_regular_file_reason
 
+    pvd = Path(args.file) / "results.pvd" if Path(args.file).is_dir() else Path(args.file)
+    if pvd.name.lower().endswith(".pvd") and pvd.is_file():
+        what = ("this is a run's output folder; give one of its VTU files" if pvd !=
+                Path(args.file) else "a .pvd file only lists a run's VTU files; give one")
+        raise InputError(f"{what}, e.g. {_listed_vtu(pvd)} ({args.file})")
     reason = not_regular_file_reason(args.file)
     if reason:
         raise InputError(f"mesh file {reason} ({args.file})")
