@@ -246,3 +246,56 @@ def test_missing_history_is_an_error_saying_what_the_summary_says(one_body, tmp_
     with pytest.raises(InputError, match=r"history.csv is missing: every run writes it; "
                                          r"summary.json says 2 steps completed \("):
         tetcontact.read_results(out)
+
+
+@pytest.mark.parametrize("pairs, frictional", [
+    (("low-up",), ("low-up",)),
+    (("plate-low", "low-up", "up-punch"), ("low-up",)),
+    (("plate-low", "low-up"), ("plate-low", "low-up")),
+])
+def test_read_results_reads_the_frictional_pairs_columns(two_bodies, tmp_path, pairs,
+                                                          frictional):
+    """A mortar run with friction writes each frictional pair's stick/slip and force
+    columns after every pair's own (stepping.mortar_problem.history_header): the reader
+    takes the header the writer writes."""
+    from tetcontact.stepping.mortar_problem import history_header
+
+    out = _copy(two_bodies[0], tmp_path)
+    header = history_header(pairs, frictional)
+    row = ["1", "1.0", *(["0.5"] * (len(header) - 2))]
+    (out / "history.csv").write_text(",".join(header) + "\n" + ",".join(row) + "\n")
+    res = tetcontact.read_results(out)
+    assert res.history.dtype.names == header
+    assert tetcontact.io.read_results.pairs_of(res.history) == pairs
+    assert res.history[f"{frictional[-1]}_tangential_force"][0] == 0.5
+
+
+def test_read_results_refuses_friction_columns_of_no_pair(two_bodies, tmp_path):
+    from tetcontact.stepping.mortar_problem import history_header
+
+    out = _copy(two_bodies[0], tmp_path)
+    header = list(history_header(("low-up",), ("low-up",)))
+    header[10] = "other_slip_nodes"
+    (out / "history.csv").write_text(",".join(header) + "\n")
+    with pytest.raises(InputError, match="history.csv does not have the header"):
+        tetcontact.read_results(out)
+
+
+def test_results_of_several_bodies_name_them_in_one_list(tmp_path):
+    """A stack: three deformable bodies and two rigid ones; the calls that need one body
+    name the candidates as a list ("a, b and c") and say how to choose."""
+    def body(name, kind):
+        return tetcontact.io.read_results.BodyResults(
+            name, kind, np.zeros(1), (tmp_path / f"{name}.vtu",))
+
+    bodies = {n: body(n, k) for n, k in [("low", "deformable"), ("mid", "deformable"),
+                                         ("top", "deformable"), ("plate", "rigid"),
+                                         ("punch", "rigid")]}
+    res = tetcontact.Results(out=tmp_path, history=np.zeros(0), target_file=None,
+                             summary={}, bodies=bodies)
+    with pytest.raises(InputError, match=r"3 deformable bodies \(low, mid and top\): "
+                                         r"choose one, e.g. res.body\('low'\)"):
+        res.arrays(-1)
+    with pytest.raises(InputError, match=r"2 rigid bodies \(plate and punch\): choose one, "
+                                         r"e.g. res.body\('plate'\).mesh\(0\)"):
+        res.target()

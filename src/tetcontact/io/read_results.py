@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from tetcontact.errors import InputError
-from tetcontact.io.history import HISTORY_HEADER
+from tetcontact.io.history import HISTORY_HEADER, PAIR_COLUMNS, PAIR_FRICTION_COLUMNS
 
 __all__ = ["Results", "BodyResults", "pairs_of", "read_results", "read_vtu", "read_pvtu"]
 
@@ -124,7 +124,7 @@ class Results:
         """The run's one deformable body (InputError when it has two)."""
         found = [b for b in self.bodies.values() if b.kind == "deformable"]
         if len(found) != 1:
-            names = " and ".join(b.name for b in found) or "none"
+            names = _listed([b.name for b in found])
             first = found[0].name if found else "NAME"
             raise InputError(f"this run has {len(found)} deformable bodies ({names}): choose "
                              f"one, e.g. res.body({first!r}).arrays(-1) ({self.out})")
@@ -157,14 +157,26 @@ class Results:
         """The rigid body as a :class:`meshio.Mesh` (None when its file is absent).
 
         Raises:
-            InputError: the run has no rigid body (two deformable bodies: ``body(name)``).
+            InputError: the run has no rigid body (two deformable bodies: ``body(name)``),
+                or several (``body(name).mesh(0)`` chooses one).
         """
         rigid = [b for b in self.bodies.values() if b.kind == "rigid"]
         if not rigid:
             raise InputError(f"this run has no rigid body; its bodies are "
                              f"{', '.join(self.bodies)}: choose one with res.body(name) "
                              f"({self.out})")
+        if len(rigid) > 1:
+            raise InputError(f"this run has {len(rigid)} rigid bodies "
+                             f"({_listed([b.name for b in rigid])}): choose one, e.g. "
+                             f"res.body({rigid[0].name!r}).mesh(0) ({self.out})")
         return read_vtu(self.target_file) if self.target_file is not None else None
+
+
+def _listed(names: list[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c`` (``none`` for no name)."""
+    if len(names) < 2:
+        return names[0] if names else "none"
+    return f"{', '.join(names[:-1])} and {names[-1]}"
 
 
 def read_vtu(path: str | Path):
@@ -252,26 +264,28 @@ def read_pvtu(path: str | Path):
                        cell_data={k: [v] for k, v in cdata.items()})
 
 
-_PAIR_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
-                 "contact_area", "tensile_ratio")
-
-
 def _pair_header(header: list[str]) -> tuple[str, ...] | None:
     """A mortar run's header (``step,time``, then per pair ``PAIR_contact_nodes, ...,
-    PAIR_tensile_ratio``, then ``residual_ratio,solve_seconds``, as
-    ``stepping.mortar_problem.history_header``; PAIR the pair's two body names joined by
-    ``-``), else None."""
-    n = len(_PAIR_COLUMNS)
-    body = header[2:-2]
-    if (len(header) < n + 4 or header[:2] != ["step", "time"] or len(body) % n
+    PAIR_tensile_ratio`` (``PAIR_COLUMNS``), then per frictional pair, in the same order,
+    ``PAIR_stick_nodes, ..., PAIR_stick_slip`` (``PAIR_FRICTION_COLUMNS``), then
+    ``residual_ratio,solve_seconds``, as ``stepping.mortar_problem.history_header``; PAIR
+    the pair's two body names joined by ``-``), else None."""
+    if (len(header) < len(PAIR_COLUMNS) + 4 or header[:2] != ["step", "time"]
             or header[-2:] != ["residual_ratio", "solve_seconds"]):
         return None
-    for k in range(0, len(body), n):
-        pair = body[k].removesuffix("_" + _PAIR_COLUMNS[0])
-        if not pair or pair == body[k] or body[k:k + n] != [f"{pair}_{c}"
-                                                            for c in _PAIR_COLUMNS]:
+    body, pairs = header[2:-2], []
+    while body and body[0].endswith("_" + PAIR_COLUMNS[0]):
+        pair = body[0].removesuffix("_" + PAIR_COLUMNS[0])
+        n = len(PAIR_COLUMNS)
+        if not pair or body[:n] != [f"{pair}_{c}" for c in PAIR_COLUMNS]:
             return None
-    return tuple(header)
+        pairs.append(pair)
+        body = body[n:]
+    for pair in pairs:  # the frictional pairs: a subsequence of the pairs
+        n = len(PAIR_FRICTION_COLUMNS)
+        if body[:n] == [f"{pair}_{c}" for c in PAIR_FRICTION_COLUMNS]:
+            body = body[n:]
+    return tuple(header) if pairs and not body else None
 
 
 #: a rigid body's columns after HISTORY_HEADER in a [[bodies]] run (NAME_ux ... NAME_mz;
@@ -295,12 +309,11 @@ def _rigid_header(header: list[str]) -> list[str] | None:
     return names
 
 
-def _known_header(header: list[str]) -> tuple[str, ...] | None:
-    """A header a run writes: ``HISTORY_HEADER`` (optionally followed by the rigid bodies'
-    columns, :func:`_rigid_header`) or a two-body run's (:func:`_pair_header`), each
-    optionally followed by a thermal run's heat flow columns (``heat_flow``, or
-    ``PAIR_heat_flow`` [W] of every pair) and, with friction, its frictional heat column
-    (``frictional_heat`` or ``PAIR_frictional_heat`` [W]); else None."""
+def _mechanics_header(header: list[str]) -> list[str] | None:
+    """``header`` without a thermal run's trailing heat columns (``heat_flow``, or
+    ``PAIR_heat_flow`` [W] of every pair, then, with friction, ``frictional_heat`` or
+    ``PAIR_frictional_heat`` [W]); None when a frictional heat column follows no heat
+    flow column."""
     base = header
     if base and (base[-1] == "frictional_heat" or base[-1].endswith("_frictional_heat")):
         base = base[:-1]
@@ -308,7 +321,17 @@ def _known_header(header: list[str]) -> tuple[str, ...] | None:
             return None
     while base and (base[-1] == "heat_flow" or base[-1].endswith("_heat_flow")):
         base = base[:-1]  # one per pair
-    if base == list(HISTORY_HEADER) or _pair_header(base) or _rigid_header(base):
+    return base
+
+
+def _known_header(header: list[str]) -> tuple[str, ...] | None:
+    """A header a run writes: ``HISTORY_HEADER`` (optionally followed by the rigid bodies'
+    columns, :func:`_rigid_header`) or a two-body run's (:func:`_pair_header`), each
+    optionally followed by a thermal run's heat columns (:func:`_mechanics_header`); else
+    None."""
+    base = _mechanics_header(header)
+    if base is not None and (base == list(HISTORY_HEADER) or _pair_header(base)
+                             or _rigid_header(base)):
         return tuple(header)
     return None
 
@@ -316,9 +339,9 @@ def _known_header(header: list[str]) -> tuple[str, ...] | None:
 def pairs_of(history: np.ndarray) -> tuple[str, ...]:
     """The contact pairs of a mortar run's history (``Results.history``), in column
     order, e.g. ``("plate-low", "low-up")``; empty for a one-body history."""
-    suffix = "_" + _PAIR_COLUMNS[0]
+    suffix = "_" + PAIR_COLUMNS[0]
     return tuple(n.removesuffix(suffix) for n in history.dtype.names
-                 if n.endswith(suffix) and n != _PAIR_COLUMNS[0])
+                 if n.endswith(suffix) and n != PAIR_COLUMNS[0])
 
 
 def _read_history(path: Path, summary: dict[str, Any]) -> np.ndarray:
@@ -441,7 +464,7 @@ def read_results(out: str | Path) -> Results:
             raise InputError(f"summary.json is not valid JSON ({out / 'summary.json'})") from None
     history = _read_history(out / "history.csv", summary if isinstance(summary, dict) else {})
     # a rigid body that moves is a series NAME_NNNN.vtu; its history columns say it is rigid
-    moving = _rigid_header(list(history.dtype.names)) or []
+    moving = _rigid_header(_mechanics_header(list(history.dtype.names)) or []) or []
     for name in moving:
         if name in bodies:
             bodies[name] = dataclasses.replace(bodies[name], kind="rigid")
