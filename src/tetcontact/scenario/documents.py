@@ -39,6 +39,7 @@ from tetcontact.scenario.schema import (
     as_list,
     bodies_refusal,
     material_refusal,
+    rigid_refusal,
 )
 from tetcontact.scenario.thermal_checks import check_thermal
 
@@ -198,43 +199,39 @@ def _check_bodies(p: Parts) -> None:
             if kinds[names[c.slave]] != "deformable":
                 raise KeyedError(f"slave '{c.slave}' is rigid; the slave carries the contact "
                                  "pressure and must be deformable", (*key, "slave"))
-    for key, b in p.bodies:
-        if b.kind == "rigid" and (b.load is not None or (
-                b.motion is not None and b.motion.angular_velocity is not None)):
-            raise KeyedError(f"a rigid body of a mortar problem moves at a constant velocity "
-                             f"only ({rigid_motion(b.motion, b.load)}): a rotating or "
-                             "load-controlled rigid body runs against one deformable body "
-                             "with formulation \"frictionless\" or \"coulomb\"",
-                             (*key, *_moving_key(b)))
-        if b.kind == "rigid" and b.motion is not None and b.motion.velocity is not None:
-            tables = [i for i, v in b.motion.velocity.components().items()
-                      if not isinstance(v, float)]
-            if tables:
-                raise KeyedError("a rigid body of a mortar problem moves at a constant "
-                                 "velocity: give numbers, not a velocity table",
-                                 (*key, "motion", "velocity", "xyz"[min(tables)]))
+    _check_moving_rigid(p, MORTAR, 0.0)
+
+
+def _table_components(motion: Any) -> list[tuple[str, int]]:
+    """``(name, component)`` of a rigid body's velocity tables, velocity first."""
+    return [(name, i) for name in ("velocity", "angular_velocity")
+            if getattr(motion, name, None) is not None
+            for i, v in getattr(motion, name).components().items() if not isinstance(v, float)]
 
 
 def _check_moving_rigid(p: Parts, formulation: str, friction: float) -> None:
-    """A moving or load-controlled rigid body against what the pair's stepper runs: the
-    node-to-surface formulations with velocity tables (small strain, or the finite-strain
-    Newton of a material that is not linear), without friction under load control."""
+    """Every rigid body with a motion or a load against what the pair's formulation
+    declares a rigid body may do (its registry line: ``Formulation.rigid_refusal``)."""
     for key, b in p.bodies:
-        if b.kind != "rigid":
+        if b.kind != "rigid" or (b.motion is None and b.load is None):
             continue
         v = rigid_motion(b.motion, b.load)
-        if v is None:
+        tables = _table_components(b.motion)
+        refused = rigid_refusal(
+            formulation, moves=v is not None, loaded=b.load is not None, tables=bool(tables),
+            rotates=b.motion is not None and b.motion.angular_velocity is not None,
+            friction=friction)
+        if refused is None:
             continue
-        where = (*key, *_moving_key(b))
-        if formulation not in TABLE_FORMULATIONS:
-            raise KeyedError(f"a moving rigid body ({v}): formulation '{formulation}' holds "
-                             "its rigid target fixed (the paper's scheme); a moving or "
-                             "load-controlled rigid body runs with formulation "
-                             f"{' or '.join(repr(f) for f in TABLE_FORMULATIONS)}", where)
-        if b.load is not None and friction > 0.0:
-            raise KeyedError(f"a load-controlled rigid body with Coulomb friction (friction "
-                             f"= {friction:g}) is not available yet; prescribe its motion, "
-                             "or run without friction", (*key, "load"))
+        what, reason = refused
+        if what == "table":
+            name, i = tables[0]
+            raise KeyedError(reason, (*key, "motion", name, "xyz"[i]))
+        if what == "load":
+            raise KeyedError(reason, (*key, "load"))
+        # (an angular velocity of zero moves nothing, and some formulation takes none)
+        raise KeyedError(reason if v is None else f"a moving rigid body ({v}): {reason}",
+                         (*key, *_moving_key(b)))
 
 
 def _check_mesh(mesh: BaseModel, key: Loc, max_elements: int, rigid: bool) -> None:

@@ -13,7 +13,7 @@ from tetcontact.stepping.registry import (
 )
 
 __all__ = ["FORMULATIONS", "FRICTION_FORMULATIONS", "MORTAR", "PAIR_FORMULATIONS",
-           "TABLE_FORMULATIONS", "bodies_refusal", "material_refusal"]
+           "TABLE_FORMULATIONS", "bodies_refusal", "material_refusal", "rigid_refusal"]
 
 
 #: the formulations of one deformable body against one rigid body ([source]/[target])
@@ -41,3 +41,12 @@ def bodies_refusal(formulation: str, bodies: list[str], pairs: list[tuple[str, .
     ``pairs``: ``(what, reason)``, ``what`` ``"bodies"`` or ``"pairs"`` (the registry's
     rule, ``Formulation.refusal_of``), or None when it can."""
     return get_formulation(formulation).refusal_of(bodies, pairs)
+
+
+def rigid_refusal(formulation: str, *, moves: bool, rotates: bool, tables: bool,
+                  loaded: bool, friction: float = 0.0) -> tuple[str, str] | None:
+    """Why ``formulation`` cannot take a rigid body that does this: ``(what, reason)``,
+    ``what`` ``"motion"``, ``"table"`` or ``"load"`` (the registry's declaration,
+    ``Formulation.rigid_refusal``), or None when it can."""
+    return get_formulation(formulation).rigid_refusal(
+        moves=moves, rotates=rotates, tables=tables, loaded=loaded, friction=friction)

@@ -42,6 +42,7 @@ from tetcontact.scenario.formulations import (
     TABLE_FORMULATIONS,
     bodies_refusal,
     material_refusal,
+    rigid_refusal,
 )
 from tetcontact.scenario.material_tables import THERMAL_MATERIAL_KEYS
 from tetcontact.scenario.meshes import SHAPE_MODELS, FileMesh, Shaped
@@ -61,4 +62,5 @@ __all__ = ["Body", "CONTACT_MODELS", "Contact", "DeformableBody", "ELEMENTS", "E
            "MATERIALS", "MAX_FRICTION", "MORTAR", "Output", "RUN_OPTION_KEYS", "RigidBody",
            "RunTable", "SHAPES", "SHAPE_MODELS", "SOLVERS", "Shaped", "Solid", "TABLE_FORMULATIONS",
            "TET4_MAX_NU", "THERMAL_KINDS", "THERMAL_MATERIAL_KEYS", "THERMAL_MODES", "Table",
-           "Target", "Velocity", "as_list", "bodies_refusal", "material_refusal"]
+           "Target", "Velocity", "as_list", "bodies_refusal", "material_refusal",
+           "rigid_refusal"]

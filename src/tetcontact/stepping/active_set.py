@@ -1,25 +1,51 @@
-"""The node-to-surface active set, written once: the contact body (a deformable body
-against a rigid target: its scales, candidates and gaps), the release/add rule with the
-re-projection of the active nodes and its acceptance test, the application of a change
-with the ping-pong guard, and the nodal rotation that turns an active node's normal DOF
-into a Dirichlet DOF.
+"""The contact core, written once: the release/add decision of an active set with its
+ping-pong guard and the loose/tight schedule of its solves, used by every formulation
+that has an active set (node to surface and mortar); and, of the node-to-surface ones,
+the contact body (a deformable body against a rigid target: its scales, candidates and
+gaps), the re-projection of the active nodes and its acceptance test, the application of
+a change and the nodal rotation that turns an active node's normal DOF into a Dirichlet
+DOF.
 
-Used by the frictionless active set (stepping/frictionless.py), its Coulomb extension
-(stepping/coulomb.py, which calls the same rule inside its slip-bound iteration) and the
-finite-strain Newton (stepping/finite_strain.py).
+The decision (:func:`decide_set`) on the entries of a contact set (the candidate nodes of
+a node-to-surface body, or a mortar pair's multiplier nodes), lambda the normal
+multiplier (pushing positive: a nodal reaction [N] or a mortar pressure [Pa]), g the
+signed gap [m]:
 
-The rule at the contact candidates C (nodes without a prescribed component), lambda the
-normal nodal reaction (pushing positive), g the signed gap at the current positions:
+    release = {i in A : lambda_i < -RELEASE_RATIO max |lambda|, i not frozen}
+    add     = {i not in A : g_i < -pen_tol}
 
-    release = {i in A : lambda_i < -1e-10 max |lambda|, i not frozen}
-    add     = {i in C, not in A : g_i < -pen_tol}
+The ping-pong guard (:func:`guard_flips`): a node that changed state :data:`MAX_FLIPS`
+times within a (sub-)step is frozen active for the rest of it; after the inner loop of a
+friction fixed point, frozen nodes that pull are let go (:func:`unfreeze_pulling`). The
+solve schedule (:class:`SolveSchedule`): loose solves (``rtol`` :data:`LOOSE_RTOL`) while
+the search moves, then at the backend's own tolerance for the rest of it (once tight,
+tight); each formulation says when it tightens.
 
-An active node gets its new closest point p_i and normal n_i (curved targets). The set is
-accepted when release and add are empty and the active nodes sit on the surface: strictly
-(largest |g| over A, or the largest change of n_i . p_i, at most pen_tol) or, on a faceted
-curved target where a node near a facet edge alternates between two facet planes, after
-:data:`RELAXED_AFTER` solves of the (sub-)step when the largest |g| over A is below 1e-4 h
-and no candidate penetrates (accepted and reported).
+Who uses what, and how they differ (each a parameter, never a copy):
+
+- frictionless (``stepping/frictionless.py``) and Coulomb (``stepping/coulomb.py``),
+  small strain: :func:`update_normal_set` (the decision with the frozen nodes, then the
+  re-projection of the active nodes and the acceptance below) and
+  :func:`apply_set_change` (the guard over the step); Coulomb's solves by a
+  :class:`SolveSchedule` tightened after ``LOOSE_INNER`` loose solves of an outer
+  iteration or once the slip bound nearly settled, and :func:`unfreeze_pulling` after
+  each inner loop. Frictionless solves every time at the backend's tolerance.
+- finite strain (``stepping/finite_strain.py``): :func:`decide_set` in each Newton
+  iteration, the release tolerance from the last solve's reactions; no guard without
+  friction (``frozen=None``); with friction (``stepping/finite_friction.py``) the guard
+  over the sub-step (:func:`guard_flips`) and :func:`unfreeze_pulling` after each Newton
+  loop. Its linear tolerance is Newton's forcing term, not this schedule.
+- mortar (``stepping/mortar.py``): :func:`decide_set` per pair on its multiplier nodes
+  (pressures, weighted gaps ``g_j / d_j``, the pair's ``pen_tol``), no guard; its solves
+  by a :class:`SolveSchedule` (tight from the start with a direct backend) tightened at
+  the first iteration whose set is unchanged.
+
+A node-to-surface active node gets its new closest point p_i and normal n_i (curved
+targets). The set is accepted when release and add are empty and the active nodes sit on
+the surface: strictly (largest |g| over A, or the largest change of n_i . p_i, at most
+pen_tol) or, on a faceted curved target where a node near a facet edge alternates
+between two facet planes, after :data:`RELAXED_AFTER` solves of the (sub-)step when the
+largest |g| over A is below 1e-4 h and no candidate penetrates (accepted and reported).
 """
 
 from __future__ import annotations
@@ -37,9 +63,11 @@ from tetcontact.solve.rigid import RIGID_MODES, rigid_mode_rank
 from tetcontact.stepping.certificate import CertificateTolerances
 from tetcontact.stepping.common import Timers, check_projection_side, mean_edge_length
 
-__all__ = ["MAX_FLIPS", "RELAXED_AFTER", "ContactBody", "NodeToSurface", "SetChange",
-           "apply_set_change", "rigid_motion_error",
-           "contact_body", "normal_rotation", "surface_gaps", "update_normal_set"]
+__all__ = ["LOOSE_RTOL", "MAX_FLIPS", "RELAXED_AFTER", "RELEASE_RATIO", "ContactBody",
+           "NodeToSurface", "SetChange", "SetDecision", "SolveSchedule", "apply_set_change",
+           "contact_body", "decide_set", "guard_flips", "normal_rotation",
+           "release_tolerance", "rigid_motion_error", "surface_gaps", "unfreeze_pulling",
+           "update_normal_set"]
 
 # A node that changed state this many times within one step is frozen active (ping-pong).
 # At 4 the guard fired in active-set iterations that converge on their own (the Hertz
@@ -50,6 +78,112 @@ __all__ = ["MAX_FLIPS", "RELAXED_AFTER", "ContactBody", "NodeToSurface", "SetCha
 MAX_FLIPS = 8
 #: Solves of a (sub-)step after which the relaxed acceptance applies.
 RELAXED_AFTER = 10
+#: An active node pulls when its multiplier is below -this times the largest |lambda|
+#: (relative: the multipliers' scale is the load's; round-off of a zero is not a pull).
+RELEASE_RATIO = 1e-10
+#: Relative tolerance of a loose solve (:class:`SolveSchedule`): at step 21 of the
+#: two-balls mortar example successive solutions were 1.7e-6 m apart at it with the set
+#: unchanged, far above pen_tol, so an accepted solution is always a tight one.
+LOOSE_RTOL = 1e-6
+
+
+def release_tolerance(lam: np.ndarray) -> float:
+    """The multiplier below -this pulls: :data:`RELEASE_RATIO` of the largest |``lam``|
+    (any shape; its unit)."""
+    return RELEASE_RATIO * max(float(np.abs(lam).max()), 1e-300)
+
+
+@dataclass(frozen=True)
+class SetDecision:
+    """The release/add decision of :func:`decide_set`.
+
+    Attributes:
+        release: Active entries that pull ``(c,)`` bool.
+        add: Inactive entries that penetrate ``(c,)`` bool.
+        release_tol: The multiplier below -this pulls (the unit of lambda).
+    """
+
+    release: np.ndarray
+    add: np.ndarray
+    release_tol: float
+
+
+def decide_set(active: np.ndarray, lam: np.ndarray, gap: np.ndarray, pen_tol: float,
+               frozen: np.ndarray | None = None, release_tol: float | None = None
+               ) -> SetDecision:
+    """The release/add rule of every active set (module text), on the entries of one
+    contact set.
+
+    Args:
+        active: Whether each entry is active ``(c,)`` bool.
+        lam: Its normal multiplier, pushing positive ``(c,)`` [N] or [Pa].
+        gap: Its signed gap ``(c,)`` [m] (NaN: never added).
+        pen_tol: Penetration tolerance [m]: an inactive entry deeper than it is added.
+        frozen: Entries the ping-pong guard keeps active ``(c,)`` bool, never released
+            (None: no guard, as the mortar pairs and the frictionless Newton).
+        release_tol: The release threshold (None: :func:`release_tolerance` of ``lam``;
+            the node-to-surface steppers pass the one of all nodes' reactions).
+    """
+    ltol = release_tolerance(lam) if release_tol is None else release_tol
+    release = active & (lam < -ltol)
+    if frozen is not None:
+        release &= ~frozen
+    return SetDecision(release, ~active & (gap < -pen_tol), ltol)
+
+
+def guard_flips(release: np.ndarray, add: np.ndarray, flips: np.ndarray,
+                frozen: np.ndarray, max_flips: int = MAX_FLIPS) -> np.ndarray:
+    """The ping-pong guard: ``release`` ``(r,)`` int without the nodes it keeps active.
+
+    Every release and add counts a flip of its node (``flips`` ``(n,)`` int, in place);
+    a node at ``max_flips`` flips is frozen (``frozen`` ``(n,)`` bool, in place) and
+    stays active for the rest of the (sub-)step, as a frozen one is never released.
+    """
+    release = release[~frozen[release]]
+    changed = np.concatenate([release, add])
+    flips[changed] += 1
+    frozen[changed[flips[changed] >= max_flips]] = True
+    return release[~frozen[release]]
+
+
+def unfreeze_pulling(active: np.ndarray, lam: np.ndarray, flips: np.ndarray,
+                     frozen: np.ndarray) -> int:
+    """Frozen active nodes whose multiplier ``lam`` ``(n,)`` pulls (the release rule) are
+    let go, their flips reset (in place); returns how many. A friction fixed point calls
+    it after each inner loop: the guard counts over the (sub-)step, so it may hold a node
+    that pulls under a later slip bound, and such a (sub-)step is not converged."""
+    pull = frozen & active & (lam < -release_tolerance(lam))
+    frozen[pull] = False
+    flips[pull] = 0
+    return int(pull.sum())
+
+
+@dataclass
+class SolveSchedule:
+    """The loose/tight schedule of an active-set search's solves (module text).
+
+    Attributes:
+        loose_rtol: The loose solves' relative tolerance (None: every solve tight).
+        tight: Whether the solves are at the backend's own tolerance (from the start: a
+            direct backend, or ``loose_rtol`` None).
+    """
+
+    loose_rtol: float | None = LOOSE_RTOL
+    tight: bool = False
+
+    def __post_init__(self) -> None:
+        self.tight = self.tight or self.loose_rtol is None
+
+    @property
+    def rtol(self) -> float | None:
+        """The next solve's relative tolerance (None: the backend's own)."""
+        return None if self.tight else self.loose_rtol
+
+    def tighten(self, when: bool) -> bool:
+        """Tight from now on if ``when``; returns whether this call made it tight."""
+        now = bool(when) and not self.tight
+        self.tight = self.tight or bool(when)
+        return now
 
 
 @dataclass(frozen=True)
@@ -252,9 +386,8 @@ def update_normal_set(cand: np.ndarray, active: np.ndarray, lam: np.ndarray,
     # release by the sign of the nodal normal reaction itself (the multiplier of the
     # discrete Signorini problem), not of a recovered pressure: with K SPD the discrete
     # problem has one solution, so the converged set cannot depend on the path to it
-    ltol = 1e-10 * max(np.abs(lam).max(), 1e-300)
-    release = cand[is_act & (lam[cand] < -ltol) & ~frozen[cand]]
-    add = cand[~is_act & (gap < -pen_tol)]
+    d = decide_set(is_act, lam[cand], gap, pen_tol, frozen[cand], release_tolerance(lam))
+    release, add = cand[d.release], cand[d.add]
     ca = cand[is_act]
     old_c = np.einsum("ij,ij->i", normal[ca], p[ca])
     p[ca] = proj.points[is_act]
@@ -265,7 +398,7 @@ def update_normal_set(cand: np.ndarray, active: np.ndarray, lam: np.ndarray,
     strict = geo_res <= pen_tol or dn <= pen_tol
     relaxed = not strict and (
         solves >= RELAXED_AFTER and geo_res <= 1e-4 * h and gap.min() >= -pen_tol)
-    return SetChange(release, add, geo_res, ltol, strict, relaxed)
+    return SetChange(release, add, geo_res, d.release_tol, strict, relaxed)
 
 
 def apply_set_change(change: SetChange, cand: np.ndarray, proj, active: np.ndarray,
@@ -283,23 +416,16 @@ def apply_set_change(change: SetChange, cand: np.ndarray, proj, active: np.ndarr
             (:func:`~tetcontact.stepping.common.check_projection_side`).
         target: The rigid target; step: the step number, for the messages.
     """
-    release, add = change.release, change.add
+    add = change.add
     sel = np.searchsorted(cand, add)
     if add.size:
         check_projection_side(x_start[add], x_now[add], proj.points[sel], target, step)
-    changed = np.concatenate([release, add])
-    flips[changed] += 1
-    active[release] = False
+    # a released node the guard freezes stays active at the closest point that
+    # update_normal_set gave it
+    active[guard_flips(change.release, add, flips, frozen)] = False
     active[add] = True
     p[add] = proj.points[sel]
     normal[add] = proj.normals[sel]
-    pingpong = changed[flips[changed] >= MAX_FLIPS]
-    if pingpong.size:
-        frozen[pingpong] = True
-        active[pingpong] = True
-        sp_ = np.searchsorted(cand, pingpong)
-        p[pingpong] = proj.points[sp_]
-        normal[pingpong] = proj.normals[sp_]
 
 
 def normal_rotation(n_nodes: int, nodes: np.ndarray, normals: np.ndarray) -> sp.csr_matrix:

@@ -64,7 +64,7 @@ import numpy as np
 
 from tetcontact.contact.frames import tangent_basis
 from tetcontact.contact.project import project_to_surface
-from tetcontact.errors import InputError, RunFailure
+from tetcontact.errors import RunFailure
 from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.common import check_inversion, check_passed_through
@@ -91,8 +91,9 @@ __all__ = ["BOUND_TOL", "DIRECTION_TOL", "MAX_OUTER_ITERATIONS", "STICK_BAND",
 # tangential law itself: stepping/tangential.py (shared with the finite-strain extension)
 #: CG tolerance of the solves of an outer iteration while the slip bound still changes by
 #: more than ``LOOSE_UNTIL`` of its largest value (None: every solve at the backend's
-#: tolerance). Convergence is only declared after solves at the backend's tolerance.
-LOOSE_RTOL: float | None = 1e-6
+#: tolerance; the schedule is ``active_set.SolveSchedule``). Convergence is only declared
+#: after solves at the backend's tolerance.
+LOOSE_RTOL: float | None = active_set.LOOSE_RTOL
 LOOSE_UNTIL = 1e-4
 #: Loose solves per outer iteration at most (then the backend's tolerance for the step).
 LOOSE_INNER = 5
@@ -109,11 +110,7 @@ class FrictionalStepper(FrictionlessStepper):
 
     def __init__(self, context, options=None):
         super().__init__(context, options)
-        if self.mu > 0.0:
-            if self.rigid is not None and self.rigid.loaded.size:
-                # the scenario refuses it first, naming the key
-                raise InputError(f"a load-controlled rigid body ('{self.rigid.name}') with "
-                                 "Coulomb friction is not available yet; prescribe its motion")
+        if self.mu > 0.0:  # load control with it: refused by the registry
             self.fric = FrictionState(self.n)
 
     def _solve_substep(self, t: float) -> tuple[float, int, int]:
@@ -175,7 +172,7 @@ class FrictionalStepper(FrictionlessStepper):
         geo_res = 0.0
         relaxed = False
         outer = 0
-        tight = LOOSE_RTOL is None  # the solves of this outer iteration at the backend's rtol
+        schedule = active_set.SolveSchedule(LOOSE_RTOL)  # tight: at the backend's rtol
         pulling = 0
         for outer in range(1, MAX_OUTER_ITERATIONS + 1):
             last_dd[:] = np.inf  # a new bound: the directions' changes start afresh
@@ -208,11 +205,11 @@ class FrictionalStepper(FrictionlessStepper):
                 f[i2] = -bound[sl] * blk.d2 + m12 * a1 + m22 * a2
                 # a loose solve's round-off may flip a node at the edge of the cone back and
                 # forth: after LOOSE_INNER loose solves in one outer iteration, tight ones
-                tight = tight or _inner > LOOSE_INNER
+                schedule.tighten(_inner > LOOSE_INNER)
                 if f_ext is not None:
                     f = f + R.T @ f_ext
                 res = self._solve(R, fixed, vals, R.T @ u, forces=f, extra=blk.K.tocsr(),
-                                rtol=None if tight else LOOSE_RTOL)
+                                rtol=schedule.rtol)
                 solve_s += res.seconds
                 u = R @ res.u
                 nd, na, ns = d_dofs.size, nodes.size, sn.size
@@ -270,15 +267,12 @@ class FrictionalStepper(FrictionlessStepper):
             # the ping-pong guard counts over the step, so it may freeze a node active that
             # pulls under a later bound (23 of 114 on a sliding tet10 hemisphere, and the step
             # was accepted): such nodes are unfrozen, and the step is not converged
-            pull = frozen & active & (lam < -set_change.release_tol)
-            pulling = int(pull.sum())
-            if (change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and tight
+            pulling = active_set.unfreeze_pulling(active, lam, flips, frozen)
+            if (change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and schedule.tight
                     and pulling == 0):
                 break
-            frozen[pull] = False
-            flips[pull] = 0
             # once the bound has nearly settled, every solve at the backend's tolerance
-            tight = tight or change <= LOOSE_UNTIL * scale
+            schedule.tighten(change <= LOOSE_UNTIL * scale)
             # a bound that stopped converging (no gain over two outer iterations: the sets
             # alternate between two states, a node joining and leaving the contact in every
             # other one) is relaxed for the rest of the step; converging ones are untouched

@@ -61,7 +61,7 @@ from __future__ import annotations
 import numpy as np
 
 from tetcontact.contact.frames import tangent_basis
-from tetcontact.stepping.active_set import MAX_FLIPS
+from tetcontact.stepping.active_set import guard_flips, unfreeze_pulling
 from tetcontact.stepping.finite_strain import (
     FiniteStrainOptions,
     FiniteStrainStepper,
@@ -148,22 +148,14 @@ class SubstepFriction:
         :meth:`unfreeze_pulling` lets it go). At a fixed slip bound a node near lift-off
         may have no consistent state: active, its start bound's friction force pulls it
         off; released, that force is gone and it penetrates. Frozen active, the next
-        bound mu max(lambda, 0) takes its friction away."""
-        release = release[~self.frozen[release]]
-        changed = np.concatenate([release, add])
-        self.flips[changed] += 1
-        self.frozen[changed[self.flips[changed] >= MAX_FLIPS]] = True
-        return release[~self.frozen[release]]
+        bound mu max(lambda, 0) takes its friction away (``active_set.guard_flips``)."""
+        return guard_flips(release, add, self.flips, self.frozen)
 
     def unfreeze_pulling(self, active: np.ndarray, lam: np.ndarray) -> int:
         """Frozen active nodes whose normal force ``lam`` [N] ``(n,)`` pulls (below -1e-10
         of the largest |lambda|, the release rule) after a Newton loop are let go, their
         flips reset; returns how many (the sub-step is not converged while any do)."""
-        ltol = 1e-10 * max(float(np.abs(lam).max()), 1e-300)
-        pull = self.frozen & active & (lam < -ltol)
-        self.frozen[pull] = False
-        self.flips[pull] = 0
-        return int(pull.sum())
+        return unfreeze_pulling(active, lam, self.flips, self.frozen)
 
     def update(self, release: np.ndarray, add: np.ndarray, nodes: np.ndarray,
                p: np.ndarray, normal: np.ndarray, u: np.ndarray, lam: np.ndarray) -> None:

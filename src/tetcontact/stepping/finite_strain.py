@@ -65,7 +65,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tetcontact.contact.project import project_to_surface
-from tetcontact.errors import InputError, RunFailure
+from tetcontact.errors import RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.loads import pressure_load_stiffness, surface_pressure_forces
 from tetcontact.fem.surface import (
@@ -183,11 +183,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         # points and normals are then in its body frame, placed at ``_pl``. None: fixed
         self.rigid = None if context.rigid is None else RigidPart(context.rigid,
                                                                   context.rigid_name)
-        if self.rigid is not None and self.rigid.loaded.size and self.mu > 0.0:
-            # the scenario refuses it first, naming the key
-            raise InputError(f"a load-controlled rigid body ('{context.rigid_name}') with "
-                             "Coulomb friction is not available yet; prescribe its motion, "
-                             "or run without friction")
+        # load control with friction: refused by the registry (Formulation.rigid_refusal)
         self._pl = None
         self.resultant = np.zeros(6)  # contact force and moment on the rigid body
         # state
@@ -498,10 +494,10 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                 self._pl = rb.placement(q)
             proj = self._project(cand, u)
             gap = proj.signed_distance
-            is_act = active[cand]
-            ltol = 1e-10 * max(float(np.abs(lam).max()), 1e-300)
-            release = cand[is_act & (lam[cand] < -ltol)]
-            add = cand[~is_act & (gap < -self.pen_tol)]
+            # the contact core's rule (stepping/active_set.py); without friction no guard
+            d = active_set.decide_set(active[cand], lam[cand], gap, self.pen_tol,
+                                      release_tol=active_set.release_tolerance(lam))
+            release, add = cand[d.release], cand[d.add]
             if law is not None:
                 # friction's ping-pong guard keeps a node that flipped too often active
                 release = law.guard(release, add)

@@ -122,6 +122,7 @@ from tetcontact.solve.base import SingularSystemError, choose_backend, rigid_bod
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints, frames_matrix
 from tetcontact.solve.rigid import RIGID_MODES, RigidMotionFree, rigid_mode_rank
+from tetcontact.stepping import active_set
 from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.certificate import (
     CertificateTolerances,
@@ -143,8 +144,9 @@ METHODS = ("auto", "eliminate", "saddle")
 _D_MIN = 1e-3
 
 # CG tolerance of the active-set iterations before the set settles (AMG backend); the
-# accepted solution is always one at the backend's own tolerance
-_LOOSE_RTOL = 1e-6
+# accepted solution is always one at the backend's own tolerance (the contact core's
+# schedule, stepping/active_set.py)
+_LOOSE_RTOL = active_set.LOOSE_RTOL
 
 # a settled set whose largest active-node gap falls by less than this factor from one
 # tight solve to the next is taken as an alternating re-projection (relaxed, module text)
@@ -887,7 +889,7 @@ class MortarStepper:
         # iterative backends: the active-set search at a loose tolerance; once the set is
         # unchanged, solves at the backend's own tolerance (1e-10) until the gaps at the
         # solution's own integrals are within pen_tol; once tight, tight
-        tight = self.backend_name != "amg"
+        schedule = active_set.SolveSchedule(_LOOSE_RTOL, tight=self.backend_name != "amg")
         geo_prev, u_prev = np.inf, None
         self.last_relaxations = 0
         # the active-node gaps are compared on the first pair's scale
@@ -901,7 +903,7 @@ class MortarStepper:
                 keep[c.nodes[r]] = True
                 active[k] &= keep
                 rows.append(r)
-            u, lam_rows, s = self._solve(cs, rows, t, None if tight else _LOOSE_RTOL, u)
+            u, lam_rows, s = self._solve(cs, rows, t, schedule.rtol, u)
             c_solved = cs
             solve_s += s
             lam = []
@@ -915,32 +917,32 @@ class MortarStepper:
             release, add, geo = [], [], 0.0
             for k, p in enumerate(P):
                 g = self._gaps(k, cs[k], X)
-                ltol = 1e-10 * max(float(np.abs(lam[k]).max()), 1e-300)
-                release.append(np.flatnonzero(active[k] & (lam[k] < -ltol)))
-                add.append(np.flatnonzero(~active[k] & (g < -p.pen_tol)))
+                d = active_set.decide_set(active[k], lam[k], g, p.pen_tol)  # no guard
+                release.append(np.flatnonzero(d.release))
+                add.append(np.flatnonzero(d.add))
                 on = active[k] & np.isfinite(g)
                 geo = max(geo, (float(np.abs(g[on]).max()) if on.any() else 0.0) * scale[k])
             settled = not any(r.size for r in release) and not any(a.size for a in add)
             if fr is not None:
                 # stick/slip after the solve; with every set and gap settled, the bound
                 if (not fr.after_solve(self, c_solved, rows, u, lam, self.lam_t)
-                        and settled and tight and geo <= P[0].pen_tol
+                        and settled and schedule.tight and geo <= P[0].pen_tol
                         and fr.bound_settled(self, active, lam)):
                     break
-            elif settled and tight and geo <= P[0].pen_tol:
+            elif settled and schedule.tight and geo <= P[0].pen_tol:
                 break
-            if settled and not tight:
-                # the loose solves cannot bring the gaps below pen_tol (their error is
-                # above it): from here on every solve is at the full tolerance
-                tight = True
-            elif settled and geo > P[0].pen_tol and geo > _CYCLE_RATIO * geo_prev:
+            # the loose solves cannot bring the gaps below pen_tol (their error is above
+            # it): once the set is unchanged, every solve is at the full tolerance
+            tightened = schedule.tighten(settled)
+            if (not tightened and settled and geo > P[0].pen_tol
+                    and geo > _CYCLE_RATIO * geo_prev):
                 # the re-projection does not contract (it alternates between two
                 # configurations): the next integrals at the midpoint of the last two
                 # solutions (a fixed-point iteration relaxed by 1/2); the accepted
                 # solution is still one whose own integrals give gaps within pen_tol
                 cs = self.couplings(0.5 * (u + u_prev), t)
                 self.last_relaxations += 1
-            geo_prev = geo if settled and tight else np.inf
+            geo_prev = geo if settled and schedule.tight else np.inf
             u_prev = u
             for k in range(len(P)):
                 if fr is not None:

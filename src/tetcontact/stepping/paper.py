@@ -86,10 +86,7 @@ class PaperStepper:
         if driven.profiles:  # the scenario refuses them first, naming the key
             raise InputError("formulation 'paper' takes constant velocities only, not "
                              "velocity tables; use formulation 'frictionless'")
-        if context.rigid is not None:  # the scenario refuses it first, naming the key
-            raise InputError(f"formulation 'paper' holds its rigid target fixed; the moving "
-                             f"or load-controlled rigid body '{context.rigid_name}' runs with "
-                             "formulation 'frictionless' or 'coulomb'")
+        # a moving rigid body: refused by the registry (Formulation.rigid_refusal)
         self.source = source
         self.material = context.material
         self.target = target

@@ -15,12 +15,22 @@ from dataclasses import dataclass
 from typing import Any
 
 from tetcontact.errors import InputError
-from tetcontact.model import DEFORMABLE, RIGID
+from tetcontact.model import DEFORMABLE, RIGID, RigidMotion, VelocityProfile
 from tetcontact.stepping.base import Stepper, StepperContext
 
-__all__ = ["Formulation", "formulation_names", "friction_formulation_names",
-           "get_formulation", "make_stepper", "rigid_pair_formulation_names",
+__all__ = ["RIGID_CONSTANT_VELOCITY", "RIGID_FIXED", "RIGID_MOTIONS", "RIGID_PRESCRIBED",
+           "Formulation", "formulation_names", "friction_formulation_names",
+           "get_formulation", "make_stepper", "rigid_pair_formulation_names", "rigid_use",
            "table_formulation_names"]
+
+#: What a rigid body may do under a formulation (``Formulation.rigid``): held where it is
+#: placed; held or translated at a constant velocity (no rotation, no table); or each of
+#: its six components prescribed (a number or a velocity table) or, with
+#: ``Formulation.rigid_load``, carried by a load.
+RIGID_FIXED = "fixed"
+RIGID_CONSTANT_VELOCITY = "constant velocity"
+RIGID_PRESCRIBED = "prescribed"
+RIGID_MOTIONS = (RIGID_FIXED, RIGID_CONSTANT_VELOCITY, RIGID_PRESCRIBED)
 
 
 @dataclass(frozen=True)
@@ -28,8 +38,10 @@ class Formulation:
     """One registered formulation.
 
     What it takes (the registry refuses the rest, :meth:`refusal_of`): ``takes_rigid_pair``,
-    ``takes_two_deformable``, ``max_pairs``, ``max_bodies``, and its materials (linear
-    ones, and the nonlinear ones when it names a ``finite_strain`` stepper).
+    ``takes_two_deformable``, ``max_pairs``, ``max_bodies``, its materials (linear
+    ones, and the nonlinear ones when it names a ``finite_strain`` stepper) and what a
+    rigid body may do (``rigid``, ``rigid_load``, ``rigid_load_friction``:
+    :meth:`rigid_refusal`).
 
     Attributes:
         name: The ``run.formulation`` value.
@@ -60,6 +72,11 @@ class Formulation:
         max_pairs: The most contact pairs one stepper takes (None: any number).
         max_bodies: The most bodies of the problem it takes (None: any number; a body in
             no pair is then allowed).
+        rigid: What a rigid body may do (:data:`RIGID_MOTIONS`).
+        rigid_load: Whether a rigid body's components may be carried by a load (load
+            control) instead of prescribed.
+        rigid_load_friction: Whether load control is taken with a friction coefficient
+            above 0.
     """
 
     name: str
@@ -76,6 +93,58 @@ class Formulation:
     takes_two_deformable: bool = False
     max_pairs: int | None = 1
     max_bodies: int | None = 2
+    rigid: str = RIGID_FIXED
+    rigid_load: bool = False
+    rigid_load_friction: bool = False
+
+    def __post_init__(self) -> None:
+        if self.rigid not in RIGID_MOTIONS or (self.rigid_load
+                                               and self.rigid != RIGID_PRESCRIBED):
+            raise ValueError(f"formulation {self.name!r}: rigid = {self.rigid!r} "
+                             f"(rigid_load {self.rigid_load}) is not one of {RIGID_MOTIONS}"
+                             " (load control with prescribed motion only)")
+
+    def rigid_refusal(self, *, moves: bool, rotates: bool, tables: bool, loaded: bool,
+                      friction: float = 0.0) -> tuple[str, str] | None:
+        """Why this formulation cannot take a rigid body that does this, or None.
+
+        Args:
+            moves: Whether it moves or carries a load (some component not zero at some
+                time).
+            rotates: Whether an angular velocity is given (even zero).
+            tables: Whether a velocity component is a table.
+            loaded: Whether a component is carried by a load.
+            friction: The pair's Coulomb coefficient [-].
+
+        Returns:
+            ``(what, reason)``: ``what`` is ``"motion"`` (what moves the body), ``"table"``
+            (a velocity table) or ``"load"`` (its load); ``reason`` one line.
+        """
+        takers = [f for f in _FORMULATIONS.values()
+                  if f.rigid == RIGID_PRESCRIBED and f.rigid_load]
+        names = " or ".join(repr(f.name) for f in takers)
+        if self.rigid == RIGID_FIXED and (moves or loaded):
+            return "motion", (f"formulation {self.name!r} holds its rigid target fixed; a "
+                              "moving or load-controlled rigid body runs with formulation "
+                              f"{names}")
+        if self.rigid == RIGID_CONSTANT_VELOCITY:
+            if rotates or loaded:
+                return "motion", (f"under formulation {self.name!r} a rigid body is held or "
+                                  "moves at a constant velocity; a rotating or "
+                                  f"load-controlled one runs with formulation {names} "
+                                  f"({takers[0].takes()})")
+            if tables:
+                return "table", (f"under formulation {self.name!r} a rigid body is held or "
+                                 "moves at a constant velocity: give numbers, not a "
+                                 "velocity table")
+        if loaded and not self.rigid_load:
+            return "motion", (f"formulation {self.name!r} prescribes a rigid body's motion; "
+                              f"a load-controlled rigid body runs with formulation {names}")
+        if loaded and friction > 0.0 and not self.rigid_load_friction:
+            return "load", (f"a load-controlled rigid body with Coulomb friction (friction = "
+                            f"{friction:g}) is not available yet with formulation "
+                            f"{self.name!r}; prescribe its motion, or run without friction")
+        return None
 
     def refusal_of(self, bodies: Sequence[str], pairs: Sequence[tuple[str, str]]
                    ) -> tuple[str, str] | None:
@@ -166,22 +235,25 @@ class Formulation:
 
 
 _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
-    Formulation("paper", "tetcontact.stepping.paper", "PaperStepper", "PaperOptions"),
+    Formulation("paper", "tetcontact.stepping.paper", "PaperStepper", "PaperOptions",
+                rigid=RIGID_FIXED),
     Formulation("frictionless", "tetcontact.stepping.frictionless", "FrictionlessStepper",
                 "FrictionlessOptions", friction=True, tables=True,
                 frictional=("tetcontact.stepping.coulomb", "FrictionalStepper"), finite_strain=(
                     "tetcontact.stepping.finite_strain", "FiniteStrainStepper",
                     "FiniteStrainOptions"),
                 finite_strain_frictional=("tetcontact.stepping.finite_friction",
-                                          "FiniteStrainFrictionalStepper")),
+                                          "FiniteStrainFrictionalStepper"),
+                rigid=RIGID_PRESCRIBED, rigid_load=True),
     # the same active set, under the name that says it takes run.friction (Coulomb)
     Formulation("coulomb", "tetcontact.stepping.coulomb", "CoulombStepper",
-                "FrictionlessOptions", friction=True, tables=True),
+                "FrictionlessOptions", friction=True, tables=True, rigid=RIGID_PRESCRIBED,
+                rigid_load=True),
     # every pair of the problem in one system; each pair's source is its slave; linear
     # and Neo-Hookean bodies (stepping/mortar_bodies.py), Coulomb friction per pair
     Formulation("mortar", "tetcontact.stepping.mortar", "MortarStepper.from_context",
                 "MortarOptions", friction=True, nonlinear=True, takes_two_deformable=True,
-                max_pairs=None, max_bodies=None),
+                max_pairs=None, max_bodies=None, rigid=RIGID_CONSTANT_VELOCITY),
 )}
 
 
@@ -208,6 +280,15 @@ def table_formulation_names() -> tuple[str, ...]:
     return tuple(f.name for f in _FORMULATIONS.values() if f.tables)
 
 
+def rigid_use(motion: RigidMotion) -> dict[str, bool]:
+    """What a rigid body with ``motion`` does, as :meth:`Formulation.rigid_refusal` takes
+    it (``moves``, ``rotates``, ``tables``, ``loaded``)."""
+    return {"moves": not motion.is_fixed,
+            "rotates": any(m is not None for m in motion.motion[3:]),
+            "tables": any(isinstance(m, VelocityProfile) for m in motion.motion),
+            "loaded": bool(motion.loaded.size)}
+
+
 def get_formulation(name: str) -> Formulation:
     """The registered formulation ``name``.
 
@@ -229,7 +310,9 @@ def make_stepper(name: str, context: StepperContext, run: Any,
 
     Raises:
         InputError: the formulation does not take the context's pairs (one line, ending
-            with ``key``), or a nonlinear material and no finite-strain stepper.
+            with ``key``), a rigid body of theirs moves as it does not take
+            (:meth:`Formulation.rigid_refusal`; the scenario refuses both first, naming
+            the body's key), or a nonlinear material and no finite-strain stepper.
     """
     f = get_formulation(name)
     pairs = context.pairs
@@ -243,6 +326,13 @@ def make_stepper(name: str, context: StepperContext, run: Any,
     nonlinear = [m for m in context.materials() if not m.is_linear]
     f = f.for_material(not nonlinear, nonlinear[0].name if nonlinear else "")
     options = f.options_from(run)
+    for c in pairs:  # the one check of a rigid body's motion at the steppers
+        body = context.problem.body(c.target)
+        if body.kind == RIGID and body.motion is not None:
+            friction = max(c.friction, getattr(options, "friction", 0.0))
+            refused = f.rigid_refusal(**rigid_use(body.motion), friction=friction)
+            if refused is not None:
+                raise InputError(f"rigid body {body.name!r}: {refused[1]} ({key})")
     if f.frictional is not None and getattr(options, "friction", 0.0) > 0.0:
         f = dataclasses.replace(f, module=f.frictional[0], stepper=f.frictional[1])
     return f.stepper_class()(context, options)
