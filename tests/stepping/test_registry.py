@@ -12,6 +12,7 @@ from tetcontact.contact.target import RigidTarget
 from tetcontact.errors import InputError
 from tetcontact.fem.material import Material
 from tetcontact.mesh.generate import generate_box
+from tetcontact.model import Problem, RigidMotion
 from tetcontact.scenario import FORMULATIONS, SHAPES, SOLVERS, RunSpec, parse_scenario
 from tetcontact.stepping.base import (
     STATE_FORMAT,
@@ -22,10 +23,14 @@ from tetcontact.stepping.base import (
 )
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.registry import (
+    RIGID_CONSTANT_VELOCITY,
+    RIGID_FIXED,
+    RIGID_PRESCRIBED,
     formulation_names,
     get_formulation,
     make_stepper,
     rigid_pair_formulation_names,
+    rigid_use,
 )
 from tetcontact.stepping.setup import Driven
 
@@ -215,3 +220,53 @@ def test_the_declarations_decide_what_each_formulation_takes():
         "bodies", "a contact pair needs at least one deformable body")
     assert mortar.takes() == ("any number of contact pairs of a deformable body against a "
                               "rigid one or two deformable bodies")
+
+
+def test_what_a_rigid_body_may_do_is_declared_on_the_registry_line():
+    decl = {n: (get_formulation(n).rigid, get_formulation(n).rigid_load)
+            for n in formulation_names()}
+    assert decl == {"paper": (RIGID_FIXED, False), "frictionless": (RIGID_PRESCRIBED, True),
+                    "coulomb": (RIGID_PRESCRIBED, True),
+                    "mortar": (RIGID_CONSTANT_VELOCITY, False)}
+    still = {"moves": False, "rotates": False, "tables": False, "loaded": False}
+    turns = {**still, "moves": True, "rotates": True}
+    for name in formulation_names():  # a held rigid body: every formulation
+        assert get_formulation(name).rigid_refusal(**still) is None
+    paper, fl, mortar = (get_formulation(n) for n in ("paper", "frictionless", "mortar"))
+    what, why = paper.rigid_refusal(**{**still, "moves": True})
+    assert what == "motion" and why.startswith("formulation 'paper' holds its rigid target "
+                                               "fixed") and "'frictionless' or 'coulomb'" in why
+    assert fl.rigid_refusal(**{**turns, "tables": True, "loaded": True}) is None
+    assert fl.rigid_refusal(**{**still, "moves": True, "loaded": True},
+                            friction=0.3)[0] == "load"
+    assert mortar.rigid_refusal(**{**still, "moves": True}) is None  # a constant velocity
+    assert mortar.rigid_refusal(**turns)[0] == "motion"
+    assert mortar.rigid_refusal(**{**still, "moves": True, "tables": True})[0] == "table"
+    with pytest.raises(ValueError, match="load control with prescribed motion only"):
+        dataclasses.replace(paper, rigid_load=True)
+
+
+def test_make_stepper_refuses_a_rigid_motion_its_formulation_does_not_take():
+    ctx = _context()
+    c = ctx.problem.bodies[1]
+    moving = RigidMotion((0.0, 0.0, 0.0), motion=(0.0, 0.0, -1e-4, None, None, None))
+    loaded = RigidMotion((0.0, 0.0, 0.0), motion=(0.0, 0.0, None, 0.0, 0.0, 0.0),
+                         load=(None, None, -10.0, None, None, None))
+    assert rigid_use(loaded) == {"moves": True, "rotates": True, "tables": False,
+                                 "loaded": True}
+
+    def with_motion(motion):
+        bodies = [b if b.name != c.name else dataclasses.replace(b, motion=motion)
+                  for b in ctx.problem.bodies]
+        return dataclasses.replace(ctx, problem=Problem.from_bodies(bodies, ctx.problem.pairs))
+
+    with pytest.raises(InputError) as exc:
+        make_stepper("paper", with_motion(moving), _run_spec("paper"))
+    assert str(exc.value) == (f"rigid body '{c.name}': formulation 'paper' holds its rigid "
+                              "target fixed; a moving or load-controlled rigid body runs with "
+                              "formulation 'frictionless' or 'coulomb' (run.formulation)")
+    run = dataclasses.replace(_run_spec("coulomb"), friction=0.3)
+    with pytest.raises(InputError, match="load-controlled rigid body with Coulomb friction"):
+        make_stepper("coulomb", with_motion(loaded), run)
+    assert make_stepper("frictionless", with_motion(moving),
+                        _run_spec("frictionless")).rigid is not None
