@@ -67,7 +67,6 @@ from tetcontact.contact.project import project_to_surface
 from tetcontact.errors import RunFailure
 from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
-from tetcontact.stepping.common import check_inversion, check_passed_through
 from tetcontact.stepping.frictionless import FrictionlessOptions, FrictionlessStepper
 from tetcontact.stepping.tangential import (
     BOUND_TOL,
@@ -284,15 +283,7 @@ class FrictionalStepper(FrictionlessStepper):
                 f"the slip bound still changes by {change:.3g} N "
                 f"({change / max(scale, 1e-300):.3g} of its largest value), {pulling} node(s) "
                 "pulling; use smaller steps")
-        free = cand[~active[cand]]
-        x_end = X[free] + u.reshape(-1, 3)[free]
-        if rb is None:
-            check_passed_through(self.target, x_start[free], x_end, free, self.step + 1,
-                                 self.pen_tol)
-        else:
-            check_passed_through(self.target, x_start_b[free], self._body(x_end), free,
-                                 self.step + 1, self.pen_tol)
-        check_inversion(X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+        self._check_path(active, u, x_start if rb is None else x_start_b)
         # slip nodes at rest on the cone (the band above) stuck in this step
         stick = settled_stick(stick, active, slip_inc, k_node, ftol)
         # the normals the last solve enforced (in the current frame)

@@ -93,7 +93,7 @@ from tetcontact.stepping.common import (
 from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
 
 __all__ = ["FiniteStrainOptions", "FiniteStrainStepper", "NewtonFailure", "RESIDUAL_RTOL",
-           "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS"]
+           "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS", "cut_back"]
 
 RESIDUAL_RTOL = 1e-10
 INCREMENT_RTOL = 1e-8
@@ -135,6 +135,28 @@ class _Iterate:
     normal: np.ndarray
     lam: np.ndarray
     q: np.ndarray | None = None  # the rigid body's coordinates (None: held fixed)
+
+
+def cut_back(exc: Exception, what: str, h: float, h_min: float, t_try: float,
+             max_cutbacks: int, dt: float) -> float:
+    """The cut-back rule of a sub-step of ``h`` [s] to ``t_try`` [s] that failed with
+    ``exc`` (``NewtonFailure``, ``InvertedIterate`` or an inversion's ``RunFailure``): the
+    next sub-step, h / 2 [s].
+
+    Raises:
+        RunFailure: ``exc`` itself when it is another ``RunFailure`` (no cut-back helps);
+            h / 2 below ``h_min`` [s] (``max_cutbacks`` halvings of ``dt`` [s]), naming
+            ``what`` (the step and its time).
+    """
+    if isinstance(exc, RunFailure) and "inverted" not in str(exc):
+        raise exc
+    if 0.5 * h < h_min * (1.0 - 1e-12):
+        raise RunFailure(
+            f"{what} could not be completed: at t = {t_try:g} s with a sub-step of "
+            f"{h:.4g} s ({max_cutbacks} halvings of dt = {dt:g} s) {exc}; raise "
+            "run.max_cutbacks or run.max_newton_iterations, or use a smaller run.dt"
+        ) from None
+    return 0.5 * h
 
 
 class FiniteStrainStepper(active_set.NodeToSurface):
@@ -413,17 +435,10 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             try:
                 new, its, secs = self._newton(t_try)
             except (NewtonFailure, InvertedIterate, RunFailure) as exc:
-                if isinstance(exc, RunFailure) and "inverted" not in str(exc):
-                    raise
                 cutbacks += 1
-                self.h_sub = 0.5 * h
-                if self.h_sub < h_min * (1.0 - 1e-12):
-                    raise RunFailure(
-                        f"finite-strain step {self.step + 1} (t = {t_end:g} s) could not be "
-                        f"completed: at t = {t_try:g} s with a sub-step of {h:.4g} s "
-                        f"({self.max_cutbacks} halvings of dt = {self.dt:g} s) {exc}; "
-                        "raise run.max_cutbacks or run.max_newton_iterations, or use a "
-                        "smaller run.dt") from None
+                self.h_sub = cut_back(exc, f"finite-strain step {self.step + 1} (t = "
+                                      f"{t_end:g} s)", h, h_min, t_try, self.max_cutbacks,
+                                      self.dt)
                 continue
             solve_s += secs
             self.state_ = new

@@ -339,6 +339,20 @@ class FrictionlessStepper(active_set.NodeToSurface):
         self.relaxed_total += int(relaxed)
         return self._result(solve_s, iters, nsub)
 
+    def _check_path(self, active: np.ndarray, u: np.ndarray, x_start: np.ndarray) -> None:
+        """The end of a (sub-)step at ``u`` [m] ``(3n,)`` with the active set ``active``
+        ``(n,)``: no free candidate passed through the target on its way from ``x_start``
+        [m] ``(n, 3)`` (in a moving target's body frame), and no element inverted.
+
+        Raises:
+            RunFailure: one did (``common.check_passed_through``, ``check_inversion``).
+        """
+        free = self.candidates[~active[self.candidates]]
+        x_end = self.X[free] + u.reshape(-1, 3)[free]
+        check_passed_through(self.target, x_start[free], self._body(x_end), free,
+                             self.step + 1, self.pen_tol)
+        check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+
     def _solve_at(self, t: float) -> tuple[float, int]:
         """Active-set solve at time ``t`` [s] from the current state, which it replaces;
         returns (solve seconds, iterations)."""
@@ -419,15 +433,7 @@ class FrictionlessStepper(active_set.NodeToSurface):
                 f"{geo_res:.3g} m; raise run.max_active_set_iterations or use smaller steps")
         if self.share is not None:  # PETSc's matrix and hierarchy freed before the checks
             self.solver.reset()
-        free = cand[~active[cand]]
-        x_end = self.X[free] + u.reshape(-1, 3)[free]
-        if rb is None:
-            check_passed_through(self.target, x_start[free], x_end, free, self.step + 1,
-                                 self.pen_tol)
-        else:
-            check_passed_through(self.target, x_start_b[free], self._body(x_end), free,
-                                 self.step + 1, self.pen_tol)
-        check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+        self._check_path(active, u, x_start if rb is None else x_start_b)
         if rb is None:
             self.certify(u, active, lam, solved, gap, external=f_ext)
         else:

@@ -68,6 +68,7 @@ from tetcontact.stepping.finite_strain import (
     LINE_SEARCH_HALVINGS,
     RESIDUAL_RTOL,
     NewtonFailure,
+    cut_back,
 )
 
 __all__ = ["MortarBodies", "NewtonFailure"]
@@ -275,18 +276,11 @@ class MortarBodies:
             try:
                 s, it = solve_at(t_try)
             except (NewtonFailure, InvertedIterate, RunFailure) as exc:
-                if isinstance(exc, RunFailure) and "inverted" not in str(exc):
-                    raise
                 self.last_cutbacks += 1
                 self.cutbacks_total += 1
-                self.h_sub = 0.5 * h
-                if self.h_sub < h_min * (1.0 - 1e-12):
-                    raise RunFailure(
-                        f"mortar step {step} (t = {t_end:g} s) with a finite-strain body "
-                        f"could not be completed: at t = {t_try:g} s with a sub-step of "
-                        f"{h:.4g} s ({self.max_cutbacks} halvings of dt = {dt:g} s) {exc}; "
-                        "raise run.max_cutbacks or run.max_newton_iterations, or use a "
-                        "smaller run.dt") from None
+                self.h_sub = cut_back(exc, f"mortar step {step} (t = {t_end:g} s) with a "
+                                      "finite-strain body", h, h_min, t_try,
+                                      self.max_cutbacks, dt)
                 del self.last_newton[mark:]
                 continue
             secs, iters, subs, t = secs + s, iters + it, subs + 1, t_try
