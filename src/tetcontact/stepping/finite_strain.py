@@ -31,8 +31,10 @@ A correction on which CG breaks down (K_T not positive definite: compressive str
 an iterate far from equilibrium) is solved by SuperLU instead (``_solve_indefinite``).
 
 One semi-smooth loop: at every iterate the closest points and normals are recomputed, the
-active set loses the nodes whose lambda_i < 0 and gains the inactive nodes deeper than
-the tolerance (1e-6 h), and the Newton step is taken. A step is converged when, at the
+active set loses the nodes whose lambda_i < 0 (below -1e-10 of the largest |lambda|) and
+gains the inactive nodes deeper than the tolerance (1e-6 h): the contact core's rule
+(``active_set.decide_set``; without friction no ping-pong guard), and the Newton step is
+taken. A step is converged when, at the
 same iterate, the active set did not change, no node penetrates, the constraints hold
 (|g_i| and the driven mismatch <= 1e-6 h) and
 
