@@ -132,13 +132,15 @@ def decide_set(active: np.ndarray, lam: np.ndarray, gap: np.ndarray, pen_tol: fl
 
 
 def guard_flips(release: np.ndarray, add: np.ndarray, flips: np.ndarray,
-                frozen: np.ndarray, max_flips: int = MAX_FLIPS) -> np.ndarray:
+                frozen: np.ndarray, max_flips: int | None = None) -> np.ndarray:
     """The ping-pong guard: ``release`` ``(r,)`` int without the nodes it keeps active.
 
     Every release and add counts a flip of its node (``flips`` ``(n,)`` int, in place);
-    a node at ``max_flips`` flips is frozen (``frozen`` ``(n,)`` bool, in place) and
-    stays active for the rest of the (sub-)step, as a frozen one is never released.
+    a node at ``max_flips`` flips (None: :data:`MAX_FLIPS`, read at the call) is frozen
+    (``frozen`` ``(n,)`` bool, in place) and stays active for the rest of the (sub-)step,
+    as a frozen one is never released.
     """
+    max_flips = MAX_FLIPS if max_flips is None else max_flips
     release = release[~frozen[release]]
     changed = np.concatenate([release, add])
     flips[changed] += 1
