@@ -31,8 +31,10 @@ A correction on which CG breaks down (K_T not positive definite: compressive str
 an iterate far from equilibrium) is solved by SuperLU instead (``_solve_indefinite``).
 
 One semi-smooth loop: at every iterate the closest points and normals are recomputed, the
-active set loses the nodes whose lambda_i < 0 and gains the inactive nodes deeper than
-the tolerance (1e-6 h), and the Newton step is taken. A step is converged when, at the
+active set loses the nodes whose lambda_i < 0 (below -1e-10 of the largest |lambda|) and
+gains the inactive nodes deeper than the tolerance (1e-6 h): the contact core's rule
+(``active_set.decide_set``; without friction no ping-pong guard), and the Newton step is
+taken. A step is converged when, at the
 same iterate, the active set did not change, no node penetrates, the constraints hold
 (|g_i| and the driven mismatch <= 1e-6 h) and
 
@@ -65,7 +67,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tetcontact.contact.project import project_to_surface
-from tetcontact.errors import InputError, RunFailure
+from tetcontact.errors import RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.loads import pressure_load_stiffness, surface_pressure_forces
 from tetcontact.fem.surface import (
@@ -93,7 +95,7 @@ from tetcontact.stepping.common import (
 from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
 
 __all__ = ["FiniteStrainOptions", "FiniteStrainStepper", "NewtonFailure", "RESIDUAL_RTOL",
-           "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS"]
+           "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS", "cut_back"]
 
 RESIDUAL_RTOL = 1e-10
 INCREMENT_RTOL = 1e-8
@@ -135,6 +137,28 @@ class _Iterate:
     normal: np.ndarray
     lam: np.ndarray
     q: np.ndarray | None = None  # the rigid body's coordinates (None: held fixed)
+
+
+def cut_back(exc: Exception, what: str, h: float, h_min: float, t_try: float,
+             max_cutbacks: int, dt: float) -> float:
+    """The cut-back rule of a sub-step of ``h`` [s] to ``t_try`` [s] that failed with
+    ``exc`` (``NewtonFailure``, ``InvertedIterate`` or an inversion's ``RunFailure``): the
+    next sub-step, h / 2 [s].
+
+    Raises:
+        RunFailure: ``exc`` itself when it is another ``RunFailure`` (no cut-back helps);
+            h / 2 below ``h_min`` [s] (``max_cutbacks`` halvings of ``dt`` [s]), naming
+            ``what`` (the step and its time).
+    """
+    if isinstance(exc, RunFailure) and "inverted" not in str(exc):
+        raise exc
+    if 0.5 * h < h_min * (1.0 - 1e-12):
+        raise RunFailure(
+            f"{what} could not be completed: at t = {t_try:g} s with a sub-step of "
+            f"{h:.4g} s ({max_cutbacks} halvings of dt = {dt:g} s) {exc}; raise "
+            "run.max_cutbacks or run.max_newton_iterations, or use a smaller run.dt"
+        ) from None
+    return 0.5 * h
 
 
 class FiniteStrainStepper(active_set.NodeToSurface):
@@ -183,11 +207,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         # points and normals are then in its body frame, placed at ``_pl``. None: fixed
         self.rigid = None if context.rigid is None else RigidPart(context.rigid,
                                                                   context.rigid_name)
-        if self.rigid is not None and self.rigid.loaded.size and self.mu > 0.0:
-            # the scenario refuses it first, naming the key
-            raise InputError(f"a load-controlled rigid body ('{context.rigid_name}') with "
-                             "Coulomb friction is not available yet; prescribe its motion, "
-                             "or run without friction")
+        # load control with friction: refused by the registry (Formulation.rigid_refusal)
         self._pl = None
         self.resultant = np.zeros(6)  # contact force and moment on the rigid body
         # state
@@ -417,17 +437,10 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             try:
                 new, its, secs = self._newton(t_try)
             except (NewtonFailure, InvertedIterate, RunFailure) as exc:
-                if isinstance(exc, RunFailure) and "inverted" not in str(exc):
-                    raise
                 cutbacks += 1
-                self.h_sub = 0.5 * h
-                if self.h_sub < h_min * (1.0 - 1e-12):
-                    raise RunFailure(
-                        f"finite-strain step {self.step + 1} (t = {t_end:g} s) could not be "
-                        f"completed: at t = {t_try:g} s with a sub-step of {h:.4g} s "
-                        f"({self.max_cutbacks} halvings of dt = {self.dt:g} s) {exc}; "
-                        "raise run.max_cutbacks or run.max_newton_iterations, or use a "
-                        "smaller run.dt") from None
+                self.h_sub = cut_back(exc, f"finite-strain step {self.step + 1} (t = "
+                                      f"{t_end:g} s)", h, h_min, t_try, self.max_cutbacks,
+                                      self.dt)
                 continue
             solve_s += secs
             self.state_ = new
@@ -498,10 +511,10 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                 self._pl = rb.placement(q)
             proj = self._project(cand, u)
             gap = proj.signed_distance
-            is_act = active[cand]
-            ltol = 1e-10 * max(float(np.abs(lam).max()), 1e-300)
-            release = cand[is_act & (lam[cand] < -ltol)]
-            add = cand[~is_act & (gap < -self.pen_tol)]
+            # the contact core's rule (stepping/active_set.py); without friction no guard
+            d = active_set.decide_set(active[cand], lam[cand], gap, self.pen_tol,
+                                      release_tol=active_set.release_tolerance(lam))
+            release, add = cand[d.release], cand[d.add]
             if law is not None:
                 # friction's ping-pong guard keeps a node that flipped too often active
                 release = law.guard(release, add)
