@@ -147,7 +147,7 @@ def test_example_stack_runs_with_every_pairs_columns(tmp_path):
     assert s["certificate"]["residual"]["worst"] <= 1e-10
     assert (out / "figures" / "force.png").is_file()
     assert sorted(p.name for p in out.glob("*.vtu")) == sorted(
-        [f"{n}_{k:04d}.vtu" for n in heights for k in range(3)] + ["plate.vtu", "punch.vtu"])
+        [f"{n}_{k:04d}.vtu" for n in (*heights, "punch") for k in range(3)] + ["plate.vtu"])
     # the contact force on a block in two pairs: its two pairs' forces, balanced
     for name in heights:
         f = res.body(name).arrays(-1)["contact_force"].sum(axis=0)

@@ -34,7 +34,8 @@ class BodyResults:
         name: The body's name (``source``, ``target`` in the [source]/[target] form).
         kind: ``"deformable"`` (a series ``NAME_NNNN.vtu``) or ``"rigid"`` (one file,
             ``NAME.vtu``, listed at every time; a moving rigid body: its series, which
-            its history columns ``NAME_ux ...`` mark rigid).
+            its history columns ``NAME_ux ...`` (one deformable body) or summary.json's
+            ``bodies.NAME.kind`` (a mortar run) mark rigid).
         times: Times [s] of its VTUs ``shape=(t,)``.
         files: Its VTU paths (``.vtu`` or a distributed run's ``.pvtu``), in the order of
             ``times``.
@@ -463,8 +464,13 @@ def read_results(out: str | Path) -> Results:
         except (ValueError, UnicodeDecodeError):
             raise InputError(f"summary.json is not valid JSON ({out / 'summary.json'})") from None
     history = _read_history(out / "history.csv", summary if isinstance(summary, dict) else {})
-    # a rigid body that moves is a series NAME_NNNN.vtu; its history columns say it is rigid
+    # a rigid body that moves is a series NAME_NNNN.vtu; its history columns (one body) or
+    # summary.json's bodies (a mortar run) say it is rigid
     moving = _rigid_header(_mechanics_header(list(history.dtype.names)) or []) or []
+    kinds = summary.get("bodies") if isinstance(summary, dict) else None
+    if isinstance(kinds, dict):
+        moving += [n for n, b in kinds.items() if isinstance(b, dict)
+                   and b.get("kind") == "rigid"]
     for name in moving:
         if name in bodies:
             bodies[name] = dataclasses.replace(bodies[name], kind="rigid")

@@ -106,7 +106,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -195,6 +195,8 @@ class BodyResult:
         reaction_force: Sum over the body's non-driven nodes of its own internal force
             ``K u`` (finite strain: ``f_int(u)``) ``(3,)`` [N] (the contact force it
             receives, from its own stiffness).
+        point_data: More VTU point data: a frictional pair's slave's ``contact_traction``,
+            ``stick``, ``slip`` (``MortarFriction.point_data``); empty otherwise.
     """
 
     points: np.ndarray
@@ -205,6 +207,7 @@ class BodyResult:
     contact_pressure: np.ndarray
     gap: np.ndarray
     reaction_force: np.ndarray
+    point_data: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -1095,6 +1098,7 @@ class MortarStepper:
                 contact_area=self._contact_area(p, xs),
                 tensile=tensile_ratio(normal_forces[-1], actives[-1]), friction=rec))
         bodies = {}
+        friction_data = {} if fr is None else fr.point_data(self)
         for b in self._bodies_in_pairs():
             x, n = X[b.name], b.mesh.n_points
             if b.kind == DEFORMABLE:
@@ -1111,7 +1115,8 @@ class MortarStepper:
                 points=x, displacement=x - b.mesh.points, von_mises=vm,
                 stress=stress, contact_force=force.get(b.name, np.zeros((n, 3))),
                 contact_pressure=pressure.get(b.name, np.zeros(n)),
-                gap=gap.get(b.name, np.full(n, np.nan)), reaction_force=reaction)
+                gap=gap.get(b.name, np.full(n, np.nan)), reaction_force=reaction,
+                point_data=friction_data.get(b.name, {}))
         # the certificate: every pair's normal forces lambda_j d_j; equilibrium K u =
         # contact forces of all pairs
         cert = certify_mortar([q.max_penetration for q in results], normal_forces, actives,

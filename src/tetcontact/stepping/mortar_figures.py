@@ -22,7 +22,9 @@ class MortarFigures:
     source, the master in that of its target, both coloured by von Mises with one range
     (0 to the largest 99.5th percentile over the snapshots and bodies), the slave's
     contact pressure from 0 to the largest 99th percentile of its active nodes. A rigid
-    master carries no stress: it is drawn grey, as the one-body run's target.
+    master carries no stress: it is drawn grey, as the one-body run's target, where it is
+    at the snapshot (a moving one: its points plus its ``displacement``, v t, from its
+    VTU of that step; a fixed one: its mesh).
 
     The section plane (unless ``[output] section`` gives one): through the centroid of the
     slave's active nodes (else of the slave) of the last snapshot with contact (else the
@@ -35,12 +37,15 @@ class MortarFigures:
         slave, master: The pair's bodies.
         deformable: The deformable bodies' names (their snapshot VTUs are read).
         section: ``[output] section`` (point, normal) or None.
+        moving: The rigid bodies written as a VTU series (at a constant velocity).
     """
 
     def __init__(self, meshes: dict[str, TetMesh], slave: str, master: str,
-                 deformable: tuple[str, ...], section: tuple | None):
+                 deformable: tuple[str, ...], section: tuple | None,
+                 moving: tuple[str, ...] = ()):
         self.meshes, self.slave, self.master = meshes, slave, master
         self.deformable, self.section = tuple(deformable), section
+        self.moving = tuple(moving)
         self.surface = {n: boundary_faces(m)[:, :3] for n, m in meshes.items()}
 
     def read(self, out: Path, step: int) -> dict[str, dict[str, np.ndarray]]:
@@ -50,9 +55,14 @@ class MortarFigures:
 
         states = {}
         for n in (self.slave, self.master):
-            if n not in self.deformable:  # a rigid master: its mesh, at rest
+            if n not in self.deformable:  # a rigid master: no stress, no pressure
                 m = self.meshes[n]
-                states[n] = {"points": m.points, "von_mises": np.zeros(m.n_cells),
+                points = m.points
+                if n in self.moving:  # where its VTU of the step places it
+                    v = meshio.vtu.read(str(out / source_vtu_name(step, n)))
+                    points = (np.asarray(v.points, dtype=float)
+                              + np.asarray(v.point_data["displacement"], dtype=float))
+                states[n] = {"points": points, "von_mises": np.zeros(m.n_cells),
                              "pressure": np.zeros(m.n_points)}
                 continue
             m = meshio.vtu.read(str(out / source_vtu_name(step, n)))

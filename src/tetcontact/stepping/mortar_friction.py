@@ -356,6 +356,34 @@ class MortarFriction:
             stick_slip(a["slip"][c.nodes], stick))
         return rec, cert
 
+    def point_data(self, st) -> dict[str, dict[str, np.ndarray]]:
+        """The VTU point data of each frictional pair's slave after the accepted step, by
+        body, with the node-to-surface run's names and units (docs/scenario.md):
+        ``contact_traction`` ``(n, 3)`` [Pa], the master's traction on the slave
+        ``-(lambda_j n_j + lambda_t,j)`` at the active nodes (its ``contact_force`` over
+        d_j, D being diagonal), zero elsewhere; ``stick`` ``(n,)`` int8, 1 at the active
+        nodes that stick; ``slip`` ``(n,)`` [m], each node's accumulated slip (the
+        state's, sum of ``|s_j| / d_j`` over its slipping steps). A body slave in two
+        frictional pairs: the sum of theirs (``stick``: either)."""
+        out: dict[str, dict[str, np.ndarray]] = {}
+        for k in self.frictional:
+            p, sl = st.pairs[k], self._slice(k)
+            c = p.last_coupling
+            on = p.active[c.nodes]
+            traction = np.zeros((p.n, 3))
+            traction[c.nodes[on]] = -(p.lam[c.nodes[on], None] * c.normals[on]
+                                      + self.k[k]["lam_t"][c.nodes[on]])
+            fields = {"contact_traction": traction,
+                      "stick": (self.state.stick[sl] & p.active).astype(np.int8),
+                      "slip": self.state.slip[sl].copy()}
+            if p.sb.name in out:
+                prev = out[p.sb.name]
+                fields = {"contact_traction": prev["contact_traction"] + traction,
+                          "stick": np.maximum(prev["stick"], fields["stick"]),
+                          "slip": prev["slip"] + fields["slip"]}
+            out[p.sb.name] = fields
+        return out
+
     def summary(self, labels: Sequence[str]) -> dict:
         """summary.json's ``friction`` (``tangential.friction_summary`` over every
         frictional pair, mu the first's; ``pairs``: each frictional pair's mu, stick and

@@ -9,8 +9,11 @@ body fixed or at a constant velocity) become a :class:`~tetcontact.model.Problem
 
 - ``NAME_NNNN.vtu`` per deformable body and written step (0000: at rest):
   ``displacement`` [m], ``contact_force`` [N] (the sum over the body's pairs),
-  ``contact_pressure`` [Pa], ``gap`` [m], ``von_mises`` [Pa]; ``NAME.vtu`` for a rigid
-  body (at rest); ``results.pvd`` lists every body at every time.
+  ``contact_pressure`` [Pa], ``gap`` [m], ``von_mises`` [Pa] (the slave of a frictional
+  pair also ``contact_traction`` [Pa], ``stick``, ``slip`` [m]); a rigid body at a
+  constant velocity likewise (after the deformable bodies), with ``displacement`` = v t
+  only; ``NAME.vtu`` for a fixed rigid body; ``results.pvd`` lists every body at every
+  time.
 - ``history.csv``: :func:`history_header` with each pair's columns, ``PAIR`` its two
   names joined by ``-`` as written in ``[[contact]].pair``; the force is the one on the
   pair's slave; ``PAIR_max_penetration``, ``PAIR_tensile_ratio`` and ``residual_ratio``
@@ -90,16 +93,27 @@ class MortarRun:
         self.scenario, self.stepper, self.meshes = scenario, stepper, meshes
         self.slave, self.master = slaves[0], masters[0]
         kinds = {b.name: b.kind for b in scenario.bodies}
+        # a rigid body at a constant velocity is a VTU series as a deformable body is
+        # (after them, its displacement v t, as the one-body run writes a moving rigid
+        # body); a fixed one is its one NAME.vtu (unchanged, and all ParaView needs)
+        self.moving = tuple(b.name for b in scenario.bodies
+                            if b.kind == RIGID and any(v != 0.0 for v in b.velocity))
         self.deformable = {n: meshes[n] for n in kinds if kinds[n] == DEFORMABLE}
-        self.rigid = {n: meshes[n] for n in kinds if kinds[n] == RIGID}
+        self.deformable.update({n: meshes[n] for n in self.moving})
+        self.rigid = {n: meshes[n] for n in kinds
+                      if kinds[n] == RIGID and n not in self.moving}
+        solids = tuple(n for n in kinds if kinds[n] == DEFORMABLE)
         self.pairs = tuple("-".join(c.pair) for c in scenario.contacts)
         self.pair = self.pairs[0]
         self.frictional = tuple(label for label, c in zip(self.pairs, scenario.contacts,
                                                           strict=True) if c.friction > 0.0)
         self.header = history_header(self.pairs, self.frictional)
+        # the slaves of the frictional pairs: their VTUs carry the friction fields
+        self.friction_slaves = {s for s, c in zip(slaves, scenario.contacts, strict=True)
+                                if c.friction > 0.0}
         self.master_force: list[list[float]] = []  # per committed step [N]
-        self.figures = MortarFigures(meshes, self.slave, self.master, tuple(self.deformable),
-                                     scenario.output.section)
+        self.figures = MortarFigures(meshes, self.slave, self.master, solids,
+                                     scenario.output.section, self.moving)
         self.warn = print
         entries = [{"pair": label, "slave": s, "master": m, "slave_choice": why,
                     "method": stepper.method, "solver": stepper.backend_name}
@@ -139,9 +153,14 @@ class MortarRun:
     def rest_fields(self, body: str) -> Fields:
         m = self.meshes[body]
         z = np.zeros((m.n_points, 3))
+        if body in self.moving:  # a moving rigid body at rest: its displacement only
+            return {"displacement": z}, {}
+        friction = ({"contact_traction": z, "stick": np.zeros(m.n_points, np.int8),
+                     "slip": np.zeros(m.n_points)} if body in self.friction_slaves else {})
         return ({"displacement": z, "contact_force": z,
                  "contact_pressure": np.zeros(m.n_points),
-                 "gap": np.full(m.n_points, np.nan)}, {"von_mises": np.zeros(m.n_cells)})
+                 "gap": np.full(m.n_points, np.nan), **friction},
+                {"von_mises": np.zeros(m.n_cells)})
 
     def row_of_record(self, values: list[int | float]) -> list[int | float]:
         return values
@@ -160,9 +179,10 @@ class MortarRun:
         self.master_force.append([float(x) for x in res.bodies[self.master].reaction_force])
 
         def fields() -> dict[str, Fields]:
-            return {n: ({"displacement": b.displacement, "contact_force": b.contact_force,
-                         "contact_pressure": b.contact_pressure, "gap": b.gap},
-                        {"von_mises": b.von_mises})
+            return {n: ({"displacement": b.displacement}, {}) if n in self.moving else
+                    ({"displacement": b.displacement, "contact_force": b.contact_force,
+                      "contact_pressure": b.contact_pressure, "gap": b.gap, **b.point_data},
+                     {"von_mises": b.von_mises})
                     for n in self.deformable for b in [res.bodies[n]]}
 
         return StepOutput(row, fields)

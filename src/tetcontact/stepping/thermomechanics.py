@@ -41,6 +41,7 @@ from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.heat import thermal_strain_forces
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
+from tetcontact.model import DEFORMABLE
 from tetcontact.model.thermal import Conductance, ThermalBoundary, ThermalProperties
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.base import StepperState
@@ -411,18 +412,18 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
     if hasattr(st, "pairs"):  # dual mortar: every pair of the problem
         # the unknowns body after body: slave, master, pair after pair, then the others
         # (one pair: the slave's, then the master's, as before)
+        # (problem.deformable holds a moving rigid body's series too: not a thermal body)
+        solids = [b.name for b in st.problem.bodies if b.kind == DEFORMABLE]
         names = [n for n in dict.fromkeys([*(m for p in st.pairs
-                                             for m in (p.sb.name, p.mb.name)),
-                                           *problem.deformable])
-                 if n in problem.deformable]
+                                             for m in (p.sb.name, p.mb.name)), *solids])
+                 if n in solids]
         bodies = [thermal_body(n, problem.meshes[n], specs[n].solid, name) for n in names]
         field = ThermalField(bodies, scenario.run.thermal, scenario.run.dt)
         # each stepper pair (in the order of scenario.contacts) with its conductance,
         # its first body as written and a rigid master's temperature
         pairs = []
         for label, c, p in zip(labels, scenario.contacts, st.pairs, strict=True):
-            rigid = specs[p.mb.name].temperature if p.mb.name not in problem.deformable \
-                else None
+            rigid = specs[p.mb.name].temperature if p.mb.name not in solids else None
             pairs.append((label, p, Conductance(*c.conductance),
                           (c.written or c.pair)[0] == p.sb.name, rigid))
 
