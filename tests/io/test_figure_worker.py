@@ -23,7 +23,8 @@ def test_jobs_are_drawn_in_order_and_errors_come_back_in_place(tmp_path):
         bg.submit("plot_force", tmp_path / "b.png", t, f[:2], t)  # shapes do not match
         bg.submit("plot_force", tmp_path / "c.png", t, f, t)
         a, b, c = bg.results()
-        assert a == c == ["|F|", "Fx", "Fy", "Fz", "contact nodes"]  # the legend drawn
+        assert a == c == ["|F|", "Fx", "Fy", "Fz",
+                      "contact nodes (right axis)"]  # the legend drawn
         assert isinstance(b, FigureError)
         assert (tmp_path / "a.png").stat().st_size > 1000
         assert (tmp_path / "c.png").stat().st_size > 1000

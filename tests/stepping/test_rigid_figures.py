@@ -77,9 +77,9 @@ def test_the_force_figure_plots_every_pair(tmp_path):
          "b-c": np.array([[0.0, 0, 0], [0, 0, -1.0], [0, 0, -2.5]])}
     n = {"a-b": np.array([0, 3, 4]), "b-c": np.array([0, 2, 5])}
     labels = figures.plot_force(tmp_path / "f.png", t, f, n, "each pair")
-    assert labels == ["|F| a-b", "Fz a-b", "|F| b-c", "Fz b-c", "contact nodes a-b",
-                      "contact nodes b-c"]
+    assert labels == ["|F| a-b", "Fz a-b", "|F| b-c", "Fz b-c",
+                      "contact nodes a-b (right axis)", "contact nodes b-c (right axis)"]
     assert (tmp_path / "f.png").stat().st_size > 0
     # one pair: the figure as before (no labels added)
     assert figures.plot_force(tmp_path / "g.png", t, f["a-b"], n["a-b"]) == [
-        "|F|", "Fz", "contact nodes"]
+        "|F|", "Fz", "contact nodes (right axis)"]

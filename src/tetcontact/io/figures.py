@@ -29,7 +29,8 @@ from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
 from tetcontact.io.section import SectionPlane, cut_tets
 
-__all__ = ["plot_state", "plot_section", "plot_force", "section_polygons", "nodal_average",
+__all__ = ["plot_state", "plot_section", "force_figure", "plot_force", "section_polygons",
+           "nodal_average",
            "draw_snapshot_files", "temperature_figure", "plot_temperature",
            "heat_flow_figure", "plot_heat_flow"]
 
@@ -262,7 +263,8 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
                  vmax: float | None = None, value_label: str = "von Mises [MPa]", *,
                  plane: SectionPlane | None = None,
                  vm_range: tuple[float, float] | None = None,
-                 target_values: np.ndarray | None = None) -> bool:
+                 target_values: np.ndarray | None = None,
+                 source_name: str = "the source") -> bool:
     """Both bodies cut by ``plane`` (default z = 0); source cells coloured by ``values``.
 
     Args:
@@ -274,6 +276,8 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
         target_values: Target cell values ``(m_t,)`` [Pa] (a deformable target, the
             master of a mortar pair): its cut cells coloured with the source's range;
             None: grey.
+        source_name: What the figure calls the source when the plane misses it
+            (``'part'``: a body's name).
 
     Returns:
         Whether the plane cuts the source. When it does not, the figure says so.
@@ -325,7 +329,7 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
     else:
         if tp.size:
             _fit_limits(ax, tp, 0.06)
-        ax.text(0.5, 0.5, f"the section ({plane.describe()})\ndoes not cut the source",
+        ax.text(0.5, 0.5, f"the section ({plane.describe()})\ndoes not cut {source_name}",
                 transform=ax.transAxes, ha="center", va="center", color="tab:red",
                 fontsize=12)
     ax.set_aspect("equal")
@@ -336,49 +340,71 @@ def plot_section(path: Path, source_points: np.ndarray, source_tets: np.ndarray,
     return bool(sp.size)
 
 
-def plot_force(path: Path, time: np.ndarray, force: np.ndarray | dict[str, np.ndarray],
-               contact_nodes: np.ndarray | dict[str, np.ndarray],
-               title: str = "Contact force on the source") -> list[str]:
-    """Contact force magnitude and components [N] and contact-node count vs time [s].
+#: the force components' line colours and styles of a one-pair force figure, none the
+#: contact-node line's (a twin axis: the colours alone tell the lines apart)
+_COMPONENT_COLOURS = {"x": "tab:red", "y": "tab:green", "z": "tab:orange"}
+#: a several-pair figure: one colour per pair, the components told apart by their style
+_COMPONENT_STYLES = {"x": "--", "y": "-.", "z": ":"}
+_NODES_COLOUR = "tab:blue"
+
+
+def force_figure(time: np.ndarray, force: np.ndarray | dict[str, np.ndarray],
+                 contact_nodes: np.ndarray | dict[str, np.ndarray],
+                 title: str = "Contact force on the source") -> Figure:
+    """Contact force magnitude and components [N] (left axis) and contact-node count
+    (right axis) vs time [s]; the legend names every line (``|F|``, ``Fx`` ...,
+    ``contact nodes (right axis)``, each followed by the pair's label with several).
+
+    One pair: |F| black with markers, Fx / Fy / Fz red / green / orange dashed, the
+    contact nodes blue, dotted steps. Several pairs: one colour per pair, |F| solid with
+    markers, Fx ``--``, Fy ``-.``, Fz ``:``, the contact nodes dotted steps.
 
     Args:
         time: ``(k,)`` [s].
         force: ``(k, 3)`` [N], or one such array per contact pair ``{label: (k, 3)}``
             (every pair drawn, one colour each, its label in the legend).
         contact_nodes: ``(k,)``, or ``{label: (k,)}`` with the labels of ``force``.
-
-    Returns:
-        The legend's labels, in order.
     """
     pairs = force if isinstance(force, dict) else {"": force}
     nodes = contact_nodes if isinstance(contact_nodes, dict) else {"": contact_nodes}
+    one = len(pairs) == 1
     fig = Figure(figsize=(7, 4.2), dpi=110)
     ax = fig.subplots()
     ax2 = ax.twinx()
     for j, (label, f) in enumerate(pairs.items()):
         f = np.asarray(f, dtype=float)
         tag = f" {label}" if label else ""
-        colour = "k" if len(pairs) == 1 else f"C{j}"
+        colour = "k" if one else f"C{j}"
         mag = np.linalg.norm(f, axis=1) if len(f) else np.zeros(0)
         ax.plot(time, mag, "-o", color=colour, ms=3, label=f"|F|{tag}")
         for i, c in enumerate("xyz"):
             if len(f) and np.abs(f[:, i]).max() > 1e-3 * max(mag.max(), 1e-300):
-                ax.plot(time, f[:, i], "--", color=None if len(pairs) == 1 else colour,
-                        alpha=1.0 if len(pairs) == 1 else 0.6, label=f"F{c}{tag}")
-        ax2.plot(time, nodes[label], ":" if len(pairs) > 1 else "-",
-                 color="tab:blue" if len(pairs) == 1 else colour, alpha=0.6, lw=1,
-                 label=f"contact nodes{tag}")
+                ax.plot(time, f[:, i], linestyle="--" if one else _COMPONENT_STYLES[c],
+                        color=_COMPONENT_COLOURS[c] if one else colour,
+                        alpha=1.0 if one else 0.6, label=f"F{c}{tag}")
+        # a count: steps (held until the next step's count)
+        ax2.plot(time, nodes[label], linestyle=":", drawstyle="steps-post",
+                 color=_NODES_COLOUR if one else colour, alpha=0.8, lw=1.5 if one else 1,
+                 label=f"contact nodes{tag} (right axis)")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("force [N]")
     ax.grid(alpha=0.3)
-    ax2.set_ylabel("contact nodes", color="tab:blue")
+    ax2.set_ylabel("contact nodes", color=_NODES_COLOUR if one else "k")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8 if len(pairs) > 1 else None)
+    ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=None if one else 8)
     ax.set_title(title)
     fig.tight_layout()
+    return fig
+
+
+def plot_force(path: Path, time: np.ndarray, force: np.ndarray | dict[str, np.ndarray],
+               contact_nodes: np.ndarray | dict[str, np.ndarray],
+               title: str = "Contact force on the source") -> list[str]:
+    """Save :func:`force_figure` to ``path``; returns the legend's labels, in order."""
+    fig = force_figure(time, force, contact_nodes, title)
     fig.savefig(path)
-    return l1 + l2
+    return [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
 
 
 def draw_snapshot_files(state_path: Path, section_path: Path, state_args: tuple,

@@ -120,7 +120,8 @@ class MortarFigures:
                  cells[ma][:, :4]),
                 {"title": f"t = {t:g} s: section {plane.describe()}", "plane": plane,
                  "vm_range": (0.0, vm_top),
-                 "target_values": s[ma]["von_mises"] if ma in stressed else None})
+                 "target_values": s[ma]["von_mises"] if ma in stressed else None,
+                 "source_name": f"'{sl}'"})
             files[label] = [f"figures/state_{label}.png", f"figures/section_{label}.png"]
         return {"snapshots": files,
                 "section": {"point": plane.point.tolist(), "normal": plane.normal.tolist(),

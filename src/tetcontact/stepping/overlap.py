@@ -8,6 +8,7 @@ import numpy as np
 from tetcontact.errors import InputError
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.common import SourceBody, mean_edge_length
+from tetcontact.stepping.target_notes import BodyWords
 
 __all__ = ["boundary_edges", "check_initial_overlap"]
 
@@ -17,7 +18,8 @@ def check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> Non
 
     Source surface nodes inside the target's tets, then target surface nodes inside the
     source's tets (a target wholly inside the source has no source node inside it); both
-    with eq. (11) and the depth below the other body's faceted surface.
+    with eq. (11) and the depth below the other body's faceted surface. The messages name
+    the bodies as ``BodyWords`` does (a [[bodies]] run: by their names).
     """
     from tetcontact.contact.detect import penetration_depth
     from tetcontact.contact.rays import segments_through
@@ -26,15 +28,18 @@ def check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> Non
     tol = 1e-6 * min(source.h, mean_edge_length(target.points, target.tets))
     name = scenario.path.name
     keys = {"source": scenario.body("deformable").key, "target": scenario.body("rigid").key}
+    words = BodyWords.of(scenario)
     surf = source.surface_nodes
     depth = penetration_depth(target, source.mesh.points[surf])
     if depth.size and depth.max() > tol:
         i = int(np.argmax(depth))
         p = source.mesh.points[surf[i]]
         raise InputError(
-            f"the bodies already interpenetrate at t = 0: source node {int(surf[i])} at "
-            f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside the "
-            f"target, {int((depth > tol).sum())} node(s) in all ({name}, {keys['source']}.mesh)")
+            f"the bodies already interpenetrate at t = 0: "
+            f"{words.part('source', f'node {int(surf[i])}')} at "
+            f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside "
+            f"{words.the('target')}, {int((depth > tol).sum())} node(s) in all "
+            f"({name}, {keys['source']}.mesh)")
     lo, hi = source.mesh.points.min(axis=0), source.mesh.points.max(axis=0)
     if np.any(target.bbox[0] > hi + tol) or np.any(target.bbox[1] < lo - tol):
         return  # the bounding boxes are apart
@@ -45,9 +50,11 @@ def check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> Non
         i = int(np.argmax(depth))
         p = target.points[tnodes[i]]
         raise InputError(
-            f"the bodies already interpenetrate at t = 0: target node {int(tnodes[i])} at "
-            f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside the "
-            f"source, {int((depth > tol).sum())} node(s) in all ({name}, {keys['target']}.mesh)")
+            f"the bodies already interpenetrate at t = 0: "
+            f"{words.part('target', f'node {int(tnodes[i])}')} at "
+            f"({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g}) m is {depth[i] * 1e3:.4g} mm inside "
+            f"{words.the('source')}, {int((depth > tol).sum())} node(s) in all "
+            f"({name}, {keys['target']}.mesh)")
     # No node of either body inside the other, yet the bodies may cross: a thin target
     # (or thin part of the source) whose faces cut the other body between its nodes.
     # A boundary edge of one body that passes through the other shows it.
@@ -60,10 +67,11 @@ def check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> Non
             a, b = body.points[edges[i, 0]], body.points[edges[i, 1]]
             inside = "target" if what == "source" else "source"
             raise InputError(
-                f"the bodies already interpenetrate at t = 0: the {what} surface edge from "
+                f"the bodies already interpenetrate at t = 0: the "
+                f"{words.part(what, 'surface edge')} from "
                 f"node {int(edges[i, 0])} ({a[0]:.4g}, {a[1]:.4g}, {a[2]:.4g}) to node "
                 f"{int(edges[i, 1])} ({b[0]:.4g}, {b[1]:.4g}, {b[2]:.4g}) m passes through "
-                f"the {inside}, {int(through.sum())} edge(s) in all ({name}, {key})")
+                f"{words.the(inside)}, {int(through.sum())} edge(s) in all ({name}, {key})")
     # Bodies that coincide (the same box twice) have every node and edge on the other's
     # surface: the centroid of a tet of one inside the other shows it.
     for body, other, what, key in ((source_body, target, "source", f"{keys['source']}.mesh"),
@@ -75,9 +83,10 @@ def check_initial_overlap(scenario: Scenario, source: SourceBody, target) -> Non
             c = centroids[i]
             inside = "target" if what == "source" else "source"
             raise InputError(
-                f"the bodies already interpenetrate at t = 0: the centroid of {what} element "
-                f"{i} at ({c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g}) m is {depth[i] * 1e3:.4g} mm "
-                f"inside the {inside}, {int((depth > tol).sum())} element(s) in all "
+                f"the bodies already interpenetrate at t = 0: the centroid of "
+                f"{words.part(what, f'element {i}')} at ({c[0]:.4g}, {c[1]:.4g}, "
+                f"{c[2]:.4g}) m is {depth[i] * 1e3:.4g} mm "
+                f"inside {words.the(inside)}, {int((depth > tol).sum())} element(s) in all "
                 f"({name}, {key})")
 
 

@@ -45,6 +45,7 @@ from tetcontact.io.figure_worker import BackgroundFigures
 from tetcontact.io.results import ResultWriter, snapshot_label, source_vtu_name
 from tetcontact.io.section import SectionPlane, plane_containing
 from tetcontact.model.rigid import fit_placement
+from tetcontact.stepping.target_notes import LEGACY_WORDS, BodyWords
 
 __all__ = ["SnapshotFigures", "choose_section", "SnapshotState"]
 
@@ -116,6 +117,8 @@ class SnapshotFigures:
         warn: Called with a one-line warning (the run's progress reporting).
         moving: The name of the target's VTU series when it moves (its placement at each
             snapshot is read from it in the redraw), or None: held at rest.
+        words: What the figures and the warning call the target and the source
+            (``target_notes.BodyWords``: the bodies' names in a [[bodies]] run).
     """
 
     target: object
@@ -123,6 +126,7 @@ class SnapshotFigures:
     section: tuple | None = None
     warn: Callable[[str], None] = lambda msg: None
     moving: str | None = None
+    words: BodyWords = LEGACY_WORDS
     vm_top: float = 0.0
     p_low: float = 0.0
     p_top: float = 0.0
@@ -166,14 +170,16 @@ class SnapshotFigures:
                 self.source.surface_tris, np.array(state.contact)),
                {"title": f"t = {state.time:g} s", "node_von_mises": vm_nodes,
                 "pressure": np.array(state.pressure), "vm_range": vm_range,
-                "p_range": p_range, "toward_target": toward},
+                "p_range": p_range, "toward_target": toward,
+                "names": (self.words.target, self.words.source)},
                (np.array(state.points), mesh.cells[:, :4], np.array(state.von_mises),
                 target_points, self.target.tets),
                {"title": f"t = {state.time:g} s: section {sec.describe()}", "plane": sec,
-                "vm_range": vm_range})
+                "vm_range": vm_range, "source_name": self.words.the("source")})
         message = (f"warning: the section plane ({sec.describe()}, rule '{rule}') does not "
-                   f"cut the source at t = {state.time:g} s; figures/section_{label}.png "
-                   "says so (set [output] section to choose the plane)")
+                   f"cut {self.words.the('source')} at t = {state.time:g} s; "
+                   f"figures/section_{label}.png says so (set [output] section to choose "
+                   "the plane)")
         if background:
             if self._pool is None:
                 self._pool = BackgroundFigures()

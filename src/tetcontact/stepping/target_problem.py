@@ -53,10 +53,12 @@ from tetcontact.stepping.strain import (
     small_strain_warning,
 )
 from tetcontact.stepping.target_notes import (
+    BodyWords,
     apply_petsc_options,
     left_inside,
     no_contact_message,
     note_driven_penetration,
+    scenario_is_legacy,
     single_pass_message,
 )
 from tetcontact.stepping.target_records import (
@@ -67,11 +69,6 @@ from tetcontact.stepping.target_records import (
 )
 
 __all__ = ["TargetRun", "build_target_run", "scenario_is_legacy"]
-
-
-def scenario_is_legacy(scenario: Scenario) -> bool:
-    """Whether the scenario is the [source]/[target] form (its bodies' keys say so)."""
-    return scenario.body("rigid").key == "target"
 
 
 class TargetRun:
@@ -96,6 +93,8 @@ class TargetRun:
         self.stepper, self.timers = stepper, timers
         self.source_name = scenario.body("deformable").name
         self.rigid_name = scenario.body("rigid").name
+        # the messages' and figures' words for the two bodies (their names, [[bodies]])
+        self.words = BodyWords.of(scenario)
         # the moving rigid body's part (stepping/rigid_body.py), None when it is held
         self.moving = getattr(stepper, "rigid", None)
         # the [[bodies]] form: the rigid body's columns (its placement, force and moment)
@@ -127,7 +126,8 @@ class TargetRun:
     def bind(self, warn: Callable[[str], None]) -> None:
         self.warn = warn
         self.figures = SnapshotFigures(self.target, self.source, self.scenario.output.section,
-                                       warn, self.rigid_name if self.moving else None)
+                                       warn, self.rigid_name if self.moving else None,
+                                       words=self.words)
 
     def set_run_info(self, resumed_from_step, threads, distribution) -> None:
         s = self.summary_fixed
@@ -201,10 +201,11 @@ class TargetRun:
 
     def observe(self, res) -> StepOutput:
         k = res.step
-        self.driven_seen = note_driven_penetration(res, self.driven_seen, self.warn)
+        self.driven_seen = note_driven_penetration(res, self.driven_seen, self.warn,
+                                                   self.words)
         if not self.single_pass_warned and left_inside(res, self.stepper.pen_tol):
             self.single_pass_warned = True
-            self.warn(single_pass_message(res, self.run.max_contact_iterations))
+            self.warn(single_pass_message(res, self.run.max_contact_iterations, self.words))
         self._note_strain(res)
         self._fields = None  # computed only if the step writes its VTU (or a snapshot)
         closest = self.closest_distance(res.points, res.extra_point_data, res.rigid)
@@ -283,11 +284,12 @@ class TargetRun:
             force = np.array([(r.force_x, r.force_y, r.force_z) for r in rows], dtype=float)
             nodes = np.array([r.contact_nodes for r in rows], dtype=float)
             writer.write_figure("force.png", lambda p: plot_force(
-                p, np.r_[0.0, t], np.vstack([np.zeros(3), force]), np.r_[0, nodes]))
+                p, np.r_[0.0, t], np.vstack([np.zeros(3), force]), np.r_[0, nodes],
+                f"Contact force on {self.words.the('source')}"))
         figures = self.figures.redraw_all(writer, snapshots)
         if rows and not any(r.contact_nodes > 0 for r in rows) and self.closest[0] > 0:
             # (a closest distance <= 0 means driven nodes went inside: warned already)
-            self.warn(no_contact_message(self.closest, self.run.dt))
+            self.warn(no_contact_message(self.closest, self.run.dt, self.words))
         return figures
 
     def close(self) -> None:
