@@ -142,7 +142,7 @@ def test_example_writes_the_friction_columns(tmp_path, monkeypatch):
     scenario = _scenario(tmp_path, src.read_text().replace("steps = 4", "steps = 1"))
     run_scenario(scenario, tmp_path / "out", quiet=True)
     lines = (tmp_path / "out" / "history.csv").read_text().splitlines()
-    header, row = lines[0].split(","), dict(zip(lines[0].split(","), lines[1].split(",")))
+    header, row = lines[0].split(","), dict(zip(lines[0].split(","), lines[1].split(","), strict=True))
     assert header.index("low-up_stick_nodes") < header.index("residual_ratio")
     assert int(row["low-up_stick_nodes"]) == 0 and int(row["low-up_slip_nodes"]) > 0
     ratio = float(row["low-up_tangential_force"]) / float(row["low-up_normal_force"])
@@ -176,4 +176,54 @@ def test_friction_with_a_neo_hookean_body_is_refused_in_one_line(tmp_path, monke
     assert "neo-hookean" in text
     with pytest.raises(InputError, match=r"^contact\[0\]\.friction: .*Neo-Hookean") as e:
         run_scenario(_scenario(tmp_path, text), tmp_path / "out", quiet=True)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("method", ["eliminate", "saddle"])
+def test_partial_slip_settles_with_a_stick_zone_and_a_slipping_rim(method):
+    """nu = 0.3 blocks pressed by 1 mm and moved 0.1 mm sideways: the interface's
+    Poisson expansion slips at the rim while its middle sticks. Every step settles (the
+    linearized slip block; a plain direction fixed point flipped the rim nodes until exit
+    3), the four interior nodes stick, every slip node is on the rim, on the cone
+    (|f_t| = mu f_n to 1e-6) and its force opposes its slip; stick nodes do not slip."""
+    st = _stepper(_blocks(1e-4, nu=0.3), method=method)
+    for _ in range(2):
+        res = st.advance()
+        f = res.pairs[0].friction
+        assert f.stick_nodes >= 4 and f.slip_nodes >= 3
+        assert f.stick_nodes + f.slip_nodes == res.contact_nodes == 16
+        p, a = st.pairs[0], st.friction.k[0]
+        d = np.zeros(p.n)
+        d[p.last_coupling.nodes] = p.last_coupling.d
+        fn = p.lam * d
+        X = p.sb.mesh.points
+        rim = (np.abs(X[:, 0]) < 1e-9) | (np.abs(X[:, 0] - 1.0) < 1e-9) | \
+            (np.abs(X[:, 1]) < 1e-9) | (np.abs(X[:, 1] - 1.0) < 1e-9)
+        stick, slip = a["stick"] & p.active, p.active & ~a["stick"]
+        assert np.all(stick[p.active & ~rim]) and np.all(rim[slip])
+        ft, s = a["ft"][slip], a["slip"][slip]
+        fmag, smag = np.linalg.norm(ft, axis=1), np.linalg.norm(s, axis=1)
+        assert np.abs(fmag / (MU * fn[slip]) - 1.0).max() < 1e-6
+        assert np.all(np.einsum("ij,ij->i", ft, s) / (fmag * smag) < -1.0 + 1e-6)
+        assert np.all(np.linalg.norm(a["ft"][stick], axis=1) < MU * fn[stick])
+        assert f.stick_slip < 1e-12  # ~0 beside slips of 1e-5 m
+        # the residual: the slip block's force k (I - d d^T) s of the last solve, left by
+        # directions settled to DIRECTION_TOL = 1e-8 (4e-10 measured)
+        assert res.certificate.cone < 1e-8 and res.certificate.residual < 1e-8
+        assert res.iterations <= 25
+    assert all(int(k) <= 12 for k in st.friction.state.outer)
+
+
+def test_failure_states_the_solve_limit_with_friction(monkeypatch):
+    """A step that runs out of solves says how many it had: max_active_set_iterations
+    plus the friction's outer iterations (it said "after 50 iterations" before)."""
+    from tetcontact.errors import RunFailure
+    from tetcontact.stepping import mortar_friction
+
+    monkeypatch.setattr(mortar_friction, "MAX_OUTER_ITERATIONS", 2)
+    st = MortarStepper(_blocks(1e-4, nu=0.3), "up", "low", 1.0, "superlu",
+                       MortarOptions(friction=(MU,), max_active_set_iterations=4))
+    with pytest.raises(RunFailure, match=r"after 6 solves \(run\.max_active_set_iterations "
+                       r"= 4 plus 2 for the friction's outer iterations\)") as e:
+        st.advance()
     assert "\n" not in str(e.value)

@@ -800,12 +800,13 @@ class MortarStepper:
         C, cv = self._constraints(cs, rows, t, hierarchical=self.method == "eliminate")
         ud = t * self.d_vel
         f_ext = self.external_force(t)
-        tangential = None
+        tangential = K_lin = None
         if self.friction is not None:  # the stick rows after the normal ones, slip forces
-            Ct, ct, te, td, f_slip = self.friction.terms(self, cs, rows, t)
+            Ct, ct, te, td, f_slip, K_slip = self.friction.terms(self, cs, rows, t)
             C, cv = sp.vstack([C, Ct], format="csr"), np.concatenate([cv, ct])
             f_ext = f_slip if f_ext is None else f_ext + f_slip
             tangential = (te, td)
+            K_lin = (self.K + K_slip).tocsr()  # the slip nodes' linearized friction
         t0 = time.perf_counter()
         if self.method == "eliminate":
             dm = self.problem.dofmap
@@ -822,7 +823,7 @@ class MortarStepper:
                 return self._solve_saddle(C, cv, ud, f, K)
 
         if self.bodies.linear:
-            u, lam = solve(cv, ud, f_ext)
+            u, lam = solve(cv, ud, f_ext, K_lin)
         else:
             # Newton: each correction du at u solves K_T du = f with C (u + du) = c and
             # the driven DOFs at ud; C in the physical DOFs (C H^-1 u = C_phys u); no
@@ -936,13 +937,15 @@ class MortarStepper:
                 active[k][add[k]] = True
         else:
             if fr is not None and settled:
-                raise fr.failure(self.step + 1, t)
+                raise fr.failure(self.step + 1, t, limit)
             gaps = [self._gaps(k, c, X) for k, c in enumerate(cs)]
             gaps = np.concatenate([g[np.isfinite(g)] for g in gaps])
             pen = float(max(0.0, -gaps.min())) if gaps.size else 0.0
             raise RunFailure(
                 f"mortar active set did not converge at step {self.step + 1} (t = {t:g} s) "
-                f"after {self.max_iter} iterations: {sum(a.size for a in add)} node(s) "
+                f"after {limit} iterations"
+                f"{'' if fr is None else fr.limit_note(self.max_iter)}: "
+                f"{sum(a.size for a in add)} node(s) "
                 f"penetrating (max {pen:.3g} m), {sum(r.size for r in release)} pulling, "
                 f"active-node gap {geo:.3g} m; raise run.max_active_set_iterations or use "
                 "smaller steps")

@@ -29,7 +29,18 @@ s_j / |s_j|`` (the slave's force opposes its slip).
   further multiplier rows. Their multipliers are ``lambda_t``.
 - Slip nodes: ``lambda_t,j = g_j d_j`` with the slip bound g_j = mu lambda_j [Pa] of the
   previous iterate and d_j the slip direction of the previous iterate, applied as nodal
-  forces (slave ``-D^T``, master ``+M^T``) beside the loads.
+  forces (slave ``-D^T``, master ``+M^T``) beside the loads, plus their linearization in
+  the nodal slip as node-to-surface (``tangential.slip_block``): with
+  ``B_j = [t1; t2] (D_j. on the slave DOFs, -M_j. on the master DOFs) / d_j`` (the nodal
+  slip ``s_j = B_j u - b_j``, b_j its value at the step's start), the stiffness
+  ``B_j^T k_j (I - d_j d_j^T) B_j`` joins K and ``B_j^T k_j (I - d_j d_j^T) b_j`` the
+  forces (k_j = c_j G_j / |s_j| [N/m], G_j = d_j g_j the nodal bound, damped and capped by
+  ``update_stick_slip`` at ``SPRING_CAP`` times the slave node's stiffness): symmetric
+  positive semi-definite, coupling the slave node to its master nodes, zero at the fixed
+  point (s_j parallel to d_j). Without it the directions were a plain fixed point and a
+  stick zone ringed by slipping nodes (nu = 0.3 blocks moved 0.1 mm sideways) flipped its
+  rim between stick and slip until exit 3; with it that step takes 21 solves in 10 outer
+  iterations (docs/validation_mortar.md).
 
 The iteration is the node-to-surface Coulomb one (stepping/coulomb.py) flattened into the
 mortar active-set loop: after every solve the stick/slip sets are updated by the shared
@@ -39,11 +50,11 @@ reversing -> stick, stick beyond the band -> slip); a node added to the normal s
 sticks, a released one is neither. When the normal set, the gaps (within ``pen_tol``) and
 the stick/slip sets are unchanged, the bound is updated (one outer iteration); the step
 is accepted when it changed by at most ``BOUND_TOL`` of its largest value and no slip
-direction by more than ``DIRECTION_TOL``. The slip direction is a plain fixed point (no
-linearized slip block as node-to-surface: the mortar stepper's system is K alone); the
-loop runs at most ``max_active_set_iterations + MAX_OUTER_ITERATIONS`` solves, then one
-``RunFailure``. The certificate adds the cone and stick-slip conditions of every
-frictional pair (``certificate.certify_mortar``).
+direction by more than ``DIRECTION_TOL``. The loop runs at most
+``max_active_set_iterations + MAX_OUTER_ITERATIONS`` solves, then one ``RunFailure``
+that says so. (The normal set has no ping-pong guard here, as the frictionless mortar
+search has none; none was needed in the cases of the tests.) The certificate adds the
+cone and stick-slip conditions of every frictional pair (``certificate.certify_mortar``).
 
 State (resume): one :class:`~tetcontact.stepping.tangential.FrictionState` over every
 pair's slave nodes, pair after pair (anchors: the slave displacement of the last step;
@@ -69,6 +80,7 @@ from tetcontact.stepping.tangential import (
     FrictionState,
     friction_summary,
     settled_stick,
+    slip_block,
     tangential_part,
     update_stick_slip,
 )
@@ -143,11 +155,18 @@ class MortarFriction:
                 "slip": np.zeros((n, 3)), "ft": np.zeros((n, 3)), "ftol": 0.0}
             # touching nodes the stepper starts active stick where they touch
             self.k[k]["stick"] |= active[k] & ~p.active
-        self.outer, self.d_change = 0, 0.0
+        self.outer, self.d_change, self.flips = 0, 0.0, 0
+        self.change, self.scale = np.inf, 0.0
 
     def limit(self, max_iter: int) -> int:
         """Solves per step before ``RunFailure`` (module text)."""
+        self.max_iter = max_iter
         return max_iter + MAX_OUTER_ITERATIONS
+
+    def limit_note(self, max_iter: int) -> str:
+        """What :meth:`limit` is made of, for the failure message."""
+        return (f" (run.max_active_set_iterations = {max_iter} plus {MAX_OUTER_ITERATIONS} "
+                "for the friction's outer iterations)")
 
     def _slice(self, k: int) -> slice:
         return slice(int(self.offsets[k]), int(self.offsets[k + 1]))
@@ -161,17 +180,44 @@ class MortarFriction:
         dm = st.problem.dofmap
         return dm.split(u - self.u0)[p.mb.name].reshape(-1, 3)
 
-    def terms(self, st, cs, rows: list[np.ndarray], t: float
-              ) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The stick rows and slip forces of a solve with the integrals ``cs`` and the
-        normal rows ``rows``: ``C_t (2 s, N)``, ``c_t (2 s,)`` [m^3], their eliminated
-        (rotated) global DOFs ``(2 s,)`` and weights d ``(2 s,)`` [m^2], and the slip
-        nodes' nodal forces ``(N,)`` [N]."""
+    def _tangent_rows(self, st, k: int, c, r: np.ndarray, tv: np.ndarray
+                      ) -> tuple[sp.csr_matrix, np.ndarray]:
+        """The rows ``t . (D u^s - M w^m)`` of pair k's multiplier rows ``r`` ``(m,)``
+        with the integrals ``c`` and tangents ``tv`` ``(m, 3)``: ``B (m, N)`` [m^2] and
+        their value at the step's start ``t . (D u0^s - M w0^m)`` ``(m,)`` [m^3] (a rigid
+        master: ``t . (D u0^s + M (t - t0) v)``, its motion being no DOF)."""
         dm = st.problem.dofmap
-        ri, ci, vi, cvs, es, ds = [], [], [], [], [], []
+        p = st.pairs[k]
+        Ds, Mm = c.D_full[r].tocoo(), c.M[r].tocoo()
+        ri, ci, vi = [], [], []
+        for comp in range(3):
+            ri.append(Ds.row)
+            ci.append(dm.to_global(p.sb.name, 3 * Ds.col + comp))
+            vi.append(Ds.data * tv[Ds.row, comp])
+            if p.mb.kind == DEFORMABLE:
+                ri.append(Mm.row)
+                ci.append(dm.to_global(p.mb.name, 3 * Mm.col + comp))
+                vi.append(-Mm.data * tv[Mm.row, comp])
+        B = sp.csr_matrix((np.concatenate(vi), (np.concatenate(ri), np.concatenate(ci))),
+                          shape=(r.size, st.N))
+        u0s = dm.split(self.u0)[p.sb.name].reshape(-1, 3)
+        wm = self._master_motion(st, k, np.zeros(st.N) if p.mb.kind == DEFORMABLE else None)
+        # deformable master: wm = -u0m; rigid: wm = (t - t0) v
+        return B, np.einsum("ij,ij->i", tv, c.D_full[r] @ u0s + c.M[r] @ wm)
+
+    def terms(self, st, cs, rows: list[np.ndarray], t: float
+              ) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                         sp.csr_matrix]:
+        """The stick rows, slip forces and slip stiffness of a solve with the integrals
+        ``cs`` and the normal rows ``rows``: ``C_t (2 s, N)``, ``c_t (2 s,)`` [m^3], their
+        eliminated (rotated) global DOFs ``(2 s,)`` and weights d ``(2 s,)`` [m^2], the
+        slip nodes' nodal forces ``(N,)`` [N] and their linearized slip stiffness
+        ``(N, N)`` [N/m] (module text: ``B^T k (I - d d^T) B`` over the slip nodes, its
+        constant part in the forces)."""
+        dm = st.problem.dofmap
+        Cs, cvs, es, ds = [], [], [], []
         f = np.zeros(st.N)
-        start = 0
-        parts0 = dm.split(self.u0)
+        E = sp.csr_matrix((st.N, st.N))
         for k in self.frictional:
             c, r, a, p = cs[k], rows[k], self.k[k], st.pairs[k]
             nodes = c.nodes[r]
@@ -188,36 +234,37 @@ class MortarFriction:
             if p.mb.kind == DEFORMABLE:
                 f[dm.to_global(p.mb.name, np.arange(3 * p.mb.mesh.n_points))] += \
                     (Msl.T @ lt).ravel()
+            if sl.size:
+                # the slip force -g d linearized in the nodal slip s = (B u - b) / d_j
+                # (tangential.slip_block: k (I - d d^T) in (t1, t2), zero at the fixed
+                # point): stiffness B'^T k (I - d d^T) B', force B'^T k (I - d d^T) b'
+                sn = c.nodes[sl]
+                T1, T2 = np.zeros((p.n, 3)), np.zeros((p.n, 3))
+                T1[sn], T2[sn] = t1[~stick], t2[~stick]
+                blk = slip_block(sn, T1, T2, a["direction"], a["spring"], p.n)
+                inv = sp.diags(1.0 / c.d[sl])
+                B1, b1 = self._tangent_rows(st, k, c, sl, t1[~stick])
+                B2, b2 = self._tangent_rows(st, k, c, sl, t2[~stick])
+                B1, B2, b1, b2 = inv @ B1, inv @ B2, b1 / c.d[sl], b2 / c.d[sl]
+                m11, m12, m22 = sp.diags(blk.m11), sp.diags(blk.m12), sp.diags(blk.m22)
+                E = E + (B1.T @ (m11 @ B1 + m12 @ B2) + B2.T @ (m12 @ B1 + m22 @ B2))
+                f += B1.T @ (blk.m11 * b1 + blk.m12 * b2) + B2.T @ (blk.m12 * b1
+                                                                    + blk.m22 * b2)
             st_rows = r[stick]
             if not st_rows.size:
                 continue
-            Ds, Mm = c.D_full[st_rows].tocoo(), c.M[st_rows].tocoo()
-            u0s = parts0[p.sb.name].reshape(-1, 3)
-            wm = self._master_motion(st, k, np.zeros(st.N) if p.mb.kind == DEFORMABLE
-                                     else None)
             for tv, off in ((t1[stick], 1), (t2[stick], 2)):
-                for comp in range(3):
-                    ri.append(start + Ds.row)
-                    ci.append(dm.to_global(p.sb.name, 3 * Ds.col + comp))
-                    vi.append(Ds.data * tv[Ds.row, comp])
-                    if p.mb.kind == DEFORMABLE:
-                        ri.append(start + Mm.row)
-                        ci.append(dm.to_global(p.mb.name, 3 * Mm.col + comp))
-                        vi.append(-Mm.data * tv[Mm.row, comp])
-                # deformable master: t.(D u0 - M u0m) (wm = -u0m); rigid: t.(D u0 + M dx)
-                cvs.append(np.einsum("ij,ij->i", tv, c.D_full[st_rows] @ u0s
-                                     + c.M[st_rows] @ wm))
-                gn = dm.to_global(p.sb.name, 3 * nodes[stick])
-                es.append(gn + off)
+                B, b = self._tangent_rows(st, k, c, st_rows, tv)
+                Cs.append(B)
+                cvs.append(b)
+                es.append(dm.to_global(p.sb.name, 3 * nodes[stick]) + off)
                 ds.append(c.d[st_rows])
-                start += st_rows.size
-        if not ri:
+        E = E.tocsr()
+        if not Cs:
             z = np.zeros(0)
-            return sp.csr_matrix((0, st.N)), z, z.astype(np.int64), z, f
-        C = sp.csr_matrix((np.concatenate(vi), (np.concatenate(ri), np.concatenate(ci))),
-                          shape=(start, st.N))
-        return (C, np.concatenate(cvs), np.concatenate(es).astype(np.int64),
-                np.concatenate(ds), f)
+            return sp.csr_matrix((0, st.N)), z, z.astype(np.int64), z, f, E
+        return (sp.vstack(Cs, format="csr"), np.concatenate(cvs),
+                np.concatenate(es).astype(np.int64), np.concatenate(ds), f, E)
 
     def after_solve(self, st, cs, rows: list[np.ndarray], u: np.ndarray,
                     lam: list[np.ndarray], lam_t: np.ndarray) -> bool:
@@ -228,7 +275,7 @@ class MortarFriction:
         parts = dm.split(u - self.u0)
         changed = False
         start = 0
-        self.d_change = 0.0
+        self.d_change, self.flips = 0.0, 0
         for k in self.frictional:
             c, r, a, p = cs[k], rows[k], self.k[k], st.pairs[k]
             n = p.n
@@ -256,6 +303,7 @@ class MortarFriction:
             a["slip"], a["ft"], a["ftol"] = s, ft, ss.ftol
             self.d_change = max(self.d_change, ss.d_change)
             changed = changed or ss.changed
+            self.flips += ss.to_slip.size + ss.to_stick.size
         return changed
 
     def set_change(self, k: int, release: np.ndarray, add: np.ndarray) -> None:
@@ -291,14 +339,17 @@ class MortarFriction:
         self.change, self.scale = change, scale
         return change <= BOUND_TOL * scale and self.d_change <= DIRECTION_TOL
 
-    def failure(self, step: int, t: float) -> RunFailure:
+    def failure(self, step: int, t: float, solves: int) -> RunFailure:
+        """The step's ``RunFailure`` after ``solves`` solves, the sets settled but not
+        the friction."""
+        bound = ("no bound update yet" if not self.outer else
+                 f"the slip bound still changes by {self.change:.3g} Pa "
+                 f"({self.change / max(self.scale, 1e-300):.3g} of its largest value)")
         return RunFailure(
-            f"mortar Coulomb friction did not settle at step {step} (t = {t:g} s) in "
-            f"{self.outer} outer iterations: the slip bound still changes by "
-            f"{getattr(self, 'change', np.inf):.3g} Pa ("
-            f"{getattr(self, 'change', np.inf) / max(getattr(self, 'scale', 0.0), 1e-300):.3g}"
-            f" of its largest value), slip directions by {self.d_change:.3g}; use smaller "
-            "steps")
+            f"mortar Coulomb friction did not settle at step {step} (t = {t:g} s) after "
+            f"{solves} solves{self.limit_note(self.max_iter)} and {self.outer} outer "
+            f"iterations: {bound}, {self.flips} node(s) changing between stick and slip in "
+            f"the last solve, slip directions by {self.d_change:.3g}; use smaller steps")
 
     def commit(self, st, active: list[np.ndarray]) -> None:
         """The accepted step into the state (stick: ``tangential.settled_stick``)."""
