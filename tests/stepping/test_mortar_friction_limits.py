@@ -2,7 +2,8 @@
 slip, then full slide) on a block 10^4 and 10^5 times stiffer, against node-to-surface
 Coulomb on a rigid plane with the same block mesh (the difference is the stiff block's
 compliance: it falls with the stiffness ratio); on a rigid master the two formulations
-are one constraint (flat master, diagonal D) and agree to the solver's round-off."""
+are one constraint (flat master, diagonal D) and agree to the solver's round-off.
+Cattaneo-Mindlin between two identical hemispheres (validation/mortar_mindlin.py)."""
 
 from __future__ import annotations
 
@@ -111,3 +112,32 @@ def test_rigid_limit_against_node_to_surface_coulomb():
     d5 = _differences(_mortar(up, low, dofs, 1e5 * E), ref)
     for a, b in zip(d4, d5, strict=True):
         assert a / b == pytest.approx(10.0, rel=0.05)
+
+
+def _check_mindlin(rows, fine: float, q_tol: float, c_tol: float) -> None:
+    for w in rows:
+        assert w.stick_nodes > 0 and w.slip_nodes > 0  # partial slip
+        assert abs(w.Q / w.Q_ref - 1.0) < q_tol
+        assert abs(w.c_fe - w.c_ref) < c_tol * fine
+
+
+def test_cattaneo_mindlin_between_two_hemispheres_coarse():
+    """Two identical tet4 hemispheres (3 mm at the contact, a = 5.3 mm), pressed by 1 mm
+    and sheared to Q / (mu P) ~ 0.5: a stick zone and a slipping rim (7 and 3 nodes), Q
+    within 5 % of Mindlin + body at the prescribed motion (measured -2.0 %), the stick
+    radius within one element size (measured 0.8 mm)."""
+    from tetcontact.validation.mortar_mindlin import run_mortar_mindlin
+
+    res = run_mortar_mindlin(fine=0.003, ratios=(0.5,))
+    _check_mindlin(res.rows, 0.003, 0.05, 1.0)
+
+
+@pytest.mark.slow
+def test_cattaneo_mindlin_between_two_hemispheres():
+    """2 mm at the contact, Q / (mu P) ~ 0.25, 0.5, 0.75: Q within 5 % of Mindlin + body
+    (measured 1.4-4.1 %), the stick radius within one element size (measured 0.2-1.3 mm;
+    1.5 mm: 1.6-3.1 % and 0.03-0.29 mm, docs/validation_mortar.md)."""
+    from tetcontact.validation.mortar_mindlin import run_mortar_mindlin
+
+    res = run_mortar_mindlin(fine=0.002)
+    _check_mindlin(res.rows, 0.002, 0.05, 1.0)
