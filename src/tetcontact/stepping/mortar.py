@@ -84,7 +84,8 @@ smallest ``pen_tol``.
 
 Coulomb friction (pairs with ``MortarOptions.friction`` > 0, tet4 slaves):
 ``stepping/mortar_friction.py``, called at the solve (stick rows after the normal ones,
-eliminated at the rotated tangential DOFs; slip forces with the loads), after each solve
+eliminated at the rotated tangential DOFs; slip forces with the loads, their
+linearized stiffness added to K), after each solve
 (stick/slip), at the set changes and at the commit; the loop then also waits for the
 slip bound to settle. With every mu = 0 none of it runs.
 
