@@ -142,7 +142,8 @@ def test_example_writes_the_friction_columns(tmp_path, monkeypatch):
     scenario = _scenario(tmp_path, src.read_text().replace("steps = 4", "steps = 1"))
     run_scenario(scenario, tmp_path / "out", quiet=True)
     lines = (tmp_path / "out" / "history.csv").read_text().splitlines()
-    header, row = lines[0].split(","), dict(zip(lines[0].split(","), lines[1].split(","), strict=True))
+    header = lines[0].split(",")
+    row = dict(zip(header, lines[1].split(","), strict=True))
     assert header.index("low-up_stick_nodes") < header.index("residual_ratio")
     assert int(row["low-up_stick_nodes"]) == 0 and int(row["low-up_slip_nodes"]) > 0
     ratio = float(row["low-up_tangential_force"]) / float(row["low-up_normal_force"])
