@@ -84,7 +84,8 @@ smallest ``pen_tol``.
 
 Coulomb friction (pairs with ``MortarOptions.friction`` > 0, tet4 slaves):
 ``stepping/mortar_friction.py``, called at the solve (stick rows after the normal ones,
-eliminated at the rotated tangential DOFs; slip forces with the loads), after each solve
+eliminated at the rotated tangential DOFs; slip forces with the loads, their
+linearized stiffness added to K), after each solve
 (stick/slip), at the set changes and at the commit; the loop then also waits for the
 slip bound to settle. With every mu = 0 none of it runs.
 
@@ -865,12 +866,13 @@ class MortarStepper:
         C, cv = self._constraints(cs, rows, t, hierarchical=self.method == "eliminate")
         ud = t * self.d_vel
         f_ext = self.external_force(t)
-        tangential = None
+        tangential = K_lin = None
         if self.friction is not None:  # the stick rows after the normal ones, slip forces
-            Ct, ct, te, td, f_slip = self.friction.terms(self, cs, rows, t)
+            Ct, ct, te, td, f_slip, K_slip = self.friction.terms(self, cs, rows, t)
             C, cv = sp.vstack([C, Ct], format="csr"), np.concatenate([cv, ct])
             f_ext = f_slip if f_ext is None else f_ext + f_slip
             tangential = (te, td)
+            K_lin = (self.K + K_slip).tocsr()  # the slip nodes' linearized friction
         if self._held_modes is not None:
             self._check_held(C)
         t0 = time.perf_counter()
@@ -889,7 +891,7 @@ class MortarStepper:
                 return self._solve_saddle(C, cv, ud, f, K)
 
         if self.bodies.linear:
-            u, lam = solve(cv, ud, f_ext)
+            u, lam = solve(cv, ud, f_ext, K_lin)
         else:
             # Newton: each correction du at u solves K_T du = f with C (u + du) = c and
             # the driven DOFs at ud; C in the physical DOFs (C H^-1 u = C_phys u); no
@@ -1003,13 +1005,15 @@ class MortarStepper:
                 active[k][add[k]] = True
         else:
             if fr is not None and settled:
-                raise fr.failure(self.step + 1, t)
+                raise fr.failure(self.step + 1, t, limit)
             gaps = [self._gaps(k, c, X) for k, c in enumerate(cs)]
             gaps = np.concatenate([g[np.isfinite(g)] for g in gaps])
             pen = float(max(0.0, -gaps.min())) if gaps.size else 0.0
             raise RunFailure(
                 f"mortar active set did not converge at step {self.step + 1} (t = {t:g} s) "
-                f"after {self.max_iter} iterations: {sum(a.size for a in add)} node(s) "
+                f"after {limit} iterations"
+                f"{'' if fr is None else fr.limit_note(self.max_iter)}: "
+                f"{sum(a.size for a in add)} node(s) "
                 f"penetrating (max {pen:.3g} m), {sum(r.size for r in release)} pulling, "
                 f"active-node gap {geo:.3g} m; raise run.max_active_set_iterations or use "
                 "smaller steps")
