@@ -13,6 +13,7 @@ import numpy as np
 from mpi_launch import error_lines, history, requires_mpi, run, scenario_text, wrapper
 
 import tetcontact
+from tetcontact.io.results import pvtu_pieces
 
 pytestmark = requires_mpi
 
@@ -50,9 +51,9 @@ def test_pieces_partition_and_pvtu(tmp_path):
     assert 0 < dist["edge_cut"] < 0.2 * dist["edges"]
     series = [d.get("file") for d in ET.parse(out / "results.pvd").getroot().iter("DataSet")
               if d.get("part") == "0"]
-    assert series == ["source_0000.vtu", "source_0001.pvtu", "source_0002.pvtu"]
+    assert series == ["source_0000.pvtu", "source_0001.pvtu", "source_0002.pvtu"]
     res = tetcontact.read_results(out)
-    for k in (1, 2):
+    for k in (0, 1, 2):
         root = ET.parse(out / f"source_{k:04d}.pvtu").getroot()
         pieces = [p.get("Source") for p in root.iter("Piece")]
         assert pieces == [f"source_{k:04d}_p0.vtu", f"source_{k:04d}_p1.vtu"]
@@ -90,7 +91,8 @@ def test_failed_piece_leaves_the_step_uncounted(tmp_path):
     assert len(lines) == 1 and "rank 1: injected piece failure at step 2" in lines[0]
     assert list(history(out)["step"]) == [1]
     assert sorted(p.name for p in out.glob("source_*")) == [
-        "source_0000.vtu", "source_0001.pvtu", "source_0001_p0.vtu", "source_0001_p1.vtu"]
+        "source_0000.pvtu", "source_0000_p0.vtu", "source_0000_p1.vtu",
+        "source_0001.pvtu", "source_0001_p0.vtu", "source_0001_p1.vtu"]
     assert "source_0002" not in (out / "results.pvd").read_text()
     # and the run resumes from step 1 on the same rank count
     r = run(["run", str(_case(tmp_path, "paper", steps=3)), "-o", str(out), "--quiet",
@@ -98,3 +100,24 @@ def test_failed_piece_leaves_the_step_uncounted(tmp_path):
     assert r.returncode == 0, r.stderr
     assert list(history(out)["step"]) == [1, 2, 3]
     assert len(tetcontact.read_results(out)) == 4
+
+
+def test_step0_pieces_read_back_as_the_serial_step0(tmp_path):
+    """Step 0 (the rest state) is every rank's piece and a ``.pvtu`` like the other
+    steps; read back it is the serial run's step 0, array for array (the same values:
+    the rest state involves no solve)."""
+    case = _case(tmp_path, steps=1)
+    outs = {}
+    for label, ranks in (("serial", None), ("two", 2)):
+        outs[label] = tmp_path / label
+        r = run(["run", str(case), "-o", str(outs[label]), "--quiet"], ranks=ranks)
+        assert r.returncode == 0, r.stderr
+    assert not (outs["two"] / "source_0000.vtu").exists()
+    assert pvtu_pieces(outs["two"] / "source_0000.pvtu") == [
+        "source_0000_p0.vtu", "source_0000_p1.vtu"]
+    serial, two = (tetcontact.read_results(outs[k]) for k in ("serial", "two"))
+    assert two.files[0].name == "source_0000.pvtu"
+    a, b = serial.arrays(0), two.arrays(0)
+    assert sorted(a) == sorted(b)
+    for k in a:
+        np.testing.assert_array_equal(np.asarray(a[k]), np.asarray(b[k]), err_msg=k)

@@ -4,7 +4,7 @@ Contract (later checks read these exact names)::
 
     OUT/history.csv        one row per completed step (HISTORY_HEADER)
     OUT/source_NNNN.vtu    step N (0000: initial state)
-    OUT/source_NNNN.pvtu   step N >= 1 of a distributed run: ties the pieces together
+    OUT/source_NNNN.pvtu   step N of a distributed run (0000 too): ties the pieces together
     OUT/source_NNNN_pR.vtu rank R's piece of step N (its own elements, node_id, cell_id)
     OUT/target.vtu         the rigid target
     OUT/results.pvd        the source series with times, and target.vtu at every time
@@ -218,6 +218,10 @@ def load_records(out: Path, meta: dict[str, Any], body: str = "source"
 class PieceWriter:
     """One rank's piece of a distributed run's source VTUs (``BODY_NNNN_pR.vtu``).
 
+    The cell data a rank writes are its own cells' only (``(m_r, ...)``, in the order of
+    ``own``: a distributed stepper computes nothing per cell for the others); the point
+    data are whole-mesh arrays ``(n, ...)`` from which the piece's nodes are taken.
+
     Args:
         rank, size: This rank and the rank count.
         cells: The whole mesh's cells ``(m, 4|10)``.
@@ -244,13 +248,21 @@ class PieceWriter:
               ) -> list | None:
         """Write this rank's piece of step ``step``'s ``.pvtu`` ``name`` (atomically),
         then meet the other ranks (``confirm``); rank 0 gets every rank's
-        ``(piece, bytes)``, the others None."""
+        ``(piece, bytes)``, the others None.
+
+        Raises:
+            ValueError: a cell array is not of this rank's ``m_r`` cells.
+        """
         nodes, own = self.nodes, self.own
+        for k, v in cell_data.items():
+            if len(v) != own.size:
+                raise ValueError(f"cell data {k!r} has {len(v)} rows, this rank's piece "
+                                 f"{own.size} cells")
         piece = piece_vtu_name(name, self.rank)
         write_vtu(Path(out) / piece, np.asarray(points)[nodes], self.local_cells,
                   {**{k: np.asarray(v)[nodes] for k, v in point_data.items()},
                    "node_id": nodes},
-                  {**{k: np.asarray(v)[own] for k, v in cell_data.items()}, "cell_id": own})
+                  {**cell_data, "cell_id": own})
         return self.confirm(step, (piece, (Path(out) / piece).stat().st_size))
 
 
@@ -269,8 +281,9 @@ class ResultWriter:
         rigid: The rigid bodies' names: each one's VTU is ``NAME.vtu``, listed at every
             time once written.
         header: history.csv's columns.
-        pieces: A distributed run's ``PieceWriter`` (one deformable body): its VTUs of
-            steps >= 1 are then every rank's piece and a ``.pvtu`` (None: one VTU per step).
+        pieces: A distributed run's ``PieceWriter`` of the first body: its VTUs (step 0
+            included) are then every rank's piece and a ``.pvtu`` (None: one VTU per
+            step); the other bodies' (a moving rigid body) are written whole here.
     """
 
     def __init__(self, out: Path, bodies: Mapping[str, np.ndarray],
@@ -280,8 +293,6 @@ class ResultWriter:
         self.out = Path(out)
         self.cells = dict(bodies)
         self.source_name, *self.others = self.cells
-        if pieces is not None and self.others:
-            raise ValueError("a distributed run writes the pieces of one deformable body")
         self.pieces = pieces
         self.rigid = tuple(rigid)
         self.header = tuple(header)
@@ -339,16 +350,25 @@ class ResultWriter:
         write_vtu(self._own(name), points, cells)
         return name
 
+    def in_pieces(self, body: str) -> bool:
+        """Whether ``body``'s VTUs are a distributed run's pieces and a ``.pvtu``."""
+        return self.pieces is not None and body == self.source_name
+
+    def step_file(self, body: str, step: int) -> str:
+        """The file of ``body``'s step ``step``: ``BODY_NNNN.pvtu`` (pieces) or ``.vtu``."""
+        return (source_pvtu_name if self.in_pieces(body) else source_vtu_name)(step, body)
+
     def write_body_vtu(self, body: str, step: int, points: np.ndarray,
                        point_data: dict[str, np.ndarray], cell_data: dict[str, np.ndarray]
                        ) -> str:
         """Write deformable body ``body``'s VTU of step ``step`` (not yet listed in the
         PVD); returns its file name.
 
-        With ``pieces`` (steps >= 1): this rank's piece, then, once every rank's piece is
-        on disk (``PieceWriter.write`` meets them), the ``.pvtu`` listing them; a piece
-        that is not there raises ``RunFailure``."""
-        if self.pieces is None or step == 0:
+        With ``pieces`` (the first body, every step): this rank's piece (``cell_data``:
+        this rank's cells only, ``PieceWriter``), then, once every rank's piece is on
+        disk (``PieceWriter.write`` meets them), the ``.pvtu`` listing them; a piece that
+        is not there raises ``RunFailure``."""
+        if not self.in_pieces(body):
             name = source_vtu_name(step, body)
             write_vtu(self._own(name), points, self.cells[body], point_data, cell_data)
             return name
@@ -361,9 +381,26 @@ class ResultWriter:
         if missing:
             raise RunFailure(f"the VTU piece(s) {', '.join(missing)} of step {step} are not "
                              f"on disk in {self.out} (a rank wrote them elsewhere?)")
+        self.write_pvtu_of(body, step, point_data, cell_data)
+        return name
+
+    def write_pvtu_of(self, body: str, step: int, point_data: dict[str, np.ndarray],
+                      cell_data: dict[str, np.ndarray]) -> str:
+        """Write the ``.pvtu`` of ``body``'s step ``step`` listing every rank's piece, with
+        the layout of ``point_data`` and ``cell_data`` (the arrays of this rank's
+        piece); alone (no piece written) on resume, to rewrite a lost step-0 ``.pvtu``.
+
+        Raises:
+            RunFailure: a piece it lists is not on disk."""
+        name = source_pvtu_name(step, body)
+        names = self.pieces.names(name)
+        gone = [p for p in names if not (self.out / p).is_file()]
+        if gone:
+            raise RunFailure(f"the VTU piece(s) {', '.join(gone)} of step {step} are not on "
+                             f"disk in {self.out}")
         layout = array_layout(point_data) + [("node_id", "Int64", 1)]
         cells_layout = array_layout(cell_data) + [("cell_id", "Int64", 1)]
-        write_pvtu(self._own(name), [p for p, _ in reports], layout, cells_layout)
+        write_pvtu(self._own(name), names, layout, cells_layout)
         return name
 
     def list_in_pvd(self, time: float, name: str) -> None:

@@ -156,11 +156,15 @@ def _step_without_output(scenario, out, saved, coord, threads) -> None:
         if saved is not None:
             driver.load_saved_state(stepper, saved, out, scenario.path.name)
         pieces = coord.pieces()
+        name = problem.source_name
+        if saved is None and pieces is not None:  # step 0, as rank 0's session.open
+            pieces.write(out, 0, source_pvtu_name(0, name), problem.source_mesh.points,
+                         *problem.rest_fields(name))
         for k in range(stepper.step + 1, scenario.run.steps + 1):
             driver.begin_step(stepper, k)
             res = stepper.advance()
             coord.agree(res)
             if pieces is not None and driver.writes_vtu(scenario.run, k):
                 # the reference coordinates, as the serial writer (stepping/session.py)
-                pieces.write(out, k, source_pvtu_name(k, problem.source_name),
+                pieces.write(out, k, source_pvtu_name(k, name),
                              problem.source_mesh.points, *problem.step_fields(res))

@@ -20,7 +20,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 from tetcontact.errors import InputError, RunFailure, TetcontactError
-from tetcontact.io.results import ResultWriter, file_sha256, rigid_vtu_name, source_vtu_name
+from tetcontact.io.results import ResultWriter, file_sha256, rigid_vtu_name
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.stepping.base import STATE_FORMAT, Stepper
 from tetcontact.stepping.common import Timers
@@ -192,11 +192,11 @@ class RunSession:
                 self._rewrite_initial_files(name)
                 return
             files = [*map(rigid_vtu_name, p.rigid),
-                     *(source_vtu_name(0, b) for b in p.deformable)]
+                     *(writer.step_file(b, 0) for b in p.deformable)]
             for f in files:
                 self._write_initial_file(f)
                 self.initial_sha256[f] = file_sha256(self.out / f)
-            writer.list_in_pvd(0.0, source_vtu_name(0, writer.source_name))
+            writer.list_in_pvd(0.0, writer.step_file(writer.source_name, 0))
             p.on_open(writer, self.snapshots)
             self._save_state(0)
             self.write_summary("running")
@@ -205,7 +205,11 @@ class RunSession:
         """Rewrite the deleted files of step 0 (the rigid bodies, the deformable ones at
         rest) on resume, and check that they are byte for byte the files the run wrote."""
         for f in self.rewrite:
-            self._write_initial_file(f)
+            try:
+                self._write_initial_file(f, alone=True)
+            except RunFailure as exc:  # a lost piece: only its rank could rewrite it
+                raise InputError(f"cannot resume: {exc}; start again with overwrite=True "
+                                 f"({name})") from None
             if file_sha256(self.out / f) != self.initial_sha256[f]:
                 (self.out / f).unlink(missing_ok=True)
                 raise InputError(f"cannot resume: {f} was missing from {self.out} and "
@@ -213,17 +217,22 @@ class RunSession:
                                  f"again with overwrite=True ({name})")
             note(f"{f} was missing from {self.out}; rewritten")
 
-    def _write_initial_file(self, f: str) -> None:
+    def _write_initial_file(self, f: str, alone: bool = False) -> None:
         """Write a rigid body's VTU or a deformable body's step-0 VTU as step 0 writes it
-        (not listed in the PVD)."""
-        p = self.problem
+        (not listed in the PVD). A distributed run's step 0 is every rank's piece and
+        the ``.pvtu``; ``alone`` (resume: the other ranks do not write) only the
+        ``.pvtu``, over the pieces on disk."""
+        p, writer = self.problem, self.writer
         for body, mesh in p.rigid.items():
             if f == rigid_vtu_name(body):
-                self.writer.write_rigid(body, mesh.points, mesh.cells)
+                writer.write_rigid(body, mesh.points, mesh.cells)
                 return
         for body, mesh in p.deformable.items():
-            if f == source_vtu_name(0, body):
-                self.writer.write_body_vtu(body, 0, mesh.points, *p.rest_fields(body))
+            if f == writer.step_file(body, 0):
+                if alone and writer.in_pieces(body):
+                    writer.write_pvtu_of(body, 0, *p.rest_fields(body))
+                else:
+                    writer.write_body_vtu(body, 0, mesh.points, *p.rest_fields(body))
                 return
         raise ValueError(f"{f} is not a file of step 0")  # a saved list of another run
 

@@ -85,12 +85,16 @@ class TargetRun:
         deformable: The deformable ``model.Body`` (its material).
         stepper: The formulation's stepper.
         timers: The run's timers (``output`` holds the surface fields).
+        own: A distributed run's own cells ``(m_r,)`` (its cell data are theirs only);
+            None: every cell (serial).
     """
 
     def __init__(self, scenario: Scenario, source_mesh: TetMesh, target_mesh: TetMesh,
                  source: SourceBody, target: Any, deformable: Any, stepper: Stepper,
-                 timers: Timers, rigid_body: Any = None):
+                 timers: Timers, rigid_body: Any = None, own: np.ndarray | None = None):
         self.scenario, self.run = scenario, scenario.run
+        # a distributed run's own cells (ElementShare.elements): its VTU piece's cells
+        self.own = own
         self.source_mesh, self.target_mesh = source_mesh, target_mesh
         self.source, self.target, self.body = source, target, deformable
         self.stepper, self.timers = stepper, timers
@@ -167,11 +171,17 @@ class TargetRun:
 
     def step_fields(self, res) -> Fields:
         """The source VTU's point and cell data of step ``res``."""
-        return step_vtu_arrays(res, self._step_fields(res))
+        return self._mine(step_vtu_arrays(res, self._step_fields(res)))
+
+    def _mine(self, fields: Fields) -> Fields:
+        pd, cd = fields
+        if self.own is None:
+            return fields
+        return pd, {k: np.asarray(v)[self.own] for k, v in cd.items()}
 
     def _fields_of(self, res, fk) -> dict[str, Fields]:
         """The VTUs' data of step ``res`` by body (``fk``: its ``SurfaceFields``)."""
-        out = {self.source_name: step_vtu_arrays(res, fk)}
+        out = {self.source_name: self._mine(step_vtu_arrays(res, fk))}
         if self.moving is not None:
             P = self.target_mesh.points
             out[self.rigid_name] = ({"displacement": self.moving.placement(
@@ -181,7 +191,8 @@ class TargetRun:
     def rest_fields(self, body: str) -> Fields:
         if body != self.source_name:  # the moving rigid body at rest
             return {"displacement": np.zeros((self.target_mesh.n_points, 3))}, {}
-        n, m = self.source_mesh.n_points, self.source_mesh.n_cells
+        n = self.source_mesh.n_points
+        m = self.source_mesh.n_cells if self.own is None else self.own.size
         zeros = np.zeros((n, 3))
         return ({"displacement": zeros, "contact": np.zeros(n, np.int8),
                  "contact_force": zeros, "contact_pressure": self.rest.contact_pressure,
@@ -406,4 +417,5 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
         stepper = make_stepper(scenario.run.formulation, context, scenario.run)
     return TargetRun(scenario, source_mesh, target_mesh, source, target, deformable, stepper,
                      timers, rigid_body=None if scenario_is_legacy(scenario) else (
-                         tgt_body, target_mesh))
+                         tgt_body, target_mesh),
+                     own=None if share is None else share.elements)
