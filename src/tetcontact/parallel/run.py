@@ -155,16 +155,26 @@ def _step_without_output(scenario, out, saved, coord, threads) -> None:
         stepper = problem.stepper
         if saved is not None:
             driver.load_saved_state(stepper, saved, out, scenario.path.name)
-        pieces = coord.pieces()
-        name = problem.source_name
-        if saved is None and pieces is not None:  # step 0, as rank 0's session.open
-            pieces.write(out, 0, source_pvtu_name(0, name), problem.source_mesh.points,
-                         *problem.rest_fields(name))
-        for k in range(stepper.step + 1, scenario.run.steps + 1):
+        pieces = coord.pieces()  # None: rank 0 writes every VTU (mortar)
+        name = problem.source_name if pieces is not None else None
+        run = scenario.run
+        snapshots = {int(round(t / run.dt)) for t in run.snapshots}
+        # the collectives of rank 0's session, in its order: the step's piece, the
+        # snapshot's gathered cells (TargetRun.on_commit), the state (a stepper gathers
+        # what rank 0 saves of it)
+        if saved is None:  # step 0, as rank 0's session.open
+            if pieces is not None:
+                pieces.write(out, 0, source_pvtu_name(0, name), problem.source_mesh.points,
+                             *problem.rest_fields(name))
+            stepper.state()
+        for k in range(stepper.step + 1, run.steps + 1):
             driver.begin_step(stepper, k)
             res = stepper.advance()
             coord.agree(res)
-            if pieces is not None and driver.writes_vtu(scenario.run, k):
+            if pieces is not None and driver.writes_vtu(run, k):
                 # the reference coordinates, as the serial writer (stepping/session.py)
                 pieces.write(out, k, source_pvtu_name(k, name),
                              problem.source_mesh.points, *problem.step_fields(res))
+            if pieces is not None and k in snapshots:
+                problem.snapshot_von_mises(res)
+            stepper.state()

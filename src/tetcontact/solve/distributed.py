@@ -72,6 +72,34 @@ class ElementShare:
         self.comm.Allreduce(a, out, op=MPI.SUM)
         return out
 
+    def max(self, x: float) -> float:
+        """The largest of every rank's ``x``, on every rank (exact: no round-off)."""
+        if self.checkpoint is not None:
+            self.checkpoint()
+        from mpi4py import MPI
+
+        return float(self.comm.allreduce(float(x), op=MPI.MAX))
+
+    def gather_cells(self, a: np.ndarray, lo: int = 0, hi: int | None = None
+                     ) -> np.ndarray | None:
+        """Rank 0: the whole mesh's per-cell array ``(m, ...)`` from every rank's rows of
+        its own cells (``a``: ``(m_r, ...)`` in the order of ``elements``, or of
+        ``elements_between(lo, hi)`` for one body of several); the others: None. What
+        only rank 0 needs whole (a figure, the saved state) and only when it needs it."""
+        if self.checkpoint is not None:
+            self.checkpoint()
+        own = self.elements if hi is None else self.elements_between(lo, hi)
+        a = np.ascontiguousarray(a)
+        if a.shape[0] != own.size:
+            raise ValueError(f"{a.shape[0]} rows for this rank's {own.size} cells")
+        got = self.comm.gather((own, a), root=0)
+        if got is None:
+            return None
+        out = np.empty((sum(e.size for e, _ in got), *a.shape[1:]), dtype=a.dtype)
+        for e, v in got:
+            out[e] = v
+        return out
+
 
 def node_graph_of_cells(cells: np.ndarray, n_points: int) -> sp.csr_matrix:
     """Node adjacency ``(n, n)`` (no diagonal, sorted): nodes that share an element."""

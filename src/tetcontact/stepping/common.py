@@ -33,6 +33,8 @@ __all__ = [
     "check_passed_through",
     "project_nodes",
     "collided_nodes",
+    "own_cells",
+    "own_max_strain",
 ]
 
 #: Most sub-steps one step may be split into by the step-size rule; a step that would need
@@ -126,6 +128,9 @@ class StepResult:
     extra_point_data: dict[str, np.ndarray] = field(default_factory=dict)
     # cell fields beyond von_mises (finite strain: J, log_strain), written to the VTU
     extra_cell_data: dict[str, np.ndarray] = field(default_factory=dict)
+    # the cells von_mises and extra_cell_data are of: a distributed run's own cells
+    # (ElementShare.elements, (m_r,)); None: every cell of the mesh
+    cells: np.ndarray | None = None
     # largest strain of the step [-] (finite strain: |ln| of the principal stretches;
     # None: the run computes the small-strain principal strain, stepping/strain.py)
     max_strain: float | None = None
@@ -327,3 +332,21 @@ def collided_nodes(share, target, nodes: np.ndarray, x: np.ndarray) -> np.ndarra
     hit = np.zeros(len(nodes))
     hit[mine[find_collision_nodes(target, np.asarray(x)[mine]).index]] = 1.0
     return np.flatnonzero(share.sum(hit) > 0.5)
+
+
+def own_cells(share, cells: np.ndarray) -> np.ndarray:
+    """The cells a rank computes per-cell values of: its own (``share``, a distributed
+    run's ``solve.distributed.ElementShare``), or every cell (``share`` None)."""
+    return cells if share is None else cells[share.elements]
+
+
+def own_max_strain(share, points_ref: np.ndarray, cells: np.ndarray,
+                   displacement: np.ndarray) -> float | None:
+    """A distributed run's largest principal strain [-] (``stepping.strain``): each rank
+    over its own cells, the largest over the ranks (the same value as over every cell);
+    None serially (the run measures it over every cell)."""
+    if share is None:
+        return None
+    from tetcontact.stepping.strain import max_principal_strain
+
+    return share.max(max_principal_strain(points_ref, own_cells(share, cells), displacement))

@@ -63,6 +63,8 @@ from tetcontact.stepping.common import (
     check_inversion,
     check_passed_through,
     count_substeps,
+    own_cells,
+    own_max_strain,
     project_nodes,
 )
 from tetcontact.stepping.rigid_body import RigidPart
@@ -540,8 +542,9 @@ class FrictionlessStepper(active_set.NodeToSurface):
         if self.fric is not None:
             cf = cf + self.fric.tangential
         cf[~self.active] = 0.0
-        stress = element_stresses(element_strains(self.X, self.source.mesh.cells, self.u),
-                                  self.material)
+        # a distributed run: the stresses of this rank's own elements only
+        cells = own_cells(self.share, self.source.mesh.cells)
+        stress = element_stresses(element_strains(self.X, cells, self.u), self.material)
         gap, fixed, depth = active_set.surface_gaps(self.body, self._project, self.u, self.step,
                                                      ", or use formulation 'paper'")
         areas = tributary_areas(self.X, self.faces, normal)
@@ -570,4 +573,6 @@ class FrictionlessStepper(active_set.NodeToSurface):
             extra_point_data=extra,
             certificate=self.certificate,
             rigid=rigid,
+            cells=None if self.share is None else self.share.elements,
+            max_strain=own_max_strain(self.share, self.X, self.source.mesh.cells, U),
         )

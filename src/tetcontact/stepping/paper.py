@@ -51,6 +51,8 @@ from tetcontact.stepping.common import (
     contact_area,
     count_substeps,
     mean_edge_length,
+    own_cells,
+    own_max_strain,
     project_nodes,
 )
 
@@ -127,7 +129,8 @@ class PaperStepper:
         # state
         self.x = mesh.points.copy()
         self.r = np.zeros(3 * self.n)
-        self.stress = np.zeros((mesh.n_cells, 6))
+        # the accumulated stresses of this rank's own elements (every element serially)
+        self.stress = np.zeros((len(own), 6))
         self.step = 0
         self.time = 0.0
         self.substeps_total = 0
@@ -137,11 +140,19 @@ class PaperStepper:
 
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
+        """The state saved after a step. A distributed run saves every element's stress
+        (rank 0 writes the state): collective, every rank calls it at each save (the
+        stresses gathered onto rank 0, ``ElementShare.gather_cells``; the others' states
+        hold their own rows and are not saved)."""
+        stress = self.stress
+        if self.share is not None:
+            whole = self.share.gather_cells(stress)
+            stress = stress if whole is None else whole
         return StepperState(
             "paper", self.step, self.time,
             {"substeps_total": self.substeps_total,
              "contact_iterations_total": self.contact_iterations_total},
-            {"x": self.x, "r": self.r, "stress": self.stress, "contact": self.contact,
+            {"x": self.x, "r": self.r, "stress": stress, "contact": self.contact,
              # warm start of the contact-free trial solve (several boundary motions)
              "du_prev": (np.zeros(0) if self._du_prev is None else self._du_prev)})
 
@@ -151,7 +162,8 @@ class PaperStepper:
         a = s.arrays
         self.x = np.array(a["x"])
         self.r = np.array(a["r"])
-        self.stress = np.array(a["stress"])
+        stress = np.asarray(a["stress"])  # every element's (a distributed run's own rows)
+        self.stress = np.array(stress if self.share is None else stress[self.share.elements])
         self.contact = np.array(a["contact"], dtype=bool)
         self.step, self.time = int(s.step), float(s.time)
         self.substeps_total = s.counters["substeps_total"]
@@ -376,7 +388,7 @@ class PaperStepper:
         diag = K.diagonal() if self.share is None else self.share.sum(K.diagonal())
         self._residual = max(self._residual, equilibrium_residual(
             dR, np.zeros_like(dR), dofs, force_floor(diag, du)))
-        strain = element_strains(x, self.source.mesh.cells, du)
+        strain = element_strains(x, own_cells(self.share, self.source.mesh.cells), du)
         self.stress += element_stresses(strain, self.material)
         # 6. update
         self.x = y
@@ -416,4 +428,7 @@ class PaperStepper:
             driven_penetration=float(fixed.max()) if fixed.size else 0.0,
             driven_penetrating=int((fixed > self.pen_tol).sum()),
             certificate=cert,
+            cells=None if self.share is None else self.share.elements,
+            max_strain=own_max_strain(self.share, self.source.mesh.points,
+                                      self.source.mesh.cells, self.x - self.source.mesh.points),
         )

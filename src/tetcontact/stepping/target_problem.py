@@ -85,16 +85,17 @@ class TargetRun:
         deformable: The deformable ``model.Body`` (its material).
         stepper: The formulation's stepper.
         timers: The run's timers (``output`` holds the surface fields).
-        own: A distributed run's own cells ``(m_r,)`` (its cell data are theirs only);
-            None: every cell (serial).
+        share: A distributed run's ``solve.distributed.ElementShare`` (the VTU's cell
+            data are its own cells' only); None: every cell (serial).
     """
 
     def __init__(self, scenario: Scenario, source_mesh: TetMesh, target_mesh: TetMesh,
                  source: SourceBody, target: Any, deformable: Any, stepper: Stepper,
-                 timers: Timers, rigid_body: Any = None, own: np.ndarray | None = None):
+                 timers: Timers, rigid_body: Any = None, share: Any = None):
         self.scenario, self.run = scenario, scenario.run
-        # a distributed run's own cells (ElementShare.elements): its VTU piece's cells
-        self.own = own
+        # a distributed run's element share: its own cells are its VTU piece's cells
+        self.share = share
+        self.own = None if share is None else share.elements
         self.source_mesh, self.target_mesh = source_mesh, target_mesh
         self.source, self.target, self.body = source, target, deformable
         self.stepper, self.timers = stepper, timers
@@ -171,17 +172,28 @@ class TargetRun:
 
     def step_fields(self, res) -> Fields:
         """The source VTU's point and cell data of step ``res``."""
-        return self._mine(step_vtu_arrays(res, self._step_fields(res)))
+        return self._mine(res, step_vtu_arrays(res, self._step_fields(res)))
 
-    def _mine(self, fields: Fields) -> Fields:
+    def _mine(self, res, fields: Fields) -> Fields:
+        """A distributed run's piece: the cell data of this rank's own cells (the
+        stepper's when it computed only those, ``res.cells``; else taken from the whole
+        arrays of a stepper that computes every cell, finite strain)."""
         pd, cd = fields
-        if self.own is None:
+        if self.own is None or res.cells is not None:
             return fields
         return pd, {k: np.asarray(v)[self.own] for k, v in cd.items()}
 
+    def snapshot_von_mises(self, res) -> np.ndarray | None:
+        """Step ``res``'s von Mises stress of every cell ``(m,)`` [Pa] for its snapshot
+        figure: a distributed stepper's own cells gathered onto rank 0 (collective:
+        every rank calls it at a snapshot step; None on the others)."""
+        if res.cells is None:
+            return res.von_mises
+        return self.share.gather_cells(res.von_mises)
+
     def _fields_of(self, res, fk) -> dict[str, Fields]:
         """The VTUs' data of step ``res`` by body (``fk``: its ``SurfaceFields``)."""
-        out = {self.source_name: self._mine(step_vtu_arrays(res, fk))}
+        out = {self.source_name: self._mine(res, step_vtu_arrays(res, fk))}
         if self.moving is not None:
             P = self.target_mesh.points
             out[self.rigid_name] = ({"displacement": self.moving.placement(
@@ -276,7 +288,7 @@ class TargetRun:
         if res.step in snapshots:  # drawn in the background (stepping/snapshots.py)
             fk = self._step_fields(res)
             self.figures.draw(writer, SnapshotState(
-                snapshots[res.step], res.points, res.von_mises, res.contact,
+                snapshots[res.step], res.points, self.snapshot_von_mises(res), res.contact,
                 fk.contact_pressure, fk.gap), background=True)
 
     def complete(self, writer: ResultWriter, rows: list[HistoryRow],
@@ -418,4 +430,4 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
     return TargetRun(scenario, source_mesh, target_mesh, source, target, deformable, stepper,
                      timers, rigid_body=None if scenario_is_legacy(scenario) else (
                          tgt_body, target_mesh),
-                     own=None if share is None else share.elements)
+                     share=share)
