@@ -1,7 +1,9 @@
 """Two bodies in dual mortar contact on 2 ranks against the serial run: the same
 history.csv forces (1e-6 relative to the run's largest force), the same contact node
 sets (the slave's nodes with a pressure) at every step, the same final positions of
-every deformable body (1e-9 m).
+every deformable body (1e-9 m). Every deformable body's VTU of every step, step 0
+included, is each rank's piece (its own elements of that body) and a ``.pvtu``; read
+back, the von Mises stress of every cell is the serial one.
 
 The serial reference solves with SuperLU; the 2-rank run assembles each rank's own
 elements of both bodies and solves the eliminated system with PETSc's CG + GAMG
@@ -18,6 +20,8 @@ import pytest
 from mpi_launch import error_lines, requires_mpi, run
 
 import tetcontact
+import tetcontact.io.read_results
+from tetcontact.io.results import pvtu_pieces
 
 pytestmark = requires_mpi
 
@@ -39,6 +43,7 @@ velocity = {{ x = 0.0, y = 0.0, z = 0.0 }}
 [run]
 dt = 1.0
 steps = 3
+snapshots = [3.0]
 
 [[bodies]]
 name = "low"
@@ -103,3 +108,24 @@ def test_mortar_two_ranks_agree_with_serial(tmp_path: Path, low_kind: str, eleme
         if body.kind == "deformable":
             d = np.abs(par.body(name).arrays(-1)["deformed"] - body.arrays(-1)["deformed"])
             assert d.max() <= 1e-9, name
+    # the outputs in pieces: each rank its own elements of every deformable body
+    parts = par.summary["distribution"]["elements_per_part"]
+    own = [0, 0]
+    for name, body in par.bodies.items():
+        if body.kind != "deformable":
+            continue
+        assert [f.suffix for f in body.files] == [".pvtu"] * 4, name  # step 0 included
+        m = par.summary["bodies"][name]["elements"]
+        for i, f in enumerate(body.files):
+            pieces = pvtu_pieces(f)
+            assert pieces == [f"{f.stem}_p0.vtu", f"{f.stem}_p1.vtu"]
+            counts = [len(tetcontact.io.read_results.read_vtu(f.parent / q).cells[0].data)
+                      for q in pieces]
+            assert sum(counts) == m and all(0 < c < m for c in counts)
+            if i == 0:
+                own = [a + c for a, c in zip(own, counts, strict=True)]
+            vm_a, vm_b = ref.body(name).arrays(i)["von_mises"], body.arrays(i)["von_mises"]
+            assert vm_b.shape == (m,)
+            assert np.abs(vm_b - vm_a).max() <= 1e-6 * max(np.abs(vm_a).max(), 1.0)
+    assert own == parts
+    assert (tmp_path / "petsc2" / "figures" / "state_t003.png").is_file()

@@ -95,9 +95,11 @@ def _step_of(name: str, body: str = "source") -> int:
 
 def same_step_files(name: str, first: str, others: Sequence[str]) -> list[str]:
     """The VTUs of the bodies ``others`` of the step whose VTU of body ``first`` is
-    ``name`` (the deformable bodies of a run write their VTUs at the same steps)."""
+    ``name`` (the deformable bodies of a run write their VTUs at the same steps; in a
+    distributed run all of them in pieces, ``.pvtu``, as the first)."""
     k = _step_of(name, first)
-    return [source_vtu_name(k, b) for b in others]
+    of = source_pvtu_name if name.endswith(".pvtu") else source_vtu_name
+    return [of(k, b) for b in others]
 
 
 def snapshot_label(t: float) -> str:
@@ -281,19 +283,20 @@ class ResultWriter:
         rigid: The rigid bodies' names: each one's VTU is ``NAME.vtu``, listed at every
             time once written.
         header: history.csv's columns.
-        pieces: A distributed run's ``PieceWriter`` of the first body: its VTUs (step 0
-            included) are then every rank's piece and a ``.pvtu`` (None: one VTU per
-            step); the other bodies' (a moving rigid body) are written whole here.
+        pieces: A distributed run's ``PieceWriter`` of each body written in pieces, by
+            name: their VTUs (step 0 included) are every rank's piece and a ``.pvtu``;
+            the other bodies' (a moving rigid body) are written whole here (None: one
+            VTU per body and step).
     """
 
     def __init__(self, out: Path, bodies: Mapping[str, np.ndarray],
                  rows: Sequence[Sequence[float]] = (), series: Sequence[tuple[float, str]] = (),
                  rigid: Sequence[str] = ("target",), header: Sequence[str] = HISTORY_HEADER,
-                 pieces: PieceWriter | None = None):
+                 pieces: Mapping[str, PieceWriter] | None = None):
         self.out = Path(out)
         self.cells = dict(bodies)
         self.source_name, *self.others = self.cells
-        self.pieces = pieces
+        self.pieces = dict(pieces or {})
         self.rigid = tuple(rigid)
         self.header = tuple(header)
         self.figures = self.out / "figures"
@@ -352,7 +355,7 @@ class ResultWriter:
 
     def in_pieces(self, body: str) -> bool:
         """Whether ``body``'s VTUs are a distributed run's pieces and a ``.pvtu``."""
-        return self.pieces is not None and body == self.source_name
+        return body in self.pieces
 
     def step_file(self, body: str, step: int) -> str:
         """The file of ``body``'s step ``step``: ``BODY_NNNN.pvtu`` (pieces) or ``.vtu``."""
@@ -364,7 +367,7 @@ class ResultWriter:
         """Write deformable body ``body``'s VTU of step ``step`` (not yet listed in the
         PVD); returns its file name.
 
-        With ``pieces`` (the first body, every step): this rank's piece (``cell_data``:
+        With ``pieces`` of ``body`` (every step): this rank's piece (``cell_data``:
         this rank's cells only, ``PieceWriter``), then, once every rank's piece is on
         disk (``PieceWriter.write`` meets them), the ``.pvtu`` listing them; a piece that
         is not there raises ``RunFailure``."""
@@ -373,9 +376,10 @@ class ResultWriter:
             write_vtu(self._own(name), points, self.cells[body], point_data, cell_data)
             return name
         name = source_pvtu_name(step, body)
-        for piece in self.pieces.names(name):  # listed before any rank writes them
+        for piece in self.pieces[body].names(name):  # listed before any rank writes them
             self._own(piece)
-        reports = self.pieces.write(self.out, step, name, points, point_data, cell_data)
+        reports = self.pieces[body].write(self.out, step, name, points, point_data,
+                                          cell_data)
         missing = [p for p, size in reports if not (self.out / p).is_file()
                    or (self.out / p).stat().st_size != size]
         if missing:
@@ -393,7 +397,7 @@ class ResultWriter:
         Raises:
             RunFailure: a piece it lists is not on disk."""
         name = source_pvtu_name(step, body)
-        names = self.pieces.names(name)
+        names = self.pieces[body].names(name)
         gone = [p for p in names if not (self.out / p).is_file()]
         if gone:
             raise RunFailure(f"the VTU piece(s) {', '.join(gone)} of step {step} are not on "

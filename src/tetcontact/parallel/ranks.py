@@ -232,7 +232,8 @@ class Coordinator:
         self.channel = channel
         self._parts: tuple[np.ndarray, dict] | None = None  # node parts, their cut
         self.last_share = None
-        self._piece_cells: np.ndarray | None = None  # the cells of the VTU pieces
+        # the bodies written in pieces: (name, whole cells, this rank's own cells)
+        self._piece_bodies: list[tuple[str, np.ndarray, np.ndarray]] = []
 
     def ready(self, saved: Any) -> None:
         """Rank 0: start the workers with the saved state and the node partition."""
@@ -244,11 +245,11 @@ class Coordinator:
         saved, self._parts = payload
         return saved
 
-    def share(self, mesh):
+    def share(self, mesh, name: str = "source"):
         """This rank's elements of ``mesh`` (``solve.distributed``), with the channel's
         checkpoint before every sum. Rank 0 partitions the nodes here (before the
         workers start: no communication) and ``ready`` sends the parts; a worker uses
-        the parts it received."""
+        the parts it received. ``name``: the body's (its VTUs are written in pieces)."""
         from tetcontact.solve.distributed import partition_nodes_of_cells, share_elements
 
         if self.channel.rank == 0:
@@ -260,15 +261,15 @@ class Coordinator:
                              f"nodes, the mesh {mesh.n_points}")
         self.last_share = share_elements(mesh.cells, parts, self.channel.world,
                                          self.channel.checkpoint, stats)
-        self._piece_cells = mesh.cells
+        self._piece_bodies = [(name, mesh.cells, self.last_share.elements)]
         return self.last_share
 
-    def share_bodies(self, meshes):
+    def share_bodies(self, meshes, names=None):
         """This rank's elements of several deformable bodies, numbered in turn (the
         ``model.DofMap``'s order; ``solve.distributed.share_bodies``): each body's nodes
         partitioned by themselves on rank 0, the parts sent by ``ready`` as ``share``'s.
-        Every body's VTU is written whole by rank 0 (no pieces: the bodies' geometry is
-        on every rank, docs/scaling.md)."""
+        ``names`` (the bodies'): every body's VTUs are then written in pieces (each rank
+        its own elements of each body); None: no pieces."""
         from tetcontact.solve.distributed import partition_nodes_of_bodies, share_bodies
 
         cells = [m.cells for m in meshes]
@@ -279,23 +280,26 @@ class Coordinator:
         if parts.shape != (sum(counts),):
             raise RunFailure(f"rank {self.channel.rank}: the partition has {parts.size} "
                              f"nodes, the bodies {sum(counts)}")
-        self.last_share = share_bodies(cells, counts, parts, self.channel.world,
-                                       self.channel.checkpoint, stats)
-        self._piece_cells = None
-        return self.last_share
+        share = self.last_share = share_bodies(cells, counts, parts, self.channel.world,
+                                               self.channel.checkpoint, stats)
+        first = np.cumsum([0] + [len(c) for c in cells])
+        self._piece_bodies = [] if names is None else [
+            (n, c, share.elements_between(lo, hi))
+            for n, c, lo, hi in zip(names, cells, first[:-1], first[1:], strict=True)]
+        return share
 
-    def pieces(self):
-        """This rank's ``io.results.PieceWriter`` of the source VTUs (after ``share``;
-        None after ``share_bodies`` or without a share): its piece of a step is
+    def pieces(self) -> dict | None:
+        """This rank's ``io.results.PieceWriter`` of each body written in pieces, by body
+        name (after ``share`` or ``share_bodies``; None without): its piece of a step is
         confirmed at a checkpoint, where rank 0 gets every rank's report once all are
         written."""
         from tetcontact.io.results import PieceWriter
 
         share = self.last_share
-        if share is None or self._piece_cells is None:
+        if share is None or not self._piece_bodies:
             return None
-        return PieceWriter(share.rank, share.size, self._piece_cells, share.elements,
-                           self._confirm)
+        return {n: PieceWriter(share.rank, share.size, cells, own, self._confirm)
+                for n, cells, own in self._piece_bodies}
 
     def _confirm(self, step: int, report) -> list | None:
         got = self.channel.checkpoint((step, report), compare=False)

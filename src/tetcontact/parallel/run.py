@@ -155,26 +155,28 @@ def _step_without_output(scenario, out, saved, coord, threads) -> None:
         stepper = problem.stepper
         if saved is not None:
             driver.load_saved_state(stepper, saved, out, scenario.path.name)
-        pieces = coord.pieces()  # None: rank 0 writes every VTU (mortar)
-        name = problem.source_name if pieces is not None else None
+        pieces = coord.pieces() or {}
+        # the bodies written in pieces, in the order rank 0's session writes them
+        bodies = [b for b in problem.deformable if b in pieces]
         run = scenario.run
         snapshots = {int(round(t / run.dt)) for t in run.snapshots}
-        # the collectives of rank 0's session, in its order: the step's piece, the
-        # snapshot's gathered cells (TargetRun.on_commit), the state (a stepper gathers
+
+        def write(k: int, fields) -> None:
+            for b in bodies:  # the reference coordinates, as the serial writer
+                pieces[b].write(out, k, source_pvtu_name(k, b),
+                                problem.deformable[b].points, *fields(b))
+
+        # the collectives of rank 0's session, in its order: the step's pieces, what
+        # its commit gathers (a snapshot's von Mises), the state (a stepper gathers
         # what rank 0 saves of it)
         if saved is None:  # step 0, as rank 0's session.open
-            if pieces is not None:
-                pieces.write(out, 0, source_pvtu_name(0, name), problem.source_mesh.points,
-                             *problem.rest_fields(name))
+            write(0, problem.rest_fields)
             stepper.state()
         for k in range(stepper.step + 1, run.steps + 1):
             driver.begin_step(stepper, k)
             res = stepper.advance()
             coord.agree(res)
-            if pieces is not None and driver.writes_vtu(run, k):
-                # the reference coordinates, as the serial writer (stepping/session.py)
-                pieces.write(out, k, source_pvtu_name(k, name),
-                             problem.source_mesh.points, *problem.step_fields(res))
-            if pieces is not None and k in snapshots:
-                problem.snapshot_von_mises(res)
+            if bodies and driver.writes_vtu(run, k):
+                write(k, problem.step_fields(res).__getitem__)
+            problem.gather_for_commit(res, k in snapshots)
             stepper.state()

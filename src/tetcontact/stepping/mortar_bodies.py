@@ -98,12 +98,16 @@ class MortarBodies:
         self.max_cutbacks = int(max_cutbacks)
         dm = problem.dofmap
         self.tl: dict[str, TotalLagrangian] = {}  # the finite-strain bodies
+        # a distributed run: each deformable body's own cells (indices (m_r,)), whose
+        # stiffness and stresses this rank computes
+        self._own: dict[str, np.ndarray] = {}
         with self.timers.phase("assembly"):
             blocks, first = [], 0
             for b in problem.bodies:
                 cells = b.mesh.cells
                 if b.kind == DEFORMABLE and share is not None:
-                    cells = cells[share.elements_between(first, first + len(cells))]
+                    self._own[b.name] = share.elements_between(first, first + len(cells))
+                    cells = cells[self._own[b.name]]
                     first += len(b.mesh.cells)
                 if b.kind != DEFORMABLE:
                     blocks.append(None)
@@ -172,13 +176,21 @@ class MortarBodies:
                     blocks[i] = self.tl[b.name].tangent(u[r.start:r.stop])
             return self.problem.dofmap.assemble_block_diagonal(blocks)
 
+    def own_cells(self, name: str, cells: np.ndarray) -> np.ndarray:
+        """Body ``name``'s cells this rank computes per-cell values of (its own in a
+        distributed run, else ``cells``, every one)."""
+        own = self._own.get(name)
+        return cells if own is None else cells[own]
+
     def stresses(self, body, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Body ``body``'s Voigt stresses ``(m, 6)`` [Pa] (xx, yy, zz, yz, xz, xy) and von
         Mises ``(m,)`` [Pa] at its displacements ``u (3n,)`` [m]: small strain for a linear
-        body; Cauchy for a finite-strain one (module text)."""
+        body; Cauchy for a finite-strain one (module text). A distributed run: the rows
+        of this rank's own cells only ``(m_r, ...)`` (``own_cells``)."""
         tl = self.tl.get(body.name)
         if tl is None:
-            stress = element_stresses(element_strains(body.mesh.points, body.mesh.cells, u),
+            cells = self.own_cells(body.name, body.mesh.cells)
+            stress = element_stresses(element_strains(body.mesh.points, cells, u),
                                       body.material)
             return stress, von_mises(stress)
         cauchy = body.material.cauchy_stress

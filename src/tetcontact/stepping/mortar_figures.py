@@ -42,10 +42,13 @@ class MortarFigures:
         self.deformable, self.section = tuple(deformable), section
         self.surface = {n: boundary_faces(m)[:, :3] for n, m in meshes.items()}
 
-    def read(self, out: Path, step: int) -> dict[str, dict[str, np.ndarray]]:
+    def read(self, out: Path, step: int, files=source_vtu_name
+             ) -> dict[str, dict[str, np.ndarray]]:
         """The slave's and the master's state at ``step`` from its VTUs in ``out``:
-        ``points (n, 3)`` [m] deformed, ``von_mises (m,)`` [Pa], ``pressure (n,)`` [Pa]."""
-        import meshio.vtu
+        ``points (n, 3)`` [m] deformed, ``von_mises (m,)`` [Pa], ``pressure (n,)`` [Pa].
+        ``files(step, body)``: a body's file of a step (``ResultWriter.step_file``'s
+        order of arguments reversed; ``.pvtu`` in a distributed run)."""
+        from tetcontact.io.read_results import read_vtu
 
         states = {}
         for n in (self.slave, self.master):
@@ -54,7 +57,8 @@ class MortarFigures:
                 states[n] = {"points": m.points, "von_mises": np.zeros(m.n_cells),
                              "pressure": np.zeros(m.n_points)}
                 continue
-            m = meshio.vtu.read(str(out / source_vtu_name(step, n)))
+            # a distributed run's pieces put back together (read_vtu of its .pvtu)
+            m = read_vtu(out / files(step, n))
             # the VTU's points are the reference coordinates: the figures show the
             # deformed bodies
             states[n] = {"points": np.asarray(m.points, dtype=float)
@@ -69,7 +73,8 @@ class MortarFigures:
         from tetcontact.io.section import SectionPlane, plane_containing
 
         sl, ma = self.slave, self.master
-        states = [(k, t, self.read(writer.out, k)) for k, t in sorted(snapshots.items())]
+        states = [(k, t, self.read(writer.out, k, lambda j, b: writer.step_file(b, j)))
+                  for k, t in sorted(snapshots.items())]
         if not states:
             return {}
         vm_top = max(float(np.percentile(s[n]["von_mises"], 99.5))

@@ -131,9 +131,11 @@ class MortarRun:
     def rest_fields(self, body: str) -> Fields:
         m = self.meshes[body]
         z = np.zeros((m.n_points, 3))
+        # a distributed run's piece: this rank's own cells (MortarBodies.own_cells)
+        cells = self.stepper.bodies.own_cells(body, m.cells)
         return ({"displacement": z, "contact_force": z,
                  "contact_pressure": np.zeros(m.n_points),
-                 "gap": np.full(m.n_points, np.nan)}, {"von_mises": np.zeros(m.n_cells)})
+                 "gap": np.full(m.n_points, np.nan)}, {"von_mises": np.zeros(len(cells))})
 
     def row_of_record(self, values: list[int | float]) -> list[int | float]:
         return values
@@ -147,14 +149,19 @@ class MortarRun:
                     float(p.contact_area), float(p.tensile)]
         row += [float(cert.residual), float(res.solve_seconds)]
         self.master_force.append([float(x) for x in res.bodies[self.master].reaction_force])
+        return StepOutput(row, lambda: self.step_fields(res))
 
-        def fields() -> dict[str, Fields]:
-            return {n: ({"displacement": b.displacement, "contact_force": b.contact_force,
-                         "contact_pressure": b.contact_pressure, "gap": b.gap},
-                        {"von_mises": b.von_mises})
-                    for n in self.deformable for b in [res.bodies[n]]}
+    def step_fields(self, res: MortarStepResult) -> dict[str, Fields]:
+        """Every deformable body's VTU point and cell data of step ``res`` (a distributed
+        run's cell data: this rank's own cells), by body."""
+        return {n: ({"displacement": b.displacement, "contact_force": b.contact_force,
+                     "contact_pressure": b.contact_pressure, "gap": b.gap},
+                    {"von_mises": b.von_mises})
+                for n in self.deformable for b in [res.bodies[n]]}
 
-        return StepOutput(row, fields)
+    def gather_for_commit(self, res, snapshot: bool) -> None:
+        """Nothing: the commit gathers nothing (the snapshot figures are drawn from the
+        VTUs at the end)."""
 
     def on_open(self, writer: ResultWriter, snapshots: dict[int, float]) -> None:
         """Nothing: the snapshot figures are drawn from the VTUs at the end."""
@@ -292,8 +299,9 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
     pairs = list(zip(slaves, masters, strict=True))
     problem = Problem.from_bodies(bodies, [ContactPair(s, m, "mortar") for s, m in pairs])
     with timers.phase("pattern"):
+        deformable = [b for b in problem.bodies if b.kind == DEFORMABLE]
         share = None if coordinator is None else coordinator.share_bodies(
-            [b.mesh for b in problem.bodies if b.kind == DEFORMABLE])
+            [b.mesh for b in deformable], [b.name for b in deformable])
         stepper = MortarStepper(problem, slaves[0], masters[0], scenario.run.dt,
                                 scenario.run.solver,
                                 MortarOptions(scenario.run.max_active_set_iterations,

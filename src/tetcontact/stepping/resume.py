@@ -188,7 +188,7 @@ def load_resume(out: Path, scenario: Scenario) -> tuple[StepperState, dict[str, 
     committed = dict.fromkeys([*meta["initial_sha256"], *(f for _, f in meta["series"])])
     for f in [f for _, f in meta["series"]]:  # the other bodies' VTUs of those steps
         committed.update(dict.fromkeys(same_step_files(f, first, others)))
-    for f in [f for _, f in meta["series"] if f.endswith(".pvtu")]:  # and their pieces
+    for f in [f for f in committed if f.endswith(".pvtu")]:  # and their pieces
         committed.update(dict.fromkeys(pvtu_pieces(out / f)))
     missing = [f for f in committed if not (out / f).is_file()]
     lost = [f for f in missing if f not in meta["initial_sha256"]]

@@ -170,9 +170,9 @@ class TargetRun:
                 points = self.moving.placement(rigid.q).to_body(points)
             return min_signed_distance(self.target, points[self.source.surface_nodes])
 
-    def step_fields(self, res) -> Fields:
-        """The source VTU's point and cell data of step ``res``."""
-        return self._mine(res, step_vtu_arrays(res, self._step_fields(res)))
+    def step_fields(self, res) -> dict[str, Fields]:
+        """Every written body's VTU point and cell data of step ``res``, by body."""
+        return self._fields_of(res, self._step_fields(res))
 
     def _mine(self, res, fields: Fields) -> Fields:
         """A distributed run's piece: the cell data of this rank's own cells (the
@@ -182,6 +182,12 @@ class TargetRun:
         if self.own is None or res.cells is not None:
             return fields
         return pd, {k: np.asarray(v)[self.own] for k, v in cd.items()}
+
+    def gather_for_commit(self, res, snapshot: bool) -> None:
+        """What rank 0's commit of step ``res`` gathers (every rank calls it there):
+        the von Mises stress of a snapshot step (``snapshot``)."""
+        if snapshot:
+            self.snapshot_von_mises(res)
 
     def snapshot_von_mises(self, res) -> np.ndarray | None:
         """Step ``res``'s von Mises stress of every cell ``(m,)`` [Pa] for its snapshot
@@ -420,7 +426,8 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
     # the stepper builds the stiffness pattern and scatter map once (a first assembly
     # inside it is timed as "assembly")
     with timers.phase("pattern"):
-        share = None if coordinator is None else coordinator.share(source_mesh)
+        share = None if coordinator is None else coordinator.share(source_mesh,
+                                                                   src_body.name)
         context = StepperContext(source=source, material=deformable.material, target=target,
                                  driven=driven, dt=scenario.run.dt, translation=translation,
                                  solver=scenario.run.solver, timers=timers, share=share,
