@@ -94,9 +94,9 @@ def _step_of(name: str, body: str = "source") -> int:
 
 
 def same_step_files(name: str, first: str, others: Sequence[str]) -> list[str]:
-    """The VTUs of the bodies ``others`` of the step whose VTU of body ``first`` is
-    ``name`` (the deformable bodies of a run write their VTUs at the same steps; in a
-    distributed run all of them in pieces, ``.pvtu``, as the first)."""
+    """The VTUs of the deformable bodies ``others`` of the step whose VTU of body
+    ``first`` is ``name`` (the deformable bodies of a run write their VTUs at the same
+    steps; in a distributed run all of them in pieces, ``.pvtu``, as the first)."""
     k = _step_of(name, first)
     of = source_pvtu_name if name.endswith(".pvtu") else source_vtu_name
     return [of(k, b) for b in others]
@@ -418,8 +418,8 @@ class ResultWriter:
         written) at every time."""
         static = [(r, rigid_vtu_name(r)) for r in self.rigid
                   if (self.out / rigid_vtu_name(r)).is_file()]
-        entries = [(t, [n, *same_step_files(n, self.source_name, self.others)])
-                   for t, n in self.series]
+        entries = [(t, [n, *(self.step_file(b, _step_of(n, self.source_name))
+                             for b in self.others)]) for t, n in self.series]
         write_pvd(self._own("results.pvd"), entries, list(self.cells), static)
 
     def figure_path(self, name: str) -> Path:

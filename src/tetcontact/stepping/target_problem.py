@@ -19,7 +19,6 @@ import numpy as np
 
 from tetcontact.contact.project import min_signed_distance
 from tetcontact.elements import ELEMENTS
-from tetcontact.errors import InputError
 from tetcontact.io.history import HISTORY_HEADER
 from tetcontact.io.results import ResultWriter
 from tetcontact.mesh.boundary import compute_boundary
@@ -413,10 +412,6 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
     problem = build_problem(scenario, {src_body.name: source_mesh, tgt_body.name: target_mesh},
                             driven, load)
     (deformable,), (rigid,) = problem.of_kind(DEFORMABLE), problem.of_kind(RIGID)
-    if rigid.motion is not None and coordinator is not None:
-        raise InputError(f"a moving or load-controlled rigid body ('{rigid.name}') is not "
-                         f"available in a distributed run yet; run it on one process "
-                         f"({name}, {tgt_body.key})")
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
     check_load_reach(rigid.motion, target_mesh.points, source_mesh.points, tgt_body.key, name)
     check_motion_bounds(source_mesh.points, scenario)
