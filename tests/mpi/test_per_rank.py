@@ -109,3 +109,42 @@ def test_paper_stresses_resume_bit_for_bit(tmp_path):
     for i in range(4):
         np.testing.assert_array_equal(a.arrays(i)["von_mises"], b.arrays(i)["von_mises"])
     np.testing.assert_array_equal(_saved_stress(full), _saved_stress(out))
+
+
+# the cells around node 5 read as inverted (every rank, and serially); each rank records
+# how many cells it checked
+INVERT_AROUND_NODE_5 = """
+import os, pathlib
+import numpy as np
+from tetcontact.stepping import common
+_volumes = common.tet_volumes
+def tet_volumes(points, cells):
+    v = _volumes(points, cells)
+    size = os.environ.get("OMPI_COMM_WORLD_SIZE", "1")
+    with open(pathlib.Path(__file__).parent / f"checked_{size}_{RANK}", "a") as f:
+        f.write(f"{len(cells)}\\n")
+    return np.where((np.asarray(cells) == 5).any(axis=1), -v, v)
+common.tet_volumes = tet_volumes
+"""
+
+
+@pytest.mark.parametrize("formulation", ["paper", "frictionless"])
+def test_inversion_checked_per_rank_names_the_serial_element(tmp_path, formulation):
+    """Each rank checks its own elements; the line (first element, its volume, the
+    count over the ranks) is the serial run's."""
+    case = _case(tmp_path, formulation)
+    lines = []
+    for label, ranks in (("serial", None), ("two", 2)):
+        r = run(["run", str(case), "-o", str(tmp_path / label), "--quiet"], ranks=ranks,
+                script=wrapper(tmp_path, None, INVERT_AROUND_NODE_5))
+        assert r.returncode == 3, r.stderr
+        got = error_lines(r.stderr)
+        assert len(got) == 1
+        lines.append(got[0].split(" (no step completed")[0])  # the folders differ
+    assert "inverted at step 1" in lines[0]
+    assert lines[1] == lines[0]
+    checked = {k: [int(x) for x in (tmp_path / f"checked_{k}").read_text().split()]
+               for k in ("1_0", "2_0", "2_1")}
+    m = checked["1_0"][0]
+    assert sum(checked["2_0"][:1] + checked["2_1"][:1]) == m  # each its own elements
+    assert 0 < checked["2_0"][0] < m

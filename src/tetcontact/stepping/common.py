@@ -158,15 +158,31 @@ def contact_area(points: np.ndarray, tris: np.ndarray, contact: np.ndarray) -> f
     return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
 
 
-def check_inversion(points: np.ndarray, cells: np.ndarray, step: int) -> None:
-    """Raise :class:`RunFailure` naming the first source tetrahedron with volume <= 0."""
-    v = tet_volumes(points, cells[:, :4])
-    bad = np.flatnonzero(v <= 0.0)
-    if bad.size:
-        e = int(bad[0])
-        raise RunFailure(f"source element {e} inverted at step {step} (volume {v[e]:.3g} m^3, "
-                         f"{bad.size} element(s) with volume <= 0); the step size or the "
-                         "imposed motion is too large for this mesh")
+def check_inversion(points: np.ndarray, cells: np.ndarray, step: int, share=None) -> None:
+    """Raise :class:`RunFailure` naming the first source tetrahedron with volume <= 0.
+
+    ``share`` (a distributed run's ``solve.distributed.ElementShare``): each rank checks
+    its own elements; the count is summed over the ranks, the first element and its
+    volume taken from the rank that holds it, so every rank raises the same line (one
+    sum per check; two more only when an element is inverted)."""
+    if share is None:
+        v = tet_volumes(points, cells[:, :4])
+        bad = np.flatnonzero(v <= 0.0)
+        if not bad.size:
+            return
+        e, count, vol = int(bad[0]), int(bad.size), float(v[bad[0]])
+    else:
+        v = tet_volumes(points, cells[share.elements, :4])
+        bad = np.flatnonzero(v <= 0.0)
+        count = int(round(float(share.sum(np.array([float(bad.size)]))[0])))
+        if not count:
+            return
+        mine = int(share.elements[bad[0]]) if bad.size else cells.shape[0]
+        e = -int(share.max(-mine))  # the smallest over the ranks
+        vol = float(share.sum(np.array([v[bad[0]] if mine == e else 0.0]))[0])
+    raise RunFailure(f"source element {e} inverted at step {step} (volume {vol:.3g} m^3, "
+                     f"{count} element(s) with volume <= 0); the step size or the "
+                     "imposed motion is too large for this mesh")
 
 
 def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: bool,

@@ -273,7 +273,7 @@ def solve_coulomb_at(st: FrictionlessStepper, t: float) -> tuple[float, int, int
     else:
         check_passed_through(st.target, x_start_b[free], st._body(x_end), free, st.step + 1,
                              st.pen_tol)
-    check_inversion(X + u.reshape(-1, 3), st.source.mesh.cells, st.step + 1)
+    check_inversion(X + u.reshape(-1, 3), st.source.mesh.cells, st.step + 1, st.share)
     # slip nodes at rest on the cone (the band above) stuck in this step
     stick = settled_stick(stick, active, slip_inc, k_node, ftol)
     # the normals the last solve enforced (in the current frame)

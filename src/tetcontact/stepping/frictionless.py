@@ -435,7 +435,8 @@ class FrictionlessStepper(active_set.NodeToSurface):
         else:
             check_passed_through(self.target, x_start_b[free], self._body(x_end), free,
                                  self.step + 1, self.pen_tol)
-        check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+        check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1,
+                        self.share)
         if rb is None:
             self.certify(u, active, lam, solved, gap, external=f_ext)
         else:

@@ -378,7 +378,7 @@ class PaperStepper:
             self.solver.reset()
         free = self._candidates[~in_contact[self._candidates]]
         check_passed_through(self.target, x[free], y[free], free, self.step + 1, self.pen_tol)
-        check_inversion(y, self.source.mesh.cells, self.step + 1)
+        check_inversion(y, self.source.mesh.cells, self.step + 1, self.share)
         # reactions and stresses of this increment, on the configuration x
         dR = K @ du if self.share is None else self.share.sum(K @ du)
         if df is not None:  # the reactions carry what the load does not
