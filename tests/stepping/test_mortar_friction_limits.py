@@ -48,8 +48,9 @@ def _node_to_surface(up, low, dofs):
     pz = VelocityProfile((0.0, 2.0, 2.0), (-VZ, -VZ, 0.0))
     prof = np.tile(np.array([0, -1, 1]), dofs.size // 3)
     drv = Driven(dofs, np.zeros(dofs.size), (px, pz), prof)
-    st = FrictionalStepper(StepperContext(SourceBody(up), Material(E, NU), RigidTarget(low),
-                                          drv, 1.0, solver="superlu"),
+    st = FrictionalStepper(StepperContext.rigid_pair(SourceBody(up), Material(E, NU),
+                                                     RigidTarget(low), drv, 1.0,
+                                                     solver="superlu"),
                            FrictionlessOptions(friction=MU))
     out = []
     for _ in range(STEPS):

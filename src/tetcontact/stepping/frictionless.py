@@ -63,6 +63,8 @@ from tetcontact.stepping.common import (
     check_inversion,
     check_passed_through,
     count_substeps,
+    own_cells,
+    own_max_strain,
     project_nodes,
 )
 from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
@@ -351,7 +353,8 @@ class FrictionlessStepper(active_set.NodeToSurface):
         x_end = self.X[free] + u.reshape(-1, 3)[free]
         check_passed_through(self.target, x_start[free], self._body(x_end), free,
                              self.step + 1, self.pen_tol)
-        check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+        check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1,
+                        self.share)
 
     def _solve_at(self, t: float) -> tuple[float, int]:
         """Active-set solve at time ``t`` [s] from the current state, which it replaces;
@@ -540,8 +543,9 @@ class FrictionlessStepper(active_set.NodeToSurface):
         if self.fric is not None:
             cf = cf + self.fric.tangential
         cf[~self.active] = 0.0
-        stress = element_stresses(element_strains(self.X, self.source.mesh.cells, self.u),
-                                  self.material)
+        # a distributed run: the stresses of this rank's own elements only
+        cells = own_cells(self.share, self.source.mesh.cells)
+        stress = element_stresses(element_strains(self.X, cells, self.u), self.material)
         gap, fixed, depth = active_set.surface_gaps(self.body, self._project, self.u, self.step,
                                                      ", or use formulation 'paper'")
         areas = tributary_areas(self.X, self.faces, normal)
@@ -570,4 +574,6 @@ class FrictionlessStepper(active_set.NodeToSurface):
             extra_point_data=extra,
             certificate=self.certificate,
             rigid=rigid,
+            cells=None if self.share is None else self.share.elements,
+            max_strain=own_max_strain(self.share, self.X, self.source.mesh.cells, U),
         )

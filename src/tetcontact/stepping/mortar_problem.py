@@ -155,12 +155,14 @@ class MortarRun:
         z = np.zeros((m.n_points, 3))
         if body in self.moving:  # a moving rigid body at rest: its displacement only
             return {"displacement": z}, {}
+        # a distributed run's piece: this rank's own cells (MortarBodies.own_cells)
+        cells = self.stepper.bodies.own_cells(body, m.cells)
         friction = ({"contact_traction": z, "stick": np.zeros(m.n_points, np.int8),
                      "slip": np.zeros(m.n_points)} if body in self.friction_slaves else {})
         return ({"displacement": z, "contact_force": z,
                  "contact_pressure": np.zeros(m.n_points),
                  "gap": np.full(m.n_points, np.nan), **friction},
-                {"von_mises": np.zeros(m.n_cells)})
+                {"von_mises": np.zeros(len(cells))})
 
     def row_of_record(self, values: list[int | float]) -> list[int | float]:
         return values
@@ -177,15 +179,21 @@ class MortarRun:
                 row += [int(p.friction[0]), int(p.friction[1]), *map(float, p.friction[2:])]
         row += [float(cert.residual), float(res.solve_seconds)]
         self.master_force.append([float(x) for x in res.bodies[self.master].reaction_force])
+        return StepOutput(row, lambda: self.step_fields(res))
 
-        def fields() -> dict[str, Fields]:
-            return {n: ({"displacement": b.displacement}, {}) if n in self.moving else
-                    ({"displacement": b.displacement, "contact_force": b.contact_force,
-                      "contact_pressure": b.contact_pressure, "gap": b.gap, **b.point_data},
-                     {"von_mises": b.von_mises})
-                    for n in self.deformable for b in [res.bodies[n]]}
+    def step_fields(self, res: MortarStepResult) -> dict[str, Fields]:
+        """Every written body's VTU point and cell data of step ``res`` (a moving rigid
+        body: its displacement only; a distributed run's cell data: this rank's own
+        cells), by body."""
+        return {n: ({"displacement": b.displacement}, {}) if n in self.moving else
+                ({"displacement": b.displacement, "contact_force": b.contact_force,
+                  "contact_pressure": b.contact_pressure, "gap": b.gap, **b.point_data},
+                 {"von_mises": b.von_mises})
+                for n in self.deformable for b in [res.bodies[n]]}
 
-        return StepOutput(row, fields)
+    def gather_for_commit(self, res, snapshot: bool) -> None:
+        """Nothing: the commit gathers nothing (the snapshot figures are drawn from the
+        VTUs at the end)."""
 
     def on_open(self, writer: ResultWriter, snapshots: dict[int, float]) -> None:
         """Nothing: the snapshot figures are drawn from the VTUs at the end."""
@@ -357,8 +365,9 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
         ContactPair(s, m, MORTAR, friction=c.friction)
         for (s, m), c in zip(pairs, scenario.contacts, strict=True)])
     with timers.phase("pattern"):
+        deformable = [b for b in problem.bodies if b.kind == DEFORMABLE]
         share = None if coordinator is None else coordinator.share_bodies(
-            [b.mesh for b in problem.bodies if b.kind == DEFORMABLE])
+            [b.mesh for b in deformable], [b.name for b in deformable])
         # every pair in one stepper (each pair's source is its slave)
         context = StepperContext(problem, tuple(range(len(pairs))), scenario.run.dt,
                                  solver=scenario.run.solver, timers=timers, share=share)

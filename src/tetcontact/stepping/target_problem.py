@@ -19,7 +19,6 @@ import numpy as np
 
 from tetcontact.contact.project import min_signed_distance
 from tetcontact.elements import ELEMENTS
-from tetcontact.errors import InputError
 from tetcontact.io.history import HISTORY_HEADER
 from tetcontact.io.results import ResultWriter
 from tetcontact.mesh.boundary import compute_boundary
@@ -82,12 +81,17 @@ class TargetRun:
         deformable: The deformable ``model.Body`` (its material).
         stepper: The formulation's stepper.
         timers: The run's timers (``output`` holds the surface fields).
+        share: A distributed run's ``solve.distributed.ElementShare`` (the VTU's cell
+            data are its own cells' only); None: every cell (serial).
     """
 
     def __init__(self, scenario: Scenario, source_mesh: TetMesh, target_mesh: TetMesh,
                  source: SourceBody, target: Any, deformable: Any, stepper: Stepper,
-                 timers: Timers, rigid_body: Any = None):
+                 timers: Timers, rigid_body: Any = None, share: Any = None):
         self.scenario, self.run = scenario, scenario.run
+        # a distributed run's element share: its own cells are its VTU piece's cells
+        self.share = share
+        self.own = None if share is None else share.elements
         self.source_mesh, self.target_mesh = source_mesh, target_mesh
         self.source, self.target, self.body = source, target, deformable
         self.stepper, self.timers = stepper, timers
@@ -165,13 +169,36 @@ class TargetRun:
                 points = self.moving.placement(rigid.q).to_body(points)
             return min_signed_distance(self.target, points[self.source.surface_nodes])
 
-    def step_fields(self, res) -> Fields:
-        """The source VTU's point and cell data of step ``res``."""
-        return step_vtu_arrays(res, self._step_fields(res))
+    def step_fields(self, res) -> dict[str, Fields]:
+        """Every written body's VTU point and cell data of step ``res``, by body."""
+        return self._fields_of(res, self._step_fields(res))
+
+    def _mine(self, res, fields: Fields) -> Fields:
+        """A distributed run's piece: the cell data of this rank's own cells (the
+        stepper's when it computed only those, ``res.cells``; else taken from the whole
+        arrays of a stepper that computes every cell, finite strain)."""
+        pd, cd = fields
+        if self.own is None or res.cells is not None:
+            return fields
+        return pd, {k: np.asarray(v)[self.own] for k, v in cd.items()}
+
+    def gather_for_commit(self, res, snapshot: bool) -> None:
+        """What rank 0's commit of step ``res`` gathers (every rank calls it there):
+        the von Mises stress of a snapshot step (``snapshot``)."""
+        if snapshot:
+            self.snapshot_von_mises(res)
+
+    def snapshot_von_mises(self, res) -> np.ndarray | None:
+        """Step ``res``'s von Mises stress of every cell ``(m,)`` [Pa] for its snapshot
+        figure: a distributed stepper's own cells gathered onto rank 0 (collective:
+        every rank calls it at a snapshot step; None on the others)."""
+        if res.cells is None:
+            return res.von_mises
+        return self.share.gather_cells(res.von_mises)
 
     def _fields_of(self, res, fk) -> dict[str, Fields]:
         """The VTUs' data of step ``res`` by body (``fk``: its ``SurfaceFields``)."""
-        out = {self.source_name: step_vtu_arrays(res, fk)}
+        out = {self.source_name: self._mine(res, step_vtu_arrays(res, fk))}
         if self.moving is not None:
             P = self.target_mesh.points
             out[self.rigid_name] = ({"displacement": self.moving.placement(
@@ -181,7 +208,8 @@ class TargetRun:
     def rest_fields(self, body: str) -> Fields:
         if body != self.source_name:  # the moving rigid body at rest
             return {"displacement": np.zeros((self.target_mesh.n_points, 3))}, {}
-        n, m = self.source_mesh.n_points, self.source_mesh.n_cells
+        n = self.source_mesh.n_points
+        m = self.source_mesh.n_cells if self.own is None else self.own.size
         zeros = np.zeros((n, 3))
         return ({"displacement": zeros, "contact": np.zeros(n, np.int8),
                  "contact_force": zeros, "contact_pressure": self.rest.contact_pressure,
@@ -270,7 +298,7 @@ class TargetRun:
                 P = self.target_mesh.points
                 placed = P + (self.moving.placement(res.rigid.q).to_world(P) - P)
             self.figures.draw(writer, SnapshotState(
-                snapshots[res.step], res.points, res.von_mises, res.contact,
+                snapshots[res.step], res.points, self.snapshot_von_mises(res), res.contact,
                 fk.contact_pressure, fk.gap, placed), background=True)
 
     def complete(self, writer: ResultWriter, rows: list[HistoryRow],
@@ -390,10 +418,6 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
     problem = build_problem(scenario, {src_body.name: source_mesh, tgt_body.name: target_mesh},
                             driven, load)
     (deformable,), (rigid,) = problem.of_kind(DEFORMABLE), problem.of_kind(RIGID)
-    if rigid.motion is not None and coordinator is not None:
-        raise InputError(f"a moving or load-controlled rigid body ('{rigid.name}') is not "
-                         f"available in a distributed run yet; run it on one process "
-                         f"({name}, {tgt_body.key})")
     check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
     check_load_reach(rigid.motion, target_mesh.points, source_mesh.points, tgt_body.key, name)
     check_motion_bounds(source_mesh.points, scenario)
@@ -403,7 +427,8 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
     # the stepper builds the stiffness pattern and scatter map once (a first assembly
     # inside it is timed as "assembly")
     with timers.phase("pattern"):
-        share = None if coordinator is None else coordinator.share(source_mesh)
+        share = None if coordinator is None else coordinator.share(source_mesh,
+                                                                   deformable.name)
         # the one pair; its geometry as the checks above built it
         context = StepperContext(problem, 0, scenario.run.dt, translation=translation,
                                  solver=scenario.run.solver, timers=timers, share=share,
@@ -412,4 +437,5 @@ def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
                                key=f"{scenario.contacts[0].key}.formulation")
     return TargetRun(scenario, source_mesh, target_mesh, source, target, deformable, stepper,
                      timers, rigid_body=None if scenario_is_legacy(scenario) else (
-                         tgt_body, target_mesh))
+                         tgt_body, target_mesh),
+                     share=share)
