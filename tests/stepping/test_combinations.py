@@ -143,3 +143,5 @@ def test_every_combination_runs_or_is_refused_in_one_line(tmp_path, monkeypatch,
         assert summary["friction"]["mu"] == mu and summary["friction"]["slip_nodes"] > 0
     else:
         assert "friction" not in summary or summary["friction"] is None
+        if other != "deformable":  # the plate's face normal is z: no tangential force
+            assert np.all(tangential <= 1e-12 * normal)
