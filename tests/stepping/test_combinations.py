@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 import textwrap
 
 import numpy as np
@@ -145,3 +146,26 @@ def test_every_combination_runs_or_is_refused_in_one_line(tmp_path, monkeypatch,
         assert "friction" not in summary or summary["friction"] is None
         if other != "deformable":  # the plate's face normal is z: no tangential force
             assert np.all(tangential <= 1e-12 * normal)
+
+
+def test_the_docs_table_says_what_the_cells_do():
+    """docs/scenario.md "What runs with what": a cell says "runs" where the test runs it
+    and "refused at" its key and words (or "the same line") where the test refuses it."""
+    from pathlib import Path
+
+    text = (Path(__file__).parents[2] / "docs" / "scenario.md").read_text()
+    section = text.split("## What runs with what\n")[1].split("\n## ")[0]
+    rows = [line.strip("|").split(" | ") for line in section.splitlines()
+            if line.startswith(("| linear,", "| Neo-Hookean,"))]
+    assert len(rows) == 4
+    cells = iter(CELLS)
+    for row in rows:
+        assert len(row) == 5
+        for text in row[1:]:
+            refused = REFUSED.get(next(cells))
+            if refused is None:
+                assert text.strip() == "runs"
+            else:
+                words, key = refused
+                assert text.startswith(f"refused at `{re.sub(r'[0-9]+', 'i', key)}`")
+                assert words in text or "the same line" in text
