@@ -41,8 +41,8 @@ def scenario(material: str, mu: float, other: str) -> str:
     """A 20 mm x 20 mm x 10 mm block (bottom held, or driven up and along +x when the
     rigid plate is fixed) under a rigid plate 50 um above it, or under a second
     deformable block (12 mm x 12 mm x 8 mm) on it by mortar, its top driven down and
-    along +x. Node-to-surface friction: formulation "coulomb" (small strain), or
-    "frictionless" with `friction` (a Neo-Hookean body: "coulomb" is small strain only)."""
+    along +x. Node-to-surface friction: formulation "coulomb" (a Neo-Hookean body: the
+    finite-strain stepper of "frictionless" with `friction`)."""
     model = ', model = "neo-hookean"' if material == "neo-hookean" else ""
     bottom = "x = 0.0, y = 0.0, z = 0.0"
     rigid = ""
@@ -73,7 +73,7 @@ def scenario(material: str, mu: float, other: str) -> str:
             mesh = {{ shape = "box", lower = [-0.02, -0.02, 5e-5], upper = [0.02, 0.02, 0.01], size = 0.01 }}
             {rigid}
             """  # noqa: E501
-        form = "coulomb" if mu and not model else "frictionless"
+        form = "coulomb" if mu else "frictionless"
         pair = f'["block", "plate"]\nformulation = "{form}"'
     return textwrap.dedent(f"""
         [run]

@@ -85,7 +85,10 @@ def test_the_snapshot_figures_draw_a_moving_master_at_its_placement(stack, monke
     drawn = []
     monkeypatch.setattr(figures, "draw_snapshot_files",
                         lambda *args: drawn.append(args) or True)
-    writer = SimpleNamespace(out=stack, figure_path=lambda n: stack / "figures" / n)
+    from tetcontact.io.results import source_vtu_name
+
+    writer = SimpleNamespace(out=stack, figure_path=lambda n: stack / "figures" / n,
+                             step_file=lambda body, step: source_vtu_name(step, body))
     MortarFigures(meshes, "top", "punch", ("top",), None, ("punch",)).draw(writer,
                                                                            {2: 2.0})
     (state_path, _, state_args, _, section_args, _), = drawn

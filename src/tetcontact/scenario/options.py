@@ -79,6 +79,8 @@ class FrictionlessOptions(FormulationOptions):
 class CoulombOptions(FormulationOptions):
     max_active_set_iterations: Int(1) = 50
     friction: Friction = 0.0
+    max_newton_iterations: Int(1) = 30  # finite strain: Newton iterations per sub-step
+    max_cutbacks: Int(0, 30) = 6  # finite strain: halvings of dt per step before exit 3
 
 
 class MortarOptions(FormulationOptions):

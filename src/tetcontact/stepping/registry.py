@@ -245,10 +245,15 @@ _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
                 finite_strain_frictional=("tetcontact.stepping.finite_friction",
                                           "FiniteStrainFrictionalStepper"),
                 rigid=RIGID_PRESCRIBED, rigid_load=True),
-    # the same active set, under the name that says it takes run.friction (Coulomb)
+    # the same active set, under the name that says it takes run.friction (Coulomb); a
+    # Neo-Hookean body: the same finite-strain steppers as "frictionless"
     Formulation("coulomb", "tetcontact.stepping.coulomb", "CoulombStepper",
-                "FrictionlessOptions", friction=True, tables=True, rigid=RIGID_PRESCRIBED,
-                rigid_load=True),
+                "FrictionlessOptions", friction=True, tables=True, finite_strain=(
+                    "tetcontact.stepping.finite_strain", "FiniteStrainStepper",
+                    "FiniteStrainOptions"),
+                finite_strain_frictional=("tetcontact.stepping.finite_friction",
+                                          "FiniteStrainFrictionalStepper"),
+                rigid=RIGID_PRESCRIBED, rigid_load=True),
     # every pair of the problem in one system; each pair's source is its slave; linear
     # and Neo-Hookean bodies (stepping/mortar_bodies.py), Coulomb friction per pair
     Formulation("mortar", "tetcontact.stepping.mortar", "MortarStepper.from_context",
