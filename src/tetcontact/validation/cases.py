@@ -351,3 +351,4 @@ class ValidationData:
     mortar: Any = None  # validation.mortar_study.MortarStudy
     thermal: Any = None  # validation.thermal_study.ThermalStudy
     rigid: Any = None  # validation.rigid_study.RigidStudy
+    punch: Any = None  # validation.punch.PunchStudy

@@ -23,6 +23,7 @@ from tetcontact.validation.checks import (
 )
 from tetcontact.validation.finite_strain import finite_strain_check, finite_strain_study
 from tetcontact.validation.mortar_study import mortar_checks, mortar_study
+from tetcontact.validation.punch import punch_checks, punch_study
 from tetcontact.validation.render import render_report
 from tetcontact.validation.rigid_study import rigid_checks, rigid_study
 from tetcontact.validation.thermal_study import thermal_checks, thermal_study
@@ -75,9 +76,12 @@ def run_cases(quick: bool, check: Callable[[Check | None], None]) -> cases.Valid
     rigid = rigid_study(quick)
     for c in rigid_checks(rigid):
         check(c)
+    punch = punch_study(quick)
+    for c in punch_checks(punch):
+        check(c)
     return cases.ValidationData(quick, tuple(patch), tuple(hertz), compliance, tb, poisson,
                                 convergence, time.perf_counter() - t0, fs, mortar, thermal,
-                                rigid)
+                                rigid, punch)
 
 
 def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = False,
