@@ -15,13 +15,14 @@ the punch, which formulation ``frictionless`` refuses.
 - Finite-block reference (no contact code): the same mesh with u_z = -d prescribed on the
   top nodes with r <= a and their lateral components free (frictionless: the punch face
   takes no shear), one linear solve of tetcontact's FEM; repeated on meshes refined near
-  the punch (0.8, 0.566 mm; full mode also 0.4, 0.283 mm) and extrapolated (Richardson
-  on the two finest at order 1, ``_richardson``).
+  the punch (0.8, 0.566, 0.4 mm; full mode also 0.283 mm) and extrapolated (Richardson
+  on the two finest at order 1, ``_richardson``; the two coarsest alone undershoot to
+  0.1485 N, 0.8 mm is not yet in the asymptotic range). ~35 s in all.
 - The contact run against the same-mesh reference: a flat punch's contact set is the
   punch face, so the two agree to ``SAME_MESH_TOL`` = 1e-6 (the active-set solve's
   tolerance) with the same nodes, and the lateral force is within ``LATERAL_TOL`` of F_z.
 - The contact run against the extrapolated block: within ``BLOCK_TOL`` = 6 % (the
-  0.8 mm mesh's discretisation error of the edge singularity; measured 3.6 %).
+  0.8 mm mesh's discretisation error of the edge singularity; measured +3.07 %).
 - The pressure: nodal pressures against p(r) = F / (2 pi a sqrt(a^2 - r^2)) with F the
   run's force (the half-space shape), docs/validation/punch_pressure.png.
 """
@@ -180,7 +181,7 @@ def _richardson(h: np.ndarray, f: np.ndarray) -> tuple[float, float]:
     ratio = h[-2] / h[-1]
     limit = float(f[-1] - (f[-2] - f[-1]) / (ratio - 1.0))
     if h.size < 3:
-        return limit, float("nan")
+        return limit, float("nan")  # pragma: no cover - both modes use three or more
     return limit, float(np.polyfit(np.log(h), np.log(np.abs(f - limit)), 1)[0])
 
 
@@ -204,7 +205,7 @@ def punch_study(quick: bool = True) -> PunchStudy:
     on = np.flatnonzero(pressure != 0.0)
     punch = _punch_nodes(X)
     reference = punch_reference(X, cells)
-    sizes = np.array(SIZES[:2] if quick else SIZES)
+    sizes = np.array(SIZES[:3] if quick else SIZES)
     forces = np.array([reference] + [punch_reference(b.points, b.cells)
                                      for b in map(_refined_block, sizes[1:])])
     limit, rate = _richardson(sizes, forces)
