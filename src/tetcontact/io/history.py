@@ -8,7 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 __all__ = ["CERTIFICATE_COLUMNS", "HISTORY_HEADER", "PAIR_COLUMNS", "PAIR_FRICTION_COLUMNS",
-           "HistoryWriter", "format_row"]
+           "RUN_COLUMNS", "TARGET_PAIR_COLUMNS", "HistoryWriter", "format_row", "pair_column",
+           "pair_name", "target_pair_header"]
 
 #: The step certificate's columns (``stepping/certificate.py``; docs/scenario.md):
 #: contact_penetration [m], tensile_ratio [-], cone_violation [-], stick_slip [m],
@@ -21,6 +22,16 @@ HISTORY_HEADER = (
     "max_penetration", "contact_area", *CERTIFICATE_COLUMNS, "solve_seconds",
 )
 
+#: The run's columns, after every pair's (a ``[[bodies]]`` run): the global equilibrium
+#: (``residual_ratio``, the certificate's, of the whole system) and the solve time [s].
+RUN_COLUMNS = ("residual_ratio", "solve_seconds")
+
+#: A node-to-surface pair's columns: every column of :data:`HISTORY_HEADER` but ``step``,
+#: ``time`` and :data:`RUN_COLUMNS` (a ``[[bodies]]`` run writes them ``PAIR_`` prefixed,
+#: :func:`target_pair_header`; the [source]/[target] form without a prefix).
+TARGET_PAIR_COLUMNS = HISTORY_HEADER[2:-len(RUN_COLUMNS)]
+assert HISTORY_HEADER[-len(RUN_COLUMNS):] == RUN_COLUMNS  # noqa: S101 - the split above
+
 #: A mortar run's columns of each pair, ``PAIR_`` prefixed (``stepping/mortar_problem.py``
 #: writes them, ``io/read_results.py`` reads them; docs/scenario.md).
 PAIR_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetration",
@@ -30,6 +41,28 @@ PAIR_COLUMNS = ("contact_nodes", "force_x", "force_y", "force_z", "max_penetrati
 #: (``stepping/mortar_friction.py``).
 PAIR_FRICTION_COLUMNS = ("stick_nodes", "slip_nodes", "normal_force", "tangential_force",
                          "cone_violation", "stick_slip")
+
+
+def pair_name(bodies: Sequence[str]) -> str:
+    """A contact pair's name in history.csv and summary.json: its two body names joined by
+    ``-`` in the order written in ``[[contact]].pair``, e.g. ``"part-mould"``."""
+    return "-".join(bodies)
+
+
+def pair_column(pair: str, column: str) -> str:
+    """The history column ``column`` of the pair named ``pair`` (:func:`pair_name`):
+    ``PAIR_column``, e.g. ``"part-mould_force_z"``; every pair column of a ``[[bodies]]``
+    run (mortar or node to surface, heat flows) is named by this rule."""
+    return f"{pair}_{column}"
+
+
+def target_pair_header(pair: str) -> tuple[str, ...]:
+    """history.csv's columns of a ``[[bodies]]`` node-to-surface run of the pair ``pair``
+    (before the rigid body's and the heat columns): ``step, time``, the pair's
+    :data:`TARGET_PAIR_COLUMNS` (:func:`pair_column`), :data:`RUN_COLUMNS`; the order of
+    :data:`HISTORY_HEADER`, which the [source]/[target] form keeps."""
+    return ("step", "time", *(pair_column(pair, c) for c in TARGET_PAIR_COLUMNS),
+            *RUN_COLUMNS)
 
 
 def format_row(values: Sequence[float | int]) -> str:

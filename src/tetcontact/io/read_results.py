@@ -17,7 +17,13 @@ from typing import Any
 import numpy as np
 
 from tetcontact.errors import InputError
-from tetcontact.io.history import HISTORY_HEADER, PAIR_COLUMNS, PAIR_FRICTION_COLUMNS
+from tetcontact.io.history import (
+    HISTORY_HEADER,
+    PAIR_COLUMNS,
+    PAIR_FRICTION_COLUMNS,
+    TARGET_PAIR_COLUMNS,
+    target_pair_header,
+)
 
 __all__ = ["Results", "BodyResults", "pairs_of", "read_results", "read_vtu", "read_pvtu"]
 
@@ -89,8 +95,8 @@ class Results:
         history: One entry per completed step: a NumPy structured array with the fields
             of ``history.csv`` (``step``, ``contact_nodes`` int64, the others float64; ``time`` [s],
             ``force_x`` [N], ``max_penetration`` [m], ``contact_area`` [m^2], ...; a
-            mortar run: each pair's ``PAIR_contact_nodes`` int64, ``PAIR_force_x`` ...,
-            :attr:`pairs`).
+            [[bodies]] run: each pair's ``PAIR_contact_nodes`` int64, ``PAIR_force_x``
+            ..., :attr:`pairs`; docs/scenario.md, "history.csv").
         target_file: The rigid body's VTU (``target.vtu``), or None when the run has no
             rigid body or its file is absent.
         summary: ``summary.json`` as a dict (empty when absent).
@@ -105,8 +111,9 @@ class Results:
 
     @property
     def pairs(self) -> tuple[str, ...]:
-        """The contact pairs of a mortar run, as named in its history columns
-        (``PAIR_force_z`` ...), in ``[[contact]]`` order; empty for a one-body run."""
+        """The contact pairs of a [[bodies]] run, as named in its history columns
+        (``PAIR_force_z`` ...), in ``[[contact]]`` order; empty for the [source]/[target]
+        form (its columns ``force_z`` ...)."""
         return pairs_of(self.history)
 
     def body(self, name: str) -> BodyResults:
@@ -288,17 +295,32 @@ def _pair_header(header: list[str]) -> tuple[str, ...] | None:
     return tuple(header) if pairs and not body else None
 
 
-#: a rigid body's columns after HISTORY_HEADER in a [[bodies]] run (NAME_ux ... NAME_mz;
-#: ``stepping.rigid_body.RigidPart.column_names``)
+#: a rigid body's columns after the pair's in a [[bodies]] node-to-surface run (NAME_ux
+#: ... NAME_mz; ``stepping.rigid_body.RigidPart.column_names``)
 _RIGID_COLUMNS = ("ux", "uy", "uz", "rx", "ry", "rz", "fx", "fy", "fz", "mx", "my", "mz")
 
 
+def _target_pair_header(header: list[str]) -> list[str] | None:
+    """The start of a [[bodies]] node-to-surface run's header: ``target_pair_header`` of
+    its pair (``PAIR_contact_nodes`` names it), or ``HISTORY_HEADER`` (such a run written
+    before its columns were the pair's); None when ``header`` starts with neither."""
+    n = len(HISTORY_HEADER)
+    if header[:n] == list(HISTORY_HEADER):
+        return header[:n]
+    first = header[2] if len(header) > 2 else ""
+    pair = first.removesuffix("_" + TARGET_PAIR_COLUMNS[0])
+    if pair and pair != first and header[:n] == list(target_pair_header(pair)):
+        return header[:n]
+    return None
+
+
 def _rigid_header(header: list[str]) -> list[str] | None:
-    """The rigid bodies named by the columns after ``HISTORY_HEADER`` (twelve each), or
-    None when ``header`` is not such a header."""
-    n, k = len(HISTORY_HEADER), len(_RIGID_COLUMNS)
-    rest = header[n:]
-    if header[:n] != list(HISTORY_HEADER) or not rest or len(rest) % k:
+    """The rigid bodies named by the columns after the pair's (:func:`_target_pair_header`;
+    twelve each), or None when ``header`` is not such a header."""
+    k = len(_RIGID_COLUMNS)
+    start = _target_pair_header(header)
+    rest = header[len(start):] if start is not None else []
+    if not rest or len(rest) % k:
         return None
     names = []
     for i in range(0, len(rest), k):
@@ -325,10 +347,10 @@ def _mechanics_header(header: list[str]) -> list[str] | None:
 
 
 def _known_header(header: list[str]) -> tuple[str, ...] | None:
-    """A header a run writes: ``HISTORY_HEADER`` (optionally followed by the rigid bodies'
-    columns, :func:`_rigid_header`) or a two-body run's (:func:`_pair_header`), each
-    optionally followed by a thermal run's heat columns (:func:`_mechanics_header`); else
-    None."""
+    """A header a run writes: ``HISTORY_HEADER`` (the [source]/[target] form), a
+    [[bodies]] node-to-surface run's (the pair's columns, then the rigid body's:
+    :func:`_rigid_header`) or a mortar run's (:func:`_pair_header`), each optionally
+    followed by a thermal run's heat columns (:func:`_mechanics_header`); else None."""
     base = _mechanics_header(header)
     if base is not None and (base == list(HISTORY_HEADER) or _pair_header(base)
                              or _rigid_header(base)):
@@ -337,8 +359,8 @@ def _known_header(header: list[str]) -> tuple[str, ...] | None:
 
 
 def pairs_of(history: np.ndarray) -> tuple[str, ...]:
-    """The contact pairs of a mortar run's history (``Results.history``), in column
-    order, e.g. ``("plate-low", "low-up")``; empty for a one-body history."""
+    """The contact pairs of a [[bodies]] run's history (``Results.history``), in column
+    order, e.g. ``("plate-low", "low-up")``; empty for a [source]/[target] history."""
     suffix = "_" + PAIR_COLUMNS[0]
     return tuple(n.removesuffix(suffix) for n in history.dtype.names
                  if n.endswith(suffix) and n != PAIR_COLUMNS[0])

@@ -34,7 +34,7 @@ import numpy as np
 from tetcontact.elements import ELEMENTS
 from tetcontact.errors import InputError
 from tetcontact.io.atomic import atomic_write
-from tetcontact.io.history import PAIR_COLUMNS
+from tetcontact.io.history import PAIR_COLUMNS, RUN_COLUMNS, pair_column, pair_name
 from tetcontact.io.results import ResultWriter
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem
@@ -66,12 +66,13 @@ def history_header(pairs: str | Sequence[str], frictional: Sequence[str] = ()
                    ) -> tuple[str, ...]:
     """history.csv's columns for the pairs named ``pairs`` (each ``"A-B"``, the bodies in
     the order of ``[[contact]].pair``): ``step, time``, each pair's :data:`_COLUMNS`
-    prefixed by its name, each pair of ``frictional``'s ``FRICTION_COLUMNS`` (same
-    prefix), ``residual_ratio, solve_seconds``."""
+    prefixed by its name (``io.history.pair_column``), each pair of ``frictional``'s
+    ``FRICTION_COLUMNS`` (same prefix), ``RUN_COLUMNS`` (``residual_ratio,
+    solve_seconds``)."""
     pairs = (pairs,) if isinstance(pairs, str) else tuple(pairs)
-    return ("step", "time", *(f"{p}_{c}" for p in pairs for c in _COLUMNS),
-            *(f"{p}_{c}" for p in frictional for c in FRICTION_COLUMNS),
-            "residual_ratio", "solve_seconds")
+    return ("step", "time", *(pair_column(p, c) for p in pairs for c in _COLUMNS),
+            *(pair_column(p, c) for p in frictional for c in FRICTION_COLUMNS),
+            *RUN_COLUMNS)
 
 
 class MortarRun:
@@ -92,7 +93,7 @@ class MortarRun:
         kinds = {b.name: b.kind for b in scenario.bodies}
         self.deformable = {n: meshes[n] for n in kinds if kinds[n] == DEFORMABLE}
         self.rigid = {n: meshes[n] for n in kinds if kinds[n] == RIGID}
-        self.pairs = tuple("-".join(c.pair) for c in scenario.contacts)
+        self.pairs = tuple(pair_name(c.pair) for c in scenario.contacts)
         self.pair = self.pairs[0]
         self.frictional = tuple(label for label, c in zip(self.pairs, scenario.contacts,
                                                           strict=True) if c.friction > 0.0)

@@ -5,7 +5,8 @@ writes of it (:class:`~tetcontact.stepping.session.RunProblem`).
 Outputs (docs/scenario.md): ``SOURCE_NNNN.vtu`` per written step (``displacement``,
 ``contact``, ``contact_force``, the stepper's extra point data, ``contact_pressure``,
 ``gap``; ``von_mises`` and extra cell data), ``TARGET.vtu``, history.csv with
-``io.history.HISTORY_HEADER``, summary.json (:class:`RunSummary`), the snapshot figures
+``io.history.HISTORY_HEADER`` (the [[bodies]] form: ``io.history.target_pair_header``,
+then the rigid body's columns), summary.json (:class:`RunSummary`), the snapshot figures
 drawn as the run goes (``stepping/snapshots.py``) and ``figures/force.png``.
 """
 
@@ -20,7 +21,7 @@ import numpy as np
 from tetcontact.contact.project import min_signed_distance
 from tetcontact.elements import ELEMENTS
 from tetcontact.errors import InputError
-from tetcontact.io.history import HISTORY_HEADER
+from tetcontact.io.history import HISTORY_HEADER, pair_name, target_pair_header
 from tetcontact.io.results import ResultWriter
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
@@ -100,8 +101,12 @@ class TargetRun:
         self.moving = getattr(stepper, "rigid", None)
         # the [[bodies]] form: the rigid body's columns (its placement, force and moment)
         self.rigid_columns = not scenario_is_legacy(scenario)
-        self.header = HISTORY_HEADER + (RigidPart.column_names(self.rigid_name)
-                                        if self.rigid_columns else ())
+        # the [[bodies]] form names the pair's columns PAIR_... (io.history), the other
+        # keeps the header it always had
+        c = scenario.contacts[0]
+        self.header = (target_pair_header(pair_name(c.written or c.pair))
+                       + RigidPart.column_names(self.rigid_name)
+                       if self.rigid_columns else HISTORY_HEADER)
         # a held rigid body's reference point (its resultant's moment)
         self.rigid_center = (None if rigid_body is None else
                              np.asarray(rigid_center(rigid_body), dtype=float))

@@ -39,6 +39,7 @@ import numpy as np
 
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.heat import thermal_strain_forces
+from tetcontact.io.history import pair_column, pair_name
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model.thermal import Conductance, ThermalBoundary, ThermalProperties
@@ -404,8 +405,9 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
                          f"({name}, run.thermal)")
     legacy = scenario.body("deformable").key == "source"
     specs = {b.name: b for b in scenario.bodies}
-    labels = ["-".join(c.written or c.pair) for c in scenario.contacts]
-    flows = [("heat_flow" if legacy else f"{label}_heat_flow", label) for label in labels]
+    labels = [pair_name(c.written or c.pair) for c in scenario.contacts]
+    flows = [("heat_flow" if legacy else pair_column(label, "heat_flow"), label)
+             for label in labels]
     st = problem.stepper
     contact = scenario.contacts[0]
     if hasattr(st, "pairs"):  # dual mortar: every pair of the problem
@@ -454,7 +456,8 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         t_rigid = float(specs[rigid].temperature)
         body_first = written[0] == body
         if contact.friction > 0.0:
-            heat_column = "frictional_heat" if legacy else f"{pair}_frictional_heat"
+            heat_column = ("frictional_heat" if legacy
+                           else pair_column(pair, "frictional_heat"))
 
             def mark():  # the accumulated slip at the step's start [m] (n,)
                 return st.fric.slip.copy()
