@@ -8,8 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 __all__ = ["CERTIFICATE_COLUMNS", "HISTORY_HEADER", "PAIR_COLUMNS", "PAIR_FRICTION_COLUMNS",
-           "RUN_COLUMNS", "TARGET_PAIR_COLUMNS", "HistoryWriter", "format_row", "pair_column",
-           "pair_name", "target_pair_header"]
+           "RUN_COLUMNS", "TARGET_PAIR_COLUMNS", "HistoryWriter", "format_row",
+           "header_before_pair_columns", "pair_column", "pair_name", "target_pair_header"]
 
 #: The step certificate's columns (``stepping/certificate.py``; docs/scenario.md):
 #: contact_penetration [m], tensile_ratio [-], cone_violation [-], stick_slip [m],
@@ -63,6 +63,19 @@ def target_pair_header(pair: str) -> tuple[str, ...]:
     :data:`HISTORY_HEADER`, which the [source]/[target] form keeps."""
     return ("step", "time", *(pair_column(pair, c) for c in TARGET_PAIR_COLUMNS),
             *RUN_COLUMNS)
+
+
+def header_before_pair_columns(header: Sequence[str]) -> tuple[str, ...] | None:
+    """The header a [[bodies]] node-to-surface run wrote before its pair's columns were
+    named ``PAIR_...``: ``header`` (a :func:`target_pair_header`, then the rigid body's
+    and any heat columns) with :data:`HISTORY_HEADER` in place of the pair's header; the
+    same columns in the same order. None when ``header`` is not such a header."""
+    header = tuple(header)
+    n = len(HISTORY_HEADER)
+    pair = header[2].removesuffix("_" + TARGET_PAIR_COLUMNS[0]) if n <= len(header) else ""
+    if not pair or pair == header[2] or header[:n] != target_pair_header(pair):
+        return None
+    return HISTORY_HEADER + header[n:]
 
 
 def format_row(values: Sequence[float | int]) -> str:

@@ -8,11 +8,13 @@ import hashlib
 import json
 import tomllib
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from tetcontact.errors import InputError
+from tetcontact.io.history import header_before_pair_columns
 from tetcontact.io.results import (
     STATE_FILE,
     RecordError,
@@ -26,7 +28,7 @@ from tetcontact.model import DEFORMABLE
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.base import STATE_FORMAT, StateFormatError, Stepper, StepperState
 
-__all__ = ["check_meshes", "first_difference", "load_resume", "load_saved_state",
+__all__ = ["check_history_header", "check_meshes", "first_difference", "load_resume", "load_saved_state",
            "mesh_fingerprint", "scenario_fingerprint", "scenario_hash", "series_bodies"]
 
 
@@ -199,6 +201,31 @@ def load_resume(out: Path, scenario: Scenario) -> tuple[StepperState, dict[str, 
                          f"({name})")
     meta["rewrite"] = missing  # files the initial step wrote: rewritten from the meshes
     return state, meta
+
+
+def check_history_header(out: Path, header: Sequence[str], name: str) -> bool:
+    """Whether the saved history.csv (its bytes checked by :func:`load_resume`) has this
+    run's columns ``header``. A [[bodies]] node-to-surface run written before its pair's
+    columns were named ``PAIR_...`` (``io.history.header_before_pair_columns``: the same
+    columns, in the same order) is continued: its rows are rewritten under ``header``
+    (returns False); any other header is refused.
+
+    Raises:
+        InputError: the saved header is neither (a run of another tetcontact version).
+    """
+    try:
+        with open(out / "history.csv", encoding="utf-8") as f:
+            saved = tuple(f.readline().rstrip("\n").split(","))
+    except (OSError, UnicodeDecodeError):
+        return True  # no header to compare (a run stopped before its first step)
+    if saved == tuple(header):
+        return True
+    if saved == header_before_pair_columns(header):
+        return False
+    raise InputError(f"cannot resume: history.csv in {out} has the columns "
+                     f"{','.join(saved[:4])},... and this run writes "
+                     f"{','.join(tuple(header)[:4])},...: it was written by another "
+                     f"tetcontact version; start again with overwrite=True ({name})")
 
 
 def load_saved_state(stepper: Stepper, saved: tuple[StepperState, dict[str, Any]], out: Path,

@@ -30,12 +30,13 @@ from tetcontact.stepping.certificate import enforce
 from tetcontact.stepping.common import Timers
 from tetcontact.stepping.outdir import prepare_output_dir
 from tetcontact.stepping.resume import (
+    check_history_header,
     load_resume,
     load_saved_state,
     scenario_fingerprint,
     scenario_hash,
 )
-from tetcontact.stepping.session import Interrupted, RunProblem, RunSession
+from tetcontact.stepping.session import Interrupted, RunProblem, RunSession, note
 from tetcontact.stepping.signals import SignalGuard
 
 __all__ = ["Interrupted", "RunOutcome", "SignalGuard", "begin_step", "build_run",
@@ -162,6 +163,10 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
         {int(round(t / run.dt)): t for t in run.snapshots}, quiet, t_start)
     if saved is not None:
         load_saved_state(stepper, saved, out, name)
+        if not check_history_header(out, problem.header, name):
+            note(f"history.csv in {out} has the [[bodies]] columns of an older tetcontact "
+                 f"(contact_nodes, force_x, ...); its rows are rewritten with the pair's "
+                 f"names ({problem.header[2]}, ...)")
         session.resume(saved[1])
     share = None if coordinator is None else coordinator.last_share
     if share is not None:
