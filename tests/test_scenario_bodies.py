@@ -193,11 +193,18 @@ def test_bodies_run_equals_source_target_run_bitwise_named_by_body(tmp_path):
               "contact_penetration,tensile_ratio,cone_violation,stick_slip,residual_ratio,"
               "solve_seconds")
     assert (old_out / "history.csv").read_text().splitlines()[0] == header
-    # the [[bodies]] form adds the rigid body's columns (its placement, force and moment)
+    # the [[bodies]] form names the pair's columns by the pair as written ("ball2-ball1"),
+    # keeps the run's (residual_ratio, solve_seconds) and adds the rigid body's columns
+    # (its placement, force and moment)
+    pair_columns = header.split(",")[2:-2]
     rigid = ",".join(f"ball1_{c}" for c in ("ux", "uy", "uz", "rx", "ry", "rz", "fx", "fy",
                                             "fz", "mx", "my", "mz"))
-    assert (new_out / "history.csv").read_text().splitlines()[0] == header + "," + rigid
-    assert _history_without_time(old_out) == [r[:13] for r in _history_without_time(new_out)]
+    assert (new_out / "history.csv").read_text().splitlines()[0] == ",".join(
+        ["step", "time", *(f"ball2-ball1_{c}" for c in pair_columns), "residual_ratio",
+         "solve_seconds", rigid])
+    # the same rows (the columns in the same order; the header is checked above)
+    assert _history_without_time(old_out)[1:] == [r[:13] for r in
+                                                 _history_without_time(new_out)[1:]]
     old_files = sorted(p.name for p in old_out.glob("*.vtu"))
     assert old_files == ["source_0000.vtu", "source_0001.vtu", "source_0002.vtu", "target.vtu"]
     assert sorted(p.name for p in new_out.glob("*.vtu")) == [
@@ -214,8 +221,10 @@ def test_bodies_run_equals_source_target_run_bitwise_named_by_body(tmp_path):
     assert res.target_file == new_out / "ball1.vtu"
     assert [f.name for f in res.files] == [f"ball2_{k:04d}.vtu" for k in range(3)]
     assert res.summary["status"] == "done"
-    assert np.array_equal(res.history["force_x"], read_results(old_out).history["force_x"])
-    assert np.array_equal(res.history["ball1_fx"], -res.history["force_x"])
+    assert res.pairs == ("ball2-ball1",) and read_results(old_out).pairs == ()
+    force_x = res.history["ball2-ball1_force_x"]
+    assert np.array_equal(force_x, read_results(old_out).history["force_x"])
+    assert np.array_equal(res.history["ball1_fx"], -force_x)
     assert not np.any(res.history["ball1_uz"])
     assert (new_out / "figures" / "state_t002.png").is_file()
 
@@ -246,3 +255,67 @@ def test_bodies_run_interrupted_then_resumed_equals_uninterrupted(tmp_path, monk
     for k in range(4):
         assert _arrays(cut / f"ball2_{k:04d}.vtu") == _arrays(full / f"ball2_{k:04d}.vtu")
     assert (cut / "results.pvd").read_bytes() == (full / "results.pvd").read_bytes()
+
+
+def _stopped_at(monkeypatch, k_stop: int):
+    """Patch the run's begin_step to stop before step ``k_stop``; returns the original."""
+    import tetcontact.stepping.run as run_module
+
+    begin = run_module.begin_step
+
+    def stop(stepper, k):
+        if k == k_stop:
+            raise KeyboardInterrupt
+        begin(stepper, k)
+
+    monkeypatch.setattr(run_module, "begin_step", stop)
+    return begin
+
+
+def test_pair_columns_follow_the_pair_as_written_rigid_first(tmp_path):
+    """PAIR is [[contact]].pair joined by "-" in its written order, also when the rigid
+    body is written first; the force columns stay the force on the deformable body."""
+    text = NEW.replace('pair = ["ball2", "ball1"]', 'pair = ["ball1", "ball2"]').replace(
+        "steps = 2", "steps = 1").replace("snapshots = [2.0]", "snapshots = []")
+    out = tmp_path / "out"
+    run_scenario(load_scenario(_write(tmp_path, text)), out, quiet=True)
+    header = (out / "history.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["step", "time", "ball1-ball2_contact_nodes", "ball1-ball2_force_x"]
+    assert header[11:14] == ["ball1-ball2_stick_slip", "residual_ratio", "solve_seconds"]
+    res = read_results(out)
+    assert res.pairs == ("ball1-ball2",)
+    assert res.history["ball1-ball2_contact_nodes"].dtype == np.int64
+    assert np.array_equal(res.history["ball1_fx"], -res.history["ball1-ball2_force_x"])
+
+
+def test_resume_of_a_run_with_the_older_columns_continues_under_the_pairs(tmp_path,
+                                                                          monkeypatch):
+    """A [[bodies]] run written with the unprefixed columns (before they were the pair's)
+    is continued: its rows rewritten under the pair's names, the file then the one an
+    uninterrupted run writes (but the solve times); another header is refused."""
+    import tetcontact.stepping.target_problem as target_problem
+    from tetcontact.io.history import HISTORY_HEADER, target_pair_header
+    from tetcontact.stepping.run import Interrupted
+
+    case = _write(tmp_path, NEW.replace("snapshots = [2.0]", "snapshots = []"), "new.toml")
+    full = tmp_path / "full"
+    run_scenario(load_scenario(case), full, quiet=True)
+    for older, outcome in ((lambda pair: HISTORY_HEADER, "continued"),
+                           (lambda pair: ("step", "time", *(f"x{i}" for i in range(12))),
+                            "refused")):
+        cut = tmp_path / outcome
+        begin = _stopped_at(monkeypatch, 2)
+        monkeypatch.setattr(target_problem, "target_pair_header", older)
+        with pytest.raises(Interrupted, match="after step 1"):
+            run_scenario(load_scenario(case), cut, quiet=True)
+        monkeypatch.setattr(target_problem, "target_pair_header", target_pair_header)
+        monkeypatch.setattr("tetcontact.stepping.run.begin_step", begin)
+        if outcome == "refused":
+            with pytest.raises(InputError, match=r"cannot resume: history.csv in .* has the "
+                               r"columns step,time,x0,x1,\.\.\. and this run writes step,time,"
+                               r"ball2-ball1_contact_nodes,.*another tetcontact version"):
+                run_scenario(load_scenario(case), cut, quiet=True, resume=True)
+            continue
+        assert (cut / "history.csv").read_text().startswith("step,time,contact_nodes,")
+        run_scenario(load_scenario(case), cut, quiet=True, resume=True)
+        assert _history_without_time(cut) == _history_without_time(full)  # header too

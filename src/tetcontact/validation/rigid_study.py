@@ -65,19 +65,25 @@ def plate_scenario(plate: str = "", bottom: str = "z = 0.0", model: str = "linea
     """)  # noqa: E501 - the meshes on one line, as a user writes them
 
 
+#: the pair's history columns' prefix (``[[contact]].pair`` joined by "-": io.history)
+_PAIR = "block-plate"
+
+
 def _run(text: str, work: Path, name: str) -> np.ndarray:
-    """history.csv of the scenario ``text`` run in ``work/name``."""
+    """history.csv of the scenario ``text`` run in ``work/name`` (``io.read_results``)."""
+    from tetcontact.io.read_results import read_results
     from tetcontact.scenario import load_scenario
     from tetcontact.stepping.run import run_scenario
 
     path = work / f"{name}.toml"
     path.write_text(text)
     run_scenario(load_scenario(path), work / name, overwrite=True, quiet=True)
-    return np.genfromtxt(work / name / "history.csv", delimiter=",", names=True)
+    return read_results(work / name).history
 
 
 def _forces(h: np.ndarray) -> np.ndarray:
-    return np.column_stack([h["force_x"], h["force_y"], h["force_z"]])
+    """The pair's contact force on the block per step [N] ``(steps, 3)``."""
+    return np.column_stack([h[f"{_PAIR}_force_{c}"] for c in "xyz"])
 
 
 @dataclass(frozen=True)
@@ -152,7 +158,8 @@ def rigid_study(quick: bool = True) -> RigidStudy:
             hm = _run(plate_scenario(moving, model=model), work, f"moving_{model}")
             hd = _run(plate_scenario(bottom=f"z = {_SPEED}", model=model), work,
                       f"driven_{model}")
-            eq.append(Equivalence(model, _forces(hm), _forces(hd), hm["contact_nodes"]))
+            eq.append(Equivalence(model, _forces(hm), _forces(hd),
+                                  hm[f"{_PAIR}_contact_nodes"]))
             disp = hm
         requested = -disp["plate_fz"]  # the load on the plate: the contact's, opposed
         table = [[0.0, 0.0]] + [[float(t), float(f)] for t, f in
@@ -161,7 +168,7 @@ def rigid_study(quick: bool = True) -> RigidStudy:
                                  f"load = {{ force = {{ z = {table} }} }}",
                                  model="neo-hookean"), work, "force")
     force = ForceControl(requested, disp["plate_uz"], hf["plate_uz"], hf["plate_fz"],
-                         hf["force_z"], float(hf["residual_ratio"].max()))
+                         hf[f"{_PAIR}_force_z"], float(hf["residual_ratio"].max()))
     return RigidStudy(tuple(eq), force)
 
 
