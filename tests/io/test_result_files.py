@@ -16,6 +16,7 @@ import tetcontact
 from tetcontact.cli import main
 from tetcontact.elements import ELEMENTS
 from tetcontact.errors import InputError
+from tetcontact.io.history import HISTORY_HEADER, target_pair_header
 from tetcontact.scenario import load_scenario
 from tetcontact.stepping import session as session_module
 from tetcontact.stepping.run import run_scenario
@@ -268,6 +269,41 @@ def test_read_results_reads_the_frictional_pairs_columns(two_bodies, tmp_path, p
     assert res.history.dtype.names == header
     assert tetcontact.io.read_results.pairs_of(res.history) == pairs
     assert res.history[f"{frictional[-1]}_tangential_force"][0] == 0.5
+
+
+_RIGID = tuple(f"mould_{c}" for c in ("ux", "uy", "uz", "rx", "ry", "rz", "fx", "fy", "fz",
+                                       "mx", "my", "mz"))
+
+
+@pytest.mark.parametrize("header, pairs", [
+    # a [[bodies]] node-to-surface run: the pair's columns, the run's, the rigid body's
+    ((*target_pair_header("part-mould"), *_RIGID), ("part-mould",)),
+    # ... with the heat columns of a thermal run (frictional)
+    ((*target_pair_header("mould-part"), *_RIGID, "mould-part_heat_flow",
+      "mould-part_frictional_heat"), ("mould-part",)),
+    # such a run written before its columns were the pair's
+    ((*HISTORY_HEADER, *_RIGID), ()),
+    # the [source]/[target] form
+    (HISTORY_HEADER, ()),
+])
+def test_read_results_reads_the_node_to_surface_headers(one_body, tmp_path, header, pairs):
+    out = _copy(one_body[0], tmp_path)
+    row = ["1", "1.0", "3", *(["0.5"] * (len(header) - 3))]
+    (out / "history.csv").write_text(",".join(header) + "\n" + ",".join(row) + "\n")
+    res = tetcontact.read_results(out)
+    assert res.history.dtype.names == header
+    assert res.pairs == pairs
+    nodes = f"{pairs[0]}_contact_nodes" if pairs else "contact_nodes"
+    assert res.history[nodes].dtype == np.int64 and res.history[nodes][0] == 3
+
+
+def test_read_results_refuses_a_pair_header_of_two_names(one_body, tmp_path):
+    out = _copy(one_body[0], tmp_path)
+    header = list(target_pair_header("part-mould"))
+    header[5] = "mould-part_force_z"  # one column of another pair
+    (out / "history.csv").write_text(",".join(header) + "\n")
+    with pytest.raises(InputError, match="history.csv does not have the header"):
+        tetcontact.read_results(out)
 
 
 def test_read_results_refuses_friction_columns_of_no_pair(two_bodies, tmp_path):
