@@ -21,8 +21,7 @@ from tetcontact.io.history import (
     HISTORY_HEADER,
     PAIR_COLUMNS,
     PAIR_FRICTION_COLUMNS,
-    TARGET_PAIR_COLUMNS,
-    target_pair_header,
+    header_before_pair_columns,
 )
 
 __all__ = ["Results", "BodyResults", "pairs_of", "read_results", "read_vtu", "read_pvtu"]
@@ -300,27 +299,15 @@ def _pair_header(header: list[str]) -> tuple[str, ...] | None:
 _RIGID_COLUMNS = ("ux", "uy", "uz", "rx", "ry", "rz", "fx", "fy", "fz", "mx", "my", "mz")
 
 
-def _target_pair_header(header: list[str]) -> list[str] | None:
-    """The start of a [[bodies]] node-to-surface run's header: ``target_pair_header`` of
-    its pair (``PAIR_contact_nodes`` names it), or ``HISTORY_HEADER`` (such a run written
-    before its columns were the pair's); None when ``header`` starts with neither."""
-    n = len(HISTORY_HEADER)
-    if header[:n] == list(HISTORY_HEADER):
-        return header[:n]
-    first = header[2] if len(header) > 2 else ""
-    pair = first.removesuffix("_" + TARGET_PAIR_COLUMNS[0])
-    if pair and pair != first and header[:n] == list(target_pair_header(pair)):
-        return header[:n]
-    return None
-
-
 def _rigid_header(header: list[str]) -> list[str] | None:
-    """The rigid bodies named by the columns after the pair's (:func:`_target_pair_header`;
-    twelve each), or None when ``header`` is not such a header."""
-    k = len(_RIGID_COLUMNS)
-    start = _target_pair_header(header)
-    rest = header[len(start):] if start is not None else []
-    if not rest or len(rest) % k:
+    """The rigid bodies named by the columns after the pair's (twelve each), or None when
+    ``header`` is not such a header: the pair's ``target_pair_header``, or
+    ``HISTORY_HEADER`` (such a run written before its columns were the pair's:
+    ``header_before_pair_columns``)."""
+    n, k = len(HISTORY_HEADER), len(_RIGID_COLUMNS)
+    header = list(header_before_pair_columns(header) or header)
+    rest = header[n:]
+    if header[:n] != list(HISTORY_HEADER) or not rest or len(rest) % k:
         return None
     names = []
     for i in range(0, len(rest), k):

@@ -7,8 +7,8 @@ from __future__ import annotations
 import hashlib
 import json
 import tomllib
-from pathlib import Path
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,8 +28,9 @@ from tetcontact.model import DEFORMABLE
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.base import STATE_FORMAT, StateFormatError, Stepper, StepperState
 
-__all__ = ["check_history_header", "check_meshes", "first_difference", "load_resume", "load_saved_state",
-           "mesh_fingerprint", "scenario_fingerprint", "scenario_hash", "series_bodies"]
+__all__ = ["check_history_header", "check_meshes", "first_difference", "load_resume",
+           "load_saved_state", "mesh_fingerprint", "scenario_fingerprint", "scenario_hash",
+           "series_bodies"]
 
 
 def scenario_fingerprint(scenario: Scenario) -> dict[str, Any]:
