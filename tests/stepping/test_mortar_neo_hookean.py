@@ -224,9 +224,9 @@ def test_rigid_limit_matches_the_node_to_surface_finite_strain_run(rubber_runs):
     Cauchy von Mises and displacements within 2e-4 (measured 7.4e-5, 7.2e-5)."""
     _, out = rubber_runs
     m, r = read_results(out["mortar"]).history, read_results(out["rigid"]).history
-    dev = m["rubber-base_force_z"] / r["force_z"] - 1.0
+    dev = m["rubber-base_force_z"] / r["rubber-base_force_z"] - 1.0  # both [[bodies]]
     assert np.all(np.abs(dev) <= 1e-4) and np.all(np.abs(dev) > 1e-6)
-    assert np.all(m["rubber-base_contact_nodes"] == r["contact_nodes"])
+    assert np.all(m["rubber-base_contact_nodes"] == r["rubber-base_contact_nodes"])
     a = meshio.read(out["mortar"] / "rubber_0005.vtu")
     b = meshio.read(out["rigid"] / "rubber_0005.vtu")
     va, vb = a.cell_data["von_mises"][0], b.cell_data["von_mises"][0]

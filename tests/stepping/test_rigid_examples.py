@@ -37,9 +37,9 @@ def test_the_force_controlled_indenter_example_carries_its_force(tmp_path):
     run_scenario(sc, out, quiet=True)
     h = read_results(out).history
     requested = 10.0 * h["time"]  # the table: 40 N at 4 s, along -z
-    assert np.all(h["contact_nodes"] > 0)
+    assert np.all(h["block-indenter_contact_nodes"] > 0)
     np.testing.assert_allclose(h["indenter_fz"], requested, rtol=1e-8)
-    np.testing.assert_allclose(h["indenter_fz"], -h["force_z"], rtol=1e-8)
+    np.testing.assert_allclose(h["indenter_fz"], -h["block-indenter_force_z"], rtol=1e-8)
     assert np.all(np.diff(h["indenter_uz"]) < 0.0) and h["indenter_uz"][0] < -2e-4
     assert h["residual_ratio"].max() < 1e-8
 

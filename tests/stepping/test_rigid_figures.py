@@ -42,7 +42,7 @@ def test_a_moving_rigid_body_is_drawn_at_its_placement(tmp_path, monkeypatch):
     assert (out / "figures" / "state_t002.png").is_file()
     pl = Placement(rotation_matrix([h[f"punch_r{c}"][-1] for c in "xyz"]), CENTER,
                    np.array([h[f"punch_u{c}"][-1] for c in "xyz"]))
-    assert abs(h["punch_rx"][-1] - 0.1) < 1e-15 and h["contact_nodes"][-1] > 0
+    assert abs(h["punch_rx"][-1] - 0.1) < 1e-15 and h["block-punch_contact_nodes"][-1] > 0
     rest = res.body("punch").arrays(0)
     state = read_snapshot(out, 2, 2.0, "block", "punch")
     np.testing.assert_allclose(state.target_points, pl.to_world(rest["points"]), rtol=0,

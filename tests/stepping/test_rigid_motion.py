@@ -72,18 +72,19 @@ def test_a_moving_rigid_body_gives_the_forces_of_the_deformable_body_driven_back
     moving = run(tmp_path, case("motion = { velocity = { z = -5e-4 } }"), "moving")
     driven = run(tmp_path, case(bottom="z = 5e-4"), "driven")
     hm, hd = moving.history, driven.history
-    assert hm["contact_nodes"][-1] >= 3
-    f_m = np.column_stack([hm["force_x"], hm["force_y"], hm["force_z"]])
-    f_d = np.column_stack([hd["force_x"], hd["force_y"], hd["force_z"]])
+    assert hm["block-punch_contact_nodes"][-1] >= 3
+    f_m = np.column_stack([hm[f"block-punch_force_{c}"] for c in "xyz"])
+    f_d = np.column_stack([hd[f"block-punch_force_{c}"] for c in "xyz"])
     assert np.abs(f_m - f_d).max() <= 1e-6 * np.abs(f_d).max()
     # the body's columns: its placement, and the contact force on it (the pair's, opposed)
     np.testing.assert_allclose(hm["punch_uz"], -5e-4 * hm["time"], rtol=1e-14)
     for c in ("ux", "uy", "rx", "ry", "rz"):
         assert not np.any(hm[f"punch_{c}"])
     for c in "xyz":
-        np.testing.assert_allclose(hm[f"punch_f{c}"], -hm[f"force_{c}"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(hm[f"punch_f{c}"], -hm[f"block-punch_force_{c}"], rtol=0,
+                                   atol=1e-12)
     # the held sphere's columns: at rest, the same force
-    np.testing.assert_allclose(hd["punch_fz"], -hd["force_z"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(hd["punch_fz"], -hd["block-punch_force_z"], rtol=0, atol=1e-12)
     assert not np.any(hd["punch_uz"])
     # its VTU series moves with it
     punch = moving.body("punch")
@@ -104,12 +105,12 @@ def test_a_force_controlled_sphere_reaches_the_approach_of_the_displacement_run(
     force = run(tmp_path, case("motion = { velocity = { x = 0.0, y = 0.0 } }\n"
                                f"load = {{ force = {{ z = {table} }} }}", steps=6), "force")
     g = force.history
-    touch = h["contact_nodes"] > 0
-    assert touch.sum() >= 3 and np.array_equal(g["contact_nodes"] > 0, touch)
+    touch = h["block-punch_contact_nodes"] > 0
+    assert touch.sum() >= 3 and np.array_equal(g["block-punch_contact_nodes"] > 0, touch)
     np.testing.assert_allclose(g["punch_uz"][touch], h["punch_uz"][touch], rtol=1e-5)
     assert not np.any(g["punch_uz"][~touch])  # zero load, no contact: kept in place
-    np.testing.assert_allclose(g["punch_fz"], -g["force_z"], rtol=0,
-                               atol=1e-8 * np.abs(g["force_z"]).max())
+    np.testing.assert_allclose(g["punch_fz"], -g["block-punch_force_z"], rtol=0,
+                               atol=1e-8 * np.abs(g["block-punch_force_z"]).max())
     np.testing.assert_allclose(g["punch_fz"], h["punch_fz"], rtol=0,
                                atol=1e-8 * np.abs(h["punch_fz"]).max())
     assert g["residual_ratio"].max() < 1e-9  # the body's balance is in the certificate
@@ -255,7 +256,7 @@ def test_a_flat_punch_under_a_force_and_a_moment_tilts_as_its_prescribed_motion(
     loaded = run(tmp_path, case(center + "motion = { velocity = { x = 0.0, y = 0.0 } }\n"
                                 "load = { force = { z = -25.0 }, moment = { x = 0.0125 } }",
                                 steps=1, mesh=PAD), "loaded").history
-    assert loaded["contact_nodes"][0] > 10 and loaded["punch_rx"][0] > 0.0
+    assert loaded["block-punch_contact_nodes"][0] > 10 and loaded["punch_rx"][0] > 0.0
     np.testing.assert_allclose([loaded["punch_fz"][0], loaded["punch_mx"][0]],
                                [25.0, -0.0125], rtol=1e-9)
     uz, rx = float(loaded["punch_uz"][0]), float(loaded["punch_rx"][0])

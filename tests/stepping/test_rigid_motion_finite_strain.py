@@ -22,7 +22,7 @@ PLATE = ('{ shape = "box", lower = [-0.03, -0.03, 0.0005], upper = [0.03, 0.03, 
 
 
 def forces(h) -> np.ndarray:
-    return np.column_stack([h["force_x"], h["force_y"], h["force_z"]])
+    return np.column_stack([h[f"block-punch_force_{c}"] for c in "xyz"])
 
 
 def test_a_moving_plate_gives_the_forces_of_the_neo_hookean_block_driven_back(tmp_path):
@@ -34,11 +34,12 @@ def test_a_moving_plate_gives_the_forces_of_the_neo_hookean_block_driven_back(tm
                                 mesh=PLATE), "moving")
     driven = run(tmp_path, case(bottom="z = 5e-4", model=NEO, mesh=PLATE), "driven")
     hm, hd = moving.history, driven.history
-    assert hm["contact_nodes"][-1] > 100 and hm["force_z"][-1] < -500.0
+    assert hm["block-punch_contact_nodes"][-1] > 100 and hm["block-punch_force_z"][-1] < -500.0
     assert np.abs(forces(hm) - forces(hd)).max() <= 1e-10 * np.abs(forces(hd)).max()
     np.testing.assert_allclose(hm["punch_uz"], -5e-4 * hm["time"], rtol=1e-14)
     for c in "xyz":
-        np.testing.assert_allclose(hm[f"punch_f{c}"], -hm[f"force_{c}"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(hm[f"punch_f{c}"], -hm[f"block-punch_force_{c}"], rtol=0,
+                                   atol=1e-9)
     assert hm["residual_ratio"].max() < 1e-9
     a = moving.body("punch").arrays(-1)
     np.testing.assert_allclose(a["displacement"][:, 2], -1.5e-3, rtol=1e-12)
@@ -56,12 +57,14 @@ def test_a_force_controlled_plate_reaches_the_approach_of_the_displacement_run(t
     force = run(tmp_path, case("motion = { velocity = { x = 0.0, y = 0.0 } }\n"
                                f"load = {{ force = {{ z = {table} }} }}", model=NEO,
                                mesh=PLATE), "force").history
-    touch = disp["contact_nodes"] > 0
-    assert touch.sum() == 2 and np.array_equal(force["contact_nodes"], disp["contact_nodes"])
+    touch = disp["block-punch_contact_nodes"] > 0
+    assert touch.sum() == 2 and np.array_equal(force["block-punch_contact_nodes"],
+                                               disp["block-punch_contact_nodes"])
     np.testing.assert_allclose(force["punch_uz"][touch], disp["punch_uz"][touch], rtol=1e-8)
     assert not np.any(force["punch_uz"][~touch])
     scale = np.abs(disp["punch_fz"]).max()
-    np.testing.assert_allclose(force["punch_fz"], -force["force_z"], rtol=0, atol=1e-8 * scale)
+    np.testing.assert_allclose(force["punch_fz"], -force["block-punch_force_z"], rtol=0,
+                               atol=1e-8 * scale)
     np.testing.assert_allclose(force["punch_fz"], [-f for _, f in table[1:]], rtol=0,
                                atol=1e-8 * scale)
     assert force["residual_ratio"].max() < 1e-8
@@ -86,7 +89,7 @@ def test_a_squeezed_then_sheared_plate_with_friction_matches_the_driven_block(tm
     fm, fd = moving.summary["friction"], driven.summary["friction"]
     assert fm["slip_nodes"] > 100
     assert abs(fm["dissipation"] / fd["dissipation"] - 1.0) < 1e-10
-    ratio = hm["force_x"][-2:] / -hm["force_z"][-2:]
+    ratio = hm["block-punch_force_x"][-2:] / -hm["block-punch_force_z"][-2:]
     assert 0.2 < ratio[0] < ratio[1] <= 0.3 * (1.0 + 1e-9)
 
 

@@ -42,7 +42,7 @@ def test_mould_example_heats_the_part_and_balances_the_energy(tmp_path):
     res = read_results(out)
     q = res.history["mould-part_heat_flow"]
     assert q.size == 2 and np.all(q > 0)  # from the mould into the part
-    assert np.all(res.history["contact_nodes"] > 0)
+    assert np.all(res.history["mould-part_contact_nodes"] > 0)
     b = res.body("part")
     rest = b.arrays(0)
     top = np.abs(rest["points"][:, 2] - 0.01) < 1e-9  # the contact face
