@@ -105,3 +105,20 @@ def test_each_pair_needs_its_conductance(tmp_path):
     d["contact"][2].pop("conductance")
     with pytest.raises(InputError, match=r"gap conductance.*contact\[2\]\.conductance"):
         parse_scenario(d, tmp_path / "stack.toml")
+
+
+@pytest.mark.parametrize(("key", "value"), [("max_active_set_iterations", 7),
+                                            ("max_newton_iterations", 3),
+                                            ("max_cutbacks", 2)])
+def test_a_system_limit_differing_between_pairs_is_refused(tmp_path, key, value):
+    # the pairs are one system with one limit (the first pair's): another pair's value
+    # would be ignored
+    from tetcontact.errors import InputError
+
+    d = _stack(True)
+    d["contact"][2][key] = value
+    with pytest.raises(InputError, match=rf"differs from the first pair's.*contact\[2\]\.{key}"):
+        parse_scenario(d, tmp_path / "stack.toml")
+    for c in d["contact"]:  # the same in every pair: the run's
+        c[key] = value
+    assert getattr(parse_scenario(d, tmp_path / "stack.toml").run, key) == value

@@ -312,6 +312,9 @@ def _drop_thermal(d: dict) -> None:
      "contact[0].heat_partition", "thermal key"),
     (lambda d: d["contact"][0].update(heat_partition=0.5), "contact[0].heat_partition",
      "frictional heat of a mortar pair is not available"),
+    # mortar friction generates no heat: a thermal run with it would leave the heat out
+    (lambda d: d["contact"][0].update(friction=0.3), "contact[0].friction",
+     "frictional heat of a mortar pair is not computed"),
 ])
 def test_bad_thermal_input_is_one_line_naming_the_key(edit, key, words):
     msg = _refusal(_series(edit))

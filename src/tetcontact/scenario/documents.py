@@ -54,6 +54,9 @@ SUPPORTED_BODIES = (f"the node-to-surface formulations ({', '.join(FORMULATIONS)
                     f"every pair by formulation = \"{MORTAR}\" (the default when the bodies "
                     "are not one deformable and one rigid)")
 
+#: a mortar stepper's options that hold for the whole system of pairs (one value)
+SYSTEM_OPTION_KEYS = ("max_active_set_iterations", "max_newton_iterations", "max_cutbacks")
+
 
 def default_formulation(bodies: Any) -> str | None:
     """The formulation of a pair that names none (docs/scenario.md, "Many bodies and
@@ -199,6 +202,16 @@ def _check_bodies(p: Parts) -> None:
             if kinds[names[c.slave]] != "deformable":
                 raise KeyedError(f"slave '{c.slave}' is rigid; the slave carries the contact "
                                  "pressure and must be deformable", (*key, "slave"))
+    # the stepper's limits are the whole system's: the run reads the first pair's
+    # (build._run), so another pair's different value would be ignored
+    _, first = p.contacts[0]
+    for key, c in p.contacts[1:]:
+        for k in SYSTEM_OPTION_KEYS:
+            mine, theirs = getattr(c, k), getattr(first, k)
+            if mine != theirs:
+                raise KeyedError(f"{k} = {mine} differs from the first pair's ({theirs}): the "
+                                 "mortar pairs are solved as one system with one limit; give "
+                                 "it once in [run], or the same in every pair", (*key, k))
     _check_moving_rigid(p, MORTAR, 0.0)
 
 

@@ -29,8 +29,8 @@ def check_thermal(p: Any) -> None:
     it: every deformable body's material has a conductivity (a transient run: a density
     and a heat capacity too); every pair has a conductance; a rigid body of a pair (node
     to surface or mortar) needs its temperature; a mortar pair no frictional heat
-    (``heat_partition``); a finite-strain material's expansion only against a rigid body
-    (node to surface).
+    (``heat_partition``, ``friction`` > 0); a finite-strain material's expansion only
+    against a rigid body (node to surface).
 
     Raises:
         KeyedError: at the key of the first problem.
@@ -70,6 +70,13 @@ def check_thermal(p: Any) -> None:
             raise KeyedError("the frictional heat of a mortar pair is not available (mortar "
                              "is frictionless; frictional heating runs node to surface, a "
                              "deformable body against a rigid one)", (*key, "heat_partition"))
+        if c.formulation == MORTAR and getattr(c, "friction", 0.0) > 0.0:
+            # mortar friction generates no heat (the run would leave it out)
+            raise KeyedError(f"a thermal run with Coulomb friction in a mortar pair "
+                             f"(friction = {c.friction:g}) is not available: the frictional "
+                             "heat of a mortar pair is not computed (frictional heating runs "
+                             "node to surface, a deformable body against a rigid one); give "
+                             "friction = 0", (*key, "friction"))
         if c.conductance is None:
             raise KeyedError(f"run.thermal = \"{mode}\" needs the pair's gap conductance: "
                              "give conductance = h [W/(m^2 K)] or { h0, h1 }",
