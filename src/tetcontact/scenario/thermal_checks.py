@@ -67,8 +67,8 @@ def check_thermal(p: Any) -> None:
                              f"{' or '.join(repr(f) for f in THERMAL_FORMULATIONS)}, not "
                              f"'{c.formulation}'", (*key, "formulation"))
         if c.formulation == MORTAR and c.heat_partition is not None:
-            raise KeyedError("the frictional heat of a mortar pair is not available (mortar "
-                             "is frictionless; frictional heating runs node to surface, a "
+            raise KeyedError("the frictional heat of a mortar pair is not available (it is "
+                             "not computed; frictional heating runs node to surface, a "
                              "deformable body against a rigid one)", (*key, "heat_partition"))
         if c.formulation == MORTAR and getattr(c, "friction", 0.0) > 0.0:
             # mortar friction generates no heat (the run would leave it out)
