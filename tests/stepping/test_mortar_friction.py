@@ -228,3 +228,28 @@ def test_failure_states_the_solve_limit_with_friction(monkeypatch):
                        r"= 4 plus 2 for the friction's outer iterations\)") as e:
         st.advance()
     assert "\n" not in str(e.value)
+
+
+def test_friction_beside_a_neo_hookean_body_elsewhere_is_refused_at_the_pair_key(tmp_path):
+    # the stack of examples/stack.toml: the top block Neo-Hookean, friction on the pair
+    # of the two linear blocks low and mid; the system's Newton solves carry no friction
+    import tomllib
+    from pathlib import Path
+
+    from tetcontact.scenario import parse_scenario
+    from tetcontact.stepping.run import run_scenario
+
+    root = Path(__file__).resolve().parents[2]
+    d = tomllib.loads((root / "examples" / "stack.toml").read_text())
+    d["run"].update(steps=1)
+    d["run"].pop("snapshots", None)
+    for b in d["bodies"]:
+        if b["kind"] == "deformable":
+            b["mesh"]["size"] = 0.003
+        if b["name"] == "top":
+            b["material"]["model"] = "neo-hookean"
+    d["contact"][1]["friction"] = 0.3
+    with pytest.raises(InputError, match=r"contact\[1\]\.friction: .*Neo-Hookean body "
+                                         r"\('top'\)"):
+        run_scenario(parse_scenario(d, tmp_path / "stack.toml"), tmp_path / "out",
+                     quiet=True)
