@@ -129,3 +129,27 @@ def test_mortar_two_ranks_agree_with_serial(tmp_path: Path, low_kind: str, eleme
             assert np.abs(vm_b - vm_a).max() <= 1e-6 * max(np.abs(vm_a).max(), 1.0)
     assert own == parts
     assert (tmp_path / "petsc2" / "figures" / "state_t003.png").is_file()
+
+
+@pytest.mark.slow
+def test_mortar_friction_two_ranks_agree_with_serial(tmp_path: Path):
+    # a sliding hemisphere on a rigid one by mortar Coulomb friction: the slip nodes'
+    # linearized stiffness joins this rank's part of K, so it must be counted once in
+    # the ranks' sum (as the node-to-surface one); the step's forces are the serial ones
+    text = _case("rigid", "tet4").replace("x = 0.0, y = 0.0, z = -8e-4", "x = 4e-4, y = 0.0, z = -8e-4")
+    scenario = tmp_path / "case.toml"
+    scenario.write_text(text + "friction = 0.3\n")
+    res = {}
+    for label, ranks in (("serial", None), ("petsc2", 2)):
+        out = tmp_path / label
+        r = run(["run", str(scenario), "-o", str(out), "--quiet"], ranks=ranks)
+        assert r.returncode == 0, (label, r.stdout, r.stderr)
+        res[label] = tetcontact.read_results(out)
+    ref, par = res["serial"], res["petsc2"]
+    assert ref.summary["status"] == par.summary["status"] == "done"
+    pair = ref.summary["contact"]["pair"]
+    assert ref.summary["friction"]["pairs"][0]["slip_nodes"] > 0  # the slip block is used
+    cols = [f"{pair}_force_{c}" for c in "xyz"]
+    F_ref = np.column_stack([ref.history[c] for c in cols])
+    F = np.column_stack([par.history[c] for c in cols])
+    assert np.abs(F - F_ref).max() <= 1e-6 * np.abs(F_ref).max()

@@ -872,7 +872,11 @@ class MortarStepper:
             C, cv = sp.vstack([C, Ct], format="csr"), np.concatenate([cv, ct])
             f_ext = f_slip if f_ext is None else f_ext + f_slip
             tangential = (te, td)
-            K_lin = (self.K + K_slip).tocsr()  # the slip nodes' linearized friction
+            # the slip nodes' linearized friction; a distributed run: K is this rank's
+            # part, summed over the ranks, so the block is counted once (rank 0), as
+            # the node-to-surface one (FrictionlessStepper._solve)
+            K_lin = (self.K + K_slip).tocsr() if self.share is None or \
+                self.share.rank == 0 else self.K
         if self._held_modes is not None:
             self._check_held(C)
         t0 = time.perf_counter()
