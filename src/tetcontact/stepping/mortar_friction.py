@@ -133,15 +133,25 @@ class MortarFriction:
         sizes = [p.n for p in st.pairs]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])
         self.state = FrictionState(int(self.offsets[-1]))
+        # each slave node's stiffness [N/m], at the first step: the sum over the ranks
+        # of a distributed run is a collective, which the constructor (rank 0 builds the
+        # stepper before the others join) must not call
+        self.k_node: list[np.ndarray] | None = None
+        self.last: list[dict | None] = [None] * len(st.pairs)
+
+    def _node_stiffness(self, st) -> list[np.ndarray]:
+        """Each pair's slave nodes' mean diagonal stiffness ``(n,)`` [N/m] (every rank's
+        elements)."""
         dm = st.problem.dofmap
         diag = st._sum(st.K.diagonal())
-        self.k_node = [diag[dm.to_global(p.sb.name, np.arange(3 * p.n))].reshape(-1, 3)
-                       .mean(axis=1) for p in st.pairs]  # [N/m]
-        self.last: list[dict | None] = [None] * len(st.pairs)
+        return [diag[dm.to_global(p.sb.name, np.arange(3 * p.n))].reshape(-1, 3)
+                .mean(axis=1) for p in st.pairs]
 
     # ------------------------------------------------------------------ per step
     def begin(self, st, t: float, active: list[np.ndarray]) -> None:
         """The step's start: u0, the lagged bound g = mu lambda [Pa], the sets."""
+        if self.k_node is None:
+            self.k_node = self._node_stiffness(st)
         self.u0, self.t0, self.t = st.u.copy(), float(st.time), float(t)
         self.k = {}
         for k in self.frictional:
