@@ -135,8 +135,10 @@ def test_mortar_two_ranks_agree_with_serial(tmp_path: Path, low_kind: str, eleme
 def test_mortar_friction_two_ranks_agree_with_serial(tmp_path: Path):
     # a sliding hemisphere on a rigid one by mortar Coulomb friction: the slip nodes'
     # linearized stiffness joins this rank's part of K, so it must be counted once in
-    # the ranks' sum (as the node-to-surface one); the step's forces are the serial ones
-    text = _case("rigid", "tet4").replace("x = 0.0, y = 0.0, z = -8e-4", "x = 4e-4, y = 0.0, z = -8e-4")
+    # the ranks' sum (as the node-to-surface one; counted twice the step failed, exit 3),
+    # and the stepper's constructor calls no collective (it hung before step 0)
+    text = _case("rigid", "tet4").replace("x = 0.0, y = 0.0, z = -8e-4",
+                                          "x = 4e-4, y = 0.0, z = -8e-4")
     scenario = tmp_path / "case.toml"
     scenario.write_text(text + "friction = 0.3\n")
     res = {}
