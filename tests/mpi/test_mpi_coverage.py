@@ -25,6 +25,15 @@ pressure = [[0.0, 0.0], [3.0, 1.5e4]]
 """
 
 
+def _col(history, name: str) -> str:
+    """The history column ``name``: as written by a [source]/[target] run, or the pair's
+    ``PAIR_name`` of a [[bodies]] run."""
+    if name in history.dtype.names:
+        return name
+    (col,) = [n for n in history.dtype.names if n.endswith("_" + name) and "-" in n]
+    return col
+
+
 def _agree(tmp_path, text: str, body=None):
     case = tmp_path / "case.toml"
     case.write_text(text)
@@ -36,17 +45,18 @@ def _agree(tmp_path, text: str, body=None):
         assert error_lines(r.stderr) == []
         res[label] = tetcontact.read_results(out)
     ref, two = res["serial"], res["two"]
-    cols = ("force_x", "force_y", "force_z")
+    cols = tuple(_col(ref.history, c) for c in ("force_x", "force_y", "force_z"))
+    nodes = _col(ref.history, "contact_nodes")
     rigid = tuple(n for n in ref.history.dtype.names if n.startswith("punch_"))
     F_ref = np.column_stack([ref.history[c] for c in cols])
     F = np.column_stack([two.history[c] for c in cols])
     scale = np.abs(F_ref).max()
-    assert scale > 0.1 and ref.history["contact_nodes"][-1] >= 5  # it makes contact
+    assert scale > 0.1 and ref.history[nodes][-1] >= 5  # it makes contact
     assert np.abs(F - F_ref).max() <= 1e-6 * scale
     for c in rigid:  # the rigid body's placement [m, rad] and force [N], moment [N m]
         tol = 1e-9 if c[-2] in "ur" else 1e-6 * scale * (1.0 if c[-2] == "f" else 0.04)
         assert np.abs(two.history[c] - ref.history[c]).max() <= tol, c
-    assert list(two.history["contact_nodes"]) == list(ref.history["contact_nodes"])
+    assert list(two.history[nodes]) == list(ref.history[nodes])
     a, b = (ref, two) if body is None else (ref.body(body), two.body(body))
     assert b.files[0].suffix == ".pvtu"
     for i in range(len(a.files)):
@@ -113,7 +123,7 @@ formulation = "frictionless"
                  marks=pytest.mark.slow)])
 def test_rigid_body_two_ranks_agree_with_serial(tmp_path, rigid):
     ref = _agree(tmp_path, _rigid_case(rigid), body="block")
-    assert ref.history["contact_nodes"][-1] >= 5
+    assert ref.history[_col(ref.history, "contact_nodes")][-1] >= 5
     # the rigid body's series (a moving body) is written whole by rank 0
     assert all(f.suffix == ".vtu" for f in tetcontact.read_results(tmp_path / "two")
                .body("punch").files)
