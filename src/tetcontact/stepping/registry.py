@@ -234,25 +234,24 @@ class Formulation:
                       if hasattr(run, f.name)})
 
 
+# the finite-strain steppers of the node-to-surface formulations (a Neo-Hookean body)
+_FINITE_STRAIN = ("tetcontact.stepping.finite_strain", "FiniteStrainStepper",
+                  "FiniteStrainOptions")
+_FINITE_FRICTION = ("tetcontact.stepping.finite_friction", "FiniteStrainFrictionalStepper")
+
 _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
     Formulation("paper", "tetcontact.stepping.paper", "PaperStepper", "PaperOptions",
                 rigid=RIGID_FIXED),
     Formulation("frictionless", "tetcontact.stepping.frictionless", "FrictionlessStepper",
                 "FrictionlessOptions", friction=True, tables=True,
-                frictional=("tetcontact.stepping.coulomb", "FrictionalStepper"), finite_strain=(
-                    "tetcontact.stepping.finite_strain", "FiniteStrainStepper",
-                    "FiniteStrainOptions"),
-                finite_strain_frictional=("tetcontact.stepping.finite_friction",
-                                          "FiniteStrainFrictionalStepper"),
+                frictional=("tetcontact.stepping.coulomb", "FrictionalStepper"),
+                finite_strain=_FINITE_STRAIN, finite_strain_frictional=_FINITE_FRICTION,
                 rigid=RIGID_PRESCRIBED, rigid_load=True),
     # the same active set, under the name that says it takes run.friction (Coulomb); a
     # Neo-Hookean body: the same finite-strain steppers as "frictionless"
     Formulation("coulomb", "tetcontact.stepping.coulomb", "CoulombStepper",
-                "FrictionlessOptions", friction=True, tables=True, finite_strain=(
-                    "tetcontact.stepping.finite_strain", "FiniteStrainStepper",
-                    "FiniteStrainOptions"),
-                finite_strain_frictional=("tetcontact.stepping.finite_friction",
-                                          "FiniteStrainFrictionalStepper"),
+                "FrictionlessOptions", friction=True, tables=True,
+                finite_strain=_FINITE_STRAIN, finite_strain_frictional=_FINITE_FRICTION,
                 rigid=RIGID_PRESCRIBED, rigid_load=True),
     # every pair of the problem in one system; each pair's source is its slave; linear
     # and Neo-Hookean bodies (stepping/mortar_bodies.py), Coulomb friction per pair
