@@ -229,47 +229,24 @@ def test_bodies_run_equals_source_target_run_bitwise_named_by_body(tmp_path):
     assert (new_out / "figures" / "state_t002.png").is_file()
 
 
-def test_bodies_run_interrupted_then_resumed_equals_uninterrupted(tmp_path, monkeypatch):
+def test_bodies_run_interrupted_then_resumed_equals_uninterrupted(tmp_path, stop_before_step):
     """An interrupted [[bodies]] run resumes from its BODY_NNNN.vtu series, bit for bit."""
-    import tetcontact.stepping.run as run_module
     from tetcontact.stepping.run import Interrupted
 
     case = _write(tmp_path, NEW.replace("steps = 2", "steps = 3"), "new.toml")
     full, cut = tmp_path / "full", tmp_path / "cut"
     run_scenario(load_scenario(case), full, quiet=True)
-    begin = run_module.begin_step
-
-    def stop_at_3(stepper, k):
-        if k == 3:
-            raise KeyboardInterrupt
-        begin(stepper, k)
-
-    monkeypatch.setattr(run_module, "begin_step", stop_at_3)
+    restore = stop_before_step(3)
     with pytest.raises(Interrupted, match="after step 2"):
         run_scenario(load_scenario(case), cut, quiet=True)
     assert not (cut / "ball2_0003.vtu").exists()
-    monkeypatch.setattr(run_module, "begin_step", begin)
+    restore()
     (cut / "results.pvd").unlink()  # rebuilt from the ball2_NNNN.vtu files on disk
     run_scenario(load_scenario(case), cut, quiet=True, resume=True)
     assert _history_without_time(cut) == _history_without_time(full)
     for k in range(4):
         assert _arrays(cut / f"ball2_{k:04d}.vtu") == _arrays(full / f"ball2_{k:04d}.vtu")
     assert (cut / "results.pvd").read_bytes() == (full / "results.pvd").read_bytes()
-
-
-def _stopped_at(monkeypatch, k_stop: int):
-    """Patch the run's begin_step to stop before step ``k_stop``; returns the original."""
-    import tetcontact.stepping.run as run_module
-
-    begin = run_module.begin_step
-
-    def stop(stepper, k):
-        if k == k_stop:
-            raise KeyboardInterrupt
-        begin(stepper, k)
-
-    monkeypatch.setattr(run_module, "begin_step", stop)
-    return begin
 
 
 def test_pair_columns_follow_the_pair_as_written_rigid_first(tmp_path):
@@ -288,8 +265,8 @@ def test_pair_columns_follow_the_pair_as_written_rigid_first(tmp_path):
     assert np.array_equal(res.history["ball1_fx"], -res.history["ball1-ball2_force_x"])
 
 
-def test_resume_of_a_run_with_the_older_columns_continues_under_the_pairs(tmp_path,
-                                                                          monkeypatch):
+def test_resume_of_a_run_with_the_older_columns_continues_under_the_pairs(
+        tmp_path, monkeypatch, stop_before_step):
     """A [[bodies]] run written with the unprefixed columns (before they were the pair's)
     is continued: its rows rewritten under the pair's names, the file then the one an
     uninterrupted run writes (but the solve times); another header is refused."""
@@ -304,12 +281,12 @@ def test_resume_of_a_run_with_the_older_columns_continues_under_the_pairs(tmp_pa
                            (lambda pair: ("step", "time", *(f"x{i}" for i in range(12))),
                             "refused")):
         cut = tmp_path / outcome
-        begin = _stopped_at(monkeypatch, 2)
+        restore = stop_before_step(2)
         monkeypatch.setattr(target_problem, "target_pair_header", older)
         with pytest.raises(Interrupted, match="after step 1"):
             run_scenario(load_scenario(case), cut, quiet=True)
         monkeypatch.setattr(target_problem, "target_pair_header", target_pair_header)
-        monkeypatch.setattr("tetcontact.stepping.run.begin_step", begin)
+        restore()
         if outcome == "refused":
             with pytest.raises(InputError, match=r"cannot resume: history.csv in .* has the "
                                r"columns step,time,x0,x1,\.\.\. and this run writes step,time,"

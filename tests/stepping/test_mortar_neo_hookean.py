@@ -237,23 +237,15 @@ def test_rigid_limit_matches_the_node_to_surface_finite_strain_run(rubber_runs):
     assert s["status"] == "done" and s["certificate"]["residual"]["worst"] <= 1e-12
 
 
-def test_a_neo_hookean_mortar_run_resumes_bitwise(rubber_runs, monkeypatch):
-    import tetcontact.stepping.run as run_module
+def test_a_neo_hookean_mortar_run_resumes_bitwise(rubber_runs, stop_before_step):
 
     tmp, out = rubber_runs
     case = tmp / "mortar.toml"
     cut = tmp / "cut"
-    begin = run_module.begin_step
-
-    def stop_at_4(stepper, k):
-        if k == 4:
-            raise KeyboardInterrupt
-        begin(stepper, k)
-
-    monkeypatch.setattr(run_module, "begin_step", stop_at_4)
+    restore = stop_before_step(4)
     with pytest.raises(Interrupted, match="after step 3"):
         run_scenario(load_scenario(case), cut, quiet=True)
-    monkeypatch.setattr(run_module, "begin_step", begin)
+    restore()
     run_scenario(load_scenario(case), cut, quiet=True, resume=True)
 
     def history(d):

@@ -205,27 +205,19 @@ def test_a_turned_roller_sliding_on_a_block_carries_the_friction_moment(tmp_path
     assert abs(h["roller_my"][-1] / (-mu * lam.sum() * R) - 1.0) < 0.05
 
 
-def test_a_force_controlled_run_resumed_equals_the_uninterrupted_one(tmp_path, monkeypatch):
+def test_a_force_controlled_run_resumed_equals_the_uninterrupted_one(tmp_path, stop_before_step):
     """The body's coordinates are in the saved state: interrupted after step 2 and
     resumed, the history (its columns too) and both bodies' VTUs are the same bits."""
-    import tetcontact.stepping.run as run_module
     from tetcontact.stepping.run import Interrupted
 
     path = tmp_path / "case.toml"
     path.write_text(case("load = { force = { z = [[0.0, 0.0], [3.0, -60.0]] } }"))
     full, cut = tmp_path / "full", tmp_path / "cut"
     run_scenario(load_scenario(path), full, quiet=True)
-    begin = run_module.begin_step
-
-    def stop_at_3(stepper, k):
-        if k == 3:
-            raise KeyboardInterrupt
-        begin(stepper, k)
-
-    monkeypatch.setattr(run_module, "begin_step", stop_at_3)
+    restore = stop_before_step(3)
     with pytest.raises(Interrupted, match="after step 2"):
         run_scenario(load_scenario(path), cut, quiet=True)
-    monkeypatch.setattr(run_module, "begin_step", begin)
+    restore()
     (cut / "results.pvd").unlink()  # rebuilt from the VTUs on disk
     run_scenario(load_scenario(path), cut, quiet=True, resume=True)
 

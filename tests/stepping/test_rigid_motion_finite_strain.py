@@ -94,10 +94,9 @@ def test_a_squeezed_then_sheared_plate_with_friction_matches_the_driven_block(tm
 
 
 def test_a_force_controlled_neo_hookean_run_resumed_equals_the_uninterrupted_one(
-        tmp_path, monkeypatch):
+        tmp_path, stop_before_step):
     """The plate's coordinates are in the finite-strain state: interrupted after step 2
     and resumed, the history (its columns too) is the same bits."""
-    import tetcontact.stepping.run as run_module
     from tetcontact.stepping.run import Interrupted
 
     path = tmp_path / "case.toml"
@@ -106,17 +105,10 @@ def test_a_force_controlled_neo_hookean_run_resumed_equals_the_uninterrupted_one
                          model=NEO, mesh=PLATE))
     full, cut = tmp_path / "full", tmp_path / "cut"
     run_scenario(load_scenario(path), full, quiet=True)
-    begin = run_module.begin_step
-
-    def stop_at_3(stepper, k):
-        if k == 3:
-            raise KeyboardInterrupt
-        begin(stepper, k)
-
-    monkeypatch.setattr(run_module, "begin_step", stop_at_3)
+    restore = stop_before_step(3)
     with pytest.raises(Interrupted, match="after step 2"):
         run_scenario(load_scenario(path), cut, quiet=True)
-    monkeypatch.setattr(run_module, "begin_step", begin)
+    restore()
     run_scenario(load_scenario(path), cut, quiet=True, resume=True)
 
     def rows(out: Path):

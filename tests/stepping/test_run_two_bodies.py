@@ -154,24 +154,16 @@ def test_two_body_run_outputs(full):
     assert res.target_file is None
 
 
-def test_two_body_run_interrupted_then_resumed_bitwise(full, tmp_path, monkeypatch):
-    import tetcontact.stepping.run as run_module
+def test_two_body_run_interrupted_then_resumed_bitwise(full, tmp_path, stop_before_step):
 
     case = _write(tmp_path, CASE)
     cut = tmp_path / "cut"
-    begin = run_module.begin_step
-
-    def stop_at_3(stepper, k):
-        if k == 3:
-            raise KeyboardInterrupt
-        begin(stepper, k)
-
-    monkeypatch.setattr(run_module, "begin_step", stop_at_3)
+    restore = stop_before_step(3)
     with pytest.raises(Interrupted, match="after step 2"):
         run_scenario(load_scenario(case), cut, quiet=True)
     assert not (cut / "up_0003.vtu").exists()
     assert json.loads((cut / "summary.json").read_text())["status"] == "interrupted"
-    monkeypatch.setattr(run_module, "begin_step", begin)
+    restore()
     with pytest.raises(InputError, match="changed since the run"):
         run_scenario(load_scenario(_write(tmp_path, CASE.replace("steps = 3", "steps = 4"),
                                                  "more.toml")),

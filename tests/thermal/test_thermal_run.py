@@ -222,23 +222,16 @@ def test_example_thermal_blocks_runs(tmp_path):
     assert s["status"] == "done" and s["thermal"]["passes"] >= 4  # staggered: >1 per step
 
 
-def test_thermal_run_interrupted_then_resumed_bitwise(tmp_path, monkeypatch):
-    import tetcontact.stepping.run as run_module
+def test_thermal_run_interrupted_then_resumed_bitwise(tmp_path, stop_before_step):
 
     case = _write(tmp_path, _example(3))
     full, cut = tmp_path / "full", tmp_path / "cut"
     run_scenario(load_scenario(case), full, quiet=True)
-    begin = run_module.begin_step
-
-    def stop_at_3(stepper, k):
-        if k == 3 and stepper.__class__.__name__ != "MortarStepper":
-            raise KeyboardInterrupt
-        begin(stepper, k)
-
-    monkeypatch.setattr(run_module, "begin_step", stop_at_3)
+    restore = stop_before_step(
+        3, only=lambda stepper: stepper.__class__.__name__ != "MortarStepper")
     with pytest.raises(Interrupted, match="after step 2"):
         run_scenario(load_scenario(case), cut, quiet=True)
-    monkeypatch.setattr(run_module, "begin_step", begin)
+    restore()
     run_scenario(load_scenario(case), cut, quiet=True, resume=True)
 
     def history(out):
