@@ -19,7 +19,8 @@ from typing import BinaryIO, NamedTuple
 
 import numpy as np
 
-__all__ = ["RawElementBlock", "RawTags", "Truncated", "read_raw_tags", "TET_TYPES"]
+__all__ = ["NODES_PER_TYPE", "RawElementBlock", "RawTags", "Truncated", "read_raw_tags",
+           "TET_TYPES"]
 
 #: Gmsh element type numbers of the 4- and 10-node tetrahedra.
 TET_TYPES = (4, 11)
@@ -51,12 +52,26 @@ class RawTags(NamedTuple):
     blocks: list[RawElementBlock]
 
 
-def _nodes_per_element(gmsh_type: int) -> int:
-    # meshio's own table, so the walk agrees with what meshio read
-    from meshio._common import num_nodes_per_cell
-    from meshio.gmsh.common import _gmsh_to_meshio_type
+#: Nodes per element of each Gmsh element type meshio reads (the MSH format's table,
+#: Gmsh reference manual, "MSH file format"; checked against Gmsh's own
+#: ``gmsh.model.mesh.getElementProperties`` in tests/io/test_msh_tags.py).
+NODES_PER_TYPE: dict[int, int] = {
+    1: 2, 2: 3, 3: 4, 4: 4, 5: 8, 6: 6, 7: 5, 8: 3, 9: 6, 10: 9, 11: 10, 12: 27, 13: 18,
+    14: 14, 15: 1, 16: 8, 17: 20, 18: 15, 19: 13, 21: 10, 23: 15, 25: 21, 26: 4, 27: 5,
+    28: 6, 29: 20, 30: 35, 31: 56, 36: 16, 37: 25, 38: 36, 42: 28, 43: 36, 44: 45, 45: 55,
+    46: 66, 47: 49, 48: 64, 49: 81, 50: 100, 51: 121, 62: 7, 63: 8, 64: 9, 65: 10, 66: 11,
+    71: 84, 72: 120, 73: 165, 74: 220, 75: 286, 90: 40, 91: 75, 92: 64, 93: 125, 94: 216,
+    95: 343, 96: 512, 97: 729, 98: 1000, 106: 126, 107: 196, 108: 288, 109: 405, 110: 550,
+}
 
-    return int(num_nodes_per_cell[_gmsh_to_meshio_type[int(gmsh_type)]])
+
+def _nodes_per_element(gmsh_type: int) -> int:
+    try:
+        return NODES_PER_TYPE[int(gmsh_type)]
+    except KeyError:
+        # meshio reads none of these either, so a file that got here does not have one
+        raise Truncated(f"element type {int(gmsh_type)} is not a Gmsh element type "
+                        "meshio reads") from None
 
 
 def _fromfile(f: BinaryIO, dtype, count: int) -> np.ndarray:
