@@ -82,12 +82,14 @@ deepest penetration of all pairs, the tensile ratio of all their multipliers tog
 and the equilibrium of the whole system (``certificate.certify_mortar``), against the
 smallest ``pen_tol``.
 
-Coulomb friction (pairs with ``MortarOptions.friction`` > 0, tet4 slaves):
-``stepping/mortar_friction.py``, called at the solve (stick rows after the normal ones,
-eliminated at the rotated tangential DOFs; slip forces with the loads, their
-linearized stiffness added to K), after each solve
-(stick/slip), at the set changes and at the commit; the loop then also waits for the
-slip bound to settle. With every mu = 0 none of it runs.
+Coulomb friction (pairs with ``MortarOptions.friction`` > 0, tet4 slaves, linear or
+Neo-Hookean bodies): ``stepping/mortar_friction.py``, called at the solve (stick rows
+after the normal ones, eliminated at the rotated tangential DOFs; slip forces with the
+loads, their linearized stiffness added to K, or to every Newton tangent K_T(u) of a
+finite-strain system), after each solve (stick/slip), at the set changes and at the
+commit; the loop then also waits for the slip bound to settle. With every mu = 0 none
+of it runs. It reads the stepper through public names only (``hierarchical_bodies``,
+``sum_ranks``, ``couplings``, ``pairs``, ``K``, ``u``, ``time``).
 
 Resume is bitwise: the state holds u, every pair's active set and pressures one after the
 other (and the friction state); the solver is reset at every step (AMG reuses its
@@ -431,9 +433,19 @@ class MortarStepper:
         # Coulomb friction (stepping/mortar_friction.py); None: every pair frictionless
         self.friction = (MortarFriction(self, options.friction)
                          if any(m > 0.0 for m in options.friction) else None)
-        if self.friction is not None and not self.bodies.linear:
-            raise InputError("Coulomb friction in a mortar pair with a Neo-Hookean body is "
-                             "not available yet")
+
+    @property
+    def hierarchical_bodies(self) -> frozenset[str]:
+        """Names of the bodies whose DOFs the ``eliminate`` method takes in the
+        hierarchical basis ``u = H u_hat`` (a tri6 slave of some pair; empty for tri3
+        slaves only)."""
+        return frozenset(self._h_bodies)
+
+    def sum_ranks(self, a: np.ndarray) -> np.ndarray:
+        """``a`` summed over the ranks of a distributed run (each holds its own elements'
+        part of K and of the internal forces), ``a`` itself on one process; collective
+        under mpirun."""
+        return self._sum(a)
 
     # the first pair's set-up and state (the only pair of a one-pair problem)
     @property
@@ -898,14 +910,16 @@ class MortarStepper:
             u, lam = solve(cv, ud, f_ext, K_lin)
         else:
             # Newton: each correction du at u solves K_T du = f with C (u + du) = c and
-            # the driven DOFs at ud; C in the physical DOFs (C H^-1 u = C_phys u); no
-            # friction here (refused with a Neo-Hookean body at the constructor)
+            # the driven DOFs at ud; C in the physical DOFs (C H^-1 u = C_phys u); with
+            # friction C holds the stick rows and the slip nodes' linearized force
+            # (f_slip - K_slip u) joins the residual and K_slip the tangent
             Cp = C if not self._h_bodies or self.method != "eliminate" else \
                 self._constraints(cs, rows, t)[0]
             u, lam = self.bodies.newton(
                 lambda K, u, f: solve(cv - Cp @ u, ud - u[self.d_dofs], f, K, None),
                 self.u if start is None else start, f_ext, Cp, self.d_dofs,
-                min(p.h for p in self.pairs))
+                min(p.h for p in self.pairs),
+                spring=None if self.friction is None else K_slip)
         split = np.cumsum([r.size for r in rows])
         if tangential is not None:  # the stick multipliers [Pa]
             self.lam_t = lam[split[-1]:]

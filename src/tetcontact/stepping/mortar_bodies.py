@@ -42,7 +42,15 @@ solves: an inexact correction would stall Newton).
 
 Stresses of a finite-strain body are Cauchy's (``TotalLagrangian.measures``: von Mises,
 the largest over the element's quadrature points, as the node-to-surface finite-strain
-path reports it; the Voigt stress the volume-weighted mean over the points).
+path reports it; the Voigt stress the volume-weighted mean over the points), both of the
+elastic part F_e = F / theta of F = F_e F_th when a thermal stretch theta is set
+(``TotalLagrangian.set_thermal_stretch``; the Cauchy stress of F itself would count the
+free expansion as strain).
+
+Coulomb friction (``stepping/mortar_friction.py``) enters Newton as data of the solve:
+its stick rows are rows of C, its slip forces part of f_ext and their linearized
+stiffness E the ``spring`` of :meth:`MortarBodies.newton` (force ``-E u``, in the
+residual and the tangent).
 
 Not supported (refused with ``InputError``): a finite-strain body in a distributed
 (mpirun) mortar run. Thermal expansion of a finite-strain material is refused by the
@@ -196,7 +204,8 @@ class MortarBodies:
             return stress, von_mises(stress)
         cauchy = body.material.cauchy_stress
         vm = tl.measures(u, cauchy).von_mises
-        sig = cauchy(tl.deformation_gradients(u))  # (m, q, 3, 3)
+        # the stress of the elastic part F_e = F F_th^-1 (a thermal stretch), as measures
+        sig = cauchy(tl.elastic_part(tl.deformation_gradients(u)))  # (m, q, 3, 3)
         w = tl.weights / tl.weights.sum(axis=1, keepdims=True)
         s = np.einsum("mq,mqij->mij", w, sig)
         return np.stack([s[:, 0, 0], s[:, 1, 1], s[:, 2, 2], s[:, 1, 2], s[:, 0, 2],
@@ -204,8 +213,8 @@ class MortarBodies:
 
     # ------------------------------------------------------------------ Newton
     def newton(self, correct: Correction, u0: np.ndarray, f_ext: np.ndarray | None,
-               C: sp.csr_matrix, driven: np.ndarray, h: float
-               ) -> tuple[np.ndarray, np.ndarray]:
+               C: sp.csr_matrix, driven: np.ndarray, h: float,
+               spring: sp.csr_matrix | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Newton's method for a fixed active set and fixed integrals (module text).
 
         Args:
@@ -215,6 +224,10 @@ class MortarBodies:
             C: The active constraint rows in the physical DOFs ``(a, N)`` [m^2].
             driven: The driven DOFs ``(k,)``.
             h: The length scale [m] of the tolerances (the smallest pair's element size).
+            spring: A constant stiffness E ``(N, N)`` [N/m] whose force ``-E u`` acts
+                beside ``f_ext`` (friction's linearized slip block,
+                ``stepping/mortar_friction.py``): ``E u`` joins f_int and E the tangent;
+                None: none (the arithmetic without it).
 
         Returns:
             ``(u (N,), lambda (a,))`` at the converged iterate.
@@ -226,7 +239,15 @@ class MortarBodies:
         """
         u = np.array(u0, dtype=np.float64)
         fe = np.zeros(u.size) if f_ext is None else f_ext
-        f_int = self.internal_force(u)
+        if spring is None:
+            internal, tangent = self.internal_force, self.tangent
+        else:
+            def internal(v):
+                return self.internal_force(v) + spring @ v
+
+            def tangent(v):
+                return (self.tangent(v) + spring).tocsr()
+        f_int = internal(u)
         free = np.ones(u.size, dtype=bool)
         free[driven] = False
         floor = self.shear_modulus * h * h
@@ -246,11 +267,11 @@ class MortarBodies:
                     f"Newton did not converge in {self.max_newton} iterations (residual "
                     f"{res:.3g} N against {RESIDUAL_RTOL * scale:.3g} N, increment "
                     f"{step_norm:.3g} m)")
-            du, lam = correct(self.tangent(u), u, fe - f_int)
+            du, lam = correct(tangent(u), u, fe - f_int)
             alpha = 1.0
             for _ in range(LINE_SEARCH_HALVINGS + 1):
                 try:
-                    f_try = self.internal_force(u + alpha * du)
+                    f_try = internal(u + alpha * du)
                     break
                 except InvertedIterate:
                     alpha *= 0.5

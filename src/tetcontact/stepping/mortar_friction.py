@@ -125,7 +125,7 @@ class MortarFriction:
         if len(self.mu) != len(st.pairs):
             raise InputError(f"{len(self.mu)} friction coefficients for {len(st.pairs)} "
                              "mortar pairs")
-        if st._h_bodies:
+        if st.hierarchical_bodies:
             raise InputError("Coulomb friction in a mortar pair needs tet4 slave bodies (a "
                              "tet10 slave's lumped D is diagonal only in the hierarchical "
                              "basis); use element = \"tet4\" or friction = 0")
@@ -137,13 +137,17 @@ class MortarFriction:
         # of a distributed run is a collective, which the constructor (rank 0 builds the
         # stepper before the others join) must not call
         self.k_node: list[np.ndarray] | None = None
-        self.last: list[dict | None] = [None] * len(st.pairs)
+        # a finite-strain system: the master's motion weighted at the anchors (module
+        # text, "Finite strain")
+        self.finite = not st.bodies.linear
+        self.anchor_w: dict[int, sp.csr_matrix] = {}
+        self.has_anchor: dict[int, np.ndarray] = {}
 
     def _node_stiffness(self, st) -> list[np.ndarray]:
         """Each pair's slave nodes' mean diagonal stiffness ``(n,)`` [N/m] (every rank's
         elements)."""
         dm = st.problem.dofmap
-        diag = st._sum(st.K.diagonal())
+        diag = st.sum_ranks(st.K.diagonal())
         return [diag[dm.to_global(p.sb.name, np.arange(3 * p.n))].reshape(-1, 3)
                 .mean(axis=1) for p in st.pairs]
 
@@ -154,6 +158,9 @@ class MortarFriction:
             self.k_node = self._node_stiffness(st)
         self.u0, self.t0, self.t = st.u.copy(), float(st.time), float(t)
         self.k = {}
+        if self.finite:
+            self._anchor_weights(st)
+            self.u_lag = self.u0
         for k in self.frictional:
             p, sl = st.pairs[k], self._slice(k)
             n = p.n
@@ -168,6 +175,41 @@ class MortarFriction:
             self.k[k]["stick"] |= active[k] & ~p.active
         self.outer, self.d_change, self.flips = 0, 0.0, 0
         self.change, self.scale = np.inf, 0.0
+
+    def _anchor_weights(self, st) -> None:
+        """Each frictional pair's anchor weights ``A_j = M0_j / d0_j`` ``(n_slave,
+        n_master)`` (rows of the slave nodes that overlap the master at the (sub-)step's
+        start, integrals at the start's positions) and which nodes have one ``(n_slave,)``
+        (a deformable master only: a rigid master's rows of A and of M / d give the same
+        translation)."""
+        self.anchor_w, self.has_anchor = {}, {}
+        frictional = [k for k in self.frictional if st.pairs[k].mb.kind == DEFORMABLE]
+        if not frictional:
+            return
+        starts = st.couplings(st.u, st.time)
+        for k in frictional:
+            p, c0 = st.pairs[k], starts[k]
+            ok = c0.d > 0.0
+            A = (sp.diags(1.0 / c0.d[ok]) @ c0.M[ok]).tocoo()
+            self.anchor_w[k] = sp.csr_matrix((A.data, (c0.nodes[ok][A.row], A.col)),
+                                             shape=(p.n, p.mb.mesh.n_points))
+            has = np.zeros(p.n, dtype=bool)
+            has[c0.nodes[ok]] = True
+            self.has_anchor[k] = has
+
+    def _master_weights(self, k: int, c, r: np.ndarray | None = None) -> sp.csr_matrix:
+        """The weights ``(r.size, n_master)`` [m^2] of the master's motion in the slip of
+        pair k's rows ``r`` of the integrals ``c`` (None: every row): ``d_j A_j`` at a
+        node with an anchor in a finite-strain system, else (and always at small strain)
+        ``M_j``."""
+        if k not in self.anchor_w:
+            return c.M if r is None else c.M[r]
+        r = np.arange(c.nodes.size) if r is None else r
+        M = c.M[r]
+        nodes = c.nodes[r]
+        has = self.has_anchor[k][nodes]
+        return (sp.diags(np.where(has, c.d[r], 0.0)) @ self.anchor_w[k][nodes]
+                + sp.diags((~has).astype(np.float64)) @ M).tocsr()
 
     def limit(self, max_iter: int) -> int:
         """Solves per step before ``RunFailure`` (module text)."""
@@ -214,7 +256,13 @@ class MortarFriction:
         u0s = dm.split(self.u0)[p.sb.name].reshape(-1, 3)
         wm = self._master_motion(st, k, np.zeros(st.N) if p.mb.kind == DEFORMABLE else None)
         # deformable master: wm = -u0m; rigid: wm = (t - t0) v
-        return B, np.einsum("ij,ij->i", tv, c.D_full[r] @ u0s + c.M[r] @ wm)
+        b = c.D_full[r] @ u0s + c.M[r] @ wm
+        if k in self.anchor_w:
+            # finite strain: the master's motion at the anchors, (W - M) lagged at the
+            # last solve (module text, "Finite strain")
+            b = b + (self._master_weights(k, c, r) - c.M[r]) @ self._master_motion(
+                st, k, self.u_lag)
+        return B, np.einsum("ij,ij->i", tv, b)
 
     def terms(self, st, cs, rows: list[np.ndarray], t: float
               ) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
@@ -301,8 +349,8 @@ class MortarFriction:
             d = np.zeros(n)
             d[c.nodes] = c.d
             # the nodal slip over the step [m] at the integrals of the solve
-            ws = c.D_full @ parts[p.sb.name].reshape(-1, 3) - c.M @ self._master_motion(
-                st, k, u)
+            ws = c.D_full @ parts[p.sb.name].reshape(-1, 3) - self._master_weights(
+                k, c) @ self._master_motion(st, k, u)
             s = np.zeros((n, 3))
             ok = c.d > 0
             s[c.nodes[ok]] = tangential_part(ws[ok], c.normals[ok]) / c.d[ok, None]
@@ -315,6 +363,8 @@ class MortarFriction:
             self.d_change = max(self.d_change, ss.d_change)
             changed = changed or ss.changed
             self.flips += ss.to_slip.size + ss.to_stick.size
+        if self.finite:
+            self.u_lag = u
         return changed
 
     def set_change(self, k: int, release: np.ndarray, add: np.ndarray) -> None:

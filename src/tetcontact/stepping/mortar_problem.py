@@ -344,7 +344,6 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
                                velocity=np.asarray(b.velocity, dtype=float)))
     slaves, masters, choices = [], [], []
     elements = {b.name: b.solid.element for b in scenario.bodies if b.kind == DEFORMABLE}
-    by_name = {b.name: b for b in scenario.bodies}
     for contact in scenario.contacts:
         slave, choice = choose_slave(scenario, meshes, contact.slave, contact.pair)
         if contact.friction > 0.0 and ELEMENTS[elements[slave]].order != 1:
@@ -352,15 +351,6 @@ def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers
                              f"a tet4 slave, and its slave '{slave}' is "
                              f"{elements[slave]}; use element = \"tet4\" for it or "
                              "friction = 0")
-        # any finite-strain body of the system, not only the pair's: its Newton solves
-        # carry no friction (MortarStepper refuses the system, without the key)
-        finite = [n for n in (*contact.pair, *elements) if n in elements
-                  and not material_of(by_name[n].solid).is_linear]
-        if contact.friction > 0.0 and finite:
-            raise InputError(f"{contact.key}.friction: Coulomb friction in a mortar pair with "
-                             f"a Neo-Hookean body ('{finite[0]}') in the system is not "
-                             "available yet; friction = 0 for this pair, or a linear-elastic "
-                             "material")
         slaves.append(slave)
         masters.append(next(n for n in contact.pair if n != slave))
         choices.append(choice)
