@@ -28,8 +28,6 @@ REFUSED = {
         ("a load-controlled rigid body with Coulomb friction", "bodies[1].load"),
     ("neo-hookean", MU, "rigid load-controlled"):
         ("a load-controlled rigid body with Coulomb friction", "bodies[1].load"),
-    ("neo-hookean", MU, "deformable"):
-        ("Coulomb friction in a mortar pair with a Neo-Hookean body", "contact[0].friction"),
 }
 
 CELLS = list(itertools.product(("linear", "neo-hookean"), (0.0, MU),
