@@ -164,7 +164,9 @@ def test_tet10_slave_with_friction_is_refused_in_one_line(tmp_path, monkeypatch)
     assert "\n" not in str(e.value)
 
 
-def test_friction_with_a_neo_hookean_body_is_refused_in_one_line(tmp_path, monkeypatch):
+def test_friction_with_a_neo_hookean_body_runs(tmp_path, monkeypatch):
+    """examples/two_blocks_friction.toml with its first block Neo-Hookean (refused in one
+    line before): the pair's friction columns, |F_t| = mu F_n of the full slide."""
     from pathlib import Path
 
     from tetcontact.stepping.run import run_scenario
@@ -173,11 +175,14 @@ def test_friction_with_a_neo_hookean_body_is_refused_in_one_line(tmp_path, monke
     src = Path(__file__).parents[2] / "examples" / "two_blocks_friction.toml"
     text = src.read_text().replace('material = { E = 5.0e7, nu = 0.3 }',
                                    'material = { model = "neo-hookean", E = 5.0e7, nu = 0.3 }',
-                                   1)
+                                   1).replace("steps = 4", "steps = 1")
     assert "neo-hookean" in text
-    with pytest.raises(InputError, match=r"^contact\[0\]\.friction: .*Neo-Hookean") as e:
-        run_scenario(_scenario(tmp_path, text), tmp_path / "out", quiet=True)
-    assert "\n" not in str(e.value)
+    run_scenario(_scenario(tmp_path, text), tmp_path / "out", quiet=True)
+    lines = (tmp_path / "out" / "history.csv").read_text().splitlines()
+    row = dict(zip(lines[0].split(","), lines[1].split(","), strict=True))
+    assert int(row["low-up_stick_nodes"]) == 0 and int(row["low-up_slip_nodes"]) > 0
+    ratio = float(row["low-up_tangential_force"]) / float(row["low-up_normal_force"])
+    assert abs(ratio / 0.3 - 1.0) < 1e-3
 
 
 @pytest.mark.parametrize("method", ["eliminate", "saddle"])
@@ -230,9 +235,11 @@ def test_failure_states_the_solve_limit_with_friction(monkeypatch):
     assert "\n" not in str(e.value)
 
 
-def test_friction_beside_a_neo_hookean_body_elsewhere_is_refused_at_the_pair_key(tmp_path):
+def test_friction_beside_a_neo_hookean_body_elsewhere_runs(tmp_path):
     # the stack of examples/stack.toml: the top block Neo-Hookean, friction on the pair
-    # of the two linear blocks low and mid; the system's Newton solves carry no friction
+    # of the two linear blocks low and mid (refused at contact[1].friction before): the
+    # system's Newton solves carry the friction
+    import json
     import tomllib
     from pathlib import Path
 
@@ -249,7 +256,8 @@ def test_friction_beside_a_neo_hookean_body_elsewhere_is_refused_at_the_pair_key
         if b["name"] == "top":
             b["material"]["model"] = "neo-hookean"
     d["contact"][1]["friction"] = 0.3
-    with pytest.raises(InputError, match=r"contact\[1\]\.friction: .*Neo-Hookean body "
-                                         r"\('top'\)"):
-        run_scenario(parse_scenario(d, tmp_path / "stack.toml"), tmp_path / "out",
-                     quiet=True)
+    run_scenario(parse_scenario(d, tmp_path / "stack.toml"), tmp_path / "out", quiet=True)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "done"
+    for name, c in summary["certificate"].items():
+        assert not c["checked"] or c["worst"] <= c["tolerance"], (name, c)
