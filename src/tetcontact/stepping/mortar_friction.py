@@ -1,7 +1,7 @@
-"""Coulomb friction in dual mortar pairs (small strain): the tangential law of the
-:class:`~tetcontact.stepping.mortar.MortarStepper`, called at four points of its step
-(the stick rows and slip forces of a solve, the update after it, the set changes, the
-commit) and by its results.
+"""Coulomb friction in dual mortar pairs (linear and Neo-Hookean bodies): the tangential
+law of the :class:`~tetcontact.stepping.mortar.MortarStepper`, called at four points of
+its step (the stick rows and slip forces of a solve, the update after it, the set
+changes, the commit) and by its results.
 
 Per pair a friction coefficient mu (``[[contact]] friction``; 0: the pair is
 frictionless and none of this runs for it; every pair 0: the stepper has no
@@ -56,9 +56,40 @@ that says so. (The normal set has no ping-pong guard here, as the frictionless m
 search has none; none was needed in the cases of the tests.) The certificate adds the
 cone and stick-slip conditions of every frictional pair (``certificate.certify_mortar``).
 
+Finite strain (a Neo-Hookean body in the system, ``stepping/mortar_bodies.py``). Every
+solve of the search is Newton's method at fixed integrals; the stick rows are rows of its
+constraints C (each correction meets them exactly), the slip forces part of its f_ext and
+their stiffness ``B^T k (I - d d^T) B`` the ``spring`` of ``MortarBodies.newton`` (in the
+residual as ``-E u`` and in every tangent K_T(u) + E). The slip is measured as the
+node-to-surface finite-strain friction measures it (stepping/finite_friction.py): the
+motion of the slave's material point against the master's material point it was on at
+the start of the (sub-)step (its anchor), in the current tangent plane. The anchor of
+node j is the master point ``A_j x^m`` with ``A_j = M0_j / d0_j``, the integrals at the
+start's positions (``_anchor_weights``; nodes without overlap there: the current
+``M_j / d_j``), carried by the master as it deforms and moves:
+
+    s_j = P_j ((u_j - u0_j) - A_j (w - w0)^master)   [m]  (the weights W_j = d_j A_j)
+
+Under a rigid motion superposed on both bodies (rotation R) it is R times the slip
+without it (tested: 0.3 rad), while the small-strain measure above weights the master's
+motion at the current integrals, ``M_j / d_j``: the master points under j *now*, so a
+slip delta reads ``P delta`` instead of ``R delta``. (For a rigid master, moving at a
+constant velocity, both are the same translation.) The rows keep the current D, M (the
+forces reach the master through the current integrals, as the normal ones and the
+results' forces do), so the step's start value of a row becomes
+``t . (D u0^s - M w0 + (W - M)(w_lag - w0))``, with w_lag the master displacement of the
+last solve (the integrals of a solve are those of the last solution): at the accepted
+solution the rows are ``t . W``-exact, ``s_j = 0`` at a stick node. As in the small-strain
+law, a node that touches within the step counts the whole step's tangential motion.
+Sub-steps (cut-backs) are steps here: each begins, iterates and commits the friction
+(``outer`` holds one entry per sub-step). A Newton or friction failure in a sub-step is
+cut back; below the smallest sub-step the run stops (``RunFailure``, exit 3).
+
 State (resume): one :class:`~tetcontact.stepping.tangential.FrictionState` over every
 pair's slave nodes, pair after pair (anchors: the slave displacement of the last step;
-frictionless pairs: empty rows); the step's start u0 is the stepper's u.
+frictionless pairs: empty rows); the step's start u0 is the stepper's u (finite strain:
+the anchor weights are the integrals at u0, recomputed at every (sub-)step's start, so
+the resume is bitwise).
 """
 
 from __future__ import annotations
