@@ -165,7 +165,7 @@ def test_tet10_slave_with_friction_is_refused_in_one_line(tmp_path, monkeypatch)
 
 
 def test_friction_with_a_neo_hookean_body_runs(tmp_path, monkeypatch):
-    """examples/two_blocks_friction.toml with its first block Neo-Hookean (refused in one
+    """examples/two_blocks_friction.toml with its upper block Neo-Hookean (refused in one
     line before): the pair's friction columns, |F_t| = mu F_n of the full slide."""
     from pathlib import Path
 

@@ -13,7 +13,7 @@ import json
 import numpy as np
 import pytest
 from test_mortar_friction import MU, _blocks
-from test_mortar_friction_limits import E, NU, STEPS, VX, VZ, _differences, _meshes, _top_path
+from test_mortar_friction_limits import NU, STEPS, VX, VZ, E, _differences, _meshes, _top_path
 
 from tetcontact.contact.target import RigidTarget
 from tetcontact.materials.neo_hookean import NeoHookean
