@@ -115,7 +115,7 @@ def test_slip_is_unchanged_by_a_superposed_rotation():
             parts[b.name] = ((X + shift - centre) @ R.T + centre - X).ravel()
         u = np.concatenate([parts[b.name] for b in st.problem.bodies])
         cs = st.couplings(u, 1.0)
-        rows = [np.flatnonzero(st._usable(c, k)) for k, c in enumerate(cs)]
+        rows = [np.flatnonzero(c.d > 0.0) for c in cs]  # every overlapping node
         fr.after_solve(st, cs, rows, u, [np.zeros(p.n) for p in st.pairs], np.zeros(0))
         X = st.pairs[0].sb.mesh.points
         touching = np.intersect1d(cs[0].nodes[rows[0]],

@@ -195,7 +195,8 @@ class MortarBodies:
         """Body ``body``'s Voigt stresses ``(m, 6)`` [Pa] (xx, yy, zz, yz, xz, xy) and von
         Mises ``(m,)`` [Pa] at its displacements ``u (3n,)`` [m]: small strain for a linear
         body; Cauchy for a finite-strain one (module text). A distributed run: the rows
-        of this rank's own cells only ``(m_r, ...)`` (``own_cells``)."""
+        of this rank's own cells only ``(m_r, ...)`` (``own_cells``). With a thermal
+        stretch theta (F = F_e F_th, F_th = theta I) both are the stresses of F_e."""
         tl = self.tl.get(body.name)
         if tl is None:
             cells = self.own_cells(body.name, body.mesh.cells)
