@@ -92,6 +92,21 @@ def test_partial_slip_of_neo_hookean_blocks_settles():
         assert f.stick_slip < 1e-12 and res.certificate.cone < 1e-8
 
 
+def test_friction_that_does_not_settle_stops_with_a_run_failure(monkeypatch):
+    """A Neo-Hookean step out of solves with friction stops with one RunFailure line
+    (exit 3) that says how many it had, never a result."""
+    from tetcontact.errors import RunFailure
+    from tetcontact.stepping import mortar_friction
+
+    monkeypatch.setattr(mortar_friction, "MAX_OUTER_ITERATIONS", 2)
+    st = MortarStepper(_neo(_blocks(1e-4, nu=0.3)), "up", "low", 1.0, "superlu",
+                       MortarOptions(friction=(MU,), max_active_set_iterations=4))
+    with pytest.raises(RunFailure, match=r"mortar Coulomb friction did not settle at step 1 "
+                       r".*after 6 solves") as e:
+        st.advance()
+    assert "\n" not in str(e.value) and st.step == 0
+
+
 def test_slip_is_unchanged_by_a_superposed_rotation():
     """The finite-strain slip of a node is its motion against the master material point
     it was on at the step's start (the anchor, start integrals), in the current tangent

@@ -82,8 +82,10 @@ last solve (the integrals of a solve are those of the last solution): at the acc
 solution the rows are ``t . W``-exact, ``s_j = 0`` at a stick node. As in the small-strain
 law, a node that touches within the step counts the whole step's tangential motion.
 Sub-steps (cut-backs) are steps here: each begins, iterates and commits the friction
-(``outer`` holds one entry per sub-step). A Newton or friction failure in a sub-step is
-cut back; below the smallest sub-step the run stops (``RunFailure``, exit 3).
+(``outer`` holds one entry per sub-step). A failed Newton solve is cut back (below the
+smallest sub-step: ``RunFailure``, exit 3); a friction that does not settle within the
+solves of :meth:`MortarFriction.limit` stops the run at once (``RunFailure``, exit 3:
+as the frictionless search's failure, ``finite_strain.cut_back`` does not retry it).
 
 State (resume): one :class:`~tetcontact.stepping.tangential.FrictionState` over every
 pair's slave nodes, pair after pair (anchors: the slave displacement of the last step;
