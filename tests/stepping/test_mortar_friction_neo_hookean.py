@@ -185,21 +185,27 @@ def _mortar_finite(up, low, dofs, E_low: float):
     return out
 
 
-@pytest.mark.slow
 def test_rigid_limit_against_node_to_surface_finite_strain_coulomb():
     """A Neo-Hookean block pressed (steps 1-2) then sheared (partial slip, then full
     slide at step 8) on a Neo-Hookean block 10^4 times stiffer, against node-to-surface
     finite-strain Coulomb on a rigid plane with the same block mesh: normal and
     tangential forces within 1e-4 (measured 5.46e-5 and 5.25e-5; the linear pair's
-    5.4e-5, 5.3e-5), 10 times less at 10^5 (5.46e-6, 5.25e-6: the stiff block's
-    compliance); the same stick nodes at every step (4, 4, 10, 9, 7, 4, 1, 0)."""
+    5.44e-5, 5.29e-5); the same stick nodes at every step (4, 4, 10, 9, 7, 4, 1, 0)."""
     up, low, dofs = _meshes()
     ref = _node_to_surface_finite(up, low, dofs)
     sticks = [s for _, s in ref]
     assert max(sticks[2:]) >= 8 and sticks[7] == 0
     m4 = _mortar_finite(up, low, dofs, 1e4 * E)
-    d4 = _differences(m4, ref)
-    assert max(d4) < 1e-4 and [s for _, s in m4] == sticks
+    assert max(_differences(m4, ref)) < 1e-4 and [s for _, s in m4] == sticks
+
+
+@pytest.mark.slow
+def test_rigid_limit_difference_is_the_master_compliance():
+    """The same at 10^4 and 10^5: the difference falls 10 times (measured 5.46e-6,
+    5.25e-6 at 10^5), linear in 1 / stiffness ratio: the stiff block's compliance."""
+    up, low, dofs = _meshes()
+    ref = _node_to_surface_finite(up, low, dofs)
+    d4 = _differences(_mortar_finite(up, low, dofs, 1e4 * E), ref)
     d5 = _differences(_mortar_finite(up, low, dofs, 1e5 * E), ref)
     for a, b in zip(d4, d5, strict=True):
         assert a / b == pytest.approx(10.0, rel=0.1)
