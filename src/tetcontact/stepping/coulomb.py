@@ -60,6 +60,8 @@ are counted per step (summary.json ``friction.outer_iterations``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from tetcontact.contact.frames import tangent_basis
@@ -75,10 +77,12 @@ from tetcontact.stepping.tangential import (
     SPRING_CAP,
     STICK_BAND,
     FrictionState,
+    carried_anchors,
     friction_summary,
     settled_stick,
     slip_block,
     slip_bound,
+    tangential_forces,
     tangential_part,
     update_stick_slip,
 )
@@ -109,7 +113,7 @@ class FrictionalStepper(FrictionlessStepper):
 
     def __init__(self, context, options=None):
         super().__init__(context, options)
-        if self.mu > 0.0:  # load control with it: refused by the registry
+        if self.mu > 0.0:
             self.fric = FrictionState(self.n)
 
     def _solve_substep(self, t: float) -> tuple[float, int, int]:
@@ -139,6 +143,9 @@ class FrictionalStepper(FrictionlessStepper):
         p, normal = self.p.copy(), self.normal.copy()
         anchor = fr.anchor.copy()
         rb = self.rigid
+        # a load-controlled body: its coordinates converge with the sets (_balance_friction)
+        controlled = rb is not None and rb.loaded.size > 0
+        loads = rb.motion.loads(t) if controlled else None
         if rb is not None:
             # the anchors move with the target: a node that sticks follows its surface
             pl_start = rb.placement(self.q)
@@ -178,6 +185,12 @@ class FrictionalStepper(FrictionlessStepper):
             for _inner in range(1, self.max_iter + 1):
                 solves += 1
                 nodes = np.flatnonzero(active)
+                if controlled and not nodes.size:
+                    # no contact: nothing holds the body; its force moves it to the first one
+                    q = rb.move_to_contact(self.target, q, loads,
+                                           X[cand] + u.reshape(-1, 3)[cand], self.pen_tol,
+                                           self.step + 1, t)
+                    self._pl = rb.placement(q)
                 pw, nw = self._world(p[nodes], normal[nodes])
                 R = normal_rotation(n, nodes, nw)
                 t1 = np.zeros((n, 3))
@@ -219,6 +232,16 @@ class FrictionalStepper(FrictionlessStepper):
                 r2 = res.reactions[nd + na + ns:]
                 ft[sn] = r1[:, None] * t1[sn] + r2[:, None] * t2[sn]
                 ft[sl] = -bound[sl, None] * direction[sl]
+                moved = False
+                ft_solved = ft
+                if controlled and nodes.size:
+                    bal = self._balance_friction(R, fixed, d_vals.size, nodes, sn, sl, t1, t2,
+                                                 blk.K.tocsr(), nw, pw, u, lam, ft, anchor,
+                                                 q, loads, t)
+                    solve_s += bal.seconds
+                    u, lam, ft, ft_solved, q, moved = (bal.u, bal.lam, bal.ft, bal.ft_solved,
+                                                      bal.q, bal.moved)
+                    nw = self._pl.rotate(normal[nodes])  # carried by the body
                 slip_inc = np.zeros((n, 3))
                 slip_inc[nodes] = tangential_part(u.reshape(-1, 3)[nodes] - anchor[nodes], nw)
                 # ---- normal set (as without friction)
@@ -234,7 +257,14 @@ class FrictionalStepper(FrictionlessStepper):
                 to_slip, to_stick, d_change, ftol = ss.to_slip, ss.to_stick, ss.d_change, ss.ftol
                 same = (release.size == 0 and add.size == 0 and to_slip.size == 0
                         and to_stick.size == 0)
-                if same and (strict or relaxed):  # the directions: checked with the bound
+                if controlled and same and (strict or relaxed) and not moved:
+                    # the body's balance with the forces the solve applied (the slip nodes'
+                    # linearized part included), at the re-projected closest points
+                    moved = not self._balanced(
+                        q, lam[:, None] * self._pl.rotate(normal) + ft_solved, active, p,
+                        loads, u)
+                if same and (strict or relaxed) and not moved:
+                    # the directions: checked with the bound
                     break
                 active_set.apply_set_change(set_change, cand, proj, active, p, normal, flips,
                                             frozen, x_start if rb is None else x_start_b,
@@ -301,9 +331,96 @@ class FrictionalStepper(FrictionlessStepper):
         self.last_geometric_residual = geo_res
         return solve_s, solves, outer
 
+    def _balance_friction(self, R, fixed: np.ndarray, nd: int, nodes: np.ndarray,
+                          sn: np.ndarray, sl: np.ndarray, t1: np.ndarray, t2: np.ndarray,
+                          spring, nw: np.ndarray, pw: np.ndarray, u: np.ndarray,
+                          lam: np.ndarray, ft: np.ndarray, anchor: np.ndarray, q: np.ndarray,
+                          loads: np.ndarray, t: float) -> _Balanced:
+        """The load-controlled components at the fixed stick/slip sets and slip bound by
+        condensation (stepping/rigid_body.py, the frictionless ``_balance`` with the
+        tangential law): a unit dq_k moves the active nodes' closest points (normal
+        constraints) and their anchors (``RigidPart.unit_motion``: the stick nodes'
+        tangential DOFs and the slip nodes' linearized force, ``tangential.
+        carried_anchors``); the body's balance takes the normal and tangential forces.
+        The placement ``_pl`` and the active nodes' ``anchor`` (displacements [m] ``(n,
+        3)``, in place) follow dq.
+
+        Args:
+            R, fixed: The solve's frames and constrained DOFs (nd driven ones first, the
+                normal DOFs of ``nodes``, the stick nodes' t1 then t2 DOFs).
+            sn, sl: Stick and slip nodes; t1, t2: tangent bases ``(n, 3)``; spring: the
+                slip block ``(3n, 3n)`` [N/m] CSR; nw, pw: the active nodes' normals and
+                closest points [m] ``(a, 3)``.
+            u, lam, ft: The solve's displacement [m] ``(3n,)``, normal forces [N]
+                ``(n,)`` and tangential forces [N] ``(n, 3)`` (slip nodes: -g d).
+            q: The body's coordinates; loads: its loads ``(m,)`` [N, N m].
+        """
+        rb, pl, X, n = self.rigid, self._pl, self.X, self.n
+        seconds = 0.0
+        a_r = np.zeros(3 * n)
+        a_r[3 * sl + 1] = np.einsum("ij,ij->i", t1[sl], anchor[sl])
+        a_r[3 * sl + 2] = np.einsum("ij,ij->i", t2[sl], anchor[sl])
+        # the slip nodes' linearized force -k (I - d d^T)(s - s0) beyond -g d: the solve's
+        # equilibrium has it (zero at the fixed point, s parallel to d)
+        no_stick = np.zeros(0, np.int64)
+        ft_solved = ft + tangential_forces(no_stick, sl, t1, t2, np.zeros(0),
+                                           -(spring @ (R.T @ u - a_r)))
+        R0 = rb.resultant(lam[nodes, None] * nw + ft_solved[nodes], pw, pl)[rb.loaded]
+        S = np.zeros((rb.loaded.size, rb.loaded.size))
+        carried = X[nodes] + anchor[nodes]
+        du, dlam, dft = [], [], []
+        for j, k in enumerate(rb.loaded):
+            da = np.zeros((n, 3))
+            da[nodes] = rb.unit_motion(k, carried, pl)
+            t_vals, f_k, da_r = carried_anchors(sn, sl, t1, t2, spring, da)
+            vals = np.zeros(fixed.size)
+            vals[nd:nd + nodes.size] = rb.unit_values(k, nw, pw, pl)
+            vals[nd + nodes.size:] = t_vals
+            res = self._solve(R, fixed, vals, np.zeros(3 * n), forces=f_k, extra=spring)
+            seconds += res.seconds
+            lk = res.reactions[nd:nd + nodes.size]
+            fk = tangential_forces(sn, sl, t1, t2, res.reactions[nd + nodes.size:],
+                                   -(spring @ (res.u - da_r)))
+            S[:, j] = rb.resultant(lk[:, None] * nw + fk[nodes], pw, pl)[rb.loaded]
+            du.append(R @ res.u)
+            dlam.append(lk)
+            dft.append(fk)
+        dq = rb.increment(S, -(loads + R0), self.step + 1, t)
+        u = u + np.column_stack(du) @ dq
+        lam = lam.copy()
+        lam[nodes] += np.column_stack(dlam) @ dq
+        dft_q = np.tensordot(dq, np.stack(dft), axes=1)
+        ft_solved = ft_solved + dft_q
+        ft = ft.copy()
+        ft[sn] += dft_q[sn]  # (the slip nodes' force stays -g d)
+        q = q.copy()
+        q[rb.loaded] += dq
+        self._pl = rb.placement(q)
+        anchor[nodes] = self._pl.to_world(pl.to_body(carried)) - X[nodes]
+        arm = float(np.linalg.norm(pw - pl.point, axis=1).max())
+        lengths = np.where(rb.loaded < 3, 1.0, arm)
+        return _Balanced(seconds, u, lam, ft, ft_solved, q,
+                         bool(np.abs(dq * lengths).max() > self.pen_tol))
+
     def friction_summary(self) -> dict | None:
         """summary.json's ``friction`` entry (``tangential.friction_summary``)."""
         return friction_summary(self.fric, self.mu, self.active)
+
+
+@dataclass(frozen=True)
+class _Balanced:
+    """:meth:`FrictionalStepper._balance_friction`'s result: solve seconds, u [m]
+    ``(3n,)``, lambda [N] ``(n,)``, the tangential forces [N] ``(n, 3)`` (slip nodes: -g
+    d) and those the solve applied (their linearized part too), q ``(6,)``, and whether
+    the body moved by more than ``pen_tol`` (a rotation at the farthest active node)."""
+
+    seconds: float
+    u: np.ndarray
+    lam: np.ndarray
+    ft: np.ndarray
+    ft_solved: np.ndarray
+    q: np.ndarray
+    moved: bool
 
 
 class CoulombStepper(FrictionalStepper):

@@ -73,10 +73,12 @@ from tetcontact.stepping.tangential import (
     MAX_OUTER_ITERATIONS,
     SPRING_CAP,
     FrictionState,
+    carried_anchors,
     friction_summary,
     settled_stick,
     slip_block,
     slip_bound,
+    tangential_forces,
     tangential_part,
     update_stick_slip,
 )
@@ -129,6 +131,7 @@ class SubstepFriction:
         self.frozen = np.zeros(n, dtype=bool)
         self._fresh = False  # a solve since the last update
         self._sets = (np.zeros(0, np.int64), np.zeros(0, np.int64))  # (sn, sl) solved
+        self._K = None  # their slip block (system)
 
     def place_anchors(self, pl) -> None:
         """The anchors of a moving target, kept in its body frame, at their place at the
@@ -136,6 +139,39 @@ class SubstepFriction:
         target, so that the slip is measured against its surface as it moves."""
         self.start_anchor = pl.to_world(self.start_anchor)
         self.anchor = self.start_anchor.copy()
+
+    def follow(self, pl_from, pl_to) -> None:
+        """The anchors, points carried by a load-controlled target, from its placement
+        ``pl_from`` to ``pl_to`` (``model.rigid.Placement``): the body moved within the
+        sub-step (its coordinates converge with Newton, ``FiniteStrainStepper.
+        _condense``)."""
+        self.start_anchor = pl_to.to_world(pl_from.to_body(self.start_anchor))
+        self.anchor = pl_to.to_world(pl_from.to_body(self.anchor))
+
+    def carry(self, da: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A motion ``da`` [m] ``(n, 3)`` of the anchors in the last :meth:`system`: its
+        stick DOFs' increments, the slip nodes' forces and their anchor motion in the
+        rotated DOFs (``tangential.carried_anchors``)."""
+        sn, sl = self._sets
+        t1, t2 = self._t
+        return carried_anchors(sn, sl, t1, t2, self._K, da)
+
+    def tangential(self, reactions: np.ndarray | None, shift: np.ndarray) -> np.ndarray:
+        """Tangential forces [N] ``(n, 3)`` of a solve of the last :meth:`system` beyond
+        -g d: the stick DOFs' ``reactions`` ``(2s,)`` (None: zero) and the slip nodes'
+        linearized part -k (I - d d^T) of their motion ``shift`` [m] ``(3n,)`` (rotated
+        DOFs) against their anchors."""
+        sn, sl = self._sets
+        t1, t2 = self._t
+        if reactions is None:
+            sn, reactions = sn[:0], np.zeros(0)
+        return tangential_forces(sn, sl, t1, t2, reactions, -(self._K @ shift))
+
+    def carried(self, dft: np.ndarray) -> None:
+        """The stick nodes' tangential forces of the last solve moved by ``dft`` [N]
+        ``(n, 3)`` (the condensed body's dq; the slip nodes keep -g d)."""
+        sn = self._sets[0]
+        self.ft[sn] += dft[sn]
 
     def begin_outer(self) -> None:
         """A new bound: the directions' changes start afresh."""
@@ -228,8 +264,8 @@ class SubstepFriction:
         f = np.zeros(3 * n)
         f[blk.i1] = -self.bound[sl] * blk.d1
         f[blk.i2] = -self.bound[sl] * blk.d2
-        self._sets, self._t = (sn, sl), (t1, t2)
-        return fixed, vals, blk.K.tocsr(), f
+        self._sets, self._t, self._K = (sn, sl), (t1, t2), blk.K.tocsr()
+        return fixed, vals, self._K, f
 
     def solved(self, reactions: np.ndarray) -> None:
         """The tangential forces of a solve: ``reactions`` [N] at the stick nodes' (t1,

@@ -207,7 +207,6 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         # points and normals are then in its body frame, placed at ``_pl``. None: fixed
         self.rigid = None if context.rigid is None else RigidPart(context.rigid,
                                                                   context.rigid_name)
-        # load control with friction: refused by the registry (Formulation.rigid_refusal)
         self._pl = None
         self.resultant = np.zeros(6)  # contact force and moment on the rigid body
         # state
@@ -508,7 +507,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                 q = rb.move_to_contact(self.target, q, loads,
                                        self.X[cand] + u.reshape(-1, 3)[cand], self.pen_tol,
                                        self.step + 1, t)
-                self._pl = rb.placement(q)
+                self._place(q, law)
             proj = self._project(cand, u)
             gap = proj.signed_distance
             # the contact core's rule (stepping/active_set.py); without friction no guard
@@ -550,7 +549,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             if controlled and it > 1:
                 # the body's balance with the last solve's forces at this iterate's
                 # closest points (the solve's moment arms were those of the last ones)
-                balance = self._balance_residual(lam, nodes, nw, pw, loads, u)
+                balance = self._balance_residual(lam, nodes, nw, pw, loads, u,
+                                                 None if law is None else law.ft)
                 settled = settled and balance <= BALANCE_ACCEPT
             if (it > 1 and settled and res_norm <= RESIDUAL_RTOL * scale
                     and step_norm <= INCREMENT_RTOL * self.h):
@@ -585,10 +585,14 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             if law is not None:
                 law.solved(sol.reactions[na:])
             dq = None
+            shift = sol.u  # the slip nodes' motion against their anchors (rotated DOFs)
             if controlled and nodes.size:
-                s_, du, dq = self._condense(K, R, fixed, d_dofs.size, nodes, nw[nodes],
-                                            pw[nodes], du, lam, loads, t, skew)
+                s_, du, dq, shifted = self._condense(K, R, fixed, d_dofs.size, nodes,
+                                                     nw[nodes], pw[nodes], du, lam, loads, t,
+                                                     skew, law, extra, sol.u)
                 solve_s += s_
+                if shifted is not None:
+                    shift = shifted
             # backtracking: reject det F <= 0; once the constraints hold, ask for descent
             alpha = 1.0
             descent = settled
@@ -601,7 +605,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                     continue
                 # (friction: its slip nodes' linearized force at the trial iterate)
                 r_try = (R.T @ f_try if fr_now is None
-                         else R.T @ f_try - (fr_now - extra @ (alpha * sol.u)))
+                         else R.T @ f_try - (fr_now - extra @ (alpha * shift)))
                 if not descent or res_norm == 0.0 or float(np.linalg.norm(
                         r_try[free])) <= (1.0 - 1e-4 * alpha) * res_norm \
                         or res_norm <= RESIDUAL_RTOL * scale:
@@ -621,59 +625,100 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                 arm = float(np.linalg.norm(pw[nodes] - self._pl.point, axis=1).max())
                 lengths = np.where(rb.loaded < 3, 1.0, arm)
                 step_norm = max(step_norm, alpha * float(np.abs(dq * lengths).max()))
-                self._pl = rb.placement(q)
+                self._place(q, law)
         self.last_residuals = residuals
         return _Iterate(u, active, p, normal, lam, q), it - 1, solve_s, f, gap
 
+    def _place(self, q: np.ndarray, law) -> None:
+        """The body at the coordinates ``q`` (``_pl``); a tangential law's anchors, points
+        of the target, go with it (``SubstepFriction.follow``)."""
+        pl, self._pl = self._pl, self.rigid.placement(q)
+        if law is not None:
+            law.follow(pl, self._pl)
+
     def _condense(self, K, R, fixed: np.ndarray, nd: int, nodes: np.ndarray,
                   nw: np.ndarray, pw: np.ndarray, du: np.ndarray, lam: np.ndarray,
-                  loads: np.ndarray, t: float, skew):
+                  loads: np.ndarray, t: float, skew, law=None, extra=None, du_r=None):
         """The load-controlled components of a Newton correction by condensation
         (stepping/rigid_body.py): the correction is affine in dq (the active nodes'
-        prescribed normal increments move by ``RigidPart.unit_values``), one solve per
-        component with a unit increment and no force, and dq from the body's balance
-        with the linearized contact forces.
+        prescribed normal increments move by ``RigidPart.unit_values``; with friction the
+        anchors move too, ``RigidPart.unit_motion``: the stick nodes' tangential
+        increments and the slip nodes' linearized force, ``SubstepFriction.carry``), one
+        solve per component with a unit increment and no force, and dq from the body's
+        balance with the linearized contact forces (normal and tangential).
 
         Args:
             K, R, fixed, skew: This iterate's tangent, frames, constrained DOFs and skew
-                part (``_solve``); nd: the number of driven DOFs (first in ``fixed``).
+                part (``_solve``); nd: the number of driven DOFs (first in ``fixed``,
+                then the normal DOFs of ``nodes``, then the law's stick DOFs).
             nodes: Active nodes ``(a,)``; nw, pw: their normals and closest points [m]
                 ``(a, 3)`` at the placement ``_pl``.
             du: The correction at dq = 0 [m] ``(3n,)``; lam: its normal forces [N]
                 ``(n,)``, updated in place; loads: the applied loads ``(m,)``.
+            law, extra, du_r: The tangential law (None: frictionless), its slip block
+                [N/m] ``(3n, 3n)`` and the correction in the rotated DOFs [m] ``(3n,)``;
+                the law's tangential forces are updated with dq.
 
         Returns:
-            (solve seconds, the correction [m] ``(3n,)``, dq ``(m,)`` [m, rad]).
+            (solve seconds, the correction [m] ``(3n,)``, dq ``(m,)`` [m, rad], and with
+            a law the slip nodes' motion against their anchors in the rotated DOFs [m]
+            ``(3n,)``, else None).
         """
         rb, pl = self.rigid, self._pl
         seconds = 0.0
-        R0 = rb.resultant(lam[nodes, None] * nw, pw, pl)[rb.loaded]
+        na = nodes.size
+        f0 = lam[nodes, None] * nw
+        if law is not None:
+            # -g d and the stick reactions, and the slip nodes' linearized part
+            f0 = f0 + (law.ft + law.tangential(None, du_r))[nodes]
+        R0 = rb.resultant(f0, pw, pl)[rb.loaded]
         S = np.zeros((rb.loaded.size, rb.loaded.size))
-        dus, dlams = [], []
+        dus, dlams, dfts, shifts = [], [], [], []
         for j, k in enumerate(rb.loaded):
             vals = np.zeros(fixed.size)
-            vals[nd:nd + nodes.size] = rb.unit_values(k, nw, pw, pl)
+            vals[nd:nd + na] = rb.unit_values(k, nw, pw, pl)
+            forces = None
+            if law is not None:
+                da = np.zeros((self.n, 3))
+                da[nodes] = rb.unit_motion(k, law.anchor[nodes], pl)
+                vals[nd + na:], forces, da_r = law.carry(da)
             try:
-                res = self._solve(K, R, fixed, vals, np.zeros(3 * self.n), skew=skew)
+                res = self._solve(K, R, fixed, vals, np.zeros(3 * self.n), skew=skew,
+                                  extra=extra, forces=forces)
             except SingularSystemError as exc:
                 res = self._solve_indefinite(K, R, fixed, vals, np.zeros(3 * self.n), 0, exc,
-                                             skew=skew)
+                                             skew=skew, extra=extra, forces=forces)
             seconds += res.seconds
-            lk = res.reactions[nd:nd + nodes.size]
-            S[:, j] = rb.resultant(lk[:, None] * nw, pw, pl)[rb.loaded]
+            lk = res.reactions[nd:nd + na]
+            fk = lk[:, None] * nw
+            if law is not None:
+                ftk = law.tangential(res.reactions[nd + na:], res.u - da_r)
+                fk = fk + ftk[nodes]
+                dfts.append(ftk)
+                shifts.append(res.u - da_r)
+            S[:, j] = rb.resultant(fk, pw, pl)[rb.loaded]
             dus.append(R @ res.u)
             dlams.append(lk)
         dq = rb.increment(S, -(loads + R0), self.step + 1, t)
         lam[nodes] += np.column_stack(dlams) @ dq
-        return seconds, du + np.column_stack(dus) @ dq, dq
+        shift = None
+        if law is not None:
+            law.carried(np.tensordot(dq, np.stack(dfts), axes=1))
+            shift = du_r + np.column_stack(shifts) @ dq
+        return seconds, du + np.column_stack(dus) @ dq, dq, shift
 
     def _balance_residual(self, lam: np.ndarray, nodes: np.ndarray, nw: np.ndarray,
-                          pw: np.ndarray, loads: np.ndarray, u: np.ndarray) -> float:
+                          pw: np.ndarray, loads: np.ndarray, u: np.ndarray,
+                          ft: np.ndarray | None = None) -> float:
         """The load-controlled body's balance residual (``RigidPart.balance_residual``) of
-        the normal forces ``lam`` [N] ``(n,)`` at the active ``nodes``, normals ``nw`` and
-        closest points ``pw`` ``(n, 3)`` at the placement ``_pl``."""
+        the normal forces ``lam`` [N] ``(n,)`` and the tangential forces ``ft`` [N] ``(n,
+        3)`` (None: none) at the active ``nodes``, normals ``nw`` and closest points
+        ``pw`` ``(n, 3)`` at the placement ``_pl``."""
         rb = self.rigid
-        res = rb.resultant(lam[nodes, None] * nw[nodes], pw[nodes], self._pl)
+        f = lam[nodes, None] * nw[nodes]
+        if ft is not None:
+            f = f + ft[nodes]
+        res = rb.resultant(f, pw[nodes], self._pl)
         floor = force_floor(np.array([self.shear_modulus * self.h]), u)
         return rb.balance_residual(res, loads, floor)
 

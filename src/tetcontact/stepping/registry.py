@@ -246,13 +246,13 @@ _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
                 "FrictionlessOptions", friction=True, tables=True,
                 frictional=("tetcontact.stepping.coulomb", "FrictionalStepper"),
                 finite_strain=_FINITE_STRAIN, finite_strain_frictional=_FINITE_FRICTION,
-                rigid=RIGID_PRESCRIBED, rigid_load=True),
+                rigid=RIGID_PRESCRIBED, rigid_load=True, rigid_load_friction=True),
     # the same active set, under the name that says it takes run.friction (Coulomb); a
     # Neo-Hookean body: the same finite-strain steppers as "frictionless"
     Formulation("coulomb", "tetcontact.stepping.coulomb", "CoulombStepper",
                 "FrictionlessOptions", friction=True, tables=True,
                 finite_strain=_FINITE_STRAIN, finite_strain_frictional=_FINITE_FRICTION,
-                rigid=RIGID_PRESCRIBED, rigid_load=True),
+                rigid=RIGID_PRESCRIBED, rigid_load=True, rigid_load_friction=True),
     # every pair of the problem in one system; each pair's source is its slave; linear
     # and Neo-Hookean bodies (stepping/mortar_bodies.py), Coulomb friction per pair
     Formulation("mortar", "tetcontact.stepping.mortar", "MortarStepper.from_context",

@@ -138,6 +138,19 @@ class RigidPart:
         r = p_world - pl.point
         return np.cross(r, n_world)[:, k - 3]
 
+    def unit_motion(self, k: int, x_world: np.ndarray, pl: Placement) -> np.ndarray:
+        """The motion [m] ``(a, 3)`` of the points ``x_world`` ``(a, 3)`` carried by the body
+        for a unit dq_k (1 m, or 1 rad about the current reference point), to first
+        order: the friction anchors' motion (the normal part of a closest point's is
+        :meth:`unit_values`)."""
+        if k < 3:
+            out = np.zeros_like(x_world)
+            out[:, k] = 1.0
+            return out
+        axis = np.zeros(3)
+        axis[k - 3] = 1.0
+        return np.cross(axis, x_world - pl.point)
+
     def increment(self, S: np.ndarray, r: np.ndarray, step: int, t: float) -> np.ndarray:
         """dq_l ``(m,)`` with S_ll dq_l = r (least squares on S's rank).
 

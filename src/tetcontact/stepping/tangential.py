@@ -23,9 +23,9 @@ import numpy as np
 import scipy.sparse as sp
 
 __all__ = ["BOUND_TOL", "DIRECTION_TOL", "MAX_OUTER_ITERATIONS", "SPRING_CAP", "STICK_BAND",
-           "FrictionState", "SlipBlock", "StickSlipChange", "friction_summary",
-           "settled_stick", "slip_block", "slip_bound", "tangential_part",
-           "update_stick_slip"]
+           "FrictionState", "SlipBlock", "StickSlipChange", "carried_anchors",
+           "friction_summary", "settled_stick", "slip_block", "slip_bound",
+           "tangential_forces", "tangential_part", "update_stick_slip"]
 
 #: Outer (Tresca) convergence: the largest change of the slip bound mu lambda_i between two
 #: outer iterates, relative to the largest bound.
@@ -156,6 +156,43 @@ def slip_block(sl: np.ndarray, t1: np.ndarray, t2: np.ndarray, direction: np.nda
                        (np.concatenate([i1, i1, i2, i2]),
                         np.concatenate([i1, i2, i1, i2]))), shape=(3 * n, 3 * n))
     return SlipBlock(i1, i2, d1, d2, m11, m12, m22, K)
+
+
+def carried_anchors(sn: np.ndarray, sl: np.ndarray, t1: np.ndarray, t2: np.ndarray,
+                    spring: sp.spmatrix, da: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                 np.ndarray]:
+    """What a motion ``da`` [m] ``(n, 3)`` of the anchors (a load-controlled rigid body
+    carrying them, stepping/rigid_body.py) does to one solve of the tangential law: the
+    stick nodes' tangential DOFs ``(2s,)`` [m] move with it (t1, then t2), and the slip
+    nodes' linearized force -k (I - d d^T)(s - s0) gains ``spring @ da'`` (s = P(x - a)
+    shrinks by P da).
+
+    Args:
+        sn, sl: The stick and slip nodes of the solve; t1, t2: tangent bases ``(n, 3)``.
+        spring: The slip block's matrix ``(3n, 3n)`` [N/m] (rotated DOFs, ``SlipBlock.K``).
+
+    Returns:
+        (the stick DOFs' increments ``(2s,)`` [m], the slip nodes' forces ``(3n,)`` [N]
+        and ``da'``, the slip nodes' anchor motion in their rotated DOFs ``(3n,)`` [m]).
+    """
+    vals = np.concatenate([np.einsum("ij,ij->i", t1[sn], da[sn]),
+                           np.einsum("ij,ij->i", t2[sn], da[sn])])
+    da_r = np.zeros(spring.shape[0])
+    da_r[3 * sl + 1] = np.einsum("ij,ij->i", t1[sl], da[sl])
+    da_r[3 * sl + 2] = np.einsum("ij,ij->i", t2[sl], da[sl])
+    return vals, spring @ da_r, da_r
+
+
+def tangential_forces(sn: np.ndarray, sl: np.ndarray, t1: np.ndarray, t2: np.ndarray,
+                      reactions: np.ndarray, slip_force: np.ndarray) -> np.ndarray:
+    """The tangential nodal forces [N] ``(n, 3)`` of a solve in the global frame: the
+    stick nodes' ``reactions`` ``(2s,)`` (t1, then t2) and the slip nodes' forces
+    ``slip_force`` ``(3n,)`` in their rotated (t1, t2) DOFs."""
+    ns = sn.size
+    out = np.zeros_like(t1)
+    out[sn] = reactions[:ns, None] * t1[sn] + reactions[ns:, None] * t2[sn]
+    out[sl] = (slip_force[3 * sl + 1, None] * t1[sl] + slip_force[3 * sl + 2, None] * t2[sl])
+    return out
 
 
 @dataclass(frozen=True)
