@@ -295,6 +295,12 @@ class NodeToSurface:
         p[nodes], normal[nodes] = proj.points[on], proj.normals[on]
         return nodes
 
+    def reach(self) -> float:
+        """The deformable body's size [m]: the diagonal of its reference bounding box (the
+        most a load-controlled rigid body may move in one increment,
+        ``RigidPart.increment``)."""
+        return float(np.linalg.norm(np.ptp(self.X, axis=0)))
+
     def friction_summary(self) -> dict | None:
         """summary.json's ``friction`` entry: None (the Coulomb extension gives one)."""
         return None

@@ -385,7 +385,10 @@ class FrictionalStepper(FrictionlessStepper):
             du.append(R @ res.u)
             dlam.append(lk)
             dft.append(fk)
-        dq = rb.increment(S, -(loads + R0), self.step + 1, t)
+        arm = float(np.linalg.norm(pw - pl.point, axis=1).max())
+        lengths = np.where(rb.loaded < 3, 1.0, arm)
+        dq = rb.increment(S, -(loads + R0), self.step + 1, t, reach=self.reach(),
+                          lengths=lengths)
         u = u + np.column_stack(du) @ dq
         lam = lam.copy()
         lam[nodes] += np.column_stack(dlam) @ dq
@@ -397,8 +400,6 @@ class FrictionalStepper(FrictionlessStepper):
         q[rb.loaded] += dq
         self._pl = rb.placement(q)
         anchor[nodes] = self._pl.to_world(pl.to_body(carried)) - X[nodes]
-        arm = float(np.linalg.norm(pw - pl.point, axis=1).max())
-        lengths = np.where(rb.loaded < 3, 1.0, arm)
         return _Balanced(seconds, u, lam, ft, ft_solved, q,
                          bool(np.abs(dq * lengths).max() > self.pen_tol))
 

@@ -699,7 +699,12 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             S[:, j] = rb.resultant(fk, pw, pl)[rb.loaded]
             dus.append(R @ res.u)
             dlams.append(lk)
-        dq = rb.increment(S, -(loads + R0), self.step + 1, t)
+        if law is None:
+            dq = rb.increment(S, -(loads + R0), self.step + 1, t)
+        else:  # friction: a sliding direction has only round-off stiffness (reach)
+            arm = float(np.linalg.norm(pw - pl.point, axis=1).max())
+            dq = rb.increment(S, -(loads + R0), self.step + 1, t, reach=self.reach(),
+                              lengths=np.where(rb.loaded < 3, 1.0, arm))
         lam[nodes] += np.column_stack(dlams) @ dq
         shift = None
         if law is not None:

@@ -151,12 +151,23 @@ class RigidPart:
         axis[k - 3] = 1.0
         return np.cross(axis, x_world - pl.point)
 
-    def increment(self, S: np.ndarray, r: np.ndarray, step: int, t: float) -> np.ndarray:
+    def increment(self, S: np.ndarray, r: np.ndarray, step: int, t: float,
+                  reach: float | None = None, lengths: np.ndarray | None = None
+                  ) -> np.ndarray:
         """dq_l ``(m,)`` with S_ll dq_l = r (least squares on S's rank).
+
+        Args:
+            reach: The most the body may move in one increment [m] (None: no limit): the
+                size of the deformable body, so that a direction whose stiffness is
+                only round-off (with friction: every node slipping along it) is not
+                taken as a far placement.
+            lengths: The length of each component [m] ``(m,)`` (1, or the arm of a
+                rotation) for ``reach``.
 
         Raises:
             RunFailure: a load-controlled component has no contact stiffness but a load
-                imbalance (the body would move without limit along it).
+                imbalance (the body would move without limit along it), or it would move
+                beyond ``reach``.
         """
         U, s, Vt = np.linalg.svd(S)
         keep = s > _RANK_TOL * max(float(s.max()) if s.size else 0.0, 1e-300)
@@ -171,6 +182,17 @@ class RigidPart:
                 f"({name}) along which the contact gives it no stiffness (imbalance "
                 f"{miss[j]:.4g}); it would move without limit; prescribe that component by "
                 f"motion, or add contact that holds it")
+        if reach is not None:
+            moves = np.abs(dq * (1.0 if lengths is None else lengths))
+            j = int(np.argmax(moves)) if moves.size else 0
+            if moves.size and moves[j] > reach:
+                raise RunFailure(
+                    f"step {step} (t = {t:g} s): rigid body '{self.name}' carries a load "
+                    f"({self._key(self.loaded[j])}) that the contact cannot hold: its "
+                    f"balance would move it by {moves[j]:.3g} m, more than the deformable "
+                    f"body's size ({reach:.3g} m); with friction, a load along a sliding "
+                    "direction above what friction holds (mu F_n once every node slips) has "
+                    "no static balance; prescribe that component by motion, or lower the load")
         return dq
 
     def _key(self, k: int) -> str:
