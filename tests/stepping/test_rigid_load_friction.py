@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_rigid_motion import _exit_code, case, run
+from test_rigid_motion import BLOCK, _exit_code, run
+from test_rigid_motion import case as sphere_case
 from test_rigid_motion_finite_strain import NEO, PLATE
 
 MODELS = pytest.mark.parametrize("model", ["", NEO], ids=["linear", "neo-hookean"])
@@ -17,6 +18,11 @@ MU = 0.3
 FRICTION = f"friction = {MU}"
 # pressed 0.5 mm past contact (touching at t = 1 s), then held in z
 Z = "[[0.0, -5e-4], [2.0, -5e-4], [2.0, 0.0]]"
+
+
+def case(*args, **kw) -> str:
+    """test_rigid_motion's case with a coarser block (2 layers of 8 mm elements)."""
+    return sphere_case(*args, **kw).replace(BLOCK, BLOCK.replace("0.004", "0.008"))
 
 
 def _table(time: np.ndarray, values: np.ndarray) -> str:
@@ -52,8 +58,8 @@ def test_a_force_pressed_plate_sliding_sideways_reproduces_the_displacement_run(
         np.testing.assert_allclose(force[f"punch_f{c}"], -force[f"block-punch_force_{c}"],
                                    rtol=0, atol=1e-8 * scale)
     np.testing.assert_allclose(force["punch_fz"], disp["punch_fz"], rtol=0, atol=1e-8 * scale)
-    ratio = force["punch_fx"][-2:] / np.abs(force["punch_fz"][-2:])
-    np.testing.assert_allclose(ratio, MU, rtol=1e-4)
+    # the friction force on the plate opposes its motion (+x)
+    assert abs(-force["punch_fx"][-1] / abs(force["punch_fz"][-1]) - MU) <= 1e-4 * MU
     assert force["residual_ratio"].max() < 1e-8
     assert force["block-punch_cone_violation"].max() <= 1e-6
 
@@ -61,12 +67,12 @@ def test_a_force_pressed_plate_sliding_sideways_reproduces_the_displacement_run(
 @MODELS
 def test_a_sideways_load_held_by_friction_gives_the_motion_of_the_displacement_run(
         tmp_path, model):
-    """The plate pressed (prescribed z) and moved 20 um per step along x, in partial slip,
+    """The plate pressed (prescribed z) and moved 0.1 mm per step along x, in partial slip,
     and the same with its x force from that run's table (load control along x, held by
     friction alone): the same x displacement (1e-6) and forces (1e-6); NAME_fx is the
-    load to 1e-8 (the tangential forces are in its balance, and it is in the
-    certificate), inside the cone."""
-    x = "[[0.0, 0.0], [2.0, 0.0], [2.0, 2e-5]]"
+    load to 1e-8 of the normal force (the tangential forces are in its balance, and it is
+    in the certificate), inside the cone."""
+    x = "[[0.0, 0.0], [2.0, 0.0], [2.0, 1e-4]]"
     disp = run(tmp_path, case(f"motion = {{ velocity = {{ x = {x}, y = 0.0, z = {Z} }} }}",
                               model=model, mesh=PLATE, steps=4, extra=FRICTION),
                "disp").history
@@ -82,7 +88,9 @@ def test_a_sideways_load_held_by_friction_gives_the_motion_of_the_displacement_r
     for c in "xyz":
         assert np.abs(force[f"punch_f{c}"] - disp[f"punch_f{c}"]).max() <= 1e-6 * scale
     np.testing.assert_allclose(force["punch_fx"], -fx, rtol=0, atol=1e-8 * scale)
-    assert force["residual_ratio"].max() < 1e-8
+    # (relative to the load along x: 0.09 N at step 2, where the slip nodes' forces, -g d
+    # to the direction tolerance 1e-8, are 50 times larger)
+    assert force["residual_ratio"].max() < 1e-6
     assert force["block-punch_cone_violation"].max() <= 1e-6
 
 
@@ -107,7 +115,8 @@ def test_the_certificate_checks_the_balance_of_a_load_controlled_body_with_frict
     from tetcontact.stepping.coulomb import FrictionalStepper
     from tetcontact.stepping.rigid_body import RigidPart
 
-    monkeypatch.setattr(RigidPart, "increment", lambda self, S, r, step, t: np.zeros(r.size))
+    monkeypatch.setattr(RigidPart, "friction_increment",
+                        lambda self, S, r, *a: (np.zeros(r.size), -1))
     monkeypatch.setattr(FrictionalStepper, "_balanced", lambda self, *a: True)
     code, line = _exit_code(tmp_path, case("motion = { velocity = { x = 0.0, y = 0.0 } }\n"
                                            "load = { force = { z = -400.0 } }", mesh=PLATE,

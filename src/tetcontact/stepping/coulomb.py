@@ -234,13 +234,14 @@ class FrictionalStepper(FrictionlessStepper):
                 ft[sl] = -bound[sl, None] * direction[sl]
                 moved = False
                 ft_solved = ft
+                short = -1
                 if controlled and nodes.size:
                     bal = self._balance_friction(R, fixed, d_vals.size, nodes, sn, sl, t1, t2,
                                                  blk.K.tocsr(), nw, pw, u, lam, ft, anchor,
-                                                 q, loads, t)
+                                                 q, loads, t, k_node)
                     solve_s += bal.seconds
-                    u, lam, ft, ft_solved, q, moved = (bal.u, bal.lam, bal.ft, bal.ft_solved,
-                                                      bal.q, bal.moved)
+                    u, lam, ft, ft_solved, q, moved, short = (
+                        bal.u, bal.lam, bal.ft, bal.ft_solved, bal.q, bal.moved, bal.short)
                     nw = self._pl.rotate(normal[nodes])  # carried by the body
                 slip_inc = np.zeros((n, 3))
                 slip_inc[nodes] = tangential_part(u.reshape(-1, 3)[nodes] - anchor[nodes], nw)
@@ -257,9 +258,10 @@ class FrictionalStepper(FrictionlessStepper):
                 to_slip, to_stick, d_change, ftol = ss.to_slip, ss.to_stick, ss.d_change, ss.ftol
                 same = (release.size == 0 and add.size == 0 and to_slip.size == 0
                         and to_stick.size == 0)
-                if controlled and same and (strict or relaxed) and not moved:
+                if controlled and same and (strict or relaxed) and not moved and short < 0:
                     # the body's balance with the forces the solve applied (the slip nodes'
-                    # linearized part included), at the re-projected closest points
+                    # linearized part included), at the re-projected closest points (a
+                    # load this bound cannot hold: as near as it holds, the bound decides)
                     moved = not self._balanced(
                         q, lam[:, None] * self._pl.rotate(normal) + ft_solved, active, p,
                         loads, u)
@@ -299,6 +301,8 @@ class FrictionalStepper(FrictionlessStepper):
             pulling = active_set.unfreeze_pulling(active, lam, flips, frozen)
             if (change <= BOUND_TOL * scale and d_change <= DIRECTION_TOL and schedule.tight
                     and pulling == 0):
+                if controlled and short >= 0:  # the settled bound does not hold the load
+                    raise rb.unheld(self.step + 1, t, short)
                 break
             # once the bound has nearly settled, every solve at the backend's tolerance
             schedule.tighten(change <= LOOSE_UNTIL * scale)
@@ -335,7 +339,7 @@ class FrictionalStepper(FrictionlessStepper):
                           sn: np.ndarray, sl: np.ndarray, t1: np.ndarray, t2: np.ndarray,
                           spring, nw: np.ndarray, pw: np.ndarray, u: np.ndarray,
                           lam: np.ndarray, ft: np.ndarray, anchor: np.ndarray, q: np.ndarray,
-                          loads: np.ndarray, t: float) -> _Balanced:
+                          loads: np.ndarray, t: float, k_node: np.ndarray) -> _Balanced:
         """The load-controlled components at the fixed stick/slip sets and slip bound by
         condensation (stepping/rigid_body.py, the frictionless ``_balance`` with the
         tangential law): a unit dq_k moves the active nodes' closest points (normal
@@ -354,6 +358,7 @@ class FrictionalStepper(FrictionlessStepper):
             u, lam, ft: The solve's displacement [m] ``(3n,)``, normal forces [N]
                 ``(n,)`` and tangential forces [N] ``(n, 3)`` (slip nodes: -g d).
             q: The body's coordinates; loads: its loads ``(m,)`` [N, N m].
+            k_node: Each node's own stiffness [N/m] ``(n,)``.
         """
         rb, pl, X, n = self.rigid, self._pl, self.X, self.n
         seconds = 0.0
@@ -387,8 +392,8 @@ class FrictionalStepper(FrictionlessStepper):
             dft.append(fk)
         arm = float(np.linalg.norm(pw - pl.point, axis=1).max())
         lengths = np.where(rb.loaded < 3, 1.0, arm)
-        dq = rb.increment(S, -(loads + R0), self.step + 1, t, reach=self.reach(),
-                          lengths=lengths)
+        dq, short = rb.friction_increment(S, -(loads + R0), self.step + 1, t, self.reach(),
+                                          lengths, float(k_node[nodes].sum()))
         u = u + np.column_stack(du) @ dq
         lam = lam.copy()
         lam[nodes] += np.column_stack(dlam) @ dq
@@ -401,7 +406,7 @@ class FrictionalStepper(FrictionlessStepper):
         self._pl = rb.placement(q)
         anchor[nodes] = self._pl.to_world(pl.to_body(carried)) - X[nodes]
         return _Balanced(seconds, u, lam, ft, ft_solved, q,
-                         bool(np.abs(dq * lengths).max() > self.pen_tol))
+                         bool(np.abs(dq * lengths).max() > self.pen_tol), short)
 
     def friction_summary(self) -> dict | None:
         """summary.json's ``friction`` entry (``tangential.friction_summary``)."""
@@ -412,8 +417,10 @@ class FrictionalStepper(FrictionlessStepper):
 class _Balanced:
     """:meth:`FrictionalStepper._balance_friction`'s result: solve seconds, u [m]
     ``(3n,)``, lambda [N] ``(n,)``, the tangential forces [N] ``(n, 3)`` (slip nodes: -g
-    d) and those the solve applied (their linearized part too), q ``(6,)``, and whether
-    the body moved by more than ``pen_tol`` (a rotation at the farthest active node)."""
+    d) and those the solve applied (their linearized part too), q ``(6,)``, whether
+    the body moved by more than ``pen_tol`` (a rotation at the farthest active node), and
+    the load-controlled component that this bound cannot hold (-1: none;
+    ``RigidPart.friction_increment``)."""
 
     seconds: float
     u: np.ndarray
@@ -422,6 +429,7 @@ class _Balanced:
     ft_solved: np.ndarray
     q: np.ndarray
     moved: bool
+    short: int
 
 
 class CoulombStepper(FrictionalStepper):

@@ -335,6 +335,9 @@ class FiniteStrainFrictionalStepper(FiniteStrainStepper):
             pulling = law.unfreeze_pulling(cur.active, cur.lam)
             if (change <= BOUND_TOL * scale and law.d_change <= DIRECTION_TOL
                     and pulling == 0):
+                if self.rigid is not None and self.unheld_load >= 0:
+                    # the settled bound does not hold the load (no cut-back helps)
+                    raise self.rigid.unheld(self.step + 1, t, self.unheld_load)
                 break
             law.bound = new_bound
         else:

@@ -209,6 +209,9 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                                                                   context.rigid_name)
         self._pl = None
         self.resultant = np.zeros(6)  # contact force and moment on the rigid body
+        # the load-controlled component the last condensation's slip bound cannot hold
+        # (-1: none; _condense with friction)
+        self.unheld_load = -1
         # state
         self.state_ = _Iterate(np.zeros(3 * self.n), np.zeros(self.n, bool),
                                np.zeros((self.n, 3)), np.zeros((self.n, 3)), np.zeros(self.n),
@@ -494,6 +497,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             loads = rb.motion.loads(t)
             self._pl = rb.placement(q)
         controlled = rb is not None and rb.loaded.size > 0
+        self.unheld_load = -1
         balance = 0.0
         self.solver.reset(backend=True)
         step_norm = np.inf
@@ -546,12 +550,16 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             settled = release.size == 0 and add.size == 0 and violation <= self.pen_tol
             if law is not None:
                 settled = settled and not law.changed
-            if controlled and it > 1:
+            if controlled and (it > 1 or law is not None):
                 # the body's balance with the last solve's forces at this iterate's
-                # closest points (the solve's moment arms were those of the last ones)
+                # closest points (the solve's moment arms were those of the last ones);
+                # with friction at the first iterate too: a new tangential load leaves
+                # every constraint met there, and the line search must not ask the
+                # correction that moves the body for descent
                 balance = self._balance_residual(lam, nodes, nw, pw, loads, u,
                                                  None if law is None else law.ft)
-                settled = settled and balance <= BALANCE_ACCEPT
+                # (a load the friction bound cannot hold: as near as it holds)
+                settled = settled and (balance <= BALANCE_ACCEPT or self.unheld_load >= 0)
             if (it > 1 and settled and res_norm <= RESIDUAL_RTOL * scale
                     and step_norm <= INCREMENT_RTOL * self.h):
                 break
@@ -699,12 +707,14 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             S[:, j] = rb.resultant(fk, pw, pl)[rb.loaded]
             dus.append(R @ res.u)
             dlams.append(lk)
+        self.unheld_load = -1
         if law is None:
             dq = rb.increment(S, -(loads + R0), self.step + 1, t)
-        else:  # friction: a sliding direction has only round-off stiffness (reach)
+        else:  # the bound may not hold the load yet (the outer iteration decides)
             arm = float(np.linalg.norm(pw - pl.point, axis=1).max())
-            dq = rb.increment(S, -(loads + R0), self.step + 1, t, reach=self.reach(),
-                              lengths=np.where(rb.loaded < 3, 1.0, arm))
+            dq, self.unheld_load = rb.friction_increment(
+                S, -(loads + R0), self.step + 1, t, self.reach(),
+                np.where(rb.loaded < 3, 1.0, arm), float(law.k_node[nodes].sum()))
         lam[nodes] += np.column_stack(dlams) @ dq
         shift = None
         if law is not None:

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tetcontact.contact.project import project_to_surface
 from tetcontact.contact.rays import ray_triangle_distance
 from tetcontact.errors import RunFailure
 from tetcontact.model.rigid import COMPONENT_NAMES, Placement, RigidMotion, rotation_vector
@@ -48,6 +49,10 @@ BALANCE_ACCEPT = 1e-9
 _RANK_TOL = 1e-10
 # a load imbalance that no placement can remove, relative to the larger of |F| and |R0|
 _BALANCE_TOL = 1e-8
+# with friction: a direction of the body's stiffness below this fraction of the contact's
+# own (its nodes' stiffness summed) has none (its nodes slip along it; a stuck contact
+# has 1e-2 to 1e-1 of it)
+_FRICTION_RANK_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -151,30 +156,15 @@ class RigidPart:
         axis[k - 3] = 1.0
         return np.cross(axis, x_world - pl.point)
 
-    def increment(self, S: np.ndarray, r: np.ndarray, step: int, t: float,
-                  reach: float | None = None, lengths: np.ndarray | None = None
-                  ) -> np.ndarray:
+    def increment(self, S: np.ndarray, r: np.ndarray, step: int, t: float) -> np.ndarray:
         """dq_l ``(m,)`` with S_ll dq_l = r (least squares on S's rank).
-
-        Args:
-            reach: The most the body may move in one increment [m] (None: no limit): the
-                size of the deformable body, so that a direction whose stiffness is
-                only round-off (with friction: every node slipping along it) is not
-                taken as a far placement.
-            lengths: The length of each component [m] ``(m,)`` (1, or the arm of a
-                rotation) for ``reach``.
 
         Raises:
             RunFailure: a load-controlled component has no contact stiffness but a load
-                imbalance (the body would move without limit along it), or it would move
-                beyond ``reach``.
+                imbalance (the body would move without limit along it).
         """
-        U, s, Vt = np.linalg.svd(S)
-        keep = s > _RANK_TOL * max(float(s.max()) if s.size else 0.0, 1e-300)
-        dq = Vt[keep].T @ ((U[:, keep].T @ r) / s[keep])
-        miss = r - S @ dq
-        scale = max(float(np.abs(r).max()) if r.size else 0.0, 1e-300)
-        if np.abs(miss).max(initial=0.0) > max(_BALANCE_TOL * scale, 1e-12):
+        dq, miss = self._least_squares(S, r)
+        if miss is not None:
             j = int(np.argmax(np.abs(miss)))
             name = self._key(self.loaded[j])
             raise RunFailure(
@@ -182,18 +172,67 @@ class RigidPart:
                 f"({name}) along which the contact gives it no stiffness (imbalance "
                 f"{miss[j]:.4g}); it would move without limit; prescribe that component by "
                 f"motion, or add contact that holds it")
-        if reach is not None:
-            moves = np.abs(dq * (1.0 if lengths is None else lengths))
-            j = int(np.argmax(moves)) if moves.size else 0
-            if moves.size and moves[j] > reach:
-                raise RunFailure(
-                    f"step {step} (t = {t:g} s): rigid body '{self.name}' carries a load "
-                    f"({self._key(self.loaded[j])}) that the contact cannot hold: its "
-                    f"balance would move it by {moves[j]:.3g} m, more than the deformable "
-                    f"body's size ({reach:.3g} m); with friction, a load along a sliding "
-                    "direction above what friction holds (mu F_n once every node slips) has "
-                    "no static balance; prescribe that component by motion, or lower the load")
         return dq
+
+    def friction_increment(self, S: np.ndarray, r: np.ndarray, step: int, t: float,
+                           reach: float, lengths: np.ndarray, stiffness: float
+                           ) -> tuple[np.ndarray, int]:
+        """dq_l ``(m,)`` as :meth:`increment` at a fixed slip bound of Coulomb friction,
+        and the component most out of balance when an imbalance is left along a direction
+        without stiffness (-1: none): the
+        bound may hold it once it is updated (a node that touches within the step starts
+        at bound 0), so the caller decides (:meth:`unheld` once the bound has settled).
+
+        Args:
+            reach: The most the body may move in one increment [m]: the size of the
+                deformable body (a direction with only a round-off stiffness, every node
+                slipping along it, is not taken as a far placement).
+            lengths: The length of each component [m] ``(m,)`` (1, or the arm of a
+                rotation).
+            stiffness: The contact's stiffness scale [N/m] (the active nodes' own
+                stiffness summed): a direction of S (components scaled by ``lengths``)
+                below :data:`_FRICTION_RANK_TOL` of it has no stiffness (nodes slipping
+                along it at a bound that does not hold it; their linearized force leaves
+                a stiffness of round-off or of 1e-6 of the scale).
+
+        Raises:
+            RunFailure: dq would move the body beyond ``reach``.
+        """
+        L = np.asarray(lengths, dtype=float)
+        dq, miss = self._least_squares(S / np.outer(L, L), r / L,
+                                       _FRICTION_RANK_TOL * stiffness)
+        dq = dq / L
+        moves = np.abs(dq * lengths)
+        if moves.size and moves.max() > reach:
+            j = int(np.argmax(moves))
+            raise self.unheld(step, t, j, f"its balance would move it by {moves[j]:.3g} m, "
+                              f"more than the deformable body's size ({reach:.3g} m)")
+        return dq, -1 if miss is None else int(np.argmax(np.abs(miss)))
+
+    def unheld(self, step: int, t: float, j: int = 0, why: str = "") -> RunFailure:
+        """The failure of a load (component ``j`` of the load-controlled ones) that the
+        contact with friction cannot hold."""
+        return RunFailure(
+            f"step {step} (t = {t:g} s): rigid body '{self.name}' carries a load "
+            f"({self._key(self.loaded[j])}) that the contact cannot hold"
+            f"{': ' + why if why else ''}; with friction, a load along a sliding direction "
+            "above what friction holds (mu F_n once every node slips) has no static "
+            "balance; prescribe that component by motion, or lower the load")
+
+    def _least_squares(self, S: np.ndarray, r: np.ndarray, floor: float = 0.0
+                       ) -> tuple[np.ndarray, np.ndarray | None]:
+        """dq on S's rank (singular values above ``floor`` too) and the imbalance
+        r - S dq left (None when within tolerance)."""
+        U, s, Vt = np.linalg.svd(S)
+        keep = s > _RANK_TOL * max(float(s.max()) if s.size else 0.0, 1e-300)
+        if floor > 0.0:
+            keep &= s > floor
+        dq = Vt[keep].T @ ((U[:, keep].T @ r) / s[keep])
+        miss = r - S @ dq
+        scale = max(float(np.abs(r).max()) if r.size else 0.0, 1e-300)
+        if np.abs(miss).max(initial=0.0) > max(_BALANCE_TOL * scale, 1e-12):
+            return dq, miss
+        return dq, None
 
     def _key(self, k: int) -> str:
         return f"load.{'force' if k < 3 else 'moment'}.{'xyz'[k % 3]}"
@@ -203,7 +242,9 @@ class RigidPart:
         """The coordinates ``q`` ``(6,)`` moved along the load's force until the body
         touches the first of the deformable body's points ``x`` ``(k, 3)`` [m] (by
         ``2 pen_tol`` more, so that the active set takes it); ``q`` unchanged when
-        every load is zero.
+        every load is zero, or when a point is already inside the body by more than
+        ``pen_tol`` (its prescribed components brought the contact: the active set takes
+        it; a sideways load held by friction, e.g.).
 
         Raises:
             RunFailure: a moment without contact, or a force along which the body meets
@@ -221,6 +262,8 @@ class RigidPart:
                 "prescribed motion)")
         direction = f[:3] / np.linalg.norm(f[:3])
         pl = self.placement(q)
+        if np.any(project_to_surface(target, pl.to_body(x)).signed_distance < -pen_tol):
+            return q
         s = first_contact_distance(target, pl.to_body(x),
                                    pl.unrotate(direction[None])[0])
         if not np.isfinite(s):
