@@ -24,10 +24,6 @@ PRESS = 1e-4  # normal motion per step [m], 50 um past the 50 um gap in the firs
 
 # (material, mu, other body) -> (words of the refusal, key), for the cells refused
 REFUSED = {
-    ("linear", MU, "rigid load-controlled"):
-        ("a load-controlled rigid body with Coulomb friction", "bodies[1].load"),
-    ("neo-hookean", MU, "rigid load-controlled"):
-        ("a load-controlled rigid body with Coulomb friction", "bodies[1].load"),
     ("neo-hookean", MU, "deformable"):
         ("Coulomb friction in a mortar pair with a Neo-Hookean body", "contact[0].friction"),
 }
@@ -51,7 +47,9 @@ def scenario(material: str, mu: float, other: str) -> str:
     elif other == "rigid moving":
         rigid = f"motion = {{ velocity = {{ x = {SLIDE}, z = {-PRESS} }} }}"
     elif other == "rigid load-controlled":
-        rigid = "load = { force = { z = -20.0 } }"
+        # pressed by its load, moved along x (friction: its balance takes the friction)
+        rigid = (f"motion = {{ velocity = {{ x = {SLIDE} }} }}\n"
+                 "load = { force = { z = -20.0 } }")
     if other == "deformable":
         second = f"""
             [[bodies]]

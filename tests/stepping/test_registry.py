@@ -237,8 +237,11 @@ def test_what_a_rigid_body_may_do_is_declared_on_the_registry_line():
     assert what == "motion" and why.startswith("formulation 'paper' holds its rigid target "
                                                "fixed") and "'frictionless' or 'coulomb'" in why
     assert fl.rigid_refusal(**{**turns, "tables": True, "loaded": True}) is None
-    assert fl.rigid_refusal(**{**still, "moves": True, "loaded": True},
-                            friction=0.3)[0] == "load"
+    # load control with friction: declared by the line (both node-to-surface ones take it)
+    assert fl.rigid_load_friction and get_formulation("coulomb").rigid_load_friction
+    assert fl.rigid_refusal(**{**still, "moves": True, "loaded": True}, friction=0.3) is None
+    assert dataclasses.replace(fl, rigid_load_friction=False).rigid_refusal(
+        **{**still, "moves": True, "loaded": True}, friction=0.3)[0] == "load"
     assert mortar.rigid_refusal(**{**still, "moves": True}) is None  # a constant velocity
     assert mortar.rigid_refusal(**turns)[0] == "motion"
     assert mortar.rigid_refusal(**{**still, "moves": True, "tables": True})[0] == "table"
@@ -266,7 +269,7 @@ def test_make_stepper_refuses_a_rigid_motion_its_formulation_does_not_take():
                               "target fixed; a moving or load-controlled rigid body runs with "
                               "formulation 'frictionless' or 'coulomb' (run.formulation)")
     run = dataclasses.replace(_run_spec("coulomb"), friction=0.3)
-    with pytest.raises(InputError, match="load-controlled rigid body with Coulomb friction"):
-        make_stepper("coulomb", with_motion(loaded), run)
+    frictional = make_stepper("coulomb", with_motion(loaded), run)
+    assert frictional.rigid is not None and frictional.fric is not None
     assert make_stepper("frictionless", with_motion(moving),
                         _run_spec("frictionless")).rigid is not None

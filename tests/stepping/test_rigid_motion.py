@@ -129,12 +129,6 @@ def _exit_code(tmp_path: Path, text: str, capsys) -> tuple[int, str]:
      "bodies[0].load.force.z", "component z is given in motion.velocity and in load.force"),
     ("motion = { velocity = { z = -1e-4 } }", {"formulation": "paper"},
      "bodies[0].motion.velocity", "formulation 'paper' holds its rigid target fixed"),
-    ("load = { force = { z = -10.0 } }",
-     {"model": ', model = "neo-hookean"', "extra": "friction = 0.3"},
-     "bodies[0].load", "load-controlled rigid body with Coulomb friction"),
-    ("load = { force = { z = -10.0 } }",
-     {"formulation": "coulomb", "extra": "friction = 0.3"},
-     "bodies[0].load", "load-controlled rigid body with Coulomb friction"),
     ("load = { force = { x = 10.0 } }", {}, "bodies[0].load.force.x",
      "moving along x it meets nothing"),
 ])
