@@ -1,6 +1,7 @@
 """examples/indenter_force.toml and examples/seal.toml at a coarse size, through the
-scenario loader, for their first steps: the indenter carries the requested force, the
-seal's plate is placed by its velocity tables and its friction stays in the cone."""
+scenario loader: the indenter carries the requested force in and out of the rubber block
+(friction), the seal's plate is placed by its velocity tables and its friction stays in
+the cone."""
 
 from __future__ import annotations
 
@@ -28,20 +29,29 @@ def _coarse(tmp_path: Path, name: str, sizes: dict[str, str], steps: str) -> Pat
 
 
 def test_the_force_controlled_indenter_example_carries_its_force(tmp_path):
+    """The sphere pushed into the Neo-Hookean block with friction and unloaded (2 mm
+    elements, every 2 s): it carries the requested force at each step (to 1e-8), goes in
+    and comes back out, the balance and the cone in the certificate."""
     path = _coarse(tmp_path, "indenter_force.toml",
-                   {"radius = 0.005, size = 0.0008": "radius = 0.005, size = 0.002",
-                    "radius = 0.006, size = 0.0008": "radius = 0.006, size = 0.002"},
-                   "steps = 4->steps = 2")
+                   {"radius = 0.006, size = 0.0008": "radius = 0.006, size = 0.002",
+                    "radius = 0.007, size = 0.0008": "radius = 0.007, size = 0.002"},
+                   "dt = 1.0\nsteps = 6->dt = 2.0\nsteps = 3")
     sc = load_scenario(path)
     out = tmp_path / "out"
     run_scenario(sc, out, quiet=True)
     h = read_results(out).history
-    requested = 10.0 * h["time"]  # the table: 40 N at 4 s, along -z
+    # the table: 30 N at 3 s, 1 N at 6 s, along -z
+    requested = np.interp(h["time"], [0.0, 3.0, 6.0], [0.0, 30.0, 1.0])
+    np.testing.assert_allclose(requested, [20.0, 61.0 / 3.0, 1.0], rtol=1e-12)
     assert np.all(h["block-indenter_contact_nodes"] > 0)
     np.testing.assert_allclose(h["indenter_fz"], requested, rtol=1e-8)
     np.testing.assert_allclose(h["indenter_fz"], -h["block-indenter_force_z"], rtol=1e-8)
-    assert np.all(np.diff(h["indenter_uz"]) < 0.0) and h["indenter_uz"][0] < -2e-4
+    uz = h["indenter_uz"]
+    assert uz[1] < uz[0] < -2e-4 and uz[2] > uz[1]  # in, then out (unloaded to 1 N)
     assert h["residual_ratio"].max() < 1e-8
+    assert h["block-indenter_cone_violation"].max() <= 1e-6
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "done" and s["friction"]["mu"] == 0.5
 
 
 def test_the_seal_example_squeezes_and_shears_with_friction(tmp_path):
