@@ -56,6 +56,14 @@ the stick/slip set is unchanged, |f_i| = mu lambda_i on slip nodes and f_i oppos
 those tolerances. (Iterating the directions to convergence at every bound first took 2-4
 times as many solves: the directions and the bound converge together.) Outer iterations
 are counted per step (summary.json ``friction.outer_iterations``).
+
+A load-controlled rigid target (stepping/rigid_body.py): after each inner solve its
+load-controlled coordinates are condensed at the fixed sets and bound
+(:meth:`FrictionalStepper._balance_friction`: a unit dq moves the closest points and the
+anchors the body carries, so the stick nodes' tangential values and the slip nodes'
+linearized force; the balance takes the tangential forces), and the inner loop ends only
+when, besides the sets, the body is balanced and did not move by more than ``pen_tol``.
+A load a settled bound cannot hold stops the step (``RigidPart.unheld``, RunFailure).
 """
 
 from __future__ import annotations

@@ -3,7 +3,10 @@ law of stepping/tangential.py, as stepping/coulomb.py extends the small-strain a
 
 :class:`FiniteStrainFrictionalStepper` is the registry's stepper of formulation
 ``"frictionless"`` for a material that is not linear when ``run.friction`` is above 0;
-rigid targets, fixed or in prescribed motion; total Lagrangian (stepping/finite_strain.py).
+rigid targets, fixed, in prescribed motion or load-controlled (the body's coordinates
+condensed out of each Newton correction with the tangential law,
+``FiniteStrainStepper._condense``; the anchors follow the body, :meth:`SubstepFriction.
+follow`); total Lagrangian (stepping/finite_strain.py).
 
 **Slip measure (frame-indifferent).** The slip increment of an active node i is the
 motion of its material point against the target's surface since the start of the

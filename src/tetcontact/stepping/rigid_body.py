@@ -24,6 +24,11 @@ updated and the active set iterates on (re-projection). Before contact closes (n
 active node) S is zero: a load with a force moves the body along it to the first
 contact (:func:`first_contact_distance`, a ray search), a zero load keeps the body
 where it is, and a moment without contact stops the run.
+
+With Coulomb friction the anchors of the stick and slip nodes are carried by the body
+(:meth:`RigidPart.unit_motion`), the balance takes the tangential forces, and S is
+inverted on the directions a slip bound holds (:meth:`RigidPart.friction_increment`); a
+load the settled bound cannot hold stops the run (:meth:`RigidPart.unheld`).
 """
 
 from __future__ import annotations
