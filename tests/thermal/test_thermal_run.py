@@ -303,11 +303,8 @@ def _drop_thermal(d: dict) -> None:
      "bodies[0].material.expansion", ">= 0"),
     (lambda d: (_drop_thermal(d), d["contact"][0].update(heat_partition=0.5)),
      "contact[0].heat_partition", "thermal key"),
-    (lambda d: d["contact"][0].update(heat_partition=0.5), "contact[0].heat_partition",
-     "frictional heat of a mortar pair is not available"),
-    # mortar friction generates no heat: a thermal run with it would leave the heat out
-    (lambda d: d["contact"][0].update(friction=0.3), "contact[0].friction",
-     "frictional heat of a mortar pair is not computed"),
+    (lambda d: d["contact"][0].update(friction=0.3, heat_partition=1.5),
+     "contact[0].heat_partition", "between 0 and 1"),
 ])
 def test_bad_thermal_input_is_one_line_naming_the_key(edit, key, words):
     msg = _refusal(_series(edit))

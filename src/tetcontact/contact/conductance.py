@@ -20,6 +20,12 @@ basis is biorthogonal), so each node gets the consistent share ``int N_j q dA`` 
 uniform flux on matching or non-matching meshes alike. ``h_j = 0`` at a node not in
 contact (no heat crosses an open gap); a pressure-dependent ``h = h0 + h1 p`` takes the
 node's multiplier as p.
+
+A heat source on the slave's multiplier nodes (the frictional power q_j [W] of a sliding
+pair) splits the same way: as the flux ``theta_j = q_j / d_j`` its virtual work puts
+``D^T theta`` on the slave's nodes and ``M^T theta`` on the master's, i.e. ``G^T theta``
+with the slave's sign turned (:func:`mortar_heat_source`); each sums to ``sum_j q_j``
+(``sum_k M_jk = d_j``).
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ import scipy.sparse as sp
 
 from tetcontact.contact.mortar import MortarCoupling
 
-__all__ = ["jump_operator", "mortar_conductance", "mortar_heat_flow"]
+__all__ = ["jump_operator", "mortar_conductance", "mortar_heat_flow", "mortar_heat_source"]
 
 
 def jump_operator(c: MortarCoupling) -> sp.csr_matrix:
@@ -63,3 +69,18 @@ def mortar_heat_flow(c: MortarCoupling, h: np.ndarray, t_slave: np.ndarray,
         t_master: Master nodal temperatures [K] ``(n_m,)``.
     """
     return np.asarray(h, dtype=np.float64) * (c.M @ t_master - c.D_full @ t_slave)
+
+
+def mortar_heat_source(c: MortarCoupling, q_slave: np.ndarray, q_master: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Nodal heat sources [W] of powers generated at the multiplier nodes: ``q_slave``
+    ``(s,)`` [W] onto the slave's nodes ``(n_s,)``, ``q_master`` ``(s,)`` [W] onto the
+    master's ``(n_m,)``, each through ``G^T`` of its flux ``q / d`` (module text). A node
+    with ``d_j <= 0`` (a sliver of overlap) carries none."""
+    ok = c.d > 0.0
+    d = np.where(ok, c.d, 1.0)
+    G = jump_operator(c)
+    ns = c.D_full.shape[1]
+    slave = -(G.T @ np.where(ok, q_slave / d, 0.0))[:ns]
+    master = (G.T @ np.where(ok, q_master / d, 0.0))[ns:]
+    return slave, master

@@ -322,13 +322,14 @@ def _rigid_header(header: list[str]) -> list[str] | None:
 def _mechanics_header(header: list[str]) -> list[str] | None:
     """``header`` without a thermal run's trailing heat columns (``heat_flow``, or
     ``PAIR_heat_flow`` [W] of every pair, then, with friction, ``frictional_heat`` or
-    ``PAIR_frictional_heat`` [W]); None when a frictional heat column follows no heat
-    flow column."""
+    ``PAIR_frictional_heat`` [W] of every frictional pair); None when a frictional heat
+    column follows no heat flow column."""
     base = header
-    if base and (base[-1] == "frictional_heat" or base[-1].endswith("_frictional_heat")):
-        base = base[:-1]
-        if not base or not (base[-1] == "heat_flow" or base[-1].endswith("_heat_flow")):
-            return None
+    heat = False
+    while base and (base[-1] == "frictional_heat" or base[-1].endswith("_frictional_heat")):
+        base, heat = base[:-1], True  # one per frictional pair
+    if heat and not (base and (base[-1] == "heat_flow" or base[-1].endswith("_heat_flow"))):
+        return None
     while base and (base[-1] == "heat_flow" or base[-1].endswith("_heat_flow")):
         base = base[:-1]  # one per pair
     return base

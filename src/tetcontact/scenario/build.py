@@ -164,7 +164,9 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
                                      max_contact_iterations=run.max_contact_iterations,
                                      max_active_set_iterations=run.max_active_set_iterations,
                                      key=_key(loc), slave=c.slave, conductance=c.conductance,
-                                     friction=c.friction)
+                                     friction=c.friction,
+                                     heat_partition=(0.5 if c.heat_partition is None
+                                                     else c.heat_partition))
                          for loc, c in p.contacts)
         other = next(b for b in bodies if b is not first)
     else:

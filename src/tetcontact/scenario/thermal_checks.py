@@ -13,7 +13,7 @@ from tetcontact.scenario.schema import MORTAR, THERMAL_MATERIAL_KEYS
 __all__ = ["THERMAL_FORMULATIONS", "check_thermal"]
 
 #: the formulations a thermal run couples to (the steppers with the thermal-force hook;
-#: "coulomb" and a friction coefficient: the frictional heat, node to surface)
+#: a friction coefficient: the frictional heat, node to surface or mortar)
 THERMAL_FORMULATIONS = ("frictionless", "coulomb", MORTAR)
 
 
@@ -28,8 +28,7 @@ def check_thermal(p: Any) -> None:
     Without ``run.thermal`` no thermal key may be given (the run would ignore it). With
     it: every deformable body's material has a conductivity (a transient run: a density
     and a heat capacity too); every pair has a conductance; a rigid body of a pair (node
-    to surface or mortar) needs its temperature; a mortar pair no frictional heat
-    (``heat_partition``, ``friction`` > 0); a finite-strain material's expansion only
+    to surface or mortar) needs its temperature; a finite-strain material's expansion only
     against a rigid body (node to surface).
 
     Raises:
@@ -66,17 +65,6 @@ def check_thermal(p: Any) -> None:
             raise KeyedError(f"run.thermal couples to formulation "
                              f"{' or '.join(repr(f) for f in THERMAL_FORMULATIONS)}, not "
                              f"'{c.formulation}'", (*key, "formulation"))
-        if c.formulation == MORTAR and c.heat_partition is not None:
-            raise KeyedError("the frictional heat of a mortar pair is not available (it is "
-                             "not computed; frictional heating runs node to surface, a "
-                             "deformable body against a rigid one)", (*key, "heat_partition"))
-        if c.formulation == MORTAR and getattr(c, "friction", 0.0) > 0.0:
-            # mortar friction generates no heat (the run would leave it out)
-            raise KeyedError(f"a thermal run with Coulomb friction in a mortar pair "
-                             f"(friction = {c.friction:g}) is not available: the frictional "
-                             "heat of a mortar pair is not computed (frictional heating runs "
-                             "node to surface, a deformable body against a rigid one); give "
-                             "friction = 0", (*key, "friction"))
         if c.conductance is None:
             raise KeyedError(f"run.thermal = \"{mode}\" needs the pair's gap conductance: "
                              "give conductance = h [W/(m^2 K)] or { h0, h1 }",

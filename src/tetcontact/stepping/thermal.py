@@ -18,7 +18,10 @@ f). Heat crosses only where the mechanics found contact: the conductance of a no
 is not active is zero. Friction against a rigid body is a heat source: the nodal power
 q_j [W] of :class:`SurfaceContact` (``frictional_power``), of which the part
 ``heat_partition`` enters the body's f (the rest goes to the isothermal rigid body,
-which absorbs it). Prescribed temperatures are removed from the unknowns; a steady
+which absorbs it); so is friction in a mortar pair, the power at the slave's multiplier
+nodes (:class:`MortarContact`): the part ``heat_partition`` on the slave's nodes, the rest
+on the master's through the pair's M / D (``contact.conductance.mortar_heat_source``; a
+rigid master absorbs it). Both split by :func:`frictional_shares`. Prescribed temperatures are removed from the unknowns; a steady
 body whose temperature nothing fixes (no prescribed temperature, convection or contact
 with a body that has one) is refused. The system is solved by a sparse LU (SuperLU):
 the temperature has a third of the displacement's unknowns and one factorisation per
@@ -34,7 +37,11 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from tetcontact.contact.conductance import mortar_conductance, mortar_heat_flow
+from tetcontact.contact.conductance import (
+    mortar_conductance,
+    mortar_heat_flow,
+    mortar_heat_source,
+)
 from tetcontact.contact.mortar import MortarCoupling
 from tetcontact.elements import element_for_faces
 from tetcontact.errors import InputError, RunFailure
@@ -51,7 +58,7 @@ from tetcontact.model.load import value_at
 from tetcontact.model.thermal import Conductance, ThermalBoundary, ThermalProperties
 
 __all__ = ["MODES", "MortarContact", "SurfaceContact", "ThermalBody", "ThermalField",
-           "ThermalResult"]
+           "ThermalResult", "frictional_shares"]
 
 MODES = ("steady", "transient")
 
@@ -86,6 +93,11 @@ class MortarContact:
             the first body to the second).
         master_temperature: A rigid master's fixed temperature T_r [K] (an isothermal
             body: its nodes are no unknowns); None: the master is deformable.
+        frictional_power: The frictional power generated at each multiplier node over
+            the step [W] ``(s,)`` (``thermomechanics.frictional_power``); None: no
+            friction.
+        heat_partition: The part of it that enters the slave [-] in [0, 1] (the rest:
+            the master).
     """
 
     name: str
@@ -97,6 +109,8 @@ class MortarContact:
     conductance: Conductance
     slave_first: bool = True
     master_temperature: float | None = None
+    frictional_power: np.ndarray | None = None
+    heat_partition: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -126,6 +140,13 @@ class SurfaceContact:
     body_first: bool = True
     frictional_power: np.ndarray | None = None
     heat_partition: float = 0.5
+
+
+def frictional_shares(power: np.ndarray, partition: float) -> tuple[np.ndarray, np.ndarray]:
+    """The frictional power ``(n,)`` [W] split between a pair's two bodies: the part
+    ``partition`` [-] (the deformable body of a node-to-surface pair, a mortar pair's
+    slave) and the rest (the rigid body, the master)."""
+    return partition * power, (1.0 - partition) * power
 
 
 @dataclass(frozen=True)
@@ -241,6 +262,13 @@ class ThermalField:
                 Kc = mortar_conductance(cp, h)  # on [slave; master] nodes
                 ns = cp.D_full.shape[1]
                 flows[c.name] = ("mortar", c, h)
+                if c.frictional_power is not None:
+                    qs, qm = mortar_heat_source(cp, *frictional_shares(
+                        c.frictional_power, c.heat_partition))
+                    f[self._global(c.slave, np.arange(ns))] += qs
+                    if c.master_temperature is None:  # (an isothermal master absorbs it)
+                        f[self._global(c.master, np.arange(qm.size))] += qm
+                    heat[c.name] = float(c.frictional_power.sum())
                 if c.master_temperature is not None:
                     # an isothermal rigid master: its block of K_c times T_r into f
                     Kc = Kc.tocsr()
@@ -262,8 +290,8 @@ class ThermalField:
                 flows[c.name] = ("surface", c, Hs)
                 held[index[c.body]] |= bool(fs.any())
                 if c.frictional_power is not None:
-                    f[self._global(c.body, np.arange(len(fs)))] += (
-                        c.heat_partition * c.frictional_power)
+                    f[self._global(c.body, np.arange(len(fs)))] += frictional_shares(
+                        c.frictional_power, c.heat_partition)[0]
                     heat[c.name] = float(c.frictional_power.sum())
         if self.mode == "steady":
             self._check_held(held, links)

@@ -214,22 +214,27 @@ class ThermalRun:
         flows: ``(column, pair)`` of every pair's heat flow column, in the order of the
             pairs (``pair`` its name in ``ThermalResult.heat_flow``).
         heat_column: The frictional heat's column name (after them) of the first pair,
-            or None (no friction).
-        heat_partition: The part of the frictional heat that enters the deformable body.
+            or None (no friction); or ``(column, pair)`` of every frictional pair (mortar
+            pairs), in the order of the pairs.
+        heat_partition: The part of the frictional heat that enters the deformable body
+            (a mortar pair: the slave) [-], the first frictional pair's.
         rigid_temperatures: Each rigid body's fixed temperature [K] (the figures).
     """
 
     def __init__(self, inner: Any, stepper: ThermoStepper, flows: Sequence[tuple[str, str]],
-                 heat_column: str | None = None, heat_partition: float = 0.5,
+                 heat_column: str | Sequence[tuple[str, str]] | None = None,
+                 heat_partition: float = 0.5,
                  rigid_temperatures: dict[str, float] | None = None):
         self.inner, self.stepper = inner, stepper
         self.flows = tuple(flows)
         self.pair = self.flows[0][1]
+        self.heats = (() if heat_column is None else ((heat_column, self.pair),)
+                      if isinstance(heat_column, str) else tuple(heat_column))
         self.deformable, self.rigid = inner.deformable, inner.rigid
-        self.columns = tuple(c for c, _ in self.flows) + (
-            () if heat_column is None else (heat_column,))
+        self.columns = tuple(c for c, _ in self.flows) + tuple(c for c, _ in self.heats)
         self.header = (*inner.header, *self.columns)
-        self.column, self.heat_column = self.flows[0][0], heat_column
+        self.column = self.flows[0][0]
+        self.heat_column = self.heats[0][0] if self.heats else None
         self.heat_partition = heat_partition
         inner.stepper = stepper  # its summary reads the run totals through it
         self.t0 = {b.name: b.properties.temperature0 for b in stepper.field.bodies}
@@ -272,8 +277,7 @@ class ThermalRun:
                     else (p, c) for n, (p, c) in out.fields().items()}
 
         values = [th.heat_flow[pair] for _, pair in self.flows]
-        if self.heat_column is not None:
-            values.append(th.frictional_heat[self.pair])
+        values += [th.frictional_heat[pair] for _, pair in self.heats]
         return StepOutput(ThermalRow(out.row, values), fields)
 
     def on_open(self, writer, snapshots) -> None:
@@ -324,10 +328,15 @@ class ThermalRun:
                 c: float(rows[-1][first + i]) if rows else 0.0
                 for i, (c, _) in enumerate(self.flows)}
         if self.heat_column is not None:
+            first = len(rows[-1]) - len(self.heats) if rows else 0
             s["thermal"] |= {
                 "frictional_heat_column": self.heat_column,
                 "heat_partition": self.heat_partition,
-                "final_frictional_heat": float(rows[-1][-1]) if rows else 0.0}
+                "final_frictional_heat": float(rows[-1][first]) if rows else 0.0}
+            if len(self.heats) > 1:  # every frictional pair's, by column
+                s["thermal"]["final_frictional_heats"] = {
+                    c: float(rows[-1][first + i]) if rows else 0.0
+                    for i, (c, _) in enumerate(self.heats)}
         return s
 
 
@@ -400,7 +409,7 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
     pair at its ``temperature``); a node-to-surface run: the one body against the rigid
     body."""
     name = scenario.path.name
-    heat_column, mark = None, None  # the frictional heat (node to surface, friction)
+    heat_column, mark = None, None  # the frictional heat (a pair with friction)
     if coordinator is not None:
         raise InputError(f"run.thermal runs on one process only; run it without mpirun "
                          f"({name}, run.thermal)")
@@ -427,15 +436,33 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         for label, c, p in zip(labels, scenario.contacts, st.pairs, strict=True):
             rigid = specs[p.mb.name].temperature if p.mb.name not in solids else None
             pairs.append((label, p, Conductance(*c.conductance),
-                          (c.written or c.pair)[0] == p.sb.name, rigid))
+                          (c.written or c.pair)[0] == p.sb.name, rigid, c.heat_partition))
+        # the frictional pairs' heat (stepping/mortar_friction.py): each slave node's
+        # tangential force and slip over the step, from the friction state of every pair
+        fr = st.friction
+        rubbing = () if fr is None else tuple(fr.frictional)
+        if rubbing:
+            heat_column = [(pair_column(labels[k], "frictional_heat"), labels[k])
+                           for k in rubbing]
+            contact = scenario.contacts[rubbing[0]]  # its heat_partition: the summary's
 
-        def contacts(res, _mark):
+            def mark():  # the accumulated slip of every pair's slave nodes [m]
+                return fr.state.slip.copy()
+
+        def contacts(res, slip_start):
             out = []
-            for label, p, h, slave_first, t_rigid in pairs:
+            for k, (label, p, h, slave_first, t_rigid, share) in enumerate(pairs):
                 c = p.last_coupling
+                power = None
+                if k in rubbing and slip_start is not None:
+                    sl = slice(int(fr.offsets[k]), int(fr.offsets[k + 1]))
+                    power = frictional_power(fr.state.tangential[sl],
+                                             fr.state.slip[sl] - slip_start[sl],
+                                             scenario.run.dt)[c.nodes]
                 out.append(MortarContact(label, p.sb.name, p.mb.name, c, p.active[c.nodes],
                                          p.lam[c.nodes], h, slave_first,
-                                         None if t_rigid is None else float(t_rigid)))
+                                         None if t_rigid is None else float(t_rigid),
+                                         power, share))
             return out
 
         dm = st.problem.dofmap

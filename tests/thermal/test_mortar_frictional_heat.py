@@ -1,0 +1,123 @@
+"""Frictional heating in a dual-mortar pair of two deformable bodies: the blocks of
+examples/two_blocks_friction.toml, coarse, made thermal (transient, insulated, the pair
+not conducting: conductance 0), the small block pressed by a constant pressure and
+dragged at a constant speed, every contact node sliding. The power generated in the pair
+is mu F_n v in gross sliding; the energy stored in the slave is heat_partition times the
+frictional work and the rest is in the master (mapped through the pair's M / D), exactly
+(backward Euler conserves the source's energy); mu = 0 is the run without frictional
+heat, bit for bit (docs/validation_thermal.md, "Frictional heat in a mortar pair")."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tetcontact.fem.heat import capacity_matrix
+from tetcontact.io.read_results import read_results
+from tetcontact.scenario import parse_scenario
+from tetcontact.stepping.run import run_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+MU, V, P = 0.3, 2.0e-5, 2.0e4  # [-], drag speed [m/s], the press [Pa] on the top
+RHO, C = 7800.0, 500.0  # [kg/m^3], [J/(kg K)]
+STEPS = 12
+T0 = 293.15  # [K], the default temperature0
+# the lower block (the master) nearly rigid: the drag moves its deformation along with
+# the load, which slows the relative slip by ~1/E (5e-5 of v at E = 1e8 Pa, 7e-10 here)
+E_LOW = 1.0e13
+
+
+def _blocks(mu: float = MU, partition: float | None = None) -> dict:
+    d = tomllib.loads((ROOT / "examples" / "two_blocks_friction.toml").read_text())
+    d["run"].update(steps=STEPS, thermal="transient")
+    for b in d["bodies"]:
+        b["mesh"]["size"] = 0.01
+        b["material"].update(conductivity=15.0, density=RHO, heat_capacity=C)
+        if b["name"] == "low":
+            b["material"]["E"] = E_LOW
+        else:  # dragged along x, pressed by a constant pressure (z free)
+            b["boundary"][0]["velocity"] = {"x": V, "y": 0.0}
+            b["load"] = [{"select": {"group": "zmax"}, "pressure": P}]
+    c = d["contact"][0]
+    c.update(friction=mu, conductance=0.0)
+    if partition is not None:
+        c["heat_partition"] = partition
+    return d
+
+
+def _run(tmp_path: Path, d: dict, name: str = "out") -> Path:
+    out = tmp_path / name
+    run_scenario(parse_scenario(d, tmp_path / f"{name}.toml"), out, quiet=True)
+    return out
+
+
+def _history(out: Path) -> tuple[list[str], np.ndarray]:
+    lines = (out / "history.csv").read_text().splitlines()
+    return lines[0].split(","), np.array([[float(v) for v in r.split(",")]
+                                          for r in lines[1:]])
+
+
+def _stored(out: Path, body: str) -> tuple[np.ndarray, float]:
+    """int rho c (T - T0) dV [J] of ``body`` at every output step, and the resolution of
+    that sum [J]: its heat capacity times one unit in the last place of T0 per step (the
+    round-off of the steps' solves, biased: a body without a source drifts by ~3 of them
+    over the run)."""
+    b = read_results(out).body(body)
+    a0 = b.arrays(0)
+    Cm = capacity_matrix(a0["points"], a0["cells"], RHO * C)
+    floor = STEPS * float(np.spacing(T0)) * float(Cm.sum())
+    return np.array([float(np.sum(Cm @ (b.arrays(k)["temperature"] - T0)))
+                     for k in range(STEPS + 1)]), floor
+
+
+@pytest.mark.parametrize("partition", [None, 0.3, 0.0, 1.0])
+def test_sliding_mortar_pair_power_and_stored_energy(tmp_path, partition):
+    out = _run(tmp_path, _blocks(partition=partition))
+    share = 0.5 if partition is None else partition  # the slave's ("up")
+    header, rows = _history(out)
+    assert header[-2:] == ["low-up_heat_flow", "low-up_frictional_heat"]
+    power, fn = rows[:, -1], rows[:, header.index("low-up_normal_force")]
+    assert np.all(rows[:, header.index("low-up_stick_nodes")] == 0)
+    assert np.all(rows[:, header.index("low-up_heat_flow")] == 0.0)  # h = 0
+    # the slave's shear settles geometrically (a factor ~8 a step: 8.6e-3 at step 2,
+    # 1.9e-8 at step 8) to the stationary sliding, each node slipping v dt: mu F_n v
+    err = np.abs(power - MU * fn * V) / (MU * fn * V)
+    assert np.all(np.diff(err[:8]) < 0.0) and err[1] > 1e-3, err
+    assert np.all(err[-3:] <= 1e-8), err
+    # the energy stored: `share` of the frictional work in the slave, the rest in the
+    # master, exactly (1e-8: the rise, ~2e-5 K on 293 K, keeps ~1e-9 of its digits)
+    work = np.concatenate([[0.0], np.cumsum(power * 1.0)])
+    (slave, fs), (master, fm) = _stored(out, "up"), _stored(out, "low")
+    tol = 1e-8 * work[-1]
+    assert np.abs(slave - share * work).max() <= tol + fs
+    assert np.abs(master - (1.0 - share) * work).max() <= tol + fm
+    assert np.abs(slave + master - work).max() <= tol + fs + fm
+    assert fs + fm < 1e-7 * work[-1]  # (the resolution is far below the work)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["thermal"]["frictional_heat_column"] == "low-up_frictional_heat"
+    assert s["thermal"]["heat_partition"] == share
+    assert s["thermal"]["final_frictional_heat"] == power[-1]
+
+
+def test_frictionless_mortar_pair_is_the_run_without_frictional_heat(tmp_path):
+    """mu = 0 with heat_partition given: the run without it, bit for bit (no heat column,
+    the same temperatures: both stay at T0, nothing heats them)."""
+    a = _run(tmp_path, _blocks(mu=0.0, partition=0.3), "a")
+    b = _run(tmp_path, _blocks(mu=0.0), "b")
+
+    def history(out):  # without solve_seconds
+        return [line.split(",")[:-2] + line.split(",")[-1:]
+                for line in (out / "history.csv").read_text().splitlines()]
+
+    assert history(a) == history(b)
+    assert history(a)[0][-1] == "low-up_heat_flow"
+    ra, rb = read_results(a), read_results(b)
+    for body in ("low", "up"):
+        for k in range(STEPS + 1):
+            ta = ra.body(body).arrays(k)["temperature"]
+            assert np.array_equal(ta, rb.body(body).arrays(k)["temperature"])
+            assert np.abs(ta - T0).max() <= 1e-13 * T0  # (the solves' round-off)
