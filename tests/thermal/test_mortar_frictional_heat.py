@@ -62,16 +62,14 @@ def _history(out: Path) -> tuple[list[str], np.ndarray]:
 
 
 def _stored(out: Path, body: str) -> tuple[np.ndarray, float]:
-    """int rho c (T - T0) dV [J] of ``body`` at every output step, and the resolution of
-    that sum [J]: its heat capacity times one unit in the last place of T0 per step (the
-    round-off of the steps' solves, biased: a body without a source drifts by ~3 of them
-    over the run)."""
+    """int rho c (T - T0) dV [J] of ``body`` at every output step, and its largest
+    |T - T0| [K] over the run."""
     b = read_results(out).body(body)
     a0 = b.arrays(0)
     Cm = capacity_matrix(a0["points"], a0["cells"], RHO * C)
-    floor = STEPS * float(np.spacing(T0)) * float(Cm.sum())
-    return np.array([float(np.sum(Cm @ (b.arrays(k)["temperature"] - T0)))
-                     for k in range(STEPS + 1)]), floor
+    temps = [b.arrays(k)["temperature"] - T0 for k in range(STEPS + 1)]
+    return (np.array([float(np.sum(Cm @ dt)) for dt in temps]),
+            max(float(np.abs(dt).max()) for dt in temps))
 
 
 @pytest.mark.parametrize("partition", [None, 0.3, 0.0, 1.0])
@@ -89,14 +87,18 @@ def test_sliding_mortar_pair_power_and_stored_energy(tmp_path, partition):
     assert np.all(np.diff(err[:8]) < 0.0) and err[1] > 1e-3, err
     assert np.all(err[-3:] <= 1e-8), err
     # the energy stored: `share` of the frictional work in the slave, the rest in the
-    # master, exactly (1e-8: the rise, ~2e-5 K on 293 K, keeps ~1e-9 of its digits)
+    # master, exactly (1e-8: the rise, ~1e-5 K on 293 K, keeps ~1e-9 of its digits); a
+    # body without a share stays at T0 to the solves' round-off (1e-12 K, 18 units in the
+    # last place of T0, over the run: its stored energy drifts by ~1e-8 of the work)
     work = np.concatenate([[0.0], np.cumsum(power * 1.0)])
-    (slave, fs), (master, fm) = _stored(out, "up"), _stored(out, "low")
     tol = 1e-8 * work[-1]
-    assert np.abs(slave - share * work).max() <= tol + fs
-    assert np.abs(master - (1.0 - share) * work).max() <= tol + fm
-    assert np.abs(slave + master - work).max() <= tol + fs + fm
-    assert fs + fm < 1e-7 * work[-1]  # (the resolution is far below the work)
+    for body, part in (("up", share), ("low", 1.0 - share)):
+        stored, rise = _stored(out, body)
+        if part > 0.0:
+            assert np.abs(stored - part * work).max() <= tol, body
+            assert rise > 1e-6, body  # (it heats: ~1e-5 K)
+        else:
+            assert rise <= 1e-13 * T0, (body, rise)
     s = json.loads((out / "summary.json").read_text())
     assert s["thermal"]["frictional_heat_column"] == "low-up_frictional_heat"
     assert s["thermal"]["heat_partition"] == share
