@@ -9,6 +9,7 @@ heat, bit for bit (docs/validation_thermal.md, "Frictional heat in a mortar pair
 
 from __future__ import annotations
 
+import copy
 import json
 import tomllib
 from pathlib import Path
@@ -123,3 +124,63 @@ def test_frictionless_mortar_pair_is_the_run_without_frictional_heat(tmp_path):
             ta = ra.body(body).arrays(k)["temperature"]
             assert np.array_equal(ta, rb.body(body).arrays(k)["temperature"])
             assert np.abs(ta - T0).max() <= 1e-13 * T0  # (the solves' round-off)
+
+
+def test_two_frictional_pairs_on_one_master(tmp_path):
+    """A second block ("side", mu 0.2, heat_partition 0.8) dragged beside the first (mu
+    0.3, 0.3) on the same master: one frictional heat column per pair, each mu F_n v, and
+    the master stores both pairs' rest."""
+    d = _blocks(partition=0.3)
+    low = next(b for b in d["bodies"] if b["name"] == "low")
+    low["mesh"]["upper"][1] = 0.075
+    side = copy.deepcopy(next(b for b in d["bodies"] if b["name"] == "up"))
+    side["name"] = "side"
+    side["mesh"].update(lower=[0.0, 0.04, 0.0], upper=[0.03, 0.07, 0.02])
+    d["bodies"].append(side)
+    d["contact"].append({**d["contact"][0], "pair": ["low", "side"], "slave": "side",
+                         "friction": 0.2, "heat_partition": 0.8})
+    out = _run(tmp_path, d)
+    header, rows = _history(out)
+    assert header[-4:] == ["low-up_heat_flow", "low-side_heat_flow",
+                           "low-up_frictional_heat", "low-side_frictional_heat"]
+    pairs = (("low-up", "up", MU, 0.3), ("low-side", "side", 0.2, 0.8))
+    works = {}
+    for pair, _, mu, _ in pairs:
+        power = rows[:, header.index(f"{pair}_frictional_heat")]
+        fn = rows[:, header.index(f"{pair}_normal_force")]
+        assert np.all(np.abs(power - mu * fn * V)[-2:] <= 1e-8 * mu * fn[-2:] * V), pair
+        works[pair] = np.concatenate([[0.0], np.cumsum(power * 1.0)])
+    # 1e-8 of the run's work: the round-off of T - T0 is the same in every body (the
+    # side block's share, 0.8 of the smaller pair's work, matches to 9.1e-9 of that work,
+    # 3.6e-9 of the run's)
+    tol = 1e-8 * sum(w[-1] for w in works.values())
+    for pair, body, _, share in pairs:
+        stored, _ = _stored(out, body)
+        assert np.abs(stored - share * works[pair]).max() <= tol, body
+    stored, _ = _stored(out, "low")
+    rest = sum((1.0 - share) * works[pair] for pair, _, _, share in pairs)
+    assert np.abs(stored - rest).max() <= tol
+    r = read_results(out)  # the reader takes both heat columns
+    assert list(r.history.dtype.names) == header
+    assert r.pairs == ("low-up", "low-side")
+    s = json.loads((out / "summary.json").read_text())["thermal"]
+    assert s["frictional_heat_column"] == "low-up_frictional_heat"
+    assert s["final_frictional_heats"] == {
+        "low-up_frictional_heat": rows[-1, -2], "low-side_frictional_heat": rows[-1, -1]}
+
+
+def test_rigid_master_absorbs_its_share(tmp_path):
+    """The master rigid (isothermal, at its temperature): the slave stores its share of
+    the work, the rest leaves the bodies."""
+    d = _blocks(partition=0.3)
+    low = next(b for b in d["bodies"] if b["name"] == "low")
+    for k in ("material", "boundary"):
+        low.pop(k)
+    low.update(kind="rigid", temperature=T0)
+    out = _run(tmp_path, d)
+    header, rows = _history(out)
+    power, fn = rows[:, -1], rows[:, header.index("low-up_normal_force")]
+    assert np.all(np.abs(power - MU * fn * V)[-2:] <= 1e-8 * MU * fn[-2:] * V)
+    work = np.concatenate([[0.0], np.cumsum(power * 1.0)])
+    stored, _ = _stored(out, "up")
+    assert np.abs(stored - 0.3 * work).max() <= 1e-8 * work[-1]
