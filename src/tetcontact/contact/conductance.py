@@ -34,6 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from tetcontact.contact.mortar import MortarCoupling
+from tetcontact.errors import RunFailure
 
 __all__ = ["jump_operator", "mortar_conductance", "mortar_heat_flow", "mortar_heat_source"]
 
@@ -75,12 +76,18 @@ def mortar_heat_source(c: MortarCoupling, q_slave: np.ndarray, q_master: np.ndar
                        ) -> tuple[np.ndarray, np.ndarray]:
     """Nodal heat sources [W] of powers generated at the multiplier nodes: ``q_slave``
     ``(s,)`` [W] onto the slave's nodes ``(n_s,)``, ``q_master`` ``(s,)`` [W] onto the
-    master's ``(n_m,)``, each through ``G^T`` of its flux ``q / d`` (module text). A node
-    with ``d_j <= 0`` (a sliver of overlap) carries none."""
-    ok = c.d > 0.0
-    d = np.where(ok, c.d, 1.0)
+    master's ``(n_m,)``, each through ``G^T`` of its flux ``q / d`` (module text).
+
+    Raises:
+        RunFailure: a power at a node with ``d_j = 0`` (no flux carries it).
+    """
+    zero = c.d == 0.0
+    if np.any(zero & ((q_slave != 0.0) | (q_master != 0.0))):
+        raise RunFailure("a frictional power at a mortar multiplier node of zero weight "
+                         "(d_j = 0): its heat has no mortar mapping; use another mesh")
+    d = np.where(zero, 1.0, c.d)
     G = jump_operator(c)
     ns = c.D_full.shape[1]
-    slave = -(G.T @ np.where(ok, q_slave / d, 0.0))[:ns]
-    master = (G.T @ np.where(ok, q_master / d, 0.0))[ns:]
+    slave = -(G.T @ (q_slave / d))[:ns]
+    master = (G.T @ (q_master / d))[ns:]
     return slave, master
