@@ -21,11 +21,11 @@ q_j [W] of :class:`SurfaceContact` (``frictional_power``), of which the part
 which absorbs it); so is friction in a mortar pair, the power at the slave's multiplier
 nodes (:class:`MortarContact`): the part ``heat_partition`` on the slave's nodes, the rest
 on the master's through the pair's M / D (``contact.conductance.mortar_heat_source``; a
-rigid master absorbs it). Both split by :func:`frictional_shares`. Prescribed temperatures are removed from the unknowns; a steady
-body whose temperature nothing fixes (no prescribed temperature, convection or contact
-with a body that has one) is refused. The system is solved by a sparse LU (SuperLU):
-the temperature has a third of the displacement's unknowns and one factorisation per
-step.
+rigid master absorbs it). Both split by :func:`frictional_shares`. Prescribed
+temperatures are removed from the unknowns; a steady body whose temperature nothing
+fixes (no prescribed temperature, convection or contact with a body that has one) is
+refused. The system is solved by a sparse LU (SuperLU): the temperature has a third of
+the displacement's unknowns and one factorisation per step.
 """
 
 from __future__ import annotations
