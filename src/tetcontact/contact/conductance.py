@@ -20,6 +20,12 @@ basis is biorthogonal), so each node gets the consistent share ``int N_j q dA`` 
 uniform flux on matching or non-matching meshes alike. ``h_j = 0`` at a node not in
 contact (no heat crosses an open gap); a pressure-dependent ``h = h0 + h1 p`` takes the
 node's multiplier as p.
+
+A heat source on the slave's multiplier nodes (the frictional power q_j [W] of a sliding
+pair) splits the same way: as the flux ``theta_j = q_j / d_j`` its virtual work puts
+``D^T theta`` on the slave's nodes and ``M^T theta`` on the master's, i.e. ``G^T theta``
+with the slave's sign turned (:func:`mortar_heat_source`); each sums to ``sum_j q_j``
+(``sum_k M_jk = d_j``).
 """
 
 from __future__ import annotations
@@ -28,8 +34,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from tetcontact.contact.mortar import MortarCoupling
+from tetcontact.errors import RunFailure
 
-__all__ = ["jump_operator", "mortar_conductance", "mortar_heat_flow"]
+__all__ = ["jump_operator", "mortar_conductance", "mortar_heat_flow", "mortar_heat_source"]
 
 
 def jump_operator(c: MortarCoupling) -> sp.csr_matrix:
@@ -63,3 +70,24 @@ def mortar_heat_flow(c: MortarCoupling, h: np.ndarray, t_slave: np.ndarray,
         t_master: Master nodal temperatures [K] ``(n_m,)``.
     """
     return np.asarray(h, dtype=np.float64) * (c.M @ t_master - c.D_full @ t_slave)
+
+
+def mortar_heat_source(c: MortarCoupling, q_slave: np.ndarray, q_master: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Nodal heat sources [W] of powers generated at the multiplier nodes: ``q_slave``
+    ``(s,)`` [W] onto the slave's nodes ``(n_s,)``, ``q_master`` ``(s,)`` [W] onto the
+    master's ``(n_m,)``, each through ``G^T`` of its flux ``q / d`` (module text).
+
+    Raises:
+        RunFailure: a power at a node with ``d_j = 0`` (no flux carries it).
+    """
+    zero = c.d == 0.0
+    if np.any(zero & ((q_slave != 0.0) | (q_master != 0.0))):
+        raise RunFailure("a frictional power at a mortar multiplier node of zero weight "
+                         "(d_j = 0): its heat has no mortar mapping; use another mesh")
+    d = np.where(zero, 1.0, c.d)
+    G = jump_operator(c)
+    ns = c.D_full.shape[1]
+    slave = -(G.T @ (q_slave / d))[:ns]
+    master = (G.T @ (q_master / d))[ns:]
+    return slave, master
