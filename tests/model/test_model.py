@@ -18,6 +18,7 @@ from tetcontact.model import (
     DofMap,
     Driven,
     Problem,
+    RigidMotion,
     SurfaceLoad,
 )
 
@@ -128,7 +129,8 @@ def test_bodies_and_pairs_are_checked():
         Problem.from_bodies([body], [ContactPair("a", "a", "paper")])
     with pytest.raises(ValueError, match="unique body names"):
         Problem.from_bodies([body, body], [])
-    moving = Body("w", RIGID, a, a.element, velocity=np.array([0.0, 1e-3, 0.0]))
+    moving = Body("w", RIGID, a, a.element, motion=RigidMotion.translating((0.0, 1e-3, 0.0)))
+    assert moving.velocity.tolist() == [0.0, 1e-3, 0.0]
     assert not moving.is_fixed
 
 

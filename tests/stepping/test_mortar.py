@@ -143,11 +143,11 @@ def test_accepted_sets_meet_the_gap_tolerance_with_their_own_integrals(tmp_path)
 
     from tetcontact.scenario import load_scenario
     from tetcontact.stepping.common import Timers
-    from tetcontact.stepping.mortar_problem import build_mortar_run
+    from tetcontact.stepping.run import build_run
 
     p = tmp_path / "case.toml"
     p.write_text(CASE.replace("steps = 3", 'steps = 3\nsolver = "amg"'))
-    st = build_mortar_run(load_scenario(p), Path(tmp_path), None, None, Timers()).stepper
+    st = build_run(load_scenario(p), Path(tmp_path), None, None, Timers()).stepper
     assert st.backend_name == "amg"
     for _ in range(3):
         st.advance()

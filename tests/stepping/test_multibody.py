@@ -17,7 +17,7 @@ from tetcontact.io.read_results import read_results
 from tetcontact.materials.linear import LinearElastic
 from tetcontact.mesh.structured import box_tets
 from tetcontact.mesh.tetmesh import TetMesh
-from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem
+from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem, RigidMotion
 from tetcontact.scenario import load_scenario
 from tetcontact.stepping.mortar import MortarStepper
 from tetcontact.stepping.run import run_scenario
@@ -52,7 +52,8 @@ def _block_between_two_punches(v: float = 1e-3) -> Problem:
     punch = TetMesh(*box_tets(2, (-0.25, -0.25, 1.0), (1.25, 1.25, 1.5)))
     bodies = [Body("low", DEFORMABLE, low, low.element, LinearElastic(1e7, 0.3),
                    holding(low, 0.0, 0.0, 0.0))]
-    bodies += [Body(n, RIGID, punch, punch.element, velocity=np.array([0.0, 0.0, -v]))
+    bodies += [Body(n, RIGID, punch, punch.element,
+                    motion=RigidMotion.translating((0.0, 0.0, -v)))
                for n in ("a", "b")]
     return Problem.from_bodies(bodies, [ContactPair("low", n, "mortar") for n in "ab"])
 

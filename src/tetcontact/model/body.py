@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -53,10 +53,6 @@ class Driven:
         return np.unique(self.dofs // 3)
 
 
-def _no_motion() -> np.ndarray:
-    return np.zeros(3)
-
-
 @dataclass(frozen=True)
 class Body:
     """One body: a deformable solid (unknown displacements) or a rigid surface (a
@@ -73,11 +69,9 @@ class Body:
         load: Its surface loads in time (:class:`~tetcontact.model.load.BodyLoad`:
             ``load.forces(t)`` the nodal forces ``(3 n,)`` [N] at time t; deformable only;
             None: no load).
-        velocity: A rigid body's velocity ``shape=(3,)`` [m/s] (zero: fixed; the mortar
-            pair's rigid body).
         motion: A rigid body's six components, prescribed, carried or fixed
-            (:class:`~tetcontact.model.rigid.RigidMotion`; None: fixed, the
-            [source]/[target] form).
+            (:class:`~tetcontact.model.rigid.RigidMotion`; None: fixed). A body at a
+            constant velocity is ``RigidMotion.translating(v)``.
         dofs: Its DOF range in the problem's global numbering (set by :class:`Problem`;
             empty for a rigid body).
     """
@@ -89,7 +83,6 @@ class Body:
     material: MaterialModel | None = None
     driven: Driven | None = None
     load: BodyLoad | None = None
-    velocity: np.ndarray = field(default_factory=_no_motion)
     motion: RigidMotion | None = None
     dofs: range = range(0)
 
@@ -101,7 +94,7 @@ class Body:
             raise ValueError(f"deformable body {self.name!r} needs a material")
         if self.kind == RIGID and (self.material is not None or self.driven is not None
                                    or self.load is not None):
-            raise ValueError(f"rigid body {self.name!r} takes a velocity only (no material, "
+            raise ValueError(f"rigid body {self.name!r} takes a motion only (no material, "
                              "boundary or load)")
         if self.load is not None and self.load.n_dofs != self.n_dofs:
             raise ValueError(f"body {self.name!r}: its load is for {self.load.n_dofs} DOFs, "
@@ -114,7 +107,11 @@ class Body:
 
     @property
     def is_fixed(self) -> bool:
-        """A rigid body that does not move (zero velocity, no moving or carried
-        component)."""
-        return (self.kind == RIGID and not np.any(self.velocity)
-                and (self.motion is None or self.motion.is_fixed))
+        """A rigid body that does not move (no moving or carried component)."""
+        return self.kind == RIGID and (self.motion is None or self.motion.is_fixed)
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """A rigid body's constant translation velocity ``(3,)`` [m/s] (zero when held;
+        ``RigidMotion.velocity``: a body that translates at a constant velocity only)."""
+        return np.zeros(3) if self.motion is None else self.motion.velocity

@@ -145,17 +145,10 @@ def build_scenario(p: Parts, path: Path, text: str, document: dict,
                                            for i, x in enumerate(b.load or ())),
                                thermal=_thermal(b, key) if run.thermal else None)
         six = {}
-        velocity = (0.0, 0.0, 0.0)
         if rigid:
             six = {"motion": _six(b.motion, ("velocity", "angular_velocity")),
                    "load": _six(b.load, ("force", "moment")), "center": b.center}
-            if b.motion is not None and b.motion.velocity is not None:
-                # a mortar pair's rigid body: constant (a table here is zero at all times)
-                comps = b.motion.velocity.components()
-                velocity = tuple(v if isinstance(v, float) else 0.0
-                                 for v in (comps.get(i, 0.0) for i in range(3)))
         bodies.append(BodySpec(name=b.name, kind=b.kind, key=key, mesh=mesh, solid=solid,
-                               velocity=velocity,
                                temperature=b.temperature if rigid else None, **six))
     first = next(b for b in bodies if b.kind == "deformable")
     if p.mortar:

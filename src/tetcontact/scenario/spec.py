@@ -175,7 +175,6 @@ class BodySpec:
         mesh: Its mesh table.
         solid: A deformable body's material, element and boundary (the
             :class:`SourceSpec` the steppers read); None for a rigid body.
-        velocity: A rigid body's velocity ``(3,)`` [m/s]; zero: fixed.
         temperature: A rigid body's temperature [K] (run.thermal; None: not given).
         motion: A rigid body's six prescribed components (``model.rigid.RigidMotion``'s
             ``motion``: velocity [m/s], angular velocity [rad/s]; float, velocity table or
@@ -190,7 +189,6 @@ class BodySpec:
     key: str
     mesh: MeshSpec
     solid: SourceSpec | None = None
-    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     temperature: float | None = None
     motion: tuple = (None,) * 6
     load: tuple = (None,) * 6

@@ -27,40 +27,25 @@ body fixed or at a constant velocity) become a :class:`~tetcontact.model.Problem
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tetcontact.elements import ELEMENTS
 from tetcontact.errors import InputError
 from tetcontact.io.atomic import atomic_write
 from tetcontact.io.history import PAIR_COLUMNS, RUN_COLUMNS, pair_column, pair_name
 from tetcontact.io.results import ResultWriter
-from tetcontact.mesh.tetmesh import TetMesh
-from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Problem
-from tetcontact.scenario import MORTAR, Scenario
-from tetcontact.stepping.base import StepperContext
-from tetcontact.stepping.bounds import check_motion_bounds
+from tetcontact.model import DEFORMABLE, RIGID, ContactPair, Problem
+from tetcontact.stepping.build import BodySet
 from tetcontact.stepping.certificate import StepCertificate, summary_entry
-from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
+from tetcontact.stepping.common import Timers, mean_edge_length
 from tetcontact.stepping.mortar import MortarStepper, MortarStepResult
 from tetcontact.stepping.mortar_figures import MortarFigures
 from tetcontact.stepping.mortar_friction import FRICTION_COLUMNS
-from tetcontact.stepping.registry import make_stepper
-from tetcontact.stepping.resume import check_meshes, mesh_fingerprint
-from tetcontact.stepping.session import Fields, Interrupted, StepOutput
-from tetcontact.stepping.setup import (
-    build_driven,
-    build_loads,
-    build_mesh,
-    check_restrains_rigid_motion,
-    material_of,
-)
+from tetcontact.stepping.session import Fields, StepOutput
 
-__all__ = ["MortarRun", "build_mortar_run", "choose_slave", "history_header"]
+__all__ = ["MortarRun", "history_header", "mortar_run"]
 
 _COLUMNS = PAIR_COLUMNS  # io/history.py, where the reader finds them too
 
@@ -82,23 +67,24 @@ class MortarRun:
     """The bodies, stepper and records of a mortar run (one or more pairs).
 
     Args:
-        scenario: The validated scenario.
-        meshes: Every body's mesh by name.
+        bodies: The bodies and pairs (``build.BodySet``; each pair's source its slave,
+            its target its master, ``slave_choices`` why).
         stepper: The mortar stepper (its pairs in the order of ``scenario.contacts``).
-        slaves, masters: Each pair's slave and master body.
-        slave_choices: Why each slave is the slave (summary.json).
     """
 
-    def __init__(self, scenario: Scenario, meshes: dict[str, TetMesh], stepper: MortarStepper,
-                 slaves: Sequence[str], masters: Sequence[str], slave_choices: Sequence[str]):
+    def __init__(self, bodies: BodySet, stepper: MortarStepper):
+        scenario, problem = bodies.scenario, bodies.problem
+        meshes = bodies.meshes
         self.scenario, self.stepper, self.meshes = scenario, stepper, meshes
+        self.fingerprints = bodies.mesh_fingerprints()  # the saved state's meshes
+        slaves = [p.source for p in problem.pairs]
+        masters = [p.target for p in problem.pairs]
         self.slave, self.master = slaves[0], masters[0]
         kinds = {b.name: b.kind for b in scenario.bodies}
         # a rigid body at a constant velocity is a VTU series as a deformable body is
         # (after them, its displacement v t, as the one-body run writes a moving rigid
         # body); a fixed one is its one NAME.vtu (unchanged, and all ParaView needs)
-        self.moving = tuple(b.name for b in scenario.bodies
-                            if b.kind == RIGID and any(v != 0.0 for v in b.velocity))
+        self.moving = tuple(b.name for b in problem.of_kind(RIGID) if not b.is_fixed)
         self.deformable = {n: meshes[n] for n in kinds if kinds[n] == DEFORMABLE}
         self.deformable.update({n: meshes[n] for n in self.moving})
         self.rigid = {n: meshes[n] for n in kinds
@@ -118,8 +104,8 @@ class MortarRun:
         self.warn = print
         entries = [{"pair": label, "slave": s, "master": m, "slave_choice": why,
                     "method": stepper.method, "solver": stepper.backend_name}
-                   for label, s, m, why in zip(self.pairs, slaves, masters, slave_choices,
-                                               strict=True)]
+                   for label, s, m, why in zip(self.pairs, slaves, masters,
+                                               bodies.slave_choices, strict=True)]
         self.fixed = {
             "scenario": str(scenario.path), "formulation": "mortar",
             "bodies": {b.name: {"kind": b.kind,
@@ -149,7 +135,7 @@ class MortarRun:
             self.fixed["distribution"] = distribution
 
     def mesh_fingerprints(self) -> dict[str, Any]:
-        return {n: mesh_fingerprint(m) for n, m in self.meshes.items()}
+        return self.fingerprints
 
     def rest_fields(self, body: str) -> Fields:
         m = self.meshes[body]
@@ -298,103 +284,45 @@ class MortarRun:
         return s
 
 
-def build_mortar_run(scenario: Scenario, out: Path, saved, guard, timers: Timers,
-                     coordinator: Any = None) -> MortarRun:
-    """Meshes, each deformable body's driven DOFs and checks, the slave choice, the
-    ``Problem`` and the ``MortarStepper`` (``coordinator.share_bodies`` of a distributed
-    run: this rank's elements of every deformable body, docs/scaling.md)."""
-    name = scenario.path.name
-    meshes: dict[str, TetMesh] = {}
-    try:
-        with timers.phase("mesh"):
-            for b in scenario.bodies:
-                order = ELEMENTS[b.solid.element].order if b.kind == DEFORMABLE else 1
-                meshes[b.name] = build_mesh(b.mesh, order, f"{b.key}.mesh", name)
-    except KeyboardInterrupt:  # meshing runs in a child process, stopped at once
-        raise Interrupted(f"interrupted by {guard.name} while meshing, before the first "
-                          f"step; nothing to keep ({out})") from None
-    if saved is not None:
-        check_meshes(saved[1], {b.name: (meshes[b.name], f"the mesh of body '{b.name}'",
-                                         b.key) for b in scenario.bodies}, out, name)
-    in_pairs = {n for c in scenario.contacts for n in c.pair}
-    bodies = []
-    for b in scenario.bodies:
-        mesh = meshes[b.name]
-        if b.kind == DEFORMABLE:
-            surface = SourceBody(mesh).surface_nodes
-            driven = build_driven(mesh, surface, b.solid.boundary, name)
-            one = dataclasses.replace(scenario, bodies=(b,), source=b.solid)
-            if b.name not in in_pairs:
-                # a body in a pair may be held by its contact (the stepper starts its
-                # touching nodes active); one in no pair only by its driven DOFs
-                try:
-                    check_restrains_rigid_motion(mesh.points, driven.dofs, one, mesh.cells)
-                except InputError as exc:
-                    raise InputError(
-                        str(exc).replace("the source's", f"body '{b.name}' (in no contact "
-                                         "pair)'s").replace("the source mesh",
-                                                            f"the mesh of '{b.name}'")
-                    ) from None
-            check_motion_bounds(mesh.points, one)
-            load = build_loads(mesh, surface, b.solid.loads, name)
-            bodies.append(Body(b.name, DEFORMABLE, mesh, mesh.element,
-                               material=material_of(b.solid), driven=driven, load=load))
-        else:
-            bodies.append(Body(b.name, RIGID, mesh, mesh.element,
-                               velocity=np.asarray(b.velocity, dtype=float)))
-    slaves, masters, choices = [], [], []
-    elements = {b.name: b.solid.element for b in scenario.bodies if b.kind == DEFORMABLE}
-    by_name = {b.name: b for b in scenario.bodies}
-    for contact in scenario.contacts:
-        slave, choice = choose_slave(scenario, meshes, contact.slave, contact.pair)
-        if contact.friction > 0.0 and ELEMENTS[elements[slave]].order != 1:
-            raise InputError(f"{contact.key}.friction: Coulomb friction in a mortar pair needs "
-                             f"a tet4 slave, and its slave '{slave}' is "
-                             f"{elements[slave]}; use element = \"tet4\" for it or "
-                             "friction = 0")
-        # any finite-strain body of the system, not only the pair's: its Newton solves
-        # carry no friction (MortarStepper refuses the system, without the key)
-        finite = [n for n in (*contact.pair, *elements) if n in elements
-                  and not material_of(by_name[n].solid).is_linear]
-        if contact.friction > 0.0 and finite:
-            raise InputError(f"{contact.key}.friction: Coulomb friction in a mortar pair with "
-                             f"a Neo-Hookean body ('{finite[0]}') in the system is not "
-                             "available yet; friction = 0 for this pair, or a linear-elastic "
-                             "material")
-        slaves.append(slave)
-        masters.append(next(n for n in contact.pair if n != slave))
-        choices.append(choice)
-    pairs = list(zip(slaves, masters, strict=True))
-    problem = Problem.from_bodies(bodies, [
-        ContactPair(s, m, MORTAR, friction=c.friction)
-        for (s, m), c in zip(pairs, scenario.contacts, strict=True)])
-    with timers.phase("pattern"):
-        deformable = [b for b in problem.bodies if b.kind == DEFORMABLE]
+def mortar_run(bodies: BodySet, coordinator: Any = None) -> MortarRun:
+    """The mortar formulation's run hook (``registry.Formulation.run``): the friction
+    checks of its pairs, the element share of every deformable body
+    (``coordinator.share_bodies`` of a distributed run, docs/scaling.md), the one
+    ``MortarStepper`` of all pairs and the :class:`MortarRun`."""
+    scenario, problem = bodies.scenario, bodies.problem
+    for pair, contact in zip(problem.pairs, scenario.contacts, strict=True):
+        _check_friction(problem, pair, contact)
+    with bodies.timers.phase("pattern"):
+        deformable = problem.of_kind(DEFORMABLE)
         share = None if coordinator is None else coordinator.share_bodies(
             [b.mesh for b in deformable], [b.name for b in deformable])
         # every pair in one stepper (each pair's source is its slave)
-        context = StepperContext(problem, tuple(range(len(pairs))), scenario.run.dt,
-                                 solver=scenario.run.solver, timers=timers, share=share)
-        stepper = make_stepper(MORTAR, context, scenario.run,
-                               key=f"{scenario.contacts[0].key}.formulation")
-    return MortarRun(scenario, meshes, stepper, slaves, masters, choices)
+        stepper = bodies.stepper(share)
+    return MortarRun(bodies, stepper)
 
 
-def choose_slave(scenario: Scenario, meshes: dict[str, TetMesh], given: str | None,
-                 pair: tuple[str, str] | None = None) -> tuple[str, str]:
-    """The slave body of ``pair`` (default: the first pair's) and why: as given, the only
-    deformable body, or the finer mesh (smaller mean edge length; equal: more nodes;
-    equal: the pair's first)."""
-    if given is not None:
-        return given, "given (contact.slave)"
-    kinds = {b.name: b.kind for b in scenario.bodies}
-    pair = scenario.contacts[0].pair if pair is None else pair
-    soft = [n for n in pair if kinds[n] == DEFORMABLE]
-    if len(soft) == 1:
-        return soft[0], "the deformable body (the other is rigid)"
+def _check_friction(problem: Problem, pair: ContactPair, contact: Any) -> None:
+    """Refuse Coulomb friction in a pair whose slave is not tet4, or in a system with a
+    finite-strain body (its Newton solves carry no friction).
 
-    def key(n: str) -> tuple[float, int, int]:
-        m = meshes[n]
-        return (mean_edge_length(m.points, m.cells[:, :4]), -m.n_points, pair.index(n))
-
-    return min(pair, key=key), "the finer mesh (smaller mean edge length)"
+    Raises:
+        InputError: naming ``contact.key``.
+    """
+    if contact.friction <= 0.0:
+        return
+    slave = problem.body(pair.source)
+    if slave.element.order != 1:
+        raise InputError(f"{contact.key}.friction: Coulomb friction in a mortar pair needs "
+                         f"a tet4 slave, and its slave '{slave.name}' is "
+                         f"{slave.element.name}; use element = \"tet4\" for it or "
+                         "friction = 0")
+    # any finite-strain body of the system, not only the pair's (MortarStepper refuses
+    # the system, without the key); the pair's bodies first
+    names = [*contact.pair, *(b.name for b in problem.of_kind(DEFORMABLE))]
+    finite = [n for n in names if problem.body(n).kind == DEFORMABLE
+              and not problem.body(n).material.is_linear]
+    if finite:
+        raise InputError(f"{contact.key}.friction: Coulomb friction in a mortar pair with "
+                         f"a Neo-Hookean body ('{finite[0]}') in the system is not "
+                         "available yet; friction = 0 for this pair, or a linear-elastic "
+                         "material")

@@ -77,6 +77,15 @@ class Formulation:
             control) instead of prescribed.
         rigid_load_friction: Whether load control is taken with a friction coefficient
             above 0.
+        run: ``(module, function)`` of its run hook: ``function(bodies, coordinator)``
+            turns the bodies set up once for every formulation (``stepping/build.py:
+            BodySet``) into the run driver's ``RunProblem``, with what is its own (its
+            checks, its element share, its records).
+        contact_holds: Whether a body in a pair may be held by its contact alone (the
+            stepper starts its touching nodes active): its driven DOFs need not stop its
+            rigid-body motion.
+        meshes_by_role: Whether the saved state names the meshes "source" and "target"
+            (one deformable body against one rigid body) rather than by body name.
     """
 
     name: str
@@ -96,6 +105,9 @@ class Formulation:
     rigid: str = RIGID_FIXED
     rigid_load: bool = False
     rigid_load_friction: bool = False
+    run: tuple[str, str] = ("tetcontact.stepping.target_problem", "target_run")
+    contact_holds: bool = False
+    meshes_by_role: bool = True
 
     def __post_init__(self) -> None:
         if self.rigid not in RIGID_MOTIONS or (self.rigid_load
@@ -223,6 +235,10 @@ class Formulation:
             out = getattr(out, part)
         return out
 
+    def run_hook(self) -> Any:
+        """The run hook ``function(bodies, coordinator) -> RunProblem`` (:attr:`run`)."""
+        return getattr(importlib.import_module(self.run[0]), self.run[1])
+
     def options_class(self) -> type:
         return getattr(importlib.import_module(self.module), self.options)
 
@@ -257,7 +273,9 @@ _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
     # and Neo-Hookean bodies (stepping/mortar_bodies.py), Coulomb friction per pair
     Formulation("mortar", "tetcontact.stepping.mortar", "MortarStepper.from_context",
                 "MortarOptions", friction=True, nonlinear=True, takes_two_deformable=True,
-                max_pairs=None, max_bodies=None, rigid=RIGID_CONSTANT_VELOCITY),
+                max_pairs=None, max_bodies=None, rigid=RIGID_CONSTANT_VELOCITY,
+                run=("tetcontact.stepping.mortar_problem", "mortar_run"), contact_holds=True,
+                meshes_by_role=False),
 )}
 
 

@@ -1,10 +1,11 @@
 """Run a scenario: build the bodies, step, write every completed step, never lose one.
 
-One driver for 1 ... N bodies: :func:`build_run` gives the scenario's
-:class:`~tetcontact.stepping.session.RunProblem` (one body against a rigid target,
-``stepping/target_problem.py``; two bodies by dual mortar, ``stepping/mortar_problem.py``),
-and the loop steps its stepper and commits every step through one
-:class:`~tetcontact.stepping.session.RunSession`.
+One driver for 1 ... N bodies: :func:`build_run` sets up every body once
+(``stepping/build.py``) and hands them to the formulation's run hook (its registry
+entry's ``run``: ``stepping/target_problem.py`` for a body against a rigid target,
+``stepping/mortar_problem.py`` for dual mortar), which gives the scenario's
+:class:`~tetcontact.stepping.session.RunProblem`; the loop steps its stepper and commits
+every step through one :class:`~tetcontact.stepping.session.RunSession`.
 
 Guarantees (docs/reliability.md): bad input is refused before the first step with one
 :class:`InputError` line; a failure during the run (:class:`RunFailure`, an I/O error, a
@@ -23,9 +24,10 @@ from typing import Any
 import numpy as np
 
 from tetcontact.errors import InputError
-from tetcontact.scenario import Scenario, is_mortar, locking_warnings
+from tetcontact.scenario import Scenario, locking_warnings
 from tetcontact.solve.threads import LoadFollower
 from tetcontact.stepping.base import Stepper, StepperState
+from tetcontact.stepping.build import set_up_bodies
 from tetcontact.stepping.certificate import enforce
 from tetcontact.stepping.common import Timers
 from tetcontact.stepping.outdir import prepare_output_dir
@@ -64,14 +66,9 @@ def build_run(scenario: Scenario, out: Path, saved: tuple[StepperState, dict] | 
         coordinator: A distributed run's ``parallel.ranks.Coordinator``
             (``share(mesh)``: this rank's elements), or None.
     """
-    if is_mortar(scenario):
-        from tetcontact.stepping.mortar_problem import build_mortar_run
-
-        problem = build_mortar_run(scenario, out, saved, guard, timers, coordinator)
-    else:
-        from tetcontact.stepping.target_problem import build_target_run
-
-        problem = build_target_run(scenario, out, saved, guard, timers, coordinator)
+    # every body set up once, the same way; the formulation's hook does the rest
+    bodies = set_up_bodies(scenario, out, saved, guard, timers)
+    problem = bodies.formulation.run_hook()(bodies, coordinator)
     if scenario.run.thermal is not None:  # the temperature field (stepping/thermomechanics.py)
         from tetcontact.stepping.thermomechanics import wrap_thermal
 

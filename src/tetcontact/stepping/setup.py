@@ -9,14 +9,9 @@ from tetcontact.materials.registry import get_material
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.mesh.transform import unit_vector
 from tetcontact.model import (
-    DEFORMABLE,
-    RIGID,
-    Body,
     BodyLoad,
-    ContactPair,
     Driven,
     LoadTable,
-    Problem,
     RigidMotion,
     SurfaceLoad,
 )
@@ -32,7 +27,6 @@ __all__ = [
     "select_nodes",
     "build_driven",
     "build_loads",
-    "build_problem",
     "check_load_reach",
     "rigid_center",
     "rigid_motion_of",
@@ -264,30 +258,6 @@ def build_loads(mesh: TetMesh, surface_nodes: np.ndarray, specs: tuple[LoadSpec,
             unit = np.stack([surface_traction_forces(X, f, e) for e in np.eye(3)])
         entries.append(SurfaceLoad(spec.key, kind, f, values, unit))
     return BodyLoad(tuple(entries))
-
-
-def build_problem(scenario: Scenario, meshes: dict[str, TetMesh], driven: Driven,
-                  load: BodyLoad | None = None) -> Problem:
-    """The scenario's bodies and contact pairs as a :class:`~tetcontact.model.Problem`.
-
-    Args:
-        scenario: The validated scenario (``scenario.bodies``, ``scenario.contacts``).
-        meshes: Each body's built mesh, by body name.
-        driven: The deformable body's prescribed motion (``build_driven``).
-        load: The deformable body's surface loads (``build_loads``; None: none).
-    """
-    bodies = []
-    for spec in scenario.bodies:
-        mesh = meshes[spec.name]
-        if spec.kind == DEFORMABLE:
-            bodies.append(Body(spec.name, DEFORMABLE, mesh, mesh.element,
-                               material=material_of(spec.solid), driven=driven, load=load))
-        else:
-            bodies.append(Body(spec.name, RIGID, mesh, mesh.element,
-                               velocity=np.asarray(spec.velocity, dtype=float),
-                               motion=rigid_motion_of(spec, mesh)))
-    pairs = [ContactPair(c.pair[0], c.pair[1], c.formulation) for c in scenario.contacts]
-    return Problem.from_bodies(bodies, pairs)
 
 
 def rigid_center(built: tuple) -> tuple[float, float, float]:

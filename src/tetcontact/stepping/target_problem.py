@@ -13,39 +13,26 @@ drawn as the run goes (``stepping/snapshots.py``) and ``figures/force.png``.
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tetcontact.contact.project import min_signed_distance
-from tetcontact.elements import ELEMENTS
 from tetcontact.io.history import HISTORY_HEADER, pair_name, target_pair_header
 from tetcontact.io.results import ResultWriter
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
-from tetcontact.model import DEFORMABLE, RIGID
+from tetcontact.model import RIGID
 from tetcontact.scenario import Scenario
-from tetcontact.stepping.base import Stepper, StepperContext
-from tetcontact.stepping.bounds import check_motion_bounds
+from tetcontact.stepping.base import Stepper
+from tetcontact.stepping.build import BodySet
 from tetcontact.stepping.certificate import summary_entry
 from tetcontact.stepping.common import SourceBody, Timers, mean_edge_length
 from tetcontact.stepping.output_fields import SurfaceFields, closest_distance, surface_fields
 from tetcontact.stepping.overlap import check_initial_overlap
-from tetcontact.stepping.registry import make_stepper
-from tetcontact.stepping.resume import check_meshes, mesh_fingerprint
 from tetcontact.stepping.rigid_body import RigidPart
-from tetcontact.stepping.session import Fields, Interrupted, StepOutput
-from tetcontact.stepping.setup import (
-    build_driven,
-    build_loads,
-    build_mesh,
-    build_problem,
-    check_load_reach,
-    check_restrains_rigid_motion,
-    rigid_center,
-    rigid_translation_velocity,
-)
+from tetcontact.stepping.session import Fields, StepOutput
+from tetcontact.stepping.setup import rigid_center
 from tetcontact.stepping.snapshots import SnapshotFigures, SnapshotState
 from tetcontact.stepping.strain import (
     SMALL_STRAIN_LIMIT,
@@ -68,7 +55,7 @@ from tetcontact.stepping.target_records import (
     step_vtu_arrays,
 )
 
-__all__ = ["TargetRun", "build_target_run", "scenario_is_legacy"]
+__all__ = ["TargetRun", "scenario_is_legacy", "target_run"]
 
 
 class TargetRun:
@@ -82,13 +69,17 @@ class TargetRun:
         deformable: The deformable ``model.Body`` (its material).
         stepper: The formulation's stepper.
         timers: The run's timers (``output`` holds the surface fields).
+        rigid_body: The rigid body's ``(BodySpec, TetMesh)`` in the [[bodies]] form (its
+            reference point), None in the [source]/[target] form.
         share: A distributed run's ``solve.distributed.ElementShare`` (the VTU's cell
             data are its own cells' only); None: every cell (serial).
+        fingerprints: The saved state's ``meshes`` (``build.BodySet.mesh_fingerprints``).
     """
 
     def __init__(self, scenario: Scenario, source_mesh: TetMesh, target_mesh: TetMesh,
                  source: SourceBody, target: Any, deformable: Any, stepper: Stepper,
-                 timers: Timers, rigid_body: Any = None, share: Any = None):
+                 timers: Timers, rigid_body: Any = None, share: Any = None, *,
+                 fingerprints: dict[str, Any]):
         self.scenario, self.run = scenario, scenario.run
         # a distributed run's element share: its own cells are its VTU piece's cells
         self.share = share
@@ -96,6 +87,7 @@ class TargetRun:
         self.source_mesh, self.target_mesh = source_mesh, target_mesh
         self.source, self.target, self.body = source, target, deformable
         self.stepper, self.timers = stepper, timers
+        self.fingerprints = fingerprints  # the saved state's meshes (BodySet)
         self.source_name = scenario.body("deformable").name
         self.rigid_name = scenario.body("rigid").name
         # the messages' and figures' words for the two bodies (their names, [[bodies]])
@@ -221,9 +213,9 @@ class TargetRun:
                  "gap": self.rest.gap}, {"von_mises": np.zeros(m)})
 
     def mesh_fingerprints(self) -> dict[str, Any]:
-        """The saved ``meshes`` (keys "target", "source", as the state has always had)."""
-        return {"target": mesh_fingerprint(self.target_mesh),
-                "source": mesh_fingerprint(self.source_mesh)}
+        """The saved ``meshes`` (``build.BodySet.mesh_fingerprints``: keys "target",
+        "source", as the state has always had)."""
+        return self.fingerprints
 
     def row_of_record(self, values: list[int | float]) -> HistoryRow:
         if self.rigid_columns:
@@ -396,51 +388,29 @@ def _initial_summary(scenario: Scenario, built: TargetRun) -> RunSummary:
         steps=scenario.run.steps, dt=scenario.run.dt, resumed_from_step=None)
 
 
-def build_target_run(scenario: Scenario, out: Path, saved, guard, timers: Timers,
-                     coordinator: Any = None) -> TargetRun:
-    """Meshes, the problem, every check before the first step, and the stepper
-    (``coordinator.share(mesh)`` of a distributed run: this rank's elements)."""
+def target_run(bodies: BodySet, coordinator: Any = None) -> TargetRun:
+    """The node-to-surface formulations' run hook (``registry.Formulation.run``): the
+    rigid target's geometry and the initial-overlap check, the element share of the one
+    deformable body (``coordinator.share(mesh, name)`` of a distributed run), the
+    stepper and the :class:`TargetRun`."""
     from tetcontact.contact.target import RigidTarget
 
-    name = scenario.path.name
-    order = ELEMENTS[scenario.source.element].order
-    src_body, tgt_body = scenario.body("deformable"), scenario.body("rigid")
-    try:
-        with timers.phase("mesh"):
-            target_mesh = build_mesh(scenario.target.mesh, 1, f"{tgt_body.key}.mesh", name)
-            source_mesh = build_mesh(scenario.source.mesh, order, f"{src_body.key}.mesh", name)
-            target = RigidTarget(target_mesh)
-            source = SourceBody(source_mesh)
-    except KeyboardInterrupt:  # meshing runs in a child process, stopped at once
-        raise Interrupted(f"interrupted by {guard.name} while meshing, before the first "
-                          f"step; nothing to keep ({out})") from None
-    if saved is not None:
-        check_meshes(saved[1], {"target": (target_mesh, "the target mesh", tgt_body.key),
-                                "source": (source_mesh, "the source mesh", src_body.key)},
-                     out, name)
-    driven = build_driven(source_mesh, source.surface_nodes, scenario.source.boundary, name)
-    load = build_loads(source_mesh, source.surface_nodes, scenario.source.loads, name)
-    problem = build_problem(scenario, {src_body.name: source_mesh, tgt_body.name: target_mesh},
-                            driven, load)
-    (deformable,), (rigid,) = problem.of_kind(DEFORMABLE), problem.of_kind(RIGID)
-    check_restrains_rigid_motion(source_mesh.points, driven.dofs, scenario, source_mesh.cells)
-    check_load_reach(rigid.motion, target_mesh.points, source_mesh.points, tgt_body.key, name)
-    check_motion_bounds(source_mesh.points, scenario)
+    scenario, timers = bodies.scenario, bodies.timers
+    pair = bodies.problem.pairs[0]
+    deformable, rigid = bodies.problem.body(pair.source), bodies.problem.body(pair.target)
+    with timers.phase("mesh"):
+        target = RigidTarget(rigid.mesh)
+    source = bodies.surfaces[deformable.name]
     check_initial_overlap(scenario, source, target)
-    translation = rigid_translation_velocity(scenario.source.boundary)
     apply_petsc_options(scenario)
     # the stepper builds the stiffness pattern and scatter map once (a first assembly
     # inside it is timed as "assembly")
     with timers.phase("pattern"):
-        share = None if coordinator is None else coordinator.share(source_mesh,
+        share = None if coordinator is None else coordinator.share(deformable.mesh,
                                                                    deformable.name)
         # the one pair; its geometry as the checks above built it
-        context = StepperContext(problem, 0, scenario.run.dt, translation=translation,
-                                 solver=scenario.run.solver, timers=timers, share=share,
-                                 geometry={deformable.name: source, rigid.name: target})
-        stepper = make_stepper(scenario.run.formulation, context, scenario.run,
-                               key=f"{scenario.contacts[0].key}.formulation")
-    return TargetRun(scenario, source_mesh, target_mesh, source, target, deformable, stepper,
-                     timers, rigid_body=None if scenario_is_legacy(scenario) else (
-                         tgt_body, target_mesh),
-                     share=share)
+        stepper = bodies.stepper(share, {rigid.name: target})
+    return TargetRun(scenario, deformable.mesh, rigid.mesh, source, target, deformable,
+                     stepper, timers, rigid_body=None if scenario_is_legacy(scenario) else (
+                         scenario.body(RIGID), rigid.mesh),
+                     share=share, fingerprints=bodies.mesh_fingerprints())

@@ -41,7 +41,7 @@ from tetcontact.materials.linear import LinearElastic
 from tetcontact.mesh.generate import Refinement, generate_cached
 from tetcontact.mesh.structured import add_midedge_nodes, box_tets
 from tetcontact.mesh.tetmesh import TetMesh
-from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem
+from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem, RigidMotion
 from tetcontact.stepping.mortar import MortarStepper
 from tetcontact.validation.hertz import (
     E_MOD,
@@ -465,7 +465,8 @@ def mortar_stack(n_low: int = 4, n_up: int = 3, E=(1e7, 3e7), nu=(0.3, 0.4),
                    rollers(low, 0.0, H0)),
               Body("up", DEFORMABLE, up, up.element, LinearElastic(E[1], nu[1]),
                    rollers(up, H0, H0 + H1)),
-              Body("punch", RIGID, punch, punch.element, velocity=np.array([0.0, 0.0, -v]))]
+              Body("punch", RIGID, punch, punch.element,
+                   motion=RigidMotion.translating((0.0, 0.0, -v)))]
     pairs = [("low", "plate"), ("up", "low"), ("up", "punch")]
     prob = Problem.from_bodies(bodies, [ContactPair(s, m, "mortar") for s, m in pairs])
     st = MortarStepper(prob, None, None, 1.0, solver, MortarOptions(), pairs=pairs)
