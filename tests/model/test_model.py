@@ -114,7 +114,7 @@ def test_bodies_and_pairs_are_checked():
     a = _cube(0.0, 1)
     with pytest.raises(ValueError, match="needs a material"):
         Body("a", DEFORMABLE, a, a.element)
-    with pytest.raises(ValueError, match="takes a velocity only"):
+    with pytest.raises(ValueError, match="takes a motion only"):
         Body("w", RIGID, a, a.element, material=Material(1e7, 0.3))
     with pytest.raises(ValueError, match="kind must be"):
         Body("w", "elastic", a, a.element)
