@@ -41,7 +41,8 @@ class QuadraturePoints(NamedTuple):
 
 def element_dofs(cells: np.ndarray) -> np.ndarray:
     """Global DOFs of each element ``shape=(m, 3 nn)``, ``3 * node + component``."""
-    return (3 * cells[:, :, None] + np.arange(3)).reshape(len(cells), -1)
+    # (the width spelled out: a rank of a distributed run may own no cell of a body)
+    return (3 * cells[:, :, None] + np.arange(3)).reshape(len(cells), 3 * cells.shape[1])
 
 
 def stiffness_rule(element: Element) -> QuadratureRule:

@@ -52,9 +52,19 @@ its stick rows are rows of C, its slip forces part of f_ext and their linearized
 stiffness E the ``spring`` of :meth:`MortarBodies.newton` (force ``-E u``, in the
 residual and the tangent).
 
-Not supported (refused with ``InputError``): a finite-strain body in a distributed
-(mpirun) mortar run. Thermal expansion of a finite-strain material is refused by the
-scenario (``scenario/thermal_checks.py``).
+A distributed run (``share``, mpirun): every rank builds each finite-strain body's
+``TotalLagrangian`` on its own cells (``ElementShare.elements_between``, the cells of
+its linear K), so :meth:`internal_force` and :meth:`tangent` are this rank's parts
+(``f_int = sum_r f_int,r``, as ``K u`` of the linear path) and its stresses its own
+cells' rows. Newton sums the internal force over the ranks (``ElementShare.sum``: the
+same vector on every rank) before it forms the residual, hands the tangent's part to
+the stepper's correction (``DirichletSolver(share=...)`` sums it: ``factor_sum``) and
+adds friction's spring to rank 0's part only (counted once in the sum). A det F <= 0 in
+one rank's cells is raised on every rank (a sum of the counts: the line search halves
+alike), and the norms that decide convergence (``||r||``, ``||f_int||``, ``||du||``)
+are taken as the largest over the ranks (``ElementShare.max``: exact), so every rank
+takes the same Newton, line-search and cut-back decisions. Thermal expansion of a
+finite-strain material is refused by the scenario (``scenario/thermal_checks.py``).
 """
 
 from __future__ import annotations
@@ -64,7 +74,7 @@ from collections.abc import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from tetcontact.errors import InputError, RunFailure
+from tetcontact.errors import RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
@@ -105,6 +115,7 @@ class MortarBodies:
         self.timers = timers or Timers()
         self.max_newton = int(max_newton_iterations)
         self.max_cutbacks = int(max_cutbacks)
+        self.share = share
         dm = problem.dofmap
         self.tl: dict[str, TotalLagrangian] = {}  # the finite-strain bodies
         # a distributed run: each deformable body's own cells (indices (m_r,)), whose
@@ -123,12 +134,7 @@ class MortarBodies:
                 elif b.material.is_linear:
                     blocks.append(StiffnessAssembler(cells, b.mesh.n_points).assemble(
                         b.mesh.points, b.material))
-                else:
-                    if share is not None:
-                        raise InputError(
-                            f"body {b.name!r} (material model '{b.material.name}') in a "
-                            "distributed mortar run: finite-strain bodies run by mortar on "
-                            "one process only; run without mpirun")
+                else:  # (a distributed run: this rank's own cells, module text)
                     tl = TotalLagrangian(b.mesh.points, cells, b.material,
                                          StiffnessAssembler(cells, b.mesh.n_points))
                     self.tl[b.name] = tl
@@ -155,22 +161,51 @@ class MortarBodies:
     # ------------------------------------------------------------------ response
     def internal_force(self, u: np.ndarray) -> np.ndarray:
         """f_int(u) [N] ``(N,)``: ``K u`` of the linear bodies, the Total-Lagrangian
-        internal force of the finite-strain ones.
+        internal force of the finite-strain ones. A distributed run: this rank's part
+        (its own cells; the whole is the sum over the ranks), and collective when a
+        body is finite-strain.
 
         Raises:
-            InvertedIterate: det F <= 0 at a quadrature point of a finite-strain body.
+            InvertedIterate: det F <= 0 at a quadrature point of a finite-strain body
+                (a distributed run: of any rank's cells, on every rank).
         """
         if not self.tl:
             return self.K @ u
         f = self._K_lin @ u
+        inverted = None
         with self.timers.phase("assembly"):
-            for name, tl in self.tl.items():
-                r = self.problem.body(name).dofs
-                f[r.start:r.stop] += tl.internal_force(u[r.start:r.stop])
+            try:
+                for name, tl in self.tl.items():
+                    r = self.problem.body(name).dofs
+                    f[r.start:r.stop] += tl.internal_force(u[r.start:r.stop])
+            except InvertedIterate as exc:
+                if self.share is None:
+                    raise
+                inverted = exc
+        if self.share is not None:
+            self._raise_inverted_anywhere(inverted)
         return f
 
+    def _raise_inverted_anywhere(self, exc: InvertedIterate | None) -> None:
+        """A distributed run: raise on every rank when some rank's cells have det F <= 0
+        (``exc`` this rank's, or None), as one InvertedIterate (the points counted over
+        the ranks, the smallest det F); collective."""
+        share = self.share
+        count = int(share.sum(np.array([0.0 if exc is None else exc.count]))[0])
+        if count == 0:
+            return
+        min_j = -share.max(-exc.min_J if exc is not None else -np.inf)
+        element = -share.max(-exc.element if exc is not None else -np.inf)
+        raise InvertedIterate(int(element), count, min_j)
+
+    def _agree(self, x: float) -> float:
+        """The largest of the ranks' ``x`` (``x`` itself on one process): a value every
+        rank decides by alike; collective in a distributed run."""
+        return x if self.share is None else self.share.max(x)
+
     def tangent(self, u: np.ndarray) -> sp.csr_matrix:
-        """K_T(u) = d f_int / du [N/m] ``(N, N)`` (the linear bodies' K unchanged).
+        """K_T(u) = d f_int / du [N/m] ``(N, N)`` (the linear bodies' K unchanged; a
+        distributed run: this rank's part, its own cells).
 
         Raises:
             InvertedIterate: det F <= 0 at a quadrature point of a finite-strain body.
@@ -240,14 +275,23 @@ class MortarBodies:
         """
         u = np.array(u0, dtype=np.float64)
         fe = np.zeros(u.size) if f_ext is None else f_ext
+        share = self.share
+        # a distributed run: f_int summed over the ranks (the same on every rank), the
+        # tangent this rank's part (summed by the correction's solver), the spring
+        # (a whole matrix on every rank) in rank 0's part only
+        whole = self.internal_force if share is None else \
+            (lambda v: share.sum(self.internal_force(v)))
         if spring is None:
-            internal, tangent = self.internal_force, self.tangent
+            internal, tangent = whole, self.tangent
         else:
             def internal(v):
-                return self.internal_force(v) + spring @ v
+                return whole(v) + spring @ v
 
-            def tangent(v):
-                return (self.tangent(v) + spring).tocsr()
+            if share is None or share.rank == 0:
+                def tangent(v):
+                    return (self.tangent(v) + spring).tocsr()
+            else:
+                tangent = self.tangent
         f_int = internal(u)
         free = np.ones(u.size, dtype=bool)
         free[driven] = False
@@ -258,9 +302,9 @@ class MortarBodies:
         for it in range(1, self.max_newton + 2):
             if it > 1:
                 r = f_int - fe + C.T @ lam
-                res = float(np.linalg.norm(r[free]))
+                res = self._agree(float(np.linalg.norm(r[free])))
                 residuals.append(res)
-                scale = max(float(np.linalg.norm(f_int)), floor)
+                scale = self._agree(max(float(np.linalg.norm(f_int)), floor))
                 if full and res <= RESIDUAL_RTOL * scale and step_norm <= INCREMENT_RTOL * h:
                     break
             if it > self.max_newton:
@@ -280,7 +324,7 @@ class MortarBodies:
                 raise NewtonFailure(f"det F <= 0 all along a Newton correction "
                                     f"({LINE_SEARCH_HALVINGS} halvings)")
             u, f_int, full = u + alpha * du, f_try, alpha == 1.0
-            step_norm = alpha * float(np.abs(du).max()) if du.size else 0.0
+            step_norm = self._agree(alpha * float(np.abs(du).max()) if du.size else 0.0)
         self.last_residuals = residuals
         self.last_newton.append(it - 1)
         return u, lam
