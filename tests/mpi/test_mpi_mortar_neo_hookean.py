@@ -141,3 +141,39 @@ def test_neo_hookean_mortar_friction_two_ranks_agree_with_serial(tmp_path, monke
     # the slip block (friction's spring) in rank 0's part of every Newton tangent only
     ref = _agree(tmp_path, _case("rigid", sideways=4e-4, friction=0.3), monkeypatch)
     assert ref.summary["friction"]["pairs"][0]["slip_nodes"] > 0  # the spring is used
+
+
+# rank 1 alone finds det F <= 0 at the first trial of the first solve's second Newton
+# iterate (its third internal force): both ranks must halve that step alike
+INVERT_ON_RANK_1 = """
+if RANK == 1:
+    from tetcontact.fem import total_lagrangian
+    _force = total_lagrangian.TotalLagrangian.internal_force
+    _calls = [0]
+    def _inverted_once(self, u):
+        _calls[0] += 1
+        if _calls[0] == 3:
+            raise total_lagrangian.InvertedIterate(0, 1, -0.5)
+        return _force(self, u)
+    total_lagrangian.TotalLagrangian.internal_force = _inverted_once
+"""
+
+
+@pytest.mark.slow
+def test_an_inversion_on_one_rank_is_every_rank_s(tmp_path, monkeypatch):
+    scenario = tmp_path / "case.toml"
+    scenario.write_text(_case("rigid").replace("steps = 3", "steps = 1"))
+    logs = {}
+    for label, ranks, patch in (("serial", None, RECORD),
+                                ("petsc2", 2, RECORD + INVERT_ON_RANK_1)):
+        logs[label] = tmp_path / f"newton_{label}"
+        monkeypatch.setenv("NEWTON_LOG", str(logs[label]))
+        script = wrapper(tmp_path, None, patch)
+        r = run(["run", str(scenario), "-o", str(tmp_path / label), "--quiet"],
+                ranks=ranks, script=script, timeout=120.0)
+        assert r.returncode == 0, (label, r.stdout, r.stderr)
+    serial, two = _newton(logs["serial"], 0), _newton(logs["petsc2"], 0)
+    assert _newton(logs["petsc2"], 1) == two
+    # the halved correction (not a full step) costs the first solve an iterate
+    assert two[0][0][0] > serial[0][0][0]
+    assert tetcontact.read_results(tmp_path / "petsc2").summary["status"] == "done"
