@@ -102,8 +102,8 @@ class MortarBodies:
 
     Args:
         problem: The bodies.
-        share: A distributed run's body share (``solve.distributed.share_bodies``: K is
-            this rank's elements) or None.
+        share: A distributed run's body share (``solve.distributed.share_bodies``: K,
+            the internal forces and tangents are this rank's elements') or None.
         timers: Phase timers (``assembly``).
         max_newton_iterations: Newton iterations per solve before the sub-step is cut back.
         max_cutbacks: Halvings of dt allowed within one step.
@@ -174,14 +174,17 @@ class MortarBodies:
         f = self._K_lin @ u
         inverted = None
         with self.timers.phase("assembly"):
-            try:
-                for name, tl in self.tl.items():
-                    r = self.problem.body(name).dofs
+            for name, tl in self.tl.items():
+                r = self.problem.body(name).dofs
+                try:
                     f[r.start:r.stop] += tl.internal_force(u[r.start:r.stop])
-            except InvertedIterate as exc:
-                if self.share is None:
-                    raise
-                inverted = exc
+                except InvertedIterate as exc:
+                    if self.share is None:
+                        raise
+                    # the element in the body's numbering (exc's: of this rank's cells)
+                    inverted = InvertedIterate(int(self._own[name][exc.element]),
+                                               exc.count, exc.min_J)
+                    break
         if self.share is not None:
             self._raise_inverted_anywhere(inverted)
         return f
