@@ -14,6 +14,7 @@ from tetcontact.cli import main
 from tetcontact.errors import InputError
 from tetcontact.scenario import parse_scenario
 from tetcontact.stepping.run import run_scenario
+from tetcontact.stepping.session import Interrupted
 
 STUDY = {
     "run": {"formulation": "frictionless", "dt": 1.0, "steps": 2, "solver": "superlu"},
@@ -122,3 +123,25 @@ def test_a_step_that_cannot_be_completed_stops_with_exit_3_keeping_the_steps(tmp
     assert s["status"] == "failed" and s["last_good_step"] == s["steps_completed"] < 3
     assert len(s.get("step_control", {}).get("cutbacks", [])) == s["last_good_step"]
     print(err[0])
+
+
+def test_a_resumed_run_keeps_its_warning_and_does_not_warn_again(tmp_path, capsys,
+                                                                 stop_before_step):
+    doc = copy.deepcopy(STUDY)
+    doc["source"]["material"] = {"E": 1e7, "nu": 0.3}
+    doc["run"]["steps"] = 3
+    whole = run_scenario(parse_scenario(copy.deepcopy(doc)), tmp_path / "whole", quiet=True)
+    warned = [w for w in whole.summary["warnings"] if "small-strain" in w]
+    assert len(warned) == 1 and "(source.material)" in warned[0]
+    step = int(warned[0].split("step ")[1].split(":")[0])
+    assert step < 3  # the cut must come after the warning
+    capsys.readouterr()
+    restore = stop_before_step(step + 1)
+    with pytest.raises(Interrupted):
+        run_scenario(parse_scenario(copy.deepcopy(doc)), tmp_path / "cut", quiet=True)
+    restore()
+    capsys.readouterr()
+    out = run_scenario(parse_scenario(copy.deepcopy(doc)), tmp_path / "cut", quiet=True,
+                       resume=True)
+    assert "small-strain" not in capsys.readouterr().err
+    assert out.summary["warnings"] == whole.summary["warnings"]

@@ -161,6 +161,9 @@ class RunSession:
         self.series = list(saved_meta["series"])
         self.rewrite = list(saved_meta["rewrite"])
         self.timers.seconds.update(saved_meta.get("timings", {}))
+        # the warnings of the kept steps stay in the summary (a state saved before they
+        # were kept has none: its run warns again where it did)
+        self.warnings = list(saved_meta.get("warnings", []))
         self.start = self.committed = self.stepper.step
 
     def warn(self, message: str) -> None:
@@ -302,7 +305,7 @@ class RunSession:
         self.writer.save_state(self.stepper.state().to_arrays(), {
             "version": STATE_FORMAT, **self.meta, "initial_sha256": self.initial_sha256,
             "step": k, **self.writer.digests(), "timings": self.timers.as_dict(),
-            **self.problem.records()})
+            "warnings": self.warnings, **self.problem.records()})
 
     def write_summary(self, status: str, message: str = "") -> dict[str, Any]:
         """Fill the summary from the records of steps 1..committed and write it."""

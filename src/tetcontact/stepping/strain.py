@@ -75,9 +75,10 @@ def _reference_gradients(points_ref: np.ndarray, cells: np.ndarray) -> np.ndarra
     return g
 
 
-def small_strain_warning(step: int, strain: float) -> str:
-    """The warning line of a linear-elastic run whose strain passed the limit."""
+def small_strain_warning(step: int, strain: float, key: str = "source") -> str:
+    """The warning line of a linear-elastic run whose strain passed the limit; ``key`` is
+    the body's place in the scenario (``"source"``, ``"bodies[1]"``)."""
     return (f"warning: step {step}: the strain reaches {100 * strain:.3g} % (largest "
             f"principal strain), beyond the {100 * SMALL_STRAIN_LIMIT:g} % where "
             "small-strain linear elasticity holds; for large strains set "
-            'material.model = "neo-hookean" (source.material)')
+            f'material.model = "neo-hookean" ({key}.material)')

@@ -22,7 +22,7 @@ from tetcontact.io.history import HISTORY_HEADER, pair_name, target_pair_header
 from tetcontact.io.results import ResultWriter
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.tetmesh import TetMesh
-from tetcontact.model import RIGID
+from tetcontact.model import DEFORMABLE, RIGID
 from tetcontact.scenario import Scenario
 from tetcontact.stepping.base import Stepper
 from tetcontact.stepping.build import BodySet
@@ -276,7 +276,8 @@ class TargetRun:
                                                       self.source_mesh.cells, res.displacement)
         if not self.strain_warned and self.body.material.is_linear \
                 and res.max_strain > SMALL_STRAIN_LIMIT:
-            self.warn(small_strain_warning(res.step, res.max_strain))
+            self.warn(small_strain_warning(res.step, res.max_strain,
+                                          self.scenario.body(DEFORMABLE).key))
             self.strain_warned = True
 
     def on_open(self, writer: ResultWriter, snapshots: dict[int, float]) -> None:
@@ -325,13 +326,19 @@ class TargetRun:
 
     def records(self) -> dict[str, Any]:
         return {"closest": self.closest, "driven_penetration": self.driven_seen,
-                "max_strain": self.max_strain, "step_control": self.step_control}
+                "max_strain": self.max_strain, "step_control": self.step_control,
+                "warned": {"strain": self.strain_warned,
+                           "single_pass": self.single_pass_warned}}
 
     def load_records(self, meta: dict[str, Any]) -> None:
         self.closest = list(meta.get("closest", self.closest))
         self.max_strain = meta.get("max_strain")
         self.step_control = meta.get("step_control")
         self.driven_seen = meta.get("driven_penetration")
+        # each warning once per run, a resumed one included
+        warned = meta.get("warned", {})
+        self.strain_warned = bool(warned.get("strain", False))
+        self.single_pass_warned = bool(warned.get("single_pass", False))
 
     def summary(self, status: str, message: str, committed: int, rows: list[HistoryRow],
                 warnings: list[str], timers: Timers, wall_seconds: float,
