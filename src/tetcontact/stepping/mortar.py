@@ -139,6 +139,7 @@ from tetcontact.stepping.certificate import (
     tensile_ratio,
 )
 from tetcontact.stepping.common import Timers, check_inversion, mean_edge_length
+from tetcontact.stepping.fixed_point import Anderson
 from tetcontact.stepping.mortar_bodies import MortarBodies
 from tetcontact.stepping.mortar_friction import MortarFriction, PairFriction
 
@@ -158,6 +159,8 @@ _LOOSE_RTOL = active_set.LOOSE_RTOL
 # a settled set whose largest active-node gap falls by less than this factor from one
 # tight solve to the next is taken as an alternating re-projection (relaxed, module text)
 _CYCLE_RATIO = 0.9
+
+_ANDERSON_DEPTH = 5
 
 
 @dataclass(frozen=True)
@@ -949,6 +952,8 @@ class MortarStepper:
         # solution's own integrals are within pen_tol; once tight, tight
         schedule = active_set.SolveSchedule(_LOOSE_RTOL, tight=self.backend_name != "amg")
         geo_prev, u_prev = np.inf, None
+        accel = Anderson(_ANDERSON_DEPTH) if fr is None else None
+        x_geo = u
         self.last_relaxations = 0
         # the active-node gaps are compared on the first pair's scale
         scale = [P[0].pen_tol / p.pen_tol for p in P]
@@ -991,8 +996,19 @@ class MortarStepper:
                 break
             # the loose solves cannot bring the gaps below pen_tol (their error is above
             # it): once the set is unchanged, every solve is at the full tolerance
+            was_tight = schedule.tight
             tightened = schedule.tighten(settled)
-            if (not tightened and settled and geo > P[0].pen_tol
+            if accel is not None:
+                if settled and was_tight and geo > P[0].pen_tol:
+                    x_next = accel.step(x_geo, u)
+                    if accel.size > 1:  # else x_next is u, whose integrals cs are
+                        cs = self.couplings(x_next, t)
+                        self.last_relaxations += 1
+                    x_geo = x_next
+                else:
+                    accel.reset()
+                    x_geo = u
+            elif (not tightened and settled and geo > P[0].pen_tol
                     and geo > _CYCLE_RATIO * geo_prev):
                 # the re-projection does not contract (it alternates between two
                 # configurations): the next integrals at the midpoint of the last two
