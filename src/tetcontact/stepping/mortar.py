@@ -160,6 +160,8 @@ _LOOSE_RTOL = active_set.LOOSE_RTOL
 # tight solve to the next is taken as an alternating re-projection (relaxed, module text)
 _CYCLE_RATIO = 0.9
 
+# residual differences kept by the Anderson mixing of the re-projections (module text;
+# 3 to 10 gave the same counts within 4 % on the coarse two-balls example)
 _ANDERSON_DEPTH = 5
 
 
@@ -428,6 +430,9 @@ class MortarStepper:
         self.substeps_total = 0
         self.contact_iterations_total = 0
         self.relaxations_total = 0  # relaxed re-projections (module text), all steps
+        # the state before the last search (u (N,), its time [s]): the predictor's
+        # increment (module text); None before the first step
+        self.previous: tuple[np.ndarray, float] | None = None
         self.last_relaxations = 0  # relaxed re-projections in the last step
         for p in self.pairs:
             self._check_initial_gap(p)
@@ -522,7 +527,10 @@ class MortarStepper:
                 else {})},
             {"u": self.u, "active": np.concatenate([p.active for p in self.pairs]),
              "lam": np.concatenate([p.lam for p in self.pairs]),
-             **self.bodies.state_arrays()}
+             **self.bodies.state_arrays(),
+             **({} if self.previous is None else
+                {"u_previous": self.previous[0],
+                 "t_previous": np.array([self.previous[1]])})}
             | ({} if self.friction is None else self.friction.arrays()))
 
     def load_state(self, s: StepperState) -> None:
@@ -534,6 +542,10 @@ class MortarStepper:
         if a["u"].shape != self.u.shape or a["active"].shape != (n,):
             raise ValueError("the saved mortar state is of other meshes")
         self.u = np.array(a["u"], dtype=np.float64)
+        # states saved before the predictor existed have none (no predictor at the next
+        # step)
+        self.previous = (np.array(a["u_previous"], dtype=np.float64),
+                         float(a["t_previous"][0])) if "u_previous" in a else None
         active = np.array(a["active"], dtype=bool)
         lam = np.array(a["lam"], dtype=np.float64)
         start = 0
@@ -933,6 +945,9 @@ class MortarStepper:
         P = self.pairs
         active = [p.active.copy() for p in P]
         u = self.u
+        fr = self.friction
+        # frictionless: the first integrals at the predicted positions (module text)
+        x_geo = self._predicted(t) if fr is None else u
         cs = self.couplings(u, t)
         if any(p.held for p in P):
             # a body held by contact only: its pairs' touching nodes (gap <= pen_tol at
@@ -941,7 +956,8 @@ class MortarStepper:
             for k, p in enumerate(P):
                 if p.held:
                     active[k] |= self._gaps(k, cs[k], X) <= p.pen_tol
-        fr = self.friction
+        if x_geo is not u:
+            cs = self.couplings(x_geo, t)
         limit = self.max_iter
         if fr is not None:
             fr.begin(self, t, active)
@@ -952,8 +968,9 @@ class MortarStepper:
         # solution's own integrals are within pen_tol; once tight, tight
         schedule = active_set.SolveSchedule(_LOOSE_RTOL, tight=self.backend_name != "amg")
         geo_prev, u_prev = np.inf, None
+        # frictionless: Anderson mixing of the re-projections with the set unchanged
+        # (module text), over the pairs (x_geo, u): the integrals' positions, the solution
         accel = Anderson(_ANDERSON_DEPTH) if fr is None else None
-        x_geo = u
         self.last_relaxations = 0
         # the active-node gaps are compared on the first pair's scale
         scale = [P[0].pen_tol / p.pen_tol for p in P]
@@ -999,6 +1016,7 @@ class MortarStepper:
             was_tight = schedule.tight
             tightened = schedule.tighten(settled)
             if accel is not None:
+                # a set change or a loose solve: another map, the history restarts
                 if settled and was_tight and geo > P[0].pen_tol:
                     x_next = accel.step(x_geo, u)
                     if accel.size > 1:  # else x_next is u, whose integrals cs are
@@ -1041,6 +1059,7 @@ class MortarStepper:
         for b in self._bodies_in_pairs():
             if b.kind == DEFORMABLE:
                 check_inversion(X[b.name], b.mesh.cells, self.step + 1)
+        self.previous = (self.u, self.time)
         self.u = u
         # forces and pressures from the integrals of the solve (its equilibrium), gaps
         # from those at the final positions
@@ -1051,6 +1070,16 @@ class MortarStepper:
             fr.commit(self, active)
         self.time = t
         return solve_s, it
+
+    def _predicted(self, t: float) -> np.ndarray:
+        """The positions of the first integrals of the search at ``t`` [s] ``(N,)`` [m]:
+        ``u`` plus the last search's increment scaled to the time step ``t - time``
+        (``u`` itself before the first step, or when a resumed state has no previous
+        one)."""
+        if self.previous is None or not self.previous[1] < self.time:
+            return self.u
+        u0, t0 = self.previous
+        return self.u + (t - self.time) / (self.time - t0) * (self.u - u0)
 
     def _bodies_in_pairs(self) -> list:
         """The bodies of the pairs (slave, master, pair after pair), then the others."""
