@@ -439,6 +439,10 @@ class MortarStepper:
         # Coulomb friction (stepping/mortar_friction.py); None: every pair frictionless
         self.friction = (MortarFriction(self, options.friction)
                          if any(m > 0.0 for m in options.friction) else None)
+        # frictionless: the Anderson mixing of the re-projections on the pairs' surface
+        # DOFs (module text), its secants carried from step to step
+        self._face_dofs = self._surface_dofs()
+        self.accel = Anderson(_ANDERSON_DEPTH) if self.friction is None else None
         if self.friction is not None and not self.bodies.linear:
             raise InputError("Coulomb friction in a mortar pair with a Neo-Hookean body is "
                              "not available yet")
@@ -530,7 +534,10 @@ class MortarStepper:
              **self.bodies.state_arrays(),
              **({} if self.previous is None else
                 {"u_previous": self.previous[0],
-                 "t_previous": np.array([self.previous[1]])})}
+                 "t_previous": np.array([self.previous[1]])}),
+             **({} if self.accel is None or not self.accel.size else
+                dict(zip(("anderson_df", "anderson_dg"), self.accel.secants(),
+                         strict=True)))}
             | ({} if self.friction is None else self.friction.arrays()))
 
     def load_state(self, s: StepperState) -> None:
@@ -546,6 +553,10 @@ class MortarStepper:
         # step)
         self.previous = (np.array(a["u_previous"], dtype=np.float64),
                          float(a["t_previous"][0])) if "u_previous" in a else None
+        if self.accel is not None:
+            self.accel.reset()
+            if "anderson_df" in a:
+                self.accel.load_secants(a["anderson_df"], a["anderson_dg"])
         active = np.array(a["active"], dtype=bool)
         lam = np.array(a["lam"], dtype=np.float64)
         start = 0
@@ -969,8 +980,12 @@ class MortarStepper:
         schedule = active_set.SolveSchedule(_LOOSE_RTOL, tight=self.backend_name != "amg")
         geo_prev, u_prev = np.inf, None
         # frictionless: Anderson mixing of the re-projections with the set unchanged
-        # (module text), over the pairs (x_geo, u): the integrals' positions, the solution
-        accel = Anderson(_ANDERSON_DEPTH) if fr is None else None
+        # (module text), over the pairs (x_geo, u): the integrals' positions, the solution,
+        # on the surface DOFs fd; the last step's secants kept (a copy: a failed search
+        # leaves the stepper's unchanged)
+        accel, fd = None if self.accel is None else self.accel.copy(), self._face_dofs
+        if accel is not None:
+            accel.reset(keep_secants=True)
         self.last_relaxations = 0
         # the active-node gaps are compared on the first pair's scale
         scale = [P[0].pen_tol / p.pen_tol for p in P]
@@ -984,7 +999,7 @@ class MortarStepper:
                 active[k] &= keep
                 rows.append(r)
             u, lam_rows, s = self._solve(cs, rows, t, schedule.rtol, u)
-            c_solved = cs
+            c_solved, x_geo_used = cs, x_geo
             solve_s += s
             lam = []
             for k, p in enumerate(P):
@@ -1016,16 +1031,18 @@ class MortarStepper:
             was_tight = schedule.tight
             tightened = schedule.tighten(settled)
             if accel is not None:
-                # a set change or a loose solve: another map, the history restarts
+                x_geo = u
                 if settled and was_tight and geo > P[0].pen_tol:
-                    x_next = accel.step(x_geo, u)
-                    if accel.size > 1:  # else x_next is u, whose integrals cs are
-                        cs = self.couplings(x_next, t)
+                    y = accel.step(x_geo_used[fd], u[fd])
+                    if accel.size:  # else y is u's, whose integrals cs are
+                        x_geo = u.copy()
+                        x_geo[fd] = y
+                        cs = self.couplings(x_geo, t)
                         self.last_relaxations += 1
-                    x_geo = x_next
                 else:
-                    accel.reset()
-                    x_geo = u
+                    # a set change or a loose solve: another map; no difference is taken
+                    # across it (the secants stay: the map changed little)
+                    accel.reset(keep_secants=True)
             elif (not tightened and settled and geo > P[0].pen_tol
                     and geo > _CYCLE_RATIO * geo_prev):
                 # the re-projection does not contract (it alternates between two
@@ -1061,6 +1078,8 @@ class MortarStepper:
                 check_inversion(X[b.name], b.mesh.cells, self.step + 1)
         self.previous = (self.u, self.time)
         self.u = u
+        if accel is not None:
+            self.accel = accel
         # forces and pressures from the integrals of the solve (its equilibrium), gaps
         # from those at the final positions
         for k, p in enumerate(P):
@@ -1070,6 +1089,18 @@ class MortarStepper:
             fr.commit(self, active)
         self.time = t
         return solve_s, it
+
+    def _surface_dofs(self) -> np.ndarray:
+        """The global DOFs of the nodes of the pairs' deformable surfaces (slave and
+        master faces), sorted ``(s,)``: the positions the mortar integrals read."""
+        dm = self.problem.dofmap
+        out = [np.zeros(0, np.int64)]
+        for p in self.pairs:
+            for b, f in ((p.sb, p.fs), (p.mb, p.fm)):
+                if b.kind == DEFORMABLE:
+                    nodes = np.unique(f)
+                    out.append(dm.to_global(b.name, (3 * nodes[:, None] + np.arange(3)).ravel()))
+        return np.unique(np.concatenate(out))
 
     def _predicted(self, t: float) -> np.ndarray:
         """The positions of the first integrals of the search at ``t`` [s] ``(N,)`` [m]:
