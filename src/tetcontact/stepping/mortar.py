@@ -161,8 +161,11 @@ _LOOSE_RTOL = active_set.LOOSE_RTOL
 _CYCLE_RATIO = 0.9
 
 # residual differences kept by the Anderson mixing of the re-projections (module text;
-# 3 to 10 gave the same counts within 4 % on the coarse two-balls example)
-_ANDERSON_DEPTH = 5
+# 5, 8, 10 on the coarse two-balls example: 148, 132, 138 solves in 25 steps)
+_ANDERSON_DEPTH = 8
+# a mixed re-projection whose largest active-node gap grew by more than this factor over
+# the previous one drops the secants (a step taken on stale ones)
+_ANDERSON_RESTART = 3.0
 
 
 @dataclass(frozen=True)
@@ -1030,9 +1033,15 @@ class MortarStepper:
             # it): once the set is unchanged, every solve is at the full tolerance
             was_tight = schedule.tight
             tightened = schedule.tighten(settled)
+            if accel is not None and it >= limit // 2:
+                # the mixing has not converged in half the iterations: the plain
+                # re-projection with its relaxation from here on, the secants dropped
+                accel = None
             if accel is not None:
                 x_geo = u
                 if settled and was_tight and geo > P[0].pen_tol:
+                    if geo > _ANDERSON_RESTART * geo_prev:
+                        accel.reset()
                     y = accel.step(x_geo_used[fd], u[fd])
                     if accel.size:  # else y is u's, whose integrals cs are
                         x_geo = u.copy()
@@ -1078,8 +1087,8 @@ class MortarStepper:
                 check_inversion(X[b.name], b.mesh.cells, self.step + 1)
         self.previous = (self.u, self.time)
         self.u = u
-        if accel is not None:
-            self.accel = accel
+        if self.accel is not None:
+            self.accel = accel if accel is not None else Anderson(_ANDERSON_DEPTH)
         # forces and pressures from the integrals of the solve (its equilibrium), gaps
         # from those at the final positions
         for k, p in enumerate(P):
