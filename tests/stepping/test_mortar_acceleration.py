@@ -50,6 +50,7 @@ formulation = "mortar"
 
 
 def _stepper(tmp_path: Path):
+    tmp_path.mkdir(parents=True, exist_ok=True)
     p = tmp_path / "balls.toml"
     p.write_text(BALLS)
     return build_mortar_run(load_scenario(p), Path(tmp_path), None, None, Timers()).stepper
@@ -80,7 +81,7 @@ def test_fewer_solves_than_the_plain_reprojection_same_states(tmp_path):
             assert _own_gaps(st).max() <= st.pen_tol
             assert r.certificate.check(st.certificate_tolerances) == ()
         f_a, f_b = ra.force, rb.force
-        assert np.linalg.norm(f_a - f_b) <= 1e-3 * np.linalg.norm(f_b) + 1e-9
+        assert np.linalg.norm(f_a - f_b) <= 1e-4 * np.linalg.norm(f_b) + 1e-9
     assert sum(n_fast) < 0.8 * sum(n_plain)
     assert max(n_fast[6:]) < max(n_plain[6:])
     assert fast.relaxations_total > 0  # mixed re-projections happened
