@@ -115,12 +115,11 @@ def test_anderson_on_a_linear_map():
     b = rng.standard_normal(n)
     x_star = np.linalg.solve(np.eye(n) - A, b)
     acc = Anderson(depth=n)
-    x = np.zeros(n)
-    for k in range(1, 50):
+    x, steps = np.zeros(n), 0
+    while np.linalg.norm(x - x_star) >= 1e-10 and steps < 50:
         x = acc.step(x, A @ x + b)
-        if np.linalg.norm(x - x_star) < 1e-10:
-            break
-    assert k <= n + 2
+        steps += 1
+    assert steps <= n + 2
     y = np.zeros(n)
     for _ in range(200):
         y = A @ y + b

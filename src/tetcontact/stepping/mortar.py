@@ -53,9 +53,26 @@ the largest active-node gap falls by less than ``_CYCLE_RATIO`` from one solve t
 next (the iteration alternates between two configurations), the next integrals are
 taken at the midpoint of the last two solutions (the fixed point relaxed by 1/2), which
 changes the path only: the accepted solution still meets ``pen_tol`` with its own
-integrals. Otherwise ``RunFailure`` after ``max_active_set_iterations``. Multiplier nodes whose
-overlap weight d_j is not positive enough (``d_j <= 1e-3`` of the mean, a sliver of the
-overlap at the edge of the master) and slave nodes with a driven DOF are never active.
+integrals. Otherwise ``RunFailure`` after ``max_active_set_iterations``. Multiplier nodes
+whose overlap weight d_j is not positive enough (``d_j <= 1e-3`` of the mean, a sliver
+of the overlap at the edge of the master) and slave nodes with a driven DOF are never
+active.
+
+Without friction the search is accelerated, the path again the only change (the
+acceptance above is the same). The first integrals of a step are taken at the predicted
+positions ``u + (t - t_n) / (t_n - t_{n-1}) (u - u_{n-1})`` (the last search's increment
+scaled to this one; ``u`` at the first step). With the set unchanged and tight solves,
+the re-projection is a fixed point ``x -> Phi(x)`` (x: the positions of the integrals,
+Phi(x): the solution with them) on the pairs' surface DOFs, and the next integrals are
+taken at its Anderson mixing (``stepping/fixed_point.py``, ``_ANDERSON_DEPTH``
+differences) instead of at the last solution. A set change or a loose solve starts a new
+map (no difference across it); the differences are kept across set changes and from one
+step to the next (saved in the state: the resume stays bitwise), as the map's Jacobian
+changes little, and dropped when a mixed step grows the largest active-node gap by more
+than ``_ANDERSON_RESTART``. After half of ``max_active_set_iterations`` the step goes on
+with the plain re-projection and its relaxation (above). Each mixed re-projection counts
+as a relaxed one (``relaxations_total``). Measured on the two-balls example at four
+times its element sizes: 328 solves in 25 steps before, 132 after (docs/performance.md).
 
 Two ways to impose ``C_A u = c_A`` (:data:`METHODS`):
 
@@ -90,7 +107,8 @@ linearized stiffness added to K), after each solve
 slip bound to settle. With every mu = 0 none of it runs.
 
 Resume is bitwise: the state holds u, every pair's active set and pressures one after the
-other (and the friction state); the solver is reset at every step (AMG reuses its
+other (and the friction state; without friction the predictor's previous u and time and
+the Anderson differences); the solver is reset at every step (AMG reuses its
 hierarchy and warm start only within a step).
 
 The bodies' response is ``MortarBodies`` (``stepping/mortar_bodies.py``): ``K`` above is
