@@ -53,9 +53,26 @@ the largest active-node gap falls by less than ``_CYCLE_RATIO`` from one solve t
 next (the iteration alternates between two configurations), the next integrals are
 taken at the midpoint of the last two solutions (the fixed point relaxed by 1/2), which
 changes the path only: the accepted solution still meets ``pen_tol`` with its own
-integrals. Otherwise ``RunFailure`` after ``max_active_set_iterations``. Multiplier nodes whose
-overlap weight d_j is not positive enough (``d_j <= 1e-3`` of the mean, a sliver of the
-overlap at the edge of the master) and slave nodes with a driven DOF are never active.
+integrals. Otherwise ``RunFailure`` after ``max_active_set_iterations``. Multiplier nodes
+whose overlap weight d_j is not positive enough (``d_j <= 1e-3`` of the mean, a sliver
+of the overlap at the edge of the master) and slave nodes with a driven DOF are never
+active.
+
+Without friction the search is accelerated, the path again the only change (the
+acceptance above is the same). The first integrals of a step are taken at the predicted
+positions ``u + (t - t_n) / (t_n - t_{n-1}) (u - u_{n-1})`` (the last search's increment
+scaled to this one; ``u`` at the first step). With the set unchanged and tight solves,
+the re-projection is a fixed point ``x -> Phi(x)`` (x: the positions of the integrals,
+Phi(x): the solution with them) on the pairs' surface DOFs, and the next integrals are
+taken at its Anderson mixing (``stepping/fixed_point.py``, ``_ANDERSON_DEPTH``
+differences) instead of at the last solution. A set change or a loose solve starts a new
+map (no difference across it); the differences are kept across set changes and from one
+step to the next (saved in the state: the resume stays bitwise), as the map's Jacobian
+changes little, and dropped when a mixed step grows the largest active-node gap by more
+than ``_ANDERSON_RESTART``. After half of ``max_active_set_iterations`` the step goes on
+with the plain re-projection and its relaxation (above). Each mixed re-projection counts
+as a relaxed one (``relaxations_total``). Measured on the two-balls example at four
+times its element sizes: 328 solves in 25 steps before, 132 after (docs/performance.md).
 
 Two ways to impose ``C_A u = c_A`` (:data:`METHODS`):
 
@@ -92,7 +109,8 @@ of it runs. It reads the stepper through public names only (``hierarchical_bodie
 ``sum_ranks``, ``couplings``, ``pairs``, ``K``, ``u``, ``time``).
 
 Resume is bitwise: the state holds u, every pair's active set and pressures one after the
-other (and the friction state); the solver is reset at every step (AMG reuses its
+other (and the friction state; without friction the predictor's previous u and time and
+the Anderson differences); the solver is reset at every step (AMG reuses its
 hierarchy and warm start only within a step).
 
 The bodies' response is ``MortarBodies`` (``stepping/mortar_bodies.py``): ``K`` above is
@@ -141,6 +159,7 @@ from tetcontact.stepping.certificate import (
     tensile_ratio,
 )
 from tetcontact.stepping.common import Timers, check_inversion, mean_edge_length
+from tetcontact.stepping.fixed_point import Anderson
 from tetcontact.stepping.mortar_bodies import MortarBodies
 from tetcontact.stepping.mortar_friction import MortarFriction, PairFriction
 
@@ -160,6 +179,13 @@ _LOOSE_RTOL = active_set.LOOSE_RTOL
 # a settled set whose largest active-node gap falls by less than this factor from one
 # tight solve to the next is taken as an alternating re-projection (relaxed, module text)
 _CYCLE_RATIO = 0.9
+
+# residual differences kept by the Anderson mixing of the re-projections (module text;
+# 5, 8, 10 on the coarse two-balls example: 148, 132, 138 solves in 25 steps)
+_ANDERSON_DEPTH = 8
+# a mixed re-projection whose largest active-node gap grew by more than this factor over
+# the previous one drops the secants (a step taken on stale ones)
+_ANDERSON_RESTART = 3.0
 
 
 @dataclass(frozen=True)
@@ -427,12 +453,19 @@ class MortarStepper:
         self.substeps_total = 0
         self.contact_iterations_total = 0
         self.relaxations_total = 0  # relaxed re-projections (module text), all steps
+        # the state before the last search (u (N,), its time [s]): the predictor's
+        # increment (module text); None before the first step
+        self.previous: tuple[np.ndarray, float] | None = None
         self.last_relaxations = 0  # relaxed re-projections in the last step
         for p in self.pairs:
             self._check_initial_gap(p)
         # Coulomb friction (stepping/mortar_friction.py); None: every pair frictionless
         self.friction = (MortarFriction(self, options.friction)
                          if any(m > 0.0 for m in options.friction) else None)
+        # frictionless: the Anderson mixing of the re-projections on the pairs' surface
+        # DOFs (module text), its secants carried from step to step
+        self._face_dofs = self._surface_dofs()
+        self.accel = Anderson(_ANDERSON_DEPTH) if self.friction is None else None
 
     @property
     def hierarchical_bodies(self) -> frozenset[str]:
@@ -531,7 +564,13 @@ class MortarStepper:
                 else {})},
             {"u": self.u, "active": np.concatenate([p.active for p in self.pairs]),
              "lam": np.concatenate([p.lam for p in self.pairs]),
-             **self.bodies.state_arrays()}
+             **self.bodies.state_arrays(),
+             **({} if self.previous is None else
+                {"u_previous": self.previous[0],
+                 "t_previous": np.array([self.previous[1]])}),
+             **({} if self.accel is None or not self.accel.size else
+                dict(zip(("anderson_df", "anderson_dg"), self.accel.secants(),
+                         strict=True)))}
             | ({} if self.friction is None else self.friction.arrays()))
 
     def load_state(self, s: StepperState) -> None:
@@ -543,6 +582,14 @@ class MortarStepper:
         if a["u"].shape != self.u.shape or a["active"].shape != (n,):
             raise ValueError("the saved mortar state is of other meshes")
         self.u = np.array(a["u"], dtype=np.float64)
+        # states saved before the predictor existed have none (no predictor at the next
+        # step)
+        self.previous = (np.array(a["u_previous"], dtype=np.float64),
+                         float(a["t_previous"][0])) if "u_previous" in a else None
+        if self.accel is not None:
+            self.accel.reset()
+            if "anderson_df" in a:
+                self.accel.load_secants(a["anderson_df"], a["anderson_dg"])
         active = np.array(a["active"], dtype=bool)
         lam = np.array(a["lam"], dtype=np.float64)
         start = 0
@@ -944,6 +991,9 @@ class MortarStepper:
         P = self.pairs
         active = [p.active.copy() for p in P]
         u = self.u
+        fr = self.friction
+        # frictionless: the first integrals at the predicted positions (module text)
+        x_geo = self._predicted(t) if fr is None else u
         cs = self.couplings(u, t)
         if any(p.held for p in P):
             # a body held by contact only: its pairs' touching nodes (gap <= pen_tol at
@@ -952,7 +1002,8 @@ class MortarStepper:
             for k, p in enumerate(P):
                 if p.held:
                     active[k] |= self._gaps(k, cs[k], X) <= p.pen_tol
-        fr = self.friction
+        if x_geo is not u:
+            cs = self.couplings(x_geo, t)
         limit = self.max_iter
         if fr is not None:
             fr.begin(self, t, active)
@@ -963,6 +1014,13 @@ class MortarStepper:
         # solution's own integrals are within pen_tol; once tight, tight
         schedule = active_set.SolveSchedule(_LOOSE_RTOL, tight=self.backend_name != "amg")
         geo_prev, u_prev = np.inf, None
+        # frictionless: Anderson mixing of the re-projections with the set unchanged
+        # (module text), over the pairs (x_geo, u): the integrals' positions, the solution,
+        # on the surface DOFs fd; the last step's secants kept (a copy: a failed search
+        # leaves the stepper's unchanged)
+        accel, fd = None if self.accel is None else self.accel.copy(), self._face_dofs
+        if accel is not None:
+            accel.reset(keep_secants=True)
         self.last_relaxations = 0
         # the active-node gaps are compared on the first pair's scale
         scale = [P[0].pen_tol / p.pen_tol for p in P]
@@ -976,7 +1034,7 @@ class MortarStepper:
                 active[k] &= keep
                 rows.append(r)
             u, lam_rows, s = self._solve(cs, rows, t, schedule.rtol, u)
-            c_solved = cs
+            c_solved, x_geo_used = cs, x_geo
             solve_s += s
             lam = []
             for k, p in enumerate(P):
@@ -1005,8 +1063,28 @@ class MortarStepper:
                 break
             # the loose solves cannot bring the gaps below pen_tol (their error is above
             # it): once the set is unchanged, every solve is at the full tolerance
+            was_tight = schedule.tight
             tightened = schedule.tighten(settled)
-            if (not tightened and settled and geo > P[0].pen_tol
+            if accel is not None and it >= limit // 2:
+                # the mixing has not converged in half the iterations: the plain
+                # re-projection with its relaxation from here on, the secants dropped
+                accel = None
+            if accel is not None:
+                x_geo = u
+                if settled and was_tight and geo > P[0].pen_tol:
+                    if geo > _ANDERSON_RESTART * geo_prev:
+                        accel.reset()
+                    y = accel.step(x_geo_used[fd], u[fd])
+                    if accel.size:  # else y is u's, whose integrals cs are
+                        x_geo = u.copy()
+                        x_geo[fd] = y
+                        cs = self.couplings(x_geo, t)
+                        self.last_relaxations += 1
+                else:
+                    # a set change or a loose solve: another map; no difference is taken
+                    # across it (the secants stay: the map changed little)
+                    accel.reset(keep_secants=True)
+            elif (not tightened and settled and geo > P[0].pen_tol
                     and geo > _CYCLE_RATIO * geo_prev):
                 # the re-projection does not contract (it alternates between two
                 # configurations): the next integrals at the midpoint of the last two
@@ -1039,7 +1117,10 @@ class MortarStepper:
         for b in self._bodies_in_pairs():
             if b.kind == DEFORMABLE:
                 check_inversion(X[b.name], b.mesh.cells, self.step + 1)
+        self.previous = (self.u, self.time)
         self.u = u
+        if self.accel is not None:
+            self.accel = accel if accel is not None else Anderson(_ANDERSON_DEPTH)
         # forces and pressures from the integrals of the solve (its equilibrium), gaps
         # from those at the final positions
         for k, p in enumerate(P):
@@ -1049,6 +1130,28 @@ class MortarStepper:
             fr.commit(self, active)
         self.time = t
         return solve_s, it
+
+    def _surface_dofs(self) -> np.ndarray:
+        """The global DOFs of the nodes of the pairs' deformable surfaces (slave and
+        master faces), sorted ``(s,)``: the positions the mortar integrals read."""
+        dm = self.problem.dofmap
+        out = [np.zeros(0, np.int64)]
+        for p in self.pairs:
+            for b, f in ((p.sb, p.fs), (p.mb, p.fm)):
+                if b.kind == DEFORMABLE:
+                    nodes = np.unique(f)
+                    out.append(dm.to_global(b.name, (3 * nodes[:, None] + np.arange(3)).ravel()))
+        return np.unique(np.concatenate(out))
+
+    def _predicted(self, t: float) -> np.ndarray:
+        """The positions of the first integrals of the search at ``t`` [s] ``(N,)`` [m]:
+        ``u`` plus the last search's increment scaled to the time step ``t - time``
+        (``u`` itself before the first step, or when a resumed state has no previous
+        one)."""
+        if self.previous is None or not self.previous[1] < self.time:
+            return self.u
+        u0, t0 = self.previous
+        return self.u + (t - self.time) / (self.time - t0) * (self.u - u0)
 
     def _bodies_in_pairs(self) -> list:
         """The bodies of the pairs (slave, master, pair after pair), then the others."""
