@@ -115,10 +115,14 @@ def node_graph_of_cells(cells: np.ndarray, n_points: int) -> sp.csr_matrix:
     return G
 
 
-def element_owners(cells: np.ndarray, node_part: np.ndarray) -> np.ndarray:
+def element_owners(cells: np.ndarray, node_part: np.ndarray,
+                   corners: int | None = None) -> np.ndarray:
     """Part of every element ``(m,)``: the part holding most of its corner nodes, the
-    lowest on a tie (vectorized over elements)."""
-    corners = element_for_cells(cells).n_corners
+    lowest on a tie (vectorized over elements). ``corners``: how many of each row's
+    first nodes are its corners (None: the cells' element's; 3 for the facets of a
+    boundary, the heat equation's faces, ``stepping/thermal.py``)."""
+    if corners is None:
+        corners = element_for_cells(cells).n_corners
     p = np.sort(node_part[np.asarray(cells)[:, :corners]], axis=1)  # (m, c)
     counts = (p[:, :, None] == p[:, None, :]).sum(axis=2)  # (m, c): count of each entry
     best = counts.max(axis=1, keepdims=True)

@@ -118,11 +118,12 @@ def set_petsc_options(options: dict[str, Any] | tuple[tuple[str, Any], ...]) -> 
         _set_options.append(full)
 
 
-def _node_graph(A: sp.csr_matrix) -> sp.csr_matrix:
-    """The node adjacency ``(n, n)`` (no diagonal) of a system with 3 DOFs per node."""
-    n = A.shape[0] // 3
+def _node_graph(A: sp.csr_matrix, dofs: int = 3) -> sp.csr_matrix:
+    """The node adjacency ``(n, n)`` (no diagonal) of a system with ``dofs`` DOFs per
+    node."""
+    n = A.shape[0] // dofs
     C = sp.csr_matrix(A, copy=False).tocoo()
-    G = sp.csr_matrix((np.ones(C.nnz, dtype=np.int8), (C.row // 3, C.col // 3)),
+    G = sp.csr_matrix((np.ones(C.nnz, dtype=np.int8), (C.row // dofs, C.col // dofs)),
                       shape=(n, n))
     G.setdiag(0)
     G.eliminate_zeros()
@@ -198,12 +199,15 @@ class PetscSolver:
         rtol: Relative residual ``||b - A x|| / ||b||`` at which CG stops (``hints.rtol``
             replaces it for the solves after a ``factor``).
         maxiter: Iteration limit; beyond it ``RunFailure``.
+        dofs: Unknowns per node, the matrix's block size: 3 (displacements), 1 (a
+            scalar field: the temperature, ``stepping/thermal.py``).
     """
 
     name = "petsc"
 
-    def __init__(self, rtol: float = 1e-10, maxiter: int = 2000) -> None:
+    def __init__(self, rtol: float = 1e-10, maxiter: int = 2000, dofs: int = 3) -> None:
         PETSc = _petsc()
+        self.dofs = int(dofs)
         self.comm = PETSc.COMM_WORLD
         self.rtol = float(rtol)
         self._rtol = self.rtol
@@ -235,9 +239,9 @@ class PetscSolver:
         size = self.comm.getSize()
         N = A.shape[0]
         if size == 1:
-            self._layout_of_parts(np.zeros(N // 3, dtype=np.int64))
+            self._layout_of_parts(np.zeros(N // self.dofs, dtype=np.int64))
             return
-        G = _node_graph(A)
+        G = _node_graph(A, self.dofs)
         parts, kind = partition_nodes(G, self.comm)
         self._layout_of_parts(parts)
         Gc = G.tocoo()
@@ -245,18 +249,19 @@ class PetscSolver:
         self.last_partition = {"parts": size, "nodes": int(G.shape[0]),
                                "edges": int(Gc.nnz // 2), "edge_cut": cut,
                                "partitioner": kind,
-                               "nodes_per_part": (self._counts // 3).tolist()}
+                               "nodes_per_part": (self._counts // self.dofs).tolist()}
 
     def _layout_of_parts(self, parts: np.ndarray) -> None:
-        """Rows of every rank from the part of every node ``(N/3,)``: the nodes of part
+        """Rows of every rank from the part of every node ``(N/dofs,)``: the nodes of part
         0 first, then part 1, ... (each in its order); rank r owns part r's rows."""
         size, rank = self.comm.getSize(), self.comm.getRank()
-        N = 3 * parts.size
+        d = self.dofs
+        N = d * parts.size
         order = np.argsort(parts, kind="stable")
         new_node = np.empty_like(order)
         new_node[order] = np.arange(order.size)
-        self._perm = (3 * new_node[:, None] + np.arange(3)).ravel()
-        counts = 3 * np.bincount(parts, minlength=size)
+        self._perm = (d * new_node[:, None] + np.arange(d)).ravel()
+        counts = d * np.bincount(parts, minlength=size)
         start = int(counts[:rank].sum())
         inv = np.empty(N, dtype=np.int64)
         inv[self._perm] = np.arange(N)
@@ -271,8 +276,9 @@ class PetscSolver:
         A = sp.csr_matrix(A)
         A.sort_indices()
         N = A.shape[0]
-        if N % 3:
-            raise InputError(f"the petsc backend needs 3 DOFs per node; the system has {N} rows")
+        if N % self.dofs:
+            raise InputError(f"the petsc backend needs {self.dofs} DOFs per node; the system "
+                             f"has {N} rows")
         self.A = A
         self._layout(A)
         rows = self._rows
@@ -299,15 +305,16 @@ class PetscSolver:
                 ctypes: petsc4py 3.18 does not wrap them), which sends the off-rank ones
                 to their owners and sums duplicates.
             hints: As ``factor``'s (the near-null space, the tolerance).
-            node_part: Part (rank) of every node of the reduced system ``(N/3,)``: rank
+            node_part: Part (rank) of every node of the reduced system ``(N/dofs,)``: rank
                 r owns the rows of part r's nodes (``solve.distributed``).
         """
         _at_checkpoint()
         t0 = time.perf_counter()
         self._begin(hints)
         N = A_part.shape[0]
-        if N % 3 or np.asarray(node_part).size != N // 3:
-            raise InputError(f"the petsc backend needs 3 DOFs per node and a part per node; "
+        if N % self.dofs or np.asarray(node_part).size != N // self.dofs:
+            raise InputError(f"the petsc backend needs {self.dofs} DOFs per node and a part "
+                             f"per node; "
                              f"the system has {N} rows, {np.asarray(node_part).size} parts")
         self.A = None
         self._layout_of_parts(np.asarray(node_part, dtype=np.int64))
@@ -334,7 +341,7 @@ class PetscSolver:
     def _new_matrix(self, N: int):
         PETSc = _petsc()
         M = PETSc.Mat().create(comm=self.comm)
-        M.setSizes(((self._rows.size, N), (self._rows.size, N)), bsize=3)
+        M.setSizes(((self._rows.size, N), (self._rows.size, N)), bsize=self.dofs)
         M.setType(PETSc.Mat.Type.AIJ)
         return M
 

@@ -175,7 +175,9 @@ class TargetRun:
             return min_signed_distance(self.target, points[self.source.surface_nodes])
 
     def step_fields(self, res) -> dict[str, Fields]:
-        """Every written body's VTU point and cell data of step ``res``, by body."""
+        """Every written body's VTU point and cell data of step ``res``, by body (what a
+        distributed run's other ranks write: no ``observe`` there clears the cache)."""
+        self._fields = None
         return self._fields_of(res, self._step_fields(res))
 
     def _mine(self, res, fields: Fields) -> Fields:

@@ -23,12 +23,27 @@ body whose temperature nothing fixes (no prescribed temperature, convection or c
 with a body that has one) is refused. The system is solved by a sparse LU (SuperLU):
 the temperature has a third of the displacement's unknowns and one factorisation per
 step.
+
+A distributed run (``mpirun``, docs/scaling.md) gives the field a :class:`HeatShare`,
+the mechanics' partition: each rank assembles K and C over its own elements, the
+convection and flux terms over its own boundary facets and the node-to-surface contact
+over its own facets in contact (a facet to the part holding most of its corners, as an
+element), a mortar pair's K_c with the conductance of its own multiplier nodes (the
+slave node's part; K_c and the heat flow are linear in h, so the parts sum to the
+whole) and the frictional heat of its own nodes. The Dirichlet reduction's right-hand
+side is summed over the ranks, the reduced parts go to PETSc by COO
+(``PetscSolver.factor_sum``, one unknown per node: rank r owns the temperatures of part
+r's nodes), CG + GAMG to :data:`SHARED_RTOL`, and every rank gets every temperature. The
+heat flows are summed over the ranks; the heat flux is computed on the rank's own cells
+(its VTU piece's). The decisions (the steady check, the fixed nodes) are taken from what
+every rank holds whole: the contact state and the conditions.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -49,11 +64,16 @@ from tetcontact.fem.kinematics import shape_gradients_at
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model.load import value_at
 from tetcontact.model.thermal import Conductance, ThermalBoundary, ThermalProperties
+from tetcontact.solve.distributed import element_owners
 
-__all__ = ["MODES", "MortarContact", "SurfaceContact", "ThermalBody", "ThermalField",
-           "ThermalResult"]
+__all__ = ["MODES", "SHARED_RTOL", "HeatShare", "MortarContact", "SurfaceContact",
+           "ThermalBody", "ThermalField", "ThermalResult"]
 
 MODES = ("steady", "transient")
+
+#: the relative residual ``||b - A T|| / ||b||`` of a distributed run's heat solve (CG +
+#: GAMG): far below the agreement with SuperLU asked of the temperatures (1e-8)
+SHARED_RTOL = 1e-13
 
 
 @dataclass(frozen=True)
@@ -70,6 +90,22 @@ class ThermalBody:
     mesh: TetMesh
     properties: ThermalProperties
     boundaries: tuple[ThermalBoundary, ...] = ()
+
+
+@dataclass(frozen=True)
+class HeatShare:
+    """This rank's share of the heat equation in a distributed run: the mechanics'
+    partition (``solve.distributed``) in the field's numbering.
+
+    Attributes:
+        share: The mechanics' ``ElementShare`` (its ``rank``, ``sum``).
+        node_part: Part (rank) of every node of the field, body after body ``(n,)``.
+        cells: By body name, the indices of this rank's own cells in its mesh.
+    """
+
+    share: Any
+    node_part: np.ndarray
+    cells: dict[str, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -155,9 +191,11 @@ class ThermalField:
         bodies: The deformable bodies, in the order of their unknowns.
         mode: ``"steady"`` or ``"transient"``.
         dt: The run's step [s] (transient).
+        share: A distributed run's :class:`HeatShare`; None: serial (every element).
     """
 
-    def __init__(self, bodies: Sequence[ThermalBody], mode: str, dt: float):
+    def __init__(self, bodies: Sequence[ThermalBody], mode: str, dt: float,
+                 share: HeatShare | None = None):
         if mode not in MODES:
             raise InputError(f"run.thermal must be one of {', '.join(MODES)}, not {mode!r}")
         self.bodies = tuple(bodies)
@@ -168,7 +206,13 @@ class ThermalField:
                                 np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int),
                                 strict=True))
         self.n = int(sum(sizes))
-        self.K = sp.block_diag([conduction_matrix(b.mesh.points, b.mesh.cells,
+        self._sizes = {b.name: b.mesh.n_points for b in self.bodies}
+        self.share = share
+        #: each body's cells this rank assembles and computes the heat flux of ``(m_r, nn)``
+        self.cells = {b.name: b.mesh.cells if share is None else
+                      b.mesh.cells[share.cells[b.name]] for b in self.bodies}
+        self._solver = None  # a distributed run's PetscSolver, made at the first solve
+        self.K = sp.block_diag([conduction_matrix(b.mesh.points, self.cells[b.name],
                                                   b.properties.conductivity)
                                 for b in self.bodies], format="csr")
         self.C = None
@@ -178,16 +222,18 @@ class ThermalField:
                     raise InputError(f"body {b.name!r}: a transient thermal run needs the "
                                      "material's density and heat_capacity (> 0)")
             self.C = sp.block_diag([capacity_matrix(
-                b.mesh.points, b.mesh.cells, b.properties.density * b.properties.heat_capacity)
+                b.mesh.points, self.cells[b.name],
+                b.properties.density * b.properties.heat_capacity)
                 for b in self.bodies], format="csr")
         self.T = np.concatenate([np.full(b.mesh.n_points, b.properties.temperature0)
                                  for b in self.bodies])
-        # the face mass of each flux and convection condition, on the reference shape: the
-        # same at every step and every staggered pass
-        self._mass = {id(bc): face_mass(b.mesh.points, bc.faces)
+        # the face mass of each flux and convection condition (a distributed run: of this
+        # rank's own facets), on the reference shape: the same at every step and pass
+        self._mass = {id(bc): face_mass(b.mesh.points,
+                                        bc.faces[self._own_faces(b.name, bc.faces)])
                       for b in self.bodies for bc in b.boundaries if bc.kind != "temperature"}
         # gradients at each cell's strain point (the centroid): the heat flux output
-        self._grads = {b.name: shape_gradients_at(b.mesh.points, b.mesh.cells,
+        self._grads = {b.name: shape_gradients_at(b.mesh.points, self.cells[b.name],
                                                   b.mesh.element,
                                                   b.mesh.element.strain_point)[0][:, 0]
                        for b in self.bodies}
@@ -199,6 +245,23 @@ class ThermalField:
 
     def _global(self, name: str, nodes: np.ndarray) -> np.ndarray:
         return self.offsets[name] + np.asarray(nodes, dtype=np.int64)
+
+    def _own_faces(self, name: str, faces: np.ndarray) -> np.ndarray:
+        """Which of body ``name``'s facets ``faces (k, 3|6)`` this rank assembles ``(k,)``
+        bool: every one serially, else those of its part (the part holding most of
+        their corners, as an element's)."""
+        if self.share is None:
+            return np.ones(len(faces), dtype=bool)
+        o = self.offsets[name]
+        body = self.share.node_part[o:o + self._sizes[name]]
+        return element_owners(faces, body, corners=3) == self.share.share.rank
+
+    def _own_nodes(self, name: str, nodes: np.ndarray) -> np.ndarray:
+        """Which of body ``name``'s ``nodes`` are this rank's ``(k,)`` bool (every one
+        serially)."""
+        if self.share is None:
+            return np.ones(len(nodes), dtype=bool)
+        return self.share.node_part[self._global(name, nodes)] == self.share.share.rank
 
     def solve(self, t: float, contacts: Sequence[MortarContact | SurfaceContact],
               previous: np.ndarray | None = None) -> ThermalResult:
@@ -237,7 +300,9 @@ class ThermalField:
                 if not cp.nodes.size:
                     flows[c.name] = ("mortar", c, None)
                     continue
-                h = np.where(c.active, c.conductance.at(c.pressure), 0.0)
+                h_all = np.where(c.active, c.conductance.at(c.pressure), 0.0)
+                # this rank's multiplier nodes' (K_c and the flow are linear in h)
+                h = np.where(self._own_nodes(c.slave, cp.nodes), h_all, 0.0)
                 Kc = mortar_conductance(cp, h)  # on [slave; master] nodes
                 ns = cp.D_full.shape[1]
                 flows[c.name] = ("mortar", c, h)
@@ -248,22 +313,25 @@ class ThermalField:
                     A = A + _embed(Kss, self.offsets[c.slave], self.n)
                     f[self._global(c.slave, np.arange(ns))] -= c.master_temperature * \
                         np.asarray(Ksm.sum(axis=1)).ravel()
-                    held[index[c.slave]] |= bool((h > 0).any())
+                    held[index[c.slave]] |= bool((h_all > 0).any())
                     continue
                 idx = np.concatenate([self._global(c.slave, np.arange(ns)),
                                       self._global(c.master, np.arange(cp.M.shape[1]))])
                 A = A + _embed_indexed(Kc, idx, self.n)
-                if (h > 0).any():
+                if (h_all > 0).any():
                     links.append((index[c.slave], index[c.master]))
             else:
-                Hs, fs = self._surface_terms(c)
+                Hs, fs, touching = self._surface_terms(c)
                 A = A + _embed(Hs, self.offsets[c.body], self.n)
                 f[self._global(c.body, np.arange(len(fs)))] += fs
                 flows[c.name] = ("surface", c, Hs)
-                held[index[c.body]] |= bool(fs.any())
+                held[index[c.body]] |= touching
                 if c.frictional_power is not None:
-                    f[self._global(c.body, np.arange(len(fs)))] += (
-                        c.heat_partition * c.frictional_power)
+                    power = c.heat_partition * c.frictional_power
+                    if self.share is not None:  # this rank's own nodes'
+                        power = np.where(self._own_nodes(c.body, np.arange(len(fs))),
+                                         power, 0.0)
+                    f[self._global(c.body, np.arange(len(fs)))] += power
                     heat[c.name] = float(c.frictional_power.sum())
         if self.mode == "steady":
             self._check_held(held, links)
@@ -280,37 +348,67 @@ class ThermalField:
         free = np.ones(self.n, dtype=bool)
         free[fixed_a] = False
         A = A.tocsr()
-        Af = A[free][:, free].tocsc()
+        Af = A[free][:, free]
         rhs = b[free] - A[free][:, fixed_a] @ vals_a
-        try:
-            T[free] = spla.splu(Af).solve(rhs)
-        except RuntimeError:
-            raise RunFailure(f"the heat equation is singular at t = {t:g} s: a body's "
-                             "temperature is fixed by nothing") from None
+        singular = (f"the heat equation is singular at t = {t:g} s: a body's "
+                    "temperature is fixed by nothing")
+        if self.share is None:
+            try:
+                T[free] = spla.splu(Af.tocsc()).solve(rhs)
+            except RuntimeError:
+                raise RunFailure(singular) from None
+        else:  # this rank's parts, summed by PETSc (the rhs here)
+            T[free] = self._solve_shared(Af, self.share.share.sum(rhs), free, singular)
         if not np.all(np.isfinite(T)):
             raise RunFailure(f"the heat equation gave non-finite temperatures at t = {t:g} s")
         temps = {bd.name: T[self.offsets[bd.name]:self.offsets[bd.name] + bd.mesh.n_points]
                  for bd in self.bodies}
         return ThermalResult(temps, self._fluxes(temps), self._flows(flows, temps), heat)
 
+    def _solve_shared(self, A_part: sp.csr_matrix, rhs: np.ndarray, free: np.ndarray,
+                      singular: str) -> np.ndarray:
+        """The free temperatures ``(n_free,)`` [K] of the system summed over the ranks
+        (``A_part``: this rank's part of the reduced matrix, ``rhs``: the summed
+        right-hand side) by PETSc, rank r owning the rows of part r's nodes (the
+        mechanics' partition); every rank, every temperature."""
+        from tetcontact.solve.interface import SingularSystemError
+        from tetcontact.solve.petsc import PetscSolver
+
+        if self._solver is None:
+            self._solver = PetscSolver(rtol=SHARED_RTOL, dofs=1)
+        try:
+            self._solver.factor_sum(A_part, None, self.share.node_part[free])
+            x = self._solver.solve(rhs)
+        except SingularSystemError:
+            raise RunFailure(singular) from None
+        self._solver.reset()  # collective: PETSc's objects freed on every rank, now
+        return x
+
     def accept(self, result: ThermalResult) -> None:
         """Make ``result`` the current temperatures (the end of a step)."""
         self.T = np.concatenate([result.temperature[b.name] for b in self.bodies])
 
-    def _surface_terms(self, c: SurfaceContact) -> tuple[sp.csr_matrix, np.ndarray]:
+    def _surface_terms(self, c: SurfaceContact
+                       ) -> tuple[sp.csr_matrix, np.ndarray, bool]:
         """``h int_A N_a N_b dA`` and ``h T_r int_A N_a dA`` on the facets in contact (all
-        their pressure nodes active), h per facet the mean of its pressure nodes' h."""
+        their pressure nodes active; a distributed run: this rank's own ones), h per
+        facet the mean of its pressure nodes' h; and whether the rigid body's
+        temperature reaches the body (a facet in contact with h > 0 and T_r != 0: the
+        steady check, from the whole contact state)."""
         body = next(b for b in self.bodies if b.name == c.body)
         n = body.mesh.n_points
         facet = element_for_faces(c.faces)
         pn = c.faces[:, facet.pressure_nodes]
         on = c.active[pn].all(axis=1)
+        touching = bool(on.any()) and c.temperature != 0.0 and bool(
+            (c.conductance.at(c.pressure[pn[on]]).mean(axis=1) > 0).any())
+        on &= self._own_faces(c.body, c.faces)
         if not on.any():
-            return sp.csr_matrix((n, n)), np.zeros(n)
+            return sp.csr_matrix((n, n)), np.zeros(n), touching
         faces = c.faces[on]
         h = c.conductance.at(c.pressure[pn[on]]).mean(axis=1)
         hf = face_mass(body.mesh.points, faces, h)
-        return hf, c.temperature * np.asarray(hf.sum(axis=1)).ravel()
+        return hf, c.temperature * np.asarray(hf.sum(axis=1)).ravel(), touching
 
     def _check_held(self, held: np.ndarray, links: list[tuple[int, int]]) -> None:
         """Steady: every body's temperature fixed by its own conditions or through
@@ -333,11 +431,21 @@ class ThermalField:
         for b in self.bodies:
             g = self._grads[b.name]  # (m, nn, 3)
             out[b.name] = -b.properties.conductivity * np.einsum(
-                "mai,ma->mi", g, temps[b.name][b.mesh.cells])
+                "mai,ma->mi", g, temps[b.name][self.cells[b.name]])
         return out
 
     def _flows(self, flows: dict[str, tuple], temps: dict[str, np.ndarray]
                ) -> dict[str, float]:
+        """Every pair's heat flow [W] by name (a distributed run: every rank's part of
+        the operators, summed over the ranks)."""
+        out = self._part_flows(flows, temps)
+        if self.share is None or not out:
+            return out
+        total = self.share.share.sum(np.array(list(out.values())))
+        return {name: float(v) + 0.0 for name, v in zip(out, total, strict=True)}
+
+    def _part_flows(self, flows: dict[str, tuple], temps: dict[str, np.ndarray]
+                    ) -> dict[str, float]:
         out = {}
         for name, (kind, c, h) in flows.items():
             if kind == "mortar":

@@ -27,16 +27,20 @@ __all__ = ["draw_thermal_figures", "read_temperature_bodies"]
 
 def read_temperature_bodies(out, step: int, thermal: dict[str, TetMesh],
                             series: dict[str, tuple[TetMesh, float]],
-                            static: dict[str, tuple[TetMesh, float]]) -> list[tuple]:
+                            static: dict[str, tuple[TetMesh, float]],
+                            files=source_vtu_name) -> list[tuple]:
     """The bodies of ``io.figures.temperature_figure`` at ``step`` from the VTUs in
-    ``out``: each thermal body deformed (points + displacement) with its ``temperature``;
-    each rigid body at its fixed temperature, moved by its series (``series``: a moving
-    rigid body written per step) or at rest (``static``)."""
+    ``out``: each thermal body deformed (points + displacement) with its ``temperature``
+    (``files(step, body)``: its file of a step, a ``.pvtu`` of pieces in a distributed
+    run, read back whole); each rigid body at its fixed temperature, moved by its series
+    (``series``: a moving rigid body written per step, whole) or at rest (``static``)."""
     import meshio.vtu
+
+    from tetcontact.io.read_results import read_vtu
 
     bodies = []
     for name, mesh in thermal.items():
-        m = meshio.vtu.read(str(out / source_vtu_name(step, name)))
+        m = read_vtu(out / files(step, name))
         x = np.asarray(m.points, float) + np.asarray(m.point_data["displacement"], float)
         bodies.append((name, x, boundary_faces(mesh)[:, :3], mesh.cells[:, :4],
                        np.asarray(m.point_data["temperature"], float)))
@@ -79,7 +83,8 @@ def draw_thermal_figures(writer: ResultWriter, thermal: dict[str, TetMesh],
                 for i, c in enumerate(columns)}
         writer.write_figure("heat_flow.png", lambda p: plot_heat_flow(p, t, data))
         out["heat_flow"] = "figures/heat_flow.png"
-    states = [(t, read_temperature_bodies(writer.out, k, thermal, series, static))
+    states = [(t, read_temperature_bodies(writer.out, k, thermal, series, static,
+                                          lambda j, b: writer.step_file(b, j)))
               for k, t in sorted(snapshots.items())]
     if not states:
         return out

@@ -28,6 +28,13 @@ generated in the pair: :func:`frictional_power` summed), each deformable body's 
 point data ``temperature`` [K] and the cell data ``heat_flux`` [W/m^2], summary.json a
 ``thermal`` entry; the saved state carries the temperature (``array.thermal_temperature``),
 so that a resume is bitwise.
+
+Under ``mpirun`` (docs/scaling.md) the field takes the mechanics' partition
+(:func:`heat_share`: the run's ``ElementShare`` in the field's numbering): the heat
+system is assembled and solved as ``stepping/thermal.py`` describes, a linear body's
+thermal strain forces are each rank's own elements' summed over the ranks, and the
+temperature and heat flux go into each rank's VTU pieces (``step_fields``,
+``rest_fields``: the cell data of its own cells).
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from tetcontact.errors import InputError, RunFailure
+from tetcontact.errors import RunFailure
 from tetcontact.fem.heat import thermal_strain_forces
 from tetcontact.io.history import pair_column, pair_name
 from tetcontact.mesh.boundary import compute_boundary
@@ -49,6 +56,7 @@ from tetcontact.stepping.base import StepperState
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.setup import selected_faces
 from tetcontact.stepping.thermal import (
+    HeatShare,
     MortarContact,
     SurfaceContact,
     ThermalBody,
@@ -246,8 +254,22 @@ class ThermalRun:
         if body not in self.t0:  # a moving rigid body's series: no temperature field
             return point, cell
         m = self.deformable[body]
+        own = len(self.stepper.field.cells[body])  # a distributed run's piece: its cells
         return ({**point, "temperature": np.full(m.n_points, self.t0[body])},
-                {**cell, "heat_flux": np.zeros((m.n_cells, 3))})
+                {**cell, "heat_flux": np.zeros((own, 3))})
+
+    def _with_heat(self, fields: dict[str, Any]) -> dict[str, Any]:
+        """Every written body's VTU data ``fields`` with the last step's temperature and
+        heat flux (a moving rigid body's series, isothermal, has none)."""
+        th = self.stepper.last
+        return {n: ({**p, "temperature": th.temperature[n]},
+                    {**c, "heat_flux": th.heat_flux[n]}) if n in th.temperature
+                else (p, c) for n, (p, c) in fields.items()}
+
+    def step_fields(self, res) -> dict[str, Any]:
+        """Step ``res``'s VTU data by body (what a distributed run's other ranks write
+        in their pieces; rank 0's come through ``observe``)."""
+        return self._with_heat(self.inner.step_fields(res))
 
     def row_of_record(self, values: list[int | float]) -> ThermalRow:
         k = len(self.columns)
@@ -266,10 +288,7 @@ class ThermalRun:
         th = self.stepper.last
 
         def fields():
-            # (a moving rigid body's series, isothermal, has no temperature field)
-            return {n: ({**p, "temperature": th.temperature[n]},
-                        {**c, "heat_flux": th.heat_flux[n]}) if n in th.temperature
-                    else (p, c) for n, (p, c) in out.fields().items()}
+            return self._with_heat(out.fields())
 
         values = [th.heat_flow[pair] for _, pair in self.flows]
         if self.heat_column is not None:
@@ -349,14 +368,16 @@ def thermal_body(name: str, mesh: TetMesh, solid: Any, scenario_name: str) -> Th
     return ThermalBody(name, mesh, props, tuple(conditions))
 
 
-def _expansion(stepper: Any, bodies: Sequence[ThermalBody], materials: dict[str, Any],
-               offsets: dict[str, int], place: Callable[[str, np.ndarray, np.ndarray], None],
+def _expansion(stepper: Any, field: ThermalField, materials: dict[str, Any],
+               place: Callable[[str, np.ndarray, np.ndarray], None],
                n_dofs: int) -> Callable[[np.ndarray], None] | None:
     """``expand(T)``: the thermal expansion of a field temperature ``(n,)`` [K] put into
     ``stepper``; None when no body expands. A linear body's thermal strain is a load (its
     nodal forces ``(n_dofs,)`` in ``thermal_force``, ``place`` putting a body's ``(3n,)``
-    into them); a finite-strain body's (one body against a rigid one) the stretch theta =
+    into them; a distributed run: over the field's own cells, summed over the ranks); a
+    finite-strain body's (one body against a rigid one) the stretch theta =
     1 + alpha (T - T0) of F = F_e theta I (``set_thermal_stretch``)."""
+    bodies, offsets = field.bodies, field.offsets
     expanding = [b for b in bodies if b.properties.expansion > 0.0]
     if not expanding:
         return None
@@ -377,9 +398,9 @@ def _expansion(stepper: Any, bodies: Sequence[ThermalBody], materials: dict[str,
             o = offsets[b.name]
             dT = T[o:o + b.mesh.n_points] - b.properties.temperature0
             place(b.name, f, thermal_strain_forces(
-                b.mesh.points, b.mesh.cells, materials[b.name].lame(),
+                b.mesh.points, field.cells[b.name], materials[b.name].lame(),
                 b.properties.expansion, dT))
-        stepper.thermal_force = f
+        stepper.thermal_force = f if field.share is None else field.share.share.sum(f)
 
     return force
 
@@ -392,18 +413,35 @@ def frictional_power(tangential: np.ndarray, slip: np.ndarray, dt: float) -> np.
     return np.linalg.norm(tangential, axis=1) * slip / float(dt)
 
 
+def heat_share(share: Any, meshes: Sequence[tuple[str, TetMesh]],
+               bodies: Sequence[ThermalBody]) -> HeatShare | None:
+    """The mechanics' element share ``share`` (``solve.distributed.ElementShare`` over
+    the deformable bodies ``meshes``, ``(name, mesh)`` in the share's numbering: their
+    nodes and cells in turn) in the numbering of the field's ``bodies``; None: serial."""
+    if share is None:
+        return None
+    nodes, cells, n0, c0 = {}, {}, 0, 0
+    for name, mesh in meshes:
+        nodes[name] = share.node_part[n0:n0 + mesh.n_points]
+        cells[name] = share.elements_between(c0, c0 + mesh.n_cells)
+        n0, c0 = n0 + mesh.n_points, c0 + mesh.n_cells
+    if n0 != share.node_part.size:
+        raise RunFailure(f"the partition has {share.node_part.size} nodes, the bodies {n0}")
+    return HeatShare(share, np.concatenate([nodes[b.name] for b in bodies]),
+                     {b.name: cells[b.name] for b in bodies})
+
+
 def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], None],
                  coordinator: Any = None) -> ThermalRun:
     """The run ``problem`` (``MortarRun`` or ``TargetRun``) with its thermal field
     (``begin``: the run's ``begin_step``, before a step is taken again). A mortar run: the
     heat of every deformable body, every pair with its own conductance (a rigid body of a
     pair at its ``temperature``); a node-to-surface run: the one body against the rigid
-    body."""
+    body. ``coordinator``: a distributed run's (its ``last_share``, the mechanics'
+    partition, distributes the heat too)."""
     name = scenario.path.name
     heat_column, mark = None, None  # the frictional heat (node to surface, friction)
-    if coordinator is not None:
-        raise InputError(f"run.thermal runs on one process only; run it without mpirun "
-                         f"({name}, run.thermal)")
+    share = None if coordinator is None else coordinator.last_share
     legacy = scenario.body("deformable").key == "source"
     specs = {b.name: b for b in scenario.bodies}
     labels = [pair_name(c.written or c.pair) for c in scenario.contacts]
@@ -420,7 +458,10 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
                                              for m in (p.sb.name, p.mb.name)), *solids])
                  if n in solids]
         bodies = [thermal_body(n, problem.meshes[n], specs[n].solid, name) for n in names]
-        field = ThermalField(bodies, scenario.run.thermal, scenario.run.dt)
+        # the mechanics' share numbers the problem's deformable bodies in turn
+        field = ThermalField(bodies, scenario.run.thermal, scenario.run.dt, heat_share(
+            share, [(b.name, b.mesh) for b in st.problem.bodies if b.kind == DEFORMABLE],
+            bodies))
         # each stepper pair (in the order of scenario.contacts) with its conductance,
         # its first body as written and a rigid master's temperature
         pairs = []
@@ -444,7 +485,7 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
             f[dm.to_global(body, np.arange(fb.size))] = fb
 
         materials = {n: st.problem.body(n).material for n in names}
-        expand = _expansion(st, bodies, materials, field.offsets, place, st.N)
+        expand = _expansion(st, field, materials, place, st.N)
     else:  # one deformable body against a rigid body at a fixed temperature
         conductance = Conductance(*contact.conductance)
         pair = labels[0]
@@ -452,7 +493,8 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         body = problem.source_name
         rigid = problem.rigid_name  # (a moving one is written as a series)
         body_tm = thermal_body(body, problem.source_mesh, specs[body].solid, name)
-        field = ThermalField([body_tm], scenario.run.thermal, scenario.run.dt)
+        field = ThermalField([body_tm], scenario.run.thermal, scenario.run.dt, heat_share(
+            share, [(body, problem.source_mesh)], [body_tm]))
         faces = problem.source_faces
         t_rigid = float(specs[rigid].temperature)
         body_first = written[0] == body
@@ -475,8 +517,8 @@ def wrap_thermal(problem: Any, scenario: Scenario, begin: Callable[[Any, int], N
         def place(_body, f, fb):
             f[:] = fb
 
-        expand = _expansion(st, [body_tm], {body: problem.body.material}, field.offsets,
-                            place, 3 * problem.source_mesh.n_points)
+        expand = _expansion(st, field, {body: problem.body.material}, place,
+                            3 * problem.source_mesh.n_points)
     stepper = ThermoStepper(st, field, contacts, expand, begin, mark)
     rigid_t = {b.name: float(b.temperature) for b in scenario.bodies
                if b.kind != "deformable" and b.temperature is not None}
