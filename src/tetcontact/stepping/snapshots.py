@@ -244,7 +244,8 @@ class SnapshotFigures:
         for k, t in sorted(snapshots.items()):
             try:
                 states.append(read_snapshot(writer.out, k, t, writer.source_name,
-                                            self.moving))
+                                            self.moving, writer.step_file(
+                                                writer.source_name, k)))
             except Exception as exc:  # noqa: BLE001 - a damaged VTU must not fail a done run
                 self.warn(f"warning: figures of t = {t:g} s not redrawn: "
                           f"{source_vtu_name(k, writer.source_name)} is unreadable "
@@ -302,19 +303,22 @@ def _p_range(state: SnapshotState) -> tuple[float, float]:
 
 
 def read_snapshot(out: Path, step: int, time: float, body: str = "source",
-                  moving: str | None = None) -> SnapshotState:
-    """A snapshot's state from ``OUT/BODY_NNNN.vtu`` (``source_NNNN.vtu``): its points
+                  moving: str | None = None, file: str | None = None) -> SnapshotState:
+    """A snapshot's state from ``OUT/BODY_NNNN.vtu`` (``source_NNNN.vtu``; ``file``:
+    another name, a distributed run's ``.pvtu`` of pieces, read back whole): its points
     are the reference coordinates, the state's the deformed ones (points +
     displacement); ``moving``: the moving target's series, its placed points from
     ``OUT/MOVING_NNNN.vtu`` the same way (None: the target at rest)."""
     import meshio.vtu
+
+    from tetcontact.io.read_results import read_vtu
 
     target_points = None
     if moving is not None:
         t = meshio.vtu.read(str(Path(out) / source_vtu_name(step, moving)))
         target_points = (np.asarray(t.points, dtype=float)
                          + np.asarray(t.point_data["displacement"], dtype=float))
-    m = meshio.vtu.read(str(Path(out) / source_vtu_name(step, body)))
+    m = read_vtu(Path(out) / (file or source_vtu_name(step, body)))
     pd = m.point_data
     n = len(m.points)
     return SnapshotState(
