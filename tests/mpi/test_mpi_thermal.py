@@ -50,7 +50,7 @@ convection = { h = 500.0, T_inf = 293.15 }
 def _blocks(mode: str) -> str:
     """examples/thermal_blocks.toml coarser (h = 5 mm both) and shorter (3 steps)."""
     text = (EXAMPLES / "thermal_blocks.toml").read_text()
-    text = text.replace("steps = 8", "steps = 3\nsnapshots = [3.0]").replace("size = 0.004",
+    text = text.replace("steps = 8", "steps = 3\nsnapshots = [1.5]").replace("size = 0.004",
                                                                      "size = 0.005")
     return text.replace('thermal = "transient"', f'thermal = "{mode}"')
 
@@ -120,4 +120,4 @@ def test_thermal_two_ranks_agree_with_serial(tmp_path: Path, case, mode: str,
             assert m.cell_data["heat_flux"][0].shape == (len(m.cells[0].data), 3)
             cells += len(m.cells[0].data)
         assert cells == len(read_vtu(ref.body(name).files[-1]).cells[0].data)
-    assert (tmp_path / "petsc2" / "figures" / "temperature_t003.png").is_file()
+    assert list((tmp_path / "petsc2" / "figures").glob("temperature_t*.png"))  # from pieces
