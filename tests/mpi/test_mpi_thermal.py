@@ -33,11 +33,18 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 def _mould(mode: str) -> str:
     """examples/mould.toml coarser (part h = 5 mm) and shorter (3 steps); steady: the
     part's floor cooled by convection (insulated, it would reach the mould's
-    temperature and carry no heat)."""
+    temperature and carry no heat); "friction": transient, the mould sliding 2 um/s
+    with friction = 0.3 (the frictional heat of each rank's own nodes)."""
     text = (EXAMPLES / "mould.toml").read_text()
     text = text.replace("steps = 6", "steps = 3").replace("snapshots = [1.0, 6.0]",
                                                           "snapshots = [3.0]")
     text = text.replace("size = 0.0025", "size = 0.005")
+    if mode == "friction":
+        text = text.replace('formulation = "frictionless"',
+                            'formulation = "coulomb"\nfriction = 0.3')
+        text = text.replace("velocity = { x = 0.0, y = 0.0, z = [[",
+                            "velocity = { x = 2.0e-6, y = 0.0, z = [[")
+        mode = "transient"
     if mode == "steady":
         text = text.replace("[[contact]]", """[[bodies.thermal]]
 select = { group = "zmin" }
@@ -57,6 +64,7 @@ def _blocks(mode: str) -> str:
 
 CASES = [pytest.param(_mould, "transient", "part", "contact", id="mould-transient"),
          pytest.param(_mould, "steady", "part", "contact", id="mould-steady"),
+         pytest.param(_mould, "friction", "part", "contact", id="mould-coulomb"),
          pytest.param(_blocks, "transient", "hot", "contact_pressure",
                       id="blocks-mortar-transient")]
 
@@ -89,6 +97,11 @@ def test_thermal_two_ranks_agree_with_serial(tmp_path: Path, case, mode: str,
     q_ref, q = ref.history[column], par.history[column]
     assert np.abs(q_ref).max() > 1.0  # watts: heat crosses the contact
     assert _rel(q_ref, q) <= 1e-6
+    heat = ref.summary["thermal"].get("frictional_heat_column")
+    assert (heat is not None) == (mode == "friction")
+    if heat is not None:
+        assert np.abs(ref.history[heat]).max() > 1e-3  # watts
+        assert _rel(ref.history[heat], par.history[heat]) <= 1e-6
     cols = [f"{pair}_force_{c}" for c in "xyz"]
     F_ref = np.column_stack([ref.history[c] for c in cols])
     F = np.column_stack([par.history[c] for c in cols])
