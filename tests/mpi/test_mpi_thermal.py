@@ -134,3 +134,44 @@ def test_thermal_two_ranks_agree_with_serial(tmp_path: Path, case, mode: str,
             cells += len(m.cells[0].data)
         assert cells == len(read_vtu(ref.body(name).files[-1]).cells[0].data)
     assert list((tmp_path / "petsc2" / "figures").glob("temperature_t*.png"))  # from pieces
+
+
+# every rank fails before step 2's mechanics (the temperature of step 1 is saved)
+FAIL_AT_STEP_2 = """
+from tetcontact.errors import RunFailure
+from tetcontact.stepping import thermomechanics
+_advance = thermomechanics.ThermoStepper.advance
+def advance(self):
+    if self.step + 1 == 2:
+        raise RunFailure("injected failure at step 2")
+    return _advance(self)
+thermomechanics.ThermoStepper.advance = advance
+"""
+
+
+@pytest.mark.slow
+def test_thermal_two_ranks_resume_bit_for_bit(tmp_path: Path):
+    """A 2-rank thermal run stopped at step 2 and resumed on 2 ranks: the temperatures
+    (saved whole, every rank's) and the heat flows of the uninterrupted run, bit for
+    bit."""
+    from mpi_launch import wrapper
+
+    scenario = tmp_path / "case.toml"
+    scenario.write_text(_mould("transient"))
+    full, out = tmp_path / "full", tmp_path / "out"
+    r = run(["run", str(scenario), "-o", str(full), "--quiet"], ranks=2)
+    assert r.returncode == 0, r.stderr
+    r = run(["run", str(scenario), "-o", str(out), "--quiet"], ranks=2,
+            script=wrapper(tmp_path, None, FAIL_AT_STEP_2))
+    assert r.returncode == 3, r.stderr
+    assert len(tetcontact.read_results(out).history) == 1
+    r = run(["run", str(scenario), "-o", str(out), "--quiet", "--resume"], ranks=2)
+    assert r.returncode == 0, r.stderr
+    a, b = tetcontact.read_results(full), tetcontact.read_results(out)
+    column = a.summary["thermal"]["heat_flow_column"]
+    np.testing.assert_array_equal(a.history[column], b.history[column])
+    assert a.summary["thermal"]["passes"] == b.summary["thermal"]["passes"]
+    for i in range(len(a.body("part").files)):
+        for key in ("temperature", "heat_flux", "displacement"):
+            np.testing.assert_array_equal(a.body("part").arrays(i)[key],
+                                          b.body("part").arrays(i)[key])
