@@ -181,8 +181,9 @@ class ThermoStepper:
                                            counters, arrays, state.format))
         self.field.T = T
         self.passes_total = int(passes)
-        if self.expand is not None:
-            self.expand(T)
+        # (no expand(T) here: advance puts the expansion in before each pass, and in a
+        # distributed run rank 0 loads the state alone, before the others start, where
+        # the sum over the ranks of the thermal strain forces would wait for them)
 
     def reset_solver_state(self) -> None:
         self.inner.reset_solver_state()
