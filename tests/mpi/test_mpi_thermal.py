@@ -7,10 +7,11 @@ with thermal expansion (staggered passes), transient, and the mould also steady.
 serial run solves the heat with SuperLU; the 2-rank run assembles each rank's own
 elements, facets and multiplier nodes and solves with PETSc's CG + GAMG on the
 mechanics' node partition. Asked: the pair's heat flow and forces within 1e-6 of their
-largest, the same contact node sets at every step, every node's temperature at every
-step within 1e-8 of the serial one (relative), the heat flux of every cell within 1e-6,
-and each rank's VTU piece carrying the temperature of its nodes and the heat flux of
-its own cells.
+largest, the same contact node sets at every step and the contact pressures within
+1e-6, every node's temperature at every step within 1e-8 of the serial one
+(relative), the heat flux of every cell within 1e-6, and each rank's VTU piece carrying
+the temperature of its nodes and the heat flux of its own cells. A run stopped at step
+2 and resumed on 2 ranks repeats the uninterrupted one bit for bit.
 """
 
 from __future__ import annotations
@@ -113,6 +114,11 @@ def test_thermal_two_ranks_agree_with_serial(tmp_path: Path, case, mode: str,
         a = ref.body(contact_body).arrays(i)[contact_array]
         b = par.body(contact_body).arrays(i)[contact_array]
         np.testing.assert_array_equal(np.flatnonzero(a), np.flatnonzero(b))
+        # the pressure of every piece at every step (a worker's were those of its first
+        # written step: its surface fields were kept from step to step)
+        pa = ref.body(contact_body).arrays(i)["contact_pressure"]
+        pb = par.body(contact_body).arrays(i)["contact_pressure"]
+        assert np.abs(pa - pb).max() <= 1e-6 * max(np.abs(pa).max(), 1.0), i
     thermal = [n for n, b in ref.bodies.items() if b.kind == "deformable"]
     for name in thermal:
         files = par.body(name).files
