@@ -153,3 +153,27 @@ def test_a_warm_start_worse_than_zero_is_dropped():
     cold = s.backend.iterations
     s.solve(K, fixed, vals, x0=ref.u)  # the answer itself: kept, no iteration needed
     assert s.backend.iterations < cold
+
+
+def test_one_unknown_per_node_factor_and_factor_sum():
+    # a scalar field (the temperature of a distributed thermal run): block size 1, no
+    # near-null space; factor and factor_sum give the direct solution
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from tetcontact.fem.heat import conduction_matrix
+
+    points, cells = box_tets(3)
+    n = len(points)
+    assert n % 3  # the default of 3 DOFs per node refuses it
+    A = (conduction_matrix(points, cells, 2.0) + sp.identity(n) * 0.5).tocsr()
+    b = np.linspace(1.0, 2.0, n)
+    x_ref = spla.spsolve(A.tocsc(), b)
+    s = petsc.PetscSolver(rtol=1e-13, dofs=1)
+    s.factor(A)
+    assert np.abs(s.solve(b) - x_ref).max() <= 1e-10 * np.abs(x_ref).max()
+    s.factor_sum(A, None, np.zeros(n, dtype=np.int64))
+    assert np.abs(s.solve(b) - x_ref).max() <= 1e-10 * np.abs(x_ref).max()
+    s.reset()
+    with pytest.raises(InputError, match="3 DOFs per node"):
+        petsc.PetscSolver().factor(A)
