@@ -248,7 +248,7 @@ class SnapshotFigures:
                                                 writer.source_name, k)))
             except Exception as exc:  # noqa: BLE001 - a damaged VTU must not fail a done run
                 self.warn(f"warning: figures of t = {t:g} s not redrawn: "
-                          f"{source_vtu_name(k, writer.source_name)} is unreadable "
+                          f"{writer.step_file(writer.source_name, k)} is unreadable "
                           f"({type(exc).__name__}); they "
                           "keep the colour range of the run so far")
         if not states:
@@ -318,7 +318,9 @@ def read_snapshot(out: Path, step: int, time: float, body: str = "source",
         t = meshio.vtu.read(str(Path(out) / source_vtu_name(step, moving)))
         target_points = (np.asarray(t.points, dtype=float)
                          + np.asarray(t.point_data["displacement"], dtype=float))
-    m = read_vtu(Path(out) / (file or source_vtu_name(step, body)))
+    path = Path(out) / (file or source_vtu_name(step, body))
+    # (a serial VTU by meshio itself: a damaged one's error is meshio's, as before)
+    m = read_vtu(path) if path.suffix == ".pvtu" else meshio.vtu.read(str(path))
     pd = m.point_data
     n = len(m.points)
     return SnapshotState(
