@@ -56,10 +56,18 @@ convection = { h = 500.0, T_inf = 293.15 }
 
 
 def _blocks(mode: str) -> str:
-    """examples/thermal_blocks.toml coarser (h = 5 mm both) and shorter (3 steps)."""
+    """examples/thermal_blocks.toml coarser (h = 5 mm both) and shorter (3 steps);
+    "friction": transient, the hot block's top also moved 2 um/s along x with
+    friction = 0.3 (the mortar pair's frictional heat of each rank's own multiplier
+    nodes)."""
     text = (EXAMPLES / "thermal_blocks.toml").read_text()
     text = text.replace("steps = 8", "steps = 3\nsnapshots = [1.5]").replace("size = 0.004",
                                                                      "size = 0.005")
+    if mode == "friction":
+        text = text.replace("velocity = { x = 0.0, y = 0.0, z = -2.0e-7 }",
+                            "velocity = { x = 2.0e-6, y = 0.0, z = -2.0e-7 }")
+        text = text.replace('formulation = "mortar"', 'formulation = "mortar"\nfriction = 0.3')
+        mode = "transient"
     return text.replace('thermal = "transient"', f'thermal = "{mode}"')
 
 
@@ -67,7 +75,9 @@ CASES = [pytest.param(_mould, "transient", "part", "contact", id="mould-transien
          pytest.param(_mould, "steady", "part", "contact", id="mould-steady"),
          pytest.param(_mould, "friction", "part", "contact", id="mould-coulomb"),
          pytest.param(_blocks, "transient", "hot", "contact_pressure",
-                      id="blocks-mortar-transient")]
+                      id="blocks-mortar-transient"),
+         pytest.param(_blocks, "friction", "hot", "contact_pressure",
+                      id="blocks-mortar-coulomb")]
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
