@@ -14,6 +14,7 @@ import numpy as np
 from tetcontact.contact.geometry import segments_reach_box
 from tetcontact.contact.rays import segments_across, thickness_up_to
 from tetcontact.errors import RunFailure
+from tetcontact.fem.total_lagrangian import InvertedIterate
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.checks import tet_volumes
 from tetcontact.mesh.tetmesh import TetMesh
@@ -35,6 +36,7 @@ __all__ = [
     "collided_nodes",
     "own_cells",
     "own_max_strain",
+    "raise_inverted_anywhere",
 ]
 
 #: Most sub-steps one step may be split into by the step-size rule; a step that would need
@@ -366,3 +368,17 @@ def own_max_strain(share, points_ref: np.ndarray, cells: np.ndarray,
     from tetcontact.stepping.strain import max_principal_strain
 
     return share.max(max_principal_strain(points_ref, own_cells(share, cells), displacement))
+
+
+def raise_inverted_anywhere(share, exc: InvertedIterate | None) -> None:
+    """A distributed run (``share``, a ``solve.distributed.ElementShare``): raise on every
+    rank when some rank's cells have det F <= 0 (``exc`` this rank's, its element in the
+    body's numbering, or None), as one InvertedIterate: the points counted over the
+    ranks, the smallest det F and the smallest element (the same on every rank, so that
+    every rank's line search halves alike); collective."""
+    count = int(share.sum(np.array([0.0 if exc is None else exc.count]))[0])
+    if count == 0:
+        return
+    min_j = -share.max(-exc.min_J if exc is not None else -np.inf)
+    element = -share.max(-exc.element if exc is not None else -np.inf)
+    raise InvertedIterate(int(element), count, min_j)

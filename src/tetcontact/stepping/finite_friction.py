@@ -301,7 +301,9 @@ class FiniteStrainFrictionalStepper(FiniteStrainStepper):
         """Each node's own stiffness [N/m] ``(n,)``: the mean diagonal of K_T(0) at its
         DOFs (the small-strain one; the band's and the spring cap's scale)."""
         if self._k_node is None:
-            self._k_node = self.tangent_at_rest().diagonal().reshape(-1, 3).mean(axis=1)
+            d = self.tangent_at_rest().diagonal()  # (a distributed run: summed)
+            self._k_node = (d if self.share is None else self.share.sum(d)
+                            ).reshape(-1, 3).mean(axis=1)
         return self._k_node
 
     def advance(self):

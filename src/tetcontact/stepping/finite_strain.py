@@ -77,7 +77,7 @@ from tetcontact.fem.surface import (
     tributary_areas,
 )
 from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
-from tetcontact.model.load import TRACTION
+from tetcontact.model.load import PRESSURE, TRACTION
 from tetcontact.solve.base import SingularSystemError, choose_backend
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints
@@ -91,6 +91,8 @@ from tetcontact.stepping.common import (
     check_inversion,
     check_passed_through,
     count_substeps,
+    own_cells,
+    raise_inverted_anywhere,
 )
 from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
 
@@ -189,14 +191,21 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         lame = getattr(self.material, "lame", None)
         self.shear_modulus = float(lame()[1]) if lame is not None else float(
             self.material.tangent(np.eye(3))[0, 1, 0, 1])
+        # a distributed run: this rank's own cells (module text); follower pressures'
+        # unsymmetric tangent is solved whole (GMRES on one matrix): every cell then
+        self.share = context.share
+        if self.share is not None and self.load is not None and any(
+                e.kind == PRESSURE for e in self.load.entries):
+            self.share = None
+        cells = own_cells(self.share, mesh.cells)
         with self.timers.phase("assembly"):
-            self.tl = TotalLagrangian(self.X, mesh.cells, self.material,
-                                      StiffnessAssembler(mesh.cells, self.n))
+            self.tl = TotalLagrangian(self.X, cells, self.material,
+                                      StiffnessAssembler(cells, self.n))
         self.backend_name = (choose_backend(3 * self.n) if context.solver == "auto"
                              else context.solver)
         self.solver = DirichletSolver(
             self.X, self.backend_name,
-            cells=mesh.cells if self.backend_name == "amg" else None)
+            cells=mesh.cells if self.backend_name == "amg" else None, share=self.share)
         self._lu: DirichletSolver | None = None  # direct fallback (_solve_indefinite)
         self.indefinite_solves = 0  # Newton corrections solved by it (not saved state)
         self._w: np.ndarray | None = None
@@ -294,7 +303,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         DOFs, added to K_T' and rhs' (friction's slip nodes; None: none); ``skew``: the
         tangent's unsymmetric part (K_T = K + skew; None: K_T = K)."""
         Kr = (R.T @ K @ R).tocsr()
-        if extra is not None:
+        # (a distributed solver sums the ranks' parts: the whole extra in rank 0's only)
+        if extra is not None and (self.solver.share is None or self.share.rank == 0):
             Kr = (Kr + extra).tocsr()
         Wr = None if skew is None else (R.T @ skew @ R).tocsr()
         rhs_r = R.T @ rhs if forces is None else R.T @ rhs + forces
@@ -322,6 +332,10 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             raise NewtonFailure(f"the tangent is singular at Newton iteration {it} ({exc})")
         if self._lu is None:
             self._lu = DirichletSolver(self.X, "superlu")
+        if self.share is not None:
+            # a distributed run's rare fallback: the whole tangent on every rank, solved
+            # alike on each (the ranks' parts summed)
+            K = self._summed(K)
         solver, self.solver = self.solver, self._lu
         try:
             self._lu.reset(backend=True)
@@ -333,6 +347,40 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             self.solver = solver
             self.indefinite_solves += 1
 
+    def _summed(self, K):
+        """The whole matrix ``(3n, 3n)`` from every rank's part ``K`` (a distributed
+        run; collective), summed in rank order on every rank."""
+        share = self.share
+        if share.checkpoint is not None:
+            share.checkpoint()
+        total = None
+        for part in share.comm.allgather(K.tocsr()):
+            total = part if total is None else total + part
+        return total.tocsr()
+
+    def _agree(self, x: float) -> float:
+        """The largest of the ranks' ``x`` (``x`` itself serially): a norm every rank
+        decides by alike (exact; collective in a distributed run)."""
+        return x if self.share is None else self.share.max(x)
+
+    def _internal_force(self, u: np.ndarray) -> np.ndarray:
+        """f_int(u) [N] ``(3n,)``; a distributed run: the ranks' own cells' parts summed
+        (the same vector on every rank; collective).
+
+        Raises:
+            InvertedIterate: det F <= 0 at a quadrature point (of any rank's cells, on
+                every rank)."""
+        if self.share is None:
+            return self.tl.internal_force(u)
+        inverted, f = None, None
+        try:
+            f = self.tl.internal_force(u)
+        except InvertedIterate as exc:
+            inverted = InvertedIterate(int(self.share.elements[exc.element]), exc.count,
+                                       exc.min_J)
+        raise_inverted_anywhere(self.share, inverted)
+        return self.share.sum(f)
+
     def set_thermal_stretch(self, nodal: np.ndarray | None) -> None:
         """The thermal expansion of the next solves: theta = 1 + alpha (T - T0) [-] at the
         nodes ``(n,)``, F = F_e theta I (``fem.total_lagrangian``; set by
@@ -342,7 +390,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
 
     def tangent_at_rest(self):
         """K_T at u = 0 [N/m] ``(3n, 3n)`` (the small-strain stiffness without thermal
-        expansion; computed once)."""
+        expansion; computed once; a distributed run: this rank's part)."""
         if self._K0 is None:
             with self.timers.phase("assembly"):
                 # isothermal: the same matrix whenever it is first needed (a resume)
@@ -375,7 +423,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         Raises:
             InvertedIterate: det F <= 0 at a quadrature point."""
         with self.timers.phase("assembly"):
-            f_int = self.tl.internal_force(u)
+            f_int = self._internal_force(u)
         if self.load is None:
             return f_int, f_int
         r = f_int - self.load.forces(t, (TRACTION,))
@@ -543,9 +591,10 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             free = np.ones(3 * self.n, bool)
             free[fixed] = False
             r_free = (R.T @ f)[free] if fr_now is None else (R.T @ f - fr_now)[free]
-            res_norm = float(np.linalg.norm(r_free))
+            res_norm = self._agree(float(np.linalg.norm(r_free)))
             residuals.append(res_norm)
-            scale = max(float(np.linalg.norm(f_int)), self.shear_modulus * self.h ** 2)
+            scale = self._agree(max(float(np.linalg.norm(f_int)),
+                                    self.shear_modulus * self.h ** 2))
             violation = float(np.abs(vals).max()) if vals.size else 0.0
             settled = release.size == 0 and add.size == 0 and violation <= self.pen_tol
             if law is not None:
@@ -614,8 +663,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                 # (friction: its slip nodes' linearized force at the trial iterate)
                 r_try = (R.T @ f_try if fr_now is None
                          else R.T @ f_try - (fr_now - extra @ (alpha * shift)))
-                if not descent or res_norm == 0.0 or float(np.linalg.norm(
-                        r_try[free])) <= (1.0 - 1e-4 * alpha) * res_norm \
+                if not descent or res_norm == 0.0 or self._agree(float(np.linalg.norm(
+                        r_try[free]))) <= (1.0 - 1e-4 * alpha) * res_norm \
                         or res_norm <= RESIDUAL_RTOL * scale:
                     break
                 alpha *= 0.5
@@ -624,7 +673,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                                     f"{LINE_SEARCH_HALVINGS} halvings (det F <= 0 or no "
                                     "descent)")
             u, f, f_int = u_try, f_try, fi_try
-            step_norm = alpha * float(np.abs(du).max())
+            step_norm = self._agree(alpha * float(np.abs(du).max()))
             if dq is not None:
                 # the body moves with the iterate (its active nodes' closest points and
                 # normals with it, being in its frame); a rotation at the farthest node
@@ -764,7 +813,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             normal = pl.rotate(normal)
         check_passed_through(self.target, x_from, x_end, free_nodes, self.step + 1,
                              self.pen_tol)
-        check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1)
+        check_inversion(self.X + u.reshape(-1, 3), self.source.mesh.cells, self.step + 1,
+                        self.share)
         # the certificate at the converged iterate (the shear modulus times h stands for
         # the stiffness in the force floor); a failed one cuts the sub-step back
         floor = force_floor(np.array([self.shear_modulus * self.h]), u)
@@ -823,7 +873,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             driven_penetrating=int((fixed > self.pen_tol).sum()),
             extra_point_data=extra,
             extra_cell_data={"J": m.J, "log_strain": m.log_strain},
-            max_strain=float(m.log_strain.max()) if m.log_strain.size else 0.0,
+            cells=None if self.share is None else self.share.elements,
+            max_strain=self._agree(float(m.log_strain.max()) if m.log_strain.size else 0.0),
             step_control={"newton_iterations": list(self.last_newton),
                           "cutbacks": self.last_cutbacks},
             certificate=self.certificate, rigid=rigid)

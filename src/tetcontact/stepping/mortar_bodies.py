@@ -79,7 +79,7 @@ from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.stress import element_strains, element_stresses, von_mises
 from tetcontact.fem.total_lagrangian import InvertedIterate, TotalLagrangian
 from tetcontact.model import DEFORMABLE, Problem
-from tetcontact.stepping.common import Timers
+from tetcontact.stepping.common import Timers, raise_inverted_anywhere
 from tetcontact.stepping.finite_strain import (
     FAST_ITERATIONS,
     INCREMENT_RTOL,
@@ -186,20 +186,8 @@ class MortarBodies:
                                                exc.count, exc.min_J)
                     break
         if self.share is not None:
-            self._raise_inverted_anywhere(inverted)
+            raise_inverted_anywhere(self.share, inverted)
         return f
-
-    def _raise_inverted_anywhere(self, exc: InvertedIterate | None) -> None:
-        """A distributed run: raise on every rank when some rank's cells have det F <= 0
-        (``exc`` this rank's, or None), as one InvertedIterate (the points counted over
-        the ranks, the smallest det F); collective."""
-        share = self.share
-        count = int(share.sum(np.array([0.0 if exc is None else exc.count]))[0])
-        if count == 0:
-            return
-        min_j = -share.max(-exc.min_J if exc is not None else -np.inf)
-        element = -share.max(-exc.element if exc is not None else -np.inf)
-        raise InvertedIterate(int(element), count, min_j)
 
     def _agree(self, x: float) -> float:
         """The largest of the ranks' ``x`` (``x`` itself on one process): a value every
