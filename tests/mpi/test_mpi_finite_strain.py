@@ -91,7 +91,8 @@ from tetcontact.stepping import finite_strain
 result = finite_strain.FiniteStrainStepper._result
 def _result(self, *a, **k):
     res = result(self, *a, **k)
-    rows = {"operator": int(self.tl.weights.shape[0]), "von_mises": len(res.von_mises)}
+    rows = {"operator": int(self.tl.weights.shape[0]), "von_mises": len(res.von_mises),
+            "indefinite": self.indefinite_solves}
     with open(pathlib.Path(__file__).parent / f"rows_{RANK}.jsonl", "a") as f:
         f.write(json.dumps(rows) + "\\n")
     return res
@@ -158,3 +159,44 @@ def test_finite_strain_two_ranks_agree_with_serial(tmp_path: Path, case: str):
     for a, b in zip(_contact_sets(par), _contact_sets(ref), strict=True):
         np.testing.assert_array_equal(a, b)
     assert np.abs(par.arrays(-1)["deformed"] - ref.arrays(-1)["deformed"]).max() <= 1e-9
+
+
+
+# every Newton correction's CG "breaks down" (SingularSystemError), on every rank: the
+# direct fallback (FiniteStrainStepper._solve_indefinite) solves them all; the solves
+# without a force (the contact-free motion) as they are
+CG_BREAKS_DOWN = """
+import numpy as np
+from tetcontact.solve.base import SingularSystemError
+from tetcontact.stepping import finite_strain
+solve = finite_strain.FiniteStrainStepper._solve
+def _solve(self, K, R, fixed, vals, rhs, *a, **k):
+    if self.solver is not self._lu and np.any(rhs):
+        raise SingularSystemError("injected breakdown")
+    return solve(self, K, R, fixed, vals, rhs, *a, **k)
+finite_strain.FiniteStrainStepper._solve = _solve
+"""
+
+
+def test_direct_fallback_on_two_ranks_agrees_with_serial(tmp_path: Path):
+    """CG breaking down on every Newton correction: each rank's tangent part gathered
+    and summed, SuperLU on every rank; the serial run (petsc backend) falls back alike.
+    The same forces (1e-9 of the largest) and Newton iterations."""
+    scenario = tmp_path / "case.toml"
+    scenario.write_text(BLOCK.replace("steps = 2", 'steps = 2\nsolver = "petsc"'))
+    res = {}
+    for label, ranks in (("serial", None), ("petsc2", 2)):
+        out = tmp_path / label
+        r = run(["run", str(scenario), "-o", str(out), "--quiet"], ranks=ranks,
+                script=wrapper(tmp_path, None, CG_BREAKS_DOWN + RECORD_ROWS))
+        assert r.returncode == 0, (label, r.stdout, r.stderr)
+        res[label] = tetcontact.read_results(out)
+        for rank in (0,) if ranks is None else (0, 1):  # the fallback solved them
+            last = (tmp_path / f"rows_{rank}.jsonl").read_text().splitlines()[-1]
+            assert json.loads(last)["indefinite"] > 0, (label, rank)
+    ref, par = res["serial"], res["petsc2"]
+    assert ref.summary["status"] == par.summary["status"] == "done"
+    assert par.summary["step_control"] == ref.summary["step_control"]
+    F_ref, F = (np.column_stack([x.history[f"force_{c}"] for c in "xyz"]) for x in (ref, par))
+    assert np.abs(F_ref).max() > 1.0
+    assert np.abs(F - F_ref).max() <= 1e-9 * np.abs(F_ref).max()
