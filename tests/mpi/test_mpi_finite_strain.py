@@ -4,7 +4,8 @@ contact node sets at every step, the same final positions (1e-9 m), the same New
 iterations per sub-step and cut-backs (summary.json's step_control); frictionless, with
 Coulomb friction, and a load-controlled rigid plate with friction. Each rank assembles
 its own cells only (docs/scaling.md): its Total-Lagrangian operator and its per-cell
-output have its part's rows, fewer than the mesh's.
+output have its part's rows, fewer than the mesh's. The direct fallback after a CG
+breakdown (the ranks' tangent parts summed) agrees with the serial one.
 
 The block pressed onto a rigid plane stopped under ``mpirun -n 2`` at step 1 with
 "PETSc cg/gamg did not converge: 0 iterations ... (KSP reason -4)": the stepper's

@@ -57,6 +57,19 @@ an inverted element) is undone and retried with h_s / 2, at most ``max_cutbacks`
 halvings below dt (then ``RunFailure``: exit 3, the completed steps kept); after a
 sub-step that converged in at most ``FAST_ITERATIONS`` iterations h_s doubles (at most
 dt). Output times are the scenario's. h_s is part of the saved state (bitwise resume).
+
+A distributed run (``StepperContext.share``, mpirun): the Total-Lagrangian operator is
+built on this rank's own cells, so f_int and K_T are its parts; f_int is summed over the
+ranks before the residual (the same vector on every rank), K_T's part goes to the
+solver (``DirichletSolver(share=...)``: ``factor_sum``) and a whole matrix every rank
+holds (friction's slip block) joins rank 0's part only. A det F <= 0 in any rank's cells
+is raised on every rank (``common.raise_inverted_anywhere``), and the norms of the
+convergence test and the line search are the ranks' largest (exact), so every rank
+takes the same Newton, line-search, cut-back and active-set decisions; the per-cell
+output is of its own cells (``StepResult.cells``). Two cases stay whole on every rank:
+a follower pressure (its unsymmetric tangent is solved by GMRES on one matrix: the
+stepper then ignores the share) and the direct fallback (``_solve_indefinite``: the
+ranks' tangent parts summed).
 """
 
 from __future__ import annotations
