@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -21,7 +22,6 @@ from reliability_cases import (
     write_case,
 )
 from test_faults import SLOW, start_run, wait_for_rows
-from test_resume import _interrupt_at
 
 from tetcontact.errors import InputError
 from tetcontact.io.lock import LOCK_NAME, OutputLock
@@ -180,10 +180,11 @@ def test_overwrite_deletes_only_what_tetcontact_wrote(tmp_path, capsys):
     assert not any(rel in listed for rel in USER_FILES)
 
 
-def test_overwrite_without_a_manifest_refuses_a_folder_with_user_files(tmp_path, capsys):
+def test_overwrite_without_a_manifest_refuses_a_folder_with_user_files(tmp_path, capsys,
+                                                                      case_reference):
     out = tmp_path / "out"
     case = str(write_case(tmp_path))
-    assert run_main(["run", case, "-o", str(out), "--quiet"], capsys)[0] == 0
+    shutil.copytree(case_reference(CASE), out)  # a finished run of CASE
     (out / MANIFEST_FILE).unlink()  # as an older version left it
     _place_user_files(out)
     before = sorted(p.relative_to(out).as_posix() for p in out.rglob("*"))
@@ -233,11 +234,8 @@ def _assert_no_temporaries(out: Path) -> None:
     assert not left, left
 
 
-def test_temporaries_of_a_killed_run_are_removed_on_resume(tmp_path, capsys, monkeypatch):
-    case, out = str(write_case(tmp_path)), tmp_path / "out"
-    _interrupt_at(monkeypatch, 3)
-    assert run_main(["run", case, "-o", str(out), "--quiet"], capsys)[0] == 130
-    monkeypatch.undo()
+def test_temporaries_of_a_killed_run_are_removed_on_resume(capsys, interrupted_copy):
+    case, out = interrupted_copy(CASE, 3)  # a run of CASE stopped when step 3 began
     _place_temporaries(out)
     _place_user_files(out)
     assert run_main(["run", case, "-o", str(out), "--quiet", "--resume"], capsys)[0] == 0
@@ -246,9 +244,10 @@ def test_temporaries_of_a_killed_run_are_removed_on_resume(tmp_path, capsys, mon
     _check_consistent_beside_user_files(out, 4, "done")
 
 
-def test_temporaries_are_removed_by_overwrite_and_by_refused_runs(tmp_path, capsys):
+def test_temporaries_are_removed_by_overwrite_and_by_refused_runs(tmp_path, capsys,
+                                                                 case_reference):
     case, out = str(write_case(tmp_path)), tmp_path / "out"
-    assert run_main(["run", case, "-o", str(out), "--quiet"], capsys)[0] == 0
+    shutil.copytree(case_reference(CASE), out)  # a finished run of CASE
     _place_temporaries(out)
     # a finished run: resume is refused, but the leftovers of a kill are gone
     code, err = run_main(["run", case, "-o", str(out), "--quiet", "--resume"], capsys)

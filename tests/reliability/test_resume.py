@@ -4,6 +4,7 @@ uninterrupted run's numbers bit for bit; two runs of one scenario are identical.
 from __future__ import annotations
 
 import json
+import shutil
 import signal
 from pathlib import Path
 
@@ -107,14 +108,14 @@ def _interrupt_at(monkeypatch, step: int) -> None:
                                                      ("frictionless", "tet4")])
 @pytest.mark.parametrize("solver", ["amg", "superlu"])
 @pytest.mark.parametrize("stop", [1, 3])
-def test_resume_in_process_is_bitwise(tmp_path, capsys, monkeypatch, solver, stop,
-                                      formulation, element):
+def test_resume_in_process_is_bitwise(tmp_path, capsys, monkeypatch, case_reference, solver,
+                                      stop, formulation, element):
     text = (CASE.replace('solver = "superlu"', f'solver = "{solver}"')
             .replace('formulation = "paper"', f'formulation = "{formulation}"')
             .replace('element = "tet4"', f'element = "{element}"'))
     case = str(write_case(tmp_path, text))
-    ref, out = str(tmp_path / "ref"), str(tmp_path / "out")
-    assert run_main(["run", case, "-o", ref, "--quiet"], capsys)[0] == 0
+    # the uninterrupted run, shared with the other stop and with test_two_runs_are_identical
+    ref, out = str(case_reference(text)), str(tmp_path / "out")
     _interrupt_at(monkeypatch, stop)
     assert run_main(["run", case, "-o", out, "--quiet"], capsys)[0] == 130
     monkeypatch.undo()
@@ -138,9 +139,10 @@ def test_resume_non_translation_trial_is_bitwise(tmp_path, capsys, monkeypatch):
     assert_same_results(Path(out), Path(ref))
 
 
-def test_resume_a_finished_run_says_so(tmp_path, capsys):
+def test_resume_a_finished_run_says_so(tmp_path, capsys, case_reference):
+    # a copy of the session's finished run of CASE (checked to complete where it was made)
     case, out = str(write_case(tmp_path)), str(tmp_path / "out")
-    assert run_main(["run", case, "-o", out, "--quiet"], capsys)[0] == 0
+    shutil.copytree(case_reference(CASE), out)
     code, err = run_main(["run", case, "-o", out, "--quiet", "--resume"], capsys)
     assert code == 2 and "is already finished (4 of 4 steps); nothing to resume" in err
 
@@ -185,14 +187,14 @@ def test_resume_and_overwrite_together_are_refused(tmp_path, capsys):
 
 @pytest.mark.parametrize("formulation", ["paper", "frictionless"])
 @pytest.mark.parametrize("solver", ["amg", "superlu"])
-def test_two_runs_are_identical(tmp_path, capsys, solver, formulation):
+def test_two_runs_are_identical(tmp_path, capsys, case_reference, solver, formulation):
     text = (CASE.replace('solver = "superlu"', f'solver = "{solver}"')
             .replace('formulation = "paper"', f'formulation = "{formulation}"'))
     case = str(write_case(tmp_path, text))
-    a, b = tmp_path / "a", tmp_path / "b"
-    np.random.seed(1)  # noqa: NPY002 - the global generator's state must not matter
-    assert run_main(["run", case, "-o", str(a), "--quiet"], capsys)[0] == 0
-    np.random.seed(2)  # noqa: NPY002
+    # a: the session's run of this scenario (made after np.random.seed(1), maybe by
+    # another test, earlier in this process); b: a run here with another seed
+    a, b = case_reference(text), tmp_path / "b"
+    np.random.seed(2)  # noqa: NPY002 - the global generator's state must not matter
     assert run_main(["run", case, "-o", str(b), "--quiet"], capsys)[0] == 0
     assert_same_results(a, b)
     assert any(float(r[2]) > 0 for r in history_rows(a))  # contact happened

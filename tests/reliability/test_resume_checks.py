@@ -15,15 +15,15 @@ from tetcontact.stepping.base import STATE_FORMAT
 
 
 def _interrupted(tmp_path: Path, capsys, monkeypatch, stop: int, text: str = CASE
-                 ) -> tuple[str, Path, Path]:
-    """(case, reference OUT of the whole run, OUT stopped when step ``stop`` began)."""
+                 ) -> tuple[str, Path]:
+    """(case, OUT stopped when step ``stop`` began), run here (for a test that needs its
+    own mesh cache; the others damage a copy of a shared run, ``interrupted_copy``)."""
     case = str(write_case(tmp_path, text))
-    ref, out = tmp_path / "ref", tmp_path / "out"
-    assert run_main(["run", case, "-o", str(ref), "--quiet"], capsys)[0] == 0
+    out = tmp_path / "out"
     _interrupt_at(monkeypatch, stop)
     assert run_main(["run", case, "-o", str(out), "--quiet"], capsys)[0] == 130
     monkeypatch.undo()
-    return case, ref, out
+    return case, out
 
 
 def _resume(case: str, out: Path, capsys) -> tuple[int, str]:
@@ -41,7 +41,7 @@ def test_resume_refuses_a_replaced_generated_mesh(tmp_path, capsys, monkeypatch,
 
     cache = tmp_path / "cache"
     monkeypatch.setenv("TETCONTACT_CACHE", str(cache))
-    case, _, out = _interrupted(tmp_path, capsys, monkeypatch, 3)
+    case, out = _interrupted(tmp_path, capsys, monkeypatch, 3)
     monkeypatch.setenv("TETCONTACT_CACHE", str(cache))  # undo() dropped it
     center = (0.101, 0.0, 0.0) if body == "source" else (0.0, 0.0, 0.0)
     cached = [p for p in cache.glob("sphere-*.msh")
@@ -57,8 +57,9 @@ def test_resume_refuses_a_replaced_generated_mesh(tmp_path, capsys, monkeypatch,
 # --------------------------------------------------------------------------- files
 
 
-def test_resume_rewrites_deleted_files_of_step_0(tmp_path, capsys, monkeypatch):
-    case, ref, out = _interrupted(tmp_path, capsys, monkeypatch, 3)
+def test_resume_rewrites_deleted_files_of_step_0(interrupted_copy, case_reference, capsys):
+    case, out = interrupted_copy(CASE, 3)
+    ref = case_reference(CASE)
     (out / "target.vtu").unlink()
     (out / "source_0000.vtu").unlink()
     code, err = _resume(case, out, capsys)
@@ -70,8 +71,8 @@ def test_resume_rewrites_deleted_files_of_step_0(tmp_path, capsys, monkeypatch):
     assert (out / "source_0000.vtu").read_bytes() == (ref / "source_0000.vtu").read_bytes()
 
 
-def test_resume_refuses_a_deleted_vtu_of_a_completed_step(tmp_path, capsys, monkeypatch):
-    case, _, out = _interrupted(tmp_path, capsys, monkeypatch, 4)
+def test_resume_refuses_a_deleted_vtu_of_a_completed_step(interrupted_copy, capsys):
+    case, out = interrupted_copy(CASE, 4)
     (out / "source_0002.vtu").unlink()
     code, err = _resume(case, out, capsys)
     assert code == 2
@@ -81,8 +82,9 @@ def test_resume_refuses_a_deleted_vtu_of_a_completed_step(tmp_path, capsys, monk
     assert len(history_rows(out)) == 3  # nothing was touched
 
 
-def test_resume_rebuilds_a_deleted_pvd(tmp_path, capsys, monkeypatch):
-    case, ref, out = _interrupted(tmp_path, capsys, monkeypatch, 4)
+def test_resume_rebuilds_a_deleted_pvd(interrupted_copy, case_reference, capsys):
+    case, out = interrupted_copy(CASE, 4)
+    ref = case_reference(CASE)
     (out / "results.pvd").unlink()
     code, err = _resume(case, out, capsys)
     assert code == 0, err
@@ -90,8 +92,8 @@ def test_resume_rebuilds_a_deleted_pvd(tmp_path, capsys, monkeypatch):
     assert_same_results(out, ref)
 
 
-def test_resume_refuses_a_deleted_pvd_and_vtu(tmp_path, capsys, monkeypatch):
-    case, _, out = _interrupted(tmp_path, capsys, monkeypatch, 4)
+def test_resume_refuses_a_deleted_pvd_and_vtu(interrupted_copy, capsys):
+    case, out = interrupted_copy(CASE, 4)
     (out / "results.pvd").unlink()
     (out / "source_0002.vtu").unlink()
     code, err = _resume(case, out, capsys)
@@ -102,10 +104,10 @@ def test_resume_refuses_a_deleted_pvd_and_vtu(tmp_path, capsys, monkeypatch):
 
 
 @pytest.mark.parametrize("damage", ["deleted", "truncated", "edited"])
-def test_resume_refuses_a_damaged_history(tmp_path, capsys, monkeypatch, damage):
+def test_resume_refuses_a_damaged_history(interrupted_copy, capsys, damage):
     # the rows live only in history.csv (the state holds its digest): a resume on a
     # changed file would report a final force the run never computed
-    case, _, out = _interrupted(tmp_path, capsys, monkeypatch, 4)
+    case, out = interrupted_copy(CASE, 4)
     path = out / "history.csv"
     lines = path.read_text().splitlines(keepends=True)
     if damage == "deleted":
@@ -122,9 +124,11 @@ def test_resume_refuses_a_damaged_history(tmp_path, capsys, monkeypatch, damage)
     assert "--overwrite" in err
 
 
-def test_resume_drops_a_row_written_after_the_last_state(tmp_path, capsys, monkeypatch):
+def test_resume_drops_a_row_written_after_the_last_state(interrupted_copy, case_reference,
+                                                         capsys):
     # kill -9 between the history row and the state: the row is one ahead
-    case, ref, out = _interrupted(tmp_path, capsys, monkeypatch, 3)
+    case, out = interrupted_copy(CASE, 3)
+    ref = case_reference(CASE)
     with open(out / "history.csv", "a") as f:
         f.write("3,3.0,0,0.0,0.0,0.0,0.0,0.0,0.1\n")
     assert _resume(case, out, capsys)[0] == 0
@@ -187,8 +191,8 @@ def _as_format_3(out: Path) -> None:
     np.savez(path, **old, __meta__=np.array(json.dumps(meta)))
 
 
-def test_resume_refuses_a_state_of_another_format(tmp_path, capsys, monkeypatch):
-    case, _, out = _interrupted(tmp_path, capsys, monkeypatch, 3)
+def test_resume_refuses_a_state_of_another_format(interrupted_copy, capsys):
+    case, out = interrupted_copy(CASE, 3)
     _as_format_3(out)
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     code, err = _resume(case, out, capsys)

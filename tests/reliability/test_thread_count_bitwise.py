@@ -30,23 +30,45 @@ def _multicolour_everywhere(monkeypatch):
     monkeypatch.setattr(smoothers, "MULTICOLOUR_MIN_ROWS", 1)
 
 
+@pytest.fixture(scope="module")
+def fixed_count_run(tmp_path_factory):
+    """``fixed_count_run(formulation, element, threads) -> OUT``: one uninterrupted
+    in-process run of ``_case(formulation, element)`` at ``--threads threads`` (multicolour
+    sweeps everywhere), made once per module and shared by the tests comparing to it."""
+    from tetcontact.cli import main
+
+    runs: dict[tuple[str, str, int], Path] = {}
+
+    def get(formulation: str, element: str, threads: int) -> Path:
+        key = (formulation, element, threads)
+        if key not in runs:
+            folder = tmp_path_factory.mktemp(f"{formulation}-{element}-{threads}")
+            case = str(write_case(folder, _case(formulation, element)))
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setattr(smoothers, "MULTICOLOUR_MIN_ROWS", 1)
+                assert main(["run", case, "-o", str(folder / "out"), "--quiet", "--threads",
+                             str(threads)]) == 0
+            runs[key] = folder / "out"
+        return runs[key]
+
+    return get
+
+
 @pytest.mark.parametrize(("formulation", "element"), [
     ("paper", "tet4"), ("paper", "tet10"), ("frictionless", "tet4"), ("frictionless", "tet10")])
-def test_one_and_two_threads_give_the_same_bits(tmp_path, capsys, formulation, element):
-    case = str(write_case(tmp_path, _case(formulation, element)))
-    one, two = tmp_path / "one", tmp_path / "two"
-    assert run_main(["run", case, "-o", str(one), "--quiet", "--threads", "1"], capsys)[0] == 0
-    assert run_main(["run", case, "-o", str(two), "--quiet", "--threads", "2"], capsys)[0] == 0
+def test_one_and_two_threads_give_the_same_bits(fixed_count_run, formulation, element):
+    one = fixed_count_run(formulation, element, 1)
+    two = fixed_count_run(formulation, element, 2)
     assert_same_results(one, two)
     assert any(float(r[2]) > 0 for r in history_rows(one))  # contact happened
     threads = json.loads((two / "summary.json").read_text())["threads"]
     assert threads["source"] == "--threads" and threads["requested"] == 2
 
 
-def test_resume_with_another_thread_count_is_bitwise(tmp_path, capsys, monkeypatch):
+def test_resume_with_another_thread_count_is_bitwise(tmp_path, capsys, monkeypatch,
+                                                    fixed_count_run):
     case = str(write_case(tmp_path, _case("paper", "tet4")))
-    ref, out = str(tmp_path / "ref"), str(tmp_path / "out")
-    assert run_main(["run", case, "-o", ref, "--quiet", "--threads", "2"], capsys)[0] == 0
+    ref, out = str(fixed_count_run("paper", "tet4", 2)), str(tmp_path / "out")
     _interrupt_at(monkeypatch, 2)  # steps 1 done, 2 to go
     assert run_main(["run", case, "-o", out, "--quiet", "--threads", "2"], capsys)[0] == 130
     monkeypatch.undo()
@@ -56,7 +78,8 @@ def test_resume_with_another_thread_count_is_bitwise(tmp_path, capsys, monkeypat
     assert_same_results(Path(out), Path(ref))
 
 
-def test_a_count_that_follows_the_load_changes_no_bit(tmp_path, capsys, monkeypatch):
+def test_a_count_that_follows_the_load_changes_no_bit(tmp_path, capsys, monkeypatch,
+                                                     fixed_count_run):
     """The default count (the free cores) is re-checked between steps: a run whose count
     goes 2, 1, 2 with the load gives the files of a run at one fixed count."""
     from tetcontact.solve import threads
@@ -64,8 +87,7 @@ def test_a_count_that_follows_the_load_changes_no_bit(tmp_path, capsys, monkeypa
     if threads.max_threads() < 2:
         pytest.skip("Numba started with one thread")
     case = str(write_case(tmp_path, _case("paper", "tet4")))
-    ref, out = tmp_path / "ref", tmp_path / "out"
-    assert run_main(["run", case, "-o", str(ref), "--quiet", "--threads", "1"], capsys)[0] == 0
+    ref, out = fixed_count_run("paper", "tet4", 1), tmp_path / "out"
     taken = iter([0, 1, 0, 1, 0, 1, 0])
     monkeypatch.delenv("TETCONTACT_THREADS", raising=False)
     monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)

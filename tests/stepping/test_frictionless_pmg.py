@@ -9,7 +9,9 @@ from tetcontact.solve import base, smoothers
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.validation.hertz import HertzCase, run_hertz
 
-CASE = HertzCase("plane", 2, 0.3, fine=0.003, coarse=0.015, zone=0.014)
+# 5 mm near the contact (the Hertz check's 3 mm mesh is test_coarse_hertz_tet10_plane): what is
+# compared is the solver with and without the p-level, on the same tet10 active-set path
+CASE = HertzCase("plane", 2, 0.3, fine=0.005, coarse=0.015, zone=0.014)
 
 
 def test_rotated_p_coarsening_changes_the_solver_not_the_answer(monkeypatch):
