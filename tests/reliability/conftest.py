@@ -4,6 +4,8 @@ or damage the same interrupted one, do not each recompute it."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import shutil
 from pathlib import Path
 
@@ -12,6 +14,15 @@ import pytest
 from reliability_cases import write_case
 
 from tetcontact.cli import main
+
+
+def _main(argv: list[str]) -> tuple[int, str]:
+    """``main(argv)`` with its stderr kept here: these runs start inside a test, whose
+    ``capsys`` must see only the test's own runs."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, err.getvalue()
 
 
 @pytest.fixture(scope="session")
@@ -27,7 +38,8 @@ def case_reference(tmp_path_factory):
             # a fixed global generator, so that a test rerunning with another seed
             # (test_two_runs_are_identical) compares two different generator states
             np.random.seed(1)  # noqa: NPY002
-            assert main(["run", str(case), "-o", str(folder / "out"), "--quiet"]) == 0
+            code, err = _main(["run", str(case), "-o", str(folder / "out"), "--quiet"])
+            assert code == 0, err
             runs[text] = folder / "out"
         return runs[text]
 
@@ -55,7 +67,8 @@ def _interrupted_runs(tmp_path_factory):
 
             with pytest.MonkeyPatch.context() as mp:
                 mp.setattr(run, "begin_step", begin_or_stop)
-                assert main(["run", str(case), "-o", str(folder / "out"), "--quiet"]) == 130
+                code, err = _main(["run", str(case), "-o", str(folder / "out"), "--quiet"])
+            assert code == 130 and "interrupted" in err, err
             runs[text, stop] = folder / "out"
         return runs[text, stop]
 

@@ -3,6 +3,8 @@ run interrupted at one count and resumed at another equals the uninterrupted one
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 from pathlib import Path
 
@@ -46,8 +48,11 @@ def fixed_count_run(tmp_path_factory):
             case = str(write_case(folder, _case(formulation, element)))
             with pytest.MonkeyPatch.context() as mp:
                 mp.setattr(smoothers, "MULTICOLOUR_MIN_ROWS", 1)
-                assert main(["run", case, "-o", str(folder / "out"), "--quiet", "--threads",
-                             str(threads)]) == 0
+                err = io.StringIO()  # kept from the capsys of the test that asked first
+                with contextlib.redirect_stderr(err):
+                    code = main(["run", case, "-o", str(folder / "out"), "--quiet",
+                                 "--threads", str(threads)])
+                assert code == 0, err.getvalue()
             runs[key] = folder / "out"
         return runs[key]
 
