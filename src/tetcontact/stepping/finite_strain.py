@@ -93,9 +93,12 @@ from tetcontact.stepping.common import (
     count_substeps,
 )
 from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
+from tetcontact.stepping.state_io import Count, Layout, Part, Saved, is_set, restore, save, scalar
+from tetcontact.stepping.tangential import FRICTION_STATE
 
 __all__ = ["FiniteStrainOptions", "FiniteStrainStepper", "NewtonFailure", "RESIDUAL_RTOL",
-           "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS", "cut_back"]
+           "INCREMENT_RTOL", "FAST_ITERATIONS", "LINE_SEARCH_HALVINGS", "STATE", "SUB_STEP",
+           "cut_back"]
 
 RESIDUAL_RTOL = 1e-10
 INCREMENT_RTOL = 1e-8
@@ -137,6 +140,23 @@ class _Iterate:
     normal: np.ndarray
     lam: np.ndarray
     q: np.ndarray | None = None  # the rigid body's coordinates (None: held fixed)
+
+
+#: The saved sub-step h_s [s] of a finite-strain body (this stepper's, a mortar system's).
+SUB_STEP = scalar("h_sub")
+
+#: The saved state (``stepping/state_io.py``): the iterate, the sub-step, the run
+#: totals, a moving target's coordinates and resultant, the friction state.
+STATE = Layout(
+    (Saved("u", "state_.u"), Saved("active", "state_.active", bool),
+     Saved("p", "state_.p"), Saved("normal", "state_.normal"), Saved("lam", "state_.lam"),
+     SUB_STEP,
+     # marks a finite-strain state (read by nothing)
+     Saved("finite_strain", get=lambda _: np.array([1]), put=lambda *_: None)),
+    (Count("substeps_total"), Count("contact_iterations_total"), Count("cutbacks_total")),
+    (Part(is_set("rigid"), Layout((Saved("rigid_q", "state_.q"),
+                                   Saved("rigid_resultant", "resultant")))),
+     Part(is_set("fric"), FRICTION_STATE, attr="fric")))
 
 
 def cut_back(exc: Exception, what: str, h: float, h_min: float, t_try: float,
@@ -228,43 +248,12 @@ class FiniteStrainStepper(active_set.NodeToSurface):
 
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
-        s = self.state_
-        arrays = {"u": s.u, "active": s.active, "p": s.p, "normal": s.normal, "lam": s.lam,
-                  "h_sub": np.array([self.h_sub]), "finite_strain": np.array([1])}
-        if self.rigid is not None:
-            arrays |= {"rigid_q": s.q, "rigid_resultant": self.resultant}
-        if self.fric is not None:
-            arrays |= self.fric.arrays()
-        return StepperState(
-            self.formulation, self.step, self.time,
-            {"substeps_total": self.substeps_total,
-             "contact_iterations_total": self.contact_iterations_total,
-             "cutbacks_total": self.cutbacks_total},
-            arrays)
+        return save(self, self.formulation, STATE)
 
     def load_state(self, st: StepperState) -> None:
-        names = ("u", "active", "p", "normal", "lam", "h_sub", "finite_strain")
-        if self.rigid is not None:
-            names += ("rigid_q", "rigid_resultant")
-        if self.fric is not None:
-            names += self.fric.array_names()
-        st.require(self.formulation,
-                   ("substeps_total", "contact_iterations_total", "cutbacks_total"), names)
-        a = st.arrays
-        if self.fric is not None:
-            self.fric.load(a)
-        self.state_ = _Iterate(np.array(a["u"], np.float64), np.array(a["active"], bool),
-                               np.array(a["p"], np.float64), np.array(a["normal"], np.float64),
-                               np.array(a["lam"], np.float64),
-                               None if self.rigid is None else np.array(a["rigid_q"],
-                                                                        np.float64))
-        if self.rigid is not None:
-            self.resultant = np.array(a["rigid_resultant"], np.float64)
-        self.h_sub = float(a["h_sub"][0])
-        self.step, self.time = int(st.step), float(st.time)
-        self.substeps_total = st.counters["substeps_total"]
-        self.contact_iterations_total = st.counters["contact_iterations_total"]
-        self.cutbacks_total = st.counters["cutbacks_total"]
+        # a new iterate (its fields are put back one by one; the old may be held)
+        self.state_ = dataclasses.replace(self.state_)
+        restore(self, st, self.formulation, STATE)
 
     def reset_solver_state(self) -> None:
         """A fresh backend before every step: a step depends only on the saved state."""

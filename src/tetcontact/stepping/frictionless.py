@@ -69,8 +69,19 @@ from tetcontact.stepping.common import (
 )
 from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
 from tetcontact.stepping.setup import Driven
+from tetcontact.stepping.state_io import Count, Layout, Part, Saved, is_set, restore, save
+from tetcontact.stepping.tangential import FRICTION_STATE
 
-__all__ = ["BALANCE_ACCEPT", "FrictionlessOptions", "FrictionlessStepper"]
+__all__ = ["BALANCE_ACCEPT", "STATE", "FrictionlessOptions", "FrictionlessStepper"]
+
+#: The saved state (``stepping/state_io.py``): the iterate, the run totals, a moving
+#: target's coordinates and resultant, the friction state (the Coulomb extension).
+STATE = Layout(
+    (Saved("u"), Saved("active", dtype=bool), Saved("p"), Saved("normal"), Saved("lam")),
+    (Count("substeps_total"), Count("contact_iterations_total"), Count("frozen_total")),
+    (Part(is_set("rigid"), Layout((Saved("rigid_q", "q"),
+                                   Saved("rigid_resultant", "resultant")))),
+     Part(is_set("fric"), FRICTION_STATE, attr="fric")))
 
 @dataclass(frozen=True)
 class FrictionlessOptions:
@@ -161,42 +172,10 @@ class FrictionlessStepper(active_set.NodeToSurface):
 
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
-        arrays = {"u": self.u, "active": self.active, "p": self.p, "normal": self.normal,
-                  "lam": self.lam}
-        if self.rigid is not None:
-            arrays |= {"rigid_q": self.q, "rigid_resultant": self.resultant}
-        if self.fric is not None:
-            arrays |= self.fric.arrays()
-        return StepperState(
-            self.name, self.step, self.time,
-            {"substeps_total": self.substeps_total,
-             "contact_iterations_total": self.contact_iterations_total,
-             "frozen_total": self.frozen_total},
-            arrays)
+        return save(self, self.name, STATE)
 
     def load_state(self, s: StepperState) -> None:
-        names = ("u", "active", "p", "normal", "lam")
-        if self.rigid is not None:
-            names += ("rigid_q", "rigid_resultant")
-        if self.fric is not None:
-            names += self.fric.array_names()
-        s.require(self.name,
-                  ("substeps_total", "contact_iterations_total", "frozen_total"), names)
-        a = s.arrays
-        if self.fric is not None:
-            self.fric.load(a)
-        self.u = np.array(a["u"], dtype=np.float64)
-        self.active = np.array(a["active"], dtype=bool)
-        self.p = np.array(a["p"], dtype=np.float64)
-        self.normal = np.array(a["normal"], dtype=np.float64)
-        self.lam = np.array(a["lam"], dtype=np.float64)
-        if self.rigid is not None:
-            self.q = np.array(a["rigid_q"], dtype=np.float64)
-            self.resultant = np.array(a["rigid_resultant"], dtype=np.float64)
-        self.step, self.time = int(s.step), float(s.time)
-        self.substeps_total = s.counters["substeps_total"]
-        self.contact_iterations_total = s.counters["contact_iterations_total"]
-        self.frozen_total = s.counters["frozen_total"]
+        restore(self, s, self.name, STATE)
 
     def reset_solver_state(self) -> None:
         """Drop the backend (its AMG hierarchy) before a step; every sub-step also starts

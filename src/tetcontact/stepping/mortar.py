@@ -160,10 +160,13 @@ from tetcontact.stepping.certificate import (
 )
 from tetcontact.stepping.common import Timers, check_inversion, mean_edge_length
 from tetcontact.stepping.fixed_point import Anderson
+from tetcontact.stepping.mortar_bodies import STATE as BODIES_STATE
 from tetcontact.stepping.mortar_bodies import MortarBodies
 from tetcontact.stepping.mortar_friction import MortarFriction, PairFriction
+from tetcontact.stepping.state_io import Count, Layout, Part, Saved, is_set, restore, save
+from tetcontact.stepping.tangential import FRICTION_STATE
 
-__all__ = ["METHODS", "MortarOptions", "MortarStepper", "BodyResult", "MortarStepResult",
+__all__ = ["METHODS", "STATE", "MortarOptions", "MortarStepper", "BodyResult", "MortarStepResult",
            "PairResult"]
 
 METHODS = ("auto", "eliminate", "saddle")
@@ -186,6 +189,51 @@ _ANDERSON_DEPTH = 8
 # a mixed re-projection whose largest active-node gap grew by more than this factor over
 # the previous one drops the secants (a step taken on stale ones)
 _ANDERSON_RESTART = 3.0
+
+
+def _put_u(m: MortarStepper, u: np.ndarray) -> None:
+    if u.shape != m.u.shape:
+        raise ValueError("the saved mortar state is of other meshes")
+    m.u = u
+
+
+def _per_pair(name: str) -> Saved:
+    """Every pair's ``name`` (active set, multipliers) one after the other ``(n,)``."""
+    def put(m: MortarStepper, v: np.ndarray) -> None:
+        if v.shape != (sum(p.n for p in m.pairs),):
+            raise ValueError("the saved mortar state is of other meshes")
+        start = 0
+        for p in m.pairs:
+            setattr(p, name, v[start:start + p.n].copy())
+            start += p.n
+    return Saved(name, dtype=bool if name == "active" else np.float64, put=put,
+                 get=lambda m: np.concatenate([getattr(p, name) for p in m.pairs]))
+
+
+def _put_previous(m: MortarStepper, a: dict[str, np.ndarray]) -> None:
+    m.previous = (a["u_previous"], float(a["t_previous"][0]))
+
+
+#: The saved state (``stepping/state_io.py``): u, every pair's active set and
+#: multipliers, the run totals, a finite-strain body's sub-step, the predictor's
+#: previous u and time, the Anderson secants, the friction state. States saved before
+#: the relaxed re-projection, the predictor or the secants existed have none of them.
+STATE = Layout(
+    (Saved("u", put=_put_u), _per_pair("active"), _per_pair("lam")),
+    (Count("substeps_total"), Count("contact_iterations_total"),
+     Count("relaxations_total", default=0)),
+    (Part(lambda m: not m.bodies.linear, BODIES_STATE, attr="bodies"),
+     Part(is_set("previous"),
+          Layout((Saved("u_previous", get=lambda m: m.previous[0]),
+                  Saved("t_previous", get=lambda m: np.array([m.previous[1]])))),
+          optional=True, absent=lambda m: setattr(m, "previous", None),
+          load=_put_previous),
+     Part(lambda m: m.accel is not None and m.accel.size,
+          Layout((Saved("anderson_df", get=lambda m: m.accel.secants()[0]),
+                  Saved("anderson_dg", get=lambda m: m.accel.secants()[1]))),
+          optional=True,
+          load=lambda m, a: m.accel.load_secants(a["anderson_df"], a["anderson_dg"])),
+     Part(is_set("friction"), FRICTION_STATE, attr="friction.state")))
 
 
 @dataclass(frozen=True)
@@ -554,56 +602,16 @@ class MortarStepper:
 
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
-        """u, and every pair's active set and multipliers one after the other."""
-        return StepperState(
-            "mortar", self.step, self.time,
-            {"substeps_total": self.substeps_total,
-             "contact_iterations_total": self.contact_iterations_total,
-             "relaxations_total": self.relaxations_total,
-             **({"cutbacks_total": self.bodies.cutbacks_total} if not self.bodies.linear
-                else {})},
-            {"u": self.u, "active": np.concatenate([p.active for p in self.pairs]),
-             "lam": np.concatenate([p.lam for p in self.pairs]),
-             **self.bodies.state_arrays(),
-             **({} if self.previous is None else
-                {"u_previous": self.previous[0],
-                 "t_previous": np.array([self.previous[1]])}),
-             **({} if self.accel is None or not self.accel.size else
-                dict(zip(("anderson_df", "anderson_dg"), self.accel.secants(),
-                         strict=True)))}
-            | ({} if self.friction is None else self.friction.arrays()))
+        """u, and every pair's active set and multipliers one after the other
+        (:data:`STATE`)."""
+        return save(self, "mortar", STATE)
 
     def load_state(self, s: StepperState) -> None:
-        s.require("mortar", ("substeps_total", "contact_iterations_total"),
-                  ("u", "active", "lam") + (() if self.friction is None
-                                            else self.friction.array_names()))
-        a = s.arrays
-        n = sum(p.n for p in self.pairs)
-        if a["u"].shape != self.u.shape or a["active"].shape != (n,):
-            raise ValueError("the saved mortar state is of other meshes")
-        self.u = np.array(a["u"], dtype=np.float64)
-        # states saved before the predictor existed have none (no predictor at the next
-        # step)
-        self.previous = (np.array(a["u_previous"], dtype=np.float64),
-                         float(a["t_previous"][0])) if "u_previous" in a else None
         if self.accel is not None:
             self.accel.reset()
-            if "anderson_df" in a:
-                self.accel.load_secants(a["anderson_df"], a["anderson_dg"])
-        active = np.array(a["active"], dtype=bool)
-        lam = np.array(a["lam"], dtype=np.float64)
-        start = 0
-        for p in self.pairs:
-            p.active, p.lam = active[start:start + p.n].copy(), lam[start:start + p.n].copy()
-            start += p.n
+        restore(self, s, "mortar", STATE)
         if self.friction is not None:
-            self.friction.load(a, active)
-        self.step, self.time = int(s.step), float(s.time)
-        self.substeps_total = s.counters["substeps_total"]
-        self.contact_iterations_total = s.counters["contact_iterations_total"]
-        # states saved before the relaxed re-projection existed have none
-        self.relaxations_total = s.counters.get("relaxations_total", 0)
-        self.bodies.load_state_arrays(a, s.counters)
+            self.friction.activate(np.concatenate([p.active for p in self.pairs]))
 
     def friction_summary(self) -> dict | None:
         """summary.json's ``friction`` entry: None (frictionless), else

@@ -85,11 +85,17 @@ from tetcontact.stepping.finite_strain import (
     INCREMENT_RTOL,
     LINE_SEARCH_HALVINGS,
     RESIDUAL_RTOL,
+    SUB_STEP,
     NewtonFailure,
     cut_back,
 )
+from tetcontact.stepping.state_io import Count, Layout
 
-__all__ = ["MortarBodies", "NewtonFailure"]
+__all__ = ["STATE", "MortarBodies", "NewtonFailure"]
+
+#: The saved state of a system with a finite-strain body (``stepping/state_io.py``,
+#: part of the mortar stepper's): its sub-step and cut-backs (older states: none).
+STATE = Layout((SUB_STEP,), (Count("cutbacks_total", default=0),))
 
 #: A correction ``(K_T (N, N), u (N,), f (N,)) -> (du (N,), lambda (a,))``: the
 #: stepper's constrained solve of ``K_T du = f`` with the constraints on ``u + du``.
@@ -368,16 +374,3 @@ class MortarBodies:
             if max(self.last_newton[mark:], default=0) <= FAST_ITERATIONS:
                 self.h_sub = min(2.0 * self.h_sub, dt)
         return secs, iters, subs
-
-    # ------------------------------------------------------------------ state
-    def state_arrays(self) -> dict[str, np.ndarray]:
-        """The saved state's arrays: the sub-step (none for a linear system)."""
-        return {} if not self.tl else {"h_sub": np.array([self.h_sub])}
-
-    def load_state_arrays(self, arrays, counters) -> None:
-        """Restore :meth:`state_arrays` (and the cut-back count from ``counters``)."""
-        if self.tl:
-            if "h_sub" not in arrays:
-                raise ValueError("the saved mortar state has no finite-strain sub-step")
-            self.h_sub = float(arrays["h_sub"][0])
-            self.cutbacks_total = int(counters.get("cutbacks_total", 0))

@@ -542,14 +542,9 @@ class MortarFriction:
         return out
 
     # ------------------------------------------------------------------ state
-    def arrays(self) -> dict[str, np.ndarray]:
-        return self.state.arrays()
-
-    def load(self, arrays: dict[str, np.ndarray], active: np.ndarray) -> None:
-        self.state.load(arrays)
+    def activate(self, active: np.ndarray) -> None:
+        """After a resume (the state itself, :attr:`state`, is loaded by the stepper's
+        layout, ``tangential.FRICTION_STATE``): the frictional pairs' nodes of the saved
+        active set ``(n,)`` bool."""
         self.active = active & np.isin(np.arange(active.size), np.concatenate(
             [np.arange(self.offsets[k], self.offsets[k + 1]) for k in self.frictional]))
-
-    @staticmethod
-    def array_names() -> tuple[str, ...]:
-        return FrictionState.array_names()

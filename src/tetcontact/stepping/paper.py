@@ -55,8 +55,39 @@ from tetcontact.stepping.common import (
     own_max_strain,
     project_nodes,
 )
+from tetcontact.stepping.state_io import Count, Layout, Saved, restore, save
 
-__all__ = ["PaperOptions", "PaperStepper"]
+__all__ = ["STATE", "PaperOptions", "PaperStepper"]
+
+
+def _stress(st: PaperStepper) -> np.ndarray:
+    """Every element's stress: a distributed run's rows gathered (rank 0; the other
+    ranks keep their own)."""
+    if st.share is None:
+        return st.stress
+    whole = st.share.gather_cells(st.stress)
+    return st.stress if whole is None else whole
+
+
+def _put_stress(st: PaperStepper, stress: np.ndarray) -> None:
+    # every element's (a distributed run's own rows)
+    st.stress = stress if st.share is None else stress[st.share.elements]
+
+
+def _put_du_prev(st: PaperStepper, du: np.ndarray) -> None:
+    st._du_prev = du if du.size else None
+
+
+#: The saved state (``stepping/state_io.py``): positions, radii, stresses, contact set,
+#: the warm start of the contact-free trial solve (several boundary motions; empty: none)
+#: and the run totals.
+STATE = Layout(
+    (Saved("x", dtype=None), Saved("r", dtype=None),
+     Saved("stress", dtype=None, get=_stress, put=_put_stress),
+     Saved("contact", dtype=bool),
+     Saved("du_prev", dtype=None, put=_put_du_prev,
+           get=lambda st: np.zeros(0) if st._du_prev is None else st._du_prev)),
+    (Count("substeps_total"), Count("contact_iterations_total")))
 
 
 @dataclass(frozen=True)
@@ -137,36 +168,14 @@ class PaperStepper:
 
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
-        """The state saved after a step. A distributed run saves every element's stress
-        (rank 0 writes the state): collective, every rank calls it at each save (the
-        stresses gathered onto rank 0, ``ElementShare.gather_cells``; the others' states
-        hold their own rows and are not saved)."""
-        stress = self.stress
-        if self.share is not None:
-            whole = self.share.gather_cells(stress)
-            stress = stress if whole is None else whole
-        return StepperState(
-            "paper", self.step, self.time,
-            {"substeps_total": self.substeps_total,
-             "contact_iterations_total": self.contact_iterations_total},
-            {"x": self.x, "r": self.r, "stress": stress, "contact": self.contact,
-             # warm start of the contact-free trial solve (several boundary motions)
-             "du_prev": (np.zeros(0) if self._du_prev is None else self._du_prev)})
+        """The state saved after a step (:data:`STATE`). A distributed run saves every
+        element's stress (rank 0 writes the state): collective, every rank calls it at
+        each save (the stresses gathered onto rank 0, ``ElementShare.gather_cells``; the
+        others' states hold their own rows and are not saved)."""
+        return save(self, "paper", STATE)
 
     def load_state(self, s: StepperState) -> None:
-        s.require("paper", ("substeps_total", "contact_iterations_total"),
-                  ("x", "r", "stress", "contact", "du_prev"))
-        a = s.arrays
-        self.x = np.array(a["x"])
-        self.r = np.array(a["r"])
-        stress = np.asarray(a["stress"])  # every element's (a distributed run's own rows)
-        self.stress = np.array(stress if self.share is None else stress[self.share.elements])
-        self.contact = np.array(a["contact"], dtype=bool)
-        self.step, self.time = int(s.step), float(s.time)
-        self.substeps_total = s.counters["substeps_total"]
-        self.contact_iterations_total = s.counters["contact_iterations_total"]
-        du_prev = np.array(a["du_prev"])
-        self._du_prev = du_prev if du_prev.size else None
+        restore(self, s, "paper", STATE)
 
     def friction_summary(self) -> dict | None:
         """summary.json's ``friction`` entry: None (frictionless)."""

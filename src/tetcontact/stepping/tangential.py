@@ -22,8 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["BOUND_TOL", "DIRECTION_TOL", "MAX_OUTER_ITERATIONS", "SPRING_CAP", "STICK_BAND",
-           "FrictionState", "SlipBlock", "StickSlipChange", "carried_anchors",
+from tetcontact.stepping.state_io import Layout, Saved, scalar
+
+__all__ = ["BOUND_TOL", "DIRECTION_TOL", "FRICTION_STATE", "MAX_OUTER_ITERATIONS", "SPRING_CAP",
+           "STICK_BAND", "FrictionState", "SlipBlock", "StickSlipChange", "carried_anchors",
            "friction_summary", "settled_stick", "slip_block", "slip_bound",
            "tangential_forces", "tangential_part", "update_stick_slip"]
 
@@ -62,8 +64,6 @@ class FrictionState:
         outer: Outer iterations of each completed step ``shape=(steps,)`` int64.
     """
 
-    ARRAYS = ("anchor", "stick", "direction", "tangential", "slip", "outer")
-
     def __init__(self, n: int) -> None:
         self.anchor = np.zeros((n, 3))
         self.stick = np.zeros(n, dtype=bool)
@@ -72,23 +72,6 @@ class FrictionState:
         self.slip = np.zeros(n)
         self.dissipation = 0.0
         self.outer = np.zeros(0, dtype=np.int64)
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        return {"friction_" + k: getattr(self, k) for k in self.ARRAYS} | {
-            "friction_dissipation": np.array([self.dissipation])}
-
-    def load(self, arrays: dict[str, np.ndarray]) -> None:
-        self.anchor = np.array(arrays["friction_anchor"], dtype=np.float64)
-        self.stick = np.array(arrays["friction_stick"], dtype=bool)
-        self.direction = np.array(arrays["friction_direction"], dtype=np.float64)
-        self.tangential = np.array(arrays["friction_tangential"], dtype=np.float64)
-        self.slip = np.array(arrays["friction_slip"], dtype=np.float64)
-        self.outer = np.array(arrays["friction_outer"], dtype=np.int64)
-        self.dissipation = float(np.asarray(arrays["friction_dissipation"])[0])
-
-    @classmethod
-    def array_names(cls) -> tuple[str, ...]:
-        return tuple("friction_" + k for k in cls.ARRAYS) + ("friction_dissipation",)
 
     def commit(self, active: np.ndarray, stick: np.ndarray, slip_inc: np.ndarray,
                bound: np.ndarray, direction: np.ndarray, tangential: np.ndarray,
@@ -105,6 +88,15 @@ class FrictionState:
         self.stick = stick & active
         self.direction = np.where(slipping[:, None], direction, 0.0)
         self.tangential = np.where(active[:, None], tangential, 0.0)
+
+
+#: The saved state of a :class:`FrictionState` (``stepping/state_io.py``): its arrays
+#: as ``friction_NAME``, the dissipation as a one-element array.
+FRICTION_STATE = Layout(tuple(
+    Saved("friction_" + k, k, dtype) for k, dtype in (
+        ("anchor", np.float64), ("stick", bool), ("direction", np.float64),
+        ("tangential", np.float64), ("slip", np.float64), ("outer", np.int64))) + (
+    scalar("friction_dissipation", "dissipation"),))
 
 
 def tangential_part(v: np.ndarray, normal: np.ndarray) -> np.ndarray:

@@ -55,6 +55,7 @@ from tetcontact.scenario import Scenario
 from tetcontact.stepping.base import StepperState
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.setup import selected_faces
+from tetcontact.stepping.state_io import Count, Layout, Saved, extend, take
 from tetcontact.stepping.thermal import (
     HeatShare,
     MortarContact,
@@ -64,7 +65,7 @@ from tetcontact.stepping.thermal import (
     ThermalResult,
 )
 
-__all__ = ["MAX_PASSES", "TOLERANCE", "ThermalRow", "ThermalRun", "ThermoStepper",
+__all__ = ["MAX_PASSES", "STATE", "TOLERANCE", "ThermalRow", "ThermalRun", "ThermoStepper",
            "frictional_power", "thermal_body", "wrap_thermal"]
 
 #: the staggered iteration stops when the temperature changes by at most this fraction of
@@ -73,8 +74,18 @@ TOLERANCE = 1e-8
 #: passes of mechanics + heat per step before RunFailure
 MAX_PASSES = 30
 
-_T_ARRAY = "thermal_temperature"
-_PASSES = "thermal_passes_total"
+
+def _put_temperature(th: ThermoStepper, T: np.ndarray) -> None:
+    if T.shape != th.field.T.shape:
+        raise ValueError("the saved temperature is of other meshes")
+    th.field.T = T
+
+
+#: The thermal part of the saved state (``stepping/state_io.py``), after the wrapped
+#: stepper's entries: the temperature [K] and the coupling passes.
+STATE = Layout((Saved("thermal_temperature", get=lambda th: th.field.T.copy(),
+                      put=_put_temperature),),
+               (Count("thermal_passes_total", "passes_total"),))
 
 
 class ThermoStepper:
@@ -163,24 +174,13 @@ class ThermoStepper:
         return res
 
     def state(self) -> StepperState:
-        s = self.inner.state()
-        s.arrays[_T_ARRAY] = self.field.T.copy()
-        s.counters[_PASSES] = self.passes_total
-        return s
+        return extend(self.inner.state(), self, STATE)
 
     def load_state(self, state: StepperState) -> None:
-        if _T_ARRAY not in state.arrays or _PASSES not in state.counters:
-            raise ValueError("the state has no temperature (a run without run.thermal)")
-        arrays = dict(state.arrays)
-        T = np.array(arrays.pop(_T_ARRAY), dtype=np.float64)
-        counters = dict(state.counters)
-        passes = counters.pop(_PASSES)
-        if T.shape != self.field.T.shape:
-            raise ValueError("the saved temperature is of other meshes")
-        self.inner.load_state(StepperState(state.formulation, state.step, state.time,
-                                           counters, arrays, state.format))
-        self.field.T = T
-        self.passes_total = int(passes)
+        self.inner.load_state(take(state, self, STATE, " (a run without run.thermal)"))
+        # (no expand(T) here: advance puts the expansion in before each pass, and in a
+        # distributed run rank 0 loads the state alone, before the others start, where
+        # the sum over the ranks of the thermal strain forces would wait for them)
         # (no expand(T) here: advance puts the expansion in before each pass, and in a
         # distributed run rank 0 loads the state alone, before the others start, where
         # the sum over the ranks of the thermal strain forces would wait for them)
