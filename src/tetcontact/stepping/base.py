@@ -253,10 +253,15 @@ class StepperState:
         if self.formulation != formulation:
             raise ValueError(f"a state of formulation {self.formulation!r}, not "
                              f"{formulation!r}")
-        missing = [f"counter {k}" for k in counters if k not in self.counters]
-        missing += [f"array {k}" for k in arrays if k not in self.arrays]
+        missing = self.lacks(counters, arrays)
         if missing:
             raise ValueError(f"the state has no {', '.join(missing)}")
+
+    def lacks(self, counters: tuple[str, ...], arrays: tuple[str, ...]) -> list[str]:
+        """The names of ``counters`` and ``arrays`` this state has not ("counter NAME",
+        "array NAME")."""
+        return ([f"counter {k}" for k in counters if k not in self.counters]
+                + [f"array {k}" for k in arrays if k not in self.arrays])
 
 
 @runtime_checkable

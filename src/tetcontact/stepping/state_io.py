@@ -197,9 +197,7 @@ def take(s: StepperState, owner: Any, layout: Layout, hint: str = "") -> Stepper
     Raises:
         ValueError: a required entry is missing (the message names it, then ``hint``).
     """
-    counters, arrays = layout.names(owner)
-    missing = [f"counter {k}" for k in counters if k not in s.counters]
-    missing += [f"array {k}" for k in arrays if k not in s.arrays]
+    missing = s.lacks(*layout.names(owner))
     if missing:
         raise ValueError(f"the state has no {', '.join(missing)}{hint}")
     layout.load(owner, owner, s)
