@@ -129,6 +129,8 @@ class Layout:
         return counters, arrays
 
     def load(self, stepper: Any, owner: Any, s: StepperState) -> None:
+        """Put ``s``'s entries of this layout back into ``owner`` (parts: of ``stepper``;
+        the names already checked)."""
         for a in self.arrays:
             if a.name in s.arrays:
                 a.load(owner, s.arrays[a.name])
