@@ -187,7 +187,8 @@ def _richardson(h: np.ndarray, f: np.ndarray) -> tuple[float, float]:
 
 def punch_study(quick: bool = True) -> PunchStudy:
     """Run the punch (one contact run) and the finite-block references."""
-    from tetcontact.io.read_results import read_vtu
+    from tetcontact.io.history import pair_column, pair_name
+    from tetcontact.io.read_results import read_results, read_vtu
     from tetcontact.scenario import load_scenario
     from tetcontact.stepping.run import run_scenario
 
@@ -196,9 +197,11 @@ def punch_study(quick: bool = True) -> PunchStudy:
         (work / "punch.toml").write_text(punch_scenario())
         run_scenario(load_scenario(work / "punch.toml"), work / "out", overwrite=True,
                      quiet=True)
-        h = np.genfromtxt(work / "out" / "history.csv", delimiter=",", names=True)
+        h = read_results(work / "out").history
         m = read_vtu(work / "out" / "block_0001.vtu")
-    force = np.array([h["force_x"], h["force_y"], h["force_z"]], float).ravel()
+    # the pair's columns (io/history.py: PAIR_force_x, ...)
+    pair = pair_name(("block", "punch"))
+    force = np.array([h[pair_column(pair, f"force_{c}")] for c in "xyz"], float).ravel()
     X = np.asarray(m.points, float)
     cells = np.asarray(m.cells_dict["tetra"])
     pressure = np.asarray(m.point_data["contact_pressure"], float)
