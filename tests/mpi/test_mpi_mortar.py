@@ -104,10 +104,15 @@ def test_mortar_two_ranks_agree_with_serial(tmp_path: Path, low_kind: str, eleme
         a = ref.body(slave).arrays(i)["contact_pressure"]
         b = par.body(slave).arrays(i)["contact_pressure"]
         np.testing.assert_array_equal(np.flatnonzero(a), np.flatnonzero(b))
+    # the search accepts a state whose active gaps are within pen_tol (the certificate's
+    # penetration tolerance); the accelerated re-projection (stepping/fixed_point.py)
+    # takes its iterates from the solves' round-off, so the serial and the distributed
+    # run may stop at two such states: their positions agree to that tolerance
+    pen_tol = ref.summary["certificate"]["penetration"]["tolerance"]
     for name, body in ref.bodies.items():
         if body.kind == "deformable":
             d = np.abs(par.body(name).arrays(-1)["deformed"] - body.arrays(-1)["deformed"])
-            assert d.max() <= 1e-9, name
+            assert d.max() <= pen_tol, name
     # the outputs in pieces: each rank its own elements of every deformable body
     parts = par.summary["distribution"]["elements_per_part"]
     own = [0, 0]
