@@ -5,16 +5,13 @@ trip, the refusals."""
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
 import pytest
-from mortar_cases import block_mesh
+from mortar_cases import assert_friction_round_trip, block_mesh
 
 from tetcontact.errors import InputError
 from tetcontact.materials.linear import LinearElastic
 from tetcontact.model import DEFORMABLE, RIGID, Body, ContactPair, Driven, Problem
-from tetcontact.stepping.base import StepperState
 from tetcontact.stepping.mortar import MortarOptions, MortarStepper
 
 MU = 0.3
@@ -93,26 +90,7 @@ def test_zero_friction_is_the_frictionless_stepper_bitwise():
 
 def test_state_round_trip_is_bitwise():
     prob = _blocks(0.1)
-    a = _stepper(prob)
-    for _ in range(2):
-        ra = a.advance()
-    b = _stepper(prob)
-    b.advance()
-    buf = io.BytesIO()
-    np.savez(buf, **b.state().to_arrays())
-    buf.seek(0)
-    with np.load(buf) as z:
-        saved = StepperState.from_arrays(dict(z))
-    c = _stepper(prob)
-    c.load_state(saved)
-    c.reset_solver_state()
-    rc = c.advance()
-    assert np.array_equal(c.u, a.u) and np.array_equal(c.lam, a.lam)
-    assert np.array_equal(rc.force, ra.force)
-    for name in ("stick", "direction", "tangential", "slip", "outer"):
-        assert np.array_equal(getattr(c.friction.state, name),
-                              getattr(a.friction.state, name))
-    assert c.friction.state.dissipation == a.friction.state.dissipation
+    assert_friction_round_trip(lambda: _stepper(prob))
 
 
 def test_refusals():

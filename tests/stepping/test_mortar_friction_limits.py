@@ -59,17 +59,18 @@ def _node_to_surface(up, low, dofs):
     return out
 
 
-def _mortar(up, low, dofs, E_low: float | None):
-    """Mortar Coulomb on the lower block (E_low [Pa], bottom held; None: rigid): each
-    step's (force of the contact on the upper block (3,) [N], stick nodes)."""
+def _mortar(up, low, dofs, E_low: float | None, material=LinearElastic):
+    """Mortar Coulomb on the lower block (E_low [Pa], bottom held; None: rigid), both
+    blocks of ``material`` (a class taking (E, nu)): each step's (force of the contact on
+    the upper block (3,) [N], stick nodes)."""
     if E_low is None:
         bl = Body("low", RIGID, low, low.element)
     else:
         on = np.flatnonzero(np.abs(low.points[:, 2]) < 1e-12)
-        bl = Body("low", DEFORMABLE, low, low.element, LinearElastic(E_low, NU),
+        bl = Body("low", DEFORMABLE, low, low.element, material(E_low, NU),
                   Driven((3 * on[:, None] + np.arange(3)).ravel().astype(np.int64),
                          np.zeros(3 * on.size)))
-    bu = Body("up", DEFORMABLE, up, up.element, LinearElastic(E, NU),
+    bu = Body("up", DEFORMABLE, up, up.element, material(E, NU),
               Driven(dofs, np.tile([VX, 0.0, VZ], dofs.size // 3)))
     prob = Problem.from_bodies([bl, bu], [ContactPair("up", "low", "mortar")])
     st = MortarStepper(prob, "up", "low", 1.0, "superlu", MortarOptions(friction=(MU,)))

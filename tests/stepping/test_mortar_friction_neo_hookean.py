@@ -7,19 +7,28 @@ Cauchy stress of the elastic part of F = F_e F_th."""
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 
 import numpy as np
 import pytest
+from mortar_cases import assert_friction_round_trip
 from test_mortar_friction import MU, _blocks
-from test_mortar_friction_limits import NU, STEPS, VX, VZ, E, _differences, _meshes, _top_path
+from test_mortar_friction_limits import (
+    NU,
+    STEPS,
+    VX,
+    VZ,
+    E,
+    _differences,
+    _meshes,
+    _mortar,
+)
 
 from tetcontact.contact.target import RigidTarget
 from tetcontact.materials.neo_hookean import NeoHookean
-from tetcontact.model import DEFORMABLE, Body, ContactPair, Driven, Problem
+from tetcontact.model import Driven, Problem
 from tetcontact.model.motion import VelocityProfile
-from tetcontact.stepping.base import StepperContext, StepperState
+from tetcontact.stepping.base import StepperContext
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.finite_friction import FiniteStrainFrictionalStepper
 from tetcontact.stepping.finite_strain import FiniteStrainOptions
@@ -164,25 +173,7 @@ def _node_to_surface_finite(up, low, dofs):
 def _mortar_finite(up, low, dofs, E_low: float):
     """Mortar Coulomb of the Neo-Hookean block on a Neo-Hookean block of E_low [Pa]
     (bottom held): each step's (force on the upper block (3,) [N], stick nodes)."""
-    on = np.flatnonzero(np.abs(low.points[:, 2]) < 1e-12)
-    bl = Body("low", DEFORMABLE, low, low.element, NeoHookean(E_low, NU),
-              Driven((3 * on[:, None] + np.arange(3)).ravel().astype(np.int64),
-                     np.zeros(3 * on.size)))
-    bu = Body("up", DEFORMABLE, up, up.element, NeoHookean(E, NU),
-              Driven(dofs, np.tile([VX, 0.0, VZ], dofs.size // 3)))
-    prob = Problem.from_bodies([bl, bu], [ContactPair("up", "low", "mortar")])
-    st = MortarStepper(prob, "up", "low", 1.0, "superlu", MortarOptions(friction=(MU,)))
-    comp = st.d_dofs % 3
-    on_top = np.isin(st.d_dofs, prob.dofmap.to_global("up", dofs))
-    out = []
-    for k in range(STEPS):
-        t = k + 1.0
-        # the top's path at t as a constant velocity from 0 (test_mortar_friction_limits)
-        st.d_vel = np.where(on_top, _top_path(t)[comp] / t, 0.0)
-        res = st.advance()
-        out.append((res.bodies["up"].contact_force.sum(axis=0),
-                    res.pairs[0].friction.stick_nodes))
-    return out
+    return _mortar(up, low, dofs, E_low, material=NeoHookean)
 
 
 def test_rigid_limit_against_node_to_surface_finite_strain_coulomb():
@@ -213,26 +204,7 @@ def test_rigid_limit_difference_is_the_master_compliance():
 
 def test_state_round_trip_is_bitwise():
     prob = _neo(_blocks(1e-4, nu=0.3))
-    a = _stepper(prob)
-    for _ in range(2):
-        ra = a.advance()
-    b = _stepper(prob)
-    b.advance()
-    buf = io.BytesIO()
-    np.savez(buf, **b.state().to_arrays())
-    buf.seek(0)
-    with np.load(buf) as z:
-        saved = StepperState.from_arrays(dict(z))
-    c = _stepper(prob)
-    c.load_state(saved)
-    c.reset_solver_state()
-    rc = c.advance()
-    assert np.array_equal(c.u, a.u) and np.array_equal(c.lam, a.lam)
-    assert np.array_equal(rc.force, ra.force)
-    for name in ("stick", "direction", "tangential", "slip", "outer"):
-        assert np.array_equal(getattr(c.friction.state, name),
-                              getattr(a.friction.state, name))
-    assert c.friction.state.dissipation == a.friction.state.dissipation
+    a, c = assert_friction_round_trip(lambda: _stepper(prob))
     assert c.bodies.h_sub == a.bodies.h_sub
 
 
