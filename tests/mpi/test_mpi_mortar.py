@@ -131,7 +131,9 @@ def test_mortar_two_ranks_agree_with_serial(tmp_path: Path, low_kind: str, eleme
                 own = [a + c for a, c in zip(own, counts, strict=True)]
             vm_a, vm_b = ref.body(name).arrays(i)["von_mises"], body.arrays(i)["von_mises"]
             assert vm_b.shape == (m,)
-            assert np.abs(vm_b - vm_a).max() <= 1e-6 * max(np.abs(vm_a).max(), 1.0)
+            # two accepted states may differ by pen_tol = 1e-6 h in position (above):
+            # a stress of E pen_tol / h = 1e-6 E of the stiffer body (E = 2e7 Pa)
+            assert np.abs(vm_b - vm_a).max() <= 1e-6 * max(np.abs(vm_a).max(), 2.0e7)
     assert own == parts
     assert (tmp_path / "petsc2" / "figures" / "state_t003.png").is_file()
 
