@@ -22,6 +22,8 @@ from tetcontact.stepping.certificate import StepCertificate
 
 __all__ = [
     "mean_edge_length",
+    "project_displaced",
+    "to_world",
     "SourceBody",
     "StepResult",
     "Timers",
@@ -306,6 +308,26 @@ def check_passed_through(target, start: np.ndarray, end: np.ndarray, nodes: np.n
         raise RunFailure(
             f"step {step}: {int(through.sum())} source node(s) passed through the target "
             f"within one step and out again (node {int(nodes[i])}); use a smaller run.dt")
+
+
+def project_displaced(share, target, X: np.ndarray, nodes: np.ndarray, u: np.ndarray,
+                      pl, timers) -> Any:
+    """:func:`project_nodes` of ``nodes`` at ``X[nodes]`` (``X (n, 3)`` [m]) displaced by
+    ``u`` (``(3 n,)`` [m]), in the frame of a rigid target at placement ``pl`` (None: a
+    fixed target; the gaps are the same in either frame), timed as "projection"."""
+    with timers.phase("projection"):
+        x = X[nodes] + u.reshape(-1, 3)[nodes]
+        if pl is not None:
+            x = pl.to_body(x)
+        return project_nodes(share, target, nodes, x)
+
+
+def to_world(pl, p: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points [m] and normals ``(k, 3)`` kept in a rigid target's frame, at its
+    placement ``pl`` (None, a fixed target: the arrays themselves)."""
+    if pl is None:
+        return p, normal
+    return pl.to_world(p), pl.rotate(normal)
 
 
 def project_nodes(share, target, nodes: np.ndarray, x: np.ndarray):

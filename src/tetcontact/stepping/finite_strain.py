@@ -79,7 +79,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tetcontact.contact.project import project_to_surface
 from tetcontact.errors import RunFailure
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.loads import pressure_load_stiffness, surface_pressure_forces
@@ -105,7 +104,9 @@ from tetcontact.stepping.common import (
     check_passed_through,
     count_substeps,
     own_cells,
+    project_displaced,
     raise_inverted_anywhere,
+    to_world,
 )
 from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
 from tetcontact.stepping.state_io import Count, Layout, Part, Saved, is_set, restore, save, scalar
@@ -283,20 +284,14 @@ class FiniteStrainStepper(active_set.NodeToSurface):
 
     # ------------------------------------------------------------------ pieces
     def _project(self, nodes: np.ndarray, u: np.ndarray):
-        """The closest points of ``nodes`` displaced by ``u`` on the target (a moving
-        target: in its body frame, at the placement ``_pl``; the gaps are the same)."""
-        with self.timers.phase("projection"):
-            x = self.X[nodes] + u.reshape(-1, 3)[nodes]
-            if self._pl is not None:
-                x = self._pl.to_body(x)
-            return project_to_surface(self.target, x)
+        """The closest points of ``nodes`` displaced by ``u`` on the target (each rank
+        its own nodes under mpirun, ``common.project_nodes``)."""
+        return project_displaced(self.share, self.target, self.X, nodes, u, self._pl,
+                                 self.timers)
 
     def _world(self, p: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Closest points [m] and normals ``(k, 3)`` kept in the target's frame at their
-        place ``_pl`` (a fixed target: the arrays themselves)."""
-        if self._pl is None:
-            return p, normal
-        return self._pl.to_world(p), self._pl.rotate(normal)
+        """``common.to_world`` at ``_pl``."""
+        return to_world(self._pl, p, normal)
 
     def _solve(self, K, R, fixed, vals, rhs, rtol=None, extra=None, forces=None, skew=None):
         """K_T' du' = rhs' with du'[fixed] = vals in the nodal frames R (u = R u');

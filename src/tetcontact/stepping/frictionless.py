@@ -65,7 +65,8 @@ from tetcontact.stepping.common import (
     count_substeps,
     own_cells,
     own_max_strain,
-    project_nodes,
+    project_displaced,
+    to_world,
 )
 from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
 from tetcontact.stepping.setup import Driven
@@ -193,13 +194,9 @@ class FrictionlessStepper(active_set.NodeToSurface):
         return self._diag
 
     def _project(self, nodes: np.ndarray, u: np.ndarray):
-        """The closest points of ``nodes`` displaced by ``u`` on the target (a moving
-        target: in its body frame, at the placement ``_pl``; the gaps are the same)."""
-        with self.timers.phase("projection"):
-            x = self.X[nodes] + u.reshape(-1, 3)[nodes]
-            if self._pl is not None:
-                x = self._pl.to_body(x)
-            return project_nodes(self.share, self.target, nodes, x)
+        """The closest points of ``nodes`` displaced by ``u`` on the target."""
+        return project_displaced(self.share, self.target, self.X, nodes, u, self._pl,
+                                 self.timers)
 
     def _body(self, x: np.ndarray, pl=None) -> np.ndarray:
         """Positions ``(k, 3)`` [m] in the target's frame at placement ``pl`` (default
@@ -209,12 +206,8 @@ class FrictionlessStepper(active_set.NodeToSurface):
 
     def _world(self, p: np.ndarray, normal: np.ndarray, pl=None
                ) -> tuple[np.ndarray, np.ndarray]:
-        """Closest points [m] and normals ``(k, 3)`` kept in the target's frame, at their
-        current place (a fixed target: the arrays themselves)."""
-        pl = self._pl if pl is None else pl
-        if pl is None:
-            return p, normal
-        return pl.to_world(p), pl.rotate(normal)
+        """``common.to_world`` at placement ``pl`` (default ``_pl``)."""
+        return to_world(self._pl if pl is None else pl, p, normal)
 
     def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray,
                forces: np.ndarray | None = None, extra: sp.spmatrix | None = None,
