@@ -9,7 +9,16 @@ import numpy as np
 from tetcontact.stepping.base import StepperState
 from tetcontact.validation.mortar import block_mesh, holding, stacked_blocks
 
-__all__ = ["assert_friction_round_trip", "block_mesh", "holding", "stacked_blocks"]
+__all__ = ["assert_friction_round_trip", "through_npz", "block_mesh", "holding", "stacked_blocks"]
+
+
+def through_npz(state: StepperState) -> StepperState:
+    """``state`` written to .npz bytes and read back, as a resume reads it."""
+    buf = io.BytesIO()
+    np.savez(buf, **state.to_arrays())
+    buf.seek(0)
+    with np.load(buf) as z:
+        return StepperState.from_arrays(dict(z))
 
 
 def assert_friction_round_trip(make):
@@ -22,13 +31,8 @@ def assert_friction_round_trip(make):
         ra = a.advance()
     b = make()
     b.advance()
-    buf = io.BytesIO()
-    np.savez(buf, **b.state().to_arrays())
-    buf.seek(0)
-    with np.load(buf) as z:
-        saved = StepperState.from_arrays(dict(z))
     c = make()
-    c.load_state(saved)
+    c.load_state(through_npz(b.state()))
     c.reset_solver_state()
     rc = c.advance()
     assert np.array_equal(c.u, a.u) and np.array_equal(c.lam, a.lam)

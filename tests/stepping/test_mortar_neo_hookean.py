@@ -6,14 +6,13 @@ limit against the node-to-surface finite-strain formulation, a resumed run, the 
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 from pathlib import Path
 
 import meshio
 import numpy as np
 import pytest
-from mortar_cases import stacked_blocks
+from mortar_cases import stacked_blocks, through_npz
 from scipy.optimize import brentq
 
 from tetcontact.errors import InputError, RunFailure
@@ -21,7 +20,6 @@ from tetcontact.io.read_results import read_results
 from tetcontact.materials.neo_hookean import NeoHookean
 from tetcontact.model import Problem
 from tetcontact.scenario import load_scenario
-from tetcontact.stepping.base import StepperState
 from tetcontact.stepping.mortar import MortarOptions, MortarStepper
 from tetcontact.stepping.run import Interrupted, run_scenario
 
@@ -147,13 +145,8 @@ def test_state_round_trip_is_bitwise():
     a.advance()
     b = _stepper(prob, max_newton_iterations=3)
     b.advance()
-    buf = io.BytesIO()
-    np.savez(buf, **b.state().to_arrays())
-    buf.seek(0)
-    with np.load(buf) as z:
-        saved = StepperState.from_arrays(dict(z))
     c = _stepper(prob, max_newton_iterations=3)
-    c.load_state(saved)
+    c.load_state(through_npz(b.state()))
     c.reset_solver_state()
     c.advance()
     assert c.bodies.h_sub == a.bodies.h_sub
