@@ -154,7 +154,7 @@ def test_accepted_sets_meet_the_gap_tolerance_with_their_own_integrals(tmp_path)
         c = st.coupling(st.u, st.time)
         xs, xm = st._positions(st.u, st.time)
         g = np.einsum("ij,ij->i", c.normals, c.M @ xm - c.D_full @ xs) / c.d
-        usable = st._usable(c)
+        usable = st.pairs[0].usable(c)
         act = st.active[c.nodes]
         assert act.any()
         assert np.abs(g[usable & act]).max() <= st.pen_tol

@@ -61,7 +61,7 @@ def _own_gaps(st) -> np.ndarray:
     c = st.coupling(st.u, st.time)
     xs, xm = st._positions(st.u, st.time)
     g = np.einsum("ij,ij->i", c.normals, c.M @ xm - c.D_full @ xs) / c.d
-    return np.abs(g[st._usable(c) & st.active[c.nodes]])
+    return np.abs(g[st.pairs[0].usable(c) & st.active[c.nodes]])
 
 
 def test_fewer_solves_than_the_plain_reprojection_same_states(tmp_path):

@@ -11,10 +11,8 @@ surface carrying the multipliers (a deformable body's) and a *master* surface (a
 master is a master without DOFs whose nodes move with its constant velocity); a body may
 be in several pairs, as slave or master. Every pair has its own integrals, active set,
 multipliers, gaps and tolerance ``pen_tol`` (below); its constraint rows are stacked
-pair after pair into one ``C`` and eliminated together. A node active as slave in two
-pairs (its normal DOF would be eliminated twice), or a master node of one pair that is
-an eliminated slave node of another (a constraint row would hold another eliminated
-DOF), stops the run with ``RunFailure``. With one pair every array is the one-pair
+pair after pair into one ``C`` and eliminated together (what the elimination cannot
+take stops the run: ``stepping/mortar_system.py``). With one pair every array is the one-pair
 stepper's, in the same order (its results are bitwise those of before).
 
 A deformable body whose driven DOFs leave a rigid-body motion free (a block held by
@@ -74,24 +72,10 @@ with the plain re-projection and its relaxation (above). Each mixed re-projectio
 as a relaxed one (``relaxations_total``). Measured on the two-balls example at four
 times its element sizes: 328 solves in 25 steps before, 132 after (docs/performance.md).
 
-Two ways to impose ``C_A u = c_A`` (:data:`METHODS`):
-
-- ``"eliminate"`` (the default; tet4 slaves: D diagonal; tet10 slaves: diagonal in the
-  hierarchical basis ``u = H u_hat``, ``_hierarchical``): every active slave node's DOFs
-  are expressed in its frame (n_j, t1, t2), ``u = H R u'``; its normal DOF
-  ``u'_jn = (c_j - C'_j,rest u'_rest) / d_j`` depends on master DOFs (and its facets'
-  bubbles) only, no other active node's normal DOF, so ``u' = T w`` with T the identity
-  plus the row ``-C'_j,rest / d_j`` at the eliminated DOF and ``w_e = c_j / d_j``
-  prescribed. ``T^T R^T H^T K H R T`` is solved by ``DirichletSolver`` (prescribed: the
-  driven DOFs and the w_e; nodal frames R), whose free block is symmetric positive
-  definite: every backend applies. The AMG near-null space is the rigid-body modes of
-  each deformable body (6 per body, zero on the other bodies) in the H-transformed DOFs,
-  which the solver rotates by R and cuts to its free rows. The pressure is the reaction
-  of the prescribed w_e over d_j.
-- ``"saddle"`` (a cross-check): the saddle-point system
-  ``[[K_ff, C_f^T], [C_f, 0]] [u_f, lambda] = [-K_fd u_d, c - C_d u_d]`` with the nodal
-  D by a sparse LU (SuperLU, symmetric indefinite: no AMG); the same answers to
-  round-off (tested). ``"auto"`` is ``eliminate``.
+The constrained system of each solve, and the two ways to impose ``C_A u = c_A``
+(``eliminate``, the default, and ``saddle``): ``stepping/mortar_system.py``. The pairs'
+surfaces, usable nodes and gaps: ``stepping/mortar_pair.py``; the results:
+``stepping/mortar_results.py``.
 
 With several pairs the active-node gaps of the search are compared on the first pair's
 ``pen_tol`` scale (each pair's scaled by its ratio), and the certificate takes the
@@ -127,52 +111,38 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from tetcontact.contact.mortar import MortarCoupling, mortar_coupling
-from tetcontact.elements import element_for_faces
 from tetcontact.errors import InputError, RunFailure
 from tetcontact.fem.stress import von_mises
-from tetcontact.mesh.boundary import boundary_faces
 from tetcontact.model import DEFORMABLE, Problem
-from tetcontact.solve.base import SingularSystemError, choose_backend, rigid_body_modes
-from tetcontact.solve.dirichlet import DirichletSolver
-from tetcontact.solve.hints import SolverHints, frames_matrix
-from tetcontact.solve.rigid import (
-    MODE_NAMES,
-    RIGID_MODES,
-    RigidMotionFree,
-    free_rigid_motion,
-    rigid_mode_rank,
-)
+from tetcontact.solve.base import choose_backend
+from tetcontact.solve.rigid import RIGID_MODES, rigid_mode_rank
 from tetcontact.stepping import active_set
 from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.certificate import (
     CertificateTolerances,
-    StepCertificate,
     certify_mortar,
     force_floor,
     tensile_ratio,
 )
-from tetcontact.stepping.common import Timers, check_inversion, mean_edge_length
+from tetcontact.stepping.common import Timers, check_inversion
 from tetcontact.stepping.fixed_point import Anderson
 from tetcontact.stepping.mortar_bodies import STATE as BODIES_STATE
 from tetcontact.stepping.mortar_bodies import MortarBodies
-from tetcontact.stepping.mortar_friction import MortarFriction, PairFriction
+from tetcontact.stepping.mortar_friction import MortarFriction
+from tetcontact.stepping.mortar_pair import MortarPair
+from tetcontact.stepping.mortar_results import BodyResult, MortarStepResult, PairResult
+from tetcontact.stepping.mortar_system import METHODS, MortarSystem
 from tetcontact.stepping.state_io import Count, Layout, Part, Saved, is_set, restore, save
 from tetcontact.stepping.tangential import FRICTION_STATE
 
-__all__ = ["METHODS", "STATE", "MortarOptions", "MortarStepper", "BodyResult", "MortarStepResult",
-           "PairResult"]
+__all__ = ["METHODS", "STATE", "MortarOptions", "MortarStepper"]
 
-METHODS = ("auto", "eliminate", "saddle")
-
-# multiplier nodes with d_j below this fraction of the mean d are never active
-_D_MIN = 1e-3
 
 # CG tolerance of the active-set iterations before the set settles (AMG backend); the
 # accepted solution is always one at the backend's own tolerance (the contact core's
@@ -256,155 +226,6 @@ class MortarOptions:
     friction: tuple[float, ...] = ()
 
 
-@dataclass(frozen=True)
-class BodyResult:
-    """One body after a step (deformable: its nodes; rigid: moved nodes only).
-
-    Attributes:
-        points: Current coordinates ``(n, 3)`` [m].
-        displacement: ``(n, 3)`` [m] from the initial configuration.
-        von_mises: ``(m,)`` [Pa] (zeros for a rigid body; finite strain: Cauchy's).
-        stress: Voigt stresses ``(m, 6)`` [Pa] (xx, yy, zz, yz, xz, xy; finite strain:
-            Cauchy, the volume mean over the element's quadrature points).
-        contact_force: Contact force on each node ``(n, 3)`` [N] (the slave: from the
-            multipliers; the master: from the multipliers through M).
-        contact_pressure: ``(n,)`` [Pa]: the multiplier at the slave's active nodes, zero
-            elsewhere (master: zero).
-        gap: ``(n,)`` [m]: ``g_j / d_j`` at the slave's multiplier nodes, NaN elsewhere.
-        reaction_force: Sum over the body's non-driven nodes of its own internal force
-            ``K u`` (finite strain: ``f_int(u)``) ``(3,)`` [N] (the contact force it
-            receives, from its own stiffness).
-        point_data: More VTU point data: a frictional pair's slave's ``contact_traction``,
-            ``stick``, ``slip`` (``MortarFriction.point_data``); empty otherwise.
-    """
-
-    points: np.ndarray
-    displacement: np.ndarray
-    von_mises: np.ndarray
-    stress: np.ndarray
-    contact_force: np.ndarray
-    contact_pressure: np.ndarray
-    gap: np.ndarray
-    reaction_force: np.ndarray
-    point_data: dict[str, np.ndarray] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class PairResult:
-    """One contact pair after a step.
-
-    Attributes:
-        slave, master: The pair's body names.
-        force: Contact force on the slave ``(3,)`` [N] (the master gets ``-force``).
-        contact_nodes: Active slave multiplier nodes.
-        max_penetration: Largest ``-g_j / d_j`` over the multiplier nodes, 0 if none [m].
-        contact_area: Area [m^2] of the slave facets whose corners are all active.
-        tensile: The pair's tensile ratio (``certificate.tensile_ratio`` of its
-            ``lambda_j d_j`` on its active set) [-].
-        friction: A frictional pair's stick/slip record (``mortar_friction.PairFriction``),
-            None for a frictionless one.
-    """
-
-    slave: str
-    master: str
-    force: np.ndarray
-    contact_nodes: int
-    max_penetration: float
-    contact_area: float
-    tensile: float
-    friction: PairFriction | None = None
-
-
-@dataclass(frozen=True)
-class MortarStepResult:
-    """One completed step.
-
-    Attributes:
-        step, time: Completed steps and time [s].
-        bodies: :class:`BodyResult` by body name (every body of the problem; a body in
-            several pairs: the sum of its pairs' contact forces).
-        force, contact_nodes, max_penetration, contact_area: The first pair's
-            (:class:`PairResult`; the only pair of a one-pair problem).
-        solve_seconds: Linear solves [s]. iterations: active-set iterations.
-        certificate: The step certificate of all pairs together
-            (``certificate.certify_mortar``; frictionless: no cone, no stick slip).
-        pairs: Every pair's :class:`PairResult`, in the stepper's order.
-        contact: Every pair's slave active multiplier nodes, pair after pair
-            ``(sum n_slave,)`` bool.
-    """
-
-    step: int
-    time: float
-    bodies: dict[str, BodyResult]
-    force: np.ndarray
-    contact_nodes: int
-    max_penetration: float
-    contact_area: float
-    solve_seconds: float
-    iterations: int
-    certificate: StepCertificate | None = None
-    pairs: tuple[PairResult, ...] = ()
-    contact: np.ndarray | None = None
-
-    @property
-    def points(self) -> np.ndarray:
-        """Every body's current coordinates, body after body ``(sum n, 3)`` [m] (what a
-        distributed run's ranks compare after the step, with ``contact``)."""
-        return np.vstack([b.points for b in self.bodies.values()])
-
-
-class _Pair:
-    """One contact pair inside the stepper: its surfaces, tolerances and state.
-
-    Args:
-        problem: The stepper's problem.
-        slave, master: Body names (the slave deformable).
-        d_vel: Every driven DOF's velocity [m/s] (the search distance's motion bound).
-        dt: Step [s].
-        held: Names of the deformable bodies whose driven DOFs leave a rigid-body motion
-            free (held by contact only, module text).
-    """
-
-    def __init__(self, problem: Problem, slave: str, master: str, d_vel: np.ndarray,
-                 dt: float, held: set[str]):
-        self.sb, self.mb = problem.body(slave), problem.body(master)
-        if self.sb.kind != DEFORMABLE:
-            raise InputError(f"mortar slave body {slave!r} must be deformable")
-        if slave == master:
-            raise InputError(f"mortar pair of body {slave!r} with itself")
-        self.label = f"{slave}-{master}"
-        # faces: the whole boundary of each body (the search keeps the near ones)
-        self.fs = np.asarray(boundary_faces(self.sb.mesh), dtype=np.int64)
-        self.fm = np.asarray(boundary_faces(self.mb.mesh), dtype=np.int64)
-        self.slave_quadratic = element_for_faces(self.fs).order == 2
-        ns = self.sb.mesh.n_points
-        counts = np.zeros(ns, np.int64)
-        if self.sb.driven is not None:
-            np.add.at(counts, self.sb.driven.dofs // 3, 1)
-        self.eligible = counts == 0  # slave nodes that may carry a multiplier
-        # slave facets that may touch: none of their nodes has a driven DOF
-        self.fs = self.fs[self.eligible[self.fs].all(axis=1)]
-        self.h = min(mean_edge_length(self.sb.mesh.points, self.sb.mesh.cells[:, :4]),
-                     mean_edge_length(self.mb.mesh.points, self.mb.mesh.cells[:, :4]))
-        self.pen_tol = 1e-6 * self.h
-        vmax = max([float(np.abs(d_vel).max()) if d_vel.size else 0.0,
-                    float(np.linalg.norm(self.mb.velocity)),
-                    float(np.linalg.norm(self.sb.velocity))])
-        self.search = 2.0 * self.h + 2.0 * vmax * dt
-        # a body held by contact only starts each step with the pair's touching nodes
-        # active (else the first solve of a step is singular)
-        self.held = slave in held or master in held
-        self.active = np.zeros(ns, dtype=bool)
-        self.lam = np.zeros(ns)
-        self.last_coupling: MortarCoupling | None = None  # of the last solve
-        self.final_coupling: MortarCoupling | None = None  # at the final positions
-
-    @property
-    def n(self) -> int:
-        """Slave nodes (the length of the pair's active set and multipliers)."""
-        return self.sb.mesh.n_points
-
-
 class MortarStepper:
     """Bodies in frictionless dual mortar contact, one or more pairs (module text).
 
@@ -479,21 +300,14 @@ class MortarStepper:
         held = {b.name for b in problem.of_kind(DEFORMABLE)
                 if rigid_mode_rank(b.mesh.points, b.driven.dofs if b.driven is not None
                                    else np.zeros(0, np.int64)) < RIGID_MODES}
-        self.pairs = [_Pair(problem, s, m, self.d_vel, self.dt, held) for s, m in pairs]
-        # the rigid-body modes of the bodies held by contact only (checked at every solve:
-        # _check_held), with the bodies' names; None: every body held by its driven DOFs
-        self._held_modes = self._modes_of([b.name for b in problem.bodies if b.name in held]) \
-            if held else None
-        self.H, self._h_bodies = self._hierarchical()
+        self.pairs = [MortarPair(problem, s, m, self.d_vel, self.dt, held) for s, m in pairs]
         self.pen_tol = min(p.pen_tol for p in self.pairs)
         self.certificate_tolerances = CertificateTolerances(self.pen_tol, self.pen_tol)
         self.requested = solver
         self.backend_name = choose_backend(self.N) if solver == "auto" else solver
-        # rigid-body modes of each deformable body, zero elsewhere (AMG near-null space)
-        self._modes: np.ndarray | None = None
-        # one DirichletSolver over all nodes of the deformable bodies (global numbering)
-        pts = [b.mesh.points for b in problem.bodies if b.kind == DEFORMABLE]
-        self.solver = DirichletSolver(np.vstack(pts), self.backend_name, share=share)
+        # the constrained solves (stepping/mortar_system.py), over every deformable body
+        self.system = MortarSystem(problem, self.pairs, self.d_dofs, self.method,
+                                   self.backend_name, share, held)
         # state
         self.u = np.zeros(self.N)
         self.step = 0
@@ -505,8 +319,9 @@ class MortarStepper:
         # increment (module text); None before the first step
         self.previous: tuple[np.ndarray, float] | None = None
         self.last_relaxations = 0  # relaxed re-projections in the last step
+        X0 = self._body_positions(self.u, 0.0)
         for p in self.pairs:
-            self._check_initial_gap(p)
+            p.check_initial_gap(X0)
         # Coulomb friction (stepping/mortar_friction.py); None: every pair frictionless
         self.friction = (MortarFriction(self, options.friction)
                          if any(m > 0.0 for m in options.friction) else None)
@@ -520,7 +335,7 @@ class MortarStepper:
         """Names of the bodies whose DOFs the ``eliminate`` method takes in the
         hierarchical basis ``u = H u_hat`` (a tri6 slave of some pair; empty for tri3
         slaves only)."""
-        return frozenset(self._h_bodies)
+        return frozenset(self.system.h_bodies)
 
     def sum_ranks(self, a: np.ndarray) -> np.ndarray:
         """``a`` summed over the ranks of a distributed run (each holds its own elements'
@@ -563,43 +378,6 @@ class MortarStepper:
     def final_coupling(self) -> MortarCoupling | None:
         return self.pairs[0].final_coupling
 
-    def _check_initial_gap(self, p: _Pair) -> None:
-        """Refuse bodies that interpenetrate at t = 0, in both directions: a slave surface
-        node inside the master, or a master surface node inside the slave, by more than
-        pen_tol (exact closest point on the other body's corner triangles). The weighted
-        gaps are not used here: on curved surfaces that touch they are negative without
-        any penetration (psi_j is negative near the far edges of j's facets, where a
-        convex gap is largest)."""
-        X = self._body_positions(self.u, 0.0)
-        xs, xm = X[p.sb.name], X[p.mb.name]
-        self._check_inside(p, np.unique(p.fs[:, :3]), xs, p.sb.name, p.mb, xm)
-        # and the master nodes in the slave (a coarse slave facet can lie over a master
-        # node that pokes into it while no slave node is inside the master)
-        self._check_inside(p, np.unique(p.fm[:, :3]), xm, p.mb.name, p.sb, xs)
-
-    def _check_inside(self, p: _Pair, nodes: np.ndarray, x: np.ndarray, name: str, other,
-                      x_other: np.ndarray) -> None:
-        from tetcontact.contact.project import project_to_surface
-        from tetcontact.contact.surface import ContactSurface
-        from tetcontact.mesh.tetmesh import TetMesh
-
-        if not nodes.size:
-            return
-        mesh = other.mesh if not np.any(x_other - other.mesh.points) else \
-            TetMesh(x_other, other.mesh.cells)
-        lo, hi = x_other.min(axis=0) - p.pen_tol, x_other.max(axis=0) + p.pen_tol
-        near = nodes[np.all((x[nodes] >= lo) & (x[nodes] <= hi), axis=1)]
-        if not near.size:
-            return
-        g = project_to_surface(ContactSurface(mesh, name=other.name), x[near]).signed_distance
-        if g.min() < -p.pen_tol:
-            k = int(np.argmin(g))
-            raise InputError(
-                f"bodies {p.sb.name!r} and {p.mb.name!r} interpenetrate at t = 0: "
-                f"{int((g < -p.pen_tol).sum())} surface node(s) of {name!r} are "
-                f"inside {other.name!r}, the deepest (node {int(near[k])}) by "
-                f"{-g[k] * 1e3:.4g} mm; move the bodies apart")
-
     # ------------------------------------------------------------------ state (resume)
     def state(self) -> StepperState:
         """u, and every pair's active set and multipliers one after the other
@@ -623,36 +401,7 @@ class MortarStepper:
     def reset_solver_state(self) -> None:
         """Drop the backend (its AMG hierarchy, warm start); every step also starts with
         a new one, so a step depends only on the saved state."""
-        self.solver.reset(backend=True)
-
-    def _hierarchical(self) -> tuple[sp.csr_matrix, set[str]]:
-        """``u = H u_hat`` ``(N, N)``: identity, except that each mid-edge node m of a
-        tri6 slave facet (of any pair) has ``u_m = u_hat_m + (u_hat_a + u_hat_b) / 2``
-        (a, b the corners of its edge): the bubble value. Identity for tri3 slaves. Also
-        the names of the bodies with such nodes."""
-        H = sp.identity(self.N, format="csr")
-        dm = self.problem.dofmap
-        e = np.array([[0, 1], [1, 2], [2, 0]])
-        rows, cols, seen, bodies = [], [], set(), set()
-        for p in self.pairs:
-            if not p.slave_quadratic or not p.fs.size or p.sb.name in seen:
-                continue  # a body's slave facets are the same in each of its pairs
-            seen.add(p.sb.name)
-            bodies.add(p.sb.name)
-            mid = p.fs[:, 3:].ravel()
-            ends = p.fs[:, e.ravel()].reshape(-1, 2)
-            mid, first = np.unique(mid, return_index=True)
-            ends = ends[first]
-            for comp in range(3):
-                gm = dm.to_global(p.sb.name, 3 * mid + comp)
-                for k in range(2):
-                    rows.append(gm)
-                    cols.append(dm.to_global(p.sb.name, 3 * ends[:, k] + comp))
-        if not rows:
-            return H, bodies
-        r, c = np.concatenate(rows), np.concatenate(cols)
-        return (H + sp.csr_matrix((np.full(r.size, 0.5), (r, c)), shape=H.shape)).tocsr(), \
-            bodies
+        self.system.reset()
 
     # ------------------------------------------------------------------ geometry
     def _body_positions(self, u: np.ndarray, t: float) -> dict[str, np.ndarray]:
@@ -686,199 +435,7 @@ class MortarStepper:
         with self.timers.phase("mortar"):
             return mortar_coupling(xs, p.fs, xm, p.fm, p.search)
 
-    def _usable(self, c: MortarCoupling, k: int = 0) -> np.ndarray:
-        """Mask over ``c.nodes`` (pair ``k``'s): eligible nodes with a sufficient overlap
-        weight."""
-        if not c.nodes.size:
-            return np.zeros(0, dtype=bool)
-        dmean = float(np.abs(c.d).mean())
-        return self.pairs[k].eligible[c.nodes] & (c.d > _D_MIN * dmean)
-
-    def _gaps(self, k: int, c: MortarCoupling, X: dict[str, np.ndarray]) -> np.ndarray:
-        """Pair ``k``'s gaps ``g_j / d_j`` [m] over its slave nodes (inf where unusable)."""
-        p = self.pairs[k]
-        g = np.full(p.n, np.inf)
-        if c.nodes.size:
-            usable = self._usable(c, k)
-            gap = np.einsum("ij,ij->i", c.normals,
-                            c.M @ X[p.mb.name] - c.D_full @ X[p.sb.name]) / c.d
-            g[c.nodes[usable]] = gap[usable]
-        return g
-
-    def _constraints(self, cs: list[MortarCoupling], rows: list[np.ndarray], t: float,
-                     hierarchical: bool = False) -> tuple[sp.csr_matrix, np.ndarray]:
-        """``C (a, N)`` and ``c (a,)`` [m^3] of the multiplier rows ``rows[k]`` of each
-        pair's ``cs[k]``, pair after pair; ``hierarchical``: C in the hierarchical DOFs
-        (``C H``, :meth:`_hierarchical`)."""
-        dm = self.problem.dofmap
-        ri, ci, vi = [], [], []  # the entries in C's own DOFs
-        mi, mj, mv = [], [], []  # master entries on hierarchical DOFs (times H below)
-        cvs = []
-        start = 0
-        for p, c, r in zip(self.pairs, cs, rows, strict=True):
-            n = c.normals[r]
-            Ds = (c.D_hier if hierarchical else c.D_full)[r].tocoo()
-            Mm = c.M[r].tocoo()
-            X_s, X_m = p.sb.mesh.points, p.mb.mesh.points
-            xm_rigid = X_m + t * np.asarray(p.mb.velocity, dtype=np.float64)
-            on_h = hierarchical and p.mb.name in self._h_bodies
-            for comp in range(3):
-                ri.append(start + Ds.row)
-                ci.append(dm.to_global(p.sb.name, 3 * Ds.col + comp))
-                vi.append(Ds.data * n[Ds.row, comp])
-                if p.mb.kind == DEFORMABLE:
-                    (mi if on_h else ri).append(start + Mm.row)
-                    (mj if on_h else ci).append(dm.to_global(p.mb.name, 3 * Mm.col + comp))
-                    (mv if on_h else vi).append(-Mm.data * n[Mm.row, comp])
-            Xm = X_m if p.mb.kind == DEFORMABLE else xm_rigid
-            cvs.append(np.einsum("ij,ij->i", n, c.M[r] @ Xm - c.D_full[r] @ X_s))
-            start += r.size
-        C = sp.csr_matrix((np.concatenate(vi), (np.concatenate(ri), np.concatenate(ci))),
-                          shape=(start, self.N))
-        if mi:  # a master that is a tri6 slave of another pair: its DOFs are hierarchical
-            Cm = sp.csr_matrix((np.concatenate(mv), (np.concatenate(mi), np.concatenate(mj))),
-                               shape=(start, self.N))
-            C = (C + Cm @ self.H).tocsr()
-        return C, np.concatenate(cvs)
-
     # ------------------------------------------------------------------ solves
-    def _modes_of(self, names: list[str]) -> tuple[np.ndarray, list[str]]:
-        """The six rigid-body modes of each body in ``names`` ``(N, 6 k)`` (zero off the
-        body) and the names."""
-        B = np.zeros((self.N, 6 * len(names)))
-        for i, name in enumerate(names):
-            b = self.problem.body(name)
-            B[b.dofs.start:b.dofs.stop, 6 * i:6 * i + 6] = rigid_body_modes(b.mesh.points)
-        return B, list(names)
-
-    def _check_held(self, C: sp.csr_matrix) -> None:
-        """Refuse a system that leaves a body held by contact only free to move as a rigid
-        body: its driven DOFs and the constraint rows ``C`` (the active normal rows, and
-        friction's stick rows) must hold all six of its modes. A frictionless or slipping
-        contact holds the normal direction only; without this check the iterative solve
-        of the singular system returns one of its solutions, a drift from step to step.
-
-        Raises:
-            InputError: a free rigid-body motion (one line naming the body and the motion).
-        """
-        B, names = self._held_modes
-        # the rows of C are in the hierarchical DOFs: u = H u_hat, H^-1 = 2 I - H
-        Bh = 2.0 * B - self.H @ B if (self._h_bodies and self.method == "eliminate") else B
-        n_d = self.d_dofs.size
-        S = sp.csr_matrix((np.ones(n_d), (np.arange(n_d), self.d_dofs)), shape=(n_d, self.N))
-        v = free_rigid_motion(Bh, sp.vstack([S, C], format="csr"))
-        if v is None:
-            return
-        k = int(np.argmax([np.linalg.norm(v[6 * i:6 * i + 6]) for i in range(len(names))]))
-        mode = MODE_NAMES[int(np.argmax(np.abs(v[6 * k:6 * k + 6])))]
-        raise InputError(
-            f"the mortar system is singular at step {self.step + 1}: body '{names[k]}' is "
-            f"free to move as a rigid body ({mode}): neither its driven DOFs nor the active "
-            "contact hold it (a frictionless or slipping contact holds the normal direction "
-            f"only); prescribe that motion in a [[bodies.boundary]] entry of '{names[k]}'"
-            + ("" if self.friction is None else " (a body held sideways by friction alone is "
-               "not available yet: nodes that come into contact start slipping)"))
-
-    def _rigid_modes(self) -> np.ndarray:
-        if self._modes is None:
-            B = np.zeros((self.N, 6 * len(self.problem.bodies)))
-            for i, b in enumerate(self.problem.bodies):
-                if b.kind == DEFORMABLE:
-                    B[b.dofs.start:b.dofs.stop, 6 * i:6 * i + 6] = rigid_body_modes(
-                        b.mesh.points)
-            self._modes = B[:, np.abs(B).sum(axis=0) > 0]
-        return self._modes
-
-    def _solve_eliminate(self, C: sp.csr_matrix, cv: np.ndarray, gnodes: np.ndarray,
-                         normals: np.ndarray, d: np.ndarray, ud: np.ndarray,
-                         rtol: float | None = None, f_ext: np.ndarray | None = None,
-                         K: sp.csr_matrix | None = None,
-                         tangential: tuple[np.ndarray, np.ndarray] | None = None
-                         ) -> tuple[np.ndarray, np.ndarray]:
-        """Solve by eliminating the active slave normal DOFs (module text) at the global
-        nodes ``gnodes (a,)``, with the nodal loads ``f_ext`` [N] ``(N,)`` (None: none)
-        and the stiffness ``K`` (None: :attr:`K`); ``tangential``: the rows of C after
-        the a normal ones eliminate these rotated DOFs, with these weights d (friction's
-        stick rows, stepping/mortar_friction.py); returns ``(u (N,), lambda (a + rows,))``."""
-        K = self.K if K is None else K
-        blocks = np.tile(np.eye(3), (self.N // 3, 1, 1))
-        uniq, counts = np.unique(gnodes, return_counts=True)
-        if uniq.size != gnodes.size:
-            raise RunFailure(f"mortar elimination at step {self.step + 1}: "
-                             f"{self._collision(uniq[counts > 1])} is active as a slave node "
-                             "in two contact pairs; its normal DOF cannot be eliminated twice "
-                             "(a body pressed from two sides at one node, or thinner than the "
-                             "contact search, two element sizes plus the step's travel, which "
-                             "pairs a face with the far side of the other body: refine its "
-                             "mesh)")
-        if gnodes.size:
-            from tetcontact.contact.frames import tangent_basis
-
-            t1, t2 = tangent_basis(normals)
-            blocks[gnodes] = np.stack([normals, t1, t2], axis=2)
-        R = frames_matrix(blocks)
-        H = self.H
-        Cr = (C @ R).tocsr()  # C is in the hierarchical DOFs already
-        e = 3 * gnodes  # eliminated (rotated normal) DOFs
-        if tangential is not None:
-            e, d = np.concatenate([e, tangential[0]]), np.concatenate([d, tangential[1]])
-        keep = np.ones(self.N, dtype=bool)
-        keep[e] = False
-        Cc = Cr.tocoo()
-        diag = np.zeros(e.size)
-        on_e = Cc.col == e[Cc.row]
-        np.add.at(diag, Cc.row[on_e], Cc.data[on_e])
-        if gnodes.size and not np.allclose(diag, d, rtol=1e-12, atol=0.0):
-            raise RunFailure("mortar elimination: an active slave normal DOF has a "
-                             "coupling to another active node (D not diagonal)")
-        rest = ~on_e
-        if tangential is not None:
-            # n . t_a round-off between the rows and DOFs of one node
-            rest &= ~((Cc.col // 3 == e[Cc.row] // 3) & ~keep[Cc.col])
-        if np.any(~keep[Cc.col[rest]]):
-            clash = np.unique(Cc.col[rest][~keep[Cc.col[rest]]] // 3)
-            raise RunFailure(
-                f"mortar elimination at step {self.step + 1}: a constraint row holds "
-                f"another eliminated DOF ({self._collision(clash)} is a master node of one "
-                "pair and an active slave node of another); give one of the pairs the other "
-                "body as slave")
-        # T (N, N): identity, and row e_j = -C'_j,rest / d_j besides its 1; u' = T w with
-        # w_e = c_j / d_j prescribed: u'_e = (c_j - C'_j,rest w_rest) / d_j
-        Ti = np.concatenate([np.arange(self.N), e[Cc.row[rest]]])
-        Tj = np.concatenate([np.arange(self.N), Cc.col[rest]])
-        Tv = np.concatenate([np.ones(self.N), -Cc.data[rest] / d[Cc.row[rest]]])
-        T = sp.csr_matrix((Tv, (Ti, Tj)), shape=(self.N, self.N))
-        HR = (H @ R).tocsr()
-        A = (T.T @ (HR.T @ K @ HR) @ T).tocsr()
-        # driven DOFs: never at an active slave node or a mid-edge node of a slave
-        # facet, so neither rotated nor transformed
-        fixed = np.concatenate([self.d_dofs, e])
-        vals = np.concatenate([ud, cv / d])
-        B = self._rigid_modes()
-        # near-null space in the H-transformed DOFs (the solver rotates it by R and cuts
-        # it to its rows): H^-1 = 2 I - H ((H - I) maps corners to mid-edge nodes only)
-        hints = SolverHints(near_null_space=lambda: 2.0 * B - H @ B, nodal_frames=R,
-                            rtol=rtol)
-        try:
-            # the loads in the solved DOFs w (u = H R T w): T^T (H R)^T f
-            forces = None if f_ext is None else T.T @ (HR.T @ f_ext)
-            res = self.solver.solve(A, fixed, vals, hints=hints, forces=forces)
-        except (RigidMotionFree, SingularSystemError):
-            raise InputError(
-                f"the mortar system is singular at step {self.step + 1}: a body is not held "
-                "against rigid-body motion by its driven DOFs and the active contact; "
-                "prescribe more components or nodes") from None
-        u = HR @ (T @ res.u)
-        lam = -res.reactions[self.d_dofs.size:] / d  # the eliminated DOFs' reactions
-        return u, lam
-
-    def _collision(self, gnodes: np.ndarray) -> str:
-        """'node K of body NAME' of the first of the global nodes ``gnodes``."""
-        body, local = self.problem.dofmap.to_local(3 * np.asarray(gnodes[:1]))
-        return (f"node {int(local[0]) // 3} of body "
-                f"{self.problem.bodies[int(body[0])].name!r}")
-
-    #: Nodal forces ``(N,)`` [N] in the global DOFs added to the external force (the
     #: bodies' thermal strains, set by ``stepping/thermomechanics.py`` before each step);
     #: None: nothing added.
     thermal_force: np.ndarray | None = None
@@ -895,42 +452,14 @@ class MortarStepper:
             f[self.problem.dofmap.to_global(b.name, np.arange(b.n_dofs))] = b.load.forces(t)
         return f if self.thermal_force is None else f + self.thermal_force
 
-    def _solve_saddle(self, C: sp.csr_matrix, cv: np.ndarray, ud: np.ndarray,
-                      f_ext: np.ndarray | None = None, K: sp.csr_matrix | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
-        """The saddle-point system by SuperLU (``K`` None: :attr:`K`); returns
-        ``(u (N,), lambda (a,))``."""
-        K = self.K if K is None else K
-        free = np.ones(self.N, dtype=bool)
-        free[self.d_dofs] = False
-        u = np.zeros(self.N)
-        u[self.d_dofs] = ud
-        Kf = K[free][:, free]
-        Cf = C[:, free]
-        a = C.shape[0]
-        A = sp.bmat([[Kf, Cf.T], [Cf, None]], format="csc")
-        rhs = np.concatenate([-(K @ u)[free], cv - C @ u])
-        if f_ext is not None:
-            rhs[:Kf.shape[0]] += f_ext[free]
-        try:
-            x = spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve(rhs)
-        except RuntimeError:
-            raise InputError(
-                f"the mortar system is singular at step {self.step + 1}: a body is not held "
-                "against rigid-body motion by its driven DOFs and the active contact, or "
-                "two constraints coincide; prescribe more components or nodes") from None
-        if not np.all(np.isfinite(x)):
-            raise InputError(f"the mortar system is singular at step {self.step + 1}")
-        u[free] = x[:free.sum()]
-        return u, x[free.sum():free.sum() + a]
-
     def _solve(self, cs: list[MortarCoupling], rows: list[np.ndarray], t: float,
                rtol: float | None = None, start: np.ndarray | None = None
                ) -> tuple[np.ndarray, list[np.ndarray], float]:
         """One solve with the rows ``rows[k]`` of each pair active; returns u ``(N,)``,
         each pair's multipliers of its rows and the seconds. A finite-strain body: Newton
         from ``start`` (``stepping/mortar_bodies.py``), every correction by this solve."""
-        C, cv = self._constraints(cs, rows, t, hierarchical=self.method == "eliminate")
+        system = self.system
+        C, cv = system.constraints(cs, rows, t, hierarchical=self.method == "eliminate")
         ud = t * self.d_vel
         f_ext = self.external_force(t)
         tangential = K_lin = None
@@ -944,8 +473,8 @@ class MortarStepper:
             # the node-to-surface one (FrictionlessStepper._solve)
             K_lin = (self.K + K_slip).tocsr() if self.share is None or \
                 self.share.rank == 0 else self.K
-        if self._held_modes is not None:
-            self._check_held(C)
+        if system.held_modes is not None:
+            system.check_held(C, self.step + 1, self.friction is not None)
         t0 = time.perf_counter()
         if self.method == "eliminate":
             dm = self.problem.dofmap
@@ -957,9 +486,9 @@ class MortarStepper:
         def solve(cv, ud, f, K=None, rtol=rtol):
             with self.timers.phase("solve"):
                 if self.method == "eliminate":
-                    return self._solve_eliminate(C, cv, gnodes, normals, d, ud, rtol, f, K,
-                                                 tangential)
-                return self._solve_saddle(C, cv, ud, f, K)
+                    return system.eliminate(self.K if K is None else K, C, cv, gnodes,
+                                            normals, d, ud, self.step + 1, rtol, f, tangential)
+                return system.saddle(self.K if K is None else K, C, cv, ud, self.step + 1, f)
 
         if self.bodies.linear:
             u, lam = solve(cv, ud, f_ext, K_lin)
@@ -968,8 +497,8 @@ class MortarStepper:
             # the driven DOFs at ud; C in the physical DOFs (C H^-1 u = C_phys u); with
             # friction C holds the stick rows and the slip nodes' linearized force
             # (f_slip - K_slip u) joins the residual and K_slip the tangent
-            Cp = C if not self._h_bodies or self.method != "eliminate" else \
-                self._constraints(cs, rows, t)[0]
+            Cp = C if not system.h_bodies or self.method != "eliminate" else \
+                system.constraints(cs, rows, t)[0]
             u, lam = self.bodies.newton(
                 lambda K, u, f: solve(cv - Cp @ u, ud - u[self.d_dofs], f, K, None),
                 self.u if start is None else start, f_ext, Cp, self.d_dofs,
@@ -995,7 +524,7 @@ class MortarStepper:
         return self._result(solve_s, it)
 
     def _solve_at(self, t: float) -> tuple[float, int]:
-        self.solver.reset(backend=True)
+        self.system.reset()
         P = self.pairs
         active = [p.active.copy() for p in P]
         u = self.u
@@ -1009,7 +538,7 @@ class MortarStepper:
             X = self._body_positions(u, t)
             for k, p in enumerate(P):
                 if p.held:
-                    active[k] |= self._gaps(k, cs[k], X) <= p.pen_tol
+                    active[k] |= p.gaps(cs[k], X) <= p.pen_tol
         if x_geo is not u:
             cs = self.couplings(x_geo, t)
         limit = self.max_iter
@@ -1035,7 +564,7 @@ class MortarStepper:
         for it in range(1, limit + 1):  # noqa: B007 - returned after the loop
             rows = []
             for k, c in enumerate(cs):
-                r = np.flatnonzero(self._usable(c, k) & active[k][c.nodes])
+                r = np.flatnonzero(P[k].usable(c) & active[k][c.nodes])
                 # active nodes that lost their overlap are released
                 keep = np.zeros_like(active[k])
                 keep[c.nodes[r]] = True
@@ -1054,7 +583,7 @@ class MortarStepper:
             X = self._body_positions(u, t)
             release, add, geo = [], [], 0.0
             for k, p in enumerate(P):
-                g = self._gaps(k, cs[k], X)
+                g = p.gaps(cs[k], X)
                 d = active_set.decide_set(active[k], lam[k], g, p.pen_tol)  # no guard
                 release.append(np.flatnonzero(d.release))
                 add.append(np.flatnonzero(d.add))
@@ -1110,7 +639,7 @@ class MortarStepper:
         else:
             if fr is not None and settled:
                 raise fr.failure(self.step + 1, t, limit)
-            gaps = [self._gaps(k, c, X) for k, c in enumerate(cs)]
+            gaps = [p.gaps(c, X) for p, c in zip(P, cs, strict=True)]
             gaps = np.concatenate([g[np.isfinite(g)] for g in gaps])
             pen = float(max(0.0, -gaps.min())) if gaps.size else 0.0
             raise RunFailure(
@@ -1212,7 +741,7 @@ class MortarStepper:
                 ok = cf.d > 0
                 g[cf.nodes[ok]] = gj[ok] / cf.d[ok]
             usable = np.zeros(ns, dtype=bool)
-            usable[cf.nodes[self._usable(cf, k)]] = True
+            usable[cf.nodes[p.usable(cf)]] = True
             pen = np.where(usable, -np.nan_to_num(g, nan=np.inf), -np.inf)
             max_pen = float(max(0.0, pen.max())) if ns else 0.0
             add(force, p.sb.name, f_s)
@@ -1230,7 +759,7 @@ class MortarStepper:
             results.append(PairResult(
                 slave=p.sb.name, master=p.mb.name, force=f_s.sum(axis=0),
                 contact_nodes=int(p.active.sum()), max_penetration=max_pen,
-                contact_area=self._contact_area(p, xs),
+                contact_area=p.contact_area(xs),
                 tensile=tensile_ratio(normal_forces[-1], actives[-1]), friction=rec))
         bodies = {}
         friction_data = {} if fr is None else fr.point_data(self)
@@ -1264,11 +793,3 @@ class MortarStepper:
             certificate=cert, pairs=tuple(results),
             contact=np.concatenate([p.active for p in self.pairs]))
 
-    def _contact_area(self, p: _Pair, xs: np.ndarray) -> float:
-        tri = p.fs[:, :3]
-        full = p.active[tri].all(axis=1)
-        if not full.any():
-            return 0.0
-        q = xs[tri[full]]
-        return float(0.5 * np.linalg.norm(np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]),
-                                          axis=1).sum())

@@ -40,9 +40,10 @@ from tetcontact.model import DEFORMABLE, RIGID, ContactPair, Problem
 from tetcontact.stepping.build import BodySet
 from tetcontact.stepping.certificate import StepCertificate, summary_entry
 from tetcontact.stepping.common import Timers, mean_edge_length
-from tetcontact.stepping.mortar import MortarStepper, MortarStepResult
+from tetcontact.stepping.mortar import MortarStepper
 from tetcontact.stepping.mortar_figures import MortarFigures
 from tetcontact.stepping.mortar_friction import FRICTION_COLUMNS
+from tetcontact.stepping.mortar_results import MortarStepResult
 from tetcontact.stepping.session import Fields, StepOutput
 
 __all__ = ["MortarRun", "history_header", "mortar_run"]
