@@ -5,6 +5,7 @@ line)."""
 
 from __future__ import annotations
 
+import dataclasses
 import textwrap
 from pathlib import Path
 
@@ -151,52 +152,26 @@ def test_a_load_controlled_body_touching_nothing_stops_the_run(tmp_path, capsys,
     assert words in line and "rigid body 'punch'" in line
 
 
-ROLLER = ('{ shape = "cylinder", base = [0.0, -0.01, 0.0201], axis = [0.0, 0.02, 0.0], '
-          'radius = 0.02, size = 0.004, refine = { point = [0.0, 0.0, 0.0], radius = 0.011, '
-          'size = 0.0012 } }')
+def test_a_turned_roller_sliding_on_a_block_carries_the_friction_moment():
+    """``validation.roller``: a rigid cylinder (R = 20 mm, axis along y) pressed 0.5 mm
+    into the block, then turned about its axis at 0.01 rad/s (0.2 mm of surface per step)
+    with mu = 0.3: every contact node slides, and the friction forces' moment about the
+    axis is mu F_n R to 1e-3 (F_n the sum of the normal nodal forces; measured -4.7e-4);
+    the normal forces on the faceted cylinder add a few per cent (their facets' normals
+    miss the axis; measured +4.2 %). ~10 s."""
+    from tetcontact.validation.roller import roller_checks, run_roller
 
-
-@pytest.mark.slow
-def test_a_turned_roller_sliding_on_a_block_carries_the_friction_moment(tmp_path):
-    """A rigid cylinder (R = 20 mm, axis along y) pressed 0.5 mm into the block, then
-    turned about its axis at 0.01 rad/s (0.2 mm of surface per step) with mu = 0.3: every
-    contact node slides, and the friction forces' moment about the axis is mu F_n R to
-    1e-3 (F_n the sum of the normal nodal forces); the normal forces on the faceted
-    cylinder add a few per cent (their facets' normals miss the axis)."""
-    from tetcontact.contact.project import project_to_surface
-    from tetcontact.contact.target import RigidTarget
-    from tetcontact.mesh.tetmesh import TetMesh
-    from tetcontact.model.rigid import Placement, rotation_matrix
-
-    mu, R, c0 = 0.3, 0.02, np.array([0.0, 0.0, 0.0201])
-    motion = ("center = [0.0, 0.0, 0.0201]\n"
-              "motion = { velocity = { x = 0.0, y = 0.0, z = [[0.0, -2.5e-4], [2.0, -2.5e-4], "
-              "[2.0, 0.0]] }, angular_velocity = { x = 0.0, y = [[0.0, 0.0], [2.0, 0.0], "
-              "[2.0, 0.01]], z = 0.0 } }")
-    text = case(motion, steps=5, formulation="coulomb", extra=f"friction = {mu}",
-                mesh=ROLLER).replace('"punch"', '"roller"')
-    res = run(tmp_path, text, "roller")
-    h = res.history
-    assert res.summary["friction"]["stick_nodes"] == 0  # gross sliding
-    np.testing.assert_allclose(h["roller_ry"], [0.0, 0.0, 0.01, 0.02, 0.03], atol=1e-15)
-    # the contact forces split into normal and tangential parts at the roller's surface
-    rb = res.body("roller").arrays(0)
-    target = RigidTarget(TetMesh(rb["points"], rb["cells"]))
-    pl = Placement(rotation_matrix([h[f"roller_r{c}"][-1] for c in "xyz"]), c0,
-                   np.array([h[f"roller_u{c}"][-1] for c in "xyz"]))
-    a = res.body("block").arrays(-1)
-    on = a["contact"].astype(bool)
-    f = a["contact_force"][on]
-    proj = project_to_surface(target, pl.to_body(a["deformed"][on]))
-    n, r = pl.rotate(proj.normals), pl.to_world(proj.points) - pl.point
-    lam = np.einsum("ij,ij->i", f, n)
-    ft = f - lam[:, None] * n
-    np.testing.assert_allclose(np.linalg.norm(ft, axis=1), mu * lam, rtol=1e-6)
-    friction_moment = -np.cross(r, ft).sum(axis=0)[1]
-    assert abs(friction_moment / (-mu * lam.sum() * R) - 1.0) < 1e-3
+    r = run_roller()
+    assert r.stick_nodes == 0 and r.contact_nodes > 0  # gross sliding
+    np.testing.assert_allclose(r.ry, [0.0, 0.0, 0.01, 0.02, 0.03], atol=1e-15)
+    assert r.cone <= 1e-6  # |f_t| = mu lambda at every contact node
+    assert abs(r.moment_error) < 1e-3
     # the history's moment is that of all the contact forces on the body
-    np.testing.assert_allclose(h["roller_my"][-1], -np.cross(r, f).sum(axis=0)[1], rtol=1e-9)
-    assert abs(h["roller_my"][-1] / (-mu * lam.sum() * R) - 1.0) < 0.05
+    assert r.history_moment == pytest.approx(r.total_moment, rel=1e-9)
+    assert abs(r.total_error) < 0.05
+    assert all(c.passed for c in roller_checks(r))
+    bad = dataclasses.replace(r, friction_moment=r.friction_moment * (1 + 2e-3))
+    assert not any(c.passed for c in roller_checks(bad))
 
 
 def test_a_force_controlled_run_resumed_equals_the_uninterrupted_one(tmp_path, stop_before_step):
