@@ -352,3 +352,4 @@ class ValidationData:
     thermal: Any = None  # validation.thermal_study.ThermalStudy
     rigid: Any = None  # validation.rigid_study.RigidStudy
     punch: Any = None  # validation.punch.PunchStudy
+    pairs: Any = None  # validation.pairs_study.PairsStudy

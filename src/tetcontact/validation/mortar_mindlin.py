@@ -22,6 +22,11 @@ Compared at the FE's own Q / (mu P) (P, Q the pair's normal and tangential force
 
 During the press the bodies deform alike on both sides (no relative slip by symmetry), so
 it runs with friction; the stick/slip sets start from the press.
+
+Acceptance (``mindlin_checks``, ``tetcontact validate``): at every tangential load a stick
+zone and a slipping rim, the stick radius within one element size of c
+(``STICK_TOL`` = 1 h) and the tangential compliance, the prescribed motion over Q, within
+``COMPLIANCE_TOL`` = 5 % of Mindlin + body's (shift / Q against shift / Q_ref).
 """
 
 from __future__ import annotations
@@ -39,7 +44,11 @@ from tetcontact.stepping.mortar import MortarOptions, MortarStepper
 from tetcontact.validation.hertz import E_MOD, R_SRC
 from tetcontact.validation.mindlin import body_tangential_compliance, hertz_radius
 
-__all__ = ["MortarMindlinRow", "MortarMindlinResult", "run_mortar_mindlin"]
+__all__ = ["COMPLIANCE_TOL", "STICK_TOL", "MortarMindlinRow", "MortarMindlinResult",
+           "mindlin_checks", "mindlin_lines", "run_mortar_mindlin"]
+
+STICK_TOL = 1.0  # |c_FE - c| in element sizes
+COMPLIANCE_TOL = 0.05  # |(shift / Q) / (shift / Q_ref) - 1|
 
 
 @dataclass(frozen=True)
@@ -68,6 +77,11 @@ class MortarMindlinRow:
     slip_nodes: int
     outer: int
     solves: int
+
+    @property
+    def compliance_error(self) -> float:
+        """(shift / Q) / (shift / Q_ref) - 1 = Q_ref / Q - 1."""
+        return float(self.Q_ref / self.Q - 1.0)
 
 
 @dataclass
@@ -146,3 +160,42 @@ def run_mortar_mindlin(fine: float = 0.0015, ratios=(0.25, 0.5, 0.75), mu: float
             slip_nodes=f.slip_nodes, outer=int(st.friction.outer), solves=res.iterations))
     out.seconds = time.perf_counter() - t0
     return out
+
+
+def mindlin_checks(r: MortarMindlinResult):
+    """The ``Check`` of the two hemispheres (module text): every row judged."""
+    from tetcontact.validation.checks import Check
+
+    stick = max(abs(w.c_fe - w.c_ref) for w in r.rows) / r.fine
+    comp = max(abs(w.compliance_error) for w in r.rows)
+    partial = all(w.stick_nodes > 0 and w.slip_nodes > 0 for w in r.rows)
+    return [Check(f"two deformable spheres with friction (Cattaneo-Mindlin, mortar), "
+                  f"h = {r.fine * 1e3:g} mm",
+                  bool(r.rows and partial and stick <= STICK_TOL and comp <= COMPLIANCE_TOL),
+                  f"stick radius within {stick:.2f} h of Mindlin's (limit {STICK_TOL:g} h), "
+                  f"tangential compliance within {comp:.1%} of Mindlin + body (limit "
+                  f"{COMPLIANCE_TOL:.0%}), Q/(mu P) = "
+                  + ", ".join(f"{w.ratio:.2f}" for w in r.rows)
+                  + ("" if partial else "; not every load in partial slip"))]
+
+
+def mindlin_lines(r: MortarMindlinResult) -> list[str]:
+    """The report's lines of the two hemispheres."""
+    L = ["**Two deformable spheres with friction** (`validation/mortar_mindlin.py`): two "
+         f"identical hemispheres (R = 50 mm, tet4, E = {E_MOD / 1e6:g} MPa, nu = {r.nu:g}, "
+         f"{r.fine * 1e3:g} mm within 14 mm of the contact, {r.nodes[0]} nodes each), mortar "
+         f"Coulomb friction mu = {r.mu:g}, pressed by d = {r.d * 1e3:g} mm (a = "
+         f"{r.a * 1e3:.2f} mm), then sheared with the approach held. Equal materials: "
+         "the normal and tangential problems uncouple and Mindlin's solution holds; c = "
+         "a (1 - Q/(mu P))^(1/3); Q_ref the tangential force of Mindlin + body at the "
+         "prescribed motion (the bodies' own shear compliance added); the compliance is "
+         "the motion over the force.\n",
+         "| Q/(mu P) | Q_ref/(mu P) | Q [N] | Q_ref [N] | compliance / reference - 1 | "
+         "c_FE [mm] | c [mm] | (c_FE - c) / h | stick / slip nodes |",
+         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for w in r.rows:
+        L.append(f"| {w.ratio:.3f} | {w.ratio_ref:.3f} | {w.Q:.3f} | {w.Q_ref:.3f} | "
+                 f"{w.compliance_error:+.2%} | {w.c_fe * 1e3:.2f} | {w.c_ref * 1e3:.2f} | "
+                 f"{(w.c_fe - w.c_ref) / r.fine:+.2f} | {w.stick_nodes} / {w.slip_nodes} |")
+    L.append("")
+    return L

@@ -26,6 +26,7 @@ from tetcontact.validation.finite_strain import finite_strain_lines
 from tetcontact.validation.hertz import E_MOD
 from tetcontact.validation.mortar_study import mortar_lines
 from tetcontact.validation.notes import FORMULATION_NOTES, HERTZ_NOTES, RIGID_NOTE
+from tetcontact.validation.pairs_study import pairs_lines
 from tetcontact.validation.punch import plot_punch_pressure, punch_lines
 from tetcontact.validation.rigid_study import rigid_lines
 from tetcontact.validation.thermal_study import thermal_lines
@@ -292,6 +293,9 @@ def render_report(data: ValidationData, out_dir: Path) -> Path:
         L.append("")
         L += punch_lines(data.punch)
         plot_punch_pressure(figs / "punch_pressure.png", data.punch)
+    if data.pairs is not None:
+        L.append("")
+        L += pairs_lines(data.pairs)
     L.append(f"\nTotal validation time: {data.seconds:.0f} s.\n")
     path = out_dir / "validation.md"
     path.write_text("\n".join(L))

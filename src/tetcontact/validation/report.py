@@ -23,6 +23,7 @@ from tetcontact.validation.checks import (
 )
 from tetcontact.validation.finite_strain import finite_strain_check, finite_strain_study
 from tetcontact.validation.mortar_study import mortar_checks, mortar_study
+from tetcontact.validation.pairs_study import pairs_checks, pairs_study
 from tetcontact.validation.punch import punch_checks, punch_study
 from tetcontact.validation.render import render_report
 from tetcontact.validation.rigid_study import rigid_checks, rigid_study
@@ -79,9 +80,12 @@ def run_cases(quick: bool, check: Callable[[Check | None], None]) -> cases.Valid
     punch = punch_study(quick)
     for c in punch_checks(punch):
         check(c)
+    pairs = pairs_study(quick)
+    for c in pairs_checks(pairs):
+        check(c)
     return cases.ValidationData(quick, tuple(patch), tuple(hertz), compliance, tb, poisson,
                                 convergence, time.perf_counter() - t0, fs, mortar, thermal,
-                                rigid, punch)
+                                rigid, punch, pairs)
 
 
 def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = False,
