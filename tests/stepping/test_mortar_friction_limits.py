@@ -128,10 +128,12 @@ def test_cattaneo_mindlin_between_two_hemispheres_coarse():
     and sheared to Q / (mu P) ~ 0.5: a stick zone and a slipping rim (7 and 3 nodes), Q
     within 5 % of Mindlin + body at the prescribed motion (measured -2.0 %), the stick
     radius within one element size (measured 0.8 mm)."""
-    from tetcontact.validation.mortar_mindlin import run_mortar_mindlin
+    from tetcontact.validation.mortar_mindlin import mindlin_checks, run_mortar_mindlin
 
     res = run_mortar_mindlin(fine=0.003, ratios=(0.5,))
     _check_mindlin(res.rows, 0.003, 0.05, 1.0)
+    # the check of ``tetcontact validate`` (quick mode: this run): compliance within 5 %
+    assert mindlin_checks(res)[0].passed, mindlin_checks(res)[0].detail
 
 
 @pytest.mark.slow
