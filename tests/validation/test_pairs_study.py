@@ -15,7 +15,7 @@ import pytest
 
 from tetcontact.validation import render, report
 from tetcontact.validation.ball_plates import ball_checks, ball_plates
-from tetcontact.validation.friction_pad import STEPS, PadCycle
+from tetcontact.validation.friction_pad import HOLD, SLIDE, STEPS, PadCycle, pad_checks
 from tetcontact.validation.mortar_mindlin import (
     MortarMindlinResult,
     MortarMindlinRow,
@@ -33,7 +33,7 @@ def ball():
 
 def test_the_ball_between_rigid_plates_is_the_stiff_plates_limit(ball):
     """Rigid plates against deformable ones: the forces differ by the plates' compliance,
-    linear in 1 / r (measured 5.1e-5 at 1e4, ten times that at 1e3)."""
+    linear in 1 / r (measured 5.13e-4 at 1e3, 5.12e-5 at 1e4)."""
     (c,) = ball_checks(ball)
     assert c.passed, c.detail
     d = ball.differences
@@ -60,15 +60,29 @@ def test_the_mindlin_check_judges_stick_radius_compliance_and_partial_slip():
         assert not mindlin_checks(bad)[0].passed
 
 
+def _pad(slide=-90.0, held=-90.0, excess=0.19) -> PadCycle:
+    """A pad record in contact to 5.5 s and off after, |F_t|/|F_n| = 0.3 = mu but for
+    ``slide`` (F_x at 4 s) and ``held`` (at 4.5 s); balanced for ``excess`` = 0.19 J."""
+    force = np.zeros((STEPS, 3))
+    force[:11] = [-90.0, 0.0, 300.0]
+    force[SLIDE, 0], force[HOLD[0], 0] = slide, held
+    return PadCycle(force, np.r_[np.full(11, 30), 0, 0], np.r_[np.zeros(8), 30, 30, 0, 0, 0],
+                    np.r_[np.zeros(7), 0.1, 0.0, 0.0, 0.01, 0.0, 0.0], 0.11, 0.3, 0.0, excess,
+                    0.0, np.ones(STEPS), np.full(STEPS, 4), 0, 1e-9)
+
+
+def test_the_pad_checks_judge_sliding_holding_and_the_balance():
+    assert all(c.passed for c in pad_checks(_pad()))
+    for bad, failed in ((_pad(slide=-90.0 * (1 - 2e-4)), 0), (_pad(held=-90.0 * (1 + 2e-6)), 0),
+                        (_pad(excess=0.19 + 1e-6), 1)):
+        assert [c.passed for c in pad_checks(bad)] == [failed == 1, failed == 0]
+
+
 def test_the_suite_runs_the_pairs_cases_and_the_report_shows_them(ball):
     src = inspect.getsource(report.run_cases)
     assert "pairs_checks(pairs)" in src and "pairs_study(quick)" in src
     assert "pairs_lines(data.pairs)" in inspect.getsource(render.render_report)
-    force = np.zeros((STEPS, 3))
-    force[:11] = [-90.0, 0.0, 300.0]
-    pad = PadCycle(force, np.r_[np.full(11, 30), 0, 0], np.r_[np.zeros(8), 30, 30, 0, 0, 0],
-                   np.r_[np.zeros(7), 0.1, 0.0, 0.0, 0.01, 0.0, 0.0], 0.11, 0.3, 0.0, 0.19,
-                   0.0, np.ones(STEPS), np.full(STEPS, 4), 0, 1e-9)
+    pad = _pad()
     roller = RollerRun(np.array([0.0, 0.01]), 7, 0, 61.0, -0.36597, -0.38, -0.38, 1e-9)
     study = PairsStudy(True, _mindlin(), pad, roller, ball, 40.0)
     checks = pairs_checks(study)
