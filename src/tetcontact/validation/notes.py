@@ -8,7 +8,8 @@ __all__ = ["FORMULATION_NOTES", "HERTZ_NOTES", "RIGID_NOTE"]
 #: where the rigid bodies that move or carry a load are validated (by the tests)
 RIGID_NOTE = ("A rigid body that moves or carries a load (motion equivalence, force control, "
               "a turned roller with friction): [validation_rigid.md](validation_rigid.md), "
-              "measured by tests/stepping/test_rigid_motion.py.\n")
+              "measured by tests/stepping/test_rigid_motion.py; the turned roller also "
+              "below, in \"Any bodies, any pairs\".\n")
 
 FORMULATION_NOTES = """## The frictionless formulation in brief
 
