@@ -22,8 +22,9 @@ stiffness (a compliance, linear in 1 / r, gives 10).
 
 E x 1e5 and 1e6 do not run (exit 3, the finite-strain Newton's cut-backs exhausted in step
 1, the residual stalled at 2.9e-9 / 3.3e-9 N against the tolerance 1e-10 max(||f_int||,
-mu h^2) = 2.6e-9 N): by estimate, the stiff upper plate's rigid translation u gives its
-f_int = K u a round-off of order eps |K| |u| per row (docs/validation_mortar.md). The
+mu h^2) = 2.6e-9 N): the stiff upper plate's rigid translation u gives its f_int = K u a
+round-off of order eps |K| |u| per row (measured ||K u|| 3.5e-9 / 3.7e-9 N at the failing
+sub-steps, 5.8e-10 N at 1e4: docs/validation_mortar.md). The
 quick mode runs the ball on 3 mm at r = 1e4, the full mode on 2 mm at r = 1e3 and 1e4.
 """
 
