@@ -1,7 +1,7 @@
 """tetcontact against CalculiX and Kratos on the same meshes (``benchmarks/run.py --peers``).
 
-Two problems (``problems.py``): ``neo``, the Neo-Hookean two balls of tet4 against CalculiX
-(``calculix.py``), and ``mortar``, two deformable hemispheres by dual mortar against
+Three problems (``problems.py``): ``neo`` and ``neo10``, the Neo-Hookean two balls of tet4
+and of tet10 against CalculiX's C3D4 and C3D10 (``calculix.py``), and ``mortar``, two deformable hemispheres by dual mortar against
 Kratos's ALM mortar (``kratos.py``) and CalculiX's surface-to-surface penalty contact.
 Each problem is exported once (scenario and meshes);
 tetcontact and each peer then run on it in child processes, one after the other, each at
@@ -90,9 +90,10 @@ def run_tetcontact(case: Case, work: Path, threads: int) -> dict:
 
 
 def run_calculix(case: Case, work: Path, threads: int, slave: str) -> dict:
-    """CalculiX on ``case`` (``neo``: the rigid target deck; ``mortar``: two bodies)."""
+    """CalculiX on ``case`` (``neo``, ``neo10``: the rigid target deck; ``mortar``: two
+    bodies)."""
     inp = work / f"{case.name}_ccx.inp"
-    if case.name == "neo":
+    if any(b.rigid for b in case.bodies):
         calculix.write_deck(case, inp)
         settings = calculix.settings(case)
     else:
@@ -143,12 +144,12 @@ def compare(tc: dict, peer: dict) -> dict:
 
 CCX = ("CalculiX", calculix.available, "ccx not on PATH")
 KRATOS = ("Kratos", kratos.available, f"no Kratos venv at {kratos.PYTHON}")
-PEERS = {"neo": [CCX], "mortar": [KRATOS, CCX]}  # the first: the issue's peer of each
+PEERS = {"neo": [CCX], "neo10": [CCX], "mortar": [KRATOS, CCX]}  # the first: the issue's peer of each
 
 
 def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
-              problems=("neo", "mortar"), keep: Path | None = None) -> dict:
-    """Both problems, tetcontact then its peer; prints one line per code and returns the
+              problems=("neo", "neo10", "mortar"), keep: Path | None = None) -> dict:
+    """Each problem, tetcontact then its peers; prints one line per code and returns the
     records (``{problem: {"case", "tetcontact", PEER, PEER + "_vs_tetcontact"}}``).
     ``keep``: the directory for the decks and outputs (default: a temporary one)."""
     results = {}

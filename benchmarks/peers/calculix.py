@@ -1,11 +1,14 @@
-"""CalculiX (``ccx``) deck of the Neo-Hookean two balls (peer problem ``neo``) and its run.
+"""CalculiX (``ccx``) deck of the Neo-Hookean two balls (peer problems ``neo``, ``neo10``)
+and of the two hemispheres (``mortar``), and their run.
 
 The deck, generated from the exported :class:`~peers.problems.Case` (same nodes, tets and
 driven nodes as tetcontact):
 
-- ball 2: C3D4, ``*HYPERELASTIC, NEO HOOKE`` with C10 = mu / 2, D1 = 2 / K (mu, K of
-  tetcontact's E, nu at small strain), so that both laws have the same small-strain
-  tangent. CalculiX's form is Abaqus's decoupled one, W = C10 (Ibar1 - 3) + (J - 1)^2 / D1
+- ball 2: C3D4 (``neo``) or C3D10 (``neo10``; tetcontact's tet10 nodes, Gmsh's order with
+  the mid-edge nodes on the edges 01, 12, 20, 03, 23, 13, renumbered to CalculiX's 01, 12,
+  20, 03, 13, 23 by :func:`ccx_cells`), ``*HYPERELASTIC, NEO HOOKE`` with C10 = mu / 2,
+  D1 = 2 / K (mu, K of tetcontact's E, nu at small strain), so that both laws have the
+  same small-strain tangent. CalculiX's form is Abaqus's decoupled one, W = C10 (Ibar1 - 3) + (J - 1)^2 / D1
   with Ibar1 = J^(-2/3) I1; tetcontact's is W = mu/2 (I1 - 3) - mu ln J + lambda/2 (ln J)^2.
   They agree to second order in the strain and differ at finite strain in how volume
   change enters (J^(-2/3) in the deviatoric part, (J - 1)^2 against (ln J)^2 in the
@@ -16,18 +19,18 @@ driven nodes as tetcontact):
   same triangulated sphere as tetcontact's rigid target, at the cost of one tet per
   surface triangle rather than the whole ball's mesh.
 - contact: ``NODE TO SURFACE`` (the slave is a node surface of all of ball 2's boundary
-  nodes, as tetcontact's node-to-surface), frictionless, penalty
-  ``PRESSURE-OVERCLOSURE=LINEAR`` with slope K = PENALTY_FACTOR E / h (h: ball 2's mean
-  surface edge; ten times the top of the CalculiX manual's 5-50 E / h: at 50 E / h the
-  smoke run's force came out 3-4 % below tetcontact's, at 500 E / h 0.3-0.4 %) and a tension
-  of SIGMA_INF Pa at large clearance (node-to-face needs one; its force is negligible).
+  nodes, tet10: corners and mid-edge nodes, as tetcontact's node-to-surface), frictionless,
+  penalty ``PRESSURE-OVERCLOSURE=LINEAR`` with slope K = PENALTY_FACTOR E / h (h: ball 2's
+  mean surface edge between corners, for tet4 and tet10 alike; ten times the top of the
+  CalculiX manual's 5-50 E / h: at 50 E / h the tet4 smoke run's force came out 3-4 %
+  below tetcontact's, at 500 E / h 0.3-0.4 %) and a tension of SIGMA_INF Pa at large clearance (node-to-face needs one; its force is negligible).
 - one ``*STEP, NLGEOM`` per tetcontact step: the driven nodes' total displacement at
   the step's end, ramped over the step, ``*STATIC`` with the whole step as the first
   increment and CalculiX's automatic cut-back (``INC`` = 1000), its default convergence
   controls (``*CONTROLS`` not set: residual tolerance 0.5 % of the mean force), SPOOLES
   (Debian's build), ``OMP_NUM_THREADS`` threads.
 - the two hemispheres (peer problem ``mortar``, :func:`write_mortar_deck`): both bodies
-  C3D4, ``*ELASTIC`` (E, nu), no NLGEOM (linear elasticity; CalculiX's contact still
+  C3D4 (the element of :func:`ccx_cells`), ``*ELASTIC`` (E, nu), no NLGEOM (linear elasticity; CalculiX's contact still
   works on the current positions, as tetcontact's mortar integrals); ``SURFACE TO
   SURFACE`` penalty contact (CalculiX's mortar-like integration over the slave faces),
   slave = tetcontact's slave's boundary faces, master = the other's, frictionless,
@@ -47,12 +50,30 @@ from pathlib import Path
 
 import numpy as np
 
-from peers.problems import Case, lame, mean_edge
+from peers.problems import Body, Case, lame, mean_edge
+from tetcontact.elements import ELEMENTS
 
 PENALTY_FACTOR = 500.0  # K = PENALTY_FACTOR * E / h [Pa/m]
 SIGMA_INF = 1.0  # [Pa] node-to-face tension at large clearance
 TARGET_E = 2.0e11  # [Pa] the held target tets' (irrelevant: every node is held)
 MIN_INC = 1e-6  # smallest increment, as a fraction of the step (CalculiX's floor)
+CCX_TYPE = {"tet4": "C3D4", "tet10": "C3D10"}  # CalculiX's element of tetcontact's
+# CalculiX's C3D10 (Abaqus's order): nodes 5-10 at the middle of the edges 1-2, 2-3, 3-1,
+# 1-4, 2-4, 3-4 (0-based below)
+CCX_TET10_EDGES = ((0, 1), (1, 2), (2, 0), (0, 3), (1, 3), (2, 3))
+
+
+def ccx_cells(body: Body) -> tuple[str, np.ndarray]:
+    """CalculiX's element type of ``body`` and its cells ``(m, 4 | 10)`` in CalculiX's node
+    order (0-based). tet10: the mid-edge nodes taken from tetcontact's element by the edge
+    each lies on (a wrong order would run and give a wrong stiffness, silently)."""
+    el = ELEMENTS[body.element]
+    if el.n_nodes == el.n_corners:
+        return CCX_TYPE[body.element], body.cells
+    edges = [frozenset(e) for e in el.edges.tolist()]
+    perm = list(range(el.n_corners)) + [el.n_corners + edges.index(frozenset(e))
+                                        for e in CCX_TET10_EDGES]
+    return CCX_TYPE[body.element], body.cells[:, perm]
 
 
 def available() -> str | None:
@@ -66,7 +87,8 @@ def settings(case: Case) -> dict:
     mu, lam = lame(src.E, src.nu)
     K = lam + 2.0 * mu / 3.0
     h = mean_edge(src)
-    return {"element": "C3D4", "nlgeom": True, "material": "*HYPERELASTIC, NEO HOOKE",
+    return {"element": CCX_TYPE[src.element], "nlgeom": True,
+            "material": "*HYPERELASTIC, NEO HOOKE",
             "C10": mu / 2.0, "D1": 2.0 / K, "contact": "NODE TO SURFACE, frictionless",
             "penalty": f"PRESSURE-OVERCLOSURE=LINEAR, K = {PENALTY_FACTOR:g} E/h",
             "K_Pa_per_m": PENALTY_FACTOR * src.E / h, "h_m": h, "sigma_inf_Pa": SIGMA_INF,
@@ -79,7 +101,7 @@ def mortar_settings(case: Case, slave: str) -> dict:
     """Every setting of the mortar deck (for the report)."""
     b = case.body(slave)
     h = mean_edge(b)
-    return {"element": "C3D4", "nlgeom": False, "material": "*ELASTIC",
+    return {"element": CCX_TYPE[b.element], "nlgeom": False, "material": "*ELASTIC",
             "contact": "SURFACE TO SURFACE, frictionless", "slave": slave,
             "penalty": f"PRESSURE-OVERCLOSURE=LINEAR, K = {PENALTY_FACTOR:g} E/h",
             "K_Pa_per_m": PENALTY_FACTOR * b.E / h, "h_m": h, "steps": case.steps,
@@ -91,9 +113,10 @@ _C3D4_FACES = ((0, 1, 2), (0, 3, 1), (1, 3, 2), (2, 3, 0))  # S1..S4
 
 
 def face_labels(cells: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each boundary triangle ``faces (k, 3)`` its tet (0-based, of ``cells (m, 4)``)
-    and CalculiX face number 1..4 (C3D4: S1 = 1-2-3, S2 = 1-4-2, S3 = 2-4-3, S4 = 3-4-1)."""
-    m = len(cells)
+    """For each boundary triangle ``faces (k, 3)`` its tet (0-based, of ``cells (m, 4 | 10)``,
+    the corners first) and CalculiX face number 1..4 (C3D4 and C3D10 alike, by the corners:
+    S1 = 1-2-3, S2 = 1-4-2, S3 = 2-4-3, S4 = 3-4-1)."""
+    m, cells = len(cells), cells[:, :4]
     allf = np.sort(np.concatenate([cells[:, f] for f in _C3D4_FACES]), axis=1)
     n = int(cells.max()) + 1
     k_all = (allf[:, 0] * n + allf[:, 1]) * n + allf[:, 2]
@@ -116,8 +139,9 @@ def write_mortar_deck(case: Case, path: Path, slave: str) -> None:
         ids = n0 + 1 + np.arange(len(b.points))
         L += ["*NODE, NSET=NALL"]
         L += _lines(ids, b.points, "%.13g")
-        body_lines += [f"*ELEMENT, TYPE=C3D4, ELSET=E{k}"]
-        body_lines += _lines(e0 + 1 + np.arange(len(b.cells)), b.cells + n0 + 1, "%d")
+        kind, cells = ccx_cells(b)
+        body_lines += [f"*ELEMENT, TYPE={kind}, ELSET=E{k}"]
+        body_lines += _lines(e0 + 1 + np.arange(len(cells)), cells + n0 + 1, "%d")
         el, fn = face_labels(b.cells, b.faces)
         body_lines += [f"*SURFACE, NAME=S{k}, TYPE=ELEMENT"]
         body_lines += [f"{e0 + 1 + e}, S{f}" for e, f in zip(el, fn, strict=True)]
@@ -155,7 +179,8 @@ def _set(name: str, ids: np.ndarray) -> list[str]:
 
 
 def write_deck(case: Case, path: Path) -> None:
-    """The ``ccx`` input of ``case`` (problem ``neo``) at ``path`` (``NAME.inp``)."""
+    """The ``ccx`` input of ``case`` (problems ``neo``, ``neo10``: a rigid target) at
+    ``path`` (``NAME.inp``)."""
     tgt = next(b for b in case.bodies if b.rigid)
     src = next(b for b in case.bodies if not b.rigid)
     s = settings(case)
@@ -171,8 +196,9 @@ def write_deck(case: Case, path: Path) -> None:
     L += _lines(np.arange(1, n_src + 1), src.points, "%.13g")
     L += _lines(t_id[t_nodes], tgt.points[t_nodes], "%.13g")
     L += [f"{centre_id}, %.13g, %.13g, %.13g" % tuple(centre)]
-    L += ["*ELEMENT, TYPE=C3D4, ELSET=BALL"]
-    L += _lines(np.arange(1, len(src.cells) + 1), src.cells + 1, "%d")
+    kind, cells = ccx_cells(src)
+    L += [f"*ELEMENT, TYPE={kind}, ELSET=BALL"]
+    L += _lines(np.arange(1, len(cells) + 1), cells + 1, "%d")
     # (a, c, b, centre): positive volume for an outward (a, b, c); face S1 is (a, c, b)
     f = t_id[tgt.faces]
     cone = np.c_[f[:, 0], f[:, 2], f[:, 1], np.full(len(f), centre_id)]

@@ -1,7 +1,11 @@
-"""The two peer problems, built from the examples' geometry, and their meshes exported.
+"""The peer problems, built from the examples' geometry, and their meshes exported.
 
 - ``neo``: ``examples/two_balls_neo_hookean.toml`` as it is (rigid ball 1, Neo-Hookean
   ball 2 of tet4, the right half of its surface driven -1 mm per step in x), figures off.
+- ``neo10``: the same with ``element = "tet10"`` (Gmsh's second-order sphere: mid-edge
+  nodes on the surface) and both balls at NEO10_SIZE (the issue's tet10 case: a tet10
+  mesh of the tet4 example's size would have about eight times its nodes); the rigid
+  target is meshed as tet4 (tetcontact uses only its corners and straight facets).
 - ``mortar``: two deformable hemispheres cut from the balls of
   ``examples/two_deformable_balls.toml`` (same centres, radius, element sizes, materials,
   tet4, steps): each ball's half that faces the other, its flat face (``"flat"``) at the
@@ -24,11 +28,15 @@ from pathlib import Path
 
 import numpy as np
 
+from tetcontact.elements import ELEMENTS
 from tetcontact.mesh.generate import Refinement
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = {"neo": ROOT / "examples" / "two_balls_neo_hookean.toml",
+            "neo10": ROOT / "examples" / "two_balls_neo_hookean.toml",
             "mortar": ROOT / "examples" / "two_deformable_balls.toml"}
+ELEMENT = {"neo": "tet4", "neo10": "tet10", "mortar": "tet4"}  # of the deformable bodies
+NEO10_SIZE = 0.012  # [m] neo10's element size of both balls (full run)
 SMOKE_SIZE = 0.012  # [m]
 SMOKE_STEPS = 2
 # smoke, mortar: element size [m] within a radius [m] of each pole (a few nodes across the
@@ -43,11 +51,15 @@ class Body:
     Attributes:
         name: The scenario's body name.
         points: ``(n, 3)`` [m] reference coordinates.
-        cells: ``(m, 4)`` tet4 corners (positive volume).
-        faces: ``(k, 3)`` boundary triangles, normals out of the body.
-        surface: ``(p,)`` boundary nodes.
+        cells: ``(m, 4)`` tet4 or ``(m, 10)`` tet10 nodes (positive volume), in
+            tetcontact's node order (``element``'s; tet10: Gmsh's, edges 01, 12, 20,
+            03, 23, 13).
+        faces: ``(k, 3)`` boundary triangles' corners, normals out of the body.
+        surface: ``(p,)`` boundary nodes (tet10: with the mid-edge nodes).
         groups: node groups of the mesh (e.g. ``"flat"``).
         rigid: True for the rigid, fixed target.
+        element: tetcontact's element name (``"tet4"``, ``"tet10"``; the rigid target's
+            mesh: ``"tet4"``).
         E, nu: [Pa], [-] (None for the rigid body).
         model: tetcontact's material model name (``"linear"``, ``"neo-hookean"``).
         driven_nodes: ``(d,)`` nodes with a prescribed motion (all three components).
@@ -61,6 +73,7 @@ class Body:
     surface: np.ndarray
     groups: dict
     rigid: bool = False
+    element: str = "tet4"
     E: float | None = None
     nu: float | None = None
     model: str = "linear"
@@ -90,13 +103,18 @@ def _fmt(v) -> str:
     return "[" + ", ".join(repr(float(x)) for x in v) + "]"
 
 
-def _neo_text(doc: dict, smoke: bool, steps: int | None) -> tuple[str, list[tuple]]:
+def _neo_text(doc: dict, smoke: bool, steps: int | None,
+              element: str) -> tuple[str, list[tuple]]:
+    """``neo`` (tet4, the example's sizes) and ``neo10`` (tet10, NEO10_SIZE)."""
     run, tgt, src = doc["run"], doc["target"], doc["source"]
-    h = lambda m: SMOKE_SIZE if smoke else m["size"]  # noqa: E731
+    full = NEO10_SIZE if element == "tet10" else None
+    h = lambda m: SMOKE_SIZE if smoke else full or m["size"]  # noqa: E731
+    order = ELEMENTS[element].order
     meshes = [("target", "sphere", dict(center=tgt["mesh"]["center"],
-                                        radius=tgt["mesh"]["radius"], size=h(tgt["mesh"]))),
+                                        radius=tgt["mesh"]["radius"], size=h(tgt["mesh"])), 1),
               ("source", "sphere", dict(center=src["mesh"]["center"],
-                                        radius=src["mesh"]["radius"], size=h(src["mesh"])))]
+                                        radius=src["mesh"]["radius"], size=h(src["mesh"])),
+               order)]
     b = src["boundary"][0]
     hs = b["select"]["halfspace"]
     dt, n = _steps(run, smoke, steps)
@@ -115,7 +133,7 @@ mesh = {{ file = "target.msh" }}
 [source]
 mesh = {{ file = "source.msh" }}
 material = {{ model = "{m['model']}", E = {m['E']!r}, nu = {m['nu']!r} }}
-element = "tet4"
+element = "{element}"
 
 [[source.boundary]]
 select = {{ surface = true, halfspace = {{ point = {_fmt(hs['point'])}, normal = {nrm} }} }}
@@ -131,7 +149,8 @@ def _steps(run: dict, smoke: bool, steps: int | None) -> tuple[float, int]:
     return dt, min(n, steps) if steps else n
 
 
-def _mortar_text(doc: dict, smoke: bool, steps: int | None) -> tuple[str, list[tuple]]:
+def _mortar_text(doc: dict, smoke: bool, steps: int | None,
+                 element: str) -> tuple[str, list[tuple]]:
     b1, b2 = doc["bodies"]
     c1, c2 = np.array(b1["mesh"]["center"]), np.array(b2["mesh"]["center"])
     ax = (c2 - c1) / np.linalg.norm(c2 - c1)  # ball 1 -> ball 2
@@ -142,7 +161,7 @@ def _mortar_text(doc: dict, smoke: bool, steps: int | None) -> tuple[str, list[t
         p = dict(center=list(c), radius=r, axis=list(a), size=h(b))
         if smoke:  # a few nodes across the first steps' contact patch
             p["refine"] = Refinement(tuple(c + r * a), SMOKE_REFINE[0], SMOKE_REFINE[1])
-        meshes.append((b["name"], "hemisphere", p))
+        meshes.append((b["name"], "hemisphere", p, ELEMENTS[element].order))
     dt, n = _steps(doc["run"], smoke, steps)
     parts = [f"[run]\ndt = {dt!r}\nsteps = {n}\nsnapshots = []\n"]
     for b in (b1, b2):
@@ -154,7 +173,7 @@ name = "{b['name']}"
 kind = "deformable"
 mesh = {{ file = "{b['name']}.msh" }}
 material = {{ E = {m['E']!r}, nu = {m['nu']!r} }}
-element = "tet4"
+element = "{element}"
 
 [[bodies.boundary]]
 select = {{ group = "flat" }}
@@ -170,7 +189,7 @@ def export(name: str, out: Path, smoke: bool = False, steps: int | None = None) 
     """Write problem ``name``'s scenario and meshes under ``out`` and read them back.
 
     Args:
-        name: ``"neo"`` or ``"mortar"``.
+        name: ``"neo"``, ``"neo10"`` or ``"mortar"``.
         out: An existing directory.
         smoke: Coarse meshes and 2 steps (module text).
         steps: At most this many steps (the same for every code); None: the example's.
@@ -181,18 +200,20 @@ def export(name: str, out: Path, smoke: bool = False, steps: int | None = None) 
     from tetcontact.stepping.setup import build_driven, build_mesh
 
     doc = tomllib.loads(EXAMPLES[name].read_text())
-    text, meshes = (_neo_text if name == "neo" else _mortar_text)(doc, smoke, steps)
-    for body, shape, params in meshes:
-        write_msh(generate_cached(shape, order=1, **params), out / f"{body}.msh")
+    make = _mortar_text if name == "mortar" else _neo_text
+    text, meshes = make(doc, smoke, steps, ELEMENT[name])
+    for body, shape, params, order in meshes:
+        write_msh(generate_cached(shape, order=order, **params), out / f"{body}.msh")
     path = out / f"{name}.toml"
     path.write_text(text)
     sc = load_scenario(path)
     bodies = []
     for spec in sc.bodies:
-        mesh = build_mesh(spec.mesh, 1, f"{spec.key}.mesh", path.name)
+        element = "tet4" if spec.solid is None else spec.solid.element  # as tetcontact's set-up
+        mesh = build_mesh(spec.mesh, ELEMENTS[element].order, f"{spec.key}.mesh", path.name)
         bd = compute_boundary(mesh)
-        b = Body(spec.name, mesh.points, mesh.cells[:, :4], bd.faces[:, :3], bd.nodes,
-                 dict(mesh.node_groups), rigid=spec.solid is None)
+        b = Body(spec.name, mesh.points, mesh.cells, bd.faces[:, :3], bd.nodes,
+                 dict(mesh.node_groups), rigid=spec.solid is None, element=element)
         if spec.solid is not None:
             s = spec.solid
             b.E, b.nu, b.model = s.E, s.nu, s.material_model
