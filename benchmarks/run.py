@@ -15,7 +15,7 @@ T_n / T_1 = 1 - p + p / n) and the time that fraction projects for 8 and 32 core
 
 ``--peers`` (docs/performance.md, "Peers"; ``make peers`` installs the peers) runs, in
 this invocation, tetcontact and its peers on the same meshes: the Neo-Hookean two balls
-(tet4) against CalculiX and two deformable hemispheres by mortar against Kratos
+(tet4 and tet10) against CalculiX and two deformable hemispheres by mortar against Kratos
 (``benchmarks/peers/``), each code's wall and CPU time, force per step and the ratios;
 written to ``benchmarks/peers_results.json`` unless ``--out`` is given. Without ``--only``
 it runs the peer comparison alone. ``--peers-steps N``: the first N steps only (every

@@ -1,11 +1,11 @@
 """tetcontact against CalculiX and Kratos on the same meshes (``benchmarks/run.py --peers``).
 
 Three problems (``problems.py``): ``neo`` and ``neo10``, the Neo-Hookean two balls of tet4
-and of tet10 against CalculiX's C3D4 and C3D10 (``calculix.py``), and ``mortar``, two deformable hemispheres by dual mortar against
-Kratos's ALM mortar (``kratos.py``) and CalculiX's surface-to-surface penalty contact.
-Each problem is exported once (scenario and meshes);
-tetcontact and each peer then run on it in child processes, one after the other, each at
-``threads`` threads. For each code: wall time, CPU time (the child's user + system time,
+and of tet10 against CalculiX's C3D4 and C3D10 (``calculix.py``), and ``mortar``, two
+deformable hemispheres by dual mortar against Kratos's ALM mortar (``kratos.py``) and
+CalculiX's surface-to-surface penalty contact. Each problem is exported once (scenario
+and meshes); tetcontact and each peer then run on it in child processes, one after the
+other, each at ``threads`` threads. For each code: wall time, CPU time (the child's user + system time,
 ``RUSAGE_CHILDREN``), the contact force per step (tetcontact: history.csv's force; a peer:
 minus the driven nodes' total reaction, which balances it), the load average before and
 after; and for each peer the ratios to tetcontact (time, CPU, force per step) and whether
@@ -144,7 +144,8 @@ def compare(tc: dict, peer: dict) -> dict:
 
 CCX = ("CalculiX", calculix.available, "ccx not on PATH")
 KRATOS = ("Kratos", kratos.available, f"no Kratos venv at {kratos.PYTHON}")
-PEERS = {"neo": [CCX], "neo10": [CCX], "mortar": [KRATOS, CCX]}  # the first: the issue's peer of each
+# the first of each: the issue's peer of that problem
+PEERS = {"neo": [CCX], "neo10": [CCX], "mortar": [KRATOS, CCX]}
 
 
 def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
@@ -162,7 +163,8 @@ def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
             rec = {"case": {"steps": case.steps, "dt": case.dt, "smoke": smoke,
                             "threads": threads,
                             "bodies": {b.name: {"nodes": len(b.points), "tets": len(b.cells),
-                                                "rigid": b.rigid} for b in case.bodies}}}
+                                                "element": b.element, "rigid": b.rigid}
+                                       for b in case.bodies}}}
             tc = rec["tetcontact"] = run_tetcontact(case, work, threads)
             _print(name, "tetcontact", tc)
             slave = tc.get("slave") or case.driven

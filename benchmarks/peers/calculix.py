@@ -4,39 +4,42 @@ and of the two hemispheres (``mortar``), and their run.
 The deck, generated from the exported :class:`~peers.problems.Case` (same nodes, tets and
 driven nodes as tetcontact):
 
-- ball 2: C3D4 (``neo``) or C3D10 (``neo10``; tetcontact's tet10 nodes, Gmsh's order with
-  the mid-edge nodes on the edges 01, 12, 20, 03, 23, 13, renumbered to CalculiX's 01, 12,
-  20, 03, 13, 23 by :func:`ccx_cells`), ``*HYPERELASTIC, NEO HOOKE`` with C10 = mu / 2,
-  D1 = 2 / K (mu, K of tetcontact's E, nu at small strain), so that both laws have the
-  same small-strain tangent. CalculiX's form is Abaqus's decoupled one, W = C10 (Ibar1 - 3) + (J - 1)^2 / D1
-  with Ibar1 = J^(-2/3) I1; tetcontact's is W = mu/2 (I1 - 3) - mu ln J + lambda/2 (ln J)^2.
-  They agree to second order in the strain and differ at finite strain in how volume
-  change enters (J^(-2/3) in the deviatoric part, (J - 1)^2 against (ln J)^2 in the
-  volumetric one); at nu = 0.49 (J within a few per cent of 1) the difference is far
-  below the discretisation's.
+- ball 2: C3D4 (``neo``) or C3D10 (``neo10``: tetcontact's tet10 nodes, in Gmsh's order
+  with the mid-edge nodes on the edges 01, 12, 20, 03, 23, 13, renumbered to CalculiX's
+  01, 12, 20, 03, 13, 23 by :func:`ccx_cells`; the Gmsh order as is folds the elements,
+  and ccx stops with "nonpositive jacobian"), ``*HYPERELASTIC, NEO HOOKE`` with
+  C10 = mu / 2, D1 = 2 / K (mu, K of tetcontact's E, nu at small strain), so that both
+  laws have the same small-strain tangent. CalculiX's form is Abaqus's decoupled one,
+  W = C10 (Ibar1 - 3) + (J - 1)^2 / D1 with Ibar1 = J^(-2/3) I1; tetcontact's is
+  W = mu/2 (I1 - 3) - mu ln J + lambda/2 (ln J)^2. They agree to second order in the
+  strain and differ at finite strain in how volume change enters (J^(-2/3) in the
+  deviatoric part, (J - 1)^2 against (ln J)^2 in the volumetric one); at nu = 0.49 (J
+  within a few per cent of 1) the difference is far below the discretisation's.
 - ball 1 (rigid, fixed): its boundary triangles, each closed into a tet with the ball's
-  centre (``TARGET`` elements, every node held), so that CalculiX's master surface is the
-  same triangulated sphere as tetcontact's rigid target, at the cost of one tet per
-  surface triangle rather than the whole ball's mesh.
+  centre (``TARGET`` elements, C3D4, every node held), so that CalculiX's master surface
+  is the same triangulated sphere as tetcontact's rigid target, at the cost of one tet
+  per surface triangle rather than the whole ball's mesh.
 - contact: ``NODE TO SURFACE`` (the slave is a node surface of all of ball 2's boundary
-  nodes, tet10: corners and mid-edge nodes, as tetcontact's node-to-surface), frictionless,
-  penalty ``PRESSURE-OVERCLOSURE=LINEAR`` with slope K = PENALTY_FACTOR E / h (h: ball 2's
-  mean surface edge between corners, for tet4 and tet10 alike; ten times the top of the
-  CalculiX manual's 5-50 E / h: at 50 E / h the tet4 smoke run's force came out 3-4 %
-  below tetcontact's, at 500 E / h 0.3-0.4 %) and a tension of SIGMA_INF Pa at large clearance (node-to-face needs one; its force is negligible).
+  nodes, tet10: corners and mid-edge nodes, as tetcontact's node-to-surface),
+  frictionless, penalty ``PRESSURE-OVERCLOSURE=LINEAR`` with slope K = PENALTY_FACTOR
+  E / h (h: ball 2's mean surface edge between corners, the same rule for tet4 and
+  tet10; ten times the top of the CalculiX manual's 5-50 E / h: at 50 E / h the smoke
+  forces came out 3-4 % (tet4) and 1.7-2.5 % (tet10) below tetcontact's, at 500 E / h
+  0.3-0.4 % and 0.14-0.18 %) and a tension of SIGMA_INF Pa at large clearance
+  (node-to-face needs one; its force is negligible).
 - one ``*STEP, NLGEOM`` per tetcontact step: the driven nodes' total displacement at
   the step's end, ramped over the step, ``*STATIC`` with the whole step as the first
   increment and CalculiX's automatic cut-back (``INC`` = 1000), its default convergence
   controls (``*CONTROLS`` not set: residual tolerance 0.5 % of the mean force), SPOOLES
   (Debian's build), ``OMP_NUM_THREADS`` threads.
 - the two hemispheres (peer problem ``mortar``, :func:`write_mortar_deck`): both bodies
-  C3D4 (the element of :func:`ccx_cells`), ``*ELASTIC`` (E, nu), no NLGEOM (linear elasticity; CalculiX's contact still
-  works on the current positions, as tetcontact's mortar integrals); ``SURFACE TO
-  SURFACE`` penalty contact (CalculiX's mortar-like integration over the slave faces),
-  slave = tetcontact's slave's boundary faces, master = the other's, frictionless,
-  ``PRESSURE-OVERCLOSURE=LINEAR`` with K = PENALTY_FACTOR E / h (h: the slave's mean
-  surface edge); every flat-face DOF prescribed; steps, increments, controls and solver
-  as above.
+  C3D4 (the element of :func:`ccx_cells`), ``*ELASTIC`` (E, nu), no NLGEOM (linear
+  elasticity; CalculiX's contact still works on the current positions, as tetcontact's
+  mortar integrals); ``SURFACE TO SURFACE`` penalty contact (CalculiX's mortar-like
+  integration over the slave faces), slave = tetcontact's slave's boundary faces,
+  master = the other's, frictionless, ``PRESSURE-OVERCLOSURE=LINEAR`` with K =
+  PENALTY_FACTOR E / h (h: the slave's mean surface edge); every flat-face DOF
+  prescribed; steps, increments, controls and solver as above.
 - numbers: 13 significant digits (CalculiX reads fields of at most 20 characters).
 - output: ``*NODE PRINT, TOTALS=ONLY`` of RF on the driven nodes each step: the reaction
   balances the contact force (no other load acts).

@@ -1,5 +1,5 @@
 """``benchmarks/run.py --peers --smoke``: tetcontact, CalculiX and Kratos on the same coarse
-meshes (docs/performance.md, "Peers"). Slow: three codes, two problems (about 30 s)."""
+meshes (docs/performance.md, "Peers"). Slow: three codes, three problems (about a minute)."""
 
 from __future__ import annotations
 
@@ -49,6 +49,15 @@ def test_neo_hookean_against_calculix(smoke):
     if not calculix.available():
         pytest.skip("ccx is not installed (make peers)")
     _check(smoke["json"]["neo"], "CalculiX")
+
+
+def test_neo_hookean_tet10_against_calculix(smoke):
+    if not calculix.available():
+        pytest.skip("ccx is not installed (make peers)")
+    rec = smoke["json"]["neo10"]
+    _check(rec, "CalculiX")
+    assert rec["CalculiX"]["settings"]["element"] == "C3D10"
+    assert rec["case"]["bodies"]["source"]["element"] == "tet10"
 
 
 def test_mortar_against_kratos(smoke):
