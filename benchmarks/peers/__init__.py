@@ -5,13 +5,13 @@ and of tet10 against CalculiX's C3D4 and C3D10 (``calculix.py``), and ``mortar``
 deformable hemispheres by dual mortar against Kratos's ALM mortar (``kratos.py``) and
 CalculiX's surface-to-surface penalty contact. Each problem is exported once (scenario
 and meshes); tetcontact and each peer then run on it in child processes, one after the
-other, each at ``threads`` threads. For each code: wall time, CPU time (the child's user + system time,
-``RUSAGE_CHILDREN``), the contact force per step (tetcontact: history.csv's force; a peer:
-minus the driven nodes' total reaction, which balances it), the load average before and
-after; and for each peer the ratios to tetcontact (time, CPU, force per step) and whether
-the forces agree within AGREE (the relative difference the two discretisations of the
-same mesh leave: contact enforcement, material form; measured in docs/performance.md,
-"Peers"). A peer that is not installed is skipped with one line.
+other, each at ``threads`` threads. For each code: wall time, CPU time (the child's user +
+system time, ``RUSAGE_CHILDREN``), the contact force per step (tetcontact: history.csv's
+force; a peer: minus the driven nodes' total reaction, which balances it), the load
+average before and after; and for each peer the ratios to tetcontact (time, CPU, force
+per step) and whether the forces agree within AGREE (the relative difference the two
+discretisations of the same mesh leave: contact enforcement, material form; measured in
+docs/performance.md, "Peers"). A peer that is not installed is skipped with one line.
 """
 
 from __future__ import annotations

@@ -17,7 +17,8 @@ and reads it back through tetcontact's own scenario and set-up path
 (``load_scenario``, ``build_mesh``, ``build_driven``), so that tetcontact and every peer
 see the same points, tets and driven DOFs. ``smoke``: element size 12 mm, 2 steps of
 twice the example's dt (the first presses by about 1 mm, the second by 3 mm); the
-hemispheres refined to 4 mm near their poles.
+hemispheres refined to 4 mm near their poles; ``neo10``'s smoke meshes are its full ones
+(12 mm), only the steps differ.
 """
 
 from __future__ import annotations
