@@ -60,6 +60,9 @@ PENALTY_FACTOR = 500.0  # K = PENALTY_FACTOR * E / h [Pa/m]
 SIGMA_INF = 1.0  # [Pa] node-to-face tension at large clearance
 TARGET_E = 2.0e11  # [Pa] the held target tets' (irrelevant: every node is held)
 MIN_INC = 1e-6  # smallest increment, as a fraction of the step (CalculiX's floor)
+# every step's *STATIC data line: the whole step as the first increment, the step's time
+# period 1, so that step k ends at total time k (read_forces relies on it)
+STATIC_LINE = f"1., 1., {MIN_INC:g}, 1."
 CCX_TYPE = {"tet4": "C3D4", "tet10": "C3D10"}  # CalculiX's element of tetcontact's
 # CalculiX's C3D10 (Abaqus's order): nodes 5-10 at the middle of the edges 1-2, 2-3, 3-1,
 # 1-4, 2-4, 3-4 (0-based below)
@@ -161,7 +164,7 @@ def write_mortar_deck(case: Case, path: Path, slave: str) -> None:
           "*CONTACT PAIR, INTERACTION=SI, TYPE=SURFACE TO SURFACE", f"S{ks}, S{km}"]
     drv = next(k for k, b in enumerate(case.bodies, start=1) if b.name == case.driven)
     for k in range(1, case.steps + 1):
-        L += ["*STEP, INC=1000", "*STATIC, SOLVER=SPOOLES", f"1., 1., {MIN_INC:g}, 1.",
+        L += ["*STEP, INC=1000", "*STATIC, SOLVER=SPOOLES", STATIC_LINE,
               "*BOUNDARY"]
         for _, ids, vel in driven:
             u = vel * (k * case.dt)
@@ -227,7 +230,7 @@ def write_deck(case: Case, path: Path) -> None:
     for k in range(1, case.steps + 1):
         u = src.driven_velocity * (k * case.dt)
         L += ["*STEP, NLGEOM, INC=1000", "*STATIC, SOLVER=SPOOLES",
-              f"1., 1., {MIN_INC:g}, 1.", "*BOUNDARY"]
+              STATIC_LINE, "*BOUNDARY"]
         L += [f"{i}, {c + 1}, {c + 1}, {u[j, c]:.13g}"
               for j, i in enumerate(ids) for c in range(3)]
         L += ["*NODE PRINT, NSET=DRIVEN, TOTALS=ONLY", "RF", "*END STEP"]
@@ -235,15 +238,19 @@ def write_deck(case: Case, path: Path) -> None:
 
 
 _TOTAL = re.compile(r"total force \(fx,fy,fz\) for set (DRIVEN|D\d) and time\s+(\S+)")
+_END_OF_STEP = 1e-9  # |total time - k| below which a block is the end of step k
 
 
 def read_forces(dat: Path) -> list[list[float]]:
     """The driven nodes' total reaction (fx, fy, fz) [N] at the end of each step, from
-    ``NAME.dat`` (one block per step, in order)."""
+    ``NAME.dat``. ccx writes a block after every converged increment (``*NODE PRINT``'s
+    frequency 1): a step that cut back has several; the end of step k is the block at total
+    time k (STATIC_LINE)."""
     lines = dat.read_text().splitlines()
     out = []
     for i, line in enumerate(lines):
-        if _TOTAL.search(line):
+        m = _TOTAL.search(line)
+        if m and abs(float(m.group(2)) - round(float(m.group(2)))) < _END_OF_STEP:
             vals = next(x for x in lines[i + 1:] if x.strip()).split()
             out.append([float(v) for v in vals[-3:]])
     return out

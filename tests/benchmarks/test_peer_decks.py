@@ -1,6 +1,7 @@
 """The CalculiX decks' element numbering (benchmarks/peers/calculix.py): tetcontact's tet10
 (Gmsh's node order) written as CalculiX's C3D10 with each mid-edge node where CalculiX
-expects it. Fast: one hand-made element, no mesh generation, no ccx."""
+expects it, and the forces read from ccx's .dat at the end of each step. Fast: one hand-made
+element, a hand-written .dat, no mesh generation, no ccx."""
 
 from __future__ import annotations
 
@@ -55,3 +56,12 @@ def test_tet4_cells_pass_unchanged_and_faces_use_corners():
     for body in (b, t4):
         el, fn = calculix.face_labels(body.cells, body.faces)
         assert el.tolist() == [0] and fn.tolist() == [1]
+
+
+def test_forces_read_at_the_end_of_each_step_only(tmp_path):
+    # ccx prints a block after every increment: step 2 cut back (times 1.25, 1.5, 2)
+    block = " total force (fx,fy,fz) for set DRIVEN and time  {t:.7E}\n\n   {f:.6E} 0. 1.\n\n"
+    dat = tmp_path / "x.dat"
+    dat.write_text("".join(block.format(t=t, f=f) for t, f in
+                           ((1.0, -10.0), (1.25, -20.0), (1.5, -30.0), (2.0, -40.0))))
+    assert calculix.read_forces(dat) == [[-10.0, 0.0, 1.0], [-40.0, 0.0, 1.0]]
