@@ -65,6 +65,43 @@ velocity = {{ x = 0.0, y = 0.0, z = -6e-4 }}
 """
 
 
+def plate_case(material: str = "") -> str:
+    """A load-controlled rigid plate (a z force, then moved along x) on a block with
+    Coulomb friction (tests/stepping/test_rigid_load_friction.py's case, coarser);
+    ``material``: more fields of the block's material (``', model = "neo-hookean"'``).
+    The plate is flat: its facets share one normal, so a node's closest point on an
+    edge between two of them has one normal whichever facet the search returns."""
+    bottom = "{ point = [0.0, 0.0, -0.02], normal = [0.0, 0.0, -1.0] }"
+    return f"""
+[run]
+dt = 1.0
+steps = 4
+
+[[bodies]]
+name = "punch"
+kind = "rigid"
+mesh = {{ shape = "box", lower = [-0.03, -0.03, 0.0005], upper = [0.03, 0.03, 0.005], size = 0.01 }}
+motion = {{ velocity = {{ x = [[0.0, 0.0], [2.0, 0.0], [2.0, 1e-3]], y = 0.0 }} }}
+load = {{ force = {{ z = [[0.0, 0.0], [1.0, -50.0], [4.0, -200.0]] }} }}
+
+[[bodies]]
+name = "block"
+kind = "deformable"
+mesh = {{ shape = "box", lower = [-0.02, -0.02, -0.02], upper = [0.02, 0.02, 0.0], size = 0.008 }}
+material = {{ E = 1.0e7, nu = 0.3{material} }}
+element = "tet4"
+
+[[bodies.boundary]]
+select = {{ surface = true, halfspace = {bottom} }}
+velocity = {{ x = 0.0, y = 0.0, z = 0.0 }}
+
+[[contact]]
+pair = ["block", "punch"]
+formulation = "frictionless"
+friction = 0.3
+"""
+
+
 def environment() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(SRC) + os.pathsep + env.get("PYTHONPATH", "")

@@ -1,7 +1,8 @@
 """What runs under ``mpirun`` beyond the agreement test's cases, on 2 ranks against the
-serial run: a surface load (``[[source.load]]`` pressure) in the one-body path, and a
-rigid body that moves (prescribed velocity) or is load-controlled against a deformable
-block (``frictionless``: the rigid body's placement is the same decision on every
+serial run: a surface load (``[[source.load]]`` pressure) in the one-body path, Coulomb
+friction at small strain (a hemisphere pressed and slid), and a rigid body that moves
+(prescribed velocity) or is load-controlled against a deformable block, frictionless
+and with Coulomb friction (the rigid body's placement is the same decision on every
 rank); the forces of history.csv agree to 1e-6 of the largest, the contact sets are
 identical at every step (read back through the ``.pvtu`` pieces), the final positions
 to 1e-9 m."""
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from mpi_launch import error_lines, requires_mpi, run, scenario_text
+from mpi_launch import error_lines, plate_case, requires_mpi, run, scenario_text
 
 import tetcontact
 
@@ -86,12 +87,12 @@ BLOCK = ('{ shape = "box", lower = [-0.02, -0.02, -0.02], upper = [0.02, 0.02, 0
 BOTTOM = "{ point = [0.0, 0.0, -0.02], normal = [0.0, 0.0, -1.0] }"
 
 
-def _rigid_case(rigid: str) -> str:
+def _rigid_case(rigid: str, friction: float = 0.0, steps: int = 3) -> str:
     """A rigid sphere 0.5 mm above an elastic block held at its bottom."""
     return f"""
 [run]
 dt = 1.0
-steps = 3
+steps = {steps}
 
 [[bodies]]
 name = "punch"
@@ -113,6 +114,7 @@ velocity = {{ x = 0.0, y = 0.0, z = 0.0 }}
 [[contact]]
 pair = ["block", "punch"]
 formulation = "frictionless"
+friction = {friction}
 """
 
 
@@ -127,3 +129,25 @@ def test_rigid_body_two_ranks_agree_with_serial(tmp_path, rigid):
     # the rigid body's series (a moving body) is written whole by rank 0
     assert all(f.suffix == ".vtu" for f in tetcontact.read_results(tmp_path / "two")
                .body("punch").files)
+
+
+@pytest.mark.slow
+def test_coulomb_two_ranks_agree_with_serial(tmp_path):
+    """Small-strain Coulomb friction (the linear stepper's stick/slip and slip bound on
+    2 ranks): the hemisphere pressed 0.6 mm a step and slid 0.2 mm a step along x."""
+    text = scenario_text("coulomb", "tet4", steps=3).replace(
+        "steps = 3\n", "steps = 3\nfriction = 0.3\n", 1).replace(
+        "velocity = { x = 0.0,", "velocity = { x = 2e-4,")
+    ref = _agree(tmp_path, text)
+    F = np.column_stack([ref.history[f"force_{c}"] for c in "xyz"])
+    assert np.abs(F[-1, 0]) > 0.05 * np.abs(F[-1, 2])  # it slides: a tangential force
+
+
+@pytest.mark.slow
+def test_loaded_rigid_body_with_friction_two_ranks_agree_with_serial(tmp_path):
+    """A load-controlled rigid plate (a z force) slid along x on a linear-elastic block
+    with Coulomb friction: the load control's condensation with the tangential law on 2
+    ranks (the Neo-Hookean block's twin: tests/mpi/test_mpi_finite_strain.py)."""
+    ref = _agree(tmp_path, plate_case(), body="block")
+    fx, fz = (ref.history[_col(ref.history, f"force_{c}")][-1] for c in "xz")
+    assert abs(fx) > 0.05 * abs(fz)  # the friction force carries the slide

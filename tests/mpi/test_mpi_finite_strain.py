@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mpi_launch import error_lines, requires_mpi, run, scenario_text, wrapper
+from mpi_launch import error_lines, plate_case, requires_mpi, run, scenario_text, wrapper
 
 import tetcontact
 
@@ -54,37 +54,6 @@ velocity = { x = 0.0, y = 0.0, z = -5e-4 }
 """
 
 
-# a load-controlled rigid plate (a z force, then moved along x) on a Neo-Hookean block
-# with Coulomb friction (tests/stepping/test_rigid_load_friction.py's case, coarser)
-PLATE = """
-[run]
-dt = 1.0
-steps = 4
-
-[[bodies]]
-name = "punch"
-kind = "rigid"
-mesh = { shape = "box", lower = [-0.03, -0.03, 0.0005], upper = [0.03, 0.03, 0.005], size = 0.01 }
-motion = { velocity = { x = [[0.0, 0.0], [2.0, 0.0], [2.0, 1e-3]], y = 0.0 } }
-load = { force = { z = [[0.0, 0.0], [1.0, -50.0], [4.0, -200.0]] } }
-
-[[bodies]]
-name = "block"
-kind = "deformable"
-mesh = { shape = "box", lower = [-0.02, -0.02, -0.02], upper = [0.02, 0.02, 0.0], size = 0.008 }
-material = { E = 1.0e7, nu = 0.3, model = "neo-hookean" }
-element = "tet4"
-
-[[bodies.boundary]]
-select = { surface = true, halfspace = { point = [0.0, 0.0, -0.02], normal = [0.0, 0.0, -1.0] } }
-velocity = { x = 0.0, y = 0.0, z = 0.0 }
-
-[[contact]]
-pair = ["block", "punch"]
-formulation = "frictionless"
-friction = 0.3
-"""
-
 # every rank records the rows of its Total-Lagrangian operator and per-cell output
 RECORD_ROWS = """
 import json, pathlib
@@ -105,7 +74,7 @@ def _case(case: str) -> str:
     if case == "block":
         return BLOCK
     if case == "plate":
-        return PLATE
+        return plate_case(', model = "neo-hookean"')
     text = scenario_text("frictionless", "tet4", steps=3, material=NEO)
     if case == "hemisphere-coulomb":  # pressed, then slid 0.2 mm a step along x
         text = text.replace('steps = 3\n', 'steps = 3\nfriction = 0.3\n', 1).replace(

@@ -29,8 +29,12 @@ pytestmark = requires_mpi
 HEMI = 'shape = "hemisphere", radius = 0.02'
 
 
-def _case(low_kind: str, element: str) -> str:
-    low_solid = ("" if low_kind == "rigid" else f"""
+def _case(low_kind: str, element: str, variant: str = "") -> str:
+    """The two hemispheres; ``variant`` "moving": the rigid low body moves up 2e-4 m/s
+    (the upper one still driven down), "loaded": an inward pressure on the upper body's
+    curved face (its contact side)."""
+    low_solid = (("motion = { velocity = { z = 2e-4 } }\n" if variant == "moving" else "")
+                 if low_kind == "rigid" else f"""
 material = {{ E = 1.0e7, nu = 0.3 }}
 element = "{element}"
 
@@ -61,6 +65,7 @@ element = "{element}"
 select = {{ group = "flat" }}
 velocity = {{ x = 0.0, y = 0.0, z = -8e-4 }}
 
+{LOAD if variant == "loaded" else ""}
 [[contact]]
 pair = ["low", "up"]
 formulation = "mortar"
@@ -68,16 +73,28 @@ slave = "up"
 """
 
 
-CASES = [pytest.param("deformable", "tet4", id="two-deformable-tet4"),
-         pytest.param("rigid", "tet4", id="rigid-master-tet4"),
-         pytest.param("deformable", "tet10", id="two-deformable-tet10",
+LOAD = """
+[[bodies.load]]
+select = { group = "curved" }
+pressure = [[0.0, 0.0], [3.0, 2.0e4]]
+"""
+
+
+CASES = [pytest.param("deformable", "tet4", "", id="two-deformable-tet4"),
+         pytest.param("rigid", "tet4", "", id="rigid-master-tet4"),
+         pytest.param("rigid", "tet4", "moving", id="moving-rigid-master-tet4",
+                      marks=pytest.mark.slow),
+         pytest.param("deformable", "tet4", "loaded", id="surface-load-tet4",
+                      marks=pytest.mark.slow),
+         pytest.param("deformable", "tet10", "", id="two-deformable-tet10",
                       marks=pytest.mark.slow)]
 
 
-@pytest.mark.parametrize(("low_kind", "element"), CASES)
-def test_mortar_two_ranks_agree_with_serial(tmp_path: Path, low_kind: str, element: str):
+@pytest.mark.parametrize(("low_kind", "element", "variant"), CASES)
+def test_mortar_two_ranks_agree_with_serial(tmp_path: Path, low_kind: str, element: str,
+                                            variant: str):
     scenario = tmp_path / "case.toml"
-    scenario.write_text(_case(low_kind, element))
+    scenario.write_text(_case(low_kind, element, variant))
     res = {}
     for label, ranks in (("serial", None), ("petsc2", 2)):
         out = tmp_path / label
