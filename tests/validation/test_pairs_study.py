@@ -27,23 +27,27 @@ from tetcontact.validation.roller import RollerRun
 
 @pytest.fixture(scope="module")
 def ball():
-    """The ball on 3 mm against plates of E x 1e3 and 1e4 (three short runs)."""
-    return ball_plates(0.003, (1e3, 1e4))
+    """The ball on 3 mm against plates of E x 1e3, 1e4 and 1e6 (four short runs)."""
+    return ball_plates(0.003, (1e3, 1e4, 1e6))
 
 
 def test_the_ball_between_rigid_plates_is_the_stiff_plates_limit(ball):
     """Rigid plates against deformable ones: the forces differ by the plates' compliance,
-    linear in 1 / r (measured 5.13e-4 at 1e3, 5.12e-5 at 1e4)."""
+    linear in 1 / r (measured 5.13e-4 at 1e3, 5.12e-5 at 1e4), down to the search
+    tolerance's floor (2.6e-6 at 1e6: the plates 1e6 times stiffer than the ball run,
+    which stopped with exit 3 before the mean translation left a linear body's
+    internal force and Newton accepted an increment at the round-off of u)."""
     (c,) = ball_checks(ball)
     assert c.passed, c.detail
     d = ball.differences
     assert d[1] <= 1e-4 and 5.0 < d[0] / d[1] < 20.0
+    assert d[2] <= 1e-5
     assert ball.balance <= 1e-8 and ball.contact_nodes[-1].min() >= 3
     # the rigid master's force: the upper pair presses down, the lower one up
     assert ball.rigid[-1, 0, 2] > 30.0 and ball.rigid[-1, 1, 2] < -30.0
     off = dataclasses.replace(ball, deformable=ball.deformable * (1.0 + 3e-4))
     assert not ball_checks(off)[0].passed
-    flat = dataclasses.replace(ball, deformable=np.stack([ball.deformable[1]] * 2))
+    flat = dataclasses.replace(ball, deformable=np.stack([ball.deformable[1]] * 3))
     assert not ball_checks(flat)[0].passed  # no fall with the stiffness
 
 

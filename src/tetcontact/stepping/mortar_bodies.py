@@ -27,7 +27,13 @@ at a quadrature point is halved (at most ``LINE_SEARCH_HALVINGS`` times, then
 
 at every DOF that is not driven (``stepping/finite_strain.py``'s tolerances, 1e-10 and
 1e-8; mu the largest shear modulus of the finite-strain bodies, h the smallest pair's
-mean edge length). As the constraints are linear in u for fixed integrals and lambda
+mean edge length), or, when the increment is at the round-off of u itself
+(``||du||_inf <= ROUNDOFF_INCREMENT eps ||u||_inf``: Newton cannot move u any further),
+with ``||r||_2`` within ``ROUNDOFF_RESIDUAL`` times the residual tolerance: a linear body
+far stiffer than the others computes its internal force with a round-off of about eps
+times the stiffness ratio times the force (measured: 1.1e-10 of ||f_int|| with a plate
+1e6 times stiffer than the ball it presses), above 1e-10 from a ratio of ~5e5 on.
+As the constraints are linear in u for fixed integrals and lambda
 enters linearly, r is quadratic in the increment: Newton converges quadratically
 (tested). The search then recomputes the integrals and updates the set as before.
 
@@ -92,6 +98,13 @@ from tetcontact.stepping.finite_strain import (
 from tetcontact.stepping.state_io import Count, Layout
 
 __all__ = ["STATE", "MortarBodies", "NewtonFailure"]
+
+#: Machine epsilon of the iterates.
+EPS = float(np.finfo(np.float64).eps)
+#: Newton's increment at the round-off of u: at most this many eps of ||u||_inf.
+ROUNDOFF_INCREMENT = 64.0
+#: With such an increment, the residual accepted up to this factor of its tolerance.
+ROUNDOFF_RESIDUAL = 100.0
 
 #: The saved state of a system with a finite-strain body (``stepping/state_io.py``,
 #: part of the mortar stepper's): its sub-step and cut-backs (older states: none).
@@ -177,7 +190,7 @@ class MortarBodies:
         """
         if not self.tl:
             return self.K @ u
-        f = self._K_lin @ u
+        f = self._K_lin @ self._less_translation(u)
         inverted = None
         with self.timers.phase("assembly"):
             for name, tl in self.tl.items():
@@ -194,6 +207,21 @@ class MortarBodies:
         if self.share is not None:
             raise_inverted_anywhere(self.share, inverted)
         return f
+
+    def _less_translation(self, u: np.ndarray) -> np.ndarray:
+        """``u`` ``(N,)`` [m] with each linear deformable body's mean translation taken
+        out: K t = 0, so ``K u`` is unchanged, but its round-off is that of the body's
+        deformation, not of its whole motion (a stiff body moved by millimetres had a
+        residual floor of eps ||K|| ||u||, above Newton's tolerance: 3.5e-9 N against
+        2.6e-9 N for a plate 1e5 times stiffer than the ball it presses,
+        docs/validation_mortar.md)."""
+        out = u.copy()
+        for b in self.problem.bodies:
+            if b.kind == DEFORMABLE and b.name not in self.tl:
+                r = b.dofs
+                ub = u[r.start:r.stop].reshape(-1, 3)
+                out[r.start:r.stop] = (ub - ub.mean(axis=0)).ravel()
+        return out
 
     def _agree(self, x: float) -> float:
         """The largest of the ranks' ``x`` (``x`` itself on one process): a value every
@@ -302,7 +330,10 @@ class MortarBodies:
                 res = self._agree(float(np.linalg.norm(r[free])))
                 residuals.append(res)
                 scale = self._agree(max(float(np.linalg.norm(f_int)), floor))
-                if full and res <= RESIDUAL_RTOL * scale and step_norm <= INCREMENT_RTOL * h:
+                if full and step_norm <= INCREMENT_RTOL * h and (
+                        res <= RESIDUAL_RTOL * scale
+                        or (res <= ROUNDOFF_RESIDUAL * RESIDUAL_RTOL * scale and step_norm
+                            <= ROUNDOFF_INCREMENT * EPS * float(np.abs(u).max()))):
                     break
             if it > self.max_newton:
                 raise NewtonFailure(

@@ -14,18 +14,19 @@ ball the slave of both (node-to-surface takes one pair only).
 
 The two differ by the plates' compliance alone (the same slave, the same master surfaces,
 the same mortar integrals): at a stiffness ratio r the forces differ by O(1 / r) of the
-force. Acceptance (``ball_checks``): at the stiffest ratio run the pair forces of every
-step within 1 / r of the largest (``BALL_TOL`` r; measured 0.42 / r at r = 1e4), the two
-pairs' normal forces equal and opposite to ``BALANCE_TOL`` = 1e-8 in the rigid run, and,
-where two ratios ran, the difference falling by at least ``SHRINK`` = 5 per factor 10 of
-stiffness (a compliance, linear in 1 / r, gives 10).
+force, until that falls below the search's own tolerance: the accepted states' gaps are
+within pen_tol = 1e-6 h, a force of about pen_tol / d of the force at an approach d
+(3e-6 on 3 mm; ``FLOOR``). Acceptance (``ball_checks``): at every ratio r run the pair
+forces of every step within ``BALL_TOL`` / r + ``FLOOR`` of the largest (measured 0.42 /
+r at r = 1e4), the two pairs' normal forces equal and opposite to ``BALANCE_TOL`` = 1e-8
+in the rigid run, and the difference falling by at least ``SHRINK`` = 5 per factor 10
+of stiffness between the first two ratios (a compliance, linear in 1 / r, gives 10).
 
-E x 1e5 and 1e6 do not run (exit 3, the finite-strain Newton's cut-backs exhausted in step
-1, the residual stalled at 2.9e-9 / 3.3e-9 N against the tolerance 1e-10 max(||f_int||,
-mu h^2) = 2.6e-9 N): the stiff upper plate's rigid translation u gives its f_int = K u a
-round-off of order eps |K| |u| per row (measured ||K u|| 3.5e-9 / 3.7e-9 N at the failing
-sub-steps, 5.8e-10 N at 1e4: docs/validation_mortar.md). The
-quick mode runs the ball on 3 mm at r = 1e4, the full mode on 2 mm at r = 1e3 and 1e4.
+E x 1e6 runs since a linear body's internal force is taken without its mean translation
+and Newton accepts an increment at the round-off of u (``stepping/mortar_bodies.py``;
+before, E x 1e5 and 1e6 stopped with exit 3, the residual stalled at 2.9e-9 / 3.3e-9 N
+against the tolerance 2.6e-9 N: docs/validation_mortar.md). The quick mode runs the
+ball on 3 mm at r = 1e4, the full mode on 2 mm at r = 1e3, 1e4 and 1e6.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["BALANCE_TOL", "BALL_TOL", "SHRINK", "BallPlates", "ball_checks", "ball_lines",
+__all__ = ["BALANCE_TOL", "BALL_TOL", "FLOOR", "SHRINK", "BallPlates", "ball_checks", "ball_lines",
            "ball_plates", "ball_scenario"]
 
 R, E, NU = 0.01, 1.0e7, 0.3  # ball radius [m], its E [Pa] and nu
@@ -45,6 +46,7 @@ SPEED, STEPS = 5.0e-4, 3  # the upper plate's travel per 1 s step [m]
 BALL_TOL = 1.0  # times 1 / r
 BALANCE_TOL = 1e-8
 SHRINK = 5.0  # per factor 10 of stiffness
+FLOOR = 1e-5  # the search tolerance's force (module text)
 PAIRS = ("ball-low", "ball-up")  # history columns' prefixes ([[contact]].pair joined)
 
 
@@ -149,16 +151,17 @@ def ball_checks(b: BallPlates):
     from tetcontact.validation.checks import Check
 
     d = b.differences
-    limit = BALL_TOL / b.ratios[-1]
-    decades = np.log10(b.ratios[-1] / b.ratios[0])
-    shrink = (d[0] / d[-1]) ** (1.0 / decades) if len(d) > 1 and d[-1] > 0 else np.inf
-    ok = (d[-1] <= limit and b.balance <= BALANCE_TOL and b.contact_nodes[-1].min() > 0
-          and shrink >= SHRINK)
-    more = (f", {d[0]:.1e} at {b.ratios[0]:g} (falling {shrink:.1f} times per factor 10, "
-            f"limit {SHRINK:g})" if len(d) > 1 else "")
+    limits = BALL_TOL / b.ratios + FLOOR
+    shrink = ((d[0] / d[1]) ** (1.0 / np.log10(b.ratios[1] / b.ratios[0]))
+              if len(d) > 1 and d[1] > 0 else np.inf)
+    ok = (bool(np.all(d <= limits)) and b.balance <= BALANCE_TOL
+          and b.contact_nodes[-1].min() > 0 and shrink >= SHRINK)
+    more = (f" (falling {shrink:.1f} times per factor 10 from {b.ratios[0]:g} to "
+            f"{b.ratios[1]:g}, limit {SHRINK:g})" if len(d) > 1 else "")
+    each = ", ".join(f"{x:.1e} at E x {r:g} (limit {m:.1e})"
+                     for x, r, m in zip(d, b.ratios, limits, strict=True))
     return [Check("Neo-Hookean ball between two rigid plates (mortar, two pairs)", bool(ok),
-                  f"rigid vs deformable plates of E x {b.ratios[-1]:g}: forces within "
-                  f"{d[-1]:.1e} (limit 1/{b.ratios[-1]:g}){more}; pair balance "
+                  f"rigid vs deformable plates: forces within {each}{more}; pair balance "
                   f"{b.balance:.1e} (limit {BALANCE_TOL:g})")]
 
 

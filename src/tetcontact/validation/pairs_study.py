@@ -34,7 +34,7 @@ __all__ = ["MINDLIN", "BALL", "PairsStudy", "pairs_checks", "pairs_lines", "pair
 #: (contact element size [m], Q/(mu P) targets) of the hemispheres, by mode (quick, full)
 MINDLIN = {True: (0.003, (0.5,)), False: (0.002, (0.25, 0.5, 0.75))}
 #: (ball element size [m], plate stiffness ratios) by mode
-BALL = {True: (0.003, (1e4,)), False: (0.002, (1e3, 1e4))}
+BALL = {True: (0.003, (1e4,)), False: (0.002, (1e3, 1e4, 1e6))}
 
 
 @dataclass(frozen=True)
