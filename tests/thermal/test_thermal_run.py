@@ -21,6 +21,7 @@ from tetcontact.io.read_results import read_results
 from tetcontact.scenario import load_scenario, parse_scenario
 from tetcontact.stepping.mortar_problem import history_header
 from tetcontact.stepping.run import Interrupted, run_scenario
+from tetcontact.validation.thermal import confined_block_thermal_stress
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -187,16 +188,15 @@ def test_free_block_heated_uniformly_expands(tmp_path):
     assert s["thermal"]["coupling"] == "staggered" and s["thermal"]["passes"] == 2
 
 
-def test_confined_block_thermal_stress(tmp_path):
+def test_confined_block_thermal_stress():
     """A block between the rigid floor and a held top (lateral faces free), heated by
-    dT: sigma_zz = -E alpha dT, the floor's force E alpha dT A."""
-    out = tmp_path / "out"
-    run_scenario(load_scenario(_write(tmp_path, _heated(MOULD, "velocity = { z = 0.0 }"))),
-                 out, quiet=True)
-    header, rows = _history(out)
-    exact = E * ALPHA * (T_R - T0) * L * L
-    assert abs(rows[0][header.index("force_z")] - exact) <= 1e-8 * exact
-    assert rows[0][header.index("contact_nodes")] > 0
+    dT: sigma_zz = -E alpha dT, the floor's force E alpha dT A (the case of
+    ``tetcontact validate``, validation.thermal.confined_block_thermal_stress)."""
+    r = confined_block_thermal_stress()
+    assert r.reference == pytest.approx(E * ALPHA * (T_R - T0) * L * L, rel=1e-14)  # MOULD's
+    assert abs(r.force - r.reference) <= 1e-8 * r.reference
+    assert np.abs(r.von_mises - E * ALPHA * (T_R - T0)).max() <= 1e-8 * E * ALPHA * (T_R - T0)
+    assert r.contact_nodes > 0 and r.max_error <= 1e-8
 
 
 def _example(steps: int) -> str:

@@ -1,6 +1,8 @@
 """Thermal contact cases with closed forms: two blocks in series across a gap
-conductance, and two bars brought into perfect thermal contact (the semi-infinite
-solids' interface temperature).
+conductance, two bars brought into perfect thermal contact (the semi-infinite
+solids' interface temperature), the pressure-dependent conductance, and a block heated
+between a rigid floor and a held top (the uniaxial thermal stress, through ``tetcontact
+run``).
 
 Both solve the heat equation of ``fem/heat.py`` on each body and couple the bodies by
 the mortar conductance of ``contact/conductance.py`` on non-matching meshes; the contact
@@ -22,8 +24,9 @@ from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.model.thermal import Conductance, ThermalBoundary, ThermalProperties
 from tetcontact.stepping.thermal import MortarContact, ThermalBody, ThermalField
 
-__all__ = ["SeriesResult", "BarsResult", "PressureConductanceResult",
-           "pressure_dependent_conductance",
+__all__ = ["SeriesResult", "BarsResult", "PressureConductanceResult", "ThermalStressResult",
+           "pressure_dependent_conductance", "confined_block_scenario",
+           "confined_block_thermal_stress",
            "interface_temperature", "series_heat_flow",
            "two_blocks_in_series", "two_bars_in_contact"]
 
@@ -250,3 +253,105 @@ def pressure_dependent_conductance(h0: float = 1.0e3, h1: float = 2.0e-2,
     ref_a = np.array(ref_out)
     err = float(np.abs(np.array(q_out) - ref_a).max() / np.abs(ref_a).max())
     return PressureConductanceResult(np.array(p_out), np.array(q_out), ref_a, err)
+
+
+@dataclass(frozen=True)
+class ThermalStressResult:
+    """A block heated between two walls (:func:`confined_block_thermal_stress`).
+
+    Attributes:
+        force: The floor's contact force F_z of the step [N] (history.csv's ``force_z``).
+        reference: E alpha dT A [N].
+        von_mises: The elements' von Mises stress ``(m,)`` [Pa] (uniaxial: |sigma_zz|).
+        stress_reference: E alpha dT [Pa].
+        contact_nodes: Nodes in contact with the floor.
+        max_error: max of |F / reference - 1| and |von_mises / stress_reference - 1|.
+    """
+
+    force: float
+    reference: float
+    von_mises: np.ndarray
+    stress_reference: float
+    contact_nodes: int
+    max_error: float
+
+
+# the confined block: E [Pa], nu, side and height [m], k [W/(m K)], alpha [1/K], the wall's
+# temperature [K], the conductance to the floor [W/(m^2 K)], T0 [K]
+CONFINED = dict(E=5.0e7, nu=0.3, side=0.03, height=0.02, k=15.0, alpha=1.2e-5,
+                t_wall=450.0, h=2000.0, t0=293.15)
+
+
+def confined_block_scenario(E: float = CONFINED["E"], nu: float = CONFINED["nu"],
+                            side: float = CONFINED["side"], height: float = CONFINED["height"],
+                            k: float = CONFINED["k"], alpha: float = CONFINED["alpha"],
+                            t_wall: float = CONFINED["t_wall"], h: float = CONFINED["h"],
+                            size: float = 0.01) -> str:
+    """The scenario (TOML) of a block ``side x side x height`` [m] standing on a rigid
+    floor at ``t_wall`` (conductance ``h``), its top face held in z and at ``t_wall``,
+    two top corners pinned in x/y (no rigid motion; the lateral faces free), T0 = 293.15 K:
+    steady, the block is at ``t_wall`` throughout and its expansion is blocked in z
+    only, so sigma_zz = -E alpha (t_wall - T0), uniform (uniaxial; tet4 exact)."""
+    eps = 1e-9 * side
+    corner = lambda x: (f"{{ box = {{ lower = [{x - eps!r}, {-eps!r}, {height - eps!r}], "  # noqa: E731
+                        f"upper = [{x + eps!r}, {eps!r}, {height + eps!r}] }} }}")
+    return f"""[run]
+formulation = "frictionless"
+dt = 1.0
+steps = 1
+thermal = "steady"
+conductance = {h!r}
+
+[target]
+mesh = {{ shape = "box", lower = [{-side / 3!r}, {-side / 3!r}, {-height!r}], \
+upper = [{4 * side / 3!r}, {4 * side / 3!r}, 0.0], size = {size!r} }}
+temperature = {t_wall!r}
+
+[source]
+mesh = {{ shape = "box", lower = [0.0, 0.0, 0.0], \
+upper = [{side!r}, {side!r}, {height!r}], size = {size!r} }}
+material = {{ E = {E!r}, nu = {nu!r}, conductivity = {k!r}, expansion = {alpha!r} }}
+
+[[source.boundary]]
+select = {{ group = "zmax" }}
+velocity = {{ z = 0.0 }}
+
+[[source.boundary]]
+select = {corner(0.0)}
+velocity = {{ x = 0.0, y = 0.0 }}
+
+[[source.boundary]]
+select = {corner(side)}
+velocity = {{ y = 0.0 }}
+
+[[source.thermal]]
+select = {{ group = "zmax" }}
+temperature = {t_wall!r}
+"""
+
+
+def confined_block_thermal_stress(**kw) -> ThermalStressResult:
+    """Run :func:`confined_block_scenario` (keywords as there) with ``tetcontact run``
+    in a temporary directory; the floor's force against E alpha dT A and every element's
+    von Mises stress against E alpha dT."""
+    import tempfile
+    from pathlib import Path
+
+    from tetcontact.io.read_results import read_results
+    from tetcontact.scenario import load_scenario
+    from tetcontact.stepping.run import run_scenario
+
+    p = dict(CONFINED)
+    p.update(kw)
+    with tempfile.TemporaryDirectory() as tmp:
+        case = Path(tmp) / "confined.toml"
+        case.write_text(confined_block_scenario(**{k: v for k, v in p.items() if k != "t0"}))
+        run_scenario(load_scenario(case), Path(tmp) / "out", quiet=True)
+        res = read_results(Path(tmp) / "out")
+        vm = np.asarray(res.arrays(1)["von_mises"], dtype=float)
+        force = float(res.history["force_z"][0])
+        nodes = int(res.history["contact_nodes"][0])
+    s_ref = p["E"] * p["alpha"] * (p["t_wall"] - p["t0"])
+    ref = s_ref * p["side"] ** 2
+    err = max(abs(force / ref - 1.0), float(np.abs(vm / s_ref - 1.0).max()))
+    return ThermalStressResult(force, ref, vm, s_ref, nodes, err)

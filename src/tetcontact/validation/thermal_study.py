@@ -9,6 +9,8 @@ from tetcontact.validation.thermal import (
     BarsResult,
     PressureConductanceResult,
     SeriesResult,
+    ThermalStressResult,
+    confined_block_thermal_stress,
     pressure_dependent_conductance,
     two_bars_in_contact,
     two_blocks_in_series,
@@ -18,6 +20,7 @@ __all__ = ["BARS_STUDY", "ThermalStudy", "thermal_checks", "thermal_lines", "the
 
 SERIES_TOL = 1e-8  # heat flow and interface jump of the blocks in series (exact)
 CONDUCTANCE_TOL = 1e-8  # pressure-dependent conductance against the closed form
+STRESS_TOL = 1e-8  # the confined block's force and stress against E alpha dT (exact)
 BARS_TOL = 1e-3  # interface temperature of the finest bars in the quick mode, of |T1 - T2|
 
 # the bars on meshes halved and steps quartered: (size [m], dt [s], steps, compared from)
@@ -32,17 +35,18 @@ class ThermalStudy:
     series: tuple[SeriesResult, ...]
     bars: tuple[BarsResult, ...]
     conductance: PressureConductanceResult
+    stress: ThermalStressResult
 
 
 def thermal_study(quick: bool) -> ThermalStudy:
-    """The blocks in series (tet4, tet10), the bars (two meshes quick, three full) and the
-    pressure-dependent conductance."""
+    """The blocks in series (tet4, tet10), the bars (two meshes quick, three full), the
+    pressure-dependent conductance and the confined block's thermal stress."""
     bars = BARS_STUDY[:2] if quick else BARS_STUDY
     return ThermalStudy(
         quick, tuple(two_blocks_in_series(order=o) for o in (1, 2)),
         tuple(two_bars_in_contact(size=s, dt=dt, steps=n, compare_from=c)
               for s, dt, n, c in bars),
-        pressure_dependent_conductance())
+        pressure_dependent_conductance(), confined_block_thermal_stress())
 
 
 def _series_error(r: SeriesResult) -> float:
@@ -69,6 +73,11 @@ def thermal_checks(study: ThermalStudy):
     out.append(Check("thermal pressure-dependent conductance",
                      bool(c.max_error <= CONDUCTANCE_TOL and c.heat_flow[0] == 0.0),
                      f"heat flow within {c.max_error:.1e} of h0 + h1 p, none while open"))
+    t = study.stress
+    out.append(Check("thermal stress of a confined block",
+                     bool(t.max_error <= STRESS_TOL and t.contact_nodes > 0),
+                     f"floor force and von Mises within {t.max_error:.1e} of E alpha dT "
+                     f"(limit {STRESS_TOL:g})"))
     return out
 
 
@@ -106,4 +115,14 @@ def thermal_lines(study: ThermalStudy) -> list[str]:
     for k, (p, q, r) in enumerate(zip(c.pressure, c.heat_flow, c.reference, strict=True)):
         L.append(f"| {k + 1} | {p:.1f} | {q:.6f} | {r:.6f} |")
     L.append(f"\nLargest relative difference {c.max_error:.1e}.\n")
+    t = study.stress
+    L += ["**A block heated between two walls** (`tetcontact run`, the [source]/[target] "
+          "form: 30 x 30 x 20 mm, E = 5e7 Pa, nu = 0.3, alpha = 1.2e-5 1/K, on a rigid floor "
+          "at 450 K, its top held in z and at 450 K, two top corners pinned in x/y, the "
+          "lateral faces free; T0 = 293.15 K): steady, the block is at 450 K, "
+          "sigma_zz = -E alpha dT, the floor's force E alpha dT A.\n",
+          "| floor force [N] | E alpha dT A [N] | von Mises [Pa], min / max | E alpha dT [Pa] "
+          "| largest relative difference |", "| --- | --- | --- | --- | --- |",
+          f"| {t.force:.9g} | {t.reference:.9g} | {t.von_mises.min():.9g} / "
+          f"{t.von_mises.max():.9g} | {t.stress_reference:.9g} | {t.max_error:.1e} |", ""]
     return L
