@@ -14,13 +14,15 @@ the parallel fraction p it implies (Amdahl, from the 1- and the largest-count ti
 T_n / T_1 = 1 - p + p / n) and the time that fraction projects for 8 and 32 cores.
 
 ``--peers`` (docs/performance.md, "Peers"; ``make peers`` installs the peers) runs, in
-this invocation, tetcontact and its peers on the same meshes: the Neo-Hookean two balls
+this invocation, tetcontact and its peers on the same meshes (the thermal problem: also
+the heat flow): the Neo-Hookean two balls
 (tet4) against CalculiX and two deformable hemispheres by mortar against Kratos
 (``benchmarks/peers/``), each code's wall and CPU time, force per step and the ratios;
 written to ``benchmarks/peers_results.json`` unless ``--out`` is given. Without ``--only``
 it runs the peer comparison alone. ``--peers-steps N``: the first N steps only (every
 code); ``--peers-threads``: threads of every code (default 1); ``--peers --smoke``:
-coarse meshes, 2 steps (under a minute). A peer that is not installed is skipped.
+coarse meshes, 2 steps (under a minute); ``--peers-problems thermal``: the named problems
+only (neo, mortar, thermal). A peer that is not installed is skipped.
 
 ``--smoke`` runs every workload on small meshes (seconds; CI uses it so the harness
 cannot rot). Targets (2-core machine): W1 <= 10 s and <= 1.5 GB, W2 <= 0.15 s,
@@ -420,6 +422,8 @@ def main() -> int:
                     help="--peers: the first N steps of each problem")
     ap.add_argument("--peers-threads", type=int, default=1,
                     help="--peers: threads of every code (default 1)")
+    ap.add_argument("--peers-problems", default=None,
+                    help="--peers: comma-separated problems (default: neo,mortar,thermal)")
     ap.add_argument("--peers-keep", default=None,
                     help="--peers: keep the decks and outputs in this directory")
     args = ap.parse_args()
@@ -498,7 +502,15 @@ def _peers(args, write: bool = True):
         raise SystemExit("--peers-steps must be at least 1")
     print(f"peers ({'smoke' if args.smoke else 'full'}, {args.peers_threads} thread(s) each):",
           flush=True)
-    res = run_peers(args.smoke, args.peers_steps, args.peers_threads, keep=args.peers_keep)
+    from peers import PROBLEMS
+
+    problems = tuple(args.peers_problems.split(",")) if args.peers_problems else PROBLEMS
+    unknown = sorted(set(problems) - set(PROBLEMS))
+    if unknown:
+        raise SystemExit(f"--peers-problems: unknown {', '.join(unknown)} "
+                         f"(choose from {', '.join(PROBLEMS)})")
+    res = run_peers(args.smoke, args.peers_steps, args.peers_threads, problems=problems,
+                    keep=args.peers_keep)
     res["machine"] = _machine(args)
     if not write:
         return res

@@ -1,8 +1,14 @@
 """tetcontact against CalculiX and Kratos on the same meshes (``benchmarks/run.py --peers``).
 
-Two problems (``problems.py``): ``neo``, the Neo-Hookean two balls of tet4 against CalculiX
-(``calculix.py``), and ``mortar``, two deformable hemispheres by dual mortar against
-Kratos's ALM mortar (``kratos.py``) and CalculiX's surface-to-surface penalty contact.
+Three problems (``problems.py``): ``neo``, the Neo-Hookean two balls of tet4 against
+CalculiX (``calculix.py``), ``mortar``, two deformable hemispheres by dual mortar against
+Kratos's ALM mortar (``kratos.py``) and CalculiX's surface-to-surface penalty contact, and
+``thermal``, a hot hemisphere pressed onto a cold block (dual mortar with a gap
+conductance, steady heat) against CalculiX's coupled temperature-displacement analysis
+with node-to-surface contact (``CalculiX``) and surface-to-surface (``CalculiX S2S``);
+there also the heat flow across the contact per step is compared (tetcontact:
+history.csv's pair heat flow; CalculiX: the RFL total of the hot body's fixed-temperature
+nodes, which in steady state is the heat that crosses the contact).
 Each problem is exported once (scenario and meshes);
 tetcontact and each peer then run on it in child processes, one after the other, each at
 ``threads`` threads. For each code: wall time, CPU time (the child's user + system time,
@@ -76,6 +82,9 @@ def run_tetcontact(case: Case, work: Path, threads: int) -> dict:
         rows = list(csv.DictReader(fh))
     key = next(k for k in rows[0] if k.endswith("force_x"))
     res["forces"] = [[float(row[key[:-1] + c]) for c in "xyz"] for row in rows]
+    heat = [k for k in rows[0] if k.endswith("heat_flow")]
+    if heat:  # the pair's heat flow, first body to second: the problem's hot to cold
+        res["heat_flows"] = [float(row[heat[0]]) for row in rows]
     summary = json.loads((out / "summary.json").read_text())
     res["slave"] = (summary.get("contact") or {}).get("slave")  # mortar: the chosen slave
     if res["slave"] not in (None, case.driven):  # history.csv: the force on the slave
@@ -89,8 +98,12 @@ def run_tetcontact(case: Case, work: Path, threads: int) -> dict:
     return res
 
 
-def run_calculix(case: Case, work: Path, threads: int, slave: str) -> dict:
-    """CalculiX on ``case`` (``neo``: the rigid target deck; ``mortar``: two bodies)."""
+def run_calculix(case: Case, work: Path, threads: int, slave: str,
+                 contact: str = "NODE TO SURFACE") -> dict:
+    """CalculiX on ``case`` (``neo``: the rigid target deck; ``mortar``: two bodies;
+    ``thermal``: the coupled deck with ``contact``)."""
+    if case.name == "thermal":
+        return _run_calculix_thermal(case, work, threads, slave, contact)
     inp = work / f"{case.name}_ccx.inp"
     if case.name == "neo":
         calculix.write_deck(case, inp)
@@ -106,6 +119,27 @@ def run_calculix(case: Case, work: Path, threads: int, slave: str) -> dict:
     if r["exit"] or len(forces) != case.steps or "*ERROR" in r["stdout"]:
         res["error"] = _tail(r["stdout"] + r["stderr"])
     res["forces"] = [[-f for f in row] for row in forces]
+    return res
+
+
+def _run_calculix_thermal(case: Case, work: Path, threads: int, slave: str,
+                          contact: str) -> dict:
+    inp = work / f"thermal_{contact.split()[0].lower()}_ccx.inp"
+    calculix.write_thermal_deck(case, inp, slave, contact)
+    r = timed(calculix.command(inp), work, _env(threads))
+    res = {"wall": r["wall"], "cpu": r["cpu"], "exit": r["exit"], "load": r["load"],
+           "settings": calculix.thermal_settings(case, slave, contact)}
+    dat = inp.with_suffix(".dat")
+    times = [k * case.dt for k in range(1, case.steps + 1)]
+    hot = 1 + [b.name for b in case.bodies].index(case.driven)
+    forces = calculix.read_step_totals(dat, "force", f"D{hot}", times) if dat.exists() else []
+    heat = calculix.read_step_totals(dat, "heat generation", f"T{hot}", times) \
+        if dat.exists() else []
+    if r["exit"] or len(forces) != case.steps or len(heat) != case.steps \
+            or "*ERROR" in r["stdout"]:
+        res["error"] = _tail(r["stdout"] + r["stderr"])
+    res["forces"] = [[-f for f in row] for row in forces]
+    res["heat_flows"] = [row[0] for row in heat]  # into the hot body at its fixed nodes
     return res
 
 
@@ -128,27 +162,38 @@ def run_kratos(case: Case, work: Path, threads: int, slave: str) -> dict:
     return res
 
 
-def compare(tc: dict, peer: dict) -> dict:
-    """Ratios peer / tetcontact: wall, CPU and the x force per step; the largest
-    relative force difference over the steps with a force above MIN_FORCE."""
+def compare(tc: dict, peer: dict, axis: int = 0) -> dict:
+    """Ratios peer / tetcontact: wall, CPU and the force component ``axis`` per step; the
+    largest relative force difference over the steps with a force above MIN_FORCE; with
+    heat flows (problem ``thermal``) their ratios and largest difference as well, and
+    ``agree`` then needs both within AGREE."""
     out = {"wall_ratio": peer["wall"] / tc["wall"], "cpu_ratio": peer["cpu"] / tc["cpu"]}
     a, b = tc.get("forces", []), peer.get("forces", [])
-    out["force_ratio"] = [q[0] / p[0] if abs(p[0]) >= MIN_FORCE else None
+    out["force_ratio"] = [q[axis] / p[axis] if abs(p[axis]) >= MIN_FORCE else None
                           for p, q in zip(a, b, strict=False)]  # a failed peer: fewer
     diffs = [abs(r - 1.0) for r in out["force_ratio"] if r is not None]
     out["max_force_difference"] = max(diffs) if diffs else None
     out["agree"] = bool(diffs) and len(a) == len(b) and max(diffs) <= AGREE
+    if "heat_flows" in tc:
+        qa, qb = tc["heat_flows"], peer.get("heat_flows", [])
+        out["heat_ratio"] = [y / x if x != 0.0 else None for x, y in zip(qa, qb, strict=False)]
+        hd = [abs(r - 1.0) for r in out["heat_ratio"] if r is not None]
+        out["max_heat_difference"] = max(hd) if hd else None
+        out["agree"] = out["agree"] and bool(hd) and len(qa) == len(qb) and max(hd) <= AGREE
     return out
 
 
 CCX = ("CalculiX", calculix.available, "ccx not on PATH")
 KRATOS = ("Kratos", kratos.available, f"no Kratos venv at {kratos.PYTHON}")
-PEERS = {"neo": [CCX], "mortar": [KRATOS, CCX]}  # the first: the issue's peer of each
+CCX_S2S = ("CalculiX S2S", calculix.available, "ccx not on PATH")
+# the first: the issue's peer of each
+PEERS = {"neo": [CCX], "mortar": [KRATOS, CCX], "thermal": [CCX, CCX_S2S]}
+PROBLEMS = tuple(PEERS)
 
 
 def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
-              problems=("neo", "mortar"), keep: Path | None = None) -> dict:
-    """Both problems, tetcontact then its peer; prints one line per code and returns the
+              problems=PROBLEMS, keep: Path | None = None) -> dict:
+    """Each problem, tetcontact then its peers; prints one line per code and returns the
     records (``{problem: {"case", "tetcontact", PEER, PEER + "_vs_tetcontact"}}``).
     ``keep``: the directory for the decks and outputs (default: a temporary one)."""
     results = {}
@@ -173,13 +218,14 @@ def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
                 if "forces" not in tc:
                     print(f"  {name:7s} {peer}: not run (tetcontact failed)")
                     continue
+                contact = "SURFACE TO SURFACE" if peer == "CalculiX S2S" else "NODE TO SURFACE"
                 pr = (run_kratos(case, work, threads, slave) if peer == "Kratos"
-                      else run_calculix(case, work, threads, slave))
+                      else run_calculix(case, work, threads, slave, contact))
                 rec[peer] = pr
                 _print(name, peer, pr)
                 if "forces" in pr:
                     _report(name, peer, rec.setdefault(f"{peer}_vs_tetcontact",
-                                                       compare(tc, pr)))
+                                                       compare(tc, pr, case.axis)))
             results[name] = rec
     return results
 
@@ -191,10 +237,15 @@ def _report(name: str, peer: str, cmp: dict) -> None:
           f"{'agree' if cmp['agree'] else 'DISAGREE'} (max difference "
           f"{(cmp['max_force_difference'] or float('nan')) * 100:.2f} %, "
           f"limit {AGREE * 100:g} %)", flush=True)
+    if "heat_ratio" in cmp:
+        q = ", ".join("-" if r is None else f"{r:.4f}" for r in cmp["heat_ratio"])
+        print(f"  {name:7s} {peer} / tetcontact: heat flow per step {q} (max difference "
+              f"{(cmp['max_heat_difference'] or float('nan')) * 100:.2f} %)", flush=True)
 
 
 def _print(name: str, code: str, r: dict) -> None:
     f = r.get("forces") or [[float("nan")] * 3]
+    q = f"  last heat flow {r['heat_flows'][-1]:10.5g} W" if r.get("heat_flows") else ""
     print(f"  {name:7s} {code:10s} wall {r['wall']:8.2f} s  CPU {r['cpu']:8.2f} s  "
-          f"load {r['load'][0]:.2f}-{r['load'][1]:.2f}  last force_x {f[-1][0]:12.5g} N"
+          f"load {r['load'][0]:.2f}-{r['load'][1]:.2f}  last force {f[-1]} N{q}"
           f"  {r.get('error', '')}", flush=True)

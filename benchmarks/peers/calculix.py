@@ -34,6 +34,16 @@ driven nodes as tetcontact):
   ``PRESSURE-OVERCLOSURE=LINEAR`` with K = PENALTY_FACTOR E / h (h: the slave's mean
   surface edge); every flat-face DOF prescribed; steps, increments, controls and solver
   as above.
+- the hot hemisphere on the cold block (peer problem ``thermal``,
+  :func:`write_thermal_deck`): as the hemispheres' deck (C3D4, ``*ELASTIC``, no NLGEOM,
+  ``SURFACE TO SURFACE`` penalty contact, slave = tetcontact's slave, K = PENALTY_FACTOR
+  E / h of the slave), plus ``*CONDUCTIVITY`` per body, ``*GAP CONDUCTANCE`` with the
+  constant h (two rows, pressure 0 and a pressure far above the contact's, so that h does
+  not depend on the pressure; CalculiX interpolates the rows), ``*INITIAL CONDITIONS,
+  TYPE=TEMPERATURE`` each body's fixed temperature, the fixed temperatures (DOF 11) on
+  the driven / held nodes, and ``*COUPLED TEMPERATURE-DISPLACEMENT, STEADY STATE`` per
+  step; output: RF and RFL (the heat entering at the fixed-temperature nodes) totals of
+  the hot body's driven nodes: in steady state RFL is the heat that crosses the contact.
 - numbers: 13 significant digits (CalculiX reads fields of at most 20 characters).
 - output: ``*NODE PRINT, TOTALS=ONLY`` of RF on the driven nodes each step: the reaction
   balances the contact force (no other load acts).
@@ -52,6 +62,7 @@ from peers.problems import Case, lame, mean_edge
 PENALTY_FACTOR = 500.0  # K = PENALTY_FACTOR * E / h [Pa/m]
 SIGMA_INF = 1.0  # [Pa] node-to-face tension at large clearance
 TARGET_E = 2.0e11  # [Pa] the held target tets' (irrelevant: every node is held)
+ELEMENT_T = "C3D4"  # the thermal deck's element (CalculiX has no C3D4T; the analysis adds DOF 11)
 MIN_INC = 1e-6  # smallest increment, as a fraction of the step (CalculiX's floor)
 
 
@@ -144,6 +155,80 @@ def write_mortar_deck(case: Case, path: Path, slave: str) -> None:
     path.write_text("\n".join(L) + "\n")
 
 
+THERMAL_FIRST_INC = 0.25  # first (and largest) increment of a thermal step, of the step
+GAP_P_MAX = 1.0e12  # [Pa] the second row of *GAP CONDUCTANCE (far above any pressure)
+
+
+def thermal_settings(case: Case, slave: str, contact: str = "NODE TO SURFACE") -> dict:
+    """Every setting of the thermal deck (for the report)."""
+    out = mortar_settings(case, slave)
+    n2s = contact == "NODE TO SURFACE"
+    out.update({"contact": f"{contact}, frictionless", "sigma_inf_Pa": SIGMA_INF if n2s else 0.0,
+                "nlgeom": "on (CalculiX turns it on with *GAP CONDUCTANCE)",
+                "increments": f"first = {THERMAL_FIRST_INC:g} of the step, automatic",
+                "analysis": "*COUPLED TEMPERATURE-DISPLACEMENT, STEADY STATE",
+                "gap_conductance": f"h = {case.conductance:g} W/(m^2 K) at p = 0 and "
+                                   f"p = {GAP_P_MAX:g} Pa (constant)",
+                "conductivity": {b.name: b.conductivity for b in case.bodies},
+                "fixed_temperature": {b.name: b.temperature for b in case.bodies},
+                "expansion": "none", "heat_flow": "RFL total of the hot body's driven nodes"})
+    return out
+
+
+def write_thermal_deck(case: Case, path: Path, slave: str,
+                       contact: str = "NODE TO SURFACE") -> None:
+    """The ``ccx`` input of the hot hemisphere on the cold block (problem ``thermal``);
+    ``contact``: ``"NODE TO SURFACE"`` (slave: a node surface of the slave's boundary
+    nodes, a tension of SIGMA_INF) or ``"SURFACE TO SURFACE"`` (slave: its faces)."""
+    s = thermal_settings(case, slave, contact)
+    L = ["*HEADING", f"tetcontact peers: {case.name}, {case.steps} steps of {case.dt} s"]
+    n0 = e0 = 0
+    body_lines, driven, fixed = [], [], []
+    for k, b in enumerate(case.bodies, start=1):
+        L += ["*NODE, NSET=NALL"]
+        L += _lines(n0 + 1 + np.arange(len(b.points)), b.points, "%.13g")
+        body_lines += [f"*ELEMENT, TYPE={ELEMENT_T}, ELSET=E{k}"]
+        body_lines += _lines(e0 + 1 + np.arange(len(b.cells)), b.cells + n0 + 1, "%d")
+        el, fn = face_labels(b.cells, b.faces)
+        body_lines += [f"*SURFACE, NAME=S{k}, TYPE=ELEMENT"]
+        body_lines += [f"{e0 + 1 + e}, S{f}" for e, f in zip(el, fn, strict=True)]
+        body_lines += [f"*MATERIAL, NAME=M{k}", "*ELASTIC", f"{b.E:.13g}, {b.nu:.13g}",
+                       "*CONDUCTIVITY", f"{b.conductivity:.13g}",
+                       f"*SOLID SECTION, ELSET=E{k}, MATERIAL=M{k}"]
+        body_lines += _set(f"D{k}", b.driven_nodes + n0 + 1)
+        body_lines += _set(f"N{k}", n0 + 1 + np.arange(len(b.points)))
+        body_lines += _set(f"T{k}", b.thermal_nodes + n0 + 1)
+        body_lines += _set(f"B{k}", b.surface + n0 + 1)
+        body_lines += [f"*SURFACE, NAME=S{k}N, TYPE=NODE", f"B{k}"]
+        driven.append((f"D{k}", b.driven_nodes + n0 + 1, b.driven_velocity))
+        fixed.append((k, b.temperature))
+        n0, e0 = n0 + len(b.points), e0 + len(b.cells)
+    ks = 1 + [b.name for b in case.bodies].index(slave)
+    km = 3 - ks
+    L += body_lines
+    L += ["*INITIAL CONDITIONS, TYPE=TEMPERATURE"] + [f"N{k}, {t:.13g}" for k, t in fixed]
+    n2s = contact == "NODE TO SURFACE"
+    L += ["*SURFACE INTERACTION, NAME=SI", "*SURFACE BEHAVIOR, PRESSURE-OVERCLOSURE=LINEAR",
+          f"{s['K_Pa_per_m']:.13g}" + (f", {SIGMA_INF:.13g}" if n2s else ""),
+          "*GAP CONDUCTANCE",
+          f"{case.conductance:.13g}, 0.", f"{case.conductance:.13g}, {GAP_P_MAX:.13g}",
+          f"*CONTACT PAIR, INTERACTION=SI, TYPE={contact}",
+          f"S{ks}{'N' if n2s else ''}, S{km}"]
+    drv = next(k for k, b in enumerate(case.bodies, start=1) if b.name == case.driven)
+    for k in range(1, case.steps + 1):
+        f = THERMAL_FIRST_INC
+        L += ["*STEP, INC=1000", "*COUPLED TEMPERATURE-DISPLACEMENT, STEADY STATE",
+              f"{f:g}, 1., {MIN_INC:g}, {f:g}", "*BOUNDARY"]
+        for _, ids, vel in driven:
+            u = vel * (k * case.dt)
+            L += [f"{i}, {c + 1}, {c + 1}, {u[j, c]:.13g}"
+                  for j, i in enumerate(ids) for c in range(3)]
+        L += [f"T{j}, 11, 11, {t:.13g}" for j, t in fixed]
+        L += [f"*NODE PRINT, NSET=D{drv}, TOTALS=ONLY", "RF", f"*NODE PRINT, NSET=T{drv}, "
+              "TOTALS=ONLY", "RFL", "*END STEP"]
+    path.write_text("\n".join(L) + "\n")
+
+
 def _lines(ids, rows, fmt) -> list[str]:
     return [", ".join([str(i)] + [fmt % v for v in r]) for i, r in zip(ids, rows, strict=True)]
 
@@ -217,6 +302,27 @@ def read_forces(dat: Path) -> list[list[float]]:
         if _TOTAL.search(line):
             vals = next(x for x in lines[i + 1:] if x.strip()).split()
             out.append([float(v) for v in vals[-3:]])
+    return out
+
+
+def read_step_totals(dat: Path, what: str, nset: str, times: list[float]) -> list[list[float]]:
+    """The last ``total WHAT ... for set NSET and time T`` block of ``NAME.dat`` at each
+    of ``times`` [s] (CalculiX prints one block per increment; the step's result is its
+    last at the step's end time), as ``(len(times), c)`` rows; a time without a block
+    ends the list (a failed run: fewer rows)."""
+    pat = re.compile(rf"total {what} (\(fx,fy,fz\) )?for set {nset} and time\s+(\S+)")
+    lines = dat.read_text().splitlines()
+    found = {}
+    for i, line in enumerate(lines):
+        m = pat.search(line)
+        if m:
+            vals = next(x for x in lines[i + 1:] if x.strip()).split()
+            found[round(float(m.group(2)), 9)] = [float(v) for v in vals]
+    out = []
+    for t in times:
+        if round(t, 9) not in found:
+            break
+        out.append(found[round(t, 9)])
     return out
 
 

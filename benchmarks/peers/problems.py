@@ -1,4 +1,4 @@
-"""The two peer problems, built from the examples' geometry, and their meshes exported.
+"""The three peer problems, their meshes exported.
 
 - ``neo``: ``examples/two_balls_neo_hookean.toml`` as it is (rigid ball 1, Neo-Hookean
   ball 2 of tet4, the right half of its surface driven -1 mm per step in x), figures off.
@@ -7,6 +7,14 @@
   tet4, steps): each ball's half that faces the other, its flat face (``"flat"``) at the
   ball's centre; ball 1's flat face held, ball 2's driven by the example's velocity of
   ball 2 (-1 mm per step in x, y = z = 0); frictionless dual mortar, linear elasticity.
+- ``thermal``: a hot deformable hemisphere (``"ball"``, radius 20 mm, its pole at the
+  origin, its flat face up at z = 20 mm, held at 400 K and driven down 0.5 mm per step)
+  pressed onto a cooler deformable block (``"block"``, 40 x 40 x 10 mm under z = 0, its
+  bottom face held and at 300 K), steady heat conduction in both (k = 50 and
+  200 W/(m K)), a constant gap conductance h = 1e4 W/(m^2 K) where they touch,
+  frictionless dual mortar, linear elasticity, no thermal expansion (the heat follows the
+  contact state; the mechanics does not depend on the temperature), 2 steps; both meshes
+  refined near the pole (THERMAL).
 
 :func:`export` writes the tetcontact scenario with every body's mesh in a ``.msh`` file
 and reads it back through tetcontact's own scenario and set-up path
@@ -29,6 +37,12 @@ from tetcontact.mesh.generate import Refinement
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = {"neo": ROOT / "examples" / "two_balls_neo_hookean.toml",
             "mortar": ROOT / "examples" / "two_deformable_balls.toml"}
+# problem thermal: radius R, block half-width W and depth D [m]; E [Pa], nu, k [W/(m K)],
+# the fixed temperature [K] of each body; h [W/(m^2 K)]; the drive [m/s] over dt = 1 s;
+# element size far / near the pole within REFINE [m], for the full and the smoke size
+THERMAL = dict(R=0.02, W=0.02, D=0.01, ball=(2.0e11, 0.3, 50.0, 400.0),
+               block=(7.0e10, 0.33, 200.0, 300.0), h=1.0e4, v=-5.0e-4, steps=2,
+               full=(0.004, 0.0008), smoke=(0.006, 0.0015), REFINE=0.007)
 SMOKE_SIZE = 0.012  # [m]
 SMOKE_STEPS = 2
 # smoke, mortar: element size [m] within a radius [m] of each pole (a few nodes across the
@@ -50,6 +64,9 @@ class Body:
         rigid: True for the rigid, fixed target.
         E, nu: [Pa], [-] (None for the rigid body).
         model: tetcontact's material model name (``"linear"``, ``"neo-hookean"``).
+        conductivity: [W/(m K)] (None: no heat conduction).
+        temperature: [K] the fixed temperature of ``thermal_nodes`` (None: none).
+        thermal_nodes: ``(t,)`` nodes at ``temperature``.
         driven_nodes: ``(d,)`` nodes with a prescribed motion (all three components).
         driven_velocity: ``(d, 3)`` [m/s] their velocity (0: held).
     """
@@ -66,13 +83,18 @@ class Body:
     model: str = "linear"
     driven_nodes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     driven_velocity: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    conductivity: float | None = None
+    temperature: float | None = None
+    thermal_nodes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 @dataclass
 class Case:
     """A problem ready for every code: ``scenario`` is tetcontact's TOML (its meshes
     beside it), ``bodies`` in the scenario's order, ``dt`` [s], ``steps``, ``driven``
-    the name of the body whose driven nodes' reaction is the contact force."""
+    the name of the body whose driven nodes' reaction is the contact force; ``axis``
+    the force component compared (0: x, 2: z); ``conductance`` [W/(m^2 K)] the pair's
+    constant gap conductance (None: no heat)."""
 
     name: str
     scenario: Path
@@ -81,6 +103,8 @@ class Case:
     steps: int
     driven: str
     smoke: bool
+    axis: int = 0
+    conductance: float | None = None
 
     def body(self, name: str) -> Body:
         return next(b for b in self.bodies if b.name == name)
@@ -166,13 +190,48 @@ velocity = {{ x = {v['x']!r}, y = {v['y']!r}, z = {v['z']!r} }}
     return "".join(parts), meshes
 
 
+def _thermal_text(doc: dict, smoke: bool, steps: int | None) -> tuple[str, list[tuple]]:
+    t = THERMAL
+    far, near = t["smoke" if smoke else "full"]
+    pole = Refinement((0.0, 0.0, 0.0), t["REFINE"], near)
+    R, W, D = t["R"], t["W"], t["D"]
+    meshes = [("ball", "hemisphere", dict(center=[0.0, 0.0, R], radius=R, axis=[0.0, 0.0, -1.0],
+                                          size=far, refine=pole)),
+              ("block", "box", dict(lower=[-W, -W, -D], upper=[W, W, 0.0], size=far,
+                                    refine=pole))]
+    n = min(t["steps"], steps) if steps else t["steps"]
+    parts = [f'[run]\ndt = 1.0\nsteps = {n}\nsnapshots = []\nthermal = "steady"\n']
+    for name, group, v in (("ball", "flat", t["v"]), ("block", "zmin", 0.0)):
+        E, nu, k, T = t[name]
+        parts.append(f"""
+[[bodies]]
+name = "{name}"
+kind = "deformable"
+mesh = {{ file = "{name}.msh" }}
+material = {{ E = {E!r}, nu = {nu!r}, conductivity = {k!r} }}
+temperature0 = {T!r}
+element = "tet4"
+
+[[bodies.boundary]]
+select = {{ group = "{group}" }}
+velocity = {{ x = 0.0, y = 0.0, z = {v!r} }}
+
+[[bodies.thermal]]
+select = {{ group = "{group}" }}
+temperature = {T!r}
+""")
+    parts.append(f'\n[[contact]]\npair = ["ball", "block"]\nformulation = "mortar"\n'
+                 f'conductance = {t["h"]!r}\n')
+    return "".join(parts), meshes
+
+
 def export(name: str, out: Path, smoke: bool = False, steps: int | None = None) -> Case:
     """Write problem ``name``'s scenario and meshes under ``out`` and read them back.
 
     Args:
-        name: ``"neo"`` or ``"mortar"``.
+        name: ``"neo"``, ``"mortar"`` or ``"thermal"``.
         out: An existing directory.
-        smoke: Coarse meshes and 2 steps (module text).
+        smoke: Coarse meshes (and 2 steps; module text).
         steps: At most this many steps (the same for every code); None: the example's.
     """
     from tetcontact.mesh.boundary import compute_boundary
@@ -180,8 +239,9 @@ def export(name: str, out: Path, smoke: bool = False, steps: int | None = None) 
     from tetcontact.scenario import load_scenario
     from tetcontact.stepping.setup import build_driven, build_mesh
 
-    doc = tomllib.loads(EXAMPLES[name].read_text())
-    text, meshes = (_neo_text if name == "neo" else _mortar_text)(doc, smoke, steps)
+    doc = tomllib.loads(EXAMPLES[name].read_text()) if name in EXAMPLES else {}
+    text, meshes = {"neo": _neo_text, "mortar": _mortar_text,
+                    "thermal": _thermal_text}[name](doc, smoke, steps)
     for body, shape, params in meshes:
         write_msh(generate_cached(shape, order=1, **params), out / f"{body}.msh")
     path = out / f"{name}.toml"
@@ -206,9 +266,20 @@ def export(name: str, out: Path, smoke: bool = False, steps: int | None = None) 
                                  "x, y and z (the decks prescribe all three)")
             vel.flat[np.searchsorted(nodes, drv.dofs // 3) * 3 + drv.dofs % 3] = drv.velocity
             b.driven_nodes, b.driven_velocity = nodes, vel
+            if s.thermal is not None:
+                b.conductivity = s.thermal.conductivity
+                fixed = [c for c in s.thermal.conditions if c.kind == "temperature"]
+                if len(fixed) != 1 or fixed[0].select.group is None:
+                    raise SystemExit(f"peers: {spec.name}: one fixed temperature on a group")
+                b.temperature = float(fixed[0].value)
+                b.thermal_nodes = np.unique(mesh.face_groups[fixed[0].select.group])
         bodies.append(b)
     moving = [b for b in bodies if not b.rigid and np.any(b.driven_velocity)]
-    return Case(name, path, bodies, sc.run.dt, sc.run.steps, moving[0].name, smoke)
+    h = [c.conductance for c in sc.contacts if c.conductance is not None]
+    if h and h[0][1] != 0.0:
+        raise SystemExit("peers: the thermal problem's conductance must be constant")
+    return Case(name, path, bodies, sc.run.dt, sc.run.steps, moving[0].name, smoke,
+                axis=2 if name == "thermal" else 0, conductance=h[0][0] if h else None)
 
 
 def displacement(body: Body, t: float) -> np.ndarray:
