@@ -171,7 +171,7 @@ def thermal_settings(case: Case, slave: str, contact: str = "NODE TO SURFACE") -
                                    f"p = {GAP_P_MAX:g} Pa (constant)",
                 "conductivity": {b.name: b.conductivity for b in case.bodies},
                 "fixed_temperature": {b.name: b.temperature for b in case.bodies},
-                "expansion": "none", "heat_flow": "RFL total of the hot body's driven nodes"})
+                "expansion": "none", "heat_flow": "RFL total of the hot body's fixed-temperature nodes"})
     return out
 
 

@@ -1,5 +1,5 @@
 """``benchmarks/run.py --peers --smoke``: tetcontact, CalculiX and Kratos on the same coarse
-meshes (docs/performance.md, "Peers"). Slow: three codes, two problems (about 30 s)."""
+meshes (docs/performance.md, "Peers"). Slow: three codes, three problems (about a minute)."""
 
 from __future__ import annotations
 
@@ -76,3 +76,45 @@ def test_missing_peer_is_skipped_with_one_line(monkeypatch, capsys, tmp_path):
     assert lines == ["  neo     CalculiX: not installed (ccx not on PATH; make peers): skipped"]
     assert res["neo"]["CalculiX"] == {"skipped": "ccx not on PATH"}
     assert "forces" in res["neo"]["tetcontact"]
+
+
+def test_thermal_against_calculix(tmp_path):
+    """The hot hemisphere on the cold block at smoke size: tetcontact's dual mortar with a
+    gap conductance against CalculiX's coupled temperature-displacement analysis
+    (node-to-surface), the force and the heat flow across the contact per step within
+    peers.AGREE; CalculiX's surface-to-surface variant is run and recorded, not required
+    to agree (its heat flow is half tetcontact's and its node-to-surface one's,
+    docs/validation_thermal.md, "A peer")."""
+    import peers
+
+    if not calculix.available():
+        pytest.skip("ccx is not on PATH (the thermal peer is CalculiX; make peers)")
+    rec = peers.run_peers(True, problems=("thermal",), keep=tmp_path)["thermal"]
+    tc, pr, cmp = rec["tetcontact"], rec["CalculiX"], rec["CalculiX_vs_tetcontact"]
+    assert "error" not in tc and "error" not in pr, (tc.get("error"), pr.get("error"))
+    assert len(tc["heat_flows"]) == len(pr["heat_flows"]) == rec["case"]["steps"] == 2
+    # pressed 0.5 and 1 mm: the force along +z on the driven ball and the heat from the
+    # hot ball into the cold block grow, in both codes
+    for code in (tc, pr):
+        assert 0 < code["forces"][0][2] < code["forces"][1][2]
+        assert 0 < code["heat_flows"][0] < code["heat_flows"][1]
+    assert cmp["agree"], cmp
+    assert cmp["max_force_difference"] <= peers.AGREE
+    assert cmp["max_heat_difference"] <= peers.AGREE
+    assert pr["settings"]["contact"].startswith("NODE TO SURFACE")
+    s2s = rec["CalculiX S2S"]
+    assert "error" not in s2s and s2s["settings"]["contact"].startswith("SURFACE TO SURFACE")
+    assert "max_heat_difference" in rec["CalculiX S2S_vs_tetcontact"]
+
+
+def test_thermal_step_totals_read_the_last_increment_of_each_step(tmp_path):
+    """CalculiX prints a total per increment; the step's value is its last at the step's
+    end time, and a step without one ends the list."""
+    dat = tmp_path / "x.dat"
+    dat.write_text("\n total heat generation for set T1 and time  0.5000000E+00\n\n  1.0\n"
+                   "\n total heat generation for set T1 and time  0.1000000E+01\n\n  2.0\n"
+                   "\n total heat generation for set T1 and time  0.1000000E+01\n\n  3.0\n"
+                   "\n total force (fx,fy,fz) for set D1 and time  0.1000000E+01\n\n"
+                   "  1.0 2.0 3.0\n")
+    assert calculix.read_step_totals(dat, "heat generation", "T1", [1.0, 2.0]) == [[3.0]]
+    assert calculix.read_step_totals(dat, "force", "D1", [1.0]) == [[1.0, 2.0, 3.0]]
