@@ -35,15 +35,20 @@ driven nodes as tetcontact):
   surface edge); every flat-face DOF prescribed; steps, increments, controls and solver
   as above.
 - the hot hemisphere on the cold block (peer problem ``thermal``,
-  :func:`write_thermal_deck`): as the hemispheres' deck (C3D4, ``*ELASTIC``, no NLGEOM,
-  ``SURFACE TO SURFACE`` penalty contact, slave = tetcontact's slave, K = PENALTY_FACTOR
-  E / h of the slave), plus ``*CONDUCTIVITY`` per body, ``*GAP CONDUCTANCE`` with the
-  constant h (two rows, pressure 0 and a pressure far above the contact's, so that h does
-  not depend on the pressure; CalculiX interpolates the rows), ``*INITIAL CONDITIONS,
+  :func:`write_thermal_deck`): both bodies C3D4 (CalculiX has no C3D4T: the coupled
+  analysis adds the temperature, DOF 11), ``*ELASTIC`` and ``*CONDUCTIVITY`` per body,
+  no expansion; ``NODE TO SURFACE`` (slave: a node surface of tetcontact's slave's
+  boundary nodes, tension SIGMA_INF) or ``SURFACE TO SURFACE`` (its faces) penalty
+  contact, frictionless, K = PENALTY_FACTOR E / h of the slave; ``*GAP CONDUCTANCE``
+  with the constant h (two rows, pressure 0 and GAP_P_MAX, far above the contact's;
+  the rows are conductance, pressure, temperature); ``*INITIAL CONDITIONS,
   TYPE=TEMPERATURE`` each body's fixed temperature, the fixed temperatures (DOF 11) on
-  the driven / held nodes, and ``*COUPLED TEMPERATURE-DISPLACEMENT, STEADY STATE`` per
-  step; output: RF and RFL (the heat entering at the fixed-temperature nodes) totals of
-  the hot body's driven nodes: in steady state RFL is the heat that crosses the contact.
+  tetcontact's fixed-temperature nodes; ``*COUPLED TEMPERATURE-DISPLACEMENT, STEADY
+  STATE`` per step, the first increment THERMAL_FIRST_INC of the step (CalculiX turns
+  NLGEOM on with ``*GAP CONDUCTANCE``); output: RF totals of the hot body's driven nodes
+  and RFL totals of its fixed-temperature nodes (the heat entering there, which in
+  steady state is the heat that crosses the contact), per increment
+  (:func:`read_step_totals` takes each step's last).
 - numbers: 13 significant digits (CalculiX reads fields of at most 20 characters).
 - output: ``*NODE PRINT, TOTALS=ONLY`` of RF on the driven nodes each step: the reaction
   balances the contact force (no other load acts).
@@ -171,7 +176,8 @@ def thermal_settings(case: Case, slave: str, contact: str = "NODE TO SURFACE") -
                                    f"p = {GAP_P_MAX:g} Pa (constant)",
                 "conductivity": {b.name: b.conductivity for b in case.bodies},
                 "fixed_temperature": {b.name: b.temperature for b in case.bodies},
-                "expansion": "none", "heat_flow": "RFL total of the hot body's fixed-temperature nodes"})
+                "expansion": "none",
+                "heat_flow": "RFL total of the hot body's fixed-temperature nodes"})
     return out
 
 

@@ -78,18 +78,18 @@ def test_missing_peer_is_skipped_with_one_line(monkeypatch, capsys, tmp_path):
     assert "forces" in res["neo"]["tetcontact"]
 
 
-def test_thermal_against_calculix(tmp_path):
-    """The hot hemisphere on the cold block at smoke size: tetcontact's dual mortar with a
-    gap conductance against CalculiX's coupled temperature-displacement analysis
-    (node-to-surface), the force and the heat flow across the contact per step within
-    peers.AGREE; CalculiX's surface-to-surface variant is run and recorded, not required
-    to agree (its heat flow is half tetcontact's and its node-to-surface one's,
-    docs/validation_thermal.md, "A peer")."""
+def test_thermal_against_calculix(smoke):
+    """The hot hemisphere on the cold block at smoke size (the module's ``--peers
+    --smoke`` run): tetcontact's dual mortar with a gap conductance against CalculiX's
+    coupled temperature-displacement analysis (node-to-surface), the force and the heat
+    flow across the contact per step within peers.AGREE; CalculiX's surface-to-surface
+    variant is run and recorded, not required to agree (its heat flow is a third to a
+    half of tetcontact's at this size: docs/validation_thermal.md, "A peer")."""
     import peers
 
     if not calculix.available():
         pytest.skip("ccx is not on PATH (the thermal peer is CalculiX; make peers)")
-    rec = peers.run_peers(True, problems=("thermal",), keep=tmp_path)["thermal"]
+    rec = smoke["json"]["thermal"]
     tc, pr, cmp = rec["tetcontact"], rec["CalculiX"], rec["CalculiX_vs_tetcontact"]
     assert "error" not in tc and "error" not in pr, (tc.get("error"), pr.get("error"))
     assert len(tc["heat_flows"]) == len(pr["heat_flows"]) == rec["case"]["steps"] == 2
