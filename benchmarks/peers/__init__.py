@@ -208,7 +208,7 @@ def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
                             "bodies": {b.name: {"nodes": len(b.points), "tets": len(b.cells),
                                                 "rigid": b.rigid} for b in case.bodies}}}
             tc = rec["tetcontact"] = run_tetcontact(case, work, threads)
-            _print(name, "tetcontact", tc)
+            _print(name, "tetcontact", tc, case.axis)
             slave = tc.get("slave") or case.driven
             for peer, found, why in PEERS[name]:
                 if not found():
@@ -222,7 +222,7 @@ def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
                 pr = (run_kratos(case, work, threads, slave) if peer == "Kratos"
                       else run_calculix(case, work, threads, slave, contact))
                 rec[peer] = pr
-                _print(name, peer, pr)
+                _print(name, peer, pr, case.axis)
                 if "forces" in pr:
                     _report(name, peer, rec.setdefault(f"{peer}_vs_tetcontact",
                                                        compare(tc, pr, case.axis)))
@@ -243,9 +243,9 @@ def _report(name: str, peer: str, cmp: dict) -> None:
               f"{(cmp['max_heat_difference'] or float('nan')) * 100:.2f} %)", flush=True)
 
 
-def _print(name: str, code: str, r: dict) -> None:
+def _print(name: str, code: str, r: dict, axis: int = 0) -> None:
     f = r.get("forces") or [[float("nan")] * 3]
     q = f"  last heat flow {r['heat_flows'][-1]:10.5g} W" if r.get("heat_flows") else ""
     print(f"  {name:7s} {code:10s} wall {r['wall']:8.2f} s  CPU {r['cpu']:8.2f} s  "
-          f"load {r['load'][0]:.2f}-{r['load'][1]:.2f}  last force {f[-1]} N{q}"
-          f"  {r.get('error', '')}", flush=True)
+          f"load {r['load'][0]:.2f}-{r['load'][1]:.2f}  last force_{'xyz'[axis]} "
+          f"{f[-1][axis]:12.5g} N{q}  {r.get('error', '')}", flush=True)
