@@ -212,7 +212,10 @@ def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
             slave = tc.get("slave") or case.driven
             for peer, found, why in PEERS[name]:
                 if not found():
-                    print(f"  {name:7s} {peer}: not installed ({why}; make peers): skipped")
+                    if not any(r.get("skipped") == why for r in rec.values()):
+                        # one line per missing code (thermal's two CalculiX decks: one)
+                        print(f"  {name:7s} {peer}: not installed ({why}; make peers): "
+                              "skipped")
                     rec[peer] = {"skipped": why}
                     continue
                 if "forces" not in tc:

@@ -118,3 +118,15 @@ def test_thermal_step_totals_read_the_last_increment_of_each_step(tmp_path):
                    "  1.0 2.0 3.0\n")
     assert calculix.read_step_totals(dat, "heat generation", "T1", [1.0, 2.0]) == [[3.0]]
     assert calculix.read_step_totals(dat, "force", "D1", [1.0]) == [[1.0, 2.0, 3.0]]
+
+
+def test_thermal_without_ccx_is_skipped_with_one_line(monkeypatch, capsys, tmp_path):
+    import peers
+
+    monkeypatch.setitem(peers.PEERS, "thermal", [(p, lambda: None, why) for p, _, why in
+                                                 peers.PEERS["thermal"]])
+    res = peers.run_peers(True, steps=1, problems=("thermal",), keep=tmp_path)
+    lines = [x for x in capsys.readouterr().out.splitlines() if "CalculiX" in x]
+    assert lines == ["  thermal CalculiX: not installed (ccx not on PATH; make peers): skipped"]
+    assert res["thermal"]["CalculiX"] == res["thermal"]["CalculiX S2S"] == {"skipped": "ccx not on PATH"}
+    assert len(res["thermal"]["tetcontact"]["heat_flows"]) == 1
