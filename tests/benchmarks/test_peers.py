@@ -128,5 +128,6 @@ def test_thermal_without_ccx_is_skipped_with_one_line(monkeypatch, capsys, tmp_p
     res = peers.run_peers(True, steps=1, problems=("thermal",), keep=tmp_path)
     lines = [x for x in capsys.readouterr().out.splitlines() if "CalculiX" in x]
     assert lines == ["  thermal CalculiX: not installed (ccx not on PATH; make peers): skipped"]
-    assert res["thermal"]["CalculiX"] == res["thermal"]["CalculiX S2S"] == {"skipped": "ccx not on PATH"}
+    skipped = {"skipped": "ccx not on PATH"}
+    assert res["thermal"]["CalculiX"] == res["thermal"]["CalculiX S2S"] == skipped
     assert len(res["thermal"]["tetcontact"]["heat_flows"]) == 1
