@@ -130,7 +130,7 @@ def test_bodies_and_pairs_are_checked():
     with pytest.raises(ValueError, match="unique body names"):
         Problem.from_bodies([body, body], [])
     moving = Body("w", RIGID, a, a.element, motion=RigidMotion.translating((0.0, 1e-3, 0.0)))
-    assert moving.velocity.tolist() == [0.0, 1e-3, 0.0]
+    assert moving.translation(2.0).tolist() == [0.0, 2e-3, 0.0]
     assert not moving.is_fixed
 
 

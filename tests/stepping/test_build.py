@@ -62,7 +62,7 @@ def test_every_formulation_names_its_run_hook(name):
     ("mortar", MortarRun, {"plate", "block"})])
 def test_one_set_up_gives_every_formulation_its_problem(tmp_path, formulation, kind, keys):
     """The same bodies whatever the formulation: the pair's source is the deformable body
-    (the slave), the rigid body's motion a RigidMotion (mortar reads its velocity), and
+    (the slave), the rigid body's motion a RigidMotion (mortar reads its translation), and
     the run hook of the registry gives the formulation's RunProblem."""
     sc = _case(tmp_path, formulation, "motion = { velocity = { x = 0.0, y = 0.0, z = 1e-4 } }")
     bodies = set_up_bodies(sc, tmp_path, None, None, Timers())
@@ -70,7 +70,7 @@ def test_one_set_up_gives_every_formulation_its_problem(tmp_path, formulation, k
     assert bodies.slave_choices == ("the deformable body (the other is rigid)",)
     plate = bodies.problem.body("plate")
     assert plate.kind == RIGID and isinstance(plate.motion, RigidMotion)
-    assert plate.velocity.tolist() == [0.0, 0.0, 1e-4] and not plate.is_fixed
+    assert plate.translation(2.0).tolist() == [0.0, 0.0, 2e-4] and not plate.is_fixed
     assert set(bodies.mesh_fingerprints()) == keys
     assert set(bodies.surfaces) == {"block"}
     run = bodies.formulation.run_hook()(bodies, None)
@@ -80,7 +80,7 @@ def test_one_set_up_gives_every_formulation_its_problem(tmp_path, formulation, k
 def test_a_held_rigid_body_has_no_motion(tmp_path):
     bodies = set_up_bodies(_case(tmp_path, "mortar", ""), tmp_path, None, None, Timers())
     plate = bodies.problem.body("plate")
-    assert plate.motion is None and plate.is_fixed and not plate.velocity.any()
+    assert plate.motion is None and plate.is_fixed and not plate.translation(1.0).any()
 
 
 def test_only_a_formulation_whose_contact_holds_takes_a_body_held_by_contact(tmp_path):
@@ -95,9 +95,26 @@ def test_only_a_formulation_whose_contact_holds_takes_a_body_held_by_contact(tmp
                       None, Timers())
 
 
-def test_a_constant_velocity_is_the_motion_of_a_translating_body():
+def test_a_translating_body_is_placed_by_its_velocities_and_tables():
+    """``Body.translation``: t v for a constant velocity, a table's integral; a rotating
+    or loaded body has no translation in time (the formulations that read it refuse
+    those)."""
+    from tetcontact.mesh.structured import box_tets
+    from tetcontact.mesh.tetmesh import TetMesh
+    from tetcontact.model import Body, VelocityProfile
+
+    mesh = TetMesh(*box_tets(1))
+
+    def body(motion):
+        return Body("b", RIGID, mesh, mesh.element, motion=motion)
+
     m = RigidMotion.translating((1.0, -2.0, 0.5))
-    assert np.array_equal(m.velocity, [1.0, -2.0, 0.5]) and not m.is_fixed
-    assert np.array_equal(m.prescribed(2.0)[:3], [2.0, -4.0, 1.0])
-    with pytest.raises(ValueError, match="no constant velocity"):
-        _ = RigidMotion((0.0, 0.0, 0.0), (None,) * 5 + (1.0,)).velocity
+    assert not m.is_fixed
+    assert np.array_equal(body(m).translation(2.0), [2.0, -4.0, 1.0])
+    assert body(m).max_speed == pytest.approx(np.sqrt(1.0 + 4.0 + 0.25))
+    table = VelocityProfile((0.0, 1.0, 1.0, 3.0), (-1.0, -1.0, 0.5, 0.5))  # down, then up
+    tb = body(RigidMotion((0.0, 0.0, 0.0), (None, None, table, None, None, None)))
+    np.testing.assert_allclose(tb.translation(3.0), [0.0, 0.0, -1.0 + 1.0], atol=1e-15)
+    assert tb.max_speed == 1.0 and np.array_equal(body(None).translation(5.0), np.zeros(3))
+    with pytest.raises(ValueError, match="rotates or carries a load"):
+        body(RigidMotion((0.0, 0.0, 0.0), (None,) * 5 + (1.0,))).translation(1.0)

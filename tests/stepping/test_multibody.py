@@ -163,13 +163,11 @@ def test_example_stack_runs_with_every_pairs_columns(tmp_path):
     (lambda t: t.replace('pair = ["mid", "top"]', 'pair = ["mid", "top"]\nformulation = '
                          '"frictionless"'), "contact[2].formulation",
      "formulation 'frictionless' is node-to-surface and another pair is \"mortar\""),
-    (lambda t: t.replace("z = -2.0e-6 }", "z = [[0.0, 0.0], [1.0, -2.0e-6]] }"),
-     "bodies[4].motion.velocity.z", "moves at a constant velocity"),
     # what a rigid body may do is the formulation's registry line (mortar: no rotation)
     (lambda t: t.replace("z = -2.0e-6 } }", "z = -2.0e-6 }, angular_velocity = { z = 0.1 } }"),
-     "bodies[4].motion.velocity", "under formulation 'mortar' a rigid body is held or moves "
-     "at a constant velocity; a rotating or load-controlled one runs with formulation "
-     "'frictionless' or 'coulomb'"),
+     "bodies[4].motion.velocity", "under formulation 'mortar' a rigid body is held or "
+     "translates (a velocity or a velocity table per component); a rotating or "
+     "load-controlled one runs with formulation 'frictionless' or 'coulomb'"),
 ])
 def test_bad_pairs_of_a_stack_are_one_line_exit_2(tmp_path, capsys, edit, key, words):
     p = tmp_path / "case.toml"

@@ -23,9 +23,9 @@ from tetcontact.stepping.base import (
 )
 from tetcontact.stepping.common import SourceBody
 from tetcontact.stepping.registry import (
-    RIGID_CONSTANT_VELOCITY,
     RIGID_FIXED,
     RIGID_PRESCRIBED,
+    RIGID_TRANSLATING,
     formulation_names,
     get_formulation,
     make_stepper,
@@ -227,8 +227,8 @@ def test_what_a_rigid_body_may_do_is_declared_on_the_registry_line():
             for n in formulation_names()}
     assert decl == {"paper": (RIGID_FIXED, False), "frictionless": (RIGID_PRESCRIBED, True),
                     "coulomb": (RIGID_PRESCRIBED, True),
-                    "mortar": (RIGID_CONSTANT_VELOCITY, False)}
-    still = {"moves": False, "rotates": False, "tables": False, "loaded": False}
+                    "mortar": (RIGID_TRANSLATING, False)}
+    still = {"moves": False, "rotates": False, "loaded": False}
     turns = {**still, "moves": True, "rotates": True}
     for name in formulation_names():  # a held rigid body: every formulation
         assert get_formulation(name).rigid_refusal(**still) is None
@@ -236,15 +236,15 @@ def test_what_a_rigid_body_may_do_is_declared_on_the_registry_line():
     what, why = paper.rigid_refusal(**{**still, "moves": True})
     assert what == "motion" and why.startswith("formulation 'paper' holds its rigid target "
                                                "fixed") and "'frictionless' or 'coulomb'" in why
-    assert fl.rigid_refusal(**{**turns, "tables": True, "loaded": True}) is None
+    assert fl.rigid_refusal(**{**turns, "loaded": True}) is None
     # load control with friction: declared by the line (both node-to-surface ones take it)
     assert fl.rigid_load_friction and get_formulation("coulomb").rigid_load_friction
     assert fl.rigid_refusal(**{**still, "moves": True, "loaded": True}, friction=0.3) is None
     assert dataclasses.replace(fl, rigid_load_friction=False).rigid_refusal(
         **{**still, "moves": True, "loaded": True}, friction=0.3)[0] == "load"
-    assert mortar.rigid_refusal(**{**still, "moves": True}) is None  # a constant velocity
+    assert mortar.rigid_refusal(**{**still, "moves": True}) is None  # a translation
     assert mortar.rigid_refusal(**turns)[0] == "motion"
-    assert mortar.rigid_refusal(**{**still, "moves": True, "tables": True})[0] == "table"
+    assert mortar.rigid_refusal(**{**still, "moves": True, "loaded": True})[0] == "motion"
     with pytest.raises(ValueError, match="load control with prescribed motion only"):
         dataclasses.replace(paper, rigid_load=True)
 
@@ -255,8 +255,7 @@ def test_make_stepper_refuses_a_rigid_motion_its_formulation_does_not_take():
     moving = RigidMotion((0.0, 0.0, 0.0), motion=(0.0, 0.0, -1e-4, None, None, None))
     loaded = RigidMotion((0.0, 0.0, 0.0), motion=(0.0, 0.0, None, 0.0, 0.0, 0.0),
                          load=(None, None, -10.0, None, None, None))
-    assert rigid_use(loaded) == {"moves": True, "rotates": True, "tables": False,
-                                 "loaded": True}
+    assert rigid_use(loaded) == {"moves": True, "rotates": True, "loaded": True}
 
     def with_motion(motion):
         bodies = [b if b.name != c.name else dataclasses.replace(b, motion=motion)

@@ -275,12 +275,17 @@ def _pair_header(header: list[str]) -> tuple[str, ...] | None:
     """A mortar run's header (``step,time``, then per pair ``PAIR_contact_nodes, ...,
     PAIR_tensile_ratio`` (``PAIR_COLUMNS``), then per frictional pair, in the same order,
     ``PAIR_stick_nodes, ..., PAIR_stick_slip`` (``PAIR_FRICTION_COLUMNS``), then
-    ``residual_ratio,solve_seconds``, as ``stepping.mortar_problem.history_header``; PAIR
-    the pair's two body names joined by ``-``), else None."""
-    if (len(header) < len(PAIR_COLUMNS) + 4 or header[:2] != ["step", "time"]
-            or header[-2:] != ["residual_ratio", "solve_seconds"]):
+    ``residual_ratio,solve_seconds``, then every rigid body's twelve columns
+    (:func:`_rigid_names`), as ``stepping.mortar_problem.history_header``; PAIR the pair's
+    two body names joined by ``-``), else None."""
+    if "solve_seconds" not in header:
         return None
-    body, pairs = header[2:-2], []
+    end = header.index("solve_seconds") + 1
+    if (end < len(PAIR_COLUMNS) + 4 or header[:2] != ["step", "time"]
+            or header[end - 2:end] != ["residual_ratio", "solve_seconds"]
+            or _rigid_names(header[end:]) is None):
+        return None
+    body, pairs = header[2:end - 2], []
     while body and body[0].endswith("_" + PAIR_COLUMNS[0]):
         pair = body[0].removesuffix("_" + PAIR_COLUMNS[0])
         n = len(PAIR_COLUMNS)
@@ -305,10 +310,19 @@ def _rigid_header(header: list[str]) -> list[str] | None:
     ``header`` is not such a header: the pair's ``target_pair_header``, or
     ``HISTORY_HEADER`` (such a run written before its columns were the pair's:
     ``header_before_pair_columns``)."""
-    n, k = len(HISTORY_HEADER), len(_RIGID_COLUMNS)
+    n = len(HISTORY_HEADER)
     header = list(header_before_pair_columns(header) or header)
     rest = header[n:]
-    if header[:n] != list(HISTORY_HEADER) or not rest or len(rest) % k:
+    if header[:n] != list(HISTORY_HEADER) or not rest:
+        return None
+    return _rigid_names(rest)
+
+
+def _rigid_names(rest: list[str]) -> list[str] | None:
+    """The rigid bodies NAME whose twelve columns (``NAME_ux ... NAME_mz``) make up
+    ``rest``, one after the other (empty for none), or None."""
+    k = len(_RIGID_COLUMNS)
+    if len(rest) % k:
         return None
     names = []
     for i in range(0, len(rest), k):

@@ -47,6 +47,11 @@ class Driven:
             u[self.profile == k] = prof.displacement(t)
         return u
 
+    def max_speed(self) -> float:
+        """The largest prescribed speed of a DOF [m/s] (constant velocities and tables)."""
+        speeds = [float(np.abs(self.velocity).max()) if self.velocity.size else 0.0]
+        return max(speeds + [p.max_speed() for p in self.profiles])
+
     @property
     def nodes(self) -> np.ndarray:
         """The nodes with a prescribed component ``shape=(p,)`` int64, sorted."""
@@ -110,8 +115,26 @@ class Body:
         """A rigid body that does not move (no moving or carried component)."""
         return self.kind == RIGID and (self.motion is None or self.motion.is_fixed)
 
+    def translation(self, t: float) -> np.ndarray:
+        """A rigid body's translation at time ``t`` [s] ``(3,)`` [m] from its reference
+        placement: each prescribed translation component's integral from 0 (a number or
+        a velocity table; zero when held, and for a deformable body). What a
+        formulation taking translating rigid bodies only (``registry.RIGID_TRANSLATING``,
+        mortar) reads.
+
+        Raises:
+            ValueError: the body rotates or carries a load (the registry refuses such a
+                body for those formulations first).
+        """
+        if self.motion is None:
+            return np.zeros(3)
+        if self.motion.loaded.size or self.motion.rotates:
+            raise ValueError(f"rigid body {self.name!r} rotates or carries a load: its "
+                             "placement is not a translation in time")
+        return self.motion.prescribed(t)[:3]
+
     @property
-    def velocity(self) -> np.ndarray:
-        """A rigid body's constant translation velocity ``(3,)`` [m/s] (zero when held;
-        ``RigidMotion.velocity``: a body that translates at a constant velocity only)."""
-        return np.zeros(3) if self.motion is None else self.motion.velocity
+    def max_speed(self) -> float:
+        """The largest speed of a rigid body's prescribed translation [m/s] (0 when held,
+        and for a deformable body)."""
+        return 0.0 if self.motion is None else self.motion.max_speed()[0]

@@ -162,23 +162,6 @@ class RigidMotion:
                    tuple(float(v) for v in velocity) + (None,) * 3)
 
     @property
-    def velocity(self) -> np.ndarray:
-        """The constant translation velocity ``(3,)`` [m/s] of a body that translates at
-        one (each translation a number or not given, 0; no rotation, no load): what a
-        formulation taking such bodies only (``registry.RIGID_CONSTANT_VELOCITY``, mortar)
-        reads.
-
-        Raises:
-            ValueError: a velocity table, a rotation or a load (the registry refuses such
-                a body for those formulations first).
-        """
-        if self.loaded.size or self.rotates or any(
-                isinstance(m, VelocityProfile) for m in self.motion[:3]):
-            raise ValueError("a rigid motion with a table, a rotation or a load has no "
-                             "constant velocity")
-        return np.array([0.0 if m is None else float(m) for m in self.motion[:3]])
-
-    @property
     def rotates(self) -> bool:
         """Whether a rotation component may be nonzero."""
         return any(self.motion[k] is not None or self.load[k] is not None

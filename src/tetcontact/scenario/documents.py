@@ -215,13 +215,6 @@ def _check_bodies(p: Parts) -> None:
     _check_moving_rigid(p, MORTAR, 0.0)
 
 
-def _table_components(motion: Any) -> list[tuple[str, int]]:
-    """``(name, component)`` of a rigid body's velocity tables, velocity first."""
-    return [(name, i) for name in ("velocity", "angular_velocity")
-            if getattr(motion, name, None) is not None
-            for i, v in getattr(motion, name).components().items() if not isinstance(v, float)]
-
-
 def _check_moving_rigid(p: Parts, formulation: str, friction: float) -> None:
     """Every rigid body with a motion or a load against what the pair's formulation
     declares a rigid body may do (its registry line: ``Formulation.rigid_refusal``)."""
@@ -229,17 +222,13 @@ def _check_moving_rigid(p: Parts, formulation: str, friction: float) -> None:
         if b.kind != "rigid" or (b.motion is None and b.load is None):
             continue
         v = rigid_motion(b.motion, b.load)
-        tables = _table_components(b.motion)
         refused = rigid_refusal(
-            formulation, moves=v is not None, loaded=b.load is not None, tables=bool(tables),
+            formulation, moves=v is not None, loaded=b.load is not None,
             rotates=b.motion is not None and b.motion.angular_velocity is not None,
             friction=friction)
         if refused is None:
             continue
         what, reason = refused
-        if what == "table":
-            name, i = tables[0]
-            raise KeyedError(reason, (*key, "motion", name, "xyz"[i]))
         if what == "load":
             raise KeyedError(reason, (*key, "load"))
         # (an angular velocity of zero moves nothing, and some formulation takes none)

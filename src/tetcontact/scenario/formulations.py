@@ -43,10 +43,10 @@ def bodies_refusal(formulation: str, bodies: list[str], pairs: list[tuple[str, .
     return get_formulation(formulation).refusal_of(bodies, pairs)
 
 
-def rigid_refusal(formulation: str, *, moves: bool, rotates: bool, tables: bool,
+def rigid_refusal(formulation: str, *, moves: bool, rotates: bool,
                   loaded: bool, friction: float = 0.0) -> tuple[str, str] | None:
     """Why ``formulation`` cannot take a rigid body that does this: ``(what, reason)``,
-    ``what`` ``"motion"``, ``"table"`` or ``"load"`` (the registry's declaration,
+    ``what`` ``"motion"`` or ``"load"`` (the registry's declaration,
     ``Formulation.rigid_refusal``), or None when it can."""
     return get_formulation(formulation).rigid_refusal(
-        moves=moves, rotates=rotates, tables=tables, loaded=loaded, friction=friction)
+        moves=moves, rotates=rotates, loaded=loaded, friction=friction)

@@ -287,20 +287,29 @@ class MortarStepper:
         self.bodies = MortarBodies(problem, share, self.timers,
                                    options.max_newton_iterations, options.max_cutbacks)
         self.K = self.bodies.K
-        # driven DOFs (global) and velocities
-        dofs, vel = [], []
+        # driven DOFs (global), sorted, their constant velocities (0 on a DOF that follows
+        # a velocity table) and the tables' DOFs among them
+        dofs, vel, tables = [], [], []
+        start = 0
         for b in problem.bodies:
             if b.kind == DEFORMABLE and b.driven is not None and b.driven.dofs.size:
                 dofs.append(dm.to_global(b.name, b.driven.dofs))
                 vel.append(np.asarray(b.driven.velocity, dtype=np.float64))
+                for k, prof in enumerate(b.driven.profiles):
+                    tables.append((start + np.flatnonzero(b.driven.profile == k), prof))
+                start += b.driven.dofs.size
         self.d_dofs = np.concatenate(dofs) if dofs else np.zeros(0, np.int64)
         self.d_vel = np.concatenate(vel) if vel else np.zeros(0)
         order = np.argsort(self.d_dofs)
         self.d_dofs, self.d_vel = self.d_dofs[order], self.d_vel[order]
+        where = np.argsort(order)  # a DOF's place in the sorted arrays
+        self._d_tables = [(where[i], prof) for i, prof in tables]
+        speed = max([float(np.abs(self.d_vel).max()) if self.d_vel.size else 0.0]
+                    + [prof.max_speed() for _, prof in self._d_tables])
         held = {b.name for b in problem.of_kind(DEFORMABLE)
                 if rigid_mode_rank(b.mesh.points, b.driven.dofs if b.driven is not None
                                    else np.zeros(0, np.int64)) < RIGID_MODES}
-        self.pairs = [MortarPair(problem, s, m, self.d_vel, self.dt, held) for s, m in pairs]
+        self.pairs = [MortarPair(problem, s, m, speed, self.dt, held) for s, m in pairs]
         self.pen_tol = min(p.pen_tol for p in self.pairs)
         self.certificate_tolerances = CertificateTolerances(self.pen_tol, self.pen_tol)
         self.requested = solver
@@ -412,7 +421,7 @@ class MortarStepper:
             if b.kind == DEFORMABLE:
                 out[b.name] = b.mesh.points + parts[b.name].reshape(-1, 3)
             else:
-                out[b.name] = b.mesh.points + t * np.asarray(b.velocity, dtype=np.float64)
+                out[b.name] = b.mesh.points + b.translation(t)
         return out
 
     def _positions(self, u: np.ndarray, t: float, k: int = 0
@@ -440,6 +449,15 @@ class MortarStepper:
     #: None: nothing added.
     thermal_force: np.ndarray | None = None
 
+    def driven_displacement(self, t: float) -> np.ndarray:
+        """The driven DOFs' prescribed displacements at ``t`` [s] ``(n_d,)`` [m] (in the
+        order of ``d_dofs``): ``t`` times the constant velocities ``d_vel``, each velocity
+        table's integral on its DOFs."""
+        ud = t * self.d_vel
+        for i, prof in self._d_tables:
+            ud[i] = prof.displacement(t)
+        return ud
+
     def external_force(self, t: float) -> np.ndarray | None:
         """The bodies' surface loads at ``t`` [s] as nodal forces [N] ``(N,)`` in the
         global DOFs (reference faces, small strain) plus :attr:`thermal_force`; None when
@@ -460,7 +478,7 @@ class MortarStepper:
         from ``start`` (``stepping/mortar_bodies.py``), every correction by this solve."""
         system = self.system
         C, cv = system.constraints(cs, rows, t, hierarchical=self.method == "eliminate")
-        ud = t * self.d_vel
+        ud = self.driven_displacement(t)
         f_ext = self.external_force(t)
         tangential = K_lin = None
         if self.friction is not None:  # the stick rows after the normal ones, slip forces

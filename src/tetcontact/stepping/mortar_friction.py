@@ -261,7 +261,7 @@ class MortarFriction:
         """Pair k's master displacement over the step ``(n_master, 3)`` [m] at ``u``."""
         p = st.pairs[k]
         if p.mb.kind != DEFORMABLE:
-            return np.broadcast_to((self.t - self.t0) * np.asarray(p.mb.velocity, float),
+            return np.broadcast_to(p.mb.translation(self.t) - p.mb.translation(self.t0),
                                    p.mb.mesh.points.shape)
         dm = st.problem.dofmap
         return dm.split(u - self.u0)[p.mb.name].reshape(-1, 3)

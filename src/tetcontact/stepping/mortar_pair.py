@@ -32,13 +32,14 @@ class MortarPair:
     Args:
         problem: The stepper's problem.
         slave, master: Body names (the slave deformable).
-        d_vel: Every driven DOF's velocity [m/s] (the search distance's motion bound).
+        speed: The largest speed of a driven DOF [m/s] (the search distance's motion
+            bound; a rigid body's own: ``Body.max_speed``).
         dt: Step [s].
         held: Names of the deformable bodies whose driven DOFs leave a rigid-body motion
             free (held by contact only, ``stepping/mortar.py``).
     """
 
-    def __init__(self, problem: Problem, slave: str, master: str, d_vel: np.ndarray,
+    def __init__(self, problem: Problem, slave: str, master: str, speed: float,
                  dt: float, held: set[str]):
         self.sb, self.mb = problem.body(slave), problem.body(master)
         if self.sb.kind != DEFORMABLE:
@@ -60,9 +61,7 @@ class MortarPair:
         self.h = min(mean_edge_length(self.sb.mesh.points, self.sb.mesh.cells[:, :4]),
                      mean_edge_length(self.mb.mesh.points, self.mb.mesh.cells[:, :4]))
         self.pen_tol = 1e-6 * self.h
-        vmax = max([float(np.abs(d_vel).max()) if d_vel.size else 0.0,
-                    float(np.linalg.norm(self.mb.velocity)),
-                    float(np.linalg.norm(self.sb.velocity))])
+        vmax = max(speed, self.mb.max_speed, self.sb.max_speed)
         self.search = 2.0 * self.h + 2.0 * vmax * dt
         # a body held by contact only starts each step with the pair's touching nodes
         # active (else the first solve of a step is singular)

@@ -3,22 +3,28 @@ deformable body against one rigid body, or any pair with ``formulation = "mortar
 what the run driver writes of them (:class:`~tetcontact.stepping.session.RunProblem`).
 
 The bodies of the scenario (any number, at least one deformable in each pair; a rigid
-body fixed or at a constant velocity) become a :class:`~tetcontact.model.Problem` and one
+body fixed or translating: a velocity or a velocity table per component) become a
+:class:`~tetcontact.model.Problem` and one
 :class:`~tetcontact.stepping.mortar.MortarStepper` of all the pairs. Outputs
 (docs/scenario.md, "Bodies by dual mortar" and "Many bodies and pairs"):
 
 - ``NAME_NNNN.vtu`` per deformable body and written step (0000: at rest):
   ``displacement`` [m], ``contact_force`` [N] (the sum over the body's pairs),
   ``contact_pressure`` [Pa], ``gap`` [m], ``von_mises`` [Pa] (the slave of a frictional
-  pair also ``contact_traction`` [Pa], ``stick``, ``slip`` [m]); a rigid body at a
-  constant velocity likewise (after the deformable bodies), with ``displacement`` = v t
+  pair also ``contact_traction`` [Pa], ``stick``, ``slip`` [m]); a moving rigid body
+  likewise (after the deformable bodies), with its ``displacement`` (its translation)
   only; ``NAME.vtu`` for a fixed rigid body; ``results.pvd`` lists every body at every
   time.
 - ``history.csv``: :func:`history_header` with each pair's columns, ``PAIR`` its two
   names joined by ``-`` as written in ``[[contact]].pair``; the force is the one on the
   pair's slave; ``PAIR_max_penetration``, ``PAIR_tensile_ratio`` and ``residual_ratio``
   are the step certificate's (``stepping/certificate.py``; its penetration and tensile
-  ratio the worst pair's).
+  ratio the worst pair's); then every rigid body NAME's columns
+  (``RigidPart.column_names``, as a node-to-surface run writes them): ``NAME_ux, uy,
+  uz`` its translation [m], ``NAME_rx, ry, rz`` 0 (it does not rotate), ``NAME_fx, fy,
+  fz`` and ``NAME_mx, my, mz`` the contact force [N] and moment [N m] on it (the sum
+  over its pairs, through M), the moment about its reference point (``center``, else the
+  centroid of its tets) where the step places it.
 - ``summary.json`` (the first pair's ``contact`` entry and final values; with several
   pairs also ``pairs``, one entry each), ``figures/force.png`` (the first pair); the
   snapshot figures (``stepping/mortar_figures.py``, the first pair's bodies) drawn when
@@ -44,24 +50,26 @@ from tetcontact.stepping.mortar import MortarStepper
 from tetcontact.stepping.mortar_figures import MortarFigures
 from tetcontact.stepping.mortar_friction import FRICTION_COLUMNS
 from tetcontact.stepping.mortar_results import MortarStepResult
+from tetcontact.stepping.rigid_body import RigidPart
 from tetcontact.stepping.session import Fields, StepOutput
+from tetcontact.stepping.setup import rigid_center
 
 __all__ = ["MortarRun", "history_header", "mortar_run"]
 
 _COLUMNS = PAIR_COLUMNS  # io/history.py, where the reader finds them too
 
 
-def history_header(pairs: str | Sequence[str], frictional: Sequence[str] = ()
-                   ) -> tuple[str, ...]:
+def history_header(pairs: str | Sequence[str], frictional: Sequence[str] = (),
+                   rigid: Sequence[str] = ()) -> tuple[str, ...]:
     """history.csv's columns for the pairs named ``pairs`` (each ``"A-B"``, the bodies in
     the order of ``[[contact]].pair``): ``step, time``, each pair's :data:`_COLUMNS`
     prefixed by its name (``io.history.pair_column``), each pair of ``frictional``'s
     ``FRICTION_COLUMNS`` (same prefix), ``RUN_COLUMNS`` (``residual_ratio,
-    solve_seconds``)."""
+    solve_seconds``), each rigid body of ``rigid``'s twelve (module text)."""
     pairs = (pairs,) if isinstance(pairs, str) else tuple(pairs)
     return ("step", "time", *(pair_column(p, c) for p in pairs for c in _COLUMNS),
             *(pair_column(p, c) for p in frictional for c in FRICTION_COLUMNS),
-            *RUN_COLUMNS)
+            *RUN_COLUMNS, *(c for name in rigid for c in RigidPart.column_names(name)))
 
 
 class MortarRun:
@@ -95,7 +103,12 @@ class MortarRun:
         self.pair = self.pairs[0]
         self.frictional = tuple(label for label, c in zip(self.pairs, scenario.contacts,
                                                           strict=True) if c.friction > 0.0)
-        self.header = history_header(self.pairs, self.frictional)
+        # every rigid body's columns and its reference point (its moment)
+        self.rigid_bodies = tuple(b.name for b in problem.of_kind(RIGID))
+        specs = {b.name: b for b in scenario.bodies}
+        self.centers = {n: np.asarray(rigid_center((specs[n], meshes[n])), dtype=float)
+                        for n in self.rigid_bodies}
+        self.header = history_header(self.pairs, self.frictional, self.rigid_bodies)
         # the slaves of the frictional pairs: their VTUs carry the friction fields
         self.friction_slaves = {s for s, c in zip(slaves, scenario.contacts, strict=True)
                                 if c.friction > 0.0}
@@ -166,8 +179,19 @@ class MortarRun:
             if p.friction is not None:
                 row += [int(p.friction[0]), int(p.friction[1]), *map(float, p.friction[2:])]
         row += [float(cert.residual), float(res.solve_seconds)]
+        for name in self.rigid_bodies:
+            row += self._rigid_values(name, res)
         self.master_force.append([float(x) for x in res.bodies[self.master].reaction_force])
         return StepOutput(row, lambda: self.step_fields(res))
+
+    def _rigid_values(self, name: str, res: MortarStepResult) -> list[float]:
+        """Rigid body ``name``'s twelve history values of step ``res`` (module text)."""
+        b = res.bodies[name]
+        shift = self.stepper.problem.body(name).translation(float(res.time))
+        f = b.contact_force
+        moment = np.cross(b.points - (self.centers[name] + shift), f).sum(axis=0)
+        return [*map(float, shift), 0.0, 0.0, 0.0, *map(float, f.sum(axis=0)),
+                *map(float, moment)]
 
     def step_fields(self, res: MortarStepResult) -> dict[str, Fields]:
         """Every written body's VTU point and cell data of step ``res`` (a moving rigid

@@ -135,7 +135,7 @@ class MortarSystem:
             Ds = (c.D_hier if hierarchical else c.D_full)[r].tocoo()
             Mm = c.M[r].tocoo()
             X_s, X_m = p.sb.mesh.points, p.mb.mesh.points
-            xm_rigid = X_m + t * np.asarray(p.mb.velocity, dtype=np.float64)
+            xm_rigid = X_m + p.mb.translation(t)
             on_h = hierarchical and p.mb.name in self.h_bodies
             for comp in range(3):
                 ri.append(start + Ds.row)

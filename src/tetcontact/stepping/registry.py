@@ -15,22 +15,22 @@ from dataclasses import dataclass
 from typing import Any
 
 from tetcontact.errors import InputError
-from tetcontact.model import DEFORMABLE, RIGID, RigidMotion, VelocityProfile
+from tetcontact.model import DEFORMABLE, RIGID, RigidMotion
 from tetcontact.stepping.base import Stepper, StepperContext
 
-__all__ = ["RIGID_CONSTANT_VELOCITY", "RIGID_FIXED", "RIGID_MOTIONS", "RIGID_PRESCRIBED",
+__all__ = ["RIGID_FIXED", "RIGID_MOTIONS", "RIGID_PRESCRIBED", "RIGID_TRANSLATING",
            "Formulation", "formulation_names", "friction_formulation_names",
            "get_formulation", "make_stepper", "rigid_pair_formulation_names", "rigid_use",
            "table_formulation_names"]
 
 #: What a rigid body may do under a formulation (``Formulation.rigid``): held where it is
-#: placed; held or translated at a constant velocity (no rotation, no table); or each of
-#: its six components prescribed (a number or a velocity table) or, with
-#: ``Formulation.rigid_load``, carried by a load.
+#: placed; held or translated (each translation a number or a velocity table; no rotation,
+#: no load); or each of its six components prescribed (a number or a velocity table) or,
+#: with ``Formulation.rigid_load``, carried by a load.
 RIGID_FIXED = "fixed"
-RIGID_CONSTANT_VELOCITY = "constant velocity"
+RIGID_TRANSLATING = "translating"
 RIGID_PRESCRIBED = "prescribed"
-RIGID_MOTIONS = (RIGID_FIXED, RIGID_CONSTANT_VELOCITY, RIGID_PRESCRIBED)
+RIGID_MOTIONS = (RIGID_FIXED, RIGID_TRANSLATING, RIGID_PRESCRIBED)
 
 
 @dataclass(frozen=True)
@@ -116,7 +116,7 @@ class Formulation:
                              f"(rigid_load {self.rigid_load}) is not one of {RIGID_MOTIONS}"
                              " (load control with prescribed motion only)")
 
-    def rigid_refusal(self, *, moves: bool, rotates: bool, tables: bool, loaded: bool,
+    def rigid_refusal(self, *, moves: bool, rotates: bool, loaded: bool,
                       friction: float = 0.0) -> tuple[str, str] | None:
         """Why this formulation cannot take a rigid body that does this, or None.
 
@@ -124,13 +124,13 @@ class Formulation:
             moves: Whether it moves or carries a load (some component not zero at some
                 time).
             rotates: Whether an angular velocity is given (even zero).
-            tables: Whether a velocity component is a table.
             loaded: Whether a component is carried by a load.
             friction: The pair's Coulomb coefficient [-].
 
         Returns:
-            ``(what, reason)``: ``what`` is ``"motion"`` (what moves the body), ``"table"``
-            (a velocity table) or ``"load"`` (its load); ``reason`` one line.
+            ``(what, reason)``: ``what`` is ``"motion"`` (what moves the body) or ``"load"``
+            (its load); ``reason`` one line. (Every formulation that moves a rigid body
+            follows velocity tables.)
         """
         takers = [f for f in _FORMULATIONS.values()
                   if f.rigid == RIGID_PRESCRIBED and f.rigid_load]
@@ -139,16 +139,11 @@ class Formulation:
             return "motion", (f"formulation {self.name!r} holds its rigid target fixed; a "
                               "moving or load-controlled rigid body runs with formulation "
                               f"{names}")
-        if self.rigid == RIGID_CONSTANT_VELOCITY:
-            if rotates or loaded:
-                return "motion", (f"under formulation {self.name!r} a rigid body is held or "
-                                  "moves at a constant velocity; a rotating or "
-                                  f"load-controlled one runs with formulation {names} "
-                                  f"({takers[0].takes()})")
-            if tables:
-                return "table", (f"under formulation {self.name!r} a rigid body is held or "
-                                 "moves at a constant velocity: give numbers, not a "
-                                 "velocity table")
+        if self.rigid == RIGID_TRANSLATING and (rotates or loaded):
+            return "motion", (f"under formulation {self.name!r} a rigid body is held or "
+                              "translates (a velocity or a velocity table per component); a "
+                              f"rotating or load-controlled one runs with formulation {names} "
+                              f"({takers[0].takes()})")
         if loaded and not self.rigid_load:
             return "motion", (f"formulation {self.name!r} prescribes a rigid body's motion; "
                               f"a load-controlled rigid body runs with formulation {names}")
@@ -273,7 +268,7 @@ _FORMULATIONS: dict[str, Formulation] = {f.name: f for f in (
     # and Neo-Hookean bodies (stepping/mortar_bodies.py), Coulomb friction per pair
     Formulation("mortar", "tetcontact.stepping.mortar", "MortarStepper.from_context",
                 "MortarOptions", friction=True, nonlinear=True, takes_two_deformable=True,
-                max_pairs=None, max_bodies=None, rigid=RIGID_CONSTANT_VELOCITY,
+                max_pairs=None, max_bodies=None, rigid=RIGID_TRANSLATING, tables=True,
                 run=("tetcontact.stepping.mortar_problem", "mortar_run"), contact_holds=True,
                 meshes_by_role=False),
 )}
@@ -304,10 +299,9 @@ def table_formulation_names() -> tuple[str, ...]:
 
 def rigid_use(motion: RigidMotion) -> dict[str, bool]:
     """What a rigid body with ``motion`` does, as :meth:`Formulation.rigid_refusal` takes
-    it (``moves``, ``rotates``, ``tables``, ``loaded``)."""
+    it (``moves``, ``rotates``, ``loaded``)."""
     return {"moves": not motion.is_fixed,
             "rotates": any(m is not None for m in motion.motion[3:]),
-            "tables": any(isinstance(m, VelocityProfile) for m in motion.motion),
             "loaded": bool(motion.loaded.size)}
 
 
