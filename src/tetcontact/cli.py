@@ -170,10 +170,12 @@ def _build_parser() -> argparse.ArgumentParser:
         "validate", help="run the validation suite, write a report",
         description="Run the validation cases (contact patch test, Hertz contact on a "
                     "plane and a sphere, convergence, the two-balls example with both "
-                    "formulations, finite strain, two deformable bodies by mortar), "
-                    "print pass/fail per check and write validation.md with its "
-                    "figures. The full suite takes about 35 min on 2 cores, --quick "
-                    "about 3 min.")
+                    "formulations, finite strain, two deformable bodies by mortar, "
+                    "thermal contact, moving and load-controlled rigid bodies, the flat "
+                    "punch, friction between bodies and at finite strain), print "
+                    "pass/fail per check and write validation.md with its figures. The "
+                    "full suite (37 checks) takes about 15 min on 2 cores, --quick a "
+                    "few minutes.")
     v.add_argument("-o", "--output", default="validation", metavar="DIR",
                    help="folder for validation.md and its figures (default ./validation; "
                         "created, must not hold a report unless --overwrite)")

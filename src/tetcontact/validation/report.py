@@ -92,12 +92,13 @@ def run_validation(out_dir: Path, quick: bool = False, *, overwrite: bool = Fals
                    on_check: Callable[[Check], None] | None = None) -> ValidationReport:
     """Run the suite; write ``out_dir/validation.md`` and its figures.
 
-    ``quick``: patch tests, one coarse Hertz case, a coarse two-ball comparison and the
+    ``quick``: patch tests, one coarse Hertz case, a coarse two-ball comparison, the
     quick mortar cases (the mortar patch tests, the tet4 rigid limit, the tet10 two
-    spheres on 3 mm; ~3 min); otherwise all Hertz cases, the convergence study and the
-    two-ball example on a mesh of 10 mm, the Neo-Hookean two balls' mesh convergence
-    and the mortar sweep (``validation.mortar_study``, ~15 min of it; the full mode
-    takes ~35 min on a 2-core machine). Nothing
+    spheres on 3 mm) and the coarse sizes of the thermal, rigid-body, punch and
+    any-pairs studies; otherwise all Hertz cases, the convergence study and the two-ball
+    example on a mesh of 10 mm, the Neo-Hookean two balls' mesh convergence, the mortar
+    sweep (``validation.mortar_study``) and the full sizes of the others (14 min 45 s on
+    the 2-core machine, quiet; 37 checks). Nothing
     depends on the current folder or on the source tree: the two-balls example is read
     from the package.
 
