@@ -6,9 +6,11 @@ bodies are finite strain, each solve of the search a Newton solve
 The bodies of a :class:`~tetcontact.model.Problem` (any number, at least one deformable)
 are one system: the block-diagonal stiffness of the deformable bodies
 (``DofMap.assemble_block_diagonal``, each K assembled once on its initial coordinates X),
-the driven DOFs with their cumulative values ``u_d = t v``. Each pair is a *slave*
-surface carrying the multipliers (a deformable body's) and a *master* surface (a rigid
-master is a master without DOFs whose nodes move with its constant velocity); a body may
+the driven DOFs with their cumulative values (``u_d = t v``, or a velocity table's
+integral: :meth:`MortarStepper.driven_displacement`). Each pair is a *slave* surface
+carrying the multipliers (a deformable body's) and a *master* surface (a rigid master
+is a master without DOFs whose nodes move with its translation, ``Body.translation``:
+a velocity or a velocity table per component); a body may
 be in several pairs, as slave or master. Every pair has its own integrals, active set,
 multipliers, gaps and tolerance ``pen_tol`` (below); its constraint rows are stacked
 pair after pair into one ``C`` and eliminated together (what the elimination cannot

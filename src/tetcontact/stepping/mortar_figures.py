@@ -37,7 +37,7 @@ class MortarFigures:
         slave, master: The pair's bodies.
         deformable: The deformable bodies' names (their snapshot VTUs are read).
         section: ``[output] section`` (point, normal) or None.
-        moving: The rigid bodies written as a VTU series (at a constant velocity).
+        moving: The rigid bodies written as a VTU series (those that translate).
     """
 
     def __init__(self, meshes: dict[str, TetMesh], slave: str, master: str,

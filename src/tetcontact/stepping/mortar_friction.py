@@ -11,7 +11,7 @@ the hierarchical one, which the tangential rows do not follow: refused).
 
 Weighted relative slip increment of multiplier node j over the step, with the integrals
 of the solve (the same D, M as the normal gap), u0 / w0 the displacements at the start of
-the step (a rigid master's: its constant velocity times the time):
+the step (a rigid master's: its translation over the step, ``Body.translation``):
 
     s_j = P_j (sum_k D_jk (u_k - u0_k)^slave - sum_k M_jk (w_k - w0_k)^master)  [m^3],
 
@@ -73,8 +73,8 @@ start's positions (``_anchor_weights``; nodes without overlap there: the current
 Under a rigid motion superposed on both bodies (rotation R) it is R times the slip
 without it (tested: 0.3 rad), while the small-strain measure above weights the master's
 motion at the current integrals, ``M_j / d_j``: the master points under j *now*, so a
-slip delta reads ``P delta`` instead of ``R delta``. (For a rigid master, moving at a
-constant velocity, both are the same translation.) The rows keep the current D, M (the
+slip delta reads ``P delta`` instead of ``R delta``. (For a rigid master, which
+translates, both are the same translation.) The rows keep the current D, M (the
 forces reach the master through the current integrals, as the normal ones and the
 results' forces do), so the step's start value of a row becomes
 ``t . (D u0^s - M w0 + (W - M)(w_lag - w0))``, with w_lag the master displacement of the
