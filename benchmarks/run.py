@@ -23,7 +23,7 @@ written to ``benchmarks/peers_results.json`` unless ``--out`` is given. Without 
 it runs the peer comparison alone. ``--peers-steps N``: the first N steps only (every
 code); ``--peers-threads``: threads of every code (default 1); ``--peers --smoke``:
 coarse meshes, 2 steps (under a minute); ``--peers-problems thermal``: the named problems
-only (neo, mortar, thermal). A peer that is not installed is skipped.
+only (neo, neo10, mortar, thermal). A peer that is not installed is skipped.
 
 ``--smoke`` runs every workload on small meshes (seconds; CI uses it so the harness
 cannot rot). Targets (2-core machine): W1 <= 10 s and <= 1.5 GB, W2 <= 0.15 s,
@@ -424,7 +424,8 @@ def main() -> int:
     ap.add_argument("--peers-threads", type=int, default=1,
                     help="--peers: threads of every code (default 1)")
     ap.add_argument("--peers-problems", default=None,
-                    help="--peers: comma-separated problems (default: neo,mortar,thermal)")
+                    help="--peers: comma-separated problems (default: every one, "
+                         "neo,neo10,mortar,thermal)")
     ap.add_argument("--peers-keep", default=None,
                     help="--peers: keep the decks and outputs in this directory")
     args = ap.parse_args()

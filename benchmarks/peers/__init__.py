@@ -237,15 +237,23 @@ def run_peers(smoke: bool, steps: int | None = None, threads: int = 1,
 
 def _report(name: str, peer: str, cmp: dict) -> None:
     ratios = ", ".join("-" if r is None else f"{r:.4f}" for r in cmp["force_ratio"])
+    force = cmp["max_force_difference"]
+    heat = "heat_ratio" in cmp
+    # the verdict of each quantity (``agree`` needs every one within AGREE)
+    words = "agree" if cmp["agree"] else "DISAGREE"
+    if heat:
+        words = ("force agrees" if force is not None and force <= AGREE else
+                 "force DISAGREES")
     print(f"  {name:7s} {peer} / tetcontact: wall {cmp['wall_ratio']:.2f}, CPU "
-          f"{cmp['cpu_ratio']:.2f}; force per step {ratios}; "
-          f"{'agree' if cmp['agree'] else 'DISAGREE'} (max difference "
-          f"{(cmp['max_force_difference'] or float('nan')) * 100:.2f} %, "
-          f"limit {AGREE * 100:g} %)", flush=True)
-    if "heat_ratio" in cmp:
+          f"{cmp['cpu_ratio']:.2f}; force per step {ratios}; {words} (max difference "
+          f"{(force or float('nan')) * 100:.2f} %, limit {AGREE * 100:g} %)", flush=True)
+    if heat:
         q = ", ".join("-" if r is None else f"{r:.4f}" for r in cmp["heat_ratio"])
-        print(f"  {name:7s} {peer} / tetcontact: heat flow per step {q} (max difference "
-              f"{(cmp['max_heat_difference'] or float('nan')) * 100:.2f} %)", flush=True)
+        hd = cmp["max_heat_difference"]
+        verdict = "agrees" if hd is not None and hd <= AGREE else "DISAGREES"
+        print(f"  {name:7s} {peer} / tetcontact: heat flow per step {q}; heat flow {verdict} "
+              f"(max difference {(hd or float('nan')) * 100:.2f} %, limit {AGREE * 100:g} %)",
+              flush=True)
 
 
 def _print(name: str, code: str, r: dict, axis: int = 0) -> None:
