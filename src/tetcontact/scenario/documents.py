@@ -138,7 +138,7 @@ def _check_bodies(p: Parts) -> None:
 
     Node-to-surface pairs: exactly one deformable body and one fixed rigid body, one
     pair. Mortar pairs: any number of bodies and pairs, every pair by mortar (one system),
-    at least one deformable body in each pair, a rigid body moving at a constant velocity.
+    at least one deformable body in each pair, a rigid body held or translating.
     """
     bodies = [b for _, b in p.bodies]
     kinds = [b.kind for b in bodies]

@@ -8,7 +8,8 @@ contacts hold z; x, y and the rotations need a boundary). The lower plate is hel
 upper one moves down by ``SPEED`` per step (1 s). Two mortar pairs in one system, the
 ball the slave of both (node-to-surface takes one pair only).
 
-- rigid: both plates rigid (masters without DOFs), the upper one at a constant velocity;
+- rigid: both plates rigid (masters without DOFs), the upper one translating at a
+  constant velocity;
 - deformable: the same plate meshes as linear-elastic bodies of E x ratio (nu = 0.3),
   the lower held at its bottom face, the upper's top face driven at the same velocity.
 
