@@ -91,7 +91,8 @@ class MortarRun:
         self.slave, self.master = slaves[0], masters[0]
         kinds = {b.name: b.kind for b in scenario.bodies}
         # a moving rigid body is a VTU series as a deformable body is (after them, its
-        # displacement its translation, as the one-body run writes a moving rigid body); a fixed one is its one NAME.vtu (unchanged, and all ParaView needs)
+        # displacement its translation, as the one-body run writes a moving rigid body);
+        # a fixed one is its one NAME.vtu (unchanged, and all ParaView needs)
         self.moving = tuple(b.name for b in problem.of_kind(RIGID) if not b.is_fixed)
         self.deformable = {n: meshes[n] for n in kinds if kinds[n] == DEFORMABLE}
         self.deformable.update({n: meshes[n] for n in self.moving})
