@@ -306,8 +306,9 @@ class MortarStepper:
         self.d_dofs, self.d_vel = self.d_dofs[order], self.d_vel[order]
         where = np.argsort(order)  # a DOF's place in the sorted arrays
         self._d_tables = [(where[i], prof) for i, prof in tables]
-        speed = max([float(np.abs(self.d_vel).max()) if self.d_vel.size else 0.0]
-                    + [prof.max_speed() for _, prof in self._d_tables])
+        speed = max((b.driven.max_speed() for b in problem.bodies
+                     if b.kind == DEFORMABLE and b.driven is not None and b.driven.dofs.size),
+                    default=0.0)
         held = {b.name for b in problem.of_kind(DEFORMABLE)
                 if rigid_mode_rank(b.mesh.points, b.driven.dofs if b.driven is not None
                                    else np.zeros(0, np.int64)) < RIGID_MODES}
