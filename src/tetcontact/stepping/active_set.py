@@ -36,9 +36,12 @@ Who uses what, and how they differ (each a parameter, never a copy):
   over the sub-step (:func:`guard_flips`) and :func:`unfreeze_pulling` after each Newton
   loop. Its linear tolerance is Newton's forcing term, not this schedule.
 - mortar (``stepping/mortar.py``): :func:`decide_set` per pair on its multiplier nodes
-  (pressures, weighted gaps ``g_j / d_j``, the pair's ``pen_tol``), no guard; its solves
-  by a :class:`SolveSchedule` (tight from the start with a direct backend) tightened at
-  the first iteration whose set is unchanged.
+  (pressures, weighted gaps ``g_j / d_j``, the pair's ``pen_tol``) with the guard over
+  the (sub-)step (:func:`guard_flips`, each pair its own flips and frozen nodes) and,
+  once no node changes, :func:`unfreeze_pulling`: a frozen node that pulls is let go and
+  the search goes on, so a set with a pulling node is never accepted; its solves by a
+  :class:`SolveSchedule` (tight from the start with a direct backend) tightened at the
+  first iteration whose set is unchanged.
 
 A node-to-surface active node gets its new closest point p_i and normal n_i (curved
 targets). The set is accepted when release and add are empty and the active nodes sit on
@@ -120,7 +123,7 @@ def decide_set(active: np.ndarray, lam: np.ndarray, gap: np.ndarray, pen_tol: fl
         gap: Its signed gap ``(c,)`` [m] (NaN: never added).
         pen_tol: Penetration tolerance [m]: an inactive entry deeper than it is added.
         frozen: Entries the ping-pong guard keeps active ``(c,)`` bool, never released
-            (None: no guard, as the mortar pairs and the frictionless Newton).
+            (None: no guard, as the frictionless Newton).
         release_tol: The release threshold (None: :func:`release_tolerance` of ``lam``;
             the node-to-surface steppers pass the one of all nodes' reactions).
     """

@@ -42,7 +42,12 @@ the active set A, recompute the integrals at the new positions, release active n
 whose pressure pulls (``lambda_j < -1e-10 max |lambda|``), add inactive nodes whose gap
 ``g_j / d_j`` is below ``-pen_tol`` (1e-6 of the smaller mean edge length), until A is
 unchanged and every active node's gap, re-evaluated with the integrals at the solution
-itself, is within ``pen_tol``. With the AMG backend the solves of the search run at
+itself, is within ``pen_tol``. The contact core's ping-pong guard
+(``stepping/active_set.py``) runs over each (sub-)step, per pair: a multiplier node that
+changed state ``MAX_FLIPS`` times stays active (frozen); once no node changes, frozen
+nodes that pull are let go (released, the search goes on), so an accepted set has no
+pulling node, and a search that cannot resolve it ends as below (exit 3). In the six
+mortar driver cases no node flips that often: their results are those of before. With the AMG backend the solves of the search run at
 ``rtol = 1e-6`` (``_LOOSE_RTOL``) and, from the first iteration whose set is unchanged
 on, at the backend's own 1e-10: the error of a loose solve (measured at step 21 of the
 two-balls example: successive solutions 1.7e-6 m apart with the set unchanged, the gaps
@@ -580,6 +585,10 @@ class MortarStepper:
         if accel is not None:
             accel.reset(keep_secants=True)
         self.last_relaxations = 0
+        # the ping-pong guard's state per pair: flips of each multiplier node in this
+        # (sub-)step, and the nodes it keeps active
+        flips = [np.zeros(p.n, np.int64) for p in P]
+        frozen = [np.zeros(p.n, dtype=bool) for p in P]
         # the active-node gaps are compared on the first pair's scale
         scale = [P[0].pen_tol / p.pen_tol for p in P]
         for it in range(1, limit + 1):  # noqa: B007 - returned after the loop
@@ -605,12 +614,23 @@ class MortarStepper:
             release, add, geo = [], [], 0.0
             for k, p in enumerate(P):
                 g = p.gaps(cs[k], X)
-                d = active_set.decide_set(active[k], lam[k], g, p.pen_tol)  # no guard
-                release.append(np.flatnonzero(d.release))
+                d = active_set.decide_set(active[k], lam[k], g, p.pen_tol, frozen[k])
                 add.append(np.flatnonzero(d.add))
+                # the contact core's ping-pong guard over the (sub-)step (module text)
+                release.append(active_set.guard_flips(np.flatnonzero(d.release), add[k],
+                                                      flips[k], frozen[k]))
                 on = active[k] & np.isfinite(g)
                 geo = max(geo, (float(np.abs(g[on]).max()) if on.any() else 0.0) * scale[k])
             settled = not any(r.size for r in release) and not any(a.size for a in add)
+            if settled and any(f.any() for f in frozen):
+                # a set held by the guard is accepted only if no frozen node pulls: those
+                # are let go (released) and the search goes on
+                for k in range(len(P)):
+                    held = frozen[k].copy()
+                    if active_set.unfreeze_pulling(active[k], lam[k], flips[k], frozen[k]):
+                        release[k] = active_set.guard_flips(
+                            np.flatnonzero(held & ~frozen[k]), add[k], flips[k], frozen[k])
+                        settled = False
             if fr is not None:
                 # stick/slip after the solve; with every set and gap settled, the bound
                 if (not fr.after_solve(self, c_solved, rows, u, lam, self.lam_t)
