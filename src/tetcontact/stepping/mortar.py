@@ -624,12 +624,11 @@ class MortarStepper:
             settled = not any(r.size for r in release) and not any(a.size for a in add)
             if settled and any(f.any() for f in frozen):
                 # a set held by the guard is accepted only if no frozen node pulls: those
-                # are let go (released) and the search goes on
+                # are let go (released, their flips reset) and the search goes on
                 for k in range(len(P)):
                     held = frozen[k].copy()
                     if active_set.unfreeze_pulling(active[k], lam[k], flips[k], frozen[k]):
-                        release[k] = active_set.guard_flips(
-                            np.flatnonzero(held & ~frozen[k]), add[k], flips[k], frozen[k])
+                        release[k] = np.flatnonzero(held & ~frozen[k])
                         settled = False
             if fr is not None:
                 # stick/slip after the solve; with every set and gap settled, the bound
