@@ -1,7 +1,7 @@
 """examples/indenter_force.toml and examples/seal.toml at a coarse size, through the
 scenario loader: the indenter carries the requested force in and out of the rubber block
-(friction), the seal's plate is placed by its velocity tables and its friction stays in
-the cone."""
+(friction); the O-ring section's plate and floor are placed by their velocity tables, its
+three pairs stay in the cone and its squeeze force is of the order of Lindley's."""
 
 from __future__ import annotations
 
@@ -54,17 +54,43 @@ def test_the_force_controlled_indenter_example_carries_its_force(tmp_path):
     assert s["status"] == "done" and s["friction"]["mu"] == 0.5
 
 
+def _lindley(c: float, E: float, D: float, L: float) -> float:
+    """Lindley's squeeze force of an incompressible O-ring cord [N]: F / L = E D (1.25 c^1.5
+    + 50 c^6) at the squeeze c (fraction of the cord diameter D [m]; E [Pa], L [m])."""
+    return E * D * L * (1.25 * c ** 1.5 + 50.0 * c ** 6)
+
+
 def test_the_seal_example_squeezes_and_shears_with_friction(tmp_path):
-    path = _coarse(tmp_path, "seal.toml", {"size = 0.0015 }": "size = 0.003 }"},
-                   "steps = 5->steps = 3")
-    path.write_text(path.read_text().replace("snapshots = [2.0, 5.0]", "snapshots = [3.0]"))
+    """The O-ring section at 1 mm elements, the squeeze (4 steps to 20 %) and the first
+    shear step: the placements from the tables, every pair in the cone at every step,
+    the plate's force the plate pair's, the squeeze force growing and of the order of
+    Lindley's, the plate dragging the cord against the flank."""
+    path = _coarse(tmp_path, "seal.toml", {"radius = 0.0025, size = 0.0005 }":
+                                           "radius = 0.0025, size = 0.001 }"},
+                   "steps = 7->steps = 5")
+    path.write_text(path.read_text().replace("snapshots = [4.0, 7.0]", "snapshots = [5.0]"))
     out = tmp_path / "out"
     run_scenario(load_scenario(path), out, quiet=True)
     h = read_results(out).history
-    np.testing.assert_allclose(h["plate_uz"], [-4.5e-4, -9e-4, -9e-4], rtol=1e-12)
-    np.testing.assert_allclose(h["plate_ux"], [0.0, 0.0, 4e-4], atol=1e-15)
-    assert np.all(h["plate_fz"] > 0.0) and h["plate_fx"][-1] < 0.0
-    assert abs(h["plate_fx"][-1]) <= 0.2 * h["plate_fz"][-1] * (1.0 + 1e-6)
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "done" and s["friction"]["mu"] == 0.2
-    assert s["friction"]["slip_nodes"] > 0
+    np.testing.assert_allclose(h["plate_uz"], -1.25e-4 * np.array([1, 2, 3, 4, 4]), rtol=1e-12)
+    np.testing.assert_allclose(h["floor_uz"], 1.25e-4 * np.array([1, 2, 3, 4, 4]), rtol=1e-12)
+    np.testing.assert_allclose(h["plate_ux"], [0.0, 0.0, 0.0, 0.0, 2e-4], atol=1e-15)
+    pairs = ("ring-floor", "ring-flank", "ring-plate")
+    for p in pairs:
+        assert np.all(h[f"{p}_contact_nodes"] > 0), p
+        assert np.all(h[f"{p}_tangential_force"]
+                      <= 0.2 * h[f"{p}_normal_force"] * (1.0 + 1e-6)), p
+    np.testing.assert_allclose(h["plate_fz"], -h["ring-plate_force_z"], rtol=1e-8)
+    fz = h["plate_fz"]
+    assert np.all(np.diff(fz[:4]) > 0.0)
+    assert 0.5 < fz[3] / _lindley(0.2, 5.0e6, 0.005, 0.003) < 3.0
+    # the held core (the ring's hoop) takes a small part of the squeeze
+    assert np.all(np.abs(sum(h[f"{p}_force_z"] for p in pairs)) < 0.2 * fz)
+    # the shear: the plate drags the cord along +x against the flank
+    assert h["ring-plate_force_x"][4] > 0.0 and h["ring-flank_force_x"][4] < 0.0
+    assert abs(h["ring-flank_force_x"][4]) > abs(h["ring-flank_force_x"][3])
+    assert h["ring-plate_tangential_force"][4] > 2.0 * h["ring-plate_tangential_force"][3]
+    assert h["residual_ratio"].max() < 1e-8
+    assert s["certificate"]["cone"]["worst"] <= 1e-6
