@@ -52,8 +52,8 @@ the stick/slip sets are unchanged, the bound is updated (one outer iteration); t
 is accepted when it changed by at most ``BOUND_TOL`` of its largest value and no slip
 direction by more than ``DIRECTION_TOL``. The loop runs at most
 ``max_active_set_iterations + MAX_OUTER_ITERATIONS`` solves, then one ``RunFailure``
-that says so. (The normal set has no ping-pong guard here, as the frictionless mortar
-search has none; none was needed in the cases of the tests.) The certificate adds the
+that says so. (The normal set's ping-pong guard is the search's, ``stepping/mortar.py``:
+a frozen node that pulls is let go before the step is accepted.) The certificate adds the
 cone and stick-slip conditions of every frictional pair (``certificate.certify_mortar``).
 
 Finite strain (a Neo-Hookean body in the system, ``stepping/mortar_bodies.py``). Every
