@@ -39,7 +39,7 @@ CASE = textwrap.dedent("""
     [[contact]]
     pair = ["low", "up"]
     formulation = "mortar"
-""")
+""")  # noqa: E501
 COLUMNS = ("low-up_contact_nodes", "low-up_force_x", "low-up_force_y", "low-up_force_z",
            "low-up_tensile_ratio")
 
