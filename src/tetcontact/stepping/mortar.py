@@ -49,10 +49,11 @@ nodes that pull are let go (released, the search goes on), so an accepted set ha
 pulling node, and a search that cannot resolve it ends as below (exit 3). In the six
 mortar driver cases no node flips that often: their results are those of before. With
 the AMG backend the solves of the search run at ``rtol = 1e-6`` (``_LOOSE_RTOL``) and,
-from the first iteration whose set is unchanged on, at the backend's own 1e-10: the error of a loose solve (measured at step 21 of the
-two-balls example: successive solutions 1.7e-6 m apart with the set unchanged, the gaps
-stuck at 3.7-4.4e-7 m) is far above ``pen_tol``, so a search that waited for the gaps at
-the loose tolerance never ended. Large sliding is a fixed point in the positions (solve
+from the first iteration whose set is unchanged on, at the backend's own 1e-10: the
+error of a loose solve (measured at step 21 of the two-balls example: successive
+solutions 1.7e-6 m apart with the set unchanged, the gaps stuck at 3.7-4.4e-7 m) is far
+above ``pen_tol``, so a search that waited for the gaps at the loose tolerance never
+ended. Large sliding is a fixed point in the positions (solve
 with the integrals of the last solution, recompute them); when, with the set unchanged,
 the largest active-node gap falls by less than ``_CYCLE_RATIO`` from one solve to the
 next (the iteration alternates between two configurations), the next integrals are
