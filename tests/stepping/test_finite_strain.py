@@ -97,9 +97,9 @@ def test_newton_converges_quadratically_once_the_active_set_is_fixed():
     st.advance()
     r = np.asarray(st.last_residuals)  # ||R_free|| [N] at each iterate of step 2
     print("residual norms [N]:", " ".join(f"{v:.3e}" for v in r))
-    # r[0]: the converged previous step (round-off); r[1]: after the prescribed increment
+    # r[0]: at the predictor (step 1's rate carried on: the prescribed increment reached)
     scale = MU * 0.007 ** 2  # [N]
-    big = r[1:][r[1:] > 1e-12 * scale]  # above the round-off floor
+    big = r[r > 1e-12 * scale]  # above the round-off floor
     assert big.size >= 3
     # quadratic: r_{k+1} = C r_k^2 with one C while r_k falls by orders of magnitude
     C = big[1:] / big[:-1] ** 2

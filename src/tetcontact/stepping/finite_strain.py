@@ -49,6 +49,14 @@ point is rejected and a halved; once the constraints are met (zero prescribed in
 active set unchanged) a is also halved until ||R_free|| decreases (Armijo, 1e-4). At most
 ``LINE_SEARCH_HALVINGS`` halvings, else the Newton solve fails.
 
+Predictor: a sub-step's first iterate is the current displacement carried on at the last
+converged sub-step's rate, u^0 = u_n + h_s (u_n - u_{n-1}) / h_{n-1}, when what the
+sub-step prescribes (the driven DOFs, a moving target's prescribed coordinates, the
+surface loads) moves at the last sub-step's rate (``PREDICT_RTOL``); else (the first
+sub-step, a table's kink, a load-controlled target, whose coordinates are unknowns) and
+when u^0 inverts an element, u^0 = u_n (docs/performance.md has what it saves). The
+friction extension starts from u_n (its slip bound's outer iterations set its count).
+
 Load-step control: a step from t_k to t_{k+1} = (k + 1) dt is done in sub-steps of
 length h_s <= dt (also bounded by the contact step-size rule of the frictionless
 formulation on the contact-free motion); a failed sub-step (no convergence in
@@ -125,6 +133,9 @@ LINE_SEARCH_HALVINGS = 12
 ITERATIVE_BACKENDS = frozenset({"amg", "petsc"})
 #: The loosest relative CG tolerance of a settled Newton correction (inexact Newton).
 LINEAR_RTOL_MAX = 1e-3
+#: The predictor needs the prescribed data's rate equal to the last sub-step's within
+#: this (relative to its largest component): a constant-velocity or linear-table segment.
+PREDICT_RTOL = 1e-9
 
 
 class NewtonFailure(ArithmeticError):
@@ -168,7 +179,9 @@ STATE = Layout(
      Saved("p", "state_.p"), Saved("normal", "state_.normal"), Saved("lam", "state_.lam"),
      SUB_STEP,
      # marks a finite-strain state (read by nothing)
-     Saved("finite_strain", get=lambda _: np.array([1]), put=lambda *_: None)),
+     Saved("finite_strain", get=lambda _: np.array([1]), put=lambda *_: None),
+     # the predictor's rate (an older state lacks it: no prediction at its first sub-step)
+     Saved("u_rate", required=False), Saved("drive_rate", required=False)),
     (Count("substeps_total"), Count("contact_iterations_total"), Count("cutbacks_total")),
     (Part(is_set("rigid"), Layout((Saved("rigid_q", "state_.q"),
                                    Saved("rigid_resultant", "resultant")))),
@@ -260,6 +273,11 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                                np.zeros((self.n, 3)), np.zeros((self.n, 3)), np.zeros(self.n),
                                None if self.rigid is None else np.zeros(6))
         self.h_sub = self.dt
+        self.sub_start = 0.0  # the time [s] the sub-step being solved starts from
+        # the last converged sub-step's rates: du/dt [m/s] (3n,) and that of what it
+        # prescribed (``_drive``): the next sub-step's predictor (module text)
+        self.u_rate = np.zeros(3 * self.n)
+        self.drive_rate = np.zeros(0)
         self.step = 0
         self.time = 0.0
         self.substeps_total = 0
@@ -481,6 +499,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         while t < t_end:
             h = min(self.h_sub, h_geo, t_end - t)
             t_try = t_end if t_end - (t + h) <= 1e-9 * self.dt else t + h
+            self.sub_start = t
             try:
                 new, its, secs = self._newton(t_try)
             except (NewtonFailure, InvertedIterate, RunFailure) as exc:
@@ -490,6 +509,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                                       self.dt)
                 continue
             solve_s += secs
+            self.u_rate = (new.u - self.state_.u) / (t_try - t)
+            self.drive_rate = (self._drive(t_try) - self._drive(t)) / (t_try - t)
             self.state_ = new
             t = t_try
             newton.append(its)
@@ -510,11 +531,38 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         Raises:
             NewtonFailure, InvertedIterate: the sub-step failed (to be cut back).
         """
-        new, its, solve_s, f, gap = self._newton_loop(t, self.state_)
+        new, its, solve_s, f, gap = self._newton_loop(t, self.state_,
+                                                      guess=self._predicted(t))
         self._accept(new, f, gap, t)
         return new, its, solve_s
 
-    def _newton_loop(self, t: float, start: _Iterate, law=None):
+    def _drive(self, t: float) -> np.ndarray:
+        """What a sub-step prescribes at time ``t`` [s], flat: the driven DOFs' values [m],
+        a moving target's prescribed coordinates [m, rad] and the surface loads [N]."""
+        parts = [self.driven.displacement(t)]
+        if self.rigid is not None:
+            parts.append(self.rigid.motion.prescribed(t))
+        if self.load is not None:
+            parts.append(self.load.forces(t, (TRACTION,)))
+            parts += [np.atleast_1d(np.asarray(p, float)) for _, p in self.load.pressures(t)]
+        return np.concatenate(parts)
+
+    def _predicted(self, t: float) -> np.ndarray | None:
+        """The first iterate of a sub-step to ``t`` [s] (module text): the current
+        displacement carried on at the last sub-step's rate ``u_rate`` when what the
+        sub-step prescribes moves at the last one's rate; else (the first sub-step, a
+        table's kink, a load-controlled target) None."""
+        rb = self.rigid
+        if (not self.u_rate.any() or self.drive_rate.size == 0
+                or (rb is not None and rb.loaded.size > 0)):
+            return None
+        rate = (self._drive(t) - self._drive(self.sub_start)) / (t - self.sub_start)
+        if np.abs(rate - self.drive_rate).max() > PREDICT_RTOL * max(
+                float(np.abs(self.drive_rate).max()), 1e-300):
+            return None
+        return self.state_.u + (t - self.sub_start) * self.u_rate
+
+    def _newton_loop(self, t: float, start: _Iterate, law=None, guess=None):
         """Newton's iterates from ``start`` to the converged iterate at time ``t`` [s].
 
         Args:
@@ -548,7 +596,15 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         step_norm = np.inf
         solve_s = 0.0
         residuals: list[float] = []
-        f, f_int = self._residual(u, t)  # f: the residual f_int - f_ext
+        f = None
+        if guess is not None:
+            try:
+                f, f_int = self._residual(guess, t)
+                u = guess.copy()
+            except InvertedIterate:
+                f = None  # the predictor inverts an element: from the state instead
+        if f is None:
+            f, f_int = self._residual(u, t)  # f: the residual f_int - f_ext
         self.seed_touching(active, p, normal, u)
         for it in range(1, self.max_newton + 2):
             if controlled and not active.any():
