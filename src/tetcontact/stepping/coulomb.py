@@ -11,7 +11,10 @@ tangential nodal force of the target on the source and
     s_i = P_i (u_i - a_i)        the slip increment since the last converged (sub-)step
 
 (a_i: the displacement at the last converged (sub-)step, or, for a node that comes into
-contact within the step, the displacement of its closest point on the target):
+contact within the step, the displacement of its closest point on the target; such a
+node's bound is zero until the next outer iteration, so it enters as a slip node carrying
+no force, or sticking where the contact is what holds the body, i.e. the driven DOFs do
+not remove every rigid-body mode or the target is load-controlled):
 
     |f_i| <= mu lambda_i;   stick: s_i = 0;   slip: f_i = -mu lambda_i s_i / |s_i|.
 
@@ -75,6 +78,7 @@ import numpy as np
 from tetcontact.contact.frames import tangent_basis
 from tetcontact.contact.project import project_to_surface
 from tetcontact.errors import RunFailure
+from tetcontact.solve.rigid import RIGID_MODES, rigid_mode_rank
 from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.frictionless import FrictionlessOptions, FrictionlessStepper
@@ -123,6 +127,11 @@ class FrictionalStepper(FrictionlessStepper):
         super().__init__(context, options)
         if self.mu > 0.0:
             self.fric = FrictionState(self.n)
+        # whether the driven DOFs alone hold the body (no load-controlled target): then a
+        # node that comes into contact need not stick to keep the solve regular
+        self.held_without_contact = (
+            rigid_mode_rank(self.X, self.driven.dofs) == RIGID_MODES
+            and (self.rigid is None or self.rigid.loaded.size == 0))
 
     def _solve_substep(self, t: float) -> tuple[float, int, int]:
         if self.fric is None:
@@ -282,10 +291,14 @@ class FrictionalStepper(FrictionlessStepper):
                                             self.step + 1)
                 stick[release] = False
                 direction[release] = 0.0
-                # a node that touches within the step sticks at the closest point of the target
-                # to where it was at the start of the step: independent of the iterate in which
-                # it was added (exact for a node approaching along the normal)
-                stick[add] = True
+                # a node that touches within the step is anchored at the closest point of
+                # the target to where it was at the start of the step: independent of the
+                # iterate in which it was added (exact for a node approaching along the
+                # normal). Its bound is zero until the next outer iteration, so it slips
+                # freely until then (stuck at a zero bound it slipped at the next solve,
+                # pulled and was added again: 21 solves in one outer iteration of a sliding
+                # hemisphere); it sticks only where the contact is what holds the body
+                stick[add] = not self.held_without_contact
                 direction[add] = 0.0
                 if rb is None:
                     anchor[add] = project_to_surface(self.target, x_start[add]).points - X[add]
@@ -314,9 +327,6 @@ class FrictionalStepper(FrictionlessStepper):
                 break
             # once the bound has nearly settled, every solve at the backend's tolerance
             schedule.tighten(change <= LOOSE_UNTIL * scale)
-            # a bound that stopped converging (no gain over two outer iterations: the sets
-            # alternate between two states, a node joining and leaving the contact in every
-            # other one) is relaxed for the rest of the step; converging ones are untouched
             bound = new_bound
         else:
             raise RunFailure(

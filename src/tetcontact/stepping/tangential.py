@@ -224,8 +224,9 @@ def update_stick_slip(sn: np.ndarray, sl: np.ndarray, ft: np.ndarray, bound: np.
     Hysteresis (:data:`STICK_BAND`): a stick node of ``sn`` slips along -f_i only when
     |f_i| > g_i + eta; a slip node of ``sl`` whose increment would change its force by at
     most eta at its own stiffness (|s_i| k_node_i <= eta) is at rest on the cone and keeps
-    its direction (round-off would otherwise set it); a slip node whose increment turned
-    against its direction (s_i . d_i <= 0) sticks; the other slip nodes take
+    its direction (round-off would otherwise set it); a slip node with a positive bound
+    whose increment turned against its direction (s_i . d_i <= 0) sticks (one with a zero
+    bound carries no force and slips freely); the other slip nodes take
     d_i = s_i / |s_i|, and their perpendicular stiffness k_i = c_i g_i / |s_i| with the
     damping c_i doubled where the direction's change grew, halved (down to 1) otherwise,
     capped at ``k_cap`` unless g_i / |s_i| is larger.
@@ -244,7 +245,9 @@ def update_stick_slip(sn: np.ndarray, sl: np.ndarray, ft: np.ndarray, bound: np.
     to_slip = sn[over]
     smag = np.linalg.norm(slip_inc[sl], axis=1)
     still = smag * k_node[sl] <= ftol
-    back = ~still & (np.einsum("ij,ij->i", slip_inc[sl], direction[sl]) <= 0.0)
+    # (a node with a zero bound carries no force: it slips freely, never back to stick)
+    back = ~still & (bound[sl] > 0.0) & (
+        np.einsum("ij,ij->i", slip_inc[sl], direction[sl]) <= 0.0)
     move = ~still & ~back
     to_stick = sl[back]
     keep = sl[move]
