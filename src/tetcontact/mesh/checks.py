@@ -197,7 +197,7 @@ def find_split_mid_edges(cells: np.ndarray) -> np.ndarray:
     """
     cells = np.asarray(cells, dtype=np.int64)
     element = element_for_cells(cells)
-    if element.order == 1:
+    if not element.edge_nodes.size:  # no mid-edge nodes: nothing to split
         return np.zeros((0, 4), dtype=np.int64)
     a, b = cells[:, element.edges[:, 0]].ravel(), cells[:, element.edges[:, 1]].ravel()
     ends = np.column_stack([np.minimum(a, b), np.maximum(a, b)])
