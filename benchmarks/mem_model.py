@@ -99,12 +99,13 @@ def run(case: str, size: str, ranks: int, trace: bool) -> dict:
         path = Path(tmp) / f"{case}.toml"
         path.write_text(case_text(case, size))
         out = Path(tmp) / "out"
+        env["W9_RANK_DIR"] = tmp
         cmd = ["mpirun", "-q", "-n", str(ranks), sys.executable, str(HERE / "w9_rank.py"),
                "run", str(path), "-o", str(out), "--quiet", "--solver", "petsc"]
         load0, t0 = _load(), time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True, env=env)
         wall, load1 = time.perf_counter() - t0, _load()
-        per_rank = [json.loads(x[5:]) for x in p.stdout.splitlines() if x.startswith("RANK ")]
+        per_rank = [json.loads(f.read_text()) for f in sorted(Path(tmp).glob("rank*.json"))]
         try:
             summary = json.loads((out / "summary.json").read_text())
         except (OSError, ValueError):

@@ -6,7 +6,9 @@ largest value seen while each run phase (``stepping.common.Timers.phase``: mesh,
 pattern, assembly, solve, output, ...) is the innermost open one, and outside every
 phase ("other": checks, setup between phases). The last line on stdout is
 ``RANK {json}``: exit code, seconds, peak RSS (``ru_maxrss``) and the peaks per phase
-[MB], the RSS before tetcontact is imported and after (the processes' baseline).
+[MB], the RSS before tetcontact is imported and after (the processes' baseline). With
+``W9_RANK_DIR`` set, the whole record (with the figures below) goes to
+``W9_RANK_DIR/rankR.json``.
 
 PETSc's side at each factor (``"petsc_factors"``): ``MatGetInfo`` of the operator (its
 memory and nonzeros, this rank's and summed over the ranks), of every GAMG level's
@@ -268,5 +270,11 @@ if factors:
 if TRACE:
     line["trace"] = {"phases": traced, "traced_peak_mb": round(tracemalloc.get_traced_memory()[1] * _MB, 2),
                      "alive_at_end": _by_site()}
-print("RANK " + json.dumps(line), flush=True)
+folder = os.environ.get("W9_RANK_DIR")
+if folder:  # the whole record: a long line on stdout may interleave with another rank's
+    rank = os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", "0"))
+    with open(os.path.join(folder, f"rank{rank}.json"), "w") as f:
+        json.dump(line, f)
+print("RANK " + json.dumps({k: v for k, v in line.items() if k not in ("petsc_factors", "trace")}),
+      flush=True)
 sys.exit(code)

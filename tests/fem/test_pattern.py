@@ -40,7 +40,7 @@ def _reference_pattern(cells, n):
     indptr = np.zeros(N + 1, dtype=idx_dtype)
     np.cumsum(np.repeat(3 * deg, 3), out=indptr[1:])
     qt = np.searchsorted(gkeys, gcol * n + grow)
-    full_to_upper = np.empty(nnz, dtype=np.intp)
+    full_to_upper = np.empty(nnz, dtype=idx_dtype)  # int32 maps: the pattern's index type
     full_to_upper[slot.ravel()] = np.where(
         (grow < gcol)[:, None, None] | ((grow == gcol)[:, None, None]
                                       & (ii[:, None] <= ii[None, :])),
@@ -56,7 +56,7 @@ def _reference_pattern(cells, n):
     if nn == 10:
         scatter = scatter.T
     return (indptr, indices.astype(idx_dtype), full_to_upper,
-            np.ascontiguousarray(scatter).ravel().astype(np.intp))
+            np.ascontiguousarray(scatter).ravel().astype(idx_dtype))
 
 
 def _cases():
@@ -120,3 +120,15 @@ def test_empty_connectivity():
     asm = StiffnessAssembler(np.zeros((0, 4), dtype=np.int64), 3)
     K = asm.assemble(np.zeros((3, 3)), MAT)
     assert K.shape == (9, 9) and K.nnz == 0
+
+
+def test_slot_gather_index_arrays_are_int32():
+    """The gather's order and starts (kept for every re-assembly) are int32 below 2^31
+    weights: 4 bytes each instead of 8 (docs/scaling.md, per-array table)."""
+    from tetcontact.fem.kernels import SlotGather
+
+    p, c = _cases()[0][1:]
+    asm = StiffnessAssembler(c, len(p))
+    g = SlotGather(asm.scatter, asm.n_upper)
+    assert g.order.dtype == np.int32 and g.starts.dtype == np.int32
+    np.testing.assert_array_equal(g.starts, np.r_[0, np.cumsum(np.bincount(asm.scatter, minlength=asm.n_upper))])

@@ -123,8 +123,9 @@ class StiffnessAssembler:
         entry_major: Whether ``scatter`` is entry-major ``(ne, m)`` (else ``(m, ne)``).
         scatter: Upper slot of every element upper entry, flattened in that layout.
 
-    Memory: the scatter map holds one intp per upper-triangle element entry (78 per tet4,
-    465 per tet10), e.g. 44 MB for 70 000 tet4.
+    Memory: the scatter map holds one index per upper-triangle element entry (78 per
+    tet4, 465 per tet10), int32 while the pattern has fewer than 2^31 entries (as
+    ``indices`` and ``full_to_upper``): 312 B per tet4, e.g. 22 MB for 70 000 tet4.
     """
 
     def __init__(self, cells: np.ndarray, n_points: int, element: Element | None = None) -> None:
@@ -166,7 +167,8 @@ class StiffnessAssembler:
         # Lower-triangle entries are gathered from their transposed upper slot: for the
         # entry (i, j) of graph position q that is the entry (j, i) of position qt[q].
         indices = np.empty(nnz, dtype=idx_dtype)
-        full_to_upper = np.empty(nnz, dtype=np.intp)
+        # slots < nnz: int32 halves the maps kept for every re-assembly (docs/scaling.md)
+        full_to_upper = np.empty(nnz, dtype=idx_dtype)
         col3 = 3 * gcol
         lower = grow > gcol
         diag = grow == gcol
@@ -199,7 +201,7 @@ class StiffnessAssembler:
         # j stride + i there and i stride + j elsewhere.
         pswap = np.where(graph.pair_swapped, pstride - 1, 0)
         del pos, base, stride
-        scatter = np.empty((r.size, m), dtype=np.intp)
+        scatter = np.empty((r.size, m), dtype=idx_dtype)
         for e in range(r.size):  # local upper entries (78 or 465), not elements
             p, i, j = pid[e], ri[e], cj[e]
             row = scatter[e]

@@ -353,7 +353,8 @@ class SlotGather:
         scatter: Slot of every weight ``(k,)`` int, in ``[0, n_slots)``.
         n_slots: Number of slots (the pattern's upper entries).
 
-    Memory: one index per weight (int32 below 2^31 weights), besides ``scatter``.
+    Memory: one index per weight and one start per slot (int32 below 2^31 weights),
+    besides ``scatter``.
     """
 
     def __init__(self, scatter: np.ndarray, n_slots: int) -> None:
@@ -361,7 +362,7 @@ class SlotGather:
         idx = np.int32 if scatter.size < 2**31 - 1 else np.int64
         self.order = np.argsort(scatter, kind="stable").astype(idx)
         counts = np.bincount(scatter, minlength=n_slots)
-        self.starts = np.zeros(n_slots + 1, dtype=np.int64)
+        self.starts = np.zeros(n_slots + 1, dtype=idx)  # starts <= scatter.size
         np.cumsum(counts, out=self.starts[1:])
         self.n_slots = int(n_slots)
 

@@ -479,8 +479,9 @@ def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray) -> _ReducedPattern:
     indptr = np.zeros(idx.size + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows_new, minlength=idx.size), out=indptr[1:])
     itype = K.indices.dtype
-    return _ReducedPattern(pos[keep_e], coupled, cols.astype(itype), indptr.astype(itype),
-                           int(idx.size))
+    # positions in K.data < K.nnz: K's index type holds them (int32: half the bytes)
+    return _ReducedPattern(pos[keep_e].astype(itype), coupled, cols.astype(itype),
+                           indptr.astype(itype), int(idx.size))
 
 
 def solve_dirichlet(
