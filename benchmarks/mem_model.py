@@ -6,7 +6,12 @@ per run, written after each so a stopped series keeps what it measured), with th
 average before and after (the machine is shared: times are not comparable between
 runs, memory is).
 
-    .venv/bin/python benchmarks/mem_model.py CASE[@SIZE]:RANKS ... [--trace] [--out FILE]
+    .venv/bin/python benchmarks/mem_model.py CASE@SIZE:RANKS ... [--trace] [--out FILE]
+    .venv/bin/python benchmarks/mem_model.py --fit [--out FILE]
+
+``--fit`` fits, per case, the largest per-rank peak RSS of its runs to
+``a + b m + c m / P`` (m tets, P ranks; least squares; with runs on one rank count only,
+``a + s m`` with s = b + c / P) and writes the fits into the file's ``"fits"``.
 
 CASE: ``mortar`` (two deformable tet4 balls, the geometry of
 ``examples/two_deformable_balls.toml``, pressed 0.5 mm in one step; SIZE the first
@@ -105,7 +110,12 @@ def run(case: str, size: str, ranks: int, trace: bool) -> dict:
         load0, t0 = _load(), time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True, env=env)
         wall, load1 = time.perf_counter() - t0, _load()
-        per_rank = [json.loads(f.read_text()) for f in sorted(Path(tmp).glob("rank*.json"))]
+        per_rank = []
+        for f in sorted(Path(tmp).glob("rank*.json")):
+            try:
+                per_rank.append(json.loads(f.read_text()))
+            except ValueError:  # a rank stopped while writing it
+                per_rank.append({"rss_mb": None, "unreadable": f.name})
         try:
             summary = json.loads((out / "summary.json").read_text())
         except (OSError, ValueError):
@@ -127,13 +137,50 @@ def run(case: str, size: str, ranks: int, trace: bool) -> dict:
             "per_rank": per_rank}
 
 
+def fit(runs: list[dict]) -> dict:
+    """Per case: the peak per rank [MB] fitted to ``a + b m + c m / P`` (or ``a + s m``)."""
+    import numpy as np
+
+    out = {}
+    for case in sorted({r["case"] for r in runs}):
+        rs = [r for r in runs if r["case"] == case and r["exit"] == 0 and r.get("tets")
+              and all(x.get("rss_mb") for x in r["per_rank"])]
+        if len(rs) < 2:
+            continue
+        m = np.array([float(r["tets"]) for r in rs])
+        P = np.array([float(r["ranks"]) for r in rs])
+        y = np.array([max(x["rss_mb"] for x in r["per_rank"]) for r in rs])
+        if len(set(P)) > 1 and len(rs) >= 3:
+            X = np.c_[np.ones_like(m), m, m / P]
+            coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+            f = {"a_mb": coef[0], "b_kb_per_tet": coef[1] * 1024, "c_kb_per_tet": coef[2] * 1024}
+            pred = X @ coef
+        else:
+            X = np.c_[np.ones_like(m), m]
+            coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+            f = {"a_mb": coef[0], f"slope_kb_per_tet_at_P{int(P[0])}": coef[1] * 1024}
+            pred = X @ coef
+        f = {k: round(float(v), 3) for k, v in f.items()}
+        f["points"] = [[int(a), int(b), round(float(c))] for a, b, c in zip(m, P, y)]
+        f["max_residual_mb"] = round(float(np.abs(pred - y).max()), 1)
+        out[case] = f
+        print(case, f)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+", help="CASE@SIZE:RANKS")
+    ap.add_argument("runs", nargs="*", help="CASE@SIZE:RANKS")
     ap.add_argument("--trace", action="store_true")
+    ap.add_argument("--fit", action="store_true")
     ap.add_argument("--out", default=str(HERE / "mem_results.json"))
     args = ap.parse_args()
     out = Path(args.out)
+    if args.fit:
+        data = json.loads(out.read_text())
+        data["fits"] = fit(data["runs"])
+        out.write_text(json.dumps(data, indent=1) + "\n")
+        return
     for spec in args.runs:
         name, ranks = spec.rsplit(":", 1)
         case, size = name.split("@")
@@ -141,7 +188,7 @@ def main() -> None:
         data = json.loads(out.read_text()) if out.exists() else {"runs": []}
         data["runs"].append(r)
         out.write_text(json.dumps(data, indent=1) + "\n")
-        peaks = [round(x["rss_mb"]) for x in r["per_rank"]]
+        peaks = [round(x["rss_mb"]) for x in r["per_rank"] if x.get("rss_mb")]
         print(f"{spec}: exit {r['exit']}, {r['tets']} tets, {r['wall']} s, load "
               f"{r['load_before'][0]:.1f}/{r['load_after'][0]:.1f}, peak RSS per rank {peaks} MB",
               flush=True)

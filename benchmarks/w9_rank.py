@@ -161,9 +161,13 @@ def _arrays(limit: int = 40) -> dict:
     f = main_frame
     while f is not None:  # locals first: the solve's own K, A, ... by their names
         if "w9_rank" not in f.f_code.co_filename:
-            for k, v in list(f.f_locals.items()):
-                add(v, f"{f.f_code.co_name}:{k}")
+            names = f.f_locals  # a snapshot dict that the frame keeps: it would hold every
+            for k, v in list(names.items()):  # array named in it (a deleted one too)
+                add(v, f"{f.f_code.co_name}:{k}")  # until the frame ends, so it is emptied
+            names.clear()
+            del names
         f = f.f_back
+    del f, main_frame
     for obj in gc.get_objects():
         kind = type(obj)
         if not _module(kind).startswith("tetcontact"):
