@@ -168,17 +168,77 @@ def fit(runs: list[dict]) -> dict:
     return out
 
 
+# holders of the arrays alive at the solve's peak (``w9_rank._arrays``) that scale with
+# the rank's own elements; every other holder scales with the whole mesh (its nodes or
+# cells, on every rank)
+OWN = ("StiffnessAssembler.scatter", "SlotGather.order", "SlotGather.starts",
+       "StiffnessAssembler.full_to_upper", "StiffnessAssembler.indices", "solve:K.data",
+       "solve:K.indices", "factor_sum:A_part.data", "factor_sum:A_part.indices",
+       "DirichletSolver._pattern", "_ReducedPattern.gather", "_ReducedPattern.cols",
+       "PaperStepper.stress", "StiffnessAssembler.cells", "PieceWriter.local_cells",
+       "ElementShare.elements")
+
+
+def account(run: dict, tets_to: float) -> dict:
+    """Rank 0's peak at its first factor (after ``KSPSetUp``), array by array [MB] and per
+    own or per mesh tet [B], and each scaled to ``tets_to`` tets on the same rank count:
+    the own-element arrays and PETSc's by the own elements, the rest by the mesh."""
+    r0 = run["per_rank"][0]
+    f = r0["petsc_factors"][0]
+    own = float(run["distribution"]["elements_per_part"][0])
+    m = float(run["tets"])
+    k_own, k_all = tets_to / run["ranks"] / own, tets_to / m
+    rows, listed = [], 0.0
+    for name, (mb, _n) in f["arrays"]["by_holder_mb"].items():
+        mine = name in OWN
+        listed += mb
+        rows.append({"array": name, "mb": mb, "scales_with": "own tets" if mine else "mesh",
+                     "bytes_per_tet": round(mb * 2**20 / (own if mine else m), 1),
+                     "mb_scaled": round(mb * (k_own if mine else k_all), 1)})
+    small = f["arrays"]["total_mb"] - listed
+    petsc_matrix = f["rss_after_coo_mb"] - f["rss_before_coo_mb"]
+    petsc_gamg = f["rss_after_setup_mb"] - f["rss_before_setup_mb"]
+    rest = f["rss_after_setup_mb"] - f["arrays"]["total_mb"] - petsc_matrix - petsc_gamg
+    out = {"rss_at_setup_mb": f["rss_after_setup_mb"], "peak_mb": r0["rss_mb"],
+           "own_tets": own, "tets": m, "tets_to": tets_to, "arrays": rows,
+           "arrays_below_listed_mb": round(small, 1),
+           "petsc_matrix_and_coo_mb": round(petsc_matrix, 1),
+           "petsc_aij_mb": f["operator"]["aij_mb_rank"],
+           "petsc_gamg_setup_mb": round(petsc_gamg, 1),
+           "gamg_levels_aij_mb": round(sum(lv["operator"]["aij_mb_rank"] + lv.get(
+               "interpolation", {}).get("aij_mb_rank", 0.0) for lv in f["gamg_levels"][:-1])
+               + f["gamg_levels"][-1]["interpolation"]["aij_mb_rank"], 1),
+           "rest_mb": round(rest, 1)}
+    scaled = (sum(x["mb_scaled"] for x in rows) + small * k_all
+              + (petsc_matrix + petsc_gamg) * k_own)
+    # the rest: the process (about 0.25 GB with PETSc and MPI) and what the allocator kept
+    # of the mesh phase's transients, by the mesh
+    base = 250.0
+    out["rss_at_setup_scaled_mb"] = round(scaled + base + (rest - base) * k_all, 1)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="*", help="CASE@SIZE:RANKS")
     ap.add_argument("--trace", action="store_true")
     ap.add_argument("--fit", action="store_true")
+    ap.add_argument("--account", metavar="TETS", type=float,
+                    help="with --fit: the per-array account of the paper runs, scaled to TETS")
     ap.add_argument("--out", default=str(HERE / "mem_results.json"))
     args = ap.parse_args()
     out = Path(args.out)
     if args.fit:
         data = json.loads(out.read_text())
         data["fits"] = fit(data["runs"])
+        if args.account:
+            data["accounts"] = [account(r, args.account) for r in data["runs"]
+                                if r["case"] == "paper" and r["exit"] == 0 and r["per_rank"]
+                                and r["per_rank"][0].get("petsc_factors")]
+            for a in data["accounts"]:
+                print(json.dumps({k: v for k, v in a.items() if k != "arrays"}))
+                for x in a["arrays"][:24]:
+                    print("   ", x)
         out.write_text(json.dumps(data, indent=1) + "\n")
         return
     for spec in args.runs:
