@@ -132,3 +132,23 @@ def test_slot_gather_index_arrays_are_int32():
     g = SlotGather(asm.scatter, asm.n_upper)
     assert g.order.dtype == np.int32 and g.starts.dtype == np.int32
     np.testing.assert_array_equal(g.starts, np.r_[0, np.cumsum(np.bincount(asm.scatter, minlength=asm.n_upper))])
+
+
+@pytest.mark.parametrize("name, p, c", _cases(), ids=[x[0] for x in _cases()])
+def test_scatter_map_dropped_after_first_assembly_and_rebuilt_exactly(name, p, c):
+    """After the first assembly the assembler keeps the slot gather only (the scatter
+    map is its inverse); ``scatter`` rebuilds the same map, and re-assembly is the same
+    matrix bit for bit."""
+    from tetcontact.fem import kernels
+
+    if not kernels.HAVE_NUMBA:
+        pytest.skip("the slot gather is the Numba path")
+    asm = StiffnessAssembler(c, len(p))
+    before = asm.scatter.copy()
+    K1 = asm.assemble(p, MAT)
+    assert asm.scatter is not asm.scatter  # rebuilt on request, not kept
+    np.testing.assert_array_equal(asm.scatter, before)
+    assert asm.scatter.dtype == before.dtype
+    K2 = asm.assemble(p * 1.01, MAT)
+    K2b = StiffnessAssembler(c, len(p)).assemble(p * 1.01, MAT)
+    assert K2.data.tobytes() == K2b.data.tobytes() and K1.nnz == K2.nnz

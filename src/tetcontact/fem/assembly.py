@@ -121,7 +121,8 @@ class StiffnessAssembler:
     Attributes:
         element: The element; its ``stiffness_kernel`` and ``scatter_layout`` are used.
         entry_major: Whether ``scatter`` is entry-major ``(ne, m)`` (else ``(m, ne)``).
-        scatter: Upper slot of every element upper entry, flattened in that layout.
+        scatter: Upper slot of every element upper entry, flattened in that layout
+            (not kept after the first assembly: rebuilt from the slot gather on request).
 
     Memory: the scatter map holds one index per upper-triangle element entry (78 per
     tet4, 465 per tet10), int32 while the pattern has fewer than 2^31 entries (as
@@ -213,9 +214,23 @@ class StiffnessAssembler:
         del pbase, pstride, pswap
         if not self.entry_major:
             scatter = np.ascontiguousarray(scatter.T)
-        self.scatter = scatter.ravel()
+        self._scatter: np.ndarray | None = scatter.ravel()
         self.n_upper = nnz
         self._gather: kernels.SlotGather | None = None  # made at the first assembly
+
+    @property
+    def scatter(self) -> np.ndarray:
+        """Upper slot of every element upper entry ``(n_upper_local * m,)``, in the
+        element's layout. Once the slot gather exists the map is not kept (312 B per own
+        tet4, docs/scaling.md): it is the gather's inverse, rebuilt exactly from its
+        order and starts for a caller that asks (the finite-strain operator, once)."""
+        if self._scatter is not None:
+            return self._scatter
+        g = self._gather
+        scatter = np.empty(g.order.size, dtype=g.order.dtype)
+        scatter[g.order] = np.repeat(np.arange(g.n_slots, dtype=g.order.dtype),
+                                     np.diff(g.starts))
+        return scatter
 
     def _sum_slots(self, weights: np.ndarray) -> np.ndarray:
         """``np.bincount(self.scatter, weights, minlength=n_upper)``: the summed upper
@@ -226,6 +241,7 @@ class StiffnessAssembler:
                                minlength=self.n_upper)
         if self._gather is None:
             self._gather = kernels.SlotGather(self.scatter, self.n_upper)
+            self._scatter = None  # the gather holds it (``scatter`` rebuilds it)
         return self._gather(weights)
 
     def element_matrices(self, points: np.ndarray, material: Material) -> np.ndarray:
