@@ -161,7 +161,7 @@ def fit(runs: list[dict]) -> dict:
             f = {"a_mb": coef[0], f"slope_kb_per_tet_at_P{int(P[0])}": coef[1] * 1024}
             pred = X @ coef
         f = {k: round(float(v), 3) for k, v in f.items()}
-        f["points"] = [[int(a), int(b), round(float(c))] for a, b, c in zip(m, P, y)]
+        f["points"] = [[int(a), int(b), round(float(c))] for a, b, c in zip(m, P, y, strict=True)]
         f["max_residual_mb"] = round(float(np.abs(pred - y).max()), 1)
         out[case] = f
         print(case, f)

@@ -272,7 +272,8 @@ line = {"code": code, "seconds": time.perf_counter() - t0,
 if factors:
     line["petsc_factors"] = factors
 if TRACE:
-    line["trace"] = {"phases": traced, "traced_peak_mb": round(tracemalloc.get_traced_memory()[1] * _MB, 2),
+    line["trace"] = {"phases": traced,
+                     "traced_peak_mb": round(tracemalloc.get_traced_memory()[1] * _MB, 2),
                      "alive_at_end": _by_site()}
 folder = os.environ.get("W9_RANK_DIR")
 if folder:  # the whole record: a long line on stdout may interleave with another rank's

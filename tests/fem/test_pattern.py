@@ -131,7 +131,8 @@ def test_slot_gather_index_arrays_are_int32():
     asm = StiffnessAssembler(c, len(p))
     g = SlotGather(asm.scatter, asm.n_upper)
     assert g.order.dtype == np.int32 and g.starts.dtype == np.int32
-    np.testing.assert_array_equal(g.starts, np.r_[0, np.cumsum(np.bincount(asm.scatter, minlength=asm.n_upper))])
+    counts = np.bincount(asm.scatter, minlength=asm.n_upper)
+    np.testing.assert_array_equal(g.starts, np.r_[0, np.cumsum(counts)])
 
 
 @pytest.mark.parametrize("name, p, c", _cases(), ids=[x[0] for x in _cases()])
