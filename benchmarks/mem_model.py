@@ -9,7 +9,8 @@ runs, memory is).
     .venv/bin/python benchmarks/mem_model.py CASE@SIZE:RANKS ... [--trace] [--out FILE]
     .venv/bin/python benchmarks/mem_model.py --fit [--out FILE]
 
-``--fit`` fits, per case, the largest per-rank peak RSS of its runs to
+``--fit`` fits, per case (or per ``fit_group`` of a run: runs of one code version), the
+largest per-rank peak RSS of its runs to
 ``a + b m + c m / P`` (m tets, P ranks; least squares; with runs on one rank count only,
 ``a + s m`` with s = b + c / P) and writes the fits into the file's ``"fits"``.
 
@@ -142,10 +143,11 @@ def fit(runs: list[dict]) -> dict:
     import numpy as np
 
     out = {}
-    for case in sorted({r["case"] for r in runs}):
-        rs = [r for r in runs if r["case"] == case and r["exit"] == 0 and r.get("tets")
+    group = lambda r: r.get("fit_group", r["case"])  # noqa: E731 - runs of one code version
+    for case in sorted({group(r) for r in runs}):
+        rs = [r for r in runs if group(r) == case and r["exit"] == 0 and r.get("tets")
               and all(x.get("rss_mb") for x in r["per_rank"])]
-        if len(rs) < 2:
+        if len({r["tets"] for r in rs}) < 2:
             continue
         m = np.array([float(r["tets"]) for r in rs])
         P = np.array([float(r["ranks"]) for r in rs])
@@ -234,6 +236,7 @@ def main() -> None:
         if args.account:
             data["accounts"] = [account(r, args.account) for r in data["runs"]
                                 if r["case"] == "paper" and r["exit"] == 0 and r["per_rank"]
+                                and r.get("distribution")
                                 and r["per_rank"][0].get("petsc_factors")]
             for a in data["accounts"]:
                 print(json.dumps({k: v for k, v in a.items() if k != "arrays"}))
