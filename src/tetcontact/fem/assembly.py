@@ -121,10 +121,12 @@ class StiffnessAssembler:
     Attributes:
         element: The element; its ``stiffness_kernel`` and ``scatter_layout`` are used.
         entry_major: Whether ``scatter`` is entry-major ``(ne, m)`` (else ``(m, ne)``).
-        scatter: Upper slot of every element upper entry, flattened in that layout.
+        scatter: Upper slot of every element upper entry, flattened in that layout
+            (not kept after the first assembly: rebuilt from the slot gather on request).
 
-    Memory: the scatter map holds one intp per upper-triangle element entry (78 per tet4,
-    465 per tet10), e.g. 44 MB for 70 000 tet4.
+    Memory: the scatter map holds one index per upper-triangle element entry (78 per
+    tet4, 465 per tet10), int32 while the pattern has fewer than 2^31 entries (as
+    ``indices`` and ``full_to_upper``): 312 B per tet4, e.g. 22 MB for 70 000 tet4.
     """
 
     def __init__(self, cells: np.ndarray, n_points: int, element: Element | None = None) -> None:
@@ -166,7 +168,8 @@ class StiffnessAssembler:
         # Lower-triangle entries are gathered from their transposed upper slot: for the
         # entry (i, j) of graph position q that is the entry (j, i) of position qt[q].
         indices = np.empty(nnz, dtype=idx_dtype)
-        full_to_upper = np.empty(nnz, dtype=np.intp)
+        # slots < nnz: int32 halves the maps kept for every re-assembly (docs/scaling.md)
+        full_to_upper = np.empty(nnz, dtype=idx_dtype)
         col3 = 3 * gcol
         lower = grow > gcol
         diag = grow == gcol
@@ -199,7 +202,7 @@ class StiffnessAssembler:
         # j stride + i there and i stride + j elsewhere.
         pswap = np.where(graph.pair_swapped, pstride - 1, 0)
         del pos, base, stride
-        scatter = np.empty((r.size, m), dtype=np.intp)
+        scatter = np.empty((r.size, m), dtype=idx_dtype)
         for e in range(r.size):  # local upper entries (78 or 465), not elements
             p, i, j = pid[e], ri[e], cj[e]
             row = scatter[e]
@@ -211,9 +214,23 @@ class StiffnessAssembler:
         del pbase, pstride, pswap
         if not self.entry_major:
             scatter = np.ascontiguousarray(scatter.T)
-        self.scatter = scatter.ravel()
+        self._scatter: np.ndarray | None = scatter.ravel()
         self.n_upper = nnz
         self._gather: kernels.SlotGather | None = None  # made at the first assembly
+
+    @property
+    def scatter(self) -> np.ndarray:
+        """Upper slot of every element upper entry ``(n_upper_local * m,)``, in the
+        element's layout. Once the slot gather exists the map is not kept (312 B per own
+        tet4, docs/scaling.md): it is the gather's inverse, rebuilt exactly from its
+        order and starts for a caller that asks (the finite-strain operator, once)."""
+        if self._scatter is not None:
+            return self._scatter
+        g = self._gather
+        scatter = np.empty(g.order.size, dtype=g.order.dtype)
+        scatter[g.order] = np.repeat(np.arange(g.n_slots, dtype=g.order.dtype),
+                                     np.diff(g.starts))
+        return scatter
 
     def _sum_slots(self, weights: np.ndarray) -> np.ndarray:
         """``np.bincount(self.scatter, weights, minlength=n_upper)``: the summed upper
@@ -224,6 +241,7 @@ class StiffnessAssembler:
                                minlength=self.n_upper)
         if self._gather is None:
             self._gather = kernels.SlotGather(self.scatter, self.n_upper)
+            self._scatter = None  # the gather holds it (``scatter`` rebuilds it)
         return self._gather(weights)
 
     def element_matrices(self, points: np.ndarray, material: Material) -> np.ndarray:
