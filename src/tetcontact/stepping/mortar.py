@@ -46,8 +46,7 @@ itself, is within ``pen_tol``. The contact core's ping-pong guard
 (``stepping/active_set.py``) runs over each (sub-)step, per pair: a multiplier node that
 changed state ``MAX_FLIPS`` times stays active (frozen); once no node changes, frozen
 nodes that pull are let go (released, the search goes on), so an accepted set has no
-pulling node, and a search that cannot resolve it ends as below (exit 3). In the six
-mortar driver cases no node flips that often: their results are those of before. With
+pulling node, and a search that cannot resolve it ends as below (exit 3). With
 the AMG backend the solves of the search run at ``rtol = 1e-6`` (``_LOOSE_RTOL``) and,
 from the first iteration whose set is unchanged on, at the backend's own 1e-10: the
 error of a loose solve (measured at step 21 of the two-balls example: successive
