@@ -252,7 +252,9 @@ class NodeToSurface:
     def _set_up_contact(self, context) -> None:
         """``source``, ``target``, ``driven``, ``dt`` [s], ``timers``, the
         :class:`ContactBody` ``body`` and its ``X``, ``n``, ``h``, ``pen_tol``,
-        ``certificate_tolerances``, ``candidates`` and ``faces``; no certificate yet."""
+        ``certificate_tolerances``, ``candidates`` and ``faces``, ``load``, ``held_by_driven``
+        (the driven DOFs remove all six rigid-body modes) and ``has_free_motion``; no
+        certificate yet."""
         self.source, self.target, self.driven = context.source, context.target, context.driven
         self.dt = float(context.dt)
         self.timers = context.timers or Timers()
@@ -262,10 +264,11 @@ class NodeToSurface:
         self.candidates, self.faces = body.candidates, body.faces
         self.certificate = None  # of the step being solved (the worst of its sub-steps)
         self.load = context.load
+        # whether the driven DOFs alone remove every rigid-body mode of the body
+        self.held_by_driven = rigid_mode_rank(self.X, self.driven.dofs) == RIGID_MODES
         # a loaded body may be held by the contact alone: then it has no contact-free
         # motion, and the step-size rule cannot measure one (the step is not split)
-        self.has_free_motion = self.load is None or rigid_mode_rank(
-            self.X, self.driven.dofs) == RIGID_MODES
+        self.has_free_motion = self.load is None or self.held_by_driven
 
     #: Nodal forces ``(3n,)`` [N] added to the external force (a thermal strain's, set by
     #: ``stepping/thermomechanics.py`` before each step); None: nothing added.

@@ -78,7 +78,6 @@ import numpy as np
 from tetcontact.contact.frames import tangent_basis
 from tetcontact.contact.project import project_to_surface
 from tetcontact.errors import RunFailure
-from tetcontact.solve.rigid import RIGID_MODES, rigid_mode_rank
 from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.frictionless import FrictionlessOptions, FrictionlessStepper
@@ -129,9 +128,8 @@ class FrictionalStepper(FrictionlessStepper):
             self.fric = FrictionState(self.n)
         # whether the driven DOFs alone hold the body (no load-controlled target): then a
         # node that comes into contact need not stick to keep the solve regular
-        self.held_without_contact = (
-            rigid_mode_rank(self.X, self.driven.dofs) == RIGID_MODES
-            and (self.rigid is None or self.rigid.loaded.size == 0))
+        self.held_without_contact = self.held_by_driven and (
+            self.rigid is None or self.rigid.loaded.size == 0)
 
     def _solve_substep(self, t: float) -> tuple[float, int, int]:
         if self.fric is None:
