@@ -141,3 +141,33 @@ def test_every_package_has_a_rule():
     packages = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file()}
     modules = {p.stem for p in ROOT.glob("*.py")} - {"__init__", "cli", "cli_mesh"}
     assert packages | modules <= set(ALLOWED)
+
+
+# modules that change or generate a mesh of a given order, the element layer itself, and
+# the validation reports' labels ("tet4" if order == 1): where code may compare an order
+ORDER_BRANCHES_ALLOWED = ("elements", "mesh.order", "mesh.generate", "validation")
+
+
+def _order_branches(path: Path) -> list[int]:
+    """Lines comparing an ``order`` attribute or name with ``==`` / ``!=``."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Compare) and any(isinstance(o, (ast.Eq, ast.NotEq))
+                                                 for o in node.ops):
+            for side in [node.left, *node.comparators]:
+                if (isinstance(side, ast.Attribute) and side.attr == "order") or (
+                        isinstance(side, ast.Name) and side.id == "order"):
+                    out.append(node.lineno)
+    return out
+
+
+def test_no_order_branch_outside_the_element_layer():
+    """Code is driven by what an element declares (its facet's mid-edge nodes, its
+    nodes beyond the corners, ...), not by its polynomial order."""
+    found = {}
+    for module, path in MODULES.items():
+        if any(module == a or module.startswith(a + ".") for a in ORDER_BRANCHES_ALLOWED):
+            continue
+        if lines := _order_branches(path):
+            found[module] = lines
+    assert found == {}

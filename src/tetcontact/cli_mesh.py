@@ -178,7 +178,7 @@ def cmd_mesh(args: argparse.Namespace) -> int:
                          f"({args.output})") from None
     print(
         f"wrote {args.output}: {mesh.n_points} nodes, {mesh.n_cells} "
-        f"{'tet4' if mesh.order == 1 else 'tet10'} elements, "
+        f"{mesh.element.name} elements, "
         f"groups {', '.join(mesh.node_groups)}"
     )
     return 0

@@ -1,17 +1,15 @@
 """Assembly is generic over the element: the element declares its stiffness rule,
 kernel and scatter layout; the generic (quadrature) kernel is the reference of tet4's
-fast path; no module of fem/ or io/ branches on the element order."""
+fast path (that no module of fem/ or io/ branches on the element order:
+``tests/test_layers.py``)."""
 
 from __future__ import annotations
 
-import ast
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-import tetcontact
 from tetcontact.elements import ELEMENTS, TET4, TET10
 from tetcontact.fem import Material, StiffnessAssembler, kernels
 from tetcontact.fem.kinematics import shape_gradients_at
@@ -87,27 +85,6 @@ def test_affine_gradients_equal_the_pointwise_ones():
     g2, det2 = shape_gradients_at(p, c, pointwise, xi)
     np.testing.assert_allclose(g, g2, rtol=1e-13, atol=1e-13 * np.abs(g).max())
     np.testing.assert_allclose(det, det2, rtol=1e-13)
-
-
-def _order_branches(path: Path) -> list[int]:
-    """Lines comparing an ``order`` attribute or name with ``==`` / ``!=``."""
-    out = []
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Compare) and any(isinstance(o, (ast.Eq, ast.NotEq))
-                                                 for o in node.ops):
-            for side in [node.left, *node.comparators]:
-                if (isinstance(side, ast.Attribute) and side.attr == "order") or (
-                        isinstance(side, ast.Name) and side.id == "order"):
-                    out.append(node.lineno)
-    return out
-
-
-@pytest.mark.parametrize("package", ["fem", "io"])
-def test_no_order_branch(package):
-    root = Path(tetcontact.__file__).parent / package
-    found = {str(f.relative_to(root.parent)): lines for f in sorted(root.glob("*.py"))
-             if (lines := _order_branches(f))}
-    assert found == {}
 
 
 @pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba is not installed")

@@ -64,7 +64,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from tetcontact.elements import TRI_DEGREE4, element_for_faces
+from tetcontact.elements import TRI_DEGREE4, Element, element_for_faces
 
 __all__ = ["FACING_COS", "MortarCoupling", "mortar_coupling", "candidate_pairs", "weighted_gap",
            "facet_frames"]
@@ -161,18 +161,19 @@ def candidate_pairs(xs: np.ndarray, slave_corners: np.ndarray, xm: np.ndarray,
 
 
 @numba.njit(cache=True, nogil=True)
-def _shapes(L0, L1, L2, quadratic, out):  # pragma: no cover - compiled
-    if quadratic:
-        out[0] = L0 * (2.0 * L0 - 1.0)
-        out[1] = L1 * (2.0 * L1 - 1.0)
-        out[2] = L2 * (2.0 * L2 - 1.0)
-        out[3] = 4.0 * L0 * L1
-        out[4] = 4.0 * L1 * L2
-        out[5] = 4.0 * L2 * L0
-    else:
+def _shapes(L0, L1, L2, mid_edges, out):  # pragma: no cover - compiled
+    # the facet's Lagrange shapes at barycentrics (L0, L1, L2): linear without mid-edge
+    # nodes; with one on each edge mid_edges[k] (corner pair), the quadratic ones
+    if mid_edges.shape[0] == 0:
         out[0] = L0
         out[1] = L1
         out[2] = L2
+        return
+    L = (L0, L1, L2)
+    for a in range(3):
+        out[a] = L[a] * (2.0 * L[a] - 1.0)
+    for k in range(mid_edges.shape[0]):
+        out[3 + k] = 4.0 * L[mid_edges[k, 0]] * L[mid_edges[k, 1]]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -202,7 +203,7 @@ def _inverse(t, inv):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def _segment_kernel(ps, pm, xs, sc, xm, mc, nrm, e1, e2, qL, qw, squad, mquad,
+def _segment_kernel(ps, pm, xs, sc, xm, mc, nrm, e1, e2, qL, qw, smid, mmid,
                     Dloc, Mloc, area):  # pragma: no cover - compiled
     P = ps.size
     ts = np.empty((3, 2))
@@ -211,8 +212,10 @@ def _segment_kernel(ps, pm, xs, sc, xm, mc, nrm, e1, e2, qL, qw, squad, mquad,
     invm = np.empty((2, 2))
     poly = np.empty((16, 2))
     nxt = np.empty((16, 2))
-    Ns = np.empty(6)
-    Nm = np.empty(6)
+    ns = 3 + smid.shape[0]  # slave / master facet nodes: corners, then mid-edge nodes
+    nm = 3 + mmid.shape[0]
+    Ns = np.empty(ns)
+    Nm = np.empty(nm)
     nq = qw.size
     for p in range(P):
         f = ps[p]
@@ -290,24 +293,25 @@ def _segment_kernel(ps, pm, xs, sc, xm, mc, nrm, e1, e2, qL, qw, squad, mquad,
                     w = qw[q] * tri
                     s0, s1, s2 = _bary(px, py, ts, invs)
                     m0, m1, m2 = _bary(px, py, tm, invm)
-                    _shapes(s0, s1, s2, squad, Ns)
-                    _shapes(m0, m1, m2, mquad, Nm)
+                    _shapes(s0, s1, s2, smid, Ns)
+                    _shapes(m0, m1, m2, mmid, Nm)
                     psi0 = w * (4.0 * s0 - 1.0)
                     psi1 = w * (4.0 * s1 - 1.0)
                     psi2 = w * (4.0 * s2 - 1.0)
-                    for k2 in range(6 if squad else 3):
+                    for k2 in range(ns):
                         Dloc[p, 0, k2] += psi0 * Ns[k2]
                         Dloc[p, 1, k2] += psi1 * Ns[k2]
                         Dloc[p, 2, k2] += psi2 * Ns[k2]
-                    for k2 in range(6 if mquad else 3):
+                    for k2 in range(nm):
                         Mloc[p, 0, k2] += psi0 * Nm[k2]
                         Mloc[p, 1, k2] += psi1 * Nm[k2]
                         Mloc[p, 2, k2] += psi2 * Nm[k2]
         if tot <= _AREA_EPS * 0.5 * abs(dets):
             tot = 0.0
             for a in range(3):
-                for k2 in range(6):
+                for k2 in range(ns):
                     Dloc[p, a, k2] = 0.0
+                for k2 in range(nm):
                     Mloc[p, a, k2] = 0.0
         area[p] = tot
 
@@ -322,19 +326,27 @@ def _rule() -> tuple[np.ndarray, np.ndarray]:
 _QL, _QW = _rule()
 
 
-def _lumped_tri6(Dloc: np.ndarray) -> np.ndarray:
-    """``int psi_a N_k`` per segment ``(S, 3, 6)`` -> the same with the corner block
-    lumped in the hierarchical basis (module text): ``e_a = sum_k Dloc[a, k]`` on the
-    diagonal, mid-edge columns unchanged, corner column l less half the mid-edge columns
-    of the two edges at l. Equal to the input on a fully covered facet."""
+def _mid_edges(fac: Element) -> np.ndarray:
+    """The corner pairs of a facet element's mid-edge nodes ``(k, 2) int64`` (mid-edge
+    node ``n_corners + i`` on edge ``i``; ``(0, 2)`` for a facet without them)."""
+    return np.ascontiguousarray(fac.edges[:fac.edge_nodes.size], dtype=np.int64)
+
+
+def _lumped_hierarchical(Dloc: np.ndarray, fac: Element) -> np.ndarray:
+    """``int psi_a N_k`` per segment ``(S, 3, n_nodes)`` of facets ``fac`` with mid-edge
+    nodes -> the same with the corner block lumped in the hierarchical basis (module
+    text): ``e_a = sum_k Dloc[a, k]`` on the diagonal, mid-edge columns unchanged, corner
+    column l less half the mid-edge columns of the edges at l. Equal to the input on a
+    fully covered facet."""
+    nc = fac.n_corners
     e = Dloc.sum(axis=2)  # (S, 3): int_seg psi_a
     out = Dloc.copy()
-    out[:, :, :3] = 0.0
-    out[:, [0, 1, 2], [0, 1, 2]] = e
-    mids = Dloc[:, :, 3:]  # edges (0,1), (1,2), (2,0)
-    out[:, :, 0] -= 0.5 * (mids[:, :, 0] + mids[:, :, 2])
-    out[:, :, 1] -= 0.5 * (mids[:, :, 0] + mids[:, :, 1])
-    out[:, :, 2] -= 0.5 * (mids[:, :, 1] + mids[:, :, 2])
+    out[:, :, :nc] = 0.0
+    out[:, np.arange(nc), np.arange(nc)] = e
+    mids = Dloc[:, :, fac.edge_nodes]
+    for corner in range(nc):  # a triangle's corner: the two edges at it, summed in order
+        at = np.flatnonzero((_mid_edges(fac) == corner).any(axis=1))
+        out[:, :, corner] -= 0.5 * (mids[:, :, at[0]] + mids[:, :, at[1]])
     return out
 
 
@@ -368,15 +380,15 @@ def mortar_coupling(xs: np.ndarray, slave_faces: np.ndarray, xm: np.ndarray,
     ps, pm = candidate_pairs(xs, sc, xm, mc, float(search_distance), frames)
     P = ps.size
     ns_loc, nm_loc = sfac.n_nodes, mfac.n_nodes
-    Dloc = np.zeros((P, 3, 6))
-    Mloc = np.zeros((P, 3, 6))
+    Dloc = np.zeros((P, 3, ns_loc))
+    Mloc = np.zeros((P, 3, nm_loc))
     area = np.zeros(P)
     if P:
-        _segment_kernel(ps, pm, xs, sc, xm, mc, nrm, e1, e2, _QL, _QW, sfac.order == 2,
-                        mfac.order == 2, Dloc, Mloc, area)
+        _segment_kernel(ps, pm, xs, sc, xm, mc, nrm, e1, e2, _QL, _QW, _mid_edges(sfac),
+                        _mid_edges(mfac), Dloc, Mloc, area)
     hit = area > 0.0
     ps, pm = ps[hit], pm[hit]
-    Dloc, Mloc = Dloc[hit][:, :, :ns_loc], Mloc[hit][:, :, :nm_loc]
+    Dloc, Mloc = Dloc[hit], Mloc[hit]
     seg_area = area[hit]
     # multiplier nodes: corners of slave facets with an overlap
     rows_g = sc[ps]  # (S, 3)
@@ -396,10 +408,11 @@ def mortar_coupling(xs: np.ndarray, slave_faces: np.ndarray, xm: np.ndarray,
     d = np.zeros(s)
     np.add.at(d, rows.ravel(), Dloc.sum(axis=2).ravel())
     lumped = sp.csr_matrix((d, (np.arange(s), nodes)), shape=(s, n_s))
-    if sfac.order == 2:
-        D_full = sp.csr_matrix((_lumped_tri6(Dloc).ravel(), (r, cols)), shape=(s, n_s))
+    if sfac.edge_nodes.size:  # the hierarchical basis of the facet's mid-edge nodes
+        D_full = sp.csr_matrix((_lumped_hierarchical(Dloc, sfac).ravel(), (r, cols)),
+                               shape=(s, n_s))
         bub = Dloc.copy()
-        bub[:, :, :3] = 0.0
+        bub[:, :, :sfac.n_corners] = 0.0
         D_hier = (lumped + sp.csr_matrix((bub.ravel(), (r, cols)), shape=(s, n_s))).tocsr()
         D_hier.eliminate_zeros()
     else:

@@ -117,7 +117,9 @@ class DirichletSolver:
         self._free: np.ndarray | None = None
         self._pattern = None  # (key, K.indptr, K.indices, _ReducedPattern) of the last solve
         self._p1 = None
-        if cells is not None and element_for_cells(cells).order == 2:
+        element = None if cells is None else element_for_cells(cells)
+        if element is not None and element.n_nodes > element.n_corners:
+            # nodes beyond the corners: AMG coarsens first to the corners' linear field
             from tetcontact.solve.hierarchy import p1_dof_interpolation
 
             n = int(np.asarray(cells).max()) + 1 if self.points is None else len(self.points)

@@ -50,7 +50,7 @@ class MortarPair:
         # faces: the whole boundary of each body (the search keeps the near ones)
         self.fs = np.asarray(boundary_faces(self.sb.mesh), dtype=np.int64)
         self.fm = np.asarray(boundary_faces(self.mb.mesh), dtype=np.int64)
-        self.slave_quadratic = element_for_faces(self.fs).order == 2
+        self.slave_facet = element_for_faces(self.fs)  # its edges, its mid-edge nodes
         ns = self.sb.mesh.n_points
         counts = np.zeros(ns, np.int64)
         if self.sb.driven is not None:

@@ -327,7 +327,9 @@ def mortar_run(bodies: BodySet, coordinator: Any = None) -> MortarRun:
 
 
 def _check_friction(problem: Problem, pair: ContactPair, contact: Any) -> None:
-    """Refuse Coulomb friction in a pair whose slave is not tet4.
+    """Refuse Coulomb friction in a pair whose slave's facets have mid-edge nodes (tet10):
+    their lumped D is diagonal only in the hierarchical basis, which the tangential rows
+    do not follow (``stepping/mortar_friction.py``); tri3 facets (tet4) have it diagonal.
 
     Raises:
         InputError: naming ``contact.key``.
@@ -335,7 +337,7 @@ def _check_friction(problem: Problem, pair: ContactPair, contact: Any) -> None:
     if contact.friction <= 0.0:
         return
     slave = problem.body(pair.source)
-    if slave.element.order != 1:
+    if slave.element.facet.edge_nodes.size:
         raise InputError(f"{contact.key}.friction: Coulomb friction in a mortar pair needs "
                          f"a tet4 slave, and its slave '{slave.name}' is "
                          f"{slave.element.name}; use element = \"tet4\" for it or "

@@ -51,20 +51,20 @@ METHODS = ("auto", "eliminate", "saddle")
 def hierarchical_basis(problem: Problem, pairs: Sequence[MortarPair]
                    ) -> tuple[sp.csr_matrix, set[str]]:
     """``u = H u_hat`` ``(N, N)``: identity, except that each mid-edge node m of a
-    tri6 slave facet (of any of ``pairs``) has ``u_m = u_hat_m + (u_hat_a + u_hat_b) / 2``
-    (a, b the corners of its edge): the bubble value. Identity for tri3 slaves. Also
-    the names of the bodies with such nodes."""
+    slave facet (of any of ``pairs``; tri6) has ``u_m = u_hat_m + (u_hat_a + u_hat_b) / 2``
+    (a, b the corners of its edge): the bubble value. Identity for slave facets without
+    mid-edge nodes (tri3). Also the names of the bodies with such nodes."""
     H = sp.identity(problem.dofmap.n_dofs, format="csr")
     dm = problem.dofmap
-    e = np.array([[0, 1], [1, 2], [2, 0]])
     rows, cols, seen, bodies = [], [], set(), set()
     for p in pairs:
-        if not p.slave_quadratic or not p.fs.size or p.sb.name in seen:
+        fac = p.slave_facet
+        if not fac.edge_nodes.size or not p.fs.size or p.sb.name in seen:
             continue  # a body's slave facets are the same in each of its pairs
         seen.add(p.sb.name)
         bodies.add(p.sb.name)
-        mid = p.fs[:, 3:].ravel()
-        ends = p.fs[:, e.ravel()].reshape(-1, 2)
+        mid = p.fs[:, fac.edge_nodes].ravel()
+        ends = p.fs[:, fac.edges.ravel()].reshape(-1, 2)
         mid, first = np.unique(mid, return_index=True)
         ends = ends[first]
         for comp in range(3):
