@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from tetcontact.elements import TET10
+from tetcontact.elements import element_for_cells
 
 __all__ = ["smoothed_aggregation", "spectral_radius_dinv_a", "p1_interpolation",
            "p1_dof_interpolation", "with_p_coarsening"]
@@ -106,19 +106,22 @@ def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
 
 
 def p1_interpolation(cells: np.ndarray, n_nodes: int) -> tuple[sp.csr_matrix, np.ndarray]:
-    """Node interpolation from the corner nodes of a tet10 mesh to all its nodes.
+    """Node interpolation from the corner nodes of a mesh with mid-edge nodes (tet10) to
+    all its nodes.
 
     Returns ``(Pn, corners)``: ``corners`` the sorted corner-node indices ``(n1,)``, and
     ``Pn`` ``(n_nodes, n1)`` with a 1 from each corner to itself and 1/2 from the two
-    end corners of each mid-edge node (Gmsh order, ``TET10.edges``): the
+    end corners of each mid-edge node (the element's ``edges`` and ``edge_nodes``): the
     linear (tet4) field of the corners. Nodes in no element get empty rows.
     """
     cells = np.asarray(cells)
-    corners = np.unique(cells[:, :4])
+    element = element_for_cells(cells)
+    corners = np.unique(cells[:, :element.n_corners])
     coarse = np.full(n_nodes, -1, dtype=np.int64)
     coarse[corners] = np.arange(corners.size)
-    mids = cells[:, TET10.edge_nodes].ravel()
-    ends = cells[:, TET10.edges].reshape(-1, 2)  # (m * 6, 2), same order as mids
+    mids = cells[:, element.edge_nodes].ravel()
+    # (m * edges, 2), same order as mids
+    ends = cells[:, element.edges[:element.edge_nodes.size]].reshape(-1, 2)
     mids, first = np.unique(mids, return_index=True)
     ends = ends[first]
     rows = np.r_[corners, mids, mids]
