@@ -184,7 +184,8 @@ class FrictionalStepper(FrictionlessStepper):
             stick[seeded] = True
         k_node = self.stiffness_diagonal().reshape(-1, 3).mean(axis=1)  # [N/m]
         k_cap = SPRING_CAP * k_node
-        spring = k_cap.copy()  # perpendicular stiffness g/|s| of each slip node [N/m]
+        # perpendicular stiffness g/|s| of each slip node [N/m]
+        spring = fr.initial_springs(k_cap, loaded=controlled)
         # damping of that Newton step per node: doubled where the direction's change grew
         damp = np.ones(n)
         last_dd = np.full(n, np.inf)

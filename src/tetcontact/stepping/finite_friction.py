@@ -123,7 +123,8 @@ class SubstepFriction:
         self.slip_inc = np.zeros((n, 3))
         self.k_node = k_node
         self.k_cap = SPRING_CAP * k_node
-        self.spring = self.k_cap.copy()
+        self.spring = fr.initial_springs(
+            self.k_cap, loaded=st.rigid is not None and st.rigid.loaded.size > 0)
         self.damp = np.ones(n)
         self.last_dd = np.full(n, np.inf)
         self.changed = False

@@ -201,7 +201,8 @@ class MortarFriction:
                 "stick": self.state.stick[sl] & active[k],
                 "direction": self.state.direction[sl].copy(),
                 "g": np.where(p.active, self.mu[k] * np.maximum(p.lam, 0.0), 0.0),
-                "spring": SPRING_CAP * self.k_node[k], "damp": np.ones(n),
+                "spring": self.state.initial_springs(SPRING_CAP * self.k_node[k], sl),
+                "damp": np.ones(n),
                 "last_dd": np.full(n, np.inf), "lam_t": np.zeros((n, 3)),
                 "slip": np.zeros((n, 3)), "ft": np.zeros((n, 3)), "ftol": 0.0}
             # touching nodes the stepper starts active stick where they touch

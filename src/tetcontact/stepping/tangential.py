@@ -62,6 +62,9 @@ class FrictionState:
         slip: Accumulated tangential slip [m] ``shape=(n,)`` (sum of |s_i| over the steps).
         dissipation: Accumulated frictional dissipation sum mu lambda_i |s_i| [J].
         outer: Outer iterations of each completed step ``shape=(steps,)`` int64.
+        spring: Each slipping node's perpendicular stiffness g_i / |s_i| at the last
+            converged (sub-)step [N/m] ``shape=(n,)`` (0: not slipping, or no bound): the
+            next step's first linearization of its slip (:meth:`initial_springs`).
     """
 
     def __init__(self, n: int) -> None:
@@ -72,6 +75,24 @@ class FrictionState:
         self.slip = np.zeros(n)
         self.dissipation = 0.0
         self.outer = np.zeros(0, dtype=np.int64)
+        self.spring = np.zeros(n)
+
+    def initial_springs(self, k_cap: np.ndarray, part: slice = slice(None),
+                        loaded: bool = False) -> np.ndarray:
+        """The perpendicular stiffness [N/m] ``(k,)`` of the nodes ``part`` (``k_cap``
+        of that size) at the start of a (sub-)step: g / |s| of the last converged one
+        where the node slipped (a steady slide repeats it), else ``k_cap``. (Starting
+        every slip node at the cap made the first solve of each step nearly fix the
+        nodes' perpendicular slip, and the next solve, released, took 20-130 CG
+        iterations from that start.) ``loaded``: a load-controlled rigid body is in
+        contact, whose motion is condensed through these springs: every node starts at
+        the cap (a soft first spring let a load beyond the cone push the body through the
+        source before the bound was known).
+        """
+        spring = self.spring[part]
+        if loaded:
+            return np.array(k_cap, dtype=np.float64)
+        return np.where(spring > 0.0, spring, k_cap)
 
     def commit(self, active: np.ndarray, stick: np.ndarray, slip_inc: np.ndarray,
                bound: np.ndarray, direction: np.ndarray, tangential: np.ndarray,
@@ -88,6 +109,8 @@ class FrictionState:
         self.stick = stick & active
         self.direction = np.where(slipping[:, None], direction, 0.0)
         self.tangential = np.where(active[:, None], tangential, 0.0)
+        moving = slipping & (mag > 0.0) & (bound > 0.0)
+        self.spring = np.where(moving, bound / np.where(moving, mag, 1.0), 0.0)
 
 
 #: The saved state of a :class:`FrictionState` (``stepping/state_io.py``): its arrays
@@ -96,7 +119,9 @@ FRICTION_STATE = Layout(tuple(
     Saved("friction_" + k, k, dtype) for k, dtype in (
         ("anchor", np.float64), ("stick", bool), ("direction", np.float64),
         ("tangential", np.float64), ("slip", np.float64), ("outer", np.int64))) + (
-    scalar("friction_dissipation", "dissipation"),))
+    scalar("friction_dissipation", "dissipation"),
+    # (states saved before it: every slip node starts its next step at the cap)
+    Saved("friction_spring", "spring", required=False)))
 
 
 def tangential_part(v: np.ndarray, normal: np.ndarray) -> np.ndarray:
