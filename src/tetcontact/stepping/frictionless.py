@@ -139,6 +139,12 @@ class FrictionlessStepper(active_set.NodeToSurface):
             self.X, self.backend_name,
             cells=mesh.cells if self.backend_name == "amg" else None, share=self.share)
         self._w: tuple[Driven, np.ndarray] | None = None  # _free_motion, for these velocities
+        # the contact-free solves of the step-size rule (velocity tables: one per step):
+        # K and the driven DOFs never change, so a serial run keeps their own solver and
+        # its hierarchy across steps (a distributed run: one hierarchy per rank, rebuilt)
+        self._free_solver = None if self.share is not None else DirichletSolver(
+            self.X, self.backend_name,
+            cells=mesh.cells if self.backend_name == "amg" else None)
         self._kr: tuple[np.ndarray, sp.csr_matrix] | None = None  # (R.data, R^T K R), _solve
         # state
         self.u = np.zeros(3 * self.n)
@@ -211,11 +217,12 @@ class FrictionlessStepper(active_set.NodeToSurface):
 
     def _solve(self, R: sp.csr_matrix, fixed: np.ndarray, vals: np.ndarray, x0: np.ndarray,
                forces: np.ndarray | None = None, extra: sp.spmatrix | None = None,
-               rtol: float | None = None):
+               rtol: float | None = None, solver: DirichletSolver | None = None):
         """Solve in the nodal frames R (``u = R u'``); ``fixed``, ``vals``, ``x0``, the
         nodal ``forces`` [N] and the stiffness ``extra`` [N/m] added to R^T K R (friction's
         slip nodes; None: none) and the result are in the rotated DOFs; ``rtol``: the CG
-        tolerance of this solve (None: the backend's)."""
+        tolerance of this solve (None: the backend's); ``solver``: another than the
+        contact solves' (the contact-free solves')."""
         cached = self._kr
         if cached is not None and np.array_equal(cached[0], R.data):
             Kr = cached[1]  # the same frames as the last solve: the same R^T K R
@@ -226,9 +233,9 @@ class FrictionlessStepper(active_set.NodeToSurface):
             Kr = (Kr + extra).tocsr()  # a distributed run: counted once in the sum
         try:
             with self.timers.phase("solve"):
-                return self.solver.solve(Kr, fixed, vals, x0=x0,
-                                         hints=SolverHints(nodal_frames=R, rtol=rtol),
-                                         forces=forces)
+                return (solver or self.solver).solve(
+                    Kr, fixed, vals, x0=x0, hints=SolverHints(nodal_frames=R, rtol=rtol),
+                    forces=forces)
         except RigidMotionFree as exc:
             raise active_set.rigid_motion_error(self.step + 1, exc.rank) from None
 
@@ -259,11 +266,12 @@ class FrictionlessStepper(active_set.NodeToSurface):
         x = self.X[surf] + self.u.reshape(-1, 3)[surf]
         if self.driven.profiles:
             # velocity tables: the contact-free solve of this step's prescribed increment
-            self._new_backend()
+            if self._free_solver is None:
+                self._new_backend()
             d = self.driven
             res = self._solve(normal_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3))),
                               d.dofs, d.displacement(t) - d.displacement(self.time),
-                              np.zeros(3 * self.n))
+                              np.zeros(3 * self.n), solver=self._free_solver)
             motion = res.u.reshape(-1, 3)[surf]
         else:
             motion = (t - self.time) * self._free_motion()[surf]
