@@ -174,3 +174,30 @@ def test_closed_load_cycle_dissipates_what_the_slip_does():
     assert dissipated > 0.0 and st.fric.slip.max() > 0.0
     assert balance == pytest.approx(dissipated, rel=1e-6)
     assert st.friction_summary()["outer_iterations"].__len__() == 11
+
+
+def test_a_sliding_node_starts_the_next_step_at_its_last_spring():
+    """A node that slipped in a step starts the next at g / |s| of that step (saved with the
+    state), not at the cap; a state saved without it resumes with every node at the cap."""
+    st, _ = _block(1e-3, 0.3)
+    st.advance()
+    fr = st.fric
+    slipping = st.active & ~fr.stick
+    assert slipping.any()
+    assert fr.spring.shape == (st.n,)
+    assert (fr.spring[slipping] > 0.0).all() and (fr.spring[~slipping] == 0.0).all()
+    # g / |s|: the bound over the slip of the step (the first: the slip is the whole slip)
+    np.testing.assert_allclose(fr.spring[slipping],
+                               st.mu * st.lam[slipping] / fr.slip[slipping], rtol=1e-6)
+    k_cap = np.full(st.n, 7.0)
+    start = fr.initial_springs(k_cap)
+    assert np.array_equal(start[slipping], fr.spring[slipping])
+    assert (start[~slipping] == 7.0).all()
+    assert (fr.initial_springs(k_cap, loaded=True) == 7.0).all()
+    saved = copy.deepcopy(st.state())
+    assert np.array_equal(saved.arrays["friction_spring"], fr.spring)
+    del saved.arrays["friction_spring"]  # a state of the version before
+    b, _ = _block(1e-3, 0.3)
+    b.load_state(saved)
+    assert (b.fric.spring == 0.0).all()
+    assert (b.fric.initial_springs(k_cap) == 7.0).all()
