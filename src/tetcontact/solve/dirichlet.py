@@ -115,7 +115,8 @@ class DirichletSolver:
         self.backend: LinearSolver | None = None
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
-        self._pattern = None  # (key, K.indptr, K.indices, _ReducedPattern) of the last solve
+        # (free, K.indptr, K.indices, _ReducedPattern, K's node blocks) of the last solve
+        self._pattern = None
         self._p1 = None
         element = None if cells is None else element_for_cells(cells)
         if element is not None and element.n_nodes > element.n_corners:
@@ -278,12 +279,15 @@ class DirichletSolver:
         self._free = free
         kept, free_k = padded_dofs(free)
         pattern = self._pattern
-        if pattern is None or not (np.array_equal(pattern[0], free)
-                                   and np.array_equal(pattern[1], K.indptr)
-                                   and np.array_equal(pattern[2], K.indices)):
+        same_k = pattern is not None and (np.array_equal(pattern[1], K.indptr)
+                                          and np.array_equal(pattern[2], K.indices))
+        if not (same_k and np.array_equal(pattern[0], free)):
             # the index work of the reduction, kept while K's pattern and the constrained
-            # set are (a series of solves in one contact iteration)
-            pattern = (free, K.indptr.copy(), K.indices.copy(), _reduced_pattern(K, free))
+            # set are (a series of solves in one contact iteration); K's node blocks while
+            # its pattern is (a new active set: only the selection is redone)
+            blocks = pattern[4] if same_k else _node_blocks(K)
+            pattern = (free, K.indptr.copy(), K.indices.copy(),
+                       _reduced_pattern(K, free, blocks), blocks)
             self._pattern = pattern
         A, b = _reduce(K, free, uc, pattern[3])
         if share is not None:
@@ -429,40 +433,116 @@ def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray,
     exactly ``K_ff u_f = -K_fc u_c``). BSR with 3x3 node blocks (nodes are whole by
     construction); aggregation and the compiled smoother work on nodes.
 
-    O(nnz): row/column selection on the CSR arrays, no general sparse indexing;
-    ``pattern`` (``_reduced_pattern`` of the same K pattern and ``free``) skips the index
-    work (the same matrix, bit for bit).
+    O(nnz): one gather of K's entries into the BSR layout; ``pattern``
+    (``_reduced_pattern`` of the same K pattern and ``free``) skips the index work (the
+    same matrix, bit for bit).
     """
     kept, free_k = padded_dofs(free)
     b = -(K @ uc)[kept]
     b[~free_k] = 0.0
     if pattern is None:
         pattern = _reduced_pattern(K, free)
-    data = K.data[pattern.gather]
-    if pattern.coupled is not None:  # decouple the constrained DOFs of partly constrained nodes
-        data = np.where(pattern.coupled, data, 0.0)
     m = pattern.size
-    A = sp.csr_matrix((data, pattern.cols, pattern.indptr), shape=(m, m))
-    A.has_sorted_indices = True  # column order is preserved by the renumbering
-    if m:
-        A = A.tobsr(blocksize=(3, 3))
+    if not m:
+        return sp.csr_matrix((0, 0)), b
+    data = K.data[pattern.gather]
+    if pattern.mask is not None:  # block fill, and the decoupled constrained DOFs
+        data = np.where(pattern.mask, data, 0.0)
+    A = sp.bsr_matrix((data.reshape(-1, 3, 3), pattern.indices, pattern.indptr),
+                      shape=(m, m))
+    A.has_sorted_indices = True
     return A, b
 
 
 @dataclass(frozen=True)
 class _ReducedPattern:
-    """Where ``_reduce`` takes the entries of K from: ``K.data[gather]`` (masked by
-    ``coupled``, None when every kept DOF is free) in CSR ``(cols, indptr)`` of ``size``
-    rows."""
+    """Where ``_reduce`` takes the entries of K from: ``K.data[gather]`` (zeroed where
+    ``mask`` is False: a block's fill, and the couplings of the constrained DOFs of partly
+    constrained nodes; None: nowhere) in the BSR (3x3 blocks) layout ``(indices,
+    indptr)`` of ``size`` rows: the layout SciPy's ``tobsr`` gives the reduced CSR."""
 
     gather: np.ndarray
-    coupled: np.ndarray | None
-    cols: np.ndarray
+    mask: np.ndarray | None
+    indices: np.ndarray
     indptr: np.ndarray
     size: int
 
 
-def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray) -> _ReducedPattern:
+def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
+                     blocks: tuple[np.ndarray, ...] | None | bool = False) -> _ReducedPattern:
+    """Where ``_reduce`` takes its entries from (``_ReducedPattern``); ``blocks``:
+    ``_node_blocks(K)`` if known (False: not yet computed)."""
+    kept, free_k = padded_dofs(free)
+    if blocks is False:
+        blocks = _node_blocks(K)
+    if blocks is None:
+        return _reduced_pattern_by_entries(K, free)
+    first, brow, bcol, width = blocks
+    keep_n = kept[::3]
+    new_node = np.full(keep_n.size, -1, dtype=np.int64)
+    m_n = int(keep_n.sum())
+    new_node[keep_n] = np.arange(m_n)
+    sel = keep_n[brow] & keep_n[bcol]
+    first, ni, nj, width = first[sel], new_node[brow[sel]], new_node[bcol[sel]], width[sel]
+    itype = K.indices.dtype
+    if not m_n:
+        z = np.zeros(0, itype)
+        return _ReducedPattern(z, None, z, np.zeros(1, itype), 0)
+    # block (i, j)'s entry (a, c) is K.data[first + a * width + c] (width: the length of
+    # block row i's rows): the blocks of a row in K's (sorted) column order, as tobsr.
+    # Built entry by entry over all blocks (nine long passes, not one of length 3)
+    nb = first.size
+    # positions in K.data < K.nnz: K's index type holds them (int32: half the bytes)
+    first, width = first.astype(itype), width.astype(itype)
+    gather = np.empty((9, nb), dtype=itype)
+    mask = None if free_k.all() else np.empty((9, nb), dtype=bool)
+    diag = ni == nj
+    for a in range(3):
+        row_free = None if mask is None else free_k[3 * ni + a]
+        for c in range(3):
+            np.add(first, a * width + c, out=gather[3 * a + c])
+            if mask is not None:
+                np.logical_and(row_free, free_k[3 * nj + c], out=mask[3 * a + c])
+                if a == c:
+                    mask[3 * a + c] |= diag
+    indptr = np.zeros(m_n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(ni, minlength=m_n), out=indptr[1:])
+    return _ReducedPattern(gather.T.ravel(), None if mask is None else mask.T.ravel(),
+                           nj.astype(itype), indptr.astype(itype), 3 * m_n)
+
+
+def _node_blocks(K: sp.csr_matrix) -> tuple[np.ndarray, ...] | None:
+    """K's 3x3 node blocks when its CSR pattern is made of whole blocks with sorted
+    columns (an assembled elasticity matrix, rotated in nodal frames or not), else None.
+
+    Returns ``(first, brow, bcol, width)`` per block ``(b,)``: the position in K.data of
+    its entry (0, 0), its block row and column, and the length of its rows (entry (a, c)
+    is at ``first + a * width + c``)."""
+    N = K.shape[0]
+    if N % 3 or not K.has_sorted_indices:
+        return None
+    lens = np.diff(K.indptr)
+    L = lens.reshape(-1, 3)
+    if not ((L[:, 0] == L[:, 1]).all() and (L[:, 0] == L[:, 2]).all()
+            and (L[:, 0] % 3 == 0).all()):
+        return None
+    T = K.indices.reshape(-1, 3)  # (every row's length is a multiple of 3)
+    if not ((T[:, 0] % 3 == 0).all() and (T[:, 1] == T[:, 0] + 1).all()
+            and (T[:, 2] == T[:, 0] + 2).all()):
+        return None
+    row_t = np.repeat(np.arange(N), lens // 3)  # each triple's row
+    # the three rows of a node share their block columns: triple t of row 3 i + a is
+    # triple t - a * lens / 3 of row 3 i
+    back = np.arange(row_t.size) - (row_t % 3) * (lens[row_t] // 3)
+    if not (T[back, 0] == T[:, 0]).all():
+        return None
+    top = np.flatnonzero(row_t % 3 == 0)
+    return 3 * top, row_t[top] // 3, T[top, 0] // 3, lens[row_t[top]]
+
+
+def _reduced_pattern_by_entries(K: sp.csr_matrix, free: np.ndarray) -> _ReducedPattern:
+    """``_reduced_pattern`` of any CSR pattern: the reduced CSR's entries, laid out as
+    SciPy's ``tobsr`` lays them (blocks with fill)."""
     kept, free_k = padded_dofs(free)
     idx = np.flatnonzero(kept)
     new_index = np.full(K.shape[0], -1, dtype=np.int64)
@@ -475,15 +555,30 @@ def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray) -> _ReducedPattern:
     keep_e = cols >= 0
     rows_new = np.repeat(np.arange(idx.size), lens)[keep_e]
     cols = cols[keep_e]
+    pos = pos[keep_e]
     coupled = None
     if not free_k.all():
         coupled = (free_k[rows_new] & free_k[cols]) | (rows_new == cols)
     indptr = np.zeros(idx.size + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows_new, minlength=idx.size), out=indptr[1:])
     itype = K.indices.dtype
+    m = int(idx.size)
+    if not m:
+        z = np.zeros(0, itype)
+        return _ReducedPattern(z, None, z, np.zeros(1, itype), 0)
+    # the BSR layout of the reduced CSR, by converting it once with each entry's number
+    # (1-based, exact in float64) as its value: 0 marks a block's fill
+    numbered = sp.csr_matrix((np.arange(1, pos.size + 1, dtype=np.float64), cols, indptr),
+                             shape=(m, m))
+    numbered.has_sorted_indices = True  # column order is preserved by the renumbering
+    layout = numbered.tobsr(blocksize=(3, 3))
+    entry = layout.data.ravel().astype(np.int64) - 1
+    present = entry >= 0
+    entry = np.maximum(entry, 0)
+    keep = present if coupled is None else present & coupled[entry]
     # positions in K.data < K.nnz: K's index type holds them (int32: half the bytes)
-    return _ReducedPattern(pos[keep_e].astype(itype), coupled, cols.astype(itype),
-                           indptr.astype(itype), int(idx.size))
+    return _ReducedPattern(pos[entry].astype(itype), None if keep.all() else keep,
+                           layout.indices.astype(itype), layout.indptr.astype(itype), m)
 
 
 def solve_dirichlet(

@@ -1,0 +1,61 @@
+"""The reduced system of ``DirichletSolver``: gathered straight into its BSR layout, the
+same bits as selecting the kept rows and columns and converting with SciPy."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from tetcontact.fem.assembly import StiffnessAssembler
+from tetcontact.fem.material import Material
+from tetcontact.mesh.generate import generate_box
+from tetcontact.solve import dirichlet
+from tetcontact.solve.dirichlet import padded_dofs
+
+
+def _reference(K: sp.csr_matrix, free: np.ndarray) -> sp.bsr_matrix:
+    """The reduced matrix by SciPy's indexing: the kept block, the constrained DOFs of
+    partly constrained nodes decoupled (their diagonal only), as 3x3 BSR."""
+    kept, free_k = padded_dofs(free)
+    A = K[kept][:, kept].tocoo()
+    keep = (free_k[A.row] & free_k[A.col]) | (A.row == A.col)
+    data = np.where(keep, A.data, 0.0)
+    A = sp.csr_matrix((data, (A.row, A.col)), shape=A.shape)
+    return A.tobsr(blocksize=(3, 3))
+
+
+def _same(A: sp.bsr_matrix, B: sp.bsr_matrix) -> bool:
+    return (np.array_equal(A.indptr, B.indptr) and np.array_equal(A.indices, B.indices)
+            and np.array_equal(A.data.view(np.int64), B.data.view(np.int64)))
+
+
+def _stiffness(order: int) -> tuple[sp.csr_matrix, int]:
+    m = generate_box((0.0, 0.0, 0.0), (0.02, 0.02, 0.02), size=0.01, order=order)
+    K = StiffnessAssembler(m.cells, m.n_points).assemble(m.points, Material(5e7, 0.3))
+    return sp.csr_matrix(K), m.n_points
+
+
+def test_whole_node_blocks_gather_straight_into_the_bsr_layout():
+    rng = np.random.default_rng(3)
+    for order in (1, 2):
+        K, n = _stiffness(order)
+        assert dirichlet._node_blocks(K) is not None
+        for frac in (0.0, 0.2):
+            free = rng.random(3 * n) >= frac
+            free[:6] = False  # a wholly constrained node, and one more
+            A, _ = dirichlet._reduce(K, free, np.zeros(3 * n))
+            assert _same(A, _reference(K, free))
+
+
+def test_a_pattern_without_whole_blocks_takes_the_entry_path():
+    """Exact zeros dropped from a rotated K (SciPy's product drops them): some node
+    blocks lose entries, and the reduced matrix is still the reference's, fill included."""
+    K, n = _stiffness(1)
+    K = K.copy()
+    K.data[::11] = 0.0
+    K.eliminate_zeros()
+    assert dirichlet._node_blocks(K) is None
+    free = np.ones(3 * n, dtype=bool)
+    free[[0, 1, 2, 5, 7]] = False
+    A, _ = dirichlet._reduce(K, free, np.zeros(3 * n))
+    assert _same(A, _reference(K, free))
