@@ -35,11 +35,10 @@ def _stiffness(order: int) -> tuple[sp.csr_matrix, int]:
     return sp.csr_matrix(K), m.n_points
 
 
-def test_whole_node_blocks_gather_straight_into_the_bsr_layout():
+def test_the_reduced_matrix_is_gathered_straight_into_the_bsr_layout():
     rng = np.random.default_rng(3)
     for order in (1, 2):
         K, n = _stiffness(order)
-        assert dirichlet._node_blocks(K) is not None
         for frac in (0.0, 0.2):
             free = rng.random(3 * n) >= frac
             free[:6] = False  # a wholly constrained node, and one more
@@ -47,14 +46,14 @@ def test_whole_node_blocks_gather_straight_into_the_bsr_layout():
             assert _same(A, _reference(K, free))
 
 
-def test_a_pattern_without_whole_blocks_takes_the_entry_path():
+def test_a_pattern_without_whole_blocks_keeps_the_fill():
     """Exact zeros dropped from a rotated K (SciPy's product drops them): some node
     blocks lose entries, and the reduced matrix is still the reference's, fill included."""
     K, n = _stiffness(1)
     K = K.copy()
     K.data[::11] = 0.0
     K.eliminate_zeros()
-    assert dirichlet._node_blocks(K) is None
+    assert (dirichlet._node_blocks(K)[2] < 0).any()  # blocks with fill
     free = np.ones(3 * n, dtype=bool)
     free[[0, 1, 2, 5, 7]] = False
     A, _ = dirichlet._reduce(K, free, np.zeros(3 * n))

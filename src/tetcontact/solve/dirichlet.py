@@ -469,116 +469,51 @@ class _ReducedPattern:
 
 
 def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
-                     blocks: tuple[np.ndarray, ...] | None | bool = False) -> _ReducedPattern:
+                     blocks: tuple[np.ndarray, ...] | None = None) -> _ReducedPattern:
     """Where ``_reduce`` takes its entries from (``_ReducedPattern``); ``blocks``:
-    ``_node_blocks(K)`` if known (False: not yet computed)."""
+    ``_node_blocks(K)`` if known."""
     kept, free_k = padded_dofs(free)
-    if blocks is False:
-        blocks = _node_blocks(K)
-    if blocks is None:
-        return _reduced_pattern_by_entries(K, free)
-    first, brow, bcol, width = blocks
+    brow, bcol, slots = _node_blocks(K) if blocks is None else blocks
     keep_n = kept[::3]
-    new_node = np.full(keep_n.size, -1, dtype=np.int64)
     m_n = int(keep_n.sum())
-    new_node[keep_n] = np.arange(m_n)
-    sel = keep_n[brow] & keep_n[bcol]
-    first, ni, nj, width = first[sel], new_node[brow[sel]], new_node[bcol[sel]], width[sel]
     itype = K.indices.dtype
     if not m_n:
         z = np.zeros(0, itype)
         return _ReducedPattern(z, None, z, np.zeros(1, itype), 0)
-    # block (i, j)'s entry (a, c) is K.data[first + a * width + c] (width: the length of
-    # block row i's rows): the blocks of a row in K's (sorted) column order, as tobsr.
-    # Built entry by entry over all blocks (nine long passes, not one of length 3)
-    nb = first.size
-    # positions in K.data < K.nnz: K's index type holds them (int32: half the bytes)
-    first, width = first.astype(itype), width.astype(itype)
-    gather = np.empty((9, nb), dtype=itype)
-    mask = None if free_k.all() else np.empty((9, nb), dtype=bool)
-    diag = ni == nj
-    for a in range(3):
-        row_free = None if mask is None else free_k[3 * ni + a]
-        for c in range(3):
-            np.add(first, a * width + c, out=gather[3 * a + c])
-            if mask is not None:
-                np.logical_and(row_free, free_k[3 * nj + c], out=mask[3 * a + c])
-                if a == c:
-                    mask[3 * a + c] |= diag
+    new_node = np.full(keep_n.size, -1, dtype=np.int64)
+    new_node[keep_n] = np.arange(m_n)
+    # the kept nodes' blocks: the reduced CSR's tobsr layout is K's restricted to them
+    # (a kept block row loses whole block columns; its blocks keep their order)
+    sel = keep_n[brow] & keep_n[bcol]
+    ni, nj, slots = new_node[brow[sel]], new_node[bcol[sel]], slots[sel]
+    present = slots >= 0  # (b, 9): False where a block has fill
+    mask = present
+    if not free_k.all():  # decouple the constrained DOFs of partly constrained nodes
+        a3 = np.repeat(np.arange(3), 3)
+        c3 = np.tile(np.arange(3), 3)
+        coupled = (free_k[3 * ni[:, None] + a3] & free_k[3 * nj[:, None] + c3]) | (
+            (ni == nj)[:, None] & (a3 == c3))
+        mask = present & coupled
     indptr = np.zeros(m_n + 1, dtype=np.int64)
     np.cumsum(np.bincount(ni, minlength=m_n), out=indptr[1:])
-    return _ReducedPattern(gather.T.ravel(), None if mask is None else mask.T.ravel(),
+    # positions in K.data < K.nnz: K's index type holds them (int32: half the bytes)
+    return _ReducedPattern(np.maximum(slots, 0).astype(itype).ravel(),
+                           None if mask.all() else mask.ravel(),
                            nj.astype(itype), indptr.astype(itype), 3 * m_n)
 
 
-def _node_blocks(K: sp.csr_matrix) -> tuple[np.ndarray, ...] | None:
-    """K's 3x3 node blocks when its CSR pattern is made of whole blocks with sorted
-    columns (an assembled elasticity matrix, rotated in nodal frames or not), else None.
-
-    Returns ``(first, brow, bcol, width)`` per block ``(b,)``: the position in K.data of
-    its entry (0, 0), its block row and column, and the length of its rows (entry (a, c)
-    is at ``first + a * width + c``)."""
-    N = K.shape[0]
-    if N % 3 or not K.has_sorted_indices:
-        return None
-    lens = np.diff(K.indptr)
-    L = lens.reshape(-1, 3)
-    if not ((L[:, 0] == L[:, 1]).all() and (L[:, 0] == L[:, 2]).all()
-            and (L[:, 0] % 3 == 0).all()):
-        return None
-    T = K.indices.reshape(-1, 3)  # (every row's length is a multiple of 3)
-    if not ((T[:, 0] % 3 == 0).all() and (T[:, 1] == T[:, 0] + 1).all()
-            and (T[:, 2] == T[:, 0] + 2).all()):
-        return None
-    row_t = np.repeat(np.arange(N), lens // 3)  # each triple's row
-    # the three rows of a node share their block columns: triple t of row 3 i + a is
-    # triple t - a * lens / 3 of row 3 i
-    back = np.arange(row_t.size) - (row_t % 3) * (lens[row_t] // 3)
-    if not (T[back, 0] == T[:, 0]).all():
-        return None
-    top = np.flatnonzero(row_t % 3 == 0)
-    return 3 * top, row_t[top] // 3, T[top, 0] // 3, lens[row_t[top]]
-
-
-def _reduced_pattern_by_entries(K: sp.csr_matrix, free: np.ndarray) -> _ReducedPattern:
-    """``_reduced_pattern`` of any CSR pattern: the reduced CSR's entries, laid out as
-    SciPy's ``tobsr`` lays them (blocks with fill)."""
-    kept, free_k = padded_dofs(free)
-    idx = np.flatnonzero(kept)
-    new_index = np.full(K.shape[0], -1, dtype=np.int64)
-    new_index[idx] = np.arange(idx.size)
-    lens = np.diff(K.indptr)[idx]
-    starts = K.indptr[:-1][idx]
-    # gather the rows of the kept DOFs, then keep their kept columns
-    pos = np.repeat(starts - np.cumsum(np.r_[0, lens[:-1]]), lens) + np.arange(lens.sum())
-    cols = new_index[K.indices[pos]]
-    keep_e = cols >= 0
-    rows_new = np.repeat(np.arange(idx.size), lens)[keep_e]
-    cols = cols[keep_e]
-    pos = pos[keep_e]
-    coupled = None
-    if not free_k.all():
-        coupled = (free_k[rows_new] & free_k[cols]) | (rows_new == cols)
-    indptr = np.zeros(idx.size + 1, dtype=np.int64)
-    np.cumsum(np.bincount(rows_new, minlength=idx.size), out=indptr[1:])
-    itype = K.indices.dtype
-    m = int(idx.size)
-    if not m:
-        z = np.zeros(0, itype)
-        return _ReducedPattern(z, None, z, np.zeros(1, itype), 0)
-    # the BSR layout of the reduced CSR, by converting it once with each entry's number
-    # (1-based, exact in float64) as its value: 0 marks a block's fill
-    numbered = sp.csr_matrix((np.arange(1, pos.size + 1, dtype=np.float64), cols, indptr),
-                             shape=(m, m))
-    numbered.has_sorted_indices = True  # column order is preserved by the renumbering
+def _node_blocks(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K's 3x3 node blocks as SciPy's ``tobsr`` lays them out: ``(brow, bcol, slots)``,
+    per block ``(b,)`` its block row and column and ``(b, 9)`` the positions in K.data
+    of its entries, row-major (-1: fill, an entry K does not store). Found by converting
+    K once with each entry's number (1-based, exact in float64) as its value."""
+    numbered = sp.csr_matrix((np.arange(1, K.nnz + 1, dtype=np.float64), K.indices,
+                              K.indptr), shape=K.shape)
+    numbered.has_sorted_indices = K.has_sorted_indices
     layout = numbered.tobsr(blocksize=(3, 3))
-    entry = layout.data.ravel().astype(np.int64) - 1
-    present = entry >= 0
-    entry = np.maximum(entry, 0)
-    keep = present if coupled is None else present & coupled[entry]
-    # positions in K.data < K.nnz: K's index type holds them (int32: half the bytes)
-    return _ReducedPattern(pos[entry].astype(itype), None if keep.all() else keep,
-                           layout.indices.astype(itype), layout.indptr.astype(itype), m)
+    slots = layout.data.reshape(-1, 9).astype(np.int64) - 1
+    brow = np.repeat(np.arange(layout.indptr.size - 1), np.diff(layout.indptr))
+    return brow, layout.indices.astype(np.int64), slots
 
 
 def solve_dirichlet(
