@@ -58,3 +58,23 @@ def test_a_pattern_without_whole_blocks_keeps_the_fill():
     free[[0, 1, 2, 5, 7]] = False
     A, _ = dirichlet._reduce(K, free, np.zeros(3 * n))
     assert _same(A, _reference(K, free))
+
+
+def test_an_extra_stiffness_in_the_diagonal_blocks_is_k_plus_e_bit_for_bit():
+    """``extra`` (friction's slip block) added to the reduced entries gives the bits of
+    solving with K + E formed; also at a node with a constrained DOF, and off K's pattern."""
+    from tetcontact.solve.dirichlet import DirichletSolver
+
+    K, n = _stiffness(1)
+    rng = np.random.default_rng(5)
+    nodes = rng.choice(np.arange(4, n), size=6, replace=False)
+    i1, i2 = 3 * nodes + 1, 3 * nodes + 2
+    k = rng.random(nodes.size) * 1e6
+    E = sp.coo_matrix((np.r_[k, 0.3 * k, 0.3 * k, 2 * k],
+                       (np.r_[i1, i1, i2, i2], np.r_[i1, i2, i1, i2])), shape=K.shape)
+    fixed = np.r_[np.arange(12), 3 * nodes[:2]]  # four held nodes, two normal DOFs
+    vals = rng.random(fixed.size) * 1e-4
+    f = rng.random(3 * n)
+    a = DirichletSolver(None, "amg").solve((K + E).tocsr(), fixed, vals, forces=f)
+    b = DirichletSolver(None, "amg").solve(K, fixed, vals, forces=f, extra=E)
+    assert np.array_equal(a.u, b.u) and np.array_equal(a.reactions, b.reactions)

@@ -215,6 +215,7 @@ class DirichletSolver:
         hints: SolverHints | None = None,
         forces: np.ndarray | None = None,
         unsymmetric: sp.spmatrix | None = None,
+        extra: sp.spmatrix | None = None,
     ) -> SolveResult:
         """Solve K u = B with ``u[fixed_dofs] = fixed_values``.
 
@@ -238,6 +239,10 @@ class DirichletSolver:
                 backend factors the symmetric K, which preconditions GMRES on K + W
                 (:func:`gmres_on`; to ``hints.rtol``, else 1e-10); the reactions are
                 ``((K + W) u - f)[fixed_dofs]``. Serial runs only. None: K u = f.
+            extra: A symmetric stiffness E [N/m] ``(3n, 3n)`` whose entries lie in the
+                nodes' diagonal 3x3 blocks (friction's slip block): the system is K + E.
+                Added to the reduced system's entries: the same bits as passing K + E,
+                without forming that sum. In a distributed run, give it on one rank.
 
         Raises:
             InputError: singular system ("rigid-body motion possible ...": a
@@ -264,7 +269,15 @@ class DirichletSolver:
         free = np.ones(N, dtype=bool)
         free[fixed] = False
         share = self.share
-        diag = K.diagonal() if share is None else share.sum(K.diagonal())
+        E = None
+        if extra is not None:
+            E = sp.csr_matrix(extra)  # (duplicates summed, as K + E would)
+            E = E.tocoo()
+            if np.any(E.row // 3 != E.col // 3):
+                raise ValueError("extra stiffness outside the nodes' diagonal blocks")
+        diag = K.diagonal() if E is None else K.diagonal() + E.diagonal()
+        if share is not None:
+            diag = share.sum(diag)
         if np.any(diag[free] <= 0.0):
             d = int(np.flatnonzero(free & (diag <= 0.0))[0])
             # (a SingularSystemError, as a breakdown: a Newton caller may have a tangent
@@ -289,7 +302,7 @@ class DirichletSolver:
             pattern = (free, K.indptr.copy(), K.indices.copy(),
                        _reduced_pattern(K, free, blocks), blocks)
             self._pattern = pattern
-        A, b = _reduce(K, free, uc, pattern[3])
+        A, b = _reduce(K, free, uc, pattern[3], E)
         if share is not None:
             b = share.sum(b)
         if forces is not None:
@@ -334,6 +347,8 @@ class DirichletSolver:
             u[free] = uf[free_k]
         self._last_u = u
         reactions = np.asarray(K[fixed] @ u).ravel() if fixed.size else np.zeros(0)
+        if E is not None and fixed.size and np.isin(E.row, fixed).any():
+            reactions = reactions + np.asarray(E.tocsr()[fixed] @ u).ravel()
         if W is not None and fixed.size:
             reactions = reactions + np.asarray(W[fixed] @ u).ravel()
         if share is not None and fixed.size:
@@ -426,7 +441,8 @@ def padded_dofs(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray,
-            pattern: _ReducedPattern | None = None) -> tuple[sp.spmatrix, np.ndarray]:
+            pattern: _ReducedPattern | None = None,
+            extra: sp.coo_matrix | None = None) -> tuple[sp.spmatrix, np.ndarray]:
     """``(K_kk, b)`` on the ``padded_dofs``: the free block of K, plus, for the constrained
     DOFs of partly constrained nodes, rows and columns holding only their diagonal
     (decoupled: the system stays symmetric positive definite and its free part is
@@ -435,7 +451,8 @@ def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray,
 
     O(nnz): one gather of K's entries into the BSR layout; ``pattern``
     (``_reduced_pattern`` of the same K pattern and ``free``) skips the index work (the
-    same matrix, bit for bit).
+    same matrix, bit for bit). ``extra``: E in the nodes' diagonal blocks (COO without
+    duplicates), added entry by entry where K + E would have it.
     """
     kept, free_k = padded_dofs(free)
     b = -(K @ uc)[kept]
@@ -448,6 +465,17 @@ def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray,
     data = K.data[pattern.gather]
     if pattern.mask is not None:  # block fill, and the decoupled constrained DOFs
         data = np.where(pattern.mask, data, 0.0)
+    if extra is not None and extra.nnz:
+        r, c = extra.row, extra.col
+        node = np.cumsum(kept[::3]) - 1  # each kept node's number in the reduced system
+        kr = 3 * node[r // 3] + r % 3  # the entries' DOFs in the reduced system
+        kc = 3 * node[c // 3] + c % 3
+        on = kept[r] & ((free_k[kr] & free_k[kc]) | (r == c))  # as the mask decouples
+        block = pattern.diagonal[node[r[on] // 3]]
+        if np.any(block < 0):
+            raise ValueError("extra stiffness at a node without a diagonal block in K")
+        pos = 9 * block + 3 * (r[on] % 3) + c[on] % 3
+        data[pos] += extra.data[on]
     A = sp.bsr_matrix((data.reshape(-1, 3, 3), pattern.indices, pattern.indptr),
                       shape=(m, m))
     A.has_sorted_indices = True
@@ -466,6 +494,7 @@ class _ReducedPattern:
     indices: np.ndarray
     indptr: np.ndarray
     size: int
+    diagonal: np.ndarray  # each kept node's diagonal block (its index among the blocks)
 
 
 def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
@@ -479,7 +508,7 @@ def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
     itype = K.indices.dtype
     if not m_n:
         z = np.zeros(0, itype)
-        return _ReducedPattern(z, None, z, np.zeros(1, itype), 0)
+        return _ReducedPattern(z, None, z, np.zeros(1, itype), 0, z)
     new_node = np.full(keep_n.size, -1, dtype=np.int64)
     new_node[keep_n] = np.arange(m_n)
     # the kept nodes' blocks: the reduced CSR's tobsr layout is K's restricted to them
@@ -496,10 +525,13 @@ def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
         mask = present & coupled
     indptr = np.zeros(m_n + 1, dtype=np.int64)
     np.cumsum(np.bincount(ni, minlength=m_n), out=indptr[1:])
+    diagonal = np.full(m_n, -1, dtype=np.int64)
+    on_diag = np.flatnonzero(ni == nj)
+    diagonal[ni[on_diag]] = on_diag
     # positions in K.data < K.nnz: K's index type holds them (int32: half the bytes)
     return _ReducedPattern(np.maximum(slots, 0).astype(itype).ravel(),
                            None if mask.all() else mask.ravel(),
-                           nj.astype(itype), indptr.astype(itype), 3 * m_n)
+                           nj.astype(itype), indptr.astype(itype), 3 * m_n, diagonal)
 
 
 def _node_blocks(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

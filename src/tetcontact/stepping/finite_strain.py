@@ -319,15 +319,15 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         tangent's unsymmetric part (K_T = K + skew; None: K_T = K)."""
         Kr = (R.T @ K @ R).tocsr()
         # (a distributed solver sums the ranks' parts: the whole extra in rank 0's only)
-        if extra is not None and (self.solver.share is None or self.share.rank == 0):
-            Kr = (Kr + extra).tocsr()
+        if self.solver.share is not None and self.share.rank != 0:
+            extra = None
         Wr = None if skew is None else (R.T @ skew @ R).tocsr()
         rhs_r = R.T @ rhs if forces is None else R.T @ rhs + forces
         try:
             with self.timers.phase("solve"):
                 return self.solver.solve(Kr, fixed, vals, forces=rhs_r,
                                          hints=SolverHints(nodal_frames=R, rtol=rtol),
-                                         unsymmetric=Wr)
+                                         unsymmetric=Wr, extra=extra)
         except RigidMotionFree as exc:
             raise active_set.rigid_motion_error(self.step + 1, exc.rank) from None
 

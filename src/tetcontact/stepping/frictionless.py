@@ -219,23 +219,23 @@ class FrictionlessStepper(active_set.NodeToSurface):
                forces: np.ndarray | None = None, extra: sp.spmatrix | None = None,
                rtol: float | None = None, solver: DirichletSolver | None = None):
         """Solve in the nodal frames R (``u = R u'``); ``fixed``, ``vals``, ``x0``, the
-        nodal ``forces`` [N] and the stiffness ``extra`` [N/m] added to R^T K R (friction's
-        slip nodes; None: none) and the result are in the rotated DOFs; ``rtol``: the CG
-        tolerance of this solve (None: the backend's); ``solver``: another than the
-        contact solves' (the contact-free solves')."""
+        nodal ``forces`` [N] and the stiffness ``extra`` [N/m] added to R^T K R
+        (friction's slip nodes, in the nodes' diagonal blocks; None: none) and the result
+        are in the rotated DOFs; ``rtol``: the CG tolerance of this solve (None: the
+        backend's); ``solver``: another than the contact solves' (the contact-free solves')."""
         cached = self._kr
         if cached is not None and np.array_equal(cached[0], R.data):
             Kr = cached[1]  # the same frames as the last solve: the same R^T K R
         else:
             Kr = (R.T @ self.K @ R).tocsr()
             self._kr = (R.data.copy(), Kr)
-        if extra is not None and (self.share is None or self.share.rank == 0):
-            Kr = (Kr + extra).tocsr()  # a distributed run: counted once in the sum
+        if self.share is not None and self.share.rank != 0:
+            extra = None  # a distributed run: counted once in the sum
         try:
             with self.timers.phase("solve"):
                 return (solver or self.solver).solve(
                     Kr, fixed, vals, x0=x0, hints=SolverHints(nodal_frames=R, rtol=rtol),
-                    forces=forces)
+                    forces=forces, extra=extra)
         except RigidMotionFree as exc:
             raise active_set.rigid_motion_error(self.step + 1, exc.rank) from None
 
