@@ -115,7 +115,8 @@ class DirichletSolver:
         self.backend: LinearSolver | None = None
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
-        self._pattern = None  # (key, K.indptr, K.indices, _ReducedPattern) of the last solve
+        # (free, K.indptr, K.indices, _ReducedPattern, K's node blocks) of the last solve
+        self._pattern = None
         self._p1 = None
         element = None if cells is None else element_for_cells(cells)
         if element is not None and element.n_nodes > element.n_corners:
@@ -214,6 +215,7 @@ class DirichletSolver:
         hints: SolverHints | None = None,
         forces: np.ndarray | None = None,
         unsymmetric: sp.spmatrix | None = None,
+        extra: sp.spmatrix | None = None,
     ) -> SolveResult:
         """Solve K u = B with ``u[fixed_dofs] = fixed_values``.
 
@@ -237,6 +239,10 @@ class DirichletSolver:
                 backend factors the symmetric K, which preconditions GMRES on K + W
                 (:func:`gmres_on`; to ``hints.rtol``, else 1e-10); the reactions are
                 ``((K + W) u - f)[fixed_dofs]``. Serial runs only. None: K u = f.
+            extra: A symmetric stiffness E [N/m] ``(3n, 3n)`` whose entries lie in the
+                nodes' diagonal 3x3 blocks (friction's slip block): the system is K + E.
+                Added to the reduced system's entries: the same bits as passing K + E,
+                without forming that sum. In a distributed run, give it on one rank.
 
         Raises:
             InputError: singular system ("rigid-body motion possible ...": a
@@ -263,7 +269,15 @@ class DirichletSolver:
         free = np.ones(N, dtype=bool)
         free[fixed] = False
         share = self.share
-        diag = K.diagonal() if share is None else share.sum(K.diagonal())
+        E = None
+        if extra is not None:
+            E = sp.csr_matrix(extra)  # (duplicates summed, as K + E would)
+            E = E.tocoo()
+            if np.any(E.row // 3 != E.col // 3):
+                raise ValueError("extra stiffness outside the nodes' diagonal blocks")
+        diag = K.diagonal() if E is None else K.diagonal() + E.diagonal()
+        if share is not None:
+            diag = share.sum(diag)
         if np.any(diag[free] <= 0.0):
             d = int(np.flatnonzero(free & (diag <= 0.0))[0])
             # (a SingularSystemError, as a breakdown: a Newton caller may have a tangent
@@ -278,14 +292,17 @@ class DirichletSolver:
         self._free = free
         kept, free_k = padded_dofs(free)
         pattern = self._pattern
-        if pattern is None or not (np.array_equal(pattern[0], free)
-                                   and np.array_equal(pattern[1], K.indptr)
-                                   and np.array_equal(pattern[2], K.indices)):
+        same_k = pattern is not None and (np.array_equal(pattern[1], K.indptr)
+                                          and np.array_equal(pattern[2], K.indices))
+        if not (same_k and np.array_equal(pattern[0], free)):
             # the index work of the reduction, kept while K's pattern and the constrained
-            # set are (a series of solves in one contact iteration)
-            pattern = (free, K.indptr.copy(), K.indices.copy(), _reduced_pattern(K, free))
+            # set are (a series of solves in one contact iteration); K's node blocks while
+            # its pattern is (a new active set: only the selection is redone)
+            blocks = pattern[4] if same_k else _node_blocks(K)
+            pattern = (free, K.indptr.copy(), K.indices.copy(),
+                       _reduced_pattern(K, free, blocks), blocks)
             self._pattern = pattern
-        A, b = _reduce(K, free, uc, pattern[3])
+        A, b = _reduce(K, free, uc, pattern[3], E)
         if share is not None:
             b = share.sum(b)
         if forces is not None:
@@ -330,6 +347,8 @@ class DirichletSolver:
             u[free] = uf[free_k]
         self._last_u = u
         reactions = np.asarray(K[fixed] @ u).ravel() if fixed.size else np.zeros(0)
+        if E is not None and fixed.size and np.isin(E.row, fixed).any():
+            reactions = reactions + np.asarray(E.tocsr()[fixed] @ u).ravel()
         if W is not None and fixed.size:
             reactions = reactions + np.asarray(W[fixed] @ u).ravel()
         if share is not None and fixed.size:
@@ -422,68 +441,111 @@ def padded_dofs(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray,
-            pattern: _ReducedPattern | None = None) -> tuple[sp.spmatrix, np.ndarray]:
+            pattern: _ReducedPattern | None = None,
+            extra: sp.coo_matrix | None = None) -> tuple[sp.spmatrix, np.ndarray]:
     """``(K_kk, b)`` on the ``padded_dofs``: the free block of K, plus, for the constrained
     DOFs of partly constrained nodes, rows and columns holding only their diagonal
     (decoupled: the system stays symmetric positive definite and its free part is
     exactly ``K_ff u_f = -K_fc u_c``). BSR with 3x3 node blocks (nodes are whole by
     construction); aggregation and the compiled smoother work on nodes.
 
-    O(nnz): row/column selection on the CSR arrays, no general sparse indexing;
-    ``pattern`` (``_reduced_pattern`` of the same K pattern and ``free``) skips the index
-    work (the same matrix, bit for bit).
+    O(nnz): one gather of K's entries into the BSR layout; ``pattern``
+    (``_reduced_pattern`` of the same K pattern and ``free``) skips the index work (the
+    same matrix, bit for bit). ``extra``: E in the nodes' diagonal blocks (COO without
+    duplicates), added entry by entry where K + E would have it.
     """
     kept, free_k = padded_dofs(free)
     b = -(K @ uc)[kept]
     b[~free_k] = 0.0
     if pattern is None:
         pattern = _reduced_pattern(K, free)
-    data = K.data[pattern.gather]
-    if pattern.coupled is not None:  # decouple the constrained DOFs of partly constrained nodes
-        data = np.where(pattern.coupled, data, 0.0)
     m = pattern.size
-    A = sp.csr_matrix((data, pattern.cols, pattern.indptr), shape=(m, m))
-    A.has_sorted_indices = True  # column order is preserved by the renumbering
-    if m:
-        A = A.tobsr(blocksize=(3, 3))
+    if not m:
+        return sp.csr_matrix((0, 0)), b
+    data = K.data[pattern.gather]
+    if pattern.mask is not None:  # block fill, and the decoupled constrained DOFs
+        data = np.where(pattern.mask, data, 0.0)
+    if extra is not None and extra.nnz:
+        r, c = extra.row, extra.col
+        node = np.cumsum(kept[::3]) - 1  # each kept node's number in the reduced system
+        kr = 3 * node[r // 3] + r % 3  # the entries' DOFs in the reduced system
+        kc = 3 * node[c // 3] + c % 3
+        on = kept[r] & ((free_k[kr] & free_k[kc]) | (r == c))  # as the mask decouples
+        block = pattern.diagonal[node[r[on] // 3]]
+        if np.any(block < 0):
+            raise ValueError("extra stiffness at a node without a diagonal block in K")
+        pos = 9 * block + 3 * (r[on] % 3) + c[on] % 3
+        data[pos] += extra.data[on]
+    A = sp.bsr_matrix((data.reshape(-1, 3, 3), pattern.indices, pattern.indptr),
+                      shape=(m, m))
+    A.has_sorted_indices = True
     return A, b
 
 
 @dataclass(frozen=True)
 class _ReducedPattern:
-    """Where ``_reduce`` takes the entries of K from: ``K.data[gather]`` (masked by
-    ``coupled``, None when every kept DOF is free) in CSR ``(cols, indptr)`` of ``size``
-    rows."""
+    """Where ``_reduce`` takes the entries of K from: ``K.data[gather]`` (zeroed where
+    ``mask`` is False: a block's fill, and the couplings of the constrained DOFs of partly
+    constrained nodes; None: nowhere) in the BSR (3x3 blocks) layout ``(indices,
+    indptr)`` of ``size`` rows: the layout SciPy's ``tobsr`` gives the reduced CSR."""
 
     gather: np.ndarray
-    coupled: np.ndarray | None
-    cols: np.ndarray
+    mask: np.ndarray | None
+    indices: np.ndarray
     indptr: np.ndarray
     size: int
+    diagonal: np.ndarray  # each kept node's diagonal block (its index among the blocks)
 
 
-def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray) -> _ReducedPattern:
+def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
+                     blocks: tuple[np.ndarray, ...] | None = None) -> _ReducedPattern:
+    """Where ``_reduce`` takes its entries from (``_ReducedPattern``); ``blocks``:
+    ``_node_blocks(K)`` if known."""
     kept, free_k = padded_dofs(free)
-    idx = np.flatnonzero(kept)
-    new_index = np.full(K.shape[0], -1, dtype=np.int64)
-    new_index[idx] = np.arange(idx.size)
-    lens = np.diff(K.indptr)[idx]
-    starts = K.indptr[:-1][idx]
-    # gather the rows of the kept DOFs, then keep their kept columns
-    pos = np.repeat(starts - np.cumsum(np.r_[0, lens[:-1]]), lens) + np.arange(lens.sum())
-    cols = new_index[K.indices[pos]]
-    keep_e = cols >= 0
-    rows_new = np.repeat(np.arange(idx.size), lens)[keep_e]
-    cols = cols[keep_e]
-    coupled = None
-    if not free_k.all():
-        coupled = (free_k[rows_new] & free_k[cols]) | (rows_new == cols)
-    indptr = np.zeros(idx.size + 1, dtype=np.int64)
-    np.cumsum(np.bincount(rows_new, minlength=idx.size), out=indptr[1:])
+    brow, bcol, slots = _node_blocks(K) if blocks is None else blocks
+    keep_n = kept[::3]
+    m_n = int(keep_n.sum())
     itype = K.indices.dtype
+    if not m_n:
+        z = np.zeros(0, itype)
+        return _ReducedPattern(z, None, z, np.zeros(1, itype), 0, z)
+    new_node = np.full(keep_n.size, -1, dtype=np.int64)
+    new_node[keep_n] = np.arange(m_n)
+    # the kept nodes' blocks: the reduced CSR's tobsr layout is K's restricted to them
+    # (a kept block row loses whole block columns; its blocks keep their order)
+    sel = keep_n[brow] & keep_n[bcol]
+    ni, nj, slots = new_node[brow[sel]], new_node[bcol[sel]], slots[sel]
+    present = slots >= 0  # (b, 9): False where a block has fill
+    mask = present
+    if not free_k.all():  # decouple the constrained DOFs of partly constrained nodes
+        a3 = np.repeat(np.arange(3), 3)
+        c3 = np.tile(np.arange(3), 3)
+        coupled = (free_k[3 * ni[:, None] + a3] & free_k[3 * nj[:, None] + c3]) | (
+            (ni == nj)[:, None] & (a3 == c3))
+        mask = present & coupled
+    indptr = np.zeros(m_n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(ni, minlength=m_n), out=indptr[1:])
+    diagonal = np.full(m_n, -1, dtype=np.int64)
+    on_diag = np.flatnonzero(ni == nj)
+    diagonal[ni[on_diag]] = on_diag
     # positions in K.data < K.nnz: K's index type holds them (int32: half the bytes)
-    return _ReducedPattern(pos[keep_e].astype(itype), coupled, cols.astype(itype),
-                           indptr.astype(itype), int(idx.size))
+    return _ReducedPattern(np.maximum(slots, 0).astype(itype).ravel(),
+                           None if mask.all() else mask.ravel(),
+                           nj.astype(itype), indptr.astype(itype), 3 * m_n, diagonal)
+
+
+def _node_blocks(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K's 3x3 node blocks as SciPy's ``tobsr`` lays them out: ``(brow, bcol, slots)``,
+    per block ``(b,)`` its block row and column and ``(b, 9)`` the positions in K.data
+    of its entries, row-major (-1: fill, an entry K does not store). Found by converting
+    K once with each entry's number (1-based, exact in float64) as its value."""
+    numbered = sp.csr_matrix((np.arange(1, K.nnz + 1, dtype=np.float64), K.indices,
+                              K.indptr), shape=K.shape)
+    numbered.has_sorted_indices = K.has_sorted_indices
+    layout = numbered.tobsr(blocksize=(3, 3))
+    slots = layout.data.reshape(-1, 9).astype(np.int64) - 1
+    brow = np.repeat(np.arange(layout.indptr.size - 1), np.diff(layout.indptr))
+    return brow, layout.indices.astype(np.int64), slots
 
 
 def solve_dirichlet(
