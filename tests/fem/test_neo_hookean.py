@@ -132,3 +132,22 @@ def test_mu_kappa_in_a_material_table_and_in_the_scenario():
     doc["source"]["material"] = {"model": "linear-elastic", "mu": 3.0e6, "kappa": 4.0e7}
     with pytest.raises(InputError, match="unknown key 'mu'"):
         parse_scenario(doc)
+
+
+def test_compiled_tangent_is_the_numpy_form_bit_for_bit(monkeypatch):
+    """The compiled tangent (one pass over the points) gives the bits of the NumPy
+    einsum form, at F = I, with exact zeros in F and on many points."""
+    import tetcontact.materials.neo_hookean as nh
+
+    if not nh.HAVE_NUMBA:
+        pytest.skip("numba is not installed: the NumPy form is the only one")
+    law = nh.NeoHookean(5e7, 0.49)
+    rng = np.random.default_rng(1)
+    F = np.eye(3) + 0.1 * rng.standard_normal((500, 4, 3, 3))
+    F[..., 0, 1] = 0.0
+    F[0] = np.eye(3)
+    compiled = [law.tangent(F), law.tangent(np.eye(3))]
+    monkeypatch.setattr(nh, "HAVE_NUMBA", False)
+    plain = [law.tangent(F), law.tangent(np.eye(3))]
+    for a, b in zip(compiled, plain, strict=True):
+        assert a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))

@@ -32,6 +32,31 @@ from tetcontact.materials.base import (
 
 __all__ = ["InvertedDeformation", "NeoHookean"]
 
+try:  # pragma: no cover - the import itself is what is tested
+    import numba
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    HAVE_NUMBA = False
+
+if HAVE_NUMBA:
+
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def _tangent_points(Fi, c, lam, mu, A):  # pragma: no cover - compiled
+        """A[q, i, J, k, L] = c_q Fi_Li Fi_Jk + lam Fi_Ji Fi_Lk + mu d_ik d_JL for the
+        points q of ``Fi (p, 3, 3)``, ``c (p,)``, in place on ``A (p, 3, 3, 3, 3)``: the
+        products and sums of the NumPy form in the same order (the same bits), one pass
+        over the points (each independent: the same bits with any thread count)."""
+        for q in numba.prange(Fi.shape[0]):
+            cq = c[q]
+            for i in range(3):
+                for J in range(3):
+                    for k in range(3):
+                        for L in range(3):
+                            v = cq * (Fi[q, L, i] * Fi[q, J, k])
+                            v = v + lam * (Fi[q, J, i] * Fi[q, L, k])
+                            A[q, i, J, k, L] = v + (mu if (i == k and J == L) else 0.0)
+
 
 class InvertedDeformation(ArithmeticError):
     """A deformation gradient with det F <= 0 (or not finite) reached a finite-strain law.
@@ -182,8 +207,15 @@ class NeoHookean(MaterialModel):
         F = check_deformation_gradient(F)
         lam, mu = self.lame()
         Fi, J = _inverse_and_det(F)
-        c = (mu - lam * np.log(J))[..., None, None, None, None]
-        A = c * np.einsum("...Li,...Jk->...iJkL", Fi, Fi)
+        c = mu - lam * np.log(J)
+        if HAVE_NUMBA:
+            lead = Fi.shape[:-2]
+            A = np.empty(lead + (3, 3, 3, 3))
+            _tangent_points(np.ascontiguousarray(Fi.reshape(-1, 3, 3)),
+                            np.ascontiguousarray(np.reshape(c, -1)), float(lam), float(mu),
+                            A.reshape(-1, 3, 3, 3, 3))
+            return A
+        A = c[..., None, None, None, None] * np.einsum("...Li,...Jk->...iJkL", Fi, Fi)
         A += lam * np.einsum("...Ji,...Lk->...iJkL", Fi, Fi)
         A += mu * np.einsum("ik,JL->iJkL", np.eye(3), np.eye(3))
         return A
