@@ -476,10 +476,10 @@ def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray,
             raise ValueError("extra stiffness at a node without a diagonal block in K")
         pos = 9 * block + 3 * (r[on] % 3) + c[on] % 3
         data[pos] += extra.data[on]
-    A = sp.bsr_matrix((data.reshape(-1, 3, 3), pattern.indices, pattern.indptr),
-                      shape=(m, m))
-    A.has_sorted_indices = True
-    return A, b
+    # (a block row's blocks are in K's column order, but a fill block that only a lower
+    # row of the node has comes last, as in tobsr: sortedness is left to SciPy to find)
+    return sp.bsr_matrix((data.reshape(-1, 3, 3), pattern.indices, pattern.indptr),
+                         shape=(m, m)), b
 
 
 @dataclass(frozen=True)
