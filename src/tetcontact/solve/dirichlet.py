@@ -502,7 +502,8 @@ def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
     """Where ``_reduce`` takes its entries from (``_ReducedPattern``); ``blocks``:
     ``_node_blocks(K)`` if known."""
     kept, free_k = padded_dofs(free)
-    brow, bcol, slots = _node_blocks(K) if blocks is None else blocks
+    bptr, bcol, slots = _node_blocks(K) if blocks is None else blocks
+    brow = np.repeat(np.arange(bptr.size - 1), np.diff(bptr))
     keep_n = kept[::3]
     m_n = int(keep_n.sum())
     itype = K.indices.dtype
@@ -535,17 +536,19 @@ def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
 
 
 def _node_blocks(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """K's 3x3 node blocks as SciPy's ``tobsr`` lays them out: ``(brow, bcol, slots)``,
-    per block ``(b,)`` its block row and column and ``(b, 9)`` the positions in K.data
-    of its entries, row-major (-1: fill, an entry K does not store). Found by converting
-    K once with each entry's number (1-based, exact in float64) as its value."""
+    """K's 3x3 node blocks as SciPy's ``tobsr`` lays them out: ``(bptr, bcol, slots)``,
+    the block rows' pointers ``(n + 1,)``, per block ``(b,)`` its block column and
+    ``(b, 9)`` the positions in K.data of its entries, row-major (-1: fill, an entry K
+    does not store). Found by converting K once with each entry's number (1-based, exact
+    in float64) as its value."""
     numbered = sp.csr_matrix((np.arange(1, K.nnz + 1, dtype=np.float64), K.indices,
                               K.indptr), shape=K.shape)
     numbered.has_sorted_indices = K.has_sorted_indices
     layout = numbered.tobsr(blocksize=(3, 3))
-    slots = layout.data.reshape(-1, 9).astype(np.int64) - 1
-    brow = np.repeat(np.arange(layout.indptr.size - 1), np.diff(layout.indptr))
-    return brow, layout.indices.astype(np.int64), slots
+    # (kept while K's pattern is: K's index type, int32 up to 2^31 entries, halves it)
+    itype = K.indices.dtype
+    slots = (layout.data.reshape(-1, 9) - 1.0).astype(itype)
+    return layout.indptr.astype(itype), layout.indices.astype(itype), slots
 
 
 def solve_dirichlet(
