@@ -242,7 +242,8 @@ class DirichletSolver:
             extra: A symmetric stiffness E [N/m] ``(3n, 3n)`` whose entries lie in the
                 nodes' diagonal 3x3 blocks (friction's slip block): the system is K + E.
                 Added to the reduced system's entries: the same bits as passing K + E,
-                without forming that sum. In a distributed run, give it on one rank.
+                without forming that sum (a distributed run, whose K is a rank's part,
+                forms it: give E on one rank).
 
         Raises:
             InputError: singular system ("rigid-body motion possible ...": a
@@ -270,7 +271,11 @@ class DirichletSolver:
         free[fixed] = False
         share = self.share
         E = None
-        if extra is not None:
+        if extra is not None and share is not None:
+            # a rank's part of K lacks the blocks of the nodes of other ranks' elements:
+            # the sum is formed there
+            K = (K + extra).tocsr()
+        elif extra is not None:
             E = sp.csr_matrix(extra)  # (duplicates summed, as K + E would)
             E = E.tocoo()
             if np.any(E.row // 3 != E.col // 3):
