@@ -81,17 +81,16 @@ class FrictionState:
                         loaded: bool = False) -> np.ndarray:
         """The perpendicular stiffness [N/m] ``(k,)`` of the nodes ``part`` (``k_cap``
         of that size) at the start of a (sub-)step: g / |s| of the last converged one
-        where the node slipped (a steady slide repeats it), else ``k_cap``. (Starting
-        every slip node at the cap made the first solve of each step nearly fix the
-        nodes' perpendicular slip, and the next solve, released, took 20-130 CG
-        iterations from that start.) ``loaded``: a load-controlled rigid body is in
+        where the node slipped (a steady slide repeats it; at the cap, the first solve
+        nearly fixes the perpendicular slip and the next starts far from it: docs/
+        performance.md), else ``k_cap``. ``loaded``: a load-controlled rigid body is in
         contact, whose motion is condensed through these springs: every node starts at
-        the cap (a soft first spring let a load beyond the cone push the body through the
-        source before the bound was known).
+        the cap (a soft first spring lets a load beyond the cone push the body through
+        the source before the bound is known).
         """
-        spring = self.spring[part]
         if loaded:
             return np.array(k_cap, dtype=np.float64)
+        spring = self.spring[part]
         return np.where(spring > 0.0, spring, k_cap)
 
     def commit(self, active: np.ndarray, stick: np.ndarray, slip_inc: np.ndarray,
