@@ -11,6 +11,7 @@ from tetcontact.fem.material import Material
 from tetcontact.mesh.generate import generate_box
 from tetcontact.solve import dirichlet
 from tetcontact.solve.dirichlet import padded_dofs
+from tetcontact.solve.rotation import node_blocks
 
 
 def _reference(K: sp.csr_matrix, free: np.ndarray) -> sp.bsr_matrix:
@@ -53,7 +54,7 @@ def test_a_pattern_without_whole_blocks_keeps_the_fill():
     K = K.copy()
     K.data[::11] = 0.0
     K.eliminate_zeros()
-    assert (dirichlet._node_blocks(K)[2] < 0).any()  # blocks with fill
+    assert (node_blocks(K)[2] < 0).any()  # blocks with fill
     free = np.ones(3 * n, dtype=bool)
     free[[0, 1, 2, 5, 7]] = False
     A, _ = dirichlet._reduce(K, free, np.zeros(3 * n))

@@ -34,6 +34,7 @@ from tetcontact.solve.base import (
 )
 from tetcontact.solve.hints import Coarsening, SolverHints, frames_matrix, resolve
 from tetcontact.solve.rigid import RIGID_MODES, RigidMotionFree, rigid_mode_rank
+from tetcontact.solve.rotation import node_blocks
 
 __all__ = ["SolveResult", "DirichletSolver", "solve_dirichlet", "check_rigid_body_constraints",
            "padded_dofs", "restrict_coarsening", "gmres_on", "GMRES_RESTART",
@@ -303,7 +304,7 @@ class DirichletSolver:
             # the index work of the reduction, kept while K's pattern and the constrained
             # set are (a series of solves in one contact iteration); K's node blocks while
             # its pattern is (a new active set: only the selection is redone)
-            blocks = pattern[4] if same_k else _node_blocks(K)
+            blocks = pattern[4] if same_k else node_blocks(K)
             pattern = (free, K.indptr.copy(), K.indices.copy(),
                        _reduced_pattern(K, free, blocks), blocks)
             self._pattern = pattern
@@ -505,9 +506,9 @@ class _ReducedPattern:
 def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
                      blocks: tuple[np.ndarray, ...] | None = None) -> _ReducedPattern:
     """Where ``_reduce`` takes its entries from (``_ReducedPattern``); ``blocks``:
-    ``_node_blocks(K)`` if known."""
+    ``node_blocks(K)`` if known."""
     kept, free_k = padded_dofs(free)
-    bptr, bcol, slots = _node_blocks(K) if blocks is None else blocks
+    bptr, bcol, slots = node_blocks(K) if blocks is None else blocks
     brow = np.repeat(np.arange(bptr.size - 1), np.diff(bptr))
     keep_n = kept[::3]
     m_n = int(keep_n.sum())
@@ -538,22 +539,6 @@ def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
     return _ReducedPattern(np.maximum(slots, 0).astype(itype).ravel(),
                            None if mask.all() else mask.ravel(),
                            nj.astype(itype), indptr.astype(itype), 3 * m_n, diagonal)
-
-
-def _node_blocks(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """K's 3x3 node blocks as SciPy's ``tobsr`` lays them out: ``(bptr, bcol, slots)``,
-    the block rows' pointers ``(n + 1,)``, per block ``(b,)`` its block column and
-    ``(b, 9)`` the positions in K.data of its entries, row-major (-1: fill, an entry K
-    does not store). Found by converting K once with each entry's number (1-based, exact
-    in float64) as its value."""
-    numbered = sp.csr_matrix((np.arange(1, K.nnz + 1, dtype=np.float64), K.indices,
-                              K.indptr), shape=K.shape)
-    numbered.has_sorted_indices = K.has_sorted_indices
-    layout = numbered.tobsr(blocksize=(3, 3))
-    # (kept while K's pattern is: K's index type, int32 up to 2^31 entries, halves it)
-    itype = K.indices.dtype
-    slots = (layout.data.reshape(-1, 9) - 1.0).astype(itype)
-    return layout.indptr.astype(itype), layout.indices.astype(itype), slots
 
 
 def solve_dirichlet(

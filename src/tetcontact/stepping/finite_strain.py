@@ -102,6 +102,7 @@ from tetcontact.solve.base import SingularSystemError, choose_backend
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints
 from tetcontact.solve.rigid import RigidMotionFree
+from tetcontact.solve.rotation import FrameRotation
 from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.base import StepperContext, StepperState
@@ -254,6 +255,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             self.X, self.backend_name,
             cells=mesh.cells if self.backend_name == "amg" else None, share=self.share)
         self._lu: DirichletSolver | None = None  # direct fallback (_solve_indefinite)
+        self._rotate = FrameRotation()  # R^T K R by K's node blocks
         self.indefinite_solves = 0  # Newton corrections solved by it (not saved state)
         self._w: np.ndarray | None = None
         self._K0 = None  # the tangent at u = 0 (contact-free motions, friction's k_node)
@@ -317,7 +319,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         ``extra`` a stiffness [N/m] and ``forces`` nodal forces [N], both in the rotated
         DOFs, added to K_T' and rhs' (friction's slip nodes; None: none); ``skew``: the
         tangent's unsymmetric part (K_T = K + skew; None: K_T = K)."""
-        Kr = (R.T @ K @ R).tocsr()
+        Kr = self._rotate(K, R)
         # (a distributed solver sums the ranks' parts: the whole extra in rank 0's only)
         if self.solver.share is not None and self.share.rank != 0:
             extra = None

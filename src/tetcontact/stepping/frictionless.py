@@ -54,6 +54,7 @@ from tetcontact.solve.base import choose_backend
 from tetcontact.solve.dirichlet import DirichletSolver
 from tetcontact.solve.hints import SolverHints
 from tetcontact.solve.rigid import RigidMotionFree
+from tetcontact.solve.rotation import FrameRotation
 from tetcontact.stepping import active_set
 from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.base import StepperContext, StepperState
@@ -146,6 +147,7 @@ class FrictionlessStepper(active_set.NodeToSurface):
             self.X, self.backend_name,
             cells=mesh.cells if self.backend_name == "amg" else None)
         self._kr: tuple[np.ndarray, sp.csr_matrix] | None = None  # (R.data, R^T K R), _solve
+        self._rotate = FrameRotation()  # R^T K R by K's node blocks
         # state
         self.u = np.zeros(3 * self.n)
         self.active = np.zeros(self.n, dtype=bool)
@@ -227,7 +229,7 @@ class FrictionlessStepper(active_set.NodeToSurface):
         if cached is not None and np.array_equal(cached[0], R.data):
             Kr = cached[1]  # the same frames as the last solve: the same R^T K R
         else:
-            Kr = (R.T @ self.K @ R).tocsr()
+            Kr = self._rotate(self.K, R)
             self._kr = (R.data.copy(), Kr)
         if self.share is not None and self.share.rank != 0:
             extra = None  # a distributed run: counted once in the sum
