@@ -175,13 +175,14 @@ class FrameRotation:
     def _blocks(self, K: sp.csr_matrix) -> tuple[np.ndarray, ...]:
         """K's node blocks (``node_blocks``) and, per block row, its blocks in
         ascending block column (``tobsr`` puts a block first met in a lower row of a
-        node last). Kept while K's index arrays are the same objects with the same row
-        pointers (the assemblers make new arrays for a new pattern)."""
+        node last), kept while K's pattern is (compared with a copy: the assemblers hand
+        out copies of their pattern's arrays)."""
         cached = self._layout
-        if cached is not None and cached[1] is K.indices and np.array_equal(cached[0], K.indptr):
+        if cached is not None and np.array_equal(cached[0], K.indptr) and (
+                cached[1] is K.indices or np.array_equal(cached[1], K.indices)):
             return cached[2]
         bptr, bcol, slots = node_blocks(K)
         brow = np.repeat(np.arange(bptr.size - 1), np.diff(bptr))
         order = np.lexsort((bcol, brow)).astype(bptr.dtype)
-        self._layout = (K.indptr.copy(), K.indices, (bptr, bcol, slots, order))
+        self._layout = (K.indptr.copy(), K.indices.copy(), (bptr, bcol, slots, order))
         return self._layout[2]
