@@ -32,6 +32,7 @@ __all__ = [
     "MAX_SUBSTEPS",
     "MAX_MOTION_PER_SIZE",
     "count_substeps",
+    "ContactFreeMotion",
     "check_projection_side",
     "check_passed_through",
     "project_nodes",
@@ -243,6 +244,47 @@ def count_substeps(start: np.ndarray, motion: np.ndarray, target, use_layer: boo
             f"nodal motion of its trial step, {move:.4g} m, against {what}, {allowed:.4g} m); "
             f"at most {MAX_SUBSTEPS} are allowed; use a smaller run.dt or a slower motion")
     return max(1, math.ceil(ratio))
+
+
+class ContactFreeMotion:
+    """The contact-free motion of a body's prescribed increments, the trial of the
+    step-size rule (``count_substeps``): K w = 0 on the free DOFs with the driven DOFs at
+    their increment from ``t0`` to ``t1``. K does not change in a run, so the motion is
+    linear in the increment: one solve per motion pattern (the constant velocities, and
+    each velocity table on the DOFs it drives), made at the first call, and every step's
+    motion their combination (a solve per step before; the step count it decides is the
+    same but at a tie of the rule's ratio).
+
+    Args:
+        driven: The body's prescribed motion (kept: a new one needs a new instance).
+        solve: ``solve(vals) -> (n, 3)`` [m]: the contact-free displacement with the
+            driven DOFs at ``vals`` [m] ``(d,)``.
+    """
+
+    def __init__(self, driven, solve) -> None:
+        self.driven = driven
+        self._solve = solve
+        self._velocity: np.ndarray | None = None
+        self._tables: list[np.ndarray] | None = None
+
+    def per_time(self) -> np.ndarray:
+        """The motion per unit time of the constant velocities ``(n, 3)`` [m/s]."""
+        if self._velocity is None:
+            self._velocity = self._solve(self.driven.velocity)
+        return self._velocity
+
+    def increment(self, t0: float, t1: float) -> np.ndarray:
+        """The motion from ``t0`` to ``t1`` [s] ``(n, 3)`` [m]."""
+        d = self.driven
+        if not d.profiles:
+            return (t1 - t0) * self.per_time()
+        if self._tables is None:
+            self._tables = [self._solve((d.profile == k).astype(np.float64))
+                            for k in range(len(d.profiles))]
+        motion = (t1 - t0) * self.per_time() if np.any(d.velocity) else 0.0
+        for k, prof in enumerate(d.profiles):
+            motion = motion + (prof.displacement(t1) - prof.displacement(t0)) * self._tables[k]
+        return motion
 
 
 def check_projection_side(start: np.ndarray, trial: np.ndarray, targets: np.ndarray,

@@ -108,6 +108,7 @@ from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.certificate import certify_nodal, force_floor
 from tetcontact.stepping.common import (
+    ContactFreeMotion,
     StepResult,
     check_inversion,
     check_passed_through,
@@ -257,7 +258,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         self._lu: DirichletSolver | None = None  # direct fallback (_solve_indefinite)
         self._rotate = FrameRotation()  # R^T K R by K's node blocks
         self.indefinite_solves = 0  # Newton corrections solved by it (not saved state)
-        self._w: np.ndarray | None = None
+        self._free: ContactFreeMotion | None = None  # the step-size rule's trial motion
         self._K0 = None  # the tangent at u = 0 (contact-free motions, friction's k_node)
         # the tangential history, set by the Coulomb extension (stepping/finite_friction.py)
         self.fric = None
@@ -460,25 +461,20 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         Kt = (-Kp).tocsr()
         return ((Kt + Kt.T) * 0.5).tocsr(), ((Kt - Kt.T) * 0.5).tocsr()
 
-    def _free_motion(self) -> np.ndarray:
-        """Contact-free motion per unit time ``(n, 3)`` [m/s] of the linearized body at X
-        (for the contact step-size rule only; computed at the first step of a run or of a
-        resume)."""
-        if self._w is None:
-            self._w = self._contact_free(self.driven.velocity)
-        return self._w
+    def _free_motion(self) -> ContactFreeMotion:
+        """The contact-free motion of the driven increments of the linearized body at X
+        (``common.ContactFreeMotion``; for the contact step-size rule only; its solves
+        made at the first step of a run or of a resume)."""
+        if self._free is None or self._free.driven is not self.driven:
+            self._free = ContactFreeMotion(self.driven, self._contact_free)
+        return self._free
 
     def _geometric_substeps(self, t: float) -> int:
         if not self.has_free_motion:  # held by the contact alone: no contact-free trial
             return 1
         surf = self.source.surface_nodes
         x = self.X[surf] + self.state_.u.reshape(-1, 3)[surf]
-        d = self.driven
-        if d.profiles:
-            # velocity tables: the contact-free motion of this step's prescribed increment
-            motion = self._contact_free(d.displacement(t) - d.displacement(self.time))[surf]
-        else:
-            motion = (t - self.time) * self._free_motion()[surf]
+        motion = self._free_motion().increment(self.time, t)[surf]
         rb = self.rigid
         if rb is not None:
             # the motion relative to the target, in its frame: the start at the current

@@ -60,6 +60,7 @@ from tetcontact.stepping.active_set import normal_rotation
 from tetcontact.stepping.base import StepperContext, StepperState
 from tetcontact.stepping.certificate import certify_nodal, force_floor
 from tetcontact.stepping.common import (
+    ContactFreeMotion,
     StepResult,
     check_inversion,
     check_passed_through,
@@ -70,7 +71,6 @@ from tetcontact.stepping.common import (
     to_world,
 )
 from tetcontact.stepping.rigid_body import BALANCE_ACCEPT, RigidPart
-from tetcontact.stepping.setup import Driven
 from tetcontact.stepping.state_io import Count, Layout, Part, Saved, is_set, restore, save
 from tetcontact.stepping.tangential import FRICTION_STATE
 
@@ -139,13 +139,7 @@ class FrictionlessStepper(active_set.NodeToSurface):
         self.solver = DirichletSolver(
             self.X, self.backend_name,
             cells=mesh.cells if self.backend_name == "amg" else None, share=self.share)
-        self._w: tuple[Driven, np.ndarray] | None = None  # _free_motion, for these velocities
-        # the contact-free solves of the step-size rule (velocity tables: one per step):
-        # K and the driven DOFs never change, so a serial run keeps their own solver and
-        # its hierarchy across steps (a distributed run: one hierarchy per rank, rebuilt)
-        self._free_solver = None if self.share is not None else DirichletSolver(
-            self.X, self.backend_name,
-            cells=mesh.cells if self.backend_name == "amg" else None)
+        self._free: ContactFreeMotion | None = None  # the step-size rule's trial motion
         self._kr: tuple[np.ndarray, sp.csr_matrix] | None = None  # (R.data, R^T K R), _solve
         self._rotate = FrameRotation()  # R^T K R by K's node blocks
         # state
@@ -246,16 +240,21 @@ class FrictionlessStepper(active_set.NodeToSurface):
         self.solver.reset(backend=True)
 
     # ------------------------------------------------------------------ the step
-    def _free_motion(self) -> np.ndarray:
-        """Contact-free displacement per unit time ``w (n, 3)`` [m/s]: K w = 0 on the free
-        DOFs, ``w_d = v``. K never changes, so it is solved once; the trial motion of a
-        step from ``time`` to ``t`` is ``(t - time) w`` (free nodes included)."""
-        if self._w is None or self._w[0] is not self.driven:  # solved for these velocities
-            self._new_backend()
-            res = self._solve(normal_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3))),
-                              self.driven.dofs, self.driven.velocity, np.zeros(3 * self.n))
-            self._w = (self.driven, res.u.reshape(-1, 3))
-        return self._w[1]
+    def _free_motion(self) -> ContactFreeMotion:
+        """The contact-free motion of the driven increments (``common.ContactFreeMotion``):
+        K w = 0 on the free DOFs with the driven DOFs at their increment; K never
+        changes, so each motion pattern is solved once (free nodes included)."""
+        if self._free is None or self._free.driven is not self.driven:
+
+            def solve(vals: np.ndarray) -> np.ndarray:
+                self._new_backend()
+                res = self._solve(normal_rotation(self.n, np.zeros(0, np.int64),
+                                                  np.zeros((0, 3))),
+                                  self.driven.dofs, vals, np.zeros(3 * self.n))
+                return res.u.reshape(-1, 3)
+
+            self._free = ContactFreeMotion(self.driven, solve)
+        return self._free
 
     def n_substeps(self, t: float) -> int:
         """Sub-steps from the current state to time ``t`` [s] by the step-size rule: no
@@ -266,17 +265,7 @@ class FrictionlessStepper(active_set.NodeToSurface):
             return 1
         surf = self.source.surface_nodes
         x = self.X[surf] + self.u.reshape(-1, 3)[surf]
-        if self.driven.profiles:
-            # velocity tables: the contact-free solve of this step's prescribed increment
-            if self._free_solver is None:
-                self._new_backend()
-            d = self.driven
-            res = self._solve(normal_rotation(self.n, np.zeros(0, np.int64), np.zeros((0, 3))),
-                              d.dofs, d.displacement(t) - d.displacement(self.time),
-                              np.zeros(3 * self.n), solver=self._free_solver)
-            motion = res.u.reshape(-1, 3)[surf]
-        else:
-            motion = (t - self.time) * self._free_motion()[surf]
+        motion = self._free_motion().increment(self.time, t)[surf]
         if self.rigid is not None:
             # the motion relative to the target, in its frame: the start at the current
             # placement, the end at the placement of t (load-controlled components as now)
