@@ -333,13 +333,15 @@ class DirichletSolver:
             if share is None:
                 backend.factor(A, self._backend_hints(free, hints, frames))
             elif hasattr(backend, "factor_sum"):  # A is this rank's part
-                backend.factor_sum(A, self._backend_hints(free, hints, frames),
+                handed = [A]  # handed over: freed once PETSc has its entries
+                A = None
+                backend.factor_sum(handed, self._backend_hints(free, hints, frames),
                                    share.node_part[kept[::3]])
             else:
                 raise InputError(f"a distributed run needs the petsc backend, not "
                                  f"{backend.name!r}")
             if W is None:
-                del A
+                A = None
                 uf = backend.solve(b, x0f)
             else:
                 uf = gmres_on(A, Wk, b, backend, x0f,

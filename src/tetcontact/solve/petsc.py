@@ -294,7 +294,7 @@ class PetscSolver:
         M.assemble()
         self._setup(M, N, hints, t0)
 
-    def factor_sum(self, A_part: sp.spmatrix, hints: SolverHints | None,
+    def factor_sum(self, A_part: sp.spmatrix | list, hints: SolverHints | None,
                    node_part: np.ndarray) -> None:
         """Factor ``A = sum over ranks of A_part`` without forming A on any rank.
 
@@ -303,7 +303,10 @@ class PetscSolver:
                 own elements; rows of other ranks' nodes allowed): its entries go to
                 PETSc by COO (``MatSetPreallocationCOO`` / ``MatSetValuesCOO``, through
                 ctypes: petsc4py 3.18 does not wrap them), which sends the off-rank ones
-                to their owners and sums duplicates.
+                to their owners and sums duplicates. A list ``[A_part]`` hands the
+                matrix over: it is emptied, and the matrix freed as soon as its
+                entries are out (before PETSc's preallocation and GAMG's set-up), when
+                the caller holds no other reference.
             hints: As ``factor``'s (the near-null space, the tolerance).
             node_part: Part (rank) of every node of the reduced system ``(N/dofs,)``: rank
                 r owns the rows of part r's nodes (``solve.distributed``).
@@ -311,6 +314,8 @@ class PetscSolver:
         _at_checkpoint()
         t0 = time.perf_counter()
         self._begin(hints)
+        if isinstance(A_part, list):
+            A_part = A_part.pop()
         N = A_part.shape[0]
         if N % self.dofs or np.asarray(node_part).size != N // self.dofs:
             raise InputError(f"the petsc backend needs {self.dofs} DOFs per node and a part "
@@ -318,7 +323,10 @@ class PetscSolver:
                              f"the system has {N} rows, {np.asarray(node_part).size} parts")
         self.A = None
         self._layout_of_parts(np.asarray(node_part, dtype=np.int64))
-        C = sp.coo_matrix(A_part)
+        # (a BSR's entries in its storage order, the values a view of its blocks: no
+        # copy of the largest array; the matrix itself is released here)
+        C = A_part.tocoo(copy=False) if sp.isspmatrix_bsr(A_part) else sp.coo_matrix(A_part)
+        del A_part
         perm = self._perm.astype(np.int32)
         i = perm[C.row]  # int32 at once: no int64 copies of this rank's largest arrays
         j = perm[C.col]
