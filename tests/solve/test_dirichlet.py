@@ -165,10 +165,41 @@ def test_solves_that_reuse_the_reduction_pattern_give_the_bits_of_fresh_solves()
     K2.data = K2.data * 1.5  # the same pattern, other values
     reused = DirichletSolver(points, solver="superlu")
     reused.solve(K, fixed, vals)
-    first_pattern = reused._pattern[3]
+    first_pattern = reused._pattern[2]
     a = reused.solve(K2, fixed, 2 * vals)
-    assert reused._pattern[3] is first_pattern
+    assert reused._pattern[2] is first_pattern
     b = DirichletSolver(points, solver="superlu").solve(K2, fixed, 2 * vals)
     assert a.u.tobytes() == b.u.tobytes() and a.reactions.tobytes() == b.reactions.tobytes()
     reused.solve(K2, fixed[:-1], 2 * vals[:-1])
-    assert reused._pattern[3] is not first_pattern
+    assert reused._pattern[2] is not first_pattern
+
+
+def test_a_pattern_changed_in_place_is_not_taken_for_the_kept_one():
+    """DirichletSolver remembers K's pattern by a digest, not by copies of its index
+    arrays nor by their identity: the same K object whose ``indptr`` and ``indices`` are
+    overwritten in place with another pattern (the nodes renumbered: the same size and
+    number of entries) is solved as a fresh solver solves it, bit for bit; and the kept
+    state holds no array as large as K's indices."""
+    import scipy.sparse as sp
+
+    points, cells = box_tets(4, upper=(0.1, 0.1, 0.1), jitter=0.2)
+    K = StiffnessAssembler(cells, len(points)).assemble(points, MAT).tocsr()
+    bottom = np.flatnonzero(points[:, 2] < 1e-9)
+    top = np.flatnonzero(points[:, 2] > 0.1 - 1e-9)
+    fixed = np.concatenate([(3 * bottom[:, None] + np.arange(3)).ravel(), 3 * top + 2])
+    vals = np.concatenate([np.zeros(3 * bottom.size), np.full(top.size, -1e-4)])
+    node = np.random.default_rng(3).permutation(len(points))  # new number of each node
+    old = np.argsort((3 * node[:, None] + np.arange(3)).ravel())  # old DOF of each new
+    Kp = sp.csr_matrix(K[old][:, old])  # (indexing keeps K's stored zeros)
+    Kp.sort_indices()
+    assert Kp.nnz == K.nnz and not np.array_equal(Kp.indices, K.indices)
+    ds = DirichletSolver(points, solver="superlu")
+    ds.solve(K, fixed, vals)
+    kept = [a for a in ds._pattern if isinstance(a, np.ndarray)]
+    assert all(a.size < K.indices.size for a in kept)
+    K.indptr[:] = Kp.indptr  # the same arrays, another pattern
+    K.indices[:] = Kp.indices
+    K.data[:] = Kp.data
+    a = ds.solve(K, fixed, vals)
+    b = DirichletSolver(points, solver="superlu").solve(Kp, fixed, vals)
+    assert a.u.tobytes() == b.u.tobytes() and a.reactions.tobytes() == b.reactions.tobytes()

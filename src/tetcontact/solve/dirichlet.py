@@ -17,6 +17,7 @@ solver rotates both (and its rigid-body check) with the system.
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass
 
@@ -115,7 +116,7 @@ class DirichletSolver:
         self.backend: LinearSolver | None = None
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
-        # (free, K.indptr, K.indices, _ReducedPattern, K's node blocks) of the last solve
+        # (free, digest of K's pattern, _ReducedPattern, K's node blocks) of the last solve
         self._pattern = None
         self._p1 = None
         element = None if cells is None else element_for_cells(cells)
@@ -297,17 +298,16 @@ class DirichletSolver:
         self._free = free
         kept, free_k = padded_dofs(free)
         pattern = self._pattern
-        same_k = pattern is not None and (np.array_equal(pattern[1], K.indptr)
-                                          and np.array_equal(pattern[2], K.indices))
+        digest = _pattern_digest(K)
+        same_k = pattern is not None and pattern[1] == digest
         if not (same_k and np.array_equal(pattern[0], free)):
             # the index work of the reduction, kept while K's pattern and the constrained
             # set are (a series of solves in one contact iteration); K's node blocks while
             # its pattern is (a new active set: only the selection is redone)
-            blocks = pattern[4] if same_k else _node_blocks(K)
-            pattern = (free, K.indptr.copy(), K.indices.copy(),
-                       _reduced_pattern(K, free, blocks), blocks)
+            blocks = pattern[3] if same_k else _node_blocks(K)
+            pattern = (free, digest, _reduced_pattern(K, free, blocks), blocks)
             self._pattern = pattern
-        A, b = _reduce(K, free, uc, pattern[3], E)
+        A, b = _reduce(K, free, uc, pattern[2], E)
         if share is not None:
             b = share.sum(b)
         if forces is not None:
@@ -402,6 +402,21 @@ def gmres_on(A: sp.spmatrix, W: sp.spmatrix, b: np.ndarray, backend, x0: np.ndar
 #: GMRES's Krylov space per restart, and restarts (``gmres_on``).
 GMRES_RESTART = 60
 GMRES_MAX_RESTARTS = 20
+
+
+def _pattern_digest(K: sp.csr_matrix) -> tuple:
+    """What identifies the sparsity pattern of the CSR ``K`` ``(N, N)``: its shape, index
+    type, sizes and a 256-bit BLAKE2b hash of ``indptr`` and ``indices``.
+
+    Kept in place of copies of the index arrays (those are as large as K's indices): a
+    different pattern gives a different digest (a collision has probability about
+    2^-128), whether K's arrays are new ones or the same ones changed in place.
+    """
+    h = hashlib.blake2b(digest_size=32)
+    for a in (K.indptr, K.indices):
+        h.update(memoryview(np.ascontiguousarray(a)).cast("B"))
+    return (K.shape, K.indices.dtype.str, K.indptr.dtype.str, K.indptr.size,
+            K.indices.size, h.digest())
 
 
 def _modes_on_kept(modes: np.ndarray, free: np.ndarray) -> np.ndarray:
