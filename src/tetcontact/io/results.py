@@ -238,7 +238,11 @@ class PieceWriter:
         self.rank, self.size = int(rank), int(size)
         self.own = np.asarray(own, dtype=np.int64)
         self.nodes = np.unique(np.asarray(cells)[self.own])  # (k,) whole-mesh node ids
-        self.local_cells = np.searchsorted(self.nodes, np.asarray(cells)[self.own])
+        # the piece's node numbers: int32 while they fit (half the bytes of a second copy
+        # of the own cells; write_vtu writes Int64 from either)
+        itype = np.int32 if self.nodes.size < 2**31 else np.int64
+        self.local_cells = np.searchsorted(self.nodes, np.asarray(cells)[self.own]
+                                           ).astype(itype)
         self.confirm = confirm
 
     def names(self, name: str) -> list[str]:
