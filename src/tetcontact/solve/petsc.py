@@ -336,7 +336,12 @@ class PetscSolver:
         _coo(M, i, j, v)
         del i, j, v
         M.assemble()
-        self._setup(M, N, hints, t0)
+        # PETSc keeps the COO maps (a permutation and offsets per entry, the send and
+        # receive buffers) for a later MatSetValuesCOO, which never comes: every factor
+        # makes a new matrix. A copy of the assembled matrix has none of them.
+        Mc = M.duplicate(copy=True)
+        M.destroy()
+        self._setup(Mc, N, hints, t0)
 
     def _begin(self, hints: SolverHints | None) -> None:
         hints = hints or SolverHints()
