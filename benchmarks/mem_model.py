@@ -176,7 +176,7 @@ def fit(runs: list[dict]) -> dict:
 OWN = ("StiffnessAssembler.scatter", "SlotGather.order", "SlotGather.starts",
        "StiffnessAssembler.full_to_upper", "StiffnessAssembler.indices", "solve:K.data",
        "solve:K.indices", "factor_sum:A_part.data", "factor_sum:A_part.indices",
-       "DirichletSolver._pattern", "_ReducedPattern.gather", "_ReducedPattern.cols",
+       "DirichletSolver._pattern", "_ReducedPattern.gather", "_ReducedPattern.indices",
        "PaperStepper.stress", "StiffnessAssembler.cells", "PieceWriter.local_cells",
        "ElementShare.elements")
 
