@@ -4,6 +4,7 @@ same bits as selecting the kept rows and columns and converting with SciPy."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import scipy.sparse as sp
 
 from tetcontact.fem.assembly import StiffnessAssembler
@@ -11,6 +12,7 @@ from tetcontact.fem.material import Material
 from tetcontact.mesh.generate import generate_box
 from tetcontact.solve import dirichlet
 from tetcontact.solve.dirichlet import padded_dofs
+from tetcontact.solve.parallel import HAVE_NUMBA
 from tetcontact.solve.rotation import node_blocks
 
 
@@ -79,3 +81,42 @@ def test_an_extra_stiffness_in_the_diagonal_blocks_is_k_plus_e_bit_for_bit():
     a = DirichletSolver(None, "amg").solve((K + E).tocsr(), fixed, vals, forces=f)
     b = DirichletSolver(None, "amg").solve(K, fixed, vals, forces=f, extra=E)
     assert np.array_equal(a.u, b.u) and np.array_equal(a.reactions, b.reactions)
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the compiled reduction needs Numba")
+def test_the_compiled_reduction_is_the_numpy_one_bit_for_bit():
+    """The compiled layout, gather, right-hand side and diagonal (``solve.reduction``)
+    against the NumPy expressions they replace: whole, partly and not constrained
+    nodes, a pattern with fill."""
+    from tetcontact.solve.reduction import diagonal_of, diagonal_slots, gather_entries, kept_rhs
+
+    rng = np.random.default_rng(9)
+    for order in (1, 2):
+        K, n = _stiffness(order)
+        Kf = K.copy()
+        Kf.data[::11] = 0.0
+        Kf.eliminate_zeros()
+        for M in (K, Kf):
+            blocks = node_blocks(M)
+            assert np.array_equal(diagonal_of(M.data, diagonal_slots(*blocks)).view(np.int64),
+                                  M.diagonal().view(np.int64))
+            for frac in (0.0, 0.3):
+                free = rng.random(3 * n) >= frac
+                free[:6] = False
+                fast = dirichlet._reduced_pattern(M, free, blocks)
+                slow = dirichlet._reduced_pattern(M, free, blocks, compiled=False)
+                for name in ("gather", "indices", "indptr", "diagonal"):
+                    a, b = getattr(fast, name), getattr(slow, name)
+                    assert a.dtype == b.dtype and np.array_equal(a, b), name
+                assert (fast.mask is None) == (slow.mask is None)
+                if fast.mask is not None:
+                    assert np.array_equal(fast.mask, slow.mask)
+                    data = gather_entries(M.data, fast.gather, fast.mask, True)
+                    ref = np.where(slow.mask, M.data[slow.gather], 0.0)
+                    assert np.array_equal(data.view(np.int64), ref.view(np.int64))
+                kept, free_k = padded_dofs(free)
+                uc = np.where(free, 0.0, rng.random(3 * n) * 1e-3)
+                ref = -(M @ uc)[kept]
+                ref[~free_k] = 0.0
+                b = kept_rhs(M.indptr, M.indices, M.data, uc, np.flatnonzero(kept), free_k)
+                assert np.array_equal(b.view(np.int64), ref.view(np.int64))

@@ -34,6 +34,14 @@ from tetcontact.solve.base import (
     rigid_body_modes,
 )
 from tetcontact.solve.hints import Coarsening, SolverHints, frames_matrix, resolve
+from tetcontact.solve.reduction import (
+    HAVE_NUMBA,
+    diagonal_of,
+    diagonal_slots,
+    gather_entries,
+    kept_rhs,
+    reduced_layout,
+)
 from tetcontact.solve.rigid import RIGID_MODES, RigidMotionFree, rigid_mode_rank
 from tetcontact.solve.rotation import node_blocks
 
@@ -118,7 +126,7 @@ class DirichletSolver:
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
         # (free, K's pattern (copies, or a digest in a distributed run), _ReducedPattern,
-        # K's node blocks) of the last solve
+        # K's node blocks, its diagonal's positions) of the last solve
         self._pattern = None
         self._p1 = None
         element = None if cells is None else element_for_cells(cells)
@@ -283,19 +291,6 @@ class DirichletSolver:
             E = E.tocoo()
             if np.any(E.row // 3 != E.col // 3):
                 raise ValueError("extra stiffness outside the nodes' diagonal blocks")
-        diag = K.diagonal() if E is None else K.diagonal() + E.diagonal()
-        if share is not None:
-            diag = share.sum(diag)
-        if np.any(diag[free] <= 0.0):
-            d = int(np.flatnonzero(free & (diag <= 0.0))[0])
-            # (a SingularSystemError, as a breakdown: a Newton caller may have a tangent
-            # that is not positive definite, and cuts its step back)
-            raise SingularSystemError(
-                f"the system is singular: rigid-body motion possible (DOF {d}, node {d // 3}, "
-                "has no stiffness: a node outside every element?)"
-            )
-        uc = np.zeros(N)
-        uc[fixed] = vals
         same_free = self._free is not None and np.array_equal(self._free, free)
         self._free = free
         kept, free_k = padded_dofs(free)
@@ -316,9 +311,24 @@ class DirichletSolver:
             # set are (a series of solves in one contact iteration); K's node blocks while
             # its pattern is (a new active set: only the selection is redone)
             blocks = pattern[3] if same_k else node_blocks(K)
+            dpos = pattern[4] if same_k else diagonal_slots(*blocks)
             key = digest if digest is not None else (K.indptr.copy(), K.indices.copy())
-            pattern = (free, key, _reduced_pattern(K, free, blocks), blocks)
+            pattern = (free, key, _reduced_pattern(K, free, blocks), blocks, dpos)
             self._pattern = pattern
+        kd = diagonal_of(K.data, pattern[4]) if HAVE_NUMBA else K.diagonal()
+        diag = kd if E is None else kd + E.diagonal()
+        if share is not None:
+            diag = share.sum(diag)
+        if np.any(diag[free] <= 0.0):
+            d = int(np.flatnonzero(free & (diag <= 0.0))[0])
+            # (a SingularSystemError, as a breakdown: a Newton caller may have a tangent
+            # that is not positive definite, and cuts its step back)
+            raise SingularSystemError(
+                f"the system is singular: rigid-body motion possible (DOF {d}, node {d // 3}, "
+                "has no stiffness: a node outside every element?)"
+            )
+        uc = np.zeros(N)
+        uc[fixed] = vals
         A, b = _reduce(K, free, uc, pattern[2], E)
         if share is not None:
             b = share.sum(b)
@@ -489,16 +499,24 @@ def _reduce(K: sp.csr_matrix, free: np.ndarray, uc: np.ndarray,
     duplicates), added entry by entry where K + E would have it.
     """
     kept, free_k = padded_dofs(free)
-    b = -(K @ uc)[kept]
-    b[~free_k] = 0.0
+    if HAVE_NUMBA:
+        b = kept_rhs(K.indptr, K.indices, K.data, uc, np.flatnonzero(kept), free_k)
+    else:
+        b = -(K @ uc)[kept]
+        b[~free_k] = 0.0
     if pattern is None:
         pattern = _reduced_pattern(K, free)
     m = pattern.size
     if not m:
         return sp.csr_matrix((0, 0)), b
-    data = K.data[pattern.gather]
-    if pattern.mask is not None:  # block fill, and the decoupled constrained DOFs
-        data = np.where(pattern.mask, data, 0.0)
+    if HAVE_NUMBA:  # (block fill, and the decoupled constrained DOFs: zeros)
+        data = gather_entries(K.data, pattern.gather, pattern.mask
+                              if pattern.mask is not None else np.ones(1, dtype=bool),
+                              pattern.mask is not None)
+    else:
+        data = K.data[pattern.gather]
+        if pattern.mask is not None:
+            data = np.where(pattern.mask, data, 0.0)
     if extra is not None and extra.nnz:
         r, c = extra.row, extra.col
         node = np.cumsum(kept[::3]) - 1  # each kept node's number in the reduced system
@@ -532,12 +550,13 @@ class _ReducedPattern:
 
 
 def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
-                     blocks: tuple[np.ndarray, ...] | None = None) -> _ReducedPattern:
+                     blocks: tuple[np.ndarray, ...] | None = None,
+                     compiled: bool = HAVE_NUMBA) -> _ReducedPattern:
     """Where ``_reduce`` takes its entries from (``_ReducedPattern``); ``blocks``:
-    ``node_blocks(K)`` if known."""
+    ``node_blocks(K)`` if known; ``compiled``: by ``reduction.reduced_layout`` (the
+    same arrays), else by NumPy."""
     kept, free_k = padded_dofs(free)
     bptr, bcol, slots = node_blocks(K) if blocks is None else blocks
-    brow = np.repeat(np.arange(bptr.size - 1), np.diff(bptr))
     keep_n = kept[::3]
     m_n = int(keep_n.sum())
     itype = K.indices.dtype
@@ -546,6 +565,12 @@ def _reduced_pattern(K: sp.csr_matrix, free: np.ndarray,
         return _ReducedPattern(z, None, z, np.zeros(1, itype), 0, z)
     new_node = np.full(keep_n.size, -1, dtype=np.int64)
     new_node[keep_n] = np.arange(m_n)
+    if compiled:
+        gather, mask, all_true, nj, indptr, diagonal = reduced_layout(
+            bptr, bcol, slots, keep_n, new_node, free_k, bool(free_k.all()))
+        return _ReducedPattern(gather, None if all_true else mask, nj, indptr, 3 * m_n,
+                               diagonal)
+    brow = np.repeat(np.arange(bptr.size - 1), np.diff(bptr))
     # the kept nodes' blocks: the reduced CSR's tobsr layout is K's restricted to them
     # (a kept block row loses whole block columns; its blocks keep their order)
     sel = keep_n[brow] & keep_n[bcol]
