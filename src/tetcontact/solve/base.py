@@ -48,11 +48,19 @@ def single_threaded_blas():
     spin-wait between calls and take the other core from everything else. W1 with one
     core busy elsewhere: 82 s with two BLAS threads, 48 s with one
     (docs/performance.md)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
+    global _BLAS_CONTROLLER
+    if _BLAS_CONTROLLER is None:
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+            return contextlib.nullcontext()
+        # found once (at the first solve, NumPy's and SciPy's BLAS are loaded): a
+        # threadpool_limits call looks for the loaded libraries anew, 2 ms each time
+        _BLAS_CONTROLLER = ThreadpoolController()
+    return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
+
+
+_BLAS_CONTROLLER = None
 
 
 # Stored entries of the fine-level matrix from which "auto" runs the V-cycle in single
