@@ -6,9 +6,6 @@ connection, standard aggregation, tentative prolongator fitted to the near-null 
 one damped-Jacobi smoothing step P = (I - omega/rho D^-1 A) T with omega = 4/3, Galerkin
 coarse operators R A P with R = P^T, levels until ``max_coarse`` block rows.
 
-The products D^-1 A T and R A P of BSR matrices are ``solve.spgemm.bsr_matmul``: SciPy's
-arithmetic on every core, the same bits.
-
 One step differs: rho(D^-1 A) comes from a 15-step Lanczos iteration on the symmetric
 D^-1/2 A D^-1/2 from a fixed start vector, instead of pyamg's non-symmetric Arnoldi with
 up to five restarts from a random vector. That estimate was ~60 % of the setup on the
@@ -22,7 +19,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from tetcontact.elements import element_for_cells
-from tetcontact.solve.spgemm import bsr_matmul
 
 __all__ = ["smoothed_aggregation", "spectral_radius_dinv_a", "p1_interpolation",
            "p1_dof_interpolation", "with_p_coarsening"]
@@ -90,14 +86,14 @@ def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
         DinvA = sp.diags(dinv) @ A
         if A.format == "bsr":
             DinvA = DinvA.tobsr(blocksize=A.blocksize)
-        P = T - (4.0 / 3.0 / rho) * bsr_matmul(DinvA, T)
+        P = T - (4.0 / 3.0 / rho) * (DinvA @ T)
         if T.format == "bsr":
             P = P.tobsr(blocksize=T.blocksize)
         R = P.T
         if R.format == "bsr" and P.format == "bsr":
             R = R.tobsr(blocksize=(P.blocksize[1], P.blocksize[0]))
         levels[-1].P, levels[-1].R = P, R
-        A = bsr_matmul(bsr_matmul(R, A), P)  # (R A) P, as SciPy's R @ A @ P
+        A = R @ A @ P
         if A.format != "bsr" and T.format == "bsr":
             A = A.tobsr(blocksize=(T.blocksize[1], T.blocksize[1]))
         A.symmetry = "symmetric"
@@ -157,7 +153,7 @@ def with_p_coarsening(A: sp.bsr_matrix, P: sp.spmatrix, B_coarse: np.ndarray,
     P = sp.bsr_matrix(P).tobsr(blocksize=(3, 3)) if P.shape[1] % 3 == 0 else sp.csr_matrix(P)
     R = P.T.tobsr(blocksize=(3, 3)) if P.format == "bsr" else P.T.tocsr()
     A.symmetry = "symmetric"
-    Ac = bsr_matmul(bsr_matmul(R, A), P)  # (R A) P, as SciPy's R @ A @ P
+    Ac = R @ A @ P
     if Ac.format != "bsr":
         Ac = sp.bsr_matrix(Ac).tobsr(blocksize=(3, 3))
     Ac.sort_indices()
