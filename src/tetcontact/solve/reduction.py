@@ -2,7 +2,7 @@
 the reduced BSR system, the gather of K's entries into it, its right-hand side and K's
 diagonal. Each gives the arrays of the NumPy / SciPy expression it replaces, bit for
 bit (data movement, or sums in SciPy's order); ``HAVE_NUMBA`` false: the callers keep
-those expressions. Measurements: docs/performance.md, "The reduction compiled".
+those expressions. Measurements: docs/performance.md, "R^T K R by node blocks, ...".
 """
 
 from __future__ import annotations

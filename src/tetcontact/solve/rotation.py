@@ -7,7 +7,7 @@ the product is one 3x3 triple product per stored node block of K. :class:`FrameR
 computes it block by block in a compiled kernel with SciPy's order of operations, so the
 result is the same matrix bit for bit: the same values, the same pattern (SciPy drops the
 entries that come out exactly zero; so does the kernel) and sorted column indices (as the
-CSR SciPy returns). Measurements: docs/performance.md, "R^T K R by node blocks".
+CSR SciPy returns). Measurements: docs/performance.md, "R^T K R by node blocks, ...".
 
 Why the bits agree. SciPy's ``(R.T @ K) @ R`` is evaluated in CSC as
 ``T^T = K^T R`` then ``C^T = R^T T^T`` (``csr_matmat`` on the CSC arrays), each entry
