@@ -1,14 +1,16 @@
 """Compiled total-Lagrangian tangent assembly (Numba, deterministic, no fastmath).
 
-For every element, in element order, and every quadrature point q the kernel forms
+For every element and every quadrature point q the kernel forms
 
     K_e[a i, b k] += w_q det J_q sum_{J, L} dN_a/dX_J A_iJkL(F_q) dN_b/dX_L
 
 for the element's upper-triangle entries only (``rows``, ``cols``: 78 for tet4, 465 for
 tet10) and adds them to their slots of the CSR pattern's upper half (the
 ``StiffnessAssembler`` scatter map). A is the material's tangent at the quadrature points,
-so any ``MaterialModel`` goes through the same kernel. The sums run in one fixed order:
-the result is the same bits on every call with the same input.
+so any ``MaterialModel`` goes through the same kernel. The elements' entries are formed in
+parallel, chunk by chunk, and summed into their slots in element order: the sums run in
+one fixed order, the same bits on every call with the same input and for any number of
+threads.
 """
 
 from __future__ import annotations
@@ -19,45 +21,57 @@ from tetcontact.fem.kernels import HAVE_NUMBA
 
 __all__ = ["HAVE_NUMBA", "tangent_upper_sum"]
 
+#: Elements whose entries are formed in parallel before they are summed in element order
+#: (bounds the entries held: 8192 x 78 doubles for tet4, x 465 for tet10).
+CHUNK = 8192
+
 if HAVE_NUMBA:
     import numba
+    from numba import prange
 
-    @numba.njit(cache=True, nogil=True)
+    @numba.njit(parallel=True, cache=True, nogil=True)
     def _tangent_kernel(grads, w, A, rows, cols, scatter, entry_major,
                         n_upper):  # pragma: no cover - compiled
         m, nq, nn, _ = grads.shape
         ne = rows.shape[0]
         half = np.zeros(n_upper)
-        loc = np.empty(ne)
-        T = np.empty((nn, 3, 3, 3))  # T[a, i, k, L] = w sum_J g[a, J] A[i, J, k, L]
-        for e in range(m):
-            loc[:] = 0.0
-            for q in range(nq):
-                wq = w[e, q]
-                for a in range(nn):
-                    for i in range(3):
-                        for k in range(3):
-                            for L in range(3):
-                                s = 0.0
-                                for J in range(3):
-                                    s += grads[e, q, a, J] * A[e, q, i, J, k, L]
-                                T[a, i, k, L] = wq * s
-                for t in range(ne):
-                    r = rows[t]
-                    c = cols[t]
-                    a = r // 3
-                    i = r - 3 * a
-                    b = c // 3
-                    k = c - 3 * b
-                    loc[t] += (T[a, i, k, 0] * grads[e, q, b, 0]
-                               + T[a, i, k, 1] * grads[e, q, b, 1]
-                               + T[a, i, k, 2] * grads[e, q, b, 2])
-            if entry_major:
-                for t in range(ne):
-                    half[scatter[t, e]] += loc[t]
-            else:
-                for t in range(ne):
-                    half[scatter[e, t]] += loc[t]
+        loc = np.zeros((min(m, CHUNK), ne))
+        for e0 in range(0, m, CHUNK):
+            e1 = min(m, e0 + CHUNK)
+            # the element entries in parallel (each element's own sums, in one order)
+            for e in prange(e0, e1):
+                le = loc[e - e0]
+                le[:] = 0.0
+                T = np.empty((nn, 3, 3, 3))  # T[a, i, k, L] = w sum_J g[a, J] A[i, J, k, L]
+                for q in range(nq):
+                    wq = w[e, q]
+                    for a in range(nn):
+                        for i in range(3):
+                            for k in range(3):
+                                for L in range(3):
+                                    s = 0.0
+                                    for J in range(3):
+                                        s += grads[e, q, a, J] * A[e, q, i, J, k, L]
+                                    T[a, i, k, L] = wq * s
+                    for t in range(ne):
+                        r = rows[t]
+                        c = cols[t]
+                        a = r // 3
+                        i = r - 3 * a
+                        b = c // 3
+                        k = c - 3 * b
+                        le[t] += (T[a, i, k, 0] * grads[e, q, b, 0]
+                                  + T[a, i, k, 1] * grads[e, q, b, 1]
+                                  + T[a, i, k, 2] * grads[e, q, b, 2])
+            # their sums into the slots in element order (the bits of one sequential pass)
+            for e in range(e0, e1):
+                le = loc[e - e0]
+                if entry_major:
+                    for t in range(ne):
+                        half[scatter[t, e]] += le[t]
+                else:
+                    for t in range(ne):
+                        half[scatter[e, t]] += le[t]
         return half
 
 
