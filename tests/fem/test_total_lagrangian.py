@@ -59,3 +59,28 @@ def test_measures_of_a_stretch():
     assert np.allclose(m.J, la, rtol=1e-12)
     assert np.allclose(m.log_strain, np.log(la), rtol=1e-12)
     assert np.allclose(m.von_mises, vm, rtol=1e-10)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_deformation_gradients_sum_the_nodes_in_order(order):
+    """F = I + grad_X u: each entry the sum over the element's nodes in node order from
+    0, then + I (the compiled kernel against that sum written out in NumPy), at one and
+    at every thread count."""
+    import numba
+
+    p, c = _mesh(order)
+    tl = TotalLagrangian(p, c, MAT)
+    u = 3e-4 * np.random.default_rng(2).standard_normal(p.size)
+    U = u.reshape(-1, 3)[tl.cells]  # (m, nn, 3)
+    ref = np.zeros(tl.grads.shape[:2] + (3, 3))
+    for a in range(tl.cells.shape[1]):
+        ref += U[:, None, a, :, None] * tl.grads[:, :, a, None, :]
+    ref += np.eye(3)
+    threads = numba.get_num_threads()
+    try:
+        for n in sorted({1, threads}):
+            numba.set_num_threads(n)
+            F = tl.deformation_gradients(u)
+            assert np.array_equal(F.view(np.int64), ref.view(np.int64))
+    finally:
+        numba.set_num_threads(threads)

@@ -19,7 +19,7 @@ import numpy as np
 
 from tetcontact.fem.kernels import HAVE_NUMBA
 
-__all__ = ["HAVE_NUMBA", "tangent_upper_sum"]
+__all__ = ["HAVE_NUMBA", "tangent_upper_sum", "deformation_gradients"]
 
 #: Elements whose entries are formed in parallel before they are summed in element order
 #: (bounds the entries held: 8192 x 78 doubles for tet4, x 465 for tet10).
@@ -73,6 +73,31 @@ if HAVE_NUMBA:
                     for t in range(ne):
                         half[scatter[e, t]] += le[t]
         return half
+
+
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def _deformation_gradients(u, cells, grads):  # pragma: no cover - compiled
+        m, nq, nn, _ = grads.shape
+        F = np.empty((m, nq, 3, 3))
+        for e in prange(m):
+            for q in range(nq):
+                for i in range(3):
+                    for j in range(3):
+                        s = 0.0
+                        for a in range(nn):
+                            s += u[3 * cells[e, a] + i] * grads[e, q, a, j]
+                        F[e, q, i, j] = s + (1.0 if i == j else 0.0)
+        return F
+
+
+def deformation_gradients(u: np.ndarray, cells: np.ndarray, grads: np.ndarray) -> np.ndarray:
+    """F = I + grad_X u [-] ``(m, q, 3, 3)`` from displacements ``u`` [m] ``(3n,)``,
+    ``cells`` ``(m, nn)`` and reference gradients ``grads`` [1/m] ``(m, q, nn, 3)``:
+    each entry the sum over the element's nodes in order from 0, then + I (the bits of
+    ``np.einsum("mai,mqaj->mqij", U, grads) + I``)."""
+    return _deformation_gradients(np.ascontiguousarray(u, dtype=np.float64),
+                                  np.ascontiguousarray(cells, dtype=np.int64),
+                                  np.ascontiguousarray(grads, dtype=np.float64))
 
 
 def tangent_upper_sum(grads: np.ndarray, w: np.ndarray, A: np.ndarray, rows: np.ndarray,

@@ -147,6 +147,8 @@ class TotalLagrangian:
 
     def deformation_gradients(self, u: np.ndarray) -> np.ndarray:
         """F = I + grad_X u [-] ``shape=(m, q, 3, 3)``."""
+        if tl_kernels.HAVE_NUMBA:
+            return tl_kernels.deformation_gradients(u, self.cells, self.grads)
         U = np.asarray(u, dtype=np.float64).reshape(-1, 3)[self.cells]  # (m, nn, 3)
         return np.einsum("mai,mqaj->mqij", U, self.grads) + np.eye(3)
 
