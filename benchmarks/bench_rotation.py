@@ -14,27 +14,15 @@ results are checked to be the same bits.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from bench_tet4_kernel import measure  # (min CPU, min wall) of repeated calls
 
 from tetcontact.fem.assembly import StiffnessAssembler
 from tetcontact.fem.material import Material
 from tetcontact.mesh.generate import generate_cached
 from tetcontact.solve.rotation import FrameRotation
 from tetcontact.stepping.active_set import normal_rotation
-
-
-def measure(f, repeat: int) -> tuple[float, float]:
-    """(min CPU, min wall) [s] of ``repeat`` calls of ``f`` after one warm-up call."""
-    f()
-    cpu, wall = [], []
-    for _ in range(repeat):
-        c, w = time.process_time(), time.perf_counter()
-        f()
-        cpu.append(time.process_time() - c)
-        wall.append(time.perf_counter() - w)
-    return min(cpu), min(wall)
 
 
 def main() -> None:
