@@ -93,8 +93,8 @@ if HAVE_NUMBA:
 def deformation_gradients(u: np.ndarray, cells: np.ndarray, grads: np.ndarray) -> np.ndarray:
     """F = I + grad_X u [-] ``(m, q, 3, 3)`` from displacements ``u`` [m] ``(3n,)``,
     ``cells`` ``(m, nn)`` and reference gradients ``grads`` [1/m] ``(m, q, nn, 3)``:
-    each entry the sum over the element's nodes in order from 0, then + I (the bits of
-    ``np.einsum("mai,mqaj->mqij", U, grads) + I``)."""
+    each entry the sum over the element's nodes in order from 0, then + I (the order in
+    which ``np.einsum("mai,mqaj->mqij", U, grads) + I`` sums here)."""
     return _deformation_gradients(np.ascontiguousarray(u, dtype=np.float64),
                                   np.ascontiguousarray(cells, dtype=np.int64),
                                   np.ascontiguousarray(grads, dtype=np.float64))

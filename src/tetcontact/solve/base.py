@@ -55,7 +55,7 @@ def single_threaded_blas():
         except ImportError:  # pragma: no cover - threadpoolctl is a dependency
             return contextlib.nullcontext()
         # found once (at the first solve, NumPy's and SciPy's BLAS are loaded): a
-        # threadpool_limits call looks for the loaded libraries anew, 2 ms each time
+        # threadpool_limits call looks for the loaded libraries anew each time
         _BLAS_CONTROLLER = ThreadpoolController()
     return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
@@ -252,16 +253,17 @@ class ContactFreeMotion:
     their increment from ``t0`` to ``t1``. K does not change in a run, so the motion is
     linear in the increment: one solve per motion pattern (the constant velocities, and
     each velocity table on the DOFs it drives), made at the first call, and every step's
-    motion their combination (a solve per step before; the step count it decides is the
-    same but at a tie of the rule's ratio).
+    motion their combination (the same sub-step count as a solve of each increment but
+    at an exact tie of the rule's ratio).
 
     Args:
-        driven: The body's prescribed motion (kept: a new one needs a new instance).
+        driven: The body's prescribed motion (``model.body.Driven``; kept: a new one
+            needs a new instance).
         solve: ``solve(vals) -> (n, 3)`` [m]: the contact-free displacement with the
             driven DOFs at ``vals`` [m] ``(d,)``.
     """
 
-    def __init__(self, driven, solve) -> None:
+    def __init__(self, driven: Any, solve: Callable[[np.ndarray], np.ndarray]) -> None:
         self.driven = driven
         self._solve = solve
         self._velocity: np.ndarray | None = None
