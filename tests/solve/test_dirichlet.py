@@ -9,10 +9,10 @@ from tetcontact.mesh.structured import box_tets
 from tetcontact.solve import (
     DirichletSolver,
     available_backends,
-    dirichlet,
     make_solver,
     solve_dirichlet,
 )
+from tetcontact.solve.rotation import PatternKey
 
 MAT = Material(5e7, 0.49)
 
@@ -185,7 +185,7 @@ def test_a_pattern_changed_in_place_is_not_taken_for_the_kept_one():
     index arrays: the same K object whose ``indptr`` and ``indices`` are overwritten in
     place with another pattern (the nodes renumbered: the same size and number of
     entries) is solved as a fresh solver solves it, bit for bit. A serial run compares
-    copies of the index arrays; a distributed one their digest (``_pattern_digest``),
+    copies of the index arrays; a distributed one their digest (``PatternKey``),
     which the change alters too."""
     import scipy.sparse as sp
 
@@ -202,11 +202,11 @@ def test_a_pattern_changed_in_place_is_not_taken_for_the_kept_one():
     assert Kp.nnz == K.nnz and not np.array_equal(Kp.indices, K.indices)
     ds = DirichletSolver(points, solver="superlu")
     ds.solve(K, fixed, vals)
-    before = dirichlet._pattern_digest(K)
+    before = PatternKey(K, digest=True)
     K.indptr[:] = Kp.indptr  # the same arrays, another pattern
     K.indices[:] = Kp.indices
     K.data[:] = Kp.data
-    assert dirichlet._pattern_digest(K) != before
+    assert not before.matches(K)
     a = ds.solve(K, fixed, vals)
     b = DirichletSolver(points, solver="superlu").solve(Kp, fixed, vals)
     assert a.u.tobytes() == b.u.tobytes() and a.reactions.tobytes() == b.reactions.tobytes()

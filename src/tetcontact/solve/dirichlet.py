@@ -17,7 +17,6 @@ solver rotates both (and its rigid-body check) with the system.
 
 from __future__ import annotations
 
-import hashlib
 import time
 from dataclasses import dataclass
 
@@ -43,7 +42,7 @@ from tetcontact.solve.reduction import (
     reduced_layout,
 )
 from tetcontact.solve.rigid import RIGID_MODES, RigidMotionFree, rigid_mode_rank
-from tetcontact.solve.rotation import node_blocks
+from tetcontact.solve.rotation import PatternKey, node_blocks
 
 __all__ = ["SolveResult", "DirichletSolver", "solve_dirichlet", "check_rigid_body_constraints",
            "padded_dofs", "restrict_coarsening", "gmres_on", "GMRES_RESTART",
@@ -125,7 +124,7 @@ class DirichletSolver:
         self.backend: LinearSolver | None = None
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
-        # (free, K's pattern (copies, or a digest in a distributed run), _ReducedPattern,
+        # (free, K's pattern (PatternKey: a digest in a distributed run), _ReducedPattern,
         # K's node blocks, its diagonal's positions) of the last solve
         self._pattern = None
         self._p1 = None
@@ -295,25 +294,16 @@ class DirichletSolver:
         self._free = free
         kept, free_k = padded_dofs(free)
         pattern = self._pattern
-        # K's pattern is recognised by copies of its index arrays in a serial run (compared
-        # in well under a millisecond), by a digest in a distributed one (the copies are as
-        # large as the rank's K.indices; the hash costs ~5 ns per entry, every solve)
-        digest = _pattern_digest(K) if share is not None else None
-        if pattern is None:
-            same_k = False
-        elif digest is not None:
-            same_k = pattern[1] == digest
-        else:
-            same_k = (np.array_equal(pattern[1][0], K.indptr)
-                      and np.array_equal(pattern[1][1], K.indices))
+        # (a distributed run remembers K's pattern by a digest: PatternKey)
+        same_k = pattern is not None and pattern[1].matches(K)
         if not (same_k and np.array_equal(pattern[0], free)):
             # the index work of the reduction, kept while K's pattern and the constrained
             # set are (a series of solves in one contact iteration); K's node blocks while
             # its pattern is (a new active set: only the selection is redone)
             blocks = pattern[3] if same_k else node_blocks(K)
             dpos = pattern[4] if same_k else diagonal_slots(*blocks)
-            key = digest if digest is not None else (K.indptr.copy(), K.indices.copy())
-            pattern = (free, key, _reduced_pattern(K, free, blocks), blocks, dpos)
+            pattern = (free, PatternKey(K, digest=share is not None),
+                       _reduced_pattern(K, free, blocks), blocks, dpos)
             self._pattern = pattern
         kd = diagonal_of(K.data, pattern[4]) if HAVE_NUMBA else K.diagonal()
         diag = kd if E is None else kd + E.diagonal()
@@ -424,21 +414,6 @@ def gmres_on(A: sp.spmatrix, W: sp.spmatrix, b: np.ndarray, backend, x0: np.ndar
 #: GMRES's Krylov space per restart, and restarts (``gmres_on``).
 GMRES_RESTART = 60
 GMRES_MAX_RESTARTS = 20
-
-
-def _pattern_digest(K: sp.csr_matrix) -> tuple:
-    """What identifies the sparsity pattern of the CSR ``K`` ``(N, N)``: its shape, index
-    type, sizes and a 256-bit BLAKE2b hash of ``indptr`` and ``indices``.
-
-    Kept in place of copies of the index arrays (those are as large as K's indices): a
-    different pattern gives a different digest (a collision has probability about
-    2^-128), whether K's arrays are new ones or the same ones changed in place.
-    """
-    h = hashlib.blake2b(digest_size=32)
-    for a in (K.indptr, K.indices):
-        h.update(memoryview(np.ascontiguousarray(a)).cast("B"))
-    return (K.shape, K.indices.dtype.str, K.indptr.dtype.str, K.indptr.size,
-            K.indices.size, h.digest())
 
 
 def _modes_on_kept(modes: np.ndarray, free: np.ndarray) -> np.ndarray:

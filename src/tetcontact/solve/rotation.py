@@ -22,12 +22,14 @@ nothing), ``Ra``, ``Rb`` the nodes' blocks::
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 import scipy.sparse as sp
 
 from tetcontact.solve.parallel import HAVE_NUMBA
 
-__all__ = ["FrameRotation", "node_blocks"]
+__all__ = ["FrameRotation", "PatternKey", "node_blocks"]
 
 if HAVE_NUMBA:
     import numba
@@ -119,6 +121,34 @@ def node_blocks(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return layout.indptr.astype(itype), layout.indices.astype(itype), slots
 
 
+class PatternKey:
+    """What a kept layout remembers of the sparsity pattern of a CSR ``K`` ``(N, N)``:
+    copies of its ``indptr`` and ``indices`` (compared in well under a millisecond), or,
+    with ``digest`` (a distributed run, where the copies would be as large as the rank's
+    K.indices), its shape, index types, sizes and a 256-bit BLAKE2b hash of the two
+    arrays (~5 ns per entry at every comparison; a collision has probability about
+    2^-128). Either way a pattern changed in place in the same arrays is seen."""
+
+    def __init__(self, K: sp.csr_matrix, digest: bool = False) -> None:
+        self._digest = _digest(K) if digest else None
+        self._copies = None if digest else (K.indptr.copy(), K.indices.copy())
+
+    def matches(self, K: sp.csr_matrix) -> bool:
+        """Whether ``K`` has the remembered pattern."""
+        if self._digest is not None:
+            return self._digest == _digest(K)
+        indptr, indices = self._copies
+        return np.array_equal(indptr, K.indptr) and np.array_equal(indices, K.indices)
+
+
+def _digest(K: sp.csr_matrix) -> tuple:
+    h = hashlib.blake2b(digest_size=32)
+    for a in (K.indptr, K.indices):
+        h.update(memoryview(np.ascontiguousarray(a)).cast("B"))
+    return (K.shape, K.indices.dtype.str, K.indptr.dtype.str, K.indptr.size,
+            K.indices.size, h.digest())
+
+
 def _frame_blocks(R: sp.spmatrix, n: int) -> np.ndarray | None:
     """R's node blocks ``(n, 3, 3)`` (zeros where R stores nothing), or None when R has
     an entry outside the nodes' diagonal blocks."""
@@ -142,10 +172,12 @@ class FrameRotation:
     ``rotation(K, R)`` returns the same CSR matrix, bit for bit, as SciPy's
     ``(R.T @ K @ R).tocsr()`` (module docstring), for K ``(3n, 3n)`` CSR with sorted
     indices and no duplicates and R ``(3n, 3n)`` with entries in the nodes' diagonal 3x3
-    blocks only; any other input (or no Numba) is handed to SciPy.
+    blocks only; any other input (or no Numba) is handed to SciPy. ``digest``: K's
+    pattern is remembered by a digest (``PatternKey``; a distributed run).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, digest: bool = False) -> None:
+        self._digest = digest
         self._layout: tuple | None = None
 
     def __call__(self, K: sp.spmatrix, R: sp.spmatrix) -> sp.csr_matrix:
@@ -175,14 +207,13 @@ class FrameRotation:
     def _blocks(self, K: sp.csr_matrix) -> tuple[np.ndarray, ...]:
         """K's node blocks (``node_blocks``) and, per block row, its blocks in
         ascending block column (``tobsr`` puts a block first met in a lower row of a
-        node last), kept while K's pattern is (compared with a copy: the assemblers hand
-        out copies of their pattern's arrays)."""
+        node last), kept while K's pattern is (``PatternKey``: the assemblers hand out
+        copies of their pattern's arrays)."""
         cached = self._layout
-        if cached is not None and np.array_equal(cached[0], K.indptr) and (
-                cached[1] is K.indices or np.array_equal(cached[1], K.indices)):
-            return cached[2]
+        if cached is not None and cached[0].matches(K):
+            return cached[1]
         bptr, bcol, slots = node_blocks(K)
         brow = np.repeat(np.arange(bptr.size - 1), np.diff(bptr))
         order = np.lexsort((bcol, brow)).astype(bptr.dtype)
-        self._layout = (K.indptr.copy(), K.indices.copy(), (bptr, bcol, slots, order))
-        return self._layout[2]
+        self._layout = (PatternKey(K, self._digest), (bptr, bcol, slots, order))
+        return self._layout[1]

@@ -256,7 +256,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             self.X, self.backend_name,
             cells=mesh.cells if self.backend_name == "amg" else None, share=self.share)
         self._lu: DirichletSolver | None = None  # direct fallback (_solve_indefinite)
-        self._rotate = FrameRotation()  # R^T K R by K's node blocks
+        self._rotate = FrameRotation(digest=self.share is not None)  # R^T K R
         self.indefinite_solves = 0  # Newton corrections solved by it (not saved state)
         self._free: ContactFreeMotion | None = None  # the step-size rule's trial motion
         self._K0 = None  # the tangent at u = 0 (contact-free motions, friction's k_node)

@@ -141,7 +141,7 @@ class FrictionlessStepper(active_set.NodeToSurface):
             cells=mesh.cells if self.backend_name == "amg" else None, share=self.share)
         self._free: ContactFreeMotion | None = None  # the step-size rule's trial motion
         self._kr: tuple[np.ndarray, sp.csr_matrix] | None = None  # (R.data, R^T K R), _solve
-        self._rotate = FrameRotation()  # R^T K R by K's node blocks
+        self._rotate = FrameRotation(digest=self.share is not None)  # R^T K R
         # state
         self.u = np.zeros(3 * self.n)
         self.active = np.zeros(self.n, dtype=bool)
