@@ -47,3 +47,32 @@ def test_the_far_points_are_left_out(ball_mesh, monkeypatch):
     x = np.array([2.0 * r, 0.0, 0.0]) + r * d / np.linalg.norm(d, axis=1)[:, None]
     min_signed_distance(target, x)
     assert seen and seen[0] < 0.25 * len(x)
+
+
+@pytest.mark.parametrize("mesh_name", ["ball_mesh", "box_mesh"])
+def test_project_near_is_exact_where_a_search_reads_it(request, mesh_name):
+    """project_near: the points inside, near or marked exact get project_to_surface's
+    projection bit for bit; the others a positive lower bound of their distance."""
+    target = RigidTarget(request.getfixturevalue(mesh_name))
+    rng = np.random.default_rng(5)
+    lo, hi = target.points.min(axis=0), target.points.max(axis=0)
+    span = hi - lo
+    centre = 0.5 * (lo + hi)
+    x = centre + np.array([0.6, 0.0, 0.0]) * span + rng.uniform(-0.8, 0.8, (600, 3)) * span
+    exact = rng.random(600) < 0.1
+    beyond = 0.01 * float(np.linalg.norm(span))
+    full = project_to_surface(target, x)
+    got = project.project_near(target, x, exact, beyond)
+    bounded = got.triangle < 0
+    assert bounded.any() and (~bounded).any()
+    assert not (bounded & exact).any()
+    # every point within `beyond` of the surface, or inside, is exact
+    assert not (bounded & (full.signed_distance <= beyond)).any()
+    for a, b in zip(got, full, strict=True):
+        assert np.array_equal(np.asarray(a)[~bounded], np.asarray(b)[~bounded])
+    d = got.signed_distance[bounded]
+    assert (d > beyond).all() and (d <= full.signed_distance[bounded]).all()
+    assert np.array_equal(got.points[bounded], x[bounded])
+    # nothing far: the plain projection
+    near = project.project_near(target, x[~bounded], exact[~bounded], beyond)
+    assert np.array_equal(near.signed_distance, full.signed_distance[~bounded])

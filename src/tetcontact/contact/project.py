@@ -22,7 +22,8 @@ from tetcontact.contact.kernels import facet_lower_bound_keep, workers
 from tetcontact.contact.search import ball_pairs
 from tetcontact.contact.surface import ContactSurface
 
-__all__ = ["min_signed_distance", "Projection", "project_to_surface"]
+__all__ = ["min_signed_distance", "outside_bound", "Projection", "project_near",
+           "project_to_surface"]
 
 
 class Projection(NamedTuple):
@@ -173,18 +174,64 @@ def min_signed_distance(target: ContactSurface, x: np.ndarray) -> float:
     d_c, near = tgt.tri_tree.query(x, k=1, workers=workers(k))
     tri = tgt.triangles[near]
     _, d2 = closest_point_on_triangles(x, pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]])
-    scale = tgt.tri_radius
-    slack = 1e-9 * scale
+    slack = 1e-9 * tgt.tri_radius
     upper = float(np.sqrt(d2.min())) * (1.0 + 1e-9) + slack  # >= min |d| >= min signed
     lower = d_c - tgt.tri_radius * (1.0 + 1e-9) - slack  # <= each point's distance
+    keep = (outside_bound(tgt, x) <= 0.0) | (lower <= upper)
+    return float(project_to_surface(tgt, x[keep]).signed_distance.min())
+
+
+def outside_bound(target: ContactSurface, x: np.ndarray) -> np.ndarray:
+    """A lower bound [m] of the distance of each point ``x`` ``(k, 3)`` [m] to the closed
+    surface, positive only where the point is certainly outside it, ``(k,)``: the
+    distance to the surface points' bounding box or, larger, to their bounding sphere
+    (the surface lies inside both), less a margin of 1e-6 of the box's diagonal. Zero or
+    negative: the point may be inside or near (no bound)."""
+    pts = target.points
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    margin = 1e-6 * float(np.linalg.norm(hi - lo)) + slack
+    margin = 1e-6 * float(np.linalg.norm(hi - lo)) + 1e-9 * target.tri_radius
     centre = 0.5 * (lo + hi)
     radius = float(np.sqrt(((pts - centre) ** 2).sum(axis=1).max()))
-    outside = (((x < lo - margin) | (x > hi + margin)).any(axis=1)
-               | (((x - centre) ** 2).sum(axis=1) > (radius + margin) ** 2))
-    keep = ~outside | (lower <= upper)
-    return float(project_to_surface(tgt, x[keep]).signed_distance.min())
+    box = np.linalg.norm(np.maximum(np.maximum(lo - x, x - hi), 0.0), axis=1)
+    sphere = np.sqrt(((x - centre) ** 2).sum(axis=1)) - radius
+    return np.maximum(box, sphere) - margin
+
+
+def project_near(target: ContactSurface, x: np.ndarray, exact: np.ndarray | None = None,
+                 beyond: float = 0.0) -> Projection:
+    """:func:`project_to_surface` of the points whose projection can matter to a contact
+    search, a bound for the others.
+
+    A point not in ``exact`` (``(k,)`` bool; None: none must be exact) that is certainly
+    outside the surface by more than ``beyond`` [m] (:func:`outside_bound`) is given that
+    lower bound of its distance as its signed distance (positive, at most the true one),
+    its own position as its point, a zero normal and weights and triangle -1; the other
+    points get their exact projection, bit for bit that of ``project_to_surface`` (a
+    point's projection does not depend on the others in the call). A search that adds
+    only points inside or within ``beyond`` of the surface, and reads the points and
+    normals only of those and of the ``exact`` ones, decides the same with either.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    k = x.shape[0]
+    bound = outside_bound(target, x) if k else np.zeros(0)
+    far = bound > beyond
+    if exact is not None:
+        far &= ~np.asarray(exact, dtype=bool)
+    if not far.any():
+        return project_to_surface(target, x)
+    near = ~far
+    pr = project_to_surface(target, x[near])
+    points = x.copy()
+    points[near] = pr.points
+    normals = np.zeros((k, 3))
+    normals[near] = pr.normals
+    signed = bound.copy()
+    signed[near] = pr.signed_distance
+    triangle = np.full(k, -1, np.int64)
+    triangle[near] = pr.triangle
+    weights = np.zeros((k, 3))
+    weights[near] = pr.weights
+    return Projection(points, normals, signed, triangle, weights)
 
 
 def _triangle_weights(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -355,15 +355,17 @@ def check_passed_through(target, start: np.ndarray, end: np.ndarray, nodes: np.n
 
 
 def project_displaced(share, target, X: np.ndarray, nodes: np.ndarray, u: np.ndarray,
-                      pl, timers) -> Any:
+                      pl, timers, exact: np.ndarray | None = None,
+                      beyond: float | None = None) -> Any:
     """:func:`project_nodes` of ``nodes`` at ``X[nodes]`` (``X (n, 3)`` [m]) displaced by
     ``u`` (``(3 n,)`` [m]), in the frame of a rigid target at placement ``pl`` (None: a
-    fixed target; the gaps are the same in either frame), timed as "projection"."""
+    fixed target; the gaps are the same in either frame), timed as "projection".
+    ``exact``, ``beyond``: a contact search's projection (``project_nodes``)."""
     with timers.phase("projection"):
         x = X[nodes] + u.reshape(-1, 3)[nodes]
         if pl is not None:
             x = pl.to_body(x)
-        return project_nodes(share, target, nodes, x)
+        return project_nodes(share, target, nodes, x, exact, beyond)
 
 
 def to_world(pl, p: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -374,9 +376,16 @@ def to_world(pl, p: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndar
     return pl.to_world(p), pl.rotate(normal)
 
 
-def project_nodes(share, target, nodes: np.ndarray, x: np.ndarray):
+def project_nodes(share, target, nodes: np.ndarray, x: np.ndarray,
+                  exact: np.ndarray | None = None, beyond: float | None = None):
     """Closest points of the source ``nodes`` at positions ``x (k, 3)`` [m] on the rigid
     ``target`` (``contact.project.project_to_surface``'s ``Projection``).
+
+    With ``beyond`` [m] (a contact search: it adds only nodes inside or within ``beyond``
+    of the target and reads the closest points and normals of those and of ``exact``,
+    ``(k,)`` bool, its active nodes), the other nodes certainly farther out get a lower
+    bound of their distance instead (``contact.project.project_near``): the same
+    decisions, and the far side of a body is not projected at every solve.
 
     ``share`` (a distributed run's ``solve.distributed.ElementShare``; None: serial):
     each rank projects only the nodes it owns (``share.node_part``) against its copy
@@ -385,13 +394,20 @@ def project_nodes(share, target, nodes: np.ndarray, x: np.ndarray):
     same numbers as a serial projection). Every rank gets every node's projection, so
     the active-set decisions taken from it are the same on every rank.
     """
-    from tetcontact.contact.project import Projection, project_to_surface
+    from tetcontact.contact.project import Projection, project_near, project_to_surface
 
-    if share is None:
-        return project_to_surface(target, x)
+    def project(m):
+        if beyond is None:
+            return project_to_surface(target, x if m is None else x[m])
+        if m is None:
+            return project_near(target, x, exact, beyond)
+        return project_near(target, x[m], None if exact is None else exact[m], beyond)
+
     x = np.asarray(x, dtype=np.float64)
+    if share is None:
+        return project(None)
     mine = share.node_part[nodes] == share.rank
-    pr = project_to_surface(target, x[mine])
+    pr = project(mine)
     packed = np.zeros((len(nodes), 11))
     packed[mine] = np.column_stack([pr.points, pr.normals, pr.signed_distance,
                                     pr.triangle.astype(np.float64), pr.weights])

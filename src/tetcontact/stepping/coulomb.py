@@ -262,7 +262,7 @@ class FrictionalStepper(FrictionlessStepper):
                 slip_inc = np.zeros((n, 3))
                 slip_inc[nodes] = tangential_part(u.reshape(-1, 3)[nodes] - anchor[nodes], nw)
                 # ---- normal set (as without friction)
-                proj = self._project(cand, u)
+                proj = self._project(cand, u, exact=active[cand])
                 gap = proj.signed_distance
                 set_change = active_set.update_normal_set(cand, active, lam, frozen, proj, p,
                                                           normal, self.pen_tol, self.h, solves)

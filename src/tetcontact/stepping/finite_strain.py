@@ -304,11 +304,14 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         self.solver.reset(backend=True)
 
     # ------------------------------------------------------------------ pieces
-    def _project(self, nodes: np.ndarray, u: np.ndarray):
+    def _project(self, nodes: np.ndarray, u: np.ndarray, exact: np.ndarray | None = None):
         """The closest points of ``nodes`` displaced by ``u`` on the target (each rank
-        its own nodes under mpirun, ``common.project_nodes``)."""
+        its own nodes under mpirun, ``common.project_nodes``); ``exact`` (``(k,)`` bool,
+        the active ones): a search's projection, the nodes certainly farther out than
+        ``pen_tol`` bounded."""
         return project_displaced(self.share, self.target, self.X, nodes, u, self._pl,
-                                 self.timers)
+                                 self.timers, exact,
+                                 None if exact is None else self.pen_tol)
 
     def _world(self, p: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``common.to_world`` at ``_pl``."""
@@ -611,7 +614,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                                        self.X[cand] + u.reshape(-1, 3)[cand], self.pen_tol,
                                        self.step + 1, t)
                 self._place(q, law)
-            proj = self._project(cand, u)
+            proj = self._project(cand, u, exact=active[cand])
             gap = proj.signed_distance
             # the contact core's rule (stepping/active_set.py); without friction no guard
             d = active_set.decide_set(active[cand], lam[cand], gap, self.pen_tol,

@@ -195,10 +195,13 @@ class FrictionlessStepper(active_set.NodeToSurface):
             self._diag = d if self.share is None else self.share.sum(d)
         return self._diag
 
-    def _project(self, nodes: np.ndarray, u: np.ndarray):
-        """The closest points of ``nodes`` displaced by ``u`` on the target."""
+    def _project(self, nodes: np.ndarray, u: np.ndarray, exact: np.ndarray | None = None):
+        """The closest points of ``nodes`` displaced by ``u`` on the target; ``exact``
+        (``(k,)`` bool, the active ones): a search's projection, the nodes certainly
+        farther out than ``pen_tol`` bounded (``common.project_nodes``)."""
         return project_displaced(self.share, self.target, self.X, nodes, u, self._pl,
-                                 self.timers)
+                                 self.timers, exact,
+                                 None if exact is None else self.pen_tol)
 
     def _body(self, x: np.ndarray, pl=None) -> np.ndarray:
         """Positions ``(k, 3)`` [m] in the target's frame at placement ``pl`` (default
@@ -377,7 +380,7 @@ class FrictionlessStepper(active_set.NodeToSurface):
                                                      loads, t)
                 solve_s += s_
             # state of every candidate at the new position
-            proj = self._project(cand, u)
+            proj = self._project(cand, u, exact=active[cand])
             gap = proj.signed_distance
             # the normals this solve enforced: its equilibrium, which the certificate
             # checks, is theirs (a node re-projected onto the next facet gets another)
