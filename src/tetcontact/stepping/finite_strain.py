@@ -135,6 +135,11 @@ LINE_SEARCH_HALVINGS = 12
 ITERATIVE_BACKENDS = frozenset({"amg", "petsc"})
 #: The loosest relative CG tolerance of a settled Newton correction (inexact Newton).
 LINEAR_RTOL_MAX = 1e-3
+#: The relative CG tolerance of a correction taken while the contact set, the
+#: constraints' values or the stick/slip sets still change (inexact Newton; the loose
+#: solves of the active-set searches): 1e-10 there cost about a fifth more CG iterations
+#: on the Neo-Hookean two balls, for forces within 3e-13 (docs/performance.md).
+UNSETTLED_RTOL = active_set.LOOSE_RTOL
 #: The predictor needs the prescribed data's rate equal to the last sub-step's within
 #: this (relative to its largest component): a constant-velocity or linear-table segment.
 PREDICT_RTOL = 1e-9
@@ -678,10 +683,11 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             if split is not None:
                 K, skew = (K + split[0]).tocsr(), split[1]
             # once settled, a correction need only bring the residual below a tenth of
-            # the tolerance: a looser CG tolerance than 1e-10 when the residual is small
-            # (the convergence test is always on the true residual)
+            # the tolerance: a looser CG tolerance than 1e-10 when the residual is small;
+            # before, another correction follows whatever this one's accuracy, so
+            # UNSETTLED_RTOL (the convergence test is always on the true residual)
             rtol = (min(LINEAR_RTOL_MAX, max(1e-10, 0.1 * RESIDUAL_RTOL * scale / res_norm))
-                    if settled and res_norm > 0.0 else None)
+                    if settled and res_norm > 0.0 else UNSETTLED_RTOL)
             try:
                 sol = self._solve(K, R, fixed, vals, -f, rtol, extra=extra, forces=fr_now,
                                   skew=skew)
