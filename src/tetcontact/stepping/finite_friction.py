@@ -25,9 +25,10 @@ sub-step, ``SubstepFriction.place_anchors``). (The small-strain extension's
 s_i = P_i (u_i - a_i) with a_i the node's displacement is the same quantity to first
 order.)
 
-**The sub-step.** A Tresca fixed point on the slip bound g_i = mu lambda_i (outer loop;
-the bound of the last converged (sub-)step first) around Newton's method at a fixed
-bound (inner loop, :meth:`FiniteStrainStepper._newton_loop`): at each iterate u^k
+**The sub-step.** One Newton loop (:meth:`FiniteStrainStepper._newton_loop`) in which the
+slip bound g_i = mu lambda_i converges with the iterates (the bound of the last
+converged (sub-)step first; after each solve the bound of its normal forces): at each
+iterate u^k
 
 - the normal set is updated as without friction; then the stick/slip sets after the last
   solve, by the rule of :func:`~tetcontact.stepping.tangential.update_stick_slip` (the
@@ -44,15 +45,19 @@ bound (inner loop, :meth:`FiniteStrainStepper._newton_loop`): at each iterate u^
 - the normal set has the ping-pong guard of the small-strain loop (MAX_FLIPS flips in a
   sub-step freeze a node active; a frozen node that pulls after a Newton loop is let go
   and the sub-step is not converged);
-- Newton at this bound has converged when the normal and the stick/slip sets did not
-  change at the iterate, the constraints hold to 1e-6 h and the residual and increment
-  tests of the frictionless Newton hold.
+- the bound is that of the last solve's normal forces, g_i = mu max(lambda_i, 0);
+- Newton has converged when the normal and the stick/slip sets did not change at the
+  iterate, the bound by at most BOUND_TOL of its largest value and the directions by at
+  most DIRECTION_TOL (the criterion of the small-strain extension), the constraints hold
+  to 1e-6 h and the residual and increment tests of the frictionless Newton hold.
 
-Then g_i <- mu lambda_i; the sub-step is converged when the bound changed by at most
-BOUND_TOL of its largest value, the directions by at most DIRECTION_TOL and no frozen
-node pulls (the criterion of the small-strain extension). No convergence in
+The bound then equals mu lambda of the converged iterate. A frozen node that pulls
+after the loop is let go and the loop runs again (an outer iteration, counted in the
+summary's ``friction.outer_iterations``: 1 per step otherwise). No convergence in
 MAX_OUTER_ITERATIONS outer iterations, or a Newton loop that fails, cuts the sub-step
-back (load-step control).
+back (load-step control). The bound held fixed through whole Newton loops instead (a
+Tresca fixed point around Newton) converged to the same answer to 9 digits, in 2.7
+times the Newton iterations (a sliding Neo-Hookean hemisphere, docs/performance.md).
 The accepted sub-step's certificate includes the cone and the stick nodes' slip; its
 slip and dissipation sum_i g_i |s_i| (slip nodes) are added to the tangential history
 (``FrictionState``, saved with the state: resume stays bitwise), whose anchors become
@@ -64,6 +69,7 @@ from __future__ import annotations
 import numpy as np
 
 from tetcontact.contact.frames import tangent_basis
+from tetcontact.contact.project import project_to_surface
 from tetcontact.stepping.active_set import guard_flips, unfreeze_pulling
 from tetcontact.stepping.finite_strain import (
     FiniteStrainOptions,
@@ -90,15 +96,17 @@ __all__ = ["FiniteStrainFrictionalStepper", "FiniteStrainOptions", "SubstepFrict
 
 
 class SubstepFriction:
-    """The tangential law of one sub-step at a fixed slip bound, as the Newton loop sees
-    it (its state carries over the outer iterations of the sub-step).
+    """The tangential law of one sub-step as the Newton loop sees it (its state carries
+    over the outer iterations of the sub-step).
 
     Args:
         st: The stepper (its ``fric``, ``mu``, ``X``, ``n``, ``target``, ``state_``).
         k_node: Each node's own stiffness [N/m] ``(n,)``.
 
     Attributes:
-        bound: The slip bound g [N] ``(n,)`` held in the current outer iteration.
+        bound: The slip bound g [N] ``(n,)``: mu max(lambda, 0) of the last solve (the
+            last converged (sub-)step's before the first).
+        bound_change: Its change at the last update, relative to its largest value.
         stick, direction, anchor: The stick set ``(n,)``, slip directions and anchors
             (target points) [m] ``(n, 3)``.
         ft: Tangential forces of the last solve [N] ``(n, 3)``.
@@ -130,10 +138,17 @@ class SubstepFriction:
         self.changed = False
         self.d_change = 0.0
         self.ftol = 0.0
+        self.mu = st.mu
+        self.bound_change = 0.0  # the bound's last change, relative to its largest value
         # the ping-pong guard over the sub-step (stepping/active_set.py's MAX_FLIPS)
         self.flips = np.zeros(n, dtype=np.int64)
         self.frozen = np.zeros(n, dtype=bool)
         self._fresh = False  # a solve since the last update
+        # where the nodes are at the start of the sub-step, and the target's placement
+        # there and now (None: a fixed target): the anchors of nodes that touch within it
+        self.x_start = st.X + s0.u.reshape(-1, 3)
+        self._pl_start = None if st.rigid is None else st.rigid.placement(s0.q)
+        self._pl = None
         self._sets = (np.zeros(0, np.int64), np.zeros(0, np.int64))  # (sn, sl) solved
         self._K = None  # their slip block (system)
 
@@ -143,6 +158,7 @@ class SubstepFriction:
         target, so that the slip is measured against its surface as it moves."""
         self.start_anchor = pl.to_world(self.start_anchor)
         self.anchor = self.start_anchor.copy()
+        self._pl = pl
 
     def follow(self, pl_from, pl_to) -> None:
         """The anchors, points carried by a load-controlled target, from its placement
@@ -151,6 +167,7 @@ class SubstepFriction:
         _condense``)."""
         self.start_anchor = pl_to.to_world(pl_from.to_body(self.start_anchor))
         self.anchor = pl_to.to_world(pl_from.to_body(self.anchor))
+        self._pl = pl_to
 
     def carry(self, da: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A motion ``da`` [m] ``(n, 3)`` of the anchors in the last :meth:`system`: its
@@ -199,11 +216,11 @@ class SubstepFriction:
 
     def update(self, release: np.ndarray, add: np.ndarray, nodes: np.ndarray,
                p: np.ndarray, normal: np.ndarray, u: np.ndarray, lam: np.ndarray) -> None:
-        """The stick/slip sets at the iterate ``u`` [m] ``(3n,)`` after the last solve
-        (none since the last update: unchanged), then the normal set's ``release`` and
-        ``add`` (``nodes``: the active nodes with them, ``p``, ``normal`` ``(n, 3)``
-        their closest points [m] and normals, ``lam`` [N] the last solve's normal
-        forces)."""
+        """The stick/slip sets and the slip bound at the iterate ``u`` [m] ``(3n,)``
+        after the last solve (none since the last update: unchanged), then the normal
+        set's ``release`` and ``add`` (``nodes``: the active nodes with them, ``p``,
+        ``normal`` ``(n, 3)`` their closest points [m] and normals, ``lam`` [N] the last
+        solve's normal forces)."""
         self.slip_inc = np.zeros((self.n, 3))
         x = self.X[nodes] + u.reshape(-1, 3)[nodes]
         self.slip_inc[nodes] = tangential_part(x - self.anchor[nodes], normal[nodes])
@@ -224,6 +241,14 @@ class SubstepFriction:
             self.spring[rest[np.isin(rest, nodes)]] = 0.0
             # Newton: the undamped tangent g/|s| of -g s/|s| (the line search globalizes)
             self.damp[:] = 1.0
+            # the slip bound from the solve's normal forces: it converges with Newton's
+            # iterates instead of in a fixed point around whole Newton solves (module text)
+            bound = np.zeros(self.n)
+            bound[nodes] = self.mu * np.maximum(lam[nodes], 0.0)
+            scale = float(bound.max())
+            self.bound_change = (float(np.abs(bound - self.bound).max()) / scale
+                                 if scale > 0.0 else 0.0)
+            self.bound = bound
         self.stick[release] = False
         self.direction[release] = 0.0
         if add.size:
@@ -231,8 +256,10 @@ class SubstepFriction:
             # (released by an iterate) gets its state of the start back: anchor, stick or
             # slip, direction and bound (re-added as sticking, lifting-off nodes that had
             # been slipping ping-ponged: held back, they pulled); a node that touches
-            # within the sub-step sticks where it touches, at its closest point at the
-            # iterate that found it inside (its motion before touching is free, not slip)
+            # within the sub-step sticks, anchored at the closest point of the target to
+            # where it was at the start of the sub-step (_touch_points: anchored at the
+            # iterate that found it inside, the answer depended on the iterates, 2e-3 of
+            # the tangential force on a sliding hemisphere)
             back = add[self.was_active[add]]
             new = add[~self.was_active[add]]
             self.stick[back] = self.start_stick[back]
@@ -241,10 +268,28 @@ class SubstepFriction:
             self.bound[back] = self.start_bound[back]
             self.stick[new] = True
             self.direction[new] = 0.0
-            self.anchor[new] = p[new]
+            self.anchor[new] = self._touch_points(new)
             self.bound[new] = 0.0
             x_add = self.X[add] + u.reshape(-1, 3)[add]
             self.slip_inc[add] = tangential_part(x_add - self.anchor[add], normal[add])
+
+    def _touch_points(self, nodes: np.ndarray) -> np.ndarray:
+        """The anchors [m] ``(k, 3)`` of ``nodes`` that touch within the sub-step: the
+        closest points of the target to where they were at its start, placed with the
+        target (the same points whichever iterate finds them inside)."""
+        x0 = self.x_start[nodes]
+        if self._pl_start is None:
+            return project_to_surface(self.st.target, x0).points
+        return self._pl.to_world(
+            project_to_surface(self.st.target, self._pl_start.to_body(x0)).points)
+
+    @property
+    def settled(self) -> bool:
+        """Whether the last :meth:`update` changed no stick/slip set and moved the bound
+        by at most BOUND_TOL of its largest value and the slip directions by at most
+        DIRECTION_TOL."""
+        return (not self.changed and self.bound_change <= BOUND_TOL
+                and self.d_change <= DIRECTION_TOL)
 
     def system(self, nodes: np.ndarray, normal: np.ndarray, u: np.ndarray):
         """This iterate's tangential constraints and forces, in the rotated DOFs.

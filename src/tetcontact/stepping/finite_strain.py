@@ -657,7 +657,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             violation = float(np.abs(vals).max()) if vals.size else 0.0
             settled = release.size == 0 and add.size == 0 and violation <= self.pen_tol
             if law is not None:
-                settled = settled and not law.changed
+                settled = settled and law.settled
             if controlled and (it > 1 or law is not None):
                 # the body's balance with the last solve's forces at this iterate's
                 # closest points (the solve's moment arms were those of the last ones);
