@@ -49,8 +49,10 @@ d_i = s_i / |s_i|; the normal set is updated as without friction (a node its pin
 guard froze active and that pulls after the inner loop is unfrozen, and the step is not
 converged).
 The inner loop ends as soon as no set changed (normal, stick, slip); the bound is then
-updated, g_i = mu lambda_i (one outer iteration). Converged, when after an inner loop no
-node frozen active by the guard pulls and
+updated, g_i = mu lambda_i (one outer iteration). A solve that changed a set updates the
+bound as well before the next (a node just added: zero), so the bound converges with
+the sets (W8: 190 -> 167 solves, the same forces to 2e-9 of the normal force).
+Converged, when after an inner loop no node frozen active by the guard pulls and
 
     max_i |mu lambda_i - g_i| <= BOUND_TOL max_i mu lambda_i    and
     max_i |d_i^new - d_i| <= DIRECTION_TOL    (slip nodes with g_i > 0):
@@ -293,8 +295,8 @@ class FrictionalStepper(FrictionlessStepper):
                 # a node that touches within the step is anchored at the closest point of
                 # the target to where it was at the start of the step: independent of the
                 # iterate in which it was added (exact for a node approaching along the
-                # normal). Its bound is zero until the next outer iteration, so it slips
-                # freely until then (stuck at a zero bound it slipped at the next solve,
+                # normal). Its bound is zero in the next solve, so it slips freely there
+                # (stuck at a zero bound it slipped at the next solve,
                 # pulled and was added again: 21 solves in one outer iteration of a sliding
                 # hemisphere); it sticks only where the contact is what holds the body
                 stick[add] = not self.held_without_contact
@@ -304,6 +306,9 @@ class FrictionalStepper(FrictionlessStepper):
                 else:
                     anchor[add] = self._pl.to_world(
                         project_to_surface(self.target, x_start_b[add]).points) - X[add]
+                # the bound of this solve's normal forces for the next: it converges with
+                # the sets (on W8, 190 -> 167 solves for the same forces to 2e-9)
+                bound = slip_bound(active, lam, mu)
                 bound[add] = 0.0
             else:
                 raise RunFailure(
