@@ -631,10 +631,11 @@ class MortarStepper:
                         release[k] = np.flatnonzero(held & ~frozen[k])
                         settled = False
             if fr is not None:
-                # stick/slip after the solve; with every set and gap settled, the bound
-                if (not fr.after_solve(self, c_solved, rows, u, lam, self.lam_t)
-                        and settled and schedule.tight and geo <= P[0].pen_tol
-                        and fr.bound_settled(self, active, lam)):
+                # stick/slip after the solve, and the bound of its pressures for the next
+                # (it converges with the sets and the gaps)
+                changed = fr.after_solve(self, c_solved, rows, u, lam, self.lam_t)
+                rest = not changed and settled and schedule.tight and geo <= P[0].pen_tol
+                if fr.bound_settled(self, active, lam, outer=rest) and rest:
                     break
             elif settled and schedule.tight and geo <= P[0].pen_tol:
                 break

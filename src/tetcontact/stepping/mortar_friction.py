@@ -47,14 +47,17 @@ mortar active-set loop: after every solve the stick/slip sets are updated by the
 rules (``tangential.update_stick_slip``, in nodal forces ``d_j lambda`` [N] and nodal
 slips [m]: the hysteresis band ``STICK_BAND``, slip nodes at rest on the cone, slip
 reversing -> stick, stick beyond the band -> slip); a node added to the normal set
-sticks, a released one is neither. When the normal set, the gaps (within ``pen_tol``) and
-the stick/slip sets are unchanged, the bound is updated (one outer iteration); the step
-is accepted when it changed by at most ``BOUND_TOL`` of its largest value and no slip
-direction by more than ``DIRECTION_TOL``. The loop runs at most
-``max_active_set_iterations + MAX_OUTER_ITERATIONS`` solves, then one ``RunFailure``
-that says so. (The normal set's ping-pong guard is the search's, ``stepping/mortar.py``:
-a frozen node that pulls is let go before the step is accepted.) The certificate adds the
-cone and stick-slip conditions of every frictional pair (``certificate.certify_mortar``).
+sticks, a released one is neither. The bound is updated after every solve, so that it
+converges with the sets and the gaps (the partial-slip blocks of docs/validation_mortar.md:
+50 -> 37 solves in 3 steps, the forces the same to 1e-9); a solve after which the normal
+set, the gaps (within ``pen_tol``) and the stick/slip sets are unchanged counts as an
+outer iteration, and the step is accepted there when the bound changed by at most
+``BOUND_TOL`` of its largest value and no slip direction by more than
+``DIRECTION_TOL``. The loop runs at most ``max_active_set_iterations +
+MAX_OUTER_ITERATIONS`` solves, then one ``RunFailure`` that says so. (The normal set's
+ping-pong guard is the search's, ``stepping/mortar.py``: a frozen node that pulls is let
+go before the step is accepted.) The certificate adds the cone and stick-slip conditions
+of every frictional pair (``certificate.certify_mortar``).
 
 Finite strain (a Neo-Hookean body in the system, ``stepping/mortar_bodies.py``). Every
 solve of the search is Newton's method at fixed integrals; the stick rows are rows of its
@@ -419,10 +422,12 @@ class MortarFriction:
                                        0.0)
         a["g"][add] = 0.0
 
-    def bound_settled(self, st, active: list[np.ndarray], lam: list[np.ndarray]) -> bool:
-        """One outer iteration (the sets and gaps settled): the bound g = mu lambda
-        updated; whether it and the directions meet ``BOUND_TOL``, ``DIRECTION_TOL``."""
-        self.outer += 1
+    def bound_settled(self, st, active: list[np.ndarray], lam: list[np.ndarray],
+                      outer: bool = True) -> bool:
+        """The bound g = mu lambda updated after a solve (``outer``: the sets and gaps
+        had settled, an outer iteration, counted); whether it and the directions meet
+        ``BOUND_TOL``, ``DIRECTION_TOL``."""
+        self.outer += int(outer)
         change = scale = 0.0
         for k in self.frictional:
             a = self.k[k]
@@ -437,7 +442,7 @@ class MortarFriction:
     def failure(self, step: int, t: float, solves: int) -> RunFailure:
         """The step's ``RunFailure`` after ``solves`` solves, the sets settled but not
         the friction."""
-        bound = ("no bound update yet" if not self.outer else
+        bound = ("the sets and gaps never settled" if not self.outer else
                  f"the slip bound still changes by {self.change:.3g} Pa "
                  f"({self.change / max(self.scale, 1e-300):.3g} of its largest value)")
         return RunFailure(
