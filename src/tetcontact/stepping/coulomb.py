@@ -51,8 +51,8 @@ converged).
 The inner loop ends as soon as no set changed (normal, stick, slip); the bound is then
 updated, g_i = mu lambda_i (one outer iteration). A solve that changed a set updates the
 bound as well before the next (a node just added: zero), so the bound converges with
-the sets (W8: 190 -> 167 solves, the same forces to 2e-9 of the normal force).
-Converged, when after an inner loop no node frozen active by the guard pulls and
+the sets (docs/method.md). Converged, when after an inner loop no node frozen active by
+the guard pulls and
 
     max_i |mu lambda_i - g_i| <= BOUND_TOL max_i mu lambda_i    and
     max_i |d_i^new - d_i| <= DIRECTION_TOL    (slip nodes with g_i > 0):
@@ -307,7 +307,7 @@ class FrictionalStepper(FrictionlessStepper):
                     anchor[add] = self._pl.to_world(
                         project_to_surface(self.target, x_start_b[add]).points) - X[add]
                 # the bound of this solve's normal forces for the next: it converges with
-                # the sets (on W8, 190 -> 167 solves for the same forces to 2e-9)
+                # the sets
                 bound = slip_bound(active, lam, mu)
                 bound[add] = 0.0
             else:

@@ -55,9 +55,9 @@ The bound then equals mu lambda of the converged iterate. A frozen node that pul
 after the loop is let go and the loop runs again (an outer iteration, counted in the
 summary's ``friction.outer_iterations``: 1 per step otherwise). No convergence in
 MAX_OUTER_ITERATIONS outer iterations, or a Newton loop that fails, cuts the sub-step
-back (load-step control). The bound held fixed through whole Newton loops instead (a
-Tresca fixed point around Newton) converged to the same answer to 9 digits, in 2.7
-times the Newton iterations (a sliding Neo-Hookean hemisphere, docs/performance.md).
+back (load-step control). (The bound held fixed through whole Newton loops, a Tresca
+fixed point around Newton, converges to the same answer in more Newton iterations:
+docs/performance.md.)
 The accepted sub-step's certificate includes the cone and the stick nodes' slip; its
 slip and dissipation sum_i g_i |s_i| (slip nodes) are added to the tangential history
 (``FrictionState``, saved with the state: resume stays bitwise), whose anchors become
@@ -106,7 +106,8 @@ class SubstepFriction:
     Attributes:
         bound: The slip bound g [N] ``(n,)``: mu max(lambda, 0) of the last solve (the
             last converged (sub-)step's before the first).
-        bound_change: Its change at the last update, relative to its largest value.
+        bound_change, bound_scale: Its largest change at the last update and its largest
+            value then [N].
         stick, direction, anchor: The stick set ``(n,)``, slip directions and anchors
             (target points) [m] ``(n, 3)``.
         ft: Tangential forces of the last solve [N] ``(n, 3)``.
@@ -139,7 +140,7 @@ class SubstepFriction:
         self.d_change = 0.0
         self.ftol = 0.0
         self.mu = st.mu
-        self.bound_change = 0.0  # the bound's last change, relative to its largest value
+        self.bound_change = self.bound_scale = 0.0  # the bound's last change, its largest [N]
         # the ping-pong guard over the sub-step (stepping/active_set.py's MAX_FLIPS)
         self.flips = np.zeros(n, dtype=np.int64)
         self.frozen = np.zeros(n, dtype=bool)
@@ -245,9 +246,8 @@ class SubstepFriction:
             # iterates instead of in a fixed point around whole Newton solves (module text)
             bound = np.zeros(self.n)
             bound[nodes] = self.mu * np.maximum(lam[nodes], 0.0)
-            scale = float(bound.max())
-            self.bound_change = (float(np.abs(bound - self.bound).max()) / scale
-                                 if scale > 0.0 else 0.0)
+            self.bound_change = float(np.abs(bound - self.bound).max())
+            self.bound_scale = float(bound.max())
             self.bound = bound
         self.stick[release] = False
         self.direction[release] = 0.0
@@ -257,9 +257,9 @@ class SubstepFriction:
             # slip, direction and bound (re-added as sticking, lifting-off nodes that had
             # been slipping ping-ponged: held back, they pulled); a node that touches
             # within the sub-step sticks, anchored at the closest point of the target to
-            # where it was at the start of the sub-step (_touch_points: anchored at the
-            # iterate that found it inside, the answer depended on the iterates, 2e-3 of
-            # the tangential force on a sliding hemisphere)
+            # where it was at the start of the sub-step (_touch_points: not at the
+            # iterate that found it inside, so that the answer does not depend on the
+            # iterates; docs/method.md)
             back = add[self.was_active[add]]
             new = add[~self.was_active[add]]
             self.stick[back] = self.start_stick[back]
@@ -288,7 +288,7 @@ class SubstepFriction:
         """Whether the last :meth:`update` changed no stick/slip set and moved the bound
         by at most BOUND_TOL of its largest value and the slip directions by at most
         DIRECTION_TOL."""
-        return (not self.changed and self.bound_change <= BOUND_TOL
+        return (not self.changed and self.bound_change <= BOUND_TOL * self.bound_scale
                 and self.d_change <= DIRECTION_TOL)
 
     def system(self, nodes: np.ndarray, normal: np.ndarray, u: np.ndarray):

@@ -137,8 +137,7 @@ ITERATIVE_BACKENDS = frozenset({"amg", "petsc"})
 LINEAR_RTOL_MAX = 1e-3
 #: The relative CG tolerance of a correction taken while the contact set, the
 #: constraints' values or the stick/slip sets still change (inexact Newton; the loose
-#: solves of the active-set searches): 1e-10 there cost about a fifth more CG iterations
-#: on the Neo-Hookean two balls, for forces within 3e-13 (docs/performance.md).
+#: solves of the active-set searches; docs/performance.md).
 UNSETTLED_RTOL = active_set.LOOSE_RTOL
 #: The predictor needs the prescribed data's rate equal to the last sub-step's within
 #: this (relative to its largest component): a constant-velocity or linear-table segment.

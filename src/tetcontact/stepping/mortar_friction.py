@@ -48,10 +48,9 @@ rules (``tangential.update_stick_slip``, in nodal forces ``d_j lambda`` [N] and 
 slips [m]: the hysteresis band ``STICK_BAND``, slip nodes at rest on the cone, slip
 reversing -> stick, stick beyond the band -> slip); a node added to the normal set
 sticks, a released one is neither. The bound is updated after every solve, so that it
-converges with the sets and the gaps (the partial-slip blocks of docs/validation_mortar.md:
-50 -> 37 solves in 3 steps, the forces the same to 1e-9); a solve after which the normal
-set, the gaps (within ``pen_tol``) and the stick/slip sets are unchanged counts as an
-outer iteration, and the step is accepted there when the bound changed by at most
+converges with the sets and the gaps (docs/validation_mortar.md); a solve after which
+the normal set, the gaps (within ``pen_tol``) and the stick/slip sets are unchanged
+counts as an outer iteration, and the step is accepted there when the bound changed by at most
 ``BOUND_TOL`` of its largest value and no slip direction by more than
 ``DIRECTION_TOL``. The loop runs at most ``max_active_set_iterations +
 MAX_OUTER_ITERATIONS`` solves, then one ``RunFailure`` that says so. (The normal set's
@@ -435,7 +434,8 @@ class MortarFriction:
             change = max(change, float(np.abs(g - a["g"]).max()))
             scale = max(scale, float(g.max()))
             a["g"] = g
-            a["last_dd"][:] = np.inf
+            if outer:  # a settled set's new bound: the directions' changes start afresh
+                a["last_dd"][:] = np.inf
         self.change, self.scale = change, scale
         return change <= BOUND_TOL * scale and self.d_change <= DIRECTION_TOL
 
