@@ -176,3 +176,36 @@ def test_solver_refuses_free_rigid_motion_in_nodal_frames():
     assert err.value.rank == 3
     assert str(err.value) == (f"the system is singular: rigid-body motion possible ({top.size} "
                               "constrained DOFs remove only 3 of the 6 rigid-body modes)")
+
+
+class _Recorder(SuperLUSolver):
+    """A direct backend that keeps the hints it was given."""
+
+    name = "recorder"
+
+    def factor(self, A, hints=None):
+        self.hints = hints
+        super().factor(A, hints)
+
+
+@pytest.mark.parametrize("rotated", [False, True])
+def test_near_null_rows_are_the_rows_of_the_whole(rotated):
+    points, cells, R, Kr, fixed, vals = _rotated_problem()
+    if not rotated:
+        Kr, R = StiffnessAssembler(cells, len(points)).assemble(points, MAT), None
+    s = DirichletSolver(points, "recorder")
+    s.backend = _Recorder()
+    s.solve(Kr, fixed, vals, hints=SolverHints(nodal_frames=R))
+    hints = s.backend.hints
+    whole = hints.near_null_space()
+    rows = np.random.default_rng(2).permutation(whole.shape[0])[: whole.shape[0] // 3]
+    for r in (rows, np.arange(whole.shape[0])):
+        assert hints.near_null_rows(r).tobytes() == whole[r].tobytes()
+
+
+def test_rigid_body_modes_of_some_nodes_are_those_rows():
+    points = np.random.default_rng(4).normal(size=(300, 3)) * 0.02 + [0.1, -0.3, 2.0]
+    nodes = np.array([7, 3, 299, 0, 150])
+    dofs = (3 * nodes[:, None] + np.arange(3)).ravel()
+    assert (rigid_body_modes(points, nodes).tobytes()
+            == rigid_body_modes(points)[dofs].tobytes())

@@ -68,14 +68,24 @@ _BLAS_CONTROLLER = None
 MIXED_PRECISION_MIN_NNZ = 5_000_000
 
 
-def rigid_body_modes(points: np.ndarray) -> np.ndarray:
+def rigid_body_modes(points: np.ndarray, nodes: np.ndarray | None = None) -> np.ndarray:
     """The six rigid-body displacement fields ``shape=(3n, 6)`` (3 translations, 3 rotations).
 
     Coordinates are centred and scaled to unit size first, so the columns are comparable.
+    ``nodes`` ``(k,)`` int: only the rows of these nodes ``shape=(3k, 6)``, the same bits
+    as those rows of the whole (centred and scaled by all the points).
     """
     x = np.asarray(points, dtype=np.float64)
-    x = x - x.mean(axis=0)
-    scale = np.abs(x).max()
+    centre = x.mean(axis=0)
+    if nodes is None:
+        x = x - centre
+        scale = np.abs(x).max()
+    else:
+        # |x - centre| is largest at a coordinate's extremes (the subtraction rounds
+        # monotonically): the whole's scale without a centred copy of every point
+        scale = max(np.abs(x.min(axis=0) - centre).max(),
+                    np.abs(x.max(axis=0) - centre).max())
+        x = x[np.asarray(nodes, dtype=np.int64)] - centre
     if scale > 0:
         x = x / scale
     n = len(x)

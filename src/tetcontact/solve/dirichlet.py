@@ -199,8 +199,18 @@ class DirichletSolver:
             cut = restrict_coarsening(P, cdofs, free, Bc)
             return None if cut is None else Coarsening(*cut)
 
+        def near_null_rows(rows: np.ndarray) -> np.ndarray | None:
+            # a backend's rows only (a rank's), when the modes are the points' own: the
+            # whole (3n, 6) modes are never built (docs/scaling.md)
+            if hints.near_null_space is not None or self.points is None:
+                B = near_null_space()
+                return None if B is None else B[rows]
+            kept, free_k = padded_dofs(free)
+            dofs = np.flatnonzero(kept)[rows]
+            return _mode_rows(self.points, dofs, frames) * free_k[rows][:, None]
+
         return SolverHints(near_null_space=near_null_space, coarsening=coarsening,
-                           rtol=hints.rtol)
+                           rtol=hints.rtol, near_null_rows=near_null_rows)
 
     def _p1_coarsening(self) -> Coarsening | None:
         """The corner-node interpolation of tet10 ``cells`` with the corner nodes' modes,
@@ -414,6 +424,24 @@ def gmres_on(A: sp.spmatrix, W: sp.spmatrix, b: np.ndarray, backend, x0: np.ndar
 #: GMRES's Krylov space per restart, and restarts (``gmres_on``).
 GMRES_RESTART = 60
 GMRES_MAX_RESTARTS = 20
+
+
+def _mode_rows(points: np.ndarray, dofs: np.ndarray,
+               frames: sp.csr_matrix | None) -> np.ndarray:
+    """Rows ``dofs`` ``(k,)`` of ``rigid_body_modes(points)`` ``(3n, 6)``, rotated by
+    ``frames`` (``frames.T @ modes``) when given: ``(k, 6)``, the same bits as those rows
+    of the whole, from the modes of the nodes the rows need only."""
+    dofs = np.asarray(dofs, dtype=np.int64)
+    if frames is None:
+        nodes, at = np.unique(dofs // 3, return_inverse=True)
+        return rigid_body_modes(points, nodes)[3 * at.ravel() + dofs % 3]
+    if not frames.has_canonical_format:  # (duplicates: summed in SciPy's own order)
+        return np.asarray(frames.T @ rigid_body_modes(points))[dofs]
+    # (R^T M)[d] = R[J, d]^T M[J], J the rows of R with an entry in the columns d: each
+    # entry summed over the same J in the same ascending order as the whole product
+    F = frames[:, dofs]
+    J = np.flatnonzero(np.diff(F.indptr))
+    return np.asarray(F[J].T @ _mode_rows(points, J, None))
 
 
 def _modes_on_kept(modes: np.ndarray, free: np.ndarray) -> np.ndarray:

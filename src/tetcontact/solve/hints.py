@@ -65,12 +65,17 @@ class SolverHints:
             check with it.
         rtol: Relative residual of iterative backends for this solve (None: the
             backend's own).
+        near_null_rows: A callable ``rows -> near_null_space[rows]`` ``shape=(len(rows),
+            k)`` (or None): the rows a backend needs of the near-null space, built
+            without the whole (the PETSc backend asks for its rank's rows). Set by
+            ``DirichletSolver`` on the hints it hands to a backend.
     """
 
     near_null_space: np.ndarray | Callable[[], np.ndarray | None] | None = None
     coarsening: Coarsening | Callable[[], Coarsening | None] | None = None
     nodal_frames: sp.spmatrix | np.ndarray | None = None
     rtol: float | None = None
+    near_null_rows: Callable[[np.ndarray], np.ndarray | None] | None = None
 
 
 def resolve(value):

@@ -363,16 +363,23 @@ class PetscSolver:
         PETSc = _petsc()
         hints = hints or SolverHints()
         rows = self._rows
-        B = resolve(hints.near_null_space)
-        if B is not None:
-            if B.shape[0] != N:
+        if hints.near_null_rows is not None:  # this rank's rows only
+            Bl = hints.near_null_rows(rows)
+        else:
+            B = resolve(hints.near_null_space)
+            if B is not None and B.shape[0] != N:
                 raise InputError(f"near-null space has {B.shape[0]} rows, matrix has {N}")
-            Q = self._orthonormal(np.asarray(B, dtype=np.float64)[rows])
+            Bl = None if B is None else np.asarray(B, dtype=np.float64)[rows]
+            del B
+        if Bl is not None:
+            Q = self._orthonormal(np.asarray(Bl, dtype=np.float64))
+            del Bl
             vecs = []
             for col in Q.T:
                 v = M.createVecRight()
-                v.setArray(col)
+                v.setArray(col)  # (copied into the Vec)
                 vecs.append(v)
+            del Q, col
             M.setNearNullSpace(PETSc.NullSpace().create(vectors=vecs, comm=self.comm))
         ksp = PETSc.KSP().create(comm=self.comm)
         ksp.setOperators(M)
