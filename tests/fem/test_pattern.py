@@ -153,3 +153,28 @@ def test_scatter_map_dropped_after_first_assembly_and_rebuilt_exactly(name, p, c
     K2 = asm.assemble(p * 1.01, MAT)
     K2b = StiffnessAssembler(c, len(p)).assemble(p * 1.01, MAT)
     assert K2.data.tobytes() == K2b.data.tobytes() and K1.nnz == K2.nnz
+
+
+def test_matrices_share_the_pattern_read_only():
+    p, c = box_tets(3, jitter=0.1, seed=2)
+    a = StiffnessAssembler(c, len(p))
+    K1 = a.assemble(p, MAT)
+    K2 = a.assemble(p * 1.01, MAT)
+    for K in (K1, K2):  # no copy of the pattern per matrix
+        assert np.shares_memory(K.indices, a.indices)
+        assert np.shares_memory(K.indptr, a.indptr)
+        assert not K.indices.flags.writeable and not K.indptr.flags.writeable
+        assert K.data.flags.writeable and not np.shares_memory(K1.data, K2.data)
+    ref = sp.csr_matrix((K1.data.copy(), K1.indices.copy(), K1.indptr.copy()), shape=K1.shape)
+    # a change of the pattern in place fails loudly instead of changing every matrix
+    K1.data[:5] = 0.0
+    with pytest.raises(ValueError):
+        K1.eliminate_zeros()
+    with pytest.raises(ValueError):
+        K1.indices[0] = 1
+    assert np.array_equal(K2.indices, ref.indices) and np.array_equal(K2.indptr, ref.indptr)
+    # what leaves the pattern as it is still works on the shared arrays
+    K2.sort_indices()
+    K2.sum_duplicates()
+    K2.setdiag(1.0)
+    assert np.array_equal((K2 + K2).toarray(), 2.0 * K2.toarray())

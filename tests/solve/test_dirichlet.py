@@ -190,7 +190,8 @@ def test_a_pattern_changed_in_place_is_not_taken_for_the_kept_one():
     import scipy.sparse as sp
 
     points, cells = box_tets(4, upper=(0.1, 0.1, 0.1), jitter=0.2)
-    K = StiffnessAssembler(cells, len(points)).assemble(points, MAT).tocsr()
+    K = StiffnessAssembler(cells, len(points)).assemble(points, MAT).copy()
+    # (a copy: an assembler's matrices share its read-only pattern arrays)
     bottom = np.flatnonzero(points[:, 2] < 1e-9)
     top = np.flatnonzero(points[:, 2] > 0.1 - 1e-9)
     fixed = np.concatenate([(3 * bottom[:, None] + np.arange(3)).ravel(), 3 * top + 2])

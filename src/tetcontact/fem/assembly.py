@@ -181,6 +181,11 @@ class StiffnessAssembler:
                 indices[dest] = col3 + j
                 from_lower = (lower | diag) if i > j else lower
                 full_to_upper[dest] = np.where(from_lower, tbase + j * tstride + i, dest)
+        # the matrices made share the pattern's arrays (a rank's K holds no copy: 94 B per
+        # own tet4, docs/scaling.md): read-only, so that a change in place (SciPy's
+        # sort_indices, eliminate_zeros, ...) fails instead of changing every K
+        indices.flags.writeable = False
+        self.indptr.flags.writeable = False
         self.indices = indices
         self.full_to_upper = full_to_upper
         del indices, col3, lower, diag, tbase, tstride, dest, from_lower
@@ -268,11 +273,14 @@ class StiffnessAssembler:
 
     def symmetric_csr(self, half: np.ndarray) -> sp.csr_matrix:
         """The full symmetric CSR matrix ``(3n, 3n)`` of the summed upper entries
-        ``half (n_upper,)`` (one value per upper slot of the pattern)."""
+        ``half (n_upper,)`` (one value per upper slot of the pattern).
+
+        Its ``indices`` and ``indptr`` are the assembler's own arrays, read-only (every
+        matrix of this assembler shares them): what changes a pattern in place
+        (``sort_indices`` on unsorted indices, ``eliminate_zeros``, ``prune``,
+        ``K.indices[...] = ...``) raises ``ValueError``; its ``data`` is its own."""
         data = half[self.full_to_upper]
-        K = sp.csr_matrix(
-            (data, self.indices.copy(), self.indptr.copy()), shape=(self.n_dofs, self.n_dofs)
-        )
+        K = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n_dofs, self.n_dofs))
         K.has_canonical_format = True
         return K
 

@@ -207,8 +207,8 @@ class FrameRotation:
     def _blocks(self, K: sp.csr_matrix) -> tuple[np.ndarray, ...]:
         """K's node blocks (``node_blocks``) and, per block row, its blocks in
         ascending block column (``tobsr`` puts a block first met in a lower row of a
-        node last), kept while K's pattern is (``PatternKey``: the assemblers hand out
-        copies of their pattern's arrays)."""
+        node last), kept while K's pattern is (``PatternKey``: K's arrays may be the same
+        read-only arrays for every K of an assembler, or new ones)."""
         cached = self._layout
         if cached is not None and cached[0].matches(K):
             return cached[1]
