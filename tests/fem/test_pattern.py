@@ -178,3 +178,19 @@ def test_matrices_share_the_pattern_read_only():
     K2.sum_duplicates()
     K2.setdiag(1.0)
     assert np.array_equal((K2 + K2).toarray(), 2.0 * K2.toarray())
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_int32_cells_are_kept_and_assemble_the_same_bits(order):
+    p, c = box_tets(3, jitter=0.1, seed=5)
+    if order == 2:
+        p, c = add_midedge_nodes(p, c)
+    c32 = c.astype(np.int32)
+    a64, a32 = StiffnessAssembler(c, len(p)), StiffnessAssembler(c32, len(p))
+    assert a32.cells is c32 and a64.cells.dtype == np.int64
+    K64, K32 = a64.assemble(p, MAT), a32.assemble(p, MAT)
+    assert K32.data.tobytes() == K64.data.tobytes()
+    assert np.array_equal(K32.indices, K64.indices) and np.array_equal(K32.indptr, K64.indptr)
+    Ke = a64.element_matrices(p, MAT)
+    assert a32.element_matrices(p, MAT).tobytes() == Ke.tobytes()
+    assert a32.assemble_elements(Ke).data.tobytes() == a64.assemble_elements(Ke).data.tobytes()

@@ -112,7 +112,10 @@ class StiffnessAssembler:
     """Assembles the linear-elastic stiffness K ``(3n, 3n)`` of a fixed connectivity.
 
     Args:
-        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int (Gmsh tet10 order).
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int (Gmsh tet10 order): kept
+            as given when int32 or int64 (a caller's array, not copied), any other integer
+            type as int64. A distributed run's rank passes its own cells as int32 (half
+            the bytes of its copy; the kernels take either).
         n_points: Number of mesh nodes n (nodes unused by cells get empty rows).
         element: The element of ``cells`` (default ``element_for_cells(cells)``); another
             element of the same node count chooses another kernel or layout (a test runs
@@ -136,7 +139,8 @@ class StiffnessAssembler:
             raise InputError(f"cells of shape {cells.shape} are no {self.element.name} cells "
                              f"({self.element.n_nodes} nodes each)")
         self.entry_major = self.element.scatter_layout == "entry_major"
-        cells = cells.astype(np.int64, copy=False)
+        if cells.dtype != np.int32:
+            cells = cells.astype(np.int64, copy=False)
         if cells.size and (cells.min() < 0 or cells.max() >= n_points):
             raise InputError(
                 f"cells reference node {int(cells.max())} or {int(cells.min())} "

@@ -51,7 +51,6 @@ from tetcontact.stepping.common import (
     contact_area,
     count_substeps,
     mean_edge_length,
-    own_cells,
     own_max_strain,
     project_nodes,
 )
@@ -134,7 +133,9 @@ class PaperStepper:
         self.n = mesh.n_points
         # a distributed run: K of this rank's elements only (its part of the sum)
         self.share = context.share
-        own = mesh.cells if self.share is None else mesh.cells[self.share.elements]
+        # (the rank's own copy of its cells as int32: node numbers fit)
+        own = mesh.cells if self.share is None else mesh.cells[self.share.elements].astype(
+            np.int32 if mesh.n_points <= np.iinfo(np.int32).max else np.int64)
         self.assembler = StiffnessAssembler(own, mesh.n_points)
         self.solver = DirichletSolver(mesh.points, solver, cells=mesh.cells, share=self.share)
         # penetration tolerance: 1e-6 of the element size (issue contract)
@@ -394,7 +395,7 @@ class PaperStepper:
         diag = K.diagonal() if self.share is None else self.share.sum(K.diagonal())
         self._residual = max(self._residual, equilibrium_residual(
             dR, np.zeros_like(dR), dofs, force_floor(diag, du)))
-        strain = element_strains(x, own_cells(self.share, self.source.mesh.cells), du)
+        strain = element_strains(x, self.assembler.cells, du)  # (the own cells)
         self.stress += element_stresses(strain, self.material)
         # 6. update
         self.x = y
