@@ -112,7 +112,10 @@ class StiffnessAssembler:
     """Assembles the linear-elastic stiffness K ``(3n, 3n)`` of a fixed connectivity.
 
     Args:
-        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int (Gmsh tet10 order).
+        cells: Tetrahedra ``shape=(m, 4)`` or ``(m, 10)`` int (Gmsh tet10 order): kept
+            as given when int32 or int64 (a caller's array, not copied), any other integer
+            type as int64. A distributed run's rank passes its own cells as int32 (half
+            the bytes of its copy; the kernels take either).
         n_points: Number of mesh nodes n (nodes unused by cells get empty rows).
         element: The element of ``cells`` (default ``element_for_cells(cells)``); another
             element of the same node count chooses another kernel or layout (a test runs
@@ -136,7 +139,8 @@ class StiffnessAssembler:
             raise InputError(f"cells of shape {cells.shape} are no {self.element.name} cells "
                              f"({self.element.n_nodes} nodes each)")
         self.entry_major = self.element.scatter_layout == "entry_major"
-        cells = cells.astype(np.int64, copy=False)
+        if cells.dtype != np.int32:
+            cells = cells.astype(np.int64, copy=False)
         if cells.size and (cells.min() < 0 or cells.max() >= n_points):
             raise InputError(
                 f"cells reference node {int(cells.max())} or {int(cells.min())} "
@@ -181,6 +185,11 @@ class StiffnessAssembler:
                 indices[dest] = col3 + j
                 from_lower = (lower | diag) if i > j else lower
                 full_to_upper[dest] = np.where(from_lower, tbase + j * tstride + i, dest)
+        # the matrices made share the pattern's arrays (a rank's K holds no copy: 94 B per
+        # own tet4, docs/scaling.md): read-only, so that a change in place (SciPy's
+        # sort_indices, eliminate_zeros, ...) fails instead of changing every K
+        indices.flags.writeable = False
+        self.indptr.flags.writeable = False
         self.indices = indices
         self.full_to_upper = full_to_upper
         del indices, col3, lower, diag, tbase, tstride, dest, from_lower
@@ -268,11 +277,14 @@ class StiffnessAssembler:
 
     def symmetric_csr(self, half: np.ndarray) -> sp.csr_matrix:
         """The full symmetric CSR matrix ``(3n, 3n)`` of the summed upper entries
-        ``half (n_upper,)`` (one value per upper slot of the pattern)."""
+        ``half (n_upper,)`` (one value per upper slot of the pattern).
+
+        Its ``indices`` and ``indptr`` are the assembler's own arrays, read-only (every
+        matrix of this assembler shares them): what changes a pattern in place
+        (``sort_indices`` on unsorted indices, ``eliminate_zeros``, ``prune``,
+        ``K.indices[...] = ...``) raises ``ValueError``; its ``data`` is its own."""
         data = half[self.full_to_upper]
-        K = sp.csr_matrix(
-            (data, self.indices.copy(), self.indptr.copy()), shape=(self.n_dofs, self.n_dofs)
-        )
+        K = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n_dofs, self.n_dofs))
         K.has_canonical_format = True
         return K
 
