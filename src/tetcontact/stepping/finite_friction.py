@@ -139,7 +139,6 @@ class SubstepFriction:
         self.changed = False
         self.d_change = 0.0
         self.ftol = 0.0
-        self.mu = st.mu
         self.bound_change = self.bound_scale = 0.0  # the bound's last change, its largest [N]
         # the ping-pong guard over the sub-step (stepping/active_set.py's MAX_FLIPS)
         self.flips = np.zeros(n, dtype=np.int64)
@@ -244,8 +243,9 @@ class SubstepFriction:
             self.damp[:] = 1.0
             # the slip bound from the solve's normal forces: it converges with Newton's
             # iterates instead of in a fixed point around whole Newton solves (module text)
-            bound = np.zeros(self.n)
-            bound[nodes] = self.mu * np.maximum(lam[nodes], 0.0)
+            on = np.zeros(self.n, dtype=bool)
+            on[nodes] = True
+            bound = slip_bound(on, lam, self.st.mu)
             self.bound_change = float(np.abs(bound - self.bound).max())
             self.bound_scale = float(bound.max())
             self.bound = bound
