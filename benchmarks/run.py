@@ -106,6 +106,8 @@ def _run_cli(text: str, name: str) -> dict:
            "steps": summary.get("steps_completed"), "status": summary.get("status"),
            "per_step": wall / max(summary.get("steps_completed") or 1, 1),
            "contact_iterations": summary.get("contact_iterations"),
+           # the mortar path's total of its active-set iterations (its summary.json key)
+           "active_set_iterations": summary.get("active_set_iterations"),
            "outer_iterations": (summary.get("friction") or {}).get("outer_iterations"),
            "final_force": summary.get("final_force")}
     control = summary.get("step_control")
