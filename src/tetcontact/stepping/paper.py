@@ -51,6 +51,7 @@ from tetcontact.stepping.common import (
     contact_area,
     count_substeps,
     mean_edge_length,
+    own_cells,
     own_max_strain,
     project_nodes,
 )
@@ -133,9 +134,9 @@ class PaperStepper:
         self.n = mesh.n_points
         # a distributed run: K of this rank's elements only (its part of the sum)
         self.share = context.share
-        # (the rank's own copy of its cells as int32: node numbers fit)
-        own = mesh.cells if self.share is None else mesh.cells[self.share.elements].astype(
-            np.int32 if mesh.n_points <= np.iinfo(np.int32).max else np.int64)
+        own = own_cells(self.share, mesh.cells)
+        if self.share is not None and mesh.n_points <= np.iinfo(np.int32).max:
+            own = own.astype(np.int32)  # the rank's own copy at half the bytes
         self.assembler = StiffnessAssembler(own, mesh.n_points)
         self.solver = DirichletSolver(mesh.points, solver, cells=mesh.cells, share=self.share)
         # penetration tolerance: 1e-6 of the element size (issue contract)
