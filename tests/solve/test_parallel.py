@@ -89,6 +89,26 @@ def test_pcg_solves_and_counts_like_scipy():
     assert r1[0].tobytes() == r2[0].tobytes() and r1[2] == r2[2]
 
 
+def test_pcg_keeps_a_good_warm_start_and_drops_a_bad_one():
+    A = _spd_bsr(200, 3, seed=7).tocsr()
+    x_true = np.random.default_rng(8).standard_normal(A.shape[0])
+    b = A @ x_true
+    d = 1.0 / A.diagonal()
+    M = lambda r: d * r  # noqa: E731
+    cold = pcg(ParallelMatrix(A), b, None, M, 1e-10, 1000)
+    # near the answer: kept, and CG needs fewer iterations than from zero
+    near = x_true + 1e-6 * np.random.default_rng(9).standard_normal(x_true.size)
+    assert parallel.warm_start_helps(b, b - A @ near)
+    warm = pcg(ParallelMatrix(A), b, near, M, 1e-10, 1000)
+    assert warm[1] == 0 and warm[2] < cold[2]
+    # a previous Newton correction, 10^4 times this one: worse than zero, so CG starts
+    # from zero, the same bits as no warm start at all
+    big = 1e4 * np.random.default_rng(10).standard_normal(x_true.size)
+    assert not parallel.warm_start_helps(b, b - A @ big)
+    dropped = pcg(ParallelMatrix(A), b, big, M, 1e-10, 1000)
+    assert dropped[0].tobytes() == cold[0].tobytes() and dropped[2] == cold[2]
+
+
 def test_pcg_reports_a_breakdown():
     A = sp.diags([1.0, -1.0, 2.0]).tocsr()  # indefinite
     x, info, _ = pcg(ParallelMatrix(A), np.array([0.0, 1.0, 0.0]), None, lambda r: r.copy(),

@@ -315,7 +315,11 @@ class AMGSolver:
             x, info, count[0] = pcg(self._A_par, b, x0, M.apply, self._rtol, self.maxiter)
             r = self._A_par.residual(b, x)
             res = np.sqrt(dot(r, r)) / bnorm
-        else:
+        else:  # pragma: no cover - without Numba
+            from tetcontact.solve.parallel import warm_start_helps
+
+            if x0 is not None and not warm_start_helps(b, b - A @ x0):
+                x0 = None
             x, info = spla.cg(A, b, x0=x0, rtol=self._rtol, atol=0.0, maxiter=self.maxiter,
                               M=M, callback=callback)
             res = np.linalg.norm(b - A @ x) / bnorm

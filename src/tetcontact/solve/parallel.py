@@ -25,7 +25,7 @@ from collections.abc import Callable
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["HAVE_NUMBA", "CHUNK", "ParallelMatrix", "dot", "pcg"]
+__all__ = ["HAVE_NUMBA", "CHUNK", "ParallelMatrix", "dot", "pcg", "warm_start_helps"]
 
 try:  # pragma: no cover - the import itself is what is tested
     import numba
@@ -222,6 +222,15 @@ class ParallelMatrix:
         return y
 
 
+def warm_start_helps(b: np.ndarray, r0: np.ndarray) -> bool:
+    """Whether CG should start from a warm start ``x0`` rather than from zero: its residual
+    ``r0 = b - A x0`` is smaller than the zero start's, ``b`` (``(n,)`` each; the PETSc
+    backend's test too). A Newton correction warm-started from the previous correction
+    fails it: that one is larger by the convergence factor (``||r0||`` up to 10^4
+    ``||b||``), and CG would first have to undo it."""
+    return dot(r0, r0) < dot(b, b)
+
+
 def pcg(A: ParallelMatrix, b: np.ndarray, x0: np.ndarray | None,
         M: Callable[[np.ndarray], np.ndarray], rtol: float,
         maxiter: int) -> tuple[np.ndarray, int, int]:
@@ -230,14 +239,18 @@ def pcg(A: ParallelMatrix, b: np.ndarray, x0: np.ndarray | None,
     ``info``: 0 converged (``||r|| < rtol ||b||`` on the updated residual), 1 the iteration
     limit, -1 a breakdown (``p . A p`` not positive or not finite: ``A`` or ``M`` is not
     positive definite). ``M(r)`` returns the preconditioned residual (a new array).
+    ``x0`` is the start only where it beats zero (``warm_start_helps``).
     """
     b = np.ascontiguousarray(b, dtype=np.float64)
-    if x0 is None:
-        x = np.zeros_like(b)
-        r = b.copy()
-    else:
+    x = r = None
+    if x0 is not None:
         x = np.array(x0, dtype=np.float64, copy=True).ravel()
         r = A.residual(b, x)
+        if not warm_start_helps(b, r):
+            x = r = None
+    if x is None:
+        x = np.zeros_like(b)
+        r = b.copy()
     tol2 = (rtol * np.sqrt(dot(b, b))) ** 2
     rr = dot(r, r)
     p = None

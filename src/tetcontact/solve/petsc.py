@@ -463,9 +463,9 @@ class PetscSolver:
         one, whose right-hand side (the out-of-balance force) is orders of magnitude
         smaller. From such a start PETSc's KSP stops at iteration 0 with
         ``KSP_DIVERGED_DTOL`` (its residual above 1e5 ||b||, the default ``divtol``
-        relative to ||b|| for a nonzero guess); tetcontact's AMG, which has no such test,
-        iterates from it. Starting from zero instead gives the same solution to the same
-        tolerance, in fewer iterations.
+        relative to ||b|| for a nonzero guess); tetcontact's AMG applies the same test
+        (``solve.parallel.warm_start_helps``). Starting from zero instead gives the same
+        solution to the same tolerance, in fewer iterations.
         """
         rv = bv.duplicate()
         self._mat.mult(xv, rv)
