@@ -30,10 +30,10 @@ if HAVE_NUMBA:
     from numba import prange
 
     @numba.njit(parallel=True, cache=True, nogil=True)
-    def _tangent_kernel(grads, w, A, rows, cols, scatter, entry_major,
+    def _tangent_kernel(grads, w, A, t_row, t_col, scatter, entry_major,
                         n_upper):  # pragma: no cover - compiled
         m, nq, nn, _ = grads.shape
-        ne = rows.shape[0]
+        ne = t_row.shape[0]
         half = np.zeros(n_upper)
         loc = np.zeros((min(m, CHUNK), ne))
         for e0 in range(0, m, CHUNK):
@@ -42,27 +42,24 @@ if HAVE_NUMBA:
             for e in prange(e0, e1):
                 le = loc[e - e0]
                 le[:] = 0.0
-                T = np.empty((nn, 3, 3, 3))  # T[a, i, k, L] = w sum_J g[a, J] A[i, J, k, L]
+                # T[a, i, k, L] = w sum_J g[a, J] A[i, J, k, L], flat
+                T = np.empty(nn * 27)
                 for q in range(nq):
                     wq = w[e, q]
+                    g = grads[e, q]
+                    Aq = A[e, q]
                     for a in range(nn):
                         for i in range(3):
                             for k in range(3):
                                 for L in range(3):
                                     s = 0.0
                                     for J in range(3):
-                                        s += grads[e, q, a, J] * A[e, q, i, J, k, L]
-                                    T[a, i, k, L] = wq * s
+                                        s += g[a, J] * Aq[i, J, k, L]
+                                    T[((a * 3 + i) * 3 + k) * 3 + L] = wq * s
                     for t in range(ne):
-                        r = rows[t]
-                        c = cols[t]
-                        a = r // 3
-                        i = r - 3 * a
-                        b = c // 3
-                        k = c - 3 * b
-                        le[t] += (T[a, i, k, 0] * grads[e, q, b, 0]
-                                  + T[a, i, k, 1] * grads[e, q, b, 1]
-                                  + T[a, i, k, 2] * grads[e, q, b, 2])
+                        o = t_row[t]
+                        b = t_col[t]
+                        le[t] += T[o] * g[b, 0] + T[o + 1] * g[b, 1] + T[o + 2] * g[b, 2]
             # their sums into the slots in element order (the bits of one sequential pass)
             for e in range(e0, e1):
                 le = loc[e - e0]
@@ -114,9 +111,13 @@ def tangent_upper_sum(grads: np.ndarray, w: np.ndarray, A: np.ndarray, rows: np.
         entry_major: Layout of ``scatter`` (``Element.scatter_layout``).
         n_upper: Number of upper slots of the pattern.
     """
+    rows = np.asarray(rows, dtype=np.int64)
+    cols = np.asarray(cols, dtype=np.int64)
+    # each entry's offset of T[a, i, k, :] (row DOF 3 a + i, column DOF 3 b + k) and its
+    # column node b: the kernel's inner loop reads them instead of dividing per entry
+    t_row = np.ascontiguousarray(9 * rows + 3 * (cols % 3))
+    t_col = np.ascontiguousarray(cols // 3)
     return _tangent_kernel(np.ascontiguousarray(grads, dtype=np.float64),
                            np.ascontiguousarray(w, dtype=np.float64),
                            np.ascontiguousarray(A, dtype=np.float64),
-                           np.ascontiguousarray(rows, dtype=np.int64),
-                           np.ascontiguousarray(cols, dtype=np.int64), scatter,
-                           bool(entry_major), int(n_upper))
+                           t_row, t_col, scatter, bool(entry_major), int(n_upper))
