@@ -84,3 +84,28 @@ def test_deformation_gradients_sum_the_nodes_in_order(order):
             assert np.array_equal(F.view(np.int64), ref.view(np.int64))
     finally:
         numba.set_num_threads(threads)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_compiled_internal_force_is_the_weak_form_at_any_thread_count(order):
+    """f_int from the compiled element forces: the NumPy contraction of P, the weights and
+    the gradients to round-off, the same bits at one and at every thread count."""
+    import numba
+
+    p, c = _mesh(order)
+    tl = TotalLagrangian(p, c, MAT)
+    u = 1e-4 * np.random.default_rng(3).standard_normal(p.size)
+    P = MAT.stress(tl.deformation_gradients(u))
+    fe = np.einsum("mqij,mqaj->mai", P * tl.weights[:, :, None, None], tl.grads)
+    ref = np.bincount(tl.dofs.ravel(), weights=fe.reshape(-1), minlength=tl.n_dofs)
+    threads = numba.get_num_threads()
+    out = []
+    try:
+        for n in sorted({1, threads}):
+            numba.set_num_threads(n)
+            out.append(tl.internal_force(u))
+    finally:
+        numba.set_num_threads(threads)
+    assert abs(out[0] - ref).max() <= 1e-14 * abs(ref).max()
+    assert all(f.tobytes() == out[0].tobytes() for f in out)
+    assert np.allclose(out[0], assemble_internal_force(p, c, u, MAT), rtol=0, atol=1e-12 * abs(ref).max())

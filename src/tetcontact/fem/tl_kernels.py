@@ -19,7 +19,7 @@ import numpy as np
 
 from tetcontact.fem.kernels import HAVE_NUMBA
 
-__all__ = ["HAVE_NUMBA", "tangent_upper_sum", "deformation_gradients"]
+__all__ = ["HAVE_NUMBA", "tangent_upper_sum", "deformation_gradients", "element_forces"]
 
 #: Elements whose entries are formed in parallel before they are summed in element order
 #: (bounds the entries held: 8192 x 78 doubles for tet4, x 465 for tet10).
@@ -85,6 +85,33 @@ if HAVE_NUMBA:
                             s += u[3 * cells[e, a] + i] * grads[e, q, a, j]
                         F[e, q, i, j] = s + (1.0 if i == j else 0.0)
         return F
+
+
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def _element_forces(P, w, grads):  # pragma: no cover - compiled
+        m, nq, nn, _ = grads.shape
+        fe = np.empty((m, nn, 3))
+        for e in prange(m):
+            for a in range(nn):
+                for i in range(3):
+                    s = 0.0
+                    for q in range(nq):
+                        t = 0.0
+                        for j in range(3):
+                            t += P[e, q, i, j] * grads[e, q, a, j]
+                        s += w[e, q] * t
+                    fe[e, a, i] = s
+        return fe
+
+
+def element_forces(P: np.ndarray, w: np.ndarray, grads: np.ndarray) -> np.ndarray:
+    """Element internal forces f_e[a, i] = sum_q w_q sum_J P_iJ dN_a/dX_J [N] ``(m, nn, 3)``
+    from first Piola-Kirchhoff stresses ``P`` [Pa] ``(m, q, 3, 3)``, weights ``w`` (det J
+    times the rule's) [m^3] ``(m, q)`` and reference gradients [1/m] ``(m, q, nn, 3)``;
+    element-parallel, each entry's sums in one order (the same bits for any thread count)."""
+    return _element_forces(np.ascontiguousarray(P, dtype=np.float64),
+                           np.ascontiguousarray(w, dtype=np.float64),
+                           np.ascontiguousarray(grads, dtype=np.float64))
 
 
 def deformation_gradients(u: np.ndarray, cells: np.ndarray, grads: np.ndarray) -> np.ndarray:

@@ -167,7 +167,10 @@ class TotalLagrangian:
         """
         F = self.deformation_gradients(u)
         P = self._stress(F)
-        fe = np.einsum("mqij,mqaj->mai", P * self.weights[:, :, None, None], self.grads)
+        if tl_kernels.HAVE_NUMBA:
+            fe = tl_kernels.element_forces(P, self.weights, self.grads)
+        else:  # pragma: no cover - Numba is a dependency
+            fe = np.einsum("mqij,mqaj->mai", P * self.weights[:, :, None, None], self.grads)
         return np.bincount(self.dofs.ravel(), weights=fe.reshape(-1), minlength=self.n_dofs)
 
     def tangent(self, u: np.ndarray, isothermal: bool = False) -> sp.csr_matrix:
