@@ -260,6 +260,8 @@ class AMGSolver:
             # pyamg estimates spectral radii from vectors of the legacy global generator:
             # seed it for the build (and restore the caller's state) so that the same
             # matrix always gives the same hierarchy, bit for bit
+            from tetcontact.solve.hierarchy import COARSE_SOLVER
+
             saved = np.random.get_state()  # noqa: NPY002
             np.random.seed(0)  # noqa: NPY002
             try:
@@ -270,7 +272,7 @@ class AMGSolver:
                     smooth=self.smooth,
                     improve_candidates=None,
                     max_coarse=self.max_coarse,
-                    coarse_solver="splu",
+                    coarse_solver=COARSE_SOLVER,
                     **kw,
                 )
             finally:

@@ -20,7 +20,14 @@ import scipy.sparse as sp
 
 from tetcontact.elements import element_for_cells
 
-__all__ = ["smoothed_aggregation", "spectral_radius_dinv_a", "p1_interpolation",
+#: The coarsest level's direct solve: SuperLU in its symmetric mode (the coarse operators
+#: are Galerkin products of SPD matrices), the MMD ordering of A^T + A and the diagonal
+#: as pivot; pyamg's default (COLAMD, partial pivoting) factors with 30 % more fill
+#: (docs/performance.md, "The coarse solve").
+COARSE_SOLVER = ("splu", {"permc_spec": "MMD_AT_PLUS_A", "diag_pivot_thresh": 0.0,
+                          "options": {"SymmetricMode": True}})
+
+__all__ = ["COARSE_SOLVER", "smoothed_aggregation", "spectral_radius_dinv_a", "p1_interpolation",
            "p1_dof_interpolation", "with_p_coarsening"]
 
 
@@ -53,7 +60,7 @@ def spectral_radius_dinv_a(A: sp.spmatrix, dinv: np.ndarray, steps: int = 15) ->
 
 def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
                          max_levels: int = 10, presmoother=None, postsmoother=None):
-    """A pyamg ``MultilevelSolver`` (coarse grid solved by ``splu``) for SPD ``A``.
+    """A pyamg ``MultilevelSolver`` (coarse grid solved by ``COARSE_SOLVER``) for SPD ``A``.
 
     Args:
         A: CSR or BSR (square blocks: aggregation on block rows, e.g. nodes).
@@ -99,7 +106,7 @@ def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
         A.symmetry = "symmetric"
         levels.append(MultilevelSolver.Level())
         levels[-1].A, levels[-1].B = A, B
-    ml = MultilevelSolver(levels, coarse_solver="splu")
+    ml = MultilevelSolver(levels, coarse_solver=COARSE_SOLVER)
     change_smoothers(ml, presmoother or ("block_gauss_seidel", {"sweep": "symmetric"}),
                      postsmoother or ("block_gauss_seidel", {"sweep": "symmetric"}))
     return ml
@@ -160,7 +167,7 @@ def with_p_coarsening(A: sp.bsr_matrix, P: sp.spmatrix, B_coarse: np.ndarray,
     sub = smoothed_aggregation(Ac, B_coarse, max_coarse)
     top = MultilevelSolver.Level()
     top.A, top.P, top.R = A, P, R
-    ml = MultilevelSolver([top] + list(sub.levels), coarse_solver="splu")
+    ml = MultilevelSolver([top] + list(sub.levels), coarse_solver=COARSE_SOLVER)
     change_smoothers(ml, presmoother or ("block_gauss_seidel", {"sweep": "symmetric"}),
                      postsmoother or ("block_gauss_seidel", {"sweep": "symmetric"}))
     return ml
