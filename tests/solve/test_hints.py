@@ -110,6 +110,44 @@ def test_rotated_coarsening_is_used_for_tet10():
     assert plain.backend.coarsening is None
 
 
+def test_partly_constrained_corners_keep_the_coarse_level_invertible():
+    # the top corner nodes are constrained in their rotated normal DOF: their coarse
+    # DOF is decoupled with its diagonal, not a zero row, so the compiled smoother takes
+    # every level and pyamg's smoothers are never set up
+    from tetcontact.solve.smoothers import HAVE_NUMBA, block_diagonal_inverse
+
+    points, cells, R, Kr, fixed, vals = _rotated_problem(order=2, n=4)
+    s = DirichletSolver(points, "amg", cells=cells, max_coarse=10)
+    res = s.solve(Kr, fixed, vals, hints=SolverHints(nodal_frames=R))
+    ml = s.backend.ml
+    P = ml.levels[0].P.tocsr()
+    free = np.ones(Kr.shape[0], dtype=bool)
+    free[fixed] = False
+    kept, free_k = padded_dofs(free)
+    _, cdofs = p1_dof_interpolation(cells, len(points))
+    fixed_c = np.flatnonzero(~free[cdofs[kept[cdofs]]])  # constrained corner columns
+    assert fixed_c.size
+    col = P[:, fixed_c].tocsc()
+    col.eliminate_zeros()  # (the BSR blocks' fill)
+    fine_row = (np.cumsum(kept) - 1)[cdofs[kept[cdofs]][fixed_c]]  # the DOF's own row
+    assert np.array_equal(col.indptr, np.arange(fixed_c.size + 1))  # one entry each,
+    assert np.array_equal(col.indices, fine_row) and np.all(col.data == 1.0)  # a 1 there
+    A1 = ml.levels[1].A
+    assert block_diagonal_inverse(A1) is not None
+    rows = A1.tocsr()[fixed_c]
+    rows.eliminate_zeros()
+    # each such row of P^T A P holds the fine diagonal of its DOF alone
+    assert np.array_equal(rows.indices, fixed_c) and np.array_equal(rows.indptr,
+                                                                    np.arange(fixed_c.size + 1))
+    assert np.array_equal(rows.data, ml.levels[0].A.diagonal()[fine_row])
+    if HAVE_NUMBA:
+        assert not ml.smoothers_installed
+        assert not hasattr(ml.levels[0], "presmoother")
+    ref = DirichletSolver(points, "superlu").solve(Kr, fixed, vals,
+                                                   hints=SolverHints(nodal_frames=R))
+    np.testing.assert_allclose(res.u, ref.u, rtol=0, atol=1e-8 * np.abs(ref.u).max())
+
+
 def test_rtol_hint_sets_the_iterative_tolerance():
     points, cells, R, Kr, fixed, vals = _rotated_problem()
     # max_coarse=10: a hierarchy of several levels, else the coarse LU solves in one

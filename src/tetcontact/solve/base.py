@@ -235,6 +235,10 @@ class AMGSolver:
             kw = {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
                   "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
         used = None  # the fixed first coarsening of this hierarchy
+        # (with the compiled sweeps, pyamg's smoothers are set up only for a level the
+        # compiled one cannot take: _VCycle)
+        from tetcontact.solve.smoothers import HAVE_NUMBA as COMPILED_SWEEPS
+
         if self.smooth == "jacobi" and coarsening is not None and \
                 A.format == "bsr" and coarsening.interpolation.shape[0] == A.shape[0]:
             # quadratic elements: p-multigrid to the corner nodes, then aggregation
@@ -244,7 +248,8 @@ class AMGSolver:
             used = coarsening
             self.ml = with_p_coarsening(A, P, Bc, self.max_coarse,
                                         presmoother=kw.get("presmoother"),
-                                        postsmoother=kw.get("postsmoother"))
+                                        postsmoother=kw.get("postsmoother"),
+                                        smoothers=not COMPILED_SWEEPS)
         elif self.smooth == "jacobi":
             # pyamg's components with a deterministic spectral-radius estimate
             # (tetcontact.solve.hierarchy): the same method, a cheaper setup
@@ -255,7 +260,8 @@ class AMGSolver:
                 B = np.kron(np.ones((A.shape[0] // bs, 1)), np.eye(bs))
             self.ml = smoothed_aggregation(A, B, self.max_coarse,
                                            presmoother=kw.get("presmoother"),
-                                           postsmoother=kw.get("postsmoother"))
+                                           postsmoother=kw.get("postsmoother"),
+                                           smoothers=not COMPILED_SWEEPS)
         else:
             # pyamg estimates spectral radii from vectors of the legacy global generator:
             # seed it for the build (and restore the caller's state) so that the same
@@ -363,6 +369,7 @@ class _VCycle(spla.LinearOperator):
 
     def __init__(self, ml, smoother: str = "symmetric", dtype: type = np.float64,
                  ordering: str = "natural") -> None:
+        from tetcontact.solve.hierarchy import install_smoothers
         from tetcontact.solve.parallel import ParallelMatrix
         from tetcontact.solve.smoothers import BlockGaussSeidel
 
@@ -380,6 +387,7 @@ class _VCycle(spla.LinearOperator):
         self.ops = []  # per level: (A, R, P, presmooth(x, b), postsmooth(x, b))
         for L, (a, b) in zip(ml.levels[:-1], compiled, strict=True):
             if self.dtype_cycle == np.float64 and not (a.usable and b.usable):
+                install_smoothers(ml)  # (pyamg's, set up only when a level needs them)
                 a, b = ((lambda x, r, L=L: L.presmoother(L.A, x, r)),
                         (lambda x, r, L=L: L.postsmoother(L.A, x, r)))
             # row-parallel products (solve/parallel.py), in the cycle's precision

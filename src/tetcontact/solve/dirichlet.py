@@ -462,8 +462,15 @@ def restrict_coarsening(P: sp.spmatrix, cdofs: np.ndarray, free: np.ndarray,
         modes_c: Near-null space at ``cdofs`` ``(3 k, m)``, in the same frame.
 
     Returns ``(P_kk, B_coarse)``: the rows of the kept DOFs (``padded_dofs``) and the
-    columns of kept corner nodes, rows and columns of constrained DOFs zeroed, as BSR
-    with 3x3 blocks; the modes of those columns, constrained rows zeroed.
+    columns of kept corner nodes, as BSR with 3x3 blocks, rows and columns of
+    constrained DOFs zeroed but for a 1 from each constrained corner DOF's column to its
+    own row; the modes of those columns, constrained rows zeroed.
+
+    That 1 maps the decoupled row of a constrained corner DOF to a decoupled coarse DOF
+    with the same diagonal, so every diagonal block of P^T A P stays invertible and the
+    compiled smoother applies to that level (a zero column left a singular block, for
+    pyamg's pseudo-inverse smoother). The coarse DOF is inert: its residual is zero and
+    the next coarsening's smoothed prolongator has a zero row there.
     """
     kept, free_k = padded_dofs(free)
     ck = kept[cdofs]
@@ -471,8 +478,12 @@ def restrict_coarsening(P: sp.spmatrix, cdofs: np.ndarray, free: np.ndarray,
         return None
     cf = free[cdofs][ck].astype(np.float64)
     Pk = sp.csr_matrix(P)[kept][:, ck]
-    Pk = (sp.diags(free_k.astype(np.float64)) @ Pk @ sp.diags(cf)).tobsr(blocksize=(3, 3))
-    return Pk, np.asarray(modes_c)[ck] * cf[:, None]
+    Pk = sp.diags(free_k.astype(np.float64)) @ Pk @ sp.diags(cf)
+    fixed_c = np.flatnonzero(cf == 0.0)
+    if fixed_c.size:
+        row = (np.cumsum(kept) - 1)[cdofs[ck][fixed_c]]  # their rows in the kept DOFs
+        Pk = Pk + sp.csr_matrix((np.ones(fixed_c.size), (row, fixed_c)), shape=Pk.shape)
+    return Pk.tobsr(blocksize=(3, 3)), np.asarray(modes_c)[ck] * cf[:, None]
 
 
 def padded_dofs(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

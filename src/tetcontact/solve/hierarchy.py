@@ -28,7 +28,10 @@ COARSE_SOLVER = ("splu", {"permc_spec": "MMD_AT_PLUS_A", "diag_pivot_thresh": 0.
                           "options": {"SymmetricMode": True}})
 
 __all__ = ["COARSE_SOLVER", "smoothed_aggregation", "spectral_radius_dinv_a", "p1_interpolation",
-           "p1_dof_interpolation", "with_p_coarsening"]
+           "p1_dof_interpolation", "with_p_coarsening", "install_smoothers"]
+
+#: pyamg's smoother of every level unless the caller names one (pyamg's own default)
+DEFAULT_SMOOTHER = ("block_gauss_seidel", {"sweep": "symmetric"})
 
 
 def spectral_radius_dinv_a(A: sp.spmatrix, dinv: np.ndarray, steps: int = 15) -> float:
@@ -59,7 +62,8 @@ def spectral_radius_dinv_a(A: sp.spmatrix, dinv: np.ndarray, steps: int = 15) ->
 
 
 def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
-                         max_levels: int = 10, presmoother=None, postsmoother=None):
+                         max_levels: int = 10, presmoother=None, postsmoother=None,
+                         smoothers: bool = True):
     """A pyamg ``MultilevelSolver`` (coarse grid solved by ``COARSE_SOLVER``) for SPD ``A``.
 
     Args:
@@ -68,10 +72,12 @@ def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
         max_coarse: Stop coarsening at this many block rows.
         presmoother, postsmoother: pyamg smoother specifications (default symmetric
             block Gauss-Seidel, as pyamg's).
+        smoothers: Set pyamg's smoothers up now; False: only when
+            ``install_smoothers`` is called (a caller with its own compiled sweeps
+            skips pyamg's inverses of every diagonal block).
     """
     from pyamg.aggregation import fit_candidates, standard_aggregation
     from pyamg.multilevel import MultilevelSolver
-    from pyamg.relaxation.smoothing import change_smoothers
     from pyamg.strength import symmetric_strength_of_connection
 
     def blocks(M) -> int:
@@ -107,9 +113,27 @@ def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
         levels.append(MultilevelSolver.Level())
         levels[-1].A, levels[-1].B = A, B
     ml = MultilevelSolver(levels, coarse_solver=COARSE_SOLVER)
-    change_smoothers(ml, presmoother or ("block_gauss_seidel", {"sweep": "symmetric"}),
-                     postsmoother or ("block_gauss_seidel", {"sweep": "symmetric"}))
+    return _with_smoothers(ml, presmoother, postsmoother, smoothers)
+
+
+def _with_smoothers(ml, presmoother, postsmoother, now: bool):
+    """``ml`` with its smoother specifications recorded, installed if ``now``."""
+    ml.smoother_specs = (presmoother or DEFAULT_SMOOTHER, postsmoother or DEFAULT_SMOOTHER)
+    ml.smoothers_installed = False
+    if now:
+        install_smoothers(ml)
     return ml
+
+
+def install_smoothers(ml) -> None:
+    """pyamg's smoothers on every level of a hierarchy of this module, from the
+    specifications it was built with (once; a no-op for one pyamg built itself)."""
+    from pyamg.relaxation.smoothing import change_smoothers
+
+    if getattr(ml, "smoother_specs", None) is None or ml.smoothers_installed:
+        return
+    change_smoothers(ml, *ml.smoother_specs)
+    ml.smoothers_installed = True
 
 
 def p1_interpolation(cells: np.ndarray, n_nodes: int) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -147,15 +171,15 @@ def p1_dof_interpolation(cells: np.ndarray, n_nodes: int) -> tuple[sp.csr_matrix
 
 
 def with_p_coarsening(A: sp.bsr_matrix, P: sp.spmatrix, B_coarse: np.ndarray,
-                      max_coarse: int = 300, presmoother=None, postsmoother=None):
+                      max_coarse: int = 300, presmoother=None, postsmoother=None,
+                      smoothers: bool = True):
     """A hierarchy for quadratic elements: the first coarsening is the fixed
     interpolation ``P`` from the linear (corner-node) field, the rest is
     ``smoothed_aggregation`` of the Galerkin operator P^T A P with the near-null space
     ``B_coarse`` (rigid-body modes of the corner nodes). Smoothed aggregation applied to
     tet10 directly aggregates corner and mid-edge nodes alike and needs several times the
-    CG iterations (docs/performance.md)."""
+    CG iterations (docs/performance.md). ``smoothers``: as ``smoothed_aggregation``'s."""
     from pyamg.multilevel import MultilevelSolver
-    from pyamg.relaxation.smoothing import change_smoothers
 
     P = sp.bsr_matrix(P).tobsr(blocksize=(3, 3)) if P.shape[1] % 3 == 0 else sp.csr_matrix(P)
     R = P.T.tobsr(blocksize=(3, 3)) if P.format == "bsr" else P.T.tocsr()
@@ -164,10 +188,8 @@ def with_p_coarsening(A: sp.bsr_matrix, P: sp.spmatrix, B_coarse: np.ndarray,
     if Ac.format != "bsr":
         Ac = sp.bsr_matrix(Ac).tobsr(blocksize=(3, 3))
     Ac.sort_indices()
-    sub = smoothed_aggregation(Ac, B_coarse, max_coarse)
+    sub = smoothed_aggregation(Ac, B_coarse, max_coarse, smoothers=False)
     top = MultilevelSolver.Level()
     top.A, top.P, top.R = A, P, R
     ml = MultilevelSolver([top] + list(sub.levels), coarse_solver=COARSE_SOLVER)
-    change_smoothers(ml, presmoother or ("block_gauss_seidel", {"sweep": "symmetric"}),
-                     postsmoother or ("block_gauss_seidel", {"sweep": "symmetric"}))
-    return ml
+    return _with_smoothers(ml, presmoother, postsmoother, smoothers)
