@@ -153,3 +153,26 @@ def test_signed_distance_sign_agrees_with_volume_criterion(ball_target):
     assert np.array_equal(proj.signed_distance < 0, inside)
     given = project_to_surface(t, x, inside=inside)
     assert np.array_equal(given.signed_distance, proj.signed_distance)
+
+
+def test_normal_on_a_flat_face_is_its_own_at_every_edge_and_vertex():
+    # A floor's top face, triangulated: points on its inner edges and vertices (zero
+    # distance), and a hair above them, get the face normal. The node normals of a
+    # triangle that reaches the floor's border took in its side faces (a tilt of 2e-2
+    # of a contact node's frame once), and the edge direction x - p a hair above an edge
+    # is the round-off of the point.
+    from tetcontact.mesh.generate import generate_box
+
+    t = RigidTarget(generate_box((-0.01, -0.01, -0.02), (0.04, 0.04, 0.0), size=0.01))
+    top = np.flatnonzero(np.all(np.abs(t.points[t.triangles][:, :, 2]) < 1e-12, axis=1))
+    tri = t.triangles[top]
+    inner = (np.abs(t.points[:, :2] - 0.015).max(axis=1) < 0.025 - 1e-9)  # off the border
+    edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    edges = edges[inner[edges].any(axis=1)]  # an edge with an end off the border
+    on_edge = t.points[edges].mean(axis=1)
+    vertices = t.points[np.unique(tri[inner[tri]])]
+    x = np.concatenate([on_edge, vertices, on_edge + [3e-18, -2e-18, 4e-14]])
+    proj = project_to_surface(t, x)
+    assert np.abs(proj.signed_distance).max() <= 1e-13
+    assert np.abs(proj.normals - [0.0, 0.0, 1.0]).max() <= 1e-12, \
+        np.abs(proj.normals - [0.0, 0.0, 1.0]).max(axis=1).max()

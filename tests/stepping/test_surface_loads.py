@@ -158,10 +158,14 @@ def test_neo_hookean_block_under_a_follower_pressure(order):
     # quadratic convergence: the residuals fall as the square (measured above 1e-6 of the
     # first: below it the settled corrections are solved to a looser tolerance on purpose,
     # the inexact Newton of stepping/finite_strain.py, and round-off is near)
+    # (the contact set never changes: the iterates are one Newton sequence)
+    assert len(st.last_set_changes) == len(st.last_residuals) and not any(st.last_set_changes)
     r = np.array(st.last_residuals)
     r = r[r > 1e-6 * r[0]]
     orders = np.log(r[2:] / r[1:-1]) / np.log(r[1:-1] / r[:-2])
     assert orders[-1] > 1.8, r
+    # converged where the first quadratic run ends: no restart from a jumped residual
+    assert np.all(np.diff(st.last_residuals) < 0), st.last_residuals
 
 
 def test_neo_hookean_follower_tangent_against_finite_differences():

@@ -35,7 +35,8 @@ class Projection(NamedTuple):
             ``shape=(k, 3)``: the face normal where the point is interior to a face;
             at an edge or vertex the direction from the closest point to the query point,
             flipped to point out of the target for points inside; at zero distance on an
-            edge or vertex the interpolated area-weighted node normal.
+            edge or vertex its pseudonormal (the two faces' mean at an edge, the
+            angle-weighted one at a vertex).
         signed_distance: Distance to the surface [m] ``shape=(k,)``, negative inside.
         triangle: Index of the boundary triangle holding the closest point ``(k,)``
             (into ``surface.triangles``).
@@ -51,6 +52,14 @@ class Projection(NamedTuple):
     signed_distance: np.ndarray
     triangle: np.ndarray
     weights: np.ndarray
+
+
+#: Faces whose unit normals differ by at most this are coplanar (``project_to_surface``).
+FLAT_TOL = 1e-12
+
+#: Distances within this fraction of the target's largest triangle radius of the closest
+#: are a tie between a triangle's interior and an edge or vertex (``project_to_surface``).
+TIE_TOL = 1e-12
 
 
 def project_to_surface(
@@ -106,16 +115,27 @@ def project_to_surface(
     # qi is grouped, ascending, and covers every point (the triangle giving d* is kept).
     starts = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1]])
     d2_min = np.minimum.reduceat(d2, starts)
+    # A triangle's interior within round-off (TIE_TOL) of the closest distance is taken
+    # before an edge or vertex: a point on the shared edge of two coplanar triangles is
+    # at the same distance from both, and the edge's direction x - p (its normal) is then
+    # the round-off of x's position (a tilt of 1e-2 was seen on a flat floor).
+    band = (np.sqrt(d2_min) + TIE_TOL * tgt.tri_radius) ** 2
+    interior = (region == 0) & (d2 <= band[qi])
+    has_interior = np.logical_or.reduceat(interior, starts)
+    eligible = np.where(has_interior[qi], interior, d2 == d2_min[qi])
+    d2_e = np.where(eligible, d2, np.inf)
+    d2_best = np.minimum.reduceat(d2_e, starts)
     # Among equally close triangles take the lowest index (deterministic).
-    tie = np.where(d2 == d2_min[qi], ti, np.iinfo(np.int64).max)
+    at_best = d2_e == d2_best[qi]
+    tie = np.where(at_best, ti, np.iinfo(np.int64).max)
     tri_id = np.minimum.reduceat(tie, starts)
-    best = np.flatnonzero((ti == tri_id[qi]) & (d2 == d2_min[qi]))
+    best = np.flatnonzero((ti == tri_id[qi]) & at_best)
     best = best[np.r_[True, qi[best][1:] != qi[best][:-1]]]
     cp = q[best]
     reg = region[best]
     weights = np.stack([1.0 - ub[best] - uc[best], ub[best], uc[best]], axis=1)
     weights[reg == 5, 0] = 0.0  # on edge bc: 1 - (1 - t) - t is not always exactly 0
-    dist = np.sqrt(d2_min)
+    dist = np.sqrt(d2_best)
     diff = x - cp
 
     # Pseudonormal of the closest feature, for the sign.
@@ -139,15 +159,22 @@ def project_to_surface(
     far = off_face & (dist > 1e-12 * scale)
     sign = np.where(is_inside, -1.0, 1.0)
     normals[far] = diff[far] * (sign[far] / dist[far])[:, None]
+    # The direction x - p holds the round-off of p, relative to the distance: a hair off
+    # an edge or vertex it can point outside the feature's normal cone. An edge's is
+    # the arc between its two faces' normals (one normal where they are coplanar); a
+    # vertex whose faces are coplanar (its pseudonormal the face's) has that normal.
+    edge = far & (reg >= 4)
+    if edge.any():
+        normals[edge] = _into_arc(normals[edge], tgt.face_normals[tri_id[edge]], pseudo[edge])
+    vertex = far & (reg >= 1) & (reg <= 3)
+    flat = vertex & (np.abs(pseudo - tgt.face_normals[tri_id]).max(axis=1) <= FLAT_TOL)
+    normals[flat] = pseudo[flat]
+    # At the feature itself (the direction x - p is round-off): the feature's
+    # pseudonormal, i.e. the face normal where the faces around it are coplanar (the
+    # node normals interpolated over the triangle took in faces beyond the feature: a
+    # tilt of 2e-2 on a flat floor whose triangle reached its edge)
     near = off_face & ~far
-    if near.any():
-        # At the feature itself: interpolate the node normals with the triangle's
-        # barycentric weights of the closest point.
-        a, b, c = pts[f[near, 0]], pts[f[near, 1]], pts[f[near, 2]]
-        w = _triangle_weights(cp[near], a, b, c)
-        nn = tgt.node_normals
-        v = w[:, :1] * nn[f[near, 0]] + w[:, 1:2] * nn[f[near, 1]] + w[:, 2:] * nn[f[near, 2]]
-        normals[near] = v / np.linalg.norm(v, axis=1)[:, None]
+    normals[near] = pseudo[near]
     return Projection(cp, normals, signed, tri_id.astype(np.int64), weights)
 
 
@@ -234,15 +261,22 @@ def project_near(target: ContactSurface, x: np.ndarray, exact: np.ndarray | None
     return Projection(points, normals, signed, triangle, weights)
 
 
-def _triangle_weights(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Barycentric weights ``(k, 3)`` of points lying on triangles abc."""
-    v0, v1, v2 = b - a, c - a, p - a
-    d00 = np.einsum("ij,ij->i", v0, v0)
-    d01 = np.einsum("ij,ij->i", v0, v1)
-    d11 = np.einsum("ij,ij->i", v1, v1)
-    d20 = np.einsum("ij,ij->i", v2, v0)
-    d21 = np.einsum("ij,ij->i", v2, v1)
-    den = d00 * d11 - d01 * d01
-    v = (d11 * d20 - d01 * d21) / den
-    w = (d00 * d21 - d01 * d20) / den
-    return np.stack([1.0 - v - w, v, w], axis=1)
+def _into_arc(v: np.ndarray, n1: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Unit vectors ``v`` ``(k, 3)`` moved into the arc between the unit normals ``n1``
+    and ``n2`` of an edge's two faces, given ``n1`` and their normalized sum ``s`` (n2 is
+    n1 reflected about s); those already in it are returned as they are. Where the faces
+    are coplanar (within ``FLAT_TOL``) the arc is the one normal."""
+    n2 = 2.0 * np.einsum("ij,ij->i", s, n1)[:, None] * s - n1
+    c = np.einsum("ij,ij->i", n1, n2)
+    w = n2 - c[:, None] * n1
+    wn = np.linalg.norm(w, axis=1)
+    coplanar = wn <= FLAT_TOL
+    m = w / np.where(coplanar, 1.0, wn)[:, None]
+    theta = np.arctan2(wn, c)
+    phi = np.arctan2(np.einsum("ij,ij->i", v, m), np.einsum("ij,ij->i", v, n1))
+    out = v.copy()
+    off = ~coplanar & ((phi < 0.0) | (phi > theta))
+    p = np.clip(phi[off], 0.0, theta[off])
+    out[off] = np.cos(p)[:, None] * n1[off] + np.sin(p)[:, None] * m[off]
+    out[coplanar] = n1[coplanar]
+    return out

@@ -77,13 +77,13 @@ class ContactSurface:
         tet_tree: ``cKDTree`` of ``tet_centroids`` (built on first use).
         tet_lower, tet_upper: Axis-aligned boxes of the tets ``shape=(m, 3)`` [m].
         face_normals: Outward unit normals ``shape=(f, 3)``; ``face_areas`` ``(f,)`` [m^2].
-        node_normals: Area-weighted unit normals ``shape=(n, 3)`` (zero off the boundary);
-            used as the projection normal where the closest point is a vertex or edge
-            point at zero distance.
+        node_normals: Area-weighted unit normals ``shape=(n, 3)`` (zero off the boundary).
         vertex_pseudonormals: Angle-weighted pseudonormals ``shape=(n, 3)``;
             ``edge_pseudonormals`` ``shape=(f, 3, 3)``, the sum of the two face normals at
-            edges ab, bc, ca of each triangle. Used for the inside/outside sign of the
-            signed distance: exact for a closed, consistently oriented surface.
+            edges ab, bc, ca of each triangle (both normalized). Used for the
+            inside/outside sign of the signed distance (exact for a closed, consistently
+            oriented surface) and as the projection normal where the closest point is a
+            vertex or edge point at zero distance.
         tri_centroids: ``shape=(f, 3)``; ``tri_radii`` ``(f,)`` [m] each triangle's
             largest centroid-to-corner distance, ``tri_radius`` their maximum;
             ``tri_tree`` the ``cKDTree`` of the centroids (built on first use).

@@ -291,6 +291,8 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         self.contact_iterations_total = 0  # Newton iterations
         self.cutbacks_total = 0
         self.last_residuals: list[float] = []  # ||R_free|| of the last sub-step's iterates
+        # contact nodes that changed set at each of those iterates (added or released)
+        self.last_set_changes: list[int] = []
         self.last_newton: list[int] = []  # Newton iterations of each sub-step of the step
         self.last_cutbacks = 0
 
@@ -601,6 +603,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
         step_norm = np.inf
         solve_s = 0.0
         residuals: list[float] = []
+        changes: list[int] = []
         f = None
         if guess is not None:
             try:
@@ -651,6 +654,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
             r_free = (R.T @ f)[free] if fr_now is None else (R.T @ f - fr_now)[free]
             res_norm = self._agree(float(np.linalg.norm(r_free)))
             residuals.append(res_norm)
+            changes.append(int(release.size + add.size))
             scale = self._agree(max(float(np.linalg.norm(f_int)),
                                     self.shear_modulus * self.h ** 2))
             violation = float(np.abs(vals).max()) if vals.size else 0.0
@@ -743,6 +747,7 @@ class FiniteStrainStepper(active_set.NodeToSurface):
                 step_norm = max(step_norm, alpha * float(np.abs(dq * lengths).max()))
                 self._place(q, law)
         self.last_residuals = residuals
+        self.last_set_changes = changes
         return _Iterate(u, active, p, normal, lam, q), it - 1, solve_s, f, gap
 
     def _place(self, q: np.ndarray, law) -> None:
