@@ -64,8 +64,10 @@ _BLAS_CONTROLLER = None
 
 
 # Stored entries of the fine-level matrix from which "auto" runs the V-cycle in single
-# precision (W1's 1.4 million: double is faster; W4's 21 and W5's 36 million: single).
-MIXED_PRECISION_MIN_NNZ = 5_000_000
+# precision: the same CG iterations and a cheaper cycle from neo10's 4 x 10^5 on (W1's
+# 1.4 and W8's 2.0 million too, with today's compiled sweeps; docs/performance.md,
+# "Mixed precision from 3 x 10^5 entries"); below it the copies' set-up is not repaid.
+MIXED_PRECISION_MIN_NNZ = 300_000
 
 
 def rigid_body_modes(points: np.ndarray, nodes: np.ndarray | None = None) -> np.ndarray:
@@ -132,11 +134,9 @@ class AMGSolver:
         max_coarse: Coarsest-grid size; the coarse grid is solved by ``splu`` (pyamg's
             default ``pinv`` builds a dense pseudo-inverse lazily: seconds at 10^4 DOFs).
         precision: ``"mixed"``: the V-cycle in single precision (CG, residuals and the
-            answer in double; with the compiled sweeps only): the same iterations and
-            less time on systems that do not fit in cache (263 652 DOFs: 14.7 -> 11.6 s
-            CPU; the W4 solve 31.4 -> 28.9 s) but more on small ones (W1, 32 000 DOFs:
-            23.2 -> 27.5 s of solve in 25 steps). ``"double"``: all in double.
-            ``"auto"``: mixed from ``MIXED_PRECISION_MIN_NNZ`` stored entries on.
+            answer in double; with the compiled sweeps only): the same iterations, half
+            the cycle's memory traffic. ``"double"``: all in double. ``"auto"``: mixed
+            from ``MIXED_PRECISION_MIN_NNZ`` stored entries on.
         ordering: Order of the block Gauss-Seidel sweeps (``solve/smoothers.py``):
             ``"natural"`` (rows in order, sequential), ``"multicolour"`` (greedy colouring
             of the block rows, the rows of one colour in parallel), ``"auto"``
