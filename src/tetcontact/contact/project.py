@@ -118,7 +118,7 @@ def project_to_surface(
     # A triangle's interior within round-off (TIE_TOL) of the closest distance is taken
     # before an edge or vertex: a point on the shared edge of two coplanar triangles is
     # at the same distance from both, and the edge's direction x - p (its normal) is then
-    # the round-off of x's position (a tilt of 1e-2 was seen on a flat floor).
+    # the round-off of x's position.
     band = (np.sqrt(d2_min) + TIE_TOL * tgt.tri_radius) ** 2
     interior = (region == 0) & (d2 <= band[qi])
     has_interior = np.logical_or.reduceat(interior, starts)
@@ -170,9 +170,8 @@ def project_to_surface(
     flat = vertex & (np.abs(pseudo - tgt.face_normals[tri_id]).max(axis=1) <= FLAT_TOL)
     normals[flat] = pseudo[flat]
     # At the feature itself (the direction x - p is round-off): the feature's
-    # pseudonormal, i.e. the face normal where the faces around it are coplanar (the
-    # node normals interpolated over the triangle took in faces beyond the feature: a
-    # tilt of 2e-2 on a flat floor whose triangle reached its edge)
+    # pseudonormal, i.e. the face normal where the faces around it are coplanar (node
+    # normals interpolated over the triangle would take in faces beyond the feature)
     near = off_face & ~far
     normals[near] = pseudo[near]
     return Projection(cp, normals, signed, tri_id.astype(np.int64), weights)

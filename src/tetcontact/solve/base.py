@@ -64,9 +64,9 @@ _BLAS_CONTROLLER = None
 
 
 # Stored entries of the fine-level matrix from which "auto" runs the V-cycle in single
-# precision: the same CG iterations and a cheaper cycle from neo10's 4 x 10^5 on (W1's
-# 1.4 and W8's 2.0 million too, with today's compiled sweeps; docs/performance.md,
-# "Mixed precision from 3 x 10^5 entries"); below it the copies' set-up is not repaid.
+# precision: the same CG iterations and a cheaper cycle from about 4 x 10^5 entries on;
+# below, the single-precision copies' set-up is not repaid (docs/performance.md, "Mixed
+# precision from 3 x 10^5 entries").
 MIXED_PRECISION_MIN_NNZ = 300_000
 
 
