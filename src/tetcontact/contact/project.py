@@ -57,10 +57,6 @@ class Projection(NamedTuple):
 #: Faces whose unit normals differ by at most this are coplanar (``project_to_surface``).
 FLAT_TOL = 1e-12
 
-#: Distances within this fraction of the target's largest triangle radius of the closest
-#: are a tie between a triangle's interior and an edge or vertex (``project_to_surface``).
-TIE_TOL = 1e-12
-
 
 def project_to_surface(
     target: ContactSurface, x: np.ndarray, inside: np.ndarray | None = None
@@ -115,27 +111,16 @@ def project_to_surface(
     # qi is grouped, ascending, and covers every point (the triangle giving d* is kept).
     starts = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1]])
     d2_min = np.minimum.reduceat(d2, starts)
-    # A triangle's interior within round-off (TIE_TOL) of the closest distance is taken
-    # before an edge or vertex: a point on the shared edge of two coplanar triangles is
-    # at the same distance from both, and the edge's direction x - p (its normal) is then
-    # the round-off of x's position.
-    band = (np.sqrt(d2_min) + TIE_TOL * tgt.tri_radius) ** 2
-    interior = (region == 0) & (d2 <= band[qi])
-    has_interior = np.logical_or.reduceat(interior, starts)
-    eligible = np.where(has_interior[qi], interior, d2 == d2_min[qi])
-    d2_e = np.where(eligible, d2, np.inf)
-    d2_best = np.minimum.reduceat(d2_e, starts)
     # Among equally close triangles take the lowest index (deterministic).
-    at_best = d2_e == d2_best[qi]
-    tie = np.where(at_best, ti, np.iinfo(np.int64).max)
+    tie = np.where(d2 == d2_min[qi], ti, np.iinfo(np.int64).max)
     tri_id = np.minimum.reduceat(tie, starts)
-    best = np.flatnonzero((ti == tri_id[qi]) & at_best)
+    best = np.flatnonzero((ti == tri_id[qi]) & (d2 == d2_min[qi]))
     best = best[np.r_[True, qi[best][1:] != qi[best][:-1]]]
     cp = q[best]
     reg = region[best]
     weights = np.stack([1.0 - ub[best] - uc[best], ub[best], uc[best]], axis=1)
     weights[reg == 5, 0] = 0.0  # on edge bc: 1 - (1 - t) - t is not always exactly 0
-    dist = np.sqrt(d2_best)
+    dist = np.sqrt(d2_min)
     diff = x - cp
 
     # Pseudonormal of the closest feature, for the sign.
