@@ -197,13 +197,23 @@ class MortarSystem:
                "not available yet: nodes that come into contact start slipping)"))
 
     def rigid_modes(self) -> np.ndarray:
+        """The AMG near-null space ``(N, 6)``: the rigid-body modes of the deformable bodies
+        taken as one (centred and scaled over all their points; zero on a rigid body's
+        DOFs). Six columns, not six per body: an aggregate lies in one body or straddles a
+        contact whose eliminated rows tie the two, and either way six modes span its
+        rigid motions; six per body gave every coarse block six zero rows and columns
+        (a singular diagonal block, so pyamg's pseudo-inverse sweep on a level of four
+        times the entries: docs/performance.md, "One near-null space for all bodies")."""
         if self._modes is None:
-            B = np.zeros((self.N, 6 * len(self.problem.bodies)))
-            for i, b in enumerate(self.problem.bodies):
-                if b.kind == DEFORMABLE:
-                    B[b.dofs.start:b.dofs.stop, 6 * i:6 * i + 6] = rigid_body_modes(
-                        b.mesh.points)
-            self._modes = B[:, np.abs(B).sum(axis=0) > 0]
+            bodies = [b for b in self.problem.bodies if b.kind == DEFORMABLE]
+            modes = rigid_body_modes(np.concatenate([b.mesh.points for b in bodies]))
+            B = np.zeros((self.N, 6))
+            row = 0
+            for b in bodies:
+                n = b.dofs.stop - b.dofs.start
+                B[b.dofs.start:b.dofs.stop] = modes[row:row + n]
+                row += n
+            self._modes = B
         return self._modes
 
     def eliminate(self, K: sp.csr_matrix, C: sp.csr_matrix, cv: np.ndarray, gnodes: np.ndarray,
