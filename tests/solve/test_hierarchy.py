@@ -146,3 +146,67 @@ def test_mixed_precision_cycle_gives_the_double_answer():
     s.factor(A)
     s.solve(b)
     assert A.nnz < base.MIXED_PRECISION_MIN_NNZ and s._M.dtype_cycle == np.float64
+
+
+def _tied_boxes(n=6):
+    """Two boxes side by side (x in [0, 0.1] and [0.1, 0.2]), the first held at x = 0,
+    the second pressed at x = 0.2, tied at their coincident interface nodes in x only
+    (as a frictionless contact's normal rows tie two bodies): ``(A, b, B, parts)`` of the
+    reduced system, ``parts`` the box of each of its rows."""
+    import scipy.sparse as sp
+
+    p1, c1 = box_tets(n, upper=(0.1, 0.1, 0.1))
+    p2 = p1 + [0.1, 0.0, 0.0]
+    points = np.vstack([p1, p2])
+    cells = np.vstack([c1, c1 + len(p1)])
+    K = StiffnessAssembler(cells, len(points)).assemble(points, Material(5e7, 0.45))
+    a = np.flatnonzero(np.isclose(p1[:, 0], 0.1))
+    b_ = len(p1) + np.flatnonzero(np.isclose(p2[:, 0], 0.1))
+    assert np.allclose(points[a], points[b_])
+    k = float(K.diagonal().max())
+    i, j = 3 * a, 3 * b_
+    tie = sp.coo_matrix((np.r_[np.full(a.size, k), np.full(a.size, k), np.full(a.size, -k),
+                               np.full(a.size, -k)], (np.r_[i, j, i, j], np.r_[i, j, j, i])),
+                        shape=K.shape)
+    K = (K + tie).tocsr()
+    free = np.ones(K.shape[0], dtype=bool)
+    uc = np.zeros(K.shape[0])
+    for nodes, v in ((np.flatnonzero(np.isclose(points[:, 0], 0.0)), 0.0),
+                     (np.flatnonzero(np.isclose(points[:, 0], 0.2)), -1e-4)):
+        d = (3 * nodes[:, None] + np.arange(3)).ravel()
+        free[d] = False
+        uc[d] = np.where(d % 3 == 0, v, 0.0)
+    A, rhs = _reduce(K, free, uc)
+    parts = np.repeat(np.arange(2), 3 * len(p1))[free]
+    return A, rhs, rigid_body_modes(points)[free], parts
+
+
+def _mixed_aggregates(ml, parts):
+    """Aggregates (over all levels) whose rows are of more than one part."""
+    labels, mixed = parts[::3], 0
+    for L in ml.levels[:-1]:
+        agg = L.AggOp.tocsr()
+        rows = np.repeat(np.arange(agg.shape[0]), np.diff(agg.indptr))
+        lo = np.full(agg.shape[1], 2)
+        hi = np.full(agg.shape[1], -1)
+        np.minimum.at(lo, agg.indices, labels[rows])
+        np.maximum.at(hi, agg.indices, labels[rows])
+        mixed += int(np.sum(lo != hi))
+        labels = lo
+    return mixed
+
+
+def test_parts_keep_every_aggregate_within_one_body():
+    A, b, B, parts = _tied_boxes()
+    plain = smoothed_aggregation(A, B, max_coarse=10)
+    assert len(plain.levels) >= 3
+    assert _mixed_aggregates(plain, parts) > 0  # the tie is strong enough to merge them
+    split = smoothed_aggregation(A, B, max_coarse=10, parts=parts)
+    assert len(split.levels) >= 3
+    assert _mixed_aggregates(split, parts) == 0
+    # still a preconditioner of the same system: CG reaches the direct solution
+    x_ref = spla.spsolve(A.tocsc(), b)
+    M = _VCycle(split)
+    x, info = spla.cg(A, b, M=M, rtol=1e-10, maxiter=200)
+    assert info == 0
+    np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-7 * np.abs(x_ref).max())

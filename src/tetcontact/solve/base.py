@@ -225,6 +225,7 @@ class AMGSolver:
         if B is None:
             B = self.B
         coarsening = resolve(hints.coarsening)
+        parts = resolve(hints.parts)  # (pyamg's own solver below does not take them)
         if B is not None and B.shape[0] != A.shape[0]:
             raise InputError(f"AMG near-null space has {B.shape[0]} rows, matrix has {A.shape[0]}")
         kw = {}
@@ -246,7 +247,7 @@ class AMGSolver:
 
             P, Bc = coarsening.interpolation, coarsening.near_null_space
             used = coarsening
-            self.ml = with_p_coarsening(A, P, Bc, self.max_coarse,
+            self.ml = with_p_coarsening(A, P, Bc, self.max_coarse, parts=parts,
                                         presmoother=kw.get("presmoother"),
                                         postsmoother=kw.get("postsmoother"),
                                         smoothers=not COMPILED_SWEEPS)
@@ -258,7 +259,7 @@ class AMGSolver:
             if B is None:
                 bs = A.blocksize[0] if A.format == "bsr" else 1
                 B = np.kron(np.ones((A.shape[0] // bs, 1)), np.eye(bs))
-            self.ml = smoothed_aggregation(A, B, self.max_coarse,
+            self.ml = smoothed_aggregation(A, B, self.max_coarse, parts=parts,
                                            presmoother=kw.get("presmoother"),
                                            postsmoother=kw.get("postsmoother"),
                                            smoothers=not COMPILED_SWEEPS)

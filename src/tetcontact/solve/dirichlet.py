@@ -209,8 +209,12 @@ class DirichletSolver:
             dofs = np.flatnonzero(kept)[rows]
             return _mode_rows(self.points, dofs, frames) * free_k[rows][:, None]
 
+        def parts() -> np.ndarray | None:
+            p = resolve(hints.parts)
+            return None if p is None else np.asarray(p)[padded_dofs(free)[0]]
+
         return SolverHints(near_null_space=near_null_space, coarsening=coarsening,
-                           rtol=hints.rtol, near_null_rows=near_null_rows)
+                           rtol=hints.rtol, near_null_rows=near_null_rows, parts=parts)
 
     def _p1_coarsening(self) -> Coarsening | None:
         """The corner-node interpolation of tet10 ``cells`` with the corner nodes' modes,

@@ -63,7 +63,7 @@ def spectral_radius_dinv_a(A: sp.spmatrix, dinv: np.ndarray, steps: int = 15) ->
 
 def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
                          max_levels: int = 10, presmoother=None, postsmoother=None,
-                         smoothers: bool = True):
+                         smoothers: bool = True, parts: np.ndarray | None = None):
     """A pyamg ``MultilevelSolver`` (coarse grid solved by ``COARSE_SOLVER``) for SPD ``A``.
 
     Args:
@@ -75,6 +75,11 @@ def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
         smoothers: Set pyamg's smoothers up now; False: only when
             ``install_smoothers`` is called (a caller with its own compiled sweeps
             skips pyamg's inverses of every diagonal block).
+        parts: The part (body) of each row of ``A`` ``(N,)`` int, or None: the strength
+            graph keeps only connections within a part, at every level (an aggregate is
+            of one part, so is its coarse row), as bodies tied by frictionless contact
+            rows slide relative to each other and an aggregate across them cannot
+            represent that (docs/performance.md, "One near-null space for all bodies").
     """
     from pyamg.aggregation import fit_candidates, standard_aggregation
     from pyamg.multilevel import MultilevelSolver
@@ -87,11 +92,17 @@ def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
     B = np.asarray(B, dtype=np.float64).reshape(A.shape[0], -1)
     levels = [MultilevelSolver.Level()]
     levels[-1].A, levels[-1].B = A, B
+    # the part of each block row of the level
+    labels = None if parts is None else np.asarray(parts)[::blocks(A)]
     while len(levels) < max_levels and A.shape[0] // blocks(A) > max_coarse:
         C = symmetric_strength_of_connection(A, theta=0.0)
+        if labels is not None:
+            C = _within_parts(C, labels)
         AggOp, _ = standard_aggregation(C)
         if AggOp.shape[1] == 0 or AggOp.shape[1] == AggOp.shape[0]:
             break  # nothing to coarsen
+        if labels is not None:
+            labels = _aggregate_parts(AggOp, labels)
         T, B = fit_candidates(AggOp, B)
         d = A.diagonal()
         dinv = np.where(d != 0, 1.0 / np.where(d != 0, d, 1.0), 0.0)
@@ -105,7 +116,7 @@ def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
         R = P.T
         if R.format == "bsr" and P.format == "bsr":
             R = R.tobsr(blocksize=(P.blocksize[1], P.blocksize[0]))
-        levels[-1].P, levels[-1].R = P, R
+        levels[-1].P, levels[-1].R, levels[-1].AggOp = P, R, AggOp
         A = R @ A @ P
         if A.format != "bsr" and T.format == "bsr":
             A = A.tobsr(blocksize=(T.blocksize[1], T.blocksize[1]))
@@ -114,6 +125,29 @@ def smoothed_aggregation(A: sp.spmatrix, B: np.ndarray, max_coarse: int = 300,
         levels[-1].A, levels[-1].B = A, B
     ml = MultilevelSolver(levels, coarse_solver=COARSE_SOLVER)
     return _with_smoothers(ml, presmoother, postsmoother, smoothers)
+
+
+def _within_parts(C: sp.csr_matrix, labels: np.ndarray) -> sp.csr_matrix:
+    """The strength graph ``C`` ``(n, n)`` without its entries between rows of
+    different ``labels`` ``(n,)``."""
+    C = C.tocsr()
+    rows = np.repeat(np.arange(C.shape[0]), np.diff(C.indptr))
+    keep = labels[rows] == labels[C.indices]
+    if keep.all():
+        return C
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=C.shape[0]))])
+    return sp.csr_matrix((C.data[keep], C.indices[keep], indptr), shape=C.shape)
+
+
+def _aggregate_parts(AggOp: sp.csr_matrix, labels: np.ndarray) -> np.ndarray:
+    """The part of each aggregate ``(AggOp.shape[1],)`` from its rows' ``labels``
+    (one part per aggregate, as the strength graph was cut by parts; an aggregate with no
+    row, if any, gets part 0)."""
+    AggOp = AggOp.tocsr()
+    rows = np.repeat(np.arange(AggOp.shape[0]), np.diff(AggOp.indptr))
+    out = np.zeros(AggOp.shape[1], dtype=np.asarray(labels).dtype)
+    out[AggOp.indices] = labels[rows]
+    return out
 
 
 def _with_smoothers(ml, presmoother, postsmoother, now: bool):
@@ -172,14 +206,21 @@ def p1_dof_interpolation(cells: np.ndarray, n_nodes: int) -> tuple[sp.csr_matrix
 
 def with_p_coarsening(A: sp.bsr_matrix, P: sp.spmatrix, B_coarse: np.ndarray,
                       max_coarse: int = 300, presmoother=None, postsmoother=None,
-                      smoothers: bool = True):
+                      smoothers: bool = True, parts: np.ndarray | None = None):
     """A hierarchy for quadratic elements: the first coarsening is the fixed
     interpolation ``P`` from the linear (corner-node) field, the rest is
     ``smoothed_aggregation`` of the Galerkin operator P^T A P with the near-null space
     ``B_coarse`` (rigid-body modes of the corner nodes). Smoothed aggregation applied to
     tet10 directly aggregates corner and mid-edge nodes alike and needs several times the
-    CG iterations (docs/performance.md). ``smoothers``: as ``smoothed_aggregation``'s."""
+    CG iterations (docs/performance.md). ``smoothers``, ``parts`` (of A's rows): as
+    ``smoothed_aggregation``'s."""
     from pyamg.multilevel import MultilevelSolver
+
+    parts_c = None
+    if parts is not None:  # a coarse DOF's part: that of a fine DOF it interpolates to
+        Pc = sp.coo_matrix(P)
+        parts_c = np.zeros(P.shape[1], dtype=np.asarray(parts).dtype)
+        parts_c[Pc.col] = np.asarray(parts)[Pc.row]
 
     P = sp.bsr_matrix(P).tobsr(blocksize=(3, 3)) if P.shape[1] % 3 == 0 else sp.csr_matrix(P)
     R = P.T.tobsr(blocksize=(3, 3)) if P.format == "bsr" else P.T.tocsr()
@@ -188,7 +229,7 @@ def with_p_coarsening(A: sp.bsr_matrix, P: sp.spmatrix, B_coarse: np.ndarray,
     if Ac.format != "bsr":
         Ac = sp.bsr_matrix(Ac).tobsr(blocksize=(3, 3))
     Ac.sort_indices()
-    sub = smoothed_aggregation(Ac, B_coarse, max_coarse, smoothers=False)
+    sub = smoothed_aggregation(Ac, B_coarse, max_coarse, smoothers=False, parts=parts_c)
     top = MultilevelSolver.Level()
     top.A, top.P, top.R = A, P, R
     ml = MultilevelSolver([top] + list(sub.levels), coarse_solver=COARSE_SOLVER)

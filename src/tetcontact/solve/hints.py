@@ -69,6 +69,10 @@ class SolverHints:
             k)`` (or None): the rows a backend needs of the near-null space, built
             without the whole (the PETSc backend asks for its rank's rows). Set by
             ``DirichletSolver`` on the hints it hands to a backend.
+        parts: ``shape=(N,)`` int, or a callable returning it: the part (body) of each
+            DOF; AMG aggregates nodes of one part only, at every level (two bodies tied
+            by contact constraints slide relative to each other, which an aggregate
+            across them cannot represent). None: no parts. The PETSc backend ignores it.
     """
 
     near_null_space: np.ndarray | Callable[[], np.ndarray | None] | None = None
@@ -76,6 +80,7 @@ class SolverHints:
     nodal_frames: sp.spmatrix | np.ndarray | None = None
     rtol: float | None = None
     near_null_rows: Callable[[np.ndarray], np.ndarray | None] | None = None
+    parts: np.ndarray | Callable[[], np.ndarray | None] | None = None
 
 
 def resolve(value):

@@ -283,7 +283,7 @@ class MortarSystem:
         # near-null space in the H-transformed DOFs (the solver rotates it by R and cuts
         # it to its rows): H^-1 = 2 I - H ((H - I) maps corners to mid-edge nodes only)
         hints = SolverHints(near_null_space=lambda: 2.0 * B - H @ B, nodal_frames=R,
-                            rtol=rtol)
+                            rtol=rtol, parts=self.parts)
         try:
             # the loads in the solved DOFs w (u = H R T w): T^T (H R)^T f
             forces = None if f_ext is None else T.T @ (HR.T @ f_ext)
@@ -296,6 +296,14 @@ class MortarSystem:
         u = HR @ (T @ res.u)
         lam = -res.reactions[self.d_dofs.size:] / d  # the eliminated DOFs' reactions
         return u, lam
+
+    def parts(self) -> np.ndarray:
+        """The body of each DOF ``(N,)`` int32 (its index in the problem): the AMG
+        aggregates within a body (``SolverHints.parts``)."""
+        parts = np.zeros(self.N, dtype=np.int32)
+        for i, b in enumerate(self.problem.bodies):
+            parts[b.dofs.start:b.dofs.stop] = i
+        return parts
 
     def collision(self, gnodes: np.ndarray) -> str:
         """'node K of body NAME' of the first of the global nodes ``gnodes``."""
