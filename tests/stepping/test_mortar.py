@@ -204,3 +204,28 @@ def test_surface_loads_enter_the_mortar_solve(method):
     assert np.abs(s[:, 3:]).max() < 1e-8 * abs(szz)
     assert abs(res.force[2] - abs(szz)) < 1e-8 * abs(szz)  # on the slave (upper), upwards
     assert res.certificate.residual < 1e-8
+
+
+def test_active_nodes_carry_their_tangents_from_solve_to_solve_within_a_step():
+    from tetcontact.contact.frames import tangent_basis
+
+    prob, _ = stacked_blocks(3, 2)
+    system = MortarStepper(prob, "up", "low", 1.0, "superlu").system
+    nodes = np.array([3, 7, 9])
+    unit = lambda v: v / np.linalg.norm(v, axis=1)[:, None]  # noqa: E731
+    # normals on both sides of tangent_basis's axis switch (|n_y| = |n_z|)
+    n0 = unit(np.array([[1.0, 0.0100, 0.0101], [1.0, 0.0200, 0.0199], [0.0, 0.0, 1.0]]))
+    n1 = unit(np.array([[1.0, 0.0101, 0.0100], [1.0, 0.0199, 0.0200], [0.0, 0.0, 1.0]]))
+    b0, _ = tangent_basis(n0)
+    b1, _ = tangent_basis(n1)
+    assert np.all(np.abs(np.sum(b0[:2] * b1[:2], axis=1)) < 0.1)  # it turns by ~90 deg
+    t0, _ = system.tangents(nodes, n0)
+    assert np.array_equal(t0, b0)  # the step's first solve: tangent_basis's
+    t1, t2 = system.tangents(nodes[[2, 0, 1]], n1[[2, 0, 1]])  # any order
+    t1, t2 = t1[[1, 2, 0]], t2[[1, 2, 0]]
+    assert np.all(np.sum(t0 * t1, axis=1) > 0.9999)  # carried: turned with the normal
+    np.testing.assert_allclose(np.sum(t1 * n1, axis=1), 0.0, atol=1e-15)
+    np.testing.assert_allclose(np.linalg.norm(t1, axis=1), 1.0, rtol=1e-15)
+    np.testing.assert_allclose(t2, np.cross(n1, t1), rtol=0, atol=1e-15)
+    system.reset()  # a new step: tangent_basis's again
+    assert np.array_equal(system.tangents(nodes, n1)[0], b1)

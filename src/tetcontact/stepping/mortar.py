@@ -324,7 +324,8 @@ class MortarStepper:
         self.backend_name = choose_backend(self.N) if solver == "auto" else solver
         # the constrained solves (stepping/mortar_system.py), over every deformable body
         self.system = MortarSystem(problem, self.pairs, self.d_dofs, self.method,
-                                   self.backend_name, share, held)
+                                   self.backend_name, share, held,
+                                   carried_frames=not any(m > 0.0 for m in options.friction))
         # state
         self.u = np.zeros(self.N)
         self.step = 0

@@ -100,8 +100,13 @@ class MortarSystem:
     """
 
     def __init__(self, problem: Problem, pairs: Sequence[MortarPair], d_dofs: np.ndarray,
-                 method: str, backend: str, share=None, held: set[str] | frozenset = frozenset()):
+                 method: str, backend: str, share=None, held: set[str] | frozenset = frozenset(),
+                 carried_frames: bool = False):
         self.problem = problem
+        # the active nodes' tangents carried from solve to solve within a step (module
+        # text; frictionless only: friction's stick rows are in tangent_basis's frames)
+        self.carried_frames = carried_frames
+        self._frames: tuple[np.ndarray, np.ndarray] | None = None  # (nodes, t1) last solve
         self.pairs = list(pairs)
         self.N = problem.dofmap.n_dofs
         self.d_dofs = d_dofs
@@ -117,8 +122,9 @@ class MortarSystem:
         self.solver = DirichletSolver(np.vstack(pts), backend, share=share)
 
     def reset(self) -> None:
-        """Drop the backend (its AMG hierarchy, warm start)."""
+        """Drop the backend (its AMG hierarchy, warm start) and the carried frames."""
         self.solver.reset(backend=True)
+        self._frames = None
 
     def constraints(self, cs: list[MortarCoupling], rows: list[np.ndarray], t: float,
                     hierarchical: bool = False) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -237,9 +243,7 @@ class MortarSystem:
                              "pairs a face with the far side of the other body: refine its "
                              "mesh)")
         if gnodes.size:
-            from tetcontact.contact.frames import tangent_basis
-
-            t1, t2 = tangent_basis(normals)
+            t1, t2 = self.tangents(gnodes, normals)
             blocks[gnodes] = np.stack([normals, t1, t2], axis=2)
         R = frames_matrix(blocks)
         H = self.H
@@ -296,6 +300,36 @@ class MortarSystem:
         u = HR @ (T @ res.u)
         lam = -res.reactions[self.d_dofs.size:] / d  # the eliminated DOFs' reactions
         return u, lam
+
+    def tangents(self, gnodes: np.ndarray, normals: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """The tangents t1, t2 ``(a, 3)`` of the active nodes ``gnodes (a,)`` with unit
+        ``normals (a, 3)``: ``tangent_basis``'s, or with ``carried_frames`` the last
+        solve's t1 of a node active then, made orthogonal to its new normal. The axis
+        ``tangent_basis`` picks switches where two components of n are equal (about any
+        axis near the pole of two balls pressed along x), turning t1 by 90 degrees between
+        two solves of one set: the rotated system then changes by a third of its largest
+        entry and the kept AMG hierarchy needed 86 CG iterations where a fresh one needed
+        22 (docs/performance.md, "Carried tangent frames")."""
+        from tetcontact.contact.frames import tangent_basis
+
+        t1, t2 = tangent_basis(normals)
+        if not self.carried_frames:
+            return t1, t2
+        if self._frames is not None and self._frames[0].size:
+            nodes, prev = self._frames
+            at = np.minimum(np.searchsorted(nodes, gnodes), nodes.size - 1)
+            had = nodes[at] == gnodes
+            c = prev[at[had]]
+            c = c - np.sum(c * normals[had], axis=1)[:, None] * normals[had]
+            size = np.linalg.norm(c, axis=1)
+            ok = size > 0.5  # (the normal turned by less than 60 degrees)
+            idx = np.flatnonzero(had)[ok]
+            t1[idx] = c[ok] / size[ok][:, None]
+            t2[idx] = np.cross(normals[idx], t1[idx])
+        order = np.argsort(gnodes)
+        self._frames = (gnodes[order], t1[order])
+        return t1, t2
 
     def parts(self) -> np.ndarray:
         """The body of each DOF ``(N,)`` int32 (its index in the problem): the AMG
