@@ -305,6 +305,7 @@ class AMGSolver:
             self.iterations, self.residual = 0, 0.0
             return np.zeros_like(b)
         count = [0]
+        start_res = None  # ||b - A x0||: the warm start's residual
 
         def callback(_xk: np.ndarray) -> None:
             count[0] += 1
@@ -321,6 +322,9 @@ class AMGSolver:
             # multithreaded CG (solve/parallel.py): the same bits for any thread count
             if self._A_par is None:
                 self._A_par = ParallelMatrix(A)
+            if x0 is not None:
+                r0 = self._A_par.residual(b, np.ascontiguousarray(x0, dtype=np.float64))
+                start_res = float(np.sqrt(dot(r0, r0)))
             x, info, count[0] = pcg(self._A_par, b, x0, M.apply, self._rtol, self.maxiter)
             r = self._A_par.residual(b, x)
             res = np.sqrt(dot(r, r)) / bnorm
@@ -344,9 +348,15 @@ class AMGSolver:
                 f"AMG-preconditioned CG did not converge: {self.iterations} iterations, "
                 f"relative residual {self.residual:.3e} > rtol {self._rtol:.1e}"
             )
+        # a kept hierarchy is stale when it needs rebuild_factor times the CG iterations
+        # per decade of residual reduction of the first solve after its build (per
+        # decade: a tighter tolerance, or a warm start further off, needs more
+        # iterations of the same hierarchy)
+        start = 1.0 if start_res is None else min(1.0, start_res / bnorm)
+        per_decade = max(self.iterations, 1) / max(np.log10(start / max(res, 1e-300)), 0.5)
         if self._fresh_iterations is None:
-            self._fresh_iterations = max(self.iterations, 1)
-        elif self.iterations > self.rebuild_factor * self._fresh_iterations:
+            self._fresh_iterations = per_decade
+        elif per_decade > self.rebuild_factor * self._fresh_iterations:
             self._stale = True  # the next factor() builds a new hierarchy
         return x
 
