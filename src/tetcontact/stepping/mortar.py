@@ -66,7 +66,9 @@ active.
 Without friction the search is accelerated, the path again the only change (the
 acceptance above is the same). The first integrals of a step are taken at the predicted
 positions ``u + (t - t_n) / (t_n - t_{n-1}) (u - u_{n-1})`` (the last search's increment
-scaled to this one; ``u`` at the first step). With the set unchanged and tight solves,
+scaled to this one; ``u`` at the first step), and the search starts from the last set
+and the nodes whose gap at the predicted positions is below ``-pen_tol`` (the primal-dual
+set of the prediction; a node it adds wrongly pulls and is released as any other). With the set unchanged and tight solves,
 the re-projection is a fixed point ``x -> Phi(x)`` (x: the positions of the integrals,
 Phi(x): the solution with them) on the pairs' surface DOFs, and the next integrals are
 taken at its Anderson mixing (``stepping/fixed_point.py``, ``_ANDERSON_DEPTH``
@@ -568,6 +570,11 @@ class MortarStepper:
                     active[k] |= p.gaps(cs[k], X) <= p.pen_tol
         if x_geo is not u:
             cs = self.couplings(x_geo, t)
+            # the search starts from the set the prediction gives: the last set and the
+            # nodes that penetrate at the predicted positions (module text)
+            Xp = self._body_positions(x_geo, t)
+            for k, p in enumerate(P):
+                active[k] |= p.gaps(cs[k], Xp) < -p.pen_tol
         limit = self.max_iter
         if fr is not None:
             fr.begin(self, t, active)
