@@ -28,11 +28,12 @@ only (neo, neo10, mortar, thermal). A peer that is not installed is skipped.
 ``--smoke`` runs every workload on small meshes (seconds; CI uses it so the harness
 cannot rot). Targets (2-core machine): W1 <= 10 s and <= 1.5 GB, W2 <= 0.15 s,
 W3 <= 20 ms per step, W4 <= 60 s and <= 8 GB, W5 <= 60 s. O1 (output overhead per step,
-``bench_output.py``: 3000 steps on a 24-tet mesh) reports, with no target. W7 <= 4 x W1
-(the ratio is printed, both measured in the same invocation). W8 (Coulomb
+``bench_output.py``: 3000 steps on a 24-tet mesh) reports, with no target. W6 and W7
+<= 3.0 x W1 (issue 25; the ratios are printed, each measured in the same invocation as
+W1). W8 (Coulomb
 friction, issue 14): the Hertz hemisphere (tet10, 2 mm at the pole) pressed by 1 mm, then
 slid 2 mm along x in 20 steps with mu = 0.3, against the same run with mu = 0 in the same
-worker (target: at most 3x); ``--smoke``: 6 mm, 4 sliding steps.
+worker (target: at most 2x, issue 25); ``--smoke``: 6 mm, 4 sliding steps.
 """
 
 from __future__ import annotations
@@ -54,8 +55,8 @@ EXAMPLE = ROOT / "examples" / "two_balls.toml"
 EXAMPLE_NH = ROOT / "examples" / "two_balls_neo_hookean.toml"
 TARGETS = {"W1": "<= 10 s, <= 1.5 GB", "W2": "<= 0.15 s", "W3": "<= 20 ms/step",
            "W4": "<= 60 s, <= 8 GB", "W5": "<= 60 s (report)", "O1": "report",
-           "W6": "<= 2.5 x W1", "W7": "<= 4x W1 (same run)",
-           "W8": "mu=0.3 <= 3x mu=0", "W9": "report (efficiency)",
+           "W6": "<= 3.0 x W1 (same run)", "W7": "<= 3.0 x W1 (same run)",
+           "W8": "mu=0.3 <= 2.0 x mu=0", "W9": "report (efficiency)",
            "baseline": "-"}
 
 # W8: the Hertz hemisphere pressed by D8 in step 1 (velocity tables), then slid along x
