@@ -179,7 +179,14 @@ class ParallelMatrix:
         if not sp.issparse(M) or M.format not in ("csr", "bsr"):
             M = sp.csr_matrix(M)
         if M.dtype != dtype:
-            M = M.astype(dtype)
+            # the values only: SciPy's astype first sums duplicates, which sorts a matrix
+            # not known to be canonical (a transposed interpolation: ~0.2 s of a W6 cycle's
+            # set-up); the products below sum duplicates as they come
+            data = M.data.astype(dtype)
+            M = (sp.csr_matrix((data, M.indices, M.indptr), shape=M.shape)
+                 if M.format == "csr" else
+                 sp.bsr_matrix((data, M.indices, M.indptr), shape=M.shape,
+                               blocksize=M.blocksize))
         self.M = M
         self.shape = M.shape
         self.dtype = np.dtype(dtype)
