@@ -48,6 +48,18 @@ __all__ = ["METHODS", "MortarSystem", "hierarchical_basis"]
 METHODS = ("auto", "eliminate", "saddle")
 
 
+def _congruence(K: sp.csr_matrix, Q: sp.csr_matrix) -> sp.csr_matrix:
+    """``Q^T K Q`` ``(N, N)`` for symmetric ``K`` and a ``Q`` that differs from the identity
+    in few rows (the active slave nodes' frames and eliminated rows, the hierarchical
+    mid-edge nodes): with E = Q - I, ``K + K E + (K E)^T + E^T K E``, where each product
+    has a factor of few rows or columns, instead of four general products of N x N
+    matrices (0.16 s a solve on W6, docs/performance.md)."""
+    E = (Q - sp.identity(Q.shape[0], format="csr")).tocsr()
+    E.eliminate_zeros()
+    KE = (K @ E).tocsr()
+    return (K + (KE + KE.T + E.T @ KE)).tocsr()  # one addition of K's size
+
+
 def hierarchical_basis(problem: Problem, pairs: Sequence[MortarPair]
                    ) -> tuple[sp.csr_matrix, set[str]]:
     """``u = H u_hat`` ``(N, N)``: identity, except that each mid-edge node m of a
@@ -278,7 +290,7 @@ class MortarSystem:
         Tv = np.concatenate([np.ones(self.N), -Cc.data[rest] / d[Cc.row[rest]]])
         T = sp.csr_matrix((Tv, (Ti, Tj)), shape=(self.N, self.N))
         HR = (H @ R).tocsr()
-        A = (T.T @ (HR.T @ K @ HR) @ T).tocsr()
+        A = _congruence(K, (HR @ T).tocsr())
         # driven DOFs: never at an active slave node or a mid-edge node of a slave
         # facet, so neither rotated nor transformed
         fixed = np.concatenate([self.d_dofs, e])
