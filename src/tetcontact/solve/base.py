@@ -129,8 +129,9 @@ class AMGSolver:
         reuse_hierarchy: If set, ``factor(A)`` on a matrix of the same size keeps the old
             hierarchy as preconditioner (CG always runs on the new ``A``, so the answer is
             that of the new system; only the iteration count may grow). The hierarchy is
-            rebuilt when a solve needed more than ``rebuild_factor`` times the iterations
-            of the first solve after the last build, or after ``reset()``.
+            rebuilt when a solve needed more than ``rebuild_factor`` times the CG
+            iterations per decade of residual reduction (from the warm start's residual
+            to the end) of the first solve after the last build, or after ``reset()``.
         max_coarse: Coarsest-grid size; the coarse grid is solved by ``splu`` (pyamg's
             default ``pinv`` builds a dense pseudo-inverse lazily: seconds at 10^4 DOFs).
         precision: ``"mixed"``: the V-cycle in single precision (CG, residuals and the
