@@ -123,6 +123,7 @@ class MortarSystem:
         self.N = problem.dofmap.n_dofs
         self.d_dofs = d_dofs
         self.method = method
+        self.backend = backend
         # the rigid-body modes of the bodies held by contact only, with the bodies'
         # names; None: every body held by its driven DOFs
         self.held_modes = self._modes_of([b.name for b in problem.bodies if b.name in held]) \
@@ -222,6 +223,13 @@ class MortarSystem:
         rigid motions; six per body gave every coarse block six zero rows and columns
         (a singular diagonal block, so pyamg's pseudo-inverse sweep on a level of four
         times the entries: docs/performance.md, "One near-null space for all bodies")."""
+        if self._modes is None and self.backend == "petsc":
+            # GAMG aggregates across bodies (it takes no parts): six modes per body, as
+            # its aggregates that straddle a contact need both bodies' (with the six
+            # modes of the bodies as one its preconditioner of a frictional system came
+            # out indefinite, KSP reason -8)
+            self._modes = self._modes_of(
+                [b.name for b in self.problem.bodies if b.kind == DEFORMABLE])[0]
         if self._modes is None:
             bodies = [b for b in self.problem.bodies if b.kind == DEFORMABLE]
             modes = rigid_body_modes(np.concatenate([b.mesh.points for b in bodies]))
