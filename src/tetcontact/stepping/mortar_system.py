@@ -222,7 +222,8 @@ class MortarSystem:
         contact whose eliminated rows tie the two, and either way six modes span its
         rigid motions; six per body gave every coarse block six zero rows and columns
         (a singular diagonal block, so pyamg's pseudo-inverse sweep on a level of four
-        times the entries: docs/performance.md, "One near-null space for all bodies")."""
+        times the entries: docs/performance.md, "One near-null space for all bodies").
+        The PETSc backend keeps six per body ``(N, 6 k)`` (below)."""
         if self._modes is None and self.backend == "petsc":
             # GAMG aggregates across bodies (it takes no parts): six modes per body, as
             # its aggregates that straddle a contact need both bodies' (with the six
