@@ -180,8 +180,8 @@ class ParallelMatrix:
             M = sp.csr_matrix(M)
         if M.dtype != dtype:
             # the values only: SciPy's astype first sums duplicates, which sorts a matrix
-            # not known to be canonical (a transposed interpolation: ~0.2 s of a W6 cycle's
-            # set-up); the products below sum duplicates as they come
+            # not known to be canonical (a transposed interpolation); the products below
+            # sum duplicates as they come
             data = M.data.astype(dtype)
             M = (sp.csr_matrix((data, M.indices, M.indptr), shape=M.shape)
                  if M.format == "csr" else

@@ -68,8 +68,8 @@ acceptance above is the same). The first integrals of a step are taken at the pr
 positions ``u + (t - t_n) / (t_n - t_{n-1}) (u - u_{n-1})`` (the last search's increment
 scaled to this one; ``u`` at the first step), and the search starts from the last set
 and the nodes whose gap at the predicted positions is below ``-pen_tol`` (the primal-dual
-set of the prediction; a node it adds wrongly pulls and is released as any other). With the set unchanged and tight solves,
-the re-projection is a fixed point ``x -> Phi(x)`` (x: the positions of the integrals,
+set of the prediction; a node it adds wrongly pulls and is released as any other). With
+the set unchanged and tight solves, the re-projection is a fixed point ``x -> Phi(x)`` (x: the positions of the integrals,
 Phi(x): the solution with them) on the pairs' surface DOFs, and the next integrals are
 taken at its Anderson mixing (``stepping/fixed_point.py``, ``_ANDERSON_DEPTH``
 differences) instead of at the last solution. A set change or a loose solve starts a new

@@ -53,7 +53,7 @@ def _congruence(K: sp.csr_matrix, Q: sp.csr_matrix) -> sp.csr_matrix:
     in few rows (the active slave nodes' frames and eliminated rows, the hierarchical
     mid-edge nodes): with E = Q - I, ``K + K E + (K E)^T + E^T K E``, where each product
     has a factor of few rows or columns, instead of four general products of N x N
-    matrices (0.16 s a solve on W6, docs/performance.md)."""
+    matrices (docs/performance.md, "One near-null space for all bodies ...", 6)."""
     E = (Q - sp.identity(Q.shape[0], format="csr")).tocsr()
     E.eliminate_zeros()
     KE = (K @ E).tocsr()
@@ -115,8 +115,9 @@ class MortarSystem:
                  method: str, backend: str, share=None, held: set[str] | frozenset = frozenset(),
                  carried_frames: bool = False):
         self.problem = problem
-        # the active nodes' tangents carried from solve to solve within a step (module
-        # text; frictionless only: friction's stick rows are in tangent_basis's frames)
+        # the active nodes' tangents carried from solve to solve within a step
+        # (``tangents``; frictionless only: friction's stick rows are in tangent_basis's
+        # frames)
         self.carried_frames = carried_frames
         self._frames: tuple[np.ndarray, np.ndarray] | None = None  # (nodes, t1) last solve
         self.pairs = list(pairs)
@@ -247,7 +248,7 @@ class MortarSystem:
                   normals: np.ndarray, d: np.ndarray, ud: np.ndarray, step: int,
                   rtol: float | None = None, f_ext: np.ndarray | None = None,
                   tangential: tuple[np.ndarray, np.ndarray] | None = None
-                  ) -> tuple[np.ndarray, np.ndarray]:
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """Solve by eliminating the active slave normal DOFs (module text) at the global
         nodes ``gnodes (a,)``, with the nodal loads ``f_ext`` [N] ``(N,)`` (None: none)
         and the stiffness ``K`` ``(N, N)``, at step ``step``; ``tangential``: the rows of C after
@@ -323,15 +324,15 @@ class MortarSystem:
         return u, lam
 
     def tangents(self, gnodes: np.ndarray, normals: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """The tangents t1, t2 ``(a, 3)`` of the active nodes ``gnodes (a,)`` with unit
         ``normals (a, 3)``: ``tangent_basis``'s, or with ``carried_frames`` the last
         solve's t1 of a node active then, made orthogonal to its new normal. The axis
         ``tangent_basis`` picks switches where two components of n are equal (about any
         axis near the pole of two balls pressed along x), turning t1 by 90 degrees between
-        two solves of one set: the rotated system then changes by a third of its largest
-        entry and the kept AMG hierarchy needed 86 CG iterations where a fresh one needed
-        22 (docs/performance.md, "Carried tangent frames")."""
+        two solves of one set: the rotated system then changes far more than the
+        geometry, and a kept AMG hierarchy no longer fits it (docs/performance.md, "One
+        near-null space for all bodies ...", 3)."""
         from tetcontact.contact.frames import tangent_basis
 
         t1, t2 = tangent_basis(normals)
