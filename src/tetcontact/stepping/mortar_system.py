@@ -130,7 +130,7 @@ class MortarSystem:
         self.held_modes = self._modes_of([b.name for b in problem.bodies if b.name in held]) \
             if held else None
         self.H, self.h_bodies = hierarchical_basis(problem, self.pairs)
-        # rigid-body modes of each deformable body, zero elsewhere (AMG near-null space)
+        # the AMG near-null space (``rigid_modes``), built at the first hierarchy
         self._modes: np.ndarray | None = None
         pts = [b.mesh.points for b in problem.bodies if b.kind == DEFORMABLE]
         self.solver = DirichletSolver(np.vstack(pts), backend, share=share)
@@ -233,11 +233,11 @@ class MortarSystem:
             self._modes = self._modes_of(
                 [b.name for b in self.problem.bodies if b.kind == DEFORMABLE])[0]
         if self._modes is None:
-            bodies = [b for b in self.problem.bodies if b.kind == DEFORMABLE]
-            modes = rigid_body_modes(np.concatenate([b.mesh.points for b in bodies]))
+            # the solver's points: every deformable body's, in the problem's order
+            modes = rigid_body_modes(self.solver.points)
             B = np.zeros((self.N, 6))
             row = 0
-            for b in bodies:
+            for b in self.problem.of_kind(DEFORMABLE):
                 n = b.dofs.stop - b.dofs.start
                 B[b.dofs.start:b.dofs.stop] = modes[row:row + n]
                 row += n
