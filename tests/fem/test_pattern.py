@@ -1,4 +1,4 @@
-"""Sparsity pattern and scatter map: identical to the straightforward construction."""
+"""Sparsity pattern and slot map: identical to the straightforward construction."""
 
 import numpy as np
 import pytest
@@ -122,34 +122,55 @@ def test_empty_connectivity():
     assert K.shape == (9, 9) and K.nnz == 0
 
 
-def test_slot_gather_index_arrays_are_int32():
-    """The gather's order and starts (kept for every re-assembly) are int32 below 2^31
-    weights: 4 bytes each instead of 8 (docs/scaling.md, per-array table)."""
-    from tetcontact.fem.kernels import SlotGather
-
-    p, c = _cases()[0][1:]
+def test_slot_map_holds_node_pairs_not_entries():
+    """The assembler keeps the block base and row stride of each element node pair
+    (int32, a swapped pair's stride negated), not a slot per entry: 80 B per tet4, 440 B
+    per tet10 (docs/scaling.md, per-array table)."""
+    for k, pairs in enumerate((10, 55)):
+        p, c = _cases()[k][1:]
+        s = StiffnessAssembler(c, len(p)).slots
+        assert s.base.dtype == np.int32 and s.stride.dtype == np.int32
+        shape = (pairs, len(c)) if s.entry_major else (len(c), pairs)
+        assert s.base.shape == s.stride.shape == shape
+        assert s.nbytes == 8 * pairs * len(c)
     asm = StiffnessAssembler(c, len(p))
-    g = SlotGather(asm.scatter, asm.n_upper)
-    assert g.order.dtype == np.int32 and g.starts.dtype == np.int32
-    counts = np.bincount(asm.scatter, minlength=asm.n_upper)
-    np.testing.assert_array_equal(g.starts, np.r_[0, np.cumsum(counts)])
+    assert not hasattr(asm, "_scatter") and not hasattr(asm, "_gather")
 
 
 @pytest.mark.parametrize("name, p, c", _cases(), ids=[x[0] for x in _cases()])
-def test_scatter_map_dropped_after_first_assembly_and_rebuilt_exactly(name, p, c):
-    """After the first assembly the assembler keeps the slot gather only (the scatter
-    map is its inverse); ``scatter`` rebuilds the same map, and re-assembly is the same
-    matrix bit for bit."""
-    from tetcontact.fem import kernels
+def test_slot_sums_are_bincount_bit_for_bit_at_any_thread_count(name, p, c, monkeypatch):
+    """The slot sums add each slot's weights in increasing position (np.bincount's bits)
+    on one thread and split over two (each thread a range of slots)."""
+    import numba
 
-    if not kernels.HAVE_NUMBA:
-        pytest.skip("the slot gather is the Numba path")
+    from tetcontact.fem import slots
+
+    asm = StiffnessAssembler(c, len(p))
+    w = np.random.default_rng(3).standard_normal(asm.slots.n_weights)
+    ref = np.bincount(asm.scatter, weights=w, minlength=asm.n_upper)
+    monkeypatch.setattr(slots, "PARALLEL_MIN_WEIGHTS", 100)
+    before = numba.get_num_threads()
+    got = []
+    try:
+        for n in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(n)
+            got.append(asm.slots(w))
+    finally:
+        numba.set_num_threads(before)
+    assert got[0].tobytes() == got[1].tobytes() == ref.tobytes()
+    with pytest.raises(ValueError, match="weights for"):
+        asm.slots(w[:-1])
+
+
+@pytest.mark.parametrize("name, p, c", _cases(), ids=[x[0] for x in _cases()])
+def test_scatter_made_on_request_and_reassembly_bitwise(name, p, c):
+    """``scatter`` is made from the slot map on request (not kept); re-assembly is the
+    same matrix bit for bit as a new assembler's."""
     asm = StiffnessAssembler(c, len(p))
     before = asm.scatter.copy()
     K1 = asm.assemble(p, MAT)
-    assert asm.scatter is not asm.scatter  # rebuilt on request, not kept
+    assert asm.scatter is not asm.scatter
     np.testing.assert_array_equal(asm.scatter, before)
-    assert asm.scatter.dtype == before.dtype
     K2 = asm.assemble(p * 1.01, MAT)
     K2b = StiffnessAssembler(c, len(p)).assemble(p * 1.01, MAT)
     assert K2.data.tobytes() == K2b.data.tobytes() and K1.nnz == K2.nnz

@@ -108,4 +108,5 @@ def test_compiled_internal_force_is_the_weak_form_at_any_thread_count(order):
         numba.set_num_threads(threads)
     assert abs(out[0] - ref).max() <= 1e-14 * abs(ref).max()
     assert all(f.tobytes() == out[0].tobytes() for f in out)
-    assert np.allclose(out[0], assemble_internal_force(p, c, u, MAT), rtol=0, atol=1e-12 * abs(ref).max())
+    assert np.allclose(out[0], assemble_internal_force(p, c, u, MAT), rtol=0,
+                       atol=1e-12 * abs(ref).max())

@@ -8,7 +8,6 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from tetcontact.fem.kernels import SlotGather
 from tetcontact.solve import parallel, smoothers
 from tetcontact.solve.parallel import ParallelMatrix, dot, pcg
 from tetcontact.solve.smoothers import BlockGaussSeidel, colouring
@@ -160,13 +159,3 @@ def test_auto_ordering_by_level_size(monkeypatch):
     assert BlockGaussSeidel(A, ordering="auto").colours is None
     monkeypatch.setattr(smoothers, "MULTICOLOUR_MIN_ROWS", 300)
     assert BlockGaussSeidel(A, ordering="auto").colours is not None
-
-
-def test_slot_gather_is_bincount_bit_for_bit():
-    rng = np.random.default_rng(12)
-    scatter = rng.integers(0, 1000, 200_000)
-    w = rng.standard_normal(200_000)
-    g = SlotGather(scatter, 1001)
-    a, b = _at_threads(lambda: g(w))
-    ref = np.bincount(scatter, weights=w, minlength=1001)
-    assert a.tobytes() == b.tobytes() == ref.tobytes()

@@ -1,13 +1,14 @@
-"""Global stiffness assembly with a pattern and scatter map built once per mesh.
+"""Global stiffness assembly with a pattern and slot map built once per mesh.
 
 K u = B (paper eq. 10) is re-assembled on moved coordinates at every step; the
-connectivity does not change, so the CSR pattern and the map from each element-matrix
-entry to its CSR data slot are computed once, and ``assemble`` only evaluates the element
-matrices and sums them into the data array with one ``np.bincount``.
+connectivity does not change, so the CSR pattern and the slot map (where each
+element-matrix entry goes: ``fem/slots.py``) are made once, and ``assemble`` only
+evaluates the element matrices and sums them into the data array (``np.bincount``'s
+bits).
 
 Generic over the element (``tetcontact.elements``): the element's stiffness kernel
 (``fem/stiffness.py``) gives the entries, in the layout the element declares
-(``Element.scatter_layout``), which is the layout of the scatter map built here.
+(``Element.scatter_layout``), which is the layout of the slot map.
 """
 
 from __future__ import annotations
@@ -19,10 +20,10 @@ import scipy.sparse as sp
 
 from tetcontact.elements import Element, element_for_cells
 from tetcontact.errors import InputError
-from tetcontact.fem import kernels
 from tetcontact.fem.internal import element_tangents
 from tetcontact.fem.kinematics import element_dofs
 from tetcontact.fem.material import Material
+from tetcontact.fem.slots import SlotMap
 from tetcontact.fem.stiffness import element_stiffness, stiffness_upper, upper_entries
 from tetcontact.materials.base import MaterialModel
 
@@ -123,13 +124,11 @@ class StiffnessAssembler:
 
     Attributes:
         element: The element; its ``stiffness_kernel`` and ``scatter_layout`` are used.
-        entry_major: Whether ``scatter`` is entry-major ``(ne, m)`` (else ``(m, ne)``).
-        scatter: Upper slot of every element upper entry, flattened in that layout
-            (not kept after the first assembly: rebuilt from the slot gather on request).
-
-    Memory: the scatter map holds one index per upper-triangle element entry (78 per
-    tet4, 465 per tet10), int32 while the pattern has fewer than 2^31 entries (as
-    ``indices`` and ``full_to_upper``): 312 B per tet4, e.g. 22 MB for 70 000 tet4.
+        entry_major: Whether the element entries are entry-major ``(ne, m)`` (else
+            ``(m, ne)``).
+        slots: Where every element upper entry goes (``fem/slots.py``): the graph
+            position of each element node pair, int32, 40 B per tet4 (220 B per tet10)
+            with the graph's arrays; ``scatter`` gives the whole map on request.
     """
 
     def __init__(self, cells: np.ndarray, n_points: int, element: Element | None = None) -> None:
@@ -193,65 +192,31 @@ class StiffnessAssembler:
         self.indices = indices
         self.full_to_upper = full_to_upper
         del indices, col3, lower, diag, tbase, tstride, dest, from_lower
-        # Scatter map: element upper entry (r, c) = (3a+i, 3b+j) -> its upper slot, i.e.
+        # Slots: element upper entry (r, c) = (3a+i, 3b+j) -> its upper slot, i.e.
         # base + i stride + j at the graph position of the element's node pair (a, b),
-        # with i and j exchanged where node a > node b (the slot is the transposed one).
-        # Everything per element depends only on the node pair: 10 pairs per tet4 (55 per
-        # tet10) instead of 78 (465) entries. Built entry-major (n_upper_local, m), then in
-        # the layout the element's kernel writes (Element.scatter_layout).
+        # with i and j exchanged where node a > node b (the slot is the transposed one),
+        # computed from each element's node-pair positions when summed (fem/slots.py).
         ra, ri, cb, cj = r // 3, r % 3, c // 3, c % 3
         pa, pb = np.triu_indices(nn)
         pair_of = np.full((nn, nn), -1, dtype=np.int64)
         pair_of[pa, pb] = np.arange(pa.size)
         pid = pair_of[ra, cb]  # ra <= cb for upper-triangle entries
-        pos = graph.pair_position  # (n_pairs, m)
-        pbase = base[pos]
-        pstride = stride[pos]
-        # (stride - 1) where the pair is swapped: i stride + j + (j - i) pswap gives
-        # j stride + i there and i stride + j elsewhere.
-        pswap = np.where(graph.pair_swapped, pstride - 1, 0)
-        del pos, base, stride
-        scatter = np.empty((r.size, m), dtype=idx_dtype)
-        for e in range(r.size):  # local upper entries (78 or 465), not elements
-            p, i, j = pid[e], ri[e], cj[e]
-            row = scatter[e]
-            np.multiply(pstride[p], i, out=row)
-            row += pbase[p]
-            row += j
-            if i != j:
-                row += (j - i) * pswap[p]
-        del pbase, pstride, pswap
-        if not self.entry_major:
-            scatter = np.ascontiguousarray(scatter.T)
-        self._scatter: np.ndarray | None = scatter.ravel()
+        self.slots = SlotMap(graph.pair_position, graph.pair_swapped, base, stride, pid, ri,
+                             cj, self.entry_major, nnz)
+        del graph, base, stride
         self.n_upper = nnz
-        self._gather: kernels.SlotGather | None = None  # made at the first assembly
 
     @property
     def scatter(self) -> np.ndarray:
         """Upper slot of every element upper entry ``(n_upper_local * m,)``, in the
-        element's layout. Once the slot gather exists the map is not kept (312 B per own
-        tet4, docs/scaling.md): it is the gather's inverse, rebuilt exactly from its
-        order and starts for a caller that asks (the finite-strain operator, once)."""
-        if self._scatter is not None:
-            return self._scatter
-        g = self._gather
-        scatter = np.empty(g.order.size, dtype=g.order.dtype)
-        scatter[g.order] = np.repeat(np.arange(g.n_slots, dtype=g.order.dtype),
-                                     np.diff(g.starts))
-        return scatter
+        element's layout: made on request from the slot map (``fem/slots.py``), which is
+        what the assembler keeps (40 B per tet4 instead of this map's 312 B)."""
+        return self.slots.full()
 
     def _sum_slots(self, weights: np.ndarray) -> np.ndarray:
         """``np.bincount(self.scatter, weights, minlength=n_upper)``: the summed upper
-        entries, slot-parallel with Numba (the same bits for any thread count,
-        ``fem/kernels.py``)."""
-        if not kernels.HAVE_NUMBA:  # pragma: no cover
-            return np.bincount(self.scatter, weights=weights.reshape(-1),
-                               minlength=self.n_upper)
-        if self._gather is None:
-            self._gather = kernels.SlotGather(self.scatter, self.n_upper)
-            self._scatter = None  # the gather holds it (``scatter`` rebuilds it)
-        return self._gather(weights)
+        entries (the same bits at any thread count, ``fem/slots.py``)."""
+        return self.slots(weights)
 
     def element_matrices(self, points: np.ndarray, material: Material) -> np.ndarray:
         """Element stiffness matrices [N/m] ``shape=(m, 3 nn, 3 nn)`` on ``points``

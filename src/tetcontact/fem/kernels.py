@@ -12,10 +12,9 @@ kernel, measured faster (its cost is the scatter itself: docs/performance.md).
 
 Multithreaded (``prange``) with results independent of the thread count: the element
 entries are computed element-parallel into an ``(m, ne)`` array, then summed per slot by
-``SlotGather``: every slot of the pattern sums its contributions in increasing order of
-their position in the scatter map (a stable sort of the map, once per mesh), which is the
+the assembler's slot map (``fem/slots.py``) in increasing order of their position, the
 order of ``np.bincount`` and of the sequential ``upper_sum``, so the sums are those bits,
-for any thread count. No atomics, no per-thread partial arrays.
+for any thread count.
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["HAVE_NUMBA", "upper_sum", "element_upper", "jacobian_inverses",
-           "linear_tet_upper", "physical_gradients", "SlotGather"]
+           "linear_tet_upper", "physical_gradients"]
 
 try:  # pragma: no cover - the import itself is what is tested
     import numba
@@ -251,14 +250,6 @@ if HAVE_NUMBA:
             for k in range(ne):
                 K[k, lo:hi] = Kb[k]
 
-    @numba.njit(parallel=True, cache=True, nogil=True)
-    def _gather_kernel(order, starts, weights, out):  # pragma: no cover - compiled
-        for s in numba.prange(out.size):
-            acc = 0.0
-            for k in range(starts[s], starts[s + 1]):
-                acc += weights[order[k]]
-            out[s] = acc
-
 
 def jacobian_inverses(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Inverses and determinants of 3 x 3 Jacobians ``J (..., 3, 3)`` [m per reference
@@ -343,33 +334,3 @@ def element_upper(points, cells, dN, w, lam, mu, rows, cols):
     if bad.size:
         return loc, int(bad[0]), int(bad.size), float(bad_det[bad[0]])
     return loc, -1, 0, 0.0
-
-
-class SlotGather:
-    """Sums of weights by slot, ``np.bincount(scatter, weights, minlength=n_slots)``'s
-    bits, computed slot-parallel.
-
-    Args:
-        scatter: Slot of every weight ``(k,)`` int, in ``[0, n_slots)``.
-        n_slots: Number of slots (the pattern's upper entries).
-
-    Memory: one index per weight and one start per slot (int32 below 2^31 weights),
-    besides ``scatter``.
-    """
-
-    def __init__(self, scatter: np.ndarray, n_slots: int) -> None:
-        scatter = np.asarray(scatter).ravel()
-        idx = np.int32 if scatter.size < 2**31 - 1 else np.int64
-        self.order = np.argsort(scatter, kind="stable").astype(idx)
-        counts = np.bincount(scatter, minlength=n_slots)
-        self.starts = np.zeros(n_slots + 1, dtype=idx)  # starts <= scatter.size
-        np.cumsum(counts, out=self.starts[1:])
-        self.n_slots = int(n_slots)
-
-    def __call__(self, weights: np.ndarray) -> np.ndarray:
-        """``(n_slots,)`` float64: the sum of the weights ``(k,)`` of each slot, in
-        increasing order of their position."""
-        w = np.ascontiguousarray(weights, dtype=np.float64).ravel()
-        out = np.empty(self.n_slots)
-        _gather_kernel(self.order, self.starts, w, out)
-        return out

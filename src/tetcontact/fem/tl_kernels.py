@@ -6,11 +6,11 @@ For every element and every quadrature point q the kernel forms
 
 for the element's upper-triangle entries only (``rows``, ``cols``: 78 for tet4, 465 for
 tet10) and adds them to their slots of the CSR pattern's upper half (the
-``StiffnessAssembler`` scatter map). A is the material's tangent at the quadrature points,
-so any ``MaterialModel`` goes through the same kernel. The elements' entries are formed in
-parallel, chunk by chunk, and summed into their slots in element order: the sums run in
-one fixed order, the same bits on every call with the same input and for any number of
-threads.
+``StiffnessAssembler``'s slot map, ``fem/slots.py``). A is the material's tangent at the
+quadrature points, so any ``MaterialModel`` goes through the same kernel. The elements'
+entries and slots are formed in parallel, chunk by chunk, and summed into their slots in
+element order: the sums run in one fixed order, the same bits on every call with the
+same input and for any number of threads.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from tetcontact.fem.kernels import HAVE_NUMBA
+from tetcontact.fem.slots import SlotMap, slot_of
 
 __all__ = ["HAVE_NUMBA", "tangent_upper_sum", "deformation_gradients", "element_forces"]
 
@@ -30,18 +31,27 @@ if HAVE_NUMBA:
     from numba import prange
 
     @numba.njit(parallel=True, cache=True, nogil=True)
-    def _tangent_kernel(grads, w, A, t_row, t_col, scatter, entry_major,
-                        n_upper):  # pragma: no cover - compiled
+    def _tangent_kernel(grads, w, A, t_row, t_col, base, stride, pid, ri, cj,
+                        entry_major, n_upper):  # pragma: no cover - compiled
         m, nq, nn, _ = grads.shape
         ne = t_row.shape[0]
         half = np.zeros(n_upper)
         loc = np.zeros((min(m, CHUNK), ne))
+        slots = np.empty((min(m, CHUNK), ne), dtype=base.dtype)
         for e0 in range(0, m, CHUNK):
             e1 = min(m, e0 + CHUNK)
             # the element entries in parallel (each element's own sums, in one order)
             for e in prange(e0, e1):
                 le = loc[e - e0]
                 le[:] = 0.0
+                # the slots of its entries (fem/slots.py), for the sums below
+                sl = slots[e - e0]
+                for t in range(ne):
+                    p = pid[t]
+                    if entry_major:
+                        sl[t] = slot_of(base[p, e], stride[p, e], ri[t], cj[t])
+                    else:
+                        sl[t] = slot_of(base[e, p], stride[e, p], ri[t], cj[t])
                 # T[a, i, k, L] = w sum_J g[a, J] A[i, J, k, L], flat
                 T = np.empty(nn * 27)
                 for q in range(nq):
@@ -63,12 +73,9 @@ if HAVE_NUMBA:
             # their sums into the slots in element order (the bits of one sequential pass)
             for e in range(e0, e1):
                 le = loc[e - e0]
-                if entry_major:
-                    for t in range(ne):
-                        half[scatter[t, e]] += le[t]
-                else:
-                    for t in range(ne):
-                        half[scatter[e, t]] += le[t]
+                sl = slots[e - e0]
+                for t in range(ne):
+                    half[sl[t]] += le[t]
         return half
 
 
@@ -125,8 +132,7 @@ def deformation_gradients(u: np.ndarray, cells: np.ndarray, grads: np.ndarray) -
 
 
 def tangent_upper_sum(grads: np.ndarray, w: np.ndarray, A: np.ndarray, rows: np.ndarray,
-                      cols: np.ndarray, scatter: np.ndarray, entry_major: bool,
-                      n_upper: int) -> np.ndarray:
+                      cols: np.ndarray, slots: SlotMap) -> np.ndarray:
     """Summed upper-triangle tangent entries ``(n_upper,)`` [N/m].
 
     Args:
@@ -134,9 +140,8 @@ def tangent_upper_sum(grads: np.ndarray, w: np.ndarray, A: np.ndarray, rows: np.
         w: Quadrature weights times det J [m^3] ``shape=(m, q)``.
         A: Material tangent dP/dF [Pa] ``shape=(m, q, 3, 3, 3, 3)``.
         rows, cols: The element's upper entries (DOF ``3 a + i``) ``shape=(ne,)``.
-        scatter: Their slots, ``(ne, m)`` when ``entry_major`` else ``(m, ne)``.
-        entry_major: Layout of ``scatter`` (``Element.scatter_layout``).
-        n_upper: Number of upper slots of the pattern.
+        slots: Where each of them goes (the assembler's ``fem/slots.py`` map, in
+            ``Element.scatter_layout``).
     """
     rows = np.asarray(rows, dtype=np.int64)
     cols = np.asarray(cols, dtype=np.int64)
@@ -147,4 +152,5 @@ def tangent_upper_sum(grads: np.ndarray, w: np.ndarray, A: np.ndarray, rows: np.
     return _tangent_kernel(np.ascontiguousarray(grads, dtype=np.float64),
                            np.ascontiguousarray(w, dtype=np.float64),
                            np.ascontiguousarray(A, dtype=np.float64),
-                           t_row, t_col, scatter, bool(entry_major), int(n_upper))
+                           t_row, t_col, slots.base, slots.stride, slots.pid,
+                           slots.ri, slots.cj, slots.entry_major, slots.n_slots)

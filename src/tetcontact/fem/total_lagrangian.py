@@ -2,7 +2,7 @@
 
 Everything of the reference configuration X is computed once (shape-function gradients
 and volume weights at the quadrature points of the element's stiffness rule, the CSR
-pattern and its scatter map); each Newton iterate evaluates, for displacements u [m]
+pattern and its slot map); each Newton iterate evaluates, for displacements u [m]
 ``(3n,)`` with F = I + grad_X u:
 
     f_int[a i]   = sum_q w_q det J_q P_iJ(F_q) dN_a/dX_J                       [N]
@@ -97,10 +97,6 @@ class TotalLagrangian:
         self.n_dofs = 3 * len(self.X)
         nn = self.cells.shape[1]
         self._rows, self._cols = np.triu_indices(3 * nn)
-        a = self.assembler
-        m = len(self.cells)
-        self._scatter = a.scatter.reshape((self._rows.size, m) if a.entry_major
-                                          else (m, self._rows.size))
         element = element_for_cells(self.cells)
         #: shape values at the quadrature points ``(q, nn)`` (nodal fields to the points)
         self.shape_values = element.shape(element.stiffness_rule.points)
@@ -189,8 +185,7 @@ class TotalLagrangian:
             m, nn = self.cells.shape
             return a.assemble_elements(Ke.reshape(m, 3 * nn, 3 * nn))
         half = tl_kernels.tangent_upper_sum(self.grads, self.weights, A, self._rows,
-                                            self._cols, self._scatter, a.entry_major,
-                                            a.n_upper)
+                                            self._cols, a.slots)
         return a.symmetric_csr(half)
 
     def measures(self, u: np.ndarray, cauchy) -> CellMeasures:

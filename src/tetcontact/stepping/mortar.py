@@ -67,19 +67,20 @@ Without friction the search is accelerated, the path again the only change (the
 acceptance above is the same). The first integrals of a step are taken at the predicted
 positions ``u + (t - t_n) / (t_n - t_{n-1}) (u - u_{n-1})`` (the last search's increment
 scaled to this one; ``u`` at the first step), and the search starts from the last set
-and the nodes whose gap at the predicted positions is below ``-pen_tol`` (the primal-dual
-set of the prediction; a node it adds wrongly pulls and is released as any other). With
-the set unchanged and tight solves, the re-projection is a fixed point ``x -> Phi(x)`` (x: the positions of the integrals,
-Phi(x): the solution with them) on the pairs' surface DOFs, and the next integrals are
-taken at its Anderson mixing (``stepping/fixed_point.py``, ``_ANDERSON_DEPTH``
-differences) instead of at the last solution. A set change or a loose solve starts a new
-map (no difference across it); the differences are kept across set changes and from one
-step to the next (saved in the state: the resume stays bitwise), as the map's Jacobian
-changes little, and dropped when a mixed step grows the largest active-node gap by more
-than ``_ANDERSON_RESTART``. After half of ``max_active_set_iterations`` the step goes on
-with the plain re-projection and its relaxation (above). Each mixed re-projection counts
-as a relaxed one (``relaxations_total``). Measured on the two-balls example at four
-times its element sizes: 328 solves in 25 steps before, 132 after (docs/performance.md).
+and the nodes whose gap at the predicted positions is below ``-pen_tol`` (the
+primal-dual set of the prediction; a node it adds wrongly pulls and is released as any
+other). With the set unchanged and tight solves, the re-projection is a fixed point
+``x -> Phi(x)`` (x: the positions of the integrals, Phi(x): the solution with them) on the
+pairs' surface DOFs, and the next integrals are taken at its Anderson mixing
+(``stepping/fixed_point.py``, ``_ANDERSON_DEPTH`` differences) instead of at the last
+solution. A set change or a loose solve starts a new map (no difference across it); the
+differences are kept across set changes and from one step to the next (saved in the
+state: the resume stays bitwise), as the map's Jacobian changes little, and dropped when
+a mixed step grows the largest active-node gap by more than ``_ANDERSON_RESTART``. After
+half of ``max_active_set_iterations`` the step goes on with the plain re-projection and
+its relaxation (above). Each mixed re-projection counts as a relaxed one
+(``relaxations_total``). Measured on the two-balls example at four times its element
+sizes: 328 solves in 25 steps before, 132 after (docs/performance.md).
 
 The constrained system of each solve, and the two ways to impose ``C_A u = c_A``
 (``eliminate``, the default, and ``saddle``): ``stepping/mortar_system.py``. The pairs'
