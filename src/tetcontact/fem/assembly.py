@@ -126,9 +126,9 @@ class StiffnessAssembler:
         element: The element; its ``stiffness_kernel`` and ``scatter_layout`` are used.
         entry_major: Whether the element entries are entry-major ``(ne, m)`` (else
             ``(m, ne)``).
-        slots: Where every element upper entry goes (``fem/slots.py``): the graph
-            position of each element node pair, int32, 40 B per tet4 (220 B per tet10)
-            with the graph's arrays; ``scatter`` gives the whole map on request.
+        slots: Where every element upper entry goes (``fem/slots.py``): each element
+            node pair's block base and row stride, int32, 80 B per tet4 (440 B per
+            tet10); ``scatter`` gives the whole per-entry map on request.
     """
 
     def __init__(self, cells: np.ndarray, n_points: int, element: Element | None = None) -> None:
@@ -195,7 +195,7 @@ class StiffnessAssembler:
         # Slots: element upper entry (r, c) = (3a+i, 3b+j) -> its upper slot, i.e.
         # base + i stride + j at the graph position of the element's node pair (a, b),
         # with i and j exchanged where node a > node b (the slot is the transposed one),
-        # computed from each element's node-pair positions when summed (fem/slots.py).
+        # computed from each element node pair's block base and stride (fem/slots.py).
         ra, ri, cb, cj = r // 3, r % 3, c // 3, c % 3
         pa, pb = np.triu_indices(nn)
         pair_of = np.full((nn, nn), -1, dtype=np.int64)
@@ -210,7 +210,7 @@ class StiffnessAssembler:
     def scatter(self) -> np.ndarray:
         """Upper slot of every element upper entry ``(n_upper_local * m,)``, in the
         element's layout: made on request from the slot map (``fem/slots.py``), which is
-        what the assembler keeps (40 B per tet4 instead of this map's 312 B)."""
+        what the assembler keeps (80 B per tet4 instead of this map's 312 B)."""
         return self.slots.full()
 
     def _sum_slots(self, weights: np.ndarray) -> np.ndarray:

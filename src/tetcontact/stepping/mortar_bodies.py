@@ -160,10 +160,14 @@ class MortarBodies:
                     blocks.append(tl.tangent(np.zeros(3 * b.mesh.n_points)))
             #: The system's stiffness ``(N, N)`` [N/m] (finite-strain bodies: K_T(0)).
             self.K = dm.assemble_block_diagonal(blocks)
+            # the linear bodies' blocks, for the block diagonal of a finite-strain tangent;
+            # with every body linear none is needed (kept, they were a second copy of K)
             self._linear_blocks = [None if b.name in self.tl else k
-                                   for b, k in zip(problem.bodies, blocks, strict=True)]
+                                   for b, k in zip(problem.bodies, blocks, strict=True)
+                                   ] if self.tl else None
             self._K_lin = (dm.assemble_block_diagonal(self._linear_blocks) if self.tl
                            else self.K)
+            del blocks
         self.shear_modulus = max((float(tl.material.lame()[1]) for tl in self.tl.values()),
                                  default=0.0)
         self.h_sub = np.inf  # the sub-step [s] (set to dt at the first step)
