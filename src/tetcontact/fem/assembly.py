@@ -23,7 +23,8 @@ from tetcontact.errors import InputError
 from tetcontact.fem.internal import element_tangents
 from tetcontact.fem.kinematics import element_dofs
 from tetcontact.fem.material import Material
-from tetcontact.fem.slots import SlotMap
+from tetcontact.fem.kernels import HAVE_NUMBA
+from tetcontact.fem.slots import SlotMap, mirror_lower
 from tetcontact.fem.stiffness import element_stiffness, stiffness_upper, upper_entries
 from tetcontact.materials.base import MaterialModel
 
@@ -168,30 +169,27 @@ class StiffnessAssembler:
         idx_dtype = np.int32 if max(nnz, N) < 2**31 - 1 else np.int64
         self.indptr = np.zeros(N + 1, dtype=idx_dtype)
         np.cumsum(np.repeat(3 * deg, 3), out=self.indptr[1:])
-        # Lower-triangle entries are gathered from their transposed upper slot: for the
-        # entry (i, j) of graph position q that is the entry (j, i) of position qt[q].
         indices = np.empty(nnz, dtype=idx_dtype)
-        # slots < nnz: int32 halves the maps kept for every re-assembly (docs/scaling.md)
-        full_to_upper = np.empty(nnz, dtype=idx_dtype)
         col3 = 3 * gcol
-        lower = grow > gcol
-        diag = grow == gcol
-        tbase, tstride = base[qt], stride[qt]
-        del qt, grow, gcol
+        del grow, gcol
         for i in range(3):  # the 3 x 3 entries of a node block, not nodes
             for j in range(3):
-                dest = base + i * stride + j
-                indices[dest] = col3 + j
-                from_lower = (lower | diag) if i > j else lower
-                full_to_upper[dest] = np.where(from_lower, tbase + j * tstride + i, dest)
+                indices[base + i * stride + j] = col3 + j
+        del col3
         # the matrices made share the pattern's arrays (a rank's K holds no copy: 94 B per
         # own tet4, docs/scaling.md): read-only, so that a change in place (SciPy's
         # sort_indices, eliminate_zeros, ...) fails instead of changing every K
         indices.flags.writeable = False
         self.indptr.flags.writeable = False
         self.indices = indices
-        self.full_to_upper = full_to_upper
-        del indices, col3, lower, diag, tbase, tstride, dest, from_lower
+        del indices
+        # Lower-triangle entries are copied from their transposed upper slot: the entry
+        # (i, j) of graph position q is the entry (j, i) of position qt[q]; per graph
+        # position its block base, row stride and transposed position (int32: 12 B per
+        # node pair, where a map per entry was 36 B), for symmetric_csr
+        gidx = np.int32 if qt.size < 2**31 - 1 else np.int64
+        self._blocks = (base.astype(idx_dtype), stride.astype(np.int32), qt.astype(gidx))
+        del qt
         # Slots: element upper entry (r, c) = (3a+i, 3b+j) -> its upper slot, i.e.
         # base + i stride + j at the graph position of the element's node pair (a, b),
         # with i and j exchanged where node a > node b (the slot is the transposed one),
@@ -240,15 +238,36 @@ class StiffnessAssembler:
         upper = stiffness_upper(points, self.cells, self.element, material)
         return self.symmetric_csr(self._sum_slots(upper))
 
+    @property
+    def full_to_upper(self) -> np.ndarray:
+        """The upper slot each entry of the full pattern takes its value from ``(nnz,)``
+        (itself for the upper entries, the transposed one for the lower), made on request
+        from the node blocks (what ``symmetric_csr`` copies)."""
+        base, stride, qt = (b.astype(np.int64) for b in self._blocks)
+        q = np.arange(qt.size)
+        out = np.empty(self.nnz, dtype=self.indices.dtype)
+        for i in range(3):
+            for j in range(3):
+                dest = base + i * stride + j
+                from_lower = (qt <= q) if i > j else (qt < q)
+                out[dest] = np.where(from_lower, base[qt] + j * stride[qt] + i, dest)
+        return out
+
     def symmetric_csr(self, half: np.ndarray) -> sp.csr_matrix:
         """The full symmetric CSR matrix ``(3n, 3n)`` of the summed upper entries
-        ``half (n_upper,)`` (one value per upper slot of the pattern).
+        ``half (n_upper,)`` (one value per upper slot of the pattern): its lower entries
+        are filled in place from their transposed upper ones, and ``half`` becomes the
+        matrix's ``data`` (a float64 array; the callers pass a fresh one).
 
         Its ``indices`` and ``indptr`` are the assembler's own arrays, read-only (every
         matrix of this assembler shares them): what changes a pattern in place
         (``sort_indices`` on unsorted indices, ``eliminate_zeros``, ``prune``,
         ``K.indices[...] = ...``) raises ``ValueError``; its ``data`` is its own."""
-        data = half[self.full_to_upper]
+        if HAVE_NUMBA:
+            data = np.ascontiguousarray(half, dtype=np.float64)
+            mirror_lower(data, *self._blocks)
+        else:  # pragma: no cover
+            data = half[self.full_to_upper]
         K = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n_dofs, self.n_dofs))
         K.has_canonical_format = True
         return K

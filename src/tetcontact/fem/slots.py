@@ -24,7 +24,7 @@ import numpy as np
 
 from tetcontact.fem.kernels import HAVE_NUMBA
 
-__all__ = ["SlotMap", "slot_of"]
+__all__ = ["SlotMap", "mirror_lower", "slot_of"]
 
 #: Weights below which the sums of element-major weights (tet10) run on one thread; the
 #: entry-major ones (tet4) always do. Each thread reads every weight, so a second one
@@ -76,8 +76,29 @@ if HAVE_NUMBA:
                     s = slot_of(base[el, p], stride[el, p], ri[e], cj[e])
                     if s >= lo and s < hi:
                         out[s] += w[el * ne + e]
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def mirror_lower(data, base, stride, trans):  # pragma: no cover - compiled
+        """The lower-triangle entries of a symmetric node-block CSR ``data`` (nnz,)
+        copied in place from their transposed upper ones: per graph position q its block
+        at ``base[q] + i stride[q] + j``, ``trans[q]`` the position of the transposed
+        block (below q: a lower block; q: a diagonal block, whose entries below its
+        diagonal are copied)."""
+        for q in numba.prange(base.size):
+            t = trans[q]
+            b = base[q]
+            s = stride[q]
+            if t < q:
+                bt = base[t]
+                st = stride[t]
+                for i in range(3):
+                    for j in range(3):
+                        data[b + i * s + j] = data[bt + j * st + i]
+            elif t == q:
+                for i in range(1, 3):
+                    for j in range(i):
+                        data[b + i * s + j] = data[b + j * s + i]
 else:  # pragma: no cover
-    slot_of = None
+    slot_of = mirror_lower = None
 
 
 class SlotMap:
