@@ -21,9 +21,9 @@ import scipy.sparse as sp
 from tetcontact.elements import Element, element_for_cells
 from tetcontact.errors import InputError
 from tetcontact.fem.internal import element_tangents
+from tetcontact.fem.kernels import HAVE_NUMBA
 from tetcontact.fem.kinematics import element_dofs
 from tetcontact.fem.material import Material
-from tetcontact.fem.kernels import HAVE_NUMBA
 from tetcontact.fem.slots import SlotMap, mirror_lower
 from tetcontact.fem.stiffness import element_stiffness, stiffness_upper, upper_entries
 from tetcontact.materials.base import MaterialModel
