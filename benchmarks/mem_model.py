@@ -174,7 +174,7 @@ def fit(runs: list[dict]) -> dict:
 # the rank's own elements; every other holder scales with the whole mesh (its nodes or
 # cells, on every rank)
 OWN = ("StiffnessAssembler.scatter", "SlotGather.order", "SlotGather.starts",
-       "SlotMap.base", "SlotMap.stride",
+       "SlotMap.base", "SlotMap.stride", "StiffnessAssembler._blocks",
        "StiffnessAssembler.full_to_upper", "StiffnessAssembler.indices", "solve:K.data",
        "solve:K.indices", "factor_sum:A_part.data", "factor_sum:A_part.indices",
        "DirichletSolver._pattern", "_ReducedPattern.gather", "_ReducedPattern.indices",
