@@ -48,7 +48,9 @@ overlap the master):
 
 Candidate pairs: a KD-tree over the facet centroids of each side
 (``cKDTree.sparse_distance_matrix``: centroid distance below the sum of the two facet
-radii plus ``search_distance``), then facing normals (``n_s . n_m < -0.5``,
+radii plus ``search_distance``), then the centroids' distance in the slave facet's plane
+below the sum of the radii (farther apart the projected triangles cannot meet: only
+pairs that cannot overlap are dropped), then facing normals (``n_s . n_m < -0.5``,
 :data:`FACING_COS`: within 60 degrees of anti-parallel) and master corners whose signed
 distances from the slave facet's plane span a range that meets
 ``[-search_distance, search_distance]``. The clipping and the integration run in one
@@ -150,6 +152,15 @@ def candidate_pairs(xs: np.ndarray, slave_corners: np.ndarray, xm: np.ndarray,
     j = mi[dm["j"].astype(np.int64)]
     keep = dm["v"] <= rs[i] + rm[j] + search_distance
     i, j = i[keep], j[keep]
+    # in the slave facet's plane the facet lies in the disc of radius rs about its
+    # centroid and the master facet's projected corners in the disc rm about its
+    # centroid's projection (the projection does not lengthen): centroids farther apart
+    # than rs + rm in that plane give an empty clipped polygon, whatever their distance
+    d = cm[j] - cs[i]
+    inplane = d - np.einsum("ij,ij->i", d, ns[i])[:, None] * ns[i]
+    reach = (rs[i] + rm[j]) * (1.0 + 1e-6)
+    close = np.einsum("ij,ij->i", inplane, inplane) <= reach * reach
+    i, j = i[close], j[close]
     facing = np.einsum("ij,ij->i", ns[i], nm[j]) < -FACING_COS
     i, j = i[facing], j[facing]
     # signed distances of the master corners from the slave plane: their range must
