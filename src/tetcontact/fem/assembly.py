@@ -149,7 +149,7 @@ class StiffnessAssembler:
         self.cells = cells
         self.n_points = n = int(n_points)
         self.n_dofs = N = 3 * n
-        m, nn = cells.shape
+        nn = cells.shape[1]
         r, c = upper_entries(self.element)
         self._upper_flat = r * 3 * nn + c
         # Node graph: K has a dense 3x3 block for every pair of nodes sharing an element.

@@ -1,5 +1,5 @@
-"""Compiled element kernels (Numba): the Jacobian inverse, the element stiffness entries
-of any isoparametric element, and the slot sums of the re-assembly.
+"""Compiled element kernels (Numba): the Jacobian inverse and the element stiffness
+entries of any isoparametric element (their slot sums: ``fem/slots.py``).
 
 The stiffness kernel evaluates, per element and quadrature point of the element's
 stiffness rule, the Jacobian J = sum_a x_a (x) dN_a/dxi, its inverse (``_inverse3``: the
