@@ -199,7 +199,10 @@ def account(run: dict, tets_to: float) -> dict:
                      "bytes_per_tet": round(mb * 2**20 / (own if mine else m), 1),
                      "mb_scaled": round(mb * (k_own if mine else k_all), 1)})
     small = f["arrays"]["total_mb"] - listed
-    petsc_matrix = f["rss_after_coo_mb"] - f["rss_before_coo_mb"]
+    if "rss_after_rows_mb" in f:  # the rows by CSR: the matrix is made between them
+        petsc_matrix = f["rss_before_setup_mb"] - f["rss_after_rows_mb"]
+    else:  # an earlier record: PETSc's COO assembly
+        petsc_matrix = f["rss_after_coo_mb"] - f["rss_before_coo_mb"]
     petsc_gamg = f["rss_after_setup_mb"] - f["rss_before_setup_mb"]
     rest = f["rss_after_setup_mb"] - f["arrays"]["total_mb"] - petsc_matrix - petsc_gamg
     out = {"rss_at_setup_mb": f["rss_after_setup_mb"], "peak_mb": r0["rss_mb"],

@@ -12,8 +12,9 @@ phase ("other": checks, setup between phases). The last line on stdout is
 
 PETSc's side at each factor (``"petsc_factors"``): ``MatGetInfo`` of the operator (its
 memory and nonzeros, this rank's and summed over the ranks), of every GAMG level's
-operator and interpolation, and the RSS before the COO preallocation, after the matrix's
-assembly and after ``KSPSetUp``.
+operator and interpolation, and the RSS and glibc's heap (``mallinfo2``: in use, free
+but kept) before and after the rank's rows are gathered (``PetscSolver._own_rows``),
+before and after ``KSPSetUp``; the heap also at the first close of each phase.
 
 At the first two factors (the solve's peak) ``"arrays"``: the NumPy arrays alive, named by
 their holder (an object's attribute or a caller's local variable; ``_arrays``).
@@ -46,6 +47,28 @@ def _rss_mb() -> float:
         return int(f.read().split()[1]) * _PAGE_MB
 
 
+def _heap() -> dict:
+    """glibc's heap now [MB] (``mallinfo2``): in use by live allocations (``used``), free
+    but kept in the heap's arenas (``free``: resident unless trimmed), in mmapped chunks
+    (``mmap``, returned to the system when freed); {} without glibc 2.33+."""
+    import ctypes
+
+    class _Info(ctypes.Structure):
+        _fields_ = [(k, ctypes.c_size_t) for k in (
+            "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks",
+            "uordblks", "fordblks", "keepcost")]
+
+    try:
+        f = ctypes.CDLL("libc.so.6").mallinfo2
+    except (OSError, AttributeError):
+        return {}
+    f.restype = _Info
+    i = f()
+    return {"used": round((i.uordblks + i.hblkhd) * _MB, 1),
+            "free": round(i.fordblks * _MB, 1), "mmap": round(i.hblkhd * _MB, 1),
+            "rss": round(_rss_mb(), 1)}
+
+
 rss_start = _rss_mb()
 if TRACE:
     import tracemalloc
@@ -58,6 +81,7 @@ stack = ["other"]
 peaks: dict[str, float] = {}
 traced: dict[str, dict] = {}
 factors: list[dict] = []
+heaps: dict[str, dict] = {}
 acc = [0]  # traced peak of every open phase so far (bytes), "other" first
 _phase = common.Timers.phase
 _MB = 2.0**-20
@@ -106,6 +130,7 @@ def phase(self, name):
     finally:
         _note()
         stack.pop()
+        heaps.setdefault(name, _heap())  # the first close of each phase
         if TRACE:
             now, peak = tracemalloc.get_traced_memory()
             peak = max(peak, acc.pop())
@@ -204,23 +229,27 @@ def _mat_info(M, comm) -> dict:
 def _patch_petsc() -> None:
     from tetcontact.solve import petsc as P
 
-    coo, setup = P._coo, P.PetscSolver._setup
+    own_rows, setup = P.PetscSolver._own_rows, P.PetscSolver._setup
 
-    def traced_coo(M, i, j, v):
-        rec = {"rss_before_coo_mb": round(_rss_mb(), 1),
-               "coo_input_mb": round((i.nbytes + j.nbytes + v.nbytes) * _MB, 2)}
-        coo(M, i, j, v)
-        rec["rss_after_coo_mb"] = round(_rss_mb(), 1)
+    def traced_rows(self, handed, node_part):
+        rec = {"rss_before_rows_mb": round(_rss_mb(), 1), "heap_before_rows": _heap()}
+        rows = own_rows(self, handed, node_part)
+        rec["rss_after_rows_mb"] = round(_rss_mb(), 1)
+        rec["heap_after_rows"] = _heap()
+        rec["rows_mb"] = round(sum(a.nbytes for a in rows) * _MB, 2)
         factors.append(rec)
+        return rows
 
     def traced_setup(self, M, N, hints, t0):
         rec = factors[-1] if factors and "setup" not in factors[-1] else {}
         if not rec:
             factors.append(rec)
         rec["rss_before_setup_mb"] = round(_rss_mb(), 1)
+        rec["heap_before_setup"] = _heap()
         setup(self, M, N, hints, t0)
         rec["setup"] = True
         rec["rss_after_setup_mb"] = round(_rss_mb(), 1)
+        rec["heap_after_setup"] = _heap()
         rec["operator"] = _mat_info(M, self.comm)
         pc = self._ksp.getPC()
         levels = []
@@ -242,7 +271,7 @@ def _patch_petsc() -> None:
                 rec["alive"] = _by_site()
         _note()
 
-    P._coo = traced_coo
+    P.PetscSolver._own_rows = traced_rows
     P.PetscSolver._setup = traced_setup
 
 
@@ -268,7 +297,8 @@ _note()
 line = {"code": code, "seconds": time.perf_counter() - t0,
         "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "rss_mb_by_phase": {k: round(v, 1) for k, v in peaks.items()},
-        "rss_mb_start": round(rss_start, 1), "rss_mb_imported": round(rss_imported, 1)}
+        "rss_mb_start": round(rss_start, 1), "rss_mb_imported": round(rss_imported, 1),
+        "heap_at_phase_close": heaps}
 if factors:
     line["petsc_factors"] = factors
 if TRACE:

@@ -107,10 +107,10 @@ def test_missing_petsc4py_is_one_line(monkeypatch):
     assert "\n" not in str(e.value)
 
 
-def test_factor_sum_adds_the_parts_by_coo():
-    """``factor_sum`` (the distributed path: COO through ctypes, duplicates summed) on
-    one rank: the system given as the entries of two element halves, duplicates and
-    all, solves to the direct solution."""
+def test_factor_sum_adds_the_parts():
+    """``factor_sum`` (the distributed path: the rows summed, then by CSR) on one rank:
+    the system given as the entries of two element halves, duplicates and all, solves to
+    the direct solution."""
     import scipy.sparse as sp
 
     from tetcontact.solve.dirichlet import _reduce, padded_dofs
@@ -136,6 +136,35 @@ def test_factor_sum_adds_the_parts_by_coo():
     ref = sp.linalg.spsolve(sp.csc_matrix(A), b)
     assert np.abs(x - ref).max() <= 1e-8 * np.abs(ref).max()
     assert s.residual <= 1e-11
+
+
+def test_factor_sum_leaves_a_matrix_it_was_not_handed_as_it_was():
+    """A BSR passed directly (not in a list) stays the caller's: its block order is what
+    the caller's reduction pattern indexes, so ``factor_sum`` must not sort or sum it in
+    place (it did, and the mortar path's next reduction read the wrong blocks)."""
+    import scipy.sparse as sp
+
+    from tetcontact.solve.dirichlet import _reduce, padded_dofs
+
+    p, c, K, fixed, vals = _problem(4)
+    free = np.ones(K.shape[0], bool)
+    free[fixed] = False
+    uc = np.zeros(K.shape[0])
+    uc[fixed] = vals
+    A, b = _reduce(K, free, uc)
+    A = sp.bsr_matrix(A, blocksize=(3, 3))
+    order = np.random.default_rng(1).permutation(A.indptr[1])  # the first block row
+    A.indices[:order.size] = A.indices[order]
+    A.data[:order.size] = A.data[order]
+    A.has_sorted_indices = False
+    before = (A.indices.copy(), A.data.copy())
+    kept, _ = padded_dofs(free)
+    s = petsc.PetscSolver(rtol=1e-12)
+    s.factor_sum(A, None, np.zeros(kept.sum() // 3, dtype=np.int64))
+    assert np.array_equal(A.indices, before[0]) and np.array_equal(A.data, before[1])
+    x = s.solve(b)
+    ref = sp.linalg.spsolve(sp.csc_matrix(A), b)
+    assert np.abs(x - ref).max() <= 1e-8 * np.abs(ref).max()
 
 
 def test_a_warm_start_worse_than_zero_is_dropped():

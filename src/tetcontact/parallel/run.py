@@ -2,8 +2,8 @@
 
 The design of docs/scaling.md: every rank holds the whole source mesh, the (replicated)
 rigid target and the stepping logic; rank 0 partitions the mesh's nodes (METIS) and every
-rank assembles only its own elements (``solve/distributed.py``), which go to PETSc's
-matrix by COO (``solve/petsc.py``: ``PetscSolver.factor_sum``); CG + GAMG solve, every
+rank assembles only its own elements (``solve/distributed.py``), whose rows go to their
+owners in PETSc's matrix (``solve/petsc.py``: ``PetscSolver.factor_sum``); CG + GAMG solve, every
 rank receives the whole solution; contact detection and projection run per rank on its
 own surface nodes, summed, so every rank takes the same contact decisions; after each
 step the ranks check that they agree (``Coordinator.agree``). Every rank writes its VTU

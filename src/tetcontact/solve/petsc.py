@@ -22,9 +22,9 @@ twice the time (REFERENCE.md, "Distributed runs"). The backend follows the
 - ``factor_sum(A_part, hints, node_part)``: the distributed run's path
   (``solve/distributed.py``): ``A`` is the sum over the ranks of their ``A_part`` (each
   rank's own elements), never formed on one rank; rank r owns the rows of the nodes of
-  part r; the entries go to PETSc by COO (``MatSetPreallocationCOO`` /
-  ``MatSetValuesCOO``, through ctypes: petsc4py 3.18 does not wrap them), which sends
-  off-rank entries to their owners and sums duplicates.
+  part r; the rows of other ranks' nodes in a rank's part go to their owners (one
+  ``alltoall`` of node blocks) and are added there, and each rank gives PETSc its rows
+  by ``MatMPIAIJSetPreallocationCSR``, as ``factor`` does.
 - ``solve(b, x0)``: every rank gets the whole solution (an ``Allgatherv``), in the
   reduced system's order.
 
@@ -55,7 +55,16 @@ INSTALL_HINT = ("solver 'petsc' needs petsc4py and mpi4py: run 'make mpi' (Debia
             "libpetsc-real3.18-dev, then pip install 'tetcontact[mpi]' with "
             "PETSC_DIR=/usr/lib/petscdir/petsc3.18/x86_64-linux-gnu-real, docs/scaling.md)")
 
+PRODUCT_DEFAULTS = {"mat_product_clear": "true"}
+"""Options of the matrix products inside GAMG's set-up, put into PETSc's database
+(without the prefix: the products' matrices have none) unless already there (the
+``PETSC_OPTIONS`` environment variable, a ``petscrc``). ``mat_product_clear``: each
+product's intermediate data (kept for a numeric re-run with the same pattern, which a
+fresh hierarchy per factor never makes) freed once the product is formed; the same
+values (docs/scaling.md, "The distributed matrix by rows")."""
+
 _set_options: list[str] = []  # the option names set_petsc_options put in the database
+_defaults_set: list[bool] = []  # PRODUCT_DEFAULTS are in the database
 _checkpoint: list = [None]  # called before every collective sequence (parallel.ranks)
 
 
@@ -83,6 +92,12 @@ def _petsc():
         from petsc4py import PETSc
     except ImportError as exc:
         raise MissingDependencyError(INSTALL_HINT) from exc
+    if not _defaults_set:
+        opts = PETSc.Options()
+        for name, value in PRODUCT_DEFAULTS.items():
+            if not opts.hasName(name):
+                opts.setValue(name, value)
+        _defaults_set.append(True)
     return PETSc
 
 
@@ -260,6 +275,7 @@ class PetscSolver:
         order = np.argsort(parts, kind="stable")
         new_node = np.empty_like(order)
         new_node[order] = np.arange(order.size)
+        self._new_node = new_node
         self._perm = (d * new_node[:, None] + np.arange(d)).ravel()
         counts = d * np.bincount(parts, minlength=size)
         start = int(counts[:rank].sum())
@@ -300,13 +316,11 @@ class PetscSolver:
 
         Args:
             A_part: This rank's part of the reduced system ``(N, N)`` (the sum over its
-                own elements; rows of other ranks' nodes allowed): its entries go to
-                PETSc by COO (``MatSetPreallocationCOO`` / ``MatSetValuesCOO``, through
-                ctypes: petsc4py 3.18 does not wrap them), which sends the off-rank ones
-                to their owners and sums duplicates. A list ``[A_part]`` hands the
-                matrix over: it is emptied, and the matrix freed as soon as its
-                entries are out (before PETSc's preallocation and GAMG's set-up), when
-                the caller holds no other reference.
+                own elements, duplicates allowed; rows of other ranks' nodes allowed:
+                they are sent to their owners and added there, ``_own_rows``). A list
+                ``[A_part]`` hands the matrix over: it is emptied, and the matrix freed
+                as soon as its own rows are copied out (before PETSc's preallocation
+                and GAMG's set-up), when the caller holds no other reference.
             hints: As ``factor``'s (the near-null space, the tolerance).
             node_part: Part (rank) of every node of the reduced system ``(N/dofs,)``: rank
                 r owns the rows of part r's nodes (``solve.distributed``).
@@ -323,25 +337,75 @@ class PetscSolver:
                              f"the system has {N} rows, {np.asarray(node_part).size} parts")
         self.A = None
         self._layout_of_parts(np.asarray(node_part, dtype=np.int64))
-        # (a BSR's entries in its storage order, the values a view of its blocks: no
-        # copy of the largest array; the matrix itself is released here)
-        C = A_part.tocoo(copy=False) if sp.isspmatrix_bsr(A_part) else sp.coo_matrix(A_part)
+        handed = [A_part]
         del A_part
-        perm = self._perm.astype(np.int32)
-        i = perm[C.row]  # int32 at once: no int64 copies of this rank's largest arrays
-        j = perm[C.col]
-        v = np.ascontiguousarray(C.data, dtype=np.float64)
-        del C
+        rows = self._own_rows(handed, np.asarray(node_part))
         M = self._new_matrix(N)
-        _coo(M, i, j, v)
-        del i, j, v
+        M.setPreallocationCSR(rows)  # (copied into PETSc's diagonal and off-diagonal parts)
+        del rows
         M.assemble()
-        # PETSc keeps the COO maps (a permutation and offsets per entry, the send and
-        # receive buffers) for a later MatSetValuesCOO, which never comes: every factor
-        # makes a new matrix. A copy of the assembled matrix has none of them.
-        Mc = M.duplicate(copy=True)
-        M.destroy()
-        self._setup(Mc, N, hints, t0)
+        self._setup(M, N, hints, t0)
+
+    def _own_rows(self, handed: list, node_part: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """This rank's rows of ``A = sum over ranks of A_part``, as the CSR arrays
+        ``(indptr, indices, data)`` in PETSc's numbering (local rows, global columns,
+        sorted), for ``MatMPIAIJSetPreallocationCSR`` (collective).
+
+        The rows of other ranks' nodes in ``A_part`` (its elements on the parts'
+        interface) go to their owners in one ``alltoall``; each rank adds what it
+        receives to its own rows in rank order (on two ranks an entry has at most two
+        terms: the same bits in any order). Node blocks throughout: the column
+        renumbering and the sums are on the ``dofs x dofs`` blocks, one scalar CSR at
+        the end. (PETSc's COO assembly did the same sums but kept a permutation and
+        offsets per entry, ~40 B per stored entry at its peak, for the whole matrix.)
+        """
+        d, rank = self.dofs, self.comm.getRank()
+        B = handed.pop()
+        if not (sp.isspmatrix_bsr(B) and B.blocksize == (d, d)):
+            B = sp.bsr_matrix(B, blocksize=(d, d))
+        elif not B.has_canonical_format:  # a copy: the caller may still use its order
+            B = B.copy()
+        B.sum_duplicates()
+        new, count, owner = self._new_node, self._counts // d, node_part
+        lengths = np.diff(B.indptr)
+
+        size = self.comm.getSize()
+        nonempty = lengths > 0
+        sends = []
+        for r in range(size):
+            if r == rank:
+                sends.append(None)
+                continue
+            sel = np.flatnonzero(nonempty & (owner == r))
+            sends.append((new[sel] - int(count[:r].sum()), *_block_rows(B, sel, new)) if sel.size
+                         else None)
+        got = self.comm.tompi4py().alltoall(sends) if size > 1 else [None]
+        del sends
+        mine = np.flatnonzero(owner == rank)
+        mine = mine[np.argsort(new[mine], kind="stable")]  # PETSc's (local) row order
+        shape = (mine.size * d, self._counts.sum())
+        ptr, cols, blocks = _block_rows(B, mine, new)
+        del B
+        own = sp.bsr_matrix((blocks, cols, ptr), shape=shape)
+        del blocks, cols, ptr
+        own.sort_indices()
+        for part in got:  # in rank order
+            if part is None:
+                continue
+            at, ptr, cols, blocks = part
+            full = np.zeros(mine.size + 1, dtype=np.int64)  # the received rows in place
+            full[at + 1] = np.diff(ptr)
+            np.cumsum(full, out=full)
+            other = sp.bsr_matrix((blocks, cols, full), shape=shape)
+            other.sort_indices()
+            own = own + other
+        own.sort_indices()
+        C = own.tocsr()
+        del own
+        PETSc = _petsc()
+        return (C.indptr.astype(PETSc.IntType), C.indices.astype(PETSc.IntType, copy=False),
+                C.data.astype(PETSc.ScalarType, copy=False))
 
     def _begin(self, hints: SolverHints | None) -> None:
         hints = hints or SolverHints()
@@ -475,62 +539,16 @@ class PetscSolver:
         return bool(helps)
 
 
-_COO: list = []  # the ctypes functions, once found
 
-
-def _coo(M, i: np.ndarray, j: np.ndarray, v: np.ndarray) -> None:
-    """``MatSetPreallocationCOO(M, n, i, j)`` then ``MatSetValuesCOO(M, v, INSERT)``:
-    entries ``(i, j, v)`` in global indices, duplicates summed, off-rank ones sent to
-    their owner (collective). ``i``, ``j`` int32 (PETSc's ``PetscInt`` here), may be
-    reordered by PETSc."""
-    import ctypes
-
-    PETSc = _petsc()
-    if np.dtype(PETSc.IntType) != np.int32:  # pragma: no cover - Debian's is 32-bit
-        i, j = i.astype(PETSc.IntType), j.astype(PETSc.IntType)
-    if not _COO:
-        _COO.append(_petsc_library(ctypes))
-    lib = _COO[0]
-    i = np.ascontiguousarray(i)
-    j = np.ascontiguousarray(j)
-    v = np.ascontiguousarray(v, dtype=PETSc.ScalarType)
-    err = lib.MatSetPreallocationCOO(M.handle, i.size, i.ctypes.data, j.ctypes.data)
-    if err == 0:
-        err = lib.MatSetValuesCOO(M.handle, v.ctypes.data, 1)  # INSERT_VALUES
-    if err:
-        raise RunFailure(f"PETSc COO assembly failed (error {err})")
-
-
-def _petsc_library(ctypes):
-    """The PETSc shared library petsc4py loaded (from /proc/self/maps), with the
-    signatures of the two COO functions (PETSc 3.18: PetscCount is ptrdiff_t)."""
-    path = None
-    try:
-        with open("/proc/self/maps") as fh:
-            for line in fh:
-                name = line.split()[-1] if line.split() else ""
-                if "libpetsc" in name and ".so" in name:
-                    path = name
-                    break
-    except OSError:
-        pass
-    if path is None:
-        import glob
-
-        import petsc4py
-
-        found = sorted(glob.glob(f"{petsc4py.get_config()['PETSC_DIR']}/lib/libpetsc*.so*"))
-        if not found:
-            raise MissingDependencyError("cannot find the PETSc library petsc4py uses "
-                                         "(for MatSetPreallocationCOO)")
-        path = found[0]
-    lib = ctypes.CDLL(path)
-    lib.MatSetPreallocationCOO.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p,
-                                           ctypes.c_void_p]
-    lib.MatSetPreallocationCOO.restype = ctypes.c_int
-    lib.MatSetValuesCOO.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
-    lib.MatSetValuesCOO.restype = ctypes.c_int
-    return lib
+def _block_rows(B: sp.bsr_matrix, sel: np.ndarray, new: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The block rows ``sel`` of ``B`` (in that order): indptr, block columns renumbered
+    by ``new`` (int32) and the blocks ``(nnzb, d, d)`` (copies)."""
+    lengths = np.diff(B.indptr)[sel]
+    ptr = np.zeros(sel.size + 1, dtype=np.int64)
+    np.cumsum(lengths, out=ptr[1:])
+    pos = np.repeat(B.indptr[sel] - ptr[:-1], lengths) + np.arange(ptr[-1])
+    return ptr, new[B.indices[pos]].astype(np.int32), B.data[pos]
 
 
 def _singular(iterations: int, reason: int) -> SingularSystemError:
