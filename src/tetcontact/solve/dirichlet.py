@@ -125,7 +125,8 @@ class DirichletSolver:
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
         # (free, K's pattern (PatternKey: a digest in a distributed run), _ReducedPattern,
-        # K's node blocks, its diagonal's positions) of the last solve
+        # K's node blocks (None in a distributed run), its diagonal's positions) of the
+        # last solve
         self._pattern = None
         self._p1 = None
         element = None if cells is None else element_for_cells(cells)
@@ -313,11 +314,15 @@ class DirichletSolver:
         if not (same_k and np.array_equal(pattern[0], free)):
             # the index work of the reduction, kept while K's pattern and the constrained
             # set are (a series of solves in one contact iteration); K's node blocks while
-            # its pattern is (a new active set: only the selection is redone)
-            blocks = pattern[3] if same_k else node_blocks(K)
+            # its pattern is (a new active set: only the selection is redone), but in a
+            # distributed run, where memory is what limits: rebuilt for a new set instead
+            # of being alive through the factor (100 B per own tet4)
+            blocks = pattern[3] if same_k and pattern[3] is not None else node_blocks(K)
             dpos = pattern[4] if same_k else diagonal_slots(*blocks)
             pattern = (free, PatternKey(K, digest=share is not None),
-                       _reduced_pattern(K, free, blocks), blocks, dpos)
+                       _reduced_pattern(K, free, blocks),
+                       None if share is not None else blocks, dpos)
+            del blocks
             self._pattern = pattern
         kd = diagonal_of(K.data, pattern[4]) if HAVE_NUMBA else K.diagonal()
         diag = kd if E is None else kd + E.diagonal()
