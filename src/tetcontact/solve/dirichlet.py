@@ -125,8 +125,8 @@ class DirichletSolver:
         self._last_u: np.ndarray | None = None
         self._free: np.ndarray | None = None
         # (free, K's pattern (PatternKey: a digest in a distributed run), _ReducedPattern,
-        # K's node blocks (None in a distributed run), its diagonal's positions) of the
-        # last solve
+        # K's node blocks, its diagonal's positions) of the last solve (in a distributed
+        # run without the two index maps: rebuilt for each solve)
         self._pattern = None
         self._p1 = None
         element = None if cells is None else element_for_cells(cells)
@@ -311,12 +311,13 @@ class DirichletSolver:
         pattern = self._pattern
         # (a distributed run remembers K's pattern by a digest: PatternKey)
         same_k = pattern is not None and pattern[1].matches(K)
-        if not (same_k and np.array_equal(pattern[0], free)):
+        if not (same_k and np.array_equal(pattern[0], free) and pattern[2] is not None):
             # the index work of the reduction, kept while K's pattern and the constrained
             # set are (a series of solves in one contact iteration); K's node blocks while
             # its pattern is (a new active set: only the selection is redone), but in a
-            # distributed run, where memory is what limits: rebuilt for a new set instead
-            # of being alive through the factor (100 B per own tet4)
+            # distributed run, where memory is what limits: both rebuilt for each solve
+            # instead of being alive through the factor (190 B per own tet4; the
+            # factor's set-up is ~100 times the rebuild)
             blocks = pattern[3] if same_k and pattern[3] is not None else node_blocks(K)
             dpos = pattern[4] if same_k else diagonal_slots(*blocks)
             pattern = (free, PatternKey(K, digest=share is not None),
@@ -340,6 +341,7 @@ class DirichletSolver:
         uc[fixed] = vals
         A, b = _reduce(K, free, uc, pattern[2], E)
         if share is not None:
+            self._pattern = pattern = pattern[:2] + (None,) + pattern[3:]
             b = share.sum(b)
         if forces is not None:
             f = np.asarray(forces, dtype=np.float64).ravel()
