@@ -539,7 +539,6 @@ class PetscSolver:
         return bool(helps)
 
 
-
 def _block_rows(B: sp.bsr_matrix, sel: np.ndarray, new: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The block rows ``sel`` of ``B`` (in that order): indptr, block columns renumbered
