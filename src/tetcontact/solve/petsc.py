@@ -92,13 +92,18 @@ def _petsc():
         from petsc4py import PETSc
     except ImportError as exc:
         raise MissingDependencyError(INSTALL_HINT) from exc
-    if not _defaults_set:
-        opts = PETSc.Options()
-        for name, value in PRODUCT_DEFAULTS.items():
-            if not opts.hasName(name):
-                opts.setValue(name, value)
-        _defaults_set.append(True)
     return PETSc
+
+
+def _set_product_defaults(PETSc) -> None:
+    """``PRODUCT_DEFAULTS`` into PETSc's database once, where it has no value of its own."""
+    if _defaults_set:
+        return
+    opts = PETSc.Options()
+    for name, value in PRODUCT_DEFAULTS.items():
+        if not opts.hasName(name):
+            opts.setValue(name, value)
+    _defaults_set.append(True)
 
 
 def petsc_comm_size() -> int:
@@ -222,6 +227,7 @@ class PetscSolver:
 
     def __init__(self, rtol: float = 1e-10, maxiter: int = 2000, dofs: int = 3) -> None:
         PETSc = _petsc()
+        _set_product_defaults(PETSc)  # before any KSP of this backend is set up
         self.dofs = int(dofs)
         self.comm = PETSc.COMM_WORLD
         self.rtol = float(rtol)
