@@ -14,7 +14,8 @@ PETSc's side at each factor (``"petsc_factors"``): ``MatGetInfo`` of the operato
 memory and nonzeros, this rank's and summed over the ranks), of every GAMG level's
 operator and interpolation, and the RSS and glibc's heap (``mallinfo2``: in use, free
 but kept) before and after the rank's rows are gathered (``PetscSolver._own_rows``),
-before and after ``KSPSetUp``; the heap also at the first close of each phase.
+before and after ``KSPSetUp``; the heap also at the first close of each phase; each
+solve's CG iterations and the factor's set-up and solve times (``"solves"``).
 
 At the first two factors (the solve's peak) ``"arrays"``: the NumPy arrays alive, named by
 their holder (an object's attribute or a caller's local variable; ``_arrays``).
@@ -229,7 +230,7 @@ def _mat_info(M, comm) -> dict:
 def _patch_petsc() -> None:
     from tetcontact.solve import petsc as P
 
-    own_rows, setup = P.PetscSolver._own_rows, P.PetscSolver._setup
+    own_rows, setup, solve = P.PetscSolver._own_rows, P.PetscSolver._setup, P.PetscSolver.solve
 
     def traced_rows(self, handed, node_part):
         rec = {"rss_before_rows_mb": round(_rss_mb(), 1), "heap_before_rows": _heap()}
@@ -271,8 +272,18 @@ def _patch_petsc() -> None:
                 rec["alive"] = _by_site()
         _note()
 
+    def traced_solve(self, b, x0=None):
+        x = solve(self, b, x0)
+        rec = factors[-1] if factors else {}
+        rec.setdefault("solves", []).append(
+            {"iterations": int(self.iterations),
+             "setup_s": round(self.last_timing.get("setup", 0.0), 3),
+             "solve_s": round(self.last_timing.get("solve", 0.0), 3)})
+        return x
+
     P.PetscSolver._own_rows = traced_rows
     P.PetscSolver._setup = traced_setup
+    P.PetscSolver.solve = traced_solve
 
 
 def _sample(stop: threading.Event) -> None:

@@ -103,7 +103,7 @@ def test_bad_option_name_is_one_line():
 def test_missing_petsc4py_is_one_line(monkeypatch):
     monkeypatch.setitem(sys.modules, "petsc4py", None)
     with pytest.raises(MissingDependencyError, match="make mpi") as e:
-        petsc._petsc()
+        petsc.petsc_module()
     assert "\n" not in str(e.value)
 
 
@@ -206,3 +206,52 @@ def test_one_unknown_per_node_factor_and_factor_sum():
     s.reset()
     with pytest.raises(InputError, match="3 DOFs per node"):
         petsc.PetscSolver().factor(A)
+
+
+def test_large_arrays_are_mapped_once_petsc_is_loaded():
+    """A library PETSc loads (Debian's SuperLU_DIST) turns glibc's mapping of large blocks
+    off, which keeps every freed array in the heap; ``petsc_module`` turns it back on:
+    a large array is a mapped block (returned to the system when freed)."""
+    import ctypes
+
+    petsc.petsc_module()
+    try:
+        mallinfo2 = ctypes.CDLL("libc.so.6").mallinfo2
+    except (OSError, AttributeError):
+        pytest.skip("not glibc 2.33 or later (no mallinfo2)")
+
+    class Info(ctypes.Structure):
+        _fields_ = [(k, ctypes.c_size_t) for k in (
+            "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks",
+            "uordblks", "fordblks", "keepcost")]
+
+    mallinfo2.restype = Info
+    before = mallinfo2().hblkhd
+    a = np.ones(2 * petsc.MMAP_THRESHOLD // 8)
+    assert mallinfo2().hblkhd - before >= a.nbytes
+
+
+def test_gamg_is_plain_aggregation_unless_the_options_say(tmp_path):
+    """GAMG's prolongators are not smoothed by default (``GAMG_SMOOTHS``); ``[run.petsc]``
+    changes that."""
+    from petsc4py import PETSc
+
+    def smooths(s):
+        path = tmp_path / "pc.txt"
+        viewer = PETSc.Viewer().createASCII(str(path))
+        s.backend._ksp.getPC().view(viewer)
+        viewer.destroy()
+        text = path.read_text()
+        return int(text.split("Number smoothing steps")[1].split()[0])
+
+    p, _, K, fixed, vals = _problem(4)
+    s = DirichletSolver(p, "petsc", reuse_hierarchy=False)
+    s.solve(K, fixed, vals)
+    assert smooths(s) == petsc.GAMG_SMOOTHS == 0
+    try:
+        petsc.set_petsc_options({"pc_gamg_agg_nsmooths": 1})
+        s = DirichletSolver(p, "petsc", reuse_hierarchy=False)
+        s.solve(K, fixed, vals)
+        assert smooths(s) == 1
+    finally:
+        petsc.set_petsc_options({})

@@ -87,9 +87,10 @@ def run_distributed(scenario: Scenario, out: Path, *, overwrite: bool = False,
     import os
 
     import mpi4py.MPI  # noqa: F401 - before petsc4py: MPI initialized with threads
-    import petsc4py.PETSc  # noqa: F401 - PetscInitialize is collective: every rank, now
 
-    from tetcontact.solve.petsc import set_checkpoint
+    from tetcontact.solve.petsc import petsc_module, set_checkpoint
+
+    petsc_module()  # PetscInitialize is collective: every rank, now
     from tetcontact.solve.threads import ENV_VARIABLES
 
     if threads is None and scenario.run.threads is None and \

@@ -45,7 +45,8 @@ from tetcontact.errors import InputError, MissingDependencyError, RunFailure
 from tetcontact.solve.hints import SolverHints, resolve
 from tetcontact.solve.interface import SingularSystemError
 
-__all__ = ["INSTALL_HINT", "PetscSolver", "petsc_available", "petsc_comm_size", "set_petsc_options",
+__all__ = ["INSTALL_HINT", "PetscSolver", "petsc_available", "petsc_comm_size", "petsc_module",
+           "set_petsc_options",
            "OPTIONS_PREFIX", "partition_nodes", "set_checkpoint"]
 
 OPTIONS_PREFIX = "tetcontact_"
@@ -63,8 +64,16 @@ product's intermediate data (kept for a numeric re-run with the same pattern, wh
 fresh hierarchy per factor never makes) freed once the product is formed; the same
 values (docs/scaling.md, "The distributed matrix by rows")."""
 
+GAMG_SMOOTHS = 0
+"""Jacobi smoothings of GAMG's prolongators (``-pc_gamg_agg_nsmooths``; PETSc's default is
+1): none, plain aggregation. About 2.5 times the CG iterations, but a set-up without
+the products A P of every level, the largest transient of a distributed run: less
+memory per rank and less time in all for every formulation measured (docs/scaling.md,
+"Plain aggregation"). ``[run.petsc] pc_gamg_agg_nsmooths = 1`` restores PETSc's."""
+
 _set_options: list[str] = []  # the option names set_petsc_options put in the database
 _defaults_set: list[bool] = []  # PRODUCT_DEFAULTS are in the database
+_malloc_restored: list[bool] = []  # _map_large_blocks has run
 _checkpoint: list = [None]  # called before every collective sequence (parallel.ranks)
 
 
@@ -86,13 +95,44 @@ def petsc_available() -> bool:
     return all(importlib.util.find_spec(m) is not None for m in ("petsc4py", "mpi4py"))
 
 
-def _petsc():
-    """The ``petsc4py.PETSc`` module, or ``MissingDependencyError`` (one line)."""
+def petsc_module():
+    """The ``petsc4py.PETSc`` module (its first import initializes PETSc: collective under
+    ``mpirun``), with glibc's large-block mapping restored (``_map_large_blocks``), or
+    ``MissingDependencyError`` (one line)."""
     try:
         from petsc4py import PETSc
     except ImportError as exc:
         raise MissingDependencyError(INSTALL_HINT) from exc
+    if not _malloc_restored:
+        _map_large_blocks()
+        _malloc_restored.append(True)
     return PETSc
+
+
+MMAP_THRESHOLD = 32 << 20
+"""Blocks at least this large [bytes] are mapped by glibc once PETSc is loaded (glibc's
+own default above its dynamic threshold's ceiling, 32 MiB on 64-bit)."""
+
+
+def _map_large_blocks() -> None:
+    """Undo what a library that PETSc loads does to glibc's allocator: Debian's
+    SuperLU_DIST (a dependency of libpetsc, unused here) sets ``M_MMAP_MAX = 0`` and
+    ``M_TRIM_THRESHOLD = -1`` when it is loaded, so every later array, however large,
+    comes from the heap and nothing freed is returned: a rank's resident set becomes
+    its heap's high-water mark plus its fragmentation (docs/scaling.md, "Large blocks
+    mapped again"). Blocks from ``MMAP_THRESHOLD`` up are mapped again, and the heap's
+    free top is returned past twice that, as glibc's dynamic thresholds settle. A no-op
+    without glibc."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL("libc.so.6").mallopt
+    except (OSError, AttributeError):
+        return
+    m_trim_threshold, m_mmap_threshold, m_mmap_max = -1, -3, -4
+    mallopt(m_mmap_max, 65536)  # glibc's default count of mapped blocks
+    mallopt(m_mmap_threshold, MMAP_THRESHOLD)
+    mallopt(m_trim_threshold, 2 * MMAP_THRESHOLD)
 
 
 def _set_product_defaults(PETSc) -> None:
@@ -108,7 +148,7 @@ def _set_product_defaults(PETSc) -> None:
 
 def petsc_comm_size() -> int:
     """Ranks of PETSc's world communicator (1 outside ``mpirun``)."""
-    return int(_petsc().COMM_WORLD.getSize())
+    return int(petsc_module().COMM_WORLD.getSize())
 
 
 def set_petsc_options(options: dict[str, Any] | tuple[tuple[str, Any], ...]) -> None:
@@ -122,7 +162,7 @@ def set_petsc_options(options: dict[str, Any] | tuple[tuple[str, Any], ...]) -> 
         MissingDependencyError: petsc4py is not installed.
         InputError: a name that is not a PETSc option name (letters, digits, ``_``).
     """
-    PETSc = _petsc()
+    PETSc = petsc_module()
     opts = PETSc.Options()
     for name in _set_options:
         opts.delValue(name)
@@ -178,7 +218,7 @@ def _partition_ptscotch(G: sp.csr_matrix, comm) -> tuple[np.ndarray, str]:
     splits the graph into ``P`` parts of nearly equal node
     counts with few cut edges; the parts are gathered on every rank.
     """
-    PETSc = _petsc()
+    PETSc = petsc_module()
     size, rank = comm.getSize(), comm.getRank()
     n = G.shape[0]
     bounds = np.linspace(0, n, size + 1).astype(np.int64)
@@ -207,7 +247,7 @@ def _partition_ptscotch(G: sp.csr_matrix, comm) -> tuple[np.ndarray, str]:
 
 
 def _partitioners() -> set[str]:
-    from petsc4py import PETSc
+    PETSc = petsc_module()
 
     return {"ptscotch"} if PETSc.Sys.hasExternalPackage("ptscotch") else set()
 
@@ -226,7 +266,7 @@ class PetscSolver:
     name = "petsc"
 
     def __init__(self, rtol: float = 1e-10, maxiter: int = 2000, dofs: int = 3) -> None:
-        PETSc = _petsc()
+        PETSc = petsc_module()
         _set_product_defaults(PETSc)  # before any KSP of this backend is set up
         self.dofs = int(dofs)
         self.comm = PETSc.COMM_WORLD
@@ -291,7 +331,7 @@ class PetscSolver:
         self._counts = counts
 
     def factor(self, A: sp.spmatrix, hints: SolverHints | None = None) -> None:
-        PETSc = _petsc()
+        PETSc = petsc_module()
         _at_checkpoint()
         t0 = time.perf_counter()
         self._begin(hints)
@@ -409,7 +449,7 @@ class PetscSolver:
         own.sort_indices()
         C = own.tocsr()
         del own
-        PETSc = _petsc()
+        PETSc = petsc_module()
         return (C.indptr.astype(PETSc.IntType), C.indices.astype(PETSc.IntType, copy=False),
                 C.data.astype(PETSc.ScalarType, copy=False))
 
@@ -422,7 +462,7 @@ class PetscSolver:
         self._ksp = self._mat = None
 
     def _new_matrix(self, N: int):
-        PETSc = _petsc()
+        PETSc = petsc_module()
         M = PETSc.Mat().create(comm=self.comm)
         M.setSizes(((self._rows.size, N), (self._rows.size, N)), bsize=self.dofs)
         M.setType(PETSc.Mat.Type.AIJ)
@@ -430,7 +470,7 @@ class PetscSolver:
 
     def _setup(self, M, N: int, hints: SolverHints | None, t0: float) -> None:
         """The near-null space, CG + GAMG on ``M``; every rank."""
-        PETSc = _petsc()
+        PETSc = petsc_module()
         hints = hints or SolverHints()
         rows = self._rows
         if hints.near_null_rows is not None:  # this rank's rows only
@@ -455,6 +495,7 @@ class PetscSolver:
         ksp.setOperators(M)
         ksp.setType(PETSc.KSP.Type.CG)
         ksp.getPC().setType(PETSc.PC.Type.GAMG)
+        ksp.getPC().setGAMGSmooths(GAMG_SMOOTHS)  # the options database may change it
         ksp.setTolerances(rtol=self._rtol, atol=0.0, max_it=self.maxiter)
         ksp.setOptionsPrefix(OPTIONS_PREFIX)
         ksp.setFromOptions()
@@ -473,7 +514,7 @@ class PetscSolver:
         return Bl @ (V[:, keep] / np.sqrt(w[keep]))
 
     def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
-        _petsc()  # the import error, if any, before the state check
+        petsc_module()  # the import error, if any, before the state check
         if self._ksp is None:
             raise RuntimeError("PetscSolver.solve called before factor")
         _at_checkpoint()
