@@ -1,9 +1,8 @@
 """PETSc backend (``solver = "petsc"``): CG + GAMG over MPI, through petsc4py.
 
 For runs that outgrow one machine (docs/scaling.md). Serially tetcontact's own AMG stays
-the default: on the W1 system PETSc's GAMG needs 58 CG iterations against 48 and about
-twice the time (REFERENCE.md, "Distributed runs"). The backend follows the
-``LinearSolver`` protocol of :mod:`tetcontact.solve.base`:
+the default: it is faster on one process (REFERENCE.md, "Distributed runs"). The
+backend follows the ``LinearSolver`` protocol of :mod:`tetcontact.solve.base`:
 
 - ``factor(A, hints)``: ``A`` (N, N) is the reduced system the ``DirichletSolver`` built,
   the same on every rank (the stepping logic is replicated, docs/scaling.md). Under
@@ -17,8 +16,8 @@ twice the time (REFERENCE.md, "Distributed runs"). The backend follows the
   and cut to the reduced rows by the ``DirichletSolver``, as the AMG path does),
   orthonormalized across ranks and set with ``MatSetNearNullSpace``. KSP is CG with the
   unpreconditioned residual norm (``rtol`` relative to ``||b||``, as the AMG backend),
-  PC GAMG; both can be changed through the options database (``[run.petsc]``,
-  ``set_petsc_options``).
+  PC GAMG by plain aggregation (``GAMG_SMOOTHS``); both can be changed through the
+  options database (``[run.petsc]``, ``set_petsc_options``).
 - ``factor_sum(A_part, hints, node_part)``: the distributed run's path
   (``solve/distributed.py``): ``A`` is the sum over the ranks of their ``A_part`` (each
   rank's own elements), never formed on one rank; rank r owns the rows of the nodes of
