@@ -127,6 +127,24 @@ def test_generate_cached_writes_once_and_reads_back(tmp_path, monkeypatch):
     assert len(list(tmp_path.glob("*.msh"))) == 2
 
 
+def test_read_cached_reads_only_what_is_cached(tmp_path, monkeypatch):
+    """``read_cached`` (a distributed run's worker reading ahead) never meshes: None and
+    no file when the mesh is not in the cache; the cached mesh, as ``generate_cached``
+    gives it, when it is; a damaged entry is not regenerated."""
+    monkeypatch.setenv("TETCONTACT_CACHE", str(tmp_path))
+    assert gen.read_cached("box", size=0.5, upper=(1, 1, 2)) is None
+    assert list(tmp_path.glob("*.msh")) == []
+    made = generate_cached("box", size=0.5, upper=(1, 1, 2))
+    read = gen.read_cached("box", size=0.5, upper=(1, 1, 2))
+    assert np.array_equal(read.points, made.points) and np.array_equal(read.cells, made.cells)
+    (entry,) = tmp_path.glob("*.msh")
+    entry.write_bytes(b"not a mesh")
+    assert gen.read_cached("box", size=0.5, upper=(1, 1, 2)) is None
+    assert entry.read_bytes() == b"not a mesh"
+    with pytest.raises(InputError):  # the parameter checks run as for a new mesh
+        gen.read_cached("box", size=-1.0)
+
+
 def test_a_cached_mesh_is_refused_exactly_when_a_new_one_would_be(tmp_path, monkeypatch):
     # a cache entry written before a parameter check existed must not bypass that check
     import hashlib

@@ -118,3 +118,25 @@ def test_a_translating_body_is_placed_by_its_velocities_and_tables():
     assert tb.max_speed == 1.0 and np.array_equal(body(None).translation(5.0), np.zeros(3))
     with pytest.raises(ValueError, match="rotates or carries a load"):
         body(RigidMotion((0.0, 0.0, 0.0), (None,) * 5 + (1.0,))).translation(1.0)
+
+
+def test_a_worker_reads_ahead_only_what_is_cached(tmp_path, monkeypatch):
+    """``read_meshes(cached_only=True)`` (a distributed run's worker, before "ready"):
+    None while a generated mesh is not in the cache; once it is, the same meshes and
+    surfaces as a plain read, which ``set_up_bodies`` then takes as they are."""
+    monkeypatch.setenv("TETCONTACT_CACHE", str(tmp_path / "cache"))
+    from tetcontact.parallel.run import _read_ahead
+    from tetcontact.stepping.build import read_meshes
+
+    sc = _case(tmp_path, "frictionless", "")
+    assert read_meshes(sc, cached_only=True) is None
+    assert _read_ahead(sc, None) is None
+    meshes, surfaces = read_meshes(sc)
+    ahead = _read_ahead(sc, None)
+    assert sorted(ahead[0]) == sorted(meshes) == ["block", "plate"]
+    for name, mesh in meshes.items():
+        assert np.array_equal(ahead[0][name].points, mesh.points)
+        assert np.array_equal(ahead[0][name].cells, mesh.cells)
+    assert np.array_equal(ahead[1]["block"].surface_nodes, surfaces["block"].surface_nodes)
+    bodies = set_up_bodies(sc, tmp_path, None, None, Timers(), ahead)
+    assert bodies.problem.body("block").mesh is ahead[0]["block"]

@@ -52,6 +52,7 @@ __all__ = [
     "generate_box",
     "generate_cylinder",
     "generate_cached",
+    "read_cached",
     "write_msh",
     "cache_dir",
     "SHAPES",
@@ -80,6 +81,13 @@ _VERTEX_TYPE = 15
 # generator call, so that a cached mesh passes the very checks a new one does.
 _CACHE_FILE: contextvars.ContextVar[Path | None] = contextvars.ContextVar(
     "tetcontact_mesh_cache_file", default=None)
+# Set by ``read_cached``: a mesh not in the cache is not generated (``_NotCached``).
+_CACHE_ONLY: contextvars.ContextVar[bool] = contextvars.ContextVar(
+    "tetcontact_mesh_cache_only", default=False)
+
+
+class _NotCached(Exception):
+    """The mesh ``read_cached`` asked for is not in the cache."""
 
 
 class Refinement(NamedTuple):
@@ -184,6 +192,8 @@ def _meshed(shape: str, build, **kwargs) -> TetMesh:
             return read_msh(path)
         except InputError:
             pass  # a damaged cache entry is regenerated below
+    if _CACHE_ONLY.get():
+        raise _NotCached(path)
     mesh = _built(shape, build, kwargs)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.parent / f".{path.stem}.{os.getpid()}.tmp.msh"
@@ -633,6 +643,19 @@ def _gmsh_version() -> str:
         return version("gmsh")
     except PackageNotFoundError:
         return str(getattr(gmsh_api(), "__version__", "unknown"))
+
+
+def read_cached(shape: str, **params) -> TetMesh | None:
+    """``generate_cached(shape, **params)`` when the mesh is in the cache, else None (it
+    is not generated: the reader of a distributed run's worker, which must not mesh
+    beside rank 0). Its parameter checks raise as ``generate_cached``'s."""
+    token = _CACHE_ONLY.set(True)
+    try:
+        return generate_cached(shape, **params)
+    except _NotCached:
+        return None
+    finally:
+        _CACHE_ONLY.reset(token)
 
 
 def generate_cached(shape: str, **params) -> TetMesh:

@@ -51,7 +51,7 @@ from tetcontact.stepping.setup import (
     rigid_translation_velocity,
 )
 
-__all__ = ["BodySet", "choose_slave", "set_up_bodies"]
+__all__ = ["BodySet", "choose_slave", "read_meshes", "set_up_bodies"]
 
 
 @dataclass(frozen=True)
@@ -121,8 +121,33 @@ def saved_mesh_keys(scenario: Scenario, formulation: Formulation
     return {b.name: (b.name, f"the mesh of body '{b.name}'") for b in scenario.bodies}
 
 
+def read_meshes(scenario: Scenario, *, cached_only: bool = False
+                ) -> tuple[dict[str, TetMesh], dict[str, SourceBody]] | None:
+    """Every body's mesh, read or generated (cached) and placed, and each deformable
+    body's surface (``SourceBody``), by body name.
+
+    With ``cached_only`` no mesh is generated: None when a generated mesh is not in the
+    cache (a distributed run's worker reads ahead only what is there).
+
+    Raises:
+        InputError: a mesh that cannot be read, generated or placed (one line).
+    """
+    name = scenario.path.name
+    meshes: dict[str, TetMesh] = {}
+    for b in scenario.bodies:
+        order = ELEMENTS[b.solid.element].order if b.kind == DEFORMABLE else 1
+        mesh = build_mesh(b.mesh, order, f"{b.key}.mesh", name, cached_only=cached_only)
+        if mesh is None:
+            return None
+        meshes[b.name] = mesh
+    surfaces = {b.name: SourceBody(meshes[b.name]) for b in scenario.bodies
+                if b.kind == DEFORMABLE}
+    return meshes, surfaces
+
+
 def set_up_bodies(scenario: Scenario, out: Path, saved: tuple[Any, dict] | None, guard,
-                  timers: Timers) -> BodySet:
+                  timers: Timers, meshed: tuple[dict[str, TetMesh], dict[str, SourceBody]]
+                  | None = None) -> BodySet:
     """Every body of ``scenario`` set up and checked (module text), and the pairs.
 
     Args:
@@ -132,6 +157,7 @@ def set_up_bodies(scenario: Scenario, out: Path, saved: tuple[Any, dict] | None,
         guard: The run's signal guard (its ``name`` in the message of a signal while
             meshing).
         timers: The run's timers (``mesh``).
+        meshed: ``read_meshes(scenario)``'s result when already read, or None.
 
     Raises:
         InputError: a body or pair the checks refuse (one line naming the key).
@@ -139,14 +165,9 @@ def set_up_bodies(scenario: Scenario, out: Path, saved: tuple[Any, dict] | None,
     """
     name = scenario.path.name
     formulation = get_formulation(scenario.run.formulation)
-    meshes: dict[str, TetMesh] = {}
     try:
         with timers.phase("mesh"):
-            for b in scenario.bodies:
-                order = ELEMENTS[b.solid.element].order if b.kind == DEFORMABLE else 1
-                meshes[b.name] = build_mesh(b.mesh, order, f"{b.key}.mesh", name)
-            surfaces = {b.name: SourceBody(meshes[b.name]) for b in scenario.bodies
-                        if b.kind == DEFORMABLE}
+            meshes, surfaces = meshed if meshed is not None else read_meshes(scenario)
     except KeyboardInterrupt:  # meshing runs in a child process, stopped at once
         raise Interrupted(f"interrupted by {guard.name} while meshing, before the first "
                           f"step; nothing to keep ({out})") from None

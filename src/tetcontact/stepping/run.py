@@ -54,7 +54,8 @@ class RunOutcome:
 
 
 def build_run(scenario: Scenario, out: Path, saved: tuple[StepperState, dict] | None,
-              guard: SignalGuard, timers: Timers, coordinator: Any = None) -> RunProblem:
+              guard: SignalGuard, timers: Timers, coordinator: Any = None,
+              meshed: Any = None) -> RunProblem:
     """The scenario's bodies, every check before the first step, and its stepper.
 
     Args:
@@ -65,9 +66,11 @@ def build_run(scenario: Scenario, out: Path, saved: tuple[StepperState, dict] | 
         timers: The run's timers.
         coordinator: A distributed run's ``parallel.ranks.Coordinator``
             (``share(mesh)``: this rank's elements), or None.
+        meshed: The meshes and surfaces already read (``stepping.build.read_meshes``),
+            or None.
     """
     # every body set up once, the same way; the formulation's hook does the rest
-    bodies = set_up_bodies(scenario, out, saved, guard, timers)
+    bodies = set_up_bodies(scenario, out, saved, guard, timers, meshed)
     problem = bodies.formulation.run_hook()(bodies, coordinator)
     if scenario.run.thermal is not None:  # the temperature field (stepping/thermomechanics.py)
         from tetcontact.stepping.thermomechanics import wrap_thermal

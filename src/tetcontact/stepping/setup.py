@@ -35,8 +35,12 @@ __all__ = [
 ]
 
 
-def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetMesh:
+def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str, *,
+               cached_only: bool = False) -> TetMesh | None:
     """Generate (cached) or read a body's mesh and place it.
+
+    With ``cached_only`` a mesh to generate is only read from the cache: None when it
+    is not there (``mesh.generate.read_cached``).
 
     Args:
         spec: The scenario's mesh table.
@@ -68,7 +72,7 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
         except MeshFileError as exc:
             raise exc.named_by(scenario_name, f"{key}.file", spec.file.name) from None
     else:
-        from tetcontact.mesh.generate import generate_cached
+        from tetcontact.mesh.generate import generate_cached, read_cached
         from tetcontact.mesh.limits import MeshParamError
 
         params = dict(spec.params)
@@ -77,7 +81,8 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
         if spec.max_elements is not None:
             params["max_elements"] = spec.max_elements
         try:
-            mesh = generate_cached(spec.shape, order=order, **params)
+            mesh = (read_cached if cached_only else generate_cached)(spec.shape, order=order,
+                                                                     **params)
         except MeshParamError as exc:
             raise exc.located(scenario_name, key) from None
         except OSError as exc:
@@ -85,6 +90,8 @@ def build_mesh(spec: MeshSpec, order: int, key: str, scenario_name: str) -> TetM
                              f"({getattr(exc, 'filename', None) or 'cache folder'}); set "
                              f"TETCONTACT_CACHE to a writable folder ({scenario_name}, {key})"
                              ) from None
+        if mesh is None:
+            return None
     mesh = to_order(mesh, order)
     steps = [("the mesh file" if spec.file is not None else "the generated mesh",
               "file" if spec.file is not None else "", lambda m: m)]
