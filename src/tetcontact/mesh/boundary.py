@@ -7,6 +7,7 @@ from typing import NamedTuple
 import numpy as np
 
 from tetcontact.elements import element_for_cells, element_for_faces
+from tetcontact.mesh.chunks import element_chunks
 from tetcontact.mesh.tetmesh import TetMesh
 
 __all__ = [
@@ -113,21 +114,36 @@ def extract_boundary(cells: np.ndarray) -> np.ndarray:
         right-hand-rule normal points out of the body, in order of first appearance
         (element by element, local faces in ``TET4.faces`` order).
     """
-    faces = _all_faces(cells)
-    if faces.shape[0] == 0:
-        return faces
-    keys = face_keys(faces[:, :3], int(faces.max()) + 1)
-    if keys.ndim == 2:
+    cells = np.asarray(cells)
+    local = element_for_cells(cells).faces
+    m, nf = cells.shape[0], local.shape[0]
+    n = int(cells.max(initial=0)) + 1
+    if m == 0 or n > _PACKED_KEY_MAX_NODES:
+        faces = _all_faces(cells)
+        if faces.shape[0] == 0:
+            return faces
+        keys = face_keys(faces[:, :3], n)
         _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
         return faces[np.sort(first[counts == 1])]
+    # the keys of every face, element by element, made by chunks (no (4 m, 3) array of
+    # all faces); the faces themselves only for those on the boundary
+    keys = np.empty(m * nf, dtype=np.int64)
+    for ch in element_chunks(m):
+        tri = cells[ch][:, local[:, :3]].reshape(-1, 3).astype(np.int64, copy=False)
+        keys[ch.start * nf:ch.stop * nf] = face_keys(tri, n)
     ks = np.sort(keys)
     new = np.ones(ks.size + 1, dtype=bool)
     new[1:-1] = ks[1:] != ks[:-1]
     once = ks[new[:-1] & new[1:]]
+    del ks, new
     if once.size == 0:
-        return faces[:0]
-    pos = np.minimum(np.searchsorted(once, keys), once.size - 1)
-    return faces[once[pos] == keys]
+        return np.zeros((0, local.shape[1]), dtype=np.int64)
+    on = np.empty(keys.size, dtype=bool)
+    for ch in element_chunks(keys.size):
+        k = keys[ch]
+        on[ch] = once[np.minimum(np.searchsorted(once, k), once.size - 1)] == k
+    face = np.flatnonzero(on)
+    return cells[(face // nf)[:, None], local[face % nf]].astype(np.int64)
 
 
 def face_normals(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

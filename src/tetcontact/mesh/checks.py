@@ -6,6 +6,7 @@ import numpy as np
 
 from tetcontact.elements import TET10, element_for_cells
 from tetcontact.errors import InputError
+from tetcontact.mesh.chunks import element_chunks
 
 __all__ = [
     "tet_volumes",
@@ -55,9 +56,14 @@ def tet_volumes(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
     Returns:
         Signed volumes [m^3] ``shape=(m,)``.
     """
-    x = np.asarray(points, dtype=np.float64)[np.asarray(cells)[:, :4]]
-    d = x[:, 1:4, :] - x[:, :1, :]
-    return np.einsum("ij,ij->i", d[:, 0], np.cross(d[:, 1], d[:, 2])) / 6.0
+    points = np.asarray(points, dtype=np.float64)
+    cells = np.asarray(cells)
+    out = np.empty(cells.shape[0])
+    for c in element_chunks(cells.shape[0]):
+        x = points[cells[c, :4]]
+        d = x[:, 1:4, :] - x[:, :1, :]
+        out[c] = np.einsum("ij,ij->i", d[:, 0], np.cross(d[:, 1], d[:, 2])) / 6.0
+    return out
 
 
 def orient_and_check(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -108,7 +114,9 @@ def orient_and_check(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
         raise InputError(f"element {e} has a node beyond {MAX_FILE_COORDINATE:g} m from the "
                          f"origin (node {node}, largest coordinate "
                          f"{np.abs(points[node]).max():.3g} m)")
-    corners = points[np.unique(cells[:, :4])]
+    used = np.zeros(points.shape[0], dtype=bool)  # the corner nodes, in node order
+    used[cells[:, :4]] = True
+    corners = points[used]
     extent = float(np.max(np.ptp(corners, axis=0)))
     if extent < MIN_FILE_EXTENT:
         raise InputError(f"the mesh is {extent:.3g} m across, less than {MIN_FILE_EXTENT:g} m: "
@@ -291,23 +299,36 @@ def find_overlapping_cells(cells: np.ndarray) -> np.ndarray:
         ``shape=(r, 2)`` int64 rows ``(first, other)``, the elements of each offending
         face in element order, sorted by ``other``. Empty when none overlap.
     """
-    corners = np.asarray(cells, dtype=np.int64)[:, :4]
+    corners = np.asarray(cells)[:, :4]
     m = corners.shape[0]
     # the tet4 faces of Element.faces, each numbered outward
     local = element_for_cells(corners).faces
-    tri = corners[:, local].reshape(-1, 3)
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    even = ((a < b) & (b < c)) | ((b < c) & (c < a)) | ((c < a) & (a < b))
-    lo = np.minimum(np.minimum(a, b), c)
-    hi = np.maximum(np.maximum(a, b), c)
-    mid = a + b + c - lo - hi
+    nf = local.shape[0]
     n = int(corners.max(initial=0)) + 1
-    if n <= 2_097_151:  # one packed int64 key per face while n**3 < 2**63
-        key = (lo * n + mid) * n + hi
+    packed = n <= 2_097_151  # one packed int64 key per face while n**3 < 2**63
+    even = np.empty(m * nf, dtype=bool)
+    sorted_corners = np.empty((m * nf, 1 if packed else 3), dtype=np.int64)
+    for ch in element_chunks(m):
+        tri = corners[ch][:, local].reshape(-1, 3).astype(np.int64, copy=False)
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        rows = slice(ch.start * nf, ch.stop * nf)
+        even[rows] = ((a < b) & (b < c)) | ((b < c) & (c < a)) | ((c < a) & (a < b))
+        lo = np.minimum(np.minimum(a, b), c)
+        hi = np.maximum(np.maximum(a, b), c)
+        mid = a + b + c - lo - hi
+        if packed:
+            sorted_corners[rows, 0] = (lo * n + mid) * n + hi
+        else:
+            sorted_corners[rows] = np.column_stack([lo, mid, hi])
+    if packed:
+        key = sorted_corners[:, 0]
+        del sorted_corners
         order = np.argsort(key, kind="stable")
         key = key[order]
         same = key[1:] == key[:-1]
+        del key
     else:
+        lo, mid, hi = sorted_corners.T
         order = np.lexsort((hi, mid, lo))
         lo, mid, hi = lo[order], mid[order], hi[order]
         same = (lo[1:] == lo[:-1]) & (mid[1:] == mid[:-1]) & (hi[1:] == hi[:-1])

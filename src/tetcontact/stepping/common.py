@@ -18,6 +18,7 @@ from tetcontact.errors import RunFailure
 from tetcontact.fem.total_lagrangian import InvertedIterate
 from tetcontact.mesh.boundary import compute_boundary
 from tetcontact.mesh.checks import tet_volumes
+from tetcontact.mesh.chunks import element_chunks
 from tetcontact.mesh.tetmesh import TetMesh
 from tetcontact.stepping.certificate import StepCertificate
 
@@ -106,7 +107,11 @@ class SourceBody:
 def mean_edge_length(points: np.ndarray, cells: np.ndarray) -> float:
     """Mean corner-edge length [m] of tetrahedra ``cells (m, 4|10)``: the element size."""
     c = cells[:, :4]
-    e = np.linalg.norm(points[c[:, [1, 2, 0, 3, 3, 3]]] - points[c[:, [0, 1, 2, 0, 1, 2]]], axis=2)
+    e = np.empty((c.shape[0], 6))
+    for ch in element_chunks(c.shape[0]):
+        cc = c[ch]
+        e[ch] = np.linalg.norm(points[cc[:, [1, 2, 0, 3, 3, 3]]]
+                               - points[cc[:, [0, 1, 2, 0, 1, 2]]], axis=2)
     return float(e.mean())
 
 
