@@ -167,7 +167,11 @@ def _to_tetmesh(raw, path: Path, node_tags: np.ndarray | None = None) -> TetMesh
                             path)
 
     tet_blocks = []
-    grouped: list[tuple[int, int, str, np.ndarray]] = []  # (dim, tag, type, connectivity)
+    # (dim, tag, type, connectivity); a group that can only give nodes (not a face
+    # group: dim != 2) is kept as its valid rows' nodes (one column), not its cells
+    grouped: list[tuple[int, int, str, np.ndarray]] = []
+    n_file = len(points)
+    data = rows = None
     for i, block in enumerate(raw.cells):
         data = np.asarray(block.data, dtype=np.int64)
         if block.type in _TETRA:
@@ -179,26 +183,37 @@ def _to_tetmesh(raw, path: Path, node_tags: np.ndarray | None = None) -> TetMesh
         tags = np.asarray(physical[i], dtype=np.int64).ravel()
         for tag in np.unique(tags):
             if tag > 0:
-                grouped.append((dim, int(tag), block.type, data[tags == tag]))
+                rows = data[tags == tag]
+                if dim != 2:
+                    rows = rows[(rows >= 0).all(axis=1) & (rows < n_file).all(axis=1)]
+                    rows = _unique_nodes(rows, n_file)[:, None]
+                grouped.append((dim, int(tag), block.type, rows))
+    del data, rows
+    raw.cells = []  # the file's blocks are copied out: freed before the checks (the
+    raw.cell_data = {}  # caller keeps ``raw`` alive through this function)
 
     if not tet_blocks:
         raise MeshFileError("the mesh contains no tetrahedra (tetra or tetra10 cells)", path)
     kinds = {kind for kind, _ in tet_blocks}
     if len(kinds) > 1:
         raise MeshFileError("the mesh mixes tet4 and tet10 elements", path)
-    tets = np.concatenate([data for _, data in tet_blocks])
+    tets = (tet_blocks[0][1] if len(tet_blocks) == 1
+            else np.concatenate([data for _, data in tet_blocks]))
+    del tet_blocks
     if tets.min() < 0 or tets.max() >= len(points):
         raise MeshFileError("elements refer to nodes that are not in the file", path)
     used = _unique_nodes(tets, len(points))
     index = np.full(len(points), -1, dtype=np.int64)
     index[used] = np.arange(used.size)
     points = points[used]
+    tets = index[tets]
     try:
-        cells = orient_and_check(points, index[tets])
+        cells = orient_and_check(points, tets)
     except InputError as exc:
         text = str(exc)
         element = text.split(" ")[1] if text.startswith("element ") else ""
         raise MeshFileError(text, path, f"element {element}" if element else "") from None
+    del tets
     if node_tags is None or len(node_tags) != len(index):
         node_tags = None
     _check_connectivity(points, cells, used if node_tags is None else node_tags[used], path,

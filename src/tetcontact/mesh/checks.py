@@ -238,11 +238,21 @@ def find_repeated_cells(cells: np.ndarray) -> np.ndarray:
     n = int(corners.max(initial=0)) + 1
     # two keys of two nodes each (exact while n^2 fits int64); a stable lexsort keeps equal
     # rows in element order, so a run's head is its first element
+    packed = n < 3_000_000_000
     keys = ([corners[:, 2] * n + corners[:, 3], corners[:, 0] * n + corners[:, 1]]
-            if n < 3_000_000_000 else corners.T[::-1])
+            if packed else corners.T[::-1])
     order = np.lexsort(keys)
-    ranked = corners[order]
-    same = np.concatenate(([False], (ranked[1:] == ranked[:-1]).all(axis=1)))
+    if packed:  # the two keys are the sorted corners exactly: compare them, not the rows
+        del corners
+        same = np.ones(order.size, dtype=bool)
+        same[:1] = False
+        for k in keys:
+            ranked = k[order]
+            same[1:] &= ranked[1:] == ranked[:-1]
+        del ranked
+    else:
+        ranked = corners[order]
+        same = np.concatenate(([False], (ranked[1:] == ranked[:-1]).all(axis=1)))
     head = order[np.flatnonzero(~same)][np.cumsum(~same) - 1]
     repeat = order[same]
     pairs = np.column_stack([head[same], repeat]).astype(np.int64)
