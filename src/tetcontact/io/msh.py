@@ -189,8 +189,10 @@ def _to_tetmesh(raw, path: Path, node_tags: np.ndarray | None = None) -> TetMesh
                     rows = _unique_nodes(rows, n_file)[:, None]
                 grouped.append((dim, int(tag), block.type, rows))
     del data, rows
-    raw.cells = []  # the file's blocks are copied out: freed before the checks (the
-    raw.cell_data = {}  # caller keeps ``raw`` alive through this function)
+    # the file's blocks are copied out: dropped before the checks (the caller keeps
+    # ``raw`` alive through this function)
+    raw.cells = []
+    raw.cell_data = {}
 
     if not tet_blocks:
         raise MeshFileError("the mesh contains no tetrahedra (tetra or tetra10 cells)", path)

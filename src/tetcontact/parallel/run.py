@@ -89,9 +89,9 @@ def run_distributed(scenario: Scenario, out: Path, *, overwrite: bool = False,
     import mpi4py.MPI  # noqa: F401 - before petsc4py: MPI initialized with threads
 
     from tetcontact.solve.petsc import petsc_module, set_checkpoint
+    from tetcontact.solve.threads import ENV_VARIABLES
 
     petsc_module()  # PetscInitialize is collective: every rank, now
-    from tetcontact.solve.threads import ENV_VARIABLES
 
     if threads is None and scenario.run.threads is None and \
             not any(os.environ.get(n, "").strip() for n in ENV_VARIABLES):
