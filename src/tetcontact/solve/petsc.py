@@ -68,7 +68,8 @@ GAMG_SMOOTHS = 0
 1): none, plain aggregation. About 2.5 times the CG iterations, but a set-up without
 the products A P of every level, the largest transient of a distributed run: less
 memory per rank and less time in all for every formulation measured (docs/scaling.md,
-"Large blocks mapped again, and plain aggregation"). ``[run.petsc] pc_gamg_agg_nsmooths = 1`` restores PETSc's."""
+"Large blocks mapped again, and plain aggregation"). ``[run.petsc] pc_gamg_agg_nsmooths
+= 1`` restores PETSc's."""
 
 _set_options: list[str] = []  # the option names set_petsc_options put in the database
 _defaults_set: list[bool] = []  # PRODUCT_DEFAULTS are in the database
@@ -119,9 +120,9 @@ def _map_large_blocks() -> None:
     ``M_TRIM_THRESHOLD = -1`` when it is loaded, so every later array, however large,
     comes from the heap and nothing freed is returned: a rank's resident set becomes
     its heap's high-water mark plus its fragmentation (docs/scaling.md, "Large blocks
-    mapped again, and plain aggregation"). Blocks from ``MMAP_THRESHOLD`` up are mapped again, and the heap's
-    free top is returned past twice that, as glibc's dynamic thresholds settle. A no-op
-    without glibc."""
+    mapped again, and plain aggregation"). Blocks from ``MMAP_THRESHOLD`` up are mapped
+    again, and the heap's free top is returned past twice that, as glibc's dynamic
+    thresholds settle. A no-op without glibc."""
     import ctypes
 
     try:
