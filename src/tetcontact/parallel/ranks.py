@@ -5,7 +5,9 @@ Rank 0 runs the scenario with its output (``stepping.run.run_scenario``); the ot
 ``COMM_WORLD`` used only here, with point-to-point messages that are polled (a rank
 waiting on it stays in Python and keeps watching for failures):
 
-- ``CTRL`` (0 -> each worker): ``("ready", saved)`` once rank 0 has prepared OUT, read a
+- ``CTRL`` (0 -> each worker): ``("reading", None)`` when rank 0 starts reading the
+  meshes (its checks of the scenario, OUT and a saved state passed): the workers read
+  theirs meanwhile; ``("ready", saved)`` once rank 0 has prepared OUT, read a
   saved state (sent along) and built the run: the workers build theirs and step;
   ``("go", seq)`` at a checkpoint; ``("verdict", code)``: stop and exit with ``code``,
   silently (rank 0 prints the one line).
@@ -97,6 +99,7 @@ class Channel:
         self.rank, self.size = self.comm.Get_rank(), self.comm.Get_size()
         self.seq = 0
         self._ready_sent = False
+        self._reading_sent = False
         self._verdict_sent = False
         self._verdict: int | None = None  # a worker: the code rank 0 sent
         self._done: dict[int, tuple[int, str]] = {}
@@ -109,6 +112,14 @@ class Channel:
         return None
 
     # ----------------------------------------------------------------- rank 0
+    def reading(self) -> None:
+        """Rank 0: its checks before the meshes passed, it reads them now: the workers
+        may read theirs (once; before ``ready``)."""
+        if not self._reading_sent:
+            for r in range(1, self.size):
+                self.comm.send(("reading", None), dest=r, tag=CTRL)
+            self._reading_sent = True
+
     def ready(self, saved: Any) -> None:
         """Rank 0: the run is built; the workers may start (with the saved state)."""
         for r in range(1, self.size):
@@ -209,7 +220,9 @@ class Channel:
         return self.comm.recv(source=0, tag=CTRL)
 
     def wait_ready(self) -> tuple[str, Any]:
-        """Worker: ``("ready", saved)`` or ``("verdict", code)`` from rank 0."""
+        """Worker: ``("reading", None)`` (rank 0 reads its meshes; then ``("ready",
+        saved)`` or ``("verdict", code)`` follows), ``("ready", saved)`` or ``("verdict",
+        code)`` from rank 0."""
         return self._wait_ctrl()
 
     def done(self, code: int, message: str) -> int:
@@ -234,6 +247,11 @@ class Coordinator:
         self.last_share = None
         # the bodies written in pieces: (name, whole cells, this rank's own cells)
         self._piece_bodies: list[tuple[str, np.ndarray, np.ndarray]] = []
+
+    def reading(self) -> None:
+        """Rank 0: it reads the meshes now; the workers read theirs at the same time."""
+        if self.channel.rank == 0:
+            self.channel.reading()
 
     def ready(self, saved: Any) -> None:
         """Rank 0: start the workers with the saved state and the node partition."""
