@@ -316,12 +316,13 @@ class DirichletSolver:
             # set are (a series of solves in one contact iteration); K's node blocks while
             # its pattern is (a new active set: only the selection is redone), but in a
             # distributed run, where memory is what limits: both rebuilt for each solve
-            # instead of being alive through the factor (190 B per own tet4; the
-            # factor's set-up is ~100 times the rebuild)
+            # instead of being alive through the factor, whose set-up costs far more
+            # (docs/scaling.md, "The distributed matrix by rows"); K's pattern key is
+            # kept while it matches (a digest is a pass over K's indices)
             blocks = pattern[3] if same_k and pattern[3] is not None else node_blocks(K)
             dpos = pattern[4] if same_k else diagonal_slots(*blocks)
-            pattern = (free, PatternKey(K, digest=share is not None),
-                       _reduced_pattern(K, free, blocks),
+            key = pattern[1] if same_k else PatternKey(K, digest=share is not None)
+            pattern = (free, key, _reduced_pattern(K, free, blocks),
                        None if share is not None else blocks, dpos)
             del blocks
             self._pattern = pattern
