@@ -125,14 +125,12 @@ def test_a_worker_reads_ahead_only_what_is_cached(tmp_path, monkeypatch):
     None while a generated mesh is not in the cache; once it is, the same meshes and
     surfaces as a plain read, which ``set_up_bodies`` then takes as they are."""
     monkeypatch.setenv("TETCONTACT_CACHE", str(tmp_path / "cache"))
-    from tetcontact.parallel.run import _read_ahead
     from tetcontact.stepping.build import read_meshes
 
     sc = _case(tmp_path, "frictionless", "")
     assert read_meshes(sc, cached_only=True) is None
-    assert _read_ahead(sc, None) is None
     meshes, surfaces = read_meshes(sc)
-    ahead = _read_ahead(sc, None)
+    ahead = read_meshes(sc, cached_only=True)
     assert sorted(ahead[0]) == sorted(meshes) == ["block", "plate"]
     for name, mesh in meshes.items():
         assert np.array_equal(ahead[0][name].points, mesh.points)

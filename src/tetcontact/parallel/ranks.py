@@ -5,10 +5,12 @@ Rank 0 runs the scenario with its output (``stepping.run.run_scenario``); the ot
 ``COMM_WORLD`` used only here, with point-to-point messages that are polled (a rank
 waiting on it stays in Python and keeps watching for failures):
 
-- ``CTRL`` (0 -> each worker): ``("reading", None)`` when rank 0 starts reading the
-  meshes (its checks of the scenario, OUT and a saved state passed): the workers read
-  theirs meanwhile; ``("ready", saved)`` once rank 0 has prepared OUT, read a
-  saved state (sent along) and built the run: the workers build theirs and step;
+- ``CTRL`` (0 -> each worker): ``("reading", saved)`` when rank 0 starts reading the
+  meshes (its checks of the scenario, OUT and a saved state passed; the saved state
+  sent along): the workers read theirs and build their run meanwhile; ``("ready",
+  (saved, parts))`` once rank 0 has built the run (the saved state and its node
+  partition; sent without waiting for the workers to receive it): the workers step (a
+  worker that could not build ahead, or whose partition differs, builds now);
   ``("go", seq)`` at a checkpoint; ``("verdict", code)``: stop and exit with ``code``,
   silently (rank 0 prints the one line).
 - ``ARRIVE`` (worker -> 0): ``(seq, payload)`` at checkpoint ``seq``.
@@ -99,6 +101,7 @@ class Channel:
         self.rank, self.size = self.comm.Get_rank(), self.comm.Get_size()
         self.seq = 0
         self._ready_sent = False
+        self._sending: list = []  # rank 0: the "ready" sends not yet received
         self._reading_sent = False
         self._verdict_sent = False
         self._verdict: int | None = None  # a worker: the code rank 0 sent
@@ -112,19 +115,33 @@ class Channel:
         return None
 
     # ----------------------------------------------------------------- rank 0
-    def reading(self) -> None:
+    def reading(self, saved: Any) -> None:
         """Rank 0: its checks before the meshes passed, it reads them now: the workers
-        may read theirs (once; before ``ready``)."""
+        may read theirs and build their run (once; before ``ready``), with the saved
+        state."""
         if not self._reading_sent:
             for r in range(1, self.size):
-                self.comm.send(("reading", None), dest=r, tag=CTRL)
+                self.comm.send(("reading", saved), dest=r, tag=CTRL)
             self._reading_sent = True
 
     def ready(self, saved: Any) -> None:
-        """Rank 0: the run is built; the workers may start (with the saved state)."""
-        for r in range(1, self.size):
-            self.comm.send(("ready", saved), dest=r, tag=CTRL)
+        """Rank 0: the run is built; the workers may start (with the saved state). Sent
+        without waiting: a worker still building ahead receives it when it is done, while
+        rank 0 goes on (its step 0); the sends are completed at the next checkpoint or
+        at the end."""
+        self._sending = [self.comm.isend(("ready", saved), dest=r, tag=CTRL)
+                         for r in range(1, self.size)]
         self._ready_sent = True
+
+    def _complete_sends(self) -> None:
+        """Rank 0: wait for the receipt of the non-blocking "ready" sends, polling for a
+        worker's failure (a worker that failed receives it in ``done``)."""
+        while self._sending:
+            self._take_done()
+            if self.MPI.Request.Testall(self._sending):
+                self._sending = []
+            else:
+                time.sleep(_POLL)
 
     def _take_done(self) -> None:
         """Rank 0: read every waiting ``DONE``; a failure raises ``RankFailure``."""
@@ -143,6 +160,7 @@ class Channel:
             return [payload]
         self.seq += 1
         if self.rank == 0:
+            self._complete_sends()
             got: dict[int, Any] = {}
             while len(got) < self.size - 1:
                 self._take_done()
@@ -191,6 +209,9 @@ class Channel:
                     missing = sorted(set(range(1, self.size)) - set(self._done))
                     self.abort(code or 3, message or f"rank(s) {missing} did not finish")
                 time.sleep(_POLL)
+            # every worker has ended, each having received "ready" first (in order)
+            self.MPI.Request.Waitall(self._sending)
+            self._sending = []
         if code == 0:
             failed = sorted(r for r, (c, _) in self._done.items() if c != 0)
             if failed:
@@ -219,8 +240,13 @@ class Channel:
             time.sleep(_POLL)
         return self.comm.recv(source=0, tag=CTRL)
 
+    def message_waiting(self) -> bool:
+        """Worker: whether a message of rank 0 is waiting (a verdict that ends the
+        build ahead)."""
+        return self._probe(0, CTRL) is not None
+
     def wait_ready(self) -> tuple[str, Any]:
-        """Worker: ``("reading", None)`` (rank 0 reads its meshes; then ``("ready",
+        """Worker: ``("reading", saved)`` (rank 0 reads its meshes; then ``("ready",
         saved)`` or ``("verdict", code)`` follows), ``("ready", saved)`` or ``("verdict",
         code)`` from rank 0."""
         return self._wait_ctrl()
@@ -248,29 +274,40 @@ class Coordinator:
         # the bodies written in pieces: (name, whole cells, this rank's own cells)
         self._piece_bodies: list[tuple[str, np.ndarray, np.ndarray]] = []
 
-    def reading(self) -> None:
-        """Rank 0: it reads the meshes now; the workers read theirs at the same time."""
+    def reading(self, saved: Any) -> None:
+        """Rank 0: it reads the meshes now; the workers read theirs and build their run
+        at the same time (with the saved state)."""
         if self.channel.rank == 0:
-            self.channel.reading()
+            self.channel.reading(saved)
 
     def ready(self, saved: Any) -> None:
         """Rank 0: start the workers with the saved state and the node partition."""
         if self.channel.rank == 0:
             self.channel.ready((saved, self._parts))
 
+    def same_parts(self, payload: Any) -> bool:
+        """A worker that built its run ahead: whether the node partition it computed is
+        rank 0's (the start message ``payload``)."""
+        theirs = payload[1]
+        if self._parts is None or theirs is None:
+            return self._parts is None and theirs is None
+        return bool(np.array_equal(self._parts[0], theirs[0]))
+
     def received(self, payload: Any) -> Any:
-        """A worker: the saved state of the start message (the partition is kept)."""
+        """A worker: the saved state of the start message; its node partition (rank 0's)
+        is the one ``share`` uses from now on."""
         saved, self._parts = payload
         return saved
 
     def share(self, mesh, name: str = "source"):
         """This rank's elements of ``mesh`` (``solve.distributed``), with the channel's
-        checkpoint before every sum. Rank 0 partitions the nodes here (before the
-        workers start: no communication) and ``ready`` sends the parts; a worker uses
-        the parts it received. ``name``: the body's (its VTUs are written in pieces)."""
+        checkpoint before every sum. Every rank partitions the nodes here unless it has
+        rank 0's parts (no communication; ``ready`` sends rank 0's, a worker that built
+        ahead compares them with its own). ``name``: the body's (its VTUs are written in
+        pieces)."""
         from tetcontact.solve.distributed import partition_nodes_of_cells, share_elements
 
-        if self.channel.rank == 0:
+        if self._parts is None:
             self._parts = partition_nodes_of_cells(mesh.cells, mesh.n_points,
                                                    self.channel.size)
         parts, stats = self._parts
@@ -285,14 +322,14 @@ class Coordinator:
     def share_bodies(self, meshes, names=None):
         """This rank's elements of several deformable bodies, numbered in turn (the
         ``model.DofMap``'s order; ``solve.distributed.share_bodies``): each body's nodes
-        partitioned by themselves on rank 0, the parts sent by ``ready`` as ``share``'s.
+        partitioned by themselves (every rank, as ``share``'s; rank 0's sent by ``ready``).
         ``names`` (the bodies'): every body's VTUs are then written in pieces (each rank
         its own elements of each body); None: no pieces."""
         from tetcontact.solve.distributed import partition_nodes_of_bodies, share_bodies
 
         cells = [m.cells for m in meshes]
         counts = [m.n_points for m in meshes]
-        if self.channel.rank == 0:
+        if self._parts is None:
             self._parts = partition_nodes_of_bodies(cells, counts, self.channel.size)
         parts, stats = self._parts
         if parts.shape != (sum(counts),):

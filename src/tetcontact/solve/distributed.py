@@ -1,9 +1,10 @@
 """The element partition of a distributed run: which elements each rank assembles.
 
 Under ``mpirun -n P`` the source mesh's nodes are split into P parts once, at the start
-(``partition_nodes_of_cells``): METIS (pymetis) on the node graph of the cells, on rank
-0, the parts sent to every rank with the start message (``share_elements``) (the same
-graph gives the same parts every time: a run and its resume are the same computation).
+(``partition_nodes_of_cells``): METIS (pymetis) on the node graph of the cells, on every
+rank (the same graph gives the same parts every time: the ranks' parts are the same, and
+a run and its resume are the same computation; rank 0's parts, sent with the start
+message, are what a rank that differed builds with: ``parallel.ranks.Coordinator``).
 Every element goes to the part that holds most of its corner nodes (the lowest such
 part on a tie), so an element's rows are mostly its own rank's rows. The same node parts
 give the rows each rank owns in the PETSc matrix (``solve.petsc.PetscSolver.factor_sum``):
@@ -134,7 +135,7 @@ def element_owners(cells: np.ndarray, node_part: np.ndarray,
 def partition_nodes_of_cells(cells: np.ndarray, n_points: int, parts: int
                              ) -> tuple[np.ndarray, dict[str, Any]]:
     """Part of every node ``(n,)`` int32 in ``0..parts-1`` (METIS on the node graph of
-    the cells; no communication: rank 0 calls this and sends the parts) and the cut
+    the cells; no communication: every rank calls this) and the cut
     ``{"edges", "edge_cut", "partitioner"}``.
 
     Raises:

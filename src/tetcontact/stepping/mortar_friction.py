@@ -169,8 +169,8 @@ class MortarFriction:
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])
         self.state = FrictionState(int(self.offsets[-1]))
         # each slave node's stiffness [N/m], at the first step: the sum over the ranks
-        # of a distributed run is a collective, which the constructor (rank 0 builds the
-        # stepper before the others join) must not call
+        # of a distributed run is a collective, which the constructor (each rank builds
+        # its stepper on its own, before the ranks meet at the first step) must not call
         self.k_node: list[np.ndarray] | None = None
         # a finite-strain system: the master's motion weighted at the anchors (module
         # text, "Finite strain")

@@ -69,8 +69,8 @@ def build_run(scenario: Scenario, out: Path, saved: tuple[StepperState, dict] | 
         meshed: The meshes and surfaces already read (``stepping.build.read_meshes``),
             or None.
     """
-    if coordinator is not None:  # rank 0: the workers read their meshes meanwhile
-        coordinator.reading()
+    if coordinator is not None:  # rank 0: the workers build their run meanwhile
+        coordinator.reading(saved)
     # every body set up once, the same way; the formulation's hook does the rest
     bodies = set_up_bodies(scenario, out, saved, guard, timers, meshed)
     problem = bodies.formulation.run_hook()(bodies, coordinator)

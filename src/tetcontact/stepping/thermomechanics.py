@@ -179,11 +179,8 @@ class ThermoStepper:
     def load_state(self, state: StepperState) -> None:
         self.inner.load_state(take(state, self, STATE, " (a run without run.thermal)"))
         # (no expand(T) here: advance puts the expansion in before each pass, and in a
-        # distributed run rank 0 loads the state alone, before the others start, where
-        # the sum over the ranks of the thermal strain forces would wait for them)
-        # (no expand(T) here: advance puts the expansion in before each pass, and in a
-        # distributed run rank 0 loads the state alone, before the others start, where
-        # the sum over the ranks of the thermal strain forces would wait for them)
+        # distributed run each rank loads the state while the others may still be
+        # building, where the sum over the ranks of the thermal strain forces would wait)
 
     def reset_solver_state(self) -> None:
         self.inner.reset_solver_state()
