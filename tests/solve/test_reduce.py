@@ -13,7 +13,7 @@ from tetcontact.mesh.generate import generate_box
 from tetcontact.solve import dirichlet
 from tetcontact.solve.dirichlet import padded_dofs
 from tetcontact.solve.parallel import HAVE_NUMBA
-from tetcontact.solve.rotation import node_blocks
+from tetcontact.solve.rotation import node_blocks, node_blocks_scipy
 
 
 def _reference(K: sp.csr_matrix, free: np.ndarray) -> sp.bsr_matrix:
@@ -120,3 +120,38 @@ def test_the_compiled_reduction_is_the_numpy_one_bit_for_bit():
                 ref[~free_k] = 0.0
                 b = kept_rhs(M.indptr, M.indices, M.data, uc, np.flatnonzero(kept), free_k)
                 assert np.array_equal(b.view(np.int64), ref.view(np.int64))
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the compiled layout needs Numba")
+def test_the_compiled_node_blocks_are_scipys_layout():
+    """``node_blocks`` (compiled, by block rows in parallel) against SciPy's ``tobsr``
+    layout: stiffness matrices (tet4, tet10, with fill), random patterns whose three rows
+    of a node differ (blocks first met in a later row), int32 and int64 indices, an empty
+    matrix; a matrix with unsorted indices goes to SciPy's path."""
+    rng = np.random.default_rng(11)
+    cases = []
+    for order in (1, 2):
+        K, _ = _stiffness(order)
+        Kf = K.copy()
+        Kf.data[::11] = 0.0
+        Kf.eliminate_zeros()
+        cases += [K, Kf]
+    for _trial in range(12):
+        n = int(rng.integers(1, 40))
+        M = sp.random(3 * n, 3 * n, density=float(rng.uniform(0.02, 0.5)), format="csr",
+                      random_state=int(rng.integers(2**31)))
+        M.sum_duplicates()
+        M.sort_indices()
+        cases.append(M)
+    wide = sp.csr_matrix((cases[0].data, cases[0].indices.astype(np.int64),
+                          cases[0].indptr.astype(np.int64)), shape=cases[0].shape)
+    cases += [wide, sp.csr_matrix((6, 6))]
+    for M in cases:
+        assert M.has_canonical_format
+        for a, b in zip(node_blocks(M), node_blocks_scipy(M), strict=True):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+    unsorted = cases[0].copy()
+    unsorted.indices[:2] = unsorted.indices[1::-1].copy()
+    unsorted.has_sorted_indices = False
+    for a, b in zip(node_blocks(unsorted), node_blocks_scipy(unsorted), strict=True):
+        assert np.array_equal(a, b)

@@ -29,7 +29,7 @@ import scipy.sparse as sp
 
 from tetcontact.solve.parallel import HAVE_NUMBA
 
-__all__ = ["FrameRotation", "PatternKey", "node_blocks"]
+__all__ = ["FrameRotation", "PatternKey", "node_blocks", "node_blocks_scipy"]
 
 if HAVE_NUMBA:
     import numba
@@ -106,12 +106,117 @@ if HAVE_NUMBA:
                             pos += 1
 
 
+    @numba.njit(inline="always")
+    def _extra_position(cols, n0, m, bj):  # pragma: no cover - compiled
+        """Where block column ``bj`` is among ``cols[n0:m]`` (the blocks only a later
+        row of the node has), or -1."""
+        for k in range(n0, m):
+            if cols[k] == bj:
+                return k
+        return -1
+
+    @numba.njit(inline="always")
+    def _row_block_columns(indptr, indices, a, cols):  # pragma: no cover - compiled
+        """Block row ``a``'s block columns in ``tobsr``'s order into ``cols``; returns
+        (their count, how many come from the first row). The rows' indices are sorted,
+        so each later row is merged with the first row's (ascending) columns."""
+        m = 0
+        last = -1
+        for jj in range(indptr[3 * a], indptr[3 * a + 1]):
+            bj = indices[jj] // 3
+            if bj != last:
+                cols[m] = bj
+                m += 1
+                last = bj
+        n0 = m
+        for r in range(1, 3):
+            last = -1
+            k = 0
+            for jj in range(indptr[3 * a + r], indptr[3 * a + r + 1]):
+                bj = indices[jj] // 3
+                if bj == last:
+                    continue
+                last = bj
+                while k < n0 and cols[k] < bj:
+                    k += 1
+                if (k < n0 and cols[k] == bj) or _extra_position(cols, n0, m, bj) >= 0:
+                    continue
+                cols[m] = bj
+                m += 1
+        return m, n0
+
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def _block_counts(indptr, indices, n):  # pragma: no cover - compiled
+        """The node blocks of each block row ``(n,)``."""
+        counts = np.zeros(n, dtype=np.int64)
+        chunks = min(n, 256)
+        for c in prange(chunks):
+            lo, hi = c * n // chunks, (c + 1) * n // chunks
+            width = 0
+            for a in range(lo, hi):
+                width = max(width, indptr[3 * a + 3] - indptr[3 * a])
+            cols = np.empty(width, dtype=np.int64)
+            for a in range(lo, hi):
+                counts[a] = _row_block_columns(indptr, indices, a, cols)[0]
+        return counts
+
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def _block_fill(indptr, indices, bptr, bcol, slots):  # pragma: no cover - compiled
+        """Each block's column and the positions of its entries, -1 for fill
+        (``node_blocks``)."""
+        n = bptr.size - 1
+        chunks = min(n, 256)
+        for c in prange(chunks):
+            lo, hi = c * n // chunks, (c + 1) * n // chunks
+            width = 0
+            for a in range(lo, hi):
+                width = max(width, indptr[3 * a + 3] - indptr[3 * a])
+            cols = np.empty(width, dtype=np.int64)
+            for a in range(lo, hi):
+                m, n0 = _row_block_columns(indptr, indices, a, cols)
+                start = bptr[a]
+                for k in range(m):
+                    bcol[start + k] = cols[k]
+                    for e in range(9):
+                        slots[start + k, e] = -1
+                for r in range(3):
+                    k = 0
+                    for jj in range(indptr[3 * a + r], indptr[3 * a + r + 1]):
+                        j = indices[jj]
+                        bj = j // 3
+                        while k < n0 and cols[k] < bj:
+                            k += 1
+                        pos = k if (k < n0 and cols[k] == bj) else \
+                            _extra_position(cols, n0, m, bj)
+                        slots[start + pos, 3 * r + j % 3] = jj
+
 def node_blocks(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """K's 3x3 node blocks as SciPy's ``tobsr`` lays them out: ``(bptr, bcol, slots)``,
     the block rows' pointers ``(n + 1,)``, per block ``(b,)`` its block column and
     ``(b, 9)`` the positions in K.data of its entries, row-major (-1: fill, an entry K
-    does not store). Found by converting K once with each entry's number (1-based, exact
-    in float64) as its value; in K's index type (int32 up to 2^31 entries)."""
+    does not store); in K's index type (int32 up to 2^31 entries). ``tobsr``'s order:
+    in each block row, its blocks as first met scanning its three rows in turn, each
+    row's entries in order (with sorted indices: the first row's blocks ascending, then
+    those only the later rows have). A square K with sorted indices and no duplicates
+    (a canonical CSR) is laid out by a compiled pass over the block rows in parallel
+    (``_block_layout``); any other K by SciPy (``node_blocks_scipy``): the same arrays."""
+    if not (HAVE_NUMBA and K.format == "csr" and K.shape[0] == K.shape[1]
+            and K.shape[0] % 3 == 0 and K.has_canonical_format):
+        return node_blocks_scipy(K)
+    n = K.shape[0] // 3
+    itype = K.indices.dtype
+    counts = _block_counts(K.indptr, K.indices, n)
+    bptr = np.zeros(n + 1, dtype=itype)
+    np.cumsum(counts, out=bptr[1:])
+    bcol = np.empty(int(bptr[-1]), dtype=itype)
+    slots = np.empty((bcol.size, 9), dtype=itype)
+    _block_fill(K.indptr, K.indices, bptr, bcol, slots)
+    return bptr, bcol, slots
+
+
+def node_blocks_scipy(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``node_blocks`` by SciPy's ``tobsr``: K converted once with each entry's number
+    (1-based, exact in float64) as its value."""
     numbered = sp.csr_matrix((np.arange(1, K.nnz + 1, dtype=np.float64), K.indices,
                               K.indptr), shape=K.shape)
     numbered.has_sorted_indices = K.has_sorted_indices
