@@ -145,17 +145,26 @@ if HAVE_NUMBA:
                 m += 1
         return m, n0
 
+    # block rows are taken in this many chunks, each with its own scratch of columns
+    _CHUNKS = 256
+
+    @numba.njit(inline="always")
+    def _chunk(indptr, n, chunks, c):  # pragma: no cover - compiled
+        """Chunk ``c``'s block rows ``lo:hi`` and a scratch for the block columns of any
+        of them."""
+        lo, hi = c * n // chunks, (c + 1) * n // chunks
+        width = 0
+        for a in range(lo, hi):
+            width = max(width, indptr[3 * a + 3] - indptr[3 * a])
+        return lo, hi, np.empty(width, dtype=np.int64)
+
     @numba.njit(parallel=True, cache=True, nogil=True)
     def _block_counts(indptr, indices, n):  # pragma: no cover - compiled
         """The node blocks of each block row ``(n,)``."""
         counts = np.zeros(n, dtype=np.int64)
-        chunks = min(n, 256)
+        chunks = min(n, _CHUNKS)
         for c in prange(chunks):
-            lo, hi = c * n // chunks, (c + 1) * n // chunks
-            width = 0
-            for a in range(lo, hi):
-                width = max(width, indptr[3 * a + 3] - indptr[3 * a])
-            cols = np.empty(width, dtype=np.int64)
+            lo, hi, cols = _chunk(indptr, n, chunks, c)
             for a in range(lo, hi):
                 counts[a] = _row_block_columns(indptr, indices, a, cols)[0]
         return counts
@@ -165,13 +174,9 @@ if HAVE_NUMBA:
         """Each block's column and the positions of its entries, -1 for fill
         (``node_blocks``)."""
         n = bptr.size - 1
-        chunks = min(n, 256)
+        chunks = min(n, _CHUNKS)
         for c in prange(chunks):
-            lo, hi = c * n // chunks, (c + 1) * n // chunks
-            width = 0
-            for a in range(lo, hi):
-                width = max(width, indptr[3 * a + 3] - indptr[3 * a])
-            cols = np.empty(width, dtype=np.int64)
+            lo, hi, cols = _chunk(indptr, n, chunks, c)
             for a in range(lo, hi):
                 m, n0 = _row_block_columns(indptr, indices, a, cols)
                 start = bptr[a]
