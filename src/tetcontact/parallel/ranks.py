@@ -8,9 +8,9 @@ waiting on it stays in Python and keeps watching for failures):
 - ``CTRL`` (0 -> each worker): ``("reading", saved)`` when rank 0 starts reading the
   meshes (its checks of the scenario, OUT and a saved state passed; the saved state
   sent along): the workers read theirs and build their run meanwhile; ``("ready",
-  (saved, parts))`` once rank 0 has built the run (the saved state and its node
-  partition; sent without waiting for the workers to receive it): the workers step (a
-  worker that could not build ahead, or whose partition differs, builds now);
+  parts)`` once rank 0 has built the run (its node partition; sent without waiting for
+  the workers to receive it): the workers step (a worker that could not build ahead, or
+  whose partition differs, builds now);
   ``("go", seq)`` at a checkpoint; ``("verdict", code)``: stop and exit with ``code``,
   silently (rank 0 prints the one line).
 - ``ARRIVE`` (worker -> 0): ``(seq, payload)`` at checkpoint ``seq``.
@@ -124,12 +124,12 @@ class Channel:
                 self.comm.send(("reading", saved), dest=r, tag=CTRL)
             self._reading_sent = True
 
-    def ready(self, saved: Any) -> None:
-        """Rank 0: the run is built; the workers may start (with the saved state). Sent
-        without waiting: a worker still building ahead receives it when it is done, while
-        rank 0 goes on (its step 0); the sends are completed at the next checkpoint or
-        at the end."""
-        self._sending = [self.comm.isend(("ready", saved), dest=r, tag=CTRL)
+    def ready(self, parts: Any) -> None:
+        """Rank 0: the run is built; the workers may start (with rank 0's node
+        partition). Sent without waiting: a worker still building ahead receives it when
+        it is done, while rank 0 goes on (its step 0); the sends are completed at the
+        next checkpoint or at the end."""
+        self._sending = [self.comm.isend(("ready", parts), dest=r, tag=CTRL)
                          for r in range(1, self.size)]
         self._ready_sent = True
 
@@ -246,9 +246,9 @@ class Channel:
         return self._probe(0, CTRL) is not None
 
     def wait_ready(self) -> tuple[str, Any]:
-        """Worker: ``("reading", saved)`` (rank 0 reads its meshes; then ``("ready",
-        saved)`` or ``("verdict", code)`` follows), ``("ready", saved)`` or ``("verdict",
-        code)`` from rank 0."""
+        """Worker: rank 0's next message: first ``("reading", saved)`` (rank 0 reads
+        its meshes) or ``("verdict", code)``, then ``("ready", parts)`` or ``("verdict",
+        code)``."""
         return self._wait_ctrl()
 
     def done(self, code: int, message: str) -> int:
@@ -280,24 +280,23 @@ class Coordinator:
         if self.channel.rank == 0:
             self.channel.reading(saved)
 
-    def ready(self, saved: Any) -> None:
-        """Rank 0: start the workers with the saved state and the node partition."""
+    def ready(self) -> None:
+        """Rank 0: start the workers with its node partition (the saved state went with
+        "reading")."""
         if self.channel.rank == 0:
-            self.channel.ready((saved, self._parts))
+            self.channel.ready(self._parts)
 
-    def same_parts(self, payload: Any) -> bool:
+    def same_parts(self, theirs: Any) -> bool:
         """A worker that built its run ahead: whether the node partition it computed is
-        rank 0's (the start message ``payload``)."""
-        theirs = payload[1]
+        rank 0's (``theirs``, from "ready")."""
         if self._parts is None or theirs is None:
             return self._parts is None and theirs is None
         return bool(np.array_equal(self._parts[0], theirs[0]))
 
-    def received(self, payload: Any) -> Any:
-        """A worker: the saved state of the start message; its node partition (rank 0's)
-        is the one ``share`` uses from now on."""
-        saved, self._parts = payload
-        return saved
+    def received(self, theirs: Any) -> None:
+        """A worker: rank 0's node partition (from "ready") is the one ``share`` uses
+        from now on."""
+        self._parts = theirs
 
     def share(self, mesh, name: str = "source"):
         """This rank's elements of ``mesh`` (``solve.distributed``), with the channel's

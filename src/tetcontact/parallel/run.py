@@ -137,13 +137,6 @@ def _worker(scenario, out, channel, coord, threads) -> int:
         return channel.done(exit_code_of(exc), one_line(exc))
 
 
-def _thread_choice(scenario, threads):
-    from tetcontact.solve.threads import choose_threads
-
-    return (choose_threads(threads, "--threads") if threads is not None
-            else choose_threads(scenario.run.threads, "run.threads"))
-
-
 def _build_ahead(scenario, out, saved, guard, channel, coord):
     """A worker's run built while rank 0 builds its own (from its "reading" on), so that
     the ranks build at the same time instead of one after the other: its meshes read
@@ -171,29 +164,31 @@ def _step_without_output(scenario, out, channel, coord, threads, kind, payload) 
     same meshes and the saved state rank 0 read; the only files written here are this
     rank's VTU pieces (``io.results.PieceWriter``), each confirmed to rank 0, which
     lists the step's ``.pvtu`` only when every piece is on disk. ``kind``, ``payload``:
-    rank 0's first message ("reading" with the saved state: the run is built ahead,
-    ``_build_ahead``, then "ready" or "verdict" awaited; "ready" with the saved state
-    and the partition). Returns the run's exit code (from rank 0)."""
+    rank 0's first message, "reading" with the saved state: the run is built ahead
+    (``_build_ahead``), then "ready" with rank 0's partition or "verdict" awaited.
+    Returns the run's exit code (from rank 0)."""
     from tetcontact.io.results import source_pvtu_name
     from tetcontact.solve.base import single_threaded_blas
     from tetcontact.solve.threads import using_threads
     from tetcontact.stepping import run as driver
     from tetcontact.stepping.common import Timers
 
-    choice = _thread_choice(scenario, threads)
+    choice = driver.run_threads(scenario, threads)
     with driver.SignalGuard() as guard, single_threaded_blas(), \
             using_threads(choice.threads):
-        problem = None
-        if kind == "reading":  # rank 0 builds its run: this rank builds its own meanwhile
-            problem = _build_ahead(scenario, out, payload, guard, channel, coord)
-            kind, payload = channel.wait_ready()
-            if kind == "verdict":
-                return int(payload)
+        if kind != "reading":
+            raise RunFailure(f"rank {channel.rank} expected rank 0's start, got {kind!r}")
+        saved = payload
+        # rank 0 builds its run: this rank builds its own meanwhile
+        problem = _build_ahead(scenario, out, saved, guard, channel, coord)
+        kind, parts = channel.wait_ready()
+        if kind == "verdict":
+            return int(parts)
         if kind != "ready":
             raise RunFailure(f"rank {channel.rank} expected rank 0's start, got {kind!r}")
-        if problem is not None and not coord.same_parts(payload):
+        if problem is not None and not coord.same_parts(parts):
             problem = None  # not rank 0's partition: built again with it
-        saved = coord.received(payload)
+        coord.received(parts)
         if problem is None:
             problem = driver.build_run(scenario, out, saved, guard, Timers(), coord)
         stepper = problem.stepper

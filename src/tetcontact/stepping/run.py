@@ -42,7 +42,7 @@ from tetcontact.stepping.session import Interrupted, RunProblem, RunSession, not
 from tetcontact.stepping.signals import SignalGuard
 
 __all__ = ["Interrupted", "RunOutcome", "SignalGuard", "begin_step", "build_run",
-           "load_saved_state", "prepare_output_dir", "run_scenario", "writes_vtu"]
+           "load_saved_state", "prepare_output_dir", "run_scenario", "run_threads", "writes_vtu"]
 
 
 @dataclass
@@ -100,12 +100,21 @@ def begin_step(stepper: Stepper, k: int) -> None:
     stepper.reset_solver_state()
 
 
+def run_threads(scenario: Scenario, threads: int | None):
+    """The run's thread choice (``solve.threads.ThreadChoice``): ``threads`` (the
+    command line's ``--threads``) over ``run.threads`` (``choose_threads``)."""
+    from tetcontact.solve.threads import choose_threads
+
+    return (choose_threads(threads, "--threads") if threads is not None
+            else choose_threads(scenario.run.threads, "run.threads"))
+
+
 def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quiet: bool = False,
                  resume: bool = False, coordinator: Any = None,
                  threads: int | None = None) -> RunOutcome:
     """Run ``scenario`` writing into ``out``.
 
-    ``coordinator`` (``parallel.run``, rank 0 of an MPI run): ``ready(saved)`` once the
+    ``coordinator`` (``parallel.run``, rank 0 of an MPI run): ``ready()`` once the
     run is built (before the first step), ``agree(res)`` after every step.
 
     ``threads`` (the command line's ``--threads``) overrides ``run.threads``; without
@@ -120,10 +129,9 @@ def run_scenario(scenario: Scenario, out: Path, *, overwrite: bool = False, quie
         Interrupted: SIGINT/SIGTERM (completed steps kept, summary written).
     """
     from tetcontact.solve.base import single_threaded_blas
-    from tetcontact.solve.threads import choose_threads, using_threads
+    from tetcontact.solve.threads import using_threads
 
-    choice = (choose_threads(threads, "--threads") if threads is not None
-              else choose_threads(scenario.run.threads, "run.threads"))
+    choice = run_threads(scenario, threads)
     rng_state = np.random.get_state()  # noqa: NPY002 - restored: the caller's generator
     try:
         with SignalGuard() as guard, single_threaded_blas(), using_threads(choice.threads):
@@ -180,7 +188,7 @@ def _run_locked(scenario: Scenario, out: Path, quiet: bool,
                          dict(threads.as_dict(), counts=follower.counts),
                          None if share is None else dict(share.stats))
     if coordinator is not None:
-        coordinator.ready(saved)
+        coordinator.ready()
     for w in locking_warnings(scenario):  # once per run (a resumed run has it already)
         if w not in session.warnings:
             session.warn(w)
